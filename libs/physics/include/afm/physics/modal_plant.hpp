@@ -1,0 +1,98 @@
+// Linear modal plant (instrument-model issue, item 8; thesis 4.6.1, 6.9.2).
+//
+// The in-contact Vz -> PSD dynamics are given directly as a modal transfer function G(s)
+// (afm::signal::ModalTf, control volts -> PSD volts on a hard sample). Effects attach to it:
+//
+//   u_eff = creep( sensitivity( hysteresis( Vz ) ) )        (input side, control volts)
+//   s     = G(s) u_eff + (DC gain / k_zp) (h(x, y) - gap0)  (deflection signal, volts)
+//   psd   = offset + (in contact ? s : 0) + drift(t) + noise  (volts)
+//
+// Topography enters as the output disturbance d_o = (DC gain / k_zp) h (thesis 6.2). Contact is
+// lost when s falls below -pulloff_V (the pull-off deflection, thesis 6.5: y_po about -0.42 V) and
+// regained when s returns to zero (touching at zero force). Out of contact the cantilever is free:
+// its signal is zero deflection (the scanner's bending coupling into the PSD is not modelled out
+// of contact). Lateral axes: x = k_xy * LP(Vx), LP the first-order 300 Hz HV-amplifier channel.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "afm/core/json.hpp"
+#include "afm/core/rng.hpp"
+#include "afm/physics/plant.hpp"
+#include "afm/signal/lti.hpp"
+
+namespace afm::physics {
+
+// Slow output drift: psd += rate * t + random walk (thesis 4.9: instrument drift ~1.4 A/s).
+struct DriftParams {
+  double rate_V_per_s = 0.0;          // deterministic drift rate of the PSD output
+  double walk_V_per_sqrt_s = 0.0;     // random-walk intensity
+  bool enabled() const { return rate_V_per_s != 0.0 || walk_V_per_sqrt_s != 0.0; }
+};
+
+// LTI creep of relative degree zero (thesis 4.9): G_creep(s) = prod (s/wz + 1)/(s/wp + 1), unit
+// DC gain; fast gain = prod(wp/wz). Frequencies in Hz; equal counts of poles and zeros.
+struct CreepLtiParams {
+  std::vector<double> poles_hz, zeros_hz;
+  bool enabled() const { return !poles_hz.empty(); }
+  static CreepLtiParams Thesis3rdOrder() {
+    return {{3.98e-3, 79.57e-3, 1.59}, {4.48e-3, 84.79e-3, 1.71}};
+  }
+};
+
+struct ModalPlantParams {
+  signal::ModalTf tf;                 // Vz (control V) -> PSD (V), in contact, hard sample
+  double sample_rate_hz = 60000.0;
+  double k_zp_m_per_V = 131e-9;       // scanner z per control volt (thesis-rig: 131 nm/V)
+  double k_xy_m_per_V = 2e-6;         // lateral scanner per control volt (40 um / 20 V)
+  double xy_bandwidth_hz = 300.0;     // HV amplifier X/Y -3 dB (thesis 4.2)
+  double pulloff_V = 0.42;            // contact lost when deflection signal < -pulloff_V
+  double gap0_m = 0.0;                // probe-surface gap at Vz = 0, h = 0
+  double cantilever_k_N_per_m = 0.038;// converts deflection into force (Appendix A cantilever)
+  double noise_rms_m = 0.0;           // deflection noise (RMS, metres), band-limited
+  double noise_bandwidth_hz = 10e3;   // noise band limit (2nd-order Butterworth)
+  DriftParams drift;
+  CreepLtiParams creep;
+
+  double psd_V_per_m() const { return tf.gain / k_zp_m_per_V; }
+  Status Validate() const;
+  static Result<ModalPlantParams> FromJson(const Json& j, const std::string& path);
+};
+
+// Height of the sample as the tip apex sees it (m) at scanner position (x, y) in metres.
+// Must be real-time safe (no allocation); a null function means a flat sample at h = 0.
+class Topography {
+ public:
+  virtual ~Topography() = default;
+  virtual double Height(double x_m, double y_m) const noexcept = 0;
+};
+
+class ModalPlant final : public Plant {
+ public:
+  // Configure: validates and precomputes the ZOH discretisations (allocates). The topography
+  // object must outlive the plant; nullptr = flat sample.
+  static Result<std::unique_ptr<ModalPlant>> Create(const ModalPlantParams& p,
+                                                    const Topography* topo = nullptr);
+  double sample_period_s() const override { return dt_; }
+  void Reset(uint64_t seed) override;
+  void Step(const PlantInput& in, PlantOutput* out) noexcept override;
+  double k_zp_m_per_V() const override { return p_.k_zp_m_per_V; }
+  double psd_V_per_m() const override { return p_.psd_V_per_m(); }
+  const ModalPlantParams& params() const { return p_; }
+  // Start in contact at rest with Vz = vz0 (no transient): used by frequency-response tests.
+  void SetSteadyState(double vz0_V, bool in_contact);
+
+ private:
+  explicit ModalPlant(const ModalPlantParams& p, const Topography* topo);
+  ModalPlantParams p_;
+  const Topography* topo_;
+  double dt_;
+  signal::LtiStepper g_, creep_, lpx_, lpy_, noise_lp_;
+  double noise_gain_ = 0.0;
+  Rng noise_rng_, drift_rng_;
+  double t_ = 0.0, walk_ = 0.0;
+  bool in_contact_ = true;
+};
+
+}  // namespace afm::physics

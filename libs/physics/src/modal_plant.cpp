@@ -1,0 +1,167 @@
+#include "afm/physics/modal_plant.hpp"
+
+#include <cmath>
+
+#include "afm/core/units.hpp"
+
+namespace afm::physics {
+
+Status ModalPlantParams::Validate() const {
+  auto bad = [](const std::string& f, const std::string& range) {
+    return Status::Error("modal plant: " + f + " out of range " + range);
+  };
+  if (!(sample_rate_hz >= 100 && sample_rate_hz <= 10e6)) return bad("sample_rate_hz", "[100, 1e7] Hz");
+  if (!(std::fabs(tf.gain) > 0 && std::fabs(tf.gain) < 1e6)) return bad("gain", "0 < |gain| < 1e6 V/V");
+  if (!(k_zp_m_per_V > 0 && k_zp_m_per_V < 1e-3)) return bad("k_zp_m_per_V", "(0, 1e-3] m/V");
+  if (!(k_xy_m_per_V > 0 && k_xy_m_per_V < 1e-3)) return bad("k_xy_m_per_V", "(0, 1e-3] m/V");
+  if (!(xy_bandwidth_hz > 0 && xy_bandwidth_hz < sample_rate_hz)) return bad("xy_bandwidth_hz", "(0, sample rate)");
+  if (!(pulloff_V >= 0 && pulloff_V < 100)) return bad("pulloff_V", "[0, 100) V");
+  if (!(std::fabs(gap0_m) < 1e-3)) return bad("gap0_m", "(-1e-3, 1e-3) m");
+  if (!(cantilever_k_N_per_m > 0 && cantilever_k_N_per_m < 1e4)) return bad("cantilever_k_N_per_m", "(0, 1e4) N/m");
+  if (!(noise_rms_m >= 0 && noise_rms_m < 1e-6)) return bad("noise_rms_m", "[0, 1e-6) m");
+  if (!(noise_bandwidth_hz > 0 && noise_bandwidth_hz < sample_rate_hz / 2)) return bad("noise_bandwidth_hz", "(0, Nyquist)");
+  if (creep.poles_hz.size() != creep.zeros_hz.size()) return bad("creep.zeros_hz", "(as many zeros as poles)");
+  for (double f : creep.poles_hz) if (!(f > 0)) return bad("creep.poles_hz", "(0, inf) Hz");
+  for (double f : creep.zeros_hz) if (!(f > 0)) return bad("creep.zeros_hz", "(0, inf) Hz");
+  if (tf.relative_degree() < 0) return bad("zeros", "(no more zeros than poles)");
+  return Status::Ok();
+}
+
+Result<ModalPlantParams> ModalPlantParams::FromJson(const Json& j, const std::string& path) {
+  JsonReader r(j, path);
+  ModalPlantParams p;
+  const Json* tf = r.object("transfer_function", true);
+  if (tf) {
+    auto m = signal::ModalTf::FromJson(*tf, r.path_of("transfer_function"));
+    if (!m.ok()) return m.status();
+    p.tf = *m;
+  }
+  p.sample_rate_hz = r.number_or("sample_rate_hz", p.sample_rate_hz, 100, 10e6);
+  p.k_zp_m_per_V = r.number_or("k_zp_nm_per_V", p.k_zp_m_per_V * 1e9, 1e-3, 1e6) * 1e-9;
+  p.k_xy_m_per_V = r.number_or("k_xy_um_per_V", p.k_xy_m_per_V * 1e6, 1e-6, 1e3) * 1e-6;
+  p.xy_bandwidth_hz = r.number_or("xy_bandwidth_hz", p.xy_bandwidth_hz, 1e-3, 1e6);
+  p.pulloff_V = r.number_or("pulloff_V", p.pulloff_V, 0, 100);
+  p.gap0_m = r.number_or("gap0_nm", p.gap0_m * 1e9, -1e6, 1e6) * 1e-9;
+  p.cantilever_k_N_per_m = r.number_or("cantilever_k_N_per_m", p.cantilever_k_N_per_m, 1e-6, 1e4);
+  p.noise_rms_m = r.number_or("noise_rms_A", p.noise_rms_m * 1e10, 0, 1e4) * 1e-10;
+  p.noise_bandwidth_hz = r.number_or("noise_bandwidth_hz", p.noise_bandwidth_hz, 1, 1e7);
+  if (const Json* d = r.object("drift", false)) {
+    JsonReader dr(*d, r.path_of("drift"));
+    p.drift.rate_V_per_s = dr.number_or("rate_V_per_s", 0.0, -100, 100);
+    p.drift.walk_V_per_sqrt_s = dr.number_or("walk_V_per_sqrt_s", 0.0, 0, 100);
+    dr.reject_unknown();
+    r.merge(dr.status());
+  }
+  if (const Json* c = r.object("creep", false)) {
+    JsonReader cr(*c, r.path_of("creep"));
+    p.creep.poles_hz = cr.numbers_or("poles_hz", 1e-9, 1e6);
+    p.creep.zeros_hz = cr.numbers_or("zeros_hz", 1e-9, 1e6);
+    if (cr.ok() && p.creep.poles_hz.size() != p.creep.zeros_hz.size())
+      cr.fail("zeros_hz", "must have as many entries as poles_hz (relative degree zero)");
+    cr.reject_unknown();
+    r.merge(cr.status());
+  }
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  AFM_RETURN_IF_ERROR(p.Validate());
+  return p;
+}
+
+ModalPlant::ModalPlant(const ModalPlantParams& p, const Topography* topo)
+    : p_(p), topo_(topo), dt_(1.0 / p.sample_rate_hz) {}
+
+Result<std::unique_ptr<ModalPlant>> ModalPlant::Create(const ModalPlantParams& p,
+                                                       const Topography* topo) {
+  AFM_RETURN_IF_ERROR(p.Validate());
+  std::unique_ptr<ModalPlant> m(new ModalPlant(p, topo));
+  signal::ModalTf g = p.tf;
+  const double delay = g.delay_s;
+  g.offset = 0.0;
+  g.delay_s = 0.0;
+  auto ss = g.ToStateSpace();
+  if (!ss.ok()) return ss.status();
+  m->g_.Configure(signal::ZohDiscretize(*ss, m->dt_, delay));
+  if (p.creep.enabled()) {
+    signal::ModalTf c;
+    c.gain = 1.0;
+    c.real_poles_hz = p.creep.poles_hz;
+    c.real_zeros_hz = p.creep.zeros_hz;
+    auto cs = c.ToStateSpace();
+    if (!cs.ok()) return cs.status();
+    m->creep_.Configure(signal::ZohDiscretize(*cs, m->dt_));
+  }
+  signal::ModalTf lp;
+  lp.real_poles_hz = {p.xy_bandwidth_hz};
+  m->lpx_.Configure(signal::ZohDiscretize(*lp.ToStateSpace(), m->dt_));
+  m->lpy_.Configure(signal::ZohDiscretize(*lp.ToStateSpace(), m->dt_));
+  if (p.noise_rms_m > 0) {
+    // White N(0,1) through a 2nd-order Butterworth; scale so the output RMS is noise_rms.
+    signal::ModalTf nb;
+    nb.poles = {{p.noise_bandwidth_hz, std::sqrt(0.5)}};
+    auto d = signal::ZohDiscretize(*nb.ToStateSpace(), m->dt_);
+    m->noise_lp_.Configure(d);
+    // Stationary variance of x[k+1] = Ad x + B0 w: P = Ad P Ad' + B0 B0' (fixed point).
+    Eigen::MatrixXd P = Eigen::MatrixXd::Zero(d.states(), d.states());
+    for (int i = 0; i < 20000; ++i) {
+      Eigen::MatrixXd Pn = d.Ad * P * d.Ad.transpose() + d.B0 * d.B0.transpose();
+      if ((Pn - P).norm() < 1e-14 * Pn.norm()) { P = Pn; break; }
+      P = Pn;
+    }
+    const double var = (d.C * P * d.C.transpose())(0, 0);
+    m->noise_gain_ = p.noise_rms_m * p.psd_V_per_m() / std::sqrt(var);
+  }
+  m->Reset(0);
+  return m;
+}
+
+void ModalPlant::Reset(uint64_t seed) {
+  g_.Reset();
+  creep_.Reset();
+  lpx_.Reset();
+  lpy_.Reset();
+  noise_lp_.Reset();
+  noise_rng_ = Rng(seed, "modal_plant.noise");
+  drift_rng_ = Rng(seed, "modal_plant.drift");
+  t_ = 0.0;
+  walk_ = 0.0;
+  in_contact_ = p_.gap0_m <= 0.0;
+}
+
+void ModalPlant::SetSteadyState(double vz0_V, bool in_contact) {
+  double u = vz0_V;
+  if (p_.creep.enabled()) creep_.SetSteadyState(u);
+  g_.SetSteadyState(u);
+  in_contact_ = in_contact;
+}
+
+void ModalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
+  double u = in.vz_V;
+  if (p_.creep.enabled()) u = creep_.Step(u);
+  const double s_g = g_.Step(u);
+  const double x = p_.k_xy_m_per_V * lpx_.Step(in.vx_V);
+  const double y = p_.k_xy_m_per_V * lpy_.Step(in.vy_V);
+  const double h = topo_ ? topo_->Height(x, y) : 0.0;
+  const double s = s_g + p_.psd_V_per_m() * (h - p_.gap0_m);
+  if (in_contact_ && s < -p_.pulloff_V) in_contact_ = false;
+  else if (!in_contact_ && s >= 0.0) in_contact_ = true;
+  double noise = 0.0;
+  if (noise_gain_ > 0) noise = noise_gain_ * noise_lp_.Step(noise_rng_.Normal());
+  double drift = 0.0;
+  if (p_.drift.enabled()) {
+    walk_ += p_.drift.walk_V_per_sqrt_s * std::sqrt(dt_) * drift_rng_.Normal();
+    drift = p_.drift.rate_V_per_s * t_ + walk_;
+  }
+  const double defl_V = in_contact_ ? s : 0.0;
+  out->psd_V = p_.tf.offset + defl_V + drift + noise;
+  out->lateral_psd_V = 0.0;
+  out->x_m = x;
+  out->y_m = y;
+  out->z_m = p_.k_zp_m_per_V * u;
+  out->deflection_m = defl_V / p_.psd_V_per_m();
+  out->force_N = p_.cantilever_k_N_per_m * out->deflection_m;
+  out->height_m = h;
+  out->in_contact = in_contact_;
+  t_ += dt_;
+}
+
+}  // namespace afm::physics

@@ -1,0 +1,67 @@
+#include "afm/physics/profile.hpp"
+
+#include <filesystem>
+
+#include "afm/core/units.hpp"
+
+namespace afm::physics {
+
+std::vector<std::string> BuiltinProfileNames() {
+  std::vector<std::string> v;
+  for (const auto& [k, _] : EmbeddedProfiles()) v.push_back(k);
+  return v;
+}
+
+Result<Profile> ParseProfile(const Json& doc, const std::string& origin) {
+  JsonReader r(doc, origin);
+  Profile p;
+  p.doc = doc;
+  p.name = r.string("name");
+  p.kind = r.choice("kind", {"modal", "physical"});
+  if (!r.ok()) return r.status();
+  if (p.kind == "modal") {
+    const Json* m = r.object("modal", true);
+    if (!m) return r.status();
+    auto mp = ModalPlantParams::FromJson(*m, origin + ".modal");
+    if (!mp.ok()) return mp.status();
+    p.modal = *mp;
+  } else {
+    // The physical plant validates its own section (see physical_plant.hpp).
+    r.object("physical", true);
+    r.object("sample", false);
+  }
+  if (const Json* t = r.object("tip", false)) {
+    JsonReader tr(*t, r.path_of("tip"));
+    p.tip_radius_m = tr.number_or("radius_nm", 20.0, 0.1, 1e5) * 1e-9;
+    p.tip_half_angle_rad = tr.number_or("half_angle_deg", 20.0, 1.0, 89.0) * kPi / 180.0;
+    tr.reject_unknown();
+    r.merge(tr.status());
+  }
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  return p;
+}
+
+Result<Profile> LoadProfile(const std::string& name_or_path) {
+  const auto& emb = EmbeddedProfiles();
+  if (auto it = emb.find(name_or_path); it != emb.end()) {
+    Json j;
+    try {
+      j = Json::parse(it->second, nullptr, true, true);
+    } catch (const std::exception& e) {
+      return Status::Error("built-in profile " + name_or_path + ": " + e.what());
+    }
+    return ParseProfile(j, "profile " + name_or_path);
+  }
+  if (!std::filesystem::exists(name_or_path)) {
+    std::string names;
+    for (const auto& [k, _] : emb) names += (names.empty() ? "" : ", ") + k;
+    return Status::Error("profile \"" + name_or_path + "\": neither a built-in profile (" + names +
+                         ") nor an existing file");
+  }
+  auto j = ReadJsonFile(name_or_path);
+  if (!j.ok()) return j.status();
+  return ParseProfile(*j, name_or_path);
+}
+
+}  // namespace afm::physics

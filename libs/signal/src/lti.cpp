@@ -1,0 +1,340 @@
+#include "afm/signal/lti.hpp"
+
+#include <unsupported/Eigen/MatrixFunctions>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "afm/core/units.hpp"
+
+namespace afm::signal {
+
+Eigen::MatrixXcd StateSpace::Response(cd s) const {
+  const int n = states();
+  Eigen::MatrixXcd M = s * Eigen::MatrixXcd::Identity(n, n) - A.cast<cd>();
+  Eigen::MatrixXcd H = D.cast<cd>();
+  if (n > 0) H += C.cast<cd>() * M.partialPivLu().solve(B.cast<cd>());
+  return H;
+}
+
+StateSpace Gain(double k) {
+  StateSpace g;
+  g.A = Mat::Zero(0, 0);
+  g.B = Mat::Zero(0, 1);
+  g.C = Mat::Zero(1, 0);
+  g.D = Mat::Constant(1, 1, k);
+  return g;
+}
+
+StateSpace Series(const StateSpace& a, const StateSpace& b) {
+  // u -> a -> b -> y. x = [xa; xb].
+  const int na = a.states(), nb = b.states();
+  StateSpace s;
+  s.A = Mat::Zero(na + nb, na + nb);
+  s.A.topLeftCorner(na, na) = a.A;
+  s.A.bottomRightCorner(nb, nb) = b.A;
+  s.A.bottomLeftCorner(nb, na) = b.B * a.C;
+  s.B = Mat::Zero(na + nb, a.inputs());
+  s.B.topRows(na) = a.B;
+  s.B.bottomRows(nb) = b.B * a.D;
+  s.C = Mat::Zero(b.outputs(), na + nb);
+  s.C.leftCols(na) = b.D * a.C;
+  s.C.rightCols(nb) = b.C;
+  s.D = b.D * a.D;
+  return s;
+}
+
+StateSpace Parallel(const StateSpace& a, const StateSpace& b) {
+  const int na = a.states(), nb = b.states();
+  StateSpace s;
+  s.A = Mat::Zero(na + nb, na + nb);
+  s.A.topLeftCorner(na, na) = a.A;
+  s.A.bottomRightCorner(nb, nb) = b.A;
+  s.B = Mat::Zero(na + nb, a.inputs());
+  s.B.topRows(na) = a.B;
+  s.B.bottomRows(nb) = b.B;
+  s.C = Mat::Zero(a.outputs(), na + nb);
+  s.C.leftCols(na) = a.C;
+  s.C.rightCols(nb) = b.C;
+  s.D = a.D + b.D;
+  return s;
+}
+
+cd ModalTf::Response(double f_hz) const {
+  const cd s(0.0, TwoPi(f_hz));
+  cd h = gain;
+  for (const auto& z : zeros) {
+    const double w = TwoPi(z.f_hz);
+    h *= s * s / (w * w) + 2.0 * z.zeta * s / w + 1.0;
+  }
+  for (const auto& p : poles) {
+    const double w = TwoPi(p.f_hz);
+    h /= s * s / (w * w) + 2.0 * p.zeta * s / w + 1.0;
+  }
+  for (double f : real_zeros_hz) h *= s / TwoPi(f) + 1.0;
+  for (double f : real_poles_hz) h /= s / TwoPi(f) + 1.0;
+  if (delay_s > 0) h *= std::exp(-s * delay_s);
+  return h;
+}
+
+namespace {
+
+// Second-order section with unit DC gain: N(s) / (s^2 + 2 zeta wp s + wp^2), N = n2 s^2 + n1 s + n0,
+// n0 = wp^2. Balanced coordinates: x1' = wp x2, x2' = -wp x1 - 2 zeta wp x2 + wp u, so that
+// x1 = wp^2/den u and A has entries of order wp (well conditioned for the matrix exponential).
+StateSpace Section2(double wp, double zeta, double n2, double n1, double n0) {
+  StateSpace s;
+  s.A.resize(2, 2);
+  s.A << 0.0, wp, -wp, -2.0 * zeta * wp;
+  s.B.resize(2, 1);
+  s.B << 0.0, wp;
+  s.C.resize(1, 2);
+  s.C << (n0 - n2 * wp * wp) / (wp * wp), (n1 - 2.0 * zeta * wp * n2) / wp;
+  s.D = Mat::Constant(1, 1, n2);
+  return s;
+}
+
+// First-order section: (n1 s + n0)/(s + w), x' = -w x + w u.
+StateSpace Section1(double w, double n1, double n0) {
+  StateSpace s;
+  s.A = Mat::Constant(1, 1, -w);
+  s.B = Mat::Constant(1, 1, w);
+  s.C = Mat::Constant(1, 1, (n0 - n1 * w) / w);
+  s.D = Mat::Constant(1, 1, n1);
+  return s;
+}
+
+}  // namespace
+
+Result<StateSpace> ModalTf::ToStateSpace() const {
+  if (relative_degree() < 0)
+    return Status::Error("modal model is improper: " + std::to_string(2 * zeros.size() + real_zeros_hz.size()) +
+                         " zeros > " + std::to_string(order()) + " poles");
+  // Denominator sections: complex pairs (w, zeta) and real poles; merge pairs of real poles into
+  // second-order sections when there are more complex zero pairs than complex pole pairs.
+  struct Den2 { double w, zeta; };
+  std::vector<Den2> d2;
+  for (const auto& p : poles) d2.push_back({TwoPi(p.f_hz), p.zeta});
+  std::vector<double> d1;
+  for (double f : real_poles_hz) d1.push_back(TwoPi(f));
+  std::sort(d1.begin(), d1.end());
+  std::vector<ModalPair> zc = zeros;
+  std::vector<double> zr;
+  for (double f : real_zeros_hz) zr.push_back(TwoPi(f));
+  while (zc.size() > d2.size() && d1.size() >= 2) {
+    const double w1 = d1.back();
+    d1.pop_back();
+    const double w2 = d1.back();
+    d1.pop_back();
+    // (s/w1 + 1)(s/w2 + 1) = (s^2 + (w1+w2) s + w1 w2)/(w1 w2): wn = sqrt(w1 w2), zeta = (w1+w2)/(2 wn).
+    const double wn = std::sqrt(w1 * w2);
+    d2.push_back({wn, (w1 + w2) / (2.0 * wn)});
+  }
+  if (zc.size() > d2.size()) return Status::Error("modal model: cannot pair complex zeros with poles");
+  // Pair each complex zero pair with the pole pair nearest in frequency.
+  std::sort(d2.begin(), d2.end(), [](const Den2& a, const Den2& b) { return a.w < b.w; });
+  std::sort(zc.begin(), zc.end(), [](const ModalPair& a, const ModalPair& b) { return a.f_hz < b.f_hz; });
+  std::vector<int> zc_of(d2.size(), -1);
+  for (size_t k = 0; k < zc.size(); ++k) {
+    const double wz = TwoPi(zc[k].f_hz);
+    int best = -1;
+    for (size_t i = 0; i < d2.size(); ++i) {
+      if (zc_of[i] >= 0) continue;
+      if (best < 0 || std::fabs(std::log(d2[i].w / wz)) < std::fabs(std::log(d2[best].w / wz))) best = static_cast<int>(i);
+    }
+    zc_of[best] = static_cast<int>(k);
+  }
+  StateSpace sys = Gain(gain);
+  bool first = true;
+  auto chain = [&](const StateSpace& s) {
+    sys = first ? Series(Gain(gain), s) : Series(sys, s);
+    first = false;
+  };
+  size_t zr_used = 0;
+  for (size_t i = 0; i < d2.size(); ++i) {
+    const double wp = d2[i].w, wp2 = wp * wp;
+    double n2 = 0, n1 = 0, n0 = wp2;
+    if (zc_of[i] >= 0) {
+      const double wz = TwoPi(zc[zc_of[i]].f_hz), zz = zc[zc_of[i]].zeta;
+      n2 = wp2 / (wz * wz);
+      n1 = wp2 * 2.0 * zz / wz;
+    } else if (zr_used + 2 <= zr.size() && d1.empty()) {
+      const double a = zr[zr_used++], b = zr[zr_used++];
+      n2 = wp2 / (a * b);
+      n1 = wp2 * (1.0 / a + 1.0 / b);
+    } else if (zr_used < zr.size() && zr.size() - zr_used > d1.size()) {
+      n1 = wp2 / zr[zr_used++];
+    }
+    chain(Section2(wp, d2[i].zeta, n2, n1, n0));
+  }
+  for (double w : d1) {
+    double n1 = 0;
+    if (zr_used < zr.size()) n1 = w / zr[zr_used++];
+    chain(Section1(w, n1, w));
+  }
+  if (zr_used != zr.size()) return Status::Error("modal model: could not realise all real zeros");
+  return sys;
+}
+
+Json ModalTf::ToJson() const {
+  Json j;
+  j["gain"] = gain;
+  j["offset"] = offset;
+  j["delay_s"] = delay_s;
+  j["poles"] = Json::array();
+  for (const auto& p : poles) j["poles"].push_back({{"f_hz", p.f_hz}, {"zeta", p.zeta}});
+  j["zeros"] = Json::array();
+  for (const auto& z : zeros) j["zeros"].push_back({{"f_hz", z.f_hz}, {"zeta", z.zeta}});
+  j["real_poles_hz"] = real_poles_hz;
+  j["real_zeros_hz"] = real_zeros_hz;
+  return j;
+}
+
+Result<ModalTf> ModalTf::FromJson(const Json& j, const std::string& path) {
+  JsonReader r(j, path);
+  ModalTf m;
+  m.gain = r.number("gain", -1e12, 1e12);
+  m.offset = r.number_or("offset", 0.0, -1e12, 1e12);
+  m.delay_s = r.number_or("delay_s", 0.0, 0.0, 10.0);
+  auto pairs = [&](const std::string& key, std::vector<ModalPair>& out, double zmin) {
+    const Json* a = r.array(key, false);
+    if (!a) return;
+    for (size_t i = 0; i < a->size(); ++i) {
+      JsonReader pr((*a)[i], r.path_of(key) + "[" + std::to_string(i) + "]");
+      ModalPair p;
+      p.f_hz = pr.number("f_hz", 1e-9, 1e9);
+      p.zeta = pr.number("zeta", zmin, 100.0);
+      pr.reject_unknown();
+      r.merge(pr.status());
+      out.push_back(p);
+    }
+  };
+  pairs("poles", m.poles, 0.0);
+  pairs("zeros", m.zeros, -100.0);
+  m.real_poles_hz = r.numbers_or("real_poles_hz", 1e-9, 1e9);
+  m.real_zeros_hz = r.numbers_or("real_zeros_hz", -1e9, 1e9);
+  for (size_t i = 0; i < m.real_zeros_hz.size(); ++i)
+    if (m.real_zeros_hz[i] == 0.0) r.fail("real_zeros_hz[" + std::to_string(i) + "]", "must be nonzero (Hz; negative = right-half-plane zero)");
+  r.reject_unknown();
+  if (r.ok() && m.relative_degree() < 0)
+    r.fail("zeros", "more zeros than poles (the model must be proper)");
+  if (!r.ok()) return r.status();
+  return m;
+}
+
+Mat Expm(const Mat& M) { return M.exp(); }
+
+DiscreteStateSpace ZohDiscretize(const StateSpace& sys, double dt, double delay_s) {
+  const int n = sys.states(), m = sys.inputs();
+  DiscreteStateSpace d;
+  d.dt = dt;
+  d.C = sys.C;
+  d.D = sys.D;
+  const double nd = delay_s / dt;
+  d.delay_samples = static_cast<int>(std::floor(nd + 1e-12));
+  double frac = nd - d.delay_samples;
+  if (frac < 1e-12) frac = 0.0;
+  d.fractional = frac > 0.0;
+  // Phi(t) = [[e^{At}, int_0^t e^{As} ds B], [0, I]] from expm([[A, B], [0, 0]] t).
+  auto vanloan = [&](double t, Mat& Ad, Mat& Bd) {
+    Mat M = Mat::Zero(n + m, n + m);
+    M.topLeftCorner(n, n) = sys.A * t;
+    M.topRightCorner(n, m) = sys.B * t;
+    Mat E = Expm(M);
+    Ad = E.topLeftCorner(n, n);
+    Bd = E.topRightCorner(n, m);
+  };
+  if (n == 0) {
+    d.Ad = Mat::Zero(0, 0);
+    d.B0 = Mat::Zero(0, m);
+    d.B1 = Mat::Zero(0, m);
+    return d;
+  }
+  Mat Ad, Bfull;
+  vanloan(dt, Ad, Bfull);
+  d.Ad = Ad;
+  if (!d.fractional) {
+    d.B0 = Bfull;
+    d.B1 = Mat::Zero(n, m);
+  } else {
+    // Input u[k-d] acts over the last (1-f)T of the interval, u[k-d-1] over the first fT.
+    Mat A1, B1a, A0, B0a;
+    vanloan((1.0 - frac) * dt, A0, B0a);
+    vanloan(frac * dt, A1, B1a);
+    d.B0 = B0a;
+    d.B1 = A0 * B1a;
+  }
+  return d;
+}
+
+Eigen::MatrixXcd DiscreteStateSpace::Response(double f_hz) const {
+  const cd z = std::exp(cd(0.0, TwoPi(f_hz) * dt));
+  const int n = states();
+  const cd zd = std::pow(z, -static_cast<double>(delay_samples));
+  Eigen::MatrixXcd H = D.cast<cd>() * zd;
+  if (n > 0) {
+    Eigen::MatrixXcd M = z * Eigen::MatrixXcd::Identity(n, n) - Ad.cast<cd>();
+    Eigen::MatrixXcd Bz = B0.cast<cd>() + B1.cast<cd>() / z;
+    H += C.cast<cd>() * M.partialPivLu().solve(Bz) * zd;
+  }
+  return H;
+}
+
+void LtiStepper::Configure(const DiscreteStateSpace& d) {
+  d_ = d;
+  const int n = d.states(), m = static_cast<int>(d.B0.cols()), p = static_cast<int>(d.C.rows());
+  x_ = Vec::Zero(n);
+  xn_ = Vec::Zero(n);
+  u_ = Vec::Zero(m);
+  ud_ = Vec::Zero(m);
+  ud1_ = Vec::Zero(m);
+  y_ = Vec::Zero(p);
+  hist_.assign(static_cast<size_t>(m) * (d.delay_samples + 2), 0.0);
+  head_ = 0;
+}
+
+void LtiStepper::Reset() {
+  x_.setZero();
+  std::fill(hist_.begin(), hist_.end(), 0.0);
+  head_ = 0;
+}
+
+void LtiStepper::SetSteadyState(const Vec& u0) {
+  const int n = d_.states();
+  const int m = inputs();
+  for (size_t k = 0; k < hist_.size(); ++k) hist_[k] = u0(static_cast<int>(k % m));
+  if (n == 0) return;
+  x_ = (Mat::Identity(n, n) - d_.Ad).partialPivLu().solve((d_.B0 + d_.B1) * u0);
+}
+
+void LtiStepper::SetSteadyState(double u0) { SetSteadyState(Vec::Constant(1, u0)); }
+
+void LtiStepper::Step(const double* u, double* y) {
+  const int m = inputs();
+  const int slots = d_.delay_samples + 2;
+  // Ring buffer: slot head_ holds u[k]; u[k-j] at (head_ - j) mod slots.
+  for (int i = 0; i < m; ++i) hist_[static_cast<size_t>(head_) * m + i] = u[i];
+  const int i0 = (head_ - d_.delay_samples + slots) % slots;
+  const int i1 = (head_ - d_.delay_samples - 1 + 2 * slots) % slots;
+  for (int i = 0; i < m; ++i) {
+    ud_(i) = hist_[static_cast<size_t>(i0) * m + i];
+    ud1_(i) = hist_[static_cast<size_t>(i1) * m + i];
+  }
+  head_ = (head_ + 1) % slots;
+  y_.noalias() = d_.C * x_;
+  y_.noalias() += d_.D * ud_;
+  if (y != nullptr)
+    for (int i = 0; i < y_.size(); ++i) y[i] = y_(i);
+  xn_.noalias() = d_.Ad * x_;
+  xn_.noalias() += d_.B0 * ud_;
+  if (d_.fractional) xn_.noalias() += d_.B1 * ud1_;
+  x_.swap(xn_);
+}
+
+double LtiStepper::Step(double u) {
+  Step(&u, nullptr);
+  return y_(0);
+}
+
+}  // namespace afm::signal
