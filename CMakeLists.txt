@@ -23,6 +23,8 @@ find_package(SUNDIALS 6 REQUIRED)
 add_subdirectory(libs/core)
 add_subdirectory(libs/signal)
 add_subdirectory(libs/physics)
+add_subdirectory(libs/control)
+add_subdirectory(libs/doctor)
 add_subdirectory(cli)
 
 if(AFM_BUILD_TESTS)

@@ -1,0 +1,13 @@
+# Controllers see measurements only: control depends on signal and core, never on physics.
+file(GLOB AFM_CONTROL_SRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+if(AFM_CONTROL_SRC)
+  add_library(afm_control STATIC ${AFM_CONTROL_SRC})
+else()
+  add_library(afm_control INTERFACE)
+endif()
+set(_vis INTERFACE)
+if(AFM_CONTROL_SRC)
+  set(_vis PUBLIC)
+endif()
+target_include_directories(afm_control ${_vis} ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(afm_control ${_vis} afm_signal afm_core)

@@ -1,0 +1,13 @@
+# The model doctor (builds on physics and signal, never on control).
+file(GLOB AFM_DOCTOR_SRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+if(AFM_DOCTOR_SRC)
+  add_library(afm_doctor STATIC ${AFM_DOCTOR_SRC})
+else()
+  add_library(afm_doctor INTERFACE)
+endif()
+set(_vis INTERFACE)
+if(AFM_DOCTOR_SRC)
+  set(_vis PUBLIC)
+endif()
+target_include_directories(afm_doctor ${_vis} ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(afm_doctor ${_vis} afm_physics afm_signal afm_core)
