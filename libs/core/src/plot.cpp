@@ -174,10 +174,15 @@ Status WriteSvg(const std::string& path, const Figure& fig) {
         o << "'/>\n";
       }
       if (!s.label.empty()) {
+        size_t longest = 0;
+        for (const auto& q : p.series) longest = std::max(longest, q.label.size());
+        const double lx = x1 - 36 - 6.8 * static_cast<double>(longest);
         double ly = y0 + 16 + 16 * si;
-        o << "<line x1='" << x1 - 170 << "' y1='" << ly - 4 << "' x2='" << x1 - 150 << "' y2='"
+        o << "<rect x='" << lx - 4 << "' y='" << ly - 12 << "' width='" << x1 - lx + 2
+          << "' height='16' fill='white' fill-opacity='0.8'/>";
+        o << "<line x1='" << lx << "' y1='" << ly - 4 << "' x2='" << lx + 20 << "' y2='"
           << ly - 4 << "' stroke='" << col << "' stroke-width='2'"
-          << (s.dashed ? " stroke-dasharray='6,4'" : "") << "/><text x='" << x1 - 145
+          << (s.dashed ? " stroke-dasharray='6,4'" : "") << "/><text x='" << lx + 25
           << "' y='" << ly << "'>" << Esc(s.label) << "</text>\n";
       }
     }
