@@ -74,7 +74,8 @@ int Run(const std::vector<std::string>& argv) {
     }
     const auto hs = acc * std::complex<double>(0, 2) / (amp * N);
     const auto ha = m.tf.Response(fi);
-    const auto hd = d.Response(fi)(0, 0);
+    // Step(u[k]) returns the sample at t_{k+1}: compare with z Hd(z).
+    const auto hd = d.Response(fi)(0, 0) * std::exp(std::complex<double>(0, 2 * kPi * fi / fs));
     f.push_back(fi);
     mag_sim.push_back(20 * std::log10(std::abs(hs)));
     ph_sim.push_back(std::arg(hs) * 180 / kPi);

@@ -120,3 +120,28 @@ TEST(Lti, JsonRoundTripAndFieldNamedErrors) {
   imp["poles"] = Json::array();
   EXPECT_FALSE(ModalTf::FromJson(imp, "tf").ok());  // improper
 }
+
+TEST(Lti, FirstOrderHoldIsExactForRamps) {
+  ModalTf g;
+  g.gain = 1.5;
+  g.poles = {{2000, 0.1}};
+  g.real_poles_hz = {500};
+  auto ss = *g.ToStateSpace();
+  const double T = 1.0 / 10000;
+  auto foh = FohDiscretize(ss, T);
+  // Reference: the same ramp input through a ZOH model sampled 1000 times faster.
+  auto fine = ZohDiscretize(ss, T / 1000);
+  Vec x = Vec::Zero(ss.states()), xf = Vec::Zero(ss.states());
+  auto u = [](double t) { return std::sin(2 * 3.14159265358979 * 300 * t) + 0.5 * t; };
+  for (int k = 0; k < 50; ++k) {
+    x = foh.Ad * x + foh.B0 * u(k * T) + foh.B1 * u((k + 1) * T);
+    for (int j = 0; j < 1000; ++j) {
+      const double t0 = k * T + j * T / 1000;
+      // Linear interpolation of u between the coarse samples, at the fine interval's midpoint.
+      const double a = (t0 + 0.5 * T / 1000 - k * T) / T;
+      const double ui = (1 - a) * u(k * T) + a * u((k + 1) * T);
+      xf = fine.Ad * xf + fine.B0 * ui;
+    }
+    EXPECT_NEAR((ss.C * x)(0), (ss.C * xf)(0), 1e-6 * 1.5) << k;
+  }
+}

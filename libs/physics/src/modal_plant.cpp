@@ -136,20 +136,20 @@ void ModalPlant::SetSteadyState(double vz0_V, bool in_contact) {
 
 void ModalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   double u = in.vz_V;
-  if (p_.creep.enabled()) u = creep_.Step(u);
-  const double s_g = g_.Step(u);
-  const double x = p_.k_xy_m_per_V * lpx_.Step(in.vx_V);
-  const double y = p_.k_xy_m_per_V * lpy_.Step(in.vy_V);
+  if (p_.creep.enabled()) u = creep_.Advance(u);
+  const double s_g = g_.Advance(u);
+  const double x = p_.k_xy_m_per_V * lpx_.Advance(in.vx_V);
+  const double y = p_.k_xy_m_per_V * lpy_.Advance(in.vy_V);
   const double h = topo_ ? topo_->Height(x, y) : 0.0;
   const double s = s_g + p_.psd_V_per_m() * (h - p_.gap0_m);
   if (in_contact_ && s < -p_.pulloff_V) in_contact_ = false;
   else if (!in_contact_ && s >= 0.0) in_contact_ = true;
   double noise = 0.0;
-  if (noise_gain_ > 0) noise = noise_gain_ * noise_lp_.Step(noise_rng_.Normal());
+  if (noise_gain_ > 0) noise = noise_gain_ * noise_lp_.Advance(noise_rng_.Normal());
   double drift = 0.0;
   if (p_.drift.enabled()) {
     walk_ += p_.drift.walk_V_per_sqrt_s * std::sqrt(dt_) * drift_rng_.Normal();
-    drift = p_.drift.rate_V_per_s * t_ + walk_;
+    drift = p_.drift.rate_V_per_s * (t_ + dt_) + walk_;
   }
   const double defl_V = in_contact_ ? s : 0.0;
   out->psd_V = p_.tf.offset + defl_V + drift + noise;

@@ -268,6 +268,24 @@ DiscreteStateSpace ZohDiscretize(const StateSpace& sys, double dt, double delay_
   return d;
 }
 
+DiscreteStateSpace FohDiscretize(const StateSpace& sys, double dt) {
+  const int n = sys.states(), m = sys.inputs();
+  DiscreteStateSpace d;
+  d.dt = dt;
+  d.C = sys.C;
+  d.D = sys.D;
+  Mat M = Mat::Zero(n + 2 * m, n + 2 * m);
+  M.topLeftCorner(n, n) = sys.A * dt;
+  M.block(0, n, n, m) = sys.B * dt;
+  M.block(n, n + m, m, m) = Mat::Identity(m, m);  // (I/T) * T
+  Mat E = Expm(M);
+  d.Ad = E.topLeftCorner(n, n);
+  const Mat E12 = E.block(0, n, n, m), E13 = E.block(0, n + m, n, m);
+  d.B0 = E12 - E13;
+  d.B1 = E13;
+  return d;
+}
+
 Eigen::MatrixXcd DiscreteStateSpace::Response(double f_hz) const {
   const cd z = std::exp(cd(0.0, TwoPi(f_hz) * dt));
   const int n = states();
@@ -330,6 +348,19 @@ void LtiStepper::Step(const double* u, double* y) {
   xn_.noalias() += d_.B0 * ud_;
   if (d_.fractional) xn_.noalias() += d_.B1 * ud1_;
   x_.swap(xn_);
+}
+
+void LtiStepper::Advance(const double* u, double* y) {
+  Step(u, nullptr);
+  y_.noalias() = d_.C * x_;
+  y_.noalias() += d_.D * ud_;
+  if (y != nullptr)
+    for (int i = 0; i < y_.size(); ++i) y[i] = y_(i);
+}
+
+double LtiStepper::Advance(double u) {
+  Advance(&u, nullptr);
+  return y_(0);
 }
 
 double LtiStepper::Step(double u) {

@@ -12,6 +12,9 @@
 // regained when s returns to zero (touching at zero force). Out of contact the cantilever is free:
 // its signal is zero deflection (the scanner's bending coupling into the PSD is not modelled out
 // of contact). Lateral axes: x = k_xy * LP(Vx), LP the first-order 300 Hz HV-amplifier channel.
+// Timing (both plants): Step(u[k]) holds u[k] over [kT, (k+1)T) and returns the sensor sample
+// at t_{k+1}, so a controller fed that sample acts with no extra delay; creep and G(s) are
+// cascaded through their sampled outputs (creep's 1.7 Hz dynamics make that exact to < 1e-4).
 #pragma once
 #include <memory>
 #include <string>

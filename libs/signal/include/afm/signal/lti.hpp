@@ -81,6 +81,12 @@ struct DiscreteStateSpace {
 };
 
 DiscreteStateSpace ZohDiscretize(const StateSpace& sys, double dt, double delay_s = 0.0);
+// First-order-hold (triangle-hold) equivalent for inputs that vary linearly between samples,
+// u(t) = u[k] + (t - kT)/T (u[k+1] - u[k]):  x[k+1] = Ad x[k] + B0 u[k] + B1 u[k+1], exact for such
+// inputs. From expm([[A, B, 0], [0, 0, I/T], [0, 0, 0]] T) = [[Ad, E12, E13], ...]:
+// B0 = E12 - E13, B1 = E13. (Returned in a DiscreteStateSpace; delay_samples = 0, fractional =
+// false; B1 here multiplies u[k+1].)
+DiscreteStateSpace FohDiscretize(const StateSpace& sys, double dt);
 // e^{M t} for a square matrix (Pade with scaling and squaring).
 Mat Expm(const Mat& M);
 
@@ -99,6 +105,11 @@ class LtiStepper {
   double Step(double u);
   // MIMO: y = C x + D u; x <- Ad x + B0 u(k-d) + B1 u(k-d-1).
   void Step(const double* u, double* y);
+  // One sample, output at the END of the hold interval: advances x with u[k] and returns
+  // y((k+1)T^-) = C x[k+1] + D u_delayed[k] (the input still held). Plants use this convention:
+  // Step(u[k]) returns the sensor sample taken at t_{k+1}.
+  double Advance(double u);
+  void Advance(const double* u, double* y);
   const Vec& state() const { return x_; }
   Vec& mutable_state() { return x_; }
   const DiscreteStateSpace& model() const { return d_; }
