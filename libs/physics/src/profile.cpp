@@ -26,9 +26,11 @@ Result<Profile> ParseProfile(const Json& doc, const std::string& origin) {
     if (!mp.ok()) return mp.status();
     p.modal = *mp;
   } else {
-    // The physical plant validates its own section (see physical_plant.hpp).
-    r.object("physical", true);
-    r.object("sample", false);
+    const Json* ph = r.object("physical", true);
+    if (!ph) return r.status();
+    auto pp = PhysicalPlantParams::FromJson(*ph, origin + ".physical");
+    if (!pp.ok()) return pp.status();
+    p.physical = *pp;
   }
   if (const Json* t = r.object("tip", false)) {
     JsonReader tr(*t, r.path_of("tip"));
@@ -40,6 +42,17 @@ Result<Profile> ParseProfile(const Json& doc, const std::string& origin) {
   r.reject_unknown();
   if (!r.ok()) return r.status();
   return p;
+}
+
+Result<std::unique_ptr<Plant>> CreatePlant(const Profile& p, const Topography* topo) {
+  if (p.kind == "modal") {
+    auto m = ModalPlant::Create(p.modal, topo);
+    if (!m.ok()) return m.status();
+    return std::unique_ptr<Plant>(std::move(*m));
+  }
+  auto ph = PhysicalPlant::Create(p.physical, topo);
+  if (!ph.ok()) return ph.status();
+  return std::unique_ptr<Plant>(std::move(*ph));
 }
 
 Result<Profile> LoadProfile(const std::string& name_or_path) {

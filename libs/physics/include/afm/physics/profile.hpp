@@ -9,6 +9,7 @@
 
 #include "afm/core/json.hpp"
 #include "afm/physics/modal_plant.hpp"
+#include "afm/physics/physical_plant.hpp"
 
 namespace afm::physics {
 
@@ -19,7 +20,8 @@ struct Profile {
   std::string name;
   std::string kind;  // "modal" | "physical"
   Json doc;          // the whole document (validated for its kind)
-  ModalPlantParams modal;  // kind == "modal"
+  ModalPlantParams modal;        // kind == "modal"
+  PhysicalPlantParams physical;  // kind == "physical"
   double tip_radius_m = 20e-9;
   double tip_half_angle_rad = 20.0 * 3.14159265358979323846 / 180.0;
 };
@@ -28,5 +30,8 @@ struct Profile {
 // message naming the field; nothing half-loaded is returned.
 Result<Profile> LoadProfile(const std::string& name_or_path);
 Result<Profile> ParseProfile(const Json& doc, const std::string& origin);
+
+// The plant a profile describes (modal or physical), at rest; topo may be null (flat sample).
+Result<std::unique_ptr<Plant>> CreatePlant(const Profile& p, const Topography* topo = nullptr);
 
 }  // namespace afm::physics
