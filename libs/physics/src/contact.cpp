@@ -757,11 +757,22 @@ void Push(ForceCurveBranch& br, double z, double delta, double f, double kc, boo
   br.in_contact.push_back(in ? 1 : 0);
 }
 
-double Work(const ForceCurveBranch& b) {  // integral of F dz along the direction of travel
-  double w = 0;
-  for (size_t i = 1; i < b.z_m.size(); ++i)
-    w += 0.5 * (b.force_n[i] + b.force_n[i - 1]) * (b.z_m[i] - b.z_m[i - 1]);
-  return w;
+// Integral of F(delta) over [a, b] on one branch: 5-point Gauss-Legendre on 400 subintervals
+// clustered at both ends (smoothstep map), so square-root behaviour at an end costs no accuracy.
+double IntegrateForce(const BranchEq& br, double a, double b) {
+  static constexpr double x5[5] = {-0.9061798459386640, -0.5384693101056831, 0.0,
+                                   0.5384693101056831, 0.9061798459386640};
+  static constexpr double w5[5] = {0.2369268850561891, 0.4786286704993665, 0.5688888888888889,
+                                   0.4786286704993665, 0.2369268850561891};
+  constexpr int N = 400;
+  auto g = [](double s) { return s * s * (3.0 - 2.0 * s); };
+  double sum = 0;
+  for (int k = 0; k < N; ++k) {
+    const double lo = a + (b - a) * g(double(k) / N), hi = a + (b - a) * g(double(k + 1) / N);
+    const double c = 0.5 * (lo + hi), h = 0.5 * (hi - lo);
+    for (int q = 0; q < 5; ++q) sum += h * w5[q] * br.F(c + h * x5[q]);
+  }
+  return sum;
 }
 
 }  // namespace
@@ -869,7 +880,13 @@ Result<ForceCurveResult> ComputeForceCurve(const ContactLaw& law, const ForceCur
       guess = d;
     }
   }
-  res.hysteresis_energy_j = Work(res.approach) + Work(res.retract);
+  // Loop work: along a stable branch z = delta + F/kc, so int F dz = int F ddelta + [F^2/(2 kc)];
+  // the jumps are at constant z and the two out-of-contact pieces share their far end.
+  const double fa = con.F(d_pi_after), fb = con.F(d_con_end), fc = out.F(d_out_end),
+               fd = out.F(d_po_after);
+  res.hysteresis_energy_j = IntegrateForce(out, d_po_after, d_out_end) +
+                            IntegrateForce(con, d_pi_after, d_con_end) +
+                            (fb * fb - fa * fa + fc * fc - fd * fd) / (2.0 * kc);
   return res;
 }
 

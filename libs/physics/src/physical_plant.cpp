@@ -96,7 +96,7 @@ Status PhysicalPlantParams::Validate() const {
     return bad("detector_noise_bandwidth_hz", "(0, Nyquist)");
   if (!(temperature_k > 0 && temperature_k < 2000)) return bad("temperature_k", "(0, 2000) K");
   if (!(friction_velocity_m_s > 0 && friction_velocity_m_s < 1)) return bad("friction_velocity_um_s", "(0, 1e6) um/s");
-  if (substeps_contact < 1 || substeps_contact > 256) return bad("substeps_contact", "[1, 256]");
+  if (substeps_contact < 6 || substeps_contact > 256) return bad("substeps_contact", "[6, 256]");
   if (!(contact_damping_n_s_per_m >= 0 && contact_damping_n_s_per_m < 1)) return bad("contact_damping_n_s_per_m", "[0, 1) N s/m");
   return Status::Ok();
 }
@@ -181,7 +181,7 @@ Result<PhysicalPlantParams> PhysicalPlantParams::FromJson(const Json& j, const s
   p.thermal_noise = r.boolean_or("thermal_noise", false);
   p.temperature_k = r.number_or("temperature_k", p.temperature_k, 1e-3, 2000);
   p.friction_velocity_m_s = r.number_or("friction_velocity_um_s", p.friction_velocity_m_s * 1e6, 1e-6, 1e6) * 1e-6;
-  p.substeps_contact = r.integer_or("substeps_contact", p.substeps_contact, 1, 256);
+  p.substeps_contact = r.integer_or("substeps_contact", p.substeps_contact, 6, 256);
   p.contact_damping_n_s_per_m = r.number_or("contact_damping_n_s_per_m", p.contact_damping_n_s_per_m, 0, 1);
   r.reject_unknown();
   if (!r.ok()) return r.status();
@@ -314,6 +314,7 @@ Status PhysicalPlant::Build() {
   rhs_ = X_;
   tmp_ = X_;
   Xsave_ = X_;
+  bconst_ = X_;
   uo_ = Eigen::VectorXd::Zero(Bcm_[0].cols());
   ident_ = Eigen::MatrixXd::Identity(nc_, nc_);
   work_ = ident_;
@@ -402,15 +403,29 @@ void PhysicalPlant::CantileverStep(double h, double ub0, double dub, double tb0,
   auto solve_stage = [&](double frac, const Eigen::VectorXd& base) -> double {
     // base = X_n (+ h a21 K1); Y = Minv (base + h gamma Bo uo) + h gamma Minv Bf F.
     const double ub = ub0 + frac * dub, tb = tb0 + frac * dtb;
-    uo_(cantilever_io::kForce) = 0.0;
-    uo_(cantilever_io::kBaseDisplacement) = ub;
-    uo_(cantilever_io::kBaseRotation) = tb;
-    rhs_.noalias() = Bc * uo_;
-    rhs_ *= h * kGamma;
-    rhs_ += base;
-    tmp_.noalias() = s->Minv * rhs_;
+    // rhs = base + h gamma (Bc uo), Bc uo = bconst_ + ub Bc(:, u_b) + tb Bc(:, th_b); then
+    // tmp = Minv rhs. Plain loops: the cantilever block is tiny (2 states per mode) and a
+    // general matrix-vector kernel costs more in set-up than in arithmetic here.
+    const int n = nc_;
+    const double hg = h * kGamma;
+    const double* bub = Bc.data() + static_cast<Eigen::Index>(cantilever_io::kBaseDisplacement) * n;
+    const double* btb = Bc.data() + static_cast<Eigen::Index>(cantilever_io::kBaseRotation) * n;
+    const double* bc = bconst_.data();
+    const double* bs = base.data();
+    double* r = rhs_.data();
+    for (int i = 0; i < n; ++i) r[i] = bs[i] + hg * (bc[i] + ub * bub[i] + tb * btb[i]);
+    const double* mi = s->Minv.data();
+    double* t = tmp_.data();
+    for (int i = 0; i < n; ++i) t[i] = 0.0;
+    for (int j = 0; j < n; ++j) {
+      const double rj = r[j];
+      const double* col = mi + static_cast<Eigen::Index>(j) * n;
+      for (int i = 0; i < n; ++i) t[i] += col[i] * rj;
+    }
     const double q = g0 + frac * dg - ub * (1.0 + dw_ub_) - tb * (xp_m_ + dw_tb_);
-    const double dfree = q - cw_.dot(tmp_);
+    double cwt = 0.0;
+    for (int i = 0; i < n; ++i) cwt += cw_(i) * t[i];
+    const double dfree = q - cwt;
     // Total force F_t = F(d) + c_d d' (contact damper, in contact only). With Y = Y0 + h gamma
     // Minv Bf F_t: d = dfree - c F_t and d' = d'free - (c / (h gamma)) F_t, where
     // d'free = q' - cw (Y0 - base) / (h gamma). Eliminating F_t leaves one scalar equation
@@ -418,7 +433,7 @@ void PhysicalPlant::CantileverStep(double h, double ub0, double dub, double tb0,
     const double c = s->c;
     const double cd = in ? p_.contact_damping_n_s_per_m : 0.0;
     double ddfree = 0.0;
-    if (cd > 0) ddfree = qdot - (cw_.dot(tmp_) - cw_.dot(base)) / (h * kGamma);
+    if (cd > 0) ddfree = qdot - (cwt - cw_.dot(base)) / (h * kGamma);
     const double ce = c / (1.0 + cd * c / (h * kGamma));
     const double extra = cd * ddfree;
     double d = dfree - ce * (last_force_.force_n + extra);
@@ -500,6 +515,11 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
     const double f = thermal_sigma_.empty() ? 0.0 : thermal_sigma_[i] * rng_thermal_.Normal();
     uo_(cantilever_io::kModalForce0 + i) = f;
   }
+  // Held inputs' contribution Bc uo (force and base motion excluded: they vary within the sample).
+  uo_(cantilever_io::kForce) = 0.0;
+  uo_(cantilever_io::kBaseDisplacement) = 0.0;
+  uo_(cantilever_io::kBaseRotation) = 0.0;
+  bconst_.noalias() = Bcm_[cstate_.in_contact ? 1 : 0] * uo_;
   // Far from the surface (out of contact, and the indentation at least `margin` below the onset
   // over this sample): the force is weak and smooth, so the cantilever is advanced exactly (FOH in
   // the base motion, the force held at its start value). Otherwise: substeps.

@@ -351,8 +351,22 @@ HeldOutComparison CompareHeldOut(const double* e0, const double* e1, size_t n, i
   var /= (batches - 1);
   const double se = std::sqrt(var / batches);
   const double d_all = (s0 - s1) / n;
-  if (se > 0) c.z = d_all / se;
-  else c.z = d_all > 0 ? 1e9 : (d_all < 0 ? -1e9 : 0.0);
+  if (se > 0) c.z_dm = d_all / se;
+  else c.z_dm = d_all > 0 ? 1e9 : (d_all < 0 ? -1e9 : 0.0);
+  // Projection test.
+  std::vector<double> p(n);
+  double v = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double delta = e0[i] - e1[i];
+    p[i] = e1[i] * delta;
+    v += p[i] * p[i];
+  }
+  if (v > 0) {
+    const double tau = IntegratedAutocorrelationTime(p.data(), n, 2000);
+    c.z = (s0 - s1) / (2.0 * std::sqrt(tau * v));
+  } else {
+    c.z = (s0 - s1) > 0 ? 1e9 : ((s0 - s1) < 0 ? -1e9 : 0.0);
+  }
   return c;
 }
 

@@ -88,7 +88,12 @@ struct PhysicalPlantParams {
   bool thermal_noise = false;    // kB T force noise on each cantilever mode
   double temperature_k = 295.0;
   double friction_velocity_m_s = 1e-6;  // friction direction regularisation: tanh(v / v0)
-  int substeps_contact = 8;      // substeps per sample in or near contact, [1, 256]
+  // Substeps per sample in or near contact, [6, 256]. Convergence on the force-curve test
+  // (RMS difference to CVODE / RMS variation of the PSD): 6 -> 1.47 %, 8 -> 0.95 %,
+  // 12 -> 0.47 %, 16 -> 0.36 %. Below 6 the stage equation d + c F(d) = d_free loses its unique
+  // root in the negative-stiffness region before pull-off (|dF/dd| > 1/c ~ m/(gamma h)^2) and
+  // the step is not robust, so fewer are refused.
+  int substeps_contact = 8;
   // Point damper at the probe, active only in contact (N s/m): the contact's dissipation
   // (viscoelastic loss, adhesion hysteresis). The thesis gives no value; OUR ASSUMPTION 2e-5 N s/m
   // makes the in-contact mode of the App. A lever on the Fig. 4-1 pair (k_s ~ 40 N/m) damped
@@ -175,7 +180,7 @@ class PhysicalPlant final : public Plant {
   };
   Sub subs_[2][1];  // [model][0]: substep of dt / substeps_contact
   Sub custom_;
-  Eigen::VectorXd X_, Y1_, K1_, rhs_, uo_, tmp_, Xsave_;
+  Eigen::VectorXd X_, Y1_, K1_, rhs_, uo_, tmp_, Xsave_, bconst_;
   Eigen::MatrixXd ident_, work_;
   double compliance_ = 0;                  // static deflection per probe force, m/N
   Eigen::VectorXd state_per_newton_;       // static cantilever state per newton of probe force

@@ -118,14 +118,20 @@ double Rms(const double* x, size_t n);
 double Aic(double n, double mse, int k);
 double Bic(double n, double mse, int k);
 
-// Comparison of two models' errors on the same held-out samples (Diebold-Mariano with batch
-// means): d_t = e0_t^2 - e1_t^2, split into `batches` contiguous blocks; z = mean(d) / (sd of
-// the block means / sqrt(batches)). z > 0: model 1 is better; ~N(0,1) if equally good (blocks
-// longer than the errors' correlation time).
+// Comparison of two models' errors on the same held-out samples. d_t = e0_t^2 - e1_t^2 (model 1
+// better when sum d > 0), delta = e0 - e1 = the difference of the two predictions.
+//  * z: projection test. If model 1's change of the prediction only fits noise, delta is
+//    unrelated to the error e0 and sum d = 2 sum e0 delta - sum delta^2 has mean -sum delta^2 and
+//    variance 4 tau sum e1^2 delta^2 (tau: integrated autocorrelation time of e1 delta); so
+//    z = sum d / (2 sqrt(tau sum e1^2 delta^2)) is large only when model 1 explains part of the
+//    error. It stays powerful when the improvement is concentrated in a few episodes (after a
+//    step), where batch means are not.
+//  * z_dm: Diebold-Mariano with batch means: mean(d) / (sd of `batches` block means / sqrt(b)).
 struct HeldOutComparison {
   double mse0 = 0, mse1 = 0;
   double reduction = 0;  // 1 - mse1 / mse0
-  double z = 0;
+  double z = 0;          // projection test (above)
+  double z_dm = 0;       // Diebold-Mariano, batch means
 };
 HeldOutComparison CompareHeldOut(const double* e0, const double* e1, size_t n, int batches = 20);
 
