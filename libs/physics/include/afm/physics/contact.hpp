@@ -124,7 +124,8 @@ class MaugisDugdale {
 
   // --- Non-dimensional, any lambda in [kMinLambda, kMaxLambda] -------------------------------
   // Solution at contact radius A >= 0 (A = 0 gives the closed-form point-of-contact limit).
-  // Safeguarded Newton in log t, t = sqrt(m^2-1); relative accuracy of m about 1e-14.
+  // Newton in t = sqrt(m^2-1) safeguarded by a bracket (geometric bisection); t to about 1e-15
+  // relative (contact_test checks the residual of the m-equation < 1e-6 from lambda 1e-3 to 1e4).
   static MdPoint SolveNd(double lambda, double A);
   static MdPoint PointOfContactNd(double lambda);
   static MdKeyPoints KeyPointsNd(double lambda);
@@ -324,7 +325,9 @@ class ContactLaw {
 // branch (pull-in on approach, pull-off on retract).
 struct ForceCurveParams {
   double kc_n_per_m = 0.038;    // cantilever stiffness, (0, 1e3]; Appendix A cantilever
-  double start_gap_m = 20e-9;   // approach starts at z = -start_gap_m, (0, 1e-5]
+  double start_gap_m = 20e-9;   // approach starts at z = -start_gap_m, (0, 1e-5], or further
+                                // out: both directions span [z_lo, turn_z_m] with z_lo below
+                                // the pull-off jump by 5 % of (turn_z_m - pull_off.z_m)
   double max_force_n = 20e-9;   // approach turns into retract at this force, (0, 1e-3]
   int points = 2000;            // samples per direction (uniform in z), [10, 1e7]
 

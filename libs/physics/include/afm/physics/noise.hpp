@@ -118,7 +118,7 @@ struct ModalOscillator {
 // Standard deviation (N) of a force sample held over each period dt (ZOH) such that the exact ZOH
 // discretisation of the oscillator has the stationary displacement variance kB T / k exactly. For
 // w0 dt -> 0 it tends to sqrt(S_F / (2 dt)) = sqrt(2 kB T b / dt); at 11.5 kHz and 60 kHz sampling
-// the held force is ~6 % stronger than that limit (the ZOH spectrum droops at the resonance).
+// the held force is 6.3 % stronger than that limit (the ZOH spectrum droops at the resonance).
 double ThermalForceSigmaZoh(const ModalOscillator& osc, double temperature_k, double dt_s);
 
 class ThermalForceNoise {
