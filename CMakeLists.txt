@@ -25,6 +25,8 @@ add_subdirectory(libs/signal)
 add_subdirectory(libs/physics)
 add_subdirectory(libs/control)
 add_subdirectory(libs/doctor)
+add_subdirectory(libs/loop)
+add_subdirectory(libs/scan)
 add_subdirectory(cli)
 
 if(AFM_BUILD_TESTS)

@@ -2,6 +2,6 @@ file(GLOB AFM_BENCH_SRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cp
 foreach(src ${AFM_BENCH_SRC})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE afm_doctor afm_control afm_physics afm_signal afm_core benchmark::benchmark)
+  target_link_libraries(${name} PRIVATE afm_scan afm_loop afm_doctor afm_control afm_physics afm_signal afm_core benchmark::benchmark)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 endforeach()

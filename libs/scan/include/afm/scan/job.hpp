@@ -1,0 +1,50 @@
+// The scan job (schema "afm-job/1"): one JSON document describing a whole simulated scan. The
+// field-by-field reference with units and ranges is docs/job-schema.md. Every field is validated
+// before anything runs; a missing, out-of-range or unknown field is refused with a message naming
+// it ("job.scan.lines: ...").
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "afm/core/json.hpp"
+#include "afm/core/status.hpp"
+#include "afm/physics/profile.hpp"
+#include "afm/physics/sample.hpp"
+#include "afm/scan/sequence.hpp"
+#include "afm/scan/trajectory.hpp"
+
+namespace afm::scan {
+
+inline constexpr const char* kJobSchema = "afm-job/1";
+
+struct SetpointSpec {
+  bool is_force = false;
+  double value = 0.1;  // deflection signal above the free baseline (V), or force (N)
+};
+
+struct Job {
+  std::string profile_name;
+  physics::Profile profile;
+  physics::SampleParams sample;
+  physics::TipParams tip;
+  std::string tip_dilation = "none";  // "none" | "profile" | "full"
+  RasterParams scan;
+  SetpointSpec setpoint;
+  EngageParams engage;
+  double retract_m = 500e-9;          // retract distance after the scan
+  double retract_speed_m_s = 10e-6;
+  Json controller;                    // {"name", "params"} as given
+  bool creep_compensation = false;
+  Json creep_params;                  // {"pole_hz", "zero_hz", "rolloff_hz"}
+  bool feedforward = false;
+  Json feedforward_params;            // {"gain", "mirror"}
+  uint64_t seed = 0;
+  Json doc;                           // the document as given
+
+  // The registry spec actually run: creep_comp(feedforward(controller)) as enabled.
+  Json EffectiveControllerSpec() const;
+  static Result<Job> FromJson(const Json& j, const std::string& path = "job");
+  static Result<Job> Load(const std::string& file);
+};
+
+}  // namespace afm::scan

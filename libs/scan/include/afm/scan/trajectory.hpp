@@ -1,0 +1,119 @@
+// Raster trajectories (thesis 6.5 scan geometry, 6.7 variable speed).
+//
+// Geometry: a rectangle size_x (fast axis) x size_y (slow axis) centred at (center_x, center_y),
+// rotated by angle_deg about its centre (scanner coordinates x, y, metres). Scan-frame
+// coordinates: u along the fast axis, w along the slow axis,
+//   x = cx + u cos(a) - w sin(a),   y = cy + u sin(a) + w cos(a),
+//   u = (x_frac - 1/2) size_x,      w = ((line + 1/2) / lines - 1/2) size_y,
+// line 0 at w = -size_y/2. Lateral commands are V = position / k_xy (k_xy in m per control volt).
+//
+// One line = trace (x_frac 0 -> 1), [turn hold], retrace (1 -> 0), [line hold, during which the
+// slow axis steps to the next line]. A pass at speed v takes n = max(1, round(size_x / (v T)))
+// samples (T the loop period); sample j of a trace has x_frac = (j + 1/2) / n, of a retrace
+// 1 - (j + 1/2) / n.
+//  triangle: trace and retrace at the same speed; line rate f_line = v / (2 size_x) when the
+//            holds are zero (thesis: "line rate" counts trace + retrace).
+//  ramp:     the retrace is a fast flyback at flyback_factor x v (sawtooth raster).
+// Variable speed (thesis 6.7, THESIS_NOTES 11): holds dt1 at the line end after the trace and dt2
+// after the retrace (> one period of the first bending mode); at the end of every pass the speed
+// of the next pass is set from that pass's error, with e_RMS(0) and the error noise n_epp
+// (peak-to-peak) measured in contact before the scan and from the pass e_max = max |psd - sp|,
+// Vz(e_max), Vz_min (control volts), DCgain (PSD V per control V, identified at engage):
+//   |e_max - e_RMS0| < n_epp / 2                    -> keep the speed
+//   |Vz(e_max) - Vz_min| DCgain > n_epp (tall)       -> v *= beta1 DCgain |Vz(e_max) - Vz_min| / |e_max - e_RMS0|
+//   otherwise                                        -> v *= beta2 n_epp / |e_max - e_RMS0|
+// clamped to [min_factor, max_factor] x the nominal speed. Scan time grows by about
+// 1 + f_line (dt1 + dt2).
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "afm/core/json.hpp"
+#include "afm/core/status.hpp"
+#include "afm/loop/loop.hpp"
+
+namespace afm::scan {
+
+struct VariableSpeedParams {
+  bool enabled = false;
+  double hold1_s = 2.0 / 60000.0;  // dt1, hold after the trace, [0, 1] s (thesis: 1-2 samples)
+  double hold2_s = 3e-3;           // dt2, hold after the retrace, [0, 1] s (> 1 / f_r1: 2.6 ms at 380 Hz)
+  double beta1 = 0.05;             // acceptable dynamic error fraction of the feature, (0, 1)
+  double beta2 = 2.0;              // small-feature factor, [1, 100]
+  double min_factor = 0.1;         // speed bounds relative to the nominal speed, (0, 1]
+  double max_factor = 3.0;         // [1, 100]
+  Status Validate(const std::string& path) const;
+  // JSON: false | true | {"enabled", "hold1_s", "hold2_s", "beta1", "beta2", "min_factor", "max_factor"}
+  static Result<VariableSpeedParams> FromJson(const Json& j, const std::string& path);
+};
+
+struct RasterParams {
+  double size_x_m = 10e-6;   // fast-axis scan size, (0, 1e-3] m
+  double size_y_m = 10e-6;   // slow-axis scan size, [0, 1e-3] m
+  int lines = 64;            // [1, 8192]
+  int pixels = 128;          // pixels per line, [2, 8192]
+  double speed_m_s = 0.0;    // tip speed on the trace, (0, 1e-2] m/s; 0: from line_rate_hz
+  double line_rate_hz = 1.0; // trace+retrace pairs per second, (0, 1000] (used if speed_m_s == 0)
+  double angle_deg = 0.0;    // scan angle, [-360, 360]
+  double center_x_m = 0.0, center_y_m = 0.0;  // |.| <= 1e-3 m
+  std::string kind = "triangle";  // "triangle" | "ramp"
+  double flyback_factor = 10.0;   // ramp only: retrace speed / trace speed, [1, 1000]
+  double turn_hold_s = 0.0;       // hold after the trace, [0, 10] s (conventional raster)
+  double line_hold_s = 0.0;       // hold after the retrace (slow-axis step), [0, 10] s
+  VariableSpeedParams variable;
+
+  // Trace speed (m/s) implied by speed_m_s or line_rate_hz.
+  double trace_speed() const { return speed_m_s > 0 ? speed_m_s : 2.0 * size_x_m * line_rate_hz; }
+  Status Validate(const std::string& path) const;
+  // JSON: {"size_um", "size_y_um" (default size_um), "lines", "pixels", "speed_um_s" | "line_rate_hz",
+  //        "angle_deg", "center_um": [x, y], "kind", "flyback_factor", "turn_hold_s", "line_hold_s"}
+  static Result<RasterParams> FromJson(const Json& j, const std::string& path);
+};
+
+// What the scan side knows about the instrument (from calibration and engage).
+struct RasterCalibration {
+  double k_xy_m_per_V = 2e-6;   // lateral scanner gain, m per control volt
+  double sample_period_s = 1.0 / 60000.0;
+  double setpoint_V = 0.0;      // absolute PSD set-point, V
+  // Variable speed only (measured in contact before the scan):
+  double e_rms0_V = 0.0;        // RMS set-point error at rest in contact
+  double n_epp_V = 1e-3;        // peak-to-peak error noise at rest in contact
+  double dc_gain_V_per_V = 0.3; // identified PSD volts per control volt in contact
+};
+
+class RasterTrajectory final : public loop::Trajectory {
+ public:
+  // Validates; precomputes nothing large (runs any number of lines without allocating).
+  static Result<RasterTrajectory> Create(const RasterParams& p, const RasterCalibration& c);
+  bool Next(loop::PlanSample* s) noexcept override;
+  void Observe(const frames::SensorFrame& f, const frames::ActuatorFrame& a) noexcept override;
+  void Restart();
+
+  // Planned lateral commands at (x_frac, line) (also the engage position: x_frac 0, line 0).
+  void Position(double x_frac, int line, double* vx_V, double* vy_V) const;
+  // Samples of a pass at speed v.
+  int PassSamples(double v_m_s) const;
+  const RasterParams& params() const { return p_; }
+  // Per-pass speeds used so far (trace, retrace alternating), m/s (for the summary; allocated in Create).
+  const std::vector<double>& pass_speeds() const { return speeds_; }
+  int passes_done() const { return passes_done_; }
+  uint64_t planned_samples() const;  // for constant speed: exact total count
+
+ private:
+  enum class Seg { kTrace, kTurnHold, kRetrace, kLineHold, kDone };
+  void BeginSeg(Seg s);
+  void EndPass();
+  RasterParams p_;
+  RasterCalibration c_;
+  double v0_ = 0, v_ = 0, cos_ = 1, sin_ = 0;
+  Seg seg_ = Seg::kTrace;
+  int line_ = 0, j_ = 0, n_ = 1, turn_n_ = 0, hold_n_ = 0;
+  int passes_done_ = 0;
+  std::vector<double> speeds_;
+  // Variable-speed statistics of the running pass.
+  double emax_ = 0, vz_at_emax_ = 0, vz_min_ = 0;
+  bool stat_any_ = false;
+};
+
+}  // namespace afm::scan

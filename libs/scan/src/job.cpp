@@ -1,0 +1,163 @@
+#include "afm/scan/job.hpp"
+
+#include <cmath>
+
+namespace afm::scan {
+
+Json Job::EffectiveControllerSpec() const {
+  Json spec = controller;
+  if (feedforward) {
+    Json p = feedforward_params.is_object() ? feedforward_params : Json::object();
+    p["inner"] = spec;
+    spec = Json{{"name", "feedforward"}, {"params", p}};
+  }
+  if (creep_compensation) {
+    Json p = creep_params;
+    p["inner"] = spec;
+    spec = Json{{"name", "creep_comp"}, {"params", p}};
+  }
+  return spec;
+}
+
+Result<Job> Job::FromJson(const Json& j, const std::string& path) {
+  if (!j.is_object()) return Status::Error(path + ": expected a JSON object");
+  Job job;
+  job.doc = j;
+  JsonReader r(j, path);
+  const std::string schema = r.string("schema");
+  if (r.ok() && schema != kJobSchema)
+    r.fail("schema", "unsupported \"" + schema + "\" (allowed \"" + std::string(kJobSchema) + "\")");
+  job.profile_name = r.string("profile");
+  if (r.ok()) {
+    auto prof = physics::LoadProfile(job.profile_name);
+    if (!prof.ok()) r.fail("profile", prof.message());
+    else job.profile = *prof;
+  }
+  if (const Json* s = r.object("sample", true)) {
+    auto sp = physics::SampleParams::FromJson(*s, r.path_of("sample"));
+    if (!sp.ok()) r.merge(sp.status());
+    else job.sample = *sp;
+  }
+  // Tip: the profile's unless given.
+  job.tip.radius_m = job.profile.tip_radius_m;
+  job.tip.half_angle_deg = job.profile.tip_half_angle_rad * 180.0 / 3.14159265358979323846;
+  if (const Json* t = r.object("tip", false)) {
+    auto tp = physics::TipParams::FromJson(*t, r.path_of("tip"));
+    if (!tp.ok()) r.merge(tp.status());
+    else job.tip = *tp;
+  }
+  if (const Json* s = r.object("scan", true)) {
+    auto sp = RasterParams::FromJson(*s, r.path_of("scan"));
+    if (!sp.ok()) r.merge(sp.status());
+    else job.scan = *sp;
+  }
+  if (const Json* s = r.object("setpoint", true)) {
+    JsonReader sr(*s, r.path_of("setpoint"));
+    const bool v = sr.has("psd_V"), f = sr.has("force_nN");
+    if (v == f) sr.fail("psd_V", "give exactly one of psd_V (deflection signal above the free baseline, V) or force_nN");
+    if (v) job.setpoint.value = sr.number("psd_V", 1e-6, 10.0);
+    if (f) {
+      job.setpoint.is_force = true;
+      job.setpoint.value = sr.number("force_nN", 1e-6, 1e5) * 1e-9;
+    }
+    sr.reject_unknown();
+    r.merge(sr.status());
+  }
+  if (const Json* e = r.object("engage", false)) {
+    auto ep = EngageParams::FromJson(*e, r.path_of("engage"));
+    if (!ep.ok()) r.merge(ep.status());
+    else job.engage = *ep;
+  }
+  if (const Json* e = r.object("retract", false)) {
+    JsonReader rr(*e, r.path_of("retract"));
+    job.retract_m = rr.number_or("distance_nm", job.retract_m * 1e9, 1, 1e5) * 1e-9;
+    job.retract_speed_m_s = rr.number_or("speed_um_s", job.retract_speed_m_s * 1e6, 1e-3, 1000) * 1e-6;
+    rr.reject_unknown();
+    r.merge(rr.status());
+  }
+  if (const Json* c = r.object("controller", true)) {
+    JsonReader cr(*c, r.path_of("controller"));
+    cr.string("name");
+    cr.object("params", false);
+    cr.reject_unknown();
+    r.merge(cr.status());
+    job.controller = *c;
+  }
+  if (const Json* o = r.object("options", false)) {
+    // The three option fields of several shapes are read by hand; the reader sees the rest.
+    Json rest = *o;
+    for (const char* k : {"creep_compensation", "feedforward", "variable_speed"}) rest.erase(k);
+    JsonReader orr(rest, r.path_of("options"));
+    auto has = [&](const char* k) { return o->contains(k); };
+    if (has("creep_compensation")) {
+      const Json& cc = (*o)["creep_compensation"];
+      if (cc.is_boolean()) {
+        if (cc.get<bool>()) orr.fail("creep_compensation", "true needs the identified model: give {\"pole_hz\": [..], \"zero_hz\": [..]}");
+      } else if (cc.is_object()) {
+        JsonReader cr(cc, orr.path_of("creep_compensation"));
+        const bool en = cr.boolean_or("enabled", true);
+        cr.numbers_or("pole_hz", 1e-9, 1e6);
+        cr.numbers_or("zero_hz", 1e-9, 1e6);
+        if (!cc.contains("pole_hz")) cr.fail("pole_hz", "missing (the identified creep model's poles, Hz)");
+        if (!cc.contains("zero_hz")) cr.fail("zero_hz", "missing (the identified creep model's zeros, Hz)");
+        cr.number_or("rolloff_hz", 1e4, 10, 1e6);
+        cr.reject_unknown();
+        orr.merge(cr.status());
+        job.creep_compensation = en;
+        job.creep_params = cc;
+        job.creep_params.erase("enabled");
+      } else {
+        orr.fail("creep_compensation", "expected false or an object");
+      }
+    }
+    if (has("feedforward")) {
+      const Json& ff = (*o)["feedforward"];
+      if (ff.is_boolean()) {
+        job.feedforward = ff.get<bool>();
+        job.feedforward_params = Json::object();
+      } else if (ff.is_object()) {
+        JsonReader fr(ff, orr.path_of("feedforward"));
+        job.feedforward = fr.boolean_or("enabled", true);
+        fr.number_or("gain", 1, 0, 2);
+        fr.choice_or("mirror", "position", {"position", "index"});
+        fr.reject_unknown();
+        orr.merge(fr.status());
+        job.feedforward_params = ff;
+        job.feedforward_params.erase("enabled");
+      } else {
+        orr.fail("feedforward", "expected a boolean or an object");
+      }
+    }
+    if (has("variable_speed")) {
+      auto vs = VariableSpeedParams::FromJson((*o)["variable_speed"], orr.path_of("variable_speed"));
+      if (!vs.ok()) orr.merge(vs.status());
+      else job.scan.variable = *vs;
+    }
+    job.tip_dilation = orr.choice_or("tip_dilation", "none", {"none", "profile", "full"});
+    orr.reject_unknown();
+    r.merge(orr.status());
+  }
+  if (!r.has("seed")) {
+    r.fail("seed", "missing (an integer in [0, 2^53])");
+  } else {
+    const Json& s = j["seed"];
+    const double sd = r.number("seed", 0, 9007199254740992.0);
+    if (r.ok() && (!s.is_number_integer() || sd != std::floor(sd)))
+      r.fail("seed", "must be an integer in [0, 2^53]");
+    if (r.ok()) job.seed = s.get<uint64_t>();
+  }
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  if (job.tip_dilation != "none" && job.scan.angle_deg != 0.0)
+    return Status::Error(path + ".options.tip_dilation: needs scan.angle_deg = 0");
+  AFM_RETURN_IF_ERROR(job.scan.Validate(path + ".scan"));
+  return job;
+}
+
+Result<Job> Job::Load(const std::string& file) {
+  auto j = ReadJsonFile(file);
+  if (!j.ok()) return j.status();
+  return FromJson(*j, "job");
+}
+
+}  // namespace afm::scan

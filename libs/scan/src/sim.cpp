@@ -1,0 +1,356 @@
+#include "afm/scan/sim.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "afm/control/registry.hpp"
+#include "afm/core/plot.hpp"
+#include "afm/physics/modal_plant.hpp"
+#include "afm/physics/physical_plant.hpp"
+#include "afm/scan/io.hpp"
+
+namespace afm::scan {
+namespace {
+
+// Closed-loop hold at a fixed position (settling before the scan), recording the error.
+class HoldTrajectory final : public loop::Trajectory {
+ public:
+  HoldTrajectory(double vx, double vy, double sp, uint64_t n, std::vector<double>* err)
+      : vx_(vx), vy_(vy), sp_(sp), n_(n), err_(err) {
+    err_->reserve(n);
+  }
+  bool Next(loop::PlanSample* p) noexcept override {
+    if (k_ >= n_) return false;
+    ++k_;
+    p->vx_V = vx_;
+    p->vy_V = vy_;
+    p->setpoint_V = sp_;
+    p->x_frac = std::numeric_limits<double>::quiet_NaN();
+    p->line = -1;
+    p->sample_in_pass = -1;
+    p->direction = frames::kDirNone;
+    p->flags = 0;
+    return true;
+  }
+  void Observe(const frames::SensorFrame& f, const frames::ActuatorFrame&) noexcept override {
+    if (err_->size() < err_->capacity()) err_->push_back(f.psd_V - f.setpoint_V);
+  }
+
+ private:
+  double vx_, vy_, sp_;
+  uint64_t n_, k_ = 0;
+  std::vector<double>* err_;
+};
+
+// Lateral calibration of a plant without a known k_xy: hold Vx = 1 V for 50 ms and read x.
+double CalibrateKxy(physics::Plant& plant) {
+  physics::PlantInput in;
+  physics::PlantOutput out;
+  in.vx_V = 1.0;
+  const int n = static_cast<int>(0.05 / plant.sample_period_s());
+  plant.Reset(0);
+  for (int k = 0; k < n; ++k) plant.Step(in, &out);
+  plant.Reset(0);
+  return out.x_m;
+}
+
+Series MakeSeries(const std::string& label, const std::vector<double>& x, const std::vector<double>& y,
+                  const std::string& color, bool dashed = false) {
+  Series s;
+  s.label = label;
+  s.x = x;
+  s.y = y;
+  s.color = color;
+  s.dashed = dashed;
+  return s;
+}
+
+}  // namespace
+
+Result<SimSetup> Configure(const Job& job) {
+  SimSetup s;
+  s.job = job;
+  auto sample = physics::Sample::Create(job.sample);
+  if (!sample.ok()) return Status::Error("job.sample: " + sample.message());
+  s.sample = std::make_unique<physics::Sample>(std::move(*sample));
+  const RasterParams& sp = job.scan;
+  // Start position (x_frac 0, line 0) in scanner coordinates, for the start gap.
+  const double a = sp.angle_deg * 3.14159265358979323846 / 180.0;
+  const double u0 = -0.5 * sp.size_x_m, w0 = (0.5 / sp.lines - 0.5) * sp.size_y_m;
+  const double x0 = sp.center_x_m + u0 * std::cos(a) - w0 * std::sin(a);
+  const double y0 = sp.center_y_m + u0 * std::sin(a) + w0 * std::cos(a);
+  const physics::Topography* topo = s.sample.get();
+  if (job.tip_dilation != "none") {
+    physics::DilationGrid g;
+    const double margin = 0.05 * sp.size_x_m + 4 * job.tip.radius_m;
+    g.x_min_m = sp.center_x_m - 0.5 * sp.size_x_m - margin;
+    g.x_max_m = sp.center_x_m + 0.5 * sp.size_x_m + margin;
+    g.dx_m = std::min(5e-9, sp.size_x_m / sp.pixels / 4);
+    g.y_m.clear();
+    for (int l = 0; l < sp.lines; ++l) g.y_m.push_back(sp.center_y_m + ((l + 0.5) / sp.lines - 0.5) * sp.size_y_m);
+    if (sp.lines == 1 || sp.size_y_m == 0) g.y_m = {sp.center_y_m};
+    g.mode = job.tip_dilation == "full" ? physics::FootprintMode::kFull2d : physics::FootprintMode::kProfile;
+    auto d = physics::DilatedSurface::Compute(*s.sample, job.tip, g);
+    if (!d.ok()) return Status::Error("job.options.tip_dilation: " + d.message());
+    s.dilated = std::make_unique<physics::DilatedSurface>(std::move(*d));
+    topo = s.dilated.get();
+  }
+  physics::Profile prof = job.profile;
+  // The surface's mid level touches at Vz = 0 (the scan uses the Z range symmetrically); the
+  // engage starts at the Vz that leaves start_gap between the tip and the surface at the start.
+  const double hmid = 0.5 * (s.sample->pattern_min() + s.sample->pattern_max()) +
+                      (s.sample->params().offset_m + s.sample->params().slope_x * x0 + s.sample->params().slope_y * y0);
+  // Modal plants start at rest at any Vz (SetSteadyState); other plants start at Vz = 0, so there
+  // the start gap is set at Vz = 0 instead.
+  const bool modal = prof.kind == "modal";
+  const double gap0 = modal ? hmid : job.engage.start_gap_m + topo->Height(x0, y0);
+  prof.modal.gap0_m = gap0;
+  prof.physical.gap0_m = gap0;
+  auto plant = physics::CreatePlant(prof, topo);
+  if (!plant.ok()) return Status::Error("job.profile: " + plant.message());
+  s.plant = std::move(*plant);
+  if (auto* m = dynamic_cast<physics::ModalPlant*>(s.plant.get())) {
+    s.k_xy_m_per_V = m->params().k_xy_m_per_V;
+    s.k_xy_source = "profile (modal k_xy)";
+    s.k_cantilever_N_per_m = m->params().cantilever_k_N_per_m;
+  } else if (auto* p = dynamic_cast<physics::PhysicalPlant*>(s.plant.get())) {
+    s.k_xy_m_per_V = CalibrateKxy(*s.plant);
+    s.k_xy_source = "calibrated (x after 50 ms at Vx = 1 V)";
+    s.k_cantilever_N_per_m = p->cantilever().static_stiffness_n_per_m();
+  } else {
+    s.k_xy_m_per_V = CalibrateKxy(*s.plant);
+    s.k_xy_source = "calibrated (x after 50 ms at Vx = 1 V)";
+    s.k_cantilever_N_per_m = 1.0;
+  }
+  if (!(std::fabs(s.k_xy_m_per_V) > 0)) return Status::Error("job.profile: lateral calibration failed (k_xy = 0)");
+  s.setpoint_defl_V = job.setpoint.is_force
+                          ? job.setpoint.value / s.k_cantilever_N_per_m * s.plant->psd_V_per_m()
+                          : job.setpoint.value;
+  if (!(s.setpoint_defl_V > 0 && s.setpoint_defl_V < 10))
+    return Status::Error("job.setpoint: the set-point is " + std::to_string(s.setpoint_defl_V) +
+                         " V of deflection signal (allowed (0, 10) V)");
+  // Scan trajectory validity (and the longest pass, for the controller's buffers).
+  RasterCalibration cal;
+  cal.k_xy_m_per_V = s.k_xy_m_per_V;
+  cal.sample_period_s = s.plant->sample_period_s();
+  auto traj = RasterTrajectory::Create(sp, cal);
+  if (!traj.ok()) return Status::Error("job." + traj.message());
+  const double vmin = sp.trace_speed() * (sp.variable.enabled ? sp.variable.min_factor : 1.0);
+  control::ControllerContext ctx;
+  ctx.sample_period_s = s.plant->sample_period_s();
+  ctx.max_samples_per_pass = traj->PassSamples(vmin) + 16;
+  ctx.path = "job.controller";
+  auto c = control::ControllerRegistry::CreateFromSpec(job.EffectiveControllerSpec(), ctx);
+  if (!c.ok()) return c.status();
+  s.controller = std::move(*c);
+  s.plant->Reset(job.seed);
+  s.vz_start_V = modal ? (gap0 - topo->Height(x0, y0) - job.engage.start_gap_m) / s.plant->k_zp_m_per_V() : 0.0;
+  if (!(std::fabs(s.vz_start_V) < 10.0))
+    return Status::Error("job.engage.start_gap_nm: the start position needs Vz = " + std::to_string(s.vz_start_V) +
+                         " V, outside the +-10 V range");
+  return s;
+}
+
+Result<SimResult> RunSim(SimSetup& s) {
+  SimResult r;
+  physics::Plant& plant = *s.plant;
+  const RasterParams& sp = s.job.scan;
+  const double T = plant.sample_period_s();
+  plant.Reset(s.job.seed);
+  if (auto* m = dynamic_cast<physics::ModalPlant*>(&plant)) m->SetSteadyState(s.vz_start_V, false);
+  s.controller->Reset();
+  RasterCalibration cal;
+  cal.k_xy_m_per_V = s.k_xy_m_per_V;
+  cal.sample_period_s = T;
+  auto probe = RasterTrajectory::Create(sp, cal);
+  if (!probe.ok()) return probe.status();
+  double vx0, vy0;
+  probe->Position(0.0, 0, &vx0, &vy0);
+
+  loop::LoopState st;
+  st.vz_V = s.vz_start_V;
+  auto eng = Engage(plant, &st, vx0, vy0, s.setpoint_defl_V, s.job.engage);
+  if (!eng.ok()) return eng.status();
+  r.engage = std::move(*eng);
+  r.setpoint_V = r.engage.baseline_V + s.setpoint_defl_V;
+
+  // Hand over to the controller (bumpless) and settle at the set-point.
+  s.controller->Preset(st.vz_V, r.setpoint_V, r.setpoint_V);
+  loop::InProcessLink link(s.controller.get());
+  std::vector<double> err;
+  const uint64_t n_settle = std::max<uint64_t>(64, static_cast<uint64_t>(std::llround(s.job.engage.settle_s / T)));
+  HoldTrajectory hold(vx0, vy0, r.setpoint_V, n_settle, &err);
+  loop::RunLoop(plant, link, hold, &st);
+  {
+    const size_t a = err.size() / 2;
+    double s2 = 0, mn = 1e300, mx = -1e300;
+    for (size_t i = a; i < err.size(); ++i) {
+      s2 += err[i] * err[i];
+      mn = std::min(mn, err[i]);
+      mx = std::max(mx, err[i]);
+    }
+    r.e_rms0_V = std::sqrt(s2 / std::max<size_t>(1, err.size() - a));
+    r.n_epp_V = std::max(mx - mn, 1e-6);
+  }
+
+  // Raster.
+  cal.setpoint_V = r.setpoint_V;
+  cal.e_rms0_V = r.e_rms0_V;
+  cal.n_epp_V = r.n_epp_V;
+  cal.dc_gain_V_per_V = r.engage.dc_gain_V_per_V > 0 ? r.engage.dc_gain_V_per_V : 1.0;
+  auto traj = RasterTrajectory::Create(sp, cal);
+  if (!traj.ok()) return traj.status();
+  ImageAssembler img(sp, plant.k_zp_m_per_V(), st.vz_applied_V, st.last.z_m);
+  img.set_sample_period(T);
+  const uint64_t seq0 = st.seq;
+  loop::RunLoop(plant, link, *traj, &st, &img);
+  r.scan_time_s = static_cast<double>(st.seq - seq0) * T;
+  {
+    const int nt = traj->PassSamples(sp.trace_speed());
+    const int nr = traj->PassSamples(sp.kind == "ramp" ? sp.trace_speed() * sp.flyback_factor : sp.trace_speed());
+    r.planned_scan_time_s = static_cast<double>(sp.lines) * (nt + nr) * T;
+  }
+  r.pass_speeds_m_s = traj->pass_speeds();
+
+  auto ret = Retract(plant, &st, vx0, vy0, s.job.retract_m, s.job.retract_speed_m_s, r.engage.baseline_V);
+  if (ret.ok()) r.retract = *ret;
+  r.samples = st.seq;
+
+  for (int d = 0; d < 2; ++d) {
+    for (int c = 0; c < kChannels; ++c) r.images[d][c] = img.Take(static_cast<Dir>(d), static_cast<Channel>(c));
+    r.stats[d] = img.stats(static_cast<Dir>(d));
+    r.steps[d] = MeasureSteps(r.images[d][kHeightVz], r.images[d][kTruth], d == kRetrace);
+  }
+  r.contact_losses = img.contact_losses();
+  r.contact_lost_s = img.contact_lost_s();
+  r.max_force_N = img.max_force_N();
+
+  // Summary (deterministic: only simulated quantities).
+  const double spm = plant.psd_V_per_m();
+  Json sum;
+  sum["schema"] = "afm-sim-summary/1";
+  sum["job_schema"] = kJobSchema;
+  sum["seed"] = s.job.seed;
+  sum["profile"] = s.job.profile_name;
+  sum["controller"] = s.job.EffectiveControllerSpec();
+  sum["psd_V_per_m"] = spm;
+  sum["k_zp_m_per_V"] = plant.k_zp_m_per_V();
+  sum["k_xy_m_per_V"] = s.k_xy_m_per_V;
+  sum["k_xy_source"] = s.k_xy_source;
+  sum["setpoint"] = {{"psd_V", r.setpoint_V},
+                     {"deflection_V", s.setpoint_defl_V},
+                     {"force_nN", s.setpoint_defl_V / spm * s.k_cantilever_N_per_m * 1e9}};
+  sum["engage"] = {{"reached", r.engage.reached},
+                   {"baseline_V", r.engage.baseline_V},
+                   {"baseline_rms_V", r.engage.baseline_rms_V},
+                   {"vz_contact_V", r.engage.vz_contact_V},
+                   {"vz_setpoint_V", r.engage.vz_end_V},
+                   {"pull_in", r.engage.pull_in},
+                   {"pull_in_deflection_V", r.engage.pull_in_defl_V},
+                   {"dc_gain_V_per_V", r.engage.dc_gain_V_per_V},
+                   {"time_s", r.engage.time_s},
+                   {"settle_e_rms_V", r.e_rms0_V},
+                   {"settle_noise_pp_V", r.n_epp_V}};
+  const char* dn[2] = {"trace", "retrace"};
+  Json dirs;
+  for (int d = 0; d < 2; ++d) {
+    const PassStats& ps = r.stats[d];
+    Json dj;
+    dj["samples"] = ps.samples;
+    dj["max_setpoint_error_V"] = ps.max_abs_error_V;
+    dj["rms_setpoint_error_V"] = ps.rms_error_V();
+    dj["max_setpoint_error_A"] = ps.max_abs_error_V / spm * 1e10;
+    dj["rms_setpoint_error_A"] = ps.rms_error_V() / spm * 1e10;
+    dj["steps"] = r.steps[d].ToJson();
+    dirs[dn[d]] = dj;
+  }
+  sum["scan"] = dirs;
+  const double mx = std::max(r.stats[0].max_abs_error_V, r.stats[1].max_abs_error_V);
+  const uint64_t n = r.stats[0].samples + r.stats[1].samples;
+  sum["max_setpoint_error_V"] = mx;
+  sum["rms_setpoint_error_V"] = n ? std::sqrt((r.stats[0].sum_sq_error_V2 + r.stats[1].sum_sq_error_V2) / n) : 0.0;
+  sum["contact_losses"] = r.contact_losses;
+  sum["contact_lost_s"] = r.contact_lost_s;
+  sum["max_contact_force_nN"] = r.max_force_N * 1e9;
+  sum["scan_time_s"] = r.scan_time_s;
+  sum["constant_speed_scan_time_s"] = r.planned_scan_time_s;
+  sum["scan_time_overhead"] = r.planned_scan_time_s > 0 ? r.scan_time_s / r.planned_scan_time_s - 1.0 : 0.0;
+  sum["trace_speed_um_s"] = sp.trace_speed() * 1e6;
+  if (sp.variable.enabled && !r.pass_speeds_m_s.empty()) {
+    double s1 = 0, lo = 1e300, hi = 0;
+    for (double v : r.pass_speeds_m_s) { s1 += v; lo = std::min(lo, v); hi = std::max(hi, v); }
+    sum["variable_speed"] = {{"mean_speed_um_s", s1 / r.pass_speeds_m_s.size() * 1e6},
+                             {"min_speed_um_s", lo * 1e6}, {"max_speed_um_s", hi * 1e6},
+                             {"passes", r.pass_speeds_m_s.size()}};
+  }
+  sum["retract"] = {{"released", r.retract.released},
+                    {"pull_off_deflection_V", r.retract.pull_off_defl_V},
+                    {"pull_off_force_nN", r.retract.pull_off_defl_V / spm * s.k_cantilever_N_per_m * 1e9}};
+  sum["samples"] = r.samples;
+  sum["controller_saturated_samples"] = s.controller->saturated_samples();
+  sum["controller_invalid_samples"] = s.controller->invalid_samples();
+  r.summary = sum;
+  return r;
+}
+
+Status WriteOutputs(const SimSetup& s, const SimResult& r, const std::string& dir) {
+  GsfKeys keys;
+  keys.push_back({"Seed", std::to_string(s.job.seed)});
+  keys.push_back({"JobSchema", kJobSchema});
+  const Json flat = s.job.doc.flatten();
+  for (auto it = flat.begin(); it != flat.end(); ++it) {
+    std::string v = it->is_string() ? it->get<std::string>() : it->dump();
+    keys.push_back({"job" + it.key(), v});
+  }
+  const char* dn[2] = {"trace", "retrace"};
+  for (int d = 0; d < 2; ++d)
+    for (int c = 0; c < kChannels; ++c) {
+      const std::string base = dir + "/" + dn[d] + "_" + ChannelName(static_cast<Channel>(c));
+      const std::string title = std::string(dn[d]) + " " + ChannelName(static_cast<Channel>(c));
+      AFM_RETURN_IF_ERROR(WriteGsf(base + ".gsf", r.images[d][c], ChannelUnit(static_cast<Channel>(c)), title, keys));
+      if (c == kHeightVz || c == kError || c == kHeightZ) AFM_RETURN_IF_ERROR(WritePngPreview(base + ".png", r.images[d][c]));
+    }
+  AFM_RETURN_IF_ERROR(WriteJsonFile(dir + "/summary.json", r.summary));
+  // Middle line profile: image (trace, retrace) against the truth.
+  const Image& ht = r.images[kTrace][kHeightVz];
+  const int row = ht.ny / 2;
+  std::vector<double> x, tr, re, tt, et, er;
+  for (int i = 0; i < ht.nx; ++i) {
+    x.push_back((i + 0.5) * ht.x_real_m / ht.nx * 1e6);
+    tr.push_back(ht.at(i, row) * 1e9);
+    re.push_back(r.images[kRetrace][kHeightVz].at(i, row) * 1e9);
+    tt.push_back(r.images[kTrace][kTruth].at(i, row) * 1e9);
+    et.push_back(r.images[kTrace][kError].at(i, row));
+    er.push_back(r.images[kRetrace][kError].at(i, row));
+  }
+  // Align the truth to the image's mean for display.
+  double mi = 0, mt = 0;
+  for (size_t i = 0; i < tr.size(); ++i) { mi += tr[i]; mt += tt[i]; }
+  const double off = (mi - mt) / std::max<size_t>(1, tr.size());
+  std::vector<double> tt_al(tt);
+  for (double& v : tt_al) v += off;
+  AFM_RETURN_IF_ERROR(WriteCsv(dir + "/line_profile.csv",
+                               {"x_um", "trace_height_nm", "retrace_height_nm", "truth_nm", "trace_error_V", "retrace_error_V"},
+                               {x, tr, re, tt, et, er}));
+  Figure fig;
+  fig.title = "afm sim: line " + std::to_string(row) + " (" + s.job.profile_name + ", " +
+              s.job.controller.value("name", std::string("?")) + ")";
+  Panel p1;
+  p1.title = "height (control voltage x k_zp) against the sample";
+  p1.xlabel = "x (um)";
+  p1.ylabel = "height (nm)";
+  p1.series.push_back(MakeSeries("trace", x, tr, "#1f77b4"));
+  p1.series.push_back(MakeSeries("retrace", x, re, "#d62728"));
+  p1.series.push_back(MakeSeries("sample (truth, offset)", x, tt_al, "#2ca02c", true));
+  Panel p2;
+  p2.title = "deflection error psd - set-point";
+  p2.xlabel = "x (um)";
+  p2.ylabel = "error (V)";
+  p2.series.push_back(MakeSeries("trace", x, et, "#1f77b4"));
+  p2.series.push_back(MakeSeries("retrace", x, er, "#d62728"));
+  fig.panels = {p1, p2};
+  return WriteSvg(dir + "/line_profile.svg", fig);
+}
+
+}  // namespace afm::scan

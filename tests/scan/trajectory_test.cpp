@@ -1,0 +1,164 @@
+// Raster timing and geometry; the variable-speed rules of thesis 6.7.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "afm/scan/trajectory.hpp"
+
+using namespace afm;
+using namespace afm::scan;
+
+namespace {
+RasterCalibration Cal() {
+  RasterCalibration c;
+  c.k_xy_m_per_V = 2e-6;
+  c.sample_period_s = 1.0 / 60000.0;
+  c.setpoint_V = 0.1;
+  return c;
+}
+struct Counts {
+  int trace = 0, retrace = 0, hold = 0, lines = 0;
+  double vx_min = 1e9, vx_max = -1e9;
+};
+Counts Walk(RasterTrajectory& t) {
+  Counts c;
+  loop::PlanSample s;
+  int last_line = -1;
+  while (t.Next(&s)) {
+    if (s.direction == frames::kDirTrace) ++c.trace;
+    else if (s.direction == frames::kDirRetrace) ++c.retrace;
+    else ++c.hold;
+    if (s.line != last_line) { ++c.lines; last_line = s.line; }
+    c.vx_min = std::min(c.vx_min, s.vx_V);
+    c.vx_max = std::max(c.vx_max, s.vx_V);
+  }
+  return c;
+}
+}  // namespace
+
+TEST(Raster, LineRateSetsTraceAndRetraceTiming) {
+  RasterParams p;
+  p.size_x_m = 10e-6;
+  p.lines = 4;
+  p.pixels = 64;
+  p.line_rate_hz = 2.0;  // 2 Hz: trace + retrace in 0.5 s, speed 2 x 10 um x 2 Hz = 40 um/s
+  auto t = RasterTrajectory::Create(p, Cal());
+  ASSERT_TRUE(t.ok()) << t.message();
+  EXPECT_DOUBLE_EQ(p.trace_speed(), 40e-6);
+  const Counts c = Walk(*t);
+  EXPECT_EQ(c.trace, 4 * 15000);  // 0.25 s per pass at 60 kHz
+  EXPECT_EQ(c.retrace, 4 * 15000);
+  EXPECT_EQ(c.hold, 0);
+  EXPECT_EQ(c.lines, 4);
+  EXPECT_EQ(t->planned_samples(), 120000u);
+  // Lateral range: x from -5 um to +5 um -> +-2.5 V at 2 um/V (minus half a sample step).
+  EXPECT_NEAR(c.vx_min, -2.5, 1e-3);
+  EXPECT_NEAR(c.vx_max, 2.5, 1e-3);
+}
+
+TEST(Raster, TraceAndRetraceVisitTheSamePositions) {
+  RasterParams p;
+  p.lines = 2;
+  p.speed_m_s = 100e-6;
+  auto t = RasterTrajectory::Create(p, Cal());
+  ASSERT_TRUE(t.ok());
+  std::vector<double> tr, re;
+  loop::PlanSample s;
+  while (t->Next(&s)) {
+    if (s.line != 0) break;
+    (s.direction == frames::kDirTrace ? tr : re).push_back(s.x_frac);
+  }
+  ASSERT_EQ(tr.size(), re.size());
+  ASSERT_EQ(tr.size(), 6000u);  // 10 um at 100 um/s = 0.1 s
+  for (size_t j = 0; j < tr.size(); ++j) ASSERT_NEAR(tr[j], re[re.size() - 1 - j], 1e-12);
+  EXPECT_GT(tr.front(), 0.0);
+  EXPECT_LT(tr.back(), 1.0);
+}
+
+TEST(Raster, RampFlybackAndHoldsAndAngle) {
+  RasterParams p;
+  p.lines = 3;
+  p.speed_m_s = 20e-6;
+  p.kind = "ramp";
+  p.flyback_factor = 10;
+  p.turn_hold_s = 1e-3;
+  p.line_hold_s = 2e-3;
+  p.angle_deg = 90;  // fast axis along +y
+  auto t = RasterTrajectory::Create(p, Cal());
+  ASSERT_TRUE(t.ok());
+  const Counts c = Walk(*t);
+  EXPECT_EQ(c.trace, 3 * 30000);
+  EXPECT_EQ(c.retrace, 3 * 3000);
+  EXPECT_EQ(c.hold, 3 * 60 + 2 * 120);  // turn holds on every line, line holds between lines
+  // Rotated 90 deg: x spans only the slow axis (+-(5 - 10/6) um).
+  EXPECT_NEAR(c.vx_max, (5e-6 - 10e-6 / 6) / 2e-6, 1e-6);
+}
+
+TEST(Raster, RefusesBadGeometry) {
+  RasterParams p;
+  p.lines = 0;
+  auto t = RasterTrajectory::Create(p, Cal());
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.message().find("lines"), std::string::npos);
+  auto j = RasterParams::FromJson(Json{{"size_um", 10}, {"lines", 8}, {"pixels", 64}}, "job.scan");
+  ASSERT_FALSE(j.ok());
+  EXPECT_NE(j.message().find("job.scan.speed_um_s"), std::string::npos) << j.message();
+}
+
+// Variable speed (thesis 6.7): feed synthetic frames to drive each rule.
+namespace {
+double RetraceSpeedAfterTrace(double emax_V, double vz_span_V) {
+  RasterParams p;
+  p.lines = 2;
+  p.speed_m_s = 30e-6;
+  p.variable.enabled = true;
+  RasterCalibration c = Cal();
+  c.e_rms0_V = 0.001;
+  c.n_epp_V = 0.004;
+  c.dc_gain_V_per_V = 0.3;
+  auto t = RasterTrajectory::Create(p, c);
+  EXPECT_TRUE(t.ok());
+  loop::PlanSample s;
+  frames::SensorFrame f{};
+  frames::ActuatorFrame a{};
+  int j = 0;
+  while (t->Next(&s) && s.direction == frames::kDirTrace) {
+    f.direction = s.direction;
+    f.setpoint_V = 0.1;
+    f.psd_V = 0.1 + (j == 100 ? emax_V : 0.0);
+    f.vz_applied_V = (j == 100 ? vz_span_V : 0.0);
+    t->Observe(f, a);
+    ++j;
+  }
+  while (s.direction != frames::kDirRetrace) t->Next(&s);
+  return t->pass_speeds().at(1);
+}
+}  // namespace
+
+TEST(VariableSpeed, RulesOfThesis67) {
+  // Small error (< n_epp / 2 from e_RMS0): keep.
+  EXPECT_DOUBLE_EQ(RetraceSpeedAfterTrace(0.002, 2.0), 30e-6);
+  // Tall feature: v *= beta1 DCgain |dVz| / |e_max - e_RMS0| = 0.05 x 0.3 x 2 / 0.099.
+  EXPECT_NEAR(RetraceSpeedAfterTrace(0.1, 2.0), 30e-6 * 0.05 * 0.3 * 2.0 / 0.099, 1e-12);
+  // Small feature (|dVz| DCgain = 0.003 < n_epp): v *= beta2 n_epp / |e_max - e_RMS0| = 2 x 0.004 / 0.009.
+  EXPECT_NEAR(RetraceSpeedAfterTrace(0.01, 0.01), 30e-6 * 2.0 * 0.004 / 0.009, 1e-12);
+  // Clamped to max_factor (3 x nominal).
+  EXPECT_NEAR(RetraceSpeedAfterTrace(0.0035, 0.001), 30e-6 * std::min(3.0, 2.0 * 0.004 / 0.0025), 1e-12);
+}
+
+TEST(VariableSpeed, HoldsAddTheStatedOverhead) {
+  RasterParams p;
+  p.lines = 4;
+  p.speed_m_s = 20e-6;  // 1 line/s
+  p.variable.enabled = true;
+  p.variable.hold1_s = 2.0 / 60000;
+  p.variable.hold2_s = 3e-3;
+  RasterCalibration c = Cal();
+  c.n_epp_V = 1.0;  // every error "small": speed kept, only the holds cost time
+  auto t = RasterTrajectory::Create(p, c);
+  ASSERT_TRUE(t.ok());
+  const Counts n = Walk(*t);
+  EXPECT_EQ(n.hold, 4 * 2 + 3 * 180);
+  // Overhead 1 + f_line (dt1 + dt2) per line (the last line has no dt2).
+  EXPECT_NEAR(double(n.hold) / (n.trace + n.retrace), (2.0 / 60000 + 3e-3 * 3.0 / 4.0), 1e-9);
+}
