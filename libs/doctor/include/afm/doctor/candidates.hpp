@@ -1,0 +1,122 @@
+// Candidate effects of the model doctor (model-doctor issue, step 3). Each candidate names one
+// piece of physics the nominal linear model may leave out, fits its physically bounded
+// parameters on the fitting part of a recording (on top of a base model that may already hold
+// other effects) and writes itself into a ModelSpec (model.hpp), which is then scored on the
+// held-out part by free-run simulation from the recorded input alone.
+//
+// Fitting is separable: the output gain a, offset o and drift coefficients are linear and solved
+// by least squares for every trial; linear-in-parameter effects (hysteresis weights, sensitivity
+// coefficients, creep fractions, extra-mode residues) are solved by (non-negative) least squares
+// on simulated regressors; the remaining nonlinear parameters (creep poles, mode frequency and
+// damping, zero positions, delay or lag) are searched on grids and polished by bounded
+// Levenberg-Marquardt (afm/signal/optimize.hpp) with the exact ZOH chain.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "afm/core/json.hpp"
+#include "afm/doctor/model.hpp"
+#include "afm/doctor/recording.hpp"
+
+namespace afm::doctor {
+
+// The data split and facts about the recording every candidate needs.
+struct FitContext {
+  const std::vector<double>* u = nullptr;  // recorded input (full length)
+  const std::vector<double>* y = nullptr;  // recorded output
+  double dt = 0;                 // s
+  double duration_s = 0;         // n dt
+  size_t n = 0;
+  size_t fit0 = 0, fit1 = 0;     // fitting samples [fit0, fit1)
+  size_t val0 = 0, val1 = 0;     // held-out samples [val0, val1)
+  double u_min = 0, u_max = 0, u_absmax = 1;
+  signal::ModalTf nominal;       // as read
+  double lowest_pole_hz = 0;     // lowest complex pole pair of the nominal (0 if none)
+  double tau_noise = 1;          // integrated autocorrelation time of the residual noise (samples)
+  std::vector<double> residual_peaks_hz;  // frequencies where the nominal residual is coherent
+                                          // with the input (strongest first), for the mode search
+  int play_operators = 8;
+  const std::vector<double>& U() const { return *u; }
+  const std::vector<double>& Y() const { return *y; }
+  size_t n_fit() const { return fit1 - fit0; }
+  size_t n_val() const { return val1 - val0; }
+  double n_eff_fit() const { return std::max(8.0, n_fit() / tau_noise); }
+  double n_eff_val() const { return std::max(8.0, n_val() / tau_noise); }
+};
+
+// y_hat = a s + o + sum_j d_j (t/T)^j (+ sum_k c_k r_k for extra regressors during searches).
+struct LinearPart {
+  std::vector<double> coef;  // a, o, d_1 .. d_order, [extra]
+  double sse_fit = 0;        // residual sum of squares on the fitting samples
+  bool ok = false;
+  double a() const { return coef.empty() ? 0.0 : coef[0]; }
+  double o() const { return coef.size() > 1 ? coef[1] : 0.0; }
+};
+
+// Least squares on the fitting samples with regressors [s, 1, (t/T)^1..^drift_order, extra...];
+// `nonneg` lists indices (into extra) constrained to have the sign of `sign` (Lawson-Hanson).
+LinearPart SolveLinear(const FitContext& c, const double* s, int drift_order,
+                       const std::vector<const double*>& extra = {},
+                       const std::vector<int>& nonneg_extra = {}, double sign = 1.0);
+
+// A fully simulated and scored model.
+struct Evaluation {
+  ModelSpec spec;
+  LinearPart lin;
+  std::vector<double> yhat;   // full length
+  double mse_fit = 0, mse_val = 0;
+  double fit_fit_percent = 0, fit_val_percent = 0;
+  int params = 0;             // a, o, drift, and every effect parameter
+  bool ok = false;
+  std::string error;
+  // Residual y - yhat on the held-out samples.
+  std::vector<double> ValResidual(const FitContext& c) const;
+};
+Evaluation Evaluate(const FitContext& c, const ModelSpec& spec, int effect_params);
+
+class Candidate {
+ public:
+  virtual ~Candidate() = default;
+  virtual std::string effect() const = 0;      // report name (issue list)
+  virtual std::unique_ptr<Candidate> Clone() const = 0;
+  // False when the effect cannot apply (e.g. no zero pair to move); `why` says so.
+  virtual bool Applicable(const FitContext& c, std::string* why) const { return true; }
+  // Fit on top of `base` (base_s = SimulateChain(base)), fitting samples only. Sets the
+  // parameters used by Apply. A failure means "no usable fit" (the candidate is skipped).
+  virtual Status Fit(const FitContext& c, const ModelSpec& base, const std::vector<double>& base_s) = 0;
+  virtual void Apply(ModelSpec& spec) const = 0;
+  virtual int params() const = 0;              // number of fitted parameters of the effect
+  // Parameters in physical units, for the report (ev: the final evaluation holding the effect).
+  virtual Json Parameters(const FitContext& c, const Evaluation& ev) const = 0;
+  // What was left out, in words (where it shows is added by the caller).
+  virtual std::string Explain(const FitContext& c, const Evaluation& ev) const = 0;
+  const std::string& variant() const { return variant_; }
+
+  // Nonlinear parameter vector polished by Levenberg-Marquardt with the exact chain (may be
+  // empty when the effect's parameters are solved exactly by linear least squares).
+  virtual Eigen::VectorXd Theta() const { return {}; }
+  virtual void SetTheta(const Eigen::VectorXd& th) {}
+  virtual void Bounds(Eigen::VectorXd& lo, Eigen::VectorXd& hi) const {}
+
+ protected:
+  std::string variant_;
+};
+
+// All candidates, in a fixed order: creep, hysteresis, sensitivity_nonlinearity, drift,
+// unmodeled_mode, actuator_lag, contact_stiffness.
+std::vector<std::unique_ptr<Candidate>> MakeCandidates();
+std::vector<std::string> CandidateNames();
+
+// Polish the given candidates' nonlinear parameters jointly (LM, exact chain), on top of base.
+void Polish(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> cands,
+            int max_iterations);
+
+// Loop width of a PI hysteresis map: the largest vertical opening between the descending and
+// ascending branches on a full cycle between u_lo and u_hi, relative to the branch range.
+// gap_input_units (optional): that opening in the map's units (input units; times the gain
+// gives output units).
+double LoopWidthFraction(const PlayHysteresis& h, const PolySensitivity& s, double u_lo, double u_hi,
+                         double* gap_input_units = nullptr);
+
+}  // namespace afm::doctor

@@ -1,0 +1,93 @@
+// The doctor's model of a recording: the nominal linear modal model plus the effects the
+// candidates add, simulated in free run from the recorded input alone (model-doctor issue, 1-3).
+//
+//   v(t)  = u + hysteresis(u) + sensitivity(u)             (input side, input units)
+//   s     = G1(s) C(s) L(s) M(s) e^{-s tau} v               (LTI chain, exact ZOH, unit DC gain G1)
+//   y_hat = a s + o + sum_j d_j (t / T)^j                  (gain, offset, drift: linear, by LS)
+//
+// G1 is the nominal G with its gain set to 1 and its offset removed (a and o re-estimate the
+// nominal's own gain and offset, which is calibration, not missing physics); C is creep (LTI,
+// relative degree zero, thesis 4.9), L an extra first-order lag, M an extra (unmodelled) mode,
+// tau an extra delay; contact stiffness moves the nominal's zero pairs (thesis 4.6). The
+// simulation starts at rest at the first input sample (steady state of v[0]).
+#pragma once
+#include <string>
+#include <vector>
+
+#include "afm/core/status.hpp"
+#include "afm/signal/lti.hpp"
+
+namespace afm::doctor {
+
+// Prandtl-Ishlinskii hysteresis: a weighted sum of play (backlash) operators, a Preisach-class
+// rate-independent model (thesis 2.3.5). play_r(u)[k] = min(u + r, max(u - r, play_r[k-1])).
+// Map: w_0 u + sum_i w_i play_{r_i}(u) (input units; w_i >= 0 dimensionless, normally
+// w_0 + sum w_i = 1 so that the gain stays with the output gain a). Initial memory:
+// play_i[-1] = clamp(u0 + m0, u0 - r_i, u0 + r_i) (m0 > 0: as if the input came down from above).
+struct PlayHysteresis {
+  std::vector<double> radii;    // r_i > 0, input units
+  std::vector<double> weights;  // w_i, dimensionless
+  double linear_weight = 1.0;   // w_0, dimensionless (the slope just after a reversal)
+  double initial_memory = 0;    // m0, input units
+  bool enabled() const { return !radii.empty(); }
+  // v += (w_0 - 1) u + sum_i w_i play_i(u)  (v holds u on entry for the plain map).
+  void AddTo(const double* u, size_t n, double* v) const;
+  // One operator's output into out (n samples).
+  static void Play(const double* u, size_t n, double r, double p0, double* out);
+};
+
+// Anhysteretic nonlinear sensitivity (thesis 4.8), the curve of physics/sensitivity.hpp with
+// v_ref = U = scale (input units, the largest |u|): contribution U (c2 x^2 + c3 x^3 + c5 x^5),
+// x = u / U (c2, c3, c5 are that module's k2, k3, k5 at v_ref = U).
+struct PolySensitivity {
+  double scale = 1;
+  double c2 = 0, c3 = 0, c5 = 0;  // dimensionless
+  bool enabled() const { return c2 != 0 || c3 != 0 || c5 != 0; }
+  void AddTo(const double* u, size_t n, double* v) const;
+  // Small-signal sensitivity ratio d v / d u at u relative to that at 0.
+  double SlopeRatio(double u) const;
+};
+
+// Everything the candidates can add to the nominal.
+struct ModelSpec {
+  signal::ModalTf nominal;              // as read (gain, offset, delay included)
+  PlayHysteresis hysteresis;
+  PolySensitivity sensitivity;
+  std::vector<double> creep_poles_hz;   // C(s) = 1 - sum a_i + sum a_i / (1 + s / p_i)
+  std::vector<double> creep_fractions;  // a_i (creep fraction per pole), dimensionless
+  double extra_delay_s = 0;             // tau, s (may be negative down to -nominal.delay_s)
+  double lag_hz = 0;                    // extra first-order lag corner, Hz (0 = none)
+  std::vector<signal::ModalPair> mode_poles, mode_zeros;  // extra modes (pole and zero pairs)
+  std::vector<std::pair<int, signal::ModalPair>> moved_zeros;  // nominal zero pair i -> new pair
+  std::vector<std::pair<int, signal::ModalPair>> moved_poles;  // nominal pole pair i -> new pair
+  int drift_order = 0;                  // polynomial drift terms t^1 .. t^order
+
+  // The LTI chain G1 C L M e^{-s tau} as one modal model (unit DC gain from G1; offset 0).
+  Result<signal::ModalTf> ChainTf() const;
+};
+
+// Zeros of the creep function C(s) for poles p_i (Hz) and fractions a_i (sum < 1, a_i >= 0):
+// real, interlaced with the poles, above them. Returns Hz, ascending.
+std::vector<double> CreepZerosHz(const std::vector<double>& poles_hz,
+                                 const std::vector<double>& fractions);
+
+// Exact ZOH simulation of a SISO modal model (offset ignored) with raw loops (fast). The
+// state starts at the steady state of the first input sample.
+class LtiSim {
+ public:
+  static Result<LtiSim> Create(const signal::ModalTf& tf, double dt);
+  void Run(const double* v, size_t n, double* y) const;
+  int states() const { return n_; }
+
+ private:
+  int n_ = 0, delay_ = 0;
+  bool frac_ = false;
+  std::vector<double> ad_, b0_, b1_, c_, x0_;
+  double d_ = 0;
+};
+
+// Simulate s (the unit-gain chain output, before a, o, drift) for the whole input.
+Status SimulateChain(const ModelSpec& spec, const std::vector<double>& u, double dt,
+                     std::vector<double>& s, std::vector<double>* v_scratch = nullptr);
+
+}  // namespace afm::doctor

@@ -1,0 +1,65 @@
+// Recordings in the afm-recording/1 format (model-doctor issue): a JSON sidecar plus a CSV file.
+//
+//   {"format": "afm-recording/1", "sample_rate_hz": 60000, "data": "rec.csv",
+//    "input": "vz_V", "output": "psd_V", "time": "t_s" (optional), "experiment": "free text",
+//    "nominal": {linear modal model, afm::signal::ModalTf JSON} | {"profile": "thesis-rig"}
+//               | {"transfer_function": {ModalTf JSON}}}
+//
+// `data` is relative to the sidecar. The CSV has one header line of column names and one row per
+// sample (more columns than the two diagnosed are allowed). The input is held between samples
+// (zero-order hold). If `time` names a column, it must increase strictly and agree with the
+// sample rate (each step within 50 % of 1/fs, the mean step within 1 %).
+// Reading streams the CSV (linear time, memory ~ 8 bytes x rows x columns used); malformed files
+// are refused with a message naming the file and line or the JSON field.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "afm/core/json.hpp"
+#include "afm/core/status.hpp"
+#include "afm/signal/lti.hpp"
+
+namespace afm::doctor {
+
+inline constexpr const char* kRecordingFormat = "afm-recording/1";
+inline constexpr double kMinSampleRateHz = 1.0;     // accepted range of sample_rate_hz
+inline constexpr double kMaxSampleRateHz = 10e6;
+inline constexpr size_t kMinRows = 64;              // fewer samples cannot be diagnosed
+
+struct Recording {
+  std::string sidecar_path;    // as given (empty for recordings built in memory)
+  std::string data_path;       // CSV path, resolved against the sidecar's directory
+  double sample_rate_hz = 0;   // Hz
+  std::string input_name, output_name, time_name, experiment;
+  std::vector<double> u;       // input column (units as named, e.g. V)
+  std::vector<double> y;       // output column
+  std::vector<double> t;       // time column (s) when `time` is given, else empty
+  signal::ModalTf nominal;     // input units -> output units, with offset and delay
+  Json nominal_json;           // the sidecar's nominal object as written
+  std::string nominal_form;    // "modal" | "profile <name>" | "transfer_function"
+  std::vector<std::string> warnings;  // e.g. sidecar fields this reader does not know (ignored)
+
+  size_t size() const { return u.size(); }
+  double dt() const { return 1.0 / sample_rate_hz; }
+};
+
+// Read a recording from its sidecar. Errors name the file and the JSON field or CSV line.
+Result<Recording> LoadRecording(const std::string& sidecar_path);
+// Parse a sidecar document whose `data` path is relative to base_dir (origin names it in errors).
+Result<Recording> ParseRecording(const Json& sidecar, const std::string& base_dir,
+                                 const std::string& origin);
+// Parse the nominal object alone (the three forms above).
+Result<signal::ModalTf> ParseNominal(const Json& nominal, const std::string& path,
+                                     std::string* form = nullptr);
+
+// Write `rec` as sidecar + CSV (columns time_s, input, output, then extra columns). The sidecar's
+// `data` is the CSV's file name (written beside the sidecar). The nominal is written as
+// rec.nominal_json when set, else as rec.nominal's ModalTf JSON.
+struct ExtraColumn {
+  std::string name;
+  std::vector<double> values;  // same length as rec.u
+};
+Status WriteRecording(const std::string& sidecar_path, const Recording& rec,
+                      const std::vector<ExtraColumn>& extra = {}, bool write_time = true);
+
+}  // namespace afm::doctor

@@ -1,0 +1,731 @@
+#include "afm/doctor/doctor.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <numeric>
+#include <sstream>
+
+#include "afm/core/units.hpp"
+#include "afm/doctor/candidates.hpp"
+#include "afm/doctor/model.hpp"
+
+namespace afm::doctor {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+std::string Fmt(double x, int prec = 4) {
+  std::ostringstream o;
+  o.precision(prec);
+  o << x;
+  return o.str();
+}
+
+// Ranking criterion on the held-out error: BIC' = N_eff ln(MSE_val) + k ln(N_eff).
+double Criterion(const FitContext& c, const Evaluation& ev) {
+  return signal::Bic(c.n_eff_val(), ev.mse_val, ev.params);
+}
+
+// A held-out MSE reduction this large needs only half the z: the projection statistic is
+// conservative while the better model's residual still holds structure (a second effect).
+constexpr double kLargeReduction = 0.2;
+
+struct Verdict {
+  signal::HeldOutComparison cmp;
+  double crit_gain = 0;  // criterion of the base minus that of the model
+  bool accepted = false;
+  std::string why;
+};
+
+// Is m better than base on the held-out part? (criteria (a)-(c) of doctor.hpp). N_eff uses the
+// noise correlation time of m's own held-out residual (if m is right, that is noise).
+Verdict Judge(const FitContext& c0, const Options& opt, const Evaluation& base, const Evaluation& m) {
+  Verdict v;
+  const auto e0 = base.ValResidual(c0), e1 = m.ValResidual(c0);
+  v.cmp = signal::CompareHeldOut(e0.data(), e1.data(), e0.size(), 20);
+  FitContext c = c0;
+  c.tau_noise = std::clamp(signal::IntegratedAutocorrelationTime(e1.data(), e1.size(), 400), 1.0, 50.0);
+  const double cb = Criterion(c, base), cm = Criterion(c, m);
+  v.crit_gain = cb - cm;
+  if (v.cmp.reduction < opt.min_mse_reduction)
+    v.why = "held-out MSE reduction " + Fmt(100 * v.cmp.reduction, 3) + " % < " + Fmt(100 * opt.min_mse_reduction, 3) + " %";
+  else if (v.cmp.z < opt.min_z && !(v.cmp.reduction >= kLargeReduction && v.cmp.z >= 0.5 * opt.min_z))
+    v.why = "not significant on held-out data (z = " + Fmt(v.cmp.z, 3) + " < " + Fmt(opt.min_z, 3) +
+            (v.cmp.reduction >= kLargeReduction ? ", and < " + Fmt(0.5 * opt.min_z, 3) + " for a large reduction" : "") + ")";
+  else if (!(cm < cb))
+    v.why = "information criterion not improved (" + Fmt(cm, 6) + " >= " + Fmt(cb, 6) + ")";
+  else
+    v.accepted = true;
+  return v;
+}
+
+ResidualChecks Checks(const FitContext& c, const Evaluation& ev) {
+  ResidualChecks r;
+  const auto e = ev.ValResidual(c);
+  r.rms = signal::Rms(e.data(), e.size());
+  r.whiteness = signal::LjungBox(e.data(), e.size(), 20);
+  r.input_correlation = signal::InputCorrelation(e.data(), c.U().data() + c.val0, e.size(), 20, 10);
+  return r;
+}
+
+Json ChecksJson(const ResidualChecks& r) {
+  Json j;
+  j["residual_rms"] = r.rms;
+  j["whiteness"] = {{"test", "Ljung-Box"}, {"lags", r.whiteness.lags}, {"q", r.whiteness.q},
+                    {"p_value", r.whiteness.p_value}, {"max_abs_autocorrelation", r.whiteness.max_abs_rho},
+                    {"white_at_1_percent", r.whiteness.white(0.01)}};
+  j["input_correlation"] = {{"test", "Box-Jenkins cross-correlation after AR(10) prewhitening"},
+                            {"max_lag_samples", r.input_correlation.max_lag},
+                            {"max_abs_r", r.input_correlation.max_abs_r},
+                            {"at_lag_samples", r.input_correlation.argmax_lag},
+                            {"p_value", r.input_correlation.p_value},
+                            {"uncorrelated_at_1_percent", r.input_correlation.uncorrelated(0.01)}};
+  return j;
+}
+
+std::string DependsOn(const std::string& effect) {
+  if (effect == "drift") return "time alone (it does not follow the input)";
+  if (effect == "creep") return "the input's history: slow motion after input changes, following the input";
+  if (effect == "hysteresis") return "the input's direction: the residual against the input forms loops";
+  if (effect == "sensitivity_nonlinearity") return "the input's amplitude: a single-valued curve against the input";
+  if (effect == "unmodeled_mode") return "the input's frequency content: a narrow band (a resonance)";
+  if (effect == "actuator_lag") return "the input's rate of change: the residual follows the input's derivative";
+  if (effect == "contact_stiffness") return "the input's frequency content around the bending mode";
+  return effect;
+}
+
+// Location of the nominal residual in time and frequency (issue step 2).
+Location Locate(const FitContext& c, const std::vector<double>& e, const signal::FrfEstimate& coh,
+                const signal::Spectrum& psd) {
+  Location L;
+  const size_t n = c.n;
+  const double dt = c.dt;
+  // Local RMS in 200 windows.
+  const size_t nw = std::min<size_t>(200, n / 8);
+  const size_t wl = n / nw;
+  std::vector<double> loc(nw);
+  for (size_t w = 0; w < nw; ++w) {
+    double s = 0;
+    for (size_t i = w * wl; i < (w + 1) * wl; ++i) s += e[i] * e[i];
+    loc[w] = std::sqrt(s / wl);
+  }
+  std::vector<double> srt = loc;
+  std::nth_element(srt.begin(), srt.begin() + nw / 2, srt.end());
+  const double med = srt[nw / 2];
+  const double thr = 2.0 * med;
+  std::vector<std::pair<size_t, size_t>> runs;
+  for (size_t w = 0; w < nw; ++w) {
+    if (loc[w] <= thr) continue;
+    if (!runs.empty() && runs.back().second == w) runs.back().second = w + 1;
+    else runs.push_back({w, w + 1});
+  }
+  if (runs.empty()) {
+    L.time_windows_s.push_back({0.0, n * dt});
+  } else {
+    // Keep the five most energetic runs, in time order.
+    std::vector<std::pair<double, size_t>> en;
+    for (size_t r = 0; r < runs.size(); ++r) {
+      double s = 0;
+      for (size_t w = runs[r].first; w < runs[r].second; ++w) s += loc[w] * loc[w];
+      en.push_back({s, r});
+    }
+    std::sort(en.rbegin(), en.rend());
+    std::vector<size_t> keep;
+    for (size_t i = 0; i < en.size() && i < 5; ++i) keep.push_back(en[i].second);
+    std::sort(keep.begin(), keep.end());
+    for (size_t r : keep) L.time_windows_s.push_back({runs[r].first * wl * dt, runs[r].second * wl * dt});
+  }
+  // Band: bins coherent with the input; else the central 80 % of the residual power.
+  const double th = signal::CoherenceThreshold(coh.segments, 0.001);
+  double tot = 0;
+  std::vector<double> w(coh.f_hz.size(), 0.0);
+  for (size_t b = 1; b < coh.f_hz.size(); ++b)
+    if (coh.coherence[b] > th) {
+      w[b] = coh.coherence[b] * psd.psd[b];
+      tot += w[b];
+    }
+  L.band_coherent = tot > 0;
+  if (!L.band_coherent) {
+    for (size_t b = 1; b < psd.psd.size(); ++b) w[b] = psd.psd[b];
+    tot = std::accumulate(w.begin(), w.end(), 0.0);
+  }
+  if (tot > 0) {
+    double acc = 0;
+    size_t lo = 0, hi = w.size() - 1;
+    bool have_lo = false;
+    for (size_t b = 0; b < w.size(); ++b) {
+      acc += w[b];
+      if (!have_lo && acc >= 0.1 * tot) {
+        lo = b;
+        have_lo = true;
+      }
+      if (acc >= 0.9 * tot) {
+        hi = b;
+        break;
+      }
+    }
+    const double res = psd.resolution_hz;
+    L.band_lo_hz = std::max(0.0, psd.f_hz[lo] - 0.5 * res);
+    L.band_hi_hz = psd.f_hz[hi] + 0.5 * res;
+  }
+  // After steps and at turning points.
+  const auto& u = c.U();
+  std::vector<double> du(n > 1 ? n - 1 : 0);
+  for (size_t i = 1; i < n; ++i) du[i - 1] = std::fabs(u[i] - u[i - 1]);
+  const double range = c.u_max - c.u_min;
+  if (range > 0 && n > 16) {
+    std::vector<double> d2 = du;
+    std::nth_element(d2.begin(), d2.begin() + d2.size() / 2, d2.end());
+    const double step_thr = std::max(20.0 * d2[d2.size() / 2], 0.05 * range);
+    const size_t W = std::max<size_t>(20, n / 50);
+    std::vector<char> after(n, 0), turn(n, 0);
+    size_t nsteps = 0;
+    for (size_t i = 0; i + 1 < n; ++i)
+      if (du[i] > step_thr) {
+        ++nsteps;
+        for (size_t k = i + 1; k < std::min(n, i + 1 + W); ++k) after[k] = 1;
+      }
+    // Turning points of the input with a 5 % excursion hysteresis.
+    size_t nturn = 0;
+    int dir = 0;
+    double ext = u[0];
+    size_t ext_i = 0;
+    for (size_t i = 1; i < n; ++i) {
+      if (dir >= 0 && u[i] > ext) { ext = u[i]; ext_i = i; }
+      if (dir <= 0 && u[i] < ext) { ext = u[i]; ext_i = i; }
+      if (dir >= 0 && u[i] < ext - 0.05 * range) {
+        if (dir > 0) { ++nturn; for (size_t k = ext_i > W / 2 ? ext_i - W / 2 : 0; k < std::min(n, ext_i + W / 2); ++k) turn[k] = 1; }
+        dir = -1; ext = u[i]; ext_i = i;
+      } else if (dir <= 0 && u[i] > ext + 0.05 * range) {
+        if (dir < 0) { ++nturn; for (size_t k = ext_i > W / 2 ? ext_i - W / 2 : 0; k < std::min(n, ext_i + W / 2); ++k) turn[k] = 1; }
+        dir = 1; ext = u[i]; ext_i = i;
+      }
+    }
+    double ea = 0, et = 0, ee = 0;
+    size_t na = 0, nt = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const double q = e[i] * e[i];
+      ee += q;
+      if (after[i]) { ea += q; ++na; }
+      if (turn[i]) { et += q; ++nt; }
+    }
+    if (ee > 0 && nsteps > 0 && nsteps < n / 4) {
+      L.after_steps_fraction = ea / ee;
+      L.sample_share_after_steps = static_cast<double>(na) / n;
+    }
+    if (ee > 0 && nturn > 0 && nturn < n / 20) {
+      L.at_turning_points_fraction = et / ee;
+      L.sample_share_turning = static_cast<double>(nt) / n;
+    }
+  }
+  return L;
+}
+
+Json SpecJson(const ModelSpec& spec, const LinearPart& lin, double duration_s) {
+  Json j;
+  auto tf = spec.ChainTf();
+  if (tf.ok()) {
+    signal::ModalTf m = *tf;
+    m.gain = lin.a();
+    m.offset = lin.o();
+    j["linear_chain"] = m.ToJson();
+  }
+  if (spec.hysteresis.enabled())
+    j["hysteresis"] = {{"model", "prandtl_ishlinskii"}, {"radii_input_units", spec.hysteresis.radii},
+                       {"weights", spec.hysteresis.weights}, {"linear_weight", spec.hysteresis.linear_weight},
+                       {"initial_memory_input_units", spec.hysteresis.initial_memory}};
+  if (spec.sensitivity.enabled())
+    j["sensitivity"] = {{"scale_input", spec.sensitivity.scale}, {"c2", spec.sensitivity.c2},
+                        {"c3", spec.sensitivity.c3}, {"c5", spec.sensitivity.c5}};
+  if (spec.drift_order > 0) {
+    std::vector<double> d(lin.coef.begin() + 2, lin.coef.begin() + 2 + spec.drift_order);
+    j["drift"] = {{"coefficients_of_t_over_T", d}, {"T_s", duration_s}};
+  }
+  j["form"] = "y = gain * chain(u + hysteresis(u) + sensitivity(u)) + offset + drift(t)";
+  return j;
+}
+
+struct Fitted {
+  std::vector<std::unique_ptr<Candidate>> cands;
+  Evaluation ev;
+  double crit = 0;
+};
+
+ModelSpec Compose(const ModelSpec& base, const std::vector<std::unique_ptr<Candidate>>& cands, int skip = -1) {
+  ModelSpec s = base;
+  for (size_t i = 0; i < cands.size(); ++i)
+    if (static_cast<int>(i) != skip) cands[i]->Apply(s);
+  return s;
+}
+
+int EffectParams(const std::vector<std::unique_ptr<Candidate>>& cands) {
+  int k = 0;
+  for (const auto& c : cands) k += c->params();
+  return k;
+}
+
+}  // namespace
+
+Status Options::Validate() const {
+  if (!(held_out_fraction >= 0.25 && held_out_fraction <= 0.5))
+    return Status::Error("doctor options: held_out_fraction out of range [0.25, 0.5]");
+  if (held_out != "end" && held_out != "start")
+    return Status::Error("doctor options: held_out must be \"end\" or \"start\"");
+  const auto names = CandidateNames();
+  for (const auto& c : candidates)
+    if (std::find(names.begin(), names.end(), c) == names.end())
+      return Status::Error("doctor options: candidates: unknown effect \"" + c + "\"");
+  if (!(min_mse_reduction >= 0 && min_mse_reduction <= 0.5))
+    return Status::Error("doctor options: min_mse_reduction out of range [0, 0.5]");
+  if (!(min_z >= 1 && min_z <= 100)) return Status::Error("doctor options: min_z out of range [1, 100]");
+  if (max_effects < 1 || max_effects > 3) return Status::Error("doctor options: max_effects out of range [1, 3]");
+  if (play_operators < 2 || play_operators > 24)
+    return Status::Error("doctor options: play_operators out of range [2, 24]");
+  return Status::Ok();
+}
+
+Result<Options> Options::FromJson(const Json& j, const std::string& path) {
+  JsonReader r(j, path);
+  Options o;
+  o.held_out_fraction = r.number_or("held_out_fraction", o.held_out_fraction, 0.25, 0.5);
+  o.held_out = r.choice_or("held_out", o.held_out, {"end", "start"});
+  if (const Json* a = r.array("candidates", false)) {
+    for (size_t i = 0; i < a->size(); ++i) {
+      if (!(*a)[i].is_string()) {
+        r.fail("candidates[" + std::to_string(i) + "]", "must be a string");
+        break;
+      }
+      o.candidates.push_back((*a)[i].get<std::string>());
+    }
+  }
+  o.min_mse_reduction = r.number_or("min_mse_reduction", o.min_mse_reduction, 0, 0.5);
+  o.min_z = r.number_or("min_z", o.min_z, 1, 100);
+  o.max_effects = r.integer_or("max_effects", o.max_effects, 1, 3);
+  o.play_operators = r.integer_or("play_operators", o.play_operators, 2, 24);
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  AFM_RETURN_IF_ERROR(o.Validate());
+  return o;
+}
+
+Result<Report> Diagnose(const Recording& rec, const Options& opt) {
+  const auto t_start = Clock::now();
+  AFM_RETURN_IF_ERROR(opt.Validate());
+  const size_t n = rec.size();
+  if (n < kMinRows) return Status::Error("doctor: recording too short (" + std::to_string(n) + " samples)");
+  if (rec.y.size() != n) return Status::Error("doctor: input and output lengths differ");
+  if (!(rec.sample_rate_hz > 0)) return Status::Error("doctor: sample_rate_hz must be positive");
+  for (size_t i = 0; i < n; ++i)
+    if (!std::isfinite(rec.u[i]) || !std::isfinite(rec.y[i]))
+      return Status::Error("doctor: non-finite sample at row " + std::to_string(i));
+
+  Report R;
+  R.sample_rate_hz = rec.sample_rate_hz;
+  R.warnings = rec.warnings;
+  FitContext c;
+  c.u = &rec.u;
+  c.y = &rec.y;
+  c.dt = rec.dt();
+  c.n = n;
+  c.duration_s = n * c.dt;
+  const size_t nv = static_cast<size_t>(std::ceil(opt.held_out_fraction * n));
+  if (opt.held_out == "end") {
+    c.fit0 = 0;
+    c.fit1 = n - nv;
+    c.val0 = n - nv;
+    c.val1 = n;
+  } else {
+    c.val0 = 0;
+    c.val1 = nv;
+    c.fit0 = nv;
+    c.fit1 = n;
+  }
+  c.u_min = *std::min_element(rec.u.begin(), rec.u.end());
+  c.u_max = *std::max_element(rec.u.begin(), rec.u.end());
+  c.u_absmax = std::max({std::fabs(c.u_min), std::fabs(c.u_max), 1e-300});
+  c.nominal = rec.nominal;
+  for (const auto& p : rec.nominal.poles)
+    if (c.lowest_pole_hz == 0 || p.f_hz < c.lowest_pole_hz) c.lowest_pole_hz = p.f_hz;
+  c.play_operators = opt.play_operators;
+  R.fit_begin = c.fit0;
+  R.fit_end = c.fit1;
+  R.val_begin = c.val0;
+  R.val_end = c.val1;
+  {
+    std::ostringstream v;
+    v << "samples " << c.val0 << " to " << c.val1 - 1 << " (t = " << Fmt(c.val0 * c.dt) << " to "
+      << Fmt(c.val1 * c.dt) << " s): the " << (opt.held_out == "end" ? "last " : "first ")
+      << Fmt(100.0 * nv / n, 3) << " % of the recording, one contiguous block; every model is fitted on samples "
+      << c.fit0 << " to " << c.fit1 - 1 << " and simulated in free run from the recorded input alone";
+    R.validation = v.str();
+  }
+
+  // 1. Nominal as given and with re-estimated gain and offset.
+  ModelSpec base;
+  base.nominal = rec.nominal;
+  std::vector<double> s0;
+  AFM_RETURN_IF_ERROR(SimulateChain(base, rec.u, c.dt, s0));
+  {
+    std::vector<double> yg(n);
+    for (size_t i = 0; i < n; ++i) yg[i] = rec.nominal.gain * s0[i] + rec.nominal.offset;
+    R.fit_nominal_as_given_percent = signal::FitPercent(rec.y.data() + c.val0, yg.data() + c.val0, c.n_val());
+  }
+  Evaluation ev0 = Evaluate(c, base, 0);
+  if (!ev0.ok) return Status::Error("doctor: nominal simulation failed: " + ev0.error);
+  R.gain_nominal = rec.nominal.gain;
+  R.offset_nominal = rec.nominal.offset;
+  R.gain_estimated = ev0.lin.a();
+  R.offset_estimated = ev0.lin.o();
+  R.fit_nominal_percent = ev0.fit_val_percent;
+  std::vector<double> e0(n);
+  for (size_t i = 0; i < n; ++i) e0[i] = rec.y[i] - ev0.yhat[i];
+  c.tau_noise = std::clamp(signal::IntegratedAutocorrelationTime(e0.data() + c.fit0, c.n_fit(), 400), 1.0, 50.0);
+
+  // 2. Residual spectrum and coherence with the input (also seeds the mode search).
+  const signal::FrfEstimate coh0 = signal::EstimateFrf(rec.u.data(), e0.data(), n, rec.sample_rate_hz);
+  const signal::Spectrum psd0 = signal::WelchPsd(e0.data(), n, rec.sample_rate_hz);
+  {
+    const double th = signal::CoherenceThreshold(coh0.segments, 0.001);
+    std::vector<std::pair<double, double>> pk;
+    for (size_t b = 2; b + 1 < coh0.f_hz.size(); ++b) {
+      const double g = coh0.coherence[b];
+      if (g > th && g >= coh0.coherence[b - 1] && g >= coh0.coherence[b + 1])
+        pk.push_back({g * std::abs(coh0.h[b]) / std::max(1e-300, std::abs(rec.nominal.Response(coh0.f_hz[b]))), coh0.f_hz[b]});
+    }
+    std::sort(pk.rbegin(), pk.rend());
+    for (size_t i = 0; i < pk.size() && i < 4; ++i) c.residual_peaks_hz.push_back(pk[i].second);
+  }
+
+  // 3. Candidates alone.
+  std::vector<Fitted> singles;
+  for (auto& proto : MakeCandidates()) {
+    if (!opt.candidates.empty() &&
+        std::find(opt.candidates.begin(), opt.candidates.end(), proto->effect()) == opt.candidates.end())
+      continue;
+    const auto t0 = Clock::now();
+    CandidateScore sc;
+    sc.effect = proto->effect();
+    std::string why;
+    if (!proto->Applicable(c, &why)) {
+      sc.status = "not applicable: " + why;
+      R.candidates.push_back(sc);
+      continue;
+    }
+    Status st = proto->Fit(c, base, s0);
+    if (!st.ok()) {
+      sc.status = "rejected: " + st.message();
+      sc.seconds = Since(t0);
+      R.candidates.push_back(sc);
+      continue;
+    }
+    if (proto->Theta().size() > 0) Polish(c, base, {proto.get()}, 10);
+    Fitted f;
+    std::vector<std::unique_ptr<Candidate>> one;
+    one.push_back(std::move(proto));
+    f.ev = Evaluate(c, Compose(base, one), EffectParams(one));
+    f.cands = std::move(one);
+    sc.variant = f.cands[0]->variant();
+    sc.seconds = Since(t0);
+    if (!f.ev.ok) {
+      sc.status = "rejected: " + f.ev.error;
+      R.candidates.push_back(sc);
+      continue;
+    }
+    sc.fit_percent = f.ev.fit_val_percent;
+    sc.fit_part_percent = f.ev.fit_fit_percent;
+    sc.params = f.ev.params;
+    R.candidates.push_back(sc);
+    singles.push_back(std::move(f));
+  }
+  // Noise correlation time from the best single's held-out residual.
+  {
+    const Evaluation* bestv = &ev0;
+    for (const auto& f : singles)
+      if (f.ev.mse_val < bestv->mse_val) bestv = &f.ev;
+    const auto eb = bestv->ValResidual(c);
+    c.tau_noise = std::clamp(signal::IntegratedAutocorrelationTime(eb.data(), eb.size(), 400), 1.0, 50.0);
+    R.tau_noise_samples = c.tau_noise;
+  }
+  const double crit0 = Criterion(c, ev0);
+  std::vector<int> accepted;
+  for (size_t i = 0; i < singles.size(); ++i) {
+    singles[i].crit = Criterion(c, singles[i].ev);
+    const Verdict v = Judge(c, opt, ev0, singles[i].ev);
+    for (auto& sc : R.candidates)
+      if (sc.effect == singles[i].cands[0]->effect()) {
+        sc.mse_reduction = v.cmp.reduction;
+        sc.z = v.cmp.z;
+        sc.criterion = singles[i].crit - crit0;
+        sc.status = v.accepted ? "accepted" : "rejected: " + v.why;
+      }
+    if (v.accepted) accepted.push_back(static_cast<int>(i));
+  }
+  std::sort(accepted.begin(), accepted.end(), [&](int a, int b) { return singles[a].crit < singles[b].crit; });
+
+  // 4. Greedy combination on top of the best single effect.
+  struct Stage {
+    std::vector<std::unique_ptr<Candidate>> cands;
+    Evaluation ev;
+    Verdict v;
+  };
+  std::vector<Stage> stages;
+  if (!accepted.empty()) {
+    Stage s1;
+    s1.cands.push_back(singles[accepted[0]].cands[0]->Clone());
+    s1.ev = singles[accepted[0]].ev;
+    s1.v = Judge(c, opt, ev0, s1.ev);
+    stages.push_back(std::move(s1));
+    // Partners: other singles that reduced the held-out error at all, best first.
+    std::vector<int> partners;
+    for (size_t i = 0; i < singles.size(); ++i) {
+      if (static_cast<int>(i) == accepted[0]) continue;
+      const Verdict v = Judge(c, opt, ev0, singles[i].ev);
+      if (v.cmp.reduction > 0 && v.cmp.z > 2.0) partners.push_back(static_cast<int>(i));
+    }
+    std::sort(partners.begin(), partners.end(), [&](int a, int b) { return singles[a].crit < singles[b].crit; });
+    if (partners.size() > 3) partners.resize(3);
+    while (static_cast<int>(stages.size()) < opt.max_effects) {
+      const Stage& cur = stages.back();
+      Stage best;
+      double best_crit = std::numeric_limits<double>::infinity();
+      for (int pi : partners) {
+        const std::string eff = singles[pi].cands[0]->effect();
+        bool used = false;
+        for (const auto& k : cur.cands) used = used || k->effect() == eff;
+        if (used) continue;
+        std::vector<std::unique_ptr<Candidate>> set;
+        for (const auto& k : cur.cands) set.push_back(k->Clone());
+        // Fit the new effect on top of the current model, then refit each member on top of the
+        // others (one alternation), then polish the nonlinear parameters jointly.
+        std::unique_ptr<Candidate> nb = singles[pi].cands[0]->Clone();
+        {
+          std::vector<double> sb;
+          const ModelSpec b = Compose(base, set);
+          if (!SimulateChain(b, rec.u, c.dt, sb).ok() || !nb->Fit(c, b, sb).ok()) continue;
+        }
+        set.push_back(std::move(nb));
+        bool fail = false;
+        for (size_t m = 0; m < set.size() && !fail; ++m) {
+          std::vector<double> sb;
+          const ModelSpec b = Compose(base, set, static_cast<int>(m));
+          std::unique_ptr<Candidate> re = set[m]->Clone();
+          if (!SimulateChain(b, rec.u, c.dt, sb).ok()) { fail = true; break; }
+          if (re->Fit(c, b, sb).ok()) set[m] = std::move(re);
+        }
+        if (fail) continue;
+        std::vector<Candidate*> ptrs;
+        for (auto& k : set) ptrs.push_back(k.get());
+        Polish(c, base, ptrs, 8);
+        Evaluation ev = Evaluate(c, Compose(base, set), EffectParams(set));
+        if (!ev.ok) continue;
+        {
+          CandidateScore cs;
+          for (const auto& k : set) cs.effect += (cs.effect.empty() ? "" : "+") + k->effect();
+          cs.fit_percent = ev.fit_val_percent;
+          cs.fit_part_percent = ev.fit_fit_percent;
+          cs.params = ev.params;
+          const Verdict vv = Judge(c, opt, cur.ev, ev);
+          cs.mse_reduction = vv.cmp.reduction;
+          cs.z = vv.cmp.z;
+          cs.criterion = -vv.crit_gain;
+          cs.status = vv.accepted ? "passes against " + std::to_string(cur.cands.size()) + " effect(s)" : "rejected: " + vv.why;
+          R.combinations.push_back(cs);
+        }
+        const double cr = Criterion(c, ev);
+        if (cr < best_crit) {
+          best_crit = cr;
+          best.cands = std::move(set);
+          best.ev = std::move(ev);
+        }
+      }
+      if (best.cands.empty()) break;
+      best.v = Judge(c, opt, cur.ev, best.ev);
+      if (!best.v.accepted) break;
+      stages.push_back(std::move(best));
+    }
+  }
+
+  // 5. The report.
+  const Evaluation& evb = stages.empty() ? ev0 : stages.back().ev;
+  R.mismatch = !stages.empty();
+  R.fit_best_percent = evb.fit_val_percent;
+  R.nominal_checks = Checks(c, ev0);
+  R.best_checks = Checks(c, evb);
+  R.best_model = SpecJson(evb.spec, evb.lin, c.duration_s);
+  R.located = Locate(c, e0, coh0, psd0);
+  std::vector<std::string> chosen;
+  if (!stages.empty()) {
+    const Stage& fin = stages.back();
+    // Members in the order they were added.
+    for (size_t st = 0; st < stages.size(); ++st) {
+      const std::string eff = stages[st].cands.back()->effect();
+      const Candidate* k = nullptr;
+      for (const auto& m : fin.cands)
+        if (m->effect() == eff) k = m.get();
+      if (!k) continue;
+      EffectFinding f;
+      f.effect = eff;
+      f.variant = k->variant();
+      f.parameters = k->Parameters(c, fin.ev);
+      f.explanation = k->Explain(c, fin.ev);
+      f.fit_percent = stages[st].ev.fit_val_percent;
+      f.improvement_points = stages[st].ev.fit_val_percent - (st == 0 ? ev0.fit_val_percent : stages[st - 1].ev.fit_val_percent);
+      f.mse_reduction = stages[st].v.cmp.reduction;
+      f.z = stages[st].v.cmp.z;
+      f.selected = true;
+      R.missing_physics.push_back(f);
+      chosen.push_back(eff);
+    }
+    for (int i : accepted) {
+      const auto& f0 = singles[i];
+      const std::string eff = f0.cands[0]->effect();
+      if (std::find(chosen.begin(), chosen.end(), eff) != chosen.end()) continue;
+      EffectFinding f;
+      f.effect = eff;
+      f.variant = f0.cands[0]->variant();
+      f.parameters = f0.cands[0]->Parameters(c, f0.ev);
+      f.explanation = "Alternative (explains less than the selected model): " + f0.cands[0]->Explain(c, f0.ev);
+      f.fit_percent = f0.ev.fit_val_percent;
+      f.improvement_points = f0.ev.fit_val_percent - ev0.fit_val_percent;
+      const Verdict v = Judge(c, opt, ev0, f0.ev);
+      f.mse_reduction = v.cmp.reduction;
+      f.z = v.cmp.z;
+      f.selected = false;
+      R.missing_physics.push_back(f);
+    }
+  }
+  // Where it shows, in words.
+  {
+    Location& L = R.located;
+    std::ostringstream s;
+    if (!R.mismatch) {
+      L.depends_on = "nothing beyond the noise";
+      s << "The nominal model (gain " << Fmt(R.gain_estimated) << ", offset " << Fmt(R.offset_estimated)
+        << " re-estimated) explains the recording to within its noise: no candidate effect lowers the held-out error "
+           "significantly (residual RMS "
+        << Fmt(R.nominal_checks.rms) << ").";
+    } else {
+      std::string dep;
+      for (size_t i = 0; i < chosen.size(); ++i) dep += (i ? "; and " : "") + DependsOn(chosen[i]);
+      L.depends_on = dep;
+      s << "The residual of the nominal model (RMS " << Fmt(signal::Rms(e0.data(), n)) << ") depends on " << dep << ".";
+      if (L.band_hi_hz > 0)
+        s << " Its " << (L.band_coherent ? "input-coherent " : "") << "power lies mostly between "
+          << Fmt(L.band_lo_hz) << " and " << Fmt(L.band_hi_hz) << " Hz.";
+      if (L.after_steps_fraction >= 0)
+        s << " " << Fmt(100 * L.after_steps_fraction, 3) << " % of it falls within the settling windows after input steps ("
+          << Fmt(100 * L.sample_share_after_steps, 3) << " % of the samples).";
+      if (L.at_turning_points_fraction >= 0)
+        s << " " << Fmt(100 * L.at_turning_points_fraction, 3) << " % of it falls near the input's turning points ("
+          << Fmt(100 * L.sample_share_turning, 3) << " % of the samples).";
+      if (L.time_windows_s.size() == 1 && L.time_windows_s[0].first == 0.0 &&
+          std::fabs(L.time_windows_s[0].second - c.duration_s) < 1e-9)
+        s << " It is spread over the whole record.";
+    }
+    L.summary = s.str();
+  }
+  {
+    std::ostringstream s;
+    if (!R.mismatch) {
+      s << "No mismatch: the nominal model with re-estimated gain and offset fits " << Fmt(R.fit_nominal_percent)
+        << " % of the held-out data and no candidate improves it significantly.";
+    } else {
+      s << "Missing physics: ";
+      for (size_t i = 0; i < chosen.size(); ++i) s << (i ? " + " : "") << chosen[i];
+      s << ". Held-out fit " << Fmt(R.fit_nominal_percent) << " % (nominal, gain and offset re-estimated) -> "
+        << Fmt(R.fit_best_percent) << " % with the effect" << (chosen.size() > 1 ? "s" : "") << " added.";
+    }
+    R.summary = s.str();
+  }
+  {
+    std::ostringstream s;
+    s << "A model is preferred to a simpler one only if, on the held-out samples, (a) its mean-square error is lower "
+         "by at least "
+      << Fmt(100 * opt.min_mse_reduction, 3) << " %, (b) the reduction is significant (projection z >= "
+      << Fmt(opt.min_z, 3)
+      << ": the change of the prediction explains part of the simpler model's error, not noise; z >= "
+      << Fmt(0.5 * opt.min_z, 3) << " suffices for a reduction of 20 % or more) and (c) N_eff ln(MSE) + k ln(N_eff) is lower (k fitted parameters, N_eff = "
+         "held-out samples / noise correlation time). mismatch = false when no effect passes against the nominal "
+         "model with re-estimated gain and offset.";
+    R.criterion = s.str();
+  }
+  if (opt.keep_signals) {
+    R.u = rec.u;
+    R.y = rec.y;
+    R.y_nominal = ev0.yhat;
+    R.y_best = evb.yhat;
+    std::vector<double> eb(n);
+    for (size_t i = 0; i < n; ++i) eb[i] = rec.y[i] - evb.yhat[i];
+    const auto psdb = signal::WelchPsd(eb.data(), n, rec.sample_rate_hz);
+    const auto cohb = signal::EstimateFrf(rec.u.data(), eb.data(), n, rec.sample_rate_hz);
+    R.psd_f_hz = psd0.f_hz;
+    R.psd_nominal = psd0.psd;
+    R.psd_best = psdb.psd;
+    R.coherence_nominal = coh0.coherence;
+    R.coherence_best = cohb.coherence;
+  }
+  R.seconds = Since(t_start);
+  return R;
+}
+
+Json Report::ToJson() const {
+  Json j;
+  j["format"] = "afm-doctor-report/1";
+  j["mismatch"] = mismatch;
+  j["fit_nominal_percent"] = fit_nominal_percent;
+  j["fit_best_percent"] = fit_best_percent;
+  j["fit_nominal_as_given_percent"] = fit_nominal_as_given_percent;
+  j["validation"] = validation;
+  j["validation_samples"] = {val_begin, val_end};
+  j["fitting_samples"] = {fit_begin, fit_end};
+  j["calibration"] = {{"gain_nominal", gain_nominal}, {"gain_estimated", gain_estimated},
+                      {"offset_nominal", offset_nominal}, {"offset_estimated", offset_estimated},
+                      {"note", "re-estimated before any effect is tried: a miscalibrated gain or offset is not missing physics"}};
+  Json loc;
+  loc["time_windows_s"] = Json::array();
+  for (const auto& [a, b] : located.time_windows_s) loc["time_windows_s"].push_back({a, b});
+  loc["band_hz"] = {located.band_lo_hz, located.band_hi_hz};
+  loc["band_from"] = located.band_coherent ? "coherence of the residual with the input" : "residual power (not coherent with the input)";
+  loc["depends_on"] = located.depends_on;
+  loc["summary"] = located.summary;
+  if (located.after_steps_fraction >= 0) loc["after_steps_energy_fraction"] = located.after_steps_fraction;
+  if (located.at_turning_points_fraction >= 0) loc["at_turning_points_energy_fraction"] = located.at_turning_points_fraction;
+  j["located"] = loc;
+  j["missing_physics"] = Json::array();
+  for (const auto& f : missing_physics)
+    j["missing_physics"].push_back({{"effect", f.effect}, {"variant", f.variant}, {"explanation", f.explanation},
+                                    {"parameters", f.parameters}, {"fit_percent", f.fit_percent},
+                                    {"improvement_points", f.improvement_points},
+                                    {"mse_reduction", f.mse_reduction}, {"z", f.z},
+                                    {"role", f.selected ? "selected" : "alternative"}});
+  j["candidates"] = Json::array();
+  for (const auto& s : candidates)
+    j["candidates"].push_back({{"effect", s.effect}, {"variant", s.variant}, {"status", s.status},
+                               {"fit_percent", s.fit_percent}, {"fit_part_percent", s.fit_part_percent},
+                               {"mse_reduction", s.mse_reduction}, {"z", s.z},
+                               {"criterion_vs_nominal", s.criterion}, {"parameters", s.params},
+                               {"seconds", s.seconds}});
+  j["combinations"] = Json::array();
+  for (const auto& s : combinations)
+    j["combinations"].push_back({{"effects", s.effect}, {"status", s.status}, {"fit_percent", s.fit_percent},
+                                 {"fit_part_percent", s.fit_part_percent}, {"mse_reduction", s.mse_reduction},
+                                 {"z", s.z}, {"criterion_vs_previous", s.criterion}, {"parameters", s.params}});
+  j["checks"] = {{"nominal", ChecksJson(nominal_checks)}, {"best", ChecksJson(best_checks)}};
+  j["criterion"] = criterion;
+  j["summary"] = summary;
+  j["best_model"] = best_model;
+  j["noise_correlation_time_samples"] = tau_noise_samples;
+  j["sample_rate_hz"] = sample_rate_hz;
+  j["seconds"] = seconds;
+  j["warnings"] = warnings;
+  return j;
+}
+
+}  // namespace afm::doctor
