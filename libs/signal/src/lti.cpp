@@ -328,7 +328,8 @@ void LtiStepper::SetSteadyState(const Vec& u0) {
 
 void LtiStepper::SetSteadyState(double u0) { SetSteadyState(Vec::Constant(1, u0)); }
 
-void LtiStepper::Step(const double* u, double* y) {
+// Pushes u[k] into the delay line and selects the delayed inputs u[k-d], u[k-d-1].
+void LtiStepper::PushInput(const double* u) {
   const int m = inputs();
   const int slots = d_.delay_samples + 2;
   // Ring buffer: slot head_ holds u[k]; u[k-j] at (head_ - j) mod slots.
@@ -340,18 +341,27 @@ void LtiStepper::Step(const double* u, double* y) {
     ud1_(i) = hist_[static_cast<size_t>(i1) * m + i];
   }
   head_ = (head_ + 1) % slots;
-  y_.noalias() = d_.C * x_;
-  y_.noalias() += d_.D * ud_;
-  if (y != nullptr)
-    for (int i = 0; i < y_.size(); ++i) y[i] = y_(i);
+}
+
+void LtiStepper::UpdateState() {
   xn_.noalias() = d_.Ad * x_;
   xn_.noalias() += d_.B0 * ud_;
   if (d_.fractional) xn_.noalias() += d_.B1 * ud1_;
   x_.swap(xn_);
 }
 
+void LtiStepper::Step(const double* u, double* y) {
+  PushInput(u);
+  y_.noalias() = d_.C * x_;
+  y_.noalias() += d_.D * ud_;
+  if (y != nullptr)
+    for (int i = 0; i < y_.size(); ++i) y[i] = y_(i);
+  UpdateState();
+}
+
 void LtiStepper::Advance(const double* u, double* y) {
-  Step(u, nullptr);
+  PushInput(u);
+  UpdateState();
   y_.noalias() = d_.C * x_;
   y_.noalias() += d_.D * ud_;
   if (y != nullptr)

@@ -117,6 +117,8 @@ class LtiStepper {
   int outputs() const { return static_cast<int>(d_.C.rows()); }
 
  private:
+  void PushInput(const double* u);
+  void UpdateState();
   DiscreteStateSpace d_;
   Vec x_, xn_, u_, ud_, ud1_, y_;
   std::vector<double> hist_;  // ring buffer of past inputs (delay), inputs() * (d + 2)
