@@ -12,46 +12,6 @@ namespace {
 
 constexpr double kGamma = 1.0 - 0.70710678118654752440;  // SDIRK2 (Alexander), L-stable
 
-signal::StateSpace BlockDiag(const std::vector<signal::StateSpace>& v) {
-  int n = 0, m = 0, p = 0;
-  for (const auto& s : v) {
-    n += s.states();
-    m += s.inputs();
-    p += s.outputs();
-  }
-  signal::StateSpace r;
-  r.A = Eigen::MatrixXd::Zero(n, n);
-  r.B = Eigen::MatrixXd::Zero(n, m);
-  r.C = Eigen::MatrixXd::Zero(p, n);
-  r.D = Eigen::MatrixXd::Zero(p, m);
-  int i = 0, j = 0, k = 0;
-  for (const auto& s : v) {
-    r.A.block(i, i, s.states(), s.states()) = s.A;
-    r.B.block(i, j, s.states(), s.inputs()) = s.B;
-    r.C.block(k, i, s.outputs(), s.states()) = s.C;
-    r.D.block(k, j, s.outputs(), s.inputs()) = s.D;
-    i += s.states();
-    j += s.inputs();
-    k += s.outputs();
-  }
-  return r;
-}
-
-// 3 amplifier outputs (x, y, z high volts) -> 5 electrode volts (antisymmetric split).
-signal::StateSpace ElectrodeSplit() {
-  signal::StateSpace s;
-  s.A = Eigen::MatrixXd::Zero(0, 0);
-  s.B = Eigen::MatrixXd::Zero(0, 3);
-  s.C = Eigen::MatrixXd::Zero(5, 0);
-  s.D = Eigen::MatrixXd::Zero(5, 3);
-  s.D(kVxPlus, 0) = 1;
-  s.D(kVxMinus, 0) = -1;
-  s.D(kVyPlus, 1) = 1;
-  s.D(kVyMinus, 1) = -1;
-  s.D(kVz, 2) = 1;
-  return s;
-}
-
 Result<signal::StateSpace> CreepBlock(const CreepLtiParams& c) {
   if (!c.enabled()) {
     signal::StateSpace id;
@@ -66,7 +26,7 @@ Result<signal::StateSpace> CreepBlock(const CreepLtiParams& c) {
   g.real_zeros_hz = c.zeros_hz;
   auto one = g.ToStateSpace();
   if (!one.ok()) return one.status();
-  return BlockDiag({*one, *one, *one, *one, *one});
+  return signal::BlockDiag({*one, *one, *one, *one, *one});
 }
 
 }  // namespace
@@ -250,9 +210,11 @@ Status PhysicalPlant::SetVoltageNonlinearity(int electrode, std::unique_ptr<Volt
 Status PhysicalPlant::Build() {
   split_ = false;
   for (const auto& n : nl_) split_ = split_ || (n != nullptr);
-  const signal::StateSpace amp3 = BlockDiag(
+  const signal::StateSpace amp3 = signal::BlockDiag(
       {HvAmpStateSpace(p_.amp_xy), HvAmpStateSpace(p_.amp_xy), HvAmpStateSpace(p_.amp_z)});
-  const signal::StateSpace amp5 = signal::Series(amp3, ElectrodeSplit());
+  // 3 amplifier outputs -> 5 electrode volts (antisymmetric split).
+  const signal::StateSpace amp5 =
+      signal::Series(amp3, signal::Gain(ScannerInputMap(ScannerInputSet::kAxes)));
   auto creep5 = CreepBlock(p_.creep);
   if (!creep5.ok()) return creep5.status();
   ScannerStateSpaceOptions so;

@@ -13,37 +13,6 @@
 
 namespace afm::physics {
 
-namespace {
-
-signal::StateSpace BlockDiag3(const signal::StateSpace& a, const signal::StateSpace& b,
-                              const signal::StateSpace& c) {
-  const signal::StateSpace* v[3] = {&a, &b, &c};
-  int n = 0, m = 0, p = 0;
-  for (auto* s : v) {
-    n += s->states();
-    m += s->inputs();
-    p += s->outputs();
-  }
-  signal::StateSpace r;
-  r.A = Eigen::MatrixXd::Zero(n, n);
-  r.B = Eigen::MatrixXd::Zero(n, m);
-  r.C = Eigen::MatrixXd::Zero(p, n);
-  r.D = Eigen::MatrixXd::Zero(p, m);
-  int i = 0, j = 0, k = 0;
-  for (auto* s : v) {
-    r.A.block(i, i, s->states(), s->states()) = s->A;
-    r.B.block(i, j, s->states(), s->inputs()) = s->B;
-    r.C.block(k, i, s->outputs(), s->states()) = s->C;
-    r.D.block(k, j, s->outputs(), s->inputs()) = s->D;
-    i += s->states();
-    j += s->inputs();
-    k += s->outputs();
-  }
-  return r;
-}
-
-}  // namespace
-
 struct PhysicalReference::Impl {
   PhysicalPlantParams p;
   const Topography* topo = nullptr;
@@ -174,18 +143,9 @@ Result<std::unique_ptr<PhysicalReference>> PhysicalReference::Create(const Physi
   if (!cant.ok()) return cant.status();
   m.cant = std::make_unique<Cantilever>(std::move(*cant));
   // Mechanics: amplifier (3) -> electrode split -> scanner.
-  const signal::StateSpace amp3 = BlockDiag3(HvAmpStateSpace(p.amp_xy), HvAmpStateSpace(p.amp_xy),
-                                             HvAmpStateSpace(p.amp_z));
-  signal::StateSpace split;
-  split.A = Eigen::MatrixXd::Zero(0, 0);
-  split.B = Eigen::MatrixXd::Zero(0, 3);
-  split.C = Eigen::MatrixXd::Zero(5, 0);
-  split.D = Eigen::MatrixXd::Zero(5, 3);
-  split.D(kVxPlus, 0) = 1;
-  split.D(kVxMinus, 0) = -1;
-  split.D(kVyPlus, 1) = 1;
-  split.D(kVyMinus, 1) = -1;
-  split.D(kVz, 2) = 1;
+  const signal::StateSpace amp3 = signal::BlockDiag(
+      {HvAmpStateSpace(p.amp_xy), HvAmpStateSpace(p.amp_xy), HvAmpStateSpace(p.amp_z)});
+  const signal::StateSpace split = signal::Gain(ScannerInputMap(ScannerInputSet::kAxes));
   ScannerStateSpaceOptions so;
   auto scan = p.scanner.ToStateSpace(so);
   if (!scan.ok()) return scan.status();

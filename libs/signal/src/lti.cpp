@@ -27,6 +27,40 @@ StateSpace Gain(double k) {
   return g;
 }
 
+StateSpace Gain(const Mat& K) {
+  StateSpace g;
+  g.A = Mat::Zero(0, 0);
+  g.B = Mat::Zero(0, K.cols());
+  g.C = Mat::Zero(K.rows(), 0);
+  g.D = K;
+  return g;
+}
+
+StateSpace BlockDiag(const std::vector<StateSpace>& v) {
+  int n = 0, m = 0, p = 0;
+  for (const auto& s : v) {
+    n += s.states();
+    m += s.inputs();
+    p += s.outputs();
+  }
+  StateSpace r;
+  r.A = Mat::Zero(n, n);
+  r.B = Mat::Zero(n, m);
+  r.C = Mat::Zero(p, n);
+  r.D = Mat::Zero(p, m);
+  int i = 0, j = 0, k = 0;
+  for (const auto& s : v) {
+    r.A.block(i, i, s.states(), s.states()) = s.A;
+    r.B.block(i, j, s.states(), s.inputs()) = s.B;
+    r.C.block(k, i, s.outputs(), s.states()) = s.C;
+    r.D.block(k, j, s.outputs(), s.inputs()) = s.D;
+    i += s.states();
+    j += s.inputs();
+    k += s.outputs();
+  }
+  return r;
+}
+
 StateSpace Series(const StateSpace& a, const StateSpace& b) {
   // u -> a -> b -> y. x = [xa; xb].
   const int na = a.states(), nb = b.states();

@@ -38,6 +38,10 @@ StateSpace Series(const StateSpace& a, const StateSpace& b);
 StateSpace Parallel(const StateSpace& a, const StateSpace& b);
 // Static gain k.
 StateSpace Gain(double k);
+// Static MIMO gain matrix K (y = K u).
+StateSpace Gain(const Mat& K);
+// Block-diagonal stack: inputs, states and outputs concatenated in order.
+StateSpace BlockDiag(const std::vector<StateSpace>& blocks);
 
 // A complex pair (or, for zeta >= 1, two real roots) as natural frequency and damping ratio.
 struct ModalPair {
