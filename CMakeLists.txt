@@ -27,6 +27,9 @@ add_subdirectory(libs/control)
 add_subdirectory(libs/doctor)
 add_subdirectory(libs/loop)
 add_subdirectory(libs/scan)
+# Transport (iceoryx, Fast DDS) and the services: the only code that sees processes.
+add_subdirectory(transport)
+add_subdirectory(services)
 add_subdirectory(cli)
 
 if(AFM_BUILD_TESTS)

@@ -25,6 +25,11 @@ enum SensorFlags : uint32_t {
   kSensorInContact = 1u << 0,   // simulation truth, for recording only (a controller must not use it)
   kSensorEndOfRun = 1u << 1,    // last frame of the current run (engage, scan, retract ...)
   kSensorLineStart = 1u << 2,   // first sample of a trace or retrace pass
+  // First frame of a closed-loop run (settle + raster of a job). Before answering it, the
+  // controller starts bumplessly: its state is set so that the command stays at vz_applied_V
+  // while psd_V equals setpoint_V (Controller::Preset). Frames before the first kSensorRunStart
+  // of a run are not sent to the controller.
+  kSensorRunStart = 1u << 3,
 };
 
 // ActuatorFrame::flags (bit set); the low 16 bits mirror afm::control::StatusFlag.

@@ -17,6 +17,7 @@ control::Measurement ToMeasurement(const frames::SensorFrame& f) noexcept {
 
 bool InProcessLink::Send(const frames::SensorFrame& f) noexcept {
   if (c_ == nullptr) return false;
+  if (f.flags & frames::kSensorRunStart) c_->Preset(f.vz_applied_V, f.setpoint_V, f.setpoint_V);
   pending_.seq = f.seq;
   pending_.vz_V = c_->Update(ToMeasurement(f));
   pending_.flags = c_->status() & 0xffffu;

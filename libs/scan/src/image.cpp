@@ -57,6 +57,36 @@ void ImageAssembler::OnSample(const frames::SensorFrame& f, const frames::Actuat
   ++count_[d][k];
 }
 
+void ImageAssembler::FillRow(Dir d, Channel c, int r, double* out) const {
+  const int nx = p_.pixels;
+  const size_t row = static_cast<size_t>(r) * nx;
+  for (int i = 0; i < nx; ++i) {
+    out[i] = 0.0;
+    const uint32_t n = count_[d][row + i];
+    if (n) {
+      out[i] = sum_[d][c][row + i] / n;
+      continue;
+    }
+    // Nearest imaged pixel of the line (left preferred on ties).
+    for (int off = 1; off < nx; ++off) {
+      if (i - off >= 0 && count_[d][row + i - off]) {
+        out[i] = sum_[d][c][row + i - off] / count_[d][row + i - off];
+        break;
+      }
+      if (i + off < nx && count_[d][row + i + off]) {
+        out[i] = sum_[d][c][row + i + off] / count_[d][row + i + off];
+        break;
+      }
+    }
+  }
+}
+
+std::vector<double> ImageAssembler::Row(Dir d, Channel c, int line) const {
+  std::vector<double> v(static_cast<size_t>(p_.pixels), 0.0);
+  if (line >= 0 && line < p_.lines) FillRow(d, c, line, v.data());
+  return v;
+}
+
 Image ImageAssembler::Take(Dir d, Channel c) const {
   Image im;
   im.nx = p_.pixels;
@@ -64,27 +94,7 @@ Image ImageAssembler::Take(Dir d, Channel c) const {
   im.x_real_m = p_.size_x_m;
   im.y_real_m = p_.size_y_m;
   im.z.assign(static_cast<size_t>(im.nx) * im.ny, 0.0);
-  for (int r = 0; r < im.ny; ++r) {
-    const size_t row = static_cast<size_t>(r) * im.nx;
-    for (int i = 0; i < im.nx; ++i) {
-      const uint32_t n = count_[d][row + i];
-      if (n) {
-        im.z[row + i] = sum_[d][c][row + i] / n;
-        continue;
-      }
-      // Nearest imaged pixel of the line (left preferred on ties).
-      for (int off = 1; off < im.nx; ++off) {
-        if (i - off >= 0 && count_[d][row + i - off]) {
-          im.z[row + i] = sum_[d][c][row + i - off] / count_[d][row + i - off];
-          break;
-        }
-        if (i + off < im.nx && count_[d][row + i + off]) {
-          im.z[row + i] = sum_[d][c][row + i + off] / count_[d][row + i + off];
-          break;
-        }
-      }
-    }
-  }
+  for (int r = 0; r < im.ny; ++r) FillRow(d, c, r, im.z.data() + static_cast<size_t>(r) * im.nx);
   return im;
 }
 

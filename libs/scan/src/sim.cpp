@@ -30,7 +30,7 @@ class HoldTrajectory final : public loop::Trajectory {
     p->line = -1;
     p->sample_in_pass = -1;
     p->direction = frames::kDirNone;
-    p->flags = 0;
+    p->flags = k_ == 1 ? frames::kSensorRunStart : 0u;
     return true;
   }
   void Observe(const frames::SensorFrame& f, const frames::ActuatorFrame&) noexcept override {
@@ -152,14 +152,80 @@ Result<SimSetup> Configure(const Job& job) {
   return s;
 }
 
-Result<SimResult> RunSim(SimSetup& s) {
-  SimResult r;
+namespace {
+
+// Ends a run early when a stop is requested or the feedback link lost its controller.
+class StoppableTrajectory final : public loop::Trajectory {
+ public:
+  StoppableTrajectory(loop::Trajectory* in, const std::atomic<bool>* stop, const FeedbackLink* link)
+      : in_(in), stop_(stop), link_(link) {}
+  bool Next(loop::PlanSample* p) noexcept override {
+    if (stop_ != nullptr && stop_->load(std::memory_order_relaxed)) return false;
+    if (link_ != nullptr && link_->lost()) return false;
+    return in_->Next(p);
+  }
+  void Observe(const frames::SensorFrame& f, const frames::ActuatorFrame& a) noexcept override { in_->Observe(f, a); }
+
+ private:
+  loop::Trajectory* in_;
+  const std::atomic<bool>* stop_;
+  const FeedbackLink* link_;
+};
+
+// Counts the answers' status flags (the controller's own counters live in another process when
+// the link is remote).
+class CountingSink final : public loop::SampleSink {
+ public:
+  explicit CountingSink(loop::SampleSink* next) : next_(next) {}
+  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
+                const physics::PlantOutput& o) noexcept override {
+    Count(a);
+    if (next_) next_->OnSample(f, a, o);
+  }
+  void Count(const frames::ActuatorFrame& a) noexcept {
+    if (a.flags & frames::kActNoAnswer) ++no_answer;
+    if ((a.flags & (frames::kActSaturatedHigh | frames::kActSaturatedLow)) && !(a.flags & frames::kActRetracted)) ++saturated;
+    if (a.flags & frames::kActInvalidInput) ++invalid;
+  }
+  uint64_t saturated = 0, invalid = 0, no_answer = 0;
+
+ private:
+  loop::SampleSink* next_;
+};
+
+class InProcessFeedback final : public FeedbackLink {
+ public:
+  explicit InProcessFeedback(control::Controller* c) : link_(c) {}
+  bool Send(const frames::SensorFrame& f) noexcept override { return link_.Send(f); }
+  bool Receive(frames::ActuatorFrame* a) noexcept override { return link_.Receive(a); }
+
+ private:
+  loop::InProcessLink link_;
+};
+
+bool StopRequested(const SequenceOptions& o) {
+  return (o.stop != nullptr && o.stop->load()) || (o.feedback != nullptr && o.feedback->lost());
+}
+
+}  // namespace
+
+Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
+  if (o.observer == nullptr) return Status::Error("RunSequence: no observer");
+  SequenceResult r;
   physics::Plant& plant = *s.plant;
   const RasterParams& sp = s.job.scan;
   const double T = plant.sample_period_s();
+  r.psd_V_per_m = plant.psd_V_per_m();
+  r.k_zp_m_per_V = plant.k_zp_m_per_V();
+  r.k_xy_m_per_V = s.k_xy_m_per_V;
+  r.k_xy_source = s.k_xy_source;
+  r.k_cantilever_N_per_m = s.k_cantilever_N_per_m;
+  r.setpoint_defl_V = s.setpoint_defl_V;
   plant.Reset(s.job.seed);
   if (auto* m = dynamic_cast<physics::ModalPlant*>(&plant)) m->SetSteadyState(s.vz_start_V, false);
   s.controller->Reset();
+  InProcessFeedback local(s.controller.get());
+  FeedbackLink& link = o.feedback != nullptr ? *o.feedback : local;
   RasterCalibration cal;
   cal.k_xy_m_per_V = s.k_xy_m_per_V;
   cal.sample_period_s = T;
@@ -175,13 +241,14 @@ Result<SimResult> RunSim(SimSetup& s) {
   r.engage = std::move(*eng);
   r.setpoint_V = r.engage.baseline_V + s.setpoint_defl_V;
 
-  // Hand over to the controller (bumpless) and settle at the set-point.
-  s.controller->Preset(st.vz_V, r.setpoint_V, r.setpoint_V);
-  loop::InProcessLink link(s.controller.get());
+  // Hand over to the feedback controller (bumpless: the first frame is flagged kSensorRunStart)
+  // and settle at the set-point.
   std::vector<double> err;
   const uint64_t n_settle = std::max<uint64_t>(64, static_cast<uint64_t>(std::llround(s.job.engage.settle_s / T)));
   HoldTrajectory hold(vx0, vy0, r.setpoint_V, n_settle, &err);
-  loop::RunLoop(plant, link, hold, &st);
+  StoppableTrajectory hold_s(&hold, o.stop, &link);
+  CountingSink settle_count(nullptr);
+  loop::RunLoop(plant, link, hold_s, &st, &settle_count);
   {
     const size_t a = err.size() / 2;
     double s2 = 0, mn = 1e300, mx = -1e300;
@@ -201,10 +268,21 @@ Result<SimResult> RunSim(SimSetup& s) {
   cal.dc_gain_V_per_V = r.engage.dc_gain_V_per_V > 0 ? r.engage.dc_gain_V_per_V : 1.0;
   auto traj = RasterTrajectory::Create(sp, cal);
   if (!traj.ok()) return traj.status();
-  ImageAssembler img(sp, plant.k_zp_m_per_V(), st.vz_applied_V, st.last.z_m);
-  img.set_sample_period(T);
+  r.vz_ref_V = st.vz_applied_V;
+  r.z_ref_m = st.last.z_m;
+  RasterStart rs;
+  rs.vz_ref_V = r.vz_ref_V;
+  rs.z_ref_m = r.z_ref_m;
+  rs.k_zp_m_per_V = r.k_zp_m_per_V;
+  rs.sample_period_s = T;
+  CountingSink raster_count(o.observer->BeginRaster(rs));
   const uint64_t seq0 = st.seq;
-  loop::RunLoop(plant, link, *traj, &st, &img);
+  if (!StopRequested(o)) {
+    StoppableTrajectory traj_s(&*traj, o.stop, &link);
+    loop::RunLoop(plant, link, traj_s, &st, &raster_count);
+  }
+  o.observer->EndRaster();
+  r.raster_samples = st.seq - seq0;
   r.scan_time_s = static_cast<double>(st.seq - seq0) * T;
   {
     const int nt = traj->PassSamples(sp.trace_speed());
@@ -212,11 +290,56 @@ Result<SimResult> RunSim(SimSetup& s) {
     r.planned_scan_time_s = static_cast<double>(sp.lines) * (nt + nr) * T;
   }
   r.pass_speeds_m_s = traj->pass_speeds();
+  r.saturated_samples = settle_count.saturated + raster_count.saturated;
+  r.invalid_samples = settle_count.invalid + raster_count.invalid;
+  r.no_answer_samples = settle_count.no_answer + raster_count.no_answer;
+  if (link.lost()) {
+    r.stopped = true;
+    r.stop_reason = link.lost_reason();
+  } else if (o.stop != nullptr && o.stop->load()) {
+    r.stopped = true;
+    r.stop_reason = "stop requested";
+  }
 
   auto ret = Retract(plant, &st, vx0, vy0, s.job.retract_m, s.job.retract_speed_m_s, r.engage.baseline_V);
   if (ret.ok()) r.retract = *ret;
   r.samples = st.seq;
+  return r;
+}
 
+Result<SimResult> RunSim(SimSetup& s) {
+  struct LocalObserver final : SequenceObserver {
+    const RasterParams* p = nullptr;
+    std::unique_ptr<ImageAssembler> img;
+    loop::SampleSink* BeginRaster(const RasterStart& rs) override {
+      img = std::make_unique<ImageAssembler>(*p, rs.k_zp_m_per_V, rs.vz_ref_V, rs.z_ref_m);
+      img->set_sample_period(rs.sample_period_s);
+      return img.get();
+    }
+  } obs;
+  obs.p = &s.job.scan;
+  SequenceOptions o;
+  o.observer = &obs;
+  auto q = RunSequence(s, o);
+  if (!q.ok()) return q.status();
+  SimResult r = AssembleResult(s.job, *q, *obs.img);
+  r.engage.curve = std::move(q->engage.curve);
+  return r;
+}
+
+SimResult AssembleResult(const Job& job, const SequenceResult& q, const ImageAssembler& img) {
+  SimResult r;
+  const RasterParams& sp = job.scan;
+  r.engage = q.engage;
+  r.engage.curve = Curve();
+  r.retract = q.retract;
+  r.setpoint_V = q.setpoint_V;
+  r.e_rms0_V = q.e_rms0_V;
+  r.n_epp_V = q.n_epp_V;
+  r.scan_time_s = q.scan_time_s;
+  r.planned_scan_time_s = q.planned_scan_time_s;
+  r.pass_speeds_m_s = q.pass_speeds_m_s;
+  r.samples = q.samples;
   for (int d = 0; d < 2; ++d) {
     for (int c = 0; c < kChannels; ++c) r.images[d][c] = img.Take(static_cast<Dir>(d), static_cast<Channel>(c));
     r.stats[d] = img.stats(static_cast<Dir>(d));
@@ -227,20 +350,20 @@ Result<SimResult> RunSim(SimSetup& s) {
   r.max_force_N = img.max_force_N();
 
   // Summary (deterministic: only simulated quantities).
-  const double spm = plant.psd_V_per_m();
+  const double spm = q.psd_V_per_m;
   Json sum;
   sum["schema"] = "afm-sim-summary/1";
   sum["job_schema"] = kJobSchema;
-  sum["seed"] = s.job.seed;
-  sum["profile"] = s.job.profile_name;
-  sum["controller"] = s.job.EffectiveControllerSpec();
+  sum["seed"] = job.seed;
+  sum["profile"] = job.profile_name;
+  sum["controller"] = job.EffectiveControllerSpec();
   sum["psd_V_per_m"] = spm;
-  sum["k_zp_m_per_V"] = plant.k_zp_m_per_V();
-  sum["k_xy_m_per_V"] = s.k_xy_m_per_V;
-  sum["k_xy_source"] = s.k_xy_source;
+  sum["k_zp_m_per_V"] = q.k_zp_m_per_V;
+  sum["k_xy_m_per_V"] = q.k_xy_m_per_V;
+  sum["k_xy_source"] = q.k_xy_source;
   sum["setpoint"] = {{"psd_V", r.setpoint_V},
-                     {"deflection_V", s.setpoint_defl_V},
-                     {"force_nN", s.setpoint_defl_V / spm * s.k_cantilever_N_per_m * 1e9}};
+                     {"deflection_V", q.setpoint_defl_V},
+                     {"force_nN", q.setpoint_defl_V / spm * q.k_cantilever_N_per_m * 1e9}};
   sum["engage"] = {{"reached", r.engage.reached},
                    {"baseline_V", r.engage.baseline_V},
                    {"baseline_rms_V", r.engage.baseline_rms_V},
@@ -286,19 +409,109 @@ Result<SimResult> RunSim(SimSetup& s) {
   }
   sum["retract"] = {{"released", r.retract.released},
                     {"pull_off_deflection_V", r.retract.pull_off_defl_V},
-                    {"pull_off_force_nN", r.retract.pull_off_defl_V / spm * s.k_cantilever_N_per_m * 1e9}};
+                    {"pull_off_force_nN", r.retract.pull_off_defl_V / spm * q.k_cantilever_N_per_m * 1e9}};
   sum["samples"] = r.samples;
-  sum["controller_saturated_samples"] = s.controller->saturated_samples();
-  sum["controller_invalid_samples"] = s.controller->invalid_samples();
+  sum["controller_saturated_samples"] = q.saturated_samples;
+  sum["controller_invalid_samples"] = q.invalid_samples;
+  sum["controller_no_answer_samples"] = q.no_answer_samples;
+  if (q.stopped) sum["stopped"] = q.stop_reason;
   r.summary = sum;
   return r;
 }
 
+Json SequenceResult::ToJson() const {
+  Json j;
+  j["schema"] = "afm-sequence-result/1";
+  j["psd_V_per_m"] = psd_V_per_m;
+  j["k_zp_m_per_V"] = k_zp_m_per_V;
+  j["k_xy_m_per_V"] = k_xy_m_per_V;
+  j["k_cantilever_N_per_m"] = k_cantilever_N_per_m;
+  j["k_xy_source"] = k_xy_source;
+  j["setpoint_defl_V"] = setpoint_defl_V;
+  j["engage"] = {{"reached", engage.reached}, {"baseline_V", engage.baseline_V},
+                 {"baseline_rms_V", engage.baseline_rms_V}, {"vz_contact_V", engage.vz_contact_V},
+                 {"vz_end_V", engage.vz_end_V}, {"psd_end_V", engage.psd_end_V},
+                 {"pull_in", engage.pull_in}, {"pull_in_defl_V", engage.pull_in_defl_V},
+                 {"pull_in_vz_V", engage.pull_in_vz_V}, {"dc_gain_V_per_V", engage.dc_gain_V_per_V},
+                 {"time_s", engage.time_s}};
+  j["retract"] = {{"pull_off_defl_V", retract.pull_off_defl_V}, {"pull_off_vz_V", retract.pull_off_vz_V},
+                  {"released", retract.released}, {"time_s", retract.time_s}};
+  j["setpoint_V"] = setpoint_V;
+  j["e_rms0_V"] = e_rms0_V;
+  j["n_epp_V"] = n_epp_V;
+  j["vz_ref_V"] = vz_ref_V;
+  j["z_ref_m"] = z_ref_m;
+  j["scan_time_s"] = scan_time_s;
+  j["planned_scan_time_s"] = planned_scan_time_s;
+  j["samples"] = samples;
+  j["raster_samples"] = raster_samples;
+  j["pass_speeds_m_s"] = pass_speeds_m_s;
+  j["saturated_samples"] = saturated_samples;
+  j["invalid_samples"] = invalid_samples;
+  j["no_answer_samples"] = no_answer_samples;
+  j["stopped"] = stopped;
+  j["stop_reason"] = stop_reason;
+  return j;
+}
+
+Result<SequenceResult> SequenceResult::FromJson(const Json& j) {
+  try {
+    if (!j.is_object() || j.value("schema", std::string()) != "afm-sequence-result/1")
+      return Status::Error("sequence result: expected schema afm-sequence-result/1");
+    SequenceResult r;
+    r.psd_V_per_m = j.at("psd_V_per_m").get<double>();
+    r.k_zp_m_per_V = j.at("k_zp_m_per_V").get<double>();
+    r.k_xy_m_per_V = j.at("k_xy_m_per_V").get<double>();
+    r.k_cantilever_N_per_m = j.at("k_cantilever_N_per_m").get<double>();
+    r.k_xy_source = j.at("k_xy_source").get<std::string>();
+    r.setpoint_defl_V = j.at("setpoint_defl_V").get<double>();
+    const Json& e = j.at("engage");
+    r.engage.reached = e.at("reached").get<bool>();
+    r.engage.baseline_V = e.at("baseline_V").get<double>();
+    r.engage.baseline_rms_V = e.at("baseline_rms_V").get<double>();
+    r.engage.vz_contact_V = e.at("vz_contact_V").get<double>();
+    r.engage.vz_end_V = e.at("vz_end_V").get<double>();
+    r.engage.psd_end_V = e.at("psd_end_V").get<double>();
+    r.engage.pull_in = e.at("pull_in").get<bool>();
+    r.engage.pull_in_defl_V = e.at("pull_in_defl_V").get<double>();
+    r.engage.pull_in_vz_V = e.at("pull_in_vz_V").get<double>();
+    r.engage.dc_gain_V_per_V = e.at("dc_gain_V_per_V").get<double>();
+    r.engage.time_s = e.at("time_s").get<double>();
+    const Json& t = j.at("retract");
+    r.retract.pull_off_defl_V = t.at("pull_off_defl_V").get<double>();
+    r.retract.pull_off_vz_V = t.at("pull_off_vz_V").get<double>();
+    r.retract.released = t.at("released").get<bool>();
+    r.retract.time_s = t.at("time_s").get<double>();
+    r.setpoint_V = j.at("setpoint_V").get<double>();
+    r.e_rms0_V = j.at("e_rms0_V").get<double>();
+    r.n_epp_V = j.at("n_epp_V").get<double>();
+    r.vz_ref_V = j.at("vz_ref_V").get<double>();
+    r.z_ref_m = j.at("z_ref_m").get<double>();
+    r.scan_time_s = j.at("scan_time_s").get<double>();
+    r.planned_scan_time_s = j.at("planned_scan_time_s").get<double>();
+    r.samples = j.at("samples").get<uint64_t>();
+    r.raster_samples = j.at("raster_samples").get<uint64_t>();
+    r.pass_speeds_m_s = j.at("pass_speeds_m_s").get<std::vector<double>>();
+    r.saturated_samples = j.at("saturated_samples").get<uint64_t>();
+    r.invalid_samples = j.at("invalid_samples").get<uint64_t>();
+    r.no_answer_samples = j.at("no_answer_samples").get<uint64_t>();
+    r.stopped = j.at("stopped").get<bool>();
+    r.stop_reason = j.at("stop_reason").get<std::string>();
+    return r;
+  } catch (const std::exception& ex) {
+    return Status::Error(std::string("sequence result: ") + ex.what());
+  }
+}
+
 Status WriteOutputs(const SimSetup& s, const SimResult& r, const std::string& dir) {
+  return WriteOutputs(s.job, r, dir);
+}
+
+Status WriteOutputs(const Job& job, const SimResult& r, const std::string& dir) {
   GsfKeys keys;
-  keys.push_back({"Seed", std::to_string(s.job.seed)});
+  keys.push_back({"Seed", std::to_string(job.seed)});
   keys.push_back({"JobSchema", kJobSchema});
-  const Json flat = s.job.doc.flatten();
+  const Json flat = job.doc.flatten();
   for (auto it = flat.begin(); it != flat.end(); ++it) {
     std::string v = it->is_string() ? it->get<std::string>() : it->dump();
     keys.push_back({"job" + it.key(), v});
@@ -334,8 +547,8 @@ Status WriteOutputs(const SimSetup& s, const SimResult& r, const std::string& di
                                {"x_um", "trace_height_nm", "retrace_height_nm", "truth_nm", "trace_error_V", "retrace_error_V"},
                                {x, tr, re, tt, et, er}));
   Figure fig;
-  fig.title = "afm sim: line " + std::to_string(row) + " (" + s.job.profile_name + ", " +
-              s.job.controller.value("name", std::string("?")) + ")";
+  fig.title = "afm sim: line " + std::to_string(row) + " (" + job.profile_name + ", " +
+              job.controller.value("name", std::string("?")) + ")";
   Panel p1;
   p1.title = "height (control voltage x k_zp) against the sample";
   p1.xlabel = "x (um)";

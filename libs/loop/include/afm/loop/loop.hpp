@@ -47,7 +47,8 @@ class SampleLink {
   virtual bool Receive(frames::ActuatorFrame* a) noexcept = 0;
 };
 
-// The controller runs inside Send (same thread); Receive returns its answer once.
+// The controller runs inside Send (same thread); Receive returns its answer once. A frame flagged
+// kSensorRunStart presets the controller first (frames.hpp).
 class InProcessLink final : public SampleLink {
  public:
   explicit InProcessLink(control::Controller* c) : c_(c) {}

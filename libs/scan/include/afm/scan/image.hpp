@@ -51,6 +51,8 @@ class ImageAssembler final : public loop::SampleSink {
                 const physics::PlantOutput& truth) noexcept override;
   // Averages, fills empty pixels (non-real-time).
   Image Take(Dir d, Channel c) const;
+  // One finished line of Take(d, c) (pixels values; the same numbers Take will give for it).
+  std::vector<double> Row(Dir d, Channel c, int line) const;
   const PassStats& stats(Dir d) const { return stats_[d]; }
   uint64_t contact_losses() const { return losses_; }
   double contact_lost_s() const { return lost_samples_ * dt_; }
@@ -59,6 +61,7 @@ class ImageAssembler final : public loop::SampleSink {
   void set_sample_period(double dt) { dt_ = dt; }
 
  private:
+  void FillRow(Dir d, Channel c, int r, double* out) const;
   RasterParams p_;
   double kzp_, vz_ref_, z_ref_, cos_, sin_, dt_ = 1.0 / 60000.0;
   std::array<std::array<std::vector<double>, kChannels>, 2> sum_;

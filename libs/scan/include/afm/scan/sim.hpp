@@ -3,6 +3,7 @@
 // scan, retract, then assemble the images and the summary. Deterministic for a given seed.
 #pragma once
 #include <array>
+#include <atomic>
 #include <memory>
 #include <vector>
 #include <string>
@@ -32,6 +33,65 @@ struct SimSetup {
 };
 Result<SimSetup> Configure(const Job& job);
 
+// What a run of the job's sequence (engage, settle, raster, retract) gives besides the raster
+// samples themselves: the calibration facts, the engage/settle/retract results and the counters.
+// Together with the raster samples (fed to an ImageAssembler) it determines the images and the
+// summary exactly; ToJson/FromJson round-trip every double bit for bit (shortest round-trip
+// decimal form), so a service can send it to another process.
+struct SequenceResult {
+  // Calibration (plant facts, lateral calibration, set-point conversion).
+  double psd_V_per_m = 0, k_zp_m_per_V = 0, k_xy_m_per_V = 0, k_cantilever_N_per_m = 0;
+  std::string k_xy_source;
+  double setpoint_defl_V = 0;
+  EngageResult engage;                // engage.curve is not serialised
+  RetractResult retract;
+  double setpoint_V = 0, e_rms0_V = 0, n_epp_V = 0;
+  double vz_ref_V = 0, z_ref_m = 0;   // image references at the start of the raster
+  double scan_time_s = 0, planned_scan_time_s = 0;
+  uint64_t samples = 0;               // all loop samples of the job
+  uint64_t raster_samples = 0;        // samples given to the raster sink
+  std::vector<double> pass_speeds_m_s;
+  uint64_t saturated_samples = 0;     // closed-loop answers flagged saturated (not retracting)
+  uint64_t invalid_samples = 0;       // closed-loop answers flagged invalid input
+  uint64_t no_answer_samples = 0;     // closed-loop samples without an answer (command held)
+  bool stopped = false;               // the raster ended early (stop request or lost controller)
+  std::string stop_reason;
+  Json ToJson() const;
+  static Result<SequenceResult> FromJson(const Json& j);
+};
+
+// Facts a raster sink needs before the first raster sample.
+struct RasterStart {
+  double vz_ref_V = 0, z_ref_m = 0;   // ImageAssembler references
+  double k_zp_m_per_V = 0, sample_period_s = 0;
+};
+
+// Where the raster samples go: BeginRaster returns the sink for them (may be null).
+class SequenceObserver {
+ public:
+  virtual ~SequenceObserver() = default;
+  virtual loop::SampleSink* BeginRaster(const RasterStart& rs) = 0;
+  virtual void EndRaster() {}
+};
+
+// A closed-loop link that can declare its controller lost (silence): the sequence then ends the
+// raster and retracts. loop::InProcessLink never loses its controller.
+class FeedbackLink : public loop::SampleLink {
+ public:
+  virtual bool lost() const noexcept { return false; }
+  virtual std::string lost_reason() const { return {}; }
+};
+
+struct SequenceOptions {
+  FeedbackLink* feedback = nullptr;     // null: s.controller in this process
+  SequenceObserver* observer = nullptr; // required
+  const std::atomic<bool>* stop = nullptr;  // set: end the settle/raster early, then retract
+};
+
+// Runs the job's sequence on s.plant: baseline and engage (open-loop ramp), bumpless hand-over
+// to the feedback controller (first frame flagged kSensorRunStart), settle, raster, retract.
+Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o);
+
 struct SimResult {
   EngageResult engage;
   RetractResult retract;
@@ -51,7 +111,12 @@ struct SimResult {
 };
 Result<SimResult> RunSim(SimSetup& s);
 
+// Images, step metrics and the summary from a sequence result and the assembler that took its
+// raster samples (RunSim = RunSequence + AssembleResult in one process).
+SimResult AssembleResult(const Job& job, const SequenceResult& q, const ImageAssembler& img);
+
 // Writes the .gsf images, PNG previews, summary.json and a line-profile CSV + SVG into dir.
 Status WriteOutputs(const SimSetup& s, const SimResult& r, const std::string& dir);
+Status WriteOutputs(const Job& job, const SimResult& r, const std::string& dir);
 
 }  // namespace afm::scan

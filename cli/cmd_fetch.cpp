@@ -1,0 +1,68 @@
+// `afm fetch JOB_ID [--out DIR]`: asks afm-scan for a finished job's result again (also a job of
+// an earlier session, from its data directory) and writes its files into DIR.
+#include <cstdio>
+#include <iostream>
+
+#include "command.hpp"
+#include "instrument.hpp"
+
+namespace {
+
+namespace t = afm::transport;
+
+int Fetch(const std::vector<std::string>& argv) {
+  afm::cli::Args a("fetch", "JOB_ID [--out DIR]");
+  a.opt("out", "", "where to write the files (default out/jobs/<job_id>)");
+  if (!a.parse(argv)) return a.exit_code();
+  if (a.positional().size() != 1) {
+    std::cerr << "afm fetch: expected one JOB_ID (see --help)\n";
+    return 2;
+  }
+  const std::string id = a.positional()[0];
+  auto c = afm::cli::Client::Connect("afm-fetch");
+  if (!c.ok()) {
+    std::cerr << "afm fetch: " << c.message() << "\n";
+    return 1;
+  }
+  t::DdsNode& n = *c->node;
+  auto q_w = n.MakeWriter<afm::msg::JobQuery>(t::topics::kJobQuery);
+  auto r_r = n.MakeReader<afm::msg::JobResult>(t::topics::kJobResult);
+  if (!q_w.ok() || !r_r.ok()) return 1;
+  if (!afm::cli::Client::WaitMatched(10, *q_w, *r_r)) {
+    std::cerr << "afm fetch: afm-scan of instrument '" << n.instrument() << "' not found on DDS\n";
+    return 1;
+  }
+  afm::msg::JobQuery q;
+  q.schema(t::kSchemaVersion);
+  q.instrument(n.instrument());
+  q.request_id(t::NewId("fetch"));
+  q.job_id(id);
+  q.what("result");
+  q_w->Write(q);
+  afm::msg::JobResult r;
+  for (double t0 = afm::cli::Now(); afm::cli::Now() - t0 < 30;) {
+    r_r->Wait(std::chrono::milliseconds(50));
+    while (r_r->Take(&r)) {
+      if (!t::ForMe(n, r) || r.job_id() != id) continue;
+      if (r.files().empty()) {
+        std::printf("afm fetch: %s: %s%s%s (no files)\n", id.c_str(), r.state().c_str(), r.reason().empty() ? "" : ": ",
+                    r.reason().c_str());
+        return 1;
+      }
+      const std::string out = a.get("out").empty() ? "out/jobs/" + id : a.get("out");
+      auto files = afm::cli::WriteResultFiles(r, out);
+      if (!files.ok()) {
+        std::cerr << "afm fetch: " << files.message() << "\n";
+        return 1;
+      }
+      std::printf("afm fetch: %s (%s): %zu files in %s\n", id.c_str(), r.state().c_str(), files->size(), out.c_str());
+      return r.ok() ? 0 : 1;
+    }
+  }
+  std::cerr << "afm fetch: no answer for " << id << " within 30 s\n";
+  return 1;
+}
+
+}  // namespace
+
+AFM_COMMAND("fetch", "write a finished job's files (from the instrument, over DDS)", Fetch);

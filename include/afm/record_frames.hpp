@@ -1,0 +1,45 @@
+// Shared-memory payloads for recorders (afm-plant -> afm-scan, and any recorder a lab adds):
+// blocks of closed-loop samples with the plant's truth. Plain, trivially copyable; no transport
+// include. One block holds up to kRecordBlockSamples consecutive samples of one run.
+#pragma once
+#include <cstdint>
+#include <type_traits>
+
+#include "afm/frames.hpp"
+
+namespace afm::frames {
+
+inline constexpr uint32_t kRecordBlockSamples = 256;
+
+struct RecordSample {
+  SensorFrame sensor;
+  ActuatorFrame actuator;
+  double force_N;        // truth: tip-sample force (repulsive > 0)
+  double height_m;       // truth: sample height under the tip
+  double deflection_m;   // truth: cantilever tip deflection
+  uint32_t in_contact;   // truth: 1 in contact
+  uint32_t reserved;
+};
+
+enum RecordBlockFlags : uint32_t {
+  kBlockFirst = 1u << 0,  // first block of the run's raster
+  kBlockLast = 1u << 1,   // last block of the run's raster (may hold 0 samples)
+};
+
+struct RecordBlock {
+  uint64_t block_seq;        // 0, 1, 2 ... within the run
+  char run_id[64];           // NUL-terminated job id of the run
+  uint32_t flags;            // RecordBlockFlags
+  uint32_t count;            // valid samples, [0, kRecordBlockSamples]
+  double vz_ref_V;           // image references at the start of the raster (scan::RasterStart)
+  double z_ref_m;
+  double k_zp_m_per_V;
+  double sample_period_s;
+  RecordSample samples[kRecordBlockSamples];
+};
+
+static_assert(std::is_trivially_copyable_v<RecordSample> && std::is_standard_layout_v<RecordSample>);
+static_assert(std::is_trivially_copyable_v<RecordBlock> && std::is_standard_layout_v<RecordBlock>);
+static_assert(sizeof(RecordSample) == 152, "RecordSample layout is part of the shared-memory contract");
+
+}  // namespace afm::frames

@@ -1,0 +1,188 @@
+// afm-controller: the Z feedback loop of the networked instrument. Takes SensorFrames from shared
+// memory, answers each with an ActuatorFrame (same seq) computed by a controller of the registry
+// (libs/control), configured per run by ControllerArm over DDS (or the one chosen with
+// ControllerSelect). It answers exactly as loop::InProcessLink does in one process, so a lockstep
+// run is bit-identical to `afm sim`. While armed it busy-polls (a wait-set wake-up costs more
+// than a 60 kHz sample period); idle, it sleeps on a wait set.
+#include <sched.h>
+
+#include <cstdio>
+#include <string>
+
+#include "../common/service.hpp"
+#include "afm/control/registry.hpp"
+#include "afm/core/json.hpp"
+#include "afm/loop/loop.hpp"
+#include "afm/transport/shm.hpp"
+
+namespace {
+
+constexpr const char* kSvc = "afm-controller";
+
+int Main(int argc, char** argv) {
+  using namespace afm;
+  services::InstallSignals();
+  std::string default_spec = R"({"name": "i", "params": {"ki": 700}})";
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::printf("usage: afm-controller [--controller SPEC_JSON]\n"
+                  "  --controller  registry spec used when a run names none (default %s)\n"
+                  "Environment: AFM_INSTRUMENT, AFM_DDS_DOMAIN, AFM_DDS_INTERFACES, AFM_DDS_PEERS.\n",
+                  default_spec.c_str());
+      return 0;
+    }
+    if (a == "--controller" && i + 1 < argc) {
+      default_spec = argv[++i];
+    } else {
+      std::fprintf(stderr, "afm-controller: unknown option '%s' (see --help)\n", a.c_str());
+      return 2;
+    }
+  }
+  auto cfg = transport::DdsConfig::FromEnv();
+  if (!cfg.ok()) {
+    std::fprintf(stderr, "afm-controller: %s\n", cfg.message().c_str());
+    return 2;
+  }
+  if (auto st = transport::InitShm(std::string(kSvc) + "-" + cfg->instrument); !st.ok()) {
+    std::fprintf(stderr, "afm-controller: %s\n", st.message().c_str());
+    return 1;
+  }
+  auto node = transport::DdsNode::Create(*cfg, kSvc);
+  if (!node.ok()) {
+    std::fprintf(stderr, "afm-controller: %s\n", node.message().c_str());
+    return 1;
+  }
+  transport::DdsNode& n = **node;
+  auto arm_r = n.MakeReader<msg::ControllerArm>(transport::topics::kControllerArm);
+  auto arm_ack_w = n.MakeWriter<msg::ControllerArmAck>(transport::topics::kControllerArmAck);
+  auto sel_r = n.MakeReader<msg::ControllerSelect>(transport::topics::kControllerSelect);
+  auto sel_ack_w = n.MakeWriter<msg::ControllerSelectAck>(transport::topics::kControllerSelectAck);
+  if (!arm_r.ok() || !arm_ack_w.ok() || !sel_r.ok() || !sel_ack_w.ok()) {
+    std::fprintf(stderr, "afm-controller: cannot create the DDS endpoints\n");
+    return 1;
+  }
+  auto port = transport::ShmControllerPort::Create(cfg->instrument);
+  if (!port.ok()) {
+    std::fprintf(stderr, "afm-controller: %s\n", port.message().c_str());
+    return 1;
+  }
+  services::Heartbeat hb(&n, kSvc);
+
+  std::unique_ptr<control::Controller> active;
+  loop::InProcessLink link(nullptr);
+  std::string run_id, selected = default_spec;
+  uint64_t answered = 0, run_answered = 0;
+  double last_frame_s = 0;
+  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d)", cfg->instrument.c_str(), cfg->domain_id);
+
+  auto configure = [&](const std::string& spec_text, double T, uint32_t max_pass, std::string* why) -> std::unique_ptr<control::Controller> {
+    Json spec;
+    try {
+      spec = Json::parse(spec_text);
+    } catch (const std::exception& e) {
+      *why = std::string("controller spec: not JSON: ") + e.what();
+      return nullptr;
+    }
+    control::ControllerContext ctx;
+    ctx.sample_period_s = T;
+    ctx.max_samples_per_pass = max_pass;
+    ctx.path = "job.controller";
+    auto c = control::ControllerRegistry::CreateFromSpec(spec, ctx);
+    if (!c.ok()) {
+      *why = c.message();
+      return nullptr;
+    }
+    return std::move(*c);
+  };
+
+  msg::ControllerArm arm;
+  msg::ControllerSelect sel;
+  frames::SensorFrame f;
+  frames::ActuatorFrame a;
+  while (!services::g_stop.load()) {
+    // Commands (between samples; a DDS take costs a few microseconds).
+    while (arm_r->Take(&arm)) {
+      if (!transport::ForMe(n, arm)) continue;
+      msg::ControllerArmAck ack;
+      ack.schema(transport::kSchemaVersion);
+      ack.instrument(n.instrument());
+      ack.run_id(arm.run_id());
+      std::string why;
+      const double T = arm.sample_period_s();
+      if (!(T > 0 && T < 1)) {
+        why = "sample_period_s out of range (allowed (0, 1) s)";
+      } else {
+        auto c = configure(arm.spec_json().empty() ? selected : arm.spec_json(), T, arm.max_samples_per_pass(), &why);
+        if (c) {
+          active = std::move(c);
+          link.set_controller(active.get());
+          run_id = arm.run_id();
+          run_answered = 0;
+          // Answers of the previous run still queued are useless now.
+          while (port->get()->TakeFrame(&f)) {
+          }
+          Json info = {{"name", active->name()}, {"params", active->params()}};
+          ack.controller_json(info.dump());
+        }
+      }
+      ack.ok(why.empty());
+      ack.reason(why);
+      arm_ack_w->Write(ack);
+      AFM_LOG(kSvc, "arm %s: %s", arm.run_id().c_str(), why.empty() ? "ok" : why.c_str());
+    }
+    while (sel_r->Take(&sel)) {
+      if (!transport::ForMe(n, sel)) continue;
+      msg::ControllerSelectAck ack;
+      ack.schema(transport::kSchemaVersion);
+      ack.instrument(n.instrument());
+      ack.request_id(sel.request_id());
+      std::string why;
+      if (services::NowS() - last_frame_s < 0.5) {
+        why = "refused: a run is in progress (select a controller between jobs)";
+      } else if (auto c = configure(sel.spec_json(), 1.0 / 60000.0, 1 << 20, &why)) {
+        selected = sel.spec_json();
+        ack.controller_json(Json({{"name", c->name()}, {"params", c->params()}}).dump());
+      }
+      ack.ok(why.empty());
+      ack.reason(why);
+      sel_ack_w->Write(ack);
+      AFM_LOG(kSvc, "select: %s", why.empty() ? selected.c_str() : why.c_str());
+    }
+    const bool busy = services::NowS() - last_frame_s < 2.0;
+    hb.Tick(busy ? "busy" : "idle", "run " + run_id + ", answered " + std::to_string(answered) + ", selected " + selected);
+    if (!busy) {
+      port->get()->WaitFrame(20);
+    }
+    // Real-time part: answer frames as they come, for about a millisecond of polling.
+    uint32_t got = 0;
+    for (int spin = 0; spin < 20000; ++spin) {
+      if (!port->get()->TakeFrame(&f)) {
+        if (spin > 2048 && (spin & 63) == 0) sched_yield();  // oversubscribed machine: let the plant run
+        continue;
+      }
+      spin = 0;
+      ++got;
+      if (active) {
+        link.Send(f);
+        link.Receive(&a);
+      } else {
+        a.seq = f.seq;
+        a.vz_V = f.vz_applied_V;
+        a.flags = frames::kActFault;
+        a.reserved = 0;
+      }
+      port->get()->Answer(a);
+      ++answered;
+      ++run_answered;
+      if (got >= 4096) break;  // keep serving commands and heartbeats
+    }
+    if (got) last_frame_s = services::NowS();
+  }
+  AFM_LOG(kSvc, "stopping (answered %llu frames)", static_cast<unsigned long long>(answered));
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return Main(argc, argv); }

@@ -1,0 +1,264 @@
+// afm-plant: the instrument hardware of the networked instrument (here: the simulated instrument
+// of any profile, libs/physics). It owns the sample clock (lockstep or paced real time,
+// shm.hpp) and runs a job's sequence (scan::RunSequence: engage, hand-over, settle, raster,
+// retract) when afm-scan sends PlantRun over DDS. The feedback answers come from whichever
+// controller serves the instrument's ActuatorFrame service (afm-controller or an external one),
+// armed per run with ControllerArm; the raster samples go to recorders as RecordBlocks.
+// Silence of the controller ends the raster and retracts Z (RunSequence + ShmPlantLink::lost);
+// the run then fails with the reason.
+#include <cstdio>
+#include <deque>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "../common/service.hpp"
+#include "afm/core/json.hpp"
+#include "afm/scan/job.hpp"
+#include "afm/scan/sim.hpp"
+#include "afm/transport/shm.hpp"
+
+namespace {
+
+constexpr const char* kSvc = "afm-plant";
+
+struct Options {
+  afm::transport::ClockMode mode = afm::transport::ClockMode::kLockstep;
+  double lockstep_timeout_s = 2.0;
+  uint32_t silence_samples = 600;
+};
+
+int Main(int argc, char** argv) {
+  using namespace afm;
+  services::InstallSignals();
+  Options opt;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    auto need = [&](const char* name) -> const char* {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "afm-plant: %s needs a value\n", name);
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (a == "--help" || a == "-h") {
+      std::printf("usage: afm-plant [--mode lockstep|realtime] [--timeout-s S] [--silence-samples N]\n"
+                  "  --mode             default sample clock of runs that do not name one (lockstep)\n"
+                  "  --timeout-s        lockstep: controller lost after S s without an answer, [0.01, 60] (2)\n"
+                  "  --silence-samples  real time: controller lost after N missing answers, [1, 1e6] (600)\n"
+                  "Environment: AFM_INSTRUMENT, AFM_DDS_DOMAIN, AFM_DDS_INTERFACES, AFM_DDS_PEERS.\n");
+      return 0;
+    } else if (a == "--mode") {
+      auto m = transport::ParseClockMode(need("--mode"));
+      if (!m.ok()) {
+        std::fprintf(stderr, "afm-plant: --%s\n", m.message().c_str());
+        return 2;
+      }
+      opt.mode = *m;
+    } else if (a == "--timeout-s") {
+      opt.lockstep_timeout_s = std::atof(need("--timeout-s"));
+      if (!(opt.lockstep_timeout_s >= 0.01 && opt.lockstep_timeout_s <= 60)) {
+        std::fprintf(stderr, "afm-plant: --timeout-s out of range (allowed [0.01, 60] s)\n");
+        return 2;
+      }
+    } else if (a == "--silence-samples") {
+      const double v = std::atof(need("--silence-samples"));
+      if (!(v >= 1 && v <= 1e6)) {
+        std::fprintf(stderr, "afm-plant: --silence-samples out of range (allowed [1, 1e6])\n");
+        return 2;
+      }
+      opt.silence_samples = static_cast<uint32_t>(v);
+    } else {
+      std::fprintf(stderr, "afm-plant: unknown option '%s' (see --help)\n", a.c_str());
+      return 2;
+    }
+  }
+  auto cfg = transport::DdsConfig::FromEnv();
+  if (!cfg.ok()) {
+    std::fprintf(stderr, "afm-plant: %s\n", cfg.message().c_str());
+    return 2;
+  }
+  if (auto st = transport::InitShm(std::string(kSvc) + "-" + cfg->instrument); !st.ok()) {
+    std::fprintf(stderr, "afm-plant: %s\n", st.message().c_str());
+    return 1;
+  }
+  auto node = transport::DdsNode::Create(*cfg, kSvc);
+  if (!node.ok()) {
+    std::fprintf(stderr, "afm-plant: %s\n", node.message().c_str());
+    return 1;
+  }
+  transport::DdsNode& n = **node;
+  auto run_r = n.MakeReader<msg::PlantRun>(transport::topics::kPlantRun);
+  auto cancel_r = n.MakeReader<msg::PlantCancel>(transport::topics::kPlantCancel);
+  auto status_w = n.MakeWriter<msg::PlantRunStatus>(transport::topics::kPlantRunStatus);
+  auto arm_w = n.MakeWriter<msg::ControllerArm>(transport::topics::kControllerArm);
+  auto arm_ack_r = n.MakeReader<msg::ControllerArmAck>(transport::topics::kControllerArmAck);
+  if (!run_r.ok() || !cancel_r.ok() || !status_w.ok() || !arm_w.ok() || !arm_ack_r.ok()) {
+    std::fprintf(stderr, "afm-plant: cannot create the DDS endpoints\n");
+    return 1;
+  }
+  transport::PlantLinkOptions lo;
+  lo.mode = opt.mode;
+  lo.lockstep_timeout_s = opt.lockstep_timeout_s;
+  lo.silence_samples = opt.silence_samples;
+  auto link = transport::ShmPlantLink::Create(cfg->instrument, lo);
+  auto rec = transport::ShmRecordPublisher::Create(cfg->instrument);
+  if (!link.ok() || !rec.ok()) {
+    std::fprintf(stderr, "afm-plant: %s\n", !link.ok() ? link.message().c_str() : rec.message().c_str());
+    return 1;
+  }
+  services::Heartbeat hb(&n, kSvc);
+  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, default clock %s)", cfg->instrument.c_str(), cfg->domain_id,
+          opt.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime");
+
+  std::mutex mu;  // guards the writers used by both threads
+  auto send_status = [&](const std::string& job, const std::string& state, const std::string& reason,
+                         const std::string& result, uint64_t overruns) {
+    msg::PlantRunStatus s;
+    s.schema(transport::kSchemaVersion);
+    s.instrument(n.instrument());
+    s.job_id(job);
+    s.state(state);
+    s.reason(reason);
+    s.result_json(result);
+    s.overruns(overruns);
+    std::lock_guard<std::mutex> l(mu);
+    status_w->Write(s);
+  };
+
+  std::atomic<bool> cancel{false};
+  std::atomic<bool> busy{false};
+  std::string running;  // job id (worker thread owns it while busy)
+  std::thread worker;
+
+  auto run_job = [&](msg::PlantRun req) {
+    const std::string id = req.job_id();
+    auto fail = [&](const std::string& why) {
+      AFM_LOG(kSvc, "run %s failed: %s", id.c_str(), why.c_str());
+      send_status(id, "failed", why, "", 0);
+    };
+    Json doc;
+    try {
+      doc = Json::parse(req.job_json());
+    } catch (const std::exception& e) {
+      return fail(std::string("job: not JSON: ") + e.what());
+    }
+    auto job = scan::Job::FromJson(doc, "job");
+    if (!job.ok()) return fail(job.message());
+    auto setup = scan::Configure(*job);
+    if (!setup.ok()) return fail(setup.message());
+    transport::PlantLinkOptions o = lo;
+    if (!req.mode().empty()) {
+      auto m = transport::ParseClockMode(req.mode());
+      if (!m.ok()) return fail(m.message());
+      o.mode = *m;
+    }
+    o.sample_period_s = setup->plant->sample_period_s();
+    // Arm the controller for this run and wait for its answer.
+    msg::ControllerArm arm;
+    arm.schema(transport::kSchemaVersion);
+    arm.instrument(n.instrument());
+    arm.run_id(id);
+    arm.spec_json(job->EffectiveControllerSpec().dump());
+    arm.sample_period_s(o.sample_period_s);
+    arm.max_samples_per_pass(static_cast<uint32_t>(setup->controller->context().max_samples_per_pass));
+    {
+      std::lock_guard<std::mutex> l(mu);
+      arm_w->Write(arm);
+    }
+    bool armed = false;
+    std::string why = "no controller answered ControllerArm within 5 s (is afm-controller running?)";
+    const double t_arm = services::NowS();
+    msg::ControllerArmAck ack;
+    while (!armed && services::NowS() - t_arm < 5.0 && !services::g_stop.load()) {
+      arm_ack_r->Wait(std::chrono::milliseconds(100));
+      while (arm_ack_r->Take(&ack)) {
+        if (!transport::ForMe(n, ack) || ack.run_id() != id) continue;
+        if (!ack.ok()) {
+          why = "controller refused: " + ack.reason();
+          break;
+        }
+        armed = true;
+      }
+      if (!ack.ok() && ack.run_id() == id) break;
+    }
+    if (!armed) return fail(why);
+    if (!(*link)->controller_present()) return fail("no controller subscribes to the sensor frames");
+    (*link)->Rearm(o);
+    (*rec)->SetRun(id);
+    send_status(id, "engaging", "", "", 0);
+    AFM_LOG(kSvc, "run %s: %s clock, controller %s", id.c_str(),
+            o.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime", ack.controller_json().c_str());
+    scan::SequenceOptions so;
+    so.feedback = link->get();
+    so.observer = rec->get();
+    so.stop = &cancel;
+    const double t0 = services::NowS();
+    auto q = scan::RunSequence(*setup, so);
+    const double wall = services::NowS() - t0;
+    if (!q.ok()) return fail(q.message());
+    AFM_LOG(kSvc, "run %s: %llu samples in %.2f s (%.0f samples/s), overruns %llu, stale %llu%s%s", id.c_str(),
+            static_cast<unsigned long long>(q->samples), wall, q->samples / std::max(wall, 1e-9),
+            static_cast<unsigned long long>((*link)->overruns()), static_cast<unsigned long long>((*link)->stale()),
+            q->stopped ? ", stopped: " : "", q->stop_reason.c_str());
+    Json res = q->ToJson();
+    res["wall_s"] = wall;
+    res["overruns"] = (*link)->overruns();
+    res["clock"] = o.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime";
+    const bool lost = (*link)->lost();
+    send_status(id, lost ? "failed" : "done", lost ? q->stop_reason : (q->stopped ? "cancelled" : ""), res.dump(),
+                (*link)->overruns());
+  };
+
+  msg::PlantRun req;
+  msg::PlantCancel can;
+  std::deque<msg::PlantRun> pending;
+  while (!services::g_stop.load()) {
+    run_r->Wait(std::chrono::milliseconds(50));
+    while (run_r->Take(&req))
+      if (transport::ForMe(n, req)) pending.push_back(req);
+    while (cancel_r->Take(&can)) {
+      if (!transport::ForMe(n, can)) continue;
+      for (auto it = pending.begin(); it != pending.end(); ++it)
+        if (it->job_id() == can.job_id()) {
+          send_status(can.job_id(), "failed", "cancelled before it started", "", 0);
+          pending.erase(it);
+          break;
+        }
+      if (busy.load()) {
+        std::lock_guard<std::mutex> l(mu);
+        if (running == can.job_id()) cancel.store(true);
+      }
+    }
+    if (!busy.load() && !pending.empty()) {
+      if (worker.joinable()) worker.join();
+      msg::PlantRun next = pending.front();
+      pending.pop_front();
+      {
+        std::lock_guard<std::mutex> l(mu);
+        running = next.job_id();
+      }
+      cancel.store(false);
+      busy.store(true);
+      worker = std::thread([&, next] {
+        run_job(next);
+        busy.store(false);
+      });
+    }
+    std::string detail;
+    {
+      std::lock_guard<std::mutex> l(mu);
+      detail = busy.load() ? "running " + running : "no run";
+    }
+    std::lock_guard<std::mutex> l(mu);
+    hb.Tick(busy.load() ? "busy" : "idle", detail);
+  }
+  cancel.store(true);
+  if (worker.joinable()) worker.join();
+  AFM_LOG(kSvc, "stopped");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return Main(argc, argv); }

@@ -1,0 +1,200 @@
+// DDS endpoints of the networked instrument (Fast DDS 2.9, types generated from idl/afm.idl).
+// One DdsNode per process: a participant on the configured domain, bound to the configured
+// interfaces (UDPv4 only; default loopback), with typed writers and readers per topic.
+//
+// Configuration (environment, so every process of an instrument agrees):
+//   AFM_DDS_DOMAIN      domain id, [0, 232]                         default 0
+//   AFM_DDS_INTERFACES  comma-separated IPv4 addresses to bind,      default 127.0.0.1
+//                       or "any" (all interfaces)
+//   AFM_DDS_PEERS       comma-separated IPv4 addresses to send discovery to (unicast), optional
+//   AFM_INSTRUMENT      instrument name carried by every message,    default "afm1"
+//                       [A-Za-z0-9_-]{1,32}
+// Topic QoS (Qos below): commands reliable + volatile; state reliable + transient-local (a late
+// joiner sees the latest state of every writer); large results reliable + asynchronous publishing.
+#pragma once
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "afm/core/status.hpp"
+#include "afmPubSubTypes.h"
+
+namespace eprosima::fastdds::dds {
+class DomainParticipant;
+class Publisher;
+class Subscriber;
+class DataWriter;
+class DataReader;
+class Topic;
+}  // namespace eprosima::fastdds::dds
+
+namespace afm::transport {
+
+inline constexpr uint16_t kSchemaVersion = 1;
+
+struct DdsConfig {
+  int domain_id = 0;
+  std::vector<std::string> interfaces = {"127.0.0.1"};  // empty: all interfaces
+  std::vector<std::string> peers;
+  std::string instrument = "afm1";
+  // Reads the AFM_DDS_* / AFM_INSTRUMENT variables; refuses malformed values naming the variable.
+  static Result<DdsConfig> FromEnv();
+};
+
+enum class Qos {
+  kCommand,  // reliable, volatile, keep last 64
+  kState,    // reliable, transient local, keep last 16
+  kLarge,    // reliable, volatile, keep last 16, asynchronous publishing (fragmented samples)
+};
+
+// Topic names and their QoS: the table of docs/services.md.
+struct TopicSpec {
+  const char* name;
+  Qos qos;
+};
+namespace topics {
+inline constexpr TopicSpec kHeartbeat{"afm.heartbeat", Qos::kState};
+inline constexpr TopicSpec kJobSubmit{"afm.job.submit", Qos::kCommand};
+inline constexpr TopicSpec kJobAck{"afm.job.ack", Qos::kCommand};
+inline constexpr TopicSpec kJobCancel{"afm.job.cancel", Qos::kCommand};
+inline constexpr TopicSpec kJobStatus{"afm.job.status", Qos::kState};
+inline constexpr TopicSpec kImageLine{"afm.job.image_line", Qos::kLarge};
+inline constexpr TopicSpec kJobResult{"afm.job.result", Qos::kLarge};
+inline constexpr TopicSpec kJobQuery{"afm.job.query", Qos::kCommand};
+inline constexpr TopicSpec kJobList{"afm.job.list", Qos::kCommand};
+inline constexpr TopicSpec kPlantRun{"afm.plant.run", Qos::kCommand};
+inline constexpr TopicSpec kPlantCancel{"afm.plant.cancel", Qos::kCommand};
+inline constexpr TopicSpec kPlantRunStatus{"afm.plant.status", Qos::kCommand};
+inline constexpr TopicSpec kControllerArm{"afm.controller.arm", Qos::kCommand};
+inline constexpr TopicSpec kControllerArmAck{"afm.controller.arm_ack", Qos::kCommand};
+inline constexpr TopicSpec kControllerSelect{"afm.controller.select", Qos::kCommand};
+inline constexpr TopicSpec kControllerSelectAck{"afm.controller.select_ack", Qos::kCommand};
+inline constexpr TopicSpec kTuneRequest{"afm.tuner.request", Qos::kCommand};
+inline constexpr TopicSpec kTuneResult{"afm.tuner.result", Qos::kLarge};
+}  // namespace topics
+
+// The generated PubSubType of a generated message type.
+template <class T>
+struct PubSubOf;
+#define AFM_DDS_TYPE(T)                      \
+  template <>                                \
+  struct PubSubOf<afm::msg::T> {             \
+    using type = afm::msg::T##PubSubType;    \
+    static constexpr const char* kName = #T; \
+  };
+AFM_DDS_TYPE(Heartbeat)
+AFM_DDS_TYPE(JobSubmit)
+AFM_DDS_TYPE(JobAck)
+AFM_DDS_TYPE(JobCancel)
+AFM_DDS_TYPE(JobStatus)
+AFM_DDS_TYPE(ImageLine)
+AFM_DDS_TYPE(JobResult)
+AFM_DDS_TYPE(JobQuery)
+AFM_DDS_TYPE(JobList)
+AFM_DDS_TYPE(PlantRun)
+AFM_DDS_TYPE(PlantCancel)
+AFM_DDS_TYPE(PlantRunStatus)
+AFM_DDS_TYPE(ControllerArm)
+AFM_DDS_TYPE(ControllerArmAck)
+AFM_DDS_TYPE(ControllerSelect)
+AFM_DDS_TYPE(ControllerSelectAck)
+AFM_DDS_TYPE(TuneRequest)
+AFM_DDS_TYPE(TuneResult)
+#undef AFM_DDS_TYPE
+
+namespace detail {
+bool WriteRaw(eprosima::fastdds::dds::DataWriter* w, void* data);
+// Takes the next valid sample into data; false when none is available.
+bool TakeRaw(eprosima::fastdds::dds::DataReader* r, void* data);
+int WriterMatched(eprosima::fastdds::dds::DataWriter* w);
+int ReaderMatched(eprosima::fastdds::dds::DataReader* r);
+bool WaitReaderData(eprosima::fastdds::dds::DataReader* r, std::chrono::milliseconds timeout);
+}  // namespace detail
+
+template <class T>
+class Writer {
+ public:
+  Writer() = default;
+  explicit Writer(eprosima::fastdds::dds::DataWriter* w) : w_(w) {}
+  // Sends one sample; false when the middleware refused it.
+  bool Write(const T& v) const { return w_ != nullptr && detail::WriteRaw(w_, const_cast<T*>(&v)); }
+  int matched() const { return w_ ? detail::WriterMatched(w_) : 0; }
+  bool valid() const { return w_ != nullptr; }
+
+ private:
+  eprosima::fastdds::dds::DataWriter* w_ = nullptr;
+};
+
+template <class T>
+class Reader {
+ public:
+  Reader() = default;
+  explicit Reader(eprosima::fastdds::dds::DataReader* r) : r_(r) {}
+  bool Take(T* v) const { return r_ != nullptr && detail::TakeRaw(r_, v); }
+  // Waits up to timeout for data to arrive (does not take it).
+  bool Wait(std::chrono::milliseconds timeout) const { return r_ != nullptr && detail::WaitReaderData(r_, timeout); }
+  int matched() const { return r_ ? detail::ReaderMatched(r_) : 0; }
+  bool valid() const { return r_ != nullptr; }
+
+ private:
+  eprosima::fastdds::dds::DataReader* r_ = nullptr;
+};
+
+class DdsNode {
+ public:
+  // Creates the participant (name: the process's role, e.g. "afm-scan").
+  static Result<std::unique_ptr<DdsNode>> Create(const DdsConfig& cfg, const std::string& name);
+  ~DdsNode();
+  DdsNode(const DdsNode&) = delete;
+  DdsNode& operator=(const DdsNode&) = delete;
+
+  template <class T>
+  Result<Writer<T>> MakeWriter(const TopicSpec& t) {
+    auto* topic = GetTopic<T>(t.name);
+    if (topic == nullptr) return Status::Error(std::string("dds: cannot create topic ") + t.name);
+    auto* w = CreateWriter(topic, t.qos);
+    if (w == nullptr) return Status::Error(std::string("dds: cannot create a writer on ") + t.name);
+    return Writer<T>(w);
+  }
+  template <class T>
+  Result<Reader<T>> MakeReader(const TopicSpec& t) {
+    auto* topic = GetTopic<T>(t.name);
+    if (topic == nullptr) return Status::Error(std::string("dds: cannot create topic ") + t.name);
+    auto* r = CreateReader(topic, t.qos);
+    if (r == nullptr) return Status::Error(std::string("dds: cannot create a reader on ") + t.name);
+    return Reader<T>(r);
+  }
+  const DdsConfig& config() const { return cfg_; }
+  const std::string& instrument() const { return cfg_.instrument; }
+
+ private:
+  DdsNode() = default;
+  template <class T>
+  eprosima::fastdds::dds::Topic* GetTopic(const char* name) {
+    using P = typename PubSubOf<T>::type;
+    return GetTopicRaw(name, PubSubOf<T>::kName, [] { return static_cast<void*>(new P()); });
+  }
+  eprosima::fastdds::dds::Topic* GetTopicRaw(const char* name, const char* type, void* (*make_type)());
+  eprosima::fastdds::dds::DataWriter* CreateWriter(eprosima::fastdds::dds::Topic* t, Qos q);
+  eprosima::fastdds::dds::DataReader* CreateReader(eprosima::fastdds::dds::Topic* t, Qos q);
+
+  DdsConfig cfg_;
+  eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
+  eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
+  eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
+  std::vector<std::pair<std::string, eprosima::fastdds::dds::Topic*>> topics_;
+  std::vector<std::pair<std::string, std::string>> types_;  // short name -> registered name
+};
+
+// A message is for this node's instrument and of a schema it understands.
+template <class T>
+bool ForMe(const DdsNode& n, const T& m) {
+  return m.schema() == kSchemaVersion && m.instrument() == n.instrument();
+}
+
+// A fresh id: prefix-<host hash>-<pid>-<microseconds>-<counter> (file-name safe, < 64 chars).
+std::string NewId(const std::string& prefix);
+
+}  // namespace afm::transport

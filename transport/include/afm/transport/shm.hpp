@@ -1,0 +1,128 @@
+// Shared-memory sample plane of the networked instrument (iceoryx 2.0 with RouDi started from
+// deploy/roudi.toml). Services of one instrument meet at the iceoryx services
+//   {"AFM", <instrument>, "SensorFrame"}    afm-plant -> controller     frames.hpp, one per sample
+//   {"AFM", <instrument>, "ActuatorFrame"}  controller -> afm-plant     frames.hpp, one per sample
+//   {"AFM", <instrument>, "RecordBlock"}    afm-plant -> recorders      record_frames.hpp, blocks
+// Real-time methods (Send, Receive, TakeFrame, Answer, OnSample) never allocate or throw; errors
+// are values (false, counters).
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "afm/core/status.hpp"
+#include "afm/frames.hpp"
+#include "afm/record_frames.hpp"
+#include "afm/scan/sim.hpp"
+
+namespace afm::transport {
+
+// True when a RouDi daemon accepts connections on this machine (its UNIX socket is live).
+bool RoudiRunning();
+// Registers this process with RouDi under app_name (unique per running process). Refused when
+// RouDi is not running (iceoryx itself would wait 60 s).
+Status InitShm(const std::string& app_name);
+
+enum class ClockMode {
+  kLockstep,  // one sample per controller answer, as fast as possible (deterministic)
+  kRealtime,  // paced at the sample period; a late answer is an overrun (last command held)
+};
+Result<ClockMode> ParseClockMode(const std::string& s);  // "lockstep" | "realtime"
+
+struct PlantLinkOptions {
+  ClockMode mode = ClockMode::kLockstep;
+  double sample_period_s = 1.0 / 60000.0;
+  // Lockstep: the controller is declared lost after this wall time without an answer, s.
+  double lockstep_timeout_s = 2.0;
+  // Real time: answer budget within the sample period (fraction of it), and the number of
+  // consecutive samples without an answer after which the controller is declared lost.
+  double answer_budget = 0.8;
+  uint32_t silence_samples = 600;  // 10 ms at 60 kHz
+};
+
+// afm-plant's side of the feedback loop: publishes SensorFrames, takes ActuatorFrames.
+class ShmPlantLink final : public scan::FeedbackLink {
+ public:
+  static Result<std::unique_ptr<ShmPlantLink>> Create(const std::string& instrument, const PlantLinkOptions& o);
+  ~ShmPlantLink() override;
+  // Before a run: clears the lost state and the counters, restarts the real-time clock.
+  void Rearm(const PlantLinkOptions& o);
+  bool Send(const frames::SensorFrame& f) noexcept override;
+  bool Receive(frames::ActuatorFrame* a) noexcept override;
+  bool lost() const noexcept override { return lost_; }
+  std::string lost_reason() const override;
+  uint64_t overruns() const { return overruns_; }   // real time: answers that missed the budget
+  uint64_t stale() const { return stale_; }         // answers discarded for a wrong seq
+  bool controller_present() const;                  // a controller subscribes to the frames
+
+ private:
+  ShmPlantLink() = default;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  PlantLinkOptions o_;
+  bool lost_ = false, started_ = false;
+  uint64_t overruns_ = 0, stale_ = 0, consecutive_missing_ = 0, expected_seq_ = 0, sent_ = 0;
+  int64_t t0_ns_ = 0, send_ns_ = 0;
+  uint64_t k_ = 0;
+};
+
+// A controller's side: takes SensorFrames, publishes ActuatorFrames. (An external controller
+// does the same with iceoryx directly, see examples/external-controller.)
+class ShmControllerPort {
+ public:
+  static Result<std::unique_ptr<ShmControllerPort>> Create(const std::string& instrument);
+  ~ShmControllerPort();
+  bool TakeFrame(frames::SensorFrame* f) noexcept;  // false: none available now
+  bool Answer(const frames::ActuatorFrame& a) noexcept;
+  // Sleeps (not spinning) until a frame may be available or timeout_ms passed.
+  void WaitFrame(int timeout_ms);
+
+ private:
+  ShmControllerPort() = default;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// afm-plant's recorder output: the raster samples in RecordBlocks (no sample dropped: the
+// publisher waits for a slow recorder).
+class ShmRecordPublisher final : public scan::SequenceObserver, public loop::SampleSink {
+ public:
+  static Result<std::unique_ptr<ShmRecordPublisher>> Create(const std::string& instrument);
+  ~ShmRecordPublisher() override;
+  void SetRun(const std::string& run_id);
+  loop::SampleSink* BeginRaster(const scan::RasterStart& rs) override;
+  void EndRaster() override;
+  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
+                const physics::PlantOutput& truth) noexcept override;
+  uint64_t loan_failures() const { return loan_failures_; }
+  bool recorder_present() const;
+
+ private:
+  ShmRecordPublisher() = default;
+  void Flush(bool last) noexcept;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  char run_id_[64] = {0};
+  scan::RasterStart rs_{};
+  frames::RecordBlock* block_ = nullptr;  // loaned chunk being filled
+  uint64_t block_seq_ = 0, loan_failures_ = 0;
+  bool first_ = true;
+};
+
+class ShmRecordSubscriber {
+ public:
+  static Result<std::unique_ptr<ShmRecordSubscriber>> Create(const std::string& instrument);
+  ~ShmRecordSubscriber();
+  // Takes the next block (copied into out); waits up to timeout_ms. False: none in time.
+  bool Take(frames::RecordBlock* out, int timeout_ms);
+
+ private:
+  ShmRecordSubscriber() = default;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// PlantOutput truth of a recorded sample (the fields a recorder needs).
+physics::PlantOutput TruthOf(const frames::RecordSample& s);
+
+}  // namespace afm::transport

@@ -1,0 +1,234 @@
+#include "afm/transport/dds.hpp"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <fastdds/dds/core/condition/WaitSet.hpp>
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastrtps/utils/IPLocator.h>
+#include <sstream>
+
+namespace afm::transport {
+
+namespace dds = eprosima::fastdds::dds;
+
+namespace {
+
+std::vector<std::string> SplitList(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    while (!item.empty() && item.front() == ' ') item.erase(item.begin());
+    while (!item.empty() && item.back() == ' ') item.pop_back();
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+bool IsIpv4(const std::string& s) {
+  int parts = 0;
+  std::stringstream ss(s);
+  std::string p;
+  while (std::getline(ss, p, '.')) {
+    if (p.empty() || p.size() > 3) return false;
+    for (char c : p)
+      if (c < '0' || c > '9') return false;
+    if (std::stoi(p) > 255) return false;
+    ++parts;
+  }
+  return parts == 4 && s.back() != '.';
+}
+
+void ApplyQos(Qos q, dds::ReliabilityQosPolicy* rel, dds::DurabilityQosPolicy* dur, dds::HistoryQosPolicy* hist) {
+  rel->kind = dds::RELIABLE_RELIABILITY_QOS;
+  hist->kind = dds::KEEP_LAST_HISTORY_QOS;
+  switch (q) {
+    case Qos::kCommand:
+      dur->kind = dds::VOLATILE_DURABILITY_QOS;
+      hist->depth = 64;
+      break;
+    case Qos::kState:
+      dur->kind = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
+      hist->depth = 16;
+      break;
+    case Qos::kLarge:
+      dur->kind = dds::VOLATILE_DURABILITY_QOS;
+      hist->depth = 16;
+      break;
+  }
+}
+
+}  // namespace
+
+Result<DdsConfig> DdsConfig::FromEnv() {
+  DdsConfig c;
+  if (const char* d = std::getenv("AFM_DDS_DOMAIN"); d && *d) {
+    char* end = nullptr;
+    const long v = std::strtol(d, &end, 10);
+    if (end == d || *end != '\0' || v < 0 || v > 232)
+      return Status::Error(std::string("AFM_DDS_DOMAIN: '") + d + "' is not a domain id (allowed 0 .. 232)");
+    c.domain_id = static_cast<int>(v);
+  }
+  if (const char* i = std::getenv("AFM_DDS_INTERFACES"); i && *i) {
+    if (std::string(i) == "any") {
+      c.interfaces.clear();
+    } else {
+      c.interfaces = SplitList(i);
+      for (const auto& a : c.interfaces)
+        if (!IsIpv4(a)) return Status::Error("AFM_DDS_INTERFACES: '" + a + "' is not an IPv4 address (or use 'any')");
+    }
+  }
+  if (const char* p = std::getenv("AFM_DDS_PEERS"); p && *p) {
+    c.peers = SplitList(p);
+    for (const auto& a : c.peers)
+      if (!IsIpv4(a)) return Status::Error("AFM_DDS_PEERS: '" + a + "' is not an IPv4 address");
+  }
+  if (const char* n = std::getenv("AFM_INSTRUMENT"); n && *n) {
+    std::string s(n);
+    bool ok = !s.empty() && s.size() <= 32;
+    for (char ch : s)
+      ok = ok && ((ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') || ch == '_' || ch == '-');
+    if (!ok) return Status::Error("AFM_INSTRUMENT: '" + s + "' (allowed: 1 to 32 of A-Z a-z 0-9 _ -)");
+    c.instrument = s;
+  }
+  return c;
+}
+
+Result<std::unique_ptr<DdsNode>> DdsNode::Create(const DdsConfig& cfg, const std::string& name) {
+  std::unique_ptr<DdsNode> n(new DdsNode());
+  n->cfg_ = cfg;
+  dds::DomainParticipantQos pq;
+  pq.name(name + "@" + cfg.instrument);
+  pq.transport().use_builtin_transports = false;
+  auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+  for (const auto& a : cfg.interfaces) udp->interfaceWhiteList.push_back(a);
+  udp->sendBufferSize = 1 << 20;
+  udp->receiveBufferSize = 1 << 20;
+  pq.transport().user_transports.push_back(udp);
+  for (const auto& p : cfg.peers) {
+    eprosima::fastrtps::rtps::Locator_t loc;
+    eprosima::fastrtps::rtps::IPLocator::setIPv4(loc, p);
+    loc.kind = LOCATOR_KIND_UDPv4;
+    pq.wire_protocol().builtin.initialPeersList.push_back(loc);
+  }
+  // Discovery: announce often at start so a short-lived client finds the services fast.
+  pq.wire_protocol().builtin.discovery_config.initial_announcements.count = 5;
+  pq.wire_protocol().builtin.discovery_config.initial_announcements.period = {0, 50000000};
+  pq.wire_protocol().builtin.discovery_config.leaseDuration = {10, 0};
+  pq.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod = {1, 0};
+  n->participant_ = dds::DomainParticipantFactory::get_instance()->create_participant(cfg.domain_id, pq);
+  if (n->participant_ == nullptr)
+    return Status::Error("dds: cannot create a participant on domain " + std::to_string(cfg.domain_id) +
+                         " (interfaces: AFM_DDS_INTERFACES)");
+  n->publisher_ = n->participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
+  n->subscriber_ = n->participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
+  if (n->publisher_ == nullptr || n->subscriber_ == nullptr) return Status::Error("dds: cannot create publisher/subscriber");
+  return n;
+}
+
+DdsNode::~DdsNode() {
+  if (participant_ != nullptr) {
+    participant_->delete_contained_entities();
+    dds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+  }
+}
+
+dds::Topic* DdsNode::GetTopicRaw(const char* name, const char* type, void* (*make_type)()) {
+  for (auto& t : topics_)
+    if (t.first == name) return t.second;
+  std::string type_name;
+  for (auto& r : types_)
+    if (r.first == type) type_name = r.second;
+  if (type_name.empty()) {
+    dds::TypeSupport ts(static_cast<dds::TopicDataType*>(make_type()));
+    type_name = ts.get_type_name();  // the generated, fully qualified name (afm::msg::T)
+    if (ts.register_type(participant_) != ReturnCode_t::RETCODE_OK) return nullptr;
+    types_.emplace_back(type, type_name);
+  }
+  dds::Topic* t = participant_->create_topic(name, type_name, dds::TOPIC_QOS_DEFAULT);
+  if (t != nullptr) topics_.emplace_back(name, t);
+  return t;
+}
+
+dds::DataWriter* DdsNode::CreateWriter(dds::Topic* t, Qos q) {
+  dds::DataWriterQos wq = dds::DATAWRITER_QOS_DEFAULT;
+  ApplyQos(q, &wq.reliability(), &wq.durability(), &wq.history());
+  wq.endpoint().history_memory_policy = eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  wq.reliability().max_blocking_time = {1, 0};
+  if (q == Qos::kLarge) wq.publish_mode().kind = dds::ASYNCHRONOUS_PUBLISH_MODE;
+  wq.resource_limits().max_samples = wq.history().depth;
+  wq.resource_limits().max_instances = 1;
+  wq.resource_limits().max_samples_per_instance = wq.history().depth;
+  return publisher_->create_datawriter(t, wq);
+}
+
+dds::DataReader* DdsNode::CreateReader(dds::Topic* t, Qos q) {
+  dds::DataReaderQos rq = dds::DATAREADER_QOS_DEFAULT;
+  ApplyQos(q, &rq.reliability(), &rq.durability(), &rq.history());
+  // Readers keep more than one writer's history (several clients, several services).
+  rq.history().depth = 256;
+  rq.resource_limits().max_samples = 256;
+  rq.resource_limits().max_instances = 1;
+  rq.resource_limits().max_samples_per_instance = 256;
+  rq.endpoint().history_memory_policy = eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  return subscriber_->create_datareader(t, rq);
+}
+
+namespace detail {
+
+bool WriteRaw(dds::DataWriter* w, void* data) { return w->write(data); }
+
+bool TakeRaw(dds::DataReader* r, void* data) {
+  dds::SampleInfo info;
+  while (r->take_next_sample(data, &info) == ReturnCode_t::RETCODE_OK) {
+    if (info.valid_data) return true;
+  }
+  return false;
+}
+
+int WriterMatched(dds::DataWriter* w) {
+  dds::PublicationMatchedStatus s;
+  w->get_publication_matched_status(s);
+  return s.current_count;
+}
+
+int ReaderMatched(dds::DataReader* r) {
+  dds::SubscriptionMatchedStatus s;
+  r->get_subscription_matched_status(s);
+  return s.current_count;
+}
+
+bool WaitReaderData(dds::DataReader* r, std::chrono::milliseconds timeout) {
+  const auto secs = std::chrono::duration<double>(timeout).count();
+  return r->wait_for_unread_message(eprosima::fastrtps::Duration_t(secs));
+}
+
+}  // namespace detail
+
+std::string NewId(const std::string& prefix) {
+  static std::atomic<uint64_t> counter{0};
+  char host[256] = {0};
+  gethostname(host, sizeof(host) - 1);
+  uint32_t h = 2166136261u;  // FNV-1a of the host name (keeps ids short and file-name safe)
+  for (const char* c = host; *c; ++c) h = (h ^ static_cast<uint8_t>(*c)) * 16777619u;
+  const auto us = std::chrono::duration_cast<std::chrono::microseconds>(
+                      std::chrono::system_clock::now().time_since_epoch()).count();
+  std::ostringstream os;
+  os << prefix << "-" << std::hex << h << std::dec << "-" << getpid() << "-" << us << "-" << counter++;
+  return os.str();
+}
+
+}  // namespace afm::transport

@@ -1,0 +1,344 @@
+#include "afm/transport/shm.hpp"
+
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <sched.h>
+
+#include <cstring>
+#include <optional>
+
+#include "iceoryx_posh/popo/publisher.hpp"
+#include "iceoryx_posh/popo/subscriber.hpp"
+#include "iceoryx_posh/popo/wait_set.hpp"
+#include "iceoryx_posh/runtime/posh_runtime.hpp"
+
+namespace afm::transport {
+
+namespace {
+
+iox::capro::ServiceDescription Service(const std::string& instrument, const char* event) {
+  return iox::capro::ServiceDescription{iox::capro::IdString_t(iox::cxx::TruncateToCapacity, "AFM"),
+                                        iox::capro::IdString_t(iox::cxx::TruncateToCapacity, instrument.c_str()),
+                                        iox::capro::IdString_t(iox::cxx::TruncateToCapacity, event)};
+}
+
+int64_t NowNs() noexcept {
+  timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+bool g_shm_initialised = false;
+
+}  // namespace
+
+bool RoudiRunning() {
+  const int fd = socket(AF_UNIX, SOCK_DGRAM, 0);
+  if (fd < 0) return false;
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::snprintf(addr.sun_path, sizeof(addr.sun_path), "/tmp/%s", iox::roudi::IPC_CHANNEL_ROUDI_NAME);
+  const bool ok = connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0;
+  close(fd);
+  return ok;
+}
+
+Status InitShm(const std::string& app_name) {
+  if (g_shm_initialised) return Status::Ok();
+  if (!RoudiRunning())
+    return Status::Error("shared memory: RouDi is not running (start the instrument with `afm up`, or "
+                         "`iox-roudi -c deploy/roudi.toml`)");
+  iox::runtime::PoshRuntime::initRuntime(iox::RuntimeName_t(iox::cxx::TruncateToCapacity, app_name.c_str()));
+  g_shm_initialised = true;
+  return Status::Ok();
+}
+
+Result<ClockMode> ParseClockMode(const std::string& s) {
+  if (s == "lockstep") return ClockMode::kLockstep;
+  if (s == "realtime") return ClockMode::kRealtime;
+  return Status::Error("mode: '" + s + "' (allowed: lockstep, realtime)");
+}
+
+// ---------------------------------------------------------------------------------------------
+struct ShmPlantLink::Impl {
+  iox::popo::Publisher<frames::SensorFrame> pub;
+  iox::popo::Subscriber<frames::ActuatorFrame> sub;
+  Impl(const std::string& inst, const iox::popo::PublisherOptions& po, const iox::popo::SubscriberOptions& so)
+      : pub(Service(inst, "SensorFrame"), po), sub(Service(inst, "ActuatorFrame"), so) {}
+};
+
+Result<std::unique_ptr<ShmPlantLink>> ShmPlantLink::Create(const std::string& instrument, const PlantLinkOptions& o) {
+  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  std::unique_ptr<ShmPlantLink> l(new ShmPlantLink());
+  iox::popo::PublisherOptions po;
+  po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::DISCARD_OLDEST_DATA;
+  iox::popo::SubscriberOptions so;
+  so.queueCapacity = 256;
+  so.queueFullPolicy = iox::popo::QueueFullPolicy::DISCARD_OLDEST_DATA;
+  l->impl_ = std::make_unique<Impl>(instrument, po, so);
+  l->Rearm(o);
+  return l;
+}
+
+ShmPlantLink::~ShmPlantLink() = default;
+
+void ShmPlantLink::Rearm(const PlantLinkOptions& o) {
+  o_ = o;
+  lost_ = false;
+  started_ = false;
+  overruns_ = stale_ = consecutive_missing_ = sent_ = k_ = 0;
+  // Drop answers of an earlier run.
+  while (!impl_->sub.take().has_error()) {
+  }
+}
+
+bool ShmPlantLink::controller_present() const { return impl_->pub.hasSubscribers(); }
+
+std::string ShmPlantLink::lost_reason() const {
+  if (!lost_) return {};
+  if (o_.mode == ClockMode::kLockstep)
+    return "controller silent: no answer within " + std::to_string(o_.lockstep_timeout_s) +
+           " s (lockstep); Z retracted";
+  return "controller silent: " + std::to_string(o_.silence_samples) +
+         " consecutive samples without an answer (real time); Z retracted";
+}
+
+bool ShmPlantLink::Send(const frames::SensorFrame& f) noexcept {
+  if (lost_) return false;
+  const int64_t period_ns = static_cast<int64_t>(o_.sample_period_s * 1e9);
+  if (o_.mode == ClockMode::kRealtime) {
+    if (!started_) {
+      t0_ns_ = NowNs();
+      started_ = true;
+    }
+    // Sample clock: frame k leaves at t0 + (k + 1) T (the sample it carries ended then).
+    const int64_t due = t0_ns_ + static_cast<int64_t>(k_ + 1) * period_ns;
+    while (NowNs() < due) {
+    }
+    ++k_;
+  }
+  expected_seq_ = f.seq;
+  send_ns_ = NowNs();
+  ++sent_;
+  return !impl_->pub.publishCopyOf(f).has_error();
+}
+
+bool ShmPlantLink::Receive(frames::ActuatorFrame* a) noexcept {
+  if (lost_) return false;
+  const int64_t budget_ns = o_.mode == ClockMode::kRealtime
+                                ? static_cast<int64_t>(o_.answer_budget * o_.sample_period_s * 1e9)
+                                : static_cast<int64_t>(o_.lockstep_timeout_s * 1e9);
+  uint32_t spins = 0;
+  for (;;) {
+    auto r = impl_->sub.take();
+    if (!r.has_error()) {
+      const frames::ActuatorFrame& got = *r.value().get();
+      if (got.seq == expected_seq_) {
+        *a = got;
+        consecutive_missing_ = 0;
+        return true;
+      }
+      ++stale_;  // a late answer to an earlier frame
+      continue;
+    }
+    // Busy-poll (a wait-set wake-up costs more than a sample period); after a while yield the
+    // core, so that an oversubscribed machine still makes progress.
+    if ((++spins & 63u) == 0) {
+      if (NowNs() - send_ns_ > budget_ns) break;
+      if (spins > 2048) sched_yield();
+    }
+  }
+  if (o_.mode == ClockMode::kRealtime) {
+    ++overruns_;
+    if (++consecutive_missing_ >= o_.silence_samples) lost_ = true;
+  } else {
+    lost_ = true;
+  }
+  return false;
+}
+
+// ---------------------------------------------------------------------------------------------
+struct ShmControllerPort::Impl {
+  iox::popo::Subscriber<frames::SensorFrame> sub;
+  iox::popo::Publisher<frames::ActuatorFrame> pub;
+  iox::popo::WaitSet<> ws;
+  Impl(const std::string& inst, const iox::popo::SubscriberOptions& so, const iox::popo::PublisherOptions& po)
+      : sub(Service(inst, "SensorFrame"), so), pub(Service(inst, "ActuatorFrame"), po) {}
+};
+
+Result<std::unique_ptr<ShmControllerPort>> ShmControllerPort::Create(const std::string& instrument) {
+  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  std::unique_ptr<ShmControllerPort> p(new ShmControllerPort());
+  iox::popo::SubscriberOptions so;
+  so.queueCapacity = 256;
+  so.queueFullPolicy = iox::popo::QueueFullPolicy::DISCARD_OLDEST_DATA;
+  iox::popo::PublisherOptions po;
+  p->impl_ = std::make_unique<Impl>(instrument, so, po);
+  if (p->impl_->ws.attachState(p->impl_->sub, iox::popo::SubscriberState::HAS_DATA).has_error())
+    return Status::Error("shared memory: cannot attach the frame subscriber to a wait set");
+  return p;
+}
+
+ShmControllerPort::~ShmControllerPort() = default;
+
+bool ShmControllerPort::TakeFrame(frames::SensorFrame* f) noexcept {
+  auto r = impl_->sub.take();
+  if (r.has_error()) return false;
+  *f = *r.value().get();
+  return true;
+}
+
+bool ShmControllerPort::Answer(const frames::ActuatorFrame& a) noexcept {
+  return !impl_->pub.publishCopyOf(a).has_error();
+}
+
+void ShmControllerPort::WaitFrame(int timeout_ms) {
+  (void)impl_->ws.timedWait(iox::units::Duration::fromMilliseconds(timeout_ms));
+}
+
+// ---------------------------------------------------------------------------------------------
+struct ShmRecordPublisher::Impl {
+  iox::popo::Publisher<frames::RecordBlock> pub;
+  std::optional<iox::popo::Sample<frames::RecordBlock>> sample;
+  Impl(const std::string& inst, const iox::popo::PublisherOptions& po) : pub(Service(inst, "RecordBlock"), po) {}
+};
+
+Result<std::unique_ptr<ShmRecordPublisher>> ShmRecordPublisher::Create(const std::string& instrument) {
+  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  std::unique_ptr<ShmRecordPublisher> p(new ShmRecordPublisher());
+  iox::popo::PublisherOptions po;
+  po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::WAIT_FOR_CONSUMER;
+  p->impl_ = std::make_unique<Impl>(instrument, po);
+  return p;
+}
+
+ShmRecordPublisher::~ShmRecordPublisher() = default;
+
+bool ShmRecordPublisher::recorder_present() const { return impl_->pub.hasSubscribers(); }
+
+void ShmRecordPublisher::SetRun(const std::string& run_id) {
+  std::memset(run_id_, 0, sizeof(run_id_));
+  std::strncpy(run_id_, run_id.c_str(), sizeof(run_id_) - 1);
+  block_seq_ = 0;
+  first_ = true;
+}
+
+loop::SampleSink* ShmRecordPublisher::BeginRaster(const scan::RasterStart& rs) {
+  rs_ = rs;
+  block_seq_ = 0;
+  first_ = true;
+  block_ = nullptr;
+  impl_->sample.reset();
+  return this;
+}
+
+void ShmRecordPublisher::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
+                                  const physics::PlantOutput& o) noexcept {
+  if (block_ == nullptr) {
+    auto r = impl_->pub.loan();
+    if (r.has_error()) {
+      ++loan_failures_;
+      return;
+    }
+    impl_->sample.emplace(std::move(r.value()));
+    block_ = impl_->sample->get();
+    block_->block_seq = block_seq_;
+    std::memcpy(block_->run_id, run_id_, sizeof(run_id_));
+    block_->flags = first_ ? frames::kBlockFirst : 0u;
+    block_->count = 0;
+    block_->vz_ref_V = rs_.vz_ref_V;
+    block_->z_ref_m = rs_.z_ref_m;
+    block_->k_zp_m_per_V = rs_.k_zp_m_per_V;
+    block_->sample_period_s = rs_.sample_period_s;
+  }
+  frames::RecordSample& s = block_->samples[block_->count++];
+  s.sensor = f;
+  s.actuator = a;
+  s.force_N = o.force_N;
+  s.height_m = o.height_m;
+  s.deflection_m = o.deflection_m;
+  s.in_contact = o.in_contact ? 1u : 0u;
+  s.reserved = 0;
+  if (block_->count == frames::kRecordBlockSamples) Flush(false);
+}
+
+void ShmRecordPublisher::Flush(bool last) noexcept {
+  if (block_ == nullptr) {
+    if (!last) return;
+    auto r = impl_->pub.loan();
+    if (r.has_error()) {
+      ++loan_failures_;
+      return;
+    }
+    impl_->sample.emplace(std::move(r.value()));
+    block_ = impl_->sample->get();
+    block_->block_seq = block_seq_;
+    std::memcpy(block_->run_id, run_id_, sizeof(run_id_));
+    block_->flags = first_ ? frames::kBlockFirst : 0u;
+    block_->count = 0;
+    block_->vz_ref_V = rs_.vz_ref_V;
+    block_->z_ref_m = rs_.z_ref_m;
+    block_->k_zp_m_per_V = rs_.k_zp_m_per_V;
+    block_->sample_period_s = rs_.sample_period_s;
+  }
+  if (last) block_->flags |= frames::kBlockLast;
+  impl_->sample->publish();
+  impl_->sample.reset();
+  block_ = nullptr;
+  first_ = false;
+  ++block_seq_;
+}
+
+void ShmRecordPublisher::EndRaster() { Flush(true); }
+
+// ---------------------------------------------------------------------------------------------
+struct ShmRecordSubscriber::Impl {
+  iox::popo::Subscriber<frames::RecordBlock> sub;
+  iox::popo::WaitSet<> ws;
+  Impl(const std::string& inst, const iox::popo::SubscriberOptions& so) : sub(Service(inst, "RecordBlock"), so) {}
+};
+
+Result<std::unique_ptr<ShmRecordSubscriber>> ShmRecordSubscriber::Create(const std::string& instrument) {
+  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  std::unique_ptr<ShmRecordSubscriber> s(new ShmRecordSubscriber());
+  iox::popo::SubscriberOptions so;
+  so.queueCapacity = 64;
+  so.queueFullPolicy = iox::popo::QueueFullPolicy::BLOCK_PRODUCER;
+  s->impl_ = std::make_unique<Impl>(instrument, so);
+  if (s->impl_->ws.attachState(s->impl_->sub, iox::popo::SubscriberState::HAS_DATA).has_error())
+    return Status::Error("shared memory: cannot attach the record subscriber to a wait set");
+  return s;
+}
+
+ShmRecordSubscriber::~ShmRecordSubscriber() = default;
+
+bool ShmRecordSubscriber::Take(frames::RecordBlock* out, int timeout_ms) {
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    auto r = impl_->sub.take();
+    if (!r.has_error()) {
+      std::memcpy(out, r.value().get(), sizeof(frames::RecordBlock));
+      return true;
+    }
+    if (attempt == 0) (void)impl_->ws.timedWait(iox::units::Duration::fromMilliseconds(timeout_ms));
+  }
+  return false;
+}
+
+physics::PlantOutput TruthOf(const frames::RecordSample& s) {
+  physics::PlantOutput o;
+  o.psd_V = s.sensor.psd_V;
+  o.lateral_psd_V = s.sensor.lateral_psd_V;
+  o.x_m = s.sensor.x_m;
+  o.y_m = s.sensor.y_m;
+  o.z_m = s.sensor.z_m;
+  o.deflection_m = s.deflection_m;
+  o.force_N = s.force_N;
+  o.height_m = s.height_m;
+  o.in_contact = s.in_contact != 0;
+  return o;
+}
+
+}  // namespace afm::transport
