@@ -18,6 +18,11 @@ option(AFM_BUILD_BENCH "Build the Google Benchmark programs" ON)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(SUNDIALS 6 REQUIRED)
+# The networked instrument (transport/, services/, examples/): iceoryx 2.0 and Fast DDS 2.9.
+find_package(fastcdr REQUIRED)
+find_package(fastrtps 2.9 REQUIRED)
+find_package(iceoryx_hoofs REQUIRED)
+find_package(iceoryx_posh REQUIRED)
 
 # Pure libraries: no iceoryx / Fast DDS headers below libs/.
 add_subdirectory(libs/core)
@@ -30,6 +35,7 @@ add_subdirectory(libs/scan)
 # Transport (iceoryx, Fast DDS) and the services: the only code that sees processes.
 add_subdirectory(transport)
 add_subdirectory(services)
+add_subdirectory(examples/external-controller)
 add_subdirectory(cli)
 
 if(AFM_BUILD_TESTS)

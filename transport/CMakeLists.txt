@@ -1,9 +1,5 @@
 # The only code that includes iceoryx or Fast DDS headers: the shared-memory sample links and the
 # DDS endpoints. The DDS types are generated from idl/afm.idl by fastddsgen at build time.
-find_package(fastcdr REQUIRED)
-find_package(fastrtps 2.9 REQUIRED)
-find_package(iceoryx_hoofs REQUIRED)
-find_package(iceoryx_posh REQUIRED)
 find_program(AFM_FASTDDSGEN fastddsgen REQUIRED)
 
 set(afm_gen_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -1,0 +1,310 @@
+// The networked instrument with real processes, a real RouDi and real DDS: every test brings an
+// instrument up with `afm up` (its own DDS domain, instrument name, state and data folders),
+// talks to it only through the `afm` client commands (DDS), and takes it down in TearDown, also
+// when the test failed. Only one RouDi can run on a machine: ctest runs these tests under one
+// resource lock, and a test refuses to start when another RouDi is already running.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <memory>
+#include <thread>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kBin = AFM_BIN_DIR;
+const std::string kJobs = std::string(AFM_TEST_DATA_DIR) + "/jobs";
+
+bool RoudiRunning() {
+  const int fd = socket(AF_UNIX, SOCK_DGRAM, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::snprintf(addr.sun_path, sizeof(addr.sun_path), "/tmp/roudi");
+  const bool ok = connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0;
+  close(fd);
+  return ok;
+}
+
+struct Cmd {
+  int rc = -1;
+  std::string out;
+};
+
+// Runs a shell command (stderr merged), returns its exit code and output.
+Cmd Sh(const std::string& cmd) {
+  Cmd c;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return c;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) c.out.append(buf.data(), n);
+  const int st = pclose(p);
+  c.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return c;
+}
+
+std::string Slurp(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::ostringstream os;
+  os << f.rdbuf();
+  return os.str();
+}
+
+// Every file of `expected` exists in `actual` with the same bytes.
+void ExpectSameFiles(const std::string& expected, const std::string& actual) {
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(expected)) {
+    const std::string name = e.path().filename().string();
+    if (name == "status.json") continue;  // names the job
+    ASSERT_TRUE(fs::exists(actual + "/" + name)) << name << " missing in " << actual;
+    EXPECT_TRUE(Slurp(e.path().string()) == Slurp(actual + "/" + name)) << name << " differs";
+    ++n;
+  }
+  EXPECT_GE(n, 19);
+}
+
+class Instrument : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_FALSE(RoudiRunning()) << "a RouDi is already running on this machine (an instrument from `afm up`?); "
+                                    "the system tests need their own: stop it with `afm down` first";
+    static int counter = 0;
+    char tmpl[] = "/tmp/afm-systest-XXXXXX";
+    ASSERT_NE(mkdtemp(tmpl), nullptr);
+    dir_ = tmpl;
+    const int domain = 100 + (getpid() + 7 * counter++) % 100;
+    setenv("AFM_DDS_DOMAIN", std::to_string(domain).c_str(), 1);
+    setenv("AFM_INSTRUMENT", ("sys" + std::to_string(getpid())).c_str(), 1);
+    setenv("AFM_STATE_DIR", (dir_ + "/state").c_str(), 1);
+    if (!getenv("AFM_KEEP_INTERFACES")) setenv("AFM_DDS_INTERFACES", "127.0.0.1", 1);
+    unsetenv("AFM_DDS_PEERS");
+  }
+  void TearDown() override {
+    if (up_) {
+      const Cmd d = Sh(kBin + "/afm down");
+      if (HasFailure()) {
+        std::printf("afm down:\n%s\nservice logs:\n", d.out.c_str());
+        for (const char* s : {"roudi", "afm-plant", "afm-controller", "afm-scan", "afm-tuner"})
+          std::printf("--- %s\n%s\n", s, Slurp(dir_ + "/state/logs/" + s + ".log").substr(0, 4000).c_str());
+      }
+    }
+    std::error_code ec;
+    if (!HasFailure()) fs::remove_all(dir_, ec);
+  }
+  void Up(const std::string& extra = "") {
+    const Cmd c = Sh(kBin + "/afm up --data " + dir_ + "/data " + extra);
+    ASSERT_EQ(c.rc, 0) << c.out;
+    up_ = true;
+  }
+  int ServicePid(const std::string& s) {
+    auto st = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
+    return st["services"][s].get<int>();
+  }
+  std::string dir_;
+  bool up_ = false;
+};
+
+TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
+  Up();
+  // A second `afm up` on the running instrument says so and does nothing.
+  const Cmd again = Sh(kBin + "/afm up --data " + dir_ + "/data");
+  EXPECT_EQ(again.rc, 0);
+  EXPECT_NE(again.out.find("already running"), std::string::npos) << again.out;
+  const Cmd s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id e2e --out " + dir_ + "/mp");
+  ASSERT_EQ(s.rc, 0) << s.out;
+  const Cmd sim = Sh(kBin + "/afm sim --job " + kJobs + "/small-steps.json --out " + dir_ + "/sp");
+  ASSERT_EQ(sim.rc, 0) << sim.out;
+  ExpectSameFiles(dir_ + "/sp", dir_ + "/mp");
+  auto sum = nlohmann::json::parse(Slurp(dir_ + "/mp/summary.json"));
+  EXPECT_EQ(sum["contact_losses"].get<int>(), 0);
+  EXPECT_NEAR(sum["scan"]["trace"]["steps"]["step_height_image_nm"].get<double>(), 530.0, 530.0 * 0.03);
+  // The result can be fetched again, and the status lists the job as done.
+  const Cmd f = Sh(kBin + "/afm fetch e2e --out " + dir_ + "/fetched");
+  ASSERT_EQ(f.rc, 0) << f.out;
+  ExpectSameFiles(dir_ + "/sp", dir_ + "/fetched");
+  const Cmd st = Sh(kBin + "/afm status e2e");
+  EXPECT_EQ(st.rc, 0) << st.out;
+  EXPECT_NE(st.out.find("done"), std::string::npos) << st.out;
+  for (const char* svc : {"afm-plant", "afm-controller", "afm-scan", "afm-tuner"})
+    EXPECT_NE(st.out.find(std::string(svc) + " "), std::string::npos) << st.out;
+  EXPECT_EQ(st.out.find("no heartbeat"), std::string::npos) << st.out;
+}
+
+TEST_F(Instrument, RefusesMalformedJobsNamingTheField) {
+  Up();
+  const std::string bad = dir_ + "/bad.json";
+  {
+    auto j = nlohmann::json::parse(Slurp(kJobs + "/small-steps.json"));
+    j["scan"]["lines"] = 0;
+    std::ofstream(bad) << j.dump();
+  }
+  Cmd c = Sh(kBin + "/afm submit " + bad);
+  EXPECT_NE(c.rc, 0);
+  EXPECT_NE(c.out.find("refused"), std::string::npos) << c.out;
+  EXPECT_NE(c.out.find("job.scan.lines"), std::string::npos) << c.out;
+  {
+    auto j = nlohmann::json::parse(Slurp(kJobs + "/small-steps.json"));
+    j["scan"]["bogus_field"] = 1;
+    std::ofstream(bad) << j.dump();
+  }
+  c = Sh(kBin + "/afm submit " + bad);
+  EXPECT_NE(c.rc, 0);
+  EXPECT_NE(c.out.find("bogus_field"), std::string::npos) << c.out;
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id ../../etc");
+  EXPECT_NE(c.rc, 0);
+  EXPECT_NE(c.out.find("job_id"), std::string::npos) << c.out;
+  // A duplicate id is refused too.
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id once");
+  EXPECT_EQ(c.rc, 0) << c.out;
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id once");
+  EXPECT_NE(c.rc, 0);
+  EXPECT_NE(c.out.find("already submitted"), std::string::npos) << c.out;
+}
+
+TEST_F(Instrument, TwoClientsSubmittingAtOnceBothGetTheirImage) {
+  Up();
+  Cmd a, b;
+  std::thread ta([&] { a = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id ca --out " + dir_ + "/ca"); });
+  std::thread tb([&] { b = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id cb --out " + dir_ + "/cb"); });
+  ta.join();
+  tb.join();
+  ASSERT_EQ(a.rc, 0) << a.out;
+  ASSERT_EQ(b.rc, 0) << b.out;
+  // Same job and seed: the same image, whichever ran first.
+  ExpectSameFiles(dir_ + "/ca", dir_ + "/cb");
+}
+
+TEST_F(Instrument, CancelInTheMiddleOfAScan) {
+  Up();
+  Cmd s = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id long");
+  ASSERT_EQ(s.rc, 0) << s.out;
+  // Wait until it scans a few lines.
+  bool scanning = false;
+  for (int i = 0; i < 300 && !scanning; ++i) {
+    const Cmd st = Sh(kBin + "/afm status long --json");
+    scanning = st.out.find("\"scanning\"") != std::string::npos && st.out.find("\"line\": 0") == std::string::npos;
+    if (!scanning) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_TRUE(scanning);
+  const Cmd c = Sh(kBin + "/afm cancel long");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  EXPECT_NE(c.out.find("cancelled"), std::string::npos) << c.out;
+  // The partial images are kept; the summary says the raster was stopped and Z retracted.
+  const Cmd f = Sh(kBin + "/afm fetch long --out " + dir_ + "/long");
+  ASSERT_TRUE(fs::exists(dir_ + "/long/summary.json")) << f.out;
+  auto sum = nlohmann::json::parse(Slurp(dir_ + "/long/summary.json"));
+  EXPECT_EQ(sum.value("stopped", std::string()), "stop requested");
+  EXPECT_TRUE(sum["retract"]["released"].get<bool>());
+  // The instrument takes the next job normally.
+  s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id after --out " + dir_ + "/after");
+  EXPECT_EQ(s.rc, 0) << s.out;
+}
+
+TEST_F(Instrument, ExternalControllerReplacesTheBuiltInOneForAWholeJob) {
+  Up();
+  const int pid = ServicePid("afm-controller");
+  kill(pid, SIGINT);
+  for (int i = 0; i < 200 && kill(pid, 0) == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  const pid_t ext = fork();
+  if (ext == 0) {
+    const std::string log = dir_ + "/external.log";
+    freopen(log.c_str(), "w", stdout);
+    execl((kBin + "/afm-external-controller").c_str(), "afm-external-controller", nullptr);
+    _exit(127);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const Cmd s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id ext --out " + dir_ + "/ext");
+  kill(ext, SIGINT);
+  int st = 0;
+  waitpid(ext, &st, 0);
+  ASSERT_EQ(s.rc, 0) << s.out << Slurp(dir_ + "/external.log");
+  EXPECT_NE(Slurp(dir_ + "/external.log").find("arm ext: ok"), std::string::npos);
+  // The external integral controller does the same arithmetic as the registry's "i": the image
+  // is the one of `afm sim`.
+  const Cmd sim = Sh(kBin + "/afm sim --job " + kJobs + "/small-steps.json --out " + dir_ + "/sp");
+  ASSERT_EQ(sim.rc, 0);
+  ExpectSameFiles(dir_ + "/sp", dir_ + "/ext");
+}
+
+TEST_F(Instrument, SilentControllerFailsTheJobAndRetracts) {
+  Up();
+  Cmd s = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id silent");
+  ASSERT_EQ(s.rc, 0) << s.out;
+  bool scanning = false;
+  for (int i = 0; i < 300 && !scanning; ++i) {
+    scanning = Sh(kBin + "/afm status silent --json").out.find("\"scanning\"") != std::string::npos;
+    if (!scanning) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_TRUE(scanning);
+  const int pid = ServicePid("afm-controller");
+  kill(pid, SIGSTOP);  // the controller freezes: no more answers
+  bool failed = false;
+  std::string out;
+  for (int i = 0; i < 200 && !failed; ++i) {
+    out = Sh(kBin + "/afm status silent --json").out;
+    failed = out.find("\"failed\"") != std::string::npos;
+    if (!failed) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  kill(pid, SIGCONT);
+  ASSERT_TRUE(failed) << out;
+  EXPECT_NE(out.find("controller silent"), std::string::npos) << out;
+  EXPECT_NE(out.find("retracted"), std::string::npos) << out;
+  const Cmd f = Sh(kBin + "/afm fetch silent --out " + dir_ + "/silent");
+  ASSERT_TRUE(fs::exists(dir_ + "/silent/summary.json")) << f.out;
+  auto sum = nlohmann::json::parse(Slurp(dir_ + "/silent/summary.json"));
+  EXPECT_TRUE(sum["retract"]["released"].get<bool>());
+}
+
+// A client on "another machine": its own network namespace, connected to the services by a veth
+// pair, DDS over UDP between the two addresses.
+TEST_F(Instrument, ClientInAnotherNetworkNamespaceCompletesAJob) {
+  if (geteuid() != 0 || Sh("command -v ip").rc != 0) GTEST_SKIP() << "needs root and iproute2 (CI has both)";
+  const std::string ns = "afmc" + std::to_string(getpid() % 100000);
+  const std::string va = "va" + std::to_string(getpid() % 100000), vb = "vb" + std::to_string(getpid() % 100000);
+  const std::string net = "10.213." + std::to_string(getpid() % 200 + 1);
+  const std::string host = net + ".1", client = net + ".2";
+  Sh("ip netns del " + ns);
+  ASSERT_EQ(Sh("ip netns add " + ns).rc, 0);
+  struct Cleanup {
+    std::string ns, va;
+    ~Cleanup() {
+      Sh("ip link del " + va);
+      Sh("ip netns del " + ns);
+    }
+  };
+  static std::unique_ptr<Cleanup> cleanup;  // runs after TearDown's `afm down` (next test or exit)
+  cleanup.reset(new Cleanup{ns, va});
+  ASSERT_EQ(Sh("ip link add " + va + " type veth peer name " + vb).rc, 0);
+  ASSERT_EQ(Sh("ip link set " + vb + " netns " + ns).rc, 0);
+  // Multicast (DDS discovery) must leave through the veth on both sides, not the default route.
+  const Cmd ra = Sh("ip addr add " + host + "/24 dev " + va + " && ip link set " + va + " up && ip route add 239.255.0.0/16 dev " + va);
+  ASSERT_EQ(ra.rc, 0) << ra.out;
+  ASSERT_EQ(Sh("ip netns exec " + ns + " sh -c 'ip addr add " + client + "/24 dev " + vb + " && ip link set " + vb +
+               " up && ip link set lo up && ip route add 239.255.0.0/16 dev " + vb + "'").rc, 0);
+  // The services bind DDS to the veth address of their namespace; the client to its own.
+  setenv("AFM_DDS_INTERFACES", host.c_str(), 1);
+  setenv("AFM_DDS_PEERS", (host + "," + client).c_str(), 1);
+  Up();
+  const std::string env = "AFM_DDS_INTERFACES=" + client + " AFM_DDS_PEERS=" + host + "," + client;
+  const Cmd s = Sh("ip netns exec " + ns + " env " + env + " " + kBin + "/afm submit " + kJobs +
+                   "/small-steps.json --wait --quiet --id remote --out " + dir_ + "/remote");
+  ASSERT_EQ(s.rc, 0) << s.out;
+  const Cmd sim = Sh(kBin + "/afm sim --job " + kJobs + "/small-steps.json --out " + dir_ + "/sp");
+  ASSERT_EQ(sim.rc, 0);
+  ExpectSameFiles(dir_ + "/sp", dir_ + "/remote");
+}
+
+}  // namespace
