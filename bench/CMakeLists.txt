@@ -5,3 +5,7 @@ foreach(src ${AFM_BENCH_SRC})
   target_link_libraries(${name} PRIVATE afm_scan afm_loop afm_doctor afm_control afm_physics afm_signal afm_core benchmark::benchmark)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 endforeach()
+# The networked instrument's benchmark plays afm-plant against the real services.
+target_link_libraries(instrument_bench PRIVATE afm_transport)
+target_compile_definitions(instrument_bench PRIVATE AFM_BIN_DIR="${CMAKE_BINARY_DIR}/bin" AFM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(instrument_bench afm-controller afm-scan)

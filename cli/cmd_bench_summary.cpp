@@ -46,6 +46,14 @@ int Run(const std::vector<std::string>& argv) {
       const std::string c = t["counter"];
       if (it->second.contains(c)) value = it->second[c].get<double>() * t.value("scale", 1.0);
     }
+    if (t.contains("divide_by")) {
+      const afm::Json& d = t["divide_by"];
+      auto it = runs.find(d.value("benchmark", std::string()));
+      const std::string c = d.value("counter", std::string());
+      double den = NAN;
+      if (it != runs.end() && it->second.contains(c)) den = it->second[c].get<double>();
+      value = (std::isfinite(den) && den != 0) ? value / den : NAN;
+    }
     const bool lower = t["better"] == "lower";
     const double target = t["target"];
     const bool ok = std::isfinite(value) && (lower ? value <= target : value >= target);

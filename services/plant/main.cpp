@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "../common/service.hpp"
+#include "paced_plant.hpp"
 #include "afm/core/json.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
@@ -189,6 +190,16 @@ int Main(int argc, char** argv) {
     send_status(id, "engaging", "", "", 0);
     AFM_LOG(kSvc, "run %s: %s clock, controller %s", id.c_str(),
             o.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime", ack.controller_json().c_str());
+    // Real time: every sample of the run (engage and retract ramps included) is paced.
+    std::unique_ptr<physics::Plant> own = std::move(setup->plant);
+    services::PacedPlant* paced = nullptr;
+    if (o.mode == transport::ClockMode::kRealtime) {
+      auto p = std::make_unique<services::PacedPlant>(own.get());
+      paced = p.get();
+      setup->plant = std::move(p);
+    } else {
+      setup->plant = std::move(own);
+    }
     scan::SequenceOptions so;
     so.feedback = link->get();
     so.observer = rec->get();
@@ -196,15 +207,19 @@ int Main(int argc, char** argv) {
     const double t0 = services::NowS();
     auto q = scan::RunSequence(*setup, so);
     const double wall = services::NowS() - t0;
+    const uint64_t late = paced ? paced->late_samples() : 0;
+    setup->plant.reset();  // the pacer before the plant it wraps
+    own.reset();
     if (!q.ok()) return fail(q.message());
-    AFM_LOG(kSvc, "run %s: %llu samples in %.2f s (%.0f samples/s), overruns %llu, stale %llu%s%s", id.c_str(),
+    AFM_LOG(kSvc, "run %s: %llu samples in %.2f s (%.0f samples/s), overruns %llu, late steps %llu, stale %llu%s%s", id.c_str(),
             static_cast<unsigned long long>(q->samples), wall, q->samples / std::max(wall, 1e-9),
-            static_cast<unsigned long long>((*link)->overruns()), static_cast<unsigned long long>((*link)->stale()),
+            static_cast<unsigned long long>((*link)->overruns()), static_cast<unsigned long long>(late), static_cast<unsigned long long>((*link)->stale()),
             q->stopped ? ", stopped: " : "", q->stop_reason.c_str());
     Json res = q->ToJson();
     res["wall_s"] = wall;
     res["overruns"] = (*link)->overruns();
     res["clock"] = o.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime";
+    res["late_samples"] = late;  // real time: plant steps that ended more than a period late
     const bool lost = (*link)->lost();
     send_status(id, lost ? "failed" : "done", lost ? q->stop_reason : (q->stopped ? "cancelled" : ""), res.dump(),
                 (*link)->overruns());

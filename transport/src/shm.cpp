@@ -88,8 +88,7 @@ ShmPlantLink::~ShmPlantLink() = default;
 void ShmPlantLink::Rearm(const PlantLinkOptions& o) {
   o_ = o;
   lost_ = false;
-  started_ = false;
-  overruns_ = stale_ = consecutive_missing_ = sent_ = k_ = 0;
+  overruns_ = stale_ = consecutive_missing_ = sent_ = 0;
   // Drop answers of an earlier run.
   while (!impl_->sub.take().has_error()) {
   }
@@ -108,18 +107,7 @@ std::string ShmPlantLink::lost_reason() const {
 
 bool ShmPlantLink::Send(const frames::SensorFrame& f) noexcept {
   if (lost_) return false;
-  const int64_t period_ns = static_cast<int64_t>(o_.sample_period_s * 1e9);
-  if (o_.mode == ClockMode::kRealtime) {
-    if (!started_) {
-      t0_ns_ = NowNs();
-      started_ = true;
-    }
-    // Sample clock: frame k leaves at t0 + (k + 1) T (the sample it carries ended then).
-    const int64_t due = t0_ns_ + static_cast<int64_t>(k_ + 1) * period_ns;
-    while (NowNs() < due) {
-    }
-    ++k_;
-  }
+  // Real time: the plant's steps are paced (services/plant), so a frame leaves as its sample ends.
   expected_seq_ = f.seq;
   send_ns_ = NowNs();
   ++sent_;

@@ -159,6 +159,7 @@ class DriftCandidate final : public Candidate {
   }
   void Apply(ModelSpec& spec) const override { spec.drift_order += order_; }
   int params() const override { return order_; }
+  JointRole joint_role() const override { return JointRole::kOutput; }
   Json Parameters(const FitContext& c, const Evaluation& ev) const override {
     Json j;
     const int o0 = ev.spec.drift_order - order_;
@@ -229,6 +230,7 @@ class SensitivityCandidate final : public Candidate {
       }
       variant_ = v.name;
       k_ = static_cast<int>(v.terms.size());
+      terms_ = v.terms;
     }
     if (!std::isfinite(best)) return Status::Error("sensitivity: no fit");
     return Status::Ok();
@@ -240,6 +242,21 @@ class SensitivityCandidate final : public Candidate {
     spec.sensitivity.c5 += s_.c5;
   }
   int params() const override { return k_; }
+  JointRole joint_role() const override { return JointRole::kInputMap; }
+  void InputBasis(const FitContext& c, std::vector<std::vector<double>>& phi, bool* nonneg,
+                  bool* part_of_gain) const override {
+    const double U = s_.scale;
+    phi.assign(terms_.size(), std::vector<double>(c.n));
+    for (size_t t = 0; t < terms_.size(); ++t)
+      for (size_t i = 0; i < c.n; ++i) phi[t][i] = U * std::pow(c.U()[i] / U, terms_[t]);
+    *nonneg = false;
+    *part_of_gain = false;
+  }
+  void SetInputWeights(const std::vector<double>& coef, double gain) override {
+    if (gain == 0) return;
+    for (size_t t = 0; t < terms_.size() && t < coef.size(); ++t)
+      (terms_[t] == 2 ? s_.c2 : terms_[t] == 3 ? s_.c3 : s_.c5) = std::clamp(coef[t] / gain, -2.0, 10.0);
+  }
   Json Parameters(const FitContext& c, const Evaluation& ev) const override {
     Json j;
     j["form"] = variant_;
@@ -263,6 +280,7 @@ class SensitivityCandidate final : public Candidate {
  private:
   PolySensitivity s_;
   int k_ = 2;
+  std::vector<int> terms_;  // powers of x in the map (2, 3, 5)
 };
 
 // ------------------------------------------------------------------------------------------
@@ -378,6 +396,31 @@ class HysteresisCandidate final : public Candidate {
            "nominal linear model has a single-valued input-output relation.";
   }
   Vec Theta() const override { return {}; }
+  JointRole joint_role() const override { return JointRole::kInputMap; }
+  void InputBasis(const FitContext& c, std::vector<std::vector<double>>& phi, bool* nonneg,
+                  bool* part_of_gain) const override {
+    const auto& u = c.U();
+    phi.assign(h_.radii.size(), std::vector<double>(c.n));
+    for (size_t i = 0; i < h_.radii.size(); ++i) {
+      const double r = h_.radii[i];
+      PlayHysteresis::Play(u.data(), c.n, r, std::clamp(u[0] + h_.initial_memory, u[0] - r, u[0] + r), phi[i].data());
+    }
+    *nonneg = true;
+    *part_of_gain = true;
+  }
+  void SetInputWeights(const std::vector<double>& coef, double gain) override {
+    if (gain == 0 || coef.size() != h_.radii.size()) return;
+    double tot = 0;
+    int used = 0;
+    h_.weights.assign(coef.size(), 0.0);
+    for (size_t i = 0; i < coef.size(); ++i) {
+      h_.weights[i] = std::max(0.0, coef[i] / gain);
+      tot += h_.weights[i];
+      used += h_.weights[i] > 0;
+    }
+    h_.linear_weight = 1.0 - tot;
+    k_ = used + 1;
+  }
 
  private:
   PlayHysteresis h_;
@@ -511,6 +554,42 @@ class CreepCandidate final : public Candidate {
     }
     Normalise();
   }
+  JointRole joint_role() const override { return JointRole::kLtiFactor; }
+  void FilterFactor(const FitContext& c, const double* x, double* out) const override {
+    double keep = 1.0;
+    for (double f : fr_) keep -= f;
+    for (size_t i = 0; i < c.n; ++i) out[i] = keep * x[i];
+    std::vector<double> l(c.n);
+    for (size_t j = 0; j < poles_.size(); ++j) {
+      Lowpass1(x, c.n, poles_[j], c.dt, l.data());
+      for (size_t i = 0; i < c.n; ++i) out[i] += fr_[j] * l[i];
+    }
+  }
+  // The creep fitted alone takes up part of a rate-independent loop (both lag the input after
+  // each reversal): also start with its fractions halved.
+  std::vector<Vec> JointStarts() const override {
+    Vec t = Theta();
+    for (size_t i = 0; i < poles_.size(); ++i) t(2 * i + 1) *= 0.5;
+    return {t};
+  }
+  std::vector<std::unique_ptr<Candidate>> Simpler() const override {
+    std::vector<std::unique_ptr<Candidate>> v;
+    if (poles_.size() < 2) return v;
+    double tot = 0;
+    for (double f : fr_) tot += f;
+    for (size_t d = 0; d < poles_.size(); ++d) {
+      auto k = std::make_unique<CreepCandidate>(*this);
+      k->poles_.erase(k->poles_.begin() + d);
+      k->fr_.erase(k->fr_.begin() + d);
+      double rest = 0;
+      for (double f : k->fr_) rest += f;
+      for (double& f : k->fr_) f = rest > 0 ? f * tot / rest : tot / k->fr_.size();
+      k->Normalise();
+      k->variant_ = std::to_string(k->poles_.size()) + (k->poles_.size() == 1 ? " time constant" : " time constants");
+      v.push_back(std::move(k));
+    }
+    return v;
+  }
   void Bounds(Vec& lo, Vec& hi) const override {
     const int m = static_cast<int>(poles_.size());
     lo.resize(2 * m);
@@ -614,6 +693,11 @@ class LagCandidate final : public Candidate {
   void SetTheta(const Vec& t) override {
     if (delay_) tau_ = t(0) * c_dt_;
     else lag_hz_ = std::pow(10.0, t(0));
+  }
+  JointRole joint_role() const override { return JointRole::kLtiFactor; }
+  void FilterFactor(const FitContext& c, const double* x, double* out) const override {
+    if (delay_) Shift(x, c.n, tau_ / c.dt, out);
+    else Lowpass1(x, c.n, lag_hz_, c.dt, out);
   }
   void Bounds(Vec& lo, Vec& hi) const override {
     lo.resize(1);
@@ -963,6 +1047,160 @@ void Polish(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> 
   auto sum = signal::SolveLeastSquares(resid, th, lo, hi, o);
   if (!sum.usable() || !(sum.final_cost <= sum.initial_cost)) th = start;
   set(th);
+}
+
+bool JointRefit(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> cands, double* sse_out) {
+  using Role = Candidate::JointRole;
+  std::vector<Candidate*> maps, facs;
+  ModelSpec jb = base;
+  for (auto* k : cands) {
+    switch (k->joint_role()) {
+      case Role::kInputMap: maps.push_back(k); break;
+      case Role::kLtiFactor: facs.push_back(k); break;
+      case Role::kOutput: k->Apply(jb); break;
+      default: return false;
+    }
+  }
+  if (maps.empty() || cands.size() < 2) return false;
+  // Chain outputs of u and of every basis function (simulated once).
+  std::vector<std::vector<double>> q(1);
+  if (!SimulateChain(jb, c.U(), c.dt, q[0]).ok()) return false;
+  auto tf = jb.ChainTf();
+  if (!tf.ok()) return false;
+  auto sim = LtiSim::Create(*tf, c.dt);
+  if (!sim.ok()) return false;
+  std::vector<int> nonneg;                // indices into the extra regressors
+  std::vector<char> gain_part;            // per extra regressor
+  std::vector<std::pair<size_t, size_t>> slice;  // per map: [first, last) extra regressor
+  for (auto* m : maps) {
+    std::vector<std::vector<double>> phi;
+    bool nn = false, pg = false;
+    m->InputBasis(c, phi, &nn, &pg);
+    const size_t first = q.size() - 1;
+    for (auto& f : phi) {
+      if (f.size() != c.n) return false;
+      std::vector<double> out(c.n);
+      sim->Run(f.data(), c.n, out.data());
+      if (nn) nonneg.push_back(static_cast<int>(q.size() - 1));
+      gain_part.push_back(pg);
+      q.push_back(std::move(out));
+    }
+    slice.push_back({first, q.size() - 1});
+  }
+  const double sign = SignOf(SolveLinear(c, q[0].data(), jb.drift_order).a());
+  // Nonlinear parameters of the factors.
+  std::vector<int> sizes;
+  int p = 0;
+  for (auto* k : facs) {
+    sizes.push_back(static_cast<int>(k->Theta().size()));
+    p += sizes.back();
+  }
+  Vec th(p), lo(p), hi(p);
+  {
+    int off = 0;
+    for (size_t i = 0; i < facs.size(); ++i) {
+      if (sizes[i] == 0) continue;
+      Vec l, h;
+      facs[i]->Bounds(l, h);
+      th.segment(off, sizes[i]) = facs[i]->Theta();
+      lo.segment(off, sizes[i]) = l;
+      hi.segment(off, sizes[i]) = h;
+      off += sizes[i];
+    }
+  }
+  auto set = [&](const Vec& x) {
+    int o = 0;
+    for (size_t i = 0; i < facs.size(); ++i) {
+      if (sizes[i] == 0) continue;
+      facs[i]->SetTheta(x.segment(o, sizes[i]));
+      o += sizes[i];
+    }
+  };
+  std::vector<std::vector<double>> r(q.size(), std::vector<double>(c.n));
+  std::vector<double> tmp(c.n);
+  auto solve = [&](const Vec& x) {
+    set(x);
+    for (size_t j = 0; j < q.size(); ++j) {
+      r[j] = q[j];
+      for (auto* f : facs) {
+        f->FilterFactor(c, r[j].data(), tmp.data());
+        r[j].swap(tmp);
+      }
+    }
+    std::vector<const double*> ex;
+    for (size_t j = 1; j < r.size(); ++j) ex.push_back(r[j].data());
+    return SolveLinear(c, r[0].data(), jb.drift_order, ex, nonneg, sign);
+  };
+  const size_t stride = std::max<size_t>(1, c.n_fit() / 20000);
+  const size_t m = (c.n_fit() + stride - 1) / stride;
+  auto resid = [&](const Vec& x, Vec& res) {
+    res.resize(static_cast<int>(m));
+    const LinearPart lp = solve(x);
+    if (!lp.ok) {
+      res.setConstant(std::numeric_limits<double>::quiet_NaN());
+      return;
+    }
+    const int nd = jb.drift_order;
+    const double invT = 1.0 / c.duration_s;
+    size_t j = 0;
+    for (size_t i = c.fit0; i < c.fit1; i += stride, ++j) {
+      double v = lp.a() * r[0][i] + lp.o();
+      const double tn = static_cast<double>(i) * c.dt * invT;
+      double pw = 1.0;
+      for (int d = 0; d < nd; ++d) {
+        pw *= tn;
+        v += lp.coef[2 + d] * pw;
+      }
+      for (size_t e = 1; e < r.size(); ++e) v += lp.coef[2 + nd + e - 1] * r[e][i];
+      res(static_cast<int>(j)) = c.Y()[i] - v;
+    }
+  };
+  std::vector<Vec> starts = {th.cwiseMax(lo).cwiseMin(hi)};
+  {
+    int off = 0;
+    for (size_t i = 0; i < facs.size(); ++i) {
+      for (const Vec& s : facs[i]->JointStarts()) {
+        if (s.size() != sizes[i]) continue;
+        Vec t = starts[0];
+        t.segment(off, sizes[i]) = s;
+        starts.push_back(t.cwiseMax(lo).cwiseMin(hi));
+      }
+      off += sizes[i];
+    }
+  }
+  double best = std::numeric_limits<double>::infinity();
+  Vec best_th = starts[0];
+  for (Vec t : starts) {
+    if (p > 0) {
+      signal::LeastSquaresOptions o;
+      o.max_iterations = 20;
+      o.central_differences = false;
+      o.relative_step = 1e-5;
+      o.parameter_scale = Vec::Constant(p, 1.0);
+      o.function_tolerance = 1e-8;
+      signal::SolveLeastSquares(resid, t, lo, hi, o);
+    }
+    const LinearPart lp = solve(t);
+    if (lp.ok && lp.sse_fit < best) {
+      best = lp.sse_fit;
+      best_th = t;
+    }
+  }
+  if (!std::isfinite(best)) {
+    set(th);
+    return false;
+  }
+  const LinearPart lp = solve(best_th);
+  const int nd = jb.drift_order;
+  double gain = lp.a();
+  for (size_t e = 0; e < gain_part.size(); ++e)
+    if (gain_part[e]) gain += lp.coef[2 + nd + e];
+  for (size_t k = 0; k < maps.size(); ++k) {
+    std::vector<double> cf(lp.coef.begin() + 2 + nd + slice[k].first, lp.coef.begin() + 2 + nd + slice[k].second);
+    maps[k]->SetInputWeights(cf, gain);
+  }
+  if (sse_out) *sse_out = lp.sse_fit;
+  return true;
 }
 
 double LoopWidthFraction(const PlayHysteresis& h, const PolySensitivity& s, double u_lo, double u_hi,

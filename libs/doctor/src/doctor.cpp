@@ -525,6 +525,34 @@ Result<Report> Diagnose(const Recording& rec, const Options& opt) {
         Polish(c, base, ptrs, 8);
         Evaluation ev = Evaluate(c, Compose(base, set), EffectParams(set));
         if (!ev.ok) continue;
+        // The alternation starts from the single-effect fits, each of which has taken up part of
+        // its partner's signature. Where the members allow it, all their parameters are refitted
+        // jointly on the fitting part, from several starts and also with each member's simpler
+        // structures (e.g. one creep time constant fewer); the fits (and the alternation's) are
+        // ranked like models, by the held-out criterion.
+        {
+          std::vector<std::vector<std::unique_ptr<Candidate>>> trials;
+          auto add_trial = [&](int replace, std::unique_ptr<Candidate> with) {
+            std::vector<std::unique_ptr<Candidate>> t;
+            for (size_t m = 0; m < set.size(); ++m)
+              t.push_back(static_cast<int>(m) == replace ? std::move(with) : set[m]->Clone());
+            trials.push_back(std::move(t));
+          };
+          add_trial(-1, nullptr);
+          for (size_t m = 0; m < set.size(); ++m)
+            for (auto& v : set[m]->Simpler()) add_trial(static_cast<int>(m), std::move(v));
+          for (auto& joint : trials) {
+            std::vector<Candidate*> jp;
+            for (auto& k : joint) jp.push_back(k.get());
+            if (!JointRefit(c, base, jp)) break;  // the combination does not qualify
+            Polish(c, base, jp, 8);
+            Evaluation evj = Evaluate(c, Compose(base, joint), EffectParams(joint));
+            if (evj.ok && Criterion(c, evj) < Criterion(c, ev)) {
+              set = std::move(joint);
+              ev = std::move(evj);
+            }
+          }
+        }
         {
           CandidateScore cs;
           for (const auto& k : set) cs.effect += (cs.effect.empty() ? "" : "+") + k->effect();

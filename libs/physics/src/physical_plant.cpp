@@ -223,8 +223,24 @@ Status PhysicalPlant::Build() {
   auto scan = p_.scanner.ToStateSpace(so);
   if (!scan.ok()) return scan.status();
   const signal::StateSpace creep_scan = signal::Series(*creep5, *scan);
+  mech_sparse_ = false;
+  mech_xu_.clear();
+  mech_xn_.clear();
   if (!split_) {
-    mech_.Configure(signal::ZohDiscretize(signal::Series(amp5, creep_scan), dt_));
+    const signal::DiscreteStateSpace dm =
+        signal::ZohDiscretize(signal::Series(amp5, creep_scan), dt_);
+    mech_.Configure(dm);
+    const int ns = dm.states(), ni = static_cast<int>(dm.B0.cols());
+    mech_sparse_ = dm.delay_samples == 0 && !dm.fractional && ni == 3 && dm.C.rows() == 5;
+    if (mech_sparse_) {
+      Eigen::MatrixXd upd(ns, ns + ni), outm(dm.C.rows(), ns + ni);
+      upd << dm.Ad, dm.B0;
+      outm << dm.C, dm.D;
+      mech_upd_.Set(upd);
+      mech_out_.Set(outm);
+      mech_xu_.assign(static_cast<size_t>(ns + ni), 0.0);
+      mech_xn_.assign(static_cast<size_t>(ns), 0.0);
+    }
   } else {
     amp_.Configure(signal::ZohDiscretize(amp5, dt_));
     scan_foh_ = signal::FohDiscretize(creep_scan, dt_);
@@ -303,15 +319,97 @@ Status PhysicalPlant::Build() {
 PhysicalPlant::Sub PhysicalPlant::BuildSubstep(int model, int n) const {
   Sub s;
   s.h = dt_ / n;
+  s.hg = s.h * kGamma;
+  s.model = model;
   const Eigen::MatrixXd M = Eigen::MatrixXd::Identity(nc_, nc_) - s.h * kGamma * Acm_[model];
   s.Minv = M.inverse();
   s.MinvBf = s.Minv * Bcm_[model].col(cantilever_io::kForce);
   s.c = s.h * kGamma * cw_.dot(s.MinvBf);
+  const double cd = model == 1 ? p_.contact_damping_n_s_per_m : 0.0;
+  s.ce = s.c / (1.0 + cd * s.c / (s.h * kGamma));
   return s;
+}
+
+void PhysicalPlant::SparseBlocks::Set(const Eigen::MatrixXd& m) {
+  constexpr int kWideLen = 6;  // a column with a longer nonzero row range goes to the dense block
+  rows = static_cast<int>(m.rows());
+  wide_cols.clear();
+  int w0 = rows, w1 = -1;
+  std::vector<bool> is_wide(static_cast<size_t>(m.cols()), false);
+  for (int j = 0; j < m.cols(); ++j) {
+    int r0 = -1, r1 = -1;
+    for (int i = 0; i < m.rows(); ++i) {
+      if (m(i, j) != 0.0) {
+        if (r0 < 0) r0 = i;
+        r1 = i;
+      }
+    }
+    if (r0 >= 0 && r1 - r0 + 1 >= kWideLen) {
+      is_wide[static_cast<size_t>(j)] = true;
+      wide_cols.push_back(j);
+      w0 = std::min(w0, r0);
+      w1 = std::max(w1, r1);
+    }
+  }
+  const int nw = static_cast<int>(wide_cols.size());
+  wide_row0 = nw > 0 ? w0 : 0;
+  wide_rows = nw > 0 ? w1 - w0 + 1 : 0;
+  chunks = (wide_rows + kChunk - 1) / kChunk;
+  wide.assign(static_cast<size_t>(chunks) * nw * kChunk, 0.0);
+  for (int c = 0; c < chunks; ++c)
+    for (int k = 0; k < nw; ++k)
+      for (int i = 0; i < kChunk; ++i) {
+        const int r = wide_row0 + c * kChunk + i;
+        if (r < wide_row0 + wide_rows)
+          wide[(static_cast<size_t>(c) * nw + k) * kChunk + i] = m(r, wide_cols[k]);
+      }
+  wide_out.assign(static_cast<size_t>(std::max(rows, wide_row0 + chunks * kChunk)), 0.0);
+  wide_in.assign(static_cast<size_t>(nw), 0.0);
+  row_start.assign(1, 0);
+  col.clear();
+  val.clear();
+  for (int i = 0; i < m.rows(); ++i) {
+    for (int j = 0; j < m.cols(); ++j) {
+      if (!is_wide[static_cast<size_t>(j)] && m(i, j) != 0.0) {
+        col.push_back(j);
+        val.push_back(m(i, j));
+      }
+    }
+    row_start.push_back(static_cast<int>(col.size()));
+  }
+}
+
+void PhysicalPlant::SparseBlocks::Apply(const double* __restrict v,
+                                        double* __restrict out) noexcept {
+  using Chunk = Eigen::Matrix<double, kChunk, 1>;
+  const int nw = static_cast<int>(wide_cols.size());
+  double* __restrict res = wide_out.data();  // rows + kChunk values
+  for (int i = 0; i < rows; ++i) res[i] = 0.0;
+  if (nw > 0) {
+    double* __restrict win = wide_in.data();
+    for (int k = 0; k < nw; ++k) win[k] = v[wide_cols[k]];
+    const double* w = wide.data();
+    for (int c = 0; c < chunks; ++c) {
+      Chunk acc = Chunk::Zero();
+      for (int k = 0; k < nw; ++k, w += kChunk) acc.noalias() += win[k] * Chunk::Map(w);
+      // Rows past the wide range get exact zeros here (zero padding), before the sparse part.
+      Chunk::Map(res + wide_row0 + c * kChunk) = acc;
+    }
+  }
+  const int* __restrict rs = row_start.data();
+  const int* __restrict cj = col.data();
+  const double* __restrict vv = val.data();
+  for (int i = 0; i < rows; ++i) {
+    double acc = res[i];
+    const int e = rs[i + 1];
+    for (int k = rs[i]; k < e; ++k) acc += vv[k] * v[cj[k]];
+    out[i] = acc;
+  }
 }
 
 void PhysicalPlant::Reset(uint64_t seed) {
   mech_.Reset();
+  std::fill(mech_xu_.begin(), mech_xu_.end(), 0.0);
   amp_.Reset();
   if (scan_x_.size()) scan_x_.setZero();
   for (auto& n : nl_)
@@ -325,6 +423,7 @@ void PhysicalPlant::Reset(uint64_t seed) {
   const double h0 = topo_ ? topo_->Height(0, 0) : 0.0;
   const double delta0 = EquilibriumIndentation(law_, compliance_, h0 - p_.gap0_m, &cstate_.in_contact);
   last_force_ = law_.EvaluateBranch(delta0, cstate_.in_contact);
+  last_delta_ = delta0;
   diag_ = {};
   diag_.indentation_m = delta0;
   prev_delta_ = delta0;
@@ -338,97 +437,193 @@ void PhysicalPlant::Reset(uint64_t seed) {
   X_ = state_per_newton_ * last_force_.force_n;
 }
 
-// One SDIRK2 substep of length h from time t0 (seconds since the sample start, fraction of the
-// sample frac0 -> frac1). Base motion and topography are linear in the sample fraction:
-// u_b = ub0 + f dub, th_b = tb0 + f dtb, g = h_topo - gap0 = g0 + f dg.
-void PhysicalPlant::CantileverStep(double h, double ub0, double dub, double tb0, double dtb,
-                                   double g0, double dg, double frac0, double frac1) noexcept {
-  // Select precomputed matrices or build for this h (event splits): M = I - h gamma Ac.
+inline const PhysicalPlant::Sub& PhysicalPlant::SubFor(double h) noexcept {
+  const Sub& s = subs_[cstate_.in_contact ? 1 : 0][0];
+  return std::fabs(h - s.h) < 1e-12 * dt_ ? s : CustomSub(h);
+}
+
+// Event splits only: I - h gamma Ac of the current model factorised into preallocated storage.
+const PhysicalPlant::Sub& PhysicalPlant::CustomSub(double h) noexcept {
   const int model = cstate_.in_contact ? 1 : 0;
   const Eigen::MatrixXd& Ac = Acm_[model];
   const Eigen::MatrixXd& Bc = Bcm_[model];
-  const Sub* s = nullptr;
-  if (std::fabs(h - subs_[model][0].h) < 1e-12 * dt_) s = &subs_[model][0];
-  if (s == nullptr) {
-    // Event splits only: factorise I - h gamma Ac into preallocated storage (n = 2 x modes).
-    custom_.h = h;
-    work_ = ident_ - (h * kGamma) * Ac;
-    lu_.compute(work_);
-    custom_.Minv = lu_.solve(ident_);
-    custom_.MinvBf.noalias() = custom_.Minv * Bc.col(cantilever_io::kForce);
-    custom_.c = h * kGamma * cw_.dot(custom_.MinvBf);
-    s = &custom_;
+  custom_.h = h;
+  custom_.hg = h * kGamma;
+  custom_.model = model;
+  work_ = ident_ - (h * kGamma) * Ac;
+  lu_.compute(work_);
+  custom_.Minv = lu_.solve(ident_);
+  custom_.MinvBf.noalias() = custom_.Minv * Bc.col(cantilever_io::kForce);
+  custom_.c = h * kGamma * cw_.dot(custom_.MinvBf);
+  const double cd = model == 1 ? p_.contact_damping_n_s_per_m : 0.0;
+  custom_.ce = custom_.c / (1.0 + cd * custom_.c / (h * kGamma));
+  return custom_;
+}
+
+// Stage equation phi(d) = d - dfree + ce (F(d) + extra) = 0 on the frozen branch `in`, solved to
+// |phi| <= 1e-15 m + 1e-13 |d| by Newton safeguarded with the sign bracket, then polished by one
+// Newton correction from the accepted iterate (no new evaluation). Near pull-off 1 + ce F' is
+// small and a root accepted anywhere inside the tolerance moved the force-curve PSD error by
+// several 0.01 % depending on the starting point; the polished root does not. Starting point: the
+// Newton step of this equation from the last evaluated point (last_delta_, last_force_), i.e.
+// the force linearised there (one evaluation usually meets the tolerance); if that model is
+// unusable (other branch, 1 + ce F' not clearly positive) the force held at its last value.
+// Leaves last_force_ = F at the last evaluated point last_delta_ (within the tolerance of d).
+__attribute__((always_inline)) inline double PhysicalPlant::SolveStage(double dfree, double ce,
+                                                                       double extra,
+                                                                       bool in) noexcept {
+  double d = dfree - ce * (last_force_.force_n + extra);
+  if (last_force_.in_contact == in) {
+    const double kl = last_force_.dforce_ddelta_n_per_m;
+    const double den = 1.0 + ce * kl;
+    if (den > 0.5) d = (d + ce * kl * last_delta_) / den;
   }
+  ContactForce f = law_.EvaluateBranch(d, in);
+  double de = d;  // where f was evaluated
+  double lo = -1e300, hi = 1e300;
+  for (int it = 0; it < 60; ++it) {
+    const double phi = d - dfree + ce * (f.force_n + extra);
+    if (phi > 0) hi = std::min(hi, d);
+    else lo = std::max(lo, d);
+    const double dphi = 1.0 + ce * f.dforce_ddelta_n_per_m;
+    if (std::fabs(phi) <= 1e-15 + 1e-13 * std::fabs(d)) {
+      // Converged: one more Newton correction without a new evaluation (its error is quadratic
+      // in phi), so the accepted root does not depend on where the iteration started.
+      if (dphi > 0) {
+        const double dp = d - phi / dphi;
+        if (dp > lo && dp < hi) d = dp;
+      }
+      break;
+    }
+    double dn = d - phi / dphi;
+    if (!(dphi > 0) || !(dn > lo && dn < hi)) {
+      if (lo > -1e299 && hi < 1e299) dn = 0.5 * (lo + hi);
+      else dn = phi > 0 ? d - std::max(std::fabs(phi), 1e-12) : d + std::max(std::fabs(phi), 1e-12);
+    }
+    d = dn;
+    f = law_.EvaluateBranch(d, in);
+    de = d;
+  }
+  last_force_ = f;
+  last_delta_ = de;
+  return d;
+}
+
+// One SDIRK2 substep of length s.h (fraction of the sample frac0 -> frac1) on the cantilever
+// state x, in place. Base motion and topography are linear in the sample fraction (Kin).
+// Each stage: Y = Minv (base + h gamma Bc uo) + h gamma Minv Bf F_t, base = X_n (stage 1) or
+// X_n + h (1 - gamma) K1 (stage 2); the scalar F_t from the stage equation (SolveStage).
+template <int N>
+void PhysicalPlant::CantileverStep(const Sub& s, const Kin& k, double frac0, double frac1,
+                                   double* x) noexcept {
+  constexpr int M = N > 0 ? N : 1;
+  const int n = N > 0 ? N : nc_;
+  double tl[M], y1l[M], rl[M];
+  double* t = N > 0 ? tl : tmp_.data();
+  double* y1 = N > 0 ? y1l : Y1_.data();
+  double* r = N > 0 ? rl : rhs_.data();
   const bool in = cstate_.in_contact;
-  // Rate of the kinematic part of the indentation over the sample (linear interpolation).
-  const double qdot = (dg - dub * (1.0 + dw_ub_) - dtb * (xp_m_ + dw_tb_)) / dt_;
-  auto solve_stage = [&](double frac, const Eigen::VectorXd& base) -> double {
-    // base = X_n (+ h a21 K1); Y = Minv (base + h gamma Bo uo) + h gamma Minv Bf F.
-    const double ub = ub0 + frac * dub, tb = tb0 + frac * dtb;
-    // rhs = base + h gamma (Bc uo), Bc uo = bconst_ + ub Bc(:, u_b) + tb Bc(:, th_b); then
-    // tmp = Minv rhs. Plain loops: the cantilever block is tiny (2 states per mode) and a
-    // general matrix-vector kernel costs more in set-up than in arithmetic here.
-    const int n = nc_;
-    const double hg = h * kGamma;
-    const double* bub = Bc.data() + static_cast<Eigen::Index>(cantilever_io::kBaseDisplacement) * n;
-    const double* btb = Bc.data() + static_cast<Eigen::Index>(cantilever_io::kBaseRotation) * n;
-    const double* bc = bconst_.data();
-    const double* bs = base.data();
-    double* r = rhs_.data();
-    for (int i = 0; i < n; ++i) r[i] = bs[i] + hg * (bc[i] + ub * bub[i] + tb * btb[i]);
-    const double* mi = s->Minv.data();
-    double* t = tmp_.data();
+  const Eigen::MatrixXd& Bc = Bcm_[s.model];
+  const double hg = s.hg;
+  const double* bub = Bc.data() + static_cast<Eigen::Index>(cantilever_io::kBaseDisplacement) * n;
+  const double* btb = Bc.data() + static_cast<Eigen::Index>(cantilever_io::kBaseRotation) * n;
+  const double* bc = bconst_.data();
+  const double* mi = s.Minv.data();
+  const double* mbf = s.MinvBf.data();
+  const double* cw = cw_.data();
+  const double cd = in ? p_.contact_damping_n_s_per_m : 0.0;
+  auto stage = [&](double frac, const double* base) __attribute__((always_inline)) {
+    const double ub = k.ub0 + frac * k.dub, tb = k.tb0 + frac * k.dtb;
+    // rhs = base + h gamma (Bc uo), Bc uo = bconst_ + ub Bc(:, u_b) + tb Bc(:, th_b); t = Minv rhs.
+    for (int i = 0; i < n; ++i) r[i] = base[i] + hg * (bc[i] + ub * bub[i] + tb * btb[i]);
     for (int i = 0; i < n; ++i) t[i] = 0.0;
     for (int j = 0; j < n; ++j) {
       const double rj = r[j];
       const double* col = mi + static_cast<Eigen::Index>(j) * n;
       for (int i = 0; i < n; ++i) t[i] += col[i] * rj;
     }
-    const double q = g0 + frac * dg - ub * (1.0 + dw_ub_) - tb * (xp_m_ + dw_tb_);
+    const double q = k.g0 + frac * k.dg - ub * (1.0 + dw_ub_) - tb * (xp_m_ + dw_tb_);
     double cwt = 0.0;
-    for (int i = 0; i < n; ++i) cwt += cw_(i) * t[i];
+    for (int i = 0; i < n; ++i) cwt += cw[i] * t[i];
     const double dfree = q - cwt;
     // Total force F_t = F(d) + c_d d' (contact damper, in contact only). With Y = Y0 + h gamma
     // Minv Bf F_t: d = dfree - c F_t and d' = d'free - (c / (h gamma)) F_t, where
     // d'free = q' - cw (Y0 - base) / (h gamma). Eliminating F_t leaves one scalar equation
     //   phi(d) = d - dfree + ce (F(d) + c_d d'free) = 0,  ce = c / (1 + c_d c / (h gamma)).
-    const double c = s->c;
-    const double cd = in ? p_.contact_damping_n_s_per_m : 0.0;
-    double ddfree = 0.0;
-    if (cd > 0) ddfree = qdot - (cwt - cw_.dot(base)) / (h * kGamma);
-    const double ce = c / (1.0 + cd * c / (h * kGamma));
-    const double extra = cd * ddfree;
-    double d = dfree - ce * (last_force_.force_n + extra);
-    ContactForce f = law_.EvaluateBranch(d, in);
-    double lo = -1e300, hi = 1e300;
-    for (int it = 0; it < 60; ++it) {
-      const double phi = d - dfree + ce * (f.force_n + extra);
-      if (phi > 0) hi = std::min(hi, d);
-      else lo = std::max(lo, d);
-      if (std::fabs(phi) <= 1e-15 + 1e-13 * std::fabs(d)) break;
-      const double dphi = 1.0 + ce * f.dforce_ddelta_n_per_m;
-      double dn = d - phi / dphi;
-      if (!(dphi > 0) || !(dn > lo && dn < hi)) {
-        if (lo > -1e299 && hi < 1e299) dn = 0.5 * (lo + hi);
-        else dn = phi > 0 ? d - std::max(std::fabs(phi), 1e-12) : d + std::max(std::fabs(phi), 1e-12);
-      }
-      d = dn;
-      f = law_.EvaluateBranch(d, in);
+    double extra = 0.0;
+    if (cd > 0) {
+      double cwb = 0.0;
+      for (int i = 0; i < n; ++i) cwb += cw[i] * base[i];
+      extra = cd * (k.qdot - (cwt - cwb) / hg);
     }
-    const double ft = (dfree - d) / c;  // total force, consistent with d exactly
-    last_force_ = f;
-    tmp_ += (h * kGamma * ft) * s->MinvBf;
-    return d;
+    const double d = SolveStage(dfree, s.ce, extra, in);
+    const double a = hg * ((dfree - d) / s.c);  // h gamma F_t, F_t consistent with d exactly
+    for (int i = 0; i < n; ++i) t[i] += a * mbf[i];
   };
   // Stage 1 at t0 + gamma h.
-  const double fr1 = frac0 + kGamma * (frac1 - frac0);
-  solve_stage(fr1, X_);
-  Y1_ = tmp_;
-  K1_ = (Y1_ - X_) / (h * kGamma);
+  stage(frac0 + kGamma * (frac1 - frac0), x);
+  // Stage-2 base: X_n + h (1 - gamma) K1, K1 = (Y1 - X_n) / (h gamma).
+  const double h2 = s.h * (1.0 - kGamma);
+  for (int i = 0; i < n; ++i) y1[i] = x[i] + h2 * ((t[i] - x[i]) / hg);
   // Stage 2 at t0 + h (stiffly accurate: X_{n+1} = Y2).
-  Y1_ = X_ + (h * (1.0 - kGamma)) * K1_;  // stage-2 base: X_n + h (1 - gamma) K1
-  solve_stage(frac1, Y1_);
-  X_ = tmp_;
+  stage(frac1, y1);
+  for (int i = 0; i < n; ++i) x[i] = t[i];
+}
+
+// The substeps of one sample in or near contact; returns the indentation at its end (m).
+template <int N>
+double PhysicalPlant::ContactSubsteps(const Kin& k) noexcept {
+  constexpr int M = N > 0 ? N : 1;
+  const int n = N > 0 ? N : nc_;
+  double xl[M], xsl[M];
+  double* x = N > 0 ? xl : X_.data();
+  double* xsave = N > 0 ? xsl : Xsave_.data();
+  if (N > 0)
+    for (int i = 0; i < n; ++i) x[i] = X_(i);
+  const double* cw = cw_.data();
+  auto delta_now = [&](double frac) {
+    const double ub = k.ub0 + frac * k.dub, tb = k.tb0 + frac * k.dtb;
+    double cx = 0.0;
+    for (int i = 0; i < n; ++i) cx += cw[i] * x[i];
+    return k.g0 + frac * k.dg - ub * (1.0 + dw_ub_) - tb * (xp_m_ + dw_tb_) - cx;
+  };
+  const double hsub = subs_[cstate_.in_contact ? 1 : 0][0].h;
+  const int ns = static_cast<int>(std::lround(dt_ / hsub));
+  double delta = delta_now(0.0);
+  for (int i = 0; i < ns; ++i) {
+    const double f0 = static_cast<double>(i) / ns, f1 = static_cast<double>(i + 1) / ns;
+    for (int j = 0; j < n; ++j) xsave[j] = x[j];  // in case an event splits the substep
+    const ContactForce f_start = last_force_;
+    const double dl_start = last_delta_;
+    const double d0 = delta;
+    CantileverStep<N>(SubFor(hsub), k, f0, f1, x);
+    double d1 = delta_now(f1);
+    const bool next = law_.NextInContact(cstate_.in_contact, d1);
+    if (next != cstate_.in_contact) {
+      // Event inside this substep: locate the threshold crossing (delta linear over the
+      // substep), redo the first part on the old branch, continue on the new one.
+      const double thr = cstate_.in_contact ? law_.loss_delta_m() : law_.onset_delta_m();
+      double r = (d1 != d0) ? (thr - d0) / (d1 - d0) : 1.0;
+      r = std::clamp(r, 0.0, 1.0);
+      const double fe = f0 + r * (f1 - f0);
+      for (int j = 0; j < n; ++j) x[j] = xsave[j];
+      last_force_ = f_start;
+      last_delta_ = dl_start;
+      if (r > 1e-9) CantileverStep<N>(SubFor(r * hsub), k, f0, fe, x);
+      cstate_.in_contact = next;
+      ++diag_.events;
+      diag_.last_event_time_s = t_ + fe * dt_;
+      diag_.last_event_onset = next;
+      last_delta_ = delta_now(fe);
+      last_force_ = law_.EvaluateBranch(last_delta_, next);
+      if (r < 1.0 - 1e-9) CantileverStep<N>(SubFor((1.0 - r) * hsub), k, fe, f1, x);
+      d1 = delta_now(f1);
+    }
+    delta = d1;
+  }
+  if (N > 0)
+    for (int i = 0; i < n; ++i) X_(i) = x[i];
+  return delta;
 }
 
 void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
@@ -442,7 +637,16 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   // Linear electro-mechanical block: holder outputs at the sample start (holder_) and end (y).
   double y[5];
   if (!split_) {
-    mech_.Advance(u, y);
+    if (mech_sparse_) {
+      const int ns = static_cast<int>(mech_xn_.size());
+      double* xu = mech_xu_.data();
+      for (int i = 0; i < 3; ++i) xu[ns + i] = u[i];
+      mech_upd_.Apply(xu, mech_xn_.data());
+      std::copy(mech_xn_.begin(), mech_xn_.end(), xu);
+      mech_out_.Apply(xu, y);
+    } else {
+      mech_.Advance(u, y);
+    }
   } else {
     double ve[5];
     amp_.Advance(u, ve);
@@ -470,18 +674,28 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   const double vx = (y[kOutX] - holder_[kOutX]) / dt_, vy = (y[kOutY] - holder_[kOutY]) / dt_;
   const double ff = cstate_.in_contact ? last_force_.friction_n : 0.0;
   const double v0 = p_.friction_velocity_m_s;
-  const FrictionMoments fm = cant_.MomentsFromFriction(-ff * std::tanh(vx / v0), -ff * std::tanh(vy / v0));
+  const FrictionMoments fm = ff != 0.0
+      ? cant_.MomentsFromFriction(-ff * std::tanh(vx / v0), -ff * std::tanh(vy / v0))
+      : cant_.MomentsFromFriction(0.0, 0.0);
   uo_(cantilever_io::kBendingMoment) = fm.bending_n_m;
   uo_(cantilever_io::kTwistingMoment) = fm.twisting_n_m;
   for (int i = 0; i < cant_.modes(); ++i) {
     const double f = thermal_sigma_.empty() ? 0.0 : thermal_sigma_[i] * rng_thermal_.Normal();
     uo_(cantilever_io::kModalForce0 + i) = f;
   }
-  // Held inputs' contribution Bc uo (force and base motion excluded: they vary within the sample).
+  // Held inputs' contribution Bc uo (force and base motion excluded: they vary within the
+  // sample; exact zeros skipped).
   uo_(cantilever_io::kForce) = 0.0;
   uo_(cantilever_io::kBaseDisplacement) = 0.0;
   uo_(cantilever_io::kBaseRotation) = 0.0;
-  bconst_.noalias() = Bcm_[cstate_.in_contact ? 1 : 0] * uo_;
+  {
+    const Eigen::MatrixXd& Bc = Bcm_[cstate_.in_contact ? 1 : 0];
+    bconst_.setZero();
+    for (int j = 0; j < Bc.cols(); ++j) {
+      const double a = uo_(j);
+      if (a != 0.0) bconst_.noalias() += a * Bc.col(j);
+    }
+  }
   // Far from the surface (out of contact, and the indentation at least `margin` below the onset
   // over this sample): the force is weak and smooth, so the cantilever is advanced exactly (FOH in
   // the base motion, the force held at its start value). Otherwise: substeps.
@@ -493,6 +707,7 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   prev_delta_ = d_start;
   const bool far = !cstate_.in_contact && q_end < law_.onset_delta_m() - margin &&
                    d_start < law_.onset_delta_m() - margin;
+  double delta = 0.0;
   if (far) {
     const ContactForce f = law_.EvaluateBranch(d_start, false);
     u0_ = uo_;
@@ -506,47 +721,28 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
     tmp_.noalias() += cant_foh_.B0 * u0_;
     tmp_.noalias() += cant_foh_.B1 * u1_;
     X_.swap(tmp_);
-  }
-  const Sub& sub = subs_[cstate_.in_contact ? 1 : 0][0];
-  const int n = far ? 0 : static_cast<int>(std::lround(dt_ / sub.h));
-  auto delta_now = [&](double frac) {
-    const double ub = ub0 + frac * dub, tb = tb0 + frac * dtb;
-    return g0 + frac * dg - ub * (1.0 + dw_ub_) - tb * (xp_m_ + dw_tb_) - cw_.dot(X_);
-  };
-  double delta = far ? delta_now(1.0) : delta_now(0.0);
-  for (int i = 0; i < n; ++i) {
-    const double f0 = static_cast<double>(i) / n, f1 = static_cast<double>(i + 1) / n;
-    Xsave_ = X_;  // state at the substep start, in case an event splits the substep
-    const ContactForce f_start = last_force_;
-    const double d0 = delta;
-    CantileverStep(sub.h, ub0, dub, tb0, dtb, g0, dg, f0, f1);
-    double d1 = delta_now(f1);
-    const bool next = law_.NextInContact(cstate_.in_contact, d1);
-    if (next != cstate_.in_contact) {
-      // Event inside this substep: locate the threshold crossing (delta linear over the
-      // substep), redo the first part on the old branch, continue on the new one.
-      const double thr = cstate_.in_contact ? law_.loss_delta_m() : law_.onset_delta_m();
-      double r = (d1 != d0) ? (thr - d0) / (d1 - d0) : 1.0;
-      r = std::clamp(r, 0.0, 1.0);
-      const double fe = f0 + r * (f1 - f0);
-      X_ = Xsave_;
-      last_force_ = f_start;
-      if (r > 1e-9) CantileverStep(r * sub.h, ub0, dub, tb0, dtb, g0, dg, f0, fe);
-      cstate_.in_contact = next;
-      ++diag_.events;
-      diag_.last_event_time_s = t_ + fe * dt_;
-      diag_.last_event_onset = next;
-      last_force_ = law_.EvaluateBranch(delta_now(fe), next);
-      if (r < 1.0 - 1e-9) CantileverStep((1.0 - r) * sub.h, ub0, dub, tb0, dtb, g0, dg, fe, f1);
-      d1 = delta_now(f1);
+    const double ub = ub0 + 1.0 * dub, tb = tb0 + 1.0 * dtb;
+    delta = g0 + 1.0 * dg - ub * (1.0 + dw_ub_) - tb * (xp_m_ + dw_tb_) - cw_.dot(X_);
+  } else {
+    // Rate of the kinematic part of the indentation over the sample (linear interpolation).
+    const double qdot = (dg - dub * (1.0 + dw_ub_) - dtb * (xp_m_ + dw_tb_)) / dt_;
+    const Kin k{ub0, dub, tb0, dtb, g0, dg, qdot};
+    switch (nc_) {
+      case 2: delta = ContactSubsteps<2>(k); break;
+      case 4: delta = ContactSubsteps<4>(k); break;
+      case 6: delta = ContactSubsteps<6>(k); break;
+      default: delta = ContactSubsteps<0>(k); break;
     }
-    delta = d1;
   }
   for (int o = 0; o < 5; ++o) holder_[o] = y[o];
   t_ += dt_;
-  // Sensors at the end of the sample.
-  const ContactForce fnow = law_.EvaluateBranch(delta, cstate_.in_contact);
-  last_force_ = fnow;
+  // Sensors at the end of the sample (the last stage's force is reused only if it was evaluated
+  // on this branch at this indentation, to rounding of the state update, 1e-20 m).
+  if (!(last_force_.in_contact == cstate_.in_contact && std::fabs(delta - last_delta_) <= 1e-20)) {
+    last_force_ = law_.EvaluateBranch(delta, cstate_.in_contact);
+    last_delta_ = delta;
+  }
+  const ContactForce fnow = last_force_;
   const double w = cw_.dot(X_) + dw_ub_ * ub1 + dw_tb_ * tb1;
   const double slope = cs_.dot(X_) + ds_ub_ * ub1 + ds_tb_ * tb1;
   const double twist = ct_.dot(X_) + dt_ub_ * ub1 + dt_tb_ * tb1;

@@ -222,7 +222,7 @@ Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
   r.k_cantilever_N_per_m = s.k_cantilever_N_per_m;
   r.setpoint_defl_V = s.setpoint_defl_V;
   plant.Reset(s.job.seed);
-  if (auto* m = dynamic_cast<physics::ModalPlant*>(&plant)) m->SetSteadyState(s.vz_start_V, false);
+  if (auto* m = dynamic_cast<physics::ModalPlant*>(plant.base())) m->SetSteadyState(s.vz_start_V, false);
   s.controller->Reset();
   InProcessFeedback local(s.controller.get());
   FeedbackLink& link = o.feedback != nullptr ? *o.feedback : local;

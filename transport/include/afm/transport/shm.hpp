@@ -25,7 +25,8 @@ Status InitShm(const std::string& app_name);
 
 enum class ClockMode {
   kLockstep,  // one sample per controller answer, as fast as possible (deterministic)
-  kRealtime,  // paced at the sample period; a late answer is an overrun (last command held)
+  kRealtime,  // the plant is paced at the sample period (afm-plant); a late answer is an overrun
+              // (last command held)
 };
 Result<ClockMode> ParseClockMode(const std::string& s);  // "lockstep" | "realtime"
 
@@ -60,10 +61,9 @@ class ShmPlantLink final : public scan::FeedbackLink {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   PlantLinkOptions o_;
-  bool lost_ = false, started_ = false;
+  bool lost_ = false;
   uint64_t overruns_ = 0, stale_ = 0, consecutive_missing_ = 0, expected_seq_ = 0, sent_ = 0;
-  int64_t t0_ns_ = 0, send_ns_ = 0;
-  uint64_t k_ = 0;
+  int64_t send_ns_ = 0;
 };
 
 // A controller's side: takes SensorFrames, publishes ActuatorFrames. (An external controller

@@ -99,6 +99,33 @@ class Candidate {
   virtual void SetTheta(const Eigen::VectorXd& th) {}
   virtual void Bounds(Eigen::VectorXd& lo, Eigen::VectorXd& hi) const {}
 
+  // ---- Joint refit of a combination (JointRefit below) ----
+  // kInputMap: an input-side map v = u + sum_k c_k phi_k(u) whose weights are linear (hysteresis,
+  // sensitivity); kLtiFactor: an LTI factor of the chain with its parameters in Theta (creep,
+  // lag); kOutput: a term of the output's linear part only (drift); kNone: none of these (the
+  // combination is then refitted by alternation alone).
+  enum class JointRole { kNone, kInputMap, kLtiFactor, kOutput };
+  virtual JointRole joint_role() const { return JointRole::kNone; }
+  // kInputMap: the basis phi_k(u) (full length, input units) for the current structure (radii and
+  // initial memory, or polynomial terms); nonneg: the weights must have the sign of the gain;
+  // part_of_gain: the weights are shares of the total gain (w_0 + sum w_i = 1, as the play
+  // operators'), so that gain = coefficient of u + sum of these coefficients.
+  virtual void InputBasis(const FitContext& c, std::vector<std::vector<double>>& phi, bool* nonneg,
+                          bool* part_of_gain) const {}
+  // kInputMap: set the weights from the least-squares coefficients of the chain outputs of the
+  // basis (coef, one per basis function, output units) and the total gain (output units / chain).
+  virtual void SetInputWeights(const std::vector<double>& coef, double gain) {}
+  // kLtiFactor: out = F(x) for the current Theta (the factor applied to a chain output, a
+  // surrogate of placing it inside the chain: exact for LTI factors in continuous time).
+  virtual void FilterFactor(const FitContext& c, const double* x, double* out) const {}
+  // kLtiFactor: further start points for Theta (besides the current one): the single-effect fit
+  // of a factor may have absorbed its partner's signature.
+  virtual std::vector<Eigen::VectorXd> JointStarts() const { return {}; }
+  // Variants of this fitted effect with one structural parameter fewer (e.g. a creep time
+  // constant dropped), as starts for a joint refit: the structure chosen by the single-effect fit
+  // may serve to absorb a partner's signature.
+  virtual std::vector<std::unique_ptr<Candidate>> Simpler() const { return {}; }
+
  protected:
   std::string variant_;
 };
@@ -111,6 +138,17 @@ std::vector<std::string> CandidateNames();
 // Polish the given candidates' nonlinear parameters jointly (LM, exact chain), on top of base.
 void Polish(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> cands,
             int max_iterations);
+
+// Joint refit of a combination of effects whose members all have a joint role (JointRole) and
+// include at least one input-side map: min over the LTI factors' Theta (bounded
+// Levenberg-Marquardt from the current point and the members' JointStarts) of the fitting-part
+// SSE with every linear weight (gain, offset, drift, input-map weights) re-solved by (non-negative)
+// least squares at each trial (variable projection). The chain outputs of the input-map bases
+// are simulated once; the factors act on them as filters. On return the members hold the best
+// parameters found; returns false (members unchanged) when the combination does not qualify or
+// no trial was usable. sse_fit (optional): the surrogate's fitting-part SSE at the optimum.
+bool JointRefit(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> cands,
+                double* sse_fit = nullptr);
 
 // Loop width of a PI hysteresis map: the largest vertical opening between the descending and
 // ascending branches on a full cycle between u_lo and u_hi, relative to the branch range.

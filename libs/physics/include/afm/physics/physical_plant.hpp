@@ -144,8 +144,26 @@ class PhysicalPlant final : public Plant {
   Status Build();
   struct Sub;
   Sub BuildSubstep(int model, int n) const;
-  void CantileverStep(double h, double ub0, double dub, double tb0, double dtb, double g0,
-                      double dg, double frac0, double frac1) noexcept;
+  // Kinematics of one sample, linear in the sample fraction f: u_b = ub0 + f dub (m),
+  // th_b = tb0 + f dtb (rad), g = h_topo - gap0 = g0 + f dg (m); qdot = rate of the kinematic
+  // part of the indentation (m/s).
+  struct Kin {
+    double ub0, dub, tb0, dtb, g0, dg, qdot;
+  };
+  // In/near-contact part of a sample: substeps with event location. N = number of cantilever
+  // states when known at compile time (0: nc_ at run time).
+  template <int N>
+  double ContactSubsteps(const Kin& k) noexcept;
+  // One SDIRK2 substep of length s.h on the state x (nc_ values, in place).
+  template <int N>
+  void CantileverStep(const Sub& s, const Kin& k, double frac0, double frac1, double* x) noexcept;
+  // Stage equation d + ce (F(d) + extra) = dfree on the frozen branch (safeguarded Newton,
+  // polished root); returns d, leaves last_force_ / last_delta_ at the last evaluation.
+  double SolveStage(double dfree, double ce, double extra, bool in) noexcept;
+  // The precomputed substep of the current model if h is the regular substep length, else
+  // CustomSub(h): I - h gamma Ac factorised into preallocated storage (event splits only).
+  const Sub& SubFor(double h) noexcept;
+  const Sub& CustomSub(double h) noexcept;
 
   PhysicalPlantParams p_;
   const Topography* topo_;
@@ -158,6 +176,30 @@ class PhysicalPlant final : public Plant {
   // Linear electro-mechanical block: 3 control volts -> 5 holder outputs.
   bool split_ = false;
   signal::LtiStepper mech_;   // unsplit: DAC -> amp -> creep -> scanner (ZOH)
+  // Sparse-structured matrix acting on a stacked vector, exact zeros skipped: the series
+  // connection makes [Ad B0] block lower triangular with 2x2 modal blocks on the scanner states
+  // and C sparse. Columns with a long nonzero row range ("wide": the amplifier states and the
+  // inputs, feeding every scanner mode) form one dense block over the union of their ranges,
+  // stored in chunks of 4 rows (register-blocked, vectorised); the other nonzeros are kept
+  // row-compressed.
+  struct SparseBlocks {
+    static constexpr int kChunk = 4;
+    int rows = 0;
+    std::vector<int> wide_cols;
+    int wide_row0 = 0, wide_rows = 0, chunks = 0;
+    std::vector<double> wide;      // [chunk][wide column][kChunk rows], zero padded
+    std::vector<double> wide_in;   // gathered inputs of the wide columns
+    std::vector<double> wide_out;  // result rows (padded to whole chunks)
+    std::vector<int> row_start;    // rows + 1 offsets into col / val
+    std::vector<int> col;
+    std::vector<double> val;
+    void Set(const Eigen::MatrixXd& m);
+    void Apply(const double* v, double* out) noexcept;  // out = M v (rows values)
+  };
+  // Unsplit block without input delay: x+ = [Ad B0] [x; u], y = [C D] [x+; u].
+  bool mech_sparse_ = false;
+  SparseBlocks mech_upd_, mech_out_;
+  std::vector<double> mech_xu_, mech_xn_;  // [x; u] (states, then the 3 control volts)
   signal::LtiStepper amp_;    // split: DAC -> amplifier -> 5 electrode volts (ZOH)
   signal::DiscreteStateSpace scan_foh_;  // split: 5 electrode volts -> creep -> scanner (FOH)
   Eigen::VectorXd scan_x_, scan_xn_;
@@ -174,9 +216,12 @@ class PhysicalPlant final : public Plant {
   double xp_m_ = 0;         // probe position along the beam, m
   struct Sub {              // precomputed per substep length and cantilever model
     double h = 0;
+    double hg = 0;          // h gamma
+    int model = 0;
     Eigen::MatrixXd Minv;   // (I - h gamma Ac)^-1
     Eigen::VectorXd MinvBf; // Minv * Bc(:, F)
     double c = 0;           // h gamma cw Minv Bf
+    double ce = 0;          // c / (1 + c_d c / (h gamma)), c_d the contact damper of this model
   };
   Sub subs_[2][1];  // [model][0]: substep of dt / substeps_contact
   Sub custom_;
@@ -190,6 +235,7 @@ class PhysicalPlant final : public Plant {
   Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
   ContactState cstate_;
   ContactForce last_force_;
+  double last_delta_ = 0;   // indentation at which last_force_ was evaluated, m
   double t_ = 0;
   Rng rng_noise_, rng_thermal_, rng_amp_;
   BandLimitedNoise det_noise_;

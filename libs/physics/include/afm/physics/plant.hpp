@@ -44,6 +44,9 @@ class Plant {
   // in contact on a hard sample.
   virtual double k_zp_m_per_V() const = 0;
   virtual double psd_V_per_m() const = 0;
+  // The simulated instrument itself (a decorator, e.g. a real-time pacer, returns the plant it
+  // wraps), for plant-specific set-up such as ModalPlant::SetSteadyState.
+  virtual Plant* base() { return this; }
 };
 
 }  // namespace afm::physics

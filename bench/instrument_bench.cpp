@@ -1,0 +1,302 @@
+// The networked instrument's speed (networked-instrument issue, "Speed"). This program plays
+// afm-plant (it owns the plant and the ShmPlantLink) against real processes: iox-roudi (from
+// deploy/roudi.toml), afm-controller and afm-scan, started here and stopped at exit.
+//   BM_LockstepAcrossProcesses   closed-loop samples/s, thesis-rig + I, frames over shared memory
+//   BM_LockstepInProcess         the same loop with the in-process link (the reference)
+//   BM_SampleRoundTrip*          one sample's round trip (Send + Receive), p50 / p99 in us
+//   BM_RealtimeAcrossProcesses   10 s paced at 60 kHz: achieved rate, overruns, late steps
+//   BM_JobSubmitToAck            JobSubmit -> JobAck over DDS on loopback, p50 / p99 in ms
+// Needs that no other RouDi runs on the machine (skips otherwise).
+#include <benchmark/benchmark.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "../services/plant/paced_plant.hpp"
+#include "afm/control/registry.hpp"
+#include "afm/loop/loop.hpp"
+#include "afm/physics/profile.hpp"
+#include "afm/physics/sample.hpp"
+#include "afm/scan/trajectory.hpp"
+#include "afm/transport/dds.hpp"
+#include "afm/transport/shm.hpp"
+
+using namespace afm;
+
+namespace {
+
+const std::string kBin = AFM_BIN_DIR;
+
+double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+pid_t Spawn(const std::vector<std::string>& argv, const std::string& log) {
+  const pid_t p = fork();
+  if (p == 0) {
+    freopen(log.c_str(), "w", stdout);
+    freopen(log.c_str(), "a", stderr);
+    std::vector<char*> a;
+    for (const auto& s : argv) a.push_back(const_cast<char*>(s.c_str()));
+    a.push_back(nullptr);
+    execv(a[0], a.data());
+    _exit(127);
+  }
+  return p;
+}
+
+// RouDi + afm-controller + afm-scan for the whole program; this process registers as "afm-bench".
+struct Instrument {
+  std::vector<pid_t> pids;
+  std::string dir, error;
+  std::unique_ptr<transport::DdsNode> node;
+  transport::Writer<msg::ControllerArm> arm_w;
+  transport::Reader<msg::ControllerArmAck> ack_r;
+  Instrument() {
+    if (transport::RoudiRunning()) {
+      error = "another RouDi is running on this machine (afm down first)";
+      return;
+    }
+    char tmpl[] = "/tmp/afm-bench-XXXXXX";
+    dir = mkdtemp(tmpl);
+    setenv("AFM_DDS_DOMAIN", std::to_string(200 + getpid() % 30).c_str(), 1);
+    setenv("AFM_INSTRUMENT", "bench", 1);
+    setenv("AFM_DDS_INTERFACES", "127.0.0.1", 1);
+    pids.push_back(Spawn({"/usr/bin/iox-roudi", "-c", std::string(AFM_SOURCE_DIR) + "/deploy/roudi.toml"}, dir + "/roudi.log"));
+    for (int i = 0; i < 500 && !transport::RoudiRunning(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    pids.push_back(Spawn({kBin + "/afm-controller"}, dir + "/controller.log"));
+    pids.push_back(Spawn({kBin + "/afm-scan", "--data", dir + "/data"}, dir + "/scan.log"));
+    if (auto st = transport::InitShm("afm-bench"); !st.ok()) {
+      error = st.message();
+      return;
+    }
+    auto cfg = transport::DdsConfig::FromEnv();
+    auto n = transport::DdsNode::Create(*cfg, "afm-bench");
+    if (!n.ok()) {
+      error = n.message();
+      return;
+    }
+    node = std::move(*n);
+    arm_w = *node->MakeWriter<msg::ControllerArm>(transport::topics::kControllerArm);
+    ack_r = *node->MakeReader<msg::ControllerArmAck>(transport::topics::kControllerArmAck);
+    for (double t0 = Now(); Now() - t0 < 20 && (arm_w.matched() == 0 || ack_r.matched() == 0);)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (arm_w.matched() == 0) error = "afm-controller not found on DDS";
+  }
+  ~Instrument() {
+    node.reset();
+    for (auto it = pids.rbegin(); it != pids.rend(); ++it) {
+      kill(*it, SIGINT);
+      int st;
+      waitpid(*it, &st, 0);
+    }
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+  }
+  // Arms afm-controller with spec for period T; true on its ok.
+  bool Arm(const Json& spec, double T, const std::string& run) {
+    msg::ControllerArm a;
+    a.schema(transport::kSchemaVersion);
+    a.instrument(node->instrument());
+    a.run_id(run);
+    a.spec_json(spec.dump());
+    a.sample_period_s(T);
+    a.max_samples_per_pass(1 << 20);
+    arm_w.Write(a);
+    msg::ControllerArmAck ack;
+    for (double t0 = Now(); Now() - t0 < 5;) {
+      ack_r.Wait(std::chrono::milliseconds(50));
+      while (ack_r.Take(&ack))
+        if (ack.run_id() == run) return ack.ok();
+    }
+    return false;
+  }
+};
+
+Instrument& Inst() {
+  static Instrument i;
+  return i;
+}
+
+// thesis-rig imaging the 530 nm steps at 30 um/s with I (as bench/loop_bench.cpp).
+struct Loop {
+  std::unique_ptr<physics::Sample> sample;
+  std::unique_ptr<physics::Plant> plant;
+  std::unique_ptr<control::Controller> c;
+  std::unique_ptr<scan::RasterTrajectory> traj;
+  std::string error;
+  Loop() {
+    auto prof = physics::LoadProfile("thesis-rig");
+    auto sp = physics::BuiltInSample("si_steps_530");
+    sample = std::make_unique<physics::Sample>(*physics::Sample::Create(*sp));
+    prof->modal.gap0_m = -50e-9;
+    auto p = physics::CreatePlant(*prof, sample.get());
+    if (!p.ok()) { error = p.message(); return; }
+    plant = std::move(*p);
+    control::ControllerContext ctx;
+    ctx.sample_period_s = plant->sample_period_s();
+    ctx.max_samples_per_pass = 1 << 20;
+    c = std::move(*control::ControllerRegistry::CreateFromSpec(Spec(), ctx));
+    scan::RasterParams rp;
+    rp.lines = 8192;
+    rp.speed_m_s = 30e-6;
+    scan::RasterCalibration cal;
+    cal.setpoint_V = 0.1;
+    traj = std::make_unique<scan::RasterTrajectory>(*scan::RasterTrajectory::Create(rp, cal));
+    plant->Reset(1);
+  }
+  static Json Spec() { return Json{{"name", "i"}, {"params", {{"ki", 700}}}}; }
+};
+
+void BM_LockstepAcrossProcesses(benchmark::State& s) {
+  Instrument& in = Inst();
+  if (!in.error.empty()) return s.SkipWithError(in.error.c_str());
+  Loop l;
+  if (!in.Arm(Loop::Spec(), l.plant->sample_period_s(), "bench-lockstep")) return s.SkipWithError("arm failed");
+  transport::PlantLinkOptions o;
+  auto link = transport::ShmPlantLink::Create("bench", o);
+  if (!link.ok()) return s.SkipWithError(link.message().c_str());
+  loop::LoopState st;
+  uint64_t total = 0, no_answer = 0;
+  for (auto _ : s) {
+    no_answer += loop::RunLoop(*l.plant, **link, *l.traj, &st, nullptr, 60000).no_answer;
+    total += 60000;
+  }
+  s.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(total), benchmark::Counter::kIsRate);
+  s.counters["no_answer"] = static_cast<double>(no_answer);
+}
+BENCHMARK(BM_LockstepAcrossProcesses)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_LockstepInProcess(benchmark::State& s) {
+  Loop l;
+  loop::InProcessLink link(l.c.get());
+  loop::LoopState st;
+  uint64_t total = 0;
+  for (auto _ : s) {
+    loop::RunLoop(*l.plant, link, *l.traj, &st, nullptr, 60000);
+    total += 60000;
+  }
+  s.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(total), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_LockstepInProcess)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void Percentiles(benchmark::State& s, std::vector<double>& v, double scale, const char* unit) {
+  if (v.empty()) return;
+  std::sort(v.begin(), v.end());
+  s.counters[std::string("p50_") + unit] = v[v.size() / 2] * scale;
+  s.counters[std::string("p99_") + unit] = v[std::min(v.size() - 1, v.size() * 99 / 100)] * scale;
+  s.counters[std::string("max_") + unit] = v.back() * scale;
+}
+
+template <class Link>
+void RoundTrip(benchmark::State& s, Link& link) {
+  frames::SensorFrame f{};
+  frames::ActuatorFrame a{};
+  f.setpoint_V = 0.1;
+  f.psd_V = 0.1;
+  std::vector<double> rt;
+  rt.reserve(1 << 22);
+  uint64_t seq = 0;
+  for (auto _ : s) {
+    f.seq = seq++;
+    const double t0 = Now();
+    link.Send(f);
+    const bool ok = link.Receive(&a);
+    if (rt.size() < rt.capacity()) rt.push_back(Now() - t0);
+    if (!ok) return s.SkipWithError("no answer");
+  }
+  Percentiles(s, rt, 1e6, "us");
+}
+
+void BM_SampleRoundTripAcrossProcesses(benchmark::State& s) {
+  Instrument& in = Inst();
+  if (!in.error.empty()) return s.SkipWithError(in.error.c_str());
+  if (!in.Arm(Loop::Spec(), 1.0 / 60000, "bench-rt")) return s.SkipWithError("arm failed");
+  auto link = transport::ShmPlantLink::Create("bench", transport::PlantLinkOptions{});
+  if (!link.ok()) return s.SkipWithError(link.message().c_str());
+  RoundTrip(s, **link);
+}
+BENCHMARK(BM_SampleRoundTripAcrossProcesses)->UseRealTime();
+
+void BM_SampleRoundTripInProcess(benchmark::State& s) {
+  Loop l;
+  loop::InProcessLink link(l.c.get());
+  RoundTrip(s, link);
+}
+BENCHMARK(BM_SampleRoundTripInProcess)->UseRealTime();
+
+void BM_RealtimeAcrossProcesses(benchmark::State& s) {
+  Instrument& in = Inst();
+  if (!in.error.empty()) return s.SkipWithError(in.error.c_str());
+  Loop l;
+  if (!in.Arm(Loop::Spec(), l.plant->sample_period_s(), "bench-realtime")) return s.SkipWithError("arm failed");
+  transport::PlantLinkOptions o;
+  o.mode = transport::ClockMode::kRealtime;
+  o.silence_samples = 1u << 30;  // measure, do not give up
+  auto link = transport::ShmPlantLink::Create("bench", o);
+  if (!link.ok()) return s.SkipWithError(link.message().c_str());
+  services::PacedPlant paced(l.plant.get());
+  loop::LoopState st;
+  const uint64_t n = 600000;  // 10 s at 60 kHz
+  double wall = 0;
+  for (auto _ : s) {
+    paced.Reset(1);
+    (*link)->Rearm(o);
+    const double t0 = Now();
+    loop::RunLoop(paced, **link, *l.traj, &st, nullptr, n);
+    wall = Now() - t0;
+  }
+  s.counters["achieved_hz"] = n / wall;
+  s.counters["overruns"] = static_cast<double>((*link)->overruns());
+  s.counters["late_steps"] = static_cast<double>(paced.late_samples());
+  s.counters["samples"] = static_cast<double>(n);
+}
+BENCHMARK(BM_RealtimeAcrossProcesses)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
+
+void BM_JobSubmitToAck(benchmark::State& s) {
+  Instrument& in = Inst();
+  if (!in.error.empty()) return s.SkipWithError(in.error.c_str());
+  transport::DdsNode& n = *in.node;
+  auto w = n.MakeWriter<msg::JobSubmit>(transport::topics::kJobSubmit);
+  auto r = n.MakeReader<msg::JobAck>(transport::topics::kJobAck);
+  for (double t0 = Now(); Now() - t0 < 20 && (w->matched() == 0 || r->matched() == 0);)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  if (w->matched() == 0) return s.SkipWithError("afm-scan not found");
+  std::ifstream jf(std::string(AFM_SOURCE_DIR) + "/examples/jobs/calibration-steps.json");
+  const std::string job((std::istreambuf_iterator<char>(jf)), std::istreambuf_iterator<char>());
+  std::vector<double> lat;
+  uint64_t k = 0;
+  msg::JobAck ack;
+  for (auto _ : s) {
+    msg::JobSubmit m;
+    m.schema(transport::kSchemaVersion);
+    m.instrument(n.instrument());
+    m.job_id("bench-" + std::to_string(getpid()) + "-" + std::to_string(k++));
+    m.client_id("bench");
+    m.job_json(job);
+    const double t0 = Now();
+    w->Write(m);
+    bool got = false;
+    while (!got && Now() - t0 < 5) {
+      r->Wait(std::chrono::milliseconds(5));
+      while (r->Take(&ack))
+        if (ack.job_id() == m.job_id()) got = true;
+    }
+    if (!got) return s.SkipWithError("no ack within 5 s");
+    lat.push_back(Now() - t0);
+  }
+  Percentiles(s, lat, 1e3, "ms");
+}
+BENCHMARK(BM_JobSubmitToAck)->Iterations(200)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();

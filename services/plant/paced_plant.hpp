@@ -1,0 +1,49 @@
+// Real-time pacing of a simulated plant (afm-plant --mode realtime): Step k returns no earlier
+// than t0 + (k + 1) T of the wall clock (CLOCK_MONOTONIC), t0 = the first Step after Reset, so the
+// sample stream leaves the plant at the instrument rate as from a real ADC. A step that ends
+// after its deadline is counted (late_samples). The physics is the wrapped plant's.
+#pragma once
+#include <time.h>
+
+#include <cstdint>
+
+#include "afm/physics/plant.hpp"
+
+namespace afm::services {
+
+class PacedPlant final : public physics::Plant {
+ public:
+  explicit PacedPlant(physics::Plant* inner) : inner_(inner), period_ns_(static_cast<int64_t>(inner->sample_period_s() * 1e9)) {}
+  double sample_period_s() const override { return inner_->sample_period_s(); }
+  void Reset(uint64_t seed) override {
+    inner_->Reset(seed);
+    k_ = 0;
+    late_ = 0;
+  }
+  void Step(const physics::PlantInput& in, physics::PlantOutput* out) noexcept override {
+    inner_->Step(in, out);
+    if (k_ == 0) t0_ns_ = Now();
+    const int64_t due = t0_ns_ + static_cast<int64_t>(k_ + 1) * period_ns_;
+    int64_t now = Now();
+    if (now > due + period_ns_) ++late_;
+    while (now < due) now = Now();
+    ++k_;
+  }
+  double k_zp_m_per_V() const override { return inner_->k_zp_m_per_V(); }
+  double psd_V_per_m() const override { return inner_->psd_V_per_m(); }
+  physics::Plant* base() override { return inner_->base(); }
+  uint64_t late_samples() const { return late_; }
+  uint64_t samples() const { return k_; }
+
+ private:
+  static int64_t Now() noexcept {
+    timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+  }
+  physics::Plant* inner_;
+  int64_t period_ns_, t0_ns_ = 0;
+  uint64_t k_ = 0, late_ = 0;
+};
+
+}  // namespace afm::services
