@@ -3,6 +3,7 @@
 // sample stream leaves the plant at the instrument rate as from a real ADC. A step that ends
 // after its deadline is counted (late_samples). The physics is the wrapped plant's.
 #pragma once
+#include <sched.h>
 #include <time.h>
 
 #include <cstdint>
@@ -26,7 +27,12 @@ class PacedPlant final : public physics::Plant {
     const int64_t due = t0_ns_ + static_cast<int64_t>(k_ + 1) * period_ns_;
     int64_t now = Now();
     if (now > due + period_ns_) ++late_;
-    while (now < due) now = Now();
+    // Wait for the deadline; far from it, give the core to the other threads of the machine
+    // (DDS, recorders) so that they do not preempt the loop later.
+    while (now < due) {
+      if (due - now > 4000) sched_yield();
+      now = Now();
+    }
     ++k_;
   }
   double k_zp_m_per_V() const override { return inner_->k_zp_m_per_V(); }
