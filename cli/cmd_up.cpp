@@ -146,7 +146,7 @@ int Up(const std::vector<std::string>& argv) {
   for (const char* s : kServices) {
     std::vector<std::string> args = {bin + "/" + s};
     if (std::string(s) == "afm-plant") args.insert(args.end(), {"--mode", a.get("clock")});
-    if (std::string(s) == "afm-scan") args.insert(args.end(), {"--data", data});
+    if (std::string(s) == "afm-scan" || std::string(s) == "afm-tuner") args.insert(args.end(), {"--data", data});
     if (std::string(s) == "afm-controller" && !a.get("controller").empty())
       args.insert(args.end(), {"--controller", a.get("controller")});
     const std::string log = state_dir + "/logs/" + s + ".log";

@@ -8,6 +8,7 @@
 // the run then fails with the reason.
 #include <cstdio>
 #include <deque>
+#include <filesystem>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -15,6 +16,8 @@
 #include "../common/service.hpp"
 #include "paced_plant.hpp"
 #include "afm/core/json.hpp"
+#include "afm/doctor/recording.hpp"
+#include "afm/scan/experiment.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
 #include "afm/transport/shm.hpp"
@@ -144,6 +147,22 @@ int Main(int argc, char** argv) {
     } catch (const std::exception& e) {
       return fail(std::string("job: not JSON: ") + e.what());
     }
+    const bool experiment = req.kind() == "experiment";
+    if (!experiment && !req.kind().empty() && req.kind() != "job")
+      return fail("kind: '" + req.kind() + "' (allowed: job, experiment)");
+    scan::InjectionSpec inj;
+    std::string record_dir;
+    if (experiment) {
+      if (!doc.is_object() || !doc.contains("job") || !doc.contains("injection"))
+        return fail("experiment: expected {\"job\", \"injection\", \"record_dir\"}");
+      auto i = scan::InjectionSpec::FromJson(doc["injection"], "experiment.injection");
+      if (!i.ok()) return fail(i.message());
+      inj = *i;
+      record_dir = doc.value("record_dir", std::string());
+      if (record_dir.empty() || record_dir[0] != '/') return fail("experiment.record_dir: an absolute directory is required");
+      Json j = doc["job"];
+      doc = j;
+    }
     auto job = scan::Job::FromJson(doc, "job");
     if (!job.ok()) return fail(job.message());
     auto setup = scan::Configure(*job);
@@ -205,6 +224,45 @@ int Main(int argc, char** argv) {
     so.observer = rec->get();
     so.stop = &cancel;
     const double t0 = services::NowS();
+    if (experiment) {
+      scan::ExperimentOptions eo;
+      eo.feedback = link->get();
+      eo.stop = &cancel;
+      auto xr = scan::RunInjectionExperiment(*setup, inj, eo);
+      const double wall = services::NowS() - t0;
+      setup->plant.reset();
+      own.reset();
+      if (!xr.ok()) return fail(xr.message());
+      if ((*link)->lost()) return fail(xr->sequence.stop_reason);
+      // The recording (afm-recording/1): input Vz as applied, output PSD, every other channel.
+      doctor::Recording r;
+      r.sample_rate_hz = xr->sample_rate_hz;
+      r.input_name = "vz_V";
+      r.output_name = "psd_V";
+      r.time_name = "t_s";
+      r.experiment = "injection experiment " + id + " (" + inj.kind + ", " + std::to_string(inj.amplitude_V) +
+                     " V, " + std::to_string(inj.f_min_hz) + " - " + std::to_string(inj.f_max_hz) + " Hz) on " +
+                     job->profile_name + ", controller " + job->EffectiveControllerSpec().dump();
+      r.u = xr->vz_V;
+      r.y = xr->psd_V;
+      r.t = xr->t_s;
+      r.nominal_json = Json{{"profile", job->profile_name}};
+      std::vector<double> contact(xr->contact.begin(), xr->contact.end());
+      const std::string dir = record_dir + "/" + id;
+      std::error_code ec;
+      std::filesystem::create_directories(dir, ec);
+      const std::string sidecar = dir + "/recording.json";
+      auto st = doctor::WriteRecording(sidecar, r,
+                                       {{"r_V", xr->r_V}, {"controller_V", xr->controller_V}, {"x_m", xr->x_m},
+                                        {"y_m", xr->y_m}, {"z_m", xr->z_m}, {"lateral_V", xr->lateral_V},
+                                        {"force_N_truth", xr->force_N}, {"in_contact_truth", contact}});
+      if (!st.ok()) return fail(st.message());
+      Json res = {{"recording", sidecar}, {"samples", xr->r_V.size()}, {"sequence", xr->sequence.ToJson()},
+                  {"wall_s", wall}, {"overruns", (*link)->overruns()}};
+      AFM_LOG(kSvc, "experiment %s: %zu samples recorded in %s (%.2f s)", id.c_str(), xr->r_V.size(), sidecar.c_str(), wall);
+      send_status(id, "done", "", res.dump(), (*link)->overruns());
+      return;
+    }
     auto q = scan::RunSequence(*setup, so);
     const double wall = services::NowS() - t0;
     const uint64_t late = paced ? paced->late_samples() : 0;

@@ -403,6 +403,7 @@ class ScanService {
     run.schema(afm::transport::kSchemaVersion);
     run.instrument(n_.instrument());
     run.job_id(id);
+    run.kind("job");
     run.job_json(e.job_json);
     run.mode("");  // afm-plant's clock (afm up --clock)
     // Wait for afm-plant to be there (it may start after us).

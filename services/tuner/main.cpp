@@ -3,6 +3,11 @@
 //   kind "doctor": request_json {"recording": sidecar path on this machine (afm-recording/1),
 //                  optional "options": {"held_out_fraction", "max_effects", "candidates": [...]}}
 //                  -> TuneResult.report_json = the doctor's report (afm doctor).
+//   kind "frf":    request_json {"job": afm-job/1 (profile, sample, set-point, the controller that
+//                  holds contact), "injection": scan::InjectionSpec JSON (optional)}
+//                  -> afm-plant runs the injection experiment (engage, hold with r[k] added to
+//                  Vz) and records it under <data>/recordings/<request_id>/ (afm-recording/1);
+//                  the reply has the FRF Vz -> PSD (G = P_ry / P_ru) and the recording's path.
 // Other kinds are refused with the list of the supported ones.
 #include <cstdio>
 #include <string>
@@ -10,6 +15,12 @@
 #include "../common/service.hpp"
 #include "afm/core/json.hpp"
 #include "afm/doctor/doctor.hpp"
+#include "afm/doctor/recording.hpp"
+#include "afm/scan/experiment.hpp"
+#include "afm/scan/job.hpp"
+
+#include <filesystem>
+#include <fstream>
 
 namespace {
 
@@ -48,18 +59,103 @@ afm::Result<afm::Json> Doctor(const afm::Json& req) {
   return rep->ToJson();
 }
 
+struct PlantPort {
+  afm::transport::Writer<afm::msg::PlantRun> run;
+  afm::transport::Reader<afm::msg::PlantRunStatus> status;
+};
+
+// Loads the recording's column `input` as u (and its output as y).
+afm::Result<afm::doctor::Recording> LoadAs(const std::string& sidecar, const std::string& input) {
+  std::ifstream f(sidecar);
+  afm::Json j;
+  try {
+    j = afm::Json::parse(f);
+  } catch (const std::exception& e) {
+    return afm::Status::Error(sidecar + ": " + e.what());
+  }
+  j["input"] = input;
+  return afm::doctor::ParseRecording(j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
+}
+
+afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                           const std::string& data_dir) {
+  using namespace afm;
+  if (!req.is_object()) return Status::Error("request_json: expected an object");
+  JsonReader r(req, "request");
+  const Json* job = r.object("job", true);
+  const Json* inj = r.object("injection", false);
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  auto j = scan::Job::FromJson(*job, "request.job");
+  if (!j.ok()) return j.status();
+  const Json inj_json = inj ? *inj : Json::object();
+  auto spec = scan::InjectionSpec::FromJson(inj_json, "request.injection");
+  if (!spec.ok()) return spec.status();
+  if (p.run.matched() == 0) return Status::Error("afm-plant is not running");
+  msg::PlantRun run;
+  run.schema(transport::kSchemaVersion);
+  run.instrument(n.instrument());
+  run.job_id(id);
+  run.kind("experiment");
+  run.job_json(Json{{"job", *job}, {"injection", inj_json}, {"record_dir", data_dir + "/recordings"}}.dump());
+  run.mode("");
+  p.run.Write(run);
+  msg::PlantRunStatus st;
+  const double t0 = services::NowS(), limit = 120 + 20 * (spec->duration_s + spec->settle_s);
+  while (services::NowS() - t0 < limit && !services::g_stop.load()) {
+    p.status.Wait(std::chrono::milliseconds(100));
+    while (p.status.Take(&st)) {
+      if (!transport::ForMe(n, st) || st.job_id() != id) continue;
+      if (st.state() == "failed") return Status::Error("afm-plant: " + st.reason());
+      if (st.state() != "done") continue;
+      const Json res = Json::parse(st.result_json());
+      const std::string sidecar = res.at("recording").get<std::string>();
+      auto by_r = LoadAs(sidecar, "r_V");
+      auto by_vz = LoadAs(sidecar, "vz_V");
+      if (!by_r.ok()) return by_r.status();
+      if (!by_vz.ok()) return by_vz.status();
+      scan::ExperimentRecord er;
+      er.sample_rate_hz = by_r->sample_rate_hz;
+      er.r_V = by_r->u;
+      er.psd_V = by_r->y;
+      er.vz_V = by_vz->u;
+      const scan::MeasuredFrf frf = scan::FrfFromInjection(er, spec->f_min_hz, spec->f_max_hz);
+      Json out;
+      out["schema"] = "afm-frf/1";
+      out["recording"] = sidecar;
+      out["samples"] = er.r_V.size();
+      out["sample_rate_hz"] = er.sample_rate_hz;
+      out["injection"] = inj_json;
+      out["engage_dc_gain_V_per_V"] = res["sequence"]["engage"]["dc_gain_V_per_V"];
+      out["frf"] = scan::ToJson(frf);
+      return out;
+    }
+  }
+  return Status::Error("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
+}
+
 int Main(int argc, char** argv) {
   using namespace afm;
   services::InstallSignals();
+  std::string data = std::getenv("AFM_DATA_DIR") ? std::getenv("AFM_DATA_DIR") : "out/instrument";
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a == "--help" || a == "-h") {
-      std::printf("usage: afm-tuner\n  serves TuneRequest (kind \"doctor\") over DDS.\n"
+      std::printf("usage: afm-tuner [--data DIR]\n  serves TuneRequest (kinds \"doctor\", \"frf\") over DDS.\n"
+                  "  --data  recordings go to DIR/recordings/<request_id>/ (default $AFM_DATA_DIR or out/instrument)\n"
                   "Environment: AFM_INSTRUMENT, AFM_DDS_DOMAIN, AFM_DDS_INTERFACES, AFM_DDS_PEERS.\n");
       return 0;
+    } else if (a == "--data" && i + 1 < argc) {
+      data = argv[++i];
+    } else {
+      std::fprintf(stderr, "afm-tuner: unknown option '%s' (see --help)\n", a.c_str());
+      return 2;
     }
-    std::fprintf(stderr, "afm-tuner: unknown option '%s' (see --help)\n", a.c_str());
-    return 2;
+  }
+  {
+    std::error_code ec;
+    std::filesystem::create_directories(data + "/recordings", ec);
+    data = std::filesystem::absolute(data, ec).lexically_normal().string();
   }
   auto cfg = transport::DdsConfig::FromEnv();
   if (!cfg.ok()) {
@@ -74,7 +170,16 @@ int Main(int argc, char** argv) {
   transport::DdsNode& n = **node;
   auto req_r = n.MakeReader<msg::TuneRequest>(transport::topics::kTuneRequest);
   auto res_w = n.MakeWriter<msg::TuneResult>(transport::topics::kTuneResult);
-  if (!req_r.ok() || !res_w.ok()) {
+  PlantPort plant;
+  {
+    auto w = n.MakeWriter<msg::PlantRun>(transport::topics::kPlantRun);
+    auto r = n.MakeReader<msg::PlantRunStatus>(transport::topics::kPlantRunStatus);
+    if (w.ok() && r.ok()) {
+      plant.run = *w;
+      plant.status = *r;
+    }
+  }
+  if (!req_r.ok() || !res_w.ok() || !plant.run.valid()) {
     std::fprintf(stderr, "afm-tuner: cannot create the DDS endpoints\n");
     return 1;
   }
@@ -92,13 +197,12 @@ int Main(int argc, char** argv) {
       res.instrument(n.instrument());
       res.request_id(req.request_id());
       hb.Tick("busy", req.kind() + " " + req.request_id(), true);
-      Result<Json> out = Status::Error("kind: '" + req.kind() + "' (supported: doctor)");
-      if (req.kind() == "doctor") {
-        try {
-          out = Doctor(Json::parse(req.request_json()));
-        } catch (const std::exception& e) {
-          out = Status::Error(std::string("request_json: ") + e.what());
-        }
+      Result<Json> out = Status::Error("kind: '" + req.kind() + "' (supported: doctor, frf)");
+      try {
+        if (req.kind() == "doctor") out = Doctor(Json::parse(req.request_json()));
+        else if (req.kind() == "frf") out = Frf(n, plant, Json::parse(req.request_json()), req.request_id(), data);
+      } catch (const std::exception& e) {
+        out = Status::Error(std::string("request_json: ") + e.what());
       }
       res.ok(out.ok());
       res.reason(out.ok() ? "" : out.message());

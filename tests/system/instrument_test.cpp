@@ -10,6 +10,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cstdio>
@@ -266,6 +267,51 @@ TEST_F(Instrument, SilentControllerFailsTheJobAndRetracts) {
   ASSERT_TRUE(fs::exists(dir_ + "/silent/summary.json")) << f.out;
   auto sum = nlohmann::json::parse(Slurp(dir_ + "/silent/summary.json"));
   EXPECT_TRUE(sum["retract"]["released"].get<bool>());
+}
+
+TEST_F(Instrument, TunerMeasuresTheInContactFrfThroughTheInjectionPort) {
+  Up();
+  const Cmd t = Sh(kBin + "/afm tune frf --job " + kJobs + "/small-steps.json --out " + dir_ + "/frf");
+  ASSERT_EQ(t.rc, 0) << t.out;
+  auto rep = nlohmann::json::parse(Slurp(dir_ + "/frf/report.json"));
+  // The recording the plant made is an afm-recording/1 with every channel.
+  const std::string rec = rep["recording"].get<std::string>();
+  auto side = nlohmann::json::parse(Slurp(rec));
+  EXPECT_EQ(side["format"], "afm-recording/1");
+  EXPECT_EQ(side["input"], "vz_V");
+  const auto& f = rep["frf"];
+  const auto fh = f["f_hz"].get<std::vector<double>>();
+  const auto mag = f["mag_V_per_V"].get<std::vector<double>>();
+  const auto coh = f["coherence_ry"].get<std::vector<double>>();
+  ASSERT_GT(fh.size(), 100u);
+  // Below the first bending mode |G| is the in-contact DC gain the engage identified (+-5 %).
+  const double dc = rep["engage_dc_gain_V_per_V"].get<double>();
+  double lo = 0;
+  int nlo = 0;
+  for (size_t i = 0; i < fh.size(); ++i)
+    if (fh[i] < 100) { lo += mag[i]; ++nlo; }
+  ASSERT_GT(nlo, 3);
+  EXPECT_NEAR(lo / nlo, dc, 0.05 * dc);
+  // thesis-rig's first bending pair: a resonance (pole) below an anti-resonance (zero) near 400 Hz.
+  size_t ipk = 0, imn = 0;
+  for (size_t i = 0; i < fh.size(); ++i) {
+    if (fh[i] < 250 || fh[i] > 600) continue;
+    if (ipk == 0 || mag[i] > mag[ipk]) ipk = i;
+    if (imn == 0 || mag[i] < mag[imn]) imn = i;
+  }
+  EXPECT_GT(fh[ipk], 330);
+  EXPECT_LT(fh[ipk], fh[imn]);
+  EXPECT_LT(fh[imn], 480);
+  EXPECT_GT(mag[ipk], 2.5 * dc);
+  std::vector<double> c = coh;
+  std::sort(c.begin(), c.end());
+  EXPECT_GT(c[c.size() / 2], 0.95);
+  // The doctor over DDS on a recording of the instrument's machine.
+  const Cmd d = Sh(kBin + "/afm tune doctor --recording " + std::string(AFM_TEST_DATA_DIR) +
+                   "/piezo-hysteresis-150V-1Hz/recording.json --out " + dir_ + "/doc");
+  ASSERT_EQ(d.rc, 0) << d.out;
+  auto drep = nlohmann::json::parse(Slurp(dir_ + "/doc/report.json"));
+  EXPECT_NE(drep.dump().find("hysteresis"), std::string::npos);
 }
 
 // A client on "another machine": its own network namespace, connected to the services by a veth

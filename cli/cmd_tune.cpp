@@ -1,0 +1,142 @@
+// `afm tune frf --job JOB.json [--injection INJ.json] [--out DIR]`: asks the instrument's afm-tuner
+// over DDS to measure the in-contact frequency response Vz -> PSD through afm-plant's injection
+// port (the job gives instrument, sample, set-point and the holding controller), and writes the
+// FRF (frf.csv, frf.svg, report.json). The recording stays on the instrument (its path is printed).
+// `afm tune doctor --recording PATH` runs the model doctor on the instrument's machine.
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+
+#include "afm/core/json.hpp"
+#include "afm/core/plot.hpp"
+#include "command.hpp"
+#include "instrument.hpp"
+
+namespace {
+
+using afm::Json;
+namespace t = afm::transport;
+
+int Tune(const std::vector<std::string>& argv) {
+  afm::cli::Args a("tune", "frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor --recording PATH");
+  a.opt("job", "", "frf: the job whose instrument, sample, set-point and controller hold contact (afm-job/1)")
+      .opt("injection", "", "frf: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...)")
+      .opt("recording", "", "doctor: sidecar path of a recording on the instrument's machine")
+      .opt("out", "out/tune", "directory for report.json (and frf.csv, frf.svg)")
+      .opt("timeout", "900", "seconds to wait for the answer, [1, 86400]");
+  if (!a.parse(argv)) return a.exit_code();
+  if (a.positional().size() != 1 || (a.positional()[0] != "frf" && a.positional()[0] != "doctor")) {
+    std::cerr << "afm tune: expected the kind: frf or doctor (see --help)\n";
+    return 2;
+  }
+  double timeout = 900;
+  if (!a.number_ok("timeout", timeout, 1, 86400)) return 2;
+  const std::string kind = a.positional()[0];
+  Json req;
+  if (kind == "frf") {
+    if (a.get("job").empty()) {
+      std::cerr << "afm tune frf: --job is required\n";
+      return 2;
+    }
+    auto job = afm::ReadJsonFile(a.get("job"));
+    if (!job.ok()) {
+      std::cerr << "afm tune: " << job.message() << "\n";
+      return 2;
+    }
+    req["job"] = *job;
+    if (!a.get("injection").empty()) {
+      auto inj = afm::ReadJsonFile(a.get("injection"));
+      if (!inj.ok()) {
+        std::cerr << "afm tune: " << inj.message() << "\n";
+        return 2;
+      }
+      req["injection"] = *inj;
+    }
+  } else {
+    if (a.get("recording").empty()) {
+      std::cerr << "afm tune doctor: --recording is required\n";
+      return 2;
+    }
+    req["recording"] = a.get("recording");
+  }
+  auto c = afm::cli::Client::Connect("afm-tune");
+  if (!c.ok()) {
+    std::cerr << "afm tune: " << c.message() << "\n";
+    return 1;
+  }
+  t::DdsNode& n = *c->node;
+  auto w = n.MakeWriter<afm::msg::TuneRequest>(t::topics::kTuneRequest);
+  auto r = n.MakeReader<afm::msg::TuneResult>(t::topics::kTuneResult);
+  if (!w.ok() || !r.ok()) return 1;
+  if (!afm::cli::Client::WaitMatched(20, *w, *r)) {
+    std::cerr << "afm tune: no afm-tuner of instrument '" << n.instrument() << "' found on DDS\n";
+    return 1;
+  }
+  afm::msg::TuneRequest m;
+  m.schema(t::kSchemaVersion);
+  m.instrument(n.instrument());
+  m.request_id(t::NewId("tune"));
+  m.kind(kind);
+  m.request_json(req.dump());
+  const double t0 = afm::cli::Now();
+  w->Write(m);
+  afm::msg::TuneResult res;
+  while (afm::cli::Now() - t0 < timeout) {
+    r->Wait(std::chrono::milliseconds(100));
+    while (r->Take(&res)) {
+      if (!t::ForMe(n, res) || res.request_id() != m.request_id()) continue;
+      if (!res.ok()) {
+        std::cerr << "afm tune: " << kind << " failed: " << res.reason() << "\n";
+        return 1;
+      }
+      const std::string out = a.get("out");
+      if (!afm::cli::EnsureDir(out)) return 1;
+      const Json rep = Json::parse(res.report_json());
+      if (auto st = afm::WriteJsonFile(out + "/report.json", rep); !st.ok()) {
+        std::cerr << "afm tune: " << st.message() << "\n";
+        return 1;
+      }
+      std::printf("afm tune: %s done in %.1f s; report %s/report.json\n", kind.c_str(), afm::cli::Now() - t0, out.c_str());
+      if (kind == "frf") {
+        const Json& f = rep["frf"];
+        const auto fh = f["f_hz"].get<std::vector<double>>();
+        const auto mag = f["mag_V_per_V"].get<std::vector<double>>();
+        const auto ph = f["phase_deg"].get<std::vector<double>>();
+        const auto coh = f["coherence_ry"].get<std::vector<double>>();
+        std::vector<double> db(mag.size());
+        for (size_t i = 0; i < mag.size(); ++i) db[i] = 20 * std::log10(std::max(mag[i], 1e-300));
+        afm::WriteCsv(out + "/frf.csv", {"f_hz", "mag_V_per_V", "mag_dB", "phase_deg", "coherence_ry"}, {fh, mag, db, ph, coh});
+        afm::Figure fig;
+        fig.title = "Vz -> PSD measured through the injection port (" + rep.value("recording", std::string()) + ")";
+        afm::Panel p1, p2, p3;
+        p1.title = "magnitude";
+        p1.xlabel = "f (Hz)";
+        p1.ylabel = "|G| (dB, V/V)";
+        p1.logx = true;
+        p1.series.push_back({"measured", fh, db, "#1f77b4"});
+        p2.title = "phase";
+        p2.xlabel = "f (Hz)";
+        p2.ylabel = "deg";
+        p2.logx = true;
+        p2.series.push_back({"measured", fh, ph, "#1f77b4"});
+        p3.title = "coherence of injection and PSD";
+        p3.xlabel = "f (Hz)";
+        p3.ylabel = "coherence";
+        p3.logx = true;
+        p3.series.push_back({"r -> psd", fh, coh, "#2ca02c"});
+        fig.panels = {p1, p2, p3};
+        afm::WriteSvg(out + "/frf.svg", fig);
+        std::printf("  recording  %s (%llu samples)\n  frf        %s/frf.csv, %s/frf.svg (%zu bins, engage DC gain %.4f V/V)\n",
+                    rep.value("recording", std::string()).c_str(), (unsigned long long)rep.value("samples", 0ull),
+                    out.c_str(), out.c_str(), fh.size(), rep.value("engage_dc_gain_V_per_V", 0.0));
+      }
+      return 0;
+    }
+  }
+  std::cerr << "afm tune: no answer within " << timeout << " s\n";
+  return 1;
+}
+
+}  // namespace
+
+AFM_COMMAND("tune", "ask the instrument's afm-tuner for an FRF (injection port) or a doctor report", Tune);

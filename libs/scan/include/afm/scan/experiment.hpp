@@ -1,0 +1,58 @@
+// Identification experiments through the injection port (thesis Fig. 4-7: the signal analyser's
+// source summed into Vz while a low-gain loop holds the tip in contact): engage, bumpless
+// hand-over and settle exactly as a scan job, then hold the lateral position while the
+// perturbation r[k] is added to every controller answer (u = c + r, clamped to the DAC range),
+// recording every sample, then retract. The frequency response of the in-contact plant
+// Vz -> PSD is estimated with the injection as reference: G = P_ry / P_ru (Welch cross spectra;
+// unbiased by the feedback of noise, unlike P_uy / P_uu in closed loop).
+#pragma once
+#include <atomic>
+#include <string>
+#include <vector>
+
+#include "afm/core/json.hpp"
+#include "afm/core/status.hpp"
+#include "afm/scan/sim.hpp"
+
+namespace afm::scan {
+
+struct InjectionSpec {
+  std::string kind = "noise";      // "noise" (white Gaussian) | "multisine" (random-phase, log-spaced lines)
+  double amplitude_V = 0.02;       // noise: RMS; multisine: peak; (0, 2] control volts
+  double f_min_hz = 20;            // band of the multisine lines / of the reported FRF, > 0
+  double f_max_hz = 5000;          // < fs / 2
+  int lines = 80;                  // multisine lines, [4, 2000]
+  double duration_s = 2.0;         // injection time, [0.05, 600] s
+  double settle_s = 0.05;          // hold with injection before recording starts, [0, 10] s
+  uint64_t seed = 1;               // phases / noise stream
+  Status Validate(double fs_hz) const;
+  // JSON: {"kind", "amplitude_V", "f_min_hz", "f_max_hz", "lines", "duration_s", "settle_s", "seed"}
+  static Result<InjectionSpec> FromJson(const Json& j, const std::string& path);
+};
+
+// The perturbation, one value per sample (deterministic for the spec).
+std::vector<double> InjectionWaveform(const InjectionSpec& s, double fs_hz);
+
+// Every recorded sample of the injection phase.
+struct ExperimentRecord {
+  double sample_rate_hz = 0;
+  std::vector<double> t_s, r_V, vz_V, psd_V, controller_V, x_m, y_m, z_m, force_N, lateral_V;
+  std::vector<uint8_t> contact;
+  SequenceResult sequence;  // calibration, engage, counters (raster fields unused)
+};
+
+struct ExperimentOptions {
+  FeedbackLink* feedback = nullptr;          // null: s.controller in this process
+  const std::atomic<bool>* stop = nullptr;
+};
+Result<ExperimentRecord> RunInjectionExperiment(SimSetup& s, const InjectionSpec& inj, const ExperimentOptions& o);
+
+struct MeasuredFrf {
+  std::vector<double> f_hz, mag, phase_deg, coherence;  // |G| in PSD volts per Vz volt
+  int segments = 0;
+};
+// G = P_ry / P_ru over [f_min, f_max]; coherence is that of r and y.
+MeasuredFrf FrfFromInjection(const ExperimentRecord& rec, double f_min_hz, double f_max_hz);
+Json ToJson(const MeasuredFrf& f);
+
+}  // namespace afm::scan
