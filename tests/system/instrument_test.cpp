@@ -314,6 +314,21 @@ TEST_F(Instrument, TunerMeasuresTheInContactFrfThroughTheInjectionPort) {
   EXPECT_NE(drep.dump().find("hysteresis"), std::string::npos);
 }
 
+TEST_F(Instrument, ComesBackUpAfterKill9OfRoudiAndEveryService) {
+  Up();
+  auto st = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
+  for (auto& [name, pid] : st["services"].items()) kill(pid.get<int>(), SIGKILL);
+  kill(st["roudi_pid"].get<int>(), SIGKILL);
+  for (int i = 0; i < 100 && RoudiRunning(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  // RouDi's stale lock and the dead services' ports are recovered by a plain `afm up`.
+  const Cmd c = Sh(kBin + "/afm up --data " + dir_ + "/data");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  EXPECT_EQ(c.out.find("already running"), std::string::npos) << c.out;
+  const Cmd s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id again --out " + dir_ + "/again");
+  ASSERT_EQ(s.rc, 0) << s.out;
+}
+
 // A client on "another machine": its own network namespace, connected to the services by a veth
 // pair, DDS over UDP between the two addresses.
 TEST_F(Instrument, ClientInAnotherNetworkNamespaceCompletesAJob) {
