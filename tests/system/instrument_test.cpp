@@ -144,6 +144,21 @@ TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
   EXPECT_EQ(st.out.find("no heartbeat"), std::string::npos) << st.out;
 }
 
+// The end-to-end case: the default job (calibration steps on thesis-rig, 64 x 128,
+// 7.7 M samples; about a minute across processes here).
+TEST_F(Instrument, DefaultJobEndToEndIsBitIdenticalToAfmSim) {
+  Up();
+  const std::string job = std::string(AFM_SOURCE_DIR) + "/examples/jobs/calibration-steps.json";
+  const Cmd s = Sh(kBin + "/afm submit " + job + " --wait --quiet --id default --out " + dir_ + "/mp");
+  ASSERT_EQ(s.rc, 0) << s.out;
+  const Cmd sim = Sh(kBin + "/afm sim --job " + job + " --out " + dir_ + "/sp");
+  ASSERT_EQ(sim.rc, 0) << sim.out;
+  ExpectSameFiles(dir_ + "/sp", dir_ + "/mp");
+  auto sum = nlohmann::json::parse(Slurp(dir_ + "/mp/summary.json"));
+  EXPECT_EQ(sum["contact_losses"].get<int>(), 0);
+  EXPECT_NEAR(sum["scan"]["trace"]["steps"]["step_height_image_nm"].get<double>(), 530.0, 530.0 * 0.01);
+}
+
 TEST_F(Instrument, RefusesMalformedJobsNamingTheField) {
   Up();
   const std::string bad = dir_ + "/bad.json";
