@@ -9,6 +9,7 @@
 #include "afm/loop/loop.hpp"
 #include "afm/physics/profile.hpp"
 #include "afm/physics/sample.hpp"
+#include "afm/scan/sim.hpp"
 #include "afm/scan/trajectory.hpp"
 
 using namespace afm;
@@ -68,5 +69,23 @@ static void BM_LoopPhysicalI(benchmark::State& s) {
   RunBench(s, "appendix-a", Json{{"name", "i"}, {"params", {{"ki", 500}}}}, -20e-9, "flat");
 }
 BENCHMARK(BM_LoopPhysicalI)->Unit(benchmark::kMillisecond);
+
+// A whole 256 x 256 image at 1 line/s on thesis-rig with I (15.4 M samples; goal < 20 s):
+// examples/jobs/steps-256x256-1hz.json through Configure + RunSim (engage, raster, retract,
+// image assembly and metrics; files not written).
+static void BM_Image256x256At1Hz(benchmark::State& s) {
+  auto job = scan::Job::Load(std::string(AFM_SOURCE_DIR) + "/examples/jobs/steps-256x256-1hz.json");
+  if (!job.ok()) { s.SkipWithError(job.message().c_str()); return; }
+  double samples = 0;
+  for (auto _ : s) {
+    auto setup = scan::Configure(*job);
+    if (!setup.ok()) { s.SkipWithError(setup.message().c_str()); return; }
+    auto r = scan::RunSim(*setup);
+    if (!r.ok()) { s.SkipWithError(r.message().c_str()); return; }
+    samples = static_cast<double>(r->samples);
+  }
+  s.counters["samples"] = samples;
+}
+BENCHMARK(BM_Image256x256At1Hz)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
 
 BENCHMARK_MAIN();

@@ -1,0 +1,117 @@
+// Threshold tests of the thesis reproduction (issue 4, "Reproduce the thesis"), on the quick
+// variant of the same library calls `afm reproduce` makes (few short lines, 30 s creep record).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+
+#include "afm/physics/profile.hpp"
+#include "afm/scan/reproduce.hpp"
+
+namespace {
+
+using namespace afm::scan;
+
+// One quick reproduction shared by the tests (the experiments dominate the run time).
+const Reproduction& Quick() {
+  static const Reproduction r = [] {
+    ReproduceOptions o;
+    o.quick = true;
+    auto res = Reproduce(o);
+    EXPECT_TRUE(res.ok()) << res.message();
+    return res.ok() ? std::move(*res) : Reproduction{};
+  }();
+  return r;
+}
+
+const ReproRow& RowOrDie(const std::string& id) {
+  const ReproRow* r = Quick().Find(id);
+  if (r == nullptr) {
+    ADD_FAILURE() << "row " << id << " missing";
+    static ReproRow none;
+    none.ours = NAN;
+    return none;
+  }
+  return *r;
+}
+
+// The identification recovers the plant's characteristics (the test may know the truth; the
+// experiments never read it): thesis-rig's 380 Hz / 430 Hz pair and 0.3 V/V DC gain, the 6 dB
+// I gain of the model analysis (719.8 1/s with no computation delay, docs/controllers.md).
+TEST(Reproduction, PlantIdentificationRecoversTheFirstModeAndTheIGain) {
+  auto prof = afm::physics::LoadProfile("thesis-rig");
+  ASSERT_TRUE(prof.ok());
+  PlantIdOptions o;
+  o.record_samples = 1 << 20;
+  auto id = IdentifyPlant(*prof, o);
+  ASSERT_TRUE(id.ok()) << id.message();
+  EXPECT_NEAR(id->ch.dc_gain_V_per_V, 0.3, 0.3 * 0.03);
+  EXPECT_NEAR(id->ch.f_r1_hz, 380.0, 380.0 * 0.02);
+  EXPECT_NEAR(id->ch.f_z1_hz, 430.0, 430.0 * 0.02);
+  EXPECT_NEAR(id->ch.zeta_r1, 0.02, 0.01);
+  EXPECT_NEAR(id->ki_6db, 719.8, 719.8 * 0.05);
+  EXPECT_GT(id->ki_bisection, id->ki_6db);  // 6.5's bisection allows less than 6 dB (thesis-rig: 3.2 dB)
+}
+
+// Creep identified on thesis-rig-creep from a 30 s step: the fast fraction of the thesis's
+// 3rd-order model is 0.7752 (22.5 % creep); a 30 s record sees most of it.
+TEST(Reproduction, CreepIdentificationRecoversTheFastFraction) {
+  auto prof = afm::physics::LoadProfile("thesis-rig-creep");
+  ASSERT_TRUE(prof.ok()) << prof.message();
+  CreepIdOptions o;
+  o.record_s = 30.0;
+  auto id = IdentifyCreep(*prof, o);
+  ASSERT_TRUE(id.ok()) << id.message();
+  EXPECT_NEAR(id->model.FastGain(), 0.7752, 0.03);
+  EXPECT_NEAR(id->dc_gain_V_per_V, 0.3, 0.3 * 0.05);
+}
+
+TEST(Reproduction, RaocAtLeast20TimesSmallerMaxErrorThanIAt30) {
+  EXPECT_GE(RowOrDie("raoc_vs_i_30").ours, 20.0);
+}
+
+TEST(Reproduction, RaocBetterThanIAt70) {
+  EXPECT_GT(RowOrDie("raoc_vs_i_70").ours, 1.0);
+}
+
+TEST(Reproduction, CreepCompensationReducesCreepAtLeast3Fold) {
+  EXPECT_GE(RowOrDie("creep_530").ours, 3.0);
+  EXPECT_GE(RowOrDie("creep_1590").ours, 3.0);
+}
+
+// Item 3: the thesis's claim (tuned I better on height error AND force) is NOT met on thesis-rig
+// (reported as pass = false in docs/reproduction.md): the force half holds, the height half does
+// not (the tuned I at 0.02 V set-point loses contact after falling edges at 2 Hz; see the row's
+// note). This test pins our measured behaviour: force ratio > 2, height ratio 0.44 +- 0.15 (quick
+// run; full run 0.43), and the row reports pass = false.
+TEST(Reproduction, VendorPidVsTunedIMeasuredBehaviour) {
+  EXPECT_GT(RowOrDie("pid_vs_i_force_ratio").ours, 2.0);
+  EXPECT_NEAR(RowOrDie("pid_vs_i_height_ratio").ours, 0.44, 0.15);
+  EXPECT_FALSE(RowOrDie("pid_vs_i").pass);
+  EXPECT_EQ(RowOrDie("pid_vs_i_contact_losses").ours, 0.0);  // the vendor's large set-point keeps contact
+}
+
+TEST(Reproduction, FeedforwardHalvesTheRetraceError) {
+  EXPECT_GE(RowOrDie("feedforward").ours, 2.0);
+}
+
+TEST(Reproduction, VariableSpeedOverheadUnder2Percent) {
+  const ReproRow& r = RowOrDie("variable_speed");
+  EXPECT_LT(r.ours, 2.0);
+  EXPECT_GT(r.ours, 0.0);  // the holds cost something
+}
+
+TEST(Reproduction, JsonHasEveryRequiredRowWithItsFields) {
+  const auto j = RowsToJson(Quick());
+  std::set<std::string> ids;
+  for (const auto& row : j) {
+    for (const char* k : {"id", "quantity", "unit", "thesis", "ours", "threshold", "pass"})
+      EXPECT_TRUE(row.contains(k)) << k;
+    ids.insert(row["id"].get<std::string>());
+  }
+  for (const char* id : {"raoc_vs_i_30", "raoc_vs_i_70", "creep_530", "creep_1590", "pid_vs_i", "feedforward",
+                         "variable_speed"})
+    EXPECT_TRUE(ids.count(id)) << id;
+}
+
+}  // namespace
