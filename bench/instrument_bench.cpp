@@ -93,13 +93,25 @@ struct Instrument {
   }
   ~Instrument() {
     node.reset();
-    for (auto it = pids.rbegin(); it != pids.rend(); ++it) {
-      kill(*it, SIGINT);
+    for (size_t i = pids.size(); i-- > 1;) {  // the services, then RouDi
+      kill(pids[i], SIGINT);
       int st;
-      waitpid(*it, &st, 0);
+      waitpid(pids[i], &st, 0);
     }
-    std::error_code ec;
-    std::filesystem::remove_all(dir, ec);
+    if (pids.empty()) return;
+    // RouDi sends SIGTERM to every process still registered when it stops, this one included:
+    // stop it from a detached reaper once this process has exited.
+    const pid_t roudi = pids[0], self = getpid();
+    const std::string d = dir;
+    if (fork() == 0) {
+      setsid();
+      while (kill(self, 0) == 0) usleep(10000);
+      kill(roudi, SIGINT);
+      for (int i = 0; i < 1000 && kill(roudi, 0) == 0; ++i) usleep(10000);
+      std::error_code ec;
+      std::filesystem::remove_all(d, ec);
+      _exit(0);
+    }
   }
   // Arms afm-controller with spec for period T; true on its ok.
   bool Arm(const Json& spec, double T, const std::string& run) {
