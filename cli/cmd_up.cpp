@@ -74,6 +74,57 @@ void StopAll(const Json& st, bool quiet) {
   if (access("/usr/bin/fastdds", X_OK) == 0) (void)std::system("/usr/bin/fastdds shm clean >/dev/null 2>&1");
 }
 
+// Starts one service with the instrument's settings (st: data_dir, clock, controller).
+afm::Result<pid_t> SpawnService(const std::string& s, const Json& st, const std::string& state_dir, bool append_log) {
+  std::vector<std::string> args = {afm::cli::ExeDir() + "/" + s};
+  const std::string data = st.value("data_dir", std::string("out/instrument"));
+  if (s == "afm-plant") args.insert(args.end(), {"--mode", st.value("clock", std::string("lockstep"))});
+  if (s == "afm-scan" || s == "afm-tuner") args.insert(args.end(), {"--data", data});
+  if (s == "afm-controller" && !st.value("controller", std::string()).empty())
+    args.insert(args.end(), {"--controller", st.value("controller", std::string())});
+  const std::string log = state_dir + "/logs/" + s + ".log";
+  if (!append_log) std::remove(log.c_str());
+  return afm::cli::SpawnDetached(args, log);
+}
+
+// Waits for a heartbeat of each of `services`; false (with a message) when one exits or time runs out.
+bool WaitHealthy(const std::vector<std::string>& services, const Json& st, const std::string& state_dir, double timeout) {
+  auto client = afm::cli::Client::Connect("afm-up");
+  if (!client.ok()) {
+    std::cerr << "afm up: " << client.message() << "\n";
+    return false;
+  }
+  auto hb = client->node->MakeReader<afm::msg::Heartbeat>(afm::transport::topics::kHeartbeat);
+  if (!hb.ok()) {
+    std::cerr << "afm up: " << hb.message() << "\n";
+    return false;
+  }
+  std::set<std::string> healthy;
+  afm::msg::Heartbeat h;
+  const double t0 = afm::cli::Now();
+  // A restarted service's old heartbeat (transient local) does not count: match the pid.
+  while (healthy.size() < services.size() && afm::cli::Now() - t0 < timeout) {
+    hb->Wait(std::chrono::milliseconds(100));
+    while (hb->Take(&h))
+      if (afm::transport::ForMe(*client->node, h) &&
+          st["services"].value(h.service(), 0) == h.pid())
+        healthy.insert(h.service());
+    for (const auto& s : services)
+      if (!healthy.count(s) && !afm::cli::ProcessAlive(st["services"][s].get<int>())) {
+        std::cerr << "afm up: " << s << " exited; its log:\n" << afm::cli::TailFile(state_dir + "/logs/" + s + ".log", 15);
+        return false;
+      }
+  }
+  if (healthy.size() < services.size()) {
+    std::cerr << "afm up: no heartbeat within " << timeout << " s from:";
+    for (const auto& s : services)
+      if (!healthy.count(s)) std::cerr << " " << s;
+    std::cerr << " (logs in " << state_dir << "/logs)\n";
+    return false;
+  }
+  return true;
+}
+
 int Up(const std::vector<std::string>& argv) {
   afm::cli::Args a("up", "[--data DIR] [--clock lockstep|realtime] [--controller SPEC_JSON]");
   a.opt("data", "out/instrument", "results root: DIR/jobs/<job_id>/ (afm-scan's data directory)")
@@ -96,10 +147,36 @@ int Up(const std::vector<std::string>& argv) {
   const std::string state_file = state_dir + "/instrument.json";
   Json st;
   if (LoadRunning(state_file, &st)) {
-    std::printf("afm up: instrument '%s' is already running (state %s, DDS domain %d, results in %s); nothing done\n",
-                cfg->instrument.c_str(), state_file.c_str(), st.value("domain", 0),
-                st.value("data_dir", std::string("?")).c_str());
-    return 0;
+    std::vector<std::string> dead;
+    for (const char* s : kServices)
+      if (!afm::cli::ProcessAlive(st["services"].value(s, 0))) dead.push_back(s);
+    if (dead.empty() && afm::cli::ProcessAlive(st.value("roudi_pid", 0))) {
+      std::printf("afm up: instrument '%s' is already running (state %s, DDS domain %d, results in %s); nothing done\n",
+                  cfg->instrument.c_str(), state_file.c_str(), st.value("domain", 0),
+                  st.value("data_dir", std::string("?")).c_str());
+      return 0;
+    }
+    if (afm::cli::ProcessAlive(st.value("roudi_pid", 0))) {
+      // RouDi is alive: restart the services that died (e.g. kill -9); afm-scan re-runs the
+      // accepted jobs it persisted.
+      for (const auto& s : dead) {
+        auto p = SpawnService(s, st, state_dir, true);
+        if (!p.ok()) {
+          std::cerr << "afm up: " << p.message() << "\n";
+          return 1;
+        }
+        st["services"][s] = *p;
+      }
+      std::ofstream(state_file) << st.dump(1) << "\n";
+      if (!WaitHealthy(dead, st, state_dir, timeout)) return 1;
+      std::printf("afm up: instrument '%s' was running with %zu dead service(s); restarted:", cfg->instrument.c_str(), dead.size());
+      for (const auto& s : dead) std::printf(" %s (pid %d)", s.c_str(), st["services"][s].get<int>());
+      std::printf("\n");
+      return 0;
+    }
+    // RouDi died: stop what is left and start afresh (RouDi recovers its stale lock).
+    StopAll(st, true);
+    std::remove(state_file.c_str());
   }
   if (afm::transport::RoudiRunning()) {
     std::cerr << "afm up: a RouDi that this instrument did not start is running on this machine (only one can run);"
@@ -119,7 +196,8 @@ int Up(const std::vector<std::string>& argv) {
     return 1;
   }
   st = Json{{"instrument", cfg->instrument}, {"domain", cfg->domain_id}, {"data_dir", data},
-            {"clock", a.get("clock")}, {"services", Json::object()}, {"own_roudi", true}};
+            {"clock", a.get("clock")}, {"controller", a.get("controller")}, {"services", Json::object()},
+            {"own_roudi", true}};
   // RouDi first; a lock left by a crashed RouDi is recovered by RouDi itself on start.
   const std::string rlog = state_dir + "/logs/roudi.log";
   std::remove(rlog.c_str());
@@ -142,16 +220,8 @@ int Up(const std::vector<std::string>& argv) {
     StopAll(st, true);
     return 1;
   }
-  const std::string bin = afm::cli::ExeDir();
   for (const char* s : kServices) {
-    std::vector<std::string> args = {bin + "/" + s};
-    if (std::string(s) == "afm-plant") args.insert(args.end(), {"--mode", a.get("clock")});
-    if (std::string(s) == "afm-scan" || std::string(s) == "afm-tuner") args.insert(args.end(), {"--data", data});
-    if (std::string(s) == "afm-controller" && !a.get("controller").empty())
-      args.insert(args.end(), {"--controller", a.get("controller")});
-    const std::string log = state_dir + "/logs/" + s + ".log";
-    std::remove(log.c_str());
-    auto p = afm::cli::SpawnDetached(args, log);
+    auto p = SpawnService(s, st, state_dir, false);
     if (!p.ok()) {
       std::cerr << "afm up: " << p.message() << "\n";
       StopAll(st, true);
@@ -164,41 +234,8 @@ int Up(const std::vector<std::string>& argv) {
     f << st.dump(1) << "\n";
   }
   // Healthy = a heartbeat of each service arrived over DDS.
-  auto client = afm::cli::Client::Connect("afm-up");
-  if (!client.ok()) {
-    std::cerr << "afm up: " << client.message() << "\n";
-    StopAll(st, true);
-    std::remove(state_file.c_str());
-    return 1;
-  }
-  auto hb = client->node->MakeReader<afm::msg::Heartbeat>(afm::transport::topics::kHeartbeat);
-  if (!hb.ok()) {
-    std::cerr << "afm up: " << hb.message() << "\n";
-    StopAll(st, true);
-    std::remove(state_file.c_str());
-    return 1;
-  }
-  std::set<std::string> healthy;
-  afm::msg::Heartbeat h;
   const double t0 = afm::cli::Now();
-  while (healthy.size() < 4 && afm::cli::Now() - t0 < timeout) {
-    hb->Wait(std::chrono::milliseconds(100));
-    while (hb->Take(&h))
-      if (afm::transport::ForMe(*client->node, h)) healthy.insert(h.service());
-    for (const char* s : kServices)
-      if (!healthy.count(s) && !afm::cli::ProcessAlive(st["services"][s].get<int>())) {
-        std::cerr << "afm up: " << s << " exited; its log:\n"
-                  << afm::cli::TailFile(state_dir + "/logs/" + s + ".log", 15);
-        StopAll(st, true);
-        std::remove(state_file.c_str());
-        return 1;
-      }
-  }
-  if (healthy.size() < 4) {
-    std::cerr << "afm up: no heartbeat within " << timeout << " s from:";
-    for (const char* s : kServices)
-      if (!healthy.count(s)) std::cerr << " " << s;
-    std::cerr << " (logs in " << state_dir << "/logs)\n";
+  if (!WaitHealthy({kServices[0], kServices[1], kServices[2], kServices[3]}, st, state_dir, timeout)) {
     StopAll(st, true);
     std::remove(state_file.c_str());
     return 1;

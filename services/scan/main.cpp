@@ -7,6 +7,7 @@
 // with every file. JobQuery answers with the job list or a finished job's result again.
 #include <dirent.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -247,7 +248,7 @@ class ScanService {
       afm::msg::PlantCancel pc;
       pc.schema(afm::transport::kSchemaVersion);
       pc.instrument(n_.instrument());
-      pc.job_id(e.id);
+      pc.job_id(run_id_);
       plant_cancel_w_.Write(pc);
       AFM_LOG(kSvc, "cancelling running %s", e.id.c_str());
     }
@@ -402,7 +403,14 @@ class ScanService {
     afm::msg::PlantRun run;
     run.schema(afm::transport::kSchemaVersion);
     run.instrument(n_.instrument());
-    run.job_id(id);
+    // Each attempt of a job is its own plant run (after a restart of afm-scan the plant may still
+    // be finishing the previous attempt, whose status and samples must not be taken for this one).
+    const std::string run_id = "run-" + std::to_string(getpid()) + "-" + std::to_string(++runs_);
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      run_id_ = run_id;
+    }
+    run.job_id(run_id);
     run.kind("job");
     run.job_json(e.job_json);
     run.mode("");  // afm-plant's clock (afm up --clock)
@@ -444,7 +452,7 @@ class ScanService {
     afm::msg::PlantRunStatus ps;
     while (!(last_block && (plant_done || plant_failed)) && !afm::services::g_stop.load()) {
       while (plant_status_r_.Take(&ps)) {
-        if (!afm::transport::ForMe(n_, ps) || ps.job_id() != id) continue;
+        if (!afm::transport::ForMe(n_, ps) || ps.job_id() != run_id) continue;
         t_last_event = afm::services::NowS();
         if (ps.state() == "done") {
           plant_done = true;
@@ -458,7 +466,7 @@ class ScanService {
       }
       if (plant_failed && result_json.empty()) break;  // failed before or without a raster
       if (!last_block && records_->Take(&block, 20)) {
-        if (std::string(block.run_id) != id) continue;  // another run's leftovers
+        if (std::string(block.run_id) != run_id) continue;  // another run's leftovers
         t_last_event = afm::services::NowS();
         if (block.block_seq != next_block) {
           plant_failed = true;
@@ -535,7 +543,8 @@ class ScanService {
   std::mutex mu_;
   std::map<std::string, JobEntry> jobs_;
   std::deque<std::string> queue_;
-  std::string running_;
+  std::string running_, run_id_;
+  uint64_t runs_ = 0;
   bool cancel_requested_ = false;
   uint64_t next_order_ = 0;
 };

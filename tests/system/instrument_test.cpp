@@ -344,6 +344,43 @@ TEST_F(Instrument, ComesBackUpAfterKill9OfRoudiAndEveryService) {
   ASSERT_EQ(s.rc, 0) << s.out;
 }
 
+TEST_F(Instrument, AcceptedJobsSurviveKill9OfAfmScan) {
+  Up();
+  Cmd s = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id first");
+  ASSERT_EQ(s.rc, 0) << s.out;
+  s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id second");
+  ASSERT_EQ(s.rc, 0) << s.out;
+  bool scanning = false;
+  for (int i = 0; i < 300 && !scanning; ++i) {
+    scanning = Sh(kBin + "/afm status first --json").out.find("\"scanning\"") != std::string::npos;
+    if (!scanning) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_TRUE(scanning);
+  kill(ServicePid("afm-scan"), SIGKILL);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // `afm up` restarts the dead service; afm-scan re-runs both accepted jobs from its queue.
+  const Cmd up = Sh(kBin + "/afm up --data " + dir_ + "/data");
+  ASSERT_EQ(up.rc, 0) << up.out;
+  EXPECT_NE(up.out.find("restarted"), std::string::npos) << up.out;
+  bool done = false;
+  std::string out;
+  for (int i = 0; i < 1200 && !done; ++i) {
+    out = Sh(kBin + "/afm status --json").out;
+    done = out.find("\"failed\"") != std::string::npos ||
+           (out.find("\"first\"") != std::string::npos && out.find("\"second\"") != std::string::npos &&
+            out.find("\"queued\"") == std::string::npos && out.find("\"scanning\"") == std::string::npos &&
+            out.find("\"engaging\"") == std::string::npos && out.find("\"retracting\"") == std::string::npos);
+    if (!done) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_TRUE(done) << out;
+  EXPECT_EQ(out.find("\"failed\""), std::string::npos) << out;
+  // The re-run is complete and deterministic: the image of `afm sim`.
+  ASSERT_EQ(Sh(kBin + "/afm fetch first --out " + dir_ + "/first").rc, 0);
+  ASSERT_EQ(Sh(kBin + "/afm sim --job " + kJobs + "/long-steps.json --out " + dir_ + "/sp").rc, 0);
+  ExpectSameFiles(dir_ + "/sp", dir_ + "/first");
+  EXPECT_EQ(Sh(kBin + "/afm fetch second --out " + dir_ + "/second").rc, 0);
+}
+
 // A client on "another machine": its own network namespace, connected to the services by a veth
 // pair, DDS over UDP between the two addresses.
 TEST_F(Instrument, ClientInAnotherNetworkNamespaceCompletesAJob) {
