@@ -247,7 +247,9 @@ TEST_F(Instrument, ExternalControllerReplacesTheBuiltInOneForAWholeJob) {
   int st = 0;
   waitpid(ext, &st, 0);
   ASSERT_EQ(s.rc, 0) << s.out << Slurp(dir_ + "/external.log");
-  EXPECT_NE(Slurp(dir_ + "/external.log").find("arm ext: ok"), std::string::npos);
+  const std::string elog = Slurp(dir_ + "/external.log");
+  EXPECT_NE(elog.find("external controller: arm run-"), std::string::npos) << elog;
+  EXPECT_NE(elog.find(": ok"), std::string::npos) << elog;
   // The external integral controller does the same arithmetic as the registry's "i": the image
   // is the one of `afm sim`.
   const Cmd sim = Sh(kBin + "/afm sim --job " + kJobs + "/small-steps.json --out " + dir_ + "/sp");
