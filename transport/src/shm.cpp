@@ -223,25 +223,28 @@ loop::SampleSink* ShmRecordPublisher::BeginRaster(const scan::RasterStart& rs) {
   return this;
 }
 
+bool ShmRecordPublisher::StartBlock() noexcept {
+  auto r = impl_->pub.loan();
+  if (r.has_error()) {
+    ++loan_failures_;
+    return false;
+  }
+  impl_->sample.emplace(std::move(r.value()));
+  block_ = impl_->sample->get();
+  block_->block_seq = block_seq_;
+  std::memcpy(block_->run_id, run_id_, sizeof(run_id_));
+  block_->flags = first_ ? frames::kBlockFirst : 0u;
+  block_->count = 0;
+  block_->vz_ref_V = rs_.vz_ref_V;
+  block_->z_ref_m = rs_.z_ref_m;
+  block_->k_zp_m_per_V = rs_.k_zp_m_per_V;
+  block_->sample_period_s = rs_.sample_period_s;
+  return true;
+}
+
 void ShmRecordPublisher::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
                                   const physics::PlantOutput& o) noexcept {
-  if (block_ == nullptr) {
-    auto r = impl_->pub.loan();
-    if (r.has_error()) {
-      ++loan_failures_;
-      return;
-    }
-    impl_->sample.emplace(std::move(r.value()));
-    block_ = impl_->sample->get();
-    block_->block_seq = block_seq_;
-    std::memcpy(block_->run_id, run_id_, sizeof(run_id_));
-    block_->flags = first_ ? frames::kBlockFirst : 0u;
-    block_->count = 0;
-    block_->vz_ref_V = rs_.vz_ref_V;
-    block_->z_ref_m = rs_.z_ref_m;
-    block_->k_zp_m_per_V = rs_.k_zp_m_per_V;
-    block_->sample_period_s = rs_.sample_period_s;
-  }
+  if (block_ == nullptr && !StartBlock()) return;
   frames::RecordSample& s = block_->samples[block_->count++];
   s.sensor = f;
   s.actuator = a;
@@ -254,24 +257,7 @@ void ShmRecordPublisher::OnSample(const frames::SensorFrame& f, const frames::Ac
 }
 
 void ShmRecordPublisher::Flush(bool last) noexcept {
-  if (block_ == nullptr) {
-    if (!last) return;
-    auto r = impl_->pub.loan();
-    if (r.has_error()) {
-      ++loan_failures_;
-      return;
-    }
-    impl_->sample.emplace(std::move(r.value()));
-    block_ = impl_->sample->get();
-    block_->block_seq = block_seq_;
-    std::memcpy(block_->run_id, run_id_, sizeof(run_id_));
-    block_->flags = first_ ? frames::kBlockFirst : 0u;
-    block_->count = 0;
-    block_->vz_ref_V = rs_.vz_ref_V;
-    block_->z_ref_m = rs_.z_ref_m;
-    block_->k_zp_m_per_V = rs_.k_zp_m_per_V;
-    block_->sample_period_s = rs_.sample_period_s;
-  }
+  if (block_ == nullptr && (!last || !StartBlock())) return;
   if (last) block_->flags |= frames::kBlockLast;
   impl_->sample->publish();
   impl_->sample.reset();

@@ -100,6 +100,7 @@ class ShmRecordPublisher final : public scan::SequenceObserver, public loop::Sam
  private:
   ShmRecordPublisher() = default;
   void Flush(bool last) noexcept;
+  bool StartBlock() noexcept;  // loans the next block and writes its header; false: no chunk
   struct Impl;
   std::unique_ptr<Impl> impl_;
   char run_id_[64] = {0};
