@@ -4,19 +4,14 @@
 #include <cmath>
 #include <sstream>
 
+#include "afm/core/validate.hpp"
 #include "afm/core/units.hpp"
 
 namespace afm::physics {
 namespace {
 
-std::string Num(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
-
 Status Bad(const std::string& field, double value, const std::string& range) {
-  return Status::Error("cantilever: " + field + " = " + Num(value) + " out of range " + range);
+  return Status::Error("cantilever: " + field + " = " + FormatNumber(value) + " out of range " + range);
 }
 
 // Gauss-Legendre nodes/weights on [-1, 1] (Newton on P_n).

@@ -4,22 +4,13 @@
 #include <cmath>
 #include <sstream>
 
+#include "afm/core/validate.hpp"
 #include "afm/core/units.hpp"
 
 namespace afm::physics {
 namespace {
 
 using signal::Mat;
-
-std::string Num(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
-
-Status Bad(const std::string& who, const std::string& field, double v, const std::string& range) {
-  return Status::Error(who + ": " + field + " = " + Num(v) + " out of range " + range);
-}
 
 }  // namespace
 
@@ -43,13 +34,13 @@ HvAmpChannelParams HvAmpChannelParams::ZMeasured() {
 
 Status HvAmpChannelParams::Validate() const {
   const std::string w = "hv amplifier " + name;
-  if (!(gain > 0 && gain <= 1000)) return Bad(w, "gain", gain, "(0, 1000] V/V");
-  if (!(output_limit_v > 0 && output_limit_v <= 1e4)) return Bad(w, "output_limit_v", output_limit_v, "(0, 1e4] V");
-  if (!(corner_hz > 0 && corner_hz <= 1e8)) return Bad(w, "corner_hz", corner_hz, "(0, 1e8] Hz");
-  if (model == AmpModel::kTwoSecondOrder && !(zeta > 0 && zeta <= 2)) return Bad(w, "zeta", zeta, "(0, 2]");
-  if (!(noise_pp_v >= 0 && noise_pp_v <= 100)) return Bad(w, "noise_pp_v", noise_pp_v, "[0, 100] V");
+  if (!(gain > 0 && gain <= 1000)) return RangeError(w, "gain", gain, "(0, 1000] V/V");
+  if (!(output_limit_v > 0 && output_limit_v <= 1e4)) return RangeError(w, "output_limit_v", output_limit_v, "(0, 1e4] V");
+  if (!(corner_hz > 0 && corner_hz <= 1e8)) return RangeError(w, "corner_hz", corner_hz, "(0, 1e8] Hz");
+  if (model == AmpModel::kTwoSecondOrder && !(zeta > 0 && zeta <= 2)) return RangeError(w, "zeta", zeta, "(0, 2]");
+  if (!(noise_pp_v >= 0 && noise_pp_v <= 100)) return RangeError(w, "noise_pp_v", noise_pp_v, "[0, 100] V");
   if (!(noise_bandwidth_hz > 0 && noise_bandwidth_hz <= 1e8))
-    return Bad(w, "noise_bandwidth_hz", noise_bandwidth_hz, "(0, 1e8] Hz");
+    return RangeError(w, "noise_bandwidth_hz", noise_bandwidth_hz, "(0, 1e8] Hz");
   return Status::Ok();
 }
 
@@ -129,7 +120,7 @@ double HvAmpMinus3dbHz(const HvAmpChannelParams& p) {
 Status HvAmpChannel::Configure(const HvAmpChannelParams& p, double sample_rate_hz) {
   AFM_RETURN_IF_ERROR(p.Validate());
   if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9))
-    return Bad("hv amplifier " + p.name, "sample_rate_hz", sample_rate_hz, "(0, 1e9] Hz");
+    return RangeError("hv amplifier " + p.name, "sample_rate_hz", sample_rate_hz, "(0, 1e9] Hz");
   p_ = p;
   lin_.Configure(signal::ZohDiscretize(HvAmpStateSpace(p), 1.0 / sample_rate_hz));
   BandLimitedNoiseParams np;
@@ -168,8 +159,8 @@ int32_t Quantizer::Code(double v) const noexcept {
 }
 
 Status ConverterParams::Validate() const {
-  if (!(bits >= 1 && bits <= 31)) return Bad("converter", "bits", bits, "[1, 31]");
-  if (!(full_scale_v > 0 && full_scale_v <= 1000)) return Bad("converter", "full_scale_v", full_scale_v, "(0, 1000] V");
+  if (!(bits >= 1 && bits <= 31)) return RangeError("converter", "bits", bits, "[1, 31]");
+  if (!(full_scale_v > 0 && full_scale_v <= 1000)) return RangeError("converter", "full_scale_v", full_scale_v, "(0, 1000] V");
   return Status::Ok();
 }
 

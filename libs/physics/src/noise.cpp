@@ -6,6 +6,7 @@
 #include <complex>
 #include <sstream>
 
+#include "afm/core/validate.hpp"
 #include "afm/core/units.hpp"
 #include "afm/physics/cantilever.hpp"
 
@@ -13,16 +14,6 @@ namespace afm::physics {
 namespace {
 
 using signal::Mat;
-
-std::string Num(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
-
-Status Bad(const std::string& who, const std::string& field, double v, const std::string& range) {
-  return Status::Error(who + ": " + field + " = " + Num(v) + " out of range " + range);
-}
 
 // y = b(a(u)) for SISO blocks.
 signal::StateSpace Cascade(const signal::StateSpace& a, const signal::StateSpace& b) {
@@ -94,9 +85,9 @@ double StationaryVariance(const Mat& A, const Mat& B, const Mat& C, double D) {
 
 Status WhiteNoise::Configure(double psd_one_sided, double sample_rate_hz) {
   if (!(psd_one_sided >= 0 && std::isfinite(psd_one_sided)))
-    return Bad("white noise", "psd", psd_one_sided, "[0, inf) units^2/Hz");
+    return RangeError("white noise", "psd", psd_one_sided, "[0, inf) units^2/Hz");
   if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9))
-    return Bad("white noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9]");
+    return RangeError("white noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9]");
   sigma_ = std::sqrt(psd_one_sided * sample_rate_hz / 2.0);
   return Status::Ok();
 }
@@ -107,10 +98,10 @@ Status ShapedNoise::Configure(const signal::StateSpace& proto, double prewarp_hz
   if (proto.inputs() != 1 || proto.outputs() != 1 || proto.states() < 1)
     return Status::Error("shaped noise: prototype must be SISO with at least one state");
   if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9))
-    return Bad("shaped noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9]");
+    return RangeError("shaped noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9]");
   if (!(prewarp_hz >= 0 && prewarp_hz < sample_rate_hz / 2))
-    return Bad("shaped noise", "prewarp_hz", prewarp_hz, "[0, fs/2)");
-  if (!(rms >= 0 && std::isfinite(rms))) return Bad("shaped noise", "rms", rms, "[0, inf)");
+    return RangeError("shaped noise", "prewarp_hz", prewarp_hz, "[0, fs/2)");
+  if (!(rms >= 0 && std::isfinite(rms))) return RangeError("shaped noise", "rms", rms, "[0, inf)");
   const double T = 1.0 / sample_rate_hz;
   const double ww = TwoPi(prewarp_hz);
   const double alpha = prewarp_hz > 0 ? ww / std::tan(ww * T / 2.0) : 2.0 / T;
@@ -202,13 +193,13 @@ double ShapedNoise::Psd(double f_hz) const {
 
 // ---------------------------------------------------------------------------------------------
 Status BandLimitedNoiseParams::Validate() const {
-  if (!(rms >= 0 && std::isfinite(rms))) return Bad("band-limited noise", "rms", rms, "[0, inf)");
+  if (!(rms >= 0 && std::isfinite(rms))) return RangeError("band-limited noise", "rms", rms, "[0, inf)");
   if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9))
-    return Bad("band-limited noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9] Hz");
+    return RangeError("band-limited noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9] Hz");
   if (!(bandwidth_hz > 0 && bandwidth_hz < sample_rate_hz / 2))
-    return Bad("band-limited noise", "bandwidth_hz", bandwidth_hz,
-               "(0, " + Num(sample_rate_hz / 2) + ") Hz (below Nyquist)");
-  if (!(order >= 1 && order <= 8)) return Bad("band-limited noise", "order", order, "[1, 8]");
+    return RangeError("band-limited noise", "bandwidth_hz", bandwidth_hz,
+               "(0, " + FormatNumber(sample_rate_hz / 2) + ") Hz (below Nyquist)");
+  if (!(order >= 1 && order <= 8)) return RangeError("band-limited noise", "order", order, "[1, 8]");
   return Status::Ok();
 }
 
@@ -265,13 +256,13 @@ double ThermalForceSigmaZoh(const ModalOscillator& o, double temperature_k, doub
 }
 
 Status ThermalForceNoise::Configure(const ModalOscillator& o, double temperature_k, double dt_s) {
-  if (!(o.mass_kg > 0)) return Bad("thermal noise", "mass_kg", o.mass_kg, "(0, inf)");
-  if (!(o.stiffness_n_per_m > 0)) return Bad("thermal noise", "stiffness_n_per_m", o.stiffness_n_per_m, "(0, inf)");
+  if (!(o.mass_kg > 0)) return RangeError("thermal noise", "mass_kg", o.mass_kg, "(0, inf)");
+  if (!(o.stiffness_n_per_m > 0)) return RangeError("thermal noise", "stiffness_n_per_m", o.stiffness_n_per_m, "(0, inf)");
   if (!(o.damping_n_s_per_m > 0))
-    return Bad("thermal noise", "damping_n_s_per_m", o.damping_n_s_per_m, "(0, inf) (needs dissipation)");
+    return RangeError("thermal noise", "damping_n_s_per_m", o.damping_n_s_per_m, "(0, inf) (needs dissipation)");
   if (!(temperature_k >= 0 && temperature_k < 1e4))
-    return Bad("thermal noise", "temperature_k", temperature_k, "[0, 1e4) K");
-  if (!(dt_s > 0 && dt_s < 1)) return Bad("thermal noise", "dt_s", dt_s, "(0, 1) s");
+    return RangeError("thermal noise", "temperature_k", temperature_k, "[0, 1e4) K");
+  if (!(dt_s > 0 && dt_s < 1)) return RangeError("thermal noise", "dt_s", dt_s, "(0, 1) s");
   sigma_ = temperature_k > 0 ? ThermalForceSigmaZoh(o, temperature_k, dt_s) : 0.0;
   return Status::Ok();
 }
@@ -279,7 +270,7 @@ Status ThermalForceNoise::Configure(const ModalOscillator& o, double temperature
 Status ThermalNoiseBank::Configure(const Cantilever& c, double temperature_k, double dt_s,
                                    double contact_stiffness_n_per_m) {
   if (!(contact_stiffness_n_per_m >= 0))
-    return Bad("thermal noise", "contact_stiffness_n_per_m", contact_stiffness_n_per_m, "[0, inf)");
+    return RangeError("thermal noise", "contact_stiffness_n_per_m", contact_stiffness_n_per_m, "[0, inf)");
   const Mat C = c.DampingMatrix();
   sigma_.assign(c.modes(), 0.0);
   for (int i = 0; i < c.modes(); ++i) {
@@ -303,17 +294,17 @@ void ThermalNoiseBank::Step(Rng& rng, double* forces_n) noexcept {
 Status OpticalNoiseParams::Validate() const {
   const std::string w = "optical noise";
   if (!(power_on_cantilever_w >= 0 && power_on_cantilever_w <= 1))
-    return Bad(w, "power_on_cantilever_w", power_on_cantilever_w, "[0, 1] W");
-  if (!(reflectivity >= 0 && reflectivity <= 1)) return Bad(w, "reflectivity", reflectivity, "[0, 1]");
+    return RangeError(w, "power_on_cantilever_w", power_on_cantilever_w, "[0, 1] W");
+  if (!(reflectivity >= 0 && reflectivity <= 1)) return RangeError(w, "reflectivity", reflectivity, "[0, 1]");
   if (!(power_on_detector_w >= 0 && power_on_detector_w <= 1))
-    return Bad(w, "power_on_detector_w", power_on_detector_w, "[0, 1] W");
+    return RangeError(w, "power_on_detector_w", power_on_detector_w, "[0, 1] W");
   if (!(wavelength_m > 1e-7 && wavelength_m < 1e-5))
-    return Bad(w, "wavelength_m", wavelength_m, "(1e-7, 1e-5) m");
-  if (!(rin_per_hz >= 0 && rin_per_hz < 1e-3)) return Bad(w, "rin_per_hz", rin_per_hz, "[0, 1e-3) 1/Hz");
+    return RangeError(w, "wavelength_m", wavelength_m, "(1e-7, 1e-5) m");
+  if (!(rin_per_hz >= 0 && rin_per_hz < 1e-3)) return RangeError(w, "rin_per_hz", rin_per_hz, "[0, 1e-3) 1/Hz");
   if (!(responsivity_a_per_w >= 0 && responsivity_a_per_w <= 2))
-    return Bad(w, "responsivity_a_per_w", responsivity_a_per_w, "[0, 2] A/W");
+    return RangeError(w, "responsivity_a_per_w", responsivity_a_per_w, "[0, 2] A/W");
   if (!(transimpedance_v_per_a > 0 && transimpedance_v_per_a <= 1e12))
-    return Bad(w, "transimpedance_v_per_a", transimpedance_v_per_a, "(0, 1e12] V/A");
+    return RangeError(w, "transimpedance_v_per_a", transimpedance_v_per_a, "(0, 1e12] V/A");
   return Status::Ok();
 }
 
@@ -351,11 +342,11 @@ double OpticalNoiseParams::BackActionForcePsd() const {
 // ---------------------------------------------------------------------------------------------
 Status FloorVibrationParams::Validate() const {
   const std::string w = "floor vibration";
-  if (!(rms_m >= 0 && rms_m < 1e-3)) return Bad(w, "rms_m", rms_m, "[0, 1e-3) m");
-  if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9)) return Bad(w, "sample_rate_hz", sample_rate_hz, "(0, 1e9] Hz");
+  if (!(rms_m >= 0 && rms_m < 1e-3)) return RangeError(w, "rms_m", rms_m, "[0, 1e-3) m");
+  if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9)) return RangeError(w, "sample_rate_hz", sample_rate_hz, "(0, 1e9] Hz");
   if (!(f0_hz > 0 && f0_hz < sample_rate_hz / 2))
-    return Bad(w, "f0_hz", f0_hz, "(0, " + Num(sample_rate_hz / 2) + ") Hz");
-  if (shape == VibrationShape::kResonant && !(zeta > 0 && zeta <= 2)) return Bad(w, "zeta", zeta, "(0, 2]");
+    return RangeError(w, "f0_hz", f0_hz, "(0, " + FormatNumber(sample_rate_hz / 2) + ") Hz");
+  if (shape == VibrationShape::kResonant && !(zeta > 0 && zeta <= 2)) return RangeError(w, "zeta", zeta, "(0, 2]");
   return Status::Ok();
 }
 
@@ -387,14 +378,14 @@ Status FloorVibration::Configure(const FloorVibrationParams& p) {
 // ---------------------------------------------------------------------------------------------
 Status PinkNoiseParams::Validate() const {
   const std::string w = "1/f noise";
-  if (!(psd_at_1hz >= 0 && std::isfinite(psd_at_1hz))) return Bad(w, "psd_at_1hz", psd_at_1hz, "[0, inf)");
-  if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9)) return Bad(w, "sample_rate_hz", sample_rate_hz, "(0, 1e9] Hz");
+  if (!(psd_at_1hz >= 0 && std::isfinite(psd_at_1hz))) return RangeError(w, "psd_at_1hz", psd_at_1hz, "[0, inf)");
+  if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9)) return RangeError(w, "sample_rate_hz", sample_rate_hz, "(0, 1e9] Hz");
   if (!(f_max_hz > 0 && f_max_hz < sample_rate_hz / 2))
-    return Bad(w, "f_max_hz", f_max_hz, "(0, " + Num(sample_rate_hz / 2) + ") Hz");
-  if (!(f_min_hz > 0 && f_min_hz < f_max_hz)) return Bad(w, "f_min_hz", f_min_hz, "(0, f_max_hz)");
-  if (!(f_max_hz / f_min_hz <= 1e9)) return Bad(w, "f_min_hz", f_min_hz, "f_max_hz / f_min_hz <= 1e9");
+    return RangeError(w, "f_max_hz", f_max_hz, "(0, " + FormatNumber(sample_rate_hz / 2) + ") Hz");
+  if (!(f_min_hz > 0 && f_min_hz < f_max_hz)) return RangeError(w, "f_min_hz", f_min_hz, "(0, f_max_hz)");
+  if (!(f_max_hz / f_min_hz <= 1e9)) return RangeError(w, "f_min_hz", f_min_hz, "f_max_hz / f_min_hz <= 1e9");
   if (!(sections_per_decade >= 1 && sections_per_decade <= 10))
-    return Bad(w, "sections_per_decade", sections_per_decade, "[1, 10]");
+    return RangeError(w, "sections_per_decade", sections_per_decade, "[1, 10]");
   return Status::Ok();
 }
 
@@ -455,23 +446,23 @@ double PinkNoise::Variance() const {
 // ---------------------------------------------------------------------------------------------
 Status PiezoresistorParams::Validate() const {
   const std::string w = "piezoresistor";
-  if (!(temperature_k > 0 && temperature_k < 2000)) return Bad(w, "temperature_k", temperature_k, "(0, 2000) K");
-  if (!(bias_v >= 0 && bias_v <= 100)) return Bad(w, "bias_v", bias_v, "[0, 100] V");
-  if (!(hooge_alpha >= 0 && hooge_alpha < 1)) return Bad(w, "hooge_alpha", hooge_alpha, "[0, 1)");
-  if (!(doping_m3 > 1e18 && doping_m3 < 1e28)) return Bad(w, "doping_m3", doping_m3, "(1e18, 1e28) m^-3");
+  if (!(temperature_k > 0 && temperature_k < 2000)) return RangeError(w, "temperature_k", temperature_k, "(0, 2000) K");
+  if (!(bias_v >= 0 && bias_v <= 100)) return RangeError(w, "bias_v", bias_v, "[0, 100] V");
+  if (!(hooge_alpha >= 0 && hooge_alpha < 1)) return RangeError(w, "hooge_alpha", hooge_alpha, "[0, 1)");
+  if (!(doping_m3 > 1e18 && doping_m3 < 1e28)) return RangeError(w, "doping_m3", doping_m3, "(1e18, 1e28) m^-3");
   if (!(mobility_m2_per_v_s > 1e-5 && mobility_m2_per_v_s < 1))
-    return Bad(w, "mobility_m2_per_v_s", mobility_m2_per_v_s, "(1e-5, 1) m^2/(V s)");
-  if (!(length_m > 1e-6 && length_m < 1e-2)) return Bad(w, "length_m", length_m, "(1e-6, 1e-2) m");
+    return RangeError(w, "mobility_m2_per_v_s", mobility_m2_per_v_s, "(1e-5, 1) m^2/(V s)");
+  if (!(length_m > 1e-6 && length_m < 1e-2)) return RangeError(w, "length_m", length_m, "(1e-6, 1e-2) m");
   if (!(leg_length_m > 0 && leg_length_m <= length_m))
-    return Bad(w, "leg_length_m", leg_length_m, "(0, length_m]");
-  if (!(thickness_m > 1e-9 && thickness_m < 1e-4)) return Bad(w, "thickness_m", thickness_m, "(1e-9, 1e-4) m");
+    return RangeError(w, "leg_length_m", leg_length_m, "(0, length_m]");
+  if (!(thickness_m > 1e-9 && thickness_m < 1e-4)) return RangeError(w, "thickness_m", thickness_m, "(1e-9, 1e-4) m");
   if (!(doped_thickness_m > 0 && doped_thickness_m <= thickness_m))
-    return Bad(w, "doped_thickness_m", doped_thickness_m, "(0, thickness_m]");
-  if (!(width_m > 1e-7 && width_m < 1e-3)) return Bad(w, "width_m", width_m, "(1e-7, 1e-3) m");
+    return RangeError(w, "doped_thickness_m", doped_thickness_m, "(0, thickness_m]");
+  if (!(width_m > 1e-7 && width_m < 1e-3)) return RangeError(w, "width_m", width_m, "(1e-7, 1e-3) m");
   if (!(youngs_modulus_pa > 1e8 && youngs_modulus_pa < 1e12))
-    return Bad(w, "youngs_modulus_pa", youngs_modulus_pa, "(1e8, 1e12) Pa");
+    return RangeError(w, "youngs_modulus_pa", youngs_modulus_pa, "(1e8, 1e12) Pa");
   if (!(piezo_coefficient_per_pa > 0 && piezo_coefficient_per_pa < 1e-7))
-    return Bad(w, "piezo_coefficient_per_pa", piezo_coefficient_per_pa, "(0, 1e-7) 1/Pa");
+    return RangeError(w, "piezo_coefficient_per_pa", piezo_coefficient_per_pa, "(0, 1e-7) 1/Pa");
   return Status::Ok();
 }
 

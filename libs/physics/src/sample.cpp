@@ -11,20 +11,11 @@
 #include <map>
 #include <sstream>
 
+#include "afm/core/validate.hpp"
 #include "afm/core/units.hpp"
 
 namespace afm::physics {
 namespace {
-
-std::string Num(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
-
-Status Bad(const std::string& who, const std::string& field, double v, const std::string& range) {
-  return Status::Error(who + ": " + field + " = " + Num(v) + " out of range " + range);
-}
 
 double Deg(double d) { return d * kPi / 180.0; }
 
@@ -46,12 +37,12 @@ double UnitToMetres(std::string u) {
 Status Material::Validate() const {
   const std::string w = "material " + name;
   if (!(youngs_modulus_pa > 1e3 && youngs_modulus_pa < 1e13))
-    return Bad(w, "youngs_modulus_pa", youngs_modulus_pa, "(1e3, 1e13) Pa");
-  if (!(poisson >= 0 && poisson <= 0.5)) return Bad(w, "poisson", poisson, "[0, 0.5]");
+    return RangeError(w, "youngs_modulus_pa", youngs_modulus_pa, "(1e3, 1e13) Pa");
+  if (!(poisson >= 0 && poisson <= 0.5)) return RangeError(w, "poisson", poisson, "[0, 0.5]");
   if (!(work_of_adhesion_j_m2 >= 0 && work_of_adhesion_j_m2 <= 10))
-    return Bad(w, "work_of_adhesion_j_m2", work_of_adhesion_j_m2, "[0, 10] J/m^2");
-  if (!(hamaker_j >= 0 && hamaker_j <= 1e-17)) return Bad(w, "hamaker_j", hamaker_j, "[0, 1e-17] J");
-  if (!(friction_g_pa >= 0 && friction_g_pa <= 1e11)) return Bad(w, "friction_g_pa", friction_g_pa, "[0, 1e11] Pa");
+    return RangeError(w, "work_of_adhesion_j_m2", work_of_adhesion_j_m2, "[0, 10] J/m^2");
+  if (!(hamaker_j >= 0 && hamaker_j <= 1e-17)) return RangeError(w, "hamaker_j", hamaker_j, "[0, 1e-17] J");
+  if (!(friction_g_pa >= 0 && friction_g_pa <= 1e11)) return RangeError(w, "friction_g_pa", friction_g_pa, "[0, 1e11] Pa");
   return Status::Ok();
 }
 
@@ -112,8 +103,8 @@ Result<Material> Material::FromJson(const Json& j, const std::string& path) {
 
 // ---------------------------------------------------------------------------------------------
 Status TipParams::Validate() const {
-  if (!(radius_m > 0 && radius_m <= 10e-6)) return Bad("tip", "radius_m", radius_m, "(0, 1e-5] m");
-  if (!(half_angle_deg >= 1 && half_angle_deg <= 89)) return Bad("tip", "half_angle_deg", half_angle_deg, "[1, 89] deg");
+  if (!(radius_m > 0 && radius_m <= 10e-6)) return RangeError("tip", "radius_m", radius_m, "(0, 1e-5] m");
+  if (!(half_angle_deg >= 1 && half_angle_deg <= 89)) return RangeError("tip", "half_angle_deg", half_angle_deg, "[1, 89] deg");
   return material.Validate();
 }
 
@@ -273,9 +264,9 @@ Result<HeightMap> ReadGsf(const std::string& path) {
   AFM_RETURN_IF_ERROR(num("XOffset", 0.0, false, xoff));
   AFM_RETURN_IF_ERROR(num("YOffset", 0.0, false, yoff));
   if (!(xres >= 1 && xres <= 1e6 && xres == std::floor(xres)))
-    return Status::Error("gsf " + path + ": XRes = " + Num(xres) + " out of range [1, 1e6]");
+    return Status::Error("gsf " + path + ": XRes = " + FormatNumber(xres) + " out of range [1, 1e6]");
   if (!(yres >= 1 && yres <= 1e6 && yres == std::floor(yres)))
-    return Status::Error("gsf " + path + ": YRes = " + Num(yres) + " out of range [1, 1e6]");
+    return Status::Error("gsf " + path + ": YRes = " + FormatNumber(yres) + " out of range [1, 1e6]");
   if (!(xreal > 0 && yreal > 0)) return Status::Error("gsf " + path + ": XReal/YReal must be > 0");
   const double xyu = UnitToMetres(kv.count("XYUnits") ? kv["XYUnits"] : "m");
   const double zu = UnitToMetres(kv.count("ZUnits") ? kv["ZUnits"] : "m");
@@ -331,34 +322,34 @@ Status WriteGsf(const std::string& path, const HeightMap& m, const std::string& 
 // ---------------------------------------------------------------------------------------------
 Status SampleParams::Validate() const {
   const std::string w = "sample " + name;
-  if (!(std::fabs(offset_m) <= 1e-3)) return Bad(w, "offset_m", offset_m, "[-1e-3, 1e-3] m");
-  if (!(std::fabs(slope_x) < 1)) return Bad(w, "slope_x", slope_x, "(-1, 1)");
-  if (!(std::fabs(slope_y) < 1)) return Bad(w, "slope_y", slope_y, "(-1, 1)");
-  if (!(std::fabs(angle_deg) <= 360)) return Bad(w, "angle_deg", angle_deg, "[-360, 360] deg");
-  if (!(std::fabs(phase_m) <= 1e-2)) return Bad(w, "phase_m", phase_m, "[-1e-2, 1e-2] m");
+  if (!(std::fabs(offset_m) <= 1e-3)) return RangeError(w, "offset_m", offset_m, "[-1e-3, 1e-3] m");
+  if (!(std::fabs(slope_x) < 1)) return RangeError(w, "slope_x", slope_x, "(-1, 1)");
+  if (!(std::fabs(slope_y) < 1)) return RangeError(w, "slope_y", slope_y, "(-1, 1)");
+  if (!(std::fabs(angle_deg) <= 360)) return RangeError(w, "angle_deg", angle_deg, "[-360, 360] deg");
+  if (!(std::fabs(phase_m) <= 1e-2)) return RangeError(w, "phase_m", phase_m, "[-1e-2, 1e-2] m");
   const bool pattern = kind == SampleKind::kSteps || kind == SampleKind::kGrating || kind == SampleKind::kTiltedStep;
-  if (pattern && !(height_m >= 0 && height_m <= 1e-4)) return Bad(w, "height_m", height_m, "[0, 1e-4] m");
+  if (pattern && !(height_m >= 0 && height_m <= 1e-4)) return RangeError(w, "height_m", height_m, "[0, 1e-4] m");
   if ((kind == SampleKind::kSteps || kind == SampleKind::kGrating) && !(pitch_m > 1e-9 && pitch_m < 1e-2))
-    return Bad(w, "pitch_m", pitch_m, "(1e-9, 1e-2) m");
-  if (kind == SampleKind::kSteps && !(duty > 0 && duty < 1)) return Bad(w, "duty", duty, "(0, 1)");
+    return RangeError(w, "pitch_m", pitch_m, "(1e-9, 1e-2) m");
+  if (kind == SampleKind::kSteps && !(duty > 0 && duty < 1)) return RangeError(w, "duty", duty, "(0, 1)");
   if ((kind == SampleKind::kSteps || kind == SampleKind::kTiltedStep) && !(sidewall_deg > 0 && sidewall_deg <= 90))
-    return Bad(w, "sidewall_deg", sidewall_deg, "(0, 90] deg");
+    return RangeError(w, "sidewall_deg", sidewall_deg, "(0, 90] deg");
   if (kind == SampleKind::kSteps && sidewall_deg < 90) {
     const double run = height_m / std::tan(Deg(sidewall_deg));
     const double room = std::min(duty, 1.0 - duty) * pitch_m;
     if (!(run <= room))
-      return Status::Error(w + ": sidewall_deg = " + Num(sidewall_deg) + " too shallow: a sidewall run of " +
-                           Num(run) + " m does not fit the top/bottom width " + Num(room) + " m");
+      return Status::Error(w + ": sidewall_deg = " + FormatNumber(sidewall_deg) + " too shallow: a sidewall run of " +
+                           FormatNumber(run) + " m does not fit the top/bottom width " + FormatNumber(room) + " m");
   }
   if (kind == SampleKind::kHeightMap) {
     if (path.empty()) return Status::Error(w + ": path must name a .csv or .gsf file");
     if (format != "auto" && format != "csv" && format != "gsf")
       return Status::Error(w + ": format = \"" + format + "\" is not one of \"auto\", \"csv\", \"gsf\"");
-    if (!(x_size_m > 0 && x_size_m < 1)) return Bad(w, "x_size_m", x_size_m, "(0, 1) m");
-    if (!(y_size_m > 0 && y_size_m < 1)) return Bad(w, "y_size_m", y_size_m, "(0, 1) m");
-    if (!(std::fabs(x_offset_m) < 1)) return Bad(w, "x_offset_m", x_offset_m, "(-1, 1) m");
-    if (!(std::fabs(y_offset_m) < 1)) return Bad(w, "y_offset_m", y_offset_m, "(-1, 1) m");
-    if (!(z_scale > 0 && z_scale <= 1)) return Bad(w, "z_scale", z_scale, "(0, 1] m per unit");
+    if (!(x_size_m > 0 && x_size_m < 1)) return RangeError(w, "x_size_m", x_size_m, "(0, 1) m");
+    if (!(y_size_m > 0 && y_size_m < 1)) return RangeError(w, "y_size_m", y_size_m, "(0, 1) m");
+    if (!(std::fabs(x_offset_m) < 1)) return RangeError(w, "x_offset_m", x_offset_m, "(-1, 1) m");
+    if (!(std::fabs(y_offset_m) < 1)) return RangeError(w, "y_offset_m", y_offset_m, "(-1, 1) m");
+    if (!(z_scale > 0 && z_scale <= 1)) return RangeError(w, "z_scale", z_scale, "(0, 1] m per unit");
   }
   return material.Validate();
 }
@@ -551,16 +542,16 @@ double Sample::Height(double x, double y) const noexcept {
 
 // ---------------------------------------------------------------------------------------------
 Status DilationGrid::Validate() const {
-  if (!(dx_m > 0 && dx_m <= 1e-3)) return Bad("dilation grid", "dx_m", dx_m, "(0, 1e-3] m");
-  if (!(x_max_m > x_min_m)) return Bad("dilation grid", "x_max_m", x_max_m, "(x_min_m, inf)");
+  if (!(dx_m > 0 && dx_m <= 1e-3)) return RangeError("dilation grid", "dx_m", dx_m, "(0, 1e-3] m");
+  if (!(x_max_m > x_min_m)) return RangeError("dilation grid", "x_max_m", x_max_m, "(x_min_m, inf)");
   if (!((x_max_m - x_min_m) / dx_m <= 1e7))
-    return Bad("dilation grid", "dx_m", dx_m, "at most 1e7 points per line");
+    return RangeError("dilation grid", "dx_m", dx_m, "at most 1e7 points per line");
   if (y_m.empty()) return Status::Error("dilation grid: y_m needs at least one scan line");
   for (size_t j = 1; j < y_m.size(); ++j)
     if (!(y_m[j] > y_m[j - 1]))
       return Status::Error("dilation grid: y_m[" + std::to_string(j) + "] must exceed y_m[" + std::to_string(j - 1) + "]");
   if (!(footprint_dy_m >= 0 && footprint_dy_m <= 1e-3))
-    return Bad("dilation grid", "footprint_dy_m", footprint_dy_m, "[0, 1e-3] m");
+    return RangeError("dilation grid", "footprint_dy_m", footprint_dy_m, "[0, 1e-3] m");
   return Status::Ok();
 }
 
@@ -579,8 +570,8 @@ Result<std::vector<double>> DilateLine(const Sample& s, const TipParams& tip, do
   const double slope = s.plane_slope();
   const double cone = 1.0 / std::tan(tip.half_angle_rad());
   if (!(slope < 0.999 * cone))
-    return Status::Error("dilation: sample plane slope " + Num(slope) + " is as steep as the tip cone (" +
-                         Num(cone) + " for half-angle " + Num(tip.half_angle_deg) + " deg)");
+    return Status::Error("dilation: sample plane slope " + FormatNumber(slope) + " is as steep as the tip cone (" +
+                         FormatNumber(cone) + " for half-angle " + FormatNumber(tip.half_angle_deg) + " deg)");
   // Search radius: beyond r_max no point can rise above the one under the apex:
   // t(r) >= (pattern range) + slope r.
   const double range = s.pattern_max() - s.pattern_min();
