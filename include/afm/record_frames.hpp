@@ -10,6 +10,7 @@
 namespace afm::frames {
 
 inline constexpr uint32_t kRecordBlockSamples = 256;
+inline constexpr uint32_t kNoPlan = 0xFFFFFFFFu;
 
 struct RecordSample {
   SensorFrame sensor;
@@ -18,11 +19,13 @@ struct RecordSample {
   double height_m;       // truth: sample height under the tip
   double deflection_m;   // truth: cantilever tip deflection
   uint32_t in_contact;   // truth: 1 in contact
-  uint32_t reserved;
+  uint32_t plan_seq;     // LinePlan::sequence of the segment the sample was played from
+                         // (kNoPlan: planned by the plant itself)
 };
 
 enum RecordBlockFlags : uint32_t {
-  kBlockFirst = 1u << 0,  // first block of the run's raster
+  kBlockFirst = 1u << 0,  // first block of the run's raster (published at the raster's start,
+                          // possibly with 0 samples, so that the planner can start)
   kBlockLast = 1u << 1,   // last block of the run's raster (may hold 0 samples)
 };
 
@@ -35,6 +38,13 @@ struct RecordBlock {
   double z_ref_m;
   double k_zp_m_per_V;
   double sample_period_s;
+  // Raster calibration measured at engage (scan::RasterCalibration): a planner of the job's line
+  // plans starts from these.
+  double k_xy_m_per_V;       // lateral scanner gain, m per control volt
+  double setpoint_V;         // absolute PSD set-point, V
+  double e_rms0_V;           // RMS set-point error at rest in contact, V
+  double n_epp_V;            // peak-to-peak error noise at rest in contact, V
+  double dc_gain_V_per_V;    // PSD volts per control volt in contact
   RecordSample samples[kRecordBlockSamples];
 };
 

@@ -1,11 +1,13 @@
 // afm-plant: the instrument hardware of the networked instrument (here: the simulated instrument
 // of any profile, libs/physics). It owns the sample clock (lockstep or paced real time,
 // shm.hpp) and runs a job's sequence (scan::RunSequence: engage, hand-over, settle, raster,
-// retract) when afm-scan sends PlantRun over DDS. The feedback answers come from whichever
+// retract) when afm-scan sends PlantRun over DDS; the raster's X/Y trajectory is played from the
+// line plans afm-scan sends over shared memory (LinePlan, scan::PlanTrajectory). The feedback answers come from whichever
 // controller serves the instrument's ActuatorFrame service (afm-controller or an external one),
 // armed per run with ControllerArm; the raster samples go to recorders as RecordBlocks.
 // Silence of the controller ends the raster and retracts Z (RunSequence + ShmPlantLink::lost);
 // the run then fails with the reason.
+#include <cmath>
 #include <cstdio>
 #include <deque>
 #include <filesystem>
@@ -107,10 +109,13 @@ int Main(int argc, char** argv) {
   lo.silence_samples = opt.silence_samples;
   auto link = transport::ShmPlantLink::Create(cfg->instrument, lo);
   auto rec = transport::ShmRecordPublisher::Create(cfg->instrument);
-  if (!link.ok() || !rec.ok()) {
-    std::fprintf(stderr, "afm-plant: %s\n", !link.ok() ? link.message().c_str() : rec.message().c_str());
+  auto plans = transport::ShmPlanSubscriber::Create(cfg->instrument);
+  if (!link.ok() || !rec.ok() || !plans.ok()) {
+    std::fprintf(stderr, "afm-plant: %s\n", !link.ok() ? link.message().c_str()
+                                           : !rec.ok() ? rec.message().c_str() : plans.message().c_str());
     return 1;
   }
+  (*rec)->SetPlanCursor(plans->get());
   services::Heartbeat hb(&n, kSvc);
   AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, default clock %s)", cfg->instrument.c_str(), cfg->domain_id,
           opt.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime");
@@ -219,9 +224,14 @@ int Main(int argc, char** argv) {
     } else {
       setup->plant = std::move(own);
     }
+    // The raster's X/Y trajectory comes from afm-scan as line plans (1 s of silence in real time
+    // or the lockstep timeout ends the raster and retracts).
+    (*plans)->Rearm(id, o.mode, o.lockstep_timeout_s, static_cast<uint64_t>(std::llround(1.0 / o.sample_period_s)),
+                    rec->get());
     scan::SequenceOptions so;
     so.feedback = link->get();
     so.observer = rec->get();
+    so.plans = plans->get();
     so.stop = &cancel;
     const double t0 = services::NowS();
     if (experiment) {
@@ -278,7 +288,7 @@ int Main(int argc, char** argv) {
     res["overruns"] = (*link)->overruns();
     res["clock"] = o.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime";
     res["late_samples"] = late;  // real time: plant steps that ended more than a period late
-    const bool lost = (*link)->lost();
+    const bool lost = (*link)->lost() || !(*plans)->lost_reason().empty();
     send_status(id, lost ? "failed" : "done", lost ? q->stop_reason : (q->stopped ? "cancelled" : ""), res.dump(),
                 (*link)->overruns());
   };

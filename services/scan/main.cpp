@@ -1,7 +1,9 @@
 // afm-scan: scan orchestration of the networked instrument. Accepts jobs over DDS (JobSubmit ->
 // JobAck; validated with scan::Job::FromJson before acceptance), queues them (persisted under
 // <data>/queue/ before the acknowledgement, so an accepted job survives a restart), runs them one
-// at a time on afm-plant (PlantRun), assembles the images from the plant's RecordBlocks
+// at a time on afm-plant (PlantRun), plans the raster and sends its line plans to the plant
+// (LinePlan over shared memory; scan::RasterPlanner, fed back by the recorded samples for the
+// variable-speed rules), assembles the images from the plant's RecordBlocks
 // (scan::ImageAssembler), streams each finished line (ImageLine) and the progress (JobStatus),
 // then writes the job folder <data>/jobs/<job_id>/ (the files of `afm sim`) and sends JobResult
 // with every file. JobQuery answers with the job list or a finished job's result again.
@@ -10,6 +12,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstring>
+#include <optional>
 #include <cstdio>
 #include <deque>
 #include <fstream>
@@ -24,6 +28,7 @@
 #include "afm/scan/image.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
+#include "afm/scan/trajectory.hpp"
 #include "afm/transport/shm.hpp"
 
 namespace {
@@ -119,6 +124,9 @@ class ScanService {
     auto sub = ShmRecordSubscriber::Create(n_.instrument());
     if (!sub.ok()) return sub.status();
     records_ = std::move(*sub);
+    auto pp = afm::transport::ShmPlanPublisher::Create(n_.instrument());
+    if (!pp.ok()) return pp.status();
+    plans_ = std::move(*pp);
     // Jobs accepted before a restart run again (their folder is rewritten).
     for (const auto& f : ListDir(data_ + "/queue")) {
       if (f.size() < 6 || f.substr(f.size() - 5) != ".json") continue;
@@ -423,6 +431,27 @@ class ScanService {
 
     std::unique_ptr<afm::scan::ImageAssembler> img;
     static afm::frames::RecordBlock block;  // 39 KB: not on the stack
+    // The raster's line plans (plan_frames.hpp): planned here from the calibration the plant
+    // measured at engage (first block's header), at most kPlanWindow plans ahead of the plant.
+    std::optional<afm::scan::RasterPlanner> planner;
+    uint64_t plans_sent = 0, plans_started = 0;
+    bool plans_ended = false;
+    auto pump_plans = [&]() {
+      while (planner && !plans_ended && plans_sent < plans_started + afm::transport::kPlanWindow) {
+        afm::frames::LinePlan lp{};
+        const auto poll = planner->Next(&lp);
+        if (poll == afm::scan::RasterPlanner::Poll::kWait) break;
+        if (poll == afm::scan::RasterPlanner::Poll::kDone) {
+          lp = afm::frames::LinePlan{};
+          lp.sequence = planner->plans_issued();
+          lp.segment = afm::frames::kPlanEnd;
+          plans_ended = true;
+        }
+        std::strncpy(lp.run_id, run_id.c_str(), sizeof(lp.run_id) - 1);
+        plans_->Publish(lp);
+        ++plans_sent;
+      }
+    };
     bool last_block = false, plant_done = false, plant_failed = false;
     std::string plant_reason, result_json;
     int cur_line = -1, emitted = 0;
@@ -477,6 +506,24 @@ class ScanService {
         if (!img) {
           img = std::make_unique<afm::scan::ImageAssembler>(job->scan, block.k_zp_m_per_V, block.vz_ref_V, block.z_ref_m);
           img->set_sample_period(block.sample_period_s);
+          afm::scan::RasterCalibration cal;
+          cal.k_xy_m_per_V = block.k_xy_m_per_V;
+          cal.sample_period_s = block.sample_period_s;
+          cal.setpoint_V = block.setpoint_V;
+          cal.e_rms0_V = block.e_rms0_V;
+          cal.n_epp_V = block.n_epp_V;
+          cal.dc_gain_V_per_V = block.dc_gain_V_per_V;
+          auto pl = afm::scan::RasterPlanner::Create(job->scan, cal);
+          if (!pl.ok()) {
+            plant_failed = true;
+            plant_reason = "line plans: " + pl.message();
+            afm::frames::LinePlan end{};  // ends the plant's raster at once (it retracts)
+            end.segment = afm::frames::kPlanEnd;
+            std::strncpy(end.run_id, run_id.c_str(), sizeof(end.run_id) - 1);
+            plans_->Publish(end);
+            break;
+          }
+          planner.emplace(std::move(*pl));
           t_raster = afm::services::NowS();
           Update(id, [&](JobEntry& j) { j.state = "scanning"; j.line = 0; });
         }
@@ -488,7 +535,10 @@ class ScanService {
             cur_line = l;
           }
           img->OnSample(s.sensor, s.actuator, afm::transport::TruthOf(s));
+          planner->Observe(s.sensor);
+          if (s.plan_seq != afm::frames::kNoPlan) plans_started = std::max<uint64_t>(plans_started, s.plan_seq + 1ull);
         }
+        pump_plans();
         if (block.flags & afm::frames::kBlockLast) {
           last_block = true;
           if (cur_line >= 0) emit_line(cur_line);
@@ -540,6 +590,7 @@ class ScanService {
   afm::transport::Writer<afm::msg::PlantRun> plant_run_w_;
   afm::transport::Writer<afm::msg::PlantCancel> plant_cancel_w_;
   std::unique_ptr<afm::transport::ShmRecordSubscriber> records_;
+  std::unique_ptr<afm::transport::ShmPlanPublisher> plans_;
   std::mutex mu_;
   std::map<std::string, JobEntry> jobs_;
   std::deque<std::string> queue_;

@@ -1,6 +1,7 @@
 // Raster timing and geometry; the variable-speed rules of thesis 6.7.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "afm/scan/trajectory.hpp"
@@ -161,4 +162,179 @@ TEST(VariableSpeed, HoldsAddTheStatedOverhead) {
   EXPECT_EQ(n.hold, 4 * 2 + 3 * 180);
   // Overhead 1 + f_line (dt1 + dt2) per line (the last line has no dt2).
   EXPECT_NEAR(double(n.hold) / (n.trace + n.retrace), (2.0 / 60000 + 3e-3 * 3.0 / 4.0), 1e-9);
+}
+
+// Line plans (plan_frames.hpp): a planner in "another process" whose plans are played by a
+// PlanTrajectory gives the same samples, bit for bit, as the one-process RasterTrajectory, also
+// with variable speed (the planner waits for the pass's samples before planning the next).
+namespace {
+// A plan queue between the two sides; the planner runs only when the player has no plan left,
+// as afm-scan does when afm-plant waits (and records what it observed through the recorder).
+class QueueSource final : public PlanSource {
+ public:
+  explicit QueueSource(RasterPlanner* p) : p_(p) {}
+  Poll Take(frames::LinePlan* plan) noexcept override {
+    switch (p_->Next(plan)) {
+      case RasterPlanner::Poll::kPlan: ++taken; return Poll::kPlan;
+      case RasterPlanner::Poll::kDone:
+        *plan = frames::LinePlan{};
+        plan->segment = frames::kPlanEnd;
+        return Poll::kPlan;
+      case RasterPlanner::Poll::kWait: ++waits; return Poll::kNone;
+    }
+    return Poll::kLost;
+  }
+  int taken = 0, waits = 0;
+
+ private:
+  RasterPlanner* p_;
+};
+// Synthetic closed loop: the error depends on the position (a "step" at x_frac 0.5).
+frames::SensorFrame Frame(const loop::PlanSample& s, double step_V) {
+  frames::SensorFrame f{};
+  f.direction = s.direction;
+  f.setpoint_V = s.setpoint_V;
+  f.line = s.line;
+  f.x_frac = s.x_frac;
+  const bool near = std::fabs(s.x_frac - 0.5) < 0.02;
+  f.psd_V = s.setpoint_V + (near ? step_V : 0.0);
+  f.vz_applied_V = near ? 0.5 : 0.0;
+  return f;
+}
+void ExpectSameSamples(const RasterParams& p, const RasterCalibration& c) {
+  auto local = RasterTrajectory::Create(p, c);
+  auto planner = RasterPlanner::Create(p, c);
+  ASSERT_TRUE(local.ok() && planner.ok());
+  QueueSource src(&*planner);
+  double vx0 = 0, vy0 = 0;
+  planner->Position(0.0, 0, &vx0, &vy0);
+  PlanTrajectory remote(&src, vx0, vy0, c.setpoint_V, 2 * p.lines + 2);
+  loop::PlanSample a, b;
+  frames::ActuatorFrame act{};
+  uint64_t n = 0;
+  for (;;) {
+    const bool ha = local->Next(&a);
+    bool hb = remote.Next(&b);
+    // A wait in the remote trajectory is a hold sample; in-process there is none. Waits happen
+    // only when the planner needs samples, which the queue source never lacks here: observed below.
+    ASSERT_EQ(remote.wait_samples(), 0u);
+    ASSERT_EQ(ha, hb) << "sample " << n;
+    if (!ha) break;
+    ASSERT_EQ(a.vx_V, b.vx_V) << n;
+    ASSERT_EQ(a.vy_V, b.vy_V) << n;
+    ASSERT_EQ(a.direction, b.direction) << n;
+    ASSERT_EQ(a.line, b.line) << n;
+    ASSERT_EQ(a.sample_in_pass, b.sample_in_pass) << n;
+    ASSERT_EQ(a.flags, b.flags) << n;
+    ASSERT_TRUE(a.x_frac == b.x_frac || (std::isnan(a.x_frac) && std::isnan(b.x_frac))) << n;
+    const frames::SensorFrame f = Frame(a, 0.05);
+    local->Observe(f, act);
+    planner->Observe(f);  // what the recorder delivers to the planner
+    ++n;
+  }
+  EXPECT_EQ(local->pass_speeds(), remote.pass_speeds());
+  EXPECT_EQ(local->pass_speeds(), planner->pass_speeds());
+  EXPECT_GT(n, 0u);
+  if (p.variable.enabled) {  // the feedback did change the speeds
+    const auto& v = remote.pass_speeds();
+    EXPECT_NE(*std::min_element(v.begin(), v.end()), *std::max_element(v.begin(), v.end()));
+  }
+}
+}  // namespace
+
+TEST(LinePlans, RemotePlayerMatchesTheOneProcessTrajectoryBitForBit) {
+  RasterCalibration c = Cal();
+  RasterParams p;
+  p.size_x_m = 5e-6;
+  p.size_y_m = 3e-6;
+  p.lines = 5;
+  p.pixels = 32;
+  p.speed_m_s = 50e-6;
+  p.angle_deg = 17;
+  p.center_x_m = 1e-6;
+  p.turn_hold_s = 1e-4;
+  p.line_hold_s = 2e-4;
+  ExpectSameSamples(p, c);
+  p.kind = "ramp";
+  ExpectSameSamples(p, c);
+  // Variable speed: the speeds change with the observed error.
+  p.kind = "triangle";
+  p.variable.enabled = true;
+  c.e_rms0_V = 0.001;
+  c.n_epp_V = 0.004;
+  c.dc_gain_V_per_V = 0.3;
+  ExpectSameSamples(p, c);
+}
+
+TEST(LinePlans, VariableSpeedPlannerWaitsForThePassSamples) {
+  RasterParams p;
+  p.lines = 2;
+  p.speed_m_s = 30e-6;
+  p.variable.enabled = true;
+  RasterCalibration c = Cal();
+  c.n_epp_V = 0.004;
+  auto pl = RasterPlanner::Create(p, c);
+  ASSERT_TRUE(pl.ok());
+  frames::LinePlan lp{};
+  ASSERT_EQ(pl->Next(&lp), RasterPlanner::Poll::kPlan);
+  EXPECT_EQ(lp.segment, frames::kPlanTrace);
+  EXPECT_EQ(lp.sequence, 0u);
+  const int n = lp.samples;
+  // The turn hold cannot be planned before the trace's samples were seen (its error sets the
+  // retrace speed).
+  EXPECT_EQ(pl->Next(&lp), RasterPlanner::Poll::kWait);
+  frames::SensorFrame f{};
+  f.direction = frames::kDirTrace;
+  for (int j = 0; j + 1 < n; ++j) pl->Observe(f);
+  EXPECT_EQ(pl->Next(&lp), RasterPlanner::Poll::kWait);
+  pl->Observe(f);
+  ASSERT_EQ(pl->Next(&lp), RasterPlanner::Poll::kPlan);
+  EXPECT_EQ(lp.segment, frames::kPlanTurnHold);
+  EXPECT_EQ(lp.sequence, 1u);
+  ASSERT_EQ(pl->Next(&lp), RasterPlanner::Poll::kPlan);
+  EXPECT_EQ(lp.segment, frames::kPlanRetrace);
+  // Constant speed never waits.
+  p.variable.enabled = false;
+  auto cs = RasterPlanner::Create(p, c);
+  ASSERT_TRUE(cs.ok());
+  int plans = 0;
+  RasterPlanner::Poll r;
+  while ((r = cs->Next(&lp)) == RasterPlanner::Poll::kPlan) ++plans;
+  EXPECT_EQ(r, RasterPlanner::Poll::kDone);
+  EXPECT_EQ(plans, 2 * 4 - 1);  // trace, turn hold, retrace per line; a line hold between lines
+}
+
+TEST(LinePlans, PlayerHoldsWhilePlansAreLateAndStopsWhenLost) {
+  struct Late final : PlanSource {
+    int calls = 0;
+    frames::LinePlan plan{};
+    Poll Take(frames::LinePlan* p) noexcept override {
+      ++calls;
+      if (calls <= 3) return Poll::kNone;  // three samples late
+      if (calls == 4) { *p = plan; return Poll::kPlan; }
+      return Poll::kLost;
+    }
+  } src;
+  RasterParams p;
+  p.lines = 1;
+  p.speed_m_s = 600e-6;
+  auto pl = RasterPlanner::Create(p, Cal());
+  ASSERT_TRUE(pl.ok());
+  ASSERT_EQ(pl->Next(&src.plan), RasterPlanner::Poll::kPlan);
+  PlanTrajectory t(&src, -2.5, -2.5, 0.1, 4);
+  loop::PlanSample s;
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_TRUE(t.Next(&s));
+    EXPECT_EQ(s.direction, frames::kDirHold);
+    EXPECT_EQ(s.vx_V, -2.5);
+  }
+  int trace = 0;
+  while (t.Next(&s)) {
+    EXPECT_EQ(s.direction, frames::kDirTrace);
+    ++trace;
+  }
+  EXPECT_EQ(trace, src.plan.samples);
+  EXPECT_EQ(t.wait_samples(), 3u);
+  EXPECT_TRUE(t.lost());
+  EXPECT_EQ(t.pass_speeds().size(), 1u);
 }

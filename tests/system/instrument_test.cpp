@@ -142,6 +142,19 @@ TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
   for (const char* svc : {"afm-plant", "afm-controller", "afm-scan", "afm-tuner"})
     EXPECT_NE(st.out.find(std::string(svc) + " "), std::string::npos) << st.out;
   EXPECT_EQ(st.out.find("no heartbeat"), std::string::npos) << st.out;
+  // Line plans with feedback: afm-scan plans each pass of a variable-speed ramp raster at 30
+  // degrees from the error of the pass before (seen in the plant's recorded samples); afm-plant
+  // plays the plans. Still bit-identical to the one-process run.
+  const Cmd vs = Sh(kBin + "/afm submit " + kJobs + "/small-variable-speed.json --wait --quiet --id vs --out " + dir_ + "/vs");
+  ASSERT_EQ(vs.rc, 0) << vs.out;
+  const Cmd vsim = Sh(kBin + "/afm sim --job " + kJobs + "/small-variable-speed.json --out " + dir_ + "/vsp");
+  ASSERT_EQ(vsim.rc, 0) << vsim.out;
+  ExpectSameFiles(dir_ + "/vsp", dir_ + "/vs");
+  auto vsum = nlohmann::json::parse(Slurp(dir_ + "/vs/summary.json"));
+  ASSERT_TRUE(vsum.contains("variable_speed")) << vsum.dump();
+  // The rules did change the speed.
+  EXPECT_LT(vsum["variable_speed"]["min_speed_um_s"].get<double>(), vsum["variable_speed"]["max_speed_um_s"].get<double>())
+      << vsum["variable_speed"].dump();
 }
 
 // The end-to-end case: the default job (calibration steps on thesis-rig, 64 x 128,

@@ -220,7 +220,13 @@ loop::SampleSink* ShmRecordPublisher::BeginRaster(const scan::RasterStart& rs) {
   first_ = true;
   block_ = nullptr;
   impl_->sample.reset();
+  // The first block goes out now (0 samples): its header carries the calibration a planner needs.
+  if (StartBlock()) Flush(false);
   return this;
+}
+
+void ShmRecordPublisher::FlushPartial() noexcept {
+  if (block_ != nullptr && block_->count > 0) Flush(false);
 }
 
 bool ShmRecordPublisher::StartBlock() noexcept {
@@ -239,6 +245,11 @@ bool ShmRecordPublisher::StartBlock() noexcept {
   block_->z_ref_m = rs_.z_ref_m;
   block_->k_zp_m_per_V = rs_.k_zp_m_per_V;
   block_->sample_period_s = rs_.sample_period_s;
+  block_->k_xy_m_per_V = rs_.cal.k_xy_m_per_V;
+  block_->setpoint_V = rs_.cal.setpoint_V;
+  block_->e_rms0_V = rs_.cal.e_rms0_V;
+  block_->n_epp_V = rs_.cal.n_epp_V;
+  block_->dc_gain_V_per_V = rs_.cal.dc_gain_V_per_V;
   return true;
 }
 
@@ -252,7 +263,7 @@ void ShmRecordPublisher::OnSample(const frames::SensorFrame& f, const frames::Ac
   s.height_m = o.height_m;
   s.deflection_m = o.deflection_m;
   s.in_contact = o.in_contact ? 1u : 0u;
-  s.reserved = 0;
+  s.plan_seq = plans_ != nullptr ? plans_->current_seq() : frames::kNoPlan;
   if (block_->count == frames::kRecordBlockSamples) Flush(false);
 }
 
@@ -299,6 +310,95 @@ bool ShmRecordSubscriber::Take(frames::RecordBlock* out, int timeout_ms) {
     if (attempt == 0) (void)impl_->ws.timedWait(iox::units::Duration::fromMilliseconds(timeout_ms));
   }
   return false;
+}
+
+// ---------------------------------------------------------------------------------------------
+struct ShmPlanPublisher::Impl {
+  iox::popo::Publisher<frames::LinePlan> pub;
+  explicit Impl(const std::string& inst, const iox::popo::PublisherOptions& po) : pub(Service(inst, "LinePlan"), po) {}
+};
+
+Result<std::unique_ptr<ShmPlanPublisher>> ShmPlanPublisher::Create(const std::string& instrument) {
+  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  std::unique_ptr<ShmPlanPublisher> p(new ShmPlanPublisher());
+  iox::popo::PublisherOptions po;
+  po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::DISCARD_OLDEST_DATA;
+  p->impl_ = std::make_unique<Impl>(instrument, po);
+  return p;
+}
+
+ShmPlanPublisher::~ShmPlanPublisher() = default;
+
+bool ShmPlanPublisher::Publish(const frames::LinePlan& p) noexcept { return !impl_->pub.publishCopyOf(p).has_error(); }
+
+bool ShmPlanPublisher::plant_present() const { return impl_->pub.hasSubscribers(); }
+
+struct ShmPlanSubscriber::Impl {
+  iox::popo::Subscriber<frames::LinePlan> sub;
+  explicit Impl(const std::string& inst, const iox::popo::SubscriberOptions& so) : sub(Service(inst, "LinePlan"), so) {}
+};
+
+Result<std::unique_ptr<ShmPlanSubscriber>> ShmPlanSubscriber::Create(const std::string& instrument) {
+  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  std::unique_ptr<ShmPlanSubscriber> s(new ShmPlanSubscriber());
+  iox::popo::SubscriberOptions so;
+  so.queueCapacity = 256;  // > kPlanWindow: the sender's window keeps the queue from overflowing
+  so.queueFullPolicy = iox::popo::QueueFullPolicy::DISCARD_OLDEST_DATA;
+  s->impl_ = std::make_unique<Impl>(instrument, so);
+  return s;
+}
+
+ShmPlanSubscriber::~ShmPlanSubscriber() = default;
+
+void ShmPlanSubscriber::Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s,
+                              uint64_t silence_samples, ShmRecordPublisher* flush) {
+  std::memset(run_id_, 0, sizeof(run_id_));
+  std::strncpy(run_id_, run_id.c_str(), sizeof(run_id_) - 1);
+  mode_ = mode;
+  timeout_ns_ = static_cast<int64_t>(lockstep_timeout_s * 1e9);
+  silence_ = silence_samples;
+  none_ = expected_ = 0;
+  current_ = frames::kNoPlan;
+  flush_ = flush;
+  lost_reason_.clear();
+}
+
+scan::PlanSource::Poll ShmPlanSubscriber::Take(frames::LinePlan* plan) noexcept {
+  int64_t t0 = 0;
+  uint32_t spins = 0;
+  for (;;) {
+    auto r = impl_->sub.take();
+    if (!r.has_error()) {
+      const frames::LinePlan& p = *r.value().get();
+      if (std::strncmp(p.run_id, run_id_, sizeof(run_id_)) != 0) continue;  // another run's plans
+      if (p.sequence != expected_) {
+        lost_reason_ = "line plan " + std::to_string(expected_) + " lost (got " + std::to_string(p.sequence) +
+                       "); Z retracted";
+        return Poll::kLost;
+      }
+      *plan = p;
+      ++expected_;
+      none_ = 0;
+      current_ = static_cast<uint32_t>(p.sequence);
+      return Poll::kPlan;
+    }
+    if (spins == 0 && none_ == 0 && flush_ != nullptr) flush_->FlushPartial();
+    if (mode_ == ClockMode::kRealtime) {
+      if (++none_ > silence_) {
+        lost_reason_ = "no line plan from afm-scan for " + std::to_string(silence_) + " samples; Z retracted";
+        return Poll::kLost;
+      }
+      return Poll::kNone;
+    }
+    if (t0 == 0) t0 = NowNs();
+    if ((++spins & 63u) == 0) {
+      if (NowNs() - t0 > timeout_ns_) {
+        lost_reason_ = "no line plan from afm-scan within " + std::to_string(timeout_ns_ / 1000000) + " ms; Z retracted";
+        return Poll::kLost;
+      }
+      if (spins > 2048) sched_yield();
+    }
+  }
 }
 
 physics::PlantOutput TruthOf(const frames::RecordSample& s) {

@@ -293,11 +293,25 @@ Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
   rs.z_ref_m = r.z_ref_m;
   rs.k_zp_m_per_V = r.k_zp_m_per_V;
   rs.sample_period_s = T;
+  rs.cal = cal;
   CountingSink raster_count(o.observer->BeginRaster(rs));
   const uint64_t seq0 = st.seq;
-  if (!StopRequested(o)) {
-    StoppableTrajectory traj_s(&*traj, o.stop, &link);
-    loop::RunLoop(plant, link, traj_s, &st, &raster_count);
+  std::string plan_lost;
+  if (o.plans != nullptr) {
+    PlanTrajectory remote(o.plans, vx0, vy0, r.setpoint_V, 2 * static_cast<size_t>(sp.lines) + 2);
+    if (!StopRequested(o)) {
+      StoppableTrajectory traj_s(&remote, o.stop, &link);
+      loop::RunLoop(plant, link, traj_s, &st, &raster_count);
+    }
+    r.pass_speeds_m_s = remote.pass_speeds();
+    r.plan_wait_samples = remote.wait_samples();
+    if (remote.lost()) plan_lost = o.plans->lost_reason();
+  } else {
+    if (!StopRequested(o)) {
+      StoppableTrajectory traj_s(&*traj, o.stop, &link);
+      loop::RunLoop(plant, link, traj_s, &st, &raster_count);
+    }
+    r.pass_speeds_m_s = traj->pass_speeds();
   }
   o.observer->EndRaster();
   r.raster_samples = st.seq - seq0;
@@ -307,13 +321,15 @@ Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
     const int nr = traj->PassSamples(sp.kind == "ramp" ? sp.trace_speed() * sp.flyback_factor : sp.trace_speed());
     r.planned_scan_time_s = static_cast<double>(sp.lines) * (nt + nr) * T;
   }
-  r.pass_speeds_m_s = traj->pass_speeds();
   r.saturated_samples = settle_count.saturated + raster_count.saturated;
   r.invalid_samples = settle_count.invalid + raster_count.invalid;
   r.no_answer_samples = settle_count.no_answer + raster_count.no_answer;
   if (link.lost()) {
     r.stopped = true;
     r.stop_reason = link.lost_reason();
+  } else if (!plan_lost.empty()) {
+    r.stopped = true;
+    r.stop_reason = plan_lost;
   } else if (o.stop != nullptr && o.stop->load()) {
     r.stopped = true;
     r.stop_reason = "stop requested";
@@ -433,6 +449,7 @@ SimResult AssembleResult(const Job& job, const SequenceResult& q, const ImageAss
   sum["controller_invalid_samples"] = q.invalid_samples;
   sum["controller_no_answer_samples"] = q.no_answer_samples;
   if (q.stopped) sum["stopped"] = q.stop_reason;
+  if (q.plan_wait_samples > 0) sum["plan_wait_samples"] = q.plan_wait_samples;
   r.summary = sum;
   return r;
 }
@@ -467,6 +484,7 @@ Json SequenceResult::ToJson() const {
   j["saturated_samples"] = saturated_samples;
   j["invalid_samples"] = invalid_samples;
   j["no_answer_samples"] = no_answer_samples;
+  j["plan_wait_samples"] = plan_wait_samples;
   j["stopped"] = stopped;
   j["stop_reason"] = stop_reason;
   return j;
@@ -513,6 +531,7 @@ Result<SequenceResult> SequenceResult::FromJson(const Json& j) {
     r.saturated_samples = j.at("saturated_samples").get<uint64_t>();
     r.invalid_samples = j.at("invalid_samples").get<uint64_t>();
     r.no_answer_samples = j.at("no_answer_samples").get<uint64_t>();
+    r.plan_wait_samples = j.value("plan_wait_samples", uint64_t{0});
     r.stopped = j.at("stopped").get<bool>();
     r.stop_reason = j.at("stop_reason").get<std::string>();
     return r;

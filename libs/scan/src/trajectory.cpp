@@ -91,10 +91,10 @@ Result<RasterParams> RasterParams::FromJson(const Json& j, const std::string& pa
   return p;
 }
 
-Result<RasterTrajectory> RasterTrajectory::Create(const RasterParams& p, const RasterCalibration& c) {
+Result<RasterPlanner> RasterPlanner::Create(const RasterParams& p, const RasterCalibration& c) {
   AFM_RETURN_IF_ERROR(p.Validate("scan"));
   if (!(c.k_xy_m_per_V > 0) || !(c.sample_period_s > 0)) return Status::Error("scan: invalid calibration (k_xy, T)");
-  RasterTrajectory t;
+  RasterPlanner t;
   t.p_ = p;
   t.c_ = c;
   t.v0_ = p.trace_speed();
@@ -106,47 +106,36 @@ Result<RasterTrajectory> RasterTrajectory::Create(const RasterParams& p, const R
   return t;
 }
 
-void RasterTrajectory::Restart() {
+void RasterPlanner::Restart() {
   v_ = v0_;
   line_ = 0;
   passes_done_ = 0;
+  issued_ = 0;
   speeds_.clear();
+  next_ = Seg::kTrace;
+  pass_open_ = false;
+  pass_n_ = observed_ = 0;
+  stat_any_ = false;
+  emax_ = 0;
   const double T = c_.sample_period_s;
   const bool var = p_.variable.enabled;
   turn_n_ = static_cast<int>(std::lround((var ? p_.variable.hold1_s : p_.turn_hold_s) / T));
   hold_n_ = static_cast<int>(std::lround((var ? p_.variable.hold2_s : p_.line_hold_s) / T));
-  BeginSeg(Seg::kTrace);
 }
 
-int RasterTrajectory::PassSamples(double v) const {
+int RasterPlanner::PassSamples(double v) const {
   const double n = std::round(p_.size_x_m / (v * c_.sample_period_s));
   return n < 1 ? 1 : (n > 2e9 ? 2000000000 : static_cast<int>(n));
 }
 
-uint64_t RasterTrajectory::planned_samples() const {
+uint64_t RasterPlanner::planned_samples() const {
   const uint64_t tr = PassSamples(v0_);
   const uint64_t re = PassSamples(p_.kind == "ramp" ? v0_ * p_.flyback_factor : v0_);
   const uint64_t L = static_cast<uint64_t>(p_.lines);
   return L * (tr + re + turn_n_) + (L - 1) * hold_n_;
 }
 
-void RasterTrajectory::BeginSeg(Seg s) {
-  seg_ = s;
-  j_ = 0;
-  stat_any_ = false;
-  emax_ = 0;
-  switch (s) {
-    case Seg::kTrace: n_ = PassSamples(v_); break;
-    case Seg::kRetrace: n_ = PassSamples(p_.kind == "ramp" ? v_ * p_.flyback_factor : v_); break;
-    case Seg::kTurnHold: n_ = turn_n_; break;
-    case Seg::kLineHold: n_ = hold_n_; break;
-    case Seg::kDone: n_ = 0; break;
-  }
-  if ((s == Seg::kTrace || s == Seg::kRetrace) && speeds_.size() < speeds_.capacity())
-    speeds_.push_back(s == Seg::kRetrace && p_.kind == "ramp" ? v_ * p_.flyback_factor : v_);
-}
-
-void RasterTrajectory::EndPass() {
+void RasterPlanner::EndPass() {
   ++passes_done_;
   if (!p_.variable.enabled || !stat_any_) return;
   const double de = std::fabs(emax_ - c_.e_rms0_V);
@@ -162,58 +151,82 @@ void RasterTrajectory::EndPass() {
   v_ = std::clamp(v_ * f, p_.variable.min_factor * v0_, p_.variable.max_factor * v0_);
 }
 
-void RasterTrajectory::Position(double x_frac, int line, double* vx, double* vy) const {
-  const double u = (x_frac - 0.5) * p_.size_x_m;
-  const double w = ((line + 0.5) / p_.lines - 0.5) * p_.size_y_m;
-  const double x = p_.center_x_m + u * cos_ - w * sin_;
-  const double y = p_.center_y_m + u * sin_ + w * cos_;
-  *vx = x / c_.k_xy_m_per_V;
-  *vy = y / c_.k_xy_m_per_V;
+void RasterPlanner::Position(double x_frac, int line, double* vx, double* vy) const {
+  frames::LinePlan g{};
+  Fill(&g, frames::kPlanLineHold, 0, 0.0);
+  g.w_m = ((line + 0.5) / p_.lines - 0.5) * p_.size_y_m;
+  const double u = (x_frac - 0.5) * g.size_x_m;
+  *vx = (g.center_x_m + u * g.cos_angle - g.w_m * g.sin_angle) / g.k_xy_m_per_V;
+  *vy = (g.center_y_m + u * g.sin_angle + g.w_m * g.cos_angle) / g.k_xy_m_per_V;
 }
 
-bool RasterTrajectory::Next(loop::PlanSample* s) noexcept {
-  // Advance over finished (or empty) segments.
-  while (seg_ != Seg::kDone && j_ >= n_) {
-    switch (seg_) {
-      case Seg::kTrace: EndPass(); BeginSeg(Seg::kTurnHold); break;
-      case Seg::kTurnHold: BeginSeg(Seg::kRetrace); break;
-      case Seg::kRetrace:
-        EndPass();
-        if (line_ + 1 >= p_.lines) BeginSeg(Seg::kDone);
-        else { ++line_; BeginSeg(Seg::kLineHold); }
-        break;
-      case Seg::kLineHold: BeginSeg(Seg::kTrace); break;
-      case Seg::kDone: break;
+void RasterPlanner::Fill(frames::LinePlan* g, uint32_t segment, int samples, double speed) const {
+  g->sequence = issued_;
+  g->segment = segment;
+  g->line = line_;
+  g->samples = samples;
+  g->reserved = 0;
+  g->speed_m_s = speed;
+  g->setpoint_V = c_.setpoint_V;
+  g->size_x_m = p_.size_x_m;
+  g->w_m = ((line_ + 0.5) / p_.lines - 0.5) * p_.size_y_m;
+  g->center_x_m = p_.center_x_m;
+  g->center_y_m = p_.center_y_m;
+  g->cos_angle = cos_;
+  g->sin_angle = sin_;
+  g->k_xy_m_per_V = c_.k_xy_m_per_V;
+}
+
+RasterPlanner::Poll RasterPlanner::Next(frames::LinePlan* plan, bool wait_for_samples) noexcept {
+  if (pass_open_) {
+    if (wait_for_samples && p_.variable.enabled && observed_ < pass_n_) return Poll::kWait;
+    EndPass();
+    pass_open_ = false;
+  }
+  auto open_pass = [&](int n) {
+    pass_open_ = true;
+    pass_n_ = n;
+    observed_ = 0;
+    stat_any_ = false;
+    emax_ = 0;
+  };
+  switch (next_) {
+    case Seg::kDone: return Poll::kDone;
+    case Seg::kTrace: {
+      const int n = PassSamples(v_);
+      Fill(plan, frames::kPlanTrace, n, v_);
+      if (speeds_.size() < speeds_.capacity()) speeds_.push_back(v_);
+      open_pass(n);
+      next_ = Seg::kTurnHold;
+      break;
     }
-  }
-  if (seg_ == Seg::kDone) return false;
-  double xf = 0;
-  s->flags = 0;
-  switch (seg_) {
-    case Seg::kTrace:
-      xf = (j_ + 0.5) / n_;
-      s->direction = frames::kDirTrace;
+    case Seg::kTurnHold:
+      Fill(plan, frames::kPlanTurnHold, turn_n_, 0.0);
+      next_ = Seg::kRetrace;
       break;
-    case Seg::kRetrace:
-      xf = 1.0 - (j_ + 0.5) / n_;
-      s->direction = frames::kDirRetrace;
+    case Seg::kRetrace: {
+      const double v = p_.kind == "ramp" ? v_ * p_.flyback_factor : v_;
+      const int n = PassSamples(v);
+      Fill(plan, frames::kPlanRetrace, n, v);
+      if (speeds_.size() < speeds_.capacity()) speeds_.push_back(v);
+      open_pass(n);
+      next_ = line_ + 1 >= p_.lines ? Seg::kDone : Seg::kLineHold;
       break;
-    case Seg::kTurnHold: xf = 1.0; s->direction = frames::kDirHold; break;
-    default: xf = 0.0; s->direction = frames::kDirHold; break;  // line hold: at the next line's start
+    }
+    case Seg::kLineHold:
+      ++line_;
+      Fill(plan, frames::kPlanLineHold, hold_n_, 0.0);
+      next_ = Seg::kTrace;
+      break;
   }
-  if (j_ == 0 && (seg_ == Seg::kTrace || seg_ == Seg::kRetrace)) s->flags |= frames::kSensorLineStart;
-  Position(xf, line_, &s->vx_V, &s->vy_V);
-  s->x_frac = xf;
-  s->line = line_;
-  s->sample_in_pass = (seg_ == Seg::kTrace || seg_ == Seg::kRetrace) ? j_ : -1;
-  s->setpoint_V = c_.setpoint_V;
-  ++j_;
-  return true;
+  ++issued_;
+  return Poll::kPlan;
 }
 
-void RasterTrajectory::Observe(const frames::SensorFrame& f, const frames::ActuatorFrame&) noexcept {
-  if (!p_.variable.enabled) return;
+void RasterPlanner::Observe(const frames::SensorFrame& f) noexcept {
   if (f.direction != frames::kDirTrace && f.direction != frames::kDirRetrace) return;
+  ++observed_;
+  if (!p_.variable.enabled) return;
   const double e = std::fabs(f.psd_V - f.setpoint_V);
   if (!stat_any_) {
     stat_any_ = true;
@@ -223,6 +236,119 @@ void RasterTrajectory::Observe(const frames::SensorFrame& f, const frames::Actua
   }
   if (e > emax_) { emax_ = e; vz_at_emax_ = f.vz_applied_V; }
   if (f.vz_applied_V < vz_min_) vz_min_ = f.vz_applied_V;
+}
+
+// ---------------------------------------------------------------------------------------------
+void PlanPlayer::Load(const frames::LinePlan& p) noexcept {
+  plan_ = p;
+  j_ = 0;
+  loaded_ = true;
+}
+
+bool PlanPlayer::Next(loop::PlanSample* s) noexcept {
+  if (!loaded_ || j_ >= plan_.samples) return false;
+  const int n = plan_.samples;
+  double xf = 0;
+  s->flags = 0;
+  bool pass = false;
+  switch (plan_.segment) {
+    case frames::kPlanTrace:
+      xf = (j_ + 0.5) / n;
+      s->direction = frames::kDirTrace;
+      pass = true;
+      break;
+    case frames::kPlanRetrace:
+      xf = 1.0 - (j_ + 0.5) / n;
+      s->direction = frames::kDirRetrace;
+      pass = true;
+      break;
+    case frames::kPlanTurnHold: xf = 1.0; s->direction = frames::kDirHold; break;
+    default: xf = 0.0; s->direction = frames::kDirHold; break;  // line hold: at the line's start
+  }
+  if (j_ == 0 && pass) s->flags |= frames::kSensorLineStart;
+  const double u = (xf - 0.5) * plan_.size_x_m;
+  s->vx_V = (plan_.center_x_m + u * plan_.cos_angle - plan_.w_m * plan_.sin_angle) / plan_.k_xy_m_per_V;
+  s->vy_V = (plan_.center_y_m + u * plan_.sin_angle + plan_.w_m * plan_.cos_angle) / plan_.k_xy_m_per_V;
+  s->x_frac = xf;
+  s->line = plan_.line;
+  s->sample_in_pass = pass ? j_ : -1;
+  s->setpoint_V = plan_.setpoint_V;
+  ++j_;
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+Result<RasterTrajectory> RasterTrajectory::Create(const RasterParams& p, const RasterCalibration& c) {
+  auto pl = RasterPlanner::Create(p, c);
+  if (!pl.ok()) return pl.status();
+  RasterTrajectory t;
+  t.planner_ = std::move(*pl);
+  return t;
+}
+
+void RasterTrajectory::Restart() {
+  planner_.Restart();
+  player_ = PlanPlayer();
+  done_ = false;
+}
+
+bool RasterTrajectory::Next(loop::PlanSample* s) noexcept {
+  while (!player_.Next(s)) {
+    if (done_) return false;
+    frames::LinePlan plan;
+    // In one process every sample of a pass was observed before the next is planned.
+    if (planner_.Next(&plan, /*wait_for_samples=*/false) != RasterPlanner::Poll::kPlan) {
+      done_ = true;
+      return false;
+    }
+    player_.Load(plan);
+  }
+  return true;
+}
+
+void RasterTrajectory::Observe(const frames::SensorFrame& f, const frames::ActuatorFrame&) noexcept {
+  planner_.Observe(f);
+}
+
+// ---------------------------------------------------------------------------------------------
+PlanTrajectory::PlanTrajectory(PlanSource* src, double vx0, double vy0, double setpoint_V, size_t max_passes)
+    : src_(src) {
+  last_.vx_V = vx0;
+  last_.vy_V = vy0;
+  last_.setpoint_V = setpoint_V;
+  last_.x_frac = 0.0;
+  last_.line = 0;
+  speeds_.reserve(max_passes);
+}
+
+bool PlanTrajectory::Next(loop::PlanSample* s) noexcept {
+  while (!player_.Next(s)) {
+    if (ended_) return false;
+    frames::LinePlan plan;
+    switch (src_->Take(&plan)) {
+      case PlanSource::Poll::kPlan:
+        if (plan.segment == frames::kPlanEnd) {
+          ended_ = true;
+          return false;
+        }
+        if ((plan.segment == frames::kPlanTrace || plan.segment == frames::kPlanRetrace) && speeds_.size() < speeds_.capacity())
+          speeds_.push_back(plan.speed_m_s);
+        player_.Load(plan);
+        break;
+      case PlanSource::Poll::kNone:
+        *s = last_;
+        s->direction = frames::kDirHold;
+        s->sample_in_pass = -1;
+        s->flags = 0;
+        ++wait_samples_;
+        return true;
+      case PlanSource::Poll::kLost:
+        ended_ = lost_ = true;
+        return false;
+    }
+  }
+  last_ = *s;
+  return true;
 }
 
 }  // namespace afm::scan

@@ -3,6 +3,7 @@
 //   {"AFM", <instrument>, "SensorFrame"}    afm-plant -> controller     frames.hpp, one per sample
 //   {"AFM", <instrument>, "ActuatorFrame"}  controller -> afm-plant     frames.hpp, one per sample
 //   {"AFM", <instrument>, "RecordBlock"}    afm-plant -> recorders      record_frames.hpp, blocks
+//   {"AFM", <instrument>, "LinePlan"}       afm-scan -> afm-plant       plan_frames.hpp, one per segment
 // Real-time methods (Send, Receive, TakeFrame, Answer, OnSample) never allocate or throw; errors
 // are values (false, counters).
 #pragma once
@@ -12,6 +13,7 @@
 
 #include "afm/core/status.hpp"
 #include "afm/frames.hpp"
+#include "afm/plan_frames.hpp"
 #include "afm/record_frames.hpp"
 #include "afm/scan/sim.hpp"
 
@@ -96,6 +98,10 @@ class ShmRecordPublisher final : public scan::SequenceObserver, public loop::Sam
                 const physics::PlantOutput& truth) noexcept override;
   uint64_t loan_failures() const { return loan_failures_; }
   bool recorder_present() const;
+  // Publishes the block being filled now, even if not full (a planner waits for its samples).
+  void FlushPartial() noexcept;
+  // Stamps every sample with plan->current_seq() (RecordSample::plan_seq); null: kNoPlan.
+  void SetPlanCursor(const class ShmPlanSubscriber* plans) { plans_ = plans; }
 
  private:
   ShmRecordPublisher() = default;
@@ -108,6 +114,7 @@ class ShmRecordPublisher final : public scan::SequenceObserver, public loop::Sam
   frames::RecordBlock* block_ = nullptr;  // loaned chunk being filled
   uint64_t block_seq_ = 0, loan_failures_ = 0;
   bool first_ = true;
+  const ShmPlanSubscriber* plans_ = nullptr;
 };
 
 class ShmRecordSubscriber {
@@ -121,6 +128,50 @@ class ShmRecordSubscriber {
   ShmRecordSubscriber() = default;
   struct Impl;
   std::unique_ptr<Impl> impl_;
+};
+
+// afm-scan's side of the line plans. Publish never blocks: the sender keeps at most
+// kPlanWindow plans ahead of the plant (RecordSample::plan_seq says how far it is).
+inline constexpr uint64_t kPlanWindow = 64;
+class ShmPlanPublisher {
+ public:
+  static Result<std::unique_ptr<ShmPlanPublisher>> Create(const std::string& instrument);
+  ~ShmPlanPublisher();
+  bool Publish(const frames::LinePlan& p) noexcept;
+  bool plant_present() const;
+
+ private:
+  ShmPlanPublisher() = default;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// afm-plant's side: the plans of one run at a time (others' are dropped), checked for gaps.
+// Lockstep: Take spins until a plan arrives, lost after lockstep_timeout_s. Real time: Take never
+// waits (kNone: the trajectory holds), lost after silence_samples consecutive kNone. Before the
+// first wait of a gap it flushes the recorder so that the planner sees the samples it waits for.
+class ShmPlanSubscriber final : public scan::PlanSource {
+ public:
+  static Result<std::unique_ptr<ShmPlanSubscriber>> Create(const std::string& instrument);
+  ~ShmPlanSubscriber() override;
+  void Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s, uint64_t silence_samples,
+             ShmRecordPublisher* flush);
+  Poll Take(frames::LinePlan* plan) noexcept override;
+  std::string lost_reason() const override { return lost_reason_; }
+  // LinePlan::sequence of the segment being played (frames::kNoPlan before the first).
+  uint32_t current_seq() const { return current_; }
+
+ private:
+  ShmPlanSubscriber() = default;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  char run_id_[64] = {0};
+  ClockMode mode_ = ClockMode::kLockstep;
+  int64_t timeout_ns_ = 2000000000LL;
+  uint64_t silence_ = 60000, none_ = 0, expected_ = 0;
+  uint32_t current_ = frames::kNoPlan;
+  ShmRecordPublisher* flush_ = nullptr;
+  std::string lost_reason_;
 };
 
 // PlantOutput truth of a recorded sample (the fields a recorder needs).

@@ -15,6 +15,7 @@
 #include "afm/scan/image.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sequence.hpp"
+#include "afm/scan/trajectory.hpp"
 
 namespace afm::scan {
 
@@ -54,6 +55,7 @@ struct SequenceResult {
   uint64_t saturated_samples = 0;     // closed-loop answers flagged saturated (not retracting)
   uint64_t invalid_samples = 0;       // closed-loop answers flagged invalid input
   uint64_t no_answer_samples = 0;     // closed-loop samples without an answer (command held)
+  uint64_t plan_wait_samples = 0;     // raster samples held while no line plan had arrived (remote plans)
   bool stopped = false;               // the raster ended early (stop request or lost controller)
   std::string stop_reason;
   Json ToJson() const;
@@ -64,6 +66,7 @@ struct SequenceResult {
 struct RasterStart {
   double vz_ref_V = 0, z_ref_m = 0;   // ImageAssembler references
   double k_zp_m_per_V = 0, sample_period_s = 0;
+  RasterCalibration cal;              // what a RasterPlanner of the job needs (measured at engage)
 };
 
 // Where the raster samples go: BeginRaster returns the sink for them (may be null).
@@ -85,6 +88,9 @@ class FeedbackLink : public loop::SampleLink {
 struct SequenceOptions {
   FeedbackLink* feedback = nullptr;     // null: s.controller in this process
   SequenceObserver* observer = nullptr; // required
+  // Line plans of the raster from another process (afm-scan's RasterPlanner of the same job,
+  // started from RasterStart::cal); null: planned here (RasterTrajectory).
+  PlanSource* plans = nullptr;
   const std::atomic<bool>* stop = nullptr;  // set: end the settle/raster early, then retract
 };
 

@@ -32,6 +32,7 @@
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
 #include "afm/loop/loop.hpp"
+#include "afm/plan_frames.hpp"
 
 namespace afm::scan {
 
@@ -82,38 +83,126 @@ struct RasterCalibration {
   double dc_gain_V_per_V = 0.3; // identified PSD volts per control volt in contact
 };
 
-class RasterTrajectory final : public loop::Trajectory {
+// The raster planned segment by segment (trace, turn hold, retrace, line hold; frames::LinePlan):
+// the scan side of the line plans (afm-scan sends them to afm-plant; in one process
+// RasterTrajectory plays them directly). With variable speed the next pass's speed depends on the
+// error of the pass just planned, so Next waits until all its samples were observed.
+class RasterPlanner {
  public:
-  // Validates; precomputes nothing large (runs any number of lines without allocating).
-  static Result<RasterTrajectory> Create(const RasterParams& p, const RasterCalibration& c);
-  bool Next(loop::PlanSample* s) noexcept override;
-  void Observe(const frames::SensorFrame& f, const frames::ActuatorFrame& a) noexcept override;
+  enum class Poll { kPlan, kWait, kDone };
+  // Validates; precomputes nothing large (plans any number of lines without allocating).
+  static Result<RasterPlanner> Create(const RasterParams& p, const RasterCalibration& c);
   void Restart();
+  // The next segment (plan->sequence numbered from 0; run_id left to the caller). kWait: variable
+  // speed and the last planned pass has samples not yet given to Observe (only when
+  // wait_for_samples; otherwise the pass counts as over with what was observed). kDone: the
+  // raster is over. Real-time safe.
+  Poll Next(frames::LinePlan* plan, bool wait_for_samples = true) noexcept;
+  // Every raster sample in order (trace and retrace samples feed the speed rules). Real-time safe.
+  void Observe(const frames::SensorFrame& f) noexcept;
 
   // Planned lateral commands at (x_frac, line) (also the engage position: x_frac 0, line 0).
   void Position(double x_frac, int line, double* vx_V, double* vy_V) const;
   // Samples of a pass at speed v.
   int PassSamples(double v_m_s) const;
   const RasterParams& params() const { return p_; }
-  // Per-pass speeds used so far (trace, retrace alternating), m/s (for the summary; allocated in Create).
+  const RasterCalibration& calibration() const { return c_; }
+  // Per-pass speeds planned so far (trace, retrace alternating), m/s (allocated in Create).
   const std::vector<double>& pass_speeds() const { return speeds_; }
   int passes_done() const { return passes_done_; }
+  uint64_t plans_issued() const { return issued_; }
   uint64_t planned_samples() const;  // for constant speed: exact total count
 
  private:
   enum class Seg { kTrace, kTurnHold, kRetrace, kLineHold, kDone };
-  void BeginSeg(Seg s);
   void EndPass();
+  void Fill(frames::LinePlan* plan, uint32_t segment, int samples, double speed) const;
   RasterParams p_;
   RasterCalibration c_;
   double v0_ = 0, v_ = 0, cos_ = 1, sin_ = 0;
-  Seg seg_ = Seg::kTrace;
-  int line_ = 0, j_ = 0, n_ = 1, turn_n_ = 0, hold_n_ = 0;
+  Seg next_ = Seg::kTrace;
+  int line_ = 0, turn_n_ = 0, hold_n_ = 0;
   int passes_done_ = 0;
+  uint64_t issued_ = 0;
   std::vector<double> speeds_;
-  // Variable-speed statistics of the running pass.
+  // The pass planned last whose end (speed update) is pending, and its statistics.
+  bool pass_open_ = false;
+  int pass_n_ = 0, observed_ = 0;
   double emax_ = 0, vz_at_emax_ = 0, vz_min_ = 0;
   bool stat_any_ = false;
+};
+
+// Plays one LinePlan sample by sample (afm-plant's side; the geometry of plan_frames.hpp).
+class PlanPlayer {
+ public:
+  void Load(const frames::LinePlan& p) noexcept;
+  // The segment's next sample; false when the segment is over (or nothing was loaded).
+  bool Next(loop::PlanSample* s) noexcept;
+  bool loaded() const { return loaded_; }
+  const frames::LinePlan& plan() const { return plan_; }
+
+ private:
+  frames::LinePlan plan_{};
+  int j_ = 0;
+  bool loaded_ = false;
+};
+
+// The raster in one process: RasterPlanner + PlanPlayer with the plans handed over directly.
+class RasterTrajectory final : public loop::Trajectory {
+ public:
+  static Result<RasterTrajectory> Create(const RasterParams& p, const RasterCalibration& c);
+  bool Next(loop::PlanSample* s) noexcept override;
+  void Observe(const frames::SensorFrame& f, const frames::ActuatorFrame& a) noexcept override;
+  void Restart();
+
+  void Position(double x_frac, int line, double* vx_V, double* vy_V) const { planner_.Position(x_frac, line, vx_V, vy_V); }
+  int PassSamples(double v_m_s) const { return planner_.PassSamples(v_m_s); }
+  const RasterParams& params() const { return planner_.params(); }
+  const std::vector<double>& pass_speeds() const { return planner_.pass_speeds(); }
+  int passes_done() const { return planner_.passes_done(); }
+  uint64_t planned_samples() const { return planner_.planned_samples(); }
+
+ private:
+  RasterPlanner planner_;
+  PlanPlayer player_;
+  bool done_ = false;
+};
+
+// Line plans arriving from another process (afm-plant: from afm-scan over shared memory).
+class PlanSource {
+ public:
+  enum class Poll {
+    kPlan,  // *plan is the next segment of the run
+    kNone,  // none yet: the trajectory holds the scanner where it is for one sample (real time)
+    kLost,  // the planner is gone or a plan was lost: the raster ends (lost_reason says why)
+  };
+  virtual ~PlanSource() = default;
+  // The source decides how long it waits (lockstep: until a plan or its timeout). Real-time safe.
+  virtual Poll Take(frames::LinePlan* plan) noexcept = 0;
+  virtual std::string lost_reason() const { return {}; }
+};
+
+// The raster played from a PlanSource (ends at kPlanEnd or when the source is lost). While no plan
+// is available it holds the scanner at the last commanded position (frames flagged kDirHold,
+// counted in wait_samples).
+class PlanTrajectory final : public loop::Trajectory {
+ public:
+  // (vx0_V, vy0_V): where the scanner is before the first plan (the engage position); max_passes
+  // reserves pass_speeds.
+  PlanTrajectory(PlanSource* src, double vx0_V, double vy0_V, double setpoint_V, size_t max_passes);
+  bool Next(loop::PlanSample* s) noexcept override;
+  const std::vector<double>& pass_speeds() const { return speeds_; }
+  uint64_t wait_samples() const { return wait_samples_; }
+  bool ended() const { return ended_; }
+  bool lost() const { return lost_; }
+
+ private:
+  PlanSource* src_;
+  PlanPlayer player_;
+  loop::PlanSample last_{};
+  std::vector<double> speeds_;
+  uint64_t wait_samples_ = 0;
+  bool ended_ = false, lost_ = false;
 };
 
 }  // namespace afm::scan
