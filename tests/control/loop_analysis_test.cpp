@@ -192,3 +192,27 @@ TEST(LoopAnalysis, OptionsAreValidated) {
 }
 
 }  // namespace
+
+// Thesis 6.5 step 5: at v_max the I loop's steady error on the steepest slope equals the margin
+// to pull-off (simulated: discrete I loop, hard sample y = DC u + S h, S = DC / k_zp, the surface
+// rising at v cot a_p); the lower bound is 4 R_p f (thesis: 4 x 20 nm x 115 Hz = 9.2 um/s).
+TEST(ScanSpeedRange, UpperBoundPutsTheSteadyRampErrorAtThePullOffMargin) {
+  const double margin = 0.44, a_p = 20.0 * M_PI / 180.0, ki = 1000.0, kzp = 1.3e-7, dc = 0.3;
+  auto r = control::ScanSpeedRangeI(margin, a_p, ki, kzp, 20e-9, 115.0);
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_NEAR(r->v_min_m_s, 9.2e-6, 1e-12);
+  const double T = 1.0 / 60000.0;
+  for (double dcg : {dc, 1.0}) {  // the DC gain does not enter the steady ramp error
+    const double s_m_per_V = dcg / kzp;
+    double u = 0, e = 0;
+    for (int k = 0; k < 60000; ++k) {
+      const double h = r->v_max_m_s / std::tan(a_p) * k * T;
+      const double y = dcg * u + s_m_per_V * h;
+      e = y;  // set-point 0
+      u -= ki * T * e;
+    }
+    EXPECT_NEAR(e, margin, 1e-3 * margin) << "DC gain " << dcg;
+  }
+  EXPECT_FALSE(control::ScanSpeedRangeI(0, a_p, ki, kzp, 20e-9, 115).ok());
+  EXPECT_FALSE(control::ScanSpeedRangeI(margin, 0, ki, kzp, 20e-9, 115).ok());
+}

@@ -79,16 +79,18 @@ TEST(Reproduction, CreepCompensationReducesCreepAtLeast3Fold) {
   EXPECT_GE(RowOrDie("creep_1590").ours, 3.0);
 }
 
-// Item 3: the thesis's claim (tuned I better on height error AND force) is NOT met on thesis-rig
-// (reported as pass = false in docs/reproduction.md): the force half holds, the height half does
-// not (the tuned I at 0.02 V set-point loses contact after falling edges at 2 Hz; see the row's
-// note). This test pins our measured behaviour: force ratio > 2, height ratio 0.44 +- 0.15 (quick
-// run; full run 0.43), and the row reports pass = false.
-TEST(Reproduction, VendorPidVsTunedIMeasuredBehaviour) {
+// Item 3: the I tuned by the whole 6.5 procedure (bisection gain, measured pull-off, scanned
+// within its speed range) is better than the vendor-default PID on image height error and on
+// maximum contact force. Also pinned: the measured pull-off (thesis -0.42 V), and that the same I
+// at the thesis's 2 Hz, above our v_max, is worse on height (it loses contact).
+TEST(Reproduction, TunedIBeatsVendorPidOnHeightErrorAndForce) {
+  EXPECT_TRUE(RowOrDie("pid_vs_i").pass);
+  EXPECT_GT(RowOrDie("pid_vs_i_height_ratio").ours, 1.0);
   EXPECT_GT(RowOrDie("pid_vs_i_force_ratio").ours, 2.0);
-  EXPECT_NEAR(RowOrDie("pid_vs_i_height_ratio").ours, 0.44, 0.15);
-  EXPECT_FALSE(RowOrDie("pid_vs_i").pass);
   EXPECT_EQ(RowOrDie("pid_vs_i_contact_losses").ours, 0.0);  // the vendor's large set-point keeps contact
+  EXPECT_NEAR(RowOrDie("pid_vs_i_pull_off_V").ours, -0.42, 0.05);
+  EXPECT_LT(RowOrDie("pid_vs_i_v_max").ours, 40.0);
+  EXPECT_LT(RowOrDie("pid_vs_i_2hz_height_ratio").ours, 1.0);
 }
 
 TEST(Reproduction, FeedforwardHalvesTheRetraceError) {

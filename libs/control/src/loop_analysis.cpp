@@ -526,4 +526,17 @@ Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, doubl
   return res;
 }
 
+Result<ScanSpeedRange> ScanSpeedRangeI(double margin_V, double a_p, double ki, double k_zp, double tip_radius_m,
+                                       double f3db_hz) {
+  if (!(margin_V > 0 && std::isfinite(margin_V))) return Status::Error("speed range: margin_V must be > 0");
+  if (!(a_p > 0 && a_p < 1.5707963267948966)) return Status::Error("speed range: tip half-angle out of range (allowed (0, 90) deg)");
+  if (!(ki > 0 && std::isfinite(ki))) return Status::Error("speed range: ki must be > 0");
+  if (!(k_zp > 0 && std::isfinite(k_zp))) return Status::Error("speed range: k_zp must be > 0");
+  if (!(tip_radius_m >= 0 && f3db_hz >= 0)) return Status::Error("speed range: tip radius and bandwidth must be >= 0");
+  ScanSpeedRange r;
+  r.v_max_m_s = margin_V * std::tan(a_p) * ki * k_zp;
+  r.v_min_m_s = 4.0 * tip_radius_m * f3db_hz;
+  return r;
+}
+
 }  // namespace afm::control

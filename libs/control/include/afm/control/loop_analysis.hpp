@@ -149,4 +149,23 @@ Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, doubl
                                            double dc_gain, const BisectionOptions& b = {},
                                            const LoopOptions& o = {});
 
+// Thesis 6.5 step 5 (eqs. 6.25, 6.26; THESIS_NOTES 10): the scan-speed range of an I loop.
+// Upper bound: on the steepest slope the probe can follow (a wall seen through a tip of half-angle
+// a_p has slope cot a_p) the I loop's steady ramp error must stay within the set-point's distance
+// to pull-off, margin = |y_s - y_po| (PSD volts). With u' = -ki e (our ki: control volts per
+// second per PSD volt of error, loop gain ki DCgain / s) and a hard sample, y = DCgain u + S h with
+// S = DCgain / k_zp, so e_ss = S h' / (DCgain ki) = v cot(a_p) / (ki k_zp) and
+//   v_max = margin tan(a_p) ki k_zp.
+// (THESIS_NOTES restate 6.25 with a further 1 / DCgain; for our ki the steady error carries no
+// DCgain, which the test checks by simulating the loop.)
+// Lower bound: the smallest feature (tip radius R_p) is crossed in 4 R_p per response time of
+// the loop: v_min = 4 R_p f, f the closed-loop -3 dB bandwidth.
+// Units: margin_V PSD volts, a_p radians (0, pi/2), ki 1/s, k_zp m per control volt, R_p m,
+// f Hz; speeds m/s.
+struct ScanSpeedRange {
+  double v_min_m_s = 0, v_max_m_s = 0;
+};
+Result<ScanSpeedRange> ScanSpeedRangeI(double margin_V, double tip_half_angle_rad, double ki_per_s,
+                                       double k_zp_m_per_V, double tip_radius_m, double f3db_hz);
+
 }  // namespace afm::control

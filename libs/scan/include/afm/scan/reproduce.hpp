@@ -29,8 +29,10 @@
 //          loop's ramp lag excluded by a margin), reduction factors;
 //          the identified time constants off by +-10 % at the fast speeds.
 //  "pid"   item 3: vendor PID (P = I = 150, D = 50 mapped by VendorPidTo620, 4 Hz line rate, a
-//          large set-point) vs the 6.5-bisection I (small set-point, 2 Hz): RMS image height
-//          error (per-line offset removed) and maximum contact force.
+//          large set-point) vs the I tuned by 6.5 (small set-point; bisection gain; pull-off
+//          y_po from approach and retract; speed range 6.25/6.26, scanned at min(2 Hz, v_max / 2)):
+//          RMS image height error (per-line offset removed) and maximum contact force; the same I
+//          at the thesis's 2 Hz as an information row.
 //  "ff"    item 4a: retrace maximum set-point error with and without feedforward on the 6 dB I.
 //  "vs"    item 4b: variable speed vs constant speed at the same mean speed: maximum error and the
 //          scan-time overhead.
