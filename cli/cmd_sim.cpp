@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "afm/scan/recorder.hpp"
 #include "afm/scan/sim.hpp"
 #include "command.hpp"
 
@@ -40,7 +41,7 @@ int Run(const std::vector<std::string>& argv) {
   const std::string out = a.get("out");
   if (!afm::cli::EnsureDir(out)) return 1;
   const auto t0 = std::chrono::steady_clock::now();
-  auto res = afm::scan::RunSim(*setup);
+  auto res = afm::scan::RunSim(*setup, job->record ? out + "/" + afm::scan::kRecordingRelPath : std::string());
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!res.ok()) {
     std::cerr << "afm sim: " << res.message() << "\n";
@@ -71,6 +72,8 @@ int Run(const std::vector<std::string>& argv) {
               res->scan_time_s, (unsigned long long)res->samples, wall, res->samples / wall);
   std::printf("  wrote %s/{trace,retrace}_{height,height_true_z,error,lateral,sample_truth}.gsf, *.png, "
               "summary.json, line_profile.{csv,svg}\n", out.c_str());
+  if (job->record)
+    std::printf("  recorded the raster (afm-recording/1, every channel): %s/%s\n", out.c_str(), afm::scan::kRecordingRelPath);
   return 0;
 }
 

@@ -2,7 +2,9 @@
 // over DDS to measure the in-contact frequency response Vz -> PSD through afm-plant's injection
 // port (the job gives instrument, sample, set-point and the holding controller), and writes the
 // FRF (frf.csv, frf.svg, report.json). The recording stays on the instrument (its path is printed).
-// `afm tune doctor --recording PATH` runs the model doctor on the instrument's machine.
+// `afm tune doctor --recording PATH | --job JOB.json [--injection INJ.json] [--nominal NOM.json]`
+// runs the model doctor on the instrument's machine, on a recording there or on an injection
+// experiment afm-plant records first.
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -18,10 +20,13 @@ using afm::Json;
 namespace t = afm::transport;
 
 int Tune(const std::vector<std::string>& argv) {
-  afm::cli::Args a("tune", "frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor --recording PATH");
-  a.opt("job", "", "frf: the job whose instrument, sample, set-point and controller hold contact (afm-job/1)")
-      .opt("injection", "", "frf: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...)")
+  afm::cli::Args a("tune", "frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
+                           "[--injection INJ.json]) [--nominal NOM.json]");
+  a.opt("job", "", "frf, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
+                   "doctor: the injection experiment is recorded first")
+      .opt("injection", "", "frf, doctor: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...)")
       .opt("recording", "", "doctor: sidecar path of a recording on the instrument's machine")
+      .opt("nominal", "", "doctor: nominal model JSON file (the forms of afm-recording/1's nominal); default the recording's")
       .opt("out", "out/tune", "directory for report.json (and frf.csv, frf.svg)")
       .opt("timeout", "900", "seconds to wait for the answer, [1, 86400]");
   if (!a.parse(argv)) return a.exit_code();
@@ -33,31 +38,48 @@ int Tune(const std::vector<std::string>& argv) {
   if (!a.number_ok("timeout", timeout, 1, 86400)) return 2;
   const std::string kind = a.positional()[0];
   Json req;
+  auto read = [&](const char* opt, const char* field) -> bool {
+    if (a.get(opt).empty()) return true;
+    auto v = afm::ReadJsonFile(a.get(opt));
+    if (!v.ok()) {
+      std::cerr << "afm tune: --" << opt << ": " << v.message() << "\n";
+      return false;
+    }
+    req[field] = *v;
+    return true;
+  };
   if (kind == "frf") {
     if (a.get("job").empty()) {
       std::cerr << "afm tune frf: --job is required\n";
       return 2;
     }
-    auto job = afm::ReadJsonFile(a.get("job"));
-    if (!job.ok()) {
-      std::cerr << "afm tune: " << job.message() << "\n";
+    if (!read("job", "job") || !read("injection", "injection")) return 2;
+  } else {
+    if (a.get("recording").empty() == a.get("job").empty()) {
+      std::cerr << "afm tune doctor: give either --recording (a recording on the instrument) or --job (an experiment to record first)\n";
       return 2;
     }
-    req["job"] = *job;
-    if (!a.get("injection").empty()) {
-      auto inj = afm::ReadJsonFile(a.get("injection"));
-      if (!inj.ok()) {
-        std::cerr << "afm tune: " << inj.message() << "\n";
+    if (!a.get("recording").empty()) {
+      req["recording"] = a.get("recording");
+    } else {
+      Json exp;
+      auto job = afm::ReadJsonFile(a.get("job"));
+      if (!job.ok()) {
+        std::cerr << "afm tune: --job: " << job.message() << "\n";
         return 2;
       }
-      req["injection"] = *inj;
+      exp["job"] = *job;
+      if (!a.get("injection").empty()) {
+        auto inj = afm::ReadJsonFile(a.get("injection"));
+        if (!inj.ok()) {
+          std::cerr << "afm tune: --injection: " << inj.message() << "\n";
+          return 2;
+        }
+        exp["injection"] = *inj;
+      }
+      req["experiment"] = exp;
     }
-  } else {
-    if (a.get("recording").empty()) {
-      std::cerr << "afm tune doctor: --recording is required\n";
-      return 2;
-    }
-    req["recording"] = a.get("recording");
+    if (!read("nominal", "nominal")) return 2;
   }
   auto c = afm::cli::Client::Connect("afm-tune");
   if (!c.ok()) {

@@ -27,6 +27,7 @@
 #include "afm/core/json.hpp"
 #include "afm/scan/image.hpp"
 #include "afm/scan/job.hpp"
+#include "afm/scan/recorder.hpp"
 #include "afm/scan/sim.hpp"
 #include "afm/scan/trajectory.hpp"
 #include "afm/transport/shm.hpp"
@@ -335,6 +336,10 @@ class ScanService {
     if (!e.out_dir.empty()) {
       r.summary_json(ReadFile(e.out_dir + "/summary.json"));
       for (const auto& f : ListDir(e.out_dir)) {
+        // Plain files only: the recording (recording/, possibly hundreds of MB) stays on the
+        // instrument machine under out_dir.
+        struct stat stt;
+        if (stat((e.out_dir + "/" + f).c_str(), &stt) != 0 || !S_ISREG(stt.st_mode)) continue;
         afm::msg::ResultFile rf;
         rf.name(f);
         const std::string d = ReadFile(e.out_dir + "/" + f);
@@ -434,6 +439,9 @@ class ScanService {
     // The raster's line plans (plan_frames.hpp): planned here from the calibration the plant
     // measured at engage (first block's header), at most kPlanWindow plans ahead of the plant.
     std::optional<afm::scan::RasterPlanner> planner;
+    // options.record: the raster as afm-recording/1 in the job folder (the file afm sim writes).
+    const std::string dir = data_ + "/jobs/" + id;
+    std::unique_ptr<afm::scan::RasterRecorder> recorder;
     uint64_t plans_sent = 0, plans_started = 0;
     bool plans_ended = false;
     auto pump_plans = [&]() {
@@ -524,6 +532,19 @@ class ScanService {
             break;
           }
           planner.emplace(std::move(*pl));
+          if (job->record) {
+            auto rr = afm::scan::RasterRecorder::Open(dir + "/" + afm::scan::kRecordingRelPath, *job, block.sample_period_s);
+            if (!rr.ok()) {
+              plant_failed = true;
+              plant_reason = rr.message();
+              afm::frames::LinePlan end{};
+              end.segment = afm::frames::kPlanEnd;
+              std::strncpy(end.run_id, run_id.c_str(), sizeof(end.run_id) - 1);
+              plans_->Publish(end);
+              break;
+            }
+            recorder = std::move(*rr);
+          }
           t_raster = afm::services::NowS();
           Update(id, [&](JobEntry& j) { j.state = "scanning"; j.line = 0; });
         }
@@ -534,7 +555,9 @@ class ScanService {
             for (int done_line = std::max(cur_line, 0); done_line < l && cur_line >= 0; ++done_line) emit_line(done_line);
             cur_line = l;
           }
-          img->OnSample(s.sensor, s.actuator, afm::transport::TruthOf(s));
+          const afm::physics::PlantOutput truth = afm::transport::TruthOf(s);
+          img->OnSample(s.sensor, s.actuator, truth);
+          if (recorder) recorder->OnSample(s.sensor, s.actuator, truth);
           planner->Observe(s.sensor);
           if (s.plan_seq != afm::frames::kNoPlan) plans_started = std::max<uint64_t>(plans_started, s.plan_seq + 1ull);
         }
@@ -563,8 +586,10 @@ class ScanService {
     if (q->raster_samples != img->samples())
       return finish("failed", "sample count mismatch: plant " + std::to_string(q->raster_samples) + ", recorded " +
                                   std::to_string(img->samples()));
+    if (recorder) {
+      if (auto st = recorder->Close(); !st.ok()) return finish("failed", st.message());
+    }
     afm::scan::SimResult r = afm::scan::AssembleResult(*job, *q, *img);
-    const std::string dir = data_ + "/jobs/" + id;
     if (!MakeDirs(dir)) return finish("failed", "cannot create " + dir);
     Json sum = r.summary;
     if (auto st = afm::scan::WriteOutputs(*job, r, dir); !st.ok()) return finish("failed", st.message());

@@ -1,8 +1,11 @@
 // afm-tuner: home of the automatic procedures and the model doctor on the networked instrument.
 // Serves TuneRequest over DDS:
-//   kind "doctor": request_json {"recording": sidecar path on this machine (afm-recording/1),
-//                  optional "options": {"held_out_fraction", "max_effects", "candidates": [...]}}
-//                  -> TuneResult.report_json = the doctor's report (afm doctor).
+//   kind "doctor": request_json {"recording": sidecar path on this machine (afm-recording/1) |
+//                  "experiment": {"job", "injection"} (recorded by afm-plant first, as "frf"),
+//                  optional "nominal": the nominal model (afm-recording/1 nominal forms; default
+//                  the recording's), optional "options": {"held_out_fraction", "max_effects",
+//                  "candidates": [...]}}
+//                  -> TuneResult.report_json = the doctor's report (afm doctor) + "recording".
 //   kind "frf":    request_json {"job": afm-job/1 (profile, sample, set-point, the controller that
 //                  holds contact), "injection": scan::InjectionSpec JSON (optional)}
 //                  -> afm-plant runs the injection experiment (engage, hold with r[k] added to
@@ -26,11 +29,103 @@ namespace {
 
 constexpr const char* kSvc = "afm-tuner";
 
-afm::Result<afm::Json> Doctor(const afm::Json& req) {
+struct PlantPort {
+  afm::transport::Writer<afm::msg::PlantRun> run;
+  afm::transport::Reader<afm::msg::PlantRunStatus> status;
+};
+
+// Loads the recording's column `input` as u (and its output as y).
+afm::Result<afm::doctor::Recording> LoadAs(const std::string& sidecar, const std::string& input) {
+  std::ifstream f(sidecar);
+  afm::Json j;
+  try {
+    j = afm::Json::parse(f);
+  } catch (const std::exception& e) {
+    return afm::Status::Error(sidecar + ": " + e.what());
+  }
+  j["input"] = input;
+  return afm::doctor::ParseRecording(j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
+}
+
+// An injection experiment run and recorded by afm-plant (engage, hold with r[k] added to Vz):
+// returns the plant's result ({"recording": sidecar, "sequence", ...}).
+afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& job,
+                                     const afm::Json& inj_json, const std::string& path, const std::string& id,
+                                     const std::string& data_dir, afm::scan::InjectionSpec* spec_out) {
+  using namespace afm;
+  auto j = scan::Job::FromJson(job, path + ".job");
+  if (!j.ok()) return j.status();
+  auto spec = scan::InjectionSpec::FromJson(inj_json, path + ".injection");
+  if (!spec.ok()) return spec.status();
+  if (spec_out) *spec_out = *spec;
+  if (p.run.matched() == 0) return Status::Error("afm-plant is not running");
+  msg::PlantRun run;
+  run.schema(transport::kSchemaVersion);
+  run.instrument(n.instrument());
+  run.job_id(id);
+  run.kind("experiment");
+  run.job_json(Json{{"job", job}, {"injection", inj_json}, {"record_dir", data_dir + "/recordings"}}.dump());
+  run.mode("");
+  p.run.Write(run);
+  msg::PlantRunStatus st;
+  const double t0 = services::NowS(), limit = 120 + 20 * (spec->duration_s + spec->settle_s);
+  while (services::NowS() - t0 < limit && !services::g_stop.load()) {
+    p.status.Wait(std::chrono::milliseconds(100));
+    while (p.status.Take(&st)) {
+      if (!transport::ForMe(n, st) || st.job_id() != id) continue;
+      if (st.state() == "failed") return Status::Error("afm-plant: " + st.reason());
+      if (st.state() != "done") continue;
+      return Json::parse(st.result_json());
+    }
+  }
+  return Status::Error("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
+}
+
+afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                           const std::string& data_dir) {
   using namespace afm;
   if (!req.is_object()) return Status::Error("request_json: expected an object");
   JsonReader r(req, "request");
-  const std::string rec_path = r.string_or("recording", "");
+  const Json* job = r.object("job", true);
+  const Json* inj = r.object("injection", false);
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  const Json inj_json = inj ? *inj : Json::object();
+  scan::InjectionSpec spec;
+  auto res = RunExperiment(n, p, *job, inj_json, "request", id, data_dir, &spec);
+  if (!res.ok()) return res.status();
+  const std::string sidecar = res->at("recording").get<std::string>();
+  auto by_r = LoadAs(sidecar, "r_V");
+  auto by_vz = LoadAs(sidecar, "vz_V");
+  if (!by_r.ok()) return by_r.status();
+  if (!by_vz.ok()) return by_vz.status();
+  scan::ExperimentRecord er;
+  er.sample_rate_hz = by_r->sample_rate_hz;
+  er.r_V = by_r->u;
+  er.psd_V = by_r->y;
+  er.vz_V = by_vz->u;
+  const scan::MeasuredFrf frf = scan::FrfFromInjection(er, spec.f_min_hz, spec.f_max_hz);
+  Json out;
+  out["schema"] = "afm-frf/1";
+  out["recording"] = sidecar;
+  out["samples"] = er.r_V.size();
+  out["sample_rate_hz"] = er.sample_rate_hz;
+  out["injection"] = inj_json;
+  out["engage_dc_gain_V_per_V"] = (*res)["sequence"]["engage"]["dc_gain_V_per_V"];
+  out["frf"] = scan::ToJson(frf);
+  return out;
+}
+
+// The model doctor on a recording of this machine, or on an experiment recorded first; the
+// nominal model is the recording's unless the request gives one.
+afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                              const std::string& data_dir) {
+  using namespace afm;
+  if (!req.is_object()) return Status::Error("request_json: expected an object");
+  JsonReader r(req, "request");
+  std::string rec_path = r.string_or("recording", "");
+  const Json* exp = r.object("experiment", false);
+  const Json* nominal = r.object("nominal", false);
   doctor::Options o;
   if (const Json* oj = r.object("options", false)) {
     JsonReader orr(*oj, "request.options");
@@ -50,88 +145,36 @@ afm::Result<afm::Json> Doctor(const afm::Json& req) {
   }
   r.reject_unknown();
   if (!r.ok()) return r.status();
-  if (rec_path.empty()) return Status::Error("request.recording: required (path of an afm-recording/1 sidecar)");
+  if (rec_path.empty() == (exp == nullptr))
+    return Status::Error("request: give either \"recording\" (path of an afm-recording/1 sidecar) or \"experiment\" "
+                         "({\"job\", \"injection\"}: recorded by afm-plant first)");
   AFM_RETURN_IF_ERROR(o.Validate());
-  auto rec = doctor::LoadRecording(rec_path);
+  if (exp != nullptr) {
+    JsonReader er(*exp, "request.experiment");
+    const Json* job = er.object("job", true);
+    const Json* inj = er.object("injection", false);
+    er.reject_unknown();
+    if (!er.ok()) return er.status();
+    auto res = RunExperiment(n, p, *job, inj ? *inj : Json::object(), "request.experiment", id, data_dir, nullptr);
+    if (!res.ok()) return res.status();
+    rec_path = res->at("recording").get<std::string>();
+  }
+  std::ifstream f(rec_path);
+  if (!f) return Status::Error("request.recording: cannot read " + rec_path);
+  Json side;
+  try {
+    side = Json::parse(f);
+  } catch (const std::exception& e) {
+    return Status::Error(rec_path + ": " + e.what());
+  }
+  if (nominal != nullptr) side["nominal"] = *nominal;
+  auto rec = doctor::ParseRecording(side, std::filesystem::path(rec_path).parent_path().string(), rec_path);
   if (!rec.ok()) return rec.status();
   auto rep = doctor::Diagnose(*rec, o);
   if (!rep.ok()) return rep.status();
-  return rep->ToJson();
-}
-
-struct PlantPort {
-  afm::transport::Writer<afm::msg::PlantRun> run;
-  afm::transport::Reader<afm::msg::PlantRunStatus> status;
-};
-
-// Loads the recording's column `input` as u (and its output as y).
-afm::Result<afm::doctor::Recording> LoadAs(const std::string& sidecar, const std::string& input) {
-  std::ifstream f(sidecar);
-  afm::Json j;
-  try {
-    j = afm::Json::parse(f);
-  } catch (const std::exception& e) {
-    return afm::Status::Error(sidecar + ": " + e.what());
-  }
-  j["input"] = input;
-  return afm::doctor::ParseRecording(j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
-}
-
-afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
-                           const std::string& data_dir) {
-  using namespace afm;
-  if (!req.is_object()) return Status::Error("request_json: expected an object");
-  JsonReader r(req, "request");
-  const Json* job = r.object("job", true);
-  const Json* inj = r.object("injection", false);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  auto j = scan::Job::FromJson(*job, "request.job");
-  if (!j.ok()) return j.status();
-  const Json inj_json = inj ? *inj : Json::object();
-  auto spec = scan::InjectionSpec::FromJson(inj_json, "request.injection");
-  if (!spec.ok()) return spec.status();
-  if (p.run.matched() == 0) return Status::Error("afm-plant is not running");
-  msg::PlantRun run;
-  run.schema(transport::kSchemaVersion);
-  run.instrument(n.instrument());
-  run.job_id(id);
-  run.kind("experiment");
-  run.job_json(Json{{"job", *job}, {"injection", inj_json}, {"record_dir", data_dir + "/recordings"}}.dump());
-  run.mode("");
-  p.run.Write(run);
-  msg::PlantRunStatus st;
-  const double t0 = services::NowS(), limit = 120 + 20 * (spec->duration_s + spec->settle_s);
-  while (services::NowS() - t0 < limit && !services::g_stop.load()) {
-    p.status.Wait(std::chrono::milliseconds(100));
-    while (p.status.Take(&st)) {
-      if (!transport::ForMe(n, st) || st.job_id() != id) continue;
-      if (st.state() == "failed") return Status::Error("afm-plant: " + st.reason());
-      if (st.state() != "done") continue;
-      const Json res = Json::parse(st.result_json());
-      const std::string sidecar = res.at("recording").get<std::string>();
-      auto by_r = LoadAs(sidecar, "r_V");
-      auto by_vz = LoadAs(sidecar, "vz_V");
-      if (!by_r.ok()) return by_r.status();
-      if (!by_vz.ok()) return by_vz.status();
-      scan::ExperimentRecord er;
-      er.sample_rate_hz = by_r->sample_rate_hz;
-      er.r_V = by_r->u;
-      er.psd_V = by_r->y;
-      er.vz_V = by_vz->u;
-      const scan::MeasuredFrf frf = scan::FrfFromInjection(er, spec->f_min_hz, spec->f_max_hz);
-      Json out;
-      out["schema"] = "afm-frf/1";
-      out["recording"] = sidecar;
-      out["samples"] = er.r_V.size();
-      out["sample_rate_hz"] = er.sample_rate_hz;
-      out["injection"] = inj_json;
-      out["engage_dc_gain_V_per_V"] = res["sequence"]["engage"]["dc_gain_V_per_V"];
-      out["frf"] = scan::ToJson(frf);
-      return out;
-    }
-  }
-  return Status::Error("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
+  Json out = rep->ToJson();
+  out["recording"] = rec_path;
+  return out;
 }
 
 int Main(int argc, char** argv) {
@@ -199,7 +242,7 @@ int Main(int argc, char** argv) {
       hb.Tick("busy", req.kind() + " " + req.request_id(), true);
       Result<Json> out = Status::Error("kind: '" + req.kind() + "' (supported: doctor, frf)");
       try {
-        if (req.kind() == "doctor") out = Doctor(Json::parse(req.request_json()));
+        if (req.kind() == "doctor") out = Doctor(n, plant, Json::parse(req.request_json()), req.request_id(), data);
         else if (req.kind() == "frf") out = Frf(n, plant, Json::parse(req.request_json()), req.request_id(), data);
       } catch (const std::exception& e) {
         out = Status::Error(std::string("request_json: ") + e.what());

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "afm/scan/io.hpp"
+#include "afm/doctor/recording.hpp"
 #include "afm/scan/sim.hpp"
 
 using namespace afm;
@@ -110,4 +111,40 @@ TEST(Sim, SameSeedGivesBitIdenticalFiles) {
   EXPECT_NE(h.find("Seed = 5\n"), std::string::npos);
   EXPECT_NE(h.find("job/scan/lines = 6\n"), std::string::npos);
   EXPECT_NE(h.find("job/controller/params/ki = 700\n"), std::string::npos);
+}
+
+// options.record: the raster with every channel as afm-recording/1, readable by the doctor: one
+// row per raster sample, the input the applied Vz, the output the PSD, time strictly increasing
+// at the sample rate; the image is unchanged by recording.
+TEST(Sim, RecordOptionWritesTheRasterAsAnAfmRecording) {
+  Json j = SmallJob("si_steps_530", 5);
+  j["scan"]["lines"] = 2;
+  j["options"] = {{"record", true}};
+  auto job = Job::FromJson(j, "job");
+  ASSERT_TRUE(job.ok()) << job.message();
+  EXPECT_TRUE(job->record);
+  auto s = Configure(*job);
+  ASSERT_TRUE(s.ok());
+  const std::string dir = ::testing::TempDir() + "/sim_record";
+  auto r = RunSim(*s, dir + "/recording/recording.json");
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ(r->summary["recording"], "recording/recording.json");
+  auto rec = doctor::LoadRecording(dir + "/recording/recording.json");
+  ASSERT_TRUE(rec.ok()) << rec.message();
+  EXPECT_EQ(rec->input_name, "vz_V");
+  EXPECT_EQ(rec->output_name, "psd_V");
+  EXPECT_DOUBLE_EQ(rec->sample_rate_hz, 60000.0);
+  EXPECT_EQ(static_cast<long long>(rec->size()), std::llround(r->scan_time_s * 60000.0));  // every raster sample
+  EXPECT_EQ(rec->nominal_form, "profile thesis-rig");
+  const std::string head = Slurp(dir + "/recording/recording.csv").substr(0, 300);
+  for (const char* c : {"t_s,vz_V,psd_V,vz_command_V", "x_m", "line", "direction", "force_N_truth", "in_contact_truth"})
+    EXPECT_NE(head.find(c), std::string::npos) << c;
+  j["options"] = Json::object();
+  const SimResult plain = RunJob(j);
+  EXPECT_EQ(plain.images[kTrace][kHeightVz].z, r->images[kTrace][kHeightVz].z);
+  // A non-boolean value is refused naming the field.
+  j["options"] = {{"record", "yes"}};
+  auto bad = Job::FromJson(j, "job");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("job.options.record"), std::string::npos) << bad.message();
 }

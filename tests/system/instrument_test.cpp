@@ -64,17 +64,18 @@ std::string Slurp(const std::string& p) {
   return os.str();
 }
 
-// Every file of `expected` exists in `actual` with the same bytes.
-void ExpectSameFiles(const std::string& expected, const std::string& actual) {
+// Every file of `expected` (not its folders) exists in `actual` with the same bytes.
+void ExpectSameFiles(const std::string& expected, const std::string& actual, int min_files = 19) {
   int n = 0;
   for (const auto& e : fs::directory_iterator(expected)) {
+    if (!e.is_regular_file()) continue;
     const std::string name = e.path().filename().string();
     if (name == "status.json") continue;  // names the job
     ASSERT_TRUE(fs::exists(actual + "/" + name)) << name << " missing in " << actual;
     EXPECT_TRUE(Slurp(e.path().string()) == Slurp(actual + "/" + name)) << name << " differs";
     ++n;
   }
-  EXPECT_GE(n, 19);
+  EXPECT_GE(n, min_files);
 }
 
 class Instrument : public ::testing::Test {
@@ -144,12 +145,15 @@ TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
   EXPECT_EQ(st.out.find("no heartbeat"), std::string::npos) << st.out;
   // Line plans with feedback: afm-scan plans each pass of a variable-speed ramp raster at 30
   // degrees from the error of the pass before (seen in the plant's recorded samples); afm-plant
-  // plays the plans. Still bit-identical to the one-process run.
+  // plays the plans. Still bit-identical to the one-process run, and so is the job's recording
+  // (options.record: every channel of the raster as afm-recording/1, kept on the instrument).
   const Cmd vs = Sh(kBin + "/afm submit " + kJobs + "/small-variable-speed.json --wait --quiet --id vs --out " + dir_ + "/vs");
   ASSERT_EQ(vs.rc, 0) << vs.out;
   const Cmd vsim = Sh(kBin + "/afm sim --job " + kJobs + "/small-variable-speed.json --out " + dir_ + "/vsp");
   ASSERT_EQ(vsim.rc, 0) << vsim.out;
   ExpectSameFiles(dir_ + "/vsp", dir_ + "/vs");
+  ExpectSameFiles(dir_ + "/vsp/recording", dir_ + "/data/jobs/vs/recording", 2);
+  EXPECT_FALSE(fs::exists(dir_ + "/vs/recording"));  // not sent over DDS
   auto vsum = nlohmann::json::parse(Slurp(dir_ + "/vs/summary.json"));
   ASSERT_TRUE(vsum.contains("variable_speed")) << vsum.dump();
   // The rules did change the speed.
@@ -342,6 +346,19 @@ TEST_F(Instrument, TunerMeasuresTheInContactFrfThroughTheInjectionPort) {
   ASSERT_EQ(d.rc, 0) << d.out;
   auto drep = nlohmann::json::parse(Slurp(dir_ + "/doc/report.json"));
   EXPECT_NE(drep.dump().find("hysteresis"), std::string::npos);
+  // The doctor on an experiment the plant records first (request: the job, no recording).
+  const Cmd d2 = Sh(kBin + "/afm tune doctor --job " + kJobs + "/small-steps.json --out " + dir_ + "/doc2");
+  ASSERT_EQ(d2.rc, 0) << d2.out;
+  auto r2 = nlohmann::json::parse(Slurp(dir_ + "/doc2/report.json"));
+  ASSERT_TRUE(r2.contains("recording") && r2.contains("mismatch")) << r2.dump().substr(0, 400);
+  const std::string rec2 = r2["recording"].get<std::string>();
+  EXPECT_EQ(rec2.rfind(dir_ + "/data/recordings/", 0), 0u) << rec2;
+  EXPECT_EQ(nlohmann::json::parse(Slurp(rec2))["format"], "afm-recording/1");
+  EXPECT_NE(rec2, rec);
+  // Neither or both of recording and job: refused.
+  const Cmd bad = Sh(kBin + "/afm tune doctor --out " + dir_ + "/doc3");
+  EXPECT_NE(bad.rc, 0);
+  EXPECT_NE(bad.out.find("--recording"), std::string::npos) << bad.out;
 }
 
 TEST_F(Instrument, ComesBackUpAfterKill9OfRoudiAndEveryService) {

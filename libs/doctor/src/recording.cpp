@@ -243,43 +243,75 @@ Result<Recording> LoadRecording(const std::string& sidecar_path) {
   return r;
 }
 
-Status WriteRecording(const std::string& sidecar_path, const Recording& rec,
-                      const std::vector<ExtraColumn>& extra, bool write_time) {
+Result<std::unique_ptr<RecordingWriter>> RecordingWriter::Open(const std::string& sidecar_path, const Recording& meta,
+                                                               const std::vector<std::string>& extra_names,
+                                                               bool write_time) {
   namespace fs = std::filesystem;
   const fs::path sp(sidecar_path);
-  std::string csv_name = sp.stem().string() + ".csv";
+  const std::string csv_name = sp.stem().string() + ".csv";
   const fs::path csv_path = sp.parent_path() / csv_name;
+  Json j;
+  j["format"] = kRecordingFormat;
+  j["sample_rate_hz"] = meta.sample_rate_hz;
+  j["data"] = csv_name;
+  j["input"] = meta.input_name;
+  j["output"] = meta.output_name;
+  if (write_time) j["time"] = "t_s";
+  j["experiment"] = meta.experiment;
+  j["nominal"] = meta.nominal_json.is_object() ? meta.nominal_json : meta.nominal.ToJson();
+  AFM_RETURN_IF_ERROR(WriteJsonFile(sidecar_path, j));
+  std::unique_ptr<RecordingWriter> w(new RecordingWriter());
+  w->csv_path_ = csv_path.string();
+  w->f_ = std::fopen(w->csv_path_.c_str(), "w");
+  if (!w->f_) return Status::Error(w->csv_path_ + ": cannot write");
+  w->buf_.resize(1 << 20);
+  std::setvbuf(w->f_, w->buf_.data(), _IOFBF, w->buf_.size());
+  w->n_extra_ = extra_names.size();
+  w->time_ = write_time;
+  if (write_time) std::fprintf(w->f_, "t_s,");
+  std::fprintf(w->f_, "%s,%s", meta.input_name.c_str(), meta.output_name.c_str());
+  for (const auto& e : extra_names) std::fprintf(w->f_, ",%s", e.c_str());
+  std::fprintf(w->f_, "\n");
+  return w;
+}
+
+RecordingWriter::~RecordingWriter() {
+  if (f_) std::fclose(f_);
+}
+
+void RecordingWriter::Append(double t_s, double u, double y, const double* extra) {
+  if (!f_) return;
+  if (time_) std::fprintf(f_, "%.10g,", t_s);
+  std::fprintf(f_, "%.10g,%.10g", u, y);
+  for (size_t k = 0; k < n_extra_; ++k) std::fprintf(f_, ",%.10g", extra[k]);
+  std::fprintf(f_, "\n");
+  ++rows_;
+}
+
+Status RecordingWriter::Close() {
+  if (!f_) return Status::Error(csv_path_ + ": not open");
+  const bool ok = std::ferror(f_) == 0;
+  const bool closed = std::fclose(f_) == 0;
+  f_ = nullptr;
+  return ok && closed ? Status::Ok() : Status::Error(csv_path_ + ": write failed");
+}
+
+Status WriteRecording(const std::string& sidecar_path, const Recording& rec,
+                      const std::vector<ExtraColumn>& extra, bool write_time) {
   for (const auto& e : extra)
     if (e.values.size() != rec.u.size()) return Status::Error("WriteRecording: column " + e.name + " has the wrong length");
   if (rec.y.size() != rec.u.size()) return Status::Error("WriteRecording: input and output lengths differ");
-  Json j;
-  j["format"] = kRecordingFormat;
-  j["sample_rate_hz"] = rec.sample_rate_hz;
-  j["data"] = csv_name;
-  j["input"] = rec.input_name;
-  j["output"] = rec.output_name;
-  if (write_time) j["time"] = "t_s";
-  j["experiment"] = rec.experiment;
-  j["nominal"] = rec.nominal_json.is_object() ? rec.nominal_json : rec.nominal.ToJson();
-  AFM_RETURN_IF_ERROR(WriteJsonFile(sidecar_path, j));
-  std::FILE* f = std::fopen(csv_path.string().c_str(), "w");
-  if (!f) return Status::Error(csv_path.string() + ": cannot write");
-  std::vector<char> buf(1 << 20);
-  std::setvbuf(f, buf.data(), _IOFBF, buf.size());
-  if (write_time) std::fprintf(f, "t_s,");
-  std::fprintf(f, "%s,%s", rec.input_name.c_str(), rec.output_name.c_str());
-  for (const auto& e : extra) std::fprintf(f, ",%s", e.name.c_str());
-  std::fprintf(f, "\n");
+  std::vector<std::string> names;
+  for (const auto& e : extra) names.push_back(e.name);
+  auto w = RecordingWriter::Open(sidecar_path, rec, names, write_time);
+  if (!w.ok()) return w.status();
   const double dt = 1.0 / rec.sample_rate_hz;
+  std::vector<double> row(extra.size());
   for (size_t i = 0; i < rec.u.size(); ++i) {
-    if (write_time) std::fprintf(f, "%.10g,", i * dt);
-    std::fprintf(f, "%.10g,%.10g", rec.u[i], rec.y[i]);
-    for (const auto& e : extra) std::fprintf(f, ",%.10g", e.values[i]);
-    std::fprintf(f, "\n");
+    for (size_t k = 0; k < extra.size(); ++k) row[k] = extra[k].values[i];
+    (*w)->Append(i * dt, rec.u[i], rec.y[i], row.data());
   }
-  const bool ok = std::ferror(f) == 0;
-  std::fclose(f);
-  return ok ? Status::Ok() : Status::Error(csv_path.string() + ": write failed");
+  return (*w)->Close();
 }
 
 }  // namespace afm::doctor

@@ -134,6 +134,7 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path) {
       else job.scan.variable = *vs;
     }
     job.tip_dilation = orr.choice_or("tip_dilation", "none", {"none", "profile", "full"});
+    job.record = orr.boolean_or("record", false);
     orr.reject_unknown();
     r.merge(orr.status());
   }

@@ -1,5 +1,7 @@
 #include "afm/scan/sim.hpp"
 
+#include "afm/scan/recorder.hpp"
+
 #include <algorithm>
 #include <complex>
 #include <cmath>
@@ -341,21 +343,45 @@ Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
   return r;
 }
 
-Result<SimResult> RunSim(SimSetup& s) {
+Result<SimResult> RunSim(SimSetup& s, const std::string& record_sidecar) {
+  // Raster samples to the image assembler and, when recording, to the recorder too.
+  struct Tee final : loop::SampleSink {
+    loop::SampleSink* a = nullptr;
+    loop::SampleSink* b = nullptr;
+    void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& act,
+                  const physics::PlantOutput& o) noexcept override {
+      a->OnSample(f, act, o);
+      if (b) b->OnSample(f, act, o);
+    }
+  };
   struct LocalObserver final : SequenceObserver {
-    const RasterParams* p = nullptr;
+    const Job* job = nullptr;
+    std::string record;
     std::unique_ptr<ImageAssembler> img;
+    std::unique_ptr<RasterRecorder> rec;
+    Status rec_status = Status::Ok();
+    Tee tee;
     loop::SampleSink* BeginRaster(const RasterStart& rs) override {
-      img = std::make_unique<ImageAssembler>(*p, rs.k_zp_m_per_V, rs.vz_ref_V, rs.z_ref_m);
+      img = std::make_unique<ImageAssembler>(job->scan, rs.k_zp_m_per_V, rs.vz_ref_V, rs.z_ref_m);
       img->set_sample_period(rs.sample_period_s);
-      return img.get();
+      tee.a = img.get();
+      if (!record.empty()) {
+        auto r = RasterRecorder::Open(record, *job, rs.sample_period_s);
+        if (r.ok()) rec = std::move(*r);
+        else rec_status = r.status();
+      }
+      tee.b = rec.get();
+      return &tee;
     }
   } obs;
-  obs.p = &s.job.scan;
+  obs.job = &s.job;
+  obs.record = record_sidecar;
   SequenceOptions o;
   o.observer = &obs;
   auto q = RunSequence(s, o);
   if (!q.ok()) return q.status();
+  if (!obs.rec_status.ok()) return obs.rec_status;
+  if (obs.rec) AFM_RETURN_IF_ERROR(obs.rec->Close());
   SimResult r = AssembleResult(s.job, *q, *obs.img);
   r.engage.curve = std::move(q->engage.curve);
   return r;
@@ -450,6 +476,7 @@ SimResult AssembleResult(const Job& job, const SequenceResult& q, const ImageAss
   sum["controller_no_answer_samples"] = q.no_answer_samples;
   if (q.stopped) sum["stopped"] = q.stop_reason;
   if (q.plan_wait_samples > 0) sum["plan_wait_samples"] = q.plan_wait_samples;
+  if (job.record) sum["recording"] = kRecordingRelPath;  // relative to the job folder
   r.summary = sum;
   return r;
 }

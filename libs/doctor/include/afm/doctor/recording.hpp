@@ -12,6 +12,9 @@
 // Reading streams the CSV (linear time, memory ~ 8 bytes x rows x columns used); malformed files
 // are refused with a message naming the file and line or the JSON field.
 #pragma once
+#include <cstdint>
+#include <cstdio>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -61,5 +64,30 @@ struct ExtraColumn {
 };
 Status WriteRecording(const std::string& sidecar_path, const Recording& rec,
                       const std::vector<ExtraColumn>& extra = {}, bool write_time = true);
+
+// The same files written row by row, for recordings too long to hold in memory (a scan job's
+// raster). Open writes the sidecar (meta's sample rate, names, experiment, nominal; its u/y are
+// not used) and the CSV header; Append adds one row (extra: extra_names.size() values; t_s only
+// used with write_time); Close flushes and reports any write error. Not real-time safe (file IO).
+class RecordingWriter {
+ public:
+  static Result<std::unique_ptr<RecordingWriter>> Open(const std::string& sidecar_path, const Recording& meta,
+                                                       const std::vector<std::string>& extra_names,
+                                                       bool write_time = true);
+  ~RecordingWriter();
+  void Append(double t_s, double u, double y, const double* extra);
+  Status Close();
+  uint64_t rows() const { return rows_; }
+  const std::string& csv_path() const { return csv_path_; }
+
+ private:
+  RecordingWriter() = default;
+  std::FILE* f_ = nullptr;
+  std::vector<char> buf_;
+  std::string csv_path_;
+  size_t n_extra_ = 0;
+  bool time_ = true;
+  uint64_t rows_ = 0;
+};
 
 }  // namespace afm::doctor

@@ -38,6 +38,7 @@ struct Job {
   Json creep_params;                  // {"pole_hz", "zero_hz", "rolloff_hz"}
   bool feedforward = false;
   Json feedforward_params;            // {"gain", "mirror"}
+  bool record = false;                // options.record: the raster as afm-recording/1 (recorder.hpp)
   uint64_t seed = 0;
   Json doc;                           // the document as given
 

@@ -115,7 +115,8 @@ struct SimResult {
   std::vector<double> pass_speeds_m_s;
   Json summary;
 };
-Result<SimResult> RunSim(SimSetup& s);
+// record_sidecar (non-empty): the raster is also recorded there as afm-recording/1 (recorder.hpp).
+Result<SimResult> RunSim(SimSetup& s, const std::string& record_sidecar = "");
 
 // Images, step metrics and the summary from a sequence result and the assembler that took its
 // raster samples (RunSim = RunSequence + AssembleResult in one process).
