@@ -143,7 +143,8 @@ int main() {
         a.vz_V = x;
         a.flags = (x >= 10.0 ? afm::frames::kActSaturatedHigh : 0u) | (x <= -10.0 ? afm::frames::kActSaturatedLow : 0u);
       }
-      pub.publishCopyOf(a);
+      a.vz_height_V = a.vz_V;  // no pre-filter: the height image is the command itself
+      (void)pub.publishCopyOf(a);
       ++answered;
       spin = 0;
       if ((answered & 0xfff) == 0) break;

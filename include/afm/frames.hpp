@@ -49,6 +49,8 @@ struct SensorFrame {
   double lateral_psd_V;    // lateral PSD (twist, friction) signal, volts
   double x_m, y_m, z_m;    // scanner position sensors, metres (z: extension towards the sample)
   double vz_applied_V;     // Vz command held over the sample that ended at time_s, control volts
+  double vz_height_V;      // the height command of the same answer (ActuatorFrame::vz_height_V),
+                           // control volts: what the height image is taken from
   double setpoint_V;       // deflection set-point for this sample, volts
   double x_frac;           // planned fast-axis position / scan width, 0 = left edge .. 1; NaN off-scan
   int32_t line;            // raster line, -1 when not scanning
@@ -61,13 +63,17 @@ struct SensorFrame {
 struct ActuatorFrame {
   uint64_t seq;   // seq of the SensorFrame this answers
   double vz_V;    // Vz command, control volts (finite, within the DAC range)
+  // The command before any actuator pre-filter (a creep-compensation filter: z ~ k_zp x this),
+  // control volts; the height image is taken from it. A controller without a pre-filter sends
+  // vz_V; a non-finite value is replaced by vz_V.
+  double vz_height_V;
   uint32_t flags; // ActuatorFlags
   uint32_t reserved;
 };
 
 static_assert(std::is_trivially_copyable_v<SensorFrame> && std::is_standard_layout_v<SensorFrame>);
 static_assert(std::is_trivially_copyable_v<ActuatorFrame> && std::is_standard_layout_v<ActuatorFrame>);
-static_assert(sizeof(SensorFrame) == 96, "SensorFrame layout is part of the shared-memory contract");
-static_assert(sizeof(ActuatorFrame) == 24, "ActuatorFrame layout is part of the shared-memory contract");
+static_assert(sizeof(SensorFrame) == 104, "SensorFrame layout is part of the shared-memory contract");
+static_assert(sizeof(ActuatorFrame) == 32, "ActuatorFrame layout is part of the shared-memory contract");
 
 }  // namespace afm::frames

@@ -50,6 +50,6 @@ struct RecordBlock {
 
 static_assert(std::is_trivially_copyable_v<RecordSample> && std::is_standard_layout_v<RecordSample>);
 static_assert(std::is_trivially_copyable_v<RecordBlock> && std::is_standard_layout_v<RecordBlock>);
-static_assert(sizeof(RecordSample) == 152, "RecordSample layout is part of the shared-memory contract");
+static_assert(sizeof(RecordSample) == 168, "RecordSample layout is part of the shared-memory contract");
 
 }  // namespace afm::frames

@@ -169,6 +169,7 @@ int Main(int argc, char** argv) {
       } else {
         a.seq = f.seq;
         a.vz_V = f.vz_applied_V;
+        a.vz_height_V = a.vz_V;
         a.flags = frames::kActFault;
         a.reserved = 0;
       }

@@ -125,4 +125,44 @@ TEST(CreepCompController, RegulatesACreepingPlantWithinRange) {
   EXPECT_LT(worst_late, 0.01);
 }
 
+// The height image of a creep-compensated loop comes from the inner command (height_output):
+// with the plant creeping (z = creep(u)), the applied command keeps drifting to hold a constant
+// deflection while the inner command, proportional to z, stays put.
+TEST(CreepCompController, HeightOutputIsTheInnerCommandAndIsCreepFree) {
+  auto c = ControllerRegistry::Create(
+      "creep_comp", {{"pole_hz", kPoles}, {"zero_hz", kZeros}, {"inner", {{"name", "i"}, {"params", {{"ki", 700.0}}}}}});
+  ASSERT_TRUE(c.ok());
+  auto* cc = dynamic_cast<CreepCompController*>(c->get());
+  ASSERT_NE(cc, nullptr);
+  signal::ModalTf g = CreepModel();
+  g.gain = 0.3;
+  signal::LtiStepper plant(signal::ZohDiscretize(g.ToStateSpace().value(), kT));
+  double y = 0, u_lo = 1e9, u_hi = -1e9, h_lo = 1e9, h_hi = -1e9;
+  for (int k = 0; k < 120000; ++k) {  // 2 s at a -1 V set-point
+    Measurement m;
+    m.psd_V = y;
+    m.setpoint_V = -1.0;
+    const double u = (*c)->Update(m);
+    ASSERT_EQ((*c)->height_output(), cc->inner()->last_output());
+    y = plant.Advance(u);
+    if (k >= 30000) {  // after 0.5 s: the loop has settled, the creep has not
+      u_lo = std::min(u_lo, u);
+      u_hi = std::max(u_hi, u);
+      h_lo = std::min(h_lo, (*c)->height_output());
+      h_hi = std::max(h_hi, (*c)->height_output());
+    }
+  }
+  EXPECT_NEAR(0.5 * (h_lo + h_hi), -1.0 / 0.3, 0.01);  // height command = deflection / DC gain
+  EXPECT_LT(h_hi - h_lo, 1e-3);                         // creep-free
+  EXPECT_GT(u_hi - u_lo, 30 * (h_hi - h_lo));           // the applied command creeps
+  // Without a pre-filter the height output is the command itself.
+  auto i = ControllerRegistry::Create("i", {{"ki", 700.0}});
+  ASSERT_TRUE(i.ok());
+  Measurement m;
+  m.psd_V = 0.2;
+  m.setpoint_V = 0.1;
+  const double u = (*i)->Update(m);
+  EXPECT_EQ((*i)->height_output(), u);
+}
+
 }  // namespace

@@ -70,8 +70,8 @@ Record RunI(uint64_t seed, uint64_t n) {
 TEST(Frames, PlainSharedMemoryLayout) {
   static_assert(std::is_trivially_copyable_v<frames::SensorFrame>);
   static_assert(std::is_trivially_copyable_v<frames::ActuatorFrame>);
-  EXPECT_EQ(sizeof(frames::SensorFrame), 96u);
-  EXPECT_EQ(sizeof(frames::ActuatorFrame), 24u);
+  EXPECT_EQ(sizeof(frames::SensorFrame), 104u);
+  EXPECT_EQ(sizeof(frames::ActuatorFrame), 32u);
   EXPECT_EQ(offsetof(frames::SensorFrame, seq), 0u);
   EXPECT_EQ(offsetof(frames::ActuatorFrame, seq), 0u);
 }
@@ -87,6 +87,9 @@ TEST(Loop, SequenceTimingAndHeldCommand) {
     // The command applied over sample k is the answer to frame k - 1.
     if (k > 0) {
       ASSERT_EQ(r.f[k].vz_applied_V, r.a[k - 1].vz_V);
+      // So is its height command (an I controller has no pre-filter: the command itself).
+      ASSERT_EQ(r.f[k].vz_height_V, r.a[k - 1].vz_height_V);
+      ASSERT_EQ(r.a[k - 1].vz_height_V, r.a[k - 1].vz_V);
     }
   }
   EXPECT_EQ(r.f[0].vz_applied_V, 0.0);

@@ -145,11 +145,13 @@ TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
   EXPECT_EQ(st.out.find("no heartbeat"), std::string::npos) << st.out;
   // Line plans with feedback: afm-scan plans each pass of a variable-speed ramp raster at 30
   // degrees from the error of the pass before (seen in the plant's recorded samples); afm-plant
-  // plays the plans. Still bit-identical to the one-process run, and so is the job's recording
-  // (options.record: every channel of the raster as afm-recording/1, kept on the instrument).
-  const Cmd vs = Sh(kBin + "/afm submit " + kJobs + "/small-variable-speed.json --wait --quiet --id vs --out " + dir_ + "/vs");
+  // plays the plans. With creep compensation the height image comes from the command before the
+  // filter (ActuatorFrame::vz_height_V, through afm-controller and afm-plant). Still
+  // bit-identical to the one-process run, and so is the job's recording (options.record: every
+  // channel of the raster as afm-recording/1, kept on the instrument).
+  const Cmd vs = Sh(kBin + "/afm submit " + kJobs + "/small-variable-creep-record.json --wait --quiet --id vs --out " + dir_ + "/vs");
   ASSERT_EQ(vs.rc, 0) << vs.out;
-  const Cmd vsim = Sh(kBin + "/afm sim --job " + kJobs + "/small-variable-speed.json --out " + dir_ + "/vsp");
+  const Cmd vsim = Sh(kBin + "/afm sim --job " + kJobs + "/small-variable-creep-record.json --out " + dir_ + "/vsp");
   ASSERT_EQ(vsim.rc, 0) << vsim.out;
   ExpectSameFiles(dir_ + "/vsp", dir_ + "/vs");
   ExpectSameFiles(dir_ + "/vsp/recording", dir_ + "/data/jobs/vs/recording", 2);

@@ -20,6 +20,7 @@ bool InProcessLink::Send(const frames::SensorFrame& f) noexcept {
   if (f.flags & frames::kSensorRunStart) c_->Preset(f.vz_applied_V, f.setpoint_V, f.setpoint_V);
   pending_.seq = f.seq;
   pending_.vz_V = c_->Update(ToMeasurement(f));
+  pending_.vz_height_V = c_->height_output();
   pending_.flags = c_->status() & 0xffffu;
   pending_.reserved = 0;
   have_ = true;
@@ -49,6 +50,8 @@ RunStats RunLoop(physics::Plant& plant, SampleLink& link, Trajectory& traj, Loop
     in.vy_V = plan.vy_V;
     in.vz_V = st->vz_V;
     st->vz_applied_V = st->vz_V;
+    if (!std::isfinite(st->vz_height_V)) st->vz_height_V = st->vz_V;
+    st->vz_height_applied_V = st->vz_height_V;
     plant.Step(in, &st->last);
     const physics::PlantOutput& o = st->last;
     f.seq = st->seq;
@@ -60,6 +63,7 @@ RunStats RunLoop(physics::Plant& plant, SampleLink& link, Trajectory& traj, Loop
     f.y_m = o.y_m;
     f.z_m = o.z_m;
     f.vz_applied_V = st->vz_V;
+    f.vz_height_V = st->vz_height_V;
     f.setpoint_V = plan.setpoint_V;
     f.x_frac = plan.x_frac;
     f.line = plan.line;
@@ -70,10 +74,12 @@ RunStats RunLoop(physics::Plant& plant, SampleLink& link, Trajectory& traj, Loop
     if (!answered) {
       a.seq = f.seq;
       a.vz_V = st->vz_V;
+      a.vz_height_V = st->vz_height_V;
       a.flags = frames::kActNoAnswer;
       ++stats.no_answer;
     }
     st->vz_V = a.vz_V;
+    st->vz_height_V = std::isfinite(a.vz_height_V) ? a.vz_height_V : a.vz_V;
     traj.Observe(f, a);
     if (sink) sink->OnSample(f, a, o);
     ++st->seq;

@@ -49,7 +49,7 @@ void ImageAssembler::OnSample(const frames::SensorFrame& f, const frames::Actuat
   if (!(u >= 0.0 && u < 1.0)) return;
   const int i = std::min(p_.pixels - 1, static_cast<int>(u * p_.pixels));
   const size_t k = static_cast<size_t>(f.line) * p_.pixels + i;
-  sum_[d][kHeightVz][k] += -kzp_ * (f.vz_applied_V - vz_ref_);
+  sum_[d][kHeightVz][k] += -kzp_ * (f.vz_height_V - vz_ref_);
   sum_[d][kHeightZ][k] += -(f.z_m - z_ref_);
   sum_[d][kError][k] += e;
   sum_[d][kLateral][k] += f.lateral_psd_V;

@@ -19,7 +19,7 @@ Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& 
   meta.nominal_json = Json{{"profile", job.profile_name}};
   auto w = doctor::RecordingWriter::Open(
       sidecar_path, meta,
-      {"vz_command_V", "setpoint_V", "x_m", "y_m", "z_m", "lateral_V", "x_frac", "line", "direction", "actuator_flags",
+      {"vz_command_V", "vz_height_V", "setpoint_V", "x_m", "y_m", "z_m", "lateral_V", "x_frac", "line", "direction", "actuator_flags",
        "force_N_truth", "height_m_truth", "deflection_m_truth", "in_contact_truth"});
   if (!w.ok()) return w.status();
   std::unique_ptr<RasterRecorder> r(new RasterRecorder());
@@ -29,7 +29,8 @@ Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& 
 
 void RasterRecorder::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
                               const physics::PlantOutput& o) noexcept {
-  const double extra[14] = {a.vz_V,
+  const double extra[15] = {a.vz_V,
+                            f.vz_height_V,
                             f.setpoint_V,
                             f.x_m,
                             f.y_m,

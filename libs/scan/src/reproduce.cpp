@@ -266,34 +266,23 @@ struct JobSpec {
   }
 };
 
-// Images from the command before the creep-compensation filter when the controller is a
-// creep_comp (thesis Ch. 5: z = creep(Gcomp u) ~ u, so the filter's input is the creep-free
-// image; the applied Vz = creep^-1(z) shows the creep whatever the controller does). Otherwise
-// exactly RunSim's images. SensorFrame k carries the command of frame k - 1, hence `prev_`.
-class ImageObserver final : public SequenceObserver, public loop::SampleSink {
+// Images exactly as RunSim's. With creep_comp the height image comes from the command before
+// the filter (frames::ActuatorFrame::vz_height_V; thesis Ch. 5: z = creep(Gcomp u) ~ u), so it
+// is creep-free where the applied Vz = creep^-1(z) is not.
+class ImageObserver final : public SequenceObserver {
  public:
-  ImageObserver(const RasterParams& p, const control::CreepCompController* cc) : p_(p), cc_(cc) {}
+  explicit ImageObserver(const RasterParams& p) : p_(p) {}
   loop::SampleSink* BeginRaster(const RasterStart& rs) override {
     img_ = std::make_unique<ImageAssembler>(p_, rs.k_zp_m_per_V, rs.vz_ref_V, rs.z_ref_m);
     img_->set_sample_period(rs.sample_period_s);
-    prev_ = cc_ ? cc_->inner()->last_output() : 0.0;
-    return cc_ ? static_cast<loop::SampleSink*>(this) : img_.get();
-  }
-  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
-                const physics::PlantOutput& truth) noexcept override {
-    frames::SensorFrame g = f;
-    g.vz_applied_V = prev_;
-    prev_ = cc_->inner()->last_output();
-    img_->OnSample(g, a, truth);
+    return img_.get();
   }
   const ImageAssembler& img() const { return *img_; }
   bool has_img() const { return img_ != nullptr; }
 
  private:
   const RasterParams& p_;
-  const control::CreepCompController* cc_;
   std::unique_ptr<ImageAssembler> img_;
-  double prev_ = 0;
 };
 
 Result<Run> RunJob(const JobSpec& js, bool verbose, const std::string& label) {
@@ -302,8 +291,7 @@ Result<Run> RunJob(const JobSpec& js, bool verbose, const std::string& label) {
   if (!job.ok()) return Status::Error(label + ": " + job.message());
   auto setup = Configure(*job);
   if (!setup.ok()) return Status::Error(label + ": " + setup.message());
-  const auto* cc = dynamic_cast<const control::CreepCompController*>(setup->controller.get());
-  ImageObserver obs(setup->job.scan, cc);
+  ImageObserver obs(setup->job.scan);
   SequenceOptions so;
   so.observer = &obs;
   auto q = RunSequence(*setup, so);

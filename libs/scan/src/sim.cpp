@@ -288,7 +288,7 @@ Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
   cal.dc_gain_V_per_V = r.engage.dc_gain_V_per_V > 0 ? r.engage.dc_gain_V_per_V : 1.0;
   auto traj = RasterTrajectory::Create(sp, cal);
   if (!traj.ok()) return traj.status();
-  r.vz_ref_V = st.vz_applied_V;
+  r.vz_ref_V = st.vz_height_applied_V;
   r.z_ref_m = st.last.z_m;
   RasterStart rs;
   rs.vz_ref_V = r.vz_ref_V;

@@ -125,6 +125,9 @@ class Controller {
   uint64_t invalid_samples() const { return invalid_count_; }
   uint64_t saturated_samples() const { return saturated_count_; }
   double last_output() const { return last_; }
+  // The command the height image is taken from, control volts: the output before any actuator
+  // pre-filter (creep_comp: its inner controller's command), else last_output(). Real-time safe.
+  double height_output() const noexcept { return PreFilterOutput(); }
   const ControllerContext& context() const { return ctx_; }
   double dt() const { return ctx_.sample_period_s; }
 
@@ -151,6 +154,8 @@ class Controller {
   virtual double Step(const Measurement& m) noexcept = 0;
 
   void raise(uint32_t flags) noexcept { status_ |= flags; }
+  // See height_output(); controllers that pre-filter their command override it.
+  virtual double PreFilterOutput() const noexcept { return last_; }
   double lo_ = -10.0, hi_ = 10.0;
 
  private:

@@ -61,6 +61,8 @@ class CreepCompController final : public Controller {
   void DoPreset(double u, double psd, double sp) override;
   void DoShift(double d) noexcept override;
   double Step(const Measurement& m) noexcept override;
+  // z = creep(filter(u_inner)) ~ k_zp u_inner: the image is the inner controller's command.
+  double PreFilterOutput() const noexcept override { return inner_ ? inner_->height_output() : last_output(); }
 
  private:
   std::unique_ptr<Controller> inner_;

@@ -77,6 +77,9 @@ struct LoopState {
   double time_s = 0.0;   // time at the start of the next sample, s
   double vz_V = 0.0;     // command held over the next sample, control volts
   double vz_applied_V = 0.0;    // command that was held over the latest sample (gave `last`)
+  // Height commands (frames::ActuatorFrame::vz_height_V) of the same two answers; NaN: as vz_V.
+  double vz_height_V = 0.0 / 0.0;
+  double vz_height_applied_V = 0.0 / 0.0;
   physics::PlantOutput last{};  // latest plant output
 };
 

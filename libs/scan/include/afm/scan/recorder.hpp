@@ -2,7 +2,8 @@
 // `afm sim` and from the networked instrument (afm-scan writes it from afm-plant's RecordBlocks):
 // input vz_V (the Vz applied over the sample), output psd_V, time t_s (run time of the sample,
 // s), then every other channel:
-//   vz_command_V (the controller's answer), setpoint_V, x_m, y_m, z_m (scanner sensors),
+//   vz_command_V (the controller's answer), vz_height_V (the height command held over the
+//   sample: before any creep-compensation filter), setpoint_V, x_m, y_m, z_m (scanner sensors),
 //   lateral_V, x_frac, line, direction (frames::Direction), actuator_flags,
 //   force_N_truth, height_m_truth, deflection_m_truth, in_contact_truth (simulation truth).
 // The nominal is {"profile": <the job's profile>}, so `afm doctor` runs on it directly.
