@@ -1024,8 +1024,9 @@ Status WriteReproduction(const Reproduction& r, const std::string& dir) {
      << " s). Do not edit by hand: rerun the command. Instruments: `thesis-rig` (thesis 6.9.2 plant) and "
         "`thesis-rig-creep` (the same with the thesis's 3rd-order LTI creep, 4.9; `profiles/thesis-rig-creep.json`). "
         "Every run is an `afm-job/1` scan through `afm sim`'s code (Configure, RunSequence, AssembleResult); with creep "
-        "compensation the height image is the filter's input, the inner controller's command (z = creep(Gcomp u) ~ u), "
-        "since the applied Vz is creep^-1(z) with or without the filter. Errors in A use the PSD sensitivity "
+        "compensation the height image is, as in every `afm sim` and instrument image, taken from the command before "
+        "the filter (the inner controller's, ActuatorFrame::vz_height_V; z = creep(Gcomp u) ~ u), since the applied "
+        "Vz is creep^-1(z) with or without the filter. Errors in A use the PSD sensitivity "
         "(DC gain / k_zp = 2.29 mV/A on thesis-rig). The library is `afm/scan/reproduce.hpp`, the threshold tests "
         "`tests/scan/reproduction_test.cpp` (they run `--quick`: fewer lines, 30 s creep record, slow creep speeds left out).\n\n";
   md << "## Identification (what the controllers were given)\n\n"
