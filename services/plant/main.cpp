@@ -1,5 +1,6 @@
-// afm-plant: the instrument hardware of the networked instrument (here: the simulated instrument
-// of any profile, libs/physics). It owns the sample clock (lockstep or paced real time,
+// afm-plant: the instrument hardware of the networked instrument. Backends: the simulated
+// instrument of any profile (libs/physics), and the replay of a recorded raster (replay jobs,
+// scan/replay.hpp: the recording's sensor channels played open loop on the same clock). It owns the sample clock (lockstep or paced real time,
 // shm.hpp) and runs a job's sequence (scan::RunSequence: engage, hand-over, settle, raster,
 // retract) when afm-scan sends PlantRun over DDS; the raster's X/Y trajectory is played from the
 // line plans afm-scan sends over shared memory (LinePlan, scan::PlanTrajectory). The feedback answers come from whichever

@@ -521,8 +521,9 @@ class ScanService {
           cal.e_rms0_V = block.e_rms0_V;
           cal.n_epp_V = block.n_epp_V;
           cal.dc_gain_V_per_V = block.dc_gain_V_per_V;
+          // A replay job's trajectory is the recording's: nothing to plan.
           auto pl = afm::scan::RasterPlanner::Create(job->scan, cal);
-          if (!pl.ok()) {
+          if (!pl.ok() && job->replay_recording.empty()) {
             plant_failed = true;
             plant_reason = "line plans: " + pl.message();
             afm::frames::LinePlan end{};  // ends the plant's raster at once (it retracts)
@@ -531,9 +532,15 @@ class ScanService {
             plans_->Publish(end);
             break;
           }
-          planner.emplace(std::move(*pl));
+          if (job->replay_recording.empty()) planner.emplace(std::move(*pl));
           if (job->record) {
-            auto rr = afm::scan::RasterRecorder::Open(dir + "/" + afm::scan::kRecordingRelPath, *job, block.sample_period_s);
+            afm::scan::RasterStart rs;
+            rs.vz_ref_V = block.vz_ref_V;
+            rs.z_ref_m = block.z_ref_m;
+            rs.k_zp_m_per_V = block.k_zp_m_per_V;
+            rs.sample_period_s = block.sample_period_s;
+            rs.cal = cal;
+            auto rr = afm::scan::RasterRecorder::Open(dir + "/" + afm::scan::kRecordingRelPath, *job, rs);
             if (!rr.ok()) {
               plant_failed = true;
               plant_reason = rr.message();
@@ -558,7 +565,7 @@ class ScanService {
           const afm::physics::PlantOutput truth = afm::transport::TruthOf(s);
           img->OnSample(s.sensor, s.actuator, truth);
           if (recorder) recorder->OnSample(s.sensor, s.actuator, truth);
-          planner->Observe(s.sensor);
+          if (planner) planner->Observe(s.sensor);
           if (s.plan_seq != afm::frames::kNoPlan) plans_started = std::max<uint64_t>(plans_started, s.plan_seq + 1ull);
         }
         pump_plans();

@@ -161,6 +161,20 @@ TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
   // The rules did change the speed.
   EXPECT_LT(vsum["variable_speed"]["min_speed_um_s"].get<double>(), vsum["variable_speed"]["max_speed_um_s"].get<double>())
       << vsum["variable_speed"].dump();
+  // afm-plant's replay backend: the recording played back through the four processes (open
+  // loop) gives afm sim's replay of it, bit for bit, and the recorded images.
+  {
+    std::ofstream rj(dir_ + "/replay.json");
+    rj << nlohmann::json{{"schema", "afm-job/1"}, {"replay", {{"recording", dir_ + "/data/jobs/vs/recording/recording.json"}}}}.dump();
+  }
+  const Cmd rp = Sh(kBin + "/afm submit " + dir_ + "/replay.json --wait --quiet --id replay --out " + dir_ + "/rp");
+  ASSERT_EQ(rp.rc, 0) << rp.out;
+  const Cmd rsim = Sh(kBin + "/afm sim --job " + dir_ + "/replay.json --out " + dir_ + "/rsp");
+  ASSERT_EQ(rsim.rc, 0) << rsim.out;
+  ExpectSameFiles(dir_ + "/rsp", dir_ + "/rp");
+  auto rsum = nlohmann::json::parse(Slurp(dir_ + "/rp/summary.json"));
+  EXPECT_NEAR(rsum["scan"]["trace"]["steps"]["step_height_image_nm"].get<double>(),
+              vsum["scan"]["trace"]["steps"]["step_height_image_nm"].get<double>(), 1e-6);
 }
 
 // The end-to-end case: the default job (calibration steps on thesis-rig, 64 x 128,

@@ -89,7 +89,8 @@ Result<signal::ModalTf> ParseNominal(const Json& nominal, const std::string& pat
                        "\"zeros\", \"real_poles_hz\", \"real_zeros_hz\"} or {\"profile\": name}");
 }
 
-Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, const std::string& origin) {
+Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, const std::string& origin,
+                                 const std::vector<std::string>& extra_columns) {
   JsonReader r(j, origin);
   Recording rec;
   const std::string fmt = r.string("format");
@@ -109,7 +110,7 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   // service may carry more metadata.
   for (auto it = j.begin(); it != j.end(); ++it) {
     static const char* known[] = {"format", "sample_rate_hz", "data", "input", "output", "time",
-                                  "experiment", "nominal", "comment"};
+                                  "experiment", "nominal", "comment", "job"};
     bool k = it.key().rfind("_", 0) == 0;
     for (const char* s : known) k = k || it.key() == s;
     if (!k) rec.warnings.push_back(r.path_of(it.key()) + ": unknown field ignored");
@@ -165,6 +166,15 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   if (!rec.time_name.empty() && it < 0)
     return Status::Error(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.time_name +
                          "\" (named by " + r.path_of("time") + "); columns are: " + have);
+  std::vector<int> ie;
+  for (const auto& name : extra_columns) {
+    const int k = find(name);
+    if (k < 0)
+      return Status::Error(csv + ": line " + std::to_string(lineno) + ": no column \"" + name + "\" (needed here); columns are: " + have);
+    ie.push_back(k);
+  }
+  rec.extra_names = extra_columns;
+  rec.extra.assign(extra_columns.size(), {});
   const int ncol = static_cast<int>(cols.size());
   std::vector<std::string_view> cells(ncol);
   size_t blank_at = 0;  // first blank line seen (allowed only at the end)
@@ -216,6 +226,12 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
       }
       rec.t.push_back(vt);
     }
+    for (size_t e = 0; e < ie.size(); ++e) {
+      double v;
+      if (!ParseCell(cells[ie[e]], v, why))
+        return Status::Error(csv + ": line " + std::to_string(lineno) + ", column \"" + extra_columns[e] + "\": " + why);
+      rec.extra[e].push_back(v);
+    }
     rec.u.push_back(vu);
     rec.y.push_back(vy);
   }
@@ -233,11 +249,11 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   return rec;
 }
 
-Result<Recording> LoadRecording(const std::string& sidecar_path) {
+Result<Recording> LoadRecording(const std::string& sidecar_path, const std::vector<std::string>& extra_columns) {
   auto j = ReadJsonFile(sidecar_path);
   if (!j.ok()) return j.status();
   const std::string dir = std::filesystem::path(sidecar_path).parent_path().string();
-  auto r = ParseRecording(*j, dir, sidecar_path);
+  auto r = ParseRecording(*j, dir, sidecar_path, extra_columns);
   if (!r.ok()) return r.status();
   r->sidecar_path = sidecar_path;
   return r;
@@ -245,7 +261,7 @@ Result<Recording> LoadRecording(const std::string& sidecar_path) {
 
 Result<std::unique_ptr<RecordingWriter>> RecordingWriter::Open(const std::string& sidecar_path, const Recording& meta,
                                                                const std::vector<std::string>& extra_names,
-                                                               bool write_time) {
+                                                               bool write_time, const Json& sidecar_fields) {
   namespace fs = std::filesystem;
   const fs::path sp(sidecar_path);
   const std::string csv_name = sp.stem().string() + ".csv";
@@ -259,6 +275,8 @@ Result<std::unique_ptr<RecordingWriter>> RecordingWriter::Open(const std::string
   if (write_time) j["time"] = "t_s";
   j["experiment"] = meta.experiment;
   j["nominal"] = meta.nominal_json.is_object() ? meta.nominal_json : meta.nominal.ToJson();
+  if (sidecar_fields.is_object())
+    for (auto it = sidecar_fields.begin(); it != sidecar_fields.end(); ++it) j[it.key()] = it.value();
   AFM_RETURN_IF_ERROR(WriteJsonFile(sidecar_path, j));
   std::unique_ptr<RecordingWriter> w(new RecordingWriter());
   w->csv_path_ = csv_path.string();

@@ -19,8 +19,45 @@ Json Job::EffectiveControllerSpec() const {
   return spec;
 }
 
+namespace {
+// {"schema", "replay": {"recording"}, "controller"?, "seed"?}: the recorded job with the overrides.
+Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
+  JsonReader r(j, path);
+  const std::string schema = r.string("schema");
+  if (r.ok() && schema != kJobSchema)
+    r.fail("schema", "unsupported \"" + schema + "\" (allowed \"" + std::string(kJobSchema) + "\")");
+  std::string rec;
+  if (const Json* rp = r.object("replay", true)) {
+    JsonReader rr(*rp, r.path_of("replay"));
+    rec = rr.string("recording");
+    rr.reject_unknown();
+    r.merge(rr.status());
+  }
+  const Json* ctl = r.object("controller", false);
+  const bool has_seed = r.has("seed");
+  if (has_seed) r.number("seed", 0, 9007199254740992.0);
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  auto side = ReadJsonFile(rec);
+  if (!side.ok()) return Status::Error(path + ".replay.recording: " + side.message());
+  if (!side->is_object() || !side->contains("job") || !(*side)["job"].is_object())
+    return Status::Error(path + ".replay.recording: " + rec +
+                         " holds no \"job\" (only recordings of scan jobs with options.record can be replayed)");
+  Json recorded = (*side)["job"];
+  if (ctl) recorded["controller"] = *ctl;
+  if (has_seed) recorded["seed"] = j["seed"];
+  if (recorded.contains("options") && recorded["options"].is_object()) recorded["options"].erase("record");
+  auto job = Job::FromJson(recorded, path + ".replay.recording.job");
+  if (!job.ok()) return job.status();
+  job->replay_recording = rec;
+  job->doc = recorded;  // the job that ran (the summary names the recording)
+  return job;
+}
+}  // namespace
+
 Result<Job> Job::FromJson(const Json& j, const std::string& path) {
   if (!j.is_object()) return Status::Error(path + ": expected a JSON object");
+  if (j.contains("replay")) return ReplayJobFromJson(j, path);
   Job job;
   job.doc = j;
   JsonReader r(j, path);

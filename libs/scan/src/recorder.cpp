@@ -5,7 +5,8 @@
 namespace afm::scan {
 
 Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& sidecar_path, const Job& job,
-                                                             double sample_period_s) {
+                                                             const RasterStart& rs) {
+  const double sample_period_s = rs.sample_period_s;
   if (!(sample_period_s > 0)) return Status::Error("recording: invalid sample period");
   std::error_code ec;
   std::filesystem::create_directories(std::filesystem::path(sidecar_path).parent_path(), ec);
@@ -20,7 +21,10 @@ Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& 
   auto w = doctor::RecordingWriter::Open(
       sidecar_path, meta,
       {"vz_command_V", "vz_height_V", "setpoint_V", "x_m", "y_m", "z_m", "lateral_V", "x_frac", "line", "direction", "actuator_flags",
-       "force_N_truth", "height_m_truth", "deflection_m_truth", "in_contact_truth"});
+       "force_N_truth", "height_m_truth", "deflection_m_truth", "in_contact_truth"},
+      true,
+      Json{{"job", job.doc},
+           {"raster_start", {{"vz_ref_V", rs.vz_ref_V}, {"z_ref_m", rs.z_ref_m}, {"k_zp_m_per_V", rs.k_zp_m_per_V}}}});
   if (!w.ok()) return w.status();
   std::unique_ptr<RasterRecorder> r(new RasterRecorder());
   r->w_ = std::move(*w);

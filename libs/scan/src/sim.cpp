@@ -1,6 +1,7 @@
 #include "afm/scan/sim.hpp"
 
 #include "afm/scan/recorder.hpp"
+#include "afm/scan/replay.hpp"
 
 #include <algorithm>
 #include <complex>
@@ -156,6 +157,15 @@ Result<SimSetup> Configure(const Job& job) {
   if (!(std::fabs(s.vz_start_V) < 10.0))
     return Status::Error("job.engage.start_gap_nm: the start position needs Vz = " + std::to_string(s.vz_start_V) +
                          " V, outside the +-10 V range");
+  if (!job.replay_recording.empty()) {
+    auto rec = LoadRasterRecording(job.replay_recording);
+    if (!rec.ok()) return Status::Error("job.replay.recording: " + rec.message());
+    const double T = s.plant->sample_period_s();
+    if (std::fabs(rec->sample_period_s - T) > 1e-9 * T)
+      return Status::Error("job.replay.recording: sample rate " + std::to_string(1.0 / rec->sample_period_s) +
+                           " Hz differs from the job's instrument (" + std::to_string(1.0 / T) + " Hz)");
+    s.plant = std::make_unique<ReplayPlant>(std::move(*rec), std::move(s.plant));
+  }
   return s;
 }
 
@@ -265,8 +275,110 @@ Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>*
 
 }  // namespace
 
+namespace {
+
+// A replay job's "sequence": the recorded raster played open loop (replay.hpp).
+Result<SequenceResult> RunReplay(SimSetup& s, const SequenceOptions& o) {
+  auto* rp = dynamic_cast<ReplayPlant*>(s.plant->base());
+  if (rp == nullptr) return Status::Error("replay: the job's plant is not a replay");
+  const RasterRecording& R = rp->recording();
+  physics::Plant& plant = *s.plant;  // possibly paced by the service
+  const double T = plant.sample_period_s();
+  SequenceResult r;
+  r.psd_V_per_m = plant.psd_V_per_m();
+  r.k_zp_m_per_V = R.k_zp_m_per_V;
+  r.k_xy_m_per_V = s.k_xy_m_per_V;
+  r.k_xy_source = s.k_xy_source;
+  r.k_cantilever_N_per_m = s.k_cantilever_N_per_m;
+  r.setpoint_defl_V = s.setpoint_defl_V;
+  plant.Reset(s.job.seed);
+  s.controller->Reset();
+  InProcessFeedback local(s.controller.get());
+  FeedbackLink& link = o.feedback != nullptr ? *o.feedback : local;
+  r.setpoint_V = R.size() ? R.setpoint_V[0] : 0.0;
+  r.vz_ref_V = R.vz_ref_V;
+  r.z_ref_m = R.z_ref_m;
+  RasterStart rs;
+  rs.vz_ref_V = R.vz_ref_V;
+  rs.z_ref_m = R.z_ref_m;
+  rs.k_zp_m_per_V = R.k_zp_m_per_V;
+  rs.sample_period_s = T;
+  rs.cal.k_xy_m_per_V = s.k_xy_m_per_V;
+  rs.cal.sample_period_s = T;
+  rs.cal.setpoint_V = r.setpoint_V;
+  CountingSink count(o.observer->BeginRaster(rs));
+  frames::SensorFrame f{};
+  frames::ActuatorFrame a{};
+  physics::PlantInput in{};
+  physics::PlantOutput out{};
+  int32_t prev_line = -2;
+  uint8_t prev_dir = 255;
+  int32_t sip = 0;
+  uint64_t k = 0;
+  for (; k < R.size(); ++k) {
+    if (StopRequested(o)) break;
+    plant.Step(in, &out);
+    f.seq = k;
+    f.time_s = R.t_s[k];
+    f.psd_V = out.psd_V;
+    f.lateral_psd_V = out.lateral_psd_V;
+    f.x_m = out.x_m;
+    f.y_m = out.y_m;
+    f.z_m = out.z_m;
+    f.vz_applied_V = R.vz_V[k];
+    f.vz_height_V = R.vz_height_V[k];
+    f.setpoint_V = R.setpoint_V[k];
+    f.x_frac = R.x_frac[k];
+    f.line = static_cast<int32_t>(R.line[k]);
+    f.direction = static_cast<uint8_t>(R.direction[k]);
+    const bool pass = f.direction == frames::kDirTrace || f.direction == frames::kDirRetrace;
+    if (pass && (f.line != prev_line || f.direction != prev_dir)) sip = 0;
+    f.sample_in_pass = pass ? sip++ : -1;
+    prev_line = f.line;
+    prev_dir = f.direction;
+    f.flags = (pass && f.sample_in_pass == 0 ? frames::kSensorLineStart : 0u) | (k == 0 ? frames::kSensorRunStart : 0u) |
+              (out.in_contact ? frames::kSensorInContact : 0u);
+    const bool answered = link.Send(f) && link.Receive(&a) && a.seq == f.seq && std::isfinite(a.vz_V);
+    if (!answered) {
+      a.seq = f.seq;
+      a.vz_V = f.vz_applied_V;
+      a.vz_height_V = f.vz_height_V;
+      a.flags = frames::kActNoAnswer;
+      a.reserved = 0;
+    }
+    count.OnSample(f, a, out);
+  }
+  o.observer->EndRaster();
+  r.raster_samples = k;
+  r.samples = k;
+  r.scan_time_s = static_cast<double>(k) * T;
+  RasterCalibration cal;
+  cal.k_xy_m_per_V = s.k_xy_m_per_V;
+  cal.sample_period_s = T;
+  if (auto probe = RasterTrajectory::Create(s.job.scan, cal); probe.ok()) {
+    const RasterParams& sp = s.job.scan;
+    const int nt = probe->PassSamples(sp.trace_speed());
+    const int nr = probe->PassSamples(sp.kind == "ramp" ? sp.trace_speed() * sp.flyback_factor : sp.trace_speed());
+    r.planned_scan_time_s = static_cast<double>(sp.lines) * (nt + nr) * T;
+  }
+  r.saturated_samples = count.saturated;
+  r.invalid_samples = count.invalid;
+  r.no_answer_samples = count.no_answer;
+  if (link.lost()) {
+    r.stopped = true;
+    r.stop_reason = link.lost_reason();
+  } else if (o.stop != nullptr && o.stop->load()) {
+    r.stopped = true;
+    r.stop_reason = "stop requested";
+  }
+  return r;
+}
+
+}  // namespace
+
 Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
   if (o.observer == nullptr) return Status::Error("RunSequence: no observer");
+  if (!s.job.replay_recording.empty()) return RunReplay(s, o);
   SequenceResult r;
   physics::Plant& plant = *s.plant;
   const RasterParams& sp = s.job.scan;
@@ -366,7 +478,7 @@ Result<SimResult> RunSim(SimSetup& s, const std::string& record_sidecar) {
       img->set_sample_period(rs.sample_period_s);
       tee.a = img.get();
       if (!record.empty()) {
-        auto r = RasterRecorder::Open(record, *job, rs.sample_period_s);
+        auto r = RasterRecorder::Open(record, *job, rs);
         if (r.ok()) rec = std::move(*r);
         else rec_status = r.status();
       }
@@ -477,6 +589,7 @@ SimResult AssembleResult(const Job& job, const SequenceResult& q, const ImageAss
   if (q.stopped) sum["stopped"] = q.stop_reason;
   if (q.plan_wait_samples > 0) sum["plan_wait_samples"] = q.plan_wait_samples;
   if (job.record) sum["recording"] = kRecordingRelPath;  // relative to the job folder
+  if (!job.replay_recording.empty()) sum["replay"] = job.replay_recording;
   r.summary = sum;
   return r;
 }

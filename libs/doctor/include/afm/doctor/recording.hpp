@@ -3,7 +3,8 @@
 //   {"format": "afm-recording/1", "sample_rate_hz": 60000, "data": "rec.csv",
 //    "input": "vz_V", "output": "psd_V", "time": "t_s" (optional), "experiment": "free text",
 //    "nominal": {linear modal model, afm::signal::ModalTf JSON} | {"profile": "thesis-rig"}
-//               | {"transfer_function": {ModalTf JSON}}}
+//               | {"transfer_function": {ModalTf JSON}},
+//    "job": the afm-job/1 document that produced it (optional; scan recordings)}
 //
 // `data` is relative to the sidecar. The CSV has one header line of column names and one row per
 // sample (more columns than the two diagnosed are allowed). The input is held between samples
@@ -41,16 +42,20 @@ struct Recording {
   Json nominal_json;           // the sidecar's nominal object as written
   std::string nominal_form;    // "modal" | "profile <name>" | "transfer_function"
   std::vector<std::string> warnings;  // e.g. sidecar fields this reader does not know (ignored)
+  // Further columns read on request (ParseRecording's extra_columns), in that order.
+  std::vector<std::string> extra_names;
+  std::vector<std::vector<double>> extra;
 
   size_t size() const { return u.size(); }
   double dt() const { return 1.0 / sample_rate_hz; }
 };
 
 // Read a recording from its sidecar. Errors name the file and the JSON field or CSV line.
-Result<Recording> LoadRecording(const std::string& sidecar_path);
+// extra_columns: further CSV columns to read into Recording::extra (each must exist).
+Result<Recording> LoadRecording(const std::string& sidecar_path, const std::vector<std::string>& extra_columns = {});
 // Parse a sidecar document whose `data` path is relative to base_dir (origin names it in errors).
 Result<Recording> ParseRecording(const Json& sidecar, const std::string& base_dir,
-                                 const std::string& origin);
+                                 const std::string& origin, const std::vector<std::string>& extra_columns = {});
 // Parse the nominal object alone (the three forms above).
 Result<signal::ModalTf> ParseNominal(const Json& nominal, const std::string& path,
                                      std::string* form = nullptr);
@@ -71,9 +76,10 @@ Status WriteRecording(const std::string& sidecar_path, const Recording& rec,
 // used with write_time); Close flushes and reports any write error. Not real-time safe (file IO).
 class RecordingWriter {
  public:
+  // sidecar_fields: further members of the sidecar object (e.g. "job"; readers ignore them).
   static Result<std::unique_ptr<RecordingWriter>> Open(const std::string& sidecar_path, const Recording& meta,
                                                        const std::vector<std::string>& extra_names,
-                                                       bool write_time = true);
+                                                       bool write_time = true, const Json& sidecar_fields = Json());
   ~RecordingWriter();
   void Append(double t_s, double u, double y, const double* extra);
   Status Close();

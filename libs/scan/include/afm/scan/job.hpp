@@ -39,6 +39,10 @@ struct Job {
   bool feedforward = false;
   Json feedforward_params;            // {"gain", "mirror"}
   bool record = false;                // options.record: the raster as afm-recording/1 (recorder.hpp)
+  // Replay job ({"schema", "replay": {"recording": PATH}, "controller"?, "seed"?}): the recorded
+  // raster of PATH (written with options.record) is played instead of simulated (replay.hpp);
+  // every other field is the recorded job's (its sidecar's "job").
+  std::string replay_recording;
   uint64_t seed = 0;
   Json doc;                           // the document as given
 

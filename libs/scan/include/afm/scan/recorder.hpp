@@ -6,7 +6,9 @@
 //   sample: before any creep-compensation filter), setpoint_V, x_m, y_m, z_m (scanner sensors),
 //   lateral_V, x_frac, line, direction (frames::Direction), actuator_flags,
 //   force_N_truth, height_m_truth, deflection_m_truth, in_contact_truth (simulation truth).
-// The nominal is {"profile": <the job's profile>}, so `afm doctor` runs on it directly.
+// The nominal is {"profile": <the job's profile>}, so `afm doctor` runs on it directly. The
+// sidecar also holds the job ("job") and the raster start ("raster_start": {"vz_ref_V",
+// "z_ref_m", "k_zp_m_per_V"}), so the recording can be replayed (replay.hpp).
 #pragma once
 #include <memory>
 #include <string>
@@ -15,19 +17,18 @@
 #include "afm/doctor/recording.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/scan/job.hpp"
+#include "afm/scan/sim.hpp"
 
 namespace afm::scan {
-
-struct RasterStart;
 
 // Where a job folder keeps its recording (relative to the folder).
 inline constexpr const char* kRecordingRelPath = "recording/recording.json";
 
 class RasterRecorder final : public loop::SampleSink {
  public:
-  // Creates the sidecar's folder and opens the files; sample_period_s from the raster start.
+  // Creates the sidecar's folder and opens the files.
   static Result<std::unique_ptr<RasterRecorder>> Open(const std::string& sidecar_path, const Job& job,
-                                                     double sample_period_s);
+                                                     const RasterStart& rs);
   // File IO: for one-process runs and recorders, not for a real-time loop.
   void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
                 const physics::PlantOutput& o) noexcept override;
