@@ -5,6 +5,8 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
 [ -x build/bin/afm ] || ./deploy/setup.sh
+# The benchmarks are built even if this build folder was configured without them.
+cmake -S . -B build -DAFM_BUILD_BENCH=ON >/dev/null
 cmake --build build -j "$(nproc)" >/dev/null
 mkdir -p build/bench/json
 min_time="${AFM_BENCH_MIN_TIME:-1.0}"

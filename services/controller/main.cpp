@@ -7,6 +7,7 @@
 #include <sched.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
 #include "../common/service.hpp"
@@ -58,7 +59,9 @@ int Main(int argc, char** argv) {
   auto arm_ack_w = n.MakeWriter<msg::ControllerArmAck>(transport::topics::kControllerArmAck);
   auto sel_r = n.MakeReader<msg::ControllerSelect>(transport::topics::kControllerSelect);
   auto sel_ack_w = n.MakeWriter<msg::ControllerSelectAck>(transport::topics::kControllerSelectAck);
-  if (!arm_r.ok() || !arm_ack_w.ok() || !sel_r.ok() || !sel_ack_w.ok()) {
+  // The plant's verdict on the runs this controller accepted (see the self-check below).
+  auto plant_status_r = n.MakeReader<msg::PlantRunStatus>(transport::topics::kPlantRunStatus);
+  if (!arm_r.ok() || !arm_ack_w.ok() || !sel_r.ok() || !sel_ack_w.ok() || !plant_status_r.ok()) {
     std::fprintf(stderr, "afm-controller: cannot create the DDS endpoints\n");
     return 1;
   }
@@ -98,6 +101,8 @@ int Main(int argc, char** argv) {
 
   msg::ControllerArm arm;
   msg::ControllerSelect sel;
+  msg::PlantRunStatus ps;
+  std::string accepted_run;  // the last run this controller acknowledged
   frames::SensorFrame f;
   frames::ActuatorFrame a;
   while (!services::g_stop.load()) {
@@ -129,7 +134,21 @@ int Main(int argc, char** argv) {
       ack.ok(why.empty());
       ack.reason(why);
       arm_ack_w->Write(ack);
+      if (why.empty()) accepted_run = arm.run_id();
       AFM_LOG(kSvc, "arm %s: %s", arm.run_id().c_str(), why.empty() ? "ok" : why.c_str());
+    }
+    // Self-check: if afm-plant cannot see this process's subscription for a run it accepted, its
+    // shared-memory ports are gone (RouDi releases the ports of a process it took for dead, e.g.
+    // one frozen for more than its monitoring timeout). Exit, so that the supervisor (afm up,
+    // systemd) starts a fresh controller.
+    while (plant_status_r->Take(&ps)) {
+      if (!transport::ForMe(n, ps) || ps.job_id() != accepted_run || ps.state() != "failed") continue;
+      if (ps.reason().find("no controller subscribes") != std::string::npos) {
+        AFM_LOG(kSvc, "afm-plant does not see this controller's shared-memory subscription (run %s): exiting to be restarted",
+                ps.job_id().c_str());
+        std::fflush(stdout);
+        std::_Exit(3);
+      }
     }
     while (sel_r->Take(&sel)) {
       if (!transport::ForMe(n, sel)) continue;

@@ -114,6 +114,7 @@ class ScanService {
     AFM_MAKE(cancel_r_, MakeReader, JobCancel, kJobCancel)
     AFM_MAKE(query_r_, MakeReader, JobQuery, kJobQuery)
     AFM_MAKE(plant_status_r_, MakeReader, PlantRunStatus, kPlantRunStatus)
+    AFM_MAKE(heartbeat_r_, MakeReader, Heartbeat, kHeartbeat)
     AFM_MAKE(ack_w_, MakeWriter, JobAck, kJobAck)
     AFM_MAKE(status_w_, MakeWriter, JobStatus, kJobStatus)
     AFM_MAKE(line_w_, MakeWriter, ImageLine, kImageLine)
@@ -385,30 +386,119 @@ class ScanService {
     }
   }
 
+  // Heartbeats of this instrument's services (worker thread).
+  void PollHeartbeats() {
+    afm::msg::Heartbeat h;
+    while (heartbeat_r_.Take(&h)) {
+      if (!afm::transport::ForMe(n_, h)) continue;
+      Seen& s = seen_[h.service()];
+      s.t = afm::services::NowS();
+      s.pid = h.pid();
+    }
+  }
+  bool Fresh(const std::string& svc, double max_age_s) const {
+    auto it = seen_.find(svc);
+    return it != seen_.end() && afm::services::NowS() - it->second.t < max_age_s;
+  }
+
+  // A job interrupted by the instrument (a service killed or frozen, a lost plan or block) stays
+  // accepted: it runs again from its start (a new plant run) once afm-plant, and afm-controller
+  // if it sends heartbeats, are back, up to kMaxAttempts attempts. Other failures are final.
+  static constexpr int kMaxAttempts = 4;
   void RunJob(const std::string& id) {
+    for (int attempt = 1;; ++attempt) {
+      std::string fault;
+      if (RunAttempt(id, attempt, &fault) || afm::services::g_stop.load()) return;
+      AFM_LOG(kSvc, "%s: attempt %d interrupted: %s", id.c_str(), attempt, fault.c_str());
+      if (attempt >= kMaxAttempts) {
+        FinishJob(id, "failed", "interrupted " + std::to_string(attempt) + " times; last: " + fault);
+        return;
+      }
+      const bool had_controller = seen_.count("afm-controller") > 0;
+      const double t0 = afm::services::NowS();
+      for (;;) {
+        PollHeartbeats();
+        {
+          std::lock_guard<std::mutex> l(mu_);
+          if (cancel_requested_) {
+            cancel_requested_ = false;
+            goto cancelled;
+          }
+        }
+        if (afm::services::g_stop.load()) return;
+        const bool plant_ok = Fresh("afm-plant", 2.5), ctl_ok = !had_controller || Fresh("afm-controller", 2.5);
+        // Back-off 2, 4, 8 s: a service that is up but broken does not use up the attempts at once.
+        if (plant_ok && ctl_ok && afm::services::NowS() - t0 > 2.0 * (1 << (attempt - 1))) break;
+        const std::string waiting = !plant_ok ? "afm-plant" : !ctl_ok ? "afm-controller" : "";
+        Update(id, [&](JobEntry& j) {
+          j.state = "queued";
+          j.reason = "attempt " + std::to_string(attempt) + " of " + std::to_string(kMaxAttempts) + " interrupted: " + fault +
+                     (waiting.empty() ? "; retrying" : "; waiting for " + waiting);
+        });
+        std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      }
+      continue;
+    cancelled:
+      FinishJob(id, "cancelled", "cancelled while waiting to retry (attempt " + std::to_string(attempt) + ": " + fault + ")");
+      return;
+    }
+  }
+
+  void FinishJob(const std::string& id, const std::string& state, const std::string& reason) {
+    Update(id, [&](JobEntry& j) {
+      j.state = state;
+      j.reason = reason;
+      j.eta_s = 0;
+      if (state == "done") j.progress = 1;
+    });
+    JobEntry done;
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      done = jobs_[id];
+      RemoveQueueFile(done);
+    }
+    if (!done.out_dir.empty())
+      WriteFileAtomic(done.out_dir + "/status.json", Json({{"job_id", id}, {"state", state}, {"reason", reason}}).dump(1));
+    SendResult(done);
+    AFM_LOG(kSvc, "%s %s%s%s", id.c_str(), state.c_str(), reason.empty() ? "" : ": ", reason.c_str());
+  }
+
+  // One attempt: true when the job ended (done, failed, cancelled: FinishJob was called), false
+  // when the instrument interrupted it (*fault says how; the plant's partial result, if any, is
+  // kept as <job dir>/interrupted-<attempt>.json).
+  bool RunAttempt(const std::string& id, int attempt, std::string* fault) {
     JobEntry e;
     {
       std::lock_guard<std::mutex> l(mu_);
       e = jobs_[id];
     }
     auto finish = [&](const std::string& state, const std::string& reason) {
-      Update(id, [&](JobEntry& j) {
-        j.state = state;
-        j.reason = reason;
-        j.eta_s = 0;
-        if (state == "done") j.progress = 1;
-      });
-      JobEntry done;
-      {
-        std::lock_guard<std::mutex> l(mu_);
-        done = jobs_[id];
-        RemoveQueueFile(done);
-      }
-      if (!done.out_dir.empty())
-        WriteFileAtomic(done.out_dir + "/status.json", Json({{"job_id", id}, {"state", state}, {"reason", reason}}).dump(1));
-      SendResult(done);
-      AFM_LOG(kSvc, "%s %s%s%s", id.c_str(), state.c_str(), reason.empty() ? "" : ": ", reason.c_str());
+      FinishJob(id, state, reason);
+      return true;
     };
+    auto interrupted = [&](const std::string& why, const std::string& result) {
+      *fault = why;
+      const std::string d = data_ + "/jobs/" + id;
+      if (MakeDirs(d)) {
+        Json j = {{"attempt", attempt}, {"reason", why}};
+        if (!result.empty()) {
+          try {
+            j["sequence"] = Json::parse(result);
+          } catch (const std::exception&) {
+          }
+        }
+        WriteFileAtomic(d + "/interrupted-" + std::to_string(attempt) + ".json", j.dump(1));
+      }
+      return false;
+    };
+    // Faults of the instrument (not of the job): the attempt is repeated.
+    auto is_fault = [](const std::string& why) {
+      for (const char* k : {"controller silent", "line plan", "no controller answered", "no controller subscribes",
+                            "record block", "afm-plant"})
+        if (why.find(k) != std::string::npos) return true;
+      return false;
+    };
+    PollHeartbeats();
     auto job = afm::scan::Job::FromJson(Json::parse(e.job_json), "job");
     if (!job.ok()) return finish("failed", job.message());
     const int lines = job->scan.lines;
@@ -431,7 +521,7 @@ class ScanService {
     const double t_wait = afm::services::NowS();
     while (plant_run_w_.matched() == 0 && afm::services::NowS() - t_wait < 10 && !afm::services::g_stop.load())
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    if (plant_run_w_.matched() == 0) return finish("failed", "afm-plant is not running");
+    if (plant_run_w_.matched() == 0) return interrupted("afm-plant is not running", "");
     plant_run_w_.Write(run);
 
     std::unique_ptr<afm::scan::ImageAssembler> img;
@@ -487,6 +577,7 @@ class ScanService {
       });
     };
     afm::msg::PlantRunStatus ps;
+    long plant_pid = 0;
     while (!(last_block && (plant_done || plant_failed)) && !afm::services::g_stop.load()) {
       while (plant_status_r_.Take(&ps)) {
         if (!afm::transport::ForMe(n_, ps) || ps.job_id() != run_id) continue;
@@ -580,8 +671,23 @@ class ScanService {
         plant_reason = "afm-plant silent for 30 s";
         break;
       }
+      // A killed (or frozen) plant: its heartbeat stops (or its pid changes: restarted).
+      PollHeartbeats();
+      if (!plant_done && !plant_failed && seen_.count("afm-plant")) {
+        const Seen& sp = seen_["afm-plant"];
+        if (plant_pid == 0) plant_pid = sp.pid;
+        if (afm::services::NowS() - sp.t > 6.0 || sp.pid != plant_pid) {
+          plant_failed = true;
+          plant_reason = sp.pid != plant_pid ? "afm-plant restarted during the run (pid " + std::to_string(plant_pid) + " -> " +
+                                                   std::to_string(sp.pid) + ")"
+                                             : "afm-plant stopped during the run (no heartbeat for 6 s)";
+          result_json.clear();
+          break;
+        }
+      }
     }
-    if (afm::services::g_stop.load()) return;  // stays queued on disk: runs again after a restart
+    if (afm::services::g_stop.load()) return false;  // stays queued on disk: runs again after a restart
+    if (plant_failed && is_fault(plant_reason)) return interrupted(plant_reason, result_json);
     bool cancelled;
     {
       std::lock_guard<std::mutex> l(mu_);
@@ -604,7 +710,7 @@ class ScanService {
     Update(id, [&](JobEntry& j) { j.out_dir = dir; });
     if (plant_failed) return finish("failed", plant_reason);
     if (cancelled || q->stopped) return finish("cancelled", q->stop_reason.empty() ? "cancelled" : q->stop_reason);
-    finish("done", "");
+    return finish("done", "");
   }
 
   afm::transport::DdsNode& n_;
@@ -614,6 +720,12 @@ class ScanService {
   afm::transport::Reader<afm::msg::JobCancel> cancel_r_;
   afm::transport::Reader<afm::msg::JobQuery> query_r_;
   afm::transport::Reader<afm::msg::PlantRunStatus> plant_status_r_;
+  afm::transport::Reader<afm::msg::Heartbeat> heartbeat_r_;
+  struct Seen {
+    double t = -1e9;  // receive time of the latest heartbeat, s
+    long pid = 0;
+  };
+  std::map<std::string, Seen> seen_;  // service -> latest heartbeat (worker thread only)
   afm::transport::Writer<afm::msg::JobAck> ack_w_;
   afm::transport::Writer<afm::msg::JobStatus> status_w_;
   afm::transport::Writer<afm::msg::ImageLine> line_w_;

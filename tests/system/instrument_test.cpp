@@ -16,6 +16,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -290,33 +291,79 @@ TEST_F(Instrument, ExternalControllerReplacesTheBuiltInOneForAWholeJob) {
   ExpectSameFiles(dir_ + "/sp", dir_ + "/ext");
 }
 
-TEST_F(Instrument, SilentControllerFailsTheJobAndRetracts) {
+// Polls `afm status ID --json` until pred(out) or about timeout_s.
+std::string WaitStatus(const std::string& id, const std::function<bool(const std::string&)>& pred, double timeout_s) {
+  std::string out;
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < timeout_s) {
+    out = Sh(kBin + "/afm status " + id + " --json").out;
+    if (pred(out)) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return out;
+}
+bool Has(const std::string& out, const char* s) { return out.find(s) != std::string::npos; }
+
+// A frozen controller (SIGSTOP): the plant retracts Z after the lockstep timeout and reports it;
+// afm-scan keeps the accepted job (queued, "interrupted ... waiting for afm-controller") and runs
+// it again when a controller is back (here after `afm up`); the re-run is the image of `afm sim`.
+TEST_F(Instrument, SilentControllerInterruptsTheJobWhichRunsAgainWhenItIsBack) {
   Up();
   Cmd s = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id silent");
   ASSERT_EQ(s.rc, 0) << s.out;
-  bool scanning = false;
-  for (int i = 0; i < 300 && !scanning; ++i) {
-    scanning = Sh(kBin + "/afm status silent --json").out.find("\"scanning\"") != std::string::npos;
-    if (!scanning) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  ASSERT_TRUE(scanning);
+  std::string out = WaitStatus("silent", [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
+  ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
   const int pid = ServicePid("afm-controller");
-  kill(pid, SIGSTOP);  // the controller freezes: no more answers
-  bool failed = false;
-  std::string out;
-  for (int i = 0; i < 200 && !failed; ++i) {
-    out = Sh(kBin + "/afm status silent --json").out;
-    failed = out.find("\"failed\"") != std::string::npos;
-    if (!failed) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
+  kill(pid, SIGSTOP);  // the controller freezes: no more answers, no more heartbeats
+  out = WaitStatus("silent", [](const std::string& o) { return Has(o, "waiting for afm-controller") || Has(o, "\"failed\""); }, 30);
   kill(pid, SIGCONT);
-  ASSERT_TRUE(failed) << out;
-  EXPECT_NE(out.find("controller silent"), std::string::npos) << out;
-  EXPECT_NE(out.find("retracted"), std::string::npos) << out;
-  const Cmd f = Sh(kBin + "/afm fetch silent --out " + dir_ + "/silent");
-  ASSERT_TRUE(fs::exists(dir_ + "/silent/summary.json")) << f.out;
-  auto sum = nlohmann::json::parse(Slurp(dir_ + "/silent/summary.json"));
-  EXPECT_TRUE(sum["retract"]["released"].get<bool>());
+  ASSERT_TRUE(Has(out, "waiting for afm-controller")) << out;
+  EXPECT_TRUE(Has(out, "controller silent")) << out;
+  EXPECT_TRUE(Has(out, "retracted")) << out;
+  EXPECT_TRUE(Has(out, "\"queued\"")) << out;  // still accepted
+  // The plant's report of the interrupted attempt: the tip was released.
+  const std::string rep = dir_ + "/data/jobs/silent/interrupted-1.json";
+  ASSERT_TRUE(fs::exists(rep));
+  auto ir = nlohmann::json::parse(Slurp(rep));
+  EXPECT_TRUE(ir["sequence"]["retract"]["released"].get<bool>()) << ir.dump().substr(0, 300);
+  // RouDi's process monitoring has meanwhile taken the frozen controller for dead and released
+  // its ports; the resumed controller finds out (afm-plant reports it cannot see it) and exits.
+  // `afm up`, run every few seconds as a supervisor would, starts a fresh one.
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 150) {
+    out = WaitStatus("silent", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 3);
+    if (Has(out, "\"done\"") || Has(out, "\"failed\"")) break;
+    const Cmd up = Sh(kBin + "/afm up --data " + dir_ + "/data");
+    ASSERT_EQ(up.rc, 0) << up.out;
+  }
+  ASSERT_TRUE(Has(out, "\"done\"")) << out;
+  ASSERT_EQ(Sh(kBin + "/afm fetch silent --out " + dir_ + "/silent").rc, 0);
+  ASSERT_EQ(Sh(kBin + "/afm sim --job " + kJobs + "/long-steps.json --out " + dir_ + "/sp").rc, 0);
+  ExpectSameFiles(dir_ + "/sp", dir_ + "/silent");
+}
+
+// kill -9 of afm-controller, then of afm-plant, in the middle of a scan: `afm up` restarts the
+// dead service and the accepted job runs again to the image of `afm sim`.
+TEST_F(Instrument, AcceptedJobSurvivesKill9OfTheControllerAndOfThePlant) {
+  Up();
+  ASSERT_EQ(Sh(kBin + "/afm sim --job " + kJobs + "/long-steps.json --out " + dir_ + "/sp").rc, 0);
+  for (const std::string victim : {"afm-controller", "afm-plant"}) {
+    const std::string id = "k9-" + victim;
+    Cmd s = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id " + id);
+    ASSERT_EQ(s.rc, 0) << s.out;
+    std::string out = WaitStatus(id, [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
+    ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
+    kill(ServicePid(victim), SIGKILL);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const Cmd up = Sh(kBin + "/afm up --data " + dir_ + "/data");
+    ASSERT_EQ(up.rc, 0) << up.out;
+    EXPECT_TRUE(Has(up.out, "restarted")) << up.out;
+    out = WaitStatus(id, [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 180);
+    ASSERT_TRUE(Has(out, "\"done\"")) << victim << ": " << out;
+    EXPECT_TRUE(fs::exists(dir_ + "/data/jobs/" + id + "/interrupted-1.json")) << victim;
+    ASSERT_EQ(Sh(kBin + "/afm fetch " + id + " --out " + dir_ + "/" + id).rc, 0);
+    ExpectSameFiles(dir_ + "/sp", dir_ + "/" + id);
+  }
 }
 
 TEST_F(Instrument, TunerMeasuresTheInContactFrfThroughTheInjectionPort) {
