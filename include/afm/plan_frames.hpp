@@ -1,5 +1,6 @@
-// Shared-memory payload of the line plans: afm-scan plans the raster segment by segment
-// (scan::RasterPlanner) and afm-plant plays the segments sample by sample (scan::PlanPlayer).
+// Shared-memory payloads that drive afm-plant: the line plans (afm-scan plans the raster segment
+// by segment, scan::RasterPlanner; afm-plant plays the segments sample by sample,
+// scan::PlanPlayer) and the injection port's waveform blocks (afm-tuner -> afm-plant).
 // Plain, trivially copyable, fixed layout; no library or transport include.
 //
 // Geometry (scanner coordinates, metres; thesis 6.5 scan geometry): the tip position at the
@@ -41,5 +42,29 @@ struct LinePlan {
 
 static_assert(std::is_trivially_copyable_v<LinePlan> && std::is_standard_layout_v<LinePlan>);
 static_assert(sizeof(LinePlan) == 160, "LinePlan layout is part of the shared-memory contract");
+
+// The injection port's waveform (thesis Fig. 4-7: the signal analyser's source summed into Vz):
+// afm-tuner streams r[k] in blocks; afm-plant adds sample k of the stream to the k-th controller
+// answer of the experiment's injection phase (settle included), clamped to the DAC range.
+inline constexpr uint32_t kInjectionBlockSamples = 512;
+struct InjectionBlock {
+  uint64_t sequence;     // 0, 1, 2 ... within the run (a gap is a lost block)
+  char run_id[64];       // NUL-terminated run id (PlantRun.job_id) the block belongs to
+  uint32_t count;        // valid samples, [0, kInjectionBlockSamples]
+  uint32_t flags;        // kInjectionLast on the last block of the waveform
+  double r_V[kInjectionBlockSamples];  // perturbation, control volts
+};
+inline constexpr uint32_t kInjectionLast = 1u << 0;
+
+// afm-plant -> afm-tuner flow control: the blocks consumed so far (the tuner keeps a bounded
+// number of blocks in flight).
+struct InjectionCredit {
+  uint64_t consumed;     // blocks of the run taken by the plant
+  char run_id[64];
+};
+
+static_assert(std::is_trivially_copyable_v<InjectionBlock> && std::is_standard_layout_v<InjectionBlock>);
+static_assert(std::is_trivially_copyable_v<InjectionCredit> && std::is_standard_layout_v<InjectionCredit>);
+static_assert(sizeof(InjectionBlock) == 4176, "InjectionBlock layout is part of the shared-memory contract");
 
 }  // namespace afm::frames

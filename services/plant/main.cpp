@@ -111,9 +111,11 @@ int Main(int argc, char** argv) {
   auto link = transport::ShmPlantLink::Create(cfg->instrument, lo);
   auto rec = transport::ShmRecordPublisher::Create(cfg->instrument);
   auto plans = transport::ShmPlanSubscriber::Create(cfg->instrument);
-  if (!link.ok() || !rec.ok() || !plans.ok()) {
+  auto injection = transport::ShmInjectionSubscriber::Create(cfg->instrument);
+  if (!link.ok() || !rec.ok() || !plans.ok() || !injection.ok()) {
     std::fprintf(stderr, "afm-plant: %s\n", !link.ok() ? link.message().c_str()
-                                           : !rec.ok() ? rec.message().c_str() : plans.message().c_str());
+                                           : !rec.ok() ? rec.message().c_str()
+                                           : !plans.ok() ? plans.message().c_str() : injection.message().c_str());
     return 1;
   }
   (*rec)->SetPlanCursor(plans->get());
@@ -158,6 +160,7 @@ int Main(int argc, char** argv) {
       return fail("kind: '" + req.kind() + "' (allowed: job, experiment)");
     scan::InjectionSpec inj;
     std::string record_dir;
+    bool streamed = false;  // the waveform comes as InjectionBlocks (afm-tuner), else generated here
     if (experiment) {
       if (!doc.is_object() || !doc.contains("job") || !doc.contains("injection"))
         return fail("experiment: expected {\"job\", \"injection\", \"record_dir\"}");
@@ -165,6 +168,9 @@ int Main(int argc, char** argv) {
       if (!i.ok()) return fail(i.message());
       inj = *i;
       record_dir = doc.value("record_dir", std::string());
+      const std::string src = doc.value("injection_source", std::string("generated"));
+      if (src != "generated" && src != "shm") return fail("experiment.injection_source: '" + src + "' (allowed: generated, shm)");
+      streamed = src == "shm";
       if (record_dir.empty() || record_dir[0] != '/') return fail("experiment.record_dir: an absolute directory is required");
       Json j = doc["job"];
       doc = j;
@@ -239,12 +245,16 @@ int Main(int argc, char** argv) {
       scan::ExperimentOptions eo;
       eo.feedback = link->get();
       eo.stop = &cancel;
+      if (streamed) {
+        (*injection)->Rearm(id, o.mode, o.lockstep_timeout_s, static_cast<uint64_t>(std::llround(1.0 / o.sample_period_s)));
+        eo.injection = injection->get();
+      }
       auto xr = scan::RunInjectionExperiment(*setup, inj, eo);
       const double wall = services::NowS() - t0;
       setup->plant.reset();
       own.reset();
       if (!xr.ok()) return fail(xr.message());
-      if ((*link)->lost()) return fail(xr->sequence.stop_reason);
+      if ((*link)->lost() || (streamed && !(*injection)->lost_reason().empty())) return fail(xr->sequence.stop_reason);
       // The recording (afm-recording/1): input Vz as applied, output PSD, every other channel.
       doctor::Recording r;
       r.sample_rate_hz = xr->sample_rate_hz;
@@ -269,7 +279,9 @@ int Main(int argc, char** argv) {
                                         {"force_N_truth", xr->force_N}, {"in_contact_truth", contact}});
       if (!st.ok()) return fail(st.message());
       Json res = {{"recording", sidecar}, {"samples", xr->r_V.size()}, {"sequence", xr->sequence.ToJson()},
-                  {"wall_s", wall}, {"overruns", (*link)->overruns()}};
+                  {"wall_s", wall}, {"overruns", (*link)->overruns()},
+                  {"injection_source", streamed ? "shm" : "generated"},
+                  {"injection_late_samples", streamed ? (*injection)->late_samples() : 0}};
       AFM_LOG(kSvc, "experiment %s: %zu samples recorded in %s (%.2f s)", id.c_str(), xr->r_V.size(), sidecar.c_str(), wall);
       send_status(id, "done", "", res.dump(), (*link)->overruns());
       return;

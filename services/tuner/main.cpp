@@ -9,11 +9,14 @@
 //   kind "frf":    request_json {"job": afm-job/1 (profile, sample, set-point, the controller that
 //                  holds contact), "injection": scan::InjectionSpec JSON (optional)}
 //                  -> afm-plant runs the injection experiment (engage, hold with r[k] added to
-//                  Vz) and records it under <data>/recordings/<request_id>/ (afm-recording/1);
+//                  Vz; r streamed from here as InjectionBlocks over shared memory) and records
+//                  it under <data>/recordings/<request_id>/ (afm-recording/1);
 //                  the reply has the FRF Vz -> PSD (G = P_ry / P_ru) and the recording's path.
 // Other kinds are refused with the list of the supported ones.
+#include <atomic>
 #include <cstdio>
 #include <string>
+#include <thread>
 
 #include "../common/service.hpp"
 #include "afm/core/json.hpp"
@@ -21,6 +24,8 @@
 #include "afm/doctor/recording.hpp"
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/job.hpp"
+#include "afm/scan/sim.hpp"
+#include "afm/transport/shm.hpp"
 
 #include <filesystem>
 #include <fstream>
@@ -32,6 +37,7 @@ constexpr const char* kSvc = "afm-tuner";
 struct PlantPort {
   afm::transport::Writer<afm::msg::PlantRun> run;
   afm::transport::Reader<afm::msg::PlantRunStatus> status;
+  std::unique_ptr<afm::transport::ShmInjectionPublisher> injection;  // the injection port's waveform
 };
 
 // Loads the recording's column `input` as u (and its output as y).
@@ -59,26 +65,44 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
   if (!spec.ok()) return spec.status();
   if (spec_out) *spec_out = *spec;
   if (p.run.matched() == 0) return Status::Error("afm-plant is not running");
+  // The signal analyser's source (thesis Fig. 4-7) is here: the waveform at the instrument's
+  // sample rate, streamed to afm-plant's injection port as InjectionBlocks.
+  auto setup = scan::Configure(*j);
+  if (!setup.ok()) return setup.status();
+  const double fs = 1.0 / setup->plant->sample_period_s();
+  AFM_RETURN_IF_ERROR(spec->Validate(fs));
+  const std::vector<double> wave = scan::InjectionWaveform(*spec, fs);
   msg::PlantRun run;
   run.schema(transport::kSchemaVersion);
   run.instrument(n.instrument());
   run.job_id(id);
   run.kind("experiment");
-  run.job_json(Json{{"job", job}, {"injection", inj_json}, {"record_dir", data_dir + "/recordings"}}.dump());
+  run.job_json(Json{{"job", job}, {"injection", inj_json}, {"record_dir", data_dir + "/recordings"},
+                     {"injection_source", "shm"}}.dump());
   run.mode("");
+  std::atomic<bool> stop_stream{false};
+  std::thread streamer([&] { p.injection->Stream(id, wave, &stop_stream); });
   p.run.Write(run);
   msg::PlantRunStatus st;
   const double t0 = services::NowS(), limit = 120 + 20 * (spec->duration_s + spec->settle_s);
-  while (services::NowS() - t0 < limit && !services::g_stop.load()) {
+  Result<Json> out = Status::Error("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
+  bool ended = false;
+  while (!ended && services::NowS() - t0 < limit && !services::g_stop.load()) {
     p.status.Wait(std::chrono::milliseconds(100));
     while (p.status.Take(&st)) {
       if (!transport::ForMe(n, st) || st.job_id() != id) continue;
-      if (st.state() == "failed") return Status::Error("afm-plant: " + st.reason());
-      if (st.state() != "done") continue;
-      return Json::parse(st.result_json());
+      if (st.state() == "failed") {
+        out = Status::Error("afm-plant: " + st.reason());
+        ended = true;
+      } else if (st.state() == "done") {
+        out = Json::parse(st.result_json());
+        ended = true;
+      }
     }
   }
-  return Status::Error("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
+  stop_stream.store(true);
+  streamer.join();
+  return out;
 }
 
 afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
@@ -112,6 +136,8 @@ afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::
   out["sample_rate_hz"] = er.sample_rate_hz;
   out["injection"] = inj_json;
   out["engage_dc_gain_V_per_V"] = (*res)["sequence"]["engage"]["dc_gain_V_per_V"];
+  out["injection_source"] = res->value("injection_source", std::string());
+  out["injection_late_samples"] = res->value("injection_late_samples", uint64_t{0});
   out["frf"] = scan::ToJson(frf);
   return out;
 }
@@ -226,6 +252,16 @@ int Main(int argc, char** argv) {
     std::fprintf(stderr, "afm-tuner: cannot create the DDS endpoints\n");
     return 1;
   }
+  if (auto st = transport::InitShm(std::string(kSvc) + "-" + cfg->instrument); !st.ok()) {
+    std::fprintf(stderr, "afm-tuner: %s\n", st.message().c_str());
+    return 1;
+  }
+  auto inj = transport::ShmInjectionPublisher::Create(cfg->instrument);
+  if (!inj.ok()) {
+    std::fprintf(stderr, "afm-tuner: %s\n", inj.message().c_str());
+    return 1;
+  }
+  plant.injection = std::move(*inj);
   services::Heartbeat hb(&n, kSvc);
   AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d)", cfg->instrument.c_str(), cfg->domain_id);
   msg::TuneRequest req;

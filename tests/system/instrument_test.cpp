@@ -371,6 +371,9 @@ TEST_F(Instrument, TunerMeasuresTheInContactFrfThroughTheInjectionPort) {
   const Cmd t = Sh(kBin + "/afm tune frf --job " + kJobs + "/small-steps.json --out " + dir_ + "/frf");
   ASSERT_EQ(t.rc, 0) << t.out;
   auto rep = nlohmann::json::parse(Slurp(dir_ + "/frf/report.json"));
+  // The waveform came from afm-tuner as InjectionBlocks over shared memory, none late (lockstep).
+  EXPECT_EQ(rep["injection_source"], "shm");
+  EXPECT_EQ(rep["injection_late_samples"].get<uint64_t>(), 0u);
   // The recording the plant made is an afm-recording/1 with every channel.
   const std::string rec = rep["recording"].get<std::string>();
   auto side = nlohmann::json::parse(Slurp(rec));

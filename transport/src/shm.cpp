@@ -7,6 +7,8 @@
 
 #include <sched.h>
 
+#include <atomic>
+#include <algorithm>
 #include <cstring>
 #include <optional>
 
@@ -395,6 +397,154 @@ scan::PlanSource::Poll ShmPlanSubscriber::Take(frames::LinePlan* plan) noexcept 
       if (NowNs() - t0 > timeout_ns_) {
         lost_reason_ = "no line plan from afm-scan within " + std::to_string(timeout_ns_ / 1000000) + " ms; Z retracted";
         return Poll::kLost;
+      }
+      if (spins > 2048) sched_yield();
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+struct ShmInjectionPublisher::Impl {
+  iox::popo::Publisher<frames::InjectionBlock> pub;
+  iox::popo::Subscriber<frames::InjectionCredit> credit;
+  Impl(const std::string& inst, const iox::popo::PublisherOptions& po, const iox::popo::SubscriberOptions& so)
+      : pub(Service(inst, "InjectionBlock"), po), credit(Service(inst, "InjectionCredit"), so) {}
+};
+
+Result<std::unique_ptr<ShmInjectionPublisher>> ShmInjectionPublisher::Create(const std::string& instrument) {
+  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  std::unique_ptr<ShmInjectionPublisher> p(new ShmInjectionPublisher());
+  iox::popo::PublisherOptions po;
+  po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::DISCARD_OLDEST_DATA;
+  iox::popo::SubscriberOptions so;
+  so.queueCapacity = 64;
+  so.queueFullPolicy = iox::popo::QueueFullPolicy::DISCARD_OLDEST_DATA;
+  p->impl_ = std::make_unique<Impl>(instrument, po, so);
+  return p;
+}
+
+ShmInjectionPublisher::~ShmInjectionPublisher() = default;
+
+bool ShmInjectionPublisher::Stream(const std::string& run_id, const std::vector<double>& r, const std::atomic<bool>* stop,
+                                   double stall_timeout_s) {
+  const uint64_t n_blocks = (r.size() + frames::kInjectionBlockSamples - 1) / frames::kInjectionBlockSamples;
+  uint64_t sent = 0, consumed = 0;
+  int64_t t_progress = NowNs();
+  while (sent < std::max<uint64_t>(n_blocks, 1)) {
+    if (stop != nullptr && stop->load()) return false;
+    for (;;) {  // credits of this run
+      auto c = impl_->credit.take();
+      if (c.has_error()) break;
+      if (std::strncmp(c.value()->run_id, run_id.c_str(), sizeof(c.value()->run_id)) == 0 && c.value()->consumed > consumed) {
+        consumed = c.value()->consumed;
+        t_progress = NowNs();
+      }
+    }
+    if (sent >= consumed + kInjectionWindow) {
+      if (NowNs() - t_progress > static_cast<int64_t>(stall_timeout_s * 1e9)) return false;
+      usleep(200);
+      continue;
+    }
+    frames::InjectionBlock b{};
+    b.sequence = sent;
+    std::strncpy(b.run_id, run_id.c_str(), sizeof(b.run_id) - 1);
+    const size_t i0 = static_cast<size_t>(sent) * frames::kInjectionBlockSamples;
+    b.count = static_cast<uint32_t>(std::min<size_t>(frames::kInjectionBlockSamples, r.size() > i0 ? r.size() - i0 : 0));
+    for (uint32_t k = 0; k < b.count; ++k) b.r_V[k] = r[i0 + k];
+    b.flags = sent + 1 >= n_blocks ? frames::kInjectionLast : 0u;
+    if (impl_->pub.publishCopyOf(b).has_error()) return false;
+    ++sent;
+  }
+  return true;
+}
+
+struct ShmInjectionSubscriber::Impl {
+  iox::popo::Subscriber<frames::InjectionBlock> sub;
+  iox::popo::Publisher<frames::InjectionCredit> credit;
+  Impl(const std::string& inst, const iox::popo::SubscriberOptions& so, const iox::popo::PublisherOptions& po)
+      : sub(Service(inst, "InjectionBlock"), so), credit(Service(inst, "InjectionCredit"), po) {}
+};
+
+Result<std::unique_ptr<ShmInjectionSubscriber>> ShmInjectionSubscriber::Create(const std::string& instrument) {
+  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  std::unique_ptr<ShmInjectionSubscriber> s(new ShmInjectionSubscriber());
+  iox::popo::SubscriberOptions so;
+  so.queueCapacity = 32;  // > kInjectionWindow: the sender's window keeps it from overflowing
+  so.queueFullPolicy = iox::popo::QueueFullPolicy::DISCARD_OLDEST_DATA;
+  iox::popo::PublisherOptions po;
+  po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::DISCARD_OLDEST_DATA;
+  s->impl_ = std::make_unique<Impl>(instrument, so, po);
+  return s;
+}
+
+ShmInjectionSubscriber::~ShmInjectionSubscriber() = default;
+
+void ShmInjectionSubscriber::Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s,
+                                   uint64_t silence_samples) {
+  std::memset(run_id_, 0, sizeof(run_id_));
+  std::strncpy(run_id_, run_id.c_str(), sizeof(run_id_) - 1);
+  mode_ = mode;
+  timeout_ns_ = static_cast<int64_t>(lockstep_timeout_s * 1e9);
+  silence_ = silence_samples;
+  missing_ = late_ = expected_ = 0;
+  idx_ = 0;
+  have_ = ended_ = false;
+  lost_reason_.clear();
+}
+
+bool ShmInjectionSubscriber::TakeBlock() noexcept {
+  for (;;) {
+    auto r = impl_->sub.take();
+    if (r.has_error()) return false;
+    const frames::InjectionBlock& b = *r.value().get();
+    if (std::strncmp(b.run_id, run_id_, sizeof(run_id_)) != 0) continue;  // another run's blocks
+    if (b.sequence != expected_) {
+      lost_reason_ = "injection block " + std::to_string(expected_) + " lost (got " + std::to_string(b.sequence) + ")";
+      ended_ = true;
+      return false;
+    }
+    std::memcpy(&block_, &b, sizeof(block_));
+    ++expected_;
+    idx_ = 0;
+    have_ = true;
+    frames::InjectionCredit c{};
+    c.consumed = expected_;
+    std::memcpy(c.run_id, run_id_, sizeof(run_id_));
+    (void)impl_->credit.publishCopyOf(c);
+    return true;
+  }
+}
+
+bool ShmInjectionSubscriber::Next(double* r_V) noexcept {
+  *r_V = 0.0;
+  if (!lost_reason_.empty()) return false;
+  if (have_ && idx_ < block_.count) {
+    *r_V = block_.r_V[idx_++];
+    return true;
+  }
+  if (have_ && (block_.flags & frames::kInjectionLast)) return true;  // the waveform is over: r = 0
+  int64_t t0 = 0;
+  uint32_t spins = 0;
+  for (;;) {
+    if (TakeBlock()) {
+      missing_ = 0;
+      if (idx_ < block_.count) *r_V = block_.r_V[idx_++];
+      return true;
+    }
+    if (!lost_reason_.empty()) return false;
+    if (mode_ == ClockMode::kRealtime) {
+      ++late_;
+      if (++missing_ > silence_) {
+        lost_reason_ = "no injection block from afm-tuner for " + std::to_string(silence_) + " samples";
+        return false;
+      }
+      return true;  // r = 0 for this sample
+    }
+    if (t0 == 0) t0 = NowNs();
+    if ((++spins & 63u) == 0) {
+      if (NowNs() - t0 > timeout_ns_) {
+        lost_reason_ = "no injection block from afm-tuner within " + std::to_string(timeout_ns_ / 1000000) + " ms";
+        return false;
       }
       if (spins > 2048) sched_yield();
     }

@@ -802,29 +802,41 @@ std::vector<double> InjectionWaveform(const InjectionSpec& s, double fs) {
 
 namespace {
 
-// The injection port: adds r[k] to the k-th controller answer (clamped to the DAC range).
+// The injection port: adds r[k] to the k-th controller answer (clamped to the DAC range); r from
+// the generated waveform or streamed (a lost stream ends the experiment like a lost controller).
 class InjectingLink final : public FeedbackLink {
  public:
-  InjectingLink(FeedbackLink* in, const std::vector<double>* r) : in_(in), r_(r) {}
+  InjectingLink(FeedbackLink* in, const std::vector<double>* r, InjectionSource* src) : in_(in), r_(r), src_(src) {}
   bool Send(const frames::SensorFrame& f) noexcept override { return in_->Send(f); }
   bool Receive(frames::ActuatorFrame* a) noexcept override {
     if (!in_->Receive(a)) return false;
     c_ = a->vz_V;
-    r_now_ = k_ < r_->size() ? (*r_)[k_] : 0.0;
+    if (src_ != nullptr) {
+      double r = 0.0;
+      if (!src_lost_ && !src_->Next(&r)) {
+        src_lost_ = true;
+        r = 0.0;
+      }
+      r_now_ = r;
+    } else {
+      r_now_ = k_ < r_->size() ? (*r_)[k_] : 0.0;
+    }
     ++k_;
     a->vz_V = control::Clamp(a->vz_V + r_now_, -10.0, 10.0);
     return true;
   }
-  bool lost() const noexcept override { return in_->lost(); }
-  std::string lost_reason() const override { return in_->lost_reason(); }
+  bool lost() const noexcept override { return in_->lost() || src_lost_; }
+  std::string lost_reason() const override { return in_->lost() ? in_->lost_reason() : src_->lost_reason(); }
   double controller_V() const { return c_; }
   double injection_V() const { return r_now_; }
 
  private:
   FeedbackLink* in_;
   const std::vector<double>* r_;
+  InjectionSource* src_;
   size_t k_ = 0;
   double c_ = 0, r_now_ = 0;
+  bool src_lost_ = false;
 };
 
 class ExperimentSink final : public loop::SampleSink {
@@ -877,21 +889,21 @@ Result<ExperimentRecord> RunInjectionExperiment(SimSetup& s, const InjectionSpec
   CountingSink count(nullptr);
   AFM_RETURN_IF_ERROR(EngageAndSettle(s, link, o.stop, &rec.sequence, &st, &vx0, &vy0, &count));
   const std::vector<double> r = InjectionWaveform(inj, 1.0 / T);
-  InjectingLink port(&link, &r);
+  InjectingLink port(&link, &r, o.injection);
   const uint64_t skip = static_cast<uint64_t>(std::llround(inj.settle_s / T));
   ExperimentSink sink(&rec, &port, skip, r.size() - skip);
   std::vector<double> err;
   HoldTrajectory hold(vx0, vy0, rec.sequence.setpoint_V, r.size(), &err);
-  StoppableTrajectory hold_s(&hold, o.stop, &link);
+  StoppableTrajectory hold_s(&hold, o.stop, &port);
   CountingSink inj_count(&sink);
   loop::RunLoop(plant, port, hold_s, &st, &inj_count);
   SequenceResult& q = rec.sequence;
   q.saturated_samples = count.saturated + inj_count.saturated;
   q.invalid_samples = count.invalid + inj_count.invalid;
   q.no_answer_samples = count.no_answer + inj_count.no_answer;
-  if (link.lost()) {
+  if (port.lost()) {
     q.stopped = true;
-    q.stop_reason = link.lost_reason();
+    q.stop_reason = port.lost_reason();
   } else if (o.stop != nullptr && o.stop->load()) {
     q.stopped = true;
     q.stop_reason = "stop requested";

@@ -4,17 +4,22 @@
 //   {"AFM", <instrument>, "ActuatorFrame"}  controller -> afm-plant     frames.hpp, one per sample
 //   {"AFM", <instrument>, "RecordBlock"}    afm-plant -> recorders      record_frames.hpp, blocks
 //   {"AFM", <instrument>, "LinePlan"}       afm-scan -> afm-plant       plan_frames.hpp, one per segment
+//   {"AFM", <instrument>, "InjectionBlock"} afm-tuner -> afm-plant      plan_frames.hpp, 512 samples
+//   {"AFM", <instrument>, "InjectionCredit"} afm-plant -> afm-tuner     plan_frames.hpp, per block taken
 // Real-time methods (Send, Receive, TakeFrame, Answer, OnSample) never allocate or throw; errors
 // are values (false, counters).
 #pragma once
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "afm/core/status.hpp"
 #include "afm/frames.hpp"
 #include "afm/plan_frames.hpp"
 #include "afm/record_frames.hpp"
+#include "afm/scan/experiment.hpp"
 #include "afm/scan/sim.hpp"
 
 namespace afm::transport {
@@ -171,6 +176,52 @@ class ShmPlanSubscriber final : public scan::PlanSource {
   uint64_t silence_ = 60000, none_ = 0, expected_ = 0;
   uint32_t current_ = frames::kNoPlan;
   ShmRecordPublisher* flush_ = nullptr;
+  std::string lost_reason_;
+};
+
+// afm-tuner's side of the injection port: streams a waveform for one run, at most kInjectionWindow
+// blocks ahead of what the plant has taken (InjectionCredit). Not real-time (a service thread).
+inline constexpr uint64_t kInjectionWindow = 16;
+class ShmInjectionPublisher {
+ public:
+  static Result<std::unique_ptr<ShmInjectionPublisher>> Create(const std::string& instrument);
+  ~ShmInjectionPublisher();
+  // Sends r in blocks; returns when all were sent, or false when *stop turned true or the plant
+  // took nothing for stall_timeout_s.
+  bool Stream(const std::string& run_id, const std::vector<double>& r, const std::atomic<bool>* stop,
+              double stall_timeout_s = 30.0);
+
+ private:
+  ShmInjectionPublisher() = default;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// afm-plant's side: the waveform of one run at a time (others' blocks dropped), checked for gaps.
+// Lockstep: Next spins until a block arrives, lost after lockstep_timeout_s. Real time: Next never
+// waits (a missing sample is injected as 0 and counted as late), lost after silence_samples
+// consecutive missing samples. After the last block r = 0.
+class ShmInjectionSubscriber final : public scan::InjectionSource {
+ public:
+  static Result<std::unique_ptr<ShmInjectionSubscriber>> Create(const std::string& instrument);
+  ~ShmInjectionSubscriber() override;
+  void Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s, uint64_t silence_samples);
+  bool Next(double* r_V) noexcept override;
+  std::string lost_reason() const override { return lost_reason_; }
+  uint64_t late_samples() const { return late_; }
+
+ private:
+  ShmInjectionSubscriber() = default;
+  bool TakeBlock() noexcept;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  char run_id_[64] = {0};
+  ClockMode mode_ = ClockMode::kLockstep;
+  int64_t timeout_ns_ = 2000000000LL;
+  uint64_t silence_ = 60000, missing_ = 0, late_ = 0, expected_ = 0;
+  frames::InjectionBlock block_{};
+  uint32_t idx_ = 0;
+  bool have_ = false, ended_ = false;
   std::string lost_reason_;
 };
 

@@ -41,9 +41,22 @@ struct ExperimentRecord {
   SequenceResult sequence;  // calibration, engage, counters (raster fields unused)
 };
 
+// The perturbation streamed from another process (afm-plant: afm-tuner's InjectionBlocks).
+class InjectionSource {
+ public:
+  virtual ~InjectionSource() = default;
+  // r for the next sample, control volts. False: the source is lost (the experiment ends and
+  // retracts; lost_reason says why). The source decides how long it waits. Real-time safe.
+  virtual bool Next(double* r_V) noexcept = 0;
+  virtual std::string lost_reason() const { return {}; }
+};
+
 struct ExperimentOptions {
   FeedbackLink* feedback = nullptr;          // null: s.controller in this process
   const std::atomic<bool>* stop = nullptr;
+  // null: r[k] = InjectionWaveform(spec) generated here; else streamed (it must be that waveform
+  // for the run to equal the one-process one).
+  InjectionSource* injection = nullptr;
 };
 Result<ExperimentRecord> RunInjectionExperiment(SimSetup& s, const InjectionSpec& inj, const ExperimentOptions& o);
 
