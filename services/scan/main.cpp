@@ -605,15 +605,9 @@ class ScanService {
         if (!img) {
           img = std::make_unique<afm::scan::ImageAssembler>(job->scan, block.k_zp_m_per_V, block.vz_ref_V, block.z_ref_m);
           img->set_sample_period(block.sample_period_s);
-          afm::scan::RasterCalibration cal;
-          cal.k_xy_m_per_V = block.k_xy_m_per_V;
-          cal.sample_period_s = block.sample_period_s;
-          cal.setpoint_V = block.setpoint_V;
-          cal.e_rms0_V = block.e_rms0_V;
-          cal.n_epp_V = block.n_epp_V;
-          cal.dc_gain_V_per_V = block.dc_gain_V_per_V;
+          const afm::scan::RasterStart rs = afm::transport::RasterStartOf(block);
           // A replay job's trajectory is the recording's: nothing to plan.
-          auto pl = afm::scan::RasterPlanner::Create(job->scan, cal);
+          auto pl = afm::scan::RasterPlanner::Create(job->scan, rs.cal);
           if (!pl.ok() && job->replay_recording.empty()) {
             plant_failed = true;
             plant_reason = "line plans: " + pl.message();
@@ -625,12 +619,6 @@ class ScanService {
           }
           if (job->replay_recording.empty()) planner.emplace(std::move(*pl));
           if (job->record) {
-            afm::scan::RasterStart rs;
-            rs.vz_ref_V = block.vz_ref_V;
-            rs.z_ref_m = block.z_ref_m;
-            rs.k_zp_m_per_V = block.k_zp_m_per_V;
-            rs.sample_period_s = block.sample_period_s;
-            rs.cal = cal;
             auto rr = afm::scan::RasterRecorder::Open(dir + "/" + afm::scan::kRecordingRelPath, *job, rs);
             if (!rr.ok()) {
               plant_failed = true;

@@ -551,6 +551,21 @@ bool ShmInjectionSubscriber::Next(double* r_V) noexcept {
   }
 }
 
+scan::RasterStart RasterStartOf(const frames::RecordBlock& b) {
+  scan::RasterStart rs;
+  rs.vz_ref_V = b.vz_ref_V;
+  rs.z_ref_m = b.z_ref_m;
+  rs.k_zp_m_per_V = b.k_zp_m_per_V;
+  rs.sample_period_s = b.sample_period_s;
+  rs.cal.k_xy_m_per_V = b.k_xy_m_per_V;
+  rs.cal.sample_period_s = b.sample_period_s;
+  rs.cal.setpoint_V = b.setpoint_V;
+  rs.cal.e_rms0_V = b.e_rms0_V;
+  rs.cal.n_epp_V = b.n_epp_V;
+  rs.cal.dc_gain_V_per_V = b.dc_gain_V_per_V;
+  return rs;
+}
+
 physics::PlantOutput TruthOf(const frames::RecordSample& s) {
   physics::PlantOutput o;
   o.psd_V = s.sensor.psd_V;

@@ -277,6 +277,29 @@ Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>*
 
 namespace {
 
+// The raster at constant speed without holds, s (the reference of the scan-time overhead).
+double PlannedScanTime(const RasterParams& sp, const RasterTrajectory& t, double T) {
+  const int nt = t.PassSamples(sp.trace_speed());
+  const int nr = t.PassSamples(sp.kind == "ramp" ? sp.trace_speed() * sp.flyback_factor : sp.trace_speed());
+  return static_cast<double>(sp.lines) * (nt + nr) * T;
+}
+
+// Why a run ended early, in order of precedence: a lost controller, a lost stream (plans,
+// injection: other_lost), a stop request.
+void SetStopReason(const FeedbackLink& link, const std::string& other_lost, const std::atomic<bool>* stop,
+                   SequenceResult* r) {
+  if (link.lost()) {
+    r->stopped = true;
+    r->stop_reason = link.lost_reason();
+  } else if (!other_lost.empty()) {
+    r->stopped = true;
+    r->stop_reason = other_lost;
+  } else if (stop != nullptr && stop->load()) {
+    r->stopped = true;
+    r->stop_reason = "stop requested";
+  }
+}
+
 // A replay job's "sequence": the recorded raster played open loop (replay.hpp).
 Result<SequenceResult> RunReplay(SimSetup& s, const SequenceOptions& o) {
   auto* rp = dynamic_cast<ReplayPlant*>(s.plant->base());
@@ -355,22 +378,12 @@ Result<SequenceResult> RunReplay(SimSetup& s, const SequenceOptions& o) {
   RasterCalibration cal;
   cal.k_xy_m_per_V = s.k_xy_m_per_V;
   cal.sample_period_s = T;
-  if (auto probe = RasterTrajectory::Create(s.job.scan, cal); probe.ok()) {
-    const RasterParams& sp = s.job.scan;
-    const int nt = probe->PassSamples(sp.trace_speed());
-    const int nr = probe->PassSamples(sp.kind == "ramp" ? sp.trace_speed() * sp.flyback_factor : sp.trace_speed());
-    r.planned_scan_time_s = static_cast<double>(sp.lines) * (nt + nr) * T;
-  }
+  if (auto probe = RasterTrajectory::Create(s.job.scan, cal); probe.ok())
+    r.planned_scan_time_s = PlannedScanTime(s.job.scan, *probe, T);
   r.saturated_samples = count.saturated;
   r.invalid_samples = count.invalid;
   r.no_answer_samples = count.no_answer;
-  if (link.lost()) {
-    r.stopped = true;
-    r.stop_reason = link.lost_reason();
-  } else if (o.stop != nullptr && o.stop->load()) {
-    r.stopped = true;
-    r.stop_reason = "stop requested";
-  }
+  SetStopReason(link, "", o.stop, &r);
   return r;
 }
 
@@ -430,24 +443,11 @@ Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
   o.observer->EndRaster();
   r.raster_samples = st.seq - seq0;
   r.scan_time_s = static_cast<double>(st.seq - seq0) * T;
-  {
-    const int nt = traj->PassSamples(sp.trace_speed());
-    const int nr = traj->PassSamples(sp.kind == "ramp" ? sp.trace_speed() * sp.flyback_factor : sp.trace_speed());
-    r.planned_scan_time_s = static_cast<double>(sp.lines) * (nt + nr) * T;
-  }
+  r.planned_scan_time_s = PlannedScanTime(sp, *traj, T);
   r.saturated_samples = settle_count.saturated + raster_count.saturated;
   r.invalid_samples = settle_count.invalid + raster_count.invalid;
   r.no_answer_samples = settle_count.no_answer + raster_count.no_answer;
-  if (link.lost()) {
-    r.stopped = true;
-    r.stop_reason = link.lost_reason();
-  } else if (!plan_lost.empty()) {
-    r.stopped = true;
-    r.stop_reason = plan_lost;
-  } else if (o.stop != nullptr && o.stop->load()) {
-    r.stopped = true;
-    r.stop_reason = "stop requested";
-  }
+  SetStopReason(link, plan_lost, o.stop, &r);
 
   auto ret = Retract(plant, &st, vx0, vy0, s.job.retract_m, s.job.retract_speed_m_s, r.engage.baseline_V);
   if (ret.ok()) r.retract = *ret;
@@ -901,13 +901,7 @@ Result<ExperimentRecord> RunInjectionExperiment(SimSetup& s, const InjectionSpec
   q.saturated_samples = count.saturated + inj_count.saturated;
   q.invalid_samples = count.invalid + inj_count.invalid;
   q.no_answer_samples = count.no_answer + inj_count.no_answer;
-  if (port.lost()) {
-    q.stopped = true;
-    q.stop_reason = port.lost_reason();
-  } else if (o.stop != nullptr && o.stop->load()) {
-    q.stopped = true;
-    q.stop_reason = "stop requested";
-  }
+  SetStopReason(port, "", o.stop, &q);
   auto ret = Retract(plant, &st, vx0, vy0, s.job.retract_m, s.job.retract_speed_m_s, q.engage.baseline_V);
   if (ret.ok()) q.retract = *ret;
   q.samples = st.seq;
