@@ -246,7 +246,8 @@ class ScanService {
     auto it = jobs_.find(c.job_id());
     if (it == jobs_.end()) return;
     JobEntry& e = it->second;
-    if (e.state == "queued") {
+    // The running job first: it may show "queued" while it waits to be run again.
+    if (running_ != e.id && e.state == "queued") {
       queue_.erase(std::remove(queue_.begin(), queue_.end(), e.id), queue_.end());
       RemoveQueueFile(e);
       e.state = "cancelled";

@@ -342,6 +342,36 @@ TEST_F(Instrument, SilentControllerInterruptsTheJobWhichRunsAgainWhenItIsBack) {
   ExpectSameFiles(dir_ + "/sp", dir_ + "/silent");
 }
 
+// A job waiting to run again can be cancelled: it ends cancelled and is not run again.
+TEST_F(Instrument, JobWaitingToRunAgainCanBeCancelled) {
+  Up();
+  ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id waiting").rc, 0);
+  std::string out = WaitStatus("waiting", [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
+  ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
+  const int pid = ServicePid("afm-controller");
+  kill(pid, SIGSTOP);
+  out = WaitStatus("waiting", [](const std::string& o) { return Has(o, "waiting for afm-controller"); }, 30);
+  const Cmd c = Sh(kBin + "/afm cancel waiting");
+  out = WaitStatus("waiting", [](const std::string& o) { return Has(o, "\"cancelled\""); }, 30);
+  kill(pid, SIGCONT);
+  EXPECT_EQ(c.rc, 0) << c.out;
+  ASSERT_TRUE(Has(out, "\"cancelled\"")) << out;
+  // The instrument recovers (afm up restarts a controller RouDi took for dead) and the next job
+  // runs; the cancelled one stays cancelled.
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  ASSERT_EQ(Sh(kBin + "/afm up --data " + dir_ + "/data").rc, 0);
+  Cmd s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id next");
+  ASSERT_EQ(s.rc, 0) << s.out;
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 120) {
+    out = WaitStatus("next", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 3);
+    if (Has(out, "\"done\"") || Has(out, "\"failed\"")) break;
+    ASSERT_EQ(Sh(kBin + "/afm up --data " + dir_ + "/data").rc, 0);
+  }
+  EXPECT_TRUE(Has(out, "\"done\"")) << out;
+  EXPECT_TRUE(Has(Sh(kBin + "/afm status waiting --json").out, "\"cancelled\""));
+}
+
 // kill -9 of afm-controller, then of afm-plant, in the middle of a scan: `afm up` restarts the
 // dead service and the accepted job runs again to the image of `afm sim`.
 TEST_F(Instrument, AcceptedJobSurvivesKill9OfTheControllerAndOfThePlant) {
