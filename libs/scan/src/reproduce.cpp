@@ -774,6 +774,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
 
   // ---- Item 3: vendor PID vs tuned I -------------------------------------------------------
   if (Wanted(o, "pid")) {
+    const Json vendor_pid = {{"name", "pid"}, {"params", {{"vendor", {{"P", 150}, {"I", 150}, {"D", 50}}}}}};
     JobSpec js;
     js.sample = SampleSteps(530, -2.5);
     js.size_um = 10;
@@ -783,7 +784,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
     // Vendor: 4 Hz line rate (80 um/s), large set-point.
     js.speed_um_s = 2 * 10 * 4.0;
     js.setpoint_psd_V = 1.0;
-    js.controller = {{"name", "pid"}, {"params", {{"vendor", {{"P", 150}, {"I", 150}, {"D", 50}}}}}};
+    js.controller = vendor_pid;
     auto rv = RunJob(js, v, "vendor PID 4 Hz");
     if (!rv.ok()) return Status::Error(rv.message());
     // Thesis 6.5 steps 2 and 5 for the tuned I: the pull-off deflection y_po from an approach at
@@ -820,7 +821,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
     JobSpec jv = js;
     jv.speed_um_s = v_tuned_um_s;
     jv.setpoint_psd_V = 1.0;
-    jv.controller = {{"name", "pid"}, {"params", {{"vendor", {{"P", 150}, {"I", 150}, {"D", 50}}}}}};
+    jv.controller = vendor_pid;
     auto rvs = RunJob(jv, v, "vendor PID at the tuned I's speed");
     if (!rvs.ok()) return Status::Error(rvs.message());
     const double hv = HeightErrRms(*rv, kTrace), ht = HeightErrRms(*rt, kTrace), h2 = HeightErrRms(*r2, kTrace);
