@@ -15,3 +15,12 @@ foreach(src ${AFM_TEST_SRC})
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
   endif()
 endforeach()
+
+# Behaviour preserved through the redesign (issue 10): `afm sim` of every job in examples/jobs and
+# tests/data/jobs writes byte-identical files to commit 87088b6. The reference hashes were recorded
+# with that commit's binary on this machine kind (x86-64, Debian 12 glibc/libm); a libm of another
+# CPU dispatch may differ in the last bit of transcendental functions.
+add_test(NAME sim_byte_identity_87088b6
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/regression/sim_hashes.sh $<TARGET_FILE:afm>
+                 ${CMAKE_CURRENT_SOURCE_DIR}/data/sim-hashes-87088b6.txt)
+set_tests_properties(sim_byte_identity_87088b6 PROPERTIES TIMEOUT 600)
