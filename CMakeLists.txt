@@ -37,6 +37,7 @@ add_subdirectory(libs/control)
 add_subdirectory(libs/doctor)
 add_subdirectory(libs/loop)
 add_subdirectory(libs/scan)
+add_subdirectory(libs/jobs)
 # Transport (iceoryx, Fast DDS) and the services: the only code that sees processes.
 add_subdirectory(transport)
 add_subdirectory(services)

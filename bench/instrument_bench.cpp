@@ -21,7 +21,7 @@
 #include <thread>
 #include <vector>
 
-#include "../services/plant/paced_plant.hpp"
+#include "afm/scan/paced_plant.hpp"
 #include "afm/control/registry.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/physics/profile.hpp"
@@ -255,7 +255,7 @@ void BM_RealtimeAcrossProcesses(benchmark::State& s) {
   o.silence_samples = 1u << 30;  // measure, do not give up
   auto link = transport::ShmPlantLink::Create("bench", o);
   if (!link.ok()) return s.SkipWithError(link.message().c_str());
-  services::PacedPlant paced(l.plant.get());
+  scan::PacedPlant paced(l.plant.get());
   loop::LoopState st;
   const uint64_t n = 600000;  // 10 s at 60 kHz
   double wall = 0;

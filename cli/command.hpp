@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "afm/core/args.hpp"
+
 namespace afm::cli {
 
 using CommandFn = std::function<int(const std::vector<std::string>& args)>;
@@ -24,36 +26,10 @@ struct Registrar {
   }
 };
 
-// `--key value` / `--flag` parser. Options must be declared with their help text; an unknown
-// option or a missing value is an error naming the option.
-class Args {
+// The project's argument parser (afm/core/args.hpp), naming the subcommand in its messages.
+class Args : public ArgParser {
  public:
-  Args(std::string command, std::string usage) : command_(std::move(command)), usage_(std::move(usage)) {}
-  // Declare an option taking a value (default shown in --help).
-  Args& opt(const std::string& name, const std::string& def, const std::string& help);
-  // Declare a flag without value.
-  Args& flag(const std::string& name, const std::string& help);
-  // Parse; returns false on error (message printed) or when --help was given (help printed);
-  // exit_code() then tells what main should return.
-  bool parse(const std::vector<std::string>& args);
-  int exit_code() const { return exit_code_; }
-  std::string get(const std::string& name) const;
-  double number(const std::string& name) const;  // aborts the command on a non-number
-  bool has(const std::string& name) const;       // flag given / option given explicitly
-  const std::vector<std::string>& positional() const { return positional_; }
-  std::string help() const;
-  bool number_ok(const std::string& name, double& out, double lo, double hi) const;
-
- private:
-  struct Opt {
-    std::string def, help, value;
-    bool is_flag = false, given = false;
-  };
-  std::string command_, usage_;
-  std::map<std::string, Opt> opts_;
-  std::vector<std::string> order_;
-  std::vector<std::string> positional_;
-  int exit_code_ = 0;
+  Args(const std::string& command, std::string usage) : ArgParser("afm " + command, std::move(usage)) {}
 };
 
 // Create a directory (and parents); false with a message on failure.

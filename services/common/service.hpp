@@ -1,5 +1,6 @@
-// What every service main() shares: stop on SIGINT/SIGTERM, the DDS node and RouDi registration
-// from the environment (dds.hpp, shm.hpp), and a once-per-second heartbeat. No math here.
+// What every service main() shares: stop on SIGINT/SIGTERM, its options (afm/core/args.hpp, the
+// parser of the `afm` command line), the DDS node and RouDi registration from the environment
+// (dds.hpp, shm.hpp), and a once-per-second heartbeat. No math here.
 #pragma once
 #include <unistd.h>
 
@@ -10,7 +11,9 @@
 #include <memory>
 #include <string>
 
+#include "afm/core/args.hpp"
 #include "afm/transport/dds.hpp"
+#include "afm/transport/shm.hpp"
 
 namespace afm::services {
 
@@ -65,5 +68,62 @@ class Heartbeat {
   double t0_, last_ = -1e9;
   uint64_t count_ = 0;
 };
+
+// A message with its schema and instrument filled.
+template <class M>
+M Stamped(const transport::DdsNode& n) {
+  M m;
+  m.schema(transport::kSchemaVersion);
+  m.instrument(n.instrument());
+  return m;
+}
+
+// The environment variables every service reads (dds.hpp), for --help.
+inline constexpr const char* kServiceEnvironment =
+    "Environment: AFM_INSTRUMENT, AFM_DDS_DOMAIN, AFM_DDS_INTERFACES, AFM_DDS_PEERS.";
+
+// The started service: its DDS node (instrument name and domain in cfg).
+struct Service {
+  transport::DdsConfig cfg;
+  std::unique_ptr<transport::DdsNode> node;
+};
+
+// The prologue of every service main(): signals, options (args declared by the caller), the DDS
+// configuration from the environment, the RouDi registration (shm: the service uses shared
+// memory) and the DDS node. Returns -1 when the service runs (out filled), else the exit code
+// (0 after --help, 2 for bad options or environment, 1 when the transport cannot start).
+inline int Start(const char* svc, int argc, char** argv, ArgParser* args, bool shm, Service* out) {
+  InstallSignals();
+  if (!args->parse(argc, argv)) return args->exit_code();
+  if (!args->positional().empty()) {
+    std::fprintf(stderr, "%s: unexpected argument '%s' (see --help)\n", svc, args->positional()[0].c_str());
+    return 2;
+  }
+  auto cfg = transport::DdsConfig::FromEnv();
+  if (!cfg.ok()) {
+    std::fprintf(stderr, "%s: %s\n", svc, cfg.message().c_str());
+    return 2;
+  }
+  out->cfg = *cfg;
+  if (shm) {
+    if (auto st = transport::InitShm(std::string(svc) + "-" + cfg->instrument); !st.ok()) {
+      std::fprintf(stderr, "%s: %s\n", svc, st.message().c_str());
+      return 1;
+    }
+  }
+  auto node = transport::DdsNode::Create(*cfg, svc);
+  if (!node.ok()) {
+    std::fprintf(stderr, "%s: %s\n", svc, node.message().c_str());
+    return 1;
+  }
+  out->node = std::move(*node);
+  return -1;
+}
+
+// Prints "<svc>: <message>" to stderr and returns code (for the set-up failures of a main()).
+inline int Refuse(const char* svc, const std::string& message, int code = 1) {
+  std::fprintf(stderr, "%s: %s\n", svc, message.c_str());
+  return code;
+}
 
 }  // namespace afm::services

@@ -13,6 +13,7 @@
 #include "../common/service.hpp"
 #include "afm/control/registry.hpp"
 #include "afm/core/json.hpp"
+#include "afm/jobs/wire.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/transport/shm.hpp"
 
@@ -22,54 +23,23 @@ constexpr const char* kSvc = "afm-controller";
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  services::InstallSignals();
-  std::string default_spec = R"({"name": "i", "params": {"ki": 700}})";
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::printf("usage: afm-controller [--controller SPEC_JSON]\n"
-                  "  --controller  registry spec used when a run names none (default %s)\n"
-                  "Environment: AFM_INSTRUMENT, AFM_DDS_DOMAIN, AFM_DDS_INTERFACES, AFM_DDS_PEERS.\n",
-                  default_spec.c_str());
-      return 0;
-    }
-    if (a == "--controller" && i + 1 < argc) {
-      default_spec = argv[++i];
-    } else {
-      std::fprintf(stderr, "afm-controller: unknown option '%s' (see --help)\n", a.c_str());
-      return 2;
-    }
-  }
-  auto cfg = transport::DdsConfig::FromEnv();
-  if (!cfg.ok()) {
-    std::fprintf(stderr, "afm-controller: %s\n", cfg.message().c_str());
-    return 2;
-  }
-  if (auto st = transport::InitShm(std::string(kSvc) + "-" + cfg->instrument); !st.ok()) {
-    std::fprintf(stderr, "afm-controller: %s\n", st.message().c_str());
-    return 1;
-  }
-  auto node = transport::DdsNode::Create(*cfg, kSvc);
-  if (!node.ok()) {
-    std::fprintf(stderr, "afm-controller: %s\n", node.message().c_str());
-    return 1;
-  }
-  transport::DdsNode& n = **node;
+  ArgParser args(kSvc, "[--controller SPEC_JSON]");
+  args.opt("controller", R"({"name": "i", "params": {"ki": 700}})", "registry spec used when a run names none")
+      .epilog(services::kServiceEnvironment);
+  services::Service svc;
+  if (int rc = services::Start(kSvc, argc, argv, &args, true, &svc); rc >= 0) return rc;
+  const std::string default_spec = args.get("controller");
+  transport::DdsNode& n = *svc.node;
   auto arm_r = n.MakeReader<msg::ControllerArm>(transport::topics::kControllerArm);
   auto arm_ack_w = n.MakeWriter<msg::ControllerArmAck>(transport::topics::kControllerArmAck);
   auto sel_r = n.MakeReader<msg::ControllerSelect>(transport::topics::kControllerSelect);
   auto sel_ack_w = n.MakeWriter<msg::ControllerSelectAck>(transport::topics::kControllerSelectAck);
   // The plant's verdict on the runs this controller accepted (see the self-check below).
   auto plant_status_r = n.MakeReader<msg::PlantRunStatus>(transport::topics::kPlantRunStatus);
-  if (!arm_r.ok() || !arm_ack_w.ok() || !sel_r.ok() || !sel_ack_w.ok() || !plant_status_r.ok()) {
-    std::fprintf(stderr, "afm-controller: cannot create the DDS endpoints\n");
-    return 1;
-  }
-  auto port = transport::ShmControllerPort::Create(cfg->instrument);
-  if (!port.ok()) {
-    std::fprintf(stderr, "afm-controller: %s\n", port.message().c_str());
-    return 1;
-  }
+  if (!arm_r.ok() || !arm_ack_w.ok() || !sel_r.ok() || !sel_ack_w.ok() || !plant_status_r.ok())
+    return services::Refuse(kSvc, "cannot create the DDS endpoints");
+  auto port = transport::ShmControllerPort::Create(svc.cfg.instrument);
+  if (!port.ok()) return services::Refuse(kSvc, port.message());
   services::Heartbeat hb(&n, kSvc);
 
   std::unique_ptr<control::Controller> active;
@@ -77,7 +47,7 @@ int Main(int argc, char** argv) {
   std::string run_id, selected = default_spec;
   uint64_t answered = 0, run_answered = 0;
   double last_frame_s = 0;
-  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d)", cfg->instrument.c_str(), cfg->domain_id);
+  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d)", svc.cfg.instrument.c_str(), svc.cfg.domain_id);
 
   auto configure = [&](const std::string& spec_text, double T, uint32_t max_pass, std::string* why) -> std::unique_ptr<control::Controller> {
     Json spec;
@@ -142,8 +112,8 @@ int Main(int argc, char** argv) {
     // one frozen for more than its monitoring timeout). Exit, so that the supervisor (afm up,
     // systemd) starts a fresh controller.
     while (plant_status_r->Take(&ps)) {
-      if (!transport::ForMe(n, ps) || ps.job_id() != accepted_run || ps.state() != "failed") continue;
-      if (ps.reason().find("no controller subscribes") != std::string::npos) {
+      if (!transport::ForMe(n, ps) || ps.job_id() != accepted_run) continue;
+      if (jobs::ParsePlantResult(ps.result_json()).fault == jobs::Fault::kControllerUnsubscribed) {
         AFM_LOG(kSvc, "afm-plant does not see this controller's shared-memory subscription (run %s): exiting to be restarted",
                 ps.job_id().c_str());
         std::fflush(stdout);

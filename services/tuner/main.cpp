@@ -3,8 +3,8 @@
 //   kind "doctor": request_json {"recording": sidecar path on this machine (afm-recording/1) |
 //                  "experiment": {"job", "injection"} (recorded by afm-plant first, as "frf"),
 //                  optional "nominal": the nominal model (afm-recording/1 nominal forms; default
-//                  the recording's), optional "options": {"held_out_fraction", "max_effects",
-//                  "candidates": [...]}}
+//                  the recording's), optional "options": doctor::Options::FromJson (the
+//                  options of `afm doctor`)}
 //                  -> TuneResult.report_json = the doctor's report (afm doctor) + "recording".
 //   kind "frf":    request_json {"job": afm-job/1 (profile, sample, set-point, the controller that
 //                  holds contact), "injection": scan::InjectionSpec JSON (optional)}
@@ -14,21 +14,14 @@
 //                  the reply has the FRF Vz -> PSD (G = P_ry / P_ru) and the recording's path.
 // Other kinds are refused with the list of the supported ones.
 #include <atomic>
-#include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <thread>
 
 #include "../common/service.hpp"
-#include "afm/core/json.hpp"
 #include "afm/doctor/doctor.hpp"
-#include "afm/doctor/recording.hpp"
 #include "afm/scan/experiment.hpp"
-#include "afm/scan/job.hpp"
-#include "afm/scan/sim.hpp"
-#include "afm/transport/shm.hpp"
-
-#include <filesystem>
-#include <fstream>
 
 namespace {
 
@@ -40,16 +33,19 @@ struct PlantPort {
   std::unique_ptr<afm::transport::ShmInjectionPublisher> injection;  // the injection port's waveform
 };
 
-// Loads the recording's column `input` as u (and its output as y).
-afm::Result<afm::doctor::Recording> LoadAs(const std::string& sidecar, const std::string& input) {
+// Loads a recording of this machine; input (non-empty): the column taken as u; nominal (non-null):
+// the nominal model instead of the recording's.
+afm::Result<afm::doctor::Recording> Load(const std::string& sidecar, const std::string& input, const afm::Json* nominal) {
   std::ifstream f(sidecar);
+  if (!f) return afm::Status::Error("request.recording: cannot read " + sidecar);
   afm::Json j;
   try {
     j = afm::Json::parse(f);
   } catch (const std::exception& e) {
     return afm::Status::Error(sidecar + ": " + e.what());
   }
-  j["input"] = input;
+  if (!input.empty()) j["input"] = input;
+  if (nominal != nullptr) j["nominal"] = *nominal;
   return afm::doctor::ParseRecording(j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
 }
 
@@ -119,8 +115,8 @@ afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::
   auto res = RunExperiment(n, p, *job, inj_json, "request", id, data_dir, &spec);
   if (!res.ok()) return res.status();
   const std::string sidecar = res->at("recording").get<std::string>();
-  auto by_r = LoadAs(sidecar, "r_V");
-  auto by_vz = LoadAs(sidecar, "vz_V");
+  auto by_r = Load(sidecar, "r_V", nullptr);
+  auto by_vz = Load(sidecar, "vz_V", nullptr);
   if (!by_r.ok()) return by_r.status();
   if (!by_vz.ok()) return by_vz.status();
   scan::ExperimentRecord er;
@@ -154,20 +150,9 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
   const Json* nominal = r.object("nominal", false);
   doctor::Options o;
   if (const Json* oj = r.object("options", false)) {
-    JsonReader orr(*oj, "request.options");
-    o.held_out_fraction = orr.number_or("held_out_fraction", o.held_out_fraction, 0.25, 0.5);
-    o.max_effects = static_cast<int>(orr.number_or("max_effects", o.max_effects, 1, 3));
-    if (const Json* c = orr.array("candidates", false)) {
-      for (const auto& v : *c) {
-        if (!v.is_string()) {
-          orr.fail("candidates", "expected an array of effect names");
-          break;
-        }
-        o.candidates.push_back(v.get<std::string>());
-      }
-    }
-    orr.reject_unknown();
-    if (!orr.ok()) return orr.status();
+    auto parsed = doctor::Options::FromJson(*oj, "request.options");  // the fields `afm doctor` accepts
+    if (!parsed.ok()) return parsed.status();
+    o = *parsed;
   }
   r.reject_unknown();
   if (!r.ok()) return r.status();
@@ -185,16 +170,7 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
     if (!res.ok()) return res.status();
     rec_path = res->at("recording").get<std::string>();
   }
-  std::ifstream f(rec_path);
-  if (!f) return Status::Error("request.recording: cannot read " + rec_path);
-  Json side;
-  try {
-    side = Json::parse(f);
-  } catch (const std::exception& e) {
-    return Status::Error(rec_path + ": " + e.what());
-  }
-  if (nominal != nullptr) side["nominal"] = *nominal;
-  auto rec = doctor::ParseRecording(side, std::filesystem::path(rec_path).parent_path().string(), rec_path);
+  auto rec = Load(rec_path, "", nominal);
   if (!rec.ok()) return rec.status();
   auto rep = doctor::Diagnose(*rec, o);
   if (!rep.ok()) return rep.status();
@@ -205,38 +181,19 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  services::InstallSignals();
-  std::string data = std::getenv("AFM_DATA_DIR") ? std::getenv("AFM_DATA_DIR") : "out/instrument";
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::printf("usage: afm-tuner [--data DIR]\n  serves TuneRequest (kinds \"doctor\", \"frf\") over DDS.\n"
-                  "  --data  recordings go to DIR/recordings/<request_id>/ (default $AFM_DATA_DIR or out/instrument)\n"
-                  "Environment: AFM_INSTRUMENT, AFM_DDS_DOMAIN, AFM_DDS_INTERFACES, AFM_DDS_PEERS.\n");
-      return 0;
-    } else if (a == "--data" && i + 1 < argc) {
-      data = argv[++i];
-    } else {
-      std::fprintf(stderr, "afm-tuner: unknown option '%s' (see --help)\n", a.c_str());
-      return 2;
-    }
-  }
+  const char* env = std::getenv("AFM_DATA_DIR");
+  ArgParser args(kSvc, "[--data DIR]  (serves TuneRequest, kinds \"doctor\" and \"frf\", over DDS)");
+  args.opt("data", env ? env : "out/instrument", "recordings go to DIR/recordings/<request_id>/ ($AFM_DATA_DIR)")
+      .epilog(services::kServiceEnvironment);
+  services::Service svc;
+  if (int rc = services::Start(kSvc, argc, argv, &args, true, &svc); rc >= 0) return rc;
+  std::string data = args.get("data");
   {
     std::error_code ec;
     std::filesystem::create_directories(data + "/recordings", ec);
     data = std::filesystem::absolute(data, ec).lexically_normal().string();
   }
-  auto cfg = transport::DdsConfig::FromEnv();
-  if (!cfg.ok()) {
-    std::fprintf(stderr, "afm-tuner: %s\n", cfg.message().c_str());
-    return 2;
-  }
-  auto node = transport::DdsNode::Create(*cfg, kSvc);
-  if (!node.ok()) {
-    std::fprintf(stderr, "afm-tuner: %s\n", node.message().c_str());
-    return 1;
-  }
-  transport::DdsNode& n = **node;
+  transport::DdsNode& n = *svc.node;
   auto req_r = n.MakeReader<msg::TuneRequest>(transport::topics::kTuneRequest);
   auto res_w = n.MakeWriter<msg::TuneResult>(transport::topics::kTuneResult);
   PlantPort plant;
@@ -248,22 +205,12 @@ int Main(int argc, char** argv) {
       plant.status = *r;
     }
   }
-  if (!req_r.ok() || !res_w.ok() || !plant.run.valid()) {
-    std::fprintf(stderr, "afm-tuner: cannot create the DDS endpoints\n");
-    return 1;
-  }
-  if (auto st = transport::InitShm(std::string(kSvc) + "-" + cfg->instrument); !st.ok()) {
-    std::fprintf(stderr, "afm-tuner: %s\n", st.message().c_str());
-    return 1;
-  }
-  auto inj = transport::ShmInjectionPublisher::Create(cfg->instrument);
-  if (!inj.ok()) {
-    std::fprintf(stderr, "afm-tuner: %s\n", inj.message().c_str());
-    return 1;
-  }
+  if (!req_r.ok() || !res_w.ok() || !plant.run.valid()) return services::Refuse(kSvc, "cannot create the DDS endpoints");
+  auto inj = transport::ShmInjectionPublisher::Create(svc.cfg.instrument);
+  if (!inj.ok()) return services::Refuse(kSvc, inj.message());
   plant.injection = std::move(*inj);
   services::Heartbeat hb(&n, kSvc);
-  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d)", cfg->instrument.c_str(), cfg->domain_id);
+  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d)", svc.cfg.instrument.c_str(), svc.cfg.domain_id);
   msg::TuneRequest req;
   uint64_t served = 0;
   while (!services::g_stop.load()) {

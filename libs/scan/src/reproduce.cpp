@@ -17,6 +17,7 @@
 #include "afm/physics/modal_plant.hpp"
 #include "afm/scan/image.hpp"
 #include "afm/scan/job.hpp"
+#include "afm/scan/raster_consumer.hpp"
 #include "afm/scan/sim.hpp"
 #include "afm/signal/optimize.hpp"
 #include "afm/signal/spectra.hpp"
@@ -266,24 +267,6 @@ struct JobSpec {
   }
 };
 
-// Images exactly as RunSim's. With creep_comp the height image comes from the command before
-// the filter (frames::ActuatorFrame::vz_height_V; thesis Ch. 5: z = creep(Gcomp u) ~ u), so it
-// is creep-free where the applied Vz = creep^-1(z) is not.
-class ImageObserver final : public SequenceObserver {
- public:
-  explicit ImageObserver(const RasterParams& p) : p_(p) {}
-  loop::SampleSink* BeginRaster(const RasterStart& rs) override {
-    img_ = std::make_unique<ImageAssembler>(p_, rs.k_zp_m_per_V, rs.vz_ref_V, rs.z_ref_m);
-    img_->set_sample_period(rs.sample_period_s);
-    return img_.get();
-  }
-  const ImageAssembler& img() const { return *img_; }
-  bool has_img() const { return img_ != nullptr; }
-
- private:
-  const RasterParams& p_;
-  std::unique_ptr<ImageAssembler> img_;
-};
 
 Result<Run> RunJob(const JobSpec& js, bool verbose, const std::string& label) {
   const double t0 = Now();
@@ -291,14 +274,14 @@ Result<Run> RunJob(const JobSpec& js, bool verbose, const std::string& label) {
   if (!job.ok()) return Status::Error(label + ": " + job.message());
   auto setup = Configure(*job);
   if (!setup.ok()) return Status::Error(label + ": " + setup.message());
-  ImageObserver obs(setup->job.scan);
+  RasterConsumer obs(setup->job);  // images exactly as RunSim's
   SequenceOptions so;
   so.observer = &obs;
   auto q = RunSequence(*setup, so);
   if (!q.ok()) return Status::Error(label + ": " + q.message());
-  if (!obs.has_img()) return Status::Error(label + ": the raster did not start");
+  if (!obs.started()) return Status::Error(label + ": the raster did not start");
   Run run;
-  run.r = AssembleResult(setup->job, *q, obs.img());
+  run.r = AssembleResult(setup->job, *q, obs.image());
   run.spm = setup->plant->psd_V_per_m();
   run.k_zp = setup->plant->k_zp_m_per_V();
   run.seconds = Now() - t0;

@@ -60,6 +60,24 @@ struct ExperimentOptions {
 };
 Result<ExperimentRecord> RunInjectionExperiment(SimSetup& s, const InjectionSpec& inj, const ExperimentOptions& o);
 
+// A plant run of kind "experiment" (afm-plant's PlantRun.job_json): {"job", "injection",
+// "record_dir" (absolute), "injection_source": "generated" (default) | "shm" (streamed as
+// InjectionBlocks)}. Refusals name the field.
+struct ExperimentRequest {
+  Json job;
+  InjectionSpec injection;
+  std::string record_dir;
+  bool streamed = false;
+  static Result<ExperimentRequest> FromJson(const Json& doc);
+};
+
+// The experiment as afm-recording/1 in <dir>/recording.json (folder created): input vz_V (as
+// applied), output psd_V, time t_s, and r_V, controller_V, x_m, y_m, z_m, lateral_V,
+// force_N_truth, in_contact_truth; the nominal is {"profile": <the job's profile>}. Returns the
+// sidecar's path.
+Result<std::string> WriteExperimentRecording(const ExperimentRecord& xr, const InjectionSpec& inj, const Job& job,
+                                             const std::string& run_id, const std::string& dir);
+
 struct MeasuredFrf {
   std::vector<double> f_hz, mag, phase_deg, coherence;  // |G| in PSD volts per Vz volt
   int segments = 0;

@@ -7,14 +7,17 @@
 #include <time.h>
 
 #include <cstdint>
+#include <memory>
 
 #include "afm/physics/plant.hpp"
 
-namespace afm::services {
+namespace afm::scan {
 
 class PacedPlant final : public physics::Plant {
  public:
   explicit PacedPlant(physics::Plant* inner) : inner_(inner), period_ns_(static_cast<int64_t>(inner->sample_period_s() * 1e9)) {}
+  // The same, owning the plant.
+  explicit PacedPlant(std::unique_ptr<physics::Plant> owned) : PacedPlant(owned.get()) { owned_ = std::move(owned); }
   double sample_period_s() const override { return inner_->sample_period_s(); }
   void Reset(uint64_t seed) override {
     inner_->Reset(seed);
@@ -48,8 +51,9 @@ class PacedPlant final : public physics::Plant {
     return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
   }
   physics::Plant* inner_;
+  std::unique_ptr<physics::Plant> owned_;
   int64_t period_ns_, t0_ns_ = 0;
   uint64_t k_ = 0, late_ = 0;
 };
 
-}  // namespace afm::services
+}  // namespace afm::scan

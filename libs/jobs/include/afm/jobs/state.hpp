@@ -1,0 +1,36 @@
+// States of a job and reasons of a fault, as C++ enums. Their names on the wire (JobStatus.state,
+// JobResult.state, PlantRunStatus.state, the "fault" of a plant run's result) are given by the
+// functions of wire.hpp only.
+#pragma once
+#include <cstdint>
+
+namespace afm::jobs {
+
+// A job's life: kQueued -> kEngaging -> kScanning -> kRetracting -> one of the final states
+// kDone, kFailed, kCancelled. A job interrupted by the instrument goes back to kQueued while it
+// waits to run again (RetryPolicy). kUnknown: no such job on this instrument (query answers).
+enum class JobState : uint8_t { kQueued, kEngaging, kScanning, kRetracting, kDone, kFailed, kCancelled, kUnknown };
+inline bool IsFinal(JobState s) { return s == JobState::kDone || s == JobState::kFailed || s == JobState::kCancelled; }
+
+// A plant run's state as afm-plant reports it (PlantRunStatus).
+enum class PlantRunState : uint8_t { kEngaging, kDone, kFailed };
+
+// Why an attempt of a job ended without its result, when the instrument (not the job) is the
+// cause: the attempt is repeated (RetryPolicy). kNone: the job itself failed (bad job, refused
+// controller spec, ...) or nothing failed.
+enum class Fault : uint8_t {
+  kNone,
+  kPlantAbsent,             // afm-plant has no PlantRun reader (not running)
+  kPlantSilent,             // neither status nor record block from afm-plant for plant_silence_s
+  kPlantStopped,            // afm-plant's heartbeat stopped during the run
+  kPlantRestarted,          // afm-plant's heartbeat came from a new pid during the run
+  kRecordBlockLost,         // a gap in the RecordBlock sequence
+  kControllerUnarmed,       // no controller answered ControllerArm in time
+  kControllerUnsubscribed,  // armed, but no controller subscribes to the sensor frames
+  kControllerLost,          // the controller fell silent during the run (Z retracted)
+  kPlanLost,                // a line plan was lost or late at the plant (Z retracted)
+  kPlannerRejected,         // afm-scan could not plan the raster from the measured calibration
+};
+inline bool IsInstrumentFault(Fault f) { return f != Fault::kNone; }
+
+}  // namespace afm::jobs

@@ -1,0 +1,64 @@
+#include "afm/jobs/wire.hpp"
+
+#include <iterator>
+
+namespace afm::jobs {
+namespace {
+
+template <class E, size_t N>
+bool Lookup(const char* const (&names)[N], const std::string& name, E* out) {
+  for (size_t i = 0; i < N; ++i)
+    if (name == names[i]) {
+      *out = static_cast<E>(i);
+      return true;
+    }
+  return false;
+}
+
+// Indexed by the enums' values (state.hpp).
+constexpr const char* kJobStates[] = {"queued", "engaging", "scanning", "retracting", "done", "failed", "cancelled", "unknown"};
+constexpr const char* kPlantStates[] = {"engaging", "done", "failed"};
+constexpr const char* kFaults[] = {"",
+                                   "plant_absent",
+                                   "plant_silent",
+                                   "plant_stopped",
+                                   "plant_restarted",
+                                   "record_block_lost",
+                                   "controller_unarmed",
+                                   "controller_unsubscribed",
+                                   "controller_lost",
+                                   "plan_lost",
+                                   "planner_rejected"};
+static_assert(std::size(kJobStates) == static_cast<size_t>(JobState::kUnknown) + 1);
+static_assert(std::size(kPlantStates) == static_cast<size_t>(PlantRunState::kFailed) + 1);
+static_assert(std::size(kFaults) == static_cast<size_t>(Fault::kPlannerRejected) + 1);
+
+}  // namespace
+
+const char* ToWire(JobState s) { return kJobStates[static_cast<size_t>(s)]; }
+const char* ToWire(PlantRunState s) { return kPlantStates[static_cast<size_t>(s)]; }
+const char* ToWire(Fault f) { return kFaults[static_cast<size_t>(f)]; }
+bool FromWire(const std::string& name, JobState* out) { return Lookup(kJobStates, name, out); }
+bool FromWire(const std::string& name, PlantRunState* out) { return Lookup(kPlantStates, name, out); }
+bool FromWire(const std::string& name, Fault* out) { return !name.empty() && Lookup(kFaults, name, out); }
+
+PlantReport ParsePlantResult(const std::string& result_json) {
+  PlantReport r;
+  if (result_json.empty()) return r;
+  try {
+    const Json j = Json::parse(result_json);
+    if (j.is_object() && j.contains("fault") && j["fault"].is_string()) FromWire(j["fault"].get<std::string>(), &r.fault);
+    if (!j.is_object() || j.contains("schema")) r.sequence_json = result_json;
+  } catch (const std::exception&) {
+    r.sequence_json = result_json;  // refused with its parse error by Conclude
+  }
+  return r;
+}
+
+std::string MakePlantResult(const Json* sequence, Fault fault) {
+  Json j = sequence != nullptr ? *sequence : Json::object();
+  if (fault != Fault::kNone) j["fault"] = ToWire(fault);
+  return j.empty() ? std::string() : j.dump();
+}
+
+}  // namespace afm::jobs

@@ -1,0 +1,204 @@
+// Injection experiments (experiment.hpp): the spec, the waveform, the run with the injection
+// port, and the FRF from its record.
+#include <algorithm>
+#include <cmath>
+#include <complex>
+
+#include "afm/control/controller.hpp"
+#include "afm/core/rng.hpp"
+#include "afm/core/units.hpp"
+#include "afm/scan/experiment.hpp"
+#include "afm/scan/sequence.hpp"
+#include "afm/signal/spectra.hpp"
+#include "run_parts.hpp"
+
+namespace afm::scan {
+
+Status InjectionSpec::Validate(double fs) const {
+  if (kind != "multisine" && kind != "noise") return Status::Error("injection.kind: '" + kind + "' (allowed: multisine, noise)");
+  if (!(amplitude_V > 0 && amplitude_V <= 2)) return Status::Error("injection.amplitude_V: out of range (allowed (0, 2] V)");
+  if (!(f_min_hz > 0 && f_min_hz < f_max_hz)) return Status::Error("injection.f_min_hz: must be > 0 and below f_max_hz");
+  if (!(f_max_hz < 0.5 * fs)) return Status::Error("injection.f_max_hz: must be below half the sample rate (" + std::to_string(0.5 * fs) + " Hz)");
+  if (lines < 4 || lines > 2000) return Status::Error("injection.lines: out of range (allowed [4, 2000])");
+  if (!(duration_s >= 0.05 && duration_s <= 600)) return Status::Error("injection.duration_s: out of range (allowed [0.05, 600] s)");
+  if (!(settle_s >= 0 && settle_s <= 10)) return Status::Error("injection.settle_s: out of range (allowed [0, 10] s)");
+  return Status::Ok();
+}
+
+Result<InjectionSpec> InjectionSpec::FromJson(const Json& j, const std::string& path) {
+  if (!j.is_object()) return Status::Error(path + ": expected an object");
+  InjectionSpec s;
+  JsonReader r(j, path);
+  s.kind = r.choice_or("kind", s.kind, {"multisine", "noise"});
+  s.amplitude_V = r.number_or("amplitude_V", s.amplitude_V, 1e-9, 2);
+  s.f_min_hz = r.number_or("f_min_hz", s.f_min_hz, 1e-3, 1e7);
+  s.f_max_hz = r.number_or("f_max_hz", s.f_max_hz, 1e-3, 1e7);
+  s.lines = r.integer_or("lines", s.lines, 4, 2000);
+  s.duration_s = r.number_or("duration_s", s.duration_s, 0.05, 600);
+  s.settle_s = r.number_or("settle_s", s.settle_s, 0, 10);
+  s.seed = static_cast<uint64_t>(r.number_or("seed", static_cast<double>(s.seed), 0, 9007199254740992.0));
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  return s;
+}
+
+std::vector<double> InjectionWaveform(const InjectionSpec& s, double fs) {
+  const size_t n = static_cast<size_t>(std::llround((s.settle_s + s.duration_s) * fs));
+  std::vector<double> w(n, 0.0);
+  Rng rng(s.seed, "injection");
+  if (s.kind == "noise") {
+    for (double& v : w) v = s.amplitude_V * rng.Normal();
+    return w;
+  }
+  // Random-phase multisine: `lines` log-spaced frequencies in [f_min, f_max], peak-normalised.
+  std::vector<double> f(s.lines), ph(s.lines);
+  for (int i = 0; i < s.lines; ++i) {
+    f[i] = s.f_min_hz * std::pow(s.f_max_hz / s.f_min_hz, s.lines > 1 ? double(i) / (s.lines - 1) : 0.0);
+    ph[i] = 2 * kPi * rng.Uniform();
+  }
+  double peak = 0;
+  for (size_t k = 0; k < n; ++k) {
+    const double t = k / fs;
+    double v = 0;
+    for (int i = 0; i < s.lines; ++i) v += std::sin(2 * kPi * f[i] * t + ph[i]);
+    w[k] = v;
+    peak = std::max(peak, std::fabs(v));
+  }
+  for (double& v : w) v *= s.amplitude_V / std::max(peak, 1e-300);
+  return w;
+}
+
+namespace {
+
+// The injection port: adds r[k] to the k-th controller answer (clamped to the DAC range); r from
+// the generated waveform or streamed (a lost stream ends the experiment like a lost controller).
+class InjectingLink final : public FeedbackLink {
+ public:
+  InjectingLink(FeedbackLink* in, const std::vector<double>* r, InjectionSource* src) : in_(in), r_(r), src_(src) {}
+  bool Send(const frames::SensorFrame& f) noexcept override { return in_->Send(f); }
+  bool Receive(frames::ActuatorFrame* a) noexcept override {
+    if (!in_->Receive(a)) return false;
+    c_ = a->vz_V;
+    if (src_ != nullptr) {
+      double r = 0.0;
+      if (!src_lost_ && !src_->Next(&r)) {
+        src_lost_ = true;
+        r = 0.0;
+      }
+      r_now_ = r;
+    } else {
+      r_now_ = k_ < r_->size() ? (*r_)[k_] : 0.0;
+    }
+    ++k_;
+    a->vz_V = control::Clamp(a->vz_V + r_now_, -10.0, 10.0);
+    return true;
+  }
+  bool lost() const noexcept override { return in_->lost() || src_lost_; }
+  std::string lost_reason() const override { return in_->lost() ? in_->lost_reason() : src_->lost_reason(); }
+  double controller_V() const { return c_; }
+  double injection_V() const { return r_now_; }
+
+ private:
+  FeedbackLink* in_;
+  const std::vector<double>* r_;
+  InjectionSource* src_;
+  size_t k_ = 0;
+  double c_ = 0, r_now_ = 0;
+  bool src_lost_ = false;
+};
+
+class ExperimentSink final : public loop::SampleSink {
+ public:
+  ExperimentSink(ExperimentRecord* rec, const InjectingLink* link, uint64_t skip, size_t n)
+      : rec_(rec), link_(link), skip_(skip) {
+    for (auto* v : {&rec->t_s, &rec->r_V, &rec->vz_V, &rec->psd_V, &rec->controller_V, &rec->x_m, &rec->y_m,
+                    &rec->z_m, &rec->force_N, &rec->lateral_V})
+      v->reserve(n);
+    rec->contact.reserve(n);
+  }
+  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame&, const physics::PlantOutput& o) noexcept override {
+    // f.vz_applied_V was the previous answer: its injection is the one applied over this sample.
+    const double r_applied = r_prev_, c_applied = c_prev_;
+    r_prev_ = link_->injection_V();
+    c_prev_ = link_->controller_V();
+    if (k_++ < skip_ || rec_->t_s.size() >= rec_->t_s.capacity()) return;
+    rec_->t_s.push_back(f.time_s);
+    rec_->r_V.push_back(r_applied);
+    rec_->vz_V.push_back(f.vz_applied_V);
+    rec_->controller_V.push_back(c_applied);
+    rec_->psd_V.push_back(f.psd_V);
+    rec_->x_m.push_back(f.x_m);
+    rec_->y_m.push_back(f.y_m);
+    rec_->z_m.push_back(f.z_m);
+    rec_->force_N.push_back(o.force_N);
+    rec_->lateral_V.push_back(f.lateral_psd_V);
+    rec_->contact.push_back(o.in_contact ? 1 : 0);
+  }
+
+ private:
+  ExperimentRecord* rec_;
+  const InjectingLink* link_;
+  uint64_t skip_, k_ = 0;
+  double r_prev_ = 0, c_prev_ = 0;
+};
+
+}  // namespace
+
+Result<ExperimentRecord> RunInjectionExperiment(SimSetup& s, const InjectionSpec& inj, const ExperimentOptions& o) {
+  physics::Plant& plant = *s.plant;
+  const double T = plant.sample_period_s();
+  AFM_RETURN_IF_ERROR(inj.Validate(1.0 / T));
+  ExperimentRecord rec;
+  rec.sample_rate_hz = 1.0 / T;
+  detail::InProcessFeedback local(s.controller.get());
+  FeedbackLink& link = o.feedback != nullptr ? *o.feedback : local;
+  loop::LoopState st;
+  double vx0 = 0, vy0 = 0;
+  detail::CountingSink count(nullptr);
+  AFM_RETURN_IF_ERROR(detail::EngageAndSettle(s, link, o.stop, &rec.sequence, &st, &vx0, &vy0, &count));
+  const std::vector<double> r = InjectionWaveform(inj, 1.0 / T);
+  InjectingLink port(&link, &r, o.injection);
+  const uint64_t skip = static_cast<uint64_t>(std::llround(inj.settle_s / T));
+  ExperimentSink sink(&rec, &port, skip, r.size() - skip);
+  std::vector<double> err;
+  detail::HoldTrajectory hold(vx0, vy0, rec.sequence.setpoint_V, r.size(), &err);
+  detail::StoppableTrajectory hold_s(&hold, o.stop, &port);
+  detail::CountingSink inj_count(&sink);
+  loop::RunLoop(plant, port, hold_s, &st, &inj_count);
+  SequenceResult& q = rec.sequence;
+  q.saturated_samples = count.saturated + inj_count.saturated;
+  q.invalid_samples = count.invalid + inj_count.invalid;
+  q.no_answer_samples = count.no_answer + inj_count.no_answer;
+  detail::SetStopReason(port, "", o.stop, &q);
+  auto ret = Retract(plant, &st, vx0, vy0, s.job.retract_m, s.job.retract_speed_m_s, q.engage.baseline_V);
+  if (ret.ok()) q.retract = *ret;
+  q.samples = st.seq;
+  return rec;
+}
+
+MeasuredFrf FrfFromInjection(const ExperimentRecord& rec, double f_min_hz, double f_max_hz) {
+  MeasuredFrf out;
+  const size_t n = rec.r_V.size();
+  if (n < 64) return out;
+  signal::WelchOptions wo;
+  const signal::FrfEstimate hy = signal::EstimateFrf(rec.r_V.data(), rec.psd_V.data(), n, rec.sample_rate_hz, wo);
+  const signal::FrfEstimate hu = signal::EstimateFrf(rec.r_V.data(), rec.vz_V.data(), n, rec.sample_rate_hz, wo);
+  out.segments = hy.segments;
+  for (size_t i = 0; i < hy.f_hz.size(); ++i) {
+    const double f = hy.f_hz[i];
+    if (f < f_min_hz || f > f_max_hz || std::abs(hu.h[i]) == 0.0) continue;
+    const std::complex<double> g = hy.h[i] / hu.h[i];
+    out.f_hz.push_back(f);
+    out.mag.push_back(std::abs(g));
+    out.phase_deg.push_back(std::arg(g) * 180.0 / kPi);
+    out.coherence.push_back(hy.coherence[i]);
+  }
+  return out;
+}
+
+Json ToJson(const MeasuredFrf& f) {
+  return Json{{"estimator", "G = P_ry / P_ru (Welch, Hann)"}, {"segments", f.segments}, {"f_hz", f.f_hz},
+              {"mag_V_per_V", f.mag}, {"phase_deg", f.phase_deg}, {"coherence_ry", f.coherence}};
+}
+
+}  // namespace afm::scan

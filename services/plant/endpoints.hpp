@@ -1,0 +1,66 @@
+// afm-plant's DDS and shared-memory endpoints.
+#pragma once
+#include <memory>
+#include <string>
+
+#include "../common/service.hpp"
+
+namespace afm::services {
+
+struct PlantEndpoints {
+  transport::Reader<msg::PlantRun> run;
+  transport::Reader<msg::PlantCancel> cancel;
+  transport::Writer<msg::PlantRunStatus> status;
+  transport::Writer<msg::ControllerArm> arm;
+  transport::Reader<msg::ControllerArmAck> arm_ack;
+  std::unique_ptr<transport::ShmPlantLink> link;            // sensor frames out, answers in
+  std::unique_ptr<transport::ShmRecordPublisher> records;   // the raster as RecordBlocks
+  std::unique_ptr<transport::ShmPlanSubscriber> plans;      // afm-scan's line plans
+  std::unique_ptr<transport::ShmInjectionSubscriber> injection;  // afm-tuner's waveform
+
+  Status Create(transport::DdsNode& n, const transport::PlantLinkOptions& lo) {
+    using namespace transport;
+    auto run_r = n.MakeReader<msg::PlantRun>(topics::kPlantRun);
+    auto cancel_r = n.MakeReader<msg::PlantCancel>(topics::kPlantCancel);
+    auto status_w = n.MakeWriter<msg::PlantRunStatus>(topics::kPlantRunStatus);
+    auto arm_w = n.MakeWriter<msg::ControllerArm>(topics::kControllerArm);
+    auto arm_ack_r = n.MakeReader<msg::ControllerArmAck>(topics::kControllerArmAck);
+    if (!run_r.ok() || !cancel_r.ok() || !status_w.ok() || !arm_w.ok() || !arm_ack_r.ok())
+      return Status::Error("cannot create the DDS endpoints");
+    run = *run_r, cancel = *cancel_r, status = *status_w, arm = *arm_w, arm_ack = *arm_ack_r;
+    auto l = ShmPlantLink::Create(n.instrument(), lo);
+    if (!l.ok()) return l.status();
+    auto rec = ShmRecordPublisher::Create(n.instrument());
+    if (!rec.ok()) return rec.status();
+    auto pl = ShmPlanSubscriber::Create(n.instrument());
+    if (!pl.ok()) return pl.status();
+    auto inj = ShmInjectionSubscriber::Create(n.instrument());
+    if (!inj.ok()) return inj.status();
+    link = std::move(*l), records = std::move(*rec), plans = std::move(*pl), injection = std::move(*inj);
+    records->SetPlanCursor(plans.get());
+    return Status::Ok();
+  }
+};
+
+inline msg::PlantRunStatus PlantRunStatusOf(const transport::DdsNode& n, const std::string& run_id, const std::string& state,
+                                            const std::string& reason, const std::string& result_json, uint64_t overruns) {
+  auto s = Stamped<msg::PlantRunStatus>(n);
+  s.job_id(run_id);
+  s.state(state);
+  s.reason(reason);
+  s.result_json(result_json);
+  s.overruns(overruns);
+  return s;
+}
+
+inline msg::ControllerArm ArmOf(const transport::DdsNode& n, const std::string& run_id, const Json& spec, double T,
+                                uint32_t max_samples_per_pass) {
+  auto a = Stamped<msg::ControllerArm>(n);
+  a.run_id(run_id);
+  a.spec_json(spec.dump());
+  a.sample_period_s(T);
+  a.max_samples_per_pass(max_samples_per_pass);
+  return a;
+}
+
+}  // namespace afm::services

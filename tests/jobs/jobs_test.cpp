@@ -1,0 +1,366 @@
+// The job library without processes: queue order and decisions, the file store's round trip and
+// recovery after a restart, retry decisions, wire names, and the raster consumer of afm-scan
+// (RecordBlocks -> job folder) against the one-process `afm sim` files, byte for byte.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "afm/jobs/attempt.hpp"
+#include "afm/jobs/queue.hpp"
+#include "afm/jobs/retry.hpp"
+#include "afm/jobs/wire.hpp"
+#include "afm/scan/sim.hpp"
+
+using namespace afm;
+using namespace afm::jobs;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string TempDir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("afm-jobs-test-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+std::string Slurp(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::string TinyJob(int lines = 2) {
+  return Json{{"schema", "afm-job/1"},
+              {"profile", "thesis-rig"},
+              {"sample", {{"builtin", "si_steps_530"}}},
+              {"scan", {{"size_um", 2}, {"lines", lines}, {"pixels", 16}, {"speed_um_s", 20}}},
+              {"setpoint", {{"psd_V", 0.1}}},
+              {"engage", {{"start_gap_nm", 100}, {"speed_um_s", 5}, {"settle_s", 0.02}}},
+              {"controller", {{"name", "i"}, {"params", {{"ki", 700}}}}},
+              {"seed", 3}}
+      .dump();
+}
+
+}  // namespace
+
+TEST(JobsQueue, RunsInSubmissionOrderAndRefusesBadOrUsedIds) {
+  auto store = MakeFileStore(TempDir("order"));
+  ASSERT_TRUE(store->Open().ok());
+  Queue q(store.get());
+  EXPECT_EQ(q.Submit("a", "c1", TinyJob()).position, 0u);
+  EXPECT_EQ(q.Submit("b", "c2", TinyJob()).position, 1u);
+  EXPECT_EQ(q.Submit("c", "c1", TinyJob()).position, 2u);
+  const auto dup = q.Submit("b", "c3", TinyJob());
+  EXPECT_FALSE(dup.accepted);
+  EXPECT_NE(dup.reason.find("already submitted"), std::string::npos);
+  EXPECT_FALSE(q.Submit("../x", "c1", TinyJob()).accepted);
+  const auto bad = q.Submit("d", "c1", R"({"schema": "afm-job/1", "scan": {"lines": -3}})");
+  EXPECT_FALSE(bad.accepted);
+  EXPECT_FALSE(bad.reason.empty());
+  EXPECT_FALSE(q.Submit("e", "c1", "{not json").accepted);
+  // A queued job cancelled leaves the queue; the others keep their order.
+  EXPECT_EQ(q.Cancel("b").action, Queue::CancelAction::kCancelledQueued);
+  EXPECT_EQ(q.Find("b")->state, JobState::kCancelled);
+  EXPECT_EQ(*q.StartNext(), "a");
+  // The running job is asked to stop, with the plant run to stop.
+  q.SetRunId("run-1");
+  const auto stop = q.Cancel("a");
+  EXPECT_EQ(stop.action, Queue::CancelAction::kStopRunning);
+  EXPECT_EQ(stop.run_id, "run-1");
+  EXPECT_TRUE(q.cancel_requested());
+  q.EndRunning();
+  EXPECT_EQ(*q.StartNext(), "c");
+  EXPECT_FALSE(q.StartNext().has_value());
+  const Json list = q.List("");
+  ASSERT_EQ(list.size(), 3u);
+  EXPECT_EQ(list[0]["job_id"], "a");
+  EXPECT_EQ(list[1]["state"], "cancelled");
+  EXPECT_EQ(list[2]["lines"], 2);
+}
+
+TEST(JobsStore, RecoversAcceptedJobsInOrderAfterARestart) {
+  const std::string data = TempDir("recover");
+  {
+    auto store = MakeFileStore(data);
+    ASSERT_TRUE(store->Open().ok());
+    Queue q(store.get());
+    ASSERT_TRUE(q.Submit("first", "c1", TinyJob(2)).accepted);
+    ASSERT_TRUE(q.Submit("second", "c2", TinyJob(3)).accepted);
+    ASSERT_TRUE(q.Submit("third", "c1", TinyJob(4)).accepted);
+    // "first" ran and is done (its folder holds the status); "second" was cancelled while queued.
+    ASSERT_EQ(*q.StartNext(), "first");
+    q.Update("first", [&](JobRecord& j) { j.out_dir = store->JobDir("first"); });
+    fs::create_directories(store->JobDir("first"));
+    q.Finish("first", JobState::kDone, "");
+    q.Cancel("second");
+    ASSERT_TRUE(store->PersistLine("third", 1, 0, {1e-9, 2e-9}, {3e-9, 4e-9}).ok());
+    ASSERT_TRUE(store->PersistLine("third", 1, 1, {5e-9, 6e-9}, {7e-9, 8e-9}).ok());
+  }  // the process dies: only the files remain
+  auto store = MakeFileStore(data);
+  ASSERT_TRUE(store->Open().ok());
+  Queue q(store.get());
+  const auto rec = q.Recover();
+  ASSERT_EQ(rec.jobs.size(), 1u);
+  EXPECT_TRUE(rec.skipped.empty());
+  EXPECT_EQ(rec.jobs[0].id, "third");
+  EXPECT_EQ(rec.jobs[0].client, "c1");
+  EXPECT_EQ(rec.jobs[0].order, 2u);
+  EXPECT_EQ(Json::parse(rec.jobs[0].document), Json::parse(TinyJob(4)));
+  EXPECT_EQ(rec.next_order, 3u);
+  // A new job after the restart comes after the recovered one, with a new order.
+  const auto a = q.Submit("fourth", "c1", TinyJob());
+  ASSERT_TRUE(a.accepted);
+  EXPECT_EQ(a.record.order, 3u);
+  EXPECT_EQ(*q.StartNext(), "third");
+  // The finished job of the earlier session is found with its final state.
+  const auto first = q.Find("first");
+  ASSERT_TRUE(first.has_value());
+  EXPECT_EQ(first->state, JobState::kDone);
+  EXPECT_EQ(first->out_dir, store->JobDir("first"));
+  EXPECT_FALSE(q.Find("second").has_value());  // cancelled before it ran: no folder
+  // The persisted lines, one row per finished line.
+  std::istringstream lines(Slurp(store->JobDir("third") + "/lines/attempt-1.jsonl"));
+  std::string row;
+  std::vector<Json> rows;
+  while (std::getline(lines, row)) rows.push_back(Json::parse(row));
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[1]["line"], 1);
+  EXPECT_EQ(rows[1]["retrace_m"][1].get<double>(), 8e-9);
+}
+
+TEST(JobsStore, SkipsAnUnreadableJournalEntry) {
+  const std::string data = TempDir("skip");
+  auto store = MakeFileStore(data);
+  ASSERT_TRUE(store->Open().ok());
+  std::ofstream(data + "/queue/000000000000-broken.json") << "{";
+  Queue q(store.get());
+  ASSERT_TRUE(q.Submit("ok", "c", TinyJob()).accepted);
+  auto again = MakeFileStore(data);
+  const auto rec = again->Recover();
+  EXPECT_EQ(rec.jobs.size(), 1u);
+  ASSERT_EQ(rec.skipped.size(), 1u);
+  EXPECT_NE(rec.skipped[0].find("000000000000-broken.json"), std::string::npos);
+}
+
+TEST(JobsRetry, RepeatsInstrumentFaultsWithDoublingBackoffUpToTheLimit) {
+  RetryOptions o;
+  std::string why;
+  EXPECT_TRUE(o.IsValid(&why)) << why;
+  RetryPolicy p(o);
+  EXPECT_TRUE(p.ShouldRetry(1, Fault::kControllerLost));
+  EXPECT_TRUE(p.ShouldRetry(3, Fault::kPlantRestarted));
+  EXPECT_FALSE(p.ShouldRetry(4, Fault::kPlantRestarted));  // max_attempts = 4
+  EXPECT_FALSE(p.ShouldRetry(1, Fault::kNone));            // the job's own failure is final
+  EXPECT_DOUBLE_EQ(p.BackoffS(1), 2.0);
+  EXPECT_DOUBLE_EQ(p.BackoffS(2), 4.0);
+  EXPECT_DOUBLE_EQ(p.BackoffS(3), 8.0);
+  EXPECT_FALSE(p.ReadyToRetry(2, 3.9, true, true));
+  EXPECT_TRUE(p.ReadyToRetry(2, 4.1, true, true));
+  EXPECT_FALSE(p.ReadyToRetry(2, 100, false, true));
+  EXPECT_NE(p.WaitingReason(1, "x", true, false).find("waiting for afm-controller"), std::string::npos);
+  o.max_attempts = 0;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("retry.max_attempts"), std::string::npos);
+  o = RetryOptions();
+  o.plant_silence_s = 0;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("plant_silence_s"), std::string::npos);
+}
+
+TEST(JobsWire, EveryNameRoundTrips) {
+  for (int i = 0; i <= static_cast<int>(JobState::kUnknown); ++i) {
+    JobState s = JobState::kQueued;
+    ASSERT_TRUE(FromWire(ToWire(static_cast<JobState>(i)), &s));
+    EXPECT_EQ(static_cast<int>(s), i);
+  }
+  for (int i = 1; i <= static_cast<int>(Fault::kPlannerRejected); ++i) {
+    Fault f = Fault::kNone;
+    ASSERT_TRUE(FromWire(ToWire(static_cast<Fault>(i)), &f));
+    EXPECT_EQ(static_cast<int>(f), i);
+  }
+  JobState s = JobState::kDone;
+  EXPECT_FALSE(FromWire("finished", &s));
+  EXPECT_EQ(s, JobState::kDone);
+  // The plant's result: the fault travels with (or without) the sequence result.
+  const Json seq = {{"schema", "afm-sequence-result/1"}, {"samples", 3}};
+  const PlantReport with = ParsePlantResult(MakePlantResult(&seq, Fault::kControllerLost));
+  EXPECT_EQ(with.fault, Fault::kControllerLost);
+  EXPECT_EQ(Json::parse(with.sequence_json)["samples"], 3);
+  const PlantReport bare = ParsePlantResult(MakePlantResult(nullptr, Fault::kControllerUnsubscribed));
+  EXPECT_EQ(bare.fault, Fault::kControllerUnsubscribed);
+  EXPECT_TRUE(bare.sequence_json.empty());
+  EXPECT_TRUE(MakePlantResult(nullptr, Fault::kNone).empty());
+}
+
+namespace {
+
+// What afm-plant's record publisher does: the raster samples in RecordBlocks (kBlockFirst at the
+// raster's start, full blocks, kBlockLast at its end).
+class BlockPacker final : public scan::SequenceObserver, public loop::SampleSink {
+ public:
+  explicit BlockPacker(const char* run) : run_(run) {}
+  loop::SampleSink* BeginRaster(const scan::RasterStart& rs) override {
+    rs_ = rs;
+    Start(frames::kBlockFirst);
+    Flush();
+    Start(0);
+    return this;
+  }
+  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& o) noexcept override {
+    frames::RecordSample& s = cur_.samples[cur_.count++];
+    s.sensor = f;
+    s.actuator = a;
+    s.force_N = o.force_N;
+    s.height_m = o.height_m;
+    s.deflection_m = o.deflection_m;
+    s.in_contact = o.in_contact ? 1 : 0;
+    s.plan_seq = frames::kNoPlan;
+    if (cur_.count == frames::kRecordBlockSamples) {
+      Flush();
+      Start(0);
+    }
+  }
+  void EndRaster() override {
+    cur_.flags |= frames::kBlockLast;
+    Flush();
+  }
+  std::vector<frames::RecordBlock> blocks;
+
+ private:
+  void Start(uint32_t flags) {
+    std::memset(&cur_, 0, sizeof(cur_));
+    std::strncpy(cur_.run_id, run_, sizeof(cur_.run_id) - 1);
+    cur_.block_seq = blocks.size();
+    cur_.flags = flags;
+    cur_.vz_ref_V = rs_.vz_ref_V;
+    cur_.z_ref_m = rs_.z_ref_m;
+    cur_.k_zp_m_per_V = rs_.k_zp_m_per_V;
+    cur_.sample_period_s = rs_.sample_period_s;
+    cur_.k_xy_m_per_V = rs_.cal.k_xy_m_per_V;
+    cur_.setpoint_V = rs_.cal.setpoint_V;
+    cur_.e_rms0_V = rs_.cal.e_rms0_V;
+    cur_.n_epp_V = rs_.cal.n_epp_V;
+    cur_.dc_gain_V_per_V = rs_.cal.dc_gain_V_per_V;
+  }
+  void Flush() { blocks.push_back(cur_); }
+  const char* run_;
+  scan::RasterStart rs_{};
+  frames::RecordBlock cur_{};
+};
+
+struct Collect final : AttemptListener {
+  void Publish(const frames::LinePlan& p) override { plans.push_back(p); }
+  void RasterStarted() override { ++started; }
+  void LineFinished(int line, int, const std::vector<double>& trace, const std::vector<double>&, double) override {
+    lines.push_back(line);
+    rows.push_back(trace);
+  }
+  void Retracting() override { ++retracting; }
+  std::vector<frames::LinePlan> plans;
+  std::vector<int> lines;
+  std::vector<std::vector<double>> rows;
+  int started = 0, retracting = 0;
+};
+
+}  // namespace
+
+// The files afm-scan writes from the plant's blocks are those of `afm sim`, byte for byte
+// (images, summary, line profile, and the recording of a "record" job).
+TEST(JobsAttempt, RasterFromRecordBlocksEqualsTheOneProcessRunBitForBit) {
+  const std::string job_text = Slurp(std::string(AFM_TEST_DATA_DIR) + "/jobs/small-variable-creep-record.json");
+  auto job = scan::Job::FromJson(Json::parse(job_text), "job");
+  ASSERT_TRUE(job.ok()) << job.message();
+  const std::string a_dir = TempDir("sim"), data = TempDir("scan");
+  {  // afm sim
+    auto s = scan::Configure(*job);
+    ASSERT_TRUE(s.ok()) << s.message();
+    auto r = scan::RunSim(*s, a_dir + "/" + scan::kRecordingRelPath);
+    ASSERT_TRUE(r.ok()) << r.message();
+    ASSERT_TRUE(scan::WriteOutputs(*job, *r, a_dir).ok());
+  }
+  // The plant's side: the same sequence with its raster packed into blocks.
+  auto s = scan::Configure(*job);
+  ASSERT_TRUE(s.ok());
+  BlockPacker packer("run-1");
+  scan::SequenceOptions so;
+  so.observer = &packer;
+  auto q = scan::RunSequence(*s, so);
+  ASSERT_TRUE(q.ok()) << q.message();
+  ASSERT_GT(packer.blocks.size(), 2u);
+  // afm-scan's side.
+  auto store = MakeFileStore(data);
+  ASSERT_TRUE(store->Open().ok());
+  Collect out;
+  Attempt a(*job, "run-1", store->JobDir("j"), RetryOptions(), 64, &out, 0.0);
+  frames::RecordBlock other = packer.blocks[0];
+  std::strcpy(other.run_id, "run-0");
+  EXPECT_FALSE(a.OnBlock(other, 0.0));  // an earlier run's leftovers are ignored
+  a.OnPlantStatus(PlantRunState::kEngaging, "", "", 0.0);
+  for (const auto& b : packer.blocks) ASSERT_TRUE(a.OnBlock(b, 1.0));
+  EXPECT_FALSE(a.over());
+  a.OnPlantStatus(PlantRunState::kDone, "", q->ToJson().dump(), 1.0);
+  ASSERT_TRUE(a.over());
+  const auto c = a.Conclude(false, store.get(), "j", job_text);
+  ASSERT_FALSE(c.interrupted);
+  EXPECT_EQ(c.state, JobState::kDone) << c.reason;
+  ASSERT_TRUE(c.outputs_written);
+  EXPECT_EQ(out.started, 1);
+  EXPECT_EQ(out.retracting, 1);
+  ASSERT_EQ(out.lines.size(), static_cast<size_t>(job->scan.lines));
+  for (int l = 0; l < job->scan.lines; ++l) EXPECT_EQ(out.lines[l], l);
+  EXPECT_FALSE(out.plans.empty());
+  const std::string b_dir = store->JobDir("j");
+  int compared = 0;
+  for (const auto& e : fs::recursive_directory_iterator(a_dir)) {
+    if (!e.is_regular_file()) continue;
+    const std::string rel = fs::relative(e.path(), a_dir).string();
+    EXPECT_EQ(Slurp(e.path().string()), Slurp(b_dir + "/" + rel)) << rel;
+    ++compared;
+  }
+  EXPECT_GT(compared, 20);
+}
+
+TEST(JobsAttempt, FaultsEndTheAttemptAsInterruptions) {
+  auto job = scan::Job::FromJson(Json::parse(TinyJob()), "job");
+  ASSERT_TRUE(job.ok());
+  auto store = MakeFileStore(TempDir("fault"));
+  Collect out;
+  RetryOptions o;
+  {  // the plant loses the controller: interrupted, with the plant's fault
+    Attempt a(*job, "r", store->JobDir("j"), o, 64, &out, 0.0);
+    a.OnPlantStatus(PlantRunState::kFailed, "controller silent: no answer", MakePlantResult(nullptr, Fault::kControllerLost), 1.0);
+    ASSERT_TRUE(a.over());
+    const auto c = a.Conclude(false, store.get(), "j", TinyJob());
+    EXPECT_TRUE(c.interrupted);
+    EXPECT_EQ(c.fault, Fault::kControllerLost);
+  }
+  {  // a refused job is final
+    Attempt a(*job, "r", store->JobDir("j"), o, 64, &out, 0.0);
+    a.OnPlantStatus(PlantRunState::kFailed, "controller refused: ki", "", 1.0);
+    const auto c = a.Conclude(false, store.get(), "j", TinyJob());
+    EXPECT_FALSE(c.interrupted);
+    EXPECT_EQ(c.state, JobState::kFailed);
+    EXPECT_EQ(c.reason, "controller refused: ki");
+  }
+  {  // silence, and a restarted plant
+    Attempt a(*job, "r", store->JobDir("j"), o, 64, &out, 0.0);
+    a.OnTick(o.plant_silence_s - 1);
+    EXPECT_FALSE(a.over());
+    a.OnTick(o.plant_silence_s + 1);
+    ASSERT_TRUE(a.over());
+    EXPECT_EQ(a.Conclude(false, store.get(), "j", TinyJob()).fault, Fault::kPlantSilent);
+    Attempt b(*job, "r", store->JobDir("j"), o, 64, &out, 0.0);
+    b.OnPlantHeartbeat(PeerWatch::Seen{0.5, 100}, 1.0);
+    EXPECT_FALSE(b.over());
+    b.OnPlantHeartbeat(PeerWatch::Seen{0.5, 200}, 1.0);
+    ASSERT_TRUE(b.over());
+    const auto c = b.Conclude(false, store.get(), "j", TinyJob());
+    EXPECT_EQ(c.fault, Fault::kPlantRestarted);
+    EXPECT_NE(c.reason.find("100 -> 200"), std::string::npos);
+  }
+}
