@@ -551,33 +551,4 @@ bool ShmInjectionSubscriber::Next(double* r_V) noexcept {
   }
 }
 
-scan::RasterStart RasterStartOf(const frames::RecordBlock& b) {
-  scan::RasterStart rs;
-  rs.vz_ref_V = b.vz_ref_V;
-  rs.z_ref_m = b.z_ref_m;
-  rs.k_zp_m_per_V = b.k_zp_m_per_V;
-  rs.sample_period_s = b.sample_period_s;
-  rs.cal.k_xy_m_per_V = b.k_xy_m_per_V;
-  rs.cal.sample_period_s = b.sample_period_s;
-  rs.cal.setpoint_V = b.setpoint_V;
-  rs.cal.e_rms0_V = b.e_rms0_V;
-  rs.cal.n_epp_V = b.n_epp_V;
-  rs.cal.dc_gain_V_per_V = b.dc_gain_V_per_V;
-  return rs;
-}
-
-physics::PlantOutput TruthOf(const frames::RecordSample& s) {
-  physics::PlantOutput o;
-  o.psd_V = s.sensor.psd_V;
-  o.lateral_psd_V = s.sensor.lateral_psd_V;
-  o.x_m = s.sensor.x_m;
-  o.y_m = s.sensor.y_m;
-  o.z_m = s.sensor.z_m;
-  o.deflection_m = s.deflection_m;
-  o.force_N = s.force_N;
-  o.height_m = s.height_m;
-  o.in_contact = s.in_contact != 0;
-  return o;
-}
-
 }  // namespace afm::transport

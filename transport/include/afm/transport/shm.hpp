@@ -225,10 +225,4 @@ class ShmInjectionSubscriber final : public scan::InjectionSource {
   std::string lost_reason_;
 };
 
-// The raster start and calibration a RecordBlock's header carries (ShmRecordPublisher writes it).
-scan::RasterStart RasterStartOf(const frames::RecordBlock& b);
-
-// PlantOutput truth of a recorded sample (the fields a recorder needs).
-physics::PlantOutput TruthOf(const frames::RecordSample& s);
-
 }  // namespace afm::transport

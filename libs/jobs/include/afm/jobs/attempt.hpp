@@ -46,7 +46,8 @@ class AttemptListener {
 };
 
 
-// A RecordBlock's header as the raster start, a RecordSample's truth as the plant's output.
+// A RecordBlock's header as the raster start (transport::ShmRecordPublisher writes it), a
+// RecordSample's truth as the plant's output (the fields a raster consumer needs).
 scan::RasterStart RasterStartOf(const frames::RecordBlock& b);
 physics::PlantOutput TruthOf(const frames::RecordSample& s);
 
