@@ -55,7 +55,7 @@ int RunDoctor(const std::vector<std::string>& argv) {
     std::cerr << "afm doctor: " << st.message() << "\n";
     return 2;
   }
-  auto rec = afm::doctor::LoadRecording(a.get("recording"));
+  auto rec = afm::recording::LoadRecording(a.get("recording"));
   if (!rec.ok()) {
     std::cerr << "afm doctor: " << rec.message() << "\n";
     return 1;

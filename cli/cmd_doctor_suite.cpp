@@ -89,7 +89,7 @@ int RunSuite(const std::vector<std::string>& argv) {
     if (afm::cli::EnsureDir(dir)) {
       afm::WriteJsonFile(dir + "/report.json", rep.ToJson());
       if (a.has("recordings")) {
-        afm::doctor::WriteRecording(dir + "/recording.json", c->rec);
+        afm::recording::WriteRecording(dir + "/recording.json", c->rec);
         afm::doctor::WritePlots(rep, dir + "/plots");
       }
     }

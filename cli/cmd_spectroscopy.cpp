@@ -7,8 +7,6 @@
 #include <iostream>
 
 #include "afm/core/plot.hpp"
-#include "afm/physics/modal_plant.hpp"
-#include "afm/physics/physical_plant.hpp"
 #include "afm/physics/profile.hpp"
 #include "afm/physics/sample.hpp"
 #include "afm/scan/sequence.hpp"
@@ -68,16 +66,13 @@ int Run(const std::vector<std::string>& argv) {
   prof->physical.gap0_m = gap0;
   auto plant = physics::CreatePlant(*prof, &*sample);
   if (!plant.ok()) return Fail(plant.message());
-  double k_xy = 2e-6, k_c = 1.0;
-  if (auto* m = dynamic_cast<physics::ModalPlant*>(plant->get())) {
-    k_xy = m->params().k_xy_m_per_V;
-    k_c = m->params().cantilever_k_N_per_m;
-  } else if (auto* p = dynamic_cast<physics::PhysicalPlant*>(plant->get())) {
-    k_c = p->cantilever().static_stiffness_n_per_m();
+  const physics::PlantCalibration facts = (*plant)->calibration();
+  double k_xy = facts.k_xy_m_per_V, k_c = facts.k_cantilever_N_per_m;
+  if (!std::isfinite(k_xy)) {
     physics::PlantInput in;
     physics::PlantOutput o;
     in.vx_V = 1.0;
-    for (int k = 0; k < 3000; ++k) p->Step(in, &o);
+    for (int k = 0; k < 3000; ++k) (*plant)->Step(in, &o);
     k_xy = o.x_m;  // lateral calibration: x after 50 ms at 1 V
   }
   (*plant)->Reset(static_cast<uint64_t>(seed));

@@ -19,7 +19,7 @@
 #include "../common/service.hpp"
 #include "paced_plant.hpp"
 #include "afm/core/json.hpp"
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
@@ -256,7 +256,7 @@ int Main(int argc, char** argv) {
       if (!xr.ok()) return fail(xr.message());
       if ((*link)->lost() || (streamed && !(*injection)->lost_reason().empty())) return fail(xr->sequence.stop_reason);
       // The recording (afm-recording/1): input Vz as applied, output PSD, every other channel.
-      doctor::Recording r;
+      recording::Recording r;
       r.sample_rate_hz = xr->sample_rate_hz;
       r.input_name = "vz_V";
       r.output_name = "psd_V";
@@ -273,7 +273,7 @@ int Main(int argc, char** argv) {
       std::error_code ec;
       std::filesystem::create_directories(dir, ec);
       const std::string sidecar = dir + "/recording.json";
-      auto st = doctor::WriteRecording(sidecar, r,
+      auto st = recording::WriteRecording(sidecar, r,
                                        {{"r_V", xr->r_V}, {"controller_V", xr->controller_V}, {"x_m", xr->x_m},
                                         {"y_m", xr->y_m}, {"z_m", xr->z_m}, {"lateral_V", xr->lateral_V},
                                         {"force_N_truth", xr->force_N}, {"in_contact_truth", contact}});

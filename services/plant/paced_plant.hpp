@@ -37,7 +37,8 @@ class PacedPlant final : public physics::Plant {
   }
   double k_zp_m_per_V() const override { return inner_->k_zp_m_per_V(); }
   double psd_V_per_m() const override { return inner_->psd_V_per_m(); }
-  physics::Plant* base() override { return inner_->base(); }
+  physics::PlantCalibration calibration() const override { return inner_->calibration(); }
+  Status Preset(double vz0_V, bool in_contact) override { return inner_->Preset(vz0_V, in_contact); }
   uint64_t late_samples() const { return late_; }
   uint64_t samples() const { return k_; }
 

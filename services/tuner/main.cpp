@@ -21,7 +21,7 @@
 #include "../common/service.hpp"
 #include "afm/core/json.hpp"
 #include "afm/doctor/doctor.hpp"
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
@@ -41,7 +41,7 @@ struct PlantPort {
 };
 
 // Loads the recording's column `input` as u (and its output as y).
-afm::Result<afm::doctor::Recording> LoadAs(const std::string& sidecar, const std::string& input) {
+afm::Result<afm::recording::Recording> LoadAs(const std::string& sidecar, const std::string& input) {
   std::ifstream f(sidecar);
   afm::Json j;
   try {
@@ -50,7 +50,7 @@ afm::Result<afm::doctor::Recording> LoadAs(const std::string& sidecar, const std
     return afm::Status::Error(sidecar + ": " + e.what());
   }
   j["input"] = input;
-  return afm::doctor::ParseRecording(j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
+  return afm::recording::ParseRecording(j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
 }
 
 // An injection experiment run and recorded by afm-plant (engage, hold with r[k] added to Vz):
@@ -194,7 +194,7 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
     return Status::Error(rec_path + ": " + e.what());
   }
   if (nominal != nullptr) side["nominal"] = *nominal;
-  auto rec = doctor::ParseRecording(side, std::filesystem::path(rec_path).parent_path().string(), rec_path);
+  auto rec = recording::ParseRecording(side, std::filesystem::path(rec_path).parent_path().string(), rec_path);
   if (!rec.ok()) return rec.status();
   auto rep = doctor::Diagnose(*rec, o);
   if (!rep.ok()) return rep.status();

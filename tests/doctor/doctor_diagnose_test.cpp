@@ -35,7 +35,7 @@ TEST(DoctorDiagnose, ReportHasTheIssueSchemaAndPlotsAreWritten) {
 
 TEST(DoctorDiagnose, OneMegahertzRecordingWorks) {
   // Thesis-rig null recording sampled at 1 MHz (the top of the required range).
-  afm::doctor::Recording rec;
+  afm::recording::Recording rec;
   auto c = afm::doctor::MakeSuiteCase("null_noise", {});
   ASSERT_TRUE(c.ok());
   rec = c->rec;

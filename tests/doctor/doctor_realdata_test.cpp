@@ -8,7 +8,7 @@
 #include "afm/doctor/doctor.hpp"
 
 TEST(DoctorRealData, PiezoHysteresisIsNamedAndTheHeldOutFitReaches97Percent) {
-  auto rec = afm::doctor::LoadRecording(std::string(AFM_TEST_DATA_DIR) + "/piezo-hysteresis-150V-1Hz/recording.json");
+  auto rec = afm::recording::LoadRecording(std::string(AFM_TEST_DATA_DIR) + "/piezo-hysteresis-150V-1Hz/recording.json");
   ASSERT_TRUE(rec.ok()) << rec.message();
   ASSERT_EQ(rec->size(), 50001u);
   afm::doctor::Options o;

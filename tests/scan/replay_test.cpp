@@ -69,9 +69,8 @@ TEST(Replay, TheControllerAnswersTheRecordedSignalOpenLoop) {
   EXPECT_FALSE(job->record);  // a replay does not record itself again
   auto s = Configure(*job);
   ASSERT_TRUE(s.ok()) << s.message();
-  auto* rp = dynamic_cast<ReplayPlant*>(s->plant->base());
-  ASSERT_NE(rp, nullptr);
-  const RasterRecording& R = rp->recording();
+  ASSERT_NE(s->replay, nullptr);  // the recording the job's plant plays
+  const RasterRecording& R = *s->replay;
   struct Sink final : loop::SampleSink {
     std::vector<double> vz, answer;
     void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput&) noexcept override {

@@ -8,7 +8,7 @@
 #include <sstream>
 
 #include "afm/scan/io.hpp"
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 #include "afm/scan/sim.hpp"
 
 using namespace afm;
@@ -129,7 +129,7 @@ TEST(Sim, RecordOptionWritesTheRasterAsAnAfmRecording) {
   auto r = RunSim(*s, dir + "/recording/recording.json");
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->summary["recording"], "recording/recording.json");
-  auto rec = doctor::LoadRecording(dir + "/recording/recording.json");
+  auto rec = recording::LoadRecording(dir + "/recording/recording.json");
   ASSERT_TRUE(rec.ok()) << rec.message();
   EXPECT_EQ(rec->input_name, "vz_V");
   EXPECT_EQ(rec->output_name, "psd_V");

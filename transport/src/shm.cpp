@@ -216,7 +216,7 @@ void ShmRecordPublisher::SetRun(const std::string& run_id) {
   first_ = true;
 }
 
-loop::SampleSink* ShmRecordPublisher::BeginRaster(const scan::RasterStart& rs) {
+loop::SampleSink* ShmRecordPublisher::BeginRaster(const loop::RasterStart& rs) {
   rs_ = rs;
   block_seq_ = 0;
   first_ = true;
@@ -365,7 +365,7 @@ void ShmPlanSubscriber::Rearm(const std::string& run_id, ClockMode mode, double 
   lost_reason_.clear();
 }
 
-scan::PlanSource::Poll ShmPlanSubscriber::Take(frames::LinePlan* plan) noexcept {
+loop::PlanSource::Poll ShmPlanSubscriber::Take(frames::LinePlan* plan) noexcept {
   int64_t t0 = 0;
   uint32_t spins = 0;
   for (;;) {
@@ -551,8 +551,8 @@ bool ShmInjectionSubscriber::Next(double* r_V) noexcept {
   }
 }
 
-scan::RasterStart RasterStartOf(const frames::RecordBlock& b) {
-  scan::RasterStart rs;
+loop::RasterStart RasterStartOf(const frames::RecordBlock& b) {
+  loop::RasterStart rs;
   rs.vz_ref_V = b.vz_ref_V;
   rs.z_ref_m = b.z_ref_m;
   rs.k_zp_m_per_V = b.k_zp_m_per_V;

@@ -315,11 +315,11 @@ Result<Options> Options::FromJson(const Json& j, const std::string& path) {
   return o;
 }
 
-Result<Report> Diagnose(const Recording& rec, const Options& opt) {
+Result<Report> Diagnose(const recording::Recording& rec, const Options& opt) {
   const auto t_start = Clock::now();
   AFM_RETURN_IF_ERROR(opt.Validate());
   const size_t n = rec.size();
-  if (n < kMinRows) return Status::Error("doctor: recording too short (" + std::to_string(n) + " samples)");
+  if (n < recording::kMinRows) return Status::Error("doctor: recording too short (" + std::to_string(n) + " samples)");
   if (rec.y.size() != n) return Status::Error("doctor: input and output lengths differ");
   if (!(rec.sample_rate_hz > 0)) return Status::Error("doctor: sample_rate_hz must be positive");
   for (size_t i = 0; i < n; ++i)

@@ -360,7 +360,7 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
     if (m.ok()) tp["sensitivity_nonlinearity"] = {{"slope_ratio_max_over_min", m->Slope(hi) / m->Slope(lo)}};
   }
   c.truth_parameters = tp;
-  Recording& r = c.rec;
+  recording::Recording& r = c.rec;
   r.sample_rate_hz = fs;
   r.input_name = "vz_V";
   r.output_name = "psd_V";

@@ -134,6 +134,18 @@ void ModalPlant::SetSteadyState(double vz0_V, bool in_contact) {
   in_contact_ = in_contact;
 }
 
+PlantCalibration ModalPlant::calibration() const {
+  PlantCalibration c;
+  c.k_xy_m_per_V = p_.k_xy_m_per_V;
+  c.k_cantilever_N_per_m = p_.cantilever_k_N_per_m;
+  return c;
+}
+
+Status ModalPlant::Preset(double vz0_V, bool in_contact) {
+  SetSteadyState(vz0_V, in_contact);
+  return Status::Ok();
+}
+
 void ModalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   double u = in.vz_V;
   if (p_.creep.enabled()) u = creep_.Advance(u);

@@ -10,7 +10,7 @@ Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& 
   if (!(sample_period_s > 0)) return Status::Error("recording: invalid sample period");
   std::error_code ec;
   std::filesystem::create_directories(std::filesystem::path(sidecar_path).parent_path(), ec);
-  doctor::Recording meta;
+  recording::Recording meta;
   meta.sample_rate_hz = 1.0 / sample_period_s;
   meta.input_name = "vz_V";
   meta.output_name = "psd_V";
@@ -18,7 +18,7 @@ Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& 
                     job.EffectiveControllerSpec().dump() + ", seed " + std::to_string(job.seed) +
                     " (input: Vz applied over the sample; output: vertical PSD; *_truth: simulation truth)";
   meta.nominal_json = Json{{"profile", job.profile_name}};
-  auto w = doctor::RecordingWriter::Open(
+  auto w = recording::RecordingWriter::Open(
       sidecar_path, meta,
       {"vz_command_V", "vz_height_V", "setpoint_V", "x_m", "y_m", "z_m", "lateral_V", "x_frac", "line", "direction", "actuator_flags",
        "force_N_truth", "height_m_truth", "deflection_m_truth", "in_contact_truth"},

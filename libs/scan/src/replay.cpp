@@ -3,7 +3,7 @@
 #include <algorithm>
 
 #include "afm/core/json.hpp"
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 
 namespace afm::scan {
 
@@ -16,7 +16,7 @@ Result<RasterRecording> LoadRasterRecording(const std::string& sidecar_path) {
   const std::vector<std::string> cols = {"vz_height_V", "setpoint_V", "lateral_V", "x_m", "y_m", "z_m", "x_frac",
                                          "line", "direction", "force_N_truth", "height_m_truth",
                                          "deflection_m_truth", "in_contact_truth"};
-  auto rec = doctor::LoadRecording(sidecar_path, cols);
+  auto rec = recording::LoadRecording(sidecar_path, cols);
   if (!rec.ok()) return rec.status();
   if (rec->input_name != "vz_V" || rec->output_name != "psd_V" || rec->t.empty())
     return Status::Error(sidecar_path + ": expected input vz_V, output psd_V and a time column");

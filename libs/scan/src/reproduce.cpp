@@ -14,7 +14,6 @@
 #include "afm/control/series.hpp"
 #include "afm/core/rng.hpp"
 #include "afm/frames.hpp"
-#include "afm/physics/modal_plant.hpp"
 #include "afm/scan/image.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
@@ -61,7 +60,7 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
   physics::Plant& pl = **plant;
   pl.Reset(o.seed);
   // At rest in contact at the operating point (as after a long wait there).
-  if (auto* m = dynamic_cast<physics::ModalPlant*>(pl.base())) m->SetSteadyState(o.vz_offset_V, true);
+  (void)pl.Preset(o.vz_offset_V, true);  // a plant without a preset starts at rest at Vz = 0
   const double fs = 1.0 / pl.sample_period_s();
   Rng rng(o.seed, "reproduce.identify_plant");
   physics::PlantInput in;
@@ -177,7 +176,7 @@ Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOpti
   if (!plant.ok()) return Status::Error("identify creep: " + plant.message());
   physics::Plant& pl = **plant;
   pl.Reset(o.seed);
-  if (auto* m = dynamic_cast<physics::ModalPlant*>(pl.base())) m->SetSteadyState(o.vz_before_V, true);
+  (void)pl.Preset(o.vz_before_V, true);  // a plant without a preset starts at rest at Vz = 0
   const double dt = pl.sample_period_s();
   const int block = std::max(1, static_cast<int>(std::lround(1e-3 / dt)));  // 1 kHz record
   const double t_step = 0.1;

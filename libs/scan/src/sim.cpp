@@ -10,8 +10,6 @@
 
 #include "afm/control/registry.hpp"
 #include "afm/core/plot.hpp"
-#include "afm/physics/modal_plant.hpp"
-#include "afm/physics/physical_plant.hpp"
 #include "afm/core/rng.hpp"
 #include "afm/core/units.hpp"
 #include "afm/scan/experiment.hpp"
@@ -118,19 +116,15 @@ Result<SimSetup> Configure(const Job& job) {
   auto plant = physics::CreatePlant(prof, topo);
   if (!plant.ok()) return Status::Error("job.profile: " + plant.message());
   s.plant = std::move(*plant);
-  if (auto* m = dynamic_cast<physics::ModalPlant*>(s.plant.get())) {
-    s.k_xy_m_per_V = m->params().k_xy_m_per_V;
+  const physics::PlantCalibration facts = s.plant->calibration();
+  if (std::isfinite(facts.k_xy_m_per_V)) {
+    s.k_xy_m_per_V = facts.k_xy_m_per_V;
     s.k_xy_source = "profile (modal k_xy)";
-    s.k_cantilever_N_per_m = m->params().cantilever_k_N_per_m;
-  } else if (auto* p = dynamic_cast<physics::PhysicalPlant*>(s.plant.get())) {
-    s.k_xy_m_per_V = CalibrateKxy(*s.plant);
-    s.k_xy_source = "calibrated (x after 50 ms at Vx = 1 V)";
-    s.k_cantilever_N_per_m = p->cantilever().static_stiffness_n_per_m();
   } else {
     s.k_xy_m_per_V = CalibrateKxy(*s.plant);
     s.k_xy_source = "calibrated (x after 50 ms at Vx = 1 V)";
-    s.k_cantilever_N_per_m = 1.0;
   }
+  s.k_cantilever_N_per_m = facts.k_cantilever_N_per_m;
   if (!(std::fabs(s.k_xy_m_per_V) > 0)) return Status::Error("job.profile: lateral calibration failed (k_xy = 0)");
   s.setpoint_defl_V = job.setpoint.is_force
                           ? job.setpoint.value / s.k_cantilever_N_per_m * s.plant->psd_V_per_m()
@@ -164,7 +158,9 @@ Result<SimSetup> Configure(const Job& job) {
     if (std::fabs(rec->sample_period_s - T) > 1e-9 * T)
       return Status::Error("job.replay.recording: sample rate " + std::to_string(1.0 / rec->sample_period_s) +
                            " Hz differs from the job's instrument (" + std::to_string(1.0 / T) + " Hz)");
-    s.plant = std::make_unique<ReplayPlant>(std::move(*rec), std::move(s.plant));
+    auto replay = std::make_unique<ReplayPlant>(std::move(*rec), std::move(s.plant));
+    s.replay = &replay->recording();
+    s.plant = std::move(replay);
   }
   return s;
 }
@@ -243,7 +239,8 @@ Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>*
   r.k_cantilever_N_per_m = s.k_cantilever_N_per_m;
   r.setpoint_defl_V = s.setpoint_defl_V;
   plant.Reset(s.job.seed);
-  if (auto* m = dynamic_cast<physics::ModalPlant*>(plant.base())) m->SetSteadyState(s.vz_start_V, false);
+  // Plants without a preset start at rest at Vz = 0 (Configure placed the gap for that).
+  (void)plant.Preset(s.vz_start_V, false);
   s.controller->Reset();
   RasterCalibration cal;
   cal.k_xy_m_per_V = s.k_xy_m_per_V;
@@ -302,9 +299,8 @@ void SetStopReason(const FeedbackLink& link, const std::string& other_lost, cons
 
 // A replay job's "sequence": the recorded raster played open loop (replay.hpp).
 Result<SequenceResult> RunReplay(SimSetup& s, const SequenceOptions& o) {
-  auto* rp = dynamic_cast<ReplayPlant*>(s.plant->base());
-  if (rp == nullptr) return Status::Error("replay: the job's plant is not a replay");
-  const RasterRecording& R = rp->recording();
+  if (s.replay == nullptr) return Status::Error("replay: the job's plant is not a replay");
+  const RasterRecording& R = *s.replay;
   physics::Plant& plant = *s.plant;  // possibly paced by the service
   const double T = plant.sample_period_s();
   SequenceResult r;

@@ -19,8 +19,9 @@
 #include "afm/frames.hpp"
 #include "afm/plan_frames.hpp"
 #include "afm/record_frames.hpp"
-#include "afm/scan/experiment.hpp"
-#include "afm/scan/sim.hpp"
+#include "afm/loop/loop.hpp"
+#include "afm/loop/ports.hpp"
+#include "afm/physics/plant.hpp"
 
 namespace afm::transport {
 
@@ -49,7 +50,7 @@ struct PlantLinkOptions {
 };
 
 // afm-plant's side of the feedback loop: publishes SensorFrames, takes ActuatorFrames.
-class ShmPlantLink final : public scan::FeedbackLink {
+class ShmPlantLink final : public loop::FeedbackLink {
  public:
   static Result<std::unique_ptr<ShmPlantLink>> Create(const std::string& instrument, const PlantLinkOptions& o);
   ~ShmPlantLink() override;
@@ -92,12 +93,12 @@ class ShmControllerPort {
 
 // afm-plant's recorder output: the raster samples in RecordBlocks (no sample dropped: the
 // publisher waits for a slow recorder).
-class ShmRecordPublisher final : public scan::SequenceObserver, public loop::SampleSink {
+class ShmRecordPublisher final : public loop::SequenceObserver, public loop::SampleSink {
  public:
   static Result<std::unique_ptr<ShmRecordPublisher>> Create(const std::string& instrument);
   ~ShmRecordPublisher() override;
   void SetRun(const std::string& run_id);
-  loop::SampleSink* BeginRaster(const scan::RasterStart& rs) override;
+  loop::SampleSink* BeginRaster(const loop::RasterStart& rs) override;
   void EndRaster() override;
   void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
                 const physics::PlantOutput& truth) noexcept override;
@@ -115,7 +116,7 @@ class ShmRecordPublisher final : public scan::SequenceObserver, public loop::Sam
   struct Impl;
   std::unique_ptr<Impl> impl_;
   char run_id_[64] = {0};
-  scan::RasterStart rs_{};
+  loop::RasterStart rs_{};
   frames::RecordBlock* block_ = nullptr;  // loaned chunk being filled
   uint64_t block_seq_ = 0, loan_failures_ = 0;
   bool first_ = true;
@@ -155,7 +156,7 @@ class ShmPlanPublisher {
 // Lockstep: Take spins until a plan arrives, lost after lockstep_timeout_s. Real time: Take never
 // waits (kNone: the trajectory holds), lost after silence_samples consecutive kNone. Before the
 // first wait of a gap it flushes the recorder so that the planner sees the samples it waits for.
-class ShmPlanSubscriber final : public scan::PlanSource {
+class ShmPlanSubscriber final : public loop::PlanSource {
  public:
   static Result<std::unique_ptr<ShmPlanSubscriber>> Create(const std::string& instrument);
   ~ShmPlanSubscriber() override;
@@ -201,7 +202,7 @@ class ShmInjectionPublisher {
 // Lockstep: Next spins until a block arrives, lost after lockstep_timeout_s. Real time: Next never
 // waits (a missing sample is injected as 0 and counted as late), lost after silence_samples
 // consecutive missing samples. After the last block r = 0.
-class ShmInjectionSubscriber final : public scan::InjectionSource {
+class ShmInjectionSubscriber final : public loop::InjectionSource {
  public:
   static Result<std::unique_ptr<ShmInjectionSubscriber>> Create(const std::string& instrument);
   ~ShmInjectionSubscriber() override;
@@ -226,7 +227,7 @@ class ShmInjectionSubscriber final : public scan::InjectionSource {
 };
 
 // The raster start and calibration a RecordBlock's header carries (ShmRecordPublisher writes it).
-scan::RasterStart RasterStartOf(const frames::RecordBlock& b);
+loop::RasterStart RasterStartOf(const frames::RecordBlock& b);
 
 // PlantOutput truth of a recorded sample (the fields a recorder needs).
 physics::PlantOutput TruthOf(const frames::RecordSample& s);

@@ -17,7 +17,7 @@
 
 #include "afm/core/json.hpp"
 #include "afm/doctor/model.hpp"
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 
 namespace afm::doctor {
 

@@ -28,7 +28,7 @@
 
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 #include "afm/signal/spectra.hpp"
 
 namespace afm::doctor {
@@ -113,7 +113,7 @@ struct Report {
 };
 
 // The library call (the CLI and the tuner service wrap it).
-Result<Report> Diagnose(const Recording& rec, const Options& opt = {});
+Result<Report> Diagnose(const recording::Recording& rec, const Options& opt = {});
 
 // SVG plots (and a CSV of the signals) into dir: overview.svg (recorded vs nominal vs fixed),
 // residual.svg (before/after), spectrum.svg (residual spectra, coherence), residual_vs_input.svg.

@@ -16,7 +16,7 @@
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
 #include "afm/doctor/doctor.hpp"
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 
 namespace afm::doctor {
 
@@ -24,7 +24,7 @@ struct SuiteCase {
   std::string name;
   std::vector<std::string> truth;  // effects present (empty: a null recording)
   std::string concealment;         // how the effect is hidden
-  Recording rec;
+  recording::Recording rec;
   Json truth_parameters;           // per effect, the quantities the check compares
 };
 

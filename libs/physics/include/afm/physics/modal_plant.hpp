@@ -82,6 +82,10 @@ class ModalPlant final : public Plant {
   void Step(const PlantInput& in, PlantOutput* out) noexcept override;
   double k_zp_m_per_V() const override { return p_.k_zp_m_per_V; }
   double psd_V_per_m() const override { return p_.psd_V_per_m(); }
+  // k_xy and the cantilever stiffness of the profile.
+  PlantCalibration calibration() const override;
+  // SetSteadyState; never refuses.
+  Status Preset(double vz0_V, bool in_contact) override;
   const ModalPlantParams& params() const { return p_; }
   // Start in contact at rest with Vz = vz0 (no transient): used by frequency-response tests.
   void SetSteadyState(double vz0_V, bool in_contact);

@@ -130,6 +130,12 @@ class PhysicalPlant final : public Plant {
   void Step(const PlantInput& in, PlantOutput* out) noexcept override;
   double k_zp_m_per_V() const override { return k_zp_; }
   double psd_V_per_m() const override { return psd_per_m_; }
+  // The cantilever's static stiffness; k_xy is left to be measured (the lateral path is dynamic).
+  PlantCalibration calibration() const override {
+    PlantCalibration c;
+    c.k_cantilever_N_per_m = cant_.static_stiffness_n_per_m();
+    return c;
+  }
   const PhysicalPlantParams& params() const { return p_; }
   const PhysicalDiagnostics& diagnostics() const { return diag_; }
   const ContactLaw& contact_law() const { return law_; }

@@ -8,6 +8,9 @@
 // signal grows with deflection. Height of the sample surface h > 0 is towards the probe.
 #pragma once
 #include <cstdint>
+#include <limits>
+
+#include "afm/core/status.hpp"
 
 namespace afm::physics {
 
@@ -29,6 +32,19 @@ struct PlantOutput {
   bool in_contact = false;
 };
 
+// Calibration constants of an instrument besides k_zp and the PSD sensitivity (what a calibration
+// would give; used to convert signals for people and to plan the raster, never by a controller's
+// update).
+struct PlantCalibration {
+  // Lateral scanner gain, m per control volt. NaN: the plant has no static figure for it (its
+  // lateral path is a dynamic model) and the user of the plant measures it (afm sim: x after
+  // 50 ms at Vx = 1 V).
+  double k_xy_m_per_V = std::numeric_limits<double>::quiet_NaN();
+  // Cantilever static stiffness, N/m (force = k x deflection); 1 when the plant has no cantilever
+  // model (forces then read as deflections in metres).
+  double k_cantilever_N_per_m = 1.0;
+};
+
 // Base class of simulated instruments. Configure (allocating, may fail) happens outside the loop;
 // Step advances exactly one sample period with the input held (zero-order hold), never throws
 // and never allocates.
@@ -44,9 +60,15 @@ class Plant {
   // in contact on a hard sample.
   virtual double k_zp_m_per_V() const = 0;
   virtual double psd_V_per_m() const = 0;
-  // The simulated instrument itself (a decorator, e.g. a real-time pacer, returns the plant it
-  // wraps), for plant-specific set-up such as ModalPlant::SetSteadyState.
-  virtual Plant* base() { return this; }
+  virtual PlantCalibration calibration() const { return {}; }
+  // After Reset: puts the plant at rest at the constant command vz0_V as after a long wait there
+  // (no transient), in or out of contact. A plant whose state cannot be set so (a nonlinear
+  // contact model, a replay) refuses and stays as it is, at rest at Vz = 0. Not real-time (called
+  // outside the loop). A decorator (e.g. a real-time pacer) forwards this and calibration() to
+  // the plant it wraps.
+  virtual Status Preset(double vz0_V, bool in_contact) {
+    return Status::Error("plant: no steady-state preset (the plant starts at rest at Vz = 0)");
+  }
 };
 
 }  // namespace afm::physics

@@ -12,6 +12,7 @@
 
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
+#include "afm/loop/ports.hpp"
 #include "afm/scan/sim.hpp"
 
 namespace afm::scan {
@@ -41,15 +42,8 @@ struct ExperimentRecord {
   SequenceResult sequence;  // calibration, engage, counters (raster fields unused)
 };
 
-// The perturbation streamed from another process (afm-plant: afm-tuner's InjectionBlocks).
-class InjectionSource {
- public:
-  virtual ~InjectionSource() = default;
-  // r for the next sample, control volts. False: the source is lost (the experiment ends and
-  // retracts; lost_reason says why). The source decides how long it waits. Real-time safe.
-  virtual bool Next(double* r_V) noexcept = 0;
-  virtual std::string lost_reason() const { return {}; }
-};
+// The perturbation streamed from another process (loop/ports.hpp).
+using loop::InjectionSource;
 
 struct ExperimentOptions {
   FeedbackLink* feedback = nullptr;          // null: s.controller in this process

@@ -14,7 +14,7 @@
 #include <string>
 
 #include "afm/core/status.hpp"
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
@@ -37,7 +37,7 @@ class RasterRecorder final : public loop::SampleSink {
 
  private:
   RasterRecorder() = default;
-  std::unique_ptr<doctor::RecordingWriter> w_;
+  std::unique_ptr<recording::RecordingWriter> w_;
 };
 
 }  // namespace afm::scan

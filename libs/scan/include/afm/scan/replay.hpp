@@ -42,6 +42,8 @@ class ReplayPlant final : public physics::Plant {
   void Step(const physics::PlantInput& in, physics::PlantOutput* out) noexcept override;
   double k_zp_m_per_V() const override { return inner_->k_zp_m_per_V(); }
   double psd_V_per_m() const override { return inner_->psd_V_per_m(); }
+  physics::PlantCalibration calibration() const override { return inner_->calibration(); }
+  // Preset: refused (the base class's): a recording starts where it was recorded.
   const RasterRecording& recording() const { return rec_; }
   size_t position() const { return k_; }  // samples played
 

@@ -10,10 +10,12 @@
 
 #include "afm/control/controller.hpp"
 #include "afm/core/json.hpp"
+#include "afm/loop/ports.hpp"
 #include "afm/physics/plant.hpp"
 #include "afm/physics/sample.hpp"
 #include "afm/scan/image.hpp"
 #include "afm/scan/job.hpp"
+#include "afm/scan/replay.hpp"
 #include "afm/scan/sequence.hpp"
 #include "afm/scan/trajectory.hpp"
 
@@ -31,6 +33,8 @@ struct SimSetup {
   double k_cantilever_N_per_m = 0;
   double setpoint_defl_V = 0;     // above the free baseline
   double vz_start_V = 0;          // Vz at the start of the engage (start_gap above the surface)
+  // A replay job: the recording the plant plays (owned by the ReplayPlant in `plant`); else null.
+  const RasterRecording* replay = nullptr;
 };
 Result<SimSetup> Configure(const Job& job);
 
@@ -62,28 +66,11 @@ struct SequenceResult {
   static Result<SequenceResult> FromJson(const Json& j);
 };
 
-// Facts a raster sink needs before the first raster sample.
-struct RasterStart {
-  double vz_ref_V = 0, z_ref_m = 0;   // ImageAssembler references
-  double k_zp_m_per_V = 0, sample_period_s = 0;
-  RasterCalibration cal;              // what a RasterPlanner of the job needs (measured at engage)
-};
-
-// Where the raster samples go: BeginRaster returns the sink for them (may be null).
-class SequenceObserver {
- public:
-  virtual ~SequenceObserver() = default;
-  virtual loop::SampleSink* BeginRaster(const RasterStart& rs) = 0;
-  virtual void EndRaster() {}
-};
-
-// A closed-loop link that can declare its controller lost (silence): the sequence then ends the
-// raster and retracts. loop::InProcessLink never loses its controller.
-class FeedbackLink : public loop::SampleLink {
- public:
-  virtual bool lost() const noexcept { return false; }
-  virtual std::string lost_reason() const { return {}; }
-};
+// The loop's ports of a sequence (loop/ports.hpp: the raster start and its observer, the feedback
+// link that may lose its controller), named here as the scan code spells them.
+using loop::FeedbackLink;
+using loop::RasterStart;
+using loop::SequenceObserver;
 
 struct SequenceOptions {
   FeedbackLink* feedback = nullptr;     // null: s.controller in this process

@@ -32,6 +32,7 @@
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
 #include "afm/loop/loop.hpp"
+#include "afm/loop/ports.hpp"
 #include "afm/plan_frames.hpp"
 
 namespace afm::scan {
@@ -72,16 +73,9 @@ struct RasterParams {
   static Result<RasterParams> FromJson(const Json& j, const std::string& path);
 };
 
-// What the scan side knows about the instrument (from calibration and engage).
-struct RasterCalibration {
-  double k_xy_m_per_V = 2e-6;   // lateral scanner gain, m per control volt
-  double sample_period_s = 1.0 / 60000.0;
-  double setpoint_V = 0.0;      // absolute PSD set-point, V
-  // Variable speed only (measured in contact before the scan):
-  double e_rms0_V = 0.0;        // RMS set-point error at rest in contact
-  double n_epp_V = 1e-3;        // peak-to-peak error noise at rest in contact
-  double dc_gain_V_per_V = 0.3; // identified PSD volts per control volt in contact
-};
+// The loop's ports the raster uses (loop/ports.hpp), named here as the scan code spells them.
+using loop::PlanSource;
+using loop::RasterCalibration;
 
 // The raster planned segment by segment (trace, turn hold, retrace, line hold; frames::LinePlan):
 // the scan side of the line plans (afm-scan sends them to afm-plant; in one process
@@ -166,20 +160,6 @@ class RasterTrajectory final : public loop::Trajectory {
   RasterPlanner planner_;
   PlanPlayer player_;
   bool done_ = false;
-};
-
-// Line plans arriving from another process (afm-plant: from afm-scan over shared memory).
-class PlanSource {
- public:
-  enum class Poll {
-    kPlan,  // *plan is the next segment of the run
-    kNone,  // none yet: the trajectory holds the scanner where it is for one sample (real time)
-    kLost,  // the planner is gone or a plan was lost: the raster ends (lost_reason says why)
-  };
-  virtual ~PlanSource() = default;
-  // The source decides how long it waits (lockstep: until a plan or its timeout). Real-time safe.
-  virtual Poll Take(frames::LinePlan* plan) noexcept = 0;
-  virtual std::string lost_reason() const { return {}; }
 };
 
 // The raster played from a PlanSource (ends at kPlanEnd or when the source is lost). While no plan

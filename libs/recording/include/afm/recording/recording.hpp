@@ -1,4 +1,6 @@
 // Recordings in the afm-recording/1 format (model-doctor issue): a JSON sidecar plus a CSV file.
+// A library of its own: the doctor and a replay job read recordings; afm-plant, afm-scan and a
+// scan job's recorder write them (none of those needs the doctor).
 //
 //   {"format": "afm-recording/1", "sample_rate_hz": 60000, "data": "rec.csv",
 //    "input": "vz_V", "output": "psd_V", "time": "t_s" (optional), "experiment": "free text",
@@ -23,7 +25,7 @@
 #include "afm/core/status.hpp"
 #include "afm/signal/lti.hpp"
 
-namespace afm::doctor {
+namespace afm::recording {
 
 inline constexpr const char* kRecordingFormat = "afm-recording/1";
 inline constexpr double kMinSampleRateHz = 1.0;     // accepted range of sample_rate_hz
@@ -96,4 +98,4 @@ class RecordingWriter {
   uint64_t rows_ = 0;
 };
 
-}  // namespace afm::doctor
+}  // namespace afm::recording

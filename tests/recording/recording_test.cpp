@@ -8,16 +8,16 @@
 #include <filesystem>
 #include <fstream>
 
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 
 namespace fs = std::filesystem;
-using afm::doctor::LoadRecording;
-using afm::doctor::Recording;
+using afm::recording::LoadRecording;
+using afm::recording::Recording;
 
 namespace {
 
 std::string TmpDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("afm_doctor_rec_" + name);
+  const fs::path d = fs::temp_directory_path() / ("afm_recording_" + name);
   fs::create_directories(d);
   return d.string();
 }
@@ -88,7 +88,7 @@ TEST(DoctorRecording, RoundTripThroughWriter) {
     rec.y.push_back(-0.25 + 1e-7 * i * i);
   }
   const std::string d = TmpDir("roundtrip");
-  ASSERT_TRUE(afm::doctor::WriteRecording(d + "/r.json", rec, {{"extra", std::vector<double>(500, 3.0)}}).ok());
+  ASSERT_TRUE(afm::recording::WriteRecording(d + "/r.json", rec, {{"extra", std::vector<double>(500, 3.0)}}).ok());
   auto back = LoadRecording(d + "/r.json");
   ASSERT_TRUE(back.ok()) << back.message();
   ASSERT_EQ(back->size(), 500u);

@@ -1,4 +1,4 @@
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 
 #include <charconv>
 #include <cmath>
@@ -9,7 +9,7 @@
 
 #include "afm/physics/profile.hpp"
 
-namespace afm::doctor {
+namespace afm::recording {
 
 namespace {
 
@@ -332,4 +332,4 @@ Status WriteRecording(const std::string& sidecar_path, const Recording& rec,
   return (*w)->Close();
 }
 
-}  // namespace afm::doctor
+}  // namespace afm::recording
