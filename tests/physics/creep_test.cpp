@@ -185,9 +185,16 @@ TEST(CreepParams, ValidateAndJsonNameTheField) {
   auto j = LtiCreepParams::FromJson(Json{{"pole_hz", {1.0, 2.0}}, {"zero_hz", {1.5}}}, "creep");
   ASSERT_FALSE(j.ok());
   EXPECT_NE(j.message().find("creep.zero_hz"), std::string::npos) << j.message();
-  auto u = LtiCreepParams::FromJson(Json{{"poles_hz", {1.0}}}, "creep");
+  // The plants' spelling "poles_hz" / "zeros_hz" is the same field; an unknown key is refused.
+  auto alias = LtiCreepParams::FromJson(Json{{"poles_hz", {1.0}}, {"zeros_hz", {1.5}}}, "creep");
+  ASSERT_TRUE(alias.ok()) << alias.message();
+  EXPECT_DOUBLE_EQ(alias->FastGain(), 1.0 / 1.5);
+  auto u = LtiCreepParams::FromJson(Json{{"pole_frequencies", {1.0}}}, "creep");
   ASSERT_FALSE(u.ok());
-  EXPECT_NE(u.message().find("creep.poles_hz"), std::string::npos) << u.message();
+  EXPECT_NE(u.message().find("creep.pole_frequencies"), std::string::npos) << u.message();
+  auto range = LtiCreepParams::FromJson(Json{{"pole_hz", {2e6}}, {"zero_hz", {1.0}}}, "creep");
+  ASSERT_FALSE(range.ok());
+  EXPECT_NE(range.message().find("creep.pole_hz[0]"), std::string::npos) << range.message();
   auto ok = LtiCreepParams::FromJson(LtiCreepParams().ToJson(), "creep");
   ASSERT_TRUE(ok.ok());
   EXPECT_DOUBLE_EQ(ok->FastGain(), LtiCreepParams().FastGain());

@@ -125,7 +125,7 @@ TEST(ThesisRig, NoiseHasTheProfileRms) {
 
 TEST(ModalPlant, CreepFastToFinalRatio) {
   ModalPlantParams m = RigParams(false);
-  m.creep = CreepLtiParams::Thesis3rdOrder();
+  m.creep = LtiCreepParams();  // the thesis 3rd-order fit
   auto plant = ModalPlant::Create(m);
   ASSERT_TRUE(plant.ok()) << plant.message();
   PlantInput in;

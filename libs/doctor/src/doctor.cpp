@@ -354,6 +354,8 @@ Result<Report> Diagnose(const Recording& rec, const Options& opt) {
   for (const auto& p : rec.nominal.poles)
     if (c.lowest_pole_hz == 0 || p.f_hz < c.lowest_pole_hz) c.lowest_pole_hz = p.f_hz;
   c.play_operators = opt.play_operators;
+  for (size_t i = 0; i < rec.extra_names.size(); ++i)
+    if (rec.extra_names[i] == "in_contact" && rec.extra[i].size() == n) c.in_contact = rec.extra[i];
   R.fit_begin = c.fit0;
   R.fit_end = c.fit1;
   R.val_begin = c.val0;

@@ -163,6 +163,19 @@ std::vector<double> Evaluation::ValResidual(const FitContext& c) const {
   return e;
 }
 
+Status SensorRegressors(const FitContext& c, const ModelSpec& spec, std::vector<std::vector<double>>& out) {
+  out.clear();
+  if (spec.sensor_effects.empty()) return Status::Ok();
+  auto es = physics::CreateEffects(spec.sensor_effects, c.dt);
+  if (!es.ok()) return es.status();
+  const double* contact = c.in_contact.size() == c.n ? c.in_contact.data() : nullptr;
+  for (auto& e : *es) {
+    out.emplace_back(c.n);
+    e->Simulate(c.U().data(), c.n, contact, out.back().data());
+  }
+  return Status::Ok();
+}
+
 Evaluation Evaluate(const FitContext& c, const ModelSpec& spec, int effect_params) {
   Evaluation ev;
   ev.spec = spec;
@@ -172,7 +185,15 @@ Evaluation Evaluate(const FitContext& c, const ModelSpec& spec, int effect_param
     ev.error = st.message();
     return ev;
   }
-  ev.lin = SolveLinear(c, s.data(), spec.drift_order);
+  std::vector<std::vector<double>> sr;
+  st = SensorRegressors(c, spec, sr);
+  if (!st.ok()) {
+    ev.error = st.message();
+    return ev;
+  }
+  std::vector<const double*> ex;
+  for (const auto& r : sr) ex.push_back(r.data());
+  ev.lin = SolveLinear(c, s.data(), spec.drift_order, ex);
   if (!ev.lin.ok) {
     ev.error = "linear least squares failed";
     return ev;
@@ -188,6 +209,7 @@ Evaluation Evaluate(const FitContext& c, const ModelSpec& spec, int effect_param
       p *= tn;
       v += ev.lin.coef[2 + j] * p;
     }
+    for (size_t k = 0; k < sr.size(); ++k) v += ev.lin.coef[2 + spec.drift_order + k] * sr[k][i];
     ev.yhat[i] = v;
   }
   const auto& y = c.Y();

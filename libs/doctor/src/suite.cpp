@@ -153,9 +153,9 @@ physics::ModalPlantParams ThesisRig(double fs, double noise_V) {
   return m;
 }
 
-double CreepFraction(const physics::CreepLtiParams& c) {
+double CreepFraction(const physics::LtiCreepParams& c) {
   double fast = 1.0;
-  for (size_t i = 0; i < c.poles_hz.size(); ++i) fast *= c.poles_hz[i] / c.zeros_hz[i];
+  for (size_t i = 0; i < c.pole_hz.size(); ++i) fast *= c.pole_hz[i] / c.zero_hz[i];
   return 1.0 - fast;
 }
 

@@ -110,30 +110,35 @@ signal::ModalTf LtiCreepParams::ToModalTf() const {
   return m;
 }
 
+const FieldTable<LtiCreepParams>& LtiCreepParams::Fields() {
+  static const FieldTable<LtiCreepParams> t{
+      "creep",
+      {},
+      {{"pole_hz", "poles_hz", "Hz", 1e-12, 1e6, 0, 12, &LtiCreepParams::pole_hz,
+        "real poles of G_creep(s) = prod (s/wz + 1)/(s/wp + 1) (thesis eq. 2.74)"},
+       {"zero_hz", "zeros_hz", "Hz", 1e-12, 1e6, 0, 12, &LtiCreepParams::zero_hz,
+        "real zeros, as many as poles (relative degree zero, unit DC gain)"}}};
+  return t;
+}
+
 Status LtiCreepParams::Validate() const {
-  if (pole_hz.empty() || pole_hz.size() > 12)
-    return Bad("pole_hz", "must have 1..12 entries (got " + std::to_string(pole_hz.size()) + ")");
+  AFM_RETURN_IF_ERROR(ValidateFields(Fields(), *this));
   if (zero_hz.size() != pole_hz.size())
     return Bad("zero_hz", "must have as many entries as pole_hz (relative degree zero): " +
                               std::to_string(zero_hz.size()) + " vs " + std::to_string(pole_hz.size()));
-  for (size_t i = 0; i < pole_hz.size(); ++i) {
-    if (!(std::isfinite(pole_hz[i]) && pole_hz[i] > 0 && pole_hz[i] <= 1e6))
-      return Bad("pole_hz[" + std::to_string(i) + "]", "= " + Num(pole_hz[i]) + " out of range (0, 1e6] Hz");
-    if (!(std::isfinite(zero_hz[i]) && zero_hz[i] > 0 && zero_hz[i] <= 1e6))
-      return Bad("zero_hz[" + std::to_string(i) + "]", "= " + Num(zero_hz[i]) + " out of range (0, 1e6] Hz");
+  for (size_t i = 0; i < pole_hz.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (std::fabs(pole_hz[i] - pole_hz[j]) <= 1e-9 * pole_hz[i])
         return Bad("pole_hz[" + std::to_string(i) + "]", "repeats pole_hz[" + std::to_string(j) +
                                                             "] (poles must be distinct)");
-  }
   return Status::Ok();
 }
 
-Result<LtiCreepParams> LtiCreepParams::FromJson(const Json& j, const std::string& path) {
+Result<LtiCreepParams> LtiCreepParams::FromJson(const Json& j, const std::string& path,
+                                                const LtiCreepParams& base) {
   JsonReader r(j, path);
-  LtiCreepParams p;
-  if (r.has("pole_hz")) p.pole_hz = r.numbers_or("pole_hz", 1e-12, 1e6);
-  if (r.has("zero_hz")) p.zero_hz = r.numbers_or("zero_hz", 1e-12, 1e6);
+  LtiCreepParams p = base;
+  ReadFields(Fields(), r, p);
   if (r.ok() && p.zero_hz.size() != p.pole_hz.size())
     r.fail("zero_hz", "must have as many entries as pole_hz (relative degree zero)");
   r.reject_unknown();

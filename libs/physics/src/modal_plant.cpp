@@ -20,9 +20,7 @@ Status ModalPlantParams::Validate() const {
   if (!(cantilever_k_N_per_m > 0 && cantilever_k_N_per_m < 1e4)) return bad("cantilever_k_N_per_m", "(0, 1e4) N/m");
   if (!(noise_rms_m >= 0 && noise_rms_m < 1e-6)) return bad("noise_rms_m", "[0, 1e-6) m");
   if (!(noise_bandwidth_hz > 0 && noise_bandwidth_hz < sample_rate_hz / 2)) return bad("noise_bandwidth_hz", "(0, Nyquist)");
-  if (creep.poles_hz.size() != creep.zeros_hz.size()) return bad("creep.zeros_hz", "(as many zeros as poles)");
-  for (double f : creep.poles_hz) if (!(f > 0)) return bad("creep.poles_hz", "(0, inf) Hz");
-  for (double f : creep.zeros_hz) if (!(f > 0)) return bad("creep.zeros_hz", "(0, inf) Hz");
+  if (Status s = creep.Validate(); !s.ok()) return Status::Error("modal plant: " + s.message());
   if (tf.relative_degree() < 0) return bad("zeros", "(no more zeros than poles)");
   return Status::Ok();
 }
@@ -53,14 +51,12 @@ Result<ModalPlantParams> ModalPlantParams::FromJson(const Json& j, const std::st
     r.merge(dr.status());
   }
   if (const Json* c = r.object("creep", false)) {
-    JsonReader cr(*c, r.path_of("creep"));
-    p.creep.poles_hz = cr.numbers_or("poles_hz", 1e-9, 1e6);
-    p.creep.zeros_hz = cr.numbers_or("zeros_hz", 1e-9, 1e6);
-    if (cr.ok() && p.creep.poles_hz.size() != p.creep.zeros_hz.size())
-      cr.fail("zeros_hz", "must have as many entries as poles_hz (relative degree zero)");
-    cr.reject_unknown();
-    r.merge(cr.status());
+    auto cp = LtiCreepParams::FromJson(*c, r.path_of("creep"), LtiCreepParams::None());
+    if (cp.ok()) p.creep = *cp;
+    else r.merge(cp.status());
   }
+  p.voltage_effects = ReadEffectSections(r, EffectSite::kVoltage);
+  p.sensor_effects = ReadEffectSections(r, EffectSite::kSensor);
   r.reject_unknown();
   if (!r.ok()) return r.status();
   AFM_RETURN_IF_ERROR(p.Validate());
@@ -82,14 +78,16 @@ Result<std::unique_ptr<ModalPlant>> ModalPlant::Create(const ModalPlantParams& p
   if (!ss.ok()) return ss.status();
   m->g_.Configure(signal::ZohDiscretize(*ss, m->dt_, delay));
   if (p.creep.enabled()) {
-    signal::ModalTf c;
-    c.gain = 1.0;
-    c.real_poles_hz = p.creep.poles_hz;
-    c.real_zeros_hz = p.creep.zeros_hz;
-    auto cs = c.ToStateSpace();
-    if (!cs.ok()) return cs.status();
-    m->creep_.Configure(signal::ZohDiscretize(*cs, m->dt_));
+    auto cr = LtiCreep::Create(p.creep, m->dt_);
+    if (!cr.ok()) return cr.status();
+    m->creep_ = std::move(*cr);
   }
+  auto ve = CreateEffects(p.voltage_effects, m->dt_);
+  if (!ve.ok()) return ve.status();
+  m->voltage_ = std::move(*ve);
+  auto se = CreateEffects(p.sensor_effects, m->dt_);
+  if (!se.ok()) return se.status();
+  m->sensor_ = std::move(*se);
   signal::ModalTf lp;
   lp.real_poles_hz = {p.xy_bandwidth_hz};
   m->lpx_.Configure(signal::ZohDiscretize(*lp.ToStateSpace(), m->dt_));
@@ -116,10 +114,12 @@ Result<std::unique_ptr<ModalPlant>> ModalPlant::Create(const ModalPlantParams& p
 
 void ModalPlant::Reset(uint64_t seed) {
   g_.Reset();
-  creep_.Reset();
+  if (p_.creep.enabled()) creep_.Reset();
   lpx_.Reset();
   lpy_.Reset();
   noise_lp_.Reset();
+  for (auto& e : voltage_) e->Reset();
+  for (auto& e : sensor_) e->Reset();
   noise_rng_ = Rng(seed, "modal_plant.noise");
   drift_rng_ = Rng(seed, "modal_plant.drift");
   t_ = 0.0;
@@ -129,13 +129,19 @@ void ModalPlant::Reset(uint64_t seed) {
 
 void ModalPlant::SetSteadyState(double vz0_V, bool in_contact) {
   double u = vz0_V;
+  for (auto& e : voltage_) {
+    e->SetSteadyState(u);
+    u = e->Step({u, in_contact});
+  }
   if (p_.creep.enabled()) creep_.SetSteadyState(u);
   g_.SetSteadyState(u);
+  for (auto& e : sensor_) e->SetSteadyState(vz0_V);
   in_contact_ = in_contact;
 }
 
 void ModalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   double u = in.vz_V;
+  for (auto& e : voltage_) u = e->Step({u, in_contact_});
   if (p_.creep.enabled()) u = creep_.Advance(u);
   const double s_g = g_.Advance(u);
   const double x = p_.k_xy_m_per_V * lpx_.Advance(in.vx_V);
@@ -153,6 +159,11 @@ void ModalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   }
   const double defl_V = in_contact_ ? s : 0.0;
   out->psd_V = p_.tf.offset + defl_V + drift + noise;
+  if (!sensor_.empty()) {
+    double add = 0.0;
+    for (auto& e : sensor_) add += e->Step({in.vz_V, in_contact_});
+    out->psd_V += add;
+  }
   out->lateral_psd_V = 0.0;
   out->x_m = x;
   out->y_m = y;

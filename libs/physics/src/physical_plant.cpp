@@ -12,7 +12,7 @@ namespace {
 
 constexpr double kGamma = 1.0 - 0.70710678118654752440;  // SDIRK2 (Alexander), L-stable
 
-Result<signal::StateSpace> CreepBlock(const CreepLtiParams& c) {
+Result<signal::StateSpace> CreepBlock(const LtiCreepParams& c) {
   if (!c.enabled()) {
     signal::StateSpace id;
     id.A = Eigen::MatrixXd::Zero(0, 0);
@@ -21,15 +21,25 @@ Result<signal::StateSpace> CreepBlock(const CreepLtiParams& c) {
     id.D = Eigen::MatrixXd::Identity(5, 5);
     return id;
   }
-  signal::ModalTf g;
-  g.real_poles_hz = c.poles_hz;
-  g.real_zeros_hz = c.zeros_hz;
-  auto one = g.ToStateSpace();
+  auto one = c.ToModalTf().ToStateSpace();
   if (!one.ok()) return one.status();
   return signal::BlockDiag({*one, *one, *one, *one, *one});
 }
 
 }  // namespace
+
+void EffectChainNonlinearity::Reset(double v0) {
+  for (auto& e : chain_) {
+    e->Reset();
+    if (v0 != 0.0) e->SetSteadyState(v0);
+    v0 = e->Step({v0, false});
+  }
+}
+
+double EffectChainNonlinearity::Step(double v) noexcept {
+  for (auto& e : chain_) v = e->Step({v, false});
+  return v;
+}
 
 PhysicalPlantParams::PhysicalPlantParams() {
   cantilever.modes = 1;  // the 6.9.2 simulation plant's "single mode for the cantilever"
@@ -47,7 +57,7 @@ Status PhysicalPlantParams::Validate() const {
   AFM_RETURN_IF_ERROR(scanner.Validate());
   AFM_RETURN_IF_ERROR(cantilever.Validate());
   AFM_RETURN_IF_ERROR(contact.Validate());
-  if (creep.poles_hz.size() != creep.zeros_hz.size()) return bad("creep.zeros_hz", "(as many as poles)");
+  if (Status s = creep.Validate(); !s.ok()) return Status::Error("physical plant: " + s.message());
   if (!(std::fabs(gap0_m) <= 1e-4)) return bad("gap0_nm", "[-1e5, 1e5] nm");
   if (!(psd_V_per_rad > 0 && psd_V_per_rad < 1e7)) return bad("psd_V_per_rad", "(0, 1e7)");
   if (!(lateral_psd_V_per_rad >= 0 && lateral_psd_V_per_rad < 1e7)) return bad("lateral_psd_V_per_rad", "[0, 1e7)");
@@ -113,13 +123,9 @@ Result<PhysicalPlantParams> PhysicalPlantParams::FromJson(const Json& j, const s
     r.merge(sr.status());
   }
   if (const Json* c = r.object("creep", false)) {
-    JsonReader cr(*c, r.path_of("creep"));
-    p.creep.poles_hz = cr.numbers_or("poles_hz", 1e-9, 1e6);
-    p.creep.zeros_hz = cr.numbers_or("zeros_hz", 1e-9, 1e6);
-    if (cr.ok() && p.creep.poles_hz.size() != p.creep.zeros_hz.size())
-      cr.fail("zeros_hz", "must have as many entries as poles_hz (relative degree zero)");
-    cr.reject_unknown();
-    r.merge(cr.status());
+    auto cp = LtiCreepParams::FromJson(*c, r.path_of("creep"), LtiCreepParams::None());
+    if (cp.ok()) p.creep = *cp;
+    else r.merge(cp.status());
   }
   if (const Json* c = r.object("cantilever", false)) {
     Json cj = *c;
@@ -143,6 +149,8 @@ Result<PhysicalPlantParams> PhysicalPlantParams::FromJson(const Json& j, const s
   p.friction_velocity_m_s = r.number_or("friction_velocity_um_s", p.friction_velocity_m_s * 1e6, 1e-6, 1e6) * 1e-6;
   p.substeps_contact = r.integer_or("substeps_contact", p.substeps_contact, 6, 256);
   p.contact_damping_n_s_per_m = r.number_or("contact_damping_n_s_per_m", p.contact_damping_n_s_per_m, 0, 1);
+  p.voltage_effects = ReadEffectSections(r, EffectSite::kVoltage);
+  p.sensor_effects = ReadEffectSections(r, EffectSite::kSensor);
   r.reject_unknown();
   if (!r.ok()) return r.status();
   AFM_RETURN_IF_ERROR(p.Validate());
@@ -194,6 +202,15 @@ Result<std::unique_ptr<PhysicalPlant>> PhysicalPlant::Create(const PhysicalPlant
   auto cant = Cantilever::Create(p.cantilever);
   if (!cant.ok()) return cant.status();
   std::unique_ptr<PhysicalPlant> pl(new PhysicalPlant(p, topo, std::move(*law), std::move(*cant)));
+  const double dt = 1.0 / p.sample_rate_hz;
+  if (!p.voltage_effects.empty()) {
+    auto ve = CreateEffects(p.voltage_effects, dt);
+    if (!ve.ok()) return ve.status();
+    pl->nl_[kVz] = std::make_unique<EffectChainNonlinearity>(std::move(*ve));
+  }
+  auto se = CreateEffects(p.sensor_effects, dt);
+  if (!se.ok()) return se.status();
+  pl->sensor_ = std::move(*se);
   AFM_RETURN_IF_ERROR(pl->Build());
   pl->Reset(0);
   return pl;
@@ -414,6 +431,7 @@ void PhysicalPlant::Reset(uint64_t seed) {
   if (scan_x_.size()) scan_x_.setZero();
   for (auto& n : nl_)
     if (n) n->Reset(0.0);
+  for (auto& e : sensor_) e->Reset();
   for (double& v : vel_) v = 0;
   for (double& v : vel_prev_) v = 0;
   for (double& v : holder_) v = 0;
@@ -748,6 +766,11 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   const double twist = ct_.dot(X_) + dt_ub_ * ub1 + dt_tb_ * tb1;
   double psd = p_.psd_V_per_rad * (slope + tb1 + p_.cantilever.twist_coupling * twist);
   if (p_.detector_noise_rms_m > 0) psd += det_noise_.Step(rng_noise_);
+  if (!sensor_.empty()) {
+    double add = 0.0;
+    for (auto& e : sensor_) add += e->Step({u[2], cstate_.in_contact});
+    psd += add;
+  }
   double lat = p_.lateral_psd_V_per_rad * twist;
   if (p_.quantize) {
     psd = adc_.Convert(psd);

@@ -122,10 +122,11 @@ Result<std::unique_ptr<PhysicalReference>> PhysicalReference::Create(const Physi
                                                                      const Topography* topo,
                                                                      double rtol) {
   AFM_RETURN_IF_ERROR(p.Validate());
-  if (p.creep.enabled() || p.detector_noise_rms_m > 0 || p.thermal_noise ||
+  if (p.creep.enabled() || !p.voltage_effects.empty() || !p.sensor_effects.empty() ||
+      p.detector_noise_rms_m > 0 || p.thermal_noise ||
       p.contact.friction_g_pa > 0)
     return Status::Error(
-        "physical reference: creep, noise and friction are not supported (it checks the integrator)");
+        "physical reference: creep, effects, noise and friction are not supported (it checks the integrator)");
   if (!(rtol >= 1e-14 && rtol <= 1e-3)) return Status::Error("physical reference: rtol out of range [1e-14, 1e-3]");
   std::unique_ptr<PhysicalReference> r(new PhysicalReference());
   r->impl_ = std::make_unique<Impl>();

@@ -16,13 +16,22 @@ Status Bad(const std::string& field, const std::string& what) {
 }
 }  // namespace
 
+const FieldTable<SensitivityParams>& SensitivityParams::Fields() {
+  static const FieldTable<SensitivityParams> t{
+      "sensitivity",
+      {{"low_field_nm_per_v", "nm/V", 1e-9, 1e4, &SensitivityParams::low_field_m_per_v,
+        "s1, the low-field sensitivity dz/dV at V = 0", 1e-9},
+       {"v_ref_v", "V", 1e-9, 1e5, &SensitivityParams::v_ref_v,
+        "normalisation voltage x = V / v_ref (the full range)"},
+       {"k2", "1", -1, 1, &SensitivityParams::k2, "even coefficient (polarity asymmetry)"},
+       {"k3", "1", -1, 10, &SensitivityParams::k3, "odd cubic coefficient"},
+       {"k5", "1", -1, 10, &SensitivityParams::k5, "odd quintic coefficient"}},
+      {}};
+  return t;
+}
+
 Status SensitivityParams::Validate() const {
-  if (!(low_field_m_per_v > 0 && low_field_m_per_v <= 1e-5))
-    return Bad("low_field_nm_per_v", "= " + Num(low_field_m_per_v * 1e9) + " out of range (0, 1e4] nm/V");
-  if (!(v_ref_v > 0 && v_ref_v <= 1e5)) return Bad("v_ref_v", "= " + Num(v_ref_v) + " out of range (0, 1e5] V");
-  if (!(k2 >= -1 && k2 <= 1)) return Bad("k2", "= " + Num(k2) + " out of range [-1, 1]");
-  if (!(k3 >= -1 && k3 <= 10)) return Bad("k3", "= " + Num(k3) + " out of range [-1, 10]");
-  if (!(k5 >= -1 && k5 <= 10)) return Bad("k5", "= " + Num(k5) + " out of range [-1, 10]");
+  AFM_RETURN_IF_ERROR(ValidateFields(Fields(), *this));
   // dz/dV / s1 = 1 + 2 k2 x + 3 k3 x^2 + 5 k5 x^4 > 0 on [-1, 1] (checked on a fine grid).
   double mn = 1e300, xmn = 0;
   for (int i = -1000; i <= 1000; ++i) {
@@ -42,11 +51,7 @@ Status SensitivityParams::Validate() const {
 Result<SensitivityParams> SensitivityParams::FromJson(const Json& j, const std::string& path) {
   JsonReader r(j, path);
   SensitivityParams p;
-  p.low_field_m_per_v = r.number_or("low_field_nm_per_v", p.low_field_m_per_v * 1e9, 1e-9, 1e4) * 1e-9;
-  p.v_ref_v = r.number_or("v_ref_v", p.v_ref_v, 1e-9, 1e5);
-  p.k2 = r.number_or("k2", p.k2, -1, 1);
-  p.k3 = r.number_or("k3", p.k3, -1, 10);
-  p.k5 = r.number_or("k5", p.k5, -1, 10);
+  ReadFields(Fields(), r, p);
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status s = p.Validate();
@@ -54,9 +59,7 @@ Result<SensitivityParams> SensitivityParams::FromJson(const Json& j, const std::
   return p;
 }
 
-Json SensitivityParams::ToJson() const {
-  return Json{{"low_field_nm_per_v", low_field_m_per_v * 1e9}, {"v_ref_v", v_ref_v}, {"k2", k2}, {"k3", k3}, {"k5", k5}};
-}
+Json SensitivityParams::ToJson() const { return FieldsToJson(Fields(), *this); }
 
 Result<NonlinearSensitivity> NonlinearSensitivity::Create(const SensitivityParams& p) {
   AFM_RETURN_IF_ERROR(p.Validate());

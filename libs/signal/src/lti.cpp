@@ -412,4 +412,70 @@ double LtiStepper::Step(double u) {
   return y_(0);
 }
 
+Result<LtiBatch> LtiBatch::Create(const ModalTf& tf_in, double dt) {
+  ModalTf tf = tf_in;
+  const double delay = tf.delay_s;
+  tf.delay_s = 0;
+  tf.offset = 0;
+  auto ss = tf.ToStateSpace();
+  if (!ss.ok()) return ss.status();
+  const DiscreteStateSpace d = ZohDiscretize(*ss, dt, delay);
+  LtiBatch s;
+  s.n_ = d.states();
+  s.delay_ = d.delay_samples;
+  s.frac_ = d.fractional;
+  s.d_ = d.D(0, 0);
+  const int n = s.n_;
+  s.ad_.resize(static_cast<size_t>(n) * n);
+  s.b0_.resize(n);
+  s.b1_.resize(n);
+  s.c_.resize(n);
+  s.x0_.assign(n, 0.0);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) s.ad_[static_cast<size_t>(i) * n + j] = d.Ad(i, j);
+    s.b0_[i] = d.B0(i, 0);
+    s.b1_[i] = d.B1(i, 0);
+    s.c_[i] = d.C(0, i);
+  }
+  if (n > 0) {
+    const Mat IA = Mat::Identity(n, n) - d.Ad;
+    const signal::Vec x0 = IA.fullPivLu().solve(d.B0.col(0) + d.B1.col(0));
+    for (int i = 0; i < n; ++i) s.x0_[i] = x0(i);
+    for (int i = 0; i < n; ++i)
+      if (!std::isfinite(s.x0_[i])) return Status::Error("lti batch: unstable or marginal chain (no steady state)");
+  }
+  return s;
+}
+
+void LtiBatch::Run(const double* v, size_t N, double* y) const {
+  if (N == 0) return;
+  const int n = n_;
+  const double v0 = v[0];
+  std::vector<double> xa(n), xb(n);
+  for (int i = 0; i < n; ++i) xa[i] = x0_[i] * v0;
+  double* x = xa.data();
+  double* xn = xb.data();
+  const double* A = ad_.data();
+  const double* B0 = b0_.data();
+  const double* B1 = b1_.data();
+  const double* C = c_.data();
+  const long d = delay_;
+  for (size_t k = 0; k < N; ++k) {
+    const long i0 = static_cast<long>(k) - d;
+    const double ud = i0 >= 0 ? v[i0] : v0;
+    const double ud1 = i0 - 1 >= 0 ? v[i0 - 1] : v0;
+    double acc = d_ * ud;
+    for (int i = 0; i < n; ++i) acc += C[i] * x[i];
+    y[k] = acc;
+    for (int i = 0; i < n; ++i) {
+      const double* Ai = A + static_cast<size_t>(i) * n;
+      double s = B0[i] * ud;
+      if (frac_) s += B1[i] * ud1;
+      for (int j = 0; j < n; ++j) s += Ai[j] * x[j];
+      xn[i] = s;
+    }
+    std::swap(x, xn);
+  }
+}
+
 }  // namespace afm::signal

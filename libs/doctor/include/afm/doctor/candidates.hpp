@@ -37,6 +37,9 @@ struct FitContext {
   std::vector<double> residual_peaks_hz;  // frequencies where the nominal residual is coherent
                                           // with the input (strongest first), for the mode search
   int play_operators = 8;
+  // The recording's "in_contact" column (0/1 per sample) when it has one, else empty: sensor-site
+  // effects (physics/effect.hpp, e.g. the bending seen out of contact) need it.
+  std::vector<double> in_contact;
   const std::vector<double>& U() const { return *u; }
   const std::vector<double>& Y() const { return *y; }
   size_t n_fit() const { return fit1 - fit0; }
@@ -59,6 +62,10 @@ struct LinearPart {
 LinearPart SolveLinear(const FitContext& c, const double* s, int drift_order,
                        const std::vector<const double*>& extra = {},
                        const std::vector<int>& nonneg_extra = {}, double sign = 1.0);
+
+// Outputs of spec's sensor-site effects (physics/effect.hpp) for the recorded input and contact
+// column, one per effect (output units); the linear part fits one coefficient to each.
+Status SensorRegressors(const FitContext& c, const ModelSpec& spec, std::vector<std::vector<double>>& out);
 
 // A fully simulated and scored model.
 struct Evaluation {
@@ -131,7 +138,9 @@ class Candidate {
 };
 
 // All candidates, in a fixed order: creep, hysteresis, sensitivity_nonlinearity, drift,
-// unmodeled_mode, actuator_lag, contact_stiffness.
+// unmodeled_mode, actuator_lag, contact_stiffness, then one per registered sensor-site effect
+// with a fitting form (physics/effect.hpp; applicable when the recording has an in_contact
+// column with samples out of contact).
 std::vector<std::unique_ptr<Candidate>> MakeCandidates();
 std::vector<std::string> CandidateNames();
 

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "afm/core/status.hpp"
+#include "afm/physics/effect.hpp"
 #include "afm/signal/lti.hpp"
 
 namespace afm::doctor {
@@ -61,6 +62,9 @@ struct ModelSpec {
   std::vector<std::pair<int, signal::ModalPair>> moved_zeros;  // nominal zero pair i -> new pair
   std::vector<std::pair<int, signal::ModalPair>> moved_poles;  // nominal pole pair i -> new pair
   int drift_order = 0;                  // polynomial drift terms t^1 .. t^order
+  // Sensor-site effects added to the output (physics/effect.hpp), y_hat += c_k e_k(u, contact)
+  // with c_k solved with the linear part (1 when the effect's own strength is fitted).
+  std::vector<physics::EffectConfig> sensor_effects;
 
   // The LTI chain G1 C L M e^{-s tau} as one modal model (unit DC gain from G1; offset 0).
   Result<signal::ModalTf> ChainTf() const;
@@ -70,21 +74,6 @@ struct ModelSpec {
 // real, interlaced with the poles, above them. Returns Hz, ascending.
 std::vector<double> CreepZerosHz(const std::vector<double>& poles_hz,
                                  const std::vector<double>& fractions);
-
-// Exact ZOH simulation of a SISO modal model (offset ignored) with raw loops (fast). The
-// state starts at the steady state of the first input sample.
-class LtiSim {
- public:
-  static Result<LtiSim> Create(const signal::ModalTf& tf, double dt);
-  void Run(const double* v, size_t n, double* y) const;
-  int states() const { return n_; }
-
- private:
-  int n_ = 0, delay_ = 0;
-  bool frac_ = false;
-  std::vector<double> ad_, b0_, b1_, c_, x0_;
-  double d_ = 0;
-};
 
 // Simulate s (the unit-gain chain output, before a, o, drift) for the whole input.
 Status SimulateChain(const ModelSpec& spec, const std::vector<double>& u, double dt,

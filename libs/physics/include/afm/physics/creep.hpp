@@ -35,17 +35,25 @@
 
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
+#include "afm/physics/effect.hpp"
 #include "afm/signal/lti.hpp"
 #include "afm/signal/optimize.hpp"
 
 namespace afm::physics {
 
-// LTI creep model. JSON: {"pole_hz": [..], "zero_hz": [..]} (both optional, default the thesis
-// 3rd-order fit; equal lengths).
+// LTI creep model, the one creep parameter set of the project (plants, identification, the
+// doctor). JSON: {"pole_hz": [..], "zero_hz": [..]}; the plants' profile sections spell them
+// "poles_hz" / "zeros_hz", which are accepted as aliases. Fields (Fields(), effect.hpp):
+// pole_hz, zero_hz in [1e-12, 1e6] Hz, 0..12 entries, as many zeros as poles, distinct poles;
+// no poles = no creep (the identity; the plants' default, None()). Default: the thesis's 3rd-order
+// fit.
 struct LtiCreepParams {
-  std::vector<double> pole_hz{3.98e-3, 79.57e-3, 1.59};   // Hz, > 0, distinct, 1..12 of them
+  std::vector<double> pole_hz{3.98e-3, 79.57e-3, 1.59};   // Hz, > 0, distinct, 0..12 of them
   std::vector<double> zero_hz{4.48e-3, 84.79e-3, 1.71};   // Hz, > 0, as many as poles
 
+  static LtiCreepParams None() { return LtiCreepParams{{}, {}}; }
+  static const FieldTable<LtiCreepParams>& Fields();
+  bool enabled() const { return !pole_hz.empty(); }
   int order() const { return static_cast<int>(pole_hz.size()); }
   // prod(pole/zero): the instantaneous fraction of the final value (0.7752 for the defaults).
   double FastGain() const;
@@ -56,7 +64,12 @@ struct LtiCreepParams {
   // The block as a modal transfer function (gain 1, real poles/zeros) for discretisation.
   signal::ModalTf ToModalTf() const;
   Status Validate() const;
-  static Result<LtiCreepParams> FromJson(const Json& j, const std::string& path);
+  // Absent fields keep base's values (the plants pass None(): a section without poles is no creep).
+  static Result<LtiCreepParams> FromJson(const Json& j, const std::string& path,
+                                         const LtiCreepParams& base);
+  static Result<LtiCreepParams> FromJson(const Json& j, const std::string& path) {
+    return FromJson(j, path, LtiCreepParams());
+  }
   Json ToJson() const;
 };
 
@@ -71,6 +84,9 @@ class LtiCreep {
   // Output for input u held over this sample (units of u), then advance one sample.
   // No allocation, no exceptions.
   double Step(double u) noexcept { return stepper_.Step(u); }
+  // The plants' convention (plant.hpp): advance with u held, return the output at the END of the
+  // sample. No allocation, no exceptions.
+  double Advance(double u) noexcept { return stepper_.Advance(u); }
   double dt_s() const { return dt_; }
   const LtiCreepParams& params() const { return p_; }
 

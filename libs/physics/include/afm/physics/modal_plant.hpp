@@ -3,15 +3,17 @@
 // The in-contact Vz -> PSD dynamics are given directly as a modal transfer function G(s)
 // (afm::signal::ModalTf, control volts -> PSD volts on a hard sample). Effects attach to it:
 //
-//   u_eff = creep( sensitivity( hysteresis( Vz ) ) )        (input side, control volts)
+//   u_eff = creep( E_v( Vz ) )                              (input side, control volts)
 //   s     = G(s) u_eff + (DC gain / k_zp) (h(x, y) - gap0)  (deflection signal, volts)
-//   psd   = offset + (in contact ? s : 0) + drift(t) + noise  (volts)
+//   psd   = offset + (in contact ? s : 0) + drift(t) + noise + sum E_s(Vz, contact)  (volts)
+// E_v: the profile's voltage-site effects in registry order (effect.hpp: hysteresis,
+// sensitivity; here on control volts), E_s: its sensor-site effects (e.g. bending_psd).
 //
 // Topography enters as the output disturbance d_o = (DC gain / k_zp) h (thesis 6.2). Contact is
 // lost when s falls below -pulloff_V (the pull-off deflection, thesis 6.5: y_po about -0.42 V) and
 // regained when s returns to zero (touching at zero force). Out of contact the cantilever is free:
-// its signal is zero deflection (the scanner's bending coupling into the PSD is not modelled out
-// of contact). Lateral axes: x = k_xy * LP(Vx), LP the first-order 300 Hz HV-amplifier channel.
+// its signal is zero deflection; sensor-site effects (effect.hpp) add what the PSD sees besides
+// the deflection (the scanner's bending out of contact: bending_psd.hpp). Lateral axes: x = k_xy * LP(Vx), LP the first-order 300 Hz HV-amplifier channel.
 // Timing (both plants): Step(u[k]) holds u[k] over [kT, (k+1)T) and returns the sensor sample
 // at t_{k+1}, so a controller fed that sample acts with no extra delay; creep and G(s) are
 // cascaded through their sampled outputs (creep's 1.7 Hz dynamics make that exact to < 1e-4).
@@ -22,6 +24,8 @@
 
 #include "afm/core/json.hpp"
 #include "afm/core/rng.hpp"
+#include "afm/physics/creep.hpp"
+#include "afm/physics/effect.hpp"
 #include "afm/physics/plant.hpp"
 #include "afm/signal/lti.hpp"
 
@@ -32,16 +36,6 @@ struct DriftParams {
   double rate_V_per_s = 0.0;          // deterministic drift rate of the PSD output
   double walk_V_per_sqrt_s = 0.0;     // random-walk intensity
   bool enabled() const { return rate_V_per_s != 0.0 || walk_V_per_sqrt_s != 0.0; }
-};
-
-// LTI creep of relative degree zero (thesis 4.9): G_creep(s) = prod (s/wz + 1)/(s/wp + 1), unit
-// DC gain; fast gain = prod(wp/wz). Frequencies in Hz; equal counts of poles and zeros.
-struct CreepLtiParams {
-  std::vector<double> poles_hz, zeros_hz;
-  bool enabled() const { return !poles_hz.empty(); }
-  static CreepLtiParams Thesis3rdOrder() {
-    return {{3.98e-3, 79.57e-3, 1.59}, {4.48e-3, 84.79e-3, 1.71}};
-  }
 };
 
 struct ModalPlantParams {
@@ -56,7 +50,9 @@ struct ModalPlantParams {
   double noise_rms_m = 0.0;           // deflection noise (RMS, metres), band-limited
   double noise_bandwidth_hz = 10e3;   // noise band limit (2nd-order Butterworth)
   DriftParams drift;
-  CreepLtiParams creep;
+  LtiCreepParams creep = LtiCreepParams::None();  // input-side creep (creep.hpp); none by default
+  // Registered effects named by optional profile sections (effect.hpp); none by default.
+  std::vector<EffectConfig> voltage_effects, sensor_effects;
 
   double psd_V_per_m() const { return tf.gain / k_zp_m_per_V; }
   Status Validate() const;
@@ -91,7 +87,9 @@ class ModalPlant final : public Plant {
   ModalPlantParams p_;
   const Topography* topo_;
   double dt_;
-  signal::LtiStepper g_, creep_, lpx_, lpy_, noise_lp_;
+  signal::LtiStepper g_, lpx_, lpy_, noise_lp_;
+  LtiCreep creep_;
+  std::vector<std::unique_ptr<Effect>> voltage_, sensor_;
   double noise_gain_ = 0.0;
   Rng noise_rng_, drift_rng_;
   double t_ = 0.0, walk_ = 0.0;

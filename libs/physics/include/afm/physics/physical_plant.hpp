@@ -3,13 +3,17 @@
 //
 // Signal path (SI inside; inputs are control volts at the DAC):
 //   DAC (14 bit, +-10 V) -> HV amplifier per channel (x20; X/Y 300 Hz, Z two 8 kHz sections)
-//   -> [hysteresis and nonlinear sensitivity per electrode, if configured]
+//   -> [voltage-site effects on the Vz electrode, if the profile names them (effect.hpp:
+//      hysteresis, sensitivity; VoltageNonlinearity)]
 //   -> creep G_creep(s) per electrode (LTI, relative degree zero)
 //   -> scanner (modal: x, y, z, theta_x, theta_y at the cantilever holder)
 //   -> cantilever base motion: u_b = -z (z extends the scanner towards the sample), base
 //      rotation th_b = theta_y (a cantilever along +x is raised by theta_y)
 //   -> cantilever modes + tip-sample force F(delta) (Maugis-Dugdale / DMT / Hertz, vdW), friction
-//   -> PSD = S_psd (w'(x_s) + th_b + k_xc twist) + detector noise -> ADC (16 bit, +-10 V).
+//   -> PSD = S_psd (w'(x_s) + th_b + k_xc twist) + detector noise + sensor-site effects (driven by
+//      the control volts Vz after the DAC and the contact state) -> ADC (16 bit, +-10 V).
+//      The scanner model's eccentric Vz -> theta_y coupling (scanner.hpp) already puts the tube's
+//      bending into th_b; the bending_psd effect is an extra, separately sized path (default off).
 // Indentation: delta = h(x, y) - gap0 - (u_b + x_p th_b + w(x_p)), w the deflection relative to
 // the base (positive away from the sample): the undeflected tip at Vz = 0 is gap0 above h = 0.
 //
@@ -49,6 +53,8 @@
 #include "afm/core/rng.hpp"
 #include "afm/physics/cantilever.hpp"
 #include "afm/physics/contact.hpp"
+#include "afm/physics/creep.hpp"
+#include "afm/physics/effect.hpp"
 #include "afm/physics/electronics.hpp"
 #include "afm/physics/modal_plant.hpp"
 #include "afm/physics/plant.hpp"
@@ -67,6 +73,19 @@ class VoltageNonlinearity {
   virtual double Step(double v) noexcept = 0;
 };
 
+// The voltage-site effect modules (effect.hpp) in series as a VoltageNonlinearity: v -> E_n(..
+// E_1(v)). Reset(v0): each at rest, settled at its input for v0.
+class EffectChainNonlinearity final : public VoltageNonlinearity {
+ public:
+  explicit EffectChainNonlinearity(std::vector<std::unique_ptr<Effect>> chain)
+      : chain_(std::move(chain)) {}
+  void Reset(double v0) override;
+  double Step(double v) noexcept override;
+
+ private:
+  std::vector<std::unique_ptr<Effect>> chain_;
+};
+
 struct PhysicalPlantParams {
   double sample_rate_hz = 60000.0;
   HvAmpChannelParams amp_xy = HvAmpChannelParams::Xy();
@@ -74,7 +93,10 @@ struct PhysicalPlantParams {
   ConverterParams dac{14, 10.0}, adc{16, 10.0};
   bool quantize = true;          // DAC / ADC resolution and saturation
   ScannerModal scanner = ScannerModal::ThesisDefault();
-  CreepLtiParams creep;          // applied to every electrode voltage; empty = none
+  LtiCreepParams creep = LtiCreepParams::None();  // every electrode voltage (creep.hpp); none by default
+  // Registered effects named by optional profile sections (effect.hpp); none by default.
+  // Voltage-site ones act (in registry order) on the Vz electrode volts (after the HV amplifier).
+  std::vector<EffectConfig> voltage_effects, sensor_effects;
   CantileverParams cantilever;   // default: Appendix A, one mode
   ContactLawParams contact;      // default: Fig. 4-1 pair, Maugis-Dugdale
   double gap0_m = 100e-9;        // undeflected tip above h = 0 at Vz = 0
@@ -204,6 +226,7 @@ class PhysicalPlant final : public Plant {
   signal::DiscreteStateSpace scan_foh_;  // split: 5 electrode volts -> creep -> scanner (FOH)
   Eigen::VectorXd scan_x_, scan_xn_;
   std::unique_ptr<VoltageNonlinearity> nl_[5];
+  std::vector<std::unique_ptr<Effect>> sensor_;
   double vel_[5] = {0, 0, 0, 0, 0}, vel_prev_[5] = {0, 0, 0, 0, 0};
   double holder_[5] = {0, 0, 0, 0, 0};  // x, y, z, theta_x, theta_y at the current sample
   // Cantilever subsystem: X' = Ac X + Bc u, u = [F, u_b, M_b, M_t, th_b, f_i...].

@@ -27,6 +27,7 @@
 
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
+#include "afm/physics/effect.hpp"
 
 namespace afm::physics {
 
@@ -37,6 +38,7 @@ struct SensitivityParams {
   double k2 = 0.0;                     // even coefficient, [-1, 1]
   double k3 = 0.2214;                  // odd cubic coefficient, [-1, 10]
   double k5 = 0.0996;                  // odd quintic coefficient, [-1, 10]
+  static const FieldTable<SensitivityParams>& Fields();  // the ranges above (effect.hpp)
   // Checks ranges and that dz/dV > 0 on [-v_ref, v_ref] (a monotone curve).
   Status Validate() const;
   static Result<SensitivityParams> FromJson(const Json& j, const std::string& path);

@@ -129,4 +129,21 @@ class LtiStepper {
   int head_ = 0;
 };
 
+// Batch form of the same exact ZOH discretisation (ZohDiscretize, input delay included) for a
+// SISO modal model, offset ignored: a whole record at once with raw loops (fitting; the doctor).
+// The state starts at the steady state of the first input sample; y[k] = C x[k] + D v[k-d]
+// (LtiStepper::Step's convention). Create fails for an unstable or marginal model.
+class LtiBatch {
+ public:
+  static Result<LtiBatch> Create(const ModalTf& tf, double dt);
+  void Run(const double* v, size_t n, double* y) const;
+  int states() const { return n_; }
+
+ private:
+  int n_ = 0, delay_ = 0;
+  bool frac_ = false;
+  std::vector<double> ad_, b0_, b1_, c_, x0_;
+  double d_ = 0;
+};
+
 }  // namespace afm::signal
