@@ -4,3 +4,4 @@
 AFM_EFFECT(CreepEffectKind)
 AFM_EFFECT(HysteresisEffectKind)
 AFM_EFFECT(SensitivityEffectKind)
+AFM_EFFECT(BendingPsdEffectKind)
