@@ -19,7 +19,7 @@ TEST(DoctorModel, SimulationMatchesTheLtiStepperOnTheThesisRig) {
   const double dt = 1.0 / 60000.0;
   std::vector<double> u(3000);
   for (size_t k = 0; k < u.size(); ++k) u[k] = 0.2 + 0.5 * std::sin(0.01 * k) + (k > 1000 ? 0.3 : 0.0);
-  auto sim = signal::LtiBatch::Create(tf, dt);
+  auto sim = afm::signal::LtiBatch::Create(tf, dt);
   ASSERT_TRUE(sim.ok()) << sim.message();
   std::vector<double> y(u.size());
   sim->Run(u.data(), u.size(), y.data());
