@@ -21,6 +21,7 @@
 
 #include "../common/service.hpp"
 #include "afm/doctor/doctor.hpp"
+#include "afm/recording/recording.hpp"
 #include "afm/scan/experiment.hpp"
 
 namespace {
@@ -35,7 +36,7 @@ struct PlantPort {
 
 // Loads a recording of this machine; input (non-empty): the column taken as u; nominal (non-null):
 // the nominal model instead of the recording's.
-afm::Result<afm::doctor::Recording> Load(const std::string& sidecar, const std::string& input, const afm::Json* nominal) {
+afm::Result<afm::recording::Recording> Load(const std::string& sidecar, const std::string& input, const afm::Json* nominal) {
   std::ifstream f(sidecar);
   if (!f) return afm::Status::Error("request.recording: cannot read " + sidecar);
   afm::Json j;
@@ -46,7 +47,7 @@ afm::Result<afm::doctor::Recording> Load(const std::string& sidecar, const std::
   }
   if (!input.empty()) j["input"] = input;
   if (nominal != nullptr) j["nominal"] = *nominal;
-  return afm::doctor::ParseRecording(j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
+  return afm::recording::ParseRecording(j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
 }
 
 // An injection experiment run and recorded by afm-plant (engage, hold with r[k] added to Vz):

@@ -4,8 +4,6 @@
 #include <cmath>
 
 #include "afm/control/registry.hpp"
-#include "afm/physics/modal_plant.hpp"
-#include "afm/physics/physical_plant.hpp"
 #include "afm/scan/replay.hpp"
 #include "afm/scan/sim.hpp"
 
@@ -68,19 +66,15 @@ Result<SimSetup> Configure(const Job& job) {
   auto plant = physics::CreatePlant(prof, topo);
   if (!plant.ok()) return Status::Error("job.profile: " + plant.message());
   s.plant = std::move(*plant);
-  if (auto* m = dynamic_cast<physics::ModalPlant*>(s.plant.get())) {
-    s.k_xy_m_per_V = m->params().k_xy_m_per_V;
+  const physics::PlantCalibration facts = s.plant->calibration();
+  if (std::isfinite(facts.k_xy_m_per_V)) {
+    s.k_xy_m_per_V = facts.k_xy_m_per_V;
     s.k_xy_source = "profile (modal k_xy)";
-    s.k_cantilever_N_per_m = m->params().cantilever_k_N_per_m;
-  } else if (auto* p = dynamic_cast<physics::PhysicalPlant*>(s.plant.get())) {
-    s.k_xy_m_per_V = CalibrateKxy(*s.plant);
-    s.k_xy_source = "calibrated (x after 50 ms at Vx = 1 V)";
-    s.k_cantilever_N_per_m = p->cantilever().static_stiffness_n_per_m();
   } else {
     s.k_xy_m_per_V = CalibrateKxy(*s.plant);
     s.k_xy_source = "calibrated (x after 50 ms at Vx = 1 V)";
-    s.k_cantilever_N_per_m = 1.0;
   }
+  s.k_cantilever_N_per_m = facts.k_cantilever_N_per_m;
   if (!(std::fabs(s.k_xy_m_per_V) > 0)) return Status::Error("job.profile: lateral calibration failed (k_xy = 0)");
   s.setpoint_defl_V = job.setpoint.is_force
                           ? job.setpoint.value / s.k_cantilever_N_per_m * s.plant->psd_V_per_m()
@@ -114,7 +108,9 @@ Result<SimSetup> Configure(const Job& job) {
     if (std::fabs(rec->sample_period_s - T) > 1e-9 * T)
       return Status::Error("job.replay.recording: sample rate " + std::to_string(1.0 / rec->sample_period_s) +
                            " Hz differs from the job's instrument (" + std::to_string(1.0 / T) + " Hz)");
-    s.plant = std::make_unique<ReplayPlant>(std::move(*rec), std::move(s.plant));
+    auto replay = std::make_unique<ReplayPlant>(std::move(*rec), std::move(s.plant));
+    s.replay = &replay->recording();
+    s.plant = std::move(replay);
   }
   return s;
 }

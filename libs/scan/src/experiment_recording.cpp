@@ -1,7 +1,7 @@
 // The plant's side of an injection experiment (experiment.hpp): its request and its recording.
 #include <filesystem>
 
-#include "afm/doctor/recording.hpp"
+#include "afm/recording/recording.hpp"
 #include "afm/scan/experiment.hpp"
 
 namespace afm::scan {
@@ -24,7 +24,7 @@ Result<ExperimentRequest> ExperimentRequest::FromJson(const Json& doc) {
 
 Result<std::string> WriteExperimentRecording(const ExperimentRecord& xr, const InjectionSpec& inj, const Job& job,
                                              const std::string& run_id, const std::string& dir) {
-  doctor::Recording r;
+  recording::Recording r;
   r.sample_rate_hz = xr.sample_rate_hz;
   r.input_name = "vz_V";
   r.output_name = "psd_V";
@@ -40,7 +40,7 @@ Result<std::string> WriteExperimentRecording(const ExperimentRecord& xr, const I
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   const std::string sidecar = dir + "/recording.json";
-  AFM_RETURN_IF_ERROR(doctor::WriteRecording(sidecar, r,
+  AFM_RETURN_IF_ERROR(recording::WriteRecording(sidecar, r,
                                              {{"r_V", xr.r_V}, {"controller_V", xr.controller_V}, {"x_m", xr.x_m},
                                               {"y_m", xr.y_m}, {"z_m", xr.z_m}, {"lateral_V", xr.lateral_V},
                                               {"force_N_truth", xr.force_N}, {"in_contact_truth", contact}}));

@@ -7,9 +7,8 @@
 namespace afm::scan::detail {
 
 Result<SequenceResult> RunReplay(SimSetup& s, const SequenceOptions& o) {
-  auto* rp = dynamic_cast<ReplayPlant*>(s.plant->base());
-  if (rp == nullptr) return Status::Error("replay: the job's plant is not a replay");
-  const RasterRecording& R = rp->recording();
+  if (s.replay == nullptr) return Status::Error("replay: the job's plant is not a replay");
+  const RasterRecording& R = *s.replay;
   physics::Plant& plant = *s.plant;  // possibly paced by the service
   const double T = plant.sample_period_s();
   SequenceResult r;

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include "afm/physics/modal_plant.hpp"
 #include "afm/scan/sequence.hpp"
 
 namespace afm::scan::detail {
@@ -25,7 +24,8 @@ Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>*
   r.k_cantilever_N_per_m = s.k_cantilever_N_per_m;
   r.setpoint_defl_V = s.setpoint_defl_V;
   plant.Reset(s.job.seed);
-  if (auto* m = dynamic_cast<physics::ModalPlant*>(plant.base())) m->SetSteadyState(s.vz_start_V, false);
+  // Plants without a preset start at rest at Vz = 0 (Configure placed the gap for that).
+  (void)plant.Preset(s.vz_start_V, false);
   s.controller->Reset();
   RasterCalibration cal;
   cal.k_xy_m_per_V = s.k_xy_m_per_V;
