@@ -115,9 +115,7 @@ struct Instrument {
   }
   // Arms afm-controller with spec for period T; true on its ok.
   bool Arm(const Json& spec, double T, const std::string& run) {
-    msg::ControllerArm a;
-    a.schema(transport::kSchemaVersion);
-    a.instrument(node->instrument());
+    auto a = transport::NewMessage<msg::ControllerArm>(*node);
     a.run_id(run);
     a.spec_json(spec.dump());
     a.sample_period_s(T);
@@ -288,9 +286,7 @@ void BM_JobSubmitToAck(benchmark::State& s) {
   uint64_t k = 0;
   msg::JobAck ack;
   for (auto _ : s) {
-    msg::JobSubmit m;
-    m.schema(transport::kSchemaVersion);
-    m.instrument(n.instrument());
+    auto m = transport::NewMessage<msg::JobSubmit>(n);
     m.job_id("bench-" + std::to_string(getpid()) + "-" + std::to_string(k++));
     m.client_id("bench");
     m.job_json(job);

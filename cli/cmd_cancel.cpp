@@ -5,6 +5,7 @@
 
 #include "command.hpp"
 #include "instrument.hpp"
+#include "afm/transport/messages.hpp"
 
 namespace {
 
@@ -34,27 +35,25 @@ int Cancel(const std::vector<std::string>& argv) {
     std::cerr << "afm cancel: afm-scan of instrument '" << n.instrument() << "' not found on DDS\n";
     return 1;
   }
-  afm::msg::JobCancel m;
-  m.schema(t::kSchemaVersion);
-  m.instrument(n.instrument());
+  auto m = t::NewMessage<afm::msg::JobCancel>(n);
   m.job_id(id);
   m.client_id(t::NewId("client"));
   w->Write(m);
   afm::msg::JobStatus s;
-  std::string state = "unknown";
+  afm::msg::JobState state = afm::msg::JOB_UNKNOWN;
   for (double t0 = afm::cli::Now(); afm::cli::Now() - t0 < timeout;) {
     st_r->Wait(std::chrono::milliseconds(50));
     while (st_r->Take(&s)) {
       if (!t::ForMe(n, s) || s.job_id() != id) continue;
       state = s.state();
-      if (state == "cancelled" || state == "done" || state == "failed") {
-        std::printf("afm cancel: %s is %s%s%s\n", id.c_str(), state.c_str(), s.reason().empty() ? "" : ": ",
+      if (state == afm::msg::JOB_CANCELLED || state == afm::msg::JOB_DONE || state == afm::msg::JOB_FAILED) {
+        std::printf("afm cancel: %s is %s%s%s\n", id.c_str(), t::ToString(state), s.reason().empty() ? "" : ": ",
                     s.reason().c_str());
-        return state == "cancelled" ? 0 : 1;
+        return state == afm::msg::JOB_CANCELLED ? 0 : 1;
       }
     }
   }
-  std::cerr << "afm cancel: " << id << " still " << state << " after " << timeout << " s\n";
+  std::cerr << "afm cancel: " << id << " still " << t::ToString(state) << " after " << timeout << " s\n";
   return 1;
 }
 

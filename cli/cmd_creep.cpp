@@ -33,7 +33,7 @@ afm::Status WriteGroup(const std::string& path, const std::vector<CreepCurve>& g
   std::vector<std::vector<double>> cols{g.front().t_s};
   for (const auto& c : g) {
     if (c.t_s.size() != g.front().t_s.size())
-      return afm::Status::Error(path + ": curves of a group must share their time axis");
+      return afm::Status::InvalidArgument(path + ": curves of a group must share their time axis");
     header.push_back(ColumnName(c.label));
     cols.push_back(c.z_nm);
   }

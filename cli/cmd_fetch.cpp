@@ -5,6 +5,7 @@
 
 #include "command.hpp"
 #include "instrument.hpp"
+#include "afm/transport/messages.hpp"
 
 namespace {
 
@@ -32,12 +33,10 @@ int Fetch(const std::vector<std::string>& argv) {
     std::cerr << "afm fetch: afm-scan of instrument '" << n.instrument() << "' not found on DDS\n";
     return 1;
   }
-  afm::msg::JobQuery q;
-  q.schema(t::kSchemaVersion);
-  q.instrument(n.instrument());
+  auto q = t::NewMessage<afm::msg::JobQuery>(n);
   q.request_id(t::NewId("fetch"));
   q.job_id(id);
-  q.what("result");
+  q.what(afm::msg::QUERY_RESULT);
   q_w->Write(q);
   afm::msg::JobResult r;
   for (double t0 = afm::cli::Now(); afm::cli::Now() - t0 < 30;) {
@@ -45,7 +44,7 @@ int Fetch(const std::vector<std::string>& argv) {
     while (r_r->Take(&r)) {
       if (!t::ForMe(n, r) || r.job_id() != id) continue;
       if (r.files().empty()) {
-        std::printf("afm fetch: %s: %s%s%s (no files)\n", id.c_str(), r.state().c_str(), r.reason().empty() ? "" : ": ",
+        std::printf("afm fetch: %s: %s%s%s (no files)\n", id.c_str(), t::ToString(r.state()), r.reason().empty() ? "" : ": ",
                     r.reason().c_str());
         return 1;
       }
@@ -55,7 +54,7 @@ int Fetch(const std::vector<std::string>& argv) {
         std::cerr << "afm fetch: " << files.message() << "\n";
         return 1;
       }
-      std::printf("afm fetch: %s (%s): %zu files in %s\n", id.c_str(), r.state().c_str(), files->size(), out.c_str());
+      std::printf("afm fetch: %s (%s): %zu files in %s\n", id.c_str(), t::ToString(r.state()), files->size(), out.c_str());
       return r.ok() ? 0 : 1;
     }
   }

@@ -13,6 +13,7 @@
 #include "afm/control/registry.hpp"
 #include "afm/core/json.hpp"
 #include "afm/core/plot.hpp"
+#include "afm/core/validate.hpp"
 #include "afm/core/units.hpp"
 #include "afm/physics/profile.hpp"
 #include "command.hpp"
@@ -29,17 +30,17 @@ afm::Result<afm::signal::ModalTf> LoadPlant(const std::string& spec, std::string
   auto prof = afm::physics::LoadProfile(spec);
   if (prof.ok()) {
     if (prof->kind != "modal")
-      return afm::Status::Error("profile " + prof->name + " is not a modal plant (kind " + prof->kind + ")");
+      return afm::Status::InvalidArgument("profile " + prof->name + " is not a modal plant (kind " + prof->kind + ")");
     *origin = "profile " + prof->name;
     return prof->modal.tf;
   }
   auto doc = afm::ReadJsonFile(spec);
-  if (!doc.ok()) return afm::Status::Error(prof.message());
+  if (!doc.ok()) return prof.status();
   if (doc->contains("gain")) {
     *origin = "transfer function " + spec;
     return afm::signal::ModalTf::FromJson(doc.value(), "plant");
   }
-  return afm::Status::Error(prof.message());
+  return prof.status();
 }
 
 // Parameters: inline JSON or a file name.
@@ -50,7 +51,7 @@ afm::Result<Json> LoadParams(const std::string& s) {
     try {
       return Json::parse(s);
     } catch (const std::exception& e) {
-      return afm::Status::Error(std::string("--params: invalid JSON: ") + e.what());
+      return afm::Status::InvalidArgument(std::string("--params: invalid JSON: ") + e.what());
     }
   }
   return afm::ReadJsonFile(s);
@@ -75,13 +76,11 @@ void FirstPair(const afm::signal::ModalTf& g, double* fr, double* zr, double* fz
 double Db(std::complex<double> x) { return 20.0 * std::log10(std::abs(x)); }
 double Deg(std::complex<double> x) { return std::arg(x) * 180.0 / kPi; }
 
+// A margin for the table: "none" (no crossing), "inf" (either sign) or the number.
 std::string Num(double x, int prec = 4) {
   if (std::isnan(x)) return "none";
   if (std::isinf(x)) return "inf";
-  std::ostringstream os;
-  os.precision(prec);
-  os << x;
-  return os.str();
+  return afm::FormatNumber(x, prec);
 }
 
 Json MarginsJson(const LoopMargins& m) {
@@ -226,7 +225,7 @@ int Run(const std::vector<std::string>& argv) {
   summary["controller"] = {{"name", name}, {"params", params}};
   if (name == "raoc") summary["controller"]["linearisation"] = "frozen estimates (nominal), adaptation off";
 
-  afm::Result<LoopReport> rep = afm::Status::Error("");
+  afm::Result<LoopReport> rep = afm::Status::Internal("loop: no report computed");
   Frf frf;
   const bool use_frf = !a.get("frf").empty();
   if (use_frf) {

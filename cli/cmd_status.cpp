@@ -7,6 +7,7 @@
 #include "afm/core/json.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
+#include "afm/transport/messages.hpp"
 
 namespace {
 
@@ -42,19 +43,17 @@ int Status(const std::vector<std::string>& argv) {
   for (const char* s : {"afm-plant", "afm-controller", "afm-scan", "afm-tuner"}) {
     auto it = hbs.find(s);
     if (it == hbs.end()) std::printf("  %-15s no heartbeat\n", s);
-    else std::printf("  %-15s %-5s pid %d, up %.0f s, %s\n", s, it->second.state().c_str(), it->second.pid(),
+    else std::printf("  %-15s %-5s pid %d, up %.0f s, %s\n", s, t::ToString(it->second.state()), it->second.pid(),
                      it->second.uptime_s(), it->second.detail().c_str());
   }
   if (!found) {
     std::printf("  (afm-scan not reachable: no job list)\n");
     return 1;
   }
-  afm::msg::JobQuery q;
-  q.schema(t::kSchemaVersion);
-  q.instrument(n.instrument());
+  auto q = t::NewMessage<afm::msg::JobQuery>(n);
   q.request_id(t::NewId("status"));
   q.job_id(job);
-  q.what("status");
+  q.what(afm::msg::QUERY_STATUS);
   q_w->Write(q);
   afm::msg::JobList l;
   for (double t0 = afm::cli::Now(); afm::cli::Now() - t0 < 5;) {

@@ -7,6 +7,7 @@
 #include "afm/core/json.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
+#include "afm/transport/messages.hpp"
 
 namespace {
 
@@ -54,9 +55,7 @@ int Submit(const std::vector<std::string>& argv) {
     return 1;
   }
   const std::string id = a.get("id").empty() ? t::NewId("job") : a.get("id");
-  afm::msg::JobSubmit s;
-  s.schema(t::kSchemaVersion);
-  s.instrument(n.instrument());
+  auto s = t::NewMessage<afm::msg::JobSubmit>(n);
   s.job_id(id);
   s.client_id(t::NewId("client"));
   s.job_json(doc->dump());
@@ -87,25 +86,27 @@ int Submit(const std::vector<std::string>& argv) {
   const bool quiet = a.has("quiet");
   afm::msg::JobStatus js;
   afm::msg::JobResult jr;
-  std::string last_state;
+  afm::msg::JobState last_state = afm::msg::JOB_UNKNOWN;
+  bool any_state = false;
   int last_line = -2;
   double last_print = 0;
   while (afm::cli::Now() - t_submit < timeout) {
     st_r->Wait(std::chrono::milliseconds(50));
     while (st_r->Take(&js)) {
       if (!t::ForMe(n, js) || js.job_id() != id) continue;
-      const bool changed = js.state() != last_state || (js.line() != last_line && afm::cli::Now() - last_print > 1.0);
+      const bool changed = !any_state || js.state() != last_state || (js.line() != last_line && afm::cli::Now() - last_print > 1.0);
       if (changed && !quiet) {
-        if (js.state() == "scanning" && js.lines() > 0)
-          std::printf("  %-10s line %d of %d  (%.0f %%, ETA %s)\n", js.state().c_str(), js.line(), js.lines(),
+        if (js.state() == afm::msg::JOB_SCANNING && js.lines() > 0)
+          std::printf("  %-10s line %d of %d  (%.0f %%, ETA %s)\n", t::ToString(js.state()), js.line(), js.lines(),
                       js.progress() * 100, js.eta_s() >= 0 ? (std::to_string(static_cast<int>(js.eta_s() + 0.5)) + " s").c_str() : "?");
         else
-          std::printf("  %-10s%s%s\n", js.state().c_str(), js.reason().empty() ? "" : "  ", js.reason().c_str());
+          std::printf("  %-10s%s%s\n", t::ToString(js.state()), js.reason().empty() ? "" : "  ", js.reason().c_str());
         std::fflush(stdout);
         last_print = afm::cli::Now();
         last_line = js.line();
       }
       last_state = js.state();
+      any_state = true;
     }
     while (res_r->Take(&jr)) {
       if (!t::ForMe(n, jr) || jr.job_id() != id) continue;
@@ -115,7 +116,7 @@ int Submit(const std::vector<std::string>& argv) {
         std::cerr << "afm submit: " << files.message() << "\n";
         return 1;
       }
-      std::printf("afm submit: %s %s%s%s after %.1f s; %zu files in %s\n", id.c_str(), jr.state().c_str(),
+      std::printf("afm submit: %s %s%s%s after %.1f s; %zu files in %s\n", id.c_str(), t::ToString(jr.state()),
                   jr.reason().empty() ? "" : ": ", jr.reason().c_str(), afm::cli::Now() - t_submit, files->size(),
                   out.c_str());
       if (!jr.files().empty()) {

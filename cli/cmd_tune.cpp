@@ -13,6 +13,7 @@
 #include "afm/core/plot.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
+#include "afm/transport/messages.hpp"
 
 namespace {
 
@@ -30,7 +31,8 @@ int Tune(const std::vector<std::string>& argv) {
       .opt("out", "out/tune", "directory for report.json (and frf.csv, frf.svg)")
       .opt("timeout", "900", "seconds to wait for the answer, [1, 86400]");
   if (!a.parse(argv)) return a.exit_code();
-  if (a.positional().size() != 1 || (a.positional()[0] != "frf" && a.positional()[0] != "doctor")) {
+  afm::msg::TuneKind tune_kind = afm::msg::TUNE_FRF;
+  if (a.positional().size() != 1 || !t::Parse(a.positional()[0], &tune_kind)) {
     std::cerr << "afm tune: expected the kind: frf or doctor (see --help)\n";
     return 2;
   }
@@ -48,7 +50,7 @@ int Tune(const std::vector<std::string>& argv) {
     req[field] = *v;
     return true;
   };
-  if (kind == "frf") {
+  if (tune_kind == afm::msg::TUNE_FRF) {
     if (a.get("job").empty()) {
       std::cerr << "afm tune frf: --job is required\n";
       return 2;
@@ -94,11 +96,9 @@ int Tune(const std::vector<std::string>& argv) {
     std::cerr << "afm tune: no afm-tuner of instrument '" << n.instrument() << "' found on DDS\n";
     return 1;
   }
-  afm::msg::TuneRequest m;
-  m.schema(t::kSchemaVersion);
-  m.instrument(n.instrument());
+  auto m = t::NewMessage<afm::msg::TuneRequest>(n);
   m.request_id(t::NewId("tune"));
-  m.kind(kind);
+  m.kind(tune_kind);
   m.request_json(req.dump());
   const double t0 = afm::cli::Now();
   w->Write(m);
@@ -119,7 +119,7 @@ int Tune(const std::vector<std::string>& argv) {
         return 1;
       }
       std::printf("afm tune: %s done in %.1f s; report %s/report.json\n", kind.c_str(), afm::cli::Now() - t0, out.c_str());
-      if (kind == "frf") {
+      if (tune_kind == afm::msg::TUNE_FRF) {
         const Json& f = rep["frf"];
         const auto fh = f["f_hz"].get<std::vector<double>>();
         const auto mag = f["mag_V_per_V"].get<std::vector<double>>();

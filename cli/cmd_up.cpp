@@ -208,10 +208,9 @@ int Up(const std::vector<std::string>& argv) {
   }
   st["roudi_pid"] = *rp;
   bool ready = false;
+  // Ready: its socket accepts connections (not its log's wording).
   for (double t0 = afm::cli::Now(); afm::cli::Now() - t0 < 15 && !ready;) {
-    std::ifstream f(rlog);
-    std::string all((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    ready = all.find("RouDi is ready for clients") != std::string::npos;
+    ready = afm::transport::RoudiRunning();
     if (!ready && !afm::cli::ProcessAlive(*rp)) break;
     if (!ready) afm::cli::SleepMs(20);
   }

@@ -38,10 +38,10 @@ bool ProcessAlive(pid_t pid) {
 }
 
 Result<pid_t> SpawnDetached(const std::vector<std::string>& argv, const std::string& log) {
-  if (argv.empty()) return Status::Error("spawn: empty command");
-  if (access(argv[0].c_str(), X_OK) != 0) return Status::Error("spawn: " + argv[0] + " is not an executable");
+  if (argv.empty()) return Status::InvalidArgument("spawn: empty command");
+  if (access(argv[0].c_str(), X_OK) != 0) return Status::NotFound("spawn: " + argv[0] + " is not an executable");
   const pid_t pid = fork();
-  if (pid < 0) return Status::Error("spawn: fork failed");
+  if (pid < 0) return Status::ResourceExhausted("spawn: fork failed");
   if (pid == 0) {
     setsid();
     const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
@@ -106,16 +106,16 @@ Result<Client> Client::Connect(const std::string& role) {
 Result<std::vector<std::string>> WriteResultFiles(const msg::JobResult& r, const std::string& dir) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
-  if (ec) return Status::Error("cannot create " + dir + ": " + ec.message());
+  if (ec) return Status::Io("cannot create " + dir + ": " + ec.message());
   std::vector<std::string> out;
   for (const auto& f : r.files()) {
     const std::string& name = f.name();
     if (name.empty() || name.find('/') != std::string::npos || name[0] == '.')
-      return Status::Error("result file name '" + name + "' refused");
+      return Status::InvalidArgument("result file name '" + name + "' refused");
     const std::string p = dir + "/" + name;
     std::ofstream o(p, std::ios::binary);
     o.write(reinterpret_cast<const char*>(f.data().data()), static_cast<std::streamsize>(f.data().size()));
-    if (!o) return Status::Error("cannot write " + p);
+    if (!o) return Status::Io("cannot write " + p);
     out.push_back(p);
   }
   return out;

@@ -6,7 +6,8 @@
 //    default 127.0.0.1); accepted specs: {"name": "i", "params": {"ki": K}} with K in [0, 1e8] 1/s;
 //  * iceoryx (payloads of include/afm/frames.hpp): take {"AFM", instrument, "SensorFrame"}, publish
 //    one {"AFM", instrument, "ActuatorFrame"} per frame with the same seq, before the next sample;
-//  * a frame flagged kSensorRunStart starts the run bumplessly: x = vz_applied_V.
+//  * a frame flagged kSensorRunStart starts the run bumplessly: x = vz_applied_V;
+//  * messages carry `schema` 2 (idl/afm.idl); arms of another version are dropped.
 // Silence (no answer within the plant's budget) makes afm-plant hold Vz, then retract and fail
 // the run. Stop with SIGINT.
 #include <sched.h>
@@ -36,6 +37,8 @@
 namespace fdds = eprosima::fastdds::dds;
 
 static std::atomic<bool> g_stop{false};
+// The version of idl/afm.idl this controller was built against (every message's `schema`).
+static constexpr unsigned short kSchema = 2;
 
 int main() {
   std::signal(SIGINT, [](int) { g_stop = true; });
@@ -92,14 +95,20 @@ int main() {
 
   double kiT = 0, x = 0;
   bool armed = false;
-  unsigned long long answered = 0;
+  unsigned long long answered = 0, foreign_schema = 0;
   afm::msg::ControllerArm arm;
   fdds::SampleInfo info;
   while (!g_stop) {
     while (arm_r->take_next_sample(&arm, &info) == ReturnCode_t::RETCODE_OK) {
-      if (!info.valid_data || arm.instrument() != instrument || arm.schema() != 1) continue;
+      if (!info.valid_data || arm.instrument() != instrument) continue;
+      if (arm.schema() != kSchema) {  // another version of idl/afm.idl: dropped, counted
+        std::printf("external controller: dropped ControllerArm of schema %u (supported: %u; %llu so far)\n",
+                    static_cast<unsigned>(arm.schema()), static_cast<unsigned>(kSchema), ++foreign_schema);
+        std::fflush(stdout);
+        continue;
+      }
       afm::msg::ControllerArmAck ack;
-      ack.schema(1);
+      ack.schema(kSchema);
       ack.instrument(instrument);
       ack.run_id(arm.run_id());
       std::string why;

@@ -42,13 +42,11 @@ class Heartbeat {
     if (w.ok()) w_ = *w;
   }
   // Publishes when a second passed since the last one, or at once when forced (state change).
-  void Tick(const std::string& state, const std::string& detail, bool force = false) {
+  void Tick(msg::ServiceState state, const std::string& detail, bool force = false) {
     const double t = NowS();
     if (!force && t - last_ < 1.0) return;
     last_ = t;
-    msg::Heartbeat h;
-    h.schema(transport::kSchemaVersion);
-    h.instrument(n_->instrument());
+    auto h = transport::NewMessage<msg::Heartbeat>(*n_);
     h.service(service_);
     h.state(state);
     h.detail(detail);

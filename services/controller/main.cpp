@@ -109,9 +109,7 @@ int Main(int argc, char** argv) {
     // Commands (between samples; a DDS take costs a few microseconds).
     while (arm_r->Take(&arm)) {
       if (!transport::ForMe(n, arm)) continue;
-      msg::ControllerArmAck ack;
-      ack.schema(transport::kSchemaVersion);
-      ack.instrument(n.instrument());
+      auto ack = transport::NewMessage<msg::ControllerArmAck>(n);
       ack.run_id(arm.run_id());
       std::string why;
       const double T = arm.sample_period_s();
@@ -142,8 +140,8 @@ int Main(int argc, char** argv) {
     // one frozen for more than its monitoring timeout). Exit, so that the supervisor (afm up,
     // systemd) starts a fresh controller.
     while (plant_status_r->Take(&ps)) {
-      if (!transport::ForMe(n, ps) || ps.job_id() != accepted_run || ps.state() != "failed") continue;
-      if (ps.reason().find("no controller subscribes") != std::string::npos) {
+      if (!transport::ForMe(n, ps) || ps.job_id() != accepted_run || ps.state() != msg::PLANT_FAILED) continue;
+      if (ps.fault() == msg::FAULT_CONTROLLER_UNSUBSCRIBED) {
         AFM_LOG(kSvc, "afm-plant does not see this controller's shared-memory subscription (run %s): exiting to be restarted",
                 ps.job_id().c_str());
         std::fflush(stdout);
@@ -152,9 +150,7 @@ int Main(int argc, char** argv) {
     }
     while (sel_r->Take(&sel)) {
       if (!transport::ForMe(n, sel)) continue;
-      msg::ControllerSelectAck ack;
-      ack.schema(transport::kSchemaVersion);
-      ack.instrument(n.instrument());
+      auto ack = transport::NewMessage<msg::ControllerSelectAck>(n);
       ack.request_id(sel.request_id());
       std::string why;
       if (services::NowS() - last_frame_s < 0.5) {
@@ -169,7 +165,7 @@ int Main(int argc, char** argv) {
       AFM_LOG(kSvc, "select: %s", why.empty() ? selected.c_str() : why.c_str());
     }
     const bool busy = services::NowS() - last_frame_s < 2.0;
-    hb.Tick(busy ? "busy" : "idle", "run " + run_id + ", answered " + std::to_string(answered) + ", selected " + selected);
+    hb.Tick(busy ? msg::SERVICE_BUSY : msg::SERVICE_IDLE, "run " + run_id + ", answered " + std::to_string(answered) + ", selected " + selected);
     if (!busy) {
       port->get()->WaitFrame(20);
     }

@@ -23,6 +23,7 @@
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
+#include "afm/transport/messages.hpp"
 #include "afm/transport/shm.hpp"
 
 namespace {
@@ -124,13 +125,12 @@ int Main(int argc, char** argv) {
           opt.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime");
 
   std::mutex mu;  // guards the writers used by both threads
-  auto send_status = [&](const std::string& job, const std::string& state, const std::string& reason,
+  auto send_status = [&](const std::string& job, msg::PlantRunState state, msg::Fault fault, const std::string& reason,
                          const std::string& result, uint64_t overruns) {
-    msg::PlantRunStatus s;
-    s.schema(transport::kSchemaVersion);
-    s.instrument(n.instrument());
+    auto s = transport::NewMessage<msg::PlantRunStatus>(n);
     s.job_id(job);
     s.state(state);
+    s.fault(fault);
     s.reason(reason);
     s.result_json(result);
     s.overruns(overruns);
@@ -145,19 +145,21 @@ int Main(int argc, char** argv) {
 
   auto run_job = [&](msg::PlantRun req) {
     const std::string id = req.job_id();
-    auto fail = [&](const std::string& why) {
-      AFM_LOG(kSvc, "run %s failed: %s", id.c_str(), why.c_str());
-      send_status(id, "failed", why, "", 0);
+    // fault: what afm-scan branches on (an instrument fault interrupts the job, others end it).
+    auto fail_as = [&](msg::Fault fault, const std::string& why) {
+      AFM_LOG(kSvc, "run %s failed (%s): %s", id.c_str(), transport::ToString(fault), why.c_str());
+      send_status(id, msg::PLANT_FAILED, fault, why, "", 0);
     };
+    auto fail = [&](const std::string& why) { fail_as(msg::FAULT_INVALID_REQUEST, why); };
     Json doc;
     try {
       doc = Json::parse(req.job_json());
     } catch (const std::exception& e) {
       return fail(std::string("job: not JSON: ") + e.what());
     }
-    const bool experiment = req.kind() == "experiment";
-    if (!experiment && !req.kind().empty() && req.kind() != "job")
-      return fail("kind: '" + req.kind() + "' (allowed: job, experiment)");
+    const bool experiment = req.kind() == msg::PLANT_RUN_EXPERIMENT;
+    if (!experiment && req.kind() != msg::PLANT_RUN_JOB)
+      return fail("kind: " + std::to_string(static_cast<unsigned>(req.kind())) + " (allowed: PLANT_RUN_JOB, PLANT_RUN_EXPERIMENT)");
     scan::InjectionSpec inj;
     std::string record_dir;
     bool streamed = false;  // the waveform comes as InjectionBlocks (afm-tuner), else generated here
@@ -180,16 +182,14 @@ int Main(int argc, char** argv) {
     auto setup = scan::Configure(*job);
     if (!setup.ok()) return fail(setup.message());
     transport::PlantLinkOptions o = lo;
-    if (!req.mode().empty()) {
-      auto m = transport::ParseClockMode(req.mode());
-      if (!m.ok()) return fail(m.message());
-      o.mode = *m;
-    }
+    if (req.mode() == msg::RUN_CLOCK_LOCKSTEP) o.mode = transport::ClockMode::kLockstep;
+    else if (req.mode() == msg::RUN_CLOCK_REALTIME) o.mode = transport::ClockMode::kRealtime;
+    else if (req.mode() != msg::RUN_CLOCK_DEFAULT)
+      return fail("mode: " + std::to_string(static_cast<unsigned>(req.mode())) +
+                  " (allowed: RUN_CLOCK_DEFAULT, RUN_CLOCK_LOCKSTEP, RUN_CLOCK_REALTIME)");
     o.sample_period_s = setup->plant->sample_period_s();
     // Arm the controller for this run and wait for its answer.
-    msg::ControllerArm arm;
-    arm.schema(transport::kSchemaVersion);
-    arm.instrument(n.instrument());
+    auto arm = transport::NewMessage<msg::ControllerArm>(n);
     arm.run_id(id);
     arm.spec_json(job->EffectiveControllerSpec().dump());
     arm.sample_period_s(o.sample_period_s);
@@ -199,6 +199,7 @@ int Main(int argc, char** argv) {
       arm_w->Write(arm);
     }
     bool armed = false;
+    msg::Fault arm_fault = msg::FAULT_CONTROLLER_ABSENT;
     std::string why = "no controller answered ControllerArm within 5 s (is afm-controller running?)";
     const double t_arm = services::NowS();
     msg::ControllerArmAck ack;
@@ -207,6 +208,7 @@ int Main(int argc, char** argv) {
       while (arm_ack_r->Take(&ack)) {
         if (!transport::ForMe(n, ack) || ack.run_id() != id) continue;
         if (!ack.ok()) {
+          arm_fault = msg::FAULT_CONTROLLER_REFUSED;
           why = "controller refused: " + ack.reason();
           break;
         }
@@ -214,11 +216,12 @@ int Main(int argc, char** argv) {
       }
       if (!ack.ok() && ack.run_id() == id) break;
     }
-    if (!armed) return fail(why);
-    if (!(*link)->controller_present()) return fail("no controller subscribes to the sensor frames");
+    if (!armed) return fail_as(arm_fault, why);
+    if (!(*link)->controller_present())
+      return fail_as(msg::FAULT_CONTROLLER_UNSUBSCRIBED, "no controller subscribes to the sensor frames");
     (*link)->Rearm(o);
     (*rec)->SetRun(id);
-    send_status(id, "engaging", "", "", 0);
+    send_status(id, msg::PLANT_ENGAGING, msg::FAULT_NONE, "", "", 0);
     AFM_LOG(kSvc, "run %s: %s clock, controller %s", id.c_str(),
             o.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime", ack.controller_json().c_str());
     // Real time: every sample of the run (engage and retract ramps included) is paced.
@@ -253,8 +256,9 @@ int Main(int argc, char** argv) {
       const double wall = services::NowS() - t0;
       setup->plant.reset();
       own.reset();
-      if (!xr.ok()) return fail(xr.message());
-      if ((*link)->lost() || (streamed && !(*injection)->lost_reason().empty())) return fail(xr->sequence.stop_reason);
+      if (!xr.ok()) return fail_as(msg::FAULT_INTERNAL, xr.message());
+      if ((*link)->lost()) return fail_as(msg::FAULT_CONTROLLER_SILENT, xr->sequence.stop_reason);
+      if (streamed && (*injection)->loss().lost()) return fail_as(msg::FAULT_INJECTION_LOST, xr->sequence.stop_reason);
       // The recording (afm-recording/1): input Vz as applied, output PSD, every other channel.
       doctor::Recording r;
       r.sample_rate_hz = xr->sample_rate_hz;
@@ -277,13 +281,13 @@ int Main(int argc, char** argv) {
                                        {{"r_V", xr->r_V}, {"controller_V", xr->controller_V}, {"x_m", xr->x_m},
                                         {"y_m", xr->y_m}, {"z_m", xr->z_m}, {"lateral_V", xr->lateral_V},
                                         {"force_N_truth", xr->force_N}, {"in_contact_truth", contact}});
-      if (!st.ok()) return fail(st.message());
+      if (!st.ok()) return fail_as(msg::FAULT_INTERNAL, st.message());
       Json res = {{"recording", sidecar}, {"samples", xr->r_V.size()}, {"sequence", xr->sequence.ToJson()},
                   {"wall_s", wall}, {"overruns", (*link)->overruns()},
                   {"injection_source", streamed ? "shm" : "generated"},
                   {"injection_late_samples", streamed ? (*injection)->late_samples() : 0}};
       AFM_LOG(kSvc, "experiment %s: %zu samples recorded in %s (%.2f s)", id.c_str(), xr->r_V.size(), sidecar.c_str(), wall);
-      send_status(id, "done", "", res.dump(), (*link)->overruns());
+      send_status(id, msg::PLANT_DONE, msg::FAULT_NONE, "", res.dump(), (*link)->overruns());
       return;
     }
     auto q = scan::RunSequence(*setup, so);
@@ -291,7 +295,7 @@ int Main(int argc, char** argv) {
     const uint64_t late = paced ? paced->late_samples() : 0;
     setup->plant.reset();  // the pacer before the plant it wraps
     own.reset();
-    if (!q.ok()) return fail(q.message());
+    if (!q.ok()) return fail_as(msg::FAULT_INTERNAL, q.message());
     AFM_LOG(kSvc, "run %s: %llu samples in %.2f s (%.0f samples/s), overruns %llu, late steps %llu, stale %llu%s%s", id.c_str(),
             static_cast<unsigned long long>(q->samples), wall, q->samples / std::max(wall, 1e-9),
             static_cast<unsigned long long>((*link)->overruns()), static_cast<unsigned long long>(late), static_cast<unsigned long long>((*link)->stale()),
@@ -301,9 +305,12 @@ int Main(int argc, char** argv) {
     res["overruns"] = (*link)->overruns();
     res["clock"] = o.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime";
     res["late_samples"] = late;  // real time: plant steps that ended more than a period late
-    const bool lost = (*link)->lost() || !(*plans)->lost_reason().empty();
-    send_status(id, lost ? "failed" : "done", lost ? q->stop_reason : (q->stopped ? "cancelled" : ""), res.dump(),
-                (*link)->overruns());
+    const msg::Fault fault = (*link)->lost()            ? msg::FAULT_CONTROLLER_SILENT
+                             : (*plans)->loss().lost() ? msg::FAULT_PLAN_LOST
+                                                       : msg::FAULT_NONE;
+    const bool lost = fault != msg::FAULT_NONE;
+    send_status(id, lost ? msg::PLANT_FAILED : msg::PLANT_DONE, fault,
+                lost ? q->stop_reason : (q->stopped ? "cancelled" : ""), res.dump(), (*link)->overruns());
   };
 
   msg::PlantRun req;
@@ -317,7 +324,7 @@ int Main(int argc, char** argv) {
       if (!transport::ForMe(n, can)) continue;
       for (auto it = pending.begin(); it != pending.end(); ++it)
         if (it->job_id() == can.job_id()) {
-          send_status(can.job_id(), "failed", "cancelled before it started", "", 0);
+          send_status(can.job_id(), msg::PLANT_FAILED, msg::FAULT_CANCELLED, "cancelled before it started", "", 0);
           pending.erase(it);
           break;
         }
@@ -347,7 +354,7 @@ int Main(int argc, char** argv) {
       detail = busy.load() ? "running " + running : "no run";
     }
     std::lock_guard<std::mutex> l(mu);
-    hb.Tick(busy.load() ? "busy" : "idle", detail);
+    hb.Tick(busy.load() ? msg::SERVICE_BUSY : msg::SERVICE_IDLE, detail);
   }
   cancel.store(true);
   if (worker.joinable()) worker.join();

@@ -30,6 +30,7 @@
 #include "afm/scan/recorder.hpp"
 #include "afm/scan/sim.hpp"
 #include "afm/scan/trajectory.hpp"
+#include "afm/transport/messages.hpp"
 #include "afm/transport/shm.hpp"
 
 namespace {
@@ -43,6 +44,13 @@ struct JobEntry {
   double progress = 0, eta_s = -1;
   uint64_t order = 0;
 };
+
+// The wire enum of a job's state name (JOB_UNKNOWN for a name that is none of them).
+afm::msg::JobState StateOf(const JobEntry& e) {
+  afm::msg::JobState st = afm::msg::JOB_UNKNOWN;
+  afm::transport::Parse(e.state, &st);
+  return st;
+}
 
 bool MakeDirs(const std::string& d) {
   std::string cur;
@@ -158,7 +166,12 @@ class ScanService {
     while (!afm::services::g_stop.load()) {
       submit_r_.Wait(std::chrono::milliseconds(20));
       while (submit_r_.Take(&sub))
-        if (afm::transport::ForMe(n_, sub)) OnSubmit(sub);
+        if (sub.instrument() == n_.instrument() && !afm::transport::SchemaOk(sub))
+          SendAck(sub, false,
+                  "schema: " + std::to_string(sub.schema()) + " (supported: " + std::to_string(afm::transport::kSchemaVersion) +
+                      "; regenerate the client's types from idl/afm.idl)",
+                  0);
+        else if (afm::transport::ForMe(n_, sub)) OnSubmit(sub);
       while (cancel_r_.Take(&can))
         if (afm::transport::ForMe(n_, can)) OnCancel(can);
       while (query_r_.Take(&q))
@@ -170,16 +183,14 @@ class ScanService {
         busy = !running_.empty();
         detail = (busy ? "running " + running_ : std::string("idle")) + ", queued " + std::to_string(queue_.size());
       }
-      hb_.Tick(busy ? "busy" : "idle", detail);
+      hb_.Tick(busy ? afm::msg::SERVICE_BUSY : afm::msg::SERVICE_IDLE, detail);
     }
     worker.join();
   }
 
  private:
   void SendAck(const afm::msg::JobSubmit& s, bool ok, const std::string& reason, uint32_t pos) {
-    afm::msg::JobAck a;
-    a.schema(afm::transport::kSchemaVersion);
-    a.instrument(n_.instrument());
+    auto a = afm::transport::NewMessage<afm::msg::JobAck>(n_);
     a.job_id(s.job_id());
     a.client_id(s.client_id());
     a.accepted(ok);
@@ -189,11 +200,9 @@ class ScanService {
   }
 
   void SendStatus(const JobEntry& e) {
-    afm::msg::JobStatus s;
-    s.schema(afm::transport::kSchemaVersion);
-    s.instrument(n_.instrument());
+    auto s = afm::transport::NewMessage<afm::msg::JobStatus>(n_);
     s.job_id(e.id);
-    s.state(e.state);
+    s.state(StateOf(e));
     s.line(e.line);
     s.lines(e.lines);
     s.progress(e.progress);
@@ -256,9 +265,7 @@ class ScanService {
       AFM_LOG(kSvc, "cancelled queued %s", e.id.c_str());
     } else if (running_ == e.id) {
       cancel_requested_ = true;
-      afm::msg::PlantCancel pc;
-      pc.schema(afm::transport::kSchemaVersion);
-      pc.instrument(n_.instrument());
+      auto pc = afm::transport::NewMessage<afm::msg::PlantCancel>(n_);
       pc.job_id(run_id_);
       plant_cancel_w_.Write(pc);
       AFM_LOG(kSvc, "cancelling running %s", e.id.c_str());
@@ -266,7 +273,7 @@ class ScanService {
   }
 
   void OnQuery(const afm::msg::JobQuery& q) {
-    if (q.what() == "result") {
+    if (q.what() == afm::msg::QUERY_RESULT) {
       JobEntry e;
       {
         std::lock_guard<std::mutex> l(mu_);
@@ -277,12 +284,10 @@ class ScanService {
         // A job of an earlier session: its folder.
         const std::string dir = data_ + "/jobs/" + q.job_id();
         if (!SafeId(q.job_id()) || ReadFile(dir + "/status.json").empty()) {
-          afm::msg::JobResult r;
-          r.schema(afm::transport::kSchemaVersion);
-          r.instrument(n_.instrument());
+          auto r = afm::transport::NewMessage<afm::msg::JobResult>(n_);
           r.job_id(q.job_id());
           r.ok(false);
-          r.state("unknown");
+          r.state(afm::msg::JOB_UNKNOWN);
           r.reason("no such job on this instrument");
           result_w_.Write(r);
           return;
@@ -312,9 +317,7 @@ class ScanService {
                         {"progress", e->progress}, {"eta_s", e->eta_s}, {"reason", e->reason}, {"out_dir", e->out_dir},
                         {"client_id", e->client}});
     }
-    afm::msg::JobList r;
-    r.schema(afm::transport::kSchemaVersion);
-    r.instrument(n_.instrument());
+    auto r = afm::transport::NewMessage<afm::msg::JobList>(n_);
     r.request_id(q.request_id());
     r.jobs_json(list.dump());
     list_w_.Write(r);
@@ -327,12 +330,10 @@ class ScanService {
   }
 
   void SendResult(const JobEntry& e) {
-    afm::msg::JobResult r;
-    r.schema(afm::transport::kSchemaVersion);
-    r.instrument(n_.instrument());
+    auto r = afm::transport::NewMessage<afm::msg::JobResult>(n_);
     r.job_id(e.id);
     r.ok(e.state == "done");
-    r.state(e.state);
+    r.state(StateOf(e));
     r.reason(e.reason);
     r.out_dir(e.out_dir);
     if (!e.out_dir.empty()) {
@@ -492,21 +493,12 @@ class ScanService {
       }
       return false;
     };
-    // Faults of the instrument (not of the job): the attempt is repeated.
-    auto is_fault = [](const std::string& why) {
-      for (const char* k : {"controller silent", "line plan", "no controller answered", "no controller subscribes",
-                            "record block", "afm-plant"})
-        if (why.find(k) != std::string::npos) return true;
-      return false;
-    };
     PollHeartbeats();
     auto job = afm::scan::Job::FromJson(Json::parse(e.job_json), "job");
     if (!job.ok()) return finish("failed", job.message());
     const int lines = job->scan.lines;
     Update(id, [&](JobEntry& j) { j.state = "engaging"; j.progress = 0; });
-    afm::msg::PlantRun run;
-    run.schema(afm::transport::kSchemaVersion);
-    run.instrument(n_.instrument());
+    auto run = afm::transport::NewMessage<afm::msg::PlantRun>(n_);
     // Each attempt of a job is its own plant run (after a restart of afm-scan the plant may still
     // be finishing the previous attempt, whose status and samples must not be taken for this one).
     const std::string run_id = "run-" + std::to_string(getpid()) + "-" + std::to_string(++runs_);
@@ -515,9 +507,9 @@ class ScanService {
       run_id_ = run_id;
     }
     run.job_id(run_id);
-    run.kind("job");
+    run.kind(afm::msg::PLANT_RUN_JOB);
     run.job_json(e.job_json);
-    run.mode("");  // afm-plant's clock (afm up --clock)
+    run.mode(afm::msg::RUN_CLOCK_DEFAULT);  // afm-plant's clock (afm up --clock)
     // Wait for afm-plant to be there (it may start after us).
     const double t_wait = afm::services::NowS();
     while (plant_run_w_.matched() == 0 && afm::services::NowS() - t_wait < 10 && !afm::services::g_stop.load())
@@ -552,15 +544,16 @@ class ScanService {
       }
     };
     bool last_block = false, plant_done = false, plant_failed = false;
+    // Why the run failed: kUnavailable for a fault of the instrument (a peer or a transport lost,
+    // the attempt is repeated), any other code ends the job.
+    afm::StatusCode plant_fault = afm::StatusCode::kOk;
     std::string plant_reason, result_json;
     int cur_line = -1, emitted = 0;
     const double t0 = afm::services::NowS();
     double t_raster = 0, t_last_event = t0;
     uint64_t next_block = 0;
     auto emit_line = [&](int l) {
-      afm::msg::ImageLine m;
-      m.schema(afm::transport::kSchemaVersion);
-      m.instrument(n_.instrument());
+      auto m = afm::transport::NewMessage<afm::msg::ImageLine>(n_);
       m.job_id(id);
       m.line(l);
       m.lines(lines);
@@ -583,12 +576,13 @@ class ScanService {
       while (plant_status_r_.Take(&ps)) {
         if (!afm::transport::ForMe(n_, ps) || ps.job_id() != run_id) continue;
         t_last_event = afm::services::NowS();
-        if (ps.state() == "done") {
+        if (ps.state() == afm::msg::PLANT_DONE) {
           plant_done = true;
           result_json = ps.result_json();
           plant_reason = ps.reason();
-        } else if (ps.state() == "failed") {
+        } else if (ps.state() == afm::msg::PLANT_FAILED) {
           plant_failed = true;
+          plant_fault = afm::transport::CodeOf(ps.fault());
           plant_reason = ps.reason();
           result_json = ps.result_json();
         }
@@ -599,6 +593,7 @@ class ScanService {
         t_last_event = afm::services::NowS();
         if (block.block_seq != next_block) {
           plant_failed = true;
+          plant_fault = afm::StatusCode::kUnavailable;
           plant_reason = "record block " + std::to_string(next_block) + " lost (got " + std::to_string(block.block_seq) + ")";
           break;
         }
@@ -611,6 +606,7 @@ class ScanService {
           auto pl = afm::scan::RasterPlanner::Create(job->scan, rs.cal);
           if (!pl.ok() && job->replay_recording.empty()) {
             plant_failed = true;
+            plant_fault = afm::StatusCode::kUnavailable;  // as before the codes: repeated
             plant_reason = "line plans: " + pl.message();
             afm::frames::LinePlan end{};  // ends the plant's raster at once (it retracts)
             end.segment = afm::frames::kPlanEnd;
@@ -657,6 +653,7 @@ class ScanService {
       }
       if (afm::services::NowS() - t_last_event > 30.0) {
         plant_failed = true;
+        plant_fault = afm::StatusCode::kUnavailable;
         plant_reason = "afm-plant silent for 30 s";
         break;
       }
@@ -667,6 +664,7 @@ class ScanService {
         if (plant_pid == 0) plant_pid = sp.pid;
         if (afm::services::NowS() - sp.t > 6.0 || sp.pid != plant_pid) {
           plant_failed = true;
+          plant_fault = afm::StatusCode::kUnavailable;
           plant_reason = sp.pid != plant_pid ? "afm-plant restarted during the run (pid " + std::to_string(plant_pid) + " -> " +
                                                    std::to_string(sp.pid) + ")"
                                              : "afm-plant stopped during the run (no heartbeat for 6 s)";
@@ -676,7 +674,7 @@ class ScanService {
       }
     }
     if (afm::services::g_stop.load()) return false;  // stays queued on disk: runs again after a restart
-    if (plant_failed && is_fault(plant_reason)) return interrupted(plant_reason, result_json);
+    if (plant_failed && plant_fault == afm::StatusCode::kUnavailable) return interrupted(plant_reason, result_json);
     bool cancelled;
     {
       std::lock_guard<std::mutex> l(mu_);

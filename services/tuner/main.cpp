@@ -25,6 +25,7 @@
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
+#include "afm/transport/messages.hpp"
 #include "afm/transport/shm.hpp"
 
 #include <filesystem>
@@ -47,7 +48,7 @@ afm::Result<afm::doctor::Recording> LoadAs(const std::string& sidecar, const std
   try {
     j = afm::Json::parse(f);
   } catch (const std::exception& e) {
-    return afm::Status::Error(sidecar + ": " + e.what());
+    return afm::Status::InvalidArgument(sidecar + ": " + e.what());
   }
   j["input"] = input;
   return afm::doctor::ParseRecording(j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
@@ -64,7 +65,7 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
   auto spec = scan::InjectionSpec::FromJson(inj_json, path + ".injection");
   if (!spec.ok()) return spec.status();
   if (spec_out) *spec_out = *spec;
-  if (p.run.matched() == 0) return Status::Error("afm-plant is not running");
+  if (p.run.matched() == 0) return Status::Unavailable("afm-plant is not running");
   // The signal analyser's source (thesis Fig. 4-7) is here: the waveform at the instrument's
   // sample rate, streamed to afm-plant's injection port as InjectionBlocks.
   auto setup = scan::Configure(*j);
@@ -72,29 +73,28 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
   const double fs = 1.0 / setup->plant->sample_period_s();
   AFM_RETURN_IF_ERROR(spec->Validate(fs));
   const std::vector<double> wave = scan::InjectionWaveform(*spec, fs);
-  msg::PlantRun run;
-  run.schema(transport::kSchemaVersion);
-  run.instrument(n.instrument());
+  auto run = transport::NewMessage<msg::PlantRun>(n);
   run.job_id(id);
-  run.kind("experiment");
+  run.kind(msg::PLANT_RUN_EXPERIMENT);
   run.job_json(Json{{"job", job}, {"injection", inj_json}, {"record_dir", data_dir + "/recordings"},
                      {"injection_source", "shm"}}.dump());
-  run.mode("");
+  run.mode(msg::RUN_CLOCK_DEFAULT);
   std::atomic<bool> stop_stream{false};
   std::thread streamer([&] { p.injection->Stream(id, wave, &stop_stream); });
   p.run.Write(run);
   msg::PlantRunStatus st;
   const double t0 = services::NowS(), limit = 120 + 20 * (spec->duration_s + spec->settle_s);
-  Result<Json> out = Status::Error("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
+  Result<Json> out =
+      Status::DeadlineExceeded("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
   bool ended = false;
   while (!ended && services::NowS() - t0 < limit && !services::g_stop.load()) {
     p.status.Wait(std::chrono::milliseconds(100));
     while (p.status.Take(&st)) {
       if (!transport::ForMe(n, st) || st.job_id() != id) continue;
-      if (st.state() == "failed") {
-        out = Status::Error("afm-plant: " + st.reason());
+      if (st.state() == msg::PLANT_FAILED) {
+        out = Status::Make(transport::CodeOf(st.fault()), "afm-plant: " + st.reason());
         ended = true;
-      } else if (st.state() == "done") {
+      } else if (st.state() == msg::PLANT_DONE) {
         out = Json::parse(st.result_json());
         ended = true;
       }
@@ -108,7 +108,7 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
 afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
                            const std::string& data_dir) {
   using namespace afm;
-  if (!req.is_object()) return Status::Error("request_json: expected an object");
+  if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
   JsonReader r(req, "request");
   const Json* job = r.object("job", true);
   const Json* inj = r.object("injection", false);
@@ -147,7 +147,7 @@ afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::
 afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
                               const std::string& data_dir) {
   using namespace afm;
-  if (!req.is_object()) return Status::Error("request_json: expected an object");
+  if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
   JsonReader r(req, "request");
   std::string rec_path = r.string_or("recording", "");
   const Json* exp = r.object("experiment", false);
@@ -172,7 +172,7 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
   r.reject_unknown();
   if (!r.ok()) return r.status();
   if (rec_path.empty() == (exp == nullptr))
-    return Status::Error("request: give either \"recording\" (path of an afm-recording/1 sidecar) or \"experiment\" "
+    return Status::InvalidArgument("request: give either \"recording\" (path of an afm-recording/1 sidecar) or \"experiment\" "
                          "({\"job\", \"injection\"}: recorded by afm-plant first)");
   AFM_RETURN_IF_ERROR(o.Validate());
   if (exp != nullptr) {
@@ -186,12 +186,12 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
     rec_path = res->at("recording").get<std::string>();
   }
   std::ifstream f(rec_path);
-  if (!f) return Status::Error("request.recording: cannot read " + rec_path);
+  if (!f) return Status::NotFound("request.recording: cannot read " + rec_path);
   Json side;
   try {
     side = Json::parse(f);
   } catch (const std::exception& e) {
-    return Status::Error(rec_path + ": " + e.what());
+    return Status::InvalidArgument(rec_path + ": " + e.what());
   }
   if (nominal != nullptr) side["nominal"] = *nominal;
   auto rec = doctor::ParseRecording(side, std::filesystem::path(rec_path).parent_path().string(), rec_path);
@@ -267,28 +267,28 @@ int Main(int argc, char** argv) {
   msg::TuneRequest req;
   uint64_t served = 0;
   while (!services::g_stop.load()) {
-    hb.Tick("idle", "served " + std::to_string(served));
+    hb.Tick(msg::SERVICE_IDLE, "served " + std::to_string(served));
     if (!req_r->Wait(std::chrono::milliseconds(100))) continue;
     while (req_r->Take(&req)) {
       if (!transport::ForMe(n, req)) continue;
-      msg::TuneResult res;
-      res.schema(transport::kSchemaVersion);
-      res.instrument(n.instrument());
+      auto res = transport::NewMessage<msg::TuneResult>(n);
       res.request_id(req.request_id());
-      hb.Tick("busy", req.kind() + " " + req.request_id(), true);
-      Result<Json> out = Status::Error("kind: '" + req.kind() + "' (supported: doctor, frf)");
+      const std::string kind = transport::ToString(req.kind());
+      hb.Tick(msg::SERVICE_BUSY, kind + " " + req.request_id(), true);
+      Result<Json> out = Status::InvalidArgument("kind: " + std::to_string(static_cast<unsigned>(req.kind())) +
+                                                 " (supported: TUNE_DOCTOR, TUNE_FRF)");
       try {
-        if (req.kind() == "doctor") out = Doctor(n, plant, Json::parse(req.request_json()), req.request_id(), data);
-        else if (req.kind() == "frf") out = Frf(n, plant, Json::parse(req.request_json()), req.request_id(), data);
+        if (req.kind() == msg::TUNE_DOCTOR) out = Doctor(n, plant, Json::parse(req.request_json()), req.request_id(), data);
+        else if (req.kind() == msg::TUNE_FRF) out = Frf(n, plant, Json::parse(req.request_json()), req.request_id(), data);
       } catch (const std::exception& e) {
-        out = Status::Error(std::string("request_json: ") + e.what());
+        out = Status::InvalidArgument(std::string("request_json: ") + e.what());
       }
       res.ok(out.ok());
       res.reason(out.ok() ? "" : out.message());
       res.report_json(out.ok() ? out->dump() : "");
       res_w->Write(res);
       ++served;
-      AFM_LOG(kSvc, "%s %s: %s", req.kind().c_str(), req.request_id().c_str(), out.ok() ? "ok" : out.message().c_str());
+      AFM_LOG(kSvc, "%s %s: %s", kind.c_str(), req.request_id().c_str(), out.ok() ? "ok" : out.message().c_str());
     }
   }
   AFM_LOG(kSvc, "stopped");

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cstdio>
 #include <cstdlib>
 #include <fastdds/dds/core/condition/WaitSet.hpp>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
@@ -79,7 +80,7 @@ Result<DdsConfig> DdsConfig::FromEnv() {
     char* end = nullptr;
     const long v = std::strtol(d, &end, 10);
     if (end == d || *end != '\0' || v < 0 || v > 232)
-      return Status::Error(std::string("AFM_DDS_DOMAIN: '") + d + "' is not a domain id (allowed 0 .. 232)");
+      return Status::InvalidArgument(std::string("AFM_DDS_DOMAIN: '") + d + "' is not a domain id (allowed 0 .. 232)");
     c.domain_id = static_cast<int>(v);
   }
   if (const char* i = std::getenv("AFM_DDS_INTERFACES"); i && *i) {
@@ -88,20 +89,20 @@ Result<DdsConfig> DdsConfig::FromEnv() {
     } else {
       c.interfaces = SplitList(i);
       for (const auto& a : c.interfaces)
-        if (!IsIpv4(a)) return Status::Error("AFM_DDS_INTERFACES: '" + a + "' is not an IPv4 address (or use 'any')");
+        if (!IsIpv4(a)) return Status::InvalidArgument("AFM_DDS_INTERFACES: '" + a + "' is not an IPv4 address (or use 'any')");
     }
   }
   if (const char* p = std::getenv("AFM_DDS_PEERS"); p && *p) {
     c.peers = SplitList(p);
     for (const auto& a : c.peers)
-      if (!IsIpv4(a)) return Status::Error("AFM_DDS_PEERS: '" + a + "' is not an IPv4 address");
+      if (!IsIpv4(a)) return Status::InvalidArgument("AFM_DDS_PEERS: '" + a + "' is not an IPv4 address");
   }
   if (const char* n = std::getenv("AFM_INSTRUMENT"); n && *n) {
     std::string s(n);
     bool ok = !s.empty() && s.size() <= 32;
     for (char ch : s)
       ok = ok && ((ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') || ch == '_' || ch == '-');
-    if (!ok) return Status::Error("AFM_INSTRUMENT: '" + s + "' (allowed: 1 to 32 of A-Z a-z 0-9 _ -)");
+    if (!ok) return Status::InvalidArgument("AFM_INSTRUMENT: '" + s + "' (allowed: 1 to 32 of A-Z a-z 0-9 _ -)");
     c.instrument = s;
   }
   return c;
@@ -131,11 +132,11 @@ Result<std::unique_ptr<DdsNode>> DdsNode::Create(const DdsConfig& cfg, const std
   pq.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod = {1, 0};
   n->participant_ = dds::DomainParticipantFactory::get_instance()->create_participant(cfg.domain_id, pq);
   if (n->participant_ == nullptr)
-    return Status::Error("dds: cannot create a participant on domain " + std::to_string(cfg.domain_id) +
+    return Status::Unavailable("dds: cannot create a participant on domain " + std::to_string(cfg.domain_id) +
                          " (interfaces: AFM_DDS_INTERFACES)");
   n->publisher_ = n->participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
   n->subscriber_ = n->participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
-  if (n->publisher_ == nullptr || n->subscriber_ == nullptr) return Status::Error("dds: cannot create publisher/subscriber");
+  if (n->publisher_ == nullptr || n->subscriber_ == nullptr) return Status::Internal("dds: cannot create publisher/subscriber");
   return n;
 }
 
@@ -217,6 +218,26 @@ bool WaitReaderData(dds::DataReader* r, std::chrono::milliseconds timeout) {
 }
 
 }  // namespace detail
+
+uint64_t DdsNode::NoteForeignSchema(const char* type, unsigned version) const {
+  std::lock_guard<std::mutex> l(foreign_mu_);
+  ++foreign_schema_;
+  const std::pair<std::string, unsigned> key(type, version);
+  bool seen = false;
+  for (const auto& k : foreign_seen_) seen = seen || k == key;
+  if (!seen) {
+    foreign_seen_.push_back(key);
+    std::fprintf(stderr, "[dds] dropping %s of schema %u for instrument %s (supported: %u; counted, logged once)\n", type,
+                 version, cfg_.instrument.c_str(), static_cast<unsigned>(kSchemaVersion));
+    std::fflush(stderr);
+  }
+  return foreign_schema_;
+}
+
+uint64_t DdsNode::foreign_schema_dropped() const {
+  std::lock_guard<std::mutex> l(foreign_mu_);
+  return foreign_schema_;
+}
 
 std::string NewId(const std::string& prefix) {
   static std::atomic<uint64_t> counter{0};

@@ -51,7 +51,7 @@ bool RoudiRunning() {
 Status InitShm(const std::string& app_name) {
   if (g_shm_initialised) return Status::Ok();
   if (!RoudiRunning())
-    return Status::Error("shared memory: RouDi is not running (start the instrument with `afm up`, or "
+    return Status::Unavailable("shared memory: RouDi is not running (start the instrument with `afm up`, or "
                          "`iox-roudi -c deploy/roudi.toml`)");
   iox::runtime::PoshRuntime::initRuntime(iox::RuntimeName_t(iox::cxx::TruncateToCapacity, app_name.c_str()));
   g_shm_initialised = true;
@@ -61,7 +61,7 @@ Status InitShm(const std::string& app_name) {
 Result<ClockMode> ParseClockMode(const std::string& s) {
   if (s == "lockstep") return ClockMode::kLockstep;
   if (s == "realtime") return ClockMode::kRealtime;
-  return Status::Error("mode: '" + s + "' (allowed: lockstep, realtime)");
+  return Status::InvalidArgument("mode: '" + s + "' (allowed: lockstep, realtime)");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -73,7 +73,7 @@ struct ShmPlantLink::Impl {
 };
 
 Result<std::unique_ptr<ShmPlantLink>> ShmPlantLink::Create(const std::string& instrument, const PlantLinkOptions& o) {
-  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  if (!g_shm_initialised) return Status::FailedPrecondition("shared memory: InitShm first");
   std::unique_ptr<ShmPlantLink> l(new ShmPlantLink());
   iox::popo::PublisherOptions po;
   po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::DISCARD_OLDEST_DATA;
@@ -160,7 +160,7 @@ struct ShmControllerPort::Impl {
 };
 
 Result<std::unique_ptr<ShmControllerPort>> ShmControllerPort::Create(const std::string& instrument) {
-  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  if (!g_shm_initialised) return Status::FailedPrecondition("shared memory: InitShm first");
   std::unique_ptr<ShmControllerPort> p(new ShmControllerPort());
   iox::popo::SubscriberOptions so;
   so.queueCapacity = 256;
@@ -168,7 +168,7 @@ Result<std::unique_ptr<ShmControllerPort>> ShmControllerPort::Create(const std::
   iox::popo::PublisherOptions po;
   p->impl_ = std::make_unique<Impl>(instrument, so, po);
   if (p->impl_->ws.attachState(p->impl_->sub, iox::popo::SubscriberState::HAS_DATA).has_error())
-    return Status::Error("shared memory: cannot attach the frame subscriber to a wait set");
+    return Status::Internal("shared memory: cannot attach the frame subscriber to a wait set");
   return p;
 }
 
@@ -197,7 +197,7 @@ struct ShmRecordPublisher::Impl {
 };
 
 Result<std::unique_ptr<ShmRecordPublisher>> ShmRecordPublisher::Create(const std::string& instrument) {
-  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  if (!g_shm_initialised) return Status::FailedPrecondition("shared memory: InitShm first");
   std::unique_ptr<ShmRecordPublisher> p(new ShmRecordPublisher());
   iox::popo::PublisherOptions po;
   po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::WAIT_FOR_CONSUMER;
@@ -289,14 +289,14 @@ struct ShmRecordSubscriber::Impl {
 };
 
 Result<std::unique_ptr<ShmRecordSubscriber>> ShmRecordSubscriber::Create(const std::string& instrument) {
-  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  if (!g_shm_initialised) return Status::FailedPrecondition("shared memory: InitShm first");
   std::unique_ptr<ShmRecordSubscriber> s(new ShmRecordSubscriber());
   iox::popo::SubscriberOptions so;
   so.queueCapacity = 64;
   so.queueFullPolicy = iox::popo::QueueFullPolicy::BLOCK_PRODUCER;
   s->impl_ = std::make_unique<Impl>(instrument, so);
   if (s->impl_->ws.attachState(s->impl_->sub, iox::popo::SubscriberState::HAS_DATA).has_error())
-    return Status::Error("shared memory: cannot attach the record subscriber to a wait set");
+    return Status::Internal("shared memory: cannot attach the record subscriber to a wait set");
   return s;
 }
 
@@ -321,7 +321,7 @@ struct ShmPlanPublisher::Impl {
 };
 
 Result<std::unique_ptr<ShmPlanPublisher>> ShmPlanPublisher::Create(const std::string& instrument) {
-  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  if (!g_shm_initialised) return Status::FailedPrecondition("shared memory: InitShm first");
   std::unique_ptr<ShmPlanPublisher> p(new ShmPlanPublisher());
   iox::popo::PublisherOptions po;
   po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::DISCARD_OLDEST_DATA;
@@ -341,7 +341,7 @@ struct ShmPlanSubscriber::Impl {
 };
 
 Result<std::unique_ptr<ShmPlanSubscriber>> ShmPlanSubscriber::Create(const std::string& instrument) {
-  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  if (!g_shm_initialised) return Status::FailedPrecondition("shared memory: InitShm first");
   std::unique_ptr<ShmPlanSubscriber> s(new ShmPlanSubscriber());
   iox::popo::SubscriberOptions so;
   so.queueCapacity = 256;  // > kPlanWindow: the sender's window keeps the queue from overflowing
@@ -362,7 +362,7 @@ void ShmPlanSubscriber::Rearm(const std::string& run_id, ClockMode mode, double 
   none_ = expected_ = 0;
   current_ = frames::kNoPlan;
   flush_ = flush;
-  lost_reason_.clear();
+  loss_ = LossInfo{};
 }
 
 scan::PlanSource::Poll ShmPlanSubscriber::Take(frames::LinePlan* plan) noexcept {
@@ -374,8 +374,9 @@ scan::PlanSource::Poll ShmPlanSubscriber::Take(frames::LinePlan* plan) noexcept 
       const frames::LinePlan& p = *r.value().get();
       if (std::strncmp(p.run_id, run_id_, sizeof(run_id_)) != 0) continue;  // another run's plans
       if (p.sequence != expected_) {
-        lost_reason_ = "line plan " + std::to_string(expected_) + " lost (got " + std::to_string(p.sequence) +
-                       "); Z retracted";
+        loss_.kind = LossKind::kGap;
+        loss_.expected = expected_;
+        loss_.got = p.sequence;
         return Poll::kLost;
       }
       *plan = p;
@@ -387,7 +388,8 @@ scan::PlanSource::Poll ShmPlanSubscriber::Take(frames::LinePlan* plan) noexcept 
     if (spins == 0 && none_ == 0 && flush_ != nullptr) flush_->FlushPartial();
     if (mode_ == ClockMode::kRealtime) {
       if (++none_ > silence_) {
-        lost_reason_ = "no line plan from afm-scan for " + std::to_string(silence_) + " samples; Z retracted";
+        loss_.kind = LossKind::kSilence;
+        loss_.samples = silence_;
         return Poll::kLost;
       }
       return Poll::kNone;
@@ -395,7 +397,8 @@ scan::PlanSource::Poll ShmPlanSubscriber::Take(frames::LinePlan* plan) noexcept 
     if (t0 == 0) t0 = NowNs();
     if ((++spins & 63u) == 0) {
       if (NowNs() - t0 > timeout_ns_) {
-        lost_reason_ = "no line plan from afm-scan within " + std::to_string(timeout_ns_ / 1000000) + " ms; Z retracted";
+        loss_.kind = LossKind::kTimeout;
+        loss_.timeout_ms = timeout_ns_ / 1000000;
         return Poll::kLost;
       }
       if (spins > 2048) sched_yield();
@@ -412,7 +415,7 @@ struct ShmInjectionPublisher::Impl {
 };
 
 Result<std::unique_ptr<ShmInjectionPublisher>> ShmInjectionPublisher::Create(const std::string& instrument) {
-  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  if (!g_shm_initialised) return Status::FailedPrecondition("shared memory: InitShm first");
   std::unique_ptr<ShmInjectionPublisher> p(new ShmInjectionPublisher());
   iox::popo::PublisherOptions po;
   po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::DISCARD_OLDEST_DATA;
@@ -466,7 +469,7 @@ struct ShmInjectionSubscriber::Impl {
 };
 
 Result<std::unique_ptr<ShmInjectionSubscriber>> ShmInjectionSubscriber::Create(const std::string& instrument) {
-  if (!g_shm_initialised) return Status::Error("shared memory: InitShm first");
+  if (!g_shm_initialised) return Status::FailedPrecondition("shared memory: InitShm first");
   std::unique_ptr<ShmInjectionSubscriber> s(new ShmInjectionSubscriber());
   iox::popo::SubscriberOptions so;
   so.queueCapacity = 32;  // > kInjectionWindow: the sender's window keeps it from overflowing
@@ -489,7 +492,7 @@ void ShmInjectionSubscriber::Rearm(const std::string& run_id, ClockMode mode, do
   missing_ = late_ = expected_ = 0;
   idx_ = 0;
   have_ = ended_ = false;
-  lost_reason_.clear();
+  loss_ = LossInfo{};
 }
 
 bool ShmInjectionSubscriber::TakeBlock() noexcept {
@@ -499,7 +502,9 @@ bool ShmInjectionSubscriber::TakeBlock() noexcept {
     const frames::InjectionBlock& b = *r.value().get();
     if (std::strncmp(b.run_id, run_id_, sizeof(run_id_)) != 0) continue;  // another run's blocks
     if (b.sequence != expected_) {
-      lost_reason_ = "injection block " + std::to_string(expected_) + " lost (got " + std::to_string(b.sequence) + ")";
+      loss_.kind = LossKind::kGap;
+      loss_.expected = expected_;
+      loss_.got = b.sequence;
       ended_ = true;
       return false;
     }
@@ -517,7 +522,7 @@ bool ShmInjectionSubscriber::TakeBlock() noexcept {
 
 bool ShmInjectionSubscriber::Next(double* r_V) noexcept {
   *r_V = 0.0;
-  if (!lost_reason_.empty()) return false;
+  if (loss_.lost()) return false;
   if (have_ && idx_ < block_.count) {
     *r_V = block_.r_V[idx_++];
     return true;
@@ -531,11 +536,12 @@ bool ShmInjectionSubscriber::Next(double* r_V) noexcept {
       if (idx_ < block_.count) *r_V = block_.r_V[idx_++];
       return true;
     }
-    if (!lost_reason_.empty()) return false;
+    if (loss_.lost()) return false;
     if (mode_ == ClockMode::kRealtime) {
       ++late_;
       if (++missing_ > silence_) {
-        lost_reason_ = "no injection block from afm-tuner for " + std::to_string(silence_) + " samples";
+        loss_.kind = LossKind::kSilence;
+        loss_.samples = silence_;
         return false;
       }
       return true;  // r = 0 for this sample
@@ -543,13 +549,33 @@ bool ShmInjectionSubscriber::Next(double* r_V) noexcept {
     if (t0 == 0) t0 = NowNs();
     if ((++spins & 63u) == 0) {
       if (NowNs() - t0 > timeout_ns_) {
-        lost_reason_ = "no injection block from afm-tuner within " + std::to_string(timeout_ns_ / 1000000) + " ms";
+        loss_.kind = LossKind::kTimeout;
+        loss_.timeout_ms = timeout_ns_ / 1000000;
         return false;
       }
       if (spins > 2048) sched_yield();
     }
   }
 }
+
+namespace {
+// The text of a loss: item ("line plan"), sender ("afm-scan"), tail appended to every case.
+std::string DescribeLoss(const LossInfo& l, const char* item, const char* from, const char* tail) {
+  switch (l.kind) {
+    case LossKind::kNone: return {};
+    case LossKind::kGap:
+      return std::string(item) + " " + std::to_string(l.expected) + " lost (got " + std::to_string(l.got) + ")" + tail;
+    case LossKind::kSilence:
+      return std::string("no ") + item + " from " + from + " for " + std::to_string(l.samples) + " samples" + tail;
+    case LossKind::kTimeout:
+      return std::string("no ") + item + " from " + from + " within " + std::to_string(l.timeout_ms) + " ms" + tail;
+  }
+  return {};
+}
+}  // namespace
+
+std::string DescribePlanLoss(const LossInfo& l) { return DescribeLoss(l, "line plan", "afm-scan", "; Z retracted"); }
+std::string DescribeInjectionLoss(const LossInfo& l) { return DescribeLoss(l, "injection block", "afm-tuner", ""); }
 
 scan::RasterStart RasterStartOf(const frames::RecordBlock& b) {
   scan::RasterStart rs;

@@ -7,7 +7,7 @@ namespace afm::control {
 
 Status ControllerContext::Validate() const {
   auto err = [&](const std::string& f, const std::string& what) {
-    return Status::Error(path + ".context." + f + ": " + what);
+    return Status::InvalidArgument(path + ".context." + f + ": " + what);
   };
   if (!(sample_period_s >= 1e-7 && sample_period_s <= 1.0))
     return err("sample_period_s", "must be in [1e-7, 1] s");

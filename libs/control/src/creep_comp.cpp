@@ -14,18 +14,18 @@ Status CreepInverseFilter::Configure(const std::vector<double>& pole_hz,
                                      const std::vector<double>& zero_hz, double rolloff_hz,
                                      double dt_s, const std::string& path) {
   if (pole_hz.empty() || pole_hz.size() != zero_hz.size())
-    return Status::Error(path + ".zero_hz: need as many zeros as poles (and at least one), got " +
+    return Status::InvalidArgument(path + ".zero_hz: need as many zeros as poles (and at least one), got " +
                          std::to_string(zero_hz.size()) + " zeros for " +
                          std::to_string(pole_hz.size()) + " poles");
   const double fny = 0.5 / dt_s;
   for (size_t i = 0; i < pole_hz.size(); ++i) {
     if (!(pole_hz[i] > 0 && pole_hz[i] < 0.45 * 2 * fny))
-      return Status::Error(path + ".pole_hz[" + std::to_string(i) + "]: must be in (0, 0.45 fs) Hz");
+      return Status::InvalidArgument(path + ".pole_hz[" + std::to_string(i) + "]: must be in (0, 0.45 fs) Hz");
     if (!(zero_hz[i] > 0 && zero_hz[i] < 0.45 * 2 * fny))
-      return Status::Error(path + ".zero_hz[" + std::to_string(i) + "]: must be in (0, 0.45 fs) Hz");
+      return Status::InvalidArgument(path + ".zero_hz[" + std::to_string(i) + "]: must be in (0, 0.45 fs) Hz");
   }
   if (!(rolloff_hz >= 10.0 && rolloff_hz <= 0.45 * 2 * fny))
-    return Status::Error(path + ".rolloff_hz: must be in [10, 0.45 fs] Hz");
+    return Status::InvalidArgument(path + ".rolloff_hz: must be in [10, 0.45 fs] Hz");
   dt_ = dt_s;
   n0_.clear();
   n1_.clear();

@@ -183,12 +183,12 @@ class FrfInterp {
 
 Status CheckFrf(const Frf& f) {
   if (f.f_hz.size() < 2 || f.f_hz.size() != f.h.size())
-    return Status::Error("frf: need at least 2 points with as many values as frequencies");
+    return Status::InvalidArgument("frf: need at least 2 points with as many values as frequencies");
   for (size_t i = 0; i < f.f_hz.size(); ++i) {
     if (!(f.f_hz[i] > 0) || (i > 0 && !(f.f_hz[i] > f.f_hz[i - 1])))
-      return Status::Error("frf.f_hz[" + std::to_string(i) + "]: frequencies must be > 0 and increasing");
+      return Status::InvalidArgument("frf.f_hz[" + std::to_string(i) + "]: frequencies must be > 0 and increasing");
     if (!std::isfinite(f.h[i].real()) || !std::isfinite(f.h[i].imag()))
-      return Status::Error("frf.h[" + std::to_string(i) + "]: not finite");
+      return Status::InvalidArgument("frf.h[" + std::to_string(i) + "]: not finite");
   }
   return Status::Ok();
 }
@@ -209,13 +209,13 @@ Fn FrfPlant(const Frf& frf, const LoopOptions& o, FrfKind kind) {
 }  // namespace
 
 Status LoopOptions::Validate() const {
-  if (!(dt_s > 0 && dt_s <= 1)) return Status::Error("loop.dt_s: must be in (0, 1] s");
+  if (!(dt_s > 0 && dt_s <= 1)) return Status::InvalidArgument("loop.dt_s: must be in (0, 1] s");
   if (computation_delay_samples < 0 || computation_delay_samples > 100)
-    return Status::Error("loop.computation_delay_samples: must be in [0, 100]");
-  if (!(f_min_hz > 0 && f_min_hz < 0.5 / dt_s)) return Status::Error("loop.f_min_hz: must be in (0, fs/2)");
+    return Status::InvalidArgument("loop.computation_delay_samples: must be in [0, 100]");
+  if (!(f_min_hz > 0 && f_min_hz < 0.5 / dt_s)) return Status::InvalidArgument("loop.f_min_hz: must be in (0, fs/2)");
   if (!(f_max_hz == 0 || (f_max_hz > f_min_hz && f_max_hz <= 0.5 / dt_s)))
-    return Status::Error("loop.f_max_hz: must be 0 (Nyquist) or in (f_min_hz, fs/2]");
-  if (points < 10 || points > 200000) return Status::Error("loop.points: must be in [10, 200000]");
+    return Status::InvalidArgument("loop.f_max_hz: must be 0 (Nyquist) or in (f_min_hz, fs/2]");
+  if (points < 10 || points > 200000) return Status::InvalidArgument("loop.points: must be in [10, 200000]");
   return Status::Ok();
 }
 
@@ -235,9 +235,9 @@ Frf FrfFromModel(const signal::ModalTf& g, const std::vector<double>& f_hz) {
 
 Result<Frf> ReadFrfCsv(const std::string& path) {
   std::ifstream in(path);
-  if (!in) return Status::Error(path + ": cannot open");
+  if (!in) return Status::NotFound(path + ": cannot open");
   std::string line;
-  if (!std::getline(in, line)) return Status::Error(path + ": empty file");
+  if (!std::getline(in, line)) return Status::InvalidArgument(path + ": empty file");
   std::vector<std::string> head;
   {
     std::stringstream ss(line);
@@ -254,10 +254,10 @@ Result<Frf> ReadFrfCsv(const std::string& path) {
     return -1;
   };
   const int cf = col("f_hz"), cre = col("re"), cim = col("im"), cm = col("mag_db"), cp = col("phase_deg");
-  if (cf < 0) return Status::Error(path + ": header needs a column f_hz");
+  if (cf < 0) return Status::InvalidArgument(path + ": header needs a column f_hz");
   const bool ri = cre >= 0 && cim >= 0;
   if (!ri && !(cm >= 0 && cp >= 0))
-    return Status::Error(path + ": header needs columns re, im or mag_db, phase_deg");
+    return Status::InvalidArgument(path + ": header needs columns re, im or mag_db, phase_deg");
   Frf f;
   int lineno = 1;
   while (std::getline(in, line)) {
@@ -269,12 +269,12 @@ Result<Frf> ReadFrfCsv(const std::string& path) {
     while (std::getline(ss, c, ',')) {
       char* end = nullptr;
       const double x = std::strtod(c.c_str(), &end);
-      if (end == c.c_str()) return Status::Error(path + ":" + std::to_string(lineno) + ": not a number: " + c);
+      if (end == c.c_str()) return Status::InvalidArgument(path + ":" + std::to_string(lineno) + ": not a number: " + c);
       v.push_back(x);
     }
     const int need = std::max({cf, ri ? cre : cm, ri ? cim : cp});
     if (static_cast<int>(v.size()) <= need)
-      return Status::Error(path + ":" + std::to_string(lineno) + ": too few columns");
+      return Status::InvalidArgument(path + ":" + std::to_string(lineno) + ": too few columns");
     f.f_hz.push_back(v[static_cast<size_t>(cf)]);
     if (ri) {
       f.h.emplace_back(v[static_cast<size_t>(cre)], v[static_cast<size_t>(cim)]);
@@ -284,19 +284,19 @@ Result<Frf> ReadFrfCsv(const std::string& path) {
     }
   }
   Status s = CheckFrf(f);
-  if (!s.ok()) return Status::Error(path + ": " + s.message());
+  if (!s.ok()) return s.WithPrefix(path);
   return f;
 }
 
 Status WriteFrfCsv(const std::string& path, const Frf& frf) {
   std::ofstream out(path);
-  if (!out) return Status::Error(path + ": cannot write");
+  if (!out) return Status::Io(path + ": cannot write");
   out << "f_hz,re,im,mag_db,phase_deg\n";
   out.precision(12);
   for (size_t i = 0; i < frf.f_hz.size(); ++i)
     out << frf.f_hz[i] << "," << frf.h[i].real() << "," << frf.h[i].imag() << ","
         << 20 * std::log10(std::abs(frf.h[i])) << "," << std::arg(frf.h[i]) * 180 / kPi << "\n";
-  return out ? Status::Ok() : Status::Error(path + ": write failed");
+  return out ? Status::Ok() : Status::Io(path + ": write failed");
 }
 
 Result<signal::DiscreteStateSpace> DiscretePlant(const signal::ModalTf& g, const LoopOptions& o) {
@@ -377,7 +377,7 @@ Result<LoopReport> AnalyzeLoop(const ControllerLti& c, const signal::ModalTf& pl
                                const LoopOptions& o) {
   AFM_RETURN_IF_ERROR(o.Validate());
   if (std::fabs(c.dt - o.dt_s) > 1e-12 * o.dt_s)
-    return Status::Error("loop: the controller's sample period differs from loop.dt_s");
+    return Status::InvalidArgument("loop: the controller's sample period differs from loop.dt_s");
   auto pd = DiscretePlant(plant, o);
   if (!pd.ok()) return pd.status();
   const signal::DiscreteStateSpace P = pd.value();
@@ -398,7 +398,7 @@ Result<LoopReport> AnalyzeLoopFrf(const ControllerLti& c, const Frf& plant, cons
   AFM_RETURN_IF_ERROR(CheckFrf(plant));
   const double f0 = std::max(o.f_min_hz, plant.f_hz.front());
   const double f1 = std::min(o.f_max_hz > 0 ? o.f_max_hz : Nyquist(o), plant.f_hz.back());
-  if (!(f1 > f0)) return Status::Error("loop: the FRF does not cover the analysis range");
+  if (!(f1 > f0)) return Status::InvalidArgument("loop: the FRF does not cover the analysis range");
   const Fn P = FrfPlant(plant, o, kind);
   return Compute([&](double f) { return LtiResponse(c, f); }, P, LogSpace(f0, f1, o.points), 0.0,
                  false);
@@ -412,12 +412,12 @@ ControllerLti UnitIntegral(double dt_s) {
 
 Result<GainForMargin> HighestGainForMargin(const ControllerLti& unit, const signal::ModalTf& plant,
                                            double gm_db, const LoopOptions& o) {
-  if (!(gm_db >= 0 && gm_db <= 60)) return Status::Error("gain_margin_db: must be in [0, 60] dB");
+  if (!(gm_db >= 0 && gm_db <= 60)) return Status::InvalidArgument("gain_margin_db: must be in [0, 60] dB");
   auto r1 = AnalyzeLoop(unit, plant, o);
   if (!r1.ok()) return r1.status();
   const LoopMargins& m1 = r1->margins;
   if (!std::isfinite(m1.gain_margin_db))
-    return Status::Error("loop: L never crosses the negative real axis: no finite highest gain");
+    return Status::FailedPrecondition("loop: L never crosses the negative real axis: no finite highest gain");
   // The largest |L1| over all phase crossings sets the limit (its -1 crossing comes first).
   const signal::DiscreteStateSpace P = DiscretePlant(plant, o).value();
   double lmax = 0;
@@ -451,17 +451,17 @@ Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, doubl
                                            const LoopOptions& o) {
   AFM_RETURN_IF_ERROR(o.Validate());
   AFM_RETURN_IF_ERROR(CheckFrf(frf));
-  if (!(f_r1_hz > 0)) return Status::Error("bisection.f_r1_hz: must be > 0");
-  if (!(f_z1_hz > 0)) return Status::Error("bisection.f_z1_hz: must be > 0");
-  if (!(dc_gain > 0)) return Status::Error("bisection.dc_gain: must be > 0 V/V");
-  if (!(b.delta > 0 && b.delta < 10)) return Status::Error("bisection.delta: must be in (0, 10)");
-  if (!(b.rel_tol > 0 && b.rel_tol < 1)) return Status::Error("bisection.rel_tol: must be in (0, 1)");
+  if (!(f_r1_hz > 0)) return Status::InvalidArgument("bisection.f_r1_hz: must be > 0");
+  if (!(f_z1_hz > 0)) return Status::InvalidArgument("bisection.f_z1_hz: must be > 0");
+  if (!(dc_gain > 0)) return Status::InvalidArgument("bisection.dc_gain: must be > 0 V/V");
+  if (!(b.delta > 0 && b.delta < 10)) return Status::InvalidArgument("bisection.delta: must be in (0, 10)");
+  if (!(b.rel_tol > 0 && b.rel_tol < 1)) return Status::InvalidArgument("bisection.rel_tol: must be in (0, 1)");
   const double wr = TwoPi(f_r1_hz);
   const double f0 = std::min(f_r1_hz, f_z1_hz);
   const double ref = 1.0 / dc_gain, lim = b.delta / dc_gain;
   const double fa = std::max(o.f_min_hz, frf.f_hz.front());
   const double fb = std::min(o.f_max_hz > 0 ? o.f_max_hz : 0.5 / o.dt_s, frf.f_hz.back());
-  if (!(fb > f0)) return Status::Error("bisection: the FRF must extend above w0 = min(w_z1, w_r1)");
+  if (!(fb > f0)) return Status::InvalidArgument("bisection: the FRF must extend above w0 = min(w_z1, w_r1)");
   const std::vector<double> grid = LogSpace(fa, fb, o.points);
   const Fn P = FrfPlant(frf, o, b.kind);
   std::vector<cd> Pg(grid.size());
@@ -498,7 +498,7 @@ Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, doubl
     return st;
   };
   const BisectionStep lo = test(wr / (20.0 * dc_gain));
-  if (!lo.pass) return Status::Error("bisection: even ki = w_r1/(20 DCgain) fails: " + lo.reason);
+  if (!lo.pass) return Status::FailedPrecondition("bisection: even ki = w_r1/(20 DCgain) fails: " + lo.reason);
   const BisectionStep hi = test(20.0 * wr / dc_gain);
   if (hi.pass) {
     res.ki = hi.ki;
@@ -528,11 +528,11 @@ Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, doubl
 
 Result<ScanSpeedRange> ScanSpeedRangeI(double margin_V, double a_p, double ki, double k_zp, double tip_radius_m,
                                        double f3db_hz) {
-  if (!(margin_V > 0 && std::isfinite(margin_V))) return Status::Error("speed range: margin_V must be > 0");
-  if (!(a_p > 0 && a_p < 1.5707963267948966)) return Status::Error("speed range: tip half-angle out of range (allowed (0, 90) deg)");
-  if (!(ki > 0 && std::isfinite(ki))) return Status::Error("speed range: ki must be > 0");
-  if (!(k_zp > 0 && std::isfinite(k_zp))) return Status::Error("speed range: k_zp must be > 0");
-  if (!(tip_radius_m >= 0 && f3db_hz >= 0)) return Status::Error("speed range: tip radius and bandwidth must be >= 0");
+  if (!(margin_V > 0 && std::isfinite(margin_V))) return Status::InvalidArgument("speed range: margin_V must be > 0");
+  if (!(a_p > 0 && a_p < 1.5707963267948966)) return Status::InvalidArgument("speed range: tip half-angle out of range (allowed (0, 90) deg)");
+  if (!(ki > 0 && std::isfinite(ki))) return Status::InvalidArgument("speed range: ki must be > 0");
+  if (!(k_zp > 0 && std::isfinite(k_zp))) return Status::InvalidArgument("speed range: k_zp must be > 0");
+  if (!(tip_radius_m >= 0 && f3db_hz >= 0)) return Status::InvalidArgument("speed range: tip radius and bandwidth must be >= 0");
   ScanSpeedRange r;
   r.v_max_m_s = margin_V * std::tan(a_p) * ki * k_zp;
   r.v_min_m_s = 4.0 * tip_radius_m * f3db_hz;

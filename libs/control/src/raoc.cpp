@@ -29,7 +29,7 @@ Json RangeJson(const RaocRange& r) { return {{"nominal", r.nominal}, {"min", r.m
 
 Status RaocParams::Validate(const std::string& path, double dt_s) const {
   auto err = [&](const std::string& f, const std::string& what) {
-    return Status::Error(path + "." + f + ": " + what);
+    return Status::InvalidArgument(path + "." + f + ": " + what);
   };
   const double fmax = 0.45 / dt_s;
   auto check_range = [&](const std::string& f, const RaocRange& r, bool positive) -> Status {
@@ -114,7 +114,7 @@ Json RaocParams::ToJson() const {
 Result<Json> RaocDesignFromCharacteristics(const RaocCharacteristics& c, const RaocBoundWidths& w,
                                            const RaocTuning& t) {
   auto bad = [](const std::string& f, const std::string& what) {
-    return Status::Error("raoc_design." + f + ": " + what);
+    return Status::InvalidArgument("raoc_design." + f + ": " + what);
   };
   if (!(c.dc_gain_V_per_V > 0 && c.dc_gain_V_per_V < 1e6)) return bad("dc_gain_V_per_V", "must be in (0, 1e6) V/V (sign convention: +Vz raises the PSD signal)");
   if (!(c.f_r1_hz > 0 && c.f_r1_hz < 1e6)) return bad("f_r1_hz", "must be in (0, 1e6) Hz");

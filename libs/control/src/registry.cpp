@@ -48,7 +48,7 @@ Result<std::unique_ptr<Controller>> ControllerRegistry::Create(const std::string
     os << ctx.path << ".name: unknown controller \"" << name << "\" (known:";
     for (const auto& [n, e] : reg.entries_) os << " " << n;
     os << ")";
-    return Status::Error(os.str());
+    return Status::NotFound(os.str());
   }
   std::unique_ptr<Controller> c = it->second.make();
   Status s = c->Configure(params, ctx);

@@ -14,13 +14,13 @@ std::string Range(double lo, double hi) {
 }  // namespace
 
 JsonReader::JsonReader(const Json& j, std::string path) : j_(j), path_(std::move(path)) {
-  if (!j_.is_object()) status_ = Status::Error(path_ + ": expected a JSON object");
+  if (!j_.is_object()) status_ = Status::InvalidArgument(path_ + ": expected a JSON object");
 }
 
 bool JsonReader::has(const std::string& key) const { return j_.is_object() && j_.contains(key); }
 
 void JsonReader::fail(const std::string& key, const std::string& what) {
-  if (status_.ok()) status_ = Status::Error(path_of(key) + ": " + what);
+  if (status_.ok()) status_ = Status::InvalidArgument(path_of(key) + ": " + what);
 }
 
 void JsonReader::merge(const Status& s) {
@@ -196,20 +196,20 @@ void JsonReader::reject_unknown() {
 
 Result<Json> ReadJsonFile(const std::string& path) {
   std::ifstream in(path);
-  if (!in) return Status::Error(path + ": cannot open");
+  if (!in) return Status::NotFound(path + ": cannot open");
   try {
     Json j = Json::parse(in, nullptr, true, /*ignore_comments=*/true);
     return j;
   } catch (const std::exception& e) {
-    return Status::Error(path + ": invalid JSON: " + e.what());
+    return Status::InvalidArgument(path + ": invalid JSON: " + e.what());
   }
 }
 
 Status WriteJsonFile(const std::string& path, const Json& j) {
   std::ofstream out(path);
-  if (!out) return Status::Error(path + ": cannot write");
+  if (!out) return Status::Io(path + ": cannot write");
   out << j.dump(2) << "\n";
-  return out ? Status::Ok() : Status::Error(path + ": write failed");
+  return out ? Status::Ok() : Status::Io(path + ": write failed");
 }
 
 }  // namespace afm

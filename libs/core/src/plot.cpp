@@ -7,6 +7,8 @@
 #include <limits>
 #include <sstream>
 
+#include "afm/core/validate.hpp"
+
 namespace afm {
 namespace {
 
@@ -24,12 +26,10 @@ std::string Esc(const std::string& s) {
   return o;
 }
 
+// A tick label: 2 significant digits for very small or large values, else 4.
 std::string Fmt(double v) {
-  char b[32];
-  double a = std::fabs(v);
-  if (a != 0 && (a < 1e-3 || a >= 1e5)) std::snprintf(b, sizeof b, "%.2g", v);
-  else std::snprintf(b, sizeof b, "%.4g", v);
-  return b;
+  const double a = std::fabs(v);
+  return FormatNumber(v, a != 0 && (a < 1e-3 || a >= 1e5) ? 2 : 4);
 }
 
 // "Nice" linear ticks.
@@ -189,15 +189,15 @@ Status WriteSvg(const std::string& path, const Figure& fig) {
   }
   o << "</svg>\n";
   std::ofstream f(path);
-  if (!f) return Status::Error(path + ": cannot write");
+  if (!f) return Status::Io(path + ": cannot write");
   f << o.str();
-  return f ? Status::Ok() : Status::Error(path + ": write failed");
+  return f ? Status::Ok() : Status::Io(path + ": write failed");
 }
 
 Status WriteCsv(const std::string& path, const std::vector<std::string>& header,
                 const std::vector<std::vector<double>>& columns) {
   std::ofstream f(path);
-  if (!f) return Status::Error(path + ": cannot write");
+  if (!f) return Status::Io(path + ": cannot write");
   for (size_t i = 0; i < header.size(); ++i) f << (i ? "," : "") << header[i];
   f << "\n";
   size_t n = 0;
@@ -213,7 +213,7 @@ Status WriteCsv(const std::string& path, const std::vector<std::string>& header,
     }
     f << '\n';
   }
-  return f ? Status::Ok() : Status::Error(path + ": write failed");
+  return f ? Status::Ok() : Status::Io(path + ": write failed");
 }
 
 }  // namespace afm

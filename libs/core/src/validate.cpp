@@ -1,17 +1,23 @@
 #include "afm/core/validate.hpp"
 
-#include <sstream>
+#include <cstdio>
 
 namespace afm {
 
-std::string FormatNumber(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
+std::string FormatNumber(double v, int significant) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*g", significant, v);
+  return b;
+}
+
+std::string FormatFixed(double v, int decimals) {
+  char b[352];  // "%.*f" of 1e308 with up to 30 decimals
+  std::snprintf(b, sizeof b, "%.*f", decimals < 0 ? 0 : decimals > 30 ? 30 : decimals, v);
+  return b;
 }
 
 Status RangeError(const std::string& who, const std::string& field, double v, const std::string& range) {
-  return Status::Error(who + ": " + field + " = " + FormatNumber(v) + " out of range " + range);
+  return Status::InvalidArgument(who + ": " + field + " = " + FormatNumber(v) + " out of range " + range);
 }
 
 }  // namespace afm

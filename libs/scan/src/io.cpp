@@ -7,14 +7,10 @@
 #include <fstream>
 #include <sstream>
 
+#include "afm/core/validate.hpp"
+
 namespace afm::scan {
 namespace {
-std::string Num(double v) {
-  std::ostringstream os;
-  os.precision(10);
-  os << v;
-  return os.str();
-}
 void PutLe32(std::string* s, uint32_t v) {
   for (int k = 0; k < 4; ++k) s->push_back(static_cast<char>((v >> (8 * k)) & 0xff));
 }
@@ -23,9 +19,9 @@ void PutBe32(std::string* s, uint32_t v) {
 }
 Status WriteBytes(const std::string& path, const std::string& bytes) {
   std::ofstream f(path, std::ios::binary);
-  if (!f) return Status::Error("cannot open " + path + " for writing");
+  if (!f) return Status::Io("cannot open " + path + " for writing");
   f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  if (!f) return Status::Error("write failed: " + path);
+  if (!f) return Status::Io("write failed: " + path);
   return Status::Ok();
 }
 // Header values must stay on one line.
@@ -41,8 +37,8 @@ std::string GsfBytes(const Image& im, const std::string& z_unit, const std::stri
   std::string h = "Gwyddion Simple Field 1.0\n";
   h += "XRes = " + std::to_string(im.nx) + "\n";
   h += "YRes = " + std::to_string(im.ny) + "\n";
-  h += "XReal = " + Num(im.x_real_m) + "\n";
-  h += "YReal = " + Num(im.y_real_m > 0 ? im.y_real_m : im.x_real_m / im.nx) + "\n";
+  h += "XReal = " + FormatNumber(im.x_real_m, 10) + "\n";
+  h += "YReal = " + FormatNumber(im.y_real_m > 0 ? im.y_real_m : im.x_real_m / im.nx, 10) + "\n";
   h += "XYUnits = m\n";
   h += "ZUnits = " + OneLine(z_unit) + "\n";
   h += "Title = " + OneLine(title) + "\n";

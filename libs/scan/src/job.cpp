@@ -39,9 +39,9 @@ Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
   r.reject_unknown();
   if (!r.ok()) return r.status();
   auto side = ReadJsonFile(rec);
-  if (!side.ok()) return Status::Error(path + ".replay.recording: " + side.message());
+  if (!side.ok()) return side.status().WithPrefix(path + ".replay.recording");
   if (!side->is_object() || !side->contains("job") || !(*side)["job"].is_object())
-    return Status::Error(path + ".replay.recording: " + rec +
+    return Status::InvalidArgument(path + ".replay.recording: " + rec +
                          " holds no \"job\" (only recordings of scan jobs with options.record can be replayed)");
   Json recorded = (*side)["job"];
   if (ctl) recorded["controller"] = *ctl;
@@ -56,7 +56,7 @@ Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
 }  // namespace
 
 Result<Job> Job::FromJson(const Json& j, const std::string& path) {
-  if (!j.is_object()) return Status::Error(path + ": expected a JSON object");
+  if (!j.is_object()) return Status::InvalidArgument(path + ": expected a JSON object");
   if (j.contains("replay")) return ReplayJobFromJson(j, path);
   Job job;
   job.doc = j;
@@ -187,7 +187,7 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path) {
   r.reject_unknown();
   if (!r.ok()) return r.status();
   if (job.tip_dilation != "none" && job.scan.angle_deg != 0.0)
-    return Status::Error(path + ".options.tip_dilation: needs scan.angle_deg = 0");
+    return Status::InvalidArgument(path + ".options.tip_dilation: needs scan.angle_deg = 0");
   AFM_RETURN_IF_ERROR(job.scan.Validate(path + ".scan"));
   return job;
 }

@@ -7,7 +7,7 @@ namespace afm::scan {
 Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& sidecar_path, const Job& job,
                                                              const RasterStart& rs) {
   const double sample_period_s = rs.sample_period_s;
-  if (!(sample_period_s > 0)) return Status::Error("recording: invalid sample period");
+  if (!(sample_period_s > 0)) return Status::InvalidArgument("recording: invalid sample period");
   std::error_code ec;
   std::filesystem::create_directories(std::filesystem::path(sidecar_path).parent_path(), ec);
   doctor::Recording meta;

@@ -12,14 +12,14 @@ Result<RasterRecording> LoadRasterRecording(const std::string& sidecar_path) {
   if (!side.ok()) return side.status();
   const Json& s = *side;
   if (!s.is_object() || !s.contains("raster_start") || !s["raster_start"].is_object())
-    return Status::Error(sidecar_path + ": no \"raster_start\" (not a raster recording written with options.record)");
+    return Status::InvalidArgument(sidecar_path + ": no \"raster_start\" (not a raster recording written with options.record)");
   const std::vector<std::string> cols = {"vz_height_V", "setpoint_V", "lateral_V", "x_m", "y_m", "z_m", "x_frac",
                                          "line", "direction", "force_N_truth", "height_m_truth",
                                          "deflection_m_truth", "in_contact_truth"};
   auto rec = doctor::LoadRecording(sidecar_path, cols);
   if (!rec.ok()) return rec.status();
   if (rec->input_name != "vz_V" || rec->output_name != "psd_V" || rec->t.empty())
-    return Status::Error(sidecar_path + ": expected input vz_V, output psd_V and a time column");
+    return Status::InvalidArgument(sidecar_path + ": expected input vz_V, output psd_V and a time column");
   RasterRecording r;
   r.sidecar = sidecar_path;
   r.sample_period_s = 1.0 / rec->sample_rate_hz;

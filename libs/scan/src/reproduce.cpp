@@ -13,6 +13,7 @@
 #include "afm/control/registry.hpp"
 #include "afm/control/series.hpp"
 #include "afm/core/rng.hpp"
+#include "afm/core/validate.hpp"
 #include "afm/frames.hpp"
 #include "afm/physics/modal_plant.hpp"
 #include "afm/scan/image.hpp"
@@ -33,12 +34,6 @@ double Now() {
   return duration<double>(steady_clock::now().time_since_epoch()).count();
 }
 
-std::string Fmt(const char* f, double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
-}
-
 // ---- FRF fit: K (s^2/wz^2 + 2 zz s/wz + 1) / (s^2/wp^2 + 2 zp s/wp + 1) e^{-s tau} --------------
 cdd PairModel(double f, const signal::Vec& p) {
   const double K = std::exp(p[0]), fp = std::exp(p[1]), zp = p[2], fz = std::exp(p[3]), zz = p[4];
@@ -55,9 +50,9 @@ cdd PairModel(double f, const signal::Vec& p) {
 // ---------------------------------------------------------------------------------------------
 Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOptions& o) {
   if (!(o.record_samples >= 4 * o.segment_length && o.segment_length >= 1024))
-    return Status::Error("identify plant: record_samples must be >= 4 segment_length >= 4096");
+    return Status::InvalidArgument("identify plant: record_samples must be >= 4 segment_length >= 4096");
   auto plant = physics::CreatePlant(profile, nullptr);
-  if (!plant.ok()) return Status::Error("identify plant: " + plant.message());
+  if (!plant.ok()) return plant.status().WithPrefix("identify plant");
   physics::Plant& pl = **plant;
   pl.Reset(o.seed);
   // At rest in contact at the operating point (as after a long wait there).
@@ -83,7 +78,7 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
     y_prev = out.psd_V;
     if (!out.in_contact) ++lost;
   }
-  if (lost) return Status::Error("identify plant: contact lost during the excitation (" + std::to_string(lost) + " samples)");
+  if (lost) return Status::FailedPrecondition("identify plant: contact lost during the excitation (" + std::to_string(lost) + " samples)");
   signal::WelchOptions wo;
   wo.segment_length = o.segment_length;
   const signal::FrfEstimate fe = signal::EstimateFrf(u.data(), y.data(), u.size(), fs, wo);
@@ -103,11 +98,11 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
     if (f >= 5 && f <= 30) { dc += id.frf.h[i].real(); ++ndc; }
     if (f >= 50 && f <= 2000 && (ipk == 0 || std::abs(id.frf.h[i]) > std::abs(id.frf.h[ipk]))) ipk = i;
   }
-  if (ndc == 0 || ipk == 0) return Status::Error("identify plant: FRF too coarse (no bins in 5-30 Hz or 50 Hz-2 kHz)");
+  if (ndc == 0 || ipk == 0) return Status::FailedPrecondition("identify plant: FRF too coarse (no bins in 5-30 Hz or 50 Hz-2 kHz)");
   dc /= ndc;
   for (size_t i = ipk + 1; i < id.frf.f_hz.size() && id.frf.f_hz[i] <= 2.5 * id.frf.f_hz[ipk]; ++i)
     if (inotch == 0 || std::abs(id.frf.h[i]) < std::abs(id.frf.h[inotch])) inotch = i;
-  if (inotch == 0) return Status::Error("identify plant: no zero pair found above the first resonance");
+  if (inotch == 0) return Status::FailedPrecondition("identify plant: no zero pair found above the first resonance");
   const double fpk = id.frf.f_hz[ipk], fnt = id.frf.f_hz[inotch];
   std::vector<size_t> band;
   for (size_t i = 0; i < id.frf.f_hz.size(); ++i)
@@ -133,7 +128,7 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
   lso.parameter_scale[4] = 0.01;
   lso.parameter_scale[5] = 10.0;
   const auto sum = signal::SolveLeastSquares(res, p, lo, hi, lso);
-  if (!sum.usable()) return Status::Error("identify plant: FRF fit failed: " + sum.message);
+  if (!sum.usable()) return Status::FailedPrecondition("identify plant: FRF fit failed: " + sum.message);
   signal::Vec r;
   res(p, r);
   id.fit_rms_rel = std::sqrt(r.squaredNorm() / std::max<size_t>(band.size(), 1));
@@ -148,8 +143,8 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
   lo_opt.dt_s = 1.0 / fs;
   lo_opt.computation_delay_samples = 0;
   auto rep = control::AnalyzeLoopFrf(control::UnitIntegral(lo_opt.dt_s), id.frf, lo_opt, control::FrfKind::kSampled);
-  if (!rep.ok()) return Status::Error("identify plant: loop analysis: " + rep.message());
-  if (!std::isfinite(rep->margins.gain_margin_db)) return Status::Error("identify plant: no phase crossing in the FRF");
+  if (!rep.ok()) return rep.status().WithPrefix("identify plant: loop analysis");
+  if (!std::isfinite(rep->margins.gain_margin_db)) return Status::FailedPrecondition("identify plant: no phase crossing in the FRF");
   id.ki_6db = std::pow(10.0, (rep->margins.gain_margin_db - o.gm_db) / 20.0);
   // Crossover at ki_6db: |L| = ki |L1| = 1.
   for (size_t i = 0; i < rep->f_hz.size(); ++i)
@@ -158,15 +153,15 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
   bo.delta = o.bisection_delta;
   bo.kind = control::FrfKind::kSampled;
   auto bis = control::TuneIGainBisection(id.frf, id.ch.f_r1_hz, id.ch.f_z1_hz, id.ch.dc_gain_V_per_V, bo, lo_opt);
-  if (!bis.ok()) return Status::Error("identify plant: 6.5 bisection: " + bis.message());
+  if (!bis.ok()) return bis.status().WithPrefix("identify plant: 6.5 bisection");
   id.ki_bisection = bis->ki;
   id.w3db_bisection_hz = bis->w3db_hz;
   std::ostringstream m;
   m << "open loop in contact at Vz = " << o.vz_offset_V << " V + white noise " << o.excitation_rms_V * 1e3
-    << " mV RMS, " << o.record_samples << " samples (" << Fmt("%.1f", o.record_samples / fs)
-    << " s); Welch FRF (segments of " << o.segment_length << ", " << Fmt("%.2f", fs / o.segment_length)
-    << " Hz); least-squares fit of one pole-zero pair + delay on [20 Hz, " << Fmt("%.0f", std::min(1.6 * fnt, 2500.0))
-    << " Hz] (RMS relative misfit " << Fmt("%.3f", id.fit_rms_rel) << ")";
+    << " mV RMS, " << o.record_samples << " samples (" << FormatFixed(o.record_samples / fs, 1)
+    << " s); Welch FRF (segments of " << o.segment_length << ", " << FormatFixed(fs / o.segment_length, 2)
+    << " Hz); least-squares fit of one pole-zero pair + delay on [20 Hz, " << FormatFixed(std::min(1.6 * fnt, 2500.0), 0)
+    << " Hz] (RMS relative misfit " << FormatFixed(id.fit_rms_rel, 3) << ")";
   id.method = m.str();
   return id;
 }
@@ -174,7 +169,7 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
 // ---------------------------------------------------------------------------------------------
 Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOptions& o) {
   auto plant = physics::CreatePlant(profile, nullptr);
-  if (!plant.ok()) return Status::Error("identify creep: " + plant.message());
+  if (!plant.ok()) return plant.status().WithPrefix("identify creep");
   physics::Plant& pl = **plant;
   pl.Reset(o.seed);
   if (auto* m = dynamic_cast<physics::ModalPlant*>(pl.base())) m->SetSteadyState(o.vz_before_V, true);
@@ -191,7 +186,7 @@ Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOpti
   for (long k = 0; k < n; ++k) {
     in.vz_V = k * dt < t_step ? o.vz_before_V : o.vz_before_V + o.vz_step_V;
     pl.Step(in, &out);
-    if (!out.in_contact) return Status::Error("identify creep: contact lost during the step");
+    if (!out.in_contact) return Status::FailedPrecondition("identify creep: contact lost during the step");
     if (cnt == 0) k0 = k;
     acc += out.psd_V;
     if (++cnt == block) {
@@ -212,7 +207,7 @@ Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOpti
   fo.t_step_s = t_step;
   fo.max_pole_hz = 20.0;  // creep: slower than the scanner's ms dynamics (excluded by fit_start_s)
   auto fit = physics::FitCreepLti(tf, zf, o.order, fo);
-  if (!fit.ok()) return Status::Error("identify creep: " + fit.message());
+  if (!fit.ok()) return fit.status().WithPrefix("identify creep");
   id.model = fit->model;
   id.dc_gain_V_per_V = fit->final_value / o.vz_step_V;
   id.rms_residual_V = fit->rms_residual;
@@ -222,7 +217,7 @@ Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOpti
   std::ostringstream m;
   m << "open-loop Vz step " << o.vz_before_V << " -> " << o.vz_before_V + o.vz_step_V << " V in contact, PSD recorded "
     << o.record_s << " s at 60 kHz, block-averaged to 1 kHz; physics::FitCreepLti order " << o.order
-    << " from " << o.fit_start_s * 1e3 << " ms after the step (RMS residual " << Fmt("%.2g", id.rms_residual_V * 1e3)
+    << " from " << o.fit_start_s * 1e3 << " ms after the step (RMS residual " << FormatNumber(id.rms_residual_V * 1e3, 2)
     << " mV)";
   id.method = m.str();
   return id;
@@ -288,15 +283,15 @@ class ImageObserver final : public SequenceObserver {
 Result<Run> RunJob(const JobSpec& js, bool verbose, const std::string& label) {
   const double t0 = Now();
   auto job = Job::FromJson(js.ToJson(), "job");
-  if (!job.ok()) return Status::Error(label + ": " + job.message());
+  if (!job.ok()) return job.status().WithPrefix(label);
   auto setup = Configure(*job);
-  if (!setup.ok()) return Status::Error(label + ": " + setup.message());
+  if (!setup.ok()) return setup.status().WithPrefix(label);
   ImageObserver obs(setup->job.scan);
   SequenceOptions so;
   so.observer = &obs;
   auto q = RunSequence(*setup, so);
-  if (!q.ok()) return Status::Error(label + ": " + q.message());
-  if (!obs.has_img()) return Status::Error(label + ": the raster did not start");
+  if (!q.ok()) return q.status().WithPrefix(label);
+  if (!obs.has_img()) return Status::FailedPrecondition(label + ": the raster did not start");
   Run run;
   run.r = AssembleResult(setup->job, *q, obs.img());
   run.spm = setup->plant->psd_V_per_m();
@@ -404,7 +399,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
   rep.quick = o.quick;
   const bool v = o.verbose;
   auto prof = physics::LoadProfile("thesis-rig");
-  if (!prof.ok()) return Status::Error(prof.message());
+  if (!prof.ok()) return prof.status();
 
   // Identification on thesis-rig (items 1, 3, 4).
   PlantIdOptions pio;
@@ -417,15 +412,15 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
   if (need_plant) {
     const double t0 = Now();
     auto r = IdentifyPlant(*prof, pio);
-    if (!r.ok()) return Status::Error(r.message());
+    if (!r.ok()) return r.status();
     pid = std::move(*r);
     if (v) std::fprintf(stderr, "identify plant: %.1f s\n", Now() - t0);
     std::ostringstream m;
-    m << pid.method << ": DC gain " << Fmt("%.4f", pid.ch.dc_gain_V_per_V) << " V/V, f_r1 " << Fmt("%.1f", pid.ch.f_r1_hz)
-      << " Hz (zeta " << Fmt("%.4f", pid.ch.zeta_r1) << "), f_z1 " << Fmt("%.1f", pid.ch.f_z1_hz) << " Hz (zeta "
-      << Fmt("%.4f", pid.ch.zeta_z1) << "), delay " << Fmt("%.1f", pid.delay_s * 1e6) << " us; highest I gain with 6 dB gain margin "
-      << Fmt("%.1f", pid.ki_6db) << " 1/s (crossover " << Fmt("%.1f", pid.crossover_6db_hz) << " Hz); thesis 6.5 bisection (delta 0.4) ki "
-      << Fmt("%.1f", pid.ki_bisection) << " 1/s (Su -3 dB " << Fmt("%.1f", pid.w3db_bisection_hz) << " Hz)";
+    m << pid.method << ": DC gain " << FormatFixed(pid.ch.dc_gain_V_per_V, 4) << " V/V, f_r1 " << FormatFixed(pid.ch.f_r1_hz, 1)
+      << " Hz (zeta " << FormatFixed(pid.ch.zeta_r1, 4) << "), f_z1 " << FormatFixed(pid.ch.f_z1_hz, 1) << " Hz (zeta "
+      << FormatFixed(pid.ch.zeta_z1, 4) << "), delay " << FormatFixed(pid.delay_s * 1e6, 1) << " us; highest I gain with 6 dB gain margin "
+      << FormatFixed(pid.ki_6db, 1) << " 1/s (crossover " << FormatFixed(pid.crossover_6db_hz, 1) << " Hz); thesis 6.5 bisection (delta 0.4) ki "
+      << FormatFixed(pid.ki_bisection, 1) << " 1/s (Su -3 dB " << FormatFixed(pid.w3db_bisection_hz, 1) << " Hz)";
     rep.identification.push_back({"thesis-rig plant (thesis 6.5 step 3; 6.9.1 characteristics)", m.str()});
     rep.details["identification"]["plant"] = {
         {"dc_gain_V_per_V", pid.ch.dc_gain_V_per_V}, {"f_r1_hz", pid.ch.f_r1_hz}, {"zeta_r1", pid.ch.zeta_r1},
@@ -476,30 +471,30 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
   // ---- Item 1: RAOC vs I --------------------------------------------------------------------
   if (Wanted(o, "raoc")) {
     auto design = control::RaocDesignFromCharacteristics(pid.ch, o.raoc_widths, o.raoc_tuning);
-    if (!design.ok()) return Status::Error("raoc design: " + design.message());
+    if (!design.ok()) return design.status().WithPrefix("raoc design");
     const Json raoc = {{"name", "raoc"}, {"params", *design}};
     rep.details["raoc"]["design"] = *design;
     {
       // Frozen-estimate loop of the design on the measured FRF (lockstep, d = 0).
       auto c = control::ControllerRegistry::Create("raoc", *design, control::ControllerContext{});
-      if (!c.ok()) return Status::Error("raoc design: " + c.message());
+      if (!c.ok()) return c.status().WithPrefix("raoc design");
       auto lin = (*c)->Linearize();
-      if (!lin.ok()) return Status::Error("raoc linearisation: " + lin.message());
+      if (!lin.ok()) return lin.status().WithPrefix("raoc linearisation");
       control::LoopOptions lo;
       lo.computation_delay_samples = 0;
       auto lr = control::AnalyzeLoopFrf(*lin, pid.frf, lo, control::FrfKind::kSampled);
-      if (!lr.ok()) return Status::Error("raoc loop analysis: " + lr.message());
+      if (!lr.ok()) return lr.status().WithPrefix("raoc loop analysis");
       const auto& m = lr->margins;
       const auto& t = o.raoc_tuning;
       std::ostringstream d;
-      d << "RaocDesignFromCharacteristics on the identified characteristics above; tuning p " << Fmt("%.2f", t.p_over_fr1)
-        << " f_r1, observer triple pole " << Fmt("%.2f", t.observer_over_fr1) << " f_r1 (" << Fmt("%.0f", t.observer_over_fr1 * pid.ch.f_r1_hz)
-        << " Hz), damping rate " << Fmt("%.2f", t.rate_over_wr1) << " w_r1, robust share " << t.robust_share << ", integral ratio "
+      d << "RaocDesignFromCharacteristics on the identified characteristics above; tuning p " << FormatFixed(t.p_over_fr1, 2)
+        << " f_r1, observer triple pole " << FormatFixed(t.observer_over_fr1, 2) << " f_r1 (" << FormatFixed(t.observer_over_fr1 * pid.ch.f_r1_hz, 0)
+        << " Hz), damping rate " << FormatFixed(t.rate_over_wr1, 2) << " w_r1, robust share " << t.robust_share << ", integral ratio "
         << t.integral_ratio << ", adaptation rate " << t.adaptation_rate_over_wr1 << " w_r1; bounds: frequencies x/" << o.raoc_widths.freq_factor
         << ", damping " << o.raoc_widths.zeta_min << "-" << o.raoc_widths.zeta_max << ", DC gain x/" << o.raoc_widths.dc_gain_factor
-        << ". Frozen loop on the measured FRF: gain margin " << Fmt("%.1f", m.gain_margin_db) << " dB, gain reduction margin "
-        << Fmt("%.1f", m.gain_reduction_margin_db) << " dB, phase margin " << Fmt("%.0f", m.phase_margin_deg) << " deg at "
-        << Fmt("%.0f", m.pm_freq_hz) << " Hz, peak |S| " << Fmt("%.1f", m.s_peak_db) << " dB at " << Fmt("%.0f", m.s_peak_hz) << " Hz";
+        << ". Frozen loop on the measured FRF: gain margin " << FormatFixed(m.gain_margin_db, 1) << " dB, gain reduction margin "
+        << FormatFixed(m.gain_reduction_margin_db, 1) << " dB, phase margin " << FormatFixed(m.phase_margin_deg, 0) << " deg at "
+        << FormatFixed(m.pm_freq_hz, 0) << " Hz, peak |S| " << FormatFixed(m.s_peak_db, 1) << " dB at " << FormatFixed(m.s_peak_hz, 0) << " Hz";
       rep.identification.push_back({"RAOC design (thesis 6.9.1)", d.str()});
       rep.details["raoc"]["frozen_loop"] = {{"gain_margin_db", Num(m.gain_margin_db)}, {"gain_reduction_margin_db", Num(m.gain_reduction_margin_db)},
                                             {"phase_margin_deg", Num(m.phase_margin_deg)}, {"s_peak_db", m.s_peak_db}, {"s_peak_hz", m.s_peak_hz}};
@@ -516,27 +511,27 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
       js.speed_um_s = th.speed;
       js.seed = o.seed;
       js.controller = i6;
-      const std::string sp = Fmt("%.0f", th.speed);
+      const std::string sp = FormatFixed(th.speed, 0);
       auto ri = RunJob(js, v, "I " + sp + " um/s");
-      if (!ri.ok()) return Status::Error(ri.message());
+      if (!ri.ok()) return ri.status();
       js.controller = raoc;
       auto rr = RunJob(js, v, "RAOC " + sp + " um/s");
-      if (!rr.ok()) return Status::Error(rr.message());
+      if (!rr.ok()) return rr.status();
       const double ei = ri->MaxErrA(kRetrace), er = rr->MaxErrA(kRetrace);
       const double ratio = ei / er;
       const std::string id = "raoc_vs_i_" + sp;
       std::ostringstream note;
-      note << "I " << Fmt("%.1f", ei) << " A vs RAOC " << Fmt("%.1f", er) << " A (thesis " << th.i_A << " A vs " << th.raoc_A
+      note << "I " << FormatFixed(ei, 1) << " A vs RAOC " << FormatFixed(er, 1) << " A (thesis " << th.i_A << " A vs " << th.raoc_A
            << " A). ";
       if (ri->r.contact_losses > 0)
         note << "The I loses contact after the falling edges (" << ri->r.contact_losses << " losses, "
-             << Fmt("%.1f", ri->r.contact_lost_s * 1e3) << " ms). ";
+             << FormatFixed(ri->r.contact_lost_s * 1e3, 1) << " ms). ";
       note << "The I's maximum is the lag on the climbing sidewall (steady ramp error v cot(a_p)/(ki k_zp) = "
-           << Fmt("%.0f", th.speed * 1e-6 / std::tan(20.0 * kPiR / 180.0) / (pid.ki_6db * ri->k_zp) / ri->spm * 1e10)
-           << " A; the 193 nm sidewall is climbed in " << Fmt("%.1f", 530e-9 * std::tan(20.0 * kPiR / 180.0) / (th.speed * 1e-6) * 1e3)
+           << FormatFixed(th.speed * 1e-6 / std::tan(20.0 * kPiR / 180.0) / (pid.ki_6db * ri->k_zp) / ri->spm * 1e10, 0)
+           << " A; the 193 nm sidewall is climbed in " << FormatFixed(530e-9 * std::tan(20.0 * kPiR / 180.0) / (th.speed * 1e-6) * 1e3, 1)
            << " ms): our steps have vertical walls seen through a 20 deg tip, the thesis's simulated step was apparently gentler "
               "(its I error is 10 times smaller). ";
-      note << "Our I has the 6 dB-margin gain " << Fmt("%.0f", pid.ki_6db)
+      note << "Our I has the 6 dB-margin gain " << FormatFixed(pid.ki_6db, 0)
            << " 1/s; the thesis raised its gain until the image oscillated; the RAOC is limited by the dynamics its design "
               "model leaves out (3.4 kHz mode, 8 kHz amplifier, 11.5 kHz cantilever) and by its frozen-loop robustness "
               "(see docs/controllers.md).";
@@ -551,22 +546,22 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
       rep.rows.push_back(Row(id + "_raoc_max_A", "RAOC maximum retrace set-point error at " + sp + " um/s", "A", th.raoc_A, er, "", ""));
       if (th.speed == 30) {
         auto dd = control::RaocDesignFromCharacteristics(pid.ch, o.raoc_widths, control::RaocTuning{});
-        if (!dd.ok()) return Status::Error("raoc default design: " + dd.message());
+        if (!dd.ok()) return dd.status().WithPrefix("raoc default design");
         js.controller = {{"name", "raoc"}, {"params", *dd}};
         auto rd = RunJob(js, v, "RAOC default tuning 30 um/s");
-        if (!rd.ok()) return Status::Error(rd.message());
+        if (!rd.ok()) return rd.status();
         if (!o.quick) {
           JobSpec jl = js;
           jl.lines = 16;
           jl.controller = i6;
           auto li = RunJob(jl, v, "I 30 um/s, 16 lines");
-          if (!li.ok()) return Status::Error(li.message());
+          if (!li.ok()) return li.status();
           jl.controller = raoc;
           auto lr = RunJob(jl, v, "RAOC 30 um/s, 16 lines");
-          if (!lr.ok()) return Status::Error(lr.message());
+          if (!lr.ok()) return lr.status();
           rep.rows.push_back(Row("raoc_vs_i_30_16_lines", "I / RAOC maximum retrace set-point error at 30 um/s over a 16-line image", "ratio",
                                  th.i_A / th.raoc_A, li->MaxErrA(kRetrace) / lr->MaxErrA(kRetrace), "",
-                                 "I " + Fmt("%.1f", li->MaxErrA(kRetrace)) + " A, RAOC " + Fmt("%.1f", lr->MaxErrA(kRetrace)) +
+                                 "I " + FormatFixed(li->MaxErrA(kRetrace), 1) + " A, RAOC " + FormatFixed(lr->MaxErrA(kRetrace), 1) +
                                      " A. With gradient adaptation and projection only (as in the thesis) the estimates drift from line to "
                                      "line and the RAOC's maximum error grows until it settles after a few lines; the thesis scores a "
                                      "single line."));
@@ -574,7 +569,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
         }
         rep.rows.push_back(Row("raoc_vs_i_30_default_tuning", "I / RAOC maximum retrace set-point error at 30 um/s, RAOC with the library's default tuning (observer 1.8 f_r1, rate 4 w_r1)",
                                "ratio", th.i_A / th.raoc_A, ei / rd->MaxErrA(kRetrace), "",
-                               "RAOC " + Fmt("%.1f", rd->MaxErrA(kRetrace)) + " A, trace " + Fmt("%.1f", rd->MaxErrA(kTrace)) + " A"));
+                               "RAOC " + FormatFixed(rd->MaxErrA(kRetrace), 1) + " A, trace " + FormatFixed(rd->MaxErrA(kTrace), 1) + " A"));
       }
       const auto& si = ri->r.steps[kRetrace];
       const auto& sr = rr->r.steps[kRetrace];
@@ -586,7 +581,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
                                "%", NAN, 100 * std::fabs(sr.slope_fall_rel_error), "", ""));
         rep.rows.push_back(Row("raoc_trace_vs_retrace_30", "RAOC maximum set-point error, trace / retrace, 30 um/s", "ratio",
                                24.0 / 2.3, rr->MaxErrA(kTrace) / er,
-                               "", "trace " + Fmt("%.1f", rr->MaxErrA(kTrace)) + " A, retrace " + Fmt("%.1f", er) +
+                               "", "trace " + FormatFixed(rr->MaxErrA(kTrace), 1) + " A, retrace " + FormatFixed(er, 1) +
                                        " A (thesis 24 A vs 2.3 A). No retrace gain here: the estimates start at the identified "
                                        "values, which are accurate, so adaptation has little to improve and mostly drifts"));
       } else {
@@ -602,7 +597,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
       p.ylabel = "set-point error (A)";
       const int row = ri->r.images[kRetrace][kError].ny / 2;
       const double toA = 1e10 / ri->spm;
-      p.series = {MkSeries("I, ki " + Fmt("%.0f", pid.ki_6db) + " 1/s", RowX(ri->r.images[kRetrace][kError]),
+      p.series = {MkSeries("I, ki " + FormatFixed(pid.ki_6db, 0) + " 1/s", RowX(ri->r.images[kRetrace][kError]),
                            RowOf(ri->r.images[kRetrace][kError], row, toA), "#d62728"),
                   MkSeries("RAOC", RowX(rr->r.images[kRetrace][kError]), RowOf(rr->r.images[kRetrace][kError], row, toA),
                            "#1f77b4")};
@@ -621,7 +616,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
   // ---- Item 2: creep compensation ----------------------------------------------------------
   if (Wanted(o, "creep")) {
     auto cprof = physics::LoadProfile("thesis-rig-creep");
-    if (!cprof.ok()) return Status::Error(cprof.message());
+    if (!cprof.ok()) return cprof.status();
     CreepIdOptions cio;
     cio.seed = o.seed;
     if (o.quick) cio.record_s = 30.0;
@@ -631,15 +626,15 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
       cio.order -= 1;
       cid = IdentifyCreep(*cprof, cio);
     }
-    if (!cid.ok()) return Status::Error(cid.message());
+    if (!cid.ok()) return cid.status();
     if (v) std::fprintf(stderr, "identify creep: %.1f s\n", Now() - t0);
     {
       std::ostringstream m;
       m << cid->method << ": poles";
-      for (double f : cid->model.pole_hz) m << " " << Fmt("%.4g", f);
+      for (double f : cid->model.pole_hz) m << " " << FormatNumber(f, 4);
       m << " Hz, zeros";
-      for (double f : cid->model.zero_hz) m << " " << Fmt("%.4g", f);
-      m << " Hz (fast fraction " << Fmt("%.4f", cid->model.FastGain()) << ", DC gain " << Fmt("%.4f", cid->dc_gain_V_per_V) << " V/V)";
+      for (double f : cid->model.zero_hz) m << " " << FormatNumber(f, 4);
+      m << " Hz (fast fraction " << FormatFixed(cid->model.FastGain(), 4) << ", DC gain " << FormatFixed(cid->dc_gain_V_per_V, 4) << " V/V)";
       rep.identification.push_back({"thesis-rig-creep creep model (thesis 5.2.3)", m.str()});
       rep.details["identification"]["creep"] = {{"model", cid->model.ToJson()}, {"method", cid->method},
                                                 {"fast_gain", cid->model.FastGain()}, {"rms_residual_V", cid->rms_residual_V}};
@@ -704,12 +699,12 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
         } else {
           js.size_um = 10;
         }
-        const std::string lab = Fmt("%.0f", H) + " nm, " + Fmt("%.4g", c.speed_um_s) + " um/s";
+        const std::string lab = FormatFixed(H, 0) + " nm, " + FormatNumber(c.speed_um_s, 4) + " um/s";
         auto r0 = RunJob(js, v, "creep " + lab + " I");
-        if (!r0.ok()) return Status::Error(r0.message());
+        if (!r0.ok()) return r0.status();
         js.options = {{"creep_compensation", cc(cid->model, 1.0)}};
         auto r1 = RunJob(js, v, "creep " + lab + " I+comp");
-        if (!r1.ok()) return Status::Error(r1.message());
+        if (!r1.ok()) return r1.status();
         // Plateaus exclude the dilated sidewall (half its run on each side of the mid-level edge)
         // and five time constants of the I loop's ramp lag, 1/(ki DC gain).
         const double px = js.size_um * 1e-6 / js.pixels;
@@ -723,18 +718,18 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
         const double rt = s0.creep_top_m / s1.creep_top_m, rb = s0.creep_bottom_m / s1.creep_bottom_m;
         min_red = std::min({min_red, rt, rb});
         if (std::isfinite(c.th_top) && std::isfinite(c.th_top_c)) th_min = std::min({th_min, c.th_top / c.th_top_c, c.th_bot / c.th_bot_c});
-        note << lab << ": top " << Fmt("%.1f", s0.creep_top_m * 1e9) << " -> " << Fmt("%.1f", s1.creep_top_m * 1e9)
-             << " nm, bottom " << Fmt("%.1f", s0.creep_bottom_m * 1e9) << " -> " << Fmt("%.1f", s1.creep_bottom_m * 1e9) << " nm";
+        note << lab << ": top " << FormatFixed(s0.creep_top_m * 1e9, 1) << " -> " << FormatFixed(s1.creep_top_m * 1e9, 1)
+             << " nm, bottom " << FormatFixed(s0.creep_bottom_m * 1e9, 1) << " -> " << FormatFixed(s1.creep_bottom_m * 1e9, 1) << " nm";
         if (std::isfinite(c.th_top_c))
           note << " (thesis top " << c.th_top << " -> " << c.th_top_c << ", bottom " << c.th_bot << " -> " << c.th_bot_c << ")";
         note << "; ";
-        const std::string key = Fmt("%.0f", H) + "_" + Fmt("%.4g", c.speed_um_s);
+        const std::string key = FormatFixed(H, 0) + "_" + FormatNumber(c.speed_um_s, 4);
         rep.details["creep"][key] = {{"without", s0.ToJson()}, {"with", s1.ToJson()}, {"reduction_top", rt},
                                      {"reduction_bottom", rb}, {"scan_size_um", js.size_um}, {"plateau_margin_px", margin}};
         rep.rows.push_back(Row("creep_" + key + "_top_nm", "creep at the top, " + lab + ", without / with filter", "nm",
-                               c.th_top, s0.creep_top_m * 1e9, "", "with filter " + Fmt("%.2f", s1.creep_top_m * 1e9) + " nm (thesis " + Fmt("%.4g", c.th_top_c) + ")"));
+                               c.th_top, s0.creep_top_m * 1e9, "", "with filter " + FormatFixed(s1.creep_top_m * 1e9, 2) + " nm (thesis " + FormatNumber(c.th_top_c, 4) + ")"));
         rep.rows.push_back(Row("creep_" + key + "_bottom_nm", "creep at the bottom, " + lab + ", without / with filter", "nm",
-                               c.th_bot, s0.creep_bottom_m * 1e9, "", "with filter " + Fmt("%.2f", s1.creep_bottom_m * 1e9) + " nm (thesis " + Fmt("%.4g", c.th_bot_c) + ")"));
+                               c.th_bot, s0.creep_bottom_m * 1e9, "", "with filter " + FormatFixed(s1.creep_bottom_m * 1e9, 2) + " nm (thesis " + FormatNumber(c.th_bot_c, 4) + ")"));
         if (!c.slow) {
           Panel p;
           p.title = lab + ": height image - truth (middle line, per-line mean removed)";
@@ -745,16 +740,16 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
           // Robustness: identified time constants off by +-10 %.
           for (double fct : {1.1, 0.9}) {
             js.options = {{"creep_compensation", cc(cid->model, fct)}};
-            auto r2 = RunJob(js, v, "creep " + lab + " tc x" + Fmt("%.1f", fct));
-            if (!r2.ok()) return Status::Error(r2.message());
+            auto r2 = RunJob(js, v, "creep " + lab + " tc x" + FormatFixed(fct, 1));
+            if (!r2.ok()) return r2.status();
             const StepMetrics s2 = measure(*r2);
             const double red = std::min(s0.creep_top_m / s2.creep_top_m, s0.creep_bottom_m / s2.creep_bottom_m);
             robust.push_back(red);
             rep.rows.push_back(Row("creep_" + key + "_tc_" + (fct > 1 ? "plus" : "minus") + "10",
-                                   "creep reduction (min of top, bottom), " + lab + ", time constants x" + Fmt("%.1f", fct),
+                                   "creep reduction (min of top, bottom), " + lab + ", time constants x" + FormatFixed(fct, 1),
                                    "ratio", NAN, red, "",
-                                   "top " + Fmt("%.1f", s2.creep_top_m * 1e9) + " nm, bottom " + Fmt("%.1f", s2.creep_bottom_m * 1e9) + " nm"));
-            p.series.push_back(MkSeries("comp., time constants x" + Fmt("%.1f", fct), RowX(r2->r.images[kTrace][kHeightVz]),
+                                   "top " + FormatFixed(s2.creep_top_m * 1e9, 1) + " nm, bottom " + FormatFixed(s2.creep_bottom_m * 1e9, 1) + " nm"));
+            p.series.push_back(MkSeries("comp., time constants x" + FormatFixed(fct, 1), RowX(r2->r.images[kTrace][kHeightVz]),
                                         HeightErrRow(*r2, kTrace, 0), fct > 1 ? "#2ca02c" : "#ff7f0e", true));
           }
           fig.panels.push_back(p);
@@ -766,7 +761,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
             "and the thesis's slow-scan plateaus are not stated (530 nm at 17.5 nm/s: 35 s, i.e. 0.6 um; ours: steps of 2 um pitch for 530 nm and 4 um for 1590 nm at the slow speeds, 1 um / 2 um plateaus).";
       if (o.quick) nt += " Quick run: the slow speeds are left out and the creep record is 30 s.";
       rep.rows.insert(rep.rows.begin() + static_cast<std::ptrdiff_t>(pos),
-                      Row("creep_" + Fmt("%.0f", H), "creep reduction by the filter, " + Fmt("%.0f", H) +
+                      Row("creep_" + FormatFixed(H, 0), "creep reduction by the filter, " + FormatFixed(H, 0) +
                           " nm steps (min over speeds, top and bottom)", "ratio", th_min < 1e299 ? th_min : NAN, min_red, ">= 3", nt));
     }
     rep.figures.push_back({"creep_compensation.svg", fig});
@@ -786,7 +781,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
     js.setpoint_psd_V = 1.0;
     js.controller = vendor_pid;
     auto rv = RunJob(js, v, "vendor PID 4 Hz");
-    if (!rv.ok()) return Status::Error(rv.message());
+    if (!rv.ok()) return rv.status();
     // Thesis 6.5 steps 2 and 5 for the tuned I: the pull-off deflection y_po from an approach at
     // the small set-point and a retract past pull-off, then the scan-speed range (6.25, 6.26).
     js.setpoint_psd_V = 0.02;
@@ -797,7 +792,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
     probe.pixels = 16;
     probe.speed_um_s = 1.0;
     auto rp = RunJob(probe, v, "tuned I: pull-off probe");
-    if (!rp.ok()) return Status::Error(rp.message());
+    if (!rp.ok()) return rp.status();
     auto tprof = physics::LoadProfile("thesis-rig");
     if (!tprof.ok()) return tprof.status();
     const double y_po = rp->r.retract.pull_off_defl_V;
@@ -811,72 +806,72 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
     const double v_tuned_um_s = std::min(v_thesis_um_s, 0.5 * range->v_max_m_s * 1e6);
     js.speed_um_s = v_tuned_um_s;
     const double line_hz = v_tuned_um_s / (2 * 10);
-    auto rt = RunJob(js, v, "tuned I " + Fmt("%.2f", line_hz) + " Hz");
-    if (!rt.ok()) return Status::Error(rt.message());
+    auto rt = RunJob(js, v, "tuned I " + FormatFixed(line_hz, 2) + " Hz");
+    if (!rt.ok()) return rt.status();
     // The same tuned I at the thesis's 2 Hz, outside our speed range (information row).
     js.speed_um_s = v_thesis_um_s;
     auto r2 = RunJob(js, v, "tuned I 2 Hz");
-    if (!r2.ok()) return Status::Error(r2.message());
+    if (!r2.ok()) return r2.status();
     // And the vendor PID at the tuned I's speed (information row: how much is speed alone).
     JobSpec jv = js;
     jv.speed_um_s = v_tuned_um_s;
     jv.setpoint_psd_V = 1.0;
     jv.controller = vendor_pid;
     auto rvs = RunJob(jv, v, "vendor PID at the tuned I's speed");
-    if (!rvs.ok()) return Status::Error(rvs.message());
+    if (!rvs.ok()) return rvs.status();
     const double hv = HeightErrRms(*rv, kTrace), ht = HeightErrRms(*rt, kTrace), h2 = HeightErrRms(*r2, kTrace);
     const double hvs = HeightErrRms(*rvs, kTrace);
     const double fv = rv->r.max_force_N, ft = rt->r.max_force_N;
     const double ratio = std::min(hv / ht, fv / ft);
     const double t_vendor = rv->r.scan_time_s, t_tuned = rt->r.scan_time_s;
     std::ostringstream n;
-    n << "RMS height error " << Fmt("%.1f", hv * 1e9) << " nm (vendor PID, 4 Hz) vs " << Fmt("%.1f", ht * 1e9)
-      << " nm (tuned I, " << Fmt("%.2f", line_hz) << " Hz), maximum contact force " << Fmt("%.1f", fv * 1e9) << " vs "
-      << Fmt("%.1f", ft * 1e9)
+    n << "RMS height error " << FormatFixed(hv * 1e9, 1) << " nm (vendor PID, 4 Hz) vs " << FormatFixed(ht * 1e9, 1)
+      << " nm (tuned I, " << FormatFixed(line_hz, 2) << " Hz), maximum contact force " << FormatFixed(fv * 1e9, 1) << " vs "
+      << FormatFixed(ft * 1e9, 1)
       << " nN. The thesis gives no numbers (\"more faithfully with far less force\"). Vendor gains mapped as in "
          "docs/controllers.md (2^-14 per sample at 60 kHz: ki 549.3 1/s, kp 9.2e-3, kd 5.1e-8 s, 500 Hz roll-off, eq. 6.20); "
          "its 1.7 uN set-point would be 45 um of deflection on the 0.038 N/m cantilever, so we use 1 V (437 nm, 16.6 nN), "
          "the tuned I 0.02 V (8.7 nm, 0.33 nN). The tuned I follows 6.5 throughout: ki "
-      << Fmt("%.0f", pid.ki_bisection) << " 1/s (bisection on the measured FRF), pull-off y_po " << Fmt("%.3f", y_po)
-      << " V measured on approach and retract (thesis -0.42 V), speed range " << Fmt("%.1f", range->v_min_m_s * 1e6) << " - "
-      << Fmt("%.1f", range->v_max_m_s * 1e6) << " um/s (6.25 with a_p = 20 deg, 6.26 with R_p = 20 nm and the Su bandwidth "
-      << Fmt("%.0f", pid.w3db_bisection_hz) << " Hz; thesis 9.2 - 307 um/s with ki 4600 1/s), scanned at half v_max, "
-      << Fmt("%.1f", v_tuned_um_s) << " um/s. The thesis ran its I at 2 Hz (40 um/s), inside its range; ours is 5 times "
+      << FormatFixed(pid.ki_bisection, 0) << " 1/s (bisection on the measured FRF), pull-off y_po " << FormatFixed(y_po, 3)
+      << " V measured on approach and retract (thesis -0.42 V), speed range " << FormatFixed(range->v_min_m_s * 1e6, 1) << " - "
+      << FormatFixed(range->v_max_m_s * 1e6, 1) << " um/s (6.25 with a_p = 20 deg, 6.26 with R_p = 20 nm and the Su bandwidth "
+      << FormatFixed(pid.w3db_bisection_hz, 0) << " Hz; thesis 9.2 - 307 um/s with ki 4600 1/s), scanned at half v_max, "
+      << FormatFixed(v_tuned_um_s, 1) << " um/s. The thesis ran its I at 2 Hz (40 um/s), inside its range; ours is 5 times "
          "narrower because thesis-rig's assumed 2 % damped 380 Hz mode limits ki to about 1000 1/s, and at 40 um/s our tuned I "
          "loses contact after the falling edges (row pid_vs_i_2hz_height_ratio). The price is scan time: "
-      << Fmt("%.2f", t_tuned) << " s against the vendor's " << Fmt("%.2f", t_vendor) << " s for the same lines.";
+      << FormatFixed(t_tuned, 2) << " s against the vendor's " << FormatFixed(t_vendor, 2) << " s for the same lines.";
     rep.rows.push_back(Row("pid_vs_i", "vendor PID / tuned I: min of (RMS image height error ratio, maximum force ratio)", "ratio",
                            NAN, ratio, "> 1", n.str()));
     rep.rows.push_back(Row("pid_vs_i_height_ratio", "RMS image height error, vendor PID / tuned I", "ratio", NAN, hv / ht, "", ""));
     rep.rows.push_back(Row("pid_vs_i_force_ratio", "maximum contact force, vendor PID / tuned I", "ratio", NAN, fv / ft, "", ""));
     rep.rows.push_back(Row("pid_vs_i_height_nm", "RMS image height error, vendor PID (tuned I in the note)", "nm", NAN, hv * 1e9, "",
-                           "tuned I " + Fmt("%.2f", ht * 1e9) + " nm"));
+                           "tuned I " + FormatFixed(ht * 1e9, 2) + " nm"));
     rep.rows.push_back(Row("pid_vs_i_force_nN", "maximum contact force, vendor PID (tuned I in the note)", "nN", NAN, fv * 1e9, "",
-                           "tuned I " + Fmt("%.2f", ft * 1e9) + " nN"));
+                           "tuned I " + FormatFixed(ft * 1e9, 2) + " nN"));
     rep.rows.push_back(Row("pid_vs_i_step_height_pct", "step height error in the image (plateau means), vendor PID", "%", NAN,
                            100 * std::fabs(rv->r.steps[kTrace].height_rel_error), "",
-                           "tuned I " + Fmt("%.3f", 100 * std::fabs(rt->r.steps[kTrace].height_rel_error)) + " %"));
+                           "tuned I " + FormatFixed(100 * std::fabs(rt->r.steps[kTrace].height_rel_error), 3) + " %"));
     rep.rows.push_back(Row("pid_vs_i_contact_losses", "contact losses, vendor PID (tuned I in the note)", "count", NAN,
                            static_cast<double>(rv->r.contact_losses), "",
-                           "tuned I " + std::to_string(rt->r.contact_losses) + " (" + Fmt("%.1f", rt->r.contact_lost_s * 1e3) + " ms)"));
+                           "tuned I " + std::to_string(rt->r.contact_losses) + " (" + FormatFixed(rt->r.contact_lost_s * 1e3, 1) + " ms)"));
     rep.rows.push_back(Row("pid_vs_i_pull_off_V", "pull-off deflection y_po (6.5 step 2), relative to the free baseline", "V",
                            -0.42, y_po, "", ""));
     rep.rows.push_back(Row("pid_vs_i_v_max", "tuned I: upper scan speed (6.25, steepest slope at 20 deg)", "um/s", 307,
-                           range->v_max_m_s * 1e6, "", "ki " + Fmt("%.0f", pid.ki_bisection) + " 1/s (thesis 4600)"));
+                           range->v_max_m_s * 1e6, "", "ki " + FormatFixed(pid.ki_bisection, 0) + " 1/s (thesis 4600)"));
     rep.rows.push_back(Row("pid_vs_i_v_min", "tuned I: lower scan speed (6.26, 4 R_p f)", "um/s", 9.2, range->v_min_m_s * 1e6, "",
-                           "f = Su -3 dB bandwidth " + Fmt("%.0f", pid.w3db_bisection_hz) + " Hz (thesis 115 Hz)"));
+                           "f = Su -3 dB bandwidth " + FormatFixed(pid.w3db_bisection_hz, 0) + " Hz (thesis 115 Hz)"));
     rep.rows.push_back(Row("pid_vs_i_2hz_height_ratio", "RMS image height error, vendor PID / tuned I at the thesis's 2 Hz (outside our range)",
                            "ratio", NAN, hv / h2, "",
-                           "tuned I at 40 um/s: " + Fmt("%.1f", h2 * 1e9) + " nm, " + std::to_string(r2->r.contact_losses) +
-                               " contact losses (" + Fmt("%.0f", r2->r.contact_lost_s * 1e3) + " ms): its ramp error v cot(a_p)/(ki k_zp) "
+                           "tuned I at 40 um/s: " + FormatFixed(h2 * 1e9, 1) + " nm, " + std::to_string(r2->r.contact_losses) +
+                               " contact losses (" + FormatFixed(r2->r.contact_lost_s * 1e3, 0) + " ms): its ramp error v cot(a_p)/(ki k_zp) "
                                "exceeds the margin to pull-off"));
     rep.rows.push_back(Row("pid_vs_i_same_speed_height_ratio", "RMS image height error, vendor PID / tuned I, both at the tuned I's speed",
                            "ratio", NAN, hvs / ht, "",
-                           "vendor PID at " + Fmt("%.1f", v_tuned_um_s) + " um/s: " + Fmt("%.1f", hvs * 1e9) + " nm, maximum force " +
-                               Fmt("%.1f", rvs->r.max_force_N * 1e9) + " nN"));
+                           "vendor PID at " + FormatFixed(v_tuned_um_s, 1) + " um/s: " + FormatFixed(hvs * 1e9, 1) + " nm, maximum force " +
+                               FormatFixed(rvs->r.max_force_N * 1e9, 1) + " nN"));
     rep.details["pid_vs_i"] = {{"vendor", rv->r.summary}, {"tuned_i", rt->r.summary}};
     Figure f;
-    f.title = "Vendor PID (4 Hz, 1 V set-point) vs tuned I (6.5: " + Fmt("%.2f", line_hz) +
+    f.title = "Vendor PID (4 Hz, 1 V set-point) vs tuned I (6.5: " + FormatFixed(line_hz, 2) +
               " Hz, 0.02 V): height image - truth, middle line";
     Panel p;
     p.xlabel = "x (um)";
@@ -906,15 +901,15 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
       js.seed = o.seed;
       js.controller = i6;
       auto r0 = RunJob(js, v, "ff off " + c.id);
-      if (!r0.ok()) return Status::Error(r0.message());
+      if (!r0.ok()) return r0.status();
       js.options = {{"feedforward", true}};
       auto r1 = RunJob(js, v, "ff on " + c.id);
-      if (!r1.ok()) return Status::Error(r1.message());
+      if (!r1.ok()) return r1.status();
       const double e0 = r0->MaxErrA(kRetrace), e1 = r1->MaxErrA(kRetrace);
       const bool main = c.id == "feedforward";
       rep.rows.push_back(Row(c.id, "retrace maximum set-point error without / with feedforward, " + c.label, "ratio", NAN,
                              e0 / e1, main ? ">= 2" : "",
-                             "without " + Fmt("%.1f", e0) + " A, with " + Fmt("%.1f", e1) +
+                             "without " + FormatFixed(e0, 1) + " A, with " + FormatFixed(e1, 1) +
                                  " A. The thesis states no number (6.6: useful when the trace response is well behaved)." +
                                  (main ? "" : " Sharp edges have content near the crossover, where the replay cannot help "
                                               "(error S (1 - conj T) d).")));
@@ -944,7 +939,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
     js.controller = i6;
     js.options = {{"variable_speed", true}};
     auto rv = RunJob(js, v, "variable speed");
-    if (!rv.ok()) return Status::Error(rv.message());
+    if (!rv.ok()) return rv.status();
     // Mean speed = distance / moving time (harmonic mean of the pass speeds): the constant-speed
     // scan of that speed covers the raster in the variable scan's moving time, so the scan-time
     // difference is the holds' (thesis 6.7: 1 + line_rate (dt1 + dt2)).
@@ -955,17 +950,17 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
     jc.options = Json::object();
     jc.speed_um_s = mean * 1e6;
     auto rc = RunJob(jc, v, "constant speed (same mean)");
-    if (!rc.ok()) return Status::Error(rc.message());
+    if (!rc.ok()) return rc.status();
     const double overhead = rc->r.scan_time_s > 0 ? rv->r.scan_time_s / rc->r.scan_time_s - 1.0 : 0.0;
     const double ev = rv->MaxErrAllA(), ec = rc->MaxErrAllA();
     rep.rows.push_back(Row("variable_speed", "variable-speed scan-time overhead (holds dt1 + dt2 per line)", "%", 2.0,
                            100 * overhead, "< 2",
-                           "thesis: under 2 % of a 3-minute image; ours " + Fmt("%.2f", 100 * overhead) + " % at mean speed " +
-                               Fmt("%.1f", mean * 1e6) + " um/s (" + std::to_string(js.lines) + " lines of 10 um)"));
+                           "thesis: under 2 % of a 3-minute image; ours " + FormatFixed(100 * overhead, 2) + " % at mean speed " +
+                               FormatFixed(mean * 1e6, 1) + " um/s (" + std::to_string(js.lines) + " lines of 10 um)"));
     rep.rows.push_back(Row("variable_speed_error", "maximum set-point error, constant speed / variable speed (same mean speed)",
                            "ratio", NAN, ec / ev, "",
-                           "variable " + Fmt("%.1f", ev) + " A vs constant " + Fmt("%.1f", ec) + " A at " +
-                               Fmt("%.1f", mean * 1e6) + " um/s; the thesis states no number"));
+                           "variable " + FormatFixed(ev, 1) + " A vs constant " + FormatFixed(ec, 1) + " A at " +
+                               FormatFixed(mean * 1e6, 1) + " um/s; the thesis states no number"));
     rep.details["variable_speed"] = {{"variable", rv->r.summary}, {"constant", rc->r.summary}, {"mean_speed_um_s", mean * 1e6}};
     Figure f;
     f.title = "Variable speed (6.7): speed per pass and the set-point error";
@@ -998,7 +993,7 @@ namespace {
 std::string Cell(double x) {
   if (!std::isfinite(x)) return "-";
   const double a = std::fabs(x);
-  return Fmt(a >= 100 ? "%.1f" : a >= 10 ? "%.2f" : "%.3g", x);
+  return a >= 100 ? FormatFixed(x, 1) : a >= 10 ? FormatFixed(x, 2) : FormatNumber(x, 3);
 }
 const char* kRequired[] = {"raoc_vs_i_30", "raoc_vs_i_70", "creep_530", "creep_1590", "pid_vs_i", "feedforward", "variable_speed"};
 }  // namespace
@@ -1015,13 +1010,13 @@ Json RowsToJson(const Reproduction& r) {
 Status WriteReproduction(const Reproduction& r, const std::string& dir) {
   std::error_code ec;
   std::filesystem::create_directories(dir + "/reproduction", ec);
-  if (ec) return Status::Error("cannot create " + dir + "/reproduction: " + ec.message());
+  if (ec) return Status::Io("cannot create " + dir + "/reproduction: " + ec.message());
   for (const auto& [name, fig] : r.figures) AFM_RETURN_IF_ERROR(WriteSvg(dir + "/reproduction/" + name, fig));
   AFM_RETURN_IF_ERROR(WriteJsonFile(dir + "/reproduction.json", RowsToJson(r)));
   std::ofstream md(dir + "/reproduction.md");
-  if (!md) return Status::Error("cannot write " + dir + "/reproduction.md");
+  if (!md) return Status::Io("cannot write " + dir + "/reproduction.md");
   md << "# Reproduction of the thesis's control and scanning results\n\n"
-     << "Generated by `afm reproduce" << (r.quick ? " --quick" : "") << "` (" << Fmt("%.0f", r.seconds)
+     << "Generated by `afm reproduce" << (r.quick ? " --quick" : "") << "` (" << FormatFixed(r.seconds, 0)
      << " s). Do not edit by hand: rerun the command. Instruments: `thesis-rig` (thesis 6.9.2 plant) and "
         "`thesis-rig-creep` (the same with the thesis's 3rd-order LTI creep, 4.9; `profiles/thesis-rig-creep.json`). "
         "Every run is an `afm-job/1` scan through `afm sim`'s code (Configure, RunSequence, AssembleResult); with creep "
@@ -1057,7 +1052,7 @@ Status WriteReproduction(const Reproduction& r, const std::string& dir) {
   for (const auto& [name, fig] : r.figures) md << "* [" << fig.title << "](reproduction/" << name << ")\n";
   md << "\n";
   for (const auto& [name, fig] : r.figures) md << "![" << name << "](reproduction/" << name << ")\n\n";
-  return md ? Status::Ok() : Status::Error("write failed: " + dir + "/reproduction.md");
+  return md ? Status::Ok() : Status::Io("write failed: " + dir + "/reproduction.md");
 }
 
 }  // namespace afm::scan

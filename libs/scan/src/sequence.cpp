@@ -13,7 +13,7 @@ class RampController final : public control::Controller {
  public:
   std::string name() const override { return "ramp"; }
   Result<control::ControllerLti> Linearize() const override {
-    return Status::Error("ramp: open-loop ramp has no linearisation");
+    return Status::Unimplemented("ramp: open-loop ramp has no linearisation");
   }
   void Start(double vz0, double rate_per_sample, double target, double trigger) {
     vz_ = vz0;
@@ -121,7 +121,7 @@ double Slope(const std::vector<double>& x, const std::vector<double>& y, size_t 
 }
 
 Status Bad(const std::string& path, const std::string& f, const std::string& what) {
-  return Status::Error(path + "." + f + ": " + what);
+  return Status::InvalidArgument(path + "." + f + ": " + what);
 }
 
 }  // namespace
@@ -174,7 +174,7 @@ Status EngageParams::Validate(const std::string& path) const {
 
 Result<EngageParams> EngageParams::FromJson(const Json& j, const std::string& path) {
   EngageParams p;
-  if (!j.is_object()) return Status::Error(path + ": expected an object");
+  if (!j.is_object()) return Status::InvalidArgument(path + ": expected an object");
   JsonReader r(j, path);
   p.start_gap_m = r.number_or("start_gap_nm", p.start_gap_m * 1e9, 0, 1e5) * 1e-9;
   p.speed_m_s = r.number_or("speed_um_s", p.speed_m_s * 1e6, 1e-6, 1000) * 1e-6;
@@ -236,7 +236,7 @@ Result<EngageResult> Engage(physics::Plant& plant, loop::LoopState* st, double v
   r.psd_end_V = st->last.psd_V;
   r.reached = o.triggered;
   if (!r.reached)
-    return Status::Error("engage: set-point not reached within engage.max_travel_um (or the +10 V limit); "
+    return Status::FailedPrecondition("engage: set-point not reached within engage.max_travel_um (or the +10 V limit); "
                          "increase it or reduce engage.start_gap_nm");
   const Curve& c = r.curve;
   const double thr = Threshold(b.rms);
@@ -263,7 +263,7 @@ Result<EngageResult> Engage(physics::Plant& plant, loop::LoopState* st, double v
 
 Result<RetractResult> Retract(physics::Plant& plant, loop::LoopState* st, double vx, double vy,
                               double distance_m, double speed_m_s, double baseline_V) {
-  if (!(distance_m > 0) || !(speed_m_s > 0)) return Status::Error("retract: distance and speed must be > 0");
+  if (!(distance_m > 0) || !(speed_m_s > 0)) return Status::InvalidArgument("retract: distance and speed must be > 0");
   const double kzp = plant.k_zp_m_per_V();
   RampSpec a;
   a.vx_V = vx;
@@ -299,7 +299,7 @@ Status SpectroscopyParams::Validate(const std::string& path) const {
 
 Result<SpectroscopyParams> SpectroscopyParams::FromJson(const Json& j, const std::string& path) {
   SpectroscopyParams p;
-  if (!j.is_object()) return Status::Error(path + ": expected an object");
+  if (!j.is_object()) return Status::InvalidArgument(path + ": expected an object");
   JsonReader r(j, path);
   p.start_gap_m = r.number_or("start_gap_nm", p.start_gap_m * 1e9, 0, 1e5) * 1e-9;
   p.speed_m_s = r.number_or("speed_um_s", p.speed_m_s * 1e6, 1e-6, 1000) * 1e-6;

@@ -8,7 +8,7 @@
 namespace afm::scan {
 namespace {
 Status Bad(const std::string& path, const std::string& field, const std::string& what) {
-  return Status::Error(path + "." + field + ": " + what);
+  return Status::InvalidArgument(path + "." + field + ": " + what);
 }
 }  // namespace
 
@@ -28,7 +28,7 @@ Result<VariableSpeedParams> VariableSpeedParams::FromJson(const Json& j, const s
     p.enabled = j.get<bool>();
     return p;
   }
-  if (!j.is_object()) return Status::Error(path + ": expected true, false or an object");
+  if (!j.is_object()) return Status::InvalidArgument(path + ": expected true, false or an object");
   JsonReader r(j, path);
   p.enabled = r.boolean_or("enabled", true);
   p.hold1_s = r.number_or("hold1_s", p.hold1_s, 0, 1);
@@ -64,7 +64,7 @@ Status RasterParams::Validate(const std::string& path) const {
 
 Result<RasterParams> RasterParams::FromJson(const Json& j, const std::string& path) {
   RasterParams p;
-  if (!j.is_object()) return Status::Error(path + ": expected an object");
+  if (!j.is_object()) return Status::InvalidArgument(path + ": expected an object");
   JsonReader r(j, path);
   p.size_x_m = r.number("size_um", 1e-6, 1000) * 1e-6;
   p.size_y_m = r.number_or("size_y_um", p.size_x_m * 1e6, 0, 1000) * 1e-6;
@@ -93,7 +93,7 @@ Result<RasterParams> RasterParams::FromJson(const Json& j, const std::string& pa
 
 Result<RasterPlanner> RasterPlanner::Create(const RasterParams& p, const RasterCalibration& c) {
   AFM_RETURN_IF_ERROR(p.Validate("scan"));
-  if (!(c.k_xy_m_per_V > 0) || !(c.sample_period_s > 0)) return Status::Error("scan: invalid calibration (k_xy, T)");
+  if (!(c.k_xy_m_per_V > 0) || !(c.sample_period_s > 0)) return Status::InvalidArgument("scan: invalid calibration (k_xy, T)");
   RasterPlanner t;
   t.p_ = p;
   t.c_ = c;

@@ -143,7 +143,7 @@ StateSpace Section1(double w, double n1, double n0) {
 
 Result<StateSpace> ModalTf::ToStateSpace() const {
   if (relative_degree() < 0)
-    return Status::Error("modal model is improper: " + std::to_string(2 * zeros.size() + real_zeros_hz.size()) +
+    return Status::InvalidArgument("modal model is improper: " + std::to_string(2 * zeros.size() + real_zeros_hz.size()) +
                          " zeros > " + std::to_string(order()) + " poles");
   // Denominator sections: complex pairs (w, zeta) and real poles; merge pairs of real poles into
   // second-order sections when there are more complex zero pairs than complex pole pairs.
@@ -165,7 +165,7 @@ Result<StateSpace> ModalTf::ToStateSpace() const {
     const double wn = std::sqrt(w1 * w2);
     d2.push_back({wn, (w1 + w2) / (2.0 * wn)});
   }
-  if (zc.size() > d2.size()) return Status::Error("modal model: cannot pair complex zeros with poles");
+  if (zc.size() > d2.size()) return Status::InvalidArgument("modal model: cannot pair complex zeros with poles");
   // Pair each complex zero pair with the pole pair nearest in frequency.
   std::sort(d2.begin(), d2.end(), [](const Den2& a, const Den2& b) { return a.w < b.w; });
   std::sort(zc.begin(), zc.end(), [](const ModalPair& a, const ModalPair& b) { return a.f_hz < b.f_hz; });
@@ -207,7 +207,7 @@ Result<StateSpace> ModalTf::ToStateSpace() const {
     if (zr_used < zr.size()) n1 = w / zr[zr_used++];
     chain(Section1(w, n1, w));
   }
-  if (zr_used != zr.size()) return Status::Error("modal model: could not realise all real zeros");
+  if (zr_used != zr.size()) return Status::InvalidArgument("modal model: could not realise all real zeros");
   return sys;
 }
 

@@ -7,16 +7,12 @@
 #include <sstream>
 #include <vector>
 
+#include "afm/core/validate.hpp"
+
 namespace afm::signal {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-std::string Num(double x) {
-  std::ostringstream os;
-  os << x;
-  return os.str();
-}
 
 bool SetError(std::string* error, const std::string& what) {
   if (error) *error = what;
@@ -37,8 +33,8 @@ bool PrepareBounds(int n, const Vec& lower, const Vec& upper, Vec& lo, Vec& hi, 
     if (std::isnan(lo[i]) || std::isnan(hi[i]))
       return SetError(err, "bounds: entry " + std::to_string(i) + " is NaN");
     if (lo[i] > hi[i])
-      return SetError(err, "bounds: lower[" + std::to_string(i) + "] = " + Num(lo[i]) +
-                               " > upper[" + std::to_string(i) + "] = " + Num(hi[i]));
+      return SetError(err, "bounds: lower[" + std::to_string(i) + "] = " + FormatNumber(lo[i]) +
+                               " > upper[" + std::to_string(i) + "] = " + FormatNumber(hi[i]));
   }
   return true;
 }

@@ -15,6 +15,7 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -32,7 +33,8 @@ class Topic;
 
 namespace afm::transport {
 
-inline constexpr uint16_t kSchemaVersion = 1;
+// The version of idl/afm.idl every message carries in `schema`; receivers refuse other versions.
+inline constexpr uint16_t kSchemaVersion = 2;
 
 struct DdsConfig {
   int domain_id = 0;
@@ -49,30 +51,34 @@ enum class Qos {
   kLarge,    // reliable, volatile, keep last 16, asynchronous publishing (fragmented samples)
 };
 
-// Topic names and their QoS: the table of docs/services.md.
-struct TopicSpec {
+// A topic: its name, its QoS and its message type T. Readers and writers are made from a
+// Topic<T> of their own type, so a reader of the wrong type on a topic does not compile.
+template <class T>
+struct Topic {
+  using Message = T;
   const char* name;
   Qos qos;
 };
+// The topics: the table of docs/services.md.
 namespace topics {
-inline constexpr TopicSpec kHeartbeat{"afm.heartbeat", Qos::kState};
-inline constexpr TopicSpec kJobSubmit{"afm.job.submit", Qos::kCommand};
-inline constexpr TopicSpec kJobAck{"afm.job.ack", Qos::kCommand};
-inline constexpr TopicSpec kJobCancel{"afm.job.cancel", Qos::kCommand};
-inline constexpr TopicSpec kJobStatus{"afm.job.status", Qos::kState};
-inline constexpr TopicSpec kImageLine{"afm.job.image_line", Qos::kLarge};
-inline constexpr TopicSpec kJobResult{"afm.job.result", Qos::kLarge};
-inline constexpr TopicSpec kJobQuery{"afm.job.query", Qos::kCommand};
-inline constexpr TopicSpec kJobList{"afm.job.list", Qos::kCommand};
-inline constexpr TopicSpec kPlantRun{"afm.plant.run", Qos::kCommand};
-inline constexpr TopicSpec kPlantCancel{"afm.plant.cancel", Qos::kCommand};
-inline constexpr TopicSpec kPlantRunStatus{"afm.plant.status", Qos::kCommand};
-inline constexpr TopicSpec kControllerArm{"afm.controller.arm", Qos::kCommand};
-inline constexpr TopicSpec kControllerArmAck{"afm.controller.arm_ack", Qos::kCommand};
-inline constexpr TopicSpec kControllerSelect{"afm.controller.select", Qos::kCommand};
-inline constexpr TopicSpec kControllerSelectAck{"afm.controller.select_ack", Qos::kCommand};
-inline constexpr TopicSpec kTuneRequest{"afm.tuner.request", Qos::kCommand};
-inline constexpr TopicSpec kTuneResult{"afm.tuner.result", Qos::kLarge};
+inline constexpr Topic<msg::Heartbeat> kHeartbeat{"afm.heartbeat", Qos::kState};
+inline constexpr Topic<msg::JobSubmit> kJobSubmit{"afm.job.submit", Qos::kCommand};
+inline constexpr Topic<msg::JobAck> kJobAck{"afm.job.ack", Qos::kCommand};
+inline constexpr Topic<msg::JobCancel> kJobCancel{"afm.job.cancel", Qos::kCommand};
+inline constexpr Topic<msg::JobStatus> kJobStatus{"afm.job.status", Qos::kState};
+inline constexpr Topic<msg::ImageLine> kImageLine{"afm.job.image_line", Qos::kLarge};
+inline constexpr Topic<msg::JobResult> kJobResult{"afm.job.result", Qos::kLarge};
+inline constexpr Topic<msg::JobQuery> kJobQuery{"afm.job.query", Qos::kCommand};
+inline constexpr Topic<msg::JobList> kJobList{"afm.job.list", Qos::kCommand};
+inline constexpr Topic<msg::PlantRun> kPlantRun{"afm.plant.run", Qos::kCommand};
+inline constexpr Topic<msg::PlantCancel> kPlantCancel{"afm.plant.cancel", Qos::kCommand};
+inline constexpr Topic<msg::PlantRunStatus> kPlantRunStatus{"afm.plant.status", Qos::kCommand};
+inline constexpr Topic<msg::ControllerArm> kControllerArm{"afm.controller.arm", Qos::kCommand};
+inline constexpr Topic<msg::ControllerArmAck> kControllerArmAck{"afm.controller.arm_ack", Qos::kCommand};
+inline constexpr Topic<msg::ControllerSelect> kControllerSelect{"afm.controller.select", Qos::kCommand};
+inline constexpr Topic<msg::ControllerSelectAck> kControllerSelectAck{"afm.controller.select_ack", Qos::kCommand};
+inline constexpr Topic<msg::TuneRequest> kTuneRequest{"afm.tuner.request", Qos::kCommand};
+inline constexpr Topic<msg::TuneResult> kTuneResult{"afm.tuner.result", Qos::kLarge};
 }  // namespace topics
 
 // The generated PubSubType of a generated message type.
@@ -151,23 +157,28 @@ class DdsNode {
   DdsNode& operator=(const DdsNode&) = delete;
 
   template <class T>
-  Result<Writer<T>> MakeWriter(const TopicSpec& t) {
+  Result<Writer<T>> MakeWriter(const Topic<T>& t) {
     auto* topic = GetTopic<T>(t.name);
-    if (topic == nullptr) return Status::Error(std::string("dds: cannot create topic ") + t.name);
+    if (topic == nullptr) return Status::Internal(std::string("dds: cannot create topic ") + t.name);
     auto* w = CreateWriter(topic, t.qos);
-    if (w == nullptr) return Status::Error(std::string("dds: cannot create a writer on ") + t.name);
+    if (w == nullptr) return Status::Internal(std::string("dds: cannot create a writer on ") + t.name);
     return Writer<T>(w);
   }
   template <class T>
-  Result<Reader<T>> MakeReader(const TopicSpec& t) {
+  Result<Reader<T>> MakeReader(const Topic<T>& t) {
     auto* topic = GetTopic<T>(t.name);
-    if (topic == nullptr) return Status::Error(std::string("dds: cannot create topic ") + t.name);
+    if (topic == nullptr) return Status::Internal(std::string("dds: cannot create topic ") + t.name);
     auto* r = CreateReader(topic, t.qos);
-    if (r == nullptr) return Status::Error(std::string("dds: cannot create a reader on ") + t.name);
+    if (r == nullptr) return Status::Internal(std::string("dds: cannot create a reader on ") + t.name);
     return Reader<T>(r);
   }
   const DdsConfig& config() const { return cfg_; }
   const std::string& instrument() const { return cfg_.instrument; }
+
+  // A message of another schema version for this node's instrument: counted, and the first one
+  // of each (type, version) logged to stderr. Returns the count of such messages so far.
+  uint64_t NoteForeignSchema(const char* type, unsigned version) const;
+  uint64_t foreign_schema_dropped() const;
 
  private:
   DdsNode() = default;
@@ -186,12 +197,38 @@ class DdsNode {
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
   std::vector<std::pair<std::string, eprosima::fastdds::dds::Topic*>> topics_;
   std::vector<std::pair<std::string, std::string>> types_;  // short name -> registered name
+  mutable std::mutex foreign_mu_;
+  mutable uint64_t foreign_schema_ = 0;
+  mutable std::vector<std::pair<std::string, unsigned>> foreign_seen_;  // (type, version) logged
 };
 
-// A message is for this node's instrument and of a schema it understands.
+// A message is for this node's instrument and of the schema it understands. One for this
+// instrument of another schema is dropped and counted (DdsNode::NoteForeignSchema); a receiver
+// that must answer a refusal (afm-scan for JobSubmit) checks SchemaOk first.
+template <class T>
+bool SchemaOk(const T& m) {
+  return m.schema() == kSchemaVersion;
+}
 template <class T>
 bool ForMe(const DdsNode& n, const T& m) {
-  return m.schema() == kSchemaVersion && m.instrument() == n.instrument();
+  if (m.instrument() != n.instrument()) return false;
+  if (SchemaOk(m)) return true;
+  n.NoteForeignSchema(PubSubOf<T>::kName, m.schema());
+  return false;
+}
+
+// A message of type T with its header filled for this node: schema (kSchemaVersion) and
+// instrument. Every message sent by the services and the CLI starts here.
+template <class T>
+T NewMessage(const std::string& instrument) {
+  T m;
+  m.schema(kSchemaVersion);
+  m.instrument(instrument);
+  return m;
+}
+template <class T>
+T NewMessage(const DdsNode& n) {
+  return NewMessage<T>(n.instrument());
 }
 
 // A fresh id: prefix-<host hash>-<pid>-<microseconds>-<counter> (file-name safe, < 64 chars).

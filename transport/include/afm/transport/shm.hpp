@@ -6,8 +6,9 @@
 //   {"AFM", <instrument>, "LinePlan"}       afm-scan -> afm-plant       plan_frames.hpp, one per segment
 //   {"AFM", <instrument>, "InjectionBlock"} afm-tuner -> afm-plant      plan_frames.hpp, 512 samples
 //   {"AFM", <instrument>, "InjectionCredit"} afm-plant -> afm-tuner     plan_frames.hpp, per block taken
-// Real-time methods (Send, Receive, TakeFrame, Answer, OnSample) never allocate or throw; errors
-// are values (false, counters).
+// Real-time methods (Send, Receive, TakeFrame, Answer, OnSample, Take, Next) never allocate or
+// throw; errors are values (false, counters, LossInfo). Text is formatted only when asked
+// (lost_reason, Describe), off the real-time path.
 #pragma once
 #include <atomic>
 #include <cstdint>
@@ -36,6 +37,28 @@ enum class ClockMode {
               // (last command held)
 };
 Result<ClockMode> ParseClockMode(const std::string& s);  // "lockstep" | "realtime"
+
+// How a stream of numbered items (line plans, injection blocks) was lost: a code and its numbers,
+// recorded on the real-time path without allocating. Describe* turns it into text when asked.
+enum class LossKind : uint8_t {
+  kNone,     // not lost
+  kGap,      // item `expected` did not come; `got` came instead
+  kSilence,  // real time: nothing for more than `samples` consecutive samples
+  kTimeout,  // lockstep: nothing within `timeout_ms`
+};
+struct LossInfo {
+  LossKind kind = LossKind::kNone;
+  uint64_t expected = 0, got = 0;  // kGap
+  uint64_t samples = 0;            // kSilence
+  int64_t timeout_ms = 0;          // kTimeout
+  bool lost() const noexcept { return kind != LossKind::kNone; }
+};
+// "line plan 3 lost (got 5); Z retracted", "no line plan from afm-scan for 60000 samples; Z
+// retracted", "no line plan from afm-scan within 2000 ms; Z retracted"; empty when not lost.
+std::string DescribePlanLoss(const LossInfo& l);
+// "injection block 3 lost (got 5)", "no injection block from afm-tuner for N samples", "... within
+// M ms"; empty when not lost.
+std::string DescribeInjectionLoss(const LossInfo& l);
 
 struct PlantLinkOptions {
   ClockMode mode = ClockMode::kLockstep;
@@ -162,7 +185,8 @@ class ShmPlanSubscriber final : public scan::PlanSource {
   void Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s, uint64_t silence_samples,
              ShmRecordPublisher* flush);
   Poll Take(frames::LinePlan* plan) noexcept override;
-  std::string lost_reason() const override { return lost_reason_; }
+  const LossInfo& loss() const noexcept { return loss_; }
+  std::string lost_reason() const override { return DescribePlanLoss(loss_); }
   // LinePlan::sequence of the segment being played (frames::kNoPlan before the first).
   uint32_t current_seq() const { return current_; }
 
@@ -176,7 +200,7 @@ class ShmPlanSubscriber final : public scan::PlanSource {
   uint64_t silence_ = 60000, none_ = 0, expected_ = 0;
   uint32_t current_ = frames::kNoPlan;
   ShmRecordPublisher* flush_ = nullptr;
-  std::string lost_reason_;
+  LossInfo loss_;
 };
 
 // afm-tuner's side of the injection port: streams a waveform for one run, at most kInjectionWindow
@@ -207,7 +231,8 @@ class ShmInjectionSubscriber final : public scan::InjectionSource {
   ~ShmInjectionSubscriber() override;
   void Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s, uint64_t silence_samples);
   bool Next(double* r_V) noexcept override;
-  std::string lost_reason() const override { return lost_reason_; }
+  const LossInfo& loss() const noexcept { return loss_; }
+  std::string lost_reason() const override { return DescribeInjectionLoss(loss_); }
   uint64_t late_samples() const { return late_; }
 
  private:
@@ -222,7 +247,7 @@ class ShmInjectionSubscriber final : public scan::InjectionSource {
   frames::InjectionBlock block_{};
   uint32_t idx_ = 0;
   bool have_ = false, ended_ = false;
-  std::string lost_reason_;
+  LossInfo loss_;
 };
 
 // The raster start and calibration a RecordBlock's header carries (ShmRecordPublisher writes it).

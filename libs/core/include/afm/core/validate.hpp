@@ -6,8 +6,14 @@
 
 namespace afm {
 
-// A number as the default stream formatting writes it (6 significant digits).
-std::string FormatNumber(double v);
+// The number formatters of the project (messages, reports, file headers): one place, so that a
+// number reads the same in every message and file. C locale.
+// A number with `significant` significant digits, as printf's "%.<significant>g" (and a default
+// stream with that precision) writes it: FormatNumber(0.1) = "0.1", FormatNumber(1e-7) = "1e-07",
+// FormatNumber(3.14159265, 4) = "3.142". The default 6 is the default stream formatting.
+std::string FormatNumber(double v, int significant = 6);
+// A number with a fixed count of decimals, as printf's "%.<decimals>f": FormatFixed(2.345, 1) = "2.3".
+std::string FormatFixed(double v, int decimals);
 
 // "<who>: <field> = <v> out of range <range>", e.g. RangeError("noise", "psd_V2_per_Hz", -1, "[0, 1]").
 Status RangeError(const std::string& who, const std::string& field, double v, const std::string& range);
