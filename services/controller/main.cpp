@@ -13,7 +13,6 @@
 #include "../common/service.hpp"
 #include "afm/control/registry.hpp"
 #include "afm/core/json.hpp"
-#include "afm/jobs/wire.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/transport/shm.hpp"
 
@@ -79,9 +78,7 @@ int Main(int argc, char** argv) {
     // Commands (between samples; a DDS take costs a few microseconds).
     while (arm_r->Take(&arm)) {
       if (!transport::ForMe(n, arm)) continue;
-      msg::ControllerArmAck ack;
-      ack.schema(transport::kSchemaVersion);
-      ack.instrument(n.instrument());
+      auto ack = transport::NewMessage<msg::ControllerArmAck>(n);
       ack.run_id(arm.run_id());
       std::string why;
       const double T = arm.sample_period_s();
@@ -112,8 +109,8 @@ int Main(int argc, char** argv) {
     // one frozen for more than its monitoring timeout). Exit, so that the supervisor (afm up,
     // systemd) starts a fresh controller.
     while (plant_status_r->Take(&ps)) {
-      if (!transport::ForMe(n, ps) || ps.job_id() != accepted_run) continue;
-      if (jobs::ParsePlantResult(ps.result_json()).fault == jobs::Fault::kControllerUnsubscribed) {
+      if (!transport::ForMe(n, ps) || ps.job_id() != accepted_run || ps.state() != msg::PLANT_FAILED) continue;
+      if (ps.fault() == msg::FAULT_CONTROLLER_UNSUBSCRIBED) {
         AFM_LOG(kSvc, "afm-plant does not see this controller's shared-memory subscription (run %s): exiting to be restarted",
                 ps.job_id().c_str());
         std::fflush(stdout);
@@ -122,9 +119,7 @@ int Main(int argc, char** argv) {
     }
     while (sel_r->Take(&sel)) {
       if (!transport::ForMe(n, sel)) continue;
-      msg::ControllerSelectAck ack;
-      ack.schema(transport::kSchemaVersion);
-      ack.instrument(n.instrument());
+      auto ack = transport::NewMessage<msg::ControllerSelectAck>(n);
       ack.request_id(sel.request_id());
       std::string why;
       if (services::NowS() - last_frame_s < 0.5) {
@@ -139,7 +134,7 @@ int Main(int argc, char** argv) {
       AFM_LOG(kSvc, "select: %s", why.empty() ? selected.c_str() : why.c_str());
     }
     const bool busy = services::NowS() - last_frame_s < 2.0;
-    hb.Tick(busy ? "busy" : "idle", "run " + run_id + ", answered " + std::to_string(answered) + ", selected " + selected);
+    hb.Tick(busy ? msg::SERVICE_BUSY : msg::SERVICE_IDLE, "run " + run_id + ", answered " + std::to_string(answered) + ", selected " + selected);
     if (!busy) {
       port->get()->WaitFrame(20);
     }

@@ -26,7 +26,7 @@ struct PlantEndpoints {
     auto arm_w = n.MakeWriter<msg::ControllerArm>(topics::kControllerArm);
     auto arm_ack_r = n.MakeReader<msg::ControllerArmAck>(topics::kControllerArmAck);
     if (!run_r.ok() || !cancel_r.ok() || !status_w.ok() || !arm_w.ok() || !arm_ack_r.ok())
-      return Status::Error("cannot create the DDS endpoints");
+      return Status::Internal("cannot create the DDS endpoints");
     run = *run_r, cancel = *cancel_r, status = *status_w, arm = *arm_w, arm_ack = *arm_ack_r;
     auto l = ShmPlantLink::Create(n.instrument(), lo);
     if (!l.ok()) return l.status();
@@ -42,11 +42,28 @@ struct PlantEndpoints {
   }
 };
 
-inline msg::PlantRunStatus PlantRunStatusOf(const transport::DdsNode& n, const std::string& run_id, const std::string& state,
-                                            const std::string& reason, const std::string& result_json, uint64_t overruns) {
-  auto s = Stamped<msg::PlantRunStatus>(n);
+// The clock a PlantRun asks for: RUN_CLOCK_DEFAULT leaves *mode (afm-plant's default) as it is.
+inline Status ApplyRunClock(msg::RunClock c, transport::ClockMode* mode) {
+  if (c == msg::RUN_CLOCK_LOCKSTEP) *mode = transport::ClockMode::kLockstep;
+  else if (c == msg::RUN_CLOCK_REALTIME) *mode = transport::ClockMode::kRealtime;
+  else if (c != msg::RUN_CLOCK_DEFAULT)
+    return Status::InvalidArgument("mode: " + std::to_string(static_cast<unsigned>(c)) +
+                                   " (allowed: RUN_CLOCK_DEFAULT, RUN_CLOCK_LOCKSTEP, RUN_CLOCK_REALTIME)");
+  return Status::Ok();
+}
+
+// The refusal of a PlantRun of another kind.
+inline std::string KindRefusal(msg::PlantRunKind k) {
+  return "kind: " + std::to_string(static_cast<unsigned>(k)) + " (allowed: PLANT_RUN_JOB, PLANT_RUN_EXPERIMENT)";
+}
+
+inline msg::PlantRunStatus PlantRunStatusOf(const transport::DdsNode& n, const std::string& run_id, msg::PlantRunState state,
+                                            msg::Fault fault, const std::string& reason, const std::string& result_json,
+                                            uint64_t overruns) {
+  auto s = transport::NewMessage<msg::PlantRunStatus>(n);
   s.job_id(run_id);
   s.state(state);
+  s.fault(fault);
   s.reason(reason);
   s.result_json(result_json);
   s.overruns(overruns);
@@ -55,7 +72,7 @@ inline msg::PlantRunStatus PlantRunStatusOf(const transport::DdsNode& n, const s
 
 inline msg::ControllerArm ArmOf(const transport::DdsNode& n, const std::string& run_id, const Json& spec, double T,
                                 uint32_t max_samples_per_pass) {
-  auto a = Stamped<msg::ControllerArm>(n);
+  auto a = transport::NewMessage<msg::ControllerArm>(n);
   a.run_id(run_id);
   a.spec_json(spec.dump());
   a.sample_period_s(T);

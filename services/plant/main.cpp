@@ -3,7 +3,7 @@
 // a job's sequence (scan::RunSequence) or an injection experiment when afm-scan / afm-tuner send
 // PlantRun: the X/Y trajectory from afm-scan's line plans, the answers from the controller armed
 // with ControllerArm, the raster out as RecordBlocks. A lost controller or plan stream ends the
-// raster, retracts Z and fails the run with its fault (PlantRunStatus.result_json "fault").
+// raster, retracts Z and fails the run with its fault (PlantRunStatus.fault, an IDL enum).
 #include <atomic>
 #include <cmath>
 #include <deque>
@@ -11,16 +11,15 @@
 #include <string>
 #include <thread>
 
-#include "afm/jobs/wire.hpp"
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/paced_plant.hpp"
+#include "afm/transport/messages.hpp"
 #include "endpoints.hpp"
 
 namespace {
 
 constexpr const char* kSvc = "afm-plant";
 using afm::Json;
-using afm::jobs::Fault;
 namespace msg = afm::msg;
 namespace tr = afm::transport;
 using afm::services::NowS;
@@ -44,7 +43,7 @@ class PlantService {
         if (!tr::ForMe(n_, can)) continue;
         for (auto it = pending.begin(); it != pending.end(); ++it)
           if (it->job_id() == can.job_id()) {
-            SendStatus(can.job_id(), "failed", "cancelled before it started", "", 0);
+            SendStatus(can.job_id(), msg::PLANT_FAILED, msg::FAULT_CANCELLED, "cancelled before it started", "", 0);
             pending.erase(it);
             break;
           }
@@ -67,31 +66,33 @@ class PlantService {
         });
       }
       std::lock_guard<std::mutex> l(mu_);
-      hb_.Tick(busy_.load() ? "busy" : "idle", busy_.load() ? "running " + running_ : "no run");
+      hb_.Tick(busy_.load() ? msg::SERVICE_BUSY : msg::SERVICE_IDLE, busy_.load() ? "running " + running_ : "no run");
     }
     cancel_.store(true);
     if (worker_.joinable()) worker_.join();
   }
 
  private:
-  void SendStatus(const std::string& job, const std::string& state, const std::string& reason, const std::string& result,
-                  uint64_t overruns) {
-    const auto s = afm::services::PlantRunStatusOf(n_, job, state, reason, result, overruns);
+  void SendStatus(const std::string& job, msg::PlantRunState state, msg::Fault fault, const std::string& reason,
+                  const std::string& result, uint64_t overruns) {
+    const auto s = afm::services::PlantRunStatusOf(n_, job, state, fault, reason, result, overruns);
     std::lock_guard<std::mutex> l(mu_);
     io_.status.Write(s);
   }
-  void Fail(const std::string& id, const std::string& why, Fault f = Fault::kNone, const Json* sequence = nullptr) {
-    AFM_LOG(kSvc, "run %s failed: %s", id.c_str(), why.c_str());
-    SendStatus(id, afm::jobs::ToWire(afm::jobs::PlantRunState::kFailed), why, afm::jobs::MakePlantResult(sequence, f),
+  // fault: what receivers branch on; sequence: the run's sequence result when the raster ran.
+  void Fail(const std::string& id, const std::string& why, msg::Fault f = msg::FAULT_INVALID_REQUEST,
+            const Json* sequence = nullptr) {
+    AFM_LOG(kSvc, "run %s failed (%s): %s", id.c_str(), tr::ToString(f), why.c_str());
+    SendStatus(id, msg::PLANT_FAILED, f, why, sequence != nullptr ? sequence->dump() : "",
                sequence != nullptr ? io_.link->overruns() : 0);
   }
   void Done(const std::string& id, const std::string& reason, const Json& result) {
-    SendStatus(id, afm::jobs::ToWire(afm::jobs::PlantRunState::kDone), reason, result.dump(), io_.link->overruns());
+    SendStatus(id, msg::PLANT_DONE, msg::FAULT_NONE, reason, result.dump(), io_.link->overruns());
   }
 
   // Arms the controller for the run and waits for its answer; Ok with its description.
   afm::Result<std::string> Arm(const std::string& id, const afm::scan::Job& job, const afm::scan::SimSetup& setup,
-                               double T, Fault* fault) {
+                               double T, msg::Fault* fault) {
     const auto arm = afm::services::ArmOf(n_, id, job.EffectiveControllerSpec(), T,
                                           static_cast<uint32_t>(setup.controller->context().max_samples_per_pass));
     {
@@ -103,22 +104,25 @@ class PlantService {
       io_.arm_ack.Wait(std::chrono::milliseconds(100));
       while (io_.arm_ack.Take(&ack)) {
         if (!tr::ForMe(n_, ack) || ack.run_id() != id) continue;
-        if (!ack.ok()) return afm::Status::Error("controller refused: " + ack.reason());
+        if (!ack.ok()) {
+          *fault = msg::FAULT_CONTROLLER_REFUSED;
+          return afm::Status::InvalidArgument("controller refused: " + ack.reason());
+        }
         if (!io_.link->controller_present()) {
-          *fault = Fault::kControllerUnsubscribed;
-          return afm::Status::Error("no controller subscribes to the sensor frames");
+          *fault = msg::FAULT_CONTROLLER_UNSUBSCRIBED;
+          return afm::Status::Unavailable("no controller subscribes to the sensor frames");
         }
         return ack.controller_json();
       }
     }
-    *fault = Fault::kControllerUnarmed;
-    return afm::Status::Error("no controller answered ControllerArm within 5 s (is afm-controller running?)");
+    *fault = msg::FAULT_CONTROLLER_ABSENT;
+    return afm::Status::Unavailable("no controller answered ControllerArm within 5 s (is afm-controller running?)");
   }
 
   void Run(const msg::PlantRun& req) {
     const std::string id = req.job_id();
-    const bool experiment = req.kind() == "experiment";
-    if (!experiment && !req.kind().empty() && req.kind() != "job") return Fail(id, "kind: '" + req.kind() + "' (allowed: job, experiment)");
+    const bool experiment = req.kind() == msg::PLANT_RUN_EXPERIMENT;
+    if (!experiment && req.kind() != msg::PLANT_RUN_JOB) return Fail(id, afm::services::KindRefusal(req.kind()));
     Json doc;
     afm::scan::ExperimentRequest x;
     try {
@@ -138,18 +142,14 @@ class PlantService {
     auto setup = afm::scan::Configure(*job);
     if (!setup.ok()) return Fail(id, setup.message());
     tr::PlantLinkOptions o = lo_;
-    if (!req.mode().empty()) {
-      auto m = tr::ParseClockMode(req.mode());
-      if (!m.ok()) return Fail(id, m.message());
-      o.mode = *m;
-    }
+    if (auto st = afm::services::ApplyRunClock(req.mode(), &o.mode); !st.ok()) return Fail(id, st.message());
     o.sample_period_s = setup->plant->sample_period_s();
-    Fault fault = Fault::kNone;
+    msg::Fault fault = msg::FAULT_INTERNAL;
     auto ctl = Arm(id, *job, *setup, o.sample_period_s, &fault);
     if (!ctl.ok()) return Fail(id, ctl.message(), fault);
     io_.link->Rearm(o);
     io_.records->SetRun(id);
-    SendStatus(id, afm::jobs::ToWire(afm::jobs::PlantRunState::kEngaging), "", "", 0);
+    SendStatus(id, msg::PLANT_ENGAGING, msg::FAULT_NONE, "", "", 0);
     const bool lockstep = o.mode == tr::ClockMode::kLockstep;
     AFM_LOG(kSvc, "run %s: %s clock, controller %s", id.c_str(), lockstep ? "lockstep" : "realtime", ctl->c_str());
     // Real time: every sample of the run (engage and retract ramps included) is paced.
@@ -175,11 +175,11 @@ class PlantService {
       auto xr = afm::scan::RunInjectionExperiment(*setup, x.injection, eo);
       const double wall = NowS() - t0;
       setup->plant.reset();
-      if (!xr.ok()) return Fail(id, xr.message());
-      if (io_.link->lost() || (streamed && !io_.injection->lost_reason().empty()))
-        return Fail(id, xr->sequence.stop_reason, io_.link->lost() ? Fault::kControllerLost : Fault::kNone);
+      if (!xr.ok()) return Fail(id, xr.message(), msg::FAULT_INTERNAL);
+      if (io_.link->lost()) return Fail(id, xr->sequence.stop_reason, msg::FAULT_CONTROLLER_SILENT);
+      if (streamed && io_.injection->loss().lost()) return Fail(id, xr->sequence.stop_reason, msg::FAULT_INJECTION_LOST);
       auto sidecar = afm::scan::WriteExperimentRecording(*xr, x.injection, *job, id, x.record_dir + "/" + id);
-      if (!sidecar.ok()) return Fail(id, sidecar.message());
+      if (!sidecar.ok()) return Fail(id, sidecar.message(), msg::FAULT_INTERNAL);
       AFM_LOG(kSvc, "experiment %s: %zu samples recorded in %s (%.2f s)", id.c_str(), xr->r_V.size(), sidecar->c_str(), wall);
       return Done(id, "", Json{{"recording", *sidecar}, {"samples", xr->r_V.size()}, {"sequence", xr->sequence.ToJson()},
                            {"wall_s", wall}, {"overruns", io_.link->overruns()}, {"injection_source", streamed ? "shm" : "generated"},
@@ -194,7 +194,7 @@ class PlantService {
     const double wall = NowS() - t0;
     const uint64_t late = paced ? paced->late_samples() : 0;
     setup->plant.reset();
-    if (!q.ok()) return Fail(id, q.message());
+    if (!q.ok()) return Fail(id, q.message(), msg::FAULT_INTERNAL);
     AFM_LOG(kSvc, "run %s: %llu samples in %.2f s (%.0f samples/s), overruns %llu, late steps %llu, stale %llu%s%s", id.c_str(),
             static_cast<unsigned long long>(q->samples), wall, q->samples / std::max(wall, 1e-9),
             static_cast<unsigned long long>(io_.link->overruns()), static_cast<unsigned long long>(late),
@@ -204,8 +204,8 @@ class PlantService {
     res["overruns"] = io_.link->overruns();
     res["clock"] = lockstep ? "lockstep" : "realtime";
     res["late_samples"] = late;  // real time: plant steps that ended more than a period late
-    if (io_.link->lost()) return Fail(id, q->stop_reason, Fault::kControllerLost, &res);
-    if (!io_.plans->lost_reason().empty()) return Fail(id, q->stop_reason, Fault::kPlanLost, &res);
+    if (io_.link->lost()) return Fail(id, q->stop_reason, msg::FAULT_CONTROLLER_SILENT, &res);
+    if (io_.plans->loss().lost()) return Fail(id, q->stop_reason, msg::FAULT_PLAN_LOST, &res);
     Done(id, q->stopped ? "cancelled" : "", res);
   }
 

@@ -1,15 +1,56 @@
 // afm-scan's DDS and shared-memory endpoints, and the messages it builds from the job library's
-// records (jobs::JobRecord -> JobStatus / JobResult, wire names from jobs/wire.hpp).
+// records (jobs::JobRecord -> JobStatus / JobResult). The transport boundary of the job library:
+// the only place that maps its enums (jobs/state.hpp) to and from the IDL enums (idl/afm.idl,
+// schema 2); libs/jobs knows no DDS types.
 #pragma once
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "../common/service.hpp"
+#include "afm/jobs/state.hpp"
 #include "afm/jobs/store.hpp"
-#include "afm/jobs/wire.hpp"
 
 namespace afm::services {
+
+// A job's state on the wire (JobStatus.state, JobResult.state).
+inline msg::JobState WireStateOf(jobs::JobState s) {
+  switch (s) {
+    case jobs::JobState::kQueued: return msg::JOB_QUEUED;
+    case jobs::JobState::kEngaging: return msg::JOB_ENGAGING;
+    case jobs::JobState::kScanning: return msg::JOB_SCANNING;
+    case jobs::JobState::kRetracting: return msg::JOB_RETRACTING;
+    case jobs::JobState::kDone: return msg::JOB_DONE;
+    case jobs::JobState::kFailed: return msg::JOB_FAILED;
+    case jobs::JobState::kCancelled: return msg::JOB_CANCELLED;
+    case jobs::JobState::kUnknown: return msg::JOB_UNKNOWN;
+  }
+  return msg::JOB_UNKNOWN;
+}
+
+// The plant-run states an attempt acts on (false: none of them, e.g. PLANT_ACCEPTED: ignored).
+inline bool PlantStateOf(msg::PlantRunState s, jobs::PlantRunState* out) {
+  switch (s) {
+    case msg::PLANT_ENGAGING: *out = jobs::PlantRunState::kEngaging; return true;
+    case msg::PLANT_DONE: *out = jobs::PlantRunState::kDone; return true;
+    case msg::PLANT_FAILED: *out = jobs::PlantRunState::kFailed; return true;
+    default: return false;
+  }
+}
+
+// The job library's fault of a failed plant run: the faults of the instrument (a peer or a
+// transport lost; transport::CodeOf gives kUnavailable for exactly these) interrupt the attempt,
+// the others (refused request or controller spec, cancelled, internal) are the job's: kNone.
+inline jobs::Fault JobFaultOf(msg::Fault f) {
+  switch (f) {
+    case msg::FAULT_CONTROLLER_ABSENT: return jobs::Fault::kControllerUnarmed;
+    case msg::FAULT_CONTROLLER_UNSUBSCRIBED: return jobs::Fault::kControllerUnsubscribed;
+    case msg::FAULT_CONTROLLER_SILENT: return jobs::Fault::kControllerLost;
+    case msg::FAULT_PLAN_LOST: return jobs::Fault::kPlanLost;
+    case msg::FAULT_INJECTION_LOST: return jobs::Fault::kInjectionLost;
+    default: return jobs::Fault::kNone;
+  }
+}
 
 struct ScanEndpoints {
   transport::Reader<msg::JobSubmit> submit;
@@ -58,9 +99,15 @@ struct ScanEndpoints {
   }
 };
 
+// The refusal of a JobSubmit of another schema version (names `schema` and the supported one).
+inline std::string SchemaRefusal(const msg::JobSubmit& s) {
+  return "schema: " + std::to_string(s.schema()) + " (supported: " + std::to_string(transport::kSchemaVersion) +
+         "; regenerate the client's types from idl/afm.idl)";
+}
+
 inline msg::JobAck AckOf(const transport::DdsNode& n, const msg::JobSubmit& s, bool accepted, const std::string& reason,
                          uint32_t position) {
-  auto a = Stamped<msg::JobAck>(n);
+  auto a = transport::NewMessage<msg::JobAck>(n);
   a.job_id(s.job_id());
   a.client_id(s.client_id());
   a.accepted(accepted);
@@ -70,31 +117,31 @@ inline msg::JobAck AckOf(const transport::DdsNode& n, const msg::JobSubmit& s, b
 }
 
 inline msg::JobList ListOf(const transport::DdsNode& n, const msg::JobQuery& q, const Json& jobs) {
-  auto r = Stamped<msg::JobList>(n);
+  auto r = transport::NewMessage<msg::JobList>(n);
   r.request_id(q.request_id());
   r.jobs_json(jobs.dump());
   return r;
 }
 
 inline msg::PlantCancel PlantCancelOf(const transport::DdsNode& n, const std::string& run_id) {
-  auto c = Stamped<msg::PlantCancel>(n);
+  auto c = transport::NewMessage<msg::PlantCancel>(n);
   c.job_id(run_id);
   return c;
 }
 
-// A job's attempt as a plant run (mode "": afm-plant's clock, afm up --clock).
+// A job's attempt as a plant run (RUN_CLOCK_DEFAULT: afm-plant's clock, afm up --clock).
 inline msg::PlantRun PlantRunOf(const transport::DdsNode& n, const std::string& run_id, const std::string& document) {
-  auto run = Stamped<msg::PlantRun>(n);
+  auto run = transport::NewMessage<msg::PlantRun>(n);
   run.job_id(run_id);
-  run.kind("job");
+  run.kind(msg::PLANT_RUN_JOB);
   run.job_json(document);
-  run.mode("");
+  run.mode(msg::RUN_CLOCK_DEFAULT);
   return run;
 }
 
 inline msg::ImageLine ImageLineOf(const transport::DdsNode& n, const std::string& id, int line, int lines,
                                   const std::vector<double>& trace_m, const std::vector<double>& retrace_m) {
-  auto m = Stamped<msg::ImageLine>(n);
+  auto m = transport::NewMessage<msg::ImageLine>(n);
   m.job_id(id);
   m.line(line);
   m.lines(lines);
@@ -105,9 +152,9 @@ inline msg::ImageLine ImageLineOf(const transport::DdsNode& n, const std::string
 }
 
 inline msg::JobStatus StatusOf(const transport::DdsNode& n, const jobs::JobRecord& e) {
-  auto s = Stamped<msg::JobStatus>(n);
+  auto s = transport::NewMessage<msg::JobStatus>(n);
   s.job_id(e.id);
-  s.state(jobs::ToWire(e.state));
+  s.state(WireStateOf(e.state));
   s.line(e.line);
   s.lines(e.lines);
   s.progress(e.progress);
@@ -128,10 +175,10 @@ inline jobs::JobRecord UnknownJob(const std::string& id) {
 
 // The result with every plain file of the job folder (the store's).
 inline msg::JobResult ResultOf(const transport::DdsNode& n, const jobs::JobRecord& e, jobs::Store* store) {
-  auto r = Stamped<msg::JobResult>(n);
+  auto r = transport::NewMessage<msg::JobResult>(n);
   r.job_id(e.id);
   r.ok(e.state == jobs::JobState::kDone);
-  r.state(jobs::ToWire(e.state));
+  r.state(WireStateOf(e.state));
   r.reason(e.reason);
   r.out_dir(e.out_dir);
   if (!e.out_dir.empty()) {

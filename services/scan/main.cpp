@@ -11,6 +11,7 @@
 #include "endpoints.hpp"
 #include "afm/jobs/attempt.hpp"
 #include "afm/jobs/queue.hpp"
+#include "afm/jobs/wire.hpp"
 
 namespace {
 
@@ -46,20 +47,21 @@ class ScanService final : public afm::jobs::AttemptListener {
     while (!afm::services::g_stop.load()) {
       io_.submit.Wait(wait);
       while (io_.submit.Take(&sub))
-        if (tr::ForMe(n_, sub)) OnSubmit(sub);
+        if (sub.instrument() == n_.instrument()) OnSubmit(sub);  // another schema: refused there
       while (io_.cancel.Take(&can))
         if (tr::ForMe(n_, can)) OnCancel(can);
       while (io_.query.Take(&q))
         if (tr::ForMe(n_, q)) OnQuery(q);
       bool busy = false;
       const std::string detail = queue_.Describe(&busy);
-      hb_.Tick(busy ? "busy" : "idle", detail);
+      hb_.Tick(busy ? msg::SERVICE_BUSY : msg::SERVICE_IDLE, detail);
     }
     worker.join();
   }
 
  private:
   void OnSubmit(const msg::JobSubmit& s) {
+    if (!tr::SchemaOk(s)) return (void)io_.ack.Write(afm::services::AckOf(n_, s, false, afm::services::SchemaRefusal(s), 0));
     const auto a = queue_.Submit(s.job_id(), s.client_id(), s.job_json());
     io_.ack.Write(afm::services::AckOf(n_, s, a.accepted, a.reason, a.position));
     if (!a.accepted) return;
@@ -79,10 +81,7 @@ class ScanService final : public afm::jobs::AttemptListener {
   }
 
   void OnQuery(const msg::JobQuery& q) {
-    if (q.what() != "result") {
-      io_.list.Write(afm::services::ListOf(n_, q, queue_.List(q.job_id())));
-      return;
-    }
+    if (q.what() != msg::QUERY_RESULT) return (void)io_.list.Write(afm::services::ListOf(n_, q, queue_.List(q.job_id())));
     const auto found = queue_.Find(q.job_id());
     SendResult(found ? *found : afm::services::UnknownJob(q.job_id()));
   }
@@ -178,8 +177,8 @@ class ScanService final : public afm::jobs::AttemptListener {
     while (!a.over() && !afm::services::g_stop.load()) {
       while (io_.plant_status.Take(&ps)) {
         afm::jobs::PlantRunState st;
-        if (tr::ForMe(n_, ps) && ps.job_id() == run_id && afm::jobs::FromWire(ps.state(), &st))
-          a.OnPlantStatus(st, ps.reason(), ps.result_json(), NowS());
+        if (tr::ForMe(n_, ps) && ps.job_id() == run_id && afm::services::PlantStateOf(ps.state(), &st))
+          a.OnPlantStatus(st, afm::services::JobFaultOf(ps.fault()), ps.reason(), ps.result_json(), NowS());
       }
       if (a.over()) break;
       if (a.wants_blocks() && io_.records->Take(&block, block_wait_ms) && !a.OnBlock(block, NowS())) continue;

@@ -1,12 +1,12 @@
 // afm-tuner: home of the automatic procedures and the model doctor on the networked instrument.
 // Serves TuneRequest over DDS:
-//   kind "doctor": request_json {"recording": sidecar path on this machine (afm-recording/1) |
+//   kind TUNE_DOCTOR: request_json {"recording": sidecar path on this machine (afm-recording/1) |
 //                  "experiment": {"job", "injection"} (recorded by afm-plant first, as "frf"),
 //                  optional "nominal": the nominal model (afm-recording/1 nominal forms; default
 //                  the recording's), optional "options": doctor::Options::FromJson (the
 //                  options of `afm doctor`)}
 //                  -> TuneResult.report_json = the doctor's report (afm doctor) + "recording".
-//   kind "frf":    request_json {"job": afm-job/1 (profile, sample, set-point, the controller that
+//   kind TUNE_FRF: request_json {"job": afm-job/1 (profile, sample, set-point, the controller that
 //                  holds contact), "injection": scan::InjectionSpec JSON (optional)}
 //                  -> afm-plant runs the injection experiment (engage, hold with r[k] added to
 //                  Vz; r streamed from here as InjectionBlocks over shared memory) and records
@@ -23,6 +23,7 @@
 #include "afm/doctor/doctor.hpp"
 #include "afm/recording/recording.hpp"
 #include "afm/scan/experiment.hpp"
+#include "afm/transport/messages.hpp"
 
 namespace {
 
@@ -38,12 +39,12 @@ struct PlantPort {
 // the nominal model instead of the recording's.
 afm::Result<afm::recording::Recording> Load(const std::string& sidecar, const std::string& input, const afm::Json* nominal) {
   std::ifstream f(sidecar);
-  if (!f) return afm::Status::Error("request.recording: cannot read " + sidecar);
+  if (!f) return afm::Status::NotFound("request.recording: cannot read " + sidecar);
   afm::Json j;
   try {
     j = afm::Json::parse(f);
   } catch (const std::exception& e) {
-    return afm::Status::Error(sidecar + ": " + e.what());
+    return afm::Status::InvalidArgument(sidecar + ": " + e.what());
   }
   if (!input.empty()) j["input"] = input;
   if (nominal != nullptr) j["nominal"] = *nominal;
@@ -61,7 +62,7 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
   auto spec = scan::InjectionSpec::FromJson(inj_json, path + ".injection");
   if (!spec.ok()) return spec.status();
   if (spec_out) *spec_out = *spec;
-  if (p.run.matched() == 0) return Status::Error("afm-plant is not running");
+  if (p.run.matched() == 0) return Status::Unavailable("afm-plant is not running");
   // The signal analyser's source (thesis Fig. 4-7) is here: the waveform at the instrument's
   // sample rate, streamed to afm-plant's injection port as InjectionBlocks.
   auto setup = scan::Configure(*j);
@@ -69,29 +70,28 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
   const double fs = 1.0 / setup->plant->sample_period_s();
   AFM_RETURN_IF_ERROR(spec->Validate(fs));
   const std::vector<double> wave = scan::InjectionWaveform(*spec, fs);
-  msg::PlantRun run;
-  run.schema(transport::kSchemaVersion);
-  run.instrument(n.instrument());
+  auto run = transport::NewMessage<msg::PlantRun>(n);
   run.job_id(id);
-  run.kind("experiment");
+  run.kind(msg::PLANT_RUN_EXPERIMENT);
   run.job_json(Json{{"job", job}, {"injection", inj_json}, {"record_dir", data_dir + "/recordings"},
                      {"injection_source", "shm"}}.dump());
-  run.mode("");
+  run.mode(msg::RUN_CLOCK_DEFAULT);
   std::atomic<bool> stop_stream{false};
   std::thread streamer([&] { p.injection->Stream(id, wave, &stop_stream); });
   p.run.Write(run);
   msg::PlantRunStatus st;
   const double t0 = services::NowS(), limit = 120 + 20 * (spec->duration_s + spec->settle_s);
-  Result<Json> out = Status::Error("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
+  Result<Json> out =
+      Status::DeadlineExceeded("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
   bool ended = false;
   while (!ended && services::NowS() - t0 < limit && !services::g_stop.load()) {
     p.status.Wait(std::chrono::milliseconds(100));
     while (p.status.Take(&st)) {
       if (!transport::ForMe(n, st) || st.job_id() != id) continue;
-      if (st.state() == "failed") {
-        out = Status::Error("afm-plant: " + st.reason());
+      if (st.state() == msg::PLANT_FAILED) {
+        out = Status::Make(transport::CodeOf(st.fault()), "afm-plant: " + st.reason());
         ended = true;
-      } else if (st.state() == "done") {
+      } else if (st.state() == msg::PLANT_DONE) {
         out = Json::parse(st.result_json());
         ended = true;
       }
@@ -105,7 +105,7 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
 afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
                            const std::string& data_dir) {
   using namespace afm;
-  if (!req.is_object()) return Status::Error("request_json: expected an object");
+  if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
   JsonReader r(req, "request");
   const Json* job = r.object("job", true);
   const Json* inj = r.object("injection", false);
@@ -144,7 +144,7 @@ afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::
 afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
                               const std::string& data_dir) {
   using namespace afm;
-  if (!req.is_object()) return Status::Error("request_json: expected an object");
+  if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
   JsonReader r(req, "request");
   std::string rec_path = r.string_or("recording", "");
   const Json* exp = r.object("experiment", false);
@@ -158,7 +158,7 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
   r.reject_unknown();
   if (!r.ok()) return r.status();
   if (rec_path.empty() == (exp == nullptr))
-    return Status::Error("request: give either \"recording\" (path of an afm-recording/1 sidecar) or \"experiment\" "
+    return Status::InvalidArgument("request: give either \"recording\" (path of an afm-recording/1 sidecar) or \"experiment\" "
                          "({\"job\", \"injection\"}: recorded by afm-plant first)");
   AFM_RETURN_IF_ERROR(o.Validate());
   if (exp != nullptr) {
@@ -215,28 +215,28 @@ int Main(int argc, char** argv) {
   msg::TuneRequest req;
   uint64_t served = 0;
   while (!services::g_stop.load()) {
-    hb.Tick("idle", "served " + std::to_string(served));
+    hb.Tick(msg::SERVICE_IDLE, "served " + std::to_string(served));
     if (!req_r->Wait(std::chrono::milliseconds(100))) continue;
     while (req_r->Take(&req)) {
       if (!transport::ForMe(n, req)) continue;
-      msg::TuneResult res;
-      res.schema(transport::kSchemaVersion);
-      res.instrument(n.instrument());
+      auto res = transport::NewMessage<msg::TuneResult>(n);
       res.request_id(req.request_id());
-      hb.Tick("busy", req.kind() + " " + req.request_id(), true);
-      Result<Json> out = Status::Error("kind: '" + req.kind() + "' (supported: doctor, frf)");
+      const std::string kind = transport::ToString(req.kind());
+      hb.Tick(msg::SERVICE_BUSY, kind + " " + req.request_id(), true);
+      Result<Json> out = Status::InvalidArgument("kind: " + std::to_string(static_cast<unsigned>(req.kind())) +
+                                                 " (supported: TUNE_DOCTOR, TUNE_FRF)");
       try {
-        if (req.kind() == "doctor") out = Doctor(n, plant, Json::parse(req.request_json()), req.request_id(), data);
-        else if (req.kind() == "frf") out = Frf(n, plant, Json::parse(req.request_json()), req.request_id(), data);
+        if (req.kind() == msg::TUNE_DOCTOR) out = Doctor(n, plant, Json::parse(req.request_json()), req.request_id(), data);
+        else if (req.kind() == msg::TUNE_FRF) out = Frf(n, plant, Json::parse(req.request_json()), req.request_id(), data);
       } catch (const std::exception& e) {
-        out = Status::Error(std::string("request_json: ") + e.what());
+        out = Status::InvalidArgument(std::string("request_json: ") + e.what());
       }
       res.ok(out.ok());
       res.reason(out.ok() ? "" : out.message());
       res.report_json(out.ok() ? out->dump() : "");
       res_w->Write(res);
       ++served;
-      AFM_LOG(kSvc, "%s %s: %s", req.kind().c_str(), req.request_id().c_str(), out.ok() ? "ok" : out.message().c_str());
+      AFM_LOG(kSvc, "%s %s: %s", kind.c_str(), req.request_id().c_str(), out.ok() ? "ok" : out.message().c_str());
     }
   }
   AFM_LOG(kSvc, "stopped");

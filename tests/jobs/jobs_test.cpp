@@ -178,7 +178,7 @@ TEST(JobsWire, EveryNameRoundTrips) {
     ASSERT_TRUE(FromWire(ToWire(static_cast<JobState>(i)), &s));
     EXPECT_EQ(static_cast<int>(s), i);
   }
-  for (int i = 1; i <= static_cast<int>(Fault::kPlannerRejected); ++i) {
+  for (int i = 1; i <= static_cast<int>(Fault::kInjectionLost); ++i) {
     Fault f = Fault::kNone;
     ASSERT_TRUE(FromWire(ToWire(static_cast<Fault>(i)), &f));
     EXPECT_EQ(static_cast<int>(f), i);
@@ -186,15 +186,6 @@ TEST(JobsWire, EveryNameRoundTrips) {
   JobState s = JobState::kDone;
   EXPECT_FALSE(FromWire("finished", &s));
   EXPECT_EQ(s, JobState::kDone);
-  // The plant's result: the fault travels with (or without) the sequence result.
-  const Json seq = {{"schema", "afm-sequence-result/1"}, {"samples", 3}};
-  const PlantReport with = ParsePlantResult(MakePlantResult(&seq, Fault::kControllerLost));
-  EXPECT_EQ(with.fault, Fault::kControllerLost);
-  EXPECT_EQ(Json::parse(with.sequence_json)["samples"], 3);
-  const PlantReport bare = ParsePlantResult(MakePlantResult(nullptr, Fault::kControllerUnsubscribed));
-  EXPECT_EQ(bare.fault, Fault::kControllerUnsubscribed);
-  EXPECT_TRUE(bare.sequence_json.empty());
-  EXPECT_TRUE(MakePlantResult(nullptr, Fault::kNone).empty());
 }
 
 namespace {
@@ -300,10 +291,10 @@ TEST(JobsAttempt, RasterFromRecordBlocksEqualsTheOneProcessRunBitForBit) {
   frames::RecordBlock other = packer.blocks[0];
   std::strcpy(other.run_id, "run-0");
   EXPECT_FALSE(a.OnBlock(other, 0.0));  // an earlier run's leftovers are ignored
-  a.OnPlantStatus(PlantRunState::kEngaging, "", "", 0.0);
+  a.OnPlantStatus(PlantRunState::kEngaging, Fault::kNone, "", "", 0.0);
   for (const auto& b : packer.blocks) ASSERT_TRUE(a.OnBlock(b, 1.0));
   EXPECT_FALSE(a.over());
-  a.OnPlantStatus(PlantRunState::kDone, "", q->ToJson().dump(), 1.0);
+  a.OnPlantStatus(PlantRunState::kDone, Fault::kNone, "", q->ToJson().dump(), 1.0);
   ASSERT_TRUE(a.over());
   const auto c = a.Conclude(false, store.get(), "j", job_text);
   ASSERT_FALSE(c.interrupted);
@@ -333,7 +324,7 @@ TEST(JobsAttempt, FaultsEndTheAttemptAsInterruptions) {
   RetryOptions o;
   {  // the plant loses the controller: interrupted, with the plant's fault
     Attempt a(*job, "r", store->JobDir("j"), o, 64, &out, 0.0);
-    a.OnPlantStatus(PlantRunState::kFailed, "controller silent: no answer", MakePlantResult(nullptr, Fault::kControllerLost), 1.0);
+    a.OnPlantStatus(PlantRunState::kFailed, Fault::kControllerLost, "controller silent: no answer", "", 1.0);
     ASSERT_TRUE(a.over());
     const auto c = a.Conclude(false, store.get(), "j", TinyJob());
     EXPECT_TRUE(c.interrupted);
@@ -341,7 +332,7 @@ TEST(JobsAttempt, FaultsEndTheAttemptAsInterruptions) {
   }
   {  // a refused job is final
     Attempt a(*job, "r", store->JobDir("j"), o, 64, &out, 0.0);
-    a.OnPlantStatus(PlantRunState::kFailed, "controller refused: ki", "", 1.0);
+    a.OnPlantStatus(PlantRunState::kFailed, Fault::kNone, "controller refused: ki", "", 1.0);
     const auto c = a.Conclude(false, store.get(), "j", TinyJob());
     EXPECT_FALSE(c.interrupted);
     EXPECT_EQ(c.state, JobState::kFailed);

@@ -5,7 +5,6 @@
 #include <cstring>
 #include <filesystem>
 
-#include "afm/jobs/wire.hpp"
 #include "afm/scan/recorder.hpp"
 #include "afm/scan/sim.hpp"
 
@@ -60,18 +59,18 @@ void Attempt::Fail(Fault f, std::string reason) {
   aborted_ = true;
 }
 
-void Attempt::OnPlantStatus(PlantRunState state, const std::string& reason, const std::string& result_json, double now_s) {
+void Attempt::OnPlantStatus(PlantRunState state, Fault fault, const std::string& reason, const std::string& result_json,
+                            double now_s) {
   if (aborted_) return;
   t_last_event_ = now_s;
   if (state == PlantRunState::kEngaging) return;
-  const PlantReport rep = ParsePlantResult(result_json);
   if (state == PlantRunState::kDone) {
     plant_done_ = true;
   } else {
     plant_failed_ = true;
-    fault_ = rep.fault;
+    fault_ = fault;
   }
-  result_json_ = rep.sequence_json;
+  result_json_ = result_json;
   plant_reason_ = reason;
   if (plant_failed_ && result_json_.empty()) aborted_ = true;  // failed before or without a raster
 }

@@ -84,7 +84,7 @@ class FileStore final : public Store {
 
   Status Open() override {
     if (!MakeDirs(data_ + "/queue") || !MakeDirs(data_ + "/jobs"))
-      return Status::Error("data directory " + data_ + " cannot be created");
+      return Status::Io("data directory " + data_ + " cannot be created");
     return Status::Ok();
   }
 
@@ -93,11 +93,11 @@ class FileStore final : public Store {
     try {
       doc = Json::parse(r.document);
     } catch (const std::exception& e) {
-      return Status::Error(std::string("job: not JSON: ") + e.what());
+      return Status::InvalidArgument(std::string("job: not JSON: ") + e.what());
     }
     const Json q = {{"job_id", r.id}, {"client_id", r.client}, {"order", r.order}, {"job", doc}};
     if (!WriteFileAtomic(JournalPath(r), q.dump(1), true))
-      return Status::Error("the instrument cannot persist the job (" + data_ + "/queue)");
+      return Status::Io("the instrument cannot persist the job (" + data_ + "/queue)");
     return Status::Ok();
   }
 
@@ -126,7 +126,7 @@ class FileStore final : public Store {
     std::remove(JournalPath(r).c_str());
     if (r.out_dir.empty()) return Status::Ok();
     const Json st = {{"job_id", r.id}, {"state", ToWire(r.state)}, {"reason", r.reason}};
-    if (!WriteFileAtomic(r.out_dir + "/status.json", st.dump(1), false)) return Status::Error("cannot write " + r.out_dir + "/status.json");
+    if (!WriteFileAtomic(r.out_dir + "/status.json", st.dump(1), false)) return Status::Io("cannot write " + r.out_dir + "/status.json");
     return Status::Ok();
   }
 
@@ -153,7 +153,7 @@ class FileStore final : public Store {
 
   Status RecordInterruption(const std::string& id, int attempt, const std::string& why, const std::string& result_json) override {
     const std::string d = JobDir(id);
-    if (!MakeDirs(d)) return Status::Error("cannot create " + d);
+    if (!MakeDirs(d)) return Status::Io("cannot create " + d);
     Json j = {{"attempt", attempt}, {"reason", why}};
     if (!result_json.empty()) {
       try {
@@ -162,19 +162,19 @@ class FileStore final : public Store {
       }
     }
     if (!WriteFileAtomic(d + "/interrupted-" + std::to_string(attempt) + ".json", j.dump(1), false))
-      return Status::Error("cannot write " + d + "/interrupted-" + std::to_string(attempt) + ".json");
+      return Status::Io("cannot write " + d + "/interrupted-" + std::to_string(attempt) + ".json");
     return Status::Ok();
   }
 
   Status PersistLine(const std::string& id, int attempt, int line, const std::vector<double>& trace_m,
                      const std::vector<double>& retrace_m) override {
     const std::string d = JobDir(id) + "/lines";
-    if (!MakeDirs(d)) return Status::Error("cannot create " + d);
+    if (!MakeDirs(d)) return Status::Io("cannot create " + d);
     const std::string p = d + "/attempt-" + std::to_string(attempt) + ".jsonl";
     std::ofstream f(p, line == 0 ? std::ios::trunc : std::ios::app);
     f << Json({{"line", line}, {"trace_m", trace_m}, {"retrace_m", retrace_m}}).dump() << "\n";
     f.flush();
-    if (!f) return Status::Error("cannot write " + p);
+    if (!f) return Status::Io("cannot write " + p);
     return Status::Ok();
   }
 
@@ -183,9 +183,9 @@ class FileStore final : public Store {
     try {
       text = Json::parse(document).dump(1);
     } catch (const std::exception& e) {
-      return Status::Error(std::string("job: not JSON: ") + e.what());
+      return Status::InvalidArgument(std::string("job: not JSON: ") + e.what());
     }
-    if (!WriteFileAtomic(JobDir(id) + "/job.json", text, false)) return Status::Error("cannot write " + JobDir(id) + "/job.json");
+    if (!WriteFileAtomic(JobDir(id) + "/job.json", text, false)) return Status::Io("cannot write " + JobDir(id) + "/job.json");
     return Status::Ok();
   }
 

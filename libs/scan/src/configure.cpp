@@ -28,7 +28,7 @@ Result<SimSetup> Configure(const Job& job) {
   SimSetup s;
   s.job = job;
   auto sample = physics::Sample::Create(job.sample);
-  if (!sample.ok()) return Status::Error("job.sample: " + sample.message());
+  if (!sample.ok()) return sample.status().WithPrefix("job.sample");
   s.sample = std::make_unique<physics::Sample>(std::move(*sample));
   const RasterParams& sp = job.scan;
   // Start position (x_frac 0, line 0) in scanner coordinates, for the start gap.
@@ -48,7 +48,7 @@ Result<SimSetup> Configure(const Job& job) {
     if (sp.lines == 1 || sp.size_y_m == 0) g.y_m = {sp.center_y_m};
     g.mode = job.tip_dilation == "full" ? physics::FootprintMode::kFull2d : physics::FootprintMode::kProfile;
     auto d = physics::DilatedSurface::Compute(*s.sample, job.tip, g);
-    if (!d.ok()) return Status::Error("job.options.tip_dilation: " + d.message());
+    if (!d.ok()) return d.status().WithPrefix("job.options.tip_dilation");
     s.dilated = std::make_unique<physics::DilatedSurface>(std::move(*d));
     topo = s.dilated.get();
   }
@@ -64,7 +64,7 @@ Result<SimSetup> Configure(const Job& job) {
   prof.modal.gap0_m = gap0;
   prof.physical.gap0_m = gap0;
   auto plant = physics::CreatePlant(prof, topo);
-  if (!plant.ok()) return Status::Error("job.profile: " + plant.message());
+  if (!plant.ok()) return plant.status().WithPrefix("job.profile");
   s.plant = std::move(*plant);
   const physics::PlantCalibration facts = s.plant->calibration();
   if (std::isfinite(facts.k_xy_m_per_V)) {
@@ -75,19 +75,19 @@ Result<SimSetup> Configure(const Job& job) {
     s.k_xy_source = "calibrated (x after 50 ms at Vx = 1 V)";
   }
   s.k_cantilever_N_per_m = facts.k_cantilever_N_per_m;
-  if (!(std::fabs(s.k_xy_m_per_V) > 0)) return Status::Error("job.profile: lateral calibration failed (k_xy = 0)");
+  if (!(std::fabs(s.k_xy_m_per_V) > 0)) return Status::FailedPrecondition("job.profile: lateral calibration failed (k_xy = 0)");
   s.setpoint_defl_V = job.setpoint.is_force
                           ? job.setpoint.value / s.k_cantilever_N_per_m * s.plant->psd_V_per_m()
                           : job.setpoint.value;
   if (!(s.setpoint_defl_V > 0 && s.setpoint_defl_V < 10))
-    return Status::Error("job.setpoint: the set-point is " + std::to_string(s.setpoint_defl_V) +
+    return Status::InvalidArgument("job.setpoint: the set-point is " + std::to_string(s.setpoint_defl_V) +
                          " V of deflection signal (allowed (0, 10) V)");
   // Scan trajectory validity (and the longest pass, for the controller's buffers).
   RasterCalibration cal;
   cal.k_xy_m_per_V = s.k_xy_m_per_V;
   cal.sample_period_s = s.plant->sample_period_s();
   auto traj = RasterTrajectory::Create(sp, cal);
-  if (!traj.ok()) return Status::Error("job." + traj.message());
+  if (!traj.ok()) return Status::Make(traj.code(), "job." + traj.message());
   const double vmin = sp.trace_speed() * (sp.variable.enabled ? sp.variable.min_factor : 1.0);
   control::ControllerContext ctx;
   ctx.sample_period_s = s.plant->sample_period_s();
@@ -99,14 +99,14 @@ Result<SimSetup> Configure(const Job& job) {
   s.plant->Reset(job.seed);
   s.vz_start_V = modal ? (gap0 - topo->Height(x0, y0) - job.engage.start_gap_m) / s.plant->k_zp_m_per_V() : 0.0;
   if (!(std::fabs(s.vz_start_V) < 10.0))
-    return Status::Error("job.engage.start_gap_nm: the start position needs Vz = " + std::to_string(s.vz_start_V) +
+    return Status::InvalidArgument("job.engage.start_gap_nm: the start position needs Vz = " + std::to_string(s.vz_start_V) +
                          " V, outside the +-10 V range");
   if (!job.replay_recording.empty()) {
     auto rec = LoadRasterRecording(job.replay_recording);
-    if (!rec.ok()) return Status::Error("job.replay.recording: " + rec.message());
+    if (!rec.ok()) return rec.status().WithPrefix("job.replay.recording");
     const double T = s.plant->sample_period_s();
     if (std::fabs(rec->sample_period_s - T) > 1e-9 * T)
-      return Status::Error("job.replay.recording: sample rate " + std::to_string(1.0 / rec->sample_period_s) +
+      return Status::InvalidArgument("job.replay.recording: sample rate " + std::to_string(1.0 / rec->sample_period_s) +
                            " Hz differs from the job's instrument (" + std::to_string(1.0 / T) + " Hz)");
     auto replay = std::make_unique<ReplayPlant>(std::move(*rec), std::move(s.plant));
     s.replay = &replay->recording();

@@ -8,16 +8,16 @@ namespace afm::scan {
 
 Result<ExperimentRequest> ExperimentRequest::FromJson(const Json& doc) {
   if (!doc.is_object() || !doc.contains("job") || !doc.contains("injection"))
-    return Status::Error("experiment: expected {\"job\", \"injection\", \"record_dir\"}");
+    return Status::InvalidArgument("experiment: expected {\"job\", \"injection\", \"record_dir\"}");
   ExperimentRequest r;
   auto i = InjectionSpec::FromJson(doc["injection"], "experiment.injection");
   if (!i.ok()) return i.status();
   r.injection = *i;
   r.record_dir = doc.value("record_dir", std::string());
   const std::string src = doc.value("injection_source", std::string("generated"));
-  if (src != "generated" && src != "shm") return Status::Error("experiment.injection_source: '" + src + "' (allowed: generated, shm)");
+  if (src != "generated" && src != "shm") return Status::InvalidArgument("experiment.injection_source: '" + src + "' (allowed: generated, shm)");
   r.streamed = src == "shm";
-  if (r.record_dir.empty() || r.record_dir[0] != '/') return Status::Error("experiment.record_dir: an absolute directory is required");
+  if (r.record_dir.empty() || r.record_dir[0] != '/') return Status::InvalidArgument("experiment.record_dir: an absolute directory is required");
   r.job = doc["job"];
   return r;
 }

@@ -15,18 +15,18 @@
 namespace afm::scan {
 
 Status InjectionSpec::Validate(double fs) const {
-  if (kind != "multisine" && kind != "noise") return Status::Error("injection.kind: '" + kind + "' (allowed: multisine, noise)");
-  if (!(amplitude_V > 0 && amplitude_V <= 2)) return Status::Error("injection.amplitude_V: out of range (allowed (0, 2] V)");
-  if (!(f_min_hz > 0 && f_min_hz < f_max_hz)) return Status::Error("injection.f_min_hz: must be > 0 and below f_max_hz");
-  if (!(f_max_hz < 0.5 * fs)) return Status::Error("injection.f_max_hz: must be below half the sample rate (" + std::to_string(0.5 * fs) + " Hz)");
-  if (lines < 4 || lines > 2000) return Status::Error("injection.lines: out of range (allowed [4, 2000])");
-  if (!(duration_s >= 0.05 && duration_s <= 600)) return Status::Error("injection.duration_s: out of range (allowed [0.05, 600] s)");
-  if (!(settle_s >= 0 && settle_s <= 10)) return Status::Error("injection.settle_s: out of range (allowed [0, 10] s)");
+  if (kind != "multisine" && kind != "noise") return Status::InvalidArgument("injection.kind: '" + kind + "' (allowed: multisine, noise)");
+  if (!(amplitude_V > 0 && amplitude_V <= 2)) return Status::InvalidArgument("injection.amplitude_V: out of range (allowed (0, 2] V)");
+  if (!(f_min_hz > 0 && f_min_hz < f_max_hz)) return Status::InvalidArgument("injection.f_min_hz: must be > 0 and below f_max_hz");
+  if (!(f_max_hz < 0.5 * fs)) return Status::InvalidArgument("injection.f_max_hz: must be below half the sample rate (" + std::to_string(0.5 * fs) + " Hz)");
+  if (lines < 4 || lines > 2000) return Status::InvalidArgument("injection.lines: out of range (allowed [4, 2000])");
+  if (!(duration_s >= 0.05 && duration_s <= 600)) return Status::InvalidArgument("injection.duration_s: out of range (allowed [0.05, 600] s)");
+  if (!(settle_s >= 0 && settle_s <= 10)) return Status::InvalidArgument("injection.settle_s: out of range (allowed [0, 10] s)");
   return Status::Ok();
 }
 
 Result<InjectionSpec> InjectionSpec::FromJson(const Json& j, const std::string& path) {
-  if (!j.is_object()) return Status::Error(path + ": expected an object");
+  if (!j.is_object()) return Status::InvalidArgument(path + ": expected an object");
   InjectionSpec s;
   JsonReader r(j, path);
   s.kind = r.choice_or("kind", s.kind, {"multisine", "noise"});

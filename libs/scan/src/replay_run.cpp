@@ -7,7 +7,7 @@
 namespace afm::scan::detail {
 
 Result<SequenceResult> RunReplay(SimSetup& s, const SequenceOptions& o) {
-  if (s.replay == nullptr) return Status::Error("replay: the job's plant is not a replay");
+  if (s.replay == nullptr) return Status::FailedPrecondition("replay: the job's plant is not a replay");
   const RasterRecording& R = *s.replay;
   physics::Plant& plant = *s.plant;  // possibly paced by the service
   const double T = plant.sample_period_s();

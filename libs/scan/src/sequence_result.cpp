@@ -42,7 +42,7 @@ Json SequenceResult::ToJson() const {
 Result<SequenceResult> SequenceResult::FromJson(const Json& j) {
   try {
     if (!j.is_object() || j.value("schema", std::string()) != "afm-sequence-result/1")
-      return Status::Error("sequence result: expected schema afm-sequence-result/1");
+      return Status::InvalidArgument("sequence result: expected schema afm-sequence-result/1");
     SequenceResult r;
     r.psd_V_per_m = j.at("psd_V_per_m").get<double>();
     r.k_zp_m_per_V = j.at("k_zp_m_per_V").get<double>();
@@ -85,7 +85,7 @@ Result<SequenceResult> SequenceResult::FromJson(const Json& j) {
     r.stop_reason = j.at("stop_reason").get<std::string>();
     return r;
   } catch (const std::exception& ex) {
-    return Status::Error(std::string("sequence result: ") + ex.what());
+    return Status::InvalidArgument(std::string("sequence result: ") + ex.what());
   }
 }
 

@@ -16,7 +16,7 @@ using detail::StoppableTrajectory;
 using detail::StopRequested;
 
 Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
-  if (o.observer == nullptr) return Status::Error("RunSequence: no observer");
+  if (o.observer == nullptr) return Status::InvalidArgument("RunSequence: no observer");
   if (!s.job.replay_recording.empty()) return detail::RunReplay(s, o);
   SequenceResult r;
   physics::Plant& plant = *s.plant;

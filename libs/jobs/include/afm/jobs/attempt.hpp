@@ -20,7 +20,6 @@
 #include "afm/jobs/retry.hpp"
 #include "afm/jobs/state.hpp"
 #include "afm/jobs/store.hpp"
-#include "afm/jobs/wire.hpp"
 #include "afm/plan_frames.hpp"
 #include "afm/record_frames.hpp"
 #include "afm/scan/job.hpp"
@@ -59,7 +58,11 @@ class Attempt {
   Attempt(const scan::Job& job, std::string run_id, std::string dir, const RetryOptions& o, uint64_t plan_window,
           AttemptListener* out, double now_s);
 
-  void OnPlantStatus(PlantRunState state, const std::string& reason, const std::string& result_json, double now_s);
+  // The plant's run status: fault is why a kFailed run failed (the service maps it from the
+  // message, kNone otherwise); result_json the sequence result (afm-sequence-result/1), empty when
+  // the run failed before or without a raster.
+  void OnPlantStatus(PlantRunState state, Fault fault, const std::string& reason, const std::string& result_json,
+                     double now_s);
   // False: the block is not of this run (ignored).
   bool OnBlock(const frames::RecordBlock& b, double now_s);
   // Nothing from the plant for plant_silence_s: silent.

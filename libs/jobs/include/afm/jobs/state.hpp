@@ -1,6 +1,7 @@
-// States of a job and reasons of a fault, as C++ enums. Their names on the wire (JobStatus.state,
-// JobResult.state, PlantRunStatus.state, the "fault" of a plant run's result) are given by the
-// functions of wire.hpp only.
+// States of a job and reasons of a fault, as C++ enums (no DDS types: libs/ include no Fast DDS).
+// Their names in JSON documents (the job list, the journal, logs) are given by wire.hpp only; the
+// IDL enums of the messages (JobStatus.state, JobResult.state, PlantRunStatus.state and .fault)
+// are mapped to and from these at afm-scan's transport boundary (services/scan/endpoints.hpp).
 #pragma once
 #include <cstdint>
 
@@ -30,6 +31,7 @@ enum class Fault : uint8_t {
   kControllerLost,          // the controller fell silent during the run (Z retracted)
   kPlanLost,                // a line plan was lost or late at the plant (Z retracted)
   kPlannerRejected,         // afm-scan could not plan the raster from the measured calibration
+  kInjectionLost,           // an injection block was lost or late at the plant (experiments)
 };
 inline bool IsInstrumentFault(Fault f) { return f != Fault::kNone; }
 
