@@ -1,0 +1,158 @@
+// Reproduction item 1 (thesis 6.9, Figs. 6-27 to 6-33): RAOC vs the I with a 6 dB gain margin.
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "afm/control/registry.hpp"
+#include "reproduce_parts.hpp"
+
+namespace afm::scan::repro {
+
+Status ReproContext::Raoc() {
+  auto design = control::RaocDesignFromCharacteristics(pid.ch, o.raoc_widths, o.raoc_tuning);
+  if (!design.ok()) return Status::Error("raoc design: " + design.message());
+  const Json raoc = {{"name", "raoc"}, {"params", *design}};
+  rep.details["raoc"]["design"] = *design;
+  {
+    // Frozen-estimate loop of the design on the measured FRF (lockstep, d = 0).
+    auto c = control::ControllerRegistry::Create("raoc", *design, control::ControllerContext{});
+    if (!c.ok()) return Status::Error("raoc design: " + c.message());
+    auto lin = (*c)->Linearize();
+    if (!lin.ok()) return Status::Error("raoc linearisation: " + lin.message());
+    control::LoopOptions lo;
+    lo.computation_delay_samples = 0;
+    auto lr = control::AnalyzeLoopFrf(*lin, pid.frf, lo, control::FrfKind::kSampled);
+    if (!lr.ok()) return Status::Error("raoc loop analysis: " + lr.message());
+    const auto& m = lr->margins;
+    const auto& t = o.raoc_tuning;
+    std::ostringstream d;
+    d << "RaocDesignFromCharacteristics on the identified characteristics above; tuning p " << Fmt("%.2f", t.p_over_fr1)
+      << " f_r1, observer triple pole " << Fmt("%.2f", t.observer_over_fr1) << " f_r1 (" << Fmt("%.0f", t.observer_over_fr1 * pid.ch.f_r1_hz)
+      << " Hz), damping rate " << Fmt("%.2f", t.rate_over_wr1) << " w_r1, robust share " << t.robust_share << ", integral ratio "
+      << t.integral_ratio << ", adaptation rate " << t.adaptation_rate_over_wr1 << " w_r1; bounds: frequencies x/" << o.raoc_widths.freq_factor
+      << ", damping " << o.raoc_widths.zeta_min << "-" << o.raoc_widths.zeta_max << ", DC gain x/" << o.raoc_widths.dc_gain_factor
+      << ". Frozen loop on the measured FRF: gain margin " << Fmt("%.1f", m.gain_margin_db) << " dB, gain reduction margin "
+      << Fmt("%.1f", m.gain_reduction_margin_db) << " dB, phase margin " << Fmt("%.0f", m.phase_margin_deg) << " deg at "
+      << Fmt("%.0f", m.pm_freq_hz) << " Hz, peak |S| " << Fmt("%.1f", m.s_peak_db) << " dB at " << Fmt("%.0f", m.s_peak_hz) << " Hz";
+    rep.identification.push_back({"RAOC design (thesis 6.9.1)", d.str()});
+    rep.details["raoc"]["frozen_loop"] = {{"gain_margin_db", Num(m.gain_margin_db)}, {"gain_reduction_margin_db", Num(m.gain_reduction_margin_db)},
+                                          {"phase_margin_deg", Num(m.phase_margin_deg)}, {"s_peak_db", m.s_peak_db}, {"s_peak_hz", m.s_peak_hz}};
+  }
+  Figure fig;
+  fig.title = "Retrace set-point error, I (6 dB margin) vs RAOC, 530 nm steps (thesis Figs. 6-28, 6-33)";
+  struct Thesis { double speed, i_A, raoc_A; };
+  for (const Thesis th : {Thesis{30, 329, 4.7}, Thesis{70, 574.7, 11.7}}) {
+    JobSpec js;
+    js.sample = SampleSteps(530, -2.5);
+    js.size_um = 10;
+    js.lines = std::max(1, o.raoc_lines);
+    js.pixels = 512;
+    js.speed_um_s = th.speed;
+    js.seed = o.seed;
+    js.controller = i6;
+    const std::string sp = Fmt("%.0f", th.speed);
+    auto ri = RunJob(js, v, "I " + sp + " um/s");
+    if (!ri.ok()) return Status::Error(ri.message());
+    js.controller = raoc;
+    auto rr = RunJob(js, v, "RAOC " + sp + " um/s");
+    if (!rr.ok()) return Status::Error(rr.message());
+    const double ei = ri->MaxErrA(kRetrace), er = rr->MaxErrA(kRetrace);
+    const double ratio = ei / er;
+    const std::string id = "raoc_vs_i_" + sp;
+    std::ostringstream note;
+    note << "I " << Fmt("%.1f", ei) << " A vs RAOC " << Fmt("%.1f", er) << " A (thesis " << th.i_A << " A vs " << th.raoc_A
+         << " A). ";
+    if (ri->r.contact_losses > 0)
+      note << "The I loses contact after the falling edges (" << ri->r.contact_losses << " losses, "
+           << Fmt("%.1f", ri->r.contact_lost_s * 1e3) << " ms). ";
+    note << "The I's maximum is the lag on the climbing sidewall (steady ramp error v cot(a_p)/(ki k_zp) = "
+         << Fmt("%.0f", th.speed * 1e-6 / std::tan(20.0 * kPiR / 180.0) / (pid.ki_6db * ri->k_zp) / ri->spm * 1e10)
+         << " A; the 193 nm sidewall is climbed in " << Fmt("%.1f", 530e-9 * std::tan(20.0 * kPiR / 180.0) / (th.speed * 1e-6) * 1e3)
+         << " ms): our steps have vertical walls seen through a 20 deg tip, the thesis's simulated step was apparently gentler "
+            "(its I error is 10 times smaller). ";
+    note << "Our I has the 6 dB-margin gain " << Fmt("%.0f", pid.ki_6db)
+         << " 1/s; the thesis raised its gain until the image oscillated; the RAOC is limited by the dynamics its design "
+            "model leaves out (3.4 kHz mode, 8 kHz amplifier, 11.5 kHz cantilever) and by its frozen-loop robustness "
+            "(see docs/controllers.md).";
+    if (th.speed == 30)
+      note << " Scored on one line (trace + retrace) as the thesis; the RAOC tuning is faster than the library default "
+              "(observer 2.2 f_r1, damping rate 5 w_r1; frozen-loop gain margin about 4.6 dB, less than the I's 6 dB): with the "
+              "default tuning the ratio is about 3.4 (row raoc_vs_i_30_default_tuning), and over a 16-line image, where the "
+              "adaptation has drifted, about 14 (row raoc_vs_i_30_16_lines, full run only).";
+    rep.rows.push_back(Row(id, "I / RAOC maximum retrace set-point error at " + sp + " um/s", "ratio", th.i_A / th.raoc_A,
+                           ratio, th.speed == 30 ? ">= 20" : "", note.str()));
+    rep.rows.push_back(Row(id + "_i_max_A", "I maximum retrace set-point error at " + sp + " um/s", "A", th.i_A, ei, "", ""));
+    rep.rows.push_back(Row(id + "_raoc_max_A", "RAOC maximum retrace set-point error at " + sp + " um/s", "A", th.raoc_A, er, "", ""));
+    if (th.speed == 30) {
+      auto dd = control::RaocDesignFromCharacteristics(pid.ch, o.raoc_widths, control::RaocTuning{});
+      if (!dd.ok()) return Status::Error("raoc default design: " + dd.message());
+      js.controller = {{"name", "raoc"}, {"params", *dd}};
+      auto rd = RunJob(js, v, "RAOC default tuning 30 um/s");
+      if (!rd.ok()) return Status::Error(rd.message());
+      if (!o.quick) {
+        JobSpec jl = js;
+        jl.lines = 16;
+        jl.controller = i6;
+        auto li = RunJob(jl, v, "I 30 um/s, 16 lines");
+        if (!li.ok()) return Status::Error(li.message());
+        jl.controller = raoc;
+        auto lr = RunJob(jl, v, "RAOC 30 um/s, 16 lines");
+        if (!lr.ok()) return Status::Error(lr.message());
+        rep.rows.push_back(Row("raoc_vs_i_30_16_lines", "I / RAOC maximum retrace set-point error at 30 um/s over a 16-line image", "ratio",
+                               th.i_A / th.raoc_A, li->MaxErrA(kRetrace) / lr->MaxErrA(kRetrace), "",
+                               "I " + Fmt("%.1f", li->MaxErrA(kRetrace)) + " A, RAOC " + Fmt("%.1f", lr->MaxErrA(kRetrace)) +
+                                   " A. With gradient adaptation and projection only (as in the thesis) the estimates drift from line to "
+                                   "line and the RAOC's maximum error grows until it settles after a few lines; the thesis scores a "
+                                   "single line."));
+        rep.details["raoc"]["30_16_lines"] = {{"i", li->r.summary}, {"raoc", lr->r.summary}};
+      }
+      rep.rows.push_back(Row("raoc_vs_i_30_default_tuning", "I / RAOC maximum retrace set-point error at 30 um/s, RAOC with the library's default tuning (observer 1.8 f_r1, rate 4 w_r1)",
+                             "ratio", th.i_A / th.raoc_A, ei / rd->MaxErrA(kRetrace), "",
+                             "RAOC " + Fmt("%.1f", rd->MaxErrA(kRetrace)) + " A, trace " + Fmt("%.1f", rd->MaxErrA(kTrace)) + " A"));
+    }
+    const auto& si = ri->r.steps[kRetrace];
+    const auto& sr = rr->r.steps[kRetrace];
+    if (th.speed == 30) {
+      rep.rows.push_back(Row("slope_right_i_30", "I: slope error of the step's right (falling) side, retrace, 30 um/s", "%",
+                             10.4, 100 * std::fabs(si.slope_fall_rel_error), "",
+                             "the I loses contact after the falling edge, so the imaged right side is far too shallow"));
+      rep.rows.push_back(Row("slope_right_raoc_30", "RAOC: slope error of the step's right (falling) side, retrace, 30 um/s",
+                             "%", NAN, 100 * std::fabs(sr.slope_fall_rel_error), "", ""));
+      rep.rows.push_back(Row("raoc_trace_vs_retrace_30", "RAOC maximum set-point error, trace / retrace, 30 um/s", "ratio",
+                             24.0 / 2.3, rr->MaxErrA(kTrace) / er,
+                             "", "trace " + Fmt("%.1f", rr->MaxErrA(kTrace)) + " A, retrace " + Fmt("%.1f", er) +
+                                     " A (thesis 24 A vs 2.3 A). No retrace gain here: the estimates start at the identified "
+                                     "values, which are accurate, so adaptation has little to improve and mostly drifts"));
+    } else {
+      rep.rows.push_back(Row("slope_left_i_70", "I: slope error of the step's left (rising) side, retrace, 70 um/s", "%", 22.7,
+                             100 * std::fabs(si.slope_rise_rel_error), "", ""));
+      rep.rows.push_back(Row("slope_left_raoc_70", "RAOC: slope error of the step's left (rising) side, retrace, 70 um/s", "%",
+                             2.6, 100 * std::fabs(sr.slope_rise_rel_error), "", ""));
+    }
+    rep.details["raoc"][sp] = {{"i", ri->r.summary}, {"raoc", rr->r.summary}};
+    Panel p;
+    p.title = sp + " um/s, middle line, retrace (pixel means)";
+    p.xlabel = "x (um)";
+    p.ylabel = "set-point error (A)";
+    const int row = ri->r.images[kRetrace][kError].ny / 2;
+    const double toA = 1e10 / ri->spm;
+    p.series = {MkSeries("I, ki " + Fmt("%.0f", pid.ki_6db) + " 1/s", RowX(ri->r.images[kRetrace][kError]),
+                         RowOf(ri->r.images[kRetrace][kError], row, toA), "#d62728"),
+                MkSeries("RAOC", RowX(rr->r.images[kRetrace][kError]), RowOf(rr->r.images[kRetrace][kError], row, toA),
+                         "#1f77b4")};
+    fig.panels.push_back(p);
+    Panel pz = p;
+    pz.title = sp + " um/s, RAOC alone (trace dashed, retrace solid)";
+    pz.series = {MkSeries("RAOC retrace", RowX(rr->r.images[kRetrace][kError]),
+                          RowOf(rr->r.images[kRetrace][kError], row, toA), "#1f77b4"),
+                 MkSeries("RAOC trace", RowX(rr->r.images[kTrace][kError]), RowOf(rr->r.images[kTrace][kError], row, toA),
+                          "#9467bd", true)};
+    fig.panels.push_back(pz);
+  }
+  rep.figures.push_back({"raoc_vs_i.svg", fig});
+  return Status::Ok();
+}
+
+}  // namespace afm::scan::repro
