@@ -12,6 +12,7 @@ PACKAGES=(
   iceoryx libiceoryx-posh-dev libiceoryx-hoofs-dev
   libfastrtps-dev libfastcdr-dev fastdds-tools fastddsgen
   iproute2
+  clang-format-14 valgrind
 )
 
 missing=()
