@@ -59,7 +59,7 @@ EffectKind BendingPsdEffectKind() {
       "the holder with Vz and the free cantilever's beam turns with it (thesis 2.3, Fig. 4-3)",
       BendingPsdParams::Fields(),
       [](const BendingPsdParams& p, double dt) -> Result<std::unique_ptr<Effect>> {
-        if (!(dt > 0)) return Status::Error("bending_psd: sample period must be > 0");
+        if (!(dt > 0)) return Status::InvalidArgument("bending_psd: sample period must be > 0");
         signal::ModalTf tf;
         tf.gain = p.strength_V_per_V;
         tf.poles = {{p.f_hz, p.zeta}};

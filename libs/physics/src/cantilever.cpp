@@ -11,7 +11,7 @@ namespace afm::physics {
 namespace {
 
 Status Bad(const std::string& field, double value, const std::string& range) {
-  return Status::Error("cantilever: " + field + " = " + FormatNumber(value) + " out of range " + range);
+  return Status::InvalidArgument("cantilever: " + field + " = " + FormatNumber(value) + " out of range " + range);
 }
 
 // Gauss-Legendre nodes/weights on [-1, 1] (Newton on P_n).
@@ -132,9 +132,9 @@ Status CantileverParams::Validate() const {
   if (!(poisson >= 0 && poisson < 0.5)) return Bad("poisson", poisson, "[0, 0.5)");
   const bool gf = given_f1_hz != 0.0, gk = given_stiffness_n_per_m != 0.0;
   if (gf != gk)
-    return Status::Error(std::string("cantilever: ") + (gf ? "given_stiffness_n_per_m" : "given_f1_hz") +
-                         " must be given together with " +
-                         (gf ? "given_f1_hz" : "given_stiffness_n_per_m") + " (both > 0, or both 0)");
+    return Status::InvalidArgument(std::string("cantilever: ") + (gf ? "given_stiffness_n_per_m" : "given_f1_hz") +
+                                   " must be given together with " +
+                                   (gf ? "given_f1_hz" : "given_stiffness_n_per_m") + " (both > 0, or both 0)");
   if (gf && !(given_f1_hz > 1 && given_f1_hz < 1e8))
     return Bad("given_f1_hz", given_f1_hz, "(1, 1e8) Hz, or 0");
   if (gk && !(given_stiffness_n_per_m > 1e-6 && given_stiffness_n_per_m < 1e4))
@@ -156,8 +156,8 @@ Status CantileverParams::Validate() const {
   if (!(damping.contact_n_s_per_m >= 0 && damping.contact_n_s_per_m <= 1))
     return Bad("damping.contact_n_s_per_m", damping.contact_n_s_per_m, "[0, 1] N s/m");
   if (!damping.zeta.empty() && static_cast<int>(damping.zeta.size()) != modes)
-    return Status::Error("cantilever: damping.zeta has " + std::to_string(damping.zeta.size()) +
-                         " entries, needs modes = " + std::to_string(modes) + " (or none)");
+    return Status::InvalidArgument("cantilever: damping.zeta has " + std::to_string(damping.zeta.size()) +
+                                   " entries, needs modes = " + std::to_string(modes) + " (or none)");
   for (size_t i = 0; i < damping.zeta.size(); ++i)
     if (!(damping.zeta[i] >= 0 && damping.zeta[i] <= 2))
       return Bad("damping.zeta[" + std::to_string(i) + "]", damping.zeta[i], "[0, 2]");
@@ -201,7 +201,7 @@ Result<CantileverParams> BuiltInCantilever(const std::string& name) {
   }
   std::string all;
   for (const auto& n : BuiltInCantileverNames()) all += (all.empty() ? "" : ", ") + n;
-  return Status::Error("cantilever: unknown built-in \"" + name + "\" (one of " + all + ")");
+  return Status::InvalidArgument("cantilever: unknown built-in \"" + name + "\" (one of " + all + ")");
 }
 
 Result<CantileverParams> CantileverParams::FromJson(const Json& j, const std::string& path) {
@@ -246,7 +246,7 @@ Result<CantileverParams> CantileverParams::FromJson(const Json& j, const std::st
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = p.Validate();
-  if (!v.ok()) return Status::Error(path + ": " + v.message());
+  if (!v.ok()) return v.WithPrefix(path);
   return p;
 }
 

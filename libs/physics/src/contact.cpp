@@ -20,7 +20,7 @@ std::string Num(double x) {
 }
 
 Status FieldError(const std::string& field, double value, const std::string& allowed) {
-  return Status::Error(field + ": value " + Num(value) + " out of range " + allowed);
+  return Status::InvalidArgument(field + ": value " + Num(value) + " out of range " + allowed);
 }
 
 // ---- Functions of t = sqrt(m^2 - 1) (arcsec m = atan t) -------------------------------------
@@ -200,8 +200,8 @@ Status MaugisDugdaleParams::ValidateElastic() const {
   if (!(sample_modulus_pa > 0))
     return FieldError("sample_modulus_pa", sample_modulus_pa, "(0, inf] Pa");
   if (std::isinf(tip_modulus_pa) && std::isinf(sample_modulus_pa))
-    return Status::Error("sample_modulus_pa: tip_modulus_pa and sample_modulus_pa cannot both be "
-                         "infinite (rigid-rigid contact)");
+    return Status::InvalidArgument("sample_modulus_pa: tip_modulus_pa and sample_modulus_pa cannot both be "
+                                   "infinite (rigid-rigid contact)");
   if (!(tip_poisson > -1.0 && tip_poisson <= 0.5))
     return FieldError("tip_poisson", tip_poisson, "(-1, 0.5]");
   if (!(sample_poisson > -1.0 && sample_poisson <= 0.5))
@@ -219,9 +219,9 @@ Status MaugisDugdaleParams::Validate() const {
     return FieldError("hamaker_j", hamaker_j, "(0, 1e-16] J");
   const double lam = Lambda();
   if (!(lam >= MaugisDugdale::kMinLambda && lam <= MaugisDugdale::kMaxLambda))
-    return Status::Error("dugdale_stress_pa: gives lambda = " + Num(lam) + ", outside the solved range [" +
-                         Num(MaugisDugdale::kMinLambda) + ", " + Num(MaugisDugdale::kMaxLambda) +
-                         "] (lambda = 2 sigma0 (R/(pi w K^2))^(1/3))");
+    return Status::InvalidArgument("dugdale_stress_pa: gives lambda = " + Num(lam) + ", outside the solved range [" +
+                                   Num(MaugisDugdale::kMinLambda) + ", " + Num(MaugisDugdale::kMaxLambda) +
+                                   "] (lambda = 2 sigma0 (R/(pi w K^2))^(1/3))");
   return Status::Ok();
 }
 
@@ -246,7 +246,7 @@ Result<MaugisDugdaleParams> MaugisDugdaleParams::FromJson(const Json& j, const s
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status s = p.Validate();
-  if (!s.ok()) return Status::Error(path + "." + s.message());
+  if (!s.ok()) return Status::Make(s.code(), path + "." + s.message());
   return p;
 }
 
@@ -452,7 +452,7 @@ Result<ContactLawParams> ContactLawParams::FromJson(const Json& j, const std::st
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status s = p.Validate();
-  if (!s.ok()) return Status::Error(path + "." + s.message());
+  if (!s.ok()) return Status::Make(s.code(), path + "." + s.message());
   return p;
 }
 
@@ -508,8 +508,8 @@ Result<ContactLaw> ContactLaw::Create(const ContactLawParams& p) {
     const double A_start = std::max(kp.pull_off_A, kp.loss_A);
     const double P_start = A_start > 0 ? MaugisDugdale::SolveNd(lam, A_start).P : kp.contact_P;
     if (!(Pmax > P_start))
-      return Status::Error("table_max_force_n: " + Num(p.table_max_force_n) +
-                           " N is below the pull-off region of the contact branch");
+      return Status::InvalidArgument("table_max_force_n: " + Num(p.table_max_force_n) +
+                                     " N is below the pull-off region of the contact branch");
     double A_hi = std::max(2.0 * A_start, std::cbrt(Pmax) + 2.0);
     for (int i = 0; i < 200 && MaugisDugdale::SolveNd(lam, A_hi).P < Pmax; ++i) A_hi *= 2.0;
     const double A_top = SolveIncreasing(
@@ -693,7 +693,7 @@ Result<ForceCurveParams> ForceCurveParams::FromJson(const Json& j, const std::st
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status s = p.Validate();
-  if (!s.ok()) return Status::Error(path + "." + s.message());
+  if (!s.ok()) return Status::Make(s.code(), path + "." + s.message());
   return p;
 }
 
@@ -784,24 +784,24 @@ Result<ForceCurveResult> ComputeForceCurve(const ContactLaw& law, const ForceCur
   const double onset = law.onset_delta_m(), loss = law.loss_delta_m();
   const double z_start = -p.start_gap_m;
   if (!(z_start < onset))
-    return Status::Error("start_gap_m: the approach must start out of contact (gap > " +
-                         Num(-onset) + " m)");
+    return Status::InvalidArgument("start_gap_m: the approach must start out of contact (gap > " +
+                                   Num(-onset) + " m)");
 
   // Contact branch: delta where F reaches max_force (F < max_force at the loss point).
   double d_top_hi = std::max(onset, loss) + 1e-9;
   for (int i = 0; i < 200 && con.F(d_top_hi) < p.max_force_n; ++i)
     d_top_hi = loss + 2.0 * (d_top_hi - loss);
   if (!(con.F(loss) < p.max_force_n))
-    return Status::Error("max_force_n: must exceed the contact force at the loss point (" +
-                         Num(con.F(loss)) + " N)");
+    return Status::InvalidArgument("max_force_n: must exceed the contact force at the loss point (" +
+                                   Num(con.F(loss)) + " N)");
   const double d_top = Bisect([&](double d) { return con.F(d) - p.max_force_n; }, loss, d_top_hi);
   if (!(con.Stability(d_top) > 0))
-    return Status::Error("max_force_n: contact branch unstable at the turn-around force");
+    return Status::InvalidArgument("max_force_n: contact branch unstable at the turn-around force");
 
   // Stable ends of both branches.
   if (!(out.Stability(z_start) > 0))
-    return Status::Error("start_gap_m: out-of-contact equilibrium unstable at the start (force "
-                         "gradient exceeds kc_n_per_m there)");
+    return Status::InvalidArgument("start_gap_m: out-of-contact equilibrium unstable at the start (force "
+                                   "gradient exceeds kc_n_per_m there)");
   bool in_fold = false, off_fold = false;
   const double d_out_end = FirstUnstable(out, z_start, onset, &in_fold);
   const double d_con_end = FirstUnstable(con, d_top, loss, &off_fold);
@@ -809,10 +809,10 @@ Result<ForceCurveResult> ComputeForceCurve(const ContactLaw& law, const ForceCur
   const double z_po = con.Z(d_con_end, nullptr);
   const double z_turn = con.Z(d_top, nullptr);
   if (!(z_po <= z_pi))
-    return Status::Error("kc_n_per_m: no consistent hysteresis loop (pull-off z above pull-in z)");
+    return Status::InvalidArgument("kc_n_per_m: no consistent hysteresis loop (pull-off z above pull-in z)");
   if (!(z_turn > z_pi))
-    return Status::Error("max_force_n: at or below the force right after pull-in (" +
-                         Num(con.F(con.Solve(z_pi, d_con_end, d_top, d_con_end))) + " N)");
+    return Status::InvalidArgument("max_force_n: at or below the force right after pull-in (" +
+                                   Num(con.F(con.Solve(z_pi, d_con_end, d_top, d_con_end))) + " N)");
 
   ForceCurveResult res;
   res.turn_z_m = z_turn;
@@ -836,7 +836,7 @@ Result<ForceCurveResult> ComputeForceCurve(const ContactLaw& law, const ForceCur
   // Both directions span [z_lo, z_turn]; z_lo reaches past the pull-off jump if needed.
   const double z_lo = std::min(z_start, z_po - 0.05 * (z_turn - z_po));
   if (!(out.Stability(z_lo) > 0))
-    return Status::Error("kc_n_per_m: out-of-contact equilibrium unstable at z = " + Num(z_lo));
+    return Status::InvalidArgument("kc_n_per_m: out-of-contact equilibrium unstable at z = " + Num(z_lo));
   const int N = p.points;
   res.approach = ForceCurveBranch{};
   res.retract = ForceCurveBranch{};

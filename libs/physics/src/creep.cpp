@@ -19,7 +19,7 @@ std::string Num(double x) {
 }
 
 Status Bad(const std::string& field, const std::string& what) {
-  return Status::Error("creep: " + field + " " + what);
+  return Status::InvalidArgument("creep: " + field + " " + what);
 }
 
 // Indices of samples kept for a plot: all for short records, else about max_points indices,
@@ -144,7 +144,7 @@ Result<LtiCreepParams> LtiCreepParams::FromJson(const Json& j, const std::string
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status s = p.Validate();
-  if (!s.ok()) return Status::Error(path + ": " + s.message());
+  if (!s.ok()) return s.WithPrefix(path);
   return p;
 }
 
@@ -185,7 +185,7 @@ Result<LogCreepParams> LogCreepParams::FromJson(const Json& j, const std::string
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status s = p.Validate();
-  if (!s.ok()) return Status::Error(path + ": " + s.message());
+  if (!s.ok()) return s.WithPrefix(path);
   return p;
 }
 

@@ -60,7 +60,7 @@ Result<std::vector<std::unique_ptr<Effect>>> CreateEffects(const std::vector<Eff
   std::vector<std::unique_ptr<Effect>> v;
   for (const auto& c : cs) {
     const EffectKind* k = EffectRegistry::Get().Find(c.name);
-    if (k == nullptr || !k->create) return Status::Error("effect \"" + c.name + "\" is not registered");
+    if (k == nullptr || !k->create) return Status::NotFound("effect \"" + c.name + "\" is not registered");
     auto e = k->create(c, dt_s);
     if (!e.ok()) return e.status();
     v.push_back(std::move(*e));

@@ -64,7 +64,7 @@ Result<HvAmpChannelParams> HvAmpChannelParams::FromJson(const Json& j, const std
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = p.Validate();
-  if (!v.ok()) return Status::Error(path + ": " + v.message());
+  if (!v.ok()) return v.WithPrefix(path);
   return p;
 }
 
@@ -172,7 +172,7 @@ Result<ConverterParams> ConverterParams::FromJson(const Json& j, const std::stri
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = p.Validate();
-  if (!v.ok()) return Status::Error(path + ": " + v.message());
+  if (!v.ok()) return v.WithPrefix(path);
   return p;
 }
 

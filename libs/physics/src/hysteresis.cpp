@@ -20,7 +20,7 @@ std::string Num(double x) {
 }
 
 Status Bad(const std::string& field, const std::string& what) {
-  return Status::Error("hysteresis: " + field + " " + what);
+  return Status::InvalidArgument("hysteresis: " + field + " " + what);
 }
 
 bool In(double x, double lo, double hi) { return std::isfinite(x) && x >= lo && x <= hi; }
@@ -159,7 +159,7 @@ Result<HysteresisParams> HysteresisParams::FromJson(const Json& j, const std::st
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status s = p.Validate();
-  if (!s.ok()) return Status::Error(path + ": " + s.message());
+  if (!s.ok()) return s.WithPrefix(path);
   return p;
 }
 

@@ -20,7 +20,7 @@ std::string Num(double v) {
 bool In(double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; }
 
 Status RangeError(const std::string& field, double v, const std::string& range) {
-  return Status::Error(field + ": value " + Num(v) + " out of range " + range);
+  return Status::InvalidArgument(field + ": value " + Num(v) + " out of range " + range);
 }
 
 Status CheckRatio(double ratio) {
@@ -124,7 +124,7 @@ Result<InContactParams> InContactParamsForScanner(const ScannerModal& scanner, c
   AFM_RETURN_IF_ERROR(scanner.Validate());
   AFM_RETURN_IF_ERROR(base.Validate());
   const int dom = scanner.DominantMode(ScannerModeKind::kBending, kOutThetaY, kVz);
-  if (dom < 0) return Status::Error("in-contact: the scanner has no bending mode with a Vz -> theta_y gain");
+  if (dom < 0) return Status::InvalidArgument("in-contact: the scanner has no bending mode with a Vz -> theta_y gain");
   const double a = base.electrode_volts_per_control_volt;
   InContactParams q = base;
   q.bend_f_hz = scanner.modes[dom].f_hz;
@@ -151,7 +151,7 @@ Result<signal::ModalTf> InContactReduced::ToModalTf() const {
     tf.zeros = {zero};
   } else {
     if (dc_gain_v_per_v == 0.0 || zero_roots[0].real() == 0.0 || zero_roots[1].real() == 0.0)
-      return Status::Error("in-contact model: zero at the origin (DC gain 0) cannot be written as a ModalTf");
+      return Status::Unimplemented("in-contact model: zero at the origin (DC gain 0) cannot be written as a ModalTf");
     for (const cd& z : zero_roots) tf.real_zeros_hz.push_back(-z.real() / (2.0 * kPi));
   }
   return tf;
@@ -197,7 +197,7 @@ Result<std::vector<cd>> FullOrderInContactResponse(const ScannerModal& scanner, 
   AFM_RETURN_IF_ERROR(p.Validate());
   AFM_RETURN_IF_ERROR(CheckRatio(ratio));
   const int dom = scanner.DominantMode(ScannerModeKind::kBending, kOutThetaY, kVz);
-  if (dom < 0) return Status::Error("in-contact full order: the scanner has no bending mode with a Vz -> theta_y gain");
+  if (dom < 0) return Status::InvalidArgument("in-contact full order: the scanner has no bending mode with a Vz -> theta_y gain");
   const double a = p.electrode_volts_per_control_volt;
   const double tilt1 = -a * scanner.modes[dom].dc_gain(kOutThetaY, kVz);  // cantilever tilt, rad per control V
   const double scale = p.k_theta_rad_per_v / tilt1;

@@ -8,7 +8,7 @@ namespace afm::physics {
 
 Status ModalPlantParams::Validate() const {
   auto bad = [](const std::string& f, const std::string& range) {
-    return Status::Error("modal plant: " + f + " out of range " + range);
+    return Status::InvalidArgument("modal plant: " + f + " out of range " + range);
   };
   if (!(sample_rate_hz >= 100 && sample_rate_hz <= 10e6)) return bad("sample_rate_hz", "[100, 1e7] Hz");
   if (!(std::fabs(tf.gain) > 0 && std::fabs(tf.gain) < 1e6)) return bad("gain", "0 < |gain| < 1e6 V/V");
@@ -20,7 +20,7 @@ Status ModalPlantParams::Validate() const {
   if (!(cantilever_k_N_per_m > 0 && cantilever_k_N_per_m < 1e4)) return bad("cantilever_k_N_per_m", "(0, 1e4) N/m");
   if (!(noise_rms_m >= 0 && noise_rms_m < 1e-6)) return bad("noise_rms_m", "[0, 1e-6) m");
   if (!(noise_bandwidth_hz > 0 && noise_bandwidth_hz < sample_rate_hz / 2)) return bad("noise_bandwidth_hz", "(0, Nyquist)");
-  if (Status s = creep.Validate(); !s.ok()) return Status::Error("modal plant: " + s.message());
+  if (Status s = creep.Validate(); !s.ok()) return s.WithPrefix("modal plant");
   if (tf.relative_degree() < 0) return bad("zeros", "(no more zeros than poles)");
   return Status::Ok();
 }

@@ -96,7 +96,7 @@ Status WhiteNoise::Configure(double psd_one_sided, double sample_rate_hz) {
 Status ShapedNoise::Configure(const signal::StateSpace& proto, double prewarp_hz, double rms,
                               double sample_rate_hz) {
   if (proto.inputs() != 1 || proto.outputs() != 1 || proto.states() < 1)
-    return Status::Error("shaped noise: prototype must be SISO with at least one state");
+    return Status::InvalidArgument("shaped noise: prototype must be SISO with at least one state");
   if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9))
     return RangeError("shaped noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9]");
   if (!(prewarp_hz >= 0 && prewarp_hz < sample_rate_hz / 2))
@@ -115,9 +115,9 @@ Status ShapedNoise::Configure(const signal::StateSpace& proto, double prewarp_hz
   Eigen::ComplexEigenSolver<Mat> es(Ad, false);
   for (int i = 0; i < n; ++i)
     if (!(std::abs(es.eigenvalues()(i)) < 1.0))
-      return Status::Error("shaped noise: prototype is not stable");
+      return Status::InvalidArgument("shaped noise: prototype is not stable");
   const double var = StationaryVariance(Ad, Bd, Cd, Dd);
-  if (!(var > 0 && std::isfinite(var))) return Status::Error("shaped noise: zero-gain prototype");
+  if (!(var > 0 && std::isfinite(var))) return Status::InvalidArgument("shaped noise: zero-gain prototype");
 
   // State covariance for stationary starts: P = sum Ad^k Bd Bd^T Ad^kT.
   Mat P = Bd * Bd.transpose(), Ak = Ad;
@@ -215,7 +215,7 @@ Result<BandLimitedNoiseParams> BandLimitedNoiseParams::FromJson(const Json& j, c
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = p.Validate();
-  if (!v.ok()) return Status::Error(path + ": " + v.message());
+  if (!v.ok()) return v.WithPrefix(path);
   return p;
 }
 
@@ -280,7 +280,7 @@ Status ThermalNoiseBank::Configure(const Cantilever& c, double temperature_k, do
                       C(i, i)};
     ThermalForceNoise t;
     Status s = t.Configure(o, temperature_k, dt_s);
-    if (!s.ok()) return Status::Error(s.message() + " (mode " + std::to_string(i + 1) + ")");
+    if (!s.ok()) return Status::Make(s.code(), s.message() + " (mode " + std::to_string(i + 1) + ")");
     sigma_[i] = t.sigma_n();
   }
   return Status::Ok();
@@ -321,7 +321,7 @@ Result<OpticalNoiseParams> OpticalNoiseParams::FromJson(const Json& j, const std
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = p.Validate();
-  if (!v.ok()) return Status::Error(path + ": " + v.message());
+  if (!v.ok()) return v.WithPrefix(path);
   return p;
 }
 
@@ -362,7 +362,7 @@ Result<FloorVibrationParams> FloorVibrationParams::FromJson(const Json& j, const
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = p.Validate();
-  if (!v.ok()) return Status::Error(path + ": " + v.message());
+  if (!v.ok()) return v.WithPrefix(path);
   return p;
 }
 
@@ -484,7 +484,7 @@ Result<PiezoresistorParams> PiezoresistorParams::FromJson(const Json& j, const s
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = p.Validate();
-  if (!v.ok()) return Status::Error(path + ": " + v.message());
+  if (!v.ok()) return v.WithPrefix(path);
   return p;
 }
 

@@ -47,7 +47,7 @@ PhysicalPlantParams::PhysicalPlantParams() {
 
 Status PhysicalPlantParams::Validate() const {
   auto bad = [](const std::string& f, const std::string& r) {
-    return Status::Error("physical plant: " + f + " out of range " + r);
+    return Status::InvalidArgument("physical plant: " + f + " out of range " + r);
   };
   if (!(sample_rate_hz >= 1e3 && sample_rate_hz <= 10e6)) return bad("sample_rate_hz", "[1e3, 1e7] Hz");
   AFM_RETURN_IF_ERROR(amp_xy.Validate());
@@ -57,7 +57,7 @@ Status PhysicalPlantParams::Validate() const {
   AFM_RETURN_IF_ERROR(scanner.Validate());
   AFM_RETURN_IF_ERROR(cantilever.Validate());
   AFM_RETURN_IF_ERROR(contact.Validate());
-  if (Status s = creep.Validate(); !s.ok()) return Status::Error("physical plant: " + s.message());
+  if (Status s = creep.Validate(); !s.ok()) return s.WithPrefix("physical plant");
   if (!(std::fabs(gap0_m) <= 1e-4)) return bad("gap0_nm", "[-1e5, 1e5] nm");
   if (!(psd_V_per_rad > 0 && psd_V_per_rad < 1e7)) return bad("psd_V_per_rad", "(0, 1e7)");
   if (!(lateral_psd_V_per_rad >= 0 && lateral_psd_V_per_rad < 1e7)) return bad("lateral_psd_V_per_rad", "[0, 1e7)");
@@ -217,7 +217,7 @@ Result<std::unique_ptr<PhysicalPlant>> PhysicalPlant::Create(const PhysicalPlant
 }
 
 Status PhysicalPlant::SetVoltageNonlinearity(int electrode, std::unique_ptr<VoltageNonlinearity> nl) {
-  if (electrode < 0 || electrode >= 5) return Status::Error("electrode out of range [0, 4]");
+  if (electrode < 0 || electrode >= 5) return Status::InvalidArgument("electrode out of range [0, 4]");
   nl_[electrode] = std::move(nl);
   AFM_RETURN_IF_ERROR(Build());
   Reset(0);
@@ -288,7 +288,7 @@ Status PhysicalPlant::Build() {
   dt_ub_ = cs.D(cantilever_io::kTwist, cantilever_io::kBaseDisplacement);
   dt_tb_ = cs.D(cantilever_io::kTwist, cantilever_io::kBaseRotation);
   if (cs.D(cantilever_io::kDeflection, cantilever_io::kForce) != 0.0)
-    return Status::Error("physical plant: cantilever deflection has force feedthrough");
+    return Status::Internal("physical plant: cantilever deflection has force feedthrough");
   xp_m_ = p_.cantilever.probe_position * p_.cantilever.length_m;
   // Static slope per deflection of the modal model for a probe force (what the PSD sees).
   const Eigen::VectorXd xs = -Acm_[0].partialPivLu().solve(Bcm_[0].col(cantilever_io::kForce));

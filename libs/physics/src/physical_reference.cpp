@@ -125,9 +125,9 @@ Result<std::unique_ptr<PhysicalReference>> PhysicalReference::Create(const Physi
   if (p.creep.enabled() || !p.voltage_effects.empty() || !p.sensor_effects.empty() ||
       p.detector_noise_rms_m > 0 || p.thermal_noise ||
       p.contact.friction_g_pa > 0)
-    return Status::Error(
+    return Status::Unimplemented(
         "physical reference: creep, effects, noise and friction are not supported (it checks the integrator)");
-  if (!(rtol >= 1e-14 && rtol <= 1e-3)) return Status::Error("physical reference: rtol out of range [1e-14, 1e-3]");
+  if (!(rtol >= 1e-14 && rtol <= 1e-3)) return Status::InvalidArgument("physical reference: rtol out of range [1e-14, 1e-3]");
   std::unique_ptr<PhysicalReference> r(new PhysicalReference());
   r->impl_ = std::make_unique<Impl>();
   Impl& m = *r->impl_;
@@ -174,10 +174,10 @@ Result<std::unique_ptr<PhysicalReference>> PhysicalReference::Create(const Physi
   m.xp = p.cantilever.probe_position * p.cantilever.length_m;
 
   const int n = m.nm + m.nc;
-  if (SUNContext_Create(nullptr, &m.ctx) != 0) return Status::Error("SUNContext_Create failed");
+  if (SUNContext_Create(nullptr, &m.ctx) != 0) return Status::Internal("SUNContext_Create failed");
   m.y = N_VNew_Serial(n, m.ctx);
   m.atol = N_VNew_Serial(n, m.ctx);
-  if (!m.y || !m.atol) return Status::Error("N_VNew_Serial failed");
+  if (!m.y || !m.atol) return Status::Internal("N_VNew_Serial failed");
   // Absolute tolerances from each state's scale: mechanics under a 1 V input on every channel,
   // the cantilever under a 10 nN tip force (static responses, plus the oscillator partners).
   {
@@ -191,17 +191,17 @@ Result<std::unique_ptr<PhysicalReference>> PhysicalReference::Create(const Physi
   }
   N_VConst(0.0, m.y);
   m.mem = CVodeCreate(CV_BDF, m.ctx);
-  if (!m.mem) return Status::Error("CVodeCreate failed");
-  if (CVodeInit(m.mem, Impl::Rhs, 0.0, m.y) != CV_SUCCESS) return Status::Error("CVodeInit failed");
-  if (CVodeSVtolerances(m.mem, rtol, m.atol) != CV_SUCCESS) return Status::Error("CVodeSVtolerances failed");
-  if (CVodeSetUserData(m.mem, &m) != CV_SUCCESS) return Status::Error("CVodeSetUserData failed");
+  if (!m.mem) return Status::Internal("CVodeCreate failed");
+  if (CVodeInit(m.mem, Impl::Rhs, 0.0, m.y) != CV_SUCCESS) return Status::Internal("CVodeInit failed");
+  if (CVodeSVtolerances(m.mem, rtol, m.atol) != CV_SUCCESS) return Status::Internal("CVodeSVtolerances failed");
+  if (CVodeSetUserData(m.mem, &m) != CV_SUCCESS) return Status::Internal("CVodeSetUserData failed");
   m.A = SUNDenseMatrix(n, n, m.ctx);
   m.LS = SUNLinSol_Dense(m.y, m.A, m.ctx);
-  if (!m.A || !m.LS) return Status::Error("dense matrix / linear solver creation failed");
-  if (CVodeSetLinearSolver(m.mem, m.LS, m.A) != CVLS_SUCCESS) return Status::Error("CVodeSetLinearSolver failed");
-  if (CVodeRootInit(m.mem, 1, Impl::Root) != CV_SUCCESS) return Status::Error("CVodeRootInit failed");
-  if (CVodeSetMaxNumSteps(m.mem, 200000) != CV_SUCCESS) return Status::Error("CVodeSetMaxNumSteps failed");
-  if (CVodeSetNoInactiveRootWarn(m.mem) != CV_SUCCESS) return Status::Error("CVodeSetNoInactiveRootWarn failed");
+  if (!m.A || !m.LS) return Status::Internal("dense matrix / linear solver creation failed");
+  if (CVodeSetLinearSolver(m.mem, m.LS, m.A) != CVLS_SUCCESS) return Status::Internal("CVodeSetLinearSolver failed");
+  if (CVodeRootInit(m.mem, 1, Impl::Root) != CV_SUCCESS) return Status::Internal("CVodeRootInit failed");
+  if (CVodeSetMaxNumSteps(m.mem, 200000) != CV_SUCCESS) return Status::Internal("CVodeSetMaxNumSteps failed");
+  if (CVodeSetNoInactiveRootWarn(m.mem) != CV_SUCCESS) return Status::Internal("CVodeSetNoInactiveRootWarn failed");
   r->Reset();
   return r;
 }

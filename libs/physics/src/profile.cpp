@@ -62,15 +62,15 @@ Result<Profile> LoadProfile(const std::string& name_or_path) {
     try {
       j = Json::parse(it->second, nullptr, true, true);
     } catch (const std::exception& e) {
-      return Status::Error("built-in profile " + name_or_path + ": " + e.what());
+      return Status::Internal("built-in profile " + name_or_path + ": " + e.what());
     }
     return ParseProfile(j, "profile " + name_or_path);
   }
   if (!std::filesystem::exists(name_or_path)) {
     std::string names;
     for (const auto& [k, _] : emb) names += (names.empty() ? "" : ", ") + k;
-    return Status::Error("profile \"" + name_or_path + "\": neither a built-in profile (" + names +
-                         ") nor an existing file");
+    return Status::NotFound("profile \"" + name_or_path + "\": neither a built-in profile (" + names +
+                            ") nor an existing file");
   }
   auto j = ReadJsonFile(name_or_path);
   if (!j.ok()) return j.status();

@@ -69,13 +69,13 @@ Result<Material> BuiltInMaterial(const std::string& name) {
   }
   std::string all;
   for (const auto& n : BuiltInMaterialNames()) all += (all.empty() ? "" : ", ") + n;
-  return Status::Error("material: unknown built-in \"" + name + "\" (one of " + all + ")");
+  return Status::InvalidArgument("material: unknown built-in \"" + name + "\" (one of " + all + ")");
 }
 
 Result<Material> Material::FromJson(const Json& j, const std::string& path) {
   if (j.is_string()) {
     auto m = BuiltInMaterial(j.get<std::string>());
-    if (!m.ok()) return Status::Error(path + ": " + m.message());
+    if (!m.ok()) return m.status().WithPrefix(path);
     return m;
   }
   JsonReader r(j, path);
@@ -97,7 +97,7 @@ Result<Material> Material::FromJson(const Json& j, const std::string& path) {
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = m.Validate();
-  if (!v.ok()) return Status::Error(path + ": " + v.message());
+  if (!v.ok()) return v.WithPrefix(path);
   return m;
 }
 
@@ -124,7 +124,7 @@ Result<TipParams> TipParams::FromJson(const Json& j, const std::string& path) {
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = t.Validate();
-  if (!v.ok()) return Status::Error(path + ": " + v.message());
+  if (!v.ok()) return v.WithPrefix(path);
   return t;
 }
 
@@ -185,7 +185,7 @@ double HeightMap::Interpolate(double x, double y, bool wrap) const noexcept {
 Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size, double y_size,
                                    double x_offset, double y_offset, double z_scale) {
   std::ifstream in(path);
-  if (!in) return Status::Error("height map " + path + ": cannot open");
+  if (!in) return Status::NotFound("height map " + path + ": cannot open");
   HeightMap m;
   std::string line;
   int lineno = 0;
@@ -202,19 +202,19 @@ Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size, doubl
       char* end = nullptr;
       const double v = std::strtod(tok.c_str(), &end);
       if (end == tok.c_str() || *end != '\0' || !std::isfinite(v))
-        return Status::Error("height map " + path + ":" + std::to_string(lineno) + ": \"" + tok +
-                             "\" is not a number");
+        return Status::DataLoss("height map " + path + ":" + std::to_string(lineno) + ": \"" + tok +
+                                "\" is not a number");
       row.push_back(v * z_scale);
     }
     if (m.nx == 0) m.nx = static_cast<int>(row.size());
     if (static_cast<int>(row.size()) != m.nx)
-      return Status::Error("height map " + path + ":" + std::to_string(lineno) + ": " +
-                           std::to_string(row.size()) + " values, expected " + std::to_string(m.nx));
+      return Status::DataLoss("height map " + path + ":" + std::to_string(lineno) + ": " +
+                              std::to_string(row.size()) + " values, expected " + std::to_string(m.nx));
     m.z.insert(m.z.end(), row.begin(), row.end());
     ++m.ny;
   }
-  if (m.nx == 0 || m.ny == 0) return Status::Error("height map " + path + ": no data");
-  if (!(x_size > 0 && y_size > 0)) return Status::Error("height map " + path + ": x_size/y_size must be > 0");
+  if (m.nx == 0 || m.ny == 0) return Status::DataLoss("height map " + path + ": no data");
+  if (!(x_size > 0 && y_size > 0)) return Status::InvalidArgument("height map " + path + ": x_size/y_size must be > 0");
   m.dx = x_size / m.nx;
   m.dy = y_size / m.ny;
   m.x0 = x_offset;
@@ -224,13 +224,13 @@ Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size, doubl
 
 Result<HeightMap> ReadGsf(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::Error("gsf " + path + ": cannot open");
+  if (!in) return Status::NotFound("gsf " + path + ": cannot open");
   std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const std::string magic = "Gwyddion Simple Field 1.0\n";
   if (data.compare(0, magic.size(), magic) != 0)
-    return Status::Error("gsf " + path + ": missing \"Gwyddion Simple Field 1.0\" header");
+    return Status::DataLoss("gsf " + path + ": missing \"Gwyddion Simple Field 1.0\" header");
   const size_t nul = data.find('\0');
-  if (nul == std::string::npos) return Status::Error("gsf " + path + ": header not NUL-terminated");
+  if (nul == std::string::npos) return Status::DataLoss("gsf " + path + ": header not NUL-terminated");
   std::map<std::string, std::string> kv;
   std::istringstream hs(data.substr(magic.size(), nul - magic.size()));
   std::string line;
@@ -246,14 +246,14 @@ Result<HeightMap> ReadGsf(const std::string& path) {
   auto num = [&](const std::string& k, double def, bool required, double& out) -> Status {
     auto it = kv.find(k);
     if (it == kv.end()) {
-      if (required) return Status::Error("gsf " + path + ": " + k + " missing");
+      if (required) return Status::DataLoss("gsf " + path + ": " + k + " missing");
       out = def;
       return Status::Ok();
     }
     char* end = nullptr;
     out = std::strtod(it->second.c_str(), &end);
     if (end == it->second.c_str() || !std::isfinite(out))
-      return Status::Error("gsf " + path + ": " + k + " = \"" + it->second + "\" is not a number");
+      return Status::DataLoss("gsf " + path + ": " + k + " = \"" + it->second + "\" is not a number");
     return Status::Ok();
   };
   double xres, yres, xreal, yreal, xoff, yoff;
@@ -264,14 +264,14 @@ Result<HeightMap> ReadGsf(const std::string& path) {
   AFM_RETURN_IF_ERROR(num("XOffset", 0.0, false, xoff));
   AFM_RETURN_IF_ERROR(num("YOffset", 0.0, false, yoff));
   if (!(xres >= 1 && xres <= 1e6 && xres == std::floor(xres)))
-    return Status::Error("gsf " + path + ": XRes = " + FormatNumber(xres) + " out of range [1, 1e6]");
+    return Status::DataLoss("gsf " + path + ": XRes = " + FormatNumber(xres) + " out of range [1, 1e6]");
   if (!(yres >= 1 && yres <= 1e6 && yres == std::floor(yres)))
-    return Status::Error("gsf " + path + ": YRes = " + FormatNumber(yres) + " out of range [1, 1e6]");
-  if (!(xreal > 0 && yreal > 0)) return Status::Error("gsf " + path + ": XReal/YReal must be > 0");
+    return Status::DataLoss("gsf " + path + ": YRes = " + FormatNumber(yres) + " out of range [1, 1e6]");
+  if (!(xreal > 0 && yreal > 0)) return Status::DataLoss("gsf " + path + ": XReal/YReal must be > 0");
   const double xyu = UnitToMetres(kv.count("XYUnits") ? kv["XYUnits"] : "m");
   const double zu = UnitToMetres(kv.count("ZUnits") ? kv["ZUnits"] : "m");
-  if (xyu < 0) return Status::Error("gsf " + path + ": XYUnits = \"" + kv["XYUnits"] + "\" is not a length unit");
-  if (zu < 0) return Status::Error("gsf " + path + ": ZUnits = \"" + kv["ZUnits"] + "\" is not a length unit");
+  if (xyu < 0) return Status::DataLoss("gsf " + path + ": XYUnits = \"" + kv["XYUnits"] + "\" is not a length unit");
+  if (zu < 0) return Status::DataLoss("gsf " + path + ": ZUnits = \"" + kv["ZUnits"] + "\" is not a length unit");
   HeightMap m;
   m.nx = static_cast<int>(xres);
   m.ny = static_cast<int>(yres);
@@ -282,8 +282,8 @@ Result<HeightMap> ReadGsf(const std::string& path) {
   const size_t offset = (nul / 4 + 1) * 4;
   const size_t count = static_cast<size_t>(m.nx) * m.ny;
   if (data.size() < offset + 4 * count)
-    return Status::Error("gsf " + path + ": data truncated (" + std::to_string(data.size() - std::min(data.size(), offset)) +
-                         " bytes, expected " + std::to_string(4 * count) + ")");
+    return Status::DataLoss("gsf " + path + ": data truncated (" + std::to_string(data.size() - std::min(data.size(), offset)) +
+                            " bytes, expected " + std::to_string(4 * count) + ")");
   m.z.resize(count);
   for (size_t k = 0; k < count; ++k) {
     uint32_t u;
@@ -298,7 +298,7 @@ Result<HeightMap> ReadGsf(const std::string& path) {
 
 Status WriteGsf(const std::string& path, const HeightMap& m, const std::string& title) {
   std::ofstream out(path, std::ios::binary);
-  if (!out) return Status::Error("gsf " + path + ": cannot write");
+  if (!out) return Status::Io("gsf " + path + ": cannot write");
   char buf[512];
   std::string h = "Gwyddion Simple Field 1.0\n";
   std::snprintf(buf, sizeof buf, "XRes = %d\nYRes = %d\nXReal = %.17g\nYReal = %.17g\nXOffset = %.17g\nYOffset = %.17g\n",
@@ -315,7 +315,7 @@ Status WriteGsf(const std::string& path, const HeightMap& m, const std::string& 
     if constexpr (std::endian::native == std::endian::big) u = __builtin_bswap32(u);
     out.write(reinterpret_cast<const char*>(&u), 4);
   }
-  if (!out) return Status::Error("gsf " + path + ": write failed");
+  if (!out) return Status::Io("gsf " + path + ": write failed");
   return Status::Ok();
 }
 
@@ -338,13 +338,13 @@ Status SampleParams::Validate() const {
     const double run = height_m / std::tan(Deg(sidewall_deg));
     const double room = std::min(duty, 1.0 - duty) * pitch_m;
     if (!(run <= room))
-      return Status::Error(w + ": sidewall_deg = " + FormatNumber(sidewall_deg) + " too shallow: a sidewall run of " +
-                           FormatNumber(run) + " m does not fit the top/bottom width " + FormatNumber(room) + " m");
+      return Status::InvalidArgument(w + ": sidewall_deg = " + FormatNumber(sidewall_deg) + " too shallow: a sidewall run of " +
+                                     FormatNumber(run) + " m does not fit the top/bottom width " + FormatNumber(room) + " m");
   }
   if (kind == SampleKind::kHeightMap) {
-    if (path.empty()) return Status::Error(w + ": path must name a .csv or .gsf file");
+    if (path.empty()) return Status::InvalidArgument(w + ": path must name a .csv or .gsf file");
     if (format != "auto" && format != "csv" && format != "gsf")
-      return Status::Error(w + ": format = \"" + format + "\" is not one of \"auto\", \"csv\", \"gsf\"");
+      return Status::InvalidArgument(w + ": format = \"" + format + "\" is not one of \"auto\", \"csv\", \"gsf\"");
     if (!(x_size_m > 0 && x_size_m < 1)) return RangeError(w, "x_size_m", x_size_m, "(0, 1) m");
     if (!(y_size_m > 0 && y_size_m < 1)) return RangeError(w, "y_size_m", y_size_m, "(0, 1) m");
     if (!(std::fabs(x_offset_m) < 1)) return RangeError(w, "x_offset_m", x_offset_m, "(-1, 1) m");
@@ -390,7 +390,7 @@ Result<SampleParams> BuiltInSample(const std::string& name) {
   }
   std::string all;
   for (const auto& n : BuiltInSampleNames()) all += (all.empty() ? "" : ", ") + n;
-  return Status::Error("sample: unknown built-in \"" + name + "\" (one of " + all + ")");
+  return Status::InvalidArgument("sample: unknown built-in \"" + name + "\" (one of " + all + ")");
 }
 
 Result<SampleParams> SampleParams::FromJson(const Json& j, const std::string& path) {
@@ -459,7 +459,7 @@ Result<SampleParams> SampleParams::FromJson(const Json& j, const std::string& pa
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = p.Validate();
-  if (!v.ok()) return Status::Error(path + ": " + v.message());
+  if (!v.ok()) return v.WithPrefix(path);
   return p;
 }
 
@@ -488,13 +488,13 @@ Result<Sample> Sample::Create(const SampleParams& p) {
         };
         fmt = ends(".gsf") ? "gsf" : ends(".csv") || ends(".txt") ? "csv" : "";
         if (fmt.empty())
-          return Status::Error("sample " + p.name + ": path \"" + p.path +
-                               "\": cannot tell the format from the extension (set format to csv or gsf)");
+          return Status::InvalidArgument("sample " + p.name + ": path \"" + p.path +
+                                         "\": cannot tell the format from the extension (set format to csv or gsf)");
       }
       Result<HeightMap> m = fmt == "gsf" ? ReadGsf(p.path)
                                          : ReadHeightMapCsv(p.path, p.x_size_m, p.y_size_m, p.x_offset_m,
                                                             p.y_offset_m, p.z_scale);
-      if (!m.ok()) return Status::Error("sample " + p.name + ": " + m.message());
+      if (!m.ok()) return m.status().WithPrefix("sample " + p.name);
       s.pmin_ = *std::min_element(m->z.begin(), m->z.end());
       s.pmax_ = *std::max_element(m->z.begin(), m->z.end());
       s.map_ = std::make_shared<const HeightMap>(std::move(*m));
@@ -546,10 +546,10 @@ Status DilationGrid::Validate() const {
   if (!(x_max_m > x_min_m)) return RangeError("dilation grid", "x_max_m", x_max_m, "(x_min_m, inf)");
   if (!((x_max_m - x_min_m) / dx_m <= 1e7))
     return RangeError("dilation grid", "dx_m", dx_m, "at most 1e7 points per line");
-  if (y_m.empty()) return Status::Error("dilation grid: y_m needs at least one scan line");
+  if (y_m.empty()) return Status::InvalidArgument("dilation grid: y_m needs at least one scan line");
   for (size_t j = 1; j < y_m.size(); ++j)
     if (!(y_m[j] > y_m[j - 1]))
-      return Status::Error("dilation grid: y_m[" + std::to_string(j) + "] must exceed y_m[" + std::to_string(j - 1) + "]");
+      return Status::InvalidArgument("dilation grid: y_m[" + std::to_string(j) + "] must exceed y_m[" + std::to_string(j - 1) + "]");
   if (!(footprint_dy_m >= 0 && footprint_dy_m <= 1e-3))
     return RangeError("dilation grid", "footprint_dy_m", footprint_dy_m, "[0, 1e-3] m");
   return Status::Ok();
@@ -570,8 +570,8 @@ Result<std::vector<double>> DilateLine(const Sample& s, const TipParams& tip, do
   const double slope = s.plane_slope();
   const double cone = 1.0 / std::tan(tip.half_angle_rad());
   if (!(slope < 0.999 * cone))
-    return Status::Error("dilation: sample plane slope " + FormatNumber(slope) + " is as steep as the tip cone (" +
-                         FormatNumber(cone) + " for half-angle " + FormatNumber(tip.half_angle_deg) + " deg)");
+    return Status::InvalidArgument("dilation: sample plane slope " + FormatNumber(slope) + " is as steep as the tip cone (" +
+                                   FormatNumber(cone) + " for half-angle " + FormatNumber(tip.half_angle_deg) + " deg)");
   // Search radius: beyond r_max no point can rise above the one under the apex:
   // t(r) >= (pattern range) + slope r.
   const double range = s.pattern_max() - s.pattern_min();

@@ -21,7 +21,7 @@ std::string Num(double v) {
 }
 
 Status RangeError(const std::string& field, double v, const std::string& range) {
-  return Status::Error(field + ": value " + Num(v) + " out of range " + range);
+  return Status::InvalidArgument(field + ": value " + Num(v) + " out of range " + range);
 }
 
 bool In(double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; }
@@ -100,11 +100,11 @@ struct ModalSolution {
 Result<ModalSolution> SolveModes(const Eigen::MatrixXd& M, const Eigen::MatrixXd& K,
                                  const std::string& what) {
   Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(K, M);
-  if (es.info() != Eigen::Success) return Status::Error(what + ": eigenproblem failed");
+  if (es.info() != Eigen::Success) return Status::InvalidArgument(what + ": eigenproblem failed");
   ModalSolution s;
   s.w = es.eigenvalues();
   for (int i = 0; i < s.w.size(); ++i) {
-    if (!(s.w(i) > 0)) return Status::Error(what + ": non-positive eigenvalue (mass or stiffness singular)");
+    if (!(s.w(i) > 0)) return Status::InvalidArgument(what + ": non-positive eigenvalue (mass or stiffness singular)");
     s.w(i) = std::sqrt(s.w(i));
   }
   s.V = es.eigenvectors();
@@ -200,7 +200,7 @@ ScannerModal ScannerModal::ThesisDefault() {
 }
 
 Status ScannerModal::Validate() const {
-  if (modes.empty()) return Status::Error("scanner.modes: at least one mode is required");
+  if (modes.empty()) return Status::InvalidArgument("scanner.modes: at least one mode is required");
   for (size_t i = 0; i < modes.size(); ++i) {
     const std::string p = "scanner.modes[" + std::to_string(i) + "]";
     const ScannerMode& m = modes[i];
@@ -628,7 +628,7 @@ Result<ScannerGeometryModel> BuildScannerGeometry(const ScannerGeometryParams& p
   const int ne = p.extension_lateral_modes, nd = 2 + ne, nl = 2 * nd;
   const double beam_R = msh / (rho_a_m * Lm);
   const std::vector<double> betas = BeamTipMassRoots(beam_R, ne);
-  if (static_cast<int>(betas.size()) != ne) return Status::Error("scanner geometry: extension lateral roots not found");
+  if (static_cast<int>(betas.size()) != ne) return Status::Internal("scanner geometry: extension lateral roots not found");
   std::vector<TipMassBeamMode> phis;
   for (double b : betas) phis.emplace_back(b);
   for (double b : betas)

@@ -12,7 +12,7 @@ std::string Num(double x) {
   return os.str();
 }
 Status Bad(const std::string& field, const std::string& what) {
-  return Status::Error("sensitivity: " + field + " " + what);
+  return Status::InvalidArgument("sensitivity: " + field + " " + what);
 }
 }  // namespace
 
@@ -55,7 +55,7 @@ Result<SensitivityParams> SensitivityParams::FromJson(const Json& j, const std::
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status s = p.Validate();
-  if (!s.ok()) return Status::Error(path + ": " + s.message());
+  if (!s.ok()) return s.WithPrefix(path);
   return p;
 }
 

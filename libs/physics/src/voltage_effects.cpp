@@ -96,7 +96,7 @@ EffectKind HysteresisEffectKind() {
     auto m = HysteresisModel::Create(*static_cast<const HysteresisParams*>(c.params.get()));
     if (!m.ok()) return m.status();
     if (!(std::fabs(m->SmallSignalGain()) > 1e-12))
-      return Status::Error("hysteresis: the law has no small-signal gain (k_h = 1 with a charge-input law?)");
+      return Status::InvalidArgument("hysteresis: the law has no small-signal gain (k_h = 1 with a charge-input law?)");
     return std::unique_ptr<Effect>(new HysteresisEffect(std::move(*m)));
   };
   return k;

@@ -56,17 +56,17 @@ std::string Num(double x) {
 
 Result<signal::ModalTf> ParseNominal(const Json& nominal, const std::string& path,
                                      std::string* form) {
-  if (!nominal.is_object()) return Status::Error(path + ": must be an object (a linear modal model or {\"profile\": name})");
+  if (!nominal.is_object()) return Status::InvalidArgument(path + ": must be an object (a linear modal model or {\"profile\": name})");
   if (nominal.contains("profile")) {
     JsonReader r(nominal, path);
     const std::string name = r.string("profile");
     r.reject_unknown();
     if (!r.ok()) return r.status();
     auto prof = physics::LoadProfile(name);
-    if (!prof.ok()) return Status::Error(path + ".profile: " + prof.message());
+    if (!prof.ok()) return prof.status().WithPrefix(path + ".profile");
     if (prof->kind != "modal")
-      return Status::Error(path + ".profile: \"" + name + "\" is a " + prof->kind +
-                           " profile; the doctor needs a linear modal one");
+      return Status::InvalidArgument(path + ".profile: \"" + name + "\" is a " + prof->kind +
+                                     " profile; the doctor needs a linear modal one");
     if (form) *form = "profile " + name;
     return prof->modal.tf;
   }
@@ -84,9 +84,9 @@ Result<signal::ModalTf> ParseNominal(const Json& nominal, const std::string& pat
   }
   std::string keys;
   for (auto it = nominal.begin(); it != nominal.end(); ++it) keys += (keys.empty() ? "" : ", ") + it.key();
-  return Status::Error(path + ": unknown nominal form (fields: " + (keys.empty() ? "none" : keys) +
-                       "); expected a linear modal model {\"gain\", \"offset\", \"delay_s\", \"poles\", "
-                       "\"zeros\", \"real_poles_hz\", \"real_zeros_hz\"} or {\"profile\": name}");
+  return Status::InvalidArgument(path + ": unknown nominal form (fields: " + (keys.empty() ? "none" : keys) +
+                                 "); expected a linear modal model {\"gain\", \"offset\", \"delay_s\", \"poles\", "
+                                 "\"zeros\", \"real_poles_hz\", \"real_zeros_hz\"} or {\"profile\": name}");
 }
 
 Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, const std::string& origin,
@@ -104,8 +104,8 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   rec.experiment = r.string_or("experiment", "");
   const Json* nom = r.object("nominal", true);
   if (!r.ok()) return r.status();
-  if (rec.input_name.empty()) return Status::Error(r.path_of("input") + ": empty column name");
-  if (rec.output_name.empty()) return Status::Error(r.path_of("output") + ": empty column name");
+  if (rec.input_name.empty()) return Status::InvalidArgument(r.path_of("input") + ": empty column name");
+  if (rec.output_name.empty()) return Status::InvalidArgument(r.path_of("output") + ": empty column name");
   // Fields this reader does not know are reported, not fatal: a recording written by a newer
   // service may carry more metadata.
   for (auto it = j.begin(); it != j.end(); ++it) {
@@ -125,7 +125,7 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   if (dp.is_relative() && !base_dir.empty()) dp = fs::path(base_dir) / dp;
   rec.data_path = dp.string();
   std::ifstream in(rec.data_path, std::ios::binary);
-  if (!in) return Status::Error(r.path_of("data") + ": cannot open \"" + rec.data_path + "\"");
+  if (!in) return Status::NotFound(r.path_of("data") + ": cannot open \"" + rec.data_path + "\"");
   std::vector<char> iobuf(1 << 20);
   in.rdbuf()->pubsetbuf(iobuf.data(), static_cast<std::streamsize>(iobuf.size()));
   const std::string& csv = rec.data_path;
@@ -147,7 +147,7 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
     }
     break;
   }
-  if (cols.empty()) return Status::Error(csv + ": empty file (expected a header line of column names)");
+  if (cols.empty()) return Status::DataLoss(csv + ": empty file (expected a header line of column names)");
   auto find = [&](const std::string& name) -> int {
     for (size_t i = 0; i < cols.size(); ++i)
       if (cols[i] == name) return static_cast<int>(i);
@@ -158,19 +158,19 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   const int iu = find(rec.input_name), iy = find(rec.output_name);
   const int it = rec.time_name.empty() ? -1 : find(rec.time_name);
   if (iu < 0)
-    return Status::Error(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.input_name +
-                         "\" (named by " + r.path_of("input") + "); columns are: " + have);
+    return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.input_name +
+                                   "\" (named by " + r.path_of("input") + "); columns are: " + have);
   if (iy < 0)
-    return Status::Error(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.output_name +
-                         "\" (named by " + r.path_of("output") + "); columns are: " + have);
+    return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.output_name +
+                                   "\" (named by " + r.path_of("output") + "); columns are: " + have);
   if (!rec.time_name.empty() && it < 0)
-    return Status::Error(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.time_name +
-                         "\" (named by " + r.path_of("time") + "); columns are: " + have);
+    return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.time_name +
+                                   "\" (named by " + r.path_of("time") + "); columns are: " + have);
   std::vector<int> ie;
   for (const auto& name : extra_columns) {
     const int k = find(name);
     if (k < 0)
-      return Status::Error(csv + ": line " + std::to_string(lineno) + ": no column \"" + name + "\" (needed here); columns are: " + have);
+      return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + name + "\" (needed here); columns are: " + have);
     ie.push_back(k);
   }
   rec.extra_names = extra_columns;
@@ -191,7 +191,7 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
       continue;
     }
     if (blank_at)
-      return Status::Error(csv + ": line " + std::to_string(blank_at) + ": empty row inside the data");
+      return Status::DataLoss(csv + ": line " + std::to_string(blank_at) + ": empty row inside the data");
     int n = 0;
     size_t p = 0;
     const std::string_view lv(line);
@@ -203,48 +203,48 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
       p = q + 1;
     }
     if (n != ncol)
-      return Status::Error(csv + ": line " + std::to_string(lineno) + ": " + std::to_string(n) +
-                           " cells, the header has " + std::to_string(ncol));
+      return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ": " + std::to_string(n) +
+                              " cells, the header has " + std::to_string(ncol));
     double vu, vy;
     if (!ParseCell(cells[iu], vu, why))
-      return Status::Error(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.input_name + "\": " + why);
+      return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.input_name + "\": " + why);
     if (!ParseCell(cells[iy], vy, why))
-      return Status::Error(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.output_name + "\": " + why);
+      return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.output_name + "\": " + why);
     if (it >= 0) {
       double vt;
       if (!ParseCell(cells[it], vt, why))
-        return Status::Error(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.time_name + "\": " + why);
+        return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.time_name + "\": " + why);
       if (!rec.t.empty()) {
         const double step = vt - rec.t.back();
         if (!(step > 0))
-          return Status::Error(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.time_name +
-                               "\": time goes back or stands still (" + Num(rec.t.back()) + " s -> " + Num(vt) + " s)");
+          return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.time_name +
+                                  "\": time goes back or stands still (" + Num(rec.t.back()) + " s -> " + Num(vt) + " s)");
         if (step < 0.5 * dt || step > 1.5 * dt)
-          return Status::Error(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.time_name +
-                               "\": time step " + Num(step) + " s disagrees with sample_rate_hz = " +
-                               Num(rec.sample_rate_hz) + " (1/fs = " + Num(dt) + " s)");
+          return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.time_name +
+                                  "\": time step " + Num(step) + " s disagrees with sample_rate_hz = " +
+                                  Num(rec.sample_rate_hz) + " (1/fs = " + Num(dt) + " s)");
       }
       rec.t.push_back(vt);
     }
     for (size_t e = 0; e < ie.size(); ++e) {
       double v;
       if (!ParseCell(cells[ie[e]], v, why))
-        return Status::Error(csv + ": line " + std::to_string(lineno) + ", column \"" + extra_columns[e] + "\": " + why);
+        return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ", column \"" + extra_columns[e] + "\": " + why);
       rec.extra[e].push_back(v);
     }
     rec.u.push_back(vu);
     rec.y.push_back(vy);
   }
-  if (in.bad()) return Status::Error(csv + ": read error after line " + std::to_string(lineno));
+  if (in.bad()) return Status::Io(csv + ": read error after line " + std::to_string(lineno));
   if (rec.u.size() < kMinRows)
-    return Status::Error(csv + ": " + std::to_string(rec.u.size()) + " data rows; at least " +
-                         std::to_string(kMinRows) + " are needed");
+    return Status::InvalidArgument(csv + ": " + std::to_string(rec.u.size()) + " data rows; at least " +
+                                   std::to_string(kMinRows) + " are needed");
   if (!rec.t.empty()) {
     const double mean = (rec.t.back() - rec.t.front()) / static_cast<double>(rec.t.size() - 1);
     if (std::fabs(mean - dt) > 0.01 * dt)
-      return Status::Error(csv + ": column \"" + rec.time_name + "\": mean time step " + Num(mean) +
-                           " s disagrees with " + r.path_of("sample_rate_hz") + " = " + Num(rec.sample_rate_hz) +
-                           " Hz by more than 1 %");
+      return Status::InvalidArgument(csv + ": column \"" + rec.time_name + "\": mean time step " + Num(mean) +
+                                     " s disagrees with " + r.path_of("sample_rate_hz") + " = " + Num(rec.sample_rate_hz) +
+                                     " Hz by more than 1 %");
   }
   return rec;
 }
@@ -281,7 +281,7 @@ Result<std::unique_ptr<RecordingWriter>> RecordingWriter::Open(const std::string
   std::unique_ptr<RecordingWriter> w(new RecordingWriter());
   w->csv_path_ = csv_path.string();
   w->f_ = std::fopen(w->csv_path_.c_str(), "w");
-  if (!w->f_) return Status::Error(w->csv_path_ + ": cannot write");
+  if (!w->f_) return Status::Io(w->csv_path_ + ": cannot write");
   w->buf_.resize(1 << 20);
   std::setvbuf(w->f_, w->buf_.data(), _IOFBF, w->buf_.size());
   w->n_extra_ = extra_names.size();
@@ -307,18 +307,18 @@ void RecordingWriter::Append(double t_s, double u, double y, const double* extra
 }
 
 Status RecordingWriter::Close() {
-  if (!f_) return Status::Error(csv_path_ + ": not open");
+  if (!f_) return Status::FailedPrecondition(csv_path_ + ": not open");
   const bool ok = std::ferror(f_) == 0;
   const bool closed = std::fclose(f_) == 0;
   f_ = nullptr;
-  return ok && closed ? Status::Ok() : Status::Error(csv_path_ + ": write failed");
+  return ok && closed ? Status::Ok() : Status::Io(csv_path_ + ": write failed");
 }
 
 Status WriteRecording(const std::string& sidecar_path, const Recording& rec,
                       const std::vector<ExtraColumn>& extra, bool write_time) {
   for (const auto& e : extra)
-    if (e.values.size() != rec.u.size()) return Status::Error("WriteRecording: column " + e.name + " has the wrong length");
-  if (rec.y.size() != rec.u.size()) return Status::Error("WriteRecording: input and output lengths differ");
+    if (e.values.size() != rec.u.size()) return Status::InvalidArgument("WriteRecording: column " + e.name + " has the wrong length");
+  if (rec.y.size() != rec.u.size()) return Status::InvalidArgument("WriteRecording: input and output lengths differ");
   std::vector<std::string> names;
   for (const auto& e : extra) names.push_back(e.name);
   auto w = RecordingWriter::Open(sidecar_path, rec, names, write_time);

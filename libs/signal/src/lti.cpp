@@ -442,7 +442,7 @@ Result<LtiBatch> LtiBatch::Create(const ModalTf& tf_in, double dt) {
     const signal::Vec x0 = IA.fullPivLu().solve(d.B0.col(0) + d.B1.col(0));
     for (int i = 0; i < n; ++i) s.x0_[i] = x0(i);
     for (int i = 0; i < n; ++i)
-      if (!std::isfinite(s.x0_[i])) return Status::Error("lti batch: unstable or marginal chain (no steady state)");
+      if (!std::isfinite(s.x0_[i])) return Status::InvalidArgument("lti batch: unstable or marginal chain (no steady state)");
   }
   return s;
 }

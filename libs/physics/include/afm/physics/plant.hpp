@@ -67,7 +67,7 @@ class Plant {
   // outside the loop). A decorator (e.g. a real-time pacer) forwards this and calibration() to
   // the plant it wraps.
   virtual Status Preset(double vz0_V, bool in_contact) {
-    return Status::Error("plant: no steady-state preset (the plant starts at rest at Vz = 0)");
+    return Status::Unimplemented("plant: no steady-state preset (the plant starts at rest at Vz = 0)");
   }
 };
 
