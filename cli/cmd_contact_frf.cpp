@@ -92,8 +92,8 @@ int Run(const std::vector<std::string>& argv) {
   std::printf("in-contact Vz -> PSD (thesis 4.6.1), input in control volts\n");
   std::printf("  first bending mode %.1f Hz, zeta %.3f; kz %.1f nm/V; x_tip %.1f um; Lc %.0f um; kc %.3g N/m;\n"
               "  effective tilt %.3g rad/V; optical lever %.0f V/rad\n",
-              p.bend_f_hz, p.bend_zeta, p.kz_m_per_v * 1e9, p.tip_offset_m * 1e6, p.cantilever_length_m * 1e6,
-              p.kc_n_per_m, p.k_theta_rad_per_v, p.psd_v_per_rad);
+              p.bend_f_hz, p.bend_zeta, p.kz_m_per_V * 1e9, p.tip_offset_m * 1e6, p.cantilever_length_m * 1e6,
+              p.kc_n_per_m, p.k_theta_rad_per_V, p.psd_V_per_rad);
   // Crossover ratio (rho = 0), by bisection in log k.
   {
     auto rho = [&](double k) { return ReduceInContact(p, k)->rho; };
@@ -144,7 +144,7 @@ int Run(const std::vector<std::string>& argv) {
     if (m->zeros_complex) std::snprintf(zs, sizeof zs, "%.1f Hz z%.4f", m->zero.f_hz, m->zero.zeta);
     else std::snprintf(zs, sizeof zs, "real %.0f, %.0f Hz", m->zero_roots[0].real() / (2 * kPi), m->zero_roots[1].real() / (2 * kPi));
     std::printf("  %8.3g %7.4f %7.1f Hz %20s %10.4f %12.4g %12.4g  %s\n", k, m->r, m->pole.f_hz, zs,
-                m->zero_to_pole_ratio, m->dc_gain_v_per_v, m->dc_force_n_per_v * 1e9, Structure(*m).c_str());
+                m->zero_to_pole_ratio, m->dc_gain_V_per_V, m->dc_force_n_per_V * 1e9, Structure(*m).c_str());
     std::vector<cd> red;
     for (double fi : f) red.push_back(m->Response(fi));
     std::vector<double> rm, fm;
@@ -207,7 +207,7 @@ int Run(const std::vector<std::string>& argv) {
     sk.push_back(k);
     sf.push_back(m->zeros_complex ? m->zero.f_hz : NAN);
     sz.push_back(m->zeros_complex ? m->zero.zeta : NAN);
-    sdc.push_back(m->dc_gain_v_per_v);
+    sdc.push_back(m->dc_gain_V_per_V);
     if (m->zeros_complex) {
       zline.x.push_back(k);
       zline.y.push_back(m->zero.f_hz);

@@ -108,11 +108,11 @@ int Run(const std::vector<std::string>& argv) {
     const Loop l = RunSineLoop(*model, amp, freq, fs, 3);
     auto m = ComputeLoopMetrics(l.v, l.out);
     if (!m.ok()) return Fail(m.message());
-    std::printf("  %8g V %12.4f %12.4g %12.4g %12.4g %11.2f %%\n", amp, m->average_slope, m->centre_v,
+    std::printf("  %8g V %12.4f %12.4g %12.4g %12.4g %11.2f %%\n", amp, m->average_slope, m->centre_V,
                 m->centre_out, m->width, 100 * m->relative_width);
     m_amp.push_back(amp);
     m_slope.push_back(m->average_slope);
-    m_cv.push_back(m->centre_v);
+    m_cv.push_back(m->centre_V);
     m_co.push_back(m->centre_out);
     m_w.push_back(m->width);
     m_rw.push_back(m->relative_width);
@@ -122,7 +122,7 @@ int Run(const std::vector<std::string>& argv) {
     lc.push_back(l.v);
     lh.push_back(std::string("out_") + lab);
     lc.push_back(l.out);
-    const double tip = m->centre_out + m->average_slope * m->amplitude_v;
+    const double tip = m->centre_out + m->average_slope * m->amplitude_V;
     std::vector<double> xn, yn;
     for (size_t k = 0; k < l.v.size(); ++k) {
       xn.push_back(l.v[k] / amp);
@@ -171,8 +171,8 @@ int Run(const std::vector<std::string>& argv) {
   // ---- fit experiment ----------------------------------------------------------------------------
   if (!a.has("no-fit")) {
     HysteresisFitOptions fo;
-    fo.fit_amplitude_v = fit_amp;
-    fo.predict_amplitude_v = pred_amp;
+    fo.fit_amplitude_V = fit_amp;
+    fo.predict_amplitude_V = pred_amp;
     auto ex = RunHysteresisFitExperiment(hp, fo);
     if (!ex.ok()) return Fail(ex.message());
     std::printf("fit experiment (Figs. 4-23, 4-24): fitted to the %g V loop, predicting %g V\n", fit_amp, pred_amp);
@@ -227,30 +227,30 @@ int Run(const std::vector<std::string>& argv) {
   auto se = RunSensitivityExperiment(sp);
   if (!se.ok()) return Fail(se.message());
   std::printf("nonlinear sensitivity (Fig. 4-21): s1 %.4g nm/V, k2 %g, k3 %.4g, k5 %.4g; Z(%g V) = %.3f um\n",
-              sp.low_field_m_per_v * 1e9, sp.k2, sp.k3, sp.k5, se->amplitude_v.back(),
+              sp.low_field_m_per_V * 1e9, sp.k2, sp.k3, sp.k5, se->amplitude_V.back(),
               se->displacement_m.back() * 1e6);
   std::printf("  linear fit to A <= 60 V: error at full range %.1f %% (thesis 24 %%)\n",
               100 * se->linear_error_full_range);
   std::printf("  2nd-order polynomial: max relative error over 40-%g V %.1f %% (thesis 7 %%)\n",
-              se->amplitude_v.back(), 100 * se->quadratic_max_rel_error);
+              se->amplitude_V.back(), 100 * se->quadratic_max_rel_error);
   {
     std::vector<double> z_um, lin_um, quad_um;
-    for (size_t i = 0; i < se->amplitude_v.size(); ++i) {
+    for (size_t i = 0; i < se->amplitude_V.size(); ++i) {
       z_um.push_back(se->displacement_m[i] * 1e6);
       lin_um.push_back(se->linear_fit_m[i] * 1e6);
       quad_um.push_back(se->quadratic_fit_m[i] * 1e6);
     }
     st = afm::WriteCsv(out + "/sensitivity.csv", {"amplitude_V", "displacement_um", "linear_fit_um", "quadratic_fit_um"},
-                       {se->amplitude_v, z_um, lin_um, quad_um});
+                       {se->amplitude_V, z_um, lin_um, quad_um});
     if (!st.ok()) return Fail(st.message());
     afm::Panel ps;
     ps.title = "Nonlinear sensitivity: displacement amplitude vs voltage amplitude (Fig. 4-21)";
     ps.xlabel = "amplitude, V";
     ps.ylabel = "displacement amplitude, um";
-    afm::Series d = SeriesOf("model (anhysteretic curve)", se->amplitude_v, z_um, false, false);
+    afm::Series d = SeriesOf("model (anhysteretic curve)", se->amplitude_V, z_um, false, false);
     d.markers = true;
-    ps.series = {d, SeriesOf("linear fit (A <= 60 V)", se->amplitude_v, lin_um, true, false),
-                 SeriesOf("2nd-order polynomial", se->amplitude_v, quad_um, true, false)};
+    ps.series = {d, SeriesOf("linear fit (A <= 60 V)", se->amplitude_V, lin_um, true, false),
+                 SeriesOf("2nd-order polynomial", se->amplitude_V, quad_um, true, false)};
     fig.panels.push_back(ps);
   }
   st = afm::WriteSvg(out + "/hysteresis.svg", fig);

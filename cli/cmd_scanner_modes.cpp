@@ -98,8 +98,8 @@ int Run(const std::vector<std::string>& argv) {
               cs.principal_angle_rad * 180 / kPi);
   std::printf("  %-5s %14s %14s %12s\n", "elec", "Mx mN m/V", "My mN m/V", "N mN/V");
   for (int j = 0; j < kScannerElectrodes; ++j)
-    std::printf("  %-5s %14.6g %14.6g %12.6g\n", ScannerElectrodeName(j), cs.moment_x_per_v[j] * 1e3,
-                cs.moment_y_per_v[j] * 1e3, cs.axial_force_per_v[j] * 1e3);
+    std::printf("  %-5s %14.6g %14.6g %12.6g\n", ScannerElectrodeName(j), cs.moment_x_per_V[j] * 1e3,
+                cs.moment_y_per_V[j] * 1e3, cs.axial_force_per_V[j] * 1e3);
   auto list = [](const std::vector<double>& v) {
     std::string s;
     for (double f : v) s += (s.empty() ? "" : ", ") + Hz(f);

@@ -58,7 +58,7 @@ TEST(HvAmp, StateSpacesEqualTheTransferFunctions) {
 TEST(HvAmp, RealTimeChannelSaturatesAndHasItsNoise) {
   HvAmpChannel ch;
   auto p = HvAmpChannelParams::ZSim();
-  p.noise_pp_v = 0.0;
+  p.noise_pp_V = 0.0;
   ASSERT_TRUE(ch.Configure(p, 60e3).ok());
   Rng rng(1, "amp");
   double v = 0;
@@ -93,20 +93,20 @@ TEST(HvAmp, RealTimeChannelSaturatesAndHasItsNoise) {
   auto ok = HvAmpChannelParams::FromJson(Json::parse(R"({"builtin": "z_measured", "noise_pp_mv": 20})"), "amp");
   ASSERT_TRUE(ok.ok()) << ok.message();
   EXPECT_NEAR(ok->corner_hz, 2400, 1e-9);
-  EXPECT_NEAR(ok->noise_pp_v, 0.02, 1e-15);
+  EXPECT_NEAR(ok->noise_pp_V, 0.02, 1e-15);
 }
 
 TEST(Converters, DacQuantisationAndSaturation) {
   const Dac dac;
   EXPECT_EQ(dac.bits(), 14);
-  EXPECT_DOUBLE_EQ(dac.lsb_v(), 20.0 / 16384.0);  // 1.2207 mV
+  EXPECT_DOUBLE_EQ(dac.lsb_V(), 20.0 / 16384.0);  // 1.2207 mV
   EXPECT_EQ(dac.min_code(), -8192);
   EXPECT_EQ(dac.max_code(), 8191);
-  EXPECT_DOUBLE_EQ(dac.Convert(0.4 * dac.lsb_v()), 0.0);
-  EXPECT_DOUBLE_EQ(dac.Convert(0.6 * dac.lsb_v()), dac.lsb_v());
-  EXPECT_DOUBLE_EQ(dac.Convert(-1.6 * dac.lsb_v()), -2 * dac.lsb_v());
-  EXPECT_DOUBLE_EQ(dac.Convert(12.0), 10.0 - dac.lsb_v());
-  EXPECT_DOUBLE_EQ(dac.Convert(10.0), 10.0 - dac.lsb_v());
+  EXPECT_DOUBLE_EQ(dac.Convert(0.4 * dac.lsb_V()), 0.0);
+  EXPECT_DOUBLE_EQ(dac.Convert(0.6 * dac.lsb_V()), dac.lsb_V());
+  EXPECT_DOUBLE_EQ(dac.Convert(-1.6 * dac.lsb_V()), -2 * dac.lsb_V());
+  EXPECT_DOUBLE_EQ(dac.Convert(12.0), 10.0 - dac.lsb_V());
+  EXPECT_DOUBLE_EQ(dac.Convert(10.0), 10.0 - dac.lsb_V());
   EXPECT_DOUBLE_EQ(dac.Convert(-12.0), -10.0);
   EXPECT_TRUE(dac.Saturates(10.0));
   EXPECT_FALSE(dac.Saturates(9.99));
@@ -114,10 +114,10 @@ TEST(Converters, DacQuantisationAndSaturation) {
   // Error within +-LSB/2 over the whole range.
   double worst = 0;
   for (double v = -9.999; v < 9.998; v += 0.0001234) worst = std::max(worst, std::fabs(dac.Convert(v) - v));
-  EXPECT_LE(worst, 0.5 * dac.lsb_v() + 1e-15);
+  EXPECT_LE(worst, 0.5 * dac.lsb_V() + 1e-15);
   const Adc adc;
   EXPECT_EQ(adc.bits(), 16);
-  EXPECT_DOUBLE_EQ(adc.lsb_v(), 20.0 / 65536.0);  // 0.305 mV
+  EXPECT_DOUBLE_EQ(adc.lsb_V(), 20.0 / 65536.0);  // 0.305 mV
   EXPECT_DOUBLE_EQ(adc.Convert(-20.0), -10.0);
   auto bad = ConverterParams::FromJson(Json::parse(R"({"bits": 40})"), "dac", 14);
   ASSERT_FALSE(bad.ok());

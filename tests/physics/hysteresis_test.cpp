@@ -91,10 +91,10 @@ TEST(Hysteresis, StrainFollowsChargeWhenAllMaterialIsHysteretic) {
     for (int k = 0; k < 8000; ++k) {
       const double vk = 200.0 * std::sin(2 * M_PI * k / 4000.0);
       const double o = m->Step(vk);
-      EXPECT_NEAR(m->vh_v() + m->charge_v(), vk, 1e-9);  // series condition V = V_h + V_p
+      EXPECT_NEAR(m->vh_V() + m->charge_V(), vk, 1e-9);  // series condition V = V_h + V_p
       if (k >= 4000) {
         v.push_back(vk);
-        q.push_back(m->charge_v());
+        q.push_back(m->charge_V());
         out.push_back(o);
       }
     }
@@ -131,11 +131,11 @@ TEST(Hysteresis, PreisachWipingOutAndReturnPointMemory) {
     ramp(0, 150);
     ramp(150, -100);
     const double at100 = ramp(-100, 100);
-    const double vh100 = m->vh_v();
+    const double vh100 = m->vh_V();
     ramp(100, -40);
     const double back = ramp(-40, 100);
     EXPECT_NEAR(back, at100, 1e-9) << HysteresisDriveName(drive);
-    EXPECT_NEAR(m->vh_v(), vh100, 1e-9);
+    EXPECT_NEAR(m->vh_V(), vh100, 1e-9);
     // ... and continuing to 130 is as if the minor loop never happened.
     const double cont = ramp(100, 130);
     m->Reset();
@@ -191,7 +191,7 @@ TEST(Hysteresis, OdeLawsSaturateAndHugeJumpsStayBounded) {
   (void)l;
   for (double v : {400.0, -400.0, 1000.0}) {
     m->Step(v);
-    EXPECT_LE(std::fabs(m->vh_v()), d.dahl.fc_v * (1 + 1e-6)) << v;
+    EXPECT_LE(std::fabs(m->vh_V()), d.dahl.fc_V * (1 + 1e-6)) << v;
   }
   HysteresisParams b = Law(HysteresisLaw::kBoucWen, HysteresisDrive::kInputDerivative);
   b.max_substeps = 50;  // a 1e5 V jump is integrated in 50 substeps: bounded cost, finite result
@@ -199,7 +199,7 @@ TEST(Hysteresis, OdeLawsSaturateAndHugeJumpsStayBounded) {
   ASSERT_TRUE(mb.ok());
   const double o = mb->Step(1e5);
   EXPECT_TRUE(std::isfinite(o));
-  EXPECT_LE(std::fabs(mb->vh_v()), b.bouc_wen.Saturation() * 1.01);
+  EXPECT_LE(std::fabs(mb->vh_V()), b.bouc_wen.Saturation() * 1.01);
 }
 
 TEST(Hysteresis, BoucWenFittedAt100VFailsAt50V) {
@@ -233,20 +233,20 @@ TEST(Hysteresis, ExplicitPreisachWeightsReproduceTheDensity) {
   ASSERT_TRUE(a.ok());
   // Rebuild the density weights by hand (midpoint rule, same normalisation) and load them.
   const int N = p.preisach.levels;
-  const double d = 2 * p.preisach.range_v / N;
+  const double d = 2 * p.preisach.range_V / N;
   std::vector<double> w;
   double sum = 0;
   for (int i = 0; i < N; ++i)
     for (int j = 0; j <= i; ++j) {
-      const double ti = -p.preisach.range_v + (i + 0.5) * d, tj = -p.preisach.range_v + (j + 0.5) * d;
-      const double zh = (0.5 * (ti - tj) - p.preisach.coercive_mean_v) / p.preisach.coercive_std_v;
-      const double zb = 0.5 * (ti + tj) / p.preisach.bias_std_v;
+      const double ti = -p.preisach.range_V + (i + 0.5) * d, tj = -p.preisach.range_V + (j + 0.5) * d;
+      const double zh = (0.5 * (ti - tj) - p.preisach.coercive_mean_V) / p.preisach.coercive_std_V;
+      const double zb = 0.5 * (ti + tj) / p.preisach.bias_std_V;
       w.push_back(std::exp(-0.5 * (zh * zh + zb * zb)) * (i == j ? 0.5 : 1.0));
       sum += w.back();
     }
-  for (double& x : w) x *= p.preisach.saturation_v / sum;
+  for (double& x : w) x *= p.preisach.saturation_V / sum;
   HysteresisParams q = p;
-  q.preisach.weights_v = w;
+  q.preisach.weights_V = w;
   auto j = HysteresisParams::FromJson(q.ToJson(), "hyst");
   ASSERT_TRUE(j.ok()) << j.message();
   auto b = HysteresisModel::Create(*j);
@@ -266,10 +266,10 @@ TEST(Hysteresis, ValidateAndJsonNameTheField) {
   p.k_h = 1.5;
   EXPECT_NE(p.Validate().message().find("k_h"), std::string::npos);
   p = HysteresisParams();
-  p.preisach.weights_v = {1.0, 2.0};
+  p.preisach.weights_V = {1.0, 2.0};
   EXPECT_NE(p.Validate().message().find("preisach.weights_v"), std::string::npos);
   p = HysteresisParams();
-  p.dahl.fc_v = 0;
+  p.dahl.fc_V = 0;
   EXPECT_NE(p.Validate().message().find("dahl.fc_v"), std::string::npos);
 
   auto j = HysteresisParams::FromJson(Json{{"law", "jiles_atherton"}}, "hyst");

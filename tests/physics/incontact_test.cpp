@@ -56,7 +56,7 @@ TEST(InContact, CrossoverNearFourIndependentOfCantileverAndOptics) {
   for (double kc : {0.01, 0.038, 0.4}) {
     InContactParams p = InContactParams::ThesisDefault();
     p.kc_n_per_m = kc;
-    p.psd_v_per_rad *= 3.0;
+    p.psd_V_per_rad *= 3.0;
     double lo = 1.0, hi = 100.0;  // rho(k) is increasing; find rho = 0
     for (int i = 0; i < 100; ++i) {
       const double m = std::sqrt(lo * hi);
@@ -68,21 +68,21 @@ TEST(InContact, CrossoverNearFourIndependentOfCantileverAndOptics) {
 
 TEST(InContact, DcGainLimitedByKcForLargeAndKsForSmallRatio) {
   const InContactParams p = InContactParams::ThesisDefault();
-  const double zt = p.kz_m_per_v + p.bend_kz_m_per_v + p.tip_offset_m * p.k_theta_rad_per_v;
+  const double zt = p.kz_m_per_V + p.bend_kz_m_per_V + p.tip_offset_m * p.k_theta_rad_per_V;
   const InContactReduced hard = Reduce(1e4), soft = Reduce(1e-4);
-  EXPECT_NEAR(hard.dc_force_n_per_v / (p.kc_n_per_m * zt), 1.0, 1e-3);  // kc-limited
-  EXPECT_NEAR(soft.dc_force_n_per_v / (1e-4 * p.kc_n_per_m * zt), 1.0, 1e-3);  // ks-limited
+  EXPECT_NEAR(hard.dc_force_n_per_V / (p.kc_n_per_m * zt), 1.0, 1e-3);  // kc-limited
+  EXPECT_NEAR(soft.dc_force_n_per_V / (1e-4 * p.kc_n_per_m * zt), 1.0, 1e-3);  // ks-limited
   // In between it depends on both: it moves with the ratio.
-  EXPECT_NEAR(Reduce(1.0).dc_force_n_per_v / (p.kc_n_per_m * zt), 0.5, 1e-12);
+  EXPECT_NEAR(Reduce(1.0).dc_force_n_per_V / (p.kc_n_per_m * zt), 0.5, 1e-12);
   // The PSD DC gain saturates for a rigid sample at the 0.3 V/V target.
-  EXPECT_NEAR(std::fabs(Reduce(1e9).dc_gain_v_per_v), 0.3, 1e-6);
-  EXPECT_NEAR(std::abs(Reduce(7.0).Response(1e-3)) / std::fabs(Reduce(7.0).dc_gain_v_per_v), 1.0, 1e-9);
+  EXPECT_NEAR(std::fabs(Reduce(1e9).dc_gain_V_per_V), 0.3, 1e-6);
+  EXPECT_NEAR(std::abs(Reduce(7.0).Response(1e-3)) / std::fabs(Reduce(7.0).dc_gain_V_per_V), 1.0, 1e-9);
 }
 
 TEST(InContact, ThesisFormMatchesPhysicalChain) {
   // y = S (th + 3 w / (2 Lc)), w = -r (z_h + x_tip th), th = kth G, z_h = kz + kzb G.
   InContactParams p = InContactParams::ThesisDefault();
-  p.bend_kz_m_per_v = 2e-9;
+  p.bend_kz_m_per_V = 2e-9;
   for (double k : {0.7, 1.5, 4.0, 7.0}) {
     const InContactReduced m = Reduce(k, p);
     EXPECT_NEAR(m.b1 / m.b2, m.a1, 1e-12 * m.a1);
@@ -91,8 +91,8 @@ TEST(InContact, ThesisFormMatchesPhysicalChain) {
       const cd s(0, TwoPi(f));
       const double w = TwoPi(p.bend_f_hz);
       const cd G = w * w / (s * s + 2 * p.bend_zeta * w * s + w * w);
-      const cd th = p.k_theta_rad_per_v * G, zh = p.kz_m_per_v + p.bend_kz_m_per_v * G;
-      const cd y = p.psd_v_per_rad * (th - 1.5 * r * (zh + p.tip_offset_m * th) / p.cantilever_length_m);
+      const cd th = p.k_theta_rad_per_V * G, zh = p.kz_m_per_V + p.bend_kz_m_per_V * G;
+      const cd y = p.psd_V_per_rad * (th - 1.5 * r * (zh + p.tip_offset_m * th) / p.cantilever_length_m);
       EXPECT_LT(std::abs(m.Response(f) - y), 1e-10 * std::abs(y)) << "k " << k << " f " << f;
     }
   }
@@ -112,8 +112,8 @@ TEST(InContact, ModalTfAgreesAndRealZerosForVerySoftContact) {
   const InContactReduced vs = Reduce(0.5);
   EXPECT_FALSE(vs.zeros_complex);
   EXPECT_GT(std::max(vs.zero_roots[0].real(), vs.zero_roots[1].real()), 0.0);
-  EXPECT_TRUE(std::isfinite(vs.dc_gain_v_per_v));
-  EXPECT_LT(vs.dc_gain_v_per_v * Reduce(7.0).dc_gain_v_per_v, 0.0);
+  EXPECT_TRUE(std::isfinite(vs.dc_gain_V_per_V));
+  EXPECT_LT(vs.dc_gain_V_per_V * Reduce(7.0).dc_gain_V_per_V, 0.0);
 }
 
 TEST(InContact, FullOrderReducesToReducedModel) {
@@ -135,7 +135,7 @@ TEST(InContact, FullOrderReducesToReducedModel) {
   p.cantilever_f_hz = 1e7;
   auto q = InContactParamsForScanner(s, p);
   ASSERT_TRUE(q.ok()) << q.message();
-  EXPECT_NEAR(q->kz_m_per_v, 131e-9, 1e-18);
+  EXPECT_NEAR(q->kz_m_per_V, 131e-9, 1e-18);
   const std::vector<double> f = {10.0, 200.0, 380.0, 430.0, 1000.0};
   for (double k : {1.5, 4.0, 7.0}) {
     auto full = FullOrderInContactResponse(s, *q, k, f);
@@ -148,17 +148,17 @@ TEST(InContact, FullOrderReducesToReducedModel) {
   // share of the higher bending modes (10 %).
   auto fd = FullOrderInContactResponse(ScannerModal::ThesisDefault(), InContactParams::ThesisDefault(), 7.0, {1.0});
   ASSERT_TRUE(fd.ok());
-  EXPECT_NEAR(std::abs((*fd)[0]) / std::fabs(Reduce(7.0).dc_gain_v_per_v), 1.0, 0.1);
+  EXPECT_NEAR(std::abs((*fd)[0]) / std::fabs(Reduce(7.0).dc_gain_V_per_V), 1.0, 0.1);
 }
 
 TEST(InContact, DefaultsEqualTargetsAndValidateNamesField) {
   const InContactParams a = InContactParams::ThesisDefault(), b;
-  EXPECT_NEAR(a.k_theta_rad_per_v / b.k_theta_rad_per_v, 1.0, 1e-12);
-  EXPECT_NEAR(a.psd_v_per_rad / b.psd_v_per_rad, 1.0, 1e-12);
+  EXPECT_NEAR(a.k_theta_rad_per_V / b.k_theta_rad_per_V, 1.0, 1e-12);
+  EXPECT_NEAR(a.psd_V_per_rad / b.psd_V_per_rad, 1.0, 1e-12);
   EXPECT_NEAR(a.tip_offset_m / b.tip_offset_m, 1.0, 1e-12);
 
   InContactParams p;
-  p.kz_m_per_v = 0;
+  p.kz_m_per_V = 0;
   EXPECT_NE(p.Validate().message().find("in_contact.kz_m_per_v"), std::string::npos) << p.Validate().message();
   p = InContactParams{};
   p.bend_zeta = -1;
@@ -169,7 +169,7 @@ TEST(InContact, DefaultsEqualTargetsAndValidateNamesField) {
   EXPECT_NE(j.message().find("contact.stiffnes"), std::string::npos) << j.message();
   auto jr = InContactParams::FromJson(Json::parse(InContactParams{}.ToJson().dump()), "contact");
   ASSERT_TRUE(jr.ok()) << jr.message();
-  EXPECT_EQ(jr->psd_v_per_rad, InContactParams{}.psd_v_per_rad);
+  EXPECT_EQ(jr->psd_V_per_rad, InContactParams{}.psd_V_per_rad);
   InContactTargets t;
   t.crossover_ratio = 0;
   EXPECT_NE(InContactParamsFromTargets(t).message().find("crossover_ratio"), std::string::npos);

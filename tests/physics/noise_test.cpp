@@ -313,7 +313,7 @@ TEST(Piezoresistor, ChapterThreeFormulas) {
   // Eq. 3.5: V_J^2 = 16 kB T L_leg (f_max - f_min) / (w t_d q mu p) equals 4 kB T R df.
   const double df = 300;
   const double eq35 = 16 * kBoltzmann * p.temperature_k * p.leg_length_m * df /
-                      (p.width_m * p.doped_thickness_m * kElementaryCharge * p.mobility_m2_per_v_s * p.doping_m3);
+                      (p.width_m * p.doped_thickness_m * kElementaryCharge * p.mobility_m2_per_V_s * p.doping_m3);
   EXPECT_NEAR(p.JohnsonRms(100, 400) * p.JohnsonRms(100, 400) / eq35, 1.0, 1e-12);
   // Eq. 3.7 is the integral of Eq. 3.6.
   double integ = 0;

@@ -124,13 +124,13 @@ TEST(Geometry, StaticBendingMatchesEndMomentFormula) {
   auto g = BuildScannerGeometry(p);
   ASSERT_TRUE(g.ok());
   const auto G = g->modal.StaticGain();
-  const double M = -g->section.moment_x_per_v[kVxPlus];
+  const double M = -g->section.moment_x_per_V[kVxPlus];
   const double ei = g->section.jxx_m4 / p.piezo.s11_m2_per_n;
   const double th = M * p.piezo.length_m / ei;
   EXPECT_NEAR(G(kOutThetaY, kVxPlus) / th, 1.0, 1e-9);
   EXPECT_NEAR(G(kOutX, kVxPlus) / (th * (0.5 * p.piezo.length_m + p.extension.length_m)), 1.0, 1e-9);
   // Free strain: z / Vz = -d31 Lp / (Ro - Ri), up to the truncated rod-mode series (< 0.2 %).
-  const double z_ref = -p.piezo.d31_m_per_v * p.piezo.length_m / (p.piezo.outer_radius_m - p.piezo.inner_radius_m);
+  const double z_ref = -p.piezo.d31_m_per_V * p.piezo.length_m / (p.piezo.outer_radius_m - p.piezo.inner_radius_m);
   EXPECT_NEAR(G(kOutZ, kVz) / z_ref, 1.0, 2e-3);
   // Each outer electrode drives a quarter of the wall in the opposite sense.
   EXPECT_NEAR(G(kOutZ, kVxPlus) / G(kOutZ, kVz), -0.25, 1e-6);

@@ -62,7 +62,7 @@ TEST(Sensitivity, GrowsWithAmplitudeAndEvenTermBreaksSymmetry) {
 
 TEST(Sensitivity, ValidateNamesTheField) {
   SensitivityParams p;
-  p.low_field_m_per_v = -1;
+  p.low_field_m_per_V = -1;
   EXPECT_NE(p.Validate().message().find("low_field_nm_per_v"), std::string::npos);
   p = SensitivityParams();
   p.k2 = 0.9;
@@ -76,5 +76,5 @@ TEST(Sensitivity, ValidateNamesTheField) {
   EXPECT_NE(u.message().find("sens.k4"), std::string::npos) << u.message();
   auto ok = SensitivityParams::FromJson(SensitivityParams().ToJson(), "sens");
   ASSERT_TRUE(ok.ok()) << ok.message();
-  EXPECT_NEAR(ok->low_field_m_per_v, 8.04e-9, 1e-20);
+  EXPECT_NEAR(ok->low_field_m_per_V, 8.04e-9, 1e-20);
 }

@@ -41,8 +41,8 @@ void PolySensitivity::AddTo(const double* u, size_t n, double* v) const {
   // The instrument model's sensitivity curve when its parameters are valid (monotone on
   // [-U, U]); the same polynomial evaluated here otherwise (a trial point of a search).
   physics::SensitivityParams sp;
-  sp.low_field_m_per_v = 1e-9;
-  sp.v_ref_v = scale;
+  sp.low_field_m_per_V = 1e-9;
+  sp.v_ref_V = scale;
   sp.k2 = c2;
   sp.k3 = c3;
   sp.k5 = c5;

@@ -253,7 +253,7 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
     h.bouc_wen.beta = 0.02;
     h.bouc_wen.gamma = 0.01;
     h.bouc_wen.n = 1.0;
-    h.max_substep_v = 0.5;
+    h.max_substep_V = 0.5;
     tr.hyst = h;
     tr.hyst_scale_v = 100.0;
     in.tri_amp = 0.8;
@@ -276,7 +276,7 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
     in.sine_hz = 10.0;
   } else if (name == "sensitivity_sine") {
     physics::SensitivityParams s;
-    s.v_ref_v = 1.0;
+    s.v_ref_V = 1.0;
     s.k2 = 0.0;
     s.k3 = vary(0.06, 0.3);
     s.k5 = vary(0.03, 0.3);

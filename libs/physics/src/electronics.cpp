@@ -35,10 +35,10 @@ HvAmpChannelParams HvAmpChannelParams::ZMeasured() {
 Status HvAmpChannelParams::Validate() const {
   const std::string w = "hv amplifier " + name;
   if (!(gain > 0 && gain <= 1000)) return RangeError(w, "gain", gain, "(0, 1000] V/V");
-  if (!(output_limit_v > 0 && output_limit_v <= 1e4)) return RangeError(w, "output_limit_v", output_limit_v, "(0, 1e4] V");
+  if (!(output_limit_V > 0 && output_limit_V <= 1e4)) return RangeError(w, "output_limit_v", output_limit_V, "(0, 1e4] V");
   if (!(corner_hz > 0 && corner_hz <= 1e8)) return RangeError(w, "corner_hz", corner_hz, "(0, 1e8] Hz");
   if (model == AmpModel::kTwoSecondOrder && !(zeta > 0 && zeta <= 2)) return RangeError(w, "zeta", zeta, "(0, 2]");
-  if (!(noise_pp_v >= 0 && noise_pp_v <= 100)) return RangeError(w, "noise_pp_v", noise_pp_v, "[0, 100] V");
+  if (!(noise_pp_V >= 0 && noise_pp_V <= 100)) return RangeError(w, "noise_pp_v", noise_pp_V, "[0, 100] V");
   if (!(noise_bandwidth_hz > 0 && noise_bandwidth_hz <= 1e8))
     return RangeError(w, "noise_bandwidth_hz", noise_bandwidth_hz, "(0, 1e8] Hz");
   return Status::Ok();
@@ -53,13 +53,13 @@ Result<HvAmpChannelParams> HvAmpChannelParams::FromJson(const Json& j, const std
   }
   p.name = r.string_or("name", p.name);
   p.gain = r.number_or("gain", p.gain, 1e-9, 1000);
-  p.output_limit_v = r.number_or("output_limit_v", p.output_limit_v, 1e-9, 1e4);
+  p.output_limit_V = r.number_or("output_limit_v", p.output_limit_V, 1e-9, 1e4);
   const std::string m = r.choice_or("model", p.model == AmpModel::kFirstOrder ? "first_order" : "two_second_order",
                                     {"first_order", "two_second_order"});
   p.model = m == "first_order" ? AmpModel::kFirstOrder : AmpModel::kTwoSecondOrder;
   p.corner_hz = r.number_or("corner_hz", p.corner_hz, 1e-9, 1e8);
   if (p.model == AmpModel::kTwoSecondOrder) p.zeta = r.number_or("zeta", p.zeta, 1e-9, 2);
-  p.noise_pp_v = r.number_or("noise_pp_mv", p.noise_pp_v * 1e3, 0, 1e5) * 1e-3;
+  p.noise_pp_V = r.number_or("noise_pp_mv", p.noise_pp_V * 1e3, 0, 1e5) * 1e-3;
   p.noise_bandwidth_hz = r.number_or("noise_bandwidth_hz", p.noise_bandwidth_hz, 1e-9, 1e8);
   r.reject_unknown();
   if (!r.ok()) return r.status();
@@ -124,7 +124,7 @@ Status HvAmpChannel::Configure(const HvAmpChannelParams& p, double sample_rate_h
   p_ = p;
   lin_.Configure(signal::ZohDiscretize(HvAmpStateSpace(p), 1.0 / sample_rate_hz));
   BandLimitedNoiseParams np;
-  np.rms = RmsFromPeakToPeak(p.noise_pp_v);
+  np.rms = RmsFromPeakToPeak(p.noise_pp_V);
   np.sample_rate_hz = sample_rate_hz;
   np.bandwidth_hz = std::min(p.noise_bandwidth_hz, 0.45 * sample_rate_hz);
   np.order = 2;
@@ -133,22 +133,22 @@ Status HvAmpChannel::Configure(const HvAmpChannelParams& p, double sample_rate_h
   return Status::Ok();
 }
 
-void HvAmpChannel::Reset(double vin_v) {
-  lin_.SetSteadyState(vin_v);
+void HvAmpChannel::Reset(double vin_V) {
+  lin_.SetSteadyState(vin_V);
   noise_.Reset();
   saturated_ = false;
 }
 
-double HvAmpChannel::Step(double vin_v, Rng& rng) noexcept {
-  const double v = lin_.Step(vin_v) + noise_.Step(rng);
-  saturated_ = std::fabs(v) > p_.output_limit_v;
-  return std::clamp(v, -p_.output_limit_v, p_.output_limit_v);
+double HvAmpChannel::Step(double vin_V, Rng& rng) noexcept {
+  const double v = lin_.Step(vin_V) + noise_.Step(rng);
+  saturated_ = std::fabs(v) > p_.output_limit_V;
+  return std::clamp(v, -p_.output_limit_V, p_.output_limit_V);
 }
 
 // ---------------------------------------------------------------------------------------------
-Quantizer::Quantizer(int bits, double full_scale_v)
-    : bits_(std::clamp(bits, 1, 31)), fs_(full_scale_v),
-      lsb_(2.0 * full_scale_v / std::ldexp(1.0, std::clamp(bits, 1, 31))) {}
+Quantizer::Quantizer(int bits, double full_scale_V)
+    : bits_(std::clamp(bits, 1, 31)), fs_(full_scale_V),
+      lsb_(2.0 * full_scale_V / std::ldexp(1.0, std::clamp(bits, 1, 31))) {}
 
 int32_t Quantizer::Code(double v) const noexcept {
   if (std::isnan(v)) return 0;
@@ -160,7 +160,7 @@ int32_t Quantizer::Code(double v) const noexcept {
 
 Status ConverterParams::Validate() const {
   if (!(bits >= 1 && bits <= 31)) return RangeError("converter", "bits", bits, "[1, 31]");
-  if (!(full_scale_v > 0 && full_scale_v <= 1000)) return RangeError("converter", "full_scale_v", full_scale_v, "(0, 1000] V");
+  if (!(full_scale_V > 0 && full_scale_V <= 1000)) return RangeError("converter", "full_scale_v", full_scale_V, "(0, 1000] V");
   return Status::Ok();
 }
 
@@ -168,7 +168,7 @@ Result<ConverterParams> ConverterParams::FromJson(const Json& j, const std::stri
   JsonReader r(j, path);
   ConverterParams p;
   p.bits = r.integer_or("bits", default_bits, 1, 31);
-  p.full_scale_v = r.number_or("full_scale_v", p.full_scale_v, 1e-9, 1000);
+  p.full_scale_V = r.number_or("full_scale_v", p.full_scale_V, 1e-9, 1000);
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = p.Validate();

@@ -57,13 +57,13 @@ Status BoucWenParams::Validate(const std::string& pre) const {
 
 Status DahlParams::Validate(const std::string& pre) const {
   if (!In(sigma, 1e-12, 100)) return Bad(pre + "sigma", "= " + Num(sigma) + " out of range (0, 100]");
-  if (!In(fc_v, 1e-9, 1e4)) return Bad(pre + "fc_v", "= " + Num(fc_v) + " out of range (0, 1e4] V");
+  if (!In(fc_V, 1e-9, 1e4)) return Bad(pre + "fc_v", "= " + Num(fc_V) + " out of range (0, 1e4] V");
   if (!In(exponent, 0.1, 10)) return Bad(pre + "exponent", "= " + Num(exponent) + " out of range [0.1, 10]");
   return Status::Ok();
 }
 
 Status ColemanHodgdonParams::Validate(const std::string& pre) const {
-  if (!In(alpha_per_v, 1e-12, 10)) return Bad(pre + "alpha_per_v", "= " + Num(alpha_per_v) + " out of range (0, 10] 1/V");
+  if (!In(alpha_per_V, 1e-12, 10)) return Bad(pre + "alpha_per_v", "= " + Num(alpha_per_V) + " out of range (0, 10] 1/V");
   if (!In(a, 1e-12, 100)) return Bad(pre + "a", "= " + Num(a) + " out of range (0, 100]");
   if (!In(b, 0.5 * a, a))
     return Bad(pre + "b", "= " + Num(b) + " out of range [a/2, a] = [" + Num(0.5 * a) + ", " + Num(a) +
@@ -73,22 +73,22 @@ Status ColemanHodgdonParams::Validate(const std::string& pre) const {
 
 Status PreisachParams::Validate(const std::string& pre) const {
   if (levels < 2 || levels > 400) return Bad(pre + "levels", "= " + std::to_string(levels) + " out of range [2, 400]");
-  if (!In(range_v, 1e-9, 1e5)) return Bad(pre + "range_v", "= " + Num(range_v) + " out of range (0, 1e5] V");
+  if (!In(range_V, 1e-9, 1e5)) return Bad(pre + "range_v", "= " + Num(range_V) + " out of range (0, 1e5] V");
   if (!In(linear_gain, 0, 100)) return Bad(pre + "linear_gain", "= " + Num(linear_gain) + " out of range [0, 100]");
-  if (weights_v.empty()) {
-    if (!In(saturation_v, 1e-12, 1e5)) return Bad(pre + "saturation_v", "= " + Num(saturation_v) + " out of range (0, 1e5] V");
-    if (!In(coercive_mean_v, 0, range_v))
-      return Bad(pre + "coercive_mean_v", "= " + Num(coercive_mean_v) + " out of range [0, range_v]");
-    if (!In(coercive_std_v, 1e-9, 1e5)) return Bad(pre + "coercive_std_v", "= " + Num(coercive_std_v) + " out of range (0, 1e5] V");
-    if (!In(bias_std_v, 1e-9, 1e5)) return Bad(pre + "bias_std_v", "= " + Num(bias_std_v) + " out of range (0, 1e5] V");
+  if (weights_V.empty()) {
+    if (!In(saturation_V, 1e-12, 1e5)) return Bad(pre + "saturation_v", "= " + Num(saturation_V) + " out of range (0, 1e5] V");
+    if (!In(coercive_mean_V, 0, range_V))
+      return Bad(pre + "coercive_mean_v", "= " + Num(coercive_mean_V) + " out of range [0, range_v]");
+    if (!In(coercive_std_V, 1e-9, 1e5)) return Bad(pre + "coercive_std_v", "= " + Num(coercive_std_V) + " out of range (0, 1e5] V");
+    if (!In(bias_std_V, 1e-9, 1e5)) return Bad(pre + "bias_std_v", "= " + Num(bias_std_V) + " out of range (0, 1e5] V");
   } else {
-    if (static_cast<int>(weights_v.size()) != relays())
-      return Bad(pre + "weights_v", "has " + std::to_string(weights_v.size()) + " entries, expected levels (levels + 1)/2 = " +
+    if (static_cast<int>(weights_V.size()) != relays())
+      return Bad(pre + "weights_v", "has " + std::to_string(weights_V.size()) + " entries, expected levels (levels + 1)/2 = " +
                                         std::to_string(relays()));
     double sum = 0;
-    for (size_t k = 0; k < weights_v.size(); ++k) {
-      if (!In(weights_v[k], 0, 1e5)) return Bad(pre + "weights_v[" + std::to_string(k) + "]", "must be in [0, 1e5] V");
-      sum += weights_v[k];
+    for (size_t k = 0; k < weights_V.size(); ++k) {
+      if (!In(weights_V[k], 0, 1e5)) return Bad(pre + "weights_v[" + std::to_string(k) + "]", "must be in [0, 1e5] V");
+      sum += weights_V[k];
     }
     if (!(sum > 0)) return Bad(pre + "weights_v", "must not all be zero");
   }
@@ -97,7 +97,7 @@ Status PreisachParams::Validate(const std::string& pre) const {
 
 Status HysteresisParams::Validate() const {
   if (!In(k_h, 0, 1)) return Bad("k_h", "= " + Num(k_h) + " out of range [0, 1]");
-  if (!In(max_substep_v, 1e-9, 100)) return Bad("max_substep_v", "= " + Num(max_substep_v) + " out of range (0, 100] V");
+  if (!In(max_substep_V, 1e-9, 100)) return Bad("max_substep_v", "= " + Num(max_substep_V) + " out of range (0, 100] V");
   if (max_substeps < 1 || max_substeps > 10000000) return Bad("max_substeps", "out of range [1, 1e7]");
   AFM_RETURN_IF_ERROR(bouc_wen.Validate("bouc_wen."));
   AFM_RETURN_IF_ERROR(dahl.Validate("dahl."));
@@ -115,7 +115,7 @@ Result<HysteresisParams> HysteresisParams::FromJson(const Json& j, const std::st
   const std::string drive = r.choice_or("drive", HysteresisDriveName(p.drive), {"electrical_path", "input_derivative"});
   p.drive = drive == "input_derivative" ? HysteresisDrive::kInputDerivative : HysteresisDrive::kElectricalPath;
   p.k_h = r.number_or("k_h", p.k_h, 0, 1);
-  p.max_substep_v = r.number_or("max_substep_v", p.max_substep_v, 1e-9, 100);
+  p.max_substep_V = r.number_or("max_substep_v", p.max_substep_V, 1e-9, 100);
   p.max_substeps = r.integer_or("max_substeps", p.max_substeps, 1, 10000000);
   if (const Json* b = r.object("bouc_wen", false)) {
     JsonReader br(*b, r.path_of("bouc_wen"));
@@ -129,14 +129,14 @@ Result<HysteresisParams> HysteresisParams::FromJson(const Json& j, const std::st
   if (const Json* d = r.object("dahl", false)) {
     JsonReader dr(*d, r.path_of("dahl"));
     p.dahl.sigma = dr.number_or("sigma", p.dahl.sigma, 1e-12, 100);
-    p.dahl.fc_v = dr.number_or("fc_v", p.dahl.fc_v, 1e-9, 1e4);
+    p.dahl.fc_V = dr.number_or("fc_v", p.dahl.fc_V, 1e-9, 1e4);
     p.dahl.exponent = dr.number_or("exponent", p.dahl.exponent, 0.1, 10);
     dr.reject_unknown();
     r.merge(dr.status());
   }
   if (const Json* c = r.object("coleman_hodgdon", false)) {
     JsonReader cr(*c, r.path_of("coleman_hodgdon"));
-    p.coleman_hodgdon.alpha_per_v = cr.number_or("alpha_per_v", p.coleman_hodgdon.alpha_per_v, 1e-12, 10);
+    p.coleman_hodgdon.alpha_per_V = cr.number_or("alpha_per_v", p.coleman_hodgdon.alpha_per_V, 1e-12, 10);
     p.coleman_hodgdon.a = cr.number_or("a", p.coleman_hodgdon.a, 1e-12, 100);
     p.coleman_hodgdon.b = cr.number_or("b", p.coleman_hodgdon.b, 0, 100);
     cr.reject_unknown();
@@ -146,13 +146,13 @@ Result<HysteresisParams> HysteresisParams::FromJson(const Json& j, const std::st
     JsonReader qr(*q, r.path_of("preisach"));
     PreisachParams& pp = p.preisach;
     pp.levels = qr.integer_or("levels", pp.levels, 2, 400);
-    pp.range_v = qr.number_or("range_v", pp.range_v, 1e-9, 1e5);
+    pp.range_V = qr.number_or("range_v", pp.range_V, 1e-9, 1e5);
     pp.linear_gain = qr.number_or("linear_gain", pp.linear_gain, 0, 100);
-    pp.saturation_v = qr.number_or("saturation_v", pp.saturation_v, 1e-12, 1e5);
-    pp.coercive_mean_v = qr.number_or("coercive_mean_v", pp.coercive_mean_v, 0, 1e5);
-    pp.coercive_std_v = qr.number_or("coercive_std_v", pp.coercive_std_v, 1e-9, 1e5);
-    pp.bias_std_v = qr.number_or("bias_std_v", pp.bias_std_v, 1e-9, 1e5);
-    pp.weights_v = qr.numbers_or("weights_v", 0, 1e5);
+    pp.saturation_V = qr.number_or("saturation_v", pp.saturation_V, 1e-12, 1e5);
+    pp.coercive_mean_V = qr.number_or("coercive_mean_v", pp.coercive_mean_V, 0, 1e5);
+    pp.coercive_std_V = qr.number_or("coercive_std_v", pp.coercive_std_V, 1e-9, 1e5);
+    pp.bias_std_V = qr.number_or("bias_std_v", pp.bias_std_V, 1e-9, 1e5);
+    pp.weights_V = qr.numbers_or("weights_v", 0, 1e5);
     qr.reject_unknown();
     r.merge(qr.status());
   }
@@ -168,15 +168,15 @@ Json HysteresisParams::ToJson() const {
   j["law"] = HysteresisLawName(law);
   j["drive"] = HysteresisDriveName(drive);
   j["k_h"] = k_h;
-  j["max_substep_v"] = max_substep_v;
+  j["max_substep_v"] = max_substep_V;
   j["max_substeps"] = max_substeps;
   j["bouc_wen"] = {{"a", bouc_wen.a}, {"beta_per_v_n", bouc_wen.beta}, {"gamma_per_v_n", bouc_wen.gamma}, {"n", bouc_wen.n}};
-  j["dahl"] = {{"sigma", dahl.sigma}, {"fc_v", dahl.fc_v}, {"exponent", dahl.exponent}};
-  j["coleman_hodgdon"] = {{"alpha_per_v", coleman_hodgdon.alpha_per_v}, {"a", coleman_hodgdon.a}, {"b", coleman_hodgdon.b}};
-  Json q = {{"levels", preisach.levels}, {"range_v", preisach.range_v}, {"linear_gain", preisach.linear_gain},
-            {"saturation_v", preisach.saturation_v}, {"coercive_mean_v", preisach.coercive_mean_v},
-            {"coercive_std_v", preisach.coercive_std_v}, {"bias_std_v", preisach.bias_std_v}};
-  if (!preisach.weights_v.empty()) q["weights_v"] = preisach.weights_v;
+  j["dahl"] = {{"sigma", dahl.sigma}, {"fc_v", dahl.fc_V}, {"exponent", dahl.exponent}};
+  j["coleman_hodgdon"] = {{"alpha_per_v", coleman_hodgdon.alpha_per_V}, {"a", coleman_hodgdon.a}, {"b", coleman_hodgdon.b}};
+  Json q = {{"levels", preisach.levels}, {"range_v", preisach.range_V}, {"linear_gain", preisach.linear_gain},
+            {"saturation_v", preisach.saturation_V}, {"coercive_mean_v", preisach.coercive_mean_V},
+            {"coercive_std_v", preisach.coercive_std_V}, {"bias_std_v", preisach.bias_std_V}};
+  if (!preisach.weights_V.empty()) q["weights_v"] = preisach.weights_V;
   j["preisach"] = q;
   return j;
 }
@@ -190,25 +190,25 @@ Result<HysteresisModel> HysteresisModel::Create(const HysteresisParams& p) {
     const PreisachParams& q = p.preisach;
     const int N = q.levels;
     m.nl_ = N;
-    const double d = 2.0 * q.range_v / N;
+    const double d = 2.0 * q.range_V / N;
     m.t_.resize(N);
-    for (int i = 0; i < N; ++i) m.t_[i] = -q.range_v + (i + 0.5) * d;
+    for (int i = 0; i < N; ++i) m.t_[i] = -q.range_V + (i + 0.5) * d;
     m.w_.assign(q.relays(), 0.0);
-    if (!q.weights_v.empty()) {
-      m.w_ = q.weights_v;
+    if (!q.weights_V.empty()) {
+      m.w_ = q.weights_V;
     } else {
       // Midpoint rule over the cells of the (alpha, beta) half plane; diagonal cells are halves.
       double sum = 0;
       for (int i = 0; i < N; ++i)
         for (int j = 0; j <= i; ++j) {
           const double h = 0.5 * (m.t_[i] - m.t_[j]), b = 0.5 * (m.t_[i] + m.t_[j]);
-          const double zh = (h - q.coercive_mean_v) / q.coercive_std_v, zb = b / q.bias_std_v;
+          const double zh = (h - q.coercive_mean_V) / q.coercive_std_V, zb = b / q.bias_std_V;
           const double w = std::exp(-0.5 * (zh * zh + zb * zb)) * (i == j ? 0.5 : 1.0);
           m.w_[i * (i + 1) / 2 + j] = w;
           sum += w;
         }
       if (!(sum > 0)) return Bad("preisach", "density vanishes on the grid (check coercive_mean_v, range_v)");
-      for (double& w : m.w_) w *= q.saturation_v / sum;
+      for (double& w : m.w_) w *= q.saturation_V / sum;
     }
     m.s_.assign(q.relays(), 0.0);
     m.cap_up_.assign(N, 0.0);
@@ -242,12 +242,12 @@ void HysteresisModel::Reset() noexcept {
   relay_sum_ = 0.0;
 }
 
-double HysteresisModel::vh_v() const {
+double HysteresisModel::vh_V() const {
   if (p_.drive == HysteresisDrive::kElectricalPath) return charge_input() ? y_ : u_;
   return charge_input() ? y_ : v_ - y_;
 }
 
-double HysteresisModel::charge_v() const { return v_ - vh_v(); }
+double HysteresisModel::charge_V() const { return v_ - vh_V(); }
 
 double HysteresisModel::SmallSignalGain() const {
   double f0 = 0;
@@ -276,14 +276,14 @@ double HysteresisModel::Slope(double u, double y, double dir) const noexcept {
     }
     case HysteresisLaw::kDahl: {
       const DahlParams& d = p_.dahl;
-      const double r = 1.0 - y / d.fc_v * dir;
+      const double r = 1.0 - y / d.fc_V * dir;
       const double ar = std::fabs(r);
       f = d.sigma * (d.exponent == 1.0 ? ar : std::pow(ar, d.exponent)) * ((r > 0) - (r < 0));
       break;
     }
     case HysteresisLaw::kColemanHodgdon: {
       const ColemanHodgdonParams& c = p_.coleman_hodgdon;
-      f = c.alpha_per_v * dir * (c.a * u - y) + c.b;
+      f = c.alpha_per_V * dir * (c.a * u - y) + c.b;
       break;
     }
     case HysteresisLaw::kPreisach: f = p_.preisach.linear_gain; break;
@@ -296,7 +296,7 @@ void HysteresisModel::StepOde(double v) noexcept {
   if (dv == 0.0) return;
   const double dir = dv > 0 ? 1.0 : -1.0;
   const bool path = p_.drive == HysteresisDrive::kElectricalPath;
-  double nsub = std::ceil(std::fabs(dv) / p_.max_substep_v);
+  double nsub = std::ceil(std::fabs(dv) / p_.max_substep_V);
   if (nsub > p_.max_substeps) nsub = p_.max_substeps;
   if (nsub < 1) nsub = 1;
   const int ns = static_cast<int>(nsub);
@@ -318,10 +318,10 @@ void HysteresisModel::StepOde(double v) noexcept {
   double ybound = std::numeric_limits<double>::infinity();
   double ebound = std::numeric_limits<double>::infinity();
   if (p_.law == HysteresisLaw::kBoucWen) ybound = std::max(std::fabs(y_), p_.bouc_wen.Saturation());
-  if (p_.law == HysteresisLaw::kDahl) ybound = std::max(std::fabs(y_), p_.dahl.fc_v);
+  if (p_.law == HysteresisLaw::kDahl) ybound = std::max(std::fabs(y_), p_.dahl.fc_V);
   if (p_.law == HysteresisLaw::kColemanHodgdon) {
     const ColemanHodgdonParams& c = p_.coleman_hodgdon;
-    ebound = std::max(std::fabs(y_ - c.a * u_), (c.a - c.b) / c.alpha_per_v);
+    ebound = std::max(std::fabs(y_ - c.a * u_), (c.a - c.b) / c.alpha_per_V);
   }
   auto clamp_state = [&](double u, double& y) {
     if (y > ybound) y = ybound;
@@ -443,10 +443,10 @@ void HysteresisModel::StepPreisach(double v) noexcept {
 }
 
 double HysteresisModel::Step(double v) noexcept {
-  if (!std::isfinite(v)) return output_v();
+  if (!std::isfinite(v)) return output_V();
   if (p_.law == HysteresisLaw::kPreisach) StepPreisach(v);
   else StepOde(v);
-  return output_v();
+  return output_V();
 }
 
 // ---- loops ------------------------------------------------------------------------------------
@@ -486,8 +486,8 @@ Result<LoopMetrics> ComputeLoopMetrics(const std::vector<double>& v, const std::
     return x1 > x0 ? bo[k - 1] + (bo[k] - bo[k - 1]) * (x - x0) / (x1 - x0) : bo[k];
   };
   LoopMetrics m;
-  m.amplitude_v = 0.5 * (vmax - vmin);
-  m.centre_v = 0.5 * (vmax + vmin);
+  m.amplitude_V = 0.5 * (vmax - vmin);
+  m.centre_V = 0.5 * (vmax + vmin);
   m.centre_out = 0.5 * (out[imax] + out[imin]);
   m.average_slope = (out[imax] - out[imin]) / (vmax - vmin);
   const int M = 401;
@@ -500,8 +500,8 @@ Result<LoopMetrics> ComputeLoopMetrics(const std::vector<double>& v, const std::
   return m;
 }
 
-Loop RunSineLoop(HysteresisModel& m, double amplitude_v, double freq_hz, double sample_rate_hz,
-                 int periods, double offset_v) {
+Loop RunSineLoop(HysteresisModel& m, double amplitude_V, double freq_hz, double sample_rate_hz,
+                 int periods, double offset_V) {
   m.Reset();
   Loop loop;
   const int N = std::max(8, static_cast<int>(std::lround(sample_rate_hz / freq_hz)));
@@ -509,7 +509,7 @@ Loop RunSineLoop(HysteresisModel& m, double amplitude_v, double freq_hz, double 
   loop.v.reserve(N);
   loop.out.reserve(N);
   for (int k = 0; k < periods * N; ++k) {
-    const double vk = offset_v + amplitude_v * std::sin(2.0 * kPi * k / N);
+    const double vk = offset_V + amplitude_V * std::sin(2.0 * kPi * k / N);
     const double o = m.Step(vk);
     if (k >= (periods - 1) * N) {
       loop.v.push_back(vk);
@@ -521,8 +521,8 @@ Loop RunSineLoop(HysteresisModel& m, double amplitude_v, double freq_hz, double 
 
 // ---- fit experiment ---------------------------------------------------------------------------
 Status HysteresisFitOptions::Validate() const {
-  if (!In(fit_amplitude_v, 1e-3, 1e5)) return Bad("fit.fit_amplitude_v", "out of range (0, 1e5] V");
-  if (!In(predict_amplitude_v, 1e-3, 1e5)) return Bad("fit.predict_amplitude_v", "out of range (0, 1e5] V");
+  if (!In(fit_amplitude_V, 1e-3, 1e5)) return Bad("fit.fit_amplitude_v", "out of range (0, 1e5] V");
+  if (!In(predict_amplitude_V, 1e-3, 1e5)) return Bad("fit.predict_amplitude_v", "out of range (0, 1e5] V");
   if (samples_per_period < 40 || samples_per_period > 100000) return Bad("fit.samples_per_period", "out of range [40, 1e5]");
   return Status::Ok();
 }
@@ -567,8 +567,8 @@ Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParam
   if (!tm.ok()) return tm.status();
   const double f = 10.0, fs = f * o.samples_per_period;  // 10 Hz sine as in the thesis
   HysteresisFitExperiment ex;
-  ex.true_fit_loop = RunSineLoop(*tm, o.fit_amplitude_v, f, fs);
-  ex.true_predict_loop = RunSineLoop(*tm, o.predict_amplitude_v, f, fs);
+  ex.true_fit_loop = RunSineLoop(*tm, o.fit_amplitude_V, f, fs);
+  ex.true_predict_loop = RunSineLoop(*tm, o.predict_amplitude_V, f, fs);
   auto m1 = ComputeLoopMetrics(ex.true_fit_loop.v, ex.true_fit_loop.out);
   auto m2 = ComputeLoopMetrics(ex.true_predict_loop.v, ex.true_predict_loop.out);
   if (!m1.ok()) return m1.status();
@@ -576,7 +576,7 @@ Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParam
   ex.true_fit_metrics = *m1;
   ex.true_predict_metrics = *m2;
   const double pp_fit = PeakToPeak(ex.true_fit_loop.out), pp_pred = PeakToPeak(ex.true_predict_loop.out);
-  const double A = o.fit_amplitude_v;
+  const double A = o.fit_amplitude_V;
   const double d0 = pp_fit / (2.0 * A);
 
   std::vector<CandidateSpec> specs;
@@ -609,7 +609,7 @@ Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParam
       h.law = HysteresisLaw::kColemanHodgdon;
       h.drive = HysteresisDrive::kInputDerivative;
       h.k_h = 1.0;
-      h.coleman_hodgdon.alpha_per_v = p[0];
+      h.coleman_hodgdon.alpha_per_V = p[0];
       h.coleman_hodgdon.a = p[1];
       h.coleman_hodgdon.b = p[1] * (0.5 + 0.5 * std::clamp(p[2], 0.0, 1.0));
       d = 1.0;
@@ -650,12 +650,12 @@ Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParam
       h.drive = HysteresisDrive::kElectricalPath;
       h.k_h = 1.0;
       h.preisach.levels = 100;
-      h.preisach.range_v = A;
+      h.preisach.range_V = A;
       h.preisach.linear_gain = p[1];
-      h.preisach.saturation_v = std::exp(p[2]);
-      h.preisach.coercive_mean_v = std::clamp(p[3], 0.0, A);
-      h.preisach.coercive_std_v = std::exp(p[4]);
-      h.preisach.bias_std_v = std::exp(p[5]);
+      h.preisach.saturation_V = std::exp(p[2]);
+      h.preisach.coercive_mean_V = std::clamp(p[3], 0.0, A);
+      h.preisach.coercive_std_V = std::exp(p[4]);
+      h.preisach.bias_std_V = std::exp(p[5]);
       d = p[0];
       return true;
     };
@@ -664,7 +664,7 @@ Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParam
 
   for (const CandidateSpec& spec : specs) {
     HysteresisParams base;  // defaults for the other laws' blocks, coarse enough substeps
-    base.max_substep_v = std::max(0.25, o.fit_amplitude_v / 200.0);
+    base.max_substep_V = std::max(0.25, o.fit_amplitude_V / 200.0);
     auto simulate = [&](const signal::Vec& p, double amp, Loop& loop, double& d) -> bool {
       HysteresisParams h = base;
       if (!spec.build(p, h, d)) return false;
@@ -678,7 +678,7 @@ Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParam
       r.resize(n);
       Loop loop;
       double d = 1;
-      if (!simulate(p, o.fit_amplitude_v, loop, d)) {
+      if (!simulate(p, o.fit_amplitude_V, loop, d)) {
         r.setConstant(std::nan(""));
         return;
       }
@@ -709,8 +709,8 @@ Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParam
     best.params = h;
     best.output_gain = d;
     Loop lf, lp;
-    simulate(best_p, o.fit_amplitude_v, lf, d);
-    simulate(best_p, o.predict_amplitude_v, lp, d);
+    simulate(best_p, o.fit_amplitude_V, lf, d);
+    simulate(best_p, o.predict_amplitude_V, lp, d);
     for (double& x : lf.out) x *= d;
     for (double& x : lp.out) x *= d;
     auto rms = [](const std::vector<double>& a, const std::vector<double>& b) {

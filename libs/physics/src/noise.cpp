@@ -303,8 +303,8 @@ Status OpticalNoiseParams::Validate() const {
   if (!(rin_per_hz >= 0 && rin_per_hz < 1e-3)) return RangeError(w, "rin_per_hz", rin_per_hz, "[0, 1e-3) 1/Hz");
   if (!(responsivity_a_per_w >= 0 && responsivity_a_per_w <= 2))
     return RangeError(w, "responsivity_a_per_w", responsivity_a_per_w, "[0, 2] A/W");
-  if (!(transimpedance_v_per_a > 0 && transimpedance_v_per_a <= 1e12))
-    return RangeError(w, "transimpedance_v_per_a", transimpedance_v_per_a, "(0, 1e12] V/A");
+  if (!(transimpedance_V_per_a > 0 && transimpedance_V_per_a <= 1e12))
+    return RangeError(w, "transimpedance_v_per_a", transimpedance_V_per_a, "(0, 1e12] V/A");
   return Status::Ok();
 }
 
@@ -317,7 +317,7 @@ Result<OpticalNoiseParams> OpticalNoiseParams::FromJson(const Json& j, const std
   p.wavelength_m = r.number_or("wavelength_nm", p.wavelength_m * 1e9, 100, 10000) * 1e-9;
   p.rin_per_hz = r.number_or("rin_per_hz", p.rin_per_hz, 0, 1e-3);
   p.responsivity_a_per_w = r.number_or("responsivity_a_per_w", p.responsivity_a_per_w, 0, 2);
-  p.transimpedance_v_per_a = r.number_or("transimpedance_v_per_a", p.transimpedance_v_per_a, 1e-12, 1e12);
+  p.transimpedance_V_per_a = r.number_or("transimpedance_v_per_a", p.transimpedance_V_per_a, 1e-12, 1e12);
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status v = p.Validate();
@@ -327,7 +327,7 @@ Result<OpticalNoiseParams> OpticalNoiseParams::FromJson(const Json& j, const std
 
 double OpticalNoiseParams::ShotCurrentPsd() const { return 2.0 * kElementaryCharge * PhotocurrentA(); }
 double OpticalNoiseParams::ShotVoltagePsd() const {
-  return ShotCurrentPsd() * transimpedance_v_per_a * transimpedance_v_per_a;
+  return ShotCurrentPsd() * transimpedance_V_per_a * transimpedance_V_per_a;
 }
 double OpticalNoiseParams::BackActionMeanForceN() const {
   return (1.0 + reflectivity) * power_on_cantilever_w / kSpeedOfLight;
@@ -447,11 +447,11 @@ double PinkNoise::Variance() const {
 Status PiezoresistorParams::Validate() const {
   const std::string w = "piezoresistor";
   if (!(temperature_k > 0 && temperature_k < 2000)) return RangeError(w, "temperature_k", temperature_k, "(0, 2000) K");
-  if (!(bias_v >= 0 && bias_v <= 100)) return RangeError(w, "bias_v", bias_v, "[0, 100] V");
+  if (!(bias_V >= 0 && bias_V <= 100)) return RangeError(w, "bias_v", bias_V, "[0, 100] V");
   if (!(hooge_alpha >= 0 && hooge_alpha < 1)) return RangeError(w, "hooge_alpha", hooge_alpha, "[0, 1)");
   if (!(doping_m3 > 1e18 && doping_m3 < 1e28)) return RangeError(w, "doping_m3", doping_m3, "(1e18, 1e28) m^-3");
-  if (!(mobility_m2_per_v_s > 1e-5 && mobility_m2_per_v_s < 1))
-    return RangeError(w, "mobility_m2_per_v_s", mobility_m2_per_v_s, "(1e-5, 1) m^2/(V s)");
+  if (!(mobility_m2_per_V_s > 1e-5 && mobility_m2_per_V_s < 1))
+    return RangeError(w, "mobility_m2_per_v_s", mobility_m2_per_V_s, "(1e-5, 1) m^2/(V s)");
   if (!(length_m > 1e-6 && length_m < 1e-2)) return RangeError(w, "length_m", length_m, "(1e-6, 1e-2) m");
   if (!(leg_length_m > 0 && leg_length_m <= length_m))
     return RangeError(w, "leg_length_m", leg_length_m, "(0, length_m]");
@@ -470,10 +470,10 @@ Result<PiezoresistorParams> PiezoresistorParams::FromJson(const Json& j, const s
   JsonReader r(j, path);
   PiezoresistorParams p;
   p.temperature_k = r.number_or("temperature_k", p.temperature_k, 1e-3, 2000);
-  p.bias_v = r.number_or("bias_v", p.bias_v, 0, 100);
+  p.bias_V = r.number_or("bias_v", p.bias_V, 0, 100);
   p.hooge_alpha = r.number_or("hooge_alpha", p.hooge_alpha, 0, 1);
   p.doping_m3 = r.number_or("doping_cm3", p.doping_m3 * 1e-6, 1e12, 1e22) * 1e6;
-  p.mobility_m2_per_v_s = r.number_or("mobility_cm2_per_v_s", p.mobility_m2_per_v_s * 1e4, 0.1, 1e4) * 1e-4;
+  p.mobility_m2_per_V_s = r.number_or("mobility_cm2_per_v_s", p.mobility_m2_per_V_s * 1e4, 0.1, 1e4) * 1e-4;
   p.leg_length_m = r.number_or("leg_length_um", p.leg_length_m * 1e6, 1e-3, 1e4) * 1e-6;
   p.doped_thickness_m = r.number_or("doped_thickness_um", p.doped_thickness_m * 1e6, 1e-4, 100) * 1e-6;
   p.width_m = r.number_or("width_um", p.width_m * 1e6, 0.1, 1e3) * 1e-6;
@@ -489,7 +489,7 @@ Result<PiezoresistorParams> PiezoresistorParams::FromJson(const Json& j, const s
 }
 
 double PiezoresistorParams::ResistanceOhm() const {
-  return 4.0 * leg_length_m / (kElementaryCharge * mobility_m2_per_v_s * doping_m3 * doped_thickness_m * width_m);
+  return 4.0 * leg_length_m / (kElementaryCharge * mobility_m2_per_V_s * doping_m3 * doped_thickness_m * width_m);
 }
 double PiezoresistorParams::Carriers() const {
   return doping_m3 * leg_length_m * doped_thickness_m * width_m;
@@ -499,15 +499,15 @@ double PiezoresistorParams::JohnsonRms(double fmin, double fmax) const {
   return std::sqrt(JohnsonPsd() * (fmax - fmin));
 }
 double PiezoresistorParams::HoogePsd(double f) const {
-  return hooge_alpha * bias_v * bias_v / (Carriers() * f);
+  return hooge_alpha * bias_V * bias_V / (Carriers() * f);
 }
 double PiezoresistorParams::HoogeRms(double fmin, double fmax) const {
-  return std::sqrt(hooge_alpha * bias_v * bias_v / Carriers() * std::log(fmax / fmin));
+  return std::sqrt(hooge_alpha * bias_V * bias_V / Carriers() * std::log(fmax / fmin));
 }
 double PiezoresistorParams::SensitivityVPerM() const {
   const double dr_per_z = 3.0 * piezo_coefficient_per_pa * youngs_modulus_pa * thickness_m *
                           (length_m - leg_length_m / 2.0) / (2.0 * length_m * length_m * length_m);
-  return bias_v / 4.0 * dr_per_z;
+  return bias_V / 4.0 * dr_per_z;
 }
 double PiezoresistorParams::ThermomechanicalRms(double k, double f0, double q, double fmin,
                                                 double fmax) const {
@@ -515,7 +515,7 @@ double PiezoresistorParams::ThermomechanicalRms(double k, double f0, double q, d
 }
 double PiezoresistorParams::MinimumDetectableDisplacement(double k, double f0, double q,
                                                           double fmin, double fmax) const {
-  const double v2 = JohnsonPsd() * (fmax - fmin) + hooge_alpha * bias_v * bias_v / Carriers() * std::log(fmax / fmin);
+  const double v2 = JohnsonPsd() * (fmax - fmin) + hooge_alpha * bias_V * bias_V / Carriers() * std::log(fmax / fmin);
   const double s = SensitivityVPerM();
   const double zt = ThermomechanicalRms(k, f0, q, fmin, fmax);
   return std::sqrt(v2 / (s * s) + zt * zt);
@@ -526,7 +526,7 @@ Status PiezoresistorNoise::Configure(const PiezoresistorParams& p, double fmin, 
   AFM_RETURN_IF_ERROR(p.Validate());
   AFM_RETURN_IF_ERROR(johnson_.Configure(p.JohnsonPsd(), fs));
   PinkNoiseParams pp;
-  pp.psd_at_1hz = p.hooge_alpha * p.bias_v * p.bias_v / p.Carriers();
+  pp.psd_at_1hz = p.hooge_alpha * p.bias_V * p.bias_V / p.Carriers();
   pp.f_min_hz = fmin;
   pp.f_max_hz = fmax;
   pp.sample_rate_hz = fs;

@@ -192,7 +192,7 @@ double EquilibriumIndentation(const ContactLaw& law, double compliance_m_per_n, 
 PhysicalPlant::PhysicalPlant(const PhysicalPlantParams& p, const Topography* topo, ContactLaw law,
                              Cantilever c)
     : p_(p), topo_(topo), law_(std::move(law)), cant_(std::move(c)), dt_(1.0 / p.sample_rate_hz),
-      dac_(p.dac.bits, p.dac.full_scale_v), adc_(p.adc.bits, p.adc.full_scale_v) {}
+      dac_(p.dac.bits, p.dac.full_scale_V), adc_(p.adc.bits, p.adc.full_scale_V) {}
 
 Result<std::unique_ptr<PhysicalPlant>> PhysicalPlant::Create(const PhysicalPlantParams& p,
                                                              const Topography* topo) {
@@ -650,7 +650,7 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   for (double& v : u) {
     if (!std::isfinite(v)) v = 0.0;
     if (p_.quantize) v = dac_.Convert(v);
-    else v = std::clamp(v, -p_.dac.full_scale_v, p_.dac.full_scale_v);
+    else v = std::clamp(v, -p_.dac.full_scale_V, p_.dac.full_scale_V);
   }
   // Linear electro-mechanical block: holder outputs at the sample start (holder_) and end (y).
   double y[5];
@@ -669,7 +669,7 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
     double ve[5];
     amp_.Advance(u, ve);
     for (int j = 0; j < 5; ++j) {
-      const double lim = j == kVz ? p_.amp_z.output_limit_v : p_.amp_xy.output_limit_v;
+      const double lim = j == kVz ? p_.amp_z.output_limit_V : p_.amp_xy.output_limit_V;
       ve[j] = std::clamp(ve[j], -lim, lim);
       vel_[j] = nl_[j] ? nl_[j]->Step(ve[j]) : ve[j];
     }

@@ -135,8 +135,8 @@ Result<std::unique_ptr<PhysicalReference>> PhysicalReference::Create(const Physi
   m.topo = topo;
   m.rtol = rtol;
   m.dt = 1.0 / p.sample_rate_hz;
-  m.dac = Dac(p.dac.bits, p.dac.full_scale_v);
-  m.adc = Adc(p.adc.bits, p.adc.full_scale_v);
+  m.dac = Dac(p.dac.bits, p.dac.full_scale_V);
+  m.adc = Adc(p.adc.bits, p.adc.full_scale_V);
   auto law = ContactLaw::Create(p.contact);
   if (!law.ok()) return law.status();
   m.law = std::make_unique<ContactLaw>(std::move(*law));
@@ -228,7 +228,7 @@ bool PhysicalReference::Step(const PlantInput& in, PlantOutput* out) {
   double u[3] = {in.vx_V, in.vy_V, in.vz_V};
   for (int i = 0; i < 3; ++i) {
     double v = std::isfinite(u[i]) ? u[i] : 0.0;
-    m.u(i) = m.p.quantize ? m.dac.Convert(v) : std::clamp(v, -m.p.dac.full_scale_v, m.p.dac.full_scale_v);
+    m.u(i) = m.p.quantize ? m.dac.Convert(v) : std::clamp(v, -m.p.dac.full_scale_V, m.p.dac.full_scale_V);
   }
   const double t_end = m.t + m.dt;
   if (CVodeReInit(m.mem, m.t, m.y) != CV_SUCCESS) {

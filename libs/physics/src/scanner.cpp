@@ -364,8 +364,8 @@ Status PiezoTubeParams::Validate(const std::string& path) const {
     return RangeError(path + ".inner_radius_m", inner_radius_m, "(0, outer_radius_m) m");
   if (!In(density_kg_m3, 1e-3, 3e4)) return RangeError(path + ".density_kg_m3", density_kg_m3, "[1e-3, 3e4] kg/m^3");
   if (!In(s11_m2_per_n, 1e-15, 1e-9)) return RangeError(path + ".s11_m2_per_n", s11_m2_per_n, "[1e-15, 1e-9] m^2/N");
-  if (!In(d31_m_per_v, -1e-8, 1e-8) || d31_m_per_v == 0.0)
-    return RangeError(path + ".d31_m_per_v", d31_m_per_v, "[-1e-8, 1e-8] m/V, nonzero");
+  if (!In(d31_m_per_V, -1e-8, 1e-8) || d31_m_per_V == 0.0)
+    return RangeError(path + ".d31_m_per_v", d31_m_per_V, "[-1e-8, 1e-8] m/V, nonzero");
   if (!In(end_mass_kg, 0.0, 100.0)) return RangeError(path + ".end_mass_kg", end_mass_kg, "[0, 100] kg");
   if (!In(b_lateral_kg_m_s, 0.0, 1e8)) return RangeError(path + ".b_lateral_kg_m_s", b_lateral_kg_m_s, "[0, 1e8] kg/(m s)");
   if (!In(b_axial_kg_m_s, 0.0, 1e8)) return RangeError(path + ".b_axial_kg_m_s", b_axial_kg_m_s, "[0, 1e8] kg/(m s)");
@@ -388,7 +388,7 @@ Result<PiezoTubeParams> PiezoTubeParams::FromJson(const Json& j, const std::stri
   p.inner_radius_m = r.number_or("inner_radius_m", d.inner_radius_m, 1e-9, 0.1);
   p.density_kg_m3 = r.number_or("density_kg_m3", d.density_kg_m3, 1e-3, 3e4);
   p.s11_m2_per_n = r.number_or("s11_m2_per_n", d.s11_m2_per_n, 1e-15, 1e-9);
-  p.d31_m_per_v = r.number_or("d31_m_per_v", d.d31_m_per_v, -1e-8, 1e-8);
+  p.d31_m_per_V = r.number_or("d31_m_per_v", d.d31_m_per_V, -1e-8, 1e-8);
   p.end_mass_kg = r.number_or("end_mass_kg", d.end_mass_kg, 0.0, 100.0);
   p.b_lateral_kg_m_s = r.number_or("b_lateral_kg_m_s", d.b_lateral_kg_m_s, 0.0, 1e8);
   p.b_axial_kg_m_s = r.number_or("b_axial_kg_m_s", d.b_axial_kg_m_s, 0.0, 1e8);
@@ -403,7 +403,7 @@ Result<PiezoTubeParams> PiezoTubeParams::FromJson(const Json& j, const std::stri
 Json PiezoTubeParams::ToJson() const {
   return {{"length_m", length_m},           {"outer_radius_m", outer_radius_m},
           {"inner_radius_m", inner_radius_m}, {"density_kg_m3", density_kg_m3},
-          {"s11_m2_per_n", s11_m2_per_n},   {"d31_m_per_v", d31_m_per_v},
+          {"s11_m2_per_n", s11_m2_per_n},   {"d31_m_per_v", d31_m_per_V},
           {"end_mass_kg", end_mass_kg},     {"b_lateral_kg_m_s", b_lateral_kg_m_s},
           {"b_axial_kg_m_s", b_axial_kg_m_s}, {"eccentricity_x_m", eccentricity_x_m},
           {"eccentricity_y_m", eccentricity_y_m}};
@@ -554,11 +554,11 @@ TubeCrossSection AnalyzeTubeCrossSection(const PiezoTubeParams& p, int points) {
     cs.gamma_y[kVz] -= gy;
     cs.gamma_3[kVz] -= g3;
   }
-  const double k = p.d31_m_per_v / p.s11_m2_per_n;
+  const double k = p.d31_m_per_V / p.s11_m2_per_n;
   for (int j = 0; j < kScannerElectrodes; ++j) {
-    cs.moment_x_per_v[j] = k * cs.gamma_x[j];
-    cs.moment_y_per_v[j] = k * cs.gamma_y[j];
-    cs.axial_force_per_v[j] = k * cs.gamma_3[j];
+    cs.moment_x_per_V[j] = k * cs.gamma_x[j];
+    cs.moment_y_per_V[j] = k * cs.gamma_y[j];
+    cs.axial_force_per_V[j] = k * cs.gamma_3[j];
   }
   return cs;
 }
@@ -679,8 +679,8 @@ Result<ScannerGeometryModel> BuildScannerGeometry(const ScannerGeometryParams& p
   g.lateral_K.block(nd, 0, 2, 2) = is11 * cs.jxy_m4 * Krr;
   g.lateral_B = Eigen::MatrixXd::Zero(nl, kScannerElectrodes);
   for (int j = 0; j < kScannerElectrodes; ++j) {
-    g.lateral_B.block(0, j, 2, 1) = -cs.moment_x_per_v[j] * bvec;
-    g.lateral_B.block(nd, j, 2, 1) = -cs.moment_y_per_v[j] * bvec;
+    g.lateral_B.block(0, j, 2, 1) = -cs.moment_x_per_V[j] * bvec;
+    g.lateral_B.block(nd, j, 2, 1) = -cs.moment_y_per_V[j] * bvec;
   }
   g.lateral_Cout = Eigen::MatrixXd::Zero(kScannerOutputs, nl);
   for (int d = 0; d < 2; ++d) {
@@ -744,7 +744,7 @@ Result<ScannerGeometryModel> BuildScannerGeometry(const ScannerGeometryParams& p
   g.axial_B = Eigen::MatrixXd::Zero(na, kScannerElectrodes);
   g.axial_Cout = Eigen::MatrixXd::Zero(kScannerOutputs, na);
   for (int n = 0; n < np; ++n) {
-    for (int j = 0; j < kScannerElectrodes; ++j) g.axial_B(n, j) = cs.axial_force_per_v[j] * std::sin(xp[n]);
+    for (int j = 0; j < kScannerElectrodes; ++j) g.axial_B(n, j) = cs.axial_force_per_V[j] * std::sin(xp[n]);
     g.axial_Cout(kOutZ, n) = std::sin(xp[n]);
   }
   for (int i = 0; i < nm; ++i) g.axial_Cout(kOutZ, np + i) = std::sin(xm[i]);

@@ -19,9 +19,9 @@ Status Bad(const std::string& field, const std::string& what) {
 const FieldTable<SensitivityParams>& SensitivityParams::Fields() {
   static const FieldTable<SensitivityParams> t{
       "sensitivity",
-      {{"low_field_nm_per_v", "nm/V", 1e-9, 1e4, &SensitivityParams::low_field_m_per_v,
+      {{"low_field_nm_per_v", "nm/V", 1e-9, 1e4, &SensitivityParams::low_field_m_per_V,
         "s1, the low-field sensitivity dz/dV at V = 0", 1e-9},
-       {"v_ref_v", "V", 1e-9, 1e5, &SensitivityParams::v_ref_v,
+       {"v_ref_v", "V", 1e-9, 1e5, &SensitivityParams::v_ref_V,
         "normalisation voltage x = V / v_ref (the full range)"},
        {"k2", "1", -1, 1, &SensitivityParams::k2, "even coefficient (polarity asymmetry)"},
        {"k3", "1", -1, 10, &SensitivityParams::k3, "odd cubic coefficient"},
@@ -44,7 +44,7 @@ Status SensitivityParams::Validate() const {
   }
   if (!(mn > 0))
     return Bad("k2", "with k3, k5 makes the curve non-monotone on [-v_ref, v_ref] (relative slope " +
-                         Num(mn) + " at V = " + Num(xmn * v_ref_v) + " V)");
+                         Num(mn) + " at V = " + Num(xmn * v_ref_V) + " V)");
   return Status::Ok();
 }
 
@@ -65,19 +65,19 @@ Result<NonlinearSensitivity> NonlinearSensitivity::Create(const SensitivityParam
   AFM_RETURN_IF_ERROR(p.Validate());
   NonlinearSensitivity s;
   s.p_ = p;
-  s.inv_ref_ = 1.0 / p.v_ref_v;
-  s.s1_ref_ = p.low_field_m_per_v * p.v_ref_v;
+  s.inv_ref_ = 1.0 / p.v_ref_V;
+  s.s1_ref_ = p.low_field_m_per_V * p.v_ref_V;
   return s;
 }
 
 Status SensitivityExperimentOptions::Validate() const {
-  if (!(amplitude_min_v > 0)) return Bad("experiment.amplitude_min_v", "must be > 0");
-  if (!(amplitude_max_v > amplitude_min_v)) return Bad("experiment.amplitude_max_v", "must exceed amplitude_min_v");
-  if (!(amplitude_step_v > 0 && (amplitude_max_v - amplitude_min_v) / amplitude_step_v <= 1e5))
+  if (!(amplitude_min_V > 0)) return Bad("experiment.amplitude_min_v", "must be > 0");
+  if (!(amplitude_max_V > amplitude_min_V)) return Bad("experiment.amplitude_max_v", "must exceed amplitude_min_v");
+  if (!(amplitude_step_V > 0 && (amplitude_max_V - amplitude_min_V) / amplitude_step_V <= 1e5))
     return Bad("experiment.amplitude_step_v", "must be > 0 (at most 1e5 points)");
-  if (!(low_voltage_max_v >= amplitude_min_v && low_voltage_max_v < amplitude_max_v))
+  if (!(low_voltage_max_V >= amplitude_min_V && low_voltage_max_V < amplitude_max_V))
     return Bad("experiment.low_voltage_max_v", "must be in [amplitude_min_v, amplitude_max_v)");
-  if (!(error_range_min_v >= amplitude_min_v && error_range_min_v < amplitude_max_v))
+  if (!(error_range_min_V >= amplitude_min_V && error_range_min_V < amplitude_max_V))
     return Bad("experiment.error_range_min_v", "must be in [amplitude_min_v, amplitude_max_v)");
   return Status::Ok();
 }
@@ -88,26 +88,26 @@ Result<SensitivityExperiment> RunSensitivityExperiment(const SensitivityParams& 
   auto s = NonlinearSensitivity::Create(p);
   if (!s.ok()) return s.status();
   SensitivityExperiment e;
-  for (double a = o.amplitude_min_v; a <= o.amplitude_max_v + 1e-9 * o.amplitude_max_v; a += o.amplitude_step_v) {
-    e.amplitude_v.push_back(a);
+  for (double a = o.amplitude_min_V; a <= o.amplitude_max_V + 1e-9 * o.amplitude_max_V; a += o.amplitude_step_V) {
+    e.amplitude_V.push_back(a);
     e.displacement_m.push_back(0.5 * (s->Evaluate(a) - s->Evaluate(-a)));
   }
-  const int n = static_cast<int>(e.amplitude_v.size());
+  const int n = static_cast<int>(e.amplitude_V.size());
   if (n < 3) return Bad("experiment", "needs at least 3 amplitudes");
   double num = 0, den = 0;
   for (int i = 0; i < n; ++i)
-    if (e.amplitude_v[i] <= o.low_voltage_max_v) {
-      num += e.amplitude_v[i] * e.displacement_m[i];
-      den += e.amplitude_v[i] * e.amplitude_v[i];
+    if (e.amplitude_V[i] <= o.low_voltage_max_V) {
+      num += e.amplitude_V[i] * e.displacement_m[i];
+      den += e.amplitude_V[i] * e.amplitude_V[i];
     }
-  e.linear_slope_m_per_v = num / den;
+  e.linear_slope_m_per_V = num / den;
   const double zmax = e.displacement_m.back();
-  e.linear_error_full_range = (zmax - e.linear_slope_m_per_v * e.amplitude_v.back()) / zmax;
+  e.linear_error_full_range = (zmax - e.linear_slope_m_per_V * e.amplitude_V.back()) / zmax;
   // Quadratic least squares in scaled variables (A / v_ref) for conditioning.
   Eigen::MatrixXd X(n, 3);
   Eigen::VectorXd y(n);
   for (int i = 0; i < n; ++i) {
-    const double x = e.amplitude_v[i] / p.v_ref_v;
+    const double x = e.amplitude_V[i] / p.v_ref_V;
     X(i, 0) = 1.0;
     X(i, 1) = x;
     X(i, 2) = x * x;
@@ -115,14 +115,14 @@ Result<SensitivityExperiment> RunSensitivityExperiment(const SensitivityParams& 
   }
   const Eigen::VectorXd c = X.colPivHouseholderQr().solve(y);
   e.quadratic_c0 = c[0];
-  e.quadratic_c1 = c[1] / p.v_ref_v;
-  e.quadratic_c2 = c[2] / (p.v_ref_v * p.v_ref_v);
+  e.quadratic_c1 = c[1] / p.v_ref_V;
+  e.quadratic_c2 = c[2] / (p.v_ref_V * p.v_ref_V);
   for (int i = 0; i < n; ++i) {
-    const double a = e.amplitude_v[i];
+    const double a = e.amplitude_V[i];
     const double q = e.quadratic_c0 + a * (e.quadratic_c1 + a * e.quadratic_c2);
-    e.linear_fit_m.push_back(e.linear_slope_m_per_v * a);
+    e.linear_fit_m.push_back(e.linear_slope_m_per_V * a);
     e.quadratic_fit_m.push_back(q);
-    if (a >= o.error_range_min_v)
+    if (a >= o.error_range_min_V)
       e.quadratic_max_rel_error =
           std::max(e.quadratic_max_rel_error, std::fabs(q - e.displacement_m[i]) / e.displacement_m[i]);
   }

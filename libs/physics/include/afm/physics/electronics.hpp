@@ -36,11 +36,11 @@ enum class AmpModel { kFirstOrder, kTwoSecondOrder };
 struct HvAmpChannelParams {
   std::string name = "z_sim";
   double gain = 20.0;                 // V/V, (0, 1000]
-  double output_limit_v = 200.0;      // |V_out| <= limit, (0, 1e4] V
+  double output_limit_V = 200.0;      // |V_out| <= limit, (0, 1e4] V
   AmpModel model = AmpModel::kTwoSecondOrder;
   double corner_hz = 8000.0;          // first order: -3 dB frequency; two sections: f_n of each
   double zeta = 0.707;                // two sections only, (0, 2]
-  double noise_pp_v = 0.05;           // output noise, peak-to-peak volts (p-p = 6 RMS), >= 0
+  double noise_pp_V = 0.05;           // output noise, peak-to-peak volts (p-p = 6 RMS), >= 0
   double noise_bandwidth_hz = 10e3;   // its band limit (2nd-order Butterworth; OUR ASSUMPTION)
   Status Validate() const;
   // JSON: {"builtin": "xy"|"z_sim"|"z_measured" (optional start), "name", "gain",
@@ -65,8 +65,8 @@ double HvAmpMinus3dbHz(const HvAmpChannelParams& p);
 class HvAmpChannel {
  public:
   Status Configure(const HvAmpChannelParams& p, double sample_rate_hz);
-  void Reset(double vin_v = 0.0);  // steady state at a constant input, noise state zero
-  double Step(double vin_v, Rng& rng) noexcept;  // output volts at this sample (before update)
+  void Reset(double vin_V = 0.0);  // steady state at a constant input, noise state zero
+  double Step(double vin_V, Rng& rng) noexcept;  // output volts at this sample (before update)
   bool saturated() const { return saturated_; }
   const HvAmpChannelParams& params() const { return p_; }
 
@@ -80,19 +80,19 @@ class HvAmpChannel {
 // Uniform mid-tread quantiser of a bipolar converter.
 class Quantizer {
  public:
-  Quantizer(int bits, double full_scale_v);
+  Quantizer(int bits, double full_scale_V);
   int bits() const { return bits_; }
-  double full_scale_v() const { return fs_; }
-  double lsb_v() const { return lsb_; }
+  double full_scale_V() const { return fs_; }
+  double lsb_V() const { return lsb_; }
   int32_t min_code() const { return -(int32_t(1) << (bits_ - 1)); }
   int32_t max_code() const { return (int32_t(1) << (bits_ - 1)) - 1; }
-  double min_v() const { return min_code() * lsb_; }
-  double max_v() const { return max_code() * lsb_; }
+  double min_V() const { return min_code() * lsb_; }
+  double max_V() const { return max_code() * lsb_; }
   // Nearest code, clamped to the range; NaN maps to code 0.
   int32_t Code(double v) const noexcept;
   double Voltage(int32_t code) const noexcept { return code * lsb_; }
   double Convert(double v) const noexcept { return Voltage(Code(v)); }
-  bool Saturates(double v) const noexcept { return v > max_v() + 0.5 * lsb_ || v < min_v() - 0.5 * lsb_; }
+  bool Saturates(double v) const noexcept { return v > max_V() + 0.5 * lsb_ || v < min_V() - 0.5 * lsb_; }
 
  private:
   int bits_;
@@ -100,15 +100,15 @@ class Quantizer {
 };
 
 struct Dac : Quantizer {
-  explicit Dac(int bits = 14, double full_scale_v = 10.0) : Quantizer(bits, full_scale_v) {}
+  explicit Dac(int bits = 14, double full_scale_V = 10.0) : Quantizer(bits, full_scale_V) {}
 };
 struct Adc : Quantizer {
-  explicit Adc(int bits = 16, double full_scale_v = 10.0) : Quantizer(bits, full_scale_v) {}
+  explicit Adc(int bits = 16, double full_scale_V = 10.0) : Quantizer(bits, full_scale_V) {}
 };
 
 struct ConverterParams {
   int bits = 16;               // [1, 31]
-  double full_scale_v = 10.0;  // (0, 1000]
+  double full_scale_V = 10.0;  // (0, 1000]
   Status Validate() const;
   // JSON: {"bits", "full_scale_v"}
   static Result<ConverterParams> FromJson(const Json& j, const std::string& path, int default_bits);

@@ -32,7 +32,7 @@
 //   kElectricalPath (thesis 2.3.5): the law is driven by the charge flowing in the circuit, the
 //     series condition V = V_h + x fixes u for each V:
 //       ODE laws: du/dV = 1/(1 + f), dy/dV = f/(1 + f), f = dy/du, integrated in V by RK4 with
-//       substeps |dV| <= max_substep_v (rate independent: only the change of V matters).
+//       substeps |dV| <= max_substep_V (rate independent: only the change of V matters).
 //       Preisach: exact, event by event. When u reaches a threshold the relays there switch as the
 //       circuit supplies charge: u stays at the coercive value while they switch (a relay of the
 //       grid stands for a population of domains, so its state may be fractional in [-1, 1]).
@@ -73,14 +73,14 @@ struct BoucWenParams {
 // Dahl, JSON {"sigma", "fc_v", "exponent"}.
 struct DahlParams {
   double sigma = 1.0;     // initial slope dy/du (dimensionless), (0, 100]
-  double fc_v = 50.0;     // saturation |y| -> Fc (V), (0, 1e4]
+  double fc_V = 50.0;     // saturation |y| -> Fc (V), (0, 1e4]
   double exponent = 1.0;  // i in eq. 2.67, [0.1, 10]
   Status Validate(const std::string& prefix) const;
 };
 
 // Coleman-Hodgdon with f(u) = a u, g(u) = b. JSON {"alpha_per_v", "a", "b"}.
 struct ColemanHodgdonParams {
-  double alpha_per_v = 0.02;  // rate of approach to the branch asymptotes (1/V), (0, 10]
+  double alpha_per_V = 0.02;  // rate of approach to the branch asymptotes (1/V), (0, 10]
   double a = 1.0;             // anhysteretic slope (dimensionless), (0, 100]
   double b = 0.6;             // slope at a reversal, [a/2, a] (dy/du >= 0 on every branch)
   // Branch asymptotes y = a u -+ (a - b)/alpha: saturated loop half-height (a - b)/alpha (V).
@@ -89,11 +89,11 @@ struct ColemanHodgdonParams {
 
 // Discretised Preisach model: relays on a grid of `levels` threshold values
 // t_i = -range + (i + 1/2) 2 range / levels; relay (i, j), j <= i, switches up at alpha = t_i and
-// down at beta = t_j. Weights w_ij (V) from `weights_v` (levels (levels + 1)/2 values, row by row:
+// down at beta = t_j. Weights w_ij (V) from `weights_V` (levels (levels + 1)/2 values, row by row:
 // i = 0..levels-1, j = 0..i) or, when that is empty, from a density Gaussian in the half-width
-// h = (alpha - beta)/2 (mean coercive_mean_v, std coercive_std_v, h >= 0) times Gaussian in the
-// bias m = (alpha + beta)/2 (std bias_std_v), integrated over the cells and scaled so that
-// sum w = saturation_v. JSON {"levels", "range_v", "linear_gain", "saturation_v",
+// h = (alpha - beta)/2 (mean coercive_mean_V, std coercive_std_V, h >= 0) times Gaussian in the
+// bias m = (alpha + beta)/2 (std bias_std_V), integrated over the cells and scaled so that
+// sum w = saturation_V. JSON {"levels", "range_v", "linear_gain", "saturation_v",
 // "coercive_mean_v", "coercive_std_v", "bias_std_v", "weights_v"}.
 // Defaults (the reference model): a broad distribution of coercive voltages (mean 100 V, std
 // 80 V: some density down to h = 0, so loops open gradually, Rayleigh-like, instead of at a sharp
@@ -103,13 +103,13 @@ struct ColemanHodgdonParams {
 // 2 V keeps it well below the loop width from 20 V up.
 struct PreisachParams {
   int levels = 300;               // [2, 400]
-  double range_v = 300.0;         // thresholds within [-range, range] (V), (0, 1e5]
+  double range_V = 300.0;         // thresholds within [-range, range] (V), (0, 1e5]
   double linear_gain = 1.0;       // c: reversible slope dy/du (dimensionless), [0, 100]
-  double saturation_v = 200.0;    // sum of weights (V), (0, 1e5]
-  double coercive_mean_v = 100.0; // V, [0, range]
-  double coercive_std_v = 80.0;   // V, > 0
-  double bias_std_v = 80.0;       // V, > 0
-  std::vector<double> weights_v;  // optional explicit weights (V, >= 0)
+  double saturation_V = 200.0;    // sum of weights (V), (0, 1e5]
+  double coercive_mean_V = 100.0; // V, [0, range]
+  double coercive_std_V = 80.0;   // V, > 0
+  double bias_std_V = 80.0;       // V, > 0
+  std::vector<double> weights_V;  // optional explicit weights (V, >= 0)
   int relays() const { return levels * (levels + 1) / 2; }
   Status Validate(const std::string& prefix) const;
 };
@@ -128,7 +128,7 @@ struct HysteresisParams {
   HysteresisLaw law = HysteresisLaw::kPreisach;
   HysteresisDrive drive = HysteresisDrive::kElectricalPath;
   double k_h = 1.0;             // hysteretic fraction of the material, [0, 1]
-  double max_substep_v = 1.0;   // ODE laws: largest RK4 step in V (V), (0, 100]; cost ~ |dV|/this
+  double max_substep_V = 1.0;   // ODE laws: largest RK4 step in V (V), (0, 100]; cost ~ |dV|/this
   int max_substeps = 4000;      // ODE laws: cap per Step (bounds the cost of huge jumps), >= 1
   BoucWenParams bouc_wen;
   DahlParams dahl;
@@ -147,10 +147,10 @@ class HysteresisModel {
   void Reset() noexcept;
   // Advance to electrode voltage v (V); returns V_drive (V). Rate independent.
   double Step(double v) noexcept;
-  double input_v() const { return v_; }
-  double vh_v() const;      // voltage across the hysteretic element (V)
-  double charge_v() const;  // x = q_p / C_p (V)
-  double output_v() const { return v_ - p_.k_h * vh_v(); }
+  double input_V() const { return v_; }
+  double vh_V() const;      // voltage across the hysteretic element (V)
+  double charge_V() const;  // x = q_p / C_p (V)
+  double output_V() const { return v_ - p_.k_h * vh_V(); }
   // dV_drive/dV for a vanishing excursion from the demagnetised state.
   double SmallSignalGain() const;
   const HysteresisParams& params() const { return p_; }
@@ -174,8 +174,8 @@ class HysteresisModel {
 
 // ---- Loops and their metrics ------------------------------------------------------------------
 struct LoopMetrics {
-  double amplitude_v = 0;     // (Vmax - Vmin) / 2
-  double centre_v = 0;        // loop centre point: (Vmax + Vmin) / 2 and
+  double amplitude_V = 0;     // (Vmax - Vmin) / 2
+  double centre_V = 0;        // loop centre point: (Vmax + Vmin) / 2 and
   double centre_out = 0;      //   (out(Vmax) + out(Vmin)) / 2
   double average_slope = 0;   // (out(Vmax) - out(Vmin)) / (Vmax - Vmin)
   double width = 0;           // largest gap between the branches at equal V (output units)
@@ -191,13 +191,13 @@ struct Loop {
 };
 // Reset, then drive v(t) = offset + amplitude sin(2 pi f t) sampled at sample_rate_hz for
 // `periods` periods; returns the last period. Uses Step only (real-time path).
-Loop RunSineLoop(HysteresisModel& m, double amplitude_v, double freq_hz, double sample_rate_hz,
-                 int periods = 2, double offset_v = 0.0);
+Loop RunSineLoop(HysteresisModel& m, double amplitude_V, double freq_hz, double sample_rate_hz,
+                 int periods = 2, double offset_V = 0.0);
 
 // ---- The thesis's fit experiment (4.8, Figs. 4-23, 4-24) ---------------------------------------
 struct HysteresisFitOptions {
-  double fit_amplitude_v = 100.0;      // loop used for the fit (thesis: 100 V)
-  double predict_amplitude_v = 50.0;   // loop predicted with the fitted parameters (thesis: 50 V)
+  double fit_amplitude_V = 100.0;      // loop used for the fit (thesis: 100 V)
+  double predict_amplitude_V = 50.0;   // loop predicted with the fitted parameters (thesis: 50 V)
   int samples_per_period = 400;        // of the 10 Hz sine (rate does not matter), [40, 1e5]
   Status Validate() const;
 };

@@ -159,7 +159,7 @@ struct OpticalNoiseParams {
   double wavelength_m = 670e-9;
   double rin_per_hz = 1e-13;             // relative intensity noise, -130 dB/Hz
   double responsivity_a_per_w = 0.45;    // photodiode responsivity
-  double transimpedance_v_per_a = 1e4;   // PSD amplifier gain
+  double transimpedance_V_per_a = 1e4;   // PSD amplifier gain
   Status Validate() const;
   // JSON: {"power_on_cantilever_mw", "reflectivity", "power_on_detector_mw", "wavelength_nm",
   //        "rin_per_hz", "responsivity_a_per_w", "transimpedance_v_per_a"}
@@ -246,10 +246,10 @@ class PinkNoise {
 // ASSUMPTIONS of typical values, so this model does not claim to reproduce the 2.9 nm.
 struct PiezoresistorParams {
   double temperature_k = 295.0;
-  double bias_v = 2.0;                    // V_B
+  double bias_V = 2.0;                    // V_B
   double hooge_alpha = 1e-5;              // alpha (dimensionless; annealing dependent)
   double doping_m3 = 1e25;                // p (1e19 cm^-3)
-  double mobility_m2_per_v_s = 0.01;      // mu (100 cm^2/V s, holes at 1e19 cm^-3)
+  double mobility_m2_per_V_s = 0.01;      // mu (100 cm^2/V s, holes at 1e19 cm^-3)
   double leg_length_m = 200e-6;           // L_leg
   double doped_thickness_m = 0.05e-6;     // t_d
   double width_m = 50e-6;                 // w (total)

@@ -215,7 +215,7 @@ struct PiezoTubeParams {
   double inner_radius_m = 5.84e-3;   // Ri, (0, Ro)
   double density_kg_m3 = 7500.0;     // rho_p, [1e-3, 3e4]
   double s11_m2_per_n = 1.587e-11;   // compliance s11^E, [1e-15, 1e-9]
-  double d31_m_per_v = -1.73e-10;    // d31, [-1e-8, 1e-8], nonzero
+  double d31_m_per_V = -1.73e-10;    // d31, [-1e-8, 1e-8], nonzero
   double end_mass_kg = 0.140;        // m0 (lens and joint), [0, 100]
   double b_lateral_kg_m_s = 5e3;     // b_p1 = b_p2, viscous damping per length, [0, 1e8]
   double b_axial_kg_m_s = 1e3;       // b_p3, [0, 1e8]
@@ -263,7 +263,7 @@ struct TubeCrossSection {
   std::array<double, kScannerElectrodes> gamma_x{}, gamma_y{}, gamma_3{};  // m^2, per electrode
   // Voltage loads per electrode volt: Mx = (d31/s11) gamma_x (N m/V) is the moment in the
   // x-z plane (drives u, positive Mx loads -Mx on u''), likewise My; N = (d31/s11) gamma_3 (N/V).
-  std::array<double, kScannerElectrodes> moment_x_per_v{}, moment_y_per_v{}, axial_force_per_v{};
+  std::array<double, kScannerElectrodes> moment_x_per_V{}, moment_y_per_V{}, axial_force_per_V{};
 };
 TubeCrossSection AnalyzeTubeCrossSection(const PiezoTubeParams& p, int points);
 

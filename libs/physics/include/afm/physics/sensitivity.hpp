@@ -33,8 +33,8 @@ namespace afm::physics {
 
 // JSON: {"low_field_nm_per_v", "v_ref_v", "k2", "k3", "k5"}, all optional.
 struct SensitivityParams {
-  double low_field_m_per_v = 8.04e-9;  // s1, m/V, (0, 1e-5]
-  double v_ref_v = 400.0;              // V, normalisation voltage (full range), (0, 1e5]
+  double low_field_m_per_V = 8.04e-9;  // s1, m/V, (0, 1e-5]
+  double v_ref_V = 400.0;              // V, normalisation voltage (full range), (0, 1e5]
   double k2 = 0.0;                     // even coefficient, [-1, 1]
   double k3 = 0.2214;                  // odd cubic coefficient, [-1, 10]
   double k5 = 0.0996;                  // odd quintic coefficient, [-1, 10]
@@ -55,10 +55,10 @@ class NonlinearSensitivity {
     return s1_ref_ * x * (1.0 + p_.k2 * x + x2 * (p_.k3 + p_.k5 * x2));
   }
   // z / s1 (V): the voltage that would give the same z at the low-field sensitivity.
-  double EvaluateNormalized(double v) const noexcept { return Evaluate(v) / p_.low_field_m_per_v; }
+  double EvaluateNormalized(double v) const noexcept { return Evaluate(v) / p_.low_field_m_per_V; }
   double Slope(double v) const noexcept {  // dz/dV (m/V)
     const double x = v * inv_ref_, x2 = x * x;
-    return p_.low_field_m_per_v * (1.0 + 2.0 * p_.k2 * x + x2 * (3.0 * p_.k3 + 5.0 * p_.k5 * x2));
+    return p_.low_field_m_per_V * (1.0 + 2.0 * p_.k2 * x + x2 * (3.0 * p_.k3 + 5.0 * p_.k5 * x2));
   }
   const SensitivityParams& params() const { return p_; }
 
@@ -69,20 +69,20 @@ class NonlinearSensitivity {
 
 // The thesis's calibration experiment (4.8, Fig. 4-21) on the model.
 struct SensitivityExperimentOptions {
-  double amplitude_min_v = 20.0, amplitude_max_v = 400.0, amplitude_step_v = 20.0;
-  double low_voltage_max_v = 60.0;  // points used by the linear (through-origin) fit
-  double error_range_min_v = 40.0;  // quadratic-fit error evaluated over [this, amplitude_max]
+  double amplitude_min_V = 20.0, amplitude_max_V = 400.0, amplitude_step_V = 20.0;
+  double low_voltage_max_V = 60.0;  // points used by the linear (through-origin) fit
+  double error_range_min_V = 40.0;  // quadratic-fit error evaluated over [this, amplitude_max]
   Status Validate() const;
 };
 
 struct SensitivityExperiment {
-  std::vector<double> amplitude_v;      // sine amplitudes A (V)
+  std::vector<double> amplitude_V;      // sine amplitudes A (V)
   std::vector<double> displacement_m;   // Z(A), half peak-to-peak (m)
-  double linear_slope_m_per_v = 0;      // through-origin fit to A <= low_voltage_max
+  double linear_slope_m_per_V = 0;      // through-origin fit to A <= low_voltage_max
   double linear_error_full_range = 0;   // (Z - linear) / Z at the largest amplitude
   double quadratic_c0 = 0, quadratic_c1 = 0, quadratic_c2 = 0;  // Z ~ c0 + c1 A + c2 A^2 (m, m/V, m/V^2)
   double quadratic_max_rel_error = 0;   // over [error_range_min, amplitude_max]
-  std::vector<double> linear_fit_m, quadratic_fit_m;  // fits at amplitude_v
+  std::vector<double> linear_fit_m, quadratic_fit_m;  // fits at amplitude_V
 };
 
 Result<SensitivityExperiment> RunSensitivityExperiment(const SensitivityParams& p,
