@@ -34,6 +34,16 @@ bool InProcessLink::Receive(frames::ActuatorFrame* a) noexcept {
   return true;
 }
 
+bool ExchangeSample(SampleLink& link, const frames::SensorFrame& f, frames::ActuatorFrame* a) noexcept {
+  if (link.Send(f) && link.Receive(a) && a->seq == f.seq && std::isfinite(a->vz_V)) return true;
+  a->seq = f.seq;
+  a->vz_V = f.vz_applied_V;
+  a->vz_height_V = f.vz_height_V;
+  a->flags = frames::kActNoAnswer;
+  a->reserved = 0;
+  return false;
+}
+
 RunStats RunLoop(physics::Plant& plant, SampleLink& link, Trajectory& traj, LoopState* st,
                  SampleSink* sink, uint64_t max_samples) noexcept {
   RunStats stats;
@@ -70,14 +80,7 @@ RunStats RunLoop(physics::Plant& plant, SampleLink& link, Trajectory& traj, Loop
     f.sample_in_pass = plan.sample_in_pass;
     f.direction = plan.direction;
     f.flags = plan.flags | (o.in_contact ? frames::kSensorInContact : 0u);
-    bool answered = link.Send(f) && link.Receive(&a) && a.seq == f.seq && std::isfinite(a.vz_V);
-    if (!answered) {
-      a.seq = f.seq;
-      a.vz_V = st->vz_V;
-      a.vz_height_V = st->vz_height_V;
-      a.flags = frames::kActNoAnswer;
-      ++stats.no_answer;
-    }
+    if (!ExchangeSample(link, f, &a)) ++stats.no_answer;
     st->vz_V = a.vz_V;
     st->vz_height_V = std::isfinite(a.vz_height_V) ? a.vz_height_V : a.vz_V;
     traj.Observe(f, a);

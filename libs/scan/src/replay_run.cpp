@@ -65,14 +65,7 @@ Result<SequenceResult> RunReplay(SimSetup& s, const SequenceOptions& o) {
     prev_dir = f.direction;
     f.flags = (pass && f.sample_in_pass == 0 ? frames::kSensorLineStart : 0u) | (k == 0 ? frames::kSensorRunStart : 0u) |
               (out.in_contact ? frames::kSensorInContact : 0u);
-    const bool answered = link.Send(f) && link.Receive(&a) && a.seq == f.seq && std::isfinite(a.vz_V);
-    if (!answered) {
-      a.seq = f.seq;
-      a.vz_V = f.vz_applied_V;
-      a.vz_height_V = f.vz_height_V;
-      a.flags = frames::kActNoAnswer;
-      a.reserved = 0;
-    }
+    (void)loop::ExchangeSample(link, f, &a);  // a held answer is counted by its kActNoAnswer flag
     count.OnSample(f, a, out);
   }
   o.observer->EndRaster();

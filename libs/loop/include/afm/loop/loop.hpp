@@ -47,6 +47,13 @@ class SampleLink {
   virtual bool Receive(frames::ActuatorFrame* a) noexcept = 0;
 };
 
+// One sample's exchange with the controller: sends f and takes its answer into *a. Returns true
+// when the answer is usable (received, for f.seq, finite vz_V). Otherwise *a is the held answer:
+// seq f.seq, vz_V = f.vz_applied_V, vz_height_V = f.vz_height_V (the command of the previous
+// sample stays), flags kActNoAnswer. Every closed loop (RunLoop, replay) exchanges through this.
+// Real-time safe.
+bool ExchangeSample(SampleLink& link, const frames::SensorFrame& f, frames::ActuatorFrame* a) noexcept;
+
 // The controller runs inside Send (same thread); Receive returns its answer once. A frame flagged
 // kSensorRunStart presets the controller first (frames.hpp).
 class InProcessLink final : public SampleLink {
