@@ -11,7 +11,7 @@
 #include <string>
 
 #include "../common/service.hpp"
-#include "afm/control/registry.hpp"
+#include "afm/scan/job.hpp"
 #include "afm/core/json.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/transport/shm.hpp"
@@ -56,11 +56,7 @@ int Main(int argc, char** argv) {
       *why = std::string("controller spec: not JSON: ") + e.what();
       return nullptr;
     }
-    control::ControllerContext ctx;
-    ctx.sample_period_s = T;
-    ctx.max_samples_per_pass = max_pass;
-    ctx.path = "job.controller";
-    auto c = control::ControllerRegistry::CreateFromSpec(spec, ctx);
+    auto c = scan::CreateJobController(spec, T, static_cast<int>(max_pass));
     if (!c.ok()) {
       *why = c.message();
       return nullptr;

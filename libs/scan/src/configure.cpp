@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include "afm/control/registry.hpp"
 #include "afm/scan/replay.hpp"
 #include "afm/scan/sim.hpp"
 
@@ -89,11 +88,7 @@ Result<SimSetup> Configure(const Job& job) {
   auto traj = RasterTrajectory::Create(sp, cal);
   if (!traj.ok()) return Status::Make(traj.code(), "job." + traj.message());
   const double vmin = sp.trace_speed() * (sp.variable.enabled ? sp.variable.min_factor : 1.0);
-  control::ControllerContext ctx;
-  ctx.sample_period_s = s.plant->sample_period_s();
-  ctx.max_samples_per_pass = traj->PassSamples(vmin) + 16;
-  ctx.path = "job.controller";
-  auto c = control::ControllerRegistry::CreateFromSpec(job.EffectiveControllerSpec(), ctx);
+  auto c = CreateJobController(job.EffectiveControllerSpec(), s.plant->sample_period_s(), traj->PassSamples(vmin) + 16);
   if (!c.ok()) return c.status();
   s.controller = std::move(*c);
   s.plant->Reset(job.seed);

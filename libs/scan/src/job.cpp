@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "afm/control/registry.hpp"
+
 namespace afm::scan {
 
 Json Job::EffectiveControllerSpec() const {
@@ -17,6 +19,15 @@ Json Job::EffectiveControllerSpec() const {
     spec = Json{{"name", "creep_comp"}, {"params", p}};
   }
   return spec;
+}
+
+Result<std::unique_ptr<control::Controller>> CreateJobController(const Json& spec, double sample_period_s,
+                                                                 int max_samples_per_pass) {
+  control::ControllerContext ctx;
+  ctx.sample_period_s = sample_period_s;
+  ctx.max_samples_per_pass = max_samples_per_pass;
+  ctx.path = "job.controller";
+  return control::ControllerRegistry::CreateFromSpec(spec, ctx);
 }
 
 namespace {

@@ -4,8 +4,10 @@
 // it ("job.scan.lines: ...").
 #pragma once
 #include <cstdint>
+#include <memory>
 #include <string>
 
+#include "afm/control/controller.hpp"
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
 #include "afm/physics/profile.hpp"
@@ -51,5 +53,13 @@ struct Job {
   static Result<Job> FromJson(const Json& j, const std::string& path = "job");
   static Result<Job> Load(const std::string& file);
 };
+
+// The controller a job's loop runs: the registry's controller for spec ({"name", "params"}: a
+// job's EffectiveControllerSpec(), or the spec an arm request carries), configured for the loop
+// period sample_period_s and passes of at most max_samples_per_pass samples; errors name
+// "job.controller.<field>". afm sim and afm-controller both build theirs here, so a spec that one
+// accepts the other accepts too.
+Result<std::unique_ptr<control::Controller>> CreateJobController(const Json& spec, double sample_period_s,
+                                                                 int max_samples_per_pass);
 
 }  // namespace afm::scan
