@@ -212,11 +212,7 @@ Result<BandLimitedNoiseParams> BandLimitedNoiseParams::FromJson(const Json& j, c
   p.bandwidth_hz = r.number_or("bandwidth_hz", p.bandwidth_hz, 1e-9, 1e9);
   p.order = r.integer_or("order", p.order, 1, 8);
   p.sample_rate_hz = r.number_or("sample_rate_hz", p.sample_rate_hz, 1e-9, 1e9);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status v = p.Validate();
-  if (!v.ok()) return v.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Status BandLimitedNoise::Configure(const BandLimitedNoiseParams& p) {
@@ -318,11 +314,7 @@ Result<OpticalNoiseParams> OpticalNoiseParams::FromJson(const Json& j, const std
   p.rin_per_hz = r.number_or("rin_per_hz", p.rin_per_hz, 0, 1e-3);
   p.responsivity_a_per_w = r.number_or("responsivity_a_per_w", p.responsivity_a_per_w, 0, 2);
   p.transimpedance_V_per_a = r.number_or("transimpedance_v_per_a", p.transimpedance_V_per_a, 1e-12, 1e12);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status v = p.Validate();
-  if (!v.ok()) return v.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 double OpticalNoiseParams::ShotCurrentPsd() const { return 2.0 * kElementaryCharge * PhotocurrentA(); }
@@ -359,11 +351,7 @@ Result<FloorVibrationParams> FloorVibrationParams::FromJson(const Json& j, const
   p.f0_hz = r.number_or("f0_hz", p.f0_hz, 1e-6, 1e9);
   if (p.shape == VibrationShape::kResonant) p.zeta = r.number_or("zeta", p.zeta, 1e-6, 2);
   p.sample_rate_hz = r.number_or("sample_rate_hz", p.sample_rate_hz, 1e-9, 1e9);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status v = p.Validate();
-  if (!v.ok()) return v.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Status FloorVibration::Configure(const FloorVibrationParams& p) {
@@ -481,11 +469,7 @@ Result<PiezoresistorParams> PiezoresistorParams::FromJson(const Json& j, const s
   p.length_m = r.number_or("length_um", p.length_m * 1e6, 1, 1e4) * 1e-6;
   p.youngs_modulus_pa = r.number_or("youngs_modulus_gpa", p.youngs_modulus_pa * 1e-9, 0.1, 1000) * 1e9;
   p.piezo_coefficient_per_pa = r.number_or("piezo_coefficient_per_pa", p.piezo_coefficient_per_pa, 1e-15, 1e-7);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status v = p.Validate();
-  if (!v.ok()) return v.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 double PiezoresistorParams::ResistanceOhm() const {

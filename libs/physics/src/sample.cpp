@@ -94,12 +94,22 @@ Result<Material> Material::FromJson(const Json& j, const std::string& path) {
   m.work_of_adhesion_j_m2 = r.number_or("work_of_adhesion_j_m2", m.work_of_adhesion_j_m2, 0, 10);
   m.hamaker_j = r.number_or("hamaker_j", m.hamaker_j, 0, 1e-17);
   m.friction_g_pa = r.number_or("friction_g_pa", m.friction_g_pa, 0, 1e11);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status v = m.Validate();
-  if (!v.ok()) return v.WithPrefix(path);
-  return m;
+  return FinishFromJson(r, std::move(m), path);
 }
+
+namespace {
+// Optional field "material" of the object j read by r: a built-in name or a Material object.
+// *out is left as it is when the field is absent or wrong (the error goes to r).
+void ReadMaterial(JsonReader& r, const Json& j, Material* out) {
+  if (!r.has("material")) return;
+  const Json& mj = j.at("material");
+  if (mj.is_string()) r.string("material");
+  else r.object("material", true);
+  auto m = Material::FromJson(mj, r.path_of("material"));
+  if (!m.ok()) r.merge(m.status());
+  else *out = *m;
+}
+}  // namespace
 
 // ---------------------------------------------------------------------------------------------
 Status TipParams::Validate() const {
@@ -113,19 +123,8 @@ Result<TipParams> TipParams::FromJson(const Json& j, const std::string& path) {
   TipParams t;
   t.radius_m = r.number_or("radius_nm", t.radius_m * 1e9, 1e-3, 1e4) * 1e-9;
   t.half_angle_deg = r.number_or("half_angle_deg", t.half_angle_deg, 1, 89);
-  if (r.has("material")) {
-    const Json& mj = j.at("material");
-    if (mj.is_string()) r.string("material");
-    else r.object("material", true);
-    auto m = Material::FromJson(mj, r.path_of("material"));
-    if (!m.ok()) r.merge(m.status());
-    else t.material = *m;
-  }
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status v = t.Validate();
-  if (!v.ok()) return v.WithPrefix(path);
-  return t;
+  ReadMaterial(r, j, &t.material);
+  return FinishFromJson(r, std::move(t), path);
 }
 
 double TipParams::half_angle_rad() const { return Deg(half_angle_deg); }
@@ -448,19 +447,8 @@ Result<SampleParams> SampleParams::FromJson(const Json& j, const std::string& pa
     p.z_scale = r.number_or("z_scale_m", p.z_scale, 1e-15, 1);
     p.wrap = r.boolean_or("wrap", p.wrap);
   }
-  if (r.has("material")) {
-    const Json& mj = j.at("material");
-    if (mj.is_string()) r.string("material");
-    else r.object("material", true);
-    auto m = Material::FromJson(mj, r.path_of("material"));
-    if (!m.ok()) r.merge(m.status());
-    else p.material = *m;
-  }
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status v = p.Validate();
-  if (!v.ok()) return v.WithPrefix(path);
-  return p;
+  ReadMaterial(r, j, &p.material);
+  return FinishFromJson(r, std::move(p), path);
 }
 
 // ---------------------------------------------------------------------------------------------

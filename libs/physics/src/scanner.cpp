@@ -394,10 +394,7 @@ Result<PiezoTubeParams> PiezoTubeParams::FromJson(const Json& j, const std::stri
   p.b_axial_kg_m_s = r.number_or("b_axial_kg_m_s", d.b_axial_kg_m_s, 0.0, 1e8);
   p.eccentricity_x_m = r.number_or("eccentricity_x_m", d.eccentricity_x_m, -0.1, 0.1);
   p.eccentricity_y_m = r.number_or("eccentricity_y_m", d.eccentricity_y_m, -0.1, 0.1);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  AFM_RETURN_IF_ERROR(p.Validate(path));
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Json PiezoTubeParams::ToJson() const {
@@ -433,10 +430,7 @@ Result<ExtensionTubeParams> ExtensionTubeParams::FromJson(const Json& j, const s
   p.tip_mass_kg = r.number_or("tip_mass_kg", d.tip_mass_kg, 0.0, 100.0);
   p.b_lateral_kg_m_s = r.number_or("b_lateral_kg_m_s", d.b_lateral_kg_m_s, 0.0, 1e8);
   p.b_axial_kg_m_s = r.number_or("b_axial_kg_m_s", d.b_axial_kg_m_s, 0.0, 1e8);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  AFM_RETURN_IF_ERROR(p.Validate(path));
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Json ExtensionTubeParams::ToJson() const {

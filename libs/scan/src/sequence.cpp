@@ -124,6 +124,20 @@ Status Bad(const std::string& path, const std::string& f, const std::string& wha
   return Status::InvalidArgument(path + "." + f + ": " + what);
 }
 
+// The approach an engage and a force curve both start with: the gap at the start ("start_gap_nm",
+// [0, 1e5] nm) and the approach speed ("speed_um_s", (0, 1000] um/s). Absent fields keep *start_gap_m
+// and *speed_m_s.
+void ReadApproach(JsonReader& r, double* start_gap_m, double* speed_m_s) {
+  *start_gap_m = r.number_or("start_gap_nm", *start_gap_m * 1e9, 0, 1e5) * 1e-9;
+  *speed_m_s = r.number_or("speed_um_s", *speed_m_s * 1e6, 1e-6, 1000) * 1e-6;
+}
+
+Status ValidateApproach(const std::string& path, double start_gap_m, double speed_m_s) {
+  if (!(start_gap_m >= 0 && start_gap_m <= 1e-4)) return Bad(path, "start_gap_nm", "out of range (allowed [0, 1e5] nm)");
+  if (!(speed_m_s > 0 && speed_m_s <= 1e-3)) return Bad(path, "speed_um_s", "out of range (allowed (0, 1000] um/s)");
+  return Status::Ok();
+}
+
 }  // namespace
 
 void Curve::Reserve(size_t n) {
@@ -164,8 +178,7 @@ RampOutcome RunRamp(physics::Plant& plant, loop::LoopState* st, const RampSpec& 
 }
 
 Status EngageParams::Validate(const std::string& path) const {
-  if (!(start_gap_m >= 0 && start_gap_m <= 1e-4)) return Bad(path, "start_gap_nm", "out of range (allowed [0, 1e5] nm)");
-  if (!(speed_m_s > 0 && speed_m_s <= 1e-3)) return Bad(path, "speed_um_s", "out of range (allowed (0, 1000] um/s)");
+  AFM_RETURN_IF_ERROR(ValidateApproach(path, start_gap_m, speed_m_s));
   if (!(max_travel_m > 0 && max_travel_m <= 1e-4)) return Bad(path, "max_travel_um", "out of range (allowed (0, 100] um)");
   if (!(baseline_s >= 1e-4 && baseline_s <= 10)) return Bad(path, "baseline_s", "out of range (allowed [1e-4, 10] s)");
   if (!(settle_s >= 0 && settle_s <= 100)) return Bad(path, "settle_s", "out of range (allowed [0, 100] s)");
@@ -176,15 +189,11 @@ Result<EngageParams> EngageParams::FromJson(const Json& j, const std::string& pa
   EngageParams p;
   if (!j.is_object()) return Status::InvalidArgument(path + ": expected an object");
   JsonReader r(j, path);
-  p.start_gap_m = r.number_or("start_gap_nm", p.start_gap_m * 1e9, 0, 1e5) * 1e-9;
-  p.speed_m_s = r.number_or("speed_um_s", p.speed_m_s * 1e6, 1e-6, 1000) * 1e-6;
+  ReadApproach(r, &p.start_gap_m, &p.speed_m_s);
   p.max_travel_m = r.number_or("max_travel_um", p.max_travel_m * 1e6, 1e-6, 100) * 1e-6;
   p.baseline_s = r.number_or("baseline_s", p.baseline_s, 1e-4, 10);
   p.settle_s = r.number_or("settle_s", p.settle_s, 0, 100);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  AFM_RETURN_IF_ERROR(p.Validate(path));
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 namespace {
@@ -285,8 +294,7 @@ Result<RetractResult> Retract(physics::Plant& plant, loop::LoopState* st, double
 }
 
 Status SpectroscopyParams::Validate(const std::string& path) const {
-  if (!(start_gap_m >= 0 && start_gap_m <= 1e-4)) return Bad(path, "start_gap_nm", "out of range (allowed [0, 1e5] nm)");
-  if (!(speed_m_s > 0 && speed_m_s <= 1e-3)) return Bad(path, "speed_um_s", "out of range (allowed (0, 1000] um/s)");
+  AFM_RETURN_IF_ERROR(ValidateApproach(path, start_gap_m, speed_m_s));
   if (!(trigger_defl_V > 0 && trigger_defl_V <= 20)) return Bad(path, "trigger_V", "out of range (allowed (0, 20] V)");
   if (!(dwell_s >= 0 && dwell_s <= 10)) return Bad(path, "dwell_s", "out of range (allowed [0, 10] s)");
   if (!(retract_m > 0 && retract_m <= 1e-4)) return Bad(path, "retract_nm", "out of range (allowed (0, 1e5] nm)");
@@ -301,8 +309,7 @@ Result<SpectroscopyParams> SpectroscopyParams::FromJson(const Json& j, const std
   SpectroscopyParams p;
   if (!j.is_object()) return Status::InvalidArgument(path + ": expected an object");
   JsonReader r(j, path);
-  p.start_gap_m = r.number_or("start_gap_nm", p.start_gap_m * 1e9, 0, 1e5) * 1e-9;
-  p.speed_m_s = r.number_or("speed_um_s", p.speed_m_s * 1e6, 1e-6, 1000) * 1e-6;
+  ReadApproach(r, &p.start_gap_m, &p.speed_m_s);
   p.trigger_defl_V = r.number_or("trigger_V", p.trigger_defl_V, 1e-9, 20);
   p.dwell_s = r.number_or("dwell_s", p.dwell_s, 0, 10);
   p.retract_m = r.number_or("retract_nm", p.retract_m * 1e9, 1e-3, 1e5) * 1e-9;
@@ -313,10 +320,7 @@ Result<SpectroscopyParams> SpectroscopyParams::FromJson(const Json& j, const std
   }
   p.size_x_m = r.number_or("size_um", 0, 0, 1000) * 1e-6;
   p.size_y_m = r.number_or("size_y_um", p.size_x_m * 1e6, 0, 1000) * 1e-6;
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  AFM_RETURN_IF_ERROR(p.Validate(path));
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Result<std::vector<ForceCurveResult>> Spectroscopy(physics::Plant& plant, loop::LoopState* st,

@@ -37,10 +37,7 @@ Result<VariableSpeedParams> VariableSpeedParams::FromJson(const Json& j, const s
   p.beta2 = r.number_or("beta2", p.beta2, 1, 100);
   p.min_factor = r.number_or("min_factor", p.min_factor, 1e-6, 1);
   p.max_factor = r.number_or("max_factor", p.max_factor, 1, 100);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  AFM_RETURN_IF_ERROR(p.Validate(path));
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Status RasterParams::Validate(const std::string& path) const {
@@ -85,10 +82,7 @@ Result<RasterParams> RasterParams::FromJson(const Json& j, const std::string& pa
   p.flyback_factor = r.number_or("flyback_factor", p.flyback_factor, 1, 1000);
   p.turn_hold_s = r.number_or("turn_hold_s", 0, 0, 10);
   p.line_hold_s = r.number_or("line_hold_s", 0, 0, 10);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  AFM_RETURN_IF_ERROR(p.Validate(path));
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Result<RasterPlanner> RasterPlanner::Create(const RasterParams& p, const RasterCalibration& c) {

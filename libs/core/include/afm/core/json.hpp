@@ -55,6 +55,23 @@ class JsonReader {
   Status status_;
 };
 
+// The end of a FromJson that read value with r: unknown fields are refused, then the value's own
+// check runs; the first error is returned. The check is T::Validate(path) when T has one (it names
+// its fields under path itself), else T::Validate(), whose error keeps its code and gets "<path>: "
+// in front.
+template <typename T>
+Result<T> FinishFromJson(JsonReader& r, T value, const std::string& path) {
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  if constexpr (requires { value.Validate(path); }) {
+    AFM_RETURN_IF_ERROR(value.Validate(path));
+  } else {
+    Status v = value.Validate();
+    if (!v.ok()) return v.WithPrefix(path);
+  }
+  return value;
+}
+
 Result<Json> ReadJsonFile(const std::string& path);
 Status WriteJsonFile(const std::string& path, const Json& j);
 
