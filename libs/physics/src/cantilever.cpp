@@ -164,39 +164,48 @@ Status CantileverParams::Validate() const {
   return Status::Ok();
 }
 
+namespace {
+// The built-in cantilevers: each one the Appendix A defaults with its own changes.
+struct BuiltIn {
+  const char* name;
+  void (*change)(CantileverParams& p);
+};
+
+void SetBeam(CantileverParams& p, double length_m, double width_m, double thickness_m) {
+  p.length_m = length_m;
+  p.width_m = width_m;
+  p.thickness_m = thickness_m;
+}
+
+const BuiltIn kBuiltIns[] = {
+    {"appendix_a", [](CantileverParams&) {}},
+    {"appendix_a_plain", [](CantileverParams& p) { p.convention = ModulusConvention::kPlain; }},
+    {"b", [](CantileverParams& p) { SetBeam(p, 450e-6, 50e-6, 2e-6); }},
+    {"intro_si3n4",
+     [](CantileverParams& p) {
+       SetBeam(p, 200e-6, 20e-6, 0.6e-6);
+       p.youngs_modulus_pa = 250e9;
+       p.density_kg_m3 = 3100;
+       p.poisson = 0.25;
+       p.given_f1_hz = 13e3;
+       p.given_stiffness_n_per_m = 0.2;
+     }},
+    {"piezoresistive_ch3", [](CantileverParams& p) { SetBeam(p, 600e-6, 50e-6, 0.2e-6); }},
+};
+}  // namespace
+
 std::vector<std::string> BuiltInCantileverNames() {
-  return {"appendix_a", "appendix_a_plain", "b", "intro_si3n4", "piezoresistive_ch3"};
+  std::vector<std::string> names;
+  for (const BuiltIn& b : kBuiltIns) names.push_back(b.name);
+  return names;
 }
 
 Result<CantileverParams> BuiltInCantilever(const std::string& name) {
-  CantileverParams p;  // defaults are the Appendix A cantilever
-  p.name = name;
-  if (name == "appendix_a") return p;
-  if (name == "appendix_a_plain") {
-    p.convention = ModulusConvention::kPlain;
-    return p;
-  }
-  if (name == "b") {
-    p.length_m = 450e-6;
-    p.width_m = 50e-6;
-    p.thickness_m = 2e-6;
-    return p;
-  }
-  if (name == "intro_si3n4") {
-    p.length_m = 200e-6;
-    p.width_m = 20e-6;
-    p.thickness_m = 0.6e-6;
-    p.youngs_modulus_pa = 250e9;
-    p.density_kg_m3 = 3100;
-    p.poisson = 0.25;
-    p.given_f1_hz = 13e3;
-    p.given_stiffness_n_per_m = 0.2;
-    return p;
-  }
-  if (name == "piezoresistive_ch3") {
-    p.length_m = 600e-6;
-    p.width_m = 50e-6;
-    p.thickness_m = 0.2e-6;
+  for (const BuiltIn& b : kBuiltIns) {
+    if (name != b.name) continue;
+    CantileverParams p;  // defaults are the Appendix A cantilever
+    p.name = name;
+    b.change(p);
     return p;
   }
   std::string all;
@@ -243,11 +252,7 @@ Result<CantileverParams> CantileverParams::FromJson(const Json& j, const std::st
     dr.reject_unknown();
     r.merge(dr.status());
   }
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status v = p.Validate();
-  if (!v.ok()) return v.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 // ---------------------------------------------------------------------------------------------

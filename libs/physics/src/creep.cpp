@@ -5,18 +5,13 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
-#include <sstream>
+#include <string>
 
 #include "afm/core/units.hpp"
+#include "afm/core/validate.hpp"
 
 namespace afm::physics {
 namespace {
-
-std::string Num(double x) {
-  std::ostringstream os;
-  os << x;
-  return os.str();
-}
 
 Status Bad(const std::string& field, const std::string& what) {
   return Status::InvalidArgument("creep: " + field + " " + what);
@@ -141,18 +136,22 @@ Result<LtiCreepParams> LtiCreepParams::FromJson(const Json& j, const std::string
   ReadFields(Fields(), r, p);
   if (r.ok() && p.zero_hz.size() != p.pole_hz.size())
     r.fail("zero_hz", "must have as many entries as pole_hz (relative degree zero)");
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status s = p.Validate();
-  if (!s.ok()) return s.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Json LtiCreepParams::ToJson() const { return Json{{"pole_hz", pole_hz}, {"zero_hz", zero_hz}}; }
 
+void ReadCreepSection(JsonReader& r, LtiCreepParams* creep) {
+  if (const Json* c = r.object("creep", false)) {
+    auto cp = LtiCreepParams::FromJson(*c, r.path_of("creep"), LtiCreepParams::None());
+    if (cp.ok()) *creep = *cp;
+    else r.merge(cp.status());
+  }
+}
+
 Result<LtiCreep> LtiCreep::Create(const LtiCreepParams& p, double dt_s) {
   AFM_RETURN_IF_ERROR(p.Validate());
-  if (!(dt_s > 0 && dt_s < 1e3)) return Bad("dt_s", "= " + Num(dt_s) + " out of range (0, 1e3) s");
+  if (!(dt_s > 0 && dt_s < 1e3)) return Bad("dt_s", "= " + FormatNumber(dt_s) + " out of range (0, 1e3) s");
   auto ss = p.ToModalTf().ToStateSpace();
   if (!ss.ok()) return ss.status();
   LtiCreep c;
@@ -167,10 +166,10 @@ void LtiCreep::SetSteadyState(double u) { stepper_.SetSteadyState(u); }
 
 // ---------------------------------------------------------------------------------------------
 Status LogCreepParams::Validate() const {
-  if (!(gamma >= 0 && gamma <= 10)) return Bad("gamma", "= " + Num(gamma) + " out of range [0, 10]");
-  if (!(t0_s > 0 && t0_s <= 1e4)) return Bad("t0_s", "= " + Num(t0_s) + " out of range (0, 1e4] s");
+  if (!(gamma >= 0 && gamma <= 10)) return Bad("gamma", "= " + FormatNumber(gamma) + " out of range [0, 10]");
+  if (!(t0_s > 0 && t0_s <= 1e4)) return Bad("t0_s", "= " + FormatNumber(t0_s) + " out of range (0, 1e4] s");
   if (!(fast_gain > 0 && fast_gain <= 100))
-    return Bad("fast_gain", "= " + Num(fast_gain) + " out of range (0, 100]");
+    return Bad("fast_gain", "= " + FormatNumber(fast_gain) + " out of range (0, 100]");
   return Status::Ok();
 }
 
@@ -182,11 +181,7 @@ Result<LogCreepParams> LogCreepParams::FromJson(const Json& j, const std::string
   p.fast_gain = r.number_or("fast_gain", p.fast_gain, 1e-12, 100);
   const std::string rule = r.choice_or("rule", "time_explicit", {"time_explicit", "superposition"});
   p.rule = rule == "superposition" ? LogCreepRule::kSuperposition : LogCreepRule::kTimeExplicit;
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status s = p.Validate();
-  if (!s.ok()) return s.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Json LogCreepParams::ToJson() const {
@@ -198,7 +193,7 @@ Json LogCreepParams::ToJson() const {
 
 Result<LogCreep> LogCreep::Create(const LogCreepParams& p, double dt_s) {
   AFM_RETURN_IF_ERROR(p.Validate());
-  if (!(dt_s > 0 && dt_s < 1e3)) return Bad("dt_s", "= " + Num(dt_s) + " out of range (0, 1e3) s");
+  if (!(dt_s > 0 && dt_s < 1e3)) return Bad("dt_s", "= " + FormatNumber(dt_s) + " out of range (0, 1e3) s");
   if (p.rule != LogCreepRule::kTimeExplicit)
     return Bad("rule", "superposition needs the input history: use LogCreepResponse (offline)");
   LogCreep c;
@@ -374,7 +369,7 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   }
   const double lead = N[order];
   if (!(lead > 0))
-    return Bad("fit", "fast gain " + Num(lead) + " is not positive: the data has no instantaneous "
+    return Bad("fit", "fast gain " + FormatNumber(lead) + " is not positive: the data has no instantaneous "
                       "response for a relative-degree-zero model of order " + std::to_string(order));
   Eigen::MatrixXd Cm = Eigen::MatrixXd::Zero(order, order);
   for (int i = 0; i < order; ++i) Cm(0, i) = -N[order - 1 - i] / lead;
@@ -384,8 +379,8 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   for (int i = 0; i < order; ++i) {
     const std::complex<double> root = es.eigenvalues()[i];
     if (std::fabs(root.imag()) > 1e-6 * std::abs(root) || !(root.real() < 0))
-      return Bad("fit", "zero at s = " + Num(root.real()) + (root.imag() >= 0 ? "+" : "") +
-                            Num(root.imag()) + "j rad/s is not real and in the left half plane: "
+      return Bad("fit", "zero at s = " + FormatNumber(root.real()) + (root.imag() >= 0 ? "+" : "") +
+                            FormatNumber(root.imag()) + "j rad/s is not real and in the left half plane: "
                             "order " + std::to_string(order) + " is not supported by the data");
     wz.push_back(-root.real());
   }
@@ -475,7 +470,7 @@ Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p,
     out.log_vs_lti_step_rms = std::sqrt(ss / std::max(cnt, 1));
   }
   out.step.push_back(MakeCurve("LTI creep model, 340 nm step", z_lti, dt, kPlot, true));
-  out.step.push_back(MakeCurve("log model (gamma " + Num(log_p.gamma) + ", t0 " + Num(log_p.t0_s) +
+  out.step.push_back(MakeCurve("log model (gamma " + FormatNumber(log_p.gamma) + ", t0 " + FormatNumber(log_p.t0_s) +
                                    " s), 340 nm step", z_log, dt, kPlot, true));
 
   // 2. Linearity (Fig. 4-26): saturated ramps at the same rate.
@@ -495,8 +490,8 @@ Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p,
       if (k * dt >= t_after)
         out.linearity_max_rel_diff =
             std::max(out.linearity_max_rel_diff, std::fabs(zb[k] - zs[k]) / o.linearity_large_nm);
-    out.linearity.push_back(MakeCurve(Num(o.linearity_large_nm) + " nm", zb, dt, kPlot, false));
-    out.linearity.push_back(MakeCurve(Num(o.linearity_small_nm) + " nm x " + Num(ratio), zs, dt, kPlot, false));
+    out.linearity.push_back(MakeCurve(FormatNumber(o.linearity_large_nm) + " nm", zb, dt, kPlot, false));
+    out.linearity.push_back(MakeCurve(FormatNumber(o.linearity_small_nm) + " nm x " + FormatNumber(ratio), zs, dt, kPlot, false));
   }
 
   // 3. Ramp rate (Fig. 4-27): same amplitude ramped over 200 us and 10 ms.
@@ -520,8 +515,8 @@ Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p,
         out.ramp_max_rel_diff_after =
             std::max(out.ramp_max_rel_diff_after, std::fabs(zf[k] - zsl[k]) / o.ramp_amplitude_nm);
     out.ramp_rel_diff_end = std::fabs(zf[nr - 1] - zsl[nr - 1]) / o.ramp_amplitude_nm;
-    out.ramps.push_back(MakeCurve("ramp over " + Num(o.ramp_fast_s * 1e6) + " us", zf, o.ramp_dt_s, kPlot, true));
-    out.ramps.push_back(MakeCurve("ramp over " + Num(o.ramp_slow_s * 1e3) + " ms", zsl, o.ramp_dt_s, kPlot, true));
+    out.ramps.push_back(MakeCurve("ramp over " + FormatNumber(o.ramp_fast_s * 1e6) + " us", zf, o.ramp_dt_s, kPlot, true));
+    out.ramps.push_back(MakeCurve("ramp over " + FormatNumber(o.ramp_slow_s * 1e3) + " ms", zsl, o.ramp_dt_s, kPlot, true));
   }
 
   // 4. Double step (Fig. 4-30).
@@ -570,7 +565,7 @@ Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p,
     out.double_step_after.push_back(after("340 nm curve from the matching creep state", z2_state));
     // Full curves.
     out.double_step.push_back(MakeCurve("LTI, 340 nm at t = 0", z_lti, dt, kPlot, false));
-    out.double_step.push_back(MakeCurve("LTI, 170 nm + 170 nm at " + Num(t1) + " s", z2_lti, dt, kPlot, false));
+    out.double_step.push_back(MakeCurve("LTI, 170 nm + 170 nm at " + FormatNumber(t1) + " s", z2_lti, dt, kPlot, false));
     out.double_step.push_back(MakeCurve("log (time-explicit, thesis), 170 + 170 nm", z2_log, dt, kPlot, false));
     out.double_step.push_back(MakeCurve("log (superposition), 170 + 170 nm", z2_sup, dt, kPlot, false));
     out.double_step.push_back(MakeCurve("340 nm curve from the matching creep state (thesis f(e,V))",

@@ -12,25 +12,22 @@ namespace {
 
 using signal::Mat;
 
-}  // namespace
-
-HvAmpChannelParams HvAmpChannelParams::Xy() {
+// The default channel with a first-order response of corner corner_hz.
+HvAmpChannelParams FirstOrderChannel(const std::string& name, double corner_hz) {
   HvAmpChannelParams p;
-  p.name = "xy";
+  p.name = name;
   p.model = AmpModel::kFirstOrder;
-  p.corner_hz = 300.0;
+  p.corner_hz = corner_hz;
   return p;
 }
+
+}  // namespace
+
+HvAmpChannelParams HvAmpChannelParams::Xy() { return FirstOrderChannel("xy", 300.0); }
 
 HvAmpChannelParams HvAmpChannelParams::ZSim() { return HvAmpChannelParams(); }
 
-HvAmpChannelParams HvAmpChannelParams::ZMeasured() {
-  HvAmpChannelParams p;
-  p.name = "z_measured";
-  p.model = AmpModel::kFirstOrder;
-  p.corner_hz = 2400.0;
-  return p;
-}
+HvAmpChannelParams HvAmpChannelParams::ZMeasured() { return FirstOrderChannel("z_measured", 2400.0); }
 
 Status HvAmpChannelParams::Validate() const {
   const std::string w = "hv amplifier " + name;
@@ -61,11 +58,7 @@ Result<HvAmpChannelParams> HvAmpChannelParams::FromJson(const Json& j, const std
   if (p.model == AmpModel::kTwoSecondOrder) p.zeta = r.number_or("zeta", p.zeta, 1e-9, 2);
   p.noise_pp_V = r.number_or("noise_pp_mv", p.noise_pp_V * 1e3, 0, 1e5) * 1e-3;
   p.noise_bandwidth_hz = r.number_or("noise_bandwidth_hz", p.noise_bandwidth_hz, 1e-9, 1e8);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status v = p.Validate();
-  if (!v.ok()) return v.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 signal::StateSpace HvAmpStateSpace(const HvAmpChannelParams& p) {
@@ -169,11 +162,7 @@ Result<ConverterParams> ConverterParams::FromJson(const Json& j, const std::stri
   ConverterParams p;
   p.bits = r.integer_or("bits", default_bits, 1, 31);
   p.full_scale_V = r.number_or("full_scale_v", p.full_scale_V, 1e-9, 1000);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status v = p.Validate();
-  if (!v.ok()) return v.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 }  // namespace afm::physics

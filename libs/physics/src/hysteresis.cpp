@@ -5,19 +5,14 @@
 #include <functional>
 #include <limits>
 #include <numeric>
-#include <sstream>
+#include <string>
 
 #include "afm/core/units.hpp"
+#include "afm/core/validate.hpp"
 #include "afm/signal/optimize.hpp"
 
 namespace afm::physics {
 namespace {
-
-std::string Num(double x) {
-  std::ostringstream os;
-  os << x;
-  return os.str();
-}
 
 Status Bad(const std::string& field, const std::string& what) {
   return Status::InvalidArgument("hysteresis: " + field + " " + what);
@@ -45,42 +40,42 @@ const char* HysteresisDriveName(HysteresisDrive d) {
 double BoucWenParams::Saturation() const { return std::pow(a / (beta + gamma), 1.0 / n); }
 
 Status BoucWenParams::Validate(const std::string& pre) const {
-  if (!In(a, 1e-12, 100)) return Bad(pre + "a", "= " + Num(a) + " out of range (0, 100]");
-  if (!In(beta, 1e-15, 1e6)) return Bad(pre + "beta_per_v_n", "= " + Num(beta) + " out of range (0, 1e6]");
+  if (!In(a, 1e-12, 100)) return Bad(pre + "a", "= " + FormatNumber(a) + " out of range (0, 100]");
+  if (!In(beta, 1e-15, 1e6)) return Bad(pre + "beta_per_v_n", "= " + FormatNumber(beta) + " out of range (0, 1e6]");
   if (!In(gamma, -beta, beta))
-    return Bad(pre + "gamma_per_v_n", "= " + Num(gamma) + " out of range [-beta, beta] = [" +
-                                          Num(-beta) + ", " + Num(beta) + "]");
+    return Bad(pre + "gamma_per_v_n", "= " + FormatNumber(gamma) + " out of range [-beta, beta] = [" +
+                                          FormatNumber(-beta) + ", " + FormatNumber(beta) + "]");
   if (!(beta + gamma > 0)) return Bad(pre + "gamma_per_v_n", "must satisfy beta + gamma > 0 (bounded loop)");
-  if (!In(n, 1, 10)) return Bad(pre + "n", "= " + Num(n) + " out of range [1, 10]");
+  if (!In(n, 1, 10)) return Bad(pre + "n", "= " + FormatNumber(n) + " out of range [1, 10]");
   return Status::Ok();
 }
 
 Status DahlParams::Validate(const std::string& pre) const {
-  if (!In(sigma, 1e-12, 100)) return Bad(pre + "sigma", "= " + Num(sigma) + " out of range (0, 100]");
-  if (!In(fc_V, 1e-9, 1e4)) return Bad(pre + "fc_v", "= " + Num(fc_V) + " out of range (0, 1e4] V");
-  if (!In(exponent, 0.1, 10)) return Bad(pre + "exponent", "= " + Num(exponent) + " out of range [0.1, 10]");
+  if (!In(sigma, 1e-12, 100)) return Bad(pre + "sigma", "= " + FormatNumber(sigma) + " out of range (0, 100]");
+  if (!In(fc_V, 1e-9, 1e4)) return Bad(pre + "fc_v", "= " + FormatNumber(fc_V) + " out of range (0, 1e4] V");
+  if (!In(exponent, 0.1, 10)) return Bad(pre + "exponent", "= " + FormatNumber(exponent) + " out of range [0.1, 10]");
   return Status::Ok();
 }
 
 Status ColemanHodgdonParams::Validate(const std::string& pre) const {
-  if (!In(alpha_per_V, 1e-12, 10)) return Bad(pre + "alpha_per_v", "= " + Num(alpha_per_V) + " out of range (0, 10] 1/V");
-  if (!In(a, 1e-12, 100)) return Bad(pre + "a", "= " + Num(a) + " out of range (0, 100]");
+  if (!In(alpha_per_V, 1e-12, 10)) return Bad(pre + "alpha_per_v", "= " + FormatNumber(alpha_per_V) + " out of range (0, 10] 1/V");
+  if (!In(a, 1e-12, 100)) return Bad(pre + "a", "= " + FormatNumber(a) + " out of range (0, 100]");
   if (!In(b, 0.5 * a, a))
-    return Bad(pre + "b", "= " + Num(b) + " out of range [a/2, a] = [" + Num(0.5 * a) + ", " + Num(a) +
+    return Bad(pre + "b", "= " + FormatNumber(b) + " out of range [a/2, a] = [" + FormatNumber(0.5 * a) + ", " + FormatNumber(a) +
                               "] (monotone, dissipative branches)");
   return Status::Ok();
 }
 
 Status PreisachParams::Validate(const std::string& pre) const {
   if (levels < 2 || levels > 400) return Bad(pre + "levels", "= " + std::to_string(levels) + " out of range [2, 400]");
-  if (!In(range_V, 1e-9, 1e5)) return Bad(pre + "range_v", "= " + Num(range_V) + " out of range (0, 1e5] V");
-  if (!In(linear_gain, 0, 100)) return Bad(pre + "linear_gain", "= " + Num(linear_gain) + " out of range [0, 100]");
+  if (!In(range_V, 1e-9, 1e5)) return Bad(pre + "range_v", "= " + FormatNumber(range_V) + " out of range (0, 1e5] V");
+  if (!In(linear_gain, 0, 100)) return Bad(pre + "linear_gain", "= " + FormatNumber(linear_gain) + " out of range [0, 100]");
   if (weights_V.empty()) {
-    if (!In(saturation_V, 1e-12, 1e5)) return Bad(pre + "saturation_v", "= " + Num(saturation_V) + " out of range (0, 1e5] V");
+    if (!In(saturation_V, 1e-12, 1e5)) return Bad(pre + "saturation_v", "= " + FormatNumber(saturation_V) + " out of range (0, 1e5] V");
     if (!In(coercive_mean_V, 0, range_V))
-      return Bad(pre + "coercive_mean_v", "= " + Num(coercive_mean_V) + " out of range [0, range_v]");
-    if (!In(coercive_std_V, 1e-9, 1e5)) return Bad(pre + "coercive_std_v", "= " + Num(coercive_std_V) + " out of range (0, 1e5] V");
-    if (!In(bias_std_V, 1e-9, 1e5)) return Bad(pre + "bias_std_v", "= " + Num(bias_std_V) + " out of range (0, 1e5] V");
+      return Bad(pre + "coercive_mean_v", "= " + FormatNumber(coercive_mean_V) + " out of range [0, range_v]");
+    if (!In(coercive_std_V, 1e-9, 1e5)) return Bad(pre + "coercive_std_v", "= " + FormatNumber(coercive_std_V) + " out of range (0, 1e5] V");
+    if (!In(bias_std_V, 1e-9, 1e5)) return Bad(pre + "bias_std_v", "= " + FormatNumber(bias_std_V) + " out of range (0, 1e5] V");
   } else {
     if (static_cast<int>(weights_V.size()) != relays())
       return Bad(pre + "weights_v", "has " + std::to_string(weights_V.size()) + " entries, expected levels (levels + 1)/2 = " +
@@ -96,8 +91,8 @@ Status PreisachParams::Validate(const std::string& pre) const {
 }
 
 Status HysteresisParams::Validate() const {
-  if (!In(k_h, 0, 1)) return Bad("k_h", "= " + Num(k_h) + " out of range [0, 1]");
-  if (!In(max_substep_V, 1e-9, 100)) return Bad("max_substep_v", "= " + Num(max_substep_V) + " out of range (0, 100] V");
+  if (!In(k_h, 0, 1)) return Bad("k_h", "= " + FormatNumber(k_h) + " out of range [0, 1]");
+  if (!In(max_substep_V, 1e-9, 100)) return Bad("max_substep_v", "= " + FormatNumber(max_substep_V) + " out of range (0, 100] V");
   if (max_substeps < 1 || max_substeps > 10000000) return Bad("max_substeps", "out of range [1, 1e7]");
   AFM_RETURN_IF_ERROR(bouc_wen.Validate("bouc_wen."));
   AFM_RETURN_IF_ERROR(dahl.Validate("dahl."));
@@ -156,11 +151,7 @@ Result<HysteresisParams> HysteresisParams::FromJson(const Json& j, const std::st
     qr.reject_unknown();
     r.merge(qr.status());
   }
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status s = p.Validate();
-  if (!s.ok()) return s.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Json HysteresisParams::ToJson() const {

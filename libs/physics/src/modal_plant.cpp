@@ -50,11 +50,7 @@ Result<ModalPlantParams> ModalPlantParams::FromJson(const Json& j, const std::st
     dr.reject_unknown();
     r.merge(dr.status());
   }
-  if (const Json* c = r.object("creep", false)) {
-    auto cp = LtiCreepParams::FromJson(*c, r.path_of("creep"), LtiCreepParams::None());
-    if (cp.ok()) p.creep = *cp;
-    else r.merge(cp.status());
-  }
+  ReadCreepSection(r, &p.creep);
   p.voltage_effects = ReadEffectSections(r, EffectSite::kVoltage);
   p.sensor_effects = ReadEffectSections(r, EffectSite::kSensor);
   r.reject_unknown();

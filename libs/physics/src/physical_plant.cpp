@@ -122,11 +122,7 @@ Result<PhysicalPlantParams> PhysicalPlantParams::FromJson(const Json& j, const s
     sr.reject_unknown();
     r.merge(sr.status());
   }
-  if (const Json* c = r.object("creep", false)) {
-    auto cp = LtiCreepParams::FromJson(*c, r.path_of("creep"), LtiCreepParams::None());
-    if (cp.ok()) p.creep = *cp;
-    else r.merge(cp.status());
-  }
+  ReadCreepSection(r, &p.creep);
   if (const Json* c = r.object("cantilever", false)) {
     Json cj = *c;
     if (!cj.contains("modes")) cj["modes"] = 1;

@@ -2,15 +2,12 @@
 
 #include <Eigen/Dense>
 #include <cmath>
-#include <sstream>
+#include <string>
+
+#include "afm/core/validate.hpp"
 
 namespace afm::physics {
 namespace {
-std::string Num(double x) {
-  std::ostringstream os;
-  os << x;
-  return os.str();
-}
 Status Bad(const std::string& field, const std::string& what) {
   return Status::InvalidArgument("sensitivity: " + field + " " + what);
 }
@@ -44,7 +41,7 @@ Status SensitivityParams::Validate() const {
   }
   if (!(mn > 0))
     return Bad("k2", "with k3, k5 makes the curve non-monotone on [-v_ref, v_ref] (relative slope " +
-                         Num(mn) + " at V = " + Num(xmn * v_ref_V) + " V)");
+                         FormatNumber(mn) + " at V = " + FormatNumber(xmn * v_ref_V) + " V)");
   return Status::Ok();
 }
 
@@ -52,11 +49,7 @@ Result<SensitivityParams> SensitivityParams::FromJson(const Json& j, const std::
   JsonReader r(j, path);
   SensitivityParams p;
   ReadFields(Fields(), r, p);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  Status s = p.Validate();
-  if (!s.ok()) return s.WithPrefix(path);
-  return p;
+  return FinishFromJson(r, std::move(p), path);
 }
 
 Json SensitivityParams::ToJson() const { return FieldsToJson(Fields(), *this); }
@@ -149,14 +142,14 @@ Result<CubicQuintic> CalibrateToThesis(const SensitivityParams& p, double linear
     auto e = RunSensitivityExperiment(q, o);
     if (!e.ok()) return e.status();
     if (std::fabs(e->linear_error_full_range - linear_target) > 1e-6)
-      return Bad("linear_target", "cannot be met with k3 in [-1, 10] at k5 = " + Num(k5));
+      return Bad("linear_target", "cannot be met with k3 in [-1, 10] at k5 = " + FormatNumber(k5));
     quad_err = e->quadratic_max_rel_error;
     return Status::Ok();
   };
   double lo = 0.0, hi = 1.0, k3 = 0, qe = 0;
   AFM_RETURN_IF_ERROR(k3_for(lo, k3, qe));
   if (qe > quadratic_target)
-    return Bad("quadratic_target", "below the error of a pure cubic (" + Num(qe) + ")");
+    return Bad("quadratic_target", "below the error of a pure cubic (" + FormatNumber(qe) + ")");
   for (int it = 0; it < 60; ++it) {
     const double mid = 0.5 * (lo + hi);
     if (!k3_for(mid, k3, qe).ok() || qe > quadratic_target) hi = mid;
@@ -166,7 +159,7 @@ Result<CubicQuintic> CalibrateToThesis(const SensitivityParams& p, double linear
   out.k5 = 0.5 * (lo + hi);
   AFM_RETURN_IF_ERROR(k3_for(out.k5, out.k3, qe));
   if (std::fabs(qe - quadratic_target) > 1e-4)
-    return Bad("quadratic_target", "cannot be met with k5 in [0, 1] (reached " + Num(qe) + ")");
+    return Bad("quadratic_target", "cannot be met with k5 in [0, 1] (reached " + FormatNumber(qe) + ")");
   return out;
 }
 

@@ -73,6 +73,10 @@ struct LtiCreepParams {
   Json ToJson() const;
 };
 
+// A plant profile's optional "creep" section, read with r into *creep (its absent fields from
+// None(): no poles, no creep); errors go to r. Every plant reads its creep section here.
+void ReadCreepSection(JsonReader& r, LtiCreepParams* creep);
+
 // Real-time LTI creep: exact ZOH discretisation (afm::signal::ZohDiscretize) run by an LtiStepper.
 class LtiCreep {
  public:
