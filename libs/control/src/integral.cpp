@@ -5,9 +5,13 @@
 
 namespace afm::control {
 
-Status IntegralController::DoConfigure(JsonReader& r, const ControllerContext& ctx) {
+void IntegratingController::ReadKi(JsonReader& r, const ControllerContext& ctx) {
   ki_ = r.number("ki", 0.0, 1e8);
   kiT_ = ki_ * ctx.sample_period_s;
+}
+
+Status IntegralController::DoConfigure(JsonReader& r, const ControllerContext& ctx) {
+  ReadKi(r, ctx);
   return r.status();
 }
 

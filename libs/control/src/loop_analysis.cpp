@@ -74,14 +74,7 @@ LoopReport Compute(const Fn& C, const Fn& P, const std::vector<double>& grid, do
     r.Su[i] = -r.C[i] * r.S[i];
   }
   auto Lf = [&](double f) { return C(f) * P(f); };
-  LoopMargins& m = r.margins;
-  m.gain_margin_db = kInf;
-  m.gm_freq_hz = kNaN;
-  m.gain_reduction_margin_db = kInf;
-  m.gr_freq_hz = kNaN;
-  m.phase_margin_deg = kInf;
-  m.crossover_hz = kNaN;
-  m.pm_freq_hz = kNaN;
+  LoopMargins& m = r.margins;  // "no crossing found" until the grid shows one
   for (size_t i = 0; i + 1 < n; ++i) {
     const double a = grid[i], b = grid[i + 1];
     // Gain crossing.

@@ -8,8 +8,7 @@ namespace afm::control {
 
 Status PiController::DoConfigure(JsonReader& r, const ControllerContext& ctx) {
   kp_ = r.number("kp", 0.0, 1e4);
-  ki_ = r.number("ki", 0.0, 1e8);
-  kiT_ = ki_ * ctx.sample_period_s;
+  ReadKi(r, ctx);
   return r.status();
 }
 

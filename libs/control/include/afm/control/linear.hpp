@@ -8,48 +8,55 @@
 
 namespace afm::control {
 
-// I:  C(s) = ki / s, discretised by backward Euler (the error of the present sample acts at once):
-//       u[k] = u[k-1] + ki T e[k],   C(z) = ki T z / (z - 1).
-// JSON: {"ki": 1/s in [0, 1e8]} (control volts per PSD volt per second; required).
-class IntegralController final : public Controller {
+// The integral part I and PI share: x (control volts) is the integrator, kept within the output
+// range; ki in 1/s (control volts per PSD volt per second), kiT = ki T per sample. Reset puts x
+// at 0 V (clamped); a bumpless start sets x = u (the proportional part is zero at e = 0); a shift
+// of the output moves x.
+class IntegratingController : public Controller {
  public:
-  std::string name() const override { return "i"; }
-  Result<ControllerLti> Linearize() const override;
-  std::vector<std::pair<std::string, double>> Internals() const override;
   double ki() const { return ki_; }
   double integrator() const { return x_; }
 
  protected:
-  Status DoConfigure(JsonReader& r, const ControllerContext& ctx) override;
+  // Reads the required "ki" (1/s in [0, 1e8]) and sets kiT for the context's sample period.
+  void ReadKi(JsonReader& r, const ControllerContext& ctx);
   void DoReset() override { x_ = Clamp(0.0, lo_, hi_); }
   void DoPreset(double u, double, double) override { x_ = u; }
   void DoShift(double d) noexcept override { x_ += d; }
-  double Step(const Measurement& m) noexcept override;
 
- private:
   double ki_ = 0, kiT_ = 0, x_ = 0;
+};
+
+// I:  C(s) = ki / s, discretised by backward Euler (the error of the present sample acts at once):
+//       u[k] = u[k-1] + ki T e[k],   C(z) = ki T z / (z - 1).
+// JSON: {"ki": 1/s in [0, 1e8]} (control volts per PSD volt per second; required).
+class IntegralController final : public IntegratingController {
+ public:
+  std::string name() const override { return "i"; }
+  Result<ControllerLti> Linearize() const override;
+  std::vector<std::pair<std::string, double>> Internals() const override;
+
+ protected:
+  Status DoConfigure(JsonReader& r, const ControllerContext& ctx) override;
+  double Step(const Measurement& m) noexcept override;
 };
 
 // PI:  C(s) = kp + ki / s, integral part by backward Euler:
 //       x[k] = x[k-1] + ki T e[k],  u[k] = kp e[k] + x[k],  C(z) = kp + ki T z / (z - 1).
 // JSON: {"kp": V/V in [0, 1e4] (required), "ki": 1/s in [0, 1e8] (required)}.
-class PiController final : public Controller {
+class PiController final : public IntegratingController {
  public:
   std::string name() const override { return "pi"; }
   Result<ControllerLti> Linearize() const override;
   std::vector<std::pair<std::string, double>> Internals() const override;
   double kp() const { return kp_; }
-  double ki() const { return ki_; }
 
  protected:
   Status DoConfigure(JsonReader& r, const ControllerContext& ctx) override;
-  void DoReset() override { x_ = Clamp(0.0, lo_, hi_); }
-  void DoPreset(double u, double, double) override { x_ = u; }
-  void DoShift(double d) noexcept override { x_ += d; }
   double Step(const Measurement& m) noexcept override;
 
  private:
-  double kp_ = 0, ki_ = 0, kiT_ = 0, x_ = 0;
+  double kp_ = 0;
 };
 
 // Coefficients of the proper PID of thesis eq. 6.20,

@@ -29,6 +29,7 @@
 // plant) or, for an FRF, by the caller's Nyquist argument.
 #pragma once
 #include <complex>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -64,14 +65,17 @@ Frf FrfFromModel(const signal::ModalTf& g, const std::vector<double>& f_hz);
 // Log-spaced frequencies.
 std::vector<double> LogSpace(double f0, double f1, int n);
 
+// The margins and their frequencies default to "no crossing found" (+inf margin, NaN frequency).
 struct LoopMargins {
-  double gain_margin_db = 0;   // +inf when no crossing with |L| < 1
-  double gm_freq_hz = 0;       // NaN when none
-  double gain_reduction_margin_db = 0;  // +inf when no crossing with |L| > 1
-  double gr_freq_hz = 0;
-  double phase_margin_deg = 0; // +inf when |L| never crosses 1
-  double crossover_hz = 0;     // lowest gain crossover, NaN when none
-  double pm_freq_hz = 0;       // the crossover where the phase margin is smallest
+  static constexpr double kNone = std::numeric_limits<double>::infinity();
+  static constexpr double kNoFreq = std::numeric_limits<double>::quiet_NaN();
+  double gain_margin_db = kNone;           // +inf when no crossing with |L| < 1
+  double gm_freq_hz = kNoFreq;             // NaN when none
+  double gain_reduction_margin_db = kNone; // +inf when no crossing with |L| > 1
+  double gr_freq_hz = kNoFreq;
+  double phase_margin_deg = kNone;         // +inf when |L| never crosses 1
+  double crossover_hz = kNoFreq;           // lowest gain crossover, NaN when none
+  double pm_freq_hz = kNoFreq;             // the crossover where the phase margin is smallest
   double su_low_freq = 0;      // |Su| at the lowest analysis frequency (reference), V/V
   double su_bandwidth_hz = 0;  // first f where |Su| < su_low_freq / sqrt(2); NaN when none
   double s_peak_db = 0, s_peak_hz = 0;    // max |S|
