@@ -61,38 +61,35 @@ StateSpace BlockDiag(const std::vector<StateSpace>& v) {
   return r;
 }
 
-StateSpace Series(const StateSpace& a, const StateSpace& b) {
-  // u -> a -> b -> y. x = [xa; xb].
+namespace {
+// Two blocks with stacked states x = [xa; xb]: A = [a.A 0; A21 b.A], B = [a.B; Bb], C = [Ca b.C],
+// D; the coupling terms A21, Bb, Ca and D say how the blocks are connected.
+StateSpace Stacked(const StateSpace& a, const StateSpace& b, const Mat& A21, const Mat& Bb, const Mat& Ca,
+                   const Mat& D) {
   const int na = a.states(), nb = b.states();
   StateSpace s;
   s.A = Mat::Zero(na + nb, na + nb);
   s.A.topLeftCorner(na, na) = a.A;
   s.A.bottomRightCorner(nb, nb) = b.A;
-  s.A.bottomLeftCorner(nb, na) = b.B * a.C;
+  s.A.bottomLeftCorner(nb, na) = A21;
   s.B = Mat::Zero(na + nb, a.inputs());
   s.B.topRows(na) = a.B;
-  s.B.bottomRows(nb) = b.B * a.D;
-  s.C = Mat::Zero(b.outputs(), na + nb);
-  s.C.leftCols(na) = b.D * a.C;
+  s.B.bottomRows(nb) = Bb;
+  s.C = Mat::Zero(Ca.rows(), na + nb);
+  s.C.leftCols(na) = Ca;
   s.C.rightCols(nb) = b.C;
-  s.D = b.D * a.D;
+  s.D = D;
   return s;
+}
+}  // namespace
+
+StateSpace Series(const StateSpace& a, const StateSpace& b) {
+  // u -> a -> b -> y.
+  return Stacked(a, b, b.B * a.C, b.B * a.D, b.D * a.C, b.D * a.D);
 }
 
 StateSpace Parallel(const StateSpace& a, const StateSpace& b) {
-  const int na = a.states(), nb = b.states();
-  StateSpace s;
-  s.A = Mat::Zero(na + nb, na + nb);
-  s.A.topLeftCorner(na, na) = a.A;
-  s.A.bottomRightCorner(nb, nb) = b.A;
-  s.B = Mat::Zero(na + nb, a.inputs());
-  s.B.topRows(na) = a.B;
-  s.B.bottomRows(nb) = b.B;
-  s.C = Mat::Zero(a.outputs(), na + nb);
-  s.C.leftCols(na) = a.C;
-  s.C.rightCols(nb) = b.C;
-  s.D = a.D + b.D;
-  return s;
+  return Stacked(a, b, Mat::Zero(b.states(), a.states()), b.B, a.C, a.D + b.D);
 }
 
 cd ModalTf::Response(double f_hz) const {

@@ -63,6 +63,29 @@ bool ScaleFrom(const Vec& given, const Vec& p0, Vec& s, std::string* err) {
 
 bool AllFinite(const Vec& v) { return v.allFinite(); }
 
+// What every solver checks before its first evaluation: at least one parameter, valid options
+// (Options::IsValid), bounds of 0 or n entries with lower <= upper (lo, hi: the bounds, +-inf where
+// none), a finite start point. False with s->message naming the first failure otherwise.
+template <typename Options>
+bool AcceptStart(const Vec& p, const Vec& lower, const Vec& upper, const Options& o, Vec& lo, Vec& hi,
+                 OptimizerSummary* s) {
+  std::string err;
+  const int n = static_cast<int>(p.size());
+  if (n < 1) {
+    s->message = "p: no parameters";
+    return false;
+  }
+  if (!o.IsValid(&err)) {
+    s->message = "options." + err;
+    return false;
+  }
+  if (!PrepareBounds(n, lower, upper, lo, hi, &err) || !p.allFinite()) {
+    s->message = err.empty() ? "p: start point not finite" : err;
+    return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 const char* TerminationName(Termination t) {
@@ -179,18 +202,10 @@ OptimizerSummary SolveLeastSquares(const ResidualFn& residuals, Vec& p, const Ve
   OptimizerSummary s;
   std::string err;
   const int n = static_cast<int>(p.size());
-  if (n < 1) {
-    s.message = "p: no parameters";
-    return s;
-  }
-  if (!o.IsValid(&err)) {
-    s.message = "options." + err;
-    return s;
-  }
   Vec lo, hi, scale;
-  if (!PrepareBounds(n, lower, upper, lo, hi, &err) || !p.allFinite() ||
-      !ScaleFrom(o.parameter_scale, p, scale, &err)) {
-    s.message = err.empty() ? "p: start point not finite" : err;
+  if (!AcceptStart(p, lower, upper, o, lo, hi, &s)) return s;
+  if (!ScaleFrom(o.parameter_scale, p, scale, &err)) {
+    s.message = err;
     return s;
   }
   Vec x = Clamp(p, lo, hi);
@@ -339,19 +354,8 @@ OptimizerSummary MinimizeNelderMead(const ObjectiveFn& objective, Vec& p, const 
   OptimizerSummary s;
   std::string err;
   const int n = static_cast<int>(p.size());
-  if (n < 1) {
-    s.message = "p: no parameters";
-    return s;
-  }
-  if (!o.IsValid(&err)) {
-    s.message = "options." + err;
-    return s;
-  }
   Vec lo, hi, scale;
-  if (!PrepareBounds(n, lower, upper, lo, hi, &err) || !p.allFinite()) {
-    s.message = err.empty() ? "p: start point not finite" : err;
-    return s;
-  }
+  if (!AcceptStart(p, lower, upper, o, lo, hi, &s)) return s;
   if (o.parameter_scale.size() != 0) {
     if (!ScaleFrom(o.parameter_scale, p, scale, &err)) {
       s.message = "options." + err;

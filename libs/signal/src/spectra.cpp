@@ -52,6 +52,42 @@ void SegmentFft(Eigen::FFT<double>& fft, const WelchPlan& p, const double* x, si
   out.resize(p.L / 2 + 1);
 }
 
+// What every Welch estimate shares: the plan for n samples, the windowed FFT of segment k and the
+// one-sided density scaling of bin b (1 / (fs sum w^2 segments), doubled except at DC and Nyquist).
+class WelchFrame {
+ public:
+  bool Plan(size_t n, const WelchOptions& opt) {
+    if (!MakePlan(n, opt, p_)) return false;
+    fft_.SetFlag(Eigen::FFT<double>::HalfSpectrum);
+    buf_.resize(p_.L);
+    remove_mean_ = opt.remove_mean;
+    return true;
+  }
+  int bins() const { return p_.L / 2 + 1; }
+  int segments() const { return p_.segments; }
+  void Fft(const double* x, int k, std::vector<cdv>& out) {
+    SegmentFft(fft_, p_, x, static_cast<size_t>(k) * p_.hop, remove_mean_, buf_, out);
+  }
+  double OneSidedScale(int b, double fs_hz) const {
+    const double scale = 1.0 / (fs_hz * p_.wss * p_.segments);
+    return scale * (((b == 0) || (b == bins() - 1)) ? 1.0 : 2.0);
+  }
+  // The frequency axis k fs / L, the segment count and the resolution of a spectrum s.
+  template <typename S>
+  void Describe(double fs_hz, S* s) const {
+    s->f_hz.resize(bins());
+    for (int b = 0; b < bins(); ++b) s->f_hz[b] = b * fs_hz / p_.L;
+    s->segments = p_.segments;
+    s->resolution_hz = fs_hz / p_.L;
+  }
+
+ private:
+  WelchPlan p_;
+  Eigen::FFT<double> fft_;
+  std::vector<double> buf_;
+  bool remove_mean_ = true;
+};
+
 }  // namespace
 
 int WelchSegmentLength(size_t n) {
@@ -66,64 +102,46 @@ int WelchSegmentLength(size_t n) {
 
 Spectrum WelchPsd(const double* x, size_t n, double fs_hz, const WelchOptions& opt) {
   Spectrum s;
-  WelchPlan p;
-  if (!MakePlan(n, opt, p)) return s;
-  Eigen::FFT<double> fft;
-  fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);
-  const int nb = p.L / 2 + 1;
+  WelchFrame w;
+  if (!w.Plan(n, opt)) return s;
+  const int nb = w.bins();
   s.psd.assign(nb, 0.0);
-  std::vector<double> buf(p.L);
   std::vector<cdv> X;
-  for (int k = 0; k < p.segments; ++k) {
-    SegmentFft(fft, p, x, static_cast<size_t>(k) * p.hop, opt.remove_mean, buf, X);
+  for (int k = 0; k < w.segments(); ++k) {
+    w.Fft(x, k, X);
     for (int b = 0; b < nb; ++b) s.psd[b] += std::norm(X[b]);
   }
-  const double scale = 1.0 / (fs_hz * p.wss * p.segments);
-  s.f_hz.resize(nb);
-  for (int b = 0; b < nb; ++b) {
-    const bool edge = (b == 0) || (b == nb - 1);
-    s.psd[b] *= scale * (edge ? 1.0 : 2.0);
-    s.f_hz[b] = b * fs_hz / p.L;
-  }
-  s.segments = p.segments;
-  s.resolution_hz = fs_hz / p.L;
+  for (int b = 0; b < nb; ++b) s.psd[b] *= w.OneSidedScale(b, fs_hz);
+  w.Describe(fs_hz, &s);
   return s;
 }
 
 CrossSpectrum WelchCsd(const double* u, const double* y, size_t n, double fs_hz,
                        const WelchOptions& opt) {
   CrossSpectrum s;
-  WelchPlan p;
-  if (!MakePlan(n, opt, p)) return s;
-  Eigen::FFT<double> fft;
-  fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);
-  const int nb = p.L / 2 + 1;
+  WelchFrame w;
+  if (!w.Plan(n, opt)) return s;
+  const int nb = w.bins();
   s.puu.assign(nb, 0.0);
   s.pyy.assign(nb, 0.0);
   s.puy.assign(nb, cdv(0.0, 0.0));
-  std::vector<double> buf(p.L);
   std::vector<cdv> U, Y;
-  for (int k = 0; k < p.segments; ++k) {
-    const size_t st = static_cast<size_t>(k) * p.hop;
-    SegmentFft(fft, p, u, st, opt.remove_mean, buf, U);
-    SegmentFft(fft, p, y, st, opt.remove_mean, buf, Y);
+  for (int k = 0; k < w.segments(); ++k) {
+    w.Fft(u, k, U);
+    w.Fft(y, k, Y);
     for (int b = 0; b < nb; ++b) {
       s.puu[b] += std::norm(U[b]);
       s.pyy[b] += std::norm(Y[b]);
       s.puy[b] += std::conj(U[b]) * Y[b];
     }
   }
-  const double scale = 1.0 / (fs_hz * p.wss * p.segments);
-  s.f_hz.resize(nb);
   for (int b = 0; b < nb; ++b) {
-    const double e = ((b == 0) || (b == nb - 1)) ? 1.0 : 2.0;
-    s.puu[b] *= scale * e;
-    s.pyy[b] *= scale * e;
-    s.puy[b] *= scale * e;
-    s.f_hz[b] = b * fs_hz / p.L;
+    const double e = w.OneSidedScale(b, fs_hz);
+    s.puu[b] *= e;
+    s.pyy[b] *= e;
+    s.puy[b] *= e;
   }
-  s.segments = p.segments;
-  s.resolution_hz = fs_hz / p.L;
+  w.Describe(fs_hz, &s);
   return s;
 }
 
