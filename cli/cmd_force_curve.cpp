@@ -32,12 +32,7 @@ afm::Panel MakePanel(const std::string& title, const std::string& xlabel, const 
 
 afm::Series MakeSeries(const std::string& label, const std::string& color, bool dashed = false,
                        bool markers = false) {
-  afm::Series s;
-  s.label = label;
-  s.color = color;
-  s.dashed = dashed;
-  s.markers = markers;
-  return s;
+  return afm::Series{label, {}, {}, color, dashed, markers};
 }
 
 bool ParseList(const std::string& s, std::vector<double>* out) {

@@ -310,20 +310,10 @@ int Run(const std::vector<std::string>& argv) {
   fig.title = "afm loop: " + name + " on " + (use_frf ? "FRF " + a.get("frf") : origin) + " (" +
               summary["convention"].get<std::string>() + ")";
   auto panel = [](const std::string& title, const std::string& ylabel) {
-    afm::Panel p;
-    p.title = title;
-    p.xlabel = "frequency (Hz)";
-    p.ylabel = ylabel;
-    p.logx = true;
-    return p;
+    return afm::Panel{.title = title, .xlabel = "frequency (Hz)", .ylabel = ylabel, .logx = true};
   };
   auto series = [&f](const std::string& label, const std::vector<double>& y, bool dashed = false) {
-    afm::Series s;
-    s.label = label;
-    s.x = f;
-    s.y = y;
-    s.dashed = dashed;
-    return s;
+    return afm::Series{label, f, y, "", dashed};
   };
   afm::Panel pl = panel("loop gain L = P C: magnitude", "|L| (dB)");
   pl.series.push_back(series("|L|", lmag));

@@ -6,21 +6,6 @@
 #include "afm/scan/sim.hpp"
 
 namespace afm::scan {
-namespace {
-
-Series MakeSeries(const std::string& label, const std::vector<double>& x, const std::vector<double>& y,
-                  const std::string& color, bool dashed = false) {
-  Series s;
-  s.label = label;
-  s.x = x;
-  s.y = y;
-  s.color = color;
-  s.dashed = dashed;
-  return s;
-}
-
-}  // namespace
-
 Status WriteOutputs(const SimSetup& s, const SimResult& r, const std::string& dir) {
   return WriteOutputs(s.job, r, dir);
 }
@@ -67,19 +52,12 @@ Status WriteOutputs(const Job& job, const SimResult& r, const std::string& dir) 
   Figure fig;
   fig.title = "afm sim: line " + std::to_string(row) + " (" + job.profile_name + ", " +
               job.controller.value("name", std::string("?")) + ")";
-  Panel p1;
-  p1.title = "height (control voltage x k_zp) against the sample";
-  p1.xlabel = "x (um)";
-  p1.ylabel = "height (nm)";
-  p1.series.push_back(MakeSeries("trace", x, tr, "#1f77b4"));
-  p1.series.push_back(MakeSeries("retrace", x, re, "#d62728"));
-  p1.series.push_back(MakeSeries("sample (truth, offset)", x, tt_al, "#2ca02c", true));
-  Panel p2;
-  p2.title = "deflection error psd - set-point";
-  p2.xlabel = "x (um)";
-  p2.ylabel = "error (V)";
-  p2.series.push_back(MakeSeries("trace", x, et, "#1f77b4"));
-  p2.series.push_back(MakeSeries("retrace", x, er, "#d62728"));
+  Panel p1{.title = "height (control voltage x k_zp) against the sample", .xlabel = "x (um)", .ylabel = "height (nm)"};
+  p1.series = {{"trace", x, tr, "#1f77b4"},
+               {"retrace", x, re, "#d62728"},
+               {"sample (truth, offset)", x, tt_al, "#2ca02c", true}};
+  Panel p2{.title = "deflection error psd - set-point", .xlabel = "x (um)", .ylabel = "error (V)"};
+  p2.series = {{"trace", x, et, "#1f77b4"}, {"retrace", x, er, "#d62728"}};
   fig.panels = {p1, p2};
   return WriteSvg(dir + "/line_profile.svg", fig);
 }

@@ -85,13 +85,7 @@ double HeightErrRms(const Run& run, int d) {
 
 Series MkSeries(const std::string& label, std::vector<double> x, std::vector<double> y, const std::string& color,
                 bool dashed) {
-  Series s;
-  s.label = label;
-  s.x = std::move(x);
-  s.y = std::move(y);
-  s.color = color;
-  s.dashed = dashed;
-  return s;
+  return Series{label, std::move(x), std::move(y), color, dashed};
 }
 
 bool Wanted(const ReproduceOptions& o, const std::string& e) {
@@ -100,15 +94,8 @@ bool Wanted(const ReproduceOptions& o, const std::string& e) {
 
 ReproRow Row(const std::string& id, const std::string& q, const std::string& unit, double thesis, double ours,
              const std::string& thr, const std::string& note) {
-  ReproRow r;
-  r.id = id;
-  r.quantity = q;
-  r.unit = unit;
-  r.thesis = thesis;
-  r.ours = ours;
-  r.threshold = thr;
-  r.has_threshold = !thr.empty();
-  r.note = note;
+  ReproRow r{.id = id, .quantity = q, .unit = unit, .thesis = thesis, .ours = ours, .threshold = thr,
+             .has_threshold = !thr.empty(), .note = note};
   if (r.has_threshold) {
     std::istringstream is(thr);
     std::string op;

@@ -8,6 +8,9 @@
 
 namespace afm {
 
+// Series and Panel are aggregates: Series{label, x, y, color, dashed} and
+// Panel{.title = .., .xlabel = .., .ylabel = ..} build them in place (field order is part of the
+// interface).
 struct Series {
   std::string label;
   std::vector<double> x, y;
