@@ -52,6 +52,7 @@ std::unique_ptr<Controller> Make(const std::string& name, Json params = Json()) 
 // 380 Hz and zeros at 430 Hz (damping 0.05), exact ZOH at 60 kHz; Step returns the next sample.
 struct BendingPlant {
   signal::LtiStepper s;
+  double y = 0;  // the latest output (the controller's next psd_V)
   BendingPlant() {
     signal::ModalTf g;
     g.gain = 0.3;
@@ -59,14 +60,37 @@ struct BendingPlant {
     g.zeros = {{430.0, 0.05}};
     s.Configure(signal::ZohDiscretize(g.ToStateSpace().value(), 1.0 / 60000.0));
   }
-  double Step(double u) { return s.Advance(u); }
+  double Step(double u) { return y = s.Advance(u); }
+  // One closed-loop sample: c sees y against setpoint_V; its command drives the plant. Returns it.
+  double Close(Controller& c, double setpoint_V) {
+    Measurement m;
+    m.psd_V = y;
+    m.setpoint_V = setpoint_V;
+    const double u = c.Update(m);
+    Step(u);
+    return u;
+  }
 };
 
-class EveryController : public ::testing::TestWithParam<std::string> {};
+// Every test of a controller starts from the registry's controller with its valid parameters,
+// unconnected to the bending plant.
+class EveryController : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    c = Make(GetParam());
+    ASSERT_NE(c, nullptr);
+  }
+  // n closed-loop samples at setpoint_V; returns the last command.
+  double Run(double setpoint_V, int n) {
+    double u = 0;
+    for (int k = 0; k < n; ++k) u = plant.Close(*c, setpoint_V);
+    return u;
+  }
+  std::unique_ptr<Controller> c;
+  BendingPlant plant;
+};
 
 TEST_P(EveryController, ValidParamsConfigure) {
-  auto c = Make(GetParam());
-  ASSERT_NE(c, nullptr);
   EXPECT_EQ(c->name(), GetParam());
   EXPECT_TRUE(c->configured());
   EXPECT_TRUE(c->Linearize().ok());
@@ -89,10 +113,7 @@ TEST_P(EveryController, BadCommonFieldIsNamed) {
 }
 
 TEST_P(EveryController, UpdateNeverReturnsNonFinite) {
-  auto c = Make(GetParam());
-  ASSERT_NE(c, nullptr);
   Rng rng(7);
-  BendingPlant plant;
   double y = 0;
   for (int k = 0; k < 60000; ++k) {
     Measurement m;
@@ -117,17 +138,7 @@ TEST_P(EveryController, UpdateNeverReturnsNonFinite) {
 }
 
 TEST_P(EveryController, InvalidInputHoldsLastOutput) {
-  auto c = Make(GetParam());
-  ASSERT_NE(c, nullptr);
-  BendingPlant plant;
-  double y = 0, u = 0;
-  for (int k = 0; k < 3000; ++k) {
-    Measurement m;
-    m.psd_V = y;
-    m.setpoint_V = 0.3;
-    u = c->Update(m);
-    y = plant.Step(u);
-  }
+  double u = Run(0.3, 3000);
   ASSERT_GT(std::fabs(u), 0.01);  // it is doing something
   for (double bad : {kNaN, kInf, -kInf}) {
     Measurement m;
@@ -141,7 +152,7 @@ TEST_P(EveryController, InvalidInputHoldsLastOutput) {
   EXPECT_EQ(c->invalid_samples(), 300u);
   // Resumes from the frozen state: the first valid sample continues where it stopped.
   Measurement m;
-  m.psd_V = y;
+  m.psd_V = plant.y;
   m.setpoint_V = 0.3;
   const double u1 = c->Update(m);
   EXPECT_FALSE(c->status() & kInvalidInput);
@@ -171,34 +182,20 @@ TEST_P(EveryController, RetractModeRampsDownAndLatches) {
 }
 
 TEST_P(EveryController, NoWindupAfterLongSaturation) {
-  auto c = Make(GetParam());
-  ASSERT_NE(c, nullptr);
-  BendingPlant plant;
   // Set-point unreachable for 2 s (5 V of deflection needs 16.7 V; 10 V gives 3 V): saturated.
-  double y = 0, u = 0;
-  for (int k = 0; k < 120000; ++k) {
-    Measurement m;
-    m.psd_V = y;
-    m.setpoint_V = 5.0;
-    u = c->Update(m);
-    y = plant.Step(u);
-  }
+  double u = Run(5.0, 120000);
   EXPECT_NEAR(u, 10.0, 1e-9);
   EXPECT_TRUE(c->sticky_status() & kSaturatedHigh);
   // Then a reachable set-point below: the output must leave saturation at once (no integrator
   // to unwind) and settle within 0.2 s.
   int left = -1;
   for (int k = 0; k < 12000; ++k) {
-    Measurement m;
-    m.psd_V = y;
-    m.setpoint_V = 0.6;  // needs 2 V
-    u = c->Update(m);
-    y = plant.Step(u);
+    u = plant.Close(*c, 0.6);  // needs 2 V
     if (left < 0 && u < 9.99) left = k;
   }
   EXPECT_GE(left, 0);
   EXPECT_LE(left, 60) << "samples to leave saturation";
-  EXPECT_NEAR(y, 0.6, 0.01);
+  EXPECT_NEAR(plant.y, 0.6, 0.01);
 }
 
 INSTANTIATE_TEST_SUITE_P(Registry, EveryController,

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "afm/control/registry.hpp"
 #include "afm/control/series.hpp"
@@ -36,6 +37,13 @@ double Topo(double x) {
   return 0.05 * (1.0 - std::cos(TwoPi(2.0) * x)) + 0.05 * std::exp(-std::pow((x - 0.5) / 0.06, 2));
 }
 
+// Sample j of the pass `phase` of line `line` at fast-axis position x_frac (NaN: not given).
+Measurement ScanSample(ScanPhase phase, int line, int j, double psd_V, double setpoint_V,
+                       double x_frac = std::numeric_limits<double>::quiet_NaN()) {
+  return Measurement{.psd_V = psd_V, .setpoint_V = setpoint_V, .phase = phase, .line = line, .sample_in_pass = j,
+                     .x_frac = x_frac};
+}
+
 struct Pass {
   double max_err = 0;
   std::vector<double> u, x;
@@ -50,14 +58,7 @@ void ScanLine(Controller& c, signal::LtiStepper& plant, double& y, int line, int
     Pass* out = pass == 0 ? tr : re;
     for (int j = 0; j < n; ++j) {
       const double x = pass == 0 ? j / double(n - 1) : 1.0 - j / double(n - 1);
-      Measurement m;
-      m.psd_V = y;
-      m.setpoint_V = sp;
-      m.phase = pass == 0 ? ScanPhase::kTrace : ScanPhase::kRetrace;
-      m.line = line;
-      m.sample_in_pass = j;
-      m.x_frac = x;
-      const double u = c.Update(m);
+      const double u = c.Update(ScanSample(pass == 0 ? ScanPhase::kTrace : ScanPhase::kRetrace, line, j, y, sp, x));
       out->u.push_back(u);
       out->x.push_back(x);
       y = plant.Advance(u) + Topo(x);
@@ -82,26 +83,12 @@ TEST(Feedforward, ReplaysTraceMirroredFromZero) {
   auto* ff = dynamic_cast<FeedforwardController*>(c->get());
   // Trace: error ramps so the I output varies along the line.
   std::vector<double> trace;
-  for (int j = 0; j < 1000; ++j) {
-    Measurement m;
-    m.psd_V = 0.0;
-    m.setpoint_V = std::sin(j * 0.01);
-    m.phase = ScanPhase::kTrace;
-    m.line = 7;
-    m.sample_in_pass = j;
-    trace.push_back((*c)->Update(m));
-  }
+  for (int j = 0; j < 1000; ++j) trace.push_back((*c)->Update(ScanSample(ScanPhase::kTrace, 7, j, 0.0, std::sin(j * 0.01))));
   EXPECT_EQ(ff->recorded_samples(), 1000);
   // Retrace with zero error: inner output stays at its turnaround value, so
   // output(j) = trace(end) + (trace(999 - j) - trace(999)) = trace(999 - j).
   for (int j = 0; j < 1000; ++j) {
-    Measurement m;
-    m.psd_V = 0.0;
-    m.setpoint_V = 0.0;
-    m.phase = ScanPhase::kRetrace;
-    m.line = 7;
-    m.sample_in_pass = j;
-    const double u = (*c)->Update(m);
+    const double u = (*c)->Update(ScanSample(ScanPhase::kRetrace, 7, j, 0.0, 0.0));
     ASSERT_NEAR(u, trace[999 - j], 1e-12) << j;
     if (j == 0) {
       EXPECT_NEAR(ff->last_feedforward(), 0.0, 1e-15);
@@ -130,25 +117,13 @@ TEST(Feedforward, PositionModeHandlesADifferentRetraceSpeed) {
   std::vector<double> trace, xs;
   const int nt = 1200;
   for (int j = 0; j < nt; ++j) {
-    Measurement m;
-    m.psd_V = 0.0;
-    m.setpoint_V = std::cos(j * 0.005);
-    m.phase = ScanPhase::kTrace;
-    m.line = 0;
-    m.sample_in_pass = j;
-    m.x_frac = j / double(nt - 1);
+    const Measurement m = ScanSample(ScanPhase::kTrace, 0, j, 0.0, std::cos(j * 0.005), j / double(nt - 1));
     trace.push_back((*c)->Update(m));
     xs.push_back(m.x_frac);
   }
   // Retrace twice as fast (600 samples): the replay follows position, not sample count.
   for (int j = 0; j < 600; ++j) {
-    Measurement m;
-    m.psd_V = 0.0;
-    m.setpoint_V = 0.0;
-    m.phase = ScanPhase::kRetrace;
-    m.line = 0;
-    m.sample_in_pass = j;
-    m.x_frac = 1.0 - j / 599.0;
+    const Measurement m = ScanSample(ScanPhase::kRetrace, 0, j, 0.0, 0.0, 1.0 - j / 599.0);
     const double u = (*c)->Update(m);
     // trace at the same position (linear interpolation between recorded samples)
     const double pos = m.x_frac * (nt - 1);

@@ -10,6 +10,7 @@
 #include "afm/control/registry.hpp"
 #include "afm/core/units.hpp"
 #include "afm/signal/lti.hpp"
+#include "thesis_rig.hpp"
 
 using namespace afm;
 using namespace afm::control;
@@ -17,14 +18,6 @@ using namespace afm::control;
 namespace {
 
 constexpr double kFs = 60000.0, kT = 1.0 / kFs;
-
-signal::ModalTf ThesisRig() {
-  auto doc = ReadJsonFile(std::string(AFM_SOURCE_DIR) + "/profiles/thesis-rig.json");
-  EXPECT_TRUE(doc.ok()) << doc.message();
-  auto g = signal::ModalTf::FromJson((*doc)["modal"]["transfer_function"], "tf");
-  EXPECT_TRUE(g.ok()) << g.message();
-  return g.value();
-}
 
 ControllerLti IGain(double ki) {
   ControllerLti c = UnitIntegral(kT);

@@ -13,6 +13,7 @@
 #include "afm/core/rng.hpp"
 #include "afm/core/units.hpp"
 #include "afm/signal/lti.hpp"
+#include "thesis_rig.hpp"
 
 using namespace afm;
 using namespace afm::control;
@@ -41,14 +42,6 @@ signal::ModalTf BendingPlant() {
   g.poles = {{380.0, 0.02}, {8000.0, 0.707}, {8000.0, 0.707}};
   g.zeros = {{430.0, 0.02}};
   return g;
-}
-
-signal::ModalTf ThesisRig() {
-  auto doc = ReadJsonFile(std::string(AFM_SOURCE_DIR) + "/profiles/thesis-rig.json");
-  EXPECT_TRUE(doc.ok()) << doc.message();
-  auto g = signal::ModalTf::FromJson((*doc)["modal"]["transfer_function"], "tf");
-  EXPECT_TRUE(g.ok()) << g.message();
-  return g.value();
 }
 
 TEST(RaocDesign, FollowsSection691) {

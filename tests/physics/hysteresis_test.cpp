@@ -15,12 +15,7 @@ using namespace afm;
 using namespace afm::physics;
 
 namespace {
-HysteresisParams Law(HysteresisLaw law, HysteresisDrive drive) {
-  HysteresisParams p;
-  p.law = law;
-  p.drive = drive;
-  return p;
-}
+HysteresisParams Law(HysteresisLaw law, HysteresisDrive drive) { return HysteresisParams{.law = law, .drive = drive}; }
 
 double MaxAbsDiff(const std::vector<double>& a, const std::vector<double>& b) {
   double m = 0;

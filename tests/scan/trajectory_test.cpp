@@ -17,6 +17,14 @@ RasterCalibration Cal() {
   c.setpoint_V = 0.1;
   return c;
 }
+// Two lines at 30 um/s with the variable-speed rules of thesis 6.7 on (their default gains).
+RasterParams VariableTwoLines() {
+  RasterParams p;
+  p.lines = 2;
+  p.speed_m_s = 30e-6;
+  p.variable.enabled = true;
+  return p;
+}
 struct Counts {
   int trace = 0, retrace = 0, hold = 0, lines = 0;
   double vx_min = 1e9, vx_max = -1e9;
@@ -109,10 +117,7 @@ TEST(Raster, RefusesBadGeometry) {
 // Variable speed (thesis 6.7): feed synthetic frames to drive each rule.
 namespace {
 double RetraceSpeedAfterTrace(double emax_V, double vz_span_V) {
-  RasterParams p;
-  p.lines = 2;
-  p.speed_m_s = 30e-6;
-  p.variable.enabled = true;
+  RasterParams p = VariableTwoLines();
   RasterCalibration c = Cal();
   c.e_rms0_V = 0.001;
   c.n_epp_V = 0.004;
@@ -267,10 +272,7 @@ TEST(LinePlans, RemotePlayerMatchesTheOneProcessTrajectoryBitForBit) {
 }
 
 TEST(LinePlans, VariableSpeedPlannerWaitsForThePassSamples) {
-  RasterParams p;
-  p.lines = 2;
-  p.speed_m_s = 30e-6;
-  p.variable.enabled = true;
+  RasterParams p = VariableTwoLines();
   RasterCalibration c = Cal();
   c.n_epp_V = 0.004;
   auto pl = RasterPlanner::Create(p, c);

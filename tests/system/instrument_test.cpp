@@ -116,6 +116,20 @@ class Instrument : public ::testing::Test {
     auto st = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
     return st["services"][s].get<int>();
   }
+  // afm sim of job into dir_/sim_out succeeds and writes the files dir_/actual holds, bit for bit.
+  void ExpectSimGives(const std::string& job, const std::string& sim_out, const std::string& actual) {
+    const Cmd sim = Sh(kBin + "/afm sim --job " + job + " --out " + dir_ + "/" + sim_out);
+    ASSERT_EQ(sim.rc, 0) << sim.out;
+    ExpectSameFiles(dir_ + "/" + sim_out, dir_ + "/" + actual);
+  }
+  // The instrument runs job (afm submit --wait as id, result in dir_/out) and gives afm sim's
+  // files (afm sim's in dir_/sim_out).
+  void ExpectInstrumentGivesSim(const std::string& job, const std::string& id, const std::string& out,
+                                const std::string& sim_out) {
+    const Cmd s = Sh(kBin + "/afm submit " + job + " --wait --quiet --id " + id + " --out " + dir_ + "/" + out);
+    ASSERT_EQ(s.rc, 0) << s.out;
+    ExpectSimGives(job, sim_out, out);
+  }
   std::string dir_;
   bool up_ = false;
 };
@@ -126,11 +140,7 @@ TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
   const Cmd again = Sh(kBin + "/afm up --data " + dir_ + "/data");
   EXPECT_EQ(again.rc, 0);
   EXPECT_NE(again.out.find("already running"), std::string::npos) << again.out;
-  const Cmd s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id e2e --out " + dir_ + "/mp");
-  ASSERT_EQ(s.rc, 0) << s.out;
-  const Cmd sim = Sh(kBin + "/afm sim --job " + kJobs + "/small-steps.json --out " + dir_ + "/sp");
-  ASSERT_EQ(sim.rc, 0) << sim.out;
-  ExpectSameFiles(dir_ + "/sp", dir_ + "/mp");
+  ASSERT_NO_FATAL_FAILURE(ExpectInstrumentGivesSim(kJobs + "/small-steps.json", "e2e", "mp", "sp"));
   auto sum = nlohmann::json::parse(Slurp(dir_ + "/mp/summary.json"));
   EXPECT_EQ(sum["contact_losses"].get<int>(), 0);
   EXPECT_NEAR(sum["scan"]["trace"]["steps"]["step_height_image_nm"].get<double>(), 530.0, 530.0 * 0.03);
@@ -150,11 +160,7 @@ TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
   // filter (ActuatorFrame::vz_height_V, through afm-controller and afm-plant). Still
   // bit-identical to the one-process run, and so is the job's recording (options.record: every
   // channel of the raster as afm-recording/1, kept on the instrument).
-  const Cmd vs = Sh(kBin + "/afm submit " + kJobs + "/small-variable-creep-record.json --wait --quiet --id vs --out " + dir_ + "/vs");
-  ASSERT_EQ(vs.rc, 0) << vs.out;
-  const Cmd vsim = Sh(kBin + "/afm sim --job " + kJobs + "/small-variable-creep-record.json --out " + dir_ + "/vsp");
-  ASSERT_EQ(vsim.rc, 0) << vsim.out;
-  ExpectSameFiles(dir_ + "/vsp", dir_ + "/vs");
+  ASSERT_NO_FATAL_FAILURE(ExpectInstrumentGivesSim(kJobs + "/small-variable-creep-record.json", "vs", "vs", "vsp"));
   ExpectSameFiles(dir_ + "/vsp/recording", dir_ + "/data/jobs/vs/recording", 2);
   EXPECT_FALSE(fs::exists(dir_ + "/vs/recording"));  // not sent over DDS
   auto vsum = nlohmann::json::parse(Slurp(dir_ + "/vs/summary.json"));
@@ -168,11 +174,7 @@ TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
     std::ofstream rj(dir_ + "/replay.json");
     rj << nlohmann::json{{"schema", "afm-job/1"}, {"replay", {{"recording", dir_ + "/data/jobs/vs/recording/recording.json"}}}}.dump();
   }
-  const Cmd rp = Sh(kBin + "/afm submit " + dir_ + "/replay.json --wait --quiet --id replay --out " + dir_ + "/rp");
-  ASSERT_EQ(rp.rc, 0) << rp.out;
-  const Cmd rsim = Sh(kBin + "/afm sim --job " + dir_ + "/replay.json --out " + dir_ + "/rsp");
-  ASSERT_EQ(rsim.rc, 0) << rsim.out;
-  ExpectSameFiles(dir_ + "/rsp", dir_ + "/rp");
+  ASSERT_NO_FATAL_FAILURE(ExpectInstrumentGivesSim(dir_ + "/replay.json", "replay", "rp", "rsp"));
   auto rsum = nlohmann::json::parse(Slurp(dir_ + "/rp/summary.json"));
   EXPECT_NEAR(rsum["scan"]["trace"]["steps"]["step_height_image_nm"].get<double>(),
               vsum["scan"]["trace"]["steps"]["step_height_image_nm"].get<double>(), 1e-6);
@@ -183,11 +185,7 @@ TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
 TEST_F(Instrument, DefaultJobEndToEndIsBitIdenticalToAfmSim) {
   Up();
   const std::string job = std::string(AFM_SOURCE_DIR) + "/examples/jobs/calibration-steps.json";
-  const Cmd s = Sh(kBin + "/afm submit " + job + " --wait --quiet --id default --out " + dir_ + "/mp");
-  ASSERT_EQ(s.rc, 0) << s.out;
-  const Cmd sim = Sh(kBin + "/afm sim --job " + job + " --out " + dir_ + "/sp");
-  ASSERT_EQ(sim.rc, 0) << sim.out;
-  ExpectSameFiles(dir_ + "/sp", dir_ + "/mp");
+  ASSERT_NO_FATAL_FAILURE(ExpectInstrumentGivesSim(job, "default", "mp", "sp"));
   auto sum = nlohmann::json::parse(Slurp(dir_ + "/mp/summary.json"));
   EXPECT_EQ(sum["contact_losses"].get<int>(), 0);
   EXPECT_NEAR(sum["scan"]["trace"]["steps"]["step_height_image_nm"].get<double>(), 530.0, 530.0 * 0.01);
@@ -286,9 +284,7 @@ TEST_F(Instrument, ExternalControllerReplacesTheBuiltInOneForAWholeJob) {
   EXPECT_NE(elog.find(": ok"), std::string::npos) << elog;
   // The external integral controller does the same arithmetic as the registry's "i": the image
   // is the one of `afm sim`.
-  const Cmd sim = Sh(kBin + "/afm sim --job " + kJobs + "/small-steps.json --out " + dir_ + "/sp");
-  ASSERT_EQ(sim.rc, 0);
-  ExpectSameFiles(dir_ + "/sp", dir_ + "/ext");
+  ExpectSimGives(kJobs + "/small-steps.json", "sp", "ext");
 }
 
 // Polls `afm status ID --json` until pred(out) or about timeout_s.
@@ -338,8 +334,7 @@ TEST_F(Instrument, SilentControllerInterruptsTheJobWhichRunsAgainWhenItIsBack) {
   }
   ASSERT_TRUE(Has(out, "\"done\"")) << out;
   ASSERT_EQ(Sh(kBin + "/afm fetch silent --out " + dir_ + "/silent").rc, 0);
-  ASSERT_EQ(Sh(kBin + "/afm sim --job " + kJobs + "/long-steps.json --out " + dir_ + "/sp").rc, 0);
-  ExpectSameFiles(dir_ + "/sp", dir_ + "/silent");
+  ExpectSimGives(kJobs + "/long-steps.json", "sp", "silent");
 }
 
 // A job waiting to run again can be cancelled: it ends cancelled and is not run again.
