@@ -15,7 +15,12 @@ using namespace afm;
 using namespace afm::physics;
 
 namespace {
-HysteresisParams Law(HysteresisLaw law, HysteresisDrive drive) { return HysteresisParams{.law = law, .drive = drive}; }
+HysteresisParams Law(HysteresisLaw law, HysteresisDrive drive) {
+  HysteresisParams p;
+  p.law = law;
+  p.drive = drive;
+  return p;
+}
 
 double MaxAbsDiff(const std::vector<double>& a, const std::vector<double>& b) {
   double m = 0;

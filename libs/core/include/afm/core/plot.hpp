@@ -10,23 +10,23 @@ namespace afm {
 
 // Series and Panel are aggregates: Series{label, x, y, color, dashed} and
 // Panel{.title = .., .xlabel = .., .ylabel = ..} build them in place (field order is part of the
-// interface).
+// interface; every field has a default, so any trailing ones may be left out).
 struct Series {
-  std::string label;
-  std::vector<double> x, y;
-  std::string color;       // empty: automatic palette
+  std::string label{};
+  std::vector<double> x{}, y{};
+  std::string color{};     // empty: automatic palette
   bool dashed = false;
   bool markers = false;    // draw points instead of a line
 };
 
 struct Panel {
-  std::string title, xlabel, ylabel;
+  std::string title{}, xlabel{}, ylabel{};
   bool logx = false, logy = false;
-  std::vector<Series> series;
+  std::vector<Series> series{};
   // Optional fixed ranges (NaN: automatic).
   double xmin = 0.0 / 0.0, xmax = 0.0 / 0.0, ymin = 0.0 / 0.0, ymax = 0.0 / 0.0;
   // Vertical / horizontal reference lines.
-  std::vector<double> vlines, hlines;
+  std::vector<double> vlines{}, hlines{};
 };
 
 struct Figure {
