@@ -8,34 +8,6 @@
 
 namespace afm::doctor {
 
-void PlayHysteresis::Play(const double* u, size_t n, double r, double p0, double* out) {
-  double p = p0;
-  for (size_t k = 0; k < n; ++k) {
-    const double x = u[k];
-    if (p < x - r) p = x - r;
-    else if (p > x + r) p = x + r;
-    out[k] = p;
-  }
-}
-
-void PlayHysteresis::AddTo(const double* u, size_t n, double* v) const {
-  if (n == 0) return;
-  const double u0 = u[0];
-  if (linear_weight != 1.0)
-    for (size_t k = 0; k < n; ++k) v[k] += (linear_weight - 1.0) * u[k];
-  for (size_t i = 0; i < radii.size(); ++i) {
-    const double r = radii[i], w = weights[i];
-    if (w == 0) continue;
-    double p = std::clamp(u0 + initial_memory, u0 - r, u0 + r);
-    for (size_t k = 0; k < n; ++k) {
-      const double x = u[k];
-      if (p < x - r) p = x - r;
-      else if (p > x + r) p = x + r;
-      v[k] += w * p;
-    }
-  }
-}
-
 void PolySensitivity::AddTo(const double* u, size_t n, double* v) const {
   if (!enabled()) return;
   // The instrument model's sensitivity curve when its parameters are valid (monotone on
@@ -109,13 +81,13 @@ Result<signal::ModalTf> ModelSpec::ChainTf() const {
   for (const auto& [i, p] : moved_zeros) {
     if (i < 0 || i >= static_cast<int>(tf.zeros.size())) {
       if (i == static_cast<int>(tf.zeros.size())) tf.zeros.push_back(p);  // a new zero pair
-      else return Status::Error("model: moved zero index out of range");
+      else return Status::Internal("model: moved zero index out of range");
     } else {
       tf.zeros[i] = p;
     }
   }
   for (const auto& [i, p] : moved_poles) {
-    if (i < 0 || i >= static_cast<int>(tf.poles.size())) return Status::Error("model: moved pole index out of range");
+    if (i < 0 || i >= static_cast<int>(tf.poles.size())) return Status::Internal("model: moved pole index out of range");
     tf.poles[i] = p;
   }
   for (const auto& p : mode_poles) tf.poles.push_back(p);
@@ -130,7 +102,7 @@ Result<signal::ModalTf> ModelSpec::ChainTf() const {
     for (double a : creep_fractions)
       if (a > 0) pos_f.push_back(a);
     cp.zero_hz = CreepZerosHz(cp.pole_hz, pos_f);
-    if (cp.zero_hz.size() != cp.pole_hz.size()) return Status::Error("model: creep zeros not found");
+    if (cp.zero_hz.size() != cp.pole_hz.size()) return Status::FailedPrecondition("model: creep zeros not found");
     const signal::ModalTf c = cp.ToModalTf();
     for (double p : c.real_poles_hz) tf.real_poles_hz.push_back(p);
     for (double z : c.real_zeros_hz) tf.real_zeros_hz.push_back(z);
@@ -159,7 +131,7 @@ Status SimulateChain(const ModelSpec& spec, const std::vector<double>& u, double
   s.resize(n);
   sim->Run(vin, n, s.data());
   for (size_t k = 0; k < n; ++k)
-    if (!std::isfinite(s[k])) return Status::Error("model: simulation diverged");
+    if (!std::isfinite(s[k])) return Status::FailedPrecondition("model: simulation diverged");
   return Status::Ok();
 }
 

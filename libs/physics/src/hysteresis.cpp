@@ -44,67 +44,137 @@ const char* HysteresisDriveName(HysteresisDrive d) {
 // ---- parameters -------------------------------------------------------------------------------
 double BoucWenParams::Saturation() const { return std::pow(a / (beta + gamma), 1.0 / n); }
 
-Status BoucWenParams::Validate(const std::string& pre) const {
-  if (!In(a, 1e-12, 100)) return Bad(pre + "a", "= " + Num(a) + " out of range (0, 100]");
-  if (!In(beta, 1e-15, 1e6)) return Bad(pre + "beta_per_v_n", "= " + Num(beta) + " out of range (0, 1e6]");
+// Field tables (effect.hpp): the static ranges of every numeric parameter, which drive Validate,
+// FromJson, ToJson and their messages; the checks between fields follow them in Validate.
+const FieldTable<BoucWenParams>& BoucWenParams::Fields() {
+  static const FieldTable<BoucWenParams> t{
+      "hysteresis.bouc_wen",
+      {{"a", "1", 1e-12, 100, &BoucWenParams::a, "A, initial slope dy/du"},
+       {"beta_per_v_n", "1/V^n", 1e-15, 1e6, &BoucWenParams::beta, "beta"},
+       {"gamma_per_v_n", "1/V^n", -1e6, 1e6, &BoucWenParams::gamma,
+        "gamma, also |gamma| <= beta and beta + gamma > 0 (bounded loop)"},
+       {"n", "1", 1, 10, &BoucWenParams::n, "exponent n"}},
+      {}};
+  return t;
+}
+
+const FieldTable<DahlParams>& DahlParams::Fields() {
+  static const FieldTable<DahlParams> t{
+      "hysteresis.dahl",
+      {{"sigma", "1", 1e-12, 100, &DahlParams::sigma, "initial slope dy/du"},
+       {"fc_v", "V", 1e-9, 1e4, &DahlParams::fc_v, "saturation Fc"},
+       {"exponent", "1", 0.1, 10, &DahlParams::exponent, "i in thesis eq. 2.67"}},
+      {}};
+  return t;
+}
+
+const FieldTable<ColemanHodgdonParams>& ColemanHodgdonParams::Fields() {
+  static const FieldTable<ColemanHodgdonParams> t{
+      "hysteresis.coleman_hodgdon",
+      {{"alpha_per_v", "1/V", 1e-12, 10, &ColemanHodgdonParams::alpha_per_v,
+        "rate of approach to the branch asymptotes"},
+       {"a", "1", 1e-12, 100, &ColemanHodgdonParams::a, "anhysteretic slope"},
+       {"b", "1", 0, 100, &ColemanHodgdonParams::b,
+        "slope at a reversal, also in [a/2, a] (monotone, dissipative branches)"}},
+      {}};
+  return t;
+}
+
+const FieldTable<PreisachParams>& PreisachParams::Fields() {
+  static const FieldTable<PreisachParams> t{
+      "hysteresis.preisach",
+      {{"range_v", "V", 1e-9, 1e5, &PreisachParams::range_v, "thresholds within [-range, range]"},
+       {"linear_gain", "1", 0, 100, &PreisachParams::linear_gain, "c, reversible slope dy/du"}},
+      {{"weights_v", nullptr, "V", 0, 1e5, 0, 400 * 401 / 2, &PreisachParams::weights_v,
+        "explicit relay weights, levels (levels + 1)/2 values row by row (empty: the density)"}},
+      {{"levels", "1", 2, 400, &PreisachParams::levels, "threshold levels of the grid"}}};
+  return t;
+}
+
+// The density's parameters, checked only when weights_v is empty (they are unused otherwise).
+const FieldTable<PreisachParams>& PreisachParams::DensityFields() {
+  static const FieldTable<PreisachParams> t{
+      "hysteresis.preisach",
+      {{"saturation_v", "V", 1e-12, 1e5, &PreisachParams::saturation_v, "sum of the weights"},
+       {"coercive_mean_v", "V", 0, 1e5, &PreisachParams::coercive_mean_v,
+        "mean coercive half-width h, also <= range_v"},
+       {"coercive_std_v", "V", 1e-9, 1e5, &PreisachParams::coercive_std_v, "std of h"},
+       {"bias_std_v", "V", 1e-9, 1e5, &PreisachParams::bias_std_v, "std of the bias m"}},
+      {}};
+  return t;
+}
+
+const FieldTable<HysteresisParams>& HysteresisParams::Fields() {
+  static const FieldTable<HysteresisParams> t{
+      "hysteresis",
+      {{"k_h", "1", 0, 1, &HysteresisParams::k_h, "hysteretic fraction of the material"},
+       {"max_substep_v", "V", 1e-9, 100, &HysteresisParams::max_substep_v,
+        "ODE laws: largest RK4 step in V"}},
+      {},
+      {{"max_substeps", "1", 1, 10000000, &HysteresisParams::max_substeps,
+        "ODE laws: cap of substeps per Step"}}};
+  return t;
+}
+
+Status BoucWenParams::Validate() const {
+  AFM_RETURN_IF_ERROR(ValidateFields(Fields(), *this));
   if (!In(gamma, -beta, beta))
-    return Bad(pre + "gamma_per_v_n", "= " + Num(gamma) + " out of range [-beta, beta] = [" +
-                                          Num(-beta) + ", " + Num(beta) + "]");
-  if (!(beta + gamma > 0)) return Bad(pre + "gamma_per_v_n", "must satisfy beta + gamma > 0 (bounded loop)");
-  if (!In(n, 1, 10)) return Bad(pre + "n", "= " + Num(n) + " out of range [1, 10]");
+    return Bad("bouc_wen.gamma_per_v_n", "= " + Num(gamma) + " out of range [-beta, beta] = [" +
+                                             Num(-beta) + ", " + Num(beta) + "]");
+  if (!(beta + gamma > 0)) return Bad("bouc_wen.gamma_per_v_n", "must satisfy beta + gamma > 0 (bounded loop)");
   return Status::Ok();
 }
 
-Status DahlParams::Validate(const std::string& pre) const {
-  if (!In(sigma, 1e-12, 100)) return Bad(pre + "sigma", "= " + Num(sigma) + " out of range (0, 100]");
-  if (!In(fc_v, 1e-9, 1e4)) return Bad(pre + "fc_v", "= " + Num(fc_v) + " out of range (0, 1e4] V");
-  if (!In(exponent, 0.1, 10)) return Bad(pre + "exponent", "= " + Num(exponent) + " out of range [0.1, 10]");
-  return Status::Ok();
-}
+Status DahlParams::Validate() const { return ValidateFields(Fields(), *this); }
 
-Status ColemanHodgdonParams::Validate(const std::string& pre) const {
-  if (!In(alpha_per_v, 1e-12, 10)) return Bad(pre + "alpha_per_v", "= " + Num(alpha_per_v) + " out of range (0, 10] 1/V");
-  if (!In(a, 1e-12, 100)) return Bad(pre + "a", "= " + Num(a) + " out of range (0, 100]");
+Status ColemanHodgdonParams::Validate() const {
+  AFM_RETURN_IF_ERROR(ValidateFields(Fields(), *this));
   if (!In(b, 0.5 * a, a))
-    return Bad(pre + "b", "= " + Num(b) + " out of range [a/2, a] = [" + Num(0.5 * a) + ", " + Num(a) +
-                              "] (monotone, dissipative branches)");
+    return Bad("coleman_hodgdon.b", "= " + Num(b) + " out of range [a/2, a] = [" + Num(0.5 * a) + ", " +
+                                        Num(a) + "] (monotone, dissipative branches)");
   return Status::Ok();
 }
 
-Status PreisachParams::Validate(const std::string& pre) const {
-  if (levels < 2 || levels > 400) return Bad(pre + "levels", "= " + std::to_string(levels) + " out of range [2, 400]");
-  if (!In(range_v, 1e-9, 1e5)) return Bad(pre + "range_v", "= " + Num(range_v) + " out of range (0, 1e5] V");
-  if (!In(linear_gain, 0, 100)) return Bad(pre + "linear_gain", "= " + Num(linear_gain) + " out of range [0, 100]");
+Status PreisachParams::Validate() const {
+  AFM_RETURN_IF_ERROR(ValidateFields(Fields(), *this));
   if (weights_v.empty()) {
-    if (!In(saturation_v, 1e-12, 1e5)) return Bad(pre + "saturation_v", "= " + Num(saturation_v) + " out of range (0, 1e5] V");
+    AFM_RETURN_IF_ERROR(ValidateFields(DensityFields(), *this));
     if (!In(coercive_mean_v, 0, range_v))
-      return Bad(pre + "coercive_mean_v", "= " + Num(coercive_mean_v) + " out of range [0, range_v]");
-    if (!In(coercive_std_v, 1e-9, 1e5)) return Bad(pre + "coercive_std_v", "= " + Num(coercive_std_v) + " out of range (0, 1e5] V");
-    if (!In(bias_std_v, 1e-9, 1e5)) return Bad(pre + "bias_std_v", "= " + Num(bias_std_v) + " out of range (0, 1e5] V");
+      return Bad("preisach.coercive_mean_v", "= " + Num(coercive_mean_v) + " out of range [0, range_v]");
   } else {
     if (static_cast<int>(weights_v.size()) != relays())
-      return Bad(pre + "weights_v", "has " + std::to_string(weights_v.size()) + " entries, expected levels (levels + 1)/2 = " +
-                                        std::to_string(relays()));
+      return Bad("preisach.weights_v", "has " + std::to_string(weights_v.size()) +
+                                           " entries, expected levels (levels + 1)/2 = " + std::to_string(relays()));
     double sum = 0;
-    for (size_t k = 0; k < weights_v.size(); ++k) {
-      if (!In(weights_v[k], 0, 1e5)) return Bad(pre + "weights_v[" + std::to_string(k) + "]", "must be in [0, 1e5] V");
-      sum += weights_v[k];
-    }
-    if (!(sum > 0)) return Bad(pre + "weights_v", "must not all be zero");
+    for (double w : weights_v) sum += w;
+    if (!(sum > 0)) return Bad("preisach.weights_v", "must not all be zero");
   }
   return Status::Ok();
 }
 
 Status HysteresisParams::Validate() const {
-  if (!In(k_h, 0, 1)) return Bad("k_h", "= " + Num(k_h) + " out of range [0, 1]");
-  if (!In(max_substep_v, 1e-9, 100)) return Bad("max_substep_v", "= " + Num(max_substep_v) + " out of range (0, 100] V");
-  if (max_substeps < 1 || max_substeps > 10000000) return Bad("max_substeps", "out of range [1, 1e7]");
-  AFM_RETURN_IF_ERROR(bouc_wen.Validate("bouc_wen."));
-  AFM_RETURN_IF_ERROR(dahl.Validate("dahl."));
-  AFM_RETURN_IF_ERROR(coleman_hodgdon.Validate("coleman_hodgdon."));
-  AFM_RETURN_IF_ERROR(preisach.Validate("preisach."));
+  AFM_RETURN_IF_ERROR(ValidateFields(Fields(), *this));
+  AFM_RETURN_IF_ERROR(bouc_wen.Validate());
+  AFM_RETURN_IF_ERROR(dahl.Validate());
+  AFM_RETURN_IF_ERROR(coleman_hodgdon.Validate());
+  AFM_RETURN_IF_ERROR(preisach.Validate());
   return Status::Ok();
 }
+
+namespace {
+
+// Reads an optional law block `key` of r with its field tables into q.
+template <class Q>
+void ReadBlock(JsonReader& r, const char* key, Q& q, std::initializer_list<const FieldTable<Q>*> tables) {
+  const Json* b = r.object(key, false);
+  if (b == nullptr) return;
+  JsonReader br(*b, r.path_of(key));
+  for (const FieldTable<Q>* t : tables) ReadFields(*t, br, q);
+  br.reject_unknown();
+  r.merge(br.status());
+}
+
+}  // namespace
 
 Result<HysteresisParams> HysteresisParams::FromJson(const Json& j, const std::string& path) {
   JsonReader r(j, path);
@@ -114,48 +184,11 @@ Result<HysteresisParams> HysteresisParams::FromJson(const Json& j, const std::st
     if (law == HysteresisLawName(l)) p.law = l;
   const std::string drive = r.choice_or("drive", HysteresisDriveName(p.drive), {"electrical_path", "input_derivative"});
   p.drive = drive == "input_derivative" ? HysteresisDrive::kInputDerivative : HysteresisDrive::kElectricalPath;
-  p.k_h = r.number_or("k_h", p.k_h, 0, 1);
-  p.max_substep_v = r.number_or("max_substep_v", p.max_substep_v, 1e-9, 100);
-  p.max_substeps = r.integer_or("max_substeps", p.max_substeps, 1, 10000000);
-  if (const Json* b = r.object("bouc_wen", false)) {
-    JsonReader br(*b, r.path_of("bouc_wen"));
-    p.bouc_wen.a = br.number_or("a", p.bouc_wen.a, 1e-12, 100);
-    p.bouc_wen.beta = br.number_or("beta_per_v_n", p.bouc_wen.beta, 1e-15, 1e6);
-    p.bouc_wen.gamma = br.number_or("gamma_per_v_n", p.bouc_wen.gamma, -1e6, 1e6);
-    p.bouc_wen.n = br.number_or("n", p.bouc_wen.n, 1, 10);
-    br.reject_unknown();
-    r.merge(br.status());
-  }
-  if (const Json* d = r.object("dahl", false)) {
-    JsonReader dr(*d, r.path_of("dahl"));
-    p.dahl.sigma = dr.number_or("sigma", p.dahl.sigma, 1e-12, 100);
-    p.dahl.fc_v = dr.number_or("fc_v", p.dahl.fc_v, 1e-9, 1e4);
-    p.dahl.exponent = dr.number_or("exponent", p.dahl.exponent, 0.1, 10);
-    dr.reject_unknown();
-    r.merge(dr.status());
-  }
-  if (const Json* c = r.object("coleman_hodgdon", false)) {
-    JsonReader cr(*c, r.path_of("coleman_hodgdon"));
-    p.coleman_hodgdon.alpha_per_v = cr.number_or("alpha_per_v", p.coleman_hodgdon.alpha_per_v, 1e-12, 10);
-    p.coleman_hodgdon.a = cr.number_or("a", p.coleman_hodgdon.a, 1e-12, 100);
-    p.coleman_hodgdon.b = cr.number_or("b", p.coleman_hodgdon.b, 0, 100);
-    cr.reject_unknown();
-    r.merge(cr.status());
-  }
-  if (const Json* q = r.object("preisach", false)) {
-    JsonReader qr(*q, r.path_of("preisach"));
-    PreisachParams& pp = p.preisach;
-    pp.levels = qr.integer_or("levels", pp.levels, 2, 400);
-    pp.range_v = qr.number_or("range_v", pp.range_v, 1e-9, 1e5);
-    pp.linear_gain = qr.number_or("linear_gain", pp.linear_gain, 0, 100);
-    pp.saturation_v = qr.number_or("saturation_v", pp.saturation_v, 1e-12, 1e5);
-    pp.coercive_mean_v = qr.number_or("coercive_mean_v", pp.coercive_mean_v, 0, 1e5);
-    pp.coercive_std_v = qr.number_or("coercive_std_v", pp.coercive_std_v, 1e-9, 1e5);
-    pp.bias_std_v = qr.number_or("bias_std_v", pp.bias_std_v, 1e-9, 1e5);
-    pp.weights_v = qr.numbers_or("weights_v", 0, 1e5);
-    qr.reject_unknown();
-    r.merge(qr.status());
-  }
+  ReadFields(Fields(), r, p);
+  ReadBlock(r, "bouc_wen", p.bouc_wen, {&BoucWenParams::Fields()});
+  ReadBlock(r, "dahl", p.dahl, {&DahlParams::Fields()});
+  ReadBlock(r, "coleman_hodgdon", p.coleman_hodgdon, {&ColemanHodgdonParams::Fields()});
+  ReadBlock(r, "preisach", p.preisach, {&PreisachParams::Fields(), &PreisachParams::DensityFields()});
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status s = p.Validate();
@@ -164,19 +197,15 @@ Result<HysteresisParams> HysteresisParams::FromJson(const Json& j, const std::st
 }
 
 Json HysteresisParams::ToJson() const {
-  Json j;
+  Json j = FieldsToJson(Fields(), *this);
   j["law"] = HysteresisLawName(law);
   j["drive"] = HysteresisDriveName(drive);
-  j["k_h"] = k_h;
-  j["max_substep_v"] = max_substep_v;
-  j["max_substeps"] = max_substeps;
-  j["bouc_wen"] = {{"a", bouc_wen.a}, {"beta_per_v_n", bouc_wen.beta}, {"gamma_per_v_n", bouc_wen.gamma}, {"n", bouc_wen.n}};
-  j["dahl"] = {{"sigma", dahl.sigma}, {"fc_v", dahl.fc_v}, {"exponent", dahl.exponent}};
-  j["coleman_hodgdon"] = {{"alpha_per_v", coleman_hodgdon.alpha_per_v}, {"a", coleman_hodgdon.a}, {"b", coleman_hodgdon.b}};
-  Json q = {{"levels", preisach.levels}, {"range_v", preisach.range_v}, {"linear_gain", preisach.linear_gain},
-            {"saturation_v", preisach.saturation_v}, {"coercive_mean_v", preisach.coercive_mean_v},
-            {"coercive_std_v", preisach.coercive_std_v}, {"bias_std_v", preisach.bias_std_v}};
-  if (!preisach.weights_v.empty()) q["weights_v"] = preisach.weights_v;
+  j["bouc_wen"] = FieldsToJson(BoucWenParams::Fields(), bouc_wen);
+  j["dahl"] = FieldsToJson(DahlParams::Fields(), dahl);
+  j["coleman_hodgdon"] = FieldsToJson(ColemanHodgdonParams::Fields(), coleman_hodgdon);
+  Json q = FieldsToJson(PreisachParams::Fields(), preisach);
+  q.update(FieldsToJson(PreisachParams::DensityFields(), preisach));
+  if (preisach.weights_v.empty()) q.erase("weights_v");
   j["preisach"] = q;
   return j;
 }
@@ -447,6 +476,35 @@ double HysteresisModel::Step(double v) noexcept {
   if (p_.law == HysteresisLaw::kPreisach) StepPreisach(v);
   else StepOde(v);
   return output_v();
+}
+
+// ---- Prandtl-Ishlinskii form ------------------------------------------------------------------
+void PlayHysteresis::Play(const double* u, size_t n, double r, double p0, double* out) {
+  double p = p0;
+  for (size_t k = 0; k < n; ++k) {
+    const double x = u[k];
+    if (p < x - r) p = x - r;
+    else if (p > x + r) p = x + r;
+    out[k] = p;
+  }
+}
+
+void PlayHysteresis::AddTo(const double* u, size_t n, double* v) const {
+  if (n == 0) return;
+  const double u0 = u[0];
+  if (linear_weight != 1.0)
+    for (size_t k = 0; k < n; ++k) v[k] += (linear_weight - 1.0) * u[k];
+  for (size_t i = 0; i < radii.size(); ++i) {
+    const double r = radii[i], w = weights[i];
+    if (w == 0) continue;
+    double p = std::clamp(u0 + initial_memory, u0 - r, u0 + r);
+    for (size_t k = 0; k < n; ++k) {
+      const double x = u[k];
+      if (p < x - r) p = x - r;
+      else if (p > x + r) p = x + r;
+      v[k] += w * p;
+    }
+  }
 }
 
 // ---- loops ------------------------------------------------------------------------------------

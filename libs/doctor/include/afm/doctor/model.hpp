@@ -16,26 +16,14 @@
 
 #include "afm/core/status.hpp"
 #include "afm/physics/effect.hpp"
+#include "afm/physics/hysteresis.hpp"
 #include "afm/signal/lti.hpp"
 
 namespace afm::doctor {
 
-// Prandtl-Ishlinskii hysteresis: a weighted sum of play (backlash) operators, a Preisach-class
-// rate-independent model (thesis 2.3.5). play_r(u)[k] = min(u + r, max(u - r, play_r[k-1])).
-// Map: w_0 u + sum_i w_i play_{r_i}(u) (input units; w_i >= 0 dimensionless, normally
-// w_0 + sum w_i = 1 so that the gain stays with the output gain a). Initial memory:
-// play_i[-1] = clamp(u0 + m0, u0 - r_i, u0 + r_i) (m0 > 0: as if the input came down from above).
-struct PlayHysteresis {
-  std::vector<double> radii;    // r_i > 0, input units
-  std::vector<double> weights;  // w_i, dimensionless
-  double linear_weight = 1.0;   // w_0, dimensionless (the slope just after a reversal)
-  double initial_memory = 0;    // m0, input units
-  bool enabled() const { return !radii.empty(); }
-  // v += (w_0 - 1) u + sum_i w_i play_i(u)  (v holds u on entry for the plain map).
-  void AddTo(const double* u, size_t n, double* v) const;
-  // One operator's output into out (n samples).
-  static void Play(const double* u, size_t n, double r, double p0, double* out);
-};
+// The input-side hysteresis law the doctor fits: the physics hysteresis module's
+// Prandtl-Ishlinskii form (physics/hysteresis.hpp, thesis 2.3.5).
+using physics::PlayHysteresis;
 
 // Anhysteretic nonlinear sensitivity (thesis 4.8), the curve of physics/sensitivity.hpp with
 // v_ref = U = scale (input units, the largest |u|): contribution U (c2 x^2 + c3 x^3 + c5 x^5),

@@ -52,11 +52,22 @@ struct ListField {
   const char* doc;
 };
 
+// An integer parameter: lo <= value <= hi (JSON units = SI units).
+template <class P>
+struct IntField {
+  const char* name;
+  const char* unit;
+  int lo, hi;
+  int P::*member;
+  const char* doc;
+};
+
 template <class P>
 struct FieldTable {
   const char* who;  // message prefix, e.g. "bending_psd"
   std::vector<ScalarField<P>> scalars;
   std::vector<ListField<P>> lists;
+  std::vector<IntField<P>> ints = {};  // not part of the fitted value vector (EffectKind::values)
 };
 
 std::string FieldRange(double lo, double hi);  // "[lo, hi]"
@@ -67,21 +78,27 @@ Status ValidateFields(const FieldTable<P>& t, const P& p) {
   for (const auto& f : t.scalars) {
     const double v = p.*(f.member) / f.si_scale;
     if (!(v >= f.lo && v <= f.hi))
-      return Status::Error(std::string(t.who) + ": " + f.name + " = " + FormatNumber(v) +
+      return Status::InvalidArgument(std::string(t.who) + ": " + f.name + " = " + FormatNumber(v) +
                            " out of range " + FieldRange(f.lo, f.hi) + " " + f.unit);
   }
   for (const auto& f : t.lists) {
     const auto& v = p.*(f.member);
     const int n = static_cast<int>(v.size());
     if (n < f.min_n || n > f.max_n)
-      return Status::Error(std::string(t.who) + ": " + f.name + " must have " +
+      return Status::InvalidArgument(std::string(t.who) + ": " + f.name + " must have " +
                            std::to_string(f.min_n) + ".." + std::to_string(f.max_n) +
                            " entries (got " + std::to_string(n) + ")");
     for (int i = 0; i < n; ++i)
       if (!(v[i] >= f.lo && v[i] <= f.hi))
-        return Status::Error(std::string(t.who) + ": " + f.name + "[" + std::to_string(i) +
+        return Status::InvalidArgument(std::string(t.who) + ": " + f.name + "[" + std::to_string(i) +
                              "] = " + FormatNumber(v[i]) + " out of range " +
                              FieldRange(f.lo, f.hi) + " " + f.unit);
+  }
+  for (const auto& f : t.ints) {
+    const int v = p.*(f.member);
+    if (v < f.lo || v > f.hi)
+      return Status::InvalidArgument(std::string(t.who) + ": " + f.name + " = " + std::to_string(v) +
+                           " out of range " + FieldRange(f.lo, f.hi) + " " + f.unit);
   }
   return Status::Ok();
 }
@@ -97,6 +114,7 @@ void ReadFields(const FieldTable<P>& t, JsonReader& r, P& p) {
     const char* key = (!r.has(f.name) && f.alias != nullptr && r.has(f.alias)) ? f.alias : f.name;
     if (r.has(key)) p.*(f.member) = r.numbers_or(key, f.lo, f.hi);
   }
+  for (const auto& f : t.ints) p.*(f.member) = r.integer_or(f.name, p.*(f.member), f.lo, f.hi);
 }
 
 template <class P>
@@ -104,6 +122,7 @@ Json FieldsToJson(const FieldTable<P>& t, const P& p) {
   Json j = Json::object();
   for (const auto& f : t.scalars) j[f.name] = p.*(f.member) / f.si_scale;
   for (const auto& f : t.lists) j[f.name] = p.*(f.member);
+  for (const auto& f : t.ints) j[f.name] = p.*(f.member);
   return j;
 }
 
@@ -116,6 +135,9 @@ Json FieldsDoc(const FieldTable<P>& t) {
     a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi},
                  {"default", def.*(f.member) / f.si_scale}, {"doc", f.doc}});
   for (const auto& f : t.lists)
+    a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi},
+                 {"default", def.*(f.member)}, {"doc", f.doc}});
+  for (const auto& f : t.ints)
     a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi},
                  {"default", def.*(f.member)}, {"doc", f.doc}});
   return a;

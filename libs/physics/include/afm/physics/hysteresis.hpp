@@ -45,11 +45,13 @@
 // is bounded by max_substeps (ODE laws) or by the relay grid (Preisach, O(levels^2) per sample in
 // the worst case, typically a few relay levels).
 #pragma once
+#include <cstddef>
 #include <string>
 #include <vector>
 
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
+#include "afm/physics/effect.hpp"
 
 namespace afm::physics {
 
@@ -67,7 +69,8 @@ struct BoucWenParams {
   double n = 1.0;       // exponent, [1, 10]
   // Saturation |y| -> (A / (beta + gamma))^(1/n) (50 V for the defaults).
   double Saturation() const;
-  Status Validate(const std::string& prefix) const;
+  static const FieldTable<BoucWenParams>& Fields();
+  Status Validate() const;
 };
 
 // Dahl, JSON {"sigma", "fc_v", "exponent"}.
@@ -75,7 +78,8 @@ struct DahlParams {
   double sigma = 1.0;     // initial slope dy/du (dimensionless), (0, 100]
   double fc_v = 50.0;     // saturation |y| -> Fc (V), (0, 1e4]
   double exponent = 1.0;  // i in eq. 2.67, [0.1, 10]
-  Status Validate(const std::string& prefix) const;
+  static const FieldTable<DahlParams>& Fields();
+  Status Validate() const;
 };
 
 // Coleman-Hodgdon with f(u) = a u, g(u) = b. JSON {"alpha_per_v", "a", "b"}.
@@ -84,7 +88,8 @@ struct ColemanHodgdonParams {
   double a = 1.0;             // anhysteretic slope (dimensionless), (0, 100]
   double b = 0.6;             // slope at a reversal, [a/2, a] (dy/du >= 0 on every branch)
   // Branch asymptotes y = a u -+ (a - b)/alpha: saturated loop half-height (a - b)/alpha (V).
-  Status Validate(const std::string& prefix) const;
+  static const FieldTable<ColemanHodgdonParams>& Fields();
+  Status Validate() const;
 };
 
 // Discretised Preisach model: relays on a grid of `levels` threshold values
@@ -111,7 +116,9 @@ struct PreisachParams {
   double bias_std_v = 80.0;       // V, > 0
   std::vector<double> weights_v;  // optional explicit weights (V, >= 0)
   int relays() const { return levels * (levels + 1) / 2; }
-  Status Validate(const std::string& prefix) const;
+  static const FieldTable<PreisachParams>& Fields();         // grid, weights_v
+  static const FieldTable<PreisachParams>& DensityFields();  // used when weights_v is empty
+  Status Validate() const;
 };
 
 // JSON: {"law", "drive", "k_h", "max_substep_v", "max_substeps", "bouc_wen": {..}, "dahl": {..},
@@ -134,6 +141,7 @@ struct HysteresisParams {
   DahlParams dahl;
   ColemanHodgdonParams coleman_hodgdon;
   PreisachParams preisach;
+  static const FieldTable<HysteresisParams>& Fields();  // k_h, max_substep_v, max_substeps
   Status Validate() const;
   static Result<HysteresisParams> FromJson(const Json& j, const std::string& path);
   Json ToJson() const;
@@ -170,6 +178,24 @@ class HysteresisModel {
   int nl_ = 0;
   std::vector<double> t_, w_, s_, cap_up_, cap_dn_;
   double relay_sum_ = 0, tiny_ = 0;
+};
+
+// ---- Prandtl-Ishlinskii form (the law the doctor fits, doctor/model.hpp) -------------------------
+// Prandtl-Ishlinskii hysteresis: a weighted sum of play (backlash) operators, a Preisach-class
+// rate-independent model (thesis 2.3.5). play_r(u)[k] = min(u + r, max(u - r, play_r[k-1])).
+// Map: w_0 u + sum_i w_i play_{r_i}(u) (input units; w_i >= 0 dimensionless, normally
+// w_0 + sum w_i = 1 so that the gain stays with the output gain a). Initial memory:
+// play_i[-1] = clamp(u0 + m0, u0 - r_i, u0 + r_i) (m0 > 0: as if the input came down from above).
+struct PlayHysteresis {
+  std::vector<double> radii;    // r_i > 0, input units
+  std::vector<double> weights;  // w_i, dimensionless
+  double linear_weight = 1.0;   // w_0, dimensionless (the slope just after a reversal)
+  double initial_memory = 0;    // m0, input units
+  bool enabled() const { return !radii.empty(); }
+  // v += (w_0 - 1) u + sum_i w_i play_i(u)  (v holds u on entry for the plain map).
+  void AddTo(const double* u, size_t n, double* v) const;
+  // One operator's output into out (n samples).
+  static void Play(const double* u, size_t n, double r, double p0, double* out);
 };
 
 // ---- Loops and their metrics ------------------------------------------------------------------
