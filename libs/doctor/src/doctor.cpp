@@ -273,28 +273,33 @@ int EffectParams(const std::vector<std::unique_ptr<Candidate>>& cands) {
 
 }  // namespace
 
+// The numeric options' one table (physics/effect.hpp): ranges, defaults and messages of
+// Validate and FromJson.
+const physics::FieldTable<Options>& Options::Fields() {
+  static const physics::FieldTable<Options> t{
+      "doctor options",
+      {{"held_out_fraction", "1", 0.25, 0.5, &Options::held_out_fraction, "contiguous held-out share of the record"},
+       {"min_mse_reduction", "1", 0, 0.5, &Options::min_mse_reduction, "(a) least held-out MSE reduction"},
+       {"min_z", "1", 1, 100, &Options::min_z, "(b) least projection statistic z"}},
+      {},
+      {{"max_effects", "1", 1, 3, &Options::max_effects, "effects combined in the best model"},
+       {"play_operators", "1", 2, 24, &Options::play_operators, "hysteresis play operators"}}};
+  return t;
+}
+
 Status Options::Validate() const {
-  if (!(held_out_fraction >= 0.25 && held_out_fraction <= 0.5))
-    return Status::Error("doctor options: held_out_fraction out of range [0.25, 0.5]");
   if (held_out != "end" && held_out != "start")
-    return Status::Error("doctor options: held_out must be \"end\" or \"start\"");
+    return Status::InvalidArgument("doctor options: held_out must be \"end\" or \"start\"");
   const auto names = CandidateNames();
   for (const auto& c : candidates)
     if (std::find(names.begin(), names.end(), c) == names.end())
-      return Status::Error("doctor options: candidates: unknown effect \"" + c + "\"");
-  if (!(min_mse_reduction >= 0 && min_mse_reduction <= 0.5))
-    return Status::Error("doctor options: min_mse_reduction out of range [0, 0.5]");
-  if (!(min_z >= 1 && min_z <= 100)) return Status::Error("doctor options: min_z out of range [1, 100]");
-  if (max_effects < 1 || max_effects > 3) return Status::Error("doctor options: max_effects out of range [1, 3]");
-  if (play_operators < 2 || play_operators > 24)
-    return Status::Error("doctor options: play_operators out of range [2, 24]");
-  return Status::Ok();
+      return Status::InvalidArgument("doctor options: candidates: unknown effect \"" + c + "\"");
+  return physics::ValidateFields(Fields(), *this);
 }
 
 Result<Options> Options::FromJson(const Json& j, const std::string& path) {
   JsonReader r(j, path);
   Options o;
-  o.held_out_fraction = r.number_or("held_out_fraction", o.held_out_fraction, 0.25, 0.5);
   o.held_out = r.choice_or("held_out", o.held_out, {"end", "start"});
   if (const Json* a = r.array("candidates", false)) {
     for (size_t i = 0; i < a->size(); ++i) {
@@ -305,31 +310,74 @@ Result<Options> Options::FromJson(const Json& j, const std::string& path) {
       o.candidates.push_back((*a)[i].get<std::string>());
     }
   }
-  o.min_mse_reduction = r.number_or("min_mse_reduction", o.min_mse_reduction, 0, 0.5);
-  o.min_z = r.number_or("min_z", o.min_z, 1, 100);
-  o.max_effects = r.integer_or("max_effects", o.max_effects, 1, 3);
-  o.play_operators = r.integer_or("play_operators", o.play_operators, 2, 24);
+  physics::ReadFields(Fields(), r, o);
   r.reject_unknown();
   if (!r.ok()) return r.status();
   AFM_RETURN_IF_ERROR(o.Validate());
   return o;
 }
 
-Result<Report> Diagnose(const recording::Recording& rec, const Options& opt) {
-  const auto t_start = Clock::now();
-  AFM_RETURN_IF_ERROR(opt.Validate());
+namespace {
+
+// A greedy combination stage: the effects so far, their evaluation and the verdict against the
+// previous stage.
+struct Stage {
+  std::vector<std::unique_ptr<Candidate>> cands;
+  Evaluation ev;
+  Verdict v;
+};
+
+// What the steps of Diagnose hand on to each other (doctor.hpp, procedure 1-3 and the report).
+struct Run {
+  Run(const recording::Recording& r, const Options& o) : rec(r), opt(o), t_start(Clock::now()) {}
+  const recording::Recording& rec;
+  const Options& opt;
+  Clock::time_point t_start;
+  Report R;
+  FitContext c;
+  ModelSpec base;             // the nominal alone
+  std::vector<double> s0;     // its unit-gain chain output
+  Evaluation ev0;             // with re-estimated gain and offset
+  std::vector<double> e0;     // its residual
+  signal::FrfEstimate coh0;   // residual against the input
+  signal::Spectrum psd0;      // residual power
+  std::vector<Fitted> singles;
+  std::vector<int> accepted;  // indices into singles, best criterion first
+  std::vector<Stage> stages;
+  std::vector<std::string> chosen;  // selected effects in the order they were added
+
+  // The steps (kSteps below gives their order).
+  Status CheckRecording();
+  Status SplitRecording();
+  Status FitNominal();
+  Status ResidualSpectrum();
+  Status FitSingles();
+  Status JudgeSingles();
+  Status CombineEffects();
+  Status ReportFindings();
+  Status DescribeLocation();
+  Status Summarise();
+  Status KeepSignals();
+  bool TryPartner(const Stage& cur, int pi, Stage& out);
+};
+
+// The recording is long enough, consistent and finite.
+Status Run::CheckRecording() {
   const size_t n = rec.size();
-  if (n < recording::kMinRows) return Status::Error("doctor: recording too short (" + std::to_string(n) + " samples)");
-  if (rec.y.size() != n) return Status::Error("doctor: input and output lengths differ");
-  if (!(rec.sample_rate_hz > 0)) return Status::Error("doctor: sample_rate_hz must be positive");
+  if (n < recording::kMinRows) return Status::InvalidArgument("doctor: recording too short (" + std::to_string(n) + " samples)");
+  if (rec.y.size() != n) return Status::InvalidArgument("doctor: input and output lengths differ");
+  if (!(rec.sample_rate_hz > 0)) return Status::InvalidArgument("doctor: sample_rate_hz must be positive");
   for (size_t i = 0; i < n; ++i)
     if (!std::isfinite(rec.u[i]) || !std::isfinite(rec.y[i]))
-      return Status::Error("doctor: non-finite sample at row " + std::to_string(i));
+      return Status::InvalidArgument("doctor: non-finite sample at row " + std::to_string(i));
+  return Status::Ok();
+}
 
-  Report R;
+// The fitting context: the fitting and held-out blocks, input range, nominal, contact column.
+Status Run::SplitRecording() {
+  const size_t n = rec.size();
   R.sample_rate_hz = rec.sample_rate_hz;
   R.warnings = rec.warnings;
-  FitContext c;
   c.u = &rec.u;
   c.y = &rec.y;
   c.dt = rec.dt();
@@ -360,53 +408,58 @@ Result<Report> Diagnose(const recording::Recording& rec, const Options& opt) {
   R.fit_end = c.fit1;
   R.val_begin = c.val0;
   R.val_end = c.val1;
-  {
-    std::ostringstream v;
-    v << "samples " << c.val0 << " to " << c.val1 - 1 << " (t = " << Fmt(c.val0 * c.dt) << " to "
-      << Fmt(c.val1 * c.dt) << " s): the " << (opt.held_out == "end" ? "last " : "first ")
-      << Fmt(100.0 * nv / n, 3) << " % of the recording, one contiguous block; every model is fitted on samples "
-      << c.fit0 << " to " << c.fit1 - 1 << " and simulated in free run from the recorded input alone";
-    R.validation = v.str();
-  }
+  std::ostringstream v;
+  v << "samples " << c.val0 << " to " << c.val1 - 1 << " (t = " << Fmt(c.val0 * c.dt) << " to "
+    << Fmt(c.val1 * c.dt) << " s): the " << (opt.held_out == "end" ? "last " : "first ")
+    << Fmt(100.0 * nv / n, 3) << " % of the recording, one contiguous block; every model is fitted on samples "
+    << c.fit0 << " to " << c.fit1 - 1 << " and simulated in free run from the recorded input alone";
+  R.validation = v.str();
+  return Status::Ok();
+}
 
-  // 1. Nominal as given and with re-estimated gain and offset.
-  ModelSpec base;
+// Procedure 1: the nominal as given and with re-estimated gain and offset; its residual.
+Status Run::FitNominal() {
+  const size_t n = rec.size();
   base.nominal = rec.nominal;
-  std::vector<double> s0;
   AFM_RETURN_IF_ERROR(SimulateChain(base, rec.u, c.dt, s0));
   {
     std::vector<double> yg(n);
     for (size_t i = 0; i < n; ++i) yg[i] = rec.nominal.gain * s0[i] + rec.nominal.offset;
     R.fit_nominal_as_given_percent = signal::FitPercent(rec.y.data() + c.val0, yg.data() + c.val0, c.n_val());
   }
-  Evaluation ev0 = Evaluate(c, base, 0);
-  if (!ev0.ok) return Status::Error("doctor: nominal simulation failed: " + ev0.error);
+  ev0 = Evaluate(c, base, 0);
+  if (!ev0.ok) return Status::FailedPrecondition("doctor: nominal simulation failed: " + ev0.error);
   R.gain_nominal = rec.nominal.gain;
   R.offset_nominal = rec.nominal.offset;
   R.gain_estimated = ev0.lin.a();
   R.offset_estimated = ev0.lin.o();
   R.fit_nominal_percent = ev0.fit_val_percent;
-  std::vector<double> e0(n);
+  e0.resize(n);
   for (size_t i = 0; i < n; ++i) e0[i] = rec.y[i] - ev0.yhat[i];
   c.tau_noise = std::clamp(signal::IntegratedAutocorrelationTime(e0.data() + c.fit0, c.n_fit(), 400), 1.0, 50.0);
+  return Status::Ok();
+}
 
-  // 2. Residual spectrum and coherence with the input (also seeds the mode search).
-  const signal::FrfEstimate coh0 = signal::EstimateFrf(rec.u.data(), e0.data(), n, rec.sample_rate_hz);
-  const signal::Spectrum psd0 = signal::WelchPsd(e0.data(), n, rec.sample_rate_hz);
-  {
-    const double th = signal::CoherenceThreshold(coh0.segments, 0.001);
-    std::vector<std::pair<double, double>> pk;
-    for (size_t b = 2; b + 1 < coh0.f_hz.size(); ++b) {
-      const double g = coh0.coherence[b];
-      if (g > th && g >= coh0.coherence[b - 1] && g >= coh0.coherence[b + 1])
-        pk.push_back({g * std::abs(coh0.h[b]) / std::max(1e-300, std::abs(rec.nominal.Response(coh0.f_hz[b]))), coh0.f_hz[b]});
-    }
-    std::sort(pk.rbegin(), pk.rend());
-    for (size_t i = 0; i < pk.size() && i < 4; ++i) c.residual_peaks_hz.push_back(pk[i].second);
+// Procedure 2: residual spectrum and coherence with the input; the four strongest coherent
+// peaks (relative to the nominal's response) seed the searches of mode-like effects.
+Status Run::ResidualSpectrum() {
+  const size_t n = rec.size();
+  coh0 = signal::EstimateFrf(rec.u.data(), e0.data(), n, rec.sample_rate_hz);
+  psd0 = signal::WelchPsd(e0.data(), n, rec.sample_rate_hz);
+  const double th = signal::CoherenceThreshold(coh0.segments, 0.001);
+  std::vector<std::pair<double, double>> pk;
+  for (size_t b = 2; b + 1 < coh0.f_hz.size(); ++b) {
+    const double g = coh0.coherence[b];
+    if (g > th && g >= coh0.coherence[b - 1] && g >= coh0.coherence[b + 1])
+      pk.push_back({g * std::abs(coh0.h[b]) / std::max(1e-300, std::abs(rec.nominal.Response(coh0.f_hz[b]))), coh0.f_hz[b]});
   }
+  std::sort(pk.rbegin(), pk.rend());
+  for (size_t i = 0; i < pk.size() && i < 4; ++i) c.residual_peaks_hz.push_back(pk[i].second);
+  return Status::Ok();
+}
 
-  // 3. Candidates alone.
-  std::vector<Fitted> singles;
+// Procedure 3, first half: every candidate alone on top of the nominal.
+Status Run::FitSingles() {
   for (auto& proto : MakeCandidates()) {
     if (!opt.candidates.empty() &&
         std::find(opt.candidates.begin(), opt.candidates.end(), proto->effect()) == opt.candidates.end())
@@ -446,7 +499,12 @@ Result<Report> Diagnose(const recording::Recording& rec, const Options& opt) {
     R.candidates.push_back(sc);
     singles.push_back(std::move(f));
   }
-  // Noise correlation time from the best single's held-out residual.
+  return Status::Ok();
+}
+
+// The noise correlation time from the best single's held-out residual; each single judged
+// against the nominal (criteria (a)-(c)); the accepted ones ranked by the criterion.
+Status Run::JudgeSingles() {
   {
     const Evaluation* bestv = &ev0;
     for (const auto& f : singles)
@@ -456,7 +514,6 @@ Result<Report> Diagnose(const recording::Recording& rec, const Options& opt) {
     R.tau_noise_samples = c.tau_noise;
   }
   const double crit0 = Criterion(c, ev0);
-  std::vector<int> accepted;
   for (size_t i = 0; i < singles.size(); ++i) {
     singles[i].crit = Criterion(c, singles[i].ev);
     const Verdict v = Judge(c, opt, ev0, singles[i].ev);
@@ -470,119 +527,127 @@ Result<Report> Diagnose(const recording::Recording& rec, const Options& opt) {
     if (v.accepted) accepted.push_back(static_cast<int>(i));
   }
   std::sort(accepted.begin(), accepted.end(), [&](int a, int b) { return singles[a].crit < singles[b].crit; });
+  return Status::Ok();
+}
 
-  // 4. Greedy combination on top of the best single effect.
-  struct Stage {
-    std::vector<std::unique_ptr<Candidate>> cands;
-    Evaluation ev;
-    Verdict v;
-  };
-  std::vector<Stage> stages;
-  if (!accepted.empty()) {
-    Stage s1;
-    s1.cands.push_back(singles[accepted[0]].cands[0]->Clone());
-    s1.ev = singles[accepted[0]].ev;
-    s1.v = Judge(c, opt, ev0, s1.ev);
-    stages.push_back(std::move(s1));
-    // Partners: other singles that reduced the held-out error at all, best first.
-    std::vector<int> partners;
-    for (size_t i = 0; i < singles.size(); ++i) {
-      if (static_cast<int>(i) == accepted[0]) continue;
-      const Verdict v = Judge(c, opt, ev0, singles[i].ev);
-      if (v.cmp.reduction > 0 && v.cmp.z > 2.0) partners.push_back(static_cast<int>(i));
-    }
-    std::sort(partners.begin(), partners.end(), [&](int a, int b) { return singles[a].crit < singles[b].crit; });
-    if (partners.size() > 3) partners.resize(3);
-    while (static_cast<int>(stages.size()) < opt.max_effects) {
-      const Stage& cur = stages.back();
-      Stage best;
-      double best_crit = std::numeric_limits<double>::infinity();
-      for (int pi : partners) {
-        const std::string eff = singles[pi].cands[0]->effect();
-        bool used = false;
-        for (const auto& k : cur.cands) used = used || k->effect() == eff;
-        if (used) continue;
-        std::vector<std::unique_ptr<Candidate>> set;
-        for (const auto& k : cur.cands) set.push_back(k->Clone());
-        // Fit the new effect on top of the current model, then refit each member on top of the
-        // others (one alternation), then polish the nonlinear parameters jointly.
-        std::unique_ptr<Candidate> nb = singles[pi].cands[0]->Clone();
-        {
-          std::vector<double> sb;
-          const ModelSpec b = Compose(base, set);
-          if (!SimulateChain(b, rec.u, c.dt, sb).ok() || !nb->Fit(c, b, sb).ok()) continue;
-        }
-        set.push_back(std::move(nb));
-        bool fail = false;
-        for (size_t m = 0; m < set.size() && !fail; ++m) {
-          std::vector<double> sb;
-          const ModelSpec b = Compose(base, set, static_cast<int>(m));
-          std::unique_ptr<Candidate> re = set[m]->Clone();
-          if (!SimulateChain(b, rec.u, c.dt, sb).ok()) { fail = true; break; }
-          if (re->Fit(c, b, sb).ok()) set[m] = std::move(re);
-        }
-        if (fail) continue;
-        std::vector<Candidate*> ptrs;
-        for (auto& k : set) ptrs.push_back(k.get());
-        Polish(c, base, ptrs, 8);
-        Evaluation ev = Evaluate(c, Compose(base, set), EffectParams(set));
-        if (!ev.ok) continue;
-        // The alternation starts from the single-effect fits, each of which has taken up part of
-        // its partner's signature. Where the members allow it, all their parameters are refitted
-        // jointly on the fitting part, from several starts and also with each member's simpler
-        // structures (e.g. one creep time constant fewer); the fits (and the alternation's) are
-        // ranked like models, by the held-out criterion.
-        {
-          std::vector<std::vector<std::unique_ptr<Candidate>>> trials;
-          auto add_trial = [&](int replace, std::unique_ptr<Candidate> with) {
-            std::vector<std::unique_ptr<Candidate>> t;
-            for (size_t m = 0; m < set.size(); ++m)
-              t.push_back(static_cast<int>(m) == replace ? std::move(with) : set[m]->Clone());
-            trials.push_back(std::move(t));
-          };
-          add_trial(-1, nullptr);
-          for (size_t m = 0; m < set.size(); ++m)
-            for (auto& v : set[m]->Simpler()) add_trial(static_cast<int>(m), std::move(v));
-          for (auto& joint : trials) {
-            std::vector<Candidate*> jp;
-            for (auto& k : joint) jp.push_back(k.get());
-            if (!JointRefit(c, base, jp)) break;  // the combination does not qualify
-            Polish(c, base, jp, 8);
-            Evaluation evj = Evaluate(c, Compose(base, joint), EffectParams(joint));
-            if (evj.ok && Criterion(c, evj) < Criterion(c, ev)) {
-              set = std::move(joint);
-              ev = std::move(evj);
-            }
-          }
-        }
-        {
-          CandidateScore cs;
-          for (const auto& k : set) cs.effect += (cs.effect.empty() ? "" : "+") + k->effect();
-          cs.fit_percent = ev.fit_val_percent;
-          cs.fit_part_percent = ev.fit_fit_percent;
-          cs.params = ev.params;
-          const Verdict vv = Judge(c, opt, cur.ev, ev);
-          cs.mse_reduction = vv.cmp.reduction;
-          cs.z = vv.cmp.z;
-          cs.criterion = -vv.crit_gain;
-          cs.status = vv.accepted ? "passes against " + std::to_string(cur.cands.size()) + " effect(s)" : "rejected: " + vv.why;
-          R.combinations.push_back(cs);
-        }
-        const double cr = Criterion(c, ev);
-        if (cr < best_crit) {
-          best_crit = cr;
-          best.cands = std::move(set);
-          best.ev = std::move(ev);
-        }
+// The current set with single pi added: the new effect fitted on top of the current model, each
+// member refitted on top of the others (one alternation), the nonlinear parameters polished
+// jointly, then the joint refits (below). Records the combination's score in the report; false
+// if it cannot be simulated or evaluated.
+bool Run::TryPartner(const Stage& cur, int pi, Stage& out) {
+  std::vector<std::unique_ptr<Candidate>> set;
+  for (const auto& k : cur.cands) set.push_back(k->Clone());
+  std::unique_ptr<Candidate> nb = singles[pi].cands[0]->Clone();
+  {
+    std::vector<double> sb;
+    const ModelSpec b = Compose(base, set);
+    if (!SimulateChain(b, rec.u, c.dt, sb).ok() || !nb->Fit(c, b, sb).ok()) return false;
+  }
+  set.push_back(std::move(nb));
+  for (size_t m = 0; m < set.size(); ++m) {
+    std::vector<double> sb;
+    const ModelSpec b = Compose(base, set, static_cast<int>(m));
+    std::unique_ptr<Candidate> re = set[m]->Clone();
+    if (!SimulateChain(b, rec.u, c.dt, sb).ok()) return false;
+    if (re->Fit(c, b, sb).ok()) set[m] = std::move(re);
+  }
+  std::vector<Candidate*> ptrs;
+  for (auto& k : set) ptrs.push_back(k.get());
+  Polish(c, base, ptrs, 8);
+  Evaluation ev = Evaluate(c, Compose(base, set), EffectParams(set));
+  if (!ev.ok) return false;
+  // The alternation starts from the single-effect fits, each of which has taken up part of
+  // its partner's signature. Where the members allow it, all their parameters are refitted
+  // jointly on the fitting part, from several starts and also with each member's simpler
+  // structures (e.g. one creep time constant fewer); the fits (and the alternation's) are
+  // ranked like models, by the held-out criterion.
+  {
+    std::vector<std::vector<std::unique_ptr<Candidate>>> trials;
+    auto add_trial = [&](int replace, std::unique_ptr<Candidate> with) {
+      std::vector<std::unique_ptr<Candidate>> t;
+      for (size_t m = 0; m < set.size(); ++m)
+        t.push_back(static_cast<int>(m) == replace ? std::move(with) : set[m]->Clone());
+      trials.push_back(std::move(t));
+    };
+    add_trial(-1, nullptr);
+    for (size_t m = 0; m < set.size(); ++m)
+      for (auto& v : set[m]->Simpler()) add_trial(static_cast<int>(m), std::move(v));
+    for (auto& joint : trials) {
+      std::vector<Candidate*> jp;
+      for (auto& k : joint) jp.push_back(k.get());
+      if (!JointRefit(c, base, jp)) break;  // the combination does not qualify
+      Polish(c, base, jp, 8);
+      Evaluation evj = Evaluate(c, Compose(base, joint), EffectParams(joint));
+      if (evj.ok && Criterion(c, evj) < Criterion(c, ev)) {
+        set = std::move(joint);
+        ev = std::move(evj);
       }
-      if (best.cands.empty()) break;
-      best.v = Judge(c, opt, cur.ev, best.ev);
-      if (!best.v.accepted) break;
-      stages.push_back(std::move(best));
     }
   }
+  CandidateScore cs;
+  for (const auto& k : set) cs.effect += (cs.effect.empty() ? "" : "+") + k->effect();
+  cs.fit_percent = ev.fit_val_percent;
+  cs.fit_part_percent = ev.fit_fit_percent;
+  cs.params = ev.params;
+  const Verdict vv = Judge(c, opt, cur.ev, ev);
+  cs.mse_reduction = vv.cmp.reduction;
+  cs.z = vv.cmp.z;
+  cs.criterion = -vv.crit_gain;
+  cs.status = vv.accepted ? "passes against " + std::to_string(cur.cands.size()) + " effect(s)" : "rejected: " + vv.why;
+  R.combinations.push_back(cs);
+  out.cands = std::move(set);
+  out.ev = std::move(ev);
+  return true;
+}
 
-  // 5. The report.
+// Procedure 3, second half: greedy combination on top of the best single effect, partners
+// being the other singles that reduced the held-out error at all (the best three); a stage is
+// kept while it passes against the previous one, up to max_effects.
+Status Run::CombineEffects() {
+  if (accepted.empty()) return Status::Ok();
+  const int first = accepted[0];
+  Stage s1;
+  s1.cands.push_back(singles[first].cands[0]->Clone());
+  s1.ev = singles[first].ev;
+  s1.v = Judge(c, opt, ev0, s1.ev);
+  stages.push_back(std::move(s1));
+  std::vector<int> partners;
+  for (size_t i = 0; i < singles.size(); ++i) {
+    if (static_cast<int>(i) == first) continue;
+    const Verdict v = Judge(c, opt, ev0, singles[i].ev);
+    if (v.cmp.reduction > 0 && v.cmp.z > 2.0) partners.push_back(static_cast<int>(i));
+  }
+  std::sort(partners.begin(), partners.end(), [&](int a, int b) { return singles[a].crit < singles[b].crit; });
+  if (partners.size() > 3) partners.resize(3);
+  while (static_cast<int>(stages.size()) < opt.max_effects) {
+    const Stage& cur = stages.back();
+    Stage best;
+    double best_crit = std::numeric_limits<double>::infinity();
+    for (int pi : partners) {
+      const std::string eff = singles[pi].cands[0]->effect();
+      bool used = false;
+      for (const auto& k : cur.cands) used = used || k->effect() == eff;
+      if (used) continue;
+      Stage trial;
+      if (!TryPartner(cur, pi, trial)) continue;
+      const double cr = Criterion(c, trial.ev);
+      if (cr < best_crit) {
+        best_crit = cr;
+        best.cands = std::move(trial.cands);
+        best.ev = std::move(trial.ev);
+      }
+    }
+    if (best.cands.empty()) break;
+    best.v = Judge(c, opt, cur.ev, best.ev);
+    if (!best.v.accepted) break;
+    stages.push_back(std::move(best));
+  }
+  return Status::Ok();
+}
+
+// The findings: the selected effects in the order they were added (parameters and explanation
+// from the final model), then the accepted singles not selected, as alternatives.
+Status Run::ReportFindings() {
   const Evaluation& evb = stages.empty() ? ev0 : stages.back().ev;
   R.mismatch = !stages.empty();
   R.fit_best_percent = evb.fit_val_percent;
@@ -590,77 +655,81 @@ Result<Report> Diagnose(const recording::Recording& rec, const Options& opt) {
   R.best_checks = Checks(c, evb);
   R.best_model = SpecJson(evb.spec, evb.lin, c.duration_s);
   R.located = Locate(c, e0, coh0, psd0);
-  std::vector<std::string> chosen;
-  if (!stages.empty()) {
-    const Stage& fin = stages.back();
-    // Members in the order they were added.
-    for (size_t st = 0; st < stages.size(); ++st) {
-      const std::string eff = stages[st].cands.back()->effect();
-      const Candidate* k = nullptr;
-      for (const auto& m : fin.cands)
-        if (m->effect() == eff) k = m.get();
-      if (!k) continue;
-      EffectFinding f;
-      f.effect = eff;
-      f.variant = k->variant();
-      f.parameters = k->Parameters(c, fin.ev);
-      f.explanation = k->Explain(c, fin.ev);
-      f.fit_percent = stages[st].ev.fit_val_percent;
-      f.improvement_points = stages[st].ev.fit_val_percent - (st == 0 ? ev0.fit_val_percent : stages[st - 1].ev.fit_val_percent);
-      f.mse_reduction = stages[st].v.cmp.reduction;
-      f.z = stages[st].v.cmp.z;
-      f.selected = true;
-      R.missing_physics.push_back(f);
-      chosen.push_back(eff);
-    }
-    for (int i : accepted) {
-      const auto& f0 = singles[i];
-      const std::string eff = f0.cands[0]->effect();
-      if (std::find(chosen.begin(), chosen.end(), eff) != chosen.end()) continue;
-      EffectFinding f;
-      f.effect = eff;
-      f.variant = f0.cands[0]->variant();
-      f.parameters = f0.cands[0]->Parameters(c, f0.ev);
-      f.explanation = "Alternative (explains less than the selected model): " + f0.cands[0]->Explain(c, f0.ev);
-      f.fit_percent = f0.ev.fit_val_percent;
-      f.improvement_points = f0.ev.fit_val_percent - ev0.fit_val_percent;
-      const Verdict v = Judge(c, opt, ev0, f0.ev);
-      f.mse_reduction = v.cmp.reduction;
-      f.z = v.cmp.z;
-      f.selected = false;
-      R.missing_physics.push_back(f);
-    }
+  if (stages.empty()) return Status::Ok();
+  const Stage& fin = stages.back();
+  for (size_t st = 0; st < stages.size(); ++st) {
+    const std::string eff = stages[st].cands.back()->effect();
+    const Candidate* k = nullptr;
+    for (const auto& m : fin.cands)
+      if (m->effect() == eff) k = m.get();
+    if (!k) continue;
+    EffectFinding f;
+    f.effect = eff;
+    f.variant = k->variant();
+    f.parameters = k->Parameters(c, fin.ev);
+    f.explanation = k->Explain(c, fin.ev);
+    f.fit_percent = stages[st].ev.fit_val_percent;
+    f.improvement_points = stages[st].ev.fit_val_percent - (st == 0 ? ev0.fit_val_percent : stages[st - 1].ev.fit_val_percent);
+    f.mse_reduction = stages[st].v.cmp.reduction;
+    f.z = stages[st].v.cmp.z;
+    f.selected = true;
+    R.missing_physics.push_back(f);
+    chosen.push_back(eff);
   }
-  // Where it shows, in words.
-  {
-    Location& L = R.located;
-    std::ostringstream s;
-    if (!R.mismatch) {
-      L.depends_on = "nothing beyond the noise";
-      s << "The nominal model (gain " << Fmt(R.gain_estimated) << ", offset " << Fmt(R.offset_estimated)
-        << " re-estimated) explains the recording to within its noise: no candidate effect lowers the held-out error "
-           "significantly (residual RMS "
-        << Fmt(R.nominal_checks.rms) << ").";
-    } else {
-      std::string dep;
-      for (size_t i = 0; i < chosen.size(); ++i) dep += (i ? "; and " : "") + DependsOn(chosen[i]);
-      L.depends_on = dep;
-      s << "The residual of the nominal model (RMS " << Fmt(signal::Rms(e0.data(), n)) << ") depends on " << dep << ".";
-      if (L.band_hi_hz > 0)
-        s << " Its " << (L.band_coherent ? "input-coherent " : "") << "power lies mostly between "
-          << Fmt(L.band_lo_hz) << " and " << Fmt(L.band_hi_hz) << " Hz.";
-      if (L.after_steps_fraction >= 0)
-        s << " " << Fmt(100 * L.after_steps_fraction, 3) << " % of it falls within the settling windows after input steps ("
-          << Fmt(100 * L.sample_share_after_steps, 3) << " % of the samples).";
-      if (L.at_turning_points_fraction >= 0)
-        s << " " << Fmt(100 * L.at_turning_points_fraction, 3) << " % of it falls near the input's turning points ("
-          << Fmt(100 * L.sample_share_turning, 3) << " % of the samples).";
-      if (L.time_windows_s.size() == 1 && L.time_windows_s[0].first == 0.0 &&
-          std::fabs(L.time_windows_s[0].second - c.duration_s) < 1e-9)
-        s << " It is spread over the whole record.";
-    }
-    L.summary = s.str();
+  for (int i : accepted) {
+    const auto& f0 = singles[i];
+    const std::string eff = f0.cands[0]->effect();
+    if (std::find(chosen.begin(), chosen.end(), eff) != chosen.end()) continue;
+    EffectFinding f;
+    f.effect = eff;
+    f.variant = f0.cands[0]->variant();
+    f.parameters = f0.cands[0]->Parameters(c, f0.ev);
+    f.explanation = "Alternative (explains less than the selected model): " + f0.cands[0]->Explain(c, f0.ev);
+    f.fit_percent = f0.ev.fit_val_percent;
+    f.improvement_points = f0.ev.fit_val_percent - ev0.fit_val_percent;
+    const Verdict v = Judge(c, opt, ev0, f0.ev);
+    f.mse_reduction = v.cmp.reduction;
+    f.z = v.cmp.z;
+    f.selected = false;
+    R.missing_physics.push_back(f);
   }
+  return Status::Ok();
+}
+
+// Where the residual shows, in words (Location::summary, depends_on).
+Status Run::DescribeLocation() {
+  Location& L = R.located;
+  std::ostringstream s;
+  if (!R.mismatch) {
+    L.depends_on = "nothing beyond the noise";
+    s << "The nominal model (gain " << Fmt(R.gain_estimated) << ", offset " << Fmt(R.offset_estimated)
+      << " re-estimated) explains the recording to within its noise: no candidate effect lowers the held-out error "
+         "significantly (residual RMS "
+      << Fmt(R.nominal_checks.rms) << ").";
+  } else {
+    std::string dep;
+    for (size_t i = 0; i < chosen.size(); ++i) dep += (i ? "; and " : "") + DependsOn(chosen[i]);
+    L.depends_on = dep;
+    s << "The residual of the nominal model (RMS " << Fmt(signal::Rms(e0.data(), rec.size())) << ") depends on " << dep << ".";
+    if (L.band_hi_hz > 0)
+      s << " Its " << (L.band_coherent ? "input-coherent " : "") << "power lies mostly between "
+        << Fmt(L.band_lo_hz) << " and " << Fmt(L.band_hi_hz) << " Hz.";
+    if (L.after_steps_fraction >= 0)
+      s << " " << Fmt(100 * L.after_steps_fraction, 3) << " % of it falls within the settling windows after input steps ("
+        << Fmt(100 * L.sample_share_after_steps, 3) << " % of the samples).";
+    if (L.at_turning_points_fraction >= 0)
+      s << " " << Fmt(100 * L.at_turning_points_fraction, 3) << " % of it falls near the input's turning points ("
+        << Fmt(100 * L.sample_share_turning, 3) << " % of the samples).";
+    if (L.time_windows_s.size() == 1 && L.time_windows_s[0].first == 0.0 &&
+        std::fabs(L.time_windows_s[0].second - c.duration_s) < 1e-9)
+      s << " It is spread over the whole record.";
+  }
+  L.summary = s.str();
+  return Status::Ok();
+}
+
+// The verdict in one sentence and the criterion in words.
+Status Run::Summarise() {
   {
     std::ostringstream s;
     if (!R.mismatch) {
@@ -674,35 +743,68 @@ Result<Report> Diagnose(const recording::Recording& rec, const Options& opt) {
     }
     R.summary = s.str();
   }
-  {
-    std::ostringstream s;
-    s << "A model is preferred to a simpler one only if, on the held-out samples, (a) its mean-square error is lower "
-         "by at least "
-      << Fmt(100 * opt.min_mse_reduction, 3) << " %, (b) the reduction is significant (projection z >= "
-      << Fmt(opt.min_z, 3)
-      << ": the change of the prediction explains part of the simpler model's error, not noise; z >= "
-      << Fmt(0.5 * opt.min_z, 3) << " suffices for a reduction of 20 % or more) and (c) N_eff ln(MSE) + k ln(N_eff) is lower (k fitted parameters, N_eff = "
-         "held-out samples / noise correlation time). mismatch = false when no effect passes against the nominal "
-         "model with re-estimated gain and offset.";
-    R.criterion = s.str();
-  }
-  if (opt.keep_signals) {
-    R.u = rec.u;
-    R.y = rec.y;
-    R.y_nominal = ev0.yhat;
-    R.y_best = evb.yhat;
-    std::vector<double> eb(n);
-    for (size_t i = 0; i < n; ++i) eb[i] = rec.y[i] - evb.yhat[i];
-    const auto psdb = signal::WelchPsd(eb.data(), n, rec.sample_rate_hz);
-    const auto cohb = signal::EstimateFrf(rec.u.data(), eb.data(), n, rec.sample_rate_hz);
-    R.psd_f_hz = psd0.f_hz;
-    R.psd_nominal = psd0.psd;
-    R.psd_best = psdb.psd;
-    R.coherence_nominal = coh0.coherence;
-    R.coherence_best = cohb.coherence;
-  }
-  R.seconds = Since(t_start);
-  return R;
+  std::ostringstream s;
+  s << "A model is preferred to a simpler one only if, on the held-out samples, (a) its mean-square error is lower "
+       "by at least "
+    << Fmt(100 * opt.min_mse_reduction, 3) << " %, (b) the reduction is significant (projection z >= "
+    << Fmt(opt.min_z, 3)
+    << ": the change of the prediction explains part of the simpler model's error, not noise; z >= "
+    << Fmt(0.5 * opt.min_z, 3) << " suffices for a reduction of 20 % or more) and (c) N_eff ln(MSE) + k ln(N_eff) is lower (k fitted parameters, N_eff = "
+       "held-out samples / noise correlation time). mismatch = false when no effect passes against the nominal "
+       "model with re-estimated gain and offset.";
+  R.criterion = s.str();
+  return Status::Ok();
+}
+
+// Options::keep_signals: the recorded and simulated signals, residual spectra and coherences.
+Status Run::KeepSignals() {
+  if (!opt.keep_signals) return Status::Ok();
+  const size_t n = rec.size();
+  const Evaluation& evb = stages.empty() ? ev0 : stages.back().ev;
+  R.u = rec.u;
+  R.y = rec.y;
+  R.y_nominal = ev0.yhat;
+  R.y_best = evb.yhat;
+  std::vector<double> eb(n);
+  for (size_t i = 0; i < n; ++i) eb[i] = rec.y[i] - evb.yhat[i];
+  const auto psdb = signal::WelchPsd(eb.data(), n, rec.sample_rate_hz);
+  const auto cohb = signal::EstimateFrf(rec.u.data(), eb.data(), n, rec.sample_rate_hz);
+  R.psd_f_hz = psd0.f_hz;
+  R.psd_nominal = psd0.psd;
+  R.psd_best = psdb.psd;
+  R.coherence_nominal = coh0.coherence;
+  R.coherence_best = cohb.coherence;
+  return Status::Ok();
+}
+
+struct Step {
+  const char* name;
+  Status (Run::*run)();
+};
+
+// The procedure of doctor.hpp, in order.
+constexpr Step kSteps[] = {
+    {"check the recording", &Run::CheckRecording},
+    {"split into fitting and held-out blocks", &Run::SplitRecording},
+    {"1. fit the nominal (gain and offset)", &Run::FitNominal},
+    {"2. residual spectrum and coherence", &Run::ResidualSpectrum},
+    {"3a. fit every candidate alone", &Run::FitSingles},
+    {"3b. judge the singles against the nominal", &Run::JudgeSingles},
+    {"3c. combine effects greedily", &Run::CombineEffects},
+    {"report the findings", &Run::ReportFindings},
+    {"describe where the residual shows", &Run::DescribeLocation},
+    {"summarise", &Run::Summarise},
+    {"keep the signals", &Run::KeepSignals},
+};
+
+}  // namespace
+
+Result<Report> Diagnose(const recording::Recording& rec, const Options& opt) {
+  Run r(rec, opt);
+  AFM_RETURN_IF_ERROR(opt.Validate());
+  for (const Step& s : kSteps) AFM_RETURN_IF_ERROR((r.*s.run)());
+  r.R.seconds = Since(r.t_start);
+  return std::move(r.R);
 }
 
 Json Report::ToJson() const {

@@ -28,6 +28,7 @@
 
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
+#include "afm/physics/effect.hpp"
 #include "afm/recording/recording.hpp"
 #include "afm/signal/spectra.hpp"
 
@@ -42,6 +43,8 @@ struct Options {
   int max_effects = 2;                  // effects combined in the best model, [1, 3]
   int play_operators = 8;               // hysteresis operators, [2, 24]
   bool keep_signals = true;             // keep time series in the report (for plots)
+  // The numeric fields' table (ranges above): drives Validate, FromJson and their messages.
+  static const physics::FieldTable<Options>& Fields();
   Status Validate() const;
   // {"held_out_fraction", "held_out", "candidates", "min_mse_reduction", "min_z",
   //  "max_effects", "play_operators"}; unknown fields are refused.
