@@ -8,20 +8,15 @@ TEST(DoctorSuite, DriftAndModeBothNamedFirst) { ExpectSuiteCasePasses("drift_and
 // creep and hysteresis must undo the creep's taking up of the loop in its single-effect fit
 // (before it: creep 0.173 against a true 0.12, loop width 1.23 % against 2.81 %).
 TEST(DoctorSuite, CreepAndHysteresisBothNamedFirstAndSplitRight) {
-  afm::doctor::SuiteOptions so;
-  so.quick = true;
-  auto c = afm::doctor::MakeSuiteCase("creep_and_hysteresis", so);
-  ASSERT_TRUE(c.ok()) << c.message();
-  afm::doctor::Options opt;
-  opt.keep_signals = false;
+  afm::doctor::SuiteCase c;
   afm::doctor::Report rep;
-  auto r = afm::doctor::RunSuiteCase(*c, opt, &rep);
-  ASSERT_TRUE(r.ok()) << r.message();
-  std::printf("creep_and_hysteresis: nominal %.3f %% -> best %.3f %%, %.2f s; %s\n", r->fit_nominal, r->fit_best,
-              r->seconds, r->param_check.c_str());
-  EXPECT_TRUE(r->pass()) << r->param_check;
-  const double tf = c->truth_parameters["creep"]["creep_fraction"].get<double>();
-  const double tl = c->truth_parameters["hysteresis"]["loop_width_fraction"].get<double>();
+  afm::doctor::SuiteResult r;
+  if (!RunQuickSuiteCase("creep_and_hysteresis", 1, &c, &rep, &r)) return;
+  std::printf("creep_and_hysteresis: nominal %.3f %% -> best %.3f %%, %.2f s; %s\n", r.fit_nominal, r.fit_best,
+              r.seconds, r.param_check.c_str());
+  EXPECT_TRUE(r.pass()) << r.param_check;
+  const double tf = c.truth_parameters["creep"]["creep_fraction"].get<double>();
+  const double tl = c.truth_parameters["hysteresis"]["loop_width_fraction"].get<double>();
   double gf = -1, gl = -1;
   for (const auto& f : rep.missing_physics) {
     if (!f.selected) continue;

@@ -79,7 +79,7 @@ class ContactCandidate final : public Candidate {
         }
       }
     }
-    if (!std::isfinite(best)) return Status::Error("contact: no fit");
+    if (!std::isfinite(best)) return Status::FailedPrecondition("contact: no fit");
     variant_ = add ? "zero pair added at the bending mode" : "bending-mode zero pair moved";
     return Status::Ok();
   }

@@ -92,7 +92,7 @@ class CreepCandidate final : public Candidate {
         fr_.push_back(A != 0 ? std::clamp(lp.coef[2 + base.drift_order + i] / A, 0.0, kMaxFraction) : 0.0);
       }
     }
-    if (poles_.empty()) return Status::Error("creep: no pole improved the fit");
+    if (poles_.empty()) return Status::FailedPrecondition("creep: no pole improved the fit");
     Normalise();
     variant_ = std::to_string(poles_.size()) + (poles_.size() == 1 ? " time constant" : " time constants");
     return Status::Ok();

@@ -36,7 +36,7 @@ class DriftCandidate final : public Candidate {
       }
     }
     variant_ = order_ == 1 ? "linear in time" : "quadratic in time";
-    return std::isfinite(best) ? Status::Ok() : Status::Error("drift: no fit");
+    return std::isfinite(best) ? Status::Ok() : Status::FailedPrecondition("drift: no fit");
   }
   void Apply(ModelSpec& spec) const override { spec.drift_order += order_; }
   int params() const override { return order_; }

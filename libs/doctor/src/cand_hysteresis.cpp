@@ -85,11 +85,11 @@ class HysteresisCandidate final : public Candidate {
     LinearPart best_lp;
     const double best = fit_at(h_.initial_memory, &best_lp);
     AFM_RETURN_IF_ERROR(err);
-    if (!std::isfinite(best)) return Status::Error("hysteresis: no fit");
+    if (!std::isfinite(best)) return Status::FailedPrecondition("hysteresis: no fit");
     // Normalise: a = A + sum c_i carries the gain, w_0 = A / a, w_i = c_i / a.
     double atot = best_lp.a();
     for (int i = 0; i < K; ++i) atot += best_lp.coef[2 + base.drift_order + i];
-    if (atot == 0) return Status::Error("hysteresis: zero gain");
+    if (atot == 0) return Status::FailedPrecondition("hysteresis: zero gain");
     h_.linear_weight = best_lp.a() / atot;
     h_.weights.resize(K);
     int used = 0;

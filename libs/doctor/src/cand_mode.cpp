@@ -65,12 +65,12 @@ class ModeCandidate final : public Candidate {
           if (e < best.sse) best = {f, z, e};
         }
       }
-    if (!std::isfinite(best.sse)) return Status::Error("mode: no fit");
+    if (!std::isfinite(best.sse)) return Status::FailedPrecondition("mode: no fit");
     LinearPart lp;
     sse_at(best.f, best.z, &lp);
     const int nd = base.drift_order;
     const double A = lp.a();
-    if (A == 0) return Status::Error("mode: zero gain");
+    if (A == 0) return Status::FailedPrecondition("mode: zero gain");
     // M = 1 + (c0 w^2 + c1 w s)/den (relative to A): numerator s^2 + (2 z w + c1 w) s + w^2 (1 + c0).
     const double w = TwoPi(best.f);
     const double c0 = lp.coef[2 + nd] / A, c1 = lp.coef[3 + nd] / A;

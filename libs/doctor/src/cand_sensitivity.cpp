@@ -63,7 +63,7 @@ class SensitivityCandidate final : public Candidate {
       k_ = static_cast<int>(v.terms.size());
       terms_ = v.terms;
     }
-    if (!std::isfinite(best)) return Status::Error("sensitivity: no fit");
+    if (!std::isfinite(best)) return Status::FailedPrecondition("sensitivity: no fit");
     return Status::Ok();
   }
   void Apply(ModelSpec& spec) const override {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <utility>
 
 #include "afm/core/plot.hpp"
 #include "afm/doctor/doctor.hpp"
@@ -53,13 +54,25 @@ Series Line(const std::string& label, const std::vector<double>& t, const std::v
   return s;
 }
 
+// The nominal residual (red) and the residual after the fix (blue), empty, as points or lines.
+std::pair<Series, Series> BeforeAfter(bool markers) {
+  Series a, b;
+  a.label = "nominal residual";
+  a.color = "#d62728";
+  a.markers = markers;
+  b.label = "residual after the fix";
+  b.color = "#1f77b4";
+  b.markers = markers;
+  return {a, b};
+}
+
 }  // namespace
 
 Status WritePlots(const Report& r, const std::string& dir) {
-  if (r.u.empty()) return Status::Error("doctor plots: the report holds no signals (keep_signals = false)");
+  if (r.u.empty()) return Status::FailedPrecondition("doctor plots: the report holds no signals (keep_signals = false)");
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
-  if (ec) return Status::Error(dir + ": cannot create directory: " + ec.message());
+  if (ec) return Status::Io(dir + ": cannot create directory: " + ec.message());
   const size_t n = r.u.size();
   const double dt = 1.0 / r.sample_rate_hz;
   std::vector<double> t(n), e0(n), e1(n);
@@ -121,11 +134,7 @@ Status WritePlots(const Report& r, const std::string& dir) {
     p.logx = p.logy = true;
     p.xlabel = "frequency (Hz)";
     p.ylabel = "residual PSD (units^2/Hz)";
-    Series a, b;
-    a.label = "nominal residual";
-    a.color = "#d62728";
-    b.label = "residual after the fix";
-    b.color = "#1f77b4";
+    auto [a, b] = BeforeAfter(false);
     for (size_t i = 1; i < r.psd_f_hz.size(); ++i) {
       if (r.psd_nominal[i] > 0) {
         a.x.push_back(r.psd_f_hz[i]);
@@ -145,11 +154,7 @@ Status WritePlots(const Report& r, const std::string& dir) {
     q.ylabel = "coherence with the input";
     q.ymin = 0;
     q.ymax = 1;
-    Series ca, cb;
-    ca.label = "nominal residual";
-    ca.color = "#d62728";
-    cb.label = "residual after the fix";
-    cb.color = "#1f77b4";
+    auto [ca, cb] = BeforeAfter(false);
     for (size_t i = 1; i < r.psd_f_hz.size(); ++i) {
       ca.x.push_back(r.psd_f_hz[i]);
       ca.y.push_back(r.coherence_nominal[i]);
@@ -167,13 +172,7 @@ Status WritePlots(const Report& r, const std::string& dir) {
     Panel p;
     p.xlabel = "input";
     p.ylabel = "residual (output units)";
-    Series a, b;
-    a.label = "nominal residual";
-    a.color = "#d62728";
-    a.markers = true;
-    b.label = "residual after the fix";
-    b.color = "#1f77b4";
-    b.markers = true;
+    auto [a, b] = BeforeAfter(true);
     const size_t stride = std::max<size_t>(1, n / 2500);
     for (size_t i = 0; i < n; i += stride) {
       a.x.push_back(r.u[i]);

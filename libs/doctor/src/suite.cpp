@@ -201,7 +201,7 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
   const CaseDef* def = nullptr;
   for (const auto& d : Defs())
     if (d.name == name) def = &d;
-  if (!def) return Status::Error("suite: unknown case \"" + name + "\"");
+  if (!def) return Status::NotFound("suite: unknown case \"" + name + "\"");
   const double fs = def->fs;
   const size_t n = o.quick ? def->n_quick : def->n_full;
   const double T = n / fs;
@@ -341,7 +341,7 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
   }
   const std::vector<double> u = MakeInput(in, fs, n, seed);
   auto y = Generate(tr, u, seed);
-  if (!y.ok()) return Status::Error("suite case " + name + ": " + y.message());
+  if (!y.ok()) return y.status().WithPrefix("suite case " + name);
   // Hysteresis truth: loop width over the recording's input range (the module's loop metrics on
   // a slow sine between the input's extremes).
   if (tr.hyst) {
