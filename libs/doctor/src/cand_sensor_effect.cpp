@@ -53,7 +53,7 @@ class SensorEffectCandidate final : public Candidate {
       if (!cfg.ok()) return inf;
       auto e = k_->create(*cfg, c.dt);
       if (!e.ok()) return inf;
-      (*e)->Simulate(c.U().data(), c.n, c.in_contact.data(), r.data());
+      SimulateSensorEffect(**e, c, r);
       std::vector<const double*> ex;
       for (const auto& q : base_r) ex.push_back(q.data());
       ex.push_back(r.data());
@@ -62,32 +62,27 @@ class SensorEffectCandidate final : public Candidate {
       if (coef) *coef = lp.coef.back();
       if (res) {
         res->resize(static_cast<int>(m));
-        const double invT = 1.0 / c.duration_s;
         size_t j = 0;
-        for (size_t i = c.fit0; i < c.fit1; i += stride, ++j) {
-          double yh = lp.a() * base_s[i] + lp.o();
-          const double tn = static_cast<double>(i) * c.dt * invT;
-          double pw = 1.0;
-          for (int d = 0; d < base.drift_order; ++d) {
-            pw *= tn;
-            yh += lp.coef[2 + d] * pw;
-          }
-          for (size_t k = 0; k < ex.size(); ++k) yh += lp.coef[2 + base.drift_order + k] * ex[k][i];
-          (*res)(static_cast<int>(j)) = c.Y()[i] - yh;
-        }
+        for (size_t i = c.fit0; i < c.fit1; i += stride, ++j)
+          (*res)(static_cast<int>(j)) = c.Y()[i] - lp.At(c, base_s.data(), i, base.drift_order, ex);
       }
       return lp.sse_fit;
     };
     auto sse = [&](const std::vector<double>& v, double* coef) { return trial(v, coef, nullptr); };
     double best = std::numeric_limits<double>::infinity();
-    for (const auto& s : k_->starts(c.residual_peaks_hz, nyq)) {
+    // Peaks: the residual's coherent peaks, then the nominal's own modes (a sensor path through a
+    // mechanical mode of the instrument, e.g. bending_psd, rings at a mode the nominal holds, so
+    // the nominal with re-estimated gain absorbs most of it and the residual peaks elsewhere).
+    std::vector<double> peaks = c.residual_peaks_hz;
+    for (const auto& pole : c.nominal.poles) peaks.push_back(pole.f_hz);
+    for (const auto& s : k_->starts(peaks, nyq)) {
       const double f = sse(s, nullptr);
       if (f < best) {
         best = f;
         v_ = s;
       }
     }
-    if (!std::isfinite(best)) return Status::Error(k_->name + ": no usable start");
+    if (!std::isfinite(best)) return Status::FailedPrecondition(k_->name + ": no usable start");
     // Polish the fitted parameters (LM on the fitting residual's SSE as one residual vector).
     const int p = static_cast<int>(k_->fitted.size());
     Vec th(p);
@@ -117,7 +112,7 @@ class SensorEffectCandidate final : public Candidate {
     if (!sum.usable() || !(sum.final_cost <= sum.initial_cost)) th = start;
     v_ = at(th);
     double coef = 0;
-    if (!std::isfinite(sse(v_, &coef))) return Status::Error(k_->name + ": fit not usable");
+    if (!std::isfinite(sse(v_, &coef))) return Status::FailedPrecondition(k_->name + ": fit not usable");
     v_[k_->linear_index] = coef;
     auto cfg = k_->with_values(v_);
     if (!cfg.ok()) return cfg.status();

@@ -157,6 +157,19 @@ LinearPart SolveLinear(const FitContext& c, const double* s, int drift_order,
   return lp;
 }
 
+double LinearPart::At(const FitContext& c, const double* s, size_t i, int drift_order,
+                      const std::vector<const double*>& extra) const {
+  double v = a() * s[i] + o();
+  const double tn = static_cast<double>(i) * c.dt * (1.0 / c.duration_s);
+  double pw = 1.0;
+  for (int j = 0; j < drift_order; ++j) {
+    pw *= tn;
+    v += coef[2 + j] * pw;
+  }
+  for (size_t k = 0; k < extra.size(); ++k) v += coef[2 + drift_order + k] * extra[k][i];
+  return v;
+}
+
 std::vector<double> Evaluation::ValResidual(const FitContext& c) const {
   std::vector<double> e(c.n_val());
   for (size_t i = 0; i < e.size(); ++i) e[i] = c.Y()[c.val0 + i] - yhat[c.val0 + i];
@@ -168,12 +181,27 @@ Status SensorRegressors(const FitContext& c, const ModelSpec& spec, std::vector<
   if (spec.sensor_effects.empty()) return Status::Ok();
   auto es = physics::CreateEffects(spec.sensor_effects, c.dt);
   if (!es.ok()) return es.status();
-  const double* contact = c.in_contact.size() == c.n ? c.in_contact.data() : nullptr;
   for (auto& e : *es) {
-    out.emplace_back(c.n);
-    e->Simulate(c.U().data(), c.n, contact, out.back().data());
+    out.emplace_back();
+    SimulateSensorEffect(*e, c, out.back());
   }
   return Status::Ok();
+}
+
+void SimulateSensorEffect(physics::Effect& e, const FitContext& c, std::vector<double>& out) {
+  const size_t n = c.n;
+  out.assign(n, 0.0);
+  if (n == 0) return;
+  // Step k (input u[k]) ends at t_{k+1}: it sees the contact state recorded at k + 1.
+  std::vector<double> contact;
+  if (c.in_contact.size() == n) {
+    contact.assign(c.in_contact.begin() + 1, c.in_contact.end());
+    contact.push_back(c.in_contact.back());
+  }
+  std::vector<double> ahead(n);
+  e.Simulate(c.U().data(), n, contact.empty() ? nullptr : contact.data(), ahead.data());
+  out[0] = ahead[0];  // settled at u[0]
+  for (size_t k = 1; k < n; ++k) out[k] = ahead[k - 1];
 }
 
 Evaluation Evaluate(const FitContext& c, const ModelSpec& spec, int effect_params) {
@@ -198,20 +226,8 @@ Evaluation Evaluate(const FitContext& c, const ModelSpec& spec, int effect_param
     ev.error = "linear least squares failed";
     return ev;
   }
-  const double a = ev.lin.a(), o = ev.lin.o();
-  const double invT = 1.0 / c.duration_s;
   ev.yhat.resize(c.n);
-  for (size_t i = 0; i < c.n; ++i) {
-    double v = a * s[i] + o;
-    const double tn = static_cast<double>(i) * c.dt * invT;
-    double p = 1.0;
-    for (int j = 0; j < spec.drift_order; ++j) {
-      p *= tn;
-      v += ev.lin.coef[2 + j] * p;
-    }
-    for (size_t k = 0; k < sr.size(); ++k) v += ev.lin.coef[2 + spec.drift_order + k] * sr[k][i];
-    ev.yhat[i] = v;
-  }
+  for (size_t i = 0; i < c.n; ++i) ev.yhat[i] = ev.lin.At(c, s.data(), i, spec.drift_order, ex);
   const auto& y = c.Y();
   double sf = 0, sv = 0;
   for (size_t i = c.fit0; i < c.fit1; ++i) sf += (y[i] - ev.yhat[i]) * (y[i] - ev.yhat[i]);

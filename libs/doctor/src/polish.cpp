@@ -67,19 +67,9 @@ void Polish(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> 
     std::vector<const double*> ex;
     for (const auto& q : sr) ex.push_back(q.data());
     LinearPart lp = SolveLinear(c, s.data(), spec.drift_order, ex);
-    const double invT = 1.0 / c.duration_s;
     size_t j = 0;
-    for (size_t i = c.fit0; i < c.fit1; i += stride, ++j) {
-      double v = lp.a() * s[i] + lp.o();
-      const double tn = static_cast<double>(i) * c.dt * invT;
-      double pw = 1.0;
-      for (int d = 0; d < spec.drift_order; ++d) {
-        pw *= tn;
-        v += lp.coef[2 + d] * pw;
-      }
-      for (size_t k = 0; k < sr.size(); ++k) v += lp.coef[2 + spec.drift_order + k] * sr[k][i];
-      r(static_cast<int>(j)) = c.Y()[i] - v;
-    }
+    for (size_t i = c.fit0; i < c.fit1; i += stride, ++j)
+      r(static_cast<int>(j)) = c.Y()[i] - lp.At(c, s.data(), i, spec.drift_order, ex);
   };
   Vec start = th;
   signal::LeastSquaresOptions o;

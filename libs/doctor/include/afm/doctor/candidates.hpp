@@ -55,6 +55,10 @@ struct LinearPart {
   bool ok = false;
   double a() const { return coef.empty() ? 0.0 : coef[0]; }
   double o() const { return coef.size() > 1 ? coef[1] : 0.0; }
+  // The model's output at sample i (model.hpp): a s[i] + o + sum_j d_j (t_i / T)^j
+  // + sum_k c_k extra_k[i], t_i = i dt, T = c.duration_s.
+  double At(const FitContext& c, const double* s, size_t i, int drift_order,
+            const std::vector<const double*>& extra) const;
 };
 
 // Least squares on the fitting samples with regressors [s, 1, (t/T)^1..^drift_order, extra...];
@@ -62,6 +66,12 @@ struct LinearPart {
 LinearPart SolveLinear(const FitContext& c, const double* s, int drift_order,
                        const std::vector<const double*>& extra = {},
                        const std::vector<int>& nonneg_extra = {}, double sign = 1.0);
+
+// A sensor-site effect's output in the doctor's sample convention (y[k] at t_k, driven by the
+// input up to k-1, as the LTI chain, signal::LtiBatch): e[k] = Step({u[k-1], contact[k]}) for
+// k >= 1 (Effect::Step returns the output at the end of its sample), e[0] the settled output at
+// u[0]. contact: the in_contact column (empty: out of contact throughout).
+void SimulateSensorEffect(physics::Effect& e, const FitContext& c, std::vector<double>& out);
 
 // Outputs of spec's sensor-site effects (physics/effect.hpp) for the recorded input and contact
 // column, one per effect (output units); the linear part fits one coefficient to each.
