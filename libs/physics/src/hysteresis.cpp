@@ -48,59 +48,59 @@ double BoucWenParams::Saturation() const { return std::pow(a / (beta + gamma), 1
 // FromJson, ToJson and their messages; the checks between fields follow them in Validate.
 const FieldTable<BoucWenParams>& BoucWenParams::Fields() {
   static const FieldTable<BoucWenParams> t{
-      "hysteresis.bouc_wen",
+      "hysteresis",
       {{"a", "1", 1e-12, 100, &BoucWenParams::a, "A, initial slope dy/du"},
        {"beta_per_v_n", "1/V^n", 1e-15, 1e6, &BoucWenParams::beta, "beta"},
        {"gamma_per_v_n", "1/V^n", -1e6, 1e6, &BoucWenParams::gamma,
         "gamma, also |gamma| <= beta and beta + gamma > 0 (bounded loop)"},
        {"n", "1", 1, 10, &BoucWenParams::n, "exponent n"}},
-      {}};
+      {}, {}, "bouc_wen."};
   return t;
 }
 
 const FieldTable<DahlParams>& DahlParams::Fields() {
   static const FieldTable<DahlParams> t{
-      "hysteresis.dahl",
+      "hysteresis",
       {{"sigma", "1", 1e-12, 100, &DahlParams::sigma, "initial slope dy/du"},
        {"fc_v", "V", 1e-9, 1e4, &DahlParams::fc_v, "saturation Fc"},
        {"exponent", "1", 0.1, 10, &DahlParams::exponent, "i in thesis eq. 2.67"}},
-      {}};
+      {}, {}, "dahl."};
   return t;
 }
 
 const FieldTable<ColemanHodgdonParams>& ColemanHodgdonParams::Fields() {
   static const FieldTable<ColemanHodgdonParams> t{
-      "hysteresis.coleman_hodgdon",
+      "hysteresis",
       {{"alpha_per_v", "1/V", 1e-12, 10, &ColemanHodgdonParams::alpha_per_v,
         "rate of approach to the branch asymptotes"},
        {"a", "1", 1e-12, 100, &ColemanHodgdonParams::a, "anhysteretic slope"},
        {"b", "1", 0, 100, &ColemanHodgdonParams::b,
         "slope at a reversal, also in [a/2, a] (monotone, dissipative branches)"}},
-      {}};
+      {}, {}, "coleman_hodgdon."};
   return t;
 }
 
 const FieldTable<PreisachParams>& PreisachParams::Fields() {
   static const FieldTable<PreisachParams> t{
-      "hysteresis.preisach",
+      "hysteresis",
       {{"range_v", "V", 1e-9, 1e5, &PreisachParams::range_v, "thresholds within [-range, range]"},
        {"linear_gain", "1", 0, 100, &PreisachParams::linear_gain, "c, reversible slope dy/du"}},
       {{"weights_v", nullptr, "V", 0, 1e5, 0, 400 * 401 / 2, &PreisachParams::weights_v,
         "explicit relay weights, levels (levels + 1)/2 values row by row (empty: the density)"}},
-      {{"levels", "1", 2, 400, &PreisachParams::levels, "threshold levels of the grid"}}};
+      {{"levels", "1", 2, 400, &PreisachParams::levels, "threshold levels of the grid"}}, "preisach."};
   return t;
 }
 
 // The density's parameters, checked only when weights_v is empty (they are unused otherwise).
 const FieldTable<PreisachParams>& PreisachParams::DensityFields() {
   static const FieldTable<PreisachParams> t{
-      "hysteresis.preisach",
+      "hysteresis",
       {{"saturation_v", "V", 1e-12, 1e5, &PreisachParams::saturation_v, "sum of the weights"},
        {"coercive_mean_v", "V", 0, 1e5, &PreisachParams::coercive_mean_v,
         "mean coercive half-width h, also <= range_v"},
        {"coercive_std_v", "V", 1e-9, 1e5, &PreisachParams::coercive_std_v, "std of h"},
        {"bias_std_v", "V", 1e-9, 1e5, &PreisachParams::bias_std_v, "std of the bias m"}},
-      {}};
+      {}, {}, "preisach."};
   return t;
 }
 
