@@ -97,7 +97,7 @@ std::vector<double> MakeInput(const InputSpec& s, double fs, size_t n, uint64_t 
 struct Truth {
   physics::ModalPlantParams plant;        // includes creep, drift, noise and the true tf
   std::optional<physics::HysteresisParams> hyst;
-  double hyst_scale_v = 100.0;            // electrode volts per input volt
+  double hyst_scale_V = 100.0;            // electrode volts per input volt
   std::optional<physics::SensitivityParams> sens;  // v_ref in input volts
 };
 
@@ -112,7 +112,7 @@ Result<std::vector<double>> Generate(const Truth& tr, const std::vector<double>&
     if (!m.ok()) return m.status();
     h = std::move(*m);
     h->Reset();
-    hnorm = 1.0 / (tr.hyst_scale_v * h->SmallSignalGain());
+    hnorm = 1.0 / (tr.hyst_scale_V * h->SmallSignalGain());
   }
   std::optional<physics::NonlinearSensitivity> sens;
   if (tr.sens) {
@@ -122,7 +122,7 @@ Result<std::vector<double>> Generate(const Truth& tr, const std::vector<double>&
   }
   auto chain = [&](double x) {
     double v = x;
-    if (h) v = h->Step(x * tr.hyst_scale_v) * hnorm;
+    if (h) v = h->Step(x * tr.hyst_scale_V) * hnorm;
     if (sens) v = sens->EvaluateNormalized(v);
     return v;
   };
@@ -201,7 +201,7 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
   const CaseDef* def = nullptr;
   for (const auto& d : Defs())
     if (d.name == name) def = &d;
-  if (!def) return Status::Error("suite: unknown case \"" + name + "\"");
+  if (!def) return Status::NotFound("suite: unknown case \"" + name + "\"");
   const double fs = def->fs;
   const size_t n = o.quick ? def->n_quick : def->n_full;
   const double T = n / fs;
@@ -255,7 +255,7 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
     h.bouc_wen.n = 1.0;
     h.max_substep_V = 0.5;
     tr.hyst = h;
-    tr.hyst_scale_v = 100.0;
+    tr.hyst_scale_V = 100.0;
     in.tri_amp = 0.8;
     in.tri_hz = name == "creep_and_hysteresis" ? 2.0 : vary(5.0, 0.2);
     in.tri_fm = 0.7;
@@ -271,7 +271,7 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
   } else if (name == "hysteresis_preisach_sine") {
     physics::HysteresisParams h;  // the project's reference Preisach hysteresis (electrical path)
     tr.hyst = h;
-    tr.hyst_scale_v = 100.0;
+    tr.hyst_scale_V = 100.0;
     in.sine_amp = vary(0.9, 0.1);
     in.sine_hz = 10.0;
   } else if (name == "sensitivity_sine") {
@@ -341,15 +341,15 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
   }
   const std::vector<double> u = MakeInput(in, fs, n, seed);
   auto y = Generate(tr, u, seed);
-  if (!y.ok()) return Status::Error("suite case " + name + ": " + y.message());
+  if (!y.ok()) return y.status().WithPrefix("suite case " + name);
   // Hysteresis truth: loop width over the recording's input range (the module's loop metrics on
   // a slow sine between the input's extremes).
   if (tr.hyst) {
     auto m = physics::HysteresisModel::Create(*tr.hyst);
     if (m.ok()) {
       const double lo = *std::min_element(u.begin(), u.end()), hi = *std::max_element(u.begin(), u.end());
-      physics::Loop L = physics::RunSineLoop(*m, 0.5 * (hi - lo) * tr.hyst_scale_v, 1.0, 2000.0, 3,
-                                             0.5 * (hi + lo) * tr.hyst_scale_v);
+      physics::Loop L = physics::RunSineLoop(*m, 0.5 * (hi - lo) * tr.hyst_scale_V, 1.0, 2000.0, 3,
+                                             0.5 * (hi + lo) * tr.hyst_scale_V);
       auto lm = physics::ComputeLoopMetrics(L.v, L.out);
       if (lm.ok()) tp["hysteresis"] = {{"loop_width_fraction", lm->relative_width}};
     }

@@ -52,11 +52,23 @@ struct ListField {
   const char* doc;
 };
 
+// An integer parameter: lo <= value <= hi (JSON units = SI units).
+template <class P>
+struct IntField {
+  const char* name;
+  const char* unit;
+  int lo, hi;
+  int P::*member;
+  const char* doc;
+};
+
 template <class P>
 struct FieldTable {
   const char* who;  // message prefix, e.g. "bending_psd"
   std::vector<ScalarField<P>> scalars;
   std::vector<ListField<P>> lists;
+  std::vector<IntField<P>> ints = {};  // not part of the fitted value vector (EffectKind::values)
+  const char* path = "";               // put before a field's name in messages, e.g. "dahl."
 };
 
 std::string FieldRange(double lo, double hi);  // "[lo, hi]"
@@ -83,6 +95,12 @@ Status ValidateFields(const FieldTable<P>& t, const P& p) {
                                        "] = " + FormatNumber(v[i]) + " out of range " +
                                        FieldRange(f.lo, f.hi) + " " + f.unit);
   }
+  for (const auto& f : t.ints) {
+    const int v = p.*(f.member);
+    if (v < f.lo || v > f.hi)
+      return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + " = " + std::to_string(v) +
+                           " out of range " + FieldRange(f.lo, f.hi) + " " + f.unit);
+  }
   return Status::Ok();
 }
 
@@ -97,6 +115,7 @@ void ReadFields(const FieldTable<P>& t, JsonReader& r, P& p) {
     const char* key = (!r.has(f.name) && f.alias != nullptr && r.has(f.alias)) ? f.alias : f.name;
     if (r.has(key)) p.*(f.member) = r.numbers_or(key, f.lo, f.hi);
   }
+  for (const auto& f : t.ints) p.*(f.member) = r.integer_or(f.name, p.*(f.member), f.lo, f.hi);
 }
 
 template <class P>
@@ -104,6 +123,7 @@ Json FieldsToJson(const FieldTable<P>& t, const P& p) {
   Json j = Json::object();
   for (const auto& f : t.scalars) j[f.name] = p.*(f.member) / f.si_scale;
   for (const auto& f : t.lists) j[f.name] = p.*(f.member);
+  for (const auto& f : t.ints) j[f.name] = p.*(f.member);
   return j;
 }
 
@@ -116,6 +136,9 @@ Json FieldsDoc(const FieldTable<P>& t) {
     a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi},
                  {"default", def.*(f.member) / f.si_scale}, {"doc", f.doc}});
   for (const auto& f : t.lists)
+    a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi},
+                 {"default", def.*(f.member)}, {"doc", f.doc}});
+  for (const auto& f : t.ints)
     a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi},
                  {"default", def.*(f.member)}, {"doc", f.doc}});
   return a;
