@@ -187,7 +187,7 @@ Result<HysteresisParams> HysteresisParams::FromJson(const Json& j, const std::st
   r.reject_unknown();
   if (!r.ok()) return r.status();
   Status s = p.Validate();
-  if (!s.ok()) return Status::Error(path + ": " + s.message());
+  if (!s.ok()) return s.WithPrefix(path);
   return p;
 }
 

@@ -79,21 +79,21 @@ Status ValidateFields(const FieldTable<P>& t, const P& p) {
   for (const auto& f : t.scalars) {
     const double v = p.*(f.member) / f.si_scale;
     if (!(v >= f.lo && v <= f.hi))
-      return Status::InvalidArgument(std::string(t.who) + ": " + f.name + " = " + FormatNumber(v) +
-                                     " out of range " + FieldRange(f.lo, f.hi) + " " + f.unit);
+      return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + " = " + FormatNumber(v) +
+                           " out of range " + FieldRange(f.lo, f.hi) + " " + f.unit);
   }
   for (const auto& f : t.lists) {
     const auto& v = p.*(f.member);
     const int n = static_cast<int>(v.size());
     if (n < f.min_n || n > f.max_n)
-      return Status::InvalidArgument(std::string(t.who) + ": " + f.name + " must have " +
-                                     std::to_string(f.min_n) + ".." + std::to_string(f.max_n) +
-                                     " entries (got " + std::to_string(n) + ")");
+      return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + " must have " +
+                           std::to_string(f.min_n) + ".." + std::to_string(f.max_n) +
+                           " entries (got " + std::to_string(n) + ")");
     for (int i = 0; i < n; ++i)
       if (!(v[i] >= f.lo && v[i] <= f.hi))
-        return Status::InvalidArgument(std::string(t.who) + ": " + f.name + "[" + std::to_string(i) +
-                                       "] = " + FormatNumber(v[i]) + " out of range " +
-                                       FieldRange(f.lo, f.hi) + " " + f.unit);
+        return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + "[" + std::to_string(i) +
+                             "] = " + FormatNumber(v[i]) + " out of range " +
+                             FieldRange(f.lo, f.hi) + " " + f.unit);
   }
   for (const auto& f : t.ints) {
     const int v = p.*(f.member);
