@@ -21,11 +21,11 @@
 #include <thread>
 #include <vector>
 
-#include "afm/scan/paced_plant.hpp"
 #include "afm/control/registry.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/physics/profile.hpp"
 #include "afm/physics/sample.hpp"
+#include "afm/scan/paced_plant.hpp"
 #include "afm/scan/trajectory.hpp"
 #include "afm/transport/dds.hpp"
 #include "afm/transport/shm.hpp"
@@ -149,7 +149,10 @@ struct Loop {
     sample = std::make_unique<physics::Sample>(*physics::Sample::Create(*sp));
     prof->modal.gap0_m = -50e-9;
     auto p = physics::CreatePlant(*prof, sample.get());
-    if (!p.ok()) { error = p.message(); return; }
+    if (!p.ok()) {
+      error = p.message();
+      return;
+    }
     plant = std::move(*p);
     control::ControllerContext ctx;
     ctx.sample_period_s = plant->sample_period_s();

@@ -24,8 +24,8 @@ static void BM_ThesisRigStep(benchmark::State& state) {
     benchmark::DoNotOptimize(out);
   }
   state.SetItemsProcessed(state.iterations());
-  state.counters["s_per_step"] = benchmark::Counter(
-      static_cast<double>(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["s_per_step"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_ThesisRigStep);
 
@@ -49,8 +49,8 @@ static void BM_PhysicalStepInContact(benchmark::State& state) {
     benchmark::DoNotOptimize(out);
   }
   if (!out.in_contact) state.SkipWithError("left contact");
-  state.counters["s_per_step"] = benchmark::Counter(
-      static_cast<double>(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["s_per_step"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_PhysicalStepInContact);
 
@@ -72,8 +72,8 @@ static void BM_PhysicalReferenceStepInContact(benchmark::State& state) {
     (*ref)->Step(in, &out);
     benchmark::DoNotOptimize(out);
   }
-  state.counters["s_per_step"] = benchmark::Counter(
-      static_cast<double>(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["s_per_step"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_PhysicalReferenceStepInContact);
 

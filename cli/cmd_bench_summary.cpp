@@ -62,17 +62,15 @@ int Run(const std::vector<std::string>& argv) {
     if (t.contains("ratio_of")) row["ratio_of"] = t["ratio_of"];
     failed += ok ? 0 : 1;
     rows.push_back(row);
-    std::printf("%-58s %14.4g %-10s %s%9.4g %s\n", row["name"].get<std::string>().c_str(), value,
-                row["unit"].get<std::string>().c_str(), lower ? "<=" : ">=", target,
-                ok ? "yes" : (std::isfinite(value) ? "NO" : "missing"));
+    std::printf("%-58s %14.4g %-10s %s%9.4g %s\n", row["name"].get<std::string>().c_str(), value, row["unit"].get<std::string>().c_str(),
+                lower ? "<=" : ">=", target, ok ? "yes" : (std::isfinite(value) ? "NO" : "missing"));
   }
   auto st = afm::WriteJsonFile(a.get("out"), rows);
   if (!st.ok()) {
     std::cerr << st.message() << "\n";
     return 1;
   }
-  std::printf("\nwrote %s (%d of %zu rows miss their target)\n", a.get("out").c_str(), failed,
-              rows.size());
+  std::printf("\nwrote %s (%d of %zu rows miss their target)\n", a.get("out").c_str(), failed, rows.size());
   return 0;
 }
 

@@ -3,9 +3,9 @@
 #include <cstdio>
 #include <iostream>
 
+#include "afm/transport/messages.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
-#include "afm/transport/messages.hpp"
 
 namespace {
 
@@ -47,8 +47,7 @@ int Cancel(const std::vector<std::string>& argv) {
       if (!t::ForMe(n, s) || s.job_id() != id) continue;
       state = s.state();
       if (state == afm::msg::JOB_CANCELLED || state == afm::msg::JOB_DONE || state == afm::msg::JOB_FAILED) {
-        std::printf("afm cancel: %s is %s%s%s\n", id.c_str(), t::ToString(state), s.reason().empty() ? "" : ": ",
-                    s.reason().c_str());
+        std::printf("afm cancel: %s is %s%s%s\n", id.c_str(), t::ToString(state), s.reason().empty() ? "" : ": ", s.reason().c_str());
         return state == afm::msg::JOB_CANCELLED ? 0 : 1;
       }
     }

@@ -54,9 +54,15 @@ int Run(const std::vector<std::string>& argv) {
   }
   if (!a.get("json").empty()) {
     auto j = ReadJsonFile(a.get("json"));
-    if (!j.ok()) { std::cerr << "afm cantilever: " << j.message() << "\n"; return 1; }
+    if (!j.ok()) {
+      std::cerr << "afm cantilever: " << j.message() << "\n";
+      return 1;
+    }
     auto p = CantileverParams::FromJson(*j, "cantilever");
-    if (!p.ok()) { std::cerr << "afm cantilever: " << p.message() << "\n"; return 1; }
+    if (!p.ok()) {
+      std::cerr << "afm cantilever: " << p.message() << "\n";
+      return 1;
+    }
     CantileverParams q = *p;
     if (q.name == "appendix_a") q.name = "custom";
     list.push_back(q);
@@ -64,7 +70,10 @@ int Run(const std::vector<std::string>& argv) {
   std::vector<Row> rows;
   for (const auto& p : list) {
     auto r = Build(p);
-    if (!r.ok()) { std::cerr << "afm cantilever: " << p.name << ": " << r.message() << "\n"; return 1; }
+    if (!r.ok()) {
+      std::cerr << "afm cantilever: " << p.name << ": " << r.message() << "\n";
+      return 1;
+    }
     rows.push_back(*r);
   }
   const std::string out = a.get("out");
@@ -72,9 +81,8 @@ int Run(const std::vector<std::string>& argv) {
 
   // ---- table -------------------------------------------------------------------------------
   std::printf("cantilevers (plate modulus E/(1-v^2) is the default convention; 'plain' uses E)\n");
-  std::printf("%-19s %-15s %-7s %9s %9s %9s %9s %9s %9s %7s %7s %9s %8s %8s\n", "name", "L x w x t um", "conv",
-              "f1 kHz", "f1 plain", "f1 plate", "kc N/m", "kc plain", "kc plate", "k1/kc", "zeta1", "ft1 kHz",
-              "zth A", "zth1 A");
+  std::printf("%-19s %-15s %-7s %9s %9s %9s %9s %9s %9s %7s %7s %9s %8s %8s\n", "name", "L x w x t um", "conv", "f1 kHz", "f1 plain",
+              "f1 plate", "kc N/m", "kc plain", "kc plate", "k1/kc", "zeta1", "ft1 kHz", "zth A", "zth1 A");
   std::ofstream csv(out + "/cantilevers.csv");
   csv << "name,length_um,width_um,thickness_um,convention,given,f1_hz,f1_plain_hz,f1_plate_hz,kc_n_per_m,"
          "kc_plain_n_per_m,kc_plate_n_per_m,k1_n_per_m,zeta1,static_slope_per_deflection_per_m,"
@@ -88,26 +96,25 @@ int Run(const std::vector<std::string>& argv) {
     char dims[96];
     std::snprintf(dims, sizeof dims, "%gx%gx%g", r.p.length_m * 1e6, r.p.width_m * 1e6, r.p.thickness_m * 1e6);
     const char* conv = given ? "given" : r.p.convention == ModulusConvention::kPlate ? "plate" : "plain";
-    std::printf("%-19s %-15s %-7s %9.4g %9.4g %9.4g %9.4g %9.4g %9.4g %7.4f %7.4f %9.4g %8.2f %8.2f\n",
-                r.p.name.c_str(), dims, conv, m[0].f_hz / 1e3, r.plain.flexural_modes()[0].f_hz / 1e3,
-                r.plate.flexural_modes()[0].f_hz / 1e3, r.c.static_stiffness_n_per_m(),
-                r.plain.static_stiffness_n_per_m(), r.plate.static_stiffness_n_per_m(),
-                m[0].modal_stiffness_n_per_m / r.c.static_stiffness_n_per_m(), m[0].zeta,
-                r.c.Torsion(1).f_hz / 1e3, r.c.ThermalDeflectionRms(T) / kAngstrom,
-                r.c.ModeThermalRms(0, T) / kAngstrom);
-    csv << r.p.name << "," << r.p.length_m * 1e6 << "," << r.p.width_m * 1e6 << "," << r.p.thickness_m * 1e6 << ","
-        << conv << "," << (given ? 1 : 0) << "," << m[0].f_hz << "," << r.plain.flexural_modes()[0].f_hz << ","
-        << r.plate.flexural_modes()[0].f_hz << "," << r.c.static_stiffness_n_per_m() << ","
-        << r.plain.static_stiffness_n_per_m() << "," << r.plate.static_stiffness_n_per_m() << ","
+    std::printf("%-19s %-15s %-7s %9.4g %9.4g %9.4g %9.4g %9.4g %9.4g %7.4f %7.4f %9.4g %8.2f %8.2f\n", r.p.name.c_str(), dims, conv,
+                m[0].f_hz / 1e3, r.plain.flexural_modes()[0].f_hz / 1e3, r.plate.flexural_modes()[0].f_hz / 1e3,
+                r.c.static_stiffness_n_per_m(), r.plain.static_stiffness_n_per_m(), r.plate.static_stiffness_n_per_m(),
+                m[0].modal_stiffness_n_per_m / r.c.static_stiffness_n_per_m(), m[0].zeta, r.c.Torsion(1).f_hz / 1e3,
+                r.c.ThermalDeflectionRms(T) / kAngstrom, r.c.ModeThermalRms(0, T) / kAngstrom);
+    csv << r.p.name << "," << r.p.length_m * 1e6 << "," << r.p.width_m * 1e6 << "," << r.p.thickness_m * 1e6 << "," << conv << ","
+        << (given ? 1 : 0) << "," << m[0].f_hz << "," << r.plain.flexural_modes()[0].f_hz << "," << r.plate.flexural_modes()[0].f_hz << ","
+        << r.c.static_stiffness_n_per_m() << "," << r.plain.static_stiffness_n_per_m() << "," << r.plate.static_stiffness_n_per_m() << ","
         << m[0].modal_stiffness_n_per_m << "," << m[0].zeta << "," << r.c.StaticSlopePerDeflection() << ","
-        << r.c.ModalSlopePerDeflection(0) << "," << r.c.Torsion(1).f_hz << "," << r.c.twist_stiffness_n_m_per_rad()
-        << "," << r.c.ThermalDeflectionRms(T) << "," << r.c.ModeThermalRms(0, T);
+        << r.c.ModalSlopePerDeflection(0) << "," << r.c.Torsion(1).f_hz << "," << r.c.twist_stiffness_n_m_per_rad() << ","
+        << r.c.ThermalDeflectionRms(T) << "," << r.c.ModeThermalRms(0, T);
     for (const auto& md : m) csv << "," << md.f_hz;
     csv << "\n";
   }
   csv.close();
-  std::printf("(given: f1 and kc are inputs - the intro's Si3N4 13 kHz / 0.2 N/m; its geometry is assumed and only\n"
-              " sets slope and torsion. zth: thermal RMS sqrt(kB T/kc) at %.0f K; zth1: mode 1 alone, sqrt(kB T/k1).)\n", T);
+  std::printf(
+      "(given: f1 and kc are inputs - the intro's Si3N4 13 kHz / 0.2 N/m; its geometry is assumed and only\n"
+      " sets slope and torsion. zth: thermal RMS sqrt(kB T/kc) at %.0f K; zth1: mode 1 alone, sqrt(kB T/k1).)\n",
+      T);
   for (const Row& r : rows) {
     std::printf("  %-19s modes:", r.p.name.c_str());
     for (const auto& md : r.c.flexural_modes()) std::printf(" %.4g Hz (bL %.4f)", md.f_hz, md.beta_l);
@@ -116,19 +123,20 @@ int Run(const std::vector<std::string>& argv) {
   const Row& A = rows[0];
   const double L = A.p.length_m;
   std::printf("Appendix A: f1 %.2f kHz / kc %.4f N/m (plate), %.2f kHz / %.4f N/m (plain); thesis 11.5/0.038, 11.0/0.0345\n",
-              A.plate.flexural_modes()[0].f_hz / 1e3, A.plate.static_stiffness_n_per_m(),
-              A.plain.flexural_modes()[0].f_hz / 1e3, A.plain.static_stiffness_n_per_m());
-  std::printf("optical lever: slope per tip deflection %.4f/L static, %.4f/L mode 1\n",
-              A.c.StaticSlopePerDeflection() * L, A.c.ModalSlopePerDeflection(0) * L);
+              A.plate.flexural_modes()[0].f_hz / 1e3, A.plate.static_stiffness_n_per_m(), A.plain.flexural_modes()[0].f_hz / 1e3,
+              A.plain.static_stiffness_n_per_m());
+  std::printf("optical lever: slope per tip deflection %.4f/L static, %.4f/L mode 1\n", A.c.StaticSlopePerDeflection() * L,
+              A.c.ModalSlopePerDeflection(0) * L);
   for (const Row& r : rows)
     if (r.p.name == "piezoresistive_ch3") {
       CantileverParams q = r.p;
       q.modes = 10;
       const Cantilever pz = *Cantilever::Create(q);
       const auto h = pz.StateSpace().Response(std::complex<double>(0, TwoPi(200.0)));
-      std::printf("Ch. 3 accelerometer cantilever: f_c %.1f Hz (thesis 785), tip/scanner displacement at 200 Hz %.4f "
-                  "(thesis 0.1)\n",
-                  pz.flexural_modes()[0].f_hz, std::abs(h(cantilever_io::kDeflection, cantilever_io::kBaseDisplacement)));
+      std::printf(
+          "Ch. 3 accelerometer cantilever: f_c %.1f Hz (thesis 785), tip/scanner displacement at 200 Hz %.4f "
+          "(thesis 0.1)\n",
+          pz.flexural_modes()[0].f_hz, std::abs(h(cantilever_io::kDeflection, cantilever_io::kBaseDisplacement)));
     }
 
   // ---- mode shapes and thermal spectrum of one cantilever ------------------------------------
@@ -165,7 +173,10 @@ int Run(const std::vector<std::string>& argv) {
   }
   fig.panels.push_back(shapes);
   auto st = WriteCsv(out + "/mode_shapes_" + sel->p.name + ".csv", hdr, cols);
-  if (!st.ok()) { std::cerr << "afm cantilever: " << st.message() << "\n"; return 1; }
+  if (!st.ok()) {
+    std::cerr << "afm cantilever: " << st.message() << "\n";
+    return 1;
+  }
 
   // Thermal deflection spectrum at the probe: sum_i |H_i(f)|^2 4 kB T C_ii (independent modal forces).
   const signal::StateSpace ss = c.StateSpace();
@@ -183,7 +194,7 @@ int Run(const std::vector<std::string>& argv) {
       if (i == 0) s1 = term;
     }
     f.push_back(fk);
-    asd.push_back(std::sqrt(s) * 1e15);   // fm/sqrt(Hz)
+    asd.push_back(std::sqrt(s) * 1e15);  // fm/sqrt(Hz)
     asd1.push_back(std::sqrt(s1) * 1e15);
   }
   Panel th;
@@ -194,19 +205,23 @@ int Run(const std::vector<std::string>& argv) {
   th.series.push_back(Series{"all modes", f, asd, ""});
   th.series.push_back(Series{"mode 1 only", f, asd1, "", true});
   fig.panels.push_back(th);
-  st = WriteCsv(out + "/thermal_asd_" + sel->p.name + ".csv", {"f_hz", "asd_fm_per_rthz", "asd_mode1_fm_per_rthz"},
-                {f, asd, asd1});
-  if (!st.ok()) { std::cerr << "afm cantilever: " << st.message() << "\n"; return 1; }
+  st = WriteCsv(out + "/thermal_asd_" + sel->p.name + ".csv", {"f_hz", "asd_fm_per_rthz", "asd_mode1_fm_per_rthz"}, {f, asd, asd1});
+  if (!st.ok()) {
+    std::cerr << "afm cantilever: " << st.message() << "\n";
+    return 1;
+  }
   st = WriteSvg(out + "/cantilever_" + sel->p.name + ".svg", fig);
-  if (!st.ok()) { std::cerr << "afm cantilever: " << st.message() << "\n"; return 1; }
+  if (!st.ok()) {
+    std::cerr << "afm cantilever: " << st.message() << "\n";
+    return 1;
+  }
   // Check of the spectrum: its integral vs kB T sum 1/k_i.
   double var = 0;
-  for (size_t k = 1; k < f.size(); ++k)
-    var += 0.5 * (std::pow(asd[k] * 1e-15, 2) + std::pow(asd[k - 1] * 1e-15, 2)) * (f[k] - f[k - 1]);
-  std::printf("%s: thermal spectrum integral (f1/100 .. 100 f1) %.3g m RMS vs kB T sum 1/k_i %.3g m\n",
-              sel->p.name.c_str(), std::sqrt(var), std::sqrt(kBoltzmann * T * c.ModalStaticCompliance()));
-  std::printf("wrote %s/cantilevers.csv, mode_shapes_%s.csv, thermal_asd_%s.csv, cantilever_%s.svg\n", out.c_str(),
-              sel->p.name.c_str(), sel->p.name.c_str(), sel->p.name.c_str());
+  for (size_t k = 1; k < f.size(); ++k) var += 0.5 * (std::pow(asd[k] * 1e-15, 2) + std::pow(asd[k - 1] * 1e-15, 2)) * (f[k] - f[k - 1]);
+  std::printf("%s: thermal spectrum integral (f1/100 .. 100 f1) %.3g m RMS vs kB T sum 1/k_i %.3g m\n", sel->p.name.c_str(), std::sqrt(var),
+              std::sqrt(kBoltzmann * T * c.ModalStaticCompliance()));
+  std::printf("wrote %s/cantilevers.csv, mode_shapes_%s.csv, thermal_asd_%s.csv, cantilever_%s.svg\n", out.c_str(), sel->p.name.c_str(),
+              sel->p.name.c_str(), sel->p.name.c_str());
   return 0;
 }
 

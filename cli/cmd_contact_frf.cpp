@@ -35,8 +35,10 @@ std::vector<double> PhaseDeg(const std::vector<cd>& h) {
   double prev = 0;
   for (size_t i = 0; i < h.size(); ++i) {
     double a = std::arg(h[i]) * 180 / kPi;
-    if (i) a += 360.0 * std::round((prev - a) / 360.0);
-    else if (a > 90.0) a -= 360.0;  // start in (-270, 90] so that curves of one sign overlay
+    if (i)
+      a += 360.0 * std::round((prev - a) / 360.0);
+    else if (a > 90.0)
+      a -= 360.0;  // start in (-270, 90] so that curves of one sign overlay
     p.push_back(a);
     prev = a;
   }
@@ -62,38 +64,48 @@ int Run(const std::vector<std::string>& argv) {
   if (!a.parse(argv)) return a.exit_code();
   std::vector<double> ratios;
   if (!ParseList(a.get("ratios"), ratios)) {
-    std::cerr << "afm contact-frf: --ratios must be a comma separated list of positive numbers, got \""
-              << a.get("ratios") << "\"\n";
+    std::cerr << "afm contact-frf: --ratios must be a comma separated list of positive numbers, got \"" << a.get("ratios") << "\"\n";
     return 2;
   }
   double fmin, fmax, pts;
-  if (!a.number_ok("fmin", fmin, 1e-3, 1e7) || !a.number_ok("fmax", fmax, fmin, 1e7) ||
-      !a.number_ok("points", pts, 2, 1e5))
-    return 2;
+  if (!a.number_ok("fmin", fmin, 1e-3, 1e7) || !a.number_ok("fmax", fmax, fmin, 1e7) || !a.number_ok("points", pts, 2, 1e5)) return 2;
   InContactParams p = InContactParams::ThesisDefault();
   if (!a.get("params").empty()) {
     auto j = afm::ReadJsonFile(a.get("params"));
-    if (!j.ok()) { std::cerr << "afm contact-frf: " << j.message() << "\n"; return 1; }
+    if (!j.ok()) {
+      std::cerr << "afm contact-frf: " << j.message() << "\n";
+      return 1;
+    }
     auto q = InContactParams::FromJson(*j, "in_contact");
-    if (!q.ok()) { std::cerr << "afm contact-frf: " << q.message() << "\n"; return 1; }
+    if (!q.ok()) {
+      std::cerr << "afm contact-frf: " << q.message() << "\n";
+      return 1;
+    }
     p = *q;
   }
   ScannerModal scanner = ScannerModal::ThesisDefault();
   if (!a.get("modal").empty()) {
     auto j = afm::ReadJsonFile(a.get("modal"));
-    if (!j.ok()) { std::cerr << "afm contact-frf: " << j.message() << "\n"; return 1; }
+    if (!j.ok()) {
+      std::cerr << "afm contact-frf: " << j.message() << "\n";
+      return 1;
+    }
     auto m = ScannerModal::FromJson(*j, "scanner");
-    if (!m.ok()) { std::cerr << "afm contact-frf: " << m.message() << "\n"; return 1; }
+    if (!m.ok()) {
+      std::cerr << "afm contact-frf: " << m.message() << "\n";
+      return 1;
+    }
     scanner = *m;
   }
   const std::string out = a.get("out");
   if (!afm::cli::EnsureDir(out)) return 1;
 
   std::printf("in-contact Vz -> PSD (thesis 4.6.1), input in control volts\n");
-  std::printf("  first bending mode %.1f Hz, zeta %.3f; kz %.1f nm/V; x_tip %.1f um; Lc %.0f um; kc %.3g N/m;\n"
-              "  effective tilt %.3g rad/V; optical lever %.0f V/rad\n",
-              p.bend_f_hz, p.bend_zeta, p.kz_m_per_V * 1e9, p.tip_offset_m * 1e6, p.cantilever_length_m * 1e6,
-              p.kc_n_per_m, p.k_theta_rad_per_V, p.psd_V_per_rad);
+  std::printf(
+      "  first bending mode %.1f Hz, zeta %.3f; kz %.1f nm/V; x_tip %.1f um; Lc %.0f um; kc %.3g N/m;\n"
+      "  effective tilt %.3g rad/V; optical lever %.0f V/rad\n",
+      p.bend_f_hz, p.bend_zeta, p.kz_m_per_V * 1e9, p.tip_offset_m * 1e6, p.cantilever_length_m * 1e6, p.kc_n_per_m, p.k_theta_rad_per_V,
+      p.psd_V_per_rad);
   // Crossover ratio (rho = 0), by bisection in log k.
   {
     auto rho = [&](double k) { return ReduceInContact(p, k)->rho; };
@@ -128,8 +140,7 @@ int Run(const std::vector<std::string>& argv) {
   pz.ylabel = "imaginary part (Hz)";
   const char* palette[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"};
 
-  std::printf("\n  %8s %7s %10s %20s %10s %12s %12s  %s\n", "k", "r", "pole", "zeros", "wz/wp", "DC V/V",
-              "DC nN/V", "structure");
+  std::printf("\n  %8s %7s %10s %20s %10s %12s %12s  %s\n", "k", "r", "pole", "zeros", "wz/wp", "DC V/V", "DC nN/V", "structure");
   afm::Series poles;
   poles.label = "poles (all k)";
   poles.markers = true;
@@ -137,14 +148,22 @@ int Run(const std::vector<std::string>& argv) {
   for (size_t i = 0; i < ratios.size(); ++i) {
     const double k = ratios[i];
     auto m = ReduceInContact(p, k);
-    if (!m.ok()) { std::cerr << "afm contact-frf: " << m.message() << "\n"; return 1; }
+    if (!m.ok()) {
+      std::cerr << "afm contact-frf: " << m.message() << "\n";
+      return 1;
+    }
     auto full = FullOrderInContactResponse(scanner, p, k, f);
-    if (!full.ok()) { std::cerr << "afm contact-frf: " << full.message() << "\n"; return 1; }
+    if (!full.ok()) {
+      std::cerr << "afm contact-frf: " << full.message() << "\n";
+      return 1;
+    }
     char zs[64];
-    if (m->zeros_complex) std::snprintf(zs, sizeof zs, "%.1f Hz z%.4f", m->zero.f_hz, m->zero.zeta);
-    else std::snprintf(zs, sizeof zs, "real %.0f, %.0f Hz", m->zero_roots[0].real() / (2 * kPi), m->zero_roots[1].real() / (2 * kPi));
-    std::printf("  %8.3g %7.4f %7.1f Hz %20s %10.4f %12.4g %12.4g  %s\n", k, m->r, m->pole.f_hz, zs,
-                m->zero_to_pole_ratio, m->dc_gain_V_per_V, m->dc_force_n_per_V * 1e9, Structure(*m).c_str());
+    if (m->zeros_complex)
+      std::snprintf(zs, sizeof zs, "%.1f Hz z%.4f", m->zero.f_hz, m->zero.zeta);
+    else
+      std::snprintf(zs, sizeof zs, "real %.0f, %.0f Hz", m->zero_roots[0].real() / (2 * kPi), m->zero_roots[1].real() / (2 * kPi));
+    std::printf("  %8.3g %7.4f %7.1f Hz %20s %10.4f %12.4g %12.4g  %s\n", k, m->r, m->pole.f_hz, zs, m->zero_to_pole_ratio,
+                m->dc_gain_V_per_V, m->dc_force_n_per_V * 1e9, Structure(*m).c_str());
     std::vector<cd> red;
     for (double fi : f) red.push_back(m->Response(fi));
     std::vector<double> rm, fm;
@@ -217,14 +236,17 @@ int Run(const std::vector<std::string>& argv) {
   for (double k : ratios) zk.vlines.push_back(k);
   fig.panels = {mag, ph, zk, pz};
   auto st = afm::WriteCsv(out + "/contact_frf.csv", header, cols);
-  if (st.ok()) st = afm::WriteCsv(out + "/zeros_vs_ratio.csv", {"k", "zero_hz", "zero_zeta", "dc_gain_v_per_v"},
-                                  {sk, sf, sz, sdc});
+  if (st.ok()) st = afm::WriteCsv(out + "/zeros_vs_ratio.csv", {"k", "zero_hz", "zero_zeta", "dc_gain_v_per_v"}, {sk, sf, sz, sdc});
   if (st.ok()) st = afm::WriteSvg(out + "/contact_frf.svg", fig);
-  if (!st.ok()) { std::cerr << "afm contact-frf: " << st.message() << "\n"; return 1; }
-  std::printf("\n  poles do not move with k (the scanner's ~1 N force capacity dwarfs the contact forces);\n"
-              "  the DC force gain tends to kc * z for k >> 1 and to ks * z for k << 1.\n"
-              "  The tilt coupling is an effective constant chosen for the thesis's crossover (k = 4) and its\n"
-              "  430 Hz rigid-contact zero; see libs/physics/include/afm/physics/incontact.hpp (CAVEAT).\n");
+  if (!st.ok()) {
+    std::cerr << "afm contact-frf: " << st.message() << "\n";
+    return 1;
+  }
+  std::printf(
+      "\n  poles do not move with k (the scanner's ~1 N force capacity dwarfs the contact forces);\n"
+      "  the DC force gain tends to kc * z for k >> 1 and to ks * z for k << 1.\n"
+      "  The tilt coupling is an effective constant chosen for the thesis's crossover (k = 4) and its\n"
+      "  430 Hz rigid-contact zero; see libs/physics/include/afm/physics/incontact.hpp (CAVEAT).\n");
   std::printf("\nwrote %s/{contact_frf.svg, contact_frf.csv, zeros_vs_ratio.csv}\n", out.c_str());
   return 0;
 }

@@ -19,8 +19,10 @@ using namespace afm::physics;
 std::string ColumnName(const std::string& label) {
   std::string c;
   for (char ch : label) {
-    if (std::isalnum(static_cast<unsigned char>(ch))) c += ch;
-    else if (!c.empty() && c.back() != '_') c += '_';
+    if (std::isalnum(static_cast<unsigned char>(ch)))
+      c += ch;
+    else if (!c.empty() && c.back() != '_')
+      c += '_';
   }
   while (!c.empty() && c.back() == '_') c.pop_back();
   return c + "_nm";
@@ -32,16 +34,15 @@ afm::Status WriteGroup(const std::string& path, const std::vector<CreepCurve>& g
   std::vector<std::string> header{"t_s"};
   std::vector<std::vector<double>> cols{g.front().t_s};
   for (const auto& c : g) {
-    if (c.t_s.size() != g.front().t_s.size())
-      return afm::Status::InvalidArgument(path + ": curves of a group must share their time axis");
+    if (c.t_s.size() != g.front().t_s.size()) return afm::Status::InvalidArgument(path + ": curves of a group must share their time axis");
     header.push_back(ColumnName(c.label));
     cols.push_back(c.z_nm);
   }
   return afm::WriteCsv(path, header, cols);
 }
 
-afm::Panel PanelOf(const std::string& title, const std::string& xl, const std::string& yl,
-                   const std::vector<CreepCurve>& g, bool logx, size_t skip_first = 0) {
+afm::Panel PanelOf(const std::string& title, const std::string& xl, const std::string& yl, const std::vector<CreepCurve>& g, bool logx,
+                   size_t skip_first = 0) {
   afm::Panel p;
   p.title = title;
   p.xlabel = xl;
@@ -96,8 +97,8 @@ int Run(const std::vector<std::string>& argv) {
   CreepReplayOptions o;
   double order;
   if (!a.number_ok("duration", o.duration_s, 2, 1e4) || !a.number_ok("dt", o.dt_s, 1e-5, 0.1) ||
-      !a.number_ok("step-nm", o.double_step_nm, 1e-3, 1e6) ||
-      !a.number_ok("second-step", o.second_step_s, 1e-3, 1e4) || !a.number_ok("fit-order", order, 0, 8))
+      !a.number_ok("step-nm", o.double_step_nm, 1e-3, 1e6) || !a.number_ok("second-step", o.second_step_s, 1e-3, 1e4) ||
+      !a.number_ok("fit-order", order, 0, 8))
     return 2;
   auto r = ReplayThesisCreepExperiments(lti, logp, o);
   if (!r.ok()) {
@@ -106,9 +107,11 @@ int Run(const std::vector<std::string>& argv) {
   }
   const std::string out = a.get("out");
   if (!afm::cli::EnsureDir(out)) return 1;
-  const std::vector<std::pair<std::string, const std::vector<CreepCurve>*>> groups{
-      {"step", &r->step}, {"linearity", &r->linearity}, {"ramps", &r->ramps},
-      {"double_step", &r->double_step}, {"double_step_after", &r->double_step_after}};
+  const std::vector<std::pair<std::string, const std::vector<CreepCurve>*>> groups{{"step", &r->step},
+                                                                                   {"linearity", &r->linearity},
+                                                                                   {"ramps", &r->ramps},
+                                                                                   {"double_step", &r->double_step},
+                                                                                   {"double_step_after", &r->double_step_after}};
   for (const auto& [name, g] : groups) {
     auto st = WriteGroup(out + "/" + name + ".csv", *g);
     if (!st.ok()) {
@@ -122,16 +125,15 @@ int Run(const std::vector<std::string>& argv) {
   std::printf(" Hz, zeros");
   for (double f : lti.zero_hz) std::printf(" %g", f);
   std::printf(" Hz\n");
-  std::printf("  fast/final ratio %.4f (product of pole/zero ratios %.4f); creep %.1f %% of the total at %g s\n",
-              r->fast_over_final, lti.FastGain(), 100 * r->lti_creep_fraction_180s, o.duration_s);
-  std::printf("log model: gamma %g, t0 %g s, fast gain fitted to the LTI step %.4f (RMS difference %.2f %% of the step)\n",
-              logp.gamma, logp.t0_s, r->log_fast_gain, 100 * r->log_vs_lti_step_rms);
-  std::printf("linearity: %g nm vs %g nm x %g, max difference %.3f %% of %g nm (from 1 s after the ramps)\n",
-              o.linearity_large_nm, o.linearity_small_nm, o.linearity_large_nm / o.linearity_small_nm,
-              100 * r->linearity_max_rel_diff, o.linearity_large_nm);
-  std::printf("ramp rate: %g us vs %g ms ramps to %g nm, max difference %.3f %% (t > %g ms), %.2e at %g s\n",
-              o.ramp_fast_s * 1e6, o.ramp_slow_s * 1e3, o.ramp_amplitude_nm, 100 * r->ramp_max_rel_diff_after,
-              (o.ramp_slow_s + 0.1) * 1e3, r->ramp_rel_diff_end, o.ramp_duration_s);
+  std::printf("  fast/final ratio %.4f (product of pole/zero ratios %.4f); creep %.1f %% of the total at %g s\n", r->fast_over_final,
+              lti.FastGain(), 100 * r->lti_creep_fraction_180s, o.duration_s);
+  std::printf("log model: gamma %g, t0 %g s, fast gain fitted to the LTI step %.4f (RMS difference %.2f %% of the step)\n", logp.gamma,
+              logp.t0_s, r->log_fast_gain, 100 * r->log_vs_lti_step_rms);
+  std::printf("linearity: %g nm vs %g nm x %g, max difference %.3f %% of %g nm (from 1 s after the ramps)\n", o.linearity_large_nm,
+              o.linearity_small_nm, o.linearity_large_nm / o.linearity_small_nm, 100 * r->linearity_max_rel_diff, o.linearity_large_nm);
+  std::printf("ramp rate: %g us vs %g ms ramps to %g nm, max difference %.3f %% (t > %g ms), %.2e at %g s\n", o.ramp_fast_s * 1e6,
+              o.ramp_slow_s * 1e3, o.ramp_amplitude_nm, 100 * r->ramp_max_rel_diff_after, (o.ramp_slow_s + 0.1) * 1e3, r->ramp_rel_diff_end,
+              o.ramp_duration_s);
   std::printf("double step %g nm + %g nm at %g s (Fig. 4-30):\n", o.double_step_nm, o.double_step_nm, o.second_step_s);
   std::printf("  creep of the first step by %g s: %.1f nm (thesis reads 24 nm)\n", o.second_step_s, r->double_creep_at_t1_nm);
   std::printf("  creep after the second step, to %g s: LTI %.1f nm, log (time-explicit) %.1f nm, log (superposition) %.1f nm\n",
@@ -151,8 +153,7 @@ int Run(const std::vector<std::string>& argv) {
     if (!fit.ok()) {
       std::printf("FitCreepLti (order %d): %s\n", static_cast<int>(order), fit.message().c_str());
     } else {
-      std::printf("FitCreepLti (order %d) on the LTI %g nm step sampled at 20 Hz: poles", static_cast<int>(order),
-                  2 * o.double_step_nm);
+      std::printf("FitCreepLti (order %d) on the LTI %g nm step sampled at 20 Hz: poles", static_cast<int>(order), 2 * o.double_step_nm);
       for (double f : fit->model.pole_hz) std::printf(" %.5g", f);
       std::printf(" Hz, zeros");
       for (double f : fit->model.zero_hz) std::printf(" %.5g", f);
@@ -166,8 +167,8 @@ int Run(const std::vector<std::string>& argv) {
   fig.panels.push_back(PanelOf("Linearity: equal-rate ramps (Fig. 4-26)", "time, s", "displacement, nm", r->linearity, false));
   fig.panels.push_back(PanelOf("Ramp-rate independence (Fig. 4-27)", "time, s (log)", "displacement, nm", r->ramps, true, 1));
   fig.panels.push_back(PanelOf("Double step 170 + 170 nm vs 340 nm", "time, s", "displacement, nm", r->double_step, false));
-  fig.panels.push_back(PanelOf("Creep after the second step (Fig. 4-30)", "time after the second step, s (log)",
-                               "creep since the step, nm", r->double_step_after, true, 1));
+  fig.panels.push_back(PanelOf("Creep after the second step (Fig. 4-30)", "time after the second step, s (log)", "creep since the step, nm",
+                               r->double_step_after, true, 1));
   auto st = afm::WriteSvg(out + "/creep.svg", fig);
   if (!st.ok()) {
     std::cerr << "afm creep: " << st.message() << "\n";

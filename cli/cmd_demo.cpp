@@ -1,6 +1,7 @@
 // `afm demo`: the main job of ./deploy/demo.sh - regenerates the thesis figures of the instrument
 // model for the built-in default instrument and runs the default scan job (calibration steps on
-// thesis-rig, in one process), one folder per command, and prints where the results are. Each step is an ordinary `afm` subcommand, so any figure can be re-run alone.
+// thesis-rig, in one process), one folder per command, and prints where the results are. Each step is an ordinary `afm` subcommand, so any
+// figure can be re-run alone.
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -30,7 +31,8 @@ int Run(const std::vector<std::string>& argv) {
       {"hysteresis", "hysteresis loops and nonlinear sensitivity (Fig. 4-21 to 4-24)", {}},
       {"cantilever", "cantilever modes and thermal noise (2.4, App. A)", {}},
       {"sample", "calibration steps and tip dilation (Fig. 6-34)", {}},
-      {"sim", "the default scan job: thesis-rig imaging the Si calibration steps (in one process)",
+      {"sim",
+       "the default scan job: thesis-rig imaging the Si calibration steps (in one process)",
        {"--job", "examples/jobs/calibration-steps.json"}},
   };
   int failed = 0;

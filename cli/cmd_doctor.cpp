@@ -82,15 +82,15 @@ int RunDoctor(const std::vector<std::string>& argv) {
   }
   const auto& r = *rep;
   std::printf("recording   %s (%zu samples at %g Hz)\n", a.get("recording").c_str(), rec->size(), rec->sample_rate_hz);
-  std::printf("calibration gain %.6g -> %.6g, offset %.6g -> %.6g (re-estimated)\n", r.gain_nominal,
-              r.gain_estimated, r.offset_nominal, r.offset_estimated);
+  std::printf("calibration gain %.6g -> %.6g, offset %.6g -> %.6g (re-estimated)\n", r.gain_nominal, r.gain_estimated, r.offset_nominal,
+              r.offset_estimated);
   std::printf("held out    %s\n", r.validation.c_str());
   std::printf("fit         nominal as given %.2f %%, nominal re-estimated %.2f %%, best %.2f %% (held out)\n",
               r.fit_nominal_as_given_percent, r.fit_nominal_percent, r.fit_best_percent);
   std::printf("mismatch    %s\n", r.mismatch ? "yes" : "no");
   for (const auto& f : r.missing_physics)
-    std::printf("  %-26s %-11s fit %.2f %% (%+.2f points)  %s\n", f.effect.c_str(),
-                f.selected ? "selected" : "alternative", f.fit_percent, f.improvement_points, f.variant.c_str());
+    std::printf("  %-26s %-11s fit %.2f %% (%+.2f points)  %s\n", f.effect.c_str(), f.selected ? "selected" : "alternative", f.fit_percent,
+                f.improvement_points, f.variant.c_str());
   std::printf("located     %s\n", r.located.summary.c_str());
   std::printf("candidates  ");
   for (const auto& s : r.candidates) std::printf("%s %.2f %% (%.2f s); ", s.effect.c_str(), s.fit_percent, s.seconds);

@@ -50,8 +50,8 @@ int RunSuite(const std::vector<std::string>& argv) {
   }
   const std::string out = a.get("out");
   if (!afm::cli::EnsureDir(out)) return 1;
-  std::printf("%-26s %6s %8s  %-30s %-30s %8s %8s %7s  %s\n", "case", "rows", "fs_Hz", "truth", "named (selected)",
-              "nominal%", "best%", "time_s", "result / parameters");
+  std::printf("%-26s %6s %8s  %-30s %-30s %8s %8s %7s  %s\n", "case", "rows", "fs_Hz", "truth", "named (selected)", "nominal%", "best%",
+              "time_s", "result / parameters");
   int passed = 0, failed = 0;
   double total = 0;
   std::vector<std::vector<double>> cols(5);
@@ -78,12 +78,15 @@ int RunSuite(const std::vector<std::string>& argv) {
     total += r->seconds;
     r->pass() ? ++passed : ++failed;
     std::string res = r->pass() ? "PASS" : "FAIL";
-    if (!r->effects_ok) res += " (effects)";
-    else if (!r->params_ok) res += " (parameters)";
-    else if (!r->improved_ok) res += " (fit)";
+    if (!r->effects_ok)
+      res += " (effects)";
+    else if (!r->params_ok)
+      res += " (parameters)";
+    else if (!r->improved_ok)
+      res += " (fit)";
     std::printf("%-26s %6zu %8g  %-30s %-30s %8.3f %8.3f %7.2f  %s %s\n", r->name.c_str(), r->samples, r->sample_rate_hz,
-                Join(r->truth).c_str(), Join(r->named).c_str(), r->fit_nominal, r->fit_best, r->seconds,
-                res.c_str(), r->param_check.c_str());
+                Join(r->truth).c_str(), Join(r->named).c_str(), r->fit_nominal, r->fit_best, r->seconds, res.c_str(),
+                r->param_check.c_str());
     std::fflush(stdout);
     const std::string dir = out + "/" + names[i];
     if (afm::cli::EnsureDir(dir)) {
@@ -113,8 +116,8 @@ int RunSuite(const std::vector<std::string>& argv) {
   f.panels.push_back(p);
   afm::WriteSvg(out + "/suite.svg", f);
   std::printf("%d passed, %d failed\n", passed, failed);
-  std::printf("total diagnosis time %.1f s (%s suite), tables in %s/suite.csv, plot %s/suite.svg\n", total,
-              so.quick ? "quick" : "full", out.c_str(), out.c_str());
+  std::printf("total diagnosis time %.1f s (%s suite), tables in %s/suite.csv, plot %s/suite.svg\n", total, so.quick ? "quick" : "full",
+              out.c_str(), out.c_str());
   return failed == 0 ? 0 : 1;
 }
 

@@ -3,9 +3,9 @@
 #include <cstdio>
 #include <iostream>
 
+#include "afm/transport/messages.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
-#include "afm/transport/messages.hpp"
 
 namespace {
 

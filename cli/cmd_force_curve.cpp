@@ -30,8 +30,7 @@ afm::Panel MakePanel(const std::string& title, const std::string& xlabel, const 
   return p;
 }
 
-afm::Series MakeSeries(const std::string& label, const std::string& color, bool dashed = false,
-                       bool markers = false) {
+afm::Series MakeSeries(const std::string& label, const std::string& color, bool dashed = false, bool markers = false) {
   return afm::Series{label, {}, {}, color, dashed, markers};
 }
 
@@ -98,9 +97,8 @@ int Run(const std::vector<std::string>& argv) {
       !a.number_ok("tip-modulus-gpa", e1, 1e-9, INFINITY) || !a.number_ok("sample-modulus-gpa", e2, 1e-9, INFINITY) ||
       !a.number_ok("tip-poisson", v1, -0.999, 0.5) || !a.number_ok("sample-poisson", v2, -0.999, 0.5) ||
       !a.number_ok("work-of-adhesion", w, 1e-9, 10) || !a.number_ok("dugdale-stress-mpa", s0, 1e-9, 1e6) ||
-      !a.number_ok("hamaker", H, 1e-30, 1e-16) || !a.number_ok("kc", kc, 1e-9, 1e3) ||
-      !a.number_ok("start-gap-nm", gap, 1e-3, 1e4) || !a.number_ok("max-force-nn", fmax, 1e-6, 1e6) ||
-      !a.number_ok("points", pts, 10, 1e6))
+      !a.number_ok("hamaker", H, 1e-30, 1e-16) || !a.number_ok("kc", kc, 1e-9, 1e3) || !a.number_ok("start-gap-nm", gap, 1e-3, 1e4) ||
+      !a.number_ok("max-force-nn", fmax, 1e-6, 1e6) || !a.number_ok("points", pts, 10, 1e6))
     return 2;
   std::vector<double> lambdas;
   if (!ParseList(a.get("lambdas"), &lambdas)) return Fail("--lambdas must be a comma-separated list of numbers");
@@ -108,8 +106,7 @@ int Run(const std::vector<std::string>& argv) {
     if (!(l >= MaugisDugdale::kMinLambda && l <= MaugisDugdale::kMaxLambda))
       return Fail("--lambdas: " + std::to_string(l) + " outside [1e-3, 1e4]");
   const std::string model = a.get("model");
-  if (model != "maugis_dugdale" && model != "dmt" && model != "hertz")
-    return Fail("--model must be maugis_dugdale, dmt or hertz");
+  if (model != "maugis_dugdale" && model != "dmt" && model != "hertz") return Fail("--model must be maugis_dugdale, dmt or hertz");
 
   MaugisDugdaleParams mp;
   mp.tip_radius_m = r1 * 1e-9;
@@ -151,29 +148,28 @@ int Run(const std::vector<std::string>& argv) {
   // ---- summary ------------------------------------------------------------------------------
   std::printf("tip-sample pair: R = %.4g nm, E* = %.4g GPa, K = %.4g GPa, w = %.4g J/m^2, sigma0 = %.4g MPa, H = %.3g J\n",
               mp.ReducedRadius() * 1e9, mp.ReducedModulus() / 1e9, mp.K() / 1e9, w, s0, H);
-  std::printf("Maugis lambda = %.4f   scales: force pi w R = %.4g nN, radius %.4g nm, indentation %.4g nm\n", lam0,
-              fs * 1e9, as * 1e9, ds * 1e9);
-  std::printf("pull-off force (load-controlled, min F): %.4f nN = %.4f pi w R at a = %.3f nm, delta = %.4f nm\n",
-              k.pull_off_force_n * 1e9, k.pull_off_force_n / fs, k.pull_off_radius_m * 1e9, k.pull_off_delta_m * 1e9);
-  std::printf("point of contact (A -> 0): delta = %.4f nm, F = %.4f nN; branch end (fixed-grip loss): delta = %.4f nm, "
-              "F = %.4f nN, a = %.3f nm\n",
-              k.contact_delta_m * 1e9, k.contact_force_n * 1e9, k.loss_delta_m * 1e9, k.loss_force_n * 1e9,
-              k.loss_radius_m * 1e9);
+  std::printf("Maugis lambda = %.4f   scales: force pi w R = %.4g nN, radius %.4g nm, indentation %.4g nm\n", lam0, fs * 1e9, as * 1e9,
+              ds * 1e9);
+  std::printf("pull-off force (load-controlled, min F): %.4f nN = %.4f pi w R at a = %.3f nm, delta = %.4f nm\n", k.pull_off_force_n * 1e9,
+              k.pull_off_force_n / fs, k.pull_off_radius_m * 1e9, k.pull_off_delta_m * 1e9);
+  std::printf(
+      "point of contact (A -> 0): delta = %.4f nm, F = %.4f nN; branch end (fixed-grip loss): delta = %.4f nm, "
+      "F = %.4f nN, a = %.3f nm\n",
+      k.contact_delta_m * 1e9, k.contact_force_n * 1e9, k.loss_delta_m * 1e9, k.loss_force_n * 1e9, k.loss_radius_m * 1e9);
   std::printf("zero-deformation force: %.4f nN (a = %.3f nm), ratio to pull-off %.4f\n", k.zero_def_force_n * 1e9,
               k.zero_def_radius_m * 1e9, k.zero_def_ratio);
-  std::printf("vdW offset s0 = %.4f nm; MD table error %.2e of |pull-off| (max at interval midpoints)\n",
-              mdlaw->vdw_offset_m() * 1e9, mdlaw->table_max_force_error_n() / std::abs(mdlaw->pull_off_force_n()));
+  std::printf("vdW offset s0 = %.4f nm; MD table error %.2e of |pull-off| (max at interval midpoints)\n", mdlaw->vdw_offset_m() * 1e9,
+              mdlaw->table_max_force_error_n() / std::abs(mdlaw->pull_off_force_n()));
   std::printf("cantilever curve (%s, kc = %g N/m):\n", model.c_str(), kc);
   auto pj = [](const char* name, const ForceCurveJump& j) {
-    std::printf("  %-8s z = %9.3f nm (%s): delta %.4f -> %.4f nm, force %.4f -> %.4f nN, deflection %.3f -> %.3f nm\n",
-                name, j.z_m * 1e9, j.instability ? "gradient = kc" : "contact-state change", j.delta_before_m * 1e9,
-                j.delta_after_m * 1e9, j.force_before_n * 1e9, j.force_after_n * 1e9, j.deflection_before_m * 1e9,
-                j.deflection_after_m * 1e9);
+    std::printf("  %-8s z = %9.3f nm (%s): delta %.4f -> %.4f nm, force %.4f -> %.4f nN, deflection %.3f -> %.3f nm\n", name, j.z_m * 1e9,
+                j.instability ? "gradient = kc" : "contact-state change", j.delta_before_m * 1e9, j.delta_after_m * 1e9,
+                j.force_before_n * 1e9, j.force_after_n * 1e9, j.deflection_before_m * 1e9, j.deflection_after_m * 1e9);
   };
   pj("pull-in", fc.pull_in);
   pj("pull-off", fc.pull_off);
-  std::printf("  pull-off force %.4f nN; hysteresis %.3f nm in z, %.4g J per cycle; turn-around z = %.3f nm\n",
-              fc.pull_off_force_n * 1e9, fc.hysteresis_z_m * 1e9, fc.hysteresis_energy_j, fc.turn_z_m * 1e9);
+  std::printf("  pull-off force %.4f nN; hysteresis %.3f nm in z, %.4g J per cycle; turn-around z = %.3f nm\n", fc.pull_off_force_n * 1e9,
+              fc.hysteresis_z_m * 1e9, fc.hysteresis_energy_j, fc.turn_z_m * 1e9);
 
   // ---- (a) Fig. 4-1: force-separation ------------------------------------------------------
   std::vector<double> lam_all = {lam0};
@@ -184,9 +180,9 @@ int Run(const std::vector<std::string>& argv) {
   const double hnd = H * mp.ReducedRadius() / (6.0 * fs * ds * ds);
   std::vector<std::vector<double>> cols(7);  // lambda, A, P, D, branch, F_nN, delta_nm
   afm::Panel pa = MakePanel("non-dimensional: P = F/(pi w R) vs D (Maugis scales); dashed: fixed-grip unstable part",
-                "D = delta (K^2/(pi^2 w^2 R))^(1/3)  (negative = gap)", "P");
-  afm::Panel pb = MakePanel("dimensional (these scales); markers: instability points for kc", "delta, nm  (negative = gap)",
-                "force on tip, nN");
+                            "D = delta (K^2/(pi^2 w^2 R))^(1/3)  (negative = gap)", "P");
+  afm::Panel pb =
+      MakePanel("dimensional (these scales); markers: instability points for kc", "delta, nm  (negative = gap)", "force on tip, nN");
   pa.xmin = -3;
   pa.xmax = 3;
   pa.ymin = -2.2;
@@ -271,15 +267,15 @@ int Run(const std::vector<std::string>& argv) {
       const ForceCurveBranch& b = dir == 0 ? fc.approach : fc.retract;
       afm::Series& s = dir == 0 ? ap : re;
       for (size_t i = 0; i < b.z_m.size(); ++i) {
-        const double row[6] = {double(dir), b.z_m[i] * 1e9, b.deflection_m[i] * 1e9, b.force_n[i] * 1e9,
-                               b.delta_m[i] * 1e9, double(b.in_contact[i])};
+        const double row[6] = {double(dir),        b.z_m[i] * 1e9,     b.deflection_m[i] * 1e9,
+                               b.force_n[i] * 1e9, b.delta_m[i] * 1e9, double(b.in_contact[i])};
         for (int j = 0; j < 6; ++j) c[j].push_back(row[j]);
         s.x.push_back(b.z_m[i] * 1e9);
         s.y.push_back(b.force_n[i] * 1e9);
       }
     }
     afm::Panel p1 = MakePanel("cantilever force (= kc x deflection) vs base position; kc = " + a.get("kc") + " N/m, " + model,
-                  "base position z, nm (towards the sample)", "force on tip, nN");
+                              "base position z, nm (towards the sample)", "force on tip, nN");
     p1.series = {ap, re};
     p1.vlines = {fc.pull_in.z_m * 1e9, fc.pull_off.z_m * 1e9};
     p1.hlines = {0.0};
@@ -310,7 +306,7 @@ int Run(const std::vector<std::string>& argv) {
   {
     std::vector<std::vector<double>> c(7);
     afm::Series r = MakeSeries("zero-deformation / pull-off", "#1f77b4"), po = MakeSeries("pull-off P", "#d62728"),
-        zd = MakeSeries("zero-deformation P", "#2ca02c"), fg = MakeSeries("fixed-grip loss P", "#9467bd", true);
+                zd = MakeSeries("zero-deformation P", "#2ca02c"), fg = MakeSeries("fixed-grip loss P", "#9467bd", true);
     for (int i = 0; i <= 60; ++i) {
       const double lam = std::pow(10.0, -3.0 + 6.0 * i / 60.0);
       const MdKeyPoints kp = MaugisDugdale::KeyPointsNd(lam);
@@ -346,9 +342,9 @@ int Run(const std::vector<std::string>& argv) {
   {
     std::vector<std::vector<double>> c(6);  // lambda, P, A, force_nN, radius_nm, stable
     afm::Panel p1 = MakePanel("non-dimensional contact radius A vs force P (dashed: fixed-grip unstable part)", "P = F/(pi w R)",
-                  "A = a (K/(pi w R^2))^(1/3)");
-    afm::Panel p2 = MakePanel("these parameters: tabulated law (markers) over the direct solution", "force on tip, nN",
-                  "contact radius, nm");
+                              "A = a (K/(pi w R^2))^(1/3)");
+    afm::Panel p2 =
+        MakePanel("these parameters: tabulated law (markers) over the direct solution", "force on tip, nN", "contact radius, nm");
     for (size_t li = 0; li < lam_all.size(); ++li) {
       const double lam = lam_all[li];
       const MdKeyPoints kp = MaugisDugdale::KeyPointsNd(lam);
@@ -389,18 +385,18 @@ int Run(const std::vector<std::string>& argv) {
     p1.vlines = {0.0};
     p2.vlines = {0.0};
     afm::Figure f63{"Fig. 6-3: contact radius vs contact force", {p1, p2}};
-    st = afm::WriteCsv(out + "/fig6-3_contact_radius.csv",
-                       {"lambda", "P", "A", "force_nN", "radius_nm", "stable"}, c);
+    st = afm::WriteCsv(out + "/fig6-3_contact_radius.csv", {"lambda", "P", "A", "force_nN", "radius_nm", "stable"}, c);
     if (!st.ok()) return Fail(st.message());
     st = afm::WriteSvg(out + "/fig6-3_contact_radius.svg", f63);
     if (!st.ok()) return Fail(st.message());
   }
-  std::printf("wrote %s/{fig4-1_force_separation,fig4-2_force_curve,fig6-2_zero_deformation_ratio,"
-              "fig6-3_contact_radius}.{csv,svg}\n", out.c_str());
+  std::printf(
+      "wrote %s/{fig4-1_force_separation,fig4-2_force_curve,fig6-2_zero_deformation_ratio,"
+      "fig6-3_contact_radius}.{csv,svg}\n",
+      out.c_str());
   return 0;
 }
 
 }  // namespace
 
-AFM_COMMAND("force-curve", "probe-sample forces: Maugis-Dugdale/vdW curves, approach-retract jumps (Fig. 4-1, 4-2, 6-2, 6-3)",
-            Run);
+AFM_COMMAND("force-curve", "probe-sample forces: Maugis-Dugdale/vdW curves, approach-retract jumps (Fig. 4-1, 4-2, 6-2, 6-3)", Run);

@@ -35,8 +35,8 @@ int Run(const std::vector<std::string>& argv) {
     return 1;
   }
   double fmin, fmax, pts, amp;
-  if (!a.number_ok("fmin", fmin, 0.01, 1e6) || !a.number_ok("fmax", fmax, fmin, 1e6) ||
-      !a.number_ok("points", pts, 2, 2000) || !a.number_ok("amplitude", amp, 1e-6, 10))
+  if (!a.number_ok("fmin", fmin, 0.01, 1e6) || !a.number_ok("fmax", fmax, fmin, 1e6) || !a.number_ok("points", pts, 2, 2000) ||
+      !a.number_ok("amplitude", amp, 1e-6, 10))
     return 2;
   if (!afm::cli::EnsureDir(a.get("out"))) return 1;
   afm::physics::ModalPlantParams m = prof->modal;
@@ -96,8 +96,7 @@ int Run(const std::vector<std::string>& argv) {
   unwrap(ph_d);
   const std::string dir = a.get("out");
   auto st = afm::WriteCsv(dir + "/frf.csv",
-                          {"f_hz", "sim_mag_db", "sim_phase_deg", "analytic_mag_db",
-                           "analytic_phase_deg", "zoh_mag_db", "zoh_phase_deg"},
+                          {"f_hz", "sim_mag_db", "sim_phase_deg", "analytic_mag_db", "analytic_phase_deg", "zoh_mag_db", "zoh_phase_deg"},
                           {f, mag_sim, ph_sim, mag_a, ph_a, mag_d, ph_d});
   afm::Figure fig;
   fig.title = "Vz -> PSD frequency response, profile " + prof->name;
@@ -121,10 +120,12 @@ int Run(const std::vector<std::string>& argv) {
     worst_mag = std::max(worst_mag, std::fabs(std::pow(10, (mag_sim[i] - mag_d[i]) / 20) - 1));
     worst_ph = std::max(worst_ph, std::fabs(ph_sim[i] - ph_d[i]));
   }
-  std::printf("profile %s: DC gain %.4g V/V, order %d, relative degree %d\n", prof->name.c_str(),
-              m.tf.gain, m.tf.order(), m.tf.relative_degree());
-  std::printf("time-domain plant vs exact ZOH equivalent up to 10 kHz: max |gain error| %.3g %%, "
-              "max phase error %.3g deg\n", 100 * worst_mag, worst_ph);
+  std::printf("profile %s: DC gain %.4g V/V, order %d, relative degree %d\n", prof->name.c_str(), m.tf.gain, m.tf.order(),
+              m.tf.relative_degree());
+  std::printf(
+      "time-domain plant vs exact ZOH equivalent up to 10 kHz: max |gain error| %.3g %%, "
+      "max phase error %.3g deg\n",
+      100 * worst_mag, worst_ph);
   std::printf("wrote %s/frf.csv and %s/frf.svg\n", dir.c_str(), dir.c_str());
   return 0;
 }

@@ -30,8 +30,8 @@ bool ParseList(const std::string& s, std::vector<double>& out) {
   return !out.empty();
 }
 
-afm::Series SeriesOf(const std::string& label, const std::vector<double>& x, const std::vector<double>& y,
-                     bool dashed = false, bool close = true) {
+afm::Series SeriesOf(const std::string& label, const std::vector<double>& x, const std::vector<double>& y, bool dashed = false,
+                     bool close = true) {
   afm::Series s;
   s.label = label;
   s.x = x;
@@ -93,10 +93,9 @@ int Run(const std::vector<std::string>& argv) {
   // ---- loops of the model at several amplitudes ------------------------------------------------
   auto model = HysteresisModel::Create(hp);
   if (!model.ok()) return Fail(model.message());
-  std::printf("model: %s, %s, k_h %g; small-signal gain dV_drive/dV %.4f\n", HysteresisLawName(hp.law),
-              HysteresisDriveName(hp.drive), hp.k_h, model->SmallSignalGain());
-  std::printf("  %10s %12s %12s %12s %12s %12s\n", "amplitude", "avg slope", "centre V", "centre out",
-              "width V", "width/p-p");
+  std::printf("model: %s, %s, k_h %g; small-signal gain dV_drive/dV %.4f\n", HysteresisLawName(hp.law), HysteresisDriveName(hp.drive),
+              hp.k_h, model->SmallSignalGain());
+  std::printf("  %10s %12s %12s %12s %12s %12s\n", "amplitude", "avg slope", "centre V", "centre out", "width V", "width/p-p");
   std::vector<std::string> lh;
   std::vector<std::vector<double>> lc;
   std::vector<double> m_amp, m_slope, m_cv, m_co, m_w, m_rw;
@@ -108,8 +107,8 @@ int Run(const std::vector<std::string>& argv) {
     const Loop l = RunSineLoop(*model, amp, freq, fs, 3);
     auto m = ComputeLoopMetrics(l.v, l.out);
     if (!m.ok()) return Fail(m.message());
-    std::printf("  %8g V %12.4f %12.4g %12.4g %12.4g %11.2f %%\n", amp, m->average_slope, m->centre_V,
-                m->centre_out, m->width, 100 * m->relative_width);
+    std::printf("  %8g V %12.4f %12.4g %12.4g %12.4g %11.2f %%\n", amp, m->average_slope, m->centre_V, m->centre_out, m->width,
+                100 * m->relative_width);
     m_amp.push_back(amp);
     m_slope.push_back(m->average_slope);
     m_cv.push_back(m->centre_V);
@@ -132,8 +131,7 @@ int Run(const std::vector<std::string>& argv) {
   }
   auto st = afm::WriteCsv(out + "/loops.csv", lh, lc);
   if (st.ok())
-    st = afm::WriteCsv(out + "/loop_metrics.csv",
-                       {"amplitude_V", "average_slope", "centre_V", "centre_out_V", "width_V", "relative_width"},
+    st = afm::WriteCsv(out + "/loop_metrics.csv", {"amplitude_V", "average_slope", "centre_V", "centre_out_V", "width_V", "relative_width"},
                        {m_amp, m_slope, m_cv, m_co, m_w, m_rw});
   if (!st.ok()) return Fail(st.message());
   afm::Panel metrics;
@@ -145,13 +143,12 @@ int Run(const std::vector<std::string>& argv) {
 
   // ---- the four laws at one amplitude (default parameters, the model's drive) -------------------
   afm::Panel laws;
-  laws.title = "The laws at " + std::to_string(static_cast<int>(fit_amp)) + " V (default parameters, " +
-               HysteresisDriveName(hp.drive) + ")";
+  laws.title =
+      "The laws at " + std::to_string(static_cast<int>(fit_amp)) + " V (default parameters, " + HysteresisDriveName(hp.drive) + ")";
   laws.xlabel = "V, V";
   laws.ylabel = "V_drive, V";
   std::printf("laws at %g V (default parameters, %s):\n", fit_amp, HysteresisDriveName(hp.drive));
-  for (HysteresisLaw law : {HysteresisLaw::kBoucWen, HysteresisLaw::kDahl, HysteresisLaw::kColemanHodgdon,
-                            HysteresisLaw::kPreisach}) {
+  for (HysteresisLaw law : {HysteresisLaw::kBoucWen, HysteresisLaw::kDahl, HysteresisLaw::kColemanHodgdon, HysteresisLaw::kPreisach}) {
     HysteresisParams q = hp;
     q.law = law;
     auto m = HysteresisModel::Create(q);
@@ -159,8 +156,7 @@ int Run(const std::vector<std::string>& argv) {
     const Loop l = RunSineLoop(*m, fit_amp, freq, fs, 3);
     auto met = ComputeLoopMetrics(l.v, l.out);
     if (!met.ok()) return Fail(met.message());
-    std::printf("  %-16s slope %.4f, width/p-p %.2f %%\n", HysteresisLawName(law), met->average_slope,
-                100 * met->relative_width);
+    std::printf("  %-16s slope %.4f, width/p-p %.2f %%\n", HysteresisLawName(law), met->average_slope, 100 * met->relative_width);
     laws.series.push_back(SeriesOf(HysteresisLawName(law), l.v, l.out, law == HysteresisLaw::kColemanHodgdon));
   }
 
@@ -179,8 +175,7 @@ int Run(const std::vector<std::string>& argv) {
     std::printf("  true loops: %g V slope %.4f width/p-p %.2f %%; %g V slope %.4f width/p-p %.2f %%\n", fit_amp,
                 ex->true_fit_metrics.average_slope, 100 * ex->true_fit_metrics.relative_width, pred_amp,
                 ex->true_predict_metrics.average_slope, 100 * ex->true_predict_metrics.relative_width);
-    std::printf("  %-34s %14s %14s %8s %12s %12s\n", "model", "err fit", "err predict", "ratio", "pred slope",
-                "pred width");
+    std::printf("  %-34s %14s %14s %8s %12s %12s\n", "model", "err fit", "err predict", "ratio", "pred slope", "pred width");
     // Plotted as the deviation from the true loop's chord (V_drive - slope V) so that the loops
     // and the misfits are visible.
     const double s_fit = ex->true_fit_metrics.average_slope, s_pred = ex->true_predict_metrics.average_slope;
@@ -191,8 +186,7 @@ int Run(const std::vector<std::string>& argv) {
     };
     afm::Panel pf, pp;
     pf.title = "Fitted to the " + std::to_string(static_cast<int>(fit_amp)) + " V loop (deviation from the true chord)";
-    pp.title = "Predicted " + std::to_string(static_cast<int>(pred_amp)) +
-               " V loop (Fig. 4-23; deviation from the true chord)";
+    pp.title = "Predicted " + std::to_string(static_cast<int>(pred_amp)) + " V loop (Fig. 4-23; deviation from the true chord)";
     pf.xlabel = pp.xlabel = "V, V";
     char yl[96];
     std::snprintf(yl, sizeof yl, "V_drive - %.4f V, V", s_fit);
@@ -202,12 +196,10 @@ int Run(const std::vector<std::string>& argv) {
     pf.series.push_back(SeriesOf("true (reference model)", ex->true_fit_loop.v, dev(ex->true_fit_loop, s_fit)));
     pp.series.push_back(SeriesOf("true (reference model)", ex->true_predict_loop.v, dev(ex->true_predict_loop, s_pred)));
     std::vector<std::string> fh{"v_fit_V", "true_fit_V"}, ph{"v_predict_V", "true_predict_V"};
-    std::vector<std::vector<double>> fc{ex->true_fit_loop.v, ex->true_fit_loop.out},
-        pc{ex->true_predict_loop.v, ex->true_predict_loop.out};
+    std::vector<std::vector<double>> fc{ex->true_fit_loop.v, ex->true_fit_loop.out}, pc{ex->true_predict_loop.v, ex->true_predict_loop.out};
     for (const auto& c : ex->candidates) {
-      std::printf("  %-34s %13.3f%% %13.3f%% %8.2f %12.4f %11.2f%%\n", c.name.c_str(), 100 * c.error_fit,
-                  100 * c.error_predict, c.error_predict / c.error_fit, c.predict_metrics.average_slope,
-                  100 * c.predict_metrics.relative_width);
+      std::printf("  %-34s %13.3f%% %13.3f%% %8.2f %12.4f %11.2f%%\n", c.name.c_str(), 100 * c.error_fit, 100 * c.error_predict,
+                  c.error_predict / c.error_fit, c.predict_metrics.average_slope, 100 * c.predict_metrics.relative_width);
       pf.series.push_back(SeriesOf(c.name, c.fit_loop.v, dev(c.fit_loop, s_fit), true));
       pp.series.push_back(SeriesOf(c.name, c.predict_loop.v, dev(c.predict_loop, s_pred), true));
       fh.push_back(c.name + "_V");
@@ -226,13 +218,11 @@ int Run(const std::vector<std::string>& argv) {
   // ---- nonlinear sensitivity -------------------------------------------------------------------------
   auto se = RunSensitivityExperiment(sp);
   if (!se.ok()) return Fail(se.message());
-  std::printf("nonlinear sensitivity (Fig. 4-21): s1 %.4g nm/V, k2 %g, k3 %.4g, k5 %.4g; Z(%g V) = %.3f um\n",
-              sp.low_field_m_per_V * 1e9, sp.k2, sp.k3, sp.k5, se->amplitude_V.back(),
-              se->displacement_m.back() * 1e6);
-  std::printf("  linear fit to A <= 60 V: error at full range %.1f %% (thesis 24 %%)\n",
-              100 * se->linear_error_full_range);
-  std::printf("  2nd-order polynomial: max relative error over 40-%g V %.1f %% (thesis 7 %%)\n",
-              se->amplitude_V.back(), 100 * se->quadratic_max_rel_error);
+  std::printf("nonlinear sensitivity (Fig. 4-21): s1 %.4g nm/V, k2 %g, k3 %.4g, k5 %.4g; Z(%g V) = %.3f um\n", sp.low_field_m_per_V * 1e9,
+              sp.k2, sp.k3, sp.k5, se->amplitude_V.back(), se->displacement_m.back() * 1e6);
+  std::printf("  linear fit to A <= 60 V: error at full range %.1f %% (thesis 24 %%)\n", 100 * se->linear_error_full_range);
+  std::printf("  2nd-order polynomial: max relative error over 40-%g V %.1f %% (thesis 7 %%)\n", se->amplitude_V.back(),
+              100 * se->quadratic_max_rel_error);
   {
     std::vector<double> z_um, lin_um, quad_um;
     for (size_t i = 0; i < se->amplitude_V.size(); ++i) {
@@ -261,5 +251,4 @@ int Run(const std::vector<std::string>& argv) {
 
 }  // namespace
 
-AFM_COMMAND("hysteresis", "hysteresis loops vs amplitude, Bouc-Wen fit experiment, nonlinear sensitivity (thesis 4.8)",
-            Run);
+AFM_COMMAND("hysteresis", "hysteresis loops vs amplitude, Bouc-Wen fit experiment, nonlinear sensitivity (thesis 4.8)", Run);

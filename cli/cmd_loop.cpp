@@ -13,8 +13,8 @@
 #include "afm/control/registry.hpp"
 #include "afm/core/json.hpp"
 #include "afm/core/plot.hpp"
-#include "afm/core/validate.hpp"
 #include "afm/core/units.hpp"
+#include "afm/core/validate.hpp"
 #include "afm/physics/profile.hpp"
 #include "command.hpp"
 
@@ -130,9 +130,8 @@ int Run(const std::vector<std::string>& argv) {
       .opt("out", "out/loop", "output directory");
   if (!a.parse(argv)) return a.exit_code();
   double fs, fmin, fmax, pts, gm, delta, dly;
-  if (!a.number_ok("fs", fs, 1.0, 1e8) || !a.number_ok("fmin", fmin, 1e-6, fs / 2) ||
-      !a.number_ok("fmax", fmax, 0.0, fs / 2) || !a.number_ok("points", pts, 10, 200000) ||
-      !a.number_ok("gm-db", gm, 0.0, 60.0) || !a.number_ok("delta", delta, 1e-3, 10.0) ||
+  if (!a.number_ok("fs", fs, 1.0, 1e8) || !a.number_ok("fmin", fmin, 1e-6, fs / 2) || !a.number_ok("fmax", fmax, 0.0, fs / 2) ||
+      !a.number_ok("points", pts, 10, 200000) || !a.number_ok("gm-db", gm, 0.0, 60.0) || !a.number_ok("delta", delta, 1e-3, 10.0) ||
       !a.number_ok("delay-samples", dly, 0, 100))
     return 2;
   LoopOptions o;
@@ -162,20 +161,22 @@ int Run(const std::vector<std::string>& argv) {
   const std::string out = a.get("out");
   Json summary;
   summary["plant"] = origin;
-  summary["convention"] = "ZOH at " + Num(fs, 6) + " Hz, computation delay " +
-                          std::to_string(o.computation_delay_samples) + " sample(s)";
+  summary["convention"] = "ZOH at " + Num(fs, 6) + " Hz, computation delay " + std::to_string(o.computation_delay_samples) + " sample(s)";
 
   // Highest I gain for the margin (model plant).
   auto g6 = HighestIGainForMargin(g, gm, o);
   if (g6.ok()) {
-    std::printf("highest I gain with %.1f dB gain margin on %s: ki = %.1f 1/s (GM %.2f dB at %.1f Hz, "
-                "crossover %.1f Hz, Su -3 dB %.1f Hz, %s)\n",
-                gm, origin.c_str(), g6->gain, g6->gm_db, g6->gm_freq_hz, g6->crossover_hz,
-                g6->su_bandwidth_hz, g6->stable ? "stable" : "UNSTABLE");
-    summary["i_gain_for_margin"] = {{"gain_margin_db", gm}, {"ki_per_s", g6->gain},
-                                    {"achieved_gm_db", g6->gm_db}, {"gm_freq_hz", g6->gm_freq_hz},
+    std::printf(
+        "highest I gain with %.1f dB gain margin on %s: ki = %.1f 1/s (GM %.2f dB at %.1f Hz, "
+        "crossover %.1f Hz, Su -3 dB %.1f Hz, %s)\n",
+        gm, origin.c_str(), g6->gain, g6->gm_db, g6->gm_freq_hz, g6->crossover_hz, g6->su_bandwidth_hz, g6->stable ? "stable" : "UNSTABLE");
+    summary["i_gain_for_margin"] = {{"gain_margin_db", gm},
+                                    {"ki_per_s", g6->gain},
+                                    {"achieved_gm_db", g6->gm_db},
+                                    {"gm_freq_hz", g6->gm_freq_hz},
                                     {"crossover_hz", g6->crossover_hz},
-                                    {"su_bandwidth_hz", g6->su_bandwidth_hz}, {"stable", g6->stable}};
+                                    {"su_bandwidth_hz", g6->su_bandwidth_hz},
+                                    {"stable", g6->stable}};
   } else {
     std::printf("highest I gain: %s\n", g6.message().c_str());
   }
@@ -247,14 +248,13 @@ int Run(const std::vector<std::string>& argv) {
   const LoopReport& r = rep.value();
   const LoopMargins& m = r.margins;
   summary["margins"] = MarginsJson(m);
-  std::printf("%s on %s: gain margin %s dB at %s Hz (gain reduction margin %s dB), phase margin %s deg, "
-              "crossover %s Hz, Su -3 dB bandwidth %s Hz, peak |S| %s dB at %s Hz, %s\n",
-              name.c_str(), use_frf ? ("FRF " + a.get("frf")).c_str() : origin.c_str(),
-              Num(m.gain_margin_db).c_str(), Num(m.gm_freq_hz).c_str(),
-              Num(m.gain_reduction_margin_db).c_str(), Num(m.phase_margin_deg).c_str(),
-              Num(m.crossover_hz).c_str(), Num(m.su_bandwidth_hz).c_str(), Num(m.s_peak_db, 3).c_str(),
-              Num(m.s_peak_hz).c_str(),
-              m.stability_known ? (m.stable ? "closed loop stable" : "closed loop UNSTABLE") : "stability not known (FRF)");
+  std::printf(
+      "%s on %s: gain margin %s dB at %s Hz (gain reduction margin %s dB), phase margin %s deg, "
+      "crossover %s Hz, Su -3 dB bandwidth %s Hz, peak |S| %s dB at %s Hz, %s\n",
+      name.c_str(), use_frf ? ("FRF " + a.get("frf")).c_str() : origin.c_str(), Num(m.gain_margin_db).c_str(), Num(m.gm_freq_hz).c_str(),
+      Num(m.gain_reduction_margin_db).c_str(), Num(m.phase_margin_deg).c_str(), Num(m.crossover_hz).c_str(), Num(m.su_bandwidth_hz).c_str(),
+      Num(m.s_peak_db, 3).c_str(), Num(m.s_peak_hz).c_str(),
+      m.stability_known ? (m.stable ? "closed loop stable" : "closed loop UNSTABLE") : "stability not known (FRF)");
 
   // Thesis 6.5 bisection on the FRF (measured, or the model's as an ideal measurement).
   if (a.has("tune")) {
@@ -267,9 +267,10 @@ int Run(const std::vector<std::string>& argv) {
       std::cerr << "afm loop: bisection: " << b.message() << "\n";
       return 1;
     }
-    std::printf("thesis 6.5 bisection (delta %.2f, w_r1 %.1f Hz, w_z1 %.1f Hz, DC gain %.3f V/V): "
-                "ki = %.1f 1/s, w-3dB = %.1f Hz after %zu tests\n",
-                delta, fr, fz, dc, b->ki, b->w3db_hz, b->steps.size());
+    std::printf(
+        "thesis 6.5 bisection (delta %.2f, w_r1 %.1f Hz, w_z1 %.1f Hz, DC gain %.3f V/V): "
+        "ki = %.1f 1/s, w-3dB = %.1f Hz after %zu tests\n",
+        delta, fr, fz, dc, b->ki, b->w3db_hz, b->steps.size());
     std::printf("  passing:");
     for (double k : b->passing) std::printf(" %.1f", k);
     std::printf("\n  failing:");
@@ -277,11 +278,14 @@ int Run(const std::vector<std::string>& argv) {
     std::printf("\n");
     Json steps = Json::array();
     for (const auto& st : b->steps)
-      steps.push_back({{"ki_per_s", st.ki}, {"w3db_hz", std::isfinite(st.w3db_hz) ? Json(st.w3db_hz) : Json(nullptr)},
-                       {"su_max_above_w0_V_per_V", st.su_max_above_w0}, {"pass", st.pass}, {"reason", st.reason}});
-    summary["bisection"] = {{"delta", delta}, {"f_r1_hz", fr}, {"f_z1_hz", fz}, {"dc_gain_V_per_V", dc},
-                            {"ki_per_s", b->ki}, {"w3db_hz", b->w3db_hz}, {"passing", b->passing},
-                            {"failing", b->failing}, {"steps", steps}};
+      steps.push_back({{"ki_per_s", st.ki},
+                       {"w3db_hz", std::isfinite(st.w3db_hz) ? Json(st.w3db_hz) : Json(nullptr)},
+                       {"su_max_above_w0_V_per_V", st.su_max_above_w0},
+                       {"pass", st.pass},
+                       {"reason", st.reason}});
+    summary["bisection"] = {{"delta", delta},        {"f_r1_hz", fr},         {"f_z1_hz", fz},
+                            {"dc_gain_V_per_V", dc}, {"ki_per_s", b->ki},     {"w3db_hz", b->w3db_hz},
+                            {"passing", b->passing}, {"failing", b->failing}, {"steps", steps}};
   }
 
   // Curves.
@@ -299,16 +303,15 @@ int Run(const std::vector<std::string>& argv) {
     sumag.push_back(Db(r.Su[i]));
     cmag.push_back(Db(r.C[i]));
   }
-  auto st = afm::WriteCsv(out + "/loop.csv",
-                          {"f_hz", "L_db", "L_phase_deg", "S_db", "T_db", "Su_db", "C_db"},
+  auto st = afm::WriteCsv(out + "/loop.csv", {"f_hz", "L_db", "L_phase_deg", "S_db", "T_db", "Su_db", "C_db"},
                           {f, lmag, lph, smag, tmag, sumag, cmag});
   if (!st.ok()) {
     std::cerr << "afm loop: " << st.message() << "\n";
     return 1;
   }
   afm::Figure fig;
-  fig.title = "afm loop: " + name + " on " + (use_frf ? "FRF " + a.get("frf") : origin) + " (" +
-              summary["convention"].get<std::string>() + ")";
+  fig.title =
+      "afm loop: " + name + " on " + (use_frf ? "FRF " + a.get("frf") : origin) + " (" + summary["convention"].get<std::string>() + ")";
   auto panel = [](const std::string& title, const std::string& ylabel) {
     return afm::Panel{.title = title, .xlabel = "frequency (Hz)", .ylabel = ylabel, .logx = true};
   };

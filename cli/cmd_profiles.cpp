@@ -19,15 +19,16 @@ int Run(const std::vector<std::string>& argv) {
       std::cerr << p.message() << "\n";
       return 1;
     }
-    if (a.has("show")) std::cout << p->doc.dump(2) << "\n";
-    else std::printf("%s: valid %s profile\n", n.c_str(), p->kind.c_str());
+    if (a.has("show"))
+      std::cout << p->doc.dump(2) << "\n";
+    else
+      std::printf("%s: valid %s profile\n", n.c_str(), p->kind.c_str());
     return 0;
   }
   for (const auto& n : afm::physics::BuiltinProfileNames()) {
     auto p = afm::physics::LoadProfile(n);
     std::printf("  %-20s %s\n", n.c_str(),
-                p.ok() ? (p->kind + (p->doc.contains("_doc") ? "" : "")).c_str()
-                       : ("INVALID: " + p.message()).c_str());
+                p.ok() ? (p->kind + (p->doc.contains("_doc") ? "" : "")).c_str() : ("INVALID: " + p.message()).c_str());
   }
   return 0;
 }

@@ -18,8 +18,9 @@ int Run(const std::vector<std::string>& argv) {
       .opt("out", "docs", "output directory: reproduction.md, reproduction.json, reproduction/*.svg")
       .opt("only", "", "comma-separated subset of experiments: raoc, creep, pid, ff, vs (default: all)")
       .opt("seed", "1", "seed of every noise stream")
-      .opt("raoc-tuning", "", "RAOC tuning JSON overriding RaocTuning fields (p_over_fr1, observer_over_fr1, "
-                              "rate_over_wr1, robust_share, integral_ratio, adaptation_rate_over_wr1, y_ref_V, g_over_wr1_V)")
+      .opt("raoc-tuning", "",
+           "RAOC tuning JSON overriding RaocTuning fields (p_over_fr1, observer_over_fr1, "
+           "rate_over_wr1, robust_share, integral_ratio, adaptation_rate_over_wr1, y_ref_V, g_over_wr1_V)")
       .opt("raoc-lines", "0", "raster lines of the RAOC vs I runs (0: 1 with --quick, else 4)")
       .flag("quiet", "no progress lines");
   if (!a.parse(argv)) return a.exit_code();
@@ -50,10 +51,14 @@ int Run(const std::vector<std::string>& argv) {
       return 2;
     }
     auto& t = o.raoc_tuning;
-    const std::pair<const char*, double*> fields[] = {
-        {"p_over_fr1", &t.p_over_fr1}, {"observer_over_fr1", &t.observer_over_fr1}, {"rate_over_wr1", &t.rate_over_wr1},
-        {"robust_share", &t.robust_share}, {"integral_ratio", &t.integral_ratio},
-        {"adaptation_rate_over_wr1", &t.adaptation_rate_over_wr1}, {"y_ref_V", &t.y_ref_V}, {"g_over_wr1_V", &t.g_over_wr1_V}};
+    const std::pair<const char*, double*> fields[] = {{"p_over_fr1", &t.p_over_fr1},
+                                                      {"observer_over_fr1", &t.observer_over_fr1},
+                                                      {"rate_over_wr1", &t.rate_over_wr1},
+                                                      {"robust_share", &t.robust_share},
+                                                      {"integral_ratio", &t.integral_ratio},
+                                                      {"adaptation_rate_over_wr1", &t.adaptation_rate_over_wr1},
+                                                      {"y_ref_V", &t.y_ref_V},
+                                                      {"g_over_wr1_V", &t.g_over_wr1_V}};
     for (auto it = j.begin(); it != j.end(); ++it) {
       bool known = false;
       for (const auto& [k, ptr] : fields)
@@ -86,11 +91,12 @@ int Run(const std::vector<std::string>& argv) {
                 row.has_threshold ? (row.pass ? "yes" : "NO") : "", row.unit.c_str());
     if (row.has_threshold && !row.pass) ++failed;
   }
-  std::printf("%.1f s; wrote %s/reproduction.md, %s/reproduction.json, %s/reproduction/*.svg; %d threshold(s) not met\n",
-              r->seconds, out.c_str(), out.c_str(), out.c_str(), failed);
+  std::printf("%.1f s; wrote %s/reproduction.md, %s/reproduction.json, %s/reproduction/*.svg; %d threshold(s) not met\n", r->seconds,
+              out.c_str(), out.c_str(), out.c_str(), failed);
   return 0;
 }
 
 }  // namespace
 
-AFM_COMMAND("reproduce", "regenerate the thesis reproduction table (RAOC vs I, creep compensation, PID vs I, feedforward, variable speed)", Run);
+AFM_COMMAND("reproduce", "regenerate the thesis reproduction table (RAOC vs I, creep compensation, PID vs I, feedforward, variable speed)",
+            Run);

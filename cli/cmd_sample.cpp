@@ -26,16 +26,28 @@ bool ParseTips(const std::string& s, std::vector<TipParams>& tips, std::string& 
     char* e1 = nullptr;
     char* e2 = nullptr;
     TipParams t;
-    if (c == std::string::npos) { err = "\"" + item + "\" is not R_nm:half_angle_deg"; return false; }
+    if (c == std::string::npos) {
+      err = "\"" + item + "\" is not R_nm:half_angle_deg";
+      return false;
+    }
     const std::string r = item.substr(0, c), h = item.substr(c + 1);
     t.radius_m = std::strtod(r.c_str(), &e1) * 1e-9;
     t.half_angle_deg = std::strtod(h.c_str(), &e2);
-    if (*e1 != '\0' || *e2 != '\0' || r.empty() || h.empty()) { err = "\"" + item + "\" is not R_nm:half_angle_deg"; return false; }
+    if (*e1 != '\0' || *e2 != '\0' || r.empty() || h.empty()) {
+      err = "\"" + item + "\" is not R_nm:half_angle_deg";
+      return false;
+    }
     Status v = t.Validate();
-    if (!v.ok()) { err = v.message(); return false; }
+    if (!v.ok()) {
+      err = v.message();
+      return false;
+    }
     tips.push_back(t);
   }
-  if (tips.empty()) { err = "no tips"; return false; }
+  if (tips.empty()) {
+    err = "no tips";
+    return false;
+  }
   return true;
 }
 
@@ -52,14 +64,17 @@ int Run(const std::vector<std::string>& argv) {
       .opt("out", "out/sample", "output directory");
   if (!a.parse(argv)) return a.exit_code();
   double x0, x1, y, dx;
-  if (!a.number_ok("x0-um", x0, -1e4, 1e4) || !a.number_ok("x1-um", x1, x0 + 1e-6, 1e4) ||
-      !a.number_ok("y-um", y, -1e4, 1e4) || !a.number_ok("dx-nm", dx, 0.01, 1e4))
+  if (!a.number_ok("x0-um", x0, -1e4, 1e4) || !a.number_ok("x1-um", x1, x0 + 1e-6, 1e4) || !a.number_ok("y-um", y, -1e4, 1e4) ||
+      !a.number_ok("dx-nm", dx, 0.01, 1e4))
     return 2;
   x0 *= 1e-6;
   x1 *= 1e-6;
   y *= 1e-6;
   dx *= 1e-9;
-  if ((x1 - x0) / dx > 2e6) { std::cerr << "afm sample: more than 2e6 points; raise --dx-nm\n"; return 2; }
+  if ((x1 - x0) / dx > 2e6) {
+    std::cerr << "afm sample: more than 2e6 points; raise --dx-nm\n";
+    return 2;
+  }
   if (a.get("mode") != "2d" && a.get("mode") != "profile") {
     std::cerr << "afm sample: --mode must be 2d or profile\n";
     return 2;
@@ -68,20 +83,35 @@ int Run(const std::vector<std::string>& argv) {
   SampleParams sp;
   if (!a.get("json").empty()) {
     auto j = ReadJsonFile(a.get("json"));
-    if (!j.ok()) { std::cerr << "afm sample: " << j.message() << "\n"; return 1; }
+    if (!j.ok()) {
+      std::cerr << "afm sample: " << j.message() << "\n";
+      return 1;
+    }
     auto p = SampleParams::FromJson(*j, "sample");
-    if (!p.ok()) { std::cerr << "afm sample: " << p.message() << "\n"; return 1; }
+    if (!p.ok()) {
+      std::cerr << "afm sample: " << p.message() << "\n";
+      return 1;
+    }
     sp = *p;
   } else {
     auto p = BuiltInSample(a.get("sample"));
-    if (!p.ok()) { std::cerr << "afm sample: " << p.message() << "\n"; return 2; }
+    if (!p.ok()) {
+      std::cerr << "afm sample: " << p.message() << "\n";
+      return 2;
+    }
     sp = *p;
   }
   std::vector<TipParams> tips;
   std::string err;
-  if (!ParseTips(a.get("tips"), tips, err)) { std::cerr << "afm sample: --tips: " << err << "\n"; return 2; }
+  if (!ParseTips(a.get("tips"), tips, err)) {
+    std::cerr << "afm sample: --tips: " << err << "\n";
+    return 2;
+  }
   auto s = Sample::Create(sp);
-  if (!s.ok()) { std::cerr << "afm sample: " << s.message() << "\n"; return 1; }
+  if (!s.ok()) {
+    std::cerr << "afm sample: " << s.message() << "\n";
+    return 1;
+  }
   const std::string out = a.get("out");
   if (!cli::EnsureDir(out)) return 1;
 
@@ -104,7 +134,10 @@ int Run(const std::vector<std::string>& argv) {
   int edge = 0;
   double jump = -1;
   for (int i = 1; i < n; ++i)
-    if (truth[i] - truth[i - 1] > jump) { jump = truth[i] - truth[i - 1]; edge = i; }
+    if (truth[i] - truth[i - 1] > jump) {
+      jump = truth[i] - truth[i - 1];
+      edge = i;
+    }
   const double zc = xs[edge];
   const double range = *std::max_element(truth.begin(), truth.end()) - *std::min_element(truth.begin(), truth.end());
   const double half_um = std::max(0.1, 1.2 * range * 1e-3 + 0.1);
@@ -113,13 +146,16 @@ int Run(const std::vector<std::string>& argv) {
   zoom.xmax = zc + half_um;
   zoom.series.push_back(Series{"true surface", xs, truth, "#000000"});
 
-  std::printf("sample %s along y = %g um, x in [%g, %g] um, dx %g nm, %s footprint; height range %.1f nm\n",
-              sp.name.c_str(), y * 1e6, x0 * 1e6, x1 * 1e6, dx * 1e9, a.get("mode").c_str(), range);
-  std::printf("  %-16s %12s %12s %14s %16s %16s\n", "tip R / a", "max err nm", "RMS err nm", "edge slope deg",
-              "top width @50%", "true top @50%");
+  std::printf("sample %s along y = %g um, x in [%g, %g] um, dx %g nm, %s footprint; height range %.1f nm\n", sp.name.c_str(), y * 1e6,
+              x0 * 1e6, x1 * 1e6, dx * 1e9, a.get("mode").c_str(), range);
+  std::printf("  %-16s %12s %12s %14s %16s %16s\n", "tip R / a", "max err nm", "RMS err nm", "edge slope deg", "top width @50%",
+              "true top @50%");
   for (const TipParams& t : tips) {
     auto z = DilateLine(*s, t, y, x0, x1, dx, mode);
-    if (!z.ok()) { std::cerr << "afm sample: " << z.message() << "\n"; return 1; }
+    if (!z.ok()) {
+      std::cerr << "afm sample: " << z.message() << "\n";
+      return 1;
+    }
     std::vector<double> zn(n);
     double emax = 0, e2 = 0;
     for (int i = 0; i < n; ++i) {
@@ -149,8 +185,7 @@ int Run(const std::vector<std::string>& argv) {
     const double wt = cross_down(truth, lo + 0.5 * range, up_t) - up_t;
     char lab[64];
     std::snprintf(lab, sizeof lab, "R %g nm, a %g deg", t.radius_m * 1e9, t.half_angle_deg);
-    std::printf("  %-16s %12.2f %12.2f %14.2f %13.1f nm %13.1f nm\n", lab, emax, std::sqrt(e2), slope_deg, wz * 1e3,
-                wt * 1e3);
+    std::printf("  %-16s %12.2f %12.2f %14.2f %13.1f nm %13.1f nm\n", lab, emax, std::sqrt(e2), slope_deg, wz * 1e3, wt * 1e3);
     char h[64];
     std::snprintf(h, sizeof h, "dilated_R%gnm_a%gdeg_nm", t.radius_m * 1e9, t.half_angle_deg);
     hdr.push_back(h);
@@ -158,15 +193,22 @@ int Run(const std::vector<std::string>& argv) {
     full.series.push_back(Series{lab, xs, zn, "", true});
     zoom.series.push_back(Series{lab, xs, zn, "", true});
   }
-  std::printf("  (edge slope: of the image's first rising edge, 20-80 %% of the height; a tip limits it to\n"
-              "   90 - half-angle deg. Widths at half height of the plateau after that edge, both read from the\n"
-              "   sampled profiles: +-dx.)\n");
+  std::printf(
+      "  (edge slope: of the image's first rising edge, 20-80 %% of the height; a tip limits it to\n"
+      "   90 - half-angle deg. Widths at half height of the plateau after that edge, both read from the\n"
+      "   sampled profiles: +-dx.)\n");
   fig.panels.push_back(full);
   fig.panels.push_back(zoom);
   auto st = WriteCsv(out + "/profile_" + sp.name + ".csv", hdr, cols);
-  if (!st.ok()) { std::cerr << "afm sample: " << st.message() << "\n"; return 1; }
+  if (!st.ok()) {
+    std::cerr << "afm sample: " << st.message() << "\n";
+    return 1;
+  }
   st = WriteSvg(out + "/profile_" + sp.name + ".svg", fig);
-  if (!st.ok()) { std::cerr << "afm sample: " << st.message() << "\n"; return 1; }
+  if (!st.ok()) {
+    std::cerr << "afm sample: " << st.message() << "\n";
+    return 1;
+  }
   std::printf("wrote %s/profile_%s.csv and .svg\n", out.c_str(), sp.name.c_str());
   return 0;
 }

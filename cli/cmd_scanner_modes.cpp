@@ -31,20 +31,22 @@ std::vector<double> Distinct(const ScannerModal& m, ScannerModeKind kind, int n)
 
 std::string Hz(double f) {
   char b[32];
-  if (f >= 1e4) std::snprintf(b, sizeof b, "%.1f kHz", f / 1e3);
-  else if (f >= 1e3) std::snprintf(b, sizeof b, "%.2f kHz", f / 1e3);
-  else std::snprintf(b, sizeof b, "%.1f Hz", f);
+  if (f >= 1e4)
+    std::snprintf(b, sizeof b, "%.1f kHz", f / 1e3);
+  else if (f >= 1e3)
+    std::snprintf(b, sizeof b, "%.2f kHz", f / 1e3);
+  else
+    std::snprintf(b, sizeof b, "%.1f Hz", f);
   return b;
 }
 
 void PrintModes(const char* title, const ScannerModal& m) {
   std::printf("\n%s\n", title);
-  std::printf("  %-28s %10s %8s %12s %12s %11s %12s\n", "mode", "f", "zeta", "x/Vx+ nm/V", "thy/Vx+ urad",
-              "z/Vz nm/V", "thy/Vz urad");
+  std::printf("  %-28s %10s %8s %12s %12s %11s %12s\n", "mode", "f", "zeta", "x/Vx+ nm/V", "thy/Vx+ urad", "z/Vz nm/V", "thy/Vz urad");
   for (const auto& md : m.modes)
     std::printf("  %-28s %10s %8.4f %12.4g %12.4g %11.4g %12.4g\n", md.label.c_str(), Hz(md.f_hz).c_str(), md.zeta,
-                md.dc_gain(kOutX, kVxPlus) * 1e9, md.dc_gain(kOutThetaY, kVxPlus) * 1e6,
-                md.dc_gain(kOutZ, kVz) * 1e9, md.dc_gain(kOutThetaY, kVz) * 1e6);
+                md.dc_gain(kOutX, kVxPlus) * 1e9, md.dc_gain(kOutThetaY, kVxPlus) * 1e6, md.dc_gain(kOutZ, kVz) * 1e9,
+                md.dc_gain(kOutThetaY, kVz) * 1e6);
 }
 
 int Run(const std::vector<std::string>& argv) {
@@ -58,23 +60,35 @@ int Run(const std::vector<std::string>& argv) {
       .opt("out", "out/scanner-modes", "output directory");
   if (!a.parse(argv)) return a.exit_code();
   double ms, fmin, fmax, pts;
-  if (!a.number_ok("compare-mass-scale", ms, 1e-3, 1e3) || !a.number_ok("fmin", fmin, 1e-3, 1e7) ||
-      !a.number_ok("fmax", fmax, fmin, 1e7) || !a.number_ok("points", pts, 2, 1e5))
+  if (!a.number_ok("compare-mass-scale", ms, 1e-3, 1e3) || !a.number_ok("fmin", fmin, 1e-3, 1e7) || !a.number_ok("fmax", fmax, fmin, 1e7) ||
+      !a.number_ok("points", pts, 2, 1e5))
     return 2;
   ScannerGeometryParams gp;
   if (!a.get("geometry").empty()) {
     auto j = afm::ReadJsonFile(a.get("geometry"));
-    if (!j.ok()) { std::cerr << "afm scanner-modes: " << j.message() << "\n"; return 1; }
+    if (!j.ok()) {
+      std::cerr << "afm scanner-modes: " << j.message() << "\n";
+      return 1;
+    }
     auto p = ScannerGeometryParams::FromJson(*j, "scanner_geometry");
-    if (!p.ok()) { std::cerr << "afm scanner-modes: " << p.message() << "\n"; return 1; }
+    if (!p.ok()) {
+      std::cerr << "afm scanner-modes: " << p.message() << "\n";
+      return 1;
+    }
     gp = *p;
   }
   ScannerModal modal = ScannerModal::ThesisDefault();
   if (!a.get("modal").empty()) {
     auto j = afm::ReadJsonFile(a.get("modal"));
-    if (!j.ok()) { std::cerr << "afm scanner-modes: " << j.message() << "\n"; return 1; }
+    if (!j.ok()) {
+      std::cerr << "afm scanner-modes: " << j.message() << "\n";
+      return 1;
+    }
     auto m = ScannerModal::FromJson(*j, "scanner");
-    if (!m.ok()) { std::cerr << "afm scanner-modes: " << m.message() << "\n"; return 1; }
+    if (!m.ok()) {
+      std::cerr << "afm scanner-modes: " << m.message() << "\n";
+      return 1;
+    }
     modal = *m;
   }
   ScannerGeometryParams gq = gp;
@@ -91,24 +105,24 @@ int Run(const std::vector<std::string>& argv) {
 
   // ---- cross-section --------------------------------------------------------------------
   const TubeCrossSection& cs = g->section;
-  std::printf("piezo tube cross-section (bore offset delta = %.2f, %.2f um)\n",
-              gp.piezo.eccentricity_x_m * 1e6, gp.piezo.eccentricity_y_m * 1e6);
-  std::printf("  area %.4g mm^2, centroid (%.3f, %.3f) um, I1 %.5g I2 %.5g mm^4, principal axis 1 at %.2f deg\n",
-              cs.area_m2 * 1e6, cs.centroid_x_m * 1e6, cs.centroid_y_m * 1e6, cs.i1_m4 * 1e12, cs.i2_m4 * 1e12,
-              cs.principal_angle_rad * 180 / kPi);
+  std::printf("piezo tube cross-section (bore offset delta = %.2f, %.2f um)\n", gp.piezo.eccentricity_x_m * 1e6,
+              gp.piezo.eccentricity_y_m * 1e6);
+  std::printf("  area %.4g mm^2, centroid (%.3f, %.3f) um, I1 %.5g I2 %.5g mm^4, principal axis 1 at %.2f deg\n", cs.area_m2 * 1e6,
+              cs.centroid_x_m * 1e6, cs.centroid_y_m * 1e6, cs.i1_m4 * 1e12, cs.i2_m4 * 1e12, cs.principal_angle_rad * 180 / kPi);
   std::printf("  %-5s %14s %14s %12s\n", "elec", "Mx mN m/V", "My mN m/V", "N mN/V");
   for (int j = 0; j < kScannerElectrodes; ++j)
-    std::printf("  %-5s %14.6g %14.6g %12.6g\n", ScannerElectrodeName(j), cs.moment_x_per_V[j] * 1e3,
-                cs.moment_y_per_V[j] * 1e3, cs.axial_force_per_V[j] * 1e3);
+    std::printf("  %-5s %14.6g %14.6g %12.6g\n", ScannerElectrodeName(j), cs.moment_x_per_V[j] * 1e3, cs.moment_y_per_V[j] * 1e3,
+                cs.axial_force_per_V[j] * 1e3);
   auto list = [](const std::vector<double>& v) {
     std::string s;
     for (double f : v) s += (s.empty() ? "" : ", ") + Hz(f);
     return s;
   };
-  std::printf("uncoupled components (Appendix A masses): piezo axial with m0 [%s]; extension axial with m_sh [%s];\n"
-              "  extension lateral with m_sh [%s]; piezo lateral (Ritz, m0) [%s]\n",
-              list(g->piezo_axial_uncoupled_hz).c_str(), list(g->extension_axial_uncoupled_hz).c_str(),
-              list(g->extension_lateral_uncoupled_hz).c_str(), list(g->piezo_lateral_uncoupled_hz).c_str());
+  std::printf(
+      "uncoupled components (Appendix A masses): piezo axial with m0 [%s]; extension axial with m_sh [%s];\n"
+      "  extension lateral with m_sh [%s]; piezo lateral (Ritz, m0) [%s]\n",
+      list(g->piezo_axial_uncoupled_hz).c_str(), list(g->extension_axial_uncoupled_hz).c_str(),
+      list(g->extension_lateral_uncoupled_hz).c_str(), list(g->piezo_lateral_uncoupled_hz).c_str());
 
   PrintModes("coupled modes, geometry model (values as loaded):", g->modal);
   char title[96];
@@ -127,8 +141,8 @@ int Run(const std::vector<std::string>& argv) {
       const double f1 = i < static_cast<int>(p1.size()) ? p1[i] : NAN, f2 = i < static_cast<int>(p2.size()) ? p2[i] : NAN;
       char name[32];
       std::snprintf(name, sizeof name, "%s-%d", kind == 0 ? "bending" : "longitudinal", i + 1);
-      std::printf("  %-14s %12s %12s (%+5.0f %%) %14s (%+5.0f %%)\n", name, Hz(meas[i]).c_str(), Hz(f1).c_str(),
-                  100 * (f1 / meas[i] - 1), Hz(f2).c_str(), 100 * (f2 / meas[i] - 1));
+      std::printf("  %-14s %12s %12s (%+5.0f %%) %14s (%+5.0f %%)\n", name, Hz(meas[i]).c_str(), Hz(f1).c_str(), 100 * (f1 / meas[i] - 1),
+                  Hz(f2).c_str(), 100 * (f2 / meas[i] - 1));
       table[0].push_back(kind);
       table[1].push_back(i + 1);
       table[2].push_back(meas[i]);
@@ -146,9 +160,10 @@ int Run(const std::vector<std::string>& argv) {
     const double zc = S(kOutZ, kVz) * kHvAmplifierGain;
     const double range = 2 * 200.0 * (S(kOutX, kVxPlus) - S(kOutX, kVxMinus));
     const double th5 = std::fabs(S(kOutThetaY, kVz) / S(kOutZ, kVz)) * 5e-6;
-    std::printf("  %-16s z %7.1f nm per control V (thesis 131) | lateral range %5.1f um at +-200 V (thesis 40) |\n"
-                "  %-16s Vz tilt %.3g rad per 5 um of z (thesis 3.3: 2e-5) | 1 mm offset x tilt = %.3g %% of z\n",
-                name, zc * 1e9, range * 1e6, "", th5, 1e-3 * th5 / 5e-6 * 100);
+    std::printf(
+        "  %-16s z %7.1f nm per control V (thesis 131) | lateral range %5.1f um at +-200 V (thesis 40) |\n"
+        "  %-16s Vz tilt %.3g rad per 5 um of z (thesis 3.3: 2e-5) | 1 mm offset x tilt = %.3g %% of z\n",
+        name, zc * 1e9, range * 1e6, "", th5, 1e-3 * th5 / 5e-6 * 100);
   };
   std::printf("\nstatic sensitivities\n");
   statics("geometry model", G);
@@ -184,26 +199,45 @@ int Run(const std::vector<std::string>& argv) {
         }
     }
     auto st = afm::WriteCsv(out + "/frf_" + md.name + ".csv", header, cols);
-    if (!st.ok()) { std::cerr << "afm scanner-modes: " << st.message() << "\n"; return 1; }
+    if (!st.ok()) {
+      std::cerr << "afm scanner-modes: " << st.message() << "\n";
+      return 1;
+    }
   }
   {
-    std::vector<std::string> header = {"model", "kind", "label_index", "f_hz", "zeta", "x_per_vxp_m_per_v",
-                                       "thy_per_vxp_rad_per_v", "z_per_vz_m_per_v", "thy_per_vz_rad_per_v"};
+    std::vector<std::string> header = {"model",
+                                       "kind",
+                                       "label_index",
+                                       "f_hz",
+                                       "zeta",
+                                       "x_per_vxp_m_per_v",
+                                       "thy_per_vxp_rad_per_v",
+                                       "z_per_vz_m_per_v",
+                                       "thy_per_vz_rad_per_v"};
     std::vector<std::vector<double>> cols(header.size());
     for (size_t mi = 0; mi < models.size(); ++mi) {
       for (size_t i = 0; i < models[mi].m->modes.size(); ++i) {
         const auto& md = models[mi].m->modes[i];
-        const double v[] = {double(mi), double(static_cast<int>(md.kind)), double(i), md.f_hz, md.zeta,
-                            md.dc_gain(kOutX, kVxPlus), md.dc_gain(kOutThetaY, kVxPlus), md.dc_gain(kOutZ, kVz),
+        const double v[] = {double(mi),
+                            double(static_cast<int>(md.kind)),
+                            double(i),
+                            md.f_hz,
+                            md.zeta,
+                            md.dc_gain(kOutX, kVxPlus),
+                            md.dc_gain(kOutThetaY, kVxPlus),
+                            md.dc_gain(kOutZ, kVz),
                             md.dc_gain(kOutThetaY, kVz)};
         for (size_t c = 0; c < cols.size(); ++c) cols[c].push_back(v[c]);
       }
     }
     auto st = afm::WriteCsv(out + "/modes.csv", header, cols);
-    if (st.ok()) st = afm::WriteCsv(out + "/predicted_vs_measured.csv",
-                                    {"kind_0bend_1long", "order", "measured_hz", "model_hz", "model_scaled_hz", "mass_scale"},
-                                    table);
-    if (!st.ok()) { std::cerr << "afm scanner-modes: " << st.message() << "\n"; return 1; }
+    if (st.ok())
+      st = afm::WriteCsv(out + "/predicted_vs_measured.csv",
+                         {"kind_0bend_1long", "order", "measured_hz", "model_hz", "model_scaled_hz", "mass_scale"}, table);
+    if (!st.ok()) {
+      std::cerr << "afm scanner-modes: " << st.message() << "\n";
+      return 1;
+    }
   }
   afm::Figure fig;
   fig.title = "Scanner frequency responses: geometry model (Appendix A), masses scaled, modal (thesis AFM)";
@@ -227,7 +261,7 @@ int Run(const std::vector<std::string>& argv) {
       afm::Series s;
       char lab[64];
       std::snprintf(lab, sizeof lab, "geometry, m0 and m_sh x %g", ms);
-      s.label = mi == 0 ? (a.get("geometry").empty() ? "geometry, Appendix A" : "geometry, " + a.get("geometry"))
+      s.label = mi == 0   ? (a.get("geometry").empty() ? "geometry, Appendix A" : "geometry, " + a.get("geometry"))
                 : mi == 1 ? std::string(lab)
                           : (a.get("modal").empty() ? "modal (thesis default)" : "modal, " + a.get("modal"));
       s.color = colors[mi];
@@ -246,9 +280,14 @@ int Run(const std::vector<std::string>& argv) {
     fig.panels.push_back(p);
   }
   auto st = afm::WriteSvg(out + "/scanner_modes.svg", fig);
-  if (!st.ok()) { std::cerr << "afm scanner-modes: " << st.message() << "\n"; return 1; }
-  std::printf("\nwrote %s/{scanner_modes.svg, modes.csv, predicted_vs_measured.csv, frf_geometry.csv, "
-              "frf_geometry_scaled.csv, frf_modal.csv}\n", out.c_str());
+  if (!st.ok()) {
+    std::cerr << "afm scanner-modes: " << st.message() << "\n";
+    return 1;
+  }
+  std::printf(
+      "\nwrote %s/{scanner_modes.svg, modes.csv, predicted_vs_measured.csv, frf_geometry.csv, "
+      "frf_geometry_scaled.csv, frf_modal.csv}\n",
+      out.c_str());
   return 0;
 }
 

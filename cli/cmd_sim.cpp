@@ -13,8 +13,7 @@ namespace {
 
 int Run(const std::vector<std::string>& argv) {
   afm::cli::Args a("sim", "--job JOB.json [--out DIR] [--seed N]");
-  a.opt("job", "examples/jobs/calibration-steps.json",
-        "the scan job (JSON, schema afm-job/1; see docs/job-schema.md)")
+  a.opt("job", "examples/jobs/calibration-steps.json", "the scan job (JSON, schema afm-job/1; see docs/job-schema.md)")
       .opt("out", "out/sim", "output directory")
       .opt("seed", "", "override the job's seed (integer)");
   if (!a.parse(argv)) return a.exit_code();
@@ -53,25 +52,26 @@ int Run(const std::vector<std::string>& argv) {
     return 1;
   }
   const auto& s = res->summary;
-  std::printf("afm sim: %s, controller %s, seed %llu\n", job->profile_name.c_str(),
-              job->controller.value("name", std::string("?")).c_str(), (unsigned long long)job->seed);
-  std::printf("  engage: set-point %.4f V reached at Vz %.4f V (DC gain %.4f V/V, pull-in %s)\n",
-              res->setpoint_V, res->engage.vz_end_V, res->engage.dc_gain_V_per_V,
-              res->engage.pull_in ? "seen" : "none");
+  std::printf("afm sim: %s, controller %s, seed %llu\n", job->profile_name.c_str(), job->controller.value("name", std::string("?")).c_str(),
+              (unsigned long long)job->seed);
+  std::printf("  engage: set-point %.4f V reached at Vz %.4f V (DC gain %.4f V/V, pull-in %s)\n", res->setpoint_V, res->engage.vz_end_V,
+              res->engage.dc_gain_V_per_V, res->engage.pull_in ? "seen" : "none");
   for (const char* d : {"trace", "retrace"}) {
     const auto& dj = s["scan"][d];
     std::printf("  %-7s max error %.4g V (%.4g A), RMS %.4g V; step height %.2f nm (true %.2f nm, %+.2f %%)\n", d,
                 dj["max_setpoint_error_V"].get<double>(), dj["max_setpoint_error_A"].get<double>(),
                 dj["rms_setpoint_error_V"].get<double>(), dj["steps"]["step_height_image_nm"].get<double>(),
-                dj["steps"]["step_height_true_nm"].get<double>(),
-                100 * dj["steps"]["step_height_rel_error"].get<double>());
+                dj["steps"]["step_height_true_nm"].get<double>(), 100 * dj["steps"]["step_height_rel_error"].get<double>());
   }
-  std::printf("  contact losses %llu (%.4g s), max force %.4g nN, scan time %.3f s simulated "
-              "(%llu samples in %.2f s wall, %.3g samples/s)\n",
-              (unsigned long long)res->contact_losses, res->contact_lost_s, res->max_force_N * 1e9,
-              res->scan_time_s, (unsigned long long)res->samples, wall, res->samples / wall);
-  std::printf("  wrote %s/{trace,retrace}_{height,height_true_z,error,lateral,sample_truth}.gsf, *.png, "
-              "summary.json, line_profile.{csv,svg}\n", out.c_str());
+  std::printf(
+      "  contact losses %llu (%.4g s), max force %.4g nN, scan time %.3f s simulated "
+      "(%llu samples in %.2f s wall, %.3g samples/s)\n",
+      (unsigned long long)res->contact_losses, res->contact_lost_s, res->max_force_N * 1e9, res->scan_time_s,
+      (unsigned long long)res->samples, wall, res->samples / wall);
+  std::printf(
+      "  wrote %s/{trace,retrace}_{height,height_true_z,error,lateral,sample_truth}.gsf, *.png, "
+      "summary.json, line_profile.{csv,svg}\n",
+      out.c_str());
   if (job->record)
     std::printf("  recorded the raster (afm-recording/1, every channel): %s/%s\n", out.c_str(), afm::scan::kRecordingRelPath);
   return 0;

@@ -116,8 +116,8 @@ int Run(const std::vector<std::string>& argv) {
                       {cp, cph, ct, cvz, cz, cpsd, cdef, cf});
   if (!s.ok()) return Fail(s.message());
   s = WriteCsv(out + "/points.csv",
-               {"x_um", "y_um", "triggered", "pull_in", "pull_in_force_nN", "pull_in_z_nm", "pull_off_force_nN",
-                "pull_off_z_nm", "slope_V_per_V", "slope_m_per_m"},
+               {"x_um", "y_um", "triggered", "pull_in", "pull_in_force_nN", "pull_in_z_nm", "pull_off_force_nN", "pull_off_z_nm",
+                "slope_V_per_V", "slope_m_per_m"},
                {px, py, ptrig, ppi, ppiF, ppiz, ppoF, ppoz, pslope, pslopem});
   if (!s.ok()) return Fail(s.message());
   // Plot of the first point.
@@ -145,12 +145,13 @@ int Run(const std::vector<std::string>& argv) {
   fig.panels = {p};
   s = WriteSvg(out + "/force_curve.svg", fig);
   if (!s.ok()) return Fail(s.message());
-  std::printf("afm spectroscopy: %s on %s, %zu point(s), trigger %.3g V\n", a.get("profile").c_str(),
-              a.get("sample").c_str(), res->size(), sp->trigger_defl_V);
-  std::printf("  point 0: pull-in %s (%.4g nN at z %.2f nm), pull-off %.4g nN at z %.2f nm, "
-              "in-contact slope %.4g V/V (%.4g m/m)\n",
-              r0.pull_in ? "seen" : "none", r0.pull_in_force_N * 1e9, r0.pull_in_z_m * 1e9,
-              r0.pull_off_force_N * 1e9, r0.pull_off_z_m * 1e9, r0.slope_V_per_V, r0.slope_m_per_m);
+  std::printf("afm spectroscopy: %s on %s, %zu point(s), trigger %.3g V\n", a.get("profile").c_str(), a.get("sample").c_str(), res->size(),
+              sp->trigger_defl_V);
+  std::printf(
+      "  point 0: pull-in %s (%.4g nN at z %.2f nm), pull-off %.4g nN at z %.2f nm, "
+      "in-contact slope %.4g V/V (%.4g m/m)\n",
+      r0.pull_in ? "seen" : "none", r0.pull_in_force_N * 1e9, r0.pull_in_z_m * 1e9, r0.pull_off_force_N * 1e9, r0.pull_off_z_m * 1e9,
+      r0.slope_V_per_V, r0.slope_m_per_m);
   std::printf("  wrote %s/force_curves.csv, points.csv, force_curve.svg\n", out.c_str());
   return 0;
 }

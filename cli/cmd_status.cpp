@@ -5,9 +5,9 @@
 #include <map>
 
 #include "afm/core/json.hpp"
+#include "afm/transport/messages.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
-#include "afm/transport/messages.hpp"
 
 namespace {
 
@@ -42,9 +42,11 @@ int Status(const std::vector<std::string>& argv) {
   std::printf("instrument '%s' (DDS domain %d)\n", n.instrument().c_str(), n.config().domain_id);
   for (const char* s : {"afm-plant", "afm-controller", "afm-scan", "afm-tuner"}) {
     auto it = hbs.find(s);
-    if (it == hbs.end()) std::printf("  %-15s no heartbeat\n", s);
-    else std::printf("  %-15s %-5s pid %d, up %.0f s, %s\n", s, t::ToString(it->second.state()), it->second.pid(),
-                     it->second.uptime_s(), it->second.detail().c_str());
+    if (it == hbs.end())
+      std::printf("  %-15s no heartbeat\n", s);
+    else
+      std::printf("  %-15s %-5s pid %d, up %.0f s, %s\n", s, t::ToString(it->second.state()), it->second.pid(), it->second.uptime_s(),
+                  it->second.detail().c_str());
   }
   if (!found) {
     std::printf("  (afm-scan not reachable: no job list)\n");

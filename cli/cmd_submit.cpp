@@ -5,9 +5,9 @@
 #include <iostream>
 
 #include "afm/core/json.hpp"
+#include "afm/transport/messages.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
-#include "afm/transport/messages.hpp"
 
 namespace {
 
@@ -50,8 +50,8 @@ int Submit(const std::vector<std::string>& argv) {
   }
   const double t_connect = afm::cli::Now();
   if (!afm::cli::Client::WaitMatched(ctimeout, *sub_w, *ack_r, *st_r, *res_r)) {
-    std::cerr << "afm submit: no afm-scan of instrument '" << n.instrument() << "' found on DDS domain "
-              << n.config().domain_id << " within " << ctimeout << " s (is the instrument up? `afm up`)\n";
+    std::cerr << "afm submit: no afm-scan of instrument '" << n.instrument() << "' found on DDS domain " << n.config().domain_id
+              << " within " << ctimeout << " s (is the instrument up? `afm up`)\n";
     return 1;
   }
   // Our readers have matched afm-scan's writers; afm-scan's JobAck writer matches our reader when
@@ -84,8 +84,8 @@ int Submit(const std::vector<std::string>& argv) {
     std::cerr << "afm submit: refused: " << ack.reason() << "\n";
     return 1;
   }
-  std::printf("afm submit: accepted %s (queue position %u; ack after %.1f ms, connect %.0f ms)\n", id.c_str(),
-              ack.queue_position(), (afm::cli::Now() - t_submit) * 1e3, (t_submit - t_connect) * 1e3);
+  std::printf("afm submit: accepted %s (queue position %u; ack after %.1f ms, connect %.0f ms)\n", id.c_str(), ack.queue_position(),
+              (afm::cli::Now() - t_submit) * 1e3, (t_submit - t_connect) * 1e3);
   std::fflush(stdout);
   if (!a.has("wait")) return 0;
   const bool quiet = a.has("quiet");
@@ -102,8 +102,8 @@ int Submit(const std::vector<std::string>& argv) {
       const bool changed = !any_state || js.state() != last_state || (js.line() != last_line && afm::cli::Now() - last_print > 1.0);
       if (changed && !quiet) {
         if (js.state() == afm::msg::JOB_SCANNING && js.lines() > 0)
-          std::printf("  %-10s line %d of %d  (%.0f %%, ETA %s)\n", t::ToString(js.state()), js.line(), js.lines(),
-                      js.progress() * 100, js.eta_s() >= 0 ? (std::to_string(static_cast<int>(js.eta_s() + 0.5)) + " s").c_str() : "?");
+          std::printf("  %-10s line %d of %d  (%.0f %%, ETA %s)\n", t::ToString(js.state()), js.line(), js.lines(), js.progress() * 100,
+                      js.eta_s() >= 0 ? (std::to_string(static_cast<int>(js.eta_s() + 0.5)) + " s").c_str() : "?");
         else
           std::printf("  %-10s%s%s\n", t::ToString(js.state()), js.reason().empty() ? "" : "  ", js.reason().c_str());
         std::fflush(stdout);
@@ -122,8 +122,7 @@ int Submit(const std::vector<std::string>& argv) {
         return 1;
       }
       std::printf("afm submit: %s %s%s%s after %.1f s; %zu files in %s\n", id.c_str(), t::ToString(jr.state()),
-                  jr.reason().empty() ? "" : ": ", jr.reason().c_str(), afm::cli::Now() - t_submit, files->size(),
-                  out.c_str());
+                  jr.reason().empty() ? "" : ": ", jr.reason().c_str(), afm::cli::Now() - t_submit, files->size(), out.c_str());
       if (!jr.files().empty()) {
         std::printf("  image    %s/trace_height.png (.gsf: Gwyddion)\n  summary  %s/summary.json\n", out.c_str(), out.c_str());
       }

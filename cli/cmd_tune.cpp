@@ -11,9 +11,9 @@
 
 #include "afm/core/json.hpp"
 #include "afm/core/plot.hpp"
+#include "afm/transport/messages.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
-#include "afm/transport/messages.hpp"
 
 namespace {
 
@@ -21,10 +21,12 @@ using afm::Json;
 namespace t = afm::transport;
 
 int Tune(const std::vector<std::string>& argv) {
-  afm::cli::Args a("tune", "frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
-                           "[--injection INJ.json]) [--nominal NOM.json]");
-  a.opt("job", "", "frf, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
-                   "doctor: the injection experiment is recorded first")
+  afm::cli::Args a("tune",
+                   "frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
+                   "[--injection INJ.json]) [--nominal NOM.json]");
+  a.opt("job", "",
+        "frf, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
+        "doctor: the injection experiment is recorded first")
       .opt("injection", "", "frf, doctor: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...)")
       .opt("recording", "", "doctor: sidecar path of a recording on the instrument's machine")
       .opt("nominal", "", "doctor: nominal model JSON file (the forms of afm-recording/1's nominal); default the recording's")
@@ -149,8 +151,8 @@ int Tune(const std::vector<std::string>& argv) {
         fig.panels = {p1, p2, p3};
         afm::WriteSvg(out + "/frf.svg", fig);
         std::printf("  recording  %s (%llu samples)\n  frf        %s/frf.csv, %s/frf.svg (%zu bins, engage DC gain %.4f V/V)\n",
-                    rep.value("recording", std::string()).c_str(), (unsigned long long)rep.value("samples", 0ull),
-                    out.c_str(), out.c_str(), fh.size(), rep.value("engage_dc_gain_V_per_V", 0.0));
+                    rep.value("recording", std::string()).c_str(), (unsigned long long)rep.value("samples", 0ull), out.c_str(), out.c_str(),
+                    fh.size(), rep.value("engage_dc_gain_V_per_V", 0.0));
       }
       return 0;
     }

@@ -50,8 +50,7 @@ bool LoadRunning(const std::string& file, Json* st) {
   try {
     bool alive = afm::cli::ProcessAlive(st->value("roudi_pid", 0));
     const Json svcs = st->value("services", Json::object());
-    for (auto& [k, v] : svcs.items())
-      alive = alive || (v.is_number_integer() && afm::cli::ProcessAlive(v.get<int>()));
+    for (auto& [k, v] : svcs.items()) alive = alive || (v.is_number_integer() && afm::cli::ProcessAlive(v.get<int>()));
     return alive;
   } catch (...) {
     return false;  // unreadable: treated as not running
@@ -106,9 +105,7 @@ bool WaitHealthy(const std::vector<std::string>& services, const Json& st, const
   while (healthy.size() < services.size() && afm::cli::Now() - t0 < timeout) {
     hb->Wait(std::chrono::milliseconds(100));
     while (hb->Take(&h))
-      if (afm::transport::ForMe(*client->node, h) &&
-          st["services"].value(h.service(), 0) == h.pid())
-        healthy.insert(h.service());
+      if (afm::transport::ForMe(*client->node, h) && st["services"].value(h.service(), 0) == h.pid()) healthy.insert(h.service());
     for (const auto& s : services)
       if (!healthy.count(s) && !afm::cli::ProcessAlive(st["services"][s].get<int>())) {
         std::cerr << "afm up: " << s << " exited; its log:\n" << afm::cli::TailFile(state_dir + "/logs/" + s + ".log", 15);
@@ -152,8 +149,7 @@ int Up(const std::vector<std::string>& argv) {
       if (!afm::cli::ProcessAlive(st["services"].value(s, 0))) dead.push_back(s);
     if (dead.empty() && afm::cli::ProcessAlive(st.value("roudi_pid", 0))) {
       std::printf("afm up: instrument '%s' is already running (state %s, DDS domain %d, results in %s); nothing done\n",
-                  cfg->instrument.c_str(), state_file.c_str(), st.value("domain", 0),
-                  st.value("data_dir", std::string("?")).c_str());
+                  cfg->instrument.c_str(), state_file.c_str(), st.value("domain", 0), st.value("data_dir", std::string("?")).c_str());
       return 0;
     }
     if (afm::cli::ProcessAlive(st.value("roudi_pid", 0))) {
@@ -195,9 +191,8 @@ int Up(const std::vector<std::string>& argv) {
     std::cerr << "afm up: deploy/roudi.toml not found (set AFM_ROUDI_CONFIG)\n";
     return 1;
   }
-  st = Json{{"instrument", cfg->instrument}, {"domain", cfg->domain_id}, {"data_dir", data},
-            {"clock", a.get("clock")}, {"controller", a.get("controller")}, {"services", Json::object()},
-            {"own_roudi", true}};
+  st = Json{{"instrument", cfg->instrument},     {"domain", cfg->domain_id},   {"data_dir", data}, {"clock", a.get("clock")},
+            {"controller", a.get("controller")}, {"services", Json::object()}, {"own_roudi", true}};
   // RouDi first; a lock left by a crashed RouDi is recovered by RouDi itself on start.
   const std::string rlog = state_dir + "/logs/roudi.log";
   std::remove(rlog.c_str());
@@ -239,8 +234,8 @@ int Up(const std::vector<std::string>& argv) {
     std::remove(state_file.c_str());
     return 1;
   }
-  std::printf("afm up: instrument '%s' is up in %.1f s (DDS domain %d, %s clock)\n", cfg->instrument.c_str(),
-              afm::cli::Now() - t0, cfg->domain_id, a.get("clock").c_str());
+  std::printf("afm up: instrument '%s' is up in %.1f s (DDS domain %d, %s clock)\n", cfg->instrument.c_str(), afm::cli::Now() - t0,
+              cfg->domain_id, a.get("clock").c_str());
   std::printf("  iox-roudi       pid %d  (config %s)\n", st["roudi_pid"].get<int>(), roudi_cfg.c_str());
   for (const char* s : kServices) std::printf("  %-15s pid %d  healthy\n", s, st["services"][s].get<int>());
   std::printf("  results         %s/jobs/<job_id>/\n  logs            %s/logs/\n", data.c_str(), state_dir.c_str());

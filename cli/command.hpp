@@ -21,9 +21,7 @@ struct Command {
 std::map<std::string, Command>& Registry();
 
 struct Registrar {
-  Registrar(const char* name, const char* summary, CommandFn fn) {
-    Registry()[name] = Command{name, summary, std::move(fn)};
-  }
+  Registrar(const char* name, const char* summary, CommandFn fn) { Registry()[name] = Command{name, summary, std::move(fn)}; }
 };
 
 // The project's argument parser (afm/core/args.hpp), naming the subcommand in its messages.
@@ -39,5 +37,4 @@ bool EnsureDir(const std::string& dir);
 
 #define AFM_CLI_CAT2(a, b) a##b
 #define AFM_CLI_CAT(a, b) AFM_CLI_CAT2(a, b)
-#define AFM_COMMAND(name, summary, fn) \
-  static ::afm::cli::Registrar AFM_CLI_CAT(afm_cmd_, __LINE__)(name, summary, fn)
+#define AFM_COMMAND(name, summary, fn) static ::afm::cli::Registrar AFM_CLI_CAT(afm_cmd_, __LINE__)(name, summary, fn)

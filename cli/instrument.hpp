@@ -17,7 +17,7 @@
 namespace afm::cli {
 
 std::string StateDir(const std::string& instrument);
-std::string ExeDir();                      // directory of the running afm executable
+std::string ExeDir();  // directory of the running afm executable
 bool ProcessAlive(pid_t pid);
 // Starts argv[0] (absolute path) detached (own session), stdout+stderr to log; env inherited.
 Result<pid_t> SpawnDetached(const std::vector<std::string>& argv, const std::string& log);

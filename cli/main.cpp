@@ -28,14 +28,12 @@ bool EnsureDir(const std::string& dir) {
 static void Usage() {
   std::cout << "afm - contact-mode AFM instrument stack\n\nusage: afm <command> [options]\n\n"
                "commands:\n";
-  for (const auto& [name, c] : afm::cli::Registry())
-    std::printf("  %-16s %s\n", name.c_str(), c.summary.c_str());
+  for (const auto& [name, c] : afm::cli::Registry()) std::printf("  %-16s %s\n", name.c_str(), c.summary.c_str());
   std::cout << "\n'afm <command> --help' describes each command.\n";
 }
 
 int main(int argc, char** argv) {
-  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h" ||
-      std::string(argv[1]) == "help") {
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h" || std::string(argv[1]) == "help") {
     Usage();
     return argc < 2 ? 2 : 0;
   }

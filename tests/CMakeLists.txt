@@ -28,6 +28,10 @@ add_test(NAME sim_byte_identity_87088b6
                  ${CMAKE_CURRENT_SOURCE_DIR}/data/sim-hashes-87088b6.txt)
 set_tests_properties(sim_byte_identity_87088b6 PROPERTIES TIMEOUT 600)
 
+# The tree's C++ follows .clang-format (issue 10): clang-format-14 --dry-run -Werror over every
+# tracked .cpp/.hpp/.h (deploy/check-format.sh; `deploy/check-format.sh --fix` formats in place).
+add_test(NAME format_check COMMAND bash ${CMAKE_SOURCE_DIR}/deploy/check-format.sh)
+
 # The dependency rules (tests/rules/include_rules_test.cpp) also check what the ruled targets
 # link: their afm_* link closure, as "target=dep,dep target=...".
 function(afm_link_closure target out)

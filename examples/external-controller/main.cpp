@@ -12,6 +12,7 @@
 // the run. Stop with SIGINT.
 #include <sched.h>
 
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -24,7 +25,6 @@
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -115,8 +115,10 @@ int main() {
       try {
         const auto spec = nlohmann::json::parse(arm.spec_json());
         const double ki = spec.at("params").at("ki").get<double>();
-        if (spec.at("name") != "i") why = "external controller: only {\"name\": \"i\"} is supported";
-        else if (!(ki >= 0 && ki <= 1e8)) why = "job.controller.params.ki: out of range (allowed [0, 1e8] 1/s)";
+        if (spec.at("name") != "i")
+          why = "external controller: only {\"name\": \"i\"} is supported";
+        else if (!(ki >= 0 && ki <= 1e8))
+          why = "job.controller.params.ki: out of range (allowed [0, 1e8] 1/s)";
         else {
           kiT = ki * arm.sample_period_s();
           x = 0;

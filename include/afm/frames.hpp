@@ -22,9 +22,9 @@ enum Direction : uint8_t {
 
 // SensorFrame::flags (bit set).
 enum SensorFlags : uint32_t {
-  kSensorInContact = 1u << 0,   // simulation truth, for recording only (a controller must not use it)
-  kSensorEndOfRun = 1u << 1,    // last frame of the current run (engage, scan, retract ...)
-  kSensorLineStart = 1u << 2,   // first sample of a trace or retrace pass
+  kSensorInContact = 1u << 0,  // simulation truth, for recording only (a controller must not use it)
+  kSensorEndOfRun = 1u << 1,   // last frame of the current run (engage, scan, retract ...)
+  kSensorLineStart = 1u << 2,  // first sample of a trace or retrace pass
   // First frame of a closed-loop run (settle + raster of a job). Before answering it, the
   // controller starts bumplessly: its state is set so that the command stays at vz_applied_V
   // while psd_V equals setpoint_V (Controller::Preset). Frames before the first kSensorRunStart
@@ -57,17 +57,17 @@ struct SensorFrame {
   int32_t sample_in_pass;  // samples since the current pass began, -1 when not scanning
   uint8_t direction;       // Direction
   uint8_t reserved[3];
-  uint32_t flags;          // SensorFlags
+  uint32_t flags;  // SensorFlags
 };
 
 struct ActuatorFrame {
-  uint64_t seq;   // seq of the SensorFrame this answers
-  double vz_V;    // Vz command, control volts (finite, within the DAC range)
+  uint64_t seq;  // seq of the SensorFrame this answers
+  double vz_V;   // Vz command, control volts (finite, within the DAC range)
   // The command before any actuator pre-filter (a creep-compensation filter: z ~ k_zp x this),
   // control volts; the height image is taken from it. A controller without a pre-filter sends
   // vz_V; a non-finite value is replaced by vz_V.
   double vz_height_V;
-  uint32_t flags; // ActuatorFlags
+  uint32_t flags;  // ActuatorFlags
   uint32_t reserved;
 };
 

@@ -25,19 +25,19 @@ enum PlanSegment : uint32_t {
 };
 
 struct LinePlan {
-  uint64_t sequence;     // 0, 1, 2 ... within the run, one per segment (a gap is a lost plan)
-  char run_id[64];       // NUL-terminated run id (PlantRun.job_id) the plan belongs to
-  uint32_t segment;      // PlanSegment
-  int32_t line;          // raster line of the segment, [0, lines)
-  int32_t samples;       // samples of the segment, >= 0 (a hold may be empty)
+  uint64_t sequence;  // 0, 1, 2 ... within the run, one per segment (a gap is a lost plan)
+  char run_id[64];    // NUL-terminated run id (PlantRun.job_id) the plan belongs to
+  uint32_t segment;   // PlanSegment
+  int32_t line;       // raster line of the segment, [0, lines)
+  int32_t samples;    // samples of the segment, >= 0 (a hold may be empty)
   uint32_t reserved;
-  double speed_m_s;      // tip speed of a pass (0 for holds), m/s
-  double setpoint_V;     // absolute PSD set-point of the segment, volts
-  double size_x_m;       // fast-axis scan size, m
-  double w_m;            // slow-axis position of the line in the scan frame, m
+  double speed_m_s;               // tip speed of a pass (0 for holds), m/s
+  double setpoint_V;              // absolute PSD set-point of the segment, volts
+  double size_x_m;                // fast-axis scan size, m
+  double w_m;                     // slow-axis position of the line in the scan frame, m
   double center_x_m, center_y_m;  // scan centre, m
   double cos_angle, sin_angle;    // scan angle
-  double k_xy_m_per_V;   // lateral scanner gain used for the commands, m per control volt
+  double k_xy_m_per_V;            // lateral scanner gain used for the commands, m per control volt
 };
 
 static_assert(std::is_trivially_copyable_v<LinePlan> && std::is_standard_layout_v<LinePlan>);
@@ -48,10 +48,10 @@ static_assert(sizeof(LinePlan) == 160, "LinePlan layout is part of the shared-me
 // answer of the experiment's injection phase (settle included), clamped to the DAC range.
 inline constexpr uint32_t kInjectionBlockSamples = 512;
 struct InjectionBlock {
-  uint64_t sequence;     // 0, 1, 2 ... within the run (a gap is a lost block)
-  char run_id[64];       // NUL-terminated run id (PlantRun.job_id) the block belongs to
-  uint32_t count;        // valid samples, [0, kInjectionBlockSamples]
-  uint32_t flags;        // kInjectionLast on the last block of the waveform
+  uint64_t sequence;                   // 0, 1, 2 ... within the run (a gap is a lost block)
+  char run_id[64];                     // NUL-terminated run id (PlantRun.job_id) the block belongs to
+  uint32_t count;                      // valid samples, [0, kInjectionBlockSamples]
+  uint32_t flags;                      // kInjectionLast on the last block of the waveform
   double r_V[kInjectionBlockSamples];  // perturbation, control volts
 };
 inline constexpr uint32_t kInjectionLast = 1u << 0;
@@ -59,7 +59,7 @@ inline constexpr uint32_t kInjectionLast = 1u << 0;
 // afm-plant -> afm-tuner flow control: the blocks consumed so far (the tuner keeps a bounded
 // number of blocks in flight).
 struct InjectionCredit {
-  uint64_t consumed;     // blocks of the run taken by the plant
+  uint64_t consumed;  // blocks of the run taken by the plant
   char run_id[64];
 };
 

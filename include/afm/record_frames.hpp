@@ -15,12 +15,12 @@ inline constexpr uint32_t kNoPlan = 0xFFFFFFFFu;
 struct RecordSample {
   SensorFrame sensor;
   ActuatorFrame actuator;
-  double force_N;        // truth: tip-sample force (repulsive > 0)
-  double height_m;       // truth: sample height under the tip
-  double deflection_m;   // truth: cantilever tip deflection
-  uint32_t in_contact;   // truth: 1 in contact
-  uint32_t plan_seq;     // LinePlan::sequence of the segment the sample was played from
-                         // (kNoPlan: planned by the plant itself)
+  double force_N;       // truth: tip-sample force (repulsive > 0)
+  double height_m;      // truth: sample height under the tip
+  double deflection_m;  // truth: cantilever tip deflection
+  uint32_t in_contact;  // truth: 1 in contact
+  uint32_t plan_seq;    // LinePlan::sequence of the segment the sample was played from
+                        // (kNoPlan: planned by the plant itself)
 };
 
 enum RecordBlockFlags : uint32_t {
@@ -30,21 +30,21 @@ enum RecordBlockFlags : uint32_t {
 };
 
 struct RecordBlock {
-  uint64_t block_seq;        // 0, 1, 2 ... within the run
-  char run_id[64];           // NUL-terminated job id of the run
-  uint32_t flags;            // RecordBlockFlags
-  uint32_t count;            // valid samples, [0, kRecordBlockSamples]
-  double vz_ref_V;           // image references at the start of the raster (scan::RasterStart)
+  uint64_t block_seq;  // 0, 1, 2 ... within the run
+  char run_id[64];     // NUL-terminated job id of the run
+  uint32_t flags;      // RecordBlockFlags
+  uint32_t count;      // valid samples, [0, kRecordBlockSamples]
+  double vz_ref_V;     // image references at the start of the raster (scan::RasterStart)
   double z_ref_m;
   double k_zp_m_per_V;
   double sample_period_s;
   // Raster calibration measured at engage (scan::RasterCalibration): a planner of the job's line
   // plans starts from these.
-  double k_xy_m_per_V;       // lateral scanner gain, m per control volt
-  double setpoint_V;         // absolute PSD set-point, V
-  double e_rms0_V;           // RMS set-point error at rest in contact, V
-  double n_epp_V;            // peak-to-peak error noise at rest in contact, V
-  double dc_gain_V_per_V;    // PSD volts per control volt in contact
+  double k_xy_m_per_V;     // lateral scanner gain, m per control volt
+  double setpoint_V;       // absolute PSD set-point, V
+  double e_rms0_V;         // RMS set-point error at rest in contact, V
+  double n_epp_V;          // peak-to-peak error noise at rest in contact, V
+  double dc_gain_V_per_V;  // PSD volts per control volt in contact
   RecordSample samples[kRecordBlockSamples];
 };
 

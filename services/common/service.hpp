@@ -25,17 +25,15 @@ inline void InstallSignals() {
   std::signal(SIGPIPE, SIG_IGN);
 }
 
-inline double NowS() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+inline double NowS() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 // Prints a line to stdout (the service log) with the service name; flushed at once.
-#define AFM_LOG(svc, ...)                 \
-  do {                                    \
-    std::printf("[%s] ", svc);            \
-    std::printf(__VA_ARGS__);             \
-    std::printf("\n");                    \
-    std::fflush(stdout);                  \
+#define AFM_LOG(svc, ...)      \
+  do {                         \
+    std::printf("[%s] ", svc); \
+    std::printf(__VA_ARGS__);  \
+    std::printf("\n");         \
+    std::fflush(stdout);       \
   } while (0)
 
 class Heartbeat {
@@ -68,8 +66,7 @@ class Heartbeat {
 };
 
 // The environment variables every service reads (dds.hpp), for --help.
-inline constexpr const char* kServiceEnvironment =
-    "Environment: AFM_INSTRUMENT, AFM_DDS_DOMAIN, AFM_DDS_INTERFACES, AFM_DDS_PEERS.";
+inline constexpr const char* kServiceEnvironment = "Environment: AFM_INSTRUMENT, AFM_DDS_DOMAIN, AFM_DDS_INTERFACES, AFM_DDS_PEERS.";
 
 // The started service: its DDS node (instrument name and domain in cfg).
 struct Service {

@@ -11,9 +11,9 @@
 #include <string>
 
 #include "../common/service.hpp"
-#include "afm/scan/job.hpp"
 #include "afm/core/json.hpp"
 #include "afm/loop/loop.hpp"
+#include "afm/scan/job.hpp"
 #include "afm/transport/shm.hpp"
 
 namespace {
@@ -48,7 +48,8 @@ int Main(int argc, char** argv) {
   double last_frame_s = 0;
   AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d)", svc.cfg.instrument.c_str(), svc.cfg.domain_id);
 
-  auto configure = [&](const std::string& spec_text, double T, uint32_t max_pass, std::string* why) -> std::unique_ptr<control::Controller> {
+  auto configure = [&](const std::string& spec_text, double T, uint32_t max_pass,
+                       std::string* why) -> std::unique_ptr<control::Controller> {
     Json spec;
     try {
       spec = Json::parse(spec_text);
@@ -88,8 +89,7 @@ int Main(int argc, char** argv) {
           run_id = arm.run_id();
           run_answered = 0;
           // Answers of the previous run still queued are useless now.
-          while (port->get()->TakeFrame(&f)) {
-          }
+          while (port->get()->TakeFrame(&f)) {}
           Json info = {{"name", active->name()}, {"params", active->params()}};
           ack.controller_json(info.dump());
         }
@@ -130,7 +130,8 @@ int Main(int argc, char** argv) {
       AFM_LOG(kSvc, "select: %s", why.empty() ? selected.c_str() : why.c_str());
     }
     const bool busy = services::NowS() - last_frame_s < 2.0;
-    hb.Tick(busy ? msg::SERVICE_BUSY : msg::SERVICE_IDLE, "run " + run_id + ", answered " + std::to_string(answered) + ", selected " + selected);
+    hb.Tick(busy ? msg::SERVICE_BUSY : msg::SERVICE_IDLE,
+            "run " + run_id + ", answered " + std::to_string(answered) + ", selected " + selected);
     if (!busy) {
       port->get()->WaitFrame(20);
     }

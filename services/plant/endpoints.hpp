@@ -13,9 +13,9 @@ struct PlantEndpoints {
   transport::Writer<msg::PlantRunStatus> status;
   transport::Writer<msg::ControllerArm> arm;
   transport::Reader<msg::ControllerArmAck> arm_ack;
-  std::unique_ptr<transport::ShmPlantLink> link;            // sensor frames out, answers in
-  std::unique_ptr<transport::ShmRecordPublisher> records;   // the raster as RecordBlocks
-  std::unique_ptr<transport::ShmPlanSubscriber> plans;      // afm-scan's line plans
+  std::unique_ptr<transport::ShmPlantLink> link;                 // sensor frames out, answers in
+  std::unique_ptr<transport::ShmRecordPublisher> records;        // the raster as RecordBlocks
+  std::unique_ptr<transport::ShmPlanSubscriber> plans;           // afm-scan's line plans
   std::unique_ptr<transport::ShmInjectionSubscriber> injection;  // afm-tuner's waveform
 
   Status Create(transport::DdsNode& n, const transport::PlantLinkOptions& lo) {
@@ -44,8 +44,10 @@ struct PlantEndpoints {
 
 // The clock a PlantRun asks for: RUN_CLOCK_DEFAULT leaves *mode (afm-plant's default) as it is.
 inline Status ApplyRunClock(msg::RunClock c, transport::ClockMode* mode) {
-  if (c == msg::RUN_CLOCK_LOCKSTEP) *mode = transport::ClockMode::kLockstep;
-  else if (c == msg::RUN_CLOCK_REALTIME) *mode = transport::ClockMode::kRealtime;
+  if (c == msg::RUN_CLOCK_LOCKSTEP)
+    *mode = transport::ClockMode::kLockstep;
+  else if (c == msg::RUN_CLOCK_REALTIME)
+    *mode = transport::ClockMode::kRealtime;
   else if (c != msg::RUN_CLOCK_DEFAULT)
     return Status::InvalidArgument("mode: " + std::to_string(static_cast<unsigned>(c)) +
                                    " (allowed: RUN_CLOCK_DEFAULT, RUN_CLOCK_LOCKSTEP, RUN_CLOCK_REALTIME)");

@@ -73,26 +73,24 @@ class PlantService {
   }
 
  private:
-  void SendStatus(const std::string& job, msg::PlantRunState state, msg::Fault fault, const std::string& reason,
-                  const std::string& result, uint64_t overruns) {
+  void SendStatus(const std::string& job, msg::PlantRunState state, msg::Fault fault, const std::string& reason, const std::string& result,
+                  uint64_t overruns) {
     const auto s = afm::services::PlantRunStatusOf(n_, job, state, fault, reason, result, overruns);
     std::lock_guard<std::mutex> l(mu_);
     io_.status.Write(s);
   }
   // fault: what receivers branch on; sequence: the run's sequence result when the raster ran.
-  void Fail(const std::string& id, const std::string& why, msg::Fault f = msg::FAULT_INVALID_REQUEST,
-            const Json* sequence = nullptr) {
+  void Fail(const std::string& id, const std::string& why, msg::Fault f = msg::FAULT_INVALID_REQUEST, const Json* sequence = nullptr) {
     AFM_LOG(kSvc, "run %s failed (%s): %s", id.c_str(), tr::ToString(f), why.c_str());
-    SendStatus(id, msg::PLANT_FAILED, f, why, sequence != nullptr ? sequence->dump() : "",
-               sequence != nullptr ? io_.link->overruns() : 0);
+    SendStatus(id, msg::PLANT_FAILED, f, why, sequence != nullptr ? sequence->dump() : "", sequence != nullptr ? io_.link->overruns() : 0);
   }
   void Done(const std::string& id, const std::string& reason, const Json& result) {
     SendStatus(id, msg::PLANT_DONE, msg::FAULT_NONE, reason, result.dump(), io_.link->overruns());
   }
 
   // Arms the controller for the run and waits for its answer; Ok with its description.
-  afm::Result<std::string> Arm(const std::string& id, const afm::scan::Job& job, const afm::scan::SimSetup& setup,
-                               double T, msg::Fault* fault) {
+  afm::Result<std::string> Arm(const std::string& id, const afm::scan::Job& job, const afm::scan::SimSetup& setup, double T,
+                               msg::Fault* fault) {
     const auto arm = afm::services::ArmOf(n_, id, job.EffectiveControllerSpec(), T,
                                           static_cast<uint32_t>(setup.controller->context().max_samples_per_pass));
     {
@@ -181,9 +179,14 @@ class PlantService {
       auto sidecar = afm::scan::WriteExperimentRecording(*xr, x.injection, *job, id, x.record_dir + "/" + id);
       if (!sidecar.ok()) return Fail(id, sidecar.message(), msg::FAULT_INTERNAL);
       AFM_LOG(kSvc, "experiment %s: %zu samples recorded in %s (%.2f s)", id.c_str(), xr->r_V.size(), sidecar->c_str(), wall);
-      return Done(id, "", Json{{"recording", *sidecar}, {"samples", xr->r_V.size()}, {"sequence", xr->sequence.ToJson()},
-                           {"wall_s", wall}, {"overruns", io_.link->overruns()}, {"injection_source", streamed ? "shm" : "generated"},
-                           {"injection_late_samples", streamed ? io_.injection->late_samples() : 0}});
+      return Done(id, "",
+                  Json{{"recording", *sidecar},
+                       {"samples", xr->r_V.size()},
+                       {"sequence", xr->sequence.ToJson()},
+                       {"wall_s", wall},
+                       {"overruns", io_.link->overruns()},
+                       {"injection_source", streamed ? "shm" : "generated"},
+                       {"injection_late_samples", streamed ? io_.injection->late_samples() : 0}});
     }
     afm::scan::SequenceOptions so;
     so.feedback = io_.link.get();

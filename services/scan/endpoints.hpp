@@ -16,14 +16,22 @@ namespace afm::services {
 // A job's state on the wire (JobStatus.state, JobResult.state).
 inline msg::JobState WireStateOf(jobs::JobState s) {
   switch (s) {
-    case jobs::JobState::kQueued: return msg::JOB_QUEUED;
-    case jobs::JobState::kEngaging: return msg::JOB_ENGAGING;
-    case jobs::JobState::kScanning: return msg::JOB_SCANNING;
-    case jobs::JobState::kRetracting: return msg::JOB_RETRACTING;
-    case jobs::JobState::kDone: return msg::JOB_DONE;
-    case jobs::JobState::kFailed: return msg::JOB_FAILED;
-    case jobs::JobState::kCancelled: return msg::JOB_CANCELLED;
-    case jobs::JobState::kUnknown: return msg::JOB_UNKNOWN;
+    case jobs::JobState::kQueued:
+      return msg::JOB_QUEUED;
+    case jobs::JobState::kEngaging:
+      return msg::JOB_ENGAGING;
+    case jobs::JobState::kScanning:
+      return msg::JOB_SCANNING;
+    case jobs::JobState::kRetracting:
+      return msg::JOB_RETRACTING;
+    case jobs::JobState::kDone:
+      return msg::JOB_DONE;
+    case jobs::JobState::kFailed:
+      return msg::JOB_FAILED;
+    case jobs::JobState::kCancelled:
+      return msg::JOB_CANCELLED;
+    case jobs::JobState::kUnknown:
+      return msg::JOB_UNKNOWN;
   }
   return msg::JOB_UNKNOWN;
 }
@@ -31,10 +39,17 @@ inline msg::JobState WireStateOf(jobs::JobState s) {
 // The plant-run states an attempt acts on (false: none of them, e.g. PLANT_ACCEPTED: ignored).
 inline bool PlantStateOf(msg::PlantRunState s, jobs::PlantRunState* out) {
   switch (s) {
-    case msg::PLANT_ENGAGING: *out = jobs::PlantRunState::kEngaging; return true;
-    case msg::PLANT_DONE: *out = jobs::PlantRunState::kDone; return true;
-    case msg::PLANT_FAILED: *out = jobs::PlantRunState::kFailed; return true;
-    default: return false;
+    case msg::PLANT_ENGAGING:
+      *out = jobs::PlantRunState::kEngaging;
+      return true;
+    case msg::PLANT_DONE:
+      *out = jobs::PlantRunState::kDone;
+      return true;
+    case msg::PLANT_FAILED:
+      *out = jobs::PlantRunState::kFailed;
+      return true;
+    default:
+      return false;
   }
 }
 
@@ -43,12 +58,18 @@ inline bool PlantStateOf(msg::PlantRunState s, jobs::PlantRunState* out) {
 // the others (refused request or controller spec, cancelled, internal) are the job's: kNone.
 inline jobs::Fault JobFaultOf(msg::Fault f) {
   switch (f) {
-    case msg::FAULT_CONTROLLER_ABSENT: return jobs::Fault::kControllerUnarmed;
-    case msg::FAULT_CONTROLLER_UNSUBSCRIBED: return jobs::Fault::kControllerUnsubscribed;
-    case msg::FAULT_CONTROLLER_SILENT: return jobs::Fault::kControllerLost;
-    case msg::FAULT_PLAN_LOST: return jobs::Fault::kPlanLost;
-    case msg::FAULT_INJECTION_LOST: return jobs::Fault::kInjectionLost;
-    default: return jobs::Fault::kNone;
+    case msg::FAULT_CONTROLLER_ABSENT:
+      return jobs::Fault::kControllerUnarmed;
+    case msg::FAULT_CONTROLLER_UNSUBSCRIBED:
+      return jobs::Fault::kControllerUnsubscribed;
+    case msg::FAULT_CONTROLLER_SILENT:
+      return jobs::Fault::kControllerLost;
+    case msg::FAULT_PLAN_LOST:
+      return jobs::Fault::kPlanLost;
+    case msg::FAULT_INJECTION_LOST:
+      return jobs::Fault::kInjectionLost;
+    default:
+      return jobs::Fault::kNone;
   }
 }
 
@@ -70,11 +91,11 @@ struct ScanEndpoints {
 
   Status Create(transport::DdsNode& n) {
     using namespace transport;
-#define AFM_MAKE(var, kind, T, topic)           \
-  {                                             \
-    auto r = n.kind<msg::T>(topics::topic);     \
-    if (!r.ok()) return r.status();             \
-    var = *r;                                   \
+#define AFM_MAKE(var, kind, T, topic)       \
+  {                                         \
+    auto r = n.kind<msg::T>(topics::topic); \
+    if (!r.ok()) return r.status();         \
+    var = *r;                               \
   }
     AFM_MAKE(submit, MakeReader, JobSubmit, kJobSubmit)
     AFM_MAKE(cancel, MakeReader, JobCancel, kJobCancel)

@@ -8,10 +8,10 @@
 #include <string>
 #include <thread>
 
-#include "endpoints.hpp"
 #include "afm/jobs/attempt.hpp"
 #include "afm/jobs/queue.hpp"
 #include "afm/jobs/wire.hpp"
+#include "endpoints.hpp"
 
 namespace {
 
@@ -90,7 +90,9 @@ class ScanService final : public afm::jobs::AttemptListener {
   void SendResult(const JobRecord& e) { io_.result.Write(afm::services::ResultOf(n_, e, store_)); }
 
   template <class F>
-  void Update(F f) { SendStatus(queue_.Update(id_, f)); }
+  void Update(F f) {
+    SendStatus(queue_.Update(id_, f));
+  }
 
   void Finish(JobState state, const std::string& reason) {
     const JobRecord done = queue_.Finish(id_, state, reason);
@@ -126,8 +128,7 @@ class ScanService final : public afm::jobs::AttemptListener {
       afm::jobs::Fault kind = afm::jobs::Fault::kNone;
       if (RunAttempt(attempt, &kind, &fault) || afm::services::g_stop.load()) return;
       AFM_LOG(kSvc, "%s: attempt %d interrupted (%s): %s", id_.c_str(), attempt, afm::jobs::ToWire(kind), fault.c_str());
-      if (!policy_.ShouldRetry(attempt, kind))
-        return Finish(JobState::kFailed, policy_.ExhaustedReason(attempt, fault));
+      if (!policy_.ShouldRetry(attempt, kind)) return Finish(JobState::kFailed, policy_.ExhaustedReason(attempt, fault));
       const bool had_controller = peers_.Known("afm-controller");
       for (const double t0 = NowS();; std::this_thread::sleep_for(std::chrono::duration<double>(policy_.options().retry_poll_s))) {
         PollHeartbeats();
@@ -159,7 +160,10 @@ class ScanService final : public afm::jobs::AttemptListener {
     PollHeartbeats();
     auto job = afm::scan::Job::FromJson(Json::parse(e.document), "job");
     if (!job.ok()) return Finish(JobState::kFailed, job.message()), true;
-    Update([&](JobRecord& j) { j.state = JobState::kEngaging; j.progress = 0; });
+    Update([&](JobRecord& j) {
+      j.state = JobState::kEngaging;
+      j.progress = 0;
+    });
     // Each attempt is its own plant run (after a restart of afm-scan the plant may still be
     // finishing the previous attempt, whose status and samples must not be taken for this one).
     const std::string run_id = "run-" + std::to_string(getpid()) + "-" + std::to_string(++runs_);
@@ -197,10 +201,16 @@ class ScanService final : public afm::jobs::AttemptListener {
 
   // AttemptListener: what the attempt hands out, published.
   void Publish(const afm::frames::LinePlan& p) override { io_.plans->Publish(p); }
-  void RasterStarted() override { Update([&](JobRecord& j) { j.state = JobState::kScanning; j.line = 0; }); }
-  void Retracting() override { Update([&](JobRecord& j) { j.state = JobState::kRetracting; }); }
-  void LineFinished(int l, int lines, const std::vector<double>& trace_m, const std::vector<double>& retrace_m,
-                    double eta_s) override {
+  void RasterStarted() override {
+    Update([&](JobRecord& j) {
+      j.state = JobState::kScanning;
+      j.line = 0;
+    });
+  }
+  void Retracting() override {
+    Update([&](JobRecord& j) { j.state = JobState::kRetracting; });
+  }
+  void LineFinished(int l, int lines, const std::vector<double>& trace_m, const std::vector<double>& retrace_m, double eta_s) override {
     io_.line.Write(afm::services::ImageLineOf(n_, id_, l, lines, trace_m, retrace_m));
     store_->PersistLine(id_, attempt_, l, trace_m, retrace_m);
     Update([&](JobRecord& j) {
@@ -218,7 +228,7 @@ class ScanService final : public afm::jobs::AttemptListener {
   afm::services::Heartbeat hb_;
   afm::services::ScanEndpoints io_;
   afm::jobs::PeerWatch peers_;  // worker thread only
-  std::string id_;  // the running job (worker thread only)
+  std::string id_;              // the running job (worker thread only)
   int attempt_ = 0;
   uint64_t runs_ = 0;
 };
@@ -236,8 +246,7 @@ int Main(int argc, char** argv) {
   auto store = jobs::MakeFileStore(args.get("data"));
   ScanService scan(svc.node.get(), store.get(), retry);
   if (auto st = scan.Init(); !st.ok()) return services::Refuse(kSvc, st.message());
-  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, data %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id,
-          args.get("data").c_str());
+  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, data %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id, args.get("data").c_str());
   scan.Loop();
   AFM_LOG(kSvc, "stopped");
   return 0;

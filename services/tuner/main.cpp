@@ -53,9 +53,9 @@ afm::Result<afm::recording::Recording> Load(const std::string& sidecar, const st
 
 // An injection experiment run and recorded by afm-plant (engage, hold with r[k] added to Vz):
 // returns the plant's result ({"recording": sidecar, "sequence", ...}).
-afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& job,
-                                     const afm::Json& inj_json, const std::string& path, const std::string& id,
-                                     const std::string& data_dir, afm::scan::InjectionSpec* spec_out) {
+afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& job, const afm::Json& inj_json,
+                                     const std::string& path, const std::string& id, const std::string& data_dir,
+                                     afm::scan::InjectionSpec* spec_out) {
   using namespace afm;
   auto j = scan::Job::FromJson(job, path + ".job");
   if (!j.ok()) return j.status();
@@ -73,16 +73,14 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
   auto run = transport::NewMessage<msg::PlantRun>(n);
   run.job_id(id);
   run.kind(msg::PLANT_RUN_EXPERIMENT);
-  run.job_json(Json{{"job", job}, {"injection", inj_json}, {"record_dir", data_dir + "/recordings"},
-                     {"injection_source", "shm"}}.dump());
+  run.job_json(Json{{"job", job}, {"injection", inj_json}, {"record_dir", data_dir + "/recordings"}, {"injection_source", "shm"}}.dump());
   run.mode(msg::RUN_CLOCK_DEFAULT);
   std::atomic<bool> stop_stream{false};
   std::thread streamer([&] { p.injection->Stream(id, wave, &stop_stream); });
   p.run.Write(run);
   msg::PlantRunStatus st;
   const double t0 = services::NowS(), limit = 120 + 20 * (spec->duration_s + spec->settle_s);
-  Result<Json> out =
-      Status::DeadlineExceeded("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
+  Result<Json> out = Status::DeadlineExceeded("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
   bool ended = false;
   while (!ended && services::NowS() - t0 < limit && !services::g_stop.load()) {
     p.status.Wait(std::chrono::milliseconds(100));
@@ -158,8 +156,9 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
   r.reject_unknown();
   if (!r.ok()) return r.status();
   if (rec_path.empty() == (exp == nullptr))
-    return Status::InvalidArgument("request: give either \"recording\" (path of an afm-recording/1 sidecar) or \"experiment\" "
-                         "({\"job\", \"injection\"}: recorded by afm-plant first)");
+    return Status::InvalidArgument(
+        "request: give either \"recording\" (path of an afm-recording/1 sidecar) or \"experiment\" "
+        "({\"job\", \"injection\"}: recorded by afm-plant first)");
   AFM_RETURN_IF_ERROR(o.Validate());
   if (exp != nullptr) {
     JsonReader er(*exp, "request.experiment");
@@ -223,11 +222,13 @@ int Main(int argc, char** argv) {
       res.request_id(req.request_id());
       const std::string kind = transport::ToString(req.kind());
       hb.Tick(msg::SERVICE_BUSY, kind + " " + req.request_id(), true);
-      Result<Json> out = Status::InvalidArgument("kind: " + std::to_string(static_cast<unsigned>(req.kind())) +
-                                                 " (supported: TUNE_DOCTOR, TUNE_FRF)");
+      Result<Json> out =
+          Status::InvalidArgument("kind: " + std::to_string(static_cast<unsigned>(req.kind())) + " (supported: TUNE_DOCTOR, TUNE_FRF)");
       try {
-        if (req.kind() == msg::TUNE_DOCTOR) out = Doctor(n, plant, Json::parse(req.request_json()), req.request_id(), data);
-        else if (req.kind() == msg::TUNE_FRF) out = Frf(n, plant, Json::parse(req.request_json()), req.request_id(), data);
+        if (req.kind() == msg::TUNE_DOCTOR)
+          out = Doctor(n, plant, Json::parse(req.request_json()), req.request_id(), data);
+        else if (req.kind() == msg::TUNE_FRF)
+          out = Frf(n, plant, Json::parse(req.request_json()), req.request_id(), data);
       } catch (const std::exception& e) {
         out = Status::InvalidArgument(std::string("request_json: ") + e.what());
       }

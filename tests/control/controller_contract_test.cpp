@@ -7,8 +7,8 @@
 #include <limits>
 #include <string>
 
-#include "afm/control/registry.hpp"
 #include "afm/control/raoc.hpp"
+#include "afm/control/registry.hpp"
 #include "afm/core/rng.hpp"
 #include "afm/signal/lti.hpp"
 
@@ -32,8 +32,7 @@ Json ValidParams(const std::string& name) {
   if (name == "i") return {{"ki", 800.0}};
   if (name == "pi") return {{"kp", 0.2}, {"ki", 800.0}};
   if (name == "pid") return {{"kp", 0.1}, {"ki", 800.0}, {"kd", 1e-5}, {"rolloff_hz", 500.0}};
-  if (name == "creep_comp")
-    return {{"pole_hz", {3.98e-3, 79.57e-3, 1.59}}, {"zero_hz", {4.48e-3, 84.79e-3, 1.71}}, {"inner", inner}};
+  if (name == "creep_comp") return {{"pole_hz", {3.98e-3, 79.57e-3, 1.59}}, {"zero_hz", {4.48e-3, 84.79e-3, 1.71}}, {"inner", inner}};
   if (name == "feedforward") return {{"inner", inner}};
   if (name == "raoc") return RaocParamsJson();
   return Json::object();
@@ -198,8 +197,7 @@ TEST_P(EveryController, NoWindupAfterLongSaturation) {
   EXPECT_NEAR(plant.y, 0.6, 0.01);
 }
 
-INSTANTIATE_TEST_SUITE_P(Registry, EveryController,
-                         ::testing::Values("i", "pi", "pid", "creep_comp", "feedforward", "raoc"));
+INSTANTIATE_TEST_SUITE_P(Registry, EveryController, ::testing::Values("i", "pi", "pid", "creep_comp", "feedforward", "raoc"));
 
 TEST(Registry, UnknownNameListsKnownOnes) {
   auto c = ControllerRegistry::Create("pd", Json::object());
@@ -246,9 +244,7 @@ TEST(Registry, RaocBoundsMustContainNominal) {
 }
 
 TEST(Registry, RuntimeRegistrationAddsAController) {
-  ControllerRegistry::Instance().Register("i_test_copy", "test", [] {
-    return ControllerRegistry::Instance().entries().at("i").make();
-  });
+  ControllerRegistry::Instance().Register("i_test_copy", "test", [] { return ControllerRegistry::Instance().entries().at("i").make(); });
   auto c = ControllerRegistry::Create("i_test_copy", {{"ki", 5.0}});
   ASSERT_TRUE(c.ok()) << c.message();
   EXPECT_EQ((*c)->name(), "i");

@@ -69,8 +69,8 @@ TEST(CreepInverse, RemovesTheCreepOfAStep) {
   }
   EXPECT_NEAR(y_raw_fast, 0.78, 0.015);  // the uncompensated scanner creeps 22 % after 10 ms
   EXPECT_GT(y_raw_end - y_raw_fast, 0.15);
-  EXPECT_NEAR(y_fast, 1.0, 0.005);       // compensated: at the final value within 10 ms
-  EXPECT_NEAR(y_end, 1.0, 0.005);        // and stays there
+  EXPECT_NEAR(y_fast, 1.0, 0.005);  // compensated: at the final value within 10 ms
+  EXPECT_NEAR(y_end, 1.0, 0.005);   // and stays there
 }
 
 TEST(CreepInverse, RejectsMismatchedModel) {
@@ -84,8 +84,8 @@ TEST(CreepInverse, RejectsMismatchedModel) {
 }
 
 TEST(CreepCompController, LinearisationIsInnerTimesFilter) {
-  auto c = ControllerRegistry::Create(
-      "creep_comp", {{"pole_hz", kPoles}, {"zero_hz", kZeros}, {"inner", {{"name", "i"}, {"params", {{"ki", 700.0}}}}}});
+  auto c = ControllerRegistry::Create("creep_comp",
+                                      {{"pole_hz", kPoles}, {"zero_hz", kZeros}, {"inner", {{"name", "i"}, {"params", {{"ki", 700.0}}}}}});
   ASSERT_TRUE(c.ok()) << c.message();
   auto* cc = dynamic_cast<CreepCompController*>(c->get());
   auto lin = cc->Linearize().value();
@@ -98,8 +98,8 @@ TEST(CreepCompController, LinearisationIsInnerTimesFilter) {
 
 TEST(CreepCompController, RegulatesACreepingPlantWithinRange) {
   // Plant: creep model in series with a 0.3 V/V first-order 200 Hz stage.
-  auto c = ControllerRegistry::Create(
-      "creep_comp", {{"pole_hz", kPoles}, {"zero_hz", kZeros}, {"inner", {{"name", "i"}, {"params", {{"ki", 700.0}}}}}});
+  auto c = ControllerRegistry::Create("creep_comp",
+                                      {{"pole_hz", kPoles}, {"zero_hz", kZeros}, {"inner", {{"name", "i"}, {"params", {{"ki", 700.0}}}}}});
   ASSERT_TRUE(c.ok());
   signal::ModalTf g = CreepModel();
   g.gain = 0.3;
@@ -129,8 +129,8 @@ TEST(CreepCompController, RegulatesACreepingPlantWithinRange) {
 // with the plant creeping (z = creep(u)), the applied command keeps drifting to hold a constant
 // deflection while the inner command, proportional to z, stays put.
 TEST(CreepCompController, HeightOutputIsTheInnerCommandAndIsCreepFree) {
-  auto c = ControllerRegistry::Create(
-      "creep_comp", {{"pole_hz", kPoles}, {"zero_hz", kZeros}, {"inner", {{"name", "i"}, {"params", {{"ki", 700.0}}}}}});
+  auto c = ControllerRegistry::Create("creep_comp",
+                                      {{"pole_hz", kPoles}, {"zero_hz", kZeros}, {"inner", {{"name", "i"}, {"params", {{"ki", 700.0}}}}}});
   ASSERT_TRUE(c.ok());
   auto* cc = dynamic_cast<CreepCompController*>(c->get());
   ASSERT_NE(cc, nullptr);
@@ -153,8 +153,8 @@ TEST(CreepCompController, HeightOutputIsTheInnerCommandAndIsCreepFree) {
     }
   }
   EXPECT_NEAR(0.5 * (h_lo + h_hi), -1.0 / 0.3, 0.01);  // height command = deflection / DC gain
-  EXPECT_LT(h_hi - h_lo, 1e-3);                         // creep-free
-  EXPECT_GT(u_hi - u_lo, 30 * (h_hi - h_lo));           // the applied command creeps
+  EXPECT_LT(h_hi - h_lo, 1e-3);                        // creep-free
+  EXPECT_GT(u_hi - u_lo, 30 * (h_hi - h_lo));          // the applied command creeps
   // Without a pre-filter the height output is the command itself.
   auto i = ControllerRegistry::Create("i", {{"ki", 700.0}});
   ASSERT_TRUE(i.ok());

@@ -33,15 +33,12 @@ std::unique_ptr<Controller> MakeFf(const std::string& mirror, double ki = 600.0)
 // Sample topography (as an output disturbance in PSD volts) at position x in [0, 1]: smooth
 // features, slow compared to the loop (the condition of thesis 6.6 for feedforward to help).
 // Zero slope at both ends, so the turnarounds themselves do not disturb the loop.
-double Topo(double x) {
-  return 0.05 * (1.0 - std::cos(TwoPi(2.0) * x)) + 0.05 * std::exp(-std::pow((x - 0.5) / 0.06, 2));
-}
+double Topo(double x) { return 0.05 * (1.0 - std::cos(TwoPi(2.0) * x)) + 0.05 * std::exp(-std::pow((x - 0.5) / 0.06, 2)); }
 
 // Sample j of the pass `phase` of line `line` at fast-axis position x_frac (NaN: not given).
 Measurement ScanSample(ScanPhase phase, int line, int j, double psd_V, double setpoint_V,
                        double x_frac = std::numeric_limits<double>::quiet_NaN()) {
-  return Measurement{.psd_V = psd_V, .setpoint_V = setpoint_V, .phase = phase, .line = line, .sample_in_pass = j,
-                     .x_frac = x_frac};
+  return Measurement{.psd_V = psd_V, .setpoint_V = setpoint_V, .phase = phase, .line = line, .sample_in_pass = j, .x_frac = x_frac};
 }
 
 struct Pass {
@@ -50,8 +47,7 @@ struct Pass {
 };
 
 // One trace + retrace of line `line` on the plant y = G u + d(x): returns the two passes.
-void ScanLine(Controller& c, signal::LtiStepper& plant, double& y, int line, int n_trace,
-              int n_retrace, Pass* tr, Pass* re) {
+void ScanLine(Controller& c, signal::LtiStepper& plant, double& y, int line, int n_trace, int n_retrace, Pass* tr, Pass* re) {
   const double sp = 0.2;
   for (int pass = 0; pass < 2; ++pass) {
     const int n = pass == 0 ? n_trace : n_retrace;
@@ -144,8 +140,7 @@ TEST(Feedforward, HalvesTheRetraceErrorOfAWellTunedILoop) {
   double retrace_err[2] = {0, 0}, trace_err[2] = {0, 0};
   for (int with_ff = 0; with_ff < 2; ++with_ff) {
     std::unique_ptr<Controller> c =
-        with_ff ? MakeFf("position", 600.0)
-                : std::move(ControllerRegistry::Create("i", {{"ki", 600.0}}).value());
+        with_ff ? MakeFf("position", 600.0) : std::move(ControllerRegistry::Create("i", {{"ki", 600.0}}).value());
     auto plant = Plant();
     double y = 0.2;
     c->Preset(0.2 / 0.3, 0.2, 0.2);

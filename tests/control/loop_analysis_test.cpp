@@ -77,8 +77,10 @@ TEST(LoopAnalysis, SixDbMarginIGainOnThesisRig) {
   LoopOptions o;
   auto g = HighestIGainForMargin(rig, 6.0, o);
   ASSERT_TRUE(g.ok()) << g.message();
-  std::printf("thesis-rig: ki(6 dB) = %.1f 1/s, GM %.3f dB at %.1f Hz, crossover %.1f Hz, "
-              "Su -3 dB %.1f Hz\n", g->gain, g->gm_db, g->gm_freq_hz, g->crossover_hz, g->su_bandwidth_hz);
+  std::printf(
+      "thesis-rig: ki(6 dB) = %.1f 1/s, GM %.3f dB at %.1f Hz, crossover %.1f Hz, "
+      "Su -3 dB %.1f Hz\n",
+      g->gain, g->gm_db, g->gm_freq_hz, g->crossover_hz, g->su_bandwidth_hz);
   EXPECT_NEAR(g->gm_db, 6.0, 0.01);
   EXPECT_TRUE(g->stable);
   // The limiting crossing is the first bending resonance (380 Hz).
@@ -115,7 +117,7 @@ TEST(LoopAnalysis, SixDbGainIsHalfTheOscillationLimitInSimulation) {
   const signal::ModalTf rig = ThesisRig();
   auto g = HighestIGainForMargin(rig, 6.0);
   ASSERT_TRUE(g.ok());
-  EXPECT_LT(GrowthOfOscillation(g->gain, rig), 0.1);            // decays
+  EXPECT_LT(GrowthOfOscillation(g->gain, rig), 0.1);             // decays
   EXPECT_LT(GrowthOfOscillation(2 * 0.97 * g->gain, rig), 1.0);  // still decays
   EXPECT_GT(GrowthOfOscillation(2 * 1.03 * g->gain, rig), 1.0);  // grows
 }
@@ -125,8 +127,7 @@ TEST(LoopAnalysis, BisectionOnThesisRigFrf) {
   const Frf frf = FrfFromModel(rig, LogSpace(1.0, 20000.0, 2000));
   auto b = TuneIGainBisection(frf, 380.0, 430.0, 0.3);
   ASSERT_TRUE(b.ok()) << b.message();
-  std::printf("thesis 6.5 bisection on thesis-rig: ki = %.1f 1/s, w-3dB = %.1f Hz, %zu steps\n",
-              b->ki, b->w3db_hz, b->steps.size());
+  std::printf("thesis 6.5 bisection on thesis-rig: ki = %.1f 1/s, w-3dB = %.1f Hz, %zu steps\n", b->ki, b->w3db_hz, b->steps.size());
   ASSERT_FALSE(b->passing.empty());
   ASSERT_FALSE(b->failing.empty());
   // The selected gain passes, the lowest failing gain is above it and within 1 %.

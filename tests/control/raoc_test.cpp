@@ -57,12 +57,12 @@ TEST(RaocDesign, FollowsSection691) {
   auto p = RaocParams::FromJson(j.value(), "raoc", kT);
   ASSERT_TRUE(p.ok()) << p.message();
   const double wr = TwoPi(400), wz = TwoPi(450);
-  EXPECT_NEAR(p->a0.nominal, wr * wr, 1e-6 * wr * wr);                   // a0 = w_r1^2
-  EXPECT_NEAR(p->a1.nominal, 2 * 0.03 * wr, 1e-9);                       // a1 = 2 zeta w_r1
-  EXPECT_NEAR(p->b0.nominal, 0.25 * wr * wr, 1e-6 * wr * wr);            // b0 = G(0) a0
+  EXPECT_NEAR(p->a0.nominal, wr * wr, 1e-6 * wr * wr);         // a0 = w_r1^2
+  EXPECT_NEAR(p->a1.nominal, 2 * 0.03 * wr, 1e-9);             // a1 = 2 zeta w_r1
+  EXPECT_NEAR(p->b0.nominal, 0.25 * wr * wr, 1e-6 * wr * wr);  // b0 = G(0) a0
   const double b2 = 0.25 * (wr / wz) * (wr / wz);
-  EXPECT_NEAR(p->b2.nominal, b2, 1e-12);                                 // high-frequency gain
-  EXPECT_NEAR(p->b1.nominal, 2 * 0.04 * wz * b2, 1e-9);                  // b1 = 2 zeta_z w_z b2
+  EXPECT_NEAR(p->b2.nominal, b2, 1e-12);                 // high-frequency gain
+  EXPECT_NEAR(p->b1.nominal, 2 * 0.04 * wz * b2, 1e-9);  // b1 = 2 zeta_z w_z b2
   // Bounds: resonance within a factor 1.5, damping 0.1 % .. 20 %, DC gain an order of magnitude.
   EXPECT_NEAR(p->a0.max / p->a0.min, std::pow(1.5, 4), 1e-9);
   EXPECT_NEAR(p->a1.min, 2 * 0.001 * wr / 1.5, 1e-9);
@@ -163,8 +163,8 @@ TEST(Raoc, RejectsAConstantInputDisturbance) {
     y = plant.Advance(u + di);
     peak = std::max(peak, std::fabs(y - sp));
   }
-  EXPECT_GT(peak, 0.02);              // the disturbance was felt (0.3 V at DC without control)
-  EXPECT_LT(std::fabs(y - sp), 1e-4);  // and is rejected after 0.2 s
+  EXPECT_GT(peak, 0.02);                // the disturbance was felt (0.3 V at DC without control)
+  EXPECT_LT(std::fabs(y - sp), 1e-4);   // and is rejected after 0.2 s
   EXPECT_NEAR(u, sp / 0.3 - di, 1e-3);  // the command carries -1 V
 }
 

@@ -89,8 +89,8 @@ TEST(Status, CoreErrorSitesHaveTheirCodes) {
 // The shared formatters write what printf writes (so replacing a private "%g" / stream
 // formatter by them changes no byte of any output file).
 TEST(FormatNumber, EqualsPrintfAndTheDefaultStream) {
-  const double values[] = {0.0, -0.0, 1.0, -1.5, 0.1, 1e-7, 123456789.0, 3.14159265358979, 2.5e300, -7.25e-310,
-                           1.0 / 3.0, 999999.5, 1e5, 1e-3, 0.000999};
+  const double values[] = {0.0,     -0.0,       1.0,       -1.5,     0.1, 1e-7, 123456789.0, 3.14159265358979,
+                           2.5e300, -7.25e-310, 1.0 / 3.0, 999999.5, 1e5, 1e-3, 0.000999};
   for (double v : values) {
     for (int p : {1, 2, 3, 4, 6, 9, 10, 17}) {
       char b[64];

@@ -50,8 +50,8 @@ TEST(DoctorModel, CreepZerosOfOnePoleAndTheChain) {
   m.creep_fractions = {0.1, 0.1};
   auto tf = m.ChainTf();
   ASSERT_TRUE(tf.ok());
-  EXPECT_NEAR(std::abs(tf->Response(0.0)), 1.0, 1e-12);     // unit DC gain (gain re-estimated)
-  EXPECT_NEAR(std::abs(tf->Response(1e4)), 0.8, 1e-3);      // fast gain 1 - sum a
+  EXPECT_NEAR(std::abs(tf->Response(0.0)), 1.0, 1e-12);  // unit DC gain (gain re-estimated)
+  EXPECT_NEAR(std::abs(tf->Response(1e4)), 0.8, 1e-3);   // fast gain 1 - sum a
 }
 
 TEST(DoctorModel, PlayOperatorIsRateIndependentAndOpensALoop) {

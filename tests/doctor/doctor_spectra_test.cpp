@@ -70,7 +70,7 @@ TEST(DoctorSpectra, LjungBoxSeparatesWhiteFromCorrelated) {
   const auto c = Lp(w, 0.5);
   const auto t = LjungBox(c.data(), c.size(), 20);
   EXPECT_LT(t.p_value, 1e-9);
-  EXPECT_NEAR(t.max_abs_rho, 0.5, 0.05);  // AR(1) with a = 0.5: rho_1 = 0.5
+  EXPECT_NEAR(t.max_abs_rho, 0.5, 0.05);                                     // AR(1) with a = 0.5: rho_1 = 0.5
   EXPECT_NEAR(IntegratedAutocorrelationTime(c.data(), c.size()), 3.0, 0.4);  // (1+a)/(1-a)
 }
 

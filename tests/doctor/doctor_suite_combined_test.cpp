@@ -12,8 +12,8 @@ TEST(DoctorSuite, CreepAndHysteresisBothNamedFirstAndSplitRight) {
   afm::doctor::Report rep;
   afm::doctor::SuiteResult r;
   if (!RunQuickSuiteCase("creep_and_hysteresis", 1, &c, &rep, &r)) return;
-  std::printf("creep_and_hysteresis: nominal %.3f %% -> best %.3f %%, %.2f s; %s\n", r.fit_nominal, r.fit_best,
-              r.seconds, r.param_check.c_str());
+  std::printf("creep_and_hysteresis: nominal %.3f %% -> best %.3f %%, %.2f s; %s\n", r.fit_nominal, r.fit_best, r.seconds,
+              r.param_check.c_str());
   EXPECT_TRUE(r.pass()) << r.param_check;
   const double tf = c.truth_parameters["creep"]["creep_fraction"].get<double>();
   const double tl = c.truth_parameters["hysteresis"]["loop_width_fraction"].get<double>();

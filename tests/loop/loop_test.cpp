@@ -32,8 +32,7 @@ class Record final : public loop::SampleSink {
  public:
   std::vector<frames::SensorFrame> f;
   std::vector<frames::ActuatorFrame> a;
-  void OnSample(const frames::SensorFrame& s, const frames::ActuatorFrame& x,
-                const physics::PlantOutput&) noexcept override {
+  void OnSample(const frames::SensorFrame& s, const frames::ActuatorFrame& x, const physics::PlantOutput&) noexcept override {
     f.push_back(s);
     a.push_back(x);
   }

@@ -87,8 +87,7 @@ TEST(BendingPsd, ProfileRefusesNamingFieldAndRange) {
   EXPECT_NE(u.message().find("bending_psd.frequency"), std::string::npos) << u.message();
   BendingPsdParams b;
   b.f_hz = 0.5;
-  EXPECT_NE(b.Validate().message().find("f_hz = 0.5 out of range [1, 100000] Hz"), std::string::npos)
-      << b.Validate().message();
+  EXPECT_NE(b.Validate().message().find("f_hz = 0.5 out of range [1, 100000] Hz"), std::string::npos) << b.Validate().message();
 }
 
 TEST(BendingPsd, PhysicalPlantTakesItThroughItsEffectList) {

@@ -177,8 +177,7 @@ TEST(Cantilever, StateSpaceStaticGainsMatchBeamFormulas) {
   EXPECT_NEAR(Gain(ss, io::kTwist, io::kTwistingMoment, f).real() / tw, 1.0, 1e-12);
   EXPECT_NEAR(Gain(ss, io::kPsdSlope, io::kTwistingMoment, f).real() / tw, c.params().twist_coupling, 1e-12);
   // Modal-force input i drives mode i with compliance 1/k_i at the tip.
-  EXPECT_NEAR(Gain(ss, io::kDeflection, io::kModalForce0 + 1, f).real() *
-                  c.flexural_modes()[1].modal_stiffness_n_per_m, 1.0, 1e-9);
+  EXPECT_NEAR(Gain(ss, io::kDeflection, io::kModalForce0 + 1, f).real() * c.flexural_modes()[1].modal_stiffness_n_per_m, 1.0, 1e-9);
 }
 
 TEST(Cantilever, BaseExcitationIsAUniformInertialLoad) {
@@ -193,15 +192,13 @@ TEST(Cantilever, BaseExcitationIsAUniformInertialLoad) {
   // Far above the modes kept, the tip stays in place: the feedthrough -sum phi_i(1) int phi_i /
   // int phi_i^2 -> -1 as the modal expansion of a rigid translation converges (like 1/n at the tip).
   const double e20 = std::fabs(ss.D(cantilever_io::kDeflection, cantilever_io::kBaseDisplacement) + 1.0);
-  const double e40 = std::fabs(Make("appendix_a", 40).StateSpace().D(cantilever_io::kDeflection,
-                                                                    cantilever_io::kBaseDisplacement) + 1.0);
+  const double e40 = std::fabs(Make("appendix_a", 40).StateSpace().D(cantilever_io::kDeflection, cantilever_io::kBaseDisplacement) + 1.0);
   EXPECT_LT(e20, 0.04);
   EXPECT_LT(e40, 0.55 * e20);
   // Thesis Ch. 3: the piezoresistive cantilever moves 0.1 of the scanner displacement at 200 Hz
   // (f_c = 785 Hz). The full (dynamic) beam model gives 0.109; the quasi-static beam 0.100.
   const Cantilever pz = Make("piezoresistive_ch3", 10);
-  const double r = std::abs(Gain(pz.StateSpace(), cantilever_io::kDeflection,
-                                 cantilever_io::kBaseDisplacement, 200.0));
+  const double r = std::abs(Gain(pz.StateSpace(), cantilever_io::kDeflection, cantilever_io::kBaseDisplacement, 200.0));
   EXPECT_NEAR(r, 0.1, 0.012);
 }
 

@@ -132,8 +132,7 @@ TEST(MaugisDugdale, SolutionSatisfiesTheEquations) {
     for (double A : {1e-3, 0.1, 1.0, 5.0, 50.0}) {
       const MdPoint q = MaugisDugdale::SolveNd(lam, A);
       const double m = q.m, s = std::sqrt(m * m - 1), as = std::acos(1.0 / m);
-      const double lhs = lam * A * A / 2 * (s + (m * m - 2) * as) +
-                         4 * lam * lam * A / 3 * (s * as - m + 1);
+      const double lhs = lam * A * A / 2 * (s + (m * m - 2) * as) + 4 * lam * lam * A / 3 * (s * as - m + 1);
       // m near 1 (large A, large lambda) loses digits in sqrt(m^2-1) computed from m.
       EXPECT_NEAR(lhs, 1.0, 1e-6) << lam << " " << A;
       EXPECT_NEAR(q.P, A * A * A - lam * A * A * (s + m * m * as), 1e-6 * std::max(1.0, A * A * A));
@@ -162,8 +161,7 @@ TEST(ContactLaw, ForceContinuousAtPointOfContact) {
     // vdW form F = -HR/(6 (gap + s0)^2) with gap = -delta.
     const double H = law->params().material.hamaker_j, R = law->params().material.ReducedRadius();
     const double gap = 2e-9;
-    EXPECT_NEAR(law->EvaluateBranch(-gap, false).force_n,
-                -H * R / (6 * (gap + law->vdw_offset_m()) * (gap + law->vdw_offset_m())), 1e-20);
+    EXPECT_NEAR(law->EvaluateBranch(-gap, false).force_n, -H * R / (6 * (gap + law->vdw_offset_m()) * (gap + law->vdw_offset_m())), 1e-20);
   }
 }
 
@@ -201,8 +199,7 @@ TEST(ContactLaw, HysteresisThresholdsAndSnapIn) {
     auto law = ContactLaw::Create(WithLambda(0.5));
     ASSERT_TRUE(law.ok());
     EXPECT_EQ(law->onset_delta_m(), law->loss_delta_m());
-    EXPECT_NEAR(law->onset_force_in_n(), law->onset_force_out_n(),
-                1e-9 * std::abs(law->pull_off_force_n()));
+    EXPECT_NEAR(law->onset_force_in_n(), law->onset_force_out_n(), 1e-9 * std::abs(law->pull_off_force_n()));
   }
 }
 
@@ -230,8 +227,8 @@ TEST(ContactLaw, TableMatchesDirectSolution) {
     EXPECT_LT(ef, 1e-4 * po) << "lambda " << lam;
     EXPECT_LT(ea, 1e-4 * md->radius_scale_m()) << "lambda " << lam;
     EXPECT_LT(law->table_max_force_error_n(), 1e-6 * po) << "lambda " << lam;
-    std::printf("lambda %-7g table force error %.2e |F_po| (random), %.2e (midpoints)\n", lam,
-                ef / po, law->table_max_force_error_n() / po);
+    std::printf("lambda %-7g table force error %.2e |F_po| (random), %.2e (midpoints)\n", lam, ef / po,
+                law->table_max_force_error_n() / po);
   }
   // Fig. 4-1 defaults: far better than required.
   auto law = ContactLaw::Create(ContactLawParams{});
@@ -269,8 +266,7 @@ TEST(ContactLaw, GradientConsistentWithFiniteDifferences) {
     for (int i = 0; i <= 50; ++i) {
       const double d = lo + (hi - lo) * std::pow(i / 50.0, 3);
       const double h = 1e-5 * ds;
-      const double fd = (law->EvaluateBranch(d + h, true).force_n -
-                         law->EvaluateBranch(d - h, true).force_n) / (2 * h);
+      const double fd = (law->EvaluateBranch(d + h, true).force_n - law->EvaluateBranch(d - h, true).force_n) / (2 * h);
       const double k = law->EvaluateBranch(d, true).dforce_ddelta_n_per_m;
       EXPECT_NEAR(k, fd, 1e-5 * std::max(std::abs(fd), 1.0)) << lam << " " << d;
       const auto s = md->StableAtDelta(d);
@@ -279,8 +275,7 @@ TEST(ContactLaw, GradientConsistentWithFiniteDifferences) {
     // Out-of-contact branch.
     for (double gap : {0.05e-9, 0.5e-9, 3e-9, 30e-9}) {
       const double d = law->onset_delta_m() - gap, h = 1e-4 * gap;
-      const double fd = (law->EvaluateBranch(d + h, false).force_n -
-                         law->EvaluateBranch(d - h, false).force_n) / (2 * h);
+      const double fd = (law->EvaluateBranch(d + h, false).force_n - law->EvaluateBranch(d - h, false).force_n) / (2 * h);
       EXPECT_NEAR(law->EvaluateBranch(d, false).dforce_ddelta_n_per_m, fd, 1e-6 * std::abs(fd));
     }
   }
@@ -326,16 +321,15 @@ TEST(ContactLaw, HertzAndDmtClosedForms) {
   const double w = p.material.work_of_adhesion_j_per_m2;
   EXPECT_NEAR(dmt->pull_off_force_n(), -2 * kPiD * w * R, 1e-20);
   EXPECT_NEAR(dmt->EvaluateBranch(0.0, true).force_n, dmt->EvaluateBranch(0.0, false).force_n, 1e-20);
-  EXPECT_NEAR(dmt->EvaluateBranch(d, true).force_n,
-              K * std::sqrt(R) * std::pow(d, 1.5) - 2 * kPiD * w * R, 1e-18);
+  EXPECT_NEAR(dmt->EvaluateBranch(d, true).force_n, K * std::sqrt(R) * std::pow(d, 1.5) - 2 * kPiD * w * R, 1e-18);
   // The DMT law agrees with the MD law in its lambda -> 0 limit (within 1 % of |pull-off|),
   // once the MD point of contact (delta0 -> 0 as sqrt(lambda)) is taken as the origin.
   auto md = ContactLaw::Create(WithLambda(1e-3));
   ASSERT_TRUE(md.ok());
   const double d0 = md->onset_delta_m();
   for (double x : {0.0, 0.5e-9, 1e-9, 2e-9})
-    EXPECT_NEAR(md->EvaluateBranch(x + d0, true).force_n, dmt->EvaluateBranch(x, true).force_n,
-                0.01 * std::abs(dmt->pull_off_force_n())) << x;
+    EXPECT_NEAR(md->EvaluateBranch(x + d0, true).force_n, dmt->EvaluateBranch(x, true).force_n, 0.01 * std::abs(dmt->pull_off_force_n()))
+        << x;
 }
 
 TEST(ContactLaw, SoftSamplesOfThesis462AreJkrLike) {
@@ -384,8 +378,10 @@ TEST(ContactLaw, EvaluateDoesNotAllocateAndIsFast) {
   };
   const double ns_mixed = run(mixed), ns_in = run(in);
   EXPECT_EQ(g_allocations.load(), before);
-  std::printf("ContactLaw::Evaluate: %.1f ns per call mixed branches, %.1f ns in contact "
-              "(thread CPU time, independent calls)\n", ns_mixed, ns_in);
+  std::printf(
+      "ContactLaw::Evaluate: %.1f ns per call mixed branches, %.1f ns in contact "
+      "(thread CPU time, independent calls)\n",
+      ns_mixed, ns_in);
   EXPECT_LT(ns_mixed, 50.0);
   EXPECT_LT(ns_in, 50.0);
 }
@@ -402,10 +398,8 @@ TEST(ForceCurve, JumpsWhereForceGradientEqualsKc) {
   const double kc = fp.kc_n_per_m;
   ASSERT_TRUE(fc->pull_in.instability);
   ASSERT_TRUE(fc->pull_off.instability);
-  EXPECT_NEAR(law->EvaluateBranch(fc->pull_in.delta_before_m, false).dforce_ddelta_n_per_m, -kc,
-              1e-6 * kc);
-  EXPECT_NEAR(law->EvaluateBranch(fc->pull_off.delta_before_m, true).dforce_ddelta_n_per_m, -kc,
-              1e-3 * kc);
+  EXPECT_NEAR(law->EvaluateBranch(fc->pull_in.delta_before_m, false).dforce_ddelta_n_per_m, -kc, 1e-6 * kc);
+  EXPECT_NEAR(law->EvaluateBranch(fc->pull_off.delta_before_m, true).dforce_ddelta_n_per_m, -kc, 1e-3 * kc);
   // vdW pull-in analytically: -HR/(3 q^3) = -kc at q = gap + s0.
   const double H = law->params().material.hamaker_j, R = law->params().material.ReducedRadius();
   EXPECT_NEAR(fc->pull_in.delta_before_m, law->vdw_offset_m() - std::cbrt(H * R / (3 * kc)), 1e-15);
@@ -414,8 +408,7 @@ TEST(ForceCurve, JumpsWhereForceGradientEqualsKc) {
   // elastic energy F_po^2/(2 kc) the lever releases in the pull-off jump.
   double trap = 0;
   for (const ForceCurveBranch* b : {&fc->approach, &fc->retract})
-    for (size_t i = 1; i < b->z_m.size(); ++i)
-      trap += 0.5 * (b->force_n[i] + b->force_n[i - 1]) * (b->z_m[i] - b->z_m[i - 1]);
+    for (size_t i = 1; i < b->z_m.size(); ++i) trap += 0.5 * (b->force_n[i] + b->force_n[i - 1]) * (b->z_m[i] - b->z_m[i - 1]);
   EXPECT_NEAR(fc->hysteresis_energy_j, trap, 0.01 * trap);
   const double fpo = fc->pull_off_force_n;
   EXPECT_NEAR(fc->hysteresis_energy_j, fpo * fpo / (2 * kc), 0.01 * fpo * fpo / (2 * kc));
@@ -445,12 +438,10 @@ TEST(ForceCurve, SoftCantileverPullOffEqualsLoadControlledPullOff) {
       fp.points = 200;
       auto fc = ComputeForceCurve(*law, fp);
       ASSERT_TRUE(fc.ok()) << fc.message();
-      EXPECT_NEAR(fc->pull_off_force_n, law->pull_off_force_n(),
-                  1e-4 * std::abs(law->pull_off_force_n())) << lam << " " << kc;
+      EXPECT_NEAR(fc->pull_off_force_n, law->pull_off_force_n(), 1e-4 * std::abs(law->pull_off_force_n())) << lam << " " << kc;
       // Load-controlled pull-off of the key points (independent of the table).
       auto md = MaugisDugdale::Create(law->params().material);
-      EXPECT_NEAR(fc->pull_off_force_n, md->KeyPoints().pull_off_force_n,
-                  1e-4 * std::abs(law->pull_off_force_n()));
+      EXPECT_NEAR(fc->pull_off_force_n, md->KeyPoints().pull_off_force_n, 1e-4 * std::abs(law->pull_off_force_n()));
     }
   }
 }
@@ -545,8 +536,7 @@ TEST(Params, ValidateNamesTheField) {
 }
 
 TEST(Params, FromJson) {
-  auto ok = ContactLawParams::FromJson(
-      Json::parse(R"({"model": "dmt", "tip_radius_m": 1e-8, "friction_g_pa": 5e8})"), "contact");
+  auto ok = ContactLawParams::FromJson(Json::parse(R"({"model": "dmt", "tip_radius_m": 1e-8, "friction_g_pa": 5e8})"), "contact");
   ASSERT_TRUE(ok.ok()) << ok.message();
   EXPECT_EQ(ok->model, ContactModel::kDmt);
   EXPECT_EQ(ok->material.tip_radius_m, 1e-8);

@@ -47,10 +47,10 @@ TEST(LtiCreep, LinearInAmplitudeAndIndependentOfRampRate) {
   const CreepReplayOptions o;
   auto r = ReplayThesisCreepExperiments(LtiCreepParams(), LogCreepParams(), o);
   ASSERT_TRUE(r.ok()) << r.message();
-  std::cout << "fast/final " << r->fast_over_final << ", creep fraction at 180 s "
-            << r->lti_creep_fraction_180s << "\nlinearity max rel diff (t > ramp + 1 s) "
-            << r->linearity_max_rel_diff << "\nramp 200us vs 10ms: max rel diff after 0.11 s "
-            << r->ramp_max_rel_diff_after << ", at 20 s " << r->ramp_rel_diff_end << "\n";
+  std::cout << "fast/final " << r->fast_over_final << ", creep fraction at 180 s " << r->lti_creep_fraction_180s
+            << "\nlinearity max rel diff (t > ramp + 1 s) " << r->linearity_max_rel_diff
+            << "\nramp 200us vs 10ms: max rel diff after 0.11 s " << r->ramp_max_rel_diff_after << ", at 20 s " << r->ramp_rel_diff_end
+            << "\n";
   // 260 nm vs 104 nm x 2.5 (Fig. 4-26), ramped at the same rate (so the 260 nm ramp lasts 1.2 s
   // longer), agree to 1 % of 260 nm from 1 s after the ramps on; the residue is that lag.
   EXPECT_LT(r->linearity_max_rel_diff, 0.01);
@@ -72,12 +72,10 @@ TEST(LtiCreep, LinearInAmplitudeAndIndependentOfRampRate) {
 TEST(Creep, DoubleStepFollowsLtiNotTheTimeExplicitLogModel) {
   auto r = ReplayThesisCreepExperiments(LtiCreepParams(), LogCreepParams());
   ASSERT_TRUE(r.ok()) << r.message();
-  std::cout << "log fast gain " << r->log_fast_gain << ", log vs LTI step rms "
-            << r->log_vs_lti_step_rms << "\ncreep of 170 nm at 19 s " << r->double_creep_at_t1_nm
-            << " nm\ncreep after the 2nd step: LTI " << r->double_creep_after_lti_nm << " nm, log "
-            << r->double_creep_after_log_nm << " nm, superposition "
-            << r->double_creep_after_superposition_nm << " nm; max discrepancy log-LTI "
-            << r->double_max_discrepancy_log_nm << " nm; state-matched 340 nm curve vs LTI "
+  std::cout << "log fast gain " << r->log_fast_gain << ", log vs LTI step rms " << r->log_vs_lti_step_rms << "\ncreep of 170 nm at 19 s "
+            << r->double_creep_at_t1_nm << " nm\ncreep after the 2nd step: LTI " << r->double_creep_after_lti_nm << " nm, log "
+            << r->double_creep_after_log_nm << " nm, superposition " << r->double_creep_after_superposition_nm
+            << " nm; max discrepancy log-LTI " << r->double_max_discrepancy_log_nm << " nm; state-matched 340 nm curve vs LTI "
             << r->state_matched_max_diff_nm << " nm\n";
   // Both models describe the single step alike (the thesis fitted both to the same data).
   EXPECT_LT(r->log_vs_lti_step_rms, 0.03);
@@ -88,8 +86,7 @@ TEST(Creep, DoubleStepFollowsLtiNotTheTimeExplicitLogModel) {
   EXPECT_GT(r->double_creep_after_lti_nm, 1.5 * r->double_creep_after_log_nm);
   EXPECT_GT(r->double_max_discrepancy_log_nm, 10.0);
   // Superposed log step responses (a hereditary LTI operator) stay close to the LTI prediction.
-  EXPECT_NEAR(r->double_creep_after_superposition_nm, r->double_creep_after_lti_nm,
-              0.35 * r->double_creep_after_lti_nm);
+  EXPECT_NEAR(r->double_creep_after_superposition_nm, r->double_creep_after_lti_nm, 0.35 * r->double_creep_after_lti_nm);
 }
 
 TEST(Creep, DoubleStepOfTheStepperIsTheSuperposition) {

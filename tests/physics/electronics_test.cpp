@@ -66,7 +66,7 @@ TEST(HvAmp, RealTimeChannelSaturatesAndHasItsNoise) {
   EXPECT_NEAR(v, 180.0, 1e-6);  // gain x20 after settling
   EXPECT_FALSE(ch.saturated());
   for (int k = 0; k < 6000; ++k) v = ch.Step(10.5, rng);
-  EXPECT_DOUBLE_EQ(v, 200.0);   // +-200 V output limit
+  EXPECT_DOUBLE_EQ(v, 200.0);  // +-200 V output limit
   EXPECT_TRUE(ch.saturated());
   for (int k = 0; k < 6000; ++k) v = ch.Step(-12.0, rng);
   EXPECT_DOUBLE_EQ(v, -200.0);

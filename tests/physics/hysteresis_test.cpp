@@ -31,8 +31,7 @@ double MaxAbsDiff(const std::vector<double>& a, const std::vector<double>& b) {
 
 TEST(Hysteresis, EveryLawIsRateIndependent) {
   // The same 100 V loop at 1 Hz and 100 Hz, sampled at 60 kHz (0.0105 V vs 1.05 V per sample).
-  for (HysteresisLaw law : {HysteresisLaw::kBoucWen, HysteresisLaw::kDahl,
-                            HysteresisLaw::kColemanHodgdon, HysteresisLaw::kPreisach})
+  for (HysteresisLaw law : {HysteresisLaw::kBoucWen, HysteresisLaw::kDahl, HysteresisLaw::kColemanHodgdon, HysteresisLaw::kPreisach})
     for (HysteresisDrive drive : {HysteresisDrive::kElectricalPath, HysteresisDrive::kInputDerivative}) {
       auto m = HysteresisModel::Create(Law(law, drive));
       ASSERT_TRUE(m.ok()) << m.message();
@@ -44,8 +43,7 @@ TEST(Hysteresis, EveryLawIsRateIndependent) {
       double pp = 0;
       for (double x : fast.out) pp = std::max(pp, std::fabs(x));
       const double tol = law == HysteresisLaw::kPreisach ? 1e-9 : 1e-5;  // exact vs RK4 substeps
-      EXPECT_LT(MaxAbsDiff(slow_at_fast, fast.out), tol * 2 * pp)
-          << HysteresisLawName(law) << "/" << HysteresisDriveName(drive);
+      EXPECT_LT(MaxAbsDiff(slow_at_fast, fast.out), tol * 2 * pp) << HysteresisLawName(law) << "/" << HysteresisDriveName(drive);
       auto a = ComputeLoopMetrics(slow.v, slow.out), b = ComputeLoopMetrics(fast.v, fast.out);
       ASSERT_TRUE(a.ok() && b.ok());
       EXPECT_GT(b->width, 0.0) << HysteresisLawName(law);  // a real loop, not a line
@@ -61,11 +59,11 @@ TEST(Hysteresis, ReferenceLoopsOpenWithAmplitude) {
     const Loop l = RunSineLoop(*m, a, 10.0, 4000.0);
     auto met = ComputeLoopMetrics(l.v, l.out);
     ASSERT_TRUE(met.ok()) << met.message();
-    std::cout << a << " V: relative width " << met->relative_width << ", slope "
-              << met->average_slope << ", centre " << met->centre_out << "\n";
-    EXPECT_GT(met->relative_width, prev_rel) << a;  // loop width grows with amplitude
-    EXPECT_GT(met->average_slope, prev_slope) << a; // and so does the average slope
-    EXPECT_NEAR(met->centre_out, 0.0, 1e-9 * a);    // symmetric material: centred loops
+    std::cout << a << " V: relative width " << met->relative_width << ", slope " << met->average_slope << ", centre " << met->centre_out
+              << "\n";
+    EXPECT_GT(met->relative_width, prev_rel) << a;   // loop width grows with amplitude
+    EXPECT_GT(met->average_slope, prev_slope) << a;  // and so does the average slope
+    EXPECT_NEAR(met->centre_out, 0.0, 1e-9 * a);     // symmetric material: centred loops
     prev_rel = met->relative_width;
     prev_slope = met->average_slope;
     if (a == 20.0) {
@@ -101,7 +99,7 @@ TEST(Hysteresis, StrainFollowsChargeWhenAllMaterialIsHysteretic) {
     auto qv = ComputeLoopMetrics(v, q);
     ASSERT_TRUE(qv.ok());
     EXPECT_GT(qv->relative_width, 0.05) << kh;  // charge vs voltage: hysteretic
-    double maxdev = 0;  // strain vs charge: deviation from the best line through the loop
+    double maxdev = 0;                          // strain vs charge: deviation from the best line through the loop
     double sxx = 0, sxy = 0;
     for (size_t k = 0; k < q.size(); ++k) {
       sxx += q[k] * q[k];
@@ -169,8 +167,7 @@ TEST(Hysteresis, PreisachWipingOutAndReturnPointMemory) {
 }
 
 TEST(Hysteresis, SmallSignalGainMatchesAStep) {
-  for (HysteresisLaw law : {HysteresisLaw::kBoucWen, HysteresisLaw::kDahl,
-                            HysteresisLaw::kColemanHodgdon, HysteresisLaw::kPreisach})
+  for (HysteresisLaw law : {HysteresisLaw::kBoucWen, HysteresisLaw::kDahl, HysteresisLaw::kColemanHodgdon, HysteresisLaw::kPreisach})
     for (HysteresisDrive drive : {HysteresisDrive::kElectricalPath, HysteresisDrive::kInputDerivative}) {
       HysteresisParams p = Law(law, drive);
       p.k_h = 0.7;
@@ -208,16 +205,14 @@ TEST(Hysteresis, BoucWenFittedAt100VFailsAt50V) {
   const HysteresisFitCandidate* bw = nullptr;
   const HysteresisFitCandidate* pr = nullptr;
   for (const auto& c : ex->candidates) {
-    std::cout << c.name << ": error at 100 V (fit) " << c.error_fit << ", at 50 V (prediction) "
-              << c.error_predict << ", 50 V slope " << c.predict_metrics.average_slope
-              << " (true " << ex->true_predict_metrics.average_slope << "), 50 V width "
-              << c.predict_metrics.relative_width << " (true "
-              << ex->true_predict_metrics.relative_width << ")\n";
+    std::cout << c.name << ": error at 100 V (fit) " << c.error_fit << ", at 50 V (prediction) " << c.error_predict << ", 50 V slope "
+              << c.predict_metrics.average_slope << " (true " << ex->true_predict_metrics.average_slope << "), 50 V width "
+              << c.predict_metrics.relative_width << " (true " << ex->true_predict_metrics.relative_width << ")\n";
     if (c.name == "bouc_wen/input_derivative") bw = &c;
     if (c.name == "preisach/electrical_path") pr = &c;
   }
   ASSERT_TRUE(bw && pr);
-  EXPECT_LT(bw->error_fit, 0.005);                  // it fits the 100 V loop well ...
+  EXPECT_LT(bw->error_fit, 0.005);                    // it fits the 100 V loop well ...
   EXPECT_GT(bw->error_predict, 3.0 * bw->error_fit);  // ... but predicts 50 V > 3x worse
   // Its 50 V average slope is off by more than 1 % (the voltage-charge nonlinearity it misses).
   EXPECT_GT(std::fabs(bw->predict_metrics.average_slope / ex->true_predict_metrics.average_slope - 1), 0.01);

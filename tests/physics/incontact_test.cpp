@@ -32,9 +32,9 @@ TEST(InContact, PolesIndependentOfRatio) {
 TEST(InContact, PoleZeroFlippingAt7And4And1p5) {
   const InContactReduced hard = Reduce(7.0), mid = Reduce(4.0), soft = Reduce(1.5);
   ASSERT_TRUE(hard.zeros_complex && mid.zeros_complex && soft.zeros_complex);
-  EXPECT_GT(hard.zero.f_hz, 1.03 * hard.pole.f_hz);  // pole, then zero
+  EXPECT_GT(hard.zero.f_hz, 1.03 * hard.pole.f_hz);       // pole, then zero
   EXPECT_NEAR(mid.zero.f_hz / mid.pole.f_hz, 1.0, 0.01);  // cancellation
-  EXPECT_LT(soft.zero.f_hz, 0.85 * soft.pole.f_hz);  // zero, then pole (flipped)
+  EXPECT_LT(soft.zero.f_hz, 0.85 * soft.pole.f_hz);       // zero, then pole (flipped)
   // At k = 4 the mode vanishes from the response: no peak, no notch at 380 Hz.
   EXPECT_NEAR(std::abs(mid.Response(380.0)) / std::abs(mid.Response(0.0)), 1.0, 0.02);
   // Elsewhere it is prominent: a resonance peak well above the DC level for k = 1.5 and a
@@ -70,7 +70,7 @@ TEST(InContact, DcGainLimitedByKcForLargeAndKsForSmallRatio) {
   const InContactParams p = InContactParams::ThesisDefault();
   const double zt = p.kz_m_per_V + p.bend_kz_m_per_V + p.tip_offset_m * p.k_theta_rad_per_V;
   const InContactReduced hard = Reduce(1e4), soft = Reduce(1e-4);
-  EXPECT_NEAR(hard.dc_force_n_per_V / (p.kc_n_per_m * zt), 1.0, 1e-3);  // kc-limited
+  EXPECT_NEAR(hard.dc_force_n_per_V / (p.kc_n_per_m * zt), 1.0, 1e-3);         // kc-limited
   EXPECT_NEAR(soft.dc_force_n_per_V / (1e-4 * p.kc_n_per_m * zt), 1.0, 1e-3);  // ks-limited
   // In between it depends on both: it moves with the ratio.
   EXPECT_NEAR(Reduce(1.0).dc_force_n_per_V / (p.kc_n_per_m * zt), 0.5, 1e-12);

@@ -58,8 +58,7 @@ TEST(ThesisRig, SineSweepMatchesExactDiscreteEquivalent) {
   ASSERT_TRUE(plant.ok()) << plant.message();
   auto ss = m.tf.ToStateSpace();
   auto d = signal::ZohDiscretize(*ss, 1.0 / m.sample_rate_hz);
-  for (double f : {10.0, 100.0, 200.0, 380.0, 430.0, 1000.0, 2000.0, 3400.0, 3800.0, 5000.0,
-                   8000.0, 10000.0}) {
+  for (double f : {10.0, 100.0, 200.0, 380.0, 430.0, 1000.0, 2000.0, 3400.0, 3800.0, 5000.0, 8000.0, 10000.0}) {
     const auto meas = MeasureGain(**plant, f, 0.01);
     // Step(u[k]) returns y at t_{k+1}: the response is z Hd(z).
     const auto ref = d.Response(f)(0, 0) * std::exp(std::complex<double>(0, TwoPi(f) / m.sample_rate_hz));

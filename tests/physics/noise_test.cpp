@@ -5,8 +5,8 @@
 // floor vibration has its RMS and spectral shape, and the Ch. 3 formulas are self-consistent.
 #include <gtest/gtest.h>
 
-#include <unsupported/Eigen/FFT>
 #include <cmath>
+#include <unsupported/Eigen/FFT>
 #include <vector>
 
 #include "afm/core/units.hpp"
@@ -90,8 +90,8 @@ TEST(ThermalNoise, ZohSimulatedModeHasEquipartitionVariance) {
   // samples" here). Tolerance: 4 standard deviations (2.1 % in variance, 1.0 % in RMS).
   const double rel_sd = 1.0 / std::sqrt(m.zeta * m.omega_rad_s * N * dt);
   EXPECT_NEAR(var / expect, 1.0, 4 * rel_sd) << "rel sd " << rel_sd;
-  std::printf("thermal: measured RMS %.4g m, sqrt(kB T/k) %.4g m, ratio %.5f (4 sd = %.4f)\n",
-              std::sqrt(var), std::sqrt(expect), std::sqrt(var / expect), 2 * rel_sd);
+  std::printf("thermal: measured RMS %.4g m, sqrt(kB T/k) %.4g m, ratio %.5f (4 sd = %.4f)\n", std::sqrt(var), std::sqrt(expect),
+              std::sqrt(var / expect), 2 * rel_sd);
 }
 
 TEST(ThermalNoise, HeldForceTendsToTheFluctuationDissipationPsd) {
@@ -108,8 +108,7 @@ TEST(ThermalNoise, HeldForceTendsToTheFluctuationDissipationPsd) {
   // The thesis rig (11.5 kHz at 60 kHz): the ZOH needs a stronger held force (droop at f0).
   const double dt = 1 / 60e3, mm = 0.038 * 1.03 / std::pow(2 * kPi * 11.5e3, 2);
   ModalOscillator r{mm, 0.038 * 1.03, 2 * 0.0101 * std::sqrt(0.038 * 1.03 * mm)};
-  const double ratio = ThermalForceSigmaZoh(r, T, dt) /
-                       std::sqrt(4 * kBoltzmann * T * r.damping_n_s_per_m / (2 * dt));
+  const double ratio = ThermalForceSigmaZoh(r, T, dt) / std::sqrt(4 * kBoltzmann * T * r.damping_n_s_per_m / (2 * dt));
   std::printf("ZOH held-force sigma / sqrt(S_F/(2 dt)) at 11.5 kHz, 60 kHz: %.4f\n", ratio);
   EXPECT_GT(ratio, 1.0);
   EXPECT_LT(ratio, 1.15);
@@ -192,11 +191,9 @@ TEST(BandLimitedNoise, RmsBandwidthAndPeakToPeakConvention) {
   double low = 0;
   for (int k = 2; k < 30; ++k) low += S[k] / 28;
   EXPECT_NEAR(band(10e3) / low, 0.5, 0.03);  // -3 dB at the bandwidth
-  for (double f : {2e3, 8e3, 12e3, 20e3})
-    EXPECT_NEAR(band(f) / n.Psd(f), 1.0, 0.05) << f;
+  for (double f : {2e3, 8e3, 12e3, 20e3}) EXPECT_NEAR(band(f) / n.Psd(f), 1.0, 0.05) << f;
   std::printf("band-limited: RMS %.4g A (target %.4g), in +-3 RMS %.4f %%, PSD(10k)/PSD(low) %.3f, ENBW %.0f Hz\n",
-              std::sqrt(Variance(x)) / kAngstrom, p.rms / kAngstrom, 100 * frac, band(10e3) / low,
-              n.EquivalentNoiseBandwidthHz());
+              std::sqrt(Variance(x)) / kAngstrom, p.rms / kAngstrom, 100 * frac, band(10e3) / low, n.EquivalentNoiseBandwidthHz());
 }
 
 TEST(BandLimitedNoise, ValidateNamesTheField) {
@@ -334,10 +331,11 @@ TEST(Piezoresistor, ChapterThreeFormulas) {
   ASSERT_TRUE(n.Configure(p, 1, 1000, 60e3).ok());
   EXPECT_NEAR(n.johnson().sigma() * n.johnson().sigma(), p.JohnsonPsd() * 30e3, 1e-9 * p.JohnsonPsd() * 30e3);
   EXPECT_NEAR(n.hooge().Psd(31.6) / p.HoogePsd(31.6), 1.0, 0.03);
-  std::printf("piezoresistor (assumed parameters): R = %.3g ohm, V_J = %.3g V, V_H = %.3g V, dV/dz = %.3g V/m, "
-              "z_min(100-400 Hz) = %.3g nm\n",
-              p.ResistanceOhm(), p.JohnsonRms(100, 400), p.HoogeRms(100, 400), p.SensitivityVPerM(),
-              1e9 * p.MinimumDetectableDisplacement(k, f0, q, 100, 400));
+  std::printf(
+      "piezoresistor (assumed parameters): R = %.3g ohm, V_J = %.3g V, V_H = %.3g V, dV/dz = %.3g V/m, "
+      "z_min(100-400 Hz) = %.3g nm\n",
+      p.ResistanceOhm(), p.JohnsonRms(100, 400), p.HoogeRms(100, 400), p.SensitivityVPerM(),
+      1e9 * p.MinimumDetectableDisplacement(k, f0, q, 100, 400));
   PiezoresistorParams bad = p;
   bad.leg_length_m = 1e-3;
   EXPECT_NE(bad.Validate().message().find("leg_length_m"), std::string::npos);

@@ -44,8 +44,7 @@ double RmsDiffRatio(const std::vector<double>& a, const std::vector<double>& b) 
 }
 
 // Runs the same input sequence through the split plant and the reference.
-void RunBoth(const PhysicalPlantParams& p, const Topography* topo,
-         const std::vector<PlantInput>& inputs, Trace* split, Trace* ref) {
+void RunBoth(const PhysicalPlantParams& p, const Topography* topo, const std::vector<PlantInput>& inputs, Trace* split, Trace* ref) {
   auto plant = PhysicalPlant::Create(p, topo);
   ASSERT_TRUE(plant.ok()) << plant.message();
   auto refp = PhysicalReference::Create(p, topo, 1e-9);
@@ -111,11 +110,10 @@ TEST(PhysicalPlant, SplitSchemeMatchesCvodeOverAForceCurve) {
   EXPECT_LT(ratio, 0.01) << "RMS difference / RMS variation of the PSD";
   std::printf("force curve: RMS(split - CVODE) / RMS variation of the PSD = %.3g %%\n", 100 * ratio);
   for (size_t i = 0; i < std::min(a.events_t.size(), b.events_t.size()); ++i)
-    std::printf("  event %zu (%s): split %.7f s, CVODE %.7f s, difference %.3g samples\n", i,
-                b.events_on[i] ? "onset" : "loss", a.events_t[i], b.events_t[i],
-                (a.events_t[i] - b.events_t[i]) * p.sample_rate_hz);
-  ASSERT_GE(b.events_t.size(), 2u) << "the force curve must make and break contact; split events "
-                                    << a.events_t.size() << ", final deflection " << b.defl.back();
+    std::printf("  event %zu (%s): split %.7f s, CVODE %.7f s, difference %.3g samples\n", i, b.events_on[i] ? "onset" : "loss",
+                a.events_t[i], b.events_t[i], (a.events_t[i] - b.events_t[i]) * p.sample_rate_hz);
+  ASSERT_GE(b.events_t.size(), 2u) << "the force curve must make and break contact; split events " << a.events_t.size()
+                                   << ", final deflection " << b.defl.back();
   ASSERT_EQ(a.events_t.size(), b.events_t.size());
   for (size_t i = 0; i < a.events_t.size(); ++i) {
     EXPECT_EQ(a.events_on[i], b.events_on[i]);

@@ -27,8 +27,8 @@ std::unique_ptr<Plant> Make(const std::string& profile) {
 TEST(PlantInterface, ModalPlantStatesTheProfilesCalibration) {
   auto plant = Make("thesis-rig");
   const PlantCalibration c = plant->calibration();
-  EXPECT_DOUBLE_EQ(c.k_xy_m_per_V, 2e-6);            // 2 um per control volt
-  EXPECT_DOUBLE_EQ(c.k_cantilever_N_per_m, 0.038);   // Appendix A cantilever
+  EXPECT_DOUBLE_EQ(c.k_xy_m_per_V, 2e-6);           // 2 um per control volt
+  EXPECT_DOUBLE_EQ(c.k_cantilever_N_per_m, 0.038);  // Appendix A cantilever
 }
 
 // Preset(vz0, in contact) = at rest there: holding vz0 the PSD stays at the DC gain (0.3 V/V)

@@ -18,8 +18,7 @@ using namespace afm::physics;
 
 namespace {
 
-Result<Profile> Modified(const std::string& builtin, const std::string& section, const std::string& key,
-                         const Json& value) {
+Result<Profile> Modified(const std::string& builtin, const std::string& section, const std::string& key, const Json& value) {
   auto base = LoadProfile(builtin);
   if (!base.ok()) return base.status();
   Json doc = base->doc;
@@ -27,9 +26,7 @@ Result<Profile> Modified(const std::string& builtin, const std::string& section,
   return ParseProfile(doc, "test");
 }
 
-std::string TempPath(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("afm_refusal_codes_" + name)).string();
-}
+std::string TempPath(const std::string& name) { return (std::filesystem::temp_directory_path() / ("afm_refusal_codes_" + name)).string(); }
 
 }  // namespace
 
@@ -57,7 +54,8 @@ TEST(RefusalCodes, NestedValidateKeepsItsCodeUnderThePathPrefix) {
   ASSERT_FALSE(p.ok());
   EXPECT_EQ(p.code(), StatusCode::kInvalidArgument) << p.message();
   EXPECT_EQ(p.message().rfind("test.physical.cantilever: cantilever: given_stiffness_n_per_m must be given "
-                              "together with given_f1_hz", 0),
+                              "together with given_f1_hz",
+                              0),
             0u)
       << p.message();
   // An effect's field table (effect.hpp ValidateFields).

@@ -89,8 +89,8 @@ TEST(Dilation, VerticalStepSidewallHasTheConeSlopeAndTopTheTrueHeight) {
   EXPECT_NEAR(slope, 1.0 / std::tan(20.0 * kPi / 180), 1e-3);
   // Apparent edge displaced by the tip: at the bottom by t^-1(H).
   EXPECT_NEAR(CrossUp(z, x0, dx, 1e-12), -tip.InverseShape(530e-9), dx);
-  std::printf("vertical 530 nm step, R 20 nm, 20 deg: sidewall slope %.4f (cone 1/tan = %.4f), base widened by %.1f nm\n",
-              slope, 1.0 / std::tan(20.0 * kPi / 180), -1e9 * CrossUp(z, x0, dx, 1e-12));
+  std::printf("vertical 530 nm step, R 20 nm, 20 deg: sidewall slope %.4f (cone 1/tan = %.4f), base widened by %.1f nm\n", slope,
+              1.0 / std::tan(20.0 * kPi / 180), -1e9 * CrossUp(z, x0, dx, 1e-12));
   // The full 2-D footprint gives the same profile on a y-invariant sample.
   const std::vector<double> z2 = Line(s, tip, -0.3e-6, 0.1e-6, 2e-9, FootprintMode::kFull2d);
   const std::vector<double> z1 = Line(s, tip, -0.3e-6, 0.1e-6, 2e-9, FootprintMode::kProfile);
@@ -205,9 +205,9 @@ TEST(HeightMaps, CsvBilinearAndGsfErrors) {
   const Sample s = Make(p);
   EXPECT_NEAR(s.Height(0.5e-6, 0.5e-6), 0.0, 1e-18);
   EXPECT_NEAR(s.Height(2.5e-6, 1.5e-6), 50e-9, 1e-18);
-  EXPECT_NEAR(s.Height(1.0e-6, 1.0e-6), 20e-9, 1e-18);  // bilinear centre of 0, 10, 30, 40
-  EXPECT_NEAR(s.Height(1.25e-6, 0.5e-6), 7.5e-9, 1e-18); // 3/4 of the way from 0 to 10
-  EXPECT_NEAR(s.Height(-5e-6, 0.0), 0.0, 1e-18);       // clamped outside
+  EXPECT_NEAR(s.Height(1.0e-6, 1.0e-6), 20e-9, 1e-18);    // bilinear centre of 0, 10, 30, 40
+  EXPECT_NEAR(s.Height(1.25e-6, 0.5e-6), 7.5e-9, 1e-18);  // 3/4 of the way from 0 to 10
+  EXPECT_NEAR(s.Height(-5e-6, 0.0), 0.0, 1e-18);          // clamped outside
   p.wrap = true;
   const Sample w = Make(p);
   EXPECT_NEAR(w.Height(3.5e-6, 0.5e-6), 0.0, 1e-18);  // periodic

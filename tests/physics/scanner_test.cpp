@@ -31,8 +31,7 @@ TEST(RayleighRitz, TwoTermMatricesSymmetricPositiveDefinite) {
   const PiezoTubeParams pz;
   const double area = kPi * (pz.outer_radius_m * pz.outer_radius_m - pz.inner_radius_m * pz.inner_radius_m);
   const double ei = 0.25 * kPi * (std::pow(pz.outer_radius_m, 4) - std::pow(pz.inner_radius_m, 4)) / pz.s11_m2_per_n;
-  const RayleighRitz2 rr = RayleighRitzLateral(pz.density_kg_m3 * area, pz.length_m, pz.end_mass_kg, ei,
-                                               pz.b_lateral_kg_m_s);
+  const RayleighRitz2 rr = RayleighRitzLateral(pz.density_kg_m3 * area, pz.length_m, pz.end_mass_kg, ei, pz.b_lateral_kg_m_s);
   EXPECT_EQ(rr.M(0, 1), rr.M(1, 0));
   EXPECT_EQ(rr.K(0, 1), rr.K(1, 0));
   EXPECT_EQ(rr.C(0, 1), rr.C(1, 0));
@@ -140,8 +139,7 @@ TEST(Eccentricity, ZeroGivesNoVzBending) {
   const auto G = StaticOf(WithEccentricity(0, 0));
   const double ref = std::fabs(G(kOutThetaY, kVxPlus));
   for (int o : {kOutX, kOutY, kOutThetaX, kOutThetaY})
-    EXPECT_LT(std::fabs(G(o, kVz)), 1e-12 * (o == kOutX || o == kOutY ? std::fabs(G(kOutX, kVxPlus)) : ref))
-        << ScannerOutputName(o);
+    EXPECT_LT(std::fabs(G(o, kVz)), 1e-12 * (o == kOutX || o == kOutY ? std::fabs(G(kOutX, kVxPlus)) : ref)) << ScannerOutputName(o);
 }
 
 TEST(Eccentricity, CouplingGrowsWithEccentricity) {
@@ -171,8 +169,7 @@ TEST(Eccentricity, PrincipalAxesDifferFromXY) {
   EXPECT_GT(std::fabs(std::remainder(ang, 90.0)), 1.0);  // not the X/Y axes
   EXPECT_NE(cs.jxy_m4, 0.0);
   // The centroid moves away from the bore: -delta Ri^2 / (Ro^2 - Ri^2) to first order.
-  const double k = pz.inner_radius_m * pz.inner_radius_m /
-                   (pz.outer_radius_m * pz.outer_radius_m - pz.inner_radius_m * pz.inner_radius_m);
+  const double k = pz.inner_radius_m * pz.inner_radius_m / (pz.outer_radius_m * pz.outer_radius_m - pz.inner_radius_m * pz.inner_radius_m);
   EXPECT_NEAR(cs.centroid_x_m / (-pz.eccentricity_x_m * k), 1.0, 1e-3);
 }
 
@@ -220,7 +217,7 @@ TEST(ModalPath, ThesisDefaultMatchesThesisNumbers) {
   const ScannerModal m = ScannerModal::ThesisDefault();
   ASSERT_TRUE(m.Validate().ok());
   const auto G = m.StaticGain();
-  EXPECT_NEAR(G(kOutZ, kVz) * kHvAmplifierGain, 131e-9, 1e-15);  // k_zp per control volt
+  EXPECT_NEAR(G(kOutZ, kVz) * kHvAmplifierGain, 131e-9, 1e-15);                 // k_zp per control volt
   EXPECT_NEAR((G(kOutX, kVxPlus) - G(kOutX, kVxMinus)) * 200.0, 20e-6, 1e-12);  // +-20 um
   EXPECT_NEAR((G(kOutY, kVyPlus) - G(kOutY, kVyMinus)) * 200.0, 20e-6, 1e-12);
   EXPECT_NEAR(std::fabs(G(kOutThetaY, kVz) / G(kOutZ, kVz)) * 5e-6, 2e-5, 1e-12);  // thesis 3.3

@@ -14,11 +14,10 @@ using namespace afm::physics;
 TEST(Sensitivity, ThesisCalibrationErrors) {
   auto e = RunSensitivityExperiment(SensitivityParams());
   ASSERT_TRUE(e.ok()) << e.message();
-  std::cout << "linear-fit error at 400 V " << e->linear_error_full_range
-            << ", quadratic max rel error (40-400 V) " << e->quadratic_max_rel_error
-            << ", Z(400 V) " << e->displacement_m.back() * 1e6 << " um\n";
-  EXPECT_NEAR(e->linear_error_full_range, 0.24, 0.005);   // thesis: 24 %
-  EXPECT_NEAR(e->quadratic_max_rel_error, 0.07, 0.01);    // thesis: 7 % max
+  std::cout << "linear-fit error at 400 V " << e->linear_error_full_range << ", quadratic max rel error (40-400 V) "
+            << e->quadratic_max_rel_error << ", Z(400 V) " << e->displacement_m.back() * 1e6 << " um\n";
+  EXPECT_NEAR(e->linear_error_full_range, 0.24, 0.005);     // thesis: 24 %
+  EXPECT_NEAR(e->quadratic_max_rel_error, 0.07, 0.01);      // thesis: 7 % max
   EXPECT_NEAR(e->displacement_m.back(), 4.25e-6, 0.02e-6);  // thesis: ~4.25 um vertical range
   // The defaults are the calibrated coefficients.
   auto k = CalibrateToThesis(SensitivityParams(), 0.24, 0.07);

@@ -32,8 +32,8 @@ void Write(const std::string& path, const std::string& text) {
 }
 
 std::string Sidecar(const std::string& output = "y_V", const std::string& nominal = R"({"gain": 2.0})") {
-  return R"({"format": "afm-recording/1", "sample_rate_hz": 1000, "data": "rec.csv", "input": "u_V", "output": ")" +
-         output + R"(", "nominal": )" + nominal + "}";
+  return R"({"format": "afm-recording/1", "sample_rate_hz": 1000, "data": "rec.csv", "input": "u_V", "output": ")" + output +
+         R"(", "nominal": )" + nominal + "}";
 }
 
 std::string Csv(int rows) {

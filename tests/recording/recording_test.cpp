@@ -29,7 +29,8 @@ void WriteFile(const std::string& path, const std::string& text) {
 
 std::string Sidecar(const std::string& extra = "", const std::string& nominal = R"({"gain": 2.0, "offset": 0.5})") {
   return std::string(R"({"format": "afm-recording/1", "sample_rate_hz": 1000, "data": "rec.csv",
-    "input": "u_V", "output": "y_V", "experiment": "test")") + extra + R"(, "nominal": )" + nominal + "}";
+    "input": "u_V", "output": "y_V", "experiment": "test")") +
+         extra + R"(, "nominal": )" + nominal + "}";
 }
 
 // Writes sidecar + CSV into a fresh directory and loads it.

@@ -180,8 +180,7 @@ TEST(LinkRules, TargetsLinkOnlyBelowThem) {
     auto it = closure.find(r.target);
     ASSERT_NE(it, closure.end()) << r.target << " is not in AFM_LINK_CLOSURE (tests/CMakeLists.txt)";
     const auto& deps = it->second;
-    EXPECT_EQ(std::find(deps.begin(), deps.end(), r.forbidden), deps.end())
-        << r.target << " links " << r.forbidden << ": " << r.why;
+    EXPECT_EQ(std::find(deps.begin(), deps.end(), r.forbidden), deps.end()) << r.target << " links " << r.forbidden << ": " << r.why;
   }
   // The closure is transitive: transport reaches physics through afm_loop only.
   const auto& transport = closure.at("afm_transport");

@@ -23,8 +23,8 @@ Image Ramp(int nx, int ny) {
   return im;
 }
 uint32_t Be32(const std::string& s, size_t p) {
-  return (uint32_t(uint8_t(s[p])) << 24) | (uint32_t(uint8_t(s[p + 1])) << 16) |
-         (uint32_t(uint8_t(s[p + 2])) << 8) | uint32_t(uint8_t(s[p + 3]));
+  return (uint32_t(uint8_t(s[p])) << 24) | (uint32_t(uint8_t(s[p + 1])) << 16) | (uint32_t(uint8_t(s[p + 2])) << 8) |
+         uint32_t(uint8_t(s[p + 3]));
 }
 }  // namespace
 
@@ -35,8 +35,8 @@ TEST(Gsf, HeaderPaddingAndData) {
   const size_t nul = b.find('\0');
   ASSERT_NE(nul, std::string::npos);
   const std::string header = b.substr(0, nul);
-  for (const char* k : {"XRes = 7\n", "YRes = 3\n", "XReal = 1e-05\n", "YReal = 5e-06\n", "XYUnits = m\n",
-                        "ZUnits = m\n", "Title = trace height\n", "Seed = 42\n", "job/scan/lines = 3\n"})
+  for (const char* k : {"XRes = 7\n", "YRes = 3\n", "XReal = 1e-05\n", "YReal = 5e-06\n", "XYUnits = m\n", "ZUnits = m\n",
+                        "Title = trace height\n", "Seed = 42\n", "job/scan/lines = 3\n"})
     EXPECT_NE(header.find(k), std::string::npos) << k;
   // 1..4 NULs, data starts at a multiple of 4, exactly XRes * YRes float32 follow.
   const size_t data = nul + (4 - nul % 4);

@@ -66,11 +66,12 @@ TEST(Job, RefusesNamingTheField) {
   };
   for (const Case& c : cases) {
     Json j = Example();
-    if (!c.remove.empty()) j.erase(c.remove);
-    else j[Json::json_pointer(c.json_pointer)] = c.value;
+    if (!c.remove.empty())
+      j.erase(c.remove);
+    else
+      j[Json::json_pointer(c.json_pointer)] = c.value;
     const std::string msg = Refusal(j);
-    EXPECT_NE(msg.find(c.expect), std::string::npos)
-        << c.json_pointer << c.remove << ": got \"" << msg << "\"";
+    EXPECT_NE(msg.find(c.expect), std::string::npos) << c.json_pointer << c.remove << ": got \"" << msg << "\"";
   }
 }
 

@@ -66,13 +66,9 @@ TEST(Reproduction, CreepIdentificationRecoversTheFastFraction) {
   EXPECT_NEAR(id->dc_gain_V_per_V, 0.3, 0.3 * 0.05);
 }
 
-TEST(Reproduction, RaocAtLeast20TimesSmallerMaxErrorThanIAt30) {
-  EXPECT_GE(RowOrDie("raoc_vs_i_30").ours, 20.0);
-}
+TEST(Reproduction, RaocAtLeast20TimesSmallerMaxErrorThanIAt30) { EXPECT_GE(RowOrDie("raoc_vs_i_30").ours, 20.0); }
 
-TEST(Reproduction, RaocBetterThanIAt70) {
-  EXPECT_GT(RowOrDie("raoc_vs_i_70").ours, 1.0);
-}
+TEST(Reproduction, RaocBetterThanIAt70) { EXPECT_GT(RowOrDie("raoc_vs_i_70").ours, 1.0); }
 
 TEST(Reproduction, CreepCompensationReducesCreepAtLeast3Fold) {
   EXPECT_GE(RowOrDie("creep_530").ours, 3.0);
@@ -93,9 +89,7 @@ TEST(Reproduction, TunedIBeatsVendorPidOnHeightErrorAndForce) {
   EXPECT_LT(RowOrDie("pid_vs_i_2hz_height_ratio").ours, 1.0);
 }
 
-TEST(Reproduction, FeedforwardHalvesTheRetraceError) {
-  EXPECT_GE(RowOrDie("feedforward").ours, 2.0);
-}
+TEST(Reproduction, FeedforwardHalvesTheRetraceError) { EXPECT_GE(RowOrDie("feedforward").ours, 2.0); }
 
 TEST(Reproduction, VariableSpeedOverheadUnder2Percent) {
   const ReproRow& r = RowOrDie("variable_speed");
@@ -107,12 +101,10 @@ TEST(Reproduction, JsonHasEveryRequiredRowWithItsFields) {
   const auto j = RowsToJson(Quick());
   std::set<std::string> ids;
   for (const auto& row : j) {
-    for (const char* k : {"id", "quantity", "unit", "thesis", "ours", "threshold", "pass"})
-      EXPECT_TRUE(row.contains(k)) << k;
+    for (const char* k : {"id", "quantity", "unit", "thesis", "ours", "threshold", "pass"}) EXPECT_TRUE(row.contains(k)) << k;
     ids.insert(row["id"].get<std::string>());
   }
-  for (const char* id : {"raoc_vs_i_30", "raoc_vs_i_70", "creep_530", "creep_1590", "pid_vs_i", "feedforward",
-                         "variable_speed"})
+  for (const char* id : {"raoc_vs_i_30", "raoc_vs_i_70", "creep_530", "creep_1590", "pid_vs_i", "feedforward", "variable_speed"})
     EXPECT_TRUE(ids.count(id)) << id;
 }
 

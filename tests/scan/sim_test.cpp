@@ -3,12 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <iostream>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 
-#include "afm/scan/io.hpp"
 #include "afm/recording/recording.hpp"
+#include "afm/scan/io.hpp"
 #include "afm/scan/sim.hpp"
 
 using namespace afm;
@@ -18,8 +18,7 @@ namespace {
 Json SmallJob(const std::string& sample, uint64_t seed) {
   // "steps_100": 100 nm vertical steps, 10 um pitch: the deflection excursion at a falling edge
   // (100 nm x 2.29e6 V/m = 0.23 V) stays above the pull-off (-0.42 V), so contact is kept.
-  const Json s = sample == "steps_100" ? Json{{"type", "steps"}, {"height_nm", 100}, {"pitch_um", 10}}
-                                       : Json{{"builtin", sample}};
+  const Json s = sample == "steps_100" ? Json{{"type", "steps"}, {"height_nm", 100}, {"pitch_um", 10}} : Json{{"builtin", sample}};
   Json j = {{"schema", "afm-job/1"},
             {"profile", "thesis-rig"},
             {"sample", s},

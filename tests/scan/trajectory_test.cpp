@@ -34,10 +34,16 @@ Counts Walk(RasterTrajectory& t) {
   loop::PlanSample s;
   int last_line = -1;
   while (t.Next(&s)) {
-    if (s.direction == frames::kDirTrace) ++c.trace;
-    else if (s.direction == frames::kDirRetrace) ++c.retrace;
-    else ++c.hold;
-    if (s.line != last_line) { ++c.lines; last_line = s.line; }
+    if (s.direction == frames::kDirTrace)
+      ++c.trace;
+    else if (s.direction == frames::kDirRetrace)
+      ++c.retrace;
+    else
+      ++c.hold;
+    if (s.line != last_line) {
+      ++c.lines;
+      last_line = s.line;
+    }
     c.vx_min = std::min(c.vx_min, s.vx_V);
     c.vx_max = std::max(c.vx_max, s.vx_V);
   }
@@ -180,12 +186,16 @@ class QueueSource final : public PlanSource {
   explicit QueueSource(RasterPlanner* p) : p_(p) {}
   Poll Take(frames::LinePlan* plan) noexcept override {
     switch (p_->Next(plan)) {
-      case RasterPlanner::Poll::kPlan: ++taken; return Poll::kPlan;
+      case RasterPlanner::Poll::kPlan:
+        ++taken;
+        return Poll::kPlan;
       case RasterPlanner::Poll::kDone:
         *plan = frames::LinePlan{};
         plan->segment = frames::kPlanEnd;
         return Poll::kPlan;
-      case RasterPlanner::Poll::kWait: ++waits; return Poll::kNone;
+      case RasterPlanner::Poll::kWait:
+        ++waits;
+        return Poll::kNone;
     }
     return Poll::kLost;
   }
@@ -313,7 +323,10 @@ TEST(LinePlans, PlayerHoldsWhilePlansAreLateAndStopsWhenLost) {
     Poll Take(frames::LinePlan* p) noexcept override {
       ++calls;
       if (calls <= 3) return Poll::kNone;  // three samples late
-      if (calls == 4) { *p = plan; return Poll::kPlan; }
+      if (calls == 4) {
+        *p = plan;
+        return Poll::kPlan;
+      }
       return Poll::kLost;
     }
   } src;

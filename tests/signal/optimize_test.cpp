@@ -22,8 +22,7 @@ void RosenbrockResiduals(const Vec& p, Vec& r) {
 
 double Rosenbrock(const Vec& p) {  // extended (chained) Rosenbrock, minimum 0 at all ones
   double f = 0;
-  for (int i = 0; i + 1 < p.size(); ++i)
-    f += 100.0 * std::pow(p[i + 1] - p[i] * p[i], 2) + std::pow(1.0 - p[i], 2);
+  for (int i = 0; i + 1 < p.size(); ++i) f += 100.0 * std::pow(p[i + 1] - p[i] * p[i], 2) + std::pow(1.0 - p[i], 2);
   return f;
 }
 
@@ -149,8 +148,7 @@ TEST(LeastSquares, InvalidOptionsNameTheField) {
   EXPECT_EQ(s.termination, Termination::kInvalidInput);
   EXPECT_NE(s.message.find("function_tolerance"), std::string::npos) << s.message;
   // Crossed bounds name the entry.
-  const OptimizerSummary b =
-      SolveLeastSquares(RosenbrockResiduals, p, V2(0, 1), V2(1, 0), LeastSquaresOptions());
+  const OptimizerSummary b = SolveLeastSquares(RosenbrockResiduals, p, V2(0, 1), V2(1, 0), LeastSquaresOptions());
   EXPECT_EQ(b.termination, Termination::kInvalidInput);
   EXPECT_NE(b.message.find("lower[1]"), std::string::npos) << b.message;
 }
@@ -160,9 +158,7 @@ TEST(LeastSquares, BadFunctorsFailCleanly) {
   auto nan_start = [](const Vec&, Vec& r) { r = Vec::Constant(2, std::nan("")); };
   EXPECT_EQ(SolveLeastSquares(nan_start, p, Vec(), Vec()).termination, Termination::kNonFiniteStart);
   int calls = 0;
-  auto grows = [&](const Vec& q, Vec& r) {
-    r = Vec::Constant(2 + (calls++ > 5 ? 1 : 0), q.sum());
-  };
+  auto grows = [&](const Vec& q, Vec& r) { r = Vec::Constant(2 + (calls++ > 5 ? 1 : 0), q.sum()); };
   const OptimizerSummary s = SolveLeastSquares(grows, p, Vec(), Vec());
   EXPECT_FALSE(s.converged());
   EXPECT_FALSE(s.usable());
@@ -185,9 +181,7 @@ TEST(NelderMead, ChainedRosenbrock2And4D) {
 TEST(NelderMead, OptimumOnLowerBound) {
   // f = (x + 1)^2 + (y - 2)^2 + x y with x >= 0: the constrained minimum has x = 0 (the
   // x-derivative there, 2 + y = 4 > 0, pushes outward), y = 2.
-  auto f = [](const Vec& p) {
-    return std::pow(p[0] + 1.0, 2) + std::pow(p[1] - 2.0, 2) + p[0] * p[1];
-  };
+  auto f = [](const Vec& p) { return std::pow(p[0] + 1.0, 2) + std::pow(p[1] - 2.0, 2) + p[0] * p[1]; };
   Vec p = V2(3.0, -1.0);
   const OptimizerSummary s = MinimizeNelderMead(f, p, V2(0.0, -10.0), V2(10.0, 10.0));
   EXPECT_TRUE(s.converged()) << s.BriefReport();
@@ -203,6 +197,5 @@ TEST(NelderMead, InvalidOptionsNameTheField) {
   EXPECT_FALSE(o.IsValid(&err));
   EXPECT_NE(err.find("initial_step"), std::string::npos) << err;
   Vec p = V2(0, 0);
-  EXPECT_EQ(MinimizeNelderMead(Rosenbrock, p, Vec(), Vec(), o).termination,
-            Termination::kInvalidInput);
+  EXPECT_EQ(MinimizeNelderMead(Rosenbrock, p, Vec(), Vec(), o).termination, Termination::kInvalidInput);
 }

@@ -17,10 +17,10 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
-#include <memory>
 #include <thread>
 
 namespace fs = std::filesystem;
@@ -124,8 +124,7 @@ class Instrument : public ::testing::Test {
   }
   // The instrument runs job (afm submit --wait as id, result in dir_/out) and gives afm sim's
   // files (afm sim's in dir_/sim_out).
-  void ExpectInstrumentGivesSim(const std::string& job, const std::string& id, const std::string& out,
-                                const std::string& sim_out) {
+  void ExpectInstrumentGivesSim(const std::string& job, const std::string& id, const std::string& out, const std::string& sim_out) {
     const Cmd s = Sh(kBin + "/afm submit " + job + " --wait --quiet --id " + id + " --out " + dir_ + "/" + out);
     ASSERT_EQ(s.rc, 0) << s.out;
     ExpectSimGives(job, sim_out, out);
@@ -307,11 +306,13 @@ TEST_F(Instrument, SilentControllerInterruptsTheJobWhichRunsAgainWhenItIsBack) {
   Up();
   Cmd s = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id silent");
   ASSERT_EQ(s.rc, 0) << s.out;
-  std::string out = WaitStatus("silent", [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
+  std::string out = WaitStatus(
+      "silent", [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
   ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
   const int pid = ServicePid("afm-controller");
   kill(pid, SIGSTOP);  // the controller freezes: no more answers, no more heartbeats
-  out = WaitStatus("silent", [](const std::string& o) { return Has(o, "waiting for afm-controller") || Has(o, "\"failed\""); }, 30);
+  out = WaitStatus(
+      "silent", [](const std::string& o) { return Has(o, "waiting for afm-controller") || Has(o, "\"failed\""); }, 30);
   kill(pid, SIGCONT);
   ASSERT_TRUE(Has(out, "waiting for afm-controller")) << out;
   EXPECT_TRUE(Has(out, "controller silent")) << out;
@@ -327,7 +328,8 @@ TEST_F(Instrument, SilentControllerInterruptsTheJobWhichRunsAgainWhenItIsBack) {
   // `afm up`, run every few seconds as a supervisor would, starts a fresh one.
   const auto t0 = std::chrono::steady_clock::now();
   while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 150) {
-    out = WaitStatus("silent", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 3);
+    out = WaitStatus(
+        "silent", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 3);
     if (Has(out, "\"done\"") || Has(out, "\"failed\"")) break;
     const Cmd up = Sh(kBin + "/afm up --data " + dir_ + "/data");
     ASSERT_EQ(up.rc, 0) << up.out;
@@ -341,13 +343,16 @@ TEST_F(Instrument, SilentControllerInterruptsTheJobWhichRunsAgainWhenItIsBack) {
 TEST_F(Instrument, JobWaitingToRunAgainCanBeCancelled) {
   Up();
   ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id waiting").rc, 0);
-  std::string out = WaitStatus("waiting", [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
+  std::string out = WaitStatus(
+      "waiting", [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
   ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
   const int pid = ServicePid("afm-controller");
   kill(pid, SIGSTOP);
-  out = WaitStatus("waiting", [](const std::string& o) { return Has(o, "waiting for afm-controller"); }, 30);
+  out = WaitStatus(
+      "waiting", [](const std::string& o) { return Has(o, "waiting for afm-controller"); }, 30);
   const Cmd c = Sh(kBin + "/afm cancel waiting");
-  out = WaitStatus("waiting", [](const std::string& o) { return Has(o, "\"cancelled\""); }, 30);
+  out = WaitStatus(
+      "waiting", [](const std::string& o) { return Has(o, "\"cancelled\""); }, 30);
   kill(pid, SIGCONT);
   EXPECT_EQ(c.rc, 0) << c.out;
   ASSERT_TRUE(Has(out, "\"cancelled\"")) << out;
@@ -359,7 +364,8 @@ TEST_F(Instrument, JobWaitingToRunAgainCanBeCancelled) {
   ASSERT_EQ(s.rc, 0) << s.out;
   const auto t0 = std::chrono::steady_clock::now();
   while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 120) {
-    out = WaitStatus("next", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 3);
+    out = WaitStatus(
+        "next", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 3);
     if (Has(out, "\"done\"") || Has(out, "\"failed\"")) break;
     ASSERT_EQ(Sh(kBin + "/afm up --data " + dir_ + "/data").rc, 0);
   }
@@ -376,14 +382,16 @@ TEST_F(Instrument, AcceptedJobSurvivesKill9OfTheControllerAndOfThePlant) {
     const std::string id = "k9-" + victim;
     Cmd s = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id " + id);
     ASSERT_EQ(s.rc, 0) << s.out;
-    std::string out = WaitStatus(id, [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
+    std::string out = WaitStatus(
+        id, [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
     ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
     kill(ServicePid(victim), SIGKILL);
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     const Cmd up = Sh(kBin + "/afm up --data " + dir_ + "/data");
     ASSERT_EQ(up.rc, 0) << up.out;
     EXPECT_TRUE(Has(up.out, "restarted")) << up.out;
-    out = WaitStatus(id, [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 180);
+    out = WaitStatus(
+        id, [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 180);
     ASSERT_TRUE(Has(out, "\"done\"")) << victim << ": " << out;
     EXPECT_TRUE(fs::exists(dir_ + "/data/jobs/" + id + "/interrupted-1.json")) << victim;
     ASSERT_EQ(Sh(kBin + "/afm fetch " + id + " --out " + dir_ + "/" + id).rc, 0);
@@ -414,7 +422,10 @@ TEST_F(Instrument, TunerMeasuresTheInContactFrfThroughTheInjectionPort) {
   double lo = 0;
   int nlo = 0;
   for (size_t i = 0; i < fh.size(); ++i)
-    if (fh[i] < 100) { lo += mag[i]; ++nlo; }
+    if (fh[i] < 100) {
+      lo += mag[i];
+      ++nlo;
+    }
   ASSERT_GT(nlo, 3);
   EXPECT_NEAR(lo / nlo, dc, 0.05 * dc);
   // thesis-rig's first bending pair: a resonance (pole) below an anti-resonance (zero) near 400 Hz.
@@ -529,7 +540,9 @@ TEST_F(Instrument, ClientInAnotherNetworkNamespaceCompletesAJob) {
   const Cmd ra = Sh("ip addr add " + host + "/24 dev " + va + " && ip link set " + va + " up && ip route add 239.255.0.0/16 dev " + va);
   ASSERT_EQ(ra.rc, 0) << ra.out;
   ASSERT_EQ(Sh("ip netns exec " + ns + " sh -c 'ip addr add " + client + "/24 dev " + vb + " && ip link set " + vb +
-               " up && ip link set lo up && ip route add 239.255.0.0/16 dev " + vb + "'").rc, 0);
+               " up && ip link set lo up && ip route add 239.255.0.0/16 dev " + vb + "'")
+                .rc,
+            0);
   // The services bind DDS to the veth address of their namespace; the client to its own.
   setenv("AFM_DDS_INTERFACES", host.c_str(), 1);
   setenv("AFM_DDS_PEERS", (host + "," + client).c_str(), 1);

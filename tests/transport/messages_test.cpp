@@ -55,8 +55,8 @@ TEST(WireEnums, NamesAreTheWordsOfSchemaOne) {
 }
 
 TEST(WireEnums, OnlyInstrumentFaultsAreUnavailable) {
-  for (msg::Fault f : {msg::FAULT_CONTROLLER_ABSENT, msg::FAULT_CONTROLLER_UNSUBSCRIBED, msg::FAULT_CONTROLLER_SILENT,
-                       msg::FAULT_PLAN_LOST, msg::FAULT_INJECTION_LOST})
+  for (msg::Fault f : {msg::FAULT_CONTROLLER_ABSENT, msg::FAULT_CONTROLLER_UNSUBSCRIBED, msg::FAULT_CONTROLLER_SILENT, msg::FAULT_PLAN_LOST,
+                       msg::FAULT_INJECTION_LOST})
     EXPECT_EQ(CodeOf(f), StatusCode::kUnavailable) << ToString(f);
   EXPECT_EQ(CodeOf(msg::FAULT_NONE), StatusCode::kOk);
   EXPECT_EQ(CodeOf(msg::FAULT_INVALID_REQUEST), StatusCode::kInvalidArgument);
@@ -101,9 +101,13 @@ TEST(Loss, IsRecordedWithoutTextAndDescribedOnRequest) {
 
 // A reader or writer of message type M can be made on topic t only when t carries M.
 template <class M, class T>
-concept ReadableAs = requires(DdsNode& n, const T& t) { n.MakeReader<M>(t); };
+concept ReadableAs = requires(DdsNode& n, const T& t) {
+  n.MakeReader<M>(t);
+};
 template <class M, class T>
-concept WritableAs = requires(DdsNode& n, const T& t) { n.MakeWriter<M>(t); };
+concept WritableAs = requires(DdsNode& n, const T& t) {
+  n.MakeWriter<M>(t);
+};
 using SubmitTopic = std::remove_cv_t<decltype(topics::kJobSubmit)>;
 using StatusTopic = std::remove_cv_t<decltype(topics::kPlantRunStatus)>;
 static_assert(std::is_same_v<SubmitTopic::Message, msg::JobSubmit>);

@@ -2,6 +2,8 @@
 
 #include <unistd.h>
 
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastrtps/utils/IPLocator.h>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -17,8 +19,6 @@
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
-#include <fastrtps/utils/IPLocator.h>
 #include <sstream>
 
 namespace afm::transport {
@@ -133,7 +133,7 @@ Result<std::unique_ptr<DdsNode>> DdsNode::Create(const DdsConfig& cfg, const std
   n->participant_ = dds::DomainParticipantFactory::get_instance()->create_participant(cfg.domain_id, pq);
   if (n->participant_ == nullptr)
     return Status::Unavailable("dds: cannot create a participant on domain " + std::to_string(cfg.domain_id) +
-                         " (interfaces: AFM_DDS_INTERFACES)");
+                               " (interfaces: AFM_DDS_INTERFACES)");
   n->publisher_ = n->participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
   n->subscriber_ = n->participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
   if (n->publisher_ == nullptr || n->subscriber_ == nullptr) return Status::Internal("dds: cannot create publisher/subscriber");
@@ -227,8 +227,8 @@ uint64_t DdsNode::NoteForeignSchema(const char* type, unsigned version) const {
   for (const auto& k : foreign_seen_) seen = seen || k == key;
   if (!seen) {
     foreign_seen_.push_back(key);
-    std::fprintf(stderr, "[dds] dropping %s of schema %u for instrument %s (supported: %u; counted, logged once)\n", type,
-                 version, cfg_.instrument.c_str(), static_cast<unsigned>(kSchemaVersion));
+    std::fprintf(stderr, "[dds] dropping %s of schema %u for instrument %s (supported: %u; counted, logged once)\n", type, version,
+                 cfg_.instrument.c_str(), static_cast<unsigned>(kSchemaVersion));
     std::fflush(stderr);
   }
   return foreign_schema_;
@@ -245,8 +245,7 @@ std::string NewId(const std::string& prefix) {
   gethostname(host, sizeof(host) - 1);
   uint32_t h = 2166136261u;  // FNV-1a of the host name (keeps ids short and file-name safe)
   for (const char* c = host; *c; ++c) h = (h ^ static_cast<uint8_t>(*c)) * 16777619u;
-  const auto us = std::chrono::duration_cast<std::chrono::microseconds>(
-                      std::chrono::system_clock::now().time_since_epoch()).count();
+  const auto us = std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
   std::ostringstream os;
   os << prefix << "-" << std::hex << h << std::dec << "-" << getpid() << "-" << us << "-" << counter++;
   return os.str();

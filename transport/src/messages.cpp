@@ -12,9 +12,9 @@ constexpr const char* kJobQueryWhat[] = {"status", "result"};
 constexpr const char* kPlantRunKind[] = {"job", "experiment"};
 constexpr const char* kRunClock[] = {"default", "lockstep", "realtime"};
 constexpr const char* kPlantRunState[] = {"accepted", "engaging", "scanning", "retracting", "done", "failed"};
-constexpr const char* kFault[] = {"none",           "invalid_request",         "controller_refused", "controller_absent",
-                                  "controller_unsubscribed", "controller_silent", "plan_lost",    "injection_lost",
-                                  "cancelled",      "internal"};
+constexpr const char* kFault[] = {
+    "none",      "invalid_request", "controller_refused", "controller_absent", "controller_unsubscribed", "controller_silent",
+    "plan_lost", "injection_lost",  "cancelled",          "internal"};
 constexpr const char* kTuneKind[] = {"doctor", "frf"};
 
 static_assert(sizeof(kJobState) / sizeof(*kJobState) == msg::JOB_UNKNOWN + 1u, "JobState names");
@@ -58,16 +58,22 @@ bool Parse(const std::string& s, msg::TuneKind* out) { return Find(kTuneKind, s,
 
 StatusCode CodeOf(msg::Fault f) {
   switch (f) {
-    case msg::FAULT_NONE: return StatusCode::kOk;
-    case msg::FAULT_INVALID_REQUEST: return StatusCode::kInvalidArgument;
-    case msg::FAULT_CONTROLLER_REFUSED: return StatusCode::kInvalidArgument;
+    case msg::FAULT_NONE:
+      return StatusCode::kOk;
+    case msg::FAULT_INVALID_REQUEST:
+      return StatusCode::kInvalidArgument;
+    case msg::FAULT_CONTROLLER_REFUSED:
+      return StatusCode::kInvalidArgument;
     case msg::FAULT_CONTROLLER_ABSENT:
     case msg::FAULT_CONTROLLER_UNSUBSCRIBED:
     case msg::FAULT_CONTROLLER_SILENT:
     case msg::FAULT_PLAN_LOST:
-    case msg::FAULT_INJECTION_LOST: return StatusCode::kUnavailable;
-    case msg::FAULT_CANCELLED: return StatusCode::kCancelled;
-    case msg::FAULT_INTERNAL: return StatusCode::kInternal;
+    case msg::FAULT_INJECTION_LOST:
+      return StatusCode::kUnavailable;
+    case msg::FAULT_CANCELLED:
+      return StatusCode::kCancelled;
+    case msg::FAULT_INTERNAL:
+      return StatusCode::kInternal;
   }
   return StatusCode::kInternal;
 }

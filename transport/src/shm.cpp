@@ -7,8 +7,8 @@
 
 #include <sched.h>
 
-#include <atomic>
 #include <algorithm>
+#include <atomic>
 #include <cstring>
 #include <optional>
 
@@ -51,8 +51,9 @@ bool RoudiRunning() {
 Status InitShm(const std::string& app_name) {
   if (g_shm_initialised) return Status::Ok();
   if (!RoudiRunning())
-    return Status::Unavailable("shared memory: RouDi is not running (start the instrument with `afm up`, or "
-                         "`iox-roudi -c deploy/roudi.toml`)");
+    return Status::Unavailable(
+        "shared memory: RouDi is not running (start the instrument with `afm up`, or "
+        "`iox-roudi -c deploy/roudi.toml`)");
   iox::runtime::PoshRuntime::initRuntime(iox::RuntimeName_t(iox::cxx::TruncateToCapacity, app_name.c_str()));
   g_shm_initialised = true;
   return Status::Ok();
@@ -92,8 +93,7 @@ void ShmPlantLink::Rearm(const PlantLinkOptions& o) {
   lost_ = false;
   overruns_ = stale_ = consecutive_missing_ = sent_ = 0;
   // Drop answers of an earlier run.
-  while (!impl_->sub.take().has_error()) {
-  }
+  while (!impl_->sub.take().has_error()) {}
 }
 
 bool ShmPlantLink::controller_present() const { return impl_->pub.hasSubscribers(); }
@@ -101,10 +101,8 @@ bool ShmPlantLink::controller_present() const { return impl_->pub.hasSubscribers
 std::string ShmPlantLink::lost_reason() const {
   if (!lost_) return {};
   if (o_.mode == ClockMode::kLockstep)
-    return "controller silent: no answer within " + std::to_string(o_.lockstep_timeout_s) +
-           " s (lockstep); Z retracted";
-  return "controller silent: " + std::to_string(o_.silence_samples) +
-         " consecutive samples without an answer (real time); Z retracted";
+    return "controller silent: no answer within " + std::to_string(o_.lockstep_timeout_s) + " s (lockstep); Z retracted";
+  return "controller silent: " + std::to_string(o_.silence_samples) + " consecutive samples without an answer (real time); Z retracted";
 }
 
 bool ShmPlantLink::Send(const frames::SensorFrame& f) noexcept {
@@ -118,9 +116,8 @@ bool ShmPlantLink::Send(const frames::SensorFrame& f) noexcept {
 
 bool ShmPlantLink::Receive(frames::ActuatorFrame* a) noexcept {
   if (lost_) return false;
-  const int64_t budget_ns = o_.mode == ClockMode::kRealtime
-                                ? static_cast<int64_t>(o_.answer_budget * o_.sample_period_s * 1e9)
-                                : static_cast<int64_t>(o_.lockstep_timeout_s * 1e9);
+  const int64_t budget_ns = o_.mode == ClockMode::kRealtime ? static_cast<int64_t>(o_.answer_budget * o_.sample_period_s * 1e9)
+                                                            : static_cast<int64_t>(o_.lockstep_timeout_s * 1e9);
   uint32_t spins = 0;
   for (;;) {
     auto r = impl_->sub.take();
@@ -181,13 +178,9 @@ bool ShmControllerPort::TakeFrame(frames::SensorFrame* f) noexcept {
   return true;
 }
 
-bool ShmControllerPort::Answer(const frames::ActuatorFrame& a) noexcept {
-  return !impl_->pub.publishCopyOf(a).has_error();
-}
+bool ShmControllerPort::Answer(const frames::ActuatorFrame& a) noexcept { return !impl_->pub.publishCopyOf(a).has_error(); }
 
-void ShmControllerPort::WaitFrame(int timeout_ms) {
-  (void)impl_->ws.timedWait(iox::units::Duration::fromMilliseconds(timeout_ms));
-}
+void ShmControllerPort::WaitFrame(int timeout_ms) { (void)impl_->ws.timedWait(iox::units::Duration::fromMilliseconds(timeout_ms)); }
 
 // ---------------------------------------------------------------------------------------------
 struct ShmRecordPublisher::Impl {
@@ -255,8 +248,7 @@ bool ShmRecordPublisher::StartBlock() noexcept {
   return true;
 }
 
-void ShmRecordPublisher::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
-                                  const physics::PlantOutput& o) noexcept {
+void ShmRecordPublisher::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& o) noexcept {
   if (block_ == nullptr && !StartBlock()) return;
   frames::RecordSample& s = block_->samples[block_->count++];
   s.sensor = f;
@@ -352,8 +344,8 @@ Result<std::unique_ptr<ShmPlanSubscriber>> ShmPlanSubscriber::Create(const std::
 
 ShmPlanSubscriber::~ShmPlanSubscriber() = default;
 
-void ShmPlanSubscriber::Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s,
-                              uint64_t silence_samples, ShmRecordPublisher* flush) {
+void ShmPlanSubscriber::Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s, uint64_t silence_samples,
+                              ShmRecordPublisher* flush) {
   std::memset(run_id_, 0, sizeof(run_id_));
   std::strncpy(run_id_, run_id.c_str(), sizeof(run_id_) - 1);
   mode_ = mode;
@@ -482,8 +474,7 @@ Result<std::unique_ptr<ShmInjectionSubscriber>> ShmInjectionSubscriber::Create(c
 
 ShmInjectionSubscriber::~ShmInjectionSubscriber() = default;
 
-void ShmInjectionSubscriber::Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s,
-                                   uint64_t silence_samples) {
+void ShmInjectionSubscriber::Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s, uint64_t silence_samples) {
   std::memset(run_id_, 0, sizeof(run_id_));
   std::strncpy(run_id_, run_id.c_str(), sizeof(run_id_) - 1);
   mode_ = mode;
@@ -562,7 +553,8 @@ namespace {
 // The text of a loss: item ("line plan"), sender ("afm-scan"), tail appended to every case.
 std::string DescribeLoss(const LossInfo& l, const char* item, const char* from, const char* tail) {
   switch (l.kind) {
-    case LossKind::kNone: return {};
+    case LossKind::kNone:
+      return {};
     case LossKind::kGap:
       return std::string(item) + " " + std::to_string(l.expected) + " lost (got " + std::to_string(l.got) + ")" + tail;
     case LossKind::kSilence:

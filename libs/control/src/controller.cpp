@@ -6,15 +6,11 @@
 namespace afm::control {
 
 Status ControllerContext::Validate() const {
-  auto err = [&](const std::string& f, const std::string& what) {
-    return Status::InvalidArgument(path + ".context." + f + ": " + what);
-  };
-  if (!(sample_period_s >= 1e-7 && sample_period_s <= 1.0))
-    return err("sample_period_s", "must be in [1e-7, 1] s");
+  auto err = [&](const std::string& f, const std::string& what) { return Status::InvalidArgument(path + ".context." + f + ": " + what); };
+  if (!(sample_period_s >= 1e-7 && sample_period_s <= 1.0)) return err("sample_period_s", "must be in [1e-7, 1] s");
   if (!(std::isfinite(output_min_V) && std::isfinite(output_max_V) && output_min_V < output_max_V))
     return err("output_min_V", "must be finite and below output_max_V");
-  if (!(max_samples_per_pass >= 1 && max_samples_per_pass <= (1 << 26)))
-    return err("max_samples_per_pass", "must be in [1, 67108864]");
+  if (!(max_samples_per_pass >= 1 && max_samples_per_pass <= (1 << 26))) return err("max_samples_per_pass", "must be in [1, 67108864]");
   return Status::Ok();
 }
 
@@ -123,8 +119,7 @@ double Controller::Update(const Measurement& m) noexcept {
   return u;
 }
 
-ControllerLti MakeLti(const signal::Mat& Ad, const signal::Mat& B, const signal::Mat& C,
-                      const signal::Mat& D, double dt) {
+ControllerLti MakeLti(const signal::Mat& Ad, const signal::Mat& B, const signal::Mat& C, const signal::Mat& D, double dt) {
   ControllerLti s;
   s.Ad = Ad;
   s.B0 = B;
@@ -153,8 +148,6 @@ ControllerLti SeriesLti(const ControllerLti& a, const ControllerLti& b) {
   return MakeLti(A, B, C, b.D * a.D, a.dt);
 }
 
-signal::cd LtiResponse(const ControllerLti& s, double f_hz) {
-  return s.Response(f_hz)(0, 0);
-}
+signal::cd LtiResponse(const ControllerLti& s, double f_hz) { return s.Response(f_hz)(0, 0); }
 
 }  // namespace afm::control

@@ -10,13 +10,11 @@
 
 namespace afm::control {
 
-Status CreepInverseFilter::Configure(const std::vector<double>& pole_hz,
-                                     const std::vector<double>& zero_hz, double rolloff_hz,
-                                     double dt_s, const std::string& path) {
+Status CreepInverseFilter::Configure(const std::vector<double>& pole_hz, const std::vector<double>& zero_hz, double rolloff_hz, double dt_s,
+                                     const std::string& path) {
   if (pole_hz.empty() || pole_hz.size() != zero_hz.size())
     return Status::InvalidArgument(path + ".zero_hz: need as many zeros as poles (and at least one), got " +
-                         std::to_string(zero_hz.size()) + " zeros for " +
-                         std::to_string(pole_hz.size()) + " poles");
+                                   std::to_string(zero_hz.size()) + " zeros for " + std::to_string(pole_hz.size()) + " poles");
   const double fny = 0.5 / dt_s;
   for (size_t i = 0; i < pole_hz.size(); ++i) {
     if (!(pole_hz[i] > 0 && pole_hz[i] < 0.45 * 2 * fny))
@@ -88,9 +86,8 @@ ControllerLti CreepInverseFilter::ToLti() const {
   using signal::Mat;
   ControllerLti s = MakeLti(Mat::Zero(0, 0), Mat::Zero(0, 1), Mat::Zero(1, 0), Mat::Constant(1, 1, 1.0), dt_);
   for (size_t i = 0; i < n0_.size(); ++i) {
-    const ControllerLti sec = MakeLti(Mat::Constant(1, 1, -a1_[i]),
-                                      Mat::Constant(1, 1, n1_[i] - a1_[i] * n0_[i]),
-                                      Mat::Constant(1, 1, 1.0), Mat::Constant(1, 1, n0_[i]), dt_);
+    const ControllerLti sec = MakeLti(Mat::Constant(1, 1, -a1_[i]), Mat::Constant(1, 1, n1_[i] - a1_[i] * n0_[i]), Mat::Constant(1, 1, 1.0),
+                                      Mat::Constant(1, 1, n0_[i]), dt_);
     s = SeriesLti(s, sec);
   }
   return s;
@@ -146,8 +143,7 @@ Result<ControllerLti> CreepCompController::Linearize() const {
 }
 
 std::vector<std::pair<std::string, double>> CreepCompController::Internals() const {
-  std::vector<std::pair<std::string, double>> v = {{"feedthrough", filt_.gain()},
-                                                   {"residual_V", filt_.residual()}};
+  std::vector<std::pair<std::string, double>> v = {{"feedthrough", filt_.gain()}, {"residual_V", filt_.residual()}};
   for (auto& [k, x] : inner_->Internals()) v.push_back({"inner." + k, x});
   return v;
 }

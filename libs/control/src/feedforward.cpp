@@ -106,14 +106,11 @@ Result<ControllerLti> FeedforwardController::Linearize() const { return inner_->
 
 std::vector<std::pair<std::string, double>> FeedforwardController::Internals() const {
   std::vector<std::pair<std::string, double>> v = {
-      {"feedforward_V", ff_}, {"recorded_samples", static_cast<double>(n_)},
-      {"trace_line", static_cast<double>(trace_line_)}};
+      {"feedforward_V", ff_}, {"recorded_samples", static_cast<double>(n_)}, {"trace_line", static_cast<double>(trace_line_)}};
   for (auto& [k, x] : inner_->Internals()) v.push_back({"inner." + k, x});
   return v;
 }
 
-std::unique_ptr<Controller> NewFeedforwardController() {
-  return std::make_unique<FeedforwardController>();
-}
+std::unique_ptr<Controller> NewFeedforwardController() { return std::make_unique<FeedforwardController>(); }
 
 }  // namespace afm::control

@@ -25,13 +25,10 @@ double IntegralController::Step(const Measurement& m) noexcept {
 Result<ControllerLti> IntegralController::Linearize() const {
   using signal::Mat;
   // State: u[k-1].  u[k] = x + kiT e,  x+ = x + kiT e.
-  return MakeLti(Mat::Constant(1, 1, 1.0), Mat::Constant(1, 1, kiT_), Mat::Constant(1, 1, 1.0),
-                 Mat::Constant(1, 1, kiT_), dt());
+  return MakeLti(Mat::Constant(1, 1, 1.0), Mat::Constant(1, 1, kiT_), Mat::Constant(1, 1, 1.0), Mat::Constant(1, 1, kiT_), dt());
 }
 
-std::vector<std::pair<std::string, double>> IntegralController::Internals() const {
-  return {{"ki_per_s", ki_}, {"integrator_V", x_}};
-}
+std::vector<std::pair<std::string, double>> IntegralController::Internals() const { return {{"ki_per_s", ki_}, {"integrator_V", x_}}; }
 
 std::unique_ptr<Controller> NewIntegralController() { return std::make_unique<IntegralController>(); }
 

@@ -54,8 +54,7 @@ void AddPhaseCrossing(LoopMargins* m, double f, cd L) {
 }
 
 // Margins and curves from callables for C and P on a grid. su_ref <= 0: |Su| at grid[0].
-LoopReport Compute(const Fn& C, const Fn& P, const std::vector<double>& grid, double su_ref,
-                   bool nyquist_endpoint_real) {
+LoopReport Compute(const Fn& C, const Fn& P, const std::vector<double>& grid, double su_ref, bool nyquist_endpoint_real) {
   LoopReport r;
   r.f_hz = grid;
   const size_t n = grid.size();
@@ -134,9 +133,18 @@ LoopReport Compute(const Fn& C, const Fn& P, const std::vector<double>& grid, do
   m.su_peak = 0;
   for (size_t i = 0; i < n; ++i) {
     const double s = 20 * std::log10(std::abs(r.S[i])), t = 20 * std::log10(std::abs(r.T[i]));
-    if (s > m.s_peak_db) { m.s_peak_db = s; m.s_peak_hz = grid[i]; }
-    if (t > m.t_peak_db) { m.t_peak_db = t; m.t_peak_hz = grid[i]; }
-    if (std::abs(r.Su[i]) > m.su_peak) { m.su_peak = std::abs(r.Su[i]); m.su_peak_hz = grid[i]; }
+    if (s > m.s_peak_db) {
+      m.s_peak_db = s;
+      m.s_peak_hz = grid[i];
+    }
+    if (t > m.t_peak_db) {
+      m.t_peak_db = t;
+      m.t_peak_hz = grid[i];
+    }
+    if (std::abs(r.Su[i]) > m.su_peak) {
+      m.su_peak = std::abs(r.Su[i]);
+      m.su_peak_hz = grid[i];
+    }
   }
   return r;
 }
@@ -193,7 +201,7 @@ Fn FrfPlant(const Frf& frf, const LoopOptions& o, FrfKind kind) {
   const int d = o.computation_delay_samples;
   return [interp, T, d, kind](double f) {
     const cd s(0.0, TwoPi(f));
-    cd h = (*interp)(f) * std::exp(-s * (d * T));
+    cd h = (*interp)(f)*std::exp(-s * (d * T));
     if (kind == FrfKind::kContinuous) h *= (1.0 - std::exp(-s * T)) / (s * T);
     return h;
   };
@@ -249,8 +257,7 @@ Result<Frf> ReadFrfCsv(const std::string& path) {
   const int cf = col("f_hz"), cre = col("re"), cim = col("im"), cm = col("mag_db"), cp = col("phase_deg");
   if (cf < 0) return Status::InvalidArgument(path + ": header needs a column f_hz");
   const bool ri = cre >= 0 && cim >= 0;
-  if (!ri && !(cm >= 0 && cp >= 0))
-    return Status::InvalidArgument(path + ": header needs columns re, im or mag_db, phase_deg");
+  if (!ri && !(cm >= 0 && cp >= 0)) return Status::InvalidArgument(path + ": header needs columns re, im or mag_db, phase_deg");
   Frf f;
   int lineno = 1;
   while (std::getline(in, line)) {
@@ -266,14 +273,12 @@ Result<Frf> ReadFrfCsv(const std::string& path) {
       v.push_back(x);
     }
     const int need = std::max({cf, ri ? cre : cm, ri ? cim : cp});
-    if (static_cast<int>(v.size()) <= need)
-      return Status::InvalidArgument(path + ":" + std::to_string(lineno) + ": too few columns");
+    if (static_cast<int>(v.size()) <= need) return Status::InvalidArgument(path + ":" + std::to_string(lineno) + ": too few columns");
     f.f_hz.push_back(v[static_cast<size_t>(cf)]);
     if (ri) {
       f.h.emplace_back(v[static_cast<size_t>(cre)], v[static_cast<size_t>(cim)]);
     } else {
-      f.h.push_back(std::polar(std::pow(10.0, v[static_cast<size_t>(cm)] / 20.0),
-                               v[static_cast<size_t>(cp)] * kPi / 180.0));
+      f.h.push_back(std::polar(std::pow(10.0, v[static_cast<size_t>(cm)] / 20.0), v[static_cast<size_t>(cp)] * kPi / 180.0));
     }
   }
   Status s = CheckFrf(f);
@@ -287,8 +292,8 @@ Status WriteFrfCsv(const std::string& path, const Frf& frf) {
   out << "f_hz,re,im,mag_db,phase_deg\n";
   out.precision(12);
   for (size_t i = 0; i < frf.f_hz.size(); ++i)
-    out << frf.f_hz[i] << "," << frf.h[i].real() << "," << frf.h[i].imag() << ","
-        << 20 * std::log10(std::abs(frf.h[i])) << "," << std::arg(frf.h[i]) * 180 / kPi << "\n";
+    out << frf.f_hz[i] << "," << frf.h[i].real() << "," << frf.h[i].imag() << "," << 20 * std::log10(std::abs(frf.h[i])) << ","
+        << std::arg(frf.h[i]) * 180 / kPi << "\n";
   return out ? Status::Ok() : Status::Io(path + ": write failed");
 }
 
@@ -366,8 +371,7 @@ double ClosedLoopRadius(const ControllerLti& c, const ControllerLti& p) {
 
 }  // namespace
 
-Result<LoopReport> AnalyzeLoop(const ControllerLti& c, const signal::ModalTf& plant,
-                               const LoopOptions& o) {
+Result<LoopReport> AnalyzeLoop(const ControllerLti& c, const signal::ModalTf& plant, const LoopOptions& o) {
   AFM_RETURN_IF_ERROR(o.Validate());
   if (std::fabs(c.dt - o.dt_s) > 1e-12 * o.dt_s)
     return Status::InvalidArgument("loop: the controller's sample period differs from loop.dt_s");
@@ -376,8 +380,7 @@ Result<LoopReport> AnalyzeLoop(const ControllerLti& c, const signal::ModalTf& pl
   const signal::DiscreteStateSpace P = pd.value();
   const double fmax = o.f_max_hz > 0 ? o.f_max_hz : Nyquist(o);
   const std::vector<double> grid = LogSpace(o.f_min_hz, fmax, o.points);
-  LoopReport r = Compute([&](double f) { return LtiResponse(c, f); },
-                         [&](double f) { return P.Response(f)(0, 0); }, grid, 0.0,
+  LoopReport r = Compute([&](double f) { return LtiResponse(c, f); }, [&](double f) { return P.Response(f)(0, 0); }, grid, 0.0,
                          fmax >= Nyquist(o) * (1 - 1e-12));
   r.margins.stability_known = true;
   r.margins.max_pole_radius = ClosedLoopRadius(c, DelayFree(P));
@@ -385,26 +388,22 @@ Result<LoopReport> AnalyzeLoop(const ControllerLti& c, const signal::ModalTf& pl
   return r;
 }
 
-Result<LoopReport> AnalyzeLoopFrf(const ControllerLti& c, const Frf& plant, const LoopOptions& o,
-                                  FrfKind kind) {
+Result<LoopReport> AnalyzeLoopFrf(const ControllerLti& c, const Frf& plant, const LoopOptions& o, FrfKind kind) {
   AFM_RETURN_IF_ERROR(o.Validate());
   AFM_RETURN_IF_ERROR(CheckFrf(plant));
   const double f0 = std::max(o.f_min_hz, plant.f_hz.front());
   const double f1 = std::min(o.f_max_hz > 0 ? o.f_max_hz : Nyquist(o), plant.f_hz.back());
   if (!(f1 > f0)) return Status::InvalidArgument("loop: the FRF does not cover the analysis range");
   const Fn P = FrfPlant(plant, o, kind);
-  return Compute([&](double f) { return LtiResponse(c, f); }, P, LogSpace(f0, f1, o.points), 0.0,
-                 false);
+  return Compute([&](double f) { return LtiResponse(c, f); }, P, LogSpace(f0, f1, o.points), 0.0, false);
 }
 
 ControllerLti UnitIntegral(double dt_s) {
   using signal::Mat;
-  return MakeLti(Mat::Constant(1, 1, 1.0), Mat::Constant(1, 1, dt_s), Mat::Constant(1, 1, 1.0),
-                 Mat::Constant(1, 1, dt_s), dt_s);
+  return MakeLti(Mat::Constant(1, 1, 1.0), Mat::Constant(1, 1, dt_s), Mat::Constant(1, 1, 1.0), Mat::Constant(1, 1, dt_s), dt_s);
 }
 
-Result<GainForMargin> HighestGainForMargin(const ControllerLti& unit, const signal::ModalTf& plant,
-                                           double gm_db, const LoopOptions& o) {
+Result<GainForMargin> HighestGainForMargin(const ControllerLti& unit, const signal::ModalTf& plant, double gm_db, const LoopOptions& o) {
   if (!(gm_db >= 0 && gm_db <= 60)) return Status::InvalidArgument("gain_margin_db: must be in [0, 60] dB");
   auto r1 = AnalyzeLoop(unit, plant, o);
   if (!r1.ok()) return r1.status();
@@ -414,8 +413,7 @@ Result<GainForMargin> HighestGainForMargin(const ControllerLti& unit, const sign
   // The largest |L1| over all phase crossings sets the limit (its -1 crossing comes first).
   const signal::DiscreteStateSpace P = DiscretePlant(plant, o).value();
   double lmax = 0;
-  for (double f : m1.phase_crossings_hz)
-    lmax = std::max(lmax, std::abs(LtiResponse(unit, f) * P.Response(f)(0, 0)));
+  for (double f : m1.phase_crossings_hz) lmax = std::max(lmax, std::abs(LtiResponse(unit, f) * P.Response(f)(0, 0)));
   const double k = std::pow(10.0, -gm_db / 20.0) / lmax;
   ControllerLti scaled = unit;
   scaled.C *= k;
@@ -433,14 +431,12 @@ Result<GainForMargin> HighestGainForMargin(const ControllerLti& unit, const sign
   return g;
 }
 
-Result<GainForMargin> HighestIGainForMargin(const signal::ModalTf& plant, double gm_db,
-                                            const LoopOptions& o) {
+Result<GainForMargin> HighestIGainForMargin(const signal::ModalTf& plant, double gm_db, const LoopOptions& o) {
   AFM_RETURN_IF_ERROR(o.Validate());
   return HighestGainForMargin(UnitIntegral(o.dt_s), plant, gm_db, o);
 }
 
-Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, double f_z1_hz,
-                                           double dc_gain, const BisectionOptions& b,
+Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, double f_z1_hz, double dc_gain, const BisectionOptions& b,
                                            const LoopOptions& o) {
   AFM_RETURN_IF_ERROR(o.Validate());
   AFM_RETURN_IF_ERROR(CheckFrf(frf));
@@ -480,8 +476,7 @@ Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, doubl
       st.reason = "loop encircles -1 (|L| >= 1 at a phase crossing)";
     } else if (!(std::isnan(st.w3db_hz) ? false : st.w3db_hz <= f_r1_hz)) {
       st.pass = false;
-      st.reason = std::isnan(st.w3db_hz) ? "Su never drops 3 dB within the FRF range"
-                                         : "w_-3dB of Su exceeds w_r1";
+      st.reason = std::isnan(st.w3db_hz) ? "Su never drops 3 dB within the FRF range" : "w_-3dB of Su exceeds w_r1";
     } else if (!(st.su_max_above_w0 < lim)) {
       st.pass = false;
       st.reason = "|Su| >= delta/DCgain above w0";
@@ -519,10 +514,10 @@ Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, doubl
   return res;
 }
 
-Result<ScanSpeedRange> ScanSpeedRangeI(double margin_V, double a_p, double ki, double k_zp, double tip_radius_m,
-                                       double f3db_hz) {
+Result<ScanSpeedRange> ScanSpeedRangeI(double margin_V, double a_p, double ki, double k_zp, double tip_radius_m, double f3db_hz) {
   if (!(margin_V > 0 && std::isfinite(margin_V))) return Status::InvalidArgument("speed range: margin_V must be > 0");
-  if (!(a_p > 0 && a_p < 1.5707963267948966)) return Status::InvalidArgument("speed range: tip half-angle out of range (allowed (0, 90) deg)");
+  if (!(a_p > 0 && a_p < 1.5707963267948966))
+    return Status::InvalidArgument("speed range: tip half-angle out of range (allowed (0, 90) deg)");
   if (!(ki > 0 && std::isfinite(ki))) return Status::InvalidArgument("speed range: ki must be > 0");
   if (!(k_zp > 0 && std::isfinite(k_zp))) return Status::InvalidArgument("speed range: k_zp must be > 0");
   if (!(tip_radius_m >= 0 && f3db_hz >= 0)) return Status::InvalidArgument("speed range: tip radius and bandwidth must be >= 0");

@@ -26,8 +26,7 @@ double PiController::Step(const Measurement& m) noexcept {
 
 Result<ControllerLti> PiController::Linearize() const {
   using signal::Mat;
-  return MakeLti(Mat::Constant(1, 1, 1.0), Mat::Constant(1, 1, kiT_), Mat::Constant(1, 1, 1.0),
-                 Mat::Constant(1, 1, kiT_ + kp_), dt());
+  return MakeLti(Mat::Constant(1, 1, 1.0), Mat::Constant(1, 1, kiT_), Mat::Constant(1, 1, 1.0), Mat::Constant(1, 1, kiT_ + kp_), dt());
 }
 
 std::vector<std::pair<std::string, double>> PiController::Internals() const {

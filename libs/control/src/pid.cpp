@@ -121,7 +121,7 @@ Result<ControllerLti> PidController::Linearize() const {
 }
 
 std::vector<std::pair<std::string, double>> PidController::Internals() const {
-  return {{"b2", c_.b2}, {"b1", c_.b1}, {"b0", c_.b0}, {"a0", c_.a0}, {"ki_per_s", c_.ki()},
+  return {{"b2", c_.b2},   {"b1", c_.b1},     {"b0", c_.b0},         {"a0", c_.a0}, {"ki_per_s", c_.ki()},
           {"kp", c_.kp()}, {"kd_s", c_.kd()}, {"integrator_V", xi_}, {"lag_V", yl_}};
 }
 

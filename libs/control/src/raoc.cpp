@@ -18,8 +18,7 @@ Status ReadRange(JsonReader& r, const std::string& key, double lo, double hi, Ra
   out->min = rr.number("min", lo, hi);
   out->max = rr.number("max", lo, hi);
   rr.reject_unknown();
-  if (rr.ok() && !(out->min <= out->nominal && out->nominal <= out->max))
-    rr.fail("nominal", "must lie within [min, max]");
+  if (rr.ok() && !(out->min <= out->nominal && out->nominal <= out->max)) rr.fail("nominal", "must lie within [min, max]");
   return rr.status();
 }
 
@@ -28,9 +27,7 @@ Json RangeJson(const RaocRange& r) { return {{"nominal", r.nominal}, {"min", r.m
 }  // namespace
 
 Status RaocParams::Validate(const std::string& path, double dt_s) const {
-  auto err = [&](const std::string& f, const std::string& what) {
-    return Status::InvalidArgument(path + "." + f + ": " + what);
-  };
+  auto err = [&](const std::string& f, const std::string& what) { return Status::InvalidArgument(path + "." + f + ": " + what); };
   const double fmax = 0.45 / dt_s;
   auto check_range = [&](const std::string& f, const RaocRange& r, bool positive) -> Status {
     if (!(std::isfinite(r.min) && std::isfinite(r.max) && r.min <= r.nominal && r.nominal <= r.max))
@@ -73,8 +70,7 @@ static void ReadRaocFields(JsonReader& r, double dt_s, RaocParams* out) {
   p.eps1_V2_per_s = r.number_or("eps1_V2_per_s", p.eps1_V2_per_s, 1e-12, 1e12);
   p.eps2_s = r.number_or("eps2_s", p.eps2_s, 1e-12, 1e12);
   const std::vector<double> g = r.numbers_or("gamma_theta", 0.0, 1e40);
-  if (r.has("gamma_theta") && g.size() != 6)
-    r.fail("gamma_theta", "must list 6 gains (for b'2, b'1, b'0, a'2, a'1, a'0)");
+  if (r.has("gamma_theta") && g.size() != 6) r.fail("gamma_theta", "must list 6 gains (for b'2, b'1, b'0, a'2, a'1, a'0)");
   for (size_t i = 0; i < g.size() && i < 6; ++i) p.gamma_theta[i] = g[i];
   p.gamma_rho = r.number_or("gamma_rho", 0.0, 0.0, 1e40);
   p.gamma_d = r.number_or("gamma_d", 0.0, 0.0, 1e12);
@@ -111,12 +107,10 @@ Json RaocParams::ToJson() const {
   return j;
 }
 
-Result<Json> RaocDesignFromCharacteristics(const RaocCharacteristics& c, const RaocBoundWidths& w,
-                                           const RaocTuning& t) {
-  auto bad = [](const std::string& f, const std::string& what) {
-    return Status::InvalidArgument("raoc_design." + f + ": " + what);
-  };
-  if (!(c.dc_gain_V_per_V > 0 && c.dc_gain_V_per_V < 1e6)) return bad("dc_gain_V_per_V", "must be in (0, 1e6) V/V (sign convention: +Vz raises the PSD signal)");
+Result<Json> RaocDesignFromCharacteristics(const RaocCharacteristics& c, const RaocBoundWidths& w, const RaocTuning& t) {
+  auto bad = [](const std::string& f, const std::string& what) { return Status::InvalidArgument("raoc_design." + f + ": " + what); };
+  if (!(c.dc_gain_V_per_V > 0 && c.dc_gain_V_per_V < 1e6))
+    return bad("dc_gain_V_per_V", "must be in (0, 1e6) V/V (sign convention: +Vz raises the PSD signal)");
   if (!(c.f_r1_hz > 0 && c.f_r1_hz < 1e6)) return bad("f_r1_hz", "must be in (0, 1e6) Hz");
   if (!(c.f_z1_hz > 0 && c.f_z1_hz < 1e6)) return bad("f_z1_hz", "must be in (0, 1e6) Hz");
   if (!(c.zeta_r1 >= 0 && c.zeta_r1 < 1)) return bad("zeta_r1", "must be in [0, 1)");
@@ -163,9 +157,8 @@ Result<Json> RaocDesignFromCharacteristics(const RaocCharacteristics& c, const R
   // adaptation_rate_over_wr1 * w_r1 when its share of y' is y_ref w_r1 and z1 = y_ref:
   // gamma_i = (rate_ad / y_ref^2) theta_i,nom^2 (the same for rho).
   const double pw = TwoPi(p.p_hz);
-  const std::array<double, 6> th = {pw * p.b2.nominal, pw * p.b1.nominal, pw * p.b0.nominal,
-                                    p.a1.nominal + pw, p.a0.nominal + pw * p.a1.nominal,
-                                    pw * p.a0.nominal};
+  const std::array<double, 6> th = {
+      pw * p.b2.nominal, pw * p.b1.nominal, pw * p.b0.nominal, p.a1.nominal + pw, p.a0.nominal + pw * p.a1.nominal, pw * p.a0.nominal};
   const double cg = t.adaptation_rate_over_wr1 / (t.y_ref_V * t.y_ref_V);
   for (int i = 0; i < 6; ++i) p.gamma_theta[i] = cg * th[i] * th[i];
   p.gamma_rho = cg / (th[0] * th[0]);
@@ -287,13 +280,25 @@ double RaocController::Step(const Measurement& m) noexcept {
   if (p_.adapt) {
     for (int i = 0; i < 6; ++i) {
       double t = th_[i] + T * p_.gamma_theta[i] * omega_[i] * z1;
-      if (t <= th_min_[i]) { t = th_min_[i]; on_bound = true; }
-      if (t >= th_max_[i]) { t = th_max_[i]; on_bound = true; }
+      if (t <= th_min_[i]) {
+        t = th_min_[i];
+        on_bound = true;
+      }
+      if (t >= th_max_[i]) {
+        t = th_max_[i];
+        on_bound = true;
+      }
       th_[i] = t;
     }
     double rn = rho_ - T * p_.gamma_rho * z1 * alpha1;
-    if (rn <= rho_min_) { rn = rho_min_; on_bound = true; }
-    if (rn >= rho_max_) { rn = rho_max_; on_bound = true; }
+    if (rn <= rho_min_) {
+      rn = rho_min_;
+      on_bound = true;
+    }
+    if (rn >= rho_max_) {
+      rn = rho_max_;
+      on_bound = true;
+    }
     rho_ = rn;
   }
   // Integral action with anti-windup: u falls as d_hat rises.
@@ -360,12 +365,25 @@ Result<ControllerLti> RaocController::Linearize() const {
 
 std::vector<std::pair<std::string, double>> RaocController::Internals() const {
   const Estimates e = estimates();
-  return {{"z1_V", z1_}, {"u_V", u_}, {"command_V", v_}, {"alpha1", alpha1_},
-          {"d_hat", d_}, {"rho_hat", rho_}, {"integral_share_V", -rho_ * d_},
-          {"b2_hat", e.b2}, {"b1_hat", e.b1}, {"b0_hat", e.b0}, {"a1_hat", e.a1},
-          {"a0_hat", e.a0}, {"theta0_hat", th_[0]}, {"theta1_hat", th_[1]},
-          {"theta2_hat", th_[2]}, {"theta3_hat", th_[3]}, {"theta4_hat", th_[4]},
-          {"theta5_hat", th_[5]}, {"damping_gain", kgain_}};
+  return {{"z1_V", z1_},
+          {"u_V", u_},
+          {"command_V", v_},
+          {"alpha1", alpha1_},
+          {"d_hat", d_},
+          {"rho_hat", rho_},
+          {"integral_share_V", -rho_ * d_},
+          {"b2_hat", e.b2},
+          {"b1_hat", e.b1},
+          {"b0_hat", e.b0},
+          {"a1_hat", e.a1},
+          {"a0_hat", e.a0},
+          {"theta0_hat", th_[0]},
+          {"theta1_hat", th_[1]},
+          {"theta2_hat", th_[2]},
+          {"theta3_hat", th_[3]},
+          {"theta4_hat", th_[4]},
+          {"theta5_hat", th_[5]},
+          {"damping_gain", kgain_}};
 }
 
 std::unique_ptr<Controller> NewRaocController() { return std::make_unique<RaocController>(); }

@@ -17,7 +17,8 @@ ControllerRegistry::ControllerRegistry() {
   Register("i", "integral ki/s (thesis 6.5)", NewIntegralController);
   Register("pi", "proportional-integral kp + ki/s", NewPiController);
   Register("pid", "proper PID of thesis eq. 6.20 with roll-off pole (6.4)", NewPidController);
-  Register("creep_comp", "inverse identified creep model + 10 kHz pole, in series with an inner controller (Ch. 5)", NewCreepCompController);
+  Register("creep_comp", "inverse identified creep model + 10 kHz pole, in series with an inner controller (Ch. 5)",
+           NewCreepCompController);
   Register("feedforward", "trace command replayed mirrored on the retrace + inner controller (6.6)", NewFeedforwardController);
   Register("raoc", "robust adaptive output controller (6.8-6.9)", NewRaocController);
 }
@@ -27,8 +28,7 @@ ControllerRegistry& ControllerRegistry::Instance() {
   return r;
 }
 
-void ControllerRegistry::Register(const std::string& name, const std::string& summary,
-                                  ControllerFactory make) {
+void ControllerRegistry::Register(const std::string& name, const std::string& summary, ControllerFactory make) {
   entries_[name] = Entry{summary, std::move(make)};
 }
 
@@ -38,9 +38,7 @@ std::vector<std::string> ControllerRegistry::Names() const {
   return v;
 }
 
-Result<std::unique_ptr<Controller>> ControllerRegistry::Create(const std::string& name,
-                                                               const Json& params,
-                                                               const ControllerContext& ctx) {
+Result<std::unique_ptr<Controller>> ControllerRegistry::Create(const std::string& name, const Json& params, const ControllerContext& ctx) {
   const auto& reg = Instance();
   auto it = reg.entries_.find(name);
   if (it == reg.entries_.end()) {
@@ -56,8 +54,7 @@ Result<std::unique_ptr<Controller>> ControllerRegistry::Create(const std::string
   return c;
 }
 
-Result<std::unique_ptr<Controller>> ControllerRegistry::CreateFromSpec(const Json& spec,
-                                                                       const ControllerContext& ctx) {
+Result<std::unique_ptr<Controller>> ControllerRegistry::CreateFromSpec(const Json& spec, const ControllerContext& ctx) {
   JsonReader r(spec, ctx.path);
   const std::string name = r.string("name");
   const Json* p = r.object("params", false);

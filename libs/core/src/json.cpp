@@ -129,8 +129,7 @@ std::string JsonReader::choice(const std::string& key, const std::vector<std::st
   return s;
 }
 
-std::string JsonReader::choice_or(const std::string& key, const std::string& def,
-                                  const std::vector<std::string>& allowed) {
+std::string JsonReader::choice_or(const std::string& key, const std::string& def, const std::vector<std::string>& allowed) {
   if (!has(key)) {
     seen_.insert(key);
     return def;
@@ -148,8 +147,7 @@ std::vector<double> JsonReader::numbers_or(const std::string& key, double lo, do
     return out;
   }
   for (size_t i = 0; i < v.size(); ++i) {
-    if (!v[i].is_number() || !std::isfinite(v[i].get<double>()) || v[i].get<double>() < lo ||
-        v[i].get<double>() > hi) {
+    if (!v[i].is_number() || !std::isfinite(v[i].get<double>()) || v[i].get<double>() < lo || v[i].get<double>() > hi) {
       fail(key + "[" + std::to_string(i) + "]", "must be a number in " + Range(lo, hi));
       return {};
     }

@@ -41,8 +41,7 @@ class ContactCandidate final : public Candidate {
       if (fpole == 0 || p.f_hz < fpole) fpole = p.f_hz;
     idx_ = -1;
     for (size_t i = 0; i < nom.zeros.size(); ++i)
-      if (idx_ < 0 || std::fabs(std::log(nom.zeros[i].f_hz / fpole)) <
-                          std::fabs(std::log(nom.zeros[idx_].f_hz / fpole)))
+      if (idx_ < 0 || std::fabs(std::log(nom.zeros[i].f_hz / fpole)) < std::fabs(std::log(nom.zeros[idx_].f_hz / fpole)))
         idx_ = static_cast<int>(i);
     const bool add = idx_ < 0;
     added_ = add;
@@ -101,9 +100,9 @@ class ContactCandidate final : public Candidate {
     return j;
   }
   std::string Explain(const FitContext& c, const Evaluation& ev) const override {
-    std::string s = "The bending mode's zero pair sits at " + Fmt(new_.f_hz, 4) + " Hz (damping " +
-                    Fmt(new_.zeta, 2) + "), not at the nominal " + Fmt(old_.f_hz, 4) + " Hz, while its pole at " +
-                    Fmt(fref_, 4) + " Hz stays: the contact-to-cantilever stiffness ratio differs from the "
+    std::string s = "The bending mode's zero pair sits at " + Fmt(new_.f_hz, 4) + " Hz (damping " + Fmt(new_.zeta, 2) +
+                    "), not at the nominal " + Fmt(old_.f_hz, 4) + " Hz, while its pole at " + Fmt(fref_, 4) +
+                    " Hz stays: the contact-to-cantilever stiffness ratio differs from the "
                     "nominal's (thesis 4.6)";
     if ((new_.f_hz < fref_) != (old_.f_hz < fref_)) s += "; the zeros have flipped to the other side of the poles";
     return s + ".";

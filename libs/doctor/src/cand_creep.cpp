@@ -126,8 +126,8 @@ class CreepCandidate final : public Candidate {
       tot += fr_[i];
       taus += (i ? ", " : "") + Fmt(1.0 / TwoPi(poles_[i])) + " s";
     }
-    return "After each change of the input the output keeps moving slowly in the same direction: " +
-           Fmt(100.0 * tot, 3) + " % of the static response arrives with time constants " + taus +
+    return "After each change of the input the output keeps moving slowly in the same direction: " + Fmt(100.0 * tot, 3) +
+           " % of the static response arrives with time constants " + taus +
            " (linear creep, relative degree zero, thesis 4.9); the nominal model reaches its final value at once.";
   }
   Vec Theta() const override {

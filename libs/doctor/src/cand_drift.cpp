@@ -58,9 +58,8 @@ class DriftCandidate final : public Candidate {
     const int o0 = ev.spec.drift_order - order_;
     double total = 0;
     for (int k = 0; k < order_; ++k) total += ev.lin.coef[2 + o0 + k];
-    return "The output wanders with time independently of the input: a " + variant_ +
-           " drift of " + Fmt(total) + " output units over the " + Fmt(c.duration_s) +
-           " s record (" + Fmt(ev.lin.coef[2 + o0] / c.duration_s) +
+    return "The output wanders with time independently of the input: a " + variant_ + " drift of " + Fmt(total) +
+           " output units over the " + Fmt(c.duration_s) + " s record (" + Fmt(ev.lin.coef[2 + o0] / c.duration_s) +
            " per s), which the nominal model, having no term in time alone, leaves out.";
   }
 

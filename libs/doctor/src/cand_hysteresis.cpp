@@ -126,14 +126,14 @@ class HysteresisCandidate final : public Candidate {
   std::string Explain(const FitContext& c, const Evaluation& ev) const override {
     const double lw = LoopWidthFraction(h_, ev.spec.sensitivity, c.u_min, c.u_max);
     return "The output depends on the direction of the input, not only on its value: rising and falling "
-           "branches differ by up to " + Fmt(100.0 * lw, 3) +
+           "branches differ by up to " +
+           Fmt(100.0 * lw, 3) +
            " % of the output range (a rate-independent hysteresis loop, as of a piezo's polarisation); the "
            "nominal linear model has a single-valued input-output relation.";
   }
   Vec Theta() const override { return {}; }
   JointRole joint_role() const override { return JointRole::kInputMap; }
-  void InputBasis(const FitContext& c, std::vector<std::vector<double>>& phi, bool* nonneg,
-                  bool* part_of_gain) const override {
+  void InputBasis(const FitContext& c, std::vector<std::vector<double>>& phi, bool* nonneg, bool* part_of_gain) const override {
     const auto& u = c.U();
     phi.assign(h_.radii.size(), std::vector<double>(c.n));
     for (size_t i = 0; i < h_.radii.size(); ++i) {

@@ -56,8 +56,10 @@ class LagCandidate final : public Candidate {
     return Status::Ok();
   }
   void Apply(ModelSpec& spec) const override {
-    if (delay_) spec.extra_delay_s += tau_;
-    else spec.lag_hz = lag_hz_;
+    if (delay_)
+      spec.extra_delay_s += tau_;
+    else
+      spec.lag_hz = lag_hz_;
   }
   int params() const override { return 1; }
   Json Parameters(const FitContext& c, const Evaluation& ev) const override {
@@ -77,9 +79,8 @@ class LagCandidate final : public Candidate {
       return "The response comes " + Fmt(tau_ * 1e6, 3) + " us (" + Fmt(tau_ / c.dt, 3) +
              " samples) later than the nominal model predicts: an extra delay between the input and the "
              "response (converter latency, transport).";
-    return "The response lags the nominal model's like a first-order low-pass with corner " +
-           Fmt(lag_hz_, 4) + " Hz (time constant " + Fmt(1e6 / TwoPi(lag_hz_), 3) +
-           " us) between the input and the response (amplifier or actuator bandwidth).";
+    return "The response lags the nominal model's like a first-order low-pass with corner " + Fmt(lag_hz_, 4) + " Hz (time constant " +
+           Fmt(1e6 / TwoPi(lag_hz_), 3) + " us) between the input and the response (amplifier or actuator bandwidth).";
   }
   Vec Theta() const override {
     Vec t(1);
@@ -87,13 +88,17 @@ class LagCandidate final : public Candidate {
     return t;
   }
   void SetTheta(const Vec& t) override {
-    if (delay_) tau_ = t(0) * c_dt_;
-    else lag_hz_ = std::pow(10.0, t(0));
+    if (delay_)
+      tau_ = t(0) * c_dt_;
+    else
+      lag_hz_ = std::pow(10.0, t(0));
   }
   JointRole joint_role() const override { return JointRole::kLtiFactor; }
   void FilterFactor(const FitContext& c, const double* x, double* out) const override {
-    if (delay_) Shift(x, c.n, tau_ / c.dt, out);
-    else Lowpass1(x, c.n, lag_hz_, c.dt, out);
+    if (delay_)
+      Shift(x, c.n, tau_ / c.dt, out);
+    else
+      Lowpass1(x, c.n, lag_hz_, c.dt, out);
   }
   void Bounds(Vec& lo, Vec& hi) const override {
     lo.resize(1);

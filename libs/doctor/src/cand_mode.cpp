@@ -35,7 +35,9 @@ class ModeCandidate final : public Candidate {
       if (out) *out = lp;
       return lp.ok ? lp.sse_fit : std::numeric_limits<double>::infinity();
     };
-    struct Hit { double f, z, sse; };
+    struct Hit {
+      double f, z, sse;
+    };
     std::vector<Hit> coarse;
     const double decades = std::log10(fhi_ / flo_);
     const int nf = std::max(10, static_cast<int>(std::ceil(36 * decades)));
@@ -114,8 +116,8 @@ class ModeCandidate final : public Candidate {
     return j;
   }
   std::string Explain(const FitContext& c, const Evaluation& ev) const override {
-    return "A resonance the nominal model does not have: a mode at " + Fmt(fp_, 4) + " Hz (damping ratio " +
-           Fmt(zp_, 2) + ") with its zero pair at " + Fmt(fz_, 4) +
+    return "A resonance the nominal model does not have: a mode at " + Fmt(fp_, 4) + " Hz (damping ratio " + Fmt(zp_, 2) +
+           ") with its zero pair at " + Fmt(fz_, 4) +
            " Hz; it rings after fast input changes and shows as a narrow band in the residual spectrum.";
   }
   Vec Theta() const override {

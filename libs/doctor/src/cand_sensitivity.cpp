@@ -74,8 +74,7 @@ class SensitivityCandidate final : public Candidate {
   }
   int params() const override { return k_; }
   JointRole joint_role() const override { return JointRole::kInputMap; }
-  void InputBasis(const FitContext& c, std::vector<std::vector<double>>& phi, bool* nonneg,
-                  bool* part_of_gain) const override {
+  void InputBasis(const FitContext& c, std::vector<std::vector<double>>& phi, bool* nonneg, bool* part_of_gain) const override {
     const double U = s_.scale;
     phi.assign(terms_.size(), std::vector<double>(c.n));
     for (size_t t = 0; t < terms_.size(); ++t)
@@ -102,8 +101,8 @@ class SensitivityCandidate final : public Candidate {
   }
   std::string Explain(const FitContext& c, const Evaluation& ev) const override {
     const double hi = 100.0 * (s_.SlopeRatio(c.u_max) - 1.0), lo = 100.0 * (s_.SlopeRatio(c.u_min) - 1.0);
-    return "The sensitivity (output per unit input) is not constant: it changes by " + Fmt(hi, 2) +
-           " % at the largest input and by " + Fmt(lo, 2) +
+    return "The sensitivity (output per unit input) is not constant: it changes by " + Fmt(hi, 2) + " % at the largest input and by " +
+           Fmt(lo, 2) +
            " % at the smallest, relative to small signals, along one single-valued curve (no loop, thesis 4.8); "
            "the nominal model is linear in the input.";
   }

@@ -28,8 +28,7 @@ std::vector<std::unique_ptr<Candidate>> MakeCandidates() {
   v.push_back(MakeLagCandidate());
   v.push_back(MakeContactCandidate());
   for (const auto& k : physics::EffectRegistry::Get().kinds())
-    if (k.site == physics::EffectSite::kSensor && k.linear_index >= 0 && k.starts)
-      v.push_back(MakeSensorEffectCandidate(k));
+    if (k.site == physics::EffectSite::kSensor && k.linear_index >= 0 && k.starts) v.push_back(MakeSensorEffectCandidate(k));
   return v;
 }
 
@@ -39,8 +38,7 @@ std::vector<std::string> CandidateNames() {
   return n;
 }
 
-double LoopWidthFraction(const PlayHysteresis& h, const PolySensitivity& s, double u_lo, double u_hi,
-                         double* gap_input_units) {
+double LoopWidthFraction(const PlayHysteresis& h, const PolySensitivity& s, double u_lo, double u_hi, double* gap_input_units) {
   if (gap_input_units) *gap_input_units = 0.0;
   if (!h.enabled() || !(u_hi > u_lo)) return 0.0;
   const int n = 400;

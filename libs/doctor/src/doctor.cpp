@@ -17,9 +17,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double Since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
+double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 std::string Fmt(double x, int prec = 4) {
   std::ostringstream o;
@@ -29,9 +27,7 @@ std::string Fmt(double x, int prec = 4) {
 }
 
 // Ranking criterion on the held-out error: BIC' = N_eff ln(MSE_val) + k ln(N_eff).
-double Criterion(const FitContext& c, const Evaluation& ev) {
-  return signal::Bic(c.n_eff_val(), ev.mse_val, ev.params);
-}
+double Criterion(const FitContext& c, const Evaluation& ev) { return signal::Bic(c.n_eff_val(), ev.mse_val, ev.params); }
 
 // A held-out MSE reduction this large needs only half the z: the projection statistic is
 // conservative while the better model's residual still holds structure (a second effect).
@@ -78,8 +74,11 @@ ResidualChecks Checks(const FitContext& c, const Evaluation& ev) {
 Json ChecksJson(const ResidualChecks& r) {
   Json j;
   j["residual_rms"] = r.rms;
-  j["whiteness"] = {{"test", "Ljung-Box"}, {"lags", r.whiteness.lags}, {"q", r.whiteness.q},
-                    {"p_value", r.whiteness.p_value}, {"max_abs_autocorrelation", r.whiteness.max_abs_rho},
+  j["whiteness"] = {{"test", "Ljung-Box"},
+                    {"lags", r.whiteness.lags},
+                    {"q", r.whiteness.q},
+                    {"p_value", r.whiteness.p_value},
+                    {"max_abs_autocorrelation", r.whiteness.max_abs_rho},
                     {"white_at_1_percent", r.whiteness.white(0.01)}};
   j["input_correlation"] = {{"test", "Box-Jenkins cross-correlation after AR(10) prewhitening"},
                             {"max_lag_samples", r.input_correlation.max_lag},
@@ -102,8 +101,7 @@ std::string DependsOn(const std::string& effect) {
 }
 
 // Location of the nominal residual in time and frequency (issue step 2).
-Location Locate(const FitContext& c, const std::vector<double>& e, const signal::FrfEstimate& coh,
-                const signal::Spectrum& psd) {
+Location Locate(const FitContext& c, const std::vector<double>& e, const signal::FrfEstimate& coh, const signal::Spectrum& psd) {
   Location L;
   const size_t n = c.n;
   const double dt = c.dt;
@@ -123,8 +121,10 @@ Location Locate(const FitContext& c, const std::vector<double>& e, const signal:
   std::vector<std::pair<size_t, size_t>> runs;
   for (size_t w = 0; w < nw; ++w) {
     if (loc[w] <= thr) continue;
-    if (!runs.empty() && runs.back().second == w) runs.back().second = w + 1;
-    else runs.push_back({w, w + 1});
+    if (!runs.empty() && runs.back().second == w)
+      runs.back().second = w + 1;
+    else
+      runs.push_back({w, w + 1});
   }
   if (runs.empty()) {
     L.time_windows_s.push_back({0.0, n * dt});
@@ -198,14 +198,30 @@ Location Locate(const FitContext& c, const std::vector<double>& e, const signal:
     double ext = u[0];
     size_t ext_i = 0;
     for (size_t i = 1; i < n; ++i) {
-      if (dir >= 0 && u[i] > ext) { ext = u[i]; ext_i = i; }
-      if (dir <= 0 && u[i] < ext) { ext = u[i]; ext_i = i; }
+      if (dir >= 0 && u[i] > ext) {
+        ext = u[i];
+        ext_i = i;
+      }
+      if (dir <= 0 && u[i] < ext) {
+        ext = u[i];
+        ext_i = i;
+      }
       if (dir >= 0 && u[i] < ext - 0.05 * range) {
-        if (dir > 0) { ++nturn; for (size_t k = ext_i > W / 2 ? ext_i - W / 2 : 0; k < std::min(n, ext_i + W / 2); ++k) turn[k] = 1; }
-        dir = -1; ext = u[i]; ext_i = i;
+        if (dir > 0) {
+          ++nturn;
+          for (size_t k = ext_i > W / 2 ? ext_i - W / 2 : 0; k < std::min(n, ext_i + W / 2); ++k) turn[k] = 1;
+        }
+        dir = -1;
+        ext = u[i];
+        ext_i = i;
       } else if (dir <= 0 && u[i] > ext + 0.05 * range) {
-        if (dir < 0) { ++nturn; for (size_t k = ext_i > W / 2 ? ext_i - W / 2 : 0; k < std::min(n, ext_i + W / 2); ++k) turn[k] = 1; }
-        dir = 1; ext = u[i]; ext_i = i;
+        if (dir < 0) {
+          ++nturn;
+          for (size_t k = ext_i > W / 2 ? ext_i - W / 2 : 0; k < std::min(n, ext_i + W / 2); ++k) turn[k] = 1;
+        }
+        dir = 1;
+        ext = u[i];
+        ext_i = i;
       }
     }
     double ea = 0, et = 0, ee = 0;
@@ -213,8 +229,14 @@ Location Locate(const FitContext& c, const std::vector<double>& e, const signal:
     for (size_t i = 0; i < n; ++i) {
       const double q = e[i] * e[i];
       ee += q;
-      if (after[i]) { ea += q; ++na; }
-      if (turn[i]) { et += q; ++nt; }
+      if (after[i]) {
+        ea += q;
+        ++na;
+      }
+      if (turn[i]) {
+        et += q;
+        ++nt;
+      }
     }
     if (ee > 0 && nsteps > 0 && nsteps < n / 4) {
       L.after_steps_fraction = ea / ee;
@@ -238,12 +260,14 @@ Json SpecJson(const ModelSpec& spec, const LinearPart& lin, double duration_s) {
     j["linear_chain"] = m.ToJson();
   }
   if (spec.hysteresis.enabled())
-    j["hysteresis"] = {{"model", "prandtl_ishlinskii"}, {"radii_input_units", spec.hysteresis.radii},
-                       {"weights", spec.hysteresis.weights}, {"linear_weight", spec.hysteresis.linear_weight},
+    j["hysteresis"] = {{"model", "prandtl_ishlinskii"},
+                       {"radii_input_units", spec.hysteresis.radii},
+                       {"weights", spec.hysteresis.weights},
+                       {"linear_weight", spec.hysteresis.linear_weight},
                        {"initial_memory_input_units", spec.hysteresis.initial_memory}};
   if (spec.sensitivity.enabled())
-    j["sensitivity"] = {{"scale_input", spec.sensitivity.scale}, {"c2", spec.sensitivity.c2},
-                        {"c3", spec.sensitivity.c3}, {"c5", spec.sensitivity.c5}};
+    j["sensitivity"] = {
+        {"scale_input", spec.sensitivity.scale}, {"c2", spec.sensitivity.c2}, {"c3", spec.sensitivity.c3}, {"c5", spec.sensitivity.c5}};
   if (spec.drift_order > 0) {
     std::vector<double> d(lin.coef.begin() + 2, lin.coef.begin() + 2 + spec.drift_order);
     j["drift"] = {{"coefficients_of_t_over_T", d}, {"T_s", duration_s}};
@@ -288,8 +312,7 @@ const physics::FieldTable<Options>& Options::Fields() {
 }
 
 Status Options::Validate() const {
-  if (held_out != "end" && held_out != "start")
-    return Status::InvalidArgument("doctor options: held_out must be \"end\" or \"start\"");
+  if (held_out != "end" && held_out != "start") return Status::InvalidArgument("doctor options: held_out must be \"end\" or \"start\"");
   const auto names = CandidateNames();
   for (const auto& c : candidates)
     if (std::find(names.begin(), names.end(), c) == names.end())
@@ -335,12 +358,12 @@ struct Run {
   Clock::time_point t_start;
   Report R;
   FitContext c;
-  ModelSpec base;             // the nominal alone
-  std::vector<double> s0;     // its unit-gain chain output
-  Evaluation ev0;             // with re-estimated gain and offset
-  std::vector<double> e0;     // its residual
-  signal::FrfEstimate coh0;   // residual against the input
-  signal::Spectrum psd0;      // residual power
+  ModelSpec base;            // the nominal alone
+  std::vector<double> s0;    // its unit-gain chain output
+  Evaluation ev0;            // with re-estimated gain and offset
+  std::vector<double> e0;    // its residual
+  signal::FrfEstimate coh0;  // residual against the input
+  signal::Spectrum psd0;     // residual power
   std::vector<Fitted> singles;
   std::vector<int> accepted;  // indices into singles, best criterion first
   std::vector<Stage> stages;
@@ -409,10 +432,10 @@ Status Run::SplitRecording() {
   R.val_begin = c.val0;
   R.val_end = c.val1;
   std::ostringstream v;
-  v << "samples " << c.val0 << " to " << c.val1 - 1 << " (t = " << Fmt(c.val0 * c.dt) << " to "
-    << Fmt(c.val1 * c.dt) << " s): the " << (opt.held_out == "end" ? "last " : "first ")
-    << Fmt(100.0 * nv / n, 3) << " % of the recording, one contiguous block; every model is fitted on samples "
-    << c.fit0 << " to " << c.fit1 - 1 << " and simulated in free run from the recorded input alone";
+  v << "samples " << c.val0 << " to " << c.val1 - 1 << " (t = " << Fmt(c.val0 * c.dt) << " to " << Fmt(c.val1 * c.dt) << " s): the "
+    << (opt.held_out == "end" ? "last " : "first ") << Fmt(100.0 * nv / n, 3)
+    << " % of the recording, one contiguous block; every model is fitted on samples " << c.fit0 << " to " << c.fit1 - 1
+    << " and simulated in free run from the recorded input alone";
   R.validation = v.str();
   return Status::Ok();
 }
@@ -461,8 +484,7 @@ Status Run::ResidualSpectrum() {
 // Procedure 3, first half: every candidate alone on top of the nominal.
 Status Run::FitSingles() {
   for (auto& proto : MakeCandidates()) {
-    if (!opt.candidates.empty() &&
-        std::find(opt.candidates.begin(), opt.candidates.end(), proto->effect()) == opt.candidates.end())
+    if (!opt.candidates.empty() && std::find(opt.candidates.begin(), opt.candidates.end(), proto->effect()) == opt.candidates.end())
       continue;
     const auto t0 = Clock::now();
     CandidateScore sc;
@@ -565,8 +587,7 @@ bool Run::TryPartner(const Stage& cur, int pi, Stage& out) {
     std::vector<std::vector<std::unique_ptr<Candidate>>> trials;
     auto add_trial = [&](int replace, std::unique_ptr<Candidate> with) {
       std::vector<std::unique_ptr<Candidate>> t;
-      for (size_t m = 0; m < set.size(); ++m)
-        t.push_back(static_cast<int>(m) == replace ? std::move(with) : set[m]->Clone());
+      for (size_t m = 0; m < set.size(); ++m) t.push_back(static_cast<int>(m) == replace ? std::move(with) : set[m]->Clone());
       trials.push_back(std::move(t));
     };
     add_trial(-1, nullptr);
@@ -712,16 +733,15 @@ Status Run::DescribeLocation() {
     L.depends_on = dep;
     s << "The residual of the nominal model (RMS " << Fmt(signal::Rms(e0.data(), rec.size())) << ") depends on " << dep << ".";
     if (L.band_hi_hz > 0)
-      s << " Its " << (L.band_coherent ? "input-coherent " : "") << "power lies mostly between "
-        << Fmt(L.band_lo_hz) << " and " << Fmt(L.band_hi_hz) << " Hz.";
+      s << " Its " << (L.band_coherent ? "input-coherent " : "") << "power lies mostly between " << Fmt(L.band_lo_hz) << " and "
+        << Fmt(L.band_hi_hz) << " Hz.";
     if (L.after_steps_fraction >= 0)
       s << " " << Fmt(100 * L.after_steps_fraction, 3) << " % of it falls within the settling windows after input steps ("
         << Fmt(100 * L.sample_share_after_steps, 3) << " % of the samples).";
     if (L.at_turning_points_fraction >= 0)
       s << " " << Fmt(100 * L.at_turning_points_fraction, 3) << " % of it falls near the input's turning points ("
         << Fmt(100 * L.sample_share_turning, 3) << " % of the samples).";
-    if (L.time_windows_s.size() == 1 && L.time_windows_s[0].first == 0.0 &&
-        std::fabs(L.time_windows_s[0].second - c.duration_s) < 1e-9)
+    if (L.time_windows_s.size() == 1 && L.time_windows_s[0].first == 0.0 && std::fabs(L.time_windows_s[0].second - c.duration_s) < 1e-9)
       s << " It is spread over the whole record.";
   }
   L.summary = s.str();
@@ -738,18 +758,17 @@ Status Run::Summarise() {
     } else {
       s << "Missing physics: ";
       for (size_t i = 0; i < chosen.size(); ++i) s << (i ? " + " : "") << chosen[i];
-      s << ". Held-out fit " << Fmt(R.fit_nominal_percent) << " % (nominal, gain and offset re-estimated) -> "
-        << Fmt(R.fit_best_percent) << " % with the effect" << (chosen.size() > 1 ? "s" : "") << " added.";
+      s << ". Held-out fit " << Fmt(R.fit_nominal_percent) << " % (nominal, gain and offset re-estimated) -> " << Fmt(R.fit_best_percent)
+        << " % with the effect" << (chosen.size() > 1 ? "s" : "") << " added.";
     }
     R.summary = s.str();
   }
   std::ostringstream s;
   s << "A model is preferred to a simpler one only if, on the held-out samples, (a) its mean-square error is lower "
        "by at least "
-    << Fmt(100 * opt.min_mse_reduction, 3) << " %, (b) the reduction is significant (projection z >= "
-    << Fmt(opt.min_z, 3)
-    << ": the change of the prediction explains part of the simpler model's error, not noise; z >= "
-    << Fmt(0.5 * opt.min_z, 3) << " suffices for a reduction of 20 % or more) and (c) N_eff ln(MSE) + k ln(N_eff) is lower (k fitted parameters, N_eff = "
+    << Fmt(100 * opt.min_mse_reduction, 3) << " %, (b) the reduction is significant (projection z >= " << Fmt(opt.min_z, 3)
+    << ": the change of the prediction explains part of the simpler model's error, not noise; z >= " << Fmt(0.5 * opt.min_z, 3)
+    << " suffices for a reduction of 20 % or more) and (c) N_eff ln(MSE) + k ln(N_eff) is lower (k fitted parameters, N_eff = "
        "held-out samples / noise correlation time). mismatch = false when no effect passes against the nominal "
        "model with re-estimated gain and offset.";
   R.criterion = s.str();
@@ -817,8 +836,10 @@ Json Report::ToJson() const {
   j["validation"] = validation;
   j["validation_samples"] = {val_begin, val_end};
   j["fitting_samples"] = {fit_begin, fit_end};
-  j["calibration"] = {{"gain_nominal", gain_nominal}, {"gain_estimated", gain_estimated},
-                      {"offset_nominal", offset_nominal}, {"offset_estimated", offset_estimated},
+  j["calibration"] = {{"gain_nominal", gain_nominal},
+                      {"gain_estimated", gain_estimated},
+                      {"offset_nominal", offset_nominal},
+                      {"offset_estimated", offset_estimated},
                       {"note", "re-estimated before any effect is tried: a miscalibrated gain or offset is not missing physics"}};
   Json loc;
   loc["time_windows_s"] = Json::array();
@@ -832,23 +853,37 @@ Json Report::ToJson() const {
   j["located"] = loc;
   j["missing_physics"] = Json::array();
   for (const auto& f : missing_physics)
-    j["missing_physics"].push_back({{"effect", f.effect}, {"variant", f.variant}, {"explanation", f.explanation},
-                                    {"parameters", f.parameters}, {"fit_percent", f.fit_percent},
+    j["missing_physics"].push_back({{"effect", f.effect},
+                                    {"variant", f.variant},
+                                    {"explanation", f.explanation},
+                                    {"parameters", f.parameters},
+                                    {"fit_percent", f.fit_percent},
                                     {"improvement_points", f.improvement_points},
-                                    {"mse_reduction", f.mse_reduction}, {"z", f.z},
+                                    {"mse_reduction", f.mse_reduction},
+                                    {"z", f.z},
                                     {"role", f.selected ? "selected" : "alternative"}});
   j["candidates"] = Json::array();
   for (const auto& s : candidates)
-    j["candidates"].push_back({{"effect", s.effect}, {"variant", s.variant}, {"status", s.status},
-                               {"fit_percent", s.fit_percent}, {"fit_part_percent", s.fit_part_percent},
-                               {"mse_reduction", s.mse_reduction}, {"z", s.z},
-                               {"criterion_vs_nominal", s.criterion}, {"parameters", s.params},
+    j["candidates"].push_back({{"effect", s.effect},
+                               {"variant", s.variant},
+                               {"status", s.status},
+                               {"fit_percent", s.fit_percent},
+                               {"fit_part_percent", s.fit_part_percent},
+                               {"mse_reduction", s.mse_reduction},
+                               {"z", s.z},
+                               {"criterion_vs_nominal", s.criterion},
+                               {"parameters", s.params},
                                {"seconds", s.seconds}});
   j["combinations"] = Json::array();
   for (const auto& s : combinations)
-    j["combinations"].push_back({{"effects", s.effect}, {"status", s.status}, {"fit_percent", s.fit_percent},
-                                 {"fit_part_percent", s.fit_part_percent}, {"mse_reduction", s.mse_reduction},
-                                 {"z", s.z}, {"criterion_vs_previous", s.criterion}, {"parameters", s.params}});
+    j["combinations"].push_back({{"effects", s.effect},
+                                 {"status", s.status},
+                                 {"fit_percent", s.fit_percent},
+                                 {"fit_part_percent", s.fit_part_percent},
+                                 {"mse_reduction", s.mse_reduction},
+                                 {"z", s.z},
+                                 {"criterion_vs_previous", s.criterion},
+                                 {"parameters", s.params}});
   j["checks"] = {{"nominal", ChecksJson(nominal_checks)}, {"best", ChecksJson(best_checks)}};
   j["criterion"] = criterion;
   j["summary"] = summary;

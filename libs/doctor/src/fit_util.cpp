@@ -14,7 +14,6 @@
 
 namespace afm::doctor::fitutil {
 
-
 std::string Fmt(double x, int prec) {
   std::ostringstream o;
   o.precision(prec);
@@ -23,9 +22,7 @@ std::string Fmt(double x, int prec) {
 }
 
 // BIC on the fitting part with the effective sample count.
-double BicFit(const FitContext& c, double sse, int k) {
-  return signal::Bic(c.n_eff_fit(), sse / c.n_fit(), k);
-}
+double BicFit(const FitContext& c, double sse, int k) { return signal::Bic(c.n_eff_fit(), sse / c.n_fit(), k); }
 
 // x_{k+1} = alpha x_k + (1 - alpha) u_k, x_0 = u_0 (exact ZOH of 1/(1 + s/w)).
 void Lowpass1(const double* u, size_t n, double f_hz, double dt, double* y) {
@@ -39,8 +36,7 @@ void Lowpass1(const double* u, size_t n, double f_hz, double dt, double* y) {
 
 // Regressors of an extra mode: r0 = w^2 / den u, r1 = w s / den u, den = s^2 + 2 zeta w s + w^2
 // (ZOH of the balanced realisation; starts at rest at u[0]).
-void ModeRegressors(const double* u, size_t n, double f_hz, double zeta, double dt, double* r0,
-                    double* r1) {
+void ModeRegressors(const double* u, size_t n, double f_hz, double zeta, double dt, double* r0, double* r1) {
   const double w = TwoPi(f_hz);
   Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
   M(0, 1) = w;
@@ -70,14 +66,12 @@ void Shift(const double* x, size_t n, double tau_samples, double* out) {
   for (size_t k = 0; k < n; ++k) {
     const long i = static_cast<long>(k) - D;
     const double p0 = at(i - 2), p1 = at(i - 1), p2 = at(i), p3 = at(i + 1);
-    out[k] = 0.5 * (2.0 * p1 + (p2 - p0) * t + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t * t +
-                    (3.0 * (p1 - p2) + p3 - p0) * t * t * t);
+    out[k] = 0.5 * (2.0 * p1 + (p2 - p0) * t + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t * t + (3.0 * (p1 - p2) + p3 - p0) * t * t * t);
   }
 }
 
 // Simulate the LTI part of `base` applied to an input-side signal x.
-Status BaseLti(const FitContext& c, const ModelSpec& base, const std::vector<double>& x,
-               std::vector<double>& out) {
+Status BaseLti(const FitContext& c, const ModelSpec& base, const std::vector<double>& x, std::vector<double>& out) {
   auto tf = base.ChainTf();
   if (!tf.ok()) return tf.status();
   auto sim = signal::LtiBatch::Create(*tf, c.dt);

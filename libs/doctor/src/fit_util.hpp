@@ -19,13 +19,11 @@ double BicFit(const FitContext& c, double sse, int k);
 void Lowpass1(const double* u, size_t n, double f_hz, double dt, double* y);
 // Regressors of an extra mode: r0 = w^2 / den u, r1 = w s / den u, den = s^2 + 2 zeta w s + w^2
 // (ZOH of the balanced realisation; starts at rest at u[0]).
-void ModeRegressors(const double* u, size_t n, double f_hz, double zeta, double dt, double* r0,
-                    double* r1);
+void ModeRegressors(const double* u, size_t n, double f_hz, double zeta, double dt, double* r0, double* r1);
 // out[k] = x(k - tau/dt) by cubic (Catmull-Rom) interpolation, x held at x[0] before the start.
 void Shift(const double* x, size_t n, double tau_samples, double* out);
 // Simulate the LTI part of `base` applied to an input-side signal x.
-Status BaseLti(const FitContext& c, const ModelSpec& base, const std::vector<double>& x,
-               std::vector<double>& out);
+Status BaseLti(const FitContext& c, const ModelSpec& base, const std::vector<double>& x, std::vector<double>& out);
 inline double SignOf(double a) { return a < 0 ? -1.0 : 1.0; }
 
 // Golden-section search of a unimodal-ish 1D function on [a, b] after a grid scan.
@@ -73,7 +71,6 @@ double GridThenGolden(F f, double a, double b, int grid, int golden, double* fbe
   if (fbest) *fbest = fb;
   return best;
 }
-
 
 // The candidates, one file each (cand_*.cpp).
 std::unique_ptr<Candidate> MakeCreepCandidate();

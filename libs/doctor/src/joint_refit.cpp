@@ -24,10 +24,17 @@ bool JointRefit(const FitContext& c, const ModelSpec& base, std::vector<Candidat
   ModelSpec jb = base;
   for (auto* k : cands) {
     switch (k->joint_role()) {
-      case Role::kInputMap: maps.push_back(k); break;
-      case Role::kLtiFactor: facs.push_back(k); break;
-      case Role::kOutput: k->Apply(jb); break;
-      default: return false;
+      case Role::kInputMap:
+        maps.push_back(k);
+        break;
+      case Role::kLtiFactor:
+        facs.push_back(k);
+        break;
+      case Role::kOutput:
+        k->Apply(jb);
+        break;
+      default:
+        return false;
     }
   }
   if (maps.empty() || cands.size() < 2) return false;
@@ -38,8 +45,8 @@ bool JointRefit(const FitContext& c, const ModelSpec& base, std::vector<Candidat
   if (!tf.ok()) return false;
   auto sim = signal::LtiBatch::Create(*tf, c.dt);
   if (!sim.ok()) return false;
-  std::vector<int> nonneg;                // indices into the extra regressors
-  std::vector<char> gain_part;            // per extra regressor
+  std::vector<int> nonneg;                       // indices into the extra regressors
+  std::vector<char> gain_part;                   // per extra regressor
   std::vector<std::pair<size_t, size_t>> slice;  // per map: [first, last) extra regressor
   for (auto* m : maps) {
     std::vector<std::vector<double>> phi;

@@ -80,9 +80,8 @@ Eigen::VectorXd Nnls(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, const s
 
 }  // namespace
 
-LinearPart SolveLinear(const FitContext& c, const double* s, int drift_order,
-                       const std::vector<const double*>& extra, const std::vector<int>& nonneg_extra,
-                       double sign) {
+LinearPart SolveLinear(const FitContext& c, const double* s, int drift_order, const std::vector<const double*>& extra,
+                       const std::vector<int>& nonneg_extra, double sign) {
   LinearPart lp;
   const int nd = std::max(0, drift_order);
   const int k = 2 + nd + static_cast<int>(extra.size());
@@ -157,8 +156,7 @@ LinearPart SolveLinear(const FitContext& c, const double* s, int drift_order,
   return lp;
 }
 
-double LinearPart::At(const FitContext& c, const double* s, size_t i, int drift_order,
-                      const std::vector<const double*>& extra) const {
+double LinearPart::At(const FitContext& c, const double* s, size_t i, int drift_order, const std::vector<const double*>& extra) const {
   double v = a() * s[i] + o();
   const double tn = static_cast<double>(i) * c.dt * (1.0 / c.duration_s);
   double pw = 1.0;

@@ -35,8 +35,7 @@ double PolySensitivity::SlopeRatio(double u) const {
   return 1.0 + 2.0 * c2 * x + x2 * (3.0 * c3 + 5.0 * c5 * x2);
 }
 
-std::vector<double> CreepZerosHz(const std::vector<double>& poles_hz,
-                                 const std::vector<double>& fractions) {
+std::vector<double> CreepZerosHz(const std::vector<double>& poles_hz, const std::vector<double>& fractions) {
   std::vector<std::pair<double, double>> pa;
   double sum = 0;
   for (size_t i = 0; i < poles_hz.size(); ++i) {
@@ -56,7 +55,8 @@ std::vector<double> CreepZerosHz(const std::vector<double>& poles_hz,
     if (pa[i].second <= 0) continue;
     double lo = pa[i].first * (1.0 + 1e-12);
     double hi;
-    if (i + 1 < pa.size()) hi = pa[i + 1].first * (1.0 - 1e-12);
+    if (i + 1 < pa.size())
+      hi = pa[i + 1].first * (1.0 - 1e-12);
     else {
       if (!(c_inf > 0)) continue;
       hi = pa[i].first * 2.0;
@@ -65,8 +65,10 @@ std::vector<double> CreepZerosHz(const std::vector<double>& poles_hz,
     // C(lo) < 0 < C(hi); bisection in log f.
     for (int it = 0; it < 200; ++it) {
       const double mid = std::sqrt(lo * hi);
-      if (C(mid) < 0) lo = mid;
-      else hi = mid;
+      if (C(mid) < 0)
+        lo = mid;
+      else
+        hi = mid;
       if (hi / lo - 1.0 < 1e-13) break;
     }
     z.push_back(std::sqrt(lo * hi));
@@ -80,8 +82,10 @@ Result<signal::ModalTf> ModelSpec::ChainTf() const {
   tf.offset = 0.0;
   for (const auto& [i, p] : moved_zeros) {
     if (i < 0 || i >= static_cast<int>(tf.zeros.size())) {
-      if (i == static_cast<int>(tf.zeros.size())) tf.zeros.push_back(p);  // a new zero pair
-      else return Status::Internal("model: moved zero index out of range");
+      if (i == static_cast<int>(tf.zeros.size()))
+        tf.zeros.push_back(p);  // a new zero pair
+      else
+        return Status::Internal("model: moved zero index out of range");
     } else {
       tf.zeros[i] = p;
     }
@@ -112,8 +116,8 @@ Result<signal::ModalTf> ModelSpec::ChainTf() const {
   return tf;
 }
 
-Status SimulateChain(const ModelSpec& spec, const std::vector<double>& u, double dt,
-                     std::vector<double>& s, std::vector<double>* v_scratch) {
+Status SimulateChain(const ModelSpec& spec, const std::vector<double>& u, double dt, std::vector<double>& s,
+                     std::vector<double>* v_scratch) {
   const size_t n = u.size();
   std::vector<double> local;
   std::vector<double>& v = v_scratch ? *v_scratch : local;

@@ -13,8 +13,8 @@ namespace afm::doctor {
 namespace {
 
 // Min/max decimation: keeps the envelope of long records in <= ~2 * buckets points.
-void Envelope(const std::vector<double>& t, const std::vector<double>& v, size_t i0, size_t i1,
-              size_t buckets, std::vector<double>& xo, std::vector<double>& yo) {
+void Envelope(const std::vector<double>& t, const std::vector<double>& v, size_t i0, size_t i1, size_t buckets, std::vector<double>& xo,
+              std::vector<double>& yo) {
   xo.clear();
   yo.clear();
   const size_t n = i1 - i0;
@@ -44,8 +44,8 @@ void Envelope(const std::vector<double>& t, const std::vector<double>& v, size_t
   }
 }
 
-Series Line(const std::string& label, const std::vector<double>& t, const std::vector<double>& v, size_t i0,
-            size_t i1, const std::string& color, bool dashed = false) {
+Series Line(const std::string& label, const std::vector<double>& t, const std::vector<double>& v, size_t i0, size_t i1,
+            const std::string& color, bool dashed = false) {
   Series s;
   s.label = label;
   s.color = color;

@@ -68,8 +68,7 @@ void Polish(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> 
     for (const auto& q : sr) ex.push_back(q.data());
     LinearPart lp = SolveLinear(c, s.data(), spec.drift_order, ex);
     size_t j = 0;
-    for (size_t i = c.fit0; i < c.fit1; i += stride, ++j)
-      r(static_cast<int>(j)) = c.Y()[i] - lp.At(c, s.data(), i, spec.drift_order, ex);
+    for (size_t i = c.fit0; i < c.fit1; i += stride, ++j) r(static_cast<int>(j)) = c.Y()[i] - lp.At(c, s.data(), i, spec.drift_order, ex);
   };
   Vec start = th;
   signal::LeastSquaresOptions o;

@@ -19,14 +19,14 @@ namespace {
 
 // ---- Inputs (control volts) ----------------------------------------------------------------
 struct InputSpec {
-  double steps_amp = 0;       // random step levels in [-amp, amp]
+  double steps_amp = 0;  // random step levels in [-amp, amp]
   double dwell_lo_s = 0.2, dwell_hi_s = 0.5;
-  double ms_amp = 0;          // multisine RMS
+  double ms_amp = 0;  // multisine RMS
   double ms_lo_hz = 5, ms_hi_hz = 200;
-  double noise_amp = 0;       // band-limited noise RMS
+  double noise_amp = 0;  // band-limited noise RMS
   double noise_hz = 1000;
   double tri_amp = 0, tri_hz = 5;
-  double tri_fm = 0;          // relative frequency modulation of the triangle (rates vary)
+  double tri_fm = 0;  // relative frequency modulation of the triangle (rates vary)
   double sine_amp = 0, sine_hz = 10;
   double step_at_s = -1, step_to = 0;  // a single step
 };
@@ -95,9 +95,9 @@ std::vector<double> MakeInput(const InputSpec& s, double fs, size_t n, uint64_t 
 
 // ---- The generating instrument --------------------------------------------------------------
 struct Truth {
-  physics::ModalPlantParams plant;        // includes creep, drift, noise and the true tf
+  physics::ModalPlantParams plant;  // includes creep, drift, noise and the true tf
   std::optional<physics::HysteresisParams> hyst;
-  double hyst_scale_V = 100.0;            // electrode volts per input volt
+  double hyst_scale_V = 100.0;                     // electrode volts per input volt
   std::optional<physics::SensitivityParams> sens;  // v_ref in input volts
 };
 
@@ -348,8 +348,7 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
     auto m = physics::HysteresisModel::Create(*tr.hyst);
     if (m.ok()) {
       const double lo = *std::min_element(u.begin(), u.end()), hi = *std::max_element(u.begin(), u.end());
-      physics::Loop L = physics::RunSineLoop(*m, 0.5 * (hi - lo) * tr.hyst_scale_V, 1.0, 2000.0, 3,
-                                             0.5 * (hi + lo) * tr.hyst_scale_V);
+      physics::Loop L = physics::RunSineLoop(*m, 0.5 * (hi - lo) * tr.hyst_scale_V, 1.0, 2000.0, 3, 0.5 * (hi + lo) * tr.hyst_scale_V);
       auto lm = physics::ComputeLoopMetrics(L.v, L.out);
       if (lm.ok()) tp["hysteresis"] = {{"loop_width_fraction", lm->relative_width}};
     }
@@ -368,17 +367,17 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
   r.u = u;
   r.y = *y;
   r.nominal = nominal;
-  if (name == "null_miscalibrated") r.nominal_json = nominal.ToJson();
-  else r.nominal_json = Json{{"profile", "thesis-rig"}};
+  if (name == "null_miscalibrated")
+    r.nominal_json = nominal.ToJson();
+  else
+    r.nominal_json = Json{{"profile", "thesis-rig"}};
   r.nominal_form = name == "null_miscalibrated" ? "modal" : "profile thesis-rig";
   return c;
 }
 
 namespace {
 
-bool Within(double got, double want, double rel) {
-  return std::isfinite(got) && std::fabs(got - want) <= rel * std::fabs(want);
-}
+bool Within(double got, double want, double rel) { return std::isfinite(got) && std::fabs(got - want) <= rel * std::fabs(want); }
 
 std::string Num(double x) {
   char b[32];
@@ -406,8 +405,7 @@ bool CheckParams(const std::string& eff, const Json& got, const Json& truth, std
     if (got.contains("time_constants_s") && got.contains("fractions")) {
       for (const auto& v : got["fractions"]) fmax = std::max(fmax, v.get<double>());
       for (size_t i = 0; i < got["fractions"].size(); ++i)
-        if (got["fractions"][i].get<double>() >= 0.1 * fmax)
-          slow = std::max(slow, got["time_constants_s"][i].get<double>());
+        if (got["fractions"][i].get<double>() >= 0.1 * fmax) slow = std::max(slow, got["time_constants_s"][i].get<double>());
     }
     ok = Within(gf, tf, 0.35 * W) && slow > 0.4 * w("slowest_time_constant_s") && slow < 2.5 * w("slowest_time_constant_s");
     what += "creep fraction " + Num(gf) + " (true " + Num(tf) + ", +-" + Num(35 * W) + " %), slowest time constant " + Num(slow) +
@@ -474,8 +472,9 @@ Result<SuiteResult> RunSuiteCase(const SuiteCase& c, const Options& opt, Report*
     s.params_ok = s.effects_ok;
     if (s.effects_ok)
       for (size_t i = 0; i < c.truth.size(); ++i)
-        s.params_ok = CheckParams(rep->missing_physics[i].effect, rep->missing_physics[i].parameters,
-                                  c.truth_parameters, s.param_check, c.truth.size() > 1) && s.params_ok;
+        s.params_ok = CheckParams(rep->missing_physics[i].effect, rep->missing_physics[i].parameters, c.truth_parameters, s.param_check,
+                                  c.truth.size() > 1) &&
+                      s.params_ok;
     s.improved_ok = rep->fit_best_percent > rep->fit_nominal_percent;
   }
   if (out) *out = std::move(*rep);

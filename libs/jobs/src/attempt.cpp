@@ -59,8 +59,7 @@ void Attempt::Fail(Fault f, std::string reason) {
   aborted_ = true;
 }
 
-void Attempt::OnPlantStatus(PlantRunState state, Fault fault, const std::string& reason, const std::string& result_json,
-                            double now_s) {
+void Attempt::OnPlantStatus(PlantRunState state, Fault fault, const std::string& reason, const std::string& result_json, double now_s) {
   if (aborted_) return;
   t_last_event_ = now_s;
   if (state == PlantRunState::kEngaging) return;
@@ -167,7 +166,8 @@ void Attempt::OnPlantHeartbeat(const std::optional<PeerWatch::Seen>& last, doubl
   if (plant_pid_ == 0) plant_pid_ = pid;
   if (age_s > o_.plant_heartbeat_timeout_s || pid != plant_pid_) {
     if (pid != plant_pid_)
-      Fail(Fault::kPlantRestarted, "afm-plant restarted during the run (pid " + std::to_string(plant_pid_) + " -> " + std::to_string(pid) + ")");
+      Fail(Fault::kPlantRestarted,
+           "afm-plant restarted during the run (pid " + std::to_string(plant_pid_) + " -> " + std::to_string(pid) + ")");
     else
       Fail(Fault::kPlantStopped, "afm-plant stopped during the run (no heartbeat for " + Seconds(o_.plant_heartbeat_timeout_s) + " s)");
     result_json_.clear();
@@ -200,8 +200,8 @@ Attempt::Conclusion Attempt::Conclude(bool cancel_requested, Store* store, const
   if (!q.ok()) return end(JobState::kFailed, q.message());
   const scan::ImageAssembler& img = raster_->image();
   if (q->raster_samples != img.samples())
-    return end(JobState::kFailed, "sample count mismatch: plant " + std::to_string(q->raster_samples) + ", recorded " +
-                                      std::to_string(img.samples()));
+    return end(JobState::kFailed,
+               "sample count mismatch: plant " + std::to_string(q->raster_samples) + ", recorded " + std::to_string(img.samples()));
   if (auto st = raster_->Close(); !st.ok()) return end(JobState::kFailed, st.message());
   scan::SimResult r = scan::AssembleResult(job_, *q, img);
   std::error_code ec;

@@ -16,8 +16,7 @@ namespace afm::jobs {
 bool IsSafeJobId(const std::string& id) {
   if (id.empty() || id.size() > 63) return false;
   for (char c : id)
-    if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' || c == '.'))
-      return false;
+    if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' || c == '.')) return false;
   return id[0] != '.';
 }
 
@@ -83,8 +82,7 @@ class FileStore final : public Store {
   explicit FileStore(std::string data) : data_(std::move(data)) {}
 
   Status Open() override {
-    if (!MakeDirs(data_ + "/queue") || !MakeDirs(data_ + "/jobs"))
-      return Status::Io("data directory " + data_ + " cannot be created");
+    if (!MakeDirs(data_ + "/queue") || !MakeDirs(data_ + "/jobs")) return Status::Io("data directory " + data_ + " cannot be created");
     return Status::Ok();
   }
 
@@ -96,8 +94,7 @@ class FileStore final : public Store {
       return Status::InvalidArgument(std::string("job: not JSON: ") + e.what());
     }
     const Json q = {{"job_id", r.id}, {"client_id", r.client}, {"order", r.order}, {"job", doc}};
-    if (!WriteFileAtomic(JournalPath(r), q.dump(1), true))
-      return Status::Io("the instrument cannot persist the job (" + data_ + "/queue)");
+    if (!WriteFileAtomic(JournalPath(r), q.dump(1), true)) return Status::Io("the instrument cannot persist the job (" + data_ + "/queue)");
     return Status::Ok();
   }
 
@@ -158,8 +155,7 @@ class FileStore final : public Store {
     if (!result_json.empty()) {
       try {
         j["sequence"] = Json::parse(result_json);
-      } catch (const std::exception&) {
-      }
+      } catch (const std::exception&) {}
     }
     if (!WriteFileAtomic(d + "/interrupted-" + std::to_string(attempt) + ".json", j.dump(1), false))
       return Status::Io("cannot write " + d + "/interrupted-" + std::to_string(attempt) + ".json");

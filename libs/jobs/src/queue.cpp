@@ -141,8 +141,14 @@ Json Queue::List(const std::string& only_id) const {
     if (only_id.empty() || kv.first == only_id) v.push_back(&kv.second);
   std::sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->order < b->order; });
   for (auto* e : v)
-    list.push_back({{"job_id", e->id}, {"state", ToWire(e->state)}, {"line", e->line}, {"lines", e->lines},
-                    {"progress", e->progress}, {"eta_s", e->eta_s}, {"reason", e->reason}, {"out_dir", e->out_dir},
+    list.push_back({{"job_id", e->id},
+                    {"state", ToWire(e->state)},
+                    {"line", e->line},
+                    {"lines", e->lines},
+                    {"progress", e->progress},
+                    {"eta_s", e->eta_s},
+                    {"reason", e->reason},
+                    {"out_dir", e->out_dir},
                     {"client_id", e->client}});
   return list;
 }

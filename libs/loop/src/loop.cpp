@@ -44,8 +44,8 @@ bool ExchangeSample(SampleLink& link, const frames::SensorFrame& f, frames::Actu
   return false;
 }
 
-RunStats RunLoop(physics::Plant& plant, SampleLink& link, Trajectory& traj, LoopState* st,
-                 SampleSink* sink, uint64_t max_samples) noexcept {
+RunStats RunLoop(physics::Plant& plant, SampleLink& link, Trajectory& traj, LoopState* st, SampleSink* sink,
+                 uint64_t max_samples) noexcept {
   RunStats stats;
   const double dt = plant.sample_period_s();
   const uint64_t seq0 = st->seq;

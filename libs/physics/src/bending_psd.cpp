@@ -9,8 +9,7 @@ namespace afm::physics {
 const FieldTable<BendingPsdParams>& BendingPsdParams::Fields() {
   static const FieldTable<BendingPsdParams> t{
       "bending_psd",
-      {{"f_hz", "Hz", 1.0, 1e5, &BendingPsdParams::f_hz,
-        "natural frequency of the scanner's first bending mode (thesis Fig. 4-3: 380 Hz)"},
+      {{"f_hz", "Hz", 1.0, 1e5, &BendingPsdParams::f_hz, "natural frequency of the scanner's first bending mode (thesis Fig. 4-3: 380 Hz)"},
        {"zeta", "1", 1e-4, 1.0, &BendingPsdParams::zeta, "damping ratio of that mode"},
        {"strength_V_per_V", "V/V", -10.0, 10.0, &BendingPsdParams::strength_V_per_V,
         "static PSD volts per control volt of Vz (eccentric tube: Vz tilts the holder)"},
@@ -36,8 +35,7 @@ namespace {
 
 class BendingPsd final : public Effect {
  public:
-  BendingPsd(const BendingPsdParams& p, const signal::DiscreteStateSpace& d)
-      : frac_(p.in_contact_fraction), s_(d) {}
+  BendingPsd(const BendingPsdParams& p, const signal::DiscreteStateSpace& d) : frac_(p.in_contact_fraction), s_(d) {}
   void Reset() noexcept override { s_.Reset(); }
   void SetSteadyState(double v) noexcept override { s_.SetSteadyState(v); }
   double Step(const EffectSignals& in) noexcept override {

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <sstream>
 
-#include "afm/core/validate.hpp"
 #include "afm/core/units.hpp"
+#include "afm/core/validate.hpp"
 
 namespace afm::physics {
 namespace {
@@ -105,10 +105,18 @@ double ClampedFreeMode::Raw(double xi, int d) const {
   const double ch = num_ * (ep + en) / den_;  // eps cosh y
   double v = 0.0;
   switch (d) {
-    case 0: v = c - sigma_ * s - em - sh; break;
-    case 1: v = bl_ * (-s - sigma_ * c + em - ch); break;
-    case 2: v = bl_ * bl_ * (-c + sigma_ * s - em - sh); break;
-    default: v = bl_ * bl_ * bl_ * (s + sigma_ * c + em - ch); break;
+    case 0:
+      v = c - sigma_ * s - em - sh;
+      break;
+    case 1:
+      v = bl_ * (-s - sigma_ * c + em - ch);
+      break;
+    case 2:
+      v = bl_ * bl_ * (-c + sigma_ * s - em - sh);
+      break;
+    default:
+      v = bl_ * bl_ * bl_ * (s + sigma_ * c + em - ch);
+      break;
   }
   return v / norm_;
 }
@@ -122,35 +130,27 @@ double ClampedFreeMode::d3Phi(double xi) const { return Raw(xi, 3); }
 Status CantileverParams::Validate() const {
   if (!(length_m > 1e-6 && length_m < 1e-2)) return Bad("length_m", length_m, "(1e-6, 1e-2) m");
   if (!(width_m > 1e-7 && width_m < 1e-3)) return Bad("width_m", width_m, "(1e-7, 1e-3) m");
-  if (!(thickness_m > 1e-8 && thickness_m < 1e-4))
-    return Bad("thickness_m", thickness_m, "(1e-8, 1e-4) m");
+  if (!(thickness_m > 1e-8 && thickness_m < 1e-4)) return Bad("thickness_m", thickness_m, "(1e-8, 1e-4) m");
   if (!(thickness_m <= width_m)) return Bad("thickness_m", thickness_m, "(0, width_m] (t <= w)");
-  if (!(youngs_modulus_pa > 1e8 && youngs_modulus_pa < 1e12))
-    return Bad("youngs_modulus_pa", youngs_modulus_pa, "(1e8, 1e12) Pa");
-  if (!(density_kg_m3 > 100 && density_kg_m3 < 30000))
-    return Bad("density_kg_m3", density_kg_m3, "(100, 30000) kg/m^3");
+  if (!(youngs_modulus_pa > 1e8 && youngs_modulus_pa < 1e12)) return Bad("youngs_modulus_pa", youngs_modulus_pa, "(1e8, 1e12) Pa");
+  if (!(density_kg_m3 > 100 && density_kg_m3 < 30000)) return Bad("density_kg_m3", density_kg_m3, "(100, 30000) kg/m^3");
   if (!(poisson >= 0 && poisson < 0.5)) return Bad("poisson", poisson, "[0, 0.5)");
   const bool gf = given_f1_hz != 0.0, gk = given_stiffness_n_per_m != 0.0;
   if (gf != gk)
     return Status::InvalidArgument(std::string("cantilever: ") + (gf ? "given_stiffness_n_per_m" : "given_f1_hz") +
-                                   " must be given together with " +
-                                   (gf ? "given_f1_hz" : "given_stiffness_n_per_m") + " (both > 0, or both 0)");
-  if (gf && !(given_f1_hz > 1 && given_f1_hz < 1e8))
-    return Bad("given_f1_hz", given_f1_hz, "(1, 1e8) Hz, or 0");
+                                   " must be given together with " + (gf ? "given_f1_hz" : "given_stiffness_n_per_m") +
+                                   " (both > 0, or both 0)");
+  if (gf && !(given_f1_hz > 1 && given_f1_hz < 1e8)) return Bad("given_f1_hz", given_f1_hz, "(1, 1e8) Hz, or 0");
   if (gk && !(given_stiffness_n_per_m > 1e-6 && given_stiffness_n_per_m < 1e4))
     return Bad("given_stiffness_n_per_m", given_stiffness_n_per_m, "(1e-6, 1e4) N/m, or 0");
-  if (!(probe_length_m >= 0 && probe_length_m <= 1e-3))
-    return Bad("probe_length_m", probe_length_m, "[0, 1e-3] m");
-  if (!(probe_position > 0 && probe_position <= 1))
-    return Bad("probe_position", probe_position, "(0, 1] (fraction of L)");
-  if (!(spot_position > 0 && spot_position <= 1))
-    return Bad("spot_position", spot_position, "(0, 1] (fraction of L)");
+  if (!(probe_length_m >= 0 && probe_length_m <= 1e-3)) return Bad("probe_length_m", probe_length_m, "[0, 1e-3] m");
+  if (!(probe_position > 0 && probe_position <= 1)) return Bad("probe_position", probe_position, "(0, 1] (fraction of L)");
+  if (!(spot_position > 0 && spot_position <= 1)) return Bad("spot_position", spot_position, "(0, 1] (fraction of L)");
   if (!(modes >= 1 && modes <= 50)) return Bad("modes", modes, "[1, 50]");
   if (!(torsion_modes >= 0 && torsion_modes <= 20)) return Bad("torsion_modes", torsion_modes, "[0, 20]");
   if (!(torsion_zeta >= 0 && torsion_zeta <= 2)) return Bad("torsion_zeta", torsion_zeta, "[0, 2]");
   if (!(std::fabs(twist_coupling) <= 100)) return Bad("twist_coupling", twist_coupling, "[-100, 100]");
-  if (!(damping.air_zeta1 >= 0 && damping.air_zeta1 <= 2))
-    return Bad("damping.air_zeta1", damping.air_zeta1, "[0, 2]");
+  if (!(damping.air_zeta1 >= 0 && damping.air_zeta1 <= 2)) return Bad("damping.air_zeta1", damping.air_zeta1, "[0, 2]");
   if (!(damping.material_zeta1 >= 0 && damping.material_zeta1 <= 0.1))
     return Bad("damping.material_zeta1", damping.material_zeta1, "[0, 0.1]");
   if (!(damping.contact_n_s_per_m >= 0 && damping.contact_n_s_per_m <= 1))
@@ -159,8 +159,7 @@ Status CantileverParams::Validate() const {
     return Status::InvalidArgument("cantilever: damping.zeta has " + std::to_string(damping.zeta.size()) +
                                    " entries, needs modes = " + std::to_string(modes) + " (or none)");
   for (size_t i = 0; i < damping.zeta.size(); ++i)
-    if (!(damping.zeta[i] >= 0 && damping.zeta[i] <= 2))
-      return Bad("damping.zeta[" + std::to_string(i) + "]", damping.zeta[i], "[0, 2]");
+    if (!(damping.zeta[i] >= 0 && damping.zeta[i] <= 2)) return Bad("damping.zeta[" + std::to_string(i) + "]", damping.zeta[i], "[0, 2]");
   return Status::Ok();
 }
 
@@ -231,8 +230,7 @@ Result<CantileverParams> CantileverParams::FromJson(const Json& j, const std::st
   p.youngs_modulus_pa = r.number_or("youngs_modulus_gpa", p.youngs_modulus_pa * 1e-9, 0.1, 1000) * 1e9;
   p.density_kg_m3 = r.number_or("density_kg_m3", p.density_kg_m3, 100, 30000);
   p.poisson = r.number_or("poisson", p.poisson, 0, 0.4999);
-  const std::string conv = r.choice_or(
-      "modulus", p.convention == ModulusConvention::kPlate ? "plate" : "plain", {"plate", "plain"});
+  const std::string conv = r.choice_or("modulus", p.convention == ModulusConvention::kPlate ? "plate" : "plain", {"plate", "plain"});
   p.convention = conv == "plain" ? ModulusConvention::kPlain : ModulusConvention::kPlate;
   p.given_f1_hz = r.number_or("given_f1_hz", p.given_f1_hz, 0, 1e8);
   p.given_stiffness_n_per_m = r.number_or("given_stiffness_n_per_m", p.given_stiffness_n_per_m, 0, 1e4);
@@ -269,9 +267,7 @@ Result<Cantilever> Cantilever::Create(const CantileverParams& p) {
     const double w1 = TwoPi(p.given_f1_hz);
     c.rho_a_ = std::pow(b1, 4) * c.ei_ / (w1 * w1 * std::pow(L, 4));
   } else {
-    const double e = p.convention == ModulusConvention::kPlate
-                         ? p.youngs_modulus_pa / (1.0 - p.poisson * p.poisson)
-                         : p.youngs_modulus_pa;
+    const double e = p.convention == ModulusConvention::kPlate ? p.youngs_modulus_pa / (1.0 - p.poisson * p.poisson) : p.youngs_modulus_pa;
     c.ei_ = e * c.i_;
     c.rho_a_ = p.density_kg_m3 * w * t;
   }
@@ -288,7 +284,10 @@ Result<Cantilever> Cantilever::Create(const CantileverParams& p) {
     m.beta_l = sh.beta_l();
     m.omega_rad_s = m.beta_l * m.beta_l * base_w;
     m.f_hz = m.omega_rad_s / (2.0 * kPi);
-    m.int_phi2 = Integrate01([&](double x) { const double v = sh.Phi(x); return v * v; });
+    m.int_phi2 = Integrate01([&](double x) {
+      const double v = sh.Phi(x);
+      return v * v;
+    });
     m.int_phi = Integrate01([&](double x) { return sh.Phi(x); });
     m.int_phi_xi = Integrate01([&](double x) { return sh.Phi(x) * x; });
     m.modal_mass_kg = c.rho_a_ * L * m.int_phi2;
@@ -305,8 +304,7 @@ Result<Cantilever> Cantilever::Create(const CantileverParams& p) {
     c.c_mat_ = 2.0 * p.damping.material_zeta1 / w1;
   }
   const signal::Mat C = c.DampingMatrix();
-  for (int i = 0; i < p.modes; ++i)
-    c.modes_[i].zeta = C(i, i) / (2.0 * c.modes_[i].modal_mass_kg * c.modes_[i].omega_rad_s);
+  for (int i = 0; i < p.modes; ++i) c.modes_[i].zeta = C(i, i) / (2.0 * c.modes_[i].modal_mass_kg * c.modes_[i].omega_rad_s);
   return c;
 }
 
@@ -323,9 +321,7 @@ double Cantilever::StaticSlopePerDeflection() const {
   return 3.0 * slope / (xp * xp * xp);
 }
 
-double Cantilever::ModalSlopePerDeflection(int i) const {
-  return modes_[i].slope_spot_per_m / modes_[i].phi_probe;
-}
+double Cantilever::ModalSlopePerDeflection(int i) const { return modes_[i].slope_spot_per_m / modes_[i].phi_probe; }
 
 double Cantilever::ModalStaticCompliance() const {
   double s = 0.0;
@@ -333,19 +329,14 @@ double Cantilever::ModalStaticCompliance() const {
   return s;
 }
 
-double Cantilever::shear_modulus_pa() const {
-  return p_.youngs_modulus_pa / (2.0 * (1.0 + p_.poisson));
-}
+double Cantilever::shear_modulus_pa() const { return p_.youngs_modulus_pa / (2.0 * (1.0 + p_.poisson)); }
 
-double Cantilever::twist_stiffness_n_m_per_rad() const {
-  return shear_modulus_pa() * jt_ / p_.length_m;
-}
+double Cantilever::twist_stiffness_n_m_per_rad() const { return shear_modulus_pa() * jt_ / p_.length_m; }
 
 TorsionalMode Cantilever::Torsion(int n) const {
   TorsionalMode t;
   const double L = p_.length_m;
-  t.omega_rad_s = (2.0 * n - 1.0) * kPi / (2.0 * L) *
-                  std::sqrt(shear_modulus_pa() * jt_ / (p_.density_kg_m3 * ip_));
+  t.omega_rad_s = (2.0 * n - 1.0) * kPi / (2.0 * L) * std::sqrt(shear_modulus_pa() * jt_ / (p_.density_kg_m3 * ip_));
   t.f_hz = t.omega_rad_s / (2.0 * kPi);
   t.modal_inertia_kg_m2 = p_.density_kg_m3 * ip_ * L / 2.0;
   t.modal_stiffness_n_m_per_rad = t.modal_inertia_kg_m2 * t.omega_rad_s * t.omega_rad_s;
@@ -369,8 +360,7 @@ signal::Mat Cantilever::DampingMatrix() const {
       // Off-diagonal air terms vanish by orthogonality of the modes.
       C(i, i) += b_air_ * L * m.int_phi2 + c_mat_ * m.modal_stiffness_n_per_m;
     }
-    for (int j = 0; j < n; ++j)
-      C(i, j) += p_.damping.contact_n_s_per_m * m.phi_probe * modes_[j].phi_probe;
+    for (int j = 0; j < n; ++j) C(i, j) += p_.damping.contact_n_s_per_m * m.phi_probe * modes_[j].phi_probe;
   }
   return C;
 }
@@ -461,8 +451,7 @@ double Cantilever::ThermalDeflectionRms(double temperature_k, double k_extra_n_p
 }
 
 double Cantilever::ModeThermalRms(int i, double temperature_k) const {
-  return std::fabs(modes_[i].phi_probe) *
-         std::sqrt(kBoltzmann * temperature_k / modes_[i].modal_stiffness_n_per_m);
+  return std::fabs(modes_[i].phi_probe) * std::sqrt(kBoltzmann * temperature_k / modes_[i].modal_stiffness_n_per_m);
 }
 
 }  // namespace afm::physics

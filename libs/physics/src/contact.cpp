@@ -106,7 +106,10 @@ double SolveT(double lambda, double A) {
   for (int it = 0; it < 200; ++it) {
     fv = f(t, &d);
     if (fv == 0.0) return t;
-    if (fv < 0) lo = t; else hi = t;
+    if (fv < 0)
+      lo = t;
+    else
+      hi = t;
     double tn = t - fv / d;
     if (!(tn > lo && tn < hi)) tn = (lo > 0) ? std::sqrt(lo * hi) : 0.5 * (lo + hi);
     if (std::abs(tn - t) <= 1e-15 * t) return tn;
@@ -122,7 +125,10 @@ double Bisect(F f, double lo, double hi) {
   for (int it = 0; it < 300; ++it) {
     const double mid = 0.5 * (lo + hi);
     if (mid <= lo || mid >= hi) break;
-    if (f(mid) <= 0) lo = mid; else hi = mid;
+    if (f(mid) <= 0)
+      lo = mid;
+    else
+      hi = mid;
     if (hi - lo <= 1e-15 * std::max(1.0, std::abs(hi))) break;
   }
   return 0.5 * (lo + hi);
@@ -136,11 +142,13 @@ double SolveIncreasing(F fd, double lo, double hi, double x0) {
     double d;
     const double v = fd(x, &d);
     if (v == 0.0) return x;
-    if (v < 0) lo = x; else hi = x;
+    if (v < 0)
+      lo = x;
+    else
+      hi = x;
     double xn = (d > 0) ? x - v / d : 0.5 * (lo + hi);
     if (!(xn > lo && xn < hi)) xn = 0.5 * (lo + hi);
-    if (std::abs(xn - x) <= 1e-15 * std::max(std::abs(x), 1e-300) || hi - lo <= 1e-15 * std::abs(hi))
-      return xn;
+    if (std::abs(xn - x) <= 1e-15 * std::max(std::abs(x), 1e-300) || hi - lo <= 1e-15 * std::abs(hi)) return xn;
     x = xn;
   }
   return x;
@@ -175,37 +183,28 @@ MaugisDugdaleParams MaugisDugdaleParams::Pdms() {
   return p;
 }
 
-double MaugisDugdaleParams::ReducedRadius() const {
-  return 1.0 / (1.0 / tip_radius_m + 1.0 / sample_radius_m);
-}
+double MaugisDugdaleParams::ReducedRadius() const { return 1.0 / (1.0 / tip_radius_m + 1.0 / sample_radius_m); }
 
 double MaugisDugdaleParams::ReducedModulus() const {
-  return 1.0 / ((1.0 - tip_poisson * tip_poisson) / tip_modulus_pa +
-                (1.0 - sample_poisson * sample_poisson) / sample_modulus_pa);
+  return 1.0 / ((1.0 - tip_poisson * tip_poisson) / tip_modulus_pa + (1.0 - sample_poisson * sample_poisson) / sample_modulus_pa);
 }
 
 double MaugisDugdaleParams::Lambda() const {
   const double R = ReducedRadius(), k = K();
-  return 2.0 * dugdale_stress_pa *
-         std::cbrt(R / (kPi * work_of_adhesion_j_per_m2 * k * k));
+  return 2.0 * dugdale_stress_pa * std::cbrt(R / (kPi * work_of_adhesion_j_per_m2 * k * k));
 }
 
 Status MaugisDugdaleParams::ValidateElastic() const {
-  if (!(tip_radius_m > 0 && tip_radius_m <= 1e-3))
-    return FieldError("tip_radius_m", tip_radius_m, "(0, 1e-3] m");
-  if (!(sample_radius_m > 0))
-    return FieldError("sample_radius_m", sample_radius_m, "(0, inf] m (inf = flat)");
-  if (!(tip_modulus_pa > 0))
-    return FieldError("tip_modulus_pa", tip_modulus_pa, "(0, inf] Pa");
-  if (!(sample_modulus_pa > 0))
-    return FieldError("sample_modulus_pa", sample_modulus_pa, "(0, inf] Pa");
+  if (!(tip_radius_m > 0 && tip_radius_m <= 1e-3)) return FieldError("tip_radius_m", tip_radius_m, "(0, 1e-3] m");
+  if (!(sample_radius_m > 0)) return FieldError("sample_radius_m", sample_radius_m, "(0, inf] m (inf = flat)");
+  if (!(tip_modulus_pa > 0)) return FieldError("tip_modulus_pa", tip_modulus_pa, "(0, inf] Pa");
+  if (!(sample_modulus_pa > 0)) return FieldError("sample_modulus_pa", sample_modulus_pa, "(0, inf] Pa");
   if (std::isinf(tip_modulus_pa) && std::isinf(sample_modulus_pa))
-    return Status::InvalidArgument("sample_modulus_pa: tip_modulus_pa and sample_modulus_pa cannot both be "
-                                   "infinite (rigid-rigid contact)");
-  if (!(tip_poisson > -1.0 && tip_poisson <= 0.5))
-    return FieldError("tip_poisson", tip_poisson, "(-1, 0.5]");
-  if (!(sample_poisson > -1.0 && sample_poisson <= 0.5))
-    return FieldError("sample_poisson", sample_poisson, "(-1, 0.5]");
+    return Status::InvalidArgument(
+        "sample_modulus_pa: tip_modulus_pa and sample_modulus_pa cannot both be "
+        "infinite (rigid-rigid contact)");
+  if (!(tip_poisson > -1.0 && tip_poisson <= 0.5)) return FieldError("tip_poisson", tip_poisson, "(-1, 0.5]");
+  if (!(sample_poisson > -1.0 && sample_poisson <= 0.5)) return FieldError("sample_poisson", sample_poisson, "(-1, 0.5]");
   return Status::Ok();
 }
 
@@ -213,10 +212,8 @@ Status MaugisDugdaleParams::Validate() const {
   AFM_RETURN_IF_ERROR(ValidateElastic());
   if (!(work_of_adhesion_j_per_m2 > 0 && work_of_adhesion_j_per_m2 <= 10))
     return FieldError("work_of_adhesion_j_per_m2", work_of_adhesion_j_per_m2, "(0, 10] J/m^2");
-  if (!(dugdale_stress_pa > 0 && dugdale_stress_pa <= 1e12))
-    return FieldError("dugdale_stress_pa", dugdale_stress_pa, "(0, 1e12] Pa");
-  if (!(hamaker_j > 0 && hamaker_j <= 1e-16))
-    return FieldError("hamaker_j", hamaker_j, "(0, 1e-16] J");
+  if (!(dugdale_stress_pa > 0 && dugdale_stress_pa <= 1e12)) return FieldError("dugdale_stress_pa", dugdale_stress_pa, "(0, 1e12] Pa");
+  if (!(hamaker_j > 0 && hamaker_j <= 1e-16)) return FieldError("hamaker_j", hamaker_j, "(0, 1e-16] J");
   const double lam = Lambda();
   if (!(lam >= MaugisDugdale::kMinLambda && lam <= MaugisDugdale::kMaxLambda))
     return Status::InvalidArgument("dugdale_stress_pa: gives lambda = " + Num(lam) + ", outside the solved range [" +
@@ -233,8 +230,7 @@ MaugisDugdaleParams MaugisDugdaleParams::Read(JsonReader& r) {
   p.sample_modulus_pa = r.number_or("sample_modulus_pa", p.sample_modulus_pa, 1e3, 1e300);
   p.tip_poisson = r.number_or("tip_poisson", p.tip_poisson, -0.999, 0.5);
   p.sample_poisson = r.number_or("sample_poisson", p.sample_poisson, -0.999, 0.5);
-  p.work_of_adhesion_j_per_m2 =
-      r.number_or("work_of_adhesion_j_per_m2", p.work_of_adhesion_j_per_m2, 0.0, 10.0);
+  p.work_of_adhesion_j_per_m2 = r.number_or("work_of_adhesion_j_per_m2", p.work_of_adhesion_j_per_m2, 0.0, 10.0);
   p.dugdale_stress_pa = r.number_or("dugdale_stress_pa", p.dugdale_stress_pa, 0.0, 1e12);
   p.hamaker_j = r.number_or("hamaker_j", p.hamaker_j, 0.0, 1e-16);
   return p;
@@ -422,21 +418,17 @@ Status ContactLawParams::Validate() const {
     case ContactModel::kDmt:
       AFM_RETURN_IF_ERROR(material.ValidateElastic());
       if (!(material.work_of_adhesion_j_per_m2 > 0 && material.work_of_adhesion_j_per_m2 <= 10))
-        return FieldError("work_of_adhesion_j_per_m2", material.work_of_adhesion_j_per_m2,
-                          "(0, 10] J/m^2");
-      if (!(material.hamaker_j > 0 && material.hamaker_j <= 1e-16))
-        return FieldError("hamaker_j", material.hamaker_j, "(0, 1e-16] J");
+        return FieldError("work_of_adhesion_j_per_m2", material.work_of_adhesion_j_per_m2, "(0, 10] J/m^2");
+      if (!(material.hamaker_j > 0 && material.hamaker_j <= 1e-16)) return FieldError("hamaker_j", material.hamaker_j, "(0, 1e-16] J");
       break;
     case ContactModel::kHertz:
       AFM_RETURN_IF_ERROR(material.ValidateElastic());
       break;
   }
-  if (!(friction_g_pa >= 0 && friction_g_pa <= 1e12))
-    return FieldError("friction_g_pa", friction_g_pa, "[0, 1e12] N/m^2");
+  if (!(friction_g_pa >= 0 && friction_g_pa <= 1e12)) return FieldError("friction_g_pa", friction_g_pa, "[0, 1e12] N/m^2");
   if (!(table_max_force_n >= 1e-10 && table_max_force_n <= 1e-3))
     return FieldError("table_max_force_n", table_max_force_n, "[1e-10, 1e-3] N");
-  if (!(table_intervals >= 64 && table_intervals <= (1 << 20)))
-    return FieldError("table_intervals", table_intervals, "[64, 1048576]");
+  if (!(table_intervals >= 64 && table_intervals <= (1 << 20))) return FieldError("table_intervals", table_intervals, "[64, 1048576]");
   return Status::Ok();
 }
 
@@ -490,8 +482,7 @@ Result<ContactLaw> ContactLaw::Create(const ContactLawParams& p) {
     if (!mdr.ok()) return mdr.status();
     const MaugisDugdale& md = *mdr;
     const MdKeyPoints& kp = md.key_points_nd();
-    const double lam = md.lambda(), fs = md.force_scale_n(), as = md.radius_scale_m(),
-                 ds = md.delta_scale_m();
+    const double lam = md.lambda(), fs = md.force_scale_n(), as = md.radius_scale_m(), ds = md.delta_scale_m();
     law.lambda_ = lam;
     law.onset_delta_ = kp.contact_D * ds;
     law.loss_delta_ = kp.loss_D * ds;
@@ -500,8 +491,7 @@ Result<ContactLaw> ContactLaw::Create(const ContactLawParams& p) {
     const double d0 = std::sqrt(law.hr6_ / std::abs(F0));
     law.s0_ = law.onset_delta_ + d0;
     law.onset_slope_out_ = -2.0 * law.hr6_ / (d0 * d0 * d0);
-    law.pull_off_force_ =
-        (kp.pull_off_A >= kp.loss_A ? kp.pull_off_P : kp.loss_P) * fs;
+    law.pull_off_force_ = (kp.pull_off_A >= kp.loss_A ? kp.pull_off_P : kp.loss_P) * fs;
 
     // Table top: P(A_top) = P_max on the rising part of the stable branch.
     const double Pmax = p.table_max_force_n / fs;
@@ -545,8 +535,7 @@ Result<ContactLaw> ContactLaw::Create(const ContactLawParams& p) {
         const double A = last ? A_top : StableRadius(lam, kp.loss_A, kp.loss_D + u * u, A_prev);
         const MdPoint q = last ? top : MaugisDugdale::SolveNd(lam, A);
         const double dAdu = 2.0 * u / q.dD_dA;
-        nodes[i] = Node{q.P * fs, hh * q.dP_dA * dAdu * fs, A * A * as * as,
-                        hh * 2.0 * A * dAdu * as * as};
+        nodes[i] = Node{q.P * fs, hh * q.dP_dA * dAdu * fs, A * A * as * as, hh * 2.0 * A * dAdu * as * as};
         A_prev = A;
       }
     };
@@ -672,14 +661,10 @@ ContactForce ContactLaw::EvaluateBranch(double delta_m, bool in_contact) const n
 // Force curve
 
 Status ForceCurveParams::Validate() const {
-  if (!(kc_n_per_m > 0 && kc_n_per_m <= 1e3))
-    return FieldError("kc_n_per_m", kc_n_per_m, "(0, 1e3] N/m");
-  if (!(start_gap_m > 0 && start_gap_m <= 1e-5))
-    return FieldError("start_gap_m", start_gap_m, "(0, 1e-5] m");
-  if (!(max_force_n > 0 && max_force_n <= 1e-3))
-    return FieldError("max_force_n", max_force_n, "(0, 1e-3] N");
-  if (!(points >= 10 && points <= 10000000))
-    return FieldError("points", points, "[10, 1e7]");
+  if (!(kc_n_per_m > 0 && kc_n_per_m <= 1e3)) return FieldError("kc_n_per_m", kc_n_per_m, "(0, 1e3] N/m");
+  if (!(start_gap_m > 0 && start_gap_m <= 1e-5)) return FieldError("start_gap_m", start_gap_m, "(0, 1e-5] m");
+  if (!(max_force_n > 0 && max_force_n <= 1e-3)) return FieldError("max_force_n", max_force_n, "(0, 1e-3] N");
+  if (!(points >= 10 && points <= 10000000)) return FieldError("points", points, "[10, 1e7]");
   return Status::Ok();
 }
 
@@ -717,8 +702,7 @@ struct BranchEq {
   }
   // Equilibrium delta at base position z on a stable (increasing) segment [lo, hi].
   double Solve(double z, double lo, double hi, double guess) const {
-    return SolveIncreasing(
-        [&](double d, double* dz) { return Z(d, dz) - z; }, lo, hi, guess);
+    return SolveIncreasing([&](double d, double* dz) { return Z(d, dz) - z; }, lo, hi, guess);
   }
 };
 
@@ -740,7 +724,10 @@ double FirstUnstable(const BranchEq& b, double from, double to, bool* fold) {
       for (int it = 0; it < 200; ++it) {
         const double mid = 0.5 * (s + u);
         if (mid == s || mid == u) break;
-        if (b.Stability(mid) > 0) s = mid; else u = mid;
+        if (b.Stability(mid) > 0)
+          s = mid;
+        else
+          u = mid;
       }
       return s;
     }
@@ -760,10 +747,8 @@ void Push(ForceCurveBranch& br, double z, double delta, double f, double kc, boo
 // Integral of F(delta) over [a, b] on one branch: 5-point Gauss-Legendre on 400 subintervals
 // clustered at both ends (smoothstep map), so square-root behaviour at an end costs no accuracy.
 double IntegrateForce(const BranchEq& br, double a, double b) {
-  static constexpr double x5[5] = {-0.9061798459386640, -0.5384693101056831, 0.0,
-                                   0.5384693101056831, 0.9061798459386640};
-  static constexpr double w5[5] = {0.2369268850561891, 0.4786286704993665, 0.5688888888888889,
-                                   0.4786286704993665, 0.2369268850561891};
+  static constexpr double x5[5] = {-0.9061798459386640, -0.5384693101056831, 0.0, 0.5384693101056831, 0.9061798459386640};
+  static constexpr double w5[5] = {0.2369268850561891, 0.4786286704993665, 0.5688888888888889, 0.4786286704993665, 0.2369268850561891};
   constexpr int N = 400;
   auto g = [](double s) { return s * s * (3.0 - 2.0 * s); };
   double sum = 0;
@@ -784,32 +769,28 @@ Result<ForceCurveResult> ComputeForceCurve(const ContactLaw& law, const ForceCur
   const double onset = law.onset_delta_m(), loss = law.loss_delta_m();
   const double z_start = -p.start_gap_m;
   if (!(z_start < onset))
-    return Status::InvalidArgument("start_gap_m: the approach must start out of contact (gap > " +
-                                   Num(-onset) + " m)");
+    return Status::InvalidArgument("start_gap_m: the approach must start out of contact (gap > " + Num(-onset) + " m)");
 
   // Contact branch: delta where F reaches max_force (F < max_force at the loss point).
   double d_top_hi = std::max(onset, loss) + 1e-9;
-  for (int i = 0; i < 200 && con.F(d_top_hi) < p.max_force_n; ++i)
-    d_top_hi = loss + 2.0 * (d_top_hi - loss);
+  for (int i = 0; i < 200 && con.F(d_top_hi) < p.max_force_n; ++i) d_top_hi = loss + 2.0 * (d_top_hi - loss);
   if (!(con.F(loss) < p.max_force_n))
-    return Status::InvalidArgument("max_force_n: must exceed the contact force at the loss point (" +
-                                   Num(con.F(loss)) + " N)");
+    return Status::InvalidArgument("max_force_n: must exceed the contact force at the loss point (" + Num(con.F(loss)) + " N)");
   const double d_top = Bisect([&](double d) { return con.F(d) - p.max_force_n; }, loss, d_top_hi);
-  if (!(con.Stability(d_top) > 0))
-    return Status::InvalidArgument("max_force_n: contact branch unstable at the turn-around force");
+  if (!(con.Stability(d_top) > 0)) return Status::InvalidArgument("max_force_n: contact branch unstable at the turn-around force");
 
   // Stable ends of both branches.
   if (!(out.Stability(z_start) > 0))
-    return Status::InvalidArgument("start_gap_m: out-of-contact equilibrium unstable at the start (force "
-                                   "gradient exceeds kc_n_per_m there)");
+    return Status::InvalidArgument(
+        "start_gap_m: out-of-contact equilibrium unstable at the start (force "
+        "gradient exceeds kc_n_per_m there)");
   bool in_fold = false, off_fold = false;
   const double d_out_end = FirstUnstable(out, z_start, onset, &in_fold);
   const double d_con_end = FirstUnstable(con, d_top, loss, &off_fold);
   const double z_pi = out.Z(d_out_end, nullptr);
   const double z_po = con.Z(d_con_end, nullptr);
   const double z_turn = con.Z(d_top, nullptr);
-  if (!(z_po <= z_pi))
-    return Status::InvalidArgument("kc_n_per_m: no consistent hysteresis loop (pull-off z above pull-in z)");
+  if (!(z_po <= z_pi)) return Status::InvalidArgument("kc_n_per_m: no consistent hysteresis loop (pull-off z above pull-in z)");
   if (!(z_turn > z_pi))
     return Status::InvalidArgument("max_force_n: at or below the force right after pull-in (" +
                                    Num(con.F(con.Solve(z_pi, d_con_end, d_top, d_con_end))) + " N)");
@@ -835,8 +816,7 @@ Result<ForceCurveResult> ComputeForceCurve(const ContactLaw& law, const ForceCur
 
   // Both directions span [z_lo, z_turn]; z_lo reaches past the pull-off jump if needed.
   const double z_lo = std::min(z_start, z_po - 0.05 * (z_turn - z_po));
-  if (!(out.Stability(z_lo) > 0))
-    return Status::InvalidArgument("kc_n_per_m: out-of-contact equilibrium unstable at z = " + Num(z_lo));
+  if (!(out.Stability(z_lo) > 0)) return Status::InvalidArgument("kc_n_per_m: out-of-contact equilibrium unstable at z = " + Num(z_lo));
   const int N = p.points;
   res.approach = ForceCurveBranch{};
   res.retract = ForceCurveBranch{};
@@ -882,10 +862,8 @@ Result<ForceCurveResult> ComputeForceCurve(const ContactLaw& law, const ForceCur
   }
   // Loop work: along a stable branch z = delta + F/kc, so int F dz = int F ddelta + [F^2/(2 kc)];
   // the jumps are at constant z and the two out-of-contact pieces share their far end.
-  const double fa = con.F(d_pi_after), fb = con.F(d_con_end), fc = out.F(d_out_end),
-               fd = out.F(d_po_after);
-  res.hysteresis_energy_j = IntegrateForce(out, d_po_after, d_out_end) +
-                            IntegrateForce(con, d_pi_after, d_con_end) +
+  const double fa = con.F(d_pi_after), fb = con.F(d_con_end), fc = out.F(d_out_end), fd = out.F(d_po_after);
+  res.hysteresis_energy_j = IntegrateForce(out, d_po_after, d_out_end) + IntegrateForce(con, d_pi_after, d_con_end) +
                             (fb * fb - fa * fa + fc * fc - fd * fd) / (2.0 * kc);
   return res;
 }

@@ -13,9 +13,7 @@
 namespace afm::physics {
 namespace {
 
-Status Bad(const std::string& field, const std::string& what) {
-  return Status::InvalidArgument("creep: " + field + " " + what);
-}
+Status Bad(const std::string& field, const std::string& what) { return Status::InvalidArgument("creep: " + field + " " + what); }
 
 // Indices of samples kept for a plot: all for short records, else about max_points indices,
 // log-spaced (dense at the start) or uniform.
@@ -43,8 +41,8 @@ std::vector<size_t> PlotIndices(size_t n, size_t max_points, bool log_spacing) {
   return idx;
 }
 
-CreepCurve MakeCurve(const std::string& label, const std::vector<double>& z, double dt,
-                     size_t max_points, bool log_spacing, double t_offset = 0.0) {
+CreepCurve MakeCurve(const std::string& label, const std::vector<double>& z, double dt, size_t max_points, bool log_spacing,
+                     double t_offset = 0.0) {
   CreepCurve c;
   c.label = label;
   for (size_t k : PlotIndices(z.size(), max_points, log_spacing)) {
@@ -106,36 +104,32 @@ signal::ModalTf LtiCreepParams::ToModalTf() const {
 }
 
 const FieldTable<LtiCreepParams>& LtiCreepParams::Fields() {
-  static const FieldTable<LtiCreepParams> t{
-      "creep",
-      {},
-      {{"pole_hz", "poles_hz", "Hz", 1e-12, 1e6, 0, 12, &LtiCreepParams::pole_hz,
-        "real poles of G_creep(s) = prod (s/wz + 1)/(s/wp + 1) (thesis eq. 2.74)"},
-       {"zero_hz", "zeros_hz", "Hz", 1e-12, 1e6, 0, 12, &LtiCreepParams::zero_hz,
-        "real zeros, as many as poles (relative degree zero, unit DC gain)"}}};
+  static const FieldTable<LtiCreepParams> t{"creep",
+                                            {},
+                                            {{"pole_hz", "poles_hz", "Hz", 1e-12, 1e6, 0, 12, &LtiCreepParams::pole_hz,
+                                              "real poles of G_creep(s) = prod (s/wz + 1)/(s/wp + 1) (thesis eq. 2.74)"},
+                                             {"zero_hz", "zeros_hz", "Hz", 1e-12, 1e6, 0, 12, &LtiCreepParams::zero_hz,
+                                              "real zeros, as many as poles (relative degree zero, unit DC gain)"}}};
   return t;
 }
 
 Status LtiCreepParams::Validate() const {
   AFM_RETURN_IF_ERROR(ValidateFields(Fields(), *this));
   if (zero_hz.size() != pole_hz.size())
-    return Bad("zero_hz", "must have as many entries as pole_hz (relative degree zero): " +
-                              std::to_string(zero_hz.size()) + " vs " + std::to_string(pole_hz.size()));
+    return Bad("zero_hz", "must have as many entries as pole_hz (relative degree zero): " + std::to_string(zero_hz.size()) + " vs " +
+                              std::to_string(pole_hz.size()));
   for (size_t i = 0; i < pole_hz.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (std::fabs(pole_hz[i] - pole_hz[j]) <= 1e-9 * pole_hz[i])
-        return Bad("pole_hz[" + std::to_string(i) + "]", "repeats pole_hz[" + std::to_string(j) +
-                                                            "] (poles must be distinct)");
+        return Bad("pole_hz[" + std::to_string(i) + "]", "repeats pole_hz[" + std::to_string(j) + "] (poles must be distinct)");
   return Status::Ok();
 }
 
-Result<LtiCreepParams> LtiCreepParams::FromJson(const Json& j, const std::string& path,
-                                                const LtiCreepParams& base) {
+Result<LtiCreepParams> LtiCreepParams::FromJson(const Json& j, const std::string& path, const LtiCreepParams& base) {
   JsonReader r(j, path);
   LtiCreepParams p = base;
   ReadFields(Fields(), r, p);
-  if (r.ok() && p.zero_hz.size() != p.pole_hz.size())
-    r.fail("zero_hz", "must have as many entries as pole_hz (relative degree zero)");
+  if (r.ok() && p.zero_hz.size() != p.pole_hz.size()) r.fail("zero_hz", "must have as many entries as pole_hz (relative degree zero)");
   return FinishFromJson(r, std::move(p), path);
 }
 
@@ -144,8 +138,10 @@ Json LtiCreepParams::ToJson() const { return Json{{"pole_hz", pole_hz}, {"zero_h
 void ReadCreepSection(JsonReader& r, LtiCreepParams* creep) {
   if (const Json* c = r.object("creep", false)) {
     auto cp = LtiCreepParams::FromJson(*c, r.path_of("creep"), LtiCreepParams::None());
-    if (cp.ok()) *creep = *cp;
-    else r.merge(cp.status());
+    if (cp.ok())
+      *creep = *cp;
+    else
+      r.merge(cp.status());
   }
 }
 
@@ -168,8 +164,7 @@ void LtiCreep::SetSteadyState(double u) { stepper_.SetSteadyState(u); }
 Status LogCreepParams::Validate() const {
   if (!(gamma >= 0 && gamma <= 10)) return Bad("gamma", "= " + FormatNumber(gamma) + " out of range [0, 10]");
   if (!(t0_s > 0 && t0_s <= 1e4)) return Bad("t0_s", "= " + FormatNumber(t0_s) + " out of range (0, 1e4] s");
-  if (!(fast_gain > 0 && fast_gain <= 100))
-    return Bad("fast_gain", "= " + FormatNumber(fast_gain) + " out of range (0, 100]");
+  if (!(fast_gain > 0 && fast_gain <= 100)) return Bad("fast_gain", "= " + FormatNumber(fast_gain) + " out of range (0, 100]");
   return Status::Ok();
 }
 
@@ -194,8 +189,7 @@ Json LogCreepParams::ToJson() const {
 Result<LogCreep> LogCreep::Create(const LogCreepParams& p, double dt_s) {
   AFM_RETURN_IF_ERROR(p.Validate());
   if (!(dt_s > 0 && dt_s < 1e3)) return Bad("dt_s", "= " + FormatNumber(dt_s) + " out of range (0, 1e3) s");
-  if (p.rule != LogCreepRule::kTimeExplicit)
-    return Bad("rule", "superposition needs the input history: use LogCreepResponse (offline)");
+  if (p.rule != LogCreepRule::kTimeExplicit) return Bad("rule", "superposition needs the input history: use LogCreepResponse (offline)");
   LogCreep c;
   c.p_ = p;
   c.dt_ = dt_s;
@@ -222,8 +216,7 @@ double LogCreep::Step(double u) noexcept {
   return y;
 }
 
-std::vector<double> LogCreepResponse(const LogCreepParams& p, const std::vector<double>& u,
-                                     double dt_s) {
+std::vector<double> LogCreepResponse(const LogCreepParams& p, const std::vector<double>& u, double dt_s) {
   std::vector<double> y(u.size(), 0.0);
   if (p.rule == LogCreepRule::kTimeExplicit) {
     auto c = LogCreep::Create(p, dt_s);
@@ -256,16 +249,14 @@ Status CreepFitOptions::Validate() const {
   if (!(std::isfinite(t_step_s))) return Bad("fit.t_step_s", "must be finite");
   if (!(min_pole_hz >= 0)) return Bad("fit.min_pole_hz", "must be >= 0 Hz (0 = automatic)");
   if (!(max_pole_hz >= 0)) return Bad("fit.max_pole_hz", "must be >= 0 Hz (0 = automatic)");
-  if (min_pole_hz > 0 && max_pole_hz > 0 && !(max_pole_hz > min_pole_hz))
-    return Bad("fit.max_pole_hz", "must exceed min_pole_hz");
+  if (min_pole_hz > 0 && max_pole_hz > 0 && !(max_pole_hz > min_pole_hz)) return Bad("fit.max_pole_hz", "must exceed min_pole_hz");
   if (starts < 1 || starts > 100) return Bad("fit.starts", "must be in [1, 100]");
   std::string err;
   if (!lm.IsValid(&err)) return Bad("fit.lm." + err, "");
   return Status::Ok();
 }
 
-Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vector<double>& z,
-                                int order, const CreepFitOptions& o) {
+Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vector<double>& z, int order, const CreepFitOptions& o) {
   AFM_RETURN_IF_ERROR(o.Validate());
   if (order < 1 || order > 8) return Bad("fit order", "= " + std::to_string(order) + " out of range [1, 8]");
   if (t_s.size() != z.size()) return Bad("fit z", "must have as many samples as t");
@@ -293,8 +284,7 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   for (double& v : y) v -= base;
   const int m = static_cast<int>(y.size());
   if (m < 3 * order + 2)
-    return Bad("fit data", "has " + std::to_string(m) + " samples after the step, need >= " +
-                               std::to_string(3 * order + 2));
+    return Bad("fit data", "has " + std::to_string(m) + " samples after the step, need >= " + std::to_string(3 * order + 2));
   const double span = tau.back() - tau.front();
   if (!(span > 0)) return Bad("fit t", "must span a positive time after the step");
   const double fmin = o.min_pole_hz > 0 ? o.min_pole_hz : 0.05 / span;
@@ -311,12 +301,9 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   auto basis = [&](const signal::Vec& theta, Eigen::MatrixXd& Phi) {
     Phi.resize(m, order + 1);
     Phi.col(0).setOnes();
-    for (int i = 0; i < order; ++i)
-      Phi.col(i + 1) = -(-TwoPi(std::exp(theta[i])) * T.array()).exp().matrix();
+    for (int i = 0; i < order; ++i) Phi.col(i + 1) = -(-TwoPi(std::exp(theta[i])) * T.array()).exp().matrix();
   };
-  auto amplitudes = [&](const Eigen::MatrixXd& Phi) -> Eigen::VectorXd {
-    return Phi.colPivHouseholderQr().solve(Y);
-  };
+  auto amplitudes = [&](const Eigen::MatrixXd& Phi) -> Eigen::VectorXd { return Phi.colPivHouseholderQr().solve(Y); };
   Eigen::MatrixXd Phi;
   const signal::ResidualFn res = [&](const signal::Vec& theta, signal::Vec& r) {
     basis(theta, Phi);
@@ -369,8 +356,10 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   }
   const double lead = N[order];
   if (!(lead > 0))
-    return Bad("fit", "fast gain " + FormatNumber(lead) + " is not positive: the data has no instantaneous "
-                      "response for a relative-degree-zero model of order " + std::to_string(order));
+    return Bad("fit", "fast gain " + FormatNumber(lead) +
+                          " is not positive: the data has no instantaneous "
+                          "response for a relative-degree-zero model of order " +
+                          std::to_string(order));
   Eigen::MatrixXd Cm = Eigen::MatrixXd::Zero(order, order);
   for (int i = 0; i < order; ++i) Cm(0, i) = -N[order - 1 - i] / lead;
   for (int i = 1; i < order; ++i) Cm(i, i - 1) = 1.0;
@@ -379,9 +368,10 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   for (int i = 0; i < order; ++i) {
     const std::complex<double> root = es.eigenvalues()[i];
     if (std::fabs(root.imag()) > 1e-6 * std::abs(root) || !(root.real() < 0))
-      return Bad("fit", "zero at s = " + FormatNumber(root.real()) + (root.imag() >= 0 ? "+" : "") +
-                            FormatNumber(root.imag()) + "j rad/s is not real and in the left half plane: "
-                            "order " + std::to_string(order) + " is not supported by the data");
+      return Bad("fit", "zero at s = " + FormatNumber(root.real()) + (root.imag() >= 0 ? "+" : "") + FormatNumber(root.imag()) +
+                            "j rad/s is not real and in the left half plane: "
+                            "order " +
+                            std::to_string(order) + " is not supported by the data");
     wz.push_back(-root.real());
   }
   std::sort(wz.begin(), wz.end());
@@ -414,14 +404,11 @@ Status CreepReplayOptions::Validate() const {
   if (!(linearity_large_nm / linearity_rate_nm_per_s + 1 < duration_s))
     return Bad("replay.linearity_rate_nm_per_s", "too slow: the ramp does not end within the record");
   if (!(double_step_nm > 0)) return Bad("replay.double_step_nm", "must be > 0");
-  if (!(second_step_s > 0 && second_step_s < duration_s - 1))
-    return Bad("replay.second_step_s", "must be in (0, duration_s - 1) s");
+  if (!(second_step_s > 0 && second_step_s < duration_s - 1)) return Bad("replay.second_step_s", "must be in (0, duration_s - 1) s");
   return Status::Ok();
 }
 
-Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p,
-                                                 const LogCreepParams& log_p_in,
-                                                 const CreepReplayOptions& o) {
+Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p, const LogCreepParams& log_p_in, const CreepReplayOptions& o) {
   AFM_RETURN_IF_ERROR(lti_p.Validate());
   AFM_RETURN_IF_ERROR(log_p_in.Validate());
   AFM_RETURN_IF_ERROR(o.Validate());
@@ -470,8 +457,8 @@ Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p,
     out.log_vs_lti_step_rms = std::sqrt(ss / std::max(cnt, 1));
   }
   out.step.push_back(MakeCurve("LTI creep model, 340 nm step", z_lti, dt, kPlot, true));
-  out.step.push_back(MakeCurve("log model (gamma " + FormatNumber(log_p.gamma) + ", t0 " + FormatNumber(log_p.t0_s) +
-                                   " s), 340 nm step", z_log, dt, kPlot, true));
+  out.step.push_back(MakeCurve("log model (gamma " + FormatNumber(log_p.gamma) + ", t0 " + FormatNumber(log_p.t0_s) + " s), 340 nm step",
+                               z_log, dt, kPlot, true));
 
   // 2. Linearity (Fig. 4-26): saturated ramps at the same rate.
   {
@@ -488,8 +475,7 @@ Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p,
     const double t_after = o.linearity_large_nm / o.linearity_rate_nm_per_s + 1.0;
     for (size_t k = 0; k < n; ++k)
       if (k * dt >= t_after)
-        out.linearity_max_rel_diff =
-            std::max(out.linearity_max_rel_diff, std::fabs(zb[k] - zs[k]) / o.linearity_large_nm);
+        out.linearity_max_rel_diff = std::max(out.linearity_max_rel_diff, std::fabs(zb[k] - zs[k]) / o.linearity_large_nm);
     out.linearity.push_back(MakeCurve(FormatNumber(o.linearity_large_nm) + " nm", zb, dt, kPlot, false));
     out.linearity.push_back(MakeCurve(FormatNumber(o.linearity_small_nm) + " nm x " + FormatNumber(ratio), zs, dt, kPlot, false));
   }
@@ -512,8 +498,7 @@ Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p,
     const double t_after = o.ramp_slow_s + 0.1;
     for (size_t k = 0; k < nr; ++k)
       if (k * o.ramp_dt_s >= t_after)
-        out.ramp_max_rel_diff_after =
-            std::max(out.ramp_max_rel_diff_after, std::fabs(zf[k] - zsl[k]) / o.ramp_amplitude_nm);
+        out.ramp_max_rel_diff_after = std::max(out.ramp_max_rel_diff_after, std::fabs(zf[k] - zsl[k]) / o.ramp_amplitude_nm);
     out.ramp_rel_diff_end = std::fabs(zf[nr - 1] - zsl[nr - 1]) / o.ramp_amplitude_nm;
     out.ramps.push_back(MakeCurve("ramp over " + FormatNumber(o.ramp_fast_s * 1e6) + " us", zf, o.ramp_dt_s, kPlot, true));
     out.ramps.push_back(MakeCurve("ramp over " + FormatNumber(o.ramp_slow_s * 1e3) + " ms", zsl, o.ramp_dt_s, kPlot, true));
@@ -542,15 +527,13 @@ Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p,
     }
     const double t_star = 0.5 * (ta + tb);
     std::vector<double> z2_state(n, 0.0);
-    for (size_t k = 0; k < n; ++k)
-      z2_state[k] = k < k1 ? z2_lti[k] : A * lti_p.StepResponse(t_star + (k - k1) * dt);
+    for (size_t k = 0; k < n; ++k) z2_state[k] = k < k1 ? z2_lti[k] : A * lti_p.StepResponse(t_star + (k - k1) * dt);
     out.double_creep_after_lti_nm = z2_lti[n - 1] - z2_lti[k1];
     out.double_creep_after_log_nm = z2_log[n - 1] - z2_log[k1];
     out.double_creep_after_superposition_nm = z2_sup[n - 1] - z2_sup[k1];
     for (size_t k = k1; k < n; ++k) {
       const double c_lti = z2_lti[k] - z2_lti[k1];
-      out.double_max_discrepancy_log_nm =
-          std::max(out.double_max_discrepancy_log_nm, std::fabs((z2_log[k] - z2_log[k1]) - c_lti));
+      out.double_max_discrepancy_log_nm = std::max(out.double_max_discrepancy_log_nm, std::fabs((z2_log[k] - z2_log[k1]) - c_lti));
       out.state_matched_max_diff_nm = std::max(out.state_matched_max_diff_nm, std::fabs(z2_state[k] - z2_lti[k]));
     }
     auto after = [&](const std::string& label, const std::vector<double>& z) {
@@ -568,8 +551,7 @@ Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti_p,
     out.double_step.push_back(MakeCurve("LTI, 170 nm + 170 nm at " + FormatNumber(t1) + " s", z2_lti, dt, kPlot, false));
     out.double_step.push_back(MakeCurve("log (time-explicit, thesis), 170 + 170 nm", z2_log, dt, kPlot, false));
     out.double_step.push_back(MakeCurve("log (superposition), 170 + 170 nm", z2_sup, dt, kPlot, false));
-    out.double_step.push_back(MakeCurve("340 nm curve from the matching creep state (thesis f(e,V))",
-                                        z2_state, dt, kPlot, false));
+    out.double_step.push_back(MakeCurve("340 nm curve from the matching creep state (thesis f(e,V))", z2_state, dt, kPlot, false));
   }
   return out;
 }

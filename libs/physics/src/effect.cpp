@@ -55,8 +55,7 @@ std::vector<EffectConfig> ReadEffectSections(JsonReader& r, EffectSite site) {
   return out;
 }
 
-Result<std::vector<std::unique_ptr<Effect>>> CreateEffects(const std::vector<EffectConfig>& cs,
-                                                           double dt_s) {
+Result<std::vector<std::unique_ptr<Effect>>> CreateEffects(const std::vector<EffectConfig>& cs, double dt_s) {
   std::vector<std::unique_ptr<Effect>> v;
   for (const auto& c : cs) {
     const EffectKind* k = EffectRegistry::Get().Find(c.name);

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <sstream>
 
-#include "afm/core/validate.hpp"
 #include "afm/core/units.hpp"
+#include "afm/core/validate.hpp"
 
 namespace afm::physics {
 namespace {
@@ -36,8 +36,7 @@ Status HvAmpChannelParams::Validate() const {
   if (!(corner_hz > 0 && corner_hz <= 1e8)) return RangeError(w, "corner_hz", corner_hz, "(0, 1e8] Hz");
   if (model == AmpModel::kTwoSecondOrder && !(zeta > 0 && zeta <= 2)) return RangeError(w, "zeta", zeta, "(0, 2]");
   if (!(noise_pp_V >= 0 && noise_pp_V <= 100)) return RangeError(w, "noise_pp_v", noise_pp_V, "[0, 100] V");
-  if (!(noise_bandwidth_hz > 0 && noise_bandwidth_hz <= 1e8))
-    return RangeError(w, "noise_bandwidth_hz", noise_bandwidth_hz, "(0, 1e8] Hz");
+  if (!(noise_bandwidth_hz > 0 && noise_bandwidth_hz <= 1e8)) return RangeError(w, "noise_bandwidth_hz", noise_bandwidth_hz, "(0, 1e8] Hz");
   return Status::Ok();
 }
 
@@ -51,8 +50,8 @@ Result<HvAmpChannelParams> HvAmpChannelParams::FromJson(const Json& j, const std
   p.name = r.string_or("name", p.name);
   p.gain = r.number_or("gain", p.gain, 1e-9, 1000);
   p.output_limit_V = r.number_or("output_limit_v", p.output_limit_V, 1e-9, 1e4);
-  const std::string m = r.choice_or("model", p.model == AmpModel::kFirstOrder ? "first_order" : "two_second_order",
-                                    {"first_order", "two_second_order"});
+  const std::string m =
+      r.choice_or("model", p.model == AmpModel::kFirstOrder ? "first_order" : "two_second_order", {"first_order", "two_second_order"});
   p.model = m == "first_order" ? AmpModel::kFirstOrder : AmpModel::kTwoSecondOrder;
   p.corner_hz = r.number_or("corner_hz", p.corner_hz, 1e-9, 1e8);
   if (p.model == AmpModel::kTwoSecondOrder) p.zeta = r.number_or("zeta", p.zeta, 1e-9, 2);
@@ -140,8 +139,7 @@ double HvAmpChannel::Step(double vin_V, Rng& rng) noexcept {
 
 // ---------------------------------------------------------------------------------------------
 Quantizer::Quantizer(int bits, double full_scale_V)
-    : bits_(std::clamp(bits, 1, 31)), fs_(full_scale_V),
-      lsb_(2.0 * full_scale_V / std::ldexp(1.0, std::clamp(bits, 1, 31))) {}
+    : bits_(std::clamp(bits, 1, 31)), fs_(full_scale_V), lsb_(2.0 * full_scale_V / std::ldexp(1.0, std::clamp(bits, 1, 31))) {}
 
 int32_t Quantizer::Code(double v) const noexcept {
   if (std::isnan(v)) return 0;

@@ -14,9 +14,7 @@
 namespace afm::physics {
 namespace {
 
-Status Bad(const std::string& field, const std::string& what) {
-  return Status::InvalidArgument("hysteresis: " + field + " " + what);
-}
+Status Bad(const std::string& field, const std::string& what) { return Status::InvalidArgument("hysteresis: " + field + " " + what); }
 
 bool In(double x, double lo, double hi) { return std::isfinite(x) && x >= lo && x <= hi; }
 
@@ -24,10 +22,14 @@ bool In(double x, double lo, double hi) { return std::isfinite(x) && x >= lo && 
 
 const char* HysteresisLawName(HysteresisLaw law) {
   switch (law) {
-    case HysteresisLaw::kBoucWen: return "bouc_wen";
-    case HysteresisLaw::kDahl: return "dahl";
-    case HysteresisLaw::kColemanHodgdon: return "coleman_hodgdon";
-    case HysteresisLaw::kPreisach: return "preisach";
+    case HysteresisLaw::kBoucWen:
+      return "bouc_wen";
+    case HysteresisLaw::kDahl:
+      return "dahl";
+    case HysteresisLaw::kColemanHodgdon:
+      return "coleman_hodgdon";
+    case HysteresisLaw::kPreisach:
+      return "preisach";
   }
   return "?";
 }
@@ -46,43 +48,45 @@ const FieldTable<BoucWenParams>& BoucWenParams::Fields() {
       "hysteresis",
       {{"a", "1", 1e-12, 100, &BoucWenParams::a, "A, initial slope dy/du"},
        {"beta_per_v_n", "1/V^n", 1e-15, 1e6, &BoucWenParams::beta, "beta"},
-       {"gamma_per_v_n", "1/V^n", -1e6, 1e6, &BoucWenParams::gamma,
-        "gamma, also |gamma| <= beta and beta + gamma > 0 (bounded loop)"},
+       {"gamma_per_v_n", "1/V^n", -1e6, 1e6, &BoucWenParams::gamma, "gamma, also |gamma| <= beta and beta + gamma > 0 (bounded loop)"},
        {"n", "1", 1, 10, &BoucWenParams::n, "exponent n"}},
-      {}, {}, "bouc_wen."};
+      {},
+      {},
+      "bouc_wen."};
   return t;
 }
 
 const FieldTable<DahlParams>& DahlParams::Fields() {
-  static const FieldTable<DahlParams> t{
-      "hysteresis",
-      {{"sigma", "1", 1e-12, 100, &DahlParams::sigma, "initial slope dy/du"},
-       {"fc_v", "V", 1e-9, 1e4, &DahlParams::fc_V, "saturation Fc"},
-       {"exponent", "1", 0.1, 10, &DahlParams::exponent, "i in thesis eq. 2.67"}},
-      {}, {}, "dahl."};
+  static const FieldTable<DahlParams> t{"hysteresis",
+                                        {{"sigma", "1", 1e-12, 100, &DahlParams::sigma, "initial slope dy/du"},
+                                         {"fc_v", "V", 1e-9, 1e4, &DahlParams::fc_V, "saturation Fc"},
+                                         {"exponent", "1", 0.1, 10, &DahlParams::exponent, "i in thesis eq. 2.67"}},
+                                        {},
+                                        {},
+                                        "dahl."};
   return t;
 }
 
 const FieldTable<ColemanHodgdonParams>& ColemanHodgdonParams::Fields() {
   static const FieldTable<ColemanHodgdonParams> t{
       "hysteresis",
-      {{"alpha_per_v", "1/V", 1e-12, 10, &ColemanHodgdonParams::alpha_per_V,
-        "rate of approach to the branch asymptotes"},
+      {{"alpha_per_v", "1/V", 1e-12, 10, &ColemanHodgdonParams::alpha_per_V, "rate of approach to the branch asymptotes"},
        {"a", "1", 1e-12, 100, &ColemanHodgdonParams::a, "anhysteretic slope"},
-       {"b", "1", 0, 100, &ColemanHodgdonParams::b,
-        "slope at a reversal, also in [a/2, a] (monotone, dissipative branches)"}},
-      {}, {}, "coleman_hodgdon."};
+       {"b", "1", 0, 100, &ColemanHodgdonParams::b, "slope at a reversal, also in [a/2, a] (monotone, dissipative branches)"}},
+      {},
+      {},
+      "coleman_hodgdon."};
   return t;
 }
 
 const FieldTable<PreisachParams>& PreisachParams::Fields() {
-  static const FieldTable<PreisachParams> t{
-      "hysteresis",
-      {{"range_v", "V", 1e-9, 1e5, &PreisachParams::range_V, "thresholds within [-range, range]"},
-       {"linear_gain", "1", 0, 100, &PreisachParams::linear_gain, "c, reversible slope dy/du"}},
-      {{"weights_v", nullptr, "V", 0, 1e5, 0, 400 * 401 / 2, &PreisachParams::weights_V,
-        "explicit relay weights, levels (levels + 1)/2 values row by row (empty: the density)"}},
-      {{"levels", "1", 2, 400, &PreisachParams::levels, "threshold levels of the grid"}}, "preisach."};
+  static const FieldTable<PreisachParams> t{"hysteresis",
+                                            {{"range_v", "V", 1e-9, 1e5, &PreisachParams::range_V, "thresholds within [-range, range]"},
+                                             {"linear_gain", "1", 0, 100, &PreisachParams::linear_gain, "c, reversible slope dy/du"}},
+                                            {{"weights_v", nullptr, "V", 0, 1e5, 0, 400 * 401 / 2, &PreisachParams::weights_V,
+                                              "explicit relay weights, levels (levels + 1)/2 values row by row (empty: the density)"}},
+                                            {{"levels", "1", 2, 400, &PreisachParams::levels, "threshold levels of the grid"}},
+                                            "preisach."};
   return t;
 }
 
@@ -91,11 +95,12 @@ const FieldTable<PreisachParams>& PreisachParams::DensityFields() {
   static const FieldTable<PreisachParams> t{
       "hysteresis",
       {{"saturation_v", "V", 1e-12, 1e5, &PreisachParams::saturation_V, "sum of the weights"},
-       {"coercive_mean_v", "V", 0, 1e5, &PreisachParams::coercive_mean_V,
-        "mean coercive half-width h, also <= range_v"},
+       {"coercive_mean_v", "V", 0, 1e5, &PreisachParams::coercive_mean_V, "mean coercive half-width h, also <= range_v"},
        {"coercive_std_v", "V", 1e-9, 1e5, &PreisachParams::coercive_std_V, "std of h"},
        {"bias_std_v", "V", 1e-9, 1e5, &PreisachParams::bias_std_V, "std of the bias m"}},
-      {}, {}, "preisach."};
+      {},
+      {},
+      "preisach."};
   return t;
 }
 
@@ -103,19 +108,17 @@ const FieldTable<HysteresisParams>& HysteresisParams::Fields() {
   static const FieldTable<HysteresisParams> t{
       "hysteresis",
       {{"k_h", "1", 0, 1, &HysteresisParams::k_h, "hysteretic fraction of the material"},
-       {"max_substep_v", "V", 1e-9, 100, &HysteresisParams::max_substep_V,
-        "ODE laws: largest RK4 step in V"}},
+       {"max_substep_v", "V", 1e-9, 100, &HysteresisParams::max_substep_V, "ODE laws: largest RK4 step in V"}},
       {},
-      {{"max_substeps", "1", 1, 10000000, &HysteresisParams::max_substeps,
-        "ODE laws: cap of substeps per Step"}}};
+      {{"max_substeps", "1", 1, 10000000, &HysteresisParams::max_substeps, "ODE laws: cap of substeps per Step"}}};
   return t;
 }
 
 Status BoucWenParams::Validate() const {
   AFM_RETURN_IF_ERROR(ValidateFields(Fields(), *this));
   if (!In(gamma, -beta, beta))
-    return Bad("bouc_wen.gamma_per_v_n", "= " + FormatNumber(gamma) + " out of range [-beta, beta] = [" +
-                                             FormatNumber(-beta) + ", " + FormatNumber(beta) + "]");
+    return Bad("bouc_wen.gamma_per_v_n",
+               "= " + FormatNumber(gamma) + " out of range [-beta, beta] = [" + FormatNumber(-beta) + ", " + FormatNumber(beta) + "]");
   if (!(beta + gamma > 0)) return Bad("bouc_wen.gamma_per_v_n", "must satisfy beta + gamma > 0 (bounded loop)");
   return Status::Ok();
 }
@@ -125,8 +128,8 @@ Status DahlParams::Validate() const { return ValidateFields(Fields(), *this); }
 Status ColemanHodgdonParams::Validate() const {
   AFM_RETURN_IF_ERROR(ValidateFields(Fields(), *this));
   if (!In(b, 0.5 * a, a))
-    return Bad("coleman_hodgdon.b", "= " + FormatNumber(b) + " out of range [a/2, a] = [" + FormatNumber(0.5 * a) + ", " +
-                                        FormatNumber(a) + "] (monotone, dissipative branches)");
+    return Bad("coleman_hodgdon.b", "= " + FormatNumber(b) + " out of range [a/2, a] = [" + FormatNumber(0.5 * a) + ", " + FormatNumber(a) +
+                                        "] (monotone, dissipative branches)");
   return Status::Ok();
 }
 
@@ -138,8 +141,8 @@ Status PreisachParams::Validate() const {
       return Bad("preisach.coercive_mean_v", "= " + FormatNumber(coercive_mean_V) + " out of range [0, range_v]");
   } else {
     if (static_cast<int>(weights_V.size()) != relays())
-      return Bad("preisach.weights_v", "has " + std::to_string(weights_V.size()) +
-                                           " entries, expected levels (levels + 1)/2 = " + std::to_string(relays()));
+      return Bad("preisach.weights_v",
+                 "has " + std::to_string(weights_V.size()) + " entries, expected levels (levels + 1)/2 = " + std::to_string(relays()));
     double sum = 0;
     for (double w : weights_V) sum += w;
     if (!(sum > 0)) return Bad("preisach.weights_v", "must not all be zero");
@@ -276,14 +279,21 @@ double HysteresisModel::charge_V() const { return v_ - vh_V(); }
 double HysteresisModel::SmallSignalGain() const {
   double f0 = 0;
   switch (p_.law) {
-    case HysteresisLaw::kBoucWen: f0 = p_.bouc_wen.a; break;
-    case HysteresisLaw::kDahl: f0 = p_.dahl.sigma; break;
-    case HysteresisLaw::kColemanHodgdon: f0 = p_.coleman_hodgdon.b; break;
-    case HysteresisLaw::kPreisach: f0 = p_.preisach.linear_gain; break;
+    case HysteresisLaw::kBoucWen:
+      f0 = p_.bouc_wen.a;
+      break;
+    case HysteresisLaw::kDahl:
+      f0 = p_.dahl.sigma;
+      break;
+    case HysteresisLaw::kColemanHodgdon:
+      f0 = p_.coleman_hodgdon.b;
+      break;
+    case HysteresisLaw::kPreisach:
+      f0 = p_.preisach.linear_gain;
+      break;
   }
   const double k = p_.k_h;
-  if (p_.drive == HysteresisDrive::kElectricalPath)
-    return charge_input() ? 1.0 - k * f0 / (1.0 + f0) : 1.0 - k / (1.0 + f0);
+  if (p_.drive == HysteresisDrive::kElectricalPath) return charge_input() ? 1.0 - k * f0 / (1.0 + f0) : 1.0 - k / (1.0 + f0);
   return charge_input() ? 1.0 - k * f0 : (1.0 - k) + k * f0;
 }
 
@@ -310,7 +320,9 @@ double HysteresisModel::Slope(double u, double y, double dir) const noexcept {
       f = c.alpha_per_V * dir * (c.a * u - y) + c.b;
       break;
     }
-    case HysteresisLaw::kPreisach: f = p_.preisach.linear_gain; break;
+    case HysteresisLaw::kPreisach:
+      f = p_.preisach.linear_gain;
+      break;
   }
   return f > 0 ? f : 0.0;  // incremental stiffness / capacitance of the element is never negative
 }
@@ -468,8 +480,10 @@ void HysteresisModel::StepPreisach(double v) noexcept {
 
 double HysteresisModel::Step(double v) noexcept {
   if (!std::isfinite(v)) return output_V();
-  if (p_.law == HysteresisLaw::kPreisach) StepPreisach(v);
-  else StepOde(v);
+  if (p_.law == HysteresisLaw::kPreisach)
+    StepPreisach(v);
+  else
+    StepOde(v);
   return output_V();
 }
 
@@ -478,8 +492,10 @@ void PlayHysteresis::Play(const double* u, size_t n, double r, double p0, double
   double p = p0;
   for (size_t k = 0; k < n; ++k) {
     const double x = u[k];
-    if (p < x - r) p = x - r;
-    else if (p > x + r) p = x + r;
+    if (p < x - r)
+      p = x - r;
+    else if (p > x + r)
+      p = x + r;
     out[k] = p;
   }
 }
@@ -495,8 +511,10 @@ void PlayHysteresis::AddTo(const double* u, size_t n, double* v) const {
     double p = std::clamp(u0 + initial_memory, u0 - r, u0 + r);
     for (size_t k = 0; k < n; ++k) {
       const double x = u[k];
-      if (p < x - r) p = x - r;
-      else if (p > x + r) p = x + r;
+      if (p < x - r)
+        p = x - r;
+      else if (p > x + r)
+        p = x + r;
       v[k] += w * p;
     }
   }
@@ -553,8 +571,7 @@ Result<LoopMetrics> ComputeLoopMetrics(const std::vector<double>& v, const std::
   return m;
 }
 
-Loop RunSineLoop(HysteresisModel& m, double amplitude_V, double freq_hz, double sample_rate_hz,
-                 int periods, double offset_V) {
+Loop RunSineLoop(HysteresisModel& m, double amplitude_V, double freq_hz, double sample_rate_hz, int periods, double offset_V) {
   m.Reset();
   Loop loop;
   const int N = std::max(8, static_cast<int>(std::lround(sample_rate_hz / freq_hz)));
@@ -613,8 +630,7 @@ void SetBoucWen(BoucWenParams& b, double A, double ln_sat, double r, double n) {
 
 }  // namespace
 
-Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParams& truth,
-                                                           const HysteresisFitOptions& o) {
+Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParams& truth, const HysteresisFitOptions& o) {
   AFM_RETURN_IF_ERROR(o.Validate());
   auto tm = HysteresisModel::Create(truth);
   if (!tm.ok()) return tm.status();

@@ -46,10 +46,8 @@ Status InContactParams::Validate() const {
   if (!In(cantilever_length_m, 0.0, 0.01) || cantilever_length_m <= 0)
     return RangeError(p + "cantilever_length_m", cantilever_length_m, "(0, 0.01] m");
   if (!In(kc_n_per_m, 0.0, 1e3) || kc_n_per_m <= 0) return RangeError(p + "kc_n_per_m", kc_n_per_m, "(0, 1e3] N/m");
-  if (!In(psd_V_per_rad, 0.0, 1e7) || psd_V_per_rad <= 0)
-    return RangeError(p + "psd_v_per_rad", psd_V_per_rad, "(0, 1e7] V/rad");
-  if (!In(cantilever_f_hz, 0.0, 1e8) || cantilever_f_hz <= 0)
-    return RangeError(p + "cantilever_f_hz", cantilever_f_hz, "(0, 1e8] Hz");
+  if (!In(psd_V_per_rad, 0.0, 1e7) || psd_V_per_rad <= 0) return RangeError(p + "psd_v_per_rad", psd_V_per_rad, "(0, 1e7] V/rad");
+  if (!In(cantilever_f_hz, 0.0, 1e8) || cantilever_f_hz <= 0) return RangeError(p + "cantilever_f_hz", cantilever_f_hz, "(0, 1e8] Hz");
   if (!In(cantilever_zeta, 0.0, 5.0)) return RangeError(p + "cantilever_zeta", cantilever_zeta, "[0, 5]");
   if (!In(electrode_volts_per_control_volt, 0.0, 1e4) || electrode_volts_per_control_volt <= 0)
     return RangeError(p + "electrode_volts_per_control_volt", electrode_volts_per_control_volt, "(0, 1e4]");
@@ -70,8 +68,7 @@ Result<InContactParams> InContactParams::FromJson(const Json& j, const std::stri
   p.psd_V_per_rad = r.number_or("psd_v_per_rad", d.psd_V_per_rad, 1e-12, 1e7);
   p.cantilever_f_hz = r.number_or("cantilever_f_hz", d.cantilever_f_hz, 1e-9, 1e8);
   p.cantilever_zeta = r.number_or("cantilever_zeta", d.cantilever_zeta, 0.0, 5.0);
-  p.electrode_volts_per_control_volt =
-      r.number_or("electrode_volts_per_control_volt", d.electrode_volts_per_control_volt, 1e-12, 1e4);
+  p.electrode_volts_per_control_volt = r.number_or("electrode_volts_per_control_volt", d.electrode_volts_per_control_volt, 1e-12, 1e4);
   r.reject_unknown();
   if (!r.ok()) return r.status();
   AFM_RETURN_IF_ERROR(p.Validate());
@@ -95,10 +92,8 @@ Json InContactParams::ToJson() const {
 
 Result<InContactParams> InContactParamsFromTargets(const InContactTargets& t) {
   const std::string p = "in_contact_targets.";
-  if (!In(t.crossover_ratio, 0.0, 1e6) || t.crossover_ratio <= 0)
-    return RangeError(p + "crossover_ratio", t.crossover_ratio, "(0, 1e6]");
-  if (!In(t.rigid_zero_hz, 0.0, 1e7) || t.rigid_zero_hz <= 0)
-    return RangeError(p + "rigid_zero_hz", t.rigid_zero_hz, "(0, 1e7] Hz");
+  if (!In(t.crossover_ratio, 0.0, 1e6) || t.crossover_ratio <= 0) return RangeError(p + "crossover_ratio", t.crossover_ratio, "(0, 1e6]");
+  if (!In(t.rigid_zero_hz, 0.0, 1e7) || t.rigid_zero_hz <= 0) return RangeError(p + "rigid_zero_hz", t.rigid_zero_hz, "(0, 1e7] Hz");
   if (!In(t.rigid_dc_gain_V_per_V, 0.0, 1e6) || t.rigid_dc_gain_V_per_V <= 0)
     return RangeError(p + "rigid_dc_gain_v_per_v", t.rigid_dc_gain_V_per_V, "(0, 1e6] V/V");
   InContactParams q;
@@ -191,8 +186,8 @@ Result<InContactReduced> ReduceInContact(const InContactParams& p, double ratio)
   return m;
 }
 
-Result<std::vector<cd>> FullOrderInContactResponse(const ScannerModal& scanner, const InContactParams& p,
-                                                  double ratio, const std::vector<double>& f_hz) {
+Result<std::vector<cd>> FullOrderInContactResponse(const ScannerModal& scanner, const InContactParams& p, double ratio,
+                                                   const std::vector<double>& f_hz) {
   AFM_RETURN_IF_ERROR(scanner.Validate());
   AFM_RETURN_IF_ERROR(p.Validate());
   AFM_RETURN_IF_ERROR(CheckRatio(ratio));

@@ -59,11 +59,9 @@ Result<ModalPlantParams> ModalPlantParams::FromJson(const Json& j, const std::st
   return p;
 }
 
-ModalPlant::ModalPlant(const ModalPlantParams& p, const Topography* topo)
-    : p_(p), topo_(topo), dt_(1.0 / p.sample_rate_hz) {}
+ModalPlant::ModalPlant(const ModalPlantParams& p, const Topography* topo) : p_(p), topo_(topo), dt_(1.0 / p.sample_rate_hz) {}
 
-Result<std::unique_ptr<ModalPlant>> ModalPlant::Create(const ModalPlantParams& p,
-                                                       const Topography* topo) {
+Result<std::unique_ptr<ModalPlant>> ModalPlant::Create(const ModalPlantParams& p, const Topography* topo) {
   AFM_RETURN_IF_ERROR(p.Validate());
   std::unique_ptr<ModalPlant> m(new ModalPlant(p, topo));
   signal::ModalTf g = p.tf;
@@ -98,7 +96,10 @@ Result<std::unique_ptr<ModalPlant>> ModalPlant::Create(const ModalPlantParams& p
     Eigen::MatrixXd P = Eigen::MatrixXd::Zero(d.states(), d.states());
     for (int i = 0; i < 20000; ++i) {
       Eigen::MatrixXd Pn = d.Ad * P * d.Ad.transpose() + d.B0 * d.B0.transpose();
-      if ((Pn - P).norm() < 1e-14 * Pn.norm()) { P = Pn; break; }
+      if ((Pn - P).norm() < 1e-14 * Pn.norm()) {
+        P = Pn;
+        break;
+      }
       P = Pn;
     }
     const double var = (d.C * P * d.C.transpose())(0, 0);
@@ -156,8 +157,10 @@ void ModalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   const double y = p_.k_xy_m_per_V * lpy_.Advance(in.vy_V);
   const double h = topo_ ? topo_->Height(x, y) : 0.0;
   const double s = s_g + p_.psd_V_per_m() * (h - p_.gap0_m);
-  if (in_contact_ && s < -p_.pulloff_V) in_contact_ = false;
-  else if (!in_contact_ && s >= 0.0) in_contact_ = true;
+  if (in_contact_ && s < -p_.pulloff_V)
+    in_contact_ = false;
+  else if (!in_contact_ && s >= 0.0)
+    in_contact_ = true;
   double noise = 0.0;
   if (noise_gain_ > 0) noise = noise_gain_ * noise_lp_.Advance(noise_rng_.Normal());
   double drift = 0.0;

@@ -6,8 +6,8 @@
 #include <complex>
 #include <sstream>
 
-#include "afm/core/validate.hpp"
 #include "afm/core/units.hpp"
+#include "afm/core/validate.hpp"
 #include "afm/physics/cantilever.hpp"
 
 namespace afm::physics {
@@ -84,23 +84,18 @@ double StationaryVariance(const Mat& A, const Mat& B, const Mat& C, double D) {
 }
 
 Status WhiteNoise::Configure(double psd_one_sided, double sample_rate_hz) {
-  if (!(psd_one_sided >= 0 && std::isfinite(psd_one_sided)))
-    return RangeError("white noise", "psd", psd_one_sided, "[0, inf) units^2/Hz");
-  if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9))
-    return RangeError("white noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9]");
+  if (!(psd_one_sided >= 0 && std::isfinite(psd_one_sided))) return RangeError("white noise", "psd", psd_one_sided, "[0, inf) units^2/Hz");
+  if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9)) return RangeError("white noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9]");
   sigma_ = std::sqrt(psd_one_sided * sample_rate_hz / 2.0);
   return Status::Ok();
 }
 
 // ---------------------------------------------------------------------------------------------
-Status ShapedNoise::Configure(const signal::StateSpace& proto, double prewarp_hz, double rms,
-                              double sample_rate_hz) {
+Status ShapedNoise::Configure(const signal::StateSpace& proto, double prewarp_hz, double rms, double sample_rate_hz) {
   if (proto.inputs() != 1 || proto.outputs() != 1 || proto.states() < 1)
     return Status::InvalidArgument("shaped noise: prototype must be SISO with at least one state");
-  if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9))
-    return RangeError("shaped noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9]");
-  if (!(prewarp_hz >= 0 && prewarp_hz < sample_rate_hz / 2))
-    return RangeError("shaped noise", "prewarp_hz", prewarp_hz, "[0, fs/2)");
+  if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9)) return RangeError("shaped noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9]");
+  if (!(prewarp_hz >= 0 && prewarp_hz < sample_rate_hz / 2)) return RangeError("shaped noise", "prewarp_hz", prewarp_hz, "[0, fs/2)");
   if (!(rms >= 0 && std::isfinite(rms))) return RangeError("shaped noise", "rms", rms, "[0, inf)");
   const double T = 1.0 / sample_rate_hz;
   const double ww = TwoPi(prewarp_hz);
@@ -114,8 +109,7 @@ Status ShapedNoise::Configure(const signal::StateSpace& proto, double prewarp_hz
   const double Dd = proto.D(0, 0) + (proto.C * M * proto.B)(0, 0);
   Eigen::ComplexEigenSolver<Mat> es(Ad, false);
   for (int i = 0; i < n; ++i)
-    if (!(std::abs(es.eigenvalues()(i)) < 1.0))
-      return Status::InvalidArgument("shaped noise: prototype is not stable");
+    if (!(std::abs(es.eigenvalues()(i)) < 1.0)) return Status::InvalidArgument("shaped noise: prototype is not stable");
   const double var = StationaryVariance(Ad, Bd, Cd, Dd);
   if (!(var > 0 && std::isfinite(var))) return Status::InvalidArgument("shaped noise: zero-gain prototype");
 
@@ -198,7 +192,7 @@ Status BandLimitedNoiseParams::Validate() const {
     return RangeError("band-limited noise", "sample_rate_hz", sample_rate_hz, "(0, 1e9] Hz");
   if (!(bandwidth_hz > 0 && bandwidth_hz < sample_rate_hz / 2))
     return RangeError("band-limited noise", "bandwidth_hz", bandwidth_hz,
-               "(0, " + FormatNumber(sample_rate_hz / 2) + ") Hz (below Nyquist)");
+                      "(0, " + FormatNumber(sample_rate_hz / 2) + ") Hz (below Nyquist)");
   if (!(order >= 1 && order <= 8)) return RangeError("band-limited noise", "order", order, "[1, 8]");
   return Status::Ok();
 }
@@ -207,8 +201,10 @@ Result<BandLimitedNoiseParams> BandLimitedNoiseParams::FromJson(const Json& j, c
   JsonReader r(j, path);
   BandLimitedNoiseParams p;
   if (r.has("rms") && r.has("peak_to_peak")) r.fail("peak_to_peak", "give either rms or peak_to_peak, not both");
-  if (r.has("peak_to_peak")) p.rms = RmsFromPeakToPeak(r.number("peak_to_peak", 0, 1e300));
-  else p.rms = r.number_or("rms", p.rms, 0, 1e300);
+  if (r.has("peak_to_peak"))
+    p.rms = RmsFromPeakToPeak(r.number("peak_to_peak", 0, 1e300));
+  else
+    p.rms = r.number_or("rms", p.rms, 0, 1e300);
   p.bandwidth_hz = r.number_or("bandwidth_hz", p.bandwidth_hz, 1e-9, 1e9);
   p.order = r.integer_or("order", p.order, 1, 8);
   p.sample_rate_hz = r.number_or("sample_rate_hz", p.sample_rate_hz, 1e-9, 1e9);
@@ -218,8 +214,7 @@ Result<BandLimitedNoiseParams> BandLimitedNoiseParams::FromJson(const Json& j, c
 Status BandLimitedNoise::Configure(const BandLimitedNoiseParams& p) {
   AFM_RETURN_IF_ERROR(p.Validate());
   p_ = p;
-  return f_.Configure(Butterworth(p.order, TwoPi(p.bandwidth_hz)), p.bandwidth_hz,
-                      p.rms > 0 ? p.rms : 1.0, p.sample_rate_hz);
+  return f_.Configure(Butterworth(p.order, TwoPi(p.bandwidth_hz)), p.bandwidth_hz, p.rms > 0 ? p.rms : 1.0, p.sample_rate_hz);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -233,9 +228,7 @@ double ThermalDisplacementPsd(double temperature_k, double k, double f0_hz, doub
   return ThermalForcePsd(temperature_k, k, f0_hz, q) / (k * k) / d;
 }
 
-double ThermalRms(double temperature_k, double k) {
-  return std::sqrt(kBoltzmann * temperature_k / k);
-}
+double ThermalRms(double temperature_k, double k) { return std::sqrt(kBoltzmann * temperature_k / k); }
 
 double ThermalForceSigmaZoh(const ModalOscillator& o, double temperature_k, double dt_s) {
   signal::StateSpace s;
@@ -256,24 +249,20 @@ Status ThermalForceNoise::Configure(const ModalOscillator& o, double temperature
   if (!(o.stiffness_n_per_m > 0)) return RangeError("thermal noise", "stiffness_n_per_m", o.stiffness_n_per_m, "(0, inf)");
   if (!(o.damping_n_s_per_m > 0))
     return RangeError("thermal noise", "damping_n_s_per_m", o.damping_n_s_per_m, "(0, inf) (needs dissipation)");
-  if (!(temperature_k >= 0 && temperature_k < 1e4))
-    return RangeError("thermal noise", "temperature_k", temperature_k, "[0, 1e4) K");
+  if (!(temperature_k >= 0 && temperature_k < 1e4)) return RangeError("thermal noise", "temperature_k", temperature_k, "[0, 1e4) K");
   if (!(dt_s > 0 && dt_s < 1)) return RangeError("thermal noise", "dt_s", dt_s, "(0, 1) s");
   sigma_ = temperature_k > 0 ? ThermalForceSigmaZoh(o, temperature_k, dt_s) : 0.0;
   return Status::Ok();
 }
 
-Status ThermalNoiseBank::Configure(const Cantilever& c, double temperature_k, double dt_s,
-                                   double contact_stiffness_n_per_m) {
+Status ThermalNoiseBank::Configure(const Cantilever& c, double temperature_k, double dt_s, double contact_stiffness_n_per_m) {
   if (!(contact_stiffness_n_per_m >= 0))
     return RangeError("thermal noise", "contact_stiffness_n_per_m", contact_stiffness_n_per_m, "[0, inf)");
   const Mat C = c.DampingMatrix();
   sigma_.assign(c.modes(), 0.0);
   for (int i = 0; i < c.modes(); ++i) {
     const FlexuralMode& m = c.flexural_modes()[i];
-    ModalOscillator o{m.modal_mass_kg,
-                      m.modal_stiffness_n_per_m + m.phi_probe * m.phi_probe * contact_stiffness_n_per_m,
-                      C(i, i)};
+    ModalOscillator o{m.modal_mass_kg, m.modal_stiffness_n_per_m + m.phi_probe * m.phi_probe * contact_stiffness_n_per_m, C(i, i)};
     ThermalForceNoise t;
     Status s = t.Configure(o, temperature_k, dt_s);
     if (!s.ok()) return Status::Make(s.code(), s.message() + " (mode " + std::to_string(i + 1) + ")");
@@ -292,10 +281,8 @@ Status OpticalNoiseParams::Validate() const {
   if (!(power_on_cantilever_w >= 0 && power_on_cantilever_w <= 1))
     return RangeError(w, "power_on_cantilever_w", power_on_cantilever_w, "[0, 1] W");
   if (!(reflectivity >= 0 && reflectivity <= 1)) return RangeError(w, "reflectivity", reflectivity, "[0, 1]");
-  if (!(power_on_detector_w >= 0 && power_on_detector_w <= 1))
-    return RangeError(w, "power_on_detector_w", power_on_detector_w, "[0, 1] W");
-  if (!(wavelength_m > 1e-7 && wavelength_m < 1e-5))
-    return RangeError(w, "wavelength_m", wavelength_m, "(1e-7, 1e-5) m");
+  if (!(power_on_detector_w >= 0 && power_on_detector_w <= 1)) return RangeError(w, "power_on_detector_w", power_on_detector_w, "[0, 1] W");
+  if (!(wavelength_m > 1e-7 && wavelength_m < 1e-5)) return RangeError(w, "wavelength_m", wavelength_m, "(1e-7, 1e-5) m");
   if (!(rin_per_hz >= 0 && rin_per_hz < 1e-3)) return RangeError(w, "rin_per_hz", rin_per_hz, "[0, 1e-3) 1/Hz");
   if (!(responsivity_a_per_w >= 0 && responsivity_a_per_w <= 2))
     return RangeError(w, "responsivity_a_per_w", responsivity_a_per_w, "[0, 2] A/W");
@@ -318,12 +305,8 @@ Result<OpticalNoiseParams> OpticalNoiseParams::FromJson(const Json& j, const std
 }
 
 double OpticalNoiseParams::ShotCurrentPsd() const { return 2.0 * kElementaryCharge * PhotocurrentA(); }
-double OpticalNoiseParams::ShotVoltagePsd() const {
-  return ShotCurrentPsd() * transimpedance_V_per_a * transimpedance_V_per_a;
-}
-double OpticalNoiseParams::BackActionMeanForceN() const {
-  return (1.0 + reflectivity) * power_on_cantilever_w / kSpeedOfLight;
-}
+double OpticalNoiseParams::ShotVoltagePsd() const { return ShotCurrentPsd() * transimpedance_V_per_a * transimpedance_V_per_a; }
+double OpticalNoiseParams::BackActionMeanForceN() const { return (1.0 + reflectivity) * power_on_cantilever_w / kSpeedOfLight; }
 double OpticalNoiseParams::BackActionForcePsd() const {
   const double hnu = kPlanck * kSpeedOfLight / wavelength_m;
   const double P = power_on_cantilever_w;
@@ -336,8 +319,7 @@ Status FloorVibrationParams::Validate() const {
   const std::string w = "floor vibration";
   if (!(rms_m >= 0 && rms_m < 1e-3)) return RangeError(w, "rms_m", rms_m, "[0, 1e-3) m");
   if (!(sample_rate_hz > 0 && sample_rate_hz <= 1e9)) return RangeError(w, "sample_rate_hz", sample_rate_hz, "(0, 1e9] Hz");
-  if (!(f0_hz > 0 && f0_hz < sample_rate_hz / 2))
-    return RangeError(w, "f0_hz", f0_hz, "(0, " + FormatNumber(sample_rate_hz / 2) + ") Hz");
+  if (!(f0_hz > 0 && f0_hz < sample_rate_hz / 2)) return RangeError(w, "f0_hz", f0_hz, "(0, " + FormatNumber(sample_rate_hz / 2) + ") Hz");
   if (shape == VibrationShape::kResonant && !(zeta > 0 && zeta <= 2)) return RangeError(w, "zeta", zeta, "(0, 2]");
   return Status::Ok();
 }
@@ -358,8 +340,7 @@ Status FloorVibration::Configure(const FloorVibrationParams& p) {
   AFM_RETURN_IF_ERROR(p.Validate());
   p_ = p;
   const double w0 = TwoPi(p.f0_hz);
-  const signal::StateSpace proto =
-      p.shape == VibrationShape::kResonant ? SecondOrderLowPass(w0, p.zeta) : FirstOrderLowPass(w0);
+  const signal::StateSpace proto = p.shape == VibrationShape::kResonant ? SecondOrderLowPass(w0, p.zeta) : FirstOrderLowPass(w0);
   return f_.Configure(proto, p.f0_hz, p.rms_m > 0 ? p.rms_m : 1.0, p.sample_rate_hz);
 }
 
@@ -372,8 +353,7 @@ Status PinkNoiseParams::Validate() const {
     return RangeError(w, "f_max_hz", f_max_hz, "(0, " + FormatNumber(sample_rate_hz / 2) + ") Hz");
   if (!(f_min_hz > 0 && f_min_hz < f_max_hz)) return RangeError(w, "f_min_hz", f_min_hz, "(0, f_max_hz)");
   if (!(f_max_hz / f_min_hz <= 1e9)) return RangeError(w, "f_min_hz", f_min_hz, "f_max_hz / f_min_hz <= 1e9");
-  if (!(sections_per_decade >= 1 && sections_per_decade <= 10))
-    return RangeError(w, "sections_per_decade", sections_per_decade, "[1, 10]");
+  if (!(sections_per_decade >= 1 && sections_per_decade <= 10)) return RangeError(w, "sections_per_decade", sections_per_decade, "[1, 10]");
   return Status::Ok();
 }
 
@@ -410,8 +390,7 @@ double PinkNoise::Step(Rng& rng) noexcept {
 }
 
 void PinkNoise::ResetStationary(Rng& rng) noexcept {
-  for (size_t k = 0; k < a_.size(); ++k)
-    x_[k] = b_[k] / std::sqrt(1.0 - a_[k] * a_[k]) * rng.Normal();
+  for (size_t k = 0; k < a_.size(); ++k) x_[k] = b_[k] / std::sqrt(1.0 - a_[k] * a_[k]) * rng.Normal();
 }
 
 double PinkNoise::Psd(double f_hz) const {
@@ -441,8 +420,7 @@ Status PiezoresistorParams::Validate() const {
   if (!(mobility_m2_per_V_s > 1e-5 && mobility_m2_per_V_s < 1))
     return RangeError(w, "mobility_m2_per_v_s", mobility_m2_per_V_s, "(1e-5, 1) m^2/(V s)");
   if (!(length_m > 1e-6 && length_m < 1e-2)) return RangeError(w, "length_m", length_m, "(1e-6, 1e-2) m");
-  if (!(leg_length_m > 0 && leg_length_m <= length_m))
-    return RangeError(w, "leg_length_m", leg_length_m, "(0, length_m]");
+  if (!(leg_length_m > 0 && leg_length_m <= length_m)) return RangeError(w, "leg_length_m", leg_length_m, "(0, length_m]");
   if (!(thickness_m > 1e-9 && thickness_m < 1e-4)) return RangeError(w, "thickness_m", thickness_m, "(1e-9, 1e-4) m");
   if (!(doped_thickness_m > 0 && doped_thickness_m <= thickness_m))
     return RangeError(w, "doped_thickness_m", doped_thickness_m, "(0, thickness_m]");
@@ -475,38 +453,29 @@ Result<PiezoresistorParams> PiezoresistorParams::FromJson(const Json& j, const s
 double PiezoresistorParams::ResistanceOhm() const {
   return 4.0 * leg_length_m / (kElementaryCharge * mobility_m2_per_V_s * doping_m3 * doped_thickness_m * width_m);
 }
-double PiezoresistorParams::Carriers() const {
-  return doping_m3 * leg_length_m * doped_thickness_m * width_m;
-}
+double PiezoresistorParams::Carriers() const { return doping_m3 * leg_length_m * doped_thickness_m * width_m; }
 double PiezoresistorParams::JohnsonPsd() const { return 4.0 * kBoltzmann * temperature_k * ResistanceOhm(); }
-double PiezoresistorParams::JohnsonRms(double fmin, double fmax) const {
-  return std::sqrt(JohnsonPsd() * (fmax - fmin));
-}
-double PiezoresistorParams::HoogePsd(double f) const {
-  return hooge_alpha * bias_V * bias_V / (Carriers() * f);
-}
+double PiezoresistorParams::JohnsonRms(double fmin, double fmax) const { return std::sqrt(JohnsonPsd() * (fmax - fmin)); }
+double PiezoresistorParams::HoogePsd(double f) const { return hooge_alpha * bias_V * bias_V / (Carriers() * f); }
 double PiezoresistorParams::HoogeRms(double fmin, double fmax) const {
   return std::sqrt(hooge_alpha * bias_V * bias_V / Carriers() * std::log(fmax / fmin));
 }
 double PiezoresistorParams::SensitivityVPerM() const {
-  const double dr_per_z = 3.0 * piezo_coefficient_per_pa * youngs_modulus_pa * thickness_m *
-                          (length_m - leg_length_m / 2.0) / (2.0 * length_m * length_m * length_m);
+  const double dr_per_z = 3.0 * piezo_coefficient_per_pa * youngs_modulus_pa * thickness_m * (length_m - leg_length_m / 2.0) /
+                          (2.0 * length_m * length_m * length_m);
   return bias_V / 4.0 * dr_per_z;
 }
-double PiezoresistorParams::ThermomechanicalRms(double k, double f0, double q, double fmin,
-                                                double fmax) const {
+double PiezoresistorParams::ThermomechanicalRms(double k, double f0, double q, double fmin, double fmax) const {
   return std::sqrt(4.0 * kBoltzmann * temperature_k * (fmax - fmin) / (k * TwoPi(f0) * q));
 }
-double PiezoresistorParams::MinimumDetectableDisplacement(double k, double f0, double q,
-                                                          double fmin, double fmax) const {
+double PiezoresistorParams::MinimumDetectableDisplacement(double k, double f0, double q, double fmin, double fmax) const {
   const double v2 = JohnsonPsd() * (fmax - fmin) + hooge_alpha * bias_V * bias_V / Carriers() * std::log(fmax / fmin);
   const double s = SensitivityVPerM();
   const double zt = ThermomechanicalRms(k, f0, q, fmin, fmax);
   return std::sqrt(v2 / (s * s) + zt * zt);
 }
 
-Status PiezoresistorNoise::Configure(const PiezoresistorParams& p, double fmin, double fmax,
-                                     double fs) {
+Status PiezoresistorNoise::Configure(const PiezoresistorParams& p, double fmin, double fmax, double fs) {
   AFM_RETURN_IF_ERROR(p.Validate());
   AFM_RETURN_IF_ERROR(johnson_.Configure(p.JohnsonPsd(), fs));
   PinkNoiseParams pp;

@@ -153,8 +153,7 @@ Result<PhysicalPlantParams> PhysicalPlantParams::FromJson(const Json& j, const s
   return p;
 }
 
-double EquilibriumIndentation(const ContactLaw& law, double compliance_m_per_n, double q0,
-                              bool* in_contact) {
+double EquilibriumIndentation(const ContactLaw& law, double compliance_m_per_n, double q0, bool* in_contact) {
   // phi(d) = d + C F(d) - q0 on one branch; increasing for d -> -inf and d -> +inf.
   auto phi = [&](double d, bool in) { return d + compliance_m_per_n * law.EvaluateBranch(d, in).force_n - q0; };
   auto bisect = [&](double lo, double hi, bool in) {
@@ -185,13 +184,16 @@ double EquilibriumIndentation(const ContactLaw& law, double compliance_m_per_n, 
   return bisect(loss, hi, true);
 }
 
-PhysicalPlant::PhysicalPlant(const PhysicalPlantParams& p, const Topography* topo, ContactLaw law,
-                             Cantilever c)
-    : p_(p), topo_(topo), law_(std::move(law)), cant_(std::move(c)), dt_(1.0 / p.sample_rate_hz),
-      dac_(p.dac.bits, p.dac.full_scale_V), adc_(p.adc.bits, p.adc.full_scale_V) {}
+PhysicalPlant::PhysicalPlant(const PhysicalPlantParams& p, const Topography* topo, ContactLaw law, Cantilever c)
+    : p_(p),
+      topo_(topo),
+      law_(std::move(law)),
+      cant_(std::move(c)),
+      dt_(1.0 / p.sample_rate_hz),
+      dac_(p.dac.bits, p.dac.full_scale_V),
+      adc_(p.adc.bits, p.adc.full_scale_V) {}
 
-Result<std::unique_ptr<PhysicalPlant>> PhysicalPlant::Create(const PhysicalPlantParams& p,
-                                                             const Topography* topo) {
+Result<std::unique_ptr<PhysicalPlant>> PhysicalPlant::Create(const PhysicalPlantParams& p, const Topography* topo) {
   AFM_RETURN_IF_ERROR(p.Validate());
   auto law = ContactLaw::Create(p.contact);
   if (!law.ok()) return law.status();
@@ -223,11 +225,9 @@ Status PhysicalPlant::SetVoltageNonlinearity(int electrode, std::unique_ptr<Volt
 Status PhysicalPlant::Build() {
   split_ = false;
   for (const auto& n : nl_) split_ = split_ || (n != nullptr);
-  const signal::StateSpace amp3 = signal::BlockDiag(
-      {HvAmpStateSpace(p_.amp_xy), HvAmpStateSpace(p_.amp_xy), HvAmpStateSpace(p_.amp_z)});
+  const signal::StateSpace amp3 = signal::BlockDiag({HvAmpStateSpace(p_.amp_xy), HvAmpStateSpace(p_.amp_xy), HvAmpStateSpace(p_.amp_z)});
   // 3 amplifier outputs -> 5 electrode volts (antisymmetric split).
-  const signal::StateSpace amp5 =
-      signal::Series(amp3, signal::Gain(ScannerInputMap(ScannerInputSet::kAxes)));
+  const signal::StateSpace amp5 = signal::Series(amp3, signal::Gain(ScannerInputMap(ScannerInputSet::kAxes)));
   auto creep5 = CreepBlock(p_.creep);
   if (!creep5.ok()) return creep5.status();
   ScannerStateSpaceOptions so;
@@ -240,8 +240,7 @@ Status PhysicalPlant::Build() {
   mech_xu_.clear();
   mech_xn_.clear();
   if (!split_) {
-    const signal::DiscreteStateSpace dm =
-        signal::ZohDiscretize(signal::Series(amp5, creep_scan), dt_);
+    const signal::DiscreteStateSpace dm = signal::ZohDiscretize(signal::Series(amp5, creep_scan), dt_);
     mech_.Configure(dm);
     const int ns = dm.states(), ni = static_cast<int>(dm.B0.cols());
     mech_sparse_ = dm.delay_samples == 0 && !dm.fractional && ni == 3 && dm.C.rows() == 5;
@@ -373,8 +372,7 @@ void PhysicalPlant::SparseBlocks::Set(const Eigen::MatrixXd& m) {
     for (int k = 0; k < nw; ++k)
       for (int i = 0; i < kChunk; ++i) {
         const int r = wide_row0 + c * kChunk + i;
-        if (r < wide_row0 + wide_rows)
-          wide[(static_cast<size_t>(c) * nw + k) * kChunk + i] = m(r, wide_cols[k]);
+        if (r < wide_row0 + wide_rows) wide[(static_cast<size_t>(c) * nw + k) * kChunk + i] = m(r, wide_cols[k]);
       }
   wide_out.assign(static_cast<size_t>(std::max(rows, wide_row0 + chunks * kChunk)), 0.0);
   wide_in.assign(static_cast<size_t>(nw), 0.0);
@@ -392,8 +390,7 @@ void PhysicalPlant::SparseBlocks::Set(const Eigen::MatrixXd& m) {
   }
 }
 
-void PhysicalPlant::SparseBlocks::Apply(const double* __restrict v,
-                                        double* __restrict out) noexcept {
+void PhysicalPlant::SparseBlocks::Apply(const double* __restrict v, double* __restrict out) noexcept {
   using Chunk = Eigen::Matrix<double, kChunk, 1>;
   const int nw = static_cast<int>(wide_cols.size());
   double* __restrict res = wide_out.data();  // rows + kChunk values
@@ -483,9 +480,7 @@ const PhysicalPlant::Sub& PhysicalPlant::CustomSub(double h) noexcept {
 // the force linearised there (one evaluation usually meets the tolerance); if that model is
 // unusable (other branch, 1 + ce F' not clearly positive) the force held at its last value.
 // Leaves last_force_ = F at the last evaluated point last_delta_ (within the tolerance of d).
-__attribute__((always_inline)) inline double PhysicalPlant::SolveStage(double dfree, double ce,
-                                                                       double extra,
-                                                                       bool in) noexcept {
+__attribute__((always_inline)) inline double PhysicalPlant::SolveStage(double dfree, double ce, double extra, bool in) noexcept {
   double d = dfree - ce * (last_force_.force_n + extra);
   if (last_force_.in_contact == in) {
     const double kl = last_force_.dforce_ddelta_n_per_m;
@@ -497,8 +492,10 @@ __attribute__((always_inline)) inline double PhysicalPlant::SolveStage(double df
   double lo = -1e300, hi = 1e300;
   for (int it = 0; it < 60; ++it) {
     const double phi = d - dfree + ce * (f.force_n + extra);
-    if (phi > 0) hi = std::min(hi, d);
-    else lo = std::max(lo, d);
+    if (phi > 0)
+      hi = std::min(hi, d);
+    else
+      lo = std::max(lo, d);
     const double dphi = 1.0 + ce * f.dforce_ddelta_n_per_m;
     if (std::fabs(phi) <= 1e-15 + 1e-13 * std::fabs(d)) {
       // Converged: one more Newton correction without a new evaluation (its error is quadratic
@@ -511,8 +508,10 @@ __attribute__((always_inline)) inline double PhysicalPlant::SolveStage(double df
     }
     double dn = d - phi / dphi;
     if (!(dphi > 0) || !(dn > lo && dn < hi)) {
-      if (lo > -1e299 && hi < 1e299) dn = 0.5 * (lo + hi);
-      else dn = phi > 0 ? d - std::max(std::fabs(phi), 1e-12) : d + std::max(std::fabs(phi), 1e-12);
+      if (lo > -1e299 && hi < 1e299)
+        dn = 0.5 * (lo + hi);
+      else
+        dn = phi > 0 ? d - std::max(std::fabs(phi), 1e-12) : d + std::max(std::fabs(phi), 1e-12);
     }
     d = dn;
     f = law_.EvaluateBranch(d, in);
@@ -528,8 +527,7 @@ __attribute__((always_inline)) inline double PhysicalPlant::SolveStage(double df
 // Each stage: Y = Minv (base + h gamma Bc uo) + h gamma Minv Bf F_t, base = X_n (stage 1) or
 // X_n + h (1 - gamma) K1 (stage 2); the scalar F_t from the stage equation (SolveStage).
 template <int N>
-void PhysicalPlant::CantileverStep(const Sub& s, const Kin& k, double frac0, double frac1,
-                                   double* x) noexcept {
+void PhysicalPlant::CantileverStep(const Sub& s, const Kin& k, double frac0, double frac1, double* x) noexcept {
   constexpr int M = N > 0 ? N : 1;
   const int n = N > 0 ? N : nc_;
   double tl[M], y1l[M], rl[M];
@@ -645,8 +643,10 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   double u[3] = {in.vx_V, in.vy_V, in.vz_V};
   for (double& v : u) {
     if (!std::isfinite(v)) v = 0.0;
-    if (p_.quantize) v = dac_.Convert(v);
-    else v = std::clamp(v, -p_.dac.full_scale_V, p_.dac.full_scale_V);
+    if (p_.quantize)
+      v = dac_.Convert(v);
+    else
+      v = std::clamp(v, -p_.dac.full_scale_V, p_.dac.full_scale_V);
   }
   // Linear electro-mechanical block: holder outputs at the sample start (holder_) and end (y).
   double y[5];
@@ -688,9 +688,8 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   const double vx = (y[kOutX] - holder_[kOutX]) / dt_, vy = (y[kOutY] - holder_[kOutY]) / dt_;
   const double ff = cstate_.in_contact ? last_force_.friction_n : 0.0;
   const double v0 = p_.friction_velocity_m_s;
-  const FrictionMoments fm = ff != 0.0
-      ? cant_.MomentsFromFriction(-ff * std::tanh(vx / v0), -ff * std::tanh(vy / v0))
-      : cant_.MomentsFromFriction(0.0, 0.0);
+  const FrictionMoments fm =
+      ff != 0.0 ? cant_.MomentsFromFriction(-ff * std::tanh(vx / v0), -ff * std::tanh(vy / v0)) : cant_.MomentsFromFriction(0.0, 0.0);
   uo_(cantilever_io::kBendingMoment) = fm.bending_n_m;
   uo_(cantilever_io::kTwistingMoment) = fm.twisting_n_m;
   for (int i = 0; i < cant_.modes(); ++i) {
@@ -719,8 +718,7 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   const double rate = std::fabs(d_start - prev_delta_);
   const double margin = 2e-9 + 4.0 * rate;
   prev_delta_ = d_start;
-  const bool far = !cstate_.in_contact && q_end < law_.onset_delta_m() - margin &&
-                   d_start < law_.onset_delta_m() - margin;
+  const bool far = !cstate_.in_contact && q_end < law_.onset_delta_m() - margin && d_start < law_.onset_delta_m() - margin;
   double delta = 0.0;
   if (far) {
     const ContactForce f = law_.EvaluateBranch(d_start, false);
@@ -742,10 +740,18 @@ void PhysicalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
     const double qdot = (dg - dub * (1.0 + dw_ub_) - dtb * (xp_m_ + dw_tb_)) / dt_;
     const Kin k{ub0, dub, tb0, dtb, g0, dg, qdot};
     switch (nc_) {
-      case 2: delta = ContactSubsteps<2>(k); break;
-      case 4: delta = ContactSubsteps<4>(k); break;
-      case 6: delta = ContactSubsteps<6>(k); break;
-      default: delta = ContactSubsteps<0>(k); break;
+      case 2:
+        delta = ContactSubsteps<2>(k);
+        break;
+      case 4:
+        delta = ContactSubsteps<4>(k);
+        break;
+      case 6:
+        delta = ContactSubsteps<6>(k);
+        break;
+      default:
+        delta = ContactSubsteps<0>(k);
+        break;
     }
   }
   for (int o = 0; o < 5; ++o) holder_[o] = y[o];

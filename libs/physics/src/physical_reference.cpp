@@ -118,15 +118,11 @@ struct PhysicalReference::Impl {
 
 PhysicalReference::~PhysicalReference() = default;
 
-Result<std::unique_ptr<PhysicalReference>> PhysicalReference::Create(const PhysicalPlantParams& p,
-                                                                     const Topography* topo,
-                                                                     double rtol) {
+Result<std::unique_ptr<PhysicalReference>> PhysicalReference::Create(const PhysicalPlantParams& p, const Topography* topo, double rtol) {
   AFM_RETURN_IF_ERROR(p.Validate());
-  if (p.creep.enabled() || !p.voltage_effects.empty() || !p.sensor_effects.empty() ||
-      p.detector_noise_rms_m > 0 || p.thermal_noise ||
+  if (p.creep.enabled() || !p.voltage_effects.empty() || !p.sensor_effects.empty() || p.detector_noise_rms_m > 0 || p.thermal_noise ||
       p.contact.friction_g_pa > 0)
-    return Status::Unimplemented(
-        "physical reference: creep, effects, noise and friction are not supported (it checks the integrator)");
+    return Status::Unimplemented("physical reference: creep, effects, noise and friction are not supported (it checks the integrator)");
   if (!(rtol >= 1e-14 && rtol <= 1e-3)) return Status::InvalidArgument("physical reference: rtol out of range [1e-14, 1e-3]");
   std::unique_ptr<PhysicalReference> r(new PhysicalReference());
   r->impl_ = std::make_unique<Impl>();
@@ -144,8 +140,7 @@ Result<std::unique_ptr<PhysicalReference>> PhysicalReference::Create(const Physi
   if (!cant.ok()) return cant.status();
   m.cant = std::make_unique<Cantilever>(std::move(*cant));
   // Mechanics: amplifier (3) -> electrode split -> scanner.
-  const signal::StateSpace amp3 = signal::BlockDiag(
-      {HvAmpStateSpace(p.amp_xy), HvAmpStateSpace(p.amp_xy), HvAmpStateSpace(p.amp_z)});
+  const signal::StateSpace amp3 = signal::BlockDiag({HvAmpStateSpace(p.amp_xy), HvAmpStateSpace(p.amp_xy), HvAmpStateSpace(p.amp_z)});
   const signal::StateSpace split = signal::Gain(ScannerInputMap(ScannerInputSet::kAxes));
   ScannerStateSpaceOptions so;
   auto scan = p.scanner.ToStateSpace(so);

@@ -69,8 +69,7 @@ Result<Profile> LoadProfile(const std::string& name_or_path) {
   if (!std::filesystem::exists(name_or_path)) {
     std::string names;
     for (const auto& [k, _] : emb) names += (names.empty() ? "" : ", ") + k;
-    return Status::NotFound("profile \"" + name_or_path + "\": neither a built-in profile (" + names +
-                            ") nor an existing file");
+    return Status::NotFound("profile \"" + name_or_path + "\": neither a built-in profile (" + names + ") nor an existing file");
   }
   auto j = ReadJsonFile(name_or_path);
   if (!j.ok()) return j.status();

@@ -11,8 +11,8 @@
 #include <map>
 #include <sstream>
 
-#include "afm/core/validate.hpp"
 #include "afm/core/units.hpp"
+#include "afm/core/validate.hpp"
 
 namespace afm::physics {
 namespace {
@@ -103,11 +103,15 @@ namespace {
 void ReadMaterial(JsonReader& r, const Json& j, Material* out) {
   if (!r.has("material")) return;
   const Json& mj = j.at("material");
-  if (mj.is_string()) r.string("material");
-  else r.object("material", true);
+  if (mj.is_string())
+    r.string("material");
+  else
+    r.object("material", true);
   auto m = Material::FromJson(mj, r.path_of("material"));
-  if (!m.ok()) r.merge(m.status());
-  else *out = *m;
+  if (!m.ok())
+    r.merge(m.status());
+  else
+    *out = *m;
 }
 }  // namespace
 
@@ -181,8 +185,8 @@ double HeightMap::Interpolate(double x, double y, bool wrap) const noexcept {
   return a + fy * (b - a);
 }
 
-Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size, double y_size,
-                                   double x_offset, double y_offset, double z_scale) {
+Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size, double y_size, double x_offset, double y_offset,
+                                   double z_scale) {
   std::ifstream in(path);
   if (!in) return Status::NotFound("height map " + path + ": cannot open");
   HeightMap m;
@@ -201,14 +205,13 @@ Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size, doubl
       char* end = nullptr;
       const double v = std::strtod(tok.c_str(), &end);
       if (end == tok.c_str() || *end != '\0' || !std::isfinite(v))
-        return Status::DataLoss("height map " + path + ":" + std::to_string(lineno) + ": \"" + tok +
-                                "\" is not a number");
+        return Status::DataLoss("height map " + path + ":" + std::to_string(lineno) + ": \"" + tok + "\" is not a number");
       row.push_back(v * z_scale);
     }
     if (m.nx == 0) m.nx = static_cast<int>(row.size());
     if (static_cast<int>(row.size()) != m.nx)
-      return Status::DataLoss("height map " + path + ":" + std::to_string(lineno) + ": " +
-                              std::to_string(row.size()) + " values, expected " + std::to_string(m.nx));
+      return Status::DataLoss("height map " + path + ":" + std::to_string(lineno) + ": " + std::to_string(row.size()) +
+                              " values, expected " + std::to_string(m.nx));
     m.z.insert(m.z.end(), row.begin(), row.end());
     ++m.ny;
   }
@@ -226,8 +229,7 @@ Result<HeightMap> ReadGsf(const std::string& path) {
   if (!in) return Status::NotFound("gsf " + path + ": cannot open");
   std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const std::string magic = "Gwyddion Simple Field 1.0\n";
-  if (data.compare(0, magic.size(), magic) != 0)
-    return Status::DataLoss("gsf " + path + ": missing \"Gwyddion Simple Field 1.0\" header");
+  if (data.compare(0, magic.size(), magic) != 0) return Status::DataLoss("gsf " + path + ": missing \"Gwyddion Simple Field 1.0\" header");
   const size_t nul = data.find('\0');
   if (nul == std::string::npos) return Status::DataLoss("gsf " + path + ": header not NUL-terminated");
   std::map<std::string, std::string> kv;
@@ -300,8 +302,8 @@ Status WriteGsf(const std::string& path, const HeightMap& m, const std::string& 
   if (!out) return Status::Io("gsf " + path + ": cannot write");
   char buf[512];
   std::string h = "Gwyddion Simple Field 1.0\n";
-  std::snprintf(buf, sizeof buf, "XRes = %d\nYRes = %d\nXReal = %.17g\nYReal = %.17g\nXOffset = %.17g\nYOffset = %.17g\n",
-                m.nx, m.ny, m.nx * m.dx, m.ny * m.dy, m.x0, m.y0);
+  std::snprintf(buf, sizeof buf, "XRes = %d\nYRes = %d\nXReal = %.17g\nYReal = %.17g\nXOffset = %.17g\nYOffset = %.17g\n", m.nx, m.ny,
+                m.nx * m.dx, m.ny * m.dy, m.x0, m.y0);
   h += buf;
   h += "XYUnits = m\nZUnits = m\n";
   if (!title.empty()) h += "Title = " + title + "\n";
@@ -405,9 +407,9 @@ Result<SampleParams> SampleParams::FromJson(const Json& j, const std::string& pa
   } else {
     const std::string t = r.choice("type", {"flat", "steps", "grating", "tilted_step", "height_map"});
     if (!r.ok()) return r.status();
-    p.kind = t == "flat" ? SampleKind::kFlat
-             : t == "steps" ? SampleKind::kSteps
-             : t == "grating" ? SampleKind::kGrating
+    p.kind = t == "flat"          ? SampleKind::kFlat
+             : t == "steps"       ? SampleKind::kSteps
+             : t == "grating"     ? SampleKind::kGrating
              : t == "tilted_step" ? SampleKind::kTiltedStep
                                   : SampleKind::kHeightMap;
     p.name = t;
@@ -433,8 +435,7 @@ Result<SampleParams> SampleParams::FromJson(const Json& j, const std::string& pa
   if (p.kind == SampleKind::kSteps || p.kind == SampleKind::kTiltedStep)
     p.sidewall_deg = r.number_or("sidewall_deg", p.sidewall_deg, 1e-3, 90);
   if (p.kind == SampleKind::kGrating) {
-    const std::string pr = r.choice_or("profile", p.profile == GratingProfile::kSquare ? "square" : "sinusoidal",
-                                       {"sinusoidal", "square"});
+    const std::string pr = r.choice_or("profile", p.profile == GratingProfile::kSquare ? "square" : "sinusoidal", {"sinusoidal", "square"});
     p.profile = pr == "square" ? GratingProfile::kSquare : GratingProfile::kSinusoidal;
   }
   if (p.kind == SampleKind::kHeightMap) {
@@ -459,7 +460,9 @@ Result<Sample> Sample::Create(const SampleParams& p) {
   s.cos_ = std::cos(Deg(p.angle_deg));
   s.sin_ = std::sin(Deg(p.angle_deg));
   switch (p.kind) {
-    case SampleKind::kFlat: s.pmin_ = s.pmax_ = 0.0; break;
+    case SampleKind::kFlat:
+      s.pmin_ = s.pmax_ = 0.0;
+      break;
     case SampleKind::kSteps:
     case SampleKind::kGrating:
     case SampleKind::kTiltedStep:
@@ -471,17 +474,15 @@ Result<Sample> Sample::Create(const SampleParams& p) {
       if (fmt == "auto") {
         auto ends = [&](const std::string& e) {
           return p.path.size() >= e.size() &&
-                 std::equal(e.rbegin(), e.rend(), p.path.rbegin(),
-                            [](char a, char b) { return std::tolower(a) == std::tolower(b); });
+                 std::equal(e.rbegin(), e.rend(), p.path.rbegin(), [](char a, char b) { return std::tolower(a) == std::tolower(b); });
         };
         fmt = ends(".gsf") ? "gsf" : ends(".csv") || ends(".txt") ? "csv" : "";
         if (fmt.empty())
           return Status::InvalidArgument("sample " + p.name + ": path \"" + p.path +
                                          "\": cannot tell the format from the extension (set format to csv or gsf)");
       }
-      Result<HeightMap> m = fmt == "gsf" ? ReadGsf(p.path)
-                                         : ReadHeightMapCsv(p.path, p.x_size_m, p.y_size_m, p.x_offset_m,
-                                                            p.y_offset_m, p.z_scale);
+      Result<HeightMap> m =
+          fmt == "gsf" ? ReadGsf(p.path) : ReadHeightMapCsv(p.path, p.x_size_m, p.y_size_m, p.x_offset_m, p.y_offset_m, p.z_scale);
       if (!m.ok()) return m.status().WithPrefix("sample " + p.name);
       s.pmin_ = *std::min_element(m->z.begin(), m->z.end());
       s.pmax_ = *std::max_element(m->z.begin(), m->z.end());
@@ -499,11 +500,12 @@ double Sample::Pattern(double x, double y) const noexcept {
   const double u = x * cos_ + y * sin_ - p.phase_m;
   auto ramp = [](double s) { return std::clamp(s, 0.0, 1.0); };
   switch (p.kind) {
-    case SampleKind::kFlat: return 0.0;
-    case SampleKind::kHeightMap: return map_->Interpolate(x, y, p.wrap);
+    case SampleKind::kFlat:
+      return 0.0;
+    case SampleKind::kHeightMap:
+      return map_->Interpolate(x, y, p.wrap);
     case SampleKind::kGrating:
-      if (p.profile == GratingProfile::kSinusoidal)
-        return 0.5 * p.height_m * (1.0 - std::cos(2.0 * kPi * u / p.pitch_m));
+      if (p.profile == GratingProfile::kSinusoidal) return 0.5 * p.height_m * (1.0 - std::cos(2.0 * kPi * u / p.pitch_m));
       [[fallthrough]];
     case SampleKind::kSteps: {
       const double duty = p.kind == SampleKind::kGrating ? 0.5 : p.duty;
@@ -524,28 +526,23 @@ double Sample::Pattern(double x, double y) const noexcept {
   return 0.0;
 }
 
-double Sample::Height(double x, double y) const noexcept {
-  return p_.offset_m + p_.slope_x * x + p_.slope_y * y + Pattern(x, y);
-}
+double Sample::Height(double x, double y) const noexcept { return p_.offset_m + p_.slope_x * x + p_.slope_y * y + Pattern(x, y); }
 
 // ---------------------------------------------------------------------------------------------
 Status DilationGrid::Validate() const {
   if (!(dx_m > 0 && dx_m <= 1e-3)) return RangeError("dilation grid", "dx_m", dx_m, "(0, 1e-3] m");
   if (!(x_max_m > x_min_m)) return RangeError("dilation grid", "x_max_m", x_max_m, "(x_min_m, inf)");
-  if (!((x_max_m - x_min_m) / dx_m <= 1e7))
-    return RangeError("dilation grid", "dx_m", dx_m, "at most 1e7 points per line");
+  if (!((x_max_m - x_min_m) / dx_m <= 1e7)) return RangeError("dilation grid", "dx_m", dx_m, "at most 1e7 points per line");
   if (y_m.empty()) return Status::InvalidArgument("dilation grid: y_m needs at least one scan line");
   for (size_t j = 1; j < y_m.size(); ++j)
     if (!(y_m[j] > y_m[j - 1]))
       return Status::InvalidArgument("dilation grid: y_m[" + std::to_string(j) + "] must exceed y_m[" + std::to_string(j - 1) + "]");
-  if (!(footprint_dy_m >= 0 && footprint_dy_m <= 1e-3))
-    return RangeError("dilation grid", "footprint_dy_m", footprint_dy_m, "[0, 1e-3] m");
+  if (!(footprint_dy_m >= 0 && footprint_dy_m <= 1e-3)) return RangeError("dilation grid", "footprint_dy_m", footprint_dy_m, "[0, 1e-3] m");
   return Status::Ok();
 }
 
-Result<std::vector<double>> DilateLine(const Sample& s, const TipParams& tip, double y,
-                                       double x_min, double x_max, double dx, FootprintMode mode,
-                                       double footprint_dy) {
+Result<std::vector<double>> DilateLine(const Sample& s, const TipParams& tip, double y, double x_min, double x_max, double dx,
+                                       FootprintMode mode, double footprint_dy) {
   AFM_RETURN_IF_ERROR(tip.Validate());
   DilationGrid g;
   g.x_min_m = x_min;
@@ -582,8 +579,7 @@ Result<std::vector<double>> DilateLine(const Sample& s, const TipParams& tip, do
   const int rows = 2 * K + 1;
   std::vector<double> h(static_cast<size_t>(rows) * W);
   for (int k = -K; k <= K; ++k)
-    for (int i = 0; i < W; ++i)
-      h[static_cast<size_t>(k + K) * W + i] = s.Height(x_min + (i - M) * dx, y + k * dy);
+    for (int i = 0; i < W; ++i) h[static_cast<size_t>(k + K) * W + i] = s.Height(x_min + (i - M) * dx, y + k * dy);
 
   struct Off {
     int k, m;

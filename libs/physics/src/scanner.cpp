@@ -44,8 +44,7 @@ class TipMassBeamMode {
     const double den = std::sinh(b_) + std::sin(b_);
     sigma_ = (std::cosh(b_) + std::cos(b_)) / den;
     // (1 - sigma) e^{b xi} = c_ e^{b (xi - 1)}, c_ = (sin b - cos b - e^{-b}) e^{b} / den.
-    c_ = (std::sin(b_) - std::cos(b_) - std::exp(-b_)) /
-         (0.5 * (1.0 - std::exp(-2.0 * b_)) + std::sin(b_) * std::exp(-b_));
+    c_ = (std::sin(b_) - std::cos(b_) - std::exp(-b_)) / (0.5 * (1.0 - std::exp(-2.0 * b_)) + std::sin(b_) * std::exp(-b_));
     norm_ = 1.0;
     norm_ = 1.0 / Raw(1.0, 0);
   }
@@ -57,10 +56,18 @@ class TipMassBeamMode {
     const double sgn = (k % 2) ? -1.0 : 1.0;
     double trig;
     switch (k % 4) {  // -cos^(k)(x) + sigma sin^(k)(x)
-      case 0: trig = -std::cos(x) + sigma_ * std::sin(x); break;
-      case 1: trig = std::sin(x) + sigma_ * std::cos(x); break;
-      case 2: trig = std::cos(x) - sigma_ * std::sin(x); break;
-      default: trig = -std::sin(x) - sigma_ * std::cos(x); break;
+      case 0:
+        trig = -std::cos(x) + sigma_ * std::sin(x);
+        break;
+      case 1:
+        trig = std::sin(x) + sigma_ * std::cos(x);
+        break;
+      case 2:
+        trig = std::cos(x) - sigma_ * std::sin(x);
+        break;
+      default:
+        trig = -std::sin(x) - sigma_ * std::cos(x);
+        break;
     }
     const double hyper = sgn * 0.5 * (1.0 + sigma_) * std::exp(-x) + 0.5 * c_ * std::exp(x - b_);
     return std::pow(b_, k) * (hyper + trig);
@@ -87,8 +94,7 @@ double Bisect(F f, double lo, double hi) {
 
 Eigen::Matrix2d Hankel(double L, int p0) {  // [[L^p0/p0, L^(p0+1)/(p0+1)], [.., L^(p0+2)/(p0+2)]]
   Eigen::Matrix2d m;
-  m << std::pow(L, p0) / p0, std::pow(L, p0 + 1) / (p0 + 1), std::pow(L, p0 + 1) / (p0 + 1),
-      std::pow(L, p0 + 2) / (p0 + 2);
+  m << std::pow(L, p0) / p0, std::pow(L, p0 + 1) / (p0 + 1), std::pow(L, p0 + 1) / (p0 + 1), std::pow(L, p0 + 2) / (p0 + 2);
   return m;
 }
 
@@ -97,8 +103,7 @@ struct ModalSolution {
   Eigen::MatrixXd V;  // mass-normalised columns
 };
 
-Result<ModalSolution> SolveModes(const Eigen::MatrixXd& M, const Eigen::MatrixXd& K,
-                                 const std::string& what) {
+Result<ModalSolution> SolveModes(const Eigen::MatrixXd& M, const Eigen::MatrixXd& K, const std::string& what) {
   Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(K, M);
   if (es.info() != Eigen::Success) return Status::InvalidArgument(what + ": eigenproblem failed");
   ModalSolution s;
@@ -118,9 +123,12 @@ const char* ScannerOutputName(int o) { return (o >= 0 && o < kScannerOutputs) ? 
 
 const char* ScannerModeKindName(ScannerModeKind k) {
   switch (k) {
-    case ScannerModeKind::kBending: return "bending";
-    case ScannerModeKind::kLongitudinal: return "longitudinal";
-    default: return "other";
+    case ScannerModeKind::kBending:
+      return "bending";
+    case ScannerModeKind::kLongitudinal:
+      return "longitudinal";
+    default:
+      return "other";
   }
 }
 
@@ -194,8 +202,7 @@ ScannerModal ScannerModal::ThesisDefault() {
     for (int j = 0; j < 4; ++j) md.dc_gain(kOutZ, j) = -0.25 * kz * long_share[i];
     m.modes.push_back(md);
   }
-  std::stable_sort(m.modes.begin(), m.modes.end(),
-                   [](const ScannerMode& a, const ScannerMode& b) { return a.f_hz < b.f_hz; });
+  std::stable_sort(m.modes.begin(), m.modes.end(), [](const ScannerMode& a, const ScannerMode& b) { return a.f_hz < b.f_hz; });
   return m;
 }
 
@@ -209,8 +216,7 @@ Status ScannerModal::Validate() const {
     for (int o = 0; o < kScannerOutputs; ++o)
       for (int j = 0; j < kScannerElectrodes; ++j)
         if (!In(m.dc_gain(o, j), -1.0, 1.0))
-          return RangeError(p + ".dc_gain." + kOutputNames[o] + "[" + std::to_string(j) + "]",
-                            m.dc_gain(o, j), "[-1, 1] m/V or rad/V");
+          return RangeError(p + ".dc_gain." + kOutputNames[o] + "[" + std::to_string(j) + "]", m.dc_gain(o, j), "[-1, 1] m/V or rad/V");
   }
   return Status::Ok();
 }
@@ -226,7 +232,7 @@ Result<ScannerModal> ScannerModal::FromJson(const Json& j, const std::string& pa
       ScannerMode md;
       md.label = mr.string_or("label", "mode-" + std::to_string(i + 1));
       const std::string kind = mr.choice_or("kind", "other", {"bending", "longitudinal", "other"});
-      md.kind = kind == "bending" ? ScannerModeKind::kBending
+      md.kind = kind == "bending"        ? ScannerModeKind::kBending
                 : kind == "longitudinal" ? ScannerModeKind::kLongitudinal
                                          : ScannerModeKind::kOther;
       md.f_hz = mr.number("f_hz", 1e-6, 1e7);
@@ -237,8 +243,7 @@ Result<ScannerModal> ScannerModal::FromJson(const Json& j, const std::string& pa
           std::vector<double> row = gr.numbers_or(kOutputNames[o], -1.0, 1.0);
           if (row.empty()) continue;
           if (row.size() != kScannerElectrodes) {
-            gr.fail(kOutputNames[o], "needs 5 numbers (vx+, vx-, vy+, vy-, vz), got " +
-                                         std::to_string(row.size()));
+            gr.fail(kOutputNames[o], "needs 5 numbers (vx+, vx-, vy+, vy-, vz), got " + std::to_string(row.size()));
             continue;
           }
           for (int e = 0; e < kScannerElectrodes; ++e) md.dc_gain(o, e) = row[e];
@@ -267,11 +272,7 @@ Json ScannerModal::ToJson() const {
       for (int e = 0; e < kScannerElectrodes; ++e) row[e] = m.dc_gain(o, e);
       g[kOutputNames[o]] = row;
     }
-    j["modes"].push_back({{"label", m.label},
-                          {"kind", ScannerModeKindName(m.kind)},
-                          {"f_hz", m.f_hz},
-                          {"zeta", m.zeta},
-                          {"dc_gain", g}});
+    j["modes"].push_back({{"label", m.label}, {"kind", ScannerModeKindName(m.kind)}, {"f_hz", m.f_hz}, {"zeta", m.zeta}, {"dc_gain", g}});
   }
   return j;
 }
@@ -296,10 +297,8 @@ Eigen::MatrixXcd ScannerModal::Response(double f_hz, const ScannerStateSpaceOpti
 
 Result<signal::StateSpace> ScannerModal::ToStateSpace(const ScannerStateSpaceOptions& opt) const {
   AFM_RETURN_IF_ERROR(Validate());
-  if (!In(opt.volts_per_input, 1e-9, 1e9))
-    return RangeError("scanner_state_space.volts_per_input", opt.volts_per_input, "[1e-9, 1e9]");
-  if (!In(opt.rank_tolerance, 0.0, 1.0))
-    return RangeError("scanner_state_space.rank_tolerance", opt.rank_tolerance, "[0, 1]");
+  if (!In(opt.volts_per_input, 1e-9, 1e9)) return RangeError("scanner_state_space.volts_per_input", opt.volts_per_input, "[1e-9, 1e9]");
+  if (!In(opt.rank_tolerance, 0.0, 1.0)) return RangeError("scanner_state_space.rank_tolerance", opt.rank_tolerance, "[0, 1]");
   const Eigen::MatrixXd t = ScannerInputMap(opt.inputs) * opt.volts_per_input;
   const int nu = static_cast<int>(t.cols());
   struct Block {
@@ -315,8 +314,7 @@ Result<signal::StateSpace> ScannerModal::ToStateSpace(const ScannerStateSpaceOpt
     if (sv.size() == 0 || sv(0) <= 0) continue;
     for (int k = 0; k < sv.size(); ++k) {
       if (sv(k) <= opt.rank_tolerance * sv(0) || sv(k) == 0.0) break;
-      blocks.push_back({TwoPi(m.f_hz), m.zeta, sv(k) * svd.matrixV().col(k).transpose(),
-                        svd.matrixU().col(k)});
+      blocks.push_back({TwoPi(m.f_hz), m.zeta, sv(k) * svd.matrixV().col(k).transpose(), svd.matrixU().col(k)});
     }
   }
   const int n = 2 * static_cast<int>(blocks.size());
@@ -375,8 +373,7 @@ Status PiezoTubeParams::Validate(const std::string& path) const {
   if (!In(eccentricity_y_m, -0.9 * wall, 0.9 * wall))
     return RangeError(path + ".eccentricity_y_m", eccentricity_y_m, "|delta| < 0.9 (Ro - Ri)");
   if (std::hypot(eccentricity_x_m, eccentricity_y_m) >= 0.9 * wall)
-    return RangeError(path + ".eccentricity_x_m", std::hypot(eccentricity_x_m, eccentricity_y_m),
-                      "|(delta_x, delta_y)| < 0.9 (Ro - Ri)");
+    return RangeError(path + ".eccentricity_x_m", std::hypot(eccentricity_x_m, eccentricity_y_m), "|(delta_x, delta_y)| < 0.9 (Ro - Ri)");
   return Status::Ok();
 }
 
@@ -398,11 +395,16 @@ Result<PiezoTubeParams> PiezoTubeParams::FromJson(const Json& j, const std::stri
 }
 
 Json PiezoTubeParams::ToJson() const {
-  return {{"length_m", length_m},           {"outer_radius_m", outer_radius_m},
-          {"inner_radius_m", inner_radius_m}, {"density_kg_m3", density_kg_m3},
-          {"s11_m2_per_n", s11_m2_per_n},   {"d31_m_per_v", d31_m_per_V},
-          {"end_mass_kg", end_mass_kg},     {"b_lateral_kg_m_s", b_lateral_kg_m_s},
-          {"b_axial_kg_m_s", b_axial_kg_m_s}, {"eccentricity_x_m", eccentricity_x_m},
+  return {{"length_m", length_m},
+          {"outer_radius_m", outer_radius_m},
+          {"inner_radius_m", inner_radius_m},
+          {"density_kg_m3", density_kg_m3},
+          {"s11_m2_per_n", s11_m2_per_n},
+          {"d31_m_per_v", d31_m_per_V},
+          {"end_mass_kg", end_mass_kg},
+          {"b_lateral_kg_m_s", b_lateral_kg_m_s},
+          {"b_axial_kg_m_s", b_axial_kg_m_s},
+          {"eccentricity_x_m", eccentricity_x_m},
           {"eccentricity_y_m", eccentricity_y_m}};
 }
 
@@ -434,10 +436,14 @@ Result<ExtensionTubeParams> ExtensionTubeParams::FromJson(const Json& j, const s
 }
 
 Json ExtensionTubeParams::ToJson() const {
-  return {{"length_m", length_m},           {"outer_radius_m", outer_radius_m},
-          {"inner_radius_m", inner_radius_m}, {"density_kg_m3", density_kg_m3},
-          {"youngs_modulus_pa", youngs_modulus_pa}, {"tip_mass_kg", tip_mass_kg},
-          {"b_lateral_kg_m_s", b_lateral_kg_m_s}, {"b_axial_kg_m_s", b_axial_kg_m_s}};
+  return {{"length_m", length_m},
+          {"outer_radius_m", outer_radius_m},
+          {"inner_radius_m", inner_radius_m},
+          {"density_kg_m3", density_kg_m3},
+          {"youngs_modulus_pa", youngs_modulus_pa},
+          {"tip_mass_kg", tip_mass_kg},
+          {"b_lateral_kg_m_s", b_lateral_kg_m_s},
+          {"b_axial_kg_m_s", b_axial_kg_m_s}};
 }
 
 Status ScannerGeometryParams::Validate() const {
@@ -574,9 +580,7 @@ std::vector<double> RodTipMassRoots(double mu, int count) {
 std::vector<double> BeamTipMassRoots(double R, int count) {
   // g(b) = (1 + cos b cosh b + R b (cos b sinh b - sin b cosh b)) / cosh b, smooth; scanned for
   // sign changes.
-  auto g = [R](double b) {
-    return 1.0 / std::cosh(b) + std::cos(b) + R * b * (std::cos(b) * std::tanh(b) - std::sin(b));
-  };
+  auto g = [R](double b) { return 1.0 / std::cosh(b) + std::cos(b) + R * b * (std::cos(b) * std::tanh(b) - std::sin(b)); };
   std::vector<double> r;
   const double step = 1e-3;
   double b0 = 1e-6, g0 = g(b0);
@@ -614,8 +618,7 @@ Result<ScannerGeometryModel> BuildScannerGeometry(const ScannerGeometryParams& p
   const double rho_a_p = pz.density_kg_m3 * cs.area_m2;
   const double area_m = kPi * (ex.outer_radius_m * ex.outer_radius_m - ex.inner_radius_m * ex.inner_radius_m);
   const double rho_a_m = ex.density_kg_m3 * area_m;
-  const double ei_m = ex.youngs_modulus_pa * 0.25 * kPi *
-                      (std::pow(ex.outer_radius_m, 4) - std::pow(ex.inner_radius_m, 4));
+  const double ei_m = ex.youngs_modulus_pa * 0.25 * kPi * (std::pow(ex.outer_radius_m, 4) - std::pow(ex.inner_radius_m, 4));
   const double msh = ex.tip_mass_kg, m0 = pz.end_mass_kg;
 
   // ---- lateral -------------------------------------------------------------------------
@@ -625,14 +628,12 @@ Result<ScannerGeometryModel> BuildScannerGeometry(const ScannerGeometryParams& p
   if (static_cast<int>(betas.size()) != ne) return Status::Internal("scanner geometry: extension lateral roots not found");
   std::vector<TipMassBeamMode> phis;
   for (double b : betas) phis.emplace_back(b);
-  for (double b : betas)
-    g.extension_lateral_uncoupled_hz.push_back(b * b * std::sqrt(ei_m / (rho_a_m * std::pow(Lm, 4))) / (2 * kPi));
+  for (double b : betas) g.extension_lateral_uncoupled_hz.push_back(b * b * std::sqrt(ei_m / (rho_a_m * std::pow(Lm, 4))) / (2 * kPi));
 
   Eigen::Vector2d a(Lp * Lp, Lp * Lp * Lp), bvec(2.0 * Lp, 3.0 * Lp * Lp);
   const RayleighRitz2 rr = RayleighRitzLateral(rho_a_p, Lp, m0, 1.0, pz.b_lateral_kg_m_s);
   Eigen::Matrix2d Krr = rr.K;  // geometric part, times (1/s11) J below
-  Eigen::MatrixXd Md = Eigen::MatrixXd::Zero(nd, nd), Cd = Eigen::MatrixXd::Zero(nd, nd),
-                  Kd_e = Eigen::MatrixXd::Zero(nd, nd);
+  Eigen::MatrixXd Md = Eigen::MatrixXd::Zero(nd, nd), Cd = Eigen::MatrixXd::Zero(nd, nd), Kd_e = Eigen::MatrixXd::Zero(nd, nd);
   const Eigen::Vector2d aLb = a + Lm * bvec;
   Md.topLeftCorner(2, 2) = rr.M +
                            rho_a_m * (Lm * a * a.transpose() + 0.5 * Lm * Lm * (a * bvec.transpose() + bvec * a.transpose()) +
@@ -648,8 +649,7 @@ Result<ScannerGeometryModel> BuildScannerGeometry(const ScannerGeometryParams& p
     Md.block(2 + i, 0, 1, 2) = c.transpose();
     for (int k = 0; k <= i; ++k) {
       const auto& fk = phis[k];
-      const double mm = rho_a_m * Lm * Simpson01([&](double x) { return fi.D(x, 0) * fk.D(x, 0); }) +
-                        msh * fi.D(1.0, 0) * fk.D(1.0, 0);
+      const double mm = rho_a_m * Lm * Simpson01([&](double x) { return fi.D(x, 0) * fk.D(x, 0); }) + msh * fi.D(1.0, 0) * fk.D(1.0, 0);
       const double kk = ei_m / std::pow(Lm, 3) * Simpson01([&](double x) { return fi.D(x, 2) * fk.D(x, 2); });
       const double cc = ex.b_lateral_kg_m_s * Lm * Simpson01([&](double x) { return fi.D(x, 0) * fk.D(x, 0); });
       Md(2 + i, 2 + k) = Md(2 + k, 2 + i) = mm;
@@ -709,9 +709,7 @@ Result<ScannerGeometryModel> BuildScannerGeometry(const ScannerGeometryParams& p
   auto ssint = [](double u, double v) {  // int_0^1 sin(u x) sin(v x) dx
     return Simpson01([&](double x) { return std::sin(u * x) * std::sin(v * x); });
   };
-  auto ccint = [](double u, double v) {
-    return Simpson01([&](double x) { return std::cos(u * x) * std::cos(v * x); });
-  };
+  auto ccint = [](double u, double v) { return Simpson01([&](double x) { return std::cos(u * x) * std::cos(v * x); }); };
   const double carried = rho_a_m * Lm + msh;  // extension tube and holder ride on the piezo end
   for (int n = 0; n < np; ++n) {
     for (int k = 0; k <= n; ++k) {
@@ -722,8 +720,7 @@ Result<ScannerGeometryModel> BuildScannerGeometry(const ScannerGeometryParams& p
       g.axial_C(n, k) = g.axial_C(k, n) = pz.b_axial_kg_m_s * Lp * s;
     }
     for (int i = 0; i < nm; ++i) {
-      const double c = std::sin(xp[n]) *
-                       (rho_a_m * Lm * Simpson01([&](double x) { return std::sin(xm[i] * x); }) + msh * std::sin(xm[i]));
+      const double c = std::sin(xp[n]) * (rho_a_m * Lm * Simpson01([&](double x) { return std::sin(xm[i] * x); }) + msh * std::sin(xm[i]));
       g.axial_M(n, np + i) = g.axial_M(np + i, n) = c;
     }
   }
@@ -779,37 +776,36 @@ Result<ScannerGeometryModel> BuildScannerGeometry(const ScannerGeometryParams& p
 }
 
 const char* ScannerModelDiscrepancyNote() {
-  return
-      "PREDICTED VS MEASURED SCANNER MODES (thesis Fig. 4-3: bending 380 Hz, 3.4 kHz, 11.8 kHz;\n"
-      "longitudinal 4.6, 8, 21 kHz; `afm scanner-modes` prints the table).\n"
-      "With the Appendix A values as printed (m0 = 140 g, m_sh = 120 g) the geometry model gives\n"
-      "bending 140 Hz, 1.05 kHz, 20 kHz and longitudinal 1.55, 5.6, 33 kHz: the first modes lie 2.7x\n"
-      "(bending) and 3.0x (longitudinal) below the measurements. The masses are the reason: 260 g on\n"
-      "a 12.7 mm tube with 0.51 mm walls (axial stiffness E A / L = 2.8e7 N/m, bending stiffness seen\n"
-      "at the holder 1.1e5 N/m) cannot resonate at 4.6 kHz or 380 Hz. Masses ten times smaller\n"
-      "(m0 = 14 g, m_sh = 12 g; we suspect a decimal lost in the OCR - a lens or a holder of about\n"
-      "10 g is typical) give bending 405 Hz, 2.97 kHz, 21 kHz and longitudinal 4.39, 16.5, 34 kHz:\n"
-      "first bending +7 %, second bending -13 %, first longitudinal -5 % from the measurements.\n"
-      "What still differs, and why:\n"
-      " - the 11.8 kHz bending and the 8 and 21 kHz longitudinal modes have no close counterpart.\n"
-      "   The model's higher modes are the piezo tube's second Ritz mode and the extension tube's own\n"
-      "   modes; the two-term Ritz basis (z^2, z^3) overestimates the former, and the rotatory\n"
-      "   inertia of the lens and the holder (neglected, as in the thesis) would lower both;\n"
-      " - joints (glue, base clamp) are taken as rigid, and the charge measurements of Fig. 4-3 also\n"
-      "   see modes of the mount; the 540 Hz peak the thesis could not explain is not reproduced\n"
-      "   (the eccentricity splits the x and y bending frequencies by far less than 1 Hz);\n"
-      " - damping: b_m1 = 3e4 kg/(m s) on the extension tube's bending gives the second bending mode\n"
-      "   a damping ratio of 0.14 (0.39 with the masses / 10) and the modes above 20 kHz ratios of\n"
-      "   about one or more, so they show no sharp peaks (the measured ones are sharp);\n"
-      " - static sensitivities: thin-wall free-strain theory gives Vz -> z = -d31 L / t = 15.1 nm/V\n"
-      "   (302 nm per control volt; the thesis uses 131) and a 59 um lateral range at +-200 V (40 um\n"
-      "   measured); real tubes are less sensitive (electrode gaps, end clamping, small-signal d31);\n"
-      " - eccentric coupling: delta = (4.5, -0.1) um gives theta_y/z = 1.45 rad/m (7e-6 rad over\n"
-      "   5 um of z) against the thesis's 2e-5 rad over 5 um (3.3, itself a maximum of a measurement\n"
-      "   and a model 30 % apart); delta_x of about 12 um would match it.\n"
-      "The modal path (ScannerModal::ThesisDefault) carries the measured frequencies and\n"
-      "sensitivities; the geometry path explains the couplings (eccentricity -> Vz bending, principal\n"
-      "axes, holder slope per displacement) but is not a substitute for identification.\n";
+  return "PREDICTED VS MEASURED SCANNER MODES (thesis Fig. 4-3: bending 380 Hz, 3.4 kHz, 11.8 kHz;\n"
+         "longitudinal 4.6, 8, 21 kHz; `afm scanner-modes` prints the table).\n"
+         "With the Appendix A values as printed (m0 = 140 g, m_sh = 120 g) the geometry model gives\n"
+         "bending 140 Hz, 1.05 kHz, 20 kHz and longitudinal 1.55, 5.6, 33 kHz: the first modes lie 2.7x\n"
+         "(bending) and 3.0x (longitudinal) below the measurements. The masses are the reason: 260 g on\n"
+         "a 12.7 mm tube with 0.51 mm walls (axial stiffness E A / L = 2.8e7 N/m, bending stiffness seen\n"
+         "at the holder 1.1e5 N/m) cannot resonate at 4.6 kHz or 380 Hz. Masses ten times smaller\n"
+         "(m0 = 14 g, m_sh = 12 g; we suspect a decimal lost in the OCR - a lens or a holder of about\n"
+         "10 g is typical) give bending 405 Hz, 2.97 kHz, 21 kHz and longitudinal 4.39, 16.5, 34 kHz:\n"
+         "first bending +7 %, second bending -13 %, first longitudinal -5 % from the measurements.\n"
+         "What still differs, and why:\n"
+         " - the 11.8 kHz bending and the 8 and 21 kHz longitudinal modes have no close counterpart.\n"
+         "   The model's higher modes are the piezo tube's second Ritz mode and the extension tube's own\n"
+         "   modes; the two-term Ritz basis (z^2, z^3) overestimates the former, and the rotatory\n"
+         "   inertia of the lens and the holder (neglected, as in the thesis) would lower both;\n"
+         " - joints (glue, base clamp) are taken as rigid, and the charge measurements of Fig. 4-3 also\n"
+         "   see modes of the mount; the 540 Hz peak the thesis could not explain is not reproduced\n"
+         "   (the eccentricity splits the x and y bending frequencies by far less than 1 Hz);\n"
+         " - damping: b_m1 = 3e4 kg/(m s) on the extension tube's bending gives the second bending mode\n"
+         "   a damping ratio of 0.14 (0.39 with the masses / 10) and the modes above 20 kHz ratios of\n"
+         "   about one or more, so they show no sharp peaks (the measured ones are sharp);\n"
+         " - static sensitivities: thin-wall free-strain theory gives Vz -> z = -d31 L / t = 15.1 nm/V\n"
+         "   (302 nm per control volt; the thesis uses 131) and a 59 um lateral range at +-200 V (40 um\n"
+         "   measured); real tubes are less sensitive (electrode gaps, end clamping, small-signal d31);\n"
+         " - eccentric coupling: delta = (4.5, -0.1) um gives theta_y/z = 1.45 rad/m (7e-6 rad over\n"
+         "   5 um of z) against the thesis's 2e-5 rad over 5 um (3.3, itself a maximum of a measurement\n"
+         "   and a model 30 % apart); delta_x of about 12 um would match it.\n"
+         "The modal path (ScannerModal::ThesisDefault) carries the measured frequencies and\n"
+         "sensitivities; the geometry path explains the couplings (eccentricity -> Vz bending, principal\n"
+         "axes, holder slope per displacement) but is not a substitute for identification.\n";
 }
 
 }  // namespace afm::physics

@@ -8,18 +8,15 @@
 
 namespace afm::physics {
 namespace {
-Status Bad(const std::string& field, const std::string& what) {
-  return Status::InvalidArgument("sensitivity: " + field + " " + what);
-}
+Status Bad(const std::string& field, const std::string& what) { return Status::InvalidArgument("sensitivity: " + field + " " + what); }
 }  // namespace
 
 const FieldTable<SensitivityParams>& SensitivityParams::Fields() {
   static const FieldTable<SensitivityParams> t{
       "sensitivity",
-      {{"low_field_nm_per_v", "nm/V", 1e-9, 1e4, &SensitivityParams::low_field_m_per_V,
-        "s1, the low-field sensitivity dz/dV at V = 0", 1e-9},
-       {"v_ref_v", "V", 1e-9, 1e5, &SensitivityParams::v_ref_V,
-        "normalisation voltage x = V / v_ref (the full range)"},
+      {{"low_field_nm_per_v", "nm/V", 1e-9, 1e4, &SensitivityParams::low_field_m_per_V, "s1, the low-field sensitivity dz/dV at V = 0",
+        1e-9},
+       {"v_ref_v", "V", 1e-9, 1e5, &SensitivityParams::v_ref_V, "normalisation voltage x = V / v_ref (the full range)"},
        {"k2", "1", -1, 1, &SensitivityParams::k2, "even coefficient (polarity asymmetry)"},
        {"k3", "1", -1, 10, &SensitivityParams::k3, "odd cubic coefficient"},
        {"k5", "1", -1, 10, &SensitivityParams::k5, "odd quintic coefficient"}},
@@ -40,8 +37,8 @@ Status SensitivityParams::Validate() const {
     }
   }
   if (!(mn > 0))
-    return Bad("k2", "with k3, k5 makes the curve non-monotone on [-v_ref, v_ref] (relative slope " +
-                         FormatNumber(mn) + " at V = " + FormatNumber(xmn * v_ref_V) + " V)");
+    return Bad("k2", "with k3, k5 makes the curve non-monotone on [-v_ref, v_ref] (relative slope " + FormatNumber(mn) +
+                         " at V = " + FormatNumber(xmn * v_ref_V) + " V)");
   return Status::Ok();
 }
 
@@ -75,8 +72,7 @@ Status SensitivityExperimentOptions::Validate() const {
   return Status::Ok();
 }
 
-Result<SensitivityExperiment> RunSensitivityExperiment(const SensitivityParams& p,
-                                                       const SensitivityExperimentOptions& o) {
+Result<SensitivityExperiment> RunSensitivityExperiment(const SensitivityParams& p, const SensitivityExperimentOptions& o) {
   AFM_RETURN_IF_ERROR(o.Validate());
   auto s = NonlinearSensitivity::Create(p);
   if (!s.ok()) return s.status();
@@ -116,14 +112,13 @@ Result<SensitivityExperiment> RunSensitivityExperiment(const SensitivityParams& 
     e.linear_fit_m.push_back(e.linear_slope_m_per_V * a);
     e.quadratic_fit_m.push_back(q);
     if (a >= o.error_range_min_V)
-      e.quadratic_max_rel_error =
-          std::max(e.quadratic_max_rel_error, std::fabs(q - e.displacement_m[i]) / e.displacement_m[i]);
+      e.quadratic_max_rel_error = std::max(e.quadratic_max_rel_error, std::fabs(q - e.displacement_m[i]) / e.displacement_m[i]);
   }
   return e;
 }
 
-Result<CubicQuintic> CalibrateToThesis(const SensitivityParams& p, double linear_target,
-                                       double quadratic_target, const SensitivityExperimentOptions& o) {
+Result<CubicQuintic> CalibrateToThesis(const SensitivityParams& p, double linear_target, double quadratic_target,
+                                       const SensitivityExperimentOptions& o) {
   if (!(linear_target > 0 && linear_target < 0.9)) return Bad("linear_target", "must be in (0, 0.9)");
   if (!(quadratic_target > 0 && quadratic_target < 0.9)) return Bad("quadratic_target", "must be in (0, 0.9)");
   SensitivityParams q = p;
@@ -148,12 +143,13 @@ Result<CubicQuintic> CalibrateToThesis(const SensitivityParams& p, double linear
   };
   double lo = 0.0, hi = 1.0, k3 = 0, qe = 0;
   AFM_RETURN_IF_ERROR(k3_for(lo, k3, qe));
-  if (qe > quadratic_target)
-    return Bad("quadratic_target", "below the error of a pure cubic (" + FormatNumber(qe) + ")");
+  if (qe > quadratic_target) return Bad("quadratic_target", "below the error of a pure cubic (" + FormatNumber(qe) + ")");
   for (int it = 0; it < 60; ++it) {
     const double mid = 0.5 * (lo + hi);
-    if (!k3_for(mid, k3, qe).ok() || qe > quadratic_target) hi = mid;
-    else lo = mid;
+    if (!k3_for(mid, k3, qe).ok() || qe > quadratic_target)
+      hi = mid;
+    else
+      lo = mid;
   }
   CubicQuintic out;
   out.k5 = 0.5 * (lo + hi);

@@ -66,15 +66,15 @@ EffectConfig Pack(const std::string& name, const P& p) {
 }  // namespace
 
 EffectKind CreepEffectKind() {
-  EffectKind k = MakeEffectKind<LtiCreepParams>(
-      "creep", EffectSite::kVoltage,
-      "piezo creep: after the fast response the scanner keeps moving for tens to hundreds of "
-      "seconds, an LTI block of relative degree zero (thesis 2.3.6, 4.9)",
-      LtiCreepParams::Fields(), [](const LtiCreepParams& p, double dt) -> Result<std::unique_ptr<Effect>> {
-        auto c = LtiCreep::Create(p, dt);
-        if (!c.ok()) return c.status();
-        return std::unique_ptr<Effect>(new CreepEffect(std::move(*c)));
-      });
+  EffectKind k =
+      MakeEffectKind<LtiCreepParams>("creep", EffectSite::kVoltage,
+                                     "piezo creep: after the fast response the scanner keeps moving for tens to hundreds of "
+                                     "seconds, an LTI block of relative degree zero (thesis 2.3.6, 4.9)",
+                                     LtiCreepParams::Fields(), [](const LtiCreepParams& p, double dt) -> Result<std::unique_ptr<Effect>> {
+                                       auto c = LtiCreep::Create(p, dt);
+                                       if (!c.ok()) return c.status();
+                                       return std::unique_ptr<Effect>(new CreepEffect(std::move(*c)));
+                                     });
   k.lti = true;
   return k;
 }
@@ -104,8 +104,7 @@ EffectKind HysteresisEffectKind() {
 
 EffectKind SensitivityEffectKind() {
   return MakeEffectKind<SensitivityParams>(
-      "sensitivity", EffectSite::kVoltage,
-      "nonlinear piezo sensitivity: dz/dV grows with |V| (20-25 % over the full range, thesis 4.8)",
+      "sensitivity", EffectSite::kVoltage, "nonlinear piezo sensitivity: dz/dV grows with |V| (20-25 % over the full range, thesis 4.8)",
       SensitivityParams::Fields(), [](const SensitivityParams& p, double) -> Result<std::unique_ptr<Effect>> {
         auto s = NonlinearSensitivity::Create(p);
         if (!s.ok()) return s.status();

@@ -54,8 +54,7 @@ std::string Num(double x) {
 
 }  // namespace
 
-Result<signal::ModalTf> ParseNominal(const Json& nominal, const std::string& path,
-                                     std::string* form) {
+Result<signal::ModalTf> ParseNominal(const Json& nominal, const std::string& path, std::string* form) {
   if (!nominal.is_object()) return Status::InvalidArgument(path + ": must be an object (a linear modal model or {\"profile\": name})");
   if (nominal.contains("profile")) {
     JsonReader r(nominal, path);
@@ -94,8 +93,7 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   JsonReader r(j, origin);
   Recording rec;
   const std::string fmt = r.string("format");
-  if (r.ok() && fmt != kRecordingFormat)
-    r.fail("format", "\"" + fmt + "\" is not \"" + kRecordingFormat + "\"");
+  if (r.ok() && fmt != kRecordingFormat) r.fail("format", "\"" + fmt + "\" is not \"" + kRecordingFormat + "\"");
   rec.sample_rate_hz = r.number("sample_rate_hz", kMinSampleRateHz, kMaxSampleRateHz);
   const std::string data = r.string("data");
   rec.input_name = r.string("input");
@@ -109,8 +107,7 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   // Fields this reader does not know are reported, not fatal: a recording written by a newer
   // service may carry more metadata.
   for (auto it = j.begin(); it != j.end(); ++it) {
-    static const char* known[] = {"format", "sample_rate_hz", "data", "input", "output", "time",
-                                  "experiment", "nominal", "comment", "job"};
+    static const char* known[] = {"format", "sample_rate_hz", "data", "input", "output", "time", "experiment", "nominal", "comment", "job"};
     bool k = it.key().rfind("_", 0) == 0;
     for (const char* s : known) k = k || it.key() == s;
     if (!k) rec.warnings.push_back(r.path_of(it.key()) + ": unknown field ignored");
@@ -158,19 +155,20 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   const int iu = find(rec.input_name), iy = find(rec.output_name);
   const int it = rec.time_name.empty() ? -1 : find(rec.time_name);
   if (iu < 0)
-    return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.input_name +
-                                   "\" (named by " + r.path_of("input") + "); columns are: " + have);
+    return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.input_name + "\" (named by " +
+                                   r.path_of("input") + "); columns are: " + have);
   if (iy < 0)
-    return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.output_name +
-                                   "\" (named by " + r.path_of("output") + "); columns are: " + have);
+    return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.output_name + "\" (named by " +
+                                   r.path_of("output") + "); columns are: " + have);
   if (!rec.time_name.empty() && it < 0)
-    return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.time_name +
-                                   "\" (named by " + r.path_of("time") + "); columns are: " + have);
+    return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + rec.time_name + "\" (named by " +
+                                   r.path_of("time") + "); columns are: " + have);
   std::vector<int> ie;
   for (const auto& name : extra_columns) {
     const int k = find(name);
     if (k < 0)
-      return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + name + "\" (needed here); columns are: " + have);
+      return Status::InvalidArgument(csv + ": line " + std::to_string(lineno) + ": no column \"" + name +
+                                     "\" (needed here); columns are: " + have);
     ie.push_back(k);
   }
   rec.extra_names = extra_columns;
@@ -185,13 +183,15 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
     if (!line.empty() && line.back() == '\r') line.pop_back();
     bool blank = true;
     for (char c : line)
-      if (c != ' ' && c != '\t') { blank = false; break; }
+      if (c != ' ' && c != '\t') {
+        blank = false;
+        break;
+      }
     if (blank) {
       if (!blank_at) blank_at = lineno;
       continue;
     }
-    if (blank_at)
-      return Status::DataLoss(csv + ": line " + std::to_string(blank_at) + ": empty row inside the data");
+    if (blank_at) return Status::DataLoss(csv + ": line " + std::to_string(blank_at) + ": empty row inside the data");
     int n = 0;
     size_t p = 0;
     const std::string_view lv(line);
@@ -203,8 +203,8 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
       p = q + 1;
     }
     if (n != ncol)
-      return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ": " + std::to_string(n) +
-                              " cells, the header has " + std::to_string(ncol));
+      return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ": " + std::to_string(n) + " cells, the header has " +
+                              std::to_string(ncol));
     double vu, vy;
     if (!ParseCell(cells[iu], vu, why))
       return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.input_name + "\": " + why);
@@ -220,9 +220,8 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
           return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.time_name +
                                   "\": time goes back or stands still (" + Num(rec.t.back()) + " s -> " + Num(vt) + " s)");
         if (step < 0.5 * dt || step > 1.5 * dt)
-          return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.time_name +
-                                  "\": time step " + Num(step) + " s disagrees with sample_rate_hz = " +
-                                  Num(rec.sample_rate_hz) + " (1/fs = " + Num(dt) + " s)");
+          return Status::DataLoss(csv + ": line " + std::to_string(lineno) + ", column \"" + rec.time_name + "\": time step " + Num(step) +
+                                  " s disagrees with sample_rate_hz = " + Num(rec.sample_rate_hz) + " (1/fs = " + Num(dt) + " s)");
       }
       rec.t.push_back(vt);
     }
@@ -237,14 +236,13 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   }
   if (in.bad()) return Status::Io(csv + ": read error after line " + std::to_string(lineno));
   if (rec.u.size() < kMinRows)
-    return Status::InvalidArgument(csv + ": " + std::to_string(rec.u.size()) + " data rows; at least " +
-                                   std::to_string(kMinRows) + " are needed");
+    return Status::InvalidArgument(csv + ": " + std::to_string(rec.u.size()) + " data rows; at least " + std::to_string(kMinRows) +
+                                   " are needed");
   if (!rec.t.empty()) {
     const double mean = (rec.t.back() - rec.t.front()) / static_cast<double>(rec.t.size() - 1);
     if (std::fabs(mean - dt) > 0.01 * dt)
-      return Status::InvalidArgument(csv + ": column \"" + rec.time_name + "\": mean time step " + Num(mean) +
-                                     " s disagrees with " + r.path_of("sample_rate_hz") + " = " + Num(rec.sample_rate_hz) +
-                                     " Hz by more than 1 %");
+      return Status::InvalidArgument(csv + ": column \"" + rec.time_name + "\": mean time step " + Num(mean) + " s disagrees with " +
+                                     r.path_of("sample_rate_hz") + " = " + Num(rec.sample_rate_hz) + " Hz by more than 1 %");
   }
   return rec;
 }
@@ -260,8 +258,8 @@ Result<Recording> LoadRecording(const std::string& sidecar_path, const std::vect
 }
 
 Result<std::unique_ptr<RecordingWriter>> RecordingWriter::Open(const std::string& sidecar_path, const Recording& meta,
-                                                               const std::vector<std::string>& extra_names,
-                                                               bool write_time, const Json& sidecar_fields) {
+                                                               const std::vector<std::string>& extra_names, bool write_time,
+                                                               const Json& sidecar_fields) {
   namespace fs = std::filesystem;
   const fs::path sp(sidecar_path);
   const std::string csv_name = sp.stem().string() + ".csv";
@@ -314,8 +312,7 @@ Status RecordingWriter::Close() {
   return ok && closed ? Status::Ok() : Status::Io(csv_path_ + ": write failed");
 }
 
-Status WriteRecording(const std::string& sidecar_path, const Recording& rec,
-                      const std::vector<ExtraColumn>& extra, bool write_time) {
+Status WriteRecording(const std::string& sidecar_path, const Recording& rec, const std::vector<ExtraColumn>& extra, bool write_time) {
   for (const auto& e : extra)
     if (e.values.size() != rec.u.size()) return Status::InvalidArgument("WriteRecording: column " + e.name + " has the wrong length");
   if (rec.y.size() != rec.u.size()) return Status::InvalidArgument("WriteRecording: input and output lengths differ");

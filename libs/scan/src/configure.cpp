@@ -75,12 +75,10 @@ Result<SimSetup> Configure(const Job& job) {
   }
   s.k_cantilever_N_per_m = facts.k_cantilever_N_per_m;
   if (!(std::fabs(s.k_xy_m_per_V) > 0)) return Status::FailedPrecondition("job.profile: lateral calibration failed (k_xy = 0)");
-  s.setpoint_defl_V = job.setpoint.is_force
-                          ? job.setpoint.value / s.k_cantilever_N_per_m * s.plant->psd_V_per_m()
-                          : job.setpoint.value;
+  s.setpoint_defl_V = job.setpoint.is_force ? job.setpoint.value / s.k_cantilever_N_per_m * s.plant->psd_V_per_m() : job.setpoint.value;
   if (!(s.setpoint_defl_V > 0 && s.setpoint_defl_V < 10))
     return Status::InvalidArgument("job.setpoint: the set-point is " + std::to_string(s.setpoint_defl_V) +
-                         " V of deflection signal (allowed (0, 10) V)");
+                                   " V of deflection signal (allowed (0, 10) V)");
   // Scan trajectory validity (and the longest pass, for the controller's buffers).
   RasterCalibration cal;
   cal.k_xy_m_per_V = s.k_xy_m_per_V;
@@ -95,14 +93,14 @@ Result<SimSetup> Configure(const Job& job) {
   s.vz_start_V = modal ? (gap0 - topo->Height(x0, y0) - job.engage.start_gap_m) / s.plant->k_zp_m_per_V() : 0.0;
   if (!(std::fabs(s.vz_start_V) < 10.0))
     return Status::InvalidArgument("job.engage.start_gap_nm: the start position needs Vz = " + std::to_string(s.vz_start_V) +
-                         " V, outside the +-10 V range");
+                                   " V, outside the +-10 V range");
   if (!job.replay_recording.empty()) {
     auto rec = LoadRasterRecording(job.replay_recording);
     if (!rec.ok()) return rec.status().WithPrefix("job.replay.recording");
     const double T = s.plant->sample_period_s();
     if (std::fabs(rec->sample_period_s - T) > 1e-9 * T)
       return Status::InvalidArgument("job.replay.recording: sample rate " + std::to_string(1.0 / rec->sample_period_s) +
-                           " Hz differs from the job's instrument (" + std::to_string(1.0 / T) + " Hz)");
+                                     " Hz differs from the job's instrument (" + std::to_string(1.0 / T) + " Hz)");
     auto replay = std::make_unique<ReplayPlant>(std::move(*rec), std::move(s.plant));
     s.replay = &replay->recording();
     s.plant = std::move(replay);

@@ -15,9 +15,11 @@ Result<ExperimentRequest> ExperimentRequest::FromJson(const Json& doc) {
   r.injection = *i;
   r.record_dir = doc.value("record_dir", std::string());
   const std::string src = doc.value("injection_source", std::string("generated"));
-  if (src != "generated" && src != "shm") return Status::InvalidArgument("experiment.injection_source: '" + src + "' (allowed: generated, shm)");
+  if (src != "generated" && src != "shm")
+    return Status::InvalidArgument("experiment.injection_source: '" + src + "' (allowed: generated, shm)");
   r.streamed = src == "shm";
-  if (r.record_dir.empty() || r.record_dir[0] != '/') return Status::InvalidArgument("experiment.record_dir: an absolute directory is required");
+  if (r.record_dir.empty() || r.record_dir[0] != '/')
+    return Status::InvalidArgument("experiment.record_dir: an absolute directory is required");
   r.job = doc["job"];
   return r;
 }
@@ -30,8 +32,8 @@ Result<std::string> WriteExperimentRecording(const ExperimentRecord& xr, const I
   r.output_name = "psd_V";
   r.time_name = "t_s";
   r.experiment = "injection experiment " + run_id + " (" + inj.kind + ", " + std::to_string(inj.amplitude_V) + " V, " +
-                 std::to_string(inj.f_min_hz) + " - " + std::to_string(inj.f_max_hz) + " Hz) on " + job.profile_name +
-                 ", controller " + job.EffectiveControllerSpec().dump();
+                 std::to_string(inj.f_min_hz) + " - " + std::to_string(inj.f_max_hz) + " Hz) on " + job.profile_name + ", controller " +
+                 job.EffectiveControllerSpec().dump();
   r.u = xr.vz_V;
   r.y = xr.psd_V;
   r.t = xr.t_s;
@@ -41,9 +43,14 @@ Result<std::string> WriteExperimentRecording(const ExperimentRecord& xr, const I
   std::filesystem::create_directories(dir, ec);
   const std::string sidecar = dir + "/recording.json";
   AFM_RETURN_IF_ERROR(recording::WriteRecording(sidecar, r,
-                                             {{"r_V", xr.r_V}, {"controller_V", xr.controller_V}, {"x_m", xr.x_m},
-                                              {"y_m", xr.y_m}, {"z_m", xr.z_m}, {"lateral_V", xr.lateral_V},
-                                              {"force_N_truth", xr.force_N}, {"in_contact_truth", contact}}));
+                                                {{"r_V", xr.r_V},
+                                                 {"controller_V", xr.controller_V},
+                                                 {"x_m", xr.x_m},
+                                                 {"y_m", xr.y_m},
+                                                 {"z_m", xr.z_m},
+                                                 {"lateral_V", xr.lateral_V},
+                                                 {"force_N_truth", xr.force_N},
+                                                 {"in_contact_truth", contact}}));
   return sidecar;
 }
 

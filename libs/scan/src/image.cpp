@@ -9,12 +9,18 @@ namespace afm::scan {
 
 const char* ChannelName(Channel c) {
   switch (c) {
-    case kHeightVz: return "height";
-    case kHeightZ: return "height_true_z";
-    case kError: return "error";
-    case kLateral: return "lateral";
-    case kTruth: return "sample_truth";
-    default: return "?";
+    case kHeightVz:
+      return "height";
+    case kHeightZ:
+      return "height_true_z";
+    case kError:
+      return "error";
+    case kLateral:
+      return "lateral";
+    case kTruth:
+      return "sample_truth";
+    default:
+      return "?";
   }
 }
 const char* ChannelUnit(Channel c) { return (c == kError || c == kLateral) ? "V" : "m"; }
@@ -30,8 +36,7 @@ ImageAssembler::ImageAssembler(const RasterParams& p, double kzp, double vz_ref,
   for (auto& c : count_) c.assign(n, 0);
 }
 
-void ImageAssembler::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame&,
-                              const physics::PlantOutput& o) noexcept {
+void ImageAssembler::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame&, const physics::PlantOutput& o) noexcept {
   ++samples_;
   if (was_contact_ && !o.in_contact) ++losses_;
   if (!o.in_contact) ++lost_samples_;
@@ -104,15 +109,21 @@ Image PlaneLevel(const Image& in) {
   for (int r = 0; r < in.ny; ++r)
     for (int i = 0; i < in.nx; ++i) {
       const double z = in.at(i, r);
-      s1 += 1; si += i; sr += r; sii += double(i) * i; srr += double(r) * r; sir += double(i) * r;
-      sz += z; siz += i * z; srz += r * z;
+      s1 += 1;
+      si += i;
+      sr += r;
+      sii += double(i) * i;
+      srr += double(r) * r;
+      sir += double(i) * r;
+      sz += z;
+      siz += i * z;
+      srz += r * z;
     }
   // Solve 3x3 by Cramer's rule.
   const double A[3][3] = {{s1, si, sr}, {si, sii, sir}, {sr, sir, srr}};
   const double B[3] = {sz, siz, srz};
   auto det3 = [](const double M[3][3]) {
-    return M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) -
-           M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+    return M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
            M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
   };
   const double D = det3(A);
@@ -129,8 +140,7 @@ Image PlaneLevel(const Image& in) {
   }
   Image out = in;
   for (int r = 0; r < in.ny; ++r)
-    for (int i = 0; i < in.nx; ++i)
-      out.z[static_cast<size_t>(r) * in.nx + i] -= coef[0] + coef[1] * i + coef[2] * r;
+    for (int i = 0; i < in.nx; ++i) out.z[static_cast<size_t>(r) * in.nx + i] -= coef[0] + coef[1] * i + coef[2] * r;
   return out;
 }
 
@@ -170,7 +180,10 @@ StepMetrics MeasureSteps(const Image& im, const Image& truth, bool retrace, int 
   if (margin <= 0) margin = std::max(2, nx / 40);
   const double dx = im.x_real_m / nx;
   double gmin = 1e300, gmax = -1e300;
-  for (double z : truth.z) { gmin = std::min(gmin, z); gmax = std::max(gmax, z); }
+  for (double z : truth.z) {
+    gmin = std::min(gmin, z);
+    gmax = std::max(gmax, z);
+  }
   const double grange = gmax - gmin;
   if (!(grange > 1e-10)) return m;
   double hsum_i = 0, hsum_t = 0;
@@ -181,14 +194,19 @@ StepMetrics MeasureSteps(const Image& im, const Image& truth, bool retrace, int 
   int nct = 0, ncb = 0;
   for (int r = 0; r < im.ny; ++r) {
     double lmin = 1e300, lmax = -1e300;
-    for (int i = 0; i < nx; ++i) { lmin = std::min(lmin, truth.at(i, r)); lmax = std::max(lmax, truth.at(i, r)); }
+    for (int i = 0; i < nx; ++i) {
+      lmin = std::min(lmin, truth.at(i, r));
+      lmax = std::max(lmax, truth.at(i, r));
+    }
     if (lmax - lmin < 0.2 * grange) continue;
     const double mid = 0.5 * (lmin + lmax);
     std::vector<Run> runs;
     for (int i = 0; i < nx; ++i) {
       const bool t = truth.at(i, r) > mid;
-      if (runs.empty() || runs.back().top != t) runs.push_back({i, i + 1, t});
-      else runs.back().b = i + 1;
+      if (runs.empty() || runs.back().top != t)
+        runs.push_back({i, i + 1, t});
+      else
+        runs.back().b = i + 1;
     }
     if (runs.size() < 2) continue;
     // Plateaus: runs shrunk by the margin next to edges.
@@ -205,7 +223,15 @@ StepMetrics MeasureSteps(const Image& im, const Image& truth, bool retrace, int 
       if (p.b - p.a < 1) continue;
       const double mi = MeanOver(im, r, p.a, p.b), mt = MeanOver(truth, r, p.a, p.b);
       const int w = p.b - p.a;
-      if (p.top) { ti += mi * w; tt += mt * w; nti += w; } else { bi += mi * w; bt += mt * w; nbi += w; }
+      if (p.top) {
+        ti += mi * w;
+        tt += mt * w;
+        nti += w;
+      } else {
+        bi += mi * w;
+        bt += mt * w;
+        nbi += w;
+      }
       // Creep on plateaus long enough to see it, bounded by edges on the scan-entry side.
       if (w >= 8) {
         const bool entered_by_edge = retrace ? (k + 1 < pl.size()) : (k > 0);
@@ -218,7 +244,13 @@ StepMetrics MeasureSteps(const Image& im, const Image& truth, bool retrace, int 
             last += im.at(i_last, r) - truth.at(i_last, r);
           }
           const double c = std::fabs(first - last) / 3.0;
-          if (p.top) { ct += c; ++nct; } else { cb += c; ++ncb; }
+          if (p.top) {
+            ct += c;
+            ++nct;
+          } else {
+            cb += c;
+            ++ncb;
+          }
         }
       }
     }
@@ -239,7 +271,15 @@ StepMetrics MeasureSteps(const Image& im, const Image& truth, bool retrace, int 
       const double wi = RiseWidth(im, r, a, b, lo_i, hi_i), wt = RiseWidth(truth, r, a, b, lo_t, hi_t);
       if (!(wi > 0) || !(wt > 0)) continue;
       const double si = 0.8 * std::fabs(hi_i - lo_i) / (wi * dx), st = 0.8 * std::fabs(hi_t - lo_t) / (wt * dx);
-      if (!p0.top) { sr_i += si; sr_t += st; ++nr; } else { sf_i += si; sf_t += st; ++nf; }
+      if (!p0.top) {
+        sr_i += si;
+        sr_t += st;
+        ++nr;
+      } else {
+        sf_i += si;
+        sf_t += st;
+        ++nf;
+      }
     }
   }
   if (hn > 0) {

@@ -18,9 +18,11 @@ Status InjectionSpec::Validate(double fs) const {
   if (kind != "multisine" && kind != "noise") return Status::InvalidArgument("injection.kind: '" + kind + "' (allowed: multisine, noise)");
   if (!(amplitude_V > 0 && amplitude_V <= 2)) return Status::InvalidArgument("injection.amplitude_V: out of range (allowed (0, 2] V)");
   if (!(f_min_hz > 0 && f_min_hz < f_max_hz)) return Status::InvalidArgument("injection.f_min_hz: must be > 0 and below f_max_hz");
-  if (!(f_max_hz < 0.5 * fs)) return Status::InvalidArgument("injection.f_max_hz: must be below half the sample rate (" + std::to_string(0.5 * fs) + " Hz)");
+  if (!(f_max_hz < 0.5 * fs))
+    return Status::InvalidArgument("injection.f_max_hz: must be below half the sample rate (" + std::to_string(0.5 * fs) + " Hz)");
   if (lines < 4 || lines > 2000) return Status::InvalidArgument("injection.lines: out of range (allowed [4, 2000])");
-  if (!(duration_s >= 0.05 && duration_s <= 600)) return Status::InvalidArgument("injection.duration_s: out of range (allowed [0.05, 600] s)");
+  if (!(duration_s >= 0.05 && duration_s <= 600))
+    return Status::InvalidArgument("injection.duration_s: out of range (allowed [0.05, 600] s)");
   if (!(settle_s >= 0 && settle_s <= 10)) return Status::InvalidArgument("injection.settle_s: out of range (allowed [0, 10] s)");
   return Status::Ok();
 }
@@ -109,10 +111,9 @@ class InjectingLink final : public FeedbackLink {
 
 class ExperimentSink final : public loop::SampleSink {
  public:
-  ExperimentSink(ExperimentRecord* rec, const InjectingLink* link, uint64_t skip, size_t n)
-      : rec_(rec), link_(link), skip_(skip) {
-    for (auto* v : {&rec->t_s, &rec->r_V, &rec->vz_V, &rec->psd_V, &rec->controller_V, &rec->x_m, &rec->y_m,
-                    &rec->z_m, &rec->force_N, &rec->lateral_V})
+  ExperimentSink(ExperimentRecord* rec, const InjectingLink* link, uint64_t skip, size_t n) : rec_(rec), link_(link), skip_(skip) {
+    for (auto* v : {&rec->t_s, &rec->r_V, &rec->vz_V, &rec->psd_V, &rec->controller_V, &rec->x_m, &rec->y_m, &rec->z_m, &rec->force_N,
+                    &rec->lateral_V})
       v->reserve(n);
     rec->contact.reserve(n);
   }
@@ -197,8 +198,12 @@ MeasuredFrf FrfFromInjection(const ExperimentRecord& rec, double f_min_hz, doubl
 }
 
 Json ToJson(const MeasuredFrf& f) {
-  return Json{{"estimator", "G = P_ry / P_ru (Welch, Hann)"}, {"segments", f.segments}, {"f_hz", f.f_hz},
-              {"mag_V_per_V", f.mag}, {"phase_deg", f.phase_deg}, {"coherence_ry", f.coherence}};
+  return Json{{"estimator", "G = P_ry / P_ru (Welch, Hann)"},
+              {"segments", f.segments},
+              {"f_hz", f.f_hz},
+              {"mag_V_per_V", f.mag},
+              {"phase_deg", f.phase_deg},
+              {"coherence_ry", f.coherence}};
 }
 
 }  // namespace afm::scan

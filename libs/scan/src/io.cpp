@@ -32,8 +32,7 @@ std::string OneLine(std::string v) {
 }
 }  // namespace
 
-std::string GsfBytes(const Image& im, const std::string& z_unit, const std::string& title,
-                     const GsfKeys& extra) {
+std::string GsfBytes(const Image& im, const std::string& z_unit, const std::string& title, const GsfKeys& extra) {
   std::string h = "Gwyddion Simple Field 1.0\n";
   h += "XRes = " + std::to_string(im.nx) + "\n";
   h += "YRes = " + std::to_string(im.ny) + "\n";
@@ -55,8 +54,7 @@ std::string GsfBytes(const Image& im, const std::string& z_unit, const std::stri
   return h;
 }
 
-Status WriteGsf(const std::string& path, const Image& im, const std::string& z_unit,
-                const std::string& title, const GsfKeys& extra) {
+Status WriteGsf(const std::string& path, const Image& im, const std::string& z_unit, const std::string& title, const GsfKeys& extra) {
   return WriteBytes(path, GsfBytes(im, z_unit, title, extra));
 }
 
@@ -130,7 +128,10 @@ std::string PngBytes(const std::vector<uint8_t>& gray, int w, int h) {
 Status WritePngPreview(const std::string& path, const Image& im) {
   const Image lv = PlaneLevel(im);
   double lo = 1e300, hi = -1e300;
-  for (double v : lv.z) { lo = std::min(lo, v); hi = std::max(hi, v); }
+  for (double v : lv.z) {
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
   std::vector<uint8_t> g(lv.z.size(), 0);
   const double span = hi - lo;
   // Row 0 (the first scanned line) at the top, as Gwyddion shows the .gsf.
@@ -138,8 +139,7 @@ Status WritePngPreview(const std::string& path, const Image& im) {
     for (int i = 0; i < lv.nx; ++i) {
       const double v = lv.at(i, r);
       const double t = span > 0 ? (v - lo) / span : 0.5;
-      g[static_cast<size_t>(r) * lv.nx + i] =
-          static_cast<uint8_t>(std::lround(std::clamp(t, 0.0, 1.0) * 255.0));
+      g[static_cast<size_t>(r) * lv.nx + i] = static_cast<uint8_t>(std::lround(std::clamp(t, 0.0, 1.0) * 255.0));
     }
   return WriteBytes(path, PngBytes(g, lv.nx, lv.ny));
 }

@@ -21,8 +21,7 @@ Json Job::EffectiveControllerSpec() const {
   return spec;
 }
 
-Result<std::unique_ptr<control::Controller>> CreateJobController(const Json& spec, double sample_period_s,
-                                                                 int max_samples_per_pass) {
+Result<std::unique_ptr<control::Controller>> CreateJobController(const Json& spec, double sample_period_s, int max_samples_per_pass) {
   control::ControllerContext ctx;
   ctx.sample_period_s = sample_period_s;
   ctx.max_samples_per_pass = max_samples_per_pass;
@@ -35,8 +34,7 @@ namespace {
 Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
   JsonReader r(j, path);
   const std::string schema = r.string("schema");
-  if (r.ok() && schema != kJobSchema)
-    r.fail("schema", "unsupported \"" + schema + "\" (allowed \"" + std::string(kJobSchema) + "\")");
+  if (r.ok() && schema != kJobSchema) r.fail("schema", "unsupported \"" + schema + "\" (allowed \"" + std::string(kJobSchema) + "\")");
   std::string rec;
   if (const Json* rp = r.object("replay", true)) {
     JsonReader rr(*rp, r.path_of("replay"));
@@ -53,7 +51,7 @@ Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
   if (!side.ok()) return side.status().WithPrefix(path + ".replay.recording");
   if (!side->is_object() || !side->contains("job") || !(*side)["job"].is_object())
     return Status::InvalidArgument(path + ".replay.recording: " + rec +
-                         " holds no \"job\" (only recordings of scan jobs with options.record can be replayed)");
+                                   " holds no \"job\" (only recordings of scan jobs with options.record can be replayed)");
   Json recorded = (*side)["job"];
   if (ctl) recorded["controller"] = *ctl;
   if (has_seed) recorded["seed"] = j["seed"];
@@ -73,31 +71,38 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path) {
   job.doc = j;
   JsonReader r(j, path);
   const std::string schema = r.string("schema");
-  if (r.ok() && schema != kJobSchema)
-    r.fail("schema", "unsupported \"" + schema + "\" (allowed \"" + std::string(kJobSchema) + "\")");
+  if (r.ok() && schema != kJobSchema) r.fail("schema", "unsupported \"" + schema + "\" (allowed \"" + std::string(kJobSchema) + "\")");
   job.profile_name = r.string("profile");
   if (r.ok()) {
     auto prof = physics::LoadProfile(job.profile_name);
-    if (!prof.ok()) r.fail("profile", prof.message());
-    else job.profile = *prof;
+    if (!prof.ok())
+      r.fail("profile", prof.message());
+    else
+      job.profile = *prof;
   }
   if (const Json* s = r.object("sample", true)) {
     auto sp = physics::SampleParams::FromJson(*s, r.path_of("sample"));
-    if (!sp.ok()) r.merge(sp.status());
-    else job.sample = *sp;
+    if (!sp.ok())
+      r.merge(sp.status());
+    else
+      job.sample = *sp;
   }
   // Tip: the profile's unless given.
   job.tip.radius_m = job.profile.tip_radius_m;
   job.tip.half_angle_deg = job.profile.tip_half_angle_rad * 180.0 / 3.14159265358979323846;
   if (const Json* t = r.object("tip", false)) {
     auto tp = physics::TipParams::FromJson(*t, r.path_of("tip"));
-    if (!tp.ok()) r.merge(tp.status());
-    else job.tip = *tp;
+    if (!tp.ok())
+      r.merge(tp.status());
+    else
+      job.tip = *tp;
   }
   if (const Json* s = r.object("scan", true)) {
     auto sp = RasterParams::FromJson(*s, r.path_of("scan"));
-    if (!sp.ok()) r.merge(sp.status());
-    else job.scan = *sp;
+    if (!sp.ok())
+      r.merge(sp.status());
+    else
+      job.scan = *sp;
   }
   if (const Json* s = r.object("setpoint", true)) {
     JsonReader sr(*s, r.path_of("setpoint"));
@@ -113,8 +118,10 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path) {
   }
   if (const Json* e = r.object("engage", false)) {
     auto ep = EngageParams::FromJson(*e, r.path_of("engage"));
-    if (!ep.ok()) r.merge(ep.status());
-    else job.engage = *ep;
+    if (!ep.ok())
+      r.merge(ep.status());
+    else
+      job.engage = *ep;
   }
   if (const Json* e = r.object("retract", false)) {
     JsonReader rr(*e, r.path_of("retract"));
@@ -178,8 +185,10 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path) {
     }
     if (has("variable_speed")) {
       auto vs = VariableSpeedParams::FromJson((*o)["variable_speed"], orr.path_of("variable_speed"));
-      if (!vs.ok()) orr.merge(vs.status());
-      else job.scan.variable = *vs;
+      if (!vs.ok())
+        orr.merge(vs.status());
+      else
+        job.scan.variable = *vs;
     }
     job.tip_dilation = orr.choice_or("tip_dilation", "none", {"none", "profile", "full"});
     job.record = orr.boolean_or("record", false);
@@ -191,8 +200,7 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path) {
   } else {
     const Json& s = j["seed"];
     const double sd = r.number("seed", 0, 9007199254740992.0);
-    if (r.ok() && (!s.is_number_integer() || sd != std::floor(sd)))
-      r.fail("seed", "must be an integer in [0, 2^53]");
+    if (r.ok() && (!s.is_number_integer() || sd != std::floor(sd))) r.fail("seed", "must be an integer in [0, 2^53]");
     if (r.ok()) job.seed = s.get<uint64_t>();
   }
   r.reject_unknown();

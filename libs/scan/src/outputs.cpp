@@ -6,9 +6,7 @@
 #include "afm/scan/sim.hpp"
 
 namespace afm::scan {
-Status WriteOutputs(const SimSetup& s, const SimResult& r, const std::string& dir) {
-  return WriteOutputs(s.job, r, dir);
-}
+Status WriteOutputs(const SimSetup& s, const SimResult& r, const std::string& dir) { return WriteOutputs(s.job, r, dir); }
 
 Status WriteOutputs(const Job& job, const SimResult& r, const std::string& dir) {
   GsfKeys keys;
@@ -42,7 +40,10 @@ Status WriteOutputs(const Job& job, const SimResult& r, const std::string& dir) 
   }
   // Align the truth to the image's mean for display.
   double mi = 0, mt = 0;
-  for (size_t i = 0; i < tr.size(); ++i) { mi += tr[i]; mt += tt[i]; }
+  for (size_t i = 0; i < tr.size(); ++i) {
+    mi += tr[i];
+    mt += tt[i];
+  }
   const double off = (mi - mt) / std::max<size_t>(1, tr.size());
   std::vector<double> tt_al(tt);
   for (double& v : tt_al) v += off;
@@ -50,12 +51,10 @@ Status WriteOutputs(const Job& job, const SimResult& r, const std::string& dir) 
                                {"x_um", "trace_height_nm", "retrace_height_nm", "truth_nm", "trace_error_V", "retrace_error_V"},
                                {x, tr, re, tt, et, er}));
   Figure fig;
-  fig.title = "afm sim: line " + std::to_string(row) + " (" + job.profile_name + ", " +
-              job.controller.value("name", std::string("?")) + ")";
+  fig.title =
+      "afm sim: line " + std::to_string(row) + " (" + job.profile_name + ", " + job.controller.value("name", std::string("?")) + ")";
   Panel p1{.title = "height (control voltage x k_zp) against the sample", .xlabel = "x (um)", .ylabel = "height (nm)"};
-  p1.series = {{"trace", x, tr, "#1f77b4"},
-               {"retrace", x, re, "#d62728"},
-               {"sample (truth, offset)", x, tt_al, "#2ca02c", true}};
+  p1.series = {{"trace", x, tr, "#1f77b4"}, {"retrace", x, re, "#d62728"}, {"sample (truth, offset)", x, tt_al, "#2ca02c", true}};
   Panel p2{.title = "deflection error psd - set-point", .xlabel = "x (um)", .ylabel = "error (V)"};
   p2.series = {{"trace", x, et, "#1f77b4"}, {"retrace", x, er, "#d62728"}};
   fig.panels = {p1, p2};

@@ -9,14 +9,15 @@ loop::SampleSink* RasterConsumer::BeginRaster(const RasterStart& rs) {
   img_->set_sample_period(rs.sample_period_s);
   if (!record_.empty()) {
     auto r = RasterRecorder::Open(record_, job_, rs);
-    if (r.ok()) rec_ = std::move(*r);
-    else status_ = r.status();
+    if (r.ok())
+      rec_ = std::move(*r);
+    else
+      status_ = r.status();
   }
   return this;
 }
 
-void RasterConsumer::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
-                              const physics::PlantOutput& truth) noexcept {
+void RasterConsumer::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& truth) noexcept {
   img_->OnSample(f, a, truth);
   if (rec_) rec_->OnSample(f, a, truth);
 }

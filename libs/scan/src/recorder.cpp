@@ -4,8 +4,7 @@
 
 namespace afm::scan {
 
-Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& sidecar_path, const Job& job,
-                                                             const RasterStart& rs) {
+Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& sidecar_path, const Job& job, const RasterStart& rs) {
   const double sample_period_s = rs.sample_period_s;
   if (!(sample_period_s > 0)) return Status::InvalidArgument("recording: invalid sample period");
   std::error_code ec;
@@ -14,8 +13,8 @@ Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& 
   meta.sample_rate_hz = 1.0 / sample_period_s;
   meta.input_name = "vz_V";
   meta.output_name = "psd_V";
-  meta.experiment = "raster of an afm-job/1 scan on " + job.profile_name + ", controller " +
-                    job.EffectiveControllerSpec().dump() + ", seed " + std::to_string(job.seed) +
+  meta.experiment = "raster of an afm-job/1 scan on " + job.profile_name + ", controller " + job.EffectiveControllerSpec().dump() +
+                    ", seed " + std::to_string(job.seed) +
                     " (input: Vz applied over the sample; output: vertical PSD; *_truth: simulation truth)";
   meta.nominal_json = Json{{"profile", job.profile_name}};
   auto w = recording::RecordingWriter::Open(
@@ -23,16 +22,14 @@ Result<std::unique_ptr<RasterRecorder>> RasterRecorder::Open(const std::string& 
       {"vz_command_V", "vz_height_V", "setpoint_V", "x_m", "y_m", "z_m", "lateral_V", "x_frac", "line", "direction", "actuator_flags",
        "force_N_truth", "height_m_truth", "deflection_m_truth", "in_contact_truth"},
       true,
-      Json{{"job", job.doc},
-           {"raster_start", {{"vz_ref_V", rs.vz_ref_V}, {"z_ref_m", rs.z_ref_m}, {"k_zp_m_per_V", rs.k_zp_m_per_V}}}});
+      Json{{"job", job.doc}, {"raster_start", {{"vz_ref_V", rs.vz_ref_V}, {"z_ref_m", rs.z_ref_m}, {"k_zp_m_per_V", rs.k_zp_m_per_V}}}});
   if (!w.ok()) return w.status();
   std::unique_ptr<RasterRecorder> r(new RasterRecorder());
   r->w_ = std::move(*w);
   return r;
 }
 
-void RasterRecorder::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
-                              const physics::PlantOutput& o) noexcept {
+void RasterRecorder::OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& o) noexcept {
   const double extra[15] = {a.vz_V,
                             f.vz_height_V,
                             f.setpoint_V,

@@ -13,9 +13,9 @@ Result<RasterRecording> LoadRasterRecording(const std::string& sidecar_path) {
   const Json& s = *side;
   if (!s.is_object() || !s.contains("raster_start") || !s["raster_start"].is_object())
     return Status::InvalidArgument(sidecar_path + ": no \"raster_start\" (not a raster recording written with options.record)");
-  const std::vector<std::string> cols = {"vz_height_V", "setpoint_V", "lateral_V", "x_m", "y_m", "z_m", "x_frac",
-                                         "line", "direction", "force_N_truth", "height_m_truth",
-                                         "deflection_m_truth", "in_contact_truth"};
+  const std::vector<std::string> cols = {
+      "vz_height_V",    "setpoint_V",         "lateral_V",       "x_m", "y_m", "z_m", "x_frac", "line", "direction", "force_N_truth",
+      "height_m_truth", "deflection_m_truth", "in_contact_truth"};
   auto rec = recording::LoadRecording(sidecar_path, cols);
   if (!rec.ok()) return rec.status();
   if (rec->input_name != "vz_V" || rec->output_name != "psd_V" || rec->t.empty())
@@ -31,14 +31,13 @@ Result<RasterRecording> LoadRasterRecording(const std::string& sidecar_path) {
   r.t_s = std::move(rec->t);
   r.vz_V = std::move(rec->u);
   r.psd_V = std::move(rec->y);
-  std::vector<double>* dst[] = {&r.vz_height_V, &r.setpoint_V, &r.lateral_V, &r.x_m, &r.y_m, &r.z_m, &r.x_frac,
-                                &r.line, &r.direction, &r.force_N, &r.height_m, &r.deflection_m, &r.in_contact};
+  std::vector<double>* dst[] = {&r.vz_height_V, &r.setpoint_V, &r.lateral_V, &r.x_m,      &r.y_m,          &r.z_m,       &r.x_frac,
+                                &r.line,        &r.direction,  &r.force_N,   &r.height_m, &r.deflection_m, &r.in_contact};
   for (size_t i = 0; i < cols.size(); ++i) *dst[i] = std::move(rec->extra[i]);
   return r;
 }
 
-ReplayPlant::ReplayPlant(RasterRecording rec, std::unique_ptr<physics::Plant> inner)
-    : rec_(std::move(rec)), inner_(std::move(inner)) {}
+ReplayPlant::ReplayPlant(RasterRecording rec, std::unique_ptr<physics::Plant> inner) : rec_(std::move(rec)), inner_(std::move(inner)) {}
 
 void ReplayPlant::Step(const physics::PlantInput&, physics::PlantOutput* out) noexcept {
   if (rec_.size() == 0) return;

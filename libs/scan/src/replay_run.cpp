@@ -75,8 +75,7 @@ Result<SequenceResult> RunReplay(SimSetup& s, const SequenceOptions& o) {
   RasterCalibration cal;
   cal.k_xy_m_per_V = s.k_xy_m_per_V;
   cal.sample_period_s = T;
-  if (auto probe = RasterTrajectory::Create(s.job.scan, cal); probe.ok())
-    r.planned_scan_time_s = PlannedScanTime(s.job.scan, *probe, T);
+  if (auto probe = RasterTrajectory::Create(s.job.scan, cal); probe.ok()) r.planned_scan_time_s = PlannedScanTime(s.job.scan, *probe, T);
   r.saturated_samples = count.saturated;
   r.invalid_samples = count.invalid;
   r.no_answer_samples = count.no_answer;

@@ -31,8 +31,10 @@ Status ReproContext::Creep() {
     for (double f : cid->model.zero_hz) m << " " << FormatNumber(f, 4);
     m << " Hz (fast fraction " << FormatFixed(cid->model.FastGain(), 4) << ", DC gain " << FormatFixed(cid->dc_gain_V_per_V, 4) << " V/V)";
     rep.identification.push_back({"thesis-rig-creep creep model (thesis 5.2.3)", m.str()});
-    rep.details["identification"]["creep"] = {{"model", cid->model.ToJson()}, {"method", cid->method},
-                                              {"fast_gain", cid->model.FastGain()}, {"rms_residual_V", cid->rms_residual_V}};
+    rep.details["identification"]["creep"] = {{"model", cid->model.ToJson()},
+                                              {"method", cid->method},
+                                              {"fast_gain", cid->model.FastGain()},
+                                              {"rms_residual_V", cid->rms_residual_V}};
     Figure f;
     f.title = "thesis-rig-creep: open-loop Vz step in contact and the identified creep model";
     Panel p;
@@ -56,7 +58,11 @@ Status ReproContext::Creep() {
     for (double f : m.zero_hz) zz.push_back(f / tc_factor);
     return Json{{"pole_hz", pz}, {"zero_hz", zz}, {"rolloff_hz", 1e4}};
   };
-  struct Case { double height, speed_um_s; bool slow; double th_top, th_top_c, th_bot, th_bot_c; };
+  struct Case {
+    double height, speed_um_s;
+    bool slow;
+    double th_top, th_top_c, th_bot, th_bot_c;
+  };
   // Thesis Ch. 5 numbers (nm): without / with the filter.
   const std::vector<Case> cases = {{530, 2.8, false, 9.5, 2.2, 30, 4.5},
                                    {530, 0.0175, true, 14.1, 2.9, 48.5, 13.7},
@@ -104,7 +110,8 @@ Status ReproContext::Creep() {
       // and five time constants of the I loop's ramp lag, 1/(ki DC gain).
       const double px = js.size_um * 1e-6 / js.pixels;
       const double run = H * 1e-9 * std::tan(20.0 * kPiR / 180.0);
-      const int margin = static_cast<int>(std::ceil((0.5 * run + c.speed_um_s * 1e-6 * 5.0 / (pid.ki_6db * pid.ch.dc_gain_V_per_V)) / px)) + 1;
+      const int margin =
+          static_cast<int>(std::ceil((0.5 * run + c.speed_um_s * 1e-6 * 5.0 / (pid.ki_6db * pid.ch.dc_gain_V_per_V)) / px)) + 1;
       auto measure = [&](const Run& rr) {
         return MeasureSteps(rr.r.images[kTrace][kHeightVz], rr.r.images[kTrace][kTruth], false, margin);
       };
@@ -113,18 +120,20 @@ Status ReproContext::Creep() {
       const double rt = s0.creep_top_m / s1.creep_top_m, rb = s0.creep_bottom_m / s1.creep_bottom_m;
       min_red = std::min({min_red, rt, rb});
       if (std::isfinite(c.th_top) && std::isfinite(c.th_top_c)) th_min = std::min({th_min, c.th_top / c.th_top_c, c.th_bot / c.th_bot_c});
-      note << lab << ": top " << FormatFixed(s0.creep_top_m * 1e9, 1) << " -> " << FormatFixed(s1.creep_top_m * 1e9, 1)
-           << " nm, bottom " << FormatFixed(s0.creep_bottom_m * 1e9, 1) << " -> " << FormatFixed(s1.creep_bottom_m * 1e9, 1) << " nm";
+      note << lab << ": top " << FormatFixed(s0.creep_top_m * 1e9, 1) << " -> " << FormatFixed(s1.creep_top_m * 1e9, 1) << " nm, bottom "
+           << FormatFixed(s0.creep_bottom_m * 1e9, 1) << " -> " << FormatFixed(s1.creep_bottom_m * 1e9, 1) << " nm";
       if (std::isfinite(c.th_top_c))
         note << " (thesis top " << c.th_top << " -> " << c.th_top_c << ", bottom " << c.th_bot << " -> " << c.th_bot_c << ")";
       note << "; ";
       const std::string key = FormatFixed(H, 0) + "_" + FormatNumber(c.speed_um_s, 4);
-      rep.details["creep"][key] = {{"without", s0.ToJson()}, {"with", s1.ToJson()}, {"reduction_top", rt},
+      rep.details["creep"][key] = {{"without", s0.ToJson()}, {"with", s1.ToJson()},        {"reduction_top", rt},
                                    {"reduction_bottom", rb}, {"scan_size_um", js.size_um}, {"plateau_margin_px", margin}};
-      rep.rows.push_back(Row("creep_" + key + "_top_nm", "creep at the top, " + lab + ", without / with filter", "nm",
-                             c.th_top, s0.creep_top_m * 1e9, "", "with filter " + FormatFixed(s1.creep_top_m * 1e9, 2) + " nm (thesis " + FormatNumber(c.th_top_c, 4) + ")"));
-      rep.rows.push_back(Row("creep_" + key + "_bottom_nm", "creep at the bottom, " + lab + ", without / with filter", "nm",
-                             c.th_bot, s0.creep_bottom_m * 1e9, "", "with filter " + FormatFixed(s1.creep_bottom_m * 1e9, 2) + " nm (thesis " + FormatNumber(c.th_bot_c, 4) + ")"));
+      rep.rows.push_back(Row("creep_" + key + "_top_nm", "creep at the top, " + lab + ", without / with filter", "nm", c.th_top,
+                             s0.creep_top_m * 1e9, "",
+                             "with filter " + FormatFixed(s1.creep_top_m * 1e9, 2) + " nm (thesis " + FormatNumber(c.th_top_c, 4) + ")"));
+      rep.rows.push_back(Row(
+          "creep_" + key + "_bottom_nm", "creep at the bottom, " + lab + ", without / with filter", "nm", c.th_bot, s0.creep_bottom_m * 1e9,
+          "", "with filter " + FormatFixed(s1.creep_bottom_m * 1e9, 2) + " nm (thesis " + FormatNumber(c.th_bot_c, 4) + ")"));
       if (!c.slow) {
         Panel p;
         p.title = lab + ": height image - truth (middle line, per-line mean removed)";
@@ -140,10 +149,10 @@ Status ReproContext::Creep() {
           const StepMetrics s2 = measure(*r2);
           const double red = std::min(s0.creep_top_m / s2.creep_top_m, s0.creep_bottom_m / s2.creep_bottom_m);
           robust.push_back(red);
-          rep.rows.push_back(Row("creep_" + key + "_tc_" + (fct > 1 ? "plus" : "minus") + "10",
-                                 "creep reduction (min of top, bottom), " + lab + ", time constants x" + FormatFixed(fct, 1),
-                                 "ratio", NAN, red, "",
-                                 "top " + FormatFixed(s2.creep_top_m * 1e9, 1) + " nm, bottom " + FormatFixed(s2.creep_bottom_m * 1e9, 1) + " nm"));
+          rep.rows.push_back(
+              Row("creep_" + key + "_tc_" + (fct > 1 ? "plus" : "minus") + "10",
+                  "creep reduction (min of top, bottom), " + lab + ", time constants x" + FormatFixed(fct, 1), "ratio", NAN, red, "",
+                  "top " + FormatFixed(s2.creep_top_m * 1e9, 1) + " nm, bottom " + FormatFixed(s2.creep_bottom_m * 1e9, 1) + " nm"));
           p.series.push_back(MkSeries("comp., time constants x" + FormatFixed(fct, 1), RowX(r2->r.images[kTrace][kHeightVz]),
                                       HeightErrRow(*r2, kTrace, 0), fct > 1 ? "#2ca02c" : "#ff7f0e", true));
         }
@@ -151,13 +160,16 @@ Status ReproContext::Creep() {
       }
     }
     std::string nt = note.str();
-    nt += "The identified model is the plant's within the fit accuracy, so the residual creep is what the fit leaves and what "
-          "the loop's finite gain adds; our LTI creep is symmetric (top and bottom alike), the thesis's Si steps were not, "
-          "and the thesis's slow-scan plateaus are not stated (530 nm at 17.5 nm/s: 35 s, i.e. 0.6 um; ours: steps of 2 um pitch for 530 nm and 4 um for 1590 nm at the slow speeds, 1 um / 2 um plateaus).";
+    nt +=
+        "The identified model is the plant's within the fit accuracy, so the residual creep is what the fit leaves and what "
+        "the loop's finite gain adds; our LTI creep is symmetric (top and bottom alike), the thesis's Si steps were not, "
+        "and the thesis's slow-scan plateaus are not stated (530 nm at 17.5 nm/s: 35 s, i.e. 0.6 um; ours: steps of 2 um pitch for 530 nm "
+        "and 4 um for 1590 nm at the slow speeds, 1 um / 2 um plateaus).";
     if (o.quick) nt += " Quick run: the slow speeds are left out and the creep record is 30 s.";
     rep.rows.insert(rep.rows.begin() + static_cast<std::ptrdiff_t>(pos),
-                    Row("creep_" + FormatFixed(H, 0), "creep reduction by the filter, " + FormatFixed(H, 0) +
-                        " nm steps (min over speeds, top and bottom)", "ratio", th_min < 1e299 ? th_min : NAN, min_red, ">= 3", nt));
+                    Row("creep_" + FormatFixed(H, 0),
+                        "creep reduction by the filter, " + FormatFixed(H, 0) + " nm steps (min over speeds, top and bottom)", "ratio",
+                        th_min < 1e299 ? th_min : NAN, min_red, ">= 3", nt));
   }
   rep.figures.push_back({"creep_compensation.svg", fig});
   return Status::Ok();

@@ -12,7 +12,11 @@ namespace afm::scan::repro {
 Status ReproContext::Feedforward() {
   Figure f;
   f.title = "Retrace set-point error with and without feedforward (I, 6 dB margin), middle line";
-  struct FfCase { std::string id, label; Json sample; double speed; };
+  struct FfCase {
+    std::string id, label;
+    Json sample;
+    double speed;
+  };
   const std::vector<FfCase> cases = {
       {"feedforward", "sinusoidal grating 100 nm, 2 um pitch, 10 um/s", Json{{"builtin", "grating_sin"}}, 10.0},
       {"feedforward_steps", "530 nm steps, 10 um/s", SampleSteps(530, -2.5), 10.0}};
@@ -32,12 +36,13 @@ Status ReproContext::Feedforward() {
     if (!r1.ok()) return r1.status();
     const double e0 = r0->MaxErrA(kRetrace), e1 = r1->MaxErrA(kRetrace);
     const bool main = c.id == "feedforward";
-    rep.rows.push_back(Row(c.id, "retrace maximum set-point error without / with feedforward, " + c.label, "ratio", NAN,
-                           e0 / e1, main ? ">= 2" : "",
+    rep.rows.push_back(Row(c.id, "retrace maximum set-point error without / with feedforward, " + c.label, "ratio", NAN, e0 / e1,
+                           main ? ">= 2" : "",
                            "without " + FormatFixed(e0, 1) + " A, with " + FormatFixed(e1, 1) +
                                " A. The thesis states no number (6.6: useful when the trace response is well behaved)." +
-                               (main ? "" : " Sharp edges have content near the crossover, where the replay cannot help "
-                                            "(error S (1 - conj T) d).")));
+                               (main ? ""
+                                     : " Sharp edges have content near the crossover, where the replay cannot help "
+                                       "(error S (1 - conj T) d).")));
     rep.details[c.id] = {{"without", r0->r.summary}, {"with", r1->r.summary}};
     Panel p;
     p.title = c.label;
@@ -45,8 +50,9 @@ Status ReproContext::Feedforward() {
     p.ylabel = "set-point error (A)";
     const int row = r0->r.images[kRetrace][kError].ny / 2;
     const double toA = 1e10 / r0->spm;
-    p.series = {MkSeries("without feedforward", RowX(r0->r.images[kRetrace][kError]), RowOf(r0->r.images[kRetrace][kError], row, toA), "#d62728"),
-                MkSeries("with feedforward", RowX(r1->r.images[kRetrace][kError]), RowOf(r1->r.images[kRetrace][kError], row, toA), "#1f77b4")};
+    p.series = {
+        MkSeries("without feedforward", RowX(r0->r.images[kRetrace][kError]), RowOf(r0->r.images[kRetrace][kError], row, toA), "#d62728"),
+        MkSeries("with feedforward", RowX(r1->r.images[kRetrace][kError]), RowOf(r1->r.images[kRetrace][kError], row, toA), "#1f77b4")};
     f.panels.push_back(p);
   }
   rep.figures.push_back({"feedforward.svg", f});

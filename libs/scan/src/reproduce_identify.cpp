@@ -64,7 +64,10 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
   size_t ipk = 0, inotch = 0;
   for (size_t i = 0; i < id.frf.f_hz.size(); ++i) {
     const double f = id.frf.f_hz[i];
-    if (f >= 5 && f <= 30) { dc += id.frf.h[i].real(); ++ndc; }
+    if (f >= 5 && f <= 30) {
+      dc += id.frf.h[i].real();
+      ++ndc;
+    }
     if (f >= 50 && f <= 2000 && (ipk == 0 || std::abs(id.frf.h[i]) > std::abs(id.frf.h[ipk]))) ipk = i;
   }
   if (ndc == 0 || ipk == 0) return Status::FailedPrecondition("identify plant: FRF too coarse (no bins in 5-30 Hz or 50 Hz-2 kHz)");
@@ -84,8 +87,7 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
     r.resize(2 * band.size());
     for (size_t j = 0; j < band.size(); ++j) {
       const size_t i = band[j];
-      const cdd e = (PairModel(id.frf.f_hz[i], q) - id.frf.h[i]) / std::abs(id.frf.h[i]) *
-                    std::sqrt(std::max(id.coherence[i], 0.0));
+      const cdd e = (PairModel(id.frf.f_hz[i], q) - id.frf.h[i]) / std::abs(id.frf.h[i]) * std::sqrt(std::max(id.coherence[i], 0.0));
       r[2 * j] = e.real();
       r[2 * j + 1] = e.imag();
     }
@@ -117,7 +119,10 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
   id.ki_6db = std::pow(10.0, (rep->margins.gain_margin_db - o.gm_db) / 20.0);
   // Crossover at ki_6db: |L| = ki |L1| = 1.
   for (size_t i = 0; i < rep->f_hz.size(); ++i)
-    if (id.ki_6db * std::abs(rep->L[i]) < 1.0) { id.crossover_6db_hz = rep->f_hz[i]; break; }
+    if (id.ki_6db * std::abs(rep->L[i]) < 1.0) {
+      id.crossover_6db_hz = rep->f_hz[i];
+      break;
+    }
   control::BisectionOptions bo;
   bo.delta = o.bisection_delta;
   bo.kind = control::FrfKind::kSampled;
@@ -126,11 +131,10 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
   id.ki_bisection = bis->ki;
   id.w3db_bisection_hz = bis->w3db_hz;
   std::ostringstream m;
-  m << "open loop in contact at Vz = " << o.vz_offset_V << " V + white noise " << o.excitation_rms_V * 1e3
-    << " mV RMS, " << o.record_samples << " samples (" << FormatFixed(o.record_samples / fs, 1)
-    << " s); Welch FRF (segments of " << o.segment_length << ", " << FormatFixed(fs / o.segment_length, 2)
-    << " Hz); least-squares fit of one pole-zero pair + delay on [20 Hz, " << FormatFixed(std::min(1.6 * fnt, 2500.0), 0)
-    << " Hz] (RMS relative misfit " << FormatFixed(id.fit_rms_rel, 3) << ")";
+  m << "open loop in contact at Vz = " << o.vz_offset_V << " V + white noise " << o.excitation_rms_V * 1e3 << " mV RMS, "
+    << o.record_samples << " samples (" << FormatFixed(o.record_samples / fs, 1) << " s); Welch FRF (segments of " << o.segment_length
+    << ", " << FormatFixed(fs / o.segment_length, 2) << " Hz); least-squares fit of one pole-zero pair + delay on [20 Hz, "
+    << FormatFixed(std::min(1.6 * fnt, 2500.0), 0) << " Hz] (RMS relative misfit " << FormatFixed(id.fit_rms_rel, 3) << ")";
   id.method = m.str();
   return id;
 }
@@ -181,13 +185,11 @@ Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOpti
   id.dc_gain_V_per_V = fit->final_value / o.vz_step_V;
   id.rms_residual_V = fit->rms_residual;
   for (double t : id.t_s)
-    id.fit_V.push_back(t < t_step ? fit->initial_value
-                                  : fit->initial_value + fit->final_value * id.model.StepResponse(t - t_step));
+    id.fit_V.push_back(t < t_step ? fit->initial_value : fit->initial_value + fit->final_value * id.model.StepResponse(t - t_step));
   std::ostringstream m;
-  m << "open-loop Vz step " << o.vz_before_V << " -> " << o.vz_before_V + o.vz_step_V << " V in contact, PSD recorded "
-    << o.record_s << " s at 60 kHz, block-averaged to 1 kHz; physics::FitCreepLti order " << o.order
-    << " from " << o.fit_start_s * 1e3 << " ms after the step (RMS residual " << FormatNumber(id.rms_residual_V * 1e3, 2)
-    << " mV)";
+  m << "open-loop Vz step " << o.vz_before_V << " -> " << o.vz_before_V + o.vz_step_V << " V in contact, PSD recorded " << o.record_s
+    << " s at 60 kHz, block-averaged to 1 kHz; physics::FitCreepLti order " << o.order << " from " << o.fit_start_s * 1e3
+    << " ms after the step (RMS residual " << FormatNumber(id.rms_residual_V * 1e3, 2) << " mV)";
   id.method = m.str();
   return id;
 }
@@ -211,14 +213,22 @@ Status ReproContext::Identify() {
     m << pid.method << ": DC gain " << FormatFixed(pid.ch.dc_gain_V_per_V, 4) << " V/V, f_r1 " << FormatFixed(pid.ch.f_r1_hz, 1)
       << " Hz (zeta " << FormatFixed(pid.ch.zeta_r1, 4) << "), f_z1 " << FormatFixed(pid.ch.f_z1_hz, 1) << " Hz (zeta "
       << FormatFixed(pid.ch.zeta_z1, 4) << "), delay " << FormatFixed(pid.delay_s * 1e6, 1) << " us; highest I gain with 6 dB gain margin "
-      << FormatFixed(pid.ki_6db, 1) << " 1/s (crossover " << FormatFixed(pid.crossover_6db_hz, 1) << " Hz); thesis 6.5 bisection (delta 0.4) ki "
-      << FormatFixed(pid.ki_bisection, 1) << " 1/s (Su -3 dB " << FormatFixed(pid.w3db_bisection_hz, 1) << " Hz)";
+      << FormatFixed(pid.ki_6db, 1) << " 1/s (crossover " << FormatFixed(pid.crossover_6db_hz, 1)
+      << " Hz); thesis 6.5 bisection (delta 0.4) ki " << FormatFixed(pid.ki_bisection, 1) << " 1/s (Su -3 dB "
+      << FormatFixed(pid.w3db_bisection_hz, 1) << " Hz)";
     rep.identification.push_back({"thesis-rig plant (thesis 6.5 step 3; 6.9.1 characteristics)", m.str()});
-    rep.details["identification"]["plant"] = {
-        {"dc_gain_V_per_V", pid.ch.dc_gain_V_per_V}, {"f_r1_hz", pid.ch.f_r1_hz}, {"zeta_r1", pid.ch.zeta_r1},
-        {"f_z1_hz", pid.ch.f_z1_hz}, {"zeta_z1", pid.ch.zeta_z1}, {"delay_s", pid.delay_s},
-        {"fit_rms_rel", pid.fit_rms_rel}, {"ki_6db_per_s", pid.ki_6db}, {"crossover_6db_hz", pid.crossover_6db_hz},
-        {"ki_bisection_per_s", pid.ki_bisection}, {"w3db_bisection_hz", pid.w3db_bisection_hz}, {"method", pid.method}};
+    rep.details["identification"]["plant"] = {{"dc_gain_V_per_V", pid.ch.dc_gain_V_per_V},
+                                              {"f_r1_hz", pid.ch.f_r1_hz},
+                                              {"zeta_r1", pid.ch.zeta_r1},
+                                              {"f_z1_hz", pid.ch.f_z1_hz},
+                                              {"zeta_z1", pid.ch.zeta_z1},
+                                              {"delay_s", pid.delay_s},
+                                              {"fit_rms_rel", pid.fit_rms_rel},
+                                              {"ki_6db_per_s", pid.ki_6db},
+                                              {"crossover_6db_hz", pid.crossover_6db_hz},
+                                              {"ki_bisection_per_s", pid.ki_bisection},
+                                              {"w3db_bisection_hz", pid.w3db_bisection_hz},
+                                              {"method", pid.method}};
     // FRF figure: measured vs fitted pair.
     Figure f;
     f.title = "thesis-rig: measured FRF (open loop in contact) and the identified pole-zero pair";
@@ -233,8 +243,8 @@ Status ReproContext::Identify() {
     pp.logx = true;
     std::vector<double> fx, mm, ph, mf, pf;
     signal::Vec q(6);
-    q << std::log(pid.ch.dc_gain_V_per_V), std::log(pid.ch.f_r1_hz), pid.ch.zeta_r1, std::log(pid.ch.f_z1_hz),
-        pid.ch.zeta_z1, pid.delay_s * 1e6;
+    q << std::log(pid.ch.dc_gain_V_per_V), std::log(pid.ch.f_r1_hz), pid.ch.zeta_r1, std::log(pid.ch.f_z1_hz), pid.ch.zeta_z1,
+        pid.delay_s * 1e6;
     double unw = 0, prev = 0, unwf = 0, prevf = 0;
     for (size_t i = 0; i < pid.frf.f_hz.size(); ++i) {
       const double fr = pid.frf.f_hz[i];

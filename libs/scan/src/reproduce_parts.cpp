@@ -46,8 +46,8 @@ Result<Run> RunJob(const JobSpec& js, bool verbose, const std::string& label) {
   run.k_zp = setup->plant->k_zp_m_per_V();
   run.seconds = Now() - t0;
   if (verbose)
-    std::fprintf(stderr, "  %-34s %6.1f s  %9llu samples  max err trace %.1f A retrace %.1f A\n", label.c_str(),
-                 run.seconds, static_cast<unsigned long long>(run.r.samples), run.MaxErrA(0), run.MaxErrA(1));
+    std::fprintf(stderr, "  %-34s %6.1f s  %9llu samples  max err trace %.1f A retrace %.1f A\n", label.c_str(), run.seconds,
+                 static_cast<unsigned long long>(run.r.samples), run.MaxErrA(0), run.MaxErrA(1));
   return run;
 }
 
@@ -79,12 +79,14 @@ double HeightErrRms(const Run& run, int d) {
   double s = 0;
   size_t n = 0;
   for (int r = 0; r < h.ny; ++r)
-    for (double v : HeightErrRow(run, d, r)) { s += v * v * 1e-18; ++n; }
+    for (double v : HeightErrRow(run, d, r)) {
+      s += v * v * 1e-18;
+      ++n;
+    }
   return n ? std::sqrt(s / n) : 0.0;
 }
 
-Series MkSeries(const std::string& label, std::vector<double> x, std::vector<double> y, const std::string& color,
-                bool dashed) {
+Series MkSeries(const std::string& label, std::vector<double> x, std::vector<double> y, const std::string& color, bool dashed) {
   return Series{label, std::move(x), std::move(y), color, dashed};
 }
 
@@ -92,20 +94,25 @@ bool Wanted(const ReproduceOptions& o, const std::string& e) {
   return o.only.empty() || std::find(o.only.begin(), o.only.end(), e) != o.only.end();
 }
 
-ReproRow Row(const std::string& id, const std::string& q, const std::string& unit, double thesis, double ours,
-             const std::string& thr, const std::string& note) {
-  ReproRow r{.id = id, .quantity = q, .unit = unit, .thesis = thesis, .ours = ours, .threshold = thr,
-             .has_threshold = !thr.empty(), .note = note};
+ReproRow Row(const std::string& id, const std::string& q, const std::string& unit, double thesis, double ours, const std::string& thr,
+             const std::string& note) {
+  ReproRow r{
+      .id = id, .quantity = q, .unit = unit, .thesis = thesis, .ours = ours, .threshold = thr, .has_threshold = !thr.empty(), .note = note};
   if (r.has_threshold) {
     std::istringstream is(thr);
     std::string op;
     double v = 0;
     is >> op >> v;
-    if (op == ">=") r.pass = ours >= v;
-    else if (op == ">") r.pass = ours > v;
-    else if (op == "<=") r.pass = ours <= v;
-    else if (op == "<") r.pass = ours < v;
-    else r.pass = false;
+    if (op == ">=")
+      r.pass = ours >= v;
+    else if (op == ">")
+      r.pass = ours > v;
+    else if (op == "<=")
+      r.pass = ours <= v;
+    else if (op == "<")
+      r.pass = ours < v;
+    else
+      r.pass = false;
     if (!std::isfinite(ours)) r.pass = false;
   }
   return r;

@@ -35,7 +35,7 @@ cdd PairModel(double f, const signal::Vec& p);
 // The result of one job run and the plant constants needed to express its errors in A.
 struct Run {
   SimResult r;
-  double spm = 0;     // PSD V per m
+  double spm = 0;  // PSD V per m
   double k_zp = 0;
   double seconds = 0;
   double MaxErrA(int d) const { return r.stats[d].max_abs_error_V / spm * 1e10; }
@@ -57,15 +57,19 @@ struct JobSpec {
   double flyback = 10;
   uint64_t seed = 1;
   Json ToJson() const {
-    Json scan = {{"size_um", size_um}, {"lines", lines}, {"pixels", pixels}, {"speed_um_s", speed_um_s},
-                 {"angle_deg", 0}, {"kind", kind}};
+    Json scan = {{"size_um", size_um}, {"lines", lines}, {"pixels", pixels}, {"speed_um_s", speed_um_s}, {"angle_deg", 0}, {"kind", kind}};
     if (kind == "ramp") scan["flyback_factor"] = flyback;
     Json opt = {{"tip_dilation", "profile"}};
     for (auto it = options.begin(); it != options.end(); ++it) opt[it.key()] = it.value();
-    return Json{{"schema", kJobSchema}, {"profile", profile}, {"sample", sample}, {"scan", scan},
+    return Json{{"schema", kJobSchema},
+                {"profile", profile},
+                {"sample", sample},
+                {"scan", scan},
                 {"setpoint", {{"psd_V", setpoint_psd_V}}},
                 {"engage", {{"start_gap_nm", start_gap_nm}, {"speed_um_s", 2}, {"settle_s", settle_s}}},
-                {"controller", controller}, {"options", opt}, {"seed", seed}};
+                {"controller", controller},
+                {"options", opt},
+                {"seed", seed}};
   }
 };
 
@@ -81,16 +85,15 @@ std::vector<double> HeightErrRow(const Run& run, int d, int r);
 // RMS over all rows of the height error (per-row mean removed), m.
 double HeightErrRms(const Run& run, int d);
 
-Series MkSeries(const std::string& label, std::vector<double> x, std::vector<double> y, const std::string& color = "",
-                bool dashed = false);
+Series MkSeries(const std::string& label, std::vector<double> x, std::vector<double> y, const std::string& color = "", bool dashed = false);
 
 // Experiment e ("raoc", "creep", "pid", "ff", "vs") selected by o.only (empty: all).
 bool Wanted(const ReproduceOptions& o, const std::string& e);
 
 // A table row; thr ("op value", op one of >=, >, <=, <; "" for none) sets has_threshold and pass
 // (ours op value, false when ours is not finite).
-ReproRow Row(const std::string& id, const std::string& q, const std::string& unit, double thesis, double ours,
-             const std::string& thr, const std::string& note);
+ReproRow Row(const std::string& id, const std::string& q, const std::string& unit, double thesis, double ours, const std::string& thr,
+             const std::string& note);
 
 // Calibration steps, 10 um pitch, duty 0.5, vertical sidewalls (the tip dilation limits the slope
 // to cot 20 deg = 2.75). phase_um 0: a 10 um line centred at 0 has a bottom plateau, the rising

@@ -29,20 +29,27 @@ Status ReproContext::Raoc() {
     const auto& t = o.raoc_tuning;
     std::ostringstream d;
     d << "RaocDesignFromCharacteristics on the identified characteristics above; tuning p " << FormatFixed(t.p_over_fr1, 2)
-      << " f_r1, observer triple pole " << FormatFixed(t.observer_over_fr1, 2) << " f_r1 (" << FormatFixed(t.observer_over_fr1 * pid.ch.f_r1_hz, 0)
-      << " Hz), damping rate " << FormatFixed(t.rate_over_wr1, 2) << " w_r1, robust share " << t.robust_share << ", integral ratio "
-      << t.integral_ratio << ", adaptation rate " << t.adaptation_rate_over_wr1 << " w_r1; bounds: frequencies x/" << o.raoc_widths.freq_factor
-      << ", damping " << o.raoc_widths.zeta_min << "-" << o.raoc_widths.zeta_max << ", DC gain x/" << o.raoc_widths.dc_gain_factor
+      << " f_r1, observer triple pole " << FormatFixed(t.observer_over_fr1, 2) << " f_r1 ("
+      << FormatFixed(t.observer_over_fr1 * pid.ch.f_r1_hz, 0) << " Hz), damping rate " << FormatFixed(t.rate_over_wr1, 2)
+      << " w_r1, robust share " << t.robust_share << ", integral ratio " << t.integral_ratio << ", adaptation rate "
+      << t.adaptation_rate_over_wr1 << " w_r1; bounds: frequencies x/" << o.raoc_widths.freq_factor << ", damping "
+      << o.raoc_widths.zeta_min << "-" << o.raoc_widths.zeta_max << ", DC gain x/" << o.raoc_widths.dc_gain_factor
       << ". Frozen loop on the measured FRF: gain margin " << FormatFixed(m.gain_margin_db, 1) << " dB, gain reduction margin "
       << FormatFixed(m.gain_reduction_margin_db, 1) << " dB, phase margin " << FormatFixed(m.phase_margin_deg, 0) << " deg at "
-      << FormatFixed(m.pm_freq_hz, 0) << " Hz, peak |S| " << FormatFixed(m.s_peak_db, 1) << " dB at " << FormatFixed(m.s_peak_hz, 0) << " Hz";
+      << FormatFixed(m.pm_freq_hz, 0) << " Hz, peak |S| " << FormatFixed(m.s_peak_db, 1) << " dB at " << FormatFixed(m.s_peak_hz, 0)
+      << " Hz";
     rep.identification.push_back({"RAOC design (thesis 6.9.1)", d.str()});
-    rep.details["raoc"]["frozen_loop"] = {{"gain_margin_db", Num(m.gain_margin_db)}, {"gain_reduction_margin_db", Num(m.gain_reduction_margin_db)},
-                                          {"phase_margin_deg", Num(m.phase_margin_deg)}, {"s_peak_db", m.s_peak_db}, {"s_peak_hz", m.s_peak_hz}};
+    rep.details["raoc"]["frozen_loop"] = {{"gain_margin_db", Num(m.gain_margin_db)},
+                                          {"gain_reduction_margin_db", Num(m.gain_reduction_margin_db)},
+                                          {"phase_margin_deg", Num(m.phase_margin_deg)},
+                                          {"s_peak_db", m.s_peak_db},
+                                          {"s_peak_hz", m.s_peak_hz}};
   }
   Figure fig;
   fig.title = "Retrace set-point error, I (6 dB margin) vs RAOC, 530 nm steps (thesis Figs. 6-28, 6-33)";
-  struct Thesis { double speed, i_A, raoc_A; };
+  struct Thesis {
+    double speed, i_A, raoc_A;
+  };
   for (const Thesis th : {Thesis{30, 329, 4.7}, Thesis{70, 574.7, 11.7}}) {
     JobSpec js;
     js.sample = SampleSteps(530, -2.5);
@@ -81,8 +88,8 @@ Status ReproContext::Raoc() {
               "(observer 2.2 f_r1, damping rate 5 w_r1; frozen-loop gain margin about 4.6 dB, less than the I's 6 dB): with the "
               "default tuning the ratio is about 3.4 (row raoc_vs_i_30_default_tuning), and over a 16-line image, where the "
               "adaptation has drifted, about 14 (row raoc_vs_i_30_16_lines, full run only).";
-    rep.rows.push_back(Row(id, "I / RAOC maximum retrace set-point error at " + sp + " um/s", "ratio", th.i_A / th.raoc_A,
-                           ratio, th.speed == 30 ? ">= 20" : "", note.str()));
+    rep.rows.push_back(Row(id, "I / RAOC maximum retrace set-point error at " + sp + " um/s", "ratio", th.i_A / th.raoc_A, ratio,
+                           th.speed == 30 ? ">= 20" : "", note.str()));
     rep.rows.push_back(Row(id + "_i_max_A", "I maximum retrace set-point error at " + sp + " um/s", "A", th.i_A, ei, "", ""));
     rep.rows.push_back(Row(id + "_raoc_max_A", "RAOC maximum retrace set-point error at " + sp + " um/s", "A", th.raoc_A, er, "", ""));
     if (th.speed == 30) {
@@ -108,28 +115,30 @@ Status ReproContext::Raoc() {
                                    "single line."));
         rep.details["raoc"]["30_16_lines"] = {{"i", li->r.summary}, {"raoc", lr->r.summary}};
       }
-      rep.rows.push_back(Row("raoc_vs_i_30_default_tuning", "I / RAOC maximum retrace set-point error at 30 um/s, RAOC with the library's default tuning (observer 1.8 f_r1, rate 4 w_r1)",
-                             "ratio", th.i_A / th.raoc_A, ei / rd->MaxErrA(kRetrace), "",
-                             "RAOC " + FormatFixed(rd->MaxErrA(kRetrace), 1) + " A, trace " + FormatFixed(rd->MaxErrA(kTrace), 1) + " A"));
+      rep.rows.push_back(Row(
+          "raoc_vs_i_30_default_tuning",
+          "I / RAOC maximum retrace set-point error at 30 um/s, RAOC with the library's default tuning (observer 1.8 f_r1, rate 4 w_r1)",
+          "ratio", th.i_A / th.raoc_A, ei / rd->MaxErrA(kRetrace), "",
+          "RAOC " + FormatFixed(rd->MaxErrA(kRetrace), 1) + " A, trace " + FormatFixed(rd->MaxErrA(kTrace), 1) + " A"));
     }
     const auto& si = ri->r.steps[kRetrace];
     const auto& sr = rr->r.steps[kRetrace];
     if (th.speed == 30) {
-      rep.rows.push_back(Row("slope_right_i_30", "I: slope error of the step's right (falling) side, retrace, 30 um/s", "%",
-                             10.4, 100 * std::fabs(si.slope_fall_rel_error), "",
+      rep.rows.push_back(Row("slope_right_i_30", "I: slope error of the step's right (falling) side, retrace, 30 um/s", "%", 10.4,
+                             100 * std::fabs(si.slope_fall_rel_error), "",
                              "the I loses contact after the falling edge, so the imaged right side is far too shallow"));
-      rep.rows.push_back(Row("slope_right_raoc_30", "RAOC: slope error of the step's right (falling) side, retrace, 30 um/s",
-                             "%", NAN, 100 * std::fabs(sr.slope_fall_rel_error), "", ""));
-      rep.rows.push_back(Row("raoc_trace_vs_retrace_30", "RAOC maximum set-point error, trace / retrace, 30 um/s", "ratio",
-                             24.0 / 2.3, rr->MaxErrA(kTrace) / er,
-                             "", "trace " + FormatFixed(rr->MaxErrA(kTrace), 1) + " A, retrace " + FormatFixed(er, 1) +
-                                     " A (thesis 24 A vs 2.3 A). No retrace gain here: the estimates start at the identified "
-                                     "values, which are accurate, so adaptation has little to improve and mostly drifts"));
+      rep.rows.push_back(Row("slope_right_raoc_30", "RAOC: slope error of the step's right (falling) side, retrace, 30 um/s", "%", NAN,
+                             100 * std::fabs(sr.slope_fall_rel_error), "", ""));
+      rep.rows.push_back(Row("raoc_trace_vs_retrace_30", "RAOC maximum set-point error, trace / retrace, 30 um/s", "ratio", 24.0 / 2.3,
+                             rr->MaxErrA(kTrace) / er, "",
+                             "trace " + FormatFixed(rr->MaxErrA(kTrace), 1) + " A, retrace " + FormatFixed(er, 1) +
+                                 " A (thesis 24 A vs 2.3 A). No retrace gain here: the estimates start at the identified "
+                                 "values, which are accurate, so adaptation has little to improve and mostly drifts"));
     } else {
       rep.rows.push_back(Row("slope_left_i_70", "I: slope error of the step's left (rising) side, retrace, 70 um/s", "%", 22.7,
                              100 * std::fabs(si.slope_rise_rel_error), "", ""));
-      rep.rows.push_back(Row("slope_left_raoc_70", "RAOC: slope error of the step's left (rising) side, retrace, 70 um/s", "%",
-                             2.6, 100 * std::fabs(sr.slope_rise_rel_error), "", ""));
+      rep.rows.push_back(Row("slope_left_raoc_70", "RAOC: slope error of the step's left (rising) side, retrace, 70 um/s", "%", 2.6,
+                             100 * std::fabs(sr.slope_rise_rel_error), "", ""));
     }
     rep.details["raoc"][sp] = {{"i", ri->r.summary}, {"raoc", rr->r.summary}};
     Panel p;
@@ -140,15 +149,13 @@ Status ReproContext::Raoc() {
     const double toA = 1e10 / ri->spm;
     p.series = {MkSeries("I, ki " + FormatFixed(pid.ki_6db, 0) + " 1/s", RowX(ri->r.images[kRetrace][kError]),
                          RowOf(ri->r.images[kRetrace][kError], row, toA), "#d62728"),
-                MkSeries("RAOC", RowX(rr->r.images[kRetrace][kError]), RowOf(rr->r.images[kRetrace][kError], row, toA),
-                         "#1f77b4")};
+                MkSeries("RAOC", RowX(rr->r.images[kRetrace][kError]), RowOf(rr->r.images[kRetrace][kError], row, toA), "#1f77b4")};
     fig.panels.push_back(p);
     Panel pz = p;
     pz.title = sp + " um/s, RAOC alone (trace dashed, retrace solid)";
-    pz.series = {MkSeries("RAOC retrace", RowX(rr->r.images[kRetrace][kError]),
-                          RowOf(rr->r.images[kRetrace][kError], row, toA), "#1f77b4"),
-                 MkSeries("RAOC trace", RowX(rr->r.images[kTrace][kError]), RowOf(rr->r.images[kTrace][kError], row, toA),
-                          "#9467bd", true)};
+    pz.series = {
+        MkSeries("RAOC retrace", RowX(rr->r.images[kRetrace][kError]), RowOf(rr->r.images[kRetrace][kError], row, toA), "#1f77b4"),
+        MkSeries("RAOC trace", RowX(rr->r.images[kTrace][kError]), RowOf(rr->r.images[kTrace][kError], row, toA), "#9467bd", true)};
     fig.panels.push_back(pz);
   }
   rep.figures.push_back({"raoc_vs_i.svg", fig});

@@ -34,14 +34,13 @@ Status ReproContext::VariableSpeed() {
   if (!rc.ok()) return rc.status();
   const double overhead = rc->r.scan_time_s > 0 ? rv->r.scan_time_s / rc->r.scan_time_s - 1.0 : 0.0;
   const double ev = rv->MaxErrAllA(), ec = rc->MaxErrAllA();
-  rep.rows.push_back(Row("variable_speed", "variable-speed scan-time overhead (holds dt1 + dt2 per line)", "%", 2.0,
-                         100 * overhead, "< 2",
+  rep.rows.push_back(Row("variable_speed", "variable-speed scan-time overhead (holds dt1 + dt2 per line)", "%", 2.0, 100 * overhead, "< 2",
                          "thesis: under 2 % of a 3-minute image; ours " + FormatFixed(100 * overhead, 2) + " % at mean speed " +
                              FormatFixed(mean * 1e6, 1) + " um/s (" + std::to_string(js.lines) + " lines of 10 um)"));
-  rep.rows.push_back(Row("variable_speed_error", "maximum set-point error, constant speed / variable speed (same mean speed)",
-                         "ratio", NAN, ec / ev, "",
-                         "variable " + FormatFixed(ev, 1) + " A vs constant " + FormatFixed(ec, 1) + " A at " +
-                             FormatFixed(mean * 1e6, 1) + " um/s; the thesis states no number"));
+  rep.rows.push_back(Row("variable_speed_error", "maximum set-point error, constant speed / variable speed (same mean speed)", "ratio", NAN,
+                         ec / ev, "",
+                         "variable " + FormatFixed(ev, 1) + " A vs constant " + FormatFixed(ec, 1) + " A at " + FormatFixed(mean * 1e6, 1) +
+                             " um/s; the thesis states no number"));
   rep.details["variable_speed"] = {{"variable", rv->r.summary}, {"constant", rc->r.summary}, {"mean_speed_um_s", mean * 1e6}};
   Figure f;
   f.title = "Variable speed (6.7): speed per pass and the set-point error";
@@ -60,8 +59,9 @@ Status ReproContext::VariableSpeed() {
   pe.ylabel = "trace set-point error (A), middle line";
   const int row = rv->r.images[kTrace][kError].ny / 2;
   const double toA = 1e10 / rv->spm;
-  pe.series = {MkSeries("variable speed", RowX(rv->r.images[kTrace][kError]), RowOf(rv->r.images[kTrace][kError], row, toA), "#1f77b4"),
-               MkSeries("constant speed", RowX(rc->r.images[kTrace][kError]), RowOf(rc->r.images[kTrace][kError], row, toA), "#d62728", true)};
+  pe.series = {
+      MkSeries("variable speed", RowX(rv->r.images[kTrace][kError]), RowOf(rv->r.images[kTrace][kError], row, toA), "#1f77b4"),
+      MkSeries("constant speed", RowX(rc->r.images[kTrace][kError]), RowOf(rc->r.images[kTrace][kError], row, toA), "#d62728", true)};
   f.panels = {p, pe};
   rep.figures.push_back({"variable_speed.svg", f});
   return Status::Ok();

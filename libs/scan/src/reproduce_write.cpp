@@ -22,8 +22,12 @@ const char* kRequired[] = {"raoc_vs_i_30", "raoc_vs_i_70", "creep_530", "creep_1
 Json RowsToJson(const Reproduction& r) {
   Json a = Json::array();
   for (const auto& row : r.rows)
-    a.push_back(Json{{"id", row.id}, {"quantity", row.quantity}, {"unit", row.unit}, {"thesis", Num(row.thesis)},
-                     {"ours", Num(row.ours)}, {"threshold", row.has_threshold ? Json(row.threshold) : Json(nullptr)},
+    a.push_back(Json{{"id", row.id},
+                     {"quantity", row.quantity},
+                     {"unit", row.unit},
+                     {"thesis", Num(row.thesis)},
+                     {"ours", Num(row.ours)},
+                     {"threshold", row.has_threshold ? Json(row.threshold) : Json(nullptr)},
                      {"pass", row.has_threshold ? Json(row.pass) : Json(nullptr)}});
   return a;
 }
@@ -67,8 +71,8 @@ Status WriteReproduction(const Reproduction& r, const std::string& dir) {
   }
   md << "\n## Where ours and the thesis differ, and why\n\n";
   for (const auto& row : r.rows)
-    if (!row.note.empty()) md << "* `" << row.id << "`" << (row.has_threshold && !row.pass ? " (**threshold not met**)" : "")
-                              << ": " << row.note << "\n";
+    if (!row.note.empty())
+      md << "* `" << row.id << "`" << (row.has_threshold && !row.pass ? " (**threshold not met**)" : "") << ": " << row.note << "\n";
   md << "\n## Plots\n\n";
   for (const auto& [name, fig] : r.figures) md << "* [" << fig.title << "](reproduction/" << name << ")\n";
   md << "\n";

@@ -11,8 +11,8 @@ bool StopRequested(const SequenceOptions& o) {
   return (o.stop != nullptr && o.stop->load()) || (o.feedback != nullptr && o.feedback->lost());
 }
 
-Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>* stop, SequenceResult* rp,
-                       loop::LoopState* stp, double* vx0, double* vy0, CountingSink* count) {
+Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>* stop, SequenceResult* rp, loop::LoopState* stp,
+                       double* vx0, double* vy0, CountingSink* count) {
   SequenceResult& r = *rp;
   loop::LoopState& st = *stp;
   physics::Plant& plant = *s.plant;
@@ -61,8 +61,7 @@ double PlannedScanTime(const RasterParams& sp, const RasterTrajectory& t, double
   return static_cast<double>(sp.lines) * (nt + nr) * T;
 }
 
-void SetStopReason(const FeedbackLink& link, const std::string& other_lost, const std::atomic<bool>* stop,
-                   SequenceResult* r) {
+void SetStopReason(const FeedbackLink& link, const std::string& other_lost, const std::atomic<bool>* stop, SequenceResult* r) {
   if (link.lost()) {
     r->stopped = true;
     r->stop_reason = link.lost_reason();

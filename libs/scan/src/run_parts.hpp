@@ -16,8 +16,7 @@ namespace afm::scan::detail {
 // Closed-loop hold at a fixed position (settling before the scan), recording the error.
 class HoldTrajectory final : public loop::Trajectory {
  public:
-  HoldTrajectory(double vx, double vy, double sp, uint64_t n, std::vector<double>* err)
-      : vx_(vx), vy_(vy), sp_(sp), n_(n), err_(err) {
+  HoldTrajectory(double vx, double vy, double sp, uint64_t n, std::vector<double>* err) : vx_(vx), vy_(vy), sp_(sp), n_(n), err_(err) {
     err_->reserve(n);
   }
   bool Next(loop::PlanSample* p) noexcept override {
@@ -46,8 +45,7 @@ class HoldTrajectory final : public loop::Trajectory {
 // Ends a run early when a stop is requested or the feedback link lost its controller.
 class StoppableTrajectory final : public loop::Trajectory {
  public:
-  StoppableTrajectory(loop::Trajectory* in, const std::atomic<bool>* stop, const FeedbackLink* link)
-      : in_(in), stop_(stop), link_(link) {}
+  StoppableTrajectory(loop::Trajectory* in, const std::atomic<bool>* stop, const FeedbackLink* link) : in_(in), stop_(stop), link_(link) {}
   bool Next(loop::PlanSample* p) noexcept override {
     if (stop_ != nullptr && stop_->load(std::memory_order_relaxed)) return false;
     if (link_ != nullptr && link_->lost()) return false;
@@ -66,8 +64,7 @@ class StoppableTrajectory final : public loop::Trajectory {
 class CountingSink final : public loop::SampleSink {
  public:
   explicit CountingSink(loop::SampleSink* next) : next_(next) {}
-  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
-                const physics::PlantOutput& o) noexcept override {
+  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& o) noexcept override {
     Count(a);
     if (next_) next_->OnSample(f, a, o);
   }
@@ -96,16 +93,15 @@ bool StopRequested(const SequenceOptions& o);
 
 // Calibration facts, reset, baseline + engage, bumpless hand-over to the feedback link (first
 // frame flagged kSensorRunStart) and settling at the set-point: the start of every run.
-Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>* stop, SequenceResult* rp,
-                       loop::LoopState* stp, double* vx0, double* vy0, CountingSink* count);
+Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>* stop, SequenceResult* rp, loop::LoopState* stp,
+                       double* vx0, double* vy0, CountingSink* count);
 
 // The raster at constant speed without holds, s (the reference of the scan-time overhead).
 double PlannedScanTime(const RasterParams& sp, const RasterTrajectory& t, double T);
 
 // Why a run ended early, in order of precedence: a lost controller, a lost stream (plans,
 // injection: other_lost), a stop request.
-void SetStopReason(const FeedbackLink& link, const std::string& other_lost, const std::atomic<bool>* stop,
-                   SequenceResult* r);
+void SetStopReason(const FeedbackLink& link, const std::string& other_lost, const std::atomic<bool>* stop, SequenceResult* r);
 
 // A replay job's "sequence": the recorded raster played open loop (replay.hpp).
 Result<SequenceResult> RunReplay(SimSetup& s, const SequenceOptions& o);

@@ -12,9 +12,7 @@ namespace {
 class RampController final : public control::Controller {
  public:
   std::string name() const override { return "ramp"; }
-  Result<control::ControllerLti> Linearize() const override {
-    return Status::Unimplemented("ramp: open-loop ramp has no linearisation");
-  }
+  Result<control::ControllerLti> Linearize() const override { return Status::Unimplemented("ramp: open-loop ramp has no linearisation"); }
   void Start(double vz0, double rate_per_sample, double target, double trigger) {
     vz_ = vz0;
     step_ = rate_per_sample;
@@ -62,8 +60,7 @@ class RampController final : public control::Controller {
 
 class PointTrajectory final : public loop::Trajectory {
  public:
-  PointTrajectory(const RampSpec& s, const RampController* c, uint64_t hold_n)
-      : s_(s), c_(c), hold_n_(hold_n) {}
+  PointTrajectory(const RampSpec& s, const RampController* c, uint64_t hold_n) : s_(s), c_(c), hold_n_(hold_n) {}
   bool Next(loop::PlanSample* p) noexcept override {
     if (c_->done()) {
       if (held_ >= hold_n_) return false;
@@ -89,8 +86,7 @@ class PointTrajectory final : public loop::Trajectory {
 class CurveSink final : public loop::SampleSink {
  public:
   explicit CurveSink(Curve* c) : c_(c) {}
-  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame&,
-                const physics::PlantOutput& o) noexcept override {
+  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame&, const physics::PlantOutput& o) noexcept override {
     if (c_->t_s.size() >= c_->t_s.capacity()) return;  // never reallocates
     c_->t_s.push_back(f.time_s);
     c_->vz_V.push_back(f.vz_applied_V);
@@ -164,8 +160,7 @@ RampOutcome RunRamp(physics::Plant& plant, loop::LoopState* st, const RampSpec& 
   CurveSink sink(rec);
   if (rec) {
     uint64_t expect = hold_n + 16;
-    if (spec.rate_V_per_s != 0)
-      expect += static_cast<uint64_t>(std::fabs(spec.vz_target_V - st->vz_V) / std::fabs(spec.rate_V_per_s) / T);
+    if (spec.rate_V_per_s != 0) expect += static_cast<uint64_t>(std::fabs(spec.vz_target_V - st->vz_V) / std::fabs(spec.rate_V_per_s) / T);
     rec->Reserve(static_cast<size_t>(std::min<uint64_t>(expect, spec.max_samples)));
   }
   const loop::RunStats rs = loop::RunLoop(plant, link, traj, st, rec ? &sink : nullptr, spec.max_samples);
@@ -224,8 +219,8 @@ Baseline MeasureBaseline(physics::Plant& plant, loop::LoopState* st, double vx, 
 double Threshold(double rms) { return 5.0 * rms + 1e-4; }
 }  // namespace
 
-Result<EngageResult> Engage(physics::Plant& plant, loop::LoopState* st, double vx, double vy,
-                            double setpoint_defl_V, const EngageParams& p) {
+Result<EngageResult> Engage(physics::Plant& plant, loop::LoopState* st, double vx, double vy, double setpoint_defl_V,
+                            const EngageParams& p) {
   AFM_RETURN_IF_ERROR(p.Validate("engage"));
   EngageResult r;
   const Baseline b = MeasureBaseline(plant, st, vx, vy, p.baseline_s);
@@ -245,33 +240,45 @@ Result<EngageResult> Engage(physics::Plant& plant, loop::LoopState* st, double v
   r.psd_end_V = st->last.psd_V;
   r.reached = o.triggered;
   if (!r.reached)
-    return Status::FailedPrecondition("engage: set-point not reached within engage.max_travel_um (or the +10 V limit); "
-                         "increase it or reduce engage.start_gap_nm");
+    return Status::FailedPrecondition(
+        "engage: set-point not reached within engage.max_travel_um (or the +10 V limit); "
+        "increase it or reduce engage.start_gap_nm");
   const Curve& c = r.curve;
   const double thr = Threshold(b.rms);
   size_t ic = c.size();
   for (size_t i = 0; i < c.size(); ++i)
-    if (c.psd_V[i] - b.mean > thr) { ic = i; break; }
+    if (c.psd_V[i] - b.mean > thr) {
+      ic = i;
+      break;
+    }
   if (ic == c.size()) ic = c.size() - 1;
   r.vz_contact_V = c.vz_V[ic];
   double mn = 0;
   size_t imn = 0;
   for (size_t i = 0; i < ic; ++i)
-    if (c.psd_V[i] - b.mean < mn) { mn = c.psd_V[i] - b.mean; imn = i; }
+    if (c.psd_V[i] - b.mean < mn) {
+      mn = c.psd_V[i] - b.mean;
+      imn = i;
+    }
   r.pull_in = mn < -thr;
   r.pull_in_defl_V = mn;
   r.pull_in_vz_V = c.vz_V[imn];
   // DC gain: fit over the part of the in-contact ramp between 20 % and 100 % of the set-point.
   size_t i0 = ic, i1 = c.size();
   for (size_t i = ic; i < c.size(); ++i)
-    if (c.psd_V[i] - b.mean >= 0.2 * setpoint_defl_V) { i0 = i; break; }
-  if (i1 > i0 + 8) r.dc_gain_V_per_V = Slope(c.vz_V, c.psd_V, i0, i1);
-  else if (r.vz_end_V != r.vz_contact_V) r.dc_gain_V_per_V = (r.psd_end_V - c.psd_V[ic]) / (r.vz_end_V - r.vz_contact_V);
+    if (c.psd_V[i] - b.mean >= 0.2 * setpoint_defl_V) {
+      i0 = i;
+      break;
+    }
+  if (i1 > i0 + 8)
+    r.dc_gain_V_per_V = Slope(c.vz_V, c.psd_V, i0, i1);
+  else if (r.vz_end_V != r.vz_contact_V)
+    r.dc_gain_V_per_V = (r.psd_end_V - c.psd_V[ic]) / (r.vz_end_V - r.vz_contact_V);
   return r;
 }
 
-Result<RetractResult> Retract(physics::Plant& plant, loop::LoopState* st, double vx, double vy,
-                              double distance_m, double speed_m_s, double baseline_V) {
+Result<RetractResult> Retract(physics::Plant& plant, loop::LoopState* st, double vx, double vy, double distance_m, double speed_m_s,
+                              double baseline_V) {
   if (!(distance_m > 0) || !(speed_m_s > 0)) return Status::InvalidArgument("retract: distance and speed must be > 0");
   const double kzp = plant.k_zp_m_per_V();
   RampSpec a;
@@ -286,7 +293,10 @@ Result<RetractResult> Retract(physics::Plant& plant, loop::LoopState* st, double
   RetractResult r;
   double mn = 0;
   for (size_t i = 0; i < c.size(); ++i)
-    if (c.psd_V[i] - baseline_V < mn) { mn = c.psd_V[i] - baseline_V; r.pull_off_vz_V = c.vz_V[i]; }
+    if (c.psd_V[i] - baseline_V < mn) {
+      mn = c.psd_V[i] - baseline_V;
+      r.pull_off_vz_V = c.vz_V[i];
+    }
   r.pull_off_defl_V = mn;
   r.released = !st->last.in_contact;
   r.time_s = o.samples * plant.sample_period_s();
@@ -315,16 +325,19 @@ Result<SpectroscopyParams> SpectroscopyParams::FromJson(const Json& j, const std
   p.retract_m = r.number_or("retract_nm", p.retract_m * 1e9, 1e-3, 1e5) * 1e-9;
   if (r.has("grid")) {
     std::vector<double> g = r.numbers_or("grid", 1, 64);
-    if (g.size() != 2) r.fail("grid", "expected [nx, ny]");
-    else { p.grid_x = static_cast<int>(g[0]); p.grid_y = static_cast<int>(g[1]); }
+    if (g.size() != 2)
+      r.fail("grid", "expected [nx, ny]");
+    else {
+      p.grid_x = static_cast<int>(g[0]);
+      p.grid_y = static_cast<int>(g[1]);
+    }
   }
   p.size_x_m = r.number_or("size_um", 0, 0, 1000) * 1e-6;
   p.size_y_m = r.number_or("size_y_um", p.size_x_m * 1e6, 0, 1000) * 1e-6;
   return FinishFromJson(r, std::move(p), path);
 }
 
-Result<std::vector<ForceCurveResult>> Spectroscopy(physics::Plant& plant, loop::LoopState* st,
-                                                   const SpectroscopyParams& p, double k_xy,
+Result<std::vector<ForceCurveResult>> Spectroscopy(physics::Plant& plant, loop::LoopState* st, const SpectroscopyParams& p, double k_xy,
                                                    double k_c) {
   AFM_RETURN_IF_ERROR(p.Validate("spectroscopy"));
   std::vector<ForceCurveResult> out;
@@ -360,11 +373,17 @@ Result<std::vector<ForceCurveResult>> Spectroscopy(physics::Plant& plant, loop::
       const double thr = Threshold(b.rms);
       size_t ic = ap.size();
       for (size_t i = 0; i < ap.size(); ++i)
-        if (ap.psd_V[i] - b.mean > thr) { ic = i; break; }
+        if (ap.psd_V[i] - b.mean > thr) {
+          ic = i;
+          break;
+        }
       double mn = 0;
       size_t imn = 0;
       for (size_t i = 0; i < std::min(ic, ap.size()); ++i)
-        if (ap.psd_V[i] - b.mean < mn) { mn = ap.psd_V[i] - b.mean; imn = i; }
+        if (ap.psd_V[i] - b.mean < mn) {
+          mn = ap.psd_V[i] - b.mean;
+          imn = i;
+        }
       fc.pull_in = mn < -thr;
       fc.pull_in_force_N = k_c * mn / spm;
       fc.pull_in_z_m = ap.size() ? kzp * (ap.vz_V[imn] - vz_start) : 0;
@@ -372,7 +391,10 @@ Result<std::vector<ForceCurveResult>> Spectroscopy(physics::Plant& plant, loop::
       for (size_t i = ic; i < ap.size(); ++i) {
         const double d = ap.psd_V[i] - b.mean;
         if (i0 == ap.size() && d >= 0.2 * p.trigger_defl_V) i0 = i;
-        if (d >= 0.9 * p.trigger_defl_V) { i1 = i; break; }
+        if (d >= 0.9 * p.trigger_defl_V) {
+          i1 = i;
+          break;
+        }
       }
       if (i1 > i0 + 4) {
         fc.slope_V_per_V = Slope(ap.vz_V, ap.psd_V, i0, i1);
@@ -382,7 +404,10 @@ Result<std::vector<ForceCurveResult>> Spectroscopy(physics::Plant& plant, loop::
       double mr = 0;
       size_t imr = 0;
       for (size_t i = 0; i < rt.size(); ++i)
-        if (rt.psd_V[i] - b.mean < mr) { mr = rt.psd_V[i] - b.mean; imr = i; }
+        if (rt.psd_V[i] - b.mean < mr) {
+          mr = rt.psd_V[i] - b.mean;
+          imr = i;
+        }
       fc.pull_off_force_N = k_c * mr / spm;
       fc.pull_off_z_m = rt.size() ? kzp * (rt.vz_V[imr] - vz_start) : 0;
       out.push_back(std::move(fc));

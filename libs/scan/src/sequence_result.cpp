@@ -12,14 +12,21 @@ Json SequenceResult::ToJson() const {
   j["k_cantilever_N_per_m"] = k_cantilever_N_per_m;
   j["k_xy_source"] = k_xy_source;
   j["setpoint_defl_V"] = setpoint_defl_V;
-  j["engage"] = {{"reached", engage.reached}, {"baseline_V", engage.baseline_V},
-                 {"baseline_rms_V", engage.baseline_rms_V}, {"vz_contact_V", engage.vz_contact_V},
-                 {"vz_end_V", engage.vz_end_V}, {"psd_end_V", engage.psd_end_V},
-                 {"pull_in", engage.pull_in}, {"pull_in_defl_V", engage.pull_in_defl_V},
-                 {"pull_in_vz_V", engage.pull_in_vz_V}, {"dc_gain_V_per_V", engage.dc_gain_V_per_V},
+  j["engage"] = {{"reached", engage.reached},
+                 {"baseline_V", engage.baseline_V},
+                 {"baseline_rms_V", engage.baseline_rms_V},
+                 {"vz_contact_V", engage.vz_contact_V},
+                 {"vz_end_V", engage.vz_end_V},
+                 {"psd_end_V", engage.psd_end_V},
+                 {"pull_in", engage.pull_in},
+                 {"pull_in_defl_V", engage.pull_in_defl_V},
+                 {"pull_in_vz_V", engage.pull_in_vz_V},
+                 {"dc_gain_V_per_V", engage.dc_gain_V_per_V},
                  {"time_s", engage.time_s}};
-  j["retract"] = {{"pull_off_defl_V", retract.pull_off_defl_V}, {"pull_off_vz_V", retract.pull_off_vz_V},
-                  {"released", retract.released}, {"time_s", retract.time_s}};
+  j["retract"] = {{"pull_off_defl_V", retract.pull_off_defl_V},
+                  {"pull_off_vz_V", retract.pull_off_vz_V},
+                  {"released", retract.released},
+                  {"time_s", retract.time_s}};
   j["setpoint_V"] = setpoint_V;
   j["e_rms0_V"] = e_rms0_V;
   j["n_epp_V"] = n_epp_V;

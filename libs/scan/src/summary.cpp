@@ -41,9 +41,8 @@ SimResult AssembleResult(const Job& job, const SequenceResult& q, const ImageAss
   sum["k_zp_m_per_V"] = q.k_zp_m_per_V;
   sum["k_xy_m_per_V"] = q.k_xy_m_per_V;
   sum["k_xy_source"] = q.k_xy_source;
-  sum["setpoint"] = {{"psd_V", r.setpoint_V},
-                     {"deflection_V", q.setpoint_defl_V},
-                     {"force_nN", q.setpoint_defl_V / spm * q.k_cantilever_N_per_m * 1e9}};
+  sum["setpoint"] = {
+      {"psd_V", r.setpoint_V}, {"deflection_V", q.setpoint_defl_V}, {"force_nN", q.setpoint_defl_V / spm * q.k_cantilever_N_per_m * 1e9}};
   sum["engage"] = {{"reached", r.engage.reached},
                    {"baseline_V", r.engage.baseline_V},
                    {"baseline_rms_V", r.engage.baseline_rms_V},
@@ -82,9 +81,14 @@ SimResult AssembleResult(const Job& job, const SequenceResult& q, const ImageAss
   sum["trace_speed_um_s"] = sp.trace_speed() * 1e6;
   if (sp.variable.enabled && !r.pass_speeds_m_s.empty()) {
     double s1 = 0, lo = 1e300, hi = 0;
-    for (double v : r.pass_speeds_m_s) { s1 += v; lo = std::min(lo, v); hi = std::max(hi, v); }
+    for (double v : r.pass_speeds_m_s) {
+      s1 += v;
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
     sum["variable_speed"] = {{"mean_speed_um_s", s1 / r.pass_speeds_m_s.size() * 1e6},
-                             {"min_speed_um_s", lo * 1e6}, {"max_speed_um_s", hi * 1e6},
+                             {"min_speed_um_s", lo * 1e6},
+                             {"max_speed_um_s", hi * 1e6},
                              {"passes", r.pass_speeds_m_s.size()}};
   }
   sum["retract"] = {{"released", r.retract.released},

@@ -75,8 +75,12 @@ Result<RasterParams> RasterParams::FromJson(const Json& j, const std::string& pa
   p.angle_deg = r.number_or("angle_deg", 0, -360, 360);
   if (r.has("center_um")) {
     std::vector<double> c = r.numbers_or("center_um", -1000, 1000);
-    if (c.size() != 2) r.fail("center_um", "expected [x, y] in um");
-    else { p.center_x_m = c[0] * 1e-6; p.center_y_m = c[1] * 1e-6; }
+    if (c.size() != 2)
+      r.fail("center_um", "expected [x, y] in um");
+    else {
+      p.center_x_m = c[0] * 1e-6;
+      p.center_y_m = c[1] * 1e-6;
+    }
   }
   p.kind = r.choice_or("kind", "triangle", {"triangle", "ramp"});
   p.flyback_factor = r.number_or("flyback_factor", p.flyback_factor, 1, 1000);
@@ -185,7 +189,8 @@ RasterPlanner::Poll RasterPlanner::Next(frames::LinePlan* plan, bool wait_for_sa
     emax_ = 0;
   };
   switch (next_) {
-    case Seg::kDone: return Poll::kDone;
+    case Seg::kDone:
+      return Poll::kDone;
     case Seg::kTrace: {
       const int n = PassSamples(v_);
       Fill(plan, frames::kPlanTrace, n, v_);
@@ -228,7 +233,10 @@ void RasterPlanner::Observe(const frames::SensorFrame& f) noexcept {
     vz_at_emax_ = vz_min_ = f.vz_applied_V;
     return;
   }
-  if (e > emax_) { emax_ = e; vz_at_emax_ = f.vz_applied_V; }
+  if (e > emax_) {
+    emax_ = e;
+    vz_at_emax_ = f.vz_applied_V;
+  }
   if (f.vz_applied_V < vz_min_) vz_min_ = f.vz_applied_V;
 }
 
@@ -256,8 +264,14 @@ bool PlanPlayer::Next(loop::PlanSample* s) noexcept {
       s->direction = frames::kDirRetrace;
       pass = true;
       break;
-    case frames::kPlanTurnHold: xf = 1.0; s->direction = frames::kDirHold; break;
-    default: xf = 0.0; s->direction = frames::kDirHold; break;  // line hold: at the line's start
+    case frames::kPlanTurnHold:
+      xf = 1.0;
+      s->direction = frames::kDirHold;
+      break;
+    default:
+      xf = 0.0;
+      s->direction = frames::kDirHold;
+      break;  // line hold: at the line's start
   }
   if (j_ == 0 && pass) s->flags |= frames::kSensorLineStart;
   const double u = (xf - 0.5) * plan_.size_x_m;
@@ -300,13 +314,10 @@ bool RasterTrajectory::Next(loop::PlanSample* s) noexcept {
   return true;
 }
 
-void RasterTrajectory::Observe(const frames::SensorFrame& f, const frames::ActuatorFrame&) noexcept {
-  planner_.Observe(f);
-}
+void RasterTrajectory::Observe(const frames::SensorFrame& f, const frames::ActuatorFrame&) noexcept { planner_.Observe(f); }
 
 // ---------------------------------------------------------------------------------------------
-PlanTrajectory::PlanTrajectory(PlanSource* src, double vx0, double vy0, double setpoint_V, size_t max_passes)
-    : src_(src) {
+PlanTrajectory::PlanTrajectory(PlanSource* src, double vx0, double vy0, double setpoint_V, size_t max_passes) : src_(src) {
   last_.vx_V = vx0;
   last_.vy_V = vy0;
   last_.setpoint_V = setpoint_V;

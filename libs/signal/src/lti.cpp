@@ -64,8 +64,7 @@ StateSpace BlockDiag(const std::vector<StateSpace>& v) {
 namespace {
 // Two blocks with stacked states x = [xa; xb]: A = [a.A 0; A21 b.A], B = [a.B; Bb], C = [Ca b.C],
 // D; the coupling terms A21, Bb, Ca and D say how the blocks are connected.
-StateSpace Stacked(const StateSpace& a, const StateSpace& b, const Mat& A21, const Mat& Bb, const Mat& Ca,
-                   const Mat& D) {
+StateSpace Stacked(const StateSpace& a, const StateSpace& b, const Mat& A21, const Mat& Bb, const Mat& Ca, const Mat& D) {
   const int na = a.states(), nb = b.states();
   StateSpace s;
   s.A = Mat::Zero(na + nb, na + nb);
@@ -140,11 +139,13 @@ StateSpace Section1(double w, double n1, double n0) {
 
 Result<StateSpace> ModalTf::ToStateSpace() const {
   if (relative_degree() < 0)
-    return Status::InvalidArgument("modal model is improper: " + std::to_string(2 * zeros.size() + real_zeros_hz.size()) +
-                         " zeros > " + std::to_string(order()) + " poles");
+    return Status::InvalidArgument("modal model is improper: " + std::to_string(2 * zeros.size() + real_zeros_hz.size()) + " zeros > " +
+                                   std::to_string(order()) + " poles");
   // Denominator sections: complex pairs (w, zeta) and real poles; merge pairs of real poles into
   // second-order sections when there are more complex zero pairs than complex pole pairs.
-  struct Den2 { double w, zeta; };
+  struct Den2 {
+    double w, zeta;
+  };
   std::vector<Den2> d2;
   for (const auto& p : poles) d2.push_back({TwoPi(p.f_hz), p.zeta});
   std::vector<double> d1;
@@ -246,10 +247,10 @@ Result<ModalTf> ModalTf::FromJson(const Json& j, const std::string& path) {
   m.real_poles_hz = r.numbers_or("real_poles_hz", 1e-9, 1e9);
   m.real_zeros_hz = r.numbers_or("real_zeros_hz", -1e9, 1e9);
   for (size_t i = 0; i < m.real_zeros_hz.size(); ++i)
-    if (m.real_zeros_hz[i] == 0.0) r.fail("real_zeros_hz[" + std::to_string(i) + "]", "must be nonzero (Hz; negative = right-half-plane zero)");
+    if (m.real_zeros_hz[i] == 0.0)
+      r.fail("real_zeros_hz[" + std::to_string(i) + "]", "must be nonzero (Hz; negative = right-half-plane zero)");
   r.reject_unknown();
-  if (r.ok() && m.relative_degree() < 0)
-    r.fail("zeros", "more zeros than poles (the model must be proper)");
+  if (r.ok() && m.relative_degree() < 0) r.fail("zeros", "more zeros than poles (the model must be proper)");
   if (!r.ok()) return r.status();
   return m;
 }

@@ -22,19 +22,16 @@ bool SetError(std::string* error, const std::string& what) {
 // Fills lo/hi with the bounds (+-inf when empty); false with a message on a bad box.
 bool PrepareBounds(int n, const Vec& lower, const Vec& upper, Vec& lo, Vec& hi, std::string* err) {
   if (lower.size() != 0 && lower.size() != n)
-    return SetError(err, "lower: has " + std::to_string(lower.size()) + " entries, expected 0 or " +
-                             std::to_string(n));
+    return SetError(err, "lower: has " + std::to_string(lower.size()) + " entries, expected 0 or " + std::to_string(n));
   if (upper.size() != 0 && upper.size() != n)
-    return SetError(err, "upper: has " + std::to_string(upper.size()) + " entries, expected 0 or " +
-                             std::to_string(n));
+    return SetError(err, "upper: has " + std::to_string(upper.size()) + " entries, expected 0 or " + std::to_string(n));
   lo = lower.size() ? lower : Vec::Constant(n, -kInf);
   hi = upper.size() ? upper : Vec::Constant(n, kInf);
   for (int i = 0; i < n; ++i) {
-    if (std::isnan(lo[i]) || std::isnan(hi[i]))
-      return SetError(err, "bounds: entry " + std::to_string(i) + " is NaN");
+    if (std::isnan(lo[i]) || std::isnan(hi[i])) return SetError(err, "bounds: entry " + std::to_string(i) + " is NaN");
     if (lo[i] > hi[i])
-      return SetError(err, "bounds: lower[" + std::to_string(i) + "] = " + FormatNumber(lo[i]) +
-                               " > upper[" + std::to_string(i) + "] = " + FormatNumber(hi[i]));
+      return SetError(err, "bounds: lower[" + std::to_string(i) + "] = " + FormatNumber(lo[i]) + " > upper[" + std::to_string(i) +
+                               "] = " + FormatNumber(hi[i]));
   }
   return true;
 }
@@ -45,8 +42,7 @@ bool ScaleFrom(const Vec& given, const Vec& p0, Vec& s, std::string* err) {
   const int n = static_cast<int>(p0.size());
   if (given.size() != 0) {
     if (given.size() != n)
-      return SetError(err, "parameter_scale: has " + std::to_string(given.size()) +
-                               " entries, expected 0 or " + std::to_string(n));
+      return SetError(err, "parameter_scale: has " + std::to_string(given.size()) + " entries, expected 0 or " + std::to_string(n));
     for (int i = 0; i < n; ++i)
       if (!(given[i] > 0 && std::isfinite(given[i])))
         return SetError(err, "parameter_scale[" + std::to_string(i) + "]: must be finite and > 0");
@@ -67,8 +63,7 @@ bool AllFinite(const Vec& v) { return v.allFinite(); }
 // (Options::IsValid), bounds of 0 or n entries with lower <= upper (lo, hi: the bounds, +-inf where
 // none), a finite start point. False with s->message naming the first failure otherwise.
 template <typename Options>
-bool AcceptStart(const Vec& p, const Vec& lower, const Vec& upper, const Options& o, Vec& lo, Vec& hi,
-                 OptimizerSummary* s) {
+bool AcceptStart(const Vec& p, const Vec& lower, const Vec& upper, const Options& o, Vec& lo, Vec& hi, OptimizerSummary* s) {
   std::string err;
   const int n = static_cast<int>(p.size());
   if (n < 1) {
@@ -90,34 +85,42 @@ bool AcceptStart(const Vec& p, const Vec& lower, const Vec& upper, const Options
 
 const char* TerminationName(Termination t) {
   switch (t) {
-    case Termination::kGradientTolerance: return "gradient_tolerance";
-    case Termination::kFunctionTolerance: return "function_tolerance";
-    case Termination::kParameterTolerance: return "parameter_tolerance";
-    case Termination::kMaxIterations: return "max_iterations";
-    case Termination::kMaxEvaluations: return "max_evaluations";
-    case Termination::kNoProgress: return "no_progress";
-    case Termination::kInvalidInput: return "invalid_input";
-    case Termination::kNonFiniteStart: return "non_finite_start";
-    case Termination::kResidualSizeChanged: return "residual_size_changed";
+    case Termination::kGradientTolerance:
+      return "gradient_tolerance";
+    case Termination::kFunctionTolerance:
+      return "function_tolerance";
+    case Termination::kParameterTolerance:
+      return "parameter_tolerance";
+    case Termination::kMaxIterations:
+      return "max_iterations";
+    case Termination::kMaxEvaluations:
+      return "max_evaluations";
+    case Termination::kNoProgress:
+      return "no_progress";
+    case Termination::kInvalidInput:
+      return "invalid_input";
+    case Termination::kNonFiniteStart:
+      return "non_finite_start";
+    case Termination::kResidualSizeChanged:
+      return "residual_size_changed";
   }
   return "unknown";
 }
 
 bool OptimizerSummary::converged() const {
-  return termination == Termination::kGradientTolerance ||
-         termination == Termination::kFunctionTolerance ||
+  return termination == Termination::kGradientTolerance || termination == Termination::kFunctionTolerance ||
          termination == Termination::kParameterTolerance;
 }
 
 bool OptimizerSummary::usable() const {
-  return converged() || termination == Termination::kMaxIterations ||
-         termination == Termination::kMaxEvaluations || termination == Termination::kNoProgress;
+  return converged() || termination == Termination::kMaxIterations || termination == Termination::kMaxEvaluations ||
+         termination == Termination::kNoProgress;
 }
 
 std::string OptimizerSummary::BriefReport() const {
   std::ostringstream os;
-  os << TerminationName(termination) << ": cost " << initial_cost << " -> " << final_cost << " in "
-     << iterations << " iterations, " << evaluations << " evaluations";
+  os << TerminationName(termination) << ": cost " << initial_cost << " -> " << final_cost << " in " << iterations << " iterations, "
+     << evaluations << " evaluations";
   if (!message.empty()) os << " (" << message << ")";
   return os.str();
 }
@@ -125,15 +128,12 @@ std::string OptimizerSummary::BriefReport() const {
 bool LeastSquaresOptions::IsValid(std::string* error) const {
   if (max_iterations < 1) return SetError(error, "max_iterations: must be >= 1");
   if (max_evaluations < 1) return SetError(error, "max_evaluations: must be >= 1");
-  if (!(function_tolerance >= 0 && function_tolerance < 1))
-    return SetError(error, "function_tolerance: must be in [0, 1)");
+  if (!(function_tolerance >= 0 && function_tolerance < 1)) return SetError(error, "function_tolerance: must be in [0, 1)");
   if (!(gradient_tolerance >= 0)) return SetError(error, "gradient_tolerance: must be >= 0");
   if (!(parameter_tolerance >= 0)) return SetError(error, "parameter_tolerance: must be >= 0");
-  if (!(initial_damping > 0 && std::isfinite(initial_damping)))
-    return SetError(error, "initial_damping: must be finite and > 0");
+  if (!(initial_damping > 0 && std::isfinite(initial_damping))) return SetError(error, "initial_damping: must be finite and > 0");
   if (!(max_damping > initial_damping)) return SetError(error, "max_damping: must be > initial_damping");
-  if (!(relative_step > 0 && relative_step <= 0.1))
-    return SetError(error, "relative_step: must be in (0, 0.1]");
+  if (!(relative_step > 0 && relative_step <= 0.1)) return SetError(error, "relative_step: must be in (0, 0.1]");
   for (int i = 0; i < parameter_scale.size(); ++i)
     if (!(parameter_scale[i] > 0 && std::isfinite(parameter_scale[i])))
       return SetError(error, "parameter_scale[" + std::to_string(i) + "]: must be finite and > 0");
@@ -144,8 +144,7 @@ bool NelderMeadOptions::IsValid(std::string* error) const {
   if (max_iterations < 1) return SetError(error, "max_iterations: must be >= 1");
   if (max_evaluations < 1) return SetError(error, "max_evaluations: must be >= 1");
   if (!(function_tolerance >= 0)) return SetError(error, "function_tolerance: must be >= 0");
-  if (!(absolute_function_tolerance >= 0))
-    return SetError(error, "absolute_function_tolerance: must be >= 0");
+  if (!(absolute_function_tolerance >= 0)) return SetError(error, "absolute_function_tolerance: must be >= 0");
   if (!(parameter_tolerance >= 0)) return SetError(error, "parameter_tolerance: must be >= 0");
   if (!(initial_step > 0 && initial_step <= 10)) return SetError(error, "initial_step: must be in (0, 10]");
   if (restarts < 0) return SetError(error, "restarts: must be >= 0");
@@ -155,9 +154,8 @@ bool NelderMeadOptions::IsValid(std::string* error) const {
   return true;
 }
 
-bool NumericalJacobian(const ResidualFn& residuals, const Vec& p, const Vec& r0, const Vec& lower,
-                       const Vec& upper, const Vec& scale, double relative_step, bool central,
-                       Mat& J, int* evaluations) {
+bool NumericalJacobian(const ResidualFn& residuals, const Vec& p, const Vec& r0, const Vec& lower, const Vec& upper, const Vec& scale,
+                       double relative_step, bool central, Mat& J, int* evaluations) {
   const int n = static_cast<int>(p.size());
   const int m = static_cast<int>(r0.size());
   J.resize(m, n);
@@ -184,9 +182,12 @@ bool NumericalJacobian(const ResidualFn& residuals, const Vec& p, const Vec& r0,
     }
     // One-sided, into the box; shrink the step if the box is narrower than h.
     double step;
-    if (room_up >= h) step = h;
-    else if (room_dn >= h) step = -h;
-    else step = room_up >= room_dn ? room_up : -room_dn;
+    if (room_up >= h)
+      step = h;
+    else if (room_dn >= h)
+      step = -h;
+    else
+      step = room_up >= room_dn ? room_up : -room_dn;
     q[i] = p[i] + step;
     residuals(q, rp);
     q[i] = p[i];
@@ -197,8 +198,7 @@ bool NumericalJacobian(const ResidualFn& residuals, const Vec& p, const Vec& r0,
   return true;
 }
 
-OptimizerSummary SolveLeastSquares(const ResidualFn& residuals, Vec& p, const Vec& lower,
-                                   const Vec& upper, const LeastSquaresOptions& o) {
+OptimizerSummary SolveLeastSquares(const ResidualFn& residuals, Vec& p, const Vec& lower, const Vec& upper, const LeastSquaresOptions& o) {
   OptimizerSummary s;
   std::string err;
   const int n = static_cast<int>(p.size());
@@ -238,11 +238,9 @@ OptimizerSummary SolveLeastSquares(const ResidualFn& residuals, Vec& p, const Ve
   s.termination = Termination::kMaxIterations;
   for (s.iterations = 0; s.iterations < o.max_iterations;) {
     if (need_jacobian) {
-      if (!NumericalJacobian(checked, x, r, lo, hi, scale, o.relative_step, o.central_differences,
-                             J, &s.evaluations)) {
+      if (!NumericalJacobian(checked, x, r, lo, hi, scale, o.relative_step, o.central_differences, J, &s.evaluations)) {
         s.termination = size_changed ? Termination::kResidualSizeChanged : Termination::kNoProgress;
-        s.message = size_changed ? "residual count changed while differentiating"
-                                 : "non-finite residual while differentiating";
+        s.message = size_changed ? "residual count changed while differentiating" : "non-finite residual while differentiating";
         break;
       }
       g = J.transpose() * r;
@@ -310,8 +308,7 @@ OptimizerSummary SolveLeastSquares(const ResidualFn& residuals, Vec& p, const Ve
     ++s.evaluations;
     if (r_new.size() != m) {
       s.termination = Termination::kResidualSizeChanged;
-      s.message = "residual count changed from " + std::to_string(m) + " to " +
-                  std::to_string(r_new.size());
+      s.message = "residual count changed from " + std::to_string(m) + " to " + std::to_string(r_new.size());
       break;
     }
     const double cost_new = AllFinite(r_new) ? 0.5 * r_new.squaredNorm() : kInf;
@@ -349,8 +346,7 @@ OptimizerSummary SolveLeastSquares(const ResidualFn& residuals, Vec& p, const Ve
   return s;
 }
 
-OptimizerSummary MinimizeNelderMead(const ObjectiveFn& objective, Vec& p, const Vec& lower,
-                                    const Vec& upper, const NelderMeadOptions& o) {
+OptimizerSummary MinimizeNelderMead(const ObjectiveFn& objective, Vec& p, const Vec& lower, const Vec& upper, const NelderMeadOptions& o) {
   OptimizerSummary s;
   std::string err;
   const int n = static_cast<int>(p.size());
@@ -413,11 +409,9 @@ OptimizerSummary MinimizeNelderMead(const ObjectiveFn& objective, Vec& p, const 
       diam = std::max(diam, ((v[idx[j]] - v[ib]).cwiseAbs().cwiseQuotient(scale)).maxCoeff());
     }
     if (!std::isfinite(fspread)) fspread = kInf;
-    const bool conv = fspread <= o.function_tolerance * std::fabs(f[ib]) + o.absolute_function_tolerance &&
-                      diam <= o.parameter_tolerance;
+    const bool conv = fspread <= o.function_tolerance * std::fabs(f[ib]) + o.absolute_function_tolerance && diam <= o.parameter_tolerance;
     if (conv) {
-      const bool improved = f[ib] < fbest - o.function_tolerance * std::fabs(fbest) -
-                                        o.absolute_function_tolerance;
+      const bool improved = f[ib] < fbest - o.function_tolerance * std::fabs(fbest) - o.absolute_function_tolerance;
       const bool first = restarts_left == o.restarts;
       best = v[ib];
       fbest = f[ib];

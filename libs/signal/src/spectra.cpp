@@ -40,8 +40,8 @@ bool MakePlan(size_t n, const WelchOptions& opt, WelchPlan& p) {
 }
 
 // Windowed FFT (bins 0..L/2) of segment starting at `start`.
-void SegmentFft(Eigen::FFT<double>& fft, const WelchPlan& p, const double* x, size_t start,
-                bool remove_mean, std::vector<double>& buf, std::vector<cdv>& out) {
+void SegmentFft(Eigen::FFT<double>& fft, const WelchPlan& p, const double* x, size_t start, bool remove_mean, std::vector<double>& buf,
+                std::vector<cdv>& out) {
   double m = 0;
   if (remove_mean) {
     for (int i = 0; i < p.L; ++i) m += x[start + i];
@@ -116,8 +116,7 @@ Spectrum WelchPsd(const double* x, size_t n, double fs_hz, const WelchOptions& o
   return s;
 }
 
-CrossSpectrum WelchCsd(const double* u, const double* y, size_t n, double fs_hz,
-                       const WelchOptions& opt) {
+CrossSpectrum WelchCsd(const double* u, const double* y, size_t n, double fs_hz, const WelchOptions& opt) {
   CrossSpectrum s;
   WelchFrame w;
   if (!w.Plan(n, opt)) return s;
@@ -160,8 +159,7 @@ FrfEstimate EstimateFrf(const CrossSpectrum& s) {
   return r;
 }
 
-FrfEstimate EstimateFrf(const double* u, const double* y, size_t n, double fs_hz,
-                        const WelchOptions& opt) {
+FrfEstimate EstimateFrf(const double* u, const double* y, size_t n, double fs_hz, const WelchOptions& opt) {
   return EstimateFrf(WelchCsd(u, y, n, fs_hz, opt));
 }
 
@@ -271,8 +269,7 @@ std::vector<double> ApplyFir(const std::vector<double>& a, const double* x, size
   return y;
 }
 
-InputCorrelationTest InputCorrelation(const double* e, const double* u, size_t n, int max_lag,
-                                      int ar_order) {
+InputCorrelationTest InputCorrelation(const double* e, const double* u, size_t n, int max_lag, int ar_order) {
   InputCorrelationTest t;
   t.max_lag = std::max(0, max_lag);
   if (n < static_cast<size_t>(4 * (ar_order + t.max_lag + 2))) return t;
@@ -334,13 +331,10 @@ double Rms(const double* x, size_t n) {
   return std::sqrt(s / n);
 }
 
-double Aic(double n, double mse, int k) {
-  return n * std::log(std::max(mse, std::numeric_limits<double>::min())) + 2.0 * k;
-}
+double Aic(double n, double mse, int k) { return n * std::log(std::max(mse, std::numeric_limits<double>::min())) + 2.0 * k; }
 
 double Bic(double n, double mse, int k) {
-  return n * std::log(std::max(mse, std::numeric_limits<double>::min())) +
-         k * std::log(std::max(n, 1.0));
+  return n * std::log(std::max(mse, std::numeric_limits<double>::min())) + k * std::log(std::max(n, 1.0));
 }
 
 HeldOutComparison CompareHeldOut(const double* e0, const double* e1, size_t n, int batches) {
@@ -369,8 +363,10 @@ HeldOutComparison CompareHeldOut(const double* e0, const double* e1, size_t n, i
   var /= (batches - 1);
   const double se = std::sqrt(var / batches);
   const double d_all = (s0 - s1) / n;
-  if (se > 0) c.z_dm = d_all / se;
-  else c.z_dm = d_all > 0 ? 1e9 : (d_all < 0 ? -1e9 : 0.0);
+  if (se > 0)
+    c.z_dm = d_all / se;
+  else
+    c.z_dm = d_all > 0 ? 1e9 : (d_all < 0 ? -1e9 : 0.0);
   // Projection test.
   std::vector<double> p(n);
   double v = 0;

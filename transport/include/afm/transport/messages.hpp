@@ -9,14 +9,14 @@
 
 namespace afm::transport {
 
-const char* ToString(msg::ServiceState v);  // idle, busy, fault
-const char* ToString(msg::JobState v);      // queued, engaging, scanning, retracting, done, failed, cancelled, unknown
-const char* ToString(msg::JobQueryWhat v);  // status, result
-const char* ToString(msg::PlantRunKind v);  // job, experiment
-const char* ToString(msg::RunClock v);  // default, lockstep, realtime
-const char* ToString(msg::PlantRunState v); // accepted, engaging, scanning, retracting, done, failed
-const char* ToString(msg::Fault v);         // none, invalid_request, controller_refused, ...
-const char* ToString(msg::TuneKind v);      // doctor, frf
+const char* ToString(msg::ServiceState v);   // idle, busy, fault
+const char* ToString(msg::JobState v);       // queued, engaging, scanning, retracting, done, failed, cancelled, unknown
+const char* ToString(msg::JobQueryWhat v);   // status, result
+const char* ToString(msg::PlantRunKind v);   // job, experiment
+const char* ToString(msg::RunClock v);       // default, lockstep, realtime
+const char* ToString(msg::PlantRunState v);  // accepted, engaging, scanning, retracting, done, failed
+const char* ToString(msg::Fault v);          // none, invalid_request, controller_refused, ...
+const char* ToString(msg::TuneKind v);       // doctor, frf
 
 // The enumerator named s (one of the names above); false (out unchanged) for any other text.
 bool Parse(const std::string& s, msg::ServiceState* out);

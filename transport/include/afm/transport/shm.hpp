@@ -18,11 +18,11 @@
 
 #include "afm/core/status.hpp"
 #include "afm/frames.hpp"
-#include "afm/plan_frames.hpp"
-#include "afm/record_frames.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/loop/ports.hpp"
 #include "afm/physics/plant.hpp"
+#include "afm/plan_frames.hpp"
+#include "afm/record_frames.hpp"
 
 namespace afm::transport {
 
@@ -83,9 +83,9 @@ class ShmPlantLink final : public loop::FeedbackLink {
   bool Receive(frames::ActuatorFrame* a) noexcept override;
   bool lost() const noexcept override { return lost_; }
   std::string lost_reason() const override;
-  uint64_t overruns() const { return overruns_; }   // real time: answers that missed the budget
-  uint64_t stale() const { return stale_; }         // answers discarded for a wrong seq
-  bool controller_present() const;                  // a controller subscribes to the frames
+  uint64_t overruns() const { return overruns_; }  // real time: answers that missed the budget
+  uint64_t stale() const { return stale_; }        // answers discarded for a wrong seq
+  bool controller_present() const;                 // a controller subscribes to the frames
 
  private:
   ShmPlantLink() = default;
@@ -123,8 +123,7 @@ class ShmRecordPublisher final : public loop::SequenceObserver, public loop::Sam
   void SetRun(const std::string& run_id);
   loop::SampleSink* BeginRaster(const loop::RasterStart& rs) override;
   void EndRaster() override;
-  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
-                const physics::PlantOutput& truth) noexcept override;
+  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& truth) noexcept override;
   uint64_t loan_failures() const { return loan_failures_; }
   bool recorder_present() const;
   // Publishes the block being filled now, even if not full (a planner waits for its samples).
@@ -183,8 +182,7 @@ class ShmPlanSubscriber final : public loop::PlanSource {
  public:
   static Result<std::unique_ptr<ShmPlanSubscriber>> Create(const std::string& instrument);
   ~ShmPlanSubscriber() override;
-  void Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s, uint64_t silence_samples,
-             ShmRecordPublisher* flush);
+  void Rearm(const std::string& run_id, ClockMode mode, double lockstep_timeout_s, uint64_t silence_samples, ShmRecordPublisher* flush);
   Poll Take(frames::LinePlan* plan) noexcept override;
   const LossInfo& loss() const noexcept { return loss_; }
   std::string lost_reason() const override { return DescribePlanLoss(loss_); }
@@ -213,8 +211,7 @@ class ShmInjectionPublisher {
   ~ShmInjectionPublisher();
   // Sends r in blocks; returns when all were sent, or false when *stop turned true or the plant
   // took nothing for stall_timeout_s.
-  bool Stream(const std::string& run_id, const std::vector<double>& r, const std::atomic<bool>* stop,
-              double stall_timeout_s = 30.0);
+  bool Stream(const std::string& run_id, const std::vector<double>& r, const std::atomic<bool>* stop, double stall_timeout_s = 30.0);
 
  private:
   ShmInjectionPublisher() = default;

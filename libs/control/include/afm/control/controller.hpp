@@ -45,8 +45,8 @@ struct Measurement {
   double psd_V = 0.0;       // measured vertical PSD signal, V
   double setpoint_V = 0.0;  // deflection set-point, V
   ScanPhase phase = ScanPhase::kNone;
-  int32_t line = -1;             // raster line number (>= 0 while scanning), -1 unknown
-  int32_t sample_in_pass = -1;   // samples since the current trace/retrace pass began, -1 unknown
+  int32_t line = -1;            // raster line number (>= 0 while scanning), -1 unknown
+  int32_t sample_in_pass = -1;  // samples since the current trace/retrace pass began, -1 unknown
   // Planned fast-axis position as a fraction of the scan width, 0 = left edge, 1 = right edge
   // (the same position has the same value on trace and retrace). NaN: unknown.
   double x_frac = std::numeric_limits<double>::quiet_NaN();
@@ -57,8 +57,8 @@ struct ControllerContext {
   double sample_period_s = 1.0 / 60000.0;  // fixed loop period (thesis: 60 kHz)
   double output_min_V = -10.0;             // DAC range, control volts
   double output_max_V = 10.0;
-  int max_samples_per_pass = 1 << 20;      // capacity hint for line buffers (feedforward)
-  std::string path = "controller";         // prefix of error messages ("<path>.<field>: ...")
+  int max_samples_per_pass = 1 << 20;  // capacity hint for line buffers (feedforward)
+  std::string path = "controller";     // prefix of error messages ("<path>.<field>: ...")
   Status Validate() const;
 };
 
@@ -66,11 +66,11 @@ struct ControllerContext {
 // Reset() / ClearStickyStatus().
 enum StatusFlag : uint32_t {
   kOk = 0,
-  kSaturatedHigh = 1u << 0,  // output at output_max_V
-  kSaturatedLow = 1u << 1,   // output at output_min_V
-  kInvalidInput = 1u << 2,   // NaN/inf measurement: safe state applied
-  kRetracted = 1u << 3,      // retract mode engaged (latched until Reset/Preset)
-  kFault = 1u << 4,          // internal non-finite value: holding (latched until Reset)
+  kSaturatedHigh = 1u << 0,     // output at output_max_V
+  kSaturatedLow = 1u << 1,      // output at output_min_V
+  kInvalidInput = 1u << 2,      // NaN/inf measurement: safe state applied
+  kRetracted = 1u << 3,         // retract mode engaged (latched until Reset/Preset)
+  kFault = 1u << 4,             // internal non-finite value: holding (latched until Reset)
   kProjectionActive = 1u << 5,  // adaptive: an estimate sits on a projection bound
 };
 
@@ -176,8 +176,7 @@ class Controller {
 inline double Clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
 // Discrete SISO state space x[k+1] = Ad x + B u, y = C x + D u (no delay) from matrices.
-ControllerLti MakeLti(const signal::Mat& Ad, const signal::Mat& B, const signal::Mat& C,
-                      const signal::Mat& D, double dt);
+ControllerLti MakeLti(const signal::Mat& Ad, const signal::Mat& B, const signal::Mat& C, const signal::Mat& D, double dt);
 // Series connection of discrete SISO systems u -> a -> b -> y (same dt, no delays).
 ControllerLti SeriesLti(const ControllerLti& a, const ControllerLti& b);
 // Frequency response of a delay-free discrete SISO system at f (Hz).

@@ -83,9 +83,9 @@ struct Pid620 {
 // then put into eq. 6.20 with a roll-off pole a0 = 2 pi rolloff_hz. Defaults N = 14, fs = 60 kHz,
 // rolloff 500 Hz: P = I = 150, D = 50 give ki = 549.3 1/s, kp = 9.155e-3, kd = 5.09e-8 s.
 struct VendorPidMapping {
-  double shift_bits = 14;       // N
-  double fs_hz = 60000.0;       // the vendor loop's sample rate
-  double rolloff_hz = 500.0;    // the 6.20 roll-off pole
+  double shift_bits = 14;     // N
+  double fs_hz = 60000.0;     // the vendor loop's sample rate
+  double rolloff_hz = 500.0;  // the 6.20 roll-off pole
 };
 Pid620 VendorPidTo620(double P, double I, double D, const VendorPidMapping& map = {});
 

@@ -69,21 +69,21 @@ std::vector<double> LogSpace(double f0, double f1, int n);
 struct LoopMargins {
   static constexpr double kNone = std::numeric_limits<double>::infinity();
   static constexpr double kNoFreq = std::numeric_limits<double>::quiet_NaN();
-  double gain_margin_db = kNone;           // +inf when no crossing with |L| < 1
-  double gm_freq_hz = kNoFreq;             // NaN when none
-  double gain_reduction_margin_db = kNone; // +inf when no crossing with |L| > 1
+  double gain_margin_db = kNone;            // +inf when no crossing with |L| < 1
+  double gm_freq_hz = kNoFreq;              // NaN when none
+  double gain_reduction_margin_db = kNone;  // +inf when no crossing with |L| > 1
   double gr_freq_hz = kNoFreq;
-  double phase_margin_deg = kNone;         // +inf when |L| never crosses 1
-  double crossover_hz = kNoFreq;           // lowest gain crossover, NaN when none
-  double pm_freq_hz = kNoFreq;             // the crossover where the phase margin is smallest
-  double su_low_freq = 0;      // |Su| at the lowest analysis frequency (reference), V/V
-  double su_bandwidth_hz = 0;  // first f where |Su| < su_low_freq / sqrt(2); NaN when none
-  double s_peak_db = 0, s_peak_hz = 0;    // max |S|
-  double t_peak_db = 0, t_peak_hz = 0;    // max |T|
-  double su_peak = 0, su_peak_hz = 0;     // max |Su| (V/V)
-  bool stability_known = false;  // true with a model plant
+  double phase_margin_deg = kNone;      // +inf when |L| never crosses 1
+  double crossover_hz = kNoFreq;        // lowest gain crossover, NaN when none
+  double pm_freq_hz = kNoFreq;          // the crossover where the phase margin is smallest
+  double su_low_freq = 0;               // |Su| at the lowest analysis frequency (reference), V/V
+  double su_bandwidth_hz = 0;           // first f where |Su| < su_low_freq / sqrt(2); NaN when none
+  double s_peak_db = 0, s_peak_hz = 0;  // max |S|
+  double t_peak_db = 0, t_peak_hz = 0;  // max |T|
+  double su_peak = 0, su_peak_hz = 0;   // max |Su| (V/V)
+  bool stability_known = false;         // true with a model plant
   bool stable = false;
-  double max_pole_radius = 0;    // largest closed-loop eigenvalue magnitude (model plant)
+  double max_pole_radius = 0;  // largest closed-loop eigenvalue magnitude (model plant)
   std::vector<double> phase_crossings_hz, gain_crossings_hz;
 };
 
@@ -99,12 +99,10 @@ Result<signal::DiscreteStateSpace> DiscretePlant(const signal::ModalTf& g, const
 // Delay-free realisation of a DiscreteStateSpace (past inputs as extra states).
 ControllerLti DelayFree(const signal::DiscreteStateSpace& d);
 
-Result<LoopReport> AnalyzeLoop(const ControllerLti& c, const signal::ModalTf& plant,
-                               const LoopOptions& o = {});
+Result<LoopReport> AnalyzeLoop(const ControllerLti& c, const signal::ModalTf& plant, const LoopOptions& o = {});
 // Plant given as an FRF: the grid is the FRF's own frequency range (log-interpolated in
 // magnitude and unwrapped phase); stability is not known (margins only).
-Result<LoopReport> AnalyzeLoopFrf(const ControllerLti& c, const Frf& plant,
-                                  const LoopOptions& o = {}, FrfKind kind = FrfKind::kContinuous);
+Result<LoopReport> AnalyzeLoopFrf(const ControllerLti& c, const Frf& plant, const LoopOptions& o = {}, FrfKind kind = FrfKind::kContinuous);
 
 // The unit-gain integral controller exactly as IntegralController implements it (ki = 1/s):
 // C(z) = T z / (z - 1).
@@ -112,17 +110,16 @@ ControllerLti UnitIntegral(double dt_s);
 // Highest ki keeping gain margin gm_db: since L(ki) = ki L1 the phase crossings do not move, and
 // ki = 10^(-gm_db/20) / max |L1(f_pc)|. Verified by AnalyzeLoop at that gain.
 struct GainForMargin {
-  double gain = 0;          // ki, 1/s
-  double gm_db = 0;         // achieved gain margin (from AnalyzeLoop)
+  double gain = 0;   // ki, 1/s
+  double gm_db = 0;  // achieved gain margin (from AnalyzeLoop)
   double gm_freq_hz = 0;
   double phase_margin_deg = 0, crossover_hz = 0, su_bandwidth_hz = 0;
   bool stable = false;
 };
-Result<GainForMargin> HighestIGainForMargin(const signal::ModalTf& plant, double gm_db,
-                                            const LoopOptions& o = {});
+Result<GainForMargin> HighestIGainForMargin(const signal::ModalTf& plant, double gm_db, const LoopOptions& o = {});
 // The same for any linear controller scaled by a positive factor k (returns k).
-Result<GainForMargin> HighestGainForMargin(const ControllerLti& unit, const signal::ModalTf& plant,
-                                           double gm_db, const LoopOptions& o = {});
+Result<GainForMargin> HighestGainForMargin(const ControllerLti& unit, const signal::ModalTf& plant, double gm_db,
+                                           const LoopOptions& o = {});
 
 // Thesis 6.5 I-gain selection by bisection on an FRF (THESIS_NOTES 10, step 4): a gain passes
 // when the -3 dB bandwidth of Su (relative to 1/DCgain) does not exceed w_r1 and
@@ -144,13 +141,12 @@ struct BisectionStep {
   std::string reason;  // why it failed
 };
 struct BisectionResult {
-  double ki = 0;        // the selected gain (highest passing), 1/s
-  double w3db_hz = 0;   // its Su bandwidth
+  double ki = 0;       // the selected gain (highest passing), 1/s
+  double w3db_hz = 0;  // its Su bandwidth
   std::vector<double> passing, failing;
   std::vector<BisectionStep> steps;
 };
-Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, double f_z1_hz,
-                                           double dc_gain, const BisectionOptions& b = {},
+Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, double f_z1_hz, double dc_gain, const BisectionOptions& b = {},
                                            const LoopOptions& o = {});
 
 // Thesis 6.5 step 5 (eqs. 6.25, 6.26; THESIS_NOTES 10): the scan-speed range of an I loop.
@@ -169,7 +165,7 @@ Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, doubl
 struct ScanSpeedRange {
   double v_min_m_s = 0, v_max_m_s = 0;
 };
-Result<ScanSpeedRange> ScanSpeedRangeI(double margin_V, double tip_half_angle_rad, double ki_per_s,
-                                       double k_zp_m_per_V, double tip_radius_m, double f3db_hz);
+Result<ScanSpeedRange> ScanSpeedRangeI(double margin_V, double tip_half_angle_rad, double ki_per_s, double k_zp_m_per_V,
+                                       double tip_radius_m, double f3db_hz);
 
 }  // namespace afm::control

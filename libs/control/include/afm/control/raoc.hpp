@@ -57,8 +57,8 @@ struct RaocParams {
   double eps2_s = 1e3;
   std::array<double, 6> gamma_theta{};  // adaptation gains of theta = [b'2, b'1, b'0, a'2, a'1, a'0]
   double gamma_rho = 0.0;
-  double gamma_d = 0.0;           // integral gain of the disturbance estimate, 1/s^2
-  bool adapt = true;              // false: estimates frozen at their nominal values
+  double gamma_d = 0.0;  // integral gain of the disturbance estimate, 1/s^2
+  bool adapt = true;     // false: estimates frozen at their nominal values
 
   Status Validate(const std::string& path, double dt_s) const;
   // JSON: {"a1": {"nominal", "min", "max"}, "a0": {...}, "b2": {...}, "b1": {...}, "b0": {...},
@@ -96,26 +96,22 @@ struct RaocBoundWidths {
 // the observer at 1.8 f_r1 (684 Hz) instead of 2.63 f_r1 allows a faster loop for the same
 // robustness; total damping rate 4 w_r1; integral ratio 0.5.
 struct RaocTuning {
-  double p_over_fr1 = 1000.0 / 380.0;  // fictitious filter frequency / f_r1
-  double observer_over_fr1 = 1.8;      // K-filter triple pole / f_r1
-  double rate_over_wr1 = 4.0;          // nominal z1 decay rate (kz1 + robust terms) b'2/b'2min / w_r1
-  double robust_share = 0.5;      // fraction of the damping given by the g^2/(4 eps1) term
-  double integral_ratio = 0.5;    // sqrt(gamma_d) / nominal rate
+  double p_over_fr1 = 1000.0 / 380.0;       // fictitious filter frequency / f_r1
+  double observer_over_fr1 = 1.8;           // K-filter triple pole / f_r1
+  double rate_over_wr1 = 4.0;               // nominal z1 decay rate (kz1 + robust terms) b'2/b'2min / w_r1
+  double robust_share = 0.5;                // fraction of the damping given by the g^2/(4 eps1) term
+  double integral_ratio = 0.5;              // sqrt(gamma_d) / nominal rate
   double adaptation_rate_over_wr1 = 0.005;  // normalised adaptation speed / w_r1
-  double y_ref_V = 0.05;          // typical PSD excursion used to normalise the adaptation gains
-  double g_over_wr1_V = 1.0;      // g = g_over_wr1_V * w_r1 (V/s): 1 V of unmodelled deflection per radian
+  double y_ref_V = 0.05;                    // typical PSD excursion used to normalise the adaptation gains
+  double g_over_wr1_V = 1.0;                // g = g_over_wr1_V * w_r1 (V/s): 1 V of unmodelled deflection per radian
 };
 
 // The thesis 6.9.1 parameter selection: a0 = w_r1^2, a1 = 2 zeta w_r1, b0 = G(0) a0,
 // b2 = G(0) (w_r1 / w_z1)^2, b1 = 2 zeta_z w_z1 b2, with bounds from the widths; gains from the
 // tuning (see docs/controllers.md for every formula). Returns the "raoc" JSON parameters.
-Result<Json> RaocDesignFromCharacteristics(const RaocCharacteristics& c,
-                                           const RaocBoundWidths& w = {},
-                                           const RaocTuning& t = {});
+Result<Json> RaocDesignFromCharacteristics(const RaocCharacteristics& c, const RaocBoundWidths& w = {}, const RaocTuning& t = {});
 // The same under the spelling of the issue brief.
-inline Result<Json> RaoCDesignFromCharacteristics(const RaocCharacteristics& c,
-                                                  const RaocBoundWidths& w = {},
-                                                  const RaocTuning& t = {}) {
+inline Result<Json> RaoCDesignFromCharacteristics(const RaocCharacteristics& c, const RaocBoundWidths& w = {}, const RaocTuning& t = {}) {
   return RaocDesignFromCharacteristics(c, w, t);
 }
 
@@ -140,7 +136,7 @@ class RaocController final : public Controller {
   double rho_max() const { return rho_max_; }
   const RaocParams& design() const { return p_; }
   double last_z1() const { return z1_; }
-  double last_u() const { return u_; }           // synthesised (fictitious) control, V
+  double last_u() const { return u_; }            // synthesised (fictitious) control, V
   double damping_gain() const { return kgain_; }  // alpha2 = -damping_gain z1
 
  protected:
@@ -156,9 +152,9 @@ class RaocController final : public Controller {
   double Alpha1WithoutD(double y, std::array<double, 6>* omega, double* xi2) const noexcept;
   RaocParams p_;
   double pw_ = 0, wo_ = 0;  // p and the observer frequency, rad/s
-  M3 A0_, Phi_;  // scaled A0~ and e^{A0~ T} (see Configure)
-  V3 Gam_, dc_;  // int_0^T e^{A0~ s} ds wo e3, fixed point per unit constant input
-  double ap_ = 0;  // e^{-pT}
+  M3 A0_, Phi_;             // scaled A0~ and e^{A0~ T} (see Configure)
+  V3 Gam_, dc_;             // int_0^T e^{A0~ s} ds wo e3, fixed point per unit constant input
+  double ap_ = 0;           // e^{-pT}
   double kgain_ = 0;
   std::array<double, 6> th_min_{}, th_max_{}, th0_{}, th_{};
   double rho_min_ = 0, rho_max_ = 0, rho0_ = 0, rho_ = 0;

@@ -32,11 +32,9 @@ class ControllerRegistry {
   const std::map<std::string, Entry>& entries() const { return entries_; }
 
   // Creates and configures a controller; unknown names list the known ones.
-  static Result<std::unique_ptr<Controller>> Create(const std::string& name, const Json& params,
-                                                    const ControllerContext& ctx = {});
+  static Result<std::unique_ptr<Controller>> Create(const std::string& name, const Json& params, const ControllerContext& ctx = {});
   // From {"name": ..., "params": {...}} (params optional); errors are prefixed with path.
-  static Result<std::unique_ptr<Controller>> CreateFromSpec(const Json& spec,
-                                                            const ControllerContext& ctx);
+  static Result<std::unique_ptr<Controller>> CreateFromSpec(const Json& spec, const ControllerContext& ctx);
 
  private:
   ControllerRegistry();

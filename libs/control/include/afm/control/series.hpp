@@ -23,17 +23,17 @@ namespace afm::control {
 class CreepInverseFilter {
  public:
   // pole_hz, zero_hz: the identified creep model's poles and zeros (equal counts, > 0).
-  Status Configure(const std::vector<double>& pole_hz, const std::vector<double>& zero_hz,
-                   double rolloff_hz, double dt_s, const std::string& path = "creep");
+  Status Configure(const std::vector<double>& pole_hz, const std::vector<double>& zero_hz, double rolloff_hz, double dt_s,
+                   const std::string& path = "creep");
   void Reset();
   void SetSteadyState(double u);
   // Superpose the steady state of a constant input delta: output and state shift by delta
   // (unit DC gain), to be used with an input that is shifted by delta as well.
   void Shift(double delta);
-  double gain() const { return g_; }          // direct feedthrough G (V/V)
-  double residual() const;                    // R: output if the present input were 0
-  double Step(double u) noexcept;             // returns y[k], advances the state
-  signal::cd Response(double f_hz) const;     // discrete response at f
+  double gain() const { return g_; }       // direct feedthrough G (V/V)
+  double residual() const;                 // R: output if the present input were 0
+  double Step(double u) noexcept;          // returns y[k], advances the state
+  signal::cd Response(double f_hz) const;  // discrete response at f
   ControllerLti ToLti() const;
   int sections() const { return static_cast<int>(n0_.size()); }
 
@@ -104,10 +104,10 @@ class FeedforwardController final : public Controller {
   std::unique_ptr<Controller> inner_;
   double gain_ = 1.0;
   bool by_position_ = true;
-  std::vector<double> v_, x_;     // recorded command (V) and position per trace sample
-  int n_ = 0;                     // recorded samples of trace_line_
+  std::vector<double> v_, x_;  // recorded command (V) and position per trace sample
+  int n_ = 0;                  // recorded samples of trace_line_
   int32_t trace_line_ = -1, retrace_line_ = -1;
-  bool x_valid_ = false;          // all recorded positions finite
+  bool x_valid_ = false;  // all recorded positions finite
   int cursor_ = 0, retrace_count_ = 0;
   double ref_ = 0.0, ff_ = 0.0;
   ScanPhase last_phase_ = ScanPhase::kNone;

@@ -31,8 +31,7 @@ class JsonReader {
   std::string string_or(const std::string& key, const std::string& def);
   // Required string from a fixed set of choices.
   std::string choice(const std::string& key, const std::vector<std::string>& allowed);
-  std::string choice_or(const std::string& key, const std::string& def,
-                        const std::vector<std::string>& allowed);
+  std::string choice_or(const std::string& key, const std::string& def, const std::vector<std::string>& allowed);
   std::vector<double> numbers_or(const std::string& key, double lo, double hi);
   // Sub-object / array access (records an error if present but of the wrong type).
   const Json* object(const std::string& key, bool required);

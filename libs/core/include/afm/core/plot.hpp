@@ -14,9 +14,9 @@ namespace afm {
 struct Series {
   std::string label{};
   std::vector<double> x{}, y{};
-  std::string color{};     // empty: automatic palette
+  std::string color{};  // empty: automatic palette
   bool dashed = false;
-  bool markers = false;    // draw points instead of a line
+  bool markers = false;  // draw points instead of a line
 };
 
 struct Panel {
@@ -39,7 +39,6 @@ struct Figure {
 Status WriteSvg(const std::string& path, const Figure& fig);
 
 // CSV with one header line; columns of equal length.
-Status WriteCsv(const std::string& path, const std::vector<std::string>& header,
-                const std::vector<std::vector<double>>& columns);
+Status WriteCsv(const std::string& path, const std::vector<std::string>& header, const std::vector<std::vector<double>>& columns);
 
 }  // namespace afm

@@ -83,9 +83,7 @@ class Status {
   StatusCode code() const { return code_; }
   const std::string& message() const { return message_; }
   // The same code with context put in front of the message ("<prefix>: <message>").
-  Status WithPrefix(const std::string& prefix) const {
-    return ok() ? *this : Make(code_, prefix + ": " + message_);
-  }
+  Status WithPrefix(const std::string& prefix) const { return ok() ? *this : Make(code_, prefix + ": " + message_); }
 
  private:
   StatusCode code_ = StatusCode::kOk;
@@ -96,8 +94,8 @@ class Status {
 template <typename T>
 class Result {
  public:
-  Result(T value) : v_(std::move(value)) {}          // NOLINT: implicit by design
-  Result(Status error) : v_(std::move(error)) {      // NOLINT: must be an error status
+  Result(T value) : v_(std::move(value)) {}      // NOLINT: implicit by design
+  Result(Status error) : v_(std::move(error)) {  // NOLINT: must be an error status
     if (std::get<Status>(v_).ok()) v_ = Status::Internal("Result constructed from an ok Status");
   }
   bool ok() const { return std::holds_alternative<T>(v_); }
@@ -119,8 +117,8 @@ class Result {
 }  // namespace afm
 
 // Propagate an error Status from an expression returning Status.
-#define AFM_RETURN_IF_ERROR(expr)            \
-  do {                                       \
-    ::afm::Status afm_status_ = (expr);      \
+#define AFM_RETURN_IF_ERROR(expr)              \
+  do {                                         \
+    ::afm::Status afm_status_ = (expr);        \
     if (!afm_status_.ok()) return afm_status_; \
   } while (0)

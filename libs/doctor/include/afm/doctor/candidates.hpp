@@ -25,15 +25,15 @@ namespace afm::doctor {
 struct FitContext {
   const std::vector<double>* u = nullptr;  // recorded input (full length)
   const std::vector<double>* y = nullptr;  // recorded output
-  double dt = 0;                 // s
-  double duration_s = 0;         // n dt
+  double dt = 0;                           // s
+  double duration_s = 0;                   // n dt
   size_t n = 0;
-  size_t fit0 = 0, fit1 = 0;     // fitting samples [fit0, fit1)
-  size_t val0 = 0, val1 = 0;     // held-out samples [val0, val1)
+  size_t fit0 = 0, fit1 = 0;  // fitting samples [fit0, fit1)
+  size_t val0 = 0, val1 = 0;  // held-out samples [val0, val1)
   double u_min = 0, u_max = 0, u_absmax = 1;
-  signal::ModalTf nominal;       // as read
-  double lowest_pole_hz = 0;     // lowest complex pole pair of the nominal (0 if none)
-  double tau_noise = 1;          // integrated autocorrelation time of the residual noise (samples)
+  signal::ModalTf nominal;                // as read
+  double lowest_pole_hz = 0;              // lowest complex pole pair of the nominal (0 if none)
+  double tau_noise = 1;                   // integrated autocorrelation time of the residual noise (samples)
   std::vector<double> residual_peaks_hz;  // frequencies where the nominal residual is coherent
                                           // with the input (strongest first), for the mode search
   int play_operators = 8;
@@ -57,14 +57,12 @@ struct LinearPart {
   double o() const { return coef.size() > 1 ? coef[1] : 0.0; }
   // The model's output at sample i (model.hpp): a s[i] + o + sum_j d_j (t_i / T)^j
   // + sum_k c_k extra_k[i], t_i = i dt, T = c.duration_s.
-  double At(const FitContext& c, const double* s, size_t i, int drift_order,
-            const std::vector<const double*>& extra) const;
+  double At(const FitContext& c, const double* s, size_t i, int drift_order, const std::vector<const double*>& extra) const;
 };
 
 // Least squares on the fitting samples with regressors [s, 1, (t/T)^1..^drift_order, extra...];
 // `nonneg` lists indices (into extra) constrained to have the sign of `sign` (Lawson-Hanson).
-LinearPart SolveLinear(const FitContext& c, const double* s, int drift_order,
-                       const std::vector<const double*>& extra = {},
+LinearPart SolveLinear(const FitContext& c, const double* s, int drift_order, const std::vector<const double*>& extra = {},
                        const std::vector<int>& nonneg_extra = {}, double sign = 1.0);
 
 // A sensor-site effect's output in the doctor's sample convention (y[k] at t_k, driven by the
@@ -81,10 +79,10 @@ Status SensorRegressors(const FitContext& c, const ModelSpec& spec, std::vector<
 struct Evaluation {
   ModelSpec spec;
   LinearPart lin;
-  std::vector<double> yhat;   // full length
+  std::vector<double> yhat;  // full length
   double mse_fit = 0, mse_val = 0;
   double fit_fit_percent = 0, fit_val_percent = 0;
-  int params = 0;             // a, o, drift, and every effect parameter
+  int params = 0;  // a, o, drift, and every effect parameter
   bool ok = false;
   std::string error;
   // Residual y - yhat on the held-out samples.
@@ -95,7 +93,7 @@ Evaluation Evaluate(const FitContext& c, const ModelSpec& spec, int effect_param
 class Candidate {
  public:
   virtual ~Candidate() = default;
-  virtual std::string effect() const = 0;      // report name (issue list)
+  virtual std::string effect() const = 0;  // report name (issue list)
   virtual std::unique_ptr<Candidate> Clone() const = 0;
   // False when the effect cannot apply (e.g. no zero pair to move); `why` says so.
   virtual bool Applicable(const FitContext& c, std::string* why) const { return true; }
@@ -103,7 +101,7 @@ class Candidate {
   // parameters used by Apply. A failure means "no usable fit" (the candidate is skipped).
   virtual Status Fit(const FitContext& c, const ModelSpec& base, const std::vector<double>& base_s) = 0;
   virtual void Apply(ModelSpec& spec) const = 0;
-  virtual int params() const = 0;              // number of fitted parameters of the effect
+  virtual int params() const = 0;  // number of fitted parameters of the effect
   // Parameters in physical units, for the report (ev: the final evaluation holding the effect).
   virtual Json Parameters(const FitContext& c, const Evaluation& ev) const = 0;
   // What was left out, in words (where it shows is added by the caller).
@@ -127,8 +125,7 @@ class Candidate {
   // initial memory, or polynomial terms); nonneg: the weights must have the sign of the gain;
   // part_of_gain: the weights are shares of the total gain (w_0 + sum w_i = 1, as the play
   // operators'), so that gain = coefficient of u + sum of these coefficients.
-  virtual void InputBasis(const FitContext& c, std::vector<std::vector<double>>& phi, bool* nonneg,
-                          bool* part_of_gain) const {}
+  virtual void InputBasis(const FitContext& c, std::vector<std::vector<double>>& phi, bool* nonneg, bool* part_of_gain) const {}
   // kInputMap: set the weights from the least-squares coefficients of the chain outputs of the
   // basis (coef, one per basis function, output units) and the total gain (output units / chain).
   virtual void SetInputWeights(const std::vector<double>& coef, double gain) {}
@@ -155,8 +152,7 @@ std::vector<std::unique_ptr<Candidate>> MakeCandidates();
 std::vector<std::string> CandidateNames();
 
 // Polish the given candidates' nonlinear parameters jointly (LM, exact chain), on top of base.
-void Polish(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> cands,
-            int max_iterations);
+void Polish(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> cands, int max_iterations);
 
 // Joint refit of a combination of effects whose members all have a joint role (JointRole) and
 // include at least one input-side map: min over the LTI factors' Theta (bounded
@@ -166,14 +162,12 @@ void Polish(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> 
 // are simulated once; the factors act on them as filters. On return the members hold the best
 // parameters found; returns false (members unchanged) when the combination does not qualify or
 // no trial was usable. sse_fit (optional): the surrogate's fitting-part SSE at the optimum.
-bool JointRefit(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> cands,
-                double* sse_fit = nullptr);
+bool JointRefit(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> cands, double* sse_fit = nullptr);
 
 // Loop width of a PI hysteresis map: the largest vertical opening between the descending and
 // ascending branches on a full cycle between u_lo and u_hi, relative to the branch range.
 // gap_input_units (optional): that opening in the map's units (input units; times the gain
 // gives output units).
-double LoopWidthFraction(const PlayHysteresis& h, const PolySensitivity& s, double u_lo, double u_hi,
-                         double* gap_input_units = nullptr);
+double LoopWidthFraction(const PlayHysteresis& h, const PolySensitivity& s, double u_lo, double u_hi, double* gap_input_units = nullptr);
 
 }  // namespace afm::doctor

@@ -52,15 +52,15 @@ struct Options {
 };
 
 struct EffectFinding {
-  std::string effect;          // creep | hysteresis | sensitivity_nonlinearity | drift | ...
-  std::string variant;         // model form used
-  std::string explanation;     // what was left out and where it shows
-  Json parameters;             // physical units (names say the unit)
-  double fit_percent = 0;      // held-out fit of the model up to and including this effect
+  std::string effect;             // creep | hysteresis | sensitivity_nonlinearity | drift | ...
+  std::string variant;            // model form used
+  std::string explanation;        // what was left out and where it shows
+  Json parameters;                // physical units (names say the unit)
+  double fit_percent = 0;         // held-out fit of the model up to and including this effect
   double improvement_points = 0;  // over the model without it (nominal for the first)
-  double mse_reduction = 0;    // held-out MSE reduction against that model
-  double z = 0;                // projection statistic of that reduction (doctor.hpp (b))
-  bool selected = false;       // part of the best model (else: an alternative explanation)
+  double mse_reduction = 0;       // held-out MSE reduction against that model
+  double z = 0;                   // projection statistic of that reduction (doctor.hpp (b))
+  bool selected = false;          // part of the best model (else: an alternative explanation)
 };
 
 struct CandidateScore {
@@ -81,18 +81,18 @@ struct ResidualChecks {
 struct Location {
   std::vector<std::pair<double, double>> time_windows_s;
   double band_lo_hz = 0, band_hi_hz = 0;
-  bool band_coherent = false;   // band from coherence with the input (else from residual power)
+  bool band_coherent = false;  // band from coherence with the input (else from residual power)
   std::string depends_on, summary;
-  double after_steps_fraction = -1;      // residual energy share within the settling window after steps
-  double at_turning_points_fraction = -1;  // share near input turning points
+  double after_steps_fraction = -1;                               // residual energy share within the settling window after steps
+  double at_turning_points_fraction = -1;                         // share near input turning points
   double sample_share_after_steps = 0, sample_share_turning = 0;  // share of samples in those windows
 };
 
 struct Report {
   bool mismatch = false;
-  double fit_nominal_percent = 0;      // held-out, gain and offset re-estimated
+  double fit_nominal_percent = 0;           // held-out, gain and offset re-estimated
   double fit_nominal_as_given_percent = 0;  // held-out, nominal gain and offset as written
-  double fit_best_percent = 0;         // held-out, best model
+  double fit_best_percent = 0;              // held-out, best model
   std::string validation;
   size_t fit_begin = 0, fit_end = 0, val_begin = 0, val_end = 0;
   double sample_rate_hz = 0;
@@ -107,7 +107,7 @@ struct Report {
   double seconds = 0;
   double tau_noise_samples = 1;
   std::vector<std::string> warnings;
-  Json best_model;                      // the fitted model (nominal + effects) as JSON
+  Json best_model;  // the fitted model (nominal + effects) as JSON
   // Signals (full length) and spectra for plots (when Options::keep_signals).
   std::vector<double> u, y, y_nominal, y_best;
   std::vector<double> psd_f_hz, psd_nominal, psd_best, coherence_nominal, coherence_best;

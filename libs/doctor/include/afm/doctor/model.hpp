@@ -39,17 +39,17 @@ struct PolySensitivity {
 
 // Everything the candidates can add to the nominal.
 struct ModelSpec {
-  signal::ModalTf nominal;              // as read (gain, offset, delay included)
+  signal::ModalTf nominal;  // as read (gain, offset, delay included)
   PlayHysteresis hysteresis;
   PolySensitivity sensitivity;
-  std::vector<double> creep_poles_hz;   // C(s) = 1 - sum a_i + sum a_i / (1 + s / p_i)
-  std::vector<double> creep_fractions;  // a_i (creep fraction per pole), dimensionless
-  double extra_delay_s = 0;             // tau, s (may be negative down to -nominal.delay_s)
-  double lag_hz = 0;                    // extra first-order lag corner, Hz (0 = none)
-  std::vector<signal::ModalPair> mode_poles, mode_zeros;  // extra modes (pole and zero pairs)
+  std::vector<double> creep_poles_hz;                          // C(s) = 1 - sum a_i + sum a_i / (1 + s / p_i)
+  std::vector<double> creep_fractions;                         // a_i (creep fraction per pole), dimensionless
+  double extra_delay_s = 0;                                    // tau, s (may be negative down to -nominal.delay_s)
+  double lag_hz = 0;                                           // extra first-order lag corner, Hz (0 = none)
+  std::vector<signal::ModalPair> mode_poles, mode_zeros;       // extra modes (pole and zero pairs)
   std::vector<std::pair<int, signal::ModalPair>> moved_zeros;  // nominal zero pair i -> new pair
   std::vector<std::pair<int, signal::ModalPair>> moved_poles;  // nominal pole pair i -> new pair
-  int drift_order = 0;                  // polynomial drift terms t^1 .. t^order
+  int drift_order = 0;                                         // polynomial drift terms t^1 .. t^order
   // Sensor-site effects added to the output (physics/effect.hpp), y_hat += c_k e_k(u, contact)
   // with c_k solved with the linear part (1 when the effect's own strength is fitted).
   std::vector<physics::EffectConfig> sensor_effects;
@@ -60,11 +60,10 @@ struct ModelSpec {
 
 // Zeros of the creep function C(s) for poles p_i (Hz) and fractions a_i (sum < 1, a_i >= 0):
 // real, interlaced with the poles, above them. Returns Hz, ascending.
-std::vector<double> CreepZerosHz(const std::vector<double>& poles_hz,
-                                 const std::vector<double>& fractions);
+std::vector<double> CreepZerosHz(const std::vector<double>& poles_hz, const std::vector<double>& fractions);
 
 // Simulate s (the unit-gain chain output, before a, o, drift) for the whole input.
-Status SimulateChain(const ModelSpec& spec, const std::vector<double>& u, double dt,
-                     std::vector<double>& s, std::vector<double>* v_scratch = nullptr);
+Status SimulateChain(const ModelSpec& spec, const std::vector<double>& u, double dt, std::vector<double>& s,
+                     std::vector<double>* v_scratch = nullptr);
 
 }  // namespace afm::doctor

@@ -25,12 +25,12 @@ struct SuiteCase {
   std::vector<std::string> truth;  // effects present (empty: a null recording)
   std::string concealment;         // how the effect is hidden
   recording::Recording rec;
-  Json truth_parameters;           // per effect, the quantities the check compares
+  Json truth_parameters;  // per effect, the quantities the check compares
 };
 
 struct SuiteOptions {
-  bool quick = false;      // CI copy: shorter records
-  uint64_t seed = 1;       // noise and input seed (vary to vary the realisation)
+  bool quick = false;  // CI copy: shorter records
+  uint64_t seed = 1;   // noise and input seed (vary to vary the realisation)
 };
 
 std::vector<std::string> SuiteCaseNames();
@@ -39,10 +39,10 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o);
 struct SuiteResult {
   std::string name;
   std::vector<std::string> truth, named;  // named: selected effects, in report order
-  bool effects_ok = false;     // truth named first (null: mismatch false, empty list)
-  bool params_ok = false;      // fitted parameters near the truth (null: true)
-  bool improved_ok = false;    // held-out fit improved (null: no change)
-  std::string param_check;     // what was compared
+  bool effects_ok = false;                // truth named first (null: mismatch false, empty list)
+  bool params_ok = false;                 // fitted parameters near the truth (null: true)
+  bool improved_ok = false;               // held-out fit improved (null: no change)
+  std::string param_check;                // what was compared
   double fit_nominal = 0, fit_best = 0, seconds = 0;
   size_t samples = 0;
   double sample_rate_hz = 0;

@@ -44,7 +44,6 @@ class AttemptListener {
   virtual void Retracting() = 0;
 };
 
-
 // A RecordBlock's header as the raster start (transport::ShmRecordPublisher writes it), a
 // RecordSample's truth as the plant's output (the fields a raster consumer needs).
 scan::RasterStart RasterStartOf(const frames::RecordBlock& b);
@@ -55,14 +54,13 @@ class Attempt {
   // job: the accepted job (parsed); run_id: this attempt's plant run; dir: the job folder;
   // plan_window: plans ahead of the plant (the plan queue's depth); now_s: the clock when the
   // plant run was requested. job and out must outlive this.
-  Attempt(const scan::Job& job, std::string run_id, std::string dir, const RetryOptions& o, uint64_t plan_window,
-          AttemptListener* out, double now_s);
+  Attempt(const scan::Job& job, std::string run_id, std::string dir, const RetryOptions& o, uint64_t plan_window, AttemptListener* out,
+          double now_s);
 
   // The plant's run status: fault is why a kFailed run failed (the service maps it from the
   // message, kNone otherwise); result_json the sequence result (afm-sequence-result/1), empty when
   // the run failed before or without a raster.
-  void OnPlantStatus(PlantRunState state, Fault fault, const std::string& reason, const std::string& result_json,
-                     double now_s);
+  void OnPlantStatus(PlantRunState state, Fault fault, const std::string& reason, const std::string& result_json, double now_s);
   // False: the block is not of this run (ignored).
   bool OnBlock(const frames::RecordBlock& b, double now_s);
   // Nothing from the plant for plant_silence_s: silent.
@@ -75,12 +73,12 @@ class Attempt {
   bool wants_blocks() const { return !last_block_; }
 
   struct Conclusion {
-    bool interrupted = false;          // by the instrument: the job may run again
+    bool interrupted = false;  // by the instrument: the job may run again
     Fault fault = Fault::kNone;
     JobState state = JobState::kFailed;  // the final state when not interrupted
     std::string reason;
-    std::string result_json;           // the plant's sequence result (for the interruption record)
-    bool outputs_written = false;      // the job folder holds the result files
+    std::string result_json;       // the plant's sequence result (for the interruption record)
+    bool outputs_written = false;  // the job folder holds the result files
   };
   // The outcome once over(); with its result files written into the job folder (store: job.json).
   Conclusion Conclude(bool cancel_requested, Store* store, const std::string& id, const std::string& document);

@@ -25,9 +25,9 @@ class Queue {
 
   struct SubmitAnswer {
     bool accepted = false;
-    std::string reason;       // why refused
-    uint32_t position = 0;    // jobs before it (the running one included)
-    JobRecord record;         // the accepted job
+    std::string reason;     // why refused
+    uint32_t position = 0;  // jobs before it (the running one included)
+    JobRecord record;       // the accepted job
   };
   // Refuses an unsafe or already used id, a document that is not an afm-job/1 job, or a job the
   // store cannot persist; the reason names the field.
@@ -36,8 +36,8 @@ class Queue {
   enum class CancelAction { kNone, kCancelledQueued, kStopRunning };
   struct CancelAnswer {
     CancelAction action = CancelAction::kNone;
-    JobRecord record;         // kCancelledQueued: the job, now cancelled
-    std::string run_id;       // kStopRunning: the plant run to stop
+    JobRecord record;    // kCancelledQueued: the job, now cancelled
+    std::string run_id;  // kStopRunning: the plant run to stop
   };
   // A queued job is cancelled at once (it leaves the journal); the running one, also while it
   // waits to run again, is asked to stop (cancel_requested()).

@@ -21,14 +21,14 @@ namespace afm::jobs {
 // One job as the instrument knows it.
 struct JobRecord {
   std::string id, client;
-  std::string document;     // the job (afm-job/1) as accepted, compact JSON
-  uint64_t order = 0;       // acceptance order (journal order), unique per data folder
+  std::string document;  // the job (afm-job/1) as accepted, compact JSON
+  uint64_t order = 0;    // acceptance order (journal order), unique per data folder
   JobState state = JobState::kQueued;
-  std::string reason;       // why it failed / was cancelled, or what it waits for
-  std::string out_dir;      // the job folder once its result files are written
-  int line = -1, lines = 0; // progress: lines finished / of the raster
-  double progress = 0;      // [0, 1]
-  double eta_s = -1;        // estimated time to the end of the raster, s (-1: not known)
+  std::string reason;        // why it failed / was cancelled, or what it waits for
+  std::string out_dir;       // the job folder once its result files are written
+  int line = -1, lines = 0;  // progress: lines finished / of the raster
+  double progress = 0;       // [0, 1]
+  double eta_s = -1;         // estimated time to the end of the raster, s (-1: not known)
 };
 
 // 1 to 63 of A-Z a-z 0-9 - _ ., not starting with '.': an id that is safe as a file name.
@@ -42,9 +42,9 @@ class Store {
   // The job is durable when this returns Ok (then it may be acknowledged).
   virtual Status Accept(const JobRecord& r) = 0;
   struct Recovered {
-    std::vector<JobRecord> jobs;        // accepted and not retired, in acceptance order
-    std::vector<std::string> skipped;   // journal entries that could not be read, with why
-    uint64_t next_order = 0;            // the order of the next accepted job
+    std::vector<JobRecord> jobs;       // accepted and not retired, in acceptance order
+    std::vector<std::string> skipped;  // journal entries that could not be read, with why
+    uint64_t next_order = 0;           // the order of the next accepted job
   };
   virtual Recovered Recover() = 0;
   // The job leaves the journal (it is final, or cancelled before it ran); with r.out_dir set, its
@@ -56,8 +56,7 @@ class Store {
   virtual std::string JobDir(const std::string& id) const = 0;
   // Attempt `attempt` of the job was interrupted by the instrument (why; the plant's partial
   // sequence result, JSON or empty).
-  virtual Status RecordInterruption(const std::string& id, int attempt, const std::string& why,
-                                    const std::string& result_json) = 0;
+  virtual Status RecordInterruption(const std::string& id, int attempt, const std::string& why, const std::string& result_json) = 0;
   // One finished line of attempt `attempt`: the trace and retrace height rows, m.
   virtual Status PersistLine(const std::string& id, int attempt, int line, const std::vector<double>& trace_m,
                              const std::vector<double>& retrace_m) = 0;

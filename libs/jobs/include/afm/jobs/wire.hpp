@@ -8,8 +8,8 @@
 
 namespace afm::jobs {
 
-const char* ToWire(JobState s);        // "queued", "engaging", ..., "unknown"
-const char* ToWire(Fault f);           // "" for kNone, else e.g. "controller_lost"
+const char* ToWire(JobState s);  // "queued", "engaging", ..., "unknown"
+const char* ToWire(Fault f);     // "" for kNone, else e.g. "controller_lost"
 // False (and *out unchanged) for a name that is not one of the above.
 bool FromWire(const std::string& name, JobState* out);
 bool FromWire(const std::string& name, Fault* out);

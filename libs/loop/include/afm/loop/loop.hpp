@@ -24,7 +24,7 @@ struct PlanSample {
   int32_t line = -1;
   int32_t sample_in_pass = -1;
   uint8_t direction = frames::kDirNone;
-  uint32_t flags = 0;             // frames::SensorFlags to put on the frame (e.g. kSensorLineStart)
+  uint32_t flags = 0;  // frames::SensorFlags to put on the frame (e.g. kSensorLineStart)
 };
 
 // Source of the plan, one sample at a time. Next returns false when the run is over (the loop
@@ -74,16 +74,15 @@ class InProcessLink final : public SampleLink {
 class SampleSink {
  public:
   virtual ~SampleSink() = default;
-  virtual void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
-                        const physics::PlantOutput& truth) noexcept = 0;
+  virtual void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& truth) noexcept = 0;
 };
 
 // State carried from one run to the next (engage -> scan -> retract share one plant).
 struct LoopState {
-  uint64_t seq = 0;      // next sample number
-  double time_s = 0.0;   // time at the start of the next sample, s
-  double vz_V = 0.0;     // command held over the next sample, control volts
-  double vz_applied_V = 0.0;    // command that was held over the latest sample (gave `last`)
+  uint64_t seq = 0;           // next sample number
+  double time_s = 0.0;        // time at the start of the next sample, s
+  double vz_V = 0.0;          // command held over the next sample, control volts
+  double vz_applied_V = 0.0;  // command that was held over the latest sample (gave `last`)
   // Height commands (frames::ActuatorFrame::vz_height_V) of the same two answers; NaN: as vz_V.
   double vz_height_V = 0.0 / 0.0;
   double vz_height_applied_V = 0.0 / 0.0;
@@ -96,8 +95,8 @@ struct RunStats {
 };
 
 // Runs until the trajectory ends or max_samples were taken (0: no limit). sink may be null.
-RunStats RunLoop(physics::Plant& plant, SampleLink& link, Trajectory& traj, LoopState* state,
-                 SampleSink* sink = nullptr, uint64_t max_samples = 0) noexcept;
+RunStats RunLoop(physics::Plant& plant, SampleLink& link, Trajectory& traj, LoopState* state, SampleSink* sink = nullptr,
+                 uint64_t max_samples = 0) noexcept;
 
 // Measurement a controller sees for a frame (frames -> control types).
 control::Measurement ToMeasurement(const frames::SensorFrame& f) noexcept;

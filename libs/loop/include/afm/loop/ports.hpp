@@ -15,20 +15,20 @@ namespace afm::loop {
 
 // What the scan side knows about the instrument (from calibration and engage).
 struct RasterCalibration {
-  double k_xy_m_per_V = 2e-6;   // lateral scanner gain, m per control volt
+  double k_xy_m_per_V = 2e-6;  // lateral scanner gain, m per control volt
   double sample_period_s = 1.0 / 60000.0;
-  double setpoint_V = 0.0;      // absolute PSD set-point, V
+  double setpoint_V = 0.0;  // absolute PSD set-point, V
   // Variable speed only (measured in contact before the scan):
-  double e_rms0_V = 0.0;        // RMS set-point error at rest in contact
-  double n_epp_V = 1e-3;        // peak-to-peak error noise at rest in contact
-  double dc_gain_V_per_V = 0.3; // identified PSD volts per control volt in contact
+  double e_rms0_V = 0.0;         // RMS set-point error at rest in contact
+  double n_epp_V = 1e-3;         // peak-to-peak error noise at rest in contact
+  double dc_gain_V_per_V = 0.3;  // identified PSD volts per control volt in contact
 };
 
 // Facts a raster sink needs before the first raster sample.
 struct RasterStart {
-  double vz_ref_V = 0, z_ref_m = 0;   // image references (Vz and z at the end of engage; scan/image.hpp)
+  double vz_ref_V = 0, z_ref_m = 0;  // image references (Vz and z at the end of engage; scan/image.hpp)
   double k_zp_m_per_V = 0, sample_period_s = 0;
-  RasterCalibration cal;              // what a raster planner of the job needs (measured at engage)
+  RasterCalibration cal;  // what a raster planner of the job needs (measured at engage)
 };
 
 // Where the raster samples go: BeginRaster returns the sink for them (may be null). Called

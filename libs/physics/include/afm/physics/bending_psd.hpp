@@ -29,10 +29,10 @@
 namespace afm::physics {
 
 struct BendingPsdParams {
-  double f_hz = 380.0;                 // first bending mode, Hz, [1, 1e5]
-  double zeta = 0.02;                  // damping ratio, [1e-4, 1]
-  double strength_V_per_V = 1.1e-4;    // static PSD volts per control volt of Vz, [-10, 10]
-  double in_contact_fraction = 0.0;    // share of the path seen in contact, [0, 1]
+  double f_hz = 380.0;               // first bending mode, Hz, [1, 1e5]
+  double zeta = 0.02;                // damping ratio, [1e-4, 1]
+  double strength_V_per_V = 1.1e-4;  // static PSD volts per control volt of Vz, [-10, 10]
+  double in_contact_fraction = 0.0;  // share of the path seen in contact, [0, 1]
 
   static const FieldTable<BendingPsdParams>& Fields();
   Status Validate() const;

@@ -73,9 +73,9 @@ class ClampedFreeMode {
 enum class ModulusConvention { kPlate, kPlain };
 
 struct CantileverDamping {
-  double air_zeta1 = 0.01;        // air damping ratio of mode 1 (OUR ASSUMPTION; thesis: none)
-  double material_zeta1 = 1e-4;   // material damping ratio of mode 1 (OUR ASSUMPTION)
-  double contact_n_s_per_m = 0.0; // point damper at the probe, N s/m (0: free / not modelled)
+  double air_zeta1 = 0.01;         // air damping ratio of mode 1 (OUR ASSUMPTION; thesis: none)
+  double material_zeta1 = 1e-4;    // material damping ratio of mode 1 (OUR ASSUMPTION)
+  double contact_n_s_per_m = 0.0;  // point damper at the probe, N s/m (0: free / not modelled)
   // Optional explicit damping ratio per flexural mode (empty, or one per mode, each in [0, 2]);
   // when given it replaces the air and material terms.
   std::vector<double> zeta;
@@ -83,9 +83,9 @@ struct CantileverDamping {
 
 struct CantileverParams {
   std::string name = "appendix_a";
-  double length_m = 350e-6;      // L, (1 um, 10 mm)
-  double width_m = 35e-6;        // w, (0.1 um, 1 mm)
-  double thickness_m = 1e-6;     // t, (10 nm, 100 um), t <= w
+  double length_m = 350e-6;          // L, (1 um, 10 mm)
+  double width_m = 35e-6;            // w, (0.1 um, 1 mm)
+  double thickness_m = 1e-6;         // t, (10 nm, 100 um), t <= w
   double youngs_modulus_pa = 169e9;  // E, (1e8, 1e12) Pa
   double density_kg_m3 = 2430;       // rho, (100, 30000)
   double poisson = 0.3;              // v, [0, 0.5)
@@ -127,21 +127,21 @@ std::vector<std::string> BuiltInCantileverNames();
 Result<CantileverParams> BuiltInCantilever(const std::string& name);
 
 struct FlexuralMode {
-  double beta_l = 0;              // root of the frequency equation
+  double beta_l = 0;  // root of the frequency equation
   double omega_rad_s = 0, f_hz = 0;
-  double modal_mass_kg = 0;       // tip-normalised
+  double modal_mass_kg = 0;  // tip-normalised
   double modal_stiffness_n_per_m = 0;
-  double zeta = 0;                // diagonal damping ratio C_ii / (2 m_i w_i)
-  double phi_probe = 0;           // phi_i(x_p)
-  double slope_spot_per_m = 0;    // phi_i'(x_s) / L, rad per metre of q_i
-  double int_phi = 0;             // int_0^1 phi_i dxi
-  double int_phi_xi = 0;          // int_0^1 phi_i xi dxi
-  double int_phi2 = 0;            // int_0^1 phi_i^2 dxi
+  double zeta = 0;              // diagonal damping ratio C_ii / (2 m_i w_i)
+  double phi_probe = 0;         // phi_i(x_p)
+  double slope_spot_per_m = 0;  // phi_i'(x_s) / L, rad per metre of q_i
+  double int_phi = 0;           // int_0^1 phi_i dxi
+  double int_phi_xi = 0;        // int_0^1 phi_i xi dxi
+  double int_phi2 = 0;          // int_0^1 phi_i^2 dxi
 };
 
 struct TorsionalMode {
   double omega_rad_s = 0, f_hz = 0;
-  double modal_inertia_kg_m2 = 0;       // rho I_p L / 2 (tip-normalised)
+  double modal_inertia_kg_m2 = 0;  // rho I_p L / 2 (tip-normalised)
   double modal_stiffness_n_m_per_rad = 0;
 };
 
@@ -163,8 +163,7 @@ struct TorsionalMode {
 // scanner's continuous output in series and hold only the DAC voltage; holding u_b itself as a
 // staircase injects acceleration impulses at every sample.
 namespace cantilever_io {
-inline constexpr int kForce = 0, kBaseDisplacement = 1, kBendingMoment = 2, kTwistingMoment = 3,
-                     kBaseRotation = 4, kModalForce0 = 5;
+inline constexpr int kForce = 0, kBaseDisplacement = 1, kBendingMoment = 2, kTwistingMoment = 3, kBaseRotation = 4, kModalForce0 = 5;
 inline constexpr int kDeflection = 0, kSlope = 1, kTwist = 2, kPsdSlope = 3;
 }  // namespace cantilever_io
 
@@ -180,9 +179,9 @@ class Cantilever {
   static Result<Cantilever> Create(const CantileverParams& p);
   const CantileverParams& params() const { return p_; }
 
-  double flexural_rigidity_n_m2() const { return ei_; }   // E' I
+  double flexural_rigidity_n_m2() const { return ei_; }  // E' I
   double mass_per_length_kg_per_m() const { return rho_a_; }
-  double effective_modulus_pa() const { return ei_ / i_; } // E' (or the given-equivalent)
+  double effective_modulus_pa() const { return ei_ / i_; }  // E' (or the given-equivalent)
   double mass_kg() const { return rho_a_ * p_.length_m; }
   // kc = 3 E'I / x_p^3: static stiffness at the probe (3 E'I / L^3 at the free end).
   double static_stiffness_n_per_m() const;

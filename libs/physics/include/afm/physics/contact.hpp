@@ -53,15 +53,15 @@ namespace afm::physics {
 // JSON fields carry the same names as the members. `sample_radius_m` may be omitted for a flat
 // sample (infinite radius; JSON cannot spell infinity).
 struct MaugisDugdaleParams {
-  double tip_radius_m = 20e-9;                                     // R1, (0, 1e-3]
+  double tip_radius_m = 20e-9;                                       // R1, (0, 1e-3]
   double sample_radius_m = std::numeric_limits<double>::infinity();  // R2, > 0, inf = flat
-  double tip_modulus_pa = 169e9;                                   // E1, (0, inf]
-  double sample_modulus_pa = 6e9;                                  // E2, (0, inf] (not both inf)
-  double tip_poisson = 0.3;                                        // v1, (-1, 0.5]
-  double sample_poisson = 0.27;                                    // v2, (-1, 0.5]
-  double work_of_adhesion_j_per_m2 = 0.1;                          // w, (0, 10]
-  double dugdale_stress_pa = 5e8;                                  // sigma0, (0, 1e12]
-  double hamaker_j = 1e-19;                                        // H, (0, 1e-16]
+  double tip_modulus_pa = 169e9;                                     // E1, (0, inf]
+  double sample_modulus_pa = 6e9;                                    // E2, (0, inf] (not both inf)
+  double tip_poisson = 0.3;                                          // v1, (-1, 0.5]
+  double sample_poisson = 0.27;                                      // v2, (-1, 0.5]
+  double work_of_adhesion_j_per_m2 = 0.1;                            // w, (0, 10]
+  double dugdale_stress_pa = 5e8;                                    // sigma0, (0, 1e12]
+  double hamaker_j = 1e-19;                                          // H, (0, 1e-16]
 
   // Presets of thesis 4.6.2: the Fig. 4-1 pair with the sample modulus replaced by the value
   // printed for glass (60 MPa) or PDMS (2.5 MPa). The thesis gives no Poisson ratio for them;
@@ -70,10 +70,10 @@ struct MaugisDugdaleParams {
   static MaugisDugdaleParams SoftGlass();
   static MaugisDugdaleParams Pdms();
 
-  double ReducedRadius() const;   // R, m
-  double ReducedModulus() const;  // E*, Pa
+  double ReducedRadius() const;                              // R, m
+  double ReducedModulus() const;                             // E*, Pa
   double K() const { return 4.0 * ReducedModulus() / 3.0; }  // Pa
-  double Lambda() const;          // Maugis transition parameter (dimensionless)
+  double Lambda() const;                                     // Maugis transition parameter (dimensionless)
 
   // Geometry and elasticity only (what a Hertz law needs).
   Status ValidateElastic() const;
@@ -136,16 +136,16 @@ class MaugisDugdale {
   static Result<MaugisDugdale> Create(const MaugisDugdaleParams& p);
   const MaugisDugdaleParams& params() const { return p_; }
   double lambda() const { return lambda_; }
-  double force_scale_n() const { return fs_; }    // pi w R
-  double radius_scale_m() const { return as_; }   // (pi w R^2/K)^(1/3)
-  double delta_scale_m() const { return ds_; }    // (pi^2 w^2 R/K^2)^(1/3)
+  double force_scale_n() const { return fs_; }   // pi w R
+  double radius_scale_m() const { return as_; }  // (pi w R^2/K)^(1/3)
+  double delta_scale_m() const { return ds_; }   // (pi^2 w^2 R/K^2)^(1/3)
   const MdKeyPoints& key_points_nd() const { return kp_; }
   MdKeyPointsSi KeyPoints() const;
 
   struct Point {
     double radius_m = 0, force_n = 0, delta_m = 0;
-    double dforce_dradius = 0;   // N/m
-    double ddelta_dradius = 0;   // m/m
+    double dforce_dradius = 0;  // N/m
+    double ddelta_dradius = 0;  // m/m
   };
   Point AtRadius(double a_m) const;
   // Direct (slow, iterative) stable-branch solution at indentation delta >= loss delta; the
@@ -324,12 +324,12 @@ class ContactLaw {
 // contact state changes, the tip jumps at constant z to the stable equilibrium on the other
 // branch (pull-in on approach, pull-off on retract).
 struct ForceCurveParams {
-  double kc_n_per_m = 0.038;    // cantilever stiffness, (0, 1e3]; Appendix A cantilever
-  double start_gap_m = 20e-9;   // approach starts at z = -start_gap_m, (0, 1e-5], or further
-                                // out: both directions span [z_lo, turn_z_m] with z_lo below
-                                // the pull-off jump by 5 % of (turn_z_m - pull_off.z_m)
-  double max_force_n = 20e-9;   // approach turns into retract at this force, (0, 1e-3]
-  int points = 2000;            // samples per direction (uniform in z), [10, 1e7]
+  double kc_n_per_m = 0.038;   // cantilever stiffness, (0, 1e3]; Appendix A cantilever
+  double start_gap_m = 20e-9;  // approach starts at z = -start_gap_m, (0, 1e-5], or further
+                               // out: both directions span [z_lo, turn_z_m] with z_lo below
+                               // the pull-off jump by 5 % of (turn_z_m - pull_off.z_m)
+  double max_force_n = 20e-9;  // approach turns into retract at this force, (0, 1e-3]
+  int points = 2000;           // samples per direction (uniform in z), [10, 1e7]
 
   Status Validate() const;
   static Result<ForceCurveParams> FromJson(const Json& j, const std::string& path);
@@ -352,11 +352,11 @@ struct ForceCurveJump {
 struct ForceCurveResult {
   ForceCurveBranch approach, retract;  // each contains the two points of its jump at equal z
   ForceCurveJump pull_in, pull_off;
-  double hysteresis_z_m = 0;        // pull_in.z_m - pull_off.z_m
-  double hysteresis_energy_j = 0;   // work per cycle, J: integral of F dz along approach plus
-                                    // along retract (>= 0: energy lost to adhesion hysteresis)
-  double pull_off_force_n = 0;      // force just before the pull-off jump (min on retract)
-  double turn_z_m = 0;              // z where approach turns into retract
+  double hysteresis_z_m = 0;       // pull_in.z_m - pull_off.z_m
+  double hysteresis_energy_j = 0;  // work per cycle, J: integral of F dz along approach plus
+                                   // along retract (>= 0: energy lost to adhesion hysteresis)
+  double pull_off_force_n = 0;     // force just before the pull-off jump (min on retract)
+  double turn_z_m = 0;             // z where approach turns into retract
 };
 
 Result<ForceCurveResult> ComputeForceCurve(const ContactLaw& law, const ForceCurveParams& p);

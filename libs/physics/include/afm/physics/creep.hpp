@@ -48,8 +48,8 @@ namespace afm::physics {
 // no poles = no creep (the identity; the plants' default, None()). Default: the thesis's 3rd-order
 // fit.
 struct LtiCreepParams {
-  std::vector<double> pole_hz{3.98e-3, 79.57e-3, 1.59};   // Hz, > 0, distinct, 0..12 of them
-  std::vector<double> zero_hz{4.48e-3, 84.79e-3, 1.71};   // Hz, > 0, as many as poles
+  std::vector<double> pole_hz{3.98e-3, 79.57e-3, 1.59};  // Hz, > 0, distinct, 0..12 of them
+  std::vector<double> zero_hz{4.48e-3, 84.79e-3, 1.71};  // Hz, > 0, as many as poles
 
   static LtiCreepParams None() { return LtiCreepParams{{}, {}}; }
   static const FieldTable<LtiCreepParams>& Fields();
@@ -65,11 +65,8 @@ struct LtiCreepParams {
   signal::ModalTf ToModalTf() const;
   Status Validate() const;
   // Absent fields keep base's values (the plants pass None(): a section without poles is no creep).
-  static Result<LtiCreepParams> FromJson(const Json& j, const std::string& path,
-                                         const LtiCreepParams& base);
-  static Result<LtiCreepParams> FromJson(const Json& j, const std::string& path) {
-    return FromJson(j, path, LtiCreepParams());
-  }
+  static Result<LtiCreepParams> FromJson(const Json& j, const std::string& path, const LtiCreepParams& base);
+  static Result<LtiCreepParams> FromJson(const Json& j, const std::string& path) { return FromJson(j, path, LtiCreepParams()); }
   Json ToJson() const;
 };
 
@@ -83,8 +80,8 @@ class LtiCreep {
   LtiCreep() = default;
   // Validates and discretises with sample period dt_s (s, > 0); allocates.
   static Result<LtiCreep> Create(const LtiCreepParams& p, double dt_s);
-  void Reset();                         // zero state (no past input)
-  void SetSteadyState(double u);        // settled at constant input u
+  void Reset();                   // zero state (no past input)
+  void SetSteadyState(double u);  // settled at constant input u
   // Output for input u held over this sample (units of u), then advance one sample.
   // No allocation, no exceptions.
   double Step(double u) noexcept { return stepper_.Step(u); }
@@ -104,9 +101,9 @@ enum class LogCreepRule { kTimeExplicit, kSuperposition };
 
 // Logarithmic creep. JSON: {"gamma", "t0_s", "fast_gain", "rule": "time_explicit"|"superposition"}.
 struct LogCreepParams {
-  double gamma = 0.12;        // creep per decade of time, relative to z0; [0, 10]
-  double t0_s = 0.18;         // s, creep starts after t0; (0, 1e4]
-  double fast_gain = 1.0;     // z0 per unit input (dimensionless); (0, 100]
+  double gamma = 0.12;     // creep per decade of time, relative to z0; [0, 10]
+  double t0_s = 0.18;      // s, creep starts after t0; (0, 1e4]
+  double fast_gain = 1.0;  // z0 per unit input (dimensionless); (0, 100]
   LogCreepRule rule = LogCreepRule::kTimeExplicit;
   Status Validate() const;
   static Result<LogCreepParams> FromJson(const Json& j, const std::string& path);
@@ -129,30 +126,29 @@ class LogCreep {
   LogCreepParams p_;
   double dt_ = 0;
   bool started_ = false;
-  double t_ = 0;         // s since the origin, at the start of the current sample
-  double creep_ = 0;     // accumulated creep (units of the input)
+  double t_ = 0;      // s since the origin, at the start of the current sample
+  double creep_ = 0;  // accumulated creep (units of the input)
 };
 
 // Offline logarithmic creep response to the sampled input u (held over each sample of period
 // dt_s) under either rule; the time origin is the first non-zero sample. Output in units of u.
-std::vector<double> LogCreepResponse(const LogCreepParams& p, const std::vector<double>& u,
-                                     double dt_s);
+std::vector<double> LogCreepResponse(const LogCreepParams& p, const std::vector<double>& u, double dt_s);
 
 // ---- Fitting an LTI creep model to a step response (used by the creep compensator) ----------
 struct CreepFitOptions {
-  double t_step_s = 0.0;        // time of the step in the t axis; earlier samples are ignored
-  double min_pole_hz = 0.0;     // search range of the poles; 0 = automatic: 0.05 / (record span)
-  double max_pole_hz = 0.0;     //   and 0.25 / (smallest sample spacing)
-  int starts = 6;               // multi-start: initial pole spreads tried (best kept), >= 1
+  double t_step_s = 0.0;           // time of the step in the t axis; earlier samples are ignored
+  double min_pole_hz = 0.0;        // search range of the poles; 0 = automatic: 0.05 / (record span)
+  double max_pole_hz = 0.0;        //   and 0.25 / (smallest sample spacing)
+  int starts = 6;                  // multi-start: initial pole spreads tried (best kept), >= 1
   signal::LeastSquaresOptions lm;  // for the variable-projection search over log pole frequencies
   Status Validate() const;
 };
 
 struct CreepLtiFit {
-  LtiCreepParams model;         // fitted poles and zeros (Hz), sorted by pole frequency
-  double final_value = 0;       // z(infinity) - z(before step): the step amplitude (units of z)
-  double initial_value = 0;     // z just before the step (baseline, units of z)
-  double rms_residual = 0;      // RMS of the fit residual (units of z)
+  LtiCreepParams model;      // fitted poles and zeros (Hz), sorted by pole frequency
+  double final_value = 0;    // z(infinity) - z(before step): the step amplitude (units of z)
+  double initial_value = 0;  // z just before the step (baseline, units of z)
+  double rms_residual = 0;   // RMS of the fit residual (units of z)
   signal::OptimizerSummary summary;
 };
 
@@ -162,16 +158,16 @@ struct CreepLtiFit {
 // amplitudes; zeros from the numerator of G(s) = K - sum_i K c_i s / (s + wp_i). Fails (naming
 // the reason) if the fitted zeros are not real and positive (the data does not support a
 // relative-degree-zero creep model of that order: try a lower order).
-Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vector<double>& z,
-                                int order, const CreepFitOptions& options = {});
+Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vector<double>& z, int order,
+                                const CreepFitOptions& options = {});
 
 // ---- Replay of the thesis's creep experiments (4.9, Figs. 4-26 to 4-30) ------------------------
 struct CreepReplayOptions {
-  double duration_s = 180.0;        // record length (thesis: data limited to 3 min)
-  double dt_s = 1e-3;               // sample period for steps and the double step
-  double ramp_dt_s = 1e-5;          // sample period for the ramp-rate experiment
-  double ramp_duration_s = 20.0;    // record length of the ramp-rate experiment
-  double ramp_amplitude_nm = 260.0; // saturated amplitude of the 200 us / 10 ms ramps
+  double duration_s = 180.0;         // record length (thesis: data limited to 3 min)
+  double dt_s = 1e-3;                // sample period for steps and the double step
+  double ramp_dt_s = 1e-5;           // sample period for the ramp-rate experiment
+  double ramp_duration_s = 20.0;     // record length of the ramp-rate experiment
+  double ramp_amplitude_nm = 260.0;  // saturated amplitude of the 200 us / 10 ms ramps
   double ramp_fast_s = 200e-6, ramp_slow_s = 10e-3;
   // Linearity (Fig. 4-26): 260 nm vs 104 nm x 2.5, both ramped at the same rate, 1 V/s in the
   // thesis; 1 V/s x 131 nm/V (the thesis-rig control-volt sensitivity) = 131 nm/s.
@@ -203,10 +199,9 @@ struct CreepReplay {
   double ramp_max_rel_diff_after = 0, ramp_rel_diff_end = 0;
   // Double step, creep after the second step: z(T) - z(t1 + dt) for each model (nm), and the
   // largest difference between the log (time-explicit) and LTI double-step curves after t1.
-  double double_creep_after_lti_nm = 0, double_creep_after_log_nm = 0,
-         double_creep_after_superposition_nm = 0;
+  double double_creep_after_lti_nm = 0, double_creep_after_log_nm = 0, double_creep_after_superposition_nm = 0;
   double double_max_discrepancy_log_nm = 0;
-  double double_creep_at_t1_nm = 0;    // creep of the first 170 nm step at t1 (thesis: 24 nm)
+  double double_creep_at_t1_nm = 0;  // creep of the first 170 nm step at t1 (thesis: 24 nm)
   // The thesis's graphical LTI prediction (portion of the 340 nm curve from where its creep equals
   // the creep state at t1) vs the LTI double step: largest difference after t1 (nm).
   double state_matched_max_diff_nm = 0;
@@ -215,8 +210,7 @@ struct CreepReplay {
   std::vector<CreepCurve> double_step_after;
 };
 
-Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti,
-                                                 const LogCreepParams& log,
+Result<CreepReplay> ReplayThesisCreepExperiments(const LtiCreepParams& lti, const LogCreepParams& log,
                                                  const CreepReplayOptions& options = {});
 
 }  // namespace afm::physics

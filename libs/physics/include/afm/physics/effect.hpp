@@ -33,7 +33,7 @@ template <class P>
 struct ScalarField {
   const char* name;
   const char* unit;
-  double lo, hi;     // allowed range, JSON units, inclusive
+  double lo, hi;  // allowed range, JSON units, inclusive
   double P::*member;
   const char* doc;
   double si_scale = 1.0;
@@ -79,27 +79,25 @@ Status ValidateFields(const FieldTable<P>& t, const P& p) {
   for (const auto& f : t.scalars) {
     const double v = p.*(f.member) / f.si_scale;
     if (!(v >= f.lo && v <= f.hi))
-      return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + " = " + FormatNumber(v) +
-                           " out of range " + FieldRange(f.lo, f.hi) + " " + f.unit);
+      return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + " = " + FormatNumber(v) + " out of range " +
+                                     FieldRange(f.lo, f.hi) + " " + f.unit);
   }
   for (const auto& f : t.lists) {
     const auto& v = p.*(f.member);
     const int n = static_cast<int>(v.size());
     if (n < f.min_n || n > f.max_n)
-      return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + " must have " +
-                           std::to_string(f.min_n) + ".." + std::to_string(f.max_n) +
-                           " entries (got " + std::to_string(n) + ")");
+      return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + " must have " + std::to_string(f.min_n) + ".." +
+                                     std::to_string(f.max_n) + " entries (got " + std::to_string(n) + ")");
     for (int i = 0; i < n; ++i)
       if (!(v[i] >= f.lo && v[i] <= f.hi))
-        return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + "[" + std::to_string(i) +
-                             "] = " + FormatNumber(v[i]) + " out of range " +
-                             FieldRange(f.lo, f.hi) + " " + f.unit);
+        return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + "[" + std::to_string(i) + "] = " + FormatNumber(v[i]) +
+                                       " out of range " + FieldRange(f.lo, f.hi) + " " + f.unit);
   }
   for (const auto& f : t.ints) {
     const int v = p.*(f.member);
     if (v < f.lo || v > f.hi)
-      return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + " = " + std::to_string(v) +
-                           " out of range " + FieldRange(f.lo, f.hi) + " " + f.unit);
+      return Status::InvalidArgument(std::string(t.who) + ": " + t.path + f.name + " = " + std::to_string(v) + " out of range " +
+                                     FieldRange(f.lo, f.hi) + " " + f.unit);
   }
   return Status::Ok();
 }
@@ -108,8 +106,7 @@ Status ValidateFields(const FieldTable<P>& t, const P& p) {
 // the first error, naming the JSON path, the value and the table's range.
 template <class P>
 void ReadFields(const FieldTable<P>& t, JsonReader& r, P& p) {
-  for (const auto& f : t.scalars)
-    p.*(f.member) = r.number_or(f.name, p.*(f.member) / f.si_scale, f.lo, f.hi) * f.si_scale;
+  for (const auto& f : t.scalars) p.*(f.member) = r.number_or(f.name, p.*(f.member) / f.si_scale, f.lo, f.hi) * f.si_scale;
   for (const auto& f : t.lists) {
     // The alias is read only when the name is absent (both given: the alias is refused as unknown).
     const char* key = (!r.has(f.name) && f.alias != nullptr && r.has(f.alias)) ? f.alias : f.name;
@@ -133,14 +130,12 @@ Json FieldsDoc(const FieldTable<P>& t) {
   static const P def;
   Json a = Json::array();
   for (const auto& f : t.scalars)
-    a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi},
-                 {"default", def.*(f.member) / f.si_scale}, {"doc", f.doc}});
+    a.push_back(
+        {{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi}, {"default", def.*(f.member) / f.si_scale}, {"doc", f.doc}});
   for (const auto& f : t.lists)
-    a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi},
-                 {"default", def.*(f.member)}, {"doc", f.doc}});
+    a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi}, {"default", def.*(f.member)}, {"doc", f.doc}});
   for (const auto& f : t.ints)
-    a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi},
-                 {"default", def.*(f.member)}, {"doc", f.doc}});
+    a.push_back({{"name", f.name}, {"unit", f.unit}, {"min", f.lo}, {"max", f.hi}, {"default", def.*(f.member)}, {"doc", f.doc}});
   return a;
 }
 
@@ -159,7 +154,7 @@ struct EffectSignals {
 class Effect {
  public:
   virtual ~Effect() = default;
-  virtual void Reset() noexcept = 0;                 // at rest at zero input
+  virtual void Reset() noexcept = 0;                   // at rest at zero input
   virtual void SetSteadyState(double v) noexcept = 0;  // settled at constant input v
   virtual double Step(const EffectSignals& s) noexcept = 0;
   // Batch form for fitting: Reset, then settled at v[0], then out[k] = Step({v[k], contact}),
@@ -177,10 +172,10 @@ struct EffectConfig {
 
 // One registered effect kind.
 struct EffectKind {
-  std::string name;       // registry name = profile JSON section name
+  std::string name;  // registry name = profile JSON section name
   EffectSite site = EffectSite::kSensor;
-  std::string explains;   // what physics it stands for, in words (doctor's report), thesis section
-  Json fields;            // FieldsDoc of its table
+  std::string explains;  // what physics it stands for, in words (doctor's report), thesis section
+  Json fields;           // FieldsDoc of its table
   // Parse (and validate) a section; errors name the path, field and range.
   std::function<Result<EffectConfig>(const Json& j, const std::string& path)> parse;
   // Configure an instance at sample period dt_s (allocates; may fail).
@@ -195,8 +190,7 @@ struct EffectKind {
   // for them (full value vectors) given the residual's coherent peaks (Hz) and the Nyquist
   // frequency of the recording.
   std::vector<int> fitted;
-  std::function<std::vector<std::vector<double>>(const std::vector<double>& peaks_hz, double nyquist_hz)>
-      starts;
+  std::function<std::vector<std::vector<double>>(const std::vector<double>& peaks_hz, double nyquist_hz)> starts;
   // LTI effects the plants fold into their exact linear blocks (creep): a plant reads their
   // section with the kind's own parser into a typed member, so ReadEffectSections skips them.
   bool lti = false;
@@ -216,10 +210,8 @@ class EffectRegistry {
 // Helper for a kind whose parameters P have a field table, Validate() and FromJson; Make(c, dt)
 // builds the instance.
 template <class P>
-EffectKind MakeEffectKind(std::string name, EffectSite site, std::string explains,
-                          const FieldTable<P>& table,
-                          std::function<Result<std::unique_ptr<Effect>>(const P&, double)> make,
-                          int linear_index = -1) {
+EffectKind MakeEffectKind(std::string name, EffectSite site, std::string explains, const FieldTable<P>& table,
+                          std::function<Result<std::unique_ptr<Effect>>(const P&, double)> make, int linear_index = -1) {
   EffectKind k;
   k.name = name;
   k.site = site;
@@ -239,9 +231,7 @@ EffectKind MakeEffectKind(std::string name, EffectSite site, std::string explain
     if (!p.ok()) return p.status();
     return pack(*p);
   };
-  k.create = [make](const EffectConfig& c, double dt) {
-    return make(*static_cast<const P*>(c.params.get()), dt);
-  };
+  k.create = [make](const EffectConfig& c, double dt) { return make(*static_cast<const P*>(c.params.get()), dt); };
   k.values = [&table](const EffectConfig& c) {
     const P& p = *static_cast<const P*>(c.params.get());
     std::vector<double> v;
@@ -250,8 +240,7 @@ EffectKind MakeEffectKind(std::string name, EffectSite site, std::string explain
   };
   k.with_values = [pack, &table](const std::vector<double>& v) -> Result<EffectConfig> {
     P p;
-    for (size_t i = 0; i < table.scalars.size() && i < v.size(); ++i)
-      p.*(table.scalars[i].member) = v[i] * table.scalars[i].si_scale;
+    for (size_t i = 0; i < table.scalars.size() && i < v.size(); ++i) p.*(table.scalars[i].member) = v[i] * table.scalars[i].si_scale;
     return pack(p);
   };
   return k;
@@ -265,7 +254,6 @@ void RegisterBuiltinEffects(EffectRegistry& r);
 std::vector<EffectConfig> ReadEffectSections(JsonReader& r, EffectSite site);
 
 // Configured instances of a list of configurations at sample period dt_s.
-Result<std::vector<std::unique_ptr<Effect>>> CreateEffects(const std::vector<EffectConfig>& cs,
-                                                           double dt_s);
+Result<std::vector<std::unique_ptr<Effect>>> CreateEffects(const std::vector<EffectConfig>& cs, double dt_s);
 
 }  // namespace afm::physics

@@ -35,13 +35,13 @@ enum class AmpModel { kFirstOrder, kTwoSecondOrder };
 
 struct HvAmpChannelParams {
   std::string name = "z_sim";
-  double gain = 20.0;                 // V/V, (0, 1000]
-  double output_limit_V = 200.0;      // |V_out| <= limit, (0, 1e4] V
+  double gain = 20.0;             // V/V, (0, 1000]
+  double output_limit_V = 200.0;  // |V_out| <= limit, (0, 1e4] V
   AmpModel model = AmpModel::kTwoSecondOrder;
-  double corner_hz = 8000.0;          // first order: -3 dB frequency; two sections: f_n of each
-  double zeta = 0.707;                // two sections only, (0, 2]
-  double noise_pp_V = 0.05;           // output noise, peak-to-peak volts (p-p = 6 RMS), >= 0
-  double noise_bandwidth_hz = 10e3;   // its band limit (2nd-order Butterworth; OUR ASSUMPTION)
+  double corner_hz = 8000.0;         // first order: -3 dB frequency; two sections: f_n of each
+  double zeta = 0.707;               // two sections only, (0, 2]
+  double noise_pp_V = 0.05;          // output noise, peak-to-peak volts (p-p = 6 RMS), >= 0
+  double noise_bandwidth_hz = 10e3;  // its band limit (2nd-order Butterworth; OUR ASSUMPTION)
   Status Validate() const;
   // JSON: {"builtin": "xy"|"z_sim"|"z_measured" (optional start), "name", "gain",
   //  "output_limit_v", "model": "first_order"|"two_second_order", "corner_hz", "zeta",
@@ -65,7 +65,7 @@ double HvAmpMinus3dbHz(const HvAmpChannelParams& p);
 class HvAmpChannel {
  public:
   Status Configure(const HvAmpChannelParams& p, double sample_rate_hz);
-  void Reset(double vin_V = 0.0);  // steady state at a constant input, noise state zero
+  void Reset(double vin_V = 0.0);                // steady state at a constant input, noise state zero
   double Step(double vin_V, Rng& rng) noexcept;  // output volts at this sample (before update)
   bool saturated() const { return saturated_; }
   const HvAmpChannelParams& params() const { return p_; }

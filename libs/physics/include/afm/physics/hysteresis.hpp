@@ -58,15 +58,15 @@ namespace afm::physics {
 enum class HysteresisLaw { kBoucWen, kDahl, kColemanHodgdon, kPreisach };
 enum class HysteresisDrive { kElectricalPath, kInputDerivative };
 
-const char* HysteresisLawName(HysteresisLaw law);      // "bouc_wen", "dahl", ...
+const char* HysteresisLawName(HysteresisLaw law);        // "bouc_wen", "dahl", ...
 const char* HysteresisDriveName(HysteresisDrive drive);  // "electrical_path", "input_derivative"
 
 // Bouc-Wen, u and y in volts. JSON {"a", "beta_per_v_n", "gamma_per_v_n", "n"}.
 struct BoucWenParams {
-  double a = 1.0;       // A, initial slope dy/du (dimensionless), (0, 100]
-  double beta = 0.015;  // 1/V^n, > 0
-  double gamma = 0.005; // 1/V^n, |gamma| <= beta; beta + gamma > 0
-  double n = 1.0;       // exponent, [1, 10]
+  double a = 1.0;        // A, initial slope dy/du (dimensionless), (0, 100]
+  double beta = 0.015;   // 1/V^n, > 0
+  double gamma = 0.005;  // 1/V^n, |gamma| <= beta; beta + gamma > 0
+  double n = 1.0;        // exponent, [1, 10]
   // Saturation |y| -> (A / (beta + gamma))^(1/n) (50 V for the defaults).
   double Saturation() const;
   static const FieldTable<BoucWenParams>& Fields();
@@ -107,14 +107,14 @@ struct ColemanHodgdonParams {
 // path as a sawtooth of one level's charge (u pinned at a threshold while that level switches);
 // 2 V keeps it well below the loop width from 20 V up.
 struct PreisachParams {
-  int levels = 300;               // [2, 400]
-  double range_V = 300.0;         // thresholds within [-range, range] (V), (0, 1e5]
-  double linear_gain = 1.0;       // c: reversible slope dy/du (dimensionless), [0, 100]
-  double saturation_V = 200.0;    // sum of weights (V), (0, 1e5]
-  double coercive_mean_V = 100.0; // V, [0, range]
-  double coercive_std_V = 80.0;   // V, > 0
-  double bias_std_V = 80.0;       // V, > 0
-  std::vector<double> weights_V;  // optional explicit weights (V, >= 0)
+  int levels = 300;                // [2, 400]
+  double range_V = 300.0;          // thresholds within [-range, range] (V), (0, 1e5]
+  double linear_gain = 1.0;        // c: reversible slope dy/du (dimensionless), [0, 100]
+  double saturation_V = 200.0;     // sum of weights (V), (0, 1e5]
+  double coercive_mean_V = 100.0;  // V, [0, range]
+  double coercive_std_V = 80.0;    // V, > 0
+  double bias_std_V = 80.0;        // V, > 0
+  std::vector<double> weights_V;   // optional explicit weights (V, >= 0)
   int relays() const { return levels * (levels + 1) / 2; }
   static const FieldTable<PreisachParams>& Fields();         // grid, weights_v
   static const FieldTable<PreisachParams>& DensityFields();  // used when weights_v is empty
@@ -134,9 +134,9 @@ struct PreisachParams {
 struct HysteresisParams {
   HysteresisLaw law = HysteresisLaw::kPreisach;
   HysteresisDrive drive = HysteresisDrive::kElectricalPath;
-  double k_h = 1.0;             // hysteretic fraction of the material, [0, 1]
-  double max_substep_V = 1.0;   // ODE laws: largest RK4 step in V (V), (0, 100]; cost ~ |dV|/this
-  int max_substeps = 4000;      // ODE laws: cap per Step (bounds the cost of huge jumps), >= 1
+  double k_h = 1.0;            // hysteretic fraction of the material, [0, 1]
+  double max_substep_V = 1.0;  // ODE laws: largest RK4 step in V (V), (0, 100]; cost ~ |dV|/this
+  int max_substeps = 4000;     // ODE laws: cap per Step (bounds the cost of huge jumps), >= 1
   BoucWenParams bouc_wen;
   DahlParams dahl;
   ColemanHodgdonParams coleman_hodgdon;
@@ -164,9 +164,7 @@ class HysteresisModel {
   const HysteresisParams& params() const { return p_; }
 
  private:
-  bool charge_input() const {
-    return p_.law == HysteresisLaw::kBoucWen || p_.law == HysteresisLaw::kDahl;
-  }
+  bool charge_input() const { return p_.law == HysteresisLaw::kBoucWen || p_.law == HysteresisLaw::kDahl; }
   double Slope(double u, double y, double dir) const noexcept;  // f = dy/du, clamped >= 0
   void StepOde(double v) noexcept;
   void StepPreisach(double v) noexcept;
@@ -217,26 +215,25 @@ struct Loop {
 };
 // Reset, then drive v(t) = offset + amplitude sin(2 pi f t) sampled at sample_rate_hz for
 // `periods` periods; returns the last period. Uses Step only (real-time path).
-Loop RunSineLoop(HysteresisModel& m, double amplitude_V, double freq_hz, double sample_rate_hz,
-                 int periods = 2, double offset_V = 0.0);
+Loop RunSineLoop(HysteresisModel& m, double amplitude_V, double freq_hz, double sample_rate_hz, int periods = 2, double offset_V = 0.0);
 
 // ---- The thesis's fit experiment (4.8, Figs. 4-23, 4-24) ---------------------------------------
 struct HysteresisFitOptions {
-  double fit_amplitude_V = 100.0;      // loop used for the fit (thesis: 100 V)
-  double predict_amplitude_V = 50.0;   // loop predicted with the fitted parameters (thesis: 50 V)
-  int samples_per_period = 400;        // of the 10 Hz sine (rate does not matter), [40, 1e5]
+  double fit_amplitude_V = 100.0;     // loop used for the fit (thesis: 100 V)
+  double predict_amplitude_V = 50.0;  // loop predicted with the fitted parameters (thesis: 50 V)
+  int samples_per_period = 400;       // of the 10 Hz sine (rate does not matter), [40, 1e5]
   Status Validate() const;
 };
 
 struct HysteresisFitCandidate {
-  std::string name;                    // e.g. "bouc_wen/input_derivative"
-  HysteresisParams params;             // fitted law parameters
-  double output_gain = 1.0;            // d: model output = d * V_drive (fitted)
+  std::string name;          // e.g. "bouc_wen/input_derivative"
+  HysteresisParams params;   // fitted law parameters
+  double output_gain = 1.0;  // d: model output = d * V_drive (fitted)
   // RMS error over one period / peak-to-peak of the true loop.
   double error_fit = 0, error_predict = 0;
   LoopMetrics fit_metrics, predict_metrics;  // of the model's loops
   Loop fit_loop, predict_loop;
-  std::string summary;                 // optimiser report
+  std::string summary;  // optimiser report
 };
 
 struct HysteresisFitExperiment {
@@ -253,7 +250,6 @@ struct HysteresisFitExperiment {
 //     fitted density (d, c, saturation, coercive mean and std, bias std),
 // each to the fit-amplitude loop (V -> V_drive only: no charge measurement, as in the thesis),
 // and predicts the other loop with the fitted parameters.
-Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParams& truth,
-                                                           const HysteresisFitOptions& o = {});
+Result<HysteresisFitExperiment> RunHysteresisFitExperiment(const HysteresisParams& truth, const HysteresisFitOptions& o = {});
 
 }  // namespace afm::physics

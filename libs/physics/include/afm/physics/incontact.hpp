@@ -74,19 +74,19 @@
 namespace afm::physics {
 
 struct InContactParams {
-  double bend_f_hz = 380.0;              // first bending mode, Hz, (0, 1e6]
-  double bend_zeta = 0.02;               // its damping ratio, [0, 5]
-  double kz_m_per_V = 131e-9;            // static vertical holder motion per control volt, (0, 1e-3]
-  double bend_kz_m_per_V = 0.0;          // bending mode's vertical holder motion, [-1e-3, 1e-3]
+  double bend_f_hz = 380.0;      // first bending mode, Hz, (0, 1e6]
+  double bend_zeta = 0.02;       // its damping ratio, [0, 5]
+  double kz_m_per_V = 131e-9;    // static vertical holder motion per control volt, (0, 1e-3]
+  double bend_kz_m_per_V = 0.0;  // bending mode's vertical holder motion, [-1e-3, 1e-3]
   // Effective tilt per control volt (see CAVEAT), [-1, 1]: rho(1) k* 3 kz / (2 Lc) = 6.30e-4.
   double k_theta_rad_per_V = ((430.0 / 380.0) * (430.0 / 380.0) - 1.0) * 4.0 * 3.0 * 131e-9 / (2.0 * 350e-6);
   double tip_offset_m = 2.0 * 350e-6 * 5.0 / 12.0;  // x_tip = 2 Lc (1 + k*)/(3 k*) = 292 um, [-0.1, 0.1]
-  double cantilever_length_m = 350e-6;   // Lc, (0, 0.01]
-  double kc_n_per_m = 0.038;             // cantilever stiffness, (0, 1e3]
+  double cantilever_length_m = 350e-6;              // Lc, (0, 0.01]
+  double kc_n_per_m = 0.038;                        // cantilever stiffness, (0, 1e3]
   // Optical lever sensitivity S, V/rad, (0, 1e7]: 0.3 / (3 kz (430/380)^2 / (2 Lc)) = 417.
   double psd_V_per_rad = 0.3 / (3.0 * 131e-9 * (430.0 / 380.0) * (430.0 / 380.0) / (2.0 * 350e-6));
-  double cantilever_f_hz = 11.5e3;       // free first flexural mode (full order), (0, 1e8]
-  double cantilever_zeta = 0.03;         // its damping ratio (full order), [0, 5]
+  double cantilever_f_hz = 11.5e3;                             // free first flexural mode (full order), (0, 1e8]
+  double cantilever_zeta = 0.03;                               // its damping ratio (full order), [0, 5]
   double electrode_volts_per_control_volt = kHvAmplifierGain;  // full order, (0, 1e4]
 
   // The thesis constants: InContactParamsFromTargets(InContactTargets{}) (equal to the member
@@ -103,8 +103,8 @@ struct InContactTargets {
   double bend_f_hz = 380.0, bend_zeta = 0.02;
   double kz_m_per_V = 131e-9;
   double cantilever_length_m = 350e-6, kc_n_per_m = 0.038;
-  double crossover_ratio = 4.0;      // k* where zeros cancel the poles, (0, 1e6]
-  double rigid_zero_hz = 430.0;      // zero frequency for k -> inf, > 0
+  double crossover_ratio = 4.0;        // k* where zeros cancel the poles, (0, 1e6]
+  double rigid_zero_hz = 430.0;        // zero frequency for k -> inf, > 0
   double rigid_dc_gain_V_per_V = 0.3;  // |PSD DC gain| for k -> inf, PSD V per control V, > 0
 };
 Result<InContactParams> InContactParamsFromTargets(const InContactTargets& t);
@@ -117,15 +117,15 @@ Result<InContactParams> InContactParamsForScanner(const ScannerModal& scanner, c
 
 // The reduced model at one stiffness ratio.
 struct InContactReduced {
-  double ratio = 0;        // k = ks / kc
-  double r = 0;            // ks / (ks + kc)
-  double kz_m_per_V = 0;   // the kz in (-kz Vz)
+  double ratio = 0;       // k = ks / kc
+  double r = 0;           // ks / (ks + kc)
+  double kz_m_per_V = 0;  // the kz in (-kz Vz)
   // Thesis Eq. 4.7 coefficients (s in rad/s; b in PSD volts per metre of kz Vz).
   double b2 = 0, b1 = 0, b0 = 0, a1 = 0, a0 = 0;
   double rho = 0;          // b0 / (b2 a0) - 1
   signal::ModalPair pole;  // independent of the ratio
   bool zeros_complex = true;
-  signal::ModalPair zero;  // valid when zeros_complex
+  signal::ModalPair zero;              // valid when zeros_complex
   std::complex<double> zero_roots[2];  // the two zeros, rad/s (complex or real)
   double zero_to_pole_ratio = 0;       // w_z / w_p when zeros_complex, else NaN
   double dc_gain_V_per_V = 0;          // PSD volts per control volt
@@ -139,7 +139,7 @@ struct InContactReduced {
 Result<InContactReduced> ReduceInContact(const InContactParams& p, double ratio);
 
 // Full-order Vz (control volts) -> PSD (volts) frequency response (header comment).
-Result<std::vector<std::complex<double>>> FullOrderInContactResponse(
-    const ScannerModal& scanner, const InContactParams& p, double ratio, const std::vector<double>& f_hz);
+Result<std::vector<std::complex<double>>> FullOrderInContactResponse(const ScannerModal& scanner, const InContactParams& p, double ratio,
+                                                                     const std::vector<double>& f_hz);
 
 }  // namespace afm::physics

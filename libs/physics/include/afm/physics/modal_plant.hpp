@@ -13,10 +13,10 @@
 // lost when s falls below -pulloff_V (the pull-off deflection, thesis 6.5: y_po about -0.42 V) and
 // regained when s returns to zero (touching at zero force). Out of contact the cantilever is free:
 // its signal is zero deflection; sensor-site effects (effect.hpp) add what the PSD sees besides
-// the deflection (the scanner's bending out of contact: bending_psd.hpp). Lateral axes: x = k_xy * LP(Vx), LP the first-order 300 Hz HV-amplifier channel.
-// Timing (both plants): Step(u[k]) holds u[k] over [kT, (k+1)T) and returns the sensor sample
-// at t_{k+1}, so a controller fed that sample acts with no extra delay; creep and G(s) are
-// cascaded through their sampled outputs (creep's 1.7 Hz dynamics make that exact to < 1e-4).
+// the deflection (the scanner's bending out of contact: bending_psd.hpp). Lateral axes: x = k_xy * LP(Vx), LP the first-order 300 Hz
+// HV-amplifier channel. Timing (both plants): Step(u[k]) holds u[k] over [kT, (k+1)T) and returns the sensor sample at t_{k+1}, so a
+// controller fed that sample acts with no extra delay; creep and G(s) are cascaded through their sampled outputs (creep's 1.7 Hz dynamics
+// make that exact to < 1e-4).
 #pragma once
 #include <memory>
 #include <string>
@@ -33,22 +33,22 @@ namespace afm::physics {
 
 // Slow output drift: psd += rate * t + random walk (thesis 4.9: instrument drift ~1.4 A/s).
 struct DriftParams {
-  double rate_V_per_s = 0.0;          // deterministic drift rate of the PSD output
-  double walk_V_per_sqrt_s = 0.0;     // random-walk intensity
+  double rate_V_per_s = 0.0;       // deterministic drift rate of the PSD output
+  double walk_V_per_sqrt_s = 0.0;  // random-walk intensity
   bool enabled() const { return rate_V_per_s != 0.0 || walk_V_per_sqrt_s != 0.0; }
 };
 
 struct ModalPlantParams {
-  signal::ModalTf tf;                 // Vz (control V) -> PSD (V), in contact, hard sample
+  signal::ModalTf tf;  // Vz (control V) -> PSD (V), in contact, hard sample
   double sample_rate_hz = 60000.0;
-  double k_zp_m_per_V = 131e-9;       // scanner z per control volt (thesis-rig: 131 nm/V)
-  double k_xy_m_per_V = 2e-6;         // lateral scanner per control volt (40 um / 20 V)
-  double xy_bandwidth_hz = 300.0;     // HV amplifier X/Y -3 dB (thesis 4.2)
-  double pulloff_V = 0.42;            // contact lost when deflection signal < -pulloff_V
-  double gap0_m = 0.0;                // probe-surface gap at Vz = 0, h = 0
-  double cantilever_k_N_per_m = 0.038;// converts deflection into force (Appendix A cantilever)
-  double noise_rms_m = 0.0;           // deflection noise (RMS, metres), band-limited
-  double noise_bandwidth_hz = 10e3;   // noise band limit (2nd-order Butterworth)
+  double k_zp_m_per_V = 131e-9;         // scanner z per control volt (thesis-rig: 131 nm/V)
+  double k_xy_m_per_V = 2e-6;           // lateral scanner per control volt (40 um / 20 V)
+  double xy_bandwidth_hz = 300.0;       // HV amplifier X/Y -3 dB (thesis 4.2)
+  double pulloff_V = 0.42;              // contact lost when deflection signal < -pulloff_V
+  double gap0_m = 0.0;                  // probe-surface gap at Vz = 0, h = 0
+  double cantilever_k_N_per_m = 0.038;  // converts deflection into force (Appendix A cantilever)
+  double noise_rms_m = 0.0;             // deflection noise (RMS, metres), band-limited
+  double noise_bandwidth_hz = 10e3;     // noise band limit (2nd-order Butterworth)
   DriftParams drift;
   LtiCreepParams creep = LtiCreepParams::None();  // input-side creep (creep.hpp); none by default
   // Registered effects named by optional profile sections (effect.hpp); none by default.
@@ -71,8 +71,7 @@ class ModalPlant final : public Plant {
  public:
   // Configure: validates and precomputes the ZOH discretisations (allocates). The topography
   // object must outlive the plant; nullptr = flat sample.
-  static Result<std::unique_ptr<ModalPlant>> Create(const ModalPlantParams& p,
-                                                    const Topography* topo = nullptr);
+  static Result<std::unique_ptr<ModalPlant>> Create(const ModalPlantParams& p, const Topography* topo = nullptr);
   double sample_period_s() const override { return dt_; }
   void Reset(uint64_t seed) override;
   void Step(const PlantInput& in, PlantOutput* out) noexcept override;

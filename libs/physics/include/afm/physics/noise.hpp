@@ -26,8 +26,8 @@ class Cantilever;
 inline constexpr double kCrestFactor = 3.0;  // peak / RMS; p-p = 2 * 3 * RMS
 inline constexpr double PeakToPeakFromRms(double rms) { return 2.0 * kCrestFactor * rms; }
 inline constexpr double RmsFromPeakToPeak(double pp) { return pp / (2.0 * kCrestFactor); }
-inline constexpr double kPlanck = 6.62607015e-34;      // J s
-inline constexpr double kSpeedOfLight = 299792458.0;   // m/s
+inline constexpr double kPlanck = 6.62607015e-34;     // J s
+inline constexpr double kSpeedOfLight = 299792458.0;  // m/s
 
 // Stationary variance of y[k] = C x[k] + D w[k], x[k+1] = A x[k] + B w[k], w unit white (SISO,
 // A stable; doubling algorithm). Configuration-time helper.
@@ -51,8 +51,7 @@ class WhiteNoise {
 // frequency prewarping at prewarp_hz (the prototype's response there is kept exactly).
 class ShapedNoise {
  public:
-  Status Configure(const signal::StateSpace& prototype, double prewarp_hz, double rms,
-                   double sample_rate_hz);
+  Status Configure(const signal::StateSpace& prototype, double prewarp_hz, double rms, double sample_rate_hz);
   // Zero state (a start-up transient follows) or a draw from the stationary distribution.
   void Reset();
   void ResetStationary(Rng& rng) noexcept;
@@ -74,10 +73,10 @@ class ShapedNoise {
 // white Gaussian through an order-N Butterworth low-pass whose -3 dB frequency is `bandwidth_hz`
 // (bilinear, prewarped at it), scaled to `rms` exactly.
 struct BandLimitedNoiseParams {
-  double rms = 0.0;                // output RMS (units of the signal), >= 0
-  double bandwidth_hz = 10e3;      // -3 dB frequency of the PSD, (0, fs/2)
-  int order = 2;                   // Butterworth order, [1, 8]
-  double sample_rate_hz = 60e3;    // (0, 1e9]
+  double rms = 0.0;              // output RMS (units of the signal), >= 0
+  double bandwidth_hz = 10e3;    // -3 dB frequency of the PSD, (0, fs/2)
+  int order = 2;                 // Butterworth order, [1, 8]
+  double sample_rate_hz = 60e3;  // (0, 1e9]
   Status Validate() const;
   // JSON: {"rms" | "peak_to_peak" (= 6 rms), "bandwidth_hz", "order", "sample_rate_hz"}.
   static Result<BandLimitedNoiseParams> FromJson(const Json& j, const std::string& path);
@@ -105,8 +104,7 @@ class BandLimitedNoise {
 double ThermalForcePsd(double temperature_k, double stiffness_n_per_m, double f0_hz, double q);
 // Displacement PSD at f: S_F / k^2 / ((1 - r^2)^2 + (r/Q)^2), r = f/f0; 4 kB T / (k w0 Q) for
 // f << f0 (Eq. 3.8), Q^2 times that at f0 (Eq. 3.10).
-double ThermalDisplacementPsd(double temperature_k, double stiffness_n_per_m, double f0_hz,
-                              double q, double f_hz);
+double ThermalDisplacementPsd(double temperature_k, double stiffness_n_per_m, double f0_hz, double q, double f_hz);
 double ThermalRms(double temperature_k, double stiffness_n_per_m);  // sqrt(kB T / k), m
 
 // m x'' + b x' + k x = F (k includes any contact stiffness; b is the free damping).
@@ -136,8 +134,7 @@ class ThermalForceNoise {
 // stiffness (+ phi_i(x_p)^2 k_contact) and damping.
 class ThermalNoiseBank {
  public:
-  Status Configure(const Cantilever& c, double temperature_k, double dt_s,
-                   double contact_stiffness_n_per_m = 0.0);
+  Status Configure(const Cantilever& c, double temperature_k, double dt_s, double contact_stiffness_n_per_m = 0.0);
   void Step(Rng& rng, double* forces_n) noexcept;  // writes size() values
   int size() const { return static_cast<int>(sigma_.size()); }
   const std::vector<double>& sigmas() const { return sigma_; }
@@ -153,21 +150,21 @@ class ThermalNoiseBank {
 // (N^2/Hz; technical intensity noise plus the photon shot noise). The thesis gives no values; the
 // defaults are OUR ASSUMPTIONS for a red diode laser and a Si PSD.
 struct OpticalNoiseParams {
-  double power_on_cantilever_w = 1e-3;   // laser power incident on the cantilever
-  double reflectivity = 0.9;             // of the cantilever's back (Al coating)
-  double power_on_detector_w = 0.5e-3;   // reflected power reaching the PSD
+  double power_on_cantilever_w = 1e-3;  // laser power incident on the cantilever
+  double reflectivity = 0.9;            // of the cantilever's back (Al coating)
+  double power_on_detector_w = 0.5e-3;  // reflected power reaching the PSD
   double wavelength_m = 670e-9;
-  double rin_per_hz = 1e-13;             // relative intensity noise, -130 dB/Hz
-  double responsivity_a_per_w = 0.45;    // photodiode responsivity
-  double transimpedance_V_per_a = 1e4;   // PSD amplifier gain
+  double rin_per_hz = 1e-13;            // relative intensity noise, -130 dB/Hz
+  double responsivity_a_per_w = 0.45;   // photodiode responsivity
+  double transimpedance_V_per_a = 1e4;  // PSD amplifier gain
   Status Validate() const;
   // JSON: {"power_on_cantilever_mw", "reflectivity", "power_on_detector_mw", "wavelength_nm",
   //        "rin_per_hz", "responsivity_a_per_w", "transimpedance_v_per_a"}
   static Result<OpticalNoiseParams> FromJson(const Json& j, const std::string& path);
 
   double PhotocurrentA() const { return responsivity_a_per_w * power_on_detector_w; }
-  double ShotCurrentPsd() const;   // A^2/Hz
-  double ShotVoltagePsd() const;   // V^2/Hz at the PSD amplifier output
+  double ShotCurrentPsd() const;  // A^2/Hz
+  double ShotVoltagePsd() const;  // V^2/Hz at the PSD amplifier output
   double BackActionMeanForceN() const;
   double BackActionForcePsd() const;  // N^2/Hz
 };
@@ -183,8 +180,8 @@ enum class VibrationShape { kResonant, kOneOverF2 };
 struct FloorVibrationParams {
   double rms_m = 0.5e-9;
   VibrationShape shape = VibrationShape::kResonant;
-  double f0_hz = 15.0;       // resonance (resonant) or corner (one_over_f2) frequency, (0, fs/2)
-  double zeta = 0.1;         // resonant only, (0, 2]
+  double f0_hz = 15.0;  // resonance (resonant) or corner (one_over_f2) frequency, (0, fs/2)
+  double zeta = 0.1;    // resonant only, (0, 2]
   double sample_rate_hz = 60e3;
   Status Validate() const;
   // JSON: {"rms_nm", "shape": "resonant"|"one_over_f2", "f0_hz", "zeta", "sample_rate_hz"}
@@ -209,10 +206,10 @@ class FloorVibration {
 // per decade from f_min / 10 to min(10 f_max, fs / 4)), weighted ~ 1/f_k, normalised so the PSD
 // equals c / f at the geometric centre of [f_min, f_max].
 struct PinkNoiseParams {
-  double psd_at_1hz = 0.0;       // c (units^2), >= 0
-  double f_min_hz = 1.0;         // (0, f_max)
-  double f_max_hz = 1e3;         // (f_min, fs/2)
-  int sections_per_decade = 3;   // [1, 10]
+  double psd_at_1hz = 0.0;      // c (units^2), >= 0
+  double f_min_hz = 1.0;        // (0, f_max)
+  double f_max_hz = 1e3;        // (f_min, fs/2)
+  int sections_per_decade = 3;  // [1, 10]
   double sample_rate_hz = 60e3;
   Status Validate() const;
 };
@@ -222,8 +219,8 @@ class PinkNoise {
   Status Configure(const PinkNoiseParams& p);
   double Step(Rng& rng) noexcept;
   void ResetStationary(Rng& rng) noexcept;
-  double Psd(double f_hz) const;   // the generator's exact one-sided PSD
-  double Variance() const;         // its total variance
+  double Psd(double f_hz) const;  // the generator's exact one-sided PSD
+  double Variance() const;        // its total variance
   int sections() const { return static_cast<int>(a_.size()); }
 
  private:
@@ -246,29 +243,29 @@ class PinkNoise {
 // ASSUMPTIONS of typical values, so this model does not claim to reproduce the 2.9 nm.
 struct PiezoresistorParams {
   double temperature_k = 295.0;
-  double bias_V = 2.0;                    // V_B
-  double hooge_alpha = 1e-5;              // alpha (dimensionless; annealing dependent)
-  double doping_m3 = 1e25;                // p (1e19 cm^-3)
-  double mobility_m2_per_V_s = 0.01;      // mu (100 cm^2/V s, holes at 1e19 cm^-3)
-  double leg_length_m = 200e-6;           // L_leg
-  double doped_thickness_m = 0.05e-6;     // t_d
-  double width_m = 50e-6;                 // w (total)
-  double thickness_m = 0.2e-6;            // t (total)
-  double length_m = 600e-6;               // L_c
-  double youngs_modulus_pa = 169e9;       // E
+  double bias_V = 2.0;                        // V_B
+  double hooge_alpha = 1e-5;                  // alpha (dimensionless; annealing dependent)
+  double doping_m3 = 1e25;                    // p (1e19 cm^-3)
+  double mobility_m2_per_V_s = 0.01;          // mu (100 cm^2/V s, holes at 1e19 cm^-3)
+  double leg_length_m = 200e-6;               // L_leg
+  double doped_thickness_m = 0.05e-6;         // t_d
+  double width_m = 50e-6;                     // w (total)
+  double thickness_m = 0.2e-6;                // t (total)
+  double length_m = 600e-6;                   // L_c
+  double youngs_modulus_pa = 169e9;           // E
   double piezo_coefficient_per_pa = 7.2e-10;  // pi_L, p-type <110>
   Status Validate() const;
   static Result<PiezoresistorParams> FromJson(const Json& j, const std::string& path);
 
   double ResistanceOhm() const;
-  double Carriers() const;                              // N
-  double JohnsonPsd() const;                            // V^2/Hz
+  double Carriers() const;                                    // N
+  double JohnsonPsd() const;                                  // V^2/Hz
   double JohnsonRms(double f_min_hz, double f_max_hz) const;  // V
-  double HoogePsd(double f_hz) const;                   // V^2/Hz
+  double HoogePsd(double f_hz) const;                         // V^2/Hz
   double HoogeRms(double f_min_hz, double f_max_hz) const;    // V
-  double SensitivityVPerM() const;                      // dV_o / dz_c
+  double SensitivityVPerM() const;                            // dV_o / dz_c
   double ThermomechanicalRms(double k_n_per_m, double f0_hz, double q, double f_min_hz,
-                             double f_max_hz) const;    // m, valid below resonance
+                             double f_max_hz) const;  // m, valid below resonance
   double MinimumDetectableDisplacement(double k_n_per_m, double f0_hz, double q, double f_min_hz,
                                        double f_max_hz) const;  // m RMS
 };
@@ -276,8 +273,7 @@ struct PiezoresistorParams {
 // Real-time voltage noise of a piezoresistor: Johnson (white) + Hooge (1/f over [f_min, f_max]).
 class PiezoresistorNoise {
  public:
-  Status Configure(const PiezoresistorParams& p, double f_min_hz, double f_max_hz,
-                   double sample_rate_hz);
+  Status Configure(const PiezoresistorParams& p, double f_min_hz, double f_max_hz, double sample_rate_hz);
   double Step(Rng& rng) noexcept { return johnson_.Step(rng) + hooge_.Step(rng); }  // V
   const PinkNoise& hooge() const { return hooge_; }
   const WhiteNoise& johnson() const { return johnson_; }

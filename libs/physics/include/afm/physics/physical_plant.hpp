@@ -26,7 +26,8 @@
 //  * Cantilever far from the surface (out of contact, indentation a margin below the onset over
 //    the whole sample): exact FOH step of the cantilever's linear dynamics, the weak vdW force
 //    held at its start value.
-//  * Cantilever + contact (small, stiff in contact) otherwise: N fixed substeps per sample (substeps_contact) of the 2-stage L-stable SDIRK (Alexander,
+//  * Cantilever + contact (small, stiff in contact) otherwise: N fixed substeps per sample (substeps_contact) of the 2-stage L-stable SDIRK
+//  (Alexander,
 //    gamma = 1 - 1/sqrt2, stiffly accurate, order 2). The force depends on the state only through
 //    the scalar indentation, so each stage reduces to one scalar equation
 //    delta + c F(delta) = delta_free, solved by safeguarded Newton; base motion is linearly
@@ -77,8 +78,7 @@ class VoltageNonlinearity {
 // E_1(v)). Reset(v0): each at rest, settled at its input for v0.
 class EffectChainNonlinearity final : public VoltageNonlinearity {
  public:
-  explicit EffectChainNonlinearity(std::vector<std::unique_ptr<Effect>> chain)
-      : chain_(std::move(chain)) {}
+  explicit EffectChainNonlinearity(std::vector<std::unique_ptr<Effect>> chain) : chain_(std::move(chain)) {}
   void Reset(double v0) override;
   double Step(double v) noexcept override;
 
@@ -91,23 +91,23 @@ struct PhysicalPlantParams {
   HvAmpChannelParams amp_xy = HvAmpChannelParams::Xy();
   HvAmpChannelParams amp_z = HvAmpChannelParams::ZSim();
   ConverterParams dac{14, 10.0}, adc{16, 10.0};
-  bool quantize = true;          // DAC / ADC resolution and saturation
+  bool quantize = true;  // DAC / ADC resolution and saturation
   ScannerModal scanner = ScannerModal::ThesisDefault();
   LtiCreepParams creep = LtiCreepParams::None();  // every electrode voltage (creep.hpp); none by default
   // Registered effects named by optional profile sections (effect.hpp); none by default.
   // Voltage-site ones act (in registry order) on the Vz electrode volts (after the HV amplifier).
   std::vector<EffectConfig> voltage_effects, sensor_effects;
-  CantileverParams cantilever;   // default: Appendix A, one mode
-  ContactLawParams contact;      // default: Fig. 4-1 pair, Maugis-Dugdale
-  double gap0_m = 100e-9;        // undeflected tip above h = 0 at Vz = 0
+  CantileverParams cantilever;  // default: Appendix A, one mode
+  ContactLawParams contact;     // default: Fig. 4-1 pair, Maugis-Dugdale
+  double gap0_m = 100e-9;       // undeflected tip above h = 0 at Vz = 0
   // Optical lever + PSD gain: volts per radian of beam slope at the laser spot. 582 V/rad gives
   // 2.29 mV/nm of static deflection for the one-mode Appendix A lever (slope 1.3765/L per unit
   // tip deflection), the thesis-rig PSD sensitivity.
   double psd_V_per_rad = 582.0;
   double lateral_psd_V_per_rad = 582.0;
-  double detector_noise_rms_m = 0.0;   // deflection-equivalent detector noise, RMS
+  double detector_noise_rms_m = 0.0;  // deflection-equivalent detector noise, RMS
   double detector_noise_bandwidth_hz = 10e3;
-  bool thermal_noise = false;    // kB T force noise on each cantilever mode
+  bool thermal_noise = false;  // kB T force noise on each cantilever mode
   double temperature_k = 295.0;
   double friction_velocity_m_s = 1e-6;  // friction direction regularisation: tanh(v / v0)
   // Substeps per sample in or near contact, [6, 256]. Convergence on the force-curve test
@@ -135,7 +135,7 @@ struct PhysicalPlantParams {
 
 // Extra outputs of the physical plant beyond PlantOutput.
 struct PhysicalDiagnostics {
-  int events = 0;               // contact onsets + losses so far
+  int events = 0;                 // contact onsets + losses so far
   double last_event_time_s = -1;  // located time of the latest event
   bool last_event_onset = false;
   double friction_n = 0;
@@ -145,8 +145,7 @@ struct PhysicalDiagnostics {
 
 class PhysicalPlant final : public Plant {
  public:
-  static Result<std::unique_ptr<PhysicalPlant>> Create(const PhysicalPlantParams& p,
-                                                       const Topography* topo = nullptr);
+  static Result<std::unique_ptr<PhysicalPlant>> Create(const PhysicalPlantParams& p, const Topography* topo = nullptr);
   double sample_period_s() const override { return dt_; }
   void Reset(uint64_t seed) override;
   void Step(const PlantInput& in, PlantOutput* out) noexcept override;
@@ -203,7 +202,7 @@ class PhysicalPlant final : public Plant {
   Adc adc_;
   // Linear electro-mechanical block: 3 control volts -> 5 holder outputs.
   bool split_ = false;
-  signal::LtiStepper mech_;   // unsplit: DAC -> amp -> creep -> scanner (ZOH)
+  signal::LtiStepper mech_;  // unsplit: DAC -> amp -> creep -> scanner (ZOH)
   // Sparse-structured matrix acting on a stacked vector, exact zeros skipped: the series
   // connection makes [Ad B0] block lower triangular with 2x2 modal blocks on the scanner states
   // and C sparse. Columns with a long nonzero row range ("wide": the amplifier states and the
@@ -228,8 +227,8 @@ class PhysicalPlant final : public Plant {
   bool mech_sparse_ = false;
   SparseBlocks mech_upd_, mech_out_;
   std::vector<double> mech_xu_, mech_xn_;  // [x; u] (states, then the 3 control volts)
-  signal::LtiStepper amp_;    // split: DAC -> amplifier -> 5 electrode volts (ZOH)
-  signal::DiscreteStateSpace scan_foh_;  // split: 5 electrode volts -> creep -> scanner (FOH)
+  signal::LtiStepper amp_;                 // split: DAC -> amplifier -> 5 electrode volts (ZOH)
+  signal::DiscreteStateSpace scan_foh_;    // split: 5 electrode volts -> creep -> scanner (FOH)
   Eigen::VectorXd scan_x_, scan_xn_;
   std::unique_ptr<VoltageNonlinearity> nl_[5];
   std::vector<std::unique_ptr<Effect>> sensor_;
@@ -238,33 +237,33 @@ class PhysicalPlant final : public Plant {
   // Cantilever subsystem: X' = Ac X + Bc u, u = [F, u_b, M_b, M_t, th_b, f_i...].
   int nc_ = 0;
   Eigen::MatrixXd Acm_[2], Bcm_[2];  // [0] free, [1] in contact (contact damper)
-  Eigen::RowVectorXd cw_;   // deflection at the probe: w = cw X + dw_ub u_b + dw_tb th_b
+  Eigen::RowVectorXd cw_;            // deflection at the probe: w = cw X + dw_ub u_b + dw_tb th_b
   double dw_ub_ = 0, dw_tb_ = 0;
-  Eigen::RowVectorXd cs_, ct_;   // slope at the spot and twist
+  Eigen::RowVectorXd cs_, ct_;  // slope at the spot and twist
   double ds_ub_ = 0, ds_tb_ = 0, dt_ub_ = 0, dt_tb_ = 0;
-  double xp_m_ = 0;         // probe position along the beam, m
-  struct Sub {              // precomputed per substep length and cantilever model
+  double xp_m_ = 0;  // probe position along the beam, m
+  struct Sub {       // precomputed per substep length and cantilever model
     double h = 0;
-    double hg = 0;          // h gamma
+    double hg = 0;  // h gamma
     int model = 0;
-    Eigen::MatrixXd Minv;   // (I - h gamma Ac)^-1
-    Eigen::VectorXd MinvBf; // Minv * Bc(:, F)
-    double c = 0;           // h gamma cw Minv Bf
-    double ce = 0;          // c / (1 + c_d c / (h gamma)), c_d the contact damper of this model
+    Eigen::MatrixXd Minv;    // (I - h gamma Ac)^-1
+    Eigen::VectorXd MinvBf;  // Minv * Bc(:, F)
+    double c = 0;            // h gamma cw Minv Bf
+    double ce = 0;           // c / (1 + c_d c / (h gamma)), c_d the contact damper of this model
   };
   Sub subs_[2][1];  // [model][0]: substep of dt / substeps_contact
   Sub custom_;
   Eigen::VectorXd X_, Y1_, K1_, rhs_, uo_, tmp_, Xsave_, bconst_;
   Eigen::MatrixXd ident_, work_;
-  double compliance_ = 0;                  // static deflection per probe force, m/N
-  Eigen::VectorXd state_per_newton_;       // static cantilever state per newton of probe force
-  signal::DiscreteStateSpace cant_foh_;    // exact FOH cantilever step (far from the surface)
+  double compliance_ = 0;                // static deflection per probe force, m/N
+  Eigen::VectorXd state_per_newton_;     // static cantilever state per newton of probe force
+  signal::DiscreteStateSpace cant_foh_;  // exact FOH cantilever step (far from the surface)
   Eigen::VectorXd u0_, u1_;
   double prev_delta_ = 0;
   Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
   ContactState cstate_;
   ContactForce last_force_;
-  double last_delta_ = 0;   // indentation at which last_force_ was evaluated, m
+  double last_delta_ = 0;  // indentation at which last_force_ was evaluated, m
   double t_ = 0;
   Rng rng_noise_, rng_thermal_, rng_amp_;
   BandLimitedNoise det_noise_;
@@ -278,14 +277,12 @@ class PhysicalPlant final : public Plant {
 // Static equilibrium indentation of a probe on a spring of compliance C (m/N) whose undeflected
 // indentation would be q0: delta + C F(delta) = q0; the free branch when an equilibrium exists
 // below the point of contact, else the contact branch. Sets *in_contact.
-double EquilibriumIndentation(const ContactLaw& law, double compliance_m_per_n, double q0,
-                              bool* in_contact);
+double EquilibriumIndentation(const ContactLaw& law, double compliance_m_per_n, double q0, bool* in_contact);
 
 // CVODE reference of the same model (see the header comment). Slow; for tests and benchmarks.
 class PhysicalReference {
  public:
-  static Result<std::unique_ptr<PhysicalReference>> Create(const PhysicalPlantParams& p,
-                                                           const Topography* topo = nullptr,
+  static Result<std::unique_ptr<PhysicalReference>> Create(const PhysicalPlantParams& p, const Topography* topo = nullptr,
                                                            double rtol = 1e-10);
   ~PhysicalReference();
   void Reset();

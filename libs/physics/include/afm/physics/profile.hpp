@@ -18,8 +18,8 @@ std::vector<std::string> BuiltinProfileNames();
 
 struct Profile {
   std::string name;
-  std::string kind;  // "modal" | "physical"
-  Json doc;          // the whole document (validated for its kind)
+  std::string kind;              // "modal" | "physical"
+  Json doc;                      // the whole document (validated for its kind)
   ModalPlantParams modal;        // kind == "modal"
   PhysicalPlantParams physical;  // kind == "physical"
   double tip_radius_m = 20e-9;

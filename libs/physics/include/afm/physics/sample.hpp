@@ -39,11 +39,11 @@ namespace afm::physics {
 // constant H, friction coefficient G of Ff = G a^2 (Eq. 2.8; G ~ pi x shear strength, Pa).
 struct Material {
   std::string name = "silicon";
-  double youngs_modulus_pa = 169e9;     // (1e3, 1e13)
-  double poisson = 0.3;                 // [0, 0.5]
-  double work_of_adhesion_j_m2 = 0.1;   // [0, 10]   (thesis Fig. 4-1 value)
-  double hamaker_j = 1e-19;             // [0, 1e-17] (thesis Fig. 4-1 value)
-  double friction_g_pa = 1e9;           // [0, 1e11]; OUR ASSUMPTION (the thesis gives no value)
+  double youngs_modulus_pa = 169e9;    // (1e3, 1e13)
+  double poisson = 0.3;                // [0, 0.5]
+  double work_of_adhesion_j_m2 = 0.1;  // [0, 10]   (thesis Fig. 4-1 value)
+  double hamaker_j = 1e-19;            // [0, 1e-17] (thesis Fig. 4-1 value)
+  double friction_g_pa = 1e9;          // [0, 1e11]; OUR ASSUMPTION (the thesis gives no value)
   Status Validate() const;
   // JSON: a built-in name ("silicon") or {"builtin", "name", "youngs_modulus_pa", "poisson",
   //  "work_of_adhesion_j_m2", "hamaker_j", "friction_g_pa"}.
@@ -63,8 +63,8 @@ struct TipParams {
   // JSON: {"radius_nm", "half_angle_deg", "material"}
   static Result<TipParams> FromJson(const Json& j, const std::string& path);
   double half_angle_rad() const;
-  double Shape(double r_m) const noexcept;     // t(r) >= 0, m
-  double InverseShape(double dz_m) const;      // r >= 0 with t(r) = dz
+  double Shape(double r_m) const noexcept;  // t(r) >= 0, m
+  double InverseShape(double dz_m) const;   // r >= 0 with t(r) = dz
 };
 
 // A height grid: pixel (i, j) at x = x0 + (i + 0.5) dx, y = y0 + (j + 0.5) dy (Gwyddion's
@@ -80,8 +80,8 @@ struct HeightMap {
 };
 // CSV grid: one row per y, values separated by commas, semicolons, tabs or spaces; '#' lines and
 // blank lines ignored. x_size/y_size: the field's full extent (m); z_scale: metres per file unit.
-Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size_m, double y_size_m,
-                                   double x_offset_m, double y_offset_m, double z_scale);
+Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size_m, double y_size_m, double x_offset_m, double y_offset_m,
+                                   double z_scale);
 // Gwyddion Simple Field (.gsf): "Gwyddion Simple Field 1.0" header of "Key = Value" lines
 // (XRes, YRes required; XReal, YReal, XOffset, YOffset, XYUnits, ZUnits optional), NUL padding to
 // a multiple of 4 bytes, then XRes * YRes little-endian float32, row by row.
@@ -95,22 +95,22 @@ struct SampleParams {
   std::string name = "si_steps_530";
   SampleKind kind = SampleKind::kSteps;
   // Pattern (steps, grating, tilted_step).
-  double height_m = 530e-9;       // step height / grating peak-to-peak, [0, 1e-4]
-  double pitch_m = 10e-6;         // steps, grating: (1e-9, 1e-2)
-  double duty = 0.5;              // steps: top fraction at mid-height, (0, 1)
-  double sidewall_deg = 90.0;     // steps, tilted_step: sidewall from horizontal, (0, 90]
-  double phase_m = 0.0;           // position of a rising edge (steps, tilted_step) along u
-  double angle_deg = 0.0;         // direction of u from the x axis, [-360, 360]
+  double height_m = 530e-9;    // step height / grating peak-to-peak, [0, 1e-4]
+  double pitch_m = 10e-6;      // steps, grating: (1e-9, 1e-2)
+  double duty = 0.5;           // steps: top fraction at mid-height, (0, 1)
+  double sidewall_deg = 90.0;  // steps, tilted_step: sidewall from horizontal, (0, 90]
+  double phase_m = 0.0;        // position of a rising edge (steps, tilted_step) along u
+  double angle_deg = 0.0;      // direction of u from the x axis, [-360, 360]
   GratingProfile profile = GratingProfile::kSinusoidal;
   // Plane (every kind).
   double offset_m = 0.0;
   double slope_x = 0.0, slope_y = 0.0;  // dimensionless, |slope| < 1
   // Height map.
   std::string path;
-  std::string format = "auto";    // "auto" (by extension), "csv", "gsf"
+  std::string format = "auto";                                                    // "auto" (by extension), "csv", "gsf"
   double x_size_m = 10e-6, y_size_m = 10e-6, x_offset_m = 0.0, y_offset_m = 0.0;  // CSV only
-  double z_scale = 1e-9;          // CSV: metres per file unit (default: values in nm)
-  bool wrap = false;              // tile the map periodically instead of clamping to its edge
+  double z_scale = 1e-9;                                                          // CSV: metres per file unit (default: values in nm)
+  bool wrap = false;  // tile the map periodically instead of clamping to its edge
   Material material;
 
   Status Validate() const;
@@ -163,8 +163,7 @@ struct DilationGrid {
 
 // Dilated heights along y = y_m for x = x_min + i dx, i = 0..n-1 (n = round((x_max-x_min)/dx)+1).
 // Fails if the plane is steeper than the tip's cone (the tip could not follow it).
-Result<std::vector<double>> DilateLine(const Sample& s, const TipParams& tip, double y_m,
-                                       double x_min_m, double x_max_m, double dx_m,
+Result<std::vector<double>> DilateLine(const Sample& s, const TipParams& tip, double y_m, double x_min_m, double x_max_m, double dx_m,
                                        FootprintMode mode, double footprint_dy_m = 0.0);
 
 class DilatedSurface final : public Topography {

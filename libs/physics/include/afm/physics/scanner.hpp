@@ -210,17 +210,17 @@ struct ScannerModal {
 // ------------------------------------------------------------------------- geometry path ----
 
 struct PiezoTubeParams {
-  double length_m = 44.45e-3;        // Lp, [1e-6, 1]
-  double outer_radius_m = 6.35e-3;   // Ro, [1e-6, 0.1]
-  double inner_radius_m = 5.84e-3;   // Ri, (0, Ro)
-  double density_kg_m3 = 7500.0;     // rho_p, [1e-3, 3e4]
-  double s11_m2_per_n = 1.587e-11;   // compliance s11^E, [1e-15, 1e-9]
-  double d31_m_per_V = -1.73e-10;    // d31, [-1e-8, 1e-8], nonzero
-  double end_mass_kg = 0.140;        // m0 (lens and joint), [0, 100]
-  double b_lateral_kg_m_s = 5e3;     // b_p1 = b_p2, viscous damping per length, [0, 1e8]
-  double b_axial_kg_m_s = 1e3;       // b_p3, [0, 1e8]
-  double eccentricity_x_m = 4.5e-6;  // delta_x (OUR CHOICE, OCR illegible), |delta| < 0.9 (Ro - Ri)
-  double eccentricity_y_m = -0.1e-6; // delta_y (OUR CHOICE, OCR illegible)
+  double length_m = 44.45e-3;         // Lp, [1e-6, 1]
+  double outer_radius_m = 6.35e-3;    // Ro, [1e-6, 0.1]
+  double inner_radius_m = 5.84e-3;    // Ri, (0, Ro)
+  double density_kg_m3 = 7500.0;      // rho_p, [1e-3, 3e4]
+  double s11_m2_per_n = 1.587e-11;    // compliance s11^E, [1e-15, 1e-9]
+  double d31_m_per_V = -1.73e-10;     // d31, [-1e-8, 1e-8], nonzero
+  double end_mass_kg = 0.140;         // m0 (lens and joint), [0, 100]
+  double b_lateral_kg_m_s = 5e3;      // b_p1 = b_p2, viscous damping per length, [0, 1e8]
+  double b_axial_kg_m_s = 1e3;        // b_p3, [0, 1e8]
+  double eccentricity_x_m = 4.5e-6;   // delta_x (OUR CHOICE, OCR illegible), |delta| < 0.9 (Ro - Ri)
+  double eccentricity_y_m = -0.1e-6;  // delta_y (OUR CHOICE, OCR illegible)
   Status Validate(const std::string& path = "piezo") const;
   static Result<PiezoTubeParams> FromJson(const Json& j, const std::string& path);
   Json ToJson() const;
@@ -257,9 +257,9 @@ struct ScannerGeometryParams {
 // Cross-section properties of the eccentric piezo tube (see the header comment).
 struct TubeCrossSection {
   double area_m2 = 0, centroid_x_m = 0, centroid_y_m = 0;
-  double jxx_m4 = 0, jyy_m4 = 0, jxy_m4 = 0;  // about the centroid
-  double i1_m4 = 0, i2_m4 = 0;                // principal second moments (i1 >= i2)
-  double principal_angle_rad = 0;             // axis 1 (i1) from +x
+  double jxx_m4 = 0, jyy_m4 = 0, jxy_m4 = 0;                               // about the centroid
+  double i1_m4 = 0, i2_m4 = 0;                                             // principal second moments (i1 >= i2)
+  double principal_angle_rad = 0;                                          // axis 1 (i1) from +x
   std::array<double, kScannerElectrodes> gamma_x{}, gamma_y{}, gamma_3{};  // m^2, per electrode
   // Voltage loads per electrode volt: Mx = (d31/s11) gamma_x (N m/V) is the moment in the
   // x-z plane (drives u, positive Mx loads -Mx on u''), likewise My; N = (d31/s11) gamma_3 (N/V).
@@ -281,8 +281,7 @@ std::vector<double> BeamTipMassRoots(double mass_ratio, int count);
 struct RayleighRitz2 {
   Eigen::Matrix2d M, K, C;
 };
-RayleighRitz2 RayleighRitzLateral(double rho_a_kg_m, double length_m, double end_mass_kg,
-                                  double ei_n_m2, double b_kg_m_s);
+RayleighRitz2 RayleighRitzLateral(double rho_a_kg_m, double length_m, double end_mass_kg, double ei_n_m2, double b_kg_m_s);
 
 // Result of the geometry path.
 struct ScannerGeometryModel {
@@ -296,8 +295,7 @@ struct ScannerGeometryModel {
   // Uncoupled component frequencies, Hz: piezo tube longitudinal with m0 only (Eq. 2.53),
   // extension tube longitudinal and lateral with m_sh (Eq. 2.63, 2.35) on a fixed base,
   // piezo tube lateral (Rayleigh-Ritz, m0 only, principal axis 1).
-  std::vector<double> piezo_axial_uncoupled_hz, extension_axial_uncoupled_hz,
-      extension_lateral_uncoupled_hz, piezo_lateral_uncoupled_hz;
+  std::vector<double> piezo_axial_uncoupled_hz, extension_axial_uncoupled_hz, extension_lateral_uncoupled_hz, piezo_lateral_uncoupled_hz;
   // The coupled modes, ascending within bending then longitudinal.
   ScannerModal modal;
 };

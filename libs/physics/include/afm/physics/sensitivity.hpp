@@ -33,11 +33,11 @@ namespace afm::physics {
 
 // JSON: {"low_field_nm_per_v", "v_ref_v", "k2", "k3", "k5"}, all optional.
 struct SensitivityParams {
-  double low_field_m_per_V = 8.04e-9;  // s1, m/V, (0, 1e-5]
-  double v_ref_V = 400.0;              // V, normalisation voltage (full range), (0, 1e5]
-  double k2 = 0.0;                     // even coefficient, [-1, 1]
-  double k3 = 0.2214;                  // odd cubic coefficient, [-1, 10]
-  double k5 = 0.0996;                  // odd quintic coefficient, [-1, 10]
+  double low_field_m_per_V = 8.04e-9;                    // s1, m/V, (0, 1e-5]
+  double v_ref_V = 400.0;                                // V, normalisation voltage (full range), (0, 1e5]
+  double k2 = 0.0;                                       // even coefficient, [-1, 1]
+  double k3 = 0.2214;                                    // odd cubic coefficient, [-1, 10]
+  double k5 = 0.0996;                                    // odd quintic coefficient, [-1, 10]
   static const FieldTable<SensitivityParams>& Fields();  // the ranges above (effect.hpp)
   // Checks ranges and that dz/dV > 0 on [-v_ref, v_ref] (a monotone curve).
   Status Validate() const;
@@ -76,17 +76,16 @@ struct SensitivityExperimentOptions {
 };
 
 struct SensitivityExperiment {
-  std::vector<double> amplitude_V;      // sine amplitudes A (V)
-  std::vector<double> displacement_m;   // Z(A), half peak-to-peak (m)
-  double linear_slope_m_per_V = 0;      // through-origin fit to A <= low_voltage_max
-  double linear_error_full_range = 0;   // (Z - linear) / Z at the largest amplitude
+  std::vector<double> amplitude_V;                              // sine amplitudes A (V)
+  std::vector<double> displacement_m;                           // Z(A), half peak-to-peak (m)
+  double linear_slope_m_per_V = 0;                              // through-origin fit to A <= low_voltage_max
+  double linear_error_full_range = 0;                           // (Z - linear) / Z at the largest amplitude
   double quadratic_c0 = 0, quadratic_c1 = 0, quadratic_c2 = 0;  // Z ~ c0 + c1 A + c2 A^2 (m, m/V, m/V^2)
-  double quadratic_max_rel_error = 0;   // over [error_range_min, amplitude_max]
-  std::vector<double> linear_fit_m, quadratic_fit_m;  // fits at amplitude_V
+  double quadratic_max_rel_error = 0;                           // over [error_range_min, amplitude_max]
+  std::vector<double> linear_fit_m, quadratic_fit_m;            // fits at amplitude_V
 };
 
-Result<SensitivityExperiment> RunSensitivityExperiment(const SensitivityParams& p,
-                                                       const SensitivityExperimentOptions& o = {});
+Result<SensitivityExperiment> RunSensitivityExperiment(const SensitivityParams& p, const SensitivityExperimentOptions& o = {});
 
 // k3 and k5 such that the linear-fit error at full range equals linear_target (thesis 0.24) and
 // the quadratic fit's maximum relative error equals quadratic_target (thesis 0.07): nested
@@ -95,8 +94,7 @@ Result<SensitivityExperiment> RunSensitivityExperiment(const SensitivityParams& 
 struct CubicQuintic {
   double k3 = 0, k5 = 0;
 };
-Result<CubicQuintic> CalibrateToThesis(const SensitivityParams& p, double linear_target = 0.24,
-                                       double quadratic_target = 0.07,
+Result<CubicQuintic> CalibrateToThesis(const SensitivityParams& p, double linear_target = 0.24, double quadratic_target = 0.07,
                                        const SensitivityExperimentOptions& o = {});
 
 }  // namespace afm::physics

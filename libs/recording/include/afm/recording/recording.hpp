@@ -28,21 +28,21 @@
 namespace afm::recording {
 
 inline constexpr const char* kRecordingFormat = "afm-recording/1";
-inline constexpr double kMinSampleRateHz = 1.0;     // accepted range of sample_rate_hz
+inline constexpr double kMinSampleRateHz = 1.0;  // accepted range of sample_rate_hz
 inline constexpr double kMaxSampleRateHz = 10e6;
-inline constexpr size_t kMinRows = 64;              // fewer samples cannot be diagnosed
+inline constexpr size_t kMinRows = 64;  // fewer samples cannot be diagnosed
 
 struct Recording {
-  std::string sidecar_path;    // as given (empty for recordings built in memory)
-  std::string data_path;       // CSV path, resolved against the sidecar's directory
-  double sample_rate_hz = 0;   // Hz
+  std::string sidecar_path;   // as given (empty for recordings built in memory)
+  std::string data_path;      // CSV path, resolved against the sidecar's directory
+  double sample_rate_hz = 0;  // Hz
   std::string input_name, output_name, time_name, experiment;
-  std::vector<double> u;       // input column (units as named, e.g. V)
-  std::vector<double> y;       // output column
-  std::vector<double> t;       // time column (s) when `time` is given, else empty
-  signal::ModalTf nominal;     // input units -> output units, with offset and delay
-  Json nominal_json;           // the sidecar's nominal object as written
-  std::string nominal_form;    // "modal" | "profile <name>" | "transfer_function"
+  std::vector<double> u;              // input column (units as named, e.g. V)
+  std::vector<double> y;              // output column
+  std::vector<double> t;              // time column (s) when `time` is given, else empty
+  signal::ModalTf nominal;            // input units -> output units, with offset and delay
+  Json nominal_json;                  // the sidecar's nominal object as written
+  std::string nominal_form;           // "modal" | "profile <name>" | "transfer_function"
   std::vector<std::string> warnings;  // e.g. sidecar fields this reader does not know (ignored)
   // Further columns read on request (ParseRecording's extra_columns), in that order.
   std::vector<std::string> extra_names;
@@ -56,11 +56,10 @@ struct Recording {
 // extra_columns: further CSV columns to read into Recording::extra (each must exist).
 Result<Recording> LoadRecording(const std::string& sidecar_path, const std::vector<std::string>& extra_columns = {});
 // Parse a sidecar document whose `data` path is relative to base_dir (origin names it in errors).
-Result<Recording> ParseRecording(const Json& sidecar, const std::string& base_dir,
-                                 const std::string& origin, const std::vector<std::string>& extra_columns = {});
+Result<Recording> ParseRecording(const Json& sidecar, const std::string& base_dir, const std::string& origin,
+                                 const std::vector<std::string>& extra_columns = {});
 // Parse the nominal object alone (the three forms above).
-Result<signal::ModalTf> ParseNominal(const Json& nominal, const std::string& path,
-                                     std::string* form = nullptr);
+Result<signal::ModalTf> ParseNominal(const Json& nominal, const std::string& path, std::string* form = nullptr);
 
 // Write `rec` as sidecar + CSV (columns time_s, input, output, then extra columns). The sidecar's
 // `data` is the CSV's file name (written beside the sidecar). The nominal is written as
@@ -69,8 +68,8 @@ struct ExtraColumn {
   std::string name;
   std::vector<double> values;  // same length as rec.u
 };
-Status WriteRecording(const std::string& sidecar_path, const Recording& rec,
-                      const std::vector<ExtraColumn>& extra = {}, bool write_time = true);
+Status WriteRecording(const std::string& sidecar_path, const Recording& rec, const std::vector<ExtraColumn>& extra = {},
+                      bool write_time = true);
 
 // The same files written row by row, for recordings too long to hold in memory (a scan job's
 // raster). Open writes the sidecar (meta's sample rate, names, experiment, nominal; its u/y are
@@ -80,8 +79,8 @@ class RecordingWriter {
  public:
   // sidecar_fields: further members of the sidecar object (e.g. "job"; readers ignore them).
   static Result<std::unique_ptr<RecordingWriter>> Open(const std::string& sidecar_path, const Recording& meta,
-                                                       const std::vector<std::string>& extra_names,
-                                                       bool write_time = true, const Json& sidecar_fields = Json());
+                                                       const std::vector<std::string>& extra_names, bool write_time = true,
+                                                       const Json& sidecar_fields = Json());
   ~RecordingWriter();
   void Append(double t_s, double u, double y, const double* extra);
   Status Close();

@@ -18,14 +18,14 @@
 namespace afm::scan {
 
 struct InjectionSpec {
-  std::string kind = "noise";      // "noise" (white Gaussian) | "multisine" (random-phase, log-spaced lines)
-  double amplitude_V = 0.02;       // noise: RMS; multisine: peak; (0, 2] control volts
-  double f_min_hz = 20;            // band of the multisine lines / of the reported FRF, > 0
-  double f_max_hz = 5000;          // < fs / 2
-  int lines = 80;                  // multisine lines, [4, 2000]
-  double duration_s = 2.0;         // injection time, [0.05, 600] s
-  double settle_s = 0.05;          // hold with injection before recording starts, [0, 10] s
-  uint64_t seed = 1;               // phases / noise stream
+  std::string kind = "noise";  // "noise" (white Gaussian) | "multisine" (random-phase, log-spaced lines)
+  double amplitude_V = 0.02;   // noise: RMS; multisine: peak; (0, 2] control volts
+  double f_min_hz = 20;        // band of the multisine lines / of the reported FRF, > 0
+  double f_max_hz = 5000;      // < fs / 2
+  int lines = 80;              // multisine lines, [4, 2000]
+  double duration_s = 2.0;     // injection time, [0.05, 600] s
+  double settle_s = 0.05;      // hold with injection before recording starts, [0, 10] s
+  uint64_t seed = 1;           // phases / noise stream
   Status Validate(double fs_hz) const;
   // JSON: {"kind", "amplitude_V", "f_min_hz", "f_max_hz", "lines", "duration_s", "settle_s", "seed"}
   static Result<InjectionSpec> FromJson(const Json& j, const std::string& path);
@@ -46,7 +46,7 @@ struct ExperimentRecord {
 using loop::InjectionSource;
 
 struct ExperimentOptions {
-  FeedbackLink* feedback = nullptr;          // null: s.controller in this process
+  FeedbackLink* feedback = nullptr;  // null: s.controller in this process
   const std::atomic<bool>* stop = nullptr;
   // null: r[k] = InjectionWaveform(spec) generated here; else streamed (it must be that waveform
   // for the run to equal the one-process one).

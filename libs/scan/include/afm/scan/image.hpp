@@ -47,8 +47,7 @@ struct PassStats {
 class ImageAssembler final : public loop::SampleSink {
  public:
   ImageAssembler(const RasterParams& p, double k_zp_m_per_V, double vz_ref_V, double z_ref_m);
-  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
-                const physics::PlantOutput& truth) noexcept override;
+  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& truth) noexcept override;
   // Averages, fills empty pixels (non-real-time).
   Image Take(Dir d, Channel c) const;
   // One finished line of Take(d, c) (pixels values; the same numbers Take will give for it).

@@ -19,10 +19,8 @@ namespace afm::scan {
 
 using GsfKeys = std::vector<std::pair<std::string, std::string>>;
 // The bytes of a .gsf file (exposed for tests).
-std::string GsfBytes(const Image& im, const std::string& z_unit, const std::string& title,
-                     const GsfKeys& extra);
-Status WriteGsf(const std::string& path, const Image& im, const std::string& z_unit,
-                const std::string& title, const GsfKeys& extra);
+std::string GsfBytes(const Image& im, const std::string& z_unit, const std::string& title, const GsfKeys& extra);
+Status WriteGsf(const std::string& path, const Image& im, const std::string& z_unit, const std::string& title, const GsfKeys& extra);
 
 uint32_t Crc32(const uint8_t* data, size_t n, uint32_t crc = 0);
 uint32_t Adler32(const uint8_t* data, size_t n);

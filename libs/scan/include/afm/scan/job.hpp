@@ -33,20 +33,20 @@ struct Job {
   RasterParams scan;
   SetpointSpec setpoint;
   EngageParams engage;
-  double retract_m = 500e-9;          // retract distance after the scan
+  double retract_m = 500e-9;  // retract distance after the scan
   double retract_speed_m_s = 10e-6;
-  Json controller;                    // {"name", "params"} as given
+  Json controller;  // {"name", "params"} as given
   bool creep_compensation = false;
-  Json creep_params;                  // {"pole_hz", "zero_hz", "rolloff_hz"}
+  Json creep_params;  // {"pole_hz", "zero_hz", "rolloff_hz"}
   bool feedforward = false;
-  Json feedforward_params;            // {"gain", "mirror"}
-  bool record = false;                // options.record: the raster as afm-recording/1 (recorder.hpp)
+  Json feedforward_params;  // {"gain", "mirror"}
+  bool record = false;      // options.record: the raster as afm-recording/1 (recorder.hpp)
   // Replay job ({"schema", "replay": {"recording": PATH}, "controller"?, "seed"?}): the recorded
   // raster of PATH (written with options.record) is played instead of simulated (replay.hpp);
   // every other field is the recorded job's (its sidecar's "job").
   std::string replay_recording;
   uint64_t seed = 0;
-  Json doc;                           // the document as given
+  Json doc;  // the document as given
 
   // The registry spec actually run: creep_comp(feedforward(controller)) as enabled.
   Json EffectiveControllerSpec() const;
@@ -59,7 +59,6 @@ struct Job {
 // period sample_period_s and passes of at most max_samples_per_pass samples; errors name
 // "job.controller.<field>". afm sim and afm-controller both build theirs here, so a spec that one
 // accepts the other accepts too.
-Result<std::unique_ptr<control::Controller>> CreateJobController(const Json& spec, double sample_period_s,
-                                                                 int max_samples_per_pass);
+Result<std::unique_ptr<control::Controller>> CreateJobController(const Json& spec, double sample_period_s, int max_samples_per_pass);
 
 }  // namespace afm::scan

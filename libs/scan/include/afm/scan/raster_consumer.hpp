@@ -24,8 +24,7 @@ class RasterConsumer final : public SequenceObserver, public loop::SampleSink {
   // Creates the assembler (references from rs) and opens the recorder; a recorder that cannot be
   // opened is reported by status() (the images are still assembled).
   loop::SampleSink* BeginRaster(const RasterStart& rs) override;
-  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
-                const physics::PlantOutput& truth) noexcept override;
+  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& truth) noexcept override;
   bool started() const { return img_ != nullptr; }
   const ImageAssembler& image() const { return *img_; }  // requires started()
   // Ok, or why the recorder could not be opened.

@@ -14,8 +14,8 @@
 #include <string>
 
 #include "afm/core/status.hpp"
-#include "afm/recording/recording.hpp"
 #include "afm/loop/loop.hpp"
+#include "afm/recording/recording.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
 
@@ -27,11 +27,9 @@ inline constexpr const char* kRecordingRelPath = "recording/recording.json";
 class RasterRecorder final : public loop::SampleSink {
  public:
   // Creates the sidecar's folder and opens the files.
-  static Result<std::unique_ptr<RasterRecorder>> Open(const std::string& sidecar_path, const Job& job,
-                                                     const RasterStart& rs);
+  static Result<std::unique_ptr<RasterRecorder>> Open(const std::string& sidecar_path, const Job& job, const RasterStart& rs);
   // File IO: for one-process runs and recorders, not for a real-time loop.
-  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a,
-                const physics::PlantOutput& o) noexcept override;
+  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& o) noexcept override;
   Status Close();
   uint64_t rows() const { return w_->rows(); }
 

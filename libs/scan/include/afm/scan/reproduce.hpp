@@ -55,7 +55,7 @@ namespace afm::scan {
 // ---- Identification -------------------------------------------------------------------------
 struct PlantIdOptions {
   uint64_t seed = 1;
-  double vz_offset_V = 0.5;     // operating point (in contact on the flat sample), control V
+  double vz_offset_V = 0.5;        // operating point (in contact on the flat sample), control V
   double excitation_rms_V = 0.05;  // white-noise perturbation of Vz (held per sample), V RMS
   int record_samples = 1 << 21;    // recorded samples (after 0.1 s of settling)
   int segment_length = 65536;      // Welch segment (resolution fs / L: 0.92 Hz, the 380 Hz peak is 15 Hz wide)
@@ -69,9 +69,9 @@ struct PlantId {
   double ki_6db = 0;                // highest I gain with gm_db gain margin on the measured FRF, 1/s
   double crossover_6db_hz = 0;
   double ki_bisection = 0, w3db_bisection_hz = 0;  // thesis 6.5 bisection
-  control::Frf frf;                 // measured (sampled) FRF, u[k] -> y[k]
+  control::Frf frf;                                // measured (sampled) FRF, u[k] -> y[k]
   std::vector<double> coherence;
-  std::string method;               // one line: what was recorded and fitted
+  std::string method;  // one line: what was recorded and fitted
 };
 // profile: a modal profile (thesis-rig); the plant is built from it and driven open loop.
 Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOptions& o = {});
@@ -79,9 +79,9 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
 struct CreepIdOptions {
   uint64_t seed = 1;
   double vz_before_V = 0.2, vz_step_V = 1.0;  // step from / by, control V (in contact)
-  double record_s = 180.0;        // after the step (thesis: 3 min)
-  int order = 3;                  // model order (thesis 4.9: 3rd order)
-  double fit_start_s = 0.01;      // fast dynamics excluded: fit from the step + this
+  double record_s = 180.0;                    // after the step (thesis: 3 min)
+  int order = 3;                              // model order (thesis 4.9: 3rd order)
+  double fit_start_s = 0.01;                  // fast dynamics excluded: fit from the step + this
 };
 struct CreepId {
   physics::LtiCreepParams model;  // identified poles / zeros (Hz)
@@ -94,7 +94,7 @@ Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOpti
 
 // ---- Reproduction ---------------------------------------------------------------------------
 struct ReproduceOptions {
-  bool quick = false;             // fewer, shorter lines and records (tests)
+  bool quick = false;  // fewer, shorter lines and records (tests)
   uint64_t seed = 1;
   std::vector<std::string> only;  // experiments to run ("raoc", "creep", "pid", "ff", "vs"); empty: all
   // RAOC tuning used by item 1 (the design follows RaocDesignFromCharacteristics). Library
@@ -112,23 +112,23 @@ struct ReproduceOptions {
   // Item 1 is scored on one line's retrace, as the thesis (Figs. 6-27 to 6-29); the full run adds
   // a 16-line image at 30 um/s (rows raoc_vs_i_30_16_lines*), where the adaptation has drifted.
   int raoc_lines = 1;
-  bool verbose = false;           // progress lines on stderr
+  bool verbose = false;  // progress lines on stderr
 };
 
 struct ReproRow {
   std::string id, quantity, unit;
   double thesis = 0, ours = 0;
-  std::string threshold;          // e.g. ">= 20" (ours compared with it); "" for no threshold
+  std::string threshold;  // e.g. ">= 20" (ours compared with it); "" for no threshold
   bool has_threshold = false;
   bool pass = true;
-  std::string note;               // where ours and the thesis differ and why
+  std::string note;  // where ours and the thesis differ and why
 };
 
 struct Reproduction {
-  std::vector<ReproRow> rows;     // the table (required ids first in each experiment)
+  std::vector<ReproRow> rows;                                       // the table (required ids first in each experiment)
   std::vector<std::pair<std::string, std::string>> identification;  // (what, how / numbers)
   std::vector<std::pair<std::string, Figure>> figures;              // (file name, figure)
-  Json details;                   // every number measured (for the JSON and the report)
+  Json details;                                                     // every number measured (for the JSON and the report)
   double seconds = 0;
   bool quick = false;
   const ReproRow* Find(const std::string& id) const;

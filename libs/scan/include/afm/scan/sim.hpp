@@ -5,8 +5,8 @@
 #include <array>
 #include <atomic>
 #include <memory>
-#include <vector>
 #include <string>
+#include <vector>
 
 #include "afm/control/controller.hpp"
 #include "afm/core/json.hpp"
@@ -31,8 +31,8 @@ struct SimSetup {
   double k_xy_m_per_V = 0;
   std::string k_xy_source;
   double k_cantilever_N_per_m = 0;
-  double setpoint_defl_V = 0;     // above the free baseline
-  double vz_start_V = 0;          // Vz at the start of the engage (start_gap above the surface)
+  double setpoint_defl_V = 0;  // above the free baseline
+  double vz_start_V = 0;       // Vz at the start of the engage (start_gap above the surface)
   // A replay job: the recording the plant plays (owned by the ReplayPlant in `plant`); else null.
   const RasterRecording* replay = nullptr;
 };
@@ -48,19 +48,19 @@ struct SequenceResult {
   double psd_V_per_m = 0, k_zp_m_per_V = 0, k_xy_m_per_V = 0, k_cantilever_N_per_m = 0;
   std::string k_xy_source;
   double setpoint_defl_V = 0;
-  EngageResult engage;                // engage.curve is not serialised
+  EngageResult engage;  // engage.curve is not serialised
   RetractResult retract;
   double setpoint_V = 0, e_rms0_V = 0, n_epp_V = 0;
-  double vz_ref_V = 0, z_ref_m = 0;   // image references at the start of the raster
+  double vz_ref_V = 0, z_ref_m = 0;  // image references at the start of the raster
   double scan_time_s = 0, planned_scan_time_s = 0;
-  uint64_t samples = 0;               // all loop samples of the job
-  uint64_t raster_samples = 0;        // samples given to the raster sink
+  uint64_t samples = 0;         // all loop samples of the job
+  uint64_t raster_samples = 0;  // samples given to the raster sink
   std::vector<double> pass_speeds_m_s;
-  uint64_t saturated_samples = 0;     // closed-loop answers flagged saturated (not retracting)
-  uint64_t invalid_samples = 0;       // closed-loop answers flagged invalid input
-  uint64_t no_answer_samples = 0;     // closed-loop samples without an answer (command held)
-  uint64_t plan_wait_samples = 0;     // raster samples held while no line plan had arrived (remote plans)
-  bool stopped = false;               // the raster ended early (stop request or lost controller)
+  uint64_t saturated_samples = 0;  // closed-loop answers flagged saturated (not retracting)
+  uint64_t invalid_samples = 0;    // closed-loop answers flagged invalid input
+  uint64_t no_answer_samples = 0;  // closed-loop samples without an answer (command held)
+  uint64_t plan_wait_samples = 0;  // raster samples held while no line plan had arrived (remote plans)
+  bool stopped = false;            // the raster ended early (stop request or lost controller)
   std::string stop_reason;
   Json ToJson() const;
   static Result<SequenceResult> FromJson(const Json& j);
@@ -73,8 +73,8 @@ using loop::RasterStart;
 using loop::SequenceObserver;
 
 struct SequenceOptions {
-  FeedbackLink* feedback = nullptr;     // null: s.controller in this process
-  SequenceObserver* observer = nullptr; // required
+  FeedbackLink* feedback = nullptr;      // null: s.controller in this process
+  SequenceObserver* observer = nullptr;  // required
   // Line plans of the raster from another process (afm-scan's RasterPlanner of the same job,
   // started from RasterStart::cal); null: planned here (RasterTrajectory).
   PlanSource* plans = nullptr;
@@ -88,11 +88,11 @@ Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o);
 struct SimResult {
   EngageResult engage;
   RetractResult retract;
-  double setpoint_V = 0;          // absolute PSD set-point used
+  double setpoint_V = 0;  // absolute PSD set-point used
   double e_rms0_V = 0, n_epp_V = 0;
-  double scan_time_s = 0;         // simulated raster time (engage, settle and retract excluded)
-  double planned_scan_time_s = 0; // the same raster at constant speed without holds
-  uint64_t samples = 0;           // all loop samples of the job
+  double scan_time_s = 0;                              // simulated raster time (engage, settle and retract excluded)
+  double planned_scan_time_s = 0;                      // the same raster at constant speed without holds
+  uint64_t samples = 0;                                // all loop samples of the job
   std::array<std::array<Image, kChannels>, 2> images;  // [direction][channel]
   std::array<PassStats, 2> stats;
   uint64_t contact_losses = 0;

@@ -51,18 +51,18 @@ struct VariableSpeedParams {
 };
 
 struct RasterParams {
-  double size_x_m = 10e-6;   // fast-axis scan size, (0, 1e-3] m
-  double size_y_m = 10e-6;   // slow-axis scan size, [0, 1e-3] m
-  int lines = 64;            // [1, 8192]
-  int pixels = 128;          // pixels per line, [2, 8192]
-  double speed_m_s = 0.0;    // tip speed on the trace, (0, 1e-2] m/s; 0: from line_rate_hz
-  double line_rate_hz = 1.0; // trace+retrace pairs per second, (0, 1000] (used if speed_m_s == 0)
-  double angle_deg = 0.0;    // scan angle, [-360, 360]
+  double size_x_m = 10e-6;                    // fast-axis scan size, (0, 1e-3] m
+  double size_y_m = 10e-6;                    // slow-axis scan size, [0, 1e-3] m
+  int lines = 64;                             // [1, 8192]
+  int pixels = 128;                           // pixels per line, [2, 8192]
+  double speed_m_s = 0.0;                     // tip speed on the trace, (0, 1e-2] m/s; 0: from line_rate_hz
+  double line_rate_hz = 1.0;                  // trace+retrace pairs per second, (0, 1000] (used if speed_m_s == 0)
+  double angle_deg = 0.0;                     // scan angle, [-360, 360]
   double center_x_m = 0.0, center_y_m = 0.0;  // |.| <= 1e-3 m
-  std::string kind = "triangle";  // "triangle" | "ramp"
-  double flyback_factor = 10.0;   // ramp only: retrace speed / trace speed, [1, 1000]
-  double turn_hold_s = 0.0;       // hold after the trace, [0, 10] s (conventional raster)
-  double line_hold_s = 0.0;       // hold after the retrace (slow-axis step), [0, 10] s
+  std::string kind = "triangle";              // "triangle" | "ramp"
+  double flyback_factor = 10.0;               // ramp only: retrace speed / trace speed, [1, 1000]
+  double turn_hold_s = 0.0;                   // hold after the trace, [0, 10] s (conventional raster)
+  double line_hold_s = 0.0;                   // hold after the retrace (slow-axis step), [0, 10] s
   VariableSpeedParams variable;
 
   // Trace speed (m/s) implied by speed_m_s or line_rate_hz.

@@ -62,9 +62,7 @@ struct ModalTf {
   std::vector<double> real_poles_hz, real_zeros_hz;
 
   int order() const { return 2 * static_cast<int>(poles.size()) + static_cast<int>(real_poles_hz.size()); }
-  int relative_degree() const {
-    return order() - 2 * static_cast<int>(zeros.size()) - static_cast<int>(real_zeros_hz.size());
-  }
+  int relative_degree() const { return order() - 2 * static_cast<int>(zeros.size()) - static_cast<int>(real_zeros_hz.size()); }
   // Continuous frequency response at f (Hz), including the delay, excluding the offset.
   cd Response(double f_hz) const;
   // Proper realisation (excluding delay and offset). Fails if improper (more zeros than poles).
@@ -77,7 +75,7 @@ struct ModalTf {
 struct DiscreteStateSpace {
   Mat Ad, B0, B1, C, D;
   double dt = 0;
-  int delay_samples = 0;  // d
+  int delay_samples = 0;    // d
   bool fractional = false;  // B1 nonzero
   int states() const { return static_cast<int>(Ad.rows()); }
   // Discrete response at f (Hz): C (z I - Ad)^-1 (B0 + B1 z^-1) z^-d + D z^-d, z = e^{j w T}.

@@ -45,12 +45,12 @@ const char* TerminationName(Termination t);
 
 struct OptimizerSummary {
   Termination termination = Termination::kInvalidInput;
-  std::string message;       // human-readable reason (names the offending option on failure)
-  double initial_cost = 0;   // least squares: 1/2 sum r^2; Nelder-Mead: objective value
+  std::string message;      // human-readable reason (names the offending option on failure)
+  double initial_cost = 0;  // least squares: 1/2 sum r^2; Nelder-Mead: objective value
   double final_cost = 0;
   int iterations = 0;
-  int evaluations = 0;       // residual / objective evaluations (including Jacobian columns)
-  int num_residuals = 0;     // least squares only
+  int evaluations = 0;    // residual / objective evaluations (including Jacobian columns)
+  int num_residuals = 0;  // least squares only
   // Converged by a tolerance (kGradient/kFunction/kParameterTolerance).
   bool converged() const;
   // Result usable: converged or stopped by a budget (the best point found is returned).
@@ -62,55 +62,54 @@ struct OptimizerSummary {
 // whose start point has the typical magnitude of each parameter (finite-difference steps are
 // relative to parameter_scale, see below).
 struct LeastSquaresOptions {
-  int max_iterations = 200;          // accepted + rejected LM steps, >= 1
-  int max_evaluations = 100000;      // residual evaluations including the Jacobian, >= 1
-  double function_tolerance = 1e-12; // stop when (cost_old - cost_new) <= tol * cost_old, in [0, 1)
-  double gradient_tolerance = 1e-14; // stop when max_i |p_i - Proj(p_i - g_i)| <= tol, >= 0
-  double parameter_tolerance = 1e-12;// stop when |dp| <= tol (|p| + tol), >= 0
-  double initial_damping = 1e-3;     // mu_0 relative to max diag(J^T J), > 0
-  double max_damping = 1e32;         // give up (kNoProgress) beyond this mu, > initial
-  bool central_differences = true;   // central (2n evaluations) vs forward (n) Jacobian
+  int max_iterations = 200;            // accepted + rejected LM steps, >= 1
+  int max_evaluations = 100000;        // residual evaluations including the Jacobian, >= 1
+  double function_tolerance = 1e-12;   // stop when (cost_old - cost_new) <= tol * cost_old, in [0, 1)
+  double gradient_tolerance = 1e-14;   // stop when max_i |p_i - Proj(p_i - g_i)| <= tol, >= 0
+  double parameter_tolerance = 1e-12;  // stop when |dp| <= tol (|p| + tol), >= 0
+  double initial_damping = 1e-3;       // mu_0 relative to max diag(J^T J), > 0
+  double max_damping = 1e32;           // give up (kNoProgress) beyond this mu, > initial
+  bool central_differences = true;     // central (2n evaluations) vs forward (n) Jacobian
   // Finite-difference step h_i = relative_step * s_i, s_i = parameter_scale_i if given, else
   // max(|p0_i|, 1e-12) with p0 the start point (|p0_i| = 0 uses 1). Default cbrt(eps) suits
   // central differences; use ~1e-8 for forward differences.
-  double relative_step = 6e-6;       // (0, 0.1]
-  Vec parameter_scale;            // empty, or one positive typical magnitude per parameter
+  double relative_step = 6e-6;  // (0, 0.1]
+  Vec parameter_scale;          // empty, or one positive typical magnitude per parameter
   bool IsValid(std::string* error) const;
 };
 
 // Minimise 1/2 |r(p)|^2 over lower <= p <= upper. p: start point in, solution out (the start is
 // projected onto the box). lower/upper: empty for unbounded, else one entry per parameter
 // (+-infinity allowed, lower <= upper).
-OptimizerSummary SolveLeastSquares(const ResidualFn& residuals, Vec& p, const Vec& lower,
-                                   const Vec& upper, const LeastSquaresOptions& options = {});
+OptimizerSummary SolveLeastSquares(const ResidualFn& residuals, Vec& p, const Vec& lower, const Vec& upper,
+                                   const LeastSquaresOptions& options = {});
 
 // Nelder-Mead options.
 struct NelderMeadOptions {
-  int max_iterations = 20000;         // >= 1
-  int max_evaluations = 40000;        // >= 1
+  int max_iterations = 20000;   // >= 1
+  int max_evaluations = 40000;  // >= 1
   // Stop when max over vertices |f_i - f_best| <= function_tolerance * (|f_best| + 1e-300) + abs
-  double function_tolerance = 1e-12;  // relative, >= 0
+  double function_tolerance = 1e-12;         // relative, >= 0
   double absolute_function_tolerance = 0.0;  // >= 0
   // ... and the simplex diameter (max |v_i - v_best|_inf, relative to parameter_scale) is below
-  double parameter_tolerance = 1e-10; // >= 0
+  double parameter_tolerance = 1e-10;  // >= 0
   // Initial simplex: p0 + initial_step * s_j e_j, s_j = parameter_scale_j or max(|p0_j|, 1)
   // (reflected to stay inside the box).
-  double initial_step = 0.1;          // (0, 10]
-  bool adaptive = true;  // Gao-Han coefficients (1, 1 + 2/n, 0.75 - 1/(2n), 1 - 1/n) for n >= 2
-                         // (standard 1, 2, 1/2, 1/2 otherwise)
-  int restarts = 2;                   // fresh simplex around the best point after convergence
-  Vec parameter_scale;             // empty, or one positive magnitude per parameter
+  double initial_step = 0.1;  // (0, 10]
+  bool adaptive = true;       // Gao-Han coefficients (1, 1 + 2/n, 0.75 - 1/(2n), 1 - 1/n) for n >= 2
+                              // (standard 1, 2, 1/2, 1/2 otherwise)
+  int restarts = 2;           // fresh simplex around the best point after convergence
+  Vec parameter_scale;        // empty, or one positive magnitude per parameter
   bool IsValid(std::string* error) const;
 };
 
-OptimizerSummary MinimizeNelderMead(const ObjectiveFn& objective, Vec& p, const Vec& lower,
-                                    const Vec& upper, const NelderMeadOptions& options = {});
+OptimizerSummary MinimizeNelderMead(const ObjectiveFn& objective, Vec& p, const Vec& lower, const Vec& upper,
+                                    const NelderMeadOptions& options = {});
 
 // Numerical Jacobian (m x n) of the residual functor at p with the step rule above, one-sided
 // inside the box near a bound. Returns false if a residual is non-finite. Exposed for callers
 // that want parameter covariances after a fit.
-bool NumericalJacobian(const ResidualFn& residuals, const Vec& p, const Vec& r0,
-                       const Vec& lower, const Vec& upper, const Vec& scale,
+bool NumericalJacobian(const ResidualFn& residuals, const Vec& p, const Vec& r0, const Vec& lower, const Vec& upper, const Vec& scale,
                        double relative_step, bool central, Mat& J, int* evaluations);
 
 // Standard errors of least-squares parameters from the Jacobian at the solution:

@@ -36,8 +36,8 @@ struct Spectrum {
 
 struct CrossSpectrum {
   std::vector<double> f_hz;
-  std::vector<double> puu, pyy;             // auto spectra (one-sided, per Hz)
-  std::vector<std::complex<double>> puy;    // E[conj(U) Y], one-sided, per Hz
+  std::vector<double> puu, pyy;           // auto spectra (one-sided, per Hz)
+  std::vector<std::complex<double>> puy;  // E[conj(U) Y], one-sided, per Hz
   int segments = 0;
   double resolution_hz = 0;
 };
@@ -51,12 +51,10 @@ struct FrfEstimate {
 
 // Welch PSD of x (n samples at fs Hz). n >= 16 required; returns an empty spectrum otherwise.
 Spectrum WelchPsd(const double* x, size_t n, double fs_hz, const WelchOptions& opt = {});
-CrossSpectrum WelchCsd(const double* u, const double* y, size_t n, double fs_hz,
-                       const WelchOptions& opt = {});
+CrossSpectrum WelchCsd(const double* u, const double* y, size_t n, double fs_hz, const WelchOptions& opt = {});
 // H1 and coherence from a cross spectrum (bins with P_uu = 0 get h = 0, coherence = 0).
 FrfEstimate EstimateFrf(const CrossSpectrum& s);
-FrfEstimate EstimateFrf(const double* u, const double* y, size_t n, double fs_hz,
-                        const WelchOptions& opt = {});
+FrfEstimate EstimateFrf(const double* u, const double* y, size_t n, double fs_hz, const WelchOptions& opt = {});
 
 // Coherence a pure-noise pair exceeds with probability alpha, for `segments` independent
 // averages: 1 - alpha^(1/(segments - 1)) (overlapping segments count as ~segments * 0.7).
@@ -105,8 +103,7 @@ struct InputCorrelationTest {
   double bound95 = 0;    // 1.96 / sqrt(n)
   bool uncorrelated(double alpha = 0.01) const { return p_value > alpha; }
 };
-InputCorrelationTest InputCorrelation(const double* e, const double* u, size_t n, int max_lag,
-                                      int ar_order = 10);
+InputCorrelationTest InputCorrelation(const double* e, const double* u, size_t n, int max_lag, int ar_order = 10);
 
 // ---- Fit metrics ---------------------------------------------------------------------------
 // 100 (1 - |y - yhat| / |y - mean(y)|). -inf-safe: returns -1e9 for a constant y.
