@@ -40,7 +40,14 @@ enum ActuatorFlags : uint32_t {
   kActRetracted = 1u << 3,
   kActFault = 1u << 4,
   kActNoAnswer = 1u << 16,  // set by the plant side when no answer arrived (last vz held)
+  // Set by the plant side (with kActNoAnswer) when an answer arrived but its vz_V was not finite
+  // or outside [kDacMin_V, kDacMax_V]: it is not applied, the last vz is held.
+  kActRefusedAnswer = 1u << 17,
 };
+
+// The DAC range of the Vz command, control volts: an ActuatorFrame::vz_V outside it is refused.
+constexpr double kDacMin_V = -10.0;
+constexpr double kDacMax_V = 10.0;
 
 struct SensorFrame {
   uint64_t seq;            // sample number since the start of the run, 0, 1, 2, ...
@@ -62,7 +69,7 @@ struct SensorFrame {
 
 struct ActuatorFrame {
   uint64_t seq;  // seq of the SensorFrame this answers
-  double vz_V;   // Vz command, control volts (finite, within the DAC range)
+  double vz_V;   // Vz command, control volts (finite, within [kDacMin_V, kDacMax_V])
   // The command before any actuator pre-filter (a creep-compensation filter: z ~ k_zp x this),
   // control volts; the height image is taken from it. A controller without a pre-filter sends
   // vz_V; a non-finite value is replaced by vz_V.

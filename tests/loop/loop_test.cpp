@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "afm/control/registry.hpp"
@@ -139,4 +140,66 @@ TEST(Loop, MissingAnswerHoldsLastCommand) {
     EXPECT_TRUE(a.flags & frames::kActNoAnswer);
   }
   EXPECT_EQ(st.seq, 100u);
+}
+
+namespace {
+// A controller gone wrong: answers NaN, +inf, -inf, values beyond the DAC rails, stale sequence
+// numbers, and every sixth sample a good command.
+class HostileLink final : public loop::SampleLink {
+ public:
+  static constexpr double kGood_V = 0.25;
+  bool Send(const frames::SensorFrame& f) noexcept override {
+    seq_ = f.seq;
+    return true;
+  }
+  bool Receive(frames::ActuatorFrame* a) noexcept override {
+    const double bad[] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(),
+                          -std::numeric_limits<double>::infinity(), 1e30, frames::kDacMax_V + 1e-9};
+    const uint64_t k = n_++ % 6;
+    a->seq = k == 5 && (n_ / 6) % 2 == 1 ? seq_ - 1 : seq_;  // every other good slot: a stale answer
+    a->vz_V = k < 5 ? bad[k] : kGood_V;
+    a->vz_height_V = a->vz_V;
+    a->flags = 0;
+    return true;
+  }
+
+ private:
+  uint64_t seq_ = 0, n_ = 0;
+};
+}  // namespace
+
+// The frames.hpp contract: what reaches the plant is finite and within the DAC range, whatever the
+// controller sends; a refused answer is flagged and the last good command is held.
+TEST(Loop, NonFiniteOrOutOfRangeAnswersNeverReachThePlant) {
+  auto plant = ThesisRig(-20e-9);
+  HostileLink link;
+  Hold h(1200, 0.1);
+  loop::LoopState st;
+  st.vz_V = -0.5;
+  Record rec;
+  const loop::RunStats s = loop::RunLoop(*plant, link, h, &st, &rec);
+  ASSERT_EQ(rec.f.size(), 1200u);
+  uint64_t refused = 0, stale = 0, applied_good = 0;
+  for (size_t k = 0; k < rec.f.size(); ++k) {
+    const auto& f = rec.f[k];
+    ASSERT_TRUE(std::isfinite(f.vz_applied_V) && f.vz_applied_V >= frames::kDacMin_V && f.vz_applied_V <= frames::kDacMax_V) << k;
+    ASSERT_TRUE(std::isfinite(f.psd_V) && std::isfinite(f.z_m)) << k;
+    const auto& a = rec.a[k];
+    EXPECT_TRUE(std::isfinite(a.vz_V));
+    if (a.flags & frames::kActRefusedAnswer) ++refused;
+    if ((a.flags & frames::kActNoAnswer) && !(a.flags & frames::kActRefusedAnswer)) ++stale;
+    if (!(a.flags & frames::kActNoAnswer)) {
+      EXPECT_EQ(a.vz_V, HostileLink::kGood_V);
+      ++applied_good;
+    }
+    // Held answers repeat the command that was applied over this sample.
+    if (a.flags & frames::kActNoAnswer) {
+      EXPECT_EQ(a.vz_V, f.vz_applied_V) << k;
+    }
+  }
+  EXPECT_EQ(refused, 1000u);  // five of every six answers
+  EXPECT_EQ(stale, 100u);     // half of the good slots carry an old seq
+  EXPECT_EQ(applied_good, 100u);
+  EXPECT_EQ(s.no_answer, refused + stale);
+  EXPECT_EQ(st.vz_V, HostileLink::kGood_V);  // the last answer (the 1200th) is a good one
 }

@@ -35,11 +35,15 @@ bool InProcessLink::Receive(frames::ActuatorFrame* a) noexcept {
 }
 
 bool ExchangeSample(SampleLink& link, const frames::SensorFrame& f, frames::ActuatorFrame* a) noexcept {
-  if (link.Send(f) && link.Receive(a) && a->seq == f.seq && std::isfinite(a->vz_V)) return true;
+  uint32_t why = frames::kActNoAnswer;
+  if (link.Send(f) && link.Receive(a) && a->seq == f.seq) {
+    if (a->vz_V >= frames::kDacMin_V && a->vz_V <= frames::kDacMax_V) return true;  // false for NaN
+    why |= frames::kActRefusedAnswer;
+  }
   a->seq = f.seq;
   a->vz_V = f.vz_applied_V;
   a->vz_height_V = f.vz_height_V;
-  a->flags = frames::kActNoAnswer;
+  a->flags = why;
   a->reserved = 0;
   return false;
 }

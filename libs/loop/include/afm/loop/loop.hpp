@@ -48,10 +48,11 @@ class SampleLink {
 };
 
 // One sample's exchange with the controller: sends f and takes its answer into *a. Returns true
-// when the answer is usable (received, for f.seq, finite vz_V). Otherwise *a is the held answer:
-// seq f.seq, vz_V = f.vz_applied_V, vz_height_V = f.vz_height_V (the command of the previous
-// sample stays), flags kActNoAnswer. Every closed loop (RunLoop, replay) exchanges through this.
-// Real-time safe.
+// when the answer is usable (received, for f.seq, vz_V within [kDacMin_V, kDacMax_V], so finite).
+// Otherwise *a is the held answer: seq f.seq, vz_V = f.vz_applied_V, vz_height_V = f.vz_height_V
+// (the command of the previous sample stays), flags kActNoAnswer, plus kActRefusedAnswer when an
+// answer arrived with a vz_V out of range or not finite: a broken controller never reaches the DAC.
+// Every closed loop (RunLoop, replay) exchanges through this. Real-time safe.
 bool ExchangeSample(SampleLink& link, const frames::SensorFrame& f, frames::ActuatorFrame* a) noexcept;
 
 // The controller runs inside Send (same thread); Receive returns its answer once. A frame flagged
