@@ -5,6 +5,8 @@
 #include <iostream>
 
 #include "afm/core/json.hpp"
+#include "afm/core/json_limits.hpp"
+#include "afm/core/path_policy.hpp"
 #include "afm/transport/messages.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
@@ -21,7 +23,8 @@ int Submit(const std::vector<std::string>& argv) {
       .opt("id", "", "job id to use (default: a fresh one), 1 to 63 of A-Z a-z 0-9 - _ .")
       .opt("timeout", "3600", "give up waiting after this many seconds, [1, 1e6]")
       .opt("connect-timeout", "20", "seconds to find afm-scan on DDS, [0.1, 600]")
-      .flag("quiet", "no progress lines");
+      .flag("quiet", "no progress lines")
+      .flag("raw", "send the file's bytes as they are, unchecked here (the instrument's own intake answers)");
   if (!a.parse(argv)) return a.exit_code();
   if (a.positional().size() != 1) {
     std::cerr << "afm submit: expected one job file (see --help)\n";
@@ -29,7 +32,11 @@ int Submit(const std::vector<std::string>& argv) {
   }
   double timeout = 3600, ctimeout = 20;
   if (!a.number_ok("timeout", timeout, 1, 1e6) || !a.number_ok("connect-timeout", ctimeout, 0.1, 600)) return 2;
-  auto doc = afm::ReadJsonFile(a.positional()[0]);
+  // A regular file within the limits of afm-scan's intake (1 MiB, depth 64: checked before it is
+  // parsed, so a deeply nested file is refused here, never walked).
+  auto doc = a.has("raw") ? afm::Result<afm::Json>(afm::Json()) : afm::ReadJsonFile(a.positional()[0], afm::kJobJsonLimits);
+  auto raw = a.has("raw") ? afm::ReadRegularFile(a.positional()[0], 64u << 20, "") : afm::Result<std::string>(std::string());
+  if (!raw.ok()) doc = raw.status();
   if (!doc.ok()) {
     std::cerr << "afm submit: " << doc.message() << "\n";
     return 2;
@@ -63,7 +70,7 @@ int Submit(const std::vector<std::string>& argv) {
   auto s = t::NewMessage<afm::msg::JobSubmit>(n);
   s.job_id(id);
   s.client_id(t::NewId("client"));
-  s.job_json(doc->dump());
+  s.job_json(a.has("raw") ? *raw : doc->dump());
   const double t_submit = afm::cli::Now();
   sub_w->Write(s);
   afm::msg::JobAck ack;
@@ -81,7 +88,7 @@ int Submit(const std::vector<std::string>& argv) {
     return 1;
   }
   if (!ack.accepted()) {
-    std::cerr << "afm submit: refused: " << ack.reason() << "\n";
+    std::cerr << "afm submit: refused (" << t::ToString(ack.refusal()) << "): " << ack.reason() << "\n";
     return 1;
   }
   std::printf("afm submit: accepted %s (queue position %u; ack after %.1f ms, connect %.0f ms)\n", id.c_str(), ack.queue_position(),

@@ -78,7 +78,9 @@ afm::Result<pid_t> SpawnService(const std::string& s, const Json& st, const std:
   std::vector<std::string> args = {afm::cli::ExeDir() + "/" + s};
   const std::string data = st.value("data_dir", std::string("out/instrument"));
   if (s == "afm-plant") args.insert(args.end(), {"--mode", st.value("clock", std::string("lockstep"))});
-  if (s == "afm-scan" || s == "afm-tuner") args.insert(args.end(), {"--data", data});
+  if (s != "afm-controller") args.insert(args.end(), {"--data", data});
+  if (s != "afm-controller" && st.contains("allow") && st["allow"].is_string())
+    args.insert(args.end(), {"--allow", st["allow"].get<std::string>()});
   if (s == "afm-controller" && !st.value("controller", std::string()).empty())
     args.insert(args.end(), {"--controller", st.value("controller", std::string())});
   const std::string log = state_dir + "/logs/" + s + ".log";
@@ -123,8 +125,9 @@ bool WaitHealthy(const std::vector<std::string>& services, const Json& st, const
 }
 
 int Up(const std::vector<std::string>& argv) {
-  afm::cli::Args a("up", "[--data DIR] [--clock lockstep|realtime] [--controller SPEC_JSON]");
+  afm::cli::Args a("up", "[--data DIR] [--allow DIRS] [--clock lockstep|realtime] [--controller SPEC_JSON]");
   a.opt("data", "out/instrument", "results root: DIR/jobs/<job_id>/ (afm-scan's data directory)")
+      .opt("allow", "", "folders (colon-separated) whose files jobs may name, beside --data (default: the profiles folder)")
       .opt("clock", "lockstep", "afm-plant's sample clock: lockstep (deterministic) | realtime (paced)")
       .opt("controller", "", "afm-controller's controller for runs that name none (registry spec JSON)")
       .opt("timeout", "30", "seconds to wait for every service's heartbeat, [1, 600]");
@@ -193,6 +196,7 @@ int Up(const std::vector<std::string>& argv) {
   }
   st = Json{{"instrument", cfg->instrument},     {"domain", cfg->domain_id},   {"data_dir", data}, {"clock", a.get("clock")},
             {"controller", a.get("controller")}, {"services", Json::object()}, {"own_roudi", true}};
+  if (a.has("allow")) st["allow"] = a.get("allow");
   // RouDi first; a lock left by a crashed RouDi is recovered by RouDi itself on start.
   const std::string rlog = state_dir + "/logs/roudi.log";
   std::remove(rlog.c_str());

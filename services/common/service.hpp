@@ -11,7 +11,12 @@
 #include <memory>
 #include <string>
 
+#include <filesystem>
+#include <sstream>
+#include <vector>
+
 #include "afm/core/args.hpp"
+#include "afm/core/path_policy.hpp"
 #include "afm/transport/dds.hpp"
 #include "afm/transport/shm.hpp"
 
@@ -65,8 +70,37 @@ class Heartbeat {
   uint64_t count_ = 0;
 };
 
+// The instrument's folders, the same in every service that touches files (afm-plant, afm-scan,
+// afm-tuner): --data DIR ($AFM_DATA_DIR, default out/instrument): every file a request makes the
+// service write is inside it; --allow DIRS (colon-separated, $AFM_ALLOW_DIRS, default the project's
+// profiles folder beside the binaries: <exe>/../../profiles of a build tree, <exe>/../share/afm/
+// profiles of an install): with the data folder, the folders whose files a request may name
+// (profiles, height maps, recordings to replay or diagnose). PathPolicy (afm/core/path_policy.hpp).
+inline std::string DefaultAllowDirs() {
+  if (const char* e = std::getenv("AFM_ALLOW_DIRS"); e && *e) return e;
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) return "";
+  for (const auto& p : {exe.parent_path() / "../../profiles", exe.parent_path() / "../share/afm/profiles"})
+    if (std::filesystem::is_directory(p, ec)) return std::filesystem::weakly_canonical(p, ec).string();
+  return "";
+}
+inline void DeclareDataOptions(ArgParser* a, const char* data_help) {
+  const char* env = std::getenv("AFM_DATA_DIR");
+  a->opt("data", env ? env : "out/instrument", data_help)
+      .opt("allow", DefaultAllowDirs(), "folders (colon-separated) whose files requests may name, beside --data ($AFM_ALLOW_DIRS)");
+}
+inline PathPolicy DataPolicyOf(const ArgParser& a) {
+  std::vector<std::string> roots = {a.get("data")};
+  std::stringstream ss(a.get("allow"));
+  for (std::string d; std::getline(ss, d, ':');)
+    if (!d.empty()) roots.push_back(d);
+  return PathPolicy::Make(roots, a.get("data"));
+}
+
 // The environment variables every service reads (dds.hpp), for --help.
 inline constexpr const char* kServiceEnvironment = "Environment: AFM_INSTRUMENT, AFM_DDS_DOMAIN, AFM_DDS_INTERFACES, AFM_DDS_PEERS.";
+inline constexpr const char* kDataEnvironment = " AFM_DATA_DIR, AFM_ALLOW_DIRS.";
 
 // The started service: its DDS node (instrument name and domain in cfg).
 struct Service {

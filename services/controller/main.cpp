@@ -12,6 +12,7 @@
 
 #include "../common/service.hpp"
 #include "afm/core/json.hpp"
+#include "afm/core/json_limits.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/transport/shm.hpp"
@@ -50,14 +51,13 @@ int Main(int argc, char** argv) {
 
   auto configure = [&](const std::string& spec_text, double T, uint32_t max_pass,
                        std::string* why) -> std::unique_ptr<control::Controller> {
-    Json spec;
-    try {
-      spec = Json::parse(spec_text);
-    } catch (const std::exception& e) {
-      *why = std::string("controller spec: not JSON: ") + e.what();
+    // From the network: bounded (size, depth) before it is parsed.
+    auto spec = ParseJsonText(spec_text, JsonLimits{1u << 20, 64}, "controller spec");
+    if (!spec.ok()) {
+      *why = spec.message();
       return nullptr;
     }
-    auto c = scan::CreateJobController(spec, T, static_cast<int>(max_pass));
+    auto c = scan::CreateJobController(*spec, T, static_cast<int>(max_pass));
     if (!c.ok()) {
       *why = c.message();
       return nullptr;

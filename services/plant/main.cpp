@@ -24,11 +24,12 @@ namespace msg = afm::msg;
 namespace tr = afm::transport;
 using afm::services::NowS;
 
-constexpr double kArmTimeoutS = 5.0;  // how long afm-plant waits for a ControllerArmAck, s
+constexpr double kArmTimeoutS = 5.0;    // how long afm-plant waits for a ControllerArmAck, s
+constexpr size_t kMaxPendingRuns = 16;  // PlantRuns waiting to run; more are refused (FAULT_QUEUE_FULL)
 
 class PlantService {
  public:
-  PlantService(tr::DdsNode* n, tr::PlantLinkOptions lo) : n_(*n), lo_(lo), hb_(n, kSvc) {}
+  PlantService(tr::DdsNode* n, tr::PlantLinkOptions lo, const afm::PathPolicy* files) : n_(*n), lo_(lo), files_(*files), hb_(n, kSvc) {}
 
   afm::Status Init() { return io_.Create(n_, lo_); }
   void Loop() {
@@ -38,7 +39,11 @@ class PlantService {
     while (!afm::services::g_stop.load()) {
       io_.run.Wait(std::chrono::milliseconds(50));
       while (io_.run.Take(&req))
-        if (tr::ForMe(n_, req)) pending.push_back(req);
+        if (tr::ForMe(n_, req) && pending.size() >= kMaxPendingRuns)
+          Fail(req.job_id().substr(0, 63), "afm-plant holds " + std::to_string(pending.size()) + " pending runs, the limit",
+               msg::FAULT_QUEUE_FULL);
+        else if (tr::ForMe(n_, req))
+          pending.push_back(req);
       while (io_.cancel.Take(&can)) {
         if (!tr::ForMe(n_, can)) continue;
         for (auto it = pending.begin(); it != pending.end(); ++it)
@@ -121,22 +126,11 @@ class PlantService {
     const std::string id = req.job_id();
     const bool experiment = req.kind() == msg::PLANT_RUN_EXPERIMENT;
     if (!experiment && req.kind() != msg::PLANT_RUN_JOB) return Fail(id, afm::services::KindRefusal(req.kind()));
-    Json doc;
-    afm::scan::ExperimentRequest x;
-    try {
-      doc = Json::parse(req.job_json());
-    } catch (const std::exception& e) {
-      return Fail(id, std::string("job: not JSON: ") + e.what());
-    }
-    if (experiment) {
-      auto r = afm::scan::ExperimentRequest::FromJson(doc);
-      if (!r.ok()) return Fail(id, r.message());
-      x = std::move(*r);
-      doc = x.job;
-    }
+    auto rq = afm::scan::ReadPlantRun(id, experiment, req.job_json(), files_);
+    if (!rq.ok()) return Fail(id.substr(0, 63), rq.message());
+    const afm::scan::ExperimentRequest& x = rq->x;
     const bool streamed = x.streamed;  // the waveform comes as InjectionBlocks (afm-tuner)
-    auto job = afm::scan::Job::FromJson(doc, "job");
-    if (!job.ok()) return Fail(id, job.message());
+    const afm::scan::Job* job = &rq->job;
     auto setup = afm::scan::Configure(*job);
     if (!setup.ok()) return Fail(id, setup.message());
     tr::PlantLinkOptions o = lo_;
@@ -214,6 +208,7 @@ class PlantService {
 
   tr::DdsNode& n_;
   tr::PlantLinkOptions lo_;
+  const afm::PathPolicy& files_;
   afm::services::Heartbeat hb_;
   afm::services::PlantEndpoints io_;
   std::mutex mu_;  // guards the writers used by both threads, and running_
@@ -224,13 +219,15 @@ class PlantService {
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  ArgParser args(kSvc, "[--mode lockstep|realtime] [--timeout-s S] [--silence-samples N]");
+  ArgParser args(kSvc, "[--mode lockstep|realtime] [--timeout-s S] [--silence-samples N] [--data DIR] [--allow DIRS]");
+  services::DeclareDataOptions(&args, "the data folder: experiments record only inside it ($AFM_DATA_DIR)");
   args.opt("mode", "lockstep", "default sample clock of runs that do not name one")
       .opt("timeout-s", "2", "lockstep: controller lost after S s without an answer, [0.01, 60]")
       .opt("silence-samples", "600", "real time: controller lost after N missing answers, [1, 1e6]")
-      .epilog(services::kServiceEnvironment);
+      .epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
   if (int rc = services::Start(kSvc, argc, argv, &args, true, &svc); rc >= 0) return rc;
+  const PathPolicy files = services::DataPolicyOf(args);
   transport::PlantLinkOptions lo;
   auto m = transport::ParseClockMode(args.get("mode"));
   if (!m.ok()) return services::Refuse(kSvc, "--" + m.message(), 2);
@@ -238,7 +235,7 @@ int Main(int argc, char** argv) {
   double silence = 0;
   if (!args.number_ok("timeout-s", lo.lockstep_timeout_s, 0.01, 60) || !args.number_ok("silence-samples", silence, 1, 1e6)) return 2;
   lo.silence_samples = static_cast<uint32_t>(silence);
-  PlantService plant(svc.node.get(), lo);
+  PlantService plant(svc.node.get(), lo, &files);
   if (auto st = plant.Init(); !st.ok()) return services::Refuse(kSvc, st.message());
   AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, default clock %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id,
           lo.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime");

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "../common/service.hpp"
+#include "afm/jobs/attempt.hpp"
 #include "afm/jobs/state.hpp"
 #include "afm/jobs/store.hpp"
 
@@ -34,6 +35,29 @@ inline msg::JobState WireStateOf(jobs::JobState s) {
       return msg::JOB_UNKNOWN;
   }
   return msg::JOB_UNKNOWN;
+}
+
+// Why a submission was refused, on the wire (JobAck.refusal).
+inline msg::JobRefusal WireRefusalOf(jobs::Refusal r) {
+  switch (r) {
+    case jobs::Refusal::kNone:
+      return msg::REFUSAL_NONE;
+    case jobs::Refusal::kInvalidJob:
+      return msg::REFUSAL_INVALID_JOB;
+    case jobs::Refusal::kLimit:
+      return msg::REFUSAL_LIMIT;
+    case jobs::Refusal::kQueueFull:
+      return msg::REFUSAL_QUEUE_FULL;
+    case jobs::Refusal::kDuplicateId:
+      return msg::REFUSAL_DUPLICATE_ID;
+    case jobs::Refusal::kUnsafeId:
+      return msg::REFUSAL_UNSAFE_ID;
+    case jobs::Refusal::kStore:
+      return msg::REFUSAL_STORE;
+    case jobs::Refusal::kSchema:
+      return msg::REFUSAL_SCHEMA;
+  }
+  return msg::REFUSAL_INVALID_JOB;
 }
 
 // The plant-run states an attempt acts on (false: none of them, e.g. PLANT_ACCEPTED: ignored).
@@ -71,6 +95,14 @@ inline jobs::Fault JobFaultOf(msg::Fault f) {
     default:
       return jobs::Fault::kNone;
   }
+}
+
+// A plant status of this instrument for the attempt's run, given to the attempt.
+inline void DeliverPlantStatus(const transport::DdsNode& n, const msg::PlantRunStatus& ps, const std::string& run_id, jobs::Attempt* a,
+                               double now_s) {
+  jobs::PlantRunState st;
+  if (transport::ForMe(n, ps) && ps.job_id() == run_id && PlantStateOf(ps.state(), &st))
+    a->OnPlantStatus(st, JobFaultOf(ps.fault()), ps.reason(), ps.result_json(), now_s);
 }
 
 struct ScanEndpoints {
@@ -126,12 +158,13 @@ inline std::string SchemaRefusal(const msg::JobSubmit& s) {
          "; regenerate the client's types from idl/afm.idl)";
 }
 
-inline msg::JobAck AckOf(const transport::DdsNode& n, const msg::JobSubmit& s, bool accepted, const std::string& reason,
+inline msg::JobAck AckOf(const transport::DdsNode& n, const msg::JobSubmit& s, jobs::Refusal refusal, const std::string& reason,
                          uint32_t position) {
   auto a = transport::NewMessage<msg::JobAck>(n);
   a.job_id(s.job_id());
   a.client_id(s.client_id());
-  a.accepted(accepted);
+  a.accepted(refusal == jobs::Refusal::kNone);
+  a.refusal(WireRefusalOf(refusal));
   a.reason(reason);
   a.queue_position(position);
   return a;

@@ -8,6 +8,7 @@
 #include <string>
 #include <thread>
 
+#include "afm/core/json_limits.hpp"
 #include "afm/jobs/attempt.hpp"
 #include "afm/jobs/queue.hpp"
 #include "afm/jobs/wire.hpp"
@@ -25,8 +26,9 @@ using afm::services::NowS;
 
 class ScanService final : public afm::jobs::AttemptListener {
  public:
-  ScanService(tr::DdsNode* n, afm::jobs::Store* store, const afm::jobs::RetryOptions& o)
-      : n_(*n), store_(store), queue_(store), policy_(o), hb_(n, kSvc) {}
+  ScanService(tr::DdsNode* n, afm::jobs::Store* store, const afm::jobs::RetryOptions& o, const afm::jobs::AdmissionOptions& ao,
+              const afm::PathPolicy* files)
+      : n_(*n), store_(store), queue_(store, ao, files), policy_(o), files_(files), hb_(n, kSvc) {}
 
   afm::Status Init() {
     AFM_RETURN_IF_ERROR(store_->Open());
@@ -61,12 +63,14 @@ class ScanService final : public afm::jobs::AttemptListener {
 
  private:
   void OnSubmit(const msg::JobSubmit& s) {
-    if (!tr::SchemaOk(s)) return (void)io_.ack.Write(afm::services::AckOf(n_, s, false, afm::services::SchemaRefusal(s), 0));
+    if (!tr::SchemaOk(s))
+      return (void)io_.ack.Write(afm::services::AckOf(n_, s, afm::jobs::Refusal::kSchema, afm::services::SchemaRefusal(s), 0));
     const auto a = queue_.Submit(s.job_id(), s.client_id(), s.job_json());
-    io_.ack.Write(afm::services::AckOf(n_, s, a.accepted, a.reason, a.position));
-    if (!a.accepted) return;
-    SendStatus(a.record);
-    AFM_LOG(kSvc, "accepted %s from %s (position %u)", s.job_id().c_str(), s.client_id().c_str(), a.position);
+    io_.ack.Write(afm::services::AckOf(n_, s, a.refusal, a.reason, a.position));
+    if (a.accepted) SendStatus(a.record);
+    const std::string tag = a.accepted ? "position " + std::to_string(a.position) : afm::jobs::ToWire(a.refusal);
+    AFM_LOG(kSvc, "%s %.63s from %.63s (%s) %.300s", a.accepted ? "accepted" : "refused", s.job_id().c_str(), s.client_id().c_str(),
+            tag.c_str(), a.reason.c_str());
   }
 
   void OnCancel(const msg::JobCancel& c) {
@@ -139,10 +143,7 @@ class ScanService final : public afm::jobs::AttemptListener {
         if (afm::services::g_stop.load()) return;
         const bool plant_ok = Fresh("afm-plant"), ctl_ok = !had_controller || Fresh("afm-controller");
         if (policy_.ReadyToRetry(attempt, NowS() - t0, plant_ok, ctl_ok)) break;
-        Update([&](JobRecord& j) {
-          j.state = JobState::kQueued;
-          j.reason = policy_.WaitingReason(attempt, fault, plant_ok, ctl_ok);
-        });
+        Update([&](JobRecord& j) { afm::jobs::MarkWaiting(j, policy_.WaitingReason(attempt, fault, plant_ok, ctl_ok)); });
       }
     }
   }
@@ -158,7 +159,8 @@ class ScanService final : public afm::jobs::AttemptListener {
       return false;
     };
     PollHeartbeats();
-    auto job = afm::scan::Job::FromJson(Json::parse(e.document), "job");
+    auto doc = afm::ParseJsonText(e.document, afm::kFileJsonLimits, "job");  // accepted: within the submit limits
+    auto job = doc.ok() ? afm::scan::Job::FromJson(*doc, "job", files_) : afm::Result<afm::scan::Job>(doc.status());
     if (!job.ok()) return Finish(JobState::kFailed, job.message()), true;
     Update([&](JobRecord& j) {
       j.state = JobState::kEngaging;
@@ -179,11 +181,7 @@ class ScanService final : public afm::jobs::AttemptListener {
     msg::PlantRunStatus ps;
     const int block_wait_ms = static_cast<int>(policy_.options().block_wait_s * 1000);
     while (!a.over() && !afm::services::g_stop.load()) {
-      while (io_.plant_status.Take(&ps)) {
-        afm::jobs::PlantRunState st;
-        if (tr::ForMe(n_, ps) && ps.job_id() == run_id && afm::services::PlantStateOf(ps.state(), &st))
-          a.OnPlantStatus(st, afm::services::JobFaultOf(ps.fault()), ps.reason(), ps.result_json(), NowS());
-      }
+      while (io_.plant_status.Take(&ps)) afm::services::DeliverPlantStatus(n_, ps, run_id, &a, NowS());
       if (a.over()) break;
       if (a.wants_blocks() && io_.records->Take(&block, block_wait_ms) && !a.OnBlock(block, NowS())) continue;
       if (a.over()) break;
@@ -201,30 +199,19 @@ class ScanService final : public afm::jobs::AttemptListener {
 
   // AttemptListener: what the attempt hands out, published.
   void Publish(const afm::frames::LinePlan& p) override { io_.plans->Publish(p); }
-  void RasterStarted() override {
-    Update([&](JobRecord& j) {
-      j.state = JobState::kScanning;
-      j.line = 0;
-    });
-  }
-  void Retracting() override {
-    Update([&](JobRecord& j) { j.state = JobState::kRetracting; });
-  }
+  void RasterStarted() override { Update(afm::jobs::MarkRasterStarted); }
+  void Retracting() override { Update(afm::jobs::MarkRetracting); }
   void LineFinished(int l, int lines, const std::vector<double>& trace_m, const std::vector<double>& retrace_m, double eta_s) override {
     io_.line.Write(afm::services::ImageLineOf(n_, id_, l, lines, trace_m, retrace_m));
     store_->PersistLine(id_, attempt_, l, trace_m, retrace_m);
-    Update([&](JobRecord& j) {
-      j.state = JobState::kScanning;
-      j.line = l + 1;
-      j.progress = static_cast<double>(l + 1) / lines;
-      j.eta_s = eta_s;
-    });
+    Update([&](JobRecord& j) { afm::jobs::MarkLineFinished(j, l, lines, eta_s); });
   }
 
   tr::DdsNode& n_;
   afm::jobs::Store* store_;
   afm::jobs::Queue queue_;
   afm::jobs::RetryPolicy policy_;
+  const afm::PathPolicy* files_;
   afm::services::Heartbeat hb_;
   afm::services::ScanEndpoints io_;
   afm::jobs::PeerWatch peers_;  // worker thread only
@@ -235,18 +222,20 @@ class ScanService final : public afm::jobs::AttemptListener {
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  const char* env = std::getenv("AFM_DATA_DIR");
-  ArgParser args(kSvc, "[--data DIR]");
-  args.opt("data", env ? env : "out/instrument", "results root: DIR/jobs/<job_id>/, queue in DIR/queue/ ($AFM_DATA_DIR)")
-      .epilog(std::string(services::kServiceEnvironment) + " AFM_DATA_DIR.");
+  ArgParser args(kSvc, "[--data DIR] [--allow DIRS]");
+  services::DeclareDataOptions(&args, "results root: DIR/jobs/<job_id>/, queue in DIR/queue/ ($AFM_DATA_DIR)");
+  args.epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
   if (int rc = services::Start(kSvc, argc, argv, &args, true, &svc); rc >= 0) return rc;
   jobs::RetryOptions retry;
-  if (std::string why; !retry.IsValid(&why)) return services::Refuse(kSvc, why, 2);
+  jobs::AdmissionOptions admission;  // the documented defaults (docs/services.md, Operations)
+  if (std::string why; !retry.IsValid(&why) || !admission.IsValid(&why)) return services::Refuse(kSvc, why, 2);
+  const PathPolicy files = services::DataPolicyOf(args);
   auto store = jobs::MakeFileStore(args.get("data"));
-  ScanService scan(svc.node.get(), store.get(), retry);
+  ScanService scan(svc.node.get(), store.get(), retry, admission, &files);
   if (auto st = scan.Init(); !st.ok()) return services::Refuse(kSvc, st.message());
-  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, data %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id, args.get("data").c_str());
+  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, data %s, files from %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id,
+          args.get("data").c_str(), files.DescribeReadRoots().c_str());
   scan.Loop();
   AFM_LOG(kSvc, "stopped");
   return 0;

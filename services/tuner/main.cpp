@@ -15,11 +15,11 @@
 // Other kinds are refused with the list of the supported ones.
 #include <atomic>
 #include <filesystem>
-#include <fstream>
 #include <string>
 #include <thread>
 
 #include "../common/service.hpp"
+#include "afm/core/json_limits.hpp"
 #include "afm/doctor/doctor.hpp"
 #include "afm/recording/recording.hpp"
 #include "afm/scan/experiment.hpp"
@@ -38,26 +38,20 @@ struct PlantPort {
 // Loads a recording of this machine; input (non-empty): the column taken as u; nominal (non-null):
 // the nominal model instead of the recording's.
 afm::Result<afm::recording::Recording> Load(const std::string& sidecar, const std::string& input, const afm::Json* nominal) {
-  std::ifstream f(sidecar);
-  if (!f) return afm::Status::NotFound("request.recording: cannot read " + sidecar);
-  afm::Json j;
-  try {
-    j = afm::Json::parse(f);
-  } catch (const std::exception& e) {
-    return afm::Status::InvalidArgument(sidecar + ": " + e.what());
-  }
-  if (!input.empty()) j["input"] = input;
-  if (nominal != nullptr) j["nominal"] = *nominal;
-  return afm::recording::ParseRecording(j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
+  auto j = afm::ReadJsonFile(sidecar);  // a regular file within kFileJsonLimits
+  if (!j.ok()) return j.status().WithPrefix("request.recording");
+  if (!input.empty()) (*j)["input"] = input;
+  if (nominal != nullptr) (*j)["nominal"] = *nominal;
+  return afm::recording::ParseRecording(*j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
 }
 
 // An injection experiment run and recorded by afm-plant (engage, hold with r[k] added to Vz):
 // returns the plant's result ({"recording": sidecar, "sequence", ...}).
 afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& job, const afm::Json& inj_json,
-                                     const std::string& path, const std::string& id, const std::string& data_dir,
+                                     const std::string& path, const std::string& id, const afm::PathPolicy& files,
                                      afm::scan::InjectionSpec* spec_out) {
   using namespace afm;
-  auto j = scan::Job::FromJson(job, path + ".job");
+  auto j = scan::Job::FromJson(job, path + ".job", &files);
   if (!j.ok()) return j.status();
   auto spec = scan::InjectionSpec::FromJson(inj_json, path + ".injection");
   if (!spec.ok()) return spec.status();
@@ -73,7 +67,8 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
   auto run = transport::NewMessage<msg::PlantRun>(n);
   run.job_id(id);
   run.kind(msg::PLANT_RUN_EXPERIMENT);
-  run.job_json(Json{{"job", job}, {"injection", inj_json}, {"record_dir", data_dir + "/recordings"}, {"injection_source", "shm"}}.dump());
+  run.job_json(
+      Json{{"job", job}, {"injection", inj_json}, {"record_dir", files.write_root + "/recordings"}, {"injection_source", "shm"}}.dump());
   run.mode(msg::RUN_CLOCK_DEFAULT);
   std::atomic<bool> stop_stream{false};
   std::thread streamer([&] { p.injection->Stream(id, wave, &stop_stream); });
@@ -90,7 +85,7 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
         out = Status::Make(transport::CodeOf(st.fault()), "afm-plant: " + st.reason());
         ended = true;
       } else if (st.state() == msg::PLANT_DONE) {
-        out = Json::parse(st.result_json());
+        out = ParseJsonText(st.result_json(), JsonLimits{16u << 20, 64}, "afm-plant result");
         ended = true;
       }
     }
@@ -101,7 +96,7 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
 }
 
 afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
-                           const std::string& data_dir) {
+                           const afm::PathPolicy& files) {
   using namespace afm;
   if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
   JsonReader r(req, "request");
@@ -111,7 +106,7 @@ afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::
   if (!r.ok()) return r.status();
   const Json inj_json = inj ? *inj : Json::object();
   scan::InjectionSpec spec;
-  auto res = RunExperiment(n, p, *job, inj_json, "request", id, data_dir, &spec);
+  auto res = RunExperiment(n, p, *job, inj_json, "request", id, files, &spec);
   if (!res.ok()) return res.status();
   const std::string sidecar = res->at("recording").get<std::string>();
   auto by_r = Load(sidecar, "r_V", nullptr);
@@ -140,7 +135,7 @@ afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::
 // The model doctor on a recording of this machine, or on an experiment recorded first; the
 // nominal model is the recording's unless the request gives one.
 afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
-                              const std::string& data_dir) {
+                              const afm::PathPolicy& files) {
   using namespace afm;
   if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
   JsonReader r(req, "request");
@@ -166,10 +161,12 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
     const Json* inj = er.object("injection", false);
     er.reject_unknown();
     if (!er.ok()) return er.status();
-    auto res = RunExperiment(n, p, *job, inj ? *inj : Json::object(), "request.experiment", id, data_dir, nullptr);
+    auto res = RunExperiment(n, p, *job, inj ? *inj : Json::object(), "request.experiment", id, files, nullptr);
     if (!res.ok()) return res.status();
     rec_path = res->at("recording").get<std::string>();
   }
+  auto allowed = files.ResolveFile(rec_path, "request.recording");  // a recording of an allowed folder
+  if (!allowed.ok()) return allowed.status();
   auto rec = Load(rec_path, "", nominal);
   if (!rec.ok()) return rec.status();
   auto rep = doctor::Diagnose(*rec, o);
@@ -181,18 +178,14 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  const char* env = std::getenv("AFM_DATA_DIR");
-  ArgParser args(kSvc, "[--data DIR]  (serves TuneRequest, kinds \"doctor\" and \"frf\", over DDS)");
-  args.opt("data", env ? env : "out/instrument", "recordings go to DIR/recordings/<request_id>/ ($AFM_DATA_DIR)")
-      .epilog(services::kServiceEnvironment);
+  ArgParser args(kSvc, "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\" and \"frf\", over DDS)");
+  services::DeclareDataOptions(&args, "recordings go to DIR/recordings/<request_id>/ ($AFM_DATA_DIR)");
+  args.epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
   if (int rc = services::Start(kSvc, argc, argv, &args, true, &svc); rc >= 0) return rc;
-  std::string data = args.get("data");
-  {
-    std::error_code ec;
-    std::filesystem::create_directories(data + "/recordings", ec);
-    data = std::filesystem::absolute(data, ec).lexically_normal().string();
-  }
+  std::error_code ec;
+  std::filesystem::create_directories(args.get("data") + "/recordings", ec);
+  const PathPolicy files = services::DataPolicyOf(args);
   transport::DdsNode& n = *svc.node;
   auto req_r = n.MakeReader<msg::TuneRequest>(transport::topics::kTuneRequest);
   auto res_w = n.MakeWriter<msg::TuneResult>(transport::topics::kTuneResult);
@@ -210,7 +203,8 @@ int Main(int argc, char** argv) {
   if (!inj.ok()) return services::Refuse(kSvc, inj.message());
   plant.injection = std::move(*inj);
   services::Heartbeat hb(&n, kSvc);
-  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d)", svc.cfg.instrument.c_str(), svc.cfg.domain_id);
+  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, files from %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id,
+          files.DescribeReadRoots().c_str());
   msg::TuneRequest req;
   uint64_t served = 0;
   while (!services::g_stop.load()) {
@@ -224,11 +218,17 @@ int Main(int argc, char** argv) {
       hb.Tick(msg::SERVICE_BUSY, kind + " " + req.request_id(), true);
       Result<Json> out =
           Status::InvalidArgument("kind: " + std::to_string(static_cast<unsigned>(req.kind())) + " (supported: TUNE_DOCTOR, TUNE_FRF)");
+      // The request id names the recording's folder; the document is bounded before it is parsed.
+      auto doc = ParseJsonText(req.request_json(), JsonLimits{1u << 20, 64}, "request_json");
       try {
-        if (req.kind() == msg::TUNE_DOCTOR)
-          out = Doctor(n, plant, Json::parse(req.request_json()), req.request_id(), data);
+        if (!IsSafeId(req.request_id()))
+          out = Status::InvalidArgument("request_id: '" + req.request_id().substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ .)");
+        else if (!doc.ok() && (req.kind() == msg::TUNE_DOCTOR || req.kind() == msg::TUNE_FRF))
+          out = doc.status();
+        else if (req.kind() == msg::TUNE_DOCTOR)
+          out = Doctor(n, plant, *doc, req.request_id(), files);
         else if (req.kind() == msg::TUNE_FRF)
-          out = Frf(n, plant, Json::parse(req.request_json()), req.request_id(), data);
+          out = Frf(n, plant, *doc, req.request_id(), files);
       } catch (const std::exception& e) {
         out = Status::InvalidArgument(std::string("request_json: ") + e.what());
       }

@@ -122,7 +122,11 @@ TEST(JobsStore, RecoversAcceptedJobsInOrderAfterARestart) {
   ASSERT_TRUE(first.has_value());
   EXPECT_EQ(first->state, JobState::kDone);
   EXPECT_EQ(first->out_dir, store->JobDir("first"));
-  EXPECT_FALSE(q.Find("second").has_value());  // cancelled before it ran: no folder
+  // Cancelled before it ran: its tombstone (state, no results) is found too.
+  const auto second = q.Find("second");
+  ASSERT_TRUE(second.has_value());
+  EXPECT_EQ(second->state, JobState::kCancelled);
+  EXPECT_TRUE(second->out_dir.empty());
   // The persisted lines, one row per finished line.
   std::istringstream lines(Slurp(store->JobDir("third") + "/lines/attempt-1.jsonl"));
   std::string row;

@@ -221,6 +221,49 @@ TEST_F(Instrument, RefusesMalformedJobsNamingTheField) {
   EXPECT_NE(c.out.find("already submitted"), std::string::npos) << c.out;
 }
 
+// Issue 11, bad input at the edge: a 300-character profile name (once an uncaught filesystem
+// exception that aborted afm-scan), a profile path climbing out of the allowed folders and a
+// job document nested 100 000 deep (sent unchecked) are refused with a named reason; afm-scan
+// stays up (same pid) and runs the next good job; nothing of them is in the persisted queue, and
+// afm-scan restarted from that queue runs a good job again.
+TEST_F(Instrument, BadInputIsRefusedAndTheServiceStaysUp) {
+  Up();
+  const int scan_pid = ServicePid("afm-scan");
+  auto job = nlohmann::json::parse(Slurp(kJobs + "/small-steps.json"));
+  const std::string bad = dir_ + "/bad.json";
+  job["profile"] = std::string(300, 'p');
+  std::ofstream(bad) << job.dump();
+  Cmd c = Sh(kBin + "/afm submit " + bad + " --id long-profile");
+  EXPECT_NE(c.rc, 0);
+  EXPECT_NE(c.out.find("refused (invalid_job): job.profile: profile \"pppp"), std::string::npos) << c.out;
+  EXPECT_NE(c.out.find("thesis-rig"), std::string::npos) << c.out;  // the names that exist
+  job["profile"] = dir_ + "/data/../../../etc/passwd";
+  std::ofstream(bad) << job.dump();
+  c = Sh(kBin + "/afm submit " + bad + " --id dots");
+  EXPECT_NE(c.rc, 0);
+  EXPECT_NE(c.out.find("outside the allowed folders"), std::string::npos) << c.out;
+  const std::string deep = dir_ + "/deep.json";
+  std::ofstream(deep) << "{\"schema\": \"afm-job/1\", \"x\": " << std::string(100000, '[') << std::string(100000, ']') << "}";
+  c = Sh(kBin + "/afm submit " + deep);  // afm submit itself refuses to read it
+  EXPECT_EQ(c.rc, 2);
+  EXPECT_NE(c.out.find("nesting depth 100001 exceeds the limit 64"), std::string::npos) << c.out;
+  c = Sh(kBin + "/afm submit " + deep + " --raw --id deep");  // sent as it is: afm-scan refuses it
+  EXPECT_NE(c.rc, 0);
+  EXPECT_NE(c.out.find("refused (limit): job: nesting depth 100001 exceeds the limit 64"), std::string::npos) << c.out;
+  ASSERT_NO_FATAL_FAILURE(ExpectInstrumentGivesSim(kJobs + "/small-steps.json", "good", "good", "gsp"));
+  EXPECT_EQ(ServicePid("afm-scan"), scan_pid);
+  EXPECT_EQ(kill(scan_pid, 0), 0);
+  EXPECT_TRUE(fs::is_empty(dir_ + "/data/queue"));
+  // afm-scan stopped and started again (from its persisted queue) runs the next job.
+  kill(scan_pid, SIGTERM);
+  for (int i = 0; i < 100 && kill(scan_pid, 0) == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  const Cmd up = Sh(kBin + "/afm up --data " + dir_ + "/data");
+  ASSERT_EQ(up.rc, 0) << up.out;
+  EXPECT_NE(up.out.find("restarted"), std::string::npos) << up.out;
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id after-restart --out " + dir_ + "/again");
+  EXPECT_EQ(c.rc, 0) << c.out;
+}
+
 TEST_F(Instrument, TwoClientsSubmittingAtOnceBothGetTheirImage) {
   Up();
   Cmd a, b;
@@ -400,7 +443,7 @@ TEST_F(Instrument, AcceptedJobSurvivesKill9OfTheControllerAndOfThePlant) {
 }
 
 TEST_F(Instrument, TunerMeasuresTheInContactFrfThroughTheInjectionPort) {
-  Up();
+  Up("--allow " + std::string(AFM_TEST_DATA_DIR));  // the doctor below reads a recording of tests/data
   const Cmd t = Sh(kBin + "/afm tune frf --job " + kJobs + "/small-steps.json --out " + dir_ + "/frf");
   ASSERT_EQ(t.rc, 0) << t.out;
   auto rep = nlohmann::json::parse(Slurp(dir_ + "/frf/report.json"));

@@ -37,8 +37,9 @@ TEST(WireEnums, EveryEnumeratorHasAStableName) {
   RoundTrip(msg::PLANT_RUN_EXPERIMENT);
   RoundTrip(msg::RUN_CLOCK_REALTIME);
   RoundTrip(msg::PLANT_FAILED);
-  RoundTrip(msg::FAULT_INTERNAL);
+  RoundTrip(msg::FAULT_QUEUE_FULL);
   RoundTrip(msg::TUNE_FRF);
+  RoundTrip(msg::REFUSAL_SCHEMA);
 }
 
 TEST(WireEnums, NamesAreTheWordsOfSchemaOne) {
@@ -63,6 +64,7 @@ TEST(WireEnums, OnlyInstrumentFaultsAreUnavailable) {
   EXPECT_EQ(CodeOf(msg::FAULT_CONTROLLER_REFUSED), StatusCode::kInvalidArgument);
   EXPECT_EQ(CodeOf(msg::FAULT_CANCELLED), StatusCode::kCancelled);
   EXPECT_EQ(CodeOf(msg::FAULT_INTERNAL), StatusCode::kInternal);
+  EXPECT_EQ(CodeOf(msg::FAULT_QUEUE_FULL), StatusCode::kResourceExhausted);
 }
 
 TEST(Header, NewMessageFillsSchemaAndInstrument) {
@@ -70,7 +72,7 @@ TEST(Header, NewMessageFillsSchemaAndInstrument) {
   EXPECT_EQ(m.schema(), kSchemaVersion);
   EXPECT_EQ(m.instrument(), "lab-2");
   EXPECT_TRUE(SchemaOk(m));
-  EXPECT_EQ(kSchemaVersion, 2);
+  EXPECT_EQ(kSchemaVersion, 3);
   msg::JobSubmit old;
   old.schema(1);
   EXPECT_FALSE(SchemaOk(old));

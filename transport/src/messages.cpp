@@ -12,14 +12,24 @@ constexpr const char* kJobQueryWhat[] = {"status", "result"};
 constexpr const char* kPlantRunKind[] = {"job", "experiment"};
 constexpr const char* kRunClock[] = {"default", "lockstep", "realtime"};
 constexpr const char* kPlantRunState[] = {"accepted", "engaging", "scanning", "retracting", "done", "failed"};
-constexpr const char* kFault[] = {
-    "none",      "invalid_request", "controller_refused", "controller_absent", "controller_unsubscribed", "controller_silent",
-    "plan_lost", "injection_lost",  "cancelled",          "internal"};
+constexpr const char* kFault[] = {"none",
+                                  "invalid_request",
+                                  "controller_refused",
+                                  "controller_absent",
+                                  "controller_unsubscribed",
+                                  "controller_silent",
+                                  "plan_lost",
+                                  "injection_lost",
+                                  "cancelled",
+                                  "internal",
+                                  "queue_full"};
+constexpr const char* kJobRefusal[] = {"none", "invalid_job", "limit", "queue_full", "duplicate_id", "unsafe_id", "store", "schema"};
 constexpr const char* kTuneKind[] = {"doctor", "frf"};
 
 static_assert(sizeof(kJobState) / sizeof(*kJobState) == msg::JOB_UNKNOWN + 1u, "JobState names");
 static_assert(sizeof(kPlantRunState) / sizeof(*kPlantRunState) == msg::PLANT_FAILED + 1u, "PlantRunState names");
-static_assert(sizeof(kFault) / sizeof(*kFault) == msg::FAULT_INTERNAL + 1u, "Fault names");
+static_assert(sizeof(kFault) / sizeof(*kFault) == msg::FAULT_QUEUE_FULL + 1u, "Fault names");
+static_assert(sizeof(kJobRefusal) / sizeof(*kJobRefusal) == msg::REFUSAL_SCHEMA + 1u, "JobRefusal names");
 static_assert(sizeof(kRunClock) / sizeof(*kRunClock) == msg::RUN_CLOCK_REALTIME + 1u, "RunClock names");
 
 template <std::size_t N>
@@ -46,6 +56,7 @@ const char* ToString(msg::RunClock v) { return Name(kRunClock, v); }
 const char* ToString(msg::PlantRunState v) { return Name(kPlantRunState, v); }
 const char* ToString(msg::Fault v) { return Name(kFault, v); }
 const char* ToString(msg::TuneKind v) { return Name(kTuneKind, v); }
+const char* ToString(msg::JobRefusal v) { return Name(kJobRefusal, v); }
 
 bool Parse(const std::string& s, msg::ServiceState* out) { return Find(kServiceState, s, out); }
 bool Parse(const std::string& s, msg::JobState* out) { return Find(kJobState, s, out); }
@@ -55,6 +66,7 @@ bool Parse(const std::string& s, msg::RunClock* out) { return Find(kRunClock, s,
 bool Parse(const std::string& s, msg::PlantRunState* out) { return Find(kPlantRunState, s, out); }
 bool Parse(const std::string& s, msg::Fault* out) { return Find(kFault, s, out); }
 bool Parse(const std::string& s, msg::TuneKind* out) { return Find(kTuneKind, s, out); }
+bool Parse(const std::string& s, msg::JobRefusal* out) { return Find(kJobRefusal, s, out); }
 
 StatusCode CodeOf(msg::Fault f) {
   switch (f) {
@@ -74,6 +86,8 @@ StatusCode CodeOf(msg::Fault f) {
       return StatusCode::kCancelled;
     case msg::FAULT_INTERNAL:
       return StatusCode::kInternal;
+    case msg::FAULT_QUEUE_FULL:
+      return StatusCode::kResourceExhausted;
   }
   return StatusCode::kInternal;
 }

@@ -1,5 +1,8 @@
 #include "afm/core/json.hpp"
 
+#include "afm/core/json_limits.hpp"
+#include "afm/core/path_policy.hpp"
+
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -192,15 +195,15 @@ void JsonReader::reject_unknown() {
   }
 }
 
-Result<Json> ReadJsonFile(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return Status::NotFound(path + ": cannot open");
-  try {
-    Json j = Json::parse(in, nullptr, true, /*ignore_comments=*/true);
-    return j;
-  } catch (const std::exception& e) {
-    return Status::InvalidArgument(path + ": invalid JSON: " + e.what());
-  }
+Result<Json> ReadJsonFile(const std::string& path) { return ReadJsonFile(path, kFileJsonLimits); }
+
+Result<Json> ReadJsonFile(const std::string& path, const JsonLimits& limits) {
+  auto text = ReadRegularFile(path, limits.max_bytes, "");
+  if (!text.ok()) return text.status();
+  auto j = ParseJsonText(*text, limits, path, /*comments=*/true);
+  if (!j.ok() && j.message().rfind(path + ": not JSON: ", 0) == 0)
+    return Status::InvalidArgument(path + ": invalid JSON: " + j.message().substr(path.size() + 12));
+  return j;
 }
 
 Status WriteJsonFile(const std::string& path, const Json& j) {

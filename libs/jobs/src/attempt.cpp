@@ -1,5 +1,7 @@
 #include "afm/jobs/attempt.hpp"
 
+#include "afm/core/json_limits.hpp"
+
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
@@ -190,13 +192,10 @@ Attempt::Conclusion Attempt::Conclude(bool cancel_requested, Store* store, const
   }
   if ((plant_failed_ && result_json_.empty()) || !raster_)
     return end(JobState::kFailed, plant_reason_.empty() ? "no raster samples" : plant_reason_);
-  Json seq;
-  try {
-    seq = Json::parse(result_json_);
-  } catch (const std::exception& e) {
-    return end(JobState::kFailed, std::string("sequence result: ") + e.what());
-  }
-  auto q = scan::SequenceResult::FromJson(seq);
+  // From the network (PlantRunStatus.result_json): bounded before it is parsed.
+  auto seq = ParseJsonText(result_json_, JsonLimits{16u << 20, 64}, "sequence result");
+  if (!seq.ok()) return end(JobState::kFailed, seq.message());
+  auto q = scan::SequenceResult::FromJson(*seq);
   if (!q.ok()) return end(JobState::kFailed, q.message());
   const scan::ImageAssembler& img = raster_->image();
   if (q->raster_samples != img.samples())

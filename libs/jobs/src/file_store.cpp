@@ -2,25 +2,43 @@
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
+#include <stdexcept>
 
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 
+#include "afm/core/json_limits.hpp"
+#include "afm/core/path_policy.hpp"
 #include "afm/jobs/store.hpp"
 #include "afm/jobs/wire.hpp"
 
 namespace afm::jobs {
 
-bool IsSafeJobId(const std::string& id) {
-  if (id.empty() || id.size() > 63) return false;
-  for (char c : id)
-    if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' || c == '.')) return false;
-  return id[0] != '.';
+bool IsSafeJobId(const std::string& id) { return IsSafeId(id); }
+
+void MarkRasterStarted(JobRecord& j) {
+  j.state = JobState::kScanning;
+  j.line = 0;
+}
+void MarkRetracting(JobRecord& j) { j.state = JobState::kRetracting; }
+void MarkLineFinished(JobRecord& j, int line, int lines, double eta_s) {
+  j.state = JobState::kScanning;
+  j.line = line + 1;
+  j.progress = static_cast<double>(line + 1) / lines;
+  j.eta_s = eta_s;
+}
+void MarkWaiting(JobRecord& j, const std::string& why) {
+  j.state = JobState::kQueued;
+  j.reason = why;
 }
 
 namespace {
+
+// A journal file: the accepted document (AdmissionOptions::json, at most 1 MiB and depth 64 by
+// default) wrapped in one object and indented.
+constexpr JsonLimits kJournalLimits{256u << 20, 128};
 
 bool MakeDirs(const std::string& d) {
   std::string cur;
@@ -103,7 +121,13 @@ class FileStore final : public Store {
     for (const auto& f : ListDir(data_ + "/queue")) {
       if (f.size() < 6 || f.substr(f.size() - 5) != ".json") continue;
       try {
-        Json q = Json::parse(ReadFile(data_ + "/queue/" + f));
+        // Bounded like the submission (the journal wraps the document in one more level); a file
+        // over the limits, e.g. written by an older version, is skipped, never parsed.
+        auto text = ReadRegularFile(data_ + "/queue/" + f, kJournalLimits.max_bytes, "");
+        if (!text.ok()) throw std::runtime_error(text.message());
+        auto parsed = ParseJsonText(*text, kJournalLimits, f);
+        if (!parsed.ok()) throw std::runtime_error(parsed.message());
+        const Json& q = *parsed;
         JobRecord e;
         e.id = q.at("job_id").get<std::string>();
         e.client = q.value("client_id", std::string());
@@ -121,28 +145,35 @@ class FileStore final : public Store {
 
   Status Retire(const JobRecord& r) override {
     std::remove(JournalPath(r).c_str());
-    if (r.out_dir.empty()) return Status::Ok();
-    const Json st = {{"job_id", r.id}, {"state", ToWire(r.state)}, {"reason", r.reason}};
-    if (!WriteFileAtomic(r.out_dir + "/status.json", st.dump(1), false)) return Status::Io("cannot write " + r.out_dir + "/status.json");
+    // The tombstone: every retired job leaves its final state in its folder (also one that failed
+    // or was cancelled before it wrote results: "results" false), so a query or a submission of
+    // the same id finds it after the queue forgot the job or the service restarted.
+    const std::string dir = r.out_dir.empty() ? JobDir(r.id) : r.out_dir;
+    if (!MakeDirs(dir)) return Status::Io("cannot create " + dir);
+    const Json st = {{"job_id", r.id}, {"state", ToWire(r.state)}, {"reason", r.reason}, {"results", !r.out_dir.empty()}};
+    if (!WriteFileAtomic(dir + "/status.json", st.dump(1), false)) return Status::Io("cannot write " + dir + "/status.json");
     return Status::Ok();
   }
 
   std::optional<JobRecord> FindRetired(const std::string& id) override {
-    const std::string dir = JobDir(id);
     if (!IsSafeJobId(id)) return std::nullopt;
-    const std::string text = ReadFile(dir + "/status.json");
-    if (text.empty()) return std::nullopt;
+    const std::string dir = JobDir(id);
+    auto text = ReadRegularFile(dir + "/status.json", 1u << 20, "");
+    if (!text.ok() || text->empty()) return std::nullopt;
     JobRecord e;
     e.id = id;
     e.state = JobState::kDone;
+    e.out_dir = dir;
+    auto st = ParseJsonText(*text, JsonLimits{1u << 20, 4}, "status.json");
     try {
-      Json st = Json::parse(text);
-      FromWire(st.value("state", std::string("done")), &e.state);
-      e.reason = st.value("reason", std::string());
-    } catch (...) {
+      if (st.ok() && st->is_object()) {
+        FromWire(st->value("state", std::string("done")), &e.state);
+        e.reason = st->value("reason", std::string());
+        if (!st->value("results", true)) e.out_dir.clear();
+      }
+    } catch (const std::exception&) {
       e.state = JobState::kDone;
     }
-    e.out_dir = dir;
     return e;
   }
 
@@ -153,9 +184,7 @@ class FileStore final : public Store {
     if (!MakeDirs(d)) return Status::Io("cannot create " + d);
     Json j = {{"attempt", attempt}, {"reason", why}};
     if (!result_json.empty()) {
-      try {
-        j["sequence"] = Json::parse(result_json);
-      } catch (const std::exception&) {}
+      if (auto seq = ParseJsonText(result_json, JsonLimits{16u << 20, 64}, "sequence"); seq.ok()) j["sequence"] = std::move(*seq);
     }
     if (!WriteFileAtomic(d + "/interrupted-" + std::to_string(attempt) + ".json", j.dump(1), false))
       return Status::Io("cannot write " + d + "/interrupted-" + std::to_string(attempt) + ".json");

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "afm/core/json_limits.hpp"
 #include "afm/jobs/wire.hpp"
 #include "afm/scan/job.hpp"
 
@@ -20,46 +21,54 @@ Store::Recovered Queue::Recover() {
 
 Queue::SubmitAnswer Queue::Submit(const std::string& id, const std::string& client, const std::string& job_json) {
   SubmitAnswer a;
-  if (!IsSafeJobId(id)) {
-    a.reason = "job_id: '" + id + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ ., not starting with .)";
+  auto refuse = [&](Refusal r, std::string why) {
+    a.refusal = r;
+    a.reason = std::move(why);
     return a;
-  }
+  };
+  if (!IsSafeJobId(id))
+    return refuse(Refusal::kUnsafeId, "job_id: '" + id.substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ ., not starting with .)");
   {
     std::lock_guard<std::mutex> l(mu_);
-    if (jobs_.count(id)) {
-      a.reason = "job_id: '" + id + "' was already submitted";
-      return a;
-    }
+    if (jobs_.count(id)) return refuse(Refusal::kDuplicateId, "job_id: '" + id + "' was already submitted");
+    const size_t unfinished = queue_.size() + (running_.empty() ? 0 : 1);
+    if (unfinished >= static_cast<size_t>(o_.queue_capacity))
+      return refuse(Refusal::kQueueFull, "queue_full: " + std::to_string(unfinished) + " unfinished jobs, the limit " +
+                                             std::to_string(o_.queue_capacity) + " (queue_capacity); submit again later");
   }
-  Json doc;
-  try {
-    doc = Json::parse(job_json);
-  } catch (const std::exception& e) {
-    a.reason = std::string("job: not JSON: ") + e.what();
-    return a;
-  }
-  auto job = scan::Job::FromJson(doc, "job");
-  if (!job.ok()) {
-    a.reason = job.message();
-    return a;
-  }
+  if (store_->FindRetired(id)) return refuse(Refusal::kDuplicateId, "job_id: '" + id + "' was already submitted");
+  // Size and depth first (non-recursive pre-scan): nothing deeper than the limit is parsed, copied,
+  // dumped or persisted.
+  if (auto st = CheckJsonText(job_json, o_.json, "job"); !st.ok()) return refuse(Refusal::kLimit, st.message());
+  auto doc = ParseJsonText(job_json, o_.json, "job");
+  if (!doc.ok()) return refuse(Refusal::kInvalidJob, doc.message());
+  auto job = scan::Job::FromJson(*doc, "job", files_);
+  if (!job.ok()) return refuse(Refusal::kInvalidJob, job.message());
+  if (auto st = CheckAdmission(*job, o_); !st.ok())
+    return refuse(st.code() == StatusCode::kResourceExhausted ? Refusal::kLimit : Refusal::kInvalidJob, st.message());
   JobRecord e;
   e.id = id;
   e.client = client;
-  e.document = doc.dump();
+  e.document = doc->dump();
   e.lines = job->scan.lines;
   std::lock_guard<std::mutex> l(mu_);
+  if (jobs_.count(id)) return refuse(Refusal::kDuplicateId, "job_id: '" + id + "' was already submitted");
   e.order = next_order_++;
-  if (auto st = store_->Accept(e); !st.ok()) {
-    a.reason = st.message();
-    return a;
-  }
+  if (auto st = store_->Accept(e); !st.ok()) return refuse(Refusal::kStore, st.message());
   a.position = static_cast<uint32_t>(queue_.size() + (running_.empty() ? 0 : 1));
   jobs_[e.id] = e;
   queue_.push_back(e.id);
   a.accepted = true;
   a.record = e;
   return a;
+}
+
+void Queue::RetainFinished(const std::string& id) {
+  finished_.push_back(id);
+  while (finished_.size() > static_cast<size_t>(o_.retained_finished)) {
+    jobs_.erase(finished_.front());
+    finished_.pop_front();
+  }
 }
 
 Queue::CancelAnswer Queue::Cancel(const std::string& id) {
@@ -76,6 +85,7 @@ Queue::CancelAnswer Queue::Cancel(const std::string& id) {
     store_->Retire(e);
     a.action = CancelAction::kCancelledQueued;
     a.record = e;
+    RetainFinished(id);
   } else if (running_ == e.id) {
     cancel_requested_ = true;
     a.action = CancelAction::kStopRunning;
@@ -121,7 +131,9 @@ JobRecord Queue::Finish(const std::string& id, JobState state, const std::string
   j.eta_s = 0;
   if (state == JobState::kDone) j.progress = 1;
   store_->Retire(j);
-  return j;
+  const JobRecord done = j;
+  RetainFinished(id);
+  return done;
 }
 
 std::optional<JobRecord> Queue::Find(const std::string& id) const {

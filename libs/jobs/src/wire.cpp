@@ -29,6 +29,8 @@ constexpr const char* kFaults[] = {"",
                                    "plan_lost",
                                    "planner_rejected",
                                    "injection_lost"};
+constexpr const char* kRefusals[] = {"", "invalid_job", "limit", "queue_full", "duplicate_id", "unsafe_id", "store", "schema"};
+static_assert(std::size(kRefusals) == static_cast<size_t>(Refusal::kSchema) + 1);
 static_assert(std::size(kJobStates) == static_cast<size_t>(JobState::kUnknown) + 1);
 static_assert(std::size(kFaults) == static_cast<size_t>(Fault::kInjectionLost) + 1);
 
@@ -36,6 +38,7 @@ static_assert(std::size(kFaults) == static_cast<size_t>(Fault::kInjectionLost) +
 
 const char* ToWire(JobState s) { return kJobStates[static_cast<size_t>(s)]; }
 const char* ToWire(Fault f) { return kFaults[static_cast<size_t>(f)]; }
+const char* ToWire(Refusal r) { return kRefusals[static_cast<size_t>(r)]; }
 bool FromWire(const std::string& name, JobState* out) { return Lookup(kJobStates, name, out); }
 bool FromWire(const std::string& name, Fault* out) { return !name.empty() && Lookup(kFaults, name, out); }
 

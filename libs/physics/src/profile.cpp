@@ -55,7 +55,9 @@ Result<std::unique_ptr<Plant>> CreatePlant(const Profile& p, const Topography* t
   return std::unique_ptr<Plant>(std::move(*ph));
 }
 
-Result<Profile> LoadProfile(const std::string& name_or_path) {
+Result<Profile> LoadProfile(const std::string& name_or_path) { return LoadProfile(name_or_path, nullptr); }
+
+Result<Profile> LoadProfile(const std::string& name_or_path, const PathPolicy* files) {
   const auto& emb = EmbeddedProfiles();
   if (auto it = emb.find(name_or_path); it != emb.end()) {
     Json j;
@@ -66,12 +68,24 @@ Result<Profile> LoadProfile(const std::string& name_or_path) {
     }
     return ParseProfile(j, "profile " + name_or_path);
   }
-  if (!std::filesystem::exists(name_or_path)) {
-    std::string names;
-    for (const auto& [k, _] : emb) names += (names.empty() ? "" : ", ") + k;
-    return Status::NotFound("profile \"" + name_or_path + "\": neither a built-in profile (" + names + ") nor an existing file");
+  std::string names;
+  for (const auto& [k, _] : emb) names += (names.empty() ? "" : ", ") + k;
+  const std::string shown =
+      name_or_path.size() > 80 ? name_or_path.substr(0, 80) + "... (" + std::to_string(name_or_path.size()) + " characters)" : name_or_path;
+  std::string path = name_or_path;
+  if (files != nullptr) {
+    auto p = files->ResolveFile(name_or_path, "path");
+    if (!p.ok())
+      return Status::NotFound("profile \"" + shown + "\": neither a built-in profile (" + names + ") nor a file the instrument allows (" +
+                              p.message() + ")");
+    path = *p;
+  } else {
+    // No exceptions: a name too long for the file system is "not an existing file" too.
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(name_or_path, ec))
+      return Status::NotFound("profile \"" + shown + "\": neither a built-in profile (" + names + ") nor an existing file");
   }
-  auto j = ReadJsonFile(name_or_path);
+  auto j = ReadJsonFile(path);
   if (!j.ok()) return j.status();
   return ParseProfile(*j, name_or_path);
 }

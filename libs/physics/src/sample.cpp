@@ -11,6 +11,7 @@
 #include <map>
 #include <sstream>
 
+#include "afm/core/path_policy.hpp"
 #include "afm/core/units.hpp"
 #include "afm/core/validate.hpp"
 
@@ -187,8 +188,10 @@ double HeightMap::Interpolate(double x, double y, bool wrap) const noexcept {
 
 Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size, double y_size, double x_offset, double y_offset,
                                    double z_scale) {
-  std::ifstream in(path);
-  if (!in) return Status::NotFound("height map " + path + ": cannot open");
+  // A regular file of at most kMaxHeightMapBytes, read without blocking (no FIFO or device).
+  auto text = ReadRegularFile(path, kMaxHeightMapBytes, "");
+  if (!text.ok()) return text.status().WithPrefix("height map");
+  std::istringstream in(*text);
   HeightMap m;
   std::string line;
   int lineno = 0;
@@ -225,9 +228,9 @@ Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size, doubl
 }
 
 Result<HeightMap> ReadGsf(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::NotFound("gsf " + path + ": cannot open");
-  std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto text = ReadRegularFile(path, kMaxHeightMapBytes, "");
+  if (!text.ok()) return text.status().WithPrefix("gsf");
+  const std::string& data = *text;
   const std::string magic = "Gwyddion Simple Field 1.0\n";
   if (data.compare(0, magic.size(), magic) != 0) return Status::DataLoss("gsf " + path + ": missing \"Gwyddion Simple Field 1.0\" header");
   const size_t nul = data.find('\0');

@@ -1,8 +1,10 @@
 #include "afm/recording/recording.hpp"
 
+#include <sys/stat.h>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -121,6 +123,10 @@ Result<Recording> ParseRecording(const Json& j, const std::string& base_dir, con
   fs::path dp(data);
   if (dp.is_relative() && !base_dir.empty()) dp = fs::path(base_dir) / dp;
   rec.data_path = dp.string();
+  // A regular file only (a FIFO or device named by a sidecar is refused, never waited on).
+  struct stat st;
+  if (stat(rec.data_path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
+    return Status::InvalidArgument(r.path_of("data") + ": \"" + rec.data_path + "\" is not a regular file");
   std::ifstream in(rec.data_path, std::ios::binary);
   if (!in) return Status::NotFound(r.path_of("data") + ": cannot open \"" + rec.data_path + "\"");
   std::vector<char> iobuf(1 << 20);

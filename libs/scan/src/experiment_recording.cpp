@@ -1,6 +1,7 @@
 // The plant's side of an injection experiment (experiment.hpp): its request and its recording.
 #include <filesystem>
 
+#include "afm/core/json_limits.hpp"
 #include "afm/recording/recording.hpp"
 #include "afm/scan/experiment.hpp"
 
@@ -13,8 +14,11 @@ Result<ExperimentRequest> ExperimentRequest::FromJson(const Json& doc) {
   auto i = InjectionSpec::FromJson(doc["injection"], "experiment.injection");
   if (!i.ok()) return i.status();
   r.injection = *i;
-  r.record_dir = doc.value("record_dir", std::string());
-  const std::string src = doc.value("injection_source", std::string("generated"));
+  auto text = [&](const char* key, const std::string& def) {
+    return doc.contains(key) && doc[key].is_string() ? doc[key].get<std::string>() : doc.contains(key) ? std::string("?") : def;
+  };
+  r.record_dir = text("record_dir", "");
+  const std::string src = text("injection_source", "generated");
   if (src != "generated" && src != "shm")
     return Status::InvalidArgument("experiment.injection_source: '" + src + "' (allowed: generated, shm)");
   r.streamed = src == "shm";
@@ -22,6 +26,28 @@ Result<ExperimentRequest> ExperimentRequest::FromJson(const Json& doc) {
     return Status::InvalidArgument("experiment.record_dir: an absolute directory is required");
   r.job = doc["job"];
   return r;
+}
+
+Result<PlantRunRequest> ReadPlantRun(const std::string& run_id, bool experiment, const std::string& json, const PathPolicy& files) {
+  if (!IsSafeId(run_id)) return Status::InvalidArgument("job_id: '" + run_id.substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ .)");
+  // An experiment wraps the job in one more object.
+  auto doc = ParseJsonText(json, JsonLimits{2u << 20, 65}, "job_json");
+  if (!doc.ok()) return doc.status();
+  PlantRunRequest out;
+  out.experiment = experiment;
+  if (experiment) {
+    auto r = ExperimentRequest::FromJson(*doc);
+    if (!r.ok()) return r.status();
+    out.x = std::move(*r);
+    auto dir = files.ResolveWriteDir(out.x.record_dir, "experiment.record_dir");
+    if (!dir.ok()) return dir.status();
+    out.x.record_dir = *dir;
+    *doc = out.x.job;
+  }
+  auto job = Job::FromJson(*doc, "job", &files);
+  if (!job.ok()) return job.status();
+  out.job = std::move(*job);
+  return out;
 }
 
 Result<std::string> WriteExperimentRecording(const ExperimentRecord& xr, const InjectionSpec& inj, const Job& job,

@@ -31,7 +31,7 @@ Result<std::unique_ptr<control::Controller>> CreateJobController(const Json& spe
 
 namespace {
 // {"schema", "replay": {"recording"}, "controller"?, "seed"?}: the recorded job with the overrides.
-Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
+Result<Job> ReplayJobFromJson(const Json& j, const std::string& path, const PathPolicy* files) {
   JsonReader r(j, path);
   const std::string schema = r.string("schema");
   if (r.ok() && schema != kJobSchema) r.fail("schema", "unsupported \"" + schema + "\" (allowed \"" + std::string(kJobSchema) + "\")");
@@ -47,6 +47,10 @@ Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
   if (has_seed) r.number("seed", 0, 9007199254740992.0);
   r.reject_unknown();
   if (!r.ok()) return r.status();
+  if (files != nullptr) {
+    auto allowed = files->ResolveFile(rec, path + ".replay.recording");
+    if (!allowed.ok()) return allowed.status();
+  }
   auto side = ReadJsonFile(rec);
   if (!side.ok()) return side.status().WithPrefix(path + ".replay.recording");
   if (!side->is_object() || !side->contains("job") || !(*side)["job"].is_object())
@@ -56,7 +60,7 @@ Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
   if (ctl) recorded["controller"] = *ctl;
   if (has_seed) recorded["seed"] = j["seed"];
   if (recorded.contains("options") && recorded["options"].is_object()) recorded["options"].erase("record");
-  auto job = Job::FromJson(recorded, path + ".replay.recording.job");
+  auto job = Job::FromJson(recorded, path + ".replay.recording.job", files);
   if (!job.ok()) return job.status();
   job->replay_recording = rec;
   job->doc = recorded;  // the job that ran (the summary names the recording)
@@ -64,9 +68,9 @@ Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
 }
 }  // namespace
 
-Result<Job> Job::FromJson(const Json& j, const std::string& path) {
+Result<Job> Job::FromJson(const Json& j, const std::string& path, const PathPolicy* files) {
   if (!j.is_object()) return Status::InvalidArgument(path + ": expected a JSON object");
-  if (j.contains("replay")) return ReplayJobFromJson(j, path);
+  if (j.contains("replay")) return ReplayJobFromJson(j, path, files);
   Job job;
   job.doc = j;
   JsonReader r(j, path);
@@ -74,7 +78,7 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path) {
   if (r.ok() && schema != kJobSchema) r.fail("schema", "unsupported \"" + schema + "\" (allowed \"" + std::string(kJobSchema) + "\")");
   job.profile_name = r.string("profile");
   if (r.ok()) {
-    auto prof = physics::LoadProfile(job.profile_name);
+    auto prof = physics::LoadProfile(job.profile_name, files);
     if (!prof.ok())
       r.fail("profile", prof.message());
     else
@@ -86,6 +90,10 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path) {
       r.merge(sp.status());
     else
       job.sample = *sp;
+    if (sp.ok() && files != nullptr && sp->kind == physics::SampleKind::kHeightMap) {
+      auto allowed = files->ResolveFile(sp->path, r.path_of("sample") + ".path");
+      if (!allowed.ok()) r.merge(allowed.status());
+    }
   }
   // Tip: the profile's unless given.
   job.tip.radius_m = job.profile.tip_radius_m;

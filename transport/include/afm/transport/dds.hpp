@@ -34,7 +34,7 @@ class Topic;
 namespace afm::transport {
 
 // The version of idl/afm.idl every message carries in `schema`; receivers refuse other versions.
-inline constexpr uint16_t kSchemaVersion = 2;
+inline constexpr uint16_t kSchemaVersion = 3;
 
 struct DdsConfig {
   int domain_id = 0;

@@ -1,4 +1,4 @@
-// The enums of idl/afm.idl (schema 2) by name, and what a receiver concludes from a fault.
+// The enums of idl/afm.idl (schema 3) by name, and what a receiver concludes from a fault.
 // Names are the lower-case words people and JSON documents use ("queued", "lockstep", ...): the
 // CLI prints them, afm-scan's job list (JobList.jobs_json) and persisted queue carry them.
 #pragma once
@@ -17,6 +17,7 @@ const char* ToString(msg::RunClock v);       // default, lockstep, realtime
 const char* ToString(msg::PlantRunState v);  // accepted, engaging, scanning, retracting, done, failed
 const char* ToString(msg::Fault v);          // none, invalid_request, controller_refused, ...
 const char* ToString(msg::TuneKind v);       // doctor, frf
+const char* ToString(msg::JobRefusal v);     // none, invalid_job, limit, queue_full, duplicate_id, unsafe_id, store, schema
 
 // The enumerator named s (one of the names above); false (out unchanged) for any other text.
 bool Parse(const std::string& s, msg::ServiceState* out);
@@ -27,6 +28,7 @@ bool Parse(const std::string& s, msg::RunClock* out);
 bool Parse(const std::string& s, msg::PlantRunState* out);
 bool Parse(const std::string& s, msg::Fault* out);
 bool Parse(const std::string& s, msg::TuneKind* out);
+bool Parse(const std::string& s, msg::JobRefusal* out);
 
 // The StatusCode of a failed run's fault: kUnavailable for a fault of the instrument (a peer or a
 // transport lost: the controller absent, unsubscribed or silent, a lost plan or injection block;

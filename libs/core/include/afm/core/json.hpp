@@ -71,7 +71,12 @@ Result<T> FinishFromJson(JsonReader& r, T value, const std::string& path) {
   return value;
 }
 
+// A JSON file (comments allowed): a regular file (opened O_NONBLOCK: a FIFO or device is refused,
+// never waited on) within limits (default kFileJsonLimits of json_limits.hpp: 64 MiB, depth 64),
+// checked by the non-recursive pre-scan before it is parsed.
+struct JsonLimits;
 Result<Json> ReadJsonFile(const std::string& path);
+Result<Json> ReadJsonFile(const std::string& path, const JsonLimits& limits);
 Status WriteJsonFile(const std::string& path, const Json& j);
 
 }  // namespace afm

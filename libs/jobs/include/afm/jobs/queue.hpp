@@ -1,8 +1,10 @@
 // The jobs of one instrument: accepted jobs in acceptance order, the one running, and the
 // finished ones of this session, each with its state. Submissions and cancellations are decisions
 // on the queue's state (no messages here: a service turns the answers into its replies). Every
-// accepted job is in the Store's journal before Submit returns its acceptance. Thread-safe (the
-// command thread and the worker of a service share it).
+// accepted job is in the Store's journal before Submit returns its acceptance. Bounded: at most
+// AdmissionOptions::queue_capacity unfinished jobs (past it: Refusal::kQueueFull), and the last
+// retained_finished finished jobs in memory (older ones are found through the store's tombstone,
+// Store::FindRetired). Thread-safe (the command thread and the worker of a service share it).
 #pragma once
 #include <cstdint>
 #include <deque>
@@ -13,24 +15,30 @@
 #include <vector>
 
 #include "afm/core/json.hpp"
+#include "afm/core/path_policy.hpp"
+#include "afm/jobs/admission.hpp"
 #include "afm/jobs/store.hpp"
 
 namespace afm::jobs {
 
 class Queue {
  public:
-  explicit Queue(Store* store) : store_(store) {}
+  // files: the names a job may use (null: any path); o: the ceilings (valid, IsValid).
+  explicit Queue(Store* store, AdmissionOptions o = {}, const PathPolicy* files = nullptr) : store_(store), o_(o), files_(files) {}
   // The journal's jobs, queued again in their order; returns what was recovered and skipped.
   Store::Recovered Recover();
 
   struct SubmitAnswer {
     bool accepted = false;
-    std::string reason;     // why refused
+    Refusal refusal = Refusal::kNone;
+    std::string reason;     // why refused (names the field, the limit and the value)
     uint32_t position = 0;  // jobs before it (the running one included)
     JobRecord record;       // the accepted job
   };
-  // Refuses an unsafe or already used id, a document that is not an afm-job/1 job, or a job the
-  // store cannot persist; the reason names the field.
+  // Refuses an unsafe or already used id (also one retired in an earlier session), a full queue,
+  // a document over the JSON limits or not an afm-job/1 job, names outside the allowed folders,
+  // a job over the ceilings or with an unknown controller (CheckAdmission), or a job the store
+  // cannot persist; the reason names the field.
   SubmitAnswer Submit(const std::string& id, const std::string& client, const std::string& job_json);
 
   enum class CancelAction { kNone, kCancelledQueued, kStopRunning };
@@ -58,7 +66,8 @@ class Queue {
     f(e);
     return e;
   }
-  // The job ends in a final state (it leaves the journal, Store::Retire); returns its record.
+  // The job ends in a final state (it leaves the journal, Store::Retire); returns its record. The
+  // oldest finished jobs beyond retained_finished leave the memory.
   JobRecord Finish(const std::string& id, JobState state, const std::string& reason);
   // This session's job, or a retired one of an earlier session (the store's), or nullopt.
   std::optional<JobRecord> Find(const std::string& id) const;
@@ -69,8 +78,12 @@ class Queue {
   std::string Describe(bool* busy) const;
 
  private:
+  void RetainFinished(const std::string& id);  // under mu_
   Store* store_;
+  AdmissionOptions o_;
+  const PathPolicy* files_;
   mutable std::mutex mu_;
+  std::deque<std::string> finished_;  // finished jobs in memory, oldest first
   std::map<std::string, JobRecord> jobs_;
   std::deque<std::string> queue_;
   std::string running_, run_id_;

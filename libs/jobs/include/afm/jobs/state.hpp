@@ -35,4 +35,16 @@ enum class Fault : uint8_t {
 };
 inline bool IsInstrumentFault(Fault f) { return f != Fault::kNone; }
 
+// Why a submission was refused (JobAck.refusal), beside the human-readable reason.
+enum class Refusal : uint8_t {
+  kNone,         // accepted
+  kInvalidJob,   // the document is not an acceptable afm-job/1 job (reason names the field)
+  kLimit,        // the job exceeds a ceiling (size, depth, samples, duration, memory, disk)
+  kQueueFull,    // the queue holds queue_capacity unfinished jobs
+  kDuplicateId,  // the job id was already used on this instrument
+  kUnsafeId,     // the job id cannot be a file name (IsSafeJobId)
+  kStore,        // the store cannot persist the job
+  kSchema,       // the message is of another schema version
+};
+
 }  // namespace afm::jobs

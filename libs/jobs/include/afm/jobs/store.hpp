@@ -31,6 +31,14 @@ struct JobRecord {
   double eta_s = -1;         // estimated time to the end of the raster, s (-1: not known)
 };
 
+// A record on the events of its attempt (what JobStatus then says): the raster started (scanning,
+// line 0), retracting, line `line` of `lines` finished (scanning, line + 1 done, progress, ETA s),
+// waiting to run again (queued, why).
+void MarkRasterStarted(JobRecord& j);
+void MarkRetracting(JobRecord& j);
+void MarkLineFinished(JobRecord& j, int line, int lines, double eta_s);
+void MarkWaiting(JobRecord& j, const std::string& why);
+
 // 1 to 63 of A-Z a-z 0-9 - _ ., not starting with '.': an id that is safe as a file name.
 bool IsSafeJobId(const std::string& id);
 

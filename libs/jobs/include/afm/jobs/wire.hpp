@@ -10,6 +10,7 @@ namespace afm::jobs {
 
 const char* ToWire(JobState s);  // "queued", "engaging", ..., "unknown"
 const char* ToWire(Fault f);     // "" for kNone, else e.g. "controller_lost"
+const char* ToWire(Refusal r);   // "" for kNone, else "invalid_job", "limit", "queue_full", ...
 // False (and *out unchanged) for a name that is not one of the above.
 bool FromWire(const std::string& name, JobState* out);
 bool FromWire(const std::string& name, Fault* out);

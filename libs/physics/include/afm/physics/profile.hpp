@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "afm/core/json.hpp"
+#include "afm/core/path_policy.hpp"
 #include "afm/physics/modal_plant.hpp"
 #include "afm/physics/physical_plant.hpp"
 
@@ -29,6 +30,9 @@ struct Profile {
 // name: a built-in profile name, or a path to a JSON file. Refuses malformed documents with a
 // message naming the field; nothing half-loaded is returned.
 Result<Profile> LoadProfile(const std::string& name_or_path);
+// The same for a name from a request: a path is read only when files allows it (PathPolicy:
+// inside a read folder, a regular file, size-capped); the refusal lists the built-in names.
+Result<Profile> LoadProfile(const std::string& name_or_path, const PathPolicy* files);
 Result<Profile> ParseProfile(const Json& doc, const std::string& origin);
 
 // The plant a profile describes (modal or physical), at rest; topo may be null (flat sample).

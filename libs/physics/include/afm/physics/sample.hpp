@@ -78,6 +78,8 @@ struct HeightMap {
   // nx dx and ny dy).
   double Interpolate(double x, double y, bool wrap) const noexcept;
 };
+// Height-map files are regular files of at most this size (a FIFO or device is refused unread).
+inline constexpr uint64_t kMaxHeightMapBytes = 256u << 20;
 // CSV grid: one row per y, values separated by commas, semicolons, tabs or spaces; '#' lines and
 // blank lines ignored. x_size/y_size: the field's full extent (m); z_scale: metres per file unit.
 Result<HeightMap> ReadHeightMapCsv(const std::string& path, double x_size_m, double y_size_m, double x_offset_m, double y_offset_m,

@@ -65,6 +65,17 @@ struct ExperimentRequest {
   static Result<ExperimentRequest> FromJson(const Json& doc);
 };
 
+// A PlantRun as afm-plant reads it (pure: no file is written; files read only as files allows):
+// run_id a safe file name, the document within 2 MiB and depth 65 (json_limits.hpp), an
+// experiment's record_dir inside the data folder (files.write_root; made canonical), the job
+// (afm-job/1, its names through files). Refusals name the field.
+struct PlantRunRequest {
+  bool experiment = false;
+  ExperimentRequest x;  // experiment only
+  Job job;
+};
+Result<PlantRunRequest> ReadPlantRun(const std::string& run_id, bool experiment, const std::string& json, const PathPolicy& files);
+
 // The experiment as afm-recording/1 in <dir>/recording.json (folder created): input vz_V (as
 // applied), output psd_V, time t_s, and r_V, controller_V, x_m, y_m, z_m, lateral_V,
 // force_N_truth, in_contact_truth; the nominal is {"profile": <the job's profile>}. Returns the

@@ -9,6 +9,7 @@
 
 #include "afm/control/controller.hpp"
 #include "afm/core/json.hpp"
+#include "afm/core/path_policy.hpp"
 #include "afm/core/status.hpp"
 #include "afm/physics/profile.hpp"
 #include "afm/physics/sample.hpp"
@@ -50,7 +51,9 @@ struct Job {
 
   // The registry spec actually run: creep_comp(feedforward(controller)) as enabled.
   Json EffectiveControllerSpec() const;
-  static Result<Job> FromJson(const Json& j, const std::string& path = "job");
+  // files: how names from a request reach the file system (the profile, sample.path of a height
+  // map, replay.recording: PathPolicy, refused outside its folders); null: any path (afm sim).
+  static Result<Job> FromJson(const Json& j, const std::string& path = "job", const PathPolicy* files = nullptr);
   static Result<Job> Load(const std::string& file);
 };
 

@@ -1,0 +1,51 @@
+// Admission at submit: the ceilings a job must fit before the instrument accepts it, and the
+// estimate they are checked against. A refusal names the field, the limit and the estimate
+// ("job.scan: estimated 4.3e+09 samples exceed the limit 1e+09 (max_samples)").
+//
+// The estimate (an upper bound for the job as written; libs/scan sequence.hpp and trajectory.hpp
+// say how a job runs), T = 1 / the profile's sample_rate_hz:
+//   raster   = lines (n_trace + n_retrace + n_turn) + (lines - 1) n_hold samples, with
+//              n_pass = max(1, round(size_x / (v T))) at the trace speed v (retrace: v, or
+//              flyback_factor v for a ramp raster) and the holds turn_hold_s / T, line_hold_s / T
+//              (variable speed: hold1_s, hold2_s; passes at the slowest speed, min_factor v);
+//   engage   = (baseline_s + max_travel / approach speed + settle_s) / T (the approach's worst case);
+//   retract  = (distance / speed) / T;
+//   samples  = raster + engage + retract, duration_s = samples T (instrument time);
+//   image    = lines pixels (2 directions x 5 channels x 8 B of sums + 2 x 4 B of counts, the
+//              ImageAssembler, + 2 x 8 B for the image taken and levelled while written) bytes;
+//   disk     = lines pixels (10 images x (4 B .gsf + 4 B PNG) + 2 x 25 B of persisted lines)
+//              + (options.record: raster samples x 18 columns x 25 B of CSV) bytes.
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "afm/core/json.hpp"
+#include "afm/core/json_limits.hpp"
+#include "afm/core/status.hpp"
+#include "afm/scan/job.hpp"
+
+namespace afm::jobs {
+
+struct AdmissionOptions {
+  JsonLimits json{1u << 20, 64};                      // the job document (JobSubmit.job_json): 1 MiB, depth 64
+  double max_samples = 1e9;                           // samples of the whole job (4.6 h at 60 kHz), [1, 1e12]
+  double max_duration_s = 8 * 3600.0;                 // instrument time of the whole job, s, [1, 1e7]
+  double max_image_bytes = 1024.0 * 1024 * 1024;      // image memory while the job runs (1 GiB), [1, 1e12]
+  double max_disk_bytes = 16.0 * 1024 * 1024 * 1024;  // files the job writes (16 GiB), [1, 1e14]
+  int queue_capacity = 100;                           // accepted and unfinished jobs (queued + running), [1, 1e6]
+  int retained_finished = 1000;                       // finished jobs kept in memory (older: the store's tombstone), [0, 1e7]
+  // Ok, or false with *why naming the option and its allowed range.
+  bool IsValid(std::string* why) const;
+};
+
+struct JobEstimate {
+  double samples = 0, raster_samples = 0, duration_s = 0, image_bytes = 0, disk_bytes = 0;
+  Json ToJson() const;  // {"samples", "raster_samples", "duration_s", "image_bytes", "disk_bytes"}
+};
+JobEstimate EstimateJob(const scan::Job& job);
+
+// The job against the ceilings, and its controller spec against the registry (an unknown name is
+// refused with the names that exist; parameters as afm-controller will configure them).
+Status CheckAdmission(const scan::Job& job, const AdmissionOptions& o);
+
+}  // namespace afm::jobs

@@ -1,0 +1,181 @@
+// Admission at submit (libs/jobs admission.hpp, queue.hpp): the estimate of a job's samples
+// against the raster planner and a run, the ceilings and their refusals (field, limit,
+// estimate), unknown controllers, names outside the allowed folders, deeply nested documents,
+// the queue's capacity (queue_full) and the retention of finished jobs.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "afm/jobs/admission.hpp"
+#include "afm/jobs/queue.hpp"
+#include "afm/jobs/wire.hpp"
+#include "afm/scan/sim.hpp"
+
+using namespace afm;
+using namespace afm::jobs;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string TempDir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("afm-admission-test-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return fs::weakly_canonical(p).string();
+}
+
+Json Tiny(int lines = 2) {
+  return Json{{"schema", "afm-job/1"},
+              {"profile", "thesis-rig"},
+              {"sample", {{"builtin", "si_steps_530"}}},
+              {"scan", {{"size_um", 2}, {"lines", lines}, {"pixels", 16}, {"speed_um_s", 20}}},
+              {"setpoint", {{"psd_V", 0.1}}},
+              {"engage", {{"start_gap_nm", 100}, {"speed_um_s", 5}, {"settle_s", 0.02}}},
+              {"controller", {{"name", "i"}, {"params", {{"ki", 700}}}}},
+              {"seed", 3}};
+}
+
+scan::Job Parse(const Json& j) {
+  auto job = scan::Job::FromJson(j, "job");
+  EXPECT_TRUE(job.ok()) << job.message();
+  return *job;
+}
+
+}  // namespace
+
+TEST(Admission, RasterEstimateIsThePlannersCountAndTheTotalBoundsARun) {
+  for (const Json& doc : {Tiny(3), [] {
+                            Json j = Tiny(4);
+                            j["scan"]["kind"] = "ramp";
+                            j["scan"]["turn_hold_s"] = 0.001;
+                            j["scan"]["line_hold_s"] = 0.002;
+                            return j;
+                          }()}) {
+    const scan::Job job = Parse(doc);
+    auto setup = scan::Configure(job);
+    ASSERT_TRUE(setup.ok()) << setup.message();
+    scan::RasterCalibration cal;
+    cal.k_xy_m_per_V = setup->k_xy_m_per_V;
+    cal.sample_period_s = setup->plant->sample_period_s();
+    auto traj = scan::RasterTrajectory::Create(job.scan, cal);
+    ASSERT_TRUE(traj.ok());
+    const JobEstimate e = EstimateJob(job);
+    EXPECT_EQ(e.raster_samples, static_cast<double>(traj->planned_samples()));
+    auto run = scan::RunSim(*setup);
+    ASSERT_TRUE(run.ok()) << run.message();
+    // Upper bound: the engage's worst case (the whole max_travel at the approach speed) is in it.
+    EXPECT_GE(e.samples, static_cast<double>(run->samples));
+    EXPECT_LE(e.samples - run->samples, std::ceil(job.engage.max_travel_m / job.engage.speed_m_s * 60000.0) + 10);
+    EXPECT_NEAR(e.duration_s, e.samples / 60000.0, 1e-9);
+    EXPECT_EQ(e.image_bytes, job.scan.lines * job.scan.pixels * 104.0);
+  }
+}
+
+TEST(Admission, CeilingsRefuseNamingTheFieldTheLimitAndTheEstimate) {
+  AdmissionOptions o;
+  EXPECT_TRUE(CheckAdmission(Parse(Tiny()), o).ok());
+  // Months of samples: 8192 lines of 1 mm at 1 nm/s.
+  Json slow = Tiny();
+  slow["scan"] = {{"size_um", 1000}, {"lines", 8192}, {"pixels", 64}, {"speed_um_s", 0.001}};
+  const Status s = CheckAdmission(Parse(slow), o);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(s.message().find("job.scan: estimated samples"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("exceed the limit 1e+09 (max_samples)"), std::string::npos) << s.message();
+  // Gigabytes of image memory: 8192 x 8192 pixels.
+  Json big = Tiny(8192);
+  big["scan"]["pixels"] = 8192;
+  big["scan"]["speed_um_s"] = 10000;
+  const Status m = CheckAdmission(Parse(big), o);
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(m.message().find("job.scan.pixels: estimated image memory bytes 6.97932e+09 exceed the limit 1.07374e+09"), std::string::npos)
+      << m.message();
+  // Duration and disk, with the ceilings lowered.
+  o.max_duration_s = 1;
+  EXPECT_NE(CheckAdmission(Parse(Tiny()), o).message().find("(max_duration_s)"), std::string::npos);
+  o = AdmissionOptions();
+  o.max_disk_bytes = 1000;
+  EXPECT_NE(CheckAdmission(Parse(Tiny()), o).message().find("(max_disk_bytes)"), std::string::npos);
+  std::string why;
+  o.queue_capacity = 0;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_EQ(why, "admission.queue_capacity: value 0 out of range [1, 1e+06]");
+}
+
+TEST(Admission, UnknownControllersAreRefusedWithTheNamesThatExist) {
+  Json j = Tiny();
+  j["controller"] = {{"name", "pid2"}};
+  const Status s = CheckAdmission(Parse(j), AdmissionOptions());
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("job.controller.name: unknown controller \"pid2\""), std::string::npos) << s.message();
+  for (const char* name : {"i", "pi", "pid", "raoc"}) EXPECT_NE(s.message().find(name), std::string::npos) << s.message();
+  j["controller"] = {{"name", "i"}, {"params", {{"ki", -5}}}};
+  EXPECT_FALSE(CheckAdmission(Parse(j), AdmissionOptions()).ok());
+}
+
+TEST(Admission, SubmitRefusesBadNamesDeepDocumentsAndAFullQueue) {
+  const std::string d = TempDir("submit");
+  auto store = MakeFileStore(d + "/data");
+  ASSERT_TRUE(store->Open().ok());
+  const PathPolicy files = PathPolicy::Make({d + "/data", std::string(AFM_SOURCE_DIR) + "/profiles"}, d + "/data");
+  AdmissionOptions o;
+  o.queue_capacity = 3;
+  o.retained_finished = 2;
+  Queue q(store.get(), o, &files);
+  // The known crash: a 300-character profile name (a file name too long for the file system).
+  Json j = Tiny();
+  j["profile"] = std::string(300, 'p');
+  auto a = q.Submit("long", "c", j.dump());
+  EXPECT_FALSE(a.accepted);
+  EXPECT_EQ(a.refusal, Refusal::kInvalidJob);
+  EXPECT_NE(a.reason.find("job.profile: profile \"pppp"), std::string::npos) << a.reason;
+  EXPECT_NE(a.reason.find("thesis-rig"), std::string::npos) << a.reason;  // the names that exist
+  // A path out of the allowed folders, and the same profile by a path inside them.
+  j["profile"] = std::string(AFM_SOURCE_DIR) + "/profiles/../tests/data/../../profiles/../README.md";
+  a = q.Submit("dots", "c", j.dump());
+  EXPECT_FALSE(a.accepted);
+  EXPECT_NE(a.reason.find("outside the allowed folders"), std::string::npos) << a.reason;
+  j["profile"] = std::string(AFM_SOURCE_DIR) + "/profiles/thesis-rig.json";
+  ASSERT_TRUE(q.Submit("by-path", "c", j.dump()).accepted);
+  // A height map that is a FIFO in the data folder: refused at submit, never opened.
+  ASSERT_EQ(mkfifo((d + "/data/map.csv").c_str(), 0600), 0);
+  j = Tiny();
+  j["sample"] = {{"type", "height_map"}, {"path", d + "/data/map.csv"}};
+  a = q.Submit("fifo", "c", j.dump());
+  EXPECT_FALSE(a.accepted);
+  EXPECT_NE(a.reason.find("job.sample.path: "), std::string::npos) << a.reason;
+  EXPECT_NE(a.reason.find("not a regular file"), std::string::npos) << a.reason;
+  // Nested 100 000 deep: refused by the pre-scan, nothing persisted.
+  std::string deep = "{\"schema\": \"afm-job/1\", \"x\": " + std::string(100000, '[') + std::string(100000, ']') + "}";
+  a = q.Submit("deep", "c", deep);
+  EXPECT_FALSE(a.accepted);
+  EXPECT_EQ(a.refusal, Refusal::kLimit);
+  EXPECT_EQ(a.reason, "job: nesting depth 100001 exceeds the limit 64");
+  EXPECT_EQ(store->Recover().jobs.size(), 1u);
+  // Capacity: 3 unfinished jobs (the running one counts), then queue_full.
+  ASSERT_TRUE(q.Submit("b", "c", Tiny().dump()).accepted);
+  ASSERT_EQ(*q.StartNext(), "by-path");
+  ASSERT_TRUE(q.Submit("c", "c", Tiny().dump()).accepted);
+  a = q.Submit("d", "c", Tiny().dump());
+  EXPECT_FALSE(a.accepted);
+  EXPECT_EQ(a.refusal, Refusal::kQueueFull);
+  EXPECT_EQ(std::string(ToWire(a.refusal)), "queue_full");
+  EXPECT_NE(a.reason.find("the limit 3 (queue_capacity)"), std::string::npos) << a.reason;
+  // Finishing frees a place; finished jobs beyond retained_finished leave the memory but are
+  // still found (the store's tombstone) and their ids stay used.
+  q.Finish("by-path", JobState::kFailed, "test");
+  q.EndRunning();
+  ASSERT_TRUE(q.Submit("d", "c", Tiny().dump()).accepted);
+  q.Cancel("b");
+  q.Cancel("c");
+  EXPECT_EQ(q.List("").size(), 3u);  // d queued + the 2 retained finished (b, c)
+  const auto old = q.Find("by-path");
+  ASSERT_TRUE(old.has_value());
+  EXPECT_EQ(old->state, JobState::kFailed);
+  EXPECT_EQ(old->reason, "test");
+  a = q.Submit("by-path", "c", Tiny().dump());
+  EXPECT_FALSE(a.accepted);
+  EXPECT_EQ(a.refusal, Refusal::kDuplicateId);
+}
