@@ -1,5 +1,6 @@
 // `afm fetch JOB_ID [--out DIR]`: asks afm-scan for a finished job's result again (also a job of
-// an earlier session, from its data directory) and writes its files into DIR.
+// an earlier session, from its data directory) and writes its files into DIR. A job not finished
+// yet: prints "not finished: <state>" and exits 3 (the job goes on).
 #include <cstdio>
 #include <iostream>
 
@@ -43,6 +44,11 @@ int Fetch(const std::vector<std::string>& argv) {
     r_r->Wait(std::chrono::milliseconds(50));
     while (r_r->Take(&r)) {
       if (!t::ForMe(n, r) || r.job_id() != id) continue;
+      if (r.state() != afm::msg::JOB_DONE && r.state() != afm::msg::JOB_FAILED && r.state() != afm::msg::JOB_CANCELLED &&
+          r.state() != afm::msg::JOB_UNKNOWN) {
+        std::printf("afm fetch: %s: %s\n", id.c_str(), r.reason().c_str());  // "not finished: scanning, line 3 of 16"
+        return 3;
+      }
       if (r.files().empty()) {
         std::printf("afm fetch: %s: %s%s%s (no files)\n", id.c_str(), t::ToString(r.state()), r.reason().empty() ? "" : ": ",
                     r.reason().c_str());

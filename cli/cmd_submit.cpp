@@ -14,6 +14,8 @@ namespace {
 using afm::Json;
 namespace t = afm::transport;
 
+bool IsFinal(afm::msg::JobState s) { return s == afm::msg::JOB_DONE || s == afm::msg::JOB_FAILED || s == afm::msg::JOB_CANCELLED; }
+
 int Submit(const std::vector<std::string>& argv) {
   afm::cli::Args a("submit", "JOB.json [--wait] [--out DIR] [--id JOB_ID]");
   a.flag("wait", "wait for the job, show its progress and write the returned files")
@@ -84,8 +86,8 @@ int Submit(const std::vector<std::string>& argv) {
     std::cerr << "afm submit: refused: " << ack.reason() << "\n";
     return 1;
   }
-  std::printf("afm submit: accepted %s (queue position %u; ack after %.1f ms, connect %.0f ms)\n", id.c_str(), ack.queue_position(),
-              (afm::cli::Now() - t_submit) * 1e3, (t_submit - t_connect) * 1e3);
+  std::printf("afm submit: accepted %s (queue position %u; ack after %.1f ms, connect %.0f ms)%s%s\n", id.c_str(), ack.queue_position(),
+              (afm::cli::Now() - t_submit) * 1e3, (t_submit - t_connect) * 1e3, ack.reason().empty() ? "" : ": ", ack.reason().c_str());
   std::fflush(stdout);
   if (!a.has("wait")) return 0;
   const bool quiet = a.has("quiet");
@@ -115,6 +117,9 @@ int Submit(const std::vector<std::string>& argv) {
     }
     while (res_r->Take(&jr)) {
       if (!t::ForMe(n, jr) || jr.job_id() != id) continue;
+      // A result of a job not finished yet answers someone's query (`afm fetch` while it runs):
+      // the job goes on; only a final state ends the wait.
+      if (!IsFinal(jr.state())) continue;
       const std::string out = a.get("out").empty() ? "out/jobs/" + id : a.get("out");
       auto files = afm::cli::WriteResultFiles(jr, out);
       if (!files.ok()) {

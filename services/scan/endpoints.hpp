@@ -5,6 +5,7 @@
 #pragma once
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "../common/service.hpp"
@@ -185,13 +186,13 @@ inline msg::JobStatus StatusOf(const transport::DdsNode& n, const jobs::JobRecor
   return s;
 }
 
-// The result of a job unknown to this instrument.
-inline jobs::JobRecord UnknownJob(const std::string& id) {
-  jobs::JobRecord e;
-  e.id = id;
-  e.state = jobs::JobState::kUnknown;
-  e.reason = "no such job on this instrument";
-  return e;
+// Waits until the writer has a matched reader (afm-plant may start after afm-scan), up to
+// timeout_s, polling every poll_s; false: none (or the service stops).
+template <class W>
+bool WaitForReader(const W& w, double timeout_s, double poll_s) {
+  for (const double t0 = NowS(); w.matched() == 0 && NowS() - t0 < timeout_s && !g_stop.load();)
+    std::this_thread::sleep_for(std::chrono::duration<double>(poll_s));
+  return w.matched() > 0;
 }
 
 // The result with every plain file of the job folder (the store's).

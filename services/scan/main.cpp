@@ -65,8 +65,9 @@ class ScanService final : public afm::jobs::AttemptListener {
     const auto a = queue_.Submit(s.job_id(), s.client_id(), s.job_json());
     io_.ack.Write(afm::services::AckOf(n_, s, a.accepted, a.reason, a.position));
     if (!a.accepted) return;
-    SendStatus(a.record);
-    AFM_LOG(kSvc, "accepted %s from %s (position %u)", s.job_id().c_str(), s.client_id().c_str(), a.position);
+    SendStatus(a.record);  // a duplicate: its current state (and result): the answer of the first time
+    if (a.duplicate && afm::jobs::IsFinal(a.record.state)) SendResult(a.record);
+    AFM_LOG(kSvc, "%s %s from %s (position %u)", a.duplicate ? "again" : "accepted", s.job_id().c_str(), s.client_id().c_str(), a.position);
   }
 
   void OnCancel(const msg::JobCancel& c) {
@@ -82,8 +83,7 @@ class ScanService final : public afm::jobs::AttemptListener {
 
   void OnQuery(const msg::JobQuery& q) {
     if (q.what() != msg::QUERY_RESULT) return (void)io_.list.Write(afm::services::ListOf(n_, q, queue_.List(q.job_id())));
-    const auto found = queue_.Find(q.job_id());
-    SendResult(found ? *found : afm::services::UnknownJob(q.job_id()));
+    SendResult(queue_.ResultAnswer(q.job_id()));  // a job not finished yet: its state, no files
   }
 
   void SendStatus(const JobRecord& e) { io_.status.Write(afm::services::StatusOf(n_, e)); }
@@ -94,8 +94,9 @@ class ScanService final : public afm::jobs::AttemptListener {
     SendStatus(queue_.Update(id_, f));
   }
 
-  void Finish(JobState state, const std::string& reason) {
-    const JobRecord done = queue_.Finish(id_, state, reason);
+  // incomplete_attempt > 0: the job ends without its result after that attempt (Queue::Finish).
+  void Finish(JobState state, const std::string& reason, int incomplete_attempt = 0) {
+    const JobRecord done = queue_.Finish(id_, state, reason, incomplete_attempt);
     SendStatus(done);
     SendResult(done);
     AFM_LOG(kSvc, "%s %s%s%s", id_.c_str(), afm::jobs::ToWire(state), reason.empty() ? "" : ": ", reason.c_str());
@@ -121,60 +122,64 @@ class ScanService final : public afm::jobs::AttemptListener {
   }
   bool Fresh(const std::string& svc) const { return peers_.Fresh(svc, NowS(), policy_.options().peer_fresh_s); }
 
-  // Attempts until the job ends or the policy gives up (a stop leaves it in the journal).
+  // Attempts until the job ends or the policy gives up (a stop leaves it in the journal). A job
+  // recovered with attempts > 0 was interrupted by afm-scan's own stop (Fault::kScanRestarted).
   void RunJob() {
-    for (int attempt = 1;; ++attempt) {
-      std::string fault;
-      afm::jobs::Fault kind = afm::jobs::Fault::kNone;
-      if (RunAttempt(attempt, &kind, &fault) || afm::services::g_stop.load()) return;
-      AFM_LOG(kSvc, "%s: attempt %d interrupted (%s): %s", id_.c_str(), attempt, afm::jobs::ToWire(kind), fault.c_str());
-      if (!policy_.ShouldRetry(attempt, kind)) return Finish(JobState::kFailed, policy_.ExhaustedReason(attempt, fault));
-      const bool had_controller = peers_.Known("afm-controller");
-      for (const double t0 = NowS();; std::this_thread::sleep_for(std::chrono::duration<double>(policy_.options().retry_poll_s))) {
-        PollHeartbeats();
-        if (queue_.cancel_requested()) {
-          queue_.ClearCancel();
-          return Finish(JobState::kCancelled, policy_.CancelledWhileWaitingReason(attempt, fault));
-        }
-        if (afm::services::g_stop.load()) return;
-        const bool plant_ok = Fresh("afm-plant"), ctl_ok = !had_controller || Fresh("afm-controller");
-        if (policy_.ReadyToRetry(attempt, NowS() - t0, plant_ok, ctl_ok)) break;
-        Update([&](JobRecord& j) {
-          j.state = JobState::kQueued;
-          j.reason = policy_.WaitingReason(attempt, fault, plant_ok, ctl_ok);
-        });
+    const JobRecord start = *queue_.Find(id_);
+    afm::jobs::Fault kind = afm::jobs::Fault::kScanRestarted;
+    std::string fault = "afm-scan stopped during the attempt";
+    for (int attempt = start.attempts;;) {
+      if (attempt > 0) {
+        AFM_LOG(kSvc, "%s: attempt %d interrupted (%s): %s", id_.c_str(), attempt, afm::jobs::ToWire(kind), fault.c_str());
+        if (auto why = policy_.FailureAfter(attempt, kind, fault, start.fail_on_interruption))
+          return Finish(JobState::kFailed, *why, attempt);
+        if (!WaitToRetry(attempt, fault)) return;
       }
+      if (RunAttempt(&attempt, &kind, &fault) || afm::services::g_stop.load()) return;
     }
   }
 
+  // Until the next attempt may start; false: the job was cancelled meanwhile, or afm-scan stops.
+  bool WaitToRetry(int attempt, const std::string& fault) {
+    const bool had_controller = peers_.Known("afm-controller");
+    for (const double t0 = NowS(); !afm::services::g_stop.load();
+         std::this_thread::sleep_for(std::chrono::duration<double>(policy_.options().retry_poll_s))) {
+      PollHeartbeats();
+      const auto w = policy_.WaitStep(attempt, fault, NowS() - t0, queue_.TakeCancel(), Fresh("afm-plant"),
+                                      !had_controller || Fresh("afm-controller"));
+      if (w.step == afm::jobs::RetryWait::kRun) return true;
+      if (w.step == afm::jobs::RetryWait::kCancelled) return Finish(JobState::kCancelled, w.reason, attempt), false;
+      Update([&](JobRecord& j) { afm::jobs::MarkWaiting(j, w.reason); });
+    }
+    return false;
+  }
+
   // One attempt: true when the job ended (Finish was called), false when the instrument
-  // interrupted it (*fault says how; recorded as <job dir>/interrupted-<attempt>.json).
-  bool RunAttempt(int attempt, afm::jobs::Fault* kind, std::string* fault) {
+  // interrupted it (*fault says how; recorded as <job dir>/interrupted-<attempt>.json); *attempt_out: its number.
+  bool RunAttempt(int* attempt_out, afm::jobs::Fault* kind, std::string* fault) {
     const JobRecord e = *queue_.Find(id_);
+    int attempt = 0;
     auto interrupted = [&](afm::jobs::Fault k, const std::string& why, const std::string& result) {
       *kind = k;
       *fault = why;
-      store_->RecordInterruption(id_, attempt, why, result);
+      if (auto st = store_->RecordInterruption(id_, attempt, why, result); !st.ok()) AFM_LOG(kSvc, "%s", st.message().c_str());
       return false;
     };
     PollHeartbeats();
     auto job = afm::scan::Job::FromJson(Json::parse(e.document), "job");
     if (!job.ok()) return Finish(JobState::kFailed, job.message()), true;
-    Update([&](JobRecord& j) {
-      j.state = JobState::kEngaging;
-      j.progress = 0;
-    });
+    const afm::Status begun = queue_.BeginAttempt(id_, &attempt);  // the attempt count, journalled
+    *attempt_out = attempt;
+    if (!begun.ok()) return interrupted(afm::jobs::Fault::kStorage, begun.message(), "");
+    Update(afm::jobs::MarkEngaging);
     // Each attempt is its own plant run (after a restart of afm-scan the plant may still be
     // finishing the previous attempt, whose status and samples must not be taken for this one).
     const std::string run_id = "run-" + std::to_string(getpid()) + "-" + std::to_string(++runs_);
     queue_.SetRunId(run_id);
-    const double t_wait = NowS();  // afm-plant may start after us
-    while (io_.plant_run.matched() == 0 && NowS() - t_wait < policy_.options().plant_match_timeout_s && !afm::services::g_stop.load())
-      std::this_thread::sleep_for(std::chrono::duration<double>(policy_.options().idle_poll_s));
-    if (io_.plant_run.matched() == 0) return interrupted(afm::jobs::Fault::kPlantAbsent, "afm-plant is not running", "");
+    if (!afm::services::WaitForReader(io_.plant_run, policy_.options().plant_match_timeout_s, policy_.options().idle_poll_s))
+      return interrupted(afm::jobs::Fault::kPlantAbsent, "afm-plant is not running", "");  // it may start after us
     io_.plant_run.Write(afm::services::PlantRunOf(n_, run_id, e.document));
-    attempt_ = attempt;
-    afm::jobs::Attempt a(*job, run_id, store_->JobDir(id_), policy_.options(), tr::kPlanWindow, this, NowS());
+    afm::jobs::Attempt a(*job, run_id, store_->JobDir(id_), policy_.options(), tr::kPlanWindow, this, NowS(), {store_, id_, attempt});
     static afm::frames::RecordBlock block;  // 39 KB: not on the stack
     msg::PlantRunStatus ps;
     const int block_wait_ms = static_cast<int>(policy_.options().block_wait_s * 1000);
@@ -201,24 +206,11 @@ class ScanService final : public afm::jobs::AttemptListener {
 
   // AttemptListener: what the attempt hands out, published.
   void Publish(const afm::frames::LinePlan& p) override { io_.plans->Publish(p); }
-  void RasterStarted() override {
-    Update([&](JobRecord& j) {
-      j.state = JobState::kScanning;
-      j.line = 0;
-    });
-  }
-  void Retracting() override {
-    Update([&](JobRecord& j) { j.state = JobState::kRetracting; });
-  }
+  void RasterStarted() override { Update(afm::jobs::MarkRasterStarted); }
+  void Retracting() override { Update(afm::jobs::MarkRetracting); }
   void LineFinished(int l, int lines, const std::vector<double>& trace_m, const std::vector<double>& retrace_m, double eta_s) override {
-    io_.line.Write(afm::services::ImageLineOf(n_, id_, l, lines, trace_m, retrace_m));
-    store_->PersistLine(id_, attempt_, l, trace_m, retrace_m);
-    Update([&](JobRecord& j) {
-      j.state = JobState::kScanning;
-      j.line = l + 1;
-      j.progress = static_cast<double>(l + 1) / lines;
-      j.eta_s = eta_s;
-    });
+    io_.line.Write(afm::services::ImageLineOf(n_, id_, l, lines, trace_m, retrace_m));  // persisted before (Attempt)
+    Update([&](JobRecord& j) { afm::jobs::MarkLineFinished(j, l, lines, eta_s); });
   }
 
   tr::DdsNode& n_;
@@ -229,7 +221,6 @@ class ScanService final : public afm::jobs::AttemptListener {
   afm::services::ScanEndpoints io_;
   afm::jobs::PeerWatch peers_;  // worker thread only
   std::string id_;              // the running job (worker thread only)
-  int attempt_ = 0;
   uint64_t runs_ = 0;
 };
 

@@ -13,40 +13,12 @@
 #include "afm/jobs/retry.hpp"
 #include "afm/jobs/wire.hpp"
 #include "afm/scan/sim.hpp"
+#include "job_fixtures.hpp"
 
 using namespace afm;
 using namespace afm::jobs;
+using namespace afm::jobs::test_support;
 namespace fs = std::filesystem;
-
-namespace {
-
-std::string TempDir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("afm-jobs-test-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p.string();
-}
-
-std::string Slurp(const std::string& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-std::string TinyJob(int lines = 2) {
-  return Json{{"schema", "afm-job/1"},
-              {"profile", "thesis-rig"},
-              {"sample", {{"builtin", "si_steps_530"}}},
-              {"scan", {{"size_um", 2}, {"lines", lines}, {"pixels", 16}, {"speed_um_s", 20}}},
-              {"setpoint", {{"psd_V", 0.1}}},
-              {"engage", {{"start_gap_nm", 100}, {"speed_um_s", 5}, {"settle_s", 0.02}}},
-              {"controller", {{"name", "i"}, {"params", {{"ki", 700}}}}},
-              {"seed", 3}}
-      .dump();
-}
-
-}  // namespace
 
 TEST(JobsQueue, RunsInSubmissionOrderAndRefusesBadOrUsedIds) {
   auto store = MakeFileStore(TempDir("order"));
@@ -55,9 +27,10 @@ TEST(JobsQueue, RunsInSubmissionOrderAndRefusesBadOrUsedIds) {
   EXPECT_EQ(q.Submit("a", "c1", TinyJob()).position, 0u);
   EXPECT_EQ(q.Submit("b", "c2", TinyJob()).position, 1u);
   EXPECT_EQ(q.Submit("c", "c1", TinyJob()).position, 2u);
-  const auto dup = q.Submit("b", "c3", TinyJob());
+  const auto dup = q.Submit("b", "c3", TinyJob(3));  // the id with another document
   EXPECT_FALSE(dup.accepted);
-  EXPECT_NE(dup.reason.find("already submitted"), std::string::npos);
+  EXPECT_NE(dup.reason.find("job_id: 'b'"), std::string::npos) << dup.reason;
+  EXPECT_NE(dup.reason.find("different document"), std::string::npos) << dup.reason;
   EXPECT_FALSE(q.Submit("../x", "c1", TinyJob()).accepted);
   const auto bad = q.Submit("d", "c1", R"({"schema": "afm-job/1", "scan": {"lines": -3}})");
   EXPECT_FALSE(bad.accepted);
@@ -122,7 +95,10 @@ TEST(JobsStore, RecoversAcceptedJobsInOrderAfterARestart) {
   ASSERT_TRUE(first.has_value());
   EXPECT_EQ(first->state, JobState::kDone);
   EXPECT_EQ(first->out_dir, store->JobDir("first"));
-  EXPECT_FALSE(q.Find("second").has_value());  // cancelled before it ran: no folder
+  // Cancelled before it ran: no folder, but its tombstone.
+  ASSERT_TRUE(q.Find("second").has_value());
+  EXPECT_EQ(q.Find("second")->state, JobState::kCancelled);
+  EXPECT_TRUE(q.Find("second")->out_dir.empty());
   // The persisted lines, one row per finished line.
   std::istringstream lines(Slurp(store->JobDir("third") + "/lines/attempt-1.jsonl"));
   std::string row;
@@ -178,7 +154,7 @@ TEST(JobsWire, EveryNameRoundTrips) {
     ASSERT_TRUE(FromWire(ToWire(static_cast<JobState>(i)), &s));
     EXPECT_EQ(static_cast<int>(s), i);
   }
-  for (int i = 1; i <= static_cast<int>(Fault::kInjectionLost); ++i) {
+  for (int i = 1; i <= static_cast<int>(Fault::kScanRestarted); ++i) {
     Fault f = Fault::kNone;
     ASSERT_TRUE(FromWire(ToWire(static_cast<Fault>(i)), &f));
     EXPECT_EQ(static_cast<int>(f), i);
@@ -187,78 +163,6 @@ TEST(JobsWire, EveryNameRoundTrips) {
   EXPECT_FALSE(FromWire("finished", &s));
   EXPECT_EQ(s, JobState::kDone);
 }
-
-namespace {
-
-// What afm-plant's record publisher does: the raster samples in RecordBlocks (kBlockFirst at the
-// raster's start, full blocks, kBlockLast at its end).
-class BlockPacker final : public scan::SequenceObserver, public loop::SampleSink {
- public:
-  explicit BlockPacker(const char* run) : run_(run) {}
-  loop::SampleSink* BeginRaster(const scan::RasterStart& rs) override {
-    rs_ = rs;
-    Start(frames::kBlockFirst);
-    Flush();
-    Start(0);
-    return this;
-  }
-  void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& o) noexcept override {
-    frames::RecordSample& s = cur_.samples[cur_.count++];
-    s.sensor = f;
-    s.actuator = a;
-    s.force_N = o.force_N;
-    s.height_m = o.height_m;
-    s.deflection_m = o.deflection_m;
-    s.in_contact = o.in_contact ? 1 : 0;
-    s.plan_seq = frames::kNoPlan;
-    if (cur_.count == frames::kRecordBlockSamples) {
-      Flush();
-      Start(0);
-    }
-  }
-  void EndRaster() override {
-    cur_.flags |= frames::kBlockLast;
-    Flush();
-  }
-  std::vector<frames::RecordBlock> blocks;
-
- private:
-  void Start(uint32_t flags) {
-    std::memset(&cur_, 0, sizeof(cur_));
-    std::strncpy(cur_.run_id, run_, sizeof(cur_.run_id) - 1);
-    cur_.block_seq = blocks.size();
-    cur_.flags = flags;
-    cur_.vz_ref_V = rs_.vz_ref_V;
-    cur_.z_ref_m = rs_.z_ref_m;
-    cur_.k_zp_m_per_V = rs_.k_zp_m_per_V;
-    cur_.sample_period_s = rs_.sample_period_s;
-    cur_.k_xy_m_per_V = rs_.cal.k_xy_m_per_V;
-    cur_.setpoint_V = rs_.cal.setpoint_V;
-    cur_.e_rms0_V = rs_.cal.e_rms0_V;
-    cur_.n_epp_V = rs_.cal.n_epp_V;
-    cur_.dc_gain_V_per_V = rs_.cal.dc_gain_V_per_V;
-  }
-  void Flush() { blocks.push_back(cur_); }
-  const char* run_;
-  scan::RasterStart rs_{};
-  frames::RecordBlock cur_{};
-};
-
-struct Collect final : AttemptListener {
-  void Publish(const frames::LinePlan& p) override { plans.push_back(p); }
-  void RasterStarted() override { ++started; }
-  void LineFinished(int line, int, const std::vector<double>& trace, const std::vector<double>&, double) override {
-    lines.push_back(line);
-    rows.push_back(trace);
-  }
-  void Retracting() override { ++retracting; }
-  std::vector<frames::LinePlan> plans;
-  std::vector<int> lines;
-  std::vector<std::vector<double>> rows;
-  int started = 0, retracting = 0;
-};
-
-}  // namespace
 
 // The files afm-scan writes from the plant's blocks are those of `afm sim`, byte for byte
 // (images, summary, line profile, and the recording of a "record" job).

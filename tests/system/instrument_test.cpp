@@ -6,12 +6,14 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/socket.h>
+#include <sys/statvfs.h>
 #include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -104,6 +106,7 @@ class Instrument : public ::testing::Test {
           std::printf("--- %s\n%s\n", s, Slurp(dir_ + "/state/logs/" + s + ".log").substr(0, 4000).c_str());
       }
     }
+    if (!tmpfs_.empty()) Sh("umount " + tmpfs_);
     std::error_code ec;
     if (!HasFailure()) fs::remove_all(dir_, ec);
   }
@@ -130,6 +133,7 @@ class Instrument : public ::testing::Test {
     ExpectSimGives(job, sim_out, out);
   }
   std::string dir_;
+  std::string tmpfs_;  // a tmpfs mounted by the test (unmounted in TearDown)
   bool up_ = false;
 };
 
@@ -213,12 +217,21 @@ TEST_F(Instrument, RefusesMalformedJobsNamingTheField) {
   c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id ../../etc");
   EXPECT_NE(c.rc, 0);
   EXPECT_NE(c.out.find("job_id"), std::string::npos) << c.out;
-  // A duplicate id is refused too.
+  // The same id with the same document gets the same answer; with another document it is refused.
   c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id once");
   EXPECT_EQ(c.rc, 0) << c.out;
   c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id once");
+  EXPECT_EQ(c.rc, 0) << c.out;
+  EXPECT_NE(c.out.find("already accepted"), std::string::npos) << c.out;
+  {
+    auto j = nlohmann::json::parse(Slurp(kJobs + "/small-steps.json"));
+    j["seed"] = 4;
+    std::ofstream(bad) << j.dump();
+  }
+  c = Sh(kBin + "/afm submit " + bad + " --id once");
   EXPECT_NE(c.rc, 0);
-  EXPECT_NE(c.out.find("already submitted"), std::string::npos) << c.out;
+  EXPECT_NE(c.out.find("job_id: 'once'"), std::string::npos) << c.out;
+  EXPECT_NE(c.out.find("different document"), std::string::npos) << c.out;
 }
 
 TEST_F(Instrument, TwoClientsSubmittingAtOnceBothGetTheirImage) {
@@ -513,6 +526,10 @@ TEST_F(Instrument, AcceptedJobsSurviveKill9OfAfmScan) {
   ASSERT_EQ(Sh(kBin + "/afm sim --job " + kJobs + "/long-steps.json --out " + dir_ + "/sp").rc, 0);
   ExpectSameFiles(dir_ + "/sp", dir_ + "/first");
   EXPECT_EQ(Sh(kBin + "/afm fetch second --out " + dir_ + "/second").rc, 0);
+  // The attempt count survived the restart: the kill ended attempt 1 of "first", attempt 2 ran.
+  EXPECT_EQ(nlohmann::json::parse(Slurp(dir_ + "/data/retired/first.json"))["attempts"].get<int>(), 2);
+  EXPECT_EQ(nlohmann::json::parse(Slurp(dir_ + "/data/retired/second.json"))["attempts"].get<int>(), 1);
+  EXPECT_TRUE(fs::exists(dir_ + "/data/jobs/first/lines/attempt-2.jsonl"));
 }
 
 // A client on "another machine": its own network namespace, connected to the services by a veth
@@ -554,6 +571,152 @@ TEST_F(Instrument, ClientInAnotherNetworkNamespaceCompletesAJob) {
   const Cmd sim = Sh(kBin + "/afm sim --job " + kJobs + "/small-steps.json --out " + dir_ + "/sp");
   ASSERT_EQ(sim.rc, 0);
   ExpectSameFiles(dir_ + "/sp", dir_ + "/remote");
+}
+
+// The lines done of the one job `afm status ID --json` printed (-1: none).
+int LinesDone(const std::string& status_json) {
+  const auto j = nlohmann::json::parse(status_json, nullptr, false);
+  return j.is_array() && j.size() == 1 && j[0].contains("line") ? j[0]["line"].get<int>() : -1;
+}
+
+// A copy of a test job with fields changed (written into the test's folder); returns its path.
+std::string JobWith(const std::string& dir, const std::string& name, const std::string& base, const nlohmann::json& patch) {
+  auto j = nlohmann::json::parse(Slurp(kJobs + "/" + base));
+  j.merge_patch(patch);
+  const std::string p = dir + "/" + name + ".json";
+  std::ofstream(p) << j.dump();
+  return p;
+}
+
+// Idempotent submission: the same id and document get the same answer (the result of the job
+// that ran, also after a restart of the instrument); another document under the id is refused;
+// the job's results are not overwritten.
+TEST_F(Instrument, SubmissionIsIdempotentAndAnIdIsNeverReusedAcrossRestarts) {
+  Up();
+  const std::string job = kJobs + "/small-steps.json";
+  ASSERT_NO_FATAL_FAILURE(ExpectInstrumentGivesSim(job, "idem", "first", "sp"));
+  const std::string kept = Slurp(dir_ + "/data/jobs/idem/trace_height.gsf");
+  const std::string other = JobWith(dir_, "other", "small-steps.json", {{"seed", 4}});
+  for (int session = 0; session < 2; ++session) {
+    const std::string out = dir_ + "/again" + std::to_string(session);
+    const Cmd again = Sh(kBin + "/afm submit " + job + " --wait --quiet --id idem --out " + out);
+    ASSERT_EQ(again.rc, 0) << again.out;
+    EXPECT_TRUE(Has(again.out, "already accepted")) << again.out;
+    ExpectSameFiles(dir_ + "/sp", out);
+    const Cmd refused = Sh(kBin + "/afm submit " + other + " --id idem");
+    EXPECT_NE(refused.rc, 0);
+    EXPECT_TRUE(Has(refused.out, "job_id: 'idem'") && Has(refused.out, "different document")) << refused.out;
+    if (session == 0) {  // the whole instrument restarts on the same data folder
+      ASSERT_EQ(Sh(kBin + "/afm down").rc, 0);
+      Up();
+    }
+  }
+  EXPECT_TRUE(Slurp(dir_ + "/data/jobs/idem/trace_height.gsf") == kept);
+}
+
+// `afm fetch` of a running job answers "not finished" (exit 3, no files); the owner's
+// `afm submit --wait` goes on and gets the whole result.
+TEST_F(Instrument, AResultQueryOfARunningJobAnswersNotFinishedAndTheOwnersWaitGoesOn) {
+  Up();
+  const std::string job = JobWith(dir_, "mid", "long-steps.json", {{"scan", {{"lines", 48}}}});
+  std::atomic<bool> ended{false};
+  Cmd w;
+  std::thread owner([&] {
+    w = Sh(kBin + "/afm submit " + job + " --wait --quiet --id running --out " + dir_ + "/running");
+    ended = true;
+  });
+  const std::string out = WaitStatus(
+      "running", [](const std::string& o) { return Has(o, "\"scanning\"") || Has(o, "\"done\"") || Has(o, "\"failed\""); }, 60);
+  EXPECT_TRUE(Has(out, "\"scanning\"")) << out;
+  const Cmd f = Sh(kBin + "/afm fetch running --out " + dir_ + "/early");
+  EXPECT_EQ(f.rc, 3) << f.out;
+  EXPECT_TRUE(Has(f.out, "not finished: scanning")) << f.out;
+  EXPECT_FALSE(fs::exists(dir_ + "/early/summary.json"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const std::string still = Sh(kBin + "/afm status running --json").out;
+  if (Has(still, "\"scanning\"") || Has(still, "\"retracting\"")) {
+    EXPECT_FALSE(ended.load()) << w.out;  // the job goes on, and so does its owner's wait
+  }
+  owner.join();
+  EXPECT_EQ(w.rc, 0) << w.out;
+  EXPECT_TRUE(fs::exists(dir_ + "/running/summary.json")) << w.out;
+}
+
+// "interruption": "fail": a frozen controller ends the job failed at once (no retry); the lines
+// finished before are in the job folder, marked incomplete, and reach the client with the result.
+TEST_F(Instrument, InterruptionFailEndsTheJobWithItsFinishedLinesMarkedIncomplete) {
+  Up();
+  const std::string job = JobWith(dir_, "brittle", "long-steps.json", {{"interruption", "fail"}});
+  ASSERT_EQ(Sh(kBin + "/afm submit " + job + " --id brittle").rc, 0);
+  std::string out = WaitStatus(
+      "brittle", [](const std::string& o) { return LinesDone(o) >= 3 || Has(o, "\"done\"") || Has(o, "\"failed\""); }, 60);
+  ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
+  const int pid = ServicePid("afm-controller");
+  kill(pid, SIGSTOP);
+  out = WaitStatus(
+      "brittle", [](const std::string& o) { return Has(o, "\"failed\"") || Has(o, "\"done\""); }, 30);
+  kill(pid, SIGCONT);
+  ASSERT_TRUE(Has(out, "\"failed\"")) << out;
+  EXPECT_TRUE(Has(out, "interruption: fail")) << out;
+  EXPECT_TRUE(Has(out, "controller silent")) << out;
+  const Cmd f = Sh(kBin + "/afm fetch brittle --out " + dir_ + "/brittle");
+  EXPECT_EQ(f.rc, 1) << f.out;  // not ok, but with its files
+  ASSERT_TRUE(fs::exists(dir_ + "/brittle/incomplete.json")) << f.out;
+  const auto inc = nlohmann::json::parse(Slurp(dir_ + "/brittle/incomplete.json"));
+  EXPECT_FALSE(inc["complete"].get<bool>());
+  EXPECT_EQ(inc["lines"].get<int>(), 160);
+  const int done = inc["lines_done"].get<int>();
+  EXPECT_GE(done, 3);
+  EXPECT_LT(done, 160);
+  std::istringstream rows(Slurp(dir_ + "/brittle/partial_lines.jsonl"));
+  int n = 0;
+  for (std::string row; std::getline(rows, row); ++n) {
+    const auto r = nlohmann::json::parse(row);
+    EXPECT_EQ(r["line"].get<int>(), n);
+    EXPECT_EQ(r["trace_m"].size(), 32u);
+  }
+  EXPECT_EQ(n, done);
+  EXPECT_TRUE(Slurp(dir_ + "/brittle/partial_lines.jsonl") == Slurp(dir_ + "/data/jobs/brittle/lines/attempt-1.jsonl"));
+  EXPECT_EQ(nlohmann::json::parse(Slurp(dir_ + "/data/retired/brittle.json"))["attempts"].get<int>(), 1);  // not run again
+}
+
+// A data folder on a small tmpfs, filled up: the result files do not fit. The attempt fails with
+// the file system's reason, the lines it persisted stay, nothing half-written is left, the job
+// stays accepted and runs again; with space freed it completes with the image of `afm sim`.
+TEST_F(Instrument, DiskFullFailsTheAttemptKeepsItsLinesAndTheJobRunsAgain) {
+  if (geteuid() != 0) GTEST_SKIP() << "needs root to mount a tmpfs (CI runs as root)";
+  const std::string data = dir_ + "/data";
+  fs::create_directories(data);
+  const Cmd m = Sh("mount -t tmpfs -o size=256k tmpfs " + data);
+  if (m.rc != 0) GTEST_SKIP() << "cannot mount a tmpfs here: " << m.out;
+  tmpfs_ = data;
+  Up();
+  // Leave 40 KiB: the journal entry and the 8 persisted lines fit, the ~20 result files do not.
+  struct statvfs v {};
+  ASSERT_EQ(statvfs(data.c_str(), &v), 0);
+  const uint64_t free_b = static_cast<uint64_t>(v.f_bavail) * v.f_frsize;
+  ASSERT_GT(free_b, 64u * 1024);
+  {
+    std::ofstream filler(data + "/filler", std::ios::binary);
+    const std::string block(4096, '\0');
+    for (uint64_t w = 0; w + 40 * 1024 < free_b; w += block.size()) filler << block;
+  }
+  ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id full").rc, 0);
+  std::string out = WaitStatus(
+      "full", [](const std::string& o) { return Has(o, "No space left on device") || Has(o, "\"done\"") || Has(o, "\"failed\""); }, 60);
+  ASSERT_TRUE(Has(out, "No space left on device")) << out;
+  EXPECT_TRUE(Has(out, "\"queued\"")) << out;  // still accepted, waiting to run again
+  std::istringstream rows(Slurp(data + "/jobs/full/lines/attempt-1.jsonl"));
+  int n = 0;
+  for (std::string row; std::getline(rows, row);) ++n;
+  EXPECT_EQ(n, 8);
+  EXPECT_FALSE(fs::exists(data + "/jobs/full/summary.json"));
+  fs::remove(data + "/filler");
+  out = WaitStatus(
+      "full", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 60);
+  ASSERT_TRUE(Has(out, "\"done\"")) << out;
+  ASSERT_EQ(Sh(kBin + "/afm fetch full --out " + dir_ + "/full").rc, 0);
+  ExpectSimGives(kJobs + "/small-steps.json", "sp", "full");
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 #include "afm/core/json.hpp"
 
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -205,9 +207,10 @@ Result<Json> ReadJsonFile(const std::string& path) {
 
 Status WriteJsonFile(const std::string& path, const Json& j) {
   std::ofstream out(path);
-  if (!out) return Status::Io(path + ": cannot write");
+  if (!out) return Status::Io(path + ": cannot write: " + std::strerror(errno));
   out << j.dump(2) << "\n";
-  return out ? Status::Ok() : Status::Io(path + ": write failed");
+  out.close();  // the last buffer's write is checked too (disk full)
+  return out ? Status::Ok() : Status::Io(path + ": write failed: " + std::strerror(errno));
 }
 
 }  // namespace afm

@@ -1,8 +1,10 @@
 #include "afm/core/plot.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -188,14 +190,15 @@ Status WriteSvg(const std::string& path, const Figure& fig) {
   }
   o << "</svg>\n";
   std::ofstream f(path);
-  if (!f) return Status::Io(path + ": cannot write");
+  if (!f) return Status::Io(path + ": cannot write: " + std::strerror(errno));
   f << o.str();
-  return f ? Status::Ok() : Status::Io(path + ": write failed");
+  f.close();  // the last buffer's write is checked too (disk full)
+  return f ? Status::Ok() : Status::Io(path + ": write failed: " + std::strerror(errno));
 }
 
 Status WriteCsv(const std::string& path, const std::vector<std::string>& header, const std::vector<std::vector<double>>& columns) {
   std::ofstream f(path);
-  if (!f) return Status::Io(path + ": cannot write");
+  if (!f) return Status::Io(path + ": cannot write: " + std::strerror(errno));
   for (size_t i = 0; i < header.size(); ++i) f << (i ? "," : "") << header[i];
   f << "\n";
   size_t n = 0;
@@ -211,7 +214,8 @@ Status WriteCsv(const std::string& path, const std::vector<std::string>& header,
     }
     f << '\n';
   }
-  return f ? Status::Ok() : Status::Io(path + ": write failed");
+  f.close();  // the last buffer's write is checked too (disk full)
+  return f ? Status::Ok() : Status::Io(path + ": write failed: " + std::strerror(errno));
 }
 
 }  // namespace afm

@@ -49,8 +49,15 @@ physics::PlantOutput TruthOf(const frames::RecordSample& s) {
 }
 
 Attempt::Attempt(const scan::Job& job, std::string run_id, std::string dir, const RetryOptions& o, uint64_t plan_window,
-                 AttemptListener* out, double now_s)
-    : job_(job), run_id_(std::move(run_id)), dir_(std::move(dir)), o_(o), window_(plan_window), out_(out), t_last_event_(now_s) {}
+                 AttemptListener* out, double now_s, AttemptLog log)
+    : job_(job),
+      run_id_(std::move(run_id)),
+      dir_(std::move(dir)),
+      o_(o),
+      window_(plan_window),
+      out_(out),
+      log_(std::move(log)),
+      t_last_event_(now_s) {}
 
 void Attempt::Fail(Fault f, std::string reason) {
   plant_failed_ = true;
@@ -102,8 +109,15 @@ void Attempt::EmitLine(int l, double now_s) {
   const scan::ImageAssembler& img = raster_->image();
   const int lines = job_.scan.lines;
   const double el = now_s - t_raster_;
-  out_->LineFinished(l, lines, img.Row(scan::kTrace, scan::kHeightVz, l), img.Row(scan::kRetrace, scan::kHeightVz, l),
-                     el / (l + 1) * (lines - l - 1));
+  const std::vector<double> trace = img.Row(scan::kTrace, scan::kHeightVz, l), retrace = img.Row(scan::kRetrace, scan::kHeightVz, l);
+  if (log_.store) {
+    if (auto st = log_.store->PersistLine(log_.id, log_.attempt, l, trace, retrace); !st.ok()) {
+      Fail(Fault::kStorage, "line " + std::to_string(l) + " not persisted: " + st.message());
+      EndPlans();  // the plant retracts; the lines before this one are on disk
+      return;
+    }
+  }
+  out_->LineFinished(l, lines, trace, retrace, el / (l + 1) * (lines - l - 1));
 }
 
 bool Attempt::OnBlock(const frames::RecordBlock& b, double now_s) {
@@ -138,7 +152,8 @@ bool Attempt::OnBlock(const frames::RecordBlock& b, double now_s) {
     const frames::RecordSample& s = b.samples[k];
     const int l = s.sensor.line;
     if (l > cur_line_ && l >= 0) {
-      for (int done_line = std::max(cur_line_, 0); done_line < l && cur_line_ >= 0; ++done_line) EmitLine(done_line, now_s);
+      for (int done_line = std::max(cur_line_, 0); done_line < l && cur_line_ >= 0 && !aborted_; ++done_line) EmitLine(done_line, now_s);
+      if (aborted_) return true;
       cur_line_ = l;
     }
     raster_->OnSample(s.sensor, s.actuator, TruthOf(s));
@@ -202,13 +217,25 @@ Attempt::Conclusion Attempt::Conclude(bool cancel_requested, Store* store, const
   if (q->raster_samples != img.samples())
     return end(JobState::kFailed,
                "sample count mismatch: plant " + std::to_string(q->raster_samples) + ", recorded " + std::to_string(img.samples()));
-  if (auto st = raster_->Close(); !st.ok()) return end(JobState::kFailed, st.message());
+  // A refused write: interrupted (the job runs again), what is persisted stays.
+  auto storage = [&](const std::string& why) {
+    c.interrupted = true;
+    c.fault = Fault::kStorage;
+    c.reason = why;
+    c.result_json = result_json_;
+    return c;
+  };
+  if (auto st = raster_->Close(); !st.ok()) return storage("recording: " + st.message());
   scan::SimResult r = scan::AssembleResult(job_, *q, img);
-  std::error_code ec;
-  std::filesystem::create_directories(dir_, ec);
-  if (!std::filesystem::is_directory(dir_, ec)) return end(JobState::kFailed, "cannot create " + dir_);
-  if (auto st = scan::WriteOutputs(job_, r, dir_); !st.ok()) return end(JobState::kFailed, st.message());
-  store->SaveDocument(id, document);
+  auto staging = store->StagingDir(id, log_.attempt);
+  if (!staging.ok()) return storage("result files: " + staging.message());
+  Status st = scan::WriteOutputs(job_, r, *staging);
+  if (st.ok()) st = store->PublishResult(id, *staging, document);
+  if (!st.ok()) {
+    std::error_code ec;
+    std::filesystem::remove_all(*staging, ec);  // frees what the half-written files took
+    return storage("result files: " + st.message());
+  }
   c.outputs_written = true;
   if (plant_failed_) return end(JobState::kFailed, plant_reason_);
   if (cancel_requested || q->stopped) return end(JobState::kCancelled, q->stop_reason.empty() ? "cancelled" : q->stop_reason);

@@ -4,7 +4,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -20,7 +23,21 @@ bool IsSafeJobId(const std::string& id) {
   return id[0] != '.';
 }
 
+// FNV-1a, 64 bit: offset basis 14695981039346656037, prime 1099511628211 (Fowler, Noll, Vo).
+std::string DocumentHash(const std::string& compact_json) {
+  uint64_t h = 14695981039346656037ull;
+  for (unsigned char c : compact_json) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  char b[32];
+  std::snprintf(b, sizeof(b), "fnv1a64:%016llx", static_cast<unsigned long long>(h));
+  return b;
+}
+
 namespace {
+
+std::string Why() { return std::strerror(errno); }
 
 bool MakeDirs(const std::string& d) {
   std::string cur;
@@ -54,27 +71,58 @@ std::string ReadFile(const std::string& p) {
   return os.str();
 }
 
-bool SyncPath(const std::string& p) {
-  const int fd = open(p.c_str(), O_RDONLY);
-  if (fd < 0) return false;
-  const bool ok = fsync(fd) == 0;
-  close(fd);
-  return ok;
+bool Exists(const std::string& p) {
+  struct stat st;
+  return stat(p.c_str(), &st) == 0;
 }
 
-// Written to <p>.tmp, then renamed; durable: the file and its folder synced.
-bool WriteFileAtomic(const std::string& p, const std::string& data, bool durable) {
-  const std::string tmp = p + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    if (!f) return false;
-    f << data;
-    f.flush();
-    if (!f) return false;
+// All of data to fd (false with errno set).
+bool WriteAll(int fd, const std::string& data) {
+  size_t off = 0;
+  while (off < data.size()) {
+    const ssize_t n = ::write(fd, data.data() + off, data.size() - off);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return false;
+    off += static_cast<size_t>(n);
   }
-  if (durable && !SyncPath(tmp)) return false;
-  if (std::rename(tmp.c_str(), p.c_str()) != 0) return false;
-  return !durable || SyncPath(p.substr(0, p.find_last_of('/')));
+  return true;
+}
+
+// fsync of a file or a folder.
+Status SyncPath(const std::string& p) {
+  const int fd = open(p.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return Status::Io("cannot open " + p + " to sync it: " + Why());
+  const bool ok = fsync(fd) == 0;
+  const std::string why = ok ? "" : Why();
+  close(fd);
+  return ok ? Status::Ok() : Status::Io("cannot sync " + p + ": " + why);
+}
+
+std::string FolderOf(const std::string& p) { return p.substr(0, p.find_last_of('/')); }
+
+// Written to <p>.tmp, synced, renamed over p, its folder synced: p is the old file or the whole
+// new one, also after a crash. A failed write leaves no temporary file.
+Status WriteFileAtomic(const std::string& p, const std::string& data) {
+  const std::string tmp = p + ".tmp";
+  const int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return Status::Io("cannot write " + tmp + ": " + Why());
+  const bool ok = WriteAll(fd, data) && fsync(fd) == 0;
+  const std::string why = ok ? "" : Why();
+  if (close(fd) != 0 && ok) {
+    const std::string cwhy = Why();
+    unlink(tmp.c_str());
+    return Status::Io("cannot write " + tmp + ": " + cwhy);
+  }
+  if (!ok) {
+    unlink(tmp.c_str());
+    return Status::Io("cannot write " + tmp + ": " + why);
+  }
+  if (std::rename(tmp.c_str(), p.c_str()) != 0) {
+    const std::string rwhy = Why();
+    unlink(tmp.c_str());
+    return Status::Io("cannot rename " + tmp + " to " + p + ": " + rwhy);
+  }
+  return SyncPath(FolderOf(p));
 }
 
 class FileStore final : public Store {
@@ -82,7 +130,8 @@ class FileStore final : public Store {
   explicit FileStore(std::string data) : data_(std::move(data)) {}
 
   Status Open() override {
-    if (!MakeDirs(data_ + "/queue") || !MakeDirs(data_ + "/jobs")) return Status::Io("data directory " + data_ + " cannot be created");
+    for (const char* sub : {"/queue", "/jobs", "/retired"})
+      if (!MakeDirs(data_ + sub)) return Status::Io("data directory " + data_ + sub + " cannot be created");
     return Status::Ok();
   }
 
@@ -93,8 +142,16 @@ class FileStore final : public Store {
     } catch (const std::exception& e) {
       return Status::InvalidArgument(std::string("job: not JSON: ") + e.what());
     }
-    const Json q = {{"job_id", r.id}, {"client_id", r.client}, {"order", r.order}, {"job", doc}};
-    if (!WriteFileAtomic(JournalPath(r), q.dump(1), true)) return Status::Io("the instrument cannot persist the job (" + data_ + "/queue)");
+    const Json q = {{"job_id", r.id},
+                    {"client_id", r.client},
+                    {"order", r.order},
+                    {"attempts", r.attempts},
+                    {"lines", r.lines},
+                    {"interruption", r.fail_on_interruption ? "fail" : "restart"},
+                    {"document_hash", r.document_hash.empty() ? DocumentHash(r.document) : r.document_hash},
+                    {"job", doc}};
+    if (auto st = WriteFileAtomic(JournalPath(r), q.dump(1)); !st.ok())
+      return Status::Io("the instrument cannot persist the job: " + st.message());
     return Status::Ok();
   }
 
@@ -109,7 +166,16 @@ class FileStore final : public Store {
         e.client = q.value("client_id", std::string());
         e.document = q.at("job").dump();
         e.order = q.value("order", uint64_t{0});
+        e.attempts = q.value("attempts", 0);
+        e.lines = q.value("lines", 0);
+        e.fail_on_interruption = q.value("interruption", std::string("restart")) == "fail";
+        e.document_hash = q.value("document_hash", DocumentHash(e.document));
         out.next_order = std::max(out.next_order, e.order + 1);
+        if (IsSafeJobId(e.id) && Exists(TombPath(e.id))) {
+          // Retired, but the process stopped before the entry was removed.
+          std::remove((data_ + "/queue/" + f).c_str());
+          continue;
+        }
         out.jobs.push_back(std::move(e));
       } catch (const std::exception& ex) {
         out.skipped.push_back(f + ": " + ex.what());
@@ -120,21 +186,43 @@ class FileStore final : public Store {
   }
 
   Status Retire(const JobRecord& r) override {
-    std::remove(JournalPath(r).c_str());
-    if (r.out_dir.empty()) return Status::Ok();
-    const Json st = {{"job_id", r.id}, {"state", ToWire(r.state)}, {"reason", r.reason}};
-    if (!WriteFileAtomic(r.out_dir + "/status.json", st.dump(1), false)) return Status::Io("cannot write " + r.out_dir + "/status.json");
-    return Status::Ok();
+    const Json tomb = {{"job_id", r.id},       {"state", ToWire(r.state)}, {"reason", r.reason},
+                       {"out_dir", r.out_dir}, {"attempts", r.attempts},   {"document_hash", r.document_hash}};
+    if (auto st = WriteFileAtomic(TombPath(r.id), tomb.dump(1)); !st.ok()) return st;
+    if (!r.out_dir.empty()) {
+      const Json st = {{"job_id", r.id}, {"state", ToWire(r.state)}, {"reason", r.reason}};
+      AFM_RETURN_IF_ERROR(WriteFileAtomic(r.out_dir + "/status.json", st.dump(1)));
+    }
+    const std::string j = JournalPath(r);
+    if (unlink(j.c_str()) != 0 && errno != ENOENT) return Status::Io("cannot remove " + j + ": " + Why());
+    return SyncPath(data_ + "/queue");
   }
 
   std::optional<JobRecord> FindRetired(const std::string& id) override {
-    const std::string dir = JobDir(id);
     if (!IsSafeJobId(id)) return std::nullopt;
-    const std::string text = ReadFile(dir + "/status.json");
-    if (text.empty()) return std::nullopt;
     JobRecord e;
     e.id = id;
     e.state = JobState::kDone;
+    const std::string tomb = ReadFile(TombPath(id));
+    if (!tomb.empty()) {
+      try {
+        const Json t = Json::parse(tomb);
+        FromWire(t.value("state", std::string("failed")), &e.state);
+        e.reason = t.value("reason", std::string());
+        e.out_dir = t.value("out_dir", std::string());
+        e.attempts = t.value("attempts", 0);
+        e.document_hash = t.value("document_hash", std::string());
+        return e;
+      } catch (...) {
+        e.state = JobState::kFailed;
+        e.reason = "unreadable tombstone " + TombPath(id);
+        return e;
+      }
+    }
+    // A data folder of a version without tombstones: the job folder's status.
+    const std::string dir = JobDir(id);
+    const std::string text = ReadFile(dir + "/status.json");
+    if (text.empty()) return std::nullopt;
     try {
       Json st = Json::parse(text);
       FromWire(st.value("state", std::string("done")), &e.state);
@@ -157,32 +245,65 @@ class FileStore final : public Store {
         j["sequence"] = Json::parse(result_json);
       } catch (const std::exception&) {}
     }
-    if (!WriteFileAtomic(d + "/interrupted-" + std::to_string(attempt) + ".json", j.dump(1), false))
-      return Status::Io("cannot write " + d + "/interrupted-" + std::to_string(attempt) + ".json");
-    return Status::Ok();
+    return WriteFileAtomic(d + "/interrupted-" + std::to_string(attempt) + ".json", j.dump(1));
   }
 
   Status PersistLine(const std::string& id, int attempt, int line, const std::vector<double>& trace_m,
                      const std::vector<double>& retrace_m) override {
     const std::string d = JobDir(id) + "/lines";
-    if (!MakeDirs(d)) return Status::Io("cannot create " + d);
-    const std::string p = d + "/attempt-" + std::to_string(attempt) + ".jsonl";
-    std::ofstream f(p, line == 0 ? std::ios::trunc : std::ios::app);
-    f << Json({{"line", line}, {"trace_m", trace_m}, {"retrace_m", retrace_m}}).dump() << "\n";
-    f.flush();
-    if (!f) return Status::Io("cannot write " + p);
-    return Status::Ok();
+    if (!MakeDirs(d)) return Status::Io("cannot create " + d + ": " + Why());
+    const std::string p = LinesPath(id, attempt);
+    const int fd = open(p.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC | (line == 0 ? O_TRUNC : 0), 0644);
+    if (fd < 0) return Status::Io("cannot write " + p + ": " + Why());
+    const std::string row = Json({{"line", line}, {"trace_m", trace_m}, {"retrace_m", retrace_m}}).dump() + "\n";
+    const bool ok = WriteAll(fd, row) && fdatasync(fd) == 0;
+    const std::string why = ok ? "" : Why();
+    const bool closed = close(fd) == 0;
+    if (!ok || !closed) return Status::Io("cannot write line " + std::to_string(line) + " to " + p + ": " + (ok ? Why() : why));
+    return line == 0 ? SyncPath(d) : Status::Ok();
   }
 
-  Status SaveDocument(const std::string& id, const std::string& document) override {
+  Result<std::string> StagingDir(const std::string& id, int attempt) override {
+    const std::string d = JobDir(id) + "/.staging-" + std::to_string(attempt);
+    std::error_code ec;
+    std::filesystem::remove_all(d, ec);
+    if (!MakeDirs(d)) return Status::Io("cannot create " + d + ": " + Why());
+    return d;
+  }
+
+  Status PublishResult(const std::string& id, const std::string& staging, const std::string& document) override {
     std::string text;
     try {
       text = Json::parse(document).dump(1);
     } catch (const std::exception& e) {
       return Status::InvalidArgument(std::string("job: not JSON: ") + e.what());
     }
-    if (!WriteFileAtomic(JobDir(id) + "/job.json", text, false)) return Status::Io("cannot write " + JobDir(id) + "/job.json");
+    AFM_RETURN_IF_ERROR(WriteFileAtomic(staging + "/job.json", text));
+    const std::string d = JobDir(id);
+    for (const auto& f : ListDir(staging)) {
+      AFM_RETURN_IF_ERROR(SyncPath(staging + "/" + f));
+      if (std::rename((staging + "/" + f).c_str(), (d + "/" + f).c_str()) != 0)
+        return Status::Io("cannot rename " + staging + "/" + f + " into " + d + ": " + Why());
+    }
+    AFM_RETURN_IF_ERROR(SyncPath(d));
+    if (rmdir(staging.c_str()) != 0) return Status::Io("cannot remove " + staging + ": " + Why());
     return Status::Ok();
+  }
+
+  Status MarkIncomplete(const JobRecord& r, int attempt) override {
+    const std::string d = JobDir(r.id);
+    if (!MakeDirs(d)) return Status::Io("cannot create " + d + ": " + Why());
+    const std::string lines = ReadFile(LinesPath(r.id, attempt));
+    const long done = std::count(lines.begin(), lines.end(), '\n');
+    AFM_RETURN_IF_ERROR(WriteFileAtomic(d + "/partial_lines.jsonl", lines));
+    const Json inc = {{"job_id", r.id},
+                      {"complete", false},
+                      {"attempt", attempt},
+                      {"lines_done", done},
+                      {"lines", r.lines},
+                      {"reason", r.reason},
+                      {"lines_file", "partial_lines.jsonl"}};
+    return WriteFileAtomic(d + "/incomplete.json", inc.dump(1));
   }
 
   std::vector<std::pair<std::string, std::string>> ResultFiles(const std::string& out_dir) override {
@@ -204,6 +325,10 @@ class FileStore final : public Store {
     char name[32];
     std::snprintf(name, sizeof(name), "%012llu-", static_cast<unsigned long long>(r.order));
     return data_ + "/queue/" + name + r.id + ".json";
+  }
+  std::string TombPath(const std::string& id) const { return data_ + "/retired/" + id + ".json"; }
+  std::string LinesPath(const std::string& id, int attempt) const {
+    return JobDir(id) + "/lines/attempt-" + std::to_string(attempt) + ".jsonl";
   }
   std::string data_;
 };

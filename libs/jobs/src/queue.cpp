@@ -7,13 +7,38 @@
 
 namespace afm::jobs {
 
+void MarkEngaging(JobRecord& j) {
+  j.state = JobState::kEngaging;
+  j.progress = 0;
+}
+
+void MarkRasterStarted(JobRecord& j) {
+  j.state = JobState::kScanning;
+  j.line = 0;
+}
+
+void MarkRetracting(JobRecord& j) { j.state = JobState::kRetracting; }
+
+void MarkLineFinished(JobRecord& j, int line, int lines, double eta_s) {
+  j.state = JobState::kScanning;
+  j.line = line + 1;
+  j.progress = static_cast<double>(line + 1) / lines;
+  j.eta_s = eta_s;
+}
+
+void MarkWaiting(JobRecord& j, const std::string& reason) {
+  j.state = JobState::kQueued;
+  j.reason = reason;
+}
+
 Store::Recovered Queue::Recover() {
   Store::Recovered r = store_->Recover();
   std::lock_guard<std::mutex> l(mu_);
   next_order_ = std::max(next_order_, r.next_order);
-  for (const JobRecord& e : r.jobs) {
-    jobs_[e.id] = e;
+  for (JobRecord e : r.jobs) {
+    if (e.attempts > 0) e.reason = "recovered from the journal after " + std::to_string(e.attempts) + " attempt(s)";
     queue_.push_back(e.id);
+    jobs_[e.id] = std::move(e);
   }
   return r;
 }
@@ -24,13 +49,6 @@ Queue::SubmitAnswer Queue::Submit(const std::string& id, const std::string& clie
     a.reason = "job_id: '" + id + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ ., not starting with .)";
     return a;
   }
-  {
-    std::lock_guard<std::mutex> l(mu_);
-    if (jobs_.count(id)) {
-      a.reason = "job_id: '" + id + "' was already submitted";
-      return a;
-    }
-  }
   Json doc;
   try {
     doc = Json::parse(job_json);
@@ -38,6 +56,9 @@ Queue::SubmitAnswer Queue::Submit(const std::string& id, const std::string& clie
     a.reason = std::string("job: not JSON: ") + e.what();
     return a;
   }
+  const std::string canonical = doc.dump();
+  const std::string hash = DocumentHash(canonical);
+  if (Known(id, hash, &a)) return a;
   auto job = scan::Job::FromJson(doc, "job");
   if (!job.ok()) {
     a.reason = job.message();
@@ -46,9 +67,15 @@ Queue::SubmitAnswer Queue::Submit(const std::string& id, const std::string& clie
   JobRecord e;
   e.id = id;
   e.client = client;
-  e.document = doc.dump();
+  e.document = canonical;
+  e.document_hash = hash;
   e.lines = job->scan.lines;
+  e.fail_on_interruption = job->interruption == "fail";
   std::lock_guard<std::mutex> l(mu_);
+  if (jobs_.count(id)) {  // accepted meanwhile by another command thread
+    a.reason = "job_id: '" + id + "' was submitted at the same time";
+    return a;
+  }
   e.order = next_order_++;
   if (auto st = store_->Accept(e); !st.ok()) {
     a.reason = st.message();
@@ -62,6 +89,34 @@ Queue::SubmitAnswer Queue::Submit(const std::string& id, const std::string& clie
   return a;
 }
 
+bool Queue::Known(const std::string& id, const std::string& hash, SubmitAnswer* a) const {
+  std::optional<JobRecord> known;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    auto it = jobs_.find(id);
+    if (it != jobs_.end()) {
+      known = it->second;
+      if (!IsFinal(known->state) && running_ != id) {
+        const auto q = std::find(queue_.begin(), queue_.end(), id);
+        a->position = static_cast<uint32_t>((q - queue_.begin()) + (running_.empty() ? 0 : 1));
+      }
+    }
+  }
+  if (!known) known = store_->FindRetired(id);
+  if (!known) return false;
+  if (known->document_hash != hash) {
+    a->reason = "job_id: '" + id + "' was already submitted with a different document (" +
+                (known->document_hash.empty() ? std::string("not known") : known->document_hash) + ", this one " + hash +
+                "); a job id is never reused: choose another";
+    return true;
+  }
+  a->accepted = true;
+  a->duplicate = true;
+  a->record = *known;
+  a->reason = std::string("already accepted with this document (") + ToWire(known->state) + ")";
+  return true;
+}
+
 Queue::CancelAnswer Queue::Cancel(const std::string& id) {
   CancelAnswer a;
   std::lock_guard<std::mutex> l(mu_);
@@ -73,7 +128,7 @@ Queue::CancelAnswer Queue::Cancel(const std::string& id) {
     queue_.erase(std::remove(queue_.begin(), queue_.end(), e.id), queue_.end());
     e.state = JobState::kCancelled;
     e.reason = "cancelled before it started";
-    store_->Retire(e);
+    if (auto st = store_->Retire(e); !st.ok()) e.reason += "; not retired: " + st.message();
     a.action = CancelAction::kCancelledQueued;
     a.record = e;
   } else if (running_ == e.id) {
@@ -82,6 +137,13 @@ Queue::CancelAnswer Queue::Cancel(const std::string& id) {
     a.run_id = run_id_;
   }
   return a;
+}
+
+Status Queue::BeginAttempt(const std::string& id, int* attempt) {
+  std::lock_guard<std::mutex> l(mu_);
+  JobRecord& e = jobs_[id];
+  *attempt = ++e.attempts;
+  return store_->Accept(e);
 }
 
 std::optional<std::string> Queue::StartNext() {
@@ -113,14 +175,27 @@ void Queue::ClearCancel() {
   cancel_requested_ = false;
 }
 
-JobRecord Queue::Finish(const std::string& id, JobState state, const std::string& reason) {
+bool Queue::TakeCancel() {
+  std::lock_guard<std::mutex> l(mu_);
+  const bool c = cancel_requested_;
+  cancel_requested_ = false;
+  return c;
+}
+
+JobRecord Queue::Finish(const std::string& id, JobState state, const std::string& reason, int incomplete_attempt) {
   std::lock_guard<std::mutex> l(mu_);
   JobRecord& j = jobs_[id];
   j.state = state;
   j.reason = reason;
+  if (incomplete_attempt > 0) {
+    if (auto st = store_->MarkIncomplete(j, incomplete_attempt); st.ok())
+      j.out_dir = store_->JobDir(id);
+    else
+      j.reason += "; not marked incomplete: " + st.message();
+  }
   j.eta_s = 0;
   if (state == JobState::kDone) j.progress = 1;
-  store_->Retire(j);
+  if (auto st = store_->Retire(j); !st.ok()) j.reason += (j.reason.empty() ? "" : "; ") + ("not retired: " + st.message());
   return j;
 }
 
@@ -131,6 +206,24 @@ std::optional<JobRecord> Queue::Find(const std::string& id) const {
     if (it != jobs_.end()) return it->second;
   }
   return store_->FindRetired(id);
+}
+
+JobRecord Queue::ResultAnswer(const std::string& id) const {
+  std::optional<JobRecord> f = Find(id);
+  if (!f) {
+    JobRecord u;
+    u.id = id;
+    u.state = JobState::kUnknown;
+    u.reason = "no such job on this instrument";
+    return u;
+  }
+  if (IsFinal(f->state)) return *f;
+  std::string where = ToWire(f->state);
+  if (f->state == JobState::kScanning && f->lines > 0)
+    where += ", line " + std::to_string(std::max(f->line, 0)) + " of " + std::to_string(f->lines);
+  f->reason = "not finished: " + where + (f->reason.empty() ? "" : " (" + f->reason + ")");
+  f->out_dir.clear();
+  return *f;
 }
 
 Json Queue::List(const std::string& only_id) const {
@@ -149,7 +242,8 @@ Json Queue::List(const std::string& only_id) const {
                     {"eta_s", e->eta_s},
                     {"reason", e->reason},
                     {"out_dir", e->out_dir},
-                    {"client_id", e->client}});
+                    {"client_id", e->client},
+                    {"attempts", e->attempts}});
   return list;
 }
 

@@ -29,6 +29,20 @@ std::string RetryPolicy::WaitingReason(int attempt, const std::string& fault, bo
          (waiting.empty() ? "; retrying" : "; waiting for " + waiting);
 }
 
+std::optional<std::string> RetryPolicy::FailureAfter(int attempt, Fault f, const std::string& fault, bool fail_on_interruption) const {
+  if (fail_on_interruption && IsInstrumentFault(f))
+    return "interrupted (interruption: fail), attempt " + std::to_string(attempt) + ": " + fault;
+  if (ShouldRetry(attempt, f)) return std::nullopt;
+  return ExhaustedReason(attempt, fault);
+}
+
+RetryWait RetryPolicy::WaitStep(int attempt, const std::string& fault, double waited_s, bool cancel_requested, bool plant_up,
+                                bool controller_up) const {
+  if (cancel_requested) return {RetryWait::kCancelled, CancelledWhileWaitingReason(attempt, fault)};
+  if (ReadyToRetry(attempt, waited_s, plant_up, controller_up)) return {RetryWait::kRun, ""};
+  return {RetryWait::kWait, WaitingReason(attempt, fault, plant_up, controller_up)};
+}
+
 std::string RetryPolicy::ExhaustedReason(int attempt, const std::string& fault) const {
   return "interrupted " + std::to_string(attempt) + " times; last: " + fault;
 }

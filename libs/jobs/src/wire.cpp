@@ -28,9 +28,11 @@ constexpr const char* kFaults[] = {"",
                                    "controller_lost",
                                    "plan_lost",
                                    "planner_rejected",
-                                   "injection_lost"};
+                                   "injection_lost",
+                                   "storage",
+                                   "scan_restarted"};
 static_assert(std::size(kJobStates) == static_cast<size_t>(JobState::kUnknown) + 1);
-static_assert(std::size(kFaults) == static_cast<size_t>(Fault::kInjectionLost) + 1);
+static_assert(std::size(kFaults) == static_cast<size_t>(Fault::kScanRestarted) + 1);
 
 }  // namespace
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -19,9 +20,10 @@ void PutBe32(std::string* s, uint32_t v) {
 }
 Status WriteBytes(const std::string& path, const std::string& bytes) {
   std::ofstream f(path, std::ios::binary);
-  if (!f) return Status::Io("cannot open " + path + " for writing");
+  if (!f) return Status::Io("cannot open " + path + " for writing: " + std::strerror(errno));
   f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  if (!f) return Status::Io("write failed: " + path);
+  f.close();  // the last buffer's write is checked too (disk full)
+  if (!f) return Status::Io("write failed: " + path + ": " + std::strerror(errno));
   return Status::Ok();
 }
 // Header values must stay on one line.

@@ -45,6 +45,7 @@ Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
   const Json* ctl = r.object("controller", false);
   const bool has_seed = r.has("seed");
   if (has_seed) r.number("seed", 0, 9007199254740992.0);
+  const std::string interruption = r.choice_or("interruption", "restart", {"restart", "fail"});
   r.reject_unknown();
   if (!r.ok()) return r.status();
   auto side = ReadJsonFile(rec);
@@ -59,6 +60,7 @@ Result<Job> ReplayJobFromJson(const Json& j, const std::string& path) {
   auto job = Job::FromJson(recorded, path + ".replay.recording.job");
   if (!job.ok()) return job.status();
   job->replay_recording = rec;
+  job->interruption = interruption;
   job->doc = recorded;  // the job that ran (the summary names the recording)
   return job;
 }
@@ -203,6 +205,7 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path) {
     if (r.ok() && (!s.is_number_integer() || sd != std::floor(sd))) r.fail("seed", "must be an integer in [0, 2^53]");
     if (r.ok()) job.seed = s.get<uint64_t>();
   }
+  job.interruption = r.choice_or("interruption", "restart", {"restart", "fail"});
   r.reject_unknown();
   if (!r.ok()) return r.status();
   if (job.tip_dilation != "none" && job.scan.angle_deg != 0.0)

@@ -6,6 +6,12 @@
 // images with, fed the same samples in the same order: a lockstep job's images and files are
 // those of `afm sim` bit for bit.
 //
+// Every finished line is persisted (Store::PersistLine, synced) before it is handed out, so a line
+// seen over DDS is on disk; the result files are written to a staging folder and published into
+// the job folder (Store::PublishResult). A refused write (disk full, unwritable folder) ends the
+// attempt as interrupted with Fault::kStorage and the store's reason: the lines already
+// persisted stay, the job stays accepted and runs again (RetryPolicy).
+//
 // Line plans (plan_frames.hpp): planned here from the calibration the plant measured at engage
 // (the first block's header), at most plan_window plans ahead of the plant (the samples' plan_seq
 // say how far it is). A replay job's trajectory is the recording's: nothing is planned.
@@ -49,13 +55,21 @@ class AttemptListener {
 scan::RasterStart RasterStartOf(const frames::RecordBlock& b);
 physics::PlantOutput TruthOf(const frames::RecordSample& s);
 
+// Where an attempt persists its finished lines: store null persists nothing (and Conclude stages
+// the result files under the job folder as attempt 0).
+struct AttemptLog {
+  Store* store = nullptr;
+  std::string id;   // the job
+  int attempt = 0;  // 1-based, counted across restarts (JobRecord::attempts)
+};
+
 class Attempt {
  public:
   // job: the accepted job (parsed); run_id: this attempt's plant run; dir: the job folder;
   // plan_window: plans ahead of the plant (the plan queue's depth); now_s: the clock when the
-  // plant run was requested. job and out must outlive this.
+  // plant run was requested. job and out (and log.store) must outlive this.
   Attempt(const scan::Job& job, std::string run_id, std::string dir, const RetryOptions& o, uint64_t plan_window, AttemptListener* out,
-          double now_s);
+          double now_s, AttemptLog log = {});
 
   // The plant's run status: fault is why a kFailed run failed (the service maps it from the
   // message, kNone otherwise); result_json the sequence result (afm-sequence-result/1), empty when
@@ -80,7 +94,8 @@ class Attempt {
     std::string result_json;       // the plant's sequence result (for the interruption record)
     bool outputs_written = false;  // the job folder holds the result files
   };
-  // The outcome once over(); with its result files written into the job folder (store: job.json).
+  // The outcome once over(); with its result files (and the document as job.json) published into
+  // the job folder by the store.
   Conclusion Conclude(bool cancel_requested, Store* store, const std::string& id, const std::string& document);
 
  private:
@@ -94,6 +109,7 @@ class Attempt {
   RetryOptions o_;
   uint64_t window_;
   AttemptListener* out_;
+  AttemptLog log_;
   std::unique_ptr<scan::RasterConsumer> raster_;
   std::optional<scan::RasterPlanner> planner_;
   uint64_t plans_sent_ = 0, plans_started_ = 0, next_block_ = 0;

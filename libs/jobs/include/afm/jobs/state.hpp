@@ -32,6 +32,8 @@ enum class Fault : uint8_t {
   kPlanLost,                // a line plan was lost or late at the plant (Z retracted)
   kPlannerRejected,         // afm-scan could not plan the raster from the measured calibration
   kInjectionLost,           // an injection block was lost or late at the plant (experiments)
+  kStorage,                 // the data folder refused a write (disk full, unwritable folder)
+  kScanRestarted,           // afm-scan itself stopped during the attempt (found in the journal at start)
 };
 inline bool IsInstrumentFault(Fault f) { return f != Fault::kNone; }
 

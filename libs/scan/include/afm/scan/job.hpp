@@ -46,6 +46,11 @@ struct Job {
   // every other field is the recorded job's (its sidecar's "job").
   std::string replay_recording;
   uint64_t seed = 0;
+  // What the instrument does when it interrupts the job (a service lost, disk full, afm-scan
+  // restarted): "restart" (default) runs it again from its start, "fail" ends it failed with the
+  // lines finished so far (marked incomplete). `afm sim` runs in one process and is never
+  // interrupted: the field does not change its result.
+  std::string interruption = "restart";
   Json doc;  // the document as given
 
   // The registry spec actually run: creep_comp(feedforward(controller)) as enabled.
