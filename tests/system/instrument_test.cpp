@@ -573,9 +573,11 @@ TEST_F(Instrument, ClientInAnotherNetworkNamespaceCompletesAJob) {
   ExpectSameFiles(dir_ + "/sp", dir_ + "/remote");
 }
 
-// The lines done of the one job `afm status ID --json` printed (-1: none).
-int LinesDone(const std::string& status_json) {
-  const auto j = nlohmann::json::parse(status_json, nullptr, false);
+// The lines done of the one job `afm status ID --json` printed after the services (-1: none).
+int LinesDone(const std::string& status_out) {
+  const size_t at = status_out.find("\n[");
+  if (at == std::string::npos) return -1;
+  const auto j = nlohmann::json::parse(status_out.substr(at + 1), nullptr, false);
   return j.is_array() && j.size() == 1 && j[0].contains("line") ? j[0]["line"].get<int>() : -1;
 }
 
