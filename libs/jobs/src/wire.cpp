@@ -28,11 +28,13 @@ constexpr const char* kFaults[] = {"",
                                    "controller_lost",
                                    "plan_lost",
                                    "planner_rejected",
-                                   "injection_lost"};
+                                   "injection_lost",
+                                   "storage",
+                                   "scan_restarted"};
 constexpr const char* kRefusals[] = {"", "invalid_job", "limit", "queue_full", "duplicate_id", "unsafe_id", "store", "schema"};
 static_assert(std::size(kRefusals) == static_cast<size_t>(Refusal::kSchema) + 1);
 static_assert(std::size(kJobStates) == static_cast<size_t>(JobState::kUnknown) + 1);
-static_assert(std::size(kFaults) == static_cast<size_t>(Fault::kInjectionLost) + 1);
+static_assert(std::size(kFaults) == static_cast<size_t>(Fault::kScanRestarted) + 1);
 
 }  // namespace
 
