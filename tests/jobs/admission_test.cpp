@@ -12,6 +12,7 @@
 #include "afm/jobs/queue.hpp"
 #include "afm/jobs/wire.hpp"
 #include "afm/scan/sim.hpp"
+#include "job_fixtures.hpp"
 
 using namespace afm;
 using namespace afm::jobs;
@@ -19,23 +20,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string TempDir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("afm-admission-test-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return fs::weakly_canonical(p).string();
-}
-
-Json Tiny(int lines = 2) {
-  return Json{{"schema", "afm-job/1"},
-              {"profile", "thesis-rig"},
-              {"sample", {{"builtin", "si_steps_530"}}},
-              {"scan", {{"size_um", 2}, {"lines", lines}, {"pixels", 16}, {"speed_um_s", 20}}},
-              {"setpoint", {{"psd_V", 0.1}}},
-              {"engage", {{"start_gap_nm", 100}, {"speed_um_s", 5}, {"settle_s", 0.02}}},
-              {"controller", {{"name", "i"}, {"params", {{"ki", 700}}}}},
-              {"seed", 3}};
-}
+using test_support::TempDir;
+Json Tiny(int lines = 2) { return test_support::TinyJobDoc(lines); }
 
 scan::Job Parse(const Json& j) {
   auto job = scan::Job::FromJson(j, "job");

@@ -22,7 +22,7 @@ inline std::string TempDir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("afm-jobs-test-" + name + "-" + std::to_string(::getpid()));
   fs::remove_all(p);
   fs::create_directories(p);
-  return p.string();
+  return fs::weakly_canonical(p).string();  // as a PathPolicy resolves it
 }
 
 inline std::string Slurp(const std::string& p) {
@@ -32,7 +32,8 @@ inline std::string Slurp(const std::string& p) {
   return ss.str();
 }
 
-inline std::string TinyJob(int lines = 2) {
+// Two lines of 16 pixels on the thesis rig: a job that runs in well under a second.
+inline Json TinyJobDoc(int lines = 2) {
   return Json{{"schema", "afm-job/1"},
               {"profile", "thesis-rig"},
               {"sample", {{"builtin", "si_steps_530"}}},
@@ -40,9 +41,9 @@ inline std::string TinyJob(int lines = 2) {
               {"setpoint", {{"psd_V", 0.1}}},
               {"engage", {{"start_gap_nm", 100}, {"speed_um_s", 5}, {"settle_s", 0.02}}},
               {"controller", {{"name", "i"}, {"params", {{"ki", 700}}}}},
-              {"seed", 3}}
-      .dump();
+              {"seed", 3}};
 }
+inline std::string TinyJob(int lines = 2) { return TinyJobDoc(lines).dump(); }
 
 // What afm-plant's record publisher does: the raster samples in RecordBlocks (kBlockFirst at the
 // raster's start, full blocks, kBlockLast at its end).
