@@ -8,6 +8,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -17,6 +18,7 @@
 
 #include "afm/core/args.hpp"
 #include "afm/core/path_policy.hpp"
+#include "afm/jobs/peers.hpp"
 #include "afm/transport/dds.hpp"
 #include "afm/transport/shm.hpp"
 
@@ -70,6 +72,32 @@ class Heartbeat {
   uint64_t count_ = 0;
 };
 
+// The other services of this instrument as their heartbeats show them (jobs::PeerWatch: receive
+// time and pid of each service's latest heartbeat). Poll() takes what arrived; one thread only.
+class PeerHeartbeats {
+ public:
+  Status Create(transport::DdsNode& n) {
+    n_ = &n;
+    auto r = n.MakeReader<msg::Heartbeat>(transport::topics::kHeartbeat);
+    if (!r.ok()) return r.status();
+    reader_ = *r;
+    return Status::Ok();
+  }
+  void Poll() {
+    msg::Heartbeat h;
+    while (reader_.Take(&h))
+      if (transport::ForMe(*n_, h)) peers_.Note(h.service(), h.pid(), NowS());
+  }
+  // A heartbeat of svc younger than max_age_s (after Poll).
+  bool Fresh(const std::string& svc, double max_age_s) const { return peers_.Fresh(svc, NowS(), max_age_s); }
+  const jobs::PeerWatch& peers() const { return peers_; }
+
+ private:
+  transport::DdsNode* n_ = nullptr;
+  transport::Reader<msg::Heartbeat> reader_;
+  jobs::PeerWatch peers_;
+};
+
 // The instrument's folders, the same in every service that touches files (afm-plant, afm-scan,
 // afm-tuner): --data DIR ($AFM_DATA_DIR, default out/instrument): every file a request makes the
 // service write is inside it; --allow DIRS (colon-separated, $AFM_ALLOW_DIRS, default the project's
@@ -112,12 +140,21 @@ struct Service {
 // configuration from the environment, the RouDi registration (shm: the service uses shared
 // memory) and the DDS node. Returns -1 when the service runs (out filled), else the exit code
 // (0 after --help, 2 for bad options or environment, 1 when the transport cannot start).
-inline int Start(const char* svc, int argc, char** argv, ArgParser* args, bool shm, Service* out) {
+// check_options (optional): the service's own checks of its parsed options, before any transport
+// starts; an error is printed and exits with 2.
+inline int Start(const char* svc, int argc, char** argv, ArgParser* args, bool shm, Service* out,
+                 const std::function<Status()>& check_options = {}) {
   InstallSignals();
   if (!args->parse(argc, argv)) return args->exit_code();
   if (!args->positional().empty()) {
     std::fprintf(stderr, "%s: unexpected argument '%s' (see --help)\n", svc, args->positional()[0].c_str());
     return 2;
+  }
+  if (check_options) {
+    if (const Status st = check_options(); !st.ok()) {
+      std::fprintf(stderr, "%s: %s\n", svc, st.message().c_str());
+      return 2;
+    }
   }
   auto cfg = transport::DdsConfig::FromEnv();
   if (!cfg.ok()) {

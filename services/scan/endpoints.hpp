@@ -111,7 +111,6 @@ struct ScanEndpoints {
   transport::Reader<msg::JobCancel> cancel;
   transport::Reader<msg::JobQuery> query;
   transport::Reader<msg::PlantRunStatus> plant_status;
-  transport::Reader<msg::Heartbeat> heartbeat;
   transport::Writer<msg::JobAck> ack;
   transport::Writer<msg::JobStatus> status;
   transport::Writer<msg::ImageLine> line;
@@ -134,7 +133,6 @@ struct ScanEndpoints {
     AFM_MAKE(cancel, MakeReader, JobCancel, kJobCancel)
     AFM_MAKE(query, MakeReader, JobQuery, kJobQuery)
     AFM_MAKE(plant_status, MakeReader, PlantRunStatus, kPlantRunStatus)
-    AFM_MAKE(heartbeat, MakeReader, Heartbeat, kHeartbeat)
     AFM_MAKE(ack, MakeWriter, JobAck, kJobAck)
     AFM_MAKE(status, MakeWriter, JobStatus, kJobStatus)
     AFM_MAKE(line, MakeWriter, ImageLine, kImageLine)

@@ -33,6 +33,7 @@ class ScanService final : public afm::jobs::AttemptListener {
   afm::Status Init() {
     AFM_RETURN_IF_ERROR(store_->Open());
     AFM_RETURN_IF_ERROR(io_.Create(n_));
+    AFM_RETURN_IF_ERROR(peers_.Create(n_));
     // Jobs accepted before a restart run again (their folder is rewritten).
     const auto rec = queue_.Recover();
     for (const auto& e : rec.jobs) AFM_LOG(kSvc, "recovered queued job %s", e.id.c_str());
@@ -67,12 +68,10 @@ class ScanService final : public afm::jobs::AttemptListener {
       return (void)io_.ack.Write(afm::services::AckOf(n_, s, afm::jobs::Refusal::kSchema, afm::services::SchemaRefusal(s), 0));
     const auto a = queue_.Submit(s.job_id(), s.client_id(), s.job_json());
     io_.ack.Write(afm::services::AckOf(n_, s, a.refusal, a.reason, a.position));
-    const std::string tag = a.accepted ? "position " + std::to_string(a.position) : afm::jobs::ToWire(a.refusal);
-    AFM_LOG(kSvc, "%s %.63s from %.63s (%s) %.300s", !a.accepted ? "refused" : (a.duplicate ? "again" : "accepted"), s.job_id().c_str(),
-            s.client_id().c_str(), tag.c_str(), a.reason.c_str());
+    AFM_LOG(kSvc, "%s", a.Describe(s.job_id(), s.client_id()).c_str());
     if (!a.accepted) return;
     SendStatus(a.record);  // a duplicate: its current state (and result): the answer of the first time
-    if (a.duplicate && afm::jobs::IsFinal(a.record.state)) SendResult(a.record);
+    if (a.ResendsResult()) SendResult(a.record);
   }
 
   void OnCancel(const msg::JobCancel& c) {
@@ -120,12 +119,7 @@ class ScanService final : public afm::jobs::AttemptListener {
     }
   }
 
-  void PollHeartbeats() {
-    msg::Heartbeat h;
-    while (io_.heartbeat.Take(&h))
-      if (tr::ForMe(n_, h)) peers_.Note(h.service(), h.pid(), NowS());
-  }
-  bool Fresh(const std::string& svc) const { return peers_.Fresh(svc, NowS(), policy_.options().peer_fresh_s); }
+  bool Fresh(const std::string& svc) const { return peers_.Fresh(svc, policy_.options().peer_fresh_s); }
 
   // Attempts until the job ends or the policy gives up (a stop leaves it in the journal). A job
   // recovered with attempts > 0 was interrupted by afm-scan's own stop (Fault::kScanRestarted).
@@ -146,10 +140,10 @@ class ScanService final : public afm::jobs::AttemptListener {
 
   // Until the next attempt may start; false: the job was cancelled meanwhile, or afm-scan stops.
   bool WaitToRetry(int attempt, const std::string& fault) {
-    const bool had_controller = peers_.Known("afm-controller");
+    const bool had_controller = peers_.peers().Known("afm-controller");
     for (const double t0 = NowS(); !afm::services::g_stop.load();
          std::this_thread::sleep_for(std::chrono::duration<double>(policy_.options().retry_poll_s))) {
-      PollHeartbeats();
+      peers_.Poll();
       const auto w = policy_.WaitStep(attempt, fault, NowS() - t0, queue_.TakeCancel(), Fresh("afm-plant"),
                                       !had_controller || Fresh("afm-controller"));
       if (w.step == afm::jobs::RetryWait::kRun) return true;
@@ -170,7 +164,7 @@ class ScanService final : public afm::jobs::AttemptListener {
       if (auto st = store_->RecordInterruption(id_, attempt, why, result); !st.ok()) AFM_LOG(kSvc, "%s", st.message().c_str());
       return false;
     };
-    PollHeartbeats();
+    peers_.Poll();
     auto doc = afm::ParseJsonText(e.document, afm::kFileJsonLimits, "job");  // accepted: within the submit limits
     auto job = doc.ok() ? afm::scan::Job::FromJson(*doc, "job", files_) : afm::Result<afm::scan::Job>(doc.status());
     if (!job.ok()) return Finish(JobState::kFailed, job.message()), true;
@@ -196,8 +190,8 @@ class ScanService final : public afm::jobs::AttemptListener {
       if (a.over()) break;
       a.OnTick(NowS());
       if (a.over()) break;
-      PollHeartbeats();  // a killed (or frozen) plant: its heartbeat stops, or its pid changes
-      a.OnPlantHeartbeat(peers_.Last("afm-plant"), NowS());
+      peers_.Poll();  // a killed (or frozen) plant: its heartbeat stops, or its pid changes
+      a.OnPlantHeartbeat(peers_.peers().Last("afm-plant"), NowS());
     }
     if (afm::services::g_stop.load()) return false;  // stays in the journal: runs again after a restart
     const auto c = a.Conclude(queue_.cancel_requested(), store_, id_, e.document);
@@ -222,21 +216,23 @@ class ScanService final : public afm::jobs::AttemptListener {
   const afm::PathPolicy* files_;
   afm::services::Heartbeat hb_;
   afm::services::ScanEndpoints io_;
-  afm::jobs::PeerWatch peers_;  // worker thread only
-  std::string id_;              // the running job (worker thread only)
+  afm::services::PeerHeartbeats peers_;  // polled by the worker thread only
+  std::string id_;                       // the running job (worker thread only)
   uint64_t runs_ = 0;
 };
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  ArgParser args(kSvc, "[--data DIR] [--allow DIRS]");
+  ArgParser args(kSvc, "[--data DIR] [--allow DIRS] [--max-samples N ...]");
   services::DeclareDataOptions(&args, "results root: DIR/jobs/<job_id>/, queue in DIR/queue/ ($AFM_DATA_DIR)");
+  jobs::DeclareAdmissionOptions(&args);
   args.epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
-  if (int rc = services::Start(kSvc, argc, argv, &args, true, &svc); rc >= 0) return rc;
+  jobs::AdmissionOptions admission;  // the ceilings (docs/services.md, Operations)
+  auto check = [&] { return jobs::AdmissionOptionsOf(args, &admission); };
+  if (int rc = services::Start(kSvc, argc, argv, &args, true, &svc, check); rc >= 0) return rc;
   jobs::RetryOptions retry;
-  jobs::AdmissionOptions admission;  // the documented defaults (docs/services.md, Operations)
-  if (std::string why; !retry.IsValid(&why) || !admission.IsValid(&why)) return services::Refuse(kSvc, why, 2);
+  if (std::string why; !retry.IsValid(&why)) return services::Refuse(kSvc, why, 2);
   const PathPolicy files = services::DataPolicyOf(args);
   auto store = jobs::MakeFileStore(args.get("data"));
   ScanService scan(svc.node.get(), store.get(), retry, admission, &files);

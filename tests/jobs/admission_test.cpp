@@ -165,3 +165,51 @@ TEST(Admission, SubmitRefusesBadNamesDeepDocumentsAndAFullQueue) {
   EXPECT_FALSE(a.accepted);
   EXPECT_EQ(a.refusal, Refusal::kDuplicateId);
 }
+
+// afm-scan's command line: the ceilings as options; every option refuses a non-number, a value out
+// of its range and (for the counts) a fraction, naming the option and the range.
+TEST(Admission, CommandLineCeilingsAreCheckedNamingTheOption) {
+  auto parse = [](std::vector<std::string> argv) {
+    ArgParser a("afm-scan", "");
+    DeclareAdmissionOptions(&a);
+    EXPECT_TRUE(a.parse(argv));
+    AdmissionOptions o;
+    o.max_samples = -7;  // unchanged on a refusal
+    const Status st = AdmissionOptionsOf(a, &o);
+    EXPECT_EQ(st.ok(), o.max_samples != -7);
+    return st.ok() ? Result<AdmissionOptions>(o) : Result<AdmissionOptions>(st);
+  };
+  const auto d = parse({});
+  ASSERT_TRUE(d.ok()) << d.message();
+  const AdmissionOptions def;
+  EXPECT_EQ(d->max_samples, def.max_samples);
+  EXPECT_EQ(d->queue_capacity, def.queue_capacity);
+  EXPECT_EQ(d->json.max_bytes, def.json.max_bytes);
+  EXPECT_EQ(d->json.max_depth, def.json.max_depth);
+
+  const auto set = parse({"--max-samples", "5e6", "--queue-capacity", "7", "--max-job-depth", "12", "--max-disk-bytes", "1e9"});
+  ASSERT_TRUE(set.ok()) << set.message();
+  EXPECT_EQ(set->max_samples, 5e6);
+  EXPECT_EQ(set->queue_capacity, 7);
+  EXPECT_EQ(set->json.max_depth, 12);
+  EXPECT_EQ(set->max_disk_bytes, 1e9);
+
+  const std::vector<std::pair<std::vector<std::string>, std::string>> bad = {
+      {{"--max-samples", "0"}, "--max-samples: value 0 out of range [1, 1e+12]"},
+      {{"--max-samples", "nan"}, "--max-samples: must be a number"},
+      {{"--max-duration-s", "1e99"}, "--max-duration-s: value 1e+99 out of range"},
+      {{"--max-image-bytes", "-1"}, "--max-image-bytes: value -1 out of range"},
+      {{"--queue-capacity", "2.5"}, "--queue-capacity: must be a whole number"},
+      {{"--queue-capacity", "ten"}, "--queue-capacity: must be a number, got \"ten\""},
+      {{"--retained-finished", "-1"}, "--retained-finished: value -1 out of range [0, 1e+07]"},
+      {{"--max-job-bytes", "1"}, "--max-job-bytes: value 1 out of range [2,"},
+      {{"--max-job-depth", "100000"}, "--max-job-depth: value 100000 out of range [1, 10000]"},
+      {{"--max-disk-bytes", ""}, "--max-disk-bytes: must be a number"},
+  };
+  for (const auto& [argv, want] : bad) {
+    const auto r = parse(argv);
+    ASSERT_FALSE(r.ok()) << argv[0] << " " << argv[1];
+    EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(r.message().find(want), std::string::npos) << r.message();
+  }
+}

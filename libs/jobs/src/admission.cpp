@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 
 #include "afm/core/validate.hpp"
 
@@ -29,6 +30,71 @@ bool AdmissionOptions::IsValid(std::string* why) const {
   return InRange(max_samples, 1, 1e12, "max_samples", why) && InRange(max_duration_s, 1, 1e7, "max_duration_s", why) &&
          InRange(max_image_bytes, 1, 1e12, "max_image_bytes", why) && InRange(max_disk_bytes, 1, 1e14, "max_disk_bytes", why) &&
          InRange(queue_capacity, 1, 1e6, "queue_capacity", why) && InRange(retained_finished, 0, 1e7, "retained_finished", why);
+}
+
+namespace {
+
+// One option of the command line: its name, what it sets, its range; whole: a count.
+struct CeilingOption {
+  const char* name;
+  const char* help;
+  double lo, hi;
+  bool whole;
+  double (*get)(const AdmissionOptions&);
+  void (*set)(AdmissionOptions&, double);
+};
+
+// The ranges are those of IsValid and JsonLimits::IsValid.
+const CeilingOption kCeilingOptions[] = {
+    {"max-samples", "samples of a whole job", 1, 1e12, false, [](const AdmissionOptions& o) { return o.max_samples; },
+     [](AdmissionOptions& o, double v) { o.max_samples = v; }},
+    {"max-duration-s", "instrument time of a whole job, s", 1, 1e7, false, [](const AdmissionOptions& o) { return o.max_duration_s; },
+     [](AdmissionOptions& o, double v) { o.max_duration_s = v; }},
+    {"max-image-bytes", "image memory of a running job, bytes", 1, 1e12, false, [](const AdmissionOptions& o) { return o.max_image_bytes; },
+     [](AdmissionOptions& o, double v) { o.max_image_bytes = v; }},
+    {"max-disk-bytes", "files a job writes, bytes", 1, 1e14, false, [](const AdmissionOptions& o) { return o.max_disk_bytes; },
+     [](AdmissionOptions& o, double v) { o.max_disk_bytes = v; }},
+    {"queue-capacity", "accepted and unfinished jobs", 1, 1e6, true,
+     [](const AdmissionOptions& o) { return static_cast<double>(o.queue_capacity); },
+     [](AdmissionOptions& o, double v) { o.queue_capacity = static_cast<int>(v); }},
+    {"retained-finished", "finished jobs kept in memory", 0, 1e7, true,
+     [](const AdmissionOptions& o) { return static_cast<double>(o.retained_finished); },
+     [](AdmissionOptions& o, double v) { o.retained_finished = static_cast<int>(v); }},
+    {"max-job-bytes", "size of a job document, bytes", 2, 2147483648.0, true,
+     [](const AdmissionOptions& o) { return static_cast<double>(o.json.max_bytes); },
+     [](AdmissionOptions& o, double v) { o.json.max_bytes = static_cast<uint64_t>(v); }},
+    {"max-job-depth", "nesting depth of a job document", 1, 1e4, true,
+     [](const AdmissionOptions& o) { return static_cast<double>(o.json.max_depth); },
+     [](AdmissionOptions& o, double v) { o.json.max_depth = static_cast<int>(v); }},
+};
+
+}  // namespace
+
+void DeclareAdmissionOptions(ArgParser* a) {
+  const AdmissionOptions d;
+  for (const auto& c : kCeilingOptions)
+    a->opt(c.name, FormatNumber(c.get(d), 17),
+           std::string("admission: ") + c.help + ", [" + FormatNumber(c.lo) + ", " + FormatNumber(c.hi) + "]" + (c.whole ? ", whole" : ""));
+}
+
+Status AdmissionOptionsOf(const ArgParser& a, AdmissionOptions* out) {
+  AdmissionOptions o;
+  for (const auto& c : kCeilingOptions) {
+    const std::string text = a.get(c.name);
+    char* end = nullptr;
+    const double v = std::strtod(text.c_str(), &end);
+    const std::string opt = std::string("--") + c.name;
+    if (text.empty() || end == nullptr || *end != '\0' || !std::isfinite(v))
+      return Status::InvalidArgument(opt + ": must be a number, got \"" + text.substr(0, 64) + "\"");
+    if (!(v >= c.lo && v <= c.hi))
+      return Status::InvalidArgument(opt + ": value " + FormatNumber(v) + " out of range [" + FormatNumber(c.lo) + ", " +
+                                     FormatNumber(c.hi) + "]");
+    if (c.whole && v != std::floor(v)) return Status::InvalidArgument(opt + ": must be a whole number, got " + FormatNumber(v));
+    c.set(o, v);
+  }
+  if (std::string why; !o.IsValid(&why)) return Status::InvalidArgument(why);  // the ranges above are IsValid's
+  *out = o;
+  return Status::Ok();
 }
 
 Json JobEstimate::ToJson() const {

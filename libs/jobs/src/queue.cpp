@@ -44,6 +44,12 @@ Store::Recovered Queue::Recover() {
   return r;
 }
 
+std::string Queue::SubmitAnswer::Describe(const std::string& id, const std::string& client) const {
+  const char* outcome = !accepted ? "refused" : (duplicate ? "again" : "accepted");
+  const std::string tag = accepted ? "position " + std::to_string(position) : ToWire(refusal);
+  return std::string(outcome) + " " + id.substr(0, 63) + " from " + client.substr(0, 63) + " (" + tag + ") " + reason.substr(0, 300);
+}
+
 Queue::SubmitAnswer Queue::Submit(const std::string& id, const std::string& client, const std::string& job_json) {
   SubmitAnswer a;
   auto refuse = [&](Refusal r, std::string why) {

@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <string>
 
+#include "afm/core/args.hpp"
 #include "afm/core/json.hpp"
 #include "afm/core/json_limits.hpp"
 #include "afm/core/status.hpp"
@@ -37,6 +38,15 @@ struct AdmissionOptions {
   // Ok, or false with *why naming the option and its allowed range.
   bool IsValid(std::string* why) const;
 };
+
+// The ceilings as options of afm-scan's command line, defaults those above: --max-samples,
+// --max-duration-s, --max-image-bytes, --max-disk-bytes, --queue-capacity, --retained-finished,
+// --max-job-bytes (json.max_bytes), --max-job-depth (json.max_depth).
+void DeclareAdmissionOptions(ArgParser* a);
+// *out: the options as given (unchanged on a refusal); a value that is not a number (or not a whole
+// number for the counts) or is out of its range is refused naming the option ("--max-samples: value
+// 0 out of range [1, 1e+12]").
+Status AdmissionOptionsOf(const ArgParser& a, AdmissionOptions* out);
 
 struct JobEstimate {
   double samples = 0, raster_samples = 0, duration_s = 0, image_bytes = 0, disk_bytes = 0;

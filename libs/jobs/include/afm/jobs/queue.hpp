@@ -57,6 +57,11 @@ class Queue {
     std::string reason;      // why refused (names the field, the limit and the value); a duplicate: that it was accepted before
     uint32_t position = 0;   // jobs before it (the running one included)
     JobRecord record;        // the accepted job (a duplicate: its current record)
+    // The service's log line: "accepted|again|refused <id> from <client> (position N | refusal) reason"
+    // (id and client cut to 63 characters, the reason to 300).
+    std::string Describe(const std::string& id, const std::string& client) const;
+    // A duplicate of a finished job: the client is answered its result again, as the first time.
+    bool ResendsResult() const { return accepted && duplicate && IsFinal(record.state); }
   };
   // Refuses an unsafe id, an id used with another document (also one retired in an earlier session),
   // a full queue, a document over the JSON limits or not an afm-job/1 job, names outside the allowed
