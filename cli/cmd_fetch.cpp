@@ -44,8 +44,7 @@ int Fetch(const std::vector<std::string>& argv) {
     r_r->Wait(std::chrono::milliseconds(50));
     while (r_r->Take(&r)) {
       if (!t::ForMe(n, r) || r.job_id() != id) continue;
-      if (r.state() != afm::msg::JOB_DONE && r.state() != afm::msg::JOB_FAILED && r.state() != afm::msg::JOB_CANCELLED &&
-          r.state() != afm::msg::JOB_UNKNOWN) {
+      if (!t::IsFinal(r.state()) && r.state() != afm::msg::JOB_UNKNOWN) {
         std::printf("afm fetch: %s: %s\n", id.c_str(), r.reason().c_str());  // "not finished: scanning, line 3 of 16"
         return 3;
       }

@@ -1,18 +1,31 @@
 // `afm status [JOB_ID]`: the instrument's services (latest heartbeats over DDS) and its jobs
-// (afm-scan's list: state, line i of N, reason, results folder).
+// (afm-scan's list: state, line i of N, reason, results folder), and on the machine that runs it
+// the supervisor's restarts of each process.
 #include <cstdio>
 #include <iostream>
 #include <map>
 
 #include "afm/core/json.hpp"
+#include "afm/core/json_limits.hpp"
 #include "afm/transport/messages.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
+#include "supervisor.hpp"
 
 namespace {
 
 using afm::Json;
 namespace t = afm::transport;
+
+// A field of a job in afm-scan's reply (from the network: any type may come); "" or -1 otherwise.
+std::string Str(const Json& j, const char* k) {
+  const auto it = j.find(k);
+  return it != j.end() && it->is_string() ? it->get<std::string>().substr(0, 1024) : std::string();
+}
+double Num(const Json& j, const char* k) {
+  const auto it = j.find(k);
+  return it != j.end() && it->is_number() ? it->get<double>() : -1.0;
+}
 
 int Status(const std::vector<std::string>& argv) {
   afm::cli::Args a("status", "[JOB_ID] [--json]");
@@ -48,6 +61,9 @@ int Status(const std::vector<std::string>& argv) {
       std::printf("  %-15s %-5s pid %d, up %.0f s, %s\n", s, t::ToString(it->second.state()), it->second.pid(), it->second.uptime_s(),
                   it->second.detail().c_str());
   }
+  // The supervisor of an instrument started here by `afm up`: restarts of each process.
+  if (Json st; afm::cli::ReadState(afm::cli::StateDir(n.instrument()) + "/instrument.json", &st) && st.contains("supervisor_pid"))
+    std::printf("%s", afm::cli::DescribeSupervision(st).c_str());
   if (!found) {
     std::printf("  (afm-scan not reachable: no job list)\n");
     return 1;
@@ -62,18 +78,24 @@ int Status(const std::vector<std::string>& argv) {
     l_r->Wait(std::chrono::milliseconds(50));
     while (l_r->Take(&l)) {
       if (!t::ForMe(n, l) || l.request_id() != q.request_id()) continue;
-      Json jobs = Json::parse(l.jobs_json());
+      auto parsed = afm::ParseJsonText(l.jobs_json(), afm::kReplyJsonLimits, "JobList.jobs_json");
+      if (!parsed.ok() || !parsed->is_array()) {
+        std::cerr << "afm status: afm-scan's reply is unusable: " << (parsed.ok() ? "not an array" : parsed.message()) << "\n";
+        return 1;
+      }
+      const Json& jobs = *parsed;
       if (a.has("json")) {
         std::printf("%s\n", jobs.dump(1).c_str());
         return 0;
       }
       if (jobs.empty()) std::printf(job.empty() ? "  no jobs\n" : "  no such job\n");
       for (const auto& j : jobs) {
-        std::printf("  %-44s %-10s", j.value("job_id", std::string()).c_str(), j.value("state", std::string()).c_str());
-        if (j.value("state", std::string()) == "scanning")
-          std::printf(" line %d of %d, ETA %.0f s", j.value("line", 0), j.value("lines", 0), j.value("eta_s", -1.0));
-        if (!j.value("reason", std::string()).empty()) std::printf(" %s", j.value("reason", std::string()).c_str());
-        if (!j.value("out_dir", std::string()).empty()) std::printf(" -> %s", j.value("out_dir", std::string()).c_str());
+        if (!j.is_object()) continue;
+        const std::string state = Str(j, "state"), reason = Str(j, "reason"), out_dir = Str(j, "out_dir");
+        std::printf("  %-44s %-10s", Str(j, "job_id").c_str(), state.c_str());
+        if (state == "scanning") std::printf(" line %.0f of %.0f, ETA %.0f s", Num(j, "line"), Num(j, "lines"), Num(j, "eta_s"));
+        if (!reason.empty()) std::printf(" %s", reason.c_str());
+        if (!out_dir.empty()) std::printf(" -> %s", out_dir.c_str());
         std::printf("\n");
       }
       return (job.empty() || !jobs.empty()) ? 0 : 1;

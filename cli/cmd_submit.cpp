@@ -16,8 +16,6 @@ namespace {
 using afm::Json;
 namespace t = afm::transport;
 
-bool IsFinal(afm::msg::JobState s) { return s == afm::msg::JOB_DONE || s == afm::msg::JOB_FAILED || s == afm::msg::JOB_CANCELLED; }
-
 int Submit(const std::vector<std::string>& argv) {
   afm::cli::Args a("submit", "JOB.json [--wait] [--out DIR] [--id JOB_ID]");
   a.flag("wait", "wait for the job, show its progress and write the returned files")
@@ -126,7 +124,7 @@ int Submit(const std::vector<std::string>& argv) {
       if (!t::ForMe(n, jr) || jr.job_id() != id) continue;
       // A result of a job not finished yet answers someone's query (`afm fetch` while it runs):
       // the job goes on; only a final state ends the wait.
-      if (!IsFinal(jr.state())) continue;
+      if (!t::IsFinal(jr.state())) continue;
       const std::string out = a.get("out").empty() ? "out/jobs/" + id : a.get("out");
       auto files = afm::cli::WriteResultFiles(jr, out);
       if (!files.ok()) {

@@ -10,6 +10,7 @@
 #include <iostream>
 
 #include "afm/core/json.hpp"
+#include "afm/core/json_limits.hpp"
 #include "afm/core/plot.hpp"
 #include "afm/transport/messages.hpp"
 #include "command.hpp"
@@ -19,6 +20,18 @@ namespace {
 
 using afm::Json;
 namespace t = afm::transport;
+
+// A column of a report from the network: an array of finite numbers (false: anything else).
+bool Column(const Json& j, const char* key, std::vector<double>* out) {
+  const auto it = j.find(key);
+  if (it == j.end() || !it->is_array()) return false;
+  out->clear();
+  for (const auto& v : *it) {
+    if (!v.is_number() || !std::isfinite(v.get<double>())) return false;
+    out->push_back(v.get<double>());
+  }
+  return true;
+}
 
 int Tune(const std::vector<std::string>& argv) {
   afm::cli::Args a("tune",
@@ -115,18 +128,25 @@ int Tune(const std::vector<std::string>& argv) {
       }
       const std::string out = a.get("out");
       if (!afm::cli::EnsureDir(out)) return 1;
-      const Json rep = Json::parse(res.report_json());
+      auto parsed = afm::ParseJsonText(res.report_json(), afm::kReplyJsonLimits, "TuneResult.report_json");
+      if (!parsed.ok() || !parsed->is_object()) {
+        std::cerr << "afm tune: afm-tuner's report is unusable: " << (parsed.ok() ? "not an object" : parsed.message()) << "\n";
+        return 1;
+      }
+      const Json& rep = *parsed;
       if (auto st = afm::WriteJsonFile(out + "/report.json", rep); !st.ok()) {
         std::cerr << "afm tune: " << st.message() << "\n";
         return 1;
       }
       std::printf("afm tune: %s done in %.1f s; report %s/report.json\n", kind.c_str(), afm::cli::Now() - t0, out.c_str());
       if (tune_kind == afm::msg::TUNE_FRF) {
-        const Json& f = rep["frf"];
-        const auto fh = f["f_hz"].get<std::vector<double>>();
-        const auto mag = f["mag_V_per_V"].get<std::vector<double>>();
-        const auto ph = f["phase_deg"].get<std::vector<double>>();
-        const auto coh = f["coherence_ry"].get<std::vector<double>>();
+        std::vector<double> fh, mag, ph, coh;
+        const Json f = rep.value("frf", Json::object());
+        if (!Column(f, "f_hz", &fh) || !Column(f, "mag_V_per_V", &mag) || !Column(f, "phase_deg", &ph) ||
+            !Column(f, "coherence_ry", &coh) || mag.size() != fh.size() || ph.size() != fh.size() || coh.size() != fh.size()) {
+          std::cerr << "afm tune: the report's frf is not four columns of numbers of one length (report.json written)\n";
+          return 1;
+        }
         std::vector<double> db(mag.size());
         for (size_t i = 0; i < mag.size(); ++i) db[i] = 20 * std::log10(std::max(mag[i], 1e-300));
         afm::WriteCsv(out + "/frf.csv", {"f_hz", "mag_V_per_V", "mag_dB", "phase_deg", "coherence_ry"}, {fh, mag, db, ph, coh});

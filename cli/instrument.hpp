@@ -39,12 +39,8 @@ void SleepMs(int ms);
 
 template <class W, class... R>
 bool Client::WaitMatched(double timeout_s, const W& w, const R&... r) {
-  const double t0 = Now();
-  while (Now() - t0 < timeout_s) {
-    if (w.matched() > 0 && ((r.matched() > 0) && ...)) return true;
-    SleepMs(10);
-  }
-  return false;
+  return transport::WaitMatched(
+      timeout_s, 0.01, [] { return false; }, w, r...);
 }
 
 // Writes the files of a JobResult into dir; returns the paths written.

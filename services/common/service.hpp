@@ -18,7 +18,6 @@
 
 #include "afm/core/args.hpp"
 #include "afm/core/path_policy.hpp"
-#include "afm/jobs/peers.hpp"
 #include "afm/transport/dds.hpp"
 #include "afm/transport/shm.hpp"
 
@@ -70,32 +69,6 @@ class Heartbeat {
   transport::Writer<msg::Heartbeat> w_;
   double t0_, last_ = -1e9;
   uint64_t count_ = 0;
-};
-
-// The other services of this instrument as their heartbeats show them (jobs::PeerWatch: receive
-// time and pid of each service's latest heartbeat). Poll() takes what arrived; one thread only.
-class PeerHeartbeats {
- public:
-  Status Create(transport::DdsNode& n) {
-    n_ = &n;
-    auto r = n.MakeReader<msg::Heartbeat>(transport::topics::kHeartbeat);
-    if (!r.ok()) return r.status();
-    reader_ = *r;
-    return Status::Ok();
-  }
-  void Poll() {
-    msg::Heartbeat h;
-    while (reader_.Take(&h))
-      if (transport::ForMe(*n_, h)) peers_.Note(h.service(), h.pid(), NowS());
-  }
-  // A heartbeat of svc younger than max_age_s (after Poll).
-  bool Fresh(const std::string& svc, double max_age_s) const { return peers_.Fresh(svc, NowS(), max_age_s); }
-  const jobs::PeerWatch& peers() const { return peers_; }
-
- private:
-  transport::DdsNode* n_ = nullptr;
-  transport::Reader<msg::Heartbeat> reader_;
-  jobs::PeerWatch peers_;
 };
 
 // The instrument's folders, the same in every service that touches files (afm-plant, afm-scan,

@@ -52,7 +52,7 @@ int Main(int argc, char** argv) {
   auto configure = [&](const std::string& spec_text, double T, uint32_t max_pass,
                        std::string* why) -> std::unique_ptr<control::Controller> {
     // From the network: bounded (size, depth) before it is parsed.
-    auto spec = ParseJsonText(spec_text, JsonLimits{1u << 20, 64}, "controller spec");
+    auto spec = ParseJsonText(spec_text, kJobJsonLimits, "controller spec");
     if (!spec.ok()) {
       *why = spec.message();
       return nullptr;

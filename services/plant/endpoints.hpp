@@ -54,6 +54,10 @@ inline Status ApplyRunClock(msg::RunClock c, transport::ClockMode* mode) {
   return Status::Ok();
 }
 
+// The reason of a run ended because afm-plant was stopped (FAULT_PLANT_STOPPING): its sequence
+// stopped as on a cancel, so Z was retracted before the run ended.
+inline constexpr const char* kPlantStopping = "afm-plant was stopped (SIGTERM or SIGINT) during the run; Z retracted";
+
 // The refusal of a PlantRun of another kind.
 inline std::string KindRefusal(msg::PlantRunKind k) {
   return "kind: " + std::to_string(static_cast<unsigned>(k)) + " (allowed: PLANT_RUN_JOB, PLANT_RUN_EXPERIMENT)";

@@ -1,9 +1,9 @@
-// afm-plant: the instrument hardware of the networked instrument (a simulated profile, or the
-// replay of a recorded raster). It owns the sample clock (lockstep or paced real time) and runs
-// a job's sequence (scan::RunSequence) or an injection experiment when afm-scan / afm-tuner send
-// PlantRun: the X/Y trajectory from afm-scan's line plans, the answers from the controller armed
-// with ControllerArm, the raster out as RecordBlocks. A lost controller or plan stream ends the
-// raster, retracts Z and fails the run with its fault (PlantRunStatus.fault, an IDL enum).
+// afm-plant: the instrument hardware (a simulated profile, or the replay of a recorded raster). It
+// owns the sample clock (lockstep or paced real time) and runs a job's sequence (scan::RunSequence)
+// or an injection experiment on PlantRun: X/Y from afm-scan's line plans, answers from the armed
+// controller, the raster out as RecordBlocks. A lost controller or plan stream, or a stop (SIGTERM),
+// ends the raster, retracts Z and fails the run with its fault (PlantRunStatus.fault, an IDL enum).
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <deque>
@@ -46,14 +46,11 @@ class PlantService {
           pending.push_back(req);
       while (io_.cancel.Take(&can)) {
         if (!tr::ForMe(n_, can)) continue;
-        for (auto it = pending.begin(); it != pending.end(); ++it)
-          if (it->job_id() == can.job_id()) {
-            SendStatus(can.job_id(), msg::PLANT_FAILED, msg::FAULT_CANCELLED, "cancelled before it started", "", 0);
-            pending.erase(it);
-            break;
-          }
-        std::lock_guard<std::mutex> l(mu_);
-        if (busy_.load() && running_ == can.job_id()) cancel_.store(true);
+        if (std::lock_guard<std::mutex> l(mu_); busy_.load() && running_ == can.job_id()) cancel_.store(true);
+        const auto it = std::find_if(pending.begin(), pending.end(), [&](const msg::PlantRun& r) { return r.job_id() == can.job_id(); });
+        if (it == pending.end()) continue;  // the running one, or unknown
+        SendStatus(can.job_id(), msg::PLANT_FAILED, msg::FAULT_CANCELLED, "cancelled before it started", "", 0);
+        pending.erase(it);
       }
       if (!busy_.load() && !pending.empty()) {
         if (worker_.joinable()) worker_.join();
@@ -119,7 +116,8 @@ class PlantService {
       }
     }
     *fault = msg::FAULT_CONTROLLER_ABSENT;
-    return afm::Status::Unavailable("no controller answered ControllerArm within 5 s (is afm-controller running?)");
+    return afm::Status::Unavailable("no controller answered ControllerArm within " + afm::FormatNumber(kArmTimeoutS) +
+                                    " s (is afm-controller running?)");
   }
 
   void Run(const msg::PlantRun& req) {
@@ -168,6 +166,7 @@ class PlantService {
       const double wall = NowS() - t0;
       setup->plant.reset();
       if (!xr.ok()) return Fail(id, xr.message(), msg::FAULT_INTERNAL);
+      if (afm::services::g_stop.load()) return Fail(id, afm::services::kPlantStopping, msg::FAULT_PLANT_STOPPING);
       if (io_.link->lost()) return Fail(id, xr->sequence.stop_reason, msg::FAULT_CONTROLLER_SILENT);
       if (streamed && io_.injection->loss().lost()) return Fail(id, xr->sequence.stop_reason, msg::FAULT_INJECTION_LOST);
       auto sidecar = afm::scan::WriteExperimentRecording(*xr, x.injection, *job, id, x.record_dir + "/" + id);
@@ -201,6 +200,7 @@ class PlantService {
     res["overruns"] = io_.link->overruns();
     res["clock"] = lockstep ? "lockstep" : "realtime";
     res["late_samples"] = late;  // real time: plant steps that ended more than a period late
+    if (afm::services::g_stop.load()) return Fail(id, afm::services::kPlantStopping, msg::FAULT_PLANT_STOPPING, &res);
     if (io_.link->lost()) return Fail(id, q->stop_reason, msg::FAULT_CONTROLLER_SILENT, &res);
     if (io_.plans->loss().lost()) return Fail(id, q->stop_reason, msg::FAULT_PLAN_LOST, &res);
     Done(id, q->stopped ? "cancelled" : "", res);

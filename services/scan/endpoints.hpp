@@ -1,102 +1,20 @@
 // afm-scan's DDS and shared-memory endpoints, and the messages it builds from the job library's
-// records (jobs::JobRecord -> JobStatus / JobResult). The transport boundary of the job library:
-// the only place that maps its enums (jobs/state.hpp) to and from the IDL enums (idl/afm.idl,
-// schema 2); libs/jobs knows no DDS types.
+// records (jobs::JobRecord -> JobStatus / JobResult; the enums mapped by ../common/job_wire.hpp),
+// and the feed of an attempt from afm-plant's statuses, record blocks and heartbeats.
 #pragma once
 #include <memory>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "../common/job_wire.hpp"
+#include "../common/peers.hpp"
 #include "../common/service.hpp"
 #include "afm/jobs/attempt.hpp"
 #include "afm/jobs/state.hpp"
 #include "afm/jobs/store.hpp"
 
 namespace afm::services {
-
-// A job's state on the wire (JobStatus.state, JobResult.state).
-inline msg::JobState WireStateOf(jobs::JobState s) {
-  switch (s) {
-    case jobs::JobState::kQueued:
-      return msg::JOB_QUEUED;
-    case jobs::JobState::kEngaging:
-      return msg::JOB_ENGAGING;
-    case jobs::JobState::kScanning:
-      return msg::JOB_SCANNING;
-    case jobs::JobState::kRetracting:
-      return msg::JOB_RETRACTING;
-    case jobs::JobState::kDone:
-      return msg::JOB_DONE;
-    case jobs::JobState::kFailed:
-      return msg::JOB_FAILED;
-    case jobs::JobState::kCancelled:
-      return msg::JOB_CANCELLED;
-    case jobs::JobState::kUnknown:
-      return msg::JOB_UNKNOWN;
-  }
-  return msg::JOB_UNKNOWN;
-}
-
-// Why a submission was refused, on the wire (JobAck.refusal).
-inline msg::JobRefusal WireRefusalOf(jobs::Refusal r) {
-  switch (r) {
-    case jobs::Refusal::kNone:
-      return msg::REFUSAL_NONE;
-    case jobs::Refusal::kInvalidJob:
-      return msg::REFUSAL_INVALID_JOB;
-    case jobs::Refusal::kLimit:
-      return msg::REFUSAL_LIMIT;
-    case jobs::Refusal::kQueueFull:
-      return msg::REFUSAL_QUEUE_FULL;
-    case jobs::Refusal::kDuplicateId:
-      return msg::REFUSAL_DUPLICATE_ID;
-    case jobs::Refusal::kUnsafeId:
-      return msg::REFUSAL_UNSAFE_ID;
-    case jobs::Refusal::kStore:
-      return msg::REFUSAL_STORE;
-    case jobs::Refusal::kSchema:
-      return msg::REFUSAL_SCHEMA;
-  }
-  return msg::REFUSAL_INVALID_JOB;
-}
-
-// The plant-run states an attempt acts on (false: none of them, e.g. PLANT_ACCEPTED: ignored).
-inline bool PlantStateOf(msg::PlantRunState s, jobs::PlantRunState* out) {
-  switch (s) {
-    case msg::PLANT_ENGAGING:
-      *out = jobs::PlantRunState::kEngaging;
-      return true;
-    case msg::PLANT_DONE:
-      *out = jobs::PlantRunState::kDone;
-      return true;
-    case msg::PLANT_FAILED:
-      *out = jobs::PlantRunState::kFailed;
-      return true;
-    default:
-      return false;
-  }
-}
-
-// The job library's fault of a failed plant run: the faults of the instrument (a peer or a
-// transport lost; transport::CodeOf gives kUnavailable for exactly these) interrupt the attempt,
-// the others (refused request or controller spec, cancelled, internal) are the job's: kNone.
-inline jobs::Fault JobFaultOf(msg::Fault f) {
-  switch (f) {
-    case msg::FAULT_CONTROLLER_ABSENT:
-      return jobs::Fault::kControllerUnarmed;
-    case msg::FAULT_CONTROLLER_UNSUBSCRIBED:
-      return jobs::Fault::kControllerUnsubscribed;
-    case msg::FAULT_CONTROLLER_SILENT:
-      return jobs::Fault::kControllerLost;
-    case msg::FAULT_PLAN_LOST:
-      return jobs::Fault::kPlanLost;
-    case msg::FAULT_INJECTION_LOST:
-      return jobs::Fault::kInjectionLost;
-    default:
-      return jobs::Fault::kNone;
-  }
-}
 
 // A plant status of this instrument for the attempt's run, given to the attempt.
 inline void DeliverPlantStatus(const transport::DdsNode& n, const msg::PlantRunStatus& ps, const std::string& run_id, jobs::Attempt* a,
@@ -150,6 +68,25 @@ struct ScanEndpoints {
     return Status::Ok();
   }
 };
+
+// Feeds the attempt what afm-plant sends (statuses, record blocks, heartbeats) until it is over,
+// the service stops (while_running), or until_s (NowS clock) passes.
+inline void DriveAttempt(const transport::DdsNode& n, ScanEndpoints& io, PeerHeartbeats& peers, jobs::Attempt& a, const std::string& run_id,
+                         double block_wait_s, bool while_running, double until_s) {
+  static frames::RecordBlock block;  // 39 KB: not on the stack (one worker thread)
+  msg::PlantRunStatus ps;
+  const int block_wait_ms = static_cast<int>(block_wait_s * 1000);
+  while (!a.over() && !(while_running && g_stop.load()) && NowS() < until_s) {
+    while (io.plant_status.Take(&ps)) DeliverPlantStatus(n, ps, run_id, &a, NowS());
+    if (a.over()) break;
+    if (a.wants_blocks() && io.records->Take(&block, block_wait_ms) && !a.OnBlock(block, NowS())) continue;
+    if (a.over()) break;
+    a.OnTick(NowS());
+    if (a.over()) break;
+    peers.Poll();  // a killed (or frozen) plant: its heartbeat stops, or its pid changes
+    a.OnPlantHeartbeat(peers.peers().Last("afm-plant"), NowS());
+  }
+}
 
 // The refusal of a JobSubmit of another schema version (names `schema` and the supported one).
 inline std::string SchemaRefusal(const msg::JobSubmit& s) {
@@ -215,15 +152,6 @@ inline msg::JobStatus StatusOf(const transport::DdsNode& n, const jobs::JobRecor
   s.reason(e.reason);
   s.out_dir(e.out_dir);
   return s;
-}
-
-// Waits until the writer has a matched reader (afm-plant may start after afm-scan), up to
-// timeout_s, polling every poll_s; false: none (or the service stops).
-template <class W>
-bool WaitForReader(const W& w, double timeout_s, double poll_s) {
-  for (const double t0 = NowS(); w.matched() == 0 && NowS() - t0 < timeout_s && !g_stop.load();)
-    std::this_thread::sleep_for(std::chrono::duration<double>(poll_s));
-  return w.matched() > 0;
 }
 
 // The result with every plain file of the job folder (the store's).

@@ -176,24 +176,19 @@ class ScanService final : public afm::jobs::AttemptListener {
     // finishing the previous attempt, whose status and samples must not be taken for this one).
     const std::string run_id = "run-" + std::to_string(getpid()) + "-" + std::to_string(++runs_);
     queue_.SetRunId(run_id);
-    if (!afm::services::WaitForReader(io_.plant_run, policy_.options().plant_match_timeout_s, policy_.options().idle_poll_s))
+    const auto& o = policy_.options();  // afm-plant may start after afm-scan
+    if (!tr::WaitMatched(
+            o.plant_match_timeout_s, o.idle_poll_s, [] { return afm::services::g_stop.load(); }, io_.plant_run))
       return interrupted(afm::jobs::Fault::kPlantAbsent, "afm-plant is not running", "");  // it may start after us
     io_.plant_run.Write(afm::services::PlantRunOf(n_, run_id, e.document));
     afm::jobs::Attempt a(*job, run_id, store_->JobDir(id_), policy_.options(), tr::kPlanWindow, this, NowS(), {store_, id_, attempt});
-    static afm::frames::RecordBlock block;  // 39 KB: not on the stack
-    msg::PlantRunStatus ps;
-    const int block_wait_ms = static_cast<int>(policy_.options().block_wait_s * 1000);
-    while (!a.over() && !afm::services::g_stop.load()) {
-      while (io_.plant_status.Take(&ps)) afm::services::DeliverPlantStatus(n_, ps, run_id, &a, NowS());
-      if (a.over()) break;
-      if (a.wants_blocks() && io_.records->Take(&block, block_wait_ms) && !a.OnBlock(block, NowS())) continue;
-      if (a.over()) break;
-      a.OnTick(NowS());
-      if (a.over()) break;
-      peers_.Poll();  // a killed (or frozen) plant: its heartbeat stops, or its pid changes
-      a.OnPlantHeartbeat(peers_.peers().Last("afm-plant"), NowS());
+    afm::services::DriveAttempt(n_, io_, peers_, a, run_id, o.block_wait_s, true, 1e300);
+    if (!a.over()) {  // afm-scan stops: the plant retracts Z; the attempt is recorded as interrupted
+      io_.plant_cancel.Write(afm::services::PlantCancelOf(n_, run_id));
+      afm::services::DriveAttempt(n_, io_, peers_, a, run_id, o.block_wait_s, false, NowS() + o.stop_retract_wait_s);
+      a.Stop(std::string("afm-scan was stopped (SIGTERM or SIGINT) during the attempt; ") +
+             (a.plant_ended() ? "afm-plant ended the run" : "afm-plant did not end the run in time"));
     }
-    if (afm::services::g_stop.load()) return false;  // stays in the journal: runs again after a restart
     const auto c = a.Conclude(queue_.cancel_requested(), store_, id_, e.document);
     if (c.interrupted) return interrupted(c.fault, c.reason, c.result_json);
     if (c.outputs_written) Update([&](JobRecord& j) { j.out_dir = store_->JobDir(id_); });

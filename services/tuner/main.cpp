@@ -85,7 +85,7 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
         out = Status::Make(transport::CodeOf(st.fault()), "afm-plant: " + st.reason());
         ended = true;
       } else if (st.state() == msg::PLANT_DONE) {
-        out = ParseJsonText(st.result_json(), JsonLimits{16u << 20, 64}, "afm-plant result");
+        out = ParseJsonText(st.result_json(), kSequenceResultJsonLimits, "afm-plant result");
         ended = true;
       }
     }
@@ -219,7 +219,7 @@ int Main(int argc, char** argv) {
       Result<Json> out =
           Status::InvalidArgument("kind: " + std::to_string(static_cast<unsigned>(req.kind())) + " (supported: TUNE_DOCTOR, TUNE_FRF)");
       // The request id names the recording's folder; the document is bounded before it is parsed.
-      auto doc = ParseJsonText(req.request_json(), JsonLimits{1u << 20, 64}, "request_json");
+      auto doc = ParseJsonText(req.request_json(), kJobJsonLimits, "request_json");
       try {
         if (!IsSafeId(req.request_id()))
           out = Status::InvalidArgument("request_id: '" + req.request_id().substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ .)");

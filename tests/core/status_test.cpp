@@ -34,7 +34,6 @@ TEST(Status, NamedConstructorsCarryTheirCode) {
   EXPECT_EQ(Status::Io("x").code(), StatusCode::kIo);
   EXPECT_EQ(Status::Unimplemented("x").code(), StatusCode::kUnimplemented);
   EXPECT_EQ(Status::Internal("x").code(), StatusCode::kInternal);
-  EXPECT_EQ(Status::Error("x").code(), StatusCode::kUnknown);
   const Status s = Status::Unavailable("afm-plant is not running");
   EXPECT_FALSE(s.ok());
   EXPECT_EQ(s.message(), "afm-plant is not running");

@@ -87,7 +87,7 @@ TEST(Admission, CeilingsRefuseNamingTheFieldTheLimitAndTheEstimate) {
   std::string why;
   o.queue_capacity = 0;
   EXPECT_FALSE(o.IsValid(&why));
-  EXPECT_EQ(why, "admission.queue_capacity: value 0 out of range [1, 1e+06]");
+  EXPECT_EQ(why, "admission.queue_capacity: value 0 out of range [1, 1e+06] (--queue-capacity)");
 }
 
 TEST(Admission, UnknownControllersAreRefusedWithTheNamesThatExist) {
@@ -203,7 +203,8 @@ TEST(Admission, CommandLineCeilingsAreCheckedNamingTheOption) {
       {{"--queue-capacity", "ten"}, "--queue-capacity: must be a number, got \"ten\""},
       {{"--retained-finished", "-1"}, "--retained-finished: value -1 out of range [0, 1e+07]"},
       {{"--max-job-bytes", "1"}, "--max-job-bytes: value 1 out of range [2,"},
-      {{"--max-job-depth", "100000"}, "--max-job-depth: value 100000 out of range [1, 10000]"},
+      {{"--max-job-depth", "100000"}, "--max-job-depth: value 100000 out of range [1, 64]"},
+      {{"--max-job-bytes", "3e6"}, "--max-job-bytes: value 3e+06 out of range [2, 2.09715e+06]"},
       {{"--max-disk-bytes", ""}, "--max-disk-bytes: must be a number"},
   };
   for (const auto& [argv, want] : bad) {
@@ -211,5 +212,34 @@ TEST(Admission, CommandLineCeilingsAreCheckedNamingTheOption) {
     ASSERT_FALSE(r.ok()) << argv[0] << " " << argv[1];
     EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
     EXPECT_NE(r.message().find(want), std::string::npos) << r.message();
+  }
+}
+
+// The data folder's quota: a job whose estimated files would take the folder over it is refused
+// (limit, naming data_quota_bytes); below it, accepted.
+TEST(Admission, TheDataFolderQuotaRefusesNewJobs) {
+  const std::string d = TempDir("quota");
+  fs::create_directories(d + "/data");
+  {
+    std::ofstream f(d + "/data/old-results.bin", std::ios::binary);
+    f << std::string(3 << 20, 'x');  // 3 MiB held already
+  }
+  for (const double quota : {3.0 * (1 << 20), 64.0 * (1 << 20)}) {
+    auto store = MakeFileStore(d + "/data");
+    ASSERT_TRUE(store->Open().ok());
+    AdmissionOptions o;
+    o.data_quota_bytes = quota;
+    std::string why;
+    ASSERT_TRUE(o.IsValid(&why)) << why;
+    Queue q(store.get(), o);
+    const auto a = q.Submit(quota < 4e6 ? "over" : "under", "c", Tiny().dump());
+    if (quota < 4e6) {
+      EXPECT_FALSE(a.accepted);
+      EXPECT_EQ(a.refusal, Refusal::kLimit);
+      EXPECT_NE(a.reason.find("data folder: 3.14573e+06 bytes held"), std::string::npos) << a.reason;
+      EXPECT_NE(a.reason.find("(data_quota_bytes)"), std::string::npos) << a.reason;
+    } else {
+      EXPECT_TRUE(a.accepted) << a.reason;
+    }
   }
 }

@@ -3,6 +3,7 @@
 // (RecordBlocks -> job folder) against the one-process `afm sim` files, byte for byte.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +11,7 @@
 
 #include "afm/jobs/attempt.hpp"
 #include "afm/jobs/queue.hpp"
+#include "afm/jobs/restart.hpp"
 #include "afm/jobs/retry.hpp"
 #include "afm/jobs/wire.hpp"
 #include "afm/scan/sim.hpp"
@@ -259,4 +261,60 @@ TEST(JobsAttempt, FaultsEndTheAttemptAsInterruptions) {
     EXPECT_EQ(c.fault, Fault::kPlantRestarted);
     EXPECT_NE(c.reason.find("100 -> 200"), std::string::npos);
   }
+}
+
+// The supervisor's back-off: doubling from 0.5 s to the 30 s cap with exits in a row, back to
+// 0.5 s after a run of 60 s; every exit counted; the options refuse what makes no sense.
+TEST(RestartBackoff, DoublesToTheCapAndAStableRunResetsIt) {
+  RestartBackoff b;
+  double t = 0;
+  const double want[] = {0.5, 1, 2, 4, 8, 16, 30, 30, 30};
+  for (double w : want) {
+    EXPECT_DOUBLE_EQ(b.OnExit(t, t + 1), w);  // crashed 1 s after its start
+    t += 1 + w;
+  }
+  EXPECT_EQ(b.restarts(), 9);
+  EXPECT_DOUBLE_EQ(b.OnExit(t, t + 60), 0.5);  // ran for a minute: a fresh fault
+  EXPECT_EQ(b.in_a_row(), 1);
+  EXPECT_DOUBLE_EQ(b.OnExit(t + 60.5, t + 61), 1.0);
+  EXPECT_EQ(b.restarts(), 11);
+
+  std::string why;
+  EXPECT_TRUE(RestartOptions().IsValid(&why)) << why;
+  RestartOptions o;
+  o.max_backoff_s = 0.1;  // below the first delay
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("restart.max_backoff_s"), std::string::npos) << why;
+  o = RestartOptions();
+  o.stable_after_s = std::nan("");
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("restart.stable_after_s"), std::string::npos) << why;
+}
+
+// afm-scan stopping during an attempt (SIGTERM): over at once and an interruption (the job runs
+// again after the restart), even when the cancelled plant run ended as done; the plant's sequence
+// result is kept for the interruption record.
+TEST(JobsAttempt, AStopOfAfmScanInterruptsTheAttemptAndKeepsThePlantsResult) {
+  auto job = scan::Job::FromJson(Json::parse(TinyJob()), "job");
+  ASSERT_TRUE(job.ok());
+  auto store = MakeFileStore(TempDir("stop"));
+  Collect out;
+  Attempt a(*job, "r", store->JobDir("j"), RetryOptions(), 64, &out, 0.0);
+  a.OnPlantStatus(PlantRunState::kEngaging, Fault::kNone, "", "", 0.5);
+  EXPECT_FALSE(a.plant_ended());
+  a.OnPlantStatus(PlantRunState::kDone, Fault::kNone, "cancelled", R"({"format":"afm-sequence-result/1","stopped":true})", 1.0);
+  EXPECT_TRUE(a.plant_ended());
+  a.Stop("afm-scan was stopped (SIGTERM or SIGINT) during the attempt");
+  ASSERT_TRUE(a.over());
+  const auto c = a.Conclude(false, store.get(), "j", TinyJob());
+  EXPECT_TRUE(c.interrupted);
+  EXPECT_EQ(c.fault, Fault::kScanRestarted);
+  EXPECT_EQ(c.reason, "afm-scan was stopped (SIGTERM or SIGINT) during the attempt");
+  EXPECT_NE(c.result_json.find("\"stopped\":true"), std::string::npos);
+  EXPECT_FALSE(c.outputs_written);
+  RetryOptions o;
+  o.stop_retract_wait_s = 0;
+  std::string why;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("stop_retract_wait_s"), std::string::npos) << why;
 }

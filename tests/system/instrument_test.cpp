@@ -60,6 +60,8 @@ Cmd Sh(const std::string& cmd) {
   return c;
 }
 
+bool Has(const std::string& out, const char* s) { return out.find(s) != std::string::npos; }
+
 std::string Slurp(const std::string& p) {
   std::ifstream f(p, std::ios::binary);
   std::ostringstream os;
@@ -102,22 +104,32 @@ class Instrument : public ::testing::Test {
       const Cmd d = Sh(kBin + "/afm down");
       if (HasFailure()) {
         std::printf("afm down:\n%s\nservice logs:\n", d.out.c_str());
-        for (const char* s : {"roudi", "afm-plant", "afm-controller", "afm-scan", "afm-tuner"})
+        for (const char* s : {"supervisor", "roudi", "afm-plant", "afm-controller", "afm-scan", "afm-tuner"})
           std::printf("--- %s\n%s\n", s, Slurp(dir_ + "/state/logs/" + s + ".log").substr(0, 4000).c_str());
       }
     }
     if (!tmpfs_.empty()) Sh("umount " + tmpfs_);
     std::error_code ec;
-    if (!HasFailure()) fs::remove_all(dir_, ec);
+    if (!HasFailure() && !getenv("AFM_SYSTEST_KEEP")) fs::remove_all(dir_, ec);  // AFM_SYSTEST_KEEP=1: keep the logs
   }
   void Up(const std::string& extra = "") {
     const Cmd c = Sh(kBin + "/afm up --data " + dir_ + "/data " + extra);
     ASSERT_EQ(c.rc, 0) << c.out;
     up_ = true;
   }
+  // The supervisor's line of `afm status` for a service ("afm-plant restarts 1 (last: ...)").
+  std::string SupervisionLine(const std::string& svc) {
+    std::istringstream in(Sh(kBin + "/afm status").out);
+    for (std::string l; std::getline(in, l);)
+      if (l.rfind("  " + svc + " ", 0) == 0 && l.find("restarts") != std::string::npos) return l;
+    return "(no line for " + svc + ")";
+  }
+  // The pid of a running service (the supervisor's state file; 0 while it is being restarted).
   int ServicePid(const std::string& s) {
     auto st = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
-    return st["services"][s].get<int>();
+    const int pid = st["services"][s].get<int>();
+    EXPECT_GT(pid, 0) << s;
+    return pid > 0 ? pid : -1;  // never kill(0, ...): that is the process group
   }
   // afm sim of job into dir_/sim_out succeeds and writes the files dir_/actual holds, bit for bit.
   void ExpectSimGives(const std::string& job, const std::string& sim_out, const std::string& actual) {
@@ -267,12 +279,12 @@ TEST_F(Instrument, BadInputIsRefusedAndTheServiceStaysUp) {
   EXPECT_EQ(ServicePid("afm-scan"), scan_pid);
   EXPECT_EQ(kill(scan_pid, 0), 0);
   EXPECT_TRUE(fs::is_empty(dir_ + "/data/queue"));
-  // afm-scan stopped and started again (from its persisted queue) runs the next job.
+  // afm-scan stopped and started again by the supervisor (from its persisted queue) runs the next job.
   kill(scan_pid, SIGTERM);
   for (int i = 0; i < 100 && kill(scan_pid, 0) == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  const Cmd up = Sh(kBin + "/afm up --data " + dir_ + "/data");
+  const Cmd up = Sh(kBin + "/afm up --data " + dir_ + "/data");  // waits until it is healthy again
   ASSERT_EQ(up.rc, 0) << up.out;
-  EXPECT_NE(up.out.find("restarted"), std::string::npos) << up.out;
+  EXPECT_TRUE(Has(SupervisionLine("afm-scan"), "restarts 1 (last: exit code 0")) << up.out;
   c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id after-restart --out " + dir_ + "/again");
   EXPECT_EQ(c.rc, 0) << c.out;
 }
@@ -317,10 +329,8 @@ TEST_F(Instrument, CancelInTheMiddleOfAScan) {
 }
 
 TEST_F(Instrument, ExternalControllerReplacesTheBuiltInOneForAWholeJob) {
-  Up();
-  const int pid = ServicePid("afm-controller");
-  kill(pid, SIGINT);
-  for (int i = 0; i < 200 && kill(pid, 0) == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  Up("--external-controller");  // the supervisor starts no afm-controller
+  EXPECT_TRUE(Has(Sh(kBin + "/afm status").out, "afm-controller  not supervised"));
   const pid_t ext = fork();
   if (ext == 0) {
     const std::string log = dir_ + "/external.log";
@@ -353,7 +363,6 @@ std::string WaitStatus(const std::string& id, const std::function<bool(const std
   }
   return out;
 }
-bool Has(const std::string& out, const char* s) { return out.find(s) != std::string::npos; }
 
 // A frozen controller (SIGSTOP): the plant retracts Z after the lockstep timeout and reports it;
 // afm-scan keeps the accepted job (queued, "interrupted ... waiting for afm-controller") and runs
@@ -429,8 +438,8 @@ TEST_F(Instrument, JobWaitingToRunAgainCanBeCancelled) {
   EXPECT_TRUE(Has(Sh(kBin + "/afm status waiting --json").out, "\"cancelled\""));
 }
 
-// kill -9 of afm-controller, then of afm-plant, in the middle of a scan: `afm up` restarts the
-// dead service and the accepted job runs again to the image of `afm sim`.
+// kill -9 of afm-controller, then of afm-plant, in the middle of a scan: the supervisor restarts
+// the dead service (afm status counts it) and the accepted job runs again to the image of `afm sim`.
 TEST_F(Instrument, AcceptedJobSurvivesKill9OfTheControllerAndOfThePlant) {
   Up();
   ASSERT_EQ(Sh(kBin + "/afm sim --job " + kJobs + "/long-steps.json --out " + dir_ + "/sp").rc, 0);
@@ -442,16 +451,13 @@ TEST_F(Instrument, AcceptedJobSurvivesKill9OfTheControllerAndOfThePlant) {
         id, [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
     ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
     kill(ServicePid(victim), SIGKILL);
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    const Cmd up = Sh(kBin + "/afm up --data " + dir_ + "/data");
-    ASSERT_EQ(up.rc, 0) << up.out;
-    EXPECT_TRUE(Has(up.out, "restarted")) << up.out;
     out = WaitStatus(
         id, [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 180);
     ASSERT_TRUE(Has(out, "\"done\"")) << victim << ": " << out;
     EXPECT_TRUE(fs::exists(dir_ + "/data/jobs/" + id + "/interrupted-1.json")) << victim;
     ASSERT_EQ(Sh(kBin + "/afm fetch " + id + " --out " + dir_ + "/" + id).rc, 0);
     ExpectSameFiles(dir_ + "/sp", dir_ + "/" + id);
+    EXPECT_TRUE(Has(SupervisionLine(victim), "restarts 1 (last: killed by signal 9")) << SupervisionLine(victim);
   }
 }
 
@@ -519,18 +525,30 @@ TEST_F(Instrument, TunerMeasuresTheInContactFrfThroughTheInjectionPort) {
   EXPECT_NE(bad.out.find("--recording"), std::string::npos) << bad.out;
 }
 
+// kill -9 of RouDi and every service: the supervisor starts RouDi again (it recovers its stale
+// lock) and every service with it; `afm up` waits until all are healthy. kill -9 of the
+// supervisor as well: `afm up` starts the instrument afresh. Jobs run after both.
 TEST_F(Instrument, ComesBackUpAfterKill9OfRoudiAndEveryService) {
   Up();
   auto st = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
   for (auto& [name, pid] : st["services"].items()) kill(pid.get<int>(), SIGKILL);
   kill(st["roudi_pid"].get<int>(), SIGKILL);
-  for (int i = 0; i < 100 && RoudiRunning(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  // RouDi's stale lock and the dead services' ports are recovered by a plain `afm up`.
-  const Cmd c = Sh(kBin + "/afm up --data " + dir_ + "/data");
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  Cmd c = Sh(kBin + "/afm up --data " + dir_ + "/data --timeout 90");
   ASSERT_EQ(c.rc, 0) << c.out;
-  EXPECT_EQ(c.out.find("already running"), std::string::npos) << c.out;
-  const Cmd s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id again --out " + dir_ + "/again");
+  EXPECT_TRUE(Has(c.out, "already running")) << c.out;
+  EXPECT_TRUE(Has(c.out, "RouDi restarts 1")) << c.out;
+  auto st2 = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
+  EXPECT_NE(st2["roudi_pid"], st["roudi_pid"]);
+  Cmd s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id again --out " + dir_ + "/again");
+  ASSERT_EQ(s.rc, 0) << s.out;
+  // The supervisor: nothing would restart a service; `afm up` stops what is left, starts afresh.
+  kill(st2["supervisor_pid"].get<int>(), SIGKILL);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  c = Sh(kBin + "/afm up --data " + dir_ + "/data");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  EXPECT_TRUE(Has(c.out, "has no supervisor")) << c.out;
+  s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id third --out " + dir_ + "/third");
   ASSERT_EQ(s.rc, 0) << s.out;
 }
 
@@ -547,11 +565,7 @@ TEST_F(Instrument, AcceptedJobsSurviveKill9OfAfmScan) {
   }
   ASSERT_TRUE(scanning);
   kill(ServicePid("afm-scan"), SIGKILL);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  // `afm up` restarts the dead service; afm-scan re-runs both accepted jobs from its queue.
-  const Cmd up = Sh(kBin + "/afm up --data " + dir_ + "/data");
-  ASSERT_EQ(up.rc, 0) << up.out;
-  EXPECT_NE(up.out.find("restarted"), std::string::npos) << up.out;
+  // The supervisor restarts it; afm-scan re-runs both accepted jobs from its queue.
   bool done = false;
   std::string out;
   for (int i = 0; i < 1200 && !done; ++i) {
@@ -573,6 +587,41 @@ TEST_F(Instrument, AcceptedJobsSurviveKill9OfAfmScan) {
   EXPECT_EQ(nlohmann::json::parse(Slurp(dir_ + "/data/retired/first.json"))["attempts"].get<int>(), 2);
   EXPECT_EQ(nlohmann::json::parse(Slurp(dir_ + "/data/retired/second.json"))["attempts"].get<int>(), 1);
   EXPECT_TRUE(fs::exists(dir_ + "/data/jobs/first/lines/attempt-2.jsonl"));
+  EXPECT_TRUE(Has(SupervisionLine("afm-scan"), "restarts 1 (last: killed by signal 9")) << SupervisionLine("afm-scan");
+}
+
+// `afm down` during a scan: afm-scan cancels the plant run (Z retracted), records the attempt as
+// interrupted with the plant's sequence result and keeps the job in its journal with the lines
+// finished so far; the supervisor stops everything. After `afm up` the job runs again to the
+// image of `afm sim`.
+TEST_F(Instrument, AfmDownDuringAScanRetractsAndLeavesTheJobInterrupted) {
+  Up();
+  ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id downed").rc, 0);
+  std::string out = WaitStatus(
+      "downed", [](const std::string& o) { return Has(o, "\"scanning\"") && !Has(o, "\"line\": 0,"); }, 90);
+  ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
+  const Cmd d = Sh(kBin + "/afm down");
+  ASSERT_EQ(d.rc, 0) << d.out;
+  up_ = false;
+  EXPECT_TRUE(Has(d.out, "stopped the instrument")) << d.out;
+  EXPECT_FALSE(RoudiRunning());
+  const std::string rep = dir_ + "/data/jobs/downed/interrupted-1.json";
+  ASSERT_TRUE(fs::exists(rep)) << Slurp(dir_ + "/state/logs/afm-scan.log");
+  auto ir = nlohmann::json::parse(Slurp(rep));
+  EXPECT_TRUE(Has(ir["reason"].get<std::string>(), "afm-scan was stopped (SIGTERM or SIGINT)")) << ir.dump().substr(0, 400);
+  EXPECT_TRUE(Has(ir["reason"].get<std::string>(), "afm-plant ended the run")) << ir.dump().substr(0, 400);
+  ASSERT_TRUE(ir.contains("sequence")) << ir.dump().substr(0, 400);
+  EXPECT_TRUE(ir["sequence"]["retract"]["released"].get<bool>()) << ir.dump().substr(0, 400);
+  EXPECT_FALSE(Slurp(dir_ + "/data/jobs/downed/lines/attempt-1.jsonl").empty());
+  bool journalled = false;  // still accepted: its entry queue/<order>-downed.json
+  for (const auto& e : fs::directory_iterator(dir_ + "/data/queue")) journalled = journalled || Has(e.path().string(), "-downed.json");
+  EXPECT_TRUE(journalled);
+  Up();
+  out = WaitStatus(
+      "downed", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 180);
+  ASSERT_TRUE(Has(out, "\"done\"")) << out;
+  ASSERT_EQ(Sh(kBin + "/afm fetch downed --out " + dir_ + "/downed").rc, 0);
+  ExpectSimGives(kJobs + "/long-steps.json", "sp", "downed");
 }
 
 // A client on "another machine": its own network namespace, connected to the services by a veth

@@ -22,13 +22,14 @@ constexpr const char* kFault[] = {"none",
                                   "injection_lost",
                                   "cancelled",
                                   "internal",
-                                  "queue_full"};
+                                  "queue_full",
+                                  "plant_stopping"};
 constexpr const char* kJobRefusal[] = {"none", "invalid_job", "limit", "queue_full", "duplicate_id", "unsafe_id", "store", "schema"};
 constexpr const char* kTuneKind[] = {"doctor", "frf"};
 
 static_assert(sizeof(kJobState) / sizeof(*kJobState) == msg::JOB_UNKNOWN + 1u, "JobState names");
 static_assert(sizeof(kPlantRunState) / sizeof(*kPlantRunState) == msg::PLANT_FAILED + 1u, "PlantRunState names");
-static_assert(sizeof(kFault) / sizeof(*kFault) == msg::FAULT_QUEUE_FULL + 1u, "Fault names");
+static_assert(sizeof(kFault) / sizeof(*kFault) == msg::FAULT_PLANT_STOPPING + 1u, "Fault names");
 static_assert(sizeof(kJobRefusal) / sizeof(*kJobRefusal) == msg::REFUSAL_SCHEMA + 1u, "JobRefusal names");
 static_assert(sizeof(kRunClock) / sizeof(*kRunClock) == msg::RUN_CLOCK_REALTIME + 1u, "RunClock names");
 
@@ -81,6 +82,7 @@ StatusCode CodeOf(msg::Fault f) {
     case msg::FAULT_CONTROLLER_SILENT:
     case msg::FAULT_PLAN_LOST:
     case msg::FAULT_INJECTION_LOST:
+    case msg::FAULT_PLANT_STOPPING:
       return StatusCode::kUnavailable;
     case msg::FAULT_CANCELLED:
       return StatusCode::kCancelled;

@@ -1,5 +1,8 @@
 #include "afm/core/args.hpp"
 
+#include "afm/core/validate.hpp"
+
+#include <cmath>
 #include <cstdlib>
 #include <iostream>
 #include <sstream>
@@ -112,6 +115,19 @@ bool ArgParser::number_ok(const std::string& name, double& out, double lo, doubl
     return false;
   }
   return true;
+}
+
+Status ArgParser::number_in(const std::string& name, double lo, double hi, bool whole, double* out) const {
+  const std::string v = get(name);
+  char* end = nullptr;
+  const double x = std::strtod(v.c_str(), &end);
+  const std::string opt = "--" + name;
+  if (v.empty() || end == nullptr || *end != '\0' || !std::isfinite(x))
+    return Status::InvalidArgument(opt + ": must be a number, got \"" + v.substr(0, 64) + "\"");
+  if (!(x >= lo && x <= hi)) return Status::InvalidArgument(opt + ": value " + FormatNumber(x) + " out of range " + FormatRange(lo, hi));
+  if (whole && x != std::floor(x)) return Status::InvalidArgument(opt + ": must be a whole number, got " + FormatNumber(x));
+  *out = x;
+  return Status::Ok();
 }
 
 }  // namespace afm

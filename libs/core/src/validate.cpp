@@ -16,6 +16,8 @@ std::string FormatFixed(double v, int decimals) {
   return b;
 }
 
+std::string FormatRange(double lo, double hi) { return "[" + FormatNumber(lo) + ", " + FormatNumber(hi) + "]"; }
+
 Status RangeError(const std::string& who, const std::string& field, double v, const std::string& range) {
   return Status::InvalidArgument(who + ": " + field + " = " + FormatNumber(v) + " out of range " + range);
 }

@@ -9,34 +9,19 @@
 namespace afm::jobs {
 namespace {
 
-bool InRange(double v, double lo, double hi, const char* name, std::string* why) {
-  if (std::isfinite(v) && v >= lo && v <= hi) return true;
-  *why = std::string("admission.") + name + ": value " + FormatNumber(v) + " out of range [" + FormatNumber(lo) + ", " + FormatNumber(hi) +
-         "]";
-  return false;
-}
-
 double SampleRateHz(const scan::Job& job) {
   return job.profile.kind == "modal" ? job.profile.modal.sample_rate_hz : job.profile.physical.sample_rate_hz;
 }
 
-// Samples of one pass at speed v (RasterPlanner::PassSamples).
+// Samples of one pass at speed v: RasterPlanner::PassSamples in double, since admission sees jobs
+// whose counts overflow the planner's int (it runs only on admitted jobs).
 double PassSamples(double size_x_m, double v_m_s, double T) { return std::max(1.0, std::round(size_x_m / (v_m_s * T))); }
 
-}  // namespace
-
-bool AdmissionOptions::IsValid(std::string* why) const {
-  if (!json.IsValid(why)) return false;
-  return InRange(max_samples, 1, 1e12, "max_samples", why) && InRange(max_duration_s, 1, 1e7, "max_duration_s", why) &&
-         InRange(max_image_bytes, 1, 1e12, "max_image_bytes", why) && InRange(max_disk_bytes, 1, 1e14, "max_disk_bytes", why) &&
-         InRange(queue_capacity, 1, 1e6, "queue_capacity", why) && InRange(retained_finished, 0, 1e7, "retained_finished", why);
-}
-
-namespace {
-
-// One option of the command line: its name, what it sets, its range; whole: a count.
+// The one table of the ceilings: each option's name on afm-scan's command line (--name), what it
+// sets, its range; whole: a count. IsValid and the command line both check these ranges.
 struct CeilingOption {
-  const char* name;
+  const char* name;   // the flag, without --
+  const char* field;  // the member of AdmissionOptions
   const char* help;
   double lo, hi;
   bool whole;
@@ -44,55 +29,60 @@ struct CeilingOption {
   void (*set)(AdmissionOptions&, double);
 };
 
-// The ranges are those of IsValid and JsonLimits::IsValid.
 const CeilingOption kCeilingOptions[] = {
-    {"max-samples", "samples of a whole job", 1, 1e12, false, [](const AdmissionOptions& o) { return o.max_samples; },
+    {"max-samples", "max_samples", "samples of a whole job", 1, 1e12, false, [](const AdmissionOptions& o) { return o.max_samples; },
      [](AdmissionOptions& o, double v) { o.max_samples = v; }},
-    {"max-duration-s", "instrument time of a whole job, s", 1, 1e7, false, [](const AdmissionOptions& o) { return o.max_duration_s; },
-     [](AdmissionOptions& o, double v) { o.max_duration_s = v; }},
-    {"max-image-bytes", "image memory of a running job, bytes", 1, 1e12, false, [](const AdmissionOptions& o) { return o.max_image_bytes; },
-     [](AdmissionOptions& o, double v) { o.max_image_bytes = v; }},
-    {"max-disk-bytes", "files a job writes, bytes", 1, 1e14, false, [](const AdmissionOptions& o) { return o.max_disk_bytes; },
-     [](AdmissionOptions& o, double v) { o.max_disk_bytes = v; }},
-    {"queue-capacity", "accepted and unfinished jobs", 1, 1e6, true,
+    {"max-duration-s", "max_duration_s", "instrument time of a whole job, s", 1, 1e7, false,
+     [](const AdmissionOptions& o) { return o.max_duration_s; }, [](AdmissionOptions& o, double v) { o.max_duration_s = v; }},
+    {"max-image-bytes", "max_image_bytes", "image memory of a running job, bytes", 1, 1e12, false,
+     [](const AdmissionOptions& o) { return o.max_image_bytes; }, [](AdmissionOptions& o, double v) { o.max_image_bytes = v; }},
+    {"max-disk-bytes", "max_disk_bytes", "files a job writes, bytes", 1, 1e14, false,
+     [](const AdmissionOptions& o) { return o.max_disk_bytes; }, [](AdmissionOptions& o, double v) { o.max_disk_bytes = v; }},
+    {"queue-capacity", "queue_capacity", "accepted and unfinished jobs", 1, 1e6, true,
      [](const AdmissionOptions& o) { return static_cast<double>(o.queue_capacity); },
      [](AdmissionOptions& o, double v) { o.queue_capacity = static_cast<int>(v); }},
-    {"retained-finished", "finished jobs kept in memory", 0, 1e7, true,
+    {"retained-finished", "retained_finished", "finished jobs kept in memory", 0, 1e7, true,
      [](const AdmissionOptions& o) { return static_cast<double>(o.retained_finished); },
      [](AdmissionOptions& o, double v) { o.retained_finished = static_cast<int>(v); }},
-    {"max-job-bytes", "size of a job document, bytes", 2, 2147483648.0, true,
+    {"data-quota-bytes", "data_quota_bytes", "what the data folder may hold with a new job's files, bytes", 1048576, 1e15, false,
+     [](const AdmissionOptions& o) { return o.data_quota_bytes; }, [](AdmissionOptions& o, double v) { o.data_quota_bytes = v; }},
+    {"max-job-bytes", "json.max_bytes", "size of a job document, bytes", 2, static_cast<double>(kJobJsonCeiling.max_bytes), true,
      [](const AdmissionOptions& o) { return static_cast<double>(o.json.max_bytes); },
      [](AdmissionOptions& o, double v) { o.json.max_bytes = static_cast<uint64_t>(v); }},
-    {"max-job-depth", "nesting depth of a job document", 1, 1e4, true,
+    {"max-job-depth", "json.max_depth", "nesting depth of a job document", 1, static_cast<double>(kJobJsonCeiling.max_depth), true,
      [](const AdmissionOptions& o) { return static_cast<double>(o.json.max_depth); },
      [](AdmissionOptions& o, double v) { o.json.max_depth = static_cast<int>(v); }},
 };
 
 }  // namespace
 
+bool AdmissionOptions::IsValid(std::string* why) const {
+  if (!json.IsValid(why)) return false;
+  for (const auto& c : kCeilingOptions) {
+    const double v = c.get(*this);
+    if (!(std::isfinite(v) && v >= c.lo && v <= c.hi)) {
+      *why = std::string("admission.") + c.field + ": value " + FormatNumber(v) + " out of range " + FormatRange(c.lo, c.hi) + " (--" +
+             c.name + ")";
+      return false;
+    }
+  }
+  return true;
+}
+
 void DeclareAdmissionOptions(ArgParser* a) {
   const AdmissionOptions d;
   for (const auto& c : kCeilingOptions)
     a->opt(c.name, FormatNumber(c.get(d), 17),
-           std::string("admission: ") + c.help + ", [" + FormatNumber(c.lo) + ", " + FormatNumber(c.hi) + "]" + (c.whole ? ", whole" : ""));
+           std::string("admission.") + c.field + ": " + c.help + ", " + FormatRange(c.lo, c.hi) + (c.whole ? ", whole" : ""));
 }
 
 Status AdmissionOptionsOf(const ArgParser& a, AdmissionOptions* out) {
   AdmissionOptions o;
   for (const auto& c : kCeilingOptions) {
-    const std::string text = a.get(c.name);
-    char* end = nullptr;
-    const double v = std::strtod(text.c_str(), &end);
-    const std::string opt = std::string("--") + c.name;
-    if (text.empty() || end == nullptr || *end != '\0' || !std::isfinite(v))
-      return Status::InvalidArgument(opt + ": must be a number, got \"" + text.substr(0, 64) + "\"");
-    if (!(v >= c.lo && v <= c.hi))
-      return Status::InvalidArgument(opt + ": value " + FormatNumber(v) + " out of range [" + FormatNumber(c.lo) + ", " +
-                                     FormatNumber(c.hi) + "]");
-    if (c.whole && v != std::floor(v)) return Status::InvalidArgument(opt + ": must be a whole number, got " + FormatNumber(v));
+    double v = 0;
+    AFM_RETURN_IF_ERROR(a.number_in(c.name, c.lo, c.hi, c.whole, &v));
     c.set(o, v);
   }
-  if (std::string why; !o.IsValid(&why)) return Status::InvalidArgument(why);  // the ranges above are IsValid's
   *out = o;
   return Status::Ok();
 }

@@ -68,6 +68,12 @@ void Attempt::Fail(Fault f, std::string reason) {
   aborted_ = true;
 }
 
+void Attempt::Stop(std::string reason) {
+  const std::string result = result_json_;
+  Fail(Fault::kScanRestarted, std::move(reason));
+  result_json_ = result;
+}
+
 void Attempt::OnPlantStatus(PlantRunState state, Fault fault, const std::string& reason, const std::string& result_json, double now_s) {
   if (aborted_) return;
   t_last_event_ = now_s;
@@ -208,7 +214,7 @@ Attempt::Conclusion Attempt::Conclude(bool cancel_requested, Store* store, const
   if ((plant_failed_ && result_json_.empty()) || !raster_)
     return end(JobState::kFailed, plant_reason_.empty() ? "no raster samples" : plant_reason_);
   // From the network (PlantRunStatus.result_json): bounded before it is parsed.
-  auto seq = ParseJsonText(result_json_, JsonLimits{16u << 20, 64}, "sequence result");
+  auto seq = ParseJsonText(result_json_, kSequenceResultJsonLimits, "sequence result");
   if (!seq.ok()) return end(JobState::kFailed, seq.message());
   auto q = scan::SequenceResult::FromJson(*seq);
   if (!q.ok()) return end(JobState::kFailed, q.message());

@@ -6,10 +6,13 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <optional>
 #include <sstream>
 
 #include "afm/core/json_limits.hpp"
@@ -35,9 +38,10 @@ std::string DocumentHash(const std::string& compact_json) {
 
 namespace {
 
-// A journal file: the accepted document (AdmissionOptions::json, at most 1 MiB and depth 64 by
-// default) wrapped in one object and indented.
+// A journal file: the accepted document (AdmissionOptions::json, at most kJobJsonCeiling) wrapped
+// in one object and indented (one indent per level and line: far below 128x the ceiling).
 constexpr JsonLimits kJournalLimits{256u << 20, 128};
+static_assert(kJournalLimits.max_bytes >= 64 * kJobJsonCeiling.max_bytes && kJournalLimits.max_depth > kJobJsonCeiling.max_depth);
 std::string Why() { return std::strerror(errno); }
 
 bool MakeDirs(const std::string& d) {
@@ -256,7 +260,7 @@ class FileStore final : public Store {
     if (!MakeDirs(d)) return Status::Io("cannot create " + d);
     Json j = {{"attempt", attempt}, {"reason", why}};
     if (!result_json.empty()) {
-      if (auto seq = ParseJsonText(result_json, JsonLimits{16u << 20, 64}, "sequence"); seq.ok()) j["sequence"] = std::move(*seq);
+      if (auto seq = ParseJsonText(result_json, kSequenceResultJsonLimits, "sequence"); seq.ok()) j["sequence"] = std::move(*seq);
     }
     return WriteFileAtomic(d + "/interrupted-" + std::to_string(attempt) + ".json", j.dump(1));
   }
@@ -343,7 +347,27 @@ class FileStore final : public Store {
   std::string LinesPath(const std::string& id, int attempt) const {
     return JobDir(id) + "/lines/attempt-" + std::to_string(attempt) + ".jsonl";
   }
+  uint64_t UsedBytes() override {
+    std::lock_guard<std::mutex> l(used_mu_);
+    const auto now = std::chrono::steady_clock::now();
+    if (used_at_ && now - *used_at_ < std::chrono::seconds(10)) return used_;
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    uint64_t sum = 0;
+    for (fs::recursive_directory_iterator it(data_, fs::directory_options::skip_permission_denied, ec), end; !ec && it != end;
+         it.increment(ec)) {
+      std::error_code e2;
+      if (it->is_regular_file(e2)) sum += it->file_size(e2);
+    }
+    used_ = sum;
+    used_at_ = now;
+    return used_;
+  }
+
   std::string data_;
+  std::mutex used_mu_;
+  uint64_t used_ = 0;
+  std::optional<std::chrono::steady_clock::time_point> used_at_;
 };
 
 }  // namespace

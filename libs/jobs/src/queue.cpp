@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "afm/core/json_limits.hpp"
+#include "afm/core/validate.hpp"
 #include "afm/jobs/wire.hpp"
 #include "afm/scan/job.hpp"
 
@@ -81,6 +82,10 @@ Queue::SubmitAnswer Queue::Submit(const std::string& id, const std::string& clie
   if (!job.ok()) return refuse(Refusal::kInvalidJob, job.message());
   if (auto st = CheckAdmission(*job, o_); !st.ok())
     return refuse(st.code() == StatusCode::kResourceExhausted ? Refusal::kLimit : Refusal::kInvalidJob, st.message());
+  if (const double used = static_cast<double>(store_->UsedBytes()), disk = EstimateJob(*job).disk_bytes; used + disk > o_.data_quota_bytes)
+    return refuse(Refusal::kLimit, "data folder: " + FormatNumber(used) + " bytes held and the job's estimated " + FormatNumber(disk) +
+                                       " exceed the quota " + FormatNumber(o_.data_quota_bytes) +
+                                       " (data_quota_bytes); fetch and remove finished jobs' folders");
   JobRecord e;
   e.id = id;
   e.client = client;
@@ -188,11 +193,6 @@ void Queue::SetRunId(const std::string& run_id) {
 bool Queue::cancel_requested() const {
   std::lock_guard<std::mutex> l(mu_);
   return cancel_requested_;
-}
-
-void Queue::ClearCancel() {
-  std::lock_guard<std::mutex> l(mu_);
-  cancel_requested_ = false;
 }
 
 bool Queue::TakeCancel() {

@@ -20,7 +20,8 @@ bool RetryOptions::IsValid(std::string* error) const {
          InRange(plant_silence_s, 0, 3600, true, "plant_silence_s", "(0, 3600] s", error) &&
          InRange(plant_heartbeat_timeout_s, 0, 600, true, "plant_heartbeat_timeout_s", "(0, 600] s", error) &&
          InRange(block_wait_s, 0, 1, true, "block_wait_s", "(0, 1] s", error) &&
-         InRange(idle_poll_s, 0, 1, true, "idle_poll_s", "(0, 1] s", error);
+         InRange(idle_poll_s, 0, 1, true, "idle_poll_s", "(0, 1] s", error) &&
+         InRange(stop_retract_wait_s, 0, 120, true, "stop_retract_wait_s", "(0, 120] s", error);
 }
 
 std::string RetryPolicy::WaitingReason(int attempt, const std::string& fault, bool plant_up, bool controller_up) const {

@@ -214,14 +214,6 @@ Result<std::unique_ptr<PhysicalPlant>> PhysicalPlant::Create(const PhysicalPlant
   return pl;
 }
 
-Status PhysicalPlant::SetVoltageNonlinearity(int electrode, std::unique_ptr<VoltageNonlinearity> nl) {
-  if (electrode < 0 || electrode >= 5) return Status::InvalidArgument("electrode out of range [0, 4]");
-  nl_[electrode] = std::move(nl);
-  AFM_RETURN_IF_ERROR(Build());
-  Reset(0);
-  return Status::Ok();
-}
-
 Status PhysicalPlant::Build() {
   split_ = false;
   for (const auto& n : nl_) split_ = split_ || (n != nullptr);

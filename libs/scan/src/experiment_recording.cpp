@@ -31,7 +31,7 @@ Result<ExperimentRequest> ExperimentRequest::FromJson(const Json& doc) {
 Result<PlantRunRequest> ReadPlantRun(const std::string& run_id, bool experiment, const std::string& json, const PathPolicy& files) {
   if (!IsSafeId(run_id)) return Status::InvalidArgument("job_id: '" + run_id.substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ .)");
   // An experiment wraps the job in one more object.
-  auto doc = ParseJsonText(json, JsonLimits{2u << 20, 65}, "job_json");
+  auto doc = ParseJsonText(json, kPlantRunJsonLimits, "job_json");
   if (!doc.ok()) return doc.status();
   PlantRunRequest out;
   out.experiment = experiment;

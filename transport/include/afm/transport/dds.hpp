@@ -17,6 +17,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "afm/core/status.hpp"
@@ -229,6 +230,19 @@ T NewMessage(const std::string& instrument) {
 template <class T>
 T NewMessage(const DdsNode& n) {
   return NewMessage<T>(n.instrument());
+}
+
+// True once every endpoint (Reader or Writer) has a matched peer, polling every poll_s for at
+// most timeout_s; false when time runs out or stop() returns true first.
+template <class Stop, class... E>
+bool WaitMatched(double timeout_s, double poll_s, Stop stop, const E&... e) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto limit = std::chrono::duration<double>(timeout_s);
+  for (;;) {
+    if (((e.matched() > 0) && ...)) return true;
+    if (stop() || std::chrono::steady_clock::now() - t0 >= limit) return false;
+    std::this_thread::sleep_for(std::chrono::duration<double>(poll_s));
+  }
 }
 
 // A fresh id: prefix-<host hash>-<pid>-<microseconds>-<counter> (file-name safe, < 64 chars).

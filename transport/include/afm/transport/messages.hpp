@@ -17,7 +17,9 @@ const char* ToString(msg::RunClock v);       // default, lockstep, realtime
 const char* ToString(msg::PlantRunState v);  // accepted, engaging, scanning, retracting, done, failed
 const char* ToString(msg::Fault v);          // none, invalid_request, controller_refused, ...
 const char* ToString(msg::TuneKind v);       // doctor, frf
-const char* ToString(msg::JobRefusal v);     // none, invalid_job, limit, queue_full, duplicate_id, unsafe_id, store, schema
+// A job state no later state follows: done, failed, cancelled.
+inline bool IsFinal(msg::JobState s) { return s == msg::JOB_DONE || s == msg::JOB_FAILED || s == msg::JOB_CANCELLED; }
+const char* ToString(msg::JobRefusal v);  // none, invalid_job, limit, queue_full, duplicate_id, unsafe_id, store, schema
 
 // The enumerator named s (one of the names above); false (out unchanged) for any other text.
 bool Parse(const std::string& s, msg::ServiceState* out);

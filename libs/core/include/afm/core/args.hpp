@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "afm/core/status.hpp"
+
 namespace afm {
 
 class ArgParser {
@@ -30,6 +32,10 @@ class ArgParser {
   std::string help() const;
   // number(name) within [lo, hi]; false with a message naming the option and the range.
   bool number_ok(const std::string& name, double& out, double lo, double hi) const;
+  // The same as a value (nothing printed, no exit): *out = the option's number when it is a finite
+  // number within [lo, hi] (whole: without a fraction); else kInvalidArgument naming --name
+  // ("--max-samples: value 0 out of range [1, 1e+12]").
+  Status number_in(const std::string& name, double lo, double hi, bool whole, double* out) const;
   const std::string& program() const { return program_; }
 
  private:

@@ -25,6 +25,18 @@ struct JsonLimits {
 // The default limits of a job document (jobs::AdmissionOptions::json; `afm submit` reads its file
 // with them, so what it sends afm-scan accepts): 1 MiB, depth 64.
 inline constexpr JsonLimits kJobJsonLimits{1u << 20, 64};
+// The largest job document an operator may configure (afm-scan --max-job-bytes, --max-job-depth):
+// afm-plant accepts a PlantRun's job of that size with one level more (kPlantRunJsonLimits) and
+// afm-scan's journal, which wraps it, reads files far larger (file_store.cpp), so a job afm-scan
+// accepts is never refused downstream.
+inline constexpr JsonLimits kJobJsonCeiling{2u << 20, 64};
+inline constexpr JsonLimits kPlantRunJsonLimits{kJobJsonCeiling.max_bytes, kJobJsonCeiling.max_depth + 1};
+// A sequence's result document (afm-plant's PlantRunStatus.result_json, read by afm-scan and
+// afm-tuner): 16 MiB, depth 64.
+inline constexpr JsonLimits kSequenceResultJsonLimits{16u << 20, 64};
+// What a client reads from a service's reply (JobList.jobs_json, TuneResult.report_json): 64 MiB,
+// depth 64; a larger or deeper reply is refused, not parsed.
+inline constexpr JsonLimits kReplyJsonLimits{64u << 20, 64};
 // The limits of JSON files read by ReadJsonFile (jobs, profiles, recordings' sidecars, reports).
 inline constexpr JsonLimits kFileJsonLimits{64u << 20, 64};
 

@@ -29,7 +29,7 @@ namespace afm {
 //   kIo                 the operating system refused a file or directory operation.
 //   kUnimplemented      the operation exists in the interface but not for this object.
 //   kInternal           an invariant of this program failed (a bug).
-//   kUnknown            not classified yet (Status::Error); new code names its kind.
+//   kUnknown            made by no code any more (reports of earlier versions carry it: "unknown").
 enum class StatusCode {
   kOk = 0,
   kInvalidArgument,
@@ -75,8 +75,6 @@ class Status {
   static Status Io(std::string m) { return Make(StatusCode::kIo, std::move(m)); }
   static Status Unimplemented(std::string m) { return Make(StatusCode::kUnimplemented, std::move(m)); }
   static Status Internal(std::string m) { return Make(StatusCode::kInternal, std::move(m)); }
-  // An error whose kind is not classified yet (kUnknown). Prefer the named constructors above.
-  static Status Error(std::string message) { return Make(StatusCode::kUnknown, std::move(message)); }
 
   bool ok() const { return code_ == StatusCode::kOk; }
   explicit operator bool() const { return ok(); }

@@ -15,6 +15,9 @@ std::string FormatNumber(double v, int significant = 6);
 // A number with a fixed count of decimals, as printf's "%.<decimals>f": FormatFixed(2.345, 1) = "2.3".
 std::string FormatFixed(double v, int decimals);
 
+// "[lo, hi]" with FormatNumber: FormatRange(1, 1e12) = "[1, 1e+12]".
+std::string FormatRange(double lo, double hi);
+
 // "<who>: <field> = <v> out of range <range>", e.g. RangeError("noise", "psd_V2_per_Hz", -1, "[0, 1]").
 Status RangeError(const std::string& who, const std::string& field, double v, const std::string& range);
 

@@ -27,14 +27,16 @@
 
 namespace afm::jobs {
 
+// The ranges (and afm-scan's flags) are those of one table, kCeilingOptions in admission.cpp.
 struct AdmissionOptions {
-  JsonLimits json{1u << 20, 64};                      // the job document (JobSubmit.job_json): 1 MiB, depth 64
-  double max_samples = 1e9;                           // samples of the whole job (4.6 h at 60 kHz), [1, 1e12]
-  double max_duration_s = 8 * 3600.0;                 // instrument time of the whole job, s, [1, 1e7]
-  double max_image_bytes = 1024.0 * 1024 * 1024;      // image memory while the job runs (1 GiB), [1, 1e12]
-  double max_disk_bytes = 16.0 * 1024 * 1024 * 1024;  // files the job writes (16 GiB), [1, 1e14]
-  int queue_capacity = 100;                           // accepted and unfinished jobs (queued + running), [1, 1e6]
-  int retained_finished = 1000;                       // finished jobs kept in memory (older: the store's tombstone), [0, 1e7]
+  JsonLimits json = kJobJsonLimits;                      // the job document (JobSubmit.job_json): 1 MiB, depth 64; at most kJobJsonCeiling
+  double max_samples = 1e9;                              // samples of the whole job (4.6 h at 60 kHz)
+  double max_duration_s = 8 * 3600.0;                    // instrument time of the whole job, s
+  double max_image_bytes = 1024.0 * 1024 * 1024;         // image memory while the job runs (1 GiB)
+  double max_disk_bytes = 16.0 * 1024 * 1024 * 1024;     // files the job writes (16 GiB)
+  int queue_capacity = 100;                              // accepted and unfinished jobs (queued + running)
+  int retained_finished = 1000;                          // finished jobs kept in memory (older: the store's tombstone)
+  double data_quota_bytes = 256.0 * 1024 * 1024 * 1024;  // the data folder with the job's estimated files (256 GiB)
   // Ok, or false with *why naming the option and its allowed range.
   bool IsValid(std::string* why) const;
 };

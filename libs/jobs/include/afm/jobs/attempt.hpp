@@ -85,6 +85,12 @@ class Attempt {
   // The attempt is over (the result may be concluded).
   bool over() const { return aborted_ || (last_block_ && (plant_done_ || plant_failed_)); }
   bool wants_blocks() const { return !last_block_; }
+  // The plant reported the end of its run (done or failed).
+  bool plant_ended() const { return plant_done_ || plant_failed_; }
+  // afm-scan stops during the attempt (SIGTERM, SIGINT; the plant run cancelled): the attempt is
+  // over and an interruption (Fault::kScanRestarted, reason), whatever the plant reported; the
+  // plant's sequence result, if it came, is kept for the interruption record.
+  void Stop(std::string reason);
 
   struct Conclusion {
     bool interrupted = false;  // by the instrument: the job may run again

@@ -87,7 +87,6 @@ class Queue {
   void EndRunning();
   void SetRunId(const std::string& run_id);
   bool cancel_requested() const;
-  void ClearCancel();
   // cancel_requested(), cleared.
   bool TakeCancel();
 

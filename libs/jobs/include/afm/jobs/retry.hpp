@@ -24,6 +24,7 @@ struct RetryOptions {
   double plant_heartbeat_timeout_s = 6.0;  // no heartbeat of afm-plant during a run: stopped, (0, 600] s
   double block_wait_s = 0.02;              // one wait for a record block, (0, 1] s
   double idle_poll_s = 0.02;               // wait for commands / the next queued job, (0, 1] s
+  double stop_retract_wait_s = 10.0;       // afm-scan stopping: wait for the end of the cancelled plant run (Z retracted), (0, 120] s
   // False with *error naming the field and its allowed range.
   bool IsValid(std::string* error) const;
 };

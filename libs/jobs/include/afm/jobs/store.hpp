@@ -89,6 +89,9 @@ class Store {
   // The result files of a job folder (plain files only, name and bytes) and its summary.json.
   virtual std::vector<std::pair<std::string, std::string>> ResultFiles(const std::string& out_dir) = 0;
   virtual std::string Summary(const std::string& out_dir) = 0;
+  // Bytes the store's files take (the data folder's regular files; refreshed at most every 10 s,
+  // so a submit does not walk the folder each time); 0 for a store without files.
+  virtual uint64_t UsedBytes() { return 0; }
 };
 
 // The store on the file system under one data folder:

@@ -38,7 +38,6 @@ double StationaryVariance(const signal::Mat& A, const signal::Mat& B, const sign
 class WhiteNoise {
  public:
   Status Configure(double psd_one_sided, double sample_rate_hz);
-  void SetSigma(double sigma) { sigma_ = sigma; }
   double Step(Rng& rng) noexcept { return sigma_ * rng.Normal(); }
   double sigma() const { return sigma_; }
 

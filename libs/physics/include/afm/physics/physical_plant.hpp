@@ -161,9 +161,6 @@ class PhysicalPlant final : public Plant {
   const PhysicalDiagnostics& diagnostics() const { return diag_; }
   const ContactLaw& contact_law() const { return law_; }
   const Cantilever& cantilever() const { return cant_; }
-  // Nonlinearities on the electrode voltages (index: Vx+, Vx-, Vy+, Vy-, Vz; nullptr = none).
-  // Installing one switches the linear block to the split ZOH / FOH form. Call before Reset.
-  Status SetVoltageNonlinearity(int electrode, std::unique_ptr<VoltageNonlinearity> nl);
   double time_s() const { return t_; }
 
  private:
