@@ -106,10 +106,20 @@ int Tune(const std::vector<std::string>& argv) {
   t::DdsNode& n = *c->node;
   auto w = n.MakeWriter<afm::msg::TuneRequest>(t::topics::kTuneRequest);
   auto r = n.MakeReader<afm::msg::TuneResult>(t::topics::kTuneResult);
-  if (!w.ok() || !r.ok()) return 1;
+  auto hb = n.MakeReader<afm::msg::Heartbeat>(t::topics::kHeartbeat);
+  if (!w.ok() || !r.ok() || !hb.ok()) return 1;
   if (!afm::cli::Client::WaitMatched(20, *w, *r)) {
     std::cerr << "afm tune: no afm-tuner of instrument '" << n.instrument() << "' found on DDS\n";
     return 1;
+  }
+  // The tuner that will serve the request: its pid, from its heartbeat (transient local), so that
+  // a restart during the request is seen below.
+  afm::msg::Heartbeat h;
+  long tuner_pid = 0;
+  for (const double tw = afm::cli::Now(); tuner_pid == 0 && afm::cli::Now() - tw < 5;) {
+    hb->Wait(std::chrono::milliseconds(50));
+    while (hb->Take(&h))
+      if (t::ForMe(n, h) && h.service() == "afm-tuner") tuner_pid = h.pid();
   }
   auto m = t::NewMessage<afm::msg::TuneRequest>(n);
   m.request_id(t::NewId("tune"));
@@ -118,8 +128,27 @@ int Tune(const std::vector<std::string>& argv) {
   const double t0 = afm::cli::Now();
   w->Write(m);
   afm::msg::TuneResult res;
+  // afm-tuner keeps no request across a restart: a new pid, or no heartbeat for kTunerSilentS, ends
+  // the wait (exit 3: the request is lost, send it again).
+  constexpr double kTunerSilentS = 6.0;
+  double tuner_seen = t0;
   while (afm::cli::Now() - t0 < timeout) {
     r->Wait(std::chrono::milliseconds(100));
+    while (hb->Take(&h)) {
+      if (!t::ForMe(n, h) || h.service() != "afm-tuner") continue;
+      if (tuner_pid != 0 && h.pid() != tuner_pid) {
+        std::cerr << "afm tune: afm-tuner restarted during the request (pid " << tuner_pid << " -> " << h.pid()
+                  << "); the request is lost: send it again\n";
+        return 3;
+      }
+      tuner_pid = h.pid();
+      tuner_seen = afm::cli::Now();
+    }
+    if (afm::cli::Now() - tuner_seen > kTunerSilentS) {
+      std::cerr << "afm tune: no heartbeat of afm-tuner for " << kTunerSilentS << " s (pid " << tuner_pid
+                << "): it stopped during the request; send it again\n";
+      return 3;
+    }
     while (r->Take(&res)) {
       if (!t::ForMe(n, res) || res.request_id() != m.request_id()) continue;
       if (!res.ok()) {

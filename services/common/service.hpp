@@ -10,7 +10,9 @@
 #include <cstdio>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
 
 #include <filesystem>
 #include <sstream>
@@ -69,6 +71,44 @@ class Heartbeat {
   transport::Writer<msg::Heartbeat> w_;
   double t0_, last_ = -1e9;
   uint64_t count_ = 0;
+};
+
+// A heartbeat on its own thread (once a second, and at once when the state or detail changes), for
+// a service whose loop blocks in long requests (afm-tuner's experiments): its peers and clients see
+// it alive, and what it does, throughout (`afm tune` takes a silent tuner for a lost request).
+class HeartbeatThread {
+ public:
+  HeartbeatThread(transport::DdsNode* n, std::string service) : hb_(n, std::move(service)), thread_([this] { Run(); }) {}
+  ~HeartbeatThread() {
+    stop_.store(true);
+    thread_.join();
+  }
+  void Set(msg::ServiceState state, const std::string& detail) {
+    std::lock_guard<std::mutex> l(mu_);
+    if (state == state_ && detail == detail_) return;
+    state_ = state;
+    detail_ = detail;
+    changed_ = true;
+  }
+
+ private:
+  void Run() {
+    while (!stop_.load()) {
+      {
+        std::lock_guard<std::mutex> l(mu_);
+        hb_.Tick(state_, detail_, changed_);
+        changed_ = false;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  }
+  Heartbeat hb_;
+  std::mutex mu_;
+  msg::ServiceState state_ = msg::SERVICE_IDLE;
+  std::string detail_;
+  bool changed_ = true;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;  // last: starts once the members above exist
 };
 
 // The instrument's folders, the same in every service that touches files (afm-plant, afm-scan,

@@ -202,20 +202,20 @@ int Main(int argc, char** argv) {
   auto inj = transport::ShmInjectionPublisher::Create(svc.cfg.instrument);
   if (!inj.ok()) return services::Refuse(kSvc, inj.message());
   plant.injection = std::move(*inj);
-  services::Heartbeat hb(&n, kSvc);
+  services::HeartbeatThread hb(&n, kSvc);  // ticks during long experiments too
   AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, files from %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id,
           files.DescribeReadRoots().c_str());
   msg::TuneRequest req;
   uint64_t served = 0;
   while (!services::g_stop.load()) {
-    hb.Tick(msg::SERVICE_IDLE, "served " + std::to_string(served));
+    hb.Set(msg::SERVICE_IDLE, "served " + std::to_string(served));
     if (!req_r->Wait(std::chrono::milliseconds(100))) continue;
     while (req_r->Take(&req)) {
       if (!transport::ForMe(n, req)) continue;
       auto res = transport::NewMessage<msg::TuneResult>(n);
       res.request_id(req.request_id());
       const std::string kind = transport::ToString(req.kind());
-      hb.Tick(msg::SERVICE_BUSY, kind + " " + req.request_id(), true);
+      hb.Set(msg::SERVICE_BUSY, kind + " " + req.request_id());
       Result<Json> out =
           Status::InvalidArgument("kind: " + std::to_string(static_cast<unsigned>(req.kind())) + " (supported: TUNE_DOCTOR, TUNE_FRF)");
       // The request id names the recording's folder; the document is bounded before it is parsed.

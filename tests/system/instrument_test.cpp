@@ -525,6 +525,42 @@ TEST_F(Instrument, TunerMeasuresTheInContactFrfThroughTheInjectionPort) {
   EXPECT_NE(bad.out.find("--recording"), std::string::npos) << bad.out;
 }
 
+// kill -9 of afm-tuner during an `afm tune frf` experiment: the client's request ends (exit 3,
+// "afm-tuner restarted" or "no heartbeat") within seconds; afm-plant, whose injection blocks stop,
+// ends the experiment with Z retracted (FAULT_INJECTION_LOST); the supervisor restarts the tuner
+// and the next request succeeds.
+TEST_F(Instrument, Kill9OfTheTunerDuringAnFrfEndsTheRequestAndTheNextOneWorks) {
+  Up();
+  Cmd tune;
+  std::thread client([&] { tune = Sh(kBin + "/afm tune frf --job " + kJobs + "/small-steps.json --out " + dir_ + "/frf1"); });
+  const std::string plant_log = dir_ + "/state/logs/afm-plant.log";
+  bool running = false;
+  for (int i = 0; i < 1200 && !running; ++i) {
+    running = Has(Slurp(plant_log), "run tune-");
+    if (!running) std::this_thread::sleep_for(std::chrono::milliseconds(25));
+  }
+  const int tuner = ServicePid("afm-tuner");
+  ASSERT_TRUE(running) << Slurp(plant_log);
+  kill(tuner, SIGKILL);
+  const auto t_kill = std::chrono::steady_clock::now();
+  client.join();
+  const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_kill).count();
+  EXPECT_EQ(tune.rc, 3) << tune.out;
+  EXPECT_TRUE(Has(tune.out, "afm-tuner restarted during the request") || Has(tune.out, "no heartbeat of afm-tuner")) << tune.out;
+  EXPECT_LT(waited, 20.0);
+  std::string plog;
+  for (int i = 0; i < 200 && !Has(plog, "failed (injection_lost)"); ++i) {
+    plog = Slurp(plant_log);
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_TRUE(Has(plog, "failed (injection_lost)")) << plog;
+  ASSERT_EQ(Sh(kBin + "/afm up --data " + dir_ + "/data").rc, 0);  // waits until the tuner is back
+  EXPECT_TRUE(Has(SupervisionLine("afm-tuner"), "restarts 1 (last: killed by signal 9")) << SupervisionLine("afm-tuner");
+  const Cmd again = Sh(kBin + "/afm tune frf --job " + kJobs + "/small-steps.json --out " + dir_ + "/frf2");
+  EXPECT_EQ(again.rc, 0) << again.out;
+  EXPECT_TRUE(fs::exists(dir_ + "/frf2/report.json"));
+}
+
 // kill -9 of RouDi and every service: the supervisor starts RouDi again (it recovers its stale
 // lock) and every service with it; `afm up` waits until all are healthy. kill -9 of the
 // supervisor as well: `afm up` starts the instrument afresh. Jobs run after both.

@@ -141,12 +141,8 @@ class FileStore final : public Store {
   }
 
   Status Accept(const JobRecord& r) override {
-    Json doc;
-    try {
-      doc = Json::parse(r.document);
-    } catch (const std::exception& e) {
-      return Status::InvalidArgument(std::string("job: not JSON: ") + e.what());
-    }
+    auto doc = ParseJsonText(r.document, kJobJsonCeiling, "job");  // accepted within the configured limits, at most the ceiling
+    if (!doc.ok()) return doc.status();
     const Json q = {{"job_id", r.id},
                     {"client_id", r.client},
                     {"order", r.order},
@@ -154,7 +150,7 @@ class FileStore final : public Store {
                     {"lines", r.lines},
                     {"interruption", r.fail_on_interruption ? "fail" : "restart"},
                     {"document_hash", r.document_hash.empty() ? DocumentHash(r.document) : r.document_hash},
-                    {"job", doc}};
+                    {"job", std::move(*doc)}};
     if (auto st = WriteFileAtomic(JournalPath(r), q.dump(1)); !st.ok())
       return Status::Io("the instrument cannot persist the job: " + st.message());
     return Status::Ok();
@@ -289,13 +285,9 @@ class FileStore final : public Store {
   }
 
   Status PublishResult(const std::string& id, const std::string& staging, const std::string& document) override {
-    std::string text;
-    try {
-      text = Json::parse(document).dump(1);
-    } catch (const std::exception& e) {
-      return Status::InvalidArgument(std::string("job: not JSON: ") + e.what());
-    }
-    AFM_RETURN_IF_ERROR(WriteFileAtomic(staging + "/job.json", text));
+    auto doc = ParseJsonText(document, kJobJsonCeiling, "job");
+    if (!doc.ok()) return doc.status();
+    AFM_RETURN_IF_ERROR(WriteFileAtomic(staging + "/job.json", doc->dump(1)));
     const std::string d = JobDir(id);
     for (const auto& f : ListDir(staging)) {
       AFM_RETURN_IF_ERROR(SyncPath(staging + "/" + f));
