@@ -10,3 +10,7 @@ endforeach()
 target_link_libraries(instrument_bench PRIVATE afm_transport)
 target_compile_definitions(instrument_bench PRIVATE AFM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 add_dependencies(instrument_bench afm-controller afm-scan)
+# The status under load runs a whole instrument (`afm up`) and speaks DDS as its clients.
+target_link_libraries(load_bench PRIVATE afm_transport afm_jobs)
+target_compile_definitions(load_bench PRIVATE AFM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+add_dependencies(load_bench afm afm-plant afm-controller afm-scan afm-tuner)

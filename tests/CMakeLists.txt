@@ -7,8 +7,8 @@ foreach(src ${AFM_TEST_SRC})
   target_compile_definitions(${name} PRIVATE AFM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
                              AFM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" AFM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  if(src MATCHES "/transport/")
-    target_link_libraries(${name} PRIVATE afm_transport)
+  if(src MATCHES "/transport/" OR src MATCHES "/system/load")
+    target_link_libraries(${name} PRIVATE afm_transport)  # load_test: its clients speak DDS themselves
   endif()
   if(src MATCHES "/system/")
     # Real processes around one RouDi per machine: one such test at a time.

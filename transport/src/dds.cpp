@@ -4,6 +4,7 @@
 
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -56,21 +57,28 @@ bool IsIpv4(const std::string& s) {
 void ApplyQos(Qos q, dds::ReliabilityQosPolicy* rel, dds::DurabilityQosPolicy* dur, dds::HistoryQosPolicy* hist) {
   rel->kind = dds::RELIABLE_RELIABILITY_QOS;
   hist->kind = dds::KEEP_LAST_HISTORY_QOS;
+  dur->kind = dds::VOLATILE_DURABILITY_QOS;
   switch (q) {
     case Qos::kCommand:
-      dur->kind = dds::VOLATILE_DURABILITY_QOS;
       hist->depth = 64;
+      break;
+    case Qos::kRequest:
+      hist->depth = kRequestDepth;
+      break;
+    case Qos::kReply:
+      hist->depth = kReplyDepth;
       break;
     case Qos::kState:
       dur->kind = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
       hist->depth = 16;
       break;
     case Qos::kLarge:
-      dur->kind = dds::VOLATILE_DURABILITY_QOS;
       hist->depth = 16;
       break;
   }
 }
+
+bool Asynchronous(Qos q) { return q == Qos::kLarge || q == Qos::kRequest || q == Qos::kReply; }
 
 }  // namespace
 
@@ -169,7 +177,8 @@ dds::DataWriter* DdsNode::CreateWriter(dds::Topic* t, Qos q) {
   ApplyQos(q, &wq.reliability(), &wq.durability(), &wq.history());
   wq.endpoint().history_memory_policy = eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
   wq.reliability().max_blocking_time = {1, 0};
-  if (q == Qos::kLarge) wq.publish_mode().kind = dds::ASYNCHRONOUS_PUBLISH_MODE;
+  if (Asynchronous(q)) wq.publish_mode().kind = dds::ASYNCHRONOUS_PUBLISH_MODE;
+  if (q == Qos::kRequest) wq.reliable_writer_qos().times.heartbeatPeriod = {0, 50000000};
   wq.resource_limits().max_samples = wq.history().depth;
   wq.resource_limits().max_instances = 1;
   wq.resource_limits().max_samples_per_instance = wq.history().depth;
@@ -180,10 +189,11 @@ dds::DataReader* DdsNode::CreateReader(dds::Topic* t, Qos q) {
   dds::DataReaderQos rq = dds::DATAREADER_QOS_DEFAULT;
   ApplyQos(q, &rq.reliability(), &rq.durability(), &rq.history());
   // Readers keep more than one writer's history (several clients, several services).
-  rq.history().depth = 256;
-  rq.resource_limits().max_samples = 256;
+  const int samples = std::max(rq.history().depth, 256);
+  rq.history().depth = samples;
+  rq.resource_limits().max_samples = samples;
   rq.resource_limits().max_instances = 1;
-  rq.resource_limits().max_samples_per_instance = 256;
+  rq.resource_limits().max_samples_per_instance = samples;
   rq.endpoint().history_memory_policy = eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
   return subscriber_->create_datareader(t, rq);
 }
