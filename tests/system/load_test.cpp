@@ -212,7 +212,9 @@ TEST_F(InstrumentLoad, SoakKeepsEveryServicesMemoryFlat) {
   auto sample = [&] {
     std::map<std::string, long> kib;
     for (const char* s : kServices) kib[s] = afm_load::RssKiB(ServicePid(s));
-    kib["iox-roudi"] = afm_load::RssKiB(nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"))["roudi_pid"].get<int>());
+    const auto st = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
+    kib["iox-roudi"] = afm_load::RssKiB(st["roudi_pid"].get<int>());
+    if (st.value("supervisor_pid", 0) > 0) kib["afm supervise"] = afm_load::RssKiB(st["supervisor_pid"].get<int>());
     return kib;
   };
   const std::string job = Tiny();

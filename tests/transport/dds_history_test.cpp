@@ -19,6 +19,20 @@ namespace {
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
+// Writes count messages of T with job_id "0" .. "count - 1" (fill sets the rest); returns how
+// many the writer took.
+template <class T, class F>
+int WriteBurst(const Writer<T>& w, const DdsNode& n, int count, F fill) {
+  int ok = 0;
+  for (int k = 0; k < count; ++k) {
+    auto m = NewMessage<T>(n);
+    m.job_id(std::to_string(k));
+    fill(m);
+    ok += w.Write(m) ? 1 : 0;
+  }
+  return ok;
+}
+
 class DdsHistory : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -66,13 +80,7 @@ TEST_F(DdsHistory, ABurstOfRequestsToASlowReaderArrivesWholeAndInOrder) {
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
   });
-  int ok = 0;
-  for (int k = 0; k < kBurst; ++k) {
-    auto m = NewMessage<msg::JobSubmit>(*a_);
-    m.job_id(std::to_string(k));
-    m.job_json(std::string(200, 'x'));
-    ok += w.Write(m) ? 1 : 0;
-  }
+  const int ok = WriteBurst(w, *a_, kBurst, [](msg::JobSubmit& m) { m.job_json(std::string(200, 'x')); });
   reader.join();
   EXPECT_EQ(ok, kBurst);
   ASSERT_EQ(got.size(), static_cast<size_t>(kBurst));
@@ -85,13 +93,9 @@ TEST_F(DdsHistory, ABurstOf1000RepliesIsKeptForAReaderThatTakesNoneUntilTheEnd) 
   ASSERT_TRUE(Matched(w, r));
   constexpr int kBurst = 1000;
   static_assert(kBurst <= kReplyDepth);
-  int ok = 0;
-  for (int k = 0; k < kBurst; ++k) {
-    auto m = NewMessage<msg::JobAck>(*a_);
-    m.job_id(std::to_string(k));
+  const int ok = WriteBurst(w, *a_, kBurst, [](msg::JobAck& m) {
     m.reason("queue_full: 100 unfinished jobs, the limit 100 (queue_capacity); submit again later");
-    ok += w.Write(m) ? 1 : 0;
-  }
+  });
   EXPECT_EQ(ok, kBurst);
   std::vector<int> got;
   msg::JobAck a;
