@@ -13,6 +13,7 @@ PACKAGES=(
   libfastrtps-dev libfastcdr-dev fastdds-tools fastddsgen
   iproute2
   clang-format-14 valgrind
+  clang-14 libclang-rt-14-dev
 )
 
 missing=()

@@ -11,10 +11,8 @@
 #include <string>
 
 #include "../common/service.hpp"
-#include "afm/core/json.hpp"
-#include "afm/core/json_limits.hpp"
 #include "afm/loop/loop.hpp"
-#include "afm/scan/job.hpp"
+#include "afm/scan/controller_commands.hpp"
 #include "afm/transport/shm.hpp"
 
 namespace {
@@ -49,22 +47,6 @@ int Main(int argc, char** argv) {
   double last_frame_s = 0;
   AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d)", svc.cfg.instrument.c_str(), svc.cfg.domain_id);
 
-  auto configure = [&](const std::string& spec_text, double T, uint32_t max_pass,
-                       std::string* why) -> std::unique_ptr<control::Controller> {
-    // From the network: bounded (size, depth) before it is parsed.
-    auto spec = ParseJsonText(spec_text, kJobJsonLimits, "controller spec");
-    if (!spec.ok()) {
-      *why = spec.message();
-      return nullptr;
-    }
-    auto c = scan::CreateJobController(*spec, T, static_cast<int>(max_pass));
-    if (!c.ok()) {
-      *why = c.message();
-      return nullptr;
-    }
-    return std::move(*c);
-  };
-
   msg::ControllerArm arm;
   msg::ControllerSelect sel;
   msg::PlantRunStatus ps;
@@ -77,22 +59,16 @@ int Main(int argc, char** argv) {
       if (!transport::ForMe(n, arm)) continue;
       auto ack = transport::NewMessage<msg::ControllerArmAck>(n);
       ack.run_id(arm.run_id());
-      std::string why;
-      const double T = arm.sample_period_s();
-      if (!(T > 0 && T < 1)) {
-        why = "sample_period_s out of range (allowed (0, 1) s)";
-      } else {
-        auto c = configure(arm.spec_json().empty() ? selected : arm.spec_json(), T, arm.max_samples_per_pass(), &why);
-        if (c) {
-          active = std::move(c);
-          link.set_controller(active.get());
-          run_id = arm.run_id();
-          run_answered = 0;
-          // Answers of the previous run still queued are useless now.
-          while (port->get()->TakeFrame(&f)) {}
-          Json info = {{"name", active->name()}, {"params", active->params()}};
-          ack.controller_json(info.dump());
-        }
+      auto d = scan::ArmController({arm.run_id(), arm.spec_json(), arm.sample_period_s(), arm.max_samples_per_pass()}, selected);
+      const std::string why = d.reason;
+      if (d.ok()) {
+        active = std::move(d.controller);
+        link.set_controller(active.get());
+        run_id = arm.run_id();
+        run_answered = 0;
+        // Answers of the previous run still queued are useless now.
+        while (port->get()->TakeFrame(&f)) {}
+        ack.controller_json(d.controller_json);
       }
       ack.ok(why.empty());
       ack.reason(why);
@@ -117,12 +93,11 @@ int Main(int argc, char** argv) {
       if (!transport::ForMe(n, sel)) continue;
       auto ack = transport::NewMessage<msg::ControllerSelectAck>(n);
       ack.request_id(sel.request_id());
-      std::string why;
-      if (services::NowS() - last_frame_s < 0.5) {
-        why = "refused: a run is in progress (select a controller between jobs)";
-      } else if (auto c = configure(sel.spec_json(), 1.0 / 60000.0, 1 << 20, &why)) {
+      const auto d = scan::SelectController({sel.request_id(), sel.spec_json()}, services::NowS() - last_frame_s);
+      const std::string why = d.reason;
+      if (d.ok()) {
         selected = sel.spec_json();
-        ack.controller_json(Json({{"name", c->name()}, {"params", c->params()}}).dump());
+        ack.controller_json(d.controller_json);
       }
       ack.ok(why.empty());
       ack.reason(why);

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "../common/service.hpp"
+#include "afm/scan/plant_runs.hpp"
 
 namespace afm::services {
 
@@ -41,6 +42,11 @@ struct PlantEndpoints {
     return Status::Ok();
   }
 };
+
+// A PlantRun's fields as afm-plant's decisions take them (scan/plant_runs.hpp).
+inline scan::PlantRunFields FieldsOf(const msg::PlantRun& r) {
+  return {r.job_id(), static_cast<uint32_t>(r.kind()), static_cast<uint32_t>(r.mode()), r.job_json()};
+}
 
 // The clock a PlantRun asks for: RUN_CLOCK_DEFAULT leaves *mode (afm-plant's default) as it is.
 inline Status ApplyRunClock(msg::RunClock c, transport::ClockMode* mode) {

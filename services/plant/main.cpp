@@ -6,13 +6,13 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <deque>
 #include <mutex>
 #include <string>
 #include <thread>
 
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/paced_plant.hpp"
+#include "afm/scan/plant_runs.hpp"
 #include "afm/transport/messages.hpp"
 #include "endpoints.hpp"
 
@@ -35,30 +35,26 @@ class PlantService {
   void Loop() {
     msg::PlantRun req;
     msg::PlantCancel can;
-    std::deque<msg::PlantRun> pending;
+    afm::scan::PendingRuns pending(kMaxPendingRuns);
     while (!afm::services::g_stop.load()) {
       io_.run.Wait(std::chrono::milliseconds(50));
-      while (io_.run.Take(&req))
-        if (tr::ForMe(n_, req) && pending.size() >= kMaxPendingRuns)
-          Fail(req.job_id().substr(0, 63), "afm-plant holds " + std::to_string(pending.size()) + " pending runs, the limit",
-               msg::FAULT_QUEUE_FULL);
-        else if (tr::ForMe(n_, req))
-          pending.push_back(req);
+      while (io_.run.Take(&req)) {
+        if (!tr::ForMe(n_, req)) continue;
+        if (auto st = pending.Offer(afm::services::FieldsOf(req)); !st.ok())
+          Fail(req.job_id().substr(0, 63), st.message(), msg::FAULT_QUEUE_FULL);
+      }
       while (io_.cancel.Take(&can)) {
         if (!tr::ForMe(n_, can)) continue;
         if (std::lock_guard<std::mutex> l(mu_); busy_.load() && running_ == can.job_id()) cancel_.store(true);
-        const auto it = std::find_if(pending.begin(), pending.end(), [&](const msg::PlantRun& r) { return r.job_id() == can.job_id(); });
-        if (it == pending.end()) continue;  // the running one, or unknown
-        SendStatus(can.job_id(), msg::PLANT_FAILED, msg::FAULT_CANCELLED, "cancelled before it started", "", 0);
-        pending.erase(it);
+        if (pending.Cancel(can.job_id()))  // the running one, or unknown: nothing pending to answer
+          SendStatus(can.job_id(), msg::PLANT_FAILED, msg::FAULT_CANCELLED, "cancelled before it started", "", 0);
       }
       if (!busy_.load() && !pending.empty()) {
         if (worker_.joinable()) worker_.join();
-        msg::PlantRun next = pending.front();
-        pending.pop_front();
+        const afm::scan::PlantRunFields next = *pending.Next();
         {
           std::lock_guard<std::mutex> l(mu_);
-          running_ = next.job_id();
+          running_ = next.run_id;
         }
         cancel_.store(false);
         busy_.store(true);
@@ -120,11 +116,12 @@ class PlantService {
                                     " s (is afm-controller running?)");
   }
 
-  void Run(const msg::PlantRun& req) {
-    const std::string id = req.job_id();
-    const bool experiment = req.kind() == msg::PLANT_RUN_EXPERIMENT;
-    if (!experiment && req.kind() != msg::PLANT_RUN_JOB) return Fail(id, afm::services::KindRefusal(req.kind()));
-    auto rq = afm::scan::ReadPlantRun(id, experiment, req.job_json(), files_);
+  void Run(const afm::scan::PlantRunFields& req) {
+    const std::string id = req.run_id;
+    const auto kind = static_cast<msg::PlantRunKind>(req.kind);
+    const bool experiment = kind == msg::PLANT_RUN_EXPERIMENT;
+    if (!experiment && kind != msg::PLANT_RUN_JOB) return Fail(id, afm::services::KindRefusal(kind));
+    auto rq = afm::scan::ReadPlantRun(id, experiment, req.json, files_);
     if (!rq.ok()) return Fail(id.substr(0, 63), rq.message());
     const afm::scan::ExperimentRequest& x = rq->x;
     const bool streamed = x.streamed;  // the waveform comes as InjectionBlocks (afm-tuner)
@@ -132,7 +129,7 @@ class PlantService {
     auto setup = afm::scan::Configure(*job);
     if (!setup.ok()) return Fail(id, setup.message());
     tr::PlantLinkOptions o = lo_;
-    if (auto st = afm::services::ApplyRunClock(req.mode(), &o.mode); !st.ok()) return Fail(id, st.message());
+    if (auto st = afm::services::ApplyRunClock(static_cast<msg::RunClock>(req.mode), &o.mode); !st.ok()) return Fail(id, st.message());
     o.sample_period_s = setup->plant->sample_period_s();
     msg::Fault fault = msg::FAULT_INTERNAL;
     auto ctl = Arm(id, *job, *setup, o.sample_period_s, &fault);

@@ -109,7 +109,7 @@ inline msg::JobAck AckOf(const transport::DdsNode& n, const msg::JobSubmit& s, j
 inline msg::JobList ListOf(const transport::DdsNode& n, const msg::JobQuery& q, const Json& jobs) {
   auto r = transport::NewMessage<msg::JobList>(n);
   r.request_id(q.request_id());
-  r.jobs_json(jobs.dump());
+  r.jobs_json(jobs.dump(-1, ' ', false, Json::error_handler_t::replace));  // a reason that is not UTF-8: U+FFFD, never a throw
   return r;
 }
 

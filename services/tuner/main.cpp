@@ -20,9 +20,9 @@
 
 #include "../common/service.hpp"
 #include "afm/core/json_limits.hpp"
-#include "afm/doctor/doctor.hpp"
+#include "afm/doctor/request.hpp"
 #include "afm/recording/recording.hpp"
-#include "afm/scan/experiment.hpp"
+#include "afm/scan/tune_request.hpp"
 #include "afm/transport/messages.hpp"
 
 namespace {
@@ -47,19 +47,18 @@ afm::Result<afm::recording::Recording> Load(const std::string& sidecar, const st
 
 // An injection experiment run and recorded by afm-plant (engage, hold with r[k] added to Vz):
 // returns the plant's result ({"recording": sidecar, "sequence", ...}).
-afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& job, const afm::Json& inj_json,
+afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
                                      const std::string& path, const std::string& id, const afm::PathPolicy& files,
                                      afm::scan::InjectionSpec* spec_out) {
   using namespace afm;
-  auto j = scan::Job::FromJson(job, path + ".job", &files);
-  if (!j.ok()) return j.status();
-  auto spec = scan::InjectionSpec::FromJson(inj_json, path + ".injection");
-  if (!spec.ok()) return spec.status();
+  auto plan = scan::ReadExperimentPlan(x, path, files);
+  if (!plan.ok()) return plan.status();
+  const scan::InjectionSpec* spec = &plan->injection;
   if (spec_out) *spec_out = *spec;
   if (p.run.matched() == 0) return Status::Unavailable("afm-plant is not running");
   // The signal analyser's source (thesis Fig. 4-7) is here: the waveform at the instrument's
   // sample rate, streamed to afm-plant's injection port as InjectionBlocks.
-  auto setup = scan::Configure(*j);
+  auto setup = scan::Configure(plan->job);
   if (!setup.ok()) return setup.status();
   const double fs = 1.0 / setup->plant->sample_period_s();
   AFM_RETURN_IF_ERROR(spec->Validate(fs));
@@ -68,7 +67,8 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
   run.job_id(id);
   run.kind(msg::PLANT_RUN_EXPERIMENT);
   run.job_json(
-      Json{{"job", job}, {"injection", inj_json}, {"record_dir", files.write_root + "/recordings"}, {"injection_source", "shm"}}.dump());
+      Json{{"job", x.job}, {"injection", x.injection}, {"record_dir", files.write_root + "/recordings"}, {"injection_source", "shm"}}
+          .dump());
   run.mode(msg::RUN_CLOCK_DEFAULT);
   std::atomic<bool> stop_stream{false};
   std::thread streamer([&] { p.injection->Stream(id, wave, &stop_stream); });
@@ -98,15 +98,10 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
 afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
                            const afm::PathPolicy& files) {
   using namespace afm;
-  if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
-  JsonReader r(req, "request");
-  const Json* job = r.object("job", true);
-  const Json* inj = r.object("injection", false);
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  const Json inj_json = inj ? *inj : Json::object();
+  auto x = scan::ReadFrfRequest(req);
+  if (!x.ok()) return x.status();
   scan::InjectionSpec spec;
-  auto res = RunExperiment(n, p, *job, inj_json, "request", id, files, &spec);
+  auto res = RunExperiment(n, p, *x, "request", id, files, &spec);
   if (!res.ok()) return res.status();
   const std::string sidecar = res->at("recording").get<std::string>();
   auto by_r = Load(sidecar, "r_V", nullptr);
@@ -124,7 +119,7 @@ afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::
   out["recording"] = sidecar;
   out["samples"] = er.r_V.size();
   out["sample_rate_hz"] = er.sample_rate_hz;
-  out["injection"] = inj_json;
+  out["injection"] = x->injection;
   out["engage_dc_gain_V_per_V"] = (*res)["sequence"]["engage"]["dc_gain_V_per_V"];
   out["injection_source"] = res->value("injection_source", std::string());
   out["injection_late_samples"] = res->value("injection_late_samples", uint64_t{0});
@@ -137,39 +132,19 @@ afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::
 afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
                               const afm::PathPolicy& files) {
   using namespace afm;
-  if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
-  JsonReader r(req, "request");
-  std::string rec_path = r.string_or("recording", "");
-  const Json* exp = r.object("experiment", false);
-  const Json* nominal = r.object("nominal", false);
-  doctor::Options o;
-  if (const Json* oj = r.object("options", false)) {
-    auto parsed = doctor::Options::FromJson(*oj, "request.options");  // the fields `afm doctor` accepts
-    if (!parsed.ok()) return parsed.status();
-    o = *parsed;
-  }
-  r.reject_unknown();
-  if (!r.ok()) return r.status();
-  if (rec_path.empty() == (exp == nullptr))
-    return Status::InvalidArgument(
-        "request: give either \"recording\" (path of an afm-recording/1 sidecar) or \"experiment\" "
-        "({\"job\", \"injection\"}: recorded by afm-plant first)");
-  AFM_RETURN_IF_ERROR(o.Validate());
-  if (exp != nullptr) {
-    JsonReader er(*exp, "request.experiment");
-    const Json* job = er.object("job", true);
-    const Json* inj = er.object("injection", false);
-    er.reject_unknown();
-    if (!er.ok()) return er.status();
-    auto res = RunExperiment(n, p, *job, inj ? *inj : Json::object(), "request.experiment", id, files, nullptr);
+  auto d = doctor::ReadDoctorRequest(req, files);
+  if (!d.ok()) return d.status();
+  std::string rec_path = d->recording;
+  if (d->experiment) {
+    auto res = RunExperiment(n, p, {d->experiment_job, d->experiment_injection}, "request.experiment", id, files, nullptr);
     if (!res.ok()) return res.status();
     rec_path = res->at("recording").get<std::string>();
+    auto allowed = files.ResolveFile(rec_path, "request.recording");  // a recording of an allowed folder
+    if (!allowed.ok()) return allowed.status();
   }
-  auto allowed = files.ResolveFile(rec_path, "request.recording");  // a recording of an allowed folder
-  if (!allowed.ok()) return allowed.status();
-  auto rec = Load(rec_path, "", nominal);
+  auto rec = Load(rec_path, "", d->has_nominal ? &d->nominal : nullptr);
   if (!rec.ok()) return rec.status();
-  auto rep = doctor::Diagnose(*rec, o);
+  auto rep = doctor::Diagnose(*rec, d->options);
   if (!rep.ok()) return rep.status();
   Json out = rep->ToJson();
   out["recording"] = rec_path;
@@ -216,18 +191,14 @@ int Main(int argc, char** argv) {
       res.request_id(req.request_id());
       const std::string kind = transport::ToString(req.kind());
       hb.Tick(msg::SERVICE_BUSY, kind + " " + req.request_id(), true);
-      Result<Json> out =
-          Status::InvalidArgument("kind: " + std::to_string(static_cast<unsigned>(req.kind())) + " (supported: TUNE_DOCTOR, TUNE_FRF)");
-      // The request id names the recording's folder; the document is bounded before it is parsed.
-      auto doc = ParseJsonText(req.request_json(), kJobJsonLimits, "request_json");
+      Result<Json> out = Status::Internal("request not served");
+      auto doc = scan::ReadTuneEnvelope({req.request_id(), static_cast<uint32_t>(req.kind()), req.request_json()});
       try {
-        if (!IsSafeId(req.request_id()))
-          out = Status::InvalidArgument("request_id: '" + req.request_id().substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ .)");
-        else if (!doc.ok() && (req.kind() == msg::TUNE_DOCTOR || req.kind() == msg::TUNE_FRF))
+        if (!doc.ok())
           out = doc.status();
         else if (req.kind() == msg::TUNE_DOCTOR)
           out = Doctor(n, plant, *doc, req.request_id(), files);
-        else if (req.kind() == msg::TUNE_FRF)
+        else
           out = Frf(n, plant, *doc, req.request_id(), files);
       } catch (const std::exception& e) {
         out = Status::InvalidArgument(std::string("request_json: ") + e.what());

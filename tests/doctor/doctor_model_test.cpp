@@ -110,3 +110,12 @@ TEST(DoctorModel, SeparableLeastSquaresRecoversGainOffsetDriftAndNonNegativeWeig
   EXPECT_EQ(nn.coef[3], 0.0);
   EXPECT_GT(nn.sse_fit, 1.0);
 }
+
+// The options are checked against CandidateNames() without building a candidate: the names must
+// be those of MakeCandidates(), in its order.
+TEST(DoctorModel, CandidateNamesAreTheEffectsOfMakeCandidatesInOrder) {
+  std::vector<std::string> built;
+  for (const auto& c : MakeCandidates()) built.push_back(c->effect());
+  EXPECT_EQ(CandidateNames(), built);
+  EXPECT_GE(built.size(), 7u);
+}

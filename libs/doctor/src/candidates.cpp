@@ -28,14 +28,8 @@ std::vector<std::unique_ptr<Candidate>> MakeCandidates() {
   v.push_back(MakeLagCandidate());
   v.push_back(MakeContactCandidate());
   for (const auto& k : physics::EffectRegistry::Get().kinds())
-    if (k.site == physics::EffectSite::kSensor && k.linear_index >= 0 && k.starts) v.push_back(MakeSensorEffectCandidate(k));
+    if (IsSensorCandidate(k)) v.push_back(MakeSensorEffectCandidate(k));
   return v;
-}
-
-std::vector<std::string> CandidateNames() {
-  std::vector<std::string> n;
-  for (const auto& c : MakeCandidates()) n.push_back(c->effect());
-  return n;
 }
 
 double LoopWidthFraction(const PlayHysteresis& h, const PolySensitivity& s, double u_lo, double u_hi, double* gap_input_units) {

@@ -22,20 +22,6 @@
 
 namespace afm::jobs {
 
-bool IsSafeJobId(const std::string& id) { return IsSafeId(id); }
-
-// FNV-1a, 64 bit: offset basis 14695981039346656037, prime 1099511628211 (Fowler, Noll, Vo).
-std::string DocumentHash(const std::string& compact_json) {
-  uint64_t h = 14695981039346656037ull;
-  for (unsigned char c : compact_json) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  char b[32];
-  std::snprintf(b, sizeof(b), "fnv1a64:%016llx", static_cast<unsigned long long>(h));
-  return b;
-}
-
 namespace {
 
 // A journal file: the accepted document (AdmissionOptions::json, at most kJobJsonCeiling) wrapped
@@ -141,21 +127,9 @@ class FileStore final : public Store {
   }
 
   Status Accept(const JobRecord& r) override {
-    Json doc;
-    try {
-      doc = Json::parse(r.document);
-    } catch (const std::exception& e) {
-      return Status::InvalidArgument(std::string("job: not JSON: ") + e.what());
-    }
-    const Json q = {{"job_id", r.id},
-                    {"client_id", r.client},
-                    {"order", r.order},
-                    {"attempts", r.attempts},
-                    {"lines", r.lines},
-                    {"interruption", r.fail_on_interruption ? "fail" : "restart"},
-                    {"document_hash", r.document_hash.empty() ? DocumentHash(r.document) : r.document_hash},
-                    {"job", doc}};
-    if (auto st = WriteFileAtomic(JournalPath(r), q.dump(1)); !st.ok())
+    auto entry = EncodeJournalEntry(r);
+    if (!entry.ok()) return entry.status();
+    if (auto st = WriteFileAtomic(JournalPath(r), *entry); !st.ok())
       return Status::Io("the instrument cannot persist the job: " + st.message());
     return Status::Ok();
   }
@@ -172,15 +146,7 @@ class FileStore final : public Store {
         auto parsed = ParseJsonText(*text, kJournalLimits, f);
         if (!parsed.ok()) throw std::runtime_error(parsed.message());
         const Json& q = *parsed;
-        JobRecord e;
-        e.id = q.at("job_id").get<std::string>();
-        e.client = q.value("client_id", std::string());
-        e.document = q.at("job").dump();
-        e.order = q.value("order", uint64_t{0});
-        e.attempts = q.value("attempts", 0);
-        e.lines = q.value("lines", 0);
-        e.fail_on_interruption = q.value("interruption", std::string("restart")) == "fail";
-        e.document_hash = q.value("document_hash", DocumentHash(e.document));
+        JobRecord e = DecodeJournalEntry(q);
         out.next_order = std::max(out.next_order, e.order + 1);
         if (IsSafeJobId(e.id) && Exists(TombPath(e.id))) {
           // Retired, but the process stopped before the entry was removed.
@@ -197,13 +163,8 @@ class FileStore final : public Store {
   }
 
   Status Retire(const JobRecord& r) override {
-    const Json tomb = {{"job_id", r.id},       {"state", ToWire(r.state)}, {"reason", r.reason},
-                       {"out_dir", r.out_dir}, {"attempts", r.attempts},   {"document_hash", r.document_hash}};
-    if (auto st = WriteFileAtomic(TombPath(r.id), tomb.dump(1)); !st.ok()) return st;
-    if (!r.out_dir.empty()) {
-      const Json st = {{"job_id", r.id}, {"state", ToWire(r.state)}, {"reason", r.reason}};
-      AFM_RETURN_IF_ERROR(WriteFileAtomic(r.out_dir + "/status.json", st.dump(1)));
-    }
+    if (auto st = WriteFileAtomic(TombPath(r.id), EncodeTombstone(r)); !st.ok()) return st;
+    if (!r.out_dir.empty()) AFM_RETURN_IF_ERROR(WriteFileAtomic(r.out_dir + "/status.json", EncodeFinalStatus(r)));
     const std::string j = JournalPath(r);
     if (unlink(j.c_str()) != 0 && errno != ENOENT) return Status::Io("cannot remove " + j + ": " + Why());
     return SyncPath(data_ + "/queue");
@@ -225,11 +186,7 @@ class FileStore final : public Store {
         return e;
       }
       try {
-        FromWire(t->value("state", std::string("failed")), &e.state);
-        e.reason = t->value("reason", std::string());
-        e.out_dir = t->value("out_dir", std::string());
-        e.attempts = t->value("attempts", 0);
-        e.document_hash = t->value("document_hash", std::string());
+        DecodeTombstone(*t, &e);
       } catch (const std::exception&) {
         e.state = JobState::kFailed;
         e.reason = "unreadable tombstone " + TombPath(id);
@@ -258,11 +215,7 @@ class FileStore final : public Store {
   Status RecordInterruption(const std::string& id, int attempt, const std::string& why, const std::string& result_json) override {
     const std::string d = JobDir(id);
     if (!MakeDirs(d)) return Status::Io("cannot create " + d);
-    Json j = {{"attempt", attempt}, {"reason", why}};
-    if (!result_json.empty()) {
-      if (auto seq = ParseJsonText(result_json, kSequenceResultJsonLimits, "sequence"); seq.ok()) j["sequence"] = std::move(*seq);
-    }
-    return WriteFileAtomic(d + "/interrupted-" + std::to_string(attempt) + ".json", j.dump(1));
+    return WriteFileAtomic(d + "/interrupted-" + std::to_string(attempt) + ".json", EncodeInterruption(attempt, why, result_json));
   }
 
   Status PersistLine(const std::string& id, int attempt, int line, const std::vector<double>& trace_m,
@@ -272,7 +225,7 @@ class FileStore final : public Store {
     const std::string p = LinesPath(id, attempt);
     const int fd = open(p.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC | (line == 0 ? O_TRUNC : 0), 0644);
     if (fd < 0) return Status::Io("cannot write " + p + ": " + Why());
-    const std::string row = Json({{"line", line}, {"trace_m", trace_m}, {"retrace_m", retrace_m}}).dump() + "\n";
+    const std::string row = EncodeLine(line, trace_m, retrace_m);
     const bool ok = WriteAll(fd, row) && fdatasync(fd) == 0;
     const std::string why = ok ? "" : Why();
     const bool closed = close(fd) == 0;
@@ -313,14 +266,7 @@ class FileStore final : public Store {
     const std::string lines = ReadFile(LinesPath(r.id, attempt));
     const long done = std::count(lines.begin(), lines.end(), '\n');
     AFM_RETURN_IF_ERROR(WriteFileAtomic(d + "/partial_lines.jsonl", lines));
-    const Json inc = {{"job_id", r.id},
-                      {"complete", false},
-                      {"attempt", attempt},
-                      {"lines_done", done},
-                      {"lines", r.lines},
-                      {"reason", r.reason},
-                      {"lines_file", "partial_lines.jsonl"}};
-    return WriteFileAtomic(d + "/incomplete.json", inc.dump(1));
+    return WriteFileAtomic(d + "/incomplete.json", EncodeIncomplete(r, attempt, done));
   }
 
   std::vector<std::pair<std::string, std::string>> ResultFiles(const std::string& out_dir) override {

@@ -149,7 +149,10 @@ class Candidate {
 // with a fitting form (physics/effect.hpp; applicable when the recording has an in_contact
 // column with samples out of contact).
 std::vector<std::unique_ptr<Candidate>> MakeCandidates();
+// The effects of MakeCandidates() in its order, without building them (options.cpp).
 std::vector<std::string> CandidateNames();
+// A registered effect that gets a candidate: sensor site, with a linear fitting form, a start.
+bool IsSensorCandidate(const physics::EffectKind& k);
 
 // Polish the given candidates' nonlinear parameters jointly (LM, exact chain), on top of base.
 void Polish(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> cands, int max_iterations);

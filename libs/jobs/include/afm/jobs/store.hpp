@@ -46,6 +46,27 @@ std::string DocumentHash(const std::string& compact_json);
 // 1 to 63 of A-Z a-z 0-9 - _ ., not starting with '.': an id that is safe as a file name.
 bool IsSafeJobId(const std::string& id);
 
+// The texts both stores keep (the file store's files, the memory store's entries), so that a
+// decision tested over the memory store sees the encoding of the file store:
+// the journal entry {"job_id", "client_id", "order", "attempts", "lines", "interruption",
+// "document_hash", "job"} (InvalidArgument when r.document is not JSON), indented by one;
+Result<std::string> EncodeJournalEntry(const JobRecord& r);
+// the record of a journal entry's JSON (throws nlohmann's exceptions on a malformed entry: the
+// caller skips it with the reason);
+JobRecord DecodeJournalEntry(const Json& q);
+// the tombstone {"job_id", "state", "reason", "out_dir", "attempts", "document_hash"};
+std::string EncodeTombstone(const JobRecord& r);
+// the tombstone's fields into *e (state "failed" when missing; throws on a malformed one);
+void DecodeTombstone(const Json& t, JobRecord* e);
+// the final state in the job folder {"job_id", "state", "reason"};
+std::string EncodeFinalStatus(const JobRecord& r);
+// interrupted-<attempt>.json {"attempt", "reason", "sequence" (result_json when it is JSON)};
+std::string EncodeInterruption(int attempt, const std::string& why, const std::string& result_json);
+// one persisted line {"line", "trace_m", "retrace_m"} and its newline;
+std::string EncodeLine(int line, const std::vector<double>& trace_m, const std::vector<double>& retrace_m);
+// incomplete.json of a job ended unfinished after `attempt` with lines_done lines persisted.
+std::string EncodeIncomplete(const JobRecord& r, int attempt, long lines_done);
+
 class Store {
  public:
   virtual ~Store() = default;
@@ -110,5 +131,8 @@ class Store {
 //                                               lines/attempt-<attempt>.jsonl (one finished line
 //                                               per row: {"line", "trace_m", "retrace_m"})
 std::unique_ptr<Store> MakeFileStore(const std::string& data_dir);
+
+// The store in memory (memory_store.hpp): the same texts, nothing on disk.
+std::unique_ptr<Store> MakeMemoryStore(const std::string& root = "/memory");
 
 }  // namespace afm::jobs

@@ -1,0 +1,49 @@
+// afm-tuner's TuneRequest as decisions (no messages, no plant): the request's fields as a plain
+// struct; the envelope (request id, kind, document bounds), the FRF request's shape and the
+// experiment (job and injection) both kinds may ask afm-plant to run. The doctor's part of a
+// request is doctor/request.hpp. afm-tuner (services/tuner) answers every refusal as
+// TuneResult {ok false, reason}.
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "afm/core/json.hpp"
+#include "afm/core/path_policy.hpp"
+#include "afm/core/status.hpp"
+#include "afm/scan/experiment.hpp"
+#include "afm/scan/job.hpp"
+
+namespace afm::scan {
+
+// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF.
+inline constexpr uint32_t kTuneDoctor = 0;
+inline constexpr uint32_t kTuneFrf = 1;
+
+struct TuneRequestFields {
+  std::string request_id;  // names the recording's folder <data>/recordings/<request_id>/
+  uint32_t kind = kTuneDoctor;
+  std::string request_json;
+};
+
+// The request's document, or the refusal in this order: an unsafe request id ("request_id: ..."),
+// a document over 1 MiB / depth 64 or not JSON (kinds doctor and frf), an unknown kind
+// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF)").
+Result<Json> ReadTuneEnvelope(const TuneRequestFields& f);
+
+// What afm-plant is asked to run: the job and the injection as given (the plant reads them again).
+struct ExperimentFields {
+  Json job;
+  Json injection = Json::object();
+};
+// TUNE_FRF's document {"job": afm-job/1, "injection"?: InjectionSpec}; unknown fields refused.
+Result<ExperimentFields> ReadFrfRequest(const Json& req);
+
+// The experiment checked before afm-plant is asked: the job (its names through files) and the
+// injection spec; path names the fields ("request", "request.experiment").
+struct ExperimentPlan {
+  Job job;
+  InjectionSpec injection;
+};
+Result<ExperimentPlan> ReadExperimentPlan(const ExperimentFields& x, const std::string& path, const PathPolicy& files);
+
+}  // namespace afm::scan

@@ -1,0 +1,43 @@
+// Fuzz target: afm-tuner's TuneRequest validation as decisions, before afm-plant or the doctor
+// runs anything. Input lines (fuzz_support.hpp):
+//   tune <request id> <kind> <request_json>
+// scan::ReadTuneEnvelope (request id, kind, document bounds), then by kind
+// doctor::ReadDoctorRequest (recording through the PathPolicy of the scratch folder, or an
+// experiment; nominal; options) or scan::ReadFrfRequest, and the experiment's
+// scan::ReadExperimentPlan (job and injection). Checked: an accepted request has a safe id (it
+// names a folder) and a known kind; a doctor request names exactly one of recording and
+// experiment, a recording the policy allows.
+#include <cstdint>
+#include <string>
+
+#include "afm/doctor/request.hpp"
+#include "afm/scan/tune_request.hpp"
+#include "fuzz_support.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  const afm::PathPolicy& files = afm::fuzz::Files();
+  for (const std::string_view line : afm::fuzz::Lines(data, size)) {
+    const auto f = afm::fuzz::Split(line, 4);
+    if (f[0] != "tune") continue;
+    const afm::scan::TuneRequestFields t{f[1], static_cast<uint32_t>(afm::fuzz::Count(f[2])), f[3]};
+    auto doc = afm::scan::ReadTuneEnvelope(t);
+    if (!doc.ok()) continue;
+    AFM_FUZZ_CHECK(afm::IsSafeId(t.request_id), "an unsafe request id accepted");
+    AFM_FUZZ_CHECK(t.kind == afm::scan::kTuneDoctor || t.kind == afm::scan::kTuneFrf, "an unknown kind accepted");
+    if (t.kind == afm::scan::kTuneDoctor) {
+      auto d = afm::doctor::ReadDoctorRequest(*doc, files);
+      if (!d.ok()) continue;
+      AFM_FUZZ_CHECK(d->recording.empty() == d->experiment, "a doctor request with both or neither of recording and experiment");
+      if (!d->experiment) {
+        AFM_FUZZ_CHECK(files.ResolveFile(d->recording, "recording").ok(), "a recording outside the policy accepted");
+        continue;
+      }
+      (void)afm::scan::ReadExperimentPlan({d->experiment_job, d->experiment_injection}, "request.experiment", files);
+    } else {
+      auto x = afm::scan::ReadFrfRequest(*doc);
+      if (!x.ok()) continue;
+      (void)afm::scan::ReadExperimentPlan(*x, "request", files);
+    }
+  }
+  return 0;
+}

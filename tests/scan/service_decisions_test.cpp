@@ -1,0 +1,87 @@
+// The command handling of afm-plant, afm-controller and afm-tuner as the decisions the services
+// call (scan/plant_runs.hpp, scan/controller_commands.hpp, scan/tune_request.hpp,
+// doctor/request.hpp): the plant's bounded pending runs, the arm and select refusals, the
+// TuneRequest envelope and the doctor request's shape, each refusal naming its field or limit.
+#include <gtest/gtest.h>
+
+#include "afm/doctor/request.hpp"
+#include "afm/scan/controller_commands.hpp"
+#include "afm/scan/plant_runs.hpp"
+#include "afm/scan/tune_request.hpp"
+
+using namespace afm;
+using namespace afm::scan;
+
+TEST(PlantRuns, PendingRunsAreBoundedFifoAndCancellableBeforeTheyStart) {
+  PendingRuns p(3);
+  for (const char* id : {"r1", "r2", "r3"}) EXPECT_TRUE(p.Offer({id, 0, 0, "{}"}).ok());
+  const Status full = p.Offer({"r4", 0, 0, "{}"});
+  EXPECT_EQ(full.code(), StatusCode::kResourceExhausted);
+  EXPECT_EQ(full.message(), "afm-plant holds 3 pending runs, the limit");
+  EXPECT_TRUE(p.Cancel("r2"));
+  EXPECT_FALSE(p.Cancel("r2"));
+  EXPECT_EQ(p.Next()->run_id, "r1");
+  EXPECT_EQ(p.Next()->run_id, "r3");
+  EXPECT_FALSE(p.Next().has_value());
+  EXPECT_EQ(PendingRuns().capacity(), PendingRuns::kDefaultCapacity);
+}
+
+TEST(ControllerCommands, ArmChecksThePeriodAndConfiguresTheSpecOrTheSelectedOne) {
+  const std::string selected = R"({"name": "i", "params": {"ki": 700}})";
+  for (double T : {0.0, -1.0, 1.0, std::nan("")}) {
+    const auto d = ArmController({"r", "", T, 100}, selected);
+    EXPECT_EQ(d.reason, "sample_period_s out of range (allowed (0, 1) s)") << T;
+    EXPECT_EQ(d.controller, nullptr);
+  }
+  const auto by_selected = ArmController({"r", "", 1.0 / 60000, 4096}, selected);
+  ASSERT_TRUE(by_selected.ok()) << by_selected.reason;
+  EXPECT_EQ(by_selected.controller->name(), "i");
+  EXPECT_EQ(Json::parse(by_selected.controller_json)["name"], "i");
+  const auto unknown = ArmController({"r", R"({"name": "nope", "params": {}})", 1.0 / 60000, 4096}, selected);
+  EXPECT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.reason.find("nope"), std::string::npos) << unknown.reason;
+  const auto deep = ArmController({"r", std::string(100, '[') + std::string(100, ']'), 1.0 / 60000, 4096}, selected);
+  EXPECT_NE(deep.reason.find("nesting depth"), std::string::npos) << deep.reason;
+}
+
+TEST(ControllerCommands, SelectIsRefusedDuringARun) {
+  const std::string pi = R"({"name": "pi", "params": {"kp": 0.1, "ki": 500}})";
+  EXPECT_EQ(SelectController({"q", pi}, 0.1).reason, "refused: a run is in progress (select a controller between jobs)");
+  const auto d = SelectController({"q", pi}, 3.0);
+  ASSERT_TRUE(d.ok()) << d.reason;
+  EXPECT_EQ(d.controller->name(), "pi");
+}
+
+TEST(TuneRequest, TheEnvelopeRefusesTheIdTheKindAndTheDocumentInThatOrder) {
+  EXPECT_NE(ReadTuneEnvelope({"../x", 9, "["}).message().find("request_id: '../x'"), std::string::npos);
+  EXPECT_EQ(ReadTuneEnvelope({"ok", 9, "["}).message(), "kind: 9 (supported: TUNE_DOCTOR, TUNE_FRF)");
+  EXPECT_NE(ReadTuneEnvelope({"ok", kTuneFrf, std::string(70, '[')}).message().find("request_json: nesting depth"), std::string::npos);
+  auto doc = ReadTuneEnvelope({"ok", kTuneFrf, R"({"job": {}})"});
+  ASSERT_TRUE(doc.ok());
+  auto x = ReadFrfRequest(*doc);
+  ASSERT_TRUE(x.ok()) << x.message();
+  EXPECT_EQ(x->injection, Json::object());
+  EXPECT_NE(ReadFrfRequest(Json{{"job", Json::object()}, {"extra", 1}}).message().find("request.extra"), std::string::npos);
+  EXPECT_FALSE(ReadFrfRequest(Json::array()).ok());
+  const auto plan =
+      ReadExperimentPlan({Json{{"schema", "afm-job/1"}}, Json::object()}, "request", PathPolicy::Make({"/nonexistent"}, "/tmp"));
+  EXPECT_NE(plan.message().find("request.job."), std::string::npos) << plan.message();
+}
+
+TEST(TuneRequest, ADoctorRequestNamesOneOfRecordingAndExperimentAndAnAllowedFile) {
+  const PathPolicy files = PathPolicy::Make({AFM_TEST_DATA_DIR}, "/tmp");
+  const std::string rec = std::string(AFM_TEST_DATA_DIR) + "/piezo-hysteresis-150V-1Hz/recording.json";
+  auto ok = doctor::ReadDoctorRequest(Json{{"recording", rec}, {"options", {{"max_effects", 1}}}}, files);
+  ASSERT_TRUE(ok.ok()) << ok.message();
+  EXPECT_FALSE(ok->experiment);
+  EXPECT_EQ(ok->options.max_effects, 1);
+  EXPECT_NE(doctor::ReadDoctorRequest(Json::object(), files).message().find("give either"), std::string::npos);
+  EXPECT_NE(doctor::ReadDoctorRequest(Json{{"recording", "/etc/hostname"}}, files).message().find("request.recording"), std::string::npos);
+  EXPECT_NE(doctor::ReadDoctorRequest(Json{{"recording", rec}, {"options", {{"min_z", 1e9}}}}, files).message().find("min_z"),
+            std::string::npos);
+  auto x = doctor::ReadDoctorRequest(Json{{"experiment", {{"job", {{"schema", "afm-job/1"}}}}}}, files);
+  ASSERT_TRUE(x.ok()) << x.message();
+  EXPECT_TRUE(x->experiment);
+  EXPECT_EQ(x->experiment_injection, Json::object());
+  EXPECT_NE(doctor::ReadDoctorRequest(Json{{"experiment", {{"jobs", 1}}}}, files).message().find("request.experiment"), std::string::npos);
+}
