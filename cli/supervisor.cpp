@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "afm/core/log.hpp"
 #include "afm/jobs/restart.hpp"
 #include "afm/transport/shm.hpp"
 #include "command.hpp"
@@ -100,6 +101,8 @@ std::string DescribeSupervision(const Json& st) {
 
 namespace {
 
+constexpr const char* kSup = "afm-supervise";  // its log lines
+
 std::atomic<bool> g_stop{false};
 void OnStopSignal(int) { g_stop.store(true); }
 
@@ -118,16 +121,8 @@ void RotateLog(const std::string& path, uint64_t max_bytes, int keep) {
   namespace fs = std::filesystem;
   for (int k = keep - 1; k >= 1; --k) fs::rename(path + "." + std::to_string(k), path + "." + std::to_string(k + 1), ec);
   fs::copy_file(path, path + ".1", fs::copy_options::overwrite_existing, ec);
-  if (truncate(path.c_str(), 0) != 0) std::printf("[afm-supervise] cannot truncate %s\n", path.c_str());
+  if (truncate(path.c_str(), 0) != 0) AFM_LOG(kSup, "cannot truncate %s", path.c_str());
 }
-
-#define SUP_LOG(...)                 \
-  do {                               \
-    std::printf("[afm-supervise] "); \
-    std::printf(__VA_ARGS__);        \
-    std::printf("\n");               \
-    std::fflush(stdout);             \
-  } while (0)
 
 class Supervisor {
  public:
@@ -138,7 +133,7 @@ class Supervisor {
 
   int Run() {
     if (!ReadState(file_, &st_)) {
-      SUP_LOG("no readable state file %s", file_.c_str());
+      AFM_LOG(kSup, "no readable state file %s", file_.c_str());
       return 1;
     }
     st_["supervisor_pid"] = static_cast<int>(getpid());
@@ -147,7 +142,7 @@ class Supervisor {
     st_["roudi_restarts"] = 0;
     st_["started_unix_s"] = static_cast<double>(std::time(nullptr));
     if (auto s = StartRoudi(false); !s.ok()) {
-      SUP_LOG("%s", s.message().c_str());
+      AFM_LOG(kSup, "%s", s.message().c_str());
       st_["error"] = s.message();
       (void)WriteState(file_, st_);
       return 1;
@@ -172,8 +167,8 @@ class Supervisor {
           r["last_exit"] = ExitText(status);
           r["last_exit_unix_s"] = static_cast<double>(std::time(nullptr));
           r["next_delay_s"] = delay;
-          SUP_LOG("%s (pid %d) %s after %.1f s; restart %d in %.1f s", kServices[i], p.pid, ExitText(status).c_str(), now - p.started_s,
-                  p.backoff.restarts(), delay);
+          AFM_LOG(kSup, "%s (pid %d) %s after %.1f s; restart %d in %.1f s", kServices[i], p.pid, ExitText(status).c_str(),
+                  now - p.started_s, p.backoff.restarts(), delay);
           p.pid = 0;
           Save();
         }
@@ -190,11 +185,11 @@ class Supervisor {
       }
       usleep(100 * 1000);  // a signal ends it early
     }
-    SUP_LOG("stopping the instrument");
+    AFM_LOG(kSup, "stopping the instrument");
     StopServices();
-    if (roudi_ > 0) SUP_LOG("iox-roudi (pid %d) %s", roudi_, StopProcess(roudi_, kStopTimeoutS) ? "stopped" : "did not stop");
+    if (roudi_ > 0) AFM_LOG(kSup, "iox-roudi (pid %d) %s", roudi_, StopProcess(roudi_, kStopTimeoutS) ? "stopped" : "did not stop");
     std::remove(file_.c_str());
-    SUP_LOG("stopped");
+    AFM_LOG(kSup, "stopped");
     return 0;
   }
 
@@ -208,7 +203,7 @@ class Supervisor {
   void Save() {
     for (int i = 0; i < 4; ++i) st_["services"][kServices[i]] = static_cast<int>(procs_[i].pid);
     st_["roudi_pid"] = static_cast<int>(roudi_);
-    if (auto s = WriteState(file_, st_); !s.ok()) SUP_LOG("%s", s.message().c_str());
+    if (auto s = WriteState(file_, st_); !s.ok()) AFM_LOG(kSup, "%s", s.message().c_str());
   }
 
   // RouDi with the project's config; ready when its socket accepts connections (15 s at most).
@@ -222,7 +217,7 @@ class Supervisor {
     roudi_ = *rp;
     for (const double t0 = Now(); Now() - t0 < 15;) {
       if (transport::RoudiRunning()) {
-        SUP_LOG("iox-roudi started (pid %d)", roudi_);
+        AFM_LOG(kSup, "iox-roudi started (pid %d)", roudi_);
         return Status::Ok();
       }
       int status = 0;
@@ -241,12 +236,12 @@ class Supervisor {
     if (!pid.ok()) {
       const double delay = p.backoff.OnExit(Now(), Now());
       p.restart_at_s = Now() + delay;
-      SUP_LOG("%s cannot start (%s); next try in %.1f s", kServices[i], pid.message().c_str(), delay);
+      AFM_LOG(kSup, "%s cannot start (%s); next try in %.1f s", kServices[i], pid.message().c_str(), delay);
       return;
     }
     p.pid = *pid;
     p.started_s = Now();
-    SUP_LOG("%s started (pid %d)", kServices[i], p.pid);
+    AFM_LOG(kSup, "%s started (pid %d)", kServices[i], p.pid);
   }
 
   // Tuner, scan, controller, plant: afm-scan ends a running attempt before the plant goes.
@@ -254,7 +249,7 @@ class Supervisor {
     for (int i = 3; i >= 0; --i) {
       if (procs_[i].pid <= 0) continue;
       const bool ok = StopProcess(procs_[i].pid, kStopTimeoutS);
-      SUP_LOG("%s (pid %d) %s", kServices[i], procs_[i].pid, ok ? "stopped" : "did not stop");
+      AFM_LOG(kSup, "%s (pid %d) %s", kServices[i], procs_[i].pid, ok ? "stopped" : "did not stop");
       procs_[i].pid = 0;
     }
   }
@@ -262,7 +257,7 @@ class Supervisor {
   // RouDi exited: the services lose shared memory. Stop them, start RouDi again (until it starts,
   // with the back-off), then every service.
   void RecoverRoudi(int status) {
-    SUP_LOG("iox-roudi (pid %d) %s: restarting it and every service", roudi_, ExitText(status).c_str());
+    AFM_LOG(kSup, "iox-roudi (pid %d) %s: restarting it and every service", roudi_, ExitText(status).c_str());
     roudi_ = 0;
     st_["roudi_restarts"] = st_.value("roudi_restarts", 0) + 1;
     StopServices();
@@ -272,7 +267,7 @@ class Supervisor {
       if (auto s = StartRoudi(true); s.ok())
         break;
       else
-        SUP_LOG("%s", s.message().c_str());
+        AFM_LOG(kSup, "%s", s.message().c_str());
       const double d = b.OnExit(t, Now());
       for (const double t0 = Now(); Now() - t0 < d && !g_stop.load();) SleepMs(50);
     }

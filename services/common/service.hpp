@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "afm/core/args.hpp"
+#include "afm/core/log.hpp"
 #include "afm/core/path_policy.hpp"
 #include "afm/transport/dds.hpp"
 #include "afm/transport/shm.hpp"
@@ -35,14 +36,7 @@ inline void InstallSignals() {
 
 inline double NowS() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
-// Prints a line to stdout (the service log) with the service name; flushed at once.
-#define AFM_LOG(svc, ...)      \
-  do {                         \
-    std::printf("[%s] ", svc); \
-    std::printf(__VA_ARGS__);  \
-    std::printf("\n");         \
-    std::fflush(stdout);       \
-  } while (0)
+// AFM_LOG(svc, ...): the service log (afm/core/log.hpp).
 
 class Heartbeat {
  public:

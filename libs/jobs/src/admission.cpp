@@ -119,7 +119,7 @@ JobEstimate EstimateJob(const scan::Job& job) {
   return e;
 }
 
-Status CheckAdmission(const scan::Job& job, const AdmissionOptions& o) {
+Status CheckAdmission(const scan::Job& job, const AdmissionOptions& o, double data_used_bytes) {
   const JobEstimate e = EstimateJob(job);
   auto over = [](const char* field, const char* what, double est, double limit, const char* option) {
     return Status::ResourceExhausted(std::string(field) + ": estimated " + what + " " + FormatNumber(est) + " exceed" + " the limit " +
@@ -137,6 +137,10 @@ Status CheckAdmission(const scan::Job& job, const AdmissionOptions& o) {
   const double pass = std::min(PassSamples(p.size_x_m, vmin, T), 2e9);
   auto c = scan::CreateJobController(job.EffectiveControllerSpec(), T, static_cast<int>(pass) + 16);
   if (!c.ok()) return c.status();
+  if (data_used_bytes + e.disk_bytes > o.data_quota_bytes)
+    return Status::ResourceExhausted("data folder: " + FormatNumber(data_used_bytes) + " bytes held and the job's estimated " +
+                                     FormatNumber(e.disk_bytes) + " exceed the quota " + FormatNumber(o.data_quota_bytes) +
+                                     " (data_quota_bytes); fetch and remove finished jobs' folders");
   return Status::Ok();
 }
 

@@ -3,7 +3,6 @@
 #include <algorithm>
 
 #include "afm/core/json_limits.hpp"
-#include "afm/core/validate.hpp"
 #include "afm/jobs/wire.hpp"
 #include "afm/scan/job.hpp"
 
@@ -80,12 +79,8 @@ Queue::SubmitAnswer Queue::Submit(const std::string& id, const std::string& clie
   }
   auto job = scan::Job::FromJson(*doc, "job", files_);
   if (!job.ok()) return refuse(Refusal::kInvalidJob, job.message());
-  if (auto st = CheckAdmission(*job, o_); !st.ok())
+  if (auto st = CheckAdmission(*job, o_, static_cast<double>(store_->UsedBytes())); !st.ok())
     return refuse(st.code() == StatusCode::kResourceExhausted ? Refusal::kLimit : Refusal::kInvalidJob, st.message());
-  if (const double used = static_cast<double>(store_->UsedBytes()), disk = EstimateJob(*job).disk_bytes; used + disk > o_.data_quota_bytes)
-    return refuse(Refusal::kLimit, "data folder: " + FormatNumber(used) + " bytes held and the job's estimated " + FormatNumber(disk) +
-                                       " exceed the quota " + FormatNumber(o_.data_quota_bytes) +
-                                       " (data_quota_bytes); fetch and remove finished jobs' folders");
   JobRecord e;
   e.id = id;
   e.client = client;

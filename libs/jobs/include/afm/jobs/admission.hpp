@@ -57,7 +57,9 @@ struct JobEstimate {
 JobEstimate EstimateJob(const scan::Job& job);
 
 // The job against the ceilings, and its controller spec against the registry (an unknown name is
-// refused with the names that exist; parameters as afm-controller will configure them).
-Status CheckAdmission(const scan::Job& job, const AdmissionOptions& o);
+// refused with the names that exist; parameters as afm-controller will configure them), then its
+// estimated files with data_used_bytes (what the data folder holds, Store::UsedBytes) against
+// data_quota_bytes.
+Status CheckAdmission(const scan::Job& job, const AdmissionOptions& o, double data_used_bytes = 0);
 
 }  // namespace afm::jobs
