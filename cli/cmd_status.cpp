@@ -47,7 +47,8 @@ int Status(const std::vector<std::string>& argv) {
   const bool found = afm::cli::Client::WaitMatched(ct, *q_w, *l_r);
   std::map<std::string, afm::msg::Heartbeat> hbs;
   afm::msg::Heartbeat h;
-  for (double t0 = afm::cli::Now(); afm::cli::Now() - t0 < 1.2;) {
+  // Heartbeats for up to 1.2 s (services tick once a second), less once all four are heard.
+  for (double t0 = afm::cli::Now(); afm::cli::Now() - t0 < 1.2 && hbs.size() < 4;) {
     hb_r->Wait(std::chrono::milliseconds(100));
     while (hb_r->Take(&h))
       if (t::ForMe(n, h)) hbs[h.service()] = h;

@@ -36,7 +36,7 @@ add_test(NAME format_check COMMAND bash ${CMAKE_SOURCE_DIR}/deploy/check-format.
 # (ASan + UBSan) into build/fuzz, every committed corpus and crasher input replayed, then each
 # target fuzzed 10 s with -seed=1 (tests/fuzz/run.sh --ci). No clang: the test fails, never skips.
 add_test(NAME fuzz_ci COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh --ci)
-set_tests_properties(fuzz_ci PROPERTIES TIMEOUT 1800 ENVIRONMENT "AFM_FUZZ_BUILD=${CMAKE_BINARY_DIR}/fuzz")
+set_tests_properties(fuzz_ci PROPERTIES TIMEOUT 1800 ENVIRONMENT "AFM_FUZZ_BUILD=${CMAKE_BINARY_DIR}/fuzz;AFM_NUMERICS_BUILD=${CMAKE_BINARY_DIR}")
 
 # The dependency rules (tests/rules/include_rules_test.cpp) also check what the ruled targets
 # link: their afm_* link closure, as "target=dep,dep target=...".

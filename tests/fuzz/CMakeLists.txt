@@ -1,11 +1,7 @@
 # The libFuzzer targets (issue 11): a project of its own, built from the few libraries the targets
 # need, never a second full build of the instrument. tests/fuzz/run.sh configures it:
 #   cmake -S tests/fuzz -B build-fuzz -DCMAKE_CXX_COMPILER=clang++-14
-# Everything is compiled with -fsanitize=fuzzer-no-link,address,undefined (undefined behaviour
-# aborts: -fno-sanitize-recover=all), the parsers and decisions at -O1 -g, the numerics at -O0 -g1
-# (build time); the targets link -fsanitize=fuzzer. libs/core,
-# signal, physics, control, recording and loop are added whole (the targets use nearly all of
-# them); of libs/scan, libs/jobs and libs/doctor only the sources the targets link.
+# Undefined behaviour aborts (-fno-sanitize-recover=all); the targets link -fsanitize=fuzzer.
 cmake_minimum_required(VERSION 3.22)
 project(afm_fuzz LANGUAGES CXX)
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
@@ -26,17 +22,46 @@ set(AFM_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=all)
 add_compile_options(-fno-omit-frame-pointer -fsanitize=fuzzer-no-link ${AFM_SANITIZERS})
 add_link_options(${AFM_SANITIZERS})
 
-foreach(lib core signal physics control recording loop)
+# What is compiled here, and how (build time: a fresh CI machine compiles all of it):
+# - libs/core, libs/recording and the sources of libs/scan, libs/jobs and libs/doctor below (the
+#   JSON walks, limits, admission and command decisions): ASan + UBSan + coverage, -O1 -g1.
+# - libs/physics and libs/control, whose components parse their own parameters from profiles and
+#   jobs: coverage only (the fuzzer is guided through their parsers), -O0 -g0; ASan does not
+#   check them (it halves their Eigen-heavy compile time).
+# - libs/signal and libs/loop (numerics, no parser): with -DAFM_NUMERICS_BUILD=<the instrument's
+#   build folder> (run.sh passes it when that folder has them) the targets link that build's
+#   static libraries (g++, same libstdc++ ABI, uninstrumented); otherwise compiled here like
+#   physics.
+set(AFM_FAST -O1 -g1)
+set(AFM_COVERAGE_ONLY -O0 -g0 -fno-sanitize=address,undefined)
+foreach(lib core recording physics control)
   add_subdirectory(${AFM_ROOT}/libs/${lib} libs/${lib})
 endforeach()
-# The numerics the parsers sit beside (Eigen-heavy: most of the build time) at -O0 with line
-# tables only; the parsers, the decisions and the targets at -O1 -g.
-foreach(lib signal physics control loop)
-  target_compile_options(afm_${lib} PRIVATE -O0 -g1)
-endforeach()
-set(AFM_FAST -O1 -g)
 target_compile_options(afm_core PRIVATE ${AFM_FAST})
 target_compile_options(afm_recording PRIVATE ${AFM_FAST})
+target_compile_options(afm_physics PRIVATE ${AFM_COVERAGE_ONLY})
+target_compile_options(afm_control PRIVATE ${AFM_COVERAGE_ONLY})
+set(AFM_NUMERICS_BUILD "" CACHE PATH "the instrument's build folder whose libs/<lib>/libafm_<lib>.a (signal, loop) the targets link")
+if(AFM_NUMERICS_BUILD)
+  set(_afm_deps_signal afm_core Eigen3::Eigen)
+  set(_afm_deps_loop afm_control afm_physics afm_signal afm_core)
+  foreach(lib signal loop)
+    set(_a ${AFM_NUMERICS_BUILD}/libs/${lib}/libafm_${lib}.a)
+    if(NOT EXISTS ${_a})
+      message(FATAL_ERROR "AFM_NUMERICS_BUILD=${AFM_NUMERICS_BUILD} has no ${_a} (build the instrument first)")
+    endif()
+    add_library(afm_${lib} STATIC IMPORTED GLOBAL)
+    set_target_properties(afm_${lib} PROPERTIES IMPORTED_LOCATION ${_a}
+                          INTERFACE_INCLUDE_DIRECTORIES ${AFM_ROOT}/libs/${lib}/include
+                          INTERFACE_LINK_LIBRARIES "${_afm_deps_${lib}}")
+  endforeach()
+  set_property(TARGET afm_loop APPEND PROPERTY INTERFACE_INCLUDE_DIRECTORIES ${AFM_ROOT}/include)
+else()
+  foreach(lib signal loop)
+    add_subdirectory(${AFM_ROOT}/libs/${lib} libs/${lib})
+    target_compile_options(afm_${lib} PRIVATE ${AFM_COVERAGE_ONLY})
+  endforeach()
+endif()
 
 # libs/scan and libs/jobs: the link closure of the targets (job parsing, admission, the queue, the
 # experiment and plant-run readers, the command decisions, the memory store).

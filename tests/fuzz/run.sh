@@ -9,6 +9,8 @@
 #                                          with TARGET -merge=1 tests/fuzz/corpus/TARGET BUILD/corpus/TARGET)
 #   tests/fuzz/run.sh --build-only
 # The build folder is $AFM_FUZZ_BUILD (default build-fuzz/ at the top of the tree); -j$AFM_JOBS (2).
+# $AFM_NUMERICS_BUILD (ctest sets it to the instrument's build folder): link libs/signal and
+# libs/loop from there instead of compiling them again (tests/fuzz/CMakeLists.txt).
 # A crash leaves its input in BUILD/artifacts/TARGET/ and fails the script: fix the code, add a
 # unit test, and commit the input under tests/fuzz/crashers/TARGET/ (replayed from then on).
 # clang++-14 or libFuzzer missing is an error (deploy/setup.sh installs clang-14 and
@@ -45,7 +47,8 @@ rt="$(clang++-14 -print-resource-dir)/lib/linux/libclang_rt.fuzzer-x86_64.a"
 [ -f "$rt" ] || fail "libFuzzer runtime $rt not found (Debian package libclang-rt-14-dev)"
 
 t0=$(date +%s)
-cmake -S "$here" -B "$build" -DCMAKE_CXX_COMPILER=clang++-14 >/dev/null || fail "cmake configure"
+cmake -S "$here" -B "$build" -DCMAKE_CXX_COMPILER=clang++-14 -DAFM_NUMERICS_BUILD="${AFM_NUMERICS_BUILD:-}" >/dev/null ||
+  fail "cmake configure"
 cmake --build "$build" -j "$jobs" >"$build/build.log" 2>&1 || {
   tail -40 "$build/build.log"
   fail "build (log: $build/build.log)"

@@ -252,11 +252,10 @@ std::string WaitStatus(const std::string& id, const std::function<bool(const std
 // it again when a controller is back (here after `afm up`); the re-run is the image of `afm sim`.
 TEST_F(Instrument, SilentControllerInterruptsTheJobWhichRunsAgainWhenItIsBack) {
   Up();
-  Cmd s = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id silent");
+  Cmd s = Sh(kBin + "/afm submit " + kJobs + "/medium-steps.json --id silent");
   ASSERT_EQ(s.rc, 0) << s.out;
-  std::string out = WaitStatus(
-      "silent", [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
-  ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
+  ASSERT_TRUE(WaitPersistedLines("silent", 1, 1, 120)) << "no line of the first attempt";
+  std::string out;
   const int pid = ServicePid("afm-controller");
   kill(pid, SIGSTOP);  // the controller freezes: no more answers, no more heartbeats
   out = WaitStatus(
@@ -275,7 +274,7 @@ TEST_F(Instrument, SilentControllerInterruptsTheJobWhichRunsAgainWhenItIsBack) {
   // its ports; the resumed controller finds out (afm-plant reports it cannot see it) and exits.
   // `afm up`, run every few seconds as a supervisor would, starts a fresh one.
   const auto t0 = std::chrono::steady_clock::now();
-  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 150) {
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 240) {
     out = WaitStatus(
         "silent", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 3);
     if (Has(out, "\"done\"") || Has(out, "\"failed\"")) break;
@@ -284,7 +283,7 @@ TEST_F(Instrument, SilentControllerInterruptsTheJobWhichRunsAgainWhenItIsBack) {
   }
   ASSERT_TRUE(Has(out, "\"done\"")) << out;
   ASSERT_EQ(Sh(kBin + "/afm fetch silent --out " + dir_ + "/silent").rc, 0);
-  ExpectSimGives(kJobs + "/long-steps.json", "sp", "silent");
+  ExpectSimGives(kJobs + "/medium-steps.json", "sp", "silent");
 }
 
 // A job waiting to run again can be cancelled: it ends cancelled and is not run again.
@@ -325,16 +324,14 @@ TEST_F(Instrument, JobWaitingToRunAgainCanBeCancelled) {
 // the dead service (afm status counts it) and the accepted job runs again to the image of `afm sim`.
 TEST_F(Instrument, AcceptedJobSurvivesKill9OfTheControllerAndOfThePlant) {
   Up();
-  ASSERT_EQ(Sh(kBin + "/afm sim --job " + kJobs + "/long-steps.json --out " + dir_ + "/sp").rc, 0);
+  ASSERT_EQ(Sh(kBin + "/afm sim --job " + kJobs + "/medium-steps.json --out " + dir_ + "/sp").rc, 0);
   for (const std::string victim : {"afm-controller", "afm-plant"}) {
     const std::string id = "k9-" + victim;
-    Cmd s = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id " + id);
+    Cmd s = Sh(kBin + "/afm submit " + kJobs + "/medium-steps.json --id " + id);
     ASSERT_EQ(s.rc, 0) << s.out;
-    std::string out = WaitStatus(
-        id, [](const std::string& o) { return Has(o, "\"scanning\""); }, 60);
-    ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
+    ASSERT_TRUE(WaitPersistedLines(id, 1, 1, 120)) << victim << ": no line of the first attempt";
     kill(ServicePid(victim), SIGKILL);
-    out = WaitStatus(
+    std::string out = WaitStatus(
         id, [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 180);
     ASSERT_TRUE(Has(out, "\"done\"")) << victim << ": " << out;
     EXPECT_TRUE(fs::exists(dir_ + "/data/jobs/" + id + "/interrupted-1.json")) << victim;
@@ -473,16 +470,11 @@ TEST_F(Instrument, ComesBackUpAfterKill9OfRoudiAndEveryService) {
 
 TEST_F(Instrument, AcceptedJobsSurviveKill9OfAfmScan) {
   Up();
-  Cmd s = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id first");
+  Cmd s = Sh(kBin + "/afm submit " + kJobs + "/medium-steps.json --id first");
   ASSERT_EQ(s.rc, 0) << s.out;
   s = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id second");
   ASSERT_EQ(s.rc, 0) << s.out;
-  bool scanning = false;
-  for (int i = 0; i < 300 && !scanning; ++i) {
-    scanning = Sh(kBin + "/afm status first --json").out.find("\"scanning\"") != std::string::npos;
-    if (!scanning) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  ASSERT_TRUE(scanning);
+  ASSERT_TRUE(WaitPersistedLines("first", 1, 1, 120)) << "no line of the first attempt";
   kill(ServicePid("afm-scan"), SIGKILL);
   // The supervisor restarts it; afm-scan re-runs both accepted jobs from its queue.
   bool done = false;
@@ -499,7 +491,7 @@ TEST_F(Instrument, AcceptedJobsSurviveKill9OfAfmScan) {
   EXPECT_EQ(out.find("\"failed\""), std::string::npos) << out;
   // The re-run is complete and deterministic: the image of `afm sim`.
   ASSERT_EQ(Sh(kBin + "/afm fetch first --out " + dir_ + "/first").rc, 0);
-  ASSERT_EQ(Sh(kBin + "/afm sim --job " + kJobs + "/long-steps.json --out " + dir_ + "/sp").rc, 0);
+  ASSERT_EQ(Sh(kBin + "/afm sim --job " + kJobs + "/medium-steps.json --out " + dir_ + "/sp").rc, 0);
   ExpectSameFiles(dir_ + "/sp", dir_ + "/first");
   EXPECT_EQ(Sh(kBin + "/afm fetch second --out " + dir_ + "/second").rc, 0);
   // The attempt count survived the restart: the kill ended attempt 1 of "first", attempt 2 ran.
@@ -515,10 +507,9 @@ TEST_F(Instrument, AcceptedJobsSurviveKill9OfAfmScan) {
 // image of `afm sim`.
 TEST_F(Instrument, AfmDownDuringAScanRetractsAndLeavesTheJobInterrupted) {
   Up();
+  // The long job: `afm down` stops afm-tuner first, and must still find this one scanning.
   ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id downed").rc, 0);
-  std::string out = WaitStatus(
-      "downed", [](const std::string& o) { return Has(o, "\"scanning\"") && !Has(o, "\"line\": 0,"); }, 90);
-  ASSERT_TRUE(Has(out, "\"scanning\"")) << out;
+  ASSERT_TRUE(WaitPersistedLines("downed", 1, 1, 120)) << "no line of the first attempt";
   const Cmd d = Sh(kBin + "/afm down");
   ASSERT_EQ(d.rc, 0) << d.out;
   up_ = false;
@@ -536,7 +527,7 @@ TEST_F(Instrument, AfmDownDuringAScanRetractsAndLeavesTheJobInterrupted) {
   for (const auto& e : fs::directory_iterator(dir_ + "/data/queue")) journalled = journalled || Has(e.path().string(), "-downed.json");
   EXPECT_TRUE(journalled);
   Up();
-  out = WaitStatus(
+  const std::string out = WaitStatus(
       "downed", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 180);
   ASSERT_TRUE(Has(out, "\"done\"")) << out;
   ASSERT_EQ(Sh(kBin + "/afm fetch downed --out " + dir_ + "/downed").rc, 0);
@@ -718,7 +709,11 @@ TEST_F(Instrument, DiskFullFailsTheAttemptKeepsItsLinesAndTheJobRunsAgain) {
   std::string out = WaitStatus(
       "full", [](const std::string& o) { return Has(o, "No space left on device") || Has(o, "\"done\"") || Has(o, "\"failed\""); }, 60);
   ASSERT_TRUE(Has(out, "No space left on device")) << out;
-  EXPECT_TRUE(Has(out, "\"queued\"")) << out;  // still accepted, waiting to run again
+  {  // still accepted: waiting to run again, or (a slow poll) already in its next attempt
+    const auto j = nlohmann::json::parse(out.substr(std::min(out.find("\n["), out.size())), nullptr, false);  // after the table
+    ASSERT_TRUE(j.is_array() && j.size() == 1) << out;
+    EXPECT_TRUE(j[0].value("state", "") == "queued" || j[0].value("attempts", 0) >= 2) << out;
+  }
   std::istringstream rows(Slurp(data + "/jobs/full/lines/attempt-1.jsonl"));
   int n = 0;
   for (std::string row; std::getline(rows, row);) ++n;

@@ -11,7 +11,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -19,6 +21,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <thread>
 
 namespace afm_system {
 
@@ -103,6 +106,13 @@ class Instrument : public ::testing::Test {
           std::printf("--- %s\n%s\n", s, Slurp(dir_ + "/state/logs/" + s + ".log").substr(0, 4000).c_str());
       }
     }
+    if (HasFailure()) {  // the failures again, after the logs: a report that keeps only the tail shows them
+      const auto* r = ::testing::UnitTest::GetInstance()->current_test_info()->result();
+      for (int i = 0; i < r->total_part_count(); ++i)
+        if (r->GetTestPartResult(i).failed())
+          std::printf("failure %d: %s:%d: %s\n", i + 1, r->GetTestPartResult(i).file_name() ? r->GetTestPartResult(i).file_name() : "?",
+                      r->GetTestPartResult(i).line_number(), std::string(r->GetTestPartResult(i).message()).substr(0, 600).c_str());
+    }
     if (!tmpfs_.empty()) Sh("umount " + tmpfs_);
     std::error_code ec;
     if (!HasFailure() && !getenv("AFM_SYSTEST_KEEP")) fs::remove_all(dir_, ec);  // AFM_SYSTEST_KEEP=1: keep the logs
@@ -111,6 +121,20 @@ class Instrument : public ::testing::Test {
     const Cmd c = Sh(kBin + "/afm up --data " + dir_ + "/data " + extra);
     ASSERT_EQ(c.rc, 0) << c.out;
     up_ = true;
+  }
+  // Waits until attempt `attempt` of job `id` has at least n complete image lines persisted
+  // (data/jobs/<id>/lines/attempt-<k>.jsonl, polled every 10 ms: quicker than `afm status`, so a
+  // test can act in the middle of a job that a fast machine scans in a few seconds). False after
+  // timeout_s.
+  bool WaitPersistedLines(const std::string& id, int attempt, int n, double timeout_s) {
+    const std::string f = dir_ + "/data/jobs/" + id + "/lines/attempt-" + std::to_string(attempt) + ".jsonl";
+    const auto t0 = std::chrono::steady_clock::now();
+    while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < timeout_s) {
+      const std::string rows = Slurp(f);
+      if (std::count(rows.begin(), rows.end(), '\n') >= n) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
   }
   // The supervisor's line of `afm status` for a service ("afm-plant restarts 1 (last: ...)").
   std::string SupervisionLine(const std::string& svc) {
