@@ -7,8 +7,9 @@ foreach(src ${AFM_TEST_SRC})
   target_compile_definitions(${name} PRIVATE AFM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
                              AFM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" AFM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  if(src MATCHES "/transport/" OR src MATCHES "/system/load")
-    target_link_libraries(${name} PRIVATE afm_transport)  # load_test: its clients speak DDS themselves
+  if(src MATCHES "/transport/" OR src MATCHES "/system/load" OR src MATCHES "/system/shm_bounds")
+    # load_test: its clients speak DDS themselves; shm_bounds_test: iceoryx ports in the test
+    target_link_libraries(${name} PRIVATE afm_transport)
   endif()
   if(src MATCHES "/system/")
     # Real processes around one RouDi per machine: one such test at a time.
@@ -21,7 +22,8 @@ endforeach()
 
 # Behaviour preserved through the redesign (issue 10): `afm sim` of every job in examples/jobs and
 # tests/data/jobs writes byte-identical files to commit 87088b6. The reference hashes were recorded
-# with that commit's binary on this machine kind (x86-64, Debian 12 glibc/libm); a libm of another
+# with that commit's binary on this machine kind (x86-64, Debian 12 glibc/libm; jobs added later,
+# such as tests/data/jobs/medium-steps.json, were recorded with the same binary); a libm of another
 # CPU dispatch may differ in the last bit of transcendental functions.
 add_test(NAME sim_byte_identity_87088b6
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/regression/sim_hashes.sh $<TARGET_FILE:afm>
@@ -36,7 +38,8 @@ add_test(NAME format_check COMMAND bash ${CMAKE_SOURCE_DIR}/deploy/check-format.
 # (ASan + UBSan) into build/fuzz, every committed corpus and crasher input replayed, then each
 # target fuzzed 10 s with -seed=1 (tests/fuzz/run.sh --ci). No clang: the test fails, never skips.
 add_test(NAME fuzz_ci COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh --ci)
-set_tests_properties(fuzz_ci PROPERTIES TIMEOUT 1800 ENVIRONMENT "AFM_FUZZ_BUILD=${CMAKE_BINARY_DIR}/fuzz;AFM_NUMERICS_BUILD=${CMAKE_BINARY_DIR}")
+# COST: started first, beside the serial system tests (the longest single test of the suite).
+set_tests_properties(fuzz_ci PROPERTIES TIMEOUT 1800 COST 100000 ENVIRONMENT "AFM_FUZZ_BUILD=${CMAKE_BINARY_DIR}/fuzz;AFM_NUMERICS_BUILD=${CMAKE_BINARY_DIR}")
 
 # The dependency rules (tests/rules/include_rules_test.cpp) also check what the ruled targets
 # link: their afm_* link closure, as "target=dep,dep target=...".

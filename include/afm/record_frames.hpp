@@ -48,7 +48,21 @@ struct RecordBlock {
   RecordSample samples[kRecordBlockSamples];
 };
 
+// Recorder -> afm-plant flow control: the blocks of the run taken so far (block_seq + 1 of the
+// last block taken). afm-plant lets at most kRecordLagSamples samples (published, or in the
+// block being filled) wait for the recorder: then, in real time, it stops the raster (Z
+// retracted, the run fails "record consumer stalled"); in lockstep it waits for credit up to its
+// record timeout first. So a recorder that stops draining ends the run within kRecordLagSamples +
+// kRecordBlockSamples (5 888) samples of instrument time after the last sample it took.
+struct RecordCredit {
+  uint64_t taken;  // blocks of the run taken by the recorder
+  char run_id[64];
+};
+inline constexpr uint64_t kRecordLagSamples = 22 * kRecordBlockSamples;  // 5 632 samples (94 ms at 60 kHz)
+inline constexpr uint64_t kRecordLagBlocks = 48;                         // and at most 48 blocks (partial ones included) in flight
+
 static_assert(std::is_trivially_copyable_v<RecordSample> && std::is_standard_layout_v<RecordSample>);
+static_assert(std::is_trivially_copyable_v<RecordCredit> && std::is_standard_layout_v<RecordCredit>);
 static_assert(std::is_trivially_copyable_v<RecordBlock> && std::is_standard_layout_v<RecordBlock>);
 static_assert(sizeof(RecordSample) == 168, "RecordSample layout is part of the shared-memory contract");
 

@@ -86,6 +86,8 @@ inline jobs::Fault JobFaultOf(msg::Fault f) {
       return jobs::Fault::kInjectionLost;
     case msg::FAULT_PLANT_STOPPING:
       return jobs::Fault::kPlantStopped;
+    case msg::FAULT_RECORD_STALLED:
+      return jobs::Fault::kRecordStalled;
     default:
       return jobs::Fault::kNone;
   }

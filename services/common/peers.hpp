@@ -21,7 +21,7 @@ class PeerHeartbeats {
   void Poll() {
     msg::Heartbeat h;
     while (reader_.Take(&h))
-      if (transport::ForMe(*n_, h)) peers_.Note(h.service(), h.pid(), NowS());
+      if (transport::ForMe(*n_, h)) peers_.Note(h.service(), h.pid(), NowS(), h.progress());
   }
   // A heartbeat of svc younger than max_age_s (after Poll).
   bool Fresh(const std::string& svc, double max_age_s) const { return peers_.Fresh(svc, NowS(), max_age_s); }

@@ -45,7 +45,8 @@ class Heartbeat {
     if (w.ok()) w_ = *w;
   }
   // Publishes when a second passed since the last one, or at once when forced (state change).
-  void Tick(msg::ServiceState state, const std::string& detail, bool force = false) {
+  // progress: Heartbeat.progress (afm-plant: samples of its current run).
+  void Tick(msg::ServiceState state, const std::string& detail, bool force = false, uint64_t progress = 0) {
     const double t = NowS();
     if (!force && t - last_ < 1.0) return;
     last_ = t;
@@ -56,6 +57,7 @@ class Heartbeat {
     h.count(count_++);
     h.uptime_s(t - t0_);
     h.pid(static_cast<int32_t>(getpid()));
+    h.progress(progress);
     w_.Write(h);
   }
 

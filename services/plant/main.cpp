@@ -64,7 +64,10 @@ class PlantService {
         });
       }
       std::lock_guard<std::mutex> l(mu_);
-      hb_.Tick(busy_.load() ? msg::SERVICE_BUSY : msg::SERVICE_IDLE, busy_.load() ? "running " + running_ : "no run");
+      // Progress: the samples of the run so far, so that afm-scan tells a long settle or a slow
+      // retract (samples advance) from a stuck plant.
+      hb_.Tick(busy_.load() ? msg::SERVICE_BUSY : msg::SERVICE_IDLE, busy_.load() ? "running " + running_ : "no run", false,
+               busy_.load() ? io_.link->progress() : 0);
     }
     cancel_.store(true);
     if (worker_.joinable()) worker_.join();
@@ -135,7 +138,7 @@ class PlantService {
     auto ctl = Arm(id, *job, *setup, o.sample_period_s, &fault);
     if (!ctl.ok()) return Fail(id, ctl.message(), fault);
     io_.link->Rearm(o);
-    io_.records->SetRun(id);
+    io_.records->SetRun(id, o.mode, o.record_timeout_s, &cancel_);
     SendStatus(id, msg::PLANT_ENGAGING, msg::FAULT_NONE, "", "", 0);
     const bool lockstep = o.mode == tr::ClockMode::kLockstep;
     AFM_LOG(kSvc, "run %s: %s clock, controller %s", id.c_str(), lockstep ? "lockstep" : "realtime", ctl->c_str());
@@ -198,6 +201,11 @@ class PlantService {
     res["clock"] = lockstep ? "lockstep" : "realtime";
     res["late_samples"] = late;  // real time: plant steps that ended more than a period late
     if (afm::services::g_stop.load()) return Fail(id, afm::services::kPlantStopping, msg::FAULT_PLANT_STOPPING, &res);
+    if (io_.records->stalled()) {  // it raised cancel_: the sequence says "stop requested"
+      res["stop_reason"] = io_.records->stall_reason();
+      res["record_stalled_samples"] = io_.records->stalled_samples();
+      return Fail(id, io_.records->stall_reason(), msg::FAULT_RECORD_STALLED, &res);
+    }
     if (io_.link->lost()) return Fail(id, q->stop_reason, msg::FAULT_CONTROLLER_SILENT, &res);
     if (io_.plans->loss().lost()) return Fail(id, q->stop_reason, msg::FAULT_PLAN_LOST, &res);
     Done(id, q->stopped ? "cancelled" : "", res);
@@ -216,11 +224,14 @@ class PlantService {
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  ArgParser args(kSvc, "[--mode lockstep|realtime] [--timeout-s S] [--silence-samples N] [--data DIR] [--allow DIRS]");
+  ArgParser args(kSvc,
+                 "[--mode lockstep|realtime] [--timeout-s S] [--silence-samples N] [--record-timeout-s S] [--data DIR] [--allow DIRS]");
   services::DeclareDataOptions(&args, "the data folder: experiments record only inside it ($AFM_DATA_DIR)");
   args.opt("mode", "lockstep", "default sample clock of runs that do not name one")
       .opt("timeout-s", "2", "lockstep: controller lost after S s without an answer, [0.01, 60]")
       .opt("silence-samples", "600", "real time: controller lost after N missing answers, [1, 1e6]")
+      .opt("record-timeout-s", "10",
+           "lockstep: the run stops when the recorder (afm-scan), 5632 samples behind, takes no block for S s, [0.01, 600]")
       .epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
   if (int rc = services::Start(kSvc, argc, argv, &args, true, &svc); rc >= 0) return rc;
@@ -230,7 +241,9 @@ int Main(int argc, char** argv) {
   if (!m.ok()) return services::Refuse(kSvc, "--" + m.message(), 2);
   lo.mode = *m;
   double silence = 0;
-  if (!args.number_ok("timeout-s", lo.lockstep_timeout_s, 0.01, 60) || !args.number_ok("silence-samples", silence, 1, 1e6)) return 2;
+  if (!args.number_ok("timeout-s", lo.lockstep_timeout_s, 0.01, 60) || !args.number_ok("silence-samples", silence, 1, 1e6) ||
+      !args.number_ok("record-timeout-s", lo.record_timeout_s, 0.01, 600))
+    return 2;
   lo.silence_samples = static_cast<uint32_t>(silence);
   PlantService plant(svc.node.get(), lo, &files);
   if (auto st = plant.Init(); !st.ok()) return services::Refuse(kSvc, st.message());

@@ -157,7 +157,7 @@ TEST(JobsWire, EveryNameRoundTrips) {
     ASSERT_TRUE(FromWire(ToWire(static_cast<JobState>(i)), &s));
     EXPECT_EQ(static_cast<int>(s), i);
   }
-  for (int i = 1; i <= static_cast<int>(Fault::kScanRestarted); ++i) {
+  for (int i = 1; i <= static_cast<int>(Fault::kRecordStalled); ++i) {
     Fault f = Fault::kNone;
     ASSERT_TRUE(FromWire(ToWire(static_cast<Fault>(i)), &f));
     EXPECT_EQ(static_cast<int>(f), i);
@@ -260,6 +260,24 @@ TEST(JobsAttempt, FaultsEndTheAttemptAsInterruptions) {
     const auto c = b.Conclude(false, store.get(), "j", TinyJob());
     EXPECT_EQ(c.fault, Fault::kPlantRestarted);
     EXPECT_NE(c.reason.find("100 -> 200"), std::string::npos);
+  }
+  {  // explicit progress: a plant whose heartbeat reports more samples (a long settle: no status,
+     // no block) is not silent; the same heartbeat without new samples is
+    Attempt a(*job, "r", store->JobDir("j"), o, 64, &out, 0.0);
+    const double T = o.plant_silence_s;
+    for (double t = 1; t < 3 * T; t += 1) {
+      a.OnPlantHeartbeat(PeerWatch::Seen{t, 100, static_cast<uint64_t>(t * 60000)}, t + 0.1);
+      a.OnTick(t + 0.1);
+    }
+    EXPECT_FALSE(a.over());
+    for (double t = 3 * T; t < 5 * T && !a.over(); t += 1) {
+      a.OnPlantHeartbeat(PeerWatch::Seen{t, 100, static_cast<uint64_t>(3 * T * 60000)}, t + 0.1);
+      a.OnTick(t + 0.1);
+    }
+    ASSERT_TRUE(a.over());
+    const auto c = a.Conclude(false, store.get(), "j", TinyJob());
+    EXPECT_EQ(c.fault, Fault::kPlantSilent);
+    EXPECT_NE(c.reason.find("made no progress for 30 s"), std::string::npos) << c.reason;
   }
 }
 

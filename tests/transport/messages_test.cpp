@@ -37,7 +37,7 @@ TEST(WireEnums, EveryEnumeratorHasAStableName) {
   RoundTrip(msg::PLANT_RUN_EXPERIMENT);
   RoundTrip(msg::RUN_CLOCK_REALTIME);
   RoundTrip(msg::PLANT_FAILED);
-  RoundTrip(msg::FAULT_PLANT_STOPPING);
+  RoundTrip(msg::FAULT_RECORD_STALLED);
   RoundTrip(msg::TUNE_FRF);
   RoundTrip(msg::REFUSAL_SCHEMA);
 }
@@ -57,7 +57,7 @@ TEST(WireEnums, NamesAreTheWordsOfSchemaOne) {
 
 TEST(WireEnums, OnlyInstrumentFaultsAreUnavailable) {
   for (msg::Fault f : {msg::FAULT_CONTROLLER_ABSENT, msg::FAULT_CONTROLLER_UNSUBSCRIBED, msg::FAULT_CONTROLLER_SILENT, msg::FAULT_PLAN_LOST,
-                       msg::FAULT_INJECTION_LOST, msg::FAULT_PLANT_STOPPING})
+                       msg::FAULT_INJECTION_LOST, msg::FAULT_PLANT_STOPPING, msg::FAULT_RECORD_STALLED})
     EXPECT_EQ(CodeOf(f), StatusCode::kUnavailable) << ToString(f);
   EXPECT_EQ(CodeOf(msg::FAULT_NONE), StatusCode::kOk);
   EXPECT_EQ(CodeOf(msg::FAULT_INVALID_REQUEST), StatusCode::kInvalidArgument);

@@ -23,13 +23,14 @@ constexpr const char* kFault[] = {"none",
                                   "cancelled",
                                   "internal",
                                   "queue_full",
-                                  "plant_stopping"};
+                                  "plant_stopping",
+                                  "record_stalled"};
 constexpr const char* kJobRefusal[] = {"none", "invalid_job", "limit", "queue_full", "duplicate_id", "unsafe_id", "store", "schema"};
 constexpr const char* kTuneKind[] = {"doctor", "frf"};
 
 static_assert(sizeof(kJobState) / sizeof(*kJobState) == msg::JOB_UNKNOWN + 1u, "JobState names");
 static_assert(sizeof(kPlantRunState) / sizeof(*kPlantRunState) == msg::PLANT_FAILED + 1u, "PlantRunState names");
-static_assert(sizeof(kFault) / sizeof(*kFault) == msg::FAULT_PLANT_STOPPING + 1u, "Fault names");
+static_assert(sizeof(kFault) / sizeof(*kFault) == msg::FAULT_RECORD_STALLED + 1u, "Fault names");
 static_assert(sizeof(kJobRefusal) / sizeof(*kJobRefusal) == msg::REFUSAL_SCHEMA + 1u, "JobRefusal names");
 static_assert(sizeof(kRunClock) / sizeof(*kRunClock) == msg::RUN_CLOCK_REALTIME + 1u, "RunClock names");
 
@@ -83,6 +84,7 @@ StatusCode CodeOf(msg::Fault f) {
     case msg::FAULT_PLAN_LOST:
     case msg::FAULT_INJECTION_LOST:
     case msg::FAULT_PLANT_STOPPING:
+    case msg::FAULT_RECORD_STALLED:
       return StatusCode::kUnavailable;
     case msg::FAULT_CANCELLED:
       return StatusCode::kCancelled;

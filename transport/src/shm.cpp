@@ -91,7 +91,8 @@ ShmPlantLink::~ShmPlantLink() = default;
 void ShmPlantLink::Rearm(const PlantLinkOptions& o) {
   o_ = o;
   lost_ = false;
-  overruns_ = stale_ = consecutive_missing_ = sent_ = 0;
+  overruns_ = stale_ = consecutive_missing_ = miss_debt_ = sent_ = 0;
+  progress_.store(0, std::memory_order_relaxed);
   // Drop answers of an earlier run.
   while (!impl_->sub.take().has_error()) {}
 }
@@ -102,7 +103,10 @@ std::string ShmPlantLink::lost_reason() const {
   if (!lost_) return {};
   if (o_.mode == ClockMode::kLockstep)
     return "controller silent: no answer within " + std::to_string(o_.lockstep_timeout_s) + " s (lockstep); Z retracted";
-  return "controller silent: " + std::to_string(o_.silence_samples) + " consecutive samples without an answer (real time); Z retracted";
+  if (consecutive_missing_ >= o_.silence_samples)
+    return "controller silent: " + std::to_string(o_.silence_samples) + " consecutive samples without an answer (real time); Z retracted";
+  return "controller intermittent: fewer than 80 % of the samples answered, the miss debt reached " +
+         std::to_string(4ull * o_.silence_samples) + " (real time); Z retracted";
 }
 
 bool ShmPlantLink::Send(const frames::SensorFrame& f) noexcept {
@@ -111,6 +115,7 @@ bool ShmPlantLink::Send(const frames::SensorFrame& f) noexcept {
   expected_seq_ = f.seq;
   send_ns_ = NowNs();
   ++sent_;
+  progress_.store(sent_, std::memory_order_relaxed);
   return !impl_->pub.publishCopyOf(f).has_error();
 }
 
@@ -126,6 +131,7 @@ bool ShmPlantLink::Receive(frames::ActuatorFrame* a) noexcept {
       if (got.seq == expected_seq_) {
         *a = got;
         consecutive_missing_ = 0;
+        if (miss_debt_ > 0) --miss_debt_;
         return true;
       }
       ++stale_;  // a late answer to an earlier frame
@@ -140,7 +146,9 @@ bool ShmPlantLink::Receive(frames::ActuatorFrame* a) noexcept {
   }
   if (o_.mode == ClockMode::kRealtime) {
     ++overruns_;
-    if (++consecutive_missing_ >= o_.silence_samples) lost_ = true;
+    ++consecutive_missing_;
+    miss_debt_ += 4;
+    if (miss_debt_ >= 4ull * o_.silence_samples) lost_ = true;
   } else {
     lost_ = true;
   }
@@ -185,16 +193,24 @@ void ShmControllerPort::WaitFrame(int timeout_ms) { (void)impl_->ws.timedWait(io
 // ---------------------------------------------------------------------------------------------
 struct ShmRecordPublisher::Impl {
   iox::popo::Publisher<frames::RecordBlock> pub;
+  iox::popo::Subscriber<frames::RecordCredit> credit;
+  iox::popo::WaitSet<> ws;  // lockstep: sleeps on credit
   std::optional<iox::popo::Sample<frames::RecordBlock>> sample;
-  Impl(const std::string& inst, const iox::popo::PublisherOptions& po) : pub(Service(inst, "RecordBlock"), po) {}
+  Impl(const std::string& inst, const iox::popo::PublisherOptions& po, const iox::popo::SubscriberOptions& so)
+      : pub(Service(inst, "RecordBlock"), po), credit(Service(inst, "RecordCredit"), so) {}
 };
 
 Result<std::unique_ptr<ShmRecordPublisher>> ShmRecordPublisher::Create(const std::string& instrument) {
   if (!g_shm_initialised) return Status::FailedPrecondition("shared memory: InitShm first");
   std::unique_ptr<ShmRecordPublisher> p(new ShmRecordPublisher());
   iox::popo::PublisherOptions po;
-  po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::WAIT_FOR_CONSUMER;
-  p->impl_ = std::make_unique<Impl>(instrument, po);
+  po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::DISCARD_OLDEST_DATA;  // never blocks: credit bounds the lag
+  iox::popo::SubscriberOptions so;
+  so.queueCapacity = 16;  // credits are cumulative: the newest is enough
+  so.queueFullPolicy = iox::popo::QueueFullPolicy::DISCARD_OLDEST_DATA;
+  p->impl_ = std::make_unique<Impl>(instrument, po, so);
+  if (p->impl_->ws.attachState(p->impl_->credit, iox::popo::SubscriberState::HAS_DATA).has_error())
+    return Status::Internal("shared memory: cannot attach the record credit subscriber to a wait set");
   return p;
 }
 
@@ -202,17 +218,68 @@ ShmRecordPublisher::~ShmRecordPublisher() = default;
 
 bool ShmRecordPublisher::recorder_present() const { return impl_->pub.hasSubscribers(); }
 
-void ShmRecordPublisher::SetRun(const std::string& run_id) {
+void ShmRecordPublisher::SetRun(const std::string& run_id, ClockMode mode, double record_timeout_s, std::atomic<bool>* stop) {
   std::memset(run_id_, 0, sizeof(run_id_));
   std::strncpy(run_id_, run_id.c_str(), sizeof(run_id_) - 1);
   block_seq_ = 0;
   first_ = true;
+  mode_ = mode;
+  record_timeout_ns_ = static_cast<int64_t>(std::max(record_timeout_s, 1e-3) * 1e9);
+  stop_ = stop;
+  stalled_ = false;
+  stalled_samples_ = stalled_blocks_ = 0;
+  taken_ = published_samples_ = 0;
+  std::memset(cum_, 0, sizeof(cum_));
+}
+
+std::string ShmRecordPublisher::stall_reason() const {
+  if (!stalled_) return {};
+  return "record consumer stalled: " + std::to_string(stalled_samples_) + " samples in " + std::to_string(stalled_blocks_) +
+         " blocks not taken (limit " + std::to_string(frames::kRecordLagSamples) + " samples" +
+         (mode_ == ClockMode::kLockstep ? ", after waiting " + std::to_string(record_timeout_ns_ / 1000000) + " ms for credit"
+                                        : std::string()) +
+         "); Z retracted";
+}
+
+void ShmRecordPublisher::TakeCredits() noexcept {
+  for (;;) {
+    auto c = impl_->credit.take();
+    if (c.has_error()) return;
+    if (std::strncmp(c.value()->run_id, run_id_, sizeof(run_id_)) == 0 && c.value()->taken > taken_ && c.value()->taken <= block_seq_)
+      taken_ = c.value()->taken;
+  }
+}
+
+bool ShmRecordPublisher::CreditAllows(uint32_t count) noexcept {
+  if (stalled_) return false;
+  if (!impl_->pub.hasSubscribers()) return true;
+  int64_t t0 = 0;
+  for (;;) {
+    TakeCredits();
+    const uint64_t blocks = block_seq_ - taken_;  // published, not taken
+    const uint64_t waiting = published_samples_ - (taken_ > 0 ? cum_[(taken_ - 1) % 64] : 0) + count;
+    if (blocks < frames::kRecordLagBlocks && waiting <= frames::kRecordLagSamples) return true;
+    if (mode_ == ClockMode::kLockstep) {
+      const int64_t now = NowNs();
+      if (t0 == 0) t0 = now;
+      if (now - t0 < record_timeout_ns_) {
+        (void)impl_->ws.timedWait(iox::units::Duration::fromMilliseconds(1));
+        continue;
+      }
+    }
+    stalled_ = true;
+    stalled_samples_ = waiting;
+    stalled_blocks_ = blocks + 1;
+    if (stop_ != nullptr) stop_->store(true);
+    return false;
+  }
 }
 
 loop::SampleSink* ShmRecordPublisher::BeginRaster(const loop::RasterStart& rs) {
   rs_ = rs;
   block_seq_ = 0;
   first_ = true;
+  taken_ = published_samples_ = 0;
   block_ = nullptr;
   impl_->sample.reset();
   // The first block goes out now (0 samples): its header carries the calibration a planner needs.
@@ -264,6 +331,10 @@ void ShmRecordPublisher::OnSample(const frames::SensorFrame& f, const frames::Ac
 void ShmRecordPublisher::Flush(bool last) noexcept {
   if (block_ == nullptr && (!last || !StartBlock())) return;
   if (last) block_->flags |= frames::kBlockLast;
+  // A stalled recorder: the block still goes out (publishing never blocks), the run is stopped.
+  (void)CreditAllows(block_->count);
+  published_samples_ += block_->count;
+  cum_[block_seq_ % 64] = published_samples_;
   impl_->sample->publish();
   impl_->sample.reset();
   block_ = nullptr;
@@ -276,17 +347,21 @@ void ShmRecordPublisher::EndRaster() { Flush(true); }
 // ---------------------------------------------------------------------------------------------
 struct ShmRecordSubscriber::Impl {
   iox::popo::Subscriber<frames::RecordBlock> sub;
+  iox::popo::Publisher<frames::RecordCredit> credit;
   iox::popo::WaitSet<> ws;
-  Impl(const std::string& inst, const iox::popo::SubscriberOptions& so) : sub(Service(inst, "RecordBlock"), so) {}
+  Impl(const std::string& inst, const iox::popo::SubscriberOptions& so, const iox::popo::PublisherOptions& po)
+      : sub(Service(inst, "RecordBlock"), so), credit(Service(inst, "RecordCredit"), po) {}
 };
 
 Result<std::unique_ptr<ShmRecordSubscriber>> ShmRecordSubscriber::Create(const std::string& instrument) {
   if (!g_shm_initialised) return Status::FailedPrecondition("shared memory: InitShm first");
   std::unique_ptr<ShmRecordSubscriber> s(new ShmRecordSubscriber());
   iox::popo::SubscriberOptions so;
-  so.queueCapacity = 64;
-  so.queueFullPolicy = iox::popo::QueueFullPolicy::BLOCK_PRODUCER;
-  s->impl_ = std::make_unique<Impl>(instrument, so);
+  so.queueCapacity = 64;  // > kRecordLagBlocks: the plant's credit window keeps the run's blocks from overflowing
+  so.queueFullPolicy = iox::popo::QueueFullPolicy::DISCARD_OLDEST_DATA;
+  iox::popo::PublisherOptions po;
+  po.subscriberTooSlowPolicy = iox::popo::ConsumerTooSlowPolicy::DISCARD_OLDEST_DATA;
+  s->impl_ = std::make_unique<Impl>(instrument, so, po);
   if (s->impl_->ws.attachState(s->impl_->sub, iox::popo::SubscriberState::HAS_DATA).has_error())
     return Status::Internal("shared memory: cannot attach the record subscriber to a wait set");
   return s;
@@ -299,6 +374,11 @@ bool ShmRecordSubscriber::Take(frames::RecordBlock* out, int timeout_ms) {
     auto r = impl_->sub.take();
     if (!r.has_error()) {
       std::memcpy(out, r.value().get(), sizeof(frames::RecordBlock));
+      frames::RecordCredit c{};
+      c.taken = out->block_seq + 1;
+      std::memcpy(c.run_id, out->run_id, sizeof(c.run_id));
+      c.run_id[sizeof(c.run_id) - 1] = '\0';
+      (void)impl_->credit.publishCopyOf(c);
       return true;
     }
     if (attempt == 0) (void)impl_->ws.timedWait(iox::units::Duration::fromMilliseconds(timeout_ms));

@@ -179,7 +179,7 @@ bool Attempt::OnBlock(const frames::RecordBlock& b, double now_s) {
 
 void Attempt::OnTick(double now_s) {
   if (aborted_ || now_s - t_last_event_ <= o_.plant_silence_s) return;
-  Fail(Fault::kPlantSilent, "afm-plant silent for " + Seconds(o_.plant_silence_s) + " s");
+  Fail(Fault::kPlantSilent, "afm-plant made no progress for " + Seconds(o_.plant_silence_s) + " s (no status, record block or new sample)");
 }
 
 void Attempt::OnPlantHeartbeat(const std::optional<PeerWatch::Seen>& last, double now_s) {
@@ -187,6 +187,10 @@ void Attempt::OnPlantHeartbeat(const std::optional<PeerWatch::Seen>& last, doubl
   const double age_s = now_s - last->t_s;
   const long pid = last->pid;
   if (plant_pid_ == 0) plant_pid_ = pid;
+  if (pid == plant_pid_ && last->progress > plant_progress_) {  // samples advance: the plant works (a long settle, a slow retract)
+    plant_progress_ = last->progress;
+    t_last_event_ = std::max(t_last_event_, last->t_s);
+  }
   if (age_s > o_.plant_heartbeat_timeout_s || pid != plant_pid_) {
     if (pid != plant_pid_)
       Fail(Fault::kPlantRestarted,

@@ -30,11 +30,12 @@ constexpr const char* kFaults[] = {"",
                                    "planner_rejected",
                                    "injection_lost",
                                    "storage",
-                                   "scan_restarted"};
+                                   "scan_restarted",
+                                   "record_stalled"};
 constexpr const char* kRefusals[] = {"", "invalid_job", "limit", "queue_full", "duplicate_id", "unsafe_id", "store", "schema"};
 static_assert(std::size(kRefusals) == static_cast<size_t>(Refusal::kSchema) + 1);
 static_assert(std::size(kJobStates) == static_cast<size_t>(JobState::kUnknown) + 1);
-static_assert(std::size(kFaults) == static_cast<size_t>(Fault::kScanRestarted) + 1);
+static_assert(std::size(kFaults) == static_cast<size_t>(Fault::kRecordStalled) + 1);
 
 }  // namespace
 

@@ -66,10 +66,16 @@ struct PlantLinkOptions {
   double sample_period_s = 1.0 / 60000.0;
   // Lockstep: the controller is declared lost after this wall time without an answer, s.
   double lockstep_timeout_s = 2.0;
-  // Real time: answer budget within the sample period (fraction of it), and the number of
-  // consecutive samples without an answer after which the controller is declared lost.
+  // Real time: answer budget within the sample period (fraction of it), and when the controller
+  // is declared lost: a miss debt grows by 4 per sample without an answer and shrinks by 1 per
+  // answer (never below 0); lost at 4 x silence_samples. So silence_samples misses in a row
+  // (from no debt) lose it, and so does a controller answering fewer than 80 % of the samples
+  // for long enough (answering a fraction p < 0.8: within 4 silence_samples / (4 - 5 p) samples).
   double answer_budget = 0.8;
   uint32_t silence_samples = 600;  // 10 ms at 60 kHz
+  // Lockstep: a recorder kRecordLagSamples behind that takes no block for this wall time stops
+  // the run (ShmRecordPublisher), s. Real time stops at once.
+  double record_timeout_s = 10.0;
 };
 
 // afm-plant's side of the feedback loop: publishes SensorFrames, takes ActuatorFrames.
@@ -83,9 +89,11 @@ class ShmPlantLink final : public loop::FeedbackLink {
   bool Receive(frames::ActuatorFrame* a) noexcept override;
   bool lost() const noexcept override { return lost_; }
   std::string lost_reason() const override;
-  uint64_t overruns() const { return overruns_; }  // real time: answers that missed the budget
-  uint64_t stale() const { return stale_; }        // answers discarded for a wrong seq
-  bool controller_present() const;                 // a controller subscribes to the frames
+  uint64_t overruns() const { return overruns_; }
+  // Frames sent in this run so far; safe to read from another thread (a heartbeat's progress).
+  uint64_t progress() const noexcept { return progress_.load(std::memory_order_relaxed); }  // real time: answers that missed the budget
+  uint64_t stale() const { return stale_; }                                                 // answers discarded for a wrong seq
+  bool controller_present() const;                                                          // a controller subscribes to the frames
 
  private:
   ShmPlantLink() = default;
@@ -93,7 +101,8 @@ class ShmPlantLink final : public loop::FeedbackLink {
   std::unique_ptr<Impl> impl_;
   PlantLinkOptions o_;
   bool lost_ = false;
-  uint64_t overruns_ = 0, stale_ = 0, consecutive_missing_ = 0, expected_seq_ = 0, sent_ = 0;
+  uint64_t overruns_ = 0, stale_ = 0, consecutive_missing_ = 0, miss_debt_ = 0, expected_seq_ = 0, sent_ = 0;
+  std::atomic<uint64_t> progress_{0};  // sent_, for other threads
   int64_t send_ns_ = 0;
 };
 
@@ -114,13 +123,25 @@ class ShmControllerPort {
   std::unique_ptr<Impl> impl_;
 };
 
-// afm-plant's recorder output: the raster samples in RecordBlocks (no sample dropped: the
-// publisher waits for a slow recorder).
+// afm-plant's recorder output: the raster samples in RecordBlocks. Publishing never blocks: the
+// recorder's credits (frames::RecordCredit) bound the samples waiting for it to
+// frames::kRecordLagSamples; past that (record_frames.hpp) real time stops the raster at once and
+// lockstep waits up to the record timeout for credit first, then stops it. Stopping sets the
+// run's stop flag (the raster ends at the next sample and Z is retracted) and stalled() is true.
+// With no recorder subscribed nothing is bounded (no one to wait for).
 class ShmRecordPublisher final : public loop::SequenceObserver, public loop::SampleSink {
  public:
   static Result<std::unique_ptr<ShmRecordPublisher>> Create(const std::string& instrument);
   ~ShmRecordPublisher() override;
-  void SetRun(const std::string& run_id);
+  // A new run: its id, clock, lockstep wait for credit (s, > 0) and the stop flag to raise when
+  // the recorder stalls (the one the run's sequence watches; may be null in tests).
+  void SetRun(const std::string& run_id, ClockMode mode = ClockMode::kLockstep, double record_timeout_s = 10.0,
+              std::atomic<bool>* stop = nullptr);
+  // The recorder stopped draining during the run (the stop flag was raised); why, with the
+  // samples it had not taken (at most kRecordLagSamples + kRecordBlockSamples).
+  bool stalled() const { return stalled_; }
+  uint64_t stalled_samples() const { return stalled_samples_; }
+  std::string stall_reason() const;
   loop::SampleSink* BeginRaster(const loop::RasterStart& rs) override;
   void EndRaster() override;
   void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& truth) noexcept override;
@@ -134,6 +155,10 @@ class ShmRecordPublisher final : public loop::SequenceObserver, public loop::Sam
  private:
   ShmRecordPublisher() = default;
   void Flush(bool last) noexcept;
+  // Before a block of `count` samples is published: takes credits; false when the recorder lags
+  // too far (after the lockstep wait): the run is stopped.
+  bool CreditAllows(uint32_t count) noexcept;
+  void TakeCredits() noexcept;
   bool StartBlock() noexcept;  // loans the next block and writes its header; false: no chunk
   struct Impl;
   std::unique_ptr<Impl> impl_;
@@ -143,6 +168,14 @@ class ShmRecordPublisher final : public loop::SequenceObserver, public loop::Sam
   uint64_t block_seq_ = 0, loan_failures_ = 0;
   bool first_ = true;
   const ShmPlanSubscriber* plans_ = nullptr;
+  ClockMode mode_ = ClockMode::kLockstep;
+  int64_t record_timeout_ns_ = 10'000'000'000;
+  std::atomic<bool>* stop_ = nullptr;
+  // Credit: blocks taken by the recorder; cumulative samples published after each of the last 64
+  // blocks (cum_[seq % 64]); samples published in all.
+  uint64_t taken_ = 0, published_samples_ = 0, cum_[64] = {0};
+  bool stalled_ = false;
+  uint64_t stalled_samples_ = 0, stalled_blocks_ = 0;
 };
 
 class ShmRecordSubscriber {

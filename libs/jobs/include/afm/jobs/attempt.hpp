@@ -77,9 +77,11 @@ class Attempt {
   void OnPlantStatus(PlantRunState state, Fault fault, const std::string& reason, const std::string& result_json, double now_s);
   // False: the block is not of this run (ignored).
   bool OnBlock(const frames::RecordBlock& b, double now_s);
-  // Nothing from the plant for plant_silence_s: silent.
+  // No progress of the plant for plant_silence_s (no status, no block, no more samples in its
+  // heartbeat): silent.
   void OnTick(double now_s);
-  // The plant's latest heartbeat (nullopt: none received yet).
+  // The plant's latest heartbeat (nullopt: none received yet): a new pid or none for
+  // plant_heartbeat_timeout_s fails the attempt; more samples (Seen::progress) are progress.
   void OnPlantHeartbeat(const std::optional<PeerWatch::Seen>& last, double now_s);
 
   // The attempt is over (the result may be concluded).
@@ -125,6 +127,7 @@ class Attempt {
   int cur_line_ = -1;
   double t_raster_ = 0, t_last_event_ = -1;
   long plant_pid_ = 0;
+  uint64_t plant_progress_ = 0;  // the latest Heartbeat.progress of afm-plant seen
 };
 
 }  // namespace afm::jobs

@@ -1,6 +1,6 @@
 // The services of the instrument as their heartbeats show them: the latest heartbeat of each
-// (receive time on the caller's clock, s, and the sender's pid). Pure bookkeeping; the service
-// feeds it the Heartbeat messages it takes.
+// (receive time on the caller's clock, s, the sender's pid and its progress). Pure bookkeeping;
+// the service feeds it the Heartbeat messages it takes.
 #pragma once
 #include <map>
 #include <optional>
@@ -13,8 +13,9 @@ class PeerWatch {
   struct Seen {
     double t_s = 0;  // receive time of the latest heartbeat
     long pid = 0;
+    uint64_t progress = 0;  // Heartbeat.progress (afm-plant: samples of its current run)
   };
-  void Note(const std::string& service, long pid, double now_s) { seen_[service] = Seen{now_s, pid}; }
+  void Note(const std::string& service, long pid, double now_s, uint64_t progress = 0) { seen_[service] = Seen{now_s, pid, progress}; }
   bool Known(const std::string& service) const { return seen_.count(service) > 0; }
   std::optional<Seen> Last(const std::string& service) const {
     auto it = seen_.find(service);

@@ -20,7 +20,8 @@ struct RetryOptions {
   double peer_fresh_s = 2.5;               // a service is up when its last heartbeat is younger, (0, 60] s
   double retry_poll_s = 0.2;               // status refresh while waiting to retry, (0, 10] s
   double plant_match_timeout_s = 10.0;     // wait for afm-plant's PlantRun reader, (0, 600] s
-  double plant_silence_s = 30.0;           // no status and no record block: afm-plant silent, (0, 3600] s
+  double plant_silence_s = 30.0;           // no status, no record block and no progress in afm-plant's
+                                           // heartbeat (samples of the run): silent, (0, 3600] s
   double plant_heartbeat_timeout_s = 6.0;  // no heartbeat of afm-plant during a run: stopped, (0, 600] s
   double block_wait_s = 0.02;              // one wait for a record block, (0, 1] s
   double idle_poll_s = 0.02;               // wait for commands / the next queued job, (0, 1] s

@@ -22,7 +22,7 @@ enum class PlantRunState : uint8_t { kEngaging, kDone, kFailed };
 enum class Fault : uint8_t {
   kNone,
   kPlantAbsent,             // afm-plant has no PlantRun reader (not running)
-  kPlantSilent,             // neither status nor record block from afm-plant for plant_silence_s
+  kPlantSilent,             // no status, record block or progress (heartbeat) from afm-plant for plant_silence_s
   kPlantStopped,            // afm-plant's heartbeat stopped during the run
   kPlantRestarted,          // afm-plant's heartbeat came from a new pid during the run
   kRecordBlockLost,         // a gap in the RecordBlock sequence
@@ -34,6 +34,7 @@ enum class Fault : uint8_t {
   kInjectionLost,           // an injection block was lost or late at the plant (experiments)
   kStorage,                 // the data folder refused a write (disk full, unwritable folder)
   kScanRestarted,           // afm-scan itself stopped during the attempt (found in the journal at start)
+  kRecordStalled,           // afm-plant stopped the run: afm-scan took no record blocks (Z retracted)
 };
 inline bool IsInstrumentFault(Fault f) { return f != Fault::kNone; }
 
