@@ -206,7 +206,12 @@ class PlantService {
       res["record_stalled_samples"] = io_.records->stalled_samples();
       return Fail(id, io_.records->stall_reason(), msg::FAULT_RECORD_STALLED, &res);
     }
-    if (io_.link->lost()) return Fail(id, q->stop_reason, msg::FAULT_CONTROLLER_SILENT, &res);
+    if (io_.link->lost()) {  // the bound of the loss, measured (docs/services.md, "Operations: faults")
+      res["controller_loss"] = Json{{"samples_after_last_answer", io_.link->samples_after_last_answer()},
+                                    {"instrument_ms_after_last_answer", 1e3 * io_.link->samples_after_last_answer() * o.sample_period_s},
+                                    {"wall_s_after_last_answer", io_.link->wall_after_last_answer_s()}};
+      return Fail(id, q->stop_reason, msg::FAULT_CONTROLLER_SILENT, &res);
+    }
     if (io_.plans->loss().lost()) return Fail(id, q->stop_reason, msg::FAULT_PLAN_LOST, &res);
     Done(id, q->stopped ? "cancelled" : "", res);
   }

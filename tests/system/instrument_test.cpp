@@ -334,7 +334,20 @@ TEST_F(Instrument, AcceptedJobSurvivesKill9OfTheControllerAndOfThePlant) {
     std::string out = WaitStatus(
         id, [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 180);
     ASSERT_TRUE(Has(out, "\"done\"")) << victim << ": " << out;
-    EXPECT_TRUE(fs::exists(dir_ + "/data/jobs/" + id + "/interrupted-1.json")) << victim;
+    ASSERT_TRUE(fs::exists(dir_ + "/data/jobs/" + id + "/interrupted-1.json")) << victim;
+    if (victim == "afm-controller") {  // the loss bound, as the plant measured it (lockstep, --timeout-s 2)
+      const auto ir = nlohmann::json::parse(Slurp(dir_ + "/data/jobs/" + id + "/interrupted-1.json"));
+      const auto& cl = ir["sequence"]["controller_loss"];
+      ASSERT_TRUE(cl.is_object()) << ir.dump().substr(0, 600);
+      EXPECT_EQ(cl["samples_after_last_answer"].get<uint64_t>(), 1u);  // the unanswered sample; Z retracts at the next
+      EXPECT_GE(cl["wall_s_after_last_answer"].get<double>(), 1.9);
+      EXPECT_LE(cl["wall_s_after_last_answer"].get<double>(), 4.0);
+      EXPECT_TRUE(ir["sequence"]["retract"]["released"].get<bool>());
+      std::printf(
+          "[kill -9 afm-controller] Z retracted %llu sample (%.4f ms of instrument time) after the last answer, %.3f s of wall time\n",
+          static_cast<unsigned long long>(cl["samples_after_last_answer"].get<uint64_t>()),
+          cl["instrument_ms_after_last_answer"].get<double>(), cl["wall_s_after_last_answer"].get<double>());
+    }
     ASSERT_EQ(Sh(kBin + "/afm fetch " + id + " --out " + dir_ + "/" + id).rc, 0);
     ExpectSameFiles(dir_ + "/sp", dir_ + "/" + id);
     EXPECT_TRUE(Has(SupervisionLine(victim), "restarts 1 (last: killed by signal 9")) << SupervisionLine(victim);

@@ -28,15 +28,19 @@ namespace fr = afm::frames;
 
 constexpr const char* kInstrument = "shmbounds";
 
-// RouDi for the whole program, and this process's shared-memory runtime.
+// RouDi for the whole program, and this process's shared-memory runtime. RouDi must outlive
+// the runtime (which unregisters at exit, after every TearDown): a reaper process stops it
+// (SIGINT) once this process has ended. ctest runs each test in a process of its own, so SetUp
+// first waits for the previous test's RouDi to be gone.
 class RoudiEnvironment : public ::testing::Environment {
  public:
   void SetUp() override {
+    for (int i = 0; i < 300 && tr::RoudiRunning(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
     ASSERT_FALSE(tr::RoudiRunning()) << "a RouDi is already running on this machine; stop it (afm down) first";
     int out[2];
     ASSERT_EQ(pipe(out), 0);
-    pid_ = fork();
-    if (pid_ == 0) {
+    const pid_t roudi = fork();
+    if (roudi == 0) {
       dup2(out[1], 1);
       dup2(out[1], 2);
       close(out[0]);
@@ -44,6 +48,18 @@ class RoudiEnvironment : public ::testing::Environment {
       _exit(127);
     }
     close(out[1]);
+    int alive[2];  // the reaper reads EOF when this process ends
+    ASSERT_EQ(pipe(alive), 0);
+    if (fork() == 0) {
+      close(alive[1]);
+      char c;
+      while (read(alive[0], &c, 1) > 0) {}
+      kill(roudi, SIGINT);
+      for (int i = 0; i < 200 && kill(roudi, 0) == 0; ++i) usleep(50000);
+      if (kill(roudi, 0) == 0) kill(roudi, SIGKILL);
+      _exit(0);
+    }
+    close(alive[0]);  // alive[1] stays open until exit
     std::string seen;
     char buf[512];
     for (ssize_t n; seen.find("RouDi is ready for clients") == std::string::npos && (n = read(out[0], buf, sizeof(buf))) > 0;)
@@ -57,15 +73,6 @@ class RoudiEnvironment : public ::testing::Environment {
         .detach();
     ASSERT_TRUE(tr::InitShm("shm-bounds-test").ok());
   }
-  void TearDown() override {
-    if (pid_ <= 0) return;
-    kill(pid_, SIGINT);
-    int st = 0;
-    waitpid(pid_, &st, 0);
-  }
-
- private:
-  pid_t pid_ = -1;
 };
 ::testing::Environment* const g_roudi = ::testing::AddGlobalTestEnvironment(new RoudiEnvironment);
 
@@ -236,6 +243,9 @@ class ControllerLink : public ::testing::Test {
 
 TEST_F(ControllerLink, RealTimeSilenceIsLostAfterSilenceSamplesInARow) {
   EXPECT_EQ(Run(100000, [](uint64_t k) { return k < 5000; }), 5600u);
+  EXPECT_EQ(link_->samples_after_last_answer(), 600u);  // 10 ms at 60 kHz; Z retracts at the next sample
+  EXPECT_GT(link_->wall_after_last_answer_s(), 0.0);
+  EXPECT_LT(link_->wall_after_last_answer_s(), 1.0);
   EXPECT_NE(link_->lost_reason().find("600 consecutive samples without an answer"), std::string::npos) << link_->lost_reason();
 }
 

@@ -84,6 +84,9 @@ inline void ExpectSameFiles(const std::string& expected, const std::string& actu
 class Instrument : public ::testing::Test {
  protected:
   void SetUp() override {
+    // The RouDi of a test before (tests/system/shm_bounds_test.cpp stops its own once its
+    // process has ended) may still be shutting down.
+    for (int i = 0; i < 300 && RoudiRunning(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
     ASSERT_FALSE(RoudiRunning()) << "a RouDi is already running on this machine (an instrument from `afm up`?); "
                                     "the system tests need their own: stop it with `afm down` first";
     static int counter = 0;

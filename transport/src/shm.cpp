@@ -91,7 +91,8 @@ ShmPlantLink::~ShmPlantLink() = default;
 void ShmPlantLink::Rearm(const PlantLinkOptions& o) {
   o_ = o;
   lost_ = false;
-  overruns_ = stale_ = consecutive_missing_ = miss_debt_ = sent_ = 0;
+  overruns_ = stale_ = consecutive_missing_ = miss_debt_ = sent_ = answered_at_ = 0;
+  answered_ns_ = lost_ns_ = 0;
   progress_.store(0, std::memory_order_relaxed);
   // Drop answers of an earlier run.
   while (!impl_->sub.take().has_error()) {}
@@ -132,6 +133,8 @@ bool ShmPlantLink::Receive(frames::ActuatorFrame* a) noexcept {
         *a = got;
         consecutive_missing_ = 0;
         if (miss_debt_ > 0) --miss_debt_;
+        answered_at_ = sent_;
+        answered_ns_ = NowNs();
         return true;
       }
       ++stale_;  // a late answer to an earlier frame
@@ -152,6 +155,7 @@ bool ShmPlantLink::Receive(frames::ActuatorFrame* a) noexcept {
   } else {
     lost_ = true;
   }
+  if (lost_) lost_ns_ = NowNs();
   return false;
 }
 

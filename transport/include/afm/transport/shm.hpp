@@ -90,6 +90,10 @@ class ShmPlantLink final : public loop::FeedbackLink {
   bool lost() const noexcept override { return lost_; }
   std::string lost_reason() const override;
   uint64_t overruns() const { return overruns_; }
+  // Controller loss, measured: samples sent after the last one answered (the raster ends and Z
+  // retraction starts at the next sample) and the wall time from that answer to the loss, s.
+  uint64_t samples_after_last_answer() const { return sent_ - answered_at_; }
+  double wall_after_last_answer_s() const { return lost_ && answered_ns_ > 0 ? (lost_ns_ - answered_ns_) * 1e-9 : 0.0; }
   // Frames sent in this run so far; safe to read from another thread (a heartbeat's progress).
   uint64_t progress() const noexcept { return progress_.load(std::memory_order_relaxed); }  // real time: answers that missed the budget
   uint64_t stale() const { return stale_; }                                                 // answers discarded for a wrong seq
@@ -103,6 +107,8 @@ class ShmPlantLink final : public loop::FeedbackLink {
   bool lost_ = false;
   uint64_t overruns_ = 0, stale_ = 0, consecutive_missing_ = 0, miss_debt_ = 0, expected_seq_ = 0, sent_ = 0;
   std::atomic<uint64_t> progress_{0};  // sent_, for other threads
+  uint64_t answered_at_ = 0;           // sent_ when the last answer came
+  int64_t answered_ns_ = 0, lost_ns_ = 0;
   int64_t send_ns_ = 0;
 };
 
