@@ -5,7 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -20,6 +22,7 @@ using namespace afm_system;
 using afm_load::LoadClient;
 using afm_load::Now;
 namespace msg = afm::msg;
+namespace tr = afm::transport;
 
 // The tiny job of the job library's tests (2 lines of 16 pixels on thesis-rig).
 std::string Tiny() { return afm::jobs::test_support::TinyJobDoc().dump(); }
@@ -265,3 +268,167 @@ TEST_F(InstrumentLoad, SoakKeepsEveryServicesMemoryFlat) {
 }
 
 }  // namespace
+
+// Hostile values in every field of every command a client can send (issue 11: "any field a
+// client sends may be absurd, and the answer is a clear refusal, never a crash"): JobSubmit,
+// JobCancel, JobQuery (afm-scan), PlantRun, PlantCancel (afm-plant), ControllerArm,
+// ControllerSelect (afm-controller), TuneRequest (afm-tuner) and Heartbeat (everyone reads it),
+// each string field in turn empty, 1 MiB long, not UTF-8, a `..` path, with a NUL, as JSON nested
+// 5000 deep, as an overflowing number and as control characters; enums out of their range; the
+// arm's sample period NaN, infinite, negative, zero and huge. Afterwards no service has restarted,
+// nothing was accepted, and a good job runs to its end.
+TEST_F(InstrumentLoad, HostileValuesInEveryFieldOfEveryCommandCrashNothing) {
+  Up();
+  const char* kServices[] = {"afm-plant", "afm-controller", "afm-scan", "afm-tuner"};
+  std::map<std::string, int> pid;
+  for (const char* s : kServices) pid[s] = ServicePid(s);
+  auto cfg = tr::DdsConfig::FromEnv();
+  ASSERT_TRUE(cfg.ok()) << cfg.message();
+  auto node = tr::DdsNode::Create(*cfg, "hostile");
+  ASSERT_TRUE(node.ok()) << node.message();
+  tr::DdsNode& n = **node;
+  auto submit = n.MakeWriter(tr::topics::kJobSubmit);
+  auto cancel = n.MakeWriter(tr::topics::kJobCancel);
+  auto query = n.MakeWriter(tr::topics::kJobQuery);
+  auto run = n.MakeWriter(tr::topics::kPlantRun);
+  auto pcancel = n.MakeWriter(tr::topics::kPlantCancel);
+  auto arm = n.MakeWriter(tr::topics::kControllerArm);
+  auto select = n.MakeWriter(tr::topics::kControllerSelect);
+  auto tune = n.MakeWriter(tr::topics::kTuneRequest);
+  auto beat = n.MakeWriter(tr::topics::kHeartbeat);
+  ASSERT_TRUE(submit.ok() && cancel.ok() && query.ok() && run.ok() && pcancel.ok() && arm.ok() && select.ok() && tune.ok() && beat.ok());
+  bool matched = false;
+  for (const double t0 = Now(); !matched && Now() - t0 < 30; std::this_thread::sleep_for(std::chrono::milliseconds(20)))
+    matched = submit->matched() > 0 && cancel->matched() > 0 && query->matched() > 0 && run->matched() > 0 && pcancel->matched() > 0 &&
+              arm->matched() > 0 && select->matched() > 0 && tune->matched() > 0 && beat->matched() > 0;
+  ASSERT_TRUE(matched) << "the services' readers were not matched";
+  const std::vector<std::string> hostile = {"",
+                                            std::string(1 << 20, 'x'),
+                                            "\xff\xfe\xc3\x28 not UTF-8",
+                                            "../../../../etc/passwd",
+                                            std::string("a\0b", 3),
+                                            std::string(5000, '[') + std::string(5000, ']'),
+                                            "1e999999",
+                                            "\n\r\t\x01\x1b[2J"};
+  const std::string good_job = Tiny();
+  int sent = 0;
+  auto pace = [&] {  // keep the histories whole: the test is about values, not load
+    ++sent;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  };
+  for (size_t i = 0; i < hostile.size(); ++i) {
+    const std::string& v = hostile[i];
+    const std::string id = "hostile-" + std::to_string(i);
+    {  // JobSubmit: the id with a good document (the id alone must refuse it), the rest with "{}"
+      auto m = tr::NewMessage<msg::JobSubmit>(n);
+      m.job_id(v), m.client_id(id), m.job_json(good_job);
+      ASSERT_TRUE(submit->Write(m));
+      pace();
+      m.job_id(id), m.client_id(v), m.job_json("{}");
+      ASSERT_TRUE(submit->Write(m));
+      pace();
+      m.client_id(id), m.job_json(v);
+      ASSERT_TRUE(submit->Write(m));
+      pace();
+      m.instrument(v), m.job_json(good_job);  // another instrument's: ignored
+      ASSERT_TRUE(submit->Write(m));
+      pace();
+    }
+    {
+      auto m = tr::NewMessage<msg::JobCancel>(n);
+      m.job_id(v), m.client_id(id);
+      ASSERT_TRUE(cancel->Write(m));
+      pace();
+      m.job_id(id), m.client_id(v);
+      ASSERT_TRUE(cancel->Write(m));
+      pace();
+    }
+    {
+      auto m = tr::NewMessage<msg::JobQuery>(n);
+      m.request_id(v), m.job_id(id), m.what(msg::QUERY_STATUS);
+      ASSERT_TRUE(query->Write(m));
+      pace();
+      m.request_id(id), m.job_id(v), m.what(msg::QUERY_RESULT);
+      ASSERT_TRUE(query->Write(m));
+      pace();
+    }
+    {
+      auto m = tr::NewMessage<msg::PlantRun>(n);
+      m.job_id(v), m.kind(msg::PLANT_RUN_JOB), m.job_json("{}"), m.mode(msg::RUN_CLOCK_DEFAULT);
+      ASSERT_TRUE(run->Write(m));
+      pace();
+      m.job_id(id), m.job_json(v), m.kind(msg::PLANT_RUN_EXPERIMENT);
+      ASSERT_TRUE(run->Write(m));
+      pace();
+      auto c = tr::NewMessage<msg::PlantCancel>(n);
+      c.job_id(v);
+      ASSERT_TRUE(pcancel->Write(c));
+      pace();
+    }
+    {
+      auto m = tr::NewMessage<msg::ControllerArm>(n);
+      m.run_id(v), m.spec_json("{\"name\": \"i\"}"), m.sample_period_s(1.0 / 60000);
+      ASSERT_TRUE(arm->Write(m));
+      pace();
+      m.run_id(id), m.spec_json(v);
+      ASSERT_TRUE(arm->Write(m));
+      pace();
+      auto s = tr::NewMessage<msg::ControllerSelect>(n);
+      s.request_id(v), s.spec_json("{\"name\": \"i\"}");
+      ASSERT_TRUE(select->Write(s));
+      pace();
+      s.request_id(id), s.spec_json(v);
+      ASSERT_TRUE(select->Write(s));
+      pace();
+    }
+    {
+      auto m = tr::NewMessage<msg::TuneRequest>(n);
+      m.request_id(v), m.kind(msg::TUNE_DOCTOR), m.request_json("{}");
+      ASSERT_TRUE(tune->Write(m));
+      pace();
+      m.request_id(id), m.kind(msg::TUNE_FRF), m.request_json(v);
+      ASSERT_TRUE(tune->Write(m));
+      pace();
+    }
+    {  // a heartbeat of a service that is not one of ours, with absurd fields
+      auto m = tr::NewMessage<msg::Heartbeat>(n);
+      m.service(v), m.detail(v), m.pid(-1), m.uptime_s(-1e300), m.progress(~0ull);
+      ASSERT_TRUE(beat->Write(m));
+      pace();
+    }
+  }
+  for (const uint32_t e : {3u, 200u, 0xFFFFFFFFu}) {  // enums out of range
+    auto q = tr::NewMessage<msg::JobQuery>(n);
+    q.request_id("hostile-enum"), q.what(static_cast<msg::JobQueryWhat>(e));
+    ASSERT_TRUE(query->Write(q));
+    pace();
+    auto r = tr::NewMessage<msg::PlantRun>(n);
+    r.job_id("hostile-enum"), r.kind(static_cast<msg::PlantRunKind>(e)), r.mode(static_cast<msg::RunClock>(e)), r.job_json(good_job);
+    ASSERT_TRUE(run->Write(r));
+    pace();
+    auto t = tr::NewMessage<msg::TuneRequest>(n);
+    t.request_id("hostile-enum"), t.kind(static_cast<msg::TuneKind>(e)), t.request_json("{}");
+    ASSERT_TRUE(tune->Write(t));
+    pace();
+  }
+  for (const double T : {std::nan(""), std::numeric_limits<double>::infinity(), -1.0, 0.0, 1e300}) {  // the arm's sample period
+    auto m = tr::NewMessage<msg::ControllerArm>(n);
+    m.run_id("hostile-period"), m.spec_json("{\"name\": \"i\"}"), m.sample_period_s(T);
+    ASSERT_TRUE(arm->Write(m));
+    pace();
+  }
+  std::printf("[hostile] %d messages sent\n", sent);
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  for (const char* s : kServices) {
+    EXPECT_EQ(ServicePid(s), pid[s]) << s << " was restarted";
+    EXPECT_EQ(kill(pid[s], 0), 0) << s << " is gone";
+    EXPECT_TRUE(Has(SupervisionLine(s), "restarts 0")) << SupervisionLine(s);
+  }
+  EXPECT_TRUE(fs::is_empty(dir_ + "/data/queue")) << "a hostile submission was accepted";
+  auto c = Client("after-hostile", true);
+  ASSERT_NE(c, nullptr);
+  ASSERT_TRUE(c->Submit("after-hostile", good_job));
+  for (const double t0 = Now(); c->results().empty() && Now() - t0 < 120;) c->Poll(std::chrono::milliseconds(50));
+  ASSERT_EQ(c->results().size(), 1u);
+  EXPECT_EQ(c->results()[0].state, msg::JOB_DONE) << c->results()[0].reason;
+}

@@ -35,7 +35,7 @@ struct AdmissionOptions {
   double max_image_bytes = 1024.0 * 1024 * 1024;         // image memory while the job runs (1 GiB)
   double max_disk_bytes = 16.0 * 1024 * 1024 * 1024;     // files the job writes (16 GiB)
   int queue_capacity = 100;                              // accepted and unfinished jobs (queued + running)
-  int retained_finished = 1000;                          // finished jobs kept in memory (older: the store's tombstone)
+  int retained_finished = 100;                           // finished jobs kept in memory (older: the store's tombstone)
   double data_quota_bytes = 256.0 * 1024 * 1024 * 1024;  // the data folder with the job's estimated files (256 GiB)
   // Ok, or false with *why naming the option and its allowed range.
   bool IsValid(std::string* why) const;
