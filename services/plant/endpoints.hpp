@@ -2,6 +2,7 @@
 #pragma once
 #include <memory>
 #include <string>
+#include <tuple>
 
 #include "../common/service.hpp"
 #include "afm/scan/plant_runs.hpp"
@@ -63,6 +64,56 @@ inline Status ApplyRunClock(msg::RunClock c, transport::ClockMode* mode) {
 // The reason of a run ended because afm-plant was stopped (FAULT_PLANT_STOPPING): its sequence
 // stopped as on a cancel, so Z was retracted before the run ended.
 inline constexpr const char* kPlantStopping = "afm-plant was stopped (SIGTERM or SIGINT) during the run; Z retracted";
+
+// How a job's run ended, read from the plant's links after the sequence: the fault (FAULT_NONE:
+// done) and its reason, in order of cause - afm-plant stopping, the recorder stalled (it raised
+// the stop flag, so the sequence only says "stop requested"), the controller lost, a plan lost.
+// Adds to res what was measured: the samples the recorder had not taken, and the controller
+// loss (samples, instrument ms and wall s after the last answer; docs/services.md, "Operations:
+// faults").
+struct RunEnd {
+  msg::Fault fault = msg::FAULT_NONE;
+  std::string reason;
+};
+inline RunEnd EndOfRun(const PlantEndpoints& io, const std::string& stop_reason, double sample_period_s, bool stopping, Json* res) {
+  if (stopping) return {msg::FAULT_PLANT_STOPPING, kPlantStopping};
+  if (io.records->stalled()) {
+    (*res)["stop_reason"] = io.records->stall_reason();
+    (*res)["record_stalled_samples"] = io.records->stalled_samples();
+    return {msg::FAULT_RECORD_STALLED, io.records->stall_reason()};
+  }
+  if (io.link->lost()) {
+    const uint64_t n = io.link->samples_after_last_answer();
+    (*res)["controller_loss"] = Json{{"samples_after_last_answer", n},
+                                     {"instrument_ms_after_last_answer", 1e3 * static_cast<double>(n) * sample_period_s},
+                                     {"wall_s_after_last_answer", io.link->wall_after_last_answer_s()}};
+    return {msg::FAULT_CONTROLLER_SILENT, stop_reason};
+  }
+  if (io.plans->loss().lost()) return {msg::FAULT_PLAN_LOST, stop_reason};
+  return {};
+}
+
+// afm-plant's options of its links (transport::PlantLinkOptions), declared and read.
+inline void DeclareLinkOptions(ArgParser* a) {
+  a->opt("mode", "lockstep", "default sample clock of runs that do not name one")
+      .opt("timeout-s", "2", "lockstep: controller lost after S s without an answer, [0.01, 60]")
+      .opt("silence-samples", "600", "real time: controller lost after N missing answers, [1, 1e6]")
+      .opt("record-timeout-s", "10",
+           "lockstep: the run stops when the recorder (afm-scan), 5632 samples behind, takes no block for S s, [0.01, 600]");
+}
+// The error names the flag and its allowed range.
+inline Status ReadLinkOptions(const ArgParser& a, transport::PlantLinkOptions* lo) {
+  auto m = transport::ParseClockMode(a.get("mode"));
+  if (!m.ok()) return Status::InvalidArgument("--" + m.message());
+  lo->mode = *m;
+  double silence = 0;
+  for (auto [flag, v, lo_v, hi] : {std::tuple<const char*, double*, double, double>{"timeout-s", &lo->lockstep_timeout_s, 0.01, 60},
+                                   {"silence-samples", &silence, 1, 1e6},
+                                   {"record-timeout-s", &lo->record_timeout_s, 0.01, 600}})
+    if (auto st = a.number_in(flag, lo_v, hi, false, v); !st.ok()) return st;
+  lo->silence_samples = static_cast<uint32_t>(silence);
+  return Status::Ok();
+}
 
 // The refusal of a PlantRun of another kind.
 inline std::string KindRefusal(msg::PlantRunKind k) {

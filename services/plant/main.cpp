@@ -64,8 +64,7 @@ class PlantService {
         });
       }
       std::lock_guard<std::mutex> l(mu_);
-      // Progress: the samples of the run so far, so that afm-scan tells a long settle or a slow
-      // retract (samples advance) from a stuck plant.
+      // progress: the run's samples (afm-scan tells a long settle or slow retract from a stuck plant)
       hb_.Tick(busy_.load() ? msg::SERVICE_BUSY : msg::SERVICE_IDLE, busy_.load() ? "running " + running_ : "no run", false,
                busy_.load() ? io_.link->progress() : 0);
     }
@@ -200,19 +199,8 @@ class PlantService {
     res["overruns"] = io_.link->overruns();
     res["clock"] = lockstep ? "lockstep" : "realtime";
     res["late_samples"] = late;  // real time: plant steps that ended more than a period late
-    if (afm::services::g_stop.load()) return Fail(id, afm::services::kPlantStopping, msg::FAULT_PLANT_STOPPING, &res);
-    if (io_.records->stalled()) {  // it raised cancel_: the sequence says "stop requested"
-      res["stop_reason"] = io_.records->stall_reason();
-      res["record_stalled_samples"] = io_.records->stalled_samples();
-      return Fail(id, io_.records->stall_reason(), msg::FAULT_RECORD_STALLED, &res);
-    }
-    if (io_.link->lost()) {  // the bound of the loss, measured (docs/services.md, "Operations: faults")
-      res["controller_loss"] = Json{{"samples_after_last_answer", io_.link->samples_after_last_answer()},
-                                    {"instrument_ms_after_last_answer", 1e3 * io_.link->samples_after_last_answer() * o.sample_period_s},
-                                    {"wall_s_after_last_answer", io_.link->wall_after_last_answer_s()}};
-      return Fail(id, q->stop_reason, msg::FAULT_CONTROLLER_SILENT, &res);
-    }
-    if (io_.plans->loss().lost()) return Fail(id, q->stop_reason, msg::FAULT_PLAN_LOST, &res);
+    const auto end = afm::services::EndOfRun(io_, q->stop_reason, o.sample_period_s, afm::services::g_stop.load(), &res);
+    if (end.fault != msg::FAULT_NONE) return Fail(id, end.reason, end.fault, &res);
     Done(id, q->stopped ? "cancelled" : "", res);
   }
 
@@ -232,24 +220,13 @@ int Main(int argc, char** argv) {
   ArgParser args(kSvc,
                  "[--mode lockstep|realtime] [--timeout-s S] [--silence-samples N] [--record-timeout-s S] [--data DIR] [--allow DIRS]");
   services::DeclareDataOptions(&args, "the data folder: experiments record only inside it ($AFM_DATA_DIR)");
-  args.opt("mode", "lockstep", "default sample clock of runs that do not name one")
-      .opt("timeout-s", "2", "lockstep: controller lost after S s without an answer, [0.01, 60]")
-      .opt("silence-samples", "600", "real time: controller lost after N missing answers, [1, 1e6]")
-      .opt("record-timeout-s", "10",
-           "lockstep: the run stops when the recorder (afm-scan), 5632 samples behind, takes no block for S s, [0.01, 600]")
-      .epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
+  services::DeclareLinkOptions(&args);
+  args.epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
   if (int rc = services::Start(kSvc, argc, argv, &args, true, &svc); rc >= 0) return rc;
   const PathPolicy files = services::DataPolicyOf(args);
   transport::PlantLinkOptions lo;
-  auto m = transport::ParseClockMode(args.get("mode"));
-  if (!m.ok()) return services::Refuse(kSvc, "--" + m.message(), 2);
-  lo.mode = *m;
-  double silence = 0;
-  if (!args.number_ok("timeout-s", lo.lockstep_timeout_s, 0.01, 60) || !args.number_ok("silence-samples", silence, 1, 1e6) ||
-      !args.number_ok("record-timeout-s", lo.record_timeout_s, 0.01, 600))
-    return 2;
-  lo.silence_samples = static_cast<uint32_t>(silence);
+  if (auto st = services::ReadLinkOptions(args, &lo); !st.ok()) return services::Refuse(kSvc, st.message(), 2);
   PlantService plant(svc.node.get(), lo, &files);
   if (auto st = plant.Init(); !st.ok()) return services::Refuse(kSvc, st.message());
   AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, default clock %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id,
