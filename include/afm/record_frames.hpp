@@ -27,6 +27,8 @@ enum RecordBlockFlags : uint32_t {
   kBlockFirst = 1u << 0,  // first block of the run's raster (published at the raster's start,
                           // possibly with 0 samples, so that the planner can start)
   kBlockLast = 1u << 1,   // last block of the run's raster (may hold 0 samples)
+  kBlockCut = 1u << 2,    // with kBlockLast: the raster was cut (stopped, controller or plans
+                          // lost, the recorder stalled); the line it ended in is not finished
 };
 
 struct RecordBlock {

@@ -46,7 +46,7 @@ struct PlantEndpoints {
 
 // A PlantRun's fields as afm-plant's decisions take them (scan/plant_runs.hpp).
 inline scan::PlantRunFields FieldsOf(const msg::PlantRun& r) {
-  return {r.job_id(), static_cast<uint32_t>(r.kind()), static_cast<uint32_t>(r.mode()), r.job_json()};
+  return {r.job_id(), static_cast<uint32_t>(r.kind()), static_cast<uint32_t>(r.mode()), r.job_json(), r.start_line()};
 }
 
 // The clock a PlantRun asks for: RUN_CLOCK_DEFAULT leaves *mode (afm-plant's default) as it is.

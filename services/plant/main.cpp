@@ -128,6 +128,9 @@ class PlantService {
     const afm::scan::ExperimentRequest& x = rq->x;
     const bool streamed = x.streamed;  // the waveform comes as InjectionBlocks (afm-tuner)
     const afm::scan::Job* job = &rq->job;
+    if (req.start_line != 0 && (experiment || !job->replay_recording.empty() || req.start_line < 0 || req.start_line >= job->scan.lines))
+      return Fail(id, "start_line: " + std::to_string(req.start_line) + " (allowed: 0, or [0, " + std::to_string(job->scan.lines) +
+                          ") for a scan job that is not a replay)");
     auto setup = afm::scan::Configure(*job);
     if (!setup.ok()) return Fail(id, setup.message());
     tr::PlantLinkOptions o = lo_;
@@ -140,7 +143,8 @@ class PlantService {
     io_.records->SetRun(id, o.mode, o.record_timeout_s, &cancel_);
     SendStatus(id, msg::PLANT_ENGAGING, msg::FAULT_NONE, "", "", 0);
     const bool lockstep = o.mode == tr::ClockMode::kLockstep;
-    AFM_LOG(kSvc, "run %s: %s clock, controller %s", id.c_str(), lockstep ? "lockstep" : "realtime", ctl->c_str());
+    AFM_LOG(kSvc, "run %s: %s clock, controller %s%s", id.c_str(), lockstep ? "lockstep" : "realtime", ctl->c_str(),
+            req.start_line > 0 ? (", raster from line " + std::to_string(req.start_line)).c_str() : "");
     // Real time: every sample of the run (engage and retract ramps included) is paced.
     afm::scan::PacedPlant* paced = nullptr;
     if (!lockstep) {
@@ -185,6 +189,7 @@ class PlantService {
     so.observer = io_.records.get();
     so.plans = io_.plans.get();
     so.stop = &cancel_;
+    so.start_line = req.start_line;
     auto q = afm::scan::RunSequence(*setup, so);
     const double wall = NowS() - t0;
     const uint64_t late = paced ? paced->late_samples() : 0;

@@ -120,8 +120,9 @@ inline msg::PlantCancel PlantCancelOf(const transport::DdsNode& n, const std::st
 }
 
 // A job's attempt as a plant run (RUN_CLOCK_DEFAULT: afm-plant's clock, afm up --clock).
-inline msg::PlantRun PlantRunOf(const transport::DdsNode& n, const std::string& run_id, const std::string& document) {
+inline msg::PlantRun PlantRunOf(const transport::DdsNode& n, const std::string& run_id, const std::string& document, int start_line = 0) {
   auto run = transport::NewMessage<msg::PlantRun>(n);
+  run.start_line(start_line);
   run.job_id(run_id);
   run.kind(msg::PLANT_RUN_JOB);
   run.job_json(document);

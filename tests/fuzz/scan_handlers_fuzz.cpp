@@ -83,7 +83,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       const JobRecord r = *q->Find(running);
       if (r.lines > 0) {
         const int l = static_cast<int>(afm::fuzz::Count(f[1]) % static_cast<uint64_t>(r.lines));
-        if (store.PersistLine(running, attempt, l, std::vector<double>(4, 1e-9 * l), std::vector<double>(4, -1e-9 * l)).ok())
+        if (store
+                .PersistLine(running, attempt, l,
+                             afm::jobs::EncodeLine(l, std::vector<double>(4, 1e-9 * l), std::vector<double>(4, -1e-9 * l)))
+                .ok())
           q->Update(running, [&](JobRecord& j) { afm::jobs::MarkLineFinished(j, l, r.lines, 0.5); });
       }
     } else if (verb == "finish" && !running.empty()) {

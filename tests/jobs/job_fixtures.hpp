@@ -71,8 +71,8 @@ class BlockPacker final : public scan::SequenceObserver, public loop::SampleSink
       Start(0);
     }
   }
-  void EndRaster() override {
-    cur_.flags |= frames::kBlockLast;
+  void EndRaster(bool complete) override {
+    cur_.flags |= frames::kBlockLast | (complete ? 0u : frames::kBlockCut);
     Flush();
   }
   std::vector<frames::RecordBlock> blocks;

@@ -73,8 +73,8 @@ TEST(JobsStore, RecoversAcceptedJobsInOrderAfterARestart) {
     fs::create_directories(store->JobDir("first"));
     q.Finish("first", JobState::kDone, "");
     q.Cancel("second");
-    ASSERT_TRUE(store->PersistLine("third", 1, 0, {1e-9, 2e-9}, {3e-9, 4e-9}).ok());
-    ASSERT_TRUE(store->PersistLine("third", 1, 1, {5e-9, 6e-9}, {7e-9, 8e-9}).ok());
+    ASSERT_TRUE(store->PersistLine("third", 1, 0, EncodeLine(0, {1e-9, 2e-9}, {3e-9, 4e-9})).ok());
+    ASSERT_TRUE(store->PersistLine("third", 1, 1, EncodeLine(1, {5e-9, 6e-9}, {7e-9, 8e-9})).ok());
   }  // the process dies: only the files remain
   auto store = MakeFileStore(data);
   ASSERT_TRUE(store->Open().ok());
@@ -335,4 +335,153 @@ TEST(JobsAttempt, AStopOfAfmScanInterruptsTheAttemptAndKeepsThePlantsResult) {
   std::string why;
   EXPECT_FALSE(o.IsValid(&why));
   EXPECT_NE(why.find("stop_retract_wait_s"), std::string::npos) << why;
+}
+
+// interruption "resume": an attempt interrupted after some lines; the next attempt's plant run
+// starts its raster at the first line not finished (engaged there), afm-scan restores the lines
+// before from the first attempt's persisted rows. Those lines are the one-process run's bit for
+// bit; the summary says where the seam is; the new lines image the same sample.
+TEST(JobsAttempt, ResumeTakesTheRasterOnAtTheFirstLineNotFinished) {
+  Json doc = TinyJobDoc(8);
+  doc["interruption"] = "resume";
+  const std::string job_text = doc.dump();
+  auto job = scan::Job::FromJson(doc, "job");
+  ASSERT_TRUE(job.ok()) << job.message();
+  auto sim_setup = scan::Configure(*job);
+  ASSERT_TRUE(sim_setup.ok());
+  auto sim = scan::RunSim(*sim_setup);
+  ASSERT_TRUE(sim.ok()) << sim.message();
+  const scan::Image& sim_h = sim->images[scan::kTrace][scan::kHeightVz];
+  auto store = MakeFileStore(TempDir("resume"));
+  ASSERT_TRUE(store->Open().ok());
+
+  // Attempt 1: the plant's raster, cut after three finished lines (the controller lost).
+  int from = 0;
+  {
+    auto s = scan::Configure(*job);
+    BlockPacker packer("run-1");
+    scan::SequenceOptions so;
+    so.observer = &packer;
+    ASSERT_TRUE(scan::RunSequence(*s, so).ok());
+    Collect out;
+    Attempt a(*job, "run-1", store->JobDir("j"), RetryOptions(), 64, &out, 0.0, {store.get(), "j", 1, true, nullptr});
+    size_t k = 0;
+    for (; k < packer.blocks.size() && out.lines.size() < 3; ++k) ASSERT_TRUE(a.OnBlock(packer.blocks[k], 1.0));
+    frames::RecordBlock last = packer.blocks[k];  // the plant ends the raster in line 3
+    last.flags |= frames::kBlockLast | frames::kBlockCut;
+    ASSERT_TRUE(a.OnBlock(last, 1.0));
+    EXPECT_EQ(out.lines.size(), 3u);  // the part of line 3 is not a finished line
+    a.OnPlantStatus(PlantRunState::kFailed, Fault::kControllerLost, "controller silent", "", 1.0);
+    ASSERT_TRUE(a.over());
+    const auto c = a.Conclude(false, store.get(), "j", job_text);
+    ASSERT_TRUE(c.interrupted);
+    from = static_cast<int>(out.lines.size());
+  }
+  const auto rp = FindResumePoint(store.get(), "j", 2, 8);
+  ASSERT_TRUE(rp.has_value());
+  EXPECT_EQ(rp->from_line, from);
+  EXPECT_EQ(rp->from_attempt, 1);
+  EXPECT_FALSE(FindResumePoint(store.get(), "j", 1, 8).has_value());  // no earlier attempt
+
+  // Attempt 2: the raster from line `from` on.
+  auto s = scan::Configure(*job);
+  BlockPacker packer("run-2");
+  scan::SequenceOptions so;
+  so.observer = &packer;
+  so.start_line = from;
+  auto q = scan::RunSequence(*s, so);
+  ASSERT_TRUE(q.ok()) << q.message();
+  EXPECT_EQ(q->start_line, from);
+  Collect out;
+  Attempt a(*job, "run-2", store->JobDir("j"), RetryOptions(), 64, &out, 0.0, {store.get(), "j", 2, true, &*rp});
+  for (const auto& b : packer.blocks) ASSERT_TRUE(a.OnBlock(b, 1.0));
+  a.OnPlantStatus(PlantRunState::kDone, Fault::kNone, "", q->ToJson().dump(), 1.0);
+  ASSERT_TRUE(a.over());
+  const auto c = a.Conclude(false, store.get(), "j", job_text);
+  ASSERT_FALSE(c.interrupted) << c.reason;
+  EXPECT_EQ(c.state, JobState::kDone) << c.reason;
+  ASSERT_EQ(out.lines.size(), static_cast<size_t>(8 - from));  // only the lines scanned again are handed out
+  EXPECT_EQ(out.lines.front(), from);
+  ASSERT_FALSE(out.plans.empty());
+  EXPECT_EQ(out.plans.front().line, from);
+
+  // The second attempt's lines file holds the whole raster: the first lines as attempt 1 wrote them.
+  std::istringstream rows1(store->Lines("j", 1)), rows2(store->Lines("j", 2));
+  std::vector<std::string> l1, l2;
+  for (std::string r; std::getline(rows1, r);) l1.push_back(r);
+  for (std::string r; std::getline(rows2, r);) l2.push_back(r);
+  ASSERT_EQ(l1.size(), static_cast<size_t>(from));
+  ASSERT_EQ(l2.size(), 8u);
+  double diff2 = 0, ref2 = 0;
+  for (int l = 0; l < 8; ++l) {
+    const Json row = Json::parse(l2[l]);
+    EXPECT_EQ(row["line"].get<int>(), l);
+    EXPECT_EQ(row["resume"]["attempt"].get<int>(), l < from ? 1 : 2);
+    const auto trace = row["trace_m"].get<std::vector<double>>();
+    ASSERT_EQ(trace.size(), 16u);
+    for (int i = 0; i < 16; ++i) {
+      if (l < from) {
+        EXPECT_EQ(l1[l], l2[l]);
+        EXPECT_EQ(trace[i], sim_h.at(i, l)) << "line " << l << " pixel " << i;  // bit for bit
+      } else {
+        diff2 += (trace[i] - sim_h.at(i, l)) * (trace[i] - sim_h.at(i, l));
+        ref2 += sim_h.at(i, l) * sim_h.at(i, l);
+      }
+    }
+  }
+  // The lines scanned again image the same sample as the uninterrupted run: their heights differ
+  // from it by the new engage's creep and noise state only.
+  EXPECT_LT(std::sqrt(diff2 / (16.0 * (8 - from))), 20e-9) << "RMS difference of the resumed lines to afm sim";
+  EXPECT_GT(ref2, 0.0);
+  const Json summary = Json::parse(Slurp(store->JobDir("j") + "/summary.json"));
+  ASSERT_TRUE(summary.contains("resumed")) << summary.dump(1);
+  const Json& seam = summary["resumed"];
+  EXPECT_EQ(seam["from_line"].get<int>(), from);
+  EXPECT_EQ(seam["scanned_by"], Json::parse("[[1, 0, " + std::to_string(from - 1) + "], [2, " + std::to_string(from) + ", 7]]"));
+  EXPECT_TRUE(seam.contains("seam_step_m"));
+  // Constant speed: each line has the trace and retrace samples of the uninterrupted run.
+  EXPECT_EQ(summary["scan"]["trace"]["samples"], sim->summary["scan"]["trace"]["samples"]);
+  EXPECT_EQ(summary["scan"]["retrace"]["samples"], sim->summary["scan"]["retrace"]["samples"]);
+  std::printf("resume at line %d: RMS difference to afm sim of the resumed lines %.3g m, seam step %.3g m (median line step %.3g m)\n",
+              from, std::sqrt(diff2 / (16.0 * (8 - from))), seam["seam_step_m"].get<double>(), seam["median_line_step_m"].get<double>());
+}
+
+// A resume point is the longest run of readable lines 0, 1, ... of any earlier attempt; a row
+// that cannot be read ends the run; with every line finished the last line is scanned again.
+TEST(JobsResume, FindsTheLongestRunOfFinishedLinesAndStopsAtAnUnreadableRow) {
+  auto store = MakeMemoryStore();
+  scan::RasterParams p;
+  p.lines = 4;
+  p.pixels = 2;
+  scan::ImageAssembler img(p, 1e-8, 0.0, 0.0);
+  auto row = [&](int l, int attempt) {
+    const Json st = ResumeState(img, l, attempt, 1.5, 2e-6);
+    return EncodeLine(l, img.Row(scan::kTrace, scan::kHeightVz, l), img.Row(scan::kRetrace, scan::kHeightVz, l), &st);
+  };
+  ASSERT_TRUE(store->PersistLine("j", 1, 0, row(0, 1)).ok());
+  ASSERT_TRUE(store->PersistLine("j", 1, 1, row(1, 1)).ok());
+  ASSERT_TRUE(store->PersistLine("j", 2, 0, row(0, 1)).ok());  // attempt 2 ended before its first line
+  auto rp = FindResumePoint(store.get(), "j", 3, 4);
+  ASSERT_TRUE(rp.has_value());
+  EXPECT_EQ(rp->from_line, 2);
+  EXPECT_EQ(rp->from_attempt, 1);
+  EXPECT_DOUBLE_EQ(rp->vz_ref_V, 1.5);
+  EXPECT_DOUBLE_EQ(rp->z_ref_m, 2e-6);
+  ASSERT_TRUE(store->PersistLine("j", 3, 0, row(0, 1)).ok());
+  ASSERT_TRUE(store->PersistLine("j", 3, 1, row(1, 1)).ok());
+  ASSERT_TRUE(store->PersistLine("j", 3, 2, "{\"line\": 2, \"trace_m\": [0, 0], \"retrace_m\": [0, 0]}\n").ok());  // no resume state
+  ASSERT_TRUE(store->PersistLine("j", 3, 3, row(3, 3)).ok());
+  EXPECT_EQ(FindResumePoint(store.get(), "j", 4, 4)->from_line, 2);
+  for (int l = 0; l < 4; ++l) ASSERT_TRUE(store->PersistLine("j", 4, l, row(l, 4)).ok());
+  rp = FindResumePoint(store.get(), "j", 5, 4);
+  ASSERT_TRUE(rp.has_value());
+  EXPECT_EQ(rp->from_line, 3);  // all four finished, no result: the last line again
+  EXPECT_EQ(rp->rows.size(), 3u);
+  // A resume job is refused with a recording or as a replay.
+  Json doc = TinyJobDoc();
+  doc["interruption"] = "resume";
+  doc["options"] = {{"record", true}};
+  auto j = scan::Job::FromJson(doc, "job");
+  ASSERT_FALSE(j.ok());
+  EXPECT_NE(j.message().find("job.interruption"), std::string::npos) << j.message();
 }

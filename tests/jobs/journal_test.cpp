@@ -63,9 +63,10 @@ class FullDiskStore final : public Store {
   Status RecordInterruption(const std::string& id, int attempt, const std::string& why, const std::string& result_json) override {
     return s_->RecordInterruption(id, attempt, why, result_json);
   }
-  Status PersistLine(const std::string& id, int attempt, int line, const std::vector<double>& t, const std::vector<double>& r) override {
-    return s_->PersistLine(id, attempt, line, t, r);
+  Status PersistLine(const std::string& id, int attempt, int line, const std::string& row) override {
+    return s_->PersistLine(id, attempt, line, row);
   }
+  std::string Lines(const std::string& id, int attempt) override { return s_->Lines(id, attempt); }
   Result<std::string> StagingDir(const std::string& id, int attempt) override {
     auto d = s_->StagingDir(id, attempt);
     if (d.ok()) fs::create_symlink("/dev/full", *d + "/summary.json");
@@ -296,7 +297,7 @@ TEST(JobsJournal, ALineTheDiskRefusesEndsTheAttemptAsARetryableStorageInterrupti
   auto other = MakeFileStore(TempDir("unwritable"));
   ASSERT_TRUE(other->Open().ok());
   std::ofstream(other->JobDir("u")) << "not a folder";
-  const Status st = other->PersistLine("u", 1, 0, {1e-9}, {2e-9});
+  const Status st = other->PersistLine("u", 1, 0, EncodeLine(0, {1e-9}, {2e-9}));
   EXPECT_FALSE(st.ok());
   EXPECT_NE(st.message().find(other->JobDir("u")), std::string::npos) << st.message();
 }

@@ -111,8 +111,8 @@ TEST(MemoryStore, HoldsPublishedResultsAndLinesMarkedIncomplete) {
   r.id = "j";
   r.lines = 4;
   r.reason = "plant lost";
-  ASSERT_TRUE(store.PersistLine("j", 1, 0, {1e-9, 2e-9}, {3e-9, 4e-9}).ok());
-  ASSERT_TRUE(store.PersistLine("j", 1, 1, {5e-9, 6e-9}, {7e-9, 8e-9}).ok());
+  ASSERT_TRUE(store.PersistLine("j", 1, 0, EncodeLine(0, {1e-9, 2e-9}, {3e-9, 4e-9})).ok());
+  ASSERT_TRUE(store.PersistLine("j", 1, 1, EncodeLine(1, {5e-9, 6e-9}, {7e-9, 8e-9})).ok());
   ASSERT_TRUE(store.MarkIncomplete(r, 1).ok());
   const auto files = store.ResultFiles(store.JobDir("j"));
   const Json inc = Json::parse(FileOf(files, "incomplete.json"));

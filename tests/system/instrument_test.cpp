@@ -697,6 +697,92 @@ TEST_F(Instrument, InterruptionFailEndsTheJobWithItsFinishedLinesMarkedIncomplet
   EXPECT_EQ(nlohmann::json::parse(Slurp(dir_ + "/data/retired/brittle.json"))["attempts"].get<int>(), 1);  // not run again
 }
 
+// "interruption": "resume": kill -9 of afm-controller after some lines; the supervisor restarts it
+// and the job's next attempt starts its raster at the first line not finished, engaged there. The
+// lines before are the first attempt's, byte for byte; the summary states the seam; the image
+// measures the sample as the uninterrupted run (afm sim) does.
+TEST_F(Instrument, InterruptionResumeTakesTheJobOnAtTheFirstLineNotFinished) {
+  Up();
+  const std::string job = JobWith(dir_, "resumable", "medium-steps.json", {{"interruption", "resume"}});
+  ASSERT_EQ(Sh(kBin + "/afm sim --job " + job + " --out " + dir_ + "/sim").rc, 0);
+  ASSERT_EQ(Sh(kBin + "/afm submit " + job + " --id resumable").rc, 0);
+  ASSERT_TRUE(WaitPersistedLines("resumable", 1, 5, 240)) << "not 5 lines of the first attempt";
+  kill(ServicePid("afm-controller"), SIGKILL);
+  const std::string out = WaitStatus(
+      "resumable", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 240);
+  ASSERT_TRUE(Has(out, "\"done\"")) << out;
+  const std::string jd = dir_ + "/data/jobs/resumable";
+  std::vector<std::string> rows1, rows2;
+  {
+    std::istringstream a(Slurp(jd + "/lines/attempt-1.jsonl")), b(Slurp(jd + "/lines/attempt-2.jsonl"));
+    for (std::string r; std::getline(a, r);) rows1.push_back(r);
+    for (std::string r; std::getline(b, r);) rows2.push_back(r);
+  }
+  const int from = static_cast<int>(rows1.size());
+  ASSERT_GE(from, 5);
+  ASSERT_LT(from, 40);
+  ASSERT_EQ(rows2.size(), 40u);
+  for (int l = 0; l < from; ++l) EXPECT_EQ(rows1[l], rows2[l]) << "line " << l << " taken over";
+  for (int l = from; l < 40; ++l) EXPECT_EQ(nlohmann::json::parse(rows2[l])["resume"]["attempt"].get<int>(), 2) << "line " << l;
+  const auto sum = nlohmann::json::parse(Slurp(jd + "/summary.json"));
+  const auto ref = nlohmann::json::parse(Slurp(dir_ + "/sim/summary.json"));
+  ASSERT_TRUE(sum.contains("resumed")) << sum.dump().substr(0, 400);
+  EXPECT_EQ(sum["resumed"]["from_line"].get<int>(), from);
+  EXPECT_EQ(sum["resumed"]["scanned_by"],
+            nlohmann::json::parse("[[1, 0, " + std::to_string(from - 1) + "], [2, " + std::to_string(from) + ", 39]]"));
+  // Constant speed: every line has the samples of the uninterrupted run, so the counts add up.
+  EXPECT_EQ(sum["scan"]["trace"]["samples"], ref["scan"]["trace"]["samples"]);
+  const double h = sum["scan"]["trace"]["steps"]["step_height_image_nm"].get<double>() * 1e-9;
+  const double h_ref = ref["scan"]["trace"]["steps"]["step_height_image_nm"].get<double>() * 1e-9;
+  EXPECT_NEAR(h, h_ref, 0.02 * h_ref) << "step height of the resumed image against afm sim's";
+  EXPECT_EQ(nlohmann::json::parse(Slurp(dir_ + "/data/retired/resumable.json"))["attempts"].get<int>(), 2);
+  std::printf(
+      "[resume] attempt 2 took the raster on at line %d of 40: seam step %.3g m (median line step %.3g m), step height %.4g m "
+      "(afm sim %.4g m)\n",
+      from, sum["resumed"]["seam_step_m"].get<double>(), sum["resumed"]["median_line_step_m"].get<double>(), h, h_ref);
+}
+
+// The sample loop never blocks on the recorder, on the whole instrument (real-time clock): afm-scan
+// frozen (SIGSTOP) for 0.5 s in the middle of a scan takes no RecordBlocks; afm-plant ends the run
+// when the recorder is 5 632 samples behind (94 ms), retracts Z and fails it record_stalled with
+// at most 5 888 samples not taken. (Longer than about 1.5 s and RouDi's process monitoring takes
+// the frozen afm-scan for dead; lockstep waits --record-timeout-s, 10 s, so lockstep is tested in
+// shm_bounds_test.) An attempt that the busy machine interrupts otherwise (a real-time controller
+// late too often) is frozen again, up to 3. The job is then cancelled: on this 2-core machine a
+// real-time attempt run again within seconds of an interruption was itself interrupted
+// ("controller intermittent") in most trials (docs/services.md).
+TEST_F(Instrument, FrozenAfmScanStallsTheRecordStreamAndThePlantRetractsWithinTheBound) {
+  Up("--clock realtime");
+  ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id frozen").rc, 0);
+  const int scan = ServicePid("afm-scan");
+  nlohmann::json stalled;
+  std::string reasons;
+  for (int attempt = 1; attempt <= 3 && stalled.is_null(); ++attempt) {
+    if (!WaitPersistedLines("frozen", attempt, 1, 120)) break;
+    kill(scan, SIGSTOP);
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    kill(scan, SIGCONT);
+    const std::string rep = dir_ + "/data/jobs/frozen/interrupted-" + std::to_string(attempt) + ".json";
+    for (int i = 0; i < 3000 && !fs::exists(rep); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (!fs::exists(rep)) break;  // the attempt was not interrupted
+    const auto ir = nlohmann::json::parse(Slurp(rep));
+    reasons += "attempt " + std::to_string(attempt) + ": " + ir["reason"].get<std::string>() + "\n";
+    if (Has(ir["reason"].get<std::string>(), "record consumer stalled")) stalled = ir;
+  }
+  ASSERT_FALSE(stalled.is_null()) << "no attempt ended record_stalled:\n" << reasons;
+  ASSERT_TRUE(stalled["sequence"].contains("record_stalled_samples")) << stalled.dump().substr(0, 600);
+  const uint64_t behind = stalled["sequence"]["record_stalled_samples"].get<uint64_t>();
+  EXPECT_LE(behind, 5888u);
+  EXPECT_GT(behind, 5632u - 512u);
+  EXPECT_TRUE(stalled["sequence"]["retract"]["released"].get<bool>());
+  std::printf("[frozen afm-scan, real time] afm-plant stopped the run %llu samples ahead of the recorder (bound 5 888), tip released\n",
+              static_cast<unsigned long long>(behind));
+  ASSERT_EQ(Sh(kBin + "/afm cancel frozen").rc, 0);
+  const std::string out = WaitStatus(
+      "frozen", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\"") || Has(o, "\"cancelled\""); }, 120);
+  EXPECT_TRUE(Has(out, "\"done\"") || Has(out, "\"failed\"") || Has(out, "\"cancelled\"")) << out << reasons;  // it ends
+}
+
 // A data folder on a small tmpfs, filled up: the result files do not fit. The attempt fails with
 // the file system's reason, the lines it persisted stay, nothing half-written is left, the job
 // stays accepted and runs again; with space freed it completes with the image of `afm sim`.

@@ -411,6 +411,12 @@ TEST_F(InstrumentLoad, HostileValuesInEveryFieldOfEveryCommandCrashNothing) {
     ASSERT_TRUE(tune->Write(t));
     pace();
   }
+  for (const int32_t line : {-1, 1 << 30, std::numeric_limits<int32_t>::min()}) {  // a raster start outside the job's lines
+    auto r = tr::NewMessage<msg::PlantRun>(n);
+    r.job_id("hostile-line"), r.kind(msg::PLANT_RUN_JOB), r.mode(msg::RUN_CLOCK_DEFAULT), r.job_json(good_job), r.start_line(line);
+    ASSERT_TRUE(run->Write(r));
+    pace();
+  }
   for (const double T : {std::nan(""), std::numeric_limits<double>::infinity(), -1.0, 0.0, 1e300}) {  // the arm's sample period
     auto m = tr::NewMessage<msg::ControllerArm>(n);
     m.run_id("hostile-period"), m.spec_json("{\"name\": \"i\"}"), m.sample_period_s(T);

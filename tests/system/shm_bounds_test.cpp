@@ -182,7 +182,7 @@ TEST_F(RecordStall, LockstepSlowRecorderLosesNothing) {
     }
   });
   for (uint64_t k = 0; k < kSamples && !stop_.load(); ++k) Sample(sink, k);
-  pub_->EndRaster();
+  pub_->EndRaster(true);
   done.store(true);
   recorder.join();
   EXPECT_FALSE(stop_.load()) << pub_->stall_reason();

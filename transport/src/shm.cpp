@@ -230,7 +230,7 @@ void ShmRecordPublisher::SetRun(const std::string& run_id, ClockMode mode, doubl
   mode_ = mode;
   record_timeout_ns_ = static_cast<int64_t>(std::max(record_timeout_s, 1e-3) * 1e9);
   stop_ = stop;
-  stalled_ = false;
+  stalled_ = cut_ = false;
   stalled_samples_ = stalled_blocks_ = 0;
   taken_ = published_samples_ = 0;
   std::memset(cum_, 0, sizeof(cum_));
@@ -334,7 +334,7 @@ void ShmRecordPublisher::OnSample(const frames::SensorFrame& f, const frames::Ac
 
 void ShmRecordPublisher::Flush(bool last) noexcept {
   if (block_ == nullptr && (!last || !StartBlock())) return;
-  if (last) block_->flags |= frames::kBlockLast;
+  if (last) block_->flags |= frames::kBlockLast | (cut_ || stalled_ ? frames::kBlockCut : 0u);
   // A stalled recorder: the block still goes out (publishing never blocks), the run is stopped.
   (void)CreditAllows(block_->count);
   published_samples_ += block_->count;
@@ -346,7 +346,10 @@ void ShmRecordPublisher::Flush(bool last) noexcept {
   ++block_seq_;
 }
 
-void ShmRecordPublisher::EndRaster() { Flush(true); }
+void ShmRecordPublisher::EndRaster(bool complete) {
+  cut_ = !complete;
+  Flush(true);
+}
 
 // ---------------------------------------------------------------------------------------------
 struct ShmRecordSubscriber::Impl {

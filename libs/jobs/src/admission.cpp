@@ -115,7 +115,11 @@ JobEstimate EstimateJob(const scan::Job& job) {
   e.duration_s = e.samples * T;
   const double pixels = L * p.pixels;
   e.image_bytes = pixels * (2 * 5 * 8 + 2 * 4 + 2 * 8);
-  e.disk_bytes = pixels * (10 * (4 + 4) + 2 * 25) + (job.record ? e.raster_samples * 18 * 25 : 0.0);
+  // Images (10 channels, 4-byte GSF pixels and 4 of PNG), the persisted lines (2 height rows of
+  // about 25 characters a pixel), a recording (18 channels a sample); a "resume" job persists all
+  // 10 rows a line, and each of up to 4 attempts writes the whole raster into its lines file.
+  e.disk_bytes =
+      pixels * (10 * (4 + 4) + (job.interruption == "resume" ? 4 * 10 * 25 : 2 * 25)) + (job.record ? e.raster_samples * 18 * 25 : 0.0);
   return e;
 }
 

@@ -3,6 +3,7 @@
 #include "afm/core/json_limits.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -17,6 +18,26 @@ std::string Seconds(double s) {
   char b[32];
   std::snprintf(b, sizeof(b), "%g", s);
   return b;
+}
+
+// The resume point's seam with its size: the mean height step (trace) from the last line taken
+// over to the first line scanned again, against the median of the same step between the other
+// neighbouring lines of the image.
+Json SeamOf(const ResumePoint& p, int attempt, const scan::ImageAssembler& img) {
+  Json seam = p.Seam(attempt);
+  auto step = [&](int l) {
+    const auto a = img.Row(scan::kTrace, scan::kHeightVz, l - 1), b = img.Row(scan::kTrace, scan::kHeightVz, l);
+    double s = 0;
+    for (size_t i = 0; i < a.size(); ++i) s += b[i] - a[i];
+    return a.empty() ? 0.0 : s / static_cast<double>(a.size());
+  };
+  std::vector<double> others;
+  for (int l = 1; l < p.lines; ++l)
+    if (l != p.from_line) others.push_back(std::fabs(step(l)));
+  std::sort(others.begin(), others.end());
+  seam["seam_step_m"] = step(p.from_line);
+  seam["median_line_step_m"] = others.empty() ? 0.0 : others[others.size() / 2];
+  return seam;
 }
 
 }  // namespace
@@ -119,7 +140,9 @@ void Attempt::EmitLine(int l, double now_s) {
   const double el = now_s - t_raster_;
   const std::vector<double> trace = img.Row(scan::kTrace, scan::kHeightVz, l), retrace = img.Row(scan::kRetrace, scan::kHeightVz, l);
   if (log_.store) {
-    if (auto st = log_.store->PersistLine(log_.id, log_.attempt, l, trace, retrace); !st.ok()) {
+    const Json state = log_.resumable ? ResumeState(img, l, log_.attempt, vz_ref_V_, z_ref_m_) : Json();
+    const std::string row = EncodeLine(l, trace, retrace, log_.resumable ? &state : nullptr);
+    if (auto st = log_.store->PersistLine(log_.id, log_.attempt, l, row); !st.ok()) {
       Fail(Fault::kStorage, "line " + std::to_string(l) + " not persisted: " + st.message());
       EndPlans();  // the plant retracts; the lines before this one are on disk
       return;
@@ -139,9 +162,28 @@ bool Attempt::OnBlock(const frames::RecordBlock& b, double now_s) {
   ++next_block_;
   if (!raster_) {
     raster_ = std::make_unique<scan::RasterConsumer>(job_, job_.record ? dir_ + "/" + scan::kRecordingRelPath : "");
-    const scan::RasterStart rs = RasterStartOf(b);
+    scan::RasterStart rs = RasterStartOf(b);
+    if (log_.resume) {  // the heights in the frame of the lines taken over
+      rs.vz_ref_V = log_.resume->vz_ref_V;
+      rs.z_ref_m = log_.resume->z_ref_m;
+    }
+    vz_ref_V_ = rs.vz_ref_V;
+    z_ref_m_ = rs.z_ref_m;
     raster_->BeginRaster(rs);
     auto pl = scan::RasterPlanner::Create(job_.scan, rs.cal);
+    if (pl.ok() && log_.resume) {
+      Status st = pl->StartAt(log_.resume->from_line);
+      if (st.ok()) st = log_.resume->RestoreInto(raster_->mutable_image());
+      for (int l = 0; st.ok() && log_.store && l < log_.resume->from_line; ++l)
+        st = log_.store->PersistLine(log_.id, log_.attempt, l, log_.resume->rows[l] + "\n");
+      if (!st.ok()) {
+        Fail(log_.store && st.code() == StatusCode::kIo ? Fault::kStorage : Fault::kNone,
+             "resume at line " + std::to_string(log_.resume->from_line) + ": " + st.message());
+        EndPlans();
+        return true;
+      }
+      restored_samples_ = log_.resume->tally.samples;
+    }
     if (!pl.ok() && job_.replay_recording.empty()) {
       Fail(Fault::kPlannerRejected, "line plans: " + pl.message());
       EndPlans();
@@ -159,6 +201,11 @@ bool Attempt::OnBlock(const frames::RecordBlock& b, double now_s) {
   for (uint32_t k = 0; k < b.count; ++k) {
     const frames::RecordSample& s = b.samples[k];
     const int l = s.sensor.line;
+    if (log_.resume && cur_line_ < 0 && l >= 0 && l != log_.resume->from_line) {
+      Fail(Fault::kNone, "resumed raster began at line " + std::to_string(l) + ", not " + std::to_string(log_.resume->from_line));
+      EndPlans();
+      return true;
+    }
     if (l > cur_line_ && l >= 0) {
       for (int done_line = std::max(cur_line_, 0); done_line < l && cur_line_ >= 0 && !aborted_; ++done_line) EmitLine(done_line, now_s);
       if (aborted_) return true;
@@ -171,7 +218,10 @@ bool Attempt::OnBlock(const frames::RecordBlock& b, double now_s) {
   PumpPlans();
   if (b.flags & frames::kBlockLast) {
     last_block_ = true;
-    if (cur_line_ >= 0) EmitLine(cur_line_, now_s);
+    // The line the raster ended in is finished only if the raster was not cut: the part of a
+    // line that a stop, a lost controller or a stalled recorder cut is neither persisted nor
+    // handed out.
+    if (cur_line_ >= 0 && !(b.flags & frames::kBlockCut)) EmitLine(cur_line_, now_s);
     out_->Retracting();
   }
   return true;
@@ -223,9 +273,12 @@ Attempt::Conclusion Attempt::Conclude(bool cancel_requested, Store* store, const
   auto q = scan::SequenceResult::FromJson(*seq);
   if (!q.ok()) return end(JobState::kFailed, q.message());
   const scan::ImageAssembler& img = raster_->image();
-  if (q->raster_samples != img.samples())
-    return end(JobState::kFailed,
-               "sample count mismatch: plant " + std::to_string(q->raster_samples) + ", recorded " + std::to_string(img.samples()));
+  if (q->raster_samples != img.samples() - restored_samples_)
+    return end(JobState::kFailed, "sample count mismatch: plant " + std::to_string(q->raster_samples) + ", recorded " +
+                                      std::to_string(img.samples() - restored_samples_));
+  if (log_.resume && q->start_line != log_.resume->from_line)
+    return end(JobState::kFailed, "the plant's raster began at line " + std::to_string(q->start_line) + ", not at the resume line " +
+                                      std::to_string(log_.resume->from_line));
   // A refused write: interrupted (the job runs again), what is persisted stays.
   auto storage = [&](const std::string& why) {
     c.interrupted = true;
@@ -236,6 +289,7 @@ Attempt::Conclusion Attempt::Conclude(bool cancel_requested, Store* store, const
   };
   if (auto st = raster_->Close(); !st.ok()) return storage("recording: " + st.message());
   scan::SimResult r = scan::AssembleResult(job_, *q, img);
+  if (log_.resume) r.summary["resumed"] = SeamOf(*log_.resume, log_.attempt, img);
   auto staging = store->StagingDir(id, log_.attempt);
   if (!staging.ok()) return storage("result files: " + staging.message());
   Status st = scan::WriteOutputs(job_, r, *staging);

@@ -218,20 +218,20 @@ class FileStore final : public Store {
     return WriteFileAtomic(d + "/interrupted-" + std::to_string(attempt) + ".json", EncodeInterruption(attempt, why, result_json));
   }
 
-  Status PersistLine(const std::string& id, int attempt, int line, const std::vector<double>& trace_m,
-                     const std::vector<double>& retrace_m) override {
+  Status PersistLine(const std::string& id, int attempt, int line, const std::string& row) override {
     const std::string d = JobDir(id) + "/lines";
     if (!MakeDirs(d)) return Status::Io("cannot create " + d + ": " + Why());
     const std::string p = LinesPath(id, attempt);
     const int fd = open(p.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC | (line == 0 ? O_TRUNC : 0), 0644);
     if (fd < 0) return Status::Io("cannot write " + p + ": " + Why());
-    const std::string row = EncodeLine(line, trace_m, retrace_m);
     const bool ok = WriteAll(fd, row) && fdatasync(fd) == 0;
     const std::string why = ok ? "" : Why();
     const bool closed = close(fd) == 0;
     if (!ok || !closed) return Status::Io("cannot write line " + std::to_string(line) + " to " + p + ": " + (ok ? Why() : why));
     return line == 0 ? SyncPath(d) : Status::Ok();
   }
+
+  std::string Lines(const std::string& id, int attempt) override { return ReadFile(LinesPath(id, attempt)); }
 
   Result<std::string> StagingDir(const std::string& id, int attempt) override {
     const std::string d = JobDir(id) + "/.staging-" + std::to_string(attempt);

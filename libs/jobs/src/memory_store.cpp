@@ -87,15 +87,19 @@ Status MemoryStore::RecordInterruption(const std::string& id, int attempt, const
   return WriteFile(JobDir(id), "interrupted-" + std::to_string(attempt) + ".json", EncodeInterruption(attempt, why, result_json));
 }
 
-Status MemoryStore::PersistLine(const std::string& id, int attempt, int line, const std::vector<double>& trace_m,
-                                const std::vector<double>& retrace_m) {
-  const std::string row = EncodeLine(line, trace_m, retrace_m);
+Status MemoryStore::PersistLine(const std::string& id, int attempt, int line, const std::string& row) {
   std::lock_guard<std::mutex> l(mu_);
   const std::string key = id + "/" + std::to_string(attempt);
   if (fail_writes_) return Refused(JobDir(id) + "/lines/attempt-" + std::to_string(attempt) + ".jsonl");
   if (line == 0) lines_[key].clear();
   lines_[key] += row;
   return Status::Ok();
+}
+
+std::string MemoryStore::Lines(const std::string& id, int attempt) {
+  std::lock_guard<std::mutex> l(mu_);
+  const auto it = lines_.find(id + "/" + std::to_string(attempt));
+  return it == lines_.end() ? std::string() : it->second;
 }
 
 Result<std::string> MemoryStore::StagingDir(const std::string& id, int attempt) {

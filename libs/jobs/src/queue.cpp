@@ -88,6 +88,7 @@ Queue::SubmitAnswer Queue::Submit(const std::string& id, const std::string& clie
   e.document_hash = hash;
   e.lines = job->scan.lines;
   e.fail_on_interruption = job->interruption == "fail";
+  e.resume_on_interruption = job->interruption == "resume";
   std::lock_guard<std::mutex> l(mu_);
   if (jobs_.count(id)) return refuse(Refusal::kDuplicateId, "job_id: '" + id + "' was submitted at the same time");
   e.order = next_order_++;

@@ -39,7 +39,7 @@ Result<std::string> EncodeJournalEntry(const JobRecord& r) {
                   {"order", r.order},
                   {"attempts", r.attempts},
                   {"lines", r.lines},
-                  {"interruption", r.fail_on_interruption ? "fail" : "restart"},
+                  {"interruption", r.fail_on_interruption ? "fail" : (r.resume_on_interruption ? "resume" : "restart")},
                   {"document_hash", r.document_hash.empty() ? DocumentHash(r.document) : r.document_hash},
                   {"job", std::move(*doc)}};
   return Text(q, 1);
@@ -53,7 +53,9 @@ JobRecord DecodeJournalEntry(const Json& q) {
   e.order = q.value("order", uint64_t{0});
   e.attempts = q.value("attempts", 0);
   e.lines = q.value("lines", 0);
-  e.fail_on_interruption = q.value("interruption", std::string("restart")) == "fail";
+  const std::string interruption = q.value("interruption", std::string("restart"));
+  e.fail_on_interruption = interruption == "fail";
+  e.resume_on_interruption = interruption == "resume";
   e.document_hash = q.value("document_hash", DocumentHash(e.document));
   return e;
 }
@@ -84,8 +86,10 @@ std::string EncodeInterruption(int attempt, const std::string& why, const std::s
   return Text(j, 1);
 }
 
-std::string EncodeLine(int line, const std::vector<double>& trace_m, const std::vector<double>& retrace_m) {
-  return Text(Json({{"line", line}, {"trace_m", trace_m}, {"retrace_m", retrace_m}}), -1) + "\n";
+std::string EncodeLine(int line, const std::vector<double>& trace_m, const std::vector<double>& retrace_m, const Json* resume) {
+  Json row = {{"line", line}, {"trace_m", trace_m}, {"retrace_m", retrace_m}};
+  if (resume != nullptr) row["resume"] = *resume;
+  return Text(row, -1) + "\n";
 }
 
 std::string EncodeIncomplete(const JobRecord& r, int attempt, long lines_done) {

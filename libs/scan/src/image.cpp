@@ -92,6 +92,38 @@ std::vector<double> ImageAssembler::Row(Dir d, Channel c, int line) const {
   return v;
 }
 
+AssemblerTally ImageAssembler::tally() const {
+  AssemblerTally t;
+  t.stats = stats_;
+  t.contact_losses = losses_;
+  t.lost_samples = lost_samples_;
+  t.samples = samples_;
+  t.was_contact = was_contact_;
+  t.max_force_N = max_force_;
+  return t;
+}
+
+void ImageAssembler::Restore(const AssemblerTally& t) {
+  stats_ = t.stats;
+  losses_ = t.contact_losses;
+  lost_samples_ = t.lost_samples;
+  samples_ = t.samples;
+  was_contact_ = t.was_contact;
+  max_force_ = t.max_force_N;
+}
+
+Status ImageAssembler::RestoreRow(Dir d, Channel c, int line, const std::vector<double>& values) {
+  if (line < 0 || line >= p_.lines || values.size() != static_cast<size_t>(p_.pixels))
+    return Status::InvalidArgument("restored row: line " + std::to_string(line) + " with " + std::to_string(values.size()) +
+                                   " pixels (the raster has " + std::to_string(p_.lines) + " lines of " + std::to_string(p_.pixels) + ")");
+  const size_t row = static_cast<size_t>(line) * p_.pixels;
+  for (int i = 0; i < p_.pixels; ++i) {
+    sum_[d][c][row + i] = values[i];
+    count_[d][row + i] = 1;  // sum / 1: the restored value exactly
+  }
+  return Status::Ok();
+}
+
 Image ImageAssembler::Take(Dir d, Channel c) const {
   Image im;
   im.nx = p_.pixels;

@@ -45,7 +45,9 @@ Result<Job> ReplayJobFromJson(const Json& j, const std::string& path, const Path
   const Json* ctl = r.object("controller", false);
   const bool has_seed = r.has("seed");
   if (has_seed) r.number("seed", 0, 9007199254740992.0);
-  const std::string interruption = r.choice_or("interruption", "restart", {"restart", "fail"});
+  const std::string interruption = r.choice_or("interruption", "restart", {"restart", "fail", "resume"});
+  if (interruption == "resume")
+    r.fail("interruption", "\"resume\" is not possible for a replay job (the recording is replayed whole; allowed \"restart\", \"fail\")");
   r.reject_unknown();
   if (!r.ok()) return r.status();
   if (files != nullptr) {
@@ -213,7 +215,10 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path, const PathPoli
     if (r.ok() && (!s.is_number_integer() || sd != std::floor(sd))) r.fail("seed", "must be an integer in [0, 2^53]");
     if (r.ok()) job.seed = s.get<uint64_t>();
   }
-  job.interruption = r.choice_or("interruption", "restart", {"restart", "fail"});
+  job.interruption = r.choice_or("interruption", "restart", {"restart", "fail", "resume"});
+  if (job.interruption == "resume" && job.record)
+    r.fail("interruption",
+           "\"resume\" is not possible with options.record (a recording is one uninterrupted raster; allowed \"restart\", \"fail\")");
   r.reject_unknown();
   if (!r.ok()) return r.status();
   if (job.tip_dilation != "none" && job.scan.angle_deg != 0.0)

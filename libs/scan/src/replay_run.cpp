@@ -68,7 +68,7 @@ Result<SequenceResult> RunReplay(SimSetup& s, const SequenceOptions& o) {
     (void)loop::ExchangeSample(link, f, &a);  // a held answer is counted by its kActNoAnswer flag
     count.OnSample(f, a, out);
   }
-  o.observer->EndRaster();
+  o.observer->EndRaster(k == R.size() && !link.lost());
   r.raster_samples = k;
   r.samples = k;
   r.scan_time_s = static_cast<double>(k) * T;

@@ -12,7 +12,7 @@ bool StopRequested(const SequenceOptions& o) {
 }
 
 Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>* stop, SequenceResult* rp, loop::LoopState* stp,
-                       double* vx0, double* vy0, CountingSink* count) {
+                       double* vx0, double* vy0, CountingSink* count, int start_line) {
   SequenceResult& r = *rp;
   loop::LoopState& st = *stp;
   physics::Plant& plant = *s.plant;
@@ -32,7 +32,7 @@ Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>*
   cal.sample_period_s = T;
   auto probe = RasterTrajectory::Create(s.job.scan, cal);
   if (!probe.ok()) return probe.status();
-  probe->Position(0.0, 0, vx0, vy0);
+  probe->Position(0.0, start_line, vx0, vy0);
   st.vz_V = s.vz_start_V;
   auto eng = Engage(plant, &st, *vx0, *vy0, s.setpoint_defl_V, s.job.engage);
   if (!eng.ok()) return eng.status();

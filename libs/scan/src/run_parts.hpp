@@ -92,9 +92,11 @@ class InProcessFeedback final : public FeedbackLink {
 bool StopRequested(const SequenceOptions& o);
 
 // Calibration facts, reset, baseline + engage, bumpless hand-over to the feedback link (first
-// frame flagged kSensorRunStart) and settling at the set-point: the start of every run.
+// frame flagged kSensorRunStart) and settling at the set-point: the start of every run. The tip
+// engages at the start of raster line start_line (x_frac 0; a resumed job's first line), *vx0 and
+// *vy0 that position (control volts).
 Status EngageAndSettle(SimSetup& s, FeedbackLink& link, const std::atomic<bool>* stop, SequenceResult* rp, loop::LoopState* stp,
-                       double* vx0, double* vy0, CountingSink* count);
+                       double* vx0, double* vy0, CountingSink* count, int start_line = 0);
 
 // The raster at constant speed without holds, s (the reference of the scan-time overhead).
 double PlannedScanTime(const RasterParams& sp, const RasterTrajectory& t, double T);

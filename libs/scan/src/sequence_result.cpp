@@ -41,6 +41,7 @@ Json SequenceResult::ToJson() const {
   j["invalid_samples"] = invalid_samples;
   j["no_answer_samples"] = no_answer_samples;
   j["plan_wait_samples"] = plan_wait_samples;
+  if (start_line > 0) j["start_line"] = start_line;  // a resumed raster (absent: line 0, as before)
   j["stopped"] = stopped;
   j["stop_reason"] = stop_reason;
   return j;
@@ -88,6 +89,7 @@ Result<SequenceResult> SequenceResult::FromJson(const Json& j) {
     r.invalid_samples = j.at("invalid_samples").get<uint64_t>();
     r.no_answer_samples = j.at("no_answer_samples").get<uint64_t>();
     r.plan_wait_samples = j.value("plan_wait_samples", uint64_t{0});
+    r.start_line = j.value("start_line", 0);
     r.stopped = j.at("stopped").get<bool>();
     r.stop_reason = j.at("stop_reason").get<std::string>();
     return r;

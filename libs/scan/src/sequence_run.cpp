@@ -27,7 +27,10 @@ Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
   loop::LoopState st;
   double vx0 = 0, vy0 = 0;
   CountingSink settle_count(nullptr);
-  AFM_RETURN_IF_ERROR(EngageAndSettle(s, link, o.stop, &r, &st, &vx0, &vy0, &settle_count));
+  if (o.start_line < 0 || o.start_line >= sp.lines)
+    return Status::InvalidArgument("start_line: " + std::to_string(o.start_line) + " outside [0, " + std::to_string(sp.lines) + ")");
+  r.start_line = o.start_line;
+  AFM_RETURN_IF_ERROR(EngageAndSettle(s, link, o.stop, &r, &st, &vx0, &vy0, &settle_count, o.start_line));
   RasterCalibration cal;
   cal.k_xy_m_per_V = s.k_xy_m_per_V;
   cal.sample_period_s = T;
@@ -39,6 +42,7 @@ Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
   cal.dc_gain_V_per_V = r.engage.dc_gain_V_per_V > 0 ? r.engage.dc_gain_V_per_V : 1.0;
   auto traj = RasterTrajectory::Create(sp, cal);
   if (!traj.ok()) return traj.status();
+  AFM_RETURN_IF_ERROR(traj->StartAt(o.start_line));
   r.vz_ref_V = st.vz_height_applied_V;
   r.z_ref_m = st.last.z_m;
   RasterStart rs;
@@ -66,7 +70,7 @@ Result<SequenceResult> RunSequence(SimSetup& s, const SequenceOptions& o) {
     }
     r.pass_speeds_m_s = traj->pass_speeds();
   }
-  o.observer->EndRaster();
+  o.observer->EndRaster(!StopRequested(o) && !link.lost() && plan_lost.empty());
   r.raster_samples = st.seq - seq0;
   r.scan_time_s = static_cast<double>(st.seq - seq0) * T;
   r.planned_scan_time_s = PlannedScanTime(sp, *traj, T);

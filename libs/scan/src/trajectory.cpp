@@ -104,9 +104,17 @@ Result<RasterPlanner> RasterPlanner::Create(const RasterParams& p, const RasterC
   return t;
 }
 
+Status RasterPlanner::StartAt(int line) {
+  if (line < 0 || line >= p_.lines)
+    return Status::InvalidArgument("scan: start line " + std::to_string(line) + " outside [0, " + std::to_string(p_.lines) + ")");
+  start_line_ = line;
+  Restart();
+  return Status::Ok();
+}
+
 void RasterPlanner::Restart() {
   v_ = v0_;
-  line_ = 0;
+  line_ = start_line_;
   passes_done_ = 0;
   issued_ = 0;
   speeds_.clear();
@@ -129,7 +137,7 @@ int RasterPlanner::PassSamples(double v) const {
 uint64_t RasterPlanner::planned_samples() const {
   const uint64_t tr = PassSamples(v0_);
   const uint64_t re = PassSamples(p_.kind == "ramp" ? v0_ * p_.flyback_factor : v0_);
-  const uint64_t L = static_cast<uint64_t>(p_.lines);
+  const uint64_t L = static_cast<uint64_t>(p_.lines - start_line_);
   return L * (tr + re + turn_n_) + (L - 1) * hold_n_;
 }
 

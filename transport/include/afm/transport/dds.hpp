@@ -37,7 +37,7 @@ class Topic;
 namespace afm::transport {
 
 // The version of idl/afm.idl every message carries in `schema`; receivers refuse other versions.
-inline constexpr uint16_t kSchemaVersion = 3;
+inline constexpr uint16_t kSchemaVersion = 4;
 
 struct DdsConfig {
   int domain_id = 0;

@@ -1,4 +1,4 @@
-// The enums of idl/afm.idl (schema 3) by name, and what a receiver concludes from a fault.
+// The enums of idl/afm.idl (schema 4) by name, and what a receiver concludes from a fault.
 // Names are the lower-case words people and JSON documents use ("queued", "lockstep", ...): the
 // CLI prints them, afm-scan's job list (JobList.jobs_json) and persisted queue carry them.
 #pragma once

@@ -149,7 +149,7 @@ class ShmRecordPublisher final : public loop::SequenceObserver, public loop::Sam
   uint64_t stalled_samples() const { return stalled_samples_; }
   std::string stall_reason() const;
   loop::SampleSink* BeginRaster(const loop::RasterStart& rs) override;
-  void EndRaster() override;
+  void EndRaster(bool complete) override;
   void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& truth) noexcept override;
   uint64_t loan_failures() const { return loan_failures_; }
   bool recorder_present() const;
@@ -181,6 +181,7 @@ class ShmRecordPublisher final : public loop::SequenceObserver, public loop::Sam
   // blocks (cum_[seq % 64]); samples published in all.
   uint64_t taken_ = 0, published_samples_ = 0, cum_[64] = {0};
   bool stalled_ = false;
+  bool cut_ = false;  // EndRaster(false): the last block is flagged kBlockCut
   uint64_t stalled_samples_ = 0, stalled_blocks_ = 0;
 };
 

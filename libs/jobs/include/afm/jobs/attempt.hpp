@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "afm/jobs/peers.hpp"
+#include "afm/jobs/resume.hpp"
 #include "afm/jobs/retry.hpp"
 #include "afm/jobs/state.hpp"
 #include "afm/jobs/store.hpp"
@@ -61,6 +62,12 @@ struct AttemptLog {
   Store* store = nullptr;
   std::string id;   // the job
   int attempt = 0;  // 1-based, counted across restarts (JobRecord::attempts)
+  // Interruption "resume" (resume.hpp): each line is persisted with its resume state; resume (not
+  // null: must outlive the attempt) takes the raster on at resume->from_line, the plant having
+  // been asked to start its raster there (PlantRun.start_line): the lines before are restored
+  // from it (and written into this attempt's lines file first), the image references kept.
+  bool resumable = false;
+  const ResumePoint* resume = nullptr;
 };
 
 class Attempt {
@@ -119,6 +126,8 @@ class Attempt {
   AttemptListener* out_;
   AttemptLog log_;
   std::unique_ptr<scan::RasterConsumer> raster_;
+  double vz_ref_V_ = 0, z_ref_m_ = 0;  // the image references of the raster (a resumed one: the first raster's)
+  uint64_t restored_samples_ = 0;      // raster samples of the restored lines (not this plant run's)
   std::optional<scan::RasterPlanner> planner_;
   uint64_t plans_sent_ = 0, plans_started_ = 0, next_block_ = 0;
   bool plans_ended_ = false, last_block_ = false, plant_done_ = false, plant_failed_ = false, aborted_ = false;

@@ -27,8 +27,8 @@ class MemoryStore final : public Store {
   std::optional<JobRecord> FindRetired(const std::string& id) override;
   std::string JobDir(const std::string& id) const override { return root_ + "/jobs/" + id; }
   Status RecordInterruption(const std::string& id, int attempt, const std::string& why, const std::string& result_json) override;
-  Status PersistLine(const std::string& id, int attempt, int line, const std::vector<double>& trace_m,
-                     const std::vector<double>& retrace_m) override;
+  Status PersistLine(const std::string& id, int attempt, int line, const std::string& row) override;
+  std::string Lines(const std::string& id, int attempt) override;
   Result<std::string> StagingDir(const std::string& id, int attempt) override;
   Status PublishResult(const std::string& id, const std::string& staging_dir, const std::string& document) override;
   Status MarkIncomplete(const JobRecord& r, int attempt) override;

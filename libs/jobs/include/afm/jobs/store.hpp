@@ -28,14 +28,15 @@ struct JobRecord {
   std::string document;  // the job (afm-job/1) as accepted, compact JSON
   uint64_t order = 0;    // acceptance order (journal order), unique per data folder
   JobState state = JobState::kQueued;
-  std::string reason;                 // why it failed / was cancelled, or what it waits for
-  std::string out_dir;                // the job folder once its result files are written
-  int line = -1, lines = 0;           // progress: lines finished / of the raster
-  double progress = 0;                // [0, 1]
-  double eta_s = -1;                  // estimated time to the end of the raster, s (-1: not known)
-  int attempts = 0;                   // attempts started (journalled at each start, so it survives restarts)
-  std::string document_hash;          // DocumentHash(document): what a resubmission of the id is compared with
-  bool fail_on_interruption = false;  // the job's "interruption": "fail" (else "restart")
+  std::string reason;                   // why it failed / was cancelled, or what it waits for
+  std::string out_dir;                  // the job folder once its result files are written
+  int line = -1, lines = 0;             // progress: lines finished / of the raster
+  double progress = 0;                  // [0, 1]
+  double eta_s = -1;                    // estimated time to the end of the raster, s (-1: not known)
+  int attempts = 0;                     // attempts started (journalled at each start, so it survives restarts)
+  std::string document_hash;            // DocumentHash(document): what a resubmission of the id is compared with
+  bool fail_on_interruption = false;    // the job's "interruption": "fail"
+  bool resume_on_interruption = false;  // the job's "interruption": "resume" (neither: "restart")
 };
 
 // The hash of a job document that tombstones and journal entries keep: 64-bit FNV-1a of the
@@ -62,8 +63,9 @@ void DecodeTombstone(const Json& t, JobRecord* e);
 std::string EncodeFinalStatus(const JobRecord& r);
 // interrupted-<attempt>.json {"attempt", "reason", "sequence" (result_json when it is JSON)};
 std::string EncodeInterruption(int attempt, const std::string& why, const std::string& result_json);
-// one persisted line {"line", "trace_m", "retrace_m"} and its newline;
-std::string EncodeLine(int line, const std::vector<double>& trace_m, const std::vector<double>& retrace_m);
+// one persisted line {"line", "trace_m", "retrace_m"} and its newline; with resume (a job whose
+// interruption is "resume", resume.hpp) also "resume": *resume;
+std::string EncodeLine(int line, const std::vector<double>& trace_m, const std::vector<double>& retrace_m, const Json* resume = nullptr);
 // incomplete.json of a job ended unfinished after `attempt` with lines_done lines persisted.
 std::string EncodeIncomplete(const JobRecord& r, int attempt, long lines_done);
 
@@ -92,10 +94,11 @@ class Store {
   // Attempt `attempt` of the job was interrupted by the instrument (why; the plant's partial
   // sequence result, JSON or empty).
   virtual Status RecordInterruption(const std::string& id, int attempt, const std::string& why, const std::string& result_json) = 0;
-  // One finished line of attempt `attempt`: the trace and retrace height rows, m; on disk (written
-  // and fdatasync'd) when this returns Ok.
-  virtual Status PersistLine(const std::string& id, int attempt, int line, const std::vector<double>& trace_m,
-                             const std::vector<double>& retrace_m) = 0;
+  // One finished line of attempt `attempt` (row: EncodeLine's text, the trace and retrace height
+  // rows); on disk (written and fdatasync'd) when this returns Ok. Line 0 starts the file anew.
+  virtual Status PersistLine(const std::string& id, int attempt, int line, const std::string& row) = 0;
+  // The lines attempt `attempt` persisted (EncodeLine's rows, in order; empty when none).
+  virtual std::string Lines(const std::string& id, int attempt) = 0;
   // An empty folder for the result files of attempt `attempt` (on the job folder's file system).
   virtual Result<std::string> StagingDir(const std::string& id, int attempt) = 0;
   // The files of staging_dir and the accepted document (job.json) into the job folder: each one

@@ -37,7 +37,9 @@ class SequenceObserver {
  public:
   virtual ~SequenceObserver() = default;
   virtual SampleSink* BeginRaster(const RasterStart& rs) = 0;
-  virtual void EndRaster() {}
+  // complete: the raster ran to its last sample (false: it was cut, by a stop request, a lost
+  // controller or lost line plans; the line it ended in is not finished).
+  virtual void EndRaster(bool complete) { (void)complete; }
 };
 
 // A closed-loop link that can declare its controller lost (silence): the sequence then ends the

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "afm/core/json.hpp"
+#include "afm/core/status.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/scan/trajectory.hpp"
 
@@ -44,6 +45,15 @@ struct PassStats {
   double rms_error_V() const { return samples ? std::sqrt(sum_sq_error_V2 / samples) : 0.0; }
 };
 
+// What an assembler has counted over the samples it took (a resumed raster carries it on from the
+// attempt that scanned the lines before).
+struct AssemblerTally {
+  std::array<PassStats, 2> stats;
+  uint64_t contact_losses = 0, lost_samples = 0, samples = 0;
+  bool was_contact = true;
+  double max_force_N = 0;
+};
+
 class ImageAssembler final : public loop::SampleSink {
  public:
   ImageAssembler(const RasterParams& p, double k_zp_m_per_V, double vz_ref_V, double z_ref_m);
@@ -58,6 +68,12 @@ class ImageAssembler final : public loop::SampleSink {
   double max_force_N() const { return max_force_; }
   uint64_t samples() const { return samples_; }
   void set_sample_period(double dt) { dt_ = dt; }
+  // A resumed raster (interruption "resume"): the counts of the samples taken before, and each
+  // finished line of the earlier attempt as its pixel values (Row(d, c, line) of that attempt's
+  // assembler; pixels values, else InvalidArgument). Row and Take then give exactly those values.
+  AssemblerTally tally() const;
+  void Restore(const AssemblerTally& t);
+  Status RestoreRow(Dir d, Channel c, int line, const std::vector<double>& values);
 
  private:
   void FillRow(Dir d, Channel c, int r, double* out) const;

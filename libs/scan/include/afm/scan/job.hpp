@@ -49,8 +49,9 @@ struct Job {
   uint64_t seed = 0;
   // What the instrument does when it interrupts the job (a service lost, disk full, afm-scan
   // restarted): "restart" (default) runs it again from its start, "fail" ends it failed with the
-  // lines finished so far (marked incomplete). `afm sim` runs in one process and is never
-  // interrupted: the field does not change its result.
+  // lines finished so far (marked incomplete), "resume" runs it again from the first line not
+  // finished (re-engaged at that line; not with options.record or a replay). `afm sim` runs in one
+  // process and is never interrupted: the field does not change its result.
   std::string interruption = "restart";
   Json doc;  // the document as given
 

@@ -20,7 +20,8 @@ struct PlantRunFields {
   std::string run_id;  // PlantRun.job_id: the run's id (afm-scan's run-<pid>-<n>, afm-tuner's request id)
   uint32_t kind = 0;
   uint32_t mode = 0;
-  std::string json;  // PlantRun.job_json
+  std::string json;        // PlantRun.job_json
+  int32_t start_line = 0;  // PlantRun.start_line: a job's raster begins at this line (checked by the run)
 };
 
 class PendingRuns {

@@ -26,7 +26,8 @@ class RasterConsumer final : public SequenceObserver, public loop::SampleSink {
   loop::SampleSink* BeginRaster(const RasterStart& rs) override;
   void OnSample(const frames::SensorFrame& f, const frames::ActuatorFrame& a, const physics::PlantOutput& truth) noexcept override;
   bool started() const { return img_ != nullptr; }
-  const ImageAssembler& image() const { return *img_; }  // requires started()
+  const ImageAssembler& image() const { return *img_; }   // requires started()
+  ImageAssembler* mutable_image() { return img_.get(); }  // a resumed raster's restored lines (null before BeginRaster)
   // Ok, or why the recorder could not be opened.
   const Status& status() const { return status_; }
   // Closes the recording (no-op without one): its files are complete after an Ok.

@@ -60,6 +60,7 @@ struct SequenceResult {
   uint64_t invalid_samples = 0;    // closed-loop answers flagged invalid input
   uint64_t no_answer_samples = 0;  // closed-loop samples without an answer (command held)
   uint64_t plan_wait_samples = 0;  // raster samples held while no line plan had arrived (remote plans)
+  int start_line = 0;              // the raster's first line (SequenceOptions::start_line; in the JSON when > 0)
   bool stopped = false;            // the raster ended early (stop request or lost controller)
   std::string stop_reason;
   Json ToJson() const;
@@ -79,6 +80,9 @@ struct SequenceOptions {
   // started from RasterStart::cal); null: planned here (RasterTrajectory).
   PlanSource* plans = nullptr;
   const std::atomic<bool>* stop = nullptr;  // set: end the settle/raster early, then retract
+  // The raster begins at this line, [0, lines) (interruption "resume": the earlier lines were
+  // scanned by an earlier attempt); the tip engages at its start. 0: the whole raster.
+  int start_line = 0;
 };
 
 // Runs the job's sequence on s.plant: baseline and engage (open-loop ramp), bumpless hand-over

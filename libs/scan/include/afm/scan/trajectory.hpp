@@ -86,6 +86,10 @@ class RasterPlanner {
   enum class Poll { kPlan, kWait, kDone };
   // Validates; precomputes nothing large (plans any number of lines without allocating).
   static Result<RasterPlanner> Create(const RasterParams& p, const RasterCalibration& c);
+  // The raster begins at line `line` (a resumed job: the lines before it were scanned by an
+  // earlier attempt), at the nominal speed; [0, lines), else InvalidArgument. Restarts.
+  Status StartAt(int line);
+  // Back to the first line planned (StartAt's, 0 by default), the speed to nominal.
   void Restart();
   // The next segment (plan->sequence numbered from 0; run_id left to the caller). kWait: variable
   // speed and the last planned pass has samples not yet given to Observe (only when
@@ -105,7 +109,7 @@ class RasterPlanner {
   const std::vector<double>& pass_speeds() const { return speeds_; }
   int passes_done() const { return passes_done_; }
   uint64_t plans_issued() const { return issued_; }
-  uint64_t planned_samples() const;  // for constant speed: exact total count
+  uint64_t planned_samples() const;  // for constant speed: exact total count (from the start line on)
 
  private:
   enum class Seg { kTrace, kTurnHold, kRetrace, kLineHold, kDone };
@@ -116,6 +120,7 @@ class RasterPlanner {
   double v0_ = 0, v_ = 0, cos_ = 1, sin_ = 0;
   Seg next_ = Seg::kTrace;
   int line_ = 0, turn_n_ = 0, hold_n_ = 0;
+  int start_line_ = 0;
   int passes_done_ = 0;
   uint64_t issued_ = 0;
   std::vector<double> speeds_;
@@ -145,6 +150,7 @@ class PlanPlayer {
 class RasterTrajectory final : public loop::Trajectory {
  public:
   static Result<RasterTrajectory> Create(const RasterParams& p, const RasterCalibration& c);
+  Status StartAt(int line) { return planner_.StartAt(line); }  // RasterPlanner::StartAt
   bool Next(loop::PlanSample* s) noexcept override;
   void Observe(const frames::SensorFrame& f, const frames::ActuatorFrame& a) noexcept override;
   void Restart();
