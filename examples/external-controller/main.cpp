@@ -7,7 +7,7 @@
 //  * iceoryx (payloads of include/afm/frames.hpp): take {"AFM", instrument, "SensorFrame"}, publish
 //    one {"AFM", instrument, "ActuatorFrame"} per frame with the same seq, before the next sample;
 //  * a frame flagged kSensorRunStart starts the run bumplessly: x = vz_applied_V;
-//  * messages carry `schema` 3 (idl/afm.idl); arms of another version are dropped.
+//  * messages carry `schema` 4 (idl/afm.idl); arms of another version are dropped.
 // Silence (no answer within the plant's budget) makes afm-plant hold Vz, then retract and fail
 // the run. Stop with SIGINT.
 #include <sched.h>
@@ -38,7 +38,7 @@ namespace fdds = eprosima::fastdds::dds;
 
 static std::atomic<bool> g_stop{false};
 // The version of idl/afm.idl this controller was built against (every message's `schema`).
-static constexpr unsigned short kSchema = 3;
+static constexpr unsigned short kSchema = 4;
 
 int main() {
   std::signal(SIGINT, [](int) { g_stop = true; });

@@ -72,7 +72,7 @@ TEST(Header, NewMessageFillsSchemaAndInstrument) {
   EXPECT_EQ(m.schema(), kSchemaVersion);
   EXPECT_EQ(m.instrument(), "lab-2");
   EXPECT_TRUE(SchemaOk(m));
-  EXPECT_EQ(kSchemaVersion, 3);
+  EXPECT_EQ(kSchemaVersion, 4);
   msg::JobSubmit old;
   old.schema(1);
   EXPECT_FALSE(SchemaOk(old));

@@ -12,13 +12,10 @@ constexpr const char* kDirNames[] = {"trace", "retrace"};
 
 Json TallyJson(const scan::AssemblerTally& t) {
   Json stats = Json::array();
-  for (const auto& s : t.stats) stats.push_back({{"samples", s.samples}, {"max_abs_error_V", s.max_abs_error_V}, {"sum_sq_error_V2", s.sum_sq_error_V2}});
-  return {{"stats", stats},
-          {"contact_losses", t.contact_losses},
-          {"lost_samples", t.lost_samples},
-          {"samples", t.samples},
-          {"was_contact", t.was_contact},
-          {"max_force_N", t.max_force_N}};
+  for (const auto& s : t.stats)
+    stats.push_back({{"samples", s.samples}, {"max_abs_error_V", s.max_abs_error_V}, {"sum_sq_error_V2", s.sum_sq_error_V2}});
+  return {{"stats", stats},       {"contact_losses", t.contact_losses}, {"lost_samples", t.lost_samples},
+          {"samples", t.samples}, {"was_contact", t.was_contact},       {"max_force_N", t.max_force_N}};
 }
 
 // Throws nlohmann's exceptions on a malformed tally.

@@ -37,9 +37,9 @@ struct ResumePoint {
   int from_attempt = 0;  // the attempt whose lines file holds lines [0, from_line)
   int lines = 0;         // of the raster
   double vz_ref_V = 0, z_ref_m = 0;
-  scan::AssemblerTally tally;        // after line from_line - 1
-  std::vector<std::string> rows;     // the persisted rows of lines [0, from_line), as written
-  std::vector<int> scanned_by;       // per line: the attempt that scanned it
+  scan::AssemblerTally tally;     // after line from_line - 1
+  std::vector<std::string> rows;  // the persisted rows of lines [0, from_line), as written
+  std::vector<int> scanned_by;    // per line: the attempt that scanned it
   // Puts lines [0, from_line) into img (every channel, both directions) and its tally.
   Status RestoreInto(scan::ImageAssembler* img) const;
   // {"from_line", "lines", "lines_from_attempt", "scanned_by": [[attempt, first line, last line]...],
