@@ -749,8 +749,8 @@ TEST_F(Instrument, InterruptionResumeTakesTheJobOnAtTheFirstLineNotFinished) {
 // the frozen afm-scan for dead; lockstep waits --record-timeout-s, 10 s, so lockstep is tested in
 // shm_bounds_test.) An attempt that the busy machine interrupts otherwise (a real-time controller
 // late too often) is frozen again, up to 3. The job is then cancelled: on this 2-core machine a
-// real-time attempt run again within seconds of an interruption was itself interrupted
-// ("controller intermittent") in most trials (docs/services.md).
+// real-time attempt is interrupted by any other load (the `afm status` polls of WaitStatus are
+// enough; docs/services.md), so its end is not asserted to be done.
 TEST_F(Instrument, FrozenAfmScanStallsTheRecordStreamAndThePlantRetractsWithinTheBound) {
   Up("--clock realtime");
   ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id frozen").rc, 0);
