@@ -783,6 +783,60 @@ TEST_F(Instrument, FrozenAfmScanStallsTheRecordStreamAndThePlantRetractsWithinTh
   EXPECT_TRUE(Has(out, "\"done\"") || Has(out, "\"failed\"") || Has(out, "\"cancelled\"")) << out << reasons;  // it ends
 }
 
+// The controller-loss bound read from the recording of a kill -9: an options.record job with
+// interruption "fail" keeps the recording of its raster up to the cut. kill -9 of afm-controller
+// mid-scan: after the last answered sample the recording holds the samples the plant sent without
+// an answer (actuator_flags kActNoAnswer, bit 16) before the raster ended and Z was retracted; in
+// lockstep the plant waits --timeout-s (2 s) for the one unanswered sample, then retracts. The
+// plant's own account (interrupted-1.json, controller_loss) says the same.
+TEST_F(Instrument, ControllerLossBoundReadFromTheRecordingOfAKill9) {
+  Up();
+  const std::string job = JobWith(dir_, "recorded", "medium-steps.json", {{"interruption", "fail"}, {"options", {{"record", true}}}});
+  ASSERT_EQ(Sh(kBin + "/afm submit " + job + " --id recorded").rc, 0);
+  ASSERT_TRUE(WaitPersistedLines("recorded", 1, 2, 240)) << "no lines of the first attempt";
+  kill(ServicePid("afm-controller"), SIGKILL);
+  const std::string out = WaitStatus(
+      "recorded", [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 120);
+  ASSERT_TRUE(Has(out, "\"failed\"")) << out;
+  const std::string rec = dir_ + "/data/jobs/recorded/recording/recording.csv";
+  ASSERT_TRUE(fs::exists(rec)) << out;
+  std::istringstream in(Slurp(rec));
+  std::string header;
+  ASSERT_TRUE(static_cast<bool>(std::getline(in, header)));
+  int flags_col = -1, col = 0;
+  {
+    std::istringstream h(header);
+    for (std::string name; std::getline(h, name, ','); ++col)
+      if (name == "actuator_flags") flags_col = col;
+  }
+  ASSERT_GE(flags_col, 0) << header;
+  uint64_t rows = 0, last_answered = 0, unanswered_after = 0;
+  for (std::string row; std::getline(in, row);) {
+    std::istringstream r(row);
+    std::string v;
+    for (int c = 0; c <= flags_col && std::getline(r, v, ','); ++c) {}
+    ++rows;
+    const auto flags = static_cast<uint32_t>(std::stoul(v));
+    if (flags & (1u << 16)) {
+      ++unanswered_after;
+    } else {
+      last_answered = rows;
+      unanswered_after = 0;
+    }
+  }
+  ASSERT_GT(rows, 2u * 24000u) << "the recording ends before the 2 lines persisted";
+  EXPECT_EQ(last_answered + unanswered_after, rows);
+  EXPECT_EQ(unanswered_after, 1u) << "samples recorded after the last answer";
+  const auto ir = nlohmann::json::parse(Slurp(dir_ + "/data/jobs/recorded/interrupted-1.json"));
+  EXPECT_EQ(ir["sequence"]["controller_loss"]["samples_after_last_answer"].get<uint64_t>(), unanswered_after);
+  EXPECT_TRUE(ir["sequence"]["retract"]["released"].get<bool>());
+  std::printf(
+      "[kill -9 afm-controller, recording] %llu raster samples recorded, the last answered at %llu, %llu after it "
+      "(%.4f ms at 60 kHz) before the raster ended and Z retracted\n",
+      static_cast<unsigned long long>(rows), static_cast<unsigned long long>(last_answered),
+      static_cast<unsigned long long>(unanswered_after), unanswered_after / 60.0);
+}
+
 // A data folder on a small tmpfs, filled up: the result files do not fit. The attempt fails with
 // the file system's reason, the lines it persisted stay, nothing half-written is left, the job
 // stays accepted and runs again; with space freed it completes with the image of `afm sim`.

@@ -258,15 +258,22 @@ Attempt::Conclusion Attempt::Conclude(bool cancel_requested, Store* store, const
     c.reason = std::move(reason);
     return c;
   };
+  // An attempt that ends without its result keeps the recording of what it scanned (an
+  // options.record job: the samples up to the cut, closed so that it can be read).
+  auto keep_recording = [&](std::string reason) {
+    if (raster_ && job_.record)
+      if (auto st = raster_->Close(); !st.ok()) reason += " (the partial recording could not be closed: " + st.message() + ")";
+    return reason;
+  };
   if (plant_failed_ && IsInstrumentFault(fault_)) {
     c.interrupted = true;
     c.fault = fault_;
-    c.reason = plant_reason_;
+    c.reason = keep_recording(plant_reason_);
     c.result_json = result_json_;
     return c;
   }
   if ((plant_failed_ && result_json_.empty()) || !raster_)
-    return end(JobState::kFailed, plant_reason_.empty() ? "no raster samples" : plant_reason_);
+    return end(JobState::kFailed, keep_recording(plant_reason_.empty() ? "no raster samples" : plant_reason_));
   // From the network (PlantRunStatus.result_json): bounded before it is parsed.
   auto seq = ParseJsonText(result_json_, kSequenceResultJsonLimits, "sequence result");
   if (!seq.ok()) return end(JobState::kFailed, seq.message());
