@@ -38,6 +38,12 @@ TEST(JobsQueue, RunsInSubmissionOrderAndRefusesBadOrUsedIds) {
   EXPECT_FALSE(bad.accepted);
   EXPECT_FALSE(bad.reason.empty());
   EXPECT_FALSE(q.Submit("e", "c1", "{not json").accepted);
+  for (const std::string client : {std::string(), std::string(129, 'c'), std::string("a b"), std::string("\xff")}) {
+    const auto r = q.Submit("f", client, TinyJob());  // the client id is checked like the job id
+    EXPECT_FALSE(r.accepted);
+    EXPECT_EQ(r.refusal, Refusal::kUnsafeId);
+    EXPECT_NE(r.reason.find("client_id: " + std::to_string(client.size()) + " bytes (allowed: 1 to 128"), std::string::npos) << r.reason;
+  }
   // A queued job cancelled leaves the queue; the others keep their order.
   EXPECT_EQ(q.Cancel("b").action, Queue::CancelAction::kCancelledQueued);
   EXPECT_EQ(q.Find("b")->state, JobState::kCancelled);

@@ -275,8 +275,21 @@ TEST_F(InstrumentLoad, SoakKeepsEveryServicesMemoryFlat) {
 // ControllerSelect (afm-controller), TuneRequest (afm-tuner) and Heartbeat (everyone reads it),
 // each string field in turn empty, 1 MiB long, not UTF-8, a `..` path, with a NUL, as JSON nested
 // 5000 deep, as an overflowing number and as control characters; enums out of their range; the
-// arm's sample period NaN, infinite, negative, zero and huge. Afterwards no service has restarted,
-// nothing was accepted, and a good job runs to its end.
+// arm's sample period NaN, infinite, negative, zero and huge. Every JobSubmit is answered: refused
+// with a reason naming the field (job_id, client_id or job), or accepted when the value is a valid
+// job id sent with a good job. Afterwards no service has restarted, the queue is empty, and a good
+// job runs to its end.
+// Bytes outside printable ASCII as \xNN (a reason quoting a hostile value, printed).
+static std::string Printable(const std::string& s) {
+  std::string o;
+  for (unsigned char c : s) {
+    char b[8];
+    std::snprintf(b, sizeof(b), c >= 0x20 && c < 0x7f ? "%c" : "\\x%02x", c);
+    o += b;
+  }
+  return o;
+}
+
 TEST_F(InstrumentLoad, HostileValuesInEveryFieldOfEveryCommandCrashNothing) {
   Up();
   const char* kServices[] = {"afm-plant", "afm-controller", "afm-scan", "afm-tuner"};
@@ -297,6 +310,8 @@ TEST_F(InstrumentLoad, HostileValuesInEveryFieldOfEveryCommandCrashNothing) {
   auto tune = n.MakeWriter(tr::topics::kTuneRequest);
   auto beat = n.MakeWriter(tr::topics::kHeartbeat);
   ASSERT_TRUE(submit.ok() && cancel.ok() && query.ok() && run.ok() && pcancel.ok() && arm.ok() && select.ok() && tune.ok() && beat.ok());
+  auto acks = n.MakeReader(tr::topics::kJobAck);  // the answers to the hostile submissions
+  ASSERT_TRUE(acks.ok()) << acks.message();
   bool matched = false;
   for (const double t0 = Now(); !matched && Now() - t0 < 30; std::this_thread::sleep_for(std::chrono::milliseconds(20)))
     matched = submit->matched() > 0 && cancel->matched() > 0 && query->matched() > 0 && run->matched() > 0 && pcancel->matched() > 0 &&
@@ -425,6 +440,30 @@ TEST_F(InstrumentLoad, HostileValuesInEveryFieldOfEveryCommandCrashNothing) {
   }
   std::printf("[hostile] %d messages sent\n", sent);
   std::this_thread::sleep_for(std::chrono::seconds(3));
+  // Every JobSubmit of this instrument was answered, refused, with a reason that names the field
+  // (the one of another instrument was not answered).
+  std::map<std::pair<std::string, std::string>, msg::JobAck> answers;
+  for (msg::JobAck a; acks->Take(&a);) answers[{a.job_id(), a.client_id()}] = a;
+  for (size_t i = 0; i < hostile.size(); ++i) {
+    const std::string v = hostile[i].c_str();  // a DDS string ends at its first NUL
+    const std::string id = "hostile-" + std::to_string(i);
+    const struct {
+      std::string job_id, client_id;
+      std::vector<std::string> names;  // the reason names one of these
+      bool accepted;                   // a valid job id with the good job ("a\0b" is "a" on the wire, "1e999999")
+    } cases[] = {{v, id, {"job_id"}, afm::jobs::IsSafeJobId(v)}, {id, v, {"client_id", "job.schema"}, false}, {id, id, {"job"}, false}};
+    for (const auto& c : cases) {
+      const auto it = answers.find({c.job_id, c.client_id});
+      ASSERT_NE(it, answers.end()) << "no JobAck for hostile value " << i;
+      EXPECT_EQ(it->second.accepted(), c.accepted) << "hostile value " << i << ": " << it->second.reason();
+      if (c.accepted) continue;
+      const std::string& why = it->second.reason();
+      bool named = false;
+      for (const auto& f : c.names) named = named || Has(why, f.c_str());
+      EXPECT_TRUE(named) << "hostile value " << i << ": the refusal \"" << why.substr(0, 200) << "\" names none of the fields";
+      std::printf("[hostile] value %zu as %s: %s\n", i, c.names[0].c_str(), Printable(why.substr(0, 110)).c_str());
+    }
+  }
   for (const char* s : kServices) {
     EXPECT_EQ(ServicePid(s), pid[s]) << s << " was restarted";
     EXPECT_EQ(kill(pid[s], 0), 0) << s << " is gone";

@@ -59,6 +59,9 @@ Queue::SubmitAnswer Queue::Submit(const std::string& id, const std::string& clie
   };
   if (!IsSafeJobId(id))
     return refuse(Refusal::kUnsafeId, "job_id: '" + id.substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ ., not starting with .)");
+  if (!IsValidClientId(client))
+    return refuse(Refusal::kUnsafeId, "client_id: " + std::to_string(client.size()) + " bytes (allowed: 1 to " +
+                                          std::to_string(kMaxClientIdLength) + " printable ASCII characters, 0x21 to 0x7e)");
   // Size and depth first (non-recursive pre-scan): nothing deeper than the limit is parsed, copied,
   // dumped or persisted.
   if (auto st = CheckJsonText(job_json, o_.json, "job"); !st.ok()) return refuse(Refusal::kLimit, st.message());

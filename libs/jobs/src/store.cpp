@@ -19,6 +19,13 @@ std::string Text(const Json& j, int indent) { return j.dump(indent, ' ', false, 
 
 bool IsSafeJobId(const std::string& id) { return IsSafeId(id); }
 
+bool IsValidClientId(const std::string& client) {
+  if (client.empty() || client.size() > kMaxClientIdLength) return false;
+  for (unsigned char c : client)
+    if (c < 0x21 || c > 0x7e) return false;
+  return true;
+}
+
 // FNV-1a, 64 bit: offset basis 14695981039346656037, prime 1099511628211 (Fowler, Noll, Vo).
 std::string DocumentHash(const std::string& compact_json) {
   uint64_t h = 14695981039346656037ull;

@@ -45,7 +45,7 @@ enum class Refusal : uint8_t {
   kLimit,        // the job exceeds a ceiling (size, depth, samples, duration, memory, disk)
   kQueueFull,    // the queue holds queue_capacity unfinished jobs
   kDuplicateId,  // the job id was already used on this instrument
-  kUnsafeId,     // the job id cannot be a file name (IsSafeJobId)
+  kUnsafeId,     // the job id cannot be a file name (IsSafeJobId), or the client id is not one (IsValidClientId)
   kStore,        // the store cannot persist the job
   kSchema,       // the message is of another schema version
 };

@@ -46,6 +46,10 @@ std::string DocumentHash(const std::string& compact_json);
 
 // 1 to 63 of A-Z a-z 0-9 - _ ., not starting with '.': an id that is safe as a file name.
 bool IsSafeJobId(const std::string& id);
+// A client id (JobSubmit.client_id: who submitted, kept in the journal and the job list): 1 to 128
+// printable ASCII characters without spaces (0x21 to 0x7e).
+inline constexpr size_t kMaxClientIdLength = 128;
+bool IsValidClientId(const std::string& client);
 
 // The texts both stores keep (the file store's files, the memory store's entries), so that a
 // decision tested over the memory store sees the encoding of the file store:
