@@ -141,7 +141,8 @@ TEST(MemoryStore, TextsThatAreNotUtf8AreJournalledNotThrown) {
     std::unique_ptr<Store> s = on_disk ? MakeFileStore(TempDir("utf8")) : MakeMemoryStore();
     ASSERT_TRUE(s->Open().ok());
     Queue q(s.get());
-    const auto a = q.Submit("u", "client \xfe", TinyJob());
+    EXPECT_FALSE(q.Submit("u", "client \xfe", TinyJob()).accepted);  // a client id is printable ASCII (IsValidClientId)
+    const auto a = q.Submit("u", "client-1", TinyJob());
     ASSERT_TRUE(a.accepted) << a.reason;
     ASSERT_EQ(*q.StartNext(), "u");
     JobRecord done;
@@ -151,5 +152,11 @@ TEST(MemoryStore, TextsThatAreNotUtf8AreJournalledNotThrown) {
     ASSERT_TRUE(retired.has_value());
     EXPECT_EQ(retired->reason, "disk \xef\xbf\xbd full");  // U+FFFD
     EXPECT_NO_THROW(Json::parse(EncodeTombstone(done)));
+    JobRecord odd = done;  // a record of an older version, whose client ids were not checked
+    odd.client = "client \xfe";
+    Result<std::string> entry = Status::Internal("not encoded");
+    ASSERT_NO_THROW(entry = EncodeJournalEntry(odd));
+    ASSERT_TRUE(entry.ok()) << entry.message();
+    EXPECT_NO_THROW(Json::parse(*entry));
   }
 }
