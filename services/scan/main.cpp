@@ -180,15 +180,13 @@ class ScanService final : public afm::jobs::AttemptListener {
     if (!tr::WaitMatched(
             o.plant_match_timeout_s, o.idle_poll_s, [] { return afm::services::g_stop.load(); }, io_.plant_run))
       return interrupted(afm::jobs::Fault::kPlantAbsent, "afm-plant is not running", "");  // it may start after us
-    // interruption "resume": from the first line no earlier attempt finished (none: from line 0).
-    const bool resumable = job->interruption == "resume";
-    const auto resume = resumable ? afm::jobs::FindResumePoint(store_, id_, attempt, job->scan.lines) : std::nullopt;
+    const auto resume = afm::jobs::ResumePointOf(*job, store_, id_, attempt);              // "resume": from the first line not finished
     if (resume)
       AFM_LOG(kSvc, "%s: attempt %d resumes at line %d of %d (lines before from attempt %d)", id_.c_str(), attempt, resume->from_line,
               job->scan.lines, resume->from_attempt);
     io_.plant_run.Write(afm::services::PlantRunOf(n_, run_id, e.document, resume ? resume->from_line : 0));
     afm::jobs::Attempt a(*job, run_id, store_->JobDir(id_), policy_.options(), tr::kPlanWindow, this, NowS(),
-                         {store_, id_, attempt, resumable, resume ? &*resume : nullptr});
+                         {store_, id_, attempt, job->interruption == "resume", resume ? &*resume : nullptr});
     afm::services::DriveAttempt(n_, io_, peers_, a, run_id, o.block_wait_s, true, 1e300);
     if (!a.over()) {  // afm-scan stops: the plant retracts Z; the attempt is recorded as interrupted
       io_.plant_cancel.Write(afm::services::PlantCancelOf(n_, run_id));

@@ -42,8 +42,7 @@ struct ParsedRow {
   double vz_ref_V = 0, z_ref_m = 0;
   scan::AssemblerTally tally;
 };
-bool ParseRow(const std::string& text, int pixels, ParsedRow* out) {
-  auto j = ParseJsonText(text, kFileJsonLimits, "line");
+bool ParseRow(const Result<Json>& j, int pixels, ParsedRow* out) {
   if (!j.ok() || !j->is_object() || !j->contains("resume")) return false;
   try {
     const Json& r = (*j)["resume"];
@@ -125,7 +124,7 @@ std::optional<ResumePoint> FindResumePoint(Store* store, const std::string& id, 
       auto j = ParseJsonText(row, kFileJsonLimits, "line");
       if (pixels < 0 && j.ok() && j->is_object() && j->contains("trace_m") && (*j)["trace_m"].is_array())
         pixels = static_cast<int>((*j)["trace_m"].size());
-      if (!ParseRow(row, pixels, &r) || r.line != p.from_line || r.line >= lines) break;
+      if (!ParseRow(j, pixels, &r) || r.line != p.from_line || r.line >= lines) break;
       if (p.from_line == 0) {
         p.vz_ref_V = r.vz_ref_V;
         p.z_ref_m = r.z_ref_m;
@@ -146,6 +145,11 @@ std::optional<ResumePoint> FindResumePoint(Store* store, const std::string& id, 
     best->tally = TallyOf((*j)["resume"]["tally"]);  // read above
   }
   return best;
+}
+
+std::optional<ResumePoint> ResumePointOf(const scan::Job& job, Store* store, const std::string& id, int attempt) {
+  if (job.interruption != "resume") return std::nullopt;
+  return FindResumePoint(store, id, attempt, job.scan.lines);
 }
 
 }  // namespace afm::jobs

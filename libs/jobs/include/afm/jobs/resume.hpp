@@ -26,6 +26,7 @@
 #include "afm/core/status.hpp"
 #include "afm/jobs/store.hpp"
 #include "afm/scan/image.hpp"
+#include "afm/scan/job.hpp"
 
 namespace afm::jobs {
 
@@ -53,5 +54,7 @@ struct ResumePoint {
 // finished (the result was not written), the last line is scanned again. A persisted row that
 // cannot be read ends the run there (the lines after it are scanned again).
 std::optional<ResumePoint> FindResumePoint(Store* store, const std::string& id, int attempt, int lines);
+// The same for a job: nullopt unless its interruption is "resume".
+std::optional<ResumePoint> ResumePointOf(const scan::Job& job, Store* store, const std::string& id, int attempt);
 
 }  // namespace afm::jobs
