@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
-project(afm LANGUAGES CXX VERSION 0.1.0)
+project(afm LANGUAGES C CXX VERSION 0.1.0)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -43,6 +43,7 @@ add_subdirectory(libs/jobs)
 add_subdirectory(transport)
 add_subdirectory(services)
 add_subdirectory(examples/external-controller)
+add_subdirectory(examples/cyclone-client)
 add_subdirectory(cli)
 
 if(AFM_BUILD_TESTS)

@@ -61,11 +61,8 @@ int Submit(const std::vector<std::string>& argv) {
               << " within " << ctimeout << " s (is the instrument up? `afm up`)\n";
     return 1;
   }
-  // Our readers have matched afm-scan's writers; afm-scan's JobAck writer matches our reader when
-  // it has received our reader's announcement, which can come later under load. The ack is
-  // volatile, so one written before that match is lost: give discovery 0.5 s to settle. (A
-  // mitigation only; issue 12 makes request and reply robust to discovery timing.)
-  afm::cli::SleepMs(500);
+  // No settling wait: JobSubmit and JobAck are transient local (transport/dds.hpp, Qos::kRequest
+  // and kReply), so an ack written before afm-scan's writer matched our reader is delivered on match.
   const std::string id = a.get("id").empty() ? t::NewId("job") : a.get("id");
   auto s = t::NewMessage<afm::msg::JobSubmit>(n);
   s.job_id(id);

@@ -12,6 +12,7 @@ PACKAGES=(
   iceoryx libiceoryx-posh-dev libiceoryx-hoofs-dev
   libfastrtps-dev libfastcdr-dev fastdds-tools fastddsgen
   iproute2
+  cyclonedds-dev cyclonedds-tools tcpdump openssl
   clang-format-14 valgrind
   clang-14 libclang-rt-14-dev
 )

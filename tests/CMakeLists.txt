@@ -13,7 +13,8 @@ foreach(src ${AFM_TEST_SRC})
   endif()
   if(src MATCHES "/system/")
     # Real processes around one RouDi per machine: one such test at a time.
-    add_dependencies(${name} afm afm-plant afm-controller afm-scan afm-tuner afm-external-controller)
+    add_dependencies(${name} afm afm-plant afm-controller afm-scan afm-tuner afm-external-controller afm-cyclone-client
+                     afm-cyclone-controller)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 RESOURCE_LOCK afm_instrument)
   else()
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

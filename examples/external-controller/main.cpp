@@ -1,7 +1,8 @@
 // An external Z controller for the networked instrument: a plain integral controller
-//   x[k+1] = clamp(x[k] + ki T (setpoint - psd), -10 V, +10 V),  Vz = x
-// written against the public contract only (docs/services.md "Plugging in another controller"):
-//  * DDS (types from idl/afm.idl): answer afm.controller.arm with afm.controller.arm_ack for the
+// (integral.hpp) written against the public contract only (docs/services.md "Plugging in another
+// controller"), with Fast DDS for the arm handshake (examples/cyclone-client/controller.cpp: the
+// same with Cyclone DDS):
+//  * DDS (types from idl/afm.idl): answer afm/controller/arm with afm/controller/arm_ack for the
 //    instrument named by AFM_INSTRUMENT on domain AFM_DDS_DOMAIN (UDPv4 on AFM_DDS_INTERFACES,
 //    default 127.0.0.1); accepted specs: {"name": "i", "params": {"ki": K}} with K in [0, 1e8] 1/s;
 //  * iceoryx (payloads of include/afm/frames.hpp): take {"AFM", instrument, "SensorFrame"}, publish
@@ -10,8 +11,6 @@
 //  * messages carry `schema` 4 (idl/afm.idl); arms of another version are dropped.
 // Silence (no answer within the plant's budget) makes afm-plant hold Vz, then retract and fail
 // the run. Stop with SIGINT.
-#include <sched.h>
-
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <atomic>
 #include <csignal>
@@ -25,20 +24,15 @@
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-#include <nlohmann/json.hpp>
 #include <string>
 
-#include "afm/frames.hpp"
 #include "afmPubSubTypes.h"
-#include "iceoryx_posh/popo/publisher.hpp"
-#include "iceoryx_posh/popo/subscriber.hpp"
-#include "iceoryx_posh/runtime/posh_runtime.hpp"
+#include "integral.hpp"
 
 namespace fdds = eprosima::fastdds::dds;
 
 static std::atomic<bool> g_stop{false};
-// The version of idl/afm.idl this controller was built against (every message's `schema`).
-static constexpr unsigned short kSchema = 4;
+using afm_example::kSchema;
 
 int main() {
   std::signal(SIGINT, [](int) { g_stop = true; });
@@ -65,8 +59,8 @@ int main() {
   fdds::TypeSupport ack_t(new afm::msg::ControllerArmAckPubSubType());
   arm_t.register_type(p);
   ack_t.register_type(p);
-  fdds::Topic* arm_topic = p->create_topic("afm.controller.arm", arm_t.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
-  fdds::Topic* ack_topic = p->create_topic("afm.controller.arm_ack", ack_t.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+  fdds::Topic* arm_topic = p->create_topic("afm/controller/arm", arm_t.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+  fdds::Topic* ack_topic = p->create_topic("afm/controller/arm_ack", ack_t.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
   fdds::DataReaderQos rq = fdds::DATAREADER_QOS_DEFAULT;
   rq.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   rq.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
@@ -81,20 +75,11 @@ int main() {
   // iceoryx: the sample plane.
   iox::runtime::PoshRuntime::initRuntime(
       iox::RuntimeName_t(iox::cxx::TruncateToCapacity, ("afm-external-controller-" + instrument).c_str()));
-  auto sd = [&](const char* ev) {
-    return iox::capro::ServiceDescription{iox::capro::IdString_t(iox::cxx::TruncateToCapacity, "AFM"),
-                                          iox::capro::IdString_t(iox::cxx::TruncateToCapacity, instrument.c_str()),
-                                          iox::capro::IdString_t(iox::cxx::TruncateToCapacity, ev)};
-  };
-  iox::popo::SubscriberOptions so;
-  so.queueCapacity = 256;
-  iox::popo::Subscriber<afm::frames::SensorFrame> sub(sd("SensorFrame"), so);
-  iox::popo::Publisher<afm::frames::ActuatorFrame> pub(sd("ActuatorFrame"));
+  afm_example::FramePlane plane(instrument);
   std::printf("external controller: ready (instrument %s, domain %d)\n", instrument.c_str(), domain);
   std::fflush(stdout);
 
-  double kiT = 0, x = 0;
-  bool armed = false;
+  afm_example::IntegralController ctl;
   unsigned long long answered = 0, foreign_schema = 0;
   afm::msg::ControllerArm arm;
   fdds::SampleInfo info;
@@ -111,55 +96,16 @@ int main() {
       ack.schema(kSchema);
       ack.instrument(instrument);
       ack.run_id(arm.run_id());
-      std::string why;
-      try {
-        const auto spec = nlohmann::json::parse(arm.spec_json());
-        const double ki = spec.at("params").at("ki").get<double>();
-        if (spec.at("name") != "i")
-          why = "external controller: only {\"name\": \"i\"} is supported";
-        else if (!(ki >= 0 && ki <= 1e8))
-          why = "job.controller.params.ki: out of range (allowed [0, 1e8] 1/s)";
-        else {
-          kiT = ki * arm.sample_period_s();
-          x = 0;
-          armed = true;
-          ack.controller_json(nlohmann::json({{"name", "i"}, {"params", {{"ki", ki}}}, {"by", "external"}}).dump());
-        }
-      } catch (const std::exception& e) {
-        why = std::string("external controller: spec: ") + e.what();
-      }
+      std::string controller_json;
+      const std::string why = ctl.Arm(arm.spec_json(), arm.sample_period_s(), &controller_json);
+      ack.controller_json(controller_json);
       ack.ok(why.empty());
       ack.reason(why);
       ack_w->write(&ack);
       std::printf("external controller: arm %s: %s\n", arm.run_id().c_str(), why.empty() ? "ok" : why.c_str());
       std::fflush(stdout);
     }
-    for (int spin = 0; spin < 20000; ++spin) {
-      auto r = sub.take();
-      if (r.has_error()) {
-        if (spin > 2048 && (spin & 63) == 0) sched_yield();
-        continue;
-      }
-      const afm::frames::SensorFrame& f = *r.value().get();
-      afm::frames::ActuatorFrame a{};
-      a.seq = f.seq;
-      if (!armed) {
-        a.vz_V = f.vz_applied_V;
-        a.flags = afm::frames::kActFault;
-      } else {
-        if (f.flags & afm::frames::kSensorRunStart) x = f.vz_applied_V < -10 ? -10 : (f.vz_applied_V > 10 ? 10 : f.vz_applied_V);
-        const double e = f.setpoint_V - f.psd_V;
-        const double v = x + kiT * e;
-        x = v < -10.0 ? -10.0 : (v > 10.0 ? 10.0 : v);
-        a.vz_V = x;
-        a.flags = (x >= 10.0 ? afm::frames::kActSaturatedHigh : 0u) | (x <= -10.0 ? afm::frames::kActSaturatedLow : 0u);
-      }
-      a.vz_height_V = a.vz_V;  // no pre-filter: the height image is the command itself
-      (void)pub.publishCopyOf(a);
-      ++answered;
-      spin = 0;
-      if ((answered & 0xfff) == 0) break;
-    }
+    plane.Serve(&ctl, &answered);
   }
   std::printf("external controller: stopped after %llu answers\n", answered);
   p->delete_contained_entities();

@@ -2,7 +2,8 @@
 // participants on loopback, no RouDi: a burst of requests to a reader that takes them slowly
 // arrives whole and in order (never overwritten in a writer's or reader's history); a burst of
 // 1000 replies is kept whole for a reader that takes none until the end; a job list or a job
-// document over 64 KiB gets through (asynchronous publishing fragments it).
+// document over 64 KiB gets through (asynchronous publishing fragments it); a request and a reply
+// written before their readers exist arrive (transient local: robust to discovery timing).
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -135,6 +136,47 @@ TEST_F(DdsHistory, AJobListAndAJobDocumentOver64KiBGetThrough) {
   }
   EXPECT_TRUE(list);
   EXPECT_TRUE(sub);
+}
+
+}  // namespace
+}  // namespace afm::transport
+
+namespace afm::transport {
+namespace {
+
+// Request and reply are robust to discovery timing (issue 12): a request written before the
+// server's reader exists, and a reply written before the requester's reader exists, both arrive
+// once the endpoints match (transient local kRequest and kReply) - the worst case of a client that
+// submits at once after start while discovery is still going on.
+TEST_F(DdsHistory, ARequestWrittenBeforeItsReaderExistsAndAReplyWrittenBeforeItsReaderExistsArrive) {
+  auto sub_w = b_->MakeWriter(topics::kJobSubmit);
+  ASSERT_TRUE(sub_w.ok());
+  auto s = NewMessage<msg::JobSubmit>(*b_);
+  s.job_id("early");
+  ASSERT_TRUE(sub_w->Write(s));
+  auto sub_r = a_->MakeReader(topics::kJobSubmit);  // created after the write
+  auto ack_w = a_->MakeWriter(topics::kJobAck);
+  ASSERT_TRUE(sub_r.ok() && ack_w.ok());
+  bool got_request = false;
+  for (const double t0 = Now(); Now() - t0 < 10 && !got_request;) {
+    msg::JobSubmit in;
+    while (sub_r->Take(&in)) got_request = got_request || in.job_id() == "early";
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  ASSERT_TRUE(got_request);
+  auto a = NewMessage<msg::JobAck>(*a_);
+  a.job_id("early");
+  a.accepted(true);
+  ASSERT_TRUE(ack_w->Write(a));
+  auto ack_r = b_->MakeReader(topics::kJobAck);  // created after the reply was written
+  ASSERT_TRUE(ack_r.ok());
+  bool got_reply = false;
+  for (const double t0 = Now(); Now() - t0 < 10 && !got_reply;) {
+    msg::JobAck ack;
+    while (ack_r->Take(&ack)) got_reply = got_reply || (ack.job_id() == "early" && ack.accepted());
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  EXPECT_TRUE(got_reply);
 }
 
 }  // namespace

@@ -119,9 +119,9 @@ static_assert(WritableAs<msg::PlantRunStatus, StatusTopic>);
 static_assert(!WritableAs<msg::PlantRun, StatusTopic>);
 
 TEST(Topics, NamesAreUnchanged) {
-  EXPECT_STREQ(topics::kJobSubmit.name, "afm.job.submit");
-  EXPECT_STREQ(topics::kPlantRunStatus.name, "afm.plant.status");
-  EXPECT_STREQ(topics::kHeartbeat.name, "afm.heartbeat");
+  EXPECT_STREQ(topics::kJobSubmit.name, "afm/job/submit");
+  EXPECT_STREQ(topics::kPlantRunStatus.name, "afm/plant/status");
+  EXPECT_STREQ(topics::kHeartbeat.name, "afm/heartbeat");
   EXPECT_EQ(topics::kHeartbeat.qos, Qos::kState);
 }
 

@@ -63,10 +63,16 @@ void ApplyQos(Qos q, dds::ReliabilityQosPolicy* rel, dds::DurabilityQosPolicy* d
       hist->depth = 64;
       break;
     case Qos::kRequest:
+      dur->kind = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
       hist->depth = kRequestDepth;
       break;
     case Qos::kReply:
+      dur->kind = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
       hist->depth = kReplyDepth;
+      break;
+    case Qos::kListReply:
+      dur->kind = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
+      hist->depth = kListReplyDepth;
       break;
     case Qos::kState:
       dur->kind = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
@@ -78,7 +84,7 @@ void ApplyQos(Qos q, dds::ReliabilityQosPolicy* rel, dds::DurabilityQosPolicy* d
   }
 }
 
-bool Asynchronous(Qos q) { return q == Qos::kLarge || q == Qos::kRequest || q == Qos::kReply; }
+bool Asynchronous(Qos q) { return q == Qos::kLarge || q == Qos::kRequest || q == Qos::kReply || q == Qos::kListReply; }
 
 }  // namespace
 

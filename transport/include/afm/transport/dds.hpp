@@ -9,10 +9,13 @@
 //   AFM_DDS_PEERS       comma-separated IPv4 addresses to send discovery to (unicast), optional
 //   AFM_INSTRUMENT      instrument name carried by every message,    default "afm1"
 //                       [A-Za-z0-9_-]{1,32}
+// Topic names use only letters, digits, '_' and '/' (afm/job/submit): names every DDS
+// implementation accepts (Cyclone DDS refuses '.' and '-').
 // Topic QoS (Qos below): commands reliable + volatile; requests to afm-scan and their replies
-// reliable, keep last 2048 / 1024 (a burst of 1000 kept whole); state reliable + transient-local (a
-// late joiner sees the latest state of every writer); large results reliable + asynchronous
-// publishing.
+// reliable + transient local, keep last 2048 / 1024 (a burst of 1000 kept whole; a request
+// written before discovery matched, or a reply written before the requester's reader was
+// matched, is delivered on match); state reliable + transient-local (a late joiner sees the
+// latest state of every writer); large results reliable + asynchronous publishing.
 #pragma once
 #include <chrono>
 #include <cstdint>
@@ -50,24 +53,35 @@ struct DdsConfig {
 
 enum class Qos {
   kCommand,  // reliable, volatile, keep last 64 (writer) / 256 (reader)
-  // Reliable, volatile, keep last kRequestDepth in writer and reader, asynchronous publishing
-  // (samples over 64 KiB fragmented), heartbeats every 50 ms (a lost fragment is sent again
-  // soon): a burst of up to kRequestDepth requests is kept whole while its one reader (afm-scan's
-  // command loop, which takes every sample as it comes) catches up. Beyond that depth of untaken
+  // Reliable, transient local, keep last kRequestDepth in writer and reader, asynchronous
+  // publishing (samples over 64 KiB fragmented), heartbeats every 50 ms (a lost fragment is sent
+  // again soon): a burst of up to kRequestDepth requests is kept whole while its one reader
+  // (afm-scan's command loop, which takes every sample as it comes) catches up. Transient local:
+  // a client may write its request at once after start; afm-scan's reader gets it when discovery
+  // matches the two (the reader is transient local, so a requester's writer must be too - the
+  // contract of docs/services.md). A restarted afm-scan receives each live client's kept requests
+  // again: submission is idempotent by job_id, queries are answered again. Beyond that depth of untaken
   // samples the oldest is overwritten; its sender gets no answer and may send it again (submission
   // is idempotent). (KEEP_ALL is not used: Fast DDS 2.9's volatile KEEP_ALL writer, once full,
   // blocked each write for its max_blocking_time and still lost samples - tests/transport/
   // dds_history_test.cpp is the check.)
   kRequest,
-  // Reliable, volatile, keep last kReplyDepth in writer and reader, asynchronous publishing: a
-  // burst of replies (one JobAck per submit) is kept whole up to that depth; a reader that falls
-  // further behind loses its oldest, and a stalled reader never blocks the writer (a service).
+  // Reliable, transient local, keep last kReplyDepth in writer and reader, asynchronous
+  // publishing: a burst of replies (one JobAck per submit) is kept whole up to that depth; a
+  // reader that falls further behind loses its oldest, and a stalled reader never blocks the
+  // writer (a service). A reply written before the service's writer matched the requester's
+  // reader (discovery of a client that just started) is delivered on match to a transient-local
+  // reader; readers tell their replies by the correlation fields (job_id + client_id, request_id).
   kReply,
+  // As kReply, keep last kListReplyDepth: replies that can be large (JobList: every job), so a
+  // reader that joins late is sent at most that many of the latest.
+  kListReply,
   kState,  // reliable, transient local, keep last 16
   kLarge,  // reliable, volatile, keep last 16, asynchronous publishing (fragmented samples)
 };
 inline constexpr int kRequestDepth = 2048;
 inline constexpr int kReplyDepth = 1024;
+inline constexpr int kListReplyDepth = 32;
 
 // A topic: its name, its QoS and its message type T. Readers and writers are made from a
 // Topic<T> of their own type, so a reader of the wrong type on a topic does not compile.
@@ -79,24 +93,24 @@ struct Topic {
 };
 // The topics: the table of docs/services.md.
 namespace topics {
-inline constexpr Topic<msg::Heartbeat> kHeartbeat{"afm.heartbeat", Qos::kState};
-inline constexpr Topic<msg::JobSubmit> kJobSubmit{"afm.job.submit", Qos::kRequest};
-inline constexpr Topic<msg::JobAck> kJobAck{"afm.job.ack", Qos::kReply};
-inline constexpr Topic<msg::JobCancel> kJobCancel{"afm.job.cancel", Qos::kRequest};
-inline constexpr Topic<msg::JobStatus> kJobStatus{"afm.job.status", Qos::kState};
-inline constexpr Topic<msg::ImageLine> kImageLine{"afm.job.image_line", Qos::kLarge};
-inline constexpr Topic<msg::JobResult> kJobResult{"afm.job.result", Qos::kLarge};
-inline constexpr Topic<msg::JobQuery> kJobQuery{"afm.job.query", Qos::kRequest};
-inline constexpr Topic<msg::JobList> kJobList{"afm.job.list", Qos::kReply};
-inline constexpr Topic<msg::PlantRun> kPlantRun{"afm.plant.run", Qos::kCommand};
-inline constexpr Topic<msg::PlantCancel> kPlantCancel{"afm.plant.cancel", Qos::kCommand};
-inline constexpr Topic<msg::PlantRunStatus> kPlantRunStatus{"afm.plant.status", Qos::kCommand};
-inline constexpr Topic<msg::ControllerArm> kControllerArm{"afm.controller.arm", Qos::kCommand};
-inline constexpr Topic<msg::ControllerArmAck> kControllerArmAck{"afm.controller.arm_ack", Qos::kCommand};
-inline constexpr Topic<msg::ControllerSelect> kControllerSelect{"afm.controller.select", Qos::kCommand};
-inline constexpr Topic<msg::ControllerSelectAck> kControllerSelectAck{"afm.controller.select_ack", Qos::kCommand};
-inline constexpr Topic<msg::TuneRequest> kTuneRequest{"afm.tuner.request", Qos::kCommand};
-inline constexpr Topic<msg::TuneResult> kTuneResult{"afm.tuner.result", Qos::kLarge};
+inline constexpr Topic<msg::Heartbeat> kHeartbeat{"afm/heartbeat", Qos::kState};
+inline constexpr Topic<msg::JobSubmit> kJobSubmit{"afm/job/submit", Qos::kRequest};
+inline constexpr Topic<msg::JobAck> kJobAck{"afm/job/ack", Qos::kReply};
+inline constexpr Topic<msg::JobCancel> kJobCancel{"afm/job/cancel", Qos::kRequest};
+inline constexpr Topic<msg::JobStatus> kJobStatus{"afm/job/status", Qos::kState};
+inline constexpr Topic<msg::ImageLine> kImageLine{"afm/job/image_line", Qos::kLarge};
+inline constexpr Topic<msg::JobResult> kJobResult{"afm/job/result", Qos::kLarge};
+inline constexpr Topic<msg::JobQuery> kJobQuery{"afm/job/query", Qos::kRequest};
+inline constexpr Topic<msg::JobList> kJobList{"afm/job/list", Qos::kListReply};
+inline constexpr Topic<msg::PlantRun> kPlantRun{"afm/plant/run", Qos::kCommand};
+inline constexpr Topic<msg::PlantCancel> kPlantCancel{"afm/plant/cancel", Qos::kCommand};
+inline constexpr Topic<msg::PlantRunStatus> kPlantRunStatus{"afm/plant/status", Qos::kCommand};
+inline constexpr Topic<msg::ControllerArm> kControllerArm{"afm/controller/arm", Qos::kCommand};
+inline constexpr Topic<msg::ControllerArmAck> kControllerArmAck{"afm/controller/arm_ack", Qos::kCommand};
+inline constexpr Topic<msg::ControllerSelect> kControllerSelect{"afm/controller/select", Qos::kCommand};
+inline constexpr Topic<msg::ControllerSelectAck> kControllerSelectAck{"afm/controller/select_ack", Qos::kCommand};
+inline constexpr Topic<msg::TuneRequest> kTuneRequest{"afm/tuner/request", Qos::kCommand};
+inline constexpr Topic<msg::TuneResult> kTuneResult{"afm/tuner/result", Qos::kLarge};
 }  // namespace topics
 
 // The generated PubSubType of a generated message type.
