@@ -39,6 +39,7 @@ add_subdirectory(libs/doctor)
 add_subdirectory(libs/loop)
 add_subdirectory(libs/scan)
 add_subdirectory(libs/jobs)
+add_subdirectory(libs/security)
 # Transport (iceoryx, Fast DDS) and the services: the only code that sees processes.
 add_subdirectory(transport)
 add_subdirectory(services)

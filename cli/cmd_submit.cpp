@@ -51,10 +51,11 @@ int Submit(const std::vector<std::string>& argv) {
   auto ack_r = n.MakeReader<afm::msg::JobAck>(t::topics::kJobAck);
   auto st_r = n.MakeReader<afm::msg::JobStatus>(t::topics::kJobStatus);
   auto res_r = n.MakeReader<afm::msg::JobResult>(t::topics::kJobResult);
-  if (!sub_w.ok() || !ack_r.ok() || !st_r.ok() || !res_r.ok()) {
-    std::cerr << "afm submit: cannot create the DDS endpoints\n";
-    return 1;
-  }
+  for (const afm::Status& e : {sub_w.status(), ack_r.status(), st_r.status(), res_r.status()})
+    if (!e.ok()) {
+      std::cerr << "afm submit: " << e.message() << "\n";
+      return 1;
+    }
   const double t_connect = afm::cli::Now();
   if (!afm::cli::Client::WaitMatched(ctimeout, *sub_w, *ack_r, *st_r, *res_r)) {
     std::cerr << "afm submit: no afm-scan of instrument '" << n.instrument() << "' found on DDS domain " << n.config().domain_id

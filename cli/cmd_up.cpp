@@ -122,14 +122,32 @@ void PrintUp(const Json& st, const std::string& state_dir) {
 }
 
 int Up(const std::vector<std::string>& argv) {
-  afm::cli::Args a("up", "[--data DIR] [--allow DIRS] [--clock lockstep|realtime] [--controller SPEC_JSON | --external-controller]");
+  afm::cli::Args a(
+      "up", "[--data DIR] [--allow DIRS] [--clock lockstep|realtime] [--controller SPEC_JSON | --external-controller] [--secure DIR]");
   a.opt("data", "out/instrument", "results root: DIR/jobs/<job_id>/ (afm-scan's data directory)")
       .opt("allow", "", "folders (colon-separated) whose files jobs may name, beside --data (default: the profiles folder)")
       .opt("clock", "lockstep", "afm-plant's sample clock: lockstep (deterministic) | realtime (paced)")
       .opt("controller", "", "afm-controller's controller for runs that name none (registry spec JSON)")
       .flag("external-controller", "do not start afm-controller: another controller (e.g. examples/external-controller) answers")
-      .opt("timeout", "30", "seconds to wait for every service's heartbeat, [1, 600]");
+      .opt("timeout", "30", "seconds to wait for every service's heartbeat, [1, 600]")
+      .opt("secure", "", "DDS Security with the identities of DIR (`afm security init DIR`): each service its own")
+      .epilog(
+          "--secure DIR: every service authenticates with DIR/identities/<service>, is held to its signed\n"
+          "permissions and encrypts; clients need an identity of the same CA (--identity DIR/identities/NAME).\n"
+          "afm up itself uses DIR/identities/admin.");
   if (!a.parse(argv)) return a.exit_code();
+  std::string secure;
+  if (a.has("secure")) {
+    std::error_code sec_ec;
+    secure = std::filesystem::absolute(a.get("secure"), sec_ec).lexically_normal().string();
+    for (const char* id : {"afm-plant", "afm-controller", "afm-scan", "afm-tuner", "admin"})
+      if (!std::filesystem::is_regular_file(secure + "/identities/" + id + "/cert.pem", sec_ec)) {
+        std::cerr << "afm up: --secure " << a.get("secure") << ": no identity " << id
+                  << " (a folder made by `afm security init DIR`; allowed: such a DIR)\n";
+        return 2;
+      }
+    setenv("AFM_DDS_IDENTITY", (secure + "/identities/admin").c_str(), 1);  // this process: WaitHealthy
+  }
   double timeout = 30;
   if (!a.number_ok("timeout", timeout, 1, 600)) return 2;
   if (a.get("clock") != "lockstep" && a.get("clock") != "realtime") {
@@ -178,13 +196,14 @@ int Up(const std::vector<std::string>& argv) {
             {"controller", a.get("controller")}, {"services", Json::object()}, {"own_roudi", true}};
   if (a.has("allow")) st["allow"] = a.get("allow");
   if (a.has("external-controller")) st["external_controller"] = true;
+  if (!secure.empty()) st["secure"] = secure;
   if (auto w = afm::cli::WriteState(state_file, st); !w.ok()) {
     std::cerr << "afm up: " << w.message() << "\n";
     return 1;
   }
   const std::string slog = state_dir + "/logs/supervisor.log";
   std::remove(slog.c_str());
-  auto sp = afm::cli::SpawnDetached({afm::cli::ExeDir() + "/afm", "supervise", "--state-dir", state_dir}, slog);
+  auto sp = afm::cli::SpawnDetached({afm::cli::ExeDir() + "/afm", "supervise", "--state-dir", state_dir}, slog, {{"AFM_DDS_IDENTITY", ""}});
   if (!sp.ok()) {
     std::cerr << "afm up: " << sp.message() << "\n";
     return 1;
@@ -195,8 +214,8 @@ int Up(const std::vector<std::string>& argv) {
     Stop(state_file, st, true);
     return 1;
   }
-  std::printf("afm up: instrument '%s' is up in %.1f s (DDS domain %d, %s clock)\n", cfg->instrument.c_str(), afm::cli::Now() - t0,
-              cfg->domain_id, a.get("clock").c_str());
+  std::printf("afm up: instrument '%s' is up in %.1f s (DDS domain %d, %s clock%s)\n", cfg->instrument.c_str(), afm::cli::Now() - t0,
+              cfg->domain_id, a.get("clock").c_str(), secure.empty() ? "" : ", DDS Security");
   PrintUp(st, state_dir);
   std::printf("  results         %s/jobs/<job_id>/\n  logs            %s/logs/\n", data.c_str(), state_dir.c_str());
   std::printf("  submit a job:   afm submit examples/jobs/calibration-steps.json --wait\n");

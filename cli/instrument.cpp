@@ -37,13 +37,15 @@ bool ProcessAlive(pid_t pid) {
   return state != "Z";
 }
 
-Result<pid_t> SpawnDetached(const std::vector<std::string>& argv, const std::string& log) {
+Result<pid_t> SpawnDetached(const std::vector<std::string>& argv, const std::string& log,
+                            const std::vector<std::pair<std::string, std::string>>& env) {
   if (argv.empty()) return Status::InvalidArgument("spawn: empty command");
   if (access(argv[0].c_str(), X_OK) != 0) return Status::NotFound("spawn: " + argv[0] + " is not an executable");
   const pid_t pid = fork();
   if (pid < 0) return Status::ResourceExhausted("spawn: fork failed");
   if (pid == 0) {
     setsid();
+    for (const auto& [k, v] : env) v.empty() ? unsetenv(k.c_str()) : setenv(k.c_str(), v.c_str(), 1);
     const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
     if (fd >= 0) {
       dup2(fd, 1);

@@ -20,7 +20,9 @@ std::string StateDir(const std::string& instrument);
 std::string ExeDir();  // directory of the running afm executable
 bool ProcessAlive(pid_t pid);
 // Starts argv[0] (absolute path) detached (own session), stdout+stderr to log; env inherited.
-Result<pid_t> SpawnDetached(const std::vector<std::string>& argv, const std::string& log);
+// env: variables set in the child (an empty value unsets the variable).
+Result<pid_t> SpawnDetached(const std::vector<std::string>& argv, const std::string& log,
+                            const std::vector<std::pair<std::string, std::string>>& env = {});
 // SIGINT (then SIGKILL after timeout_s); true when it ended.
 bool StopProcess(pid_t pid, double timeout_s);
 std::string TailFile(const std::string& path, int lines);

@@ -29,7 +29,9 @@ static void Usage() {
   std::cout << "afm - contact-mode AFM instrument stack\n\nusage: afm <command> [options]\n\n"
                "commands:\n";
   for (const auto& [name, c] : afm::cli::Registry()) std::printf("  %-16s %s\n", name.c_str(), c.summary.c_str());
-  std::cout << "\n'afm <command> --help' describes each command.\n";
+  std::cout << "\n'afm <command> --help' describes each command. Every command that talks to the instrument takes\n"
+               "--identity DIR (an identity folder of `afm security init`, the same as AFM_DDS_IDENTITY=DIR) for a\n"
+               "--secure instrument.\n";
 }
 
 int main(int argc, char** argv) {
@@ -44,6 +46,21 @@ int main(int argc, char** argv) {
     Usage();
     return 2;
   }
-  std::vector<std::string> args(argv + 2, argv + argc);
+  std::vector<std::string> args;
+  for (int i = 2; i < argc; ++i) {
+    const std::string s = argv[i];
+    // --identity DIR (or --identity=DIR): the DDS Security identity of this client, for every
+    // command (transport/dds.hpp AFM_DDS_IDENTITY).
+    if (s == "--identity" || s.rfind("--identity=", 0) == 0) {
+      const std::string dir = s == "--identity" ? (i + 1 < argc ? argv[++i] : "") : s.substr(11);
+      if (dir.empty()) {
+        std::cerr << "afm: --identity needs a folder (DIR/identities/NAME of `afm security init`)\n";
+        return 2;
+      }
+      setenv("AFM_DDS_IDENTITY", dir.c_str(), 1);
+      continue;
+    }
+    args.push_back(s);
+  }
   return it->second.run(args);
 }

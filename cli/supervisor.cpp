@@ -48,7 +48,9 @@ Result<pid_t> SpawnService(const std::string& s, const Json& st, const std::stri
     args.insert(args.end(), {"--controller", st.value("controller", std::string())});
   const std::string log = state_dir + "/logs/" + s + ".log";
   if (!append_log) std::remove(log.c_str());
-  return SpawnDetached(args, log);
+  // `afm up --secure DIR`: each service its own identity (DIR/identities/<service>).
+  const std::string secure = st.value("secure", std::string());
+  return SpawnDetached(args, log, {{"AFM_DDS_IDENTITY", secure.empty() ? "" : secure + "/identities/" + s}});
 }
 
 bool ReadState(const std::string& file, Json* st) {

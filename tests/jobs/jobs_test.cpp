@@ -38,7 +38,7 @@ TEST(JobsQueue, RunsInSubmissionOrderAndRefusesBadOrUsedIds) {
   EXPECT_FALSE(bad.accepted);
   EXPECT_FALSE(bad.reason.empty());
   EXPECT_FALSE(q.Submit("e", "c1", "{not json").accepted);
-  for (const std::string client : {std::string(), std::string(129, 'c'), std::string("a b"), std::string("\xff")}) {
+  for (const std::string& client : {std::string(), std::string(129, 'c'), std::string("a b"), std::string("\xff")}) {
     const auto r = q.Submit("f", client, TinyJob());  // the client id is checked like the job id
     EXPECT_FALSE(r.accepted);
     EXPECT_EQ(r.refusal, Refusal::kUnsafeId);

@@ -753,11 +753,13 @@ TEST_F(Instrument, InterruptionResumeTakesTheJobOnAtTheFirstLineNotFinished) {
 // enough; docs/services.md), so its end is not asserted to be done.
 TEST_F(Instrument, FrozenAfmScanStallsTheRecordStreamAndThePlantRetractsWithinTheBound) {
   Up("--clock realtime");
-  ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id frozen").rc, 0);
+  // medium-steps.json (40 lines): an attempt that real time under load (fuzz_ci beside the system
+  // tests) interrupts early leaves the next attempts enough raster to freeze afm-scan in.
+  ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/medium-steps.json --id frozen").rc, 0);
   const int scan = ServicePid("afm-scan");
   nlohmann::json stalled;
   std::string reasons;
-  for (int attempt = 1; attempt <= 3 && stalled.is_null(); ++attempt) {
+  for (int attempt = 1; attempt <= 4 && stalled.is_null(); ++attempt) {
     if (!WaitPersistedLines("frozen", attempt, 1, 120)) break;
     kill(scan, SIGSTOP);
     std::this_thread::sleep_for(std::chrono::milliseconds(500));

@@ -20,6 +20,7 @@
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
+#include <filesystem>
 #include <sstream>
 
 namespace afm::transport {
@@ -84,6 +85,30 @@ void ApplyQos(Qos q, dds::ReliabilityQosPolicy* rel, dds::DurabilityQosPolicy* d
   }
 }
 
+// What a participant of an identity folder needs (afm security init).
+const char* const kIdentityFiles[] = {"key.pem", "cert.pem", "ca.pem", "governance.p7s", "permissions.p7s", "crl.pem"};
+
+// The DDS Security properties of the builtin plugins (Fast DDS 2.9 takes file:// URIs with an
+// absolute path).
+void AddSecurity(const std::string& dir, dds::DomainParticipantQos* pq) {
+  auto& props = pq->properties().properties();
+  const std::string f = "file://" + dir + "/";
+  props.emplace_back("dds.sec.auth.plugin", "builtin.PKI-DH");
+  props.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_ca", f + "ca.pem");
+  props.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_certificate", f + "cert.pem");
+  props.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_crl", f + "crl.pem");
+  props.emplace_back("dds.sec.auth.builtin.PKI-DH.private_key", f + "key.pem");
+  props.emplace_back("dds.sec.access.plugin", "builtin.Access-Permissions");
+  // A separate permissions CA when the folder has one (permissions_ca.pem), else the identity CA.
+  std::error_code ec;
+  const bool own_permissions_ca = std::filesystem::is_regular_file(dir + "/permissions_ca.pem", ec);
+  props.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions_ca",
+                     f + (own_permissions_ca ? "permissions_ca.pem" : "ca.pem"));
+  props.emplace_back("dds.sec.access.builtin.Access-Permissions.governance", f + "governance.p7s");
+  props.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions", f + "permissions.p7s");
+  props.emplace_back("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC");
+}
+
 bool Asynchronous(Qos q) { return q == Qos::kLarge || q == Qos::kRequest || q == Qos::kReply || q == Qos::kListReply; }
 
 }  // namespace
@@ -119,6 +144,15 @@ Result<DdsConfig> DdsConfig::FromEnv() {
     if (!ok) return Status::InvalidArgument("AFM_INSTRUMENT: '" + s + "' (allowed: 1 to 32 of A-Z a-z 0-9 _ -)");
     c.instrument = s;
   }
+  if (const char* d = std::getenv("AFM_DDS_IDENTITY"); d && *d) {
+    std::error_code ec;
+    const std::string dir = std::filesystem::absolute(d, ec).lexically_normal().string();
+    for (const char* f : kIdentityFiles)
+      if (!std::filesystem::is_regular_file(dir + "/" + f, ec))
+        return Status::InvalidArgument(std::string("AFM_DDS_IDENTITY: ") + d + " has no " + f +
+                                       " (a folder DIR/identities/NAME made by `afm security init DIR`)");
+    c.identity_dir = dir;
+  }
   return c;
 }
 
@@ -144,7 +178,11 @@ Result<std::unique_ptr<DdsNode>> DdsNode::Create(const DdsConfig& cfg, const std
   pq.wire_protocol().builtin.discovery_config.initial_announcements.period = {0, 50000000};
   pq.wire_protocol().builtin.discovery_config.leaseDuration = {10, 0};
   pq.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod = {1, 0};
+  if (!cfg.identity_dir.empty()) AddSecurity(cfg.identity_dir, &pq);
   n->participant_ = dds::DomainParticipantFactory::get_instance()->create_participant(cfg.domain_id, pq);
+  if (n->participant_ == nullptr && !cfg.identity_dir.empty())
+    return Status::Unavailable("dds: cannot create a secure participant with identity " + cfg.identity_dir +
+                               " (AFM_DDS_IDENTITY: is its certificate or permissions document expired, revoked or of another CA?)");
   if (n->participant_ == nullptr)
     return Status::Unavailable("dds: cannot create a participant on domain " + std::to_string(cfg.domain_id) +
                                " (interfaces: AFM_DDS_INTERFACES)");

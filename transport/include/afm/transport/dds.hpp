@@ -9,6 +9,11 @@
 //   AFM_DDS_PEERS       comma-separated IPv4 addresses to send discovery to (unicast), optional
 //   AFM_INSTRUMENT      instrument name carried by every message,    default "afm1"
 //                       [A-Za-z0-9_-]{1,32}
+//   AFM_DDS_IDENTITY    DDS Security: a folder made by `afm security init` (DIR/identities/NAME:
+//                       key.pem, cert.pem, ca.pem, governance.p7s, permissions.p7s, crl.pem;
+//                       permissions_ca.pem when the permissions CA is not the identity CA);
+//                       unset: no security. With it the participant authenticates (PKI-DH),
+//                       is checked against its signed permissions and encrypts (AES-GCM-GMAC).
 // Topic names use only letters, digits, '_' and '/' (afm/job/submit): names every DDS
 // implementation accepts (Cyclone DDS refuses '.' and '-').
 // Topic QoS (Qos below): commands reliable + volatile; requests to afm-scan and their replies
@@ -47,6 +52,7 @@ struct DdsConfig {
   std::vector<std::string> interfaces = {"127.0.0.1"};  // empty: all interfaces
   std::vector<std::string> peers;
   std::string instrument = "afm1";
+  std::string identity_dir;  // absolute; empty: no DDS Security
   // Reads the AFM_DDS_* / AFM_INSTRUMENT variables; refuses malformed values naming the variable.
   static Result<DdsConfig> FromEnv();
 };
@@ -191,20 +197,21 @@ class DdsNode {
   template <class T>
   Result<Writer<T>> MakeWriter(const Topic<T>& t) {
     auto* topic = GetTopic<T>(t.name);
-    if (topic == nullptr) return Status::Internal(std::string("dds: cannot create topic ") + t.name);
+    if (topic == nullptr) return Status::Internal(std::string("dds: cannot create topic ") + t.name + Denied());
     auto* w = CreateWriter(topic, t.qos);
-    if (w == nullptr) return Status::Internal(std::string("dds: cannot create a writer on ") + t.name);
+    if (w == nullptr) return Status::Internal(std::string("dds: cannot create a writer on ") + t.name + Denied());
     return Writer<T>(w);
   }
   template <class T>
   Result<Reader<T>> MakeReader(const Topic<T>& t) {
     auto* topic = GetTopic<T>(t.name);
-    if (topic == nullptr) return Status::Internal(std::string("dds: cannot create topic ") + t.name);
+    if (topic == nullptr) return Status::Internal(std::string("dds: cannot create topic ") + t.name + Denied());
     auto* r = CreateReader(topic, t.qos);
-    if (r == nullptr) return Status::Internal(std::string("dds: cannot create a reader on ") + t.name);
+    if (r == nullptr) return Status::Internal(std::string("dds: cannot create a reader on ") + t.name + Denied());
     return Reader<T>(r);
   }
   const DdsConfig& config() const { return cfg_; }
+  bool secure() const { return !cfg_.identity_dir.empty(); }
   const std::string& instrument() const { return cfg_.instrument; }
 
   // A message of another schema version for this node's instrument: counted, and the first one
@@ -214,6 +221,7 @@ class DdsNode {
 
  private:
   DdsNode() = default;
+  std::string Denied() const { return secure() ? " (not permitted by the permissions of " + cfg_.identity_dir + "?)" : ""; }
   template <class T>
   eprosima::fastdds::dds::Topic* GetTopic(const char* name) {
     using P = typename PubSubOf<T>::type;

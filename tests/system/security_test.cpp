@@ -1,0 +1,230 @@
+// Who may talk to the instrument (issue 12): `afm up --secure DIR` with the identities of `afm
+// security init DIR` (DDS Security: PKI-DH, signed governance and permissions, AES-GCM). What a
+// client may do is checked by the services' participants, not only by the client failing.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "afm/transport/dds.hpp"
+#include "system_fixture.hpp"
+
+namespace afm_system {
+namespace {
+
+namespace tr = afm::transport;
+namespace msg = afm::msg;
+
+class SecureInstrument : public Instrument {
+ protected:
+  // The lab's PKI (dir_/pki: olga operator, alice user, rita reader, mallory user) and another
+  // lab's (dir_/other).
+  void MakePki() {
+    {
+      std::ofstream p(dir_ + "/policy.json");
+      p << R"({"schema": "afm-security-policy/1", "organization": "Test Lab", "country": "DE", "days": 2,
+               "identities": {"olga": "operator", "alice": "user", "rita": "reader", "mallory": "user"}})";
+    }
+    Cmd c = Sh(kBin + "/afm security init " + dir_ + "/pki --policy " + dir_ + "/policy.json");
+    ASSERT_EQ(c.rc, 0) << c.out;
+    c = Sh(kBin + "/afm security init " + dir_ + "/other");
+    ASSERT_EQ(c.rc, 0) << c.out;
+  }
+  std::string As(const std::string& name) const { return " --identity " + dir_ + "/pki/identities/" + name; }
+  // The job list as olga (operator) sees it.
+  std::string JobsSeenByOperator() { return Sh(kBin + "/afm status --json" + As("olga")).out; }
+};
+
+// Mallory (a user of the lab, with a valid certificate) forges her permissions: every topic
+// granted, signed by a "permissions CA" she made herself from her own key, which her folder names
+// as its permissions CA (permissions_ca.pem; the governance re-signed by it too). Her participant
+// accepts those documents; the services' participants check them against the lab CA and do not.
+void ForgePermissions(const std::string& pki, const std::string& out) {
+  fs::create_directories(out);
+  for (const char* f : {"key.pem", "cert.pem", "ca.pem", "crl.pem"})
+    fs::copy_file(pki + "/identities/mallory/" + f, out + "/" + f, fs::copy_options::overwrite_existing);
+  Cmd c =
+      Sh("openssl req -x509 -new -key " + out + "/key.pem -subj '/CN=forged permissions CA' -days 2 -out " + out + "/permissions_ca.pem");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  std::string xml = Slurp(pki + "/identities/mallory/permissions.xml");
+  const size_t a = xml.find("<publish>"), b = xml.find("</allow_rule>");
+  ASSERT_TRUE(a != std::string::npos && b != std::string::npos);
+  xml = xml.substr(0, a) +
+        "<publish><topics><topic>*</topic></topics></publish>\n"
+        "        <subscribe><topics><topic>*</topic></topics></subscribe>\n      " +
+        xml.substr(b);
+  {
+    std::ofstream o(out + "/permissions.xml");
+    o << xml;
+  }
+  fs::copy_file(pki + "/governance.xml", out + "/governance.xml", fs::copy_options::overwrite_existing);
+  for (const char* d : {"permissions", "governance"}) {
+    c = Sh(std::string("openssl smime -sign -in ") + out + "/" + d + ".xml -text -out " + out + "/" + d + ".p7s -signer " + out +
+           "/permissions_ca.pem -inkey " + out + "/key.pem");
+    ASSERT_EQ(c.rc, 0) << c.out;
+  }
+}
+
+TEST_F(SecureInstrument, OnlyPermittedClientsSubmitCancelOrReadAndForgedServiceMessagesChangeNothing) {
+  ASSERT_NO_FATAL_FAILURE(MakePki());
+  Up("--secure " + dir_ + "/pki");
+  // A user with a valid identity submits and gets its image (the same as afm sim's).
+  Cmd c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id alice1 --out " + dir_ + "/alice1" + As("alice"));
+  ASSERT_EQ(c.rc, 0) << c.out;
+  ExpectSimGives(kJobs + "/small-steps.json", "sp", "alice1");
+
+  // Refused: no identity, an identity of another CA, a reader (no JobSubmit writer), forged
+  // permissions. The services never see these jobs.
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id anon --connect-timeout 4");
+  EXPECT_NE(c.rc, 0) << c.out;
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id foreign --connect-timeout 4 --identity " + dir_ +
+         "/other/identities/admin");
+  EXPECT_NE(c.rc, 0) << c.out;
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id byreader --connect-timeout 4" + As("rita"));
+  EXPECT_NE(c.rc, 0) << c.out;
+  EXPECT_TRUE(Has(c.out, "not permitted")) << c.out;
+  ASSERT_NO_FATAL_FAILURE(ForgePermissions(dir_ + "/pki", dir_ + "/mallory-forged"));
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id forged --connect-timeout 4 --identity " + dir_ + "/mallory-forged");
+  EXPECT_NE(c.rc, 0) << c.out;
+  // Reading image data: the reader and the forged identity get no result of alice1.
+  c = Sh(kBin + "/afm fetch alice1 --out " + dir_ + "/byreader" + As("rita"));
+  EXPECT_NE(c.rc, 0) << c.out;
+  EXPECT_FALSE(fs::exists(dir_ + "/byreader/trace_height.gsf"));
+  c = Sh(kBin + "/afm fetch alice1 --out " + dir_ + "/byforged --identity " + dir_ + "/mallory-forged");
+  EXPECT_NE(c.rc, 0) << c.out;
+  EXPECT_FALSE(fs::exists(dir_ + "/byforged/trace_height.gsf"));
+  // The reader may read the job list (status without data); the operator sees alice1 only.
+  c = Sh(kBin + "/afm status --json" + As("rita"));
+  EXPECT_EQ(c.rc, 0) << c.out;
+  EXPECT_TRUE(Has(c.out, "alice1")) << c.out;
+  const std::string seen = JobsSeenByOperator();
+  EXPECT_TRUE(Has(seen, "alice1")) << seen;
+  for (const char* id : {"anon", "foreign", "byreader", "forged"}) EXPECT_FALSE(Has(seen, id)) << id << " reached afm-scan: " << seen;
+
+  // Forged service messages while alice's next job runs: an unauthenticated participant and
+  // mallory's forged one publish a failed PlantRunStatus for every run and heartbeats of every
+  // service, and mallory a ControllerArm and a PlantCancel. The job completes as afm sim's.
+  const int controller_pid = ServicePid("afm-controller");
+  // afm-scan names its runs run-<pid>-<n> (alice1 was n = 1): the forger targets the next ones.
+  std::vector<std::string> runs = {"alice2"};
+  for (int k = 1; k <= 4; ++k) runs.push_back("run-" + std::to_string(ServicePid("afm-scan")) + "-" + std::to_string(k));
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id alice2" + As("alice"));
+  ASSERT_EQ(c.rc, 0) << c.out;
+  {
+    auto cfg = tr::DdsConfig::FromEnv();
+    ASSERT_TRUE(cfg.ok()) << cfg.message();
+    auto anon = tr::DdsNode::Create(*cfg, "forger");
+    ASSERT_TRUE(anon.ok()) << anon.message();
+    setenv("AFM_DDS_IDENTITY", (dir_ + "/mallory-forged").c_str(), 1);
+    auto fcfg = tr::DdsConfig::FromEnv();
+    unsetenv("AFM_DDS_IDENTITY");
+    ASSERT_TRUE(fcfg.ok()) << fcfg.message();
+    auto forged = tr::DdsNode::Create(*fcfg, "forger-with-forged-permissions");
+    ASSERT_TRUE(forged.ok()) << forged.message();
+    std::vector<tr::Writer<msg::PlantRunStatus>> status_w;
+    std::vector<tr::Writer<msg::Heartbeat>> hb_w;
+    for (auto* n : {anon->get(), forged->get()}) {
+      auto s = n->MakeWriter(tr::topics::kPlantRunStatus);
+      auto h = n->MakeWriter(tr::topics::kHeartbeat);
+      ASSERT_TRUE(s.ok() && h.ok()) << s.message() << h.message();
+      status_w.push_back(*s);
+      hb_w.push_back(*h);
+    }
+    auto arm_w = (*forged)->MakeWriter(tr::topics::kControllerArm);
+    auto cancel_w = (*forged)->MakeWriter(tr::topics::kPlantCancel);
+    ASSERT_TRUE(arm_w.ok() && cancel_w.ok());
+    const auto t0 = std::chrono::steady_clock::now();
+    while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(6)) {
+      for (size_t k = 0; k < status_w.size(); ++k) {
+        auto st = tr::NewMessage<msg::PlantRunStatus>(**anon);
+        st.state(msg::PLANT_FAILED);
+        st.fault(msg::FAULT_CONTROLLER_UNSUBSCRIBED);
+        st.reason("forged");
+        for (const auto& run : runs) {
+          st.job_id(run);
+          status_w[k].Write(st);
+        }
+        for (const char* svc : {"afm-plant", "afm-controller", "afm-scan", "afm-tuner"}) {
+          auto h = tr::NewMessage<msg::Heartbeat>(**anon);
+          h.service(svc);
+          h.state(msg::SERVICE_FAULT);
+          h.pid(1);
+          hb_w[k].Write(h);
+        }
+      }
+      auto arm = tr::NewMessage<msg::ControllerArm>(**forged);
+      arm.run_id("forged");
+      arm.spec_json(R"({"name": "i", "params": {"ki": 0}})");
+      arm.sample_period_s(1.0 / 60000);
+      arm_w->Write(arm);
+      for (const auto& run : runs) {
+        auto cancel = tr::NewMessage<msg::PlantCancel>(**forged);
+        cancel.job_id(run);
+        cancel_w->Write(cancel);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+  c = Sh(kBin + "/afm fetch alice2 --out " + dir_ + "/alice2" + As("alice"));
+  for (int i = 0; i < 120 && !Has(c.out, "done"); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    c = Sh(kBin + "/afm fetch alice2 --out " + dir_ + "/alice2" + As("alice"));
+  }
+  ASSERT_EQ(c.rc, 0) << c.out;
+  ExpectSameFiles(dir_ + "/sp", dir_ + "/alice2");
+  EXPECT_EQ(ServicePid("afm-controller"), controller_pid) << "afm-controller exited on a forged PlantRunStatus";
+  const std::string scan_log = Slurp(dir_ + "/state/logs/afm-scan.log");
+  EXPECT_FALSE(Has(scan_log, "forged")) << scan_log;
+}
+
+// Starts tcpdump on the loopback interface (UDP only) writing pcap; returns its pid once it
+// listens.
+pid_t StartCapture(const std::string& pcap, const std::string& log) {
+  const pid_t p = fork();
+  if (p == 0) {
+    freopen(log.c_str(), "w", stderr);
+    execlp("tcpdump", "tcpdump", "-i", "lo", "-U", "-n", "-w", pcap.c_str(), "udp", nullptr);
+    _exit(127);
+  }
+  for (int i = 0; i < 100 && !Has(Slurp(log), "listening on"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  return p;
+}
+void StopCapture(pid_t p) {
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  kill(p, SIGINT);
+  int st = 0;
+  waitpid(p, &st, 0);
+}
+
+// With UDPv4 the only transport, a capture of the loopback interface during a secure job holds
+// the job's traffic but no plaintext job id or JSON; the same job on a plain instrument shows
+// both. (Topic names do show in a secure capture: the permissions documents, which name them,
+// travel in the clear in the authentication handshake.)
+TEST_F(SecureInstrument, SecureTrafficOnTheWireHoldsNoPlaintextJobIdOrJson) {
+  ASSERT_NO_FATAL_FAILURE(MakePki());
+  const std::string job = kJobs + "/small-steps.json";
+  Up();
+  pid_t cap = StartCapture(dir_ + "/plain.pcap", dir_ + "/tcpdump-plain.log");
+  ASSERT_TRUE(Has(Slurp(dir_ + "/tcpdump-plain.log"), "listening on")) << Slurp(dir_ + "/tcpdump-plain.log");
+  Cmd c = Sh(kBin + "/afm submit " + job + " --wait --quiet --id plainjob7357 --out " + dir_ + "/plain");
+  StopCapture(cap);
+  ASSERT_EQ(c.rc, 0) << c.out;
+  const std::string plain = Slurp(dir_ + "/plain.pcap");
+  EXPECT_TRUE(plain.find("plainjob7357") != std::string::npos) << plain.size() << " bytes captured";
+  EXPECT_TRUE(plain.find("afm-job/1") != std::string::npos);
+  Sh(kBin + "/afm down");
+  up_ = false;
+
+  Up("--secure " + dir_ + "/pki");
+  cap = StartCapture(dir_ + "/secure.pcap", dir_ + "/tcpdump-secure.log");
+  c = Sh(kBin + "/afm submit " + job + " --wait --quiet --id securejob7357 --out " + dir_ + "/secure" + As("alice"));
+  StopCapture(cap);
+  ASSERT_EQ(c.rc, 0) << c.out;
+  const std::string secure = Slurp(dir_ + "/secure.pcap");
+  EXPECT_GT(secure.size(), 100000u) << "the capture holds the job's traffic";
+  EXPECT_TRUE(secure.find("securejob7357") == std::string::npos);
+  EXPECT_TRUE(secure.find("afm-job/1") == std::string::npos);
+  std::printf("capture: plain %zu bytes, secure %zu bytes\n", plain.size(), secure.size());
+}
+
+}  // namespace
+}  // namespace afm_system
