@@ -30,7 +30,10 @@ int Fetch(const std::vector<std::string>& argv) {
   auto q_w = n.MakeWriter<afm::msg::JobQuery>(t::topics::kJobQuery);
   auto r_r = n.MakeReader<afm::msg::JobResult>(t::topics::kJobResult);
   if (!q_w.ok() || !r_r.ok()) return 1;
-  if (!afm::cli::Client::WaitMatched(10, *q_w, *r_r)) {
+  // The result is volatile: on a plain instrument wait for afm-scan's result writer as well; on a
+  // --secure one afm-scan makes the writer to our partition at our first query (so it cannot be
+  // matched yet), and the query is sent again every 2 s until the answer comes.
+  if (n.secure() ? !afm::cli::Client::WaitMatched(10, *q_w) : !afm::cli::Client::WaitMatched(10, *q_w, *r_r)) {
     std::cerr << "afm fetch: afm-scan of instrument '" << n.instrument() << "' not found on DDS\n";
     return 1;
   }
@@ -40,7 +43,11 @@ int Fetch(const std::vector<std::string>& argv) {
   q.what(afm::msg::QUERY_RESULT);
   q_w->Write(q);
   afm::msg::JobResult r;
-  for (double t0 = afm::cli::Now(); afm::cli::Now() - t0 < 30;) {
+  for (double t0 = afm::cli::Now(), sent = t0; afm::cli::Now() - t0 < 30;) {
+    if (afm::cli::Now() - sent > 2) {
+      q_w->Write(q);
+      sent = afm::cli::Now();
+    }
     r_r->Wait(std::chrono::milliseconds(50));
     while (r_r->Take(&r)) {
       if (!t::ForMe(n, r) || r.job_id() != id) continue;

@@ -19,5 +19,5 @@ target_compile_options(afm_idl PRIVATE -w)
 file(GLOB afm_transport_src CONFIGURE_DEPENDS src/*.cpp)
 add_library(afm_transport STATIC ${afm_transport_src})
 target_include_directories(afm_transport PUBLIC include)
-target_link_libraries(afm_transport PUBLIC afm_idl afm_loop afm_control afm_core
+target_link_libraries(afm_transport PUBLIC afm_idl afm_loop afm_control afm_security afm_core
                       iceoryx_posh::iceoryx_posh iceoryx_hoofs::iceoryx_hoofs pthread)

@@ -2,7 +2,9 @@
 // records (jobs::JobRecord -> JobStatus / JobResult; the enums mapped by ../common/job_wire.hpp),
 // and the feed of an attempt from afm-plant's statuses, record blocks and heartbeats.
 #pragma once
+#include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -10,6 +12,7 @@
 #include "../common/job_wire.hpp"
 #include "../common/peers.hpp"
 #include "../common/service.hpp"
+#include "afm/jobs/access.hpp"
 #include "afm/jobs/attempt.hpp"
 #include "afm/jobs/state.hpp"
 #include "afm/jobs/store.hpp"
@@ -68,6 +71,58 @@ struct ScanEndpoints {
     return Status::Ok();
   }
 };
+
+// The writers of replies to one identity. On a --secure instrument each identity's replies go in
+// its own partition to/<name> (transport "Partitions"): created at its first request (acks and
+// lists are transient local; a result or image line is written once the writer matched, within
+// kReplyMatchWait_s); on a plain instrument every identity shares the default writers.
+class ReplyWriters {
+ public:
+  struct To {
+    transport::Writer<msg::JobAck> ack;
+    transport::Writer<msg::JobList> list;
+    transport::Writer<msg::JobResult> result;
+    transport::Writer<msg::ImageLine> line;
+    double created_s = -1e300;  // NowS() when made (the shared ones: never fresh)
+  };
+  static constexpr double kReplyMatchWait_s = 2.0;
+  ReplyWriters(transport::DdsNode* n, const ScanEndpoints* io) : n_(*n), io_(*io) {}
+  // The writers to `name` (empty or a plain instrument: the shared ones).
+  To Get(const std::string& name) {
+    if (!n_.secure() || name.empty()) return {io_.ack, io_.list, io_.result, io_.line};
+    std::lock_guard<std::mutex> l(mu_);
+    auto it = to_.find(name);
+    if (it != to_.end()) return it->second;
+    To t;
+    t.created_s = NowS();
+    auto a = n_.MakeWriterTo(transport::topics::kJobAck, name);
+    auto li = n_.MakeWriterTo(transport::topics::kJobList, name);
+    auto r = n_.MakeWriterTo(transport::topics::kJobResult, name);
+    auto ln = n_.MakeWriterTo(transport::topics::kImageLine, name);
+    if (a.ok()) t.ack = *a;
+    if (li.ok()) t.list = *li;
+    if (r.ok()) t.result = *r;
+    if (ln.ok()) t.line = *ln;
+    if (!a.ok() || !li.ok() || !r.ok() || !ln.ok())
+      AFM_LOG("afm-scan", "cannot create the reply writers to %s: %s", name.c_str(), (a.ok() ? r.status() : a.status()).message().c_str());
+    to_[name] = t;
+    return t;
+  }
+  // A volatile reply (result) on writers made a moment ago: wait until it matched the reader.
+  static void AwaitMatch(const To& to) {
+    if (NowS() - to.created_s > kReplyMatchWait_s) return;
+    for (const double t0 = NowS(); to.result.valid() && to.result.matched() == 0 && NowS() - t0 < kReplyMatchWait_s;)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+
+ private:
+  transport::DdsNode& n_;
+  const ScanEndpoints& io_;
+  std::mutex mu_;
+  std::map<std::string, To> to_;
+};
+
+inline jobs::Requester RequesterOf(const transport::Requester& r) { return {r.role, r.name}; }
 
 // Feeds the attempt what afm-plant sends (statuses, record blocks, heartbeats) until it is over,
 // the service stops (while_running), or until_s (NowS clock) passes.

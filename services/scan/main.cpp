@@ -12,7 +12,7 @@
 #include "afm/jobs/attempt.hpp"
 #include "afm/jobs/queue.hpp"
 #include "afm/jobs/wire.hpp"
-#include "endpoints.hpp"
+#include "requests.hpp"
 
 namespace {
 
@@ -27,8 +27,14 @@ using afm::services::NowS;
 class ScanService final : public afm::jobs::AttemptListener {
  public:
   ScanService(tr::DdsNode* n, afm::jobs::Store* store, const afm::jobs::RetryOptions& o, const afm::jobs::AdmissionOptions& ao,
-              const afm::PathPolicy* files)
-      : n_(*n), store_(store), queue_(store, ao, files), policy_(o), files_(files), hb_(n, kSvc) {}
+              const afm::PathPolicy* files, const std::string& audit_path)
+      : n_(*n),
+        store_(store),
+        queue_(store, ao, files),
+        policy_(o),
+        files_(files),
+        hb_(n, kSvc),
+        requests_(n, &queue_, store, &io_, audit_path) {}
 
   afm::Status Init() {
     AFM_RETURN_IF_ERROR(store_->Open());
@@ -46,15 +52,17 @@ class ScanService final : public afm::jobs::AttemptListener {
     msg::JobSubmit sub;
     msg::JobCancel can;
     msg::JobQuery q;
+    tr::Requester from;  // the authenticated sender (--secure), else anonymous
     const auto wait = std::chrono::milliseconds(static_cast<int>(policy_.options().idle_poll_s * 1000));
     while (!afm::services::g_stop.load()) {
       io_.submit.Wait(wait);
-      while (io_.submit.Take(&sub))
-        if (sub.instrument() == n_.instrument()) OnSubmit(sub);  // another schema: refused there
-      while (io_.cancel.Take(&can))
-        if (tr::ForMe(n_, can)) OnCancel(can);
-      while (io_.query.Take(&q))
-        if (tr::ForMe(n_, q)) OnQuery(q);
+      while (io_.submit.Take(&sub, &from))
+        if (sub.instrument() == n_.instrument())
+          requests_.OnSubmit(sub, afm::services::RequesterOf(from));  // another schema: refused there
+      while (io_.cancel.Take(&can, &from))
+        if (tr::ForMe(n_, can)) requests_.OnCancel(can, afm::services::RequesterOf(from));
+      while (io_.query.Take(&q, &from))
+        if (tr::ForMe(n_, q)) requests_.OnQuery(q, afm::services::RequesterOf(from));
       bool busy = false;
       const std::string detail = queue_.Describe(&busy);
       hb_.Tick(busy ? msg::SERVICE_BUSY : msg::SERVICE_IDLE, detail);
@@ -63,35 +71,8 @@ class ScanService final : public afm::jobs::AttemptListener {
   }
 
  private:
-  void OnSubmit(const msg::JobSubmit& s) {
-    if (!tr::SchemaOk(s))
-      return (void)io_.ack.Write(afm::services::AckOf(n_, s, afm::jobs::Refusal::kSchema, afm::services::SchemaRefusal(s), 0));
-    const auto a = queue_.Submit(s.job_id(), s.client_id(), s.job_json());
-    io_.ack.Write(afm::services::AckOf(n_, s, a.refusal, a.reason, a.position));
-    AFM_LOG(kSvc, "%s", a.Describe(s.job_id(), s.client_id()).c_str());
-    if (!a.accepted) return;
-    SendStatus(a.record);  // a duplicate: its current state (and result): the answer of the first time
-    if (a.ResendsResult()) SendResult(a.record);
-  }
-
-  void OnCancel(const msg::JobCancel& c) {
-    const auto a = queue_.Cancel(c.job_id());
-    if (a.action == afm::jobs::Queue::CancelAction::kCancelledQueued) {
-      SendStatus(a.record);
-      AFM_LOG(kSvc, "cancelled queued %s", c.job_id().c_str());
-    } else if (a.action == afm::jobs::Queue::CancelAction::kStopRunning) {
-      io_.plant_cancel.Write(afm::services::PlantCancelOf(n_, a.run_id));
-      AFM_LOG(kSvc, "cancelling running %s", c.job_id().c_str());
-    }
-  }
-
-  void OnQuery(const msg::JobQuery& q) {
-    if (q.what() != msg::QUERY_RESULT) return (void)io_.list.Write(afm::services::ListOf(n_, q, queue_.List(q.job_id())));
-    SendResult(queue_.ResultAnswer(q.job_id()));  // a job not finished yet: its state, no files
-  }
-
-  void SendStatus(const JobRecord& e) { io_.status.Write(afm::services::StatusOf(n_, e)); }
-  void SendResult(const JobRecord& e) { io_.result.Write(afm::services::ResultOf(n_, e, store_)); }
+  void SendStatus(const JobRecord& e) { requests_.SendStatus(e); }
+  void SendResult(const JobRecord& e) { requests_.SendResult(e); }
 
   template <class F>
   void Update(F f) {
@@ -125,6 +106,7 @@ class ScanService final : public afm::jobs::AttemptListener {
   // recovered with attempts > 0 was interrupted by afm-scan's own stop (Fault::kScanRestarted).
   void RunJob() {
     const JobRecord start = *queue_.Find(id_);
+    owner_ = start.client;  // its image lines go to the owner (--secure: its partition)
     afm::jobs::Fault kind = afm::jobs::Fault::kScanRestarted;
     std::string fault = "afm-scan stopped during the attempt";
     for (int attempt = start.attempts;;) {
@@ -205,7 +187,7 @@ class ScanService final : public afm::jobs::AttemptListener {
   void RasterStarted() override { Update(afm::jobs::MarkRasterStarted); }
   void Retracting() override { Update(afm::jobs::MarkRetracting); }
   void LineFinished(int l, int lines, const std::vector<double>& trace_m, const std::vector<double>& retrace_m, double eta_s) override {
-    io_.line.Write(afm::services::ImageLineOf(n_, id_, l, lines, trace_m, retrace_m));  // persisted before (Attempt)
+    requests_.replies().Get(owner_).line.Write(afm::services::ImageLineOf(n_, id_, l, lines, trace_m, retrace_m));  // persisted before
     Update([&](JobRecord& j) { afm::jobs::MarkLineFinished(j, l, lines, eta_s); });
   }
 
@@ -217,7 +199,8 @@ class ScanService final : public afm::jobs::AttemptListener {
   afm::services::Heartbeat hb_;
   afm::services::ScanEndpoints io_;
   afm::services::PeerHeartbeats peers_;  // polled by the worker thread only
-  std::string id_;                       // the running job (worker thread only)
+  afm::services::ScanRequests requests_;
+  std::string id_, owner_;  // the running job and its owner (worker thread only)
   uint64_t runs_ = 0;
 };
 
@@ -235,7 +218,7 @@ int Main(int argc, char** argv) {
   if (std::string why; !retry.IsValid(&why)) return services::Refuse(kSvc, why, 2);
   const PathPolicy files = services::DataPolicyOf(args);
   auto store = jobs::MakeFileStore(args.get("data"));
-  ScanService scan(svc.node.get(), store.get(), retry, admission, &files);
+  ScanService scan(svc.node.get(), store.get(), retry, admission, &files, args.get("data") + "/audit.jsonl");  // audit: --secure
   if (auto st = scan.Init(); !st.ok()) return services::Refuse(kSvc, st.message());
   AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, data %s, files from %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id,
           args.get("data").c_str(), files.DescribeReadRoots().c_str());

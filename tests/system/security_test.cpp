@@ -34,10 +34,12 @@ class SecureInstrument : public Instrument {
   std::string JobsSeenByOperator() { return Sh(kBin + "/afm status --json" + As("olga")).out; }
 };
 
-// Mallory (a user of the lab, with a valid certificate) forges her permissions: every topic
-// granted, signed by a "permissions CA" she made herself from her own key, which her folder names
-// as its permissions CA (permissions_ca.pem; the governance re-signed by it too). Her participant
-// accepts those documents; the services' participants check them against the lab CA and do not.
+// Mallory (a user of the lab, with a valid certificate) forges her permissions: every topic in
+// every partition granted, signed by a "permissions CA" she made herself from her own key, which
+// her folder names as its permissions CA (permissions_ca.pem; the governance re-signed by it
+// too), and her identity.json claims to be the operator alice (so her requests go in the
+// partition operator/alice). Her participant accepts all that; the services' participants check
+// her documents against the lab CA and do not.
 void ForgePermissions(const std::string& pki, const std::string& out) {
   fs::create_directories(out);
   for (const char* f : {"key.pem", "cert.pem", "ca.pem", "crl.pem"})
@@ -49,7 +51,9 @@ void ForgePermissions(const std::string& pki, const std::string& out) {
   const size_t a = xml.find("<publish>"), b = xml.find("</allow_rule>");
   ASSERT_TRUE(a != std::string::npos && b != std::string::npos);
   xml = xml.substr(0, a) +
-        "<publish><topics><topic>*</topic></topics></publish>\n"
+        "<publish><topics><topic>*</topic></topics><partitions><partition>*</partition></partitions></publish>\n"
+        "        <subscribe><topics><topic>*</topic></topics><partitions><partition>*</partition></partitions></subscribe>\n"
+        "        <publish><topics><topic>*</topic></topics></publish>\n"
         "        <subscribe><topics><topic>*</topic></topics></subscribe>\n      " +
         xml.substr(b);
   {
@@ -57,6 +61,10 @@ void ForgePermissions(const std::string& pki, const std::string& out) {
     o << xml;
   }
   fs::copy_file(pki + "/governance.xml", out + "/governance.xml", fs::copy_options::overwrite_existing);
+  {
+    std::ofstream id(out + "/identity.json");
+    id << R"({"name": "alice", "role": "operator"})";
+  }
   for (const char* d : {"permissions", "governance"}) {
     c = Sh(std::string("openssl smime -sign -in ") + out + "/" + d + ".xml -text -out " + out + "/" + d + ".p7s -signer " + out +
            "/permissions_ca.pem -inkey " + out + "/key.pem");
@@ -174,6 +182,56 @@ TEST_F(SecureInstrument, OnlyPermittedClientsSubmitCancelOrReadAndForgedServiceM
   EXPECT_EQ(ServicePid("afm-controller"), controller_pid) << "afm-controller exited on a forged PlantRunStatus";
   const std::string scan_log = Slurp(dir_ + "/state/logs/afm-scan.log");
   EXPECT_FALSE(Has(scan_log, "forged")) << scan_log;
+}
+
+// Job ownership: a job is cancelled and its data read only by its owner or an operator; others
+// see it in the list without its data; its id cannot be taken over; every command of an identity
+// is in afm-scan's audit log (<data>/audit.jsonl).
+TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAreAudited) {
+  ASSERT_NO_FATAL_FAILURE(MakePki());
+  Up("--secure " + dir_ + "/pki");
+  Cmd c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id a1 --out " + dir_ + "/a1" + As("alice"));
+  ASSERT_EQ(c.rc, 0) << c.out;
+  // Another user cannot read it; an operator can.
+  c = Sh(kBin + "/afm fetch a1 --out " + dir_ + "/by-mallory" + As("mallory"));
+  EXPECT_NE(c.rc, 0) << c.out;
+  EXPECT_TRUE(Has(c.out, "not permitted")) << c.out;
+  EXPECT_FALSE(fs::exists(dir_ + "/by-mallory/trace_height.gsf"));
+  c = Sh(kBin + "/afm fetch a1 --out " + dir_ + "/by-olga" + As("olga"));
+  EXPECT_EQ(c.rc, 0) << c.out;
+  ExpectSameFiles(dir_ + "/a1", dir_ + "/by-olga");
+  // The list: mallory sees a1 (owner alice) without its data; alice sees its folder.
+  auto listed = [&](const std::string& who) {
+    const Cmd l = Sh(kBin + "/afm status a1 --json" + As(who));
+    const auto j = nlohmann::json::parse(l.out.substr(l.out.find('[')), nullptr, false);
+    return j.is_array() && !j.empty() ? j[0] : nlohmann::json();
+  };
+  const auto seen_by_mallory = listed("mallory"), seen_by_alice = listed("alice");
+  EXPECT_EQ(seen_by_mallory.value("client_id", ""), "alice") << seen_by_mallory.dump();
+  EXPECT_FALSE(seen_by_mallory.contains("out_dir")) << seen_by_mallory.dump();
+  EXPECT_TRUE(seen_by_alice.contains("out_dir")) << seen_by_alice.dump();
+  // Its id cannot be taken over (a duplicate would resend alice's result to mallory).
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id a1" + As("mallory"));
+  EXPECT_NE(c.rc, 0) << c.out;
+  EXPECT_TRUE(Has(c.out, "belongs to another identity")) << c.out;
+  // Cancel: mallory's cancel of alice's queued job is refused; alice's own works.
+  ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id a-long" + As("alice")).rc, 0);
+  ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id a-queued" + As("alice")).rc, 0);
+  c = Sh(kBin + "/afm cancel a-queued --timeout 3" + As("mallory"));
+  EXPECT_NE(c.rc, 0) << c.out;
+  c = Sh(kBin + "/afm status a-queued --json" + As("olga"));
+  EXPECT_TRUE(Has(c.out, R"("state": "queued")") || Has(c.out, R"("state":"queued")")) << c.out;
+  c = Sh(kBin + "/afm cancel a-queued --timeout 20" + As("alice"));
+  EXPECT_EQ(c.rc, 0) << c.out;
+  c = Sh(kBin + "/afm cancel a-long --timeout 60" + As("olga"));  // an operator may cancel any job
+  EXPECT_EQ(c.rc, 0) << c.out;
+  // The audit log names who did what.
+  const std::string audit = Slurp(dir_ + "/data/audit.jsonl");
+  EXPECT_TRUE(Has(audit, R"("who":"user/alice","what":"submit","job_id":"a1","decision":"accepted")")) << audit;
+  EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"fetch","job_id":"a1","decision":"refused)")) << audit;
+  EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"submit","job_id":"a1","decision":"refused)")) << audit;
+  EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"cancel","job_id":"a-queued","decision":"refused)")) << audit;
+  EXPECT_TRUE(Has(audit, R"("who":"operator/olga","what":"cancel","job_id":"a-long","decision":"accepted")")) << audit;
 }
 
 // Starts tcpdump on the loopback interface (UDP only) writing pcap; returns its pid once it

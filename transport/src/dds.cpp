@@ -1,5 +1,7 @@
 #include "afm/transport/dds.hpp"
 
+#include "afm/security/policy.hpp"
+
 #include <unistd.h>
 
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
@@ -11,6 +13,7 @@
 #include <fastdds/dds/core/condition/WaitSet.hpp>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
@@ -21,6 +24,9 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 #include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 namespace afm::transport {
@@ -152,8 +158,83 @@ Result<DdsConfig> DdsConfig::FromEnv() {
         return Status::InvalidArgument(std::string("AFM_DDS_IDENTITY: ") + d + " has no " + f +
                                        " (a folder DIR/identities/NAME made by `afm security init DIR`)");
     c.identity_dir = dir;
+    // identity.json (afm security init): the name and role the partitions use.
+    std::ifstream f(dir + "/identity.json");
+    const auto j = nlohmann::json::parse(f, nullptr, false);
+    const std::string name = j.is_object() && j.contains("name") && j["name"].is_string() ? j["name"].get<std::string>() : "";
+    const std::string role = j.is_object() && j.contains("role") && j["role"].is_string() ? j["role"].get<std::string>() : "";
+    bool name_ok = !name.empty() && name.size() <= 32;
+    for (char ch : name) name_ok = name_ok && ((ch >= 'a' && ch <= 'z') || (ch >= '0' && ch <= '9') || ch == '_' || ch == '-');
+    if (!name_ok || (role != "service" && role != "operator" && role != "user" && role != "reader"))
+      return Status::InvalidArgument(std::string("AFM_DDS_IDENTITY: ") + d +
+                                     "/identity.json must name the identity (1 to 32 of a-z 0-9 _ -) and its role (service, operator, "
+                                     "user or reader)");
+    c.identity_name = name;
+    c.identity_role = role;
   }
   return c;
+}
+
+bool IsRequestTopic(const std::string& name) { return security::IsRequestTopic(name); }
+bool IsOwnedReplyTopic(const std::string& name) { return security::IsOwnedReplyTopic(name); }
+
+Requester Requester::FromPartition(const std::string& partition) {
+  Requester r;
+  const size_t slash = partition.find('/');
+  if (slash == std::string::npos) return r;
+  const std::string role = partition.substr(0, slash), name = partition.substr(slash + 1);
+  if ((role == "user" || role == "operator" || role == "reader") && !name.empty() && name.find_first_of("/*?[") == std::string::npos) {
+    r.role = role;
+    r.name = name;
+  }
+  return r;
+}
+
+// Remembers the partition of every remote writer discovered (the first name of its partition
+// list), forgets it when the writer goes.
+class DdsNode::Discovery : public dds::DomainParticipantListener {
+ public:
+  void on_publisher_discovery(dds::DomainParticipant*, eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
+    using W = eprosima::fastrtps::rtps::WriterDiscoveryInfo;
+    std::ostringstream g;
+    g << info.info.guid();
+    std::lock_guard<std::mutex> l(mu_);
+    if (info.status == W::REMOVED_WRITER) {
+      partitions_.erase(g.str());
+      return;
+    }
+    const auto names = info.info.m_qos.m_partition.names();
+    partitions_[g.str()] = names.empty() ? std::string() : names.front();
+  }
+  std::string PartitionOf(const std::string& guid) const {
+    std::lock_guard<std::mutex> l(mu_);
+    auto it = partitions_.find(guid);
+    return it == partitions_.end() ? std::string() : it->second;
+  }
+
+ private:
+  mutable std::mutex mu_;
+  std::map<std::string, std::string> partitions_;
+};
+
+std::string DdsNode::PartitionOfWriter(const std::string& guid) const { return discovery_ ? discovery_->PartitionOf(guid) : ""; }
+
+// The partitions of libs/security (the same the permissions grant).
+static security::Identity IdentityOf(const DdsConfig& c) {
+  security::Identity id{c.identity_name, security::Role::kUser};
+  if (c.identity_role == "service") id.role = security::Role::kService;
+  if (c.identity_role == "operator") id.role = security::Role::kOperator;
+  if (c.identity_role == "reader") id.role = security::Role::kReader;
+  return id;
+}
+std::vector<std::string> DdsNode::WriterPartitions(const std::string& topic) const {
+  if (!secure()) return {};
+  auto p = security::PartitionsOf(IdentityOf(cfg_), topic, true);
+  if (cfg_.identity_role == "service") return {};  // afm-scan's replies: MakeWriterTo
+  return p;
+}
+std::vector<std::string> DdsNode::ReaderPartitions(const std::string& topic) const {
+  return secure() ? security::PartitionsOf(IdentityOf(cfg_), topic, false) : std::vector<std::string>{};
 }
 
 Result<std::unique_ptr<DdsNode>> DdsNode::Create(const DdsConfig& cfg, const std::string& name) {
@@ -179,7 +260,9 @@ Result<std::unique_ptr<DdsNode>> DdsNode::Create(const DdsConfig& cfg, const std
   pq.wire_protocol().builtin.discovery_config.leaseDuration = {10, 0};
   pq.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod = {1, 0};
   if (!cfg.identity_dir.empty()) AddSecurity(cfg.identity_dir, &pq);
-  n->participant_ = dds::DomainParticipantFactory::get_instance()->create_participant(cfg.domain_id, pq);
+  n->discovery_ = std::make_unique<Discovery>();
+  n->participant_ =
+      dds::DomainParticipantFactory::get_instance()->create_participant(cfg.domain_id, pq, n->discovery_.get(), dds::StatusMask::none());
   if (n->participant_ == nullptr && !cfg.identity_dir.empty())
     return Status::Unavailable("dds: cannot create a secure participant with identity " + cfg.identity_dir +
                                " (AFM_DDS_IDENTITY: is its certificate or permissions document expired, revoked or of another CA?)");
@@ -216,7 +299,39 @@ dds::Topic* DdsNode::GetTopicRaw(const char* name, const char* type, void* (*mak
   return t;
 }
 
-dds::DataWriter* DdsNode::CreateWriter(dds::Topic* t, Qos q) {
+namespace {
+std::string PartitionKey(const std::vector<std::string>& partitions) {
+  std::string k;
+  for (const auto& p : partitions) k += p + '\n';
+  return k;
+}
+}  // namespace
+
+dds::Publisher* DdsNode::PublisherIn(const std::vector<std::string>& partitions) {
+  if (partitions.empty()) return publisher_;
+  const std::string key = PartitionKey(partitions);
+  for (auto& p : publishers_)
+    if (p.first == key) return p.second;
+  dds::PublisherQos q = dds::PUBLISHER_QOS_DEFAULT;
+  for (const auto& name : partitions) q.partition().push_back(name.c_str());
+  dds::Publisher* p = participant_->create_publisher(q);
+  if (p != nullptr) publishers_.emplace_back(key, p);
+  return p;
+}
+
+dds::Subscriber* DdsNode::SubscriberIn(const std::vector<std::string>& partitions) {
+  if (partitions.empty()) return subscriber_;
+  const std::string key = PartitionKey(partitions);
+  for (auto& s : subscribers_)
+    if (s.first == key) return s.second;
+  dds::SubscriberQos q = dds::SUBSCRIBER_QOS_DEFAULT;
+  for (const auto& name : partitions) q.partition().push_back(name.c_str());
+  dds::Subscriber* s = participant_->create_subscriber(q);
+  if (s != nullptr) subscribers_.emplace_back(key, s);
+  return s;
+}
+
+dds::DataWriter* DdsNode::CreateWriter(dds::Topic* t, Qos q, const std::vector<std::string>& partitions) {
   dds::DataWriterQos wq = dds::DATAWRITER_QOS_DEFAULT;
   ApplyQos(q, &wq.reliability(), &wq.durability(), &wq.history());
   wq.endpoint().history_memory_policy = eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
@@ -226,10 +341,11 @@ dds::DataWriter* DdsNode::CreateWriter(dds::Topic* t, Qos q) {
   wq.resource_limits().max_samples = wq.history().depth;
   wq.resource_limits().max_instances = 1;
   wq.resource_limits().max_samples_per_instance = wq.history().depth;
-  return publisher_->create_datawriter(t, wq);
+  dds::Publisher* pub = PublisherIn(partitions);
+  return pub == nullptr ? nullptr : pub->create_datawriter(t, wq);
 }
 
-dds::DataReader* DdsNode::CreateReader(dds::Topic* t, Qos q) {
+dds::DataReader* DdsNode::CreateReader(dds::Topic* t, Qos q, const std::vector<std::string>& partitions) {
   dds::DataReaderQos rq = dds::DATAREADER_QOS_DEFAULT;
   ApplyQos(q, &rq.reliability(), &rq.durability(), &rq.history());
   // Readers keep more than one writer's history (several clients, several services).
@@ -239,7 +355,8 @@ dds::DataReader* DdsNode::CreateReader(dds::Topic* t, Qos q) {
   rq.resource_limits().max_instances = 1;
   rq.resource_limits().max_samples_per_instance = samples;
   rq.endpoint().history_memory_policy = eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
-  return subscriber_->create_datareader(t, rq);
+  dds::Subscriber* sub = SubscriberIn(partitions);
+  return sub == nullptr ? nullptr : sub->create_datareader(t, rq);
 }
 
 namespace detail {
@@ -250,6 +367,18 @@ bool TakeRaw(dds::DataReader* r, void* data) {
   dds::SampleInfo info;
   while (r->take_next_sample(data, &info) == ReturnCode_t::RETCODE_OK) {
     if (info.valid_data) return true;
+  }
+  return false;
+}
+
+bool TakeRawFrom(dds::DataReader* r, void* data, std::string* writer_guid) {
+  dds::SampleInfo info;
+  while (r->take_next_sample(data, &info) == ReturnCode_t::RETCODE_OK) {
+    if (!info.valid_data) continue;
+    std::ostringstream g;
+    g << info.sample_identity.writer_guid();
+    *writer_guid = g.str();
+    return true;
   }
   return false;
 }

@@ -169,6 +169,49 @@ Grant GrantOf(const Identity& id) {
   return g;
 }
 
+bool IsRequestTopic(const std::string& t) { return t == kSubmit || t == kCancel || t == kQuery; }
+bool IsOwnedReplyTopic(const std::string& t) { return t == kAck || t == kList || t == kResult || t == kImageLine; }
+
+std::vector<std::string> PartitionsOf(const Identity& id, const std::string& topic, bool publish) {
+  if (id.role == Role::kService) {
+    if (id.name != "afm-scan") return {};
+    if (!publish && IsRequestTopic(topic)) return {"user/*", "operator/*", "reader/*"};
+    if (publish && IsOwnedReplyTopic(topic)) return {"to/*"};
+    return {};
+  }
+  if (publish && IsRequestTopic(topic)) return {std::string(ToString(id.role)) + "/" + id.name};
+  if (!publish && IsOwnedReplyTopic(topic)) return {"to/" + id.name};
+  return {};
+}
+
+namespace {
+// One <publish> or <subscribe> element per partition set of the topics.
+std::string CriteriaXml(const Identity& id, const std::vector<std::string>& topics, bool publish) {
+  std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>> groups;  // partitions -> topics
+  for (const auto& t : topics) {
+    const auto parts = PartitionsOf(id, t, publish);
+    auto it = std::find_if(groups.begin(), groups.end(), [&](const auto& g) { return g.first == parts; });
+    if (it == groups.end()) {
+      groups.push_back({parts, {}});
+      it = groups.end() - 1;
+    }
+    it->second.push_back(t);
+  }
+  const char* tag = publish ? "publish" : "subscribe";
+  std::ostringstream os;
+  for (const auto& [parts, ts] : groups) {
+    os << "        <" << tag << ">\n          <topics>\n" << TopicsXml(ts, "            ") << "          </topics>\n";
+    if (!parts.empty()) {
+      os << "          <partitions>\n";
+      for (const auto& p : parts) os << "            <partition>" << p << "</partition>\n";
+      os << "          </partitions>\n";
+    }
+    os << "        </" << tag << ">\n";
+  }
+  return os.str();
+}
+}  // namespace
+
 std::string GovernanceXml() {
   return R"(<?xml version="1.0" encoding="UTF-8"?>
 <!-- afm security init: every domain of the instrument requires authenticated, permitted
@@ -224,11 +267,7 @@ std::string PermissionsXml(const Policy& p, const Identity& id, const std::strin
           <id_range><min>0</min><max>232</max></id_range>
         </domains>
 )";
-  if (!g.publish.empty())
-    os << "        <publish>\n          <topics>\n" << TopicsXml(g.publish, "            ") << "          </topics>\n        </publish>\n";
-  if (!g.subscribe.empty())
-    os << "        <subscribe>\n          <topics>\n"
-       << TopicsXml(g.subscribe, "            ") << "          </topics>\n        </subscribe>\n";
+  os << CriteriaXml(id, g.publish, true) << CriteriaXml(id, g.subscribe, false);
   os << R"(      </allow_rule>
       <default>DENY</default>
     </grant>

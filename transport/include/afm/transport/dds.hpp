@@ -52,7 +52,9 @@ struct DdsConfig {
   std::vector<std::string> interfaces = {"127.0.0.1"};  // empty: all interfaces
   std::vector<std::string> peers;
   std::string instrument = "afm1";
-  std::string identity_dir;  // absolute; empty: no DDS Security
+  std::string identity_dir;   // absolute; empty: no DDS Security
+  std::string identity_name;  // its identity.json: the certificate's CN ("alice", "afm-scan")
+  std::string identity_role;  // service, operator, user or reader
   // Reads the AFM_DDS_* / AFM_INSTRUMENT variables; refuses malformed values naming the variable.
   static Result<DdsConfig> FromEnv();
 };
@@ -119,6 +121,26 @@ inline constexpr Topic<msg::TuneRequest> kTuneRequest{"afm/tuner/request", Qos::
 inline constexpr Topic<msg::TuneResult> kTuneResult{"afm/tuner/result", Qos::kLarge};
 }  // namespace topics
 
+// Partitions (DDS Security only; docs/services.md "Security", "Job ownership"). Without an
+// identity every endpoint is in the default partition. With one, a client's requests (JobSubmit,
+// JobCancel, JobQuery) are written in the partition "<role>/<name>" (user/alice, operator/olga,
+// reader/rita) and its replies (JobAck, JobList, JobResult, ImageLine) read in "to/<name>"; the
+// permissions allow each identity exactly these, so the partition a request came in names its
+// authenticated sender. afm-scan reads requests in user/*, operator/*, reader/* and writes each
+// reply in to/<requester> or to/<owner> (DdsNode::MakeWriterTo). Other topics: the default one.
+bool IsRequestTopic(const std::string& name);
+bool IsOwnedReplyTopic(const std::string& name);
+inline constexpr const char* kReplyPartitionPrefix = "to/";
+
+// Who sent a sample: the partition of its writer ("user/alice"; empty: the default partition or
+// a writer not discovered), split into role and name by Requester.
+struct Requester {
+  std::string role;  // "user", "operator", "reader"; empty: no identity (plain instrument)
+  std::string name;
+  static Requester FromPartition(const std::string& partition);
+  bool operator_role() const { return role == "operator"; }
+};
+
 // The generated PubSubType of a generated message type.
 template <class T>
 struct PubSubOf;
@@ -152,6 +174,8 @@ namespace detail {
 bool WriteRaw(eprosima::fastdds::dds::DataWriter* w, void* data);
 // Takes the next valid sample into data; false when none is available.
 bool TakeRaw(eprosima::fastdds::dds::DataReader* r, void* data);
+// As TakeRaw; *writer_guid: the sample's writer (16 bytes as text).
+bool TakeRawFrom(eprosima::fastdds::dds::DataReader* r, void* data, std::string* writer_guid);
 int WriterMatched(eprosima::fastdds::dds::DataWriter* w);
 int ReaderMatched(eprosima::fastdds::dds::DataReader* r);
 bool WaitReaderData(eprosima::fastdds::dds::DataReader* r, std::chrono::milliseconds timeout);
@@ -171,12 +195,16 @@ class Writer {
   eprosima::fastdds::dds::DataWriter* w_ = nullptr;
 };
 
+class DdsNode;
+
 template <class T>
 class Reader {
  public:
   Reader() = default;
-  explicit Reader(eprosima::fastdds::dds::DataReader* r) : r_(r) {}
+  explicit Reader(eprosima::fastdds::dds::DataReader* r, const DdsNode* n = nullptr) : r_(r), n_(n) {}
   bool Take(T* v) const { return r_ != nullptr && detail::TakeRaw(r_, v); }
+  // As Take; *from: the partition its writer was discovered in (see "Partitions").
+  bool Take(T* v, Requester* from) const;
   // Waits up to timeout for data to arrive (does not take it).
   bool Wait(std::chrono::milliseconds timeout) const { return r_ != nullptr && detail::WaitReaderData(r_, timeout); }
   int matched() const { return r_ ? detail::ReaderMatched(r_) : 0; }
@@ -184,6 +212,7 @@ class Reader {
 
  private:
   eprosima::fastdds::dds::DataReader* r_ = nullptr;
+  const DdsNode* n_ = nullptr;
 };
 
 class DdsNode {
@@ -194,22 +223,29 @@ class DdsNode {
   DdsNode(const DdsNode&) = delete;
   DdsNode& operator=(const DdsNode&) = delete;
 
+  // A writer or reader in the partition "Partitions" above gives this node for the topic.
   template <class T>
   Result<Writer<T>> MakeWriter(const Topic<T>& t) {
-    auto* topic = GetTopic<T>(t.name);
-    if (topic == nullptr) return Status::Internal(std::string("dds: cannot create topic ") + t.name + Denied());
-    auto* w = CreateWriter(topic, t.qos);
-    if (w == nullptr) return Status::Internal(std::string("dds: cannot create a writer on ") + t.name + Denied());
-    return Writer<T>(w);
+    return MakeWriterIn(t, WriterPartitions(t.name));
+  }
+  // afm-scan's reply to one identity: a writer in "to/<name>" (secure), else MakeWriter.
+  template <class T>
+  Result<Writer<T>> MakeWriterTo(const Topic<T>& t, const std::string& name) {
+    if (!secure()) return MakeWriter(t);
+    return MakeWriterIn(t, {kReplyPartitionPrefix + name});
   }
   template <class T>
   Result<Reader<T>> MakeReader(const Topic<T>& t) {
+    std::lock_guard<std::mutex> l(make_mu_);
     auto* topic = GetTopic<T>(t.name);
     if (topic == nullptr) return Status::Internal(std::string("dds: cannot create topic ") + t.name + Denied());
-    auto* r = CreateReader(topic, t.qos);
+    auto* r = CreateReader(topic, t.qos, ReaderPartitions(t.name));
     if (r == nullptr) return Status::Internal(std::string("dds: cannot create a reader on ") + t.name + Denied());
-    return Reader<T>(r);
+    return Reader<T>(r, this);
   }
+  // The partition of a discovered remote writer (by its GUID as TakeRawFrom gives it); empty
+  // when it is in the default partition or not known.
+  std::string PartitionOfWriter(const std::string& guid) const;
   const DdsConfig& config() const { return cfg_; }
   bool secure() const { return !cfg_.identity_dir.empty(); }
   const std::string& instrument() const { return cfg_.instrument; }
@@ -221,6 +257,17 @@ class DdsNode {
 
  private:
   DdsNode() = default;
+  template <class T>
+  Result<Writer<T>> MakeWriterIn(const Topic<T>& t, const std::vector<std::string>& partitions) {
+    std::lock_guard<std::mutex> l(make_mu_);
+    auto* topic = GetTopic<T>(t.name);
+    if (topic == nullptr) return Status::Internal(std::string("dds: cannot create topic ") + t.name + Denied());
+    auto* w = CreateWriter(topic, t.qos, partitions);
+    if (w == nullptr) return Status::Internal(std::string("dds: cannot create a writer on ") + t.name + Denied());
+    return Writer<T>(w);
+  }
+  std::vector<std::string> WriterPartitions(const std::string& topic) const;
+  std::vector<std::string> ReaderPartitions(const std::string& topic) const;
   std::string Denied() const { return secure() ? " (not permitted by the permissions of " + cfg_.identity_dir + "?)" : ""; }
   template <class T>
   eprosima::fastdds::dds::Topic* GetTopic(const char* name) {
@@ -228,19 +275,34 @@ class DdsNode {
     return GetTopicRaw(name, PubSubOf<T>::kName, [] { return static_cast<void*>(new P()); });
   }
   eprosima::fastdds::dds::Topic* GetTopicRaw(const char* name, const char* type, void* (*make_type)());
-  eprosima::fastdds::dds::DataWriter* CreateWriter(eprosima::fastdds::dds::Topic* t, Qos q);
-  eprosima::fastdds::dds::DataReader* CreateReader(eprosima::fastdds::dds::Topic* t, Qos q);
+  eprosima::fastdds::dds::DataWriter* CreateWriter(eprosima::fastdds::dds::Topic* t, Qos q, const std::vector<std::string>& partitions);
+  eprosima::fastdds::dds::DataReader* CreateReader(eprosima::fastdds::dds::Topic* t, Qos q, const std::vector<std::string>& partitions);
+  eprosima::fastdds::dds::Publisher* PublisherIn(const std::vector<std::string>& partitions);
+  eprosima::fastdds::dds::Subscriber* SubscriberIn(const std::vector<std::string>& partitions);
+  class Discovery;  // the participant's listener: remote writers' partitions
 
   DdsConfig cfg_;
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
   std::vector<std::pair<std::string, eprosima::fastdds::dds::Topic*>> topics_;
+  std::vector<std::pair<std::string, eprosima::fastdds::dds::Publisher*>> publishers_;    // by partitions
+  std::vector<std::pair<std::string, eprosima::fastdds::dds::Subscriber*>> subscribers_;  // by partitions
+  std::unique_ptr<Discovery> discovery_;
+  mutable std::mutex make_mu_;                              // entity creation (the command loop and a worker may create writers)
   std::vector<std::pair<std::string, std::string>> types_;  // short name -> registered name
   mutable std::mutex foreign_mu_;
   mutable uint64_t foreign_schema_ = 0;
   mutable std::vector<std::pair<std::string, unsigned>> foreign_seen_;  // (type, version) logged
 };
+
+template <class T>
+bool Reader<T>::Take(T* v, Requester* from) const {
+  std::string guid;
+  if (r_ == nullptr || !detail::TakeRawFrom(r_, v, &guid)) return false;
+  *from = Requester::FromPartition(n_ != nullptr ? n_->PartitionOfWriter(guid) : std::string());
+  return true;
+}
 
 // A message is for this node's instrument and of the schema it understands. One for this
 // instrument of another schema is dropped and counted (DdsNode::NoteForeignSchema); a receiver

@@ -59,6 +59,16 @@ struct Grant {
 // The grant of an identity (services by name; clients by role).
 Grant GrantOf(const Identity& id);
 
+// The DDS partitions an identity's writer (publish) or reader of a topic is in (empty: the default
+// partition) - job ownership (docs/services.md "Job ownership"): a client's requests (job submit,
+// cancel, query) in "<role>/<name>", its replies (job ack, list, result, image_line) in
+// "to/<name>"; afm-scan reads requests in user/*, operator/*, reader/* and writes replies in
+// to/*. The permissions grant each identity exactly these, so the partition a request came in
+// names its authenticated sender, and a reply in to/<name> reaches only that identity.
+std::vector<std::string> PartitionsOf(const Identity& id, const std::string& topic, bool publish);
+bool IsRequestTopic(const std::string& topic);
+bool IsOwnedReplyTopic(const std::string& topic);
+
 // The governance document: every domain in [0, 232] requires authentication and access control;
 // RTPS messages, discovery, liveliness, metadata and data of every topic are encrypted
 // (AES-GCM). Unsigned XML: sign it with the permissions CA (S/MIME).
