@@ -6,6 +6,10 @@
 //   BM_SampleRoundTrip*          one sample's round trip (Send + Receive), p50 / p99 in us
 //   BM_RealtimeAcrossProcesses   10 s paced at 60 kHz: achieved rate, overruns, late steps
 //   BM_JobSubmitToAck            JobSubmit -> JobAck over DDS on loopback, p50 / p99 in ms
+//   BM_*Secure                   the same with DDS Security (afm security init; a second
+//                                afm-controller and afm-scan of instrument "benchsec", each with
+//                                its identity): what authentication, access control and AES-GCM
+//                                cost (the sample plane stays plain shared memory)
 // Needs that no other RouDi runs on the machine (skips otherwise).
 #include <benchmark/benchmark.h>
 #include <signal.h>
@@ -38,9 +42,11 @@ const std::string kBin = AFM_BIN_DIR;
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
-pid_t Spawn(const std::vector<std::string>& argv, const std::string& log) {
+pid_t Spawn(const std::vector<std::string>& argv, const std::string& log,
+            const std::vector<std::pair<std::string, std::string>>& env = {}) {
   const pid_t p = fork();
   if (p == 0) {
+    for (const auto& [k, v] : env) setenv(k.c_str(), v.c_str(), 1);
     freopen(log.c_str(), "w", stdout);
     freopen(log.c_str(), "a", stderr);
     std::vector<char*> a;
@@ -136,6 +142,87 @@ Instrument& Inst() {
   return i;
 }
 
+// The secure twin (after Inst(): its RouDi): a lab PKI, afm-controller and afm-scan of instrument
+// "benchsec" on the next domain, each with its identity; this process arms as afm-plant and
+// submits as admin.
+struct SecureInstrument {
+  std::vector<pid_t> pids;
+  std::string pki, error;
+  std::unique_ptr<transport::DdsNode> plant, admin;
+  transport::Writer<msg::ControllerArm> arm_w;
+  transport::Reader<msg::ControllerArmAck> ack_r;
+  SecureInstrument() {
+    Instrument& base = Inst();
+    if (!base.error.empty()) {
+      error = base.error;
+      return;
+    }
+    pki = base.dir + "/pki";
+    if (std::system((kBin + "/afm security init " + pki + " >/dev/null").c_str()) != 0) {
+      error = "afm security init failed";
+      return;
+    }
+    const std::string domain = std::to_string(std::atoi(std::getenv("AFM_DDS_DOMAIN")) + 1);
+    auto env = [&](const std::string& id) {
+      return std::vector<std::pair<std::string, std::string>>{
+          {"AFM_DDS_DOMAIN", domain}, {"AFM_INSTRUMENT", "benchsec"}, {"AFM_DDS_IDENTITY", pki + "/identities/" + id}};
+    };
+    pids.push_back(Spawn({kBin + "/afm-controller"}, base.dir + "/controller-secure.log", env("afm-controller")));
+    pids.push_back(Spawn({kBin + "/afm-scan", "--data", base.dir + "/data-secure"}, base.dir + "/scan-secure.log", env("afm-scan")));
+    plant = Node(env("afm-plant"), "afm-bench-plant");
+    admin = Node(env("admin"), "afm-bench-admin");
+    if (!plant || !admin) return;
+    arm_w = *plant->MakeWriter<msg::ControllerArm>(transport::topics::kControllerArm);
+    ack_r = *plant->MakeReader<msg::ControllerArmAck>(transport::topics::kControllerArmAck);
+    for (double t0 = Now(); Now() - t0 < 30 && (arm_w.matched() == 0 || ack_r.matched() == 0);)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (arm_w.matched() == 0) error = "secure afm-controller not found on DDS";
+  }
+  std::unique_ptr<transport::DdsNode> Node(const std::vector<std::pair<std::string, std::string>>& env, const std::string& name) {
+    std::vector<std::pair<std::string, std::string>> saved;
+    for (const auto& [k, v] : env) {
+      const char* o = std::getenv(k.c_str());
+      saved.emplace_back(k, o ? o : "");
+      setenv(k.c_str(), v.c_str(), 1);
+    }
+    auto cfg = transport::DdsConfig::FromEnv();
+    for (const auto& [k, v] : saved) v.empty() ? unsetenv(k.c_str()) : setenv(k.c_str(), v.c_str(), 1);
+    if (!cfg.ok()) return error = cfg.message(), nullptr;
+    auto n = transport::DdsNode::Create(*cfg, name);
+    if (!n.ok()) return error = n.message(), nullptr;
+    return std::move(*n);
+  }
+  ~SecureInstrument() {
+    plant.reset();
+    admin.reset();
+    for (size_t i = pids.size(); i-- > 0;) {
+      kill(pids[i], SIGINT);
+      int st;
+      waitpid(pids[i], &st, 0);
+    }
+  }
+  bool Arm(const Json& spec, double T, const std::string& run) {
+    auto a = transport::NewMessage<msg::ControllerArm>(*plant);
+    a.run_id(run);
+    a.spec_json(spec.dump());
+    a.sample_period_s(T);
+    a.max_samples_per_pass(1 << 20);
+    arm_w.Write(a);
+    msg::ControllerArmAck ack;
+    for (double t0 = Now(); Now() - t0 < 5;) {
+      ack_r.Wait(std::chrono::milliseconds(50));
+      while (ack_r.Take(&ack))
+        if (ack.run_id() == run) return ack.ok();
+    }
+    return false;
+  }
+};
+
+SecureInstrument& SecureInst() {
+  static SecureInstrument i;
+  return i;
+}
+
 // thesis-rig imaging the 530 nm steps at 30 um/s with I (as bench/loop_bench.cpp).
 struct Loop {
   std::unique_ptr<physics::Sample> sample;
@@ -187,6 +274,24 @@ void BM_LockstepAcrossProcesses(benchmark::State& s) {
   s.counters["no_answer"] = static_cast<double>(no_answer);
 }
 BENCHMARK(BM_LockstepAcrossProcesses)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_LockstepAcrossProcessesSecure(benchmark::State& s) {
+  SecureInstrument& in = SecureInst();
+  if (!in.error.empty()) return s.SkipWithError(in.error.c_str());
+  Loop l;
+  if (!in.Arm(Loop::Spec(), l.plant->sample_period_s(), "bench-lockstep-secure")) return s.SkipWithError("arm failed");
+  auto link = transport::ShmPlantLink::Create("benchsec", transport::PlantLinkOptions{});
+  if (!link.ok()) return s.SkipWithError(link.message().c_str());
+  loop::LoopState st;
+  uint64_t total = 0, no_answer = 0;
+  for (auto _ : s) {
+    no_answer += loop::RunLoop(*l.plant, **link, *l.traj, &st, nullptr, 60000).no_answer;
+    total += 60000;
+  }
+  s.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(total), benchmark::Counter::kIsRate);
+  s.counters["no_answer"] = static_cast<double>(no_answer);
+}
+BENCHMARK(BM_LockstepAcrossProcessesSecure)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_LockstepInProcess(benchmark::State& s) {
   Loop l;
@@ -274,39 +379,55 @@ void BM_RealtimeAcrossProcesses(benchmark::State& s) {
 }
 BENCHMARK(BM_RealtimeAcrossProcesses)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
 
-void BM_JobSubmitToAck(benchmark::State& s) {
-  Instrument& in = Inst();
-  if (!in.error.empty()) return s.SkipWithError(in.error.c_str());
-  transport::DdsNode& n = *in.node;
+// p50 / p99 of JobSubmit -> JobAck through node n (afm-scan of its instrument); one unmeasured
+// submit first (on a secure instrument it makes afm-scan's reply writers to this identity).
+void SubmitToAck(benchmark::State& s, transport::DdsNode& n) {
   auto w = n.MakeWriter<msg::JobSubmit>(transport::topics::kJobSubmit);
   auto r = n.MakeReader<msg::JobAck>(transport::topics::kJobAck);
-  for (double t0 = Now(); Now() - t0 < 20 && (w->matched() == 0 || r->matched() == 0);)
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  if (!w.ok() || !r.ok()) return s.SkipWithError("no endpoints");
+  for (double t0 = Now(); Now() - t0 < 30 && w->matched() == 0;) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   if (w->matched() == 0) return s.SkipWithError("afm-scan not found");
   std::ifstream jf(std::string(AFM_SOURCE_DIR) + "/examples/jobs/calibration-steps.json");
   const std::string job((std::istreambuf_iterator<char>(jf)), std::istreambuf_iterator<char>());
-  std::vector<double> lat;
-  uint64_t k = 0;
+  static uint64_t k = 0;
   msg::JobAck ack;
-  for (auto _ : s) {
+  auto submit = [&]() {
     auto m = transport::NewMessage<msg::JobSubmit>(n);
     m.job_id("bench-" + std::to_string(getpid()) + "-" + std::to_string(k++));
     m.client_id("bench");
     m.job_json(job);
     const double t0 = Now();
     w->Write(m);
-    bool got = false;
-    while (!got && Now() - t0 < 5) {
+    while (Now() - t0 < 10) {
       r->Wait(std::chrono::milliseconds(5));
       while (r->Take(&ack))
-        if (ack.job_id() == m.job_id()) got = true;
+        if (ack.job_id() == m.job_id()) return Now() - t0;
     }
-    if (!got) return s.SkipWithError("no ack within 5 s");
-    lat.push_back(Now() - t0);
+    return -1.0;
+  };
+  if (submit() < 0) return s.SkipWithError("no ack within 10 s");
+  std::vector<double> lat;
+  for (auto _ : s) {
+    const double dt = submit();
+    if (dt < 0) return s.SkipWithError("no ack within 10 s");
+    lat.push_back(dt);
   }
   Percentiles(s, lat, 1e3, "ms");
 }
+
+void BM_JobSubmitToAck(benchmark::State& s) {
+  Instrument& in = Inst();
+  if (!in.error.empty()) return s.SkipWithError(in.error.c_str());
+  SubmitToAck(s, *in.node);
+}
 BENCHMARK(BM_JobSubmitToAck)->Iterations(200)->UseRealTime();
+
+void BM_JobSubmitToAckSecure(benchmark::State& s) {
+  SecureInstrument& in = SecureInst();
+  if (!in.error.empty()) return s.SkipWithError(in.error.c_str());
+  SubmitToAck(s, *in.admin);
+}
+BENCHMARK(BM_JobSubmitToAckSecure)->Iterations(200)->UseRealTime();
 
 }  // namespace
 

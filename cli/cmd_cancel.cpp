@@ -31,7 +31,7 @@ int Cancel(const std::vector<std::string>& argv) {
   auto w = n.MakeWriter<afm::msg::JobCancel>(t::topics::kJobCancel);
   auto st_r = n.MakeReader<afm::msg::JobStatus>(t::topics::kJobStatus);
   if (!w.ok() || !st_r.ok()) return 1;
-  if (!afm::cli::Client::WaitMatched(10, *w, *st_r)) {
+  if (!afm::cli::Client::WaitMatched(20, *w, *st_r)) {
     std::cerr << "afm cancel: afm-scan of instrument '" << n.instrument() << "' not found on DDS\n";
     return 1;
   }

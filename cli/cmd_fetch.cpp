@@ -33,7 +33,7 @@ int Fetch(const std::vector<std::string>& argv) {
   // The result is volatile: on a plain instrument wait for afm-scan's result writer as well; on a
   // --secure one afm-scan makes the writer to our partition at our first query (so it cannot be
   // matched yet), and the query is sent again every 2 s until the answer comes.
-  if (n.secure() ? !afm::cli::Client::WaitMatched(10, *q_w) : !afm::cli::Client::WaitMatched(10, *q_w, *r_r)) {
+  if (n.secure() ? !afm::cli::Client::WaitMatched(20, *q_w) : !afm::cli::Client::WaitMatched(20, *q_w, *r_r)) {
     std::cerr << "afm fetch: afm-scan of instrument '" << n.instrument() << "' not found on DDS\n";
     return 1;
   }

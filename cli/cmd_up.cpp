@@ -32,6 +32,25 @@ bool LoadRunning(const std::string& file, Json* st) {
   return alive;
 }
 
+// The state folder is trusted only when this user owns it and its state file and neither is
+// writable by group or others: otherwise a pid found there may have been planted, and `afm down`
+// (or a restarting `afm up`) must not signal it. *why: the refusal.
+bool StateTrusted(const std::string& state_dir, std::string* why) {
+  for (const std::string& p : {state_dir, state_dir + "/instrument.json"}) {
+    struct stat st {};
+    if (lstat(p.c_str(), &st) != 0) continue;  // no state file: nothing will be signalled
+    if (st.st_uid != geteuid()) {
+      *why = p + " is owned by uid " + std::to_string(st.st_uid) + ", not by this user (" + std::to_string(geteuid()) + ")";
+      return false;
+    }
+    if ((st.st_mode & (S_IWGRP | S_IWOTH)) != 0 || S_ISLNK(st.st_mode)) {
+      *why = p + " is writable by group or others (or a symbolic link)";
+      return false;
+    }
+  }
+  return true;
+}
+
 // Without a supervisor (it was killed, or it did not stop in time): every process of the state file.
 void StopAll(const Json& st, bool quiet) {
   if (const int sp = st.value("supervisor_pid", 0); sp > 0 && afm::cli::ProcessAlive(sp)) kill(sp, SIGKILL);
@@ -161,6 +180,10 @@ int Up(const std::vector<std::string>& argv) {
   }
   const std::string state_dir = afm::cli::StateDir(cfg->instrument);
   const std::string state_file = state_dir + "/instrument.json";
+  if (std::string why; !StateTrusted(state_dir, &why)) {
+    std::cerr << "afm up: refusing the state folder: " << why << " (AFM_STATE_DIR; remove it or choose another)\n";
+    return 1;
+  }
   Json st;
   if (LoadRunning(state_file, &st)) {
     if (afm::cli::ProcessAlive(st.value("supervisor_pid", 0))) {
@@ -182,6 +205,7 @@ int Up(const std::vector<std::string>& argv) {
     return 1;
   }
   if (!afm::cli::EnsureDir(state_dir + "/logs") || !afm::cli::EnsureDir(a.get("data"))) return 1;
+  chmod(state_dir.c_str(), 0700);  // private: pids, logs and the state of this user's instrument
   if (afm::cli::RoudiBinary().empty()) {
     std::cerr << "afm up: iox-roudi not found (Debian package iceoryx; ./deploy/setup.sh installs it)\n";
     return 1;
@@ -231,6 +255,10 @@ int Down(const std::vector<std::string>& argv) {
     return 2;
   }
   const std::string state_file = afm::cli::StateDir(cfg->instrument) + "/instrument.json";
+  if (std::string why; !StateTrusted(afm::cli::StateDir(cfg->instrument), &why)) {
+    std::cerr << "afm down: not signalling any pid of the state folder: " << why << "\n";
+    return 1;
+  }
   Json st;
   if (!LoadRunning(state_file, &st)) {
     std::remove(state_file.c_str());

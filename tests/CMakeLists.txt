@@ -14,12 +14,18 @@ foreach(src ${AFM_TEST_SRC})
   if(src MATCHES "/system/")
     # Real processes around one RouDi per machine: one such test at a time.
     add_dependencies(${name} afm afm-plant afm-controller afm-scan afm-tuner afm-external-controller afm-cyclone-client
-                     afm-cyclone-controller)
+                     afm-cyclone-controller afm-shm-probe)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 RESOURCE_LOCK afm_instrument)
   else()
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
   endif()
 endforeach()
+
+# A process that tries the sample plane as another user (tests/system/security_test.cpp).
+add_executable(afm-shm-probe system/shm_probe.cpp)
+target_include_directories(afm-shm-probe PRIVATE ${PROJECT_SOURCE_DIR}/include)
+target_link_libraries(afm-shm-probe PRIVATE iceoryx_posh::iceoryx_posh iceoryx_hoofs::iceoryx_hoofs)
+set_target_properties(afm-shm-probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 
 # Behaviour preserved through the redesign (issue 10): `afm sim` of every job in examples/jobs and
 # tests/data/jobs writes byte-identical files to commit 87088b6. The reference hashes were recorded

@@ -2,6 +2,7 @@
 // security init DIR` (DDS Security: PKI-DH, signed governance and permissions, AES-GCM). What a
 // client may do is checked by the services' participants, not only by the client failing.
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -31,7 +32,7 @@ class SecureInstrument : public Instrument {
   }
   std::string As(const std::string& name) const { return " --identity " + dir_ + "/pki/identities/" + name; }
   // The job list as olga (operator) sees it.
-  std::string JobsSeenByOperator() { return Sh(kBin + "/afm status --json" + As("olga")).out; }
+  std::string JobsSeenByOperator() { return Sh(kBin + "/afm status --json --connect-timeout 20" + As("olga")).out; }
 };
 
 // Mallory (a user of the lab, with a valid certificate) forges her permissions: every topic in
@@ -101,7 +102,7 @@ TEST_F(SecureInstrument, OnlyPermittedClientsSubmitCancelOrReadAndForgedServiceM
   EXPECT_NE(c.rc, 0) << c.out;
   EXPECT_FALSE(fs::exists(dir_ + "/byforged/trace_height.gsf"));
   // The reader may read the job list (status without data); the operator sees alice1 only.
-  c = Sh(kBin + "/afm status --json" + As("rita"));
+  c = Sh(kBin + "/afm status --json --connect-timeout 20" + As("rita"));
   EXPECT_EQ(c.rc, 0) << c.out;
   EXPECT_TRUE(Has(c.out, "alice1")) << c.out;
   const std::string seen = JobsSeenByOperator();
@@ -202,7 +203,7 @@ TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAr
   ExpectSameFiles(dir_ + "/a1", dir_ + "/by-olga");
   // The list: mallory sees a1 (owner alice) without its data; alice sees its folder.
   auto listed = [&](const std::string& who) {
-    const Cmd l = Sh(kBin + "/afm status a1 --json" + As(who));
+    const Cmd l = Sh(kBin + "/afm status a1 --json --connect-timeout 20" + As(who));
     const auto j = nlohmann::json::parse(l.out.substr(l.out.find('[')), nullptr, false);
     return j.is_array() && !j.empty() ? j[0] : nlohmann::json();
   };
@@ -214,14 +215,15 @@ TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAr
   c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id a1" + As("mallory"));
   EXPECT_NE(c.rc, 0) << c.out;
   EXPECT_TRUE(Has(c.out, "belongs to another identity")) << c.out;
-  // Cancel: mallory's cancel of alice's queued job is refused; alice's own works.
+  // Cancel: mallory's cancel of alice's job is refused (a1 stays done); alice cancels her queued
+  // job, an operator her running one. (A lockstep job keeps both cores busy: clients that
+  // connect meanwhile get generous timeouts.)
+  c = Sh(kBin + "/afm cancel a1 --timeout 3" + As("mallory"));
+  EXPECT_NE(c.rc, 0) << c.out;
+  EXPECT_EQ(listed("olga").value("state", ""), "done");
   ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id a-long" + As("alice")).rc, 0);
   ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id a-queued" + As("alice")).rc, 0);
-  c = Sh(kBin + "/afm cancel a-queued --timeout 3" + As("mallory"));
-  EXPECT_NE(c.rc, 0) << c.out;
-  c = Sh(kBin + "/afm status a-queued --json" + As("olga"));
-  EXPECT_TRUE(Has(c.out, R"("state": "queued")") || Has(c.out, R"("state":"queued")")) << c.out;
-  c = Sh(kBin + "/afm cancel a-queued --timeout 20" + As("alice"));
+  c = Sh(kBin + "/afm cancel a-queued --timeout 30" + As("alice"));
   EXPECT_EQ(c.rc, 0) << c.out;
   c = Sh(kBin + "/afm cancel a-long --timeout 60" + As("olga"));  // an operator may cancel any job
   EXPECT_EQ(c.rc, 0) << c.out;
@@ -230,8 +232,98 @@ TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAr
   EXPECT_TRUE(Has(audit, R"("who":"user/alice","what":"submit","job_id":"a1","decision":"accepted")")) << audit;
   EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"fetch","job_id":"a1","decision":"refused)")) << audit;
   EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"submit","job_id":"a1","decision":"refused)")) << audit;
-  EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"cancel","job_id":"a-queued","decision":"refused)")) << audit;
+  EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"cancel","job_id":"a1","decision":"refused)")) << audit;
+  EXPECT_TRUE(Has(audit, R"("who":"user/alice","what":"cancel","job_id":"a-queued","decision":"accepted")")) << audit;
   EXPECT_TRUE(Has(audit, R"("who":"operator/olga","what":"cancel","job_id":"a-long","decision":"accepted")")) << audit;
+}
+
+// Revocation: `afm security revoke` puts mallory's certificate on the CRL; the services started
+// after it refuse her copy of her identity folder, and alice still works. Rotation: `afm security
+// issue` gives alice a new key and certificate, which work as well.
+TEST_F(SecureInstrument, ARevokedIdentityIsRefusedAndARotatedOneWorks) {
+  ASSERT_NO_FATAL_FAILURE(MakePki());
+  fs::copy(dir_ + "/pki/identities/mallory", dir_ + "/mallory-copy", fs::copy_options::recursive);
+  Cmd c = Sh(kBin + "/afm security revoke " + dir_ + "/pki mallory");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  c = Sh(kBin + "/afm security issue " + dir_ + "/pki alice");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  c = Sh("openssl crl -in " + dir_ + "/pki/ca/crl.pem -noout -text");
+  EXPECT_TRUE(Has(c.out, "Serial Number")) << c.out;
+  Up("--secure " + dir_ + "/pki");
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id revoked --connect-timeout 4 --identity " + dir_ + "/mallory-copy");
+  EXPECT_NE(c.rc, 0) << c.out;
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id rotated --out " + dir_ + "/rotated" + As("alice"));
+  EXPECT_EQ(c.rc, 0) << c.out;
+  const std::string seen = JobsSeenByOperator();
+  EXPECT_TRUE(Has(seen, "rotated")) << seen;
+  EXPECT_FALSE(Has(seen, "revoked")) << seen;
+}
+
+// The sample plane is local and limited to RouDi's group (deploy/roudi.toml; systemd runs the
+// services as the user afm, not root): a process of another user (the account afmprobe, created
+// here: CI runs as root) that subscribes to the sensor frames mid-job gets none, and its hostile
+// answers (Vz = +10 V) never reach afm-plant - the job's image is afm sim's, bit for bit.
+TEST_F(SecureInstrument, AProcessOfAnotherUserGetsNoFrameAndItsAnswersDoNotReachThePlant) {
+  ASSERT_EQ(geteuid(), 0u) << "needs root to create the account afmprobe (CI runs as root)";
+  Cmd c = Sh("id -u afmprobe >/dev/null 2>&1 || useradd --system --no-create-home --shell /usr/sbin/nologin afmprobe");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  Up();
+  const std::string instrument = std::getenv("AFM_INSTRUMENT");
+  c = Sh(kBin + "/afm submit " + kJobs + "/medium-steps.json --id shm1");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  ASSERT_TRUE(WaitPersistedLines("shm1", 1, 1, 120));
+  const std::string probe = std::string(AFM_BIN_DIR) + "/../tests/afm-shm-probe";
+  const Cmd p = Sh("runuser -u afmprobe -- " + probe + " " + instrument + " 3");
+  std::printf("probe as afmprobe (rc %d): %s\n", p.rc, p.out.c_str());
+  const size_t brace = p.out.find("{\"registered\"");
+  if (brace != std::string::npos) {
+    const auto j = nlohmann::json::parse(p.out.substr(brace, p.out.find('}', brace) - brace + 1), nullptr, false);
+    ASSERT_TRUE(j.is_object()) << p.out;
+    EXPECT_EQ(j.value("received", -1), 0) << p.out;
+    EXPECT_EQ(j.value("published", -1), 0) << p.out;
+  } else {
+    EXPECT_NE(p.rc, 0) << "no report and no failure: " << p.out;  // iceoryx ended it: it could not map the segments
+  }
+  // The same probe as root (RouDi's group), listening only, does get frames: the check above can fail.
+  const Cmd own = Sh(probe + " " + instrument + " 1 listen");
+  EXPECT_TRUE(Has(own.out, "\"registered\": true")) << own.out;
+  EXPECT_FALSE(Has(own.out, "\"received\": 0,")) << own.out;
+  std::string out;
+  for (int i = 0; i < 1800 && !Has(out, "\"done\"") && !Has(out, "\"failed\""); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    out = Sh(kBin + "/afm status shm1 --json").out;
+  }
+  ASSERT_TRUE(Has(out, "\"done\"")) << out;
+  ExpectSimGives(kJobs + "/medium-steps.json", "sp", "data/jobs/shm1");
+}
+
+// `afm down` signals only pids of a state folder that this user owns and nobody else may write:
+// a planted instrument.json naming another process is refused, the process is left alone.
+TEST(StateFolder, APidPlantedInAFolderWritableByOthersIsNotSignalled) {
+  char tmpl[] = "/tmp/afm-state-XXXXXX";
+  ASSERT_NE(mkdtemp(tmpl), nullptr);
+  const std::string dir = tmpl;
+  const pid_t victim = fork();
+  if (victim == 0) {
+    execlp("sleep", "sleep", "30", nullptr);
+    _exit(127);
+  }
+  {
+    std::ofstream f(dir + "/instrument.json");
+    f << nlohmann::json{{"instrument", "planted"}, {"supervisor_pid", victim}, {"services", nlohmann::json::object()}}.dump();
+  }
+  chmod(dir.c_str(), 0777);
+  const Cmd d = Sh("AFM_INSTRUMENT=planted AFM_STATE_DIR=" + dir + " " + kBin + "/afm down");
+  EXPECT_EQ(d.rc, 1) << d.out;
+  EXPECT_TRUE(Has(d.out, "writable by group or others")) << d.out;
+  EXPECT_EQ(kill(victim, 0), 0) << "the planted pid was signalled";
+  const Cmd u = Sh("AFM_INSTRUMENT=planted AFM_STATE_DIR=" + dir + " " + kBin + "/afm up --timeout 1");
+  EXPECT_EQ(u.rc, 1) << u.out;
+  EXPECT_TRUE(Has(u.out, "refusing the state folder")) << u.out;
+  EXPECT_EQ(kill(victim, 0), 0);
+  kill(victim, SIGKILL);
+  waitpid(victim, nullptr, 0);
+  fs::remove_all(dir);
 }
 
 // Starts tcpdump on the loopback interface (UDP only) writing pcap; returns its pid once it
