@@ -73,6 +73,58 @@ void ForgePermissions(const std::string& pki, const std::string& out) {
   }
 }
 
+// Forged service messages for `seconds`, from each node: a failed PlantRunStatus (fault
+// controller_unsubscribed: afm-controller exits on it, afm-scan takes the attempt for
+// interrupted) for every run id, a faulty heartbeat of every service, a ControllerArm that
+// swaps in ki = 0, and a PlantCancel of every run.
+void Forge(const std::vector<tr::DdsNode*>& nodes, const std::vector<std::string>& runs, double seconds) {
+  struct W {
+    tr::Writer<msg::PlantRunStatus> status;
+    tr::Writer<msg::Heartbeat> hb;
+    tr::Writer<msg::ControllerArm> arm;
+    tr::Writer<msg::PlantCancel> cancel;
+  };
+  std::vector<W> ws;
+  for (auto* n : nodes) {
+    auto s = n->MakeWriter(tr::topics::kPlantRunStatus);
+    auto h = n->MakeWriter(tr::topics::kHeartbeat);
+    auto a = n->MakeWriter(tr::topics::kControllerArm);
+    auto c = n->MakeWriter(tr::topics::kPlantCancel);
+    ASSERT_TRUE(s.ok() && h.ok() && a.ok() && c.ok()) << s.message() << h.message() << a.message() << c.message();
+    ws.push_back({*s, *h, *a, *c});
+  }
+  const tr::DdsNode& n0 = *nodes.front();
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < seconds) {
+    for (auto& w : ws) {
+      for (const auto& run : runs) {
+        auto st = tr::NewMessage<msg::PlantRunStatus>(n0);
+        st.state(msg::PLANT_FAILED);
+        st.fault(msg::FAULT_CONTROLLER_UNSUBSCRIBED);
+        st.reason("forged");
+        st.job_id(run);
+        w.status.Write(st);
+        auto cancel = tr::NewMessage<msg::PlantCancel>(n0);
+        cancel.job_id(run);
+        w.cancel.Write(cancel);
+      }
+      for (const char* svc : {"afm-plant", "afm-controller", "afm-scan", "afm-tuner"}) {
+        auto h = tr::NewMessage<msg::Heartbeat>(n0);
+        h.service(svc);
+        h.state(msg::SERVICE_FAULT);
+        h.pid(1);
+        w.hb.Write(h);
+      }
+      auto arm = tr::NewMessage<msg::ControllerArm>(n0);
+      arm.run_id("forged");
+      arm.spec_json(R"({"name": "i", "params": {"ki": 0}})");
+      arm.sample_period_s(1.0 / 60000);
+      w.arm.Write(arm);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+}
+
 TEST_F(SecureInstrument, OnlyPermittedClientsSubmitCancelOrReadAndForgedServiceMessagesChangeNothing) {
   ASSERT_NO_FATAL_FAILURE(MakePki());
   Up("--secure " + dir_ + "/pki");
@@ -116,7 +168,7 @@ TEST_F(SecureInstrument, OnlyPermittedClientsSubmitCancelOrReadAndForgedServiceM
   // afm-scan names its runs run-<pid>-<n> (alice1 was n = 1): the forger targets the next ones.
   std::vector<std::string> runs = {"alice2"};
   for (int k = 1; k <= 4; ++k) runs.push_back("run-" + std::to_string(ServicePid("afm-scan")) + "-" + std::to_string(k));
-  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id alice2" + As("alice"));
+  c = Sh(kBin + "/afm submit " + kJobs + "/medium-steps.json --id alice2" + As("alice"));
   ASSERT_EQ(c.rc, 0) << c.out;
   {
     auto cfg = tr::DdsConfig::FromEnv();
@@ -129,49 +181,8 @@ TEST_F(SecureInstrument, OnlyPermittedClientsSubmitCancelOrReadAndForgedServiceM
     ASSERT_TRUE(fcfg.ok()) << fcfg.message();
     auto forged = tr::DdsNode::Create(*fcfg, "forger-with-forged-permissions");
     ASSERT_TRUE(forged.ok()) << forged.message();
-    std::vector<tr::Writer<msg::PlantRunStatus>> status_w;
-    std::vector<tr::Writer<msg::Heartbeat>> hb_w;
-    for (auto* n : {anon->get(), forged->get()}) {
-      auto s = n->MakeWriter(tr::topics::kPlantRunStatus);
-      auto h = n->MakeWriter(tr::topics::kHeartbeat);
-      ASSERT_TRUE(s.ok() && h.ok()) << s.message() << h.message();
-      status_w.push_back(*s);
-      hb_w.push_back(*h);
-    }
-    auto arm_w = (*forged)->MakeWriter(tr::topics::kControllerArm);
-    auto cancel_w = (*forged)->MakeWriter(tr::topics::kPlantCancel);
-    ASSERT_TRUE(arm_w.ok() && cancel_w.ok());
-    const auto t0 = std::chrono::steady_clock::now();
-    while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(6)) {
-      for (size_t k = 0; k < status_w.size(); ++k) {
-        auto st = tr::NewMessage<msg::PlantRunStatus>(**anon);
-        st.state(msg::PLANT_FAILED);
-        st.fault(msg::FAULT_CONTROLLER_UNSUBSCRIBED);
-        st.reason("forged");
-        for (const auto& run : runs) {
-          st.job_id(run);
-          status_w[k].Write(st);
-        }
-        for (const char* svc : {"afm-plant", "afm-controller", "afm-scan", "afm-tuner"}) {
-          auto h = tr::NewMessage<msg::Heartbeat>(**anon);
-          h.service(svc);
-          h.state(msg::SERVICE_FAULT);
-          h.pid(1);
-          hb_w[k].Write(h);
-        }
-      }
-      auto arm = tr::NewMessage<msg::ControllerArm>(**forged);
-      arm.run_id("forged");
-      arm.spec_json(R"({"name": "i", "params": {"ki": 0}})");
-      arm.sample_period_s(1.0 / 60000);
-      arm_w->Write(arm);
-      for (const auto& run : runs) {
-        auto cancel = tr::NewMessage<msg::PlantCancel>(**forged);
-        cancel.job_id(run);
-        cancel_w->Write(cancel);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
+    ASSERT_TRUE(WaitPersistedLines("alice2", 1, 1, 60));
+    ASSERT_NO_FATAL_FAILURE(Forge({anon->get(), forged->get()}, runs, 4));
   }
   c = Sh(kBin + "/afm fetch alice2 --out " + dir_ + "/alice2" + As("alice"));
   for (int i = 0; i < 120 && !Has(c.out, "done"); ++i) {
@@ -179,10 +190,32 @@ TEST_F(SecureInstrument, OnlyPermittedClientsSubmitCancelOrReadAndForgedServiceM
     c = Sh(kBin + "/afm fetch alice2 --out " + dir_ + "/alice2" + As("alice"));
   }
   ASSERT_EQ(c.rc, 0) << c.out;
-  ExpectSameFiles(dir_ + "/sp", dir_ + "/alice2");
+  EXPECT_FALSE(fs::exists(dir_ + "/data/jobs/alice2/interrupted-1.json")) << Slurp(dir_ + "/data/jobs/alice2/interrupted-1.json");
+  ExpectSimGives(kJobs + "/medium-steps.json", "spm", "alice2");
   EXPECT_EQ(ServicePid("afm-controller"), controller_pid) << "afm-controller exited on a forged PlantRunStatus";
   const std::string scan_log = Slurp(dir_ + "/state/logs/afm-scan.log");
   EXPECT_FALSE(Has(scan_log, "forged")) << scan_log;
+}
+
+// The check above can fail: on a plain instrument the same forgery from an unauthenticated
+// participant does interrupt the job (afm-scan takes the forged failure for its attempt's, or
+// the forged cancel stops the run) - the threat --secure removes.
+TEST_F(SecureInstrument, WithoutSecurityTheSameForgeryInterruptsTheJob) {
+  Up();
+  std::vector<std::string> runs;
+  for (int k = 1; k <= 3; ++k) runs.push_back("run-" + std::to_string(ServicePid("afm-scan")) + "-" + std::to_string(k));
+  Cmd c = Sh(kBin + "/afm submit " + kJobs + "/medium-steps.json --id plain2");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  auto cfg = tr::DdsConfig::FromEnv();
+  ASSERT_TRUE(cfg.ok()) << cfg.message();
+  auto anon = tr::DdsNode::Create(*cfg, "forger");
+  ASSERT_TRUE(anon.ok()) << anon.message();
+  ASSERT_TRUE(WaitPersistedLines("plain2", 1, 1, 60));
+  ASSERT_NO_FATAL_FAILURE(Forge({anon->get()}, runs, 2));
+  for (int i = 0; i < 100 && !fs::exists(dir_ + "/data/jobs/plain2/interrupted-1.json"); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_TRUE(fs::exists(dir_ + "/data/jobs/plain2/interrupted-1.json")) << "the forgery did not disturb the plain instrument";
+  std::printf("plain instrument under forgery: %s\n", Slurp(dir_ + "/data/jobs/plain2/interrupted-1.json").substr(0, 300).c_str());
 }
 
 // Job ownership: a job is cancelled and its data read only by its owner or an operator; others
