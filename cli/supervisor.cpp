@@ -173,6 +173,18 @@ class Supervisor {
                   now - p.started_s, p.backoff.restarts(), delay);
           p.pid = 0;
           Save();
+          if (RoudiWedged(status, kServices[i])) {
+            // iceoryx gave up registering it: RouDi is alive but answers nobody (it can hang
+            // cleaning up after a process killed inside a shared-memory operation). Only a
+            // RouDi restart recovers: kill it and restart it with every service.
+            AFM_LOG(kSup, "%s could not register with iox-roudi (pid %d): killing RouDi to restart it with every service", kServices[i],
+                    roudi_);
+            kill(roudi_, SIGKILL);
+            int rs = 0;
+            waitpid(roudi_, &rs, 0);
+            RecoverRoudi(rs);
+            break;
+          }
         }
         if (p.pid == 0 && roudi_ > 0 && now >= p.restart_at_s) {
           StartService(i, true);
@@ -201,6 +213,20 @@ class Supervisor {
     double started_s = 0, restart_at_s = 0;  // Now() clock
     jobs::RestartBackoff backoff;
   };
+
+  // A service aborted because RouDi did not answer its registration (iceoryx's "Timeout
+  // registering at RouDi", after 60 s): its log's last 16 KiB say so.
+  bool RoudiWedged(int status, const char* svc) const {
+    if (!(WIFSIGNALED(status) && WTERMSIG(status) == SIGABRT) || roudi_ <= 0) return false;
+    std::ifstream f(dir_ + "/logs/" + svc + ".log", std::ios::binary | std::ios::ate);
+    if (!f) return false;
+    const std::streamoff size = f.tellg();
+    const std::streamoff from = size > 16384 ? size - 16384 : 0;
+    f.seekg(from);
+    std::string tail(static_cast<size_t>(size - from), '\0');
+    f.read(tail.data(), static_cast<std::streamsize>(tail.size()));
+    return tail.find("Timeout registering at RouDi") != std::string::npos;
+  }
 
   void Save() {
     for (int i = 0; i < 4; ++i) st_["services"][kServices[i]] = static_cast<int>(procs_[i].pid);
@@ -300,7 +326,7 @@ class Supervisor {
 int Supervise(const std::vector<std::string>& argv) {
   Args a("supervise", "--state-dir DIR");
   a.opt("state-dir", "", "the instrument's state folder (instrument.json, logs/); written by afm up")
-      .opt("initial-backoff-s", "0.5", "delay before the first restart of a service, s, [0, 60]")
+      .opt("initial-backoff-s", "2", "delay before the first restart of a service, s, [0, 60] (2: after RouDi noticed the exit)")
       .opt("max-backoff-s", "30", "the longest delay between restarts, s, [initial, 3600]")
       .opt("stable-after-s", "60", "a run this long resets the back-off, s, [1, 86400]")
       .opt("log-max-bytes", "16777216", "logs larger than this are rotated, bytes, [4096, 1e12]")
