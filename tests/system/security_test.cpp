@@ -198,9 +198,10 @@ TEST_F(SecureInstrument, OnlyPermittedClientsSubmitCancelOrReadAndForgedServiceM
 }
 
 // The check above can fail: on a plain instrument the same forgery from an unauthenticated
-// participant does interrupt the job (afm-scan takes the forged failure for its attempt's, or
-// the forged cancel stops the run) - the threat --secure removes.
-TEST_F(SecureInstrument, WithoutSecurityTheSameForgeryInterruptsTheJob) {
+// participant does disturb the job (afm-scan takes a forged heartbeat or failure for its
+// attempt's, a forged cancel stops the run, a forged status makes afm-controller exit) - the
+// threat --secure removes.
+TEST_F(SecureInstrument, WithoutSecurityTheSameForgeryDisturbsTheJob) {
   Up();
   std::vector<std::string> runs;
   for (int k = 1; k <= 3; ++k) runs.push_back("run-" + std::to_string(ServicePid("afm-scan")) + "-" + std::to_string(k));
@@ -211,11 +212,24 @@ TEST_F(SecureInstrument, WithoutSecurityTheSameForgeryInterruptsTheJob) {
   auto anon = tr::DdsNode::Create(*cfg, "forger");
   ASSERT_TRUE(anon.ok()) << anon.message();
   ASSERT_TRUE(WaitPersistedLines("plain2", 1, 1, 60));
+  const int controller_pid = ServicePid("afm-controller");
   ASSERT_NO_FATAL_FAILURE(Forge({anon->get()}, runs, 2));
-  for (int i = 0; i < 100 && !fs::exists(dir_ + "/data/jobs/plain2/interrupted-1.json"); ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  EXPECT_TRUE(fs::exists(dir_ + "/data/jobs/plain2/interrupted-1.json")) << "the forgery did not disturb the plain instrument";
-  std::printf("plain instrument under forgery: %s\n", Slurp(dir_ + "/data/jobs/plain2/interrupted-1.json").substr(0, 300).c_str());
+  // Disturbed: the attempt interrupted (a forged heartbeat or failure), the run stopped (a forged
+  // PlantCancel: "cancelled: stop requested") or afm-controller gone (a forged status).
+  std::string status, why;
+  for (int i = 0; i < 100 && why.empty(); ++i) {
+    status = Sh(kBin + "/afm status plain2 --json").out;
+    if (fs::exists(dir_ + "/data/jobs/plain2/interrupted-1.json"))
+      why = "interrupted: " + Slurp(dir_ + "/data/jobs/plain2/interrupted-1.json").substr(0, 200);
+    else if (Has(status, "\"cancelled\"") || Has(status, "\"failed\""))
+      why = "ended: " + status.substr(0, 300);
+    else if (Has(Slurp(dir_ + "/state/logs/afm-controller.log"), "exiting to be restarted"))
+      why = "afm-controller exited (pid " + std::to_string(controller_pid) + ")";
+    else
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_FALSE(why.empty()) << "the forgery did not disturb the plain instrument: " << status;
+  std::printf("plain instrument under forgery: %s\n", why.c_str());
 }
 
 // Job ownership: a job is cancelled and its data read only by its owner or an operator; others
