@@ -162,7 +162,9 @@ int main(int argc, char** argv) {
   afm_msg_JobState last_state = afm_msg_JOB_UNKNOWN;
   void* buf[1] = {NULL};
   dds_sample_info_t info;
-  while (!done && now_s() - t0 < timeout) {
+  /* Until both the ack and the final result are in: under discovery load the (transient local)
+   * ack can arrive after a short job's result. */
+  while (!(done && acked) && now_s() - t0 < timeout) {
     dds_sleepfor(DDS_MSECS(20));
     while (!acked && dds_take(r_ack, buf, &info, 1, 1) == 1) {
       const afm_msg_JobAck* a = buf[0];
@@ -172,7 +174,7 @@ int main(int argc, char** argv) {
         printf("cyclone client: %s %s after %.0f ms (queue position %u)%s%s\n", id, a->accepted ? "accepted" : "refused",
                (now_s() - t0) * 1e3, a->queue_position, a->reason[0] ? ": " : "", a->reason);
         fflush(stdout);
-        if (!a->accepted) done = 1;
+        if (!a->accepted) done = 1; /* no result follows a refusal */
       }
       dds_return_loan(r_ack, buf, 1);
     }

@@ -89,7 +89,7 @@ enum class Qos {
 };
 inline constexpr int kRequestDepth = 2048;
 inline constexpr int kReplyDepth = 1024;
-inline constexpr int kListReplyDepth = 32;
+inline constexpr int kListReplyDepth = 8;
 
 // A topic: its name, its QoS and its message type T. Readers and writers are made from a
 // Topic<T> of their own type, so a reader of the wrong type on a topic does not compile.
