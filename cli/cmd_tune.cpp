@@ -16,6 +16,10 @@
 #include "command.hpp"
 #include "instrument.hpp"
 
+namespace afm::cli {
+int TuneLocal(const std::vector<std::string>& argv);
+}
+
 namespace {
 
 using afm::Json;
@@ -34,10 +38,14 @@ bool Column(const Json& j, const char* key, std::vector<double>* out) {
 }
 
 int Tune(const std::vector<std::string>& argv) {
+  // approach and gain run here on files (cmd_tune_local.cpp).
+  if (const int rc = afm::cli::TuneLocal(argv); rc >= 0) return rc;
   afm::cli::Args a("tune",
-                   "frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
+                   "approach --job JOB.json [--out DIR] | approach --file CURVE | gain --frf FRF.csv ... (files: afm tune approach|gain "
+                   "--help) | frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
                    "[--injection INJ.json]) [--nominal NOM.json]");
   a.opt("job", "",
+        "approach: the instrument, sample, set-point (the trigger) and engage of the approach/retract (afm-job/1); "
         "frf, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
         "doctor: the injection experiment is recorded first")
       .opt("injection", "", "frf, doctor: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...)")
@@ -48,7 +56,7 @@ int Tune(const std::vector<std::string>& argv) {
   if (!a.parse(argv)) return a.exit_code();
   afm::msg::TuneKind tune_kind = afm::msg::TUNE_FRF;
   if (a.positional().size() != 1 || !t::Parse(a.positional()[0], &tune_kind)) {
-    std::cerr << "afm tune: expected the kind: frf or doctor (see --help)\n";
+    std::cerr << "afm tune: expected the kind: approach, gain, frf or doctor (see --help)\n";
     return 2;
   }
   double timeout = 900;
@@ -65,12 +73,13 @@ int Tune(const std::vector<std::string>& argv) {
     req[field] = *v;
     return true;
   };
-  if (tune_kind == afm::msg::TUNE_FRF) {
+  if (tune_kind == afm::msg::TUNE_FRF || tune_kind == afm::msg::TUNE_APPROACH) {
     if (a.get("job").empty()) {
-      std::cerr << "afm tune frf: --job is required\n";
+      std::cerr << "afm tune " << kind << ": --job is required\n";
       return 2;
     }
-    if (!read("job", "job") || !read("injection", "injection")) return 2;
+    if (!read("job", "job")) return 2;
+    if (tune_kind == afm::msg::TUNE_FRF && !read("injection", "injection")) return 2;
   } else {
     if (a.get("recording").empty() == a.get("job").empty()) {
       std::cerr << "afm tune doctor: give either --recording (a recording on the instrument) or --job (an experiment to record first)\n";
@@ -203,6 +212,14 @@ int Tune(const std::vector<std::string>& argv) {
                     rep.value("recording", std::string()).c_str(), (unsigned long long)rep.value("samples", 0ull), out.c_str(), out.c_str(),
                     fh.size(), rep.value("engage_dc_gain_V_per_V", 0.0));
       }
+      if (tune_kind == afm::msg::TUNE_APPROACH) {
+        auto num = [&](const char* k) { return rep.contains(k) && rep[k].is_number() ? rep[k].get<double>() : std::nan(""); };
+        std::printf(
+            "  DC gain %.4f V/V near zero force; pull-off %.4f V; noise %.3g mV p-p, %.3g mV RMS; contact at Vz %.4f V\n"
+            "  curve    %s\n",
+            num("dc_gain_V_per_V"), num("pull_off_V"), 1e3 * num("noise_pp_V"), 1e3 * num("noise_rms_V"), num("contact_vz_V"),
+            rep.value("curve", std::string()).c_str());
+      }
       return 0;
     }
   }
@@ -212,4 +229,4 @@ int Tune(const std::vector<std::string>& argv) {
 
 }  // namespace
 
-AFM_COMMAND("tune", "ask the instrument's afm-tuner for an FRF (injection port) or a doctor report", Tune);
+AFM_COMMAND("tune", "tuning procedures: approach and gain on files; frf and doctor through the instrument's afm-tuner", Tune);

@@ -3,7 +3,7 @@ file(GLOB_RECURSE AFM_TEST_SRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_t
 foreach(src ${AFM_TEST_SRC})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE afm_security afm_jobs afm_scan afm_loop afm_recording afm_doctor afm_control afm_physics afm_signal afm_core GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE afm_security afm_jobs afm_tune afm_scan afm_loop afm_recording afm_doctor afm_control afm_physics afm_signal afm_core GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE AFM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
                              AFM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" AFM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)

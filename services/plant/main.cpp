@@ -10,6 +10,7 @@
 #include <string>
 #include <thread>
 
+#include "afm/scan/approach_run.hpp"
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/paced_plant.hpp"
 #include "afm/scan/plant_runs.hpp"
@@ -118,9 +119,33 @@ class PlantService {
                                     " s (is afm-controller running?)");
   }
 
+  // PLANT_RUN_APPROACH (scan/approach_run.hpp): open loop, no controller armed.
+  void RunApproach(const afm::scan::PlantRunFields& req) {
+    const std::string id = req.run_id;
+    auto rq = afm::scan::ReadApproachRun(id, req.json, files_);
+    if (!rq.ok()) return Fail(id.substr(0, 63), rq.message());
+    auto setup = afm::scan::Configure(rq->job);
+    if (!setup.ok()) return Fail(id, setup.message());
+    tr::PlantLinkOptions o = lo_;
+    if (auto st = afm::services::ApplyRunClock(static_cast<msg::RunClock>(req.mode), &o.mode); !st.ok()) return Fail(id, st.message());
+    if (o.mode != tr::ClockMode::kLockstep) setup->plant = std::make_unique<afm::scan::PacedPlant>(std::move(setup->plant));
+    SendStatus(id, msg::PLANT_ENGAGING, msg::FAULT_NONE, "", "", 0);
+    const double t0 = NowS();
+    auto r = afm::scan::RunApproachCurve(*setup, rq->record_dir + "/" + id);
+    const double wall = NowS() - t0;
+    setup->plant.reset();
+    if (!r.ok()) return Fail(id, r.message(), msg::FAULT_INTERNAL);
+    if (afm::services::g_stop.load()) return Fail(id, afm::services::kPlantStopping, msg::FAULT_PLANT_STOPPING);
+    AFM_LOG(kSvc, "approach %s: %zu samples (%.3f s of instrument time) in %s, trigger %s", id.c_str(), r->samples, r->seconds,
+            r->csv.c_str(), r->triggered ? "reached" : "not reached");
+    Done(id, "",
+         Json{{"curve", r->csv}, {"triggered", r->triggered}, {"samples", r->samples}, {"instrument_s", r->seconds}, {"wall_s", wall}});
+  }
+
   void Run(const afm::scan::PlantRunFields& req) {
     const std::string id = req.run_id;
     const auto kind = static_cast<msg::PlantRunKind>(req.kind);
+    if (kind == msg::PLANT_RUN_APPROACH) return RunApproach(req);
     const bool experiment = kind == msg::PLANT_RUN_EXPERIMENT;
     if (!experiment && kind != msg::PLANT_RUN_JOB) return Fail(id, afm::services::KindRefusal(kind));
     auto rq = afm::scan::ReadPlantRun(id, experiment, req.json, files_);

@@ -12,6 +12,11 @@
 //                  Vz; r streamed from here as InjectionBlocks over shared memory) and records
 //                  it under <data>/recordings/<request_id>/ (afm-recording/1);
 //                  the reply has the FRF Vz -> PSD (G = P_ry / P_ru) and the recording's path.
+//   kind TUNE_APPROACH: request_json {"job": afm-job/1} -> afm-plant runs one open-loop approach
+//                  to the job's set-point and retract (thesis 6.5 step 2) and writes
+//                  <data>/recordings/<request_id>/force_curves.csv; the reply (afm-approach/1) has
+//                  the analysis: contact point, DC gain near zero force, pull-off, noise p-p / RMS.
+//                  "no contact" when the trigger was not reached.
 // Other kinds are refused with the list of the supported ones.
 #include <atomic>
 #include <filesystem>
@@ -20,10 +25,13 @@
 
 #include "../common/service.hpp"
 #include "afm/core/json_limits.hpp"
+#include "afm/core/validate.hpp"
 #include "afm/doctor/request.hpp"
 #include "afm/recording/recording.hpp"
 #include "afm/scan/tune_request.hpp"
 #include "afm/transport/messages.hpp"
+#include "afm/tune/curve_file.hpp"
+#include "afm/tune/force_curve.hpp"
 
 namespace {
 
@@ -129,6 +137,71 @@ afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::
 
 // The model doctor on a recording of this machine, or on an experiment recorded first; the
 // nominal model is the recording's unless the request gives one.
+// TUNE_APPROACH (thesis 6.5 step 2): afm-plant runs one open-loop approach/retract
+// (scan/approach_run.hpp) and writes it; the curve is read back from the file and analysed here
+// (tune/force_curve.hpp) from the measured control volts and PSD volts only.
+afm::Result<afm::Json> Approach(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                                const afm::PathPolicy& files) {
+  using namespace afm;
+  auto job = scan::ReadApproachRequest(req);
+  if (!job.ok()) return job.status();
+  auto checked = scan::Job::FromJson(*job, "request.job", &files);
+  if (!checked.ok()) return checked.status();
+  if (p.run.matched() == 0) return Status::Unavailable("afm-plant is not running");
+  auto run = transport::NewMessage<msg::PlantRun>(n);
+  run.job_id(id);
+  run.kind(msg::PLANT_RUN_APPROACH);
+  run.job_json(Json{{"job", *job}, {"record_dir", files.write_root + "/recordings"}}.dump());
+  run.mode(msg::RUN_CLOCK_DEFAULT);
+  p.run.Write(run);
+  msg::PlantRunStatus st;
+  const double t0 = services::NowS(), limit = 120;
+  Result<Json> res = Status::DeadlineExceeded("afm-plant did not finish the approach within 120 s");
+  for (bool ended = false; !ended && services::NowS() - t0 < limit && !services::g_stop.load();) {
+    p.status.Wait(std::chrono::milliseconds(100));
+    while (p.status.Take(&st)) {
+      if (!transport::ForMe(n, st) || st.job_id() != id) continue;
+      if (st.state() == msg::PLANT_FAILED) {
+        res = Status::Make(transport::CodeOf(st.fault()), "afm-plant: " + st.reason());
+        ended = true;
+      } else if (st.state() == msg::PLANT_DONE) {
+        res = ParseJsonText(st.result_json(), kSequenceResultJsonLimits, "afm-plant result");
+        ended = true;
+      }
+    }
+  }
+  if (!res.ok()) return res.status();
+  const std::string csv = res->value("curve", std::string());
+  auto allowed = files.ResolveFile(csv, "afm-plant result.curve");  // a file of the data folder
+  if (!allowed.ok()) return allowed.status();
+  auto curve = tune::ReadForceCurveFile(*allowed);
+  if (!curve.ok()) return curve.status();
+  auto a = tune::AnalyzeForceCurve(*curve);
+  // Stop reasons (the plant has retracted the probe in every case).
+  if (!res->value("triggered", false)) {
+    if (!a.ok())
+      return Status::FailedPrecondition(
+          "no contact: the approach reached the end of the Z range (+10 V) without touching the sample; the probe is retracted "
+          "(bring the sample closer or lower job.engage.start_gap_nm)");
+    return Status::FailedPrecondition("set-point not reached: contact at Vz " + FormatFixed(a->contact_z, 3) +
+                                      " V, but the deflection rose only " + FormatFixed(a->rise, 3) +
+                                      " V before +10 V; the probe is retracted (lower job.setpoint)");
+  }
+  if (!a.ok()) return a.status();
+  Json out;
+  out["schema"] = "afm-approach/1";
+  out["curve"] = *allowed;
+  out["instrument_s"] = res->value("instrument_s", 0.0);
+  out["analysis"] = a->ToJson();
+  // The thesis's names (6.5 step 2): DC gain near zero force, pull-off deflection, noise.
+  out["dc_gain_V_per_V"] = a->slope;
+  out["pull_off_V"] = a->pull_off_y;
+  out["noise_pp_V"] = a->noise_pp;
+  out["noise_rms_V"] = a->noise_rms;
+  out["contact_vz_V"] = a->contact_z;
+  return out;
+}
+
 afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
                               const afm::PathPolicy& files) {
   using namespace afm;
@@ -153,7 +226,7 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  ArgParser args(kSvc, "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\" and \"frf\", over DDS)");
+  ArgParser args(kSvc, "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\", \"frf\" and \"approach\", over DDS)");
   services::DeclareDataOptions(&args, "recordings go to DIR/recordings/<request_id>/ ($AFM_DATA_DIR)");
   args.epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
@@ -198,6 +271,8 @@ int Main(int argc, char** argv) {
           out = doc.status();
         else if (req.kind() == msg::TUNE_DOCTOR)
           out = Doctor(n, plant, *doc, req.request_id(), files);
+        else if (req.kind() == msg::TUNE_APPROACH)
+          out = Approach(n, plant, *doc, req.request_id(), files);
         else
           out = Frf(n, plant, *doc, req.request_id(), files);
       } catch (const std::exception& e) {

@@ -13,6 +13,7 @@
 #include <deque>
 #include <string>
 
+#include "afm/scan/approach_run.hpp"
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/plant_runs.hpp"
 #include "fuzz_support.hpp"
@@ -44,7 +45,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       if (!r) continue;
       AFM_FUZZ_CHECK(r->run_id == expected.front(), "runs start out of order");
       expected.pop_front();
-      if (r->kind > 1) continue;  // refused by afm-plant (KindRefusal) before anything is read
+      if (r->kind > 2) continue;  // refused by afm-plant (KindRefusal) before anything is read
+      if (r->kind == 2) {
+        auto ar = afm::scan::ReadApproachRun(r->run_id, r->json, files);
+        if (!ar.ok()) continue;
+        AFM_FUZZ_CHECK(afm::IsSafeId(r->run_id), "an approach with an unsafe id accepted");
+        AFM_FUZZ_CHECK(ar->record_dir.rfind(files.write_root, 0) == 0, "an approach writes outside the data folder: " + ar->record_dir);
+        continue;
+      }
       auto rq = afm::scan::ReadPlantRun(r->run_id, r->kind == 1, r->json, files);
       if (!rq.ok()) continue;
       AFM_FUZZ_CHECK(afm::IsSafeId(r->run_id), "a run with an unsafe id accepted");

@@ -3,7 +3,7 @@
 //   tune <request id> <kind> <request_json>
 // scan::ReadTuneEnvelope (request id, kind, document bounds), then by kind
 // doctor::ReadDoctorRequest (recording through the PathPolicy of the scratch folder, or an
-// experiment; nominal; options) or scan::ReadFrfRequest, and the experiment's
+// experiment; nominal; options), scan::ReadApproachRequest and its job, or scan::ReadFrfRequest, and the experiment's
 // scan::ReadExperimentPlan (job and injection). Checked: an accepted request has a safe id (it
 // names a folder) and a known kind; a doctor request names exactly one of recording and
 // experiment, a recording the policy allows.
@@ -23,7 +23,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     auto doc = afm::scan::ReadTuneEnvelope(t);
     if (!doc.ok()) continue;
     AFM_FUZZ_CHECK(afm::IsSafeId(t.request_id), "an unsafe request id accepted");
-    AFM_FUZZ_CHECK(t.kind == afm::scan::kTuneDoctor || t.kind == afm::scan::kTuneFrf, "an unknown kind accepted");
+    AFM_FUZZ_CHECK(t.kind == afm::scan::kTuneDoctor || t.kind == afm::scan::kTuneFrf || t.kind == afm::scan::kTuneApproach,
+                   "an unknown kind accepted");
     if (t.kind == afm::scan::kTuneDoctor) {
       auto d = afm::doctor::ReadDoctorRequest(*doc, files);
       if (!d.ok()) continue;
@@ -33,6 +34,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         continue;
       }
       (void)afm::scan::ReadExperimentPlan({d->experiment_job, d->experiment_injection}, "request.experiment", files);
+    } else if (t.kind == afm::scan::kTuneApproach) {
+      auto job = afm::scan::ReadApproachRequest(*doc);
+      if (!job.ok()) continue;
+      (void)afm::scan::Job::FromJson(*job, "request.job", &files);
     } else {
       auto x = afm::scan::ReadFrfRequest(*doc);
       if (!x.ok()) continue;

@@ -26,6 +26,11 @@
 #include <string>
 #include <thread>
 
+#include "afm/scan/approach_run.hpp"
+#include "afm/scan/job.hpp"
+#include "afm/scan/sim.hpp"
+#include "afm/tune/curve_file.hpp"
+#include "afm/tune/force_curve.hpp"
 #include "system_fixture.hpp"
 
 namespace {
@@ -416,6 +421,56 @@ TEST_F(Instrument, TunerMeasuresTheInContactFrfThroughTheInjectionPort) {
   const Cmd bad = Sh(kBin + "/afm tune doctor --out " + dir_ + "/doc3");
   EXPECT_NE(bad.rc, 0);
   EXPECT_NE(bad.out.find("--recording"), std::string::npos) << bad.out;
+}
+
+// Thesis 6.5 step 2 as the instrument's procedure: `afm tune approach` has afm-plant run one
+// open-loop approach/retract and afm-tuner analyse the measured curve. On thesis-rig the DC gain
+// near zero force and the pull-off are the profile's (0.3 V/V, -0.42 V; truth known to the test
+// only), and the numbers are exactly those of the same library calls in this process. The stop
+// reasons: no contact within the Z range; contact but the set-point not reached.
+TEST_F(Instrument, TuneApproachMeasuresDcGainAndPullOffAsInProcess) {
+  Up();
+  const std::string job_path = kJobs + "/small-steps.json";
+  const Cmd t = Sh(kBin + "/afm tune approach --job " + job_path + " --out " + dir_ + "/ap");
+  ASSERT_EQ(t.rc, 0) << t.out;
+  auto rep = nlohmann::json::parse(Slurp(dir_ + "/ap/report.json"));
+  EXPECT_EQ(rep["schema"], "afm-approach/1");
+  EXPECT_NEAR(rep["dc_gain_V_per_V"].get<double>(), 0.3, 0.006);
+  EXPECT_NEAR(rep["pull_off_V"].get<double>(), -0.42, 0.02);
+  EXPECT_TRUE(rep["analysis"]["adhesion"].get<bool>());
+  const std::string curve = rep["curve"].get<std::string>();
+  EXPECT_EQ(curve.rfind(dir_ + "/data/recordings/", 0), 0u) << curve;
+  // The same in this process: Configure, RunApproachCurve, the analyser.
+  auto job = afm::scan::Job::Load(job_path);
+  ASSERT_TRUE(job.ok()) << job.message();
+  auto setup = afm::scan::Configure(*job);
+  ASSERT_TRUE(setup.ok()) << setup.message();
+  auto run = afm::scan::RunApproachCurve(*setup, dir_ + "/inproc");
+  ASSERT_TRUE(run.ok()) << run.message();
+  auto d = afm::tune::ReadForceCurveFile(run->csv);
+  ASSERT_TRUE(d.ok()) << d.message();
+  auto a = afm::tune::AnalyzeForceCurve(*d);
+  ASSERT_TRUE(a.ok()) << a.message();
+  EXPECT_EQ(Slurp(run->csv), Slurp(curve));
+  EXPECT_EQ(a->ToJson().dump(), rep["analysis"].dump());
+  // No contact: a physical instrument 2 um above the sample reaches +10 V (1.31 um) untouched.
+  nlohmann::json far = nlohmann::json::parse(Slurp(job_path));
+  far["profile"] = "appendix-a";
+  far["sample"] = {{"builtin", "flat"}};
+  far["engage"]["start_gap_nm"] = 2000;
+  std::ofstream(dir_ + "/far.json") << far.dump();
+  const Cmd nc = Sh(kBin + "/afm tune approach --job " + dir_ + "/far.json --out " + dir_ + "/ap2");
+  EXPECT_EQ(nc.rc, 1) << nc.out;
+  EXPECT_TRUE(Has(nc.out, "no contact")) << nc.out;
+  // Contact, but a set-point the Z range cannot reach (0.3 V/V over at most 10 V).
+  nlohmann::json deep = nlohmann::json::parse(Slurp(job_path));
+  deep["setpoint"]["psd_V"] = 9.0;
+  std::ofstream(dir_ + "/deep.json") << deep.dump();
+  const Cmd sp = Sh(kBin + "/afm tune approach --job " + dir_ + "/deep.json --out " + dir_ + "/ap3");
+  EXPECT_EQ(sp.rc, 1) << sp.out;
+  EXPECT_TRUE(Has(sp.out, "set-point not reached")) << sp.out;
+  // The instrument serves the next request.
+  EXPECT_EQ(Sh(kBin + "/afm tune approach --job " + job_path + " --out " + dir_ + "/ap4").rc, 0);
 }
 
 // kill -9 of afm-tuner during an `afm tune frf` experiment: the client's request ends (exit 3,

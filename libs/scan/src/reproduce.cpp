@@ -25,6 +25,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
   if (repro::Wanted(o, "pid")) AFM_RETURN_IF_ERROR(c.Pid());
   if (repro::Wanted(o, "ff")) AFM_RETURN_IF_ERROR(c.Feedforward());
   if (repro::Wanted(o, "vs")) AFM_RETURN_IF_ERROR(c.VariableSpeed());
+  if (repro::Wanted(o, "tune")) AFM_RETURN_IF_ERROR(c.TuningExample());
   rep.seconds = repro::Now() - t_start;
   return rep;
 }

@@ -87,7 +87,7 @@ double HeightErrRms(const Run& run, int d);
 
 Series MkSeries(const std::string& label, std::vector<double> x, std::vector<double> y, const std::string& color = "", bool dashed = false);
 
-// Experiment e ("raoc", "creep", "pid", "ff", "vs") selected by o.only (empty: all).
+// Experiment e ("raoc", "creep", "pid", "ff", "vs", "tune") selected by o.only (empty: all).
 bool Wanted(const ReproduceOptions& o, const std::string& e);
 
 // A table row; thr ("op value", op one of >=, >, <=, <; "" for none) sets has_threshold and pass
@@ -127,6 +127,8 @@ struct ReproContext {
   Status Feedforward();
   // Item 4b: variable scan speed (reproduce_vs.cpp).
   Status VariableSpeed();
+  // Item "tune": the thesis's 6.5 tuning example from its printed inputs (reproduce_tune.cpp).
+  Status TuningExample();
 };
 
 }  // namespace afm::scan::repro

@@ -347,8 +347,8 @@ Result<std::vector<ForceCurveResult>> Spectroscopy(physics::Plant& plant, loop::
   for (int jy = 0; jy < p.grid_y; ++jy) {
     for (int jx = 0; jx < p.grid_x; ++jx) {
       ForceCurveResult fc;
-      fc.x_m = ((jx + 0.5) / p.grid_x - 0.5) * p.size_x_m;
-      fc.y_m = ((jy + 0.5) / p.grid_y - 0.5) * p.size_y_m;
+      fc.x_m = p.center_x_m + ((jx + 0.5) / p.grid_x - 0.5) * p.size_x_m;
+      fc.y_m = p.center_y_m + ((jy + 0.5) / p.grid_y - 0.5) * p.size_y_m;
       const double vx = fc.x_m / k_xy, vy = fc.y_m / k_xy;
       const Baseline b = MeasureBaseline(plant, st, vx, vy, 0.01);  // also the lateral move
       fc.baseline_V = b.mean;
@@ -365,6 +365,7 @@ Result<std::vector<ForceCurveResult>> Spectroscopy(physics::Plant& plant, loop::
       RampSpec rr = a;
       rr.rate_V_per_s = -a.rate_V_per_s;
       rr.vz_target_V = std::max(-10.0, st->vz_V - p.retract_m / kzp);
+      if (p.retract_to_start) rr.vz_target_V = std::max(-10.0, std::min(rr.vz_target_V, vz_start - p.retract_m / kzp));
       rr.trigger_psd_V = std::numeric_limits<double>::quiet_NaN();
       rr.hold_after_s = 0;
       RunRamp(plant, st, rr, &fc.retract);

@@ -87,6 +87,12 @@ struct SpectroscopyParams {
   double retract_m = 400e-9;          // retract distance below the trigger point, (0, 1e-4] m
   int grid_x = 1, grid_y = 1;         // [1, 64] points (1 x 1: one point at the centre)
   double size_x_m = 0, size_y_m = 0;  // grid extent, [0, 1e-3] m
+  // Retract at least back to the Vz the point's approach started from (an approach that ended
+  // far into contact, e.g. without reaching the trigger, still ends out of contact). Not in the
+  // JSON: set by the approach run (approach_run.hpp).
+  bool retract_to_start = false;
+  // The grid's centre, m (not in the JSON: the approach run puts it at the job's start position).
+  double center_x_m = 0, center_y_m = 0;
   Status Validate(const std::string& path) const;
   static Result<SpectroscopyParams> FromJson(const Json& j, const std::string& path);
 };

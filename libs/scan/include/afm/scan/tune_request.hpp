@@ -15,9 +15,10 @@
 
 namespace afm::scan {
 
-// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF.
+// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF, 2 TUNE_APPROACH.
 inline constexpr uint32_t kTuneDoctor = 0;
 inline constexpr uint32_t kTuneFrf = 1;
+inline constexpr uint32_t kTuneApproach = 2;
 
 struct TuneRequestFields {
   std::string request_id;  // names the recording's folder <data>/recordings/<request_id>/
@@ -27,7 +28,7 @@ struct TuneRequestFields {
 
 // The request's document, or the refusal in this order: an unsafe request id ("request_id: ..."),
 // a document over 1 MiB / depth 64 or not JSON (kinds doctor and frf), an unknown kind
-// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF)").
+// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH)").
 Result<Json> ReadTuneEnvelope(const TuneRequestFields& f);
 
 // What afm-plant is asked to run: the job and the injection as given (the plant reads them again).
@@ -37,6 +38,9 @@ struct ExperimentFields {
 };
 // TUNE_FRF's document {"job": afm-job/1, "injection"?: InjectionSpec}; unknown fields refused.
 Result<ExperimentFields> ReadFrfRequest(const Json& req);
+
+// TUNE_APPROACH's document {"job": afm-job/1}; unknown fields refused. The job, as given.
+Result<Json> ReadApproachRequest(const Json& req);
 
 // The experiment checked before afm-plant is asked: the job (its names through files) and the
 // injection spec; path names the fields ("request", "request.experiment").

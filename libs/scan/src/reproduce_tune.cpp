@@ -1,0 +1,70 @@
+// Item "tune": the thesis's 6.5 tuning example computed from its printed inputs
+// (tune::ThesisTuningExample; contract, assumptions and the reading of the thesis's ki in
+// afm/tune/gain.hpp; docs/tuning.md).
+#include <cmath>
+#include <sstream>
+
+#include "afm/tune/gain.hpp"
+#include "reproduce_parts.hpp"
+
+namespace afm::scan::repro {
+
+Status ReproContext::TuningExample() {
+  auto ex = tune::ThesisTuningExample();
+  if (!ex.ok()) return ex.status().WithPrefix("tuning example");
+  const tune::GainSelection& s = ex->selection;
+  // The acceptance: ki within 15 % of 4600 1/s, both speeds within 20 % of 9.2 and
+  // 307 um/s; ours = the worst of the three deviations in units of its tolerance.
+  const double e_ki = std::fabs(ex->ki_thesis_convention / 4600.0 - 1) / 0.15;
+  const double e_vmin = std::fabs(s.v_min_m_s * 1e6 / 9.2 - 1) / 0.20;
+  const double e_vmax = std::fabs(s.v_max_m_s * 1e6 / 307.0 - 1) / 0.20;
+  const double worst = std::max({e_ki, e_vmin, e_vmax});
+  double rmin = 1e300, rmax = 0;
+  for (const auto& p : ex->family) {
+    const double r = p.w3db_hz / (p.ki_per_s * 0.3 / (2 * kPiR));
+    rmin = std::min(rmin, r);
+    rmax = std::max(rmax, r);
+  }
+  std::ostringstream n;
+  n << "Bisection (delta 0.4) on the thesis's inputs (DC gain 0.3 V/V, y_po -0.42 V, w_z1 420 Hz, zero-force set-point, 20 deg) with "
+       "the first resonance at 380 Hz and the damping 0.1 of resonance and zero (chosen so that the Su bandwidth is the thesis's "
+       "115 Hz): ki "
+    << FormatFixed(s.ki_per_s, 0) << " 1/s in our units (C = ki/s), w_-3dB " << FormatFixed(s.w3db_hz, 1)
+    << " Hz. Over resonances 300-700 Hz and dampings 0.02-0.2 w_-3dB / (ki DCgain / 2 pi) stays in " << FormatFixed(rmin, 2) << "-"
+    << FormatFixed(rmax, 2) << ", so the printed ki 4600 with 115 Hz is consistent only if the thesis's ki is twice the loop's "
+    << "integral gain (C = ki_thesis / 2s): 2 x " << FormatFixed(s.ki_per_s, 0) << " = " << FormatFixed(ex->ki_thesis_convention, 0) << " ("
+    << FormatFixed(100 * (ex->ki_thesis_convention / 4600 - 1), 1) << " %). In our units ki 4600 gives w_-3dB "
+    << FormatFixed(ex->thesis_ki_w3db_hz, 0) << " Hz and max |Su| DCgain above w0 " << FormatFixed(ex->thesis_ki_su_above_w0, 2)
+    << " (bound 0.4). Speeds: v_min " << FormatFixed(s.v_min_m_s * 1e6, 2) << " um/s (4 R_p f_-3dB, R_p 20 nm); v_max "
+    << FormatFixed(s.v_max_m_s * 1e6, 1)
+    << " um/s from margin tan(a_p) ki k_zp with k_zp 131 nm/V (not printed in the thesis; 307 um/s would need 872 nm/V). "
+       "ours = the worst deviation in units of its tolerance (ki 15 %, speeds 20 %). docs/tuning.md.";
+  rep.rows.push_back(
+      Row("tuning_example",
+          "6.5 tuning example from the thesis's inputs: worst of |ki/4600 - 1|/0.15, |v_min/9.2 - 1|/0.2, |v_max/307 - 1|/0.2",
+          "tolerances", 0, worst, "<= 1", n.str()));
+  rep.rows.push_back(Row("tuning_example_ki", "6.5 tuning example: I gain by bisection, thesis convention (2 x ours)", "1/s", 4600,
+                         ex->ki_thesis_convention, "", "ours, C(s) = ki/s: " + FormatFixed(s.ki_per_s, 0) + " 1/s"));
+  rep.rows.push_back(Row("tuning_example_w3db", "6.5 tuning example: Su -3 dB bandwidth", "Hz", 115, s.w3db_hz, "",
+                         "the damping 0.1 was chosen to give it"));
+  rep.rows.push_back(
+      Row("tuning_example_v_min", "6.5 tuning example: lower scan speed 4 R_p f_-3dB (R_p 20 nm)", "um/s", 9.2, s.v_min_m_s * 1e6, "", ""));
+  rep.rows.push_back(Row("tuning_example_v_max", "6.5 tuning example: upper scan speed (6.25), zero-force set-point, 20 deg, 131 nm/V",
+                         "um/s", 307, s.v_max_m_s * 1e6, "",
+                         "k_zp is not printed in the thesis; 131 nm/V is the thesis-rig profile's value, chosen earlier from 307 um/s "
+                         "with ki 4600 and the thesis's form of 6.25 (with 1/DCgain, which our derivation and simulation do not have)"));
+  rep.rows.push_back(Row("tuning_example_thesis_ki_w3db", "6.5 tuning example: Su -3 dB bandwidth of C = 4600/s on the example plant", "Hz",
+                         115, ex->thesis_ki_w3db_hz, "", ""));
+  Json fam = Json::array();
+  for (const auto& p : ex->family)
+    fam.push_back({{"f_r1_hz", p.f_r1_hz}, {"zeta", p.zeta}, {"ki_per_s", p.ki_per_s}, {"w3db_hz", p.w3db_hz}});
+  rep.details["tuning_example"] = {{"selection", s.ToJson()},
+                                   {"ki_thesis_convention_per_s", ex->ki_thesis_convention},
+                                   {"family", fam},
+                                   {"thesis_ki_w3db_hz", ex->thesis_ki_w3db_hz},
+                                   {"thesis_ki_su_above_w0_times_dc", ex->thesis_ki_su_above_w0}};
+  rep.identification.push_back({"6.5 tuning example (thesis inputs)", n.str()});
+  return Status::Ok();
+}
+
+}  // namespace afm::scan::repro

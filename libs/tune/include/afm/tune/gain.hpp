@@ -1,0 +1,88 @@
+// Thesis 6.5 steps 4 and 5 and the set-point rule of 6.2 (THESIS_NOTES 10): from what the
+// experiments measured, the I gain, the scan-speed range and the smallest safe set-point.
+//
+//  - set-point: y_s = y_po + factor * noise_pp above the pull-off deflection (thesis: "at least
+//    2-3 x the p-p noise above pull-off"; factor 3 by default), unless the caller gives one;
+//    margin = y_s - y_po, PSD volts.
+//  - I gain: control::TuneIGainBisection on the measured FRF (the loop), bounded with the DC gain
+//    near zero force from the approach (|Su| < delta / DCgain above w0 = min(w_z1, w_r1)).
+//    ki in control volts per second per PSD volt of error: C(s) = ki / s, loop gain ki Gp(s) / s.
+//  - speeds: control::ScanSpeedRangeI: v_max = margin tan(a_p) ki k_zp (6.25 as derived in
+//    loop_analysis.hpp), v_min = 4 R_p f_-3dB (6.26 with the Su bandwidth).
+#pragma once
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "afm/control/loop_analysis.hpp"
+#include "afm/core/json.hpp"
+#include "afm/core/status.hpp"
+
+namespace afm::tune {
+
+struct GainInputs {
+  control::Frf frf;  // Vz -> PSD in contact at the set-point (6.5 step 3), V/V
+  control::FrfKind frf_kind = control::FrfKind::kContinuous;
+  double dc_gain_V_per_V = 0;                                         // near zero force, from the approach (6.5 step 2), > 0
+  double f_r1_hz = 0;                                                 // first bending resonance (step 1), > 0
+  double f_z1_hz = 0;                                                 // first zero of the in-contact FRF (step 3), > 0
+  double pull_off_V = 0;                                              // y_po relative to the free baseline, <= 0
+  double noise_pp_V = 0;                                              // in-contact noise, peak to peak, >= 0
+  double setpoint_V = std::nan("");                                   // relative to the free baseline; NaN: the smallest safe
+  double setpoint_noise_factor = 3.0;                                 // [2, 20]
+  double delta = 0.4;                                                 // (0, 1]
+  double tip_half_angle_rad = 20.0 * 3.14159265358979323846 / 180.0;  // (0, pi/2)
+  double tip_radius_m = 20e-9;                                        // >= 0
+  double k_zp_m_per_V = 0;                                            // Z calibration, > 0
+  Status Validate() const;
+};
+
+struct GainSelection {
+  double ki_per_s = 0, w3db_hz = 0;     // selected I gain and its Su bandwidth
+  double setpoint_V = 0, margin_V = 0;  // set-point and its distance to pull-off
+  double v_min_m_s = 0, v_max_m_s = 0;  // 6.26, 6.25
+  control::BisectionResult bisection;   // every gain tried, passing or failing, and why
+  Json ToJson() const;
+};
+
+Result<GainSelection> SelectIGain(const GainInputs& in, const control::LoopOptions& o = {});
+
+// ---- The thesis's own tuning example (6.5, Figs. 6-21 to 6-23) -----------------------------------
+// Inputs printed in the thesis: DC gain 0.3 V/V, y_po -0.42 V, noise 5 mV p-p, w_z1 ~ 420 Hz,
+// delta 0.4, tip half-angle 20 deg (the thesis's default when unknown), zero set-point force
+// (y_s = 0). Not printed, ours: the first resonance and the dampings (the FRF of Fig. 6-22 is not
+// legible in the OCR), the tip radius and k_zp. Results printed: ki = 4600, w_-3dB ~ 115 Hz,
+// speeds 9.2 - 307 um/s.
+//
+// What the printed pair can be: for an I loop the Su bandwidth is ki DCgain / 2 pi up to the
+// first mode's correction (family below: 1.0-1.25), so ki = 4600 1/s on 0.3 V/V is ~220 Hz,
+// not 115 Hz, on any plant of the family. With the damping fixed by the printed 115 Hz the
+// bisection gives ki = 2303 1/s in our units (C(s) = ki/s from PSD volts of error to control
+// volts) and 4600 is 2.0 x that: the printed numbers are consistent if the thesis's ki is twice
+// the loop's integral gain, C(s) = ki_thesis / (2 s). The thesis does not say why; we report
+// both numbers and call 2 ki the "thesis convention".
+struct TuningExampleOptions {
+  double f_r1_hz = 380;  // the rig's first bending resonance (Ch. 4, Fig. 4-8; 6.9.2)
+  double zeta = 0.1;     // damping of the resonance and of the zero, fixed by w_-3dB = 115 Hz
+  double tip_radius_m = 20e-9;
+  double k_zp_m_per_V = 131e-9;  // thesis-rig profile
+};
+struct TuningExampleFamilyPoint {
+  double f_r1_hz = 0, zeta = 0, ki_per_s = 0, w3db_hz = 0;
+};
+struct TuningExample {
+  GainInputs inputs;
+  GainSelection selection;
+  // ki DC / (2 pi): the Su bandwidth of a pure I on a flat plant of the DC gain, Hz.
+  double flat_w3db_hz = 0;
+  // The same bisection over a family of plants (resonance 300-700 Hz around the 420 Hz zero,
+  // dampings 0.02-0.2): what the thesis's (ki, w_-3dB) pair can and cannot be.
+  std::vector<TuningExampleFamilyPoint> family;
+  // The thesis's ki = 4600 on the example plant: its Su bandwidth and |Su| DCgain above w0.
+  double thesis_ki_w3db_hz = 0, thesis_ki_su_above_w0 = 0;
+  // The selected gain in the thesis's convention (see above): 2 selection.ki_per_s.
+  double ki_thesis_convention = 0;
+};
+Result<TuningExample> ThesisTuningExample(const TuningExampleOptions& o = {}, const control::LoopOptions& lo = {});
+
+}  // namespace afm::tune

@@ -1,0 +1,103 @@
+// Thesis 6.5 steps 4-5 as the `gain` procedure computes them, and the thesis's own tuning example
+// (THESIS_NOTES 10, item 6).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "../control/thesis_rig.hpp"
+#include "afm/tune/gain.hpp"
+
+using namespace afm;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+tune::GainInputs ThesisRigInputs() {
+  tune::GainInputs in;
+  in.frf = control::FrfFromModel(ThesisRig(), control::LogSpace(1.0, 20000.0, 3000));
+  in.dc_gain_V_per_V = 0.3;
+  in.f_r1_hz = 380;
+  in.f_z1_hz = 430;
+  in.pull_off_V = -0.42;
+  in.noise_pp_V = 0.005;
+  in.k_zp_m_per_V = 131e-9;
+  return in;
+}
+
+// max |Su| DCgain above w0 for C = ki/s on the inputs' FRF.
+double SuAboveW0(const tune::GainInputs& in, double ki) {
+  control::ControllerLti c = control::UnitIntegral(1.0 / 60000.0);
+  c.C *= ki;
+  c.D *= ki;
+  auto r = control::AnalyzeLoopFrf(c, in.frf);
+  EXPECT_TRUE(r.ok());
+  double m = 0;
+  for (size_t i = 0; i < r->f_hz.size(); ++i)
+    if (r->f_hz[i] > std::min(in.f_r1_hz, in.f_z1_hz)) m = std::max(m, std::abs(r->Su[i]) * in.dc_gain_V_per_V);
+  return m;
+}
+}  // namespace
+
+// The selected gain meets |Su| < delta / DCgain above w0, and 10 % more does not.
+TEST(SelectIGain, ChosenGainMeetsTheBoundAndTenPercentMoreDoesNot) {
+  const auto in = ThesisRigInputs();
+  auto s = tune::SelectIGain(in);
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_LT(SuAboveW0(in, s->ki_per_s), 0.4);
+  EXPECT_GE(SuAboveW0(in, 1.1 * s->ki_per_s), 0.4);
+  EXPECT_LE(s->w3db_hz, in.f_r1_hz);
+}
+
+// Set-point 3 noise p-p above pull-off; speeds from 6.25 / 6.26 with that margin.
+TEST(SelectIGain, SetpointAndSpeedRange) {
+  auto in = ThesisRigInputs();
+  auto s = tune::SelectIGain(in);
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_NEAR(s->setpoint_V, -0.42 + 3 * 0.005, 1e-12);
+  EXPECT_NEAR(s->margin_V, 0.015, 1e-12);
+  EXPECT_NEAR(s->v_max_m_s, 0.015 * std::tan(20 * kPi / 180) * s->ki_per_s * 131e-9, 1e-12);
+  EXPECT_NEAR(s->v_min_m_s, 4 * 20e-9 * s->w3db_hz, 1e-12);
+  in.setpoint_V = 0.0;
+  auto z = tune::SelectIGain(in);
+  ASSERT_TRUE(z.ok());
+  EXPECT_NEAR(z->margin_V, 0.42, 1e-12);
+  EXPECT_NEAR(z->ki_per_s, s->ki_per_s, 1e-9);  // the gain does not depend on the set-point
+}
+
+TEST(SelectIGain, RefusesAbsurdInputsNamingTheField) {
+  auto in = ThesisRigInputs();
+  in.dc_gain_V_per_V = -1;
+  EXPECT_NE(tune::SelectIGain(in).message().find("dc_gain_V_per_V"), std::string::npos);
+  in = ThesisRigInputs();
+  in.pull_off_V = 0.5;
+  EXPECT_NE(tune::SelectIGain(in).message().find("pull_off_V"), std::string::npos);
+  in = ThesisRigInputs();
+  in.setpoint_V = -1.0;  // below pull-off
+  EXPECT_NE(tune::SelectIGain(in).message().find("setpoint_V"), std::string::npos);
+  in = ThesisRigInputs();
+  in.frf.f_hz.resize(3);
+  EXPECT_EQ(tune::SelectIGain(in).status().code(), StatusCode::kInvalidArgument);
+}
+
+// The thesis's example: with its inputs and the damping fixed by its w_-3dB (115 Hz), the
+// bisection reproduces the bandwidth; the printed ki = 4600 is not what the bisection gives on
+// any plant of the family together with 115 Hz, because for an I loop the Su bandwidth follows
+// ki DCgain / 2 pi (within 25 % here for every resonance and damping tried).
+TEST(TuningExample, BandwidthFollowsKiTimesDcGain) {
+  auto ex = tune::ThesisTuningExample();
+  ASSERT_TRUE(ex.ok()) << ex.message();
+  EXPECT_NEAR(ex->selection.w3db_hz, 115, 0.05 * 115);
+  // The reading that makes the printed numbers consistent: the thesis's ki is twice the loop's
+  // integral gain (gain.hpp); in that convention the bisection's gain is the thesis's 4600 1/s.
+  EXPECT_NEAR(ex->ki_thesis_convention, 4600, 0.15 * 4600);
+  EXPECT_NEAR(ex->selection.v_min_m_s * 1e6, 9.2, 0.2 * 9.2);
+  ASSERT_EQ(ex->family.size(), 20u);
+  for (const auto& p : ex->family) {
+    const double flat = p.ki_per_s * 0.3 / (2 * kPi);
+    EXPECT_NEAR(p.w3db_hz / flat, 1.0, 0.25) << p.f_r1_hz << " Hz, zeta " << p.zeta;
+  }
+  // 4600 1/s on the example plant: Su bandwidth near 4600 * 0.3 / 2 pi = 220 Hz, and the
+  // |Su| bound of delta = 0.4 is broken above w0.
+  EXPECT_GT(ex->thesis_ki_w3db_hz, 190);
+  EXPECT_GT(ex->thesis_ki_su_above_w0, 0.4);
+}
