@@ -40,17 +40,21 @@ bool Column(const Json& j, const char* key, std::vector<double>* out) {
 int Tune(const std::vector<std::string>& argv) {
   // approach and gain run here on files (cmd_tune_local.cpp).
   if (const int rc = afm::cli::TuneLocal(argv); rc >= 0) return rc;
-  afm::cli::Args a("tune",
-                   "approach --job JOB.json [--out DIR] | approach --file CURVE | gain --frf FRF.csv ... (files: afm tune approach|gain "
-                   "--help) | frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
-                   "[--injection INJ.json]) [--nominal NOM.json]");
+  afm::cli::Args a(
+      "tune",
+      "approach --job JOB.json [--out DIR] | gain --job JOB.json [--injection INJ.json] [--delta D] [--setpoint job|smallest] | "
+      "approach --file CURVE | gain --frf FRF.csv ... (files: afm tune approach|gain "
+      "--help) | frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
+      "[--injection INJ.json]) [--nominal NOM.json]");
   a.opt("job", "",
         "approach: the instrument, sample, set-point (the trigger) and engage of the approach/retract (afm-job/1); "
-        "frf, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
+        "frf, gain, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
         "doctor: the injection experiment is recorded first")
       .opt("injection", "", "frf, doctor: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...)")
       .opt("recording", "", "doctor: sidecar path of a recording on the instrument's machine")
       .opt("nominal", "", "doctor: nominal model JSON file (the forms of afm-recording/1's nominal); default the recording's")
+      .opt("delta", "0.4", "gain: the |Su| bound delta, (0, 1]")
+      .opt("setpoint", "job", "gain: job (the job's set-point) or smallest (pull-off + 3 noise p-p)")
       .opt("out", "out/tune", "directory for report.json (and frf.csv, frf.svg)")
       .opt("timeout", "900", "seconds to wait for the answer, [1, 86400]");
   if (!a.parse(argv)) return a.exit_code();
@@ -73,13 +77,23 @@ int Tune(const std::vector<std::string>& argv) {
     req[field] = *v;
     return true;
   };
-  if (tune_kind == afm::msg::TUNE_FRF || tune_kind == afm::msg::TUNE_APPROACH) {
+  if (tune_kind == afm::msg::TUNE_FRF || tune_kind == afm::msg::TUNE_APPROACH || tune_kind == afm::msg::TUNE_GAIN) {
     if (a.get("job").empty()) {
       std::cerr << "afm tune " << kind << ": --job is required\n";
       return 2;
     }
     if (!read("job", "job")) return 2;
-    if (tune_kind == afm::msg::TUNE_FRF && !read("injection", "injection")) return 2;
+    if (tune_kind != afm::msg::TUNE_APPROACH && !read("injection", "injection")) return 2;
+    if (tune_kind == afm::msg::TUNE_GAIN) {
+      double delta = 0.4;
+      if (!a.number_ok("delta", delta, 1e-3, 1)) return 2;
+      req["delta"] = delta;
+      if (a.get("setpoint") != "job" && a.get("setpoint") != "smallest") {
+        std::cerr << "afm tune gain: --setpoint: job or smallest\n";
+        return 2;
+      }
+      req["setpoint"] = a.get("setpoint");
+    }
   } else {
     if (a.get("recording").empty() == a.get("job").empty()) {
       std::cerr << "afm tune doctor: give either --recording (a recording on the instrument) or --job (an experiment to record first)\n";
@@ -211,6 +225,16 @@ int Tune(const std::vector<std::string>& argv) {
         std::printf("  recording  %s (%llu samples)\n  frf        %s/frf.csv, %s/frf.svg (%zu bins, engage DC gain %.4f V/V)\n",
                     rep.value("recording", std::string()).c_str(), (unsigned long long)rep.value("samples", 0ull), out.c_str(), out.c_str(),
                     fh.size(), rep.value("engage_dc_gain_V_per_V", 0.0));
+      }
+      if (tune_kind == afm::msg::TUNE_GAIN) {
+        auto num = [&](const Json& j, const char* k) { return j.contains(k) && j[k].is_number() ? j[k].get<double>() : std::nan(""); };
+        const Json f = rep.value("frf", Json::object());
+        std::printf(
+            "  measured: DC gain %.4f V/V, pull-off %.4f V, first resonance %.1f Hz, zero %.1f Hz\n"
+            "  selected: ki %.0f 1/s (Su -3 dB %.1f Hz), set-point %.4f V, scan speed %.3g - %.3g um/s\n",
+            num(rep.value("approach", Json::object()), "dc_gain_V_per_V"), num(rep.value("approach", Json::object()), "pull_off_V"),
+            num(f, "f_r1_hz"), num(f, "f_z1_hz"), num(rep, "ki_per_s"), num(rep, "w3db_hz"), num(rep, "setpoint_V"), num(rep, "v_min_um_s"),
+            num(rep, "v_max_um_s"));
       }
       if (tune_kind == afm::msg::TUNE_APPROACH) {
         auto num = [&](const char* k) { return rep.contains(k) && rep[k].is_number() ? rep[k].get<double>() : std::nan(""); };

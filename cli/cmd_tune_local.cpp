@@ -50,9 +50,9 @@ int Approach(const std::vector<std::string>& argv) {
   const double zs = len ? 1e9 : 1.0, ys = force ? 1e9 : 1.0;
   const char* zu = len ? "nm" : "V";
   const char* yu = force ? "nN" : "V";
-  std::printf("contact %.4g %s; slope %.4g %s/%s; noise %.3g %s RMS, %.3g %s p-p\n", r->contact_z * zs, zu, r->slope * ys / zs, yu, zu,
+  std::printf("contact %.6g %s; slope %.4g %s/%s; noise %.3g %s RMS, %.3g %s p-p\n", r->contact_z * zs, zu, r->slope * ys / zs, yu, zu,
               r->noise_rms * ys, yu, r->noise_pp * ys, yu);
-  std::printf("pull-off %.4g %s at %.4g %s (%s); %s\n", r->pull_off_y * ys, yu, r->pull_off_z * zs, zu,
+  std::printf("pull-off %.4g %s at %.6g %s (%s); %s\n", r->pull_off_y * ys, yu, r->pull_off_z * zs, zu,
               r->adhesion ? "adhesion" : "no adhesion above the noise", r->released ? "released" : "not released within the retract");
   std::printf("wrote %s/approach.json\n", a.get("out").c_str());
   return 0;
@@ -61,7 +61,8 @@ int Approach(const std::vector<std::string>& argv) {
 int Gain(const std::vector<std::string>& argv) {
   Args a("tune gain",
          "--frf FRF.csv --f-r1 HZ --f-z1 HZ (--approach CURVE | --dc-gain V/V --pull-off V --noise-pp V) --k-zp NM_PER_V "
-         "[--setpoint V] [--delta D] [--tip-radius NM] [--tip-half-angle DEG] [--out DIR]");
+         "[--setpoint V] [--delta D] [--tip-radius NM] [--tip-half-angle DEG] [--out DIR]   (on files; `afm tune gain --job JOB.json` "
+         "measures everything on the instrument)");
   a.opt("frf", "", "measured in-contact FRF Vz -> PSD (CSV: f_hz and re, im or mag_db, phase_deg)")
       .opt("frf-kind", "continuous", "continuous (the plant's) or sampled (u[k] -> y[k] through the loop)")
       .opt("approach", "", "force curve with z in control volts (afm spectroscopy force_curves.csv): DC gain, pull-off, noise")
@@ -173,7 +174,11 @@ int TuneLocal(const std::vector<std::string>& argv) {
       if (s == "--job" || s.rfind("--job=", 0) == 0) return -1;
     return Approach(rest);
   }
-  if (argv[0] == "gain") return Gain(rest);
+  if (argv[0] == "gain") {
+    for (const auto& s : rest)
+      if (s == "--job" || s.rfind("--job=", 0) == 0) return -1;  // on the instrument: cmd_tune.cpp
+    return Gain(rest);
+  }
   return -1;
 }
 

@@ -17,6 +17,8 @@
 //                  <data>/recordings/<request_id>/force_curves.csv; the reply (afm-approach/1) has
 //                  the analysis: contact point, DC gain near zero force, pull-off, noise p-p / RMS.
 //                  "no contact" when the trigger was not reached.
+//   kind TUNE_GAIN: request_json {"job", "injection"?, "delta"?, "setpoint"?} -> the approach,
+//                  the FRF experiment, the first modes and the 6.5 gain selection (afm-gain/1).
 // Other kinds are refused with the list of the supported ones.
 #include <atomic>
 #include <filesystem>
@@ -28,6 +30,7 @@
 #include "afm/core/validate.hpp"
 #include "afm/doctor/request.hpp"
 #include "afm/recording/recording.hpp"
+#include "afm/scan/auto_tune.hpp"
 #include "afm/scan/tune_request.hpp"
 #include "afm/transport/messages.hpp"
 #include "afm/tune/curve_file.hpp"
@@ -202,6 +205,52 @@ afm::Result<afm::Json> Approach(afm::transport::DdsNode& n, PlantPort& p, const 
   return out;
 }
 
+// TUNE_GAIN (thesis 6.5 steps 2-5; scan/auto_tune.hpp): the approach (as TUNE_APPROACH), the
+// injection experiment (as TUNE_FRF, 12 s by default), then scan::SelectFromMeasurements on what
+// was measured, read back from afm-plant's files exactly as scan::RunGainProcedure does in one
+// process. The PSD does not see the scanner's bending in air: step 1 is read in contact.
+afm::Result<afm::Json> Gain(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                            const afm::PathPolicy& files) {
+  using namespace afm;
+  auto g = scan::ReadGainRequest(req);
+  if (!g.ok()) return g.status();
+  auto job = scan::Job::FromJson(g->experiment.job, "request.job", &files);
+  if (!job.ok()) return job.status();
+  const double t0 = services::NowS();
+  auto ap = Approach(n, p, Json{{"job", g->experiment.job}}, id.substr(0, 60) + "-a", files);
+  if (!ap.ok()) return ap.status().WithPrefix("approach");
+  auto curve = tune::ReadForceCurveFile((*ap)["curve"].get<std::string>());
+  if (!curve.ok()) return curve.status();
+  auto a = tune::AnalyzeForceCurve(*curve);
+  if (!a.ok()) return a.status();
+  scan::ExperimentFields x = g->experiment;
+  x.injection = scan::GainProcedureInjection(x.injection);
+  scan::InjectionSpec spec;
+  auto res = RunExperiment(n, p, x, "request", id, files, &spec);
+  if (!res.ok()) return res.status().WithPrefix("frf");
+  const std::string sidecar = res->at("recording").get<std::string>();
+  auto allowed = files.ResolveFile(sidecar, "afm-plant result.recording");
+  if (!allowed.ok()) return allowed.status();
+  auto er = scan::ReadExperimentRecord(*allowed);
+  if (!er.ok()) return er.status();
+  auto seq = scan::SequenceResult::FromJson((*res)["sequence"]);
+  if (!seq.ok()) return seq.status().WithPrefix("afm-plant result.sequence");
+  er->sequence = std::move(*seq);
+  scan::GainProcedureOptions o;
+  o.delta = g->delta;
+  o.smallest_setpoint = g->smallest_setpoint;
+  auto sel = scan::SelectFromMeasurements(*a, *er, spec, *job, o);
+  if (!sel.ok()) return sel.status();
+  Json out = sel->ToJson();
+  out["curve"] = (*ap)["curve"];
+  out["frf"]["recording"] = sidecar;
+  out["frf"]["injection"] = x.injection;
+  out["inputs"]["setpoint"] = g->smallest_setpoint ? "smallest" : "job";
+  out["instrument_s"] = (*ap)["instrument_s"].get<double>() + static_cast<double>(er->sequence.samples) / er->sample_rate_hz;
+  out["wall_s"] = services::NowS() - t0;
+  return out;
+}
+
 afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
                               const afm::PathPolicy& files) {
   using namespace afm;
@@ -226,7 +275,7 @@ afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const af
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  ArgParser args(kSvc, "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\", \"frf\" and \"approach\", over DDS)");
+  ArgParser args(kSvc, "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\", \"frf\", \"approach\" and \"gain\", over DDS)");
   services::DeclareDataOptions(&args, "recordings go to DIR/recordings/<request_id>/ ($AFM_DATA_DIR)");
   args.epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
@@ -273,6 +322,8 @@ int Main(int argc, char** argv) {
           out = Doctor(n, plant, *doc, req.request_id(), files);
         else if (req.kind() == msg::TUNE_APPROACH)
           out = Approach(n, plant, *doc, req.request_id(), files);
+        else if (req.kind() == msg::TUNE_GAIN)
+          out = Gain(n, plant, *doc, req.request_id(), files);
         else
           out = Frf(n, plant, *doc, req.request_id(), files);
       } catch (const std::exception& e) {

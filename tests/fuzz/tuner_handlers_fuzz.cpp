@@ -23,7 +23,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     auto doc = afm::scan::ReadTuneEnvelope(t);
     if (!doc.ok()) continue;
     AFM_FUZZ_CHECK(afm::IsSafeId(t.request_id), "an unsafe request id accepted");
-    AFM_FUZZ_CHECK(t.kind == afm::scan::kTuneDoctor || t.kind == afm::scan::kTuneFrf || t.kind == afm::scan::kTuneApproach,
+    AFM_FUZZ_CHECK(t.kind == afm::scan::kTuneDoctor || t.kind == afm::scan::kTuneFrf || t.kind == afm::scan::kTuneApproach ||
+                       t.kind == afm::scan::kTuneGain,
                    "an unknown kind accepted");
     if (t.kind == afm::scan::kTuneDoctor) {
       auto d = afm::doctor::ReadDoctorRequest(*doc, files);
@@ -34,6 +35,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         continue;
       }
       (void)afm::scan::ReadExperimentPlan({d->experiment_job, d->experiment_injection}, "request.experiment", files);
+    } else if (t.kind == afm::scan::kTuneGain) {
+      auto g = afm::scan::ReadGainRequest(*doc);
+      if (!g.ok()) continue;
+      AFM_FUZZ_CHECK(g->delta > 0 && g->delta <= 1, "a gain request with delta outside (0, 1] accepted");
+      (void)afm::scan::ReadExperimentPlan(g->experiment, "request", files);
     } else if (t.kind == afm::scan::kTuneApproach) {
       auto job = afm::scan::ReadApproachRequest(*doc);
       if (!job.ok()) continue;

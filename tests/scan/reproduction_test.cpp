@@ -97,6 +97,21 @@ TEST(Reproduction, VariableSpeedOverheadUnder2Percent) {
   EXPECT_GT(r.ours, 0.0);  // the holds cost something
 }
 
+// Issue 13: the instrument's own 6.5 procedure on thesis-rig meets every criterion of row
+// auto_tune_thesis_rig (resonance 2 %, zero 5 %, DC gain 5 %, pull-off 10 %, the |Su| bound met
+// and broken at 1.1 x on the true plant, no contact loss, 1.5 x the vendor PID's height error).
+TEST(Reproduction, AutoTuneOnThesisRigMeetsEveryCriterion) {
+  EXPECT_LE(RowOrDie("auto_tune_thesis_rig").ours, 1.0);
+  EXPECT_NEAR(RowOrDie("auto_tune_thesis_rig_ki").ours, 1000, 100);  // the identification's bisection gives 1001 1/s
+}
+
+// The tuning example: in the thesis's convention (2 x our integral gain, docs/tuning.md) the gain
+// is the thesis's 4600 1/s within 15 % and v_min its 9.2 um/s within 20 %.
+TEST(Reproduction, TuningExampleGainInTheThesisConvention) {
+  EXPECT_NEAR(RowOrDie("tuning_example_ki").ours, 4600, 0.15 * 4600);
+  EXPECT_NEAR(RowOrDie("tuning_example_v_min").ours, 9.2, 0.2 * 9.2);
+}
+
 TEST(Reproduction, JsonHasEveryRequiredRowWithItsFields) {
   const auto j = RowsToJson(Quick());
   std::set<std::string> ids;
@@ -104,7 +119,8 @@ TEST(Reproduction, JsonHasEveryRequiredRowWithItsFields) {
     for (const char* k : {"id", "quantity", "unit", "thesis", "ours", "threshold", "pass"}) EXPECT_TRUE(row.contains(k)) << k;
     ids.insert(row["id"].get<std::string>());
   }
-  for (const char* id : {"raoc_vs_i_30", "raoc_vs_i_70", "creep_530", "creep_1590", "pid_vs_i", "feedforward", "variable_speed"})
+  for (const char* id : {"raoc_vs_i_30", "raoc_vs_i_70", "creep_530", "creep_1590", "pid_vs_i", "feedforward", "variable_speed",
+                         "tuning_example", "auto_tune_thesis_rig"})
     EXPECT_TRUE(ids.count(id)) << id;
 }
 

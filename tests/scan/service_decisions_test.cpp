@@ -54,7 +54,7 @@ TEST(ControllerCommands, SelectIsRefusedDuringARun) {
 
 TEST(TuneRequest, TheEnvelopeRefusesTheIdTheKindAndTheDocumentInThatOrder) {
   EXPECT_NE(ReadTuneEnvelope({"../x", 9, "["}).message().find("request_id: '../x'"), std::string::npos);
-  EXPECT_EQ(ReadTuneEnvelope({"ok", 9, "["}).message(), "kind: 9 (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH)");
+  EXPECT_EQ(ReadTuneEnvelope({"ok", 9, "["}).message(), "kind: 9 (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN)");
   EXPECT_NE(ReadTuneEnvelope({"ok", kTuneFrf, std::string(70, '[')}).message().find("request_json: nesting depth"), std::string::npos);
   auto doc = ReadTuneEnvelope({"ok", kTuneFrf, R"({"job": {}})"});
   ASSERT_TRUE(doc.ok());
@@ -84,4 +84,18 @@ TEST(TuneRequest, ADoctorRequestNamesOneOfRecordingAndExperimentAndAnAllowedFile
   EXPECT_TRUE(x->experiment);
   EXPECT_EQ(x->experiment_injection, Json::object());
   EXPECT_NE(doctor::ReadDoctorRequest(Json{{"experiment", {{"jobs", 1}}}}, files).message().find("request.experiment"), std::string::npos);
+}
+
+TEST(TuneRequests, ApproachAndGainRequestsRefuseWhatTheyDoNotKnow) {
+  EXPECT_TRUE(ReadApproachRequest(Json{{"job", Json::object()}}).ok());
+  EXPECT_NE(ReadApproachRequest(Json{{"job", Json::object()}, {"x", 1}}).message().find("x"), std::string::npos);
+  EXPECT_FALSE(ReadApproachRequest(Json::array()).ok());
+  auto g = ReadGainRequest(Json{{"job", Json::object()}});
+  ASSERT_TRUE(g.ok()) << g.message();
+  EXPECT_DOUBLE_EQ(g->delta, 0.4);
+  EXPECT_FALSE(g->smallest_setpoint);
+  EXPECT_TRUE(ReadGainRequest(Json{{"job", Json::object()}, {"setpoint", "smallest"}})->smallest_setpoint);
+  EXPECT_NE(ReadGainRequest(Json{{"job", Json::object()}, {"setpoint", "max"}}).message().find("request.setpoint"), std::string::npos);
+  EXPECT_NE(ReadGainRequest(Json{{"job", Json::object()}, {"delta", 5}}).message().find("delta"), std::string::npos);
+  EXPECT_NE(ReadGainRequest(Json{{"delta", 0.4}}).message().find("job"), std::string::npos);
 }

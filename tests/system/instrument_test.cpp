@@ -26,9 +26,13 @@
 #include <string>
 #include <thread>
 
+#include "afm/control/loop_analysis.hpp"
+#include "afm/core/json.hpp"
 #include "afm/scan/approach_run.hpp"
+#include "afm/scan/auto_tune.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/sim.hpp"
+#include "afm/signal/lti.hpp"
 #include "afm/tune/curve_file.hpp"
 #include "afm/tune/force_curve.hpp"
 #include "system_fixture.hpp"
@@ -471,6 +475,63 @@ TEST_F(Instrument, TuneApproachMeasuresDcGainAndPullOffAsInProcess) {
   EXPECT_TRUE(Has(sp.out, "set-point not reached")) << sp.out;
   // The instrument serves the next request.
   EXPECT_EQ(Sh(kBin + "/afm tune approach --job " + job_path + " --out " + dir_ + "/ap4").rc, 0);
+}
+
+// Thesis 6.5 steps 2-5 on the instrument (`afm tune gain --job`): approach, in-contact FRF through
+// the injection port, the first resonance and zero from it, the bisection, set-point and speeds.
+// Checked against thesis-rig's truth, known to the test only (profiles/thesis-rig.json): resonance
+// within 2 %, zero within 5 %, DC gain within 5 %, pull-off within 10 %; the chosen gain meets
+// |Su| < delta / DCgain above w0 on the true plant; the experiments take less than 60 s of
+// instrument time.
+TEST_F(Instrument, TuneGainChoosesTheIGainFromMeasurementsOnly) {
+  Up();
+  const Cmd t = Sh(kBin + "/afm tune gain --job " + kJobs + "/small-steps.json --out " + dir_ + "/gain");
+  ASSERT_EQ(t.rc, 0) << t.out;
+  std::printf("%s", t.out.c_str());
+  auto rep = nlohmann::json::parse(Slurp(dir_ + "/gain/report.json"));
+  EXPECT_EQ(rep["schema"], "afm-gain/1");
+  EXPECT_NEAR(rep["frf"]["f_r1_hz"].get<double>(), 380, 0.02 * 380);
+  EXPECT_NEAR(rep["frf"]["f_z1_hz"].get<double>(), 430, 0.05 * 430);
+  EXPECT_NEAR(rep["approach"]["dc_gain_V_per_V"].get<double>(), 0.3, 0.05 * 0.3);
+  EXPECT_NEAR(rep["approach"]["pull_off_V"].get<double>(), -0.42, 0.1 * 0.42);
+  EXPECT_LT(rep["instrument_s"].get<double>(), 60);
+  const double ki = rep["ki_per_s"].get<double>();
+  // On the true plant (the profile's transfer function), as the loop runs it.
+  auto doc = afm::ReadJsonFile(std::string(AFM_SOURCE_DIR) + "/profiles/thesis-rig.json");
+  ASSERT_TRUE(doc.ok());
+  auto g = afm::signal::ModalTf::FromJson((*doc)["modal"]["transfer_function"], "tf");
+  ASSERT_TRUE(g.ok());
+  auto su_above = [&](double k) {
+    afm::control::ControllerLti c = afm::control::UnitIntegral(1.0 / 60000.0);
+    c.C *= k;
+    c.D *= k;
+    auto r = afm::control::AnalyzeLoop(c, *g);
+    EXPECT_TRUE(r.ok());
+    double m = 0;
+    for (size_t i = 0; i < r->f_hz.size(); ++i)
+      if (r->f_hz[i] > 380) m = std::max(m, std::abs(r->Su[i]) * 0.3);
+    return m;
+  };
+  EXPECT_LT(su_above(ki), 0.4) << "ki " << ki;
+  EXPECT_GE(su_above(1.1 * ki), 0.4) << "ki " << ki;
+  // The same procedure in this process (scan::RunGainProcedure): the same numbers, bit for bit.
+  auto job = afm::scan::Job::Load(kJobs + "/small-steps.json");
+  ASSERT_TRUE(job.ok());
+  auto inproc = afm::scan::RunGainProcedure(*job, nlohmann::json::object(), {}, dir_ + "/inproc-gain");
+  ASSERT_TRUE(inproc.ok()) << inproc.message();
+  const nlohmann::json ij = inproc->ToJson();
+  for (const char* k : {"ki_per_s", "w3db_hz", "setpoint_V", "v_min_um_s", "v_max_um_s"}) EXPECT_EQ(ij[k], rep[k]) << k;
+  EXPECT_EQ(ij["approach"], rep["approach"]);
+  EXPECT_EQ(ij["selection"], rep["selection"]);
+  EXPECT_EQ(ij["frf"]["f_r1_hz"], rep["frf"]["f_r1_hz"]);
+  std::printf("[tune gain] ki %.0f 1/s: max |Su| DCgain above w0 on the true plant %.3f (x1.1: %.3f)\n", ki, su_above(ki),
+              su_above(1.1 * ki));
+  EXPECT_GT(rep["v_max_um_s"].get<double>(), rep["v_min_um_s"].get<double>());
+  // Stop reason: a perturbation too small to measure the FRF.
+  std::ofstream(dir_ + "/tiny.json") << nlohmann::json{{"amplitude_V", 1e-6}, {"duration_s", 0.5}}.dump();
+  const Cmd low = Sh(kBin + "/afm tune gain --job " + kJobs + "/small-steps.json --injection " + dir_ + "/tiny.json --out " + dir_ + "/g2");
+  EXPECT_EQ(low.rc, 1) << low.out;
+  EXPECT_TRUE(Has(low.out, "SNR too low")) << low.out;
 }
 
 // kill -9 of afm-tuner during an `afm tune frf` experiment: the client's request ends (exit 3,

@@ -79,6 +79,20 @@ TEST(SelectIGain, RefusesAbsurdInputsNamingTheField) {
   EXPECT_EQ(tune::SelectIGain(in).status().code(), StatusCode::kInvalidArgument);
 }
 
+// The first pair on thesis-rig's FRF: 380 Hz resonance, 430 Hz zero; a flat FRF has none.
+TEST(FindFirstModes, ThesisRigPairAndNoneOnAFlatResponse) {
+  const auto in = ThesisRigInputs();
+  auto m = tune::FindFirstModes(in.frf);
+  ASSERT_TRUE(m.ok()) << m.message();
+  EXPECT_NEAR(m->f_r1_hz, 380, 0.01 * 380);
+  EXPECT_NEAR(m->f_z1_hz, 430, 0.01 * 430);
+  control::Frf flat = in.frf;
+  for (auto& h : flat.h) h = 0.3;
+  auto none = tune::FindFirstModes(flat);
+  EXPECT_EQ(none.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(none.message().find("resonance not found"), std::string::npos);
+}
+
 // The thesis's example: with its inputs and the damping fixed by its w_-3dB (115 Hz), the
 // bisection reproduces the bandwidth; the printed ki = 4600 is not what the bisection gives on
 // any plant of the family together with 115 Hz, because for an I loop the Su bandwidth follows

@@ -129,6 +129,8 @@ struct ReproContext {
   Status VariableSpeed();
   // Item "tune": the thesis's 6.5 tuning example from its printed inputs (reproduce_tune.cpp).
   Status TuningExample();
+  // Item "tune": the instrument's own 6.5 procedure on thesis-rig in one process (reproduce_autotune.cpp).
+  Status AutoTune();
 };
 
 }  // namespace afm::scan::repro

@@ -39,10 +39,9 @@ Status ReproContext::TuningExample() {
     << FormatFixed(s.v_max_m_s * 1e6, 1)
     << " um/s from margin tan(a_p) ki k_zp with k_zp 131 nm/V (not printed in the thesis; 307 um/s would need 872 nm/V). "
        "ours = the worst deviation in units of its tolerance (ki 15 %, speeds 20 %). docs/tuning.md.";
-  rep.rows.push_back(
-      Row("tuning_example",
-          "6.5 tuning example from the thesis's inputs: worst of |ki/4600 - 1|/0.15, |v_min/9.2 - 1|/0.2, |v_max/307 - 1|/0.2",
-          "tolerances", 0, worst, "<= 1", n.str()));
+  rep.rows.push_back(Row(
+      "tuning_example", "6.5 tuning example from the thesis's inputs: the worst deviation in units of its tolerance (ki 15 %, speeds 20 %)",
+      "tolerances", NAN, worst, "<= 1", n.str()));
   rep.rows.push_back(Row("tuning_example_ki", "6.5 tuning example: I gain by bisection, thesis convention (2 x ours)", "1/s", 4600,
                          ex->ki_thesis_convention, "", "ours, C(s) = ki/s: " + FormatFixed(s.ki_per_s, 0) + " 1/s"));
   rep.rows.push_back(Row("tuning_example_w3db", "6.5 tuning example: Su -3 dB bandwidth", "Hz", 115, s.w3db_hz, "",

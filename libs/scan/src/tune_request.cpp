@@ -7,8 +7,8 @@ namespace afm::scan {
 Result<Json> ReadTuneEnvelope(const TuneRequestFields& f) {
   if (!IsSafeId(f.request_id))
     return Status::InvalidArgument("request_id: '" + f.request_id.substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ .)");
-  if (f.kind != kTuneDoctor && f.kind != kTuneFrf && f.kind != kTuneApproach)
-    return Status::InvalidArgument("kind: " + std::to_string(f.kind) + " (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH)");
+  if (f.kind != kTuneDoctor && f.kind != kTuneFrf && f.kind != kTuneApproach && f.kind != kTuneGain)
+    return Status::InvalidArgument("kind: " + std::to_string(f.kind) + " (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN)");
   // The request id names the recording's folder; the document is bounded before it is parsed.
   return ParseJsonText(f.request_json, kJobJsonLimits, "request_json");
 }
@@ -33,6 +33,24 @@ Result<Json> ReadApproachRequest(const Json& req) {
   r.reject_unknown();
   if (!r.ok()) return r.status();
   return *job;
+}
+
+Result<GainRequest> ReadGainRequest(const Json& req) {
+  if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
+  JsonReader r(req, "request");
+  const Json* job = r.object("job", true);
+  const Json* inj = r.object("injection", false);
+  GainRequest g;
+  g.delta = r.number_or("delta", g.delta, 1e-3, 1.0);
+  const std::string sp = r.string_or("setpoint", "job");
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  if (sp != "job" && sp != "smallest")
+    return Status::InvalidArgument("request.setpoint: '" + sp.substr(0, 40) + "' (allowed: job, smallest)");
+  g.smallest_setpoint = sp == "smallest";
+  g.experiment.job = *job;
+  if (inj) g.experiment.injection = *inj;
+  return g;
 }
 
 Result<ExperimentPlan> ReadExperimentPlan(const ExperimentFields& x, const std::string& path, const PathPolicy& files) {

@@ -50,6 +50,41 @@ Result<GainSelection> SelectIGain(const GainInputs& in, const control::LoopOptio
   return s;
 }
 
+Result<FrfModes> FindFirstModes(const control::Frf& frf, double f_lo_hz, double f_hi_hz) {
+  if (frf.f_hz.size() != frf.h.size() || frf.f_hz.size() < 8) return Status::InvalidArgument("modes: the FRF needs at least 8 points");
+  if (!(f_lo_hz > 0 && f_hi_hz > f_lo_hz)) return Status::InvalidArgument("modes: band must satisfy 0 < f_lo < f_hi");
+  std::vector<size_t> band;
+  for (size_t i = 0; i < frf.f_hz.size(); ++i)
+    if (frf.f_hz[i] >= f_lo_hz && frf.f_hz[i] <= f_hi_hz && std::isfinite(std::abs(frf.h[i]))) band.push_back(i);
+  if (band.size() < 8) return Status::FailedPrecondition("resonance not found: fewer than 8 FRF points in the band");
+  std::vector<double> mags;
+  for (size_t i : band) mags.push_back(std::abs(frf.h[i]));
+  std::vector<double> sorted = mags;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  FrfModes m;
+  m.median_V_per_V = sorted[sorted.size() / 2];
+  size_t ip = 0;
+  for (size_t k = 1; k < band.size(); ++k)
+    if (mags[k] > mags[ip]) ip = k;
+  m.f_r1_hz = frf.f_hz[band[ip]];
+  m.peak_V_per_V = mags[ip];
+  bool have = false;
+  for (size_t k = 0; k < band.size(); ++k) {
+    const double f = frf.f_hz[band[k]];
+    if (f < m.f_r1_hz / 2 || f > 2 * m.f_r1_hz || k == ip) continue;
+    if (!have || mags[k] < m.notch_V_per_V) {
+      m.notch_V_per_V = mags[k];
+      m.f_z1_hz = f;
+      have = true;
+    }
+  }
+  if (!(m.peak_V_per_V > 1.5 * m.median_V_per_V) || !have || !(m.notch_V_per_V < m.median_V_per_V / 1.5))
+    return Status::FailedPrecondition("resonance not found: no peak 1.5 x above the FRF's median with a notch below it in " +
+                                      std::to_string(static_cast<int>(f_lo_hz)) + "-" + std::to_string(static_cast<int>(f_hi_hz)) +
+                                      " Hz (raise the perturbation or average longer)");
+  return m;
+}
+
 Json GainSelection::ToJson() const {
   Json steps = Json::array();
   for (const auto& st : bisection.steps)

@@ -15,10 +15,11 @@
 
 namespace afm::scan {
 
-// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF, 2 TUNE_APPROACH.
+// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF, 2 TUNE_APPROACH, 3 TUNE_GAIN.
 inline constexpr uint32_t kTuneDoctor = 0;
 inline constexpr uint32_t kTuneFrf = 1;
 inline constexpr uint32_t kTuneApproach = 2;
+inline constexpr uint32_t kTuneGain = 3;
 
 struct TuneRequestFields {
   std::string request_id;  // names the recording's folder <data>/recordings/<request_id>/
@@ -28,7 +29,7 @@ struct TuneRequestFields {
 
 // The request's document, or the refusal in this order: an unsafe request id ("request_id: ..."),
 // a document over 1 MiB / depth 64 or not JSON (kinds doctor and frf), an unknown kind
-// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH)").
+// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN)").
 Result<Json> ReadTuneEnvelope(const TuneRequestFields& f);
 
 // What afm-plant is asked to run: the job and the injection as given (the plant reads them again).
@@ -41,6 +42,15 @@ Result<ExperimentFields> ReadFrfRequest(const Json& req);
 
 // TUNE_APPROACH's document {"job": afm-job/1}; unknown fields refused. The job, as given.
 Result<Json> ReadApproachRequest(const Json& req);
+
+// TUNE_GAIN's document {"job", "injection"?, "delta"? (0.001-1, default 0.4), "setpoint"?:
+// "job" (default: the job's set-point) | "smallest" (pull-off + 3 noise p-p)}.
+struct GainRequest {
+  ExperimentFields experiment;
+  double delta = 0.4;
+  bool smallest_setpoint = false;
+};
+Result<GainRequest> ReadGainRequest(const Json& req);
 
 // The experiment checked before afm-plant is asked: the job (its names through files) and the
 // injection spec; path names the fields ("request", "request.experiment").

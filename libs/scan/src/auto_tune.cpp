@@ -1,0 +1,136 @@
+// Thesis 6.5 steps 2-5 as one procedure; contract in auto_tune.hpp.
+#include "afm/scan/auto_tune.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+
+#include "afm/core/validate.hpp"
+#include "afm/recording/recording.hpp"
+#include "afm/scan/approach_run.hpp"
+#include "afm/scan/sim.hpp"
+#include "afm/tune/curve_file.hpp"
+
+namespace afm::scan {
+
+Json GainProcedureInjection(const Json& injection) {
+  Json x = injection.is_object() ? injection : Json::object();
+  if (!x.contains("duration_s")) x["duration_s"] = 12.0;
+  return x;
+}
+
+Result<ExperimentRecord> ReadExperimentRecord(const std::string& sidecar) {
+  auto r = recording::LoadRecording(sidecar, {"r_V"});
+  if (!r.ok()) return r.status();
+  ExperimentRecord er;
+  er.sample_rate_hz = r->sample_rate_hz;
+  er.vz_V = std::move(r->u);
+  er.psd_V = std::move(r->y);
+  er.r_V = std::move(r->extra[0]);
+  return er;
+}
+
+Result<GainProcedureResult> SelectFromMeasurements(const tune::ForceCurveAnalysis& approach, const ExperimentRecord& rec,
+                                                   const InjectionSpec& spec, const Job& job, const GainProcedureOptions& o) {
+  GainProcedureResult g;
+  g.approach = approach;
+  g.frf = FrfFromInjection(rec, spec.f_min_hz, spec.f_max_hz);
+  std::vector<double> coh;
+  for (size_t i = 0; i < g.frf.f_hz.size(); ++i)
+    if (g.frf.f_hz[i] <= 2000) coh.push_back(g.frf.coherence[i]);
+  if (coh.size() < 8) return Status::FailedPrecondition("frf: fewer than 8 FRF bins below 2 kHz (widen the injection band)");
+  std::nth_element(coh.begin(), coh.begin() + coh.size() / 2, coh.end());
+  g.coherence_median = coh[coh.size() / 2];
+  if (!(g.coherence_median >= 0.8))
+    return Status::FailedPrecondition("SNR too low: the median coherence of perturbation and PSD below 2 kHz is " +
+                                      FormatFixed(g.coherence_median, 3) +
+                                      " (needs 0.8; raise injection.amplitude_V or injection.duration_s); the probe is retracted");
+  control::Frf frf;
+  if (!g.frf.f_hz.empty() && g.frf.f_hz.front() > 1.0) {
+    frf.f_hz.push_back(1.0);
+    frf.h.push_back(approach.slope);
+  }
+  for (size_t i = 0; i < g.frf.f_hz.size(); ++i) {
+    frf.f_hz.push_back(g.frf.f_hz[i]);
+    frf.h.push_back(std::polar(g.frf.mag[i], g.frf.phase_deg[i] * 3.14159265358979323846 / 180.0));
+  }
+  auto modes = tune::FindFirstModes(frf);
+  if (!modes.ok()) return modes.status().WithPrefix("frf");
+  g.modes = *modes;
+  tune::GainInputs& in = g.inputs;
+  in.frf = std::move(frf);
+  in.frf_kind = control::FrfKind::kSampled;
+  in.dc_gain_V_per_V = approach.slope;
+  in.f_r1_hz = modes->f_r1_hz;
+  in.f_z1_hz = modes->f_z1_hz;
+  in.pull_off_V = std::min(0.0, approach.pull_off_y);
+  in.noise_pp_V = approach.noise_pp;
+  if (!o.smallest_setpoint) in.setpoint_V = rec.sequence.setpoint_defl_V;
+  in.delta = o.delta;
+  in.tip_radius_m = job.tip.radius_m;
+  in.tip_half_angle_rad = job.tip.half_angle_deg * 3.14159265358979323846 / 180.0;
+  in.k_zp_m_per_V = rec.sequence.k_zp_m_per_V;
+  auto sel = tune::SelectIGain(in);
+  if (!sel.ok()) return sel.status();
+  g.selection = *sel;
+  return g;
+}
+
+Json GainProcedureResult::ToJson() const {
+  Json j;
+  j["schema"] = "afm-gain/1";
+  j["approach"] = approach.ToJson();
+  // The thesis's names (6.5 step 2), as TUNE_APPROACH reports them.
+  j["approach"]["dc_gain_V_per_V"] = approach.slope;
+  j["approach"]["pull_off_V"] = approach.pull_off_y;
+  j["approach"]["noise_pp_V"] = approach.noise_pp;
+  j["approach"]["noise_rms_V"] = approach.noise_rms;
+  j["frf"] = {{"f_r1_hz", modes.f_r1_hz},
+              {"f_z1_hz", modes.f_z1_hz},
+              {"peak_V_per_V", modes.peak_V_per_V},
+              {"notch_V_per_V", modes.notch_V_per_V},
+              {"median_V_per_V", modes.median_V_per_V},
+              {"bins", frf.f_hz.size()},
+              {"segments", frf.segments},
+              {"median_coherence_below_2khz", coherence_median}};
+  j["inputs"] = {{"dc_gain_V_per_V", inputs.dc_gain_V_per_V},
+                 {"pull_off_V", inputs.pull_off_V},
+                 {"noise_pp_V", inputs.noise_pp_V},
+                 {"delta", inputs.delta},
+                 {"k_zp_nm_per_V", inputs.k_zp_m_per_V * 1e9},
+                 {"tip_radius_nm", inputs.tip_radius_m * 1e9},
+                 {"tip_half_angle_deg", inputs.tip_half_angle_rad * 180.0 / 3.14159265358979323846}};
+  j["selection"] = selection.ToJson();
+  j["ki_per_s"] = selection.ki_per_s;
+  j["w3db_hz"] = selection.w3db_hz;
+  j["setpoint_V"] = selection.setpoint_V;
+  j["v_min_um_s"] = selection.v_min_m_s * 1e6;
+  j["v_max_um_s"] = selection.v_max_m_s * 1e6;
+  return j;
+}
+
+Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injection, const GainProcedureOptions& o, const std::string& dir) {
+  auto s1 = Configure(job);
+  if (!s1.ok()) return s1.status();
+  auto ap = RunApproachCurve(*s1, dir);
+  if (!ap.ok()) return ap.status();
+  if (!ap->triggered) return Status::FailedPrecondition("approach: the set-point was not reached");
+  auto curve = tune::ReadForceCurveFile(ap->csv);
+  if (!curve.ok()) return curve.status();
+  auto a = tune::AnalyzeForceCurve(*curve);
+  if (!a.ok()) return a.status().WithPrefix("approach");
+  auto spec = InjectionSpec::FromJson(GainProcedureInjection(injection), "injection");
+  if (!spec.ok()) return spec.status();
+  auto s2 = Configure(job);
+  if (!s2.ok()) return s2.status();
+  auto rec = RunInjectionExperiment(*s2, *spec, ExperimentOptions{});
+  if (!rec.ok()) return rec.status();
+  auto sidecar = WriteExperimentRecording(*rec, *spec, job, "gain", dir + "/frf");
+  if (!sidecar.ok()) return sidecar.status();
+  auto er = ReadExperimentRecord(*sidecar);
+  if (!er.ok()) return er.status();
+  er->sequence = rec->sequence;
+  return SelectFromMeasurements(*a, *er, *spec, job, o);
+}
+
+}  // namespace afm::scan
