@@ -34,6 +34,15 @@ Result<GainProcedureResult> SelectFromMeasurements(const tune::ForceCurveAnalysi
                                                    const InjectionSpec& spec, const Job& job, const GainProcedureOptions& o) {
   GainProcedureResult g;
   g.approach = approach;
+  // Contact lost during the experiment: the measured deflection (PSD minus the engage's free
+  // baseline) reached the pull-off level the approach measured.
+  if (approach.adhesion && !rec.psd_V.empty()) {
+    const double lowest = *std::min_element(rec.psd_V.begin(), rec.psd_V.end()) - rec.sequence.engage.baseline_V;
+    if (lowest <= 0.9 * approach.pull_off_y)
+      return Status::FailedPrecondition("contact lost during the experiment: the deflection reached " + FormatFixed(lowest, 3) +
+                                        " V against the pull-off at " + FormatFixed(approach.pull_off_y, 3) +
+                                        " V (lower injection.amplitude_V or raise the set-point); the probe is retracted");
+  }
   g.frf = FrfFromInjection(rec, spec.f_min_hz, spec.f_max_hz);
   std::vector<double> coh;
   for (size_t i = 0; i < g.frf.f_hz.size(); ++i)

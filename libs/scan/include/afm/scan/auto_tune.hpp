@@ -4,7 +4,9 @@
 // it exactly. Inputs are measured signals only; k_zp is the instrument's Z calibration as the
 // plant reports it (SequenceResult.k_zp_m_per_V), the tip is the job's.
 //
-// Steps after the measurements: the FRF G = P_ry / P_ru (FrfFromInjection), extended below its
+// Steps after the measurements: "contact lost during the experiment" when the recorded deflection
+// (PSD minus the engage's free baseline) reached 0.9 x the approach's pull-off deflection; the FRF
+// G = P_ry / P_ru (FrfFromInjection), extended below its
 // first bin by the approach's DC gain at 1 Hz (thesis 6.5: "the estimate of the DC gain obtained
 // for the FRF may be corrected using the estimate from the pull-off experiment"); SNR: the median
 // coherence below 2 kHz at least 0.8, else "SNR too low"; the first resonance and zero
