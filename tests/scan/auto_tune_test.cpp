@@ -36,3 +36,33 @@ TEST(GainProcedure, StopsWhenTheSnrIsTooLow) {
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find("SNR too low"), std::string::npos) << r.message();
 }
+
+// A physical instrument (appendix-a: Appendix A scanner, cantilever and Maugis-Dugdale contact):
+// at the scan centre the PSD sees no bending in Z, and the first in-contact resonance is the
+// scanner's 4.6 kHz extension mode (profiles/appendix-a.json). The procedure finds it, and the DC
+// gain is the plant's optical sensitivity times its Z calibration (a stiff contact); the truth is
+// read here from the plant's calibration, which the procedure never sees.
+TEST(GainProcedure, PhysicalInstrumentFirstModeIsTheExtension) {
+  Json j = {{"schema", "afm-job/1"},
+            {"profile", "appendix-a"},
+            {"sample", {{"builtin", "flat"}}},
+            {"scan", {{"size_um", 2}, {"lines", 2}, {"pixels", 32}, {"speed_um_s", 2}, {"angle_deg", 0}}},
+            {"setpoint", {{"psd_V", 0.1}}},
+            {"engage", {{"start_gap_nm", 100}, {"speed_um_s", 2}, {"settle_s", 0.05}}},
+            {"controller", {{"name", "i"}, {"params", {{"ki", 300}}}}},
+            {"seed", 1}};
+  auto job = scan::Job::FromJson(j);
+  ASSERT_TRUE(job.ok()) << job.message();
+  const std::string d = Dir("physical");
+  auto r = scan::RunGainProcedure(*job, Json::object(), {}, d);
+  std::filesystem::remove_all(d);
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_NEAR(r->modes.f_r1_hz, 4600, 0.02 * 4600);
+  auto setup = scan::Configure(*job);
+  ASSERT_TRUE(setup.ok());
+  const double dc_truth = setup->plant->psd_V_per_m() * setup->plant->k_zp_m_per_V();
+  EXPECT_NEAR(r->approach.slope, dc_truth, 0.05 * dc_truth);
+  EXPECT_TRUE(r->approach.adhesion);
+  EXPECT_GT(r->selection.ki_per_s, 0);
+  EXPECT_LE(r->selection.w3db_hz, r->modes.f_r1_hz);
+}

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <filesystem>
 
 #include "afm/core/validate.hpp"
 #include "afm/recording/recording.hpp"
@@ -16,11 +17,18 @@ namespace afm::scan {
 Json GainProcedureInjection(const Json& injection) {
   Json x = injection.is_object() ? injection : Json::object();
   if (!x.contains("duration_s")) x["duration_s"] = 12.0;
+  if (!x.contains("f_max_hz")) x["f_max_hz"] = 10000.0;  // modes up to 10 kHz (a physical scanner's first may be its 4.6 kHz extension)
   return x;
 }
 
 Result<ExperimentRecord> ReadExperimentRecord(const std::string& sidecar) {
-  auto r = recording::LoadRecording(sidecar, {"r_V"});
+  // Only the signals are read: the recording's nominal (the job's profile, physical ones too) is
+  // replaced by a unit gain, which the doctor would need to be linear and this procedure ignores.
+  auto doc = ReadJsonFile(sidecar);
+  if (!doc.ok()) return doc.status();
+  if (!doc->is_object()) return Status::InvalidArgument(sidecar + ": not a recording sidecar");
+  (*doc)["nominal"] = Json{{"gain", 1.0}};
+  auto r = recording::ParseRecording(*doc, std::filesystem::path(sidecar).parent_path().string(), sidecar, {"r_V"});
   if (!r.ok()) return r.status();
   ExperimentRecord er;
   er.sample_rate_hz = r->sample_rate_hz;

@@ -59,13 +59,34 @@ Result<FrfModes> FindFirstModes(const control::Frf& frf, double f_lo_hz, double 
   if (band.size() < 8) return Status::FailedPrecondition("resonance not found: fewer than 8 FRF points in the band");
   std::vector<double> mags;
   for (size_t i : band) mags.push_back(std::abs(frf.h[i]));
-  std::vector<double> sorted = mags;
-  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  // The reference level: the median |G| of the band's first octave (the in-contact DC plateau).
+  std::vector<double> low;
+  for (size_t k = 0; k < band.size(); ++k)
+    if (frf.f_hz[band[k]] <= 2 * f_lo_hz) low.push_back(mags[k]);
+  if (low.size() < 3) return Status::FailedPrecondition("resonance not found: fewer than 3 FRF points in the band's first octave");
+  std::nth_element(low.begin(), low.begin() + low.size() / 2, low.end());
   FrfModes m;
-  m.median_V_per_V = sorted[sorted.size() / 2];
+  m.median_V_per_V = low[low.size() / 2];
+  // The first resonance: the lowest-frequency bin at least 1.5 x the median that is the largest
+  // within +-20 % of its frequency (a higher mode may stand taller).
   size_t ip = 0;
-  for (size_t k = 1; k < band.size(); ++k)
-    if (mags[k] > mags[ip]) ip = k;
+  bool found = false;
+  for (size_t k = 0; k < band.size() && !found; ++k) {
+    if (!(mags[k] >= 1.5 * m.median_V_per_V)) continue;
+    const double f = frf.f_hz[band[k]];
+    bool top = true;
+    for (size_t q = 0; q < band.size() && top; ++q) {
+      const double fq = frf.f_hz[band[q]];
+      if (fq >= f / 1.2 && fq <= f * 1.2 && mags[q] > mags[k]) top = false;
+    }
+    if (top) {
+      ip = k;
+      found = true;
+    }
+  }
+  if (!found)
+    for (size_t k = 1; k < band.size(); ++k)
+      if (mags[k] > mags[ip]) ip = k;
   m.f_r1_hz = frf.f_hz[band[ip]];
   m.peak_V_per_V = mags[ip];
   bool have = false;
@@ -79,7 +100,7 @@ Result<FrfModes> FindFirstModes(const control::Frf& frf, double f_lo_hz, double 
     }
   }
   if (!(m.peak_V_per_V > 1.5 * m.median_V_per_V) || !have || !(m.notch_V_per_V < m.median_V_per_V / 1.5))
-    return Status::FailedPrecondition("resonance not found: no peak 1.5 x above the FRF's median with a notch below it in " +
+    return Status::FailedPrecondition("resonance not found: no peak 1.5 x above the FRF's low-frequency level with a notch below it in " +
                                       std::to_string(static_cast<int>(f_lo_hz)) + "-" + std::to_string(static_cast<int>(f_hi_hz)) +
                                       " Hz (raise the perturbation or average longer)");
   return m;

@@ -38,13 +38,15 @@ struct GainProcedureResult {
   Json ToJson() const;  // afm-gain/1 without the instrument's paths and times
 };
 
-// The default injection of the procedure when the request gives no duration: 12 s, so that
+// The default injection of the procedure: the FRF reported up to 10 kHz unless f_max_hz is given;
+// when the request gives no duration, 12 s, so that
 // Welch's automatic segments are 65536 samples (0.92 Hz at 60 kHz) with ~20 averages; the first
 // zero of a stiff contact is a notch 2 zeta f_z wide (17 Hz at zeta 0.02, 430 Hz).
 Json GainProcedureInjection(const Json& injection);
 
 // The injection experiment as afm-tuner reads it back from afm-plant's recording (r_V, vz_V,
-// psd_V at the recording's sample rate; the CSV holds 10 significant digits); sequence left empty.
+// psd_V at the recording's sample rate; the CSV holds 10 significant digits; the nominal model is
+// not read, so physical instruments' recordings serve too); sequence left empty.
 Result<ExperimentRecord> ReadExperimentRecord(const std::string& sidecar);
 
 // The selection from the measurements (what afm-tuner calls).

@@ -48,15 +48,16 @@ struct GainSelection {
 Result<GainSelection> SelectIGain(const GainInputs& in, const control::LoopOptions& o = {});
 
 // The first bending pair as a measured in-contact FRF shows it (6.5 step 3): the resonance is
-// the highest |G| in [f_lo, f_hi]; the zero the lowest |G| within a factor 2 of it (above for
-// pole-then-zero, below for pole-zero flipping). Refused ("resonance not found") unless the peak
-// stands 1.5 x above the band's median and the notch lies below the median / 1.5: no clear mode,
-// or an SNR too low to see one.
+// the lowest-frequency bin in [f_lo, f_hi] that stands 1.5 x above the low-frequency level (the
+// median |G| over [f_lo, 2 f_lo]: the in-contact DC plateau) and is the largest within +-20 % of
+// its frequency; the zero the lowest |G| within a factor 2 of it (above for pole-then-zero, below
+// for pole-zero flipping). Refused ("resonance not found") without such a peak or unless the
+// notch lies below the low-frequency level / 1.5: no clear mode, or an SNR too low to see one.
 struct FrfModes {
   double f_r1_hz = 0, f_z1_hz = 0;
-  double peak_V_per_V = 0, notch_V_per_V = 0, median_V_per_V = 0;
+  double peak_V_per_V = 0, notch_V_per_V = 0, median_V_per_V = 0;  // median: the low-frequency level
 };
-Result<FrfModes> FindFirstModes(const control::Frf& frf, double f_lo_hz = 50, double f_hi_hz = 2000);
+Result<FrfModes> FindFirstModes(const control::Frf& frf, double f_lo_hz = 50, double f_hi_hz = 10000);
 
 // ---- The thesis's own tuning example (6.5, Figs. 6-21 to 6-23) -----------------------------------
 // Inputs printed in the thesis: DC gain 0.3 V/V, y_po -0.42 V, noise 5 mV p-p, w_z1 ~ 420 Hz,
