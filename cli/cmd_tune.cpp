@@ -50,7 +50,9 @@ int Tune(const std::vector<std::string>& argv) {
         "approach: the instrument, sample, set-point (the trigger) and engage of the approach/retract (afm-job/1); "
         "frf, gain, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
         "doctor: the injection experiment is recorded first")
-      .opt("injection", "", "frf, doctor: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...)")
+      .opt("injection", "",
+           "frf, gain, doctor: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...; gain: 12 s and 10 kHz "
+           "unless given)")
       .opt("recording", "", "doctor: sidecar path of a recording on the instrument's machine")
       .opt("nominal", "", "doctor: nominal model JSON file (the forms of afm-recording/1's nominal); default the recording's")
       .opt("delta", "0.4", "gain: the |Su| bound delta, (0, 1]")

@@ -108,6 +108,13 @@ put("scan_handlers", "hostile", "\n".join([
 put("plant_handlers", "runs", "\n".join(
     ["run" + T + "run-%d" % i + T + "0" + T + "0" + T + tj for i in range(6)] + ["cancel" + T + "run-2", "next", "next", "cancel" + T + "run-9"] + ["next"] * 5))
 xp = c({"job": tiny, "injection": {"kind": "noise", "duration_s": 0.1}, "record_dir": F + "/data/recordings"})
+ap = c({"job": tiny, "record_dir": F + "/data/recordings"})
+put("plant_handlers", "approach", "\n".join([
+    "run" + T + "a-1" + T + "2" + T + "0" + T + ap, "next",
+    "run" + T + "a-2" + T + "2" + T + "0" + T + ap.replace(F + "/data/recordings", F + "/data/../../../etc"), "next",
+    "run" + T + "a-3" + T + "2" + T + "0" + T + ap.replace(F + "/data/recordings", "relative"), "next",
+    "run" + T + "a-4" + T + "2" + T + "0" + T + c({"job": tiny, "record_dir": F + "/data/recordings", "extra": 1}), "next",
+    "run" + T + "a-5" + T + "2" + T + "0" + T + c({"job": {"replay": {"recording": F + "/rec.json"}, "schema": "afm-job/1"}, "record_dir": F + "/data/recordings"}), "next"]))
 put("plant_handlers", "experiment", "\n".join([
     "run" + T + "x-1" + T + "1" + T + "0" + T + xp, "next",
     "run" + T + "x-2" + T + "1" + T + "2" + T + xp.replace(F + "/data/recordings", F + "/data/../../../etc"), "next",
@@ -133,6 +140,12 @@ put("tuner_handlers", "doctor", "\n".join([
     "tune" + T + "req-6" + T + "0" + T + c({"recording": long_name}),
     "tune" + T + "req-7" + T + "0" + T + c({"recording": F + "/rec.json", "experiment": {"job": tiny}}),
     "tune" + T + "req-8" + T + "0" + T + c({"recording": F + "/rec.json", "options": {"min_z": "NaN", "held_out_fraction": 1e999}})]))
+put("tuner_handlers", "approach-gain", "\n".join([
+    "tune" + T + "ap-1" + T + "2" + T + c({"job": tiny}), "tune" + T + "ap-2" + T + "2" + T + c({"job": tiny, "injection": {}}),
+    "tune" + T + "ap-3" + T + "2" + T + c({"job": with_(tiny, ["profile"], long_name)}),
+    "tune" + T + "g-1" + T + "3" + T + c({"job": tiny}), "tune" + T + "g-2" + T + "3" + T + c({"job": tiny, "delta": 0.2, "setpoint": "smallest", "injection": {"duration_s": 2}}),
+    "tune" + T + "g-3" + T + "3" + T + c({"job": tiny, "delta": "NaN"}), "tune" + T + "g-4" + T + "3" + T + c({"job": tiny, "delta": 1e999}),
+    "tune" + T + "g-5" + T + "3" + T + c({"job": tiny, "setpoint": "max"}), "tune" + T + "g-6" + T + "3" + T + c({"job": tiny, "injection": {"amplitude_V": -1}})]))
 put("tuner_handlers", "frf", "\n".join([
     "tune" + T + "frf-1" + T + "1" + T + c({"job": tiny, "injection": {"kind": "noise", "amplitude_V": 0.02}}),
     "tune" + T + "frf-2" + T + "1" + T + c({"job": tiny, "injection": {"kind": "multisine", "lines": 1e9, "f_max_hz": "inf"}}),

@@ -265,7 +265,9 @@ TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAr
   // Cancel: mallory's cancel of alice's job is refused (a1 stays done); alice cancels her queued
   // job, an operator her running one. (A lockstep job keeps both cores busy: clients that
   // connect meanwhile get generous timeouts.)
-  c = Sh(kBin + "/afm cancel a1 --timeout 3" + As("mallory"));
+  // (--timeout 30: a secure participant may need seconds to discover afm-scan under load; CI
+  // once saw a 3 s wait end before the cancel was sent, and then nothing reached the audit log.)
+  c = Sh(kBin + "/afm cancel a1 --timeout 30" + As("mallory"));
   EXPECT_NE(c.rc, 0) << c.out;
   EXPECT_EQ(listed("olga").value("state", ""), "done");
   ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id a-long" + As("alice")).rc, 0);

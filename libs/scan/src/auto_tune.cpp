@@ -147,7 +147,10 @@ Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injecti
   auto er = ReadExperimentRecord(*sidecar);
   if (!er.ok()) return er.status();
   er->sequence = rec->sequence;
-  return SelectFromMeasurements(*a, *er, *spec, job, o);
+  auto g = SelectFromMeasurements(*a, *er, *spec, job, o);
+  if (!g.ok()) return g;
+  g->instrument_s = ap->seconds + static_cast<double>(rec->sequence.samples) / rec->sample_rate_hz;
+  return g;
 }
 
 }  // namespace afm::scan

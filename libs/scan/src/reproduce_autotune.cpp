@@ -66,7 +66,8 @@ Status ReproContext::AutoTune() {
   if (!rv.ok()) return rv.status();
   const double ht = HeightErrRms(*rt, kTrace), hv = HeightErrRms(*rv, kTrace);
   const double losses = static_cast<double>(rt->r.contact_losses);
-  const double worst = std::max({e_fr, e_fz, e_dc, e_po, su / 0.4, 0.4 / su11, losses > 0 ? 2.0 : 0.0, 1.5 / (hv / ht)});
+  const double worst =
+      std::max({e_fr, e_fz, e_dc, e_po, su / 0.4, 0.4 / su11, losses > 0 ? 2.0 : 0.0, 1.5 / (hv / ht), g->instrument_s / 60.0});
   std::ostringstream n;
   n << "scan::RunGainProcedure on thesis-rig (approach, 12 s injection experiment, modes, bisection) from the measured signals: f_r1 "
     << FormatFixed(g->modes.f_r1_hz, 1) << " Hz (truth 380), f_z1 " << FormatFixed(g->modes.f_z1_hz, 1) << " Hz (430), DC gain "
@@ -75,11 +76,13 @@ Status ReproContext::AutoTune() {
     << " (x1.1: " << FormatFixed(su11, 3) << "; bound 0.4); speeds " << FormatFixed(s.v_min_m_s * 1e6, 2) << " - "
     << FormatFixed(s.v_max_m_s * 1e6, 1) << " um/s at the 0.02 V set-point; scanned at half v_max (" << FormatFixed(v_um_s, 1)
     << " um/s): " << rt->r.contact_losses << " contact losses, RMS height error " << FormatFixed(ht * 1e9, 1)
-    << " nm against the vendor PID's " << FormatFixed(hv * 1e9, 1)
-    << " nm at the same speed. ours = the worst criterion in units of its bound (<= 1: all met). Mode oscillation is not scored.";
+    << " nm against the vendor PID's " << FormatFixed(hv * 1e9, 1) << " nm at the same speed; the procedure's experiments took "
+    << FormatFixed(g->instrument_s, 1)
+    << " s of instrument time (bound 60 s). ours = the worst criterion in units of its bound (<= 1: all met). Mode oscillation is "
+       "not scored.";
   rep.rows.push_back(Row("auto_tune_thesis_rig",
                          "instrument's 6.5 procedure on thesis-rig: worst of its criteria in units of their bounds (resonance 2 %, zero "
-                         "5 %, DC gain 5 %, pull-off 10 %, Su bound met and broken at 1.1 x, no contact loss, 1.5 x the vendor PID)",
+                         "5 %, DC gain 5 %, pull-off 10 %, Su bound met and broken at 1.1 x, no contact loss, 1.5 x the vendor PID, 60 s)",
                          "bounds", NAN, worst, "<= 1", n.str()));
   rep.rows.push_back(Row("auto_tune_thesis_rig_ki", "instrument's 6.5 procedure on thesis-rig: I gain", "1/s", NAN, s.ki_per_s, "", ""));
   rep.rows.push_back(Row("auto_tune_thesis_rig_height_ratio", "RMS image height error, vendor PID / auto-tuned I at the auto-tuned speed",

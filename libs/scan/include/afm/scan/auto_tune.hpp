@@ -35,7 +35,8 @@ struct GainProcedureResult {
   tune::FrfModes modes;
   tune::GainInputs inputs;
   tune::GainSelection selection;
-  Json ToJson() const;  // afm-gain/1 without the instrument's paths and times
+  double instrument_s = 0;  // the approach's and the experiment's samples / sample rate (RunGainProcedure)
+  Json ToJson() const;      // afm-gain/1 without the instrument's paths and times
 };
 
 // The default injection of the procedure: the FRF reported up to 10 kHz unless f_max_hz is given;
