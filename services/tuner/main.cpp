@@ -58,6 +58,30 @@ afm::Result<afm::recording::Recording> Load(const std::string& sidecar, const st
 
 // An injection experiment run and recorded by afm-plant (engage, hold with r[k] added to Vz):
 // returns the plant's result ({"recording": sidecar, "sequence", ...}).
+// Waits for the end of afm-plant's run id: its result document, or the plant's failure, a
+// deadline (limit_s, "what" names the run) or the service's stop.
+afm::Result<afm::Json> WaitPlantEnd(afm::transport::DdsNode& n, PlantPort& p, const std::string& id, double limit_s, const char* what) {
+  using namespace afm;
+  msg::PlantRunStatus st;
+  const double t0 = services::NowS();
+  Result<Json> out =
+      Status::DeadlineExceeded(std::string("afm-plant did not finish the ") + what + " within " + std::to_string(limit_s) + " s");
+  for (bool ended = false; !ended && services::NowS() - t0 < limit_s && !services::g_stop.load();) {
+    p.status.Wait(std::chrono::milliseconds(100));
+    while (p.status.Take(&st)) {
+      if (!transport::ForMe(n, st) || st.job_id() != id) continue;
+      if (st.state() == msg::PLANT_FAILED) {
+        out = Status::Make(transport::CodeOf(st.fault()), "afm-plant: " + st.reason());
+        ended = true;
+      } else if (st.state() == msg::PLANT_DONE) {
+        out = ParseJsonText(st.result_json(), kSequenceResultJsonLimits, "afm-plant result");
+        ended = true;
+      }
+    }
+  }
+  return out;
+}
+
 afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
                                      const std::string& path, const std::string& id, const afm::PathPolicy& files,
                                      afm::scan::InjectionSpec* spec_out) {
@@ -84,23 +108,7 @@ afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, c
   std::atomic<bool> stop_stream{false};
   std::thread streamer([&] { p.injection->Stream(id, wave, &stop_stream); });
   p.run.Write(run);
-  msg::PlantRunStatus st;
-  const double t0 = services::NowS(), limit = 120 + 20 * (spec->duration_s + spec->settle_s);
-  Result<Json> out = Status::DeadlineExceeded("afm-plant did not finish the experiment within " + std::to_string(limit) + " s");
-  bool ended = false;
-  while (!ended && services::NowS() - t0 < limit && !services::g_stop.load()) {
-    p.status.Wait(std::chrono::milliseconds(100));
-    while (p.status.Take(&st)) {
-      if (!transport::ForMe(n, st) || st.job_id() != id) continue;
-      if (st.state() == msg::PLANT_FAILED) {
-        out = Status::Make(transport::CodeOf(st.fault()), "afm-plant: " + st.reason());
-        ended = true;
-      } else if (st.state() == msg::PLANT_DONE) {
-        out = ParseJsonText(st.result_json(), kSequenceResultJsonLimits, "afm-plant result");
-        ended = true;
-      }
-    }
-  }
+  Result<Json> out = WaitPlantEnd(n, p, id, 120 + 20 * (spec->duration_s + spec->settle_s), "experiment");
   stop_stream.store(true);
   streamer.join();
   return out;
@@ -157,22 +165,7 @@ afm::Result<afm::Json> Approach(afm::transport::DdsNode& n, PlantPort& p, const 
   run.job_json(Json{{"job", *job}, {"record_dir", files.write_root + "/recordings"}}.dump());
   run.mode(msg::RUN_CLOCK_DEFAULT);
   p.run.Write(run);
-  msg::PlantRunStatus st;
-  const double t0 = services::NowS(), limit = 120;
-  Result<Json> res = Status::DeadlineExceeded("afm-plant did not finish the approach within 120 s");
-  for (bool ended = false; !ended && services::NowS() - t0 < limit && !services::g_stop.load();) {
-    p.status.Wait(std::chrono::milliseconds(100));
-    while (p.status.Take(&st)) {
-      if (!transport::ForMe(n, st) || st.job_id() != id) continue;
-      if (st.state() == msg::PLANT_FAILED) {
-        res = Status::Make(transport::CodeOf(st.fault()), "afm-plant: " + st.reason());
-        ended = true;
-      } else if (st.state() == msg::PLANT_DONE) {
-        res = ParseJsonText(st.result_json(), kSequenceResultJsonLimits, "afm-plant result");
-        ended = true;
-      }
-    }
-  }
+  auto res = WaitPlantEnd(n, p, id, 120, "approach");
   if (!res.ok()) return res.status();
   const std::string csv = res->value("curve", std::string());
   auto allowed = files.ResolveFile(csv, "afm-plant result.curve");  // a file of the data folder
