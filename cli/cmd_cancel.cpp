@@ -22,7 +22,7 @@ int Cancel(const std::vector<std::string>& argv) {
     return 2;
   }
   const std::string id = a.positional()[0];
-  auto c = afm::cli::Client::Connect("afm-cancel");
+  auto c = afm::cli::Client::Connect("afm-cancel", {"afm-scan"}, 20);
   if (!c.ok()) {
     std::cerr << "afm cancel: " << c.message() << "\n";
     return 1;
@@ -31,7 +31,7 @@ int Cancel(const std::vector<std::string>& argv) {
   auto w = n.MakeWriter<afm::msg::JobCancel>(t::topics::kJobCancel);
   auto st_r = n.MakeReader<afm::msg::JobStatus>(t::topics::kJobStatus);
   if (!w.ok() || !st_r.ok()) return 1;
-  if (!afm::cli::Client::WaitMatched(20, *w, *st_r)) {
+  if (!afm::cli::Client::WaitMatched(c->Remaining(20), *w, *st_r)) {
     std::cerr << "afm cancel: afm-scan of instrument '" << n.instrument() << "' not found on DDS\n";
     return 1;
   }
@@ -39,6 +39,9 @@ int Cancel(const std::vector<std::string>& argv) {
   m.job_id(id);
   m.client_id(t::NewId("client"));
   w->Write(m);
+  // A status of the job may answer at once (its last state, kept for late joiners) and end this
+  // process: the cancel must have reached afm-scan first (its decision is audited there).
+  if (!w->WaitAcked(std::chrono::seconds(10))) std::cerr << "afm cancel: afm-scan did not acknowledge the cancel within 10 s\n";
   afm::msg::JobStatus s;
   afm::msg::JobState state = afm::msg::JOB_UNKNOWN;
   for (double t0 = afm::cli::Now(); afm::cli::Now() - t0 < timeout;) {

@@ -21,7 +21,7 @@ int Fetch(const std::vector<std::string>& argv) {
     return 2;
   }
   const std::string id = a.positional()[0];
-  auto c = afm::cli::Client::Connect("afm-fetch");
+  auto c = afm::cli::Client::Connect("afm-fetch", {"afm-scan"}, 20);
   if (!c.ok()) {
     std::cerr << "afm fetch: " << c.message() << "\n";
     return 1;
@@ -33,7 +33,7 @@ int Fetch(const std::vector<std::string>& argv) {
   // The result is volatile: on a plain instrument wait for afm-scan's result writer as well; on a
   // --secure one afm-scan makes the writer to our partition at our first query (so it cannot be
   // matched yet), and the query is sent again every 2 s until the answer comes.
-  if (n.secure() ? !afm::cli::Client::WaitMatched(20, *q_w) : !afm::cli::Client::WaitMatched(20, *q_w, *r_r)) {
+  if (n.secure() ? !afm::cli::Client::WaitMatched(c->Remaining(20), *q_w) : !afm::cli::Client::WaitMatched(c->Remaining(20), *q_w, *r_r)) {
     std::cerr << "afm fetch: afm-scan of instrument '" << n.instrument() << "' not found on DDS\n";
     return 1;
   }

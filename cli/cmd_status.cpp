@@ -34,7 +34,7 @@ int Status(const std::vector<std::string>& argv) {
   double ct = 5;
   if (!a.number_ok("connect-timeout", ct, 0.1, 600)) return 2;
   const std::string job = a.positional().empty() ? "" : a.positional()[0];
-  auto c = afm::cli::Client::Connect("afm-status");
+  auto c = afm::cli::Client::Connect("afm-status", {"afm-scan"}, ct);
   if (!c.ok()) {
     std::cerr << "afm status: " << c.message() << "\n";
     return 1;
@@ -44,7 +44,7 @@ int Status(const std::vector<std::string>& argv) {
   auto q_w = n.MakeWriter<afm::msg::JobQuery>(t::topics::kJobQuery);
   auto l_r = n.MakeReader<afm::msg::JobList>(t::topics::kJobList);
   if (!hb_r.ok() || !q_w.ok() || !l_r.ok()) return 1;
-  const bool found = afm::cli::Client::WaitMatched(ct, *q_w);
+  const bool found = afm::cli::Client::WaitMatched(c->Remaining(ct), *q_w);
   std::map<std::string, afm::msg::Heartbeat> hbs;
   afm::msg::Heartbeat h;
   // Heartbeats for up to 1.2 s (services tick once a second), less once all four are heard.

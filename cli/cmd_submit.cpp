@@ -41,7 +41,7 @@ int Submit(const std::vector<std::string>& argv) {
     std::cerr << "afm submit: " << doc.message() << "\n";
     return 2;
   }
-  auto c = afm::cli::Client::Connect("afm-submit");
+  auto c = afm::cli::Client::Connect("afm-submit", {"afm-scan"}, ctimeout);
   if (!c.ok()) {
     std::cerr << "afm submit: " << c.message() << "\n";
     return 1;
@@ -57,7 +57,7 @@ int Submit(const std::vector<std::string>& argv) {
       return 1;
     }
   const double t_connect = afm::cli::Now();
-  if (!afm::cli::Client::WaitMatched(ctimeout, *sub_w, *st_r)) {
+  if (!afm::cli::Client::WaitMatched(c->Remaining(ctimeout), *sub_w, *st_r)) {
     std::cerr << "afm submit: no afm-scan of instrument '" << n.instrument() << "' found on DDS domain " << n.config().domain_id
               << " within " << ctimeout << " s (is the instrument up? `afm up`)\n";
     return 1;

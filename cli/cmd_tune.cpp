@@ -123,7 +123,7 @@ int Tune(const std::vector<std::string>& argv) {
     }
     if (!read("nominal", "nominal")) return 2;
   }
-  auto c = afm::cli::Client::Connect("afm-tune");
+  auto c = afm::cli::Client::Connect("afm-tune", {"afm-tuner"}, 20);
   if (!c.ok()) {
     std::cerr << "afm tune: " << c.message() << "\n";
     return 1;
@@ -133,7 +133,7 @@ int Tune(const std::vector<std::string>& argv) {
   auto r = n.MakeReader<afm::msg::TuneResult>(t::topics::kTuneResult);
   auto hb = n.MakeReader<afm::msg::Heartbeat>(t::topics::kHeartbeat);
   if (!w.ok() || !r.ok() || !hb.ok()) return 1;
-  if (!afm::cli::Client::WaitMatched(20, *w, *r)) {
+  if (!afm::cli::Client::WaitMatched(c->Remaining(20), *w, *r)) {
     std::cerr << "afm tune: no afm-tuner of instrument '" << n.instrument() << "' found on DDS\n";
     return 1;
   }

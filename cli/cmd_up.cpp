@@ -110,7 +110,14 @@ bool WaitHealthy(const std::string& state_file, const std::string& state_dir, do
     }
     return true;
   };
+  const std::vector<std::string> services(std::begin(kServices), std::end(kServices));
   for (const double t0 = afm::cli::Now(); afm::cli::Now() - t0 < timeout;) {
+    auto renewed = client->Renew(services);  // a stalled DDS Security handshake: a new participant
+    if (renewed.ok() && *renewed) hb = client->node->MakeReader<afm::msg::Heartbeat>(afm::transport::topics::kHeartbeat);
+    if (!renewed.ok() || !hb.ok()) {
+      std::cerr << "afm up: " << (renewed.ok() ? hb.message() : renewed.message()) << "\n";
+      return false;
+    }
     hb->Wait(std::chrono::milliseconds(100));
     while (hb->Take(&h))
       if (afm::transport::ForMe(*client->node, h)) seen[h.service()] = h.pid();

@@ -95,14 +95,41 @@ std::string TailFile(const std::string& path, int lines) {
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 void SleepMs(int ms) { std::this_thread::sleep_for(std::chrono::milliseconds(ms)); }
 
-Result<Client> Client::Connect(const std::string& role) {
+Result<Client> Client::Connect(const std::string& role, const std::vector<std::string>& services, double wait_s) {
   auto cfg = transport::DdsConfig::FromEnv();
   if (!cfg.ok()) return cfg.status();
   auto n = transport::DdsNode::Create(*cfg, role);
   if (!n.ok()) return n.status();
   Client c;
   c.node = std::move(*n);
+  c.role = role;
+  if (!c.node->secure() || services.empty()) return c;
+  const double t0 = Now();
+  while (Now() - t0 < wait_s) {
+    bool all = true;
+    for (const auto& s : services) all = all && c.node->PeerReady(s + "@" + c.node->instrument());
+    if (all) break;
+    auto r = c.Renew(services);
+    if (!r.ok()) return r.status();
+    SleepMs(20);
+  }
+  c.waited_s = Now() - t0;
   return c;
+}
+
+Result<bool> Client::Renew(const std::vector<std::string>& services, double stuck_s) {
+  if (!node->secure()) return false;
+  bool stuck = false;
+  for (const auto& p : node->StuckHandshakes(stuck_s))
+    for (const auto& s : services) stuck = stuck || p == s + "@" + node->instrument();
+  if (!stuck) return false;
+  const transport::DdsConfig cfg = node->config();
+  node.reset();
+  auto n = transport::DdsNode::Create(cfg, role);
+  if (!n.ok()) return n.status();
+  node = std::move(*n);
+  if (std::getenv("AFM_DDS_LOG") != nullptr) std::fprintf(stderr, "[%s] a DDS Security handshake stalled: new participant\n", role.c_str());
+  return true;
 }
 
 Result<std::vector<std::string>> WriteResultFiles(const msg::JobResult& r, const std::string& dir) {

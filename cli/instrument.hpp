@@ -30,7 +30,18 @@ std::string TailFile(const std::string& path, int lines);
 // The DDS side of a client command (one participant per command).
 struct Client {
   std::unique_ptr<transport::DdsNode> node;
-  static Result<Client> Connect(const std::string& role);
+  std::string role;
+  double waited_s = 0;  // spent in Connect waiting for the services
+  // A participant named role@instrument. On a secure node, waits up to wait_s until each of
+  // `services` (e.g. "afm-scan") is authenticated, renewing the node (Renew) when a handshake
+  // stalls; returns at wait_s anyway (the command's own wait then reports what is missing).
+  static Result<Client> Connect(const std::string& role, const std::vector<std::string>& services = {}, double wait_s = 0);
+  // A new participant (new GUID) when the handshake with one of `services` has been pending for
+  // stuck_s (transport DdsNode::StuckHandshakes: Fast DDS 2.9 can lose one for good). True when
+  // renewed: the caller's endpoints are gone and must be made again. Plain node: false.
+  Result<bool> Renew(const std::vector<std::string>& services, double stuck_s = 3.0);
+  // The remaining part of a command's connect timeout after Connect's wait (at least 0.1 s).
+  double Remaining(double timeout_s) const { return timeout_s - waited_s > 0.1 ? timeout_s - waited_s : 0.1; }
   // Waits until the writer and readers see afm-scan (matched endpoints), up to timeout_s.
   template <class W, class... R>
   static bool WaitMatched(double timeout_s, const W& w, const R&... r);

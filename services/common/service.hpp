@@ -36,6 +36,44 @@ inline void InstallSignals() {
 
 inline double NowS() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
+// What main() returns: 0, or kExitStalledHandshake when the service stopped to be restarted.
+inline std::atomic<int> g_exit_code{0};
+inline int ExitCode() { return g_exit_code.load(); }
+
+// A DDS Security handshake with a peer service pending this long has stalled for good (Fast DDS
+// 2.9.1, transport DdsNode::StuckHandshakes): longer than the DDS lease (10 s), so a peer killed
+// in the middle of its handshake is forgotten before. Of the two services, the one earlier in
+// kRestartOrder (cheapest to restart: no runs or jobs in flight lost) stops with this exit code
+// and the supervisor (`afm up`) starts it again as a new participant.
+inline constexpr double kStalledHandshakeS = 12.0;
+inline constexpr int kExitStalledHandshake = 75;
+inline constexpr const char* kRestartOrder[] = {"afm-controller", "afm-tuner", "afm-plant", "afm-scan"};
+
+// True (once) when `self` should stop for a stalled handshake with a peer service; logs why.
+inline bool StopForStalledHandshake(const transport::DdsNode& n, const std::string& self) {
+  if (!n.secure() || g_exit_code.load() != 0) return false;
+  auto rank = [](const std::string& s) {
+    for (int i = 0; i < 4; ++i)
+      if (s == kRestartOrder[i]) return i;
+    return -1;
+  };
+  const int me = rank(self);
+  if (me < 0) return false;
+  for (const auto& p : n.StuckHandshakes(kStalledHandshakeS)) {
+    const std::string suffix = "@" + n.instrument();
+    if (p.size() <= suffix.size() || p.compare(p.size() - suffix.size(), suffix.size(), suffix) != 0) continue;
+    const std::string peer = p.substr(0, p.size() - suffix.size());
+    if (rank(peer) > me) {
+      AFM_LOG(self.c_str(), "the DDS Security handshake with %s has been pending for %.0f s (stalled): stopping to be restarted (exit %d)",
+              peer.c_str(), kStalledHandshakeS, kExitStalledHandshake);
+      g_exit_code.store(kExitStalledHandshake);
+      g_stop.store(true);
+      return true;
+    }
+  }
+  return false;
+}
+
 // AFM_LOG(svc, ...): the service log (afm/core/log.hpp).
 
 class Heartbeat {
@@ -50,6 +88,7 @@ class Heartbeat {
     const double t = NowS();
     if (!force && t - last_ < 1.0) return;
     last_ = t;
+    StopForStalledHandshake(*n_, service_);
     auto h = transport::NewMessage<msg::Heartbeat>(*n_);
     h.service(service_);
     h.state(state);

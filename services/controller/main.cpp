@@ -137,7 +137,7 @@ int Main(int argc, char** argv) {
     if (got) last_frame_s = services::NowS();
   }
   AFM_LOG(kSvc, "stopping (answered %llu frames)", static_cast<unsigned long long>(answered));
-  return 0;
+  return services::ExitCode();
 }
 
 }  // namespace

@@ -263,7 +263,7 @@ int Main(int argc, char** argv) {
           lo.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime");
   plant.Loop();
   AFM_LOG(kSvc, "stopped");
-  return 0;
+  return afm::services::ExitCode();
 }
 
 }  // namespace

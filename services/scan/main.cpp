@@ -224,7 +224,7 @@ int Main(int argc, char** argv) {
           args.get("data").c_str(), files.DescribeReadRoots().c_str());
   scan.Loop();
   AFM_LOG(kSvc, "stopped");
-  return 0;
+  return afm::services::ExitCode();
 }
 
 }  // namespace

@@ -331,7 +331,7 @@ int Main(int argc, char** argv) {
     }
   }
   AFM_LOG(kSvc, "stopped");
-  return 0;
+  return services::ExitCode();
 }
 
 }  // namespace

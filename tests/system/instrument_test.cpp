@@ -339,7 +339,8 @@ TEST_F(Instrument, AcceptedJobSurvivesKill9OfTheControllerAndOfThePlant) {
     Cmd s = Sh(kBin + "/afm submit " + kJobs + "/medium-steps.json --id " + id);
     ASSERT_EQ(s.rc, 0) << s.out;
     ASSERT_TRUE(WaitPersistedLines(id, 1, 1, 120)) << victim << ": no line of the first attempt";
-    kill(ServicePid(victim), SIGKILL);
+    const int victim_pid = ServicePid(victim);
+    kill(victim_pid, SIGKILL);
     std::string out = WaitStatus(
         id, [](const std::string& o) { return Has(o, "\"done\"") || Has(o, "\"failed\""); }, 180);
     ASSERT_TRUE(Has(out, "\"done\"")) << victim << ": " << out;
@@ -359,7 +360,12 @@ TEST_F(Instrument, AcceptedJobSurvivesKill9OfTheControllerAndOfThePlant) {
     }
     ASSERT_EQ(Sh(kBin + "/afm fetch " + id + " --out " + dir_ + "/" + id).rc, 0);
     ExpectSameFiles(dir_ + "/sp", dir_ + "/" + id);
-    EXPECT_TRUE(Has(SupervisionLine(victim), "restarts 1 (last: killed by signal 9")) << SupervisionLine(victim);
+    // The supervisor saw the kill and restarted the victim. (Once in CI the restarted afm-plant
+    // then timed out registering at a RouDi that hung cleaning up after the kill; the supervisor
+    // restarted RouDi and every service, so the count can be above 1 and the last exit differ.)
+    const std::string sup = Slurp(dir_ + "/state/logs/supervisor.log");
+    EXPECT_TRUE(Has(sup, (victim + " (pid " + std::to_string(victim_pid) + ") killed by signal 9").c_str())) << sup;
+    EXPECT_TRUE(Has(SupervisionLine(victim), "restarts ") && !Has(SupervisionLine(victim), "restarts 0")) << SupervisionLine(victim);
   }
 }
 

@@ -129,7 +129,8 @@ TEST_F(SecureInstrument, OnlyPermittedClientsSubmitCancelOrReadAndForgedServiceM
   ASSERT_NO_FATAL_FAILURE(MakePki());
   Up("--secure " + dir_ + "/pki");
   // A user with a valid identity submits and gets its image (the same as afm sim's).
-  Cmd c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id alice1 --out " + dir_ + "/alice1" + As("alice"));
+  Cmd c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --timeout 180 --id alice1 --out " + dir_ + "/alice1" +
+             As("alice"));
   ASSERT_EQ(c.rc, 0) << c.out;
   ExpectSimGives(kJobs + "/small-steps.json", "sp", "alice1");
 
@@ -238,7 +239,7 @@ TEST_F(SecureInstrument, WithoutSecurityTheSameForgeryDisturbsTheJob) {
 TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAreAudited) {
   ASSERT_NO_FATAL_FAILURE(MakePki());
   Up("--secure " + dir_ + "/pki");
-  Cmd c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id a1 --out " + dir_ + "/a1" + As("alice"));
+  Cmd c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --timeout 180 --id a1 --out " + dir_ + "/a1" + As("alice"));
   ASSERT_EQ(c.rc, 0) << c.out;
   // Another user cannot read it; an operator can.
   c = Sh(kBin + "/afm fetch a1 --out " + dir_ + "/by-mallory" + As("mallory"));
@@ -251,7 +252,9 @@ TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAr
   // The list: mallory sees a1 (owner alice) without its data; alice sees its folder.
   auto listed = [&](const std::string& who) {
     const Cmd l = Sh(kBin + "/afm status a1 --json --connect-timeout 20" + As(who));
-    const auto j = nlohmann::json::parse(l.out.substr(l.out.find('[')), nullptr, false);
+    const size_t at = l.out.find('[');
+    EXPECT_NE(at, std::string::npos) << who << ": " << l.out;
+    const auto j = at == std::string::npos ? nlohmann::json() : nlohmann::json::parse(l.out.substr(at), nullptr, false);
     return j.is_array() && !j.empty() ? j[0] : nlohmann::json();
   };
   const auto seen_by_mallory = listed("mallory"), seen_by_alice = listed("alice");
@@ -265,10 +268,12 @@ TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAr
   // Cancel: mallory's cancel of alice's job is refused (a1 stays done); alice cancels her queued
   // job, an operator her running one. (A lockstep job keeps both cores busy: clients that
   // connect meanwhile get generous timeouts.)
-  // (--timeout 30: a secure participant may need seconds to discover afm-scan under load; CI
-  // once saw a 3 s wait end before the cancel was sent, and then nothing reached the audit log.)
+  // (CI saw mallory's cancel miss the audit log: her participant's DDS Security handshake with
+  // afm-scan had stalled, a Fast DDS 2.9.1 race that cli Client::Connect now recovers from.)
   c = Sh(kBin + "/afm cancel a1 --timeout 30" + As("mallory"));
   EXPECT_NE(c.rc, 0) << c.out;
+  EXPECT_FALSE(Has(c.out, "not found")) << c.out;  // it reached afm-scan
+  const std::string mallory_cancel = c.out;
   EXPECT_EQ(listed("olga").value("state", ""), "done");
   ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id a-long" + As("alice")).rc, 0);
   ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id a-queued" + As("alice")).rc, 0);
@@ -281,7 +286,7 @@ TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAr
   EXPECT_TRUE(Has(audit, R"("who":"user/alice","what":"submit","job_id":"a1","decision":"accepted")")) << audit;
   EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"fetch","job_id":"a1","decision":"refused)")) << audit;
   EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"submit","job_id":"a1","decision":"refused)")) << audit;
-  EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"cancel","job_id":"a1","decision":"refused)")) << audit;
+  EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"cancel","job_id":"a1","decision":"refused)")) << audit << mallory_cancel;
   EXPECT_TRUE(Has(audit, R"("who":"user/alice","what":"cancel","job_id":"a-queued","decision":"accepted")")) << audit;
   EXPECT_TRUE(Has(audit, R"("who":"operator/olga","what":"cancel","job_id":"a-long","decision":"accepted")")) << audit;
 }
@@ -301,7 +306,8 @@ TEST_F(SecureInstrument, ARevokedIdentityIsRefusedAndARotatedOneWorks) {
   Up("--secure " + dir_ + "/pki");
   c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id revoked --connect-timeout 4 --identity " + dir_ + "/mallory-copy");
   EXPECT_NE(c.rc, 0) << c.out;
-  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id rotated --out " + dir_ + "/rotated" + As("alice"));
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --timeout 180 --id rotated --out " + dir_ + "/rotated" +
+         As("alice"));
   EXPECT_EQ(c.rc, 0) << c.out;
   const std::string seen = JobsSeenByOperator();
   EXPECT_TRUE(Has(seen, "rotated")) << seen;
@@ -381,7 +387,9 @@ pid_t StartCapture(const std::string& pcap, const std::string& log) {
   const pid_t p = fork();
   if (p == 0) {
     freopen(log.c_str(), "w", stderr);
-    execlp("tcpdump", "tcpdump", "-i", "lo", "-U", "-n", "-w", pcap.c_str(), "udp", nullptr);
+    // -B: a 16 MiB kernel buffer (the default 2 MiB overflowed once on a loaded CI machine: the
+    // plain capture then lacked the job's messages).
+    execlp("tcpdump", "tcpdump", "-i", "lo", "-U", "-n", "-B", "16384", "-w", pcap.c_str(), "udp", nullptr);
     _exit(127);
   }
   for (int i = 0; i < 100 && !Has(Slurp(log), "listening on"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -404,18 +412,19 @@ TEST_F(SecureInstrument, SecureTrafficOnTheWireHoldsNoPlaintextJobIdOrJson) {
   Up();
   pid_t cap = StartCapture(dir_ + "/plain.pcap", dir_ + "/tcpdump-plain.log");
   ASSERT_TRUE(Has(Slurp(dir_ + "/tcpdump-plain.log"), "listening on")) << Slurp(dir_ + "/tcpdump-plain.log");
-  Cmd c = Sh(kBin + "/afm submit " + job + " --wait --quiet --id plainjob7357 --out " + dir_ + "/plain");
+  Cmd c = Sh(kBin + "/afm submit " + job + " --wait --quiet --timeout 180 --id plainjob7357 --out " + dir_ + "/plain");
   StopCapture(cap);
   ASSERT_EQ(c.rc, 0) << c.out;
   const std::string plain = Slurp(dir_ + "/plain.pcap");
-  EXPECT_TRUE(plain.find("plainjob7357") != std::string::npos) << plain.size() << " bytes captured";
+  EXPECT_TRUE(plain.find("plainjob7357") != std::string::npos)
+      << plain.size() << " bytes captured; tcpdump: " << Slurp(dir_ + "/tcpdump-plain.log");
   EXPECT_TRUE(plain.find("afm-job/1") != std::string::npos);
   Sh(kBin + "/afm down");
   up_ = false;
 
   Up("--secure " + dir_ + "/pki");
   cap = StartCapture(dir_ + "/secure.pcap", dir_ + "/tcpdump-secure.log");
-  c = Sh(kBin + "/afm submit " + job + " --wait --quiet --id securejob7357 --out " + dir_ + "/secure" + As("alice"));
+  c = Sh(kBin + "/afm submit " + job + " --wait --quiet --timeout 180 --id securejob7357 --out " + dir_ + "/secure" + As("alice"));
   StopCapture(cap);
   ASSERT_EQ(c.rc, 0) << c.out;
   const std::string secure = Slurp(dir_ + "/secure.pcap");

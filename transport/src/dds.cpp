@@ -8,12 +8,14 @@
 #include <fastrtps/utils/IPLocator.h>
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <fastdds/dds/core/condition/WaitSet.hpp>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
+#include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
@@ -194,6 +196,53 @@ Requester Requester::FromPartition(const std::string& partition) {
 // list), forgets it when the writer goes.
 class DdsNode::Discovery : public dds::DomainParticipantListener {
  public:
+  explicit Discovery(std::string name) : name_(std::move(name)), trace_(std::getenv("AFM_DDS_LOG") != nullptr) {}
+  // AFM_DDS_LOG set: every remote participant's discovery and authentication on stderr.
+  void on_participant_discovery(dds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
+    using P = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo;
+    std::ostringstream g;
+    g << info.info.m_guid;
+    if (trace_)
+      std::fprintf(stderr, "[dds %s] participant %s %s (status %d)\n", name_.c_str(), info.info.m_participantName.c_str(), g.str().c_str(),
+                   static_cast<int>(info.status));
+    std::lock_guard<std::mutex> l(mu_);
+    if (info.status == P::REMOVED_PARTICIPANT || info.status == P::DROPPED_PARTICIPANT) {
+      peers_.erase(g.str());
+      return;
+    }
+    Peer& p = peers_[g.str()];
+    p.name = info.info.m_participantName.to_string();
+    if (p.discovered_s == 0) p.discovered_s = NowS();
+#if HAVE_SECURITY
+    p.secure = !info.info.identity_token_.class_id().empty();
+#endif
+  }
+  void onParticipantAuthentication(dds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override {
+    const bool ok = info.status == eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::AUTHORIZED_PARTICIPANT;
+    std::ostringstream g;
+    g << info.guid;
+    if (trace_)
+      std::fprintf(stderr, "[dds %s] participant %s %s\n", name_.c_str(), g.str().c_str(), ok ? "authenticated" : "NOT authenticated");
+    std::lock_guard<std::mutex> l(mu_);
+    Peer& p = peers_[g.str()];
+    if (p.discovered_s == 0) p.discovered_s = NowS();
+    p.secure = true;
+    p.auth = ok ? 1 : 2;
+  }
+  std::vector<std::string> Stuck(double older_than_s) const {
+    std::vector<std::string> out;
+    const double now = NowS();
+    std::lock_guard<std::mutex> l(mu_);
+    for (const auto& [g, p] : peers_)
+      if (p.secure && p.auth == 0 && now - p.discovered_s >= older_than_s) out.push_back(p.name);
+    return out;
+  }
+  bool Ready(const std::string& name, bool secure) const {
+    std::lock_guard<std::mutex> l(mu_);
+    for (const auto& [g, p] : peers_)
+      if (p.name == name && (!secure || p.auth == 1)) return true;
+    return false;
+  }
   void on_publisher_discovery(dds::DomainParticipant*, eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
     using W = eprosima::fastrtps::rtps::WriterDiscoveryInfo;
     std::ostringstream g;
@@ -215,9 +264,23 @@ class DdsNode::Discovery : public dds::DomainParticipantListener {
  private:
   mutable std::mutex mu_;
   std::map<std::string, std::string> partitions_;
+  struct Peer {
+    std::string name;
+    double discovered_s = 0;  // steady clock
+    bool secure = false;      // announced an identity token (DDS Security)
+    int auth = 0;             // 0 handshake pending, 1 authenticated, 2 refused
+  };
+  std::map<std::string, Peer> peers_;  // by GUID
+  std::string name_;
+  bool trace_;
+  static double NowS() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 };
 
 std::string DdsNode::PartitionOfWriter(const std::string& guid) const { return discovery_ ? discovery_->PartitionOf(guid) : ""; }
+std::vector<std::string> DdsNode::StuckHandshakes(double older_than_s) const {
+  return secure() && discovery_ ? discovery_->Stuck(older_than_s) : std::vector<std::string>{};
+}
+bool DdsNode::PeerReady(const std::string& participant_name) const { return discovery_ && discovery_->Ready(participant_name, secure()); }
 
 // The partitions of libs/security (the same the permissions grant).
 static security::Identity IdentityOf(const DdsConfig& c) {
@@ -240,6 +303,12 @@ std::vector<std::string> DdsNode::ReaderPartitions(const std::string& topic) con
 Result<std::unique_ptr<DdsNode>> DdsNode::Create(const DdsConfig& cfg, const std::string& name) {
   std::unique_ptr<DdsNode> n(new DdsNode());
   n->cfg_ = cfg;
+  // AFM_DDS_LOG=warning|info: Fast DDS's own log on stderr (default: its errors only).
+  if (const char* lv = std::getenv("AFM_DDS_LOG")) {
+    const std::string l = lv;
+    if (l == "warning") dds::Log::SetVerbosity(dds::Log::Kind::Warning);
+    if (l == "info") dds::Log::SetVerbosity(dds::Log::Kind::Info);
+  }
   dds::DomainParticipantQos pq;
   pq.name(name + "@" + cfg.instrument);
   pq.transport().use_builtin_transports = false;
@@ -260,7 +329,7 @@ Result<std::unique_ptr<DdsNode>> DdsNode::Create(const DdsConfig& cfg, const std
   pq.wire_protocol().builtin.discovery_config.leaseDuration = {10, 0};
   pq.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod = {1, 0};
   if (!cfg.identity_dir.empty()) AddSecurity(cfg.identity_dir, &pq);
-  n->discovery_ = std::make_unique<Discovery>();
+  n->discovery_ = std::make_unique<Discovery>(name);
   n->participant_ =
       dds::DomainParticipantFactory::get_instance()->create_participant(cfg.domain_id, pq, n->discovery_.get(), dds::StatusMask::none());
   if (n->participant_ == nullptr && !cfg.identity_dir.empty())
@@ -393,6 +462,11 @@ int ReaderMatched(dds::DataReader* r) {
   dds::SubscriptionMatchedStatus s;
   r->get_subscription_matched_status(s);
   return s.current_count;
+}
+
+bool WaitAcked(dds::DataWriter* w, std::chrono::milliseconds timeout) {
+  const auto secs = std::chrono::duration<double>(timeout).count();
+  return w->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(secs)) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
 }
 
 bool WaitReaderData(dds::DataReader* r, std::chrono::milliseconds timeout) {

@@ -177,6 +177,7 @@ bool TakeRaw(eprosima::fastdds::dds::DataReader* r, void* data);
 // As TakeRaw; *writer_guid: the sample's writer (16 bytes as text).
 bool TakeRawFrom(eprosima::fastdds::dds::DataReader* r, void* data, std::string* writer_guid);
 int WriterMatched(eprosima::fastdds::dds::DataWriter* w);
+bool WaitAcked(eprosima::fastdds::dds::DataWriter* w, std::chrono::milliseconds timeout);
 int ReaderMatched(eprosima::fastdds::dds::DataReader* r);
 bool WaitReaderData(eprosima::fastdds::dds::DataReader* r, std::chrono::milliseconds timeout);
 }  // namespace detail
@@ -190,6 +191,9 @@ class Writer {
   bool Write(const T& v) const { return w_ != nullptr && detail::WriteRaw(w_, const_cast<T*>(&v)); }
   int matched() const { return w_ ? detail::WriterMatched(w_) : 0; }
   bool valid() const { return w_ != nullptr; }
+  // Reliable writer: waits until every matched reader acknowledged what was written (a client
+  // about to exit: its request has reached the service). False at timeout.
+  bool WaitAcked(std::chrono::milliseconds timeout) const { return w_ != nullptr && detail::WaitAcked(w_, timeout); }
 
  private:
   eprosima::fastdds::dds::DataWriter* w_ = nullptr;
@@ -246,6 +250,16 @@ class DdsNode {
   // The partition of a discovered remote writer (by its GUID as TakeRawFrom gives it); empty
   // when it is in the default partition or not known.
   std::string PartitionOfWriter(const std::string& guid) const;
+  // DDS Security: the names (e.g. "afm-scan@lab") of remote secure participants discovered at
+  // least older_than_s ago whose authentication handshake has neither completed nor failed.
+  // Fast DDS 2.9.1 can lose a handshake's state for good (its resend timer races the processing
+  // of the handshake: SecurityManager::resend_handshake_message_token puts back an empty state
+  // it took while another thread held the real one), and only a new participant (a new GUID)
+  // authenticates again: clients make a new node (cli Client::Renew), services restart
+  // (services/common/service.hpp). Empty on a plain node.
+  std::vector<std::string> StuckHandshakes(double older_than_s) const;
+  // Whether a participant of that name is discovered and (on a secure node) authenticated.
+  bool PeerReady(const std::string& participant_name) const;
   const DdsConfig& config() const { return cfg_; }
   bool secure() const { return !cfg_.identity_dir.empty(); }
   const std::string& instrument() const { return cfg_.instrument; }
