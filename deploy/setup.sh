@@ -15,6 +15,7 @@ PACKAGES=(
   cyclonedds-dev cyclonedds-tools tcpdump openssl
   clang-format-14 valgrind
   clang-14 libclang-rt-14-dev
+  libfreetype-dev fonts-dejavu-core zlib1g-dev
 )
 
 missing=()

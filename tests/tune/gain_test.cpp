@@ -105,6 +105,10 @@ TEST(TuningExample, BandwidthFollowsKiTimesDcGain) {
   // integral gain (gain.hpp); in that convention the bisection's gain is the thesis's 4600 1/s.
   EXPECT_NEAR(ex->ki_thesis_convention, 4600, 0.15 * 4600);
   EXPECT_NEAR(ex->selection.v_min_m_s * 1e6, 9.2, 0.2 * 9.2);
+  // The upper speed: (6.25) as printed, with the thesis's ki and k_zp 131 nm/V, is the thesis's
+  // 307 um/s; the loop's own ramp-error bound is DCgain ki / ki_thesis = 0.15 of it.
+  EXPECT_NEAR(ex->v_max_printed_6_25_m_s * 1e6, 307, 0.2 * 307);
+  EXPECT_NEAR(ex->selection.v_max_m_s / ex->v_max_printed_6_25_m_s, 0.3 / 2, 1e-9);
   ASSERT_EQ(ex->family.size(), 20u);
   for (const auto& p : ex->family) {
     const double flat = p.ki_per_s * 0.3 / (2 * kPi);

@@ -84,6 +84,27 @@ uint32_t Adler32(const uint8_t* d, size_t n) {
   return (b << 16) | a;
 }
 
+std::string PngContainer(uint32_t w, uint32_t h, uint8_t color_type, const std::string& zlib_stream) {
+  std::string png("\x89PNG\r\n\x1a\n", 8);
+  auto chunk = [&](const char* type, const std::string& data) {
+    PutBe32(&png, static_cast<uint32_t>(data.size()));
+    std::string td(type, 4);
+    td += data;
+    png += td;
+    PutBe32(&png, Crc32(reinterpret_cast<const uint8_t*>(td.data()), td.size()));
+  };
+  std::string ihdr;
+  PutBe32(&ihdr, w);
+  PutBe32(&ihdr, h);
+  ihdr.push_back('\x08');  // 8 bits per sample
+  ihdr.push_back(static_cast<char>(color_type));
+  ihdr += std::string("\x00\x00\x00", 3);  // deflate, adaptive filters, no interlace
+  chunk("IHDR", ihdr);
+  chunk("IDAT", zlib_stream);
+  chunk("IEND", "");
+  return png;
+}
+
 std::string PngBytes(const std::vector<uint8_t>& gray, int w, int h) {
   // Raw scanlines: filter byte 0 + row.
   std::string raw;
@@ -109,22 +130,7 @@ std::string PngBytes(const std::vector<uint8_t>& gray, int w, int h) {
   } while (pos < raw.size());
   PutBe32(&z, Adler32(reinterpret_cast<const uint8_t*>(raw.data()), raw.size()));
 
-  std::string png("\x89PNG\r\n\x1a\n", 8);
-  auto chunk = [&](const char* type, const std::string& data) {
-    PutBe32(&png, static_cast<uint32_t>(data.size()));
-    std::string td(type, 4);
-    td += data;
-    png += td;
-    PutBe32(&png, Crc32(reinterpret_cast<const uint8_t*>(td.data()), td.size()));
-  };
-  std::string ihdr;
-  PutBe32(&ihdr, static_cast<uint32_t>(w));
-  PutBe32(&ihdr, static_cast<uint32_t>(h));
-  ihdr += std::string("\x08\x00\x00\x00\x00", 5);  // 8 bit, grayscale, deflate, no filter, no interlace
-  chunk("IHDR", ihdr);
-  chunk("IDAT", z);
-  chunk("IEND", "");
-  return png;
+  return PngContainer(static_cast<uint32_t>(w), static_cast<uint32_t>(h), 0, z);
 }
 
 Status WritePngPreview(const std::string& path, const Image& im) {

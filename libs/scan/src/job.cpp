@@ -153,7 +153,7 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path, const PathPoli
   if (const Json* o = r.object("options", false)) {
     // The three option fields of several shapes are read by hand; the reader sees the rest.
     Json rest = *o;
-    for (const char* k : {"creep_compensation", "feedforward", "variable_speed"}) rest.erase(k);
+    for (const char* k : {"creep_compensation", "feedforward", "variable_speed", "image_png"}) rest.erase(k);
     JsonReader orr(rest, r.path_of("options"));
     auto has = [&](const char* k) { return o->contains(k); };
     if (has("creep_compensation")) {
@@ -201,6 +201,13 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path, const PathPoli
         orr.merge(vs.status());
       else
         job.scan.variable = *vs;
+    }
+    if (has("image_png")) {  // the PNG figures' colour map and size (afm/scan/image_png.hpp)
+      auto ip = ImagePngOptions::FromJson((*o)["image_png"], orr.path_of("image_png"));
+      if (!ip.ok())
+        orr.merge(ip.status());
+      else
+        job.image_png = *ip;
     }
     job.tip_dilation = orr.choice_or("tip_dilation", "none", {"none", "profile", "full"});
     job.record = orr.boolean_or("record", false);

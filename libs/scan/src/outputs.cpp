@@ -1,7 +1,9 @@
 // WriteOutputs(): the job folder's files (.gsf, PNG previews, summary.json, line profile CSV/SVG).
 #include <algorithm>
+#include <cstdio>
 
 #include "afm/core/plot.hpp"
+#include "afm/scan/image_png.hpp"
 #include "afm/scan/io.hpp"
 #include "afm/scan/sim.hpp"
 
@@ -23,7 +25,15 @@ Status WriteOutputs(const Job& job, const SimResult& r, const std::string& dir) 
       const std::string base = dir + "/" + dn[d] + "_" + ChannelName(static_cast<Channel>(c));
       const std::string title = std::string(dn[d]) + " " + ChannelName(static_cast<Channel>(c));
       AFM_RETURN_IF_ERROR(WriteGsf(base + ".gsf", r.images[d][c], ChannelUnit(static_cast<Channel>(c)), title, keys));
-      if (c == kHeightVz || c == kError || c == kHeightZ) AFM_RETURN_IF_ERROR(WritePngPreview(base + ".png", r.images[d][c]));
+      if (c == kHeightVz || c == kError || c == kHeightZ) {
+        ImagePngOptions po = job.image_png;
+        const Image& im = r.images[d][c];
+        char size[96];
+        std::snprintf(size, sizeof size, "  %.3g x %.3g \xc2\xb5m, %d x %d px", im.x_real_m * 1e6, im.y_real_m * 1e6, im.nx, im.ny);
+        po.title = title + " (" + job.profile_name + ")" + size;
+        po.unit = ChannelUnit(static_cast<Channel>(c));
+        AFM_RETURN_IF_ERROR(WriteImagePng(base + ".png", im, po));
+      }
     }
   AFM_RETURN_IF_ERROR(WriteJsonFile(dir + "/summary.json", r.summary));
   // Middle line profile: image (trace, retrace) against the truth.

@@ -153,6 +153,9 @@ Result<TuningExample> ThesisTuningExample(const TuningExampleOptions& o, const c
   ex.selection = *sel;
   ex.flat_w3db_hz = sel->ki_per_s * 0.3 / (2 * kPi);
   ex.ki_thesis_convention = 2 * sel->ki_per_s;
+  // (6.25) as the thesis prints it, with its own gain: margin tan(a_p) ki_thesis k_zp / DCgain.
+  ex.v_max_printed_6_25_m_s =
+      sel->margin_V * std::tan(in.tip_half_angle_rad) * ex.ki_thesis_convention * in.k_zp_m_per_V / in.dc_gain_V_per_V;
   for (double fr : {300.0, 380.0, 450.0, 550.0, 700.0})
     for (double z : {0.02, 0.05, 0.1, 0.2}) {
       GainInputs f = in;

@@ -24,6 +24,9 @@ Status WriteGsf(const std::string& path, const Image& im, const std::string& z_u
 
 uint32_t Crc32(const uint8_t* data, size_t n, uint32_t crc = 0);
 uint32_t Adler32(const uint8_t* data, size_t n);
+// A PNG file around a zlib stream of filtered scanlines: signature, IHDR (8 bits per sample,
+// color_type 0 grayscale or 2 RGB), one IDAT, IEND, each chunk with its CRC-32.
+std::string PngContainer(uint32_t width, uint32_t height, uint8_t color_type, const std::string& zlib_stream);
 // PNG of an 8-bit grayscale raster (row-major, width x height).
 std::string PngBytes(const std::vector<uint8_t>& gray, int width, int height);
 // Plane-levelled preview of an image.

@@ -13,6 +13,7 @@
 #include "afm/core/status.hpp"
 #include "afm/physics/profile.hpp"
 #include "afm/physics/sample.hpp"
+#include "afm/scan/image_png.hpp"
 #include "afm/scan/sequence.hpp"
 #include "afm/scan/trajectory.hpp"
 
@@ -40,8 +41,9 @@ struct Job {
   bool creep_compensation = false;
   Json creep_params;  // {"pole_hz", "zero_hz", "rolloff_hz"}
   bool feedforward = false;
-  Json feedforward_params;  // {"gain", "mirror"}
-  bool record = false;      // options.record: the raster as afm-recording/1 (recorder.hpp)
+  Json feedforward_params;    // {"gain", "mirror"}
+  bool record = false;        // options.record: the raster as afm-recording/1 (recorder.hpp)
+  ImagePngOptions image_png;  // options.image_png: {"colormap", "min_long_side_px"} of the PNG figures
   // Replay job ({"schema", "replay": {"recording": PATH}, "controller"?, "seed"?}): the recorded
   // raster of PATH (written with options.record) is played instead of simulated (replay.hpp);
   // every other field is the recorded job's (its sidecar's "job").

@@ -94,6 +94,11 @@ struct TuningExample {
   double thesis_ki_w3db_hz = 0, thesis_ki_su_above_w0 = 0;
   // The selected gain in the thesis's convention (see above): 2 selection.ki_per_s.
   double ki_thesis_convention = 0;
+  // The upper speed by (6.25) as printed, margin tan(a_p) ki_thesis k_zp / DCgain, m/s: the
+  // thesis's 307 um/s with k_zp 131 nm/V. The loop's own ramp-error bound (selection.v_max_m_s,
+  // control::ScanSpeedRangeI, checked by simulation) is DCgain x ki / ki_thesis = 0.15 x that:
+  // with the thesis's convention for ki the printed form is optimistic by 2 / DCgain.
+  double v_max_printed_6_25_m_s = 0;
 };
 Result<TuningExample> ThesisTuningExample(const TuningExampleOptions& o = {}, const control::LoopOptions& lo = {});
 
