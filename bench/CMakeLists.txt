@@ -14,3 +14,6 @@ add_dependencies(instrument_bench afm-controller afm-scan)
 target_link_libraries(load_bench PRIVATE afm_transport afm_jobs)
 target_compile_definitions(load_bench PRIVATE AFM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 add_dependencies(load_bench afm afm-plant afm-controller afm-scan afm-tuner)
+# The sweep benchmark runs `afm sweep` and `afm sim` (issue 15).
+target_compile_definitions(sweep_bench PRIVATE AFM_BIN_DIR="${CMAKE_BINARY_DIR}/bin" AFM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(sweep_bench afm)

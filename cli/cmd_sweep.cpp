@@ -1,0 +1,243 @@
+// `afm sweep SWEEP.json [--out DIR] [--jobs N]`: the points of a sweep (afm/scan/sweep.hpp) run
+// as `afm sim` processes, at most N at a time (the local engine), each in DIR/points/pNNNNN/ with
+// its job.json; a point whose point.json says done for the same job is skipped (an interrupted
+// sweep resumes); the table DIR/sweep.csv + sweep.json (the point's parameters, status and
+// figures) and DIR/sweep.svg (each figure against the first axis) gathered at the end. Each point
+// is an ordinary `afm sim` run, so its files are those of running it alone.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <thread>
+
+#include "afm/core/json.hpp"
+#include "afm/core/plot.hpp"
+#include "afm/scan/sweep.hpp"
+#include "command.hpp"
+#include "instrument.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using afm::Json;
+
+volatile sig_atomic_t g_interrupted = 0;
+void OnInt(int) { g_interrupted = 1; }
+
+std::string PointDir(const std::string& out, size_t i) {
+  char b[32];
+  std::snprintf(b, sizeof b, "/points/p%05zu", i);
+  return out + b;
+}
+
+bool Done(const std::string& dir, const Json& job) {
+  auto pj = afm::ReadJsonFile(dir + "/point.json");
+  return pj.ok() && pj->value("status", std::string()) == "done" && pj->contains("job") && (*pj)["job"] == job &&
+         fs::exists(dir + "/summary.json");
+}
+
+std::string Csv(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
+std::string Eta(double s) {
+  char b[32];
+  if (!std::isfinite(s) || s < 0) return "?";
+  std::snprintf(b, sizeof b, "%d:%02d", static_cast<int>(s) / 60, static_cast<int>(s) % 60);
+  return b;
+}
+
+int Sweep(const std::vector<std::string>& argv) {
+  afm::cli::Args a("sweep", "SWEEP.json [--out DIR] [--jobs N] [--quiet]");
+  a.opt("out", "", "the sweep's folder (default out/sweeps/<name of SWEEP.json>)")
+      .opt("jobs", "0", "points run at once, [1, 256] (0: one per core)")
+      .flag("quiet", "no progress line");
+  if (!a.parse(argv)) return a.exit_code();
+  if (a.positional().size() != 1) {
+    std::cerr << "afm sweep: expected one sweep file (schema afm-sweep/1; see --help and afm/scan/sweep.hpp)\n";
+    return 2;
+  }
+  double jobs_d = 0;
+  if (!a.number_ok("jobs", jobs_d, 0, 256)) return 2;
+  int jobs = static_cast<int>(jobs_d);
+  if (jobs == 0) jobs = std::max(1u, std::thread::hardware_concurrency());
+  auto sweep = afm::scan::Sweep::Load(a.positional()[0]);
+  if (!sweep.ok()) {
+    std::cerr << "afm sweep: refused: " << sweep.message() << "\n";
+    return 2;
+  }
+  auto points = sweep->Points();
+  if (!points.ok()) {
+    std::cerr << "afm sweep: refused: " << points.message() << "\n";
+    return 2;
+  }
+  const std::string out = a.get("out").empty() ? "out/sweeps/" + fs::path(a.positional()[0]).stem().string() : a.get("out");
+  if (!afm::cli::EnsureDir(out + "/points")) return 1;
+  const std::string afm_bin = afm::cli::ExeDir() + "/afm";
+  const bool quiet = a.has("quiet");
+  const size_t n = points->size();
+  std::vector<std::string> status(n, "pending");
+  std::vector<double> wall(n, 0);
+  size_t skipped = 0;
+  for (const auto& p : *points)
+    if (Done(PointDir(out, p.index), p.job)) status[p.index] = "done", ++skipped;
+  struct Running {
+    size_t index;
+    double t0;
+  };
+  std::map<pid_t, Running> running;
+  signal(SIGINT, OnInt);
+  signal(SIGTERM, OnInt);
+  const double t_start = afm::cli::Now();
+  size_t next = 0, finished = 0, failed = 0;
+  double last_print = 0;
+  auto progress = [&](bool force) {
+    if (quiet || (!force && afm::cli::Now() - last_print < 1.0)) return;
+    last_print = afm::cli::Now();
+    const size_t todo = n - skipped, left = todo - finished;
+    const double per = finished > 0 ? (afm::cli::Now() - t_start) / finished : NAN;
+    std::fprintf(stderr, "\rafm sweep: %zu/%zu points (%zu running, %zu failed, %zu done before), ETA %s   ", finished, todo,
+                 running.size(), failed, skipped, Eta(per * left).c_str());
+  };
+  while (!g_interrupted) {
+    while (running.size() < static_cast<size_t>(jobs) && next < n) {
+      const auto& p = (*points)[next++];
+      if (status[p.index] == "done") continue;
+      const std::string dir = PointDir(out, p.index);
+      std::error_code ec;
+      fs::create_directories(dir, ec);
+      fs::remove(dir + "/point.json", ec);
+      fs::remove(dir + "/sim.log", ec);
+      {
+        std::ofstream j(dir + "/job.json");
+        j << p.job.dump(2) << "\n";
+      }
+      auto pid = afm::cli::SpawnDetached({afm_bin, "sim", "--job", dir + "/job.json", "--out", dir}, dir + "/sim.log");
+      if (!pid.ok()) {
+        std::cerr << "afm sweep: " << pid.message() << "\n";
+        status[p.index] = "failed";
+        ++failed, ++finished;
+        continue;
+      }
+      running[*pid] = {p.index, afm::cli::Now()};
+      status[p.index] = "running";
+    }
+    if (running.empty()) break;
+    int st = 0;
+    const pid_t pid = waitpid(-1, &st, 0);
+    if (pid < 0) continue;  // EINTR (a signal): the loop checks g_interrupted
+    auto it = running.find(pid);
+    if (it == running.end()) continue;
+    const auto& p = (*points)[it->second.index];
+    wall[p.index] = afm::cli::Now() - it->second.t0;
+    const bool ok = WIFEXITED(st) && WEXITSTATUS(st) == 0;
+    status[p.index] = ok ? "done" : "failed";
+    Json pj = {{"schema", "afm-sweep-point/1"}, {"index", p.index}, {"status", status[p.index]}, {"wall_s", wall[p.index]}, {"job", p.job}};
+    Json params = Json::object();
+    for (size_t k = 0; k < sweep->axes.size(); ++k) params[sweep->axes[k].field] = p.params[k];
+    pj["params"] = params;
+    if (!ok) pj["log_tail"] = afm::cli::TailFile(PointDir(out, p.index) + "/sim.log", 5);
+    std::ofstream(PointDir(out, p.index) + "/point.json") << pj.dump(2) << "\n";
+    running.erase(it);
+    ++finished;
+    failed += ok ? 0 : 1;
+    progress(false);
+  }
+  if (g_interrupted) {
+    for (const auto& [pid, r] : running) kill(pid, SIGTERM);
+    for (const auto& [pid, r] : running) waitpid(pid, nullptr, 0);
+    if (!quiet) std::fprintf(stderr, "\n");
+    std::cerr << "afm sweep: interrupted; " << finished << " point(s) finished this time; run the same command again to resume\n";
+    return 130;
+  }
+  progress(true);
+  if (!quiet) std::fprintf(stderr, "\n");
+  // The table.
+  std::ofstream csv(out + "/sweep.csv");
+  csv << "point";
+  for (const auto& ax : sweep->axes) csv << "," << Csv(ax.field);
+  csv << ",status";
+  for (const auto& f : sweep->figures) csv << "," << Csv(f);
+  csv << "\n";
+  Json rows = Json::array();
+  std::vector<std::vector<double>> fig(sweep->figures.size(), std::vector<double>(n, NAN));
+  for (const auto& p : *points) {
+    const std::string dir = PointDir(out, p.index);
+    Json summary;
+    if (status[p.index] == "done") {
+      auto s = afm::ReadJsonFile(dir + "/summary.json");
+      if (s.ok()) summary = *s;
+    }
+    csv << p.index;
+    Json row = {{"point", p.index}, {"dir", dir}, {"status", status[p.index]}};
+    Json params = Json::object(), figs = Json::object();
+    for (size_t k = 0; k < sweep->axes.size(); ++k) {
+      csv << "," << Csv(afm::scan::SweepCell(p.params[k]));
+      params[sweep->axes[k].field] = p.params[k];
+    }
+    csv << "," << status[p.index];
+    for (size_t k = 0; k < sweep->figures.size(); ++k) {
+      const double v = afm::scan::SweepFigure(summary, sweep->figures[k]);
+      fig[k][p.index] = v;
+      csv << ",";
+      if (std::isfinite(v)) csv << afm::scan::SweepCell(Json(v));
+      figs[sweep->figures[k]] = std::isfinite(v) ? Json(v) : Json();
+    }
+    csv << "\n";
+    row["params"] = params;
+    row["figures"] = figs;
+    rows.push_back(row);
+  }
+  csv.close();
+  std::ifstream sweep_file(a.positional()[0]);
+  Json table = {{"schema", "afm-sweep-table/1"}, {"points", rows}, {"failed", failed}, {"skipped", skipped}};
+  std::ofstream(out + "/sweep.json") << table.dump(2) << "\n";
+  // Each figure against the first axis (when it is numeric); one series per value of the others.
+  bool numeric = true;
+  for (const auto& v : sweep->axes[0].values) numeric = numeric && v.is_number();
+  if (numeric) {
+    afm::Figure f;
+    f.title = "afm sweep: " + fs::path(a.positional()[0]).filename().string();
+    for (size_t k = 0; k < sweep->figures.size() && k < 8; ++k) {
+      afm::Panel pn{.title = sweep->figures[k], .xlabel = sweep->axes[0].field, .ylabel = sweep->figures[k]};
+      std::map<std::string, afm::Series> by;
+      for (const auto& p : *points) {
+        std::string key;
+        for (size_t q = 1; q < sweep->axes.size(); ++q)
+          key += (q > 1 ? ", " : "") + sweep->axes[q].field + " = " + afm::scan::SweepCell(p.params[q]);
+        auto& s = by[key];
+        s.label = key.empty() ? sweep->figures[k] : key;
+        s.markers = true;
+        if (std::isfinite(fig[k][p.index])) {
+          s.x.push_back(p.params[0].get<double>());
+          s.y.push_back(fig[k][p.index]);
+        }
+      }
+      for (auto& [key, s] : by)
+        if (!s.x.empty()) pn.series.push_back(s);
+      if (!pn.series.empty()) f.panels.push_back(pn);
+    }
+    if (!f.panels.empty()) {
+      auto st = afm::WriteSvg(out + "/sweep.svg", f);
+      if (!st.ok()) std::cerr << "afm sweep: " << st.message() << "\n";
+    }
+  }
+  std::printf("afm sweep: %zu points: %zu run now, %zu done before, %zu failed; table %s/sweep.csv (.json, .svg)\n", n, finished, skipped,
+              failed, out.c_str());
+  return failed > 0 ? 1 : 0;
+}
+
+}  // namespace
+
+AFM_COMMAND("sweep", "run a sweep of scan jobs (afm-sweep/1: a base job and axes) on a pool of afm sim processes; resumes", Sweep);
