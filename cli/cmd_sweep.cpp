@@ -1,6 +1,7 @@
-// `afm sweep SWEEP.json [--out DIR] [--jobs N]`: the points of a sweep (afm/scan/sweep.hpp) run
-// as `afm sim` processes, at most N at a time (the local engine), each in DIR/points/pNNNNN/ with
-// its job.json; a point whose point.json says done for the same job is skipped (an interrupted
+// `afm sweep SWEEP.json [--out DIR] [--jobs N] [--engine local|instrument]`: the points of a sweep
+// (afm/scan/sweep.hpp) run as `afm sim` processes (engine local) or as jobs submitted with `afm
+// submit --wait` to running instruments (engine instrument), at most N at a time, each in DIR/points/pNNNNN/ with
+// its point-job.json; a point whose point.json says done for the same job is skipped (an interrupted
 // sweep resumes); the table DIR/sweep.csv + sweep.json (the point's parameters, status and
 // figures) and DIR/sweep.svg (each figure against the first axis) gathered at the end. Each point
 // is an ordinary `afm sim` run, so its files are those of running it alone.
@@ -9,6 +10,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -16,6 +18,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <sstream>
 #include <thread>
 
 #include "afm/core/json.hpp"
@@ -44,6 +47,15 @@ bool Done(const std::string& dir, const Json& job) {
          fs::exists(dir + "/summary.json");
 }
 
+// "sw-<16 hex of FNV-1a over the point's job>-p<index>": at most 63 characters of afm-scan's set.
+std::string PointJobId(const afm::scan::SweepPoint& p) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : p.job.dump()) h = (h ^ c) * 1099511628211ull;
+  char b[64];
+  std::snprintf(b, sizeof b, "sw-%016llx-p%zu", static_cast<unsigned long long>(h), p.index);
+  return b;
+}
+
 std::string Csv(const std::string& s) {
   if (s.find_first_of(",\"\n") == std::string::npos) return s;
   std::string q = "\"";
@@ -61,7 +73,9 @@ std::string Eta(double s) {
 int Sweep(const std::vector<std::string>& argv) {
   afm::cli::Args a("sweep", "SWEEP.json [--out DIR] [--jobs N] [--quiet]");
   a.opt("out", "", "the sweep's folder (default out/sweeps/<name of SWEEP.json>)")
-      .opt("jobs", "0", "points run at once, [1, 256] (0: one per core)")
+      .opt("engine", "local", "local (a pool of afm sim processes) | instrument (jobs submitted to running instruments over DDS)")
+      .opt("instruments", "", "engine instrument: comma-separated instrument names, points dealt round-robin (default $AFM_INSTRUMENT)")
+      .opt("jobs", "0", "points run at once, [1, 256] (0: local one per core, instrument one per instrument)")
       .flag("quiet", "no progress line");
   if (!a.parse(argv)) return a.exit_code();
   if (a.positional().size() != 1) {
@@ -70,8 +84,32 @@ int Sweep(const std::vector<std::string>& argv) {
   }
   double jobs_d = 0;
   if (!a.number_ok("jobs", jobs_d, 0, 256)) return 2;
+  const std::string engine = a.get("engine");
+  if (engine != "local" && engine != "instrument") {
+    std::cerr << "afm sweep: --engine: '" << engine << "' unknown (allowed local, instrument)\n";
+    return 2;
+  }
+  std::vector<std::string> instruments;
+  if (engine == "instrument") {
+    std::string list = a.get("instruments");
+    if (list.empty()) list = std::getenv("AFM_INSTRUMENT") != nullptr ? std::getenv("AFM_INSTRUMENT") : "afm";
+    std::stringstream ss(list);
+    for (std::string item; std::getline(ss, item, ',');) {
+      bool ok = !item.empty() && item.size() <= 32;
+      for (char ch : item) ok = ok && (std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-');
+      if (!ok) {
+        std::cerr << "afm sweep: --instruments: '" << item.substr(0, 40) << "' is not an instrument name (1 to 32 of A-Z a-z 0-9 _ -)\n";
+        return 2;
+      }
+      instruments.push_back(item);
+    }
+    if (instruments.empty() || instruments.size() > 64) {
+      std::cerr << "afm sweep: --instruments: 1 to 64 names\n";
+      return 2;
+    }
+  }
   int jobs = static_cast<int>(jobs_d);
-  if (jobs == 0) jobs = std::max(1u, std::thread::hardware_concurrency());
+  if (jobs == 0) jobs = engine == "local" ? std::max(1u, std::thread::hardware_concurrency()) : static_cast<int>(instruments.size());
   auto sweep = afm::scan::Sweep::Load(a.positional()[0]);
   if (!sweep.ok()) {
     std::cerr << "afm sweep: refused: " << sweep.message() << "\n";
@@ -120,10 +158,17 @@ int Sweep(const std::vector<std::string>& argv) {
       fs::remove(dir + "/point.json", ec);
       fs::remove(dir + "/sim.log", ec);
       {
-        std::ofstream j(dir + "/job.json");
+        std::ofstream j(dir + "/point-job.json");
         j << p.job.dump(2) << "\n";
       }
-      auto pid = afm::cli::SpawnDetached({afm_bin, "sim", "--job", dir + "/job.json", "--out", dir}, dir + "/sim.log");
+      // local: afm sim; instrument: afm submit --wait to the point's instrument (round-robin), job
+      // id from the point's job (a resubmission of the same point is the same job to afm-scan,
+      // which answers with its state and result; a changed point is a new job).
+      auto pid = engine == "local"
+                     ? afm::cli::SpawnDetached({afm_bin, "sim", "--job", dir + "/point-job.json", "--out", dir}, dir + "/sim.log")
+                     : afm::cli::SpawnDetached(
+                           {afm_bin, "submit", dir + "/point-job.json", "--wait", "--quiet", "--id", PointJobId(p), "--out", dir},
+                           dir + "/sim.log", {{"AFM_INSTRUMENT", instruments[p.index % instruments.size()]}});
       if (!pid.ok()) {
         std::cerr << "afm sweep: " << pid.message() << "\n";
         status[p.index] = "failed";
@@ -200,8 +245,7 @@ int Sweep(const std::vector<std::string>& argv) {
     rows.push_back(row);
   }
   csv.close();
-  std::ifstream sweep_file(a.positional()[0]);
-  Json table = {{"schema", "afm-sweep-table/1"}, {"points", rows}, {"failed", failed}, {"skipped", skipped}};
+  Json table = {{"schema", "afm-sweep-table/1"}, {"engine", engine}, {"points", rows}, {"failed", failed}, {"skipped", skipped}};
   std::ofstream(out + "/sweep.json") << table.dump(2) << "\n";
   // Each figure against the first axis (when it is numeric); one series per value of the others.
   bool numeric = true;

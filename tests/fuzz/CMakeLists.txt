@@ -65,7 +65,8 @@ endif()
 
 # libs/scan and libs/jobs: the link closure of the targets (job parsing, admission, the queue, the
 # experiment and plant-run readers, the command decisions, the memory store).
-set(AFM_SCAN_SRC job trajectory sequence run_parts injection experiment_recording approach_run plant_runs controller_commands tune_request)
+set(AFM_SCAN_SRC job image_png_options trajectory sequence run_parts injection experiment_recording approach_run plant_runs controller_commands
+    tune_request)
 list(TRANSFORM AFM_SCAN_SRC PREPEND ${AFM_ROOT}/libs/scan/src/)
 list(TRANSFORM AFM_SCAN_SRC APPEND .cpp)
 add_library(afm_scan STATIC ${AFM_SCAN_SRC})

@@ -166,7 +166,7 @@ TEST(SweepCommand, LocalEngineEqualsEachPointRunAloneAndResumes) {
   const std::string p3 = dir + "/out/points/p00003";
   EXPECT_EQ((*table)["points"][3]["params"]["/controller/params/ki"], 700);
   EXPECT_EQ((*table)["points"][3]["params"]["/seed"], 4);
-  ASSERT_EQ(Sh(afm + " sim --job " + p3 + "/job.json --out " + dir + "/alone").rc, 0);
+  ASSERT_EQ(Sh(afm + " sim --job " + p3 + "/point-job.json --out " + dir + "/alone").rc, 0);
   int files = 0;
   for (const auto& e : fs::directory_iterator(dir + "/alone")) {
     const std::string name = e.path().filename().string();

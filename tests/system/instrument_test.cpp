@@ -41,6 +41,39 @@ namespace {
 
 using namespace afm_system;
 
+// `afm sweep --engine instrument` (issue 15): the points go as jobs to the running instrument
+// (lockstep) and the table and every point's files equal the local engine's (afm sim); run again,
+// the finished points are skipped.
+TEST_F(Instrument, SweepOnTheInstrumentGivesTheLocalEnginesTable) {
+  Up();
+  {
+    std::ofstream f(dir_ + "/sweep.json");
+    f << R"({"schema": "afm-sweep/1", "base": ")" << kJobs << R"(/small-steps.json",
+             "axes": [{"field": "/seed", "values": [3, 4]}, {"field": "/controller/params/ki", "values": [600]}]})";
+  }
+  Cmd c = Sh(kBin + "/afm sweep " + dir_ + "/sweep.json --out " + dir_ + "/local --quiet");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  c = Sh(kBin + "/afm sweep " + dir_ + "/sweep.json --out " + dir_ + "/inst --engine instrument --quiet");
+  ASSERT_EQ(c.rc, 0) << c.out << Slurp(dir_ + "/inst/points/p00000/sim.log");
+  EXPECT_TRUE(Has(c.out, "2 points: 2 run now, 0 done before, 0 failed")) << c.out;
+  EXPECT_EQ(Slurp(dir_ + "/local/sweep.csv"), Slurp(dir_ + "/inst/sweep.csv"));
+  for (const char* p : {"/points/p00000", "/points/p00001"}) {
+    int n = 0;
+    for (const auto& e : fs::directory_iterator(dir_ + "/local" + p)) {
+      const std::string name = e.path().filename().string();
+      if (name == "point.json" || name == "sim.log") continue;  // wall time; the engine's own log
+      EXPECT_TRUE(Slurp(e.path().string()) == Slurp(dir_ + "/inst" + p + "/" + name)) << p << "/" << name;
+      ++n;
+    }
+    EXPECT_GE(n, 19) << p;
+  }
+  c = Sh(kBin + "/afm sweep " + dir_ + "/sweep.json --out " + dir_ + "/inst --engine instrument --quiet");
+  EXPECT_TRUE(Has(c.out, "2 points: 0 run now, 2 done before")) << c.out;
+  c = Sh(kBin + "/afm sweep " + dir_ + "/sweep.json --out " + dir_ + "/x --engine instrument --instruments 'bad name'");
+  EXPECT_EQ(c.rc, 2) << c.out;
+  EXPECT_TRUE(Has(c.out, "--instruments")) << c.out;
+}
+
 TEST_F(Instrument, LockstepJobIsBitIdenticalToAfmSim) {
   Up();
   // A second `afm up` on the running instrument says so and does nothing.
