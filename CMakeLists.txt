@@ -25,6 +25,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(SUNDIALS 6 REQUIRED)
 find_package(Freetype REQUIRED)  # PNG figures: text (libs/scan image_png)
 find_package(ZLIB REQUIRED)      # PNG figures: compressed IDAT
+find_package(HDF5 REQUIRED COMPONENTS C)  # scan.nxs (libs/scan nexus)
 # The networked instrument (transport/, services/, examples/): iceoryx 2.0 and Fast DDS 2.9.
 find_package(fastcdr REQUIRED)
 find_package(fastrtps 2.9 REQUIRED)

@@ -16,6 +16,7 @@ PACKAGES=(
   clang-format-14 valgrind
   clang-14 libclang-rt-14-dev
   libfreetype-dev fonts-dejavu-core zlib1g-dev
+  libhdf5-dev hdf5-tools
 )
 
 missing=()

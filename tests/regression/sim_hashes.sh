@@ -18,9 +18,9 @@ for job in "$src"/examples/jobs/*.json "$src"/tests/data/jobs/*.json; do
   if ! "$afm" sim --job "$job" --out "$out" > "$work/$name.log" 2>&1; then
     echo "sim_hashes: afm sim failed on $job:"; cat "$work/$name.log"; exit 1
   fi
-  # The PNG figures are left out: since issue 15 they are renderings of the .gsf data (colour map,
-  # bars, text; tests/scan/image_png_test.cpp), no longer the grey previews of 87088b6.
-  (cd "$out" && find . -type f ! -name '*.png' | LC_ALL=C sort | xargs sha256sum) | sed "s|  \./|  $name/|" >> "$got"
+  # The PNG figures and scan.nxs are left out: since issue 15 they are renderings / copies of the
+  # .gsf data (tests/scan/image_png_test.cpp, tests/scan/nexus_test.cpp), which 87088b6 did not write.
+  (cd "$out" && find . -type f ! -name '*.png' ! -name '*.nxs' | LC_ALL=C sort | xargs sha256sum) | sed "s|  \./|  $name/|" >> "$got"
 done
 if [ "$mode" = "--record" ]; then
   cp "$got" "$ref"; echo "sim_hashes: recorded $(wc -l < "$ref") files into $ref"; exit 0

@@ -13,10 +13,15 @@
 #include <sstream>
 
 #include "afm/scan/sweep.hpp"
+#include "cli_helpers.hpp"
 
 using namespace afm;
 using namespace afm::scan;
 namespace fs = std::filesystem;
+
+using afm_test::Cmd;
+using afm_test::Sh;
+using afm_test::Slurp;
 
 namespace {
 
@@ -27,28 +32,6 @@ Json Base() {
 }
 
 Json Doc(const Json& axes) { return {{"schema", "afm-sweep/1"}, {"base", Base()}, {"axes", axes}}; }
-
-std::string Slurp(const std::string& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-struct Cmd {
-  int rc;
-  std::string out;
-};
-Cmd Sh(const std::string& c) {
-  Cmd r{0, ""};
-  FILE* p = popen((c + " 2>&1").c_str(), "r");
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
 
 }  // namespace
 

@@ -5,6 +5,7 @@
 #include "afm/core/plot.hpp"
 #include "afm/scan/image_png.hpp"
 #include "afm/scan/io.hpp"
+#include "afm/scan/nexus.hpp"
 #include "afm/scan/sim.hpp"
 
 namespace afm::scan {
@@ -36,6 +37,7 @@ Status WriteOutputs(const Job& job, const SimResult& r, const std::string& dir) 
       }
     }
   AFM_RETURN_IF_ERROR(WriteJsonFile(dir + "/summary.json", r.summary));
+  AFM_RETURN_IF_ERROR(WriteNexus(dir + "/" + kNexusFileName, job, r));  // every channel in one NeXus/HDF5 file
   // Middle line profile: image (trace, retrace) against the truth.
   const Image& ht = r.images[kTrace][kHeightVz];
   const int row = ht.ny / 2;
