@@ -790,7 +790,9 @@ TEST_F(Instrument, SubmissionIsIdempotentAndAnIdIsNeverReusedAcrossRestarts) {
 // `afm submit --wait` goes on and gets the whole result.
 TEST_F(Instrument, AResultQueryOfARunningJobAnswersNotFinishedAndTheOwnersWaitGoesOn) {
   Up();
-  const std::string job = JobWith(dir_, "mid", "long-steps.json", {{"scan", {{"lines", 48}}}});
+  // 160 lines (about 6 s in lockstep here): CI once saw a 48-line job end before the fetch's
+  // participant had found afm-scan, and the fetch then got the finished result.
+  const std::string job = JobWith(dir_, "mid", "long-steps.json", {{"scan", {{"lines", 160}}}});
   std::atomic<bool> ended{false};
   Cmd w;
   std::thread owner([&] {
