@@ -1,0 +1,251 @@
+// afm-tuner's procedures (the request kinds of services/tuner/main.cpp): each runs its experiments
+// through afm-plant (PlantRun over DDS, the injection waveform over shared memory) and returns its
+// result document or a refusal; the math is in libs (scan, tune, doctor). Included once, by main.cpp.
+#pragma once
+#include <atomic>
+#include <filesystem>
+#include <string>
+#include <thread>
+#include "../common/service.hpp"
+#include "afm/core/json_limits.hpp"
+#include "afm/core/validate.hpp"
+#include "afm/doctor/request.hpp"
+#include "afm/recording/recording.hpp"
+#include "afm/scan/auto_tune.hpp"
+#include "afm/scan/tune_request.hpp"
+#include "afm/transport/messages.hpp"
+#include "afm/tune/curve_file.hpp"
+#include "afm/tune/force_curve.hpp"
+
+namespace afm_tuner {
+
+constexpr const char* kSvc = "afm-tuner";
+
+struct PlantPort {
+  afm::transport::Writer<afm::msg::PlantRun> run;
+  afm::transport::Reader<afm::msg::PlantRunStatus> status;
+  std::unique_ptr<afm::transport::ShmInjectionPublisher> injection;  // the injection port's waveform
+};
+
+// Loads a recording of this machine; input (non-empty): the column taken as u; nominal (non-null):
+// the nominal model instead of the recording's.
+inline afm::Result<afm::recording::Recording> Load(const std::string& sidecar, const std::string& input, const afm::Json* nominal) {
+  auto j = afm::ReadJsonFile(sidecar);  // a regular file within kFileJsonLimits
+  if (!j.ok()) return j.status().WithPrefix("request.recording");
+  if (!input.empty()) (*j)["input"] = input;
+  if (nominal != nullptr) (*j)["nominal"] = *nominal;
+  return afm::recording::ParseRecording(*j, std::filesystem::path(sidecar).parent_path().string(), sidecar);
+}
+
+// An injection experiment run and recorded by afm-plant (engage, hold with r[k] added to Vz):
+// returns the plant's result ({"recording": sidecar, "sequence", ...}).
+// Waits for the end of afm-plant's run id: its result document, or the plant's failure, a
+// deadline (limit_s, "what" names the run) or the service's stop.
+inline afm::Result<afm::Json> WaitPlantEnd(afm::transport::DdsNode& n, PlantPort& p, const std::string& id, double limit_s,
+                                           const char* what) {
+  using namespace afm;
+  msg::PlantRunStatus st;
+  const double t0 = services::NowS();
+  Result<Json> out =
+      Status::DeadlineExceeded(std::string("afm-plant did not finish the ") + what + " within " + std::to_string(limit_s) + " s");
+  for (bool ended = false; !ended && services::NowS() - t0 < limit_s && !services::g_stop.load();) {
+    p.status.Wait(std::chrono::milliseconds(100));
+    while (p.status.Take(&st)) {
+      if (!transport::ForMe(n, st) || st.job_id() != id) continue;
+      if (st.state() == msg::PLANT_FAILED) {
+        out = Status::Make(transport::CodeOf(st.fault()), "afm-plant: " + st.reason());
+        ended = true;
+      } else if (st.state() == msg::PLANT_DONE) {
+        out = ParseJsonText(st.result_json(), kSequenceResultJsonLimits, "afm-plant result");
+        ended = true;
+      }
+    }
+  }
+  return out;
+}
+
+inline afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
+                                            const std::string& path, const std::string& id, const afm::PathPolicy& files,
+                                            afm::scan::InjectionSpec* spec_out) {
+  using namespace afm;
+  auto plan = scan::ReadExperimentPlan(x, path, files);
+  if (!plan.ok()) return plan.status();
+  const scan::InjectionSpec* spec = &plan->injection;
+  if (spec_out) *spec_out = *spec;
+  if (p.run.matched() == 0) return Status::Unavailable("afm-plant is not running");
+  // The signal analyser's source (thesis Fig. 4-7) is here: the waveform at the instrument's
+  // sample rate, streamed to afm-plant's injection port as InjectionBlocks.
+  auto setup = scan::Configure(plan->job);
+  if (!setup.ok()) return setup.status();
+  const double fs = 1.0 / setup->plant->sample_period_s();
+  AFM_RETURN_IF_ERROR(spec->Validate(fs));
+  const std::vector<double> wave = scan::InjectionWaveform(*spec, fs);
+  auto run = transport::NewMessage<msg::PlantRun>(n);
+  run.job_id(id);
+  run.kind(msg::PLANT_RUN_EXPERIMENT);
+  run.job_json(
+      Json{{"job", x.job}, {"injection", x.injection}, {"record_dir", files.write_root + "/recordings"}, {"injection_source", "shm"}}
+          .dump());
+  run.mode(msg::RUN_CLOCK_DEFAULT);
+  std::atomic<bool> stop_stream{false};
+  std::thread streamer([&] { p.injection->Stream(id, wave, &stop_stream); });
+  p.run.Write(run);
+  Result<Json> out = WaitPlantEnd(n, p, id, 120 + 20 * (spec->duration_s + spec->settle_s), "experiment");
+  stop_stream.store(true);
+  streamer.join();
+  return out;
+}
+
+inline afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                                  const afm::PathPolicy& files) {
+  using namespace afm;
+  auto x = scan::ReadFrfRequest(req);
+  if (!x.ok()) return x.status();
+  scan::InjectionSpec spec;
+  auto res = RunExperiment(n, p, *x, "request", id, files, &spec);
+  if (!res.ok()) return res.status();
+  const std::string sidecar = res->at("recording").get<std::string>();
+  auto by_r = Load(sidecar, "r_V", nullptr);
+  auto by_vz = Load(sidecar, "vz_V", nullptr);
+  if (!by_r.ok()) return by_r.status();
+  if (!by_vz.ok()) return by_vz.status();
+  scan::ExperimentRecord er;
+  er.sample_rate_hz = by_r->sample_rate_hz;
+  er.r_V = by_r->u;
+  er.psd_V = by_r->y;
+  er.vz_V = by_vz->u;
+  const scan::MeasuredFrf frf = scan::FrfFromInjection(er, spec.f_min_hz, spec.f_max_hz);
+  Json out;
+  out["schema"] = "afm-frf/1";
+  out["recording"] = sidecar;
+  out["samples"] = er.r_V.size();
+  out["sample_rate_hz"] = er.sample_rate_hz;
+  out["injection"] = x->injection;
+  out["engage_dc_gain_V_per_V"] = (*res)["sequence"]["engage"]["dc_gain_V_per_V"];
+  out["injection_source"] = res->value("injection_source", std::string());
+  out["injection_late_samples"] = res->value("injection_late_samples", uint64_t{0});
+  out["frf"] = scan::ToJson(frf);
+  return out;
+}
+
+// The model doctor on a recording of this machine, or on an experiment recorded first; the
+// nominal model is the recording's unless the request gives one.
+// TUNE_APPROACH (thesis 6.5 step 2): afm-plant runs one open-loop approach/retract
+// (scan/approach_run.hpp) and writes it; the curve is read back from the file and analysed here
+// (tune/force_curve.hpp) from the measured control volts and PSD volts only.
+inline afm::Result<afm::Json> Approach(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                                       const afm::PathPolicy& files) {
+  using namespace afm;
+  auto job = scan::ReadApproachRequest(req);
+  if (!job.ok()) return job.status();
+  auto checked = scan::Job::FromJson(*job, "request.job", &files);
+  if (!checked.ok()) return checked.status();
+  if (p.run.matched() == 0) return Status::Unavailable("afm-plant is not running");
+  auto run = transport::NewMessage<msg::PlantRun>(n);
+  run.job_id(id);
+  run.kind(msg::PLANT_RUN_APPROACH);
+  run.job_json(Json{{"job", *job}, {"record_dir", files.write_root + "/recordings"}}.dump());
+  run.mode(msg::RUN_CLOCK_DEFAULT);
+  p.run.Write(run);
+  auto res = WaitPlantEnd(n, p, id, 120, "approach");
+  if (!res.ok()) return res.status();
+  const std::string csv = res->value("curve", std::string());
+  auto allowed = files.ResolveFile(csv, "afm-plant result.curve");  // a file of the data folder
+  if (!allowed.ok()) return allowed.status();
+  auto curve = tune::ReadForceCurveFile(*allowed);
+  if (!curve.ok()) return curve.status();
+  auto a = tune::AnalyzeForceCurve(*curve);
+  // Stop reasons (the plant has retracted the probe in every case).
+  if (!res->value("triggered", false)) {
+    if (!a.ok())
+      return Status::FailedPrecondition(
+          "no contact: the approach reached the end of the Z range (+10 V) without touching the sample; the probe is retracted "
+          "(bring the sample closer or lower job.engage.start_gap_nm)");
+    return Status::FailedPrecondition("set-point not reached: contact at Vz " + FormatFixed(a->contact_z, 3) +
+                                      " V, but the deflection rose only " + FormatFixed(a->rise, 3) +
+                                      " V before +10 V; the probe is retracted (lower job.setpoint)");
+  }
+  if (!a.ok()) return a.status();
+  Json out;
+  out["schema"] = "afm-approach/1";
+  out["curve"] = *allowed;
+  out["instrument_s"] = res->value("instrument_s", 0.0);
+  out["analysis"] = a->ToJson();
+  // The thesis's names (6.5 step 2): DC gain near zero force, pull-off deflection, noise.
+  out["dc_gain_V_per_V"] = a->slope;
+  out["pull_off_V"] = a->pull_off_y;
+  out["noise_pp_V"] = a->noise_pp;
+  out["noise_rms_V"] = a->noise_rms;
+  out["contact_vz_V"] = a->contact_z;
+  return out;
+}
+
+// TUNE_GAIN (thesis 6.5 steps 2-5; scan/auto_tune.hpp): the approach (as TUNE_APPROACH), the
+// injection experiment (as TUNE_FRF, 12 s by default), then scan::SelectFromMeasurements on what
+// was measured, read back from afm-plant's files exactly as scan::RunGainProcedure does in one
+// process. The PSD does not see the scanner's bending in air: step 1 is read in contact.
+inline afm::Result<afm::Json> Gain(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                                   const afm::PathPolicy& files) {
+  using namespace afm;
+  auto g = scan::ReadGainRequest(req);
+  if (!g.ok()) return g.status();
+  auto job = scan::Job::FromJson(g->experiment.job, "request.job", &files);
+  if (!job.ok()) return job.status();
+  const double t0 = services::NowS();
+  auto ap = Approach(n, p, Json{{"job", g->experiment.job}}, id.substr(0, 60) + "-a", files);
+  if (!ap.ok()) return ap.status().WithPrefix("approach");
+  auto curve = tune::ReadForceCurveFile((*ap)["curve"].get<std::string>());
+  if (!curve.ok()) return curve.status();
+  auto a = tune::AnalyzeForceCurve(*curve);
+  if (!a.ok()) return a.status();
+  scan::ExperimentFields x = g->experiment;
+  x.injection = scan::GainProcedureInjection(x.injection);
+  scan::InjectionSpec spec;
+  auto res = RunExperiment(n, p, x, "request", id, files, &spec);
+  if (!res.ok()) return res.status().WithPrefix("frf");
+  const std::string sidecar = res->at("recording").get<std::string>();
+  auto allowed = files.ResolveFile(sidecar, "afm-plant result.recording");
+  if (!allowed.ok()) return allowed.status();
+  auto er = scan::ReadExperimentRecord(*allowed);
+  if (!er.ok()) return er.status();
+  auto seq = scan::SequenceResult::FromJson((*res)["sequence"]);
+  if (!seq.ok()) return seq.status().WithPrefix("afm-plant result.sequence");
+  er->sequence = std::move(*seq);
+  scan::GainProcedureOptions o;
+  o.delta = g->delta;
+  o.smallest_setpoint = g->smallest_setpoint;
+  auto sel = scan::SelectFromMeasurements(*a, *er, spec, *job, o);
+  if (!sel.ok()) return sel.status();
+  Json out = sel->ToJson();
+  out["curve"] = (*ap)["curve"];
+  out["frf"]["recording"] = sidecar;
+  out["frf"]["injection"] = x.injection;
+  out["inputs"]["setpoint"] = g->smallest_setpoint ? "smallest" : "job";
+  out["instrument_s"] = (*ap)["instrument_s"].get<double>() + static_cast<double>(er->sequence.samples) / er->sample_rate_hz;
+  out["wall_s"] = services::NowS() - t0;
+  return out;
+}
+
+inline afm::Result<afm::Json> Doctor(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                                     const afm::PathPolicy& files) {
+  using namespace afm;
+  auto d = doctor::ReadDoctorRequest(req, files);
+  if (!d.ok()) return d.status();
+  std::string rec_path = d->recording;
+  if (d->experiment) {
+    auto res = RunExperiment(n, p, {d->experiment_job, d->experiment_injection}, "request.experiment", id, files, nullptr);
+    if (!res.ok()) return res.status();
+    rec_path = res->at("recording").get<std::string>();
+    auto allowed = files.ResolveFile(rec_path, "request.recording");  // a recording of an allowed folder
+    if (!allowed.ok()) return allowed.status();
+  }
+  auto rec = Load(rec_path, "", d->has_nominal ? &d->nominal : nullptr);
+  if (!rec.ok()) return rec.status();
+  auto rep = doctor::Diagnose(*rec, d->options);
+  if (!rep.ok()) return rep.status();
+  Json out = rep->ToJson();
+  out["recording"] = rec_path;
+  return out;
+}
+
+}  // namespace afm_tuner
