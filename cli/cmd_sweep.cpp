@@ -143,9 +143,9 @@ int Sweep(const std::vector<std::string>& argv) {
   auto progress = [&](bool force) {
     if (quiet || (!force && afm::cli::Now() - last_print < 1.0)) return;
     last_print = afm::cli::Now();
-    const size_t todo = n - skipped, left = todo - finished;
+    const size_t to_run = n - skipped, left = to_run - finished;
     const double per = finished > 0 ? (afm::cli::Now() - t_start) / finished : NAN;
-    std::fprintf(stderr, "\rafm sweep: %zu/%zu points (%zu running, %zu failed, %zu done before), ETA %s   ", finished, todo,
+    std::fprintf(stderr, "\rafm sweep: %zu/%zu points (%zu running, %zu failed, %zu done before), ETA %s   ", finished, to_run,
                  running.size(), failed, skipped, Eta(per * left).c_str());
   };
   while (!g_interrupted) {

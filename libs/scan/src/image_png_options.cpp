@@ -7,8 +7,9 @@ namespace afm::scan {
 Status ImagePngOptions::Validate(const std::string& path) const {
   if (colormap != "gwyddion" && colormap != "viridis" && colormap != "gray")
     return Status::InvalidArgument(path + ".colormap: '" + colormap.substr(0, 64) + "' unknown (allowed gwyddion, viridis, gray)");
-  if (!(min_long_side_px >= 16 && min_long_side_px <= 8192))
-    return Status::InvalidArgument(path + ".min_long_side_px: out of range (allowed [16, 8192])");
+  if (!(min_long_side_px >= 16 && min_long_side_px <= 2048))
+    return Status::InvalidArgument(
+        path + ".min_long_side_px: out of range (allowed [16, 2048]: a client may not make the instrument render huge figures)");
   return Status::Ok();
 }
 
@@ -17,7 +18,7 @@ Result<ImagePngOptions> ImagePngOptions::FromJson(const Json& j, const std::stri
   ImagePngOptions o;
   JsonReader r(j, path);
   o.colormap = r.choice_or("colormap", o.colormap, {"gwyddion", "viridis", "gray"});
-  o.min_long_side_px = r.integer_or("min_long_side_px", o.min_long_side_px, 16, 8192);
+  o.min_long_side_px = r.integer_or("min_long_side_px", o.min_long_side_px, 16, 2048);
   return FinishFromJson(r, std::move(o), path);
 }
 

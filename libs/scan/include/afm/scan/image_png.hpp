@@ -29,7 +29,7 @@ struct ImagePngOptions {
   std::string colormap = "gwyddion";  // "gwyddion" | "viridis" | "gray"
   std::string title;                  // first line of text above the image (UTF-8)
   std::string unit = "m";             // the image's z unit: "m", "V" or any other (shown as is)
-  int min_long_side_px = 512;         // [16, 8192]
+  int min_long_side_px = 512;         // [16, 2048] (a scan of more pixels keeps its pixel count)
   // JSON (a job's "image_png"): {"colormap", "min_long_side_px"}; unknown keys refused.
   static Result<ImagePngOptions> FromJson(const Json& j, const std::string& path);
   Status Validate(const std::string& path) const;
