@@ -4,6 +4,7 @@
 // to a jobs::Attempt (images, line plans, finished lines), publishes what it hands out (LinePlan,
 // ImageLine, JobStatus), then JobResult with the files of <data>/jobs/<job_id>/ (those of `afm
 // sim`). Attempts the instrument interrupts run again (jobs::RetryPolicy). JobQuery: list, result.
+#include <malloc.h>
 #include <unistd.h>
 #include <string>
 #include <thread>
@@ -97,6 +98,10 @@ class ScanService final : public afm::jobs::AttemptListener {
       id_ = *id;
       RunJob();
       queue_.EndRunning();
+      // A job's images, PNG rasters and files are freed by now; glibc keeps freed heap in its
+      // arenas (one per thread that allocated), so a service running jobs for weeks would hold
+      // its largest job's memory in every arena. Give the free pages back (memory soak, issue 11).
+      malloc_trim(0);
     }
   }
 

@@ -2,7 +2,7 @@
 # The soak of issue 11 ("Load"): continuous tiny jobs (three in flight), a status query every
 # second and an `afm status` command every 10 s against a real instrument (`afm up`: RouDi and
 # the four services), for the given time after the first 20 jobs; passes when every service's
-# resident memory (VmRSS) at the end has grown by at most 5 % or 2 MiB (the larger) over its value
+# resident memory (VmRSS, the smallest of 20 readings over 2 s) at the end has grown by at most 5 % or 2 MiB (the larger) over its value
 # after those 20 jobs. Prints the figures per process.
 #   tests/soak/soak.sh [--minutes N | --seconds N] [--build DIR]     (default 30 minutes, build/)
 # It starts a RouDi: run it alone on the machine, e.g. under the system tests' lock:

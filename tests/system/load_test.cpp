@@ -201,9 +201,9 @@ TEST_F(InstrumentLoad, ABurstOf1000SubmitsFillsTheDefaultCapacityAndRefusesTheRe
 
 // The soak: continuous tiny jobs (three in flight, so the queue never runs dry), a status query
 // every second and an `afm status` command (a participant coming and going) every 10 s, for AFM_SOAK_SECONDS (default 60;
-// tests/soak/soak.sh --minutes N) after the first 20 jobs. Each service's resident memory (VmRSS) at the end is within 5 % or 2 MiB of its
-// value after the first 20 jobs. Prints the figures (and RouDi's, not judged: its shared memory
-// is mapped as it is first used).
+// tests/soak/soak.sh --minutes N) after the first 20 jobs. Each service's resident memory (VmRSS, the smallest of 20 readings over 2 s) at
+// the end is within 5 % or 2 MiB of its value after the first 20 jobs. Prints the figures (and RouDi's, not judged: its shared memory is
+// mapped as it is first used).
 TEST_F(InstrumentLoad, SoakKeepsEveryServicesMemoryFlat) {
   const char* env = std::getenv("AFM_SOAK_SECONDS");
   const double soak_s = env && *env ? std::atof(env) : 60.0;
@@ -212,17 +212,29 @@ TEST_F(InstrumentLoad, SoakKeepsEveryServicesMemoryFlat) {
   auto c = Client("load-soak", true);
   ASSERT_NE(c, nullptr);
   const char* kServices[] = {"afm-plant", "afm-controller", "afm-scan", "afm-tuner"};
-  auto sample = [&] {
-    std::map<std::string, long> kib;
-    for (const char* s : kServices) kib[s] = afm_load::RssKiB(ServicePid(s));
-    const auto st = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
-    kib["iox-roudi"] = afm_load::RssKiB(st["roudi_pid"].get<int>());
-    if (st.value("supervisor_pid", 0) > 0) kib["afm supervise"] = afm_load::RssKiB(st["supervisor_pid"].get<int>());
-    return kib;
-  };
   const std::string job = Tiny();
   std::map<std::string, long> base;
   int submitted = 0, failed = 0, slow_status = 0, cli_failed = 0;
+  // Each process's smallest VmRSS of 20 readings 100 ms apart while jobs keep running: a job in
+  // flight holds its image and PNG rasters for a moment (about 3 MiB in afm-scan), which one
+  // reading may or may not catch; memory that stays shows in the smallest too.
+  auto sample = [&] {
+    std::map<std::string, int> pid;
+    for (const char* s : kServices) pid[s] = ServicePid(s);
+    const auto st = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
+    pid["iox-roudi"] = st["roudi_pid"].get<int>();
+    if (st.value("supervisor_pid", 0) > 0) pid["afm supervise"] = st["supervisor_pid"].get<int>();
+    std::map<std::string, long> kib;
+    for (int i = 0; i < 20; ++i) {
+      for (const auto& [name, p] : pid) {
+        const long k = afm_load::RssKiB(p);
+        kib[name] = i == 0 ? k : std::min(kib[name], k);
+      }
+      c->Poll(std::chrono::milliseconds(100));
+      while (submitted < static_cast<int>(c->results().size()) + 3) c->Submit("soak-" + std::to_string(submitted++), job);
+    }
+    return kib;
+  };
   double t_base = 0, next_status = Now(), next_cli = Now(), max_status = 0;
   size_t seen = 0;
   for (const double t0 = Now();;) {
