@@ -1,6 +1,7 @@
-// `afm sweep SWEEP.json [--out DIR] [--jobs N] [--engine local|instrument]`: the points of a sweep
-// (afm/scan/sweep.hpp) run as `afm sim` processes (engine local) or as jobs submitted with `afm
-// submit --wait` to running instruments (engine instrument), at most N at a time, each in DIR/points/pNNNNN/ with
+// `afm sweep SWEEP.json [--out DIR] [--jobs N] [--engine local|instrument|slurm]`: the points of a
+// sweep (afm/scan/sweep.hpp) run as `afm sim` processes (engine local), as jobs submitted with `afm
+// submit --wait` to running instruments (engine instrument), at most N at a time, or as the tasks
+// of a Slurm job array (engine slurm, sweep_slurm.hpp), each in DIR/points/pNNNNN/ with
 // its point-job.json; a point whose point.json says done for the same job is skipped (an interrupted
 // sweep resumes); the table DIR/sweep.csv + sweep.json (the point's parameters, status and
 // figures) and DIR/sweep.svg (each figure against the first axis) gathered at the end. Each point
@@ -26,6 +27,7 @@
 #include "afm/scan/sweep.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
+#include "sweep_slurm.hpp"
 
 namespace {
 
@@ -71,22 +73,39 @@ std::string Eta(double s) {
 }
 
 int Sweep(const std::vector<std::string>& argv) {
-  afm::cli::Args a("sweep", "SWEEP.json [--out DIR] [--jobs N] [--quiet]");
+  afm::cli::Args a("sweep", "SWEEP.json [--out DIR] [--jobs N] [--engine local|instrument|slurm] [--quiet] | cancel DIR");
   a.opt("out", "", "the sweep's folder (default out/sweeps/<name of SWEEP.json>)")
-      .opt("engine", "local", "local (a pool of afm sim processes) | instrument (jobs submitted to running instruments over DDS)")
+      .opt("engine", "local",
+           "local (a pool of afm sim processes) | instrument (jobs submitted to running instruments over DDS) | slurm (a Slurm job "
+           "array, one point per task)")
       .opt("instruments", "", "engine instrument: comma-separated instrument names, points dealt round-robin (default $AFM_INSTRUMENT)")
-      .opt("jobs", "0", "points run at once, [1, 256] (0: local one per core, instrument one per instrument)")
+      .opt("jobs", "0", "points run at once, [0, 256] (0: local one per core, instrument one per instrument, slurm no limit)")
+      .opt("partition", "", "engine slurm: the partition (default the cluster's)")
+      .opt("time-min", "0", "engine slurm: each task's time limit, min, [0, 525600] (0: the partition's)")
+      .opt("mem-mb", "0", "engine slurm: each task's memory, MB, [0, 4194304] (0: the partition's default)")
+      .opt("retries", "1", "engine slurm: new arrays for failed points, [0, 10]")
       .flag("quiet", "no progress line");
   if (!a.parse(argv)) return a.exit_code();
+  if (a.positional().size() == 2 && a.positional()[0] == "cancel") {
+    const auto st = afm::cli::CancelSlurmArray(fs::absolute(a.positional()[1]).lexically_normal().string());
+    if (!st.ok()) {
+      std::cerr << "afm sweep cancel: " << st.message() << "\n";
+      return st.code() == afm::StatusCode::kNotFound ? 1 : 2;
+    }
+    std::printf("afm sweep cancel: cancelled the Slurm array of %s\n", a.positional()[1].c_str());
+    return 0;
+  }
   if (a.positional().size() != 1) {
-    std::cerr << "afm sweep: expected one sweep file (schema afm-sweep/1; see --help and afm/scan/sweep.hpp)\n";
+    std::cerr << "afm sweep: expected one sweep file (schema afm-sweep/1; see --help and afm/scan/sweep.hpp), or cancel DIR\n";
     return 2;
   }
-  double jobs_d = 0;
-  if (!a.number_ok("jobs", jobs_d, 0, 256)) return 2;
+  double jobs_d = 0, time_min = 0, mem_mb = 0, retries = 1;
+  if (!a.number_ok("jobs", jobs_d, 0, 256) || !a.number_ok("time-min", time_min, 0, 525600) || !a.number_ok("mem-mb", mem_mb, 0, 4194304) ||
+      !a.number_ok("retries", retries, 0, 10))
+    return 2;
   const std::string engine = a.get("engine");
-  if (engine != "local" && engine != "instrument") {
-    std::cerr << "afm sweep: --engine: '" << engine << "' unknown (allowed local, instrument)\n";
+  if (engine != "local" && engine != "instrument" && engine != "slurm") {
+    std::cerr << "afm sweep: --engine: '" << engine << "' unknown (allowed local, instrument, slurm)\n";
     return 2;
   }
   std::vector<std::string> instruments;
@@ -109,7 +128,8 @@ int Sweep(const std::vector<std::string>& argv) {
     }
   }
   int jobs = static_cast<int>(jobs_d);
-  if (jobs == 0) jobs = engine == "local" ? std::max(1u, std::thread::hardware_concurrency()) : static_cast<int>(instruments.size());
+  if (jobs == 0 && engine != "slurm")
+    jobs = engine == "local" ? std::max(1u, std::thread::hardware_concurrency()) : static_cast<int>(instruments.size());
   auto sweep = afm::scan::Sweep::Load(a.positional()[0]);
   if (!sweep.ok()) {
     std::cerr << "afm sweep: refused: " << sweep.message() << "\n";
@@ -120,9 +140,23 @@ int Sweep(const std::vector<std::string>& argv) {
     std::cerr << "afm sweep: refused: " << points.message() << "\n";
     return 2;
   }
-  const std::string out = a.get("out").empty() ? "out/sweeps/" + fs::path(a.positional()[0]).stem().string() : a.get("out");
+  std::string out = a.get("out").empty() ? "out/sweeps/" + fs::path(a.positional()[0]).stem().string() : a.get("out");
   if (!afm::cli::EnsureDir(out + "/points")) return 1;
   const std::string afm_bin = afm::cli::ExeDir() + "/afm";
+  afm::cli::SlurmOptions so;
+  if (engine == "slurm") {  // the tasks run elsewhere: absolute paths
+    out = fs::absolute(out).lexically_normal().string();
+    so.partition = a.get("partition");
+    so.time_min = static_cast<int>(time_min);
+    so.mem_mb = static_cast<int>(mem_mb);
+    so.retries = static_cast<int>(retries);
+    so.max_parallel = jobs;
+    so.afm_bin = afm_bin;
+    if (const auto st = afm::cli::CheckSlurm(out, so); !st.ok()) {
+      std::cerr << "afm sweep: " << st.message() << "\n";
+      return 2;
+    }
+  }
   const bool quiet = a.has("quiet");
   const size_t n = points->size();
   std::vector<std::string> status(n, "pending");
@@ -148,19 +182,72 @@ int Sweep(const std::vector<std::string>& argv) {
     std::fprintf(stderr, "\rafm sweep: %zu/%zu points (%zu running, %zu failed, %zu done before), ETA %s   ", finished, to_run,
                  running.size(), failed, skipped, Eta(per * left).c_str());
   };
-  while (!g_interrupted) {
+  // The point's point.json: what became of it (extra: engine-specific fields).
+  auto record = [&](const afm::scan::SweepPoint& p, bool ok, double wall_s, const Json& extra) {
+    status[p.index] = ok ? "done" : "failed";
+    wall[p.index] = wall_s;
+    Json pj = {{"schema", "afm-sweep-point/1"}, {"index", p.index}, {"status", status[p.index]}, {"wall_s", wall_s}, {"job", p.job}};
+    Json params = Json::object();
+    for (size_t k = 0; k < sweep->axes.size(); ++k) params[sweep->axes[k].field] = p.params[k];
+    pj["params"] = params;
+    for (const auto& [k, v] : extra.items()) pj[k] = v;
+    if (!ok) pj["log_tail"] = afm::cli::TailFile(PointDir(out, p.index) + "/sim.log", 5);
+    std::ofstream(PointDir(out, p.index) + "/point.json") << pj.dump(2) << "\n";
+    ++finished;
+    failed += ok ? 0 : 1;
+  };
+  // A point about to run. Engine slurm: a task of an earlier run's array may still run it (a
+  // resumed sweep waits for that array), so its log stays and its job file is written only when
+  // it changed (never truncated under a reader).
+  auto prepare = [&](const afm::scan::SweepPoint& p) {
+    const std::string dir = PointDir(out, p.index), text = p.job.dump(2) + "\n";
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    fs::remove(dir + "/point.json", ec);
+    if (engine == "slurm") {
+      std::ifstream in(dir + "/point-job.json");
+      std::stringstream had;
+      had << in.rdbuf();
+      if (had.str() == text) return;
+    } else {
+      fs::remove(dir + "/sim.log", ec);
+    }
+    std::ofstream(dir + "/point-job.json") << text;
+  };
+  if (engine == "slurm") {
+    std::vector<size_t> pending;
+    for (const auto& p : *points)
+      if (status[p.index] != "done") prepare(p), pending.push_back(p.index), status[p.index] = "running";
+    if (!pending.empty()) {
+      auto got = afm::cli::RunSlurmArray(out, pending, so, &g_interrupted, [&](size_t done, size_t total) {
+        if (quiet) return;
+        const double el = afm::cli::Now() - t_start;
+        std::fprintf(stderr, "\rafm sweep: %zu/%zu points on Slurm (%zu done before), ETA %s   ", done, total, skipped,
+                     Eta(done > 0 ? el / done * (total - done) : NAN).c_str());
+      });
+      if (!got.ok()) {
+        if (!quiet) std::fprintf(stderr, "\n");
+        if (got.status().code() == afm::StatusCode::kCancelled) {
+          std::cerr << "afm sweep: " << got.message() << "; run the same command again to gather it, or afm sweep cancel " << out
+                    << " to cancel it\n";
+          return 130;
+        }
+        std::cerr << "afm sweep: " << got.message() << "\n";
+        return 1;
+      }
+      for (const auto& [i, oc] : *got) {
+        Json extra = {{"engine", "slurm"}, {"slurm", oc.slurm}};
+        if (!oc.ok) extra["reason"] = oc.reason;
+        record((*points)[i], oc.ok, oc.wall_s, extra);
+      }
+    }
+  }
+  while (!g_interrupted && engine != "slurm") {
     while (running.size() < static_cast<size_t>(jobs) && next < n) {
       const auto& p = (*points)[next++];
       if (status[p.index] == "done") continue;
       const std::string dir = PointDir(out, p.index);
-      std::error_code ec;
-      fs::create_directories(dir, ec);
-      fs::remove(dir + "/point.json", ec);
-      fs::remove(dir + "/sim.log", ec);
-      {
-        std::ofstream j(dir + "/point-job.json");
-        j << p.job.dump(2) << "\n";
-      }
+      prepare(p);
       // local: afm sim; instrument: afm submit --wait to the point's instrument (round-robin), job
       // id from the point's job (a resubmission of the same point is the same job to afm-scan,
       // which answers with its state and result; a changed point is a new job).
@@ -185,18 +272,9 @@ int Sweep(const std::vector<std::string>& argv) {
     auto it = running.find(pid);
     if (it == running.end()) continue;
     const auto& p = (*points)[it->second.index];
-    wall[p.index] = afm::cli::Now() - it->second.t0;
-    const bool ok = WIFEXITED(st) && WEXITSTATUS(st) == 0;
-    status[p.index] = ok ? "done" : "failed";
-    Json pj = {{"schema", "afm-sweep-point/1"}, {"index", p.index}, {"status", status[p.index]}, {"wall_s", wall[p.index]}, {"job", p.job}};
-    Json params = Json::object();
-    for (size_t k = 0; k < sweep->axes.size(); ++k) params[sweep->axes[k].field] = p.params[k];
-    pj["params"] = params;
-    if (!ok) pj["log_tail"] = afm::cli::TailFile(PointDir(out, p.index) + "/sim.log", 5);
-    std::ofstream(PointDir(out, p.index) + "/point.json") << pj.dump(2) << "\n";
+    const double wall_s = afm::cli::Now() - it->second.t0;
     running.erase(it);
-    ++finished;
-    failed += ok ? 0 : 1;
+    record(p, WIFEXITED(st) && WEXITSTATUS(st) == 0, wall_s, Json::object());
     progress(false);
   }
   if (g_interrupted) {
@@ -206,7 +284,7 @@ int Sweep(const std::vector<std::string>& argv) {
     std::cerr << "afm sweep: interrupted; " << finished << " point(s) finished this time; run the same command again to resume\n";
     return 130;
   }
-  progress(true);
+  if (engine != "slurm") progress(true);
   if (!quiet) std::fprintf(stderr, "\n");
   // The table.
   std::ofstream csv(out + "/sweep.csv");

@@ -37,6 +37,13 @@ add_test(NAME sim_byte_identity_87088b6
                  ${CMAKE_CURRENT_SOURCE_DIR}/data/sim-hashes-87088b6.txt)
 set_tests_properties(sim_byte_identity_87088b6 PROPERTIES TIMEOUT 600)
 
+# `afm sweep --engine slurm` on a single-node Slurm cluster the test configures, starts and stops
+# (issue 15): its table equals the local engine's, a killed task is retried, Ctrl-C / resume /
+# `afm sweep cancel`. Needs root and Debian's slurmctld, slurmd, slurm-client and munge
+# (deploy/setup.sh); without them it fails, never skips.
+add_test(NAME slurm_sweep COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scan/slurm_sweep.sh $<TARGET_FILE:afm> ${CMAKE_CURRENT_SOURCE_DIR}/data)
+set_tests_properties(slurm_sweep PROPERTIES TIMEOUT 300)
+
 # The tree's C++ follows .clang-format (issue 10): clang-format-14 --dry-run -Werror over every
 # tracked .cpp/.hpp/.h (deploy/check-format.sh; `deploy/check-format.sh --fix` formats in place).
 add_test(NAME format_check COMMAND bash ${CMAKE_SOURCE_DIR}/deploy/check-format.sh)
