@@ -141,7 +141,6 @@ int Sweep(const std::vector<std::string>& argv) {
     return 2;
   }
   std::string out = a.get("out").empty() ? "out/sweeps/" + fs::path(a.positional()[0]).stem().string() : a.get("out");
-  if (!afm::cli::EnsureDir(out + "/points")) return 1;
   const std::string afm_bin = afm::cli::ExeDir() + "/afm";
   afm::cli::SlurmOptions so;
   if (engine == "slurm") {  // the tasks run elsewhere: absolute paths
@@ -157,6 +156,7 @@ int Sweep(const std::vector<std::string>& argv) {
       return 2;
     }
   }
+  if (!afm::cli::EnsureDir(out + "/points")) return 1;
   const bool quiet = a.has("quiet");
   const size_t n = points->size();
   std::vector<std::string> status(n, "pending");

@@ -57,8 +57,7 @@ Ran RunCapture(const std::vector<std::string>& argv) {
   }
   close(p[0]);
   int st = 0;
-  while (waitpid(pid, &st, 0) < 0 && errno == EINTR) {
-  }
+  while (waitpid(pid, &st, 0) < 0 && errno == EINTR) {}
   r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
   return r;
 }
@@ -246,7 +245,8 @@ Status CancelSlurmArray(const std::string& out) {
     return Status::NotFound("no Slurm array in flight for " + out + " (" + out + "/slurm/array.json)");
   const std::string id = a->value("job_id", std::string());
   for (char c : id)
-    if (!std::isdigit(static_cast<unsigned char>(c))) return Status::InvalidArgument(out + "/slurm/array.json: job_id is not a Slurm job id");
+    if (!std::isdigit(static_cast<unsigned char>(c)))
+      return Status::InvalidArgument(out + "/slurm/array.json: job_id is not a Slurm job id");
   (*a)["cancelled"] = true;  // before scancel: the waiting sweep must not retry what ends now
   if (!WriteFile(out + "/slurm/array.json", a->dump(2) + "\n")) return Status::Io("cannot write " + out + "/slurm/array.json");
   const Ran r = RunCapture({"scancel", id});

@@ -183,5 +183,23 @@ TEST(SweepCommand, LocalEngineEqualsEachPointRunAloneAndResumes) {
   c = Sh(afm + " sweep " + dir + "/bad.json --out " + dir + "/bad");
   EXPECT_EQ(c.rc, 2) << c.out;
   EXPECT_NE(c.out.find("sweep.base"), std::string::npos) << c.out;
+  // Hostile engine options: refused naming the option and its range, before Slurm is asked.
+  const std::pair<std::string, std::string> refused[] = {
+      {"--engine cluster", "--engine: 'cluster' unknown (allowed local, instrument, slurm)"},
+      {"--engine slurm --partition 'a;rm -rf'", "--partition: 'a;rm -rf' is not a partition name"},
+      {"--engine slurm --partition " + std::string(65, 'p'), "--partition: at most 64 characters"},
+      {"--engine slurm --time-min -1", "time-min"},
+      {"--engine slurm --mem-mb 1e12", "mem-mb"},
+      {"--engine slurm --retries 11", "retries"},
+      {"--engine slurm --out \"" + dir + "/it's\"", "holds a quote or a control character"},
+  };
+  for (const auto& [args, want] : refused) {
+    c = Sh(afm + " sweep " + dir + "/sweep.json --quiet --out " + dir + "/refused " + args);
+    EXPECT_EQ(c.rc, 2) << args << ": " << c.out;
+    EXPECT_NE(c.out.find(want), std::string::npos) << args << ": " << c.out;
+  }
+  c = Sh(afm + " sweep cancel " + dir + "/out");  // a local sweep: no array to cancel
+  EXPECT_EQ(c.rc, 1) << c.out;
+  EXPECT_NE(c.out.find("no Slurm array in flight"), std::string::npos) << c.out;
   fs::remove_all(dir);
 }
