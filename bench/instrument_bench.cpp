@@ -4,7 +4,11 @@
 //   BM_LockstepAcrossProcesses   closed-loop samples/s, thesis-rig + I, frames over shared memory
 //   BM_LockstepInProcess         the same loop with the in-process link (the reference)
 //   BM_SampleRoundTrip*          one sample's round trip (Send + Receive), p50 / p99 in us
-//   BM_RealtimeAcrossProcesses   10 s paced at 60 kHz: achieved rate, overruns, late steps
+//   BM_RealtimeAcrossProcesses   60 s paced at 60 kHz: achieved rate, overruns (count and % of the
+//                                samples), late steps
+//   BM_RealtimeAcrossProcessesWithRtOptions  the same with the real-time options (afm/core/
+//                                realtime.hpp): afm-controller started again with --rt
+//                                fifo=80,cpu=1,mlock, this process's loop thread fifo=80,cpu=0,mlock
 //   BM_JobSubmitToAck            JobSubmit -> JobAck over DDS on loopback, p50 / p99 in ms
 //   BM_*Secure                   the same with DDS Security (afm security init; a second
 //                                afm-controller and afm-scan of instrument "benchsec", each with
@@ -26,6 +30,7 @@
 #include <vector>
 
 #include "afm/control/registry.hpp"
+#include "afm/core/realtime.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/physics/profile.hpp"
 #include "afm/physics/sample.hpp"
@@ -118,6 +123,19 @@ struct Instrument {
       std::filesystem::remove_all(d, ec);
       _exit(0);
     }
+  }
+  // afm-controller started again with these extra arguments (e.g. {"--rt", "fifo=80,cpu=1"});
+  // true once it answers an arm.
+  bool RestartController(const std::vector<std::string>& extra) {
+    kill(pids[1], SIGINT);
+    int st;
+    waitpid(pids[1], &st, 0);
+    std::vector<std::string> argv = {kBin + "/afm-controller"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    pids[1] = Spawn(argv, dir + "/controller.log");
+    for (double t0 = Now(); Now() - t0 < 20;)
+      if (Arm(Json{{"name", "i"}, {"params", {{"ki", 700}}}}, 1.0 / 60000, "bench-restart-" + std::to_string(Now()))) return true;
+    return false;
   }
   // Arms afm-controller with spec for period T; true on its ok.
   bool Arm(const Json& spec, double T, const std::string& run) {
@@ -351,9 +369,17 @@ void BM_SampleRoundTripInProcess(benchmark::State& s) {
 }
 BENCHMARK(BM_SampleRoundTripInProcess)->UseRealTime();
 
-void BM_RealtimeAcrossProcesses(benchmark::State& s) {
+// 60 s paced at 60 kHz against afm-controller; rt: with the real-time options on both sides.
+void RealtimeRun(benchmark::State& s, bool rt) {
   Instrument& in = Inst();
   if (!in.error.empty()) return s.SkipWithError(in.error.c_str());
+  std::vector<std::string> warnings;
+  if (rt) {
+    if (!in.RestartController({"--rt", "fifo=80,cpu=1,mlock"})) return s.SkipWithError("afm-controller --rt did not come back");
+    RealtimeOptions mine;
+    mine.fifo_priority = 80, mine.cpu = 0, mine.lock_memory = true;
+    warnings = ApplyRealtime(mine);
+  }
   Loop l;
   if (!in.Arm(Loop::Spec(), l.plant->sample_period_s(), "bench-realtime")) return s.SkipWithError("arm failed");
   transport::PlantLinkOptions o;
@@ -363,7 +389,7 @@ void BM_RealtimeAcrossProcesses(benchmark::State& s) {
   if (!link.ok()) return s.SkipWithError(link.message().c_str());
   scan::PacedPlant paced(l.plant.get());
   loop::LoopState st;
-  const uint64_t n = 600000;  // 10 s at 60 kHz
+  const uint64_t n = 3600000;  // 60 s at 60 kHz
   double wall = 0;
   for (auto _ : s) {
     paced.Reset(1);
@@ -374,10 +400,20 @@ void BM_RealtimeAcrossProcesses(benchmark::State& s) {
   }
   s.counters["achieved_hz"] = n / wall;
   s.counters["overruns"] = static_cast<double>((*link)->overruns());
+  s.counters["overruns_pct"] = 100.0 * static_cast<double>((*link)->overruns()) / static_cast<double>(n);
   s.counters["late_steps"] = static_cast<double>(paced.late_samples());
   s.counters["samples"] = static_cast<double>(n);
+  if (rt) {
+    ReleaseRealtime();
+    s.counters["refused_options"] = static_cast<double>(warnings.size());
+    for (const auto& w : warnings) std::fprintf(stderr, "BM_RealtimeAcrossProcessesWithRtOptions: %s\n", w.c_str());
+    in.RestartController({});
+  }
 }
+void BM_RealtimeAcrossProcesses(benchmark::State& s) { RealtimeRun(s, false); }
+void BM_RealtimeAcrossProcessesWithRtOptions(benchmark::State& s) { RealtimeRun(s, true); }
 BENCHMARK(BM_RealtimeAcrossProcesses)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
+BENCHMARK(BM_RealtimeAcrossProcessesWithRtOptions)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
 
 // p50 / p99 of JobSubmit -> JobAck through node n (afm-scan of its instrument); one unmeasured
 // submit first (on a secure instrument it makes afm-scan's reply writers to this identity).

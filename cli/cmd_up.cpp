@@ -14,9 +14,11 @@
 #include <iostream>
 #include <map>
 
+#include "afm/core/realtime.hpp"
 #include "afm/transport/shm.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
+#include "roudi_lease.hpp"
 #include "supervisor.hpp"
 
 namespace {
@@ -61,10 +63,11 @@ void StopAll(const Json& st, bool quiet) {
     if (!quiet) std::printf("  %-15s pid %d %s\n", kServices[i], pid, ok ? "stopped" : "did not stop");
   }
   const int rp = st.value("roudi_pid", 0);
-  if (rp > 0) {
-    const bool ok = afm::cli::StopProcess(rp, afm::cli::kStopTimeoutS);
-    if (!quiet) std::printf("  %-15s pid %d %s\n", "iox-roudi", rp, ok ? "stopped" : "did not stop");
-  }
+  if (rp > 0 && !afm::cli::ReleaseRoudi(st.value("instrument", std::string()), rp, [&] {
+        const bool ok = afm::cli::StopProcess(rp, afm::cli::kStopTimeoutS);
+        if (!quiet) std::printf("  %-15s pid %d %s\n", "iox-roudi", rp, ok ? "stopped" : "did not stop");
+      }))
+    if (!quiet) std::printf("  %-15s pid %d left running: other instruments use it\n", "iox-roudi", rp);
 }
 
 // Stops the instrument through its supervisor (SIGTERM; it stops the services, then RouDi), or
@@ -157,6 +160,8 @@ int Up(const std::vector<std::string>& argv) {
       .flag("external-controller", "do not start afm-controller: another controller (e.g. examples/external-controller) answers")
       .opt("timeout", "30", "seconds to wait for every service's heartbeat, [1, 600]")
       .opt("secure", "", "DDS Security with the identities of DIR (`afm security init DIR`): each service its own")
+      .opt("rt-plant", "off", "afm-plant's real-time options (its run thread): fifo=P ([1, 98]), cpu=C, mlock, comma-separated; or off")
+      .opt("rt-controller", "off", "afm-controller's real-time options (its loop thread), as --rt-plant")
       .epilog(
           "--secure DIR: every service authenticates with DIR/identities/<service>, is held to its signed\n"
           "permissions and encrypts; clients need an identity of the same CA (--identity DIR/identities/NAME).\n"
@@ -176,6 +181,11 @@ int Up(const std::vector<std::string>& argv) {
   }
   double timeout = 30;
   if (!a.number_ok("timeout", timeout, 1, 600)) return 2;
+  for (const char* o : {"rt-plant", "rt-controller"})
+    if (auto rt = afm::RealtimeOptions::Parse(a.get(o), std::string("--") + o); !rt.ok()) {
+      std::cerr << "afm up: " << rt.message() << "\n";
+      return 2;
+    }
   if (a.get("clock") != "lockstep" && a.get("clock") != "realtime") {
     std::cerr << "afm up: --clock '" << a.get("clock") << "' (allowed: lockstep, realtime)\n";
     return 2;
@@ -206,9 +216,11 @@ int Up(const std::vector<std::string>& argv) {
     std::printf("afm up: instrument '%s' has no supervisor; restarting it\n", cfg->instrument.c_str());
     Stop(state_file, st, true);
   }
-  if (afm::transport::RoudiRunning()) {
-    std::cerr << "afm up: a RouDi that this instrument did not start is running on this machine (only one can run);"
-                 " stop it first (or `afm down` the instrument that owns it)\n";
+  // Another instrument's RouDi is shared (roudi_lease.hpp); one no instrument of this user
+  // started is not.
+  if (afm::transport::RoudiRunning() && !afm::cli::RoudiIsShared()) {
+    std::cerr << "afm up: a RouDi that no instrument of this user started is running on this machine (only one can run);"
+                 " stop it first\n";
     return 1;
   }
   if (!afm::cli::EnsureDir(state_dir + "/logs") || !afm::cli::EnsureDir(a.get("data"))) return 1;
@@ -228,6 +240,7 @@ int Up(const std::vector<std::string>& argv) {
   if (a.has("allow")) st["allow"] = a.get("allow");
   if (a.has("external-controller")) st["external_controller"] = true;
   if (!secure.empty()) st["secure"] = secure;
+  st["rt"] = {{"afm-plant", a.get("rt-plant")}, {"afm-controller", a.get("rt-controller")}};
   if (auto w = afm::cli::WriteState(state_file, st); !w.ok()) {
     std::cerr << "afm up: " << w.message() << "\n";
     return 1;

@@ -17,6 +17,7 @@
 #include "afm/transport/shm.hpp"
 #include "command.hpp"
 #include "instrument.hpp"
+#include "roudi_lease.hpp"
 
 namespace afm::cli {
 
@@ -46,6 +47,9 @@ Result<pid_t> SpawnService(const std::string& s, const Json& st, const std::stri
     args.insert(args.end(), {"--allow", st["allow"].get<std::string>()});
   if (s == "afm-controller" && !st.value("controller", std::string()).empty())
     args.insert(args.end(), {"--controller", st.value("controller", std::string())});
+  if (const Json rt = st.value("rt", Json::object());
+      rt.is_object() && rt.contains(s) && rt[s].is_string() && rt[s].get<std::string>() != "off")
+    args.insert(args.end(), {"--rt", rt[s].get<std::string>()});
   const std::string log = state_dir + "/logs/" + s + ".log";
   if (!append_log) std::remove(log.c_str());
   // `afm up --secure DIR`: each service its own identity (DIR/identities/<service>).
@@ -143,7 +147,8 @@ class Supervisor {
     st_["restarts"] = Json::object();
     st_["roudi_restarts"] = 0;
     st_["started_unix_s"] = static_cast<double>(std::time(nullptr));
-    if (auto s = StartRoudi(false); !s.ok()) {
+    name_ = st_.value("instrument", std::string("afm"));
+    if (auto s = UseRoudi(false); !s.ok()) {
       AFM_LOG(kSup, "%s", s.message().c_str());
       st_["error"] = s.message();
       (void)WriteState(file_, st_);
@@ -157,7 +162,10 @@ class Supervisor {
     while (!g_stop.load()) {
       const double now = Now();
       int status = 0;
-      if (roudi_ > 0 && waitpid(roudi_, &status, WNOHANG) == roudi_) RecoverRoudi(status);
+      if (roudi_ > 0 && roudi_child_ && waitpid(roudi_, &status, WNOHANG) == roudi_)
+        RecoverRoudi(ExitText(status));
+      else if (roudi_ > 0 && !roudi_child_ && !ProcessAlive(roudi_))
+        RecoverRoudi("ended (started by another instrument's supervisor)");
       for (int i = 0; i < 4; ++i) {
         Proc& p = procs_[i];
         if (skip_[i]) continue;
@@ -181,8 +189,9 @@ class Supervisor {
                     roudi_);
             kill(roudi_, SIGKILL);
             int rs = 0;
-            waitpid(roudi_, &rs, 0);
-            RecoverRoudi(rs);
+            if (roudi_child_) waitpid(roudi_, &rs, 0);
+            for (int k = 0; k < 100 && ProcessAlive(roudi_); ++k) SleepMs(50);
+            RecoverRoudi(roudi_child_ ? ExitText(rs) : "killed");
             break;
           }
         }
@@ -201,7 +210,11 @@ class Supervisor {
     }
     AFM_LOG(kSup, "stopping the instrument");
     StopServices();
-    if (roudi_ > 0) AFM_LOG(kSup, "iox-roudi (pid %d) %s", roudi_, StopProcess(roudi_, kStopTimeoutS) ? "stopped" : "did not stop");
+    if (const pid_t r = roudi_; r > 0) {
+      const bool last = ReleaseRoudi(
+          name_, r, [r] { AFM_LOG(kSup, "iox-roudi (pid %d) %s", r, StopProcess(r, kStopTimeoutS) ? "stopped" : "did not stop"); });
+      if (!last) AFM_LOG(kSup, "iox-roudi (pid %d) left running: other instruments use it", r);
+    }
     std::remove(file_.c_str());
     AFM_LOG(kSup, "stopped");
     return 0;
@@ -232,6 +245,24 @@ class Supervisor {
     for (int i = 0; i < 4; ++i) st_["services"][kServices[i]] = static_cast<int>(procs_[i].pid);
     st_["roudi_pid"] = static_cast<int>(roudi_);
     if (auto s = WriteState(file_, st_); !s.ok()) AFM_LOG(kSup, "%s", s.message().c_str());
+  }
+
+  // The machine's RouDi for this instrument (roudi_lease.hpp): the one other instruments run, or
+  // a new one (StartRoudi) when none answers.
+  Status UseRoudi(bool append_log) {
+    auto a = AcquireRoudi(name_, getpid(), [&]() -> Result<pid_t> {
+      AFM_RETURN_IF_ERROR(StartRoudi(append_log));
+      return roudi_;
+    });
+    if (!a.ok()) {
+      roudi_ = 0;
+      return a.status();
+    }
+    roudi_ = a->pid;
+    roudi_child_ = a->started;
+    st_["own_roudi"] = a->started;
+    if (!a->started) AFM_LOG(kSup, "iox-roudi (pid %d) is shared: started by another instrument's supervisor", roudi_);
+    return Status::Ok();
   }
 
   // RouDi with the project's config; ready when its socket accepts connections (15 s at most).
@@ -283,16 +314,17 @@ class Supervisor {
   }
 
   // RouDi exited: the services lose shared memory. Stop them, start RouDi again (until it starts,
-  // with the back-off), then every service.
-  void RecoverRoudi(int status) {
-    AFM_LOG(kSup, "iox-roudi (pid %d) %s: restarting it and every service", roudi_, ExitText(status).c_str());
+  // with the back-off; or attach to the one another instrument's supervisor started first), then
+  // every service.
+  void RecoverRoudi(const std::string& why) {
+    AFM_LOG(kSup, "iox-roudi (pid %d) %s: restarting it and every service", roudi_, why.c_str());
     roudi_ = 0;
     st_["roudi_restarts"] = st_.value("roudi_restarts", 0) + 1;
     StopServices();
     Save();
     jobs::RestartBackoff b(ro_);
     for (double t = Now(); !g_stop.load(); t = Now()) {
-      if (auto s = StartRoudi(true); s.ok())
+      if (auto s = UseRoudi(true); s.ok())
         break;
       else
         AFM_LOG(kSup, "%s", s.message().c_str());
@@ -306,7 +338,7 @@ class Supervisor {
       Json& r = st_["restarts"][kServices[i]];
       procs_[i].backoff.OnExit(now, now);
       r["count"] = procs_[i].backoff.restarts();
-      r["last_exit"] = "stopped: iox-roudi " + ExitText(status);
+      r["last_exit"] = "stopped: iox-roudi " + why;
       r["last_exit_unix_s"] = static_cast<double>(std::time(nullptr));
       StartService(i, true);
     }
@@ -318,7 +350,9 @@ class Supervisor {
   uint64_t log_max_;
   int log_keep_;
   Json st_;
+  std::string name_;  // the instrument
   pid_t roudi_ = 0;
+  bool roudi_child_ = false;  // started by this supervisor (else another instrument's)
   Proc procs_[4];
   bool skip_[4] = {false, false, false, false};  // not started nor restarted
 };

@@ -1,8 +1,9 @@
 // The processes of the instrument on this machine and the supervisor that keeps them running.
 //
 // `afm up` writes the instrument's settings into <state>/instrument.json and starts `afm supervise`
-// (detached, log <state>/logs/supervisor.log). The supervisor starts RouDi and the four services
-// as its children and keeps the state file current (written to a temporary name and renamed):
+// (detached, log <state>/logs/supervisor.log). The supervisor starts RouDi (or uses the one
+// another instrument of this machine started: roudi_lease.hpp) and the four services as its
+// children and keeps the state file current (written to a temporary name and renamed):
 //   {"instrument", "domain", "data_dir", "clock", "controller", "allow"?, "own_roudi",
 //    "supervisor_pid", "roudi_pid", "services": {"afm-plant": pid, ...},
 //    "restarts": {"afm-plant": {"count", "last_exit", "last_exit_unix_s", "next_delay_s"}, ...},
@@ -11,7 +12,8 @@
 // exits, the services are stopped, RouDi is started again (it recovers its stale lock and
 // segments) and every service with it. SIGTERM or SIGINT (`afm down`): the services are stopped
 // in the order tuner, scan, controller, plant (afm-scan first ends a running attempt: the plant
-// retracts Z and the attempt is recorded as interrupted), then RouDi; the state file is removed.
+// retracts Z and the attempt is recorded as interrupted), then RouDi unless another instrument
+// still uses it; the state file is removed.
 // Logs over --log-max-bytes are rotated (copied to .1 ... .<keep>, then truncated).
 #pragma once
 #include <sys/types.h>

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "../common/service.hpp"
+#include "afm/core/realtime.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/scan/controller_commands.hpp"
 #include "afm/transport/shm.hpp"
@@ -21,12 +22,15 @@ constexpr const char* kSvc = "afm-controller";
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  ArgParser args(kSvc, "[--controller SPEC_JSON]");
+  ArgParser args(kSvc, "[--controller SPEC_JSON] [--rt SPEC]");
   args.opt("controller", R"({"name": "i", "params": {"ki": 700}})", "registry spec used when a run names none")
+      .opt("rt", "off", "real-time options of the loop thread: fifo=P (SCHED_FIFO, [1, 98]), cpu=C, mlock, comma-separated; or off")
       .epilog(services::kServiceEnvironment);
   services::Service svc;
   if (int rc = services::Start(kSvc, argc, argv, &args, true, &svc); rc >= 0) return rc;
   const std::string default_spec = args.get("controller");
+  auto rt = RealtimeOptions::Parse(args.get("rt"), "--rt");
+  if (!rt.ok()) return services::Refuse(kSvc, rt.message(), 2);
   transport::DdsNode& n = *svc.node;
   auto arm_r = n.MakeReader<msg::ControllerArm>(transport::topics::kControllerArm);
   auto arm_ack_w = n.MakeWriter<msg::ControllerArmAck>(transport::topics::kControllerArmAck);
@@ -45,7 +49,10 @@ int Main(int argc, char** argv) {
   std::string run_id, selected = default_spec;
   uint64_t answered = 0, run_answered = 0;
   double last_frame_s = 0;
-  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d)", svc.cfg.instrument.c_str(), svc.cfg.domain_id);
+  // The loop runs on this thread: its real-time options now, before the first frame.
+  for (const std::string& w : ApplyRealtime(*rt)) AFM_LOG(kSvc, "warning: --rt %s: %s", rt->ToString().c_str(), w.c_str());
+  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, real-time options %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id,
+          rt->ToString().c_str());
 
   msg::ControllerArm arm;
   msg::ControllerSelect sel;

@@ -13,7 +13,9 @@ using afm_plant::PlantService;
 int Main(int argc, char** argv) {
   using namespace afm;
   ArgParser args(kSvc,
-                 "[--mode lockstep|realtime] [--timeout-s S] [--silence-samples N] [--record-timeout-s S] [--data DIR] [--allow DIRS]");
+                 "[--mode lockstep|realtime] [--timeout-s S] [--silence-samples N] [--record-timeout-s S] [--data DIR] [--allow DIRS] "
+                 "[--rt SPEC]");
+  args.opt("rt", "off", "real-time options of the run thread: fifo=P (SCHED_FIFO, [1, 98]), cpu=C, mlock, comma-separated; or off");
   services::DeclareDataOptions(&args, "the data folder: experiments record only inside it ($AFM_DATA_DIR)");
   services::DeclareLinkOptions(&args);
   args.epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
@@ -22,10 +24,13 @@ int Main(int argc, char** argv) {
   const PathPolicy files = services::DataPolicyOf(args);
   transport::PlantLinkOptions lo;
   if (auto st = services::ReadLinkOptions(args, &lo); !st.ok()) return services::Refuse(kSvc, st.message(), 2);
+  auto rt = RealtimeOptions::Parse(args.get("rt"), "--rt");
+  if (!rt.ok()) return services::Refuse(kSvc, rt.message(), 2);
   PlantService plant(svc.node.get(), lo, &files);
+  plant.set_realtime(*rt);
   if (auto st = plant.Init(); !st.ok()) return services::Refuse(kSvc, st.message());
-  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, default clock %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id,
-          lo.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime");
+  AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, default clock %s, real-time options %s)", svc.cfg.instrument.c_str(),
+          svc.cfg.domain_id, lo.mode == transport::ClockMode::kLockstep ? "lockstep" : "realtime", rt->ToString().c_str());
   plant.Loop();
   AFM_LOG(kSvc, "stopped");
   return afm::services::ExitCode();

@@ -8,6 +8,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include "afm/core/realtime.hpp"
 #include "afm/scan/approach_run.hpp"
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/paced_plant.hpp"
@@ -29,6 +30,8 @@ constexpr size_t kMaxPendingRuns = 16;  // PlantRuns waiting to run; more are re
 class PlantService {
  public:
   PlantService(tr::DdsNode* n, tr::PlantLinkOptions lo, const afm::PathPolicy* files) : n_(*n), lo_(lo), files_(*files), hb_(n, kSvc) {}
+  // Real-time options of each run's thread (configured before Loop).
+  void set_realtime(const afm::RealtimeOptions& o) { rt_ = o; }
 
   afm::Status Init() { return io_.Create(n_, lo_); }
   void Loop() {
@@ -58,6 +61,8 @@ class PlantService {
         cancel_.store(false);
         busy_.store(true);
         worker_ = std::thread([this, next] {
+          // The run thread answers the samples: its real-time options (afm-plant --rt).
+          for (const std::string& w : afm::ApplyRealtime(rt_)) AFM_LOG(kSvc, "warning: --rt %s: %s", rt_.ToString().c_str(), w.c_str());
           Run(next);
           busy_.store(false);
         });
@@ -241,6 +246,7 @@ class PlantService {
   std::atomic<bool> cancel_{false}, busy_{false};
   std::string running_;
   std::thread worker_;
+  afm::RealtimeOptions rt_;
 };
 
 }  // namespace afm_plant

@@ -636,6 +636,79 @@ TEST_F(Instrument, ComesBackUpAfterKill9OfRoudiAndEveryService) {
   ASSERT_EQ(s.rc, 0) << s.out;
 }
 
+// Two instruments on one machine (issue 15; cli/roudi_lease.hpp): the second `afm up` uses the
+// first one's RouDi instead of refusing, each runs a job, and the same job gives the same files
+// on both. kill -9 of their RouDi: both come back on one new RouDi and run jobs. `afm down` of
+// the instrument whose supervisor started RouDi leaves the other running (it runs a job after);
+// the last `afm down` stops RouDi and removes the record.
+TEST_F(Instrument, TwoInstrumentsShareOneRoudiAndStopIndependently) {
+  const std::string record = dir_ + "/roudi.json";
+  setenv("AFM_ROUDI_RECORD", record.c_str(), 1);  // both instruments (the second inherits it)
+  Up();
+  const int domain_b = 200 + std::atoi(getenv("AFM_DDS_DOMAIN")) % 30;
+  const std::string b = "env AFM_INSTRUMENT=" + std::string(getenv("AFM_INSTRUMENT")) + "b AFM_DDS_DOMAIN=" + std::to_string(domain_b) +
+                        " AFM_STATE_DIR=" + dir_ + "/state-b ";
+  struct DownB {  // the second instrument goes down also when an assertion ends the test
+    std::string cmd;
+    bool up = false;
+    ~DownB() {
+      if (up) Sh(cmd);
+    }
+  } down_b{b + kBin + "/afm down"};
+  Cmd c = Sh(b + kBin + "/afm up --data " + dir_ + "/data-b --timeout 60");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  down_b.up = true;
+  auto sa = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
+  auto sb = nlohmann::json::parse(Slurp(dir_ + "/state-b/instrument.json"));
+  EXPECT_EQ(sa["roudi_pid"], sb["roudi_pid"]) << "two RouDis";
+  EXPECT_EQ(sa["own_roudi"], true);
+  EXPECT_EQ(sb["own_roudi"], false);
+  auto rec = nlohmann::json::parse(Slurp(record));
+  EXPECT_EQ(rec["pid"], sa["roudi_pid"]);
+  EXPECT_EQ(rec["users"].size(), 2u) << rec.dump();
+  Cmd ja = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id on-a --out " + dir_ + "/ja");
+  Cmd jb = Sh(b + kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id on-b --out " + dir_ + "/jb");
+  ASSERT_EQ(ja.rc, 0) << ja.out;
+  ASSERT_EQ(jb.rc, 0) << jb.out;
+  ExpectSameFiles(dir_ + "/ja", dir_ + "/jb", 10);
+  // kill -9 of the shared RouDi: both supervisors recover onto one new RouDi.
+  kill(sa["roudi_pid"].get<int>(), SIGKILL);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  c = Sh(kBin + "/afm up --data " + dir_ + "/data --timeout 90");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  c = Sh(b + kBin + "/afm up --data " + dir_ + "/data-b --timeout 90");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  sa = nlohmann::json::parse(Slurp(dir_ + "/state/instrument.json"));
+  sb = nlohmann::json::parse(Slurp(dir_ + "/state-b/instrument.json"));
+  EXPECT_EQ(sa["roudi_pid"], sb["roudi_pid"]) << "two RouDis after the recovery";
+  EXPECT_EQ(sa["roudi_restarts"], 1);
+  EXPECT_EQ(sb["roudi_restarts"], 1);
+  rec = nlohmann::json::parse(Slurp(record));
+  EXPECT_EQ(rec["generation"], 2) << rec.dump();
+  ja = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id on-a-2 --out " + dir_ + "/ja2");
+  jb = Sh(b + kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id on-b-2 --out " + dir_ + "/jb2");
+  EXPECT_EQ(ja.rc, 0) << ja.out;
+  EXPECT_EQ(jb.rc, 0) << jb.out;
+  // Down the instrument whose supervisor started the RouDi: the other keeps it and runs on.
+  const int owner_is_a = sa["own_roudi"].get<bool>();
+  const std::string first = owner_is_a ? "" : b, second = owner_is_a ? b : "";
+  const int roudi = sa["roudi_pid"].get<int>();
+  c = Sh(first + kBin + "/afm down");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  if (!owner_is_a) down_b.up = false;
+  EXPECT_EQ(kill(roudi, 0), 0) << "RouDi stopped with the first instrument";
+  EXPECT_TRUE(RoudiRunning());
+  Cmd j3 = Sh(second + kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id after-down --out " + dir_ + "/j3");
+  EXPECT_EQ(j3.rc, 0) << j3.out;
+  c = Sh(second + kBin + "/afm down");
+  EXPECT_EQ(c.rc, 0) << c.out;
+  if (owner_is_a) down_b.up = false;
+  up_ = false;
+  for (int i = 0; i < 100 && RoudiRunning(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_FALSE(RoudiRunning()) << "RouDi still answers after the last afm down";
+  EXPECT_FALSE(fs::exists(record)) << Slurp(record);
+}
+
 TEST_F(Instrument, AcceptedJobsSurviveKill9OfAfmScan) {
   Up();
   Cmd s = Sh(kBin + "/afm submit " + kJobs + "/medium-steps.json --id first");
