@@ -8,7 +8,8 @@
 //                                samples), late steps
 //   BM_RealtimeAcrossProcessesWithRtOptions  the same with the real-time options (afm/core/
 //                                realtime.hpp): afm-controller started again with --rt
-//                                fifo=80,cpu=1,mlock, this process's loop thread fifo=80,cpu=0,mlock
+//                                fifo=80,cpu=0,mlock, this process's loop thread the same (one CPU
+//                                for both loops, the other left to DDS, recorders, heartbeats)
 //   BM_JobSubmitToAck            JobSubmit -> JobAck over DDS on loopback, p50 / p99 in ms
 //   BM_*Secure                   the same with DDS Security (afm security init; a second
 //                                afm-controller and afm-scan of instrument "benchsec", each with
@@ -17,6 +18,7 @@
 // Needs that no other RouDi runs on the machine (skips otherwise).
 #include <benchmark/benchmark.h>
 #include <signal.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -369,13 +371,90 @@ void BM_SampleRoundTripInProcess(benchmark::State& s) {
 }
 BENCHMARK(BM_SampleRoundTripInProcess)->UseRealTime();
 
+// Durations in 0.25 us bins up to 100 us (the last bin: longer), for percentiles and the
+// histogram of docs/services.md "Real-time options".
+struct Histogram {
+  std::vector<uint64_t> bins = std::vector<uint64_t>(401, 0);
+  uint64_t n = 0;
+  double max_us = 0;
+  void Add(double us) {
+    bins[std::min<size_t>(400, static_cast<size_t>(std::max(0.0, us) * 4))]++;
+    ++n;
+    max_us = std::max(max_us, us);
+  }
+  double Percentile(double q) const {
+    uint64_t want = static_cast<uint64_t>(q * static_cast<double>(n)), acc = 0;
+    for (size_t i = 0; i < bins.size(); ++i)
+      if ((acc += bins[i]) > want) return (static_cast<double>(i) + 1) * 0.25;
+    return max_us;
+  }
+  uint64_t Above(double us) const {
+    uint64_t c = 0;
+    for (size_t i = static_cast<size_t>(us * 4); i < bins.size(); ++i) c += bins[i];
+    return c;
+  }
+};
+
+// The wrapped plant's physics step, timed (the plant's share of a sample period).
+class TimedPlant final : public physics::Plant {
+ public:
+  explicit TimedPlant(physics::Plant* p) : p_(p) {}
+  double sample_period_s() const override { return p_->sample_period_s(); }
+  void Reset(uint64_t seed) override { p_->Reset(seed); }
+  void Step(const physics::PlantInput& in, physics::PlantOutput* out) noexcept override {
+    const double t0 = Now();
+    p_->Step(in, out);
+    step.Add((Now() - t0) * 1e6);
+  }
+  double k_zp_m_per_V() const override { return p_->k_zp_m_per_V(); }
+  double psd_V_per_m() const override { return p_->psd_V_per_m(); }
+  physics::PlantCalibration calibration() const override { return p_->calibration(); }
+  Status Preset(double vz0_V, bool in_contact) override { return p_->Preset(vz0_V, in_contact); }
+  Histogram step;
+
+ private:
+  physics::Plant* p_;
+};
+
+// The link, timed: Send to Receive's return for each answered sample (the controller's process,
+// its wake-up and the shared-memory hops); unanswered ones are the overruns.
+class TimedLink final : public loop::SampleLink {
+ public:
+  explicit TimedLink(loop::SampleLink* l) : l_(l) {}
+  bool Send(const frames::SensorFrame& f) noexcept override {
+    t0_ = Now();
+    return l_->Send(f);
+  }
+  bool Receive(frames::ActuatorFrame* a) noexcept override {
+    const bool ok = l_->Receive(a);
+    if (ok) round_trip.Add((Now() - t0_) * 1e6);
+    return ok;
+  }
+  Histogram round_trip;
+
+ private:
+  loop::SampleLink* l_;
+  double t0_ = 0;
+};
+
+// Involuntary context switches of thread tid of process pid (preemptions), from /proc.
+uint64_t Preemptions(pid_t pid, pid_t tid) {
+  std::ifstream f("/proc/" + std::to_string(pid) + "/task/" + std::to_string(tid) + "/status");
+  for (std::string line; std::getline(f, line);)
+    if (line.rfind("nonvoluntary_ctxt_switches:", 0) == 0) return std::stoull(line.substr(27));
+  return 0;
+}
+
 // 60 s paced at 60 kHz against afm-controller; rt: with the real-time options on both sides.
+// Besides the overruns: where the time goes - the plant's step, the round trip of an answered
+// sample, steps that ended late (the pacing thread woke or ran late), and the preemptions of
+// this loop thread and of afm-controller's (its main thread runs the loop).
 void RealtimeRun(benchmark::State& s, bool rt) {
   Instrument& in = Inst();
   if (!in.error.empty()) return s.SkipWithError(in.error.c_str());
   std::vector<std::string> warnings;
   if (rt) {
-    if (!in.RestartController({"--rt", "fifo=80,cpu=1,mlock"})) return s.SkipWithError("afm-controller --rt did not come back");
+    if (!in.RestartController({"--rt", "fifo=80,cpu=0,mlock"})) return s.SkipWithError("afm-controller --rt did not come back");
     RealtimeOptions mine;
     mine.fifo_priority = 80, mine.cpu = 0, mine.lock_memory = true;
     warnings = ApplyRealtime(mine);
@@ -387,17 +466,37 @@ void RealtimeRun(benchmark::State& s, bool rt) {
   o.silence_samples = 1u << 30;  // measure, do not give up
   auto link = transport::ShmPlantLink::Create("bench", o);
   if (!link.ok()) return s.SkipWithError(link.message().c_str());
-  scan::PacedPlant paced(l.plant.get());
+  TimedPlant timed(l.plant.get());
+  scan::PacedPlant paced(&timed);
+  TimedLink tlink(link->get());
   loop::LoopState st;
   const uint64_t n = 3600000;  // 60 s at 60 kHz
   double wall = 0;
+  const pid_t self = getpid(), me = static_cast<pid_t>(syscall(SYS_gettid)), ctl = in.pids[1];
+  uint64_t pre_me = 0, pre_ctl = 0;
   for (auto _ : s) {
     paced.Reset(1);
     (*link)->Rearm(o);
+    pre_me = Preemptions(self, me), pre_ctl = Preemptions(ctl, ctl);
     const double t0 = Now();
-    loop::RunLoop(paced, **link, *l.traj, &st, nullptr, n);
+    loop::RunLoop(paced, tlink, *l.traj, &st, nullptr, n);
     wall = Now() - t0;
+    pre_me = Preemptions(self, me) - pre_me, pre_ctl = Preemptions(ctl, ctl) - pre_ctl;
   }
+  const Histogram& rtt = tlink.round_trip;
+  s.counters["round_trip_p50_us"] = rtt.Percentile(0.5);
+  s.counters["round_trip_p99_us"] = rtt.Percentile(0.99);
+  s.counters["round_trip_p9999_us"] = rtt.Percentile(0.9999);
+  s.counters["round_trip_max_us"] = rtt.max_us;
+  s.counters["step_p50_us"] = timed.step.Percentile(0.5);
+  s.counters["step_p9999_us"] = timed.step.Percentile(0.9999);
+  s.counters["step_over_4us"] = static_cast<double>(timed.step.Above(4));
+  s.counters["preempted_loop"] = static_cast<double>(pre_me);
+  s.counters["preempted_controller"] = static_cast<double>(pre_ctl);
+  std::fprintf(stderr, "%s: round trip of answered samples (us): ", rt ? "with real-time options" : "without");
+  for (double edge : {2.0, 4.0, 8.0, 13.0}) std::fprintf(stderr, "> %g: %llu  ", edge, static_cast<unsigned long long>(rtt.Above(edge)));
+  std::fprintf(stderr, "(of %llu); plant step > 4 us: %llu, > 8 us: %llu\n", static_cast<unsigned long long>(rtt.n),
+               static_cast<unsigned long long>(timed.step.Above(4)), static_cast<unsigned long long>(timed.step.Above(8)));
   s.counters["achieved_hz"] = n / wall;
   s.counters["overruns"] = static_cast<double>((*link)->overruns());
   s.counters["overruns_pct"] = 100.0 * static_cast<double>((*link)->overruns()) / static_cast<double>(n);

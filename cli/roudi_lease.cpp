@@ -21,8 +21,7 @@ class RecordLock {
  public:
   RecordLock() : fd_(open((RoudiRecordPath() + ".lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0600)) {
     if (fd_ >= 0)
-      while (flock(fd_, LOCK_EX) != 0 && errno == EINTR) {
-      }
+      while (flock(fd_, LOCK_EX) != 0 && errno == EINTR) {}
   }
   ~RecordLock() {
     if (fd_ >= 0) close(fd_);

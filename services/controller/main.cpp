@@ -121,7 +121,9 @@ int Main(int argc, char** argv) {
     uint32_t got = 0;
     for (int spin = 0; spin < 20000; ++spin) {
       if (!port->get()->TakeFrame(&f)) {
-        if (spin > 2048 && (spin & 63) == 0) sched_yield();  // oversubscribed machine: let the plant run
+        // Oversubscribed machine: let the plant run; a SCHED_FIFO loop yields at once (the
+        // plant's loop may share its CPU: afm/core/realtime.hpp).
+        if (InRealtimeThread() || (spin > 2048 && (spin & 63) == 0)) sched_yield();
         continue;
       }
       spin = 0;

@@ -981,6 +981,45 @@ TEST_F(Instrument, InterruptionResumeTakesTheJobOnAtTheFirstLineNotFinished) {
 // late too often) is frozen again, up to 3. The job is then cancelled: on this 2-core machine a
 // real-time attempt is interrupted by any other load (the `afm status` polls of WaitStatus are
 // enough; docs/services.md), so its end is not asserted to be done.
+// The real-time options on (issue 15; afm/core/realtime.hpp): afm-plant's run thread and
+// afm-controller's loop SCHED_FIFO on CPU 0 with memory locked, the other CPU left to DDS, the
+// recorder and the heartbeats. Three real-time jobs, each with an `afm status` started every
+// 0.5 s beside it (the load that interrupts real-time attempts without the options:
+// docs/services.md), all end done, and the services say which options took effect. Hostile
+// option values are refused by afm up naming the option.
+TEST_F(Instrument, RealtimeJobsWithTheRealtimeOptionsEndDoneUnderClientPolling) {
+  for (const char* bad : {"--rt-plant fifo=99", "--rt-controller cpu=100000", "--rt-plant nice=5"}) {
+    const Cmd c = Sh(kBin + "/afm up --data " + dir_ + "/data " + bad);
+    EXPECT_EQ(c.rc, 2) << bad << ": " << c.out;
+    EXPECT_TRUE(Has(c.out, std::string(bad).substr(0, std::string(bad).find(' ')).c_str())) << c.out;
+  }
+  Up("--clock realtime --rt-plant fifo=80,cpu=0,mlock --rt-controller fifo=80,cpu=0,mlock");
+  std::string attempts;
+  for (int k = 0; k < 3; ++k) {
+    const std::string id = "rt-" + std::to_string(k);
+    ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id " + id).rc, 0);
+    std::string state;
+    nlohmann::json row;
+    for (int i = 0; i < 240 && state != "done" && state != "failed" && state != "cancelled"; ++i) {
+      const Cmd st = Sh(kBin + "/afm status --json");  // the services, then the job list as JSON
+      const size_t from = st.out.find("\n[");
+      const auto j = nlohmann::json::parse(from == std::string::npos ? std::string() : st.out.substr(from + 1), nullptr, false);
+      if (j.is_array())  // the job list (afm-scan's JobList rows)
+        for (const auto& r : j)
+          if (r.is_object() && r.value("job_id", "") == id) row = r, state = r.value("state", "");
+      std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    }
+    EXPECT_EQ(state, "done") << row.dump();
+    attempts += (k ? ", " : "") + (row.is_object() ? std::to_string(row.value("attempts", 0)) : std::string("?"));
+  }
+  std::printf("[rt] attempts of the three jobs: %s\n", attempts.c_str());
+  const std::string plant = Slurp(dir_ + "/state/logs/afm-plant.log"), ctl = Slurp(dir_ + "/state/logs/afm-controller.log");
+  EXPECT_TRUE(Has(plant, "real-time options fifo=80,cpu=0,mlock")) << plant.substr(0, 2000);
+  EXPECT_TRUE(Has(ctl, "real-time options fifo=80,cpu=0,mlock")) << ctl.substr(0, 2000);
+  EXPECT_FALSE(Has(plant, "warning: --rt")) << "an option was refused: " << plant.substr(0, 2000);
+  EXPECT_FALSE(Has(ctl, "warning: --rt")) << "an option was refused: " << ctl.substr(0, 2000);
+}
+
 TEST_F(Instrument, FrozenAfmScanStallsTheRecordStreamAndThePlantRetractsWithinTheBound) {
   Up("--clock realtime");
   // medium-steps.json (40 lines): an attempt that real time under load (fuzz_ci beside the system

@@ -1,5 +1,7 @@
 #include "afm/transport/shm.hpp"
 
+#include "afm/core/realtime.hpp"
+
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <time.h>
@@ -141,7 +143,13 @@ bool ShmPlantLink::Receive(frames::ActuatorFrame* a) noexcept {
       continue;
     }
     // Busy-poll (a wait-set wake-up costs more than a sample period); after a while yield the
-    // core, so that an oversubscribed machine still makes progress.
+    // core, so that an oversubscribed machine still makes progress. A SCHED_FIFO loop thread
+    // yields at once (afm/core/realtime.hpp: the controller may share its CPU).
+    if (InRealtimeThread()) {
+      sched_yield();
+      if (NowNs() - send_ns_ > budget_ns) break;
+      continue;
+    }
     if ((++spins & 63u) == 0) {
       if (NowNs() - send_ns_ > budget_ns) break;
       if (spins > 2048) sched_yield();

@@ -13,6 +13,8 @@
 namespace afm {
 namespace {
 
+thread_local bool t_fifo = false;
+
 int Cpus() {
   const long n = sysconf(_SC_NPROCESSORS_CONF);
   return n > 0 ? static_cast<int>(n) : 1;
@@ -42,14 +44,15 @@ Result<RealtimeOptions> RealtimeOptions::Parse(const std::string& spec, const st
   if (spec.size() > 200) return Status::InvalidArgument(field + ": longer than 200 characters");
   std::stringstream ss(spec);
   for (std::string item; std::getline(ss, item, ',');) {
-    const std::string key = item.substr(0, item.find('=')), val = item.find('=') == std::string::npos ? "" : item.substr(item.find('=') + 1);
+    const std::string key = item.substr(0, item.find('=')),
+                      val = item.find('=') == std::string::npos ? "" : item.substr(item.find('=') + 1);
     if (key == "fifo") {
       if (!WholeNumber(val, 1, 98, &o.fifo_priority))
         return Status::InvalidArgument(field + ": fifo='" + val.substr(0, 20) + "' (allowed a whole number in [1, 98])");
     } else if (key == "cpu") {
       if (!WholeNumber(val, 0, Cpus() - 1, &o.cpu))
-        return Status::InvalidArgument(field + ": cpu='" + val.substr(0, 20) + "' (allowed a whole number in [0, " + std::to_string(Cpus() - 1) +
-                                       "])");
+        return Status::InvalidArgument(field + ": cpu='" + val.substr(0, 20) + "' (allowed a whole number in [0, " +
+                                       std::to_string(Cpus() - 1) + "])");
     } else if (key == "mlock" && item == "mlock") {
       o.lock_memory = true;
     } else {
@@ -86,11 +89,16 @@ std::vector<std::string> ApplyRealtime(const RealtimeOptions& o) {
     if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &p); e != 0)
       w.push_back("fifo=" + std::to_string(o.fifo_priority) + " refused (" + std::strerror(e) +
                   "; needs CAP_SYS_NICE or an RLIMIT_RTPRIO): the normal scheduler");
+    else
+      t_fifo = true;
   }
   return w;
 }
 
+bool InRealtimeThread() noexcept { return t_fifo; }
+
 void ReleaseRealtime() {
+  t_fifo = false;
   sched_param p{};
   p.sched_priority = 0;
   pthread_setschedparam(pthread_self(), SCHED_OTHER, &p);

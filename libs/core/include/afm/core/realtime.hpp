@@ -43,4 +43,10 @@ std::vector<std::string> ApplyRealtime(const RealtimeOptions& o);
 // The calling thread back to the normal scheduler (priority 0) and every CPU of the process.
 void ReleaseRealtime();
 
+// True on a thread whose SCHED_FIFO ApplyRealtime set (until ReleaseRealtime). Its busy-polls
+// then yield at every empty poll (sched_yield): a FIFO thread's yield reaches only the FIFO
+// threads of its CPU, so two loop threads can share one CPU (the other left to DDS, recorders
+// and heartbeats) and each answers as soon as the other waits.
+bool InRealtimeThread() noexcept;
+
 }  // namespace afm

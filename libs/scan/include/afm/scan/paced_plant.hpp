@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "afm/core/realtime.hpp"
 #include "afm/physics/plant.hpp"
 
 namespace afm::scan {
@@ -32,8 +33,10 @@ class PacedPlant final : public physics::Plant {
     if (now > due + period_ns_) ++late_;
     // Wait for the deadline; far from it, give the core to the other threads of the machine
     // (DDS, recorders) so that they do not preempt the loop later.
+    // A SCHED_FIFO thread yields at once: the controller's loop may share its CPU.
+    const bool rt = InRealtimeThread();
     while (now < due) {
-      if (due - now > 4000) sched_yield();
+      if (rt || due - now > 4000) sched_yield();
       now = Now();
     }
     ++k_;
