@@ -142,3 +142,31 @@ TEST(PathPolicy, SafeIdsAreSingleFileNames) {
                                  std::string("a b"), std::string("a\0b", 3)})
     EXPECT_FALSE(IsSafeId(bad)) << bad;
 }
+
+// A refusal quotes a client's value or key whole only when it is short: a 1 MiB colour map name
+// or field name is named by its first 64 characters and its length, never echoed back whole.
+TEST(JsonIntake, RefusalsOfHugeValuesAndKeysStayShort) {
+  const std::string huge(1 << 20, 'v');
+  {
+    const afm::Json j = {{"colormap", huge}};  // the reader keeps a reference
+    afm::JsonReader r(j, "job.options.image_png");
+    r.choice("colormap", {"gwyddion", "viridis"});
+    ASSERT_FALSE(r.status().ok());
+    EXPECT_LT(r.status().message().size(), 300u) << r.status().message().substr(0, 300);
+    EXPECT_NE(r.status().message().find("(1048576 characters) is not one of \"gwyddion\", \"viridis\""), std::string::npos);
+  }
+  {
+    const afm::Json j = {{huge, 1}};
+    afm::JsonReader r(j, "job.options.image_png");
+    r.reject_unknown();
+    ASSERT_FALSE(r.status().ok());
+    EXPECT_LT(r.status().message().size(), 300u) << r.status().message().substr(0, 300);
+    EXPECT_NE(r.status().message().find("unknown field (a key of 1048576 characters)"), std::string::npos);
+  }
+  {  // short ones are quoted whole, as before
+    const afm::Json j = {{"colormap", "jet"}};
+    afm::JsonReader r(j, "job.options.image_png");
+    r.choice("colormap", {"gwyddion"});
+    EXPECT_EQ(r.status().message(), "job.options.image_png.colormap: \"jet\" is not one of \"gwyddion\"");
+  }
+}

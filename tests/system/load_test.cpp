@@ -450,6 +450,24 @@ TEST_F(InstrumentLoad, HostileValuesInEveryFieldOfEveryCommandCrashNothing) {
     ASSERT_TRUE(arm->Write(m));
     pace();
   }
+  // A good job with hostile PNG figure options (issue 15: options.image_png travels to afm-scan):
+  // each is refused naming job.options.image_png.
+  const std::vector<nlohmann::json> png = {{{"min_long_side_px", 1e9}},
+                                           {{"min_long_side_px", -5}},
+                                           {{"min_long_side_px", 2049}},
+                                           {{"colormap", ""}},
+                                           {{"colormap", std::string(1 << 16, 'v')}},
+                                           {{"unknown", 1}},
+                                           nlohmann::json::array(),
+                                           "huge"};
+  for (size_t k = 0; k < png.size(); ++k) {
+    auto doc = nlohmann::json::parse(good_job);
+    doc["options"]["image_png"] = png[k];
+    auto m = tr::NewMessage<msg::JobSubmit>(n);
+    m.job_id("hostile-png-" + std::to_string(k)), m.client_id("hostile-png"), m.job_json(doc.dump());
+    ASSERT_TRUE(submit->Write(m));
+    pace();
+  }
   std::printf("[hostile] %d messages sent\n", sent);
   std::this_thread::sleep_for(std::chrono::seconds(3));
   // Every JobSubmit of this instrument was answered, refused, with a reason that names the field
@@ -475,6 +493,13 @@ TEST_F(InstrumentLoad, HostileValuesInEveryFieldOfEveryCommandCrashNothing) {
       EXPECT_TRUE(named) << "hostile value " << i << ": the refusal \"" << why.substr(0, 200) << "\" names none of the fields";
       std::printf("[hostile] value %zu as %s: %s\n", i, c.names[0].c_str(), Printable(why.substr(0, 110)).c_str());
     }
+  }
+  for (size_t k = 0; k < png.size(); ++k) {
+    const auto it = answers.find({"hostile-png-" + std::to_string(k), "hostile-png"});
+    ASSERT_NE(it, answers.end()) << "no JobAck for image_png value " << png[k].dump().substr(0, 80);
+    EXPECT_FALSE(it->second.accepted()) << png[k].dump().substr(0, 80);
+    EXPECT_TRUE(Has(it->second.reason(), "job.options.image_png")) << png[k].dump().substr(0, 80) << ": " << it->second.reason();
+    std::printf("[hostile] image_png %s: %s\n", png[k].dump().substr(0, 40).c_str(), Printable(it->second.reason().substr(0, 110)).c_str());
   }
   for (const char* s : kServices) {
     EXPECT_EQ(ServicePid(s), pid[s]) << s << " was restarted";

@@ -275,8 +275,10 @@ TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAr
   EXPECT_FALSE(Has(c.out, "not found")) << c.out;  // it reached afm-scan
   const std::string mallory_cancel = c.out;
   EXPECT_EQ(listed("olga").value("state", ""), "done");
-  ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id a-long" + As("alice")).rc, 0);
-  ASSERT_EQ(Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id a-queued" + As("alice")).rc, 0);
+  c = Sh(kBin + "/afm submit " + kJobs + "/long-steps.json --id a-long" + As("alice"));
+  ASSERT_EQ(c.rc, 0) << c.out;
+  c = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --id a-queued" + As("alice"));
+  ASSERT_EQ(c.rc, 0) << c.out;
   c = Sh(kBin + "/afm cancel a-queued --timeout 30" + As("alice"));
   EXPECT_EQ(c.rc, 0) << c.out;
   c = Sh(kBin + "/afm cancel a-long --timeout 60" + As("olga"));  // an operator may cancel any job

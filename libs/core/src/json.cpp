@@ -130,7 +130,10 @@ std::string JsonReader::choice(const std::string& key, const std::vector<std::st
   if (!status_.ok()) return s;
   for (const auto& a : allowed)
     if (a == s) return s;
-  fail(key, "\"" + s + "\" is not one of " + Join(allowed));
+  // A client's value is quoted whole only when short: a refusal never echoes megabytes back.
+  const std::string quoted =
+      s.size() <= 64 ? "\"" + s + "\"" : "\"" + s.substr(0, 64) + "...\" (" + std::to_string(s.size()) + " characters)";
+  fail(key, quoted + " is not one of " + Join(allowed));
   return s;
 }
 
@@ -191,7 +194,10 @@ void JsonReader::reject_unknown() {
   if (!j_.is_object()) return;
   for (auto it = j_.begin(); it != j_.end(); ++it) {
     if (!seen_.count(it.key()) && it.key() != "comment" && it.key().rfind("_", 0) != 0) {
-      fail(it.key(), "unknown field");
+      // A client's key is named whole only when short (a refusal never echoes megabytes back).
+      const std::string& k = it.key();
+      fail(k.size() <= 64 ? k : k.substr(0, 64) + "...",
+           k.size() <= 64 ? "unknown field" : "unknown field (a key of " + std::to_string(k.size()) + " characters)");
       return;
     }
   }
