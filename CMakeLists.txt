@@ -44,6 +44,7 @@ add_subdirectory(libs/loop)
 add_subdirectory(libs/scan)
 add_subdirectory(libs/jobs)
 add_subdirectory(libs/security)
+add_subdirectory(libs/web)
 # Transport (iceoryx, Fast DDS) and the services: the only code that sees processes.
 add_subdirectory(transport)
 add_subdirectory(services)

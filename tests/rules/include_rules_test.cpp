@@ -67,6 +67,9 @@ std::vector<IncludeRule> Rules() {
       {{"libs/scan", "services/plant", "services/scan", "services/controller"},
        {{"afm/doctor/"}, {}},
        "recordings come from afm_recording; only the tuner and the CLI run the doctor"},
+      {{"libs/web"},
+       {{"afm/scan/", "afm/jobs/"}, {"httplib.h"}},
+       "the web view's pure part sees no HTTP server and no scan code (cli/cmd_web.cpp adapts)"},
   };
 }
 
