@@ -5,5 +5,5 @@ target_link_libraries(afm PRIVATE afm_transport afm_security afm_jobs afm_tune a
 # `afm web` (cmd_web.cpp): Debian's cpp-httplib 0.11 (a shared library built with OpenSSL, zlib
 # and brotli: its pkg-config flags make the header declare what the library defines).
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)  # GLOBAL: tests/system/web_view_test too
 target_link_libraries(afm PRIVATE afm_web PkgConfig::CPPHTTPLIB)

@@ -17,7 +17,7 @@ PACKAGES=(
   clang-14 libclang-rt-14-dev
   libfreetype-dev fonts-dejavu-core zlib1g-dev
   libhdf5-dev hdf5-tools
-  libcpp-httplib-dev libssl-dev chromium
+  libcpp-httplib-dev libssl-dev chromium python3
 )
 
 missing=()

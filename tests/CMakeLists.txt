@@ -11,8 +11,11 @@ foreach(src ${AFM_TEST_SRC})
     # load_test: its clients speak DDS themselves; shm_bounds_test: iceoryx ports in the test
     target_link_libraries(${name} PRIVATE afm_transport)
   endif()
-  if(src MATCHES "/web/" OR src MATCHES "/system/web")
+  if(src MATCHES "/web/")
     target_link_libraries(${name} PRIVATE afm_web)  # the web view's pure part (libs/web)
+  endif()
+  if(src MATCHES "/system/web")
+    target_link_libraries(${name} PRIVATE PkgConfig::CPPHTTPLIB)  # an HTTP client of `afm web`
   endif()
   if(src MATCHES "/system/")
     # Real processes around one RouDi per machine: one such test at a time.
