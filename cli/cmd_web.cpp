@@ -9,7 +9,7 @@
 // job status and list) and each web user's commands and image lines go through a participant of
 // the user's own DDS identity (the users file's "identity"), made at the user's first command.
 //
-// `afm web passwd FILE NAME [--identity DIR]`: adds or replaces user NAME in the users file
+// `afm web passwd FILE NAME [--user-identity DIR]`: adds or replaces user NAME in the users file
 // (afm-web-users/1), the password read from the first line of standard input.
 #include <signal.h>
 
@@ -57,8 +57,9 @@ class Link {
  public:
   // full: the user endpoints too (submit, cancel, ack, image lines, results); the view's own
   // participant on a secure instrument has only heartbeats, status, query and list (a reader).
+  // lists: this participant asks afm-scan for the job list every 2 s (the view's own one).
   static Result<std::unique_ptr<Link>> Make(const t::DdsConfig& cfg, const std::string& role, const std::string& owner, bool full,
-                                            web::LiveState* live) {
+                                            web::LiveState* live, bool lists = true) {
     auto node = t::DdsNode::Create(cfg, role);
     if (!node.ok()) return node.status();
     std::unique_ptr<Link> l(new Link);
@@ -66,6 +67,7 @@ class Link {
     l->owner_ = owner;
     l->live_ = live;
     l->full_ = full;
+    l->lists_ = lists;
     auto& n = *l->node_;
     auto hb = n.MakeReader(t::topics::kHeartbeat);
     auto st = n.MakeReader(t::topics::kJobStatus);
@@ -191,7 +193,7 @@ class Link {
     while (!stop_ && !g_stop) {
       bool any = false;
       // afm-scan's job list every 2 s: jobs submitted elsewhere or before this view started.
-      if (afm::cli::Now() - last_query > 2 && q_.matched() > 0) {
+      if (lists_ && afm::cli::Now() - last_query > 2 && q_.matched() > 0) {
         auto q = t::NewMessage<afm::msg::JobQuery>(*node_);
         list_request = t::NewId("weblist");
         q.request_id(list_request);
@@ -262,6 +264,7 @@ class Link {
   std::string owner_;
   web::LiveState* live_ = nullptr;
   bool full_ = false;
+  bool lists_ = true;
   std::atomic<bool> stop_{false};
   std::thread pump_;
   t::Reader<afm::msg::Heartbeat> hb_;
@@ -326,7 +329,7 @@ class DdsBackend : public web::Backend {
     if (auto it = links_.find(who.identity); it != links_.end()) return it->second.get();
     auto cfg = ConfigWithIdentity(who.identity);
     if (!cfg.ok()) return cfg.status();
-    auto l = Link::Make(*cfg, "afm-web-" + who.user, cfg->identity_name, true, live_);
+    auto l = Link::Make(*cfg, "afm-web-" + who.user, cfg->identity_name, true, live_, false);
     if (!l.ok()) return l.status();
     // A new secure participant authenticates with afm-scan first (about 1.2 s; up to 20 s).
     for (const double t0 = afm::cli::Now(); afm::cli::Now() - t0 < 20;) {
@@ -365,8 +368,8 @@ void Apply(const web::Response& in, httplib::Response& out) {
 }
 
 int Passwd(const std::vector<std::string>& argv) {
-  afm::cli::Args a("web passwd", "USERS_FILE NAME [--identity DIR]   (password: first line of stdin)");
-  a.opt("identity", "", "the user's DDS identity folder (DIR/identities/NAME; needed with `afm web --secure`)")
+  afm::cli::Args a("web passwd", "USERS_FILE NAME [--user-identity DIR]   (password: first line of stdin)");
+  a.opt("user-identity", "", "the user's DDS identity folder (DIR/identities/NAME; needed with `afm web --secure`)")
       .opt("iterations", "200000", "PBKDF2-HMAC-SHA256 iterations, [1000, 1e7]");
   if (!a.parse(argv)) return a.exit_code();
   if (a.positional().size() != 2) {
@@ -385,12 +388,12 @@ int Passwd(const std::vector<std::string>& argv) {
     }
     f = *l;
   }
-  std::string identity = a.get("identity");
+  std::string identity = a.get("user-identity");
   if (!identity.empty()) {
     std::error_code ec;
     identity = std::filesystem::absolute(identity, ec).lexically_normal().string();
     if (!std::filesystem::is_regular_file(identity + "/identity.json")) {
-      std::cerr << "afm web passwd: --identity " << a.get("identity") << " has no identity.json (made by `afm security init`)\n";
+      std::cerr << "afm web passwd: --user-identity " << a.get("user-identity") << " has no identity.json (made by `afm security init`)\n";
       return 2;
     }
   }
@@ -414,14 +417,15 @@ int Passwd(const std::vector<std::string>& argv) {
 
 int Web(const std::vector<std::string>& argv) {
   if (!argv.empty() && argv[0] == "passwd") return Passwd(std::vector<std::string>(argv.begin() + 1, argv.end()));
-  afm::cli::Args a("web", "[--port N] [--bind ADDR] [--users FILE [--secure]]   |   afm web passwd USERS_FILE NAME [--identity DIR]");
+  afm::cli::Args a(
+      "web",
+      "[--port N] [--bind ADDR] [--users FILE [--secure --identity DIR]]   |   afm web passwd USERS_FILE NAME [--user-identity DIR]");
   a.opt("port", "8080", "TCP port, [0, 65535] (0: any free port, printed)")
       .opt("bind", "127.0.0.1", "address to listen on (another than loopback exposes the view to the network: see docs/web.md)")
       .opt("users", "", "users file (afm-web-users/1, `afm web passwd`): logged-in users may submit and cancel; without it read-only")
       .flag("secure",
             "the instrument is secure: each user acts with the DDS identity of the users file; the view's own participant "
-            "uses --identity or AFM_DDS_IDENTITY")
-      .opt("identity", "", "secure: the view's own DDS identity folder (a reader is enough)")
+            "uses afm's --identity DIR (= AFM_DDS_IDENTITY; a reader is enough)")
       .opt("origin", "", "one more allowed Origin (scheme://host:port, e.g. the URL of a reverse proxy)")
       .opt("max-body", "2097152", "largest request body in bytes, [1024, 16777216]")
       .opt("threads", "24", "HTTP worker threads, [4, 256] (each open event stream holds one)");
@@ -451,8 +455,7 @@ int Web(const std::vector<std::string>& argv) {
         }
   }
   // The view's own participant.
-  Result<t::DdsConfig> cfg = t::DdsConfig::FromEnv();
-  if (!a.get("identity").empty()) cfg = ConfigWithIdentity(a.get("identity"));
+  Result<t::DdsConfig> cfg = t::DdsConfig::FromEnv();  // afm's --identity DIR: main.cpp sets AFM_DDS_IDENTITY
   if (!cfg.ok()) {
     std::cerr << "afm web: " << cfg.message() << "\n";
     return 2;
@@ -487,6 +490,12 @@ int Web(const std::vector<std::string>& argv) {
     std::cerr << "afm web: cannot listen on " << bind << ":" << a.get("port") << " (in use, or not an address of this machine)\n";
     return 1;
   }
+  const bool loopback = bind == "127.0.0.1" || bind == "localhost" || bind == "::1";
+  if (!loopback && a.get("origin").empty()) {
+    std::cerr << "afm web: --bind " << bind << " needs --origin http://NAME:PORT, the URL the browsers use (Host and Origin are "
+              << "checked against it); and see docs/web.md: the view is then reachable from the network, in plain HTTP\n";
+    return 2;
+  }
   web::AppOptions o;
   o.instrument = cfg->instrument;
   const std::string hp = bind + ":" + std::to_string(port);
@@ -508,10 +517,21 @@ int Web(const std::vector<std::string>& argv) {
   }
   o.write = !a.get("users").empty();
   o.secure = secure;
+  // Secure: a web user is the DDS identity of the same name (ownership of jobs, in afm-scan's
+  // list and here, is by that name); operators see every job.
   if (secure)
     for (const auto& u : users.users) {
       auto c = ConfigWithIdentity(u.identity);
-      if (c.ok() && c->identity_role == "operator") o.operators.push_back(u.name);
+      if (!c.ok()) {
+        std::cerr << "afm web: user " << u.name << ": " << c.message() << "\n";
+        return 2;
+      }
+      if (c->identity_name != u.name) {
+        std::cerr << "afm web: --secure: user " << u.name << " has the identity of '" << c->identity_name
+                  << "' (a web user must have the DDS identity of the same name)\n";
+        return 2;
+      }
+      if (c->identity_role == "operator") o.operators.push_back(u.name);
     }
   o.max_body_bytes = static_cast<size_t>(max_body);
   o.validate_job = [](const Json& j) { return afm::scan::Job::FromJson(j, "job").status(); };

@@ -206,5 +206,54 @@ TEST_F(WebView, HeadlessChromiumShowsTheImageOfTheLinesReceivedSoFarDuringTheJob
   EXPECT_EQ(c.rc, 0) << c.out;
 }
 
+// A secure instrument (DDS Security): each web user acts with the DDS identity of the same name,
+// through a participant of that identity; the view's own participant is a reader. alice's job is
+// hers in afm-scan's audit log; mallory (a user too) sees neither its image nor its files and may
+// not cancel it.
+TEST_F(WebView, OnASecureInstrumentEachWebUserActsWithItsOwnDdsIdentity) {
+  {
+    std::ofstream p(dir_ + "/policy.json");
+    p << R"({"schema": "afm-security-policy/1", "organization": "Test Lab", "country": "DE", "days": 2,
+             "identities": {"alice": "user", "rita": "reader", "mallory": "user"}})";
+  }
+  Cmd c = Sh(kBin + "/afm security init " + dir_ + "/pki --policy " + dir_ + "/policy.json");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  Up("--secure " + dir_ + "/pki");
+  const std::string users = dir_ + "/users.json", ids = dir_ + "/pki/identities/";
+  for (const char* u : {"alice", "mallory"}) {
+    c = Sh("printf 'correct horse\\n' | " + kBin + "/afm web passwd " + users + " " + u + " --user-identity " + ids + u +
+           " --iterations 1000");
+    ASSERT_EQ(c.rc, 0) << c.out;
+  }
+  // A web user whose identity has another name is refused at start.
+  c = Sh("printf 'correct horse\\n' | " + kBin + "/afm web passwd " + dir_ + "/wrong.json alice --user-identity " + ids +
+         "mallory --iterations 1000");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  c = Sh(kBin + "/afm web --port 0 --secure --users " + dir_ + "/wrong.json --identity " + ids + "rita");
+  EXPECT_EQ(c.rc, 2);
+  EXPECT_TRUE(Has(c.out, "must have the DDS identity of the same name")) << c.out;
+  StartWeb("--secure --users " + users + " --identity " + ids + "rita");
+  const Cmd py = Sh(Py("--user alice submit " + kJobs + "/small-steps.json --id sa1 --wait --timeout 180 --out " + dir_ + "/sa1"));
+  ASSERT_EQ(py.rc, 0) << py.out;
+  EXPECT_TRUE(Has(py.out, R"("lines_from_events": 8)")) << py.out;
+  ExpectSimGives(kJobs + "/small-steps.json", "sp", "sa1");
+  const std::string audit = Slurp(dir_ + "/data/audit.jsonl");
+  EXPECT_TRUE(Has(audit, R"("who":"user/alice","what":"submit","job_id":"sa1","decision":"accepted")")) << audit;
+  // Not logged in, or mallory: the job's id and state, not its image or files.
+  EXPECT_EQ(Code(Http().Get("/api/jobs/sa1/lines")), "not_owner");
+  c = Sh(Py("--user mallory fetch sa1 --out " + dir_ + "/m"));
+  EXPECT_NE(c.rc, 0);
+  EXPECT_TRUE(Has(c.out, "not_owner")) << c.out;
+  EXPECT_FALSE(fs::exists(dir_ + "/m/trace_height.gsf"));
+  c = Sh(Py("--user mallory cancel sa1"));
+  EXPECT_NE(c.rc, 0);
+  EXPECT_TRUE(Has(c.out, "not_owner")) << c.out;
+  const auto state = nlohmann::json::parse(Http().Get("/api/state")->body);
+  EXPECT_EQ(state["mode"], "secure");
+  ASSERT_FALSE(state["jobs"].empty());
+  EXPECT_EQ(state["jobs"][0]["owner"], "alice");
+  EXPECT_FALSE(state["jobs"][0].contains("out_dir"));  // others' jobs: id, state and owner only
+}
+
 }  // namespace
 }  // namespace afm_system

@@ -394,6 +394,13 @@ TEST_F(Fixture, SecureModeShowsAJobsImageOnlyToItsOwnerAndOperators) {
   auto o = app->EventsViewer(Authed("GET", "/api/events", olga), &refusal);
   EXPECT_TRUE(web::App::Visible(*o, "alice"));
   EXPECT_EQ(Json::parse(app->Handle(Req("GET", "/api/state")).body)["mode"], "secure");
+  // Another user may not cancel it; the operator may.
+  users.users.push_back(*web::MakeUser("bob", "bob password", "/lab/identities/bob", 1000));
+  const auto bob = Login("bob", "bob password");
+  EXPECT_EQ(Code(app->Handle(Authed("DELETE", "/api/jobs/a1", bob))), "not_owner");
+  EXPECT_TRUE(backend.cancels.empty());
+  EXPECT_EQ(app->Handle(Authed("DELETE", "/api/jobs/a1", olga)).status, 200);
+  EXPECT_EQ(backend.cancels.size(), 1u);
 }
 
 TEST(Sse, EncodingCannotBeBrokenByThePayload) {

@@ -318,6 +318,10 @@ Response App::SubmitJob(const Request& r, const Session& s) {
 }
 
 Response App::CancelJob(const std::string& id, const Session& s) {
+  // Secure: another identity's job is refused here already (afm-scan would refuse and audit it).
+  if (o_.secure && !Allowed(o_.operators, s.user))
+    if (const std::string owner = live_->OwnerOf(id); !owner.empty() && owner != s.user)
+      return ErrorResponse(403, "not_owner", "job '" + id + "' belongs to " + owner + ": only its owner or an operator may cancel it");
   auto st = backend_->Cancel(CallerOf(s), id);
   if (!st.ok()) {
     if (st.code() == StatusCode::kNotFound) return ErrorResponse(404, "unknown_job", st.message());
