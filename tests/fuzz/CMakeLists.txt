@@ -91,7 +91,11 @@ target_compile_options(afm_doctor PRIVATE ${AFM_FAST})
 target_include_directories(afm_doctor PUBLIC ${AFM_ROOT}/libs/doctor/include)
 target_link_libraries(afm_doctor PUBLIC afm_recording afm_physics afm_signal afm_core)
 
-set(AFM_FUZZ_TARGETS job profile recording scan_handlers plant_handlers controller_handlers tuner_handlers)
+# libs/web (the web view's routing, checks and event encoding; web_fuzz).
+add_subdirectory(${AFM_ROOT}/libs/web libs/web)
+target_compile_options(afm_web PRIVATE ${AFM_FAST})
+
+set(AFM_FUZZ_TARGETS job profile recording scan_handlers plant_handlers controller_handlers tuner_handlers web)
 foreach(t ${AFM_FUZZ_TARGETS})
   add_executable(${t}_fuzz ${t}_fuzz.cpp)
   target_link_libraries(${t}_fuzz PRIVATE afm_jobs afm_scan afm_core)
@@ -100,3 +104,4 @@ foreach(t ${AFM_FUZZ_TARGETS})
   target_link_options(${t}_fuzz PRIVATE -fsanitize=fuzzer)
 endforeach()
 target_link_libraries(tuner_handlers_fuzz PRIVATE afm_doctor)
+target_link_libraries(web_fuzz PRIVATE afm_web)

@@ -152,3 +152,29 @@ put("tuner_handlers", "frf", "\n".join([
     "tune" + T + "frf-3" + T + "1" + T + c({"job": with_(tiny, ["profile"], F + "/zero.json")}),
     "tune" + T + "../up" + T + "1" + T + c({"job": tiny}), "tune" + T + "frf-4" + T + "7" + T + c({"job": tiny}),
     "tune" + T + "frf-5" + T + "1" + T + deep_arr[:20000], "tune" + T + "frf-6" + T + "1" + T + "[]"]))
+
+# web (web_fuzz.cpp): HTTP requests as lines; @S@ / @C@ a live session's cookie and CSRF token.
+H = "host: 127.0.0.1:8080\norigin: http://127.0.0.1:8080\n"
+A = H + "cookie: afm_session=@S@\nx-csrf-token: @C@\n"
+job = c(tiny)
+for name, text in {
+    "get-state": "GET\n/api/state\n" + H + "\n",
+    "get-page": "GET\n/\n" + H + "\n",
+    "asset-traversal": "GET\n/assets/../../etc/passwd\n" + H + "\n",
+    "login": "POST\n/api/login\n" + H + "\n" + c({"user": "alice", "password": "correct horse"}),
+    "login-bad": "POST\n/api/login\n" + H + "\n" + '{"user": [1], "password": {}}',
+    "submit": "POST\n/api/jobs\n" + A + "\n" + '{"job": ' + job + ', "id": "ab"}',
+    "submit-no-csrf": "POST\n/api/jobs\n" + H + "cookie: afm_session=@S@\n\n" + '{"job": ' + job + "}",
+    "submit-deep": "POST\n/api/jobs\n" + A + "\n" + "[" * 5000 + "]" * 5000,
+    "cancel": "DELETE\n/api/jobs/abc\n" + A + "\n",
+    "cancel-post": "POST\n/api/jobs/abcd/cancel\n" + A + "\n{}",
+    "lines": "!line 0 2 3 1e-9 2e-9 nan\n!line 1 2 3 1 2 3\nGET\n/api/jobs/j1/lines?from=1\n" + H + "\n",
+    "lines-bad": "!line 5 2 3 1 2 3\n!line 0 99999999 3 1\nGET\n/api/jobs/j1/lines?from=-5\n" + H + "\n",
+    "result": "GET\n/api/jobs/done/result\n" + H + "\n",
+    "file": "GET\n/api/jobs/done/files/trace_height.png\n" + H + "\n",
+    "file-bad": "GET\n/api/jobs/done/files/..%2f..\n" + H + "\n",
+    "events": "GET\n/api/events\n" + H + "\nx\n\nevent: evil\r\ndata: y",
+    "logout": "POST\n/api/logout\n" + A + "\n{}",
+    "bad-host": "GET\n/api/state\nhost: evil.example\n\n",
+}.items():
+    put("web", name, text)

@@ -20,7 +20,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 build="${AFM_FUZZ_BUILD:-$root/build-fuzz}"
 jobs="${AFM_JOBS:-2}"
-TARGETS=(job profile recording scan_handlers plant_handlers controller_handlers tuner_handlers)
+TARGETS=(job profile recording scan_handlers plant_handlers controller_handlers tuner_handlers web)
 
 mode="" hours="" only=""
 case "${1:-}" in
