@@ -428,7 +428,7 @@ int Web(const std::vector<std::string>& argv) {
             "uses afm's --identity DIR (= AFM_DDS_IDENTITY; a reader is enough)")
       .opt("origin", "", "one more allowed Origin (scheme://host:port, e.g. the URL of a reverse proxy)")
       .opt("max-body", "2097152", "largest request body in bytes, [1024, 16777216]")
-      .opt("threads", "24", "HTTP worker threads, [4, 256] (each open event stream holds one)");
+      .opt("threads", "24", "HTTP worker threads, [4, 256] (each open event stream holds one; at most half of them streams)");
   if (!a.parse(argv)) return a.exit_code();
   double port_d = 8080, max_body = 2097152, threads = 24;
   if (!a.number_ok("port", port_d, 0, 65535) || !a.number_ok("max-body", max_body, 1024, 16777216) ||
@@ -538,7 +538,10 @@ int Web(const std::vector<std::string>& argv) {
   web::App app(o, &live, &backend, &sessions, &users);
 
   std::atomic<int> streams{0};
-  const int max_streams = std::max(1, static_cast<int>(threads) - 4);
+  // Each stream holds a worker thread; half of them stay for the API (a connection kept alive
+  // holds its thread too, for up to 2 s after its last request).
+  const int max_streams = std::max(1, static_cast<int>(threads) / 2);
+  srv.set_keep_alive_timeout(2);
   srv.Get("/api/events", [&](const httplib::Request& q, httplib::Response& res) {
     const web::Request r = Convert(q);
     web::Response refusal;
@@ -546,6 +549,7 @@ int Web(const std::vector<std::string>& argv) {
     if (!v.ok()) return Apply(refusal, res);
     if (streams.fetch_add(1) >= max_streams) {
       streams.fetch_sub(1);
+      res.set_header("Connection", "close");
       return Apply(web::ErrorResponse(503, "too_many_streams", "at most " + std::to_string(max_streams) + " event streams at once"), res);
     }
     uint64_t after = hub.last_id();
