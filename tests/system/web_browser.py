@@ -3,7 +3,7 @@
 the DOM, and the live image's canvas as raw RGB. Used by tests/system/web_view_test.cpp (and to
 make docs/images/web.png).
 
-  web_browser.py URL OUT_DIR [--wait-lines N] [--timeout S] [--size WxH]
+  web_browser.py URL OUT_DIR [--wait-lines N] [--timeout S] [--size WxH] [--eval-file JS]
 
 Chromium is driven over the DevTools protocol on a pipe (--remote-debugging-pipe: JSON messages
 ending in NUL on fds 3 and 4; standard library only). `chromium --screenshot` cannot be used on a
@@ -133,6 +133,8 @@ def main():
     wait_lines = int(opts.get("--wait-lines", "1"))
     timeout = float(opts.get("--timeout", "60"))
     width, height = (int(v) for v in opts.get("--size", "1100x800").split("x"))
+    script = open(opts["--eval-file"]).read() if "--eval-file" in opts else None
+    evaluated = None
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
     if not exe:
         print("web_browser.py: chromium is not installed (deploy/setup.sh installs the Debian package chromium)", file=sys.stderr)
@@ -149,6 +151,16 @@ def main():
         cdp.send("Emulation.setDeviceMetricsOverride", {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False}, s)
         cdp.send("Page.enable", {}, s)
         cdp.send("Page.navigate", {"url": url}, s)
+        while cdp.send("Runtime.evaluate", {"expression": "document.readyState", "returnByValue": True}, s)["result"].get("value") != "complete":
+            if time.time() - t0 > timeout:
+                print("web_browser.py: the page did not load", file=sys.stderr)
+                return 1
+            time.sleep(0.05)
+        if script is not None:
+            r = cdp.send("Runtime.evaluate", {"expression": "(async () => {" + script + "})()", "awaitPromise": True, "returnByValue": True},
+                         s, timeout=timeout)
+            evaluated = r.get("result", {}).get("value")
+            print(f"eval: {evaluated}", flush=True)
         progress = ""
         while True:
             r = cdp.send("Runtime.evaluate", {"expression": "(document.getElementById('progress')||{}).textContent||''",
@@ -192,7 +204,7 @@ def main():
     with open(os.path.join(out, "canvas.rgb"), "wb") as f:
         for y in range(y0, y0 + ch):
             f.write(rows[y][3 * x0:3 * (x0 + cw)])
-    info = {"progress": progress, "canvas": {"x": x0, "y": y0, "w": cw, "h": ch}, "elapsed_s": round(time.time() - t0, 2)}
+    info = {"progress": progress, "canvas": {"x": x0, "y": y0, "w": cw, "h": ch}, "elapsed_s": round(time.time() - t0, 2), "eval": evaluated}
     with open(os.path.join(out, "browser.json"), "w") as f:
         json.dump(info, f)
     print(json.dumps(info))

@@ -206,6 +206,44 @@ TEST_F(WebView, HeadlessChromiumShowsTheImageOfTheLinesReceivedSoFarDuringTheJob
   EXPECT_EQ(c.rc, 0) << c.out;
 }
 
+// The page's own write path in a real browser: log in with the form, submit the job edited in
+// the form (Chromium sends the Origin, the SameSite cookie and the page's CSRF header), and the
+// page follows the job it submitted to its last line.
+TEST_F(WebView, InChromiumAUserLogsInAndSubmitsAJobThroughThePage) {
+  Up();
+  const std::string users = dir_ + "/users.json";
+  ASSERT_EQ(Sh("printf 'correct horse\\n' | " + kBin + "/afm web passwd " + users + " alice --iterations 1000").rc, 0);
+  StartWeb("--users " + users);
+  std::string job = Slurp(kJobs + "/small-steps.json");
+  job = nlohmann::json::parse(job).dump();
+  {
+    std::ofstream js(dir_ + "/user.js");
+    js << "const $ = (id) => document.getElementById(id);\n"
+          "const wait = async (f) => { for (let i = 0; i < 400 && !f(); ++i) await new Promise((r) => setTimeout(r, 50)); return f(); };\n"
+          "await wait(() => $('mode').textContent === 'write');\n"
+          "$('login-user').value = 'alice'; $('login-password').value = 'correct horse';\n"
+          "$('login').requestSubmit();\n"
+          "if (!await wait(() => !$('whoami').hidden)) return 'no login: ' + $('message').textContent;\n"
+          "$('job-json').value = JSON.stringify("
+       << job
+       << ");\n"
+          "$('job-new-id').value = 'from-browser';\n"
+          "$('submit-form').requestSubmit();\n"
+          "await wait(() => /accepted|:/.test($('message').textContent));\n"
+          "return $('message').textContent;\n";
+  }
+  const Cmd b = Sh("python3 " + kSrc + "/tests/system/web_browser.py " + url_ + "/ " + dir_ +
+                   "/browser --wait-lines 8 --timeout 90 --eval-file " + dir_ + "/user.js");
+  std::printf("%s", b.out.c_str());
+  ASSERT_EQ(b.rc, 0) << b.out;
+  const auto info = nlohmann::json::parse(Slurp(dir_ + "/browser/browser.json"));
+  EXPECT_EQ(info["eval"], "accepted from-browser (queue position 0)") << info.dump();
+  EXPECT_TRUE(Has(info["progress"].get<std::string>(), "8 lines shown")) << info.dump();
+  EXPECT_TRUE(Has(Slurp(dir_ + "/browser/dom.html"), "<span id=\"job-id\">from-browser</span>"));
+  const Cmd st = Sh(kBin + "/afm status from-browser");
+  EXPECT_TRUE(Has(st.out, "from-browser")) << st.out;
+}
+
 // A secure instrument (DDS Security): each web user acts with the DDS identity of the same name,
 // through a participant of that identity; the view's own participant is a reader. alice's job is
 // hers in afm-scan's audit log; mallory (a user too) sees neither its image nor its files and may
