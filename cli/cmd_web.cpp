@@ -147,12 +147,14 @@ class Link {
     }
     q_.Write(q);
     std::unique_lock<std::mutex> lk(mu_);
-    for (const double t0 = afm::cli::Now(), sent = t0; afm::cli::Now() - t0 < 30;) {
+    double sent = afm::cli::Now();
+    for (const double t0 = sent; afm::cli::Now() - t0 < 30;) {
       if (cv_.wait_for(lk, std::chrono::milliseconds(200), [&] { return fetched_.count(id) > 0; })) break;
       if (afm::cli::Now() - sent > 2) {
         lk.unlock();
         q_.Write(q);
         lk.lock();
+        sent = afm::cli::Now();
       }
     }
     fetching_.erase(id);
@@ -470,6 +472,7 @@ int Web(const std::vector<std::string>& argv) {
   }
   web::EventHub hub;
   web::LiveState live(&hub);
+  live.SetSecure(secure);
   auto own = Link::Make(*cfg, "afm-web", cfg->identity_name, !secure, &live);
   if (!own.ok()) {
     std::cerr << "afm web: " << own.message() << "\n";

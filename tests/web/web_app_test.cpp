@@ -372,6 +372,13 @@ TEST_F(Fixture, ImageLinesAssembleIntoTheJobsImageAndAreServedAsJsonAndEvents) {
   EXPECT_EQ(ev[1].name, "line");
   EXPECT_EQ(Json::parse(ev[1].data)["line"], 1);
   EXPECT_EQ(Json::parse(app->Handle(Req("GET", "/api/jobs/j1")).body)["lines_received"], 2);
+  // afm-scan's job list every 2 s: only a change is an event; hostile entries are skipped.
+  const uint64_t before = hub.last_id();
+  live.OnJobList(Json::parse(R"([{"job_id": "j1", "state": "scanning", "line": 1, "lines": 3}, 7, {"job_id": 3}, {"state": "done"}])"));
+  EXPECT_EQ(hub.last_id(), before);
+  live.OnJobList(Json::parse(R"([{"job_id": "j1", "state": "scanning", "line": 2, "lines": 3, "client_id": "client-x"}])"));
+  EXPECT_EQ(hub.last_id(), before + 1);
+  EXPECT_EQ(live.Job("j1")->owner, "");  // plain instrument: client_id names no owner
 }
 
 TEST_F(Fixture, SecureModeShowsAJobsImageOnlyToItsOwnerAndOperators) {

@@ -336,8 +336,11 @@ Response App::JobResult(const Request& r, const std::string& id) {
   if (!held.ok()) {
     // Secure: the viewer's own identity asks (afm-scan answers only the owner and operators).
     Caller who;
-    if (o_.secure)
-      if (auto s = sessions_->Find(r.Cookie("afm_session"), Now()); s.ok()) who = CallerOf(*s);
+    if (o_.secure) {
+      auto s = sessions_->Find(r.Cookie("afm_session"), Now());
+      if (!s.ok()) return ErrorResponse(401, "not_authenticated", "log in to fetch a job's result from a secure instrument");
+      who = CallerOf(*s);
+    }
     auto f = backend_->Fetch(who, id);
     if (!f.ok()) {
       if (f.code() == StatusCode::kFailedPrecondition) return ErrorResponse(409, "not_finished", f.message());

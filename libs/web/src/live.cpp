@@ -98,10 +98,14 @@ void LiveState::OnJobList(const Json& jobs) {
       j.eta_s = Number(e, "eta_s", j.eta_s);
       if (e.contains("reason")) j.reason = Str(e, "reason");
       if (e.contains("out_dir")) j.out_dir = Str(e, "out_dir");
-      if (j.owner.empty()) j.owner = Str(e, "client_id").rfind("client-", 0) == 0 ? "" : Str(e, "client_id");
+      if (secure_ && j.owner.empty()) j.owner = Str(e, "client_id");
+      const auto before = jobs_.find(id);
+      const bool same = before != jobs_.end() && before->second.state == j.state && before->second.line == j.line &&
+                        before->second.lines == j.lines && before->second.reason == j.reason && before->second.out_dir == j.out_dir &&
+                        before->second.owner == j.owner;
       jobs_[id] = j;
       Remember(&jobs_, &job_order_, id, 10000);
-      changed.push_back(j);
+      if (!same) changed.push_back(j);  // the list comes every 2 s: only what changed is an event
     }
   }
   for (const auto& j : changed) PublishJob(j);

@@ -57,6 +57,9 @@ struct JobFiles {
 class LiveState {
  public:
   explicit LiveState(EventHub* hub) : hub_(hub) {}
+  // Secure instrument: afm-scan's job list names each job's owner in client_id (the identity's
+  // name), which becomes JobView::owner; plain: client_id is any client's text, no owner.
+  void SetSecure(bool secure) { secure_ = secure; }
   void OnHeartbeat(const ServiceView& s);
   void OnJobStatus(const JobView& j);
   // afm-scan's job list (JobList.jobs_json, already parsed): the jobs not known yet are added,
@@ -85,6 +88,7 @@ class LiveState {
  private:
   void PublishJob(const JobView& j);
   EventHub* hub_;
+  bool secure_ = false;
   mutable std::mutex mu_;
   std::map<std::pair<std::string, std::string>, ServiceView> services_;  // (instrument, service)
   std::map<std::string, JobView> jobs_;
