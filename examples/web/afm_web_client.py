@@ -19,7 +19,6 @@ import http.cookiejar
 import json
 import os
 import sys
-import threading
 import time
 import urllib.error
 import urllib.parse
@@ -69,29 +68,30 @@ class Client:
     def login(self, user, password):
         self.csrf = self.request("POST", "/api/login", {"user": user, "password": password})["csrf"]
 
-    def events(self, on_open=None, timeout=60):
-        """Yields (event name, parsed data) from /api/events; on_open runs once the stream is
-        open (events from then on are received)."""
+    def open_events(self, timeout=60):
+        """Opens /api/events: every event from now on is received (read them with events())."""
         req = urllib.request.Request(self.url + "/api/events", headers={"Accept": "text/event-stream"})
-        with self.opener.open(req, timeout=timeout) as r:
-            if on_open:
-                on_open()
-            name, data = None, []
-            while True:
-                line = r.readline()
-                if not line:
-                    return
-                line = line.decode().rstrip("\r\n")
-                if line == "":
-                    if name and data:
-                        yield name, json.loads("\n".join(data))
-                    name, data = None, []
-                elif line.startswith(":"):
-                    continue  # keep-alive
-                elif line.startswith("event: "):
-                    name = line[7:]
-                elif line.startswith("data: "):
-                    data.append(line[6:])
+        return self.opener.open(req, timeout=timeout)
+
+    @staticmethod
+    def events(stream):
+        """Yields (event name, parsed data) from an open event stream."""
+        name, data = None, []
+        while True:
+            line = stream.readline()
+            if not line:
+                return
+            line = line.decode().rstrip("\r\n")
+            if line == "":
+                if name and data:
+                    yield name, json.loads("\n".join(data))
+                name, data = None, []
+            elif line.startswith(":"):
+                continue  # keep-alive
+            elif line.startswith("event: "):
+                name = line[7:]
+            elif line.startswith("data: "):
+                data.append(line[6:])
 
 
 def write_result(c, job_id, out):
@@ -117,50 +117,35 @@ def submit(c, args):
         print(f"accepted {r['job_id']} (queue position {r['queue_position']})")
         return 0
     # Open the event stream first, then submit: no line of the job is missed.
-    accepted = {}
-    opened = threading.Event()
     lines = {}
     state, dims = None, (0, 0)
-    stream = c.events(on_open=opened.set, timeout=args.timeout)
-
-    def do_submit():
-        opened.wait()
-        try:
-            accepted.update(c.request("POST", "/api/jobs", body))
-        except ApiError as e:
-            accepted["error"] = e
-
-    t = threading.Thread(target=do_submit)
-    t.start()
-    t0, last_print = time.time(), 0.0
-    job_id = None
-    for name, d in stream:
-        if job_id is None:
-            t.join()
-            if "error" in accepted:
-                print(f"submit refused: {accepted['error']}", file=sys.stderr)
+    with c.open_events(timeout=args.timeout) as stream:
+        r = c.request("POST", "/api/jobs", body)
+        job_id = r["job_id"]
+        print(f"accepted {job_id} (queue position {r['queue_position']})", flush=True)
+        t0, last_print = time.time(), 0.0
+        for name, d in c.events(stream):
+            if d.get("job_id") != job_id:
+                continue
+            if name == "line":
+                lines[d["line"]] = d["trace"]
+                dims = (d["lines"], d["pixels"])
+            elif name == "status":
+                state = d["state"]
+                if state == "scanning" and time.time() - last_print > 1.0:
+                    print(f"  scanning line {d['line']} of {d['lines']}, {len(lines)} lines received", flush=True)
+                    last_print = time.time()
+                elif state != "scanning":
+                    print(f"  {state} {d.get('reason', '')}".rstrip(), flush=True)
+            elif name == "result":
+                state = d["state"]
+            if state in ("done", "failed", "cancelled"):
+                break
+            if time.time() - t0 > args.timeout:
+                print(f"gave up after {args.timeout} s", file=sys.stderr)
                 return 1
-            job_id = accepted["job_id"]
-            print(f"accepted {job_id} (queue position {accepted['queue_position']})", flush=True)
-        if d.get("job_id") != job_id:
-            continue
-        if name == "line":
-            lines[d["line"]] = d["trace"]
-            dims = (d["lines"], d["pixels"])
-        elif name == "status":
-            state = d["state"]
-            if state == "scanning" and time.time() - last_print > 1.0:
-                print(f"  scanning line {d['line']} of {d['lines']}, {len(lines)} lines received", flush=True)
-                last_print = time.time()
-            elif state != "scanning":
-                print(f"  {state} {d.get('reason', '')}".rstrip(), flush=True)
-        if name == "result" or state in ("done", "failed", "cancelled"):
-            break
-        if time.time() - t0 > args.timeout:
-            print(f"gave up after {args.timeout} s", file=sys.stderr)
-            return 1
-    if job_id is None:
-        print("the event stream ended before the job was accepted", file=sys.stderr)
+    if state not in ("done", "failed", "cancelled"):
+        print(f"the event stream ended before {job_id} finished", file=sys.stderr)
         return 1
     # The lines as the server assembled them: equal to those the events carried.
     full = c.request("GET", f"/api/jobs/{urllib.parse.quote(job_id)}/lines")

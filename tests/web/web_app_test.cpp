@@ -401,6 +401,12 @@ TEST_F(Fixture, SecureModeShowsAJobsImageOnlyToItsOwnerAndOperators) {
   auto o = app->EventsViewer(Authed("GET", "/api/events", olga), &refusal);
   EXPECT_TRUE(web::App::Visible(*o, "alice"));
   EXPECT_EQ(Json::parse(app->Handle(Req("GET", "/api/state")).body)["mode"], "secure");
+  for (const char* path : {"/api/state", "/api/jobs"}) {
+    const Json jobs = Json::parse(app->Handle(Req("GET", path)).body)["jobs"];
+    ASSERT_EQ(jobs.size(), 1u) << path;
+    EXPECT_EQ(jobs[0].size(), 3u) << path << ": " << jobs.dump();  // job_id, state, owner
+    EXPECT_EQ(Json::parse(app->Handle(Authed("GET", path, alice)).body)["jobs"][0].count("lines_received"), 1u) << path;
+  }
   // Another user may not cancel it; the operator may.
   users.users.push_back(*web::MakeUser("bob", "bob password", "/lab/identities/bob", 1000));
   const auto bob = Login("bob", "bob password");

@@ -67,6 +67,13 @@ App::Viewer App::ViewerOf(const Request& r) {
 
 bool App::MaySee(const Viewer& v, const std::string& id) const { return Visible(v, live_->OwnerOf(id)); }
 
+Json App::JobsFor(const Viewer& v, Json jobs) const {
+  if (v.sees_all) return jobs;
+  for (Json& job : jobs)  // secure: others' jobs by id, state and owner only
+    if (!Visible(v, job.value("owner", ""))) job = Json{{"job_id", job["job_id"]}, {"state", job["state"]}, {"owner", job["owner"]}};
+  return jobs;
+}
+
 Caller App::CallerOf(const Session& s) const {
   Caller c{s.user, ""};
   if (users_ != nullptr)
@@ -159,10 +166,7 @@ Response App::Route(const Request& r) {
     j["instrument"] = o_.instrument;
     j["mode"] = !o_.write ? "read-only" : o_.secure ? "secure" : "write";
     j["user"] = v.user.empty() ? Json(nullptr) : Json(v.user);
-    if (!v.sees_all) {  // secure: the job list shows others' jobs by id and state only
-      for (Json& job : j["jobs"])
-        if (!Visible(v, job.value("owner", ""))) job = Json{{"job_id", job["job_id"]}, {"state", job["state"]}, {"owner", job["owner"]}};
-    }
+    j["jobs"] = JobsFor(v, j["jobs"]);
     return JsonResponse(200, j);
   }
   if (p.size() == 2 && p[1] == "session") {
@@ -182,7 +186,7 @@ Response App::Route(const Request& r) {
   }
   if (p.size() >= 2 && p[1] == "jobs") {
     if (p.size() == 2) {
-      if (m == "GET") return JsonResponse(200, Json{{"jobs", live_->StateJson(Now())["jobs"]}});
+      if (m == "GET") return JsonResponse(200, Json{{"jobs", JobsFor(v, live_->StateJson(Now())["jobs"])}});
       if (m != "POST") return MethodNotAllowed(m, "GET, POST");
       Session s;
       Response refusal;

@@ -95,6 +95,8 @@ class App {
   // The viewer of a request (a session's user, or ""), and whether it may see job `id`'s data.
   Viewer ViewerOf(const Request& r);
   bool MaySee(const Viewer& v, const std::string& id) const;
+  // The job list as v may see it (secure: others' jobs reduced to id, state and owner).
+  Json JobsFor(const Viewer& v, Json jobs) const;
   Caller CallerOf(const Session& s) const;
   double Now() const;
 
