@@ -75,7 +75,8 @@ class Client:
 
     @staticmethod
     def events(stream):
-        """Yields (event name, parsed data) from an open event stream."""
+        """Yields (event name, parsed data) from an open event stream, and ("keep-alive", {})
+        for each keep-alive comment."""
         name, data = None, []
         while True:
             line = stream.readline()
@@ -87,7 +88,7 @@ class Client:
                     yield name, json.loads("\n".join(data))
                 name, data = None, []
             elif line.startswith(":"):
-                continue  # keep-alive
+                yield "keep-alive", {}  # every 15 s of silence: the caller may check its clock
             elif line.startswith("event: "):
                 name = line[7:]
             elif line.startswith("data: "):
@@ -125,6 +126,9 @@ def submit(c, args):
         print(f"accepted {job_id} (queue position {r['queue_position']})", flush=True)
         t0, last_print = time.time(), 0.0
         for name, d in c.events(stream):
+            if time.time() - t0 > args.timeout:
+                print(f"gave up after {args.timeout} s", file=sys.stderr)
+                return 1
             if d.get("job_id") != job_id:
                 continue
             if name == "line":
@@ -141,9 +145,6 @@ def submit(c, args):
                 state = d["state"]
             if state in ("done", "failed", "cancelled"):
                 break
-            if time.time() - t0 > args.timeout:
-                print(f"gave up after {args.timeout} s", file=sys.stderr)
-                return 1
     if state not in ("done", "failed", "cancelled"):
         print(f"the event stream ended before {job_id} finished", file=sys.stderr)
         return 1
