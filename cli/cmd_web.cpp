@@ -501,10 +501,11 @@ int Web(const std::vector<std::string>& argv) {
   }
   web::AppOptions o;
   o.instrument = cfg->instrument;
-  const std::string hp = bind + ":" + std::to_string(port);
+  // host:port as browsers write it in Host and Origin (an IPv6 address in brackets).
+  const std::string hp = (bind.find(':') != std::string::npos ? "[" + bind + "]" : bind) + ":" + std::to_string(port);
   o.hosts = {hp};
   o.origins = {"http://" + hp};
-  if (bind == "127.0.0.1") {
+  if (bind == "127.0.0.1" || bind == "::1") {
     o.hosts.push_back("localhost:" + std::to_string(port));
     o.origins.push_back("http://localhost:" + std::to_string(port));
   }
