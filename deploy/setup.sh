@@ -18,6 +18,7 @@ PACKAGES=(
   libfreetype-dev fonts-dejavu-core zlib1g-dev
   libhdf5-dev hdf5-tools
   slurmctld slurmd slurm-client munge
+  libcpp-httplib-dev libssl-dev chromium python3
 )
 
 missing=()
