@@ -12,6 +12,7 @@
 
 #include "../common/service.hpp"
 #include "afm/core/realtime.hpp"
+#include "afm/core/rt_log.hpp"
 #include "afm/loop/loop.hpp"
 #include "afm/scan/controller_commands.hpp"
 #include "afm/transport/shm.hpp"
@@ -54,6 +55,10 @@ int Main(int argc, char** argv) {
   AFM_LOG(kSvc, "ready (instrument %s, DDS domain %d, real-time options %s)", svc.cfg.instrument.c_str(), svc.cfg.domain_id,
           rt->ToString().c_str());
 
+  // This thread runs the loop (SCHED_FIFO with --rt): its log lines go through a ring that a
+  // normal thread writes out (afm/core/rt_log.hpp), never a blocking write between samples.
+  RtLog rtlog(kSvc);
+  rtlog.Start();
   msg::ControllerArm arm;
   msg::ControllerSelect sel;
   msg::PlantRunStatus ps;
@@ -81,7 +86,7 @@ int Main(int argc, char** argv) {
       ack.reason(why);
       arm_ack_w->Write(ack);
       if (why.empty()) accepted_run = arm.run_id();
-      AFM_LOG(kSvc, "arm %s: %s", arm.run_id().c_str(), why.empty() ? "ok" : why.c_str());
+      rtlog.Log("arm %s: %s", arm.run_id().c_str(), why.empty() ? "ok" : why.c_str());
     }
     // Self-check: if afm-plant cannot see this process's subscription for a run it accepted, its
     // shared-memory ports are gone (RouDi releases the ports of a process it took for dead, e.g.
@@ -90,8 +95,9 @@ int Main(int argc, char** argv) {
     while (plant_status_r->Take(&ps)) {
       if (!transport::ForMe(n, ps) || ps.job_id() != accepted_run || ps.state() != msg::PLANT_FAILED) continue;
       if (ps.fault() == msg::FAULT_CONTROLLER_UNSUBSCRIBED) {
-        AFM_LOG(kSvc, "afm-plant does not see this controller's shared-memory subscription (run %s): exiting to be restarted",
-                ps.job_id().c_str());
+        rtlog.Log("afm-plant does not see this controller's shared-memory subscription (run %s): exiting to be restarted",
+                  ps.job_id().c_str());
+        rtlog.Stop();
         std::fflush(stdout);
         std::_Exit(3);
       }
@@ -109,7 +115,7 @@ int Main(int argc, char** argv) {
       ack.ok(why.empty());
       ack.reason(why);
       sel_ack_w->Write(ack);
-      AFM_LOG(kSvc, "select: %s", why.empty() ? selected.c_str() : why.c_str());
+      rtlog.Log("select: %s", why.empty() ? selected.c_str() : why.c_str());
     }
     const bool busy = services::NowS() - last_frame_s < 2.0;
     hb.Tick(busy ? msg::SERVICE_BUSY : msg::SERVICE_IDLE,
@@ -145,6 +151,7 @@ int Main(int argc, char** argv) {
     }
     if (got) last_frame_s = services::NowS();
   }
+  rtlog.Stop();
   AFM_LOG(kSvc, "stopping (answered %llu frames)", static_cast<unsigned long long>(answered));
   return services::ExitCode();
 }
