@@ -120,8 +120,14 @@ class Instrument : public ::testing::Test {
     std::error_code ec;
     if (!HasFailure() && !getenv("AFM_SYSTEST_KEEP")) fs::remove_all(dir_, ec);  // AFM_SYSTEST_KEEP=1: keep the logs
   }
+  // AFM_SYSTEST_RT=SPEC (e.g. fifo=80,cpu=0,mlock): every instrument of the tests with the
+  // real-time options on both loops (afm up --rt-plant SPEC --rt-controller SPEC; issue 15: the
+  // instrument tests must still pass with them); a test's own --rt-* options win.
   void Up(const std::string& extra = "") {
-    const Cmd c = Sh(kBin + "/afm up --data " + dir_ + "/data " + extra);
+    std::string rt;
+    if (const char* e = getenv("AFM_SYSTEST_RT"); e && *e && extra.find("--rt-") == std::string::npos)
+      rt = std::string(" --rt-plant ") + e + " --rt-controller " + e;
+    const Cmd c = Sh(kBin + "/afm up --data " + dir_ + "/data " + extra + rt);
     ASSERT_EQ(c.rc, 0) << c.out;
     up_ = true;
   }
