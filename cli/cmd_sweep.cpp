@@ -37,11 +37,7 @@ using afm::Json;
 volatile sig_atomic_t g_interrupted = 0;
 void OnInt(int) { g_interrupted = 1; }
 
-std::string PointDir(const std::string& out, size_t i) {
-  char b[32];
-  std::snprintf(b, sizeof b, "/points/p%05zu", i);
-  return out + b;
-}
+using afm::cli::PointDir;
 
 bool Done(const std::string& dir, const Json& job) {
   auto pj = afm::ReadJsonFile(dir + "/point.json");

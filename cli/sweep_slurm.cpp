@@ -62,12 +62,6 @@ Ran RunCapture(const std::vector<std::string>& argv) {
   return r;
 }
 
-std::string PointDir(const std::string& out, size_t i) {
-  char b[32];
-  std::snprintf(b, sizeof b, "/points/p%05zu", i);
-  return out + b;
-}
-
 std::string Trim(std::string s) {
   while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.pop_back();
   size_t k = 0;
@@ -117,6 +111,12 @@ bool ArrayQueued(const std::string& job_id, std::string* err) {
 }
 
 }  // namespace
+
+std::string PointDir(const std::string& out, size_t i) {
+  char b[32];
+  std::snprintf(b, sizeof b, "/points/p%05zu", i);
+  return out + b;
+}
 
 Status CheckSlurm(const std::string& out, const SlurmOptions& o) {
   if (o.partition.size() > 64) return Status::InvalidArgument("--partition: at most 64 characters");

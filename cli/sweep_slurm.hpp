@@ -59,6 +59,9 @@ Result<std::map<size_t, SlurmOutcome>> RunSlurmArray(const std::string& out, con
 // (the sweep waiting for it then retries none of its points). NotFound when there is none.
 Status CancelSlurmArray(const std::string& out);
 
+// The folder of point i of the sweep in OUT: OUT/points/pNNNNN (every engine).
+std::string PointDir(const std::string& out, size_t i);
+
 // Checks the engine's options: partition names of [A-Za-z0-9_.-], 1 to 64 characters; a sweep
 // folder without characters a shell script cannot quote safely (' and control characters).
 Status CheckSlurm(const std::string& out, const SlurmOptions& o);
