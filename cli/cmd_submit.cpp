@@ -98,6 +98,21 @@ int Submit(const std::vector<std::string>& argv) {
   afm::msg::JobResult jr;
   afm::msg::JobState last_state = afm::msg::JOB_UNKNOWN;
   bool any_state = false;
+  // JobResult is volatile: a final result written before afm-scan's result writer matched res_r
+  // is not delivered. Once the status is final and no result came within 2 s, ask for it
+  // (JobQuery QUERY_RESULT, answered on the same topic) every 2 s; without a final status (the
+  // status reader, too, may have matched late) every 10 s - a job not finished yet is answered
+  // with its state and no files, which the wait ignores.
+  auto q_w = n.MakeWriter<afm::msg::JobQuery>(t::topics::kJobQuery);
+  if (!q_w.ok()) {
+    std::cerr << "afm submit: " << q_w.message() << "\n";
+    return 1;
+  }
+  auto query = t::NewMessage<afm::msg::JobQuery>(n);
+  query.request_id(s.client_id() + "-result");
+  query.job_id(id);
+  query.what(afm::msg::QUERY_RESULT);
+  double final_at = -1, asked_at = afm::cli::Now();
   int last_line = -2;
   double last_print = 0;
   while (afm::cli::Now() - t_submit < timeout) {
@@ -117,6 +132,11 @@ int Submit(const std::vector<std::string>& argv) {
       }
       last_state = js.state();
       any_state = true;
+      if (final_at < 0 && t::IsFinal(js.state())) final_at = afm::cli::Now();
+    }
+    if (final_at >= 0 ? afm::cli::Now() - final_at > 2 && afm::cli::Now() - asked_at > 2 : afm::cli::Now() - asked_at > 10) {
+      q_w->Write(query);
+      asked_at = afm::cli::Now();
     }
     while (res_r->Take(&jr)) {
       if (!t::ForMe(n, jr) || jr.job_id() != id) continue;

@@ -34,6 +34,14 @@ TEST_F(Instrument, CycloneClientSubmitsAtOnceFollowsTheJobAndGetsItsImage) {
   EXPECT_EQ(r.rc, 1) << r.out;
   EXPECT_TRUE(Has(r.out, "cycbad refused after")) << r.out;
   EXPECT_TRUE(Has(r.out, "lines")) << r.out;
+  // A client whose result reader joins only after the job ended (JobResult is volatile) gets the
+  // result by asking for it (JobQuery QUERY_RESULT): the same files.
+  const Cmd l =
+      Sh(kBin + "/afm-cyclone-client " + kJobs + "/small-steps.json --id cyclate --late-result --out " + dir_ + "/cyclate --timeout 120");
+  ASSERT_EQ(l.rc, 0) << l.out;
+  EXPECT_TRUE(Has(l.out, "cyclate done after")) << l.out;
+  EXPECT_TRUE(Has(l.out, "the result asked for again")) << l.out;
+  ExpectSameFiles(dir_ + "/data/jobs/cyclate", dir_ + "/cyclate");
 }
 
 // Ten Cyclone clients, each started and submitting at once, and the CLI's `afm submit` (which no
