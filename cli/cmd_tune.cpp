@@ -43,12 +43,13 @@ int Tune(const std::vector<std::string>& argv) {
   afm::cli::Args a(
       "tune",
       "approach --job JOB.json [--out DIR] | gain --job JOB.json [--injection INJ.json] [--delta D] [--setpoint job|smallest] | "
+      "raoc --job JOB.json [--injection INJ.json] [--min-gain-margin-db G] | "
       "approach --file CURVE | gain --frf FRF.csv ... (files: afm tune approach|gain "
       "--help) | frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
       "[--injection INJ.json]) [--nominal NOM.json]");
   a.opt("job", "",
         "approach: the instrument, sample, set-point (the trigger) and engage of the approach/retract (afm-job/1); "
-        "frf, gain, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
+        "frf, gain, raoc, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
         "doctor: the injection experiment is recorded first")
       .opt("injection", "",
            "frf, gain, doctor: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...; gain: 12 s and 10 kHz "
@@ -57,12 +58,13 @@ int Tune(const std::vector<std::string>& argv) {
       .opt("nominal", "", "doctor: nominal model JSON file (the forms of afm-recording/1's nominal); default the recording's")
       .opt("delta", "0.4", "gain: the |Su| bound delta, (0, 1]")
       .opt("setpoint", "job", "gain: job (the job's set-point) or smallest (pull-off + 3 noise p-p)")
+      .opt("min-gain-margin-db", "6", "raoc: the gain margin the design's frozen loop must keep on the measured FRF, [0, 40] dB")
       .opt("out", "out/tune", "directory for report.json (and frf.csv, frf.svg)")
       .opt("timeout", "900", "seconds to wait for the answer, [1, 86400]");
   if (!a.parse(argv)) return a.exit_code();
   afm::msg::TuneKind tune_kind = afm::msg::TUNE_FRF;
   if (a.positional().size() != 1 || !t::Parse(a.positional()[0], &tune_kind)) {
-    std::cerr << "afm tune: expected the kind: approach, gain, frf or doctor (see --help)\n";
+    std::cerr << "afm tune: expected the kind: approach, gain, raoc, frf or doctor (see --help)\n";
     return 2;
   }
   double timeout = 900;
@@ -79,22 +81,28 @@ int Tune(const std::vector<std::string>& argv) {
     req[field] = *v;
     return true;
   };
-  if (tune_kind == afm::msg::TUNE_FRF || tune_kind == afm::msg::TUNE_APPROACH || tune_kind == afm::msg::TUNE_GAIN) {
+  const bool gain_like = tune_kind == afm::msg::TUNE_GAIN || tune_kind == afm::msg::TUNE_RAOC;
+  if (tune_kind == afm::msg::TUNE_FRF || tune_kind == afm::msg::TUNE_APPROACH || gain_like) {
     if (a.get("job").empty()) {
       std::cerr << "afm tune " << kind << ": --job is required\n";
       return 2;
     }
     if (!read("job", "job")) return 2;
     if (tune_kind != afm::msg::TUNE_APPROACH && !read("injection", "injection")) return 2;
-    if (tune_kind == afm::msg::TUNE_GAIN) {
+    if (gain_like) {
       double delta = 0.4;
       if (!a.number_ok("delta", delta, 1e-3, 1)) return 2;
       req["delta"] = delta;
       if (a.get("setpoint") != "job" && a.get("setpoint") != "smallest") {
-        std::cerr << "afm tune gain: --setpoint: job or smallest\n";
+        std::cerr << "afm tune " << kind << ": --setpoint: job or smallest\n";
         return 2;
       }
       req["setpoint"] = a.get("setpoint");
+    }
+    if (tune_kind == afm::msg::TUNE_RAOC) {
+      double gm = 6;
+      if (!a.number_ok("min-gain-margin-db", gm, 0, 40)) return 2;
+      req["min_gain_margin_db"] = gm;
     }
   } else {
     if (a.get("recording").empty() == a.get("job").empty()) {
@@ -238,6 +246,17 @@ int Tune(const std::vector<std::string>& argv) {
             num(f, "f_r1_hz"), num(f, "f_z1_hz"), num(rep, "ki_per_s"), num(rep, "w3db_hz"), num(rep, "setpoint_V"), num(rep, "v_min_um_s"),
             num(rep, "v_max_um_s"));
       }
+      if (tune_kind == afm::msg::TUNE_RAOC) {
+        auto num = [&](const Json& j, const char* k) { return j.contains(k) && j[k].is_number() ? j[k].get<double>() : std::nan(""); };
+        const Json f = rep.value("fit", Json::object());
+        const Json fl = rep.value("frozen_loop", Json::object());
+        std::printf(
+            "  fitted pair: DC gain %.4f V/V, resonance %.1f Hz (zeta %.4f), zero %.1f Hz (zeta %.4f)\n"
+            "  RAOC design: frozen-loop gain margin %.1f dB, phase margin %.0f deg; speed 4 R_p f_r1 %.3g um/s, smallest set-point %.4f V\n"
+            "  controller  %s/report.json: .controller (use it as the job's \"controller\")\n",
+            num(f, "dc_gain_V_per_V"), num(f, "f_r1_hz"), num(f, "zeta_r1"), num(f, "f_z1_hz"), num(f, "zeta_z1"),
+            num(fl, "gain_margin_db"), num(fl, "phase_margin_deg"), num(rep, "speed_um_s"), num(rep, "setpoint_V"), out.c_str());
+      }
       if (tune_kind == afm::msg::TUNE_APPROACH) {
         auto num = [&](const char* k) { return rep.contains(k) && rep[k].is_number() ? rep[k].get<double>() : std::nan(""); };
         std::printf(
@@ -255,4 +274,4 @@ int Tune(const std::vector<std::string>& argv) {
 
 }  // namespace
 
-AFM_COMMAND("tune", "tuning procedures: approach and gain on files; frf and doctor through the instrument's afm-tuner", Tune);
+AFM_COMMAND("tune", "tuning procedures: approach and gain on files; frf, gain, raoc and doctor through the instrument's afm-tuner", Tune);

@@ -19,6 +19,10 @@
 //                  "no contact" when the trigger was not reached.
 //   kind TUNE_GAIN: request_json {"job", "injection"?, "delta"?, "setpoint"?} -> the approach,
 //                  the FRF experiment, the first modes and the 6.5 gain selection (afm-gain/1).
+//   kind TUNE_RAOC: request_json TUNE_GAIN's and "min_gain_margin_db"? -> the same measurements,
+//                  then the first pole-zero pair with its dampings fitted to the measured FRF, the
+//                  RAOC's parameters and projection bounds (6.9.1), its frozen loop's gain margin,
+//                  the speed 4 R_p f_r1 and the smallest set-point (6.97) (afm-raoc/1).
 // Other kinds are refused with the list of the supported ones.
 #include "procedures.hpp"
 
@@ -28,7 +32,8 @@ using namespace afm_tuner;
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  ArgParser args(kSvc, "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\", \"frf\", \"approach\" and \"gain\", over DDS)");
+  ArgParser args(
+      kSvc, "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\", \"frf\", \"approach\", \"gain\" and \"raoc\", over DDS)");
   services::DeclareDataOptions(&args, "recordings go to DIR/recordings/<request_id>/ ($AFM_DATA_DIR)");
   args.epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
@@ -77,6 +82,8 @@ int Main(int argc, char** argv) {
           out = Approach(n, plant, *doc, req.request_id(), files);
         else if (req.kind() == msg::TUNE_GAIN)
           out = Gain(n, plant, *doc, req.request_id(), files);
+        else if (req.kind() == msg::TUNE_RAOC)
+          out = Raoc(n, plant, *doc, req.request_id(), files);
         else
           out = Frf(n, plant, *doc, req.request_id(), files);
       } catch (const std::exception& e) {

@@ -12,6 +12,7 @@
 #include "afm/doctor/request.hpp"
 #include "afm/recording/recording.hpp"
 #include "afm/scan/auto_tune.hpp"
+#include "afm/scan/raoc_procedure.hpp"
 #include "afm/scan/tune_request.hpp"
 #include "afm/transport/messages.hpp"
 #include "afm/tune/curve_file.hpp"
@@ -184,11 +185,15 @@ inline afm::Result<afm::Json> Approach(afm::transport::DdsNode& n, PlantPort& p,
 // injection experiment (as TUNE_FRF, 12 s by default), then scan::SelectFromMeasurements on what
 // was measured, read back from afm-plant's files exactly as scan::RunGainProcedure does in one
 // process. The PSD does not see the scanner's bending in air: step 1 is read in contact.
-inline afm::Result<afm::Json> Gain(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
-                                   const afm::PathPolicy& files) {
+// GainMeasured: those steps, returning the selection and the report's paths and times (`extra`).
+struct GainMeasurement {
+  afm::scan::GainProcedureResult result;
+  afm::Json extra;  // curve, frf.recording, frf.injection, inputs.setpoint, instrument_s, wall_s
+};
+inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::GainRequest& gr,
+                                                 const std::string& id, const afm::PathPolicy& files) {
   using namespace afm;
-  auto g = scan::ReadGainRequest(req);
-  if (!g.ok()) return g.status();
+  const scan::GainRequest* g = &gr;
   auto job = scan::Job::FromJson(g->experiment.job, "request.job", &files);
   if (!job.ok()) return job.status();
   const double t0 = services::NowS();
@@ -216,13 +221,44 @@ inline afm::Result<afm::Json> Gain(afm::transport::DdsNode& n, PlantPort& p, con
   o.smallest_setpoint = g->smallest_setpoint;
   auto sel = scan::SelectFromMeasurements(*a, *er, spec, *job, o);
   if (!sel.ok()) return sel.status();
-  Json out = sel->ToJson();
-  out["curve"] = (*ap)["curve"];
-  out["frf"]["recording"] = sidecar;
-  out["frf"]["injection"] = x.injection;
-  out["inputs"]["setpoint"] = g->smallest_setpoint ? "smallest" : "job";
-  out["instrument_s"] = (*ap)["instrument_s"].get<double>() + static_cast<double>(er->sequence.samples) / er->sample_rate_hz;
-  out["wall_s"] = services::NowS() - t0;
+  GainMeasurement m;
+  m.result = std::move(*sel);
+  m.extra["curve"] = (*ap)["curve"];
+  m.extra["frf"] = {{"recording", sidecar}, {"injection", x.injection}};
+  m.extra["inputs"] = {{"setpoint", g->smallest_setpoint ? "smallest" : "job"}};
+  m.extra["instrument_s"] = (*ap)["instrument_s"].get<double>() + static_cast<double>(er->sequence.samples) / er->sample_rate_hz;
+  m.extra["wall_s"] = services::NowS() - t0;
+  return m;
+}
+
+inline afm::Result<afm::Json> Gain(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                                   const afm::PathPolicy& files) {
+  auto g = afm::scan::ReadGainRequest(req);
+  if (!g.ok()) return g.status();
+  auto m = GainMeasured(n, p, *g, id, files);
+  if (!m.ok()) return m.status();
+  afm::Json out = m->result.ToJson();
+  out.merge_patch(m->extra);
+  return out;
+}
+
+// TUNE_RAOC (thesis 6.9.1; scan/raoc_procedure.hpp): TUNE_GAIN's measurements, then
+// scan::RaocFromMeasurements - the pair with its dampings, the RAOC's parameters and bounds, the
+// frozen loop's margin, the speed and the smallest set-point (afm-raoc/1).
+inline afm::Result<afm::Json> Raoc(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                                   const afm::PathPolicy& files) {
+  auto g = afm::scan::ReadRaocRequest(req);
+  if (!g.ok()) return g.status();
+  auto m = GainMeasured(n, p, *g, id, files);
+  if (!m.ok()) return m.status();
+  afm::scan::RaocProcedureOptions o;
+  o.min_gain_margin_db = g->min_gain_margin_db;
+  auto r = afm::scan::RaocFromMeasurements(m->result, o);
+  if (!r.ok()) return r.status();
+  afm::Json out = r->ToJson();
+  out["measured"].merge_patch(m->extra);
+  out["instrument_s"] = m->extra["instrument_s"];
+  out["wall_s"] = m->extra["wall_s"];
   return out;
 }
 

@@ -54,7 +54,7 @@ TEST(ControllerCommands, SelectIsRefusedDuringARun) {
 
 TEST(TuneRequest, TheEnvelopeRefusesTheIdTheKindAndTheDocumentInThatOrder) {
   EXPECT_NE(ReadTuneEnvelope({"../x", 9, "["}).message().find("request_id: '../x'"), std::string::npos);
-  EXPECT_EQ(ReadTuneEnvelope({"ok", 9, "["}).message(), "kind: 9 (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN)");
+  EXPECT_EQ(ReadTuneEnvelope({"ok", 9, "["}).message(), "kind: 9 (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC)");
   EXPECT_NE(ReadTuneEnvelope({"ok", kTuneFrf, std::string(70, '[')}).message().find("request_json: nesting depth"), std::string::npos);
   auto doc = ReadTuneEnvelope({"ok", kTuneFrf, R"({"job": {}})"});
   ASSERT_TRUE(doc.ok());
@@ -98,4 +98,13 @@ TEST(TuneRequests, ApproachAndGainRequestsRefuseWhatTheyDoNotKnow) {
   EXPECT_NE(ReadGainRequest(Json{{"job", Json::object()}, {"setpoint", "max"}}).message().find("request.setpoint"), std::string::npos);
   EXPECT_NE(ReadGainRequest(Json{{"job", Json::object()}, {"delta", 5}}).message().find("delta"), std::string::npos);
   EXPECT_NE(ReadGainRequest(Json{{"delta", 0.4}}).message().find("job"), std::string::npos);
+  // TUNE_RAOC: the gain request's fields and the required frozen-loop margin, [0, 40] dB.
+  EXPECT_NE(ReadGainRequest(Json{{"job", Json::object()}, {"min_gain_margin_db", 6}}).message().find("min_gain_margin_db"),
+            std::string::npos);
+  auto ra = ReadRaocRequest(Json{{"job", Json::object()}, {"min_gain_margin_db", 9}});
+  ASSERT_TRUE(ra.ok()) << ra.message();
+  EXPECT_DOUBLE_EQ(ra->min_gain_margin_db, 9);
+  EXPECT_DOUBLE_EQ(ReadRaocRequest(Json{{"job", Json::object()}})->min_gain_margin_db, 6);
+  const std::string bad = ReadRaocRequest(Json{{"job", Json::object()}, {"min_gain_margin_db", 1e9}}).message();
+  EXPECT_NE(bad.find("request.min_gain_margin_db"), std::string::npos) << bad;
 }

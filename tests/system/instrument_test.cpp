@@ -31,6 +31,7 @@
 #include "afm/scan/approach_run.hpp"
 #include "afm/scan/auto_tune.hpp"
 #include "afm/scan/job.hpp"
+#include "afm/scan/raoc_procedure.hpp"
 #include "afm/scan/sim.hpp"
 #include "afm/signal/lti.hpp"
 #include "afm/tune/curve_file.hpp"
@@ -571,6 +572,41 @@ TEST_F(Instrument, TuneGainChoosesTheIGainFromMeasurementsOnly) {
   const Cmd low = Sh(kBin + "/afm tune gain --job " + kJobs + "/small-steps.json --injection " + dir_ + "/tiny.json --out " + dir_ + "/g2");
   EXPECT_EQ(low.rc, 1) << low.out;
   EXPECT_TRUE(Has(low.out, "SNR too low")) << low.out;
+}
+
+// TUNE_RAOC (thesis 6.9.1) through the services: from the measurements only, the first pole-zero
+// pair with its dampings, the RAOC's parameters and bounds, the frozen loop's gain margin, the
+// speed and the smallest set-point - the numbers of scan::RunRaocProcedure in this process, bit for
+// bit. The design then scans the job to the end.
+TEST_F(Instrument, TuneRaocDesignsTheControllerFromMeasurementsAsInProcess) {
+  Up();
+  const Cmd t = Sh(kBin + "/afm tune raoc --job " + kJobs + "/small-steps.json --out " + dir_ + "/raoc");
+  ASSERT_EQ(t.rc, 0) << t.out;
+  std::printf("%s", t.out.c_str());
+  auto rep = nlohmann::json::parse(Slurp(dir_ + "/raoc/report.json"));
+  EXPECT_EQ(rep["schema"], "afm-raoc/1");
+  EXPECT_NEAR(rep["fit"]["f_r1_hz"].get<double>(), 380, 0.02 * 380);
+  EXPECT_NEAR(rep["fit"]["f_z1_hz"].get<double>(), 430, 0.05 * 430);
+  EXPECT_NEAR(rep["fit"]["zeta_r1"].get<double>(), 0.02, 0.5 * 0.02);
+  EXPECT_GE(rep["frozen_loop"]["gain_margin_db"].get<double>(), 6.0);
+  auto job = afm::scan::Job::Load(kJobs + "/small-steps.json");
+  ASSERT_TRUE(job.ok());
+  auto inproc = afm::scan::RunRaocProcedure(*job, nlohmann::json::object(), {}, {}, dir_ + "/inproc-raoc");
+  ASSERT_TRUE(inproc.ok()) << inproc.message();
+  const nlohmann::json ij = inproc->ToJson();
+  for (const char* k : {"fit", "controller", "frozen_loop", "speed_um_s", "setpoint_V", "dy_psd_V"}) EXPECT_EQ(ij[k], rep[k]) << k;
+  // The designed controller scans the job.
+  auto scan_job = nlohmann::json::parse(Slurp(kJobs + "/small-steps.json"));
+  scan_job["controller"] = rep["controller"];
+  std::ofstream(dir_ + "/raoc-job.json") << scan_job.dump();
+  const Cmd s = Sh(kBin + "/afm submit " + dir_ + "/raoc-job.json --wait --quiet --id raocscan --out " + dir_ + "/raocscan");
+  EXPECT_EQ(s.rc, 0) << s.out;
+  EXPECT_TRUE(Has(s.out, "raocscan done")) << s.out;
+  // A hostile margin is refused before anything runs, naming the option and its range (the stop
+  // reasons themselves: tests/scan/raoc_procedure_test.cpp).
+  const Cmd hi = Sh(kBin + "/afm tune raoc --job " + kJobs + "/small-steps.json --min-gain-margin-db 1e300 --out " + dir_ + "/raoc40");
+  EXPECT_EQ(hi.rc, 2) << hi.out;
+  EXPECT_TRUE(Has(hi.out, "min-gain-margin-db")) << hi.out;
 }
 
 // kill -9 of afm-tuner during an `afm tune frf` experiment: the client's request ends (exit 3,

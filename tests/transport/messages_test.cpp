@@ -38,7 +38,7 @@ TEST(WireEnums, EveryEnumeratorHasAStableName) {
   RoundTrip(msg::RUN_CLOCK_REALTIME);
   RoundTrip(msg::PLANT_FAILED);
   RoundTrip(msg::FAULT_RECORD_STALLED);
-  RoundTrip(msg::TUNE_GAIN);
+  RoundTrip(msg::TUNE_RAOC);
   RoundTrip(msg::REFUSAL_SCHEMA);
 }
 

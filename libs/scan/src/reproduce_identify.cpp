@@ -9,12 +9,13 @@
 #include "afm/scan/reproduce.hpp"
 #include "afm/signal/optimize.hpp"
 #include "afm/signal/spectra.hpp"
+#include "afm/tune/pair_fit.hpp"
 #include "reproduce_parts.hpp"
 
 namespace afm::scan {
 
 using repro::cdd;
-using repro::PairModel;
+using tune::PairModel;
 
 // ---------------------------------------------------------------------------------------------
 Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOptions& o) {
@@ -76,39 +77,11 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
     if (inotch == 0 || std::abs(id.frf.h[i]) < std::abs(id.frf.h[inotch])) inotch = i;
   if (inotch == 0) return Status::FailedPrecondition("identify plant: no zero pair found above the first resonance");
   const double fpk = id.frf.f_hz[ipk], fnt = id.frf.f_hz[inotch];
-  std::vector<size_t> band;
-  for (size_t i = 0; i < id.frf.f_hz.size(); ++i)
-    if (id.frf.f_hz[i] >= 20 && id.frf.f_hz[i] <= std::min(1.6 * fnt, 2500.0)) band.push_back(i);
-  signal::Vec p(6), lo(6), hi(6);
-  p << std::log(std::max(dc, 1e-6)), std::log(fpk), 0.05, std::log(fnt), 0.05, 10.0;
-  lo << std::log(std::max(dc, 1e-6) / 3), std::log(fpk / 1.3), 1e-4, std::log(fnt / 1.3), 1e-4, 0.0;
-  hi << std::log(std::max(dc, 1e-6) * 3), std::log(fpk * 1.3), 0.5, std::log(fnt * 1.3), 0.5, 300.0;
-  auto res = [&](const signal::Vec& q, signal::Vec& r) {
-    r.resize(2 * band.size());
-    for (size_t j = 0; j < band.size(); ++j) {
-      const size_t i = band[j];
-      const cdd e = (PairModel(id.frf.f_hz[i], q) - id.frf.h[i]) / std::abs(id.frf.h[i]) * std::sqrt(std::max(id.coherence[i], 0.0));
-      r[2 * j] = e.real();
-      r[2 * j + 1] = e.imag();
-    }
-  };
-  signal::LeastSquaresOptions lso;
-  lso.max_iterations = 400;
-  lso.parameter_scale = signal::Vec::Constant(6, 1.0);
-  lso.parameter_scale[2] = 0.01;
-  lso.parameter_scale[4] = 0.01;
-  lso.parameter_scale[5] = 10.0;
-  const auto sum = signal::SolveLeastSquares(res, p, lo, hi, lso);
-  if (!sum.usable()) return Status::FailedPrecondition("identify plant: FRF fit failed: " + sum.message);
-  signal::Vec r;
-  res(p, r);
-  id.fit_rms_rel = std::sqrt(r.squaredNorm() / std::max<size_t>(band.size(), 1));
-  id.ch.dc_gain_V_per_V = std::exp(p[0]);
-  id.ch.f_r1_hz = std::exp(p[1]);
-  id.ch.zeta_r1 = p[2];
-  id.ch.f_z1_hz = std::exp(p[3]);
-  id.ch.zeta_z1 = p[4];
-  id.delay_s = p[5] * 1e-6;
+  auto fit = tune::FitFirstPair(id.frf, id.coherence, dc, fpk, fnt);
+  if (!fit.ok()) return fit.status().WithPrefix("identify plant");
+  id.ch = fit->ch;
+  id.fit_rms_rel = fit->fit_rms_rel;
+  id.delay_s = fit->delay_s;
   // Highest I gain with the gain margin, on the measured (sampled) FRF, lockstep (d = 0).
   control::LoopOptions lo_opt;
   lo_opt.dt_s = 1.0 / fs;
@@ -242,9 +215,8 @@ Status ReproContext::Identify() {
     pp.ylabel = "deg";
     pp.logx = true;
     std::vector<double> fx, mm, ph, mf, pf;
-    signal::Vec q(6);
-    q << std::log(pid.ch.dc_gain_V_per_V), std::log(pid.ch.f_r1_hz), pid.ch.zeta_r1, std::log(pid.ch.f_z1_hz), pid.ch.zeta_z1,
-        pid.delay_s * 1e6;
+    const double q[6] = {std::log(pid.ch.dc_gain_V_per_V), std::log(pid.ch.f_r1_hz), pid.ch.zeta_r1,
+                         std::log(pid.ch.f_z1_hz),         pid.ch.zeta_z1,           pid.delay_s * 1e6};
     double unw = 0, prev = 0, unwf = 0, prevf = 0;
     for (size_t i = 0; i < pid.frf.f_hz.size(); ++i) {
       const double fr = pid.frf.f_hz[i];

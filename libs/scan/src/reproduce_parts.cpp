@@ -18,16 +18,6 @@ double Now() {
   return duration<double>(steady_clock::now().time_since_epoch()).count();
 }
 
-cdd PairModel(double f, const signal::Vec& p) {
-  const double K = std::exp(p[0]), fp = std::exp(p[1]), zp = p[2], fz = std::exp(p[3]), zz = p[4];
-  const double tau = p[5] * 1e-6;
-  const cdd s(0.0, 2 * kPiR * f);
-  const double wp = 2 * kPiR * fp, wz = 2 * kPiR * fz;
-  const cdd num = s * s / (wz * wz) + 2.0 * zz * s / wz + 1.0;
-  const cdd den = s * s / (wp * wp) + 2.0 * zp * s / wp + 1.0;
-  return K * num / den * std::exp(-s * tau);
-}
-
 Result<Run> RunJob(const JobSpec& js, bool verbose, const std::string& label) {
   const double t0 = Now();
   auto job = Job::FromJson(js.ToJson(), "job");

@@ -28,10 +28,6 @@ using cdd = std::complex<double>;
 // Steady clock, s (wall-clock durations of the runs).
 double Now();
 
-// ---- FRF fit: K (s^2/wz^2 + 2 zz s/wz + 1) / (s^2/wp^2 + 2 zp s/wp + 1) e^{-s tau} --------------
-// p = (log K, log f_p/Hz, zeta_p, log f_z/Hz, zeta_z, tau/us); f in Hz.
-cdd PairModel(double f, const signal::Vec& p);
-
 // The result of one job run and the plant constants needed to express its errors in A.
 struct Run {
   SimResult r;

@@ -7,8 +7,9 @@ namespace afm::scan {
 Result<Json> ReadTuneEnvelope(const TuneRequestFields& f) {
   if (!IsSafeId(f.request_id))
     return Status::InvalidArgument("request_id: '" + f.request_id.substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ .)");
-  if (f.kind != kTuneDoctor && f.kind != kTuneFrf && f.kind != kTuneApproach && f.kind != kTuneGain)
-    return Status::InvalidArgument("kind: " + std::to_string(f.kind) + " (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN)");
+  if (f.kind != kTuneDoctor && f.kind != kTuneFrf && f.kind != kTuneApproach && f.kind != kTuneGain && f.kind != kTuneRaoc)
+    return Status::InvalidArgument("kind: " + std::to_string(f.kind) +
+                                   " (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC)");
   // The request id names the recording's folder; the document is bounded before it is parsed.
   return ParseJsonText(f.request_json, kJobJsonLimits, "request_json");
 }
@@ -35,13 +36,15 @@ Result<Json> ReadApproachRequest(const Json& req) {
   return *job;
 }
 
-Result<GainRequest> ReadGainRequest(const Json& req) {
+namespace {
+Result<GainRequest> ReadGainOrRaoc(const Json& req, bool raoc) {
   if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
   JsonReader r(req, "request");
   const Json* job = r.object("job", true);
   const Json* inj = r.object("injection", false);
   GainRequest g;
   g.delta = r.number_or("delta", g.delta, 1e-3, 1.0);
+  if (raoc) g.min_gain_margin_db = r.number_or("min_gain_margin_db", g.min_gain_margin_db, 0.0, 40.0);
   const std::string sp = r.string_or("setpoint", "job");
   r.reject_unknown();
   if (!r.ok()) return r.status();
@@ -52,6 +55,10 @@ Result<GainRequest> ReadGainRequest(const Json& req) {
   if (inj) g.experiment.injection = *inj;
   return g;
 }
+}  // namespace
+
+Result<GainRequest> ReadGainRequest(const Json& req) { return ReadGainOrRaoc(req, false); }
+Result<GainRequest> ReadRaocRequest(const Json& req) { return ReadGainOrRaoc(req, true); }
 
 Result<ExperimentPlan> ReadExperimentPlan(const ExperimentFields& x, const std::string& path, const PathPolicy& files) {
   auto j = Job::FromJson(x.job, path + ".job", &files);

@@ -15,11 +15,12 @@
 
 namespace afm::scan {
 
-// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF, 2 TUNE_APPROACH, 3 TUNE_GAIN.
+// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF, 2 TUNE_APPROACH, 3 TUNE_GAIN, 4 TUNE_RAOC.
 inline constexpr uint32_t kTuneDoctor = 0;
 inline constexpr uint32_t kTuneFrf = 1;
 inline constexpr uint32_t kTuneApproach = 2;
 inline constexpr uint32_t kTuneGain = 3;
+inline constexpr uint32_t kTuneRaoc = 4;
 
 struct TuneRequestFields {
   std::string request_id;  // names the recording's folder <data>/recordings/<request_id>/
@@ -29,7 +30,7 @@ struct TuneRequestFields {
 
 // The request's document, or the refusal in this order: an unsafe request id ("request_id: ..."),
 // a document over 1 MiB / depth 64 or not JSON (kinds doctor and frf), an unknown kind
-// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN)").
+// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC)").
 Result<Json> ReadTuneEnvelope(const TuneRequestFields& f);
 
 // What afm-plant is asked to run: the job and the injection as given (the plant reads them again).
@@ -49,8 +50,12 @@ struct GainRequest {
   ExperimentFields experiment;
   double delta = 0.4;
   bool smallest_setpoint = false;
+  double min_gain_margin_db = 6.0;  // TUNE_RAOC only
 };
 Result<GainRequest> ReadGainRequest(const Json& req);
+// TUNE_RAOC's document: TUNE_GAIN's (its measurements) and "min_gain_margin_db"? ([0, 40] dB,
+// default 6: the frozen-estimate loop's required gain margin, scan/raoc_procedure.hpp).
+Result<GainRequest> ReadRaocRequest(const Json& req);
 
 // The experiment checked before afm-plant is asked: the job (its names through files) and the
 // injection spec; path names the fields ("request", "request.experiment").
