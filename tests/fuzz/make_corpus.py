@@ -145,7 +145,9 @@ put("tuner_handlers", "approach-gain", "\n".join([
     "tune" + T + "ap-3" + T + "2" + T + c({"job": with_(tiny, ["profile"], long_name)}),
     "tune" + T + "g-1" + T + "3" + T + c({"job": tiny}), "tune" + T + "g-2" + T + "3" + T + c({"job": tiny, "delta": 0.2, "setpoint": "smallest", "injection": {"duration_s": 2}}),
     "tune" + T + "g-3" + T + "3" + T + c({"job": tiny, "delta": "NaN"}), "tune" + T + "g-4" + T + "3" + T + c({"job": tiny, "delta": 1e999}),
-    "tune" + T + "g-5" + T + "3" + T + c({"job": tiny, "setpoint": "max"}), "tune" + T + "g-6" + T + "3" + T + c({"job": tiny, "injection": {"amplitude_V": -1}})]))
+    "tune" + T + "g-5" + T + "3" + T + c({"job": tiny, "setpoint": "max"}), "tune" + T + "g-6" + T + "3" + T + c({"job": tiny, "injection": {"amplitude_V": -1}}),
+    "tune" + T + "r-1" + T + "4" + T + c({"job": tiny, "min_gain_margin_db": 6}), "tune" + T + "r-2" + T + "4" + T + c({"job": tiny, "min_gain_margin_db": -1e999}),
+    "tune" + T + "r-3" + T + "4" + T + c({"job": tiny, "min_gain_margin_db": "6"}), "tune" + T + "r-4" + T + "3" + T + c({"job": tiny, "min_gain_margin_db": 6})]))
 put("tuner_handlers", "frf", "\n".join([
     "tune" + T + "frf-1" + T + "1" + T + c({"job": tiny, "injection": {"kind": "noise", "amplitude_V": 0.02}}),
     "tune" + T + "frf-2" + T + "1" + T + c({"job": tiny, "injection": {"kind": "multisine", "lines": 1e9, "f_max_hz": "inf"}}),

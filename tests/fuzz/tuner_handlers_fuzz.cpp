@@ -3,7 +3,8 @@
 //   tune <request id> <kind> <request_json>
 // scan::ReadTuneEnvelope (request id, kind, document bounds), then by kind
 // doctor::ReadDoctorRequest (recording through the PathPolicy of the scratch folder, or an
-// experiment; nominal; options), scan::ReadApproachRequest and its job, or scan::ReadFrfRequest, and the experiment's
+// experiment; nominal; options), scan::ReadApproachRequest and its job, scan::ReadGainRequest /
+// ReadRaocRequest, or scan::ReadFrfRequest, and the experiment's
 // scan::ReadExperimentPlan (job and injection). Checked: an accepted request has a safe id (it
 // names a folder) and a known kind; a doctor request names exactly one of recording and
 // experiment, a recording the policy allows.
@@ -24,7 +25,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (!doc.ok()) continue;
     AFM_FUZZ_CHECK(afm::IsSafeId(t.request_id), "an unsafe request id accepted");
     AFM_FUZZ_CHECK(t.kind == afm::scan::kTuneDoctor || t.kind == afm::scan::kTuneFrf || t.kind == afm::scan::kTuneApproach ||
-                       t.kind == afm::scan::kTuneGain,
+                       t.kind == afm::scan::kTuneGain || t.kind == afm::scan::kTuneRaoc,
                    "an unknown kind accepted");
     if (t.kind == afm::scan::kTuneDoctor) {
       auto d = afm::doctor::ReadDoctorRequest(*doc, files);
@@ -35,10 +36,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         continue;
       }
       (void)afm::scan::ReadExperimentPlan({d->experiment_job, d->experiment_injection}, "request.experiment", files);
-    } else if (t.kind == afm::scan::kTuneGain) {
-      auto g = afm::scan::ReadGainRequest(*doc);
+    } else if (t.kind == afm::scan::kTuneGain || t.kind == afm::scan::kTuneRaoc) {
+      auto g = t.kind == afm::scan::kTuneGain ? afm::scan::ReadGainRequest(*doc) : afm::scan::ReadRaocRequest(*doc);
       if (!g.ok()) continue;
       AFM_FUZZ_CHECK(g->delta > 0 && g->delta <= 1, "a gain request with delta outside (0, 1] accepted");
+      AFM_FUZZ_CHECK(g->min_gain_margin_db >= 0 && g->min_gain_margin_db <= 40, "a raoc request with a margin outside [0, 40] dB accepted");
       (void)afm::scan::ReadExperimentPlan(g->experiment, "request", files);
     } else if (t.kind == afm::scan::kTuneApproach) {
       auto job = afm::scan::ReadApproachRequest(*doc);

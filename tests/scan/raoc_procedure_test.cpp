@@ -9,8 +9,8 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "afm/scan/sim.hpp"
 #include "afm/scan/raoc_procedure.hpp"
+#include "afm/scan/sim.hpp"
 
 using namespace afm;
 
@@ -36,10 +36,11 @@ TEST(RaocProcedure, FindsTheFirstPairWithItsDampingsAndARobustDesignFromMeasurem
   auto r = scan::RaocFromMeasurements(Measured(), {});
   ASSERT_TRUE(r.ok()) << r.message();
   const auto& ch = r->fit.ch;
-  std::printf("fitted: DC gain %.4f V/V, f_r1 %.1f Hz (zeta %.4f), f_z1 %.1f Hz (zeta %.4f), delay %.1f us, rms %.3f; frozen GM %.2f dB; "
-              "v %.1f um/s, dy %.4f V, set-point %.4f V\n",
-              ch.dc_gain_V_per_V, ch.f_r1_hz, ch.zeta_r1, ch.f_z1_hz, ch.zeta_z1, r->fit.delay_s * 1e6, r->fit.fit_rms_rel,
-              r->frozen.gain_margin_db, r->speed_m_s * 1e6, r->dy_psd_V, r->setpoint_V);
+  std::printf(
+      "fitted: DC gain %.4f V/V, f_r1 %.1f Hz (zeta %.4f), f_z1 %.1f Hz (zeta %.4f), delay %.1f us, rms %.3f; frozen GM %.2f dB; "
+      "v %.1f um/s, dy %.4f V, set-point %.4f V\n",
+      ch.dc_gain_V_per_V, ch.f_r1_hz, ch.zeta_r1, ch.f_z1_hz, ch.zeta_z1, r->fit.delay_s * 1e6, r->fit.fit_rms_rel,
+      r->frozen.gain_margin_db, r->speed_m_s * 1e6, r->dy_psd_V, r->setpoint_V);
   EXPECT_NEAR(ch.f_r1_hz, 380.0, 0.02 * 380.0);
   EXPECT_NEAR(ch.f_z1_hz, 430.0, 0.05 * 430.0);
   // Dampings of 0.02 within a factor 1.5 (a 2 % damped peak is 15 Hz wide: 16 bins of 0.92 Hz).

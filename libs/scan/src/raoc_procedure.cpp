@@ -16,7 +16,8 @@ Json Num(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
 
 Status RaocProcedureOptions::Validate(const std::string& path) const {
   if (!(min_gain_margin_db >= 0 && min_gain_margin_db <= 40))
-    return Status::InvalidArgument(path + ".min_gain_margin_db: " + FormatFixed(min_gain_margin_db, 3) + " out of range (allowed [0, 40] dB)");
+    return Status::InvalidArgument(path + ".min_gain_margin_db: " + FormatFixed(min_gain_margin_db, 3) +
+                                   " out of range (allowed [0, 40] dB)");
   return Status::Ok();
 }
 
@@ -66,9 +67,14 @@ Json RaocProcedureResult::ToJson() const {
   Json j;
   j["schema"] = "afm-raoc/1";
   j["measured"] = measured.ToJson();
-  j["fit"] = {{"dc_gain_V_per_V", fit.ch.dc_gain_V_per_V}, {"f_r1_hz", fit.ch.f_r1_hz},     {"zeta_r1", fit.ch.zeta_r1},
-              {"f_z1_hz", fit.ch.f_z1_hz},                 {"zeta_z1", fit.ch.zeta_z1},     {"delay_us", fit.delay_s * 1e6},
-              {"fit_rms_rel", fit.fit_rms_rel},            {"bins", fit.bins}};
+  j["fit"] = {{"dc_gain_V_per_V", fit.ch.dc_gain_V_per_V},
+              {"f_r1_hz", fit.ch.f_r1_hz},
+              {"zeta_r1", fit.ch.zeta_r1},
+              {"f_z1_hz", fit.ch.f_z1_hz},
+              {"zeta_z1", fit.ch.zeta_z1},
+              {"delay_us", fit.delay_s * 1e6},
+              {"fit_rms_rel", fit.fit_rms_rel},
+              {"bins", fit.bins}};
   j["controller"] = {{"name", "raoc"}, {"params", design}};
   j["frozen_loop"] = {{"gain_margin_db", Num(frozen.gain_margin_db)},
                       {"phase_margin_deg", Num(frozen.phase_margin_deg)},

@@ -27,21 +27,21 @@
 namespace afm::scan {
 
 struct RaocProcedureOptions {
-  control::RaocBoundWidths widths;   // defaults: raoc.hpp
-  control::RaocTuning tuning;        // defaults: raoc.hpp (docs/controllers.md)
-  double min_gain_margin_db = 6.0;   // frozen-loop gain margin required, [0, 40] dB
+  control::RaocBoundWidths widths;  // defaults: raoc.hpp
+  control::RaocTuning tuning;       // defaults: raoc.hpp (docs/controllers.md)
+  double min_gain_margin_db = 6.0;  // frozen-loop gain margin required, [0, 40] dB
   Status Validate(const std::string& path) const;
 };
 
 struct RaocProcedureResult {
   GainProcedureResult measured;
   tune::PairFit fit;
-  Json design;                   // "raoc" params (control::RaocParams JSON)
-  control::LoopMargins frozen;   // frozen-estimate loop on the measured FRF
-  double speed_m_s = 0;          // 4 R_p f_r1
-  double dy_psd_V = 0;           // (6.97)
-  double setpoint_V = 0;         // y_po + dy_psd_V
-  Json ToJson() const;           // afm-raoc/1
+  Json design;                  // "raoc" params (control::RaocParams JSON)
+  control::LoopMargins frozen;  // frozen-estimate loop on the measured FRF
+  double speed_m_s = 0;         // 4 R_p f_r1
+  double dy_psd_V = 0;          // (6.97)
+  double setpoint_V = 0;        // y_po + dy_psd_V
+  Json ToJson() const;          // afm-raoc/1
 };
 
 // From the gain procedure's measurements (what afm-tuner calls after them).
