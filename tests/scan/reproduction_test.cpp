@@ -97,6 +97,14 @@ TEST(Reproduction, VariableSpeedOverheadUnder2Percent) {
   EXPECT_GT(r.ours, 0.0);  // the holds cost something
 }
 
+// Issue 13 (thesis 6.7): at the same mean speed the image (retrace, at the speed its trace's error
+// sets) has at least 1.5 x lower maximum error than constant speed; adapting every pass from the
+// pass before, on lines alike, settles at one speed and cannot do better than constant speed there.
+TEST(Reproduction, VariableSpeedImageBeatsConstantSpeedAtTheSameMean) {
+  EXPECT_GE(RowOrDie("variable_speed_error").ours, 1.5);
+  EXPECT_NEAR(RowOrDie("variable_speed_error_per_pass").ours, 1.0, 0.05);
+}
+
 // Issue 13: the instrument's own 6.5 procedure on thesis-rig meets every criterion of row
 // auto_tune_thesis_rig (resonance 2 %, zero 5 %, DC gain 5 %, pull-off 10 %, the |Su| bound met
 // and broken at 1.1 x on the true plant, no contact loss, 1.5 x the vendor PID's height error).

@@ -158,6 +158,66 @@ TEST(VariableSpeed, RulesOfThesis67) {
   EXPECT_NEAR(RetraceSpeedAfterTrace(0.0035, 0.001), 30e-6 * std::min(3.0, 2.0 * 0.004 / 0.0025), 1e-12);
 }
 
+// adapt "retrace" (the thesis's sequence as written): every trace at the nominal speed, each
+// retrace at the speed its own trace's error sets; start_factor: the first pass's speed.
+namespace {
+std::vector<double> PassSpeedsWithATallFeatureOnEveryPass(const RasterParams& p) {
+  RasterCalibration c = Cal();
+  c.e_rms0_V = 0.001;
+  c.n_epp_V = 0.004;
+  c.dc_gain_V_per_V = 0.3;
+  auto t = RasterTrajectory::Create(p, c);
+  EXPECT_TRUE(t.ok()) << t.message();
+  loop::PlanSample s;
+  frames::SensorFrame f{};
+  frames::ActuatorFrame a{};
+  while (t->Next(&s)) {
+    f.direction = s.direction;
+    f.setpoint_V = 0.1;
+    const bool peak = s.sample_in_pass == 50;
+    f.psd_V = 0.1 + (peak ? 0.01 : 0.0);  // e_max 0.01 V
+    f.vz_applied_V = peak ? 0.1 : 0.0;    // |Vz(e_max) - Vz_min| DCgain = 0.03 V > n_epp: tall
+    t->Observe(f, a);
+  }
+  return t->pass_speeds();
+}
+}  // namespace
+
+TEST(VariableSpeed, RetraceModeKeepsEveryTraceAtTheNominalSpeed) {
+  RasterParams p = VariableTwoLines();
+  p.variable.retrace_only = true;
+  const auto v = PassSpeedsWithATallFeatureOnEveryPass(p);
+  ASSERT_EQ(v.size(), 4u);
+  // Tall rule: v_retrace = v * beta1 DCgain |dVz| / |e_max - e_RMS0| = 30 um/s x 0.05 x 0.03 / 0.009.
+  const double vr = 30e-6 * 0.05 * 0.3 * 0.1 / 0.009;
+  EXPECT_DOUBLE_EQ(v[0], 30e-6);
+  EXPECT_NEAR(v[1], vr, 1e-12);
+  EXPECT_DOUBLE_EQ(v[2], 30e-6);
+  EXPECT_NEAR(v[3], vr, 1e-12);
+  // adapt "pass": the second trace starts from the first retrace's speed instead.
+  p.variable.retrace_only = false;
+  const auto w = PassSpeedsWithATallFeatureOnEveryPass(p);
+  ASSERT_EQ(w.size(), 4u);
+  EXPECT_LT(w[2], 30e-6);
+  // start_factor: the first pass at half the nominal speed.
+  p.variable.start_factor = 0.5;
+  EXPECT_DOUBLE_EQ(PassSpeedsWithATallFeatureOnEveryPass(p).at(0), 15e-6);
+}
+
+TEST(VariableSpeed, RefusesAnUnknownAdaptationAndAStartBelowTheBound) {
+  auto a = VariableSpeedParams::FromJson(Json{{"adapt", "line"}}, "job.options.variable_speed");
+  ASSERT_FALSE(a.ok());
+  EXPECT_NE(a.message().find("job.options.variable_speed.adapt"), std::string::npos) << a.message();
+  EXPECT_NE(a.message().find("pass, retrace"), std::string::npos) << a.message();
+  auto s = VariableSpeedParams::FromJson(Json{{"start_factor", 0.05}}, "job.options.variable_speed");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("start_factor"), std::string::npos) << s.message();
+  auto ok = VariableSpeedParams::FromJson(Json{{"adapt", "retrace"}, {"start_factor", 0.5}}, "v");
+  ASSERT_TRUE(ok.ok()) << ok.message();
+  EXPECT_TRUE(ok->retrace_only);
+  EXPECT_DOUBLE_EQ(ok->start_factor, 0.5);
+}
+
 TEST(VariableSpeed, HoldsAddTheStatedOverhead) {
   RasterParams p;
   p.lines = 4;

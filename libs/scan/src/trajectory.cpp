@@ -19,6 +19,7 @@ Status VariableSpeedParams::Validate(const std::string& path) const {
   if (!(beta2 >= 1 && beta2 <= 100)) return Bad(path, "beta2", "out of range (allowed [1, 100])");
   if (!(min_factor > 0 && min_factor <= 1)) return Bad(path, "min_factor", "out of range (allowed (0, 1])");
   if (!(max_factor >= 1 && max_factor <= 100)) return Bad(path, "max_factor", "out of range (allowed [1, 100])");
+  if (!(start_factor >= min_factor && start_factor <= 1)) return Bad(path, "start_factor", "out of range (allowed [min_factor, 1])");
   return Status::Ok();
 }
 
@@ -37,6 +38,11 @@ Result<VariableSpeedParams> VariableSpeedParams::FromJson(const Json& j, const s
   p.beta2 = r.number_or("beta2", p.beta2, 1, 100);
   p.min_factor = r.number_or("min_factor", p.min_factor, 1e-6, 1);
   p.max_factor = r.number_or("max_factor", p.max_factor, 1, 100);
+  p.start_factor = r.number_or("start_factor", p.start_factor, 1e-6, 1);
+  const std::string adapt = r.string_or("adapt", "pass");
+  if (r.ok() && adapt != "pass" && adapt != "retrace")
+    return Status::InvalidArgument(path + ".adapt: '" + adapt.substr(0, 40) + "' (allowed: pass, retrace)");
+  p.retrace_only = adapt == "retrace";
   return FinishFromJson(r, std::move(p), path);
 }
 
@@ -113,7 +119,7 @@ Status RasterPlanner::StartAt(int line) {
 }
 
 void RasterPlanner::Restart() {
-  v_ = v0_;
+  v_ = p_.variable.enabled ? p_.variable.start_factor * v0_ : v0_;
   line_ = start_line_;
   passes_done_ = 0;
   issued_ = 0;
@@ -143,7 +149,13 @@ uint64_t RasterPlanner::planned_samples() const {
 
 void RasterPlanner::EndPass() {
   ++passes_done_;
-  if (!p_.variable.enabled || !stat_any_) return;
+  if (!p_.variable.enabled) return;
+  const bool after_trace = next_ == Seg::kTurnHold;
+  if (p_.variable.retrace_only && !after_trace) {
+    v_ = v0_;  // thesis 6.7: every trace at the nominal speed
+    return;
+  }
+  if (!stat_any_) return;
   const double de = std::fabs(emax_ - c_.e_rms0_V);
   const double n = c_.n_epp_V;
   double f = 1.0;
@@ -154,7 +166,7 @@ void RasterPlanner::EndPass() {
   } else {
     f = p_.variable.beta2 * n / de;
   }
-  v_ = std::clamp(v_ * f, p_.variable.min_factor * v0_, p_.variable.max_factor * v0_);
+  v_ = std::clamp((p_.variable.retrace_only ? v0_ : v_) * f, p_.variable.min_factor * v0_, p_.variable.max_factor * v0_);
 }
 
 void RasterPlanner::Position(double x_frac, int line, double* vx, double* vy) const {

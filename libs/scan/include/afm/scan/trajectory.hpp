@@ -23,7 +23,10 @@
 //   |Vz(e_max) - Vz_min| DCgain > n_epp (tall)       -> v *= beta1 DCgain |Vz(e_max) - Vz_min| / |e_max - e_RMS0|
 //   otherwise                                        -> v *= beta2 n_epp / |e_max - e_RMS0|
 // clamped to [min_factor, max_factor] x the nominal speed. Scan time grows by about
-// 1 + f_line (dt1 + dt2).
+// 1 + f_line (dt1 + dt2). adapt "pass" (default): every pass's speed from the pass before it;
+// "retrace": the thesis's sequence as written (6.7) - every trace at the nominal speed, its retrace
+// at the speed set from that trace (the retrace is the image the trace has probed). start_factor:
+// the first pass's speed relative to the nominal (1: the nominal).
 #pragma once
 #include <cstdint>
 #include <string>
@@ -45,8 +48,10 @@ struct VariableSpeedParams {
   double beta2 = 2.0;              // small-feature factor, [1, 100]
   double min_factor = 0.1;         // speed bounds relative to the nominal speed, (0, 1]
   double max_factor = 3.0;         // [1, 100]
+  bool retrace_only = false;       // JSON "adapt": "pass" (false) | "retrace" (true)
+  double start_factor = 1.0;       // the first pass at start_factor x the nominal speed, [min_factor, 1]
   Status Validate(const std::string& path) const;
-  // JSON: false | true | {"enabled", "hold1_s", "hold2_s", "beta1", "beta2", "min_factor", "max_factor"}
+  // JSON: false | true | {"enabled", "hold1_s", "hold2_s", "beta1", "beta2", "min_factor", "max_factor", "adapt", "start_factor"}
   static Result<VariableSpeedParams> FromJson(const Json& j, const std::string& path);
 };
 
