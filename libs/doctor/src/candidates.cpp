@@ -27,6 +27,8 @@ std::vector<std::unique_ptr<Candidate>> MakeCandidates() {
   v.push_back(MakeModeCandidate());
   v.push_back(MakeLagCandidate());
   v.push_back(MakeContactCandidate());
+  v.push_back(MakeBoucWenCandidate());
+  v.push_back(MakeDuffingCandidate());
   for (const auto& k : physics::EffectRegistry::Get().kinds())
     if (IsSensorCandidate(k)) v.push_back(MakeSensorEffectCandidate(k));
   return v;

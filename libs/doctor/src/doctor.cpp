@@ -10,6 +10,7 @@
 #include "afm/core/units.hpp"
 #include "afm/doctor/candidates.hpp"
 #include "afm/doctor/model.hpp"
+#include "fit_util.hpp"
 
 namespace afm::doctor {
 
@@ -97,6 +98,8 @@ std::string DependsOn(const std::string& effect) {
   if (effect == "unmodeled_mode") return "the input's frequency content: a narrow band (a resonance)";
   if (effect == "actuator_lag") return "the input's rate of change: the residual follows the input's derivative";
   if (effect == "contact_stiffness") return "the input's frequency content around the bending mode";
+  if (effect == "restoring_hysteresis") return "the mode's amplitude and direction of motion: its stiffness is hysteretic";
+  if (effect == "cubic_stiffness") return "the mode's amplitude: its stiffness grows with its deflection";
   return effect;
 }
 
@@ -118,29 +121,11 @@ Location Locate(const FitContext& c, const std::vector<double>& e, const signal:
   std::nth_element(srt.begin(), srt.begin() + nw / 2, srt.end());
   const double med = srt[nw / 2];
   const double thr = 2.0 * med;
-  std::vector<std::pair<size_t, size_t>> runs;
-  for (size_t w = 0; w < nw; ++w) {
-    if (loc[w] <= thr) continue;
-    if (!runs.empty() && runs.back().second == w)
-      runs.back().second = w + 1;
-    else
-      runs.push_back({w, w + 1});
-  }
+  const auto runs = fitutil::LoudRuns(loc, thr, 5);  // the five most energetic, in time order
   if (runs.empty()) {
     L.time_windows_s.push_back({0.0, n * dt});
   } else {
-    // Keep the five most energetic runs, in time order.
-    std::vector<std::pair<double, size_t>> en;
-    for (size_t r = 0; r < runs.size(); ++r) {
-      double s = 0;
-      for (size_t w = runs[r].first; w < runs[r].second; ++w) s += loc[w] * loc[w];
-      en.push_back({s, r});
-    }
-    std::sort(en.rbegin(), en.rend());
-    std::vector<size_t> keep;
-    for (size_t i = 0; i < en.size() && i < 5; ++i) keep.push_back(en[i].second);
-    std::sort(keep.begin(), keep.end());
-    for (size_t r : keep) L.time_windows_s.push_back({runs[r].first * wl * dt, runs[r].second * wl * dt});
+    for (const auto& [a, b] : runs) L.time_windows_s.push_back({a * wl * dt, b * wl * dt});
   }
   // Band: bins coherent with the input; else the central 80 % of the residual power.
   const double th = signal::CoherenceThreshold(coh.segments, 0.001);
@@ -272,6 +257,10 @@ Json SpecJson(const ModelSpec& spec, const LinearPart& lin, double duration_s) {
     std::vector<double> d(lin.coef.begin() + 2, lin.coef.begin() + 2 + spec.drift_order);
     j["drift"] = {{"coefficients_of_t_over_T", d}, {"T_s", duration_s}};
   }
+  if (spec.restoring_pair >= 0)
+    j["restoring_force"] = {{"pole_pair_index", spec.restoring_pair},
+                            {"params", physics::FieldsToJson(physics::RestoringForceParams::Fields(), spec.restoring)},
+                            {"note", "that pole pair of the chain is this nonlinear mode (physics/restoring_force.hpp)"}};
   j["form"] = "y = gain * chain(u + hysteresis(u) + sensitivity(u)) + offset + drift(t)";
   return j;
 }
@@ -325,12 +314,14 @@ struct Run {
   std::vector<int> accepted;  // indices into singles, best criterion first
   std::vector<Stage> stages;
   std::vector<std::string> chosen;  // selected effects in the order they were added
+  NonlinearityTest nonlinearity;    // before any candidate is fitted
 
   // The steps (kSteps below gives their order).
   Status CheckRecording();
   Status SplitRecording();
   Status FitNominal();
   Status ResidualSpectrum();
+  Status TestNonlinearity();
   Status FitSingles();
   Status JudgeSingles();
   Status CombineEffects();
@@ -435,6 +426,13 @@ Status Run::ResidualSpectrum() {
   }
   std::sort(pk.rbegin(), pk.rend());
   for (size_t i = 0; i < pk.size() && i < 4; ++i) c.residual_peaks_hz.push_back(pk[i].second);
+  return Status::Ok();
+}
+
+// Procedure 2, before any candidate: could any linear model explain the recording?
+Status Run::TestNonlinearity() {
+  nonlinearity = DetectNonlinearity(c);
+  c.nonlinear = nonlinearity.detected;
   return Status::Ok();
 }
 
@@ -633,6 +631,7 @@ Status Run::ReportFindings() {
   R.best_checks = Checks(c, evb);
   R.best_model = SpecJson(evb.spec, evb.lin, c.duration_s);
   R.located = Locate(c, e0, coh0, psd0);
+  R.located.nonlinearity = nonlinearity;
   if (stages.empty()) return Status::Ok();
   const Stage& fin = stages.back();
   for (size_t st = 0; st < stages.size(); ++st) {
@@ -701,6 +700,7 @@ Status Run::DescribeLocation() {
     if (L.time_windows_s.size() == 1 && L.time_windows_s[0].first == 0.0 && std::fabs(L.time_windows_s[0].second - c.duration_s) < 1e-9)
       s << " It is spread over the whole record.";
   }
+  if (!L.nonlinearity.summary.empty()) s << " " << L.nonlinearity.summary;
   L.summary = s.str();
   return Status::Ok();
 }
@@ -764,6 +764,7 @@ constexpr Step kSteps[] = {
     {"split into fitting and held-out blocks", &Run::SplitRecording},
     {"1. fit the nominal (gain and offset)", &Run::FitNominal},
     {"2. residual spectrum and coherence", &Run::ResidualSpectrum},
+    {"2b. test whether any linear model explains the recording", &Run::TestNonlinearity},
     {"3a. fit every candidate alone", &Run::FitSingles},
     {"3b. judge the singles against the nominal", &Run::JudgeSingles},
     {"3c. combine effects greedily", &Run::CombineEffects},
@@ -807,6 +808,7 @@ Json Report::ToJson() const {
   loc["summary"] = located.summary;
   if (located.after_steps_fraction >= 0) loc["after_steps_energy_fraction"] = located.after_steps_fraction;
   if (located.at_turning_points_fraction >= 0) loc["at_turning_points_energy_fraction"] = located.at_turning_points_fraction;
+  loc["nonlinearity"] = located.nonlinearity.ToJson();
   j["located"] = loc;
   j["missing_physics"] = Json::array();
   for (const auto& f : missing_physics)

@@ -81,4 +81,28 @@ Status BaseLti(const FitContext& c, const ModelSpec& base, const std::vector<dou
   return Status::Ok();
 }
 
+std::vector<std::pair<size_t, size_t>> LoudRuns(const std::vector<double>& loc, double thr, size_t most) {
+  std::vector<std::pair<size_t, size_t>> runs;
+  for (size_t w = 0; w < loc.size(); ++w) {
+    if (!(loc[w] > thr)) continue;
+    if (!runs.empty() && runs.back().second == w)
+      runs.back().second = w + 1;
+    else
+      runs.push_back({w, w + 1});
+  }
+  std::vector<std::pair<double, size_t>> en;
+  for (size_t r = 0; r < runs.size(); ++r) {
+    double s = 0;
+    for (size_t w = runs[r].first; w < runs[r].second; ++w) s += loc[w] * loc[w];
+    en.push_back({s, r});
+  }
+  std::sort(en.rbegin(), en.rend());
+  std::vector<size_t> keep;
+  for (size_t i = 0; i < en.size() && i < most; ++i) keep.push_back(en[i].second);
+  std::sort(keep.begin(), keep.end());
+  std::vector<std::pair<size_t, size_t>> out;
+  for (size_t r : keep) out.push_back(runs[r]);
+  return out;
+}
+
 }  // namespace afm::doctor::fitutil

@@ -6,6 +6,7 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "afm/doctor/candidates.hpp"
@@ -24,6 +25,9 @@ void ModeRegressors(const double* u, size_t n, double f_hz, double zeta, double 
 void Shift(const double* x, size_t n, double tau_samples, double* out);
 // Simulate the LTI part of `base` applied to an input-side signal x.
 Status BaseLti(const FitContext& c, const ModelSpec& base, const std::vector<double>& x, std::vector<double>& out);
+// Runs [first, last) of consecutive entries of loc above thr; the `most` most energetic (sum of
+// loc^2), in time order (the loud windows of a local-RMS profile).
+std::vector<std::pair<size_t, size_t>> LoudRuns(const std::vector<double>& loc, double thr, size_t most);
 inline double SignOf(double a) { return a < 0 ? -1.0 : 1.0; }
 
 // Golden-section search of a unimodal-ish 1D function on [a, b] after a grid scan.
@@ -80,6 +84,9 @@ std::unique_ptr<Candidate> MakeDriftCandidate();
 std::unique_ptr<Candidate> MakeModeCandidate();
 std::unique_ptr<Candidate> MakeLagCandidate();
 std::unique_ptr<Candidate> MakeContactCandidate();
+// Nonlinear restoring forces inside the nominal's lowest mode (cand_restoring.cpp).
+std::unique_ptr<Candidate> MakeBoucWenCandidate();
+std::unique_ptr<Candidate> MakeDuffingCandidate();
 // A registered sensor-site effect (physics/effect.hpp) as a candidate (cand_sensor_effect.cpp).
 std::unique_ptr<Candidate> MakeSensorEffectCandidate(const physics::EffectKind& kind);
 

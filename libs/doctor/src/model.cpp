@@ -130,6 +130,28 @@ Status SimulateChain(const ModelSpec& spec, const std::vector<double>& u, double
   }
   auto tf = spec.ChainTf();
   if (!tf.ok()) return tf.status();
+  if (spec.restoring_pair >= 0) {
+    if (spec.restoring_pair >= static_cast<int>(tf->poles.size())) return Status::Internal("model: restoring-force pole pair out of range");
+    tf->poles.erase(tf->poles.begin() + spec.restoring_pair);
+    std::vector<double> q(n);
+    AFM_RETURN_IF_ERROR(physics::SimulateRestoringForce(spec.restoring, vin, n, dt, q.data()));
+    s.resize(n);
+    if (tf->order() == 0 && tf->relative_degree() == 0 && tf->delay_s == 0) {
+      s = std::move(q);
+      return Status::Ok();
+    }
+    if (tf->relative_degree() < 1)
+      return Status::FailedPrecondition("model: the chain beside a restoring-force mode is not strictly proper");
+    std::vector<double> w(n);
+    for (size_t k = 0; k + 1 < n; ++k) w[k] = 0.5 * (q[k] + q[k + 1]);
+    w[n - 1] = q[n - 1];
+    auto rs = signal::LtiBatch::Create(*tf, dt);
+    if (!rs.ok()) return rs.status();
+    rs->Run(w.data(), n, s.data());
+    for (size_t k = 0; k < n; ++k)
+      if (!std::isfinite(s[k])) return Status::FailedPrecondition("model: simulation diverged");
+    return Status::Ok();
+  }
   auto sim = signal::LtiBatch::Create(*tf, dt);
   if (!sim.ok()) return sim.status();
   s.resize(n);

@@ -40,6 +40,9 @@ struct FitContext {
   // The recording's "in_contact" column (0/1 per sample) when it has one, else empty: sensor-site
   // effects (physics/effect.hpp, e.g. the bending seen out of contact) need it.
   std::vector<double> in_contact;
+  // The verdict of DetectNonlinearity (nonlinearity.hpp) on the recording; true when it was not
+  // run. Candidates of nonlinearities inside the dynamics are applicable only when it is true.
+  bool nonlinear = true;
   const std::vector<double>& U() const { return *u; }
   const std::vector<double>& Y() const { return *y; }
   size_t n_fit() const { return fit1 - fit0; }
@@ -145,7 +148,8 @@ class Candidate {
 };
 
 // All candidates, in a fixed order: creep, hysteresis, sensitivity_nonlinearity, drift,
-// unmodeled_mode, actuator_lag, contact_stiffness, then one per registered sensor-site effect
+// unmodeled_mode, actuator_lag, contact_stiffness, restoring_hysteresis (Bouc-Wen in the lowest
+// mode), cubic_stiffness (Duffing in the lowest mode), then one per registered sensor-site effect
 // with a fitting form (physics/effect.hpp; applicable when the recording has an in_contact
 // column with samples out of contact).
 std::vector<std::unique_ptr<Candidate>> MakeCandidates();

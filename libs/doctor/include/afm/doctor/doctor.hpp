@@ -28,6 +28,7 @@
 
 #include "afm/core/json.hpp"
 #include "afm/core/status.hpp"
+#include "afm/doctor/nonlinearity.hpp"
 #include "afm/physics/effect.hpp"
 #include "afm/recording/recording.hpp"
 #include "afm/signal/spectra.hpp"
@@ -86,6 +87,8 @@ struct Location {
   double after_steps_fraction = -1;                               // residual energy share within the settling window after steps
   double at_turning_points_fraction = -1;                         // share near input turning points
   double sample_share_after_steps = 0, sample_share_turning = 0;  // share of samples in those windows
+  // "No linear model explains this" (nonlinearity.hpp), tested before any candidate is fitted.
+  NonlinearityTest nonlinearity;
 };
 
 struct Report {

@@ -17,6 +17,7 @@
 #include "afm/core/status.hpp"
 #include "afm/physics/effect.hpp"
 #include "afm/physics/hysteresis.hpp"
+#include "afm/physics/restoring_force.hpp"
 #include "afm/signal/lti.hpp"
 
 namespace afm::doctor {
@@ -53,6 +54,13 @@ struct ModelSpec {
   // Sensor-site effects added to the output (physics/effect.hpp), y_hat += c_k e_k(u, contact)
   // with c_k solved with the linear part (1 when the effect's own strength is fitted).
   std::vector<physics::EffectConfig> sensor_effects;
+  // A nonlinear restoring force inside one mode (physics/restoring_force.hpp: Duffing, Bouc-Wen):
+  // when restoring_pair >= 0, the chain's pole pair of that index (a nominal pole pair) is
+  // simulated as that mode (its f_hz and zeta are restoring.f_hz, .zeta), in input units, and
+  // the rest of the chain R (which must then be strictly proper, or a unit gain without delay)
+  // acts on its output q (SimulateChain).
+  int restoring_pair = -1;
+  physics::RestoringForceParams restoring;
 
   // The LTI chain G1 C L M e^{-s tau} as one modal model (unit DC gain from G1; offset 0).
   Result<signal::ModalTf> ChainTf() const;
@@ -62,7 +70,10 @@ struct ModelSpec {
 // real, interlaced with the poles, above them. Returns Hz, ascending.
 std::vector<double> CreepZerosHz(const std::vector<double>& poles_hz, const std::vector<double>& fractions);
 
-// Simulate s (the unit-gain chain output, before a, o, drift) for the whole input.
+// Simulate s (the unit-gain chain output, before a, o, drift) for the whole input. With a
+// restoring-force mode: q = mode(v) (q[k] at t_k), then s = R(w) with w[k] = (q[k] + q[k+1]) / 2
+// held over [t_k, t_{k+1}) (the interval mean of a smooth q, second order), so that s[k] depends
+// on q up to k as the ZOH chain's output depends on v up to k - 1.
 Status SimulateChain(const ModelSpec& spec, const std::vector<double>& u, double dt, std::vector<double>& s,
                      std::vector<double>* v_scratch = nullptr);
 

@@ -1,0 +1,239 @@
+// Issue 14 part 2, "physics that sits inside the dynamics": the nonlinearity test ("no linear
+// model explains this", nonlinearity.hpp) and the restoring-force candidates (cand_restoring.cpp)
+// on generated benchmark data (benchmarks.hpp): the Bouc-Wen hysteretic benchmark (Noel &
+// Schoukens 2016) with its own metric, the RMS error (m) of the simulated output on its test
+// signals, and a Silverbox-like Duffing oscillator; the linear oscillator stays clean.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "afm/doctor/benchmarks.hpp"
+#include "afm/doctor/doctor.hpp"
+#include "afm/doctor/suite.hpp"
+#include "afm/signal/lti.hpp"
+#include "afm/signal/spectra.hpp"
+
+namespace {
+
+using afm::doctor::MultisineOptions;
+using afm::doctor::OscillatorParams;
+using afm::doctor::OscillatorRecordingOptions;
+using afm::recording::Recording;
+
+// Output noise of the generated estimation data, m (about 1 % of the Bouc-Wen output RMS).
+constexpr double kNoiseM = 5e-6;
+
+Recording Estimation(const OscillatorParams& p, uint64_t seed, bool linear, double rms_N = 50.0, double noise_m = kNoiseM) {
+  MultisineOptions mo;
+  mo.seed = seed;
+  mo.rms = rms_N;
+  auto u = afm::doctor::Multisine(mo);
+  EXPECT_TRUE(u.ok()) << u.message();
+  OscillatorRecordingOptions ro;
+  ro.noise_rms_m = noise_m;
+  ro.seed = seed;
+  ro.linear = linear;
+  auto rec = afm::doctor::OscillatorRecording(p, *u, ro);
+  EXPECT_TRUE(rec.ok()) << rec.message();
+  return *rec;
+}
+
+const afm::Json* Finding(const afm::Json& rep, const std::string& effect) {
+  for (const auto& f : rep["missing_physics"])
+    if (f["effect"] == effect) return &f;
+  return nullptr;
+}
+
+double RmsError(const std::vector<double>& y, const std::vector<double>& yhat, size_t from) {
+  double s = 0;
+  for (size_t i = from; i < y.size(); ++i) s += (y[i] - yhat[i]) * (y[i] - yhat[i]);
+  return std::sqrt(s / (y.size() - from));
+}
+
+// Linear mode g w^2 / (s^2 + 2 zeta w s + w^2) + o, exact ZOH (the doctor's convention).
+std::vector<double> LinearMode(const std::vector<double>& u, double fs, double f_hz, double zeta, double gain, double offset) {
+  afm::signal::ModalTf tf;
+  tf.gain = gain;
+  tf.poles = {{f_hz, zeta}};
+  auto b = afm::signal::LtiBatch::Create(tf, 1.0 / fs);
+  std::vector<double> y(u.size());
+  b->Run(u.data(), u.size(), y.data());
+  for (double& v : y) v += offset;
+  return y;
+}
+
+// The best linear fit of one mode to (u, y): grid then refinement over f and zeta, gain and
+// offset by least squares (the linear baseline of the benchmark metric).
+void BestLinearMode(const Recording& r, double* f_hz, double* zeta, double* gain, double* offset) {
+  double best = 1e300;
+  double f0 = r.nominal.poles[0].f_hz, z0 = r.nominal.poles[0].zeta;
+  double lf = 0.4, lz = 3.0;
+  for (int round = 0; round < 4; ++round) {
+    const double fc = f0, zc = z0;
+    for (int i = 0; i <= 20; ++i)
+      for (int j = 0; j <= 12; ++j) {
+        const double f = fc * std::exp(lf * (i / 10.0 - 1.0)), z = zc * std::exp(lz * (j / 6.0 - 1.0));
+        const auto s = LinearMode(r.u, r.sample_rate_hz, f, z, 1.0, 0.0);
+        double ss = 0, sy = 0, sm = 0, ym = 0;
+        for (size_t k = 0; k < s.size(); ++k) {
+          sm += s[k];
+          ym += r.y[k];
+        }
+        sm /= s.size();
+        ym /= s.size();
+        for (size_t k = 0; k < s.size(); ++k) {
+          ss += (s[k] - sm) * (s[k] - sm);
+          sy += (s[k] - sm) * (r.y[k] - ym);
+        }
+        const double g = sy / ss, o = ym - g * sm;
+        double e = 0;
+        for (size_t k = 0; k < s.size(); ++k) e += std::pow(r.y[k] - g * s[k] - o, 2);
+        if (e < best) {
+          best = e;
+          *f_hz = f;
+          *zeta = z;
+          *gain = g;
+          *offset = o;
+        }
+      }
+    f0 = *f_hz;
+    z0 = *zeta;
+    lf /= 5.0;
+    lz /= 5.0;
+  }
+}
+
+TEST(DoctorNonlinear, DetectorStaysSilentOnTheLinearOscillatorWithNoise) {
+  for (uint64_t seed : {1u, 2u, 3u, 4u}) {
+    const Recording rec = Estimation(afm::doctor::BoucWenBenchmark(), seed, /*linear=*/true);
+    afm::doctor::Options o;
+    o.keep_signals = false;
+    auto r = afm::doctor::Diagnose(rec, o);
+    ASSERT_TRUE(r.ok()) << r.message();
+    const auto& T = r->located.nonlinearity;
+    EXPECT_FALSE(T.detected) << "seed " << seed << ": " << T.summary;
+    EXPECT_TRUE(T.narx_ran);
+    EXPECT_TRUE(T.periodic);
+    EXPECT_FALSE(r->mismatch) << "seed " << seed << ": " << r->summary;
+  }
+}
+
+TEST(DoctorNonlinear, DetectorStaysSilentOnTheSuiteNullCases) {
+  afm::doctor::SuiteOptions so;
+  so.quick = true;
+  for (const char* name : {"null_noise", "null_steps_2kHz", "null_miscalibrated", "null_100Hz", "weak_extra_mode"}) {
+    auto c = afm::doctor::MakeSuiteCase(name, so);
+    ASSERT_TRUE(c.ok()) << c.message();
+    afm::doctor::Options o;
+    o.keep_signals = false;
+    auto r = afm::doctor::Diagnose(c->rec, o);
+    ASSERT_TRUE(r.ok()) << r.message();
+    EXPECT_FALSE(r->located.nonlinearity.detected) << name << ": " << r->located.nonlinearity.summary;
+  }
+}
+
+TEST(DoctorNonlinear, BoucWenBenchmarkIsDetectedNamedAndBeatsTheLinearModelOnTheTestSignals) {
+  const OscillatorParams bw = afm::doctor::BoucWenBenchmark();
+  const Recording est = Estimation(bw, 1, /*linear=*/false);
+  afm::doctor::Options o;
+  o.keep_signals = false;
+  auto r = afm::doctor::Diagnose(est, o);
+  ASSERT_TRUE(r.ok()) << r.message();
+  const auto& T = r->located.nonlinearity;
+  EXPECT_TRUE(T.detected) << T.summary;
+  EXPECT_TRUE(T.narx_fires) << T.summary;
+  EXPECT_TRUE(T.lines_fire) << T.summary;
+  EXPECT_NE(r->located.summary.find("No linear model explains"), std::string::npos) << r->located.summary;
+  const afm::Json rep = r->ToJson();
+  ASSERT_FALSE(rep["missing_physics"].empty()) << r->summary;
+  EXPECT_EQ(rep["missing_physics"][0]["effect"], "restoring_hysteresis") << rep["missing_physics"].dump(1);
+  const afm::Json* f = Finding(rep, "restoring_hysteresis");
+  ASSERT_NE(f, nullptr);
+  const afm::Json& P = (*f)["parameters"];
+  const afm::Json& phys = P["if_input_is_force_N_and_output_displacement_m"];
+  std::printf("fitted: %s\n", P.dump().c_str());
+  std::printf("held-out fit: nominal %.3f %% -> best %.3f %%; %.2f s\n", r->fit_nominal_percent, r->fit_best_percent, r->seconds);
+  // The benchmark's test signals (generated here, noise-free): a random-phase multisine of a new
+  // seed, 5-150 Hz, RMS 50 N (two periods from rest, the second scored), and a linear swept sine
+  // 5 -> 150 Hz, amplitude 50 sqrt(2) N, 2^15 samples (from rest, all scored).
+  MultisineOptions mt;
+  mt.seed = 1001;
+  mt.periods = 2;
+  auto ums = afm::doctor::Multisine(mt);
+  ASSERT_TRUE(ums.ok());
+  const auto usw = afm::doctor::SweptSine(750.0, 32768, 5.0, 150.0, 50.0 * std::sqrt(2.0));
+  OscillatorRecordingOptions clean;
+  auto tms = afm::doctor::OscillatorRecording(bw, *ums, clean);
+  auto tsw = afm::doctor::OscillatorRecording(bw, usw, clean);
+  ASSERT_TRUE(tms.ok() && tsw.ok());
+  afm::physics::RestoringForceParams fp;
+  fp.f_hz = P["f_hz"];
+  fp.zeta = P["zeta"];
+  fp.rho = P["rho"];
+  fp.bg_per_u = P["bg_per_input_unit"];
+  fp.bd_per_u = P["bd_per_input_unit"];
+  const double g = P["gain_output_per_input"], off = P["offset_output_units"];
+  auto sim = [&](const std::vector<double>& u) {
+    std::vector<double> q(u.size());
+    EXPECT_TRUE(afm::physics::SimulateRestoringForce(fp, u.data(), u.size(), 1.0 / 750.0, q.data()).ok());
+    for (double& v : q) v = g * v + off;
+    return q;
+  };
+  double lf, lz, lg, lo;
+  BestLinearMode(est, &lf, &lz, &lg, &lo);
+  const size_t from_ms = 8192;
+  const double e_ms = RmsError(tms->y, sim(tms->u), from_ms), e_sw = RmsError(tsw->y, sim(tsw->u), 0);
+  const double l_ms = RmsError(tms->y, LinearMode(tms->u, 750.0, lf, lz, lg, lo), from_ms);
+  const double l_sw = RmsError(tsw->y, LinearMode(tsw->u, 750.0, lf, lz, lg, lo), 0);
+  const double n_ms = RmsError(tms->y, LinearMode(tms->u, 750.0, est.nominal.poles[0].f_hz, est.nominal.poles[0].zeta,
+                                                  r->gain_estimated, r->offset_estimated), from_ms);
+  const double n_sw = RmsError(tsw->y, LinearMode(tsw->u, 750.0, est.nominal.poles[0].f_hz, est.nominal.poles[0].zeta,
+                                                  r->gain_estimated, r->offset_estimated), 0);
+  const std::vector<double> zero_ms(tms->y.size(), 0.0), zero_sw(tsw->y.size(), 0.0);
+  std::printf("benchmark RMS error (m): multisine %.3e (best linear %.3e, nominal re-estimated %.3e; output RMS %.3e)\n", e_ms, l_ms,
+              n_ms, RmsError(tms->y, zero_ms, from_ms));
+  std::printf("benchmark RMS error (m): swept sine %.3e (best linear %.3e, nominal re-estimated %.3e; output RMS %.3e)\n", e_sw, l_sw,
+              n_sw, RmsError(tsw->y, zero_sw, 0));
+  std::printf("best linear mode: %.4f Hz, zeta %.5f, gain %.4e m/N\n", lf, lz, lg);
+  // The hysteretic model must beat the best linear model by a wide margin on both test signals,
+  // and its physical parameters must be the benchmark's (alpha and k within 15 %, m within 5 %).
+  EXPECT_LT(e_ms, 0.25 * l_ms);
+  EXPECT_LT(e_sw, 0.35 * l_sw);
+  EXPECT_NEAR(double(phys["m_kg"]), 2.0, 0.1);
+  EXPECT_NEAR(double(phys["alpha_N_per_m"]), 5e4, 7.5e3);
+  EXPECT_NEAR(double(phys["k_N_per_m"]), 5e4, 7.5e3);
+}
+
+TEST(DoctorNonlinear, SilverboxLikeDuffingIsDetectedAndNamed) {
+  const OscillatorParams d = afm::doctor::SilverboxLike();
+  MultisineOptions mo;
+  mo.fs_hz = 1000.0;
+  mo.f_lo_hz = 2.0;
+  mo.f_hi_hz = 200.0;
+  mo.rms = 15.0;  // N
+  mo.seed = 7;
+  auto u = afm::doctor::Multisine(mo);
+  ASSERT_TRUE(u.ok());
+  OscillatorRecordingOptions ro;
+  ro.fs_hz = 1000.0;
+  ro.noise_rms_m = 2e-6;
+  auto rec = afm::doctor::OscillatorRecording(d, *u, ro);
+  ASSERT_TRUE(rec.ok()) << rec.message();
+  afm::doctor::Options o;
+  o.keep_signals = false;
+  auto r = afm::doctor::Diagnose(*rec, o);
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_TRUE(r->located.nonlinearity.detected) << r->located.nonlinearity.summary;
+  const afm::Json rep = r->ToJson();
+  ASSERT_FALSE(rep["missing_physics"].empty()) << r->summary;
+  EXPECT_EQ(rep["missing_physics"][0]["effect"], "cubic_stiffness") << rep["missing_physics"].dump(1);
+  const afm::Json* f = Finding(rep, "cubic_stiffness");
+  ASSERT_NE(f, nullptr);
+  const double k3 = (*f)["parameters"]["if_input_is_force_N_and_output_displacement_m"]["k3_N_per_m3"];
+  std::printf("Duffing: k3 %.4e N/m^3 (true %.4e); held-out fit %.3f %% -> %.3f %%; %.2f s\n", k3, d.k3_N_per_m3,
+              r->fit_nominal_percent, r->fit_best_percent, r->seconds);
+  EXPECT_NEAR(k3 / d.k3_N_per_m3, 1.0, 0.1);
+}
+
+}  // namespace
