@@ -186,15 +186,16 @@ TEST(DoctorNonlinear, BoucWenBenchmarkIsDetectedNamedAndBeatsTheLinearModelOnThe
   const double e_ms = RmsError(tms->y, sim(tms->u), from_ms), e_sw = RmsError(tsw->y, sim(tsw->u), 0);
   const double l_ms = RmsError(tms->y, LinearMode(tms->u, 750.0, lf, lz, lg, lo), from_ms);
   const double l_sw = RmsError(tsw->y, LinearMode(tsw->u, 750.0, lf, lz, lg, lo), 0);
-  const double n_ms = RmsError(tms->y, LinearMode(tms->u, 750.0, est.nominal.poles[0].f_hz, est.nominal.poles[0].zeta,
-                                                  r->gain_estimated, r->offset_estimated), from_ms);
-  const double n_sw = RmsError(tsw->y, LinearMode(tsw->u, 750.0, est.nominal.poles[0].f_hz, est.nominal.poles[0].zeta,
-                                                  r->gain_estimated, r->offset_estimated), 0);
+  const double n_ms = RmsError(
+      tms->y, LinearMode(tms->u, 750.0, est.nominal.poles[0].f_hz, est.nominal.poles[0].zeta, r->gain_estimated, r->offset_estimated),
+      from_ms);
+  const double n_sw = RmsError(
+      tsw->y, LinearMode(tsw->u, 750.0, est.nominal.poles[0].f_hz, est.nominal.poles[0].zeta, r->gain_estimated, r->offset_estimated), 0);
   const std::vector<double> zero_ms(tms->y.size(), 0.0), zero_sw(tsw->y.size(), 0.0);
-  std::printf("benchmark RMS error (m): multisine %.3e (best linear %.3e, nominal re-estimated %.3e; output RMS %.3e)\n", e_ms, l_ms,
-              n_ms, RmsError(tms->y, zero_ms, from_ms));
-  std::printf("benchmark RMS error (m): swept sine %.3e (best linear %.3e, nominal re-estimated %.3e; output RMS %.3e)\n", e_sw, l_sw,
-              n_sw, RmsError(tsw->y, zero_sw, 0));
+  std::printf("benchmark RMS error (m): multisine %.3e (best linear %.3e, nominal re-estimated %.3e; output RMS %.3e)\n", e_ms, l_ms, n_ms,
+              RmsError(tms->y, zero_ms, from_ms));
+  std::printf("benchmark RMS error (m): swept sine %.3e (best linear %.3e, nominal re-estimated %.3e; output RMS %.3e)\n", e_sw, l_sw, n_sw,
+              RmsError(tsw->y, zero_sw, 0));
   std::printf("best linear mode: %.4f Hz, zeta %.5f, gain %.4e m/N\n", lf, lz, lg);
   // The hysteretic model must beat the best linear model by a wide margin on both test signals,
   // and its physical parameters must be the benchmark's (alpha and k within 15 %, m within 5 %).
@@ -203,6 +204,71 @@ TEST(DoctorNonlinear, BoucWenBenchmarkIsDetectedNamedAndBeatsTheLinearModelOnThe
   EXPECT_NEAR(double(phys["m_kg"]), 2.0, 0.1);
   EXPECT_NEAR(double(phys["alpha_N_per_m"]), 5e4, 7.5e3);
   EXPECT_NEAR(double(phys["k_N_per_m"]), 5e4, 7.5e3);
+}
+
+// Without a periodic input only the NARX test can speak: a swept sine drives the Bouc-Wen
+// oscillator, and the nonlinear part is found where the sweep crosses the resonance.
+TEST(DoctorNonlinear, NarxTestFindsTheBoucWenOscillatorUnderASweptSine) {
+  const auto u = afm::doctor::SweptSine(750.0, 30000, 5.0, 150.0, 50.0 * std::sqrt(2.0));
+  OscillatorRecordingOptions ro;
+  ro.noise_rms_m = kNoiseM;
+  auto rec = afm::doctor::OscillatorRecording(afm::doctor::BoucWenBenchmark(), u, ro);
+  ASSERT_TRUE(rec.ok()) << rec.message();
+  afm::doctor::FitContext c;
+  c.u = &rec->u;
+  c.y = &rec->y;
+  c.dt = rec->dt();
+  c.n = rec->size();
+  c.duration_s = c.n * c.dt;
+  c.fit1 = c.val0 = c.n * 7 / 10;
+  c.val1 = c.n;
+  c.nominal = rec->nominal;
+  const auto T = afm::doctor::DetectNonlinearity(c);
+  EXPECT_FALSE(T.periodic);
+  EXPECT_TRUE(T.narx_fires) << T.summary;
+  EXPECT_TRUE(T.detected);
+  // The same sweep through the linear oscillator: silent.
+  ro.linear = true;
+  auto lin = afm::doctor::OscillatorRecording(afm::doctor::BoucWenBenchmark(), u, ro);
+  ASSERT_TRUE(lin.ok());
+  c.u = &lin->u;
+  c.y = &lin->y;
+  const auto L = afm::doctor::DetectNonlinearity(c);
+  EXPECT_FALSE(L.detected) << L.summary;
+  std::printf("sweep: Bouc-Wen reduction %.3f z %.1f; linear reduction %.4f z %.2f\n", T.narx_reduction, T.narx_z, L.narx_reduction,
+              L.narx_z);
+}
+
+TEST(DoctorNonlinear, NonlinearityOptionsNameTheFieldAndRange) {
+  afm::doctor::NonlinearityOptions o;
+  EXPECT_TRUE(o.Validate().ok());
+  o.min_z = 0.5;
+  EXPECT_NE(o.Validate().message().find("min_z"), std::string::npos);
+  o = {};
+  o.line_alpha = 0.5;
+  EXPECT_NE(o.Validate().message().find("line_alpha"), std::string::npos);
+  afm::physics::RestoringForceParams p;
+  p.rho = 1.5;
+  const auto st = p.Validate();
+  EXPECT_NE(st.message().find("rho"), std::string::npos) << st.message();
+  EXPECT_NE(st.message().find("[0, 0.99]"), std::string::npos) << st.message();
+}
+
+// The restoring-force mode without its nonlinearity is the linear mode: the same samples as the
+// exact ZOH of w^2 / (s^2 + 2 zeta w s + w^2) to RK4 accuracy.
+TEST(DoctorNonlinear, LinearRestoringForceModeMatchesTheExactLinearMode) {
+  afm::physics::RestoringForceParams p;
+  p.f_hz = 35.0;
+  p.zeta = 0.02;
+  MultisineOptions mo;
+  mo.periods = 1;
+  auto u = afm::doctor::Multisine(mo);
+  ASSERT_TRUE(u.ok());
+  std::vector<double> q(u->size());
+  ASSERT_TRUE(afm::physics::SimulateRestoringForce(p, u->data(), u->size(), 1.0 / 750.0, q.data()).ok());
+  const auto y = LinearMode(*u, 750.0, 35.0, 0.02, 1.0, 0.0);
+  const std::vector<double> zero(y.size(), 0.0);
+  EXPECT_LT(RmsError(q, y, 0), 1e-3 * RmsError(y, zero, 0));
 }
 
 TEST(DoctorNonlinear, SilverboxLikeDuffingIsDetectedAndNamed) {
@@ -231,8 +297,8 @@ TEST(DoctorNonlinear, SilverboxLikeDuffingIsDetectedAndNamed) {
   const afm::Json* f = Finding(rep, "cubic_stiffness");
   ASSERT_NE(f, nullptr);
   const double k3 = (*f)["parameters"]["if_input_is_force_N_and_output_displacement_m"]["k3_N_per_m3"];
-  std::printf("Duffing: k3 %.4e N/m^3 (true %.4e); held-out fit %.3f %% -> %.3f %%; %.2f s\n", k3, d.k3_N_per_m3,
-              r->fit_nominal_percent, r->fit_best_percent, r->seconds);
+  std::printf("Duffing: k3 %.4e N/m^3 (true %.4e); held-out fit %.3f %% -> %.3f %%; %.2f s\n", k3, d.k3_N_per_m3, r->fit_nominal_percent,
+              r->fit_best_percent, r->seconds);
   EXPECT_NEAR(k3 / d.k3_N_per_m3, 1.0, 0.1);
 }
 

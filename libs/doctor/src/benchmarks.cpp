@@ -55,7 +55,8 @@ Status MultisineOptions::Validate() const {
   if (!(fs_hz >= 1 && fs_hz <= 1e7)) return Status::InvalidArgument("multisine: fs_hz = " + Fmt(fs_hz) + " out of range [1, 1e7]");
   if (period_samples < 64 || period_samples > 10000000)
     return Status::InvalidArgument("multisine: period_samples = " + std::to_string(period_samples) + " out of range [64, 1e7]");
-  if (periods < 1 || periods > 1000) return Status::InvalidArgument("multisine: periods = " + std::to_string(periods) + " out of range [1, 1000]");
+  if (periods < 1 || periods > 1000)
+    return Status::InvalidArgument("multisine: periods = " + std::to_string(periods) + " out of range [1, 1000]");
   if (!(f_lo_hz > 0 && f_lo_hz < f_hi_hz && f_hi_hz < 0.5 * fs_hz))
     return Status::InvalidArgument("multisine: need 0 < f_lo_hz < f_hi_hz < fs_hz / 2 (got " + Fmt(f_lo_hz) + ", " + Fmt(f_hi_hz) + ")");
   if (!(rms > 0)) return Status::InvalidArgument("multisine: rms = " + Fmt(rms) + " must be > 0");
@@ -99,7 +100,8 @@ std::vector<double> SweptSine(double fs_hz, size_t n, double f0_hz, double f1_hz
 }
 
 Status OscillatorRecordingOptions::Validate() const {
-  if (!(fs_hz >= 1 && fs_hz <= 1e7)) return Status::InvalidArgument("oscillator recording: fs_hz = " + Fmt(fs_hz) + " out of range [1, 1e7]");
+  if (!(fs_hz >= 1 && fs_hz <= 1e7))
+    return Status::InvalidArgument("oscillator recording: fs_hz = " + Fmt(fs_hz) + " out of range [1, 1e7]");
   if (oversample < 1 || oversample > 1000)
     return Status::InvalidArgument("oscillator recording: oversample = " + std::to_string(oversample) + " out of range [1, 1000]");
   if (!(noise_rms_m >= 0)) return Status::InvalidArgument("oscillator recording: noise_rms_m = " + Fmt(noise_rms_m) + " must be >= 0");

@@ -8,8 +8,8 @@
 // 0.8..1.25 and 0.3..3) and the force law (Bouc-Wen: rho in [0, 0.95] and beta gamma, beta delta
 // times U = max |u| in [-20, 20]; Duffing: k3 U^2 in [-0.1, 20]); gain and offset are linear (least
 // squares) at every trial. A coarse grid of force laws, then bounded Levenberg-Marquardt with the
-// exact chain (Polish), both on the first 24 000 fitting samples; the doctor then polishes on all. Applicable only when DetectNonlinearity fired (FitContext::nonlinear) and
-// the input excites the mode: at least 5 % of the input's variance within 0.5..2 times the mode's
+// exact chain (Polish), both on the first 24 000 fitting samples; the doctor then polishes on all. Applicable only when DetectNonlinearity
+// fired (FitContext::nonlinear) and the input excites the mode: at least 5 % of the input's variance within 0.5..2 times the mode's
 // frequency. Otherwise the nonlinearity acts quasi-statically and is an input-side map
 // (hysteresis, sensitivity_nonlinearity), which those simpler candidates already cover.
 #include <algorithm>
@@ -116,6 +116,8 @@ class RestoringCandidate final : public Candidate {
     cs.fit1 = std::min(c.fit1, np);
     cs.val0 = std::min(c.val0, np);
     cs.val1 = std::min(c.val1, np);
+    // A refit (on top of other effects, a combination) starts from the current force law alone.
+    if (th_.size() == static_cast<int>(grid[0].size())) grid = {th_};
     double best = std::numeric_limits<double>::infinity();
     Vec bt;
     std::vector<double> s;
@@ -203,8 +205,8 @@ class RestoringCandidate final : public Candidate {
     const auto p = Params();
     if (law_ == Law::kBoucWen)
       return "The mode at " + Fmt(p.f_hz) + " Hz does not restore linearly: a share rho = " + Fmt(p.rho) +
-             " of its small-signal stiffness is hysteretic (Bouc-Wen, beta gamma = " + Fmt(p.bg_per_u) + ", beta delta = " +
-             Fmt(p.bd_per_u) +
+             " of its small-signal stiffness is hysteretic (Bouc-Wen, beta gamma = " + Fmt(p.bg_per_u) +
+             ", beta delta = " + Fmt(p.bd_per_u) +
              " per input unit), so its stiffness and damping change with the amplitude and the direction of motion; the nominal "
              "linear mode has one stiffness.";
     return "The mode at " + Fmt(p.f_hz) + " Hz stiffens with its deflection (cubic stiffness k3 / k^3 = " + Fmt(p.k3_per_u2) +
@@ -220,7 +222,11 @@ class RestoringCandidate final : public Candidate {
 
 }  // namespace
 
-std::unique_ptr<Candidate> fitutil::MakeBoucWenCandidate() { return std::make_unique<RestoringCandidate>(RestoringCandidate::Law::kBoucWen); }
-std::unique_ptr<Candidate> fitutil::MakeDuffingCandidate() { return std::make_unique<RestoringCandidate>(RestoringCandidate::Law::kDuffing); }
+std::unique_ptr<Candidate> fitutil::MakeBoucWenCandidate() {
+  return std::make_unique<RestoringCandidate>(RestoringCandidate::Law::kBoucWen);
+}
+std::unique_ptr<Candidate> fitutil::MakeDuffingCandidate() {
+  return std::make_unique<RestoringCandidate>(RestoringCandidate::Law::kDuffing);
+}
 
 }  // namespace afm::doctor

@@ -80,7 +80,11 @@ void NarxTest(const FitContext& c, const NonlinearityOptions& opt, NonlinearityT
   if (m < static_cast<size_t>(50 * (lag + 10))) return;
   T.decimation = D;
   T.arx_order = na;
-  const size_t f0 = c.fit0 / D, f1 = c.fit1 / D, v0 = c.val0 / D, v1 = std::min(m, c.val1 / D);
+  // Interleaved blocks (30 of them): every third one is held out. A one-step predictor needs no
+  // free-run state, so the held-out blocks may lie anywhere; interleaving keeps both sets alike
+  // when the input is not stationary (a sweep, segments of different amplitude).
+  const size_t blk = std::max<size_t>(10 * lag, m / 30);
+  auto held_out = [&](size_t i) { return (i / blk) % 3 == 2; };
   // Normalisation of the nonlinear regressors (from the whole record: a scale, not a fit).
   auto mean_sd = [](const std::vector<double>& x, size_t step, double& mu, double& sd) {
     double s = 0, q = 0;
@@ -119,7 +123,8 @@ void NarxTest(const FitContext& c, const NonlinearityOptions& opt, NonlinearityT
   Eigen::MatrixXd G = Eigen::MatrixXd::Zero(k, k);
   Eigen::VectorXd b = Eigen::VectorXd::Zero(k);
   std::vector<double> x(k);
-  for (size_t i = std::max<size_t>(f0, lag); i < f1; ++i) {
+  for (size_t i = lag; i < m; ++i) {
+    if (held_out(i)) continue;
     row(i, x.data());
     const double yi = y[i] - ym;
     for (int a = 0; a < k; ++a) {
@@ -132,11 +137,7 @@ void NarxTest(const FitContext& c, const NonlinearityOptions& opt, NonlinearityT
   const Eigen::VectorXd cl = Ls(G.topLeftCorner(kl, kl), b.head(kl));
   const Eigen::VectorXd cn = Ls(G, b);
   if (!cl.allFinite() || !cn.allFinite()) return;
-  const size_t s0 = std::max<size_t>(v0, lag);
-  if (v1 <= s0 + 100) return;
   std::vector<double> e0, e1, part;
-  e0.reserve(v1 - s0);
-  e1.reserve(v1 - s0);
   part.assign(m, 0.0);
   for (size_t i = lag; i < m; ++i) {
     row(i, x.data());
@@ -145,11 +146,12 @@ void NarxTest(const FitContext& c, const NonlinearityOptions& opt, NonlinearityT
     for (int a = 0; a < k; ++a) pn += cn(a) * x[a];
     for (int a = kl; a < k; ++a) pp += cn(a) * x[a];
     part[i] = pp;
-    if (i >= s0 && i < v1) {
+    if (held_out(i)) {
       e0.push_back(y[i] - ym - pl);
       e1.push_back(y[i] - ym - pn);
     }
   }
+  if (e0.size() < 100) return;
   const auto cmp = signal::CompareHeldOut(e0.data(), e1.data(), e0.size(), 20);
   T.narx_ran = true;
   T.narx_reduction = cmp.reduction;
@@ -321,27 +323,25 @@ NonlinearityTest DetectNonlinearity(const FitContext& c, const NonlinearityOptio
   } else {
     s << "No linear model explains this recording:";
     if (T.narx_fires)
-      s << " nonlinear terms of the last output and input lower the held-out one-step error of the best linear ARX("
-        << T.arx_order << ") model by " << Fmt(100 * T.narx_reduction, 3) << " % (z = " << Fmt(T.narx_z, 3) << ").";
+      s << " nonlinear terms of the last output and input lower the held-out one-step error of the best linear ARX(" << T.arx_order
+        << ") model by " << Fmt(100 * T.narx_reduction, 3) << " % (z = " << Fmt(T.narx_z, 3) << ").";
     if (T.lines_fire)
-      s << " The periodic input (" << T.periods << " periods of " << T.period_samples << " samples) leaves "
-        << T.free_lines << " frequencies unexcited, and " << T.distortion_odd + T.distortion_even << " of them carry output power above"
+      s << " The periodic input (" << T.periods << " periods of " << T.period_samples << " samples) leaves " << T.free_lines
+        << " frequencies unexcited, and " << T.distortion_odd + T.distortion_even << " of them carry output power above"
         << " the noise (" << T.distortion_odd << " odd, " << T.distortion_even << " even harmonic indices; "
         << Fmt(T.expected_false_lines, 3) << " expected from noise), between " << Fmt(T.lines_lo_hz) << " and " << Fmt(T.lines_hi_hz)
         << " Hz, " << Fmt(T.distortion_to_noise, 3) << " times their noise power"
         << (T.distortion_even > T.distortion_odd ? ": an asymmetric (even) nonlinearity dominates." : ": an odd nonlinearity dominates.");
     if (T.narx_ran && T.narx_fires) {
       if (T.band_hi_hz > 0)
-        s << " The nonlinear part of the prediction lies mostly between " << Fmt(T.band_lo_hz) << " and " << Fmt(T.band_hi_hz)
-          << " Hz";
+        s << " The nonlinear part of the prediction lies mostly between " << Fmt(T.band_lo_hz) << " and " << Fmt(T.band_hi_hz) << " Hz";
       if (!T.time_windows_s.empty()) {
         s << ", strongest in t =";
         for (size_t i = 0; i < T.time_windows_s.size(); ++i)
           s << (i ? "," : "") << " " << Fmt(T.time_windows_s[i].first) << "-" << Fmt(T.time_windows_s[i].second) << " s";
       }
       s << "; its RMS in the quarter of windows with the largest output amplitude is " << Fmt(T.amplitude_ratio, 3)
-        << " times that in the smallest"
-        << (T.amplitude_ratio > 1.5 ? " (it grows with the amplitude, as a nonlinearity does)." : ".");
+        << " times that in the smallest" << (T.amplitude_ratio > 1.5 ? " (it grows with the amplitude, as a nonlinearity does)." : ".");
     }
   }
   T.summary = s.str();

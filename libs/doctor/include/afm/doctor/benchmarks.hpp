@@ -43,11 +43,11 @@ OscillatorParams BoucWenBenchmark();
 OscillatorParams SilverboxLike();
 
 struct MultisineOptions {
-  double fs_hz = 750.0;          // [1, 1e7]
-  size_t period_samples = 8192;  // [64, 1e7]
-  int periods = 4;               // [1, 1000]
+  double fs_hz = 750.0;                   // [1, 1e7]
+  size_t period_samples = 8192;           // [64, 1e7]
+  int periods = 4;                        // [1, 1000]
   double f_lo_hz = 5.0, f_hi_hz = 150.0;  // excited band, 0 < f_lo < f_hi < fs / 2
-  double rms = 50.0;             // input RMS (N), > 0
+  double rms = 50.0;                      // input RMS (N), > 0
   uint64_t seed = 1;
   Status Validate() const;
 };
@@ -58,11 +58,11 @@ Result<std::vector<double>> Multisine(const MultisineOptions& o);
 std::vector<double> SweptSine(double fs_hz, size_t n, double f0_hz, double f1_hz, double amplitude);
 
 struct OscillatorRecordingOptions {
-  double fs_hz = 750.0;       // [1, 1e7]
-  int oversample = 20;        // RK4 substeps per sample, [1, 1000]
-  double noise_rms_m = 0.0;   // output noise, m, >= 0
+  double fs_hz = 750.0;      // [1, 1e7]
+  int oversample = 20;       // RK4 substeps per sample, [1, 1000]
+  double noise_rms_m = 0.0;  // output noise, m, >= 0
   uint64_t seed = 1;
-  bool linear = false;        // drop alpha (its stiffness kept in k) and k3: the null case
+  bool linear = false;  // drop alpha (its stiffness kept in k) and k3: the null case
   Status Validate() const;
 };
 // The recording (input "force_N", output "displacement_m") and its nominal: the small-signal

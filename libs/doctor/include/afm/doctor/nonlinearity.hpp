@@ -8,8 +8,10 @@
 //     nonlinear regressors of the last output and input (normalised to unit RMS: Y, D = the
 //     last output change, U, DU the last input change):  Y^2, Y^3, |D| Y, D |Y|, U^2, U^3,
 //     |DU| U, DU |U|  (cubic stiffness, asymmetry, Bouc-Wen-like |velocity| x state terms, and
-//     input-side maps). Both are fitted by least squares on the fitting block and scored by
-//     one-step prediction on the held-out block. Fires when the held-out MSE reduction is at
+//     input-side maps). Both are fitted by least squares on two thirds of the record and scored
+//     by one-step prediction on the rest (30 interleaved blocks, every third held out: a one-step
+//     predictor needs no free-run state, and interleaving keeps the two sets alike under a
+//     sweep or segments of different amplitude). Fires when the held-out MSE reduction is at
 //     least `min_reduction` and its projection statistic (signal::CompareHeldOut) at least
 //     `min_z`. For a linear system with Gaussian noise the one-step predictor is linear, so the
 //     nonlinear terms fit noise only and lose on held-out data.
@@ -50,26 +52,27 @@ struct NonlinearityTest {
   // NARX against ARX.
   bool narx_ran = false;
   int decimation = 1, arx_order = 0;
-  double narx_reduction = 0, narx_z = 0;      // held-out one-step MSE reduction, projection z
-  double narx_mse_arx = 0, narx_mse_nl = 0;   // held-out one-step MSE, output units^2
+  double narx_reduction = 0, narx_z = 0;     // held-out one-step MSE reduction, projection z
+  double narx_mse_arx = 0, narx_mse_nl = 0;  // held-out one-step MSE, output units^2
   bool narx_fires = false;
   std::vector<std::pair<double, double>> time_windows_s;  // where the nonlinear part is largest
   double band_lo_hz = 0, band_hi_hz = 0;                  // its band (0, 0: unknown)
-  double amplitude_ratio = 0;  // nonlinear-part RMS in the largest-amplitude quarter of windows / smallest
+  double amplitude_ratio = 0;                             // nonlinear-part RMS in the largest-amplitude quarter of windows / smallest
   // Periodic input.
   bool periodic = false;
   size_t period_samples = 0;
   int periods = 0;
   int excited_lines = 0, free_lines = 0, distortion_odd = 0, distortion_even = 0;
   double expected_false_lines = 0;
-  double distortion_to_noise = 0;            // summed power of the distortion lines / their noise
-  double lines_lo_hz = 0, lines_hi_hz = 0;   // range of the distortion lines
+  double distortion_to_noise = 0;           // summed power of the distortion lines / their noise
+  double lines_lo_hz = 0, lines_hi_hz = 0;  // range of the distortion lines
   bool lines_fire = false;
   std::string summary;  // in words: what, where (time, band, amplitude)
   Json ToJson() const;
 };
 
-// The tests above on c's recording (fitting and held-out blocks as the doctor splits them).
+// The tests above on c's recording (c.u, c.y, c.dt, c.n, c.nominal; the NARX test makes its own
+// interleaved split).
 NonlinearityTest DetectNonlinearity(const FitContext& c, const NonlinearityOptions& opt = {});
 
 }  // namespace afm::doctor

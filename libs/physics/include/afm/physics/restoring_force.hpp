@@ -36,12 +36,12 @@
 namespace afm::physics {
 
 struct RestoringForceParams {
-  double f_hz = 100.0;      // small-signal natural frequency, Hz, [1e-3, 1e7]
-  double zeta = 0.01;       // small-signal damping ratio, [1e-5, 2]
-  double rho = 0.0;         // hysteretic share of the small-signal stiffness (alpha / K0), [0, 0.99]
-  double bg_per_u = 0.0;    // Bouc-Wen beta gamma / K0, 1/input unit, [-1e12, 1e12]
-  double bd_per_u = 0.0;    // Bouc-Wen beta delta / K0, 1/input unit, [-1e12, 1e12]
-  double k3_per_u2 = 0.0;   // cubic stiffness k3' / k^3, 1/input unit^2, [-1e24, 1e24]
+  double f_hz = 100.0;          // small-signal natural frequency, Hz, [1e-3, 1e7]
+  double zeta = 0.01;           // small-signal damping ratio, [1e-5, 2]
+  double rho = 0.0;             // hysteretic share of the small-signal stiffness (alpha / K0), [0, 0.99]
+  double bg_per_u = 0.0;        // Bouc-Wen beta gamma / K0, 1/input unit, [-1e12, 1e12]
+  double bd_per_u = 0.0;        // Bouc-Wen beta delta / K0, 1/input unit, [-1e12, 1e12]
+  double k3_per_u2 = 0.0;       // cubic stiffness k3' / k^3, 1/input unit^2, [-1e24, 1e24]
   double max_rate_step = 0.25;  // largest local rate x substep (RK4 accuracy), [0.01, 1]
 
   bool nonlinear() const { return rho != 0.0 || k3_per_u2 != 0.0; }
