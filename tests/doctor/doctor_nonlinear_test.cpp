@@ -10,6 +10,7 @@
 
 #include "afm/doctor/benchmarks.hpp"
 #include "afm/doctor/doctor.hpp"
+#include "afm/doctor/model.hpp"
 #include "afm/doctor/suite.hpp"
 #include "afm/signal/lti.hpp"
 #include "afm/signal/spectra.hpp"
@@ -300,6 +301,39 @@ TEST(DoctorNonlinear, SilverboxLikeDuffingIsDetectedAndNamed) {
   std::printf("Duffing: k3 %.4e N/m^3 (true %.4e); held-out fit %.3f %% -> %.3f %%; %.2f s\n", k3, d.k3_N_per_m3, r->fit_nominal_percent,
               r->fit_best_percent, r->seconds);
   EXPECT_NEAR(k3 / d.k3_N_per_m3, 1.0, 0.1);
+}
+
+}  // namespace
+
+namespace {
+
+// A restoring-force mode inside a longer chain (the mode, then a real pole and a second mode):
+// without its nonlinearity, SimulateChain gives the exact ZOH chain to within the midpoint rule
+// that hands the mode's output to the rest of the chain (model.hpp).
+TEST(DoctorNonlinear, RestoringForceModeInsideALongerChainHasTheLinearLimit) {
+  afm::doctor::ModelSpec spec;
+  spec.nominal.gain = 1.0;
+  spec.nominal.poles = {{40.0, 0.05}, {300.0, 0.1}};
+  spec.nominal.real_poles_hz = {150.0};
+  MultisineOptions mo;
+  mo.fs_hz = 5000.0;
+  mo.f_hi_hz = 200.0;
+  mo.periods = 2;
+  auto u = afm::doctor::Multisine(mo);
+  ASSERT_TRUE(u.ok());
+  std::vector<double> exact, with_mode;
+  ASSERT_TRUE(afm::doctor::SimulateChain(spec, *u, 1.0 / mo.fs_hz, exact).ok());
+  spec.restoring_pair = 0;
+  spec.restoring.f_hz = 40.0;
+  spec.restoring.zeta = 0.05;
+  ASSERT_TRUE(afm::doctor::SimulateChain(spec, *u, 1.0 / mo.fs_hz, with_mode).ok());
+  const std::vector<double> zero(exact.size(), 0.0);
+  EXPECT_LT(RmsError(exact, with_mode, 0), 2e-3 * RmsError(exact, zero, 0));
+  // An improper remainder is refused, not simulated.
+  spec.nominal.poles = {{40.0, 0.05}};
+  spec.nominal.real_poles_hz = {};
+  spec.nominal.zeros = {{60.0, 0.05}};
+  EXPECT_FALSE(afm::doctor::SimulateChain(spec, *u, 1.0 / mo.fs_hz, with_mode).ok());
 }
 
 }  // namespace
