@@ -55,7 +55,11 @@ int RunDoctor(const std::vector<std::string>& argv) {
     std::cerr << "afm doctor: " << st.message() << "\n";
     return 2;
   }
-  auto rec = afm::recording::LoadRecording(a.get("recording"));
+  // The lateral channels (x_m, y_m, else vx_V, vy_V) are read when the recording has them, for
+  // the lateral-coupling candidate; a recording without them is read as it is.
+  auto rec = afm::recording::LoadRecording(a.get("recording"), {"x_m", "y_m"});
+  if (!rec.ok()) rec = afm::recording::LoadRecording(a.get("recording"), {"vx_V", "vy_V"});
+  if (!rec.ok()) rec = afm::recording::LoadRecording(a.get("recording"));
   if (!rec.ok()) {
     std::cerr << "afm doctor: " << rec.message() << "\n";
     return 1;

@@ -7,7 +7,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <map>
 
+#include "afm/core/rng.hpp"
 #include "afm/doctor/benchmarks.hpp"
 #include "afm/doctor/doctor.hpp"
 #include "afm/doctor/model.hpp"
@@ -334,6 +336,86 @@ TEST(DoctorNonlinear, RestoringForceModeInsideALongerChainHasTheLinearLimit) {
   spec.nominal.real_poles_hz = {};
   spec.nominal.zeros = {{60.0, 0.05}};
   EXPECT_FALSE(afm::doctor::SimulateChain(spec, *u, 1.0 / mo.fs_hz, with_mode).ok());
+}
+
+}  // namespace
+
+namespace {
+
+// A Z recording (Vz in, PSD volts out, 380 Hz mode) whose raster moves X (5 Hz triangle, 5 um) and
+// Y (a ramp over the record), with the tube's coupling into Z as input-equivalent volts:
+// lin_x x/X + bow (x/X)^2 + bow (y/Y)^2; 1 mV of output noise.
+Recording LateralRecording(double lin_x, double bow, uint64_t seed) {
+  const double fs = 10e3;
+  MultisineOptions mo;
+  mo.fs_hz = fs;
+  mo.period_samples = 20000;
+  mo.periods = 3;
+  mo.f_lo_hz = 1.0;
+  mo.f_hi_hz = 200.0;
+  mo.rms = 0.5;
+  mo.seed = seed;
+  auto u = afm::doctor::Multisine(mo);
+  EXPECT_TRUE(u.ok());
+  const size_t n = u->size();
+  Recording rec;
+  rec.sample_rate_hz = fs;
+  rec.u = *u;
+  rec.nominal.gain = 0.3;
+  rec.nominal.poles = {{380.0, 0.05}};
+  rec.extra_names = {"x_m", "y_m"};
+  rec.extra.assign(2, std::vector<double>(n));
+  std::vector<double> v(n);
+  for (size_t i = 0; i < n; ++i) {
+    const double t = i / fs, ph = std::fmod(5.0 * t, 1.0);
+    const double xn = ph < 0.5 ? 4.0 * ph - 1.0 : 3.0 - 4.0 * ph, yn = 2.0 * i / (n - 1.0) - 1.0;
+    rec.extra[0][i] = 5e-6 * xn;
+    rec.extra[1][i] = 5e-6 * yn;
+    v[i] = rec.u[i] + lin_x * xn + bow * (xn * xn + yn * yn);
+  }
+  afm::signal::ModalTf g = rec.nominal;
+  auto b = afm::signal::LtiBatch::Create(g, 1.0 / fs);
+  rec.y.resize(n);
+  b->Run(v.data(), n, rec.y.data());
+  afm::Rng rng(seed, "lateral.noise");
+  for (double& y : rec.y) y += 1e-3 * rng.Normal();
+  return rec;
+}
+
+TEST(DoctorNonlinear, LateralCouplingIntoZIsNamedWithItsTerms) {
+  const Recording rec = LateralRecording(0.01, 0.02, 3);
+  afm::doctor::Options o;
+  o.keep_signals = false;
+  auto r = afm::doctor::Diagnose(rec, o);
+  ASSERT_TRUE(r.ok()) << r.message();
+  const afm::Json rep = r->ToJson();
+  ASSERT_FALSE(rep["missing_physics"].empty()) << r->summary;
+  EXPECT_EQ(rep["missing_physics"][0]["effect"], "lateral_coupling") << rep["missing_physics"].dump(1);
+  const afm::Json* f = Finding(rep, "lateral_coupling");
+  ASSERT_NE(f, nullptr);
+  std::printf("lateral: %s; held-out fit %.3f %% -> %.3f %%\n", (*f)["parameters"].dump().c_str(), r->fit_nominal_percent,
+              r->fit_best_percent);
+  std::map<std::string, double> w;
+  for (const auto& t : (*f)["parameters"]["terms"]) w[t["term"]] = t["input_units_at_full_scale"];
+  ASSERT_EQ(w.size(), 4u);  // linear and quadratic terms of both axes
+  EXPECT_NEAR(w["x_m"], 0.01, 1.5e-3);
+  EXPECT_NEAR(w["y_m"], 0.0, 1.5e-3);
+  EXPECT_NEAR(w["x_m^2"], 0.02, 3e-3);
+  EXPECT_NEAR(w["y_m^2"], 0.02, 3e-3);
+}
+
+TEST(DoctorNonlinear, LateralChannelsWithoutCouplingStayClean) {
+  for (uint64_t seed : {1u, 2u}) {
+    const Recording rec = LateralRecording(0.0, 0.0, seed);
+    afm::doctor::Options o;
+    o.keep_signals = false;
+    auto r = afm::doctor::Diagnose(rec, o);
+    ASSERT_TRUE(r.ok()) << r.message();
+    EXPECT_FALSE(r->mismatch) << "seed " << seed << ": " << r->summary;
+    bool tried = false;
+    for (const auto& c : r->candidates) tried = tried || (c.effect == "lateral_coupling" && c.status.rfind("rejected", 0) == 0);
+    EXPECT_TRUE(tried) << "the lateral candidate must have been fitted and rejected";
+  }
 }
 
 }  // namespace

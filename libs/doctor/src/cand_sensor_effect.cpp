@@ -39,7 +39,7 @@ class SensorEffectCandidate final : public Candidate {
 
   Status Fit(const FitContext& c, const ModelSpec& base, const std::vector<double>& base_s) override {
     std::vector<std::vector<double>> base_r;
-    AFM_RETURN_IF_ERROR(SensorRegressors(c, base, base_r));
+    AFM_RETURN_IF_ERROR(ExtraRegressors(c, base, base_r));
     const double nyq = 0.5 / c.dt;
     std::vector<double> r(c.n);
     // A trial (full value vector, strength set to 1): its fitting-part SSE, the strength

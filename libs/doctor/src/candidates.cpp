@@ -29,6 +29,7 @@ std::vector<std::unique_ptr<Candidate>> MakeCandidates() {
   v.push_back(MakeContactCandidate());
   v.push_back(MakeBoucWenCandidate());
   v.push_back(MakeDuffingCandidate());
+  v.push_back(MakeLateralCandidate());
   for (const auto& k : physics::EffectRegistry::Get().kinds())
     if (IsSensorCandidate(k)) v.push_back(MakeSensorEffectCandidate(k));
   return v;

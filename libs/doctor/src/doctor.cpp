@@ -100,6 +100,7 @@ std::string DependsOn(const std::string& effect) {
   if (effect == "contact_stiffness") return "the input's frequency content around the bending mode";
   if (effect == "restoring_hysteresis") return "the mode's amplitude and direction of motion: its stiffness is hysteretic";
   if (effect == "cubic_stiffness") return "the mode's amplitude: its stiffness grows with its deflection";
+  if (effect == "lateral_coupling") return "the lateral axes' position (X/Y), not the Z input";
   return effect;
 }
 
@@ -261,6 +262,7 @@ Json SpecJson(const ModelSpec& spec, const LinearPart& lin, double duration_s) {
     j["restoring_force"] = {{"pole_pair_index", spec.restoring_pair},
                             {"params", physics::FieldsToJson(physics::RestoringForceParams::Fields(), spec.restoring)},
                             {"note", "that pole pair of the chain is this nonlinear mode (physics/restoring_force.hpp)"}};
+  if (spec.lateral_basis) j["lateral_coupling_terms"] = spec.lateral_basis->size();
   j["form"] = "y = gain * chain(u + hysteresis(u) + sensitivity(u)) + offset + drift(t)";
   return j;
 }
@@ -375,6 +377,13 @@ Status Run::SplitRecording() {
   c.play_operators = opt.play_operators;
   for (size_t i = 0; i < rec.extra_names.size(); ++i)
     if (rec.extra_names[i] == "in_contact" && rec.extra[i].size() == n) c.in_contact = rec.extra[i];
+  // Lateral channels: positions when present, else the lateral electrode voltages.
+  for (const auto& names : {std::vector<std::string>{"x_m", "y_m"}, std::vector<std::string>{"vx_V", "vy_V"}}) {
+    for (size_t i = 0; i < rec.extra_names.size(); ++i)
+      if (std::find(names.begin(), names.end(), rec.extra_names[i]) != names.end() && rec.extra[i].size() == n)
+        c.lateral.push_back({rec.extra_names[i], rec.extra[i]});
+    if (!c.lateral.empty()) break;
+  }
   R.fit_begin = c.fit0;
   R.fit_end = c.fit1;
   R.val_begin = c.val0;

@@ -87,6 +87,8 @@ std::unique_ptr<Candidate> MakeContactCandidate();
 // Nonlinear restoring forces inside the nominal's lowest mode (cand_restoring.cpp).
 std::unique_ptr<Candidate> MakeBoucWenCandidate();
 std::unique_ptr<Candidate> MakeDuffingCandidate();
+// Coupling of the lateral axes into Z (cand_lateral.cpp).
+std::unique_ptr<Candidate> MakeLateralCandidate();
 // A registered sensor-site effect (physics/effect.hpp) as a candidate (cand_sensor_effect.cpp).
 std::unique_ptr<Candidate> MakeSensorEffectCandidate(const physics::EffectKind& kind);
 

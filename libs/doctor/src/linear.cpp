@@ -6,6 +6,7 @@
 #include <numeric>
 
 #include "afm/doctor/candidates.hpp"
+#include "afm/signal/lti.hpp"
 #include "afm/signal/spectra.hpp"
 
 namespace afm::doctor {
@@ -186,6 +187,20 @@ Status SensorRegressors(const FitContext& c, const ModelSpec& spec, std::vector<
   return Status::Ok();
 }
 
+Status ExtraRegressors(const FitContext& c, const ModelSpec& spec, std::vector<std::vector<double>>& out) {
+  AFM_RETURN_IF_ERROR(SensorRegressors(c, spec, out));
+  if (!spec.lateral_basis || spec.lateral_basis->empty()) return Status::Ok();
+  auto tf = spec.ChainTf();
+  if (!tf.ok()) return tf.status();
+  auto sim = signal::LtiBatch::Create(*tf, c.dt);
+  if (!sim.ok()) return sim.status();
+  for (const auto& phi : *spec.lateral_basis) {
+    out.emplace_back(phi.size());
+    sim->Run(phi.data(), phi.size(), out.back().data());
+  }
+  return Status::Ok();
+}
+
 void SimulateSensorEffect(physics::Effect& e, const FitContext& c, std::vector<double>& out) {
   const size_t n = c.n;
   out.assign(n, 0.0);
@@ -212,7 +227,7 @@ Evaluation Evaluate(const FitContext& c, const ModelSpec& spec, int effect_param
     return ev;
   }
   std::vector<std::vector<double>> sr;
-  st = SensorRegressors(c, spec, sr);
+  st = ExtraRegressors(c, spec, sr);
   if (!st.ok()) {
     ev.error = st.message();
     return ev;

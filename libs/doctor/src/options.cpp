@@ -11,8 +11,8 @@ bool IsSensorCandidate(const physics::EffectKind& k) { return k.site == physics:
 
 std::vector<std::string> CandidateNames() {
   // MakeCandidates' order (candidates.hpp; tests/doctor checks that both agree).
-  std::vector<std::string> n = {"creep",        "hysteresis",        "sensitivity_nonlinearity", "drift",          "unmodeled_mode",
-                                "actuator_lag", "contact_stiffness", "restoring_hysteresis",     "cubic_stiffness"};
+  std::vector<std::string> n = {"creep",        "hysteresis",        "sensitivity_nonlinearity", "drift",           "unmodeled_mode",
+                                "actuator_lag", "contact_stiffness", "restoring_hysteresis",     "cubic_stiffness", "lateral_coupling"};
   for (const auto& k : physics::EffectRegistry::Get().kinds())
     if (IsSensorCandidate(k)) n.push_back(k.name);
   return n;

@@ -60,7 +60,7 @@ void Polish(const FitContext& c, const ModelSpec& base, std::vector<Candidate*> 
       return;
     }
     std::vector<std::vector<double>> sr;
-    if (!SensorRegressors(c, spec, sr).ok()) {
+    if (!ExtraRegressors(c, spec, sr).ok()) {
       r.setConstant(std::numeric_limits<double>::quiet_NaN());
       return;
     }

@@ -43,6 +43,9 @@ struct FitContext {
   // The verdict of DetectNonlinearity (nonlinearity.hpp) on the recording; true when it was not
   // run. Candidates of nonlinearities inside the dynamics are applicable only when it is true.
   bool nonlinear = true;
+  // Lateral channels of the recording (name, full-length column): "x_m" and "y_m" (or "vx_V" and
+  // "vy_V") when present, for the lateral coupling into Z.
+  std::vector<std::pair<std::string, std::vector<double>>> lateral;
   const std::vector<double>& U() const { return *u; }
   const std::vector<double>& Y() const { return *y; }
   size_t n_fit() const { return fit1 - fit0; }
@@ -77,6 +80,10 @@ void SimulateSensorEffect(physics::Effect& e, const FitContext& c, std::vector<d
 // Outputs of spec's sensor-site effects (physics/effect.hpp) for the recorded input and contact
 // column, one per effect (output units); the linear part fits one coefficient to each.
 Status SensorRegressors(const FitContext& c, const ModelSpec& spec, std::vector<std::vector<double>>& out);
+
+// The extra regressors of spec's linear part (output units, full length): its sensor-site effects
+// (SensorRegressors), then the chain's response to each lateral basis signal (ModelSpec).
+Status ExtraRegressors(const FitContext& c, const ModelSpec& spec, std::vector<std::vector<double>>& out);
 
 // A fully simulated and scored model.
 struct Evaluation {
@@ -149,7 +156,8 @@ class Candidate {
 
 // All candidates, in a fixed order: creep, hysteresis, sensitivity_nonlinearity, drift,
 // unmodeled_mode, actuator_lag, contact_stiffness, restoring_hysteresis (Bouc-Wen in the lowest
-// mode), cubic_stiffness (Duffing in the lowest mode), then one per registered sensor-site effect
+// mode), cubic_stiffness (Duffing in the lowest mode), lateral_coupling (X/Y into Z), then one
+// per registered sensor-site effect
 // with a fitting form (physics/effect.hpp; applicable when the recording has an in_contact
 // column with samples out of contact).
 std::vector<std::unique_ptr<Candidate>> MakeCandidates();

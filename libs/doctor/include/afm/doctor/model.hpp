@@ -11,6 +11,7 @@
 // tau an extra delay; contact stiffness moves the nominal's zero pairs (thesis 4.6). The
 // simulation starts at rest at the first input sample (steady state of v[0]).
 #pragma once
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -61,6 +62,10 @@ struct ModelSpec {
   // acts on its output q (SimulateChain).
   int restoring_pair = -1;
   physics::RestoringForceParams restoring;
+  // Coupling of the lateral axes into Z (cand_lateral.cpp): input-side signals phi_k(x, y) (input
+  // units, full length) added to the input with weights solved with the linear part,
+  // y_hat += sum_k c_k LTI(phi_k) (the chain's linear form, ChainTf). Shared: specs are copied often.
+  std::shared_ptr<const std::vector<std::vector<double>>> lateral_basis;
 
   // The LTI chain G1 C L M e^{-s tau} as one modal model (unit DC gain from G1; offset 0).
   Result<signal::ModalTf> ChainTf() const;
