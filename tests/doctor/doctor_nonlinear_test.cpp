@@ -48,6 +48,20 @@ const afm::Json* Finding(const afm::Json& rep, const std::string& effect) {
   return nullptr;
 }
 
+// The doctor's context of rec for the nonlinearity test alone (the last 30 % held out).
+afm::doctor::FitContext ContextOf(const Recording& rec) {
+  afm::doctor::FitContext c;
+  c.u = &rec.u;
+  c.y = &rec.y;
+  c.dt = rec.dt();
+  c.n = rec.size();
+  c.duration_s = c.n * c.dt;
+  c.fit1 = c.val0 = c.n * 7 / 10;
+  c.val1 = c.n;
+  c.nominal = rec.nominal;
+  return c;
+}
+
 double RmsError(const std::vector<double>& y, const std::vector<double>& yhat, size_t from) {
   double s = 0;
   for (size_t i = from; i < y.size(); ++i) s += (y[i] - yhat[i]) * (y[i] - yhat[i]);
@@ -217,15 +231,7 @@ TEST(DoctorNonlinear, NarxTestFindsTheBoucWenOscillatorUnderASweptSine) {
   ro.noise_rms_m = kNoiseM;
   auto rec = afm::doctor::OscillatorRecording(afm::doctor::BoucWenBenchmark(), u, ro);
   ASSERT_TRUE(rec.ok()) << rec.message();
-  afm::doctor::FitContext c;
-  c.u = &rec->u;
-  c.y = &rec->y;
-  c.dt = rec->dt();
-  c.n = rec->size();
-  c.duration_s = c.n * c.dt;
-  c.fit1 = c.val0 = c.n * 7 / 10;
-  c.val1 = c.n;
-  c.nominal = rec->nominal;
+  afm::doctor::FitContext c = ContextOf(*rec);
   const auto T = afm::doctor::DetectNonlinearity(c);
   EXPECT_FALSE(T.periodic);
   EXPECT_TRUE(T.narx_fires) << T.summary;
@@ -240,6 +246,41 @@ TEST(DoctorNonlinear, NarxTestFindsTheBoucWenOscillatorUnderASweptSine) {
   EXPECT_FALSE(L.detected) << L.summary;
   std::printf("sweep: Bouc-Wen reduction %.3f z %.1f; linear reduction %.4f z %.2f\n", T.narx_reduction, T.narx_z, L.narx_reduction,
               L.narx_z);
+}
+
+// The Silverbox-like oscillator under a 2-200 Hz multisine of 15 N RMS at 1 kHz (4 periods of
+// 8192 samples), 2 um RMS of output noise.
+afm::Result<Recording> SilverboxRecording(bool odd_only, uint64_t seed) {
+  MultisineOptions mo;
+  mo.fs_hz = 1000.0;
+  mo.f_lo_hz = 2.0;
+  mo.f_hi_hz = 200.0;
+  mo.rms = 15.0;
+  mo.odd_only = odd_only;
+  mo.seed = seed;
+  auto u = afm::doctor::Multisine(mo);
+  if (!u.ok()) return u.status();
+  OscillatorRecordingOptions ro;
+  ro.fs_hz = 1000.0;
+  ro.noise_rms_m = 2e-6;
+  return afm::doctor::OscillatorRecording(afm::doctor::SilverboxLike(), *u, ro);
+}
+
+// An odd multisine with detection lines through the Duffing oscillator: cubic stiffness is odd,
+// so its distortion lies at the left-out odd lines, not at the even ones.
+TEST(DoctorNonlinear, OddMultisineShowsTheDuffingDistortionAtOddLinesOnly) {
+  auto rec = SilverboxRecording(/*odd_only=*/true, 9);
+  ASSERT_TRUE(rec.ok()) << rec.message();
+  afm::doctor::FitContext c = ContextOf(*rec);
+  const auto T = afm::doctor::DetectNonlinearity(c);
+  ASSERT_TRUE(T.periodic);
+  EXPECT_TRUE(T.odd_excitation);
+  EXPECT_TRUE(T.lines_fire) << T.summary;
+  EXPECT_GE(T.distortion_odd, 10) << T.summary;
+  EXPECT_LE(T.distortion_even, 2) << T.summary;
+  EXPECT_NE(T.summary.find("odd (symmetric)"), std::string::npos) << T.summary;
+  std::printf("odd multisine: %d odd, %d even distortion lines (%.2f expected from noise)\n", T.distortion_odd, T.distortion_even,
+              T.expected_false_lines);
 }
 
 TEST(DoctorNonlinear, NonlinearityOptionsNameTheFieldAndRange) {
@@ -276,18 +317,7 @@ TEST(DoctorNonlinear, LinearRestoringForceModeMatchesTheExactLinearMode) {
 
 TEST(DoctorNonlinear, SilverboxLikeDuffingIsDetectedAndNamed) {
   const OscillatorParams d = afm::doctor::SilverboxLike();
-  MultisineOptions mo;
-  mo.fs_hz = 1000.0;
-  mo.f_lo_hz = 2.0;
-  mo.f_hi_hz = 200.0;
-  mo.rms = 15.0;  // N
-  mo.seed = 7;
-  auto u = afm::doctor::Multisine(mo);
-  ASSERT_TRUE(u.ok());
-  OscillatorRecordingOptions ro;
-  ro.fs_hz = 1000.0;
-  ro.noise_rms_m = 2e-6;
-  auto rec = afm::doctor::OscillatorRecording(d, *u, ro);
+  auto rec = SilverboxRecording(/*odd_only=*/false, 7);
   ASSERT_TRUE(rec.ok()) << rec.message();
   afm::doctor::Options o;
   o.keep_signals = false;

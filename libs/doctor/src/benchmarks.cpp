@@ -70,11 +70,18 @@ Result<std::vector<double>> Multisine(const MultisineOptions& o) {
   Rng rng(o.seed, "benchmarks.multisine");
   std::vector<int> lines;
   std::vector<double> ph;
-  for (size_t j = 1; j < N / 2; ++j)
-    if (j * df >= o.f_lo_hz && j * df <= o.f_hi_hz) {
-      lines.push_back(static_cast<int>(j));
-      ph.push_back(TwoPi(1.0) * rng.Uniform());
+  int skip = -1;  // odd_only: the odd line of the current group of 4 that is left out
+  for (size_t j = 1; j < N / 2; ++j) {
+    if (!(j * df >= o.f_lo_hz && j * df <= o.f_hi_hz)) continue;
+    if (o.odd_only) {
+      if (j % 2 == 0) continue;
+      const int pos = static_cast<int>((j / 2) % 4);
+      if (pos == 0) skip = static_cast<int>(4.0 * rng.Uniform()) % 4;
+      if (pos == skip) continue;
     }
+    lines.push_back(static_cast<int>(j));
+    ph.push_back(TwoPi(1.0) * rng.Uniform());
+  }
   if (lines.empty()) return Status::InvalidArgument("multisine: no frequency line within the band");
   std::vector<double> one(N, 0.0);
   for (size_t i = 0; i < N; ++i)

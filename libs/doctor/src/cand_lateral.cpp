@@ -85,8 +85,9 @@ class LateralCandidate final : public Candidate {
       }
     }
     if (!basis_) return Status::FailedPrecondition("lateral coupling: no fit");
-    variant_ = form_ == 0 ? "linear crosstalk from the lateral axes" : form_ == 1 ? "scanner bow (quadratic in the lateral position)"
-                                                                                  : "linear crosstalk and scanner bow";
+    variant_ = form_ == 0   ? "linear crosstalk from the lateral axes"
+               : form_ == 1 ? "scanner bow (quadratic in the lateral position)"
+                            : "linear crosstalk and scanner bow";
     return Status::Ok();
   }
   void Apply(ModelSpec& spec) const override { spec.lateral_basis = basis_; }

@@ -268,6 +268,7 @@ void LinesTest(const FitContext& c, const NonlinearityOptions& opt, Nonlinearity
   for (size_t q = 1; q < nb; ++q) {
     if (std::abs(Um[q]) > 1e-6 * umax) {
       ++T.excited_lines;
+      if (q % 2 == 0) T.odd_excitation = false;
       continue;
     }
     ++T.free_lines;
@@ -331,7 +332,10 @@ NonlinearityTest DetectNonlinearity(const FitContext& c, const NonlinearityOptio
         << " the noise (" << T.distortion_odd << " odd, " << T.distortion_even << " even harmonic indices; "
         << Fmt(T.expected_false_lines, 3) << " expected from noise), between " << Fmt(T.lines_lo_hz) << " and " << Fmt(T.lines_hi_hz)
         << " Hz, " << Fmt(T.distortion_to_noise, 3) << " times their noise power"
-        << (T.distortion_even > T.distortion_odd ? ": an asymmetric (even) nonlinearity dominates." : ": an odd nonlinearity dominates.");
+        << (!T.odd_excitation        ? " (the input excites even lines too, so odd and even distortion cannot be told apart)."
+            : T.distortion_even == 0 ? ": only odd lines, an odd (symmetric) nonlinearity such as cubic stiffness."
+            : T.distortion_odd == 0  ? ": only even lines, an asymmetric nonlinearity alone."
+                                     : ": odd and even lines, an asymmetric part besides any odd one.");
     if (T.narx_ran && T.narx_fires) {
       if (T.band_hi_hz > 0)
         s << " The nonlinear part of the prediction lies mostly between " << Fmt(T.band_lo_hz) << " and " << Fmt(T.band_hi_hz) << " Hz";
@@ -376,6 +380,7 @@ Json NonlinearityTest::ToJson() const {
                   {"free_lines", free_lines},
                   {"distortion_odd", distortion_odd},
                   {"distortion_even", distortion_even},
+                  {"odd_excitation", odd_excitation},
                   {"expected_false_lines", expected_false_lines},
                   {"distortion_to_noise", distortion_to_noise},
                   {"band_hz", {lines_lo_hz, lines_hi_hz}},

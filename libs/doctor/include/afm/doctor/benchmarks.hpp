@@ -49,10 +49,14 @@ struct MultisineOptions {
   double f_lo_hz = 5.0, f_hi_hz = 150.0;  // excited band, 0 < f_lo < f_hi < fs / 2
   double rms = 50.0;                      // input RMS (N), > 0
   uint64_t seed = 1;
+  // Odd multisine with detection lines: only odd j are excited, and one odd line in every group
+  // of 4 (chosen at random) is left out, so that the distortion of odd and of even nonlinearities
+  // shows at different lines (nonlinearity.hpp, the lines test).
+  bool odd_only = false;
   Status Validate() const;
 };
-// Random-phase multisine: every line j fs / N within [f_lo, f_hi] with equal amplitude and a
-// uniform random phase, scaled to `rms`, repeated `periods` times.
+// Random-phase multisine: every line j fs / N within [f_lo, f_hi] (odd_only: see above) with
+// equal amplitude and a uniform random phase, scaled to `rms`, repeated `periods` times.
 Result<std::vector<double>> Multisine(const MultisineOptions& o);
 // Linear swept sine a sin(2 pi (f0 t + (f1 - f0) t^2 / (2 T))), T = n / fs.
 std::vector<double> SweptSine(double fs_hz, size_t n, double f0_hz, double f1_hz, double amplitude);

@@ -21,8 +21,10 @@
 //     periods and the noise variance of every line estimated from the periods' spread. A
 //     non-excited line (input amplitude below 1e-6 of the largest) whose averaged power exceeds
 //     the noise with false-alarm probability `line_alpha` (F(2, 2(P-1)) test) is a distortion
-//     line; odd and even harmonic indices are counted apart (odd lines: odd nonlinearity such as
-//     cubic stiffness; even lines: an asymmetric one). Fires when the count exceeds the expected
+//     line; odd and even harmonic indices are counted apart. With an odd multisine (only odd
+//     indices excited) odd lines come from an odd nonlinearity such as cubic stiffness and even
+//     lines from an asymmetric one; with even lines excited too, the kinds cannot be told apart
+//     and the report says so. Fires when the count exceeds the expected
 //     false alarms by a margin (at least 5 lines and 3 times the expected count plus 3 sigma).
 //
 // Where it shows: time windows where the nonlinear terms' part of the NARX prediction is largest
@@ -63,6 +65,7 @@ struct NonlinearityTest {
   size_t period_samples = 0;
   int periods = 0;
   int excited_lines = 0, free_lines = 0, distortion_odd = 0, distortion_even = 0;
+  bool odd_excitation = true;  // only odd harmonic indices excited (odd/even then tell the kind apart)
   double expected_false_lines = 0;
   double distortion_to_noise = 0;           // summed power of the distortion lines / their noise
   double lines_lo_hz = 0, lines_hi_hz = 0;  // range of the distortion lines
