@@ -163,6 +163,14 @@ TEST(DoctorNonlinear, BoucWenBenchmarkIsDetectedNamedAndBeatsTheLinearModelOnThe
   EXPECT_TRUE(T.lines_fire) << T.summary;
   EXPECT_NE(r->located.summary.find("No linear model explains"), std::string::npos) << r->located.summary;
   const afm::Json rep = r->ToJson();
+  // The test is in the report's "located" part: what fired, where and how strongly.
+  const afm::Json& nl = rep["located"]["nonlinearity"];
+  EXPECT_TRUE(nl["detected"].get<bool>());
+  EXPECT_TRUE(nl["narx"]["fires"].get<bool>());
+  EXPECT_GT(double(nl["narx"]["mse_reduction"]), 0.05);
+  EXPECT_TRUE(nl["lines"]["fires"].get<bool>());
+  EXPECT_GE(int(nl["lines"]["distortion_odd"]) + int(nl["lines"]["distortion_even"]), 10);
+  EXPECT_EQ(nl["narx"]["band_hz"].size(), 2u);
   ASSERT_FALSE(rep["missing_physics"].empty()) << r->summary;
   EXPECT_EQ(rep["missing_physics"][0]["effect"], "restoring_hysteresis") << rep["missing_physics"].dump(1);
   const afm::Json* f = Finding(rep, "restoring_hysteresis");
