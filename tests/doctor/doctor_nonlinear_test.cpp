@@ -205,7 +205,7 @@ TEST(DoctorNonlinear, BoucWenBenchmarkIsDetectedNamedAndBeatsTheLinearModelOnThe
     for (double& v : q) v = g * v + off;
     return q;
   };
-  double lf, lz, lg, lo;
+  double lf = 0, lz = 0, lg = 0, lo = 0;
   BestLinearMode(est, &lf, &lz, &lg, &lo);
   const size_t from_ms = 8192;
   const double e_ms = RmsError(tms->y, sim(tms->u), from_ms), e_sw = RmsError(tsw->y, sim(tsw->u), 0);

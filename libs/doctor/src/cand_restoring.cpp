@@ -17,6 +17,7 @@
 #include <limits>
 #include <memory>
 
+#include "afm/core/units.hpp"
 #include "afm/doctor/candidates.hpp"
 #include "afm/signal/spectra.hpp"
 #include "fit_util.hpp"
@@ -179,7 +180,7 @@ class RestoringCandidate final : public Candidate {
     j["offset_output_units"] = ev.lin.o();
     // Physical form when the input is a force (N) and the output a displacement (m):
     // K0 = 1 / gain (N/m), m = K0 / w^2, c = 2 zeta sqrt(m K0) (restoring_force.hpp).
-    const double K0 = gain != 0 ? 1.0 / gain : 0.0, w = 2.0 * M_PI * p.f_hz;
+    const double K0 = gain != 0 ? 1.0 / gain : 0.0, w = TwoPi(p.f_hz);
     Json phys;
     phys["K0_small_signal_stiffness_N_per_m"] = K0;
     phys["m_kg"] = K0 / (w * w);

@@ -23,7 +23,8 @@
 // Timing as the effects' (effect.hpp): Step(u[k]) holds u over [kT, (k+1)T) and returns q at
 // t_{k+1}. Integration: classical Runge-Kutta 4 with substeps chosen per sample so that the
 // local rate (stiffness, damping and the Bouc-Wen decay) times the substep stays below
-// `max_rate_step` (0.25 by default; the generators of the tests use a fixed 15 kHz step).
+// `max_rate_step` (0.25 by default; the generators of the tests use a fixed 15 kHz step), at
+// most 256 substeps per sample (beyond that the step is coarser than asked).
 #pragma once
 #include <cstddef>
 #include <string>
