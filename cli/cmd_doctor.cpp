@@ -9,15 +9,6 @@
 
 namespace {
 
-std::vector<std::string> SplitComma(const std::string& s) {
-  std::vector<std::string> v;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ','))
-    if (!item.empty()) v.push_back(item);
-  return v;
-}
-
 int RunDoctor(const std::vector<std::string>& argv) {
   afm::cli::Args a("doctor", "--recording REC.json --report REPORT.json [--plots DIR]");
   a.opt("recording", "", "sidecar of the recording to diagnose (afm-recording/1 JSON)")
@@ -41,7 +32,7 @@ int RunDoctor(const std::vector<std::string>& argv) {
   if (!a.number_ok("held-out-fraction", v, 0.25, 0.5)) return 2;
   o.held_out_fraction = v;
   o.held_out = a.get("held-out");
-  o.candidates = SplitComma(a.get("candidates"));
+  o.candidates = afm::cli::SplitComma(a.get("candidates"));
   if (!a.number_ok("max-effects", v, 1, 3)) return 2;
   o.max_effects = static_cast<int>(v);
   if (!a.number_ok("min-z", v, 1, 100)) return 2;

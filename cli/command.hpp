@@ -3,6 +3,7 @@
 #pragma once
 #include <functional>
 #include <map>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -32,6 +33,16 @@ class Args : public ArgParser {
 
 // Create a directory (and parents); false with a message on failure.
 bool EnsureDir(const std::string& dir);
+
+// "a,b,,c" -> {"a", "b", "c"} (empty items dropped): list options such as --cases.
+inline std::vector<std::string> SplitComma(const std::string& s) {
+  std::vector<std::string> v;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ','))
+    if (!item.empty()) v.push_back(item);
+  return v;
+}
 
 }  // namespace afm::cli
 

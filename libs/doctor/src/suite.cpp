@@ -12,6 +12,7 @@
 #include "afm/physics/modal_plant.hpp"
 #include "afm/physics/profile.hpp"
 #include "afm/physics/sensitivity.hpp"
+#include "plant_sim.hpp"
 
 namespace afm::doctor {
 
@@ -103,8 +104,6 @@ struct Truth {
 
 // input -> hysteresis -> sensitivity -> ModalPlant (creep -> G) + drift + noise.
 Result<std::vector<double>> Generate(const Truth& tr, const std::vector<double>& u, uint64_t seed) {
-  auto plant = physics::ModalPlant::Create(tr.plant);
-  if (!plant.ok()) return plant.status();
   std::optional<physics::HysteresisModel> h;
   double hnorm = 1.0;
   if (tr.hyst) {
@@ -129,28 +128,10 @@ Result<std::vector<double>> Generate(const Truth& tr, const std::vector<double>&
   // History: the input rose from 0 to u[0] before the record (hysteresis memory).
   double v0 = 0;
   for (int i = 1; i <= 200; ++i) v0 = chain(u[0] * i / 200.0);
-  (*plant)->Reset(seed);
-  (*plant)->SetSteadyState(v0, true);
-  std::vector<double> y(u.size());
-  physics::PlantOutput out;
-  (*plant)->Step(physics::PlantInput{0, 0, v0}, &out);  // output at t_0 (steady)
-  y[0] = out.psd_V;
-  for (size_t k = 0; k + 1 < u.size(); ++k) {
-    const double v = k == 0 ? v0 : chain(u[k]);
-    (*plant)->Step(physics::PlantInput{0, 0, v}, &out);
-    y[k + 1] = out.psd_V;  // sampled at t_{k+1}
-  }
-  return y;
-}
-
-physics::ModalPlantParams ThesisRig(double fs, double noise_V) {
-  auto p = physics::LoadProfile("thesis-rig");
-  physics::ModalPlantParams m = p.ok() ? p->modal : physics::ModalPlantParams{};
-  m.sample_rate_hz = fs;
-  m.noise_bandwidth_hz = std::min(10e3, 0.4 * fs);
-  m.xy_bandwidth_hz = std::min(m.xy_bandwidth_hz, 0.4 * fs);
-  m.noise_rms_m = noise_V / m.psd_V_per_m();
-  return m;
+  std::vector<double> v(u.size());
+  if (!v.empty()) v[0] = v0;
+  for (size_t k = 1; k < u.size(); ++k) v[k] = chain(u[k]);
+  return suitegen::RunModalPlant(tr.plant, v, seed);
 }
 
 double CreepFraction(const physics::LtiCreepParams& c) {
@@ -214,7 +195,7 @@ Result<SuiteCase> MakeSuiteCase(const std::string& name, const SuiteOptions& o) 
   c.concealment = def->concealment;
   Truth tr;
   const double noise = 1e-3;  // 1 mV RMS (6 mV p-p, thesis 6.5: 5 mV p-p)
-  tr.plant = ThesisRig(fs, noise);
+  tr.plant = suitegen::ThesisRig(fs, noise);
   signal::ModalTf nominal = tr.plant.tf;
   InputSpec in;
   Json tp;
