@@ -72,6 +72,12 @@ int RunRandom(const afm::cli::Args& a, uint64_t seed) {
         }
         std::fflush(stdout);
       });
+  if (a.has("recordings"))  // the drawn recordings (drawn again: the runs keep no signals)
+    for (const auto& r : runs) {
+      auto c = afm::doctor::DrawRandomCase(r.cls, seed, r.draw, o);
+      const std::string dir = out + "/" + r.cls + "/" + std::to_string(r.draw);
+      if (c.ok() && afm::cli::EnsureDir(dir)) afm::recording::WriteRecording(dir + "/recording.json", c->rec);
+    }
   afm::Json jr = afm::Json::array(), jc = afm::Json::array();
   for (const auto& r : runs) {
     afm::Json j{{"class", r.cls}, {"draw", r.draw}, {"ok", r.status.ok()}};
@@ -141,7 +147,7 @@ int RunSuite(const std::vector<std::string>& argv) {
       .opt("cases", "", "comma-separated case names (default: all)")
       .opt("out", "out/doctor-suite",
            "directory for suite.csv, suite.svg and per-case reports (--random: random.json, random.md; default out/doctor-random)")
-      .flag("recordings", "also write each generated recording (sidecar + CSV) and its plots")
+      .flag("recordings", "also write each generated recording (sidecar + CSV; --random: OUT/CLASS/DRAW/) and its plots")
       .flag("list", "list the case names and what each hides, then exit")
       .flag("random", "the randomised suite: draws per class at random, rates per class (random.json, random.md)")
       .opt("draws", "30", "--random: draws per class (integer in [1, 100000])")

@@ -45,7 +45,8 @@ TEST(DoctorRandomSuite, ThirteenClasses) {
 TEST(DoctorRandomSuite, SameSeedSameRecordingOtherDrawOther) {
   const auto o = CiOptions();
   for (const auto& cls : RandomClassNames()) {
-    auto a = DrawRandomCase(cls, 7, 3, o), b = DrawRandomCase(cls, 7, 3, o), c = DrawRandomCase(cls, 7, 4, o), d = DrawRandomCase(cls, 8, 3, o);
+    auto a = DrawRandomCase(cls, 7, 3, o), b = DrawRandomCase(cls, 7, 3, o), c = DrawRandomCase(cls, 7, 4, o),
+         d = DrawRandomCase(cls, 8, 3, o);
     ASSERT_TRUE(a.ok() && b.ok() && c.ok() && d.ok()) << cls << ": " << a.message() << c.message() << d.message();
     EXPECT_EQ(a->rec.u, b->rec.u) << cls;
     EXPECT_EQ(a->rec.y, b->rec.y) << cls;
@@ -167,8 +168,8 @@ TEST(DoctorRandomSuite, PerfectModelRecoversTheTruthUpToTheNoise) {
     // Held-out fit of the perfect model: 100 (1 - |e| / |y - mean|) on the last 30 %.
     const size_t v0 = static_cast<size_t>(0.7 * n);
     const double fit = afm::signal::FitPercent(r->rec.y.data() + v0, r->y_clean.data() + v0, n - v0);
-    const double expect = 100.0 * (1.0 - std::sqrt(std::inner_product(e.begin() + v0, e.end(), e.begin() + v0, 0.0) / (n - v0)) /
-                                             Std(r->rec.y, v0, n));
+    const double expect =
+        100.0 * (1.0 - std::sqrt(std::inner_product(e.begin() + v0, e.end(), e.begin() + v0, 0.0) / (n - v0)) / Std(r->rec.y, v0, n));
     EXPECT_NEAR(fit, expect, 1e-9) << cls;
     EXPECT_GT(fit, 90.0) << cls << ": noise is at most 3 % of the output's spread";
   }

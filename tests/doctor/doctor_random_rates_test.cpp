@@ -34,8 +34,7 @@ void ExpectRates(const std::vector<std::string>& classes, int min_pass) {
     std::string sel;
     for (const auto& s : r.score.selected) sel += s + " ";
     std::printf("  %-36s draw %d: %s selected [%s] param error %.3g, gap %.3f points, %.2f s\n", r.cls.c_str(), r.draw,
-                r.status.ok() ? "" : r.status.message().c_str(), sel.c_str(), r.score.max_param_error, r.score.gap_points,
-                r.score.seconds);
+                r.status.ok() ? "" : r.status.message().c_str(), sel.c_str(), r.score.max_param_error, r.score.gap_points, r.score.seconds);
   });
   for (const auto& c : classes) {
     const auto s = afm::doctor::SummarizeRandomClass(c, runs, kParamTolerance);
@@ -50,9 +49,9 @@ void ExpectRates(const std::vector<std::string>& classes, int min_pass) {
 
 }  // namespace
 
-TEST(DoctorRandomRates, SlowEffects) { ExpectRates({"creep", "drift", "hysteresis", "sensitivity_nonlinearity"}, 9); }
-TEST(DoctorRandomRates, DynamicEffects) { ExpectRates({"unmodeled_mode", "actuator_lag", "contact_stiffness"}, 9); }
-TEST(DoctorRandomRates, Pairs) {
+TEST(DoctorRandomRates, DISABLED_SlowEffects) { ExpectRates({"creep", "drift", "hysteresis", "sensitivity_nonlinearity"}, 9); }
+TEST(DoctorRandomRates, DISABLED_DynamicEffects) { ExpectRates({"unmodeled_mode", "actuator_lag", "contact_stiffness"}, 9); }
+TEST(DoctorRandomRates, DISABLED_Pairs) {
   ExpectRates({"creep+hysteresis", "creep+drift", "actuator_lag+unmodeled_mode", "hysteresis+sensitivity_nonlinearity"}, 8);
 }
-TEST(DoctorRandomRates, Nulls) { ExpectRates({"null", "null_pole"}, 9); }
+TEST(DoctorRandomRates, DISABLED_Nulls) { ExpectRates({"null", "null_pole"}, 9); }

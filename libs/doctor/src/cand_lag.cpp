@@ -44,13 +44,33 @@ class LagCandidate final : public Candidate {
           return lp.ok ? lp.sse_fit : std::numeric_limits<double>::infinity();
         },
         std::log10(flo_), std::log10(fhi_), 31, 14, &sse_l);
+    // The surrogates (interpolated shift, discrete low-pass of the chain output) are close to
+    // the exact chain when the chain's output is smooth on the scale of a sample. When it is not
+    // (a nominal whose dynamics are faster than the sampling: its output follows the held input
+    // step by step), a fractional delay of the exact chain is not an interpolation, so each
+    // form is refined and compared with the exact chain near its surrogate optimum.
+    auto exact = [&](bool delay, double p) {
+      ModelSpec m = base;
+      if (delay)
+        m.extra_delay_s += p;
+      else
+        m.lag_hz = p;
+      if (!SimulateChain(m, c.U(), c.dt, w).ok()) return std::numeric_limits<double>::infinity();
+      LinearPart lp = SolveLinear(c, w.data(), base.drift_order);
+      return lp.ok ? lp.sse_fit : std::numeric_limits<double>::infinity();
+    };
+    const double tau_x = GridThenGolden([&](double t) { return exact(true, t); }, std::max(tlo_, tau - 1.5 * c.dt),
+                                        std::min(thi_, tau + 1.5 * c.dt), 13, 8, &sse_d);
+    const double lf_x = GridThenGolden([&](double l10) { return exact(false, std::pow(10.0, l10)); }, std::max(std::log10(flo_), lf - 0.3),
+                                       std::min(std::log10(fhi_), lf + 0.3), 7, 8, &sse_l);
+    const double tau_final = tau_x, lf_final = lf_x;
     if (sse_d <= sse_l) {
       delay_ = true;
-      tau_ = tau;
+      tau_ = tau_final;
       variant_ = "delay";
     } else {
       delay_ = false;
-      lag_hz_ = std::pow(10.0, lf);
+      lag_hz_ = std::pow(10.0, lf_final);
       variant_ = "first-order lag";
     }
     return Status::Ok();

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <numeric>
 #include <sstream>
@@ -10,6 +11,7 @@
 #include "afm/core/units.hpp"
 #include "afm/doctor/candidates.hpp"
 #include "afm/doctor/model.hpp"
+#include "fit_util.hpp"
 
 namespace afm::doctor {
 
@@ -325,11 +327,15 @@ struct Run {
   std::vector<int> accepted;  // indices into singles, best criterion first
   std::vector<Stage> stages;
   std::vector<std::string> chosen;  // selected effects in the order they were added
+  Evaluation refit;                 // the nominal with one pole pair refitted (procedure 1b)
+  bool refit_passes = false;        // it passes the criterion against ev0
 
   // The steps (kSteps below gives their order).
   Status CheckRecording();
   Status SplitRecording();
   Status FitNominal();
+  Status RefitNominalPole();
+  Status RefitOrEffects();
   Status ResidualSpectrum();
   Status FitSingles();
   Status JudgeSingles();
@@ -417,6 +423,104 @@ Status Run::FitNominal() {
   e0.resize(n);
   for (size_t i = 0; i < n; ++i) e0[i] = rec.y[i] - ev0.yhat[i];
   c.tau_noise = std::clamp(signal::IntegratedAutocorrelationTime(e0.data() + c.fit0, c.n_fit(), 400), 1.0, 50.0);
+  return Status::Ok();
+}
+
+// Procedure 1b: a nominal that is itself slightly wrong. One resonant pole pair of the nominal
+// (zeta < 0.3, below 0.45 fs) may move by up to kNominalPoleShift in frequency and by a factor
+// 0.5..2 in damping: a refit of the nominal, not missing physics (a pole a few % off is a
+// calibration of the nominal, as its gain and offset are). The refit competes with the effects
+// (RefitOrEffects): it replaces the nominal, with no effect named, when it passes the criterion
+// (a)-(c) against the nominal with re-estimated gain and offset and no accepted single effect
+// passes it against the refit. Otherwise the effects are judged against the gain/offset nominal
+// as if the refit had not been tried (a real effect near a pole, e.g. moved contact zeros, is not
+// absorbed by it). A nominal that is off and an effect at once are not told apart.
+constexpr double kNominalPoleShift = 0.05;  // relative pole frequency change allowed, +-
+
+Status Run::RefitNominalPole() {
+  const auto& poles = rec.nominal.poles;
+  auto eval = [&](int i, double f, double z) {
+    ModelSpec m = base;
+    m.moved_poles = {{i, signal::ModalPair{f, z}}};
+    return Evaluate(c, m, 2);
+  };
+  int bi = -1;
+  double bf = 0, bz = 0, bsse = ev0.mse_fit;
+  for (size_t i = 0; i < poles.size(); ++i) {
+    const auto& p = poles[i];
+    if (!(p.zeta < 0.3 && p.f_hz < 0.45 * rec.sample_rate_hz)) continue;
+    for (int k = -5; k <= 5; ++k) {
+      if (k == 0) continue;
+      const double f = p.f_hz * (1.0 + kNominalPoleShift * k / 5.0);
+      const Evaluation e = eval(static_cast<int>(i), f, p.zeta);
+      if (e.ok && e.mse_fit < bsse) {
+        bsse = e.mse_fit;
+        bi = static_cast<int>(i);
+        bf = f;
+        bz = p.zeta;
+      }
+    }
+  }
+  if (bi < 0) return Status::Ok();
+  // Refine the frequency and the damping of the best pair (fitting part only).
+  const auto& p0 = poles[bi];
+  double fbest = 0;
+  bf = fitutil::GridThenGolden(
+      [&](double f) {
+        const Evaluation e = eval(bi, f, bz);
+        return e.ok ? e.mse_fit : std::numeric_limits<double>::infinity();
+      },
+      std::max(p0.f_hz * (1 - kNominalPoleShift), bf - 0.01 * p0.f_hz), std::min(p0.f_hz * (1 + kNominalPoleShift), bf + 0.01 * p0.f_hz), 5,
+      10, &fbest);
+  const double lz = fitutil::GridThenGolden(
+      [&](double l) {
+        const Evaluation e = eval(bi, bf, p0.zeta * std::pow(2.0, l));
+        return e.ok ? e.mse_fit : std::numeric_limits<double>::infinity();
+      },
+      -1.0, 1.0, 9, 10, &fbest);
+  bz = p0.zeta * std::pow(2.0, lz);
+  refit = eval(bi, bf, bz);
+  if (!refit.ok) return Status::Ok();
+  const Verdict v = Judge(c, opt, ev0, refit);
+  refit_passes = v.accepted;
+  R.nominal_refit = {{"pole_index", bi},
+                     {"f_hz_nominal", p0.f_hz},
+                     {"zeta_nominal", p0.zeta},
+                     {"f_hz", bf},
+                     {"zeta", bz},
+                     {"fit_percent", refit.fit_val_percent},
+                     {"mse_reduction", v.cmp.reduction},
+                     {"z", v.cmp.z},
+                     {"status", v.accepted ? "passes against the gain/offset nominal" : "rejected: " + v.why}};
+  return Status::Ok();
+}
+
+// Procedure 1b, decided: the refitted nominal replaces the nominal when no accepted single
+// effect passes the criterion against it; then nothing is missing.
+Status Run::RefitOrEffects() {
+  if (!refit_passes || accepted.empty()) {
+    if (refit_passes) {  // nothing accepted against the gain/offset nominal, but the refit passes
+      R.nominal_refitted = true;
+    } else {
+      return Status::Ok();
+    }
+  } else {
+    for (int i : accepted) {
+      const Verdict v = Judge(c, opt, refit, singles[i].ev);
+      if (v.accepted) {
+        R.nominal_refit["status"] = "not used: " + singles[i].cands[0]->effect() + " passes against the refitted nominal";
+        return Status::Ok();
+      }
+    }
+    R.nominal_refitted = true;
+  }
+  R.nominal_refit["status"] = "used: no single effect passes against the refitted nominal";
+  accepted.clear();
+  ev0 = refit;
+  R.gain_estimated = ev0.lin.a();
+  R.offset_estimated = ev0.lin.o();
+  R.fit_nominal_refit_percent = ev0.fit_val_percent;
+  for (size_t i = 0; i < rec.size(); ++i) e0[i] = rec.y[i] - ev0.yhat[i];
   return Status::Ok();
 }
 
@@ -582,8 +686,25 @@ bool Run::TryPartner(const Stage& cur, int pi, Stage& out) {
 // being the other singles that reduced the held-out error at all (the best three); a stage is
 // kept while it passes against the previous one, up to max_effects.
 Status Run::CombineEffects() {
-  if (accepted.empty()) return Status::Ok();
-  const int first = accepted[0];
+  int first = -1;
+  bool rescue = false;
+  if (!accepted.empty()) {
+    first = accepted[0];
+  } else if (!R.nominal_refitted) {
+    // No effect passes alone. Two that each explain part of the residual may pass together (creep
+    // and drift: a fit of either alone takes up part of the other's signature and extrapolates
+    // wrongly into the held-out block). The start is the best single by the criterion among those
+    // with a positive reduction that is weakly significant (z > 2) or large (>= 20 %: z is
+    // conservative while the residual holds the partner); the pair must then pass the criterion
+    // against the nominal, and nothing is selected when it does not.
+    for (size_t i = 0; i < singles.size(); ++i) {
+      const Verdict v = Judge(c, opt, ev0, singles[i].ev);
+      const bool part = v.cmp.reduction > 0 && (v.cmp.z > 2.0 || v.cmp.reduction >= kLargeReduction);
+      if (part && (first < 0 || singles[i].crit < singles[first].crit)) first = static_cast<int>(i);
+    }
+    rescue = first >= 0 && opt.max_effects >= 2;
+  }
+  if (first < 0 || (accepted.empty() && !rescue)) return Status::Ok();
   Stage s1;
   s1.cands.push_back(singles[first].cands[0]->Clone());
   s1.ev = singles[first].ev;
@@ -597,6 +718,17 @@ Status Run::CombineEffects() {
   }
   std::sort(partners.begin(), partners.end(), [&](int a, int b) { return singles[a].crit < singles[b].crit; });
   if (partners.size() > 3) partners.resize(3);
+  // Also up to two singles that explain part of the fitting block (its MSE lower by 10 % or more)
+  // but not the held-out one: alone they may extrapolate wrongly (a drift fitted under creep),
+  // on top of their partner they need not.
+  std::vector<int> fit_only;
+  for (size_t i = 0; i < singles.size(); ++i) {
+    const int ii = static_cast<int>(i);
+    if (ii == first || std::find(partners.begin(), partners.end(), ii) != partners.end()) continue;
+    if (singles[i].ev.mse_fit <= 0.9 * ev0.mse_fit) fit_only.push_back(ii);
+  }
+  std::sort(fit_only.begin(), fit_only.end(), [&](int a, int b) { return singles[a].ev.mse_fit < singles[b].ev.mse_fit; });
+  for (size_t i = 0; i < fit_only.size() && i < 2; ++i) partners.push_back(fit_only[i]);
   while (static_cast<int>(stages.size()) < opt.max_effects) {
     const Stage& cur = stages.back();
     Stage best;
@@ -616,10 +748,11 @@ Status Run::CombineEffects() {
       }
     }
     if (best.cands.empty()) break;
-    best.v = Judge(c, opt, cur.ev, best.ev);
+    best.v = Judge(c, opt, rescue && stages.size() == 1 ? ev0 : cur.ev, best.ev);
     if (!best.v.accepted) break;
     stages.push_back(std::move(best));
   }
+  if (rescue && stages.size() < 2) stages.clear();
   return Status::Ok();
 }
 
@@ -710,8 +843,15 @@ Status Run::Summarise() {
   {
     std::ostringstream s;
     if (!R.mismatch) {
-      s << "No mismatch: the nominal model with re-estimated gain and offset fits " << Fmt(R.fit_nominal_percent)
-        << " % of the held-out data and no candidate improves it significantly.";
+      if (R.nominal_refitted)
+        s << "No mismatch: the nominal model with re-estimated gain and offset and its pole pair at "
+          << Fmt(R.nominal_refit["f_hz_nominal"].get<double>()) << " Hz refitted to " << Fmt(R.nominal_refit["f_hz"].get<double>())
+          << " Hz (zeta " << Fmt(R.nominal_refit["zeta"].get<double>()) << ") fits " << Fmt(R.fit_nominal_refit_percent)
+          << " % of the held-out data (" << Fmt(R.fit_nominal_percent)
+          << " % with gain and offset alone); no candidate improves it significantly.";
+      else
+        s << "No mismatch: the nominal model with re-estimated gain and offset fits " << Fmt(R.fit_nominal_percent)
+          << " % of the held-out data and no candidate improves it significantly.";
     } else {
       s << "Missing physics: ";
       for (size_t i = 0; i < chosen.size(); ++i) s << (i ? " + " : "") << chosen[i];
@@ -727,7 +867,9 @@ Status Run::Summarise() {
     << ": the change of the prediction explains part of the simpler model's error, not noise; z >= " << Fmt(0.5 * opt.min_z, 3)
     << " suffices for a reduction of 20 % or more) and (c) N_eff ln(MSE) + k ln(N_eff) is lower (k fitted parameters, N_eff = "
        "held-out samples / noise correlation time). mismatch = false when no effect passes against the nominal "
-       "model with re-estimated gain and offset.";
+       "model with re-estimated gain and offset (and, when that refit passes the same test, one resonant pole pair "
+       "moved by at most "
+    << Fmt(100 * kNominalPoleShift, 3) << " %).";
   R.criterion = s.str();
   return Status::Ok();
 }
@@ -763,9 +905,11 @@ constexpr Step kSteps[] = {
     {"check the recording", &Run::CheckRecording},
     {"split into fitting and held-out blocks", &Run::SplitRecording},
     {"1. fit the nominal (gain and offset)", &Run::FitNominal},
+    {"1b. refit one resonant pole pair of the nominal (a few %)", &Run::RefitNominalPole},
     {"2. residual spectrum and coherence", &Run::ResidualSpectrum},
     {"3a. fit every candidate alone", &Run::FitSingles},
     {"3b. judge the singles against the nominal", &Run::JudgeSingles},
+    {"1b. the refitted nominal or the effects", &Run::RefitOrEffects},
     {"3c. combine effects greedily", &Run::CombineEffects},
     {"report the findings", &Run::ReportFindings},
     {"describe where the residual shows", &Run::DescribeLocation},
@@ -788,6 +932,9 @@ Json Report::ToJson() const {
   j["format"] = "afm-doctor-report/1";
   j["mismatch"] = mismatch;
   j["fit_nominal_percent"] = fit_nominal_percent;
+  j["nominal_refitted"] = nominal_refitted;
+  if (!nominal_refit.is_null()) j["nominal_refit"] = nominal_refit;
+  if (nominal_refitted) j["fit_nominal_refit_percent"] = fit_nominal_refit_percent;
   j["fit_best_percent"] = fit_best_percent;
   j["fit_nominal_as_given_percent"] = fit_nominal_as_given_percent;
   j["validation"] = validation;

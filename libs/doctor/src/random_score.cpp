@@ -65,8 +65,10 @@ RandomScore ScoreRandomCase(const RandomCase& c, const Report& r) {
           }
         }
         const double got = Reported(f.effect, key, f.parameters);
-        const double err = std::isfinite(got) && want != 0 ? std::fabs(got - want) / std::fabs(want) : std::numeric_limits<double>::infinity();
-        s.param_errors[f.effect + "." + key] = {{"got", std::isfinite(got) ? Json(got) : Json()}, {"true", want}, {"relative_error", std::isfinite(err) ? Json(err) : Json()}};
+        const double err =
+            std::isfinite(got) && want != 0 ? std::fabs(got - want) / std::fabs(want) : std::numeric_limits<double>::infinity();
+        s.param_errors[f.effect + "." + key] = {
+            {"got", std::isfinite(got) ? Json(got) : Json()}, {"true", want}, {"relative_error", std::isfinite(err) ? Json(err) : Json()}};
         worst = std::max(worst, err);
         ++s.comparable_params;
       }

@@ -45,12 +45,18 @@ struct Draw {
 enum class Exc { kSteps, kPrbs, kChirp, kSines, kNoise, kScan };
 const char* ExcName(Exc e) {
   switch (e) {
-    case Exc::kSteps: return "steps";
-    case Exc::kPrbs: return "prbs";
-    case Exc::kChirp: return "chirp";
-    case Exc::kSines: return "sines";
-    case Exc::kNoise: return "noise";
-    case Exc::kScan: return "scan_lines";
+    case Exc::kSteps:
+      return "steps";
+    case Exc::kPrbs:
+      return "prbs";
+    case Exc::kChirp:
+      return "chirp";
+    case Exc::kSines:
+      return "sines";
+    case Exc::kNoise:
+      return "noise";
+    case Exc::kScan:
+      return "scan_lines";
   }
   return "?";
 }
@@ -69,8 +75,12 @@ struct ExcSpec {
   Json ToJson() const {
     Json j{{"kind", ExcName(kind)}, {"amplitude_V", amp}};
     switch (kind) {
-      case Exc::kSteps: j["dwell_s"] = {t_lo, t_hi}; break;
-      case Exc::kPrbs: j["bit_period_s"] = t_lo; break;
+      case Exc::kSteps:
+        j["dwell_s"] = {t_lo, t_hi};
+        break;
+      case Exc::kPrbs:
+        j["bit_period_s"] = t_lo;
+        break;
       case Exc::kChirp:
         j["band_hz"] = {f_lo, f_hi};
         j["sweeps"] = sweeps;
@@ -79,7 +89,9 @@ struct ExcSpec {
         j["band_hz"] = {f_lo, f_hi};
         j["stages"] = stages;
         break;
-      case Exc::kNoise: j["bandwidth_hz"] = bandwidth_hz; break;  // 0: white
+      case Exc::kNoise:
+        j["bandwidth_hz"] = bandwidth_hz;
+        break;  // 0: white
       case Exc::kScan:
         j["line_rate_hz"] = f_lo;
         j["grating_period_of_line"] = period;
@@ -206,7 +218,9 @@ ExcSpec DrawExcitation(Exc kind, double amp, const Band& b, double fs, double T,
       s.t_hi = tlo * d.U(1.5, 4.0);
       break;
     }
-    case Exc::kPrbs: s.t_lo = std::max(1.0 / fs, d.LogU(0.5 / fhi, std::max(0.5 / fhi, std::min(0.5 / flo, T / 40.0)))); break;
+    case Exc::kPrbs:
+      s.t_lo = std::max(1.0 / fs, d.LogU(0.5 / fhi, std::max(0.5 / fhi, std::min(0.5 / flo, T / 40.0))));
+      break;
     case Exc::kChirp:
       s.f_lo = d.LogU(flo, std::max(flo, std::min(fhi / 4, 30.0 / T)));
       s.f_hi = d.LogU(std::max(s.f_lo * 2, fhi / 3), fhi);
@@ -217,7 +231,9 @@ ExcSpec DrawExcitation(Exc kind, double amp, const Band& b, double fs, double T,
       s.f_hi = d.LogU(s.f_lo * 1.5, std::max(s.f_lo * 1.5, fhi));
       s.stages = 3 + d.Int(4);
       break;
-    case Exc::kNoise: s.bandwidth_hz = b.f_max >= 0.45 * fs && d.Coin(0.5) ? 0.0 : d.LogU(std::max(flo, fhi / 4), fhi); break;
+    case Exc::kNoise:
+      s.bandwidth_hz = b.f_max >= 0.45 * fs && d.Coin(0.5) ? 0.0 : d.LogU(std::max(flo, fhi / 4), fhi);
+      break;
     case Exc::kScan:
       s.f_lo = d.LogU(flo, std::max(flo, std::min(fhi / 10, 20.0)));  // lines/s
       s.period = d.U(0.1, 0.3);
@@ -233,14 +249,14 @@ struct Truth {
   physics::ModalPlantParams plant;  // the generating modal plant (creep, tf, drift; no noise)
   signal::ModalTf base_tf;          // the plant's tf before the effects (what the nominal misstates)
   HystLaw law = HystLaw::kNone;
-  physics::HysteresisParams hyst;     // Bouc-Wen or Preisach
-  double hyst_scale_V = 100.0;        // electrode volts per input volt
-  physics::PlayHysteresis play;       // the play-operator law
-  double play_lambda = 0;             // hysteretic share of the play law
+  physics::HysteresisParams hyst;  // Bouc-Wen or Preisach
+  double hyst_scale_V = 100.0;     // electrode volts per input volt
+  physics::PlayHysteresis play;    // the play-operator law
+  double play_lambda = 0;          // hysteretic share of the play law
   std::optional<physics::SensitivityParams> sens;
   // The effects as applied to plant (each can be switched off for the visibility check).
   physics::LtiCreepParams creep = physics::LtiCreepParams::None();
-  double drift_rate = 0;                                           // output units / s
+  double drift_rate = 0;                                                // output units / s
   std::optional<std::pair<signal::ModalPair, signal::ModalPair>> mode;  // pole, zero
   double delay_s = 0, lag_hz = 0;
   std::optional<signal::ModalTf> contact_tf;  // the tf with the contact zeros (replaces base)
@@ -459,7 +475,7 @@ Result<Attempt> TryDraw(const std::string& cls, uint64_t seed, int draw, int att
   // Length, sample rate and the record's duration T = n / fs, with each effect's time scale.
   const size_t n = static_cast<size_t>(std::llround(d.U(o.min_samples, o.max_samples)));
   double fs_lo = o.sample_rate_hz.lo, fs_hi = o.sample_rate_hz.hi;
-  if (has("contact_stiffness")) fs_lo = std::max(fs_lo, 2000.0);  // Nyquist >= 2.6 x the bending mode
+  if (has("contact_stiffness")) fs_lo = std::max(fs_lo, 2000.0);           // Nyquist >= 2.6 x the bending mode
   if (has("hysteresis")) fs_hi = std::min(fs_hi, static_cast<double>(n));  // T >= 1 s: slow reversals
   if (fs_lo > fs_hi) return at;
   double T_lo = n / fs_hi, T_hi = n / fs_lo;
@@ -631,8 +647,11 @@ Result<Attempt> TryDraw(const std::string& cls, uint64_t seed, int draw, int att
       t.hyst.bouc_wen.beta = bg / (1.0 + g_over_b);
       t.hyst.bouc_wen.gamma = bg - t.hyst.bouc_wen.beta;
       lambda_max = 0.8;
-      dr["hysteresis"] = {{"law", "bouc_wen"}, {"n", t.hyst.bouc_wen.n}, {"beta_per_V_n", t.hyst.bouc_wen.beta},
-                          {"gamma_per_V_n", t.hyst.bouc_wen.gamma}, {"electrode_V_per_V", t.hyst_scale_V}};
+      dr["hysteresis"] = {{"law", "bouc_wen"},
+                          {"n", t.hyst.bouc_wen.n},
+                          {"beta_per_V_n", t.hyst.bouc_wen.beta},
+                          {"gamma_per_V_n", t.hyst.bouc_wen.gamma},
+                          {"electrode_V_per_V", t.hyst_scale_V}};
     } else if (law == 1) {
       t.law = HystLaw::kPlay;
       const int m = 3 + d.Int(6);

@@ -93,6 +93,12 @@ struct Report {
   double fit_nominal_percent = 0;           // held-out, gain and offset re-estimated
   double fit_nominal_as_given_percent = 0;  // held-out, nominal gain and offset as written
   double fit_best_percent = 0;              // held-out, best model
+  // Procedure 1b: one resonant pole pair of the nominal refitted (<= 5 % in frequency, x0.5..2 in
+  // damping) when that passes the criterion against the gain/offset re-estimate; the effects are
+  // then judged against the refitted nominal. nominal_refit: what was tried (null if nothing).
+  bool nominal_refitted = false;
+  double fit_nominal_refit_percent = 0;  // held-out, when nominal_refitted
+  Json nominal_refit;
   std::string validation;
   size_t fit_begin = 0, fit_end = 0, val_begin = 0, val_end = 0;
   double sample_rate_hz = 0;

@@ -44,25 +44,25 @@ struct Range {
 struct RandomSuiteOptions {
   // Record. Lengths in samples; sample rates in Hz (log-uniform; each effect narrows them to
   // what makes it observable, see DrawRandomCase).
-  double min_samples = 10000, max_samples = 120000;              // [64, 2e6], min <= max
-  Range sample_rate_hz{100.0, 100e3};                            // within [100, 1e7] Hz (the modal plant's range)
-  Range noise_fraction{0.002, 0.03};                             // output noise RMS / std of the clean output, within [0, 0.5]
-  double max_gain_error = 0.2;                                   // nominal gain relative error, [0, 0.9]
-  double max_offset_error = 0.05;                                // nominal offset error / output range, [0, 1]
-  Range pole_error{0.01, 0.03};                                  // "null_pole": relative pole frequency error, within [0, 0.5]
-  double min_visibility = 1.0;                                   // effect signature RMS / noise RMS, [0, 1000]
-  int max_redraws = 200;                                         // [1, 100000]
+  double min_samples = 10000, max_samples = 120000;  // [64, 2e6], min <= max
+  Range sample_rate_hz{100.0, 100e3};                // within [100, 1e7] Hz (the modal plant's range)
+  Range noise_fraction{0.002, 0.03};                 // output noise RMS / std of the clean output, within [0, 0.5]
+  double max_gain_error = 0.2;                       // nominal gain relative error, [0, 0.9]
+  double max_offset_error = 0.05;                    // nominal offset error / output range, [0, 1]
+  Range pole_error{0.01, 0.03};                      // "null_pole": relative pole frequency error, within [0, 0.5]
+  double min_visibility = 1.0;                       // effect signature RMS / noise RMS, [0, 1000]
+  int max_redraws = 200;                             // [1, 100000]
   // Effects (the ranges by default).
-  Range creep_fraction{0.03, 0.3};                               // total creep fraction, within (0, 0.6]
-  Range creep_time_constant_s{0.01, 300.0};                      // within (0, 1e5] s
-  Range loop_width{0.01, 0.15};                                  // loop width / output range, within (0, 0.5]
-  Range mode_frequency_nyquist{0.1, 0.9};                        // mode frequency / (fs / 2), within (0, 1)
-  Range mode_zeta{0.005, 0.1};                                   // within (0, 1]
-  Range mode_strength{0.005, 0.2};                               // mode share of the DC gain, within (0, 0.9]
-  Range delay_samples{0.2, 5.0};                                 // extra delay in samples, within (0, 100]
-  Range drift_rate{1e-4, 1e-2};                                  // drift per second / output range (0.01-1 %/s), within (0, 1]
-  Range stiffness_ratio{0.5, 10.0};                              // contact / cantilever stiffness, within [0.1, 1000]
-  Range sensitivity_change{0.02, 0.2};                           // |slope change| at the largest input, within (0, 0.9]
+  Range creep_fraction{0.03, 0.3};           // total creep fraction, within (0, 0.6]
+  Range creep_time_constant_s{0.01, 300.0};  // within (0, 1e5] s
+  Range loop_width{0.01, 0.15};              // loop width / output range, within (0, 0.5]
+  Range mode_frequency_nyquist{0.1, 0.9};    // mode frequency / (fs / 2), within (0, 1)
+  Range mode_zeta{0.005, 0.1};               // within (0, 1]
+  Range mode_strength{0.005, 0.2};           // mode share of the DC gain, within (0, 0.9]
+  Range delay_samples{0.2, 5.0};             // extra delay in samples, within (0, 100]
+  Range drift_rate{1e-4, 1e-2};              // drift per second / output range (0.01-1 %/s), within (0, 1]
+  Range stiffness_ratio{0.5, 10.0};          // contact / cantilever stiffness, within [0.1, 1000]
+  Range sensitivity_change{0.02, 0.2};       // |slope change| at the largest input, within (0, 0.9]
 
   // True when every field is in its range; else false and *error names the field and the range.
   bool IsValid(std::string* error) const;
@@ -82,10 +82,10 @@ struct RandomCase {
   // slope_change_at_min_input}, drift {rate_per_s}, unmodeled_mode {f_hz, zeta}, actuator_lag
   // {equivalent_delay_s}, contact_stiffness {zero_f_hz} (complex zeros only).
   Json truth_parameters;
-  Json drawn;                   // everything drawn (excitation, fs, noise, nominal errors, effects)
-  recording::Recording rec;     // what the doctor reads
-  std::vector<double> y_clean;  // the perfect model's output: the recording without its noise
-  double noise_rms = 0;         // output units
+  Json drawn;                      // everything drawn (excitation, fs, noise, nominal errors, effects)
+  recording::Recording rec;        // what the doctor reads
+  std::vector<double> y_clean;     // the perfect model's output: the recording without its noise
+  double noise_rms = 0;            // output units
   std::vector<double> visibility;  // per true effect: signature RMS / noise RMS (held-out part)
   int redraws = 0;                 // draws rejected as invisible before this one
 };
@@ -101,7 +101,7 @@ struct RandomScore {
   // (|got - true| / |true|); NaN when the effects differ or nothing is comparable.
   double max_param_error = 0;
   int comparable_params = 0;
-  Json param_errors;  // {"effect.parameter": {"got", "true", "relative_error"}}
+  Json param_errors;                                     // {"effect.parameter": {"got", "true", "relative_error"}}
   double fit_best_percent = 0, fit_perfect_percent = 0;  // held-out, the report's split
   double gap_points = 0;                                 // fit_perfect - fit_best
   double seconds = 0;                                    // diagnosis CPU time (report)
