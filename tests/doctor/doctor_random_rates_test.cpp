@@ -49,9 +49,26 @@ void ExpectRates(const std::vector<std::string>& classes, int min_pass) {
 
 }  // namespace
 
-TEST(DoctorRandomRates, DISABLED_SlowEffects) { ExpectRates({"creep", "drift", "hysteresis", "sensitivity_nonlinearity"}, 9); }
-TEST(DoctorRandomRates, DISABLED_DynamicEffects) { ExpectRates({"unmodeled_mode", "actuator_lag", "contact_stiffness"}, 9); }
+// Classes that meet the issue's CI thresholds at this seed (measured, docs/doctor.md): these can
+// fail, and a change of the doctor that loses one of them fails CI.
+TEST(DoctorRandomRates, CreepDriftSensitivity) { ExpectRates({"creep", "drift", "sensitivity_nonlinearity"}, 9); }
+TEST(DoctorRandomRates, ContactStiffness) { ExpectRates({"contact_stiffness"}, 9); }
+TEST(DoctorRandomRates, Nulls) { ExpectRates({"null", "null_pole"}, 9); }
+
+// Classes the doctor does not yet meet (issue 14: the thresholds are not weakened). Disabled so
+// that CI stays green; run with --gtest_also_run_disabled_tests. Measured at this seed and size
+// (10 draws, 10,000-20,000 samples; effects = truth / parameters within 10 % / median gap):
+//   hysteresis 6/10, 6/10, 0.07 points (saturating Bouc-Wen and Preisach loops are named
+//     hysteresis + sensitivity_nonlinearity: the doctor's Prandtl-Ishlinskii map has a straight
+//     centre line, a saturating loop a curved one; Bouc-Wen under random steps: its minor loops
+//     do not close, which no play-operator model follows);
+TEST(DoctorRandomRates, DISABLED_Hysteresis) { ExpectRates({"hysteresis"}, 9); }
+//   unmodeled_mode 10/10, 8/10, 0.0006 (the damping ratio is off by more than 10 % in two draws:
+//     once unidentifiable within the noise, once a poor optimum with a 10.8-point gap);
+//   actuator_lag 8/10, 8/10, 0.0001 (at 110-150 Hz a spurious second effect is added);
+TEST(DoctorRandomRates, DISABLED_ModeAndLag) { ExpectRates({"unmodeled_mode", "actuator_lag"}, 9); }
+//   creep+hysteresis 6/10, 4/10, 0.91; creep+drift 6/10, 4/10, 0.07;
+//   actuator_lag+unmodeled_mode 9/10, 7/10, 0.005; hysteresis+sensitivity_nonlinearity 6/10, 2/10, 0.64.
 TEST(DoctorRandomRates, DISABLED_Pairs) {
   ExpectRates({"creep+hysteresis", "creep+drift", "actuator_lag+unmodeled_mode", "hysteresis+sensitivity_nonlinearity"}, 8);
 }
-TEST(DoctorRandomRates, DISABLED_Nulls) { ExpectRates({"null", "null_pole"}, 9); }
