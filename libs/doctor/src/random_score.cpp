@@ -123,9 +123,12 @@ std::vector<RandomRun> RunRandomSuite(const std::vector<std::string>& classes, i
     }
   std::atomic<size_t> next{0};
   std::mutex mu;
+  // Executed draw by draw across the classes (draw 0 of every class first), so that a run cut
+  // short has as many draws of every class.
+  const size_t nc = classes.size(), nd = static_cast<size_t>(std::max(0, draws));
   auto work = [&] {
-    for (size_t i = next++; i < runs.size(); i = next++) {
-      RandomRun& r = runs[i];
+    for (size_t k = next++; k < runs.size(); k = next++) {
+      RandomRun& r = runs[(k % nc) * nd + k / nc];
       auto c = DrawRandomCase(r.cls, seed, r.draw, o);
       if (!c.ok()) {
         r.status = c.status();

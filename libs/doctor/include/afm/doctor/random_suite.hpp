@@ -120,8 +120,9 @@ struct RandomRun {
 };
 
 // Draws 0..draws-1 of every class, diagnosed with `opt` on `jobs` threads (each draw is
-// independent, so the results do not depend on jobs); on_done is called once per run, one call
-// at a time, in completion order. Returns the runs in (class, draw) order.
+// independent, so the results do not depend on jobs), started draw by draw across the classes;
+// on_done is called once per run, one call at a time, in completion order. Returns the runs in
+// (class, draw) order.
 std::vector<RandomRun> RunRandomSuite(const std::vector<std::string>& classes, int draws, uint64_t seed, const RandomSuiteOptions& o,
                                       const Options& opt, int jobs, const std::function<void(const RandomRun&)>& on_done = {});
 
