@@ -426,10 +426,10 @@ Status Run::FitNominal() {
   return Status::Ok();
 }
 
-// Procedure 1b: a nominal that is itself slightly wrong. One resonant pole pair of the nominal
-// (zeta < 0.3, below 0.45 fs) may move by up to kNominalPoleShift in frequency and by a factor
-// 0.5..2 in damping: a refit of the nominal, not missing physics (a pole a few % off is a
-// calibration of the nominal, as its gain and offset are). The refit competes with the effects
+// Procedure 1b: a nominal that is itself slightly wrong. One pole pair of the nominal (any: a
+// resonance, an amplifier section, a pair above the Nyquist frequency whose quasi-static share
+// still shows) may move by up to kNominalPoleShift in frequency and by a factor 0.5..2 in damping: a refit of the nominal, not missing
+// physics (a pole a few % off is a calibration of the nominal, as its gain and offset are). The refit competes with the effects
 // (RefitOrEffects): it replaces the nominal, with no effect named, when it passes the criterion
 // (a)-(c) against the nominal with re-estimated gain and offset and no accepted single effect
 // passes it against the refit. Otherwise the effects are judged against the gain/offset nominal
@@ -448,7 +448,6 @@ Status Run::RefitNominalPole() {
   double bf = 0, bz = 0, bsse = ev0.mse_fit;
   for (size_t i = 0; i < poles.size(); ++i) {
     const auto& p = poles[i];
-    if (!(p.zeta < 0.3 && p.f_hz < 0.45 * rec.sample_rate_hz)) continue;
     for (int k = -5; k <= 5; ++k) {
       if (k == 0) continue;
       const double f = p.f_hz * (1.0 + kNominalPoleShift * k / 5.0);
@@ -867,7 +866,7 @@ Status Run::Summarise() {
     << ": the change of the prediction explains part of the simpler model's error, not noise; z >= " << Fmt(0.5 * opt.min_z, 3)
     << " suffices for a reduction of 20 % or more) and (c) N_eff ln(MSE) + k ln(N_eff) is lower (k fitted parameters, N_eff = "
        "held-out samples / noise correlation time). mismatch = false when no effect passes against the nominal "
-       "model with re-estimated gain and offset (and, when that refit passes the same test, one resonant pole pair "
+       "model with re-estimated gain and offset (and, when that refit passes the same test, one pole pair "
        "moved by at most "
     << Fmt(100 * kNominalPoleShift, 3) << " %).";
   R.criterion = s.str();
@@ -905,7 +904,7 @@ constexpr Step kSteps[] = {
     {"check the recording", &Run::CheckRecording},
     {"split into fitting and held-out blocks", &Run::SplitRecording},
     {"1. fit the nominal (gain and offset)", &Run::FitNominal},
-    {"1b. refit one resonant pole pair of the nominal (a few %)", &Run::RefitNominalPole},
+    {"1b. refit one pole pair of the nominal (a few %)", &Run::RefitNominalPole},
     {"2. residual spectrum and coherence", &Run::ResidualSpectrum},
     {"3a. fit every candidate alone", &Run::FitSingles},
     {"3b. judge the singles against the nominal", &Run::JudgeSingles},

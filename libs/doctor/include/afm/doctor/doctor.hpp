@@ -93,7 +93,7 @@ struct Report {
   double fit_nominal_percent = 0;           // held-out, gain and offset re-estimated
   double fit_nominal_as_given_percent = 0;  // held-out, nominal gain and offset as written
   double fit_best_percent = 0;              // held-out, best model
-  // Procedure 1b: one resonant pole pair of the nominal refitted (<= 5 % in frequency, x0.5..2 in
+  // Procedure 1b: one pole pair of the nominal refitted (<= 5 % in frequency, x0.5..2 in
   // damping) when that passes the criterion against the gain/offset re-estimate; the effects are
   // then judged against the refitted nominal. nominal_refit: what was tried (null if nothing).
   bool nominal_refitted = false;
