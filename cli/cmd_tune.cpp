@@ -5,6 +5,9 @@
 // `afm tune doctor --recording PATH | --job JOB.json [--injection INJ.json] [--nominal NOM.json]`
 // runs the model doctor on the instrument's machine, on a recording there or on an injection
 // experiment afm-plant records first.
+// `afm tune air --job JOB.json [--injection INJ.json] [--out DIR]` (thesis 6.5 step 1): afm-plant
+// excites Vz out of contact, the probe retracted at the job's engage start; prints the result
+// (afm-air/1: the first bending resonance and its peak as the PSD sees it) as JSON.
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -40,20 +43,22 @@ bool Column(const Json& j, const char* key, std::vector<double>* out) {
 int Tune(const std::vector<std::string>& argv) {
   // approach and gain run here on files (cmd_tune_local.cpp).
   if (const int rc = afm::cli::TuneLocal(argv); rc >= 0) return rc;
-  afm::cli::Args a(
-      "tune",
-      "approach --job JOB.json [--out DIR] | gain --job JOB.json [--injection INJ.json] [--delta D] [--setpoint job|smallest] | "
-      "raoc --job JOB.json [--injection INJ.json] [--min-gain-margin-db G] | "
-      "approach --file CURVE | gain --frf FRF.csv ... (files: afm tune approach|gain "
-      "--help) | frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
-      "[--injection INJ.json]) [--nominal NOM.json]");
+  afm::cli::Args a("tune",
+                   "air --job JOB.json [--injection INJ.json] | approach --job JOB.json [--out DIR] | gain --job JOB.json [--injection "
+                   "INJ.json] [--delta D] [--setpoint job|smallest] | "
+                   "raoc --job JOB.json [--injection INJ.json] [--min-gain-margin-db G] | "
+                   "approach --file CURVE | gain --frf FRF.csv ... (files: afm tune approach|gain "
+                   "--help) | frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
+                   "[--injection INJ.json]) [--nominal NOM.json]");
   a.opt("job", "",
+        "air: the instrument, sample and engage start (the probe is held there, retracted) (afm-job/1); "
         "approach: the instrument, sample, set-point (the trigger) and engage of the approach/retract (afm-job/1); "
         "frf, gain, raoc, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
         "doctor: the injection experiment is recorded first")
-      .opt("injection", "",
-           "frf, gain, doctor: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...; gain: 12 s and 10 kHz "
-           "unless given)")
+      .opt(
+          "injection", "",
+          "frf, gain, air, doctor: injection spec JSON file (kind, amplitude_V, f_min_hz, f_max_hz, duration_s, ...; gain: 12 s and 10 kHz "
+          "unless given; air: noise 0.2 V RMS, 8 s, 50 Hz - 5 kHz unless given)")
       .opt("recording", "", "doctor: sidecar path of a recording on the instrument's machine")
       .opt("nominal", "", "doctor: nominal model JSON file (the forms of afm-recording/1's nominal); default the recording's")
       .opt("delta", "0.4", "gain: the |Su| bound delta, (0, 1]")
@@ -64,7 +69,7 @@ int Tune(const std::vector<std::string>& argv) {
   if (!a.parse(argv)) return a.exit_code();
   afm::msg::TuneKind tune_kind = afm::msg::TUNE_FRF;
   if (a.positional().size() != 1 || !t::Parse(a.positional()[0], &tune_kind)) {
-    std::cerr << "afm tune: expected the kind: approach, gain, raoc, frf or doctor (see --help)\n";
+    std::cerr << "afm tune: expected the kind: air, approach, gain, raoc, frf or doctor (see --help)\n";
     return 2;
   }
   double timeout = 900;
@@ -82,7 +87,7 @@ int Tune(const std::vector<std::string>& argv) {
     return true;
   };
   const bool gain_like = tune_kind == afm::msg::TUNE_GAIN || tune_kind == afm::msg::TUNE_RAOC;
-  if (tune_kind == afm::msg::TUNE_FRF || tune_kind == afm::msg::TUNE_APPROACH || gain_like) {
+  if (tune_kind == afm::msg::TUNE_FRF || tune_kind == afm::msg::TUNE_APPROACH || gain_like || tune_kind == afm::msg::TUNE_AIR) {
     if (a.get("job").empty()) {
       std::cerr << "afm tune " << kind << ": --job is required\n";
       return 2;
@@ -256,6 +261,11 @@ int Tune(const std::vector<std::string>& argv) {
             "  controller  %s/report.json: .controller (use it as the job's \"controller\")\n",
             num(f, "dc_gain_V_per_V"), num(f, "f_r1_hz"), num(f, "zeta_r1"), num(f, "f_z1_hz"), num(f, "zeta_z1"),
             num(fl, "gain_margin_db"), num(fl, "phase_margin_deg"), num(rep, "speed_um_s"), num(rep, "setpoint_V"), out.c_str());
+      }
+      if (tune_kind == afm::msg::TUNE_AIR) {
+        Json shown = rep;
+        shown.erase("frf");  // the FRF's columns are in report.json
+        std::printf("%s\n", shown.dump(2).c_str());
       }
       if (tune_kind == afm::msg::TUNE_APPROACH) {
         auto num = [&](const char* k) { return rep.contains(k) && rep[k].is_number() ? rep[k].get<double>() : std::nan(""); };

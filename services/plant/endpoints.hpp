@@ -117,7 +117,8 @@ inline Status ReadLinkOptions(const ArgParser& a, transport::PlantLinkOptions* l
 
 // The refusal of a PlantRun of another kind.
 inline std::string KindRefusal(msg::PlantRunKind k) {
-  return "kind: " + std::to_string(static_cast<unsigned>(k)) + " (allowed: PLANT_RUN_JOB, PLANT_RUN_EXPERIMENT, PLANT_RUN_APPROACH)";
+  return "kind: " + std::to_string(static_cast<unsigned>(k)) +
+         " (allowed: PLANT_RUN_JOB, PLANT_RUN_EXPERIMENT, PLANT_RUN_APPROACH, PLANT_RUN_AIR)";
 }
 
 inline msg::PlantRunStatus PlantRunStatusOf(const transport::DdsNode& n, const std::string& run_id, msg::PlantRunState state,

@@ -9,6 +9,7 @@
 #include <string>
 #include <thread>
 #include "afm/core/realtime.hpp"
+#include "afm/scan/air_run.hpp"
 #include "afm/scan/approach_run.hpp"
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/paced_plant.hpp"
@@ -145,10 +146,49 @@ class PlantService {
          Json{{"curve", r->csv}, {"triggered", r->triggered}, {"samples", r->samples}, {"instrument_s", r->seconds}, {"wall_s", wall}});
   }
 
+  // PLANT_RUN_AIR (scan/air_run.hpp): Vz excited out of contact, no controller armed; the
+  // waveform from the injection port (afm-tuner) or generated here; recorded as an experiment.
+  void RunAir(const afm::scan::PlantRunFields& req) {
+    const std::string id = req.run_id;
+    auto rq = afm::scan::ReadPlantRun(id, true, req.json, files_);
+    if (!rq.ok()) return Fail(id.substr(0, 63), rq.message());
+    const afm::scan::ExperimentRequest& x = rq->x;
+    if (!rq->job.replay_recording.empty()) return Fail(id, "job.replay: the air run excites the instrument, not a replay");
+    auto setup = afm::scan::Configure(rq->job);
+    if (!setup.ok()) return Fail(id, setup.message());
+    tr::PlantLinkOptions o = lo_;
+    if (auto st = afm::services::ApplyRunClock(static_cast<msg::RunClock>(req.mode), &o.mode); !st.ok()) return Fail(id, st.message());
+    o.sample_period_s = setup->plant->sample_period_s();
+    if (o.mode != tr::ClockMode::kLockstep) setup->plant = std::make_unique<afm::scan::PacedPlant>(std::move(setup->plant));
+    afm::scan::InjectionSource* src = nullptr;
+    if (x.streamed) {
+      io_.injection->Rearm(id, o.mode, o.lockstep_timeout_s, static_cast<uint64_t>(std::llround(1.0 / o.sample_period_s)));
+      src = io_.injection.get();
+    }
+    SendStatus(id, msg::PLANT_ENGAGING, msg::FAULT_NONE, "", "", 0);
+    const double t0 = NowS();
+    auto r = afm::scan::RunAirExperiment(*setup, x.injection, src, &cancel_);
+    const double wall = NowS() - t0;
+    setup->plant.reset();
+    if (!r.ok()) return Fail(id, r.message(), msg::FAULT_INTERNAL);
+    if (afm::services::g_stop.load()) return Fail(id, afm::services::kPlantStopping, msg::FAULT_PLANT_STOPPING);
+    if (x.streamed && io_.injection->loss().lost()) return Fail(id, r->stop_reason + "; the probe is retracted", msg::FAULT_INJECTION_LOST);
+    if (cancel_.load()) return Fail(id, "cancelled; the probe is retracted", msg::FAULT_CANCELLED);
+    auto sidecar = afm::scan::WriteExperimentRecording(r->rec, x.injection, rq->job, id, x.record_dir + "/" + id);
+    if (!sidecar.ok()) return Fail(id, sidecar.message(), msg::FAULT_INTERNAL);
+    AFM_LOG(kSvc, "air %s: %zu samples recorded in %s (%.3f s of instrument time, %.2f s)", id.c_str(), r->rec.r_V.size(), sidecar->c_str(),
+            r->seconds, wall);
+    Json res = afm::scan::AirRunJson(*r, *sidecar);
+    res["wall_s"] = wall;
+    res["injection_source"] = x.streamed ? "shm" : "generated";
+    Done(id, "", res);
+  }
+
   void Run(const afm::scan::PlantRunFields& req) {
     const std::string id = req.run_id;
     const auto kind = static_cast<msg::PlantRunKind>(req.kind);
     if (kind == msg::PLANT_RUN_APPROACH) return RunApproach(req);
+    if (kind == msg::PLANT_RUN_AIR) return RunAir(req);
     const bool experiment = kind == msg::PLANT_RUN_EXPERIMENT;
     if (!experiment && kind != msg::PLANT_RUN_JOB) return Fail(id, afm::services::KindRefusal(kind));
     auto rq = afm::scan::ReadPlantRun(id, experiment, req.json, files_);

@@ -23,6 +23,8 @@
 //                  then the first pole-zero pair with its dampings fitted to the measured FRF, the
 //                  RAOC's parameters and projection bounds (6.9.1), its frozen loop's gain margin,
 //                  the speed 4 R_p f_r1 and the smallest set-point (6.97) (afm-raoc/1).
+//   kind TUNE_AIR: request_json {"job", "injection"?} -> afm-plant excites Vz out of contact
+//                  (PLANT_RUN_AIR); the first bending resonance and its peak (afm-air/1).
 // Other kinds are refused with the list of the supported ones.
 #include "procedures.hpp"
 
@@ -32,8 +34,9 @@ using namespace afm_tuner;
 
 int Main(int argc, char** argv) {
   using namespace afm;
-  ArgParser args(
-      kSvc, "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\", \"frf\", \"approach\", \"gain\" and \"raoc\", over DDS)");
+  ArgParser args(kSvc,
+                 "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\", \"frf\", \"approach\", \"gain\", \"raoc\" and "
+                 "\"air\", over DDS)");
   services::DeclareDataOptions(&args, "recordings go to DIR/recordings/<request_id>/ ($AFM_DATA_DIR)");
   args.epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
@@ -84,6 +87,8 @@ int Main(int argc, char** argv) {
           out = Gain(n, plant, *doc, req.request_id(), files);
         else if (req.kind() == msg::TUNE_RAOC)
           out = Raoc(n, plant, *doc, req.request_id(), files);
+        else if (req.kind() == msg::TUNE_AIR)
+          out = Air(n, plant, *doc, req.request_id(), files);
         else
           out = Frf(n, plant, *doc, req.request_id(), files);
       } catch (const std::exception& e) {

@@ -11,6 +11,7 @@
 #include "afm/core/validate.hpp"
 #include "afm/doctor/request.hpp"
 #include "afm/recording/recording.hpp"
+#include "afm/scan/air_run.hpp"
 #include "afm/scan/auto_tune.hpp"
 #include "afm/scan/raoc_procedure.hpp"
 #include "afm/scan/tune_request.hpp"
@@ -67,7 +68,8 @@ inline afm::Result<afm::Json> WaitPlantEnd(afm::transport::DdsNode& n, PlantPort
 
 inline afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
                                             const std::string& path, const std::string& id, const afm::PathPolicy& files,
-                                            afm::scan::InjectionSpec* spec_out) {
+                                            afm::scan::InjectionSpec* spec_out,
+                                            afm::msg::PlantRunKind kind = afm::msg::PLANT_RUN_EXPERIMENT) {
   using namespace afm;
   auto plan = scan::ReadExperimentPlan(x, path, files);
   if (!plan.ok()) return plan.status();
@@ -83,7 +85,7 @@ inline afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPor
   const std::vector<double> wave = scan::InjectionWaveform(*spec, fs);
   auto run = transport::NewMessage<msg::PlantRun>(n);
   run.job_id(id);
-  run.kind(msg::PLANT_RUN_EXPERIMENT);
+  run.kind(kind);
   run.job_json(
       Json{{"job", x.job}, {"injection", x.injection}, {"record_dir", files.write_root + "/recordings"}, {"injection_source", "shm"}}
           .dump());
@@ -259,6 +261,29 @@ inline afm::Result<afm::Json> Raoc(afm::transport::DdsNode& n, PlantPort& p, con
   out["measured"].merge_patch(m->extra);
   out["instrument_s"] = m->extra["instrument_s"];
   out["wall_s"] = m->extra["wall_s"];
+  return out;
+}
+
+// TUNE_AIR (thesis 6.5 step 1; scan/air_run.hpp): afm-plant holds the probe retracted at the
+// job's engage start and adds the waveform streamed from here to Vz (PLANT_RUN_AIR, no controller
+// armed); the recording is read back and analysed here exactly as scan::RunAirProcedure does.
+inline afm::Result<afm::Json> Air(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                                  const afm::PathPolicy& files) {
+  using namespace afm;
+  auto x = scan::ReadFrfRequest(req);  // {"job", "injection"?}, as TUNE_FRF
+  if (!x.ok()) return x.status();
+  x->injection = scan::AirProcedureInjection(x->injection);
+  scan::InjectionSpec spec;
+  const double t0 = services::NowS();
+  auto res = RunExperiment(n, p, *x, "request", id, files, &spec, msg::PLANT_RUN_AIR);
+  if (!res.ok()) return res.status();
+  auto allowed = files.ResolveFile(res->value("recording", std::string()), "afm-plant result.recording");
+  if (!allowed.ok()) return allowed.status();
+  auto a = scan::AnalyzeAirRun(*allowed, *res, spec);
+  if (!a.ok()) return a.status();
+  a->injection = x->injection;
+  Json out = a->ToJson();
+  out["wall_s"] = services::NowS() - t0;
   return out;
 }
 

@@ -153,7 +153,10 @@ put("tuner_handlers", "frf", "\n".join([
     "tune" + T + "frf-2" + T + "1" + T + c({"job": tiny, "injection": {"kind": "multisine", "lines": 1e9, "f_max_hz": "inf"}}),
     "tune" + T + "frf-3" + T + "1" + T + c({"job": with_(tiny, ["profile"], F + "/zero.json")}),
     "tune" + T + "../up" + T + "1" + T + c({"job": tiny}), "tune" + T + "frf-4" + T + "7" + T + c({"job": tiny}),
-    "tune" + T + "frf-5" + T + "1" + T + deep_arr[:20000], "tune" + T + "frf-6" + T + "1" + T + "[]"]))
+    "tune" + T + "frf-5" + T + "1" + T + deep_arr[:20000], "tune" + T + "frf-6" + T + "1" + T + "[]",
+    "tune" + T + "air-1" + T + "5" + T + c({"job": tiny, "injection": {"kind": "band_noise", "amplitude_V": 0.2, "f_max_hz": 2000}}),
+    "tune" + T + "air-2" + T + "5" + T + c({"job": tiny, "injection": {"kind": "band_noise", "f_max_hz": 1e999, "duration_s": "8"}}),
+    "tune" + T + "air-3" + T + "5" + T + c({"job": tiny, "extra": 1})]))
 
 # web (web_fuzz.cpp): HTTP requests as lines; @S@ / @C@ a live session's cookie and CSRF token.
 H = "host: 127.0.0.1:8080\norigin: http://127.0.0.1:8080\n"

@@ -25,7 +25,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (!doc.ok()) continue;
     AFM_FUZZ_CHECK(afm::IsSafeId(t.request_id), "an unsafe request id accepted");
     AFM_FUZZ_CHECK(t.kind == afm::scan::kTuneDoctor || t.kind == afm::scan::kTuneFrf || t.kind == afm::scan::kTuneApproach ||
-                       t.kind == afm::scan::kTuneGain || t.kind == afm::scan::kTuneRaoc,
+                       t.kind == afm::scan::kTuneGain || t.kind == afm::scan::kTuneRaoc || t.kind == afm::scan::kTuneAir,
                    "an unknown kind accepted");
     if (t.kind == afm::scan::kTuneDoctor) {
       auto d = afm::doctor::ReadDoctorRequest(*doc, files);
@@ -46,7 +46,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       auto job = afm::scan::ReadApproachRequest(*doc);
       if (!job.ok()) continue;
       (void)afm::scan::Job::FromJson(*job, "request.job", &files);
-    } else {
+    } else {  // TUNE_FRF and TUNE_AIR: the same document {"job", "injection"?}
       auto x = afm::scan::ReadFrfRequest(*doc);
       if (!x.ok()) continue;
       (void)afm::scan::ReadExperimentPlan(*x, "request", files);

@@ -28,6 +28,8 @@
 
 #include "afm/control/loop_analysis.hpp"
 #include "afm/core/json.hpp"
+#include "afm/physics/profile.hpp"
+#include "afm/scan/air_run.hpp"
 #include "afm/scan/approach_run.hpp"
 #include "afm/scan/auto_tune.hpp"
 #include "afm/scan/job.hpp"
@@ -607,6 +609,51 @@ TEST_F(Instrument, TuneRaocDesignsTheControllerFromMeasurementsAsInProcess) {
   const Cmd hi = Sh(kBin + "/afm tune raoc --job " + kJobs + "/small-steps.json --min-gain-margin-db 1e300 --out " + dir_ + "/raoc40");
   EXPECT_EQ(hi.rc, 2) << hi.out;
   EXPECT_TRUE(Has(hi.out, "min-gain-margin-db")) << hi.out;
+}
+
+// Thesis 6.5 step 1 on the instrument (`afm tune air --job`): afm-plant holds the probe retracted
+// at the job's engage start and adds afm-tuner's waveform to Vz (PLANT_RUN_AIR, no controller
+// armed). The first bending resonance within 2 % of thesis-rig-air's (the truth, known to the test
+// only); the same numbers bit for bit as scan::RunAirProcedure in this process; the stop reason
+// "contact detected" with a start gap the excitation crosses; the instrument serves the next one.
+TEST_F(Instrument, TuneAirFindsTheFirstBendingResonanceAsInProcess) {
+  Up();
+  nlohmann::json job = nlohmann::json::parse(Slurp(kJobs + "/small-steps.json"));
+  job["profile"] = "thesis-rig-air";
+  job["sample"] = {{"builtin", "flat"}};
+  std::ofstream(dir_ + "/air.json") << job.dump();
+  const Cmd t = Sh(kBin + "/afm tune air --job " + dir_ + "/air.json --out " + dir_ + "/air");
+  ASSERT_EQ(t.rc, 0) << t.out;
+  std::printf("%s", t.out.c_str());
+  EXPECT_TRUE(Has(t.out, "\"f_r1_hz\"")) << t.out;  // the result JSON is printed
+  auto rep = nlohmann::json::parse(Slurp(dir_ + "/air/report.json"));
+  EXPECT_EQ(rep["schema"], "afm-air/1");
+  auto prof = afm::physics::LoadProfile("thesis-rig-air");
+  ASSERT_TRUE(prof.ok());
+  const double truth = prof->modal.air.bending_f_hz;
+  EXPECT_NEAR(rep["f_r1_hz"].get<double>(), truth, 0.02 * truth);
+  EXPECT_EQ(rep["recording"].get<std::string>().rfind(dir_ + "/data/recordings/", 0), 0u) << rep["recording"];
+  // The same procedure in this process: the same numbers, bit for bit.
+  auto j = afm::scan::Job::FromJson(job);
+  ASSERT_TRUE(j.ok()) << j.message();
+  auto inproc = afm::scan::RunAirProcedure(*j, nlohmann::json::object(), dir_ + "/inproc-air");
+  ASSERT_TRUE(inproc.ok()) << inproc.message();
+  const nlohmann::json ij = inproc->ToJson();
+  for (const char* k : {"f_r1_hz", "peak_V_per_V", "zeta", "background_V_per_V", "coherence_at_peak", "median_coherence", "dc_departure_V",
+                        "baseline_V", "baseline_rms_V", "vz_hold_V", "instrument_s", "frf", "injection"})
+    EXPECT_EQ(ij[k], rep[k]) << k;
+  std::printf("[tune air] f_r1 %.2f Hz (truth %.0f), peak %.4g V/V, instrument %.2f s, wall %.2f s\n", rep["f_r1_hz"].get<double>(), truth,
+              rep["peak_V_per_V"].get<double>(), rep["instrument_s"].get<double>(), rep["wall_s"].get<double>());
+  // Stop reason: 20 nm of start gap and 0.3 V RMS of excitation (40 nm of z per sigma).
+  nlohmann::json near = job;
+  near["engage"]["start_gap_nm"] = 20;
+  std::ofstream(dir_ + "/near.json") << near.dump();
+  std::ofstream(dir_ + "/big.json") << nlohmann::json{{"amplitude_V", 0.3}, {"duration_s", 1.0}}.dump();
+  const Cmd c = Sh(kBin + "/afm tune air --job " + dir_ + "/near.json --injection " + dir_ + "/big.json --out " + dir_ + "/air2");
+  EXPECT_EQ(c.rc, 1) << c.out;
+  EXPECT_TRUE(Has(c.out, "contact detected")) << c.out;
+  EXPECT_TRUE(Has(c.out, "the probe is retracted")) << c.out;
+  EXPECT_EQ(Sh(kBin + "/afm tune air --job " + dir_ + "/air.json --out " + dir_ + "/air3").rc, 0);
 }
 
 // kill -9 of afm-tuner during an `afm tune frf` experiment: the client's request ends (exit 3,

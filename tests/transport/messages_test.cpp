@@ -34,11 +34,11 @@ TEST(WireEnums, EveryEnumeratorHasAStableName) {
   RoundTrip(msg::SERVICE_FAULT);
   RoundTrip(msg::JOB_UNKNOWN);
   RoundTrip(msg::QUERY_RESULT);
-  RoundTrip(msg::PLANT_RUN_APPROACH);
+  RoundTrip(msg::PLANT_RUN_AIR);
   RoundTrip(msg::RUN_CLOCK_REALTIME);
   RoundTrip(msg::PLANT_FAILED);
   RoundTrip(msg::FAULT_RECORD_STALLED);
-  RoundTrip(msg::TUNE_RAOC);
+  RoundTrip(msg::TUNE_AIR);
   RoundTrip(msg::REFUSAL_SCHEMA);
 }
 

@@ -22,6 +22,7 @@ Status ModalPlantParams::Validate() const {
   if (!(noise_bandwidth_hz > 0 && noise_bandwidth_hz < sample_rate_hz / 2)) return bad("noise_bandwidth_hz", "(0, Nyquist)");
   if (Status s = creep.Validate(); !s.ok()) return s.WithPrefix("modal plant");
   if (tf.relative_degree() < 0) return bad("zeros", "(no more zeros than poles)");
+  if (has_air) AFM_RETURN_IF_ERROR(air.Validate().WithPrefix("modal plant"));
   return Status::Ok();
 }
 
@@ -49,6 +50,15 @@ Result<ModalPlantParams> ModalPlantParams::FromJson(const Json& j, const std::st
     p.drift.walk_V_per_sqrt_s = dr.number_or("walk_V_per_sqrt_s", 0.0, 0, 100);
     dr.reject_unknown();
     r.merge(dr.status());
+  }
+  if (const Json* a = r.object("air", false)) {
+    auto air = AirPathParams::FromJson(*a, r.path_of("air"));
+    if (!air.ok())
+      r.merge(air.status());
+    else {
+      p.has_air = true;
+      p.air = *air;
+    }
   }
   ReadCreepSection(r, &p.creep);
   p.voltage_effects = ReadEffectSections(r, EffectSite::kVoltage);
@@ -82,6 +92,11 @@ Result<std::unique_ptr<ModalPlant>> ModalPlant::Create(const ModalPlantParams& p
   auto se = CreateEffects(p.sensor_effects, m->dt_);
   if (!se.ok()) return se.status();
   m->sensor_ = std::move(*se);
+  if (p.has_air) {
+    auto air = AirPathStateSpace(p.air, p.psd_V_per_m(), p.k_zp_m_per_V);
+    if (!air.ok()) return air.status();
+    m->air_.Configure(signal::ZohDiscretize(*air, m->dt_));
+  }
   signal::ModalTf lp;
   lp.real_poles_hz = {p.xy_bandwidth_hz};
   m->lpx_.Configure(signal::ZohDiscretize(*lp.ToStateSpace(), m->dt_));
@@ -115,6 +130,7 @@ void ModalPlant::Reset(uint64_t seed) {
   lpx_.Reset();
   lpy_.Reset();
   noise_lp_.Reset();
+  if (p_.has_air) air_.Reset();
   for (auto& e : voltage_) e->Reset();
   for (auto& e : sensor_) e->Reset();
   noise_rng_ = Rng(seed, "modal_plant.noise");
@@ -132,6 +148,7 @@ void ModalPlant::SetSteadyState(double vz0_V, bool in_contact) {
   }
   if (p_.creep.enabled()) creep_.SetSteadyState(u);
   g_.SetSteadyState(u);
+  if (p_.has_air) air_.SetSteadyState(u);
   for (auto& e : sensor_) e->SetSteadyState(vz0_V);
   in_contact_ = in_contact;
 }
@@ -153,6 +170,7 @@ void ModalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   for (auto& e : voltage_) u = e->Step({u, in_contact_});
   if (p_.creep.enabled()) u = creep_.Advance(u);
   const double s_g = g_.Advance(u);
+  const double air = p_.has_air ? air_.Advance(u) : 0.0;
   const double x = p_.k_xy_m_per_V * lpx_.Advance(in.vx_V);
   const double y = p_.k_xy_m_per_V * lpy_.Advance(in.vy_V);
   const double h = topo_ ? topo_->Height(x, y) : 0.0;
@@ -169,7 +187,7 @@ void ModalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
     drift = p_.drift.rate_V_per_s * (t_ + dt_) + walk_;
   }
   const double defl_V = in_contact_ ? s : 0.0;
-  out->psd_V = p_.tf.offset + defl_V + drift + noise;
+  out->psd_V = p_.tf.offset + (in_contact_ ? defl_V : air) + drift + noise;
   if (!sensor_.empty()) {
     double add = 0.0;
     for (auto& e : sensor_) add += e->Step({in.vz_V, in_contact_});

@@ -9,13 +9,15 @@
 #include "afm/core/units.hpp"
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/sequence.hpp"
+#include "afm/signal/lti.hpp"
 #include "afm/signal/spectra.hpp"
 #include "run_parts.hpp"
 
 namespace afm::scan {
 
 Status InjectionSpec::Validate(double fs) const {
-  if (kind != "multisine" && kind != "noise") return Status::InvalidArgument("injection.kind: '" + kind + "' (allowed: multisine, noise)");
+  if (kind != "multisine" && kind != "noise" && kind != "band_noise")
+    return Status::InvalidArgument("injection.kind: '" + kind + "' (allowed: multisine, noise, band_noise)");
   if (!(amplitude_V > 0 && amplitude_V <= 2)) return Status::InvalidArgument("injection.amplitude_V: out of range (allowed (0, 2] V)");
   if (!(f_min_hz > 0 && f_min_hz < f_max_hz)) return Status::InvalidArgument("injection.f_min_hz: must be > 0 and below f_max_hz");
   if (!(f_max_hz < 0.5 * fs))
@@ -31,7 +33,7 @@ Result<InjectionSpec> InjectionSpec::FromJson(const Json& j, const std::string& 
   if (!j.is_object()) return Status::InvalidArgument(path + ": expected an object");
   InjectionSpec s;
   JsonReader r(j, path);
-  s.kind = r.choice_or("kind", s.kind, {"multisine", "noise"});
+  s.kind = r.choice_or("kind", s.kind, {"multisine", "noise", "band_noise"});
   s.amplitude_V = r.number_or("amplitude_V", s.amplitude_V, 1e-9, 2);
   s.f_min_hz = r.number_or("f_min_hz", s.f_min_hz, 1e-3, 1e7);
   s.f_max_hz = r.number_or("f_max_hz", s.f_max_hz, 1e-3, 1e7);
@@ -50,6 +52,23 @@ std::vector<double> InjectionWaveform(const InjectionSpec& s, double fs) {
   Rng rng(s.seed, "injection");
   if (s.kind == "noise") {
     for (double& v : w) v = s.amplitude_V * rng.Normal();
+    return w;
+  }
+  if (s.kind == "band_noise") {
+    // White Gaussian through a 4th-order Butterworth low-pass at f_max (two sections, zeta
+    // 0.3827 and 0.9239; exact ZOH), scaled to the RMS amplitude over the whole waveform.
+    signal::ModalTf lp;
+    lp.poles = {{s.f_max_hz, 0.38268343236508984}, {s.f_max_hz, 0.92387953251128674}};
+    auto ss = lp.ToStateSpace();
+    if (!ss.ok() || n == 0) return w;
+    signal::LtiStepper f(signal::ZohDiscretize(*ss, 1.0 / fs));
+    double s2 = 0;
+    for (double& v : w) {
+      v = f.Advance(rng.Normal());
+      s2 += v * v;
+    }
+    const double scale = s.amplitude_V / std::max(std::sqrt(s2 / static_cast<double>(n)), 1e-300);
+    for (double& v : w) v *= scale;
     return w;
   }
   // Random-phase multisine: `lines` log-spaced frequencies in [f_min, f_max], peak-normalised.

@@ -127,6 +127,8 @@ struct ReproContext {
   Status TuningExample();
   // Item "tune": the instrument's own 6.5 procedure on thesis-rig in one process (reproduce_autotune.cpp).
   Status AutoTune();
+  // Item "tune": the air procedure (6.5 step 1) on thesis-rig-air and appendix-a in one process (reproduce_air.cpp).
+  Status Air();
 };
 
 }  // namespace afm::scan::repro

@@ -7,9 +7,10 @@ namespace afm::scan {
 Result<Json> ReadTuneEnvelope(const TuneRequestFields& f) {
   if (!IsSafeId(f.request_id))
     return Status::InvalidArgument("request_id: '" + f.request_id.substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ .)");
-  if (f.kind != kTuneDoctor && f.kind != kTuneFrf && f.kind != kTuneApproach && f.kind != kTuneGain && f.kind != kTuneRaoc)
+  if (f.kind != kTuneDoctor && f.kind != kTuneFrf && f.kind != kTuneApproach && f.kind != kTuneGain && f.kind != kTuneRaoc &&
+      f.kind != kTuneAir)
     return Status::InvalidArgument("kind: " + std::to_string(f.kind) +
-                                   " (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC)");
+                                   " (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC, TUNE_AIR)");
   // The request id names the recording's folder; the document is bounded before it is parsed.
   return ParseJsonText(f.request_json, kJobJsonLimits, "request_json");
 }

@@ -5,18 +5,22 @@
 //
 //   u_eff = creep( E_v( Vz ) )                              (input side, control volts)
 //   s     = G(s) u_eff + (DC gain / k_zp) (h(x, y) - gap0)  (deflection signal, volts)
-//   psd   = offset + (in contact ? s : 0) + drift(t) + noise + sum E_s(Vz, contact)  (volts)
+//   psd   = offset + (in contact ? s : air(u_eff)) + drift(t) + noise + sum E_s(Vz, contact)  (volts)
 // E_v: the profile's voltage-site effects in registry order (effect.hpp: hysteresis,
 // sensitivity; here on control volts), E_s: its sensor-site effects (e.g. bending_psd).
 //
 // Topography enters as the output disturbance d_o = (DC gain / k_zp) h (thesis 6.2). Contact is
 // lost when s falls below -pulloff_V (the pull-off deflection, thesis 6.5: y_po about -0.42 V) and
 // regained when s returns to zero (touching at zero force). Out of contact the cantilever is free:
-// its signal is zero deflection; sensor-site effects (effect.hpp) add what the PSD sees besides
-// the deflection (the scanner's bending out of contact: bending_psd.hpp). Lateral axes: x = k_xy * LP(Vx), LP the first-order 300 Hz
-// HV-amplifier channel. Timing (both plants): Step(u[k]) holds u[k] over [kT, (k+1)T) and returns the sensor sample at t_{k+1}, so a
-// controller fed that sample acts with no extra delay; creep and G(s) are cascaded through their sampled outputs (creep's 1.7 Hz dynamics
-// make that exact to < 1e-4).
+// its signal is zero deflection plus, when the profile has an "air" section, what the PSD sees
+// of the scanner through the free lever (air_path.hpp: the holder's tilt in the first bending
+// mode and the lever's response to its base motion; thesis 2.3, 6.5 step 1); the air path's
+// state advances in and out of contact (the scanner moves either way). Sensor-site effects
+// (effect.hpp) add what the PSD sees besides (e.g. bending_psd.hpp, a separately sized path).
+// Lateral axes: x = k_xy * LP(Vx), LP the first-order 300 Hz HV-amplifier channel. Timing (both
+// plants): Step(u[k]) holds u[k] over [kT, (k+1)T) and returns the sensor sample at t_{k+1}, so a
+// controller fed that sample acts with no extra delay; creep and G(s) are cascaded through their
+// sampled outputs (creep's 1.7 Hz dynamics make that exact to < 1e-4).
 #pragma once
 #include <memory>
 #include <string>
@@ -24,6 +28,7 @@
 
 #include "afm/core/json.hpp"
 #include "afm/core/rng.hpp"
+#include "afm/physics/air_path.hpp"
 #include "afm/physics/creep.hpp"
 #include "afm/physics/effect.hpp"
 #include "afm/physics/plant.hpp"
@@ -53,6 +58,9 @@ struct ModalPlantParams {
   LtiCreepParams creep = LtiCreepParams::None();  // input-side creep (creep.hpp); none by default
   // Registered effects named by optional profile sections (effect.hpp); none by default.
   std::vector<EffectConfig> voltage_effects, sensor_effects;
+  // The PSD's view of the scanner out of contact (air_path.hpp); profile section "air", absent = none.
+  bool has_air = false;
+  AirPathParams air;
 
   double psd_V_per_m() const { return tf.gain / k_zp_m_per_V; }
   Status Validate() const;
@@ -90,7 +98,7 @@ class ModalPlant final : public Plant {
   ModalPlantParams p_;
   const Topography* topo_;
   double dt_;
-  signal::LtiStepper g_, lpx_, lpy_, noise_lp_;
+  signal::LtiStepper g_, lpx_, lpy_, noise_lp_, air_;
   LtiCreep creep_;
   std::vector<std::unique_ptr<Effect>> voltage_, sensor_;
   double noise_gain_ = 0.0;

@@ -14,6 +14,15 @@
 //      the control volts Vz after the DAC and the contact state) -> ADC (16 bit, +-10 V).
 //      The scanner model's eccentric Vz -> theta_y coupling (scanner.hpp) already puts the tube's
 //      bending into th_b; the bending_psd effect is an extra, separately sized path (default off).
+// Out of contact (thesis 2.3, 6.5 step 1: what the `air` procedure measures, scan/air_run.hpp)
+// this is the PSD's only view of the scanner: the free lever rides on the holder, so
+//   psd = S_psd (th_b + w'(x_s)),  w the lever's modes driven by its base motion u_b = -z and th_b
+// (the cantilever's state-space inputs kBaseDisplacement, kBaseRotation), in rad at the spot:
+// below the lever's 11.5 kHz it follows its base and the PSD reads th_b, whose first bending mode
+// (380 Hz, ScannerModal::ThesisDefault: -4 rad/m x z x share 0.9, thesis 3.3) is a peak of about
+// 582 V/rad x 4.7e-7 rad/V x 25 = 6.9 mV per control volt; the base-acceleration term rises as
+// f^2 towards the lever's resonance. The modal plant's reduced form of the same path is
+// air_path.hpp.
 // Indentation: delta = h(x, y) - gap0 - (u_b + x_p th_b + w(x_p)), w the deflection relative to
 // the base (positive away from the sample): the undeflected tip at Vz = 0 is gap0 above h = 0.
 //

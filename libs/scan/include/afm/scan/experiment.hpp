@@ -18,14 +18,18 @@
 namespace afm::scan {
 
 struct InjectionSpec {
-  std::string kind = "noise";  // "noise" (white Gaussian) | "multisine" (random-phase, log-spaced lines)
-  double amplitude_V = 0.02;   // noise: RMS; multisine: peak; (0, 2] control volts
-  double f_min_hz = 20;        // band of the multisine lines / of the reported FRF, > 0
-  double f_max_hz = 5000;      // < fs / 2
-  int lines = 80;              // multisine lines, [4, 2000]
-  double duration_s = 2.0;     // injection time, [0.05, 600] s
-  double settle_s = 0.05;      // hold with injection before recording starts, [0, 10] s
-  uint64_t seed = 1;           // phases / noise stream
+  // "noise" (white Gaussian) | "multisine" (random-phase, log-spaced lines) | "band_noise" (white
+  // Gaussian through a 4th-order Butterworth low-pass at f_max_hz: thesis 6.5 step 3's
+  // "band-limited white noise", which keeps a resonance above the band, e.g. a scanner's 4.6 kHz
+  // extension mode, from being driven)
+  std::string kind = "noise";
+  double amplitude_V = 0.02;  // noise, band_noise: RMS; multisine: peak; (0, 2] control volts
+  double f_min_hz = 20;       // band of the multisine lines / of the reported FRF, > 0
+  double f_max_hz = 5000;     // < fs / 2; band_noise: its cut-off
+  int lines = 80;             // multisine lines, [4, 2000]
+  double duration_s = 2.0;    // injection time, [0.05, 600] s
+  double settle_s = 0.05;     // hold with injection before recording starts, [0, 10] s
+  uint64_t seed = 1;          // phases / noise stream
   Status Validate(double fs_hz) const;
   // JSON: {"kind", "amplitude_V", "f_min_hz", "f_max_hz", "lines", "duration_s", "settle_s", "seed"}
   static Result<InjectionSpec> FromJson(const Json& j, const std::string& path);

@@ -15,7 +15,7 @@
 namespace afm::scan {
 
 // PlantRun's fields (idl/afm.idl): kind and mode are the IDL enums' values (PlantRunKind:
-// 0 PLANT_RUN_JOB, 1 PLANT_RUN_EXPERIMENT, 2 PLANT_RUN_APPROACH; RunClock: 0 default, 1 lockstep, 2 real time).
+// 0 PLANT_RUN_JOB, 1 PLANT_RUN_EXPERIMENT, 2 PLANT_RUN_APPROACH, 3 PLANT_RUN_AIR; RunClock: 0 default, 1 lockstep, 2 real time).
 struct PlantRunFields {
   std::string run_id;  // PlantRun.job_id: the run's id (afm-scan's run-<pid>-<n>, afm-tuner's request id)
   uint32_t kind = 0;

@@ -15,12 +15,13 @@
 
 namespace afm::scan {
 
-// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF, 2 TUNE_APPROACH, 3 TUNE_GAIN, 4 TUNE_RAOC.
+// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF, 2 TUNE_APPROACH, 3 TUNE_GAIN, 4 TUNE_RAOC, 5 TUNE_AIR.
 inline constexpr uint32_t kTuneDoctor = 0;
 inline constexpr uint32_t kTuneFrf = 1;
 inline constexpr uint32_t kTuneApproach = 2;
 inline constexpr uint32_t kTuneGain = 3;
 inline constexpr uint32_t kTuneRaoc = 4;
+inline constexpr uint32_t kTuneAir = 5;
 
 struct TuneRequestFields {
   std::string request_id;  // names the recording's folder <data>/recordings/<request_id>/
@@ -30,7 +31,7 @@ struct TuneRequestFields {
 
 // The request's document, or the refusal in this order: an unsafe request id ("request_id: ..."),
 // a document over 1 MiB / depth 64 or not JSON (kinds doctor and frf), an unknown kind
-// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC)").
+// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC, TUNE_AIR)").
 Result<Json> ReadTuneEnvelope(const TuneRequestFields& f);
 
 // What afm-plant is asked to run: the job and the injection as given (the plant reads them again).
