@@ -69,12 +69,15 @@ Result<AirRunResult> RunAirExperiment(SimSetup& s, const InjectionSpec& spec, In
   for (auto* v : {&rec.t_s, &rec.r_V, &rec.vz_V, &rec.psd_V, &rec.controller_V, &rec.x_m, &rec.y_m, &rec.z_m, &rec.force_N, &rec.lateral_V})
     v->reserve(n - skip);
   rec.contact.reserve(n - skip);
+  // The sample loop (every sample on the plant's clock): no allocation - the record's vectors are
+  // reserved above and a lost source is only flagged here, described after the loop.
+  bool lost = false;
   for (size_t k = 0; k < n && !stopped(); ++k) {
     double r = 0.0;
     if (src == nullptr) {
       r = wave[k];
     } else if (!src->Next(&r)) {
-      out.stop_reason = "injection lost: " + src->lost_reason();
+      lost = true;
       break;
     }
     step(out.vz_hold_V + r);
@@ -91,14 +94,16 @@ Result<AirRunResult> RunAirExperiment(SimSetup& s, const InjectionSpec& spec, In
     rec.lateral_V.push_back(o.lateral_psd_V);
     rec.contact.push_back(o.in_contact ? 1 : 0);
   }
-  if (out.stop_reason.empty() && stopped()) out.stop_reason = "stop requested";
+  if (lost)
+    out.stop_reason = "injection lost: " + src->lost_reason();
+  else if (stopped())
+    out.stop_reason = "stop requested";
   // Retract: back to the hold, then job.retract_nm further at the retract speed.
   const double kzp = plant.k_zp_m_per_V();
   const double target = std::max(-10.0, out.vz_hold_V - s.job.retract_m / kzp);
   const double dv = s.job.retract_speed_m_s / kzp * T;
-  double vz = in.vz_V;
   for (int k = 0; k < 64; ++k) step(out.vz_hold_V);
-  vz = out.vz_hold_V;
+  double vz = out.vz_hold_V;
   while (vz > target) {
     vz = std::max(target, vz - dv);
     step(vz);
