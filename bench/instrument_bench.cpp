@@ -2,6 +2,7 @@
 // afm-plant (it owns the plant and the ShmPlantLink) against real processes: iox-roudi (from
 // deploy/roudi.toml), afm-controller and afm-scan, started here and stopped at exit.
 //   BM_LockstepAcrossProcesses   closed-loop samples/s, thesis-rig + I, frames over shared memory
+//                                (this loop on CPU 0, afm-controller on CPU 1: LockstepPlacement)
 //   BM_LockstepInProcess         the same loop with the in-process link (the reference)
 //   BM_SampleRoundTrip*          one sample's round trip (Send + Receive), p50 / p99 in us
 //   BM_RealtimeAcrossProcesses   60 s paced at 60 kHz: achieved rate, overruns (count and % of the
@@ -17,6 +18,7 @@
 //                                cost (the sample plane stays plain shared memory)
 // Needs that no other RouDi runs on the machine (skips otherwise).
 #include <benchmark/benchmark.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/syscall.h>
 #include <sys/wait.h>
@@ -64,6 +66,45 @@ pid_t Spawn(const std::vector<std::string>& argv, const std::string& log,
   }
   return p;
 }
+
+// Lockstep placement (the BM_Lockstep*AcrossProcesses rows): this thread on CPU 0 and every
+// thread of the controller process on CPU 1 while the benchmark runs, the previous masks back
+// afterwards. Left to the scheduler, the two busy loops sometimes share a CPU for a while, and
+// the same binary measured 150 k to 530 k samples/s on an idle machine; pinned, the rows measure
+// the loop, and the --secure / plain ratio what security costs. No pinning on one CPU.
+class LockstepPlacement {
+ public:
+  explicit LockstepPlacement(pid_t controller) : controller_(controller) {
+    if (sched_getaffinity(0, sizeof self_, &self_) != 0 || CPU_COUNT(&self_) < 2 || !CPU_ISSET(0, &self_) || !CPU_ISSET(1, &self_)) return;
+    cpu_set_t c0, c1;
+    CPU_ZERO(&c0);
+    CPU_SET(0, &c0);
+    CPU_ZERO(&c1);
+    CPU_SET(1, &c1);
+    pinned_ = SetProcess(controller_, c1) && sched_setaffinity(0, sizeof c0, &c0) == 0;
+  }
+  ~LockstepPlacement() {
+    if (!pinned_) return;
+    sched_setaffinity(0, sizeof self_, &self_);
+    SetProcess(controller_, self_);
+  }
+  bool pinned() const { return pinned_; }
+
+ private:
+  // Every thread of pid (its /proc/<pid>/task entries).
+  static bool SetProcess(pid_t pid, const cpu_set_t& mask) {
+    std::error_code ec;
+    bool any = false;
+    for (const auto& t : std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task", ec)) {
+      const pid_t tid = static_cast<pid_t>(std::atol(t.path().filename().c_str()));
+      if (tid > 0 && sched_setaffinity(tid, sizeof mask, &mask) == 0) any = true;
+    }
+    return any;
+  }
+  pid_t controller_;
+  cpu_set_t self_{};
+  bool pinned_ = false;
+};
 
 // RouDi + afm-controller + afm-scan for the whole program; this process registers as "afm-bench".
 struct Instrument {
@@ -284,6 +325,7 @@ void BM_LockstepAcrossProcesses(benchmark::State& s) {
   transport::PlantLinkOptions o;
   auto link = transport::ShmPlantLink::Create("bench", o);
   if (!link.ok()) return s.SkipWithError(link.message().c_str());
+  const LockstepPlacement placement(in.pids[1]);
   loop::LoopState st;
   uint64_t total = 0, no_answer = 0;
   for (auto _ : s) {
@@ -292,6 +334,7 @@ void BM_LockstepAcrossProcesses(benchmark::State& s) {
   }
   s.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(total), benchmark::Counter::kIsRate);
   s.counters["no_answer"] = static_cast<double>(no_answer);
+  s.counters["pinned"] = placement.pinned() ? 1 : 0;
 }
 BENCHMARK(BM_LockstepAcrossProcesses)->Unit(benchmark::kMillisecond)->UseRealTime();
 
@@ -302,6 +345,7 @@ void BM_LockstepAcrossProcessesSecure(benchmark::State& s) {
   if (!in.Arm(Loop::Spec(), l.plant->sample_period_s(), "bench-lockstep-secure")) return s.SkipWithError("arm failed");
   auto link = transport::ShmPlantLink::Create("benchsec", transport::PlantLinkOptions{});
   if (!link.ok()) return s.SkipWithError(link.message().c_str());
+  const LockstepPlacement placement(in.pids[0]);  // the secure afm-controller
   loop::LoopState st;
   uint64_t total = 0, no_answer = 0;
   for (auto _ : s) {
@@ -310,6 +354,7 @@ void BM_LockstepAcrossProcessesSecure(benchmark::State& s) {
   }
   s.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(total), benchmark::Counter::kIsRate);
   s.counters["no_answer"] = static_cast<double>(no_answer);
+  s.counters["pinned"] = placement.pinned() ? 1 : 0;
 }
 BENCHMARK(BM_LockstepAcrossProcessesSecure)->Unit(benchmark::kMillisecond)->UseRealTime();
 
