@@ -9,10 +9,10 @@
 namespace afm_system {
 namespace {
 
-// A Cyclone DDS client submits at once after start (no wait for discovery), follows the status,
-// receives every ImageLine and the final JobResult: its files are the instrument's, bit for bit,
-// and afm sim's.
-TEST_F(Instrument, CycloneClientSubmitsAtOnceFollowsTheJobAndGetsItsImage) {
+// A Cyclone DDS client follows the status, receives every ImageLine (it submits once its
+// ImageLine reader has matched: lines are live, volatile data) and the final JobResult: its files
+// are the instrument's, bit for bit, and afm sim's. Submitting at once is the next test's.
+TEST_F(Instrument, CycloneClientFollowsTheJobAndGetsEveryImageLineAndItsFiles) {
   Up();
   const Cmd c = Sh(kBin + "/afm-cyclone-client " + kJobs + "/small-steps.json --id cyc --out " + dir_ + "/cyc --timeout 120");
   ASSERT_EQ(c.rc, 0) << c.out;
@@ -44,8 +44,9 @@ TEST_F(Instrument, CycloneClientSubmitsAtOnceFollowsTheJobAndGetsItsImage) {
   ExpectSameFiles(dir_ + "/data/jobs/cyclate", dir_ + "/cyclate");
 }
 
-// Ten Cyclone clients, each started and submitting at once, and the CLI's `afm submit` (which no
-// longer waits for discovery to settle) all get their ack and their job done.
+// Ten Cyclone clients, each started and submitting at once (--at-once), and the CLI's `afm submit`
+// (which no longer waits for discovery to settle) all get their ack, their job done and its
+// result (by query when the volatile result went before discovery).
 TEST_F(Instrument, ClientsThatSubmitAtOnceAfterStartAllGetTheirAck) {
   Up();
   std::vector<pid_t> kids;
@@ -57,7 +58,7 @@ TEST_F(Instrument, ClientsThatSubmitAtOnceAfterStartAllGetTheirAck) {
       freopen(log.c_str(), "a", stderr);
       const std::string id = "now" + std::to_string(i);
       execl((kBin + "/afm-cyclone-client").c_str(), "afm-cyclone-client", (kJobs + "/small-steps.json").c_str(), "--id", id.c_str(),
-            "--out", (dir_ + "/" + id).c_str(), "--timeout", "200", nullptr);
+            "--out", (dir_ + "/" + id).c_str(), "--timeout", "200", "--at-once", nullptr);
       _exit(127);
     }
     kids.push_back(p);
@@ -71,6 +72,7 @@ TEST_F(Instrument, ClientsThatSubmitAtOnceAfterStartAllGetTheirAck) {
     const std::string log = Slurp(dir_ + "/c" + std::to_string(i) + ".log");
     EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << log;
     EXPECT_TRUE(Has(log, "accepted after")) << log;
+    EXPECT_TRUE(Has(log, " done after ")) << log;
   }
 }
 
