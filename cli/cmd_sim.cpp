@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "afm/scan/auto_tune.hpp"
 #include "afm/scan/recorder.hpp"
 #include "afm/scan/sim.hpp"
 #include "command.hpp"
@@ -32,12 +33,31 @@ int Run(const std::vector<std::string>& argv) {
     std::cerr << "afm sim: refused: " << job.message() << "\n";
     return 1;
   }
+  const std::string out = a.get("out");
+  if (job->auto_tune.enabled) {
+    // Thesis 6.5 steps 2-5 first (the approach and the FRF experiment's files under out/auto_tune/),
+    // then the scan of the tuned job (auto_tune.json beside the images says what was applied).
+    if (auto st = afm::scan::Configure(*job); !st.ok()) {
+      std::cerr << "afm sim: refused: " << st.message() << "\n";
+      return 1;
+    }
+    if (!afm::cli::EnsureDir(out)) return 1;
+    auto tuned = afm::scan::AutoTuneInProcess(*job, out + "/auto_tune");
+    if (!tuned.ok()) {
+      std::cerr << "afm sim: " << tuned.message() << " (the probe is retracted)\n";
+      return 1;
+    }
+    const afm::Json& ap = tuned->auto_tune_report["applied"];
+    std::printf("afm sim: auto_tune (thesis 6.5): ki %.6g 1/s, speed %.4g um/s (range %.4g - %.4g um/s), %.1f s of experiments\n",
+                ap["ki_per_s"].get<double>(), ap["speed_um_s"].get<double>(), ap["v_min_um_s"].get<double>(),
+                ap["v_max_um_s"].get<double>(), tuned->auto_tune_report["procedure"].value("instrument_s", 0.0));
+    job = std::move(tuned);
+  }
   auto setup = afm::scan::Configure(*job);
   if (!setup.ok()) {
     std::cerr << "afm sim: refused: " << setup.message() << "\n";
     return 1;
   }
-  const std::string out = a.get("out");
   if (!afm::cli::EnsureDir(out)) return 1;
   const auto t0 = std::chrono::steady_clock::now();
   auto res = afm::scan::RunSim(*setup, job->record ? out + "/" + afm::scan::kRecordingRelPath : std::string());

@@ -39,6 +39,8 @@ struct ScanEndpoints {
   transport::Writer<msg::JobList> list;
   transport::Writer<msg::PlantRun> plant_run;
   transport::Writer<msg::PlantCancel> plant_cancel;
+  transport::Writer<msg::TuneRequest> tune;        // a job's auto_tune (tuning.hpp)
+  transport::Reader<msg::TuneResult> tune_result;  // its answer
   std::unique_ptr<transport::ShmRecordSubscriber> records;
   std::unique_ptr<transport::ShmPlanPublisher> plans;
 
@@ -61,6 +63,8 @@ struct ScanEndpoints {
     AFM_MAKE(list, MakeWriter, JobList, kJobList)
     AFM_MAKE(plant_run, MakeWriter, PlantRun, kPlantRun)
     AFM_MAKE(plant_cancel, MakeWriter, PlantCancel, kPlantCancel)
+    AFM_MAKE(tune, MakeWriter, TuneRequest, kTuneRequest)
+    AFM_MAKE(tune_result, MakeReader, TuneResult, kTuneResult)
 #undef AFM_MAKE
     auto sub = ShmRecordSubscriber::Create(n.instrument());
     if (!sub.ok()) return sub.status();

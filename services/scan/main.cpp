@@ -14,6 +14,7 @@
 #include "afm/jobs/queue.hpp"
 #include "afm/jobs/wire.hpp"
 #include "requests.hpp"
+#include "tuning.hpp"
 
 namespace {
 
@@ -159,6 +160,23 @@ class ScanService final : public afm::jobs::AttemptListener {
     *attempt_out = attempt;
     if (!begun.ok()) return interrupted(afm::jobs::Fault::kStorage, begun.message(), "");
     Update(afm::jobs::MarkEngaging);
+    std::string document = e.document;  // what afm-plant scans
+    if (job->auto_tune.enabled) {       // thesis 6.5 steps 2-5 first, by afm-tuner (tuning.hpp)
+      Update(afm::jobs::MarkTuning);
+      const std::string rid = "tune-" + id_.substr(0, 40) + "-" + std::to_string(attempt);
+      auto t = afm::services::RunAutoTune(
+          n_, io_, peers_, *job, rid, files_, {}, [this] { return queue_.cancel_requested(); },
+          [] { return afm::services::g_stop.load(); });
+      using K = afm::services::TuningOutcome::Kind;
+      if (t.kind == K::kStopped) return interrupted(afm::jobs::Fault::kScanRestarted, "afm-scan stopped during auto_tune", "");
+      if (t.kind == K::kCancelled) return Finish(JobState::kCancelled, t.reason), true;
+      if (t.kind == K::kFailed) return Finish(JobState::kFailed, t.reason), true;
+      *job = std::move(*t.job);
+      document = job->doc.dump();
+      AFM_LOG(kSvc, "%s: auto_tune: ki %.6g 1/s, speed %.4g um/s", id_.c_str(), job->auto_tune_report["applied"]["ki_per_s"].get<double>(),
+              job->auto_tune_report["applied"]["speed_um_s"].get<double>());
+      Update(afm::jobs::MarkTuned);
+    }
     // Each attempt is its own plant run (after a restart of afm-scan the plant may still be
     // finishing the previous attempt, whose status and samples must not be taken for this one).
     const std::string run_id = "run-" + std::to_string(getpid()) + "-" + std::to_string(++runs_);
@@ -171,7 +189,7 @@ class ScanService final : public afm::jobs::AttemptListener {
     if (resume)
       AFM_LOG(kSvc, "%s: attempt %d resumes at line %d of %d (lines before from attempt %d)", id_.c_str(), attempt, resume->from_line,
               job->scan.lines, resume->from_attempt);
-    io_.plant_run.Write(afm::services::PlantRunOf(n_, run_id, e.document, resume ? resume->from_line : 0));
+    io_.plant_run.Write(afm::services::PlantRunOf(n_, run_id, document, resume ? resume->from_line : 0));
     afm::jobs::Attempt a(*job, run_id, store_->JobDir(id_), policy_.options(), tr::kPlanWindow, this, NowS(),
                          {store_, id_, attempt, job->interruption == "resume", resume ? &*resume : nullptr});
     afm::services::DriveAttempt(n_, io_, peers_, a, run_id, o.block_wait_s, true, 1e300);

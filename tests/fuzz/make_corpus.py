@@ -58,6 +58,8 @@ for i, n in enumerate(hostile_names):
     put("job", "height-map-hostile-%02d.json" % i, c(with_(tiny, ["sample"], {"type": "height_map", "path": n, "x_size_um": 4, "y_size_um": 4})))
     put("job", "replay-hostile-%02d.json" % i, c({"schema": "afm-job/1", "replay": {"recording": n}}))
 put("job", "replay-rec.json", c({"schema": "afm-job/1", "replay": {"recording": F + "/rec.json"}, "seed": 1}))
+put("job", "valid-auto-tune.json", c(with_(tiny, ["auto_tune"], {"delta": 0.3, "speed_fraction": 0.4, "injection": {"duration_s": 4}})))
+put("job", "auto-tune-hostile.json", c(with_(tiny, ["auto_tune"], {"delta": 1e308, "speed": "NaN", "injection": {"f_max_hz": 1e999, "lines": -1}})))
 put("job", "unknown-controller.json", c(with_(tiny, ["controller"], {"name": "nope", "params": {}})))
 
 # --- profile: first line a name or path, the rest a profile document

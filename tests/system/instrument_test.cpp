@@ -656,6 +656,65 @@ TEST_F(Instrument, TuneAirFindsTheFirstBendingResonanceAsInProcess) {
   EXPECT_EQ(Sh(kBin + "/afm tune air --job " + dir_ + "/air.json --out " + dir_ + "/air3").rc, 0);
 }
 
+// A job with "auto_tune" (thesis 6.5 steps 2-5 before the scan): afm-scan asks afm-tuner for
+// TUNE_GAIN on the job's own document (approach and in-contact FRF through afm-plant), then scans
+// the tuned job - an I of the selected gain at half the selected v_max. Every file equals `afm
+// sim`'s of the same job (which tunes in one process) bit for bit, and auto_tune.json's "applied"
+// too (its "procedure" holds the instrument's paths and times). A stop reason of the procedure
+// ends the job failed with it; a cancel during the tuning ends the tuner's plant run, and the
+// instrument runs the next job.
+TEST_F(Instrument, AutoTuneJobTunesThenScansAsAfmSim) {
+  Up();
+  auto job = nlohmann::json::parse(Slurp(kJobs + "/small-steps.json"));
+  job["auto_tune"] = true;
+  std::ofstream(dir_ + "/at.json") << job.dump();
+  const Cmd s = Sh(kBin + "/afm submit " + dir_ + "/at.json --wait --quiet --id tuned --out " + dir_ + "/tuned");
+  ASSERT_EQ(s.rc, 0) << s.out;
+  const Cmd sim = Sh(kBin + "/afm sim --job " + dir_ + "/at.json --out " + dir_ + "/sp");
+  ASSERT_EQ(sim.rc, 0) << sim.out;
+  std::printf("%s", sim.out.c_str());
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(dir_ + "/sp")) {
+    const std::string name = e.path().filename().string();
+    if (!e.is_regular_file() || name == "auto_tune.json") continue;
+    ASSERT_TRUE(fs::exists(dir_ + "/tuned/" + name)) << name;
+    EXPECT_TRUE(Slurp(e.path().string()) == Slurp(dir_ + "/tuned/" + name)) << name << " differs";
+    ++n;
+  }
+  EXPECT_GE(n, 19);
+  auto at = nlohmann::json::parse(Slurp(dir_ + "/tuned/auto_tune.json"));
+  auto ap = nlohmann::json::parse(Slurp(dir_ + "/sp/auto_tune.json"));
+  EXPECT_EQ(at["schema"], "afm-auto-tune/1");
+  EXPECT_EQ(at["applied"], ap["applied"]);
+  EXPECT_EQ(at["procedure"]["selection"], ap["procedure"]["selection"]);
+  EXPECT_NEAR(at["procedure"]["frf"]["f_r1_hz"].get<double>(), 380, 0.02 * 380);  // thesis-rig's truth
+  EXPECT_EQ(nlohmann::json::parse(Slurp(dir_ + "/tuned/summary.json"))["contact_losses"].get<int>(), 0);
+  // A stop reason: the job's own injection too small to measure the FRF.
+  job["auto_tune"] = {{"injection", {{"amplitude_V", 1e-6}, {"duration_s", 0.5}}}};
+  std::ofstream(dir_ + "/low.json") << job.dump();
+  const Cmd low = Sh(kBin + "/afm submit " + dir_ + "/low.json --wait --quiet --id low --out " + dir_ + "/low");
+  EXPECT_NE(low.rc, 0) << low.out;
+  EXPECT_TRUE(Has(low.out, "auto_tune: SNR too low")) << low.out;
+  // A cancel while it tunes (a 60 s injection experiment).
+  job["auto_tune"] = {{"injection", {{"duration_s", 60}}}};
+  std::ofstream(dir_ + "/long.json") << job.dump();
+  ASSERT_EQ(Sh(kBin + "/afm submit " + dir_ + "/long.json --id longtune").rc, 0);
+  bool tuning = false;
+  for (int i = 0; i < 300 && !tuning; ++i) {
+    tuning = Has(Sh(kBin + "/afm status longtune").out, "auto_tune: measuring");
+    if (!tuning) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_TRUE(tuning);
+  std::this_thread::sleep_for(std::chrono::seconds(3));  // into the approach or the experiment
+  const auto t0 = std::chrono::steady_clock::now();
+  const Cmd c = Sh(kBin + "/afm cancel longtune");
+  EXPECT_EQ(c.rc, 0) << c.out;
+  EXPECT_TRUE(Has(c.out, "cancelled")) << c.out;
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 30);  // not the 60 s experiment
+  const Cmd next = Sh(kBin + "/afm submit " + kJobs + "/small-steps.json --wait --quiet --id afterTune --out " + dir_ + "/after");
+  EXPECT_EQ(next.rc, 0) << next.out;
+}
+
 // kill -9 of afm-tuner during an `afm tune frf` experiment: the client's request ends (exit 3,
 // "afm-tuner restarted" or "no heartbeat") within seconds; afm-plant, whose injection blocks stop,
 // ends the experiment with Z retracted (FAULT_INJECTION_LOST); the supervisor restarts the tuner

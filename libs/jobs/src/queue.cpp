@@ -20,6 +20,16 @@ void MarkRasterStarted(JobRecord& j) {
 
 void MarkRetracting(JobRecord& j) { j.state = JobState::kRetracting; }
 
+void MarkTuning(JobRecord& j) {
+  j.state = JobState::kEngaging;
+  j.reason = "auto_tune: measuring the instrument (approach, in-contact FRF; thesis 6.5)";
+}
+
+void MarkTuned(JobRecord& j) {
+  j.state = JobState::kEngaging;
+  j.reason.clear();
+}
+
 void MarkLineFinished(JobRecord& j, int line, int lines, double eta_s) {
   j.state = JobState::kScanning;
   j.line = line + 1;

@@ -14,13 +14,6 @@
 
 namespace afm::scan {
 
-Json GainProcedureInjection(const Json& injection) {
-  Json x = injection.is_object() ? injection : Json::object();
-  if (!x.contains("duration_s")) x["duration_s"] = 12.0;
-  if (!x.contains("f_max_hz")) x["f_max_hz"] = 10000.0;  // modes up to 10 kHz (a physical scanner's first may be its 4.6 kHz extension)
-  return x;
-}
-
 Result<ExperimentRecord> ReadExperimentRecord(const std::string& sidecar) {
   // Only the signals are read: the recording's nominal (the job's profile, physical ones too) is
   // replaced by a unit gain, which the doctor would need to be linear and this procedure ignores.
@@ -151,6 +144,69 @@ Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injecti
   if (!g.ok()) return g;
   g->instrument_s = ap->seconds + static_cast<double>(rec->sequence.samples) / rec->sample_rate_hz;
   return g;
+}
+
+Json AutoTuneExperimentJob(const Job& job) {
+  Json doc = job.doc;
+  if (doc.is_object()) doc.erase("auto_tune");
+  return doc;
+}
+
+Json AutoTuneGainRequest(const Job& job) {
+  Json req{{"job", AutoTuneExperimentJob(job)}, {"delta", job.auto_tune.delta}, {"setpoint", "job"}};
+  if (job.auto_tune.injection.is_object() && !job.auto_tune.injection.empty()) req["injection"] = job.auto_tune.injection;
+  return req;
+}
+
+Result<Job> TunedJob(const Job& job, const Json& gain_report, const PathPolicy* files) {
+  auto positive = [&](const char* k, double* out) {
+    const Json* v = gain_report.is_object() && gain_report.contains(k) ? &gain_report[k] : nullptr;
+    if (v == nullptr || !v->is_number() || !std::isfinite(v->get<double>()) || !(v->get<double>() > 0))
+      return Status::FailedPrecondition(std::string("auto_tune: the procedure's report has no finite positive ") + k);
+    *out = v->get<double>();
+    return Status::Ok();
+  };
+  double ki = 0, v_min = 0, v_max = 0;
+  AFM_RETURN_IF_ERROR(positive("ki_per_s", &ki));
+  AFM_RETURN_IF_ERROR(positive("v_min_um_s", &v_min));
+  AFM_RETURN_IF_ERROR(positive("v_max_um_s", &v_max));
+  const AutoTuneParams& p = job.auto_tune;
+  Json doc = AutoTuneExperimentJob(job);
+  doc["controller"] = Json{{"name", "i"}, {"params", {{"ki", ki}}}};
+  Json applied{{"controller", doc["controller"]},
+               {"ki_per_s", ki},
+               {"v_min_um_s", v_min},
+               {"v_max_um_s", v_max},
+               {"speed", p.tuned_speed ? "tuned" : "job"},
+               {"speed_fraction", p.speed_fraction}};
+  if (p.tuned_speed) {
+    if (v_min > v_max)
+      return Status::FailedPrecondition("auto_tune: no scan speed is both fast enough for the noise (v_min " + FormatNumber(v_min) +
+                                        " um/s, 6.26) and slow enough for the loop (v_max " + FormatNumber(v_max) +
+                                        " um/s, 6.25); raise the set-point or use auto_tune.speed \"job\"");
+    const double v = std::clamp(p.speed_fraction * v_max, v_min, v_max);
+    doc["scan"].erase("line_rate_hz");
+    doc["scan"]["speed_um_s"] = v;
+    applied["speed_um_s"] = v;
+  } else {
+    applied["speed_um_s"] = job.scan.trace_speed() * 1e6;
+  }
+  auto tuned = Job::FromJson(doc, "job", files);
+  if (!tuned.ok()) return tuned.status().WithPrefix("auto_tune: the tuned job");
+  tuned->auto_tune_report = Json{{"schema", "afm-auto-tune/1"}, {"applied", applied}, {"procedure", gain_report}};
+  return tuned;
+}
+
+Result<Job> AutoTuneInProcess(const Job& job, const std::string& dir) {
+  auto base = Job::FromJson(AutoTuneExperimentJob(job), "job");
+  if (!base.ok()) return base.status();
+  GainProcedureOptions o;
+  o.delta = job.auto_tune.delta;
+  auto g = RunGainProcedure(*base, job.auto_tune.injection, o, dir);
+  if (!g.ok()) return g.status().WithPrefix("auto_tune");
+  Json report = g->ToJson();
+  report["instrument_s"] = g->instrument_s;
+  return TunedJob(job, report);
 }
 
 }  // namespace afm::scan

@@ -15,6 +15,13 @@
 
 namespace afm::scan {
 
+Json GainProcedureInjection(const Json& injection) {
+  Json x = injection.is_object() ? injection : Json::object();
+  if (!x.contains("duration_s")) x["duration_s"] = 12.0;
+  if (!x.contains("f_max_hz")) x["f_max_hz"] = 10000.0;  // modes up to 10 kHz (a physical scanner's first may be its 4.6 kHz extension)
+  return x;
+}
+
 Status InjectionSpec::Validate(double fs) const {
   if (kind != "multisine" && kind != "noise" && kind != "band_noise")
     return Status::InvalidArgument("injection.kind: '" + kind + "' (allowed: multisine, noise, band_noise)");

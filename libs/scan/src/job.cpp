@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "afm/control/registry.hpp"
+#include "afm/scan/experiment.hpp"
 
 namespace afm::scan {
 
@@ -223,6 +224,40 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path, const PathPoli
     if (r.ok()) job.seed = s.get<uint64_t>();
   }
   job.interruption = r.choice_or("interruption", "restart", {"restart", "fail", "resume"});
+  if (r.has("auto_tune")) {
+    const Json& at = j["auto_tune"];
+    if (at.is_boolean()) {
+      job.auto_tune.enabled = r.boolean_or("auto_tune", false);
+    } else if (at.is_object()) {
+      r.object("auto_tune", false);
+      JsonReader ar(at, r.path_of("auto_tune"));
+      job.auto_tune.enabled = ar.boolean_or("enabled", true);
+      job.auto_tune.delta = ar.number_or("delta", 0.4, 0.001, 1.0);
+      // The smallest safe set-point of 6.5 (pull-off + 3 noise p-p) lies below the free baseline,
+      // where a job's set-point (psd_V > 0 above it) cannot be: it is reported, not applied.
+      ar.choice_or("setpoint", "job", {"job"});
+      job.auto_tune.tuned_speed = ar.choice_or("speed", "tuned", {"tuned", "job"}) == "tuned";
+      job.auto_tune.speed_fraction = ar.number_or("speed_fraction", 0.5, 1e-6, 1.0);
+      if (const Json* inj = ar.object("injection", false)) {
+        auto spec = InjectionSpec::FromJson(GainProcedureInjection(*inj), ar.path_of("injection"));
+        if (!spec.ok()) {
+          ar.merge(spec.status());
+        } else if (job.profile.kind == "modal" || job.profile.kind == "physical") {
+          const double fs = job.profile.kind == "modal" ? job.profile.modal.sample_rate_hz : job.profile.physical.sample_rate_hz;
+          if (auto st = spec->Validate(fs); !st.ok()) ar.merge(st.WithPrefix(r.path_of("auto_tune")));
+        }
+        job.auto_tune.injection = *inj;
+      }
+      ar.reject_unknown();
+      r.merge(ar.status());
+    } else {
+      r.fail("auto_tune", "expected a boolean or an object {\"delta\", \"speed\", \"speed_fraction\", \"injection\", \"enabled\"}");
+    }
+    if (job.auto_tune.enabled && job.interruption == "resume")
+      r.fail("interruption",
+             "\"resume\" is not possible with auto_tune (every attempt tunes again, and its lines would join those of another tuning; "
+             "allowed \"restart\", \"fail\")");
+  }
   if (job.interruption == "resume" && job.record)
     r.fail("interruption",
            "\"resume\" is not possible with options.record (a recording is one uninterrupted raster; allowed \"restart\", \"fail\")");

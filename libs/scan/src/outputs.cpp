@@ -37,6 +37,7 @@ Status WriteOutputs(const Job& job, const SimResult& r, const std::string& dir) 
       }
     }
   AFM_RETURN_IF_ERROR(WriteJsonFile(dir + "/summary.json", r.summary));
+  if (!job.auto_tune_report.is_null()) AFM_RETURN_IF_ERROR(WriteJsonFile(dir + "/auto_tune.json", job.auto_tune_report));
   AFM_RETURN_IF_ERROR(WriteNexus(dir + "/" + kNexusFileName, job, r));  // every channel in one NeXus/HDF5 file
   // Middle line profile: image (trace, retrace) against the truth.
   const Image& ht = r.images[kTrace][kHeightVz];

@@ -142,8 +142,9 @@ Grant GrantOf(const Identity& id) {
       g.publish.insert(g.publish.end(), {kArmAck, kSelectAck});
       g.subscribe.insert(g.subscribe.end(), {kArm, kSelect, kPlantStatus});
     } else if (id.name == "afm-scan") {
-      g.publish.insert(g.publish.end(), {kAck, kStatus, kImageLine, kResult, kList, kPlantRun, kPlantCancel});
-      g.subscribe.insert(g.subscribe.end(), {kSubmit, kCancel, kQuery, kPlantStatus});
+      // TuneRequest / TuneResult: a job's auto_tune asks afm-tuner (services/scan/tuning.hpp).
+      g.publish.insert(g.publish.end(), {kAck, kStatus, kImageLine, kResult, kList, kPlantRun, kPlantCancel, kTuneRequest});
+      g.subscribe.insert(g.subscribe.end(), {kSubmit, kCancel, kQuery, kPlantStatus, kTuneResult});
     } else if (id.name == "afm-tuner") {
       g.publish.insert(g.publish.end(), {kTuneResult, kPlantRun, kPlantCancel});
       g.subscribe.insert(g.subscribe.end(), {kTuneRequest, kPlantStatus});

@@ -38,6 +38,10 @@ namespace afm::jobs {
 void MarkEngaging(JobRecord& j);       // an attempt starts: kEngaging, progress 0
 void MarkRasterStarted(JobRecord& j);  // kScanning, line 0
 void MarkRetracting(JobRecord& j);     // kRetracting
+// The job's auto_tune runs (before its plant run; kEngaging): reason says so ("auto_tune: ..."),
+// and is cleared by MarkTuned when the tuned job starts.
+void MarkTuning(JobRecord& j);
+void MarkTuned(JobRecord& j);
 // Line `line` of `lines` finished: kScanning, line + 1 lines done, eta_s to the end of the raster.
 void MarkLineFinished(JobRecord& j, int line, int lines, double eta_s);
 // Waiting to run again (RetryWait::reason): kQueued.

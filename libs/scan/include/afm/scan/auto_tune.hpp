@@ -39,11 +39,7 @@ struct GainProcedureResult {
   Json ToJson() const;      // afm-gain/1 without the instrument's paths and times
 };
 
-// The default injection of the procedure: the FRF reported up to 10 kHz unless f_max_hz is given;
-// when the request gives no duration, 12 s, so that
-// Welch's automatic segments are 65536 samples (0.92 Hz at 60 kHz) with ~20 averages; the first
-// zero of a stiff contact is a notch 2 zeta f_z wide (17 Hz at zeta 0.02, 430 Hz).
-Json GainProcedureInjection(const Json& injection);
+// GainProcedureInjection (the procedure's default injection): experiment.hpp.
 
 // The injection experiment as afm-tuner reads it back from afm-plant's recording (r_V, vz_V,
 // psd_V at the recording's sample rate; the CSV holds 10 significant digits; the nominal model is
@@ -59,5 +55,32 @@ Result<GainProcedureResult> SelectFromMeasurements(const tune::ForceCurveAnalysi
 // dir/frf and read back) each on a plant configured afresh from the job, as afm-plant runs them
 // and afm-tuner reads them: the instrument's numbers equal these bit for bit (lockstep).
 Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injection, const GainProcedureOptions& o, const std::string& dir);
+
+// ---- A job's "auto_tune" (Job::auto_tune; docs/job-schema.md) ------------------------------------
+// The networked instrument: afm-scan asks afm-tuner for TUNE_GAIN with AutoTuneGainRequest(job)
+// and scans TunedJob(job, the report); `afm sim`: AutoTuneInProcess. Both scan the same tuned job,
+// so that the two images are equal bit for bit (the report's numbers survive JSON exactly).
+
+// The job's own document without "auto_tune": what the tuning's experiments run.
+Json AutoTuneExperimentJob(const Job& job);
+// TUNE_GAIN's request document (tune_request.hpp ReadGainRequest) for the job's auto_tune.
+Json AutoTuneGainRequest(const Job& job);
+
+// The job scanned after the tuning, from the procedure's report (afm-gain/1: ki_per_s, v_min_um_s,
+// v_max_um_s; every other field is kept as provenance): the job's document without "auto_tune",
+// its controller {"name": "i", "params": {"ki": ki_per_s}} (the job's creep compensation and
+// feedforward wrap it as before), with auto_tune.speed "tuned" scan.speed_um_s = clamp(speed_fraction
+// v_max, v_min, v_max) (line_rate_hz removed), the set-point the job's. Refused (FailedPrecondition,
+// "auto_tune: ...") when the report lacks a finite positive gain or speed, or v_min > v_max (no
+// speed is both slow enough for the loop and fast enough for its noise: 6.25, 6.26). The job's
+// auto_tune_report: {"schema": "afm-auto-tune/1", "applied": {"controller", "ki_per_s",
+// "speed_um_s", "v_min_um_s", "v_max_um_s", "speed" ("tuned" | "job"), "speed_fraction"},
+// "procedure": report}. files: as Job::FromJson.
+Result<Job> TunedJob(const Job& job, const Json& gain_report, const PathPolicy* files = nullptr);
+
+// In one process (`afm sim`): RunGainProcedure(the experiment job, auto_tune.injection, delta)
+// with its files under dir (the approach curve, frf/recording.json), then TunedJob on its
+// ToJson(). The report also has "instrument_s", the experiments' instrument time.
+Result<Job> AutoTuneInProcess(const Job& job, const std::string& dir);
 
 }  // namespace afm::scan

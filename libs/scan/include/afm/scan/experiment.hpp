@@ -35,6 +35,12 @@ struct InjectionSpec {
   static Result<InjectionSpec> FromJson(const Json& j, const std::string& path);
 };
 
+// The default injection of the gain procedure (auto_tune.hpp; a job's auto_tune.injection): the
+// FRF reported up to 10 kHz unless f_max_hz is given; when the request gives no duration, 12 s, so
+// that Welch's automatic segments are 65536 samples (0.92 Hz at 60 kHz) with ~20 averages; the
+// first zero of a stiff contact is a notch 2 zeta f_z wide (17 Hz at zeta 0.02, 430 Hz).
+Json GainProcedureInjection(const Json& injection);
+
 // The perturbation, one value per sample (deterministic for the spec).
 std::vector<double> InjectionWaveform(const InjectionSpec& s, double fs_hz);
 

@@ -26,6 +26,18 @@ struct SetpointSpec {
   double value = 0.1;  // deflection signal above the free baseline (V), or force (N)
 };
 
+// A job's "auto_tune" (docs/job-schema.md; the procedure and the tuned job: auto_tune.hpp): true or
+// {"enabled"?, "delta"?, "speed"?, "speed_fraction"?, "injection"?}. Before the scan, the thesis's
+// 6.5 steps 2-5 run with the job's own controller holding contact during the FRF experiment; the
+// scan then runs an I controller of the selected gain at the selected speed.
+struct AutoTuneParams {
+  bool enabled = false;
+  double delta = 0.4;               // |Su| bound of 6.5 step 4, (0.001, 1]
+  bool tuned_speed = true;          // "speed": "tuned" (default) | "job" (the job's own speed)
+  double speed_fraction = 0.5;      // tuned speed = clamp(speed_fraction v_max, v_min, v_max), (0, 1]
+  Json injection = Json::object();  // the FRF experiment's InjectionSpec (auto_tune.hpp's defaults)
+};
+
 struct Job {
   std::string profile_name;
   physics::Profile profile;
@@ -55,7 +67,11 @@ struct Job {
   // finished (re-engaged at that line; not with options.record or a replay). `afm sim` runs in one
   // process and is never interrupted: the field does not change its result.
   std::string interruption = "restart";
-  Json doc;  // the document as given
+  AutoTuneParams auto_tune;
+  // Set on the job a tuning produced (scan::TunedJob): written as auto_tune.json beside the
+  // images by WriteOutputs ("afm-auto-tune/1": what was applied and the procedure's report).
+  Json auto_tune_report;
+  Json doc;  // the document as given (a tuned job: the document that was scanned)
 
   // The registry spec actually run: creep_comp(feedforward(controller)) as enabled.
   Json EffectiveControllerSpec() const;
