@@ -48,7 +48,8 @@ int Tune(const std::vector<std::string>& argv) {
                    "INJ.json] [--delta D] [--setpoint job|smallest] | "
                    "raoc --job JOB.json [--injection INJ.json] [--min-gain-margin-db G] | "
                    "approach --file CURVE | gain --frf FRF.csv ... (files: afm tune approach|gain "
-                   "--help) | frf --job JOB.json [--injection INJ.json] [--out DIR] | doctor (--recording PATH | --job JOB.json "
+                   "--help) | frf --job JOB.json [--injection INJ.json] [--open-loop [--open-loop-options O.json]] [--out DIR] | doctor "
+                   "(--recording PATH | --job JOB.json "
                    "[--injection INJ.json]) [--nominal NOM.json]");
   a.opt("job", "",
         "air: the instrument, sample and engage start (the probe is held there, retracted) (afm-job/1); "
@@ -63,6 +64,11 @@ int Tune(const std::vector<std::string>& argv) {
       .opt("nominal", "", "doctor: nominal model JSON file (the forms of afm-recording/1's nominal); default the recording's")
       .opt("delta", "0.4", "gain: the |Su| bound delta, (0, 1]")
       .opt("setpoint", "job", "gain: job (the job's set-point) or smallest (pull-off + 3 noise p-p)")
+      .flag("open-loop",
+            "frf: thesis 6.5 step 3 - the approach, then open-loop injection experiments at the set-point (an I of gain 0 holds Vz), the "
+            "perturbation sized from the approach, averages added until coherence and random error pass; the first resonance and zero")
+      .opt("open-loop-options", "",
+           "frf --open-loop: JSON file {deflection_fraction, min_coherence, max_random_error, max_rounds, first_duration_s}")
       .opt("min-gain-margin-db", "6", "raoc: the gain margin the design's frozen loop must keep on the measured FRF, [0, 40] dB")
       .opt("out", "out/tune", "directory for report.json (and frf.csv, frf.svg)")
       .opt("timeout", "900", "seconds to wait for the answer, [1, 86400]");
@@ -94,6 +100,14 @@ int Tune(const std::vector<std::string>& argv) {
     }
     if (!read("job", "job")) return 2;
     if (tune_kind != afm::msg::TUNE_APPROACH && !read("injection", "injection")) return 2;
+    if (a.has("open-loop") || !a.get("open-loop-options").empty()) {
+      if (tune_kind != afm::msg::TUNE_FRF) {
+        std::cerr << "afm tune " << kind << ": --open-loop and --open-loop-options are options of frf\n";
+        return 2;
+      }
+      req["open_loop"] = true;
+      if (!read("open-loop-options", "open_loop_options")) return 2;
+    }
     if (gain_like) {
       double delta = 0.4;
       if (!a.number_ok("delta", delta, 1e-3, 1)) return 2;
@@ -237,9 +251,24 @@ int Tune(const std::vector<std::string>& argv) {
         p3.series.push_back({"r -> psd", fh, coh, "#2ca02c"});
         fig.panels = {p1, p2, p3};
         afm::WriteSvg(out + "/frf.svg", fig);
-        std::printf("  recording  %s (%llu samples)\n  frf        %s/frf.csv, %s/frf.svg (%zu bins, engage DC gain %.4f V/V)\n",
-                    rep.value("recording", std::string()).c_str(), (unsigned long long)rep.value("samples", 0ull), out.c_str(), out.c_str(),
-                    fh.size(), rep.value("engage_dc_gain_V_per_V", 0.0));
+        if (rep.value("schema", std::string()) == "afm-open-loop-frf/1")
+          std::printf("  recording  %s (the passing round's)\n  frf        %s/frf.csv, %s/frf.svg (%zu bins)\n",
+                      rep.value("recording", std::string()).c_str(), out.c_str(), out.c_str(), fh.size());
+        else
+          std::printf("  recording  %s (%llu samples)\n  frf        %s/frf.csv, %s/frf.svg (%zu bins, engage DC gain %.4f V/V)\n",
+                      rep.value("recording", std::string()).c_str(), (unsigned long long)rep.value("samples", 0ull), out.c_str(),
+                      out.c_str(), fh.size(), rep.value("engage_dc_gain_V_per_V", 0.0));
+      }
+      if (tune_kind == afm::msg::TUNE_FRF && rep.value("schema", std::string()) == "afm-open-loop-frf/1") {
+        auto num = [&](const Json& j, const char* k) { return j.contains(k) && j[k].is_number() ? j[k].get<double>() : std::nan(""); };
+        const Json rounds = rep.value("rounds", Json::array());
+        const Json last = rounds.empty() ? Json::object() : rounds.back();
+        std::printf(
+            "  open loop: %zu round(s), last %.3g s (%d averages): median coherence %.3f, random error %.3f; perturbation %.4g V RMS\n"
+            "  first resonance %.1f Hz, zero %.1f Hz; %.1f s of instrument time\n",
+            rounds.size(), num(last, "duration_s"), static_cast<int>(num(last, "segments")), num(last, "coherence_median_below_2khz"),
+            num(last, "random_error_median_below_2khz"), num(rep.value("injection", Json::object()), "amplitude_V"), num(rep, "f_r1_hz"),
+            num(rep, "f_z1_hz"), num(rep, "instrument_s"));
       }
       if (tune_kind == afm::msg::TUNE_GAIN) {
         auto num = [&](const Json& j, const char* k) { return j.contains(k) && j[k].is_number() ? j[k].get<double>() : std::nan(""); };

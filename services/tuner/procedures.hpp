@@ -13,6 +13,7 @@
 #include "afm/recording/recording.hpp"
 #include "afm/scan/air_run.hpp"
 #include "afm/scan/auto_tune.hpp"
+#include "afm/scan/open_loop_frf.hpp"
 #include "afm/scan/raoc_procedure.hpp"
 #include "afm/scan/tune_request.hpp"
 #include "afm/transport/messages.hpp"
@@ -99,11 +100,31 @@ inline afm::Result<afm::Json> RunExperiment(afm::transport::DdsNode& n, PlantPor
   return out;
 }
 
+inline afm::Result<afm::Json> OpenLoopFrf(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
+                                          const afm::Json& options, const std::string& id, const afm::PathPolicy& files);
+
+// An injection experiment's record from afm-plant's result ({"recording": sidecar inside the data
+// folder, "sequence"}), read back as scan::RunGainProcedure reads its own.
+inline afm::Result<afm::scan::ExperimentRecord> ReadPlantExperiment(const afm::Json& res, const afm::PathPolicy& files) {
+  using namespace afm;
+  auto allowed = files.ResolveFile(res.value("recording", std::string()), "afm-plant result.recording");
+  if (!allowed.ok()) return allowed.status();
+  auto er = scan::ReadExperimentRecord(*allowed);
+  if (!er.ok()) return er.status();
+  auto seq = scan::SequenceResult::FromJson(res.contains("sequence") ? res["sequence"] : Json());
+  if (!seq.ok()) return seq.status().WithPrefix("afm-plant result.sequence");
+  er->sequence = std::move(*seq);
+  return er;
+}
+
 inline afm::Result<afm::Json> Frf(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
                                   const afm::PathPolicy& files) {
   using namespace afm;
-  auto x = scan::ReadFrfRequest(req);
+  bool open_loop = false;
+  Json options;
+  auto x = scan::ReadFrfRequest(req, &open_loop, &options);
   if (!x.ok()) return x.status();
+  if (open_loop) return OpenLoopFrf(n, p, *x, options, id, files);
   scan::InjectionSpec spec;
   auto res = RunExperiment(n, p, *x, "request", id, files, &spec);
   if (!res.ok()) return res.status();
@@ -211,13 +232,8 @@ inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, Pla
   auto res = RunExperiment(n, p, x, "request", id, files, &spec);
   if (!res.ok()) return res.status().WithPrefix("frf");
   const std::string sidecar = res->at("recording").get<std::string>();
-  auto allowed = files.ResolveFile(sidecar, "afm-plant result.recording");
-  if (!allowed.ok()) return allowed.status();
-  auto er = scan::ReadExperimentRecord(*allowed);
+  auto er = ReadPlantExperiment(*res, files);
   if (!er.ok()) return er.status();
-  auto seq = scan::SequenceResult::FromJson((*res)["sequence"]);
-  if (!seq.ok()) return seq.status().WithPrefix("afm-plant result.sequence");
-  er->sequence = std::move(*seq);
   scan::GainProcedureOptions o;
   o.delta = g->delta;
   o.smallest_setpoint = g->smallest_setpoint;
@@ -231,6 +247,46 @@ inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, Pla
   m.extra["instrument_s"] = (*ap)["instrument_s"].get<double>() + static_cast<double>(er->sequence.samples) / er->sample_rate_hz;
   m.extra["wall_s"] = services::NowS() - t0;
   return m;
+}
+
+// TUNE_FRF with "open_loop": true (thesis 6.5 step 3; scan/open_loop_frf.hpp): the approach (as
+// TUNE_APPROACH), then rounds of open-loop injection experiments (plant runs <id>-r<k>, the job's
+// controller replaced by an I of gain 0 that holds Vz) sized from it, each read back from
+// afm-plant's recording and judged by scan::OpenLoopFrfFromApproach exactly as
+// scan::RunOpenLoopFrf does in one process (afm-open-loop-frf/1 with the recordings' paths).
+inline afm::Result<afm::Json> OpenLoopFrf(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
+                                          const afm::Json& options, const std::string& id, const afm::PathPolicy& files) {
+  using namespace afm;
+  auto o = scan::OpenLoopFrfOptions::FromJson(options, "request.open_loop_options");
+  if (!o.ok()) return o.status();
+  if (std::string why; !o->IsValid(&why)) return Status::InvalidArgument("request.open_loop_options." + why);
+  auto job = scan::Job::FromJson(x.job, "request.job", &files);
+  if (!job.ok()) return job.status();
+  const double t0 = services::NowS();
+  auto ap = Approach(n, p, Json{{"job", x.job}}, id.substr(0, 60) + "-a", files);
+  if (!ap.ok()) return ap.status().WithPrefix("approach");
+  auto curve = tune::ReadForceCurveFile((*ap)["curve"].get<std::string>());
+  if (!curve.ok()) return curve.status();
+  auto a = tune::AnalyzeForceCurve(*curve);
+  if (!a.ok()) return a.status();
+  Json recordings = Json::array();
+  auto run_round = [&](const Json& xjob, const Json& inj, int round) -> Result<scan::ExperimentRecord> {
+    scan::InjectionSpec spec;
+    auto res = RunExperiment(n, p, {xjob, inj}, "request", id.substr(0, 56) + "-r" + std::to_string(round), files, &spec);
+    if (!res.ok()) return res.status();
+    auto er = ReadPlantExperiment(*res, files);
+    if (er.ok()) recordings.push_back(res->value("recording", std::string()));
+    return er;
+  };
+  auto r = scan::OpenLoopFrfFromApproach(*a, (*ap)["instrument_s"].get<double>(), *job, x.injection, *o, run_round);
+  if (!r.ok()) return r.status();
+  Json out = r->ToJson();
+  out["curve"] = (*ap)["curve"];
+  out["recordings"] = recordings;
+  out["recording"] = recordings.empty() ? Json("") : recordings.back();
+  out["instrument_s"] = r->instrument_s;
+  out["wall_s"] = services::NowS() - t0;
+  return out;
 }
 
 inline afm::Result<afm::Json> Gain(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,

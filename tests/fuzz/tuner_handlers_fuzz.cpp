@@ -46,8 +46,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       auto job = afm::scan::ReadApproachRequest(*doc);
       if (!job.ok()) continue;
       (void)afm::scan::Job::FromJson(*job, "request.job", &files);
-    } else {  // TUNE_FRF and TUNE_AIR: the same document {"job", "injection"?}
-      auto x = afm::scan::ReadFrfRequest(*doc);
+    } else {  // TUNE_FRF ({"job", "injection"?, "open_loop"?, "open_loop_options"?}) and TUNE_AIR ({"job", "injection"?})
+      bool open_loop = false;
+      afm::Json options;
+      auto x = t.kind == afm::scan::kTuneFrf ? afm::scan::ReadFrfRequest(*doc, &open_loop, &options) : afm::scan::ReadFrfRequest(*doc);
       if (!x.ok()) continue;
       (void)afm::scan::ReadExperimentPlan(*x, "request", files);
     }

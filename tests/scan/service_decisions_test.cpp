@@ -64,6 +64,21 @@ TEST(TuneRequest, TheEnvelopeRefusesTheIdTheKindAndTheDocumentInThatOrder) {
   EXPECT_EQ(x->injection, Json::object());
   EXPECT_NE(ReadFrfRequest(Json{{"job", Json::object()}, {"extra", 1}}).message().find("request.extra"), std::string::npos);
   EXPECT_FALSE(ReadFrfRequest(Json::array()).ok());
+  // TUNE_FRF's open-loop fields (thesis 6.5 step 3); TUNE_AIR's document does not have them.
+  bool open_loop = false;
+  Json options;
+  ASSERT_TRUE(
+      ReadFrfRequest(Json{{"job", Json::object()}, {"open_loop", true}, {"open_loop_options", {{"max_rounds", 2}}}}, &open_loop, &options)
+          .ok());
+  EXPECT_TRUE(open_loop);
+  EXPECT_EQ(options, (Json{{"max_rounds", 2}}));
+  EXPECT_NE(ReadFrfRequest(Json{{"job", Json::object()}, {"open_loop", "yes"}}, &open_loop, &options).message().find("request.open_loop"),
+            std::string::npos);
+  EXPECT_NE(ReadFrfRequest(Json{{"job", Json::object()}, {"open_loop_options", Json::object()}}, &open_loop, &options)
+                .message()
+                .find("request.open_loop_options: needs"),
+            std::string::npos);
+  EXPECT_NE(ReadFrfRequest(Json{{"job", Json::object()}, {"open_loop", true}}).message().find("request.open_loop"), std::string::npos);
   const auto plan =
       ReadExperimentPlan({Json{{"schema", "afm-job/1"}}, Json::object()}, "request", PathPolicy::Make({"/nonexistent"}, "/tmp"));
   EXPECT_NE(plan.message().find("request.job."), std::string::npos) << plan.message();

@@ -33,6 +33,7 @@
 #include "afm/scan/approach_run.hpp"
 #include "afm/scan/auto_tune.hpp"
 #include "afm/scan/job.hpp"
+#include "afm/scan/open_loop_frf.hpp"
 #include "afm/scan/raoc_procedure.hpp"
 #include "afm/scan/sim.hpp"
 #include "afm/signal/lti.hpp"
@@ -654,6 +655,35 @@ TEST_F(Instrument, TuneAirFindsTheFirstBendingResonanceAsInProcess) {
   EXPECT_TRUE(Has(c.out, "contact detected")) << c.out;
   EXPECT_TRUE(Has(c.out, "the probe is retracted")) << c.out;
   EXPECT_EQ(Sh(kBin + "/afm tune air --job " + dir_ + "/air.json --out " + dir_ + "/air3").rc, 0);
+}
+
+// Thesis 6.5 step 3 on the instrument (`afm tune frf --open-loop`): afm-tuner has afm-plant run the
+// approach, then open-loop injection experiments sized from it (an I of gain 0 holds Vz) until
+// the averages pass; the first resonance and zero within 2 % / 5 % of thesis-rig's truth (known
+// to the test only), and every number equal to scan::RunOpenLoopFrf's in this process.
+TEST_F(Instrument, TuneFrfOpenLoopMeasuresThePlantAsInProcess) {
+  Up();
+  const Cmd t = Sh(kBin + "/afm tune frf --open-loop --job " + kJobs + "/small-steps.json --out " + dir_ + "/ol");
+  ASSERT_EQ(t.rc, 0) << t.out;
+  std::printf("%s", t.out.c_str());
+  auto rep = nlohmann::json::parse(Slurp(dir_ + "/ol/report.json"));
+  EXPECT_EQ(rep["schema"], "afm-open-loop-frf/1");
+  EXPECT_NEAR(rep["f_r1_hz"].get<double>(), 380, 0.02 * 380);
+  EXPECT_NEAR(rep["f_z1_hz"].get<double>(), 430, 0.05 * 430);
+  EXPECT_TRUE(fs::exists(dir_ + "/ol/frf.csv"));
+  auto job = afm::scan::Job::Load(kJobs + "/small-steps.json");
+  ASSERT_TRUE(job.ok());
+  auto inproc = afm::scan::RunOpenLoopFrf(*job, nlohmann::json::object(), {}, dir_ + "/inproc-ol");
+  ASSERT_TRUE(inproc.ok()) << inproc.message();
+  const nlohmann::json ij = inproc->ToJson();
+  for (const char* k : {"modes", "rounds", "injection", "frf", "approach", "margin_V"}) EXPECT_EQ(ij[k], rep[k]) << k;
+  EXPECT_EQ(ij["setpoint_defl_V"], rep["setpoint_defl_V"]);
+  // Hostile options are refused before anything runs, naming the field and its range.
+  std::ofstream(dir_ + "/bad.json") << nlohmann::json{{"max_rounds", 1e9}}.dump();
+  const Cmd bad = Sh(kBin + "/afm tune frf --open-loop --open-loop-options " + dir_ + "/bad.json --job " + kJobs +
+                     "/small-steps.json --out " + dir_ + "/bad");
+  EXPECT_EQ(bad.rc, 1) << bad.out;
+  EXPECT_TRUE(Has(bad.out, "request.open_loop_options.max_rounds")) << bad.out;
 }
 
 // A job with "auto_tune" (thesis 6.5 steps 2-5 before the scan): afm-scan asks afm-tuner for

@@ -55,15 +55,7 @@ Result<GainProcedureResult> SelectFromMeasurements(const tune::ForceCurveAnalysi
     return Status::FailedPrecondition("SNR too low: the median coherence of perturbation and PSD below 2 kHz is " +
                                       FormatFixed(g.coherence_median, 3) +
                                       " (needs 0.8; raise injection.amplitude_V or injection.duration_s); the probe is retracted");
-  control::Frf frf;
-  if (!g.frf.f_hz.empty() && g.frf.f_hz.front() > 1.0) {
-    frf.f_hz.push_back(1.0);
-    frf.h.push_back(approach.slope);
-  }
-  for (size_t i = 0; i < g.frf.f_hz.size(); ++i) {
-    frf.f_hz.push_back(g.frf.f_hz[i]);
-    frf.h.push_back(std::polar(g.frf.mag[i], g.frf.phase_deg[i] * 3.14159265358979323846 / 180.0));
-  }
+  control::Frf frf = FrfWithDcGain(g.frf, approach.slope);
   auto modes = tune::FindFirstModes(frf);
   if (!modes.ok()) return modes.status().WithPrefix("frf");
   g.modes = *modes;
@@ -119,7 +111,20 @@ Json GainProcedureResult::ToJson() const {
   return j;
 }
 
-Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injection, const GainProcedureOptions& o, const std::string& dir) {
+control::Frf FrfWithDcGain(const MeasuredFrf& m, double dc_gain_V_per_V) {
+  control::Frf frf;
+  if (!m.f_hz.empty() && m.f_hz.front() > 1.0) {
+    frf.f_hz.push_back(1.0);
+    frf.h.push_back(dc_gain_V_per_V);
+  }
+  for (size_t i = 0; i < m.f_hz.size(); ++i) {
+    frf.f_hz.push_back(m.f_hz[i]);
+    frf.h.push_back(std::polar(m.mag[i], m.phase_deg[i] * 3.14159265358979323846 / 180.0));
+  }
+  return frf;
+}
+
+Result<MeasuredApproach> MeasureApproach(const Job& job, const std::string& dir) {
   auto s1 = Configure(job);
   if (!s1.ok()) return s1.status();
   auto ap = RunApproachCurve(*s1, dir);
@@ -129,6 +134,13 @@ Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injecti
   if (!curve.ok()) return curve.status();
   auto a = tune::AnalyzeForceCurve(*curve);
   if (!a.ok()) return a.status().WithPrefix("approach");
+  return MeasuredApproach{*a, ap->seconds};
+}
+
+Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injection, const GainProcedureOptions& o, const std::string& dir) {
+  auto m = MeasureApproach(job, dir);
+  if (!m.ok()) return m.status();
+  const tune::ForceCurveAnalysis* a = &m->analysis;
   auto spec = InjectionSpec::FromJson(GainProcedureInjection(injection), "injection");
   if (!spec.ok()) return spec.status();
   auto s2 = Configure(job);
@@ -142,7 +154,7 @@ Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injecti
   er->sequence = rec->sequence;
   auto g = SelectFromMeasurements(*a, *er, *spec, job, o);
   if (!g.ok()) return g;
-  g->instrument_s = ap->seconds + static_cast<double>(rec->sequence.samples) / rec->sample_rate_hz;
+  g->instrument_s = m->seconds + static_cast<double>(rec->sequence.samples) / rec->sample_rate_hz;
   return g;
 }
 

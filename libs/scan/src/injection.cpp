@@ -203,11 +203,12 @@ Result<ExperimentRecord> RunInjectionExperiment(SimSetup& s, const InjectionSpec
   return rec;
 }
 
-MeasuredFrf FrfFromInjection(const ExperimentRecord& rec, double f_min_hz, double f_max_hz) {
+MeasuredFrf FrfFromInjection(const ExperimentRecord& rec, double f_min_hz, double f_max_hz, int segment_length) {
   MeasuredFrf out;
   const size_t n = rec.r_V.size();
   if (n < 64) return out;
   signal::WelchOptions wo;
+  wo.segment_length = segment_length;
   const signal::FrfEstimate hy = signal::EstimateFrf(rec.r_V.data(), rec.psd_V.data(), n, rec.sample_rate_hz, wo);
   const signal::FrfEstimate hu = signal::EstimateFrf(rec.r_V.data(), rec.vz_V.data(), n, rec.sample_rate_hz, wo);
   out.segments = hy.segments;

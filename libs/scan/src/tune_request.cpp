@@ -15,11 +15,17 @@ Result<Json> ReadTuneEnvelope(const TuneRequestFields& f) {
   return ParseJsonText(f.request_json, kJobJsonLimits, "request_json");
 }
 
-Result<ExperimentFields> ReadFrfRequest(const Json& req) {
+Result<ExperimentFields> ReadFrfRequest(const Json& req, bool* open_loop, Json* open_loop_options) {
   if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
   JsonReader r(req, "request");
   const Json* job = r.object("job", true);
   const Json* inj = r.object("injection", false);
+  if (open_loop != nullptr) {
+    *open_loop = r.boolean_or("open_loop", false);
+    const Json* oo = r.object("open_loop_options", false);
+    if (open_loop_options != nullptr) *open_loop_options = oo ? *oo : Json::object();
+    if (oo && !*open_loop) r.fail("open_loop_options", "needs \"open_loop\": true");
+  }
   r.reject_unknown();
   if (!r.ok()) return r.status();
   ExperimentFields x;

@@ -50,6 +50,20 @@ Result<ExperimentRecord> ReadExperimentRecord(const std::string& sidecar);
 Result<GainProcedureResult> SelectFromMeasurements(const tune::ForceCurveAnalysis& approach, const ExperimentRecord& frf_experiment,
                                                    const InjectionSpec& spec, const Job& job, const GainProcedureOptions& o);
 
+// Step 2 in this process: RunApproachCurve on a plant configured afresh from the job (its
+// force_curves.csv under dir), read back and analysed ("approach: ..." refusals); seconds: its
+// instrument time.
+struct MeasuredApproach {
+  tune::ForceCurveAnalysis analysis;
+  double seconds = 0;
+};
+Result<MeasuredApproach> MeasureApproach(const Job& job, const std::string& dir);
+
+// A measured FRF as the mode finder and the bisection read it: below its first bin (when above
+// 1 Hz) the approach's DC gain at 1 Hz (thesis 6.5: "the estimate of the DC gain obtained for the
+// FRF may be corrected using the estimate from the pull-off experiment").
+control::Frf FrfWithDcGain(const MeasuredFrf& m, double dc_gain_V_per_V);
+
 // The whole procedure in this process: the approach (RunApproachCurve, its file under dir) and
 // the injection experiment (RunInjectionExperiment with the job's controller, recorded under
 // dir/frf and read back) each on a plant configured afresh from the job, as afm-plant runs them

@@ -97,8 +97,9 @@ struct MeasuredFrf {
   std::vector<double> f_hz, mag, phase_deg, coherence;  // |G| in PSD volts per Vz volt
   int segments = 0;
 };
-// G = P_ry / P_ru over [f_min, f_max]; coherence is that of r and y.
-MeasuredFrf FrfFromInjection(const ExperimentRecord& rec, double f_min_hz, double f_max_hz);
+// G = P_ry / P_ru over [f_min, f_max]; coherence is that of r and y. segment_length: Welch's
+// segments (a power of two; 0: signal::WelchSegmentLength of the record, at least 8 averages).
+MeasuredFrf FrfFromInjection(const ExperimentRecord& rec, double f_min_hz, double f_max_hz, int segment_length = 0);
 Json ToJson(const MeasuredFrf& f);
 
 }  // namespace afm::scan

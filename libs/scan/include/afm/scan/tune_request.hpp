@@ -39,8 +39,10 @@ struct ExperimentFields {
   Json job;
   Json injection = Json::object();
 };
-// TUNE_FRF's document {"job": afm-job/1, "injection"?: InjectionSpec}; unknown fields refused.
-Result<ExperimentFields> ReadFrfRequest(const Json& req);
+// TUNE_FRF's document {"job": afm-job/1, "injection"?: InjectionSpec, "open_loop"?: bool,
+// "open_loop_options"?: object (scan/open_loop_frf.hpp OpenLoopFrfOptions, read by its FromJson)};
+// unknown fields refused. open_loop null (TUNE_AIR's document): the last two are unknown fields.
+Result<ExperimentFields> ReadFrfRequest(const Json& req, bool* open_loop = nullptr, Json* open_loop_options = nullptr);
 
 // TUNE_APPROACH's document {"job": afm-job/1}; unknown fields refused. The job, as given.
 Result<Json> ReadApproachRequest(const Json& req);
