@@ -10,6 +10,8 @@ target_compile_definitions(afm_physics PRIVATE AFM_PROFILE_DIR="${AFM_PHYSICS_RO
 # Built-in instrument profiles are compiled into the library so an installed `afm` needs no
 # source tree: profiles/*.json -> a generated table of (name, JSON text).
 file(GLOB AFM_PROFILE_FILES CONFIGURE_DEPENDS ${AFM_PHYSICS_ROOT}/profiles/*.json)
+# An edited profile re-runs the configure step (the table is generated there), not only a new one.
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${AFM_PROFILE_FILES})
 set(AFM_PROFILES_CPP ${CMAKE_CURRENT_BINARY_DIR}/profiles_embedded.cpp)
 set(_body "// Generated from profiles/*.json by CMake. Do not edit.\n#include <map>\n#include <string>\nnamespace afm::physics {\nconst std::map<std::string, std::string>& EmbeddedProfiles() {\n  static const std::map<std::string, std::string> m = {\n")
 foreach(f ${AFM_PROFILE_FILES})

@@ -171,3 +171,31 @@ TEST(ModalPlant, BadProfilesAreRefusedNamingTheField) {
   }
   EXPECT_FALSE(LoadProfile("no-such-profile").ok());
 }
+
+// The drift section may state the rate as apparent deflection (thesis 4.9: 1.4 A/s), converted
+// with the PSD sensitivity DC gain / k_zp (thesis-rig: 0.3 V / 131 nm), not both forms at once;
+// in contact at constant Vz the PSD then ramps by that rate.
+TEST(ModalPlant, DriftInAngstromPerSecondIsThePsdRate) {
+  auto doc = Json::parse(EmbeddedProfiles().at("thesis-rig"), nullptr, true, true);
+  Json j = doc;
+  j["modal"]["noise_rms_A"] = 0.0;
+  j["modal"]["drift"] = {{"rate_A_per_s", 1.4}};
+  auto p = ParseProfile(j, "p");
+  ASSERT_TRUE(p.ok()) << p.message();
+  const double rate = 1.4e-10 * 0.3 / 131e-9;  // V/s
+  EXPECT_NEAR(p->modal.drift.rate_V_per_s, rate, 1e-12);
+  auto plant = ModalPlant::Create(p->modal);
+  ASSERT_TRUE(plant.ok()) << plant.message();
+  (*plant)->SetSteadyState(0.5, true);
+  PlantInput in;
+  PlantOutput out;
+  in.vz_V = 0.5;
+  (*plant)->Step(in, &out);
+  const double y0 = out.psd_V;
+  for (int k = 1; k < 60000; ++k) (*plant)->Step(in, &out);  // one second later
+  EXPECT_NEAR(out.psd_V - y0, rate * (60000 - 1) / 60000.0, 1e-3 * rate);
+  j["modal"]["drift"] = {{"rate_A_per_s", 1.4}, {"rate_V_per_s", 1e-3}};
+  auto both = ParseProfile(j, "p");
+  ASSERT_FALSE(both.ok());
+  EXPECT_NE(both.message().find("rate_A_per_s"), std::string::npos) << both.message();
+}

@@ -47,6 +47,12 @@ Result<ModalPlantParams> ModalPlantParams::FromJson(const Json& j, const std::st
   if (const Json* d = r.object("drift", false)) {
     JsonReader dr(*d, r.path_of("drift"));
     p.drift.rate_V_per_s = dr.number_or("rate_V_per_s", 0.0, -100, 100);
+    // The same drift stated as apparent deflection (thesis 4.9 quotes it so: 1.4 A/s), converted
+    // with the profile's PSD sensitivity (DC gain / k_zp, read above); one of the two, not both.
+    if (dr.has("rate_A_per_s")) {
+      if (dr.has("rate_V_per_s")) dr.fail("rate_A_per_s", "give rate_A_per_s or rate_V_per_s, not both");
+      p.drift.rate_V_per_s = dr.number_or("rate_A_per_s", 0.0, -1e4, 1e4) * 1e-10 * p.psd_V_per_m();
+    }
     p.drift.walk_V_per_sqrt_s = dr.number_or("walk_V_per_sqrt_s", 0.0, 0, 100);
     dr.reject_unknown();
     r.merge(dr.status());

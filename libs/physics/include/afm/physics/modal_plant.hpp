@@ -36,9 +36,14 @@
 
 namespace afm::physics {
 
-// Slow output drift: psd += rate * t + random walk (thesis 4.9: instrument drift ~1.4 A/s).
+// Slow output drift: psd += rate * t + random walk, t from Reset (thesis 4.9, Fig. 4-25: the
+// PSD drifts before any excitation, "instrument drift of 1.4 A/s was typical"). Profile section
+// "drift": {"rate_V_per_s" | "rate_A_per_s", "walk_V_per_sqrt_s"}; rate_A_per_s states the rate
+// as apparent deflection (A/s), converted with psd_V_per_m() (thesis-rig: 1.4 A/s = 0.321 mV/s).
+// In contact the loop cannot tell it from a tip-sample Z drift: a closed-loop height image drifts
+// by the same rate. Absent = no drift.
 struct DriftParams {
-  double rate_V_per_s = 0.0;       // deterministic drift rate of the PSD output
+  double rate_V_per_s = 0.0;       // deterministic drift rate of the PSD output, V/s
   double walk_V_per_sqrt_s = 0.0;  // random-walk intensity
   bool enabled() const { return rate_V_per_s != 0.0 || walk_V_per_sqrt_s != 0.0; }
 };
