@@ -14,7 +14,7 @@ namespace {
 
 int Run(const std::vector<std::string>& argv) {
   afm::cli::Args a("reproduce", "[--quick] [--out DIR]");
-  a.flag("quick", "short runs (few short lines, 30 s creep record, slow creep speeds left out), as the tests use")
+  a.flag("quick", "short runs (few short lines; the creep experiment is run in full), as the tests use")
       .opt("out", "docs", "output directory: reproduction.md, reproduction.json, reproduction/*.svg")
       .opt("only", "", "comma-separated subset of experiments: raoc, creep, pid, ff, vs, tune (default: all)")
       .opt("seed", "1", "seed of every noise stream")

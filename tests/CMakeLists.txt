@@ -37,7 +37,9 @@ set_target_properties(afm-shm-probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_
 # tests/data/jobs writes byte-identical files to commit 87088b6. The reference hashes were recorded
 # with that commit's binary on this machine kind (x86-64, Debian 12 glibc/libm; jobs added later,
 # such as tests/data/jobs/medium-steps.json, were recorded with the same binary); a libm of another
-# CPU dispatch may differ in the last bit of transcendental functions.
+# CPU dispatch may differ in the last bit of transcendental functions. Exception: the files of
+# tests/data/jobs/small-variable-creep-record.json were re-recorded (with this tree's binary) when
+# its profile thesis-rig-creep got the calibrated creep and drift of issue 13; they are pinned from then on.
 add_test(NAME sim_byte_identity_87088b6
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/regression/sim_hashes.sh $<TARGET_FILE:afm>
                  ${CMAKE_CURRENT_SOURCE_DIR}/data/sim-hashes-87088b6.txt)

@@ -1,5 +1,5 @@
 // Threshold tests of the thesis reproduction (issue 4, "Reproduce the thesis"), on the quick
-// variant of the same library calls `afm reproduce` makes (few short lines, 30 s creep record).
+// variant of the same library calls `afm reproduce` makes (few short lines; the creep experiment in full).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -53,26 +53,41 @@ TEST(Reproduction, PlantIdentificationRecoversTheFirstModeAndTheIGain) {
   EXPECT_GT(id->ki_bisection, id->ki_6db);  // 6.5's bisection allows less than 6 dB (thesis-rig: 3.2 dB)
 }
 
-// Creep identified on thesis-rig-creep from a 30 s step: the fast fraction of the thesis's
-// 3rd-order model is 0.7752 (22.5 % creep); a 30 s record sees most of it.
-TEST(Reproduction, CreepIdentificationRecoversTheFastFraction) {
+// Creep identified on thesis-rig-creep as `afm reproduce` does (60 s drift hold, 180 s step
+// record): the drift is the profile's 1.4 A/s (0.3 V / 131 nm x 1.4 A/s = 0.321 mV/s) within 1 %,
+// and the 3rd-order model is an approximation of the plant's 6th-order creep (the test may know
+// the truth): its fast fraction is above the plant's 0.75, since a 3-min record cannot see the
+// creep slower than it (relaxation times up to 500 s), but within the thesis's 10-30 % creep range.
+TEST(Reproduction, CreepIdentificationEstimatesTheDriftAndApproximatesTheCreep) {
   auto prof = afm::physics::LoadProfile("thesis-rig-creep");
   ASSERT_TRUE(prof.ok()) << prof.message();
-  CreepIdOptions o;
-  o.record_s = 30.0;
-  auto id = IdentifyCreep(*prof, o);
+  auto id = IdentifyCreep(*prof);
   ASSERT_TRUE(id.ok()) << id.message();
-  EXPECT_NEAR(id->model.FastGain(), 0.7752, 0.03);
+  const double drift = 1.4e-10 * 0.3 / 131e-9;
+  EXPECT_NEAR(id->drift_V_per_s, drift, 0.01 * drift);
+  EXPECT_EQ(id->model.order(), 3);
+  EXPECT_GT(id->model.FastGain(), 0.75);
+  EXPECT_LT(id->model.FastGain(), 0.9);
   EXPECT_NEAR(id->dc_gain_V_per_V, 0.3, 0.3 * 0.05);
+  // The plant's own creep is not of the fitted form (issue 13): 6 poles; its drift is 1.4 A/s.
+  EXPECT_EQ(prof->modal.creep.order(), 6);
+  EXPECT_NEAR(prof->modal.drift.rate_V_per_s, drift, 1e-9);
 }
 
 TEST(Reproduction, RaocAtLeast20TimesSmallerMaxErrorThanIAt30) { EXPECT_GE(RowOrDie("raoc_vs_i_30").ours, 20.0); }
 
 TEST(Reproduction, RaocBetterThanIAt70) { EXPECT_GT(RowOrDie("raoc_vs_i_70").ours, 1.0); }
 
-TEST(Reproduction, CreepCompensationReducesCreepAtLeast3Fold) {
-  EXPECT_GE(RowOrDie("creep_530").ours, 3.0);
-  EXPECT_GE(RowOrDie("creep_1590").ours, 3.0);
+// Issue 13: on the calibrated creep twin the identified 3rd-order filter reduces creep by 2 to 8
+// times (thesis 3.54 and 3.44), not the 29x / 49x of a plant of the identifier's own form.
+TEST(Reproduction, CreepCompensationReducesCreepBetween2And8Fold) {
+  for (const char* id : {"creep_530", "creep_1590"}) {
+    const ReproRow& r = RowOrDie(id);
+    EXPECT_EQ(r.threshold, ">= 2 and <= 8") << id;
+    EXPECT_TRUE(r.pass) << id << " " << r.ours;
+    EXPECT_GE(r.ours, 2.0) << id;
+    EXPECT_LE(r.ours, 8.0) << id;
+  }
 }
 
 // Item 3: the I tuned by the whole 6.5 procedure (bisection gain, measured pull-off, scanned

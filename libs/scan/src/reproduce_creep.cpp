@@ -14,7 +14,6 @@ Status ReproContext::Creep() {
   if (!cprof.ok()) return cprof.status();
   CreepIdOptions cio;
   cio.seed = o.seed;
-  if (o.quick) cio.record_s = 30.0;
   const double t0 = Now();
   auto cid = IdentifyCreep(*cprof, cio);
   if (!cid.ok() && cio.order > 1) {
@@ -31,10 +30,10 @@ Status ReproContext::Creep() {
     for (double f : cid->model.zero_hz) m << " " << FormatNumber(f, 4);
     m << " Hz (fast fraction " << FormatFixed(cid->model.FastGain(), 4) << ", DC gain " << FormatFixed(cid->dc_gain_V_per_V, 4) << " V/V)";
     rep.identification.push_back({"thesis-rig-creep creep model (thesis 5.2.3)", m.str()});
-    rep.details["identification"]["creep"] = {{"model", cid->model.ToJson()},
-                                              {"method", cid->method},
-                                              {"fast_gain", cid->model.FastGain()},
-                                              {"rms_residual_V", cid->rms_residual_V}};
+    rep.details["identification"]["creep"] = {
+        {"model", cid->model.ToJson()},        {"method", cid->method},
+        {"fast_gain", cid->model.FastGain()},  {"rms_residual_V", cid->rms_residual_V},
+        {"drift_V_per_s", cid->drift_V_per_s}, {"misfit_first_second_rel", cid->misfit_first_second_rel}};
     Figure f;
     f.title = "thesis-rig-creep: open-loop Vz step in contact and the identified creep model";
     Panel p;
@@ -43,8 +42,8 @@ Status ReproContext::Creep() {
     p.logx = true;
     std::vector<double> t, y, yf;
     for (size_t i = 0; i < cid->t_s.size(); ++i)
-      if (cid->t_s[i] > 0.1 + 1e-3) {
-        t.push_back(cid->t_s[i] - 0.1);
+      if (cid->t_s[i] > cid->t_step_s + 1e-3) {
+        t.push_back(cid->t_s[i] - cid->t_step_s);
         y.push_back(cid->psd_V[i]);
         yf.push_back(cid->fit_V[i]);
       }
@@ -75,9 +74,13 @@ Status ReproContext::Creep() {
     const size_t pos = rep.rows.size();
     std::ostringstream note;
     std::vector<double> robust;
+    // Every row of this experiment changed with issue 13's calibrated creep; its notes say so.
+    const std::string why =
+        "; changed with the calibrated creep of issue 13 (was the identifier's own form), see creep_" + FormatFixed(H, 0);
     for (const Case& c : cases) {
       if (c.height != H) continue;
-      if (c.slow && o.quick) continue;
+      // --quick runs the slow speeds too: the thesis's reductions (3.54 = 48.5 / 13.7 nm, 3.44 =
+      // 143 / 41.6 nm) are those of its slow scans, where the drift over a plateau limits the filter.
       JobSpec js;
       js.profile = "thesis-rig-creep";
       js.sample = SampleSteps(H);
@@ -128,12 +131,12 @@ Status ReproContext::Creep() {
       const std::string key = FormatFixed(H, 0) + "_" + FormatNumber(c.speed_um_s, 4);
       rep.details["creep"][key] = {{"without", s0.ToJson()}, {"with", s1.ToJson()},        {"reduction_top", rt},
                                    {"reduction_bottom", rb}, {"scan_size_um", js.size_um}, {"plateau_margin_px", margin}};
-      rep.rows.push_back(Row("creep_" + key + "_top_nm", "creep at the top, " + lab + ", without / with filter", "nm", c.th_top,
-                             s0.creep_top_m * 1e9, "",
-                             "with filter " + FormatFixed(s1.creep_top_m * 1e9, 2) + " nm (thesis " + FormatNumber(c.th_top_c, 4) + ")"));
+      rep.rows.push_back(
+          Row("creep_" + key + "_top_nm", "creep at the top, " + lab + ", without / with filter", "nm", c.th_top, s0.creep_top_m * 1e9, "",
+              "with filter " + FormatFixed(s1.creep_top_m * 1e9, 2) + " nm (thesis " + FormatNumber(c.th_top_c, 4) + ")" + why));
       rep.rows.push_back(Row(
           "creep_" + key + "_bottom_nm", "creep at the bottom, " + lab + ", without / with filter", "nm", c.th_bot, s0.creep_bottom_m * 1e9,
-          "", "with filter " + FormatFixed(s1.creep_bottom_m * 1e9, 2) + " nm (thesis " + FormatNumber(c.th_bot_c, 4) + ")"));
+          "", "with filter " + FormatFixed(s1.creep_bottom_m * 1e9, 2) + " nm (thesis " + FormatNumber(c.th_bot_c, 4) + ")" + why));
       if (!c.slow) {
         Panel p;
         p.title = lab + ": height image - truth (middle line, per-line mean removed)";
@@ -152,7 +155,7 @@ Status ReproContext::Creep() {
           rep.rows.push_back(
               Row("creep_" + key + "_tc_" + (fct > 1 ? "plus" : "minus") + "10",
                   "creep reduction (min of top, bottom), " + lab + ", time constants x" + FormatFixed(fct, 1), "ratio", NAN, red, "",
-                  "top " + FormatFixed(s2.creep_top_m * 1e9, 1) + " nm, bottom " + FormatFixed(s2.creep_bottom_m * 1e9, 1) + " nm"));
+                  "top " + FormatFixed(s2.creep_top_m * 1e9, 1) + " nm, bottom " + FormatFixed(s2.creep_bottom_m * 1e9, 1) + " nm" + why));
           p.series.push_back(MkSeries("comp., time constants x" + FormatFixed(fct, 1), RowX(r2->r.images[kTrace][kHeightVz]),
                                       HeightErrRow(*r2, kTrace, 0), fct > 1 ? "#2ca02c" : "#ff7f0e", true));
         }
@@ -160,16 +163,34 @@ Status ReproContext::Creep() {
       }
     }
     std::string nt = note.str();
+    // Why the residual creep is what it is (issue 13: "a twin calibrated to the thesis"). Until
+    // then the plant's creep was the thesis's 3rd-order model, the identifier's own form, so the
+    // compensation was exact by construction (29x / 49x).
     nt +=
-        "The identified model is the plant's within the fit accuracy, so the residual creep is what the fit leaves and what "
-        "the loop's finite gain adds; our LTI creep is symmetric (top and bottom alike), the thesis's Si steps were not, "
-        "and the thesis's slow-scan plateaus are not stated (530 nm at 17.5 nm/s: 35 s, i.e. 0.6 um; ours: steps of 2 um pitch for 530 nm "
-        "and 4 um for 1590 nm at the slow speeds, 1 um / 2 um plateaus).";
-    if (o.quick) nt += " Quick run: the slow speeds are left out and the creep record is 30 s.";
+        "Why these numbers (issue 13): the plant's creep is not of the identifier's form. profiles/thesis-rig-creep.json has a "
+        "6th-order LTI creep, relaxation times 0.05 s to 500 s, 0.8 decade apart, equal weights, 25 % creep in all: a discretised "
+        "log-uniform spectrum, the LTI form of creep linear in log t (thesis Fig. 2-18). Its 25 % and the ends of its spectrum are "
+        "fixed by the thesis's 3rd-order fit (4.9): the same fit of its 3-min step response on a log time axis gives poles "
+        "4.13 mHz, 84.3 mHz, 1.54 Hz, fast fraction 0.785 (thesis 3.98 mHz, 79.57 mHz, 1.59 Hz, 0.775); the slowest relaxation "
+        "is longer than the record (4.9: the fits 'degraded at larger times'); a 170 nm step creeps 28.5 nm by 19 s "
+        "(Fig. 4-30: 24 nm). The PSD drifts 1.4 A/s (4.9, Fig. 4-25). The identification estimates the drift from a 60 s hold "
+        "first, then fits a 3rd-order model (as the thesis's filter) to the 3-min record by least squares on its 1 kHz samples; "
+        "the model misses the spread of the spectrum, most in the first second after a step (misfit up to " +
+        FormatFixed(100 * cid->misfit_first_second_rel, 2) +
+        " % of the step from 0.1 s to 1 s; the thesis: up to 5 nm in the first second, 5.2.1 with Fig. 4-28, about 1.5 % of "
+        "a 340 nm step), and that is what the filter leaves on the "
+        "fast-scan plateaus. On the slow scans the drift over a plateau (1.4 A/s over the 45 s of a measured 530 nm plateau, "
+        "the 33 s of a 1590 nm one: 6.3 nm, 4.6 nm) adds to it: the filter cannot remove drift, and the slow scans set the minimum, as in "
+        "the thesis "
+        "(3.54 = 48.5 / 13.7 nm, 3.44 = 143 / 41.6 nm, both slow scans). Before issue 13 the plant's creep was the thesis's "
+        "3rd-order model itself, the identifier's own form, and the reductions were 29x / 49x, exact by construction. Our "
+        "creep is symmetric (top and bottom alike), the thesis's Si steps were not, and the thesis's slow-scan plateaus are "
+        "not stated (530 nm at 17.5 nm/s: 35 s, i.e. 0.6 um; ours: steps of 2 um pitch for 530 nm and 4 um for 1590 nm at "
+        "the slow speeds, 1 um / 2 um plateaus).";
     rep.rows.insert(rep.rows.begin() + static_cast<std::ptrdiff_t>(pos),
                     Row("creep_" + FormatFixed(H, 0),
                         "creep reduction by the filter, " + FormatFixed(H, 0) + " nm steps (min over speeds, top and bottom)", "ratio",
-                        th_min < 1e299 ? th_min : NAN, min_red, ">= 3", nt));
+                        th_min < 1e299 ? th_min : NAN, min_red, ">= 2 and <= 8", nt));
   }
   rep.figures.push_back({"creep_compensation.svg", fig});
   return Status::Ok();

@@ -114,6 +114,7 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
 
 // ---------------------------------------------------------------------------------------------
 Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOptions& o) {
+  if (!(o.drift_hold_s >= 0 && o.drift_hold_s <= 3600)) return Status::InvalidArgument("identify creep: drift_hold_s out of [0, 3600] s");
   auto plant = physics::CreatePlant(profile, nullptr);
   if (!plant.ok()) return plant.status().WithPrefix("identify creep");
   physics::Plant& pl = **plant;
@@ -121,11 +122,13 @@ Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOpti
   (void)pl.Preset(o.vz_before_V, true);  // a plant without a preset starts at rest at Vz = 0
   const double dt = pl.sample_period_s();
   const int block = std::max(1, static_cast<int>(std::lround(1e-3 / dt)));  // 1 kHz record
-  const double t_step = 0.1;
+  // The step follows the drift hold (at least 0.1 s of baseline without one).
+  const double t_step = std::max(0.1, o.drift_hold_s);
   const long n = static_cast<long>((t_step + o.record_s) / dt);
   physics::PlantInput in;
   physics::PlantOutput out;
   CreepId id;
+  id.t_step_s = t_step;
   double acc = 0;
   int cnt = 0;
   long k0 = 0;
@@ -143,6 +146,23 @@ Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOpti
       cnt = 0;
     }
   }
+  // Drift: least-squares line through the hold's means (before the step, 2 ms margin), removed
+  // from the whole record as psd - rate (t - t_step). What the hold cannot see (creep slower than
+  // the record, drift that is not a line) stays in the data and in the fit, as on an instrument.
+  if (o.drift_hold_s > 0) {
+    double s1 = 0, st = 0, sz = 0, stt = 0, stz = 0;
+    for (size_t i = 0; i < id.t_s.size() && id.t_s[i] < t_step - 2e-3; ++i) {
+      s1 += 1;
+      st += id.t_s[i];
+      sz += id.psd_V[i];
+      stt += id.t_s[i] * id.t_s[i];
+      stz += id.t_s[i] * id.psd_V[i];
+    }
+    const double den = s1 * stt - st * st;
+    if (!(s1 >= 10 && den > 0)) return Status::InvalidArgument("identify creep: drift hold too short (< 10 ms)");
+    id.drift_V_per_s = (s1 * stz - st * sz) / den;
+    for (size_t i = 0; i < id.t_s.size(); ++i) id.psd_V[i] -= id.drift_V_per_s * (id.t_s[i] - t_step);
+  }
   std::vector<double> tf, zf;
   for (size_t i = 0; i < id.t_s.size(); ++i)
     if (id.t_s[i] < t_step - 2e-3 || id.t_s[i] >= t_step + o.fit_start_s) {
@@ -157,12 +177,23 @@ Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOpti
   id.model = fit->model;
   id.dc_gain_V_per_V = fit->final_value / o.vz_step_V;
   id.rms_residual_V = fit->rms_residual;
-  for (double t : id.t_s)
+  // Misfit from 0.1 s: past the fast dynamics (5 time constants of thesis-rig's 380 Hz, zeta 0.02
+  // mode, 21 ms), which the creep model does not describe.
+  constexpr double kMisfitFrom = 0.1;
+  for (size_t i = 0; i < id.t_s.size(); ++i) {
+    const double t = id.t_s[i];
     id.fit_V.push_back(t < t_step ? fit->initial_value : fit->initial_value + fit->final_value * id.model.StepResponse(t - t_step));
+    if (t >= t_step + std::max(o.fit_start_s, kMisfitFrom) && t <= t_step + 1.0)
+      id.misfit_first_second_rel = std::max(id.misfit_first_second_rel, std::fabs(id.fit_V[i] - id.psd_V[i]) / std::fabs(fit->final_value));
+  }
   std::ostringstream m;
-  m << "open-loop Vz step " << o.vz_before_V << " -> " << o.vz_before_V + o.vz_step_V << " V in contact, PSD recorded " << o.record_s
-    << " s at 60 kHz, block-averaged to 1 kHz; physics::FitCreepLti order " << o.order << " from " << o.fit_start_s * 1e3
-    << " ms after the step (RMS residual " << FormatNumber(id.rms_residual_V * 1e3, 2) << " mV)";
+  m << "open-loop Vz step " << o.vz_before_V << " -> " << o.vz_before_V + o.vz_step_V << " V in contact";
+  if (o.drift_hold_s > 0)
+    m << " after a " << FormatNumber(o.drift_hold_s, 3) << " s hold (drift estimated from it: " << FormatNumber(id.drift_V_per_s * 1e3, 3)
+      << " mV/s, removed from the record)";
+  m << ", PSD recorded " << o.record_s << " s at 60 kHz, block-averaged to 1 kHz; physics::FitCreepLti order " << o.order << " from "
+    << o.fit_start_s * 1e3 << " ms after the step (RMS residual " << FormatNumber(id.rms_residual_V * 1e3, 2)
+    << " mV; largest misfit from 0.1 s to 1 s after the step " << FormatFixed(100 * id.misfit_first_second_rel, 2) << " % of the step)";
   id.method = m.str();
   return id;
 }

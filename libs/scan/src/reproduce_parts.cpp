@@ -89,21 +89,33 @@ ReproRow Row(const std::string& id, const std::string& q, const std::string& uni
   ReproRow r{
       .id = id, .quantity = q, .unit = unit, .thesis = thesis, .ours = ours, .threshold = thr, .has_threshold = !thr.empty(), .note = note};
   if (r.has_threshold) {
+    // "op v" or a range as conditions joined by "and" (">= 2 and <= 8"): all must hold.
     std::istringstream is(thr);
-    std::string op;
+    std::string op, word;
     double v = 0;
-    is >> op >> v;
-    if (op == ">=")
-      r.pass = ours >= v;
-    else if (op == ">")
-      r.pass = ours > v;
-    else if (op == "<=")
-      r.pass = ours <= v;
-    else if (op == "<")
-      r.pass = ours < v;
-    else
-      r.pass = false;
-    if (!std::isfinite(ours)) r.pass = false;
+    r.pass = true;
+    bool any = false, dangling = false;  // dangling: an "and" without a condition after it
+    while (is >> op >> v) {
+      any = true;
+      dangling = false;
+      if (op == ">=")
+        r.pass = r.pass && ours >= v;
+      else if (op == ">")
+        r.pass = r.pass && ours > v;
+      else if (op == "<=")
+        r.pass = r.pass && ours <= v;
+      else if (op == "<")
+        r.pass = r.pass && ours < v;
+      else
+        r.pass = false;
+      if (!(is >> word)) break;
+      if (word != "and") {
+        r.pass = false;
+        break;
+      }
+      dangling = true;
+    }
+    if (!any || dangling || !std::isfinite(ours)) r.pass = false;
   }
   return r;
 }

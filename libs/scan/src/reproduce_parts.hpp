@@ -86,8 +86,9 @@ Series MkSeries(const std::string& label, std::vector<double> x, std::vector<dou
 // Experiment e ("raoc", "creep", "pid", "ff", "vs", "tune") selected by o.only (empty: all).
 bool Wanted(const ReproduceOptions& o, const std::string& e);
 
-// A table row; thr ("op value", op one of >=, >, <=, <; "" for none) sets has_threshold and pass
-// (ours op value, false when ours is not finite).
+// A table row; thr ("op value", op one of >=, >, <=, <, or a range as conditions joined by "and",
+// e.g. ">= 2 and <= 8"; "" for none) sets has_threshold and pass (every condition holds; false
+// when ours is not finite or thr does not parse). The one place a row's pass is computed.
 ReproRow Row(const std::string& id, const std::string& q, const std::string& unit, double thesis, double ours, const std::string& thr,
              const std::string& note);
 

@@ -11,8 +11,9 @@
 //    [20 Hz, 1.6 f_z1] (relative error, coherence-weighted); from the same FRF the highest
 //    I gain with a 6 dB gain margin (L = ki L1 scales, ki = 10^((GM1 - 6)/20)) and the thesis 6.5
 //    bisection gain (control::TuneIGainBisection).
-//  * IdentifyCreep (thesis 5.2.3): open-loop Vz step in contact, the PSD recorded for a record
-//    length (thesis: 3 min), block-averaged to 1 kHz and fitted from 10 ms after the step with
+//  * IdentifyCreep (thesis 5.2.3): open-loop Vz step in contact after a hold that measures the
+//    drift (thesis 4.9, Fig. 4-25), the PSD recorded for a record length (thesis: 3 min),
+//    block-averaged to 1 kHz, detrended by the hold's drift rate and fitted from 10 ms after the step with
 //    physics::FitCreepLti (variable projection, real poles, relative degree zero). The PSD is
 //    proportional to the scanner's z in contact on a hard sample, so its step response is the
 //    creep step response times the DC gain.
@@ -82,15 +83,26 @@ Result<PlantId> IdentifyPlant(const physics::Profile& profile, const PlantIdOpti
 struct CreepIdOptions {
   uint64_t seed = 1;
   double vz_before_V = 0.2, vz_step_V = 1.0;  // step from / by, control V (in contact)
-  double record_s = 180.0;                    // after the step (thesis: 3 min)
-  int order = 3;                              // model order (thesis 4.9: 3rd order)
-  double fit_start_s = 0.01;                  // fast dynamics excluded: fit from the step + this
+  // Drift first (thesis 4.9, Fig. 4-25: the PSD recorded before the scanner is excited; 5.2.3:
+  // "the instrument drift should be estimated" before the creep record): Vz held at vz_before_V
+  // for this long, the drift rate is the least-squares slope of the hold's 1 kHz means, and the
+  // whole record is detrended by it before the fit. 0 = no hold, no drift correction.
+  double drift_hold_s = 60.0;
+  double record_s = 180.0;    // after the step (thesis: 3 min)
+  int order = 3;              // model order (thesis 4.9: 3rd order)
+  double fit_start_s = 0.01;  // fast dynamics excluded: fit from the step + this
 };
 struct CreepId {
   physics::LtiCreepParams model;  // identified poles / zeros (Hz)
   double dc_gain_V_per_V = 0;     // final PSD step / Vz step
   double rms_residual_V = 0;
-  std::vector<double> t_s, psd_V, fit_V;  // decimated record and fit (for plots)
+  double drift_V_per_s = 0;  // drift rate estimated from the hold (PSD V/s), removed before the fit
+  double t_step_s = 0;       // time of the step in t_s (s)
+  // Largest |fit - record| from 0.1 s (past the fast dynamics) to 1 s after the step, relative to the fitted step
+  // amplitude (thesis 5.2.1 with Fig. 4-28: "as much as 5 nm error between the model and
+  // experiment during the first second", about 1.5 % of a 340 nm step).
+  double misfit_first_second_rel = 0;
+  std::vector<double> t_s, psd_V, fit_V;  // decimated record (detrended) and fit (for plots)
   std::string method;
 };
 Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOptions& o = {});
@@ -121,7 +133,7 @@ struct ReproduceOptions {
 struct ReproRow {
   std::string id, quantity, unit;
   double thesis = 0, ours = 0;
-  std::string threshold;  // e.g. ">= 20" (ours compared with it); "" for no threshold
+  std::string threshold;  // e.g. ">= 20" or ">= 2 and <= 8" (ours compared with it); "" for no threshold
   bool has_threshold = false;
   bool pass = true;
   std::string note;  // where ours and the thesis differ and why
