@@ -65,7 +65,8 @@ int Tune(const std::vector<std::string>& argv) {
       .opt("delta", "0.4", "gain: the |Su| bound delta, (0, 1]")
       .opt("setpoint", "job", "gain: job (the job's set-point) or smallest (pull-off + 3 noise p-p)")
       .flag("open-loop",
-            "frf: thesis 6.5 step 3 - the approach, then open-loop injection experiments at the set-point (an I of gain 0 holds Vz), the "
+            "frf, gain, raoc: thesis 6.5 step 3 - the approach, then open-loop injection experiments at the set-point (an I of gain 0 "
+            "holds Vz), the "
             "perturbation sized from the approach, averages added until coherence and random error pass; the first resonance and zero")
       .opt("open-loop-options", "",
            "frf --open-loop: JSON file {deflection_fraction, min_coherence, max_random_error, max_rounds, first_duration_s}")
@@ -101,11 +102,14 @@ int Tune(const std::vector<std::string>& argv) {
     if (!read("job", "job")) return 2;
     if (tune_kind != afm::msg::TUNE_APPROACH && !read("injection", "injection")) return 2;
     if (a.has("open-loop") || !a.get("open-loop-options").empty()) {
-      if (tune_kind != afm::msg::TUNE_FRF) {
-        std::cerr << "afm tune " << kind << ": --open-loop and --open-loop-options are options of frf\n";
+      if (tune_kind != afm::msg::TUNE_FRF && !gain_like) {
+        std::cerr << "afm tune " << kind << ": --open-loop and --open-loop-options are options of frf, gain and raoc\n";
         return 2;
       }
-      req["open_loop"] = true;
+      if (tune_kind == afm::msg::TUNE_FRF)
+        req["open_loop"] = true;
+      else
+        req["frf"] = "open_loop";  // 6.5 step 3 at the set-point instead of the closed-loop injection FRF
       if (!read("open-loop-options", "open_loop_options")) return 2;
     }
     if (gain_like) {

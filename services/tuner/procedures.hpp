@@ -208,7 +208,15 @@ inline afm::Result<afm::Json> Approach(afm::transport::DdsNode& n, PlantPort& p,
 // injection experiment (as TUNE_FRF, 12 s by default), then scan::SelectFromMeasurements on what
 // was measured, read back from afm-plant's files exactly as scan::RunGainProcedure does in one
 // process. The PSD does not see the scanner's bending in air: step 1 is read in contact.
-// GainMeasured: those steps, returning the selection and the report's paths and times (`extra`).
+struct OpenLoopMeasurement {
+  afm::scan::OpenLoopFrfResult result;
+  afm::Json extra;  // curve, recordings, recording (the passing round's), instrument_s, wall_s
+};
+inline afm::Result<OpenLoopMeasurement> OpenLoopMeasured(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
+                                                         const afm::Json& options, const std::string& id, const afm::PathPolicy& files);
+
+// GainMeasured: those steps, returning the selection and the report's paths and times (`extra`);
+// with "frf": "open_loop" the approach and the open-loop FRF of 6.5 step 3 (OpenLoopMeasured).
 struct GainMeasurement {
   afm::scan::GainProcedureResult result;
   afm::Json extra;  // curve, frf.recording, frf.injection, inputs.setpoint, instrument_s, wall_s
@@ -219,6 +227,23 @@ inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, Pla
   const scan::GainRequest* g = &gr;
   auto job = scan::Job::FromJson(g->experiment.job, "request.job", &files);
   if (!job.ok()) return job.status();
+  scan::GainProcedureOptions o;
+  o.delta = g->delta;
+  o.smallest_setpoint = g->smallest_setpoint;
+  if (g->open_loop_frf) {  // 6.5 step 3 at the set-point (scan::RunGainProcedure's open-loop branch)
+    auto ol = OpenLoopMeasured(n, p, g->experiment, g->open_loop_options, id, files);
+    if (!ol.ok()) return ol.status();
+    auto sel = scan::SelectFromOpenLoop(ol->result, *job, o);
+    if (!sel.ok()) return sel.status();
+    GainMeasurement m;
+    m.result = std::move(*sel);
+    m.extra = ol->extra;
+    m.extra["frf"] = {{"recording", ol->extra["recording"]}, {"recordings", ol->extra["recordings"]}, {"injection", ol->result.injection}};
+    m.extra.erase("recordings");
+    m.extra.erase("recording");
+    m.extra["inputs"] = {{"setpoint", g->smallest_setpoint ? "smallest" : "job"}};
+    return m;
+  }
   const double t0 = services::NowS();
   auto ap = Approach(n, p, Json{{"job", g->experiment.job}}, id.substr(0, 60) + "-a", files);
   if (!ap.ok()) return ap.status().WithPrefix("approach");
@@ -234,9 +259,6 @@ inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, Pla
   const std::string sidecar = res->at("recording").get<std::string>();
   auto er = ReadPlantExperiment(*res, files);
   if (!er.ok()) return er.status();
-  scan::GainProcedureOptions o;
-  o.delta = g->delta;
-  o.smallest_setpoint = g->smallest_setpoint;
   auto sel = scan::SelectFromMeasurements(*a, *er, spec, *job, o);
   if (!sel.ok()) return sel.status();
   GainMeasurement m;
@@ -254,8 +276,8 @@ inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, Pla
 // controller replaced by an I of gain 0 that holds Vz) sized from it, each read back from
 // afm-plant's recording and judged by scan::OpenLoopFrfFromApproach exactly as
 // scan::RunOpenLoopFrf does in one process (afm-open-loop-frf/1 with the recordings' paths).
-inline afm::Result<afm::Json> OpenLoopFrf(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
-                                          const afm::Json& options, const std::string& id, const afm::PathPolicy& files) {
+inline afm::Result<OpenLoopMeasurement> OpenLoopMeasured(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
+                                                         const afm::Json& options, const std::string& id, const afm::PathPolicy& files) {
   using namespace afm;
   auto o = scan::OpenLoopFrfOptions::FromJson(options, "request.open_loop_options");
   if (!o.ok()) return o.status();
@@ -280,12 +302,22 @@ inline afm::Result<afm::Json> OpenLoopFrf(afm::transport::DdsNode& n, PlantPort&
   };
   auto r = scan::OpenLoopFrfFromApproach(*a, (*ap)["instrument_s"].get<double>(), *job, x.injection, *o, run_round);
   if (!r.ok()) return r.status();
-  Json out = r->ToJson();
-  out["curve"] = (*ap)["curve"];
-  out["recordings"] = recordings;
-  out["recording"] = recordings.empty() ? Json("") : recordings.back();
-  out["instrument_s"] = r->instrument_s;
-  out["wall_s"] = services::NowS() - t0;
+  OpenLoopMeasurement m;
+  m.result = std::move(*r);
+  m.extra["curve"] = (*ap)["curve"];
+  m.extra["recordings"] = recordings;
+  m.extra["recording"] = recordings.empty() ? Json("") : recordings.back();
+  m.extra["instrument_s"] = m.result.instrument_s;
+  m.extra["wall_s"] = services::NowS() - t0;
+  return m;
+}
+
+inline afm::Result<afm::Json> OpenLoopFrf(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
+                                          const afm::Json& options, const std::string& id, const afm::PathPolicy& files) {
+  auto m = OpenLoopMeasured(n, p, x, options, id, files);
+  if (!m.ok()) return m.status();
+  afm::Json out = m->result.ToJson();
+  out.merge_patch(m->extra);
   return out;
 }
 

@@ -8,7 +8,10 @@
 #include <cmath>
 #include <filesystem>
 
+#include "afm/control/loop_analysis.hpp"
+#include "afm/scan/auto_tune.hpp"
 #include "afm/scan/open_loop_frf.hpp"
+#include "afm/signal/lti.hpp"
 
 using namespace afm;
 
@@ -115,4 +118,51 @@ TEST(OpenLoopFrf, TheExperimentJobHoldsVzAndOptionsAreCheckedNamingTheField) {
   auto inj = scan::OpenLoopInjection(a, -0.05, Json::object(), 0, {});
   ASSERT_FALSE(inj.ok());
   EXPECT_TRUE(Has(inj.message(), "no margin")) << inj.message();
+}
+
+// The gain procedure on the open-loop FRF (6.5 steps 2-5 as the thesis runs them): the chosen
+// gain meets |Su| DCgain < delta above w0 on the true plant (thesis-rig's transfer function, read
+// here only) and 10 % more does not; the job's auto_tune with "frf": "open_loop" scans with it.
+TEST(OpenLoopFrf, TheGainProcedureOnTheOpenLoopFrfMeetsTheSuBound) {
+  auto job = SmallSteps();
+  ASSERT_TRUE(job.ok());
+  scan::GainProcedureOptions o;
+  o.open_loop_frf = true;
+  const std::string d = Dir("gain");
+  auto g = scan::RunGainProcedure(*job, Json::object(), o, d);
+  std::filesystem::remove_all(d);
+  ASSERT_TRUE(g.ok()) << g.message();
+  EXPECT_TRUE(g->open_loop_frf);
+  EXPECT_EQ(g->ToJson()["frf"]["experiment"], "open_loop");
+  EXPECT_NEAR(g->modes.f_r1_hz, 380, 0.02 * 380);
+  EXPECT_NEAR(g->modes.f_z1_hz, 430, 0.05 * 430);
+  auto doc = ReadJsonFile(std::string(AFM_SOURCE_DIR) + "/profiles/thesis-rig.json");
+  ASSERT_TRUE(doc.ok());
+  auto tf = signal::ModalTf::FromJson((*doc)["modal"]["transfer_function"], "tf");
+  ASSERT_TRUE(tf.ok());
+  auto su_above = [&](double k) {
+    control::ControllerLti c = control::UnitIntegral(1.0 / 60000.0);
+    c.C *= k;
+    c.D *= k;
+    auto r = control::AnalyzeLoop(c, *tf);
+    EXPECT_TRUE(r.ok());
+    double m = 0;
+    for (size_t i = 0; i < r->f_hz.size(); ++i)
+      if (r->f_hz[i] > 380) m = std::max(m, std::abs(r->Su[i]) * 0.3);
+    return m;
+  };
+  const double ki = g->selection.ki_per_s;
+  EXPECT_LT(su_above(ki), 0.4) << ki;
+  EXPECT_GE(su_above(1.1 * ki), 0.4) << ki;
+  EXPECT_LT(g->instrument_s, 60);
+  // The job's auto_tune on it.
+  Json jd = job->doc;
+  jd["auto_tune"] = Json{{"frf", "open_loop"}};
+  auto aj = scan::Job::FromJson(jd);
+  ASSERT_TRUE(aj.ok()) << aj.message();
+  EXPECT_EQ(scan::AutoTuneGainRequest(*aj)["frf"], "open_loop");
+  auto tuned = scan::AutoTuneInProcess(*aj, d + "-job");
+  std::filesystem::remove_all(d + "-job");
+  ASSERT_TRUE(tuned.ok()) << tuned.message();
+  EXPECT_EQ(tuned->controller["params"]["ki"].get<double>(), ki);
 }

@@ -678,6 +678,21 @@ TEST_F(Instrument, TuneFrfOpenLoopMeasuresThePlantAsInProcess) {
   const nlohmann::json ij = inproc->ToJson();
   for (const char* k : {"modes", "rounds", "injection", "frf", "approach", "margin_V"}) EXPECT_EQ(ij[k], rep[k]) << k;
   EXPECT_EQ(ij["setpoint_defl_V"], rep["setpoint_defl_V"]);
+  // The gain procedure on it (`afm tune gain --open-loop`): the selection of scan::RunGainProcedure
+  // with the open-loop FRF, bit for bit.
+  const Cmd g = Sh(kBin + "/afm tune gain --open-loop --job " + kJobs + "/small-steps.json --out " + dir_ + "/olg");
+  ASSERT_EQ(g.rc, 0) << g.out;
+  std::printf("%s", g.out.c_str());
+  auto grep_ = nlohmann::json::parse(Slurp(dir_ + "/olg/report.json"));
+  EXPECT_EQ(grep_["frf"]["experiment"], "open_loop");
+  afm::scan::GainProcedureOptions go;
+  go.open_loop_frf = true;
+  auto ig = afm::scan::RunGainProcedure(*job, nlohmann::json::object(), go, dir_ + "/inproc-olg");
+  ASSERT_TRUE(ig.ok()) << ig.message();
+  const nlohmann::json igj = ig->ToJson();
+  for (const char* k : {"ki_per_s", "w3db_hz", "setpoint_V", "v_min_um_s", "v_max_um_s", "selection", "approach"})
+    EXPECT_EQ(igj[k], grep_[k]) << k;
+  EXPECT_EQ(igj["frf"]["f_z1_hz"], grep_["frf"]["f_z1_hz"]);
   // Hostile options are refused before anything runs, naming the field and its range.
   std::ofstream(dir_ + "/bad.json") << nlohmann::json{{"max_rounds", 1e9}}.dump();
   const Cmd bad = Sh(kBin + "/afm tune frf --open-loop --open-loop-options " + dir_ + "/bad.json --job " + kJobs +

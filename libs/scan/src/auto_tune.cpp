@@ -31,6 +31,34 @@ Result<ExperimentRecord> ReadExperimentRecord(const std::string& sidecar) {
   return er;
 }
 
+namespace {
+// Steps 3 (the modes) and 4-5 (the bisection, set-point, speeds) from g.frf and g.approach.
+Result<GainProcedureResult> SelectFromFrf(GainProcedureResult g, double setpoint_defl_V, double k_zp_m_per_V, const Job& job,
+                                          const GainProcedureOptions& o) {
+  control::Frf frf = FrfWithDcGain(g.frf, g.approach.slope);
+  auto modes = tune::FindFirstModes(frf);
+  if (!modes.ok()) return modes.status().WithPrefix("frf");
+  g.modes = *modes;
+  tune::GainInputs& in = g.inputs;
+  in.frf = std::move(frf);
+  in.frf_kind = control::FrfKind::kSampled;
+  in.dc_gain_V_per_V = g.approach.slope;
+  in.f_r1_hz = modes->f_r1_hz;
+  in.f_z1_hz = modes->f_z1_hz;
+  in.pull_off_V = std::min(0.0, g.approach.pull_off_y);
+  in.noise_pp_V = g.approach.noise_pp;
+  if (!o.smallest_setpoint) in.setpoint_V = setpoint_defl_V;
+  in.delta = o.delta;
+  in.tip_radius_m = job.tip.radius_m;
+  in.tip_half_angle_rad = job.tip.half_angle_deg * 3.14159265358979323846 / 180.0;
+  in.k_zp_m_per_V = k_zp_m_per_V;
+  auto sel = tune::SelectIGain(in);
+  if (!sel.ok()) return sel.status();
+  g.selection = *sel;
+  return g;
+}
+}  // namespace
+
 Result<GainProcedureResult> SelectFromMeasurements(const tune::ForceCurveAnalysis& approach, const ExperimentRecord& rec,
                                                    const InjectionSpec& spec, const Job& job, const GainProcedureOptions& o) {
   GainProcedureResult g;
@@ -55,27 +83,7 @@ Result<GainProcedureResult> SelectFromMeasurements(const tune::ForceCurveAnalysi
     return Status::FailedPrecondition("SNR too low: the median coherence of perturbation and PSD below 2 kHz is " +
                                       FormatFixed(g.coherence_median, 3) +
                                       " (needs 0.8; raise injection.amplitude_V or injection.duration_s); the probe is retracted");
-  control::Frf frf = FrfWithDcGain(g.frf, approach.slope);
-  auto modes = tune::FindFirstModes(frf);
-  if (!modes.ok()) return modes.status().WithPrefix("frf");
-  g.modes = *modes;
-  tune::GainInputs& in = g.inputs;
-  in.frf = std::move(frf);
-  in.frf_kind = control::FrfKind::kSampled;
-  in.dc_gain_V_per_V = approach.slope;
-  in.f_r1_hz = modes->f_r1_hz;
-  in.f_z1_hz = modes->f_z1_hz;
-  in.pull_off_V = std::min(0.0, approach.pull_off_y);
-  in.noise_pp_V = approach.noise_pp;
-  if (!o.smallest_setpoint) in.setpoint_V = rec.sequence.setpoint_defl_V;
-  in.delta = o.delta;
-  in.tip_radius_m = job.tip.radius_m;
-  in.tip_half_angle_rad = job.tip.half_angle_deg * 3.14159265358979323846 / 180.0;
-  in.k_zp_m_per_V = rec.sequence.k_zp_m_per_V;
-  auto sel = tune::SelectIGain(in);
-  if (!sel.ok()) return sel.status();
-  g.selection = *sel;
-  return g;
+  return SelectFromFrf(std::move(g), rec.sequence.setpoint_defl_V, rec.sequence.k_zp_m_per_V, job, o);
 }
 
 Json GainProcedureResult::ToJson() const {
@@ -95,6 +103,7 @@ Json GainProcedureResult::ToJson() const {
               {"bins", frf.f_hz.size()},
               {"segments", frf.segments},
               {"median_coherence_below_2khz", coherence_median}};
+  if (open_loop_frf) j["frf"]["experiment"] = "open_loop";  // 6.5 step 3 at the set-point (else the closed-loop injection)
   j["inputs"] = {{"dc_gain_V_per_V", inputs.dc_gain_V_per_V},
                  {"pull_off_V", inputs.pull_off_V},
                  {"noise_pp_V", inputs.noise_pp_V},
@@ -137,7 +146,23 @@ Result<MeasuredApproach> MeasureApproach(const Job& job, const std::string& dir)
   return MeasuredApproach{*a, ap->seconds};
 }
 
+Result<GainProcedureResult> SelectFromOpenLoop(const OpenLoopFrfResult& ol, const Job& job, const GainProcedureOptions& o) {
+  GainProcedureResult g;
+  g.approach = ol.approach;
+  g.frf = ol.frf;
+  g.coherence_median = ol.rounds.empty() ? 0.0 : ol.rounds.back().coherence_median;
+  g.open_loop_frf = true;
+  auto r = SelectFromFrf(std::move(g), ol.setpoint_defl_V, ol.k_zp_m_per_V, job, o);
+  if (r.ok()) r->instrument_s = ol.instrument_s;
+  return r;
+}
+
 Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injection, const GainProcedureOptions& o, const std::string& dir) {
+  if (o.open_loop_frf) {
+    auto ol = RunOpenLoopFrf(job, injection, o.open_loop, dir);
+    if (!ol.ok()) return ol.status();
+    return SelectFromOpenLoop(*ol, job, o);
+  }
   auto m = MeasureApproach(job, dir);
   if (!m.ok()) return m.status();
   const tune::ForceCurveAnalysis* a = &m->analysis;
@@ -165,7 +190,10 @@ Json AutoTuneExperimentJob(const Job& job) {
 }
 
 Json AutoTuneGainRequest(const Job& job) {
-  Json req{{"job", AutoTuneExperimentJob(job)}, {"delta", job.auto_tune.delta}, {"setpoint", "job"}};
+  Json req{{"job", AutoTuneExperimentJob(job)},
+           {"delta", job.auto_tune.delta},
+           {"setpoint", "job"},
+           {"frf", job.auto_tune.open_loop_frf ? "open_loop" : "closed_loop"}};
   if (job.auto_tune.injection.is_object() && !job.auto_tune.injection.empty()) req["injection"] = job.auto_tune.injection;
   return req;
 }
@@ -214,6 +242,7 @@ Result<Job> AutoTuneInProcess(const Job& job, const std::string& dir) {
   if (!base.ok()) return base.status();
   GainProcedureOptions o;
   o.delta = job.auto_tune.delta;
+  o.open_loop_frf = job.auto_tune.open_loop_frf;
   auto g = RunGainProcedure(*base, job.auto_tune.injection, o, dir);
   if (!g.ok()) return g.status().WithPrefix("auto_tune");
   Json report = g->ToJson();

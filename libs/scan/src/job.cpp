@@ -238,7 +238,9 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path, const PathPoli
       ar.choice_or("setpoint", "job", {"job"});
       job.auto_tune.tuned_speed = ar.choice_or("speed", "tuned", {"tuned", "job"}) == "tuned";
       job.auto_tune.speed_fraction = ar.number_or("speed_fraction", 0.5, 1e-6, 1.0);
+      job.auto_tune.open_loop_frf = ar.choice_or("frf", "closed_loop", {"closed_loop", "open_loop"}) == "open_loop";
       if (const Json* inj = ar.object("injection", false)) {
+        // The closed-loop experiment's defaults (the open-loop one sizes its amplitude itself).
         auto spec = InjectionSpec::FromJson(GainProcedureInjection(*inj), ar.path_of("injection"));
         if (!spec.ok()) {
           ar.merge(spec.status());
@@ -251,7 +253,8 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path, const PathPoli
       ar.reject_unknown();
       r.merge(ar.status());
     } else {
-      r.fail("auto_tune", "expected a boolean or an object {\"delta\", \"speed\", \"speed_fraction\", \"injection\", \"enabled\"}");
+      r.fail("auto_tune",
+             "expected a boolean or an object {\"delta\", \"speed\", \"speed_fraction\", \"injection\", \"frf\", \"enabled\"}");
     }
     if (job.auto_tune.enabled && job.interruption == "resume")
       r.fail("interruption",

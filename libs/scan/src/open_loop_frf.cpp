@@ -84,8 +84,9 @@ Result<OpenLoopRound> JudgeOpenLoopRound(const tune::ForceCurveAnalysis& approac
   if (rec.psd_V.empty()) return Status::FailedPrecondition("open-loop FRF: the experiment recorded no samples");
   r.lowest_deflection_V = *std::min_element(rec.psd_V.begin(), rec.psd_V.end()) - rec.sequence.engage.baseline_V;
   if (approach.adhesion && r.lowest_deflection_V <= 0.9 * approach.pull_off_y)
-    return Status::FailedPrecondition("contact lost during the experiment: the deflection reached " + FormatFixed(r.lowest_deflection_V, 3) +
-                                      " V against the pull-off at " + FormatFixed(approach.pull_off_y, 3) +
+    return Status::FailedPrecondition("contact lost during the experiment: the deflection reached " +
+                                      FormatFixed(r.lowest_deflection_V, 3) + " V against the pull-off at " +
+                                      FormatFixed(approach.pull_off_y, 3) +
                                       " V (lower injection.amplitude_V or deflection_fraction); the probe is retracted");
   size_t L = 16;
   while (static_cast<double>(L) < rec.sample_rate_hz / o.resolution_hz && L < (size_t{1} << 24)) L *= 2;
@@ -139,7 +140,8 @@ Json OpenLoopFrfResult::ToJson() const {
 }
 
 Result<OpenLoopFrfResult> OpenLoopFrfFromApproach(const tune::ForceCurveAnalysis& approach, double approach_s, const Job& job,
-                                                  const Json& injection, const OpenLoopFrfOptions& o, const OpenLoopRoundRunner& run_round) {
+                                                  const Json& injection, const OpenLoopFrfOptions& o,
+                                                  const OpenLoopRoundRunner& run_round) {
   if (std::string why; !o.IsValid(&why)) return Status::InvalidArgument("open_loop_options." + why);
   auto setup = Configure(job);
   if (!setup.ok()) return setup.status();
@@ -163,16 +165,16 @@ Result<OpenLoopFrfResult> OpenLoopFrfFromApproach(const tune::ForceCurveAnalysis
     out.rounds.push_back(*r);
     out.injection = *inj;
     out.frf = std::move(frf);
+    out.k_zp_m_per_V = rec->sequence.k_zp_m_per_V;
     if (r->passed) break;
   }
   const OpenLoopRound& last = out.rounds.back();
   if (!last.passed)
-    return Status::FailedPrecondition("SNR too low: after " + std::to_string(out.rounds.size()) + " rounds (" +
-                                      FormatNumber(last.duration_s) + " s, " + std::to_string(last.segments) +
-                                      " averages) the median coherence below 2 kHz is " + FormatFixed(last.coherence_median, 3) + " (needs " +
-                                      FormatFixed(o.min_coherence, 2) + ") and the median random error of |G| " +
-                                      FormatFixed(last.random_error_median, 3) + " (needs " + FormatFixed(o.max_random_error, 3) +
-                                      "); raise injection.amplitude_V or deflection_fraction; the probe is retracted");
+    return Status::FailedPrecondition(
+        "SNR too low: after " + std::to_string(out.rounds.size()) + " rounds (" + FormatNumber(last.duration_s) + " s, " +
+        std::to_string(last.segments) + " averages) the median coherence below 2 kHz is " + FormatFixed(last.coherence_median, 3) +
+        " (needs " + FormatFixed(o.min_coherence, 2) + ") and the median random error of |G| " + FormatFixed(last.random_error_median, 3) +
+        " (needs " + FormatFixed(o.max_random_error, 3) + "); raise injection.amplitude_V or deflection_fraction; the probe is retracted");
   auto modes = tune::FindFirstModes(FrfWithDcGain(out.frf, approach.slope));
   if (!modes.ok()) return modes.status().WithPrefix("open-loop FRF");
   out.modes = *modes;

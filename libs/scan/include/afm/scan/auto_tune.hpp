@@ -18,6 +18,7 @@
 #include "afm/core/status.hpp"
 #include "afm/scan/experiment.hpp"
 #include "afm/scan/job.hpp"
+#include "afm/scan/open_loop_frf.hpp"
 #include "afm/tune/force_curve.hpp"
 #include "afm/tune/gain.hpp"
 
@@ -26,6 +27,11 @@ namespace afm::scan {
 struct GainProcedureOptions {
   double delta = 0.4;              // (0, 1]
   bool smallest_setpoint = false;  // false: the job's set-point; true: pull-off + 3 noise p-p
+  // true: step 3 as the thesis runs it, the open-loop FRF at the set-point (open_loop_frf.hpp,
+  // with open_loop's options; the injection the caller gives is that experiment's); false: the
+  // closed-loop injection FRF below (the job's controller holds contact).
+  bool open_loop_frf = false;
+  OpenLoopFrfOptions open_loop;
 };
 
 struct GainProcedureResult {
@@ -35,8 +41,9 @@ struct GainProcedureResult {
   tune::FrfModes modes;
   tune::GainInputs inputs;
   tune::GainSelection selection;
-  double instrument_s = 0;  // the approach's and the experiment's samples / sample rate (RunGainProcedure)
-  Json ToJson() const;      // afm-gain/1 without the instrument's paths and times
+  double instrument_s = 0;     // the approach's and the experiment's samples / sample rate (RunGainProcedure)
+  bool open_loop_frf = false;  // the FRF is the open-loop one (SelectFromOpenLoop); ToJson: frf.experiment "open_loop"
+  Json ToJson() const;         // afm-gain/1 without the instrument's paths and times
 };
 
 // GainProcedureInjection (the procedure's default injection): experiment.hpp.
@@ -63,6 +70,11 @@ Result<MeasuredApproach> MeasureApproach(const Job& job, const std::string& dir)
 // 1 Hz) the approach's DC gain at 1 Hz (thesis 6.5: "the estimate of the DC gain obtained for the
 // FRF may be corrected using the estimate from the pull-off experiment").
 control::Frf FrfWithDcGain(const MeasuredFrf& m, double dc_gain_V_per_V);
+
+// The selection from an open-loop FRF procedure's result (afm-tuner's TUNE_GAIN with "frf":
+// "open_loop"): its approach, its passing round's FRF and coherence, then the modes and the
+// bisection as SelectFromMeasurements; instrument_s the procedure's.
+Result<GainProcedureResult> SelectFromOpenLoop(const OpenLoopFrfResult& ol, const Job& job, const GainProcedureOptions& o);
 
 // The whole procedure in this process: the approach (RunApproachCurve, its file under dir) and
 // the injection experiment (RunInjectionExperiment with the job's controller, recorded under

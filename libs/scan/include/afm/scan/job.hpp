@@ -27,7 +27,7 @@ struct SetpointSpec {
 };
 
 // A job's "auto_tune" (docs/job-schema.md; the procedure and the tuned job: auto_tune.hpp): true or
-// {"enabled"?, "delta"?, "speed"?, "speed_fraction"?, "injection"?}. Before the scan, the thesis's
+// {"enabled"?, "delta"?, "speed"?, "speed_fraction"?, "injection"?, "frf"?}. Before the scan, the thesis's
 // 6.5 steps 2-5 run with the job's own controller holding contact during the FRF experiment; the
 // scan then runs an I controller of the selected gain at the selected speed.
 struct AutoTuneParams {
@@ -36,6 +36,7 @@ struct AutoTuneParams {
   bool tuned_speed = true;          // "speed": "tuned" (default) | "job" (the job's own speed)
   double speed_fraction = 0.5;      // tuned speed = clamp(speed_fraction v_max, v_min, v_max), (0, 1]
   Json injection = Json::object();  // the FRF experiment's InjectionSpec (auto_tune.hpp's defaults)
+  bool open_loop_frf = false;       // "frf": "closed_loop" (default) | "open_loop" (open_loop_frf.hpp, its default options)
 };
 
 struct Job {

@@ -62,7 +62,8 @@ struct OpenLoopRound {
 struct OpenLoopFrfResult {
   tune::ForceCurveAnalysis approach;
   double setpoint_defl_V = 0, margin_V = 0;
-  Json injection;  // the last round's injection document (sized)
+  double k_zp_m_per_V = 0;  // the Z calibration as the plant reports it (the passing round's sequence)
+  Json injection;           // the last round's injection document (sized)
   std::vector<OpenLoopRound> rounds;
   MeasuredFrf frf;  // the passing round's
   tune::FrfModes modes;

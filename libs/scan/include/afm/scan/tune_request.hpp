@@ -48,12 +48,15 @@ Result<ExperimentFields> ReadFrfRequest(const Json& req, bool* open_loop = nullp
 Result<Json> ReadApproachRequest(const Json& req);
 
 // TUNE_GAIN's document {"job", "injection"?, "delta"? (0.001-1, default 0.4), "setpoint"?:
-// "job" (default: the job's set-point) | "smallest" (pull-off + 3 noise p-p)}.
+// "job" (default: the job's set-point) | "smallest" (pull-off + 3 noise p-p), "frf"?:
+// "closed_loop" (default) | "open_loop", "open_loop_options"? (only with "open_loop")}.
 struct GainRequest {
   ExperimentFields experiment;
   double delta = 0.4;
   bool smallest_setpoint = false;
-  double min_gain_margin_db = 6.0;  // TUNE_RAOC only
+  double min_gain_margin_db = 6.0;          // TUNE_RAOC only
+  bool open_loop_frf = false;               // "frf": "closed_loop" (default) | "open_loop" (6.5 step 3 at the set-point)
+  Json open_loop_options = Json::object();  // "open_loop_options" (with "frf": "open_loop"; OpenLoopFrfOptions::FromJson)
 };
 Result<GainRequest> ReadGainRequest(const Json& req);
 // TUNE_RAOC's document: TUNE_GAIN's (its measurements) and "min_gain_margin_db"? ([0, 40] dB,
