@@ -126,6 +126,9 @@ TEST(Reproduction, VariableSpeedImageBeatsConstantSpeedAtTheSameMean) {
 TEST(Reproduction, AutoTuneOnThesisRigMeetsEveryCriterion) {
   EXPECT_LE(RowOrDie("auto_tune_thesis_rig").ours, 1.0);
   EXPECT_NEAR(RowOrDie("auto_tune_thesis_rig_ki").ours, 1000, 100);  // the identification's bisection gives 1001 1/s
+  // The same criteria with the thesis's open-loop FRF at the set-point (6.5 step 3).
+  EXPECT_LE(RowOrDie("auto_tune_thesis_rig_open_loop").ours, 1.0);
+  EXPECT_NEAR(RowOrDie("auto_tune_thesis_rig_open_loop_ki").ours, 1000, 100);
 }
 
 // The tuning example: in the thesis's convention (2 x our integral gain, docs/tuning.md) the gain
@@ -143,7 +146,7 @@ TEST(Reproduction, JsonHasEveryRequiredRowWithItsFields) {
     ids.insert(row["id"].get<std::string>());
   }
   for (const char* id : {"raoc_vs_i_30", "raoc_vs_i_70", "creep_530", "creep_1590", "pid_vs_i", "feedforward", "variable_speed",
-                         "tuning_example", "auto_tune_thesis_rig"})
+                         "tuning_example", "auto_tune_thesis_rig", "auto_tune_thesis_rig_open_loop"})
     EXPECT_TRUE(ids.count(id)) << id;
 }
 

@@ -27,18 +27,32 @@ Status ReproContext::AutoTune() {
   js.start_gap_nm = 300;
   auto job = Job::FromJson(js.ToJson(), "autotune");
   if (!job.ok()) return job.status();
-  const std::string dir = (std::filesystem::temp_directory_path() / ("afm-reproduce-autotune-" + std::to_string(::getpid()))).string();
-  const double t0 = Now();
-  auto g = RunGainProcedure(*job, Json::object(), GainProcedureOptions{}, dir);
-  std::error_code ec;
-  std::filesystem::remove_all(dir, ec);
-  if (!g.ok()) return g.status().WithPrefix("auto tune");
-  if (v) std::fprintf(stderr, "auto tune procedure: %.1f s\n", Now() - t0);
-  const tune::GainSelection& s = g->selection;
+  // Both forms of 6.5 step 3: the closed-loop injection FRF (the default) and the thesis's
+  // open-loop FRF at the set-point (open_loop_frf.hpp); each scored on the same criteria.
+  for (const bool open_loop : {false, true}) {
+    const std::string sfx = open_loop ? "_open_loop" : "";
+    const std::string dir =
+        (std::filesystem::temp_directory_path() / ("afm-reproduce-autotune" + sfx + "-" + std::to_string(::getpid()))).string();
+    const double t0 = Now();
+    GainProcedureOptions go;
+    go.open_loop_frf = open_loop;
+    auto g = RunGainProcedure(*job, Json::object(), go, dir);
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+    if (!g.ok()) return g.status().WithPrefix(open_loop ? "auto tune (open-loop FRF)" : "auto tune");
+    if (v) std::fprintf(stderr, "auto tune procedure%s: %.1f s\n", sfx.c_str(), Now() - t0);
+    AFM_RETURN_IF_ERROR(ScoreAutoTune(js, *g, open_loop));
+  }
+  return Status::Ok();
+}
+
+Status ReproContext::ScoreAutoTune(const JobSpec& js, const GainProcedureResult& g, bool open_loop) {
+  const std::string sfx = open_loop ? "_open_loop" : "";
+  const tune::GainSelection& s = g.selection;
   // Truth (profiles/thesis-rig.json), for the score only.
   const double f_r1 = 380, f_z1 = 430, dc = 0.3, y_po = -prof.modal.pulloff_V;
-  const double e_fr = std::fabs(g->modes.f_r1_hz / f_r1 - 1) / 0.02, e_fz = std::fabs(g->modes.f_z1_hz / f_z1 - 1) / 0.05;
-  const double e_dc = std::fabs(g->approach.slope / dc - 1) / 0.05, e_po = std::fabs(g->approach.pull_off_y / y_po - 1) / 0.10;
+  const double e_fr = std::fabs(g.modes.f_r1_hz / f_r1 - 1) / 0.02, e_fz = std::fabs(g.modes.f_z1_hz / f_z1 - 1) / 0.05;
+  const double e_dc = std::fabs(g.approach.slope / dc - 1) / 0.05, e_po = std::fabs(g.approach.pull_off_y / y_po - 1) / 0.10;
   auto su_above = [&](double k) -> double {
     control::ControllerLti c = control::UnitIntegral(1.0 / prof.modal.sample_rate_hz);
     c.C *= k;
@@ -67,28 +81,38 @@ Status ReproContext::AutoTune() {
   const double ht = HeightErrRms(*rt, kTrace), hv = HeightErrRms(*rv, kTrace);
   const double losses = static_cast<double>(rt->r.contact_losses);
   const double worst =
-      std::max({e_fr, e_fz, e_dc, e_po, su / 0.4, 0.4 / su11, losses > 0 ? 2.0 : 0.0, 1.5 / (hv / ht), g->instrument_s / 60.0});
+      std::max({e_fr, e_fz, e_dc, e_po, su / 0.4, 0.4 / su11, losses > 0 ? 2.0 : 0.0, 1.5 / (hv / ht), g.instrument_s / 60.0});
   std::ostringstream n;
-  n << "scan::RunGainProcedure on thesis-rig (approach, 12 s injection experiment, modes, bisection) from the measured signals: f_r1 "
-    << FormatFixed(g->modes.f_r1_hz, 1) << " Hz (truth 380), f_z1 " << FormatFixed(g->modes.f_z1_hz, 1) << " Hz (430), DC gain "
-    << FormatFixed(g->approach.slope, 4) << " V/V (0.3), pull-off " << FormatFixed(g->approach.pull_off_y, 4) << " V (-0.42); ki "
+  if (open_loop)
+    n << "scan::RunGainProcedure with the open-loop FRF on thesis-rig (approach, open-loop rounds at the set-point sized from it: "
+      << FormatFixed(g.instrument_s, 1) << " s of experiments, modes, bisection) from the measured signals: f_r1 ";
+  else
+    n << "scan::RunGainProcedure on thesis-rig (approach, 12 s injection experiment, modes, bisection) from the measured signals: f_r1 ";
+  n << "" << FormatFixed(g.modes.f_r1_hz, 1) << " Hz (truth 380), f_z1 " << FormatFixed(g.modes.f_z1_hz, 1) << " Hz (430), DC gain "
+    << FormatFixed(g.approach.slope, 4) << " V/V (0.3), pull-off " << FormatFixed(g.approach.pull_off_y, 4) << " V (-0.42); ki "
     << FormatFixed(s.ki_per_s, 0) << " 1/s: max |Su| DCgain above w0 on the true plant " << FormatFixed(su, 3)
     << " (x1.1: " << FormatFixed(su11, 3) << "; bound 0.4); speeds " << FormatFixed(s.v_min_m_s * 1e6, 2) << " - "
     << FormatFixed(s.v_max_m_s * 1e6, 1) << " um/s at the 0.02 V set-point; scanned at half v_max (" << FormatFixed(v_um_s, 1)
     << " um/s): " << rt->r.contact_losses << " contact losses, RMS height error " << FormatFixed(ht * 1e9, 1)
     << " nm against the vendor PID's " << FormatFixed(hv * 1e9, 1) << " nm at the same speed; the procedure's experiments took "
-    << FormatFixed(g->instrument_s, 1)
+    << FormatFixed(g.instrument_s, 1)
     << " s of instrument time (bound 60 s). ours = the worst criterion in units of its bound (<= 1: all met). Mode oscillation is "
        "not scored.";
-  rep.rows.push_back(Row("auto_tune_thesis_rig",
-                         "instrument's 6.5 procedure on thesis-rig: worst of its criteria in units of their bounds (resonance 2 %, zero "
-                         "5 %, DC gain 5 %, pull-off 10 %, Su bound met and broken at 1.1 x, no contact loss, 1.5 x the vendor PID, 60 s)",
-                         "bounds", NAN, worst, "<= 1", n.str()));
-  rep.rows.push_back(Row("auto_tune_thesis_rig_ki", "instrument's 6.5 procedure on thesis-rig: I gain", "1/s", NAN, s.ki_per_s, "", ""));
-  rep.rows.push_back(Row("auto_tune_thesis_rig_height_ratio", "RMS image height error, vendor PID / auto-tuned I at the auto-tuned speed",
-                         "ratio", NAN, hv / ht, "", ""));
-  rep.details["auto_tune_thesis_rig"] = {{"procedure", g->ToJson()}, {"su_above_w0", su}, {"su_above_w0_1_1", su11}};
-  rep.identification.push_back({"instrument's 6.5 procedure (thesis-rig)", n.str()});
+  rep.rows.push_back(
+      Row("auto_tune_thesis_rig" + sfx,
+          std::string(open_loop ? "instrument's 6.5 procedure with the open-loop FRF (step 3 at the set-point)"
+                                : "instrument's 6.5 procedure") +
+              " on thesis-rig: worst of its criteria in units of their bounds (resonance 2 %, zero "
+              "5 %, DC gain 5 %, pull-off 10 %, Su bound met and broken at 1.1 x, no contact loss, 1.5 x the vendor PID, 60 s)",
+          "bounds", NAN, worst, "<= 1", n.str()));
+  rep.rows.push_back(Row("auto_tune_thesis_rig" + sfx + "_ki",
+                         std::string(open_loop ? "instrument's 6.5 procedure with the open-loop FRF" : "instrument's 6.5 procedure") +
+                             " on thesis-rig: I gain",
+                         "1/s", NAN, s.ki_per_s, "", ""));
+  rep.rows.push_back(Row("auto_tune_thesis_rig" + sfx + "_height_ratio",
+                         "RMS image height error, vendor PID / auto-tuned I at the auto-tuned speed", "ratio", NAN, hv / ht, "", ""));
+  rep.details["auto_tune_thesis_rig" + sfx] = {{"procedure", g.ToJson()}, {"su_above_w0", su}, {"su_above_w0_1_1", su11}};
+  rep.identification.push_back({std::string("instrument's 6.5 procedure (thesis-rig") + (open_loop ? ", open-loop FRF)" : ")"), n.str()});
   return Status::Ok();
 }
 

@@ -18,6 +18,10 @@
 #include "afm/scan/sim.hpp"
 #include "afm/signal/optimize.hpp"
 
+namespace afm::scan {
+struct GainProcedureResult;  // auto_tune.hpp
+}  // namespace afm::scan
+
 namespace afm::scan::repro {
 
 // A number for the JSON documents: null when not finite.
@@ -128,6 +132,8 @@ struct ReproContext {
   Status TuningExample();
   // Item "tune": the instrument's own 6.5 procedure on thesis-rig in one process (reproduce_autotune.cpp).
   Status AutoTune();
+  // The auto_tune_thesis_rig[_open_loop] rows of one gain procedure run (reproduce_autotune.cpp).
+  Status ScoreAutoTune(const JobSpec& js, const GainProcedureResult& g, bool open_loop);
   // Item "tune": the air procedure (6.5 step 1) on thesis-rig-air and appendix-a in one process (reproduce_air.cpp).
   Status Air();
 };
