@@ -243,3 +243,30 @@ TEST(Admission, TheDataFolderQuotaRefusesNewJobs) {
     }
   }
 }
+
+// A job's auto_tune adds the procedure's experiments (its approach and the FRF experiment: 12 s of
+// closed-loop injection by default, or the open-loop rounds' 3 s x 15) to the samples, the
+// instrument time and the disk (18 recorded channels), so that a ceiling sees them at submit.
+TEST(Admission, AutoTuneAddsTheProceduresExperiments) {
+  const JobEstimate plain = EstimateJob(Parse(Tiny(2)));
+  Json at = Tiny(2);
+  at["auto_tune"] = true;
+  const JobEstimate closed = EstimateJob(Parse(at));
+  EXPECT_GE(closed.samples - plain.samples, 12.05 * 60000.0);
+  EXPECT_NEAR(closed.duration_s, closed.samples / 60000.0, 1e-9);
+  EXPECT_GE(closed.disk_bytes - plain.disk_bytes, 12.05 * 60000.0 * 18 * 25);
+  at["auto_tune"] = Json{{"frf", "open_loop"}};
+  const JobEstimate open = EstimateJob(Parse(at));
+  EXPECT_GE(open.samples - plain.samples, 45.2 * 60000.0);
+  at["auto_tune"] = Json{{"injection", {{"duration_s", 100}}}};
+  const JobEstimate longer = EstimateJob(Parse(at));
+  EXPECT_GE(longer.samples - plain.samples, 100 * 60000.0);
+  // A ceiling refuses it naming the estimate.
+  AdmissionOptions o;
+  o.max_duration_s = plain.duration_s + 5;
+  EXPECT_TRUE(CheckAdmission(Parse(Tiny(2)), o).ok());
+  at["auto_tune"] = true;
+  const Status st = CheckAdmission(Parse(at), o);
+  EXPECT_EQ(st.code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(st.message().find("max_duration_s"), std::string::npos) << st.message();
+}

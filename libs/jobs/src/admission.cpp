@@ -120,6 +120,22 @@ JobEstimate EstimateJob(const scan::Job& job) {
   // 10 rows a line, and each of up to 4 attempts writes the whole raster into its lines file.
   e.disk_bytes =
       pixels * (10 * (4 + 4) + (job.interruption == "resume" ? 4 * 10 * 25 : 2 * 25)) + (job.record ? e.raster_samples * 18 * 25 : 0.0);
+  if (job.auto_tune.enabled) {
+    // The tuning's experiments before the scan (scan/auto_tune.hpp, open_loop_frf.hpp): an approach
+    // (engage_s) and the FRF experiment - closed loop: its injection's duration (12 s unless given)
+    // and settle, one engage and retract; open loop: every round, first_duration_s (2^max_rounds - 1)
+    // (3 s x 15 by default), each with its engage and retract - recorded with 18 channels of about
+    // 25 characters a sample under afm-tuner's recordings folder. The scan is the job's own speed's.
+    const Json& inj = job.auto_tune.injection;
+    auto num = [&](const char* k, double def) { return inj.contains(k) && inj[k].is_number() ? inj[k].get<double>() : def; };
+    const double settle = num("settle_s", 0.05);
+    const int runs = job.auto_tune.open_loop_frf ? 4 : 1;
+    const double inject_s = job.auto_tune.open_loop_frf ? num("duration_s", 3.0) * 15 : num("duration_s", 12.0);
+    const double x_samples = std::ceil((inject_s + runs * settle) / T);
+    e.samples += std::ceil(engage_s / T) + x_samples + runs * (std::ceil(engage_s / T) + std::ceil(retract_s / T));
+    e.duration_s = e.samples * T;
+    e.disk_bytes += x_samples * 18 * 25;
+  }
   return e;
 }
 

@@ -14,7 +14,9 @@
 //   image    = lines pixels (2 directions x 5 channels x 8 B of sums + 2 x 4 B of counts, the
 //              ImageAssembler, + 2 x 8 B for the image taken and levelled while written) bytes;
 //   disk     = lines pixels (10 images x (4 B .gsf + 4 B PNG) + 2 x 25 B of persisted lines)
-//              + (options.record: raster samples x 18 columns x 25 B of CSV) bytes.
+//              + (options.record: raster samples x 18 columns x 25 B of CSV) bytes;
+//   auto_tune: + the procedure's approach and FRF experiment(s) (admission.cpp states them) in
+//              samples, duration and disk; the tuned scan is estimated at the job's own speed.
 #pragma once
 #include <cstdint>
 #include <string>
