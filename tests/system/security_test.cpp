@@ -291,6 +291,14 @@ TEST_F(SecureInstrument, JobsBelongToTheirOwnerOperatorsMayActOnAllAndCommandsAr
   EXPECT_TRUE(Has(audit, R"("who":"user/mallory","what":"cancel","job_id":"a1","decision":"refused)")) << audit << mallory_cancel;
   EXPECT_TRUE(Has(audit, R"("who":"user/alice","what":"cancel","job_id":"a-queued","decision":"accepted")")) << audit;
   EXPECT_TRUE(Has(audit, R"("who":"operator/olga","what":"cancel","job_id":"a-long","decision":"accepted")")) << audit;
+  // A user's job with auto_tune: on the secure instrument afm-scan asks afm-tuner for the tuning
+  // (its grants: tuner request and result) and scans the tuned job.
+  auto job = nlohmann::json::parse(Slurp(kJobs + "/small-steps.json"));
+  job["auto_tune"] = true;
+  std::ofstream(dir_ + "/at.json") << job.dump();
+  c = Sh(kBin + "/afm submit " + dir_ + "/at.json --wait --quiet --timeout 180 --id a-tuned --out " + dir_ + "/a-tuned" + As("alice"));
+  EXPECT_EQ(c.rc, 0) << c.out;
+  EXPECT_TRUE(fs::exists(dir_ + "/a-tuned/auto_tune.json")) << c.out;
 }
 
 // Revocation: `afm security revoke` puts mallory's certificate on the CRL; the services started
