@@ -86,6 +86,10 @@ int RunDoctor(const std::vector<std::string>& argv) {
   for (const auto& f : r.missing_physics)
     std::printf("  %-26s %-11s fit %.2f %% (%+.2f points)  %s\n", f.effect.c_str(), f.selected ? "selected" : "alternative", f.fit_percent,
                 f.improvement_points, f.variant.c_str());
+  // The fitted model's parameters with their 1-sigma uncertainty (doctor/uncertainty.hpp).
+  for (const auto& p : r.best_model.value("uncertainty", afm::Json::object()).value("parameters", afm::Json::array()))
+    std::printf("  parameter %-24s %.6g +- %.2g %s\n", p.value("name", std::string()).c_str(), p.value("value", 0.0), p.value("std", 0.0),
+                p.value("unit", std::string()).c_str());
   std::printf("located     %s\n", r.located.summary.c_str());
   std::printf("candidates  ");
   for (const auto& s : r.candidates) std::printf("%s %.2f %% (%.2f s); ", s.effect.c_str(), s.fit_percent, s.seconds);

@@ -1,4 +1,5 @@
 #include "afm/doctor/doctor.hpp"
+#include "afm/doctor/uncertainty.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -774,6 +775,7 @@ Status Run::ReportFindings() {
   R.located.nonlinearity = nonlinearity;
   if (stages.empty()) return Status::Ok();
   const Stage& fin = stages.back();
+  R.best_model["uncertainty"] = ParameterUncertainty(c, evb.spec, EffectParams(fin.cands));
   for (size_t st = 0; st < stages.size(); ++st) {
     const std::string eff = stages[st].cands.back()->effect();
     const Candidate* k = nullptr;
