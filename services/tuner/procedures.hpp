@@ -221,17 +221,16 @@ struct GainMeasurement {
   afm::scan::GainProcedureResult result;
   afm::Json extra;  // curve, frf.recording, frf.injection, inputs.setpoint, instrument_s, wall_s
 };
-inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::GainRequest& gr,
+inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::GainRequest& g,
                                                  const std::string& id, const afm::PathPolicy& files) {
   using namespace afm;
-  const scan::GainRequest* g = &gr;
-  auto job = scan::Job::FromJson(g->experiment.job, "request.job", &files);
+  auto job = scan::Job::FromJson(g.experiment.job, "request.job", &files);
   if (!job.ok()) return job.status();
   scan::GainProcedureOptions o;
-  o.delta = g->delta;
-  o.smallest_setpoint = g->smallest_setpoint;
-  if (g->open_loop_frf) {  // 6.5 step 3 at the set-point (scan::RunGainProcedure's open-loop branch)
-    auto ol = OpenLoopMeasured(n, p, g->experiment, g->open_loop_options, id, files);
+  o.delta = g.delta;
+  o.smallest_setpoint = g.smallest_setpoint;
+  if (g.open_loop_frf) {  // 6.5 step 3 at the set-point (scan::RunGainProcedure's open-loop branch)
+    auto ol = OpenLoopMeasured(n, p, g.experiment, g.open_loop_options, id, files);
     if (!ol.ok()) return ol.status();
     auto sel = scan::SelectFromOpenLoop(ol->result, *job, o);
     if (!sel.ok()) return sel.status();
@@ -241,17 +240,17 @@ inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, Pla
     m.extra["frf"] = {{"recording", ol->extra["recording"]}, {"recordings", ol->extra["recordings"]}, {"injection", ol->result.injection}};
     m.extra.erase("recordings");
     m.extra.erase("recording");
-    m.extra["inputs"] = {{"setpoint", g->smallest_setpoint ? "smallest" : "job"}};
+    m.extra["inputs"] = {{"setpoint", g.smallest_setpoint ? "smallest" : "job"}};
     return m;
   }
   const double t0 = services::NowS();
-  auto ap = Approach(n, p, Json{{"job", g->experiment.job}}, id.substr(0, 60) + "-a", files);
+  auto ap = Approach(n, p, Json{{"job", g.experiment.job}}, id.substr(0, 60) + "-a", files);
   if (!ap.ok()) return ap.status().WithPrefix("approach");
   auto curve = tune::ReadForceCurveFile((*ap)["curve"].get<std::string>());
   if (!curve.ok()) return curve.status();
   auto a = tune::AnalyzeForceCurve(*curve);
   if (!a.ok()) return a.status();
-  scan::ExperimentFields x = g->experiment;
+  scan::ExperimentFields x = g.experiment;
   x.injection = scan::GainProcedureInjection(x.injection);
   scan::InjectionSpec spec;
   auto res = RunExperiment(n, p, x, "request", id, files, &spec);
@@ -265,7 +264,7 @@ inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, Pla
   m.result = std::move(*sel);
   m.extra["curve"] = (*ap)["curve"];
   m.extra["frf"] = {{"recording", sidecar}, {"injection", x.injection}};
-  m.extra["inputs"] = {{"setpoint", g->smallest_setpoint ? "smallest" : "job"}};
+  m.extra["inputs"] = {{"setpoint", g.smallest_setpoint ? "smallest" : "job"}};
   m.extra["instrument_s"] = (*ap)["instrument_s"].get<double>() + static_cast<double>(er->sequence.samples) / er->sample_rate_hz;
   m.extra["wall_s"] = services::NowS() - t0;
   return m;

@@ -158,7 +158,14 @@ put("tuner_handlers", "frf", "\n".join([
     "tune" + T + "frf-5" + T + "1" + T + deep_arr[:20000], "tune" + T + "frf-6" + T + "1" + T + "[]",
     "tune" + T + "air-1" + T + "5" + T + c({"job": tiny, "injection": {"kind": "band_noise", "amplitude_V": 0.2, "f_max_hz": 2000}}),
     "tune" + T + "air-2" + T + "5" + T + c({"job": tiny, "injection": {"kind": "band_noise", "f_max_hz": 1e999, "duration_s": "8"}}),
-    "tune" + T + "air-3" + T + "5" + T + c({"job": tiny, "extra": 1})]))
+    "tune" + T + "air-3" + T + "5" + T + c({"job": tiny, "extra": 1}),
+    "tune" + T + "ol-1" + T + "1" + T + c({"job": tiny, "open_loop": True, "open_loop_options": {"max_rounds": 2, "first_duration_s": 0.5}}),
+    "tune" + T + "ol-2" + T + "1" + T + c({"job": tiny, "open_loop": "yes", "open_loop_options": {"max_rounds": 1e999}}),
+    "tune" + T + "ol-3" + T + "1" + T + c({"job": tiny, "open_loop_options": {}}),
+    "tune" + T + "ol-4" + T + "5" + T + c({"job": tiny, "open_loop": True}),
+    "tune" + T + "ol-5" + T + "3" + T + c({"job": tiny, "frf": "open_loop", "open_loop_options": {"deflection_fraction": -1}}),
+    "tune" + T + "ol-6" + T + "3" + T + c({"job": tiny, "frf": "sideways"}),
+    "tune" + T + "ol-7" + T + "4" + T + c({"job": tiny, "open_loop_options": {"resolution_hz": "NaN"}})]))
 
 # web (web_fuzz.cpp): HTTP requests as lines; @S@ / @C@ a live session's cookie and CSRF token.
 H = "host: 127.0.0.1:8080\norigin: http://127.0.0.1:8080\n"

@@ -40,10 +40,14 @@ std::vector<Param> ParamsOf(const ModelSpec& s) {
       add(b + ".zeta", "1", [member, i](ModelSpec& m) -> double& { return member(m, i).zeta; });
     }
   };
-  pairs("mode_pole", [](ModelSpec& m, size_t i) -> signal::ModalPair& { return m.mode_poles[i]; }, s.mode_poles.size());
-  pairs("mode_zero", [](ModelSpec& m, size_t i) -> signal::ModalPair& { return m.mode_zeros[i]; }, s.mode_zeros.size());
-  pairs("moved_zero", [](ModelSpec& m, size_t i) -> signal::ModalPair& { return m.moved_zeros[i].second; }, s.moved_zeros.size());
-  pairs("moved_pole", [](ModelSpec& m, size_t i) -> signal::ModalPair& { return m.moved_poles[i].second; }, s.moved_poles.size());
+  pairs(
+      "mode_pole", [](ModelSpec& m, size_t i) -> signal::ModalPair& { return m.mode_poles[i]; }, s.mode_poles.size());
+  pairs(
+      "mode_zero", [](ModelSpec& m, size_t i) -> signal::ModalPair& { return m.mode_zeros[i]; }, s.mode_zeros.size());
+  pairs(
+      "moved_zero", [](ModelSpec& m, size_t i) -> signal::ModalPair& { return m.moved_zeros[i].second; }, s.moved_zeros.size());
+  pairs(
+      "moved_pole", [](ModelSpec& m, size_t i) -> signal::ModalPair& { return m.moved_poles[i].second; }, s.moved_poles.size());
   if (s.sensitivity.c2 != 0) add("sensitivity_c2", "1", [](ModelSpec& m) -> double& { return m.sensitivity.c2; });
   if (s.sensitivity.c3 != 0) add("sensitivity_c3", "1", [](ModelSpec& m) -> double& { return m.sensitivity.c3; });
   if (s.sensitivity.c5 != 0) add("sensitivity_c5", "1", [](ModelSpec& m) -> double& { return m.sensitivity.c5; });
