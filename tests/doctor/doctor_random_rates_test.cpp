@@ -54,6 +54,9 @@ void ExpectRates(const std::vector<std::string>& classes, int min_pass) {
 TEST(DoctorRandomRates, CreepDriftSensitivity) { ExpectRates({"creep", "drift", "sensitivity_nonlinearity"}, 9); }
 TEST(DoctorRandomRates, ContactStiffness) { ExpectRates({"contact_stiffness"}, 9); }
 TEST(DoctorRandomRates, Nulls) { ExpectRates({"null", "null_pole"}, 9); }
+// actuator_lag 10/10, 10/10, 0.00007 points since the exact delay search resolves the chain's
+// sub-sample dips (cand_lag.cpp, DelayScan); it was 8/10 (30 draws: 30/30 from 24/30).
+TEST(DoctorRandomRates, ActuatorLag) { ExpectRates({"actuator_lag"}, 9); }
 
 // Classes the doctor does not yet meet (issue 14: the thresholds are not weakened). Disabled so
 // that CI stays green; run with --gtest_also_run_disabled_tests. Measured at this seed and size
@@ -65,10 +68,9 @@ TEST(DoctorRandomRates, Nulls) { ExpectRates({"null", "null_pole"}, 9); }
 TEST(DoctorRandomRates, DISABLED_Hysteresis) { ExpectRates({"hysteresis"}, 9); }
 //   unmodeled_mode 10/10, 8/10, 0.0006 (the damping ratio is off by more than 10 % in two draws:
 //     once unidentifiable within the noise, once a poor optimum with a 10.8-point gap);
-//   actuator_lag 8/10, 8/10, 0.0001 (at 110-150 Hz a spurious second effect is added);
-TEST(DoctorRandomRates, DISABLED_ModeAndLag) { ExpectRates({"unmodeled_mode", "actuator_lag"}, 9); }
+TEST(DoctorRandomRates, DISABLED_Mode) { ExpectRates({"unmodeled_mode"}, 9); }
 //   creep+hysteresis 6/10, 4/10, 0.91; creep+drift 6/10, 4/10, 0.07;
-//   actuator_lag+unmodeled_mode 9/10, 7/10, 0.005; hysteresis+sensitivity_nonlinearity 6/10, 2/10, 0.64.
+//   actuator_lag+unmodeled_mode 10/10, 7/10, 0.005; hysteresis+sensitivity_nonlinearity 6/10, 2/10, 0.64.
 TEST(DoctorRandomRates, DISABLED_Pairs) {
   ExpectRates({"creep+hysteresis", "creep+drift", "actuator_lag+unmodeled_mode", "hysteresis+sensitivity_nonlinearity"}, 8);
 }
