@@ -69,7 +69,7 @@ TEST(DoctorRandomRates, DISABLED_Hysteresis) { ExpectRates({"hysteresis"}, 9); }
 //   unmodeled_mode 10/10, 8/10, 0.0006 (the damping ratio is off by more than 10 % in two draws:
 //     once unidentifiable within the noise, once a poor optimum with a 10.8-point gap);
 TEST(DoctorRandomRates, DISABLED_Mode) { ExpectRates({"unmodeled_mode"}, 9); }
-//   creep+hysteresis 6/10, 4/10, 0.91; creep+drift 6/10, 4/10, 0.07;
+//   creep+hysteresis 6/10, 4/10, 0.91; creep+drift 7/10, 5/10, 0.014;
 //   actuator_lag+unmodeled_mode 10/10, 7/10, 0.005; hysteresis+sensitivity_nonlinearity 6/10, 2/10, 0.64.
 TEST(DoctorRandomRates, DISABLED_Pairs) {
   ExpectRates({"creep+hysteresis", "creep+drift", "actuator_lag+unmodeled_mode", "hysteresis+sensitivity_nonlinearity"}, 8);

@@ -34,6 +34,9 @@ double Criterion(const FitContext& c, const Evaluation& ev) { return signal::Bic
 // A held-out MSE reduction this large needs only half the z: the projection statistic is
 // conservative while the better model's residual still holds structure (a second effect).
 constexpr double kLargeReduction = 0.2;
+// A single that lowers the fitting block's MSE by this share explains part of the recording even
+// when it extrapolates wrongly into the held-out block (a drift fitted under creep).
+constexpr double kFitOnlyShare = 0.1;
 
 struct Verdict {
   signal::HeldOutComparison cmp;
@@ -337,6 +340,7 @@ struct Run {
   Status Summarise();
   Status KeepSignals();
   bool TryPartner(const Stage& cur, int pi, Stage& out);
+  std::vector<Stage> Grow(int first, bool rescue);
 };
 
 // The recording is long enough, consistent and finite.
@@ -693,23 +697,63 @@ bool Run::TryPartner(const Stage& cur, int pi, Stage& out) {
 Status Run::CombineEffects() {
   int first = -1;
   bool rescue = false;
+  std::vector<int> starts;  // rescue: the singles that explain part of the residual
   if (!accepted.empty()) {
     first = accepted[0];
   } else if (!R.nominal_refitted) {
     // No effect passes alone. Two that each explain part of the residual may pass together (creep
     // and drift: a fit of either alone takes up part of the other's signature and extrapolates
-    // wrongly into the held-out block). The start is the best single by the criterion among those
-    // with a positive reduction that is weakly significant (z > 2) or large (>= 20 %: z is
-    // conservative while the residual holds the partner); the pair must then pass the criterion
-    // against the nominal, and nothing is selected when it does not.
+    // wrongly into the held-out block). The starts are the singles with a positive held-out
+    // reduction that is weakly significant (z > 2) or large (>= 20 %: z is conservative while the
+    // residual holds the partner), and those that explain >= kFitOnlyShare of the fitting block's
+    // MSE (their wrong extrapolation can cancel or reverse the gain on the held-out block); the
+    // pair must then pass the criterion against the nominal, and nothing is selected when none does.
     for (size_t i = 0; i < singles.size(); ++i) {
       const Verdict v = Judge(c, opt, ev0, singles[i].ev);
-      const bool part = v.cmp.reduction > 0 && (v.cmp.z > 2.0 || v.cmp.reduction >= kLargeReduction);
-      if (part && (first < 0 || singles[i].crit < singles[first].crit)) first = static_cast<int>(i);
+      const bool part = (v.cmp.reduction > 0 && (v.cmp.z > 2.0 || v.cmp.reduction >= kLargeReduction)) ||
+                        singles[i].ev.mse_fit <= (1.0 - kFitOnlyShare) * ev0.mse_fit;
+      if (!part) continue;
+      starts.push_back(static_cast<int>(i));
+      if (first < 0 || singles[i].crit < singles[first].crit) first = static_cast<int>(i);
     }
     rescue = first >= 0 && opt.max_effects >= 2;
   }
   if (first < 0 || (accepted.empty() && !rescue)) return Status::Ok();
+  if (!rescue) {
+    stages = Grow(first, false);
+    return Status::Ok();
+  }
+  // The rescue tries the kRescueStarts best starts by the held-out criterion and the
+  // kRescueStarts that explain the most of the fitting block (the pair need not contain the best
+  // single: a mode can take up part of creep's step response while creep alone extrapolates
+  // wrongly), and keeps the pair (or triple) with the lowest criterion that passes against the
+  // nominal.
+  constexpr size_t kRescueStarts = 2;
+  std::vector<int> by_crit = starts, by_fit = starts, tried;
+  std::sort(by_crit.begin(), by_crit.end(), [&](int a, int b) { return singles[a].crit < singles[b].crit; });
+  std::sort(by_fit.begin(), by_fit.end(), [&](int a, int b) { return singles[a].ev.mse_fit < singles[b].ev.mse_fit; });
+  for (size_t i = 0; i < kRescueStarts; ++i)
+    for (const auto* list : {&by_crit, &by_fit})
+      if (i < list->size() && std::find(tried.begin(), tried.end(), (*list)[i]) == tried.end()) tried.push_back((*list)[i]);
+  double best = std::numeric_limits<double>::infinity();
+  for (int st : tried) {
+    std::vector<Stage> trial = Grow(st, true);
+    if (trial.size() < 2) continue;
+    const double cr = Criterion(c, trial.back().ev);
+    if (cr < best) {
+      best = cr;
+      stages = std::move(trial);
+    }
+  }
+  return Status::Ok();
+}
+
+// The greedy stages from single `first` (CombineEffects): partners are the other singles that
+// reduced the held-out error with z > 2 (the best three) and up to two that explain part of the
+// fitting block; a stage is kept while it passes against the previous one (rescue: the first
+// pair against the nominal), up to max_effects. A rescue that adds nothing returns no stage.
+std::vector<Stage> Run::Grow(int first, bool rescue) {
+  std::vector<Stage> stages;
   Stage s1;
   s1.cands.push_back(singles[first].cands[0]->Clone());
   s1.ev = singles[first].ev;
@@ -730,7 +774,7 @@ Status Run::CombineEffects() {
   for (size_t i = 0; i < singles.size(); ++i) {
     const int ii = static_cast<int>(i);
     if (ii == first || std::find(partners.begin(), partners.end(), ii) != partners.end()) continue;
-    if (singles[i].ev.mse_fit <= 0.9 * ev0.mse_fit) fit_only.push_back(ii);
+    if (singles[i].ev.mse_fit <= (1.0 - kFitOnlyShare) * ev0.mse_fit) fit_only.push_back(ii);
   }
   std::sort(fit_only.begin(), fit_only.end(), [&](int a, int b) { return singles[a].ev.mse_fit < singles[b].ev.mse_fit; });
   for (size_t i = 0; i < fit_only.size() && i < 2; ++i) partners.push_back(fit_only[i]);
@@ -758,7 +802,7 @@ Status Run::CombineEffects() {
     stages.push_back(std::move(best));
   }
   if (rescue && stages.size() < 2) stages.clear();
-  return Status::Ok();
+  return stages;
 }
 
 // The findings: the selected effects in the order they were added (parameters and explanation
