@@ -163,18 +163,12 @@ class ScanService final : public afm::jobs::AttemptListener {
     std::string document = e.document;  // what afm-plant scans
     if (job->auto_tune.enabled) {       // thesis 6.5 steps 2-5 first, by afm-tuner (tuning.hpp)
       Update(afm::jobs::MarkTuning);
-      const std::string rid = "tune-" + id_.substr(0, 40) + "-" + std::to_string(attempt);
-      auto t = afm::services::RunAutoTune(
-          n_, io_, peers_, *job, rid, files_, {}, [this] { return queue_.cancel_requested(); },
-          [] { return afm::services::g_stop.load(); });
+      auto t = afm::services::RunAutoTune(n_, io_, peers_, *job, id_, attempt, files_, {}, [this] { return queue_.cancel_requested(); });
       using K = afm::services::TuningOutcome::Kind;
       if (t.kind == K::kStopped) return interrupted(afm::jobs::Fault::kScanRestarted, "afm-scan stopped during auto_tune", "");
-      if (t.kind == K::kCancelled) return Finish(JobState::kCancelled, t.reason), true;
-      if (t.kind == K::kFailed) return Finish(JobState::kFailed, t.reason), true;
+      if (t.kind != K::kTuned) return Finish(t.kind == K::kCancelled ? JobState::kCancelled : JobState::kFailed, t.reason), true;
       *job = std::move(*t.job);
       document = job->doc.dump();
-      AFM_LOG(kSvc, "%s: auto_tune: ki %.6g 1/s, speed %.4g um/s", id_.c_str(), job->auto_tune_report["applied"]["ki_per_s"].get<double>(),
-              job->auto_tune_report["applied"]["speed_um_s"].get<double>());
       Update(afm::jobs::MarkTuned);
     }
     // Each attempt is its own plant run (after a restart of afm-scan the plant may still be

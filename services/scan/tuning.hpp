@@ -29,15 +29,18 @@ struct TuningOptions {
   double poll_s = 0.1;
 };
 
-// The tuning of one attempt. request_id (a safe file name) names afm-tuner's recordings; the
-// plant runs it starts are request_id and request_id's first 60 characters + "-a" (the approach),
-// which a cancel (cancelled() true) ends through PlantCancel. Refusals of afm-tuner (its stop
+// The tuning of attempt `attempt` of job `job_id`. The request id "tune-<job id's first 40
+// characters>-<attempt>" (a safe file name) names afm-tuner's recordings; the plant runs it starts
+// are the request id and its first 60 characters + "-a" (the approach), which a cancel
+// (cancelled() true) ends through PlantCancel. Refusals of afm-tuner (its stop
 // reasons: no contact, contact lost, SNR too low, resonance not found; the probe is retracted) end
 // the job failed with them; a tuner that restarts or falls silent meanwhile too (the request is
-// lost with it). stop(): afm-scan stops (kStopped; the attempt is interrupted).
+// lost with it). When afm-scan stops (g_stop): kStopped, and the attempt is interrupted.
 inline TuningOutcome RunAutoTune(transport::DdsNode& n, ScanEndpoints& io, PeerHeartbeats& peers, const scan::Job& job,
-                                 const std::string& request_id, const PathPolicy* files, const TuningOptions& o,
-                                 const std::function<bool()>& cancelled, const std::function<bool()>& stop) {
+                                 const std::string& job_id, int attempt, const PathPolicy* files, const TuningOptions& o,
+                                 const std::function<bool()>& cancelled) {
+  const std::string request_id = "tune-" + job_id.substr(0, 40) + "-" + std::to_string(attempt);
+  auto stop = [] { return g_stop.load(); };
   TuningOutcome out;
   auto fail = [&](std::string why) {
     out.kind = TuningOutcome::Kind::kFailed;
@@ -73,6 +76,8 @@ inline TuningOutcome RunAutoTune(transport::DdsNode& n, ScanEndpoints& io, PeerH
       if (!report.ok()) return fail(report.message());
       auto tuned = scan::TunedJob(job, *report, files);
       if (!tuned.ok()) return {TuningOutcome::Kind::kFailed, std::nullopt, tuned.message()};  // "auto_tune: ..."
+      AFM_LOG("afm-scan", "%s: auto_tune: ki %.6g 1/s, speed %.4g um/s", job_id.c_str(),
+              tuned->auto_tune_report["applied"]["ki_per_s"].get<double>(), tuned->auto_tune_report["applied"]["speed_um_s"].get<double>());
       out.kind = TuningOutcome::Kind::kTuned;
       out.job = std::move(*tuned);
       return out;
