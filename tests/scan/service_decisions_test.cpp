@@ -112,6 +112,17 @@ TEST(TuneRequests, ApproachAndGainRequestsRefuseWhatTheyDoNotKnow) {
   EXPECT_FALSE(g->smallest_setpoint);
   EXPECT_TRUE(ReadGainRequest(Json{{"job", Json::object()}, {"setpoint", "smallest"}})->smallest_setpoint);
   EXPECT_NE(ReadGainRequest(Json{{"job", Json::object()}, {"setpoint", "max"}}).message().find("request.setpoint"), std::string::npos);
+  // "frf": the open-loop FRF of 6.5 step 3 instead of the closed-loop one; its options only with it.
+  EXPECT_FALSE(ReadGainRequest(Json{{"job", Json::object()}})->open_loop_frf);
+  auto ol = ReadGainRequest(Json{{"job", Json::object()}, {"frf", "open_loop"}, {"open_loop_options", {{"max_rounds", 2}}}});
+  ASSERT_TRUE(ol.ok()) << ol.message();
+  EXPECT_TRUE(ol->open_loop_frf);
+  EXPECT_EQ(ol->open_loop_options, (Json{{"max_rounds", 2}}));
+  for (const Json& bad : {Json("sideways"), Json(1e308), Json::array(), Json::object()})
+    EXPECT_NE(ReadGainRequest(Json{{"job", Json::object()}, {"frf", bad}}).message().find("request.frf"), std::string::npos) << bad.dump();
+  EXPECT_NE(
+      ReadGainRequest(Json{{"job", Json::object()}, {"open_loop_options", Json::object()}}).message().find("request.open_loop_options"),
+      std::string::npos);
   EXPECT_NE(ReadGainRequest(Json{{"job", Json::object()}, {"delta", 5}}).message().find("delta"), std::string::npos);
   EXPECT_NE(ReadGainRequest(Json{{"delta", 0.4}}).message().find("job"), std::string::npos);
   // TUNE_RAOC: the gain request's fields and the required frozen-loop margin, [0, 40] dB.
