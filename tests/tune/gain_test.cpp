@@ -93,6 +93,35 @@ TEST(FindFirstModes, ThesisRigPairAndNoneOnAFlatResponse) {
   EXPECT_NE(none.message().find("resonance not found"), std::string::npos);
 }
 
+// A well-damped first pair (zeta 0.1 at 380 Hz / 430 Hz, the damping the thesis's tuning example
+// implies): its peak and notch lie about 6 % outside the natural frequencies, which FitFirstModes
+// recovers within 0.5 % by the pole-zero fit, keeping the picks; an FRF without coherence keeps
+// the picks unfitted.
+TEST(FitFirstModes, FitRecoversTheNaturalFrequenciesOfADampedPair) {
+  signal::ModalTf g = ThesisRig();
+  g.poles[0].zeta = 0.1;
+  g.zeros[0].zeta = 0.1;
+  const control::Frf frf = control::FrfFromModel(g, control::LogSpace(1.0, 20000.0, 3000));
+  auto picks = tune::FindFirstModes(frf);
+  ASSERT_TRUE(picks.ok()) << picks.message();
+  EXPECT_LT(picks->f_r1_hz, 0.97 * 380);  // the peak of |G| sits below the pole
+  EXPECT_GT(picks->f_z1_hz, 1.03 * 430);  // the notch above the zero
+  const std::vector<double> coherence(frf.f_hz.size(), 1.0);
+  auto m = tune::FitFirstModes(frf, coherence, 0.3);
+  ASSERT_TRUE(m.ok()) << m.message();
+  EXPECT_TRUE(m->fitted);
+  EXPECT_NEAR(m->f_r1_hz, 380, 0.005 * 380);
+  EXPECT_NEAR(m->f_z1_hz, 430, 0.005 * 430);
+  EXPECT_NEAR(m->zeta_r1, 0.1, 0.01);
+  EXPECT_NEAR(m->fit_dc_gain_V_per_V, 0.3, 0.003);
+  EXPECT_DOUBLE_EQ(m->peak_hz, picks->f_r1_hz);
+  EXPECT_DOUBLE_EQ(m->notch_hz, picks->f_z1_hz);
+  auto unfitted = tune::FitFirstModes(frf, {}, 0.3);
+  ASSERT_TRUE(unfitted.ok());
+  EXPECT_FALSE(unfitted->fitted);
+  EXPECT_DOUBLE_EQ(unfitted->f_r1_hz, picks->f_r1_hz);
+}
+
 // The thesis's example: with its inputs and the damping fixed by its w_-3dB (115 Hz), the
 // bisection reproduces the bandwidth; the printed ki = 4600 is not what the bisection gives on
 // any plant of the family together with 115 Hz, because for an I loop the Su bandwidth follows

@@ -36,7 +36,7 @@ namespace {
 Result<GainProcedureResult> SelectFromFrf(GainProcedureResult g, double setpoint_defl_V, double k_zp_m_per_V, const Job& job,
                                           const GainProcedureOptions& o) {
   control::Frf frf = FrfWithDcGain(g.frf, g.approach.slope);
-  auto modes = tune::FindFirstModes(frf);
+  auto modes = FirstModesOf(g.frf, g.approach.slope);
   if (!modes.ok()) return modes.status().WithPrefix("frf");
   g.modes = *modes;
   tune::GainInputs& in = g.inputs;
@@ -48,7 +48,27 @@ Result<GainProcedureResult> SelectFromFrf(GainProcedureResult g, double setpoint
   in.pull_off_V = std::min(0.0, g.approach.pull_off_y);
   in.noise_pp_V = g.approach.noise_pp;
   if (!o.smallest_setpoint) in.setpoint_V = setpoint_defl_V;
-  in.delta = o.delta;
+  // The bound is applied to the measured FRF, whose |G| carries a random error (Bendat & Piersol:
+  // sqrt(1 - coh) / (sqrt(coh) sqrt(2 n_d)) per bin, n_d Welch segments): the procedure requires
+  // |Su| < delta / (DCgain (1 + 2 e)) with e the median of it over [w0 / 2, 2 w0] (two standard
+  // errors), so that the gain meets the bound on the instrument, not only on its estimate.
+  {
+    const double w0 = std::min(modes->f_r1_hz, modes->f_z1_hz);
+    std::vector<double> eps;
+    for (size_t i = 0; i < g.frf.f_hz.size(); ++i) {
+      if (g.frf.f_hz[i] < w0 / 2 || g.frf.f_hz[i] > 2 * w0) continue;
+      const double c2 = std::clamp(g.frf.coherence[i], 1e-12, 1.0);
+      eps.push_back(std::sqrt(1.0 - c2) / (std::sqrt(c2) * std::sqrt(2.0 * std::max(1, g.frf.segments))));
+    }
+    if (!eps.empty()) {
+      std::nth_element(eps.begin(), eps.begin() + eps.size() / 2, eps.end());
+      g.frf_random_error = eps[eps.size() / 2];
+    }
+  }
+  // The FRF's calibration against the approach: its fitted DC gain and the approach's slope
+  // measure one quantity in two experiments; their relative difference bounds the FRF's bias.
+  if (modes->fitted && g.approach.slope > 0) g.frf_random_error += std::fabs(modes->fit_dc_gain_V_per_V / g.approach.slope - 1.0) / 2.0;
+  in.delta = o.delta / (1.0 + 2.0 * g.frf_random_error);
   in.tip_radius_m = job.tip.radius_m;
   in.tip_half_angle_rad = job.tip.half_angle_deg * 3.14159265358979323846 / 180.0;
   in.k_zp_m_per_V = k_zp_m_per_V;
@@ -97,6 +117,11 @@ Json GainProcedureResult::ToJson() const {
   j["approach"]["noise_rms_V"] = approach.noise_rms;
   j["frf"] = {{"f_r1_hz", modes.f_r1_hz},
               {"f_z1_hz", modes.f_z1_hz},
+              {"peak_hz", modes.peak_hz},
+              {"notch_hz", modes.notch_hz},
+              {"pair_fitted", modes.fitted},
+              {"zeta_r1", modes.zeta_r1},
+              {"zeta_z1", modes.zeta_z1},
               {"peak_V_per_V", modes.peak_V_per_V},
               {"notch_V_per_V", modes.notch_V_per_V},
               {"median_V_per_V", modes.median_V_per_V},
@@ -108,6 +133,7 @@ Json GainProcedureResult::ToJson() const {
                  {"pull_off_V", inputs.pull_off_V},
                  {"noise_pp_V", inputs.noise_pp_V},
                  {"delta", inputs.delta},
+                 {"frf_random_error", frf_random_error},
                  {"k_zp_nm_per_V", inputs.k_zp_m_per_V * 1e9},
                  {"tip_radius_nm", inputs.tip_radius_m * 1e9},
                  {"tip_half_angle_deg", inputs.tip_half_angle_rad * 180.0 / 3.14159265358979323846}};
@@ -131,6 +157,13 @@ control::Frf FrfWithDcGain(const MeasuredFrf& m, double dc_gain_V_per_V) {
     frf.h.push_back(std::polar(m.mag[i], m.phase_deg[i] * 3.14159265358979323846 / 180.0));
   }
   return frf;
+}
+
+Result<tune::FrfModes> FirstModesOf(const MeasuredFrf& m, double dc_gain_V_per_V) {
+  const control::Frf frf = FrfWithDcGain(m, dc_gain_V_per_V);
+  std::vector<double> coherence(frf.f_hz.size() - m.coherence.size(), 1.0);
+  coherence.insert(coherence.end(), m.coherence.begin(), m.coherence.end());
+  return tune::FitFirstModes(frf, coherence, dc_gain_V_per_V);
 }
 
 Result<MeasuredApproach> MeasureApproach(const Job& job, const std::string& dir) {

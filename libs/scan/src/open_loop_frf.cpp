@@ -132,7 +132,12 @@ Json OpenLoopFrfResult::ToJson() const {
                 {"f_z1_hz", modes.f_z1_hz},
                 {"peak_V_per_V", modes.peak_V_per_V},
                 {"notch_V_per_V", modes.notch_V_per_V},
-                {"median_V_per_V", modes.median_V_per_V}};
+                {"median_V_per_V", modes.median_V_per_V},
+                {"peak_hz", modes.peak_hz},
+                {"notch_hz", modes.notch_hz},
+                {"pair_fitted", modes.fitted},
+                {"zeta_r1", modes.zeta_r1},
+                {"zeta_z1", modes.zeta_z1}};
   j["f_r1_hz"] = modes.f_r1_hz;
   j["f_z1_hz"] = modes.f_z1_hz;
   j["frf"] = scan::ToJson(frf);
@@ -175,7 +180,7 @@ Result<OpenLoopFrfResult> OpenLoopFrfFromApproach(const tune::ForceCurveAnalysis
         std::to_string(last.segments) + " averages) the median coherence below 2 kHz is " + FormatFixed(last.coherence_median, 3) +
         " (needs " + FormatFixed(o.min_coherence, 2) + ") and the median random error of |G| " + FormatFixed(last.random_error_median, 3) +
         " (needs " + FormatFixed(o.max_random_error, 3) + "); raise injection.amplitude_V or deflection_fraction; the probe is retracted");
-  auto modes = tune::FindFirstModes(FrfWithDcGain(out.frf, approach.slope));
+  auto modes = FirstModesOf(out.frf, approach.slope);
   if (!modes.ok()) return modes.status().WithPrefix("open-loop FRF");
   out.modes = *modes;
   return out;

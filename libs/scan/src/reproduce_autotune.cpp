@@ -57,7 +57,12 @@ Status ReproContext::ScoreAutoTune(const JobSpec& js, const GainProcedureResult&
     control::ControllerLti c = control::UnitIntegral(1.0 / prof.modal.sample_rate_hz);
     c.C *= k;
     c.D *= k;
-    auto r = control::AnalyzeLoop(c, prof.modal.tf);
+    // The loop the scan runs: afm sim's lockstep (the command from the sample at t_k acts from
+    // t_k on, d = 0; loop_analysis.hpp), which the procedure's sampled FRF measures.
+    control::LoopOptions lo;
+    lo.dt_s = 1.0 / prof.modal.sample_rate_hz;
+    lo.computation_delay_samples = 0;
+    auto r = control::AnalyzeLoop(c, prof.modal.tf, lo);
     if (!r.ok()) return NAN;
     double m = 0;
     for (size_t i = 0; i < r->f_hz.size(); ++i)

@@ -1,6 +1,8 @@
 // I-gain, set-point and scan-speed selection (thesis 6.5); contracts in gain.hpp.
 #include "afm/tune/gain.hpp"
 
+#include "afm/tune/pair_fit.hpp"
+
 #include <algorithm>
 
 namespace afm::tune {
@@ -103,6 +105,28 @@ Result<FrfModes> FindFirstModes(const control::Frf& frf, double f_lo_hz, double 
     return Status::FailedPrecondition("resonance not found: no peak 1.5 x above the FRF's low-frequency level with a notch below it in " +
                                       std::to_string(static_cast<int>(f_lo_hz)) + "-" + std::to_string(static_cast<int>(f_hi_hz)) +
                                       " Hz (raise the perturbation or average longer)");
+  return m;
+}
+
+Result<FrfModes> FitFirstModes(const control::Frf& frf, const std::vector<double>& coherence, double dc_gain_V_per_V,
+                               double max_fit_rms_rel) {
+  auto picked = FindFirstModes(frf);
+  if (!picked.ok()) return picked.status();
+  FrfModes m = *picked;
+  m.peak_hz = m.f_r1_hz;
+  m.notch_hz = m.f_z1_hz;
+  // FitFirstPair's band ends at min(1.6 f_z, 2.5 kHz): a pair whose notch lies above 2.5 kHz / 1.3
+  // (a physical scanner's extension mode, 4.6 kHz) is outside it and keeps the picks.
+  if (coherence.size() != frf.f_hz.size() || 1.3 * std::max(m.peak_hz, m.notch_hz) > 2500.0) return m;
+  auto fit = FitFirstPair(frf, coherence, dc_gain_V_per_V, m.peak_hz, m.notch_hz);
+  if (!fit.ok() || !(fit->fit_rms_rel <= max_fit_rms_rel)) return m;
+  m.f_r1_hz = fit->ch.f_r1_hz;
+  m.f_z1_hz = fit->ch.f_z1_hz;
+  m.zeta_r1 = fit->ch.zeta_r1;
+  m.zeta_z1 = fit->ch.zeta_z1;
+  m.fit_rms_rel = fit->fit_rms_rel;
+  m.fit_dc_gain_V_per_V = fit->ch.dc_gain_V_per_V;
+  m.fitted = true;
   return m;
 }
 

@@ -39,7 +39,8 @@ struct GainProcedureResult {
   MeasuredFrf frf;
   double coherence_median = 0;
   tune::FrfModes modes;
-  tune::GainInputs inputs;
+  tune::GainInputs inputs;      // inputs.delta: the requested delta / (1 + 2 frf_random_error)
+  double frf_random_error = 0;  // median random error of the FRF's |G| over [w0 / 2, 2 w0] (SelectFromFrf)
   tune::GainSelection selection;
   double instrument_s = 0;     // the approach's and the experiment's samples / sample rate (RunGainProcedure)
   bool open_loop_frf = false;  // the FRF is the open-loop one (SelectFromOpenLoop); ToJson: frf.experiment "open_loop"
@@ -70,6 +71,9 @@ Result<MeasuredApproach> MeasureApproach(const Job& job, const std::string& dir)
 // 1 Hz) the approach's DC gain at 1 Hz (thesis 6.5: "the estimate of the DC gain obtained for the
 // FRF may be corrected using the estimate from the pull-off experiment").
 control::Frf FrfWithDcGain(const MeasuredFrf& m, double dc_gain_V_per_V);
+// The first modes of a measured FRF (thesis 6.5 step 3): tune::FitFirstModes on FrfWithDcGain(m)
+// with m's coherence (the DC point's coherence 1): the fitted natural frequencies, the picks kept.
+Result<tune::FrfModes> FirstModesOf(const MeasuredFrf& m, double dc_gain_V_per_V);
 
 // The selection from an open-loop FRF procedure's result (afm-tuner's TUNE_GAIN with "frf":
 // "open_loop"): its approach, its passing round's FRF and coherence, then the modes and the

@@ -56,8 +56,24 @@ Result<GainSelection> SelectIGain(const GainInputs& in, const control::LoopOptio
 struct FrfModes {
   double f_r1_hz = 0, f_z1_hz = 0;
   double peak_V_per_V = 0, notch_V_per_V = 0, median_V_per_V = 0;  // median: the low-frequency level
+  // FitFirstModes only: the picks above before the fit replaced f_r1_hz / f_z1_hz (Hz), and the fit.
+  double peak_hz = 0, notch_hz = 0;
+  bool fitted = false;
+  double zeta_r1 = 0, zeta_z1 = 0, fit_rms_rel = 0;
+  double fit_dc_gain_V_per_V = 0;  // the fit's K
 };
 Result<FrfModes> FindFirstModes(const control::Frf& frf, double f_lo_hz = 50, double f_hi_hz = 10000);
+
+// FindFirstModes refined by the pole-zero fit (pair_fit.hpp: FitFirstPair started at the DC
+// gain, the peak and the notch; coherence as long as frf): f_r1_hz and f_z1_hz become the fitted
+// natural frequencies and peak_hz / notch_hz keep the picks. The peak and the notch of a pair lie
+// outside its natural frequencies by about zeta (thesis-rig, zeta 0.1 at 380 / 430 Hz: peak 356 Hz,
+// notch 457 Hz), which the 6.5 bisection's w0 = min(w_z1, w_r1) and the RAOC's a0 must not
+// inherit. A fit that fails or misfits by more than max_fit_rms_rel (relative complex RMS), and a
+// pair beyond the fit's band (1.3 x the peak or notch above 2.5 kHz), keep the picks (fitted =
+// false). Refusals: FindFirstModes'.
+Result<FrfModes> FitFirstModes(const control::Frf& frf, const std::vector<double>& coherence, double dc_gain_V_per_V,
+                               double max_fit_rms_rel = 0.25);
 
 // ---- The thesis's own tuning example (6.5, Figs. 6-21 to 6-23) -----------------------------------
 // Inputs printed in the thesis: DC gain 0.3 V/V, y_po -0.42 V, noise 5 mV p-p, w_z1 ~ 420 Hz,
