@@ -131,6 +131,16 @@ TEST(Reproduction, AutoTuneOnThesisRigMeetsEveryCriterion) {
   EXPECT_NEAR(RowOrDie("auto_tune_thesis_rig_open_loop_ki").ours, 1000, 100);
 }
 
+// Issue 13: the same procedure on the physical appendix-a (Maugis-Dugdale contact, the scanner's
+// 4.6 kHz extension as the first in-contact mode) meets every criterion of row auto_tune_physical
+// against truths the procedure never reads (the profile's mode, the converter-free FRF, the
+// plant's calibration, the force curve of its contact law).
+TEST(Reproduction, AutoTuneOnAppendixAMeetsEveryCriterion) {
+  EXPECT_LE(RowOrDie("auto_tune_physical").ours, 1.0);
+  EXPECT_GT(RowOrDie("auto_tune_physical_ki").ours, 0.0);
+  EXPECT_GE(RowOrDie("auto_tune_physical_height_ratio").ours, 1.5);
+}
+
 // The tuning example: in the thesis's convention (2 x our integral gain, docs/tuning.md) the gain
 // is the thesis's 4600 1/s within 15 % and v_min its 9.2 um/s within 20 %.
 TEST(Reproduction, TuningExampleGainInTheThesisConvention) {

@@ -75,8 +75,35 @@ TEST(SelectIGain, RefusesAbsurdInputsNamingTheField) {
   in.setpoint_V = -1.0;  // below pull-off
   EXPECT_NE(tune::SelectIGain(in).message().find("setpoint_V"), std::string::npos);
   in = ThesisRigInputs();
+  for (double g : {-1.0, 21.0, std::nan("")}) {
+    in.min_gain_margin_db = g;
+    EXPECT_NE(tune::SelectIGain(in).message().find("min_gain_margin_db"), std::string::npos) << g;
+  }
+  in = ThesisRigInputs();
   in.frf.f_hz.resize(3);
   EXPECT_EQ(tune::SelectIGain(in).status().code(), StatusCode::kInvalidArgument);
+}
+
+// The minimum gain margin: with 6 dB asked the chosen gain keeps 6 dB on the plant and is lower
+// than with the default 2 dB, which thesis-rig's |Su| bound does not reach (the same gain as 0 dB).
+TEST(SelectIGain, MinimumGainMarginHoldsOnThePlant) {
+  auto in = ThesisRigInputs();
+  in.min_gain_margin_db = 0;
+  auto s0 = tune::SelectIGain(in);
+  in.min_gain_margin_db = 2;
+  auto s2 = tune::SelectIGain(in);
+  in.min_gain_margin_db = 6;
+  auto s6 = tune::SelectIGain(in);
+  ASSERT_TRUE(s0.ok() && s2.ok() && s6.ok());
+  EXPECT_DOUBLE_EQ(s2->ki_per_s, s0->ki_per_s);
+  EXPECT_LT(s6->ki_per_s, s2->ki_per_s);
+  control::ControllerLti c = control::UnitIntegral(1.0 / 60000.0);
+  c.C *= s6->ki_per_s;
+  c.D *= s6->ki_per_s;
+  auto r = control::AnalyzeLoopFrf(c, in.frf);
+  ASSERT_TRUE(r.ok());
+  EXPECT_GE(r->margins.gain_margin_db, 6.0 - 1e-6);
+  EXPECT_LT(r->margins.gain_margin_db, 6.5);  // the bisection's tolerance: close to the bound
 }
 
 // The first pair on thesis-rig's FRF: 380 Hz resonance, 430 Hz zero; a flat FRF has none.

@@ -447,6 +447,9 @@ Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, doubl
   if (!(b.rel_tol > 0 && b.rel_tol < 1)) return Status::InvalidArgument("bisection.rel_tol: must be in (0, 1)");
   const double wr = TwoPi(f_r1_hz);
   const double f0 = std::min(f_r1_hz, f_z1_hz);
+  if (!(b.min_gain_margin_db >= 0 && b.min_gain_margin_db <= 40))
+    return Status::InvalidArgument("bisection.min_gain_margin_db: out of range [0, 40] dB");
+  const double lpc_max = std::pow(10.0, -b.min_gain_margin_db / 20.0);
   const double ref = 1.0 / dc_gain, lim = b.delta / dc_gain;
   const double fa = std::max(o.f_min_hz, frf.f_hz.front());
   const double fb = std::min(o.f_max_hz > 0 ? o.f_max_hz : 0.5 / o.dt_s, frf.f_hz.back());
@@ -474,6 +477,9 @@ Result<BisectionResult> TuneIGainBisection(const Frf& frf, double f_r1_hz, doubl
     if (lpc >= 1.0) {
       st.pass = false;
       st.reason = "loop encircles -1 (|L| >= 1 at a phase crossing)";
+    } else if (lpc >= lpc_max) {
+      st.pass = false;
+      st.reason = "gain margin below the minimum (|L| >= 10^(-min_gain_margin_db/20) at a phase crossing)";
     } else if (!(std::isnan(st.w3db_hz) ? false : st.w3db_hz <= f_r1_hz)) {
       st.pass = false;
       st.reason = std::isnan(st.w3db_hz) ? "Su never drops 3 dB within the FRF range" : "w_-3dB of Su exceeds w_r1";

@@ -51,7 +51,8 @@ Result<GainProcedureResult> SelectFromFrf(GainProcedureResult g, double setpoint
   // The bound is applied to the measured FRF, whose |G| carries a random error (Bendat & Piersol:
   // sqrt(1 - coh) / (sqrt(coh) sqrt(2 n_d)) per bin, n_d Welch segments): the procedure requires
   // |Su| < delta / (DCgain (1 + 2 e)) with e the median of it over [w0 / 2, 2 w0] (two standard
-  // errors), so that the gain meets the bound on the instrument, not only on its estimate.
+  // errors), and the gain margin by 20 log10(1 + 2 e) dB more, so that the gain meets the bounds
+  // on the instrument, not only on its estimate.
   {
     const double w0 = std::min(modes->f_r1_hz, modes->f_z1_hz);
     std::vector<double> eps;
@@ -69,6 +70,7 @@ Result<GainProcedureResult> SelectFromFrf(GainProcedureResult g, double setpoint
   // measure one quantity in two experiments; their relative difference bounds the FRF's bias.
   if (modes->fitted && g.approach.slope > 0) g.frf_random_error += std::fabs(modes->fit_dc_gain_V_per_V / g.approach.slope - 1.0) / 2.0;
   in.delta = o.delta / (1.0 + 2.0 * g.frf_random_error);
+  in.min_gain_margin_db = tune::GainInputs{}.min_gain_margin_db + 20.0 * std::log10(1.0 + 2.0 * g.frf_random_error);
   in.tip_radius_m = job.tip.radius_m;
   in.tip_half_angle_rad = job.tip.half_angle_deg * 3.14159265358979323846 / 180.0;
   in.k_zp_m_per_V = k_zp_m_per_V;
@@ -133,6 +135,7 @@ Json GainProcedureResult::ToJson() const {
                  {"pull_off_V", inputs.pull_off_V},
                  {"noise_pp_V", inputs.noise_pp_V},
                  {"delta", inputs.delta},
+                 {"min_gain_margin_db", inputs.min_gain_margin_db},
                  {"frf_random_error", frf_random_error},
                  {"k_zp_nm_per_V", inputs.k_zp_m_per_V * 1e9},
                  {"tip_radius_nm", inputs.tip_radius_m * 1e9},

@@ -27,6 +27,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
   if (repro::Wanted(o, "vs")) AFM_RETURN_IF_ERROR(c.VariableSpeed());
   if (repro::Wanted(o, "tune")) AFM_RETURN_IF_ERROR(c.TuningExample());
   if (repro::Wanted(o, "tune")) AFM_RETURN_IF_ERROR(c.AutoTune());
+  if (repro::Wanted(o, "tune")) AFM_RETURN_IF_ERROR(c.AutoTunePhysical());
   if (repro::Wanted(o, "tune")) AFM_RETURN_IF_ERROR(c.Air());
   rep.seconds = repro::Now() - t_start;
   return rep;

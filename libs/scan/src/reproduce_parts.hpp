@@ -134,6 +134,8 @@ struct ReproContext {
   Status AutoTune();
   // The auto_tune_thesis_rig[_open_loop] rows of one gain procedure run (reproduce_autotune.cpp).
   Status ScoreAutoTune(const JobSpec& js, const GainProcedureResult& g, bool open_loop);
+  // Item "tune": the same procedure on the physical appendix-a, row auto_tune_physical (reproduce_autotune_physical.cpp).
+  Status AutoTunePhysical();
   // Item "tune": the air procedure (6.5 step 1) on thesis-rig-air and appendix-a in one process (reproduce_air.cpp).
   Status Air();
 };

@@ -10,22 +10,30 @@
 
 namespace afm::scan::repro {
 
+namespace {
+// Margins of a RAOC design's frozen-estimate loop on the measured FRF (lockstep, d = 0).
+Result<control::LoopMargins> FrozenLoopMargins(const Json& design, const control::Frf& frf) {
+  auto c = control::ControllerRegistry::Create("raoc", design, control::ControllerContext{});
+  if (!c.ok()) return c.status().WithPrefix("raoc design");
+  auto lin = (*c)->Linearize();
+  if (!lin.ok()) return lin.status().WithPrefix("raoc linearisation");
+  control::LoopOptions lo;
+  lo.computation_delay_samples = 0;
+  auto lr = control::AnalyzeLoopFrf(*lin, frf, lo, control::FrfKind::kSampled);
+  if (!lr.ok()) return lr.status().WithPrefix("raoc loop analysis");
+  return lr->margins;
+}
+}  // namespace
+
 Status ReproContext::Raoc() {
   auto design = control::RaocDesignFromCharacteristics(pid.ch, o.raoc_widths, o.raoc_tuning);
   if (!design.ok()) return design.status().WithPrefix("raoc design");
   const Json raoc = {{"name", "raoc"}, {"params", *design}};
   rep.details["raoc"]["design"] = *design;
   {
-    // Frozen-estimate loop of the design on the measured FRF (lockstep, d = 0).
-    auto c = control::ControllerRegistry::Create("raoc", *design, control::ControllerContext{});
-    if (!c.ok()) return c.status().WithPrefix("raoc design");
-    auto lin = (*c)->Linearize();
-    if (!lin.ok()) return lin.status().WithPrefix("raoc linearisation");
-    control::LoopOptions lo;
-    lo.computation_delay_samples = 0;
-    auto lr = control::AnalyzeLoopFrf(*lin, pid.frf, lo, control::FrfKind::kSampled);
-    if (!lr.ok()) return lr.status().WithPrefix("raoc loop analysis");
-    const auto& m = lr->margins;
+    auto lr = FrozenLoopMargins(*design, pid.frf);
+    if (!lr.ok()) return lr.status();
+    const auto& m = *lr;
     const auto& t = o.raoc_tuning;
     std::ostringstream d;
     d << "RaocDesignFromCharacteristics on the identified characteristics above; tuning p " << FormatFixed(t.p_over_fr1, 2)
@@ -44,6 +52,17 @@ Status ReproContext::Raoc() {
                                           {"phase_margin_deg", Num(m.phase_margin_deg)},
                                           {"s_peak_db", m.s_peak_db},
                                           {"s_peak_hz", m.s_peak_hz}};
+  }
+  // The library's default tuning: its frozen-loop gain margin on the measured FRF (issue 13 asks
+  // for the RAOC rows with it, at least 6 dB).
+  double default_gm_db = NAN;
+  {
+    auto dd = control::RaocDesignFromCharacteristics(pid.ch, o.raoc_widths, control::RaocTuning{});
+    if (!dd.ok()) return dd.status().WithPrefix("raoc default design");
+    auto lr = FrozenLoopMargins(*dd, pid.frf);
+    if (!lr.ok()) return lr.status().WithPrefix("default");
+    default_gm_db = lr->gain_margin_db;
+    rep.details["raoc"]["default_frozen_loop_gain_margin_db"] = Num(default_gm_db);
   }
   Figure fig;
   fig.title = "Retrace set-point error, I (6 dB margin) vs RAOC, 530 nm steps (thesis Figs. 6-28, 6-33)";
@@ -88,10 +107,25 @@ Status ReproContext::Raoc() {
               "(observer 2.2 f_r1, damping rate 5 w_r1; frozen-loop gain margin about 4.6 dB, less than the I's 6 dB): with the "
               "default tuning the ratio is about 3.4 (row raoc_vs_i_30_default_tuning), and over a 16-line image, where the "
               "adaptation has drifted, about 14 (row raoc_vs_i_30_16_lines, full run only).";
-    rep.rows.push_back(Row(id, "I / RAOC maximum retrace set-point error at " + sp + " um/s", "ratio", th.i_A / th.raoc_A, ratio,
-                           th.speed == 30 ? ">= 20" : "", note.str()));
+    rep.rows.push_back(
+        Row(id, "I / RAOC maximum retrace set-point error at " + sp + " um/s", "ratio", th.i_A / th.raoc_A, ratio, ">= 20", note.str()));
     rep.rows.push_back(Row(id + "_i_max_A", "I maximum retrace set-point error at " + sp + " um/s", "A", th.i_A, ei, "", ""));
     rep.rows.push_back(Row(id + "_raoc_max_A", "RAOC maximum retrace set-point error at " + sp + " um/s", "A", th.raoc_A, er, "", ""));
+    if (th.speed == 30) {
+      const std::string why =
+          "Issue 13's target. Our I's maximum is the lag on the climbing sidewall (82 um/s of height through the 20 deg tip at "
+          "30 um/s); with the 2 % damping of thesis-rig's first pair the 6 dB-margin I is 728 1/s. A 10 % damping (what the "
+          "thesis's tuning example implies) gives 236 A here, within the factor, but the RAOC then stays near 108 A and "
+          "raoc_vs_i_30 drops to 2.2: docs/tuning.md, 'A 10 %-damped first pair'.";
+      rep.rows.push_back(Row("i_max_error_30_abs",
+                             "I (6 dB margin) maximum retrace set-point error at 30 um/s, within a factor 2 of the thesis", "A", th.i_A, ei,
+                             ">= 164.5 and <= 658", why));
+      rep.rows.push_back(Row("raoc_max_error_30_abs", "RAOC maximum retrace set-point error at 30 um/s, within a factor 3 of the thesis",
+                             "A", th.raoc_A, er, ">= 1.567 and <= 14.1",
+                             "Issue 13's target. For any feedback loop the error at the start of the sidewall ramp is about rate / w_c: "
+                             "14.1 A needs w_c near 2 pi 9 kHz, 4.7 A near 2 pi 28 kHz, above the 8 kHz amplifier sections and the "
+                             "3.4 kHz mode of the plant (docs/tuning.md)."));
+    }
     if (th.speed == 30) {
       auto dd = control::RaocDesignFromCharacteristics(pid.ch, o.raoc_widths, control::RaocTuning{});
       if (!dd.ok()) return dd.status().WithPrefix("raoc default design");
@@ -118,8 +152,10 @@ Status ReproContext::Raoc() {
       rep.rows.push_back(Row(
           "raoc_vs_i_30_default_tuning",
           "I / RAOC maximum retrace set-point error at 30 um/s, RAOC with the library's default tuning (observer 1.8 f_r1, rate 4 w_r1)",
-          "ratio", th.i_A / th.raoc_A, ei / rd->MaxErrA(kRetrace), "",
-          "RAOC " + FormatFixed(rd->MaxErrA(kRetrace), 1) + " A, trace " + FormatFixed(rd->MaxErrA(kTrace), 1) + " A"));
+          "ratio", th.i_A / th.raoc_A, ei / rd->MaxErrA(kRetrace), ">= 20",
+          "RAOC " + FormatFixed(rd->MaxErrA(kRetrace), 1) + " A, trace " + FormatFixed(rd->MaxErrA(kTrace), 1) +
+              " A; the default design's frozen-loop gain margin on the measured FRF " + FormatFixed(default_gm_db, 1) +
+              " dB (issue 13: at least 6 dB, no special faster tuning)"));
     }
     const auto& si = ri->r.steps[kRetrace];
     const auto& sr = rr->r.steps[kRetrace];
@@ -130,7 +166,7 @@ Status ReproContext::Raoc() {
       rep.rows.push_back(Row("slope_right_raoc_30", "RAOC: slope error of the step's right (falling) side, retrace, 30 um/s", "%", NAN,
                              100 * std::fabs(sr.slope_fall_rel_error), "", ""));
       rep.rows.push_back(Row("raoc_trace_vs_retrace_30", "RAOC maximum set-point error, trace / retrace, 30 um/s", "ratio", 24.0 / 2.3,
-                             rr->MaxErrA(kTrace) / er, "",
+                             rr->MaxErrA(kTrace) / er, ">= 3",
                              "trace " + FormatFixed(rr->MaxErrA(kTrace), 1) + " A, retrace " + FormatFixed(er, 1) +
                                  " A (thesis 24 A vs 2.3 A). No retrace gain here: the estimates start at the identified "
                                  "values, which are accurate, so adaptation has little to improve and mostly drifts"));

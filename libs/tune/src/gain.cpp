@@ -22,6 +22,8 @@ Status GainInputs::Validate() const {
   if (!(setpoint_noise_factor >= 2 && setpoint_noise_factor <= 20))
     return Status::InvalidArgument("gain.setpoint_noise_factor: out of range [2, 20]");
   if (!(delta > 0 && delta <= 1)) return Status::InvalidArgument("gain.delta: out of range (0, 1]");
+  if (!(min_gain_margin_db >= 0 && min_gain_margin_db <= 20))
+    return Status::InvalidArgument("gain.min_gain_margin_db: out of range [0, 20] dB");
   if (!(tip_half_angle_rad > 0 && tip_half_angle_rad < kPi / 2))
     return Status::InvalidArgument("gain.tip_half_angle: out of range (0, 90) deg");
   if (!(tip_radius_m >= 0 && tip_radius_m < 1e-5)) return Status::InvalidArgument("gain.tip_radius: out of range [0, 10000) nm");
@@ -39,6 +41,7 @@ Result<GainSelection> SelectIGain(const GainInputs& in, const control::LoopOptio
         "gain: the set-point is not above the pull-off deflection (no noise measured and no set-point given)");
   control::BisectionOptions b;
   b.delta = in.delta;
+  b.min_gain_margin_db = in.min_gain_margin_db;
   b.kind = in.frf_kind;
   auto bis = control::TuneIGainBisection(in.frf, in.f_r1_hz, in.f_z1_hz, in.dc_gain_V_per_V, b, o);
   if (!bis.ok()) return bis.status().WithPrefix("gain");

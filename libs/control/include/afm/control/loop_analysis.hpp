@@ -129,8 +129,11 @@ Result<GainForMargin> HighestGainForMargin(const ControllerLti& unit, const sign
 // {w_r1/(20 DCgain)}, failing list {20 w_r1/DCgain}, first guess w_r1/DCgain (all in 1/s,
 // w in rad/s); next guess the mean of the highest passing and lowest failing gain; stop when two
 // successive passing gains give w_-3dB within rel_tol, or the bracket is narrower than 1e-4.
+// min_gain_margin_db (ours, default 0: the condition above) tightens the encirclement test to
+// |L| < 10^(-min_gain_margin_db / 20) at every phase crossing.
 struct BisectionOptions {
   double delta = 0.4;
+  double min_gain_margin_db = 0.0;  // [0, 40]
   double rel_tol = 0.01;
   int max_iter = 60;
   FrfKind kind = FrfKind::kContinuous;

@@ -39,7 +39,8 @@ struct GainProcedureResult {
   MeasuredFrf frf;
   double coherence_median = 0;
   tune::FrfModes modes;
-  tune::GainInputs inputs;      // inputs.delta: the requested delta / (1 + 2 frf_random_error)
+  tune::GainInputs
+      inputs;  // inputs.delta: the requested delta / (1 + 2 frf_random_error); min_gain_margin_db + 20 log10(1 + 2 frf_random_error)
   double frf_random_error = 0;  // median random error of the FRF's |G| over [w0 / 2, 2 w0] (SelectFromFrf)
   tune::GainSelection selection;
   double instrument_s = 0;     // the approach's and the experiment's samples / sample rate (RunGainProcedure)

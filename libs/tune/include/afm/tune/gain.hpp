@@ -23,14 +23,22 @@ namespace afm::tune {
 struct GainInputs {
   control::Frf frf;  // Vz -> PSD in contact at the set-point (6.5 step 3), V/V
   control::FrfKind frf_kind = control::FrfKind::kContinuous;
-  double dc_gain_V_per_V = 0;                                         // near zero force, from the approach (6.5 step 2), > 0
-  double f_r1_hz = 0;                                                 // first bending resonance (step 1), > 0
-  double f_z1_hz = 0;                                                 // first zero of the in-contact FRF (step 3), > 0
-  double pull_off_V = 0;                                              // y_po relative to the free baseline, <= 0
-  double noise_pp_V = 0;                                              // in-contact noise, peak to peak, >= 0
-  double setpoint_V = std::nan("");                                   // relative to the free baseline; NaN: the smallest safe
-  double setpoint_noise_factor = 3.0;                                 // [2, 20]
-  double delta = 0.4;                                                 // (0, 1]
+  double dc_gain_V_per_V = 0;          // near zero force, from the approach (6.5 step 2), > 0
+  double f_r1_hz = 0;                  // first bending resonance (step 1), > 0
+  double f_z1_hz = 0;                  // first zero of the in-contact FRF (step 3), > 0
+  double pull_off_V = 0;               // y_po relative to the free baseline, <= 0
+  double noise_pp_V = 0;               // in-contact noise, peak to peak, >= 0
+  double setpoint_V = std::nan("");    // relative to the free baseline; NaN: the smallest safe
+  double setpoint_noise_factor = 3.0;  // [2, 20]
+  double delta = 0.4;                  // (0, 1]
+  // Ours (the thesis states none): the bisection's gains keep this gain margin, [0, 20] dB. The
+  // thesis's conditions bound the gain only through |Su| above w0 and the Su bandwidth; when the
+  // loop's phase crossing lies below w0 (a physical scanner, whose first in-contact mode is its
+  // 4.6 kHz extension) neither binds before the loop's stability limit, and a gain at that limit
+  // oscillates in the scan (appendix-a: 22 900 1/s, within the bisection tolerance of the limit,
+  // lost contact 41 times on 100 nm steps). 2 dB leaves thesis-rig's
+  // selection, which |Su| bounds, as it was.
+  double min_gain_margin_db = 2.0;
   double tip_half_angle_rad = 20.0 * 3.14159265358979323846 / 180.0;  // (0, pi/2)
   double tip_radius_m = 20e-9;                                        // >= 0
   double k_zp_m_per_V = 0;                                            // Z calibration, > 0
