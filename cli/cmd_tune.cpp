@@ -45,7 +45,7 @@ int Tune(const std::vector<std::string>& argv) {
   if (const int rc = afm::cli::TuneLocal(argv); rc >= 0) return rc;
   afm::cli::Args a("tune",
                    "air --job JOB.json [--injection INJ.json] | approach --job JOB.json [--out DIR] | gain --job JOB.json [--injection "
-                   "INJ.json] [--delta D] [--setpoint job|smallest] | "
+                   "INJ.json] [--delta D] [--setpoint job|smallest] [--air] | "
                    "raoc --job JOB.json [--injection INJ.json] [--min-gain-margin-db G] | "
                    "approach --file CURVE | gain --frf FRF.csv ... (files: afm tune approach|gain "
                    "--help) | frf --job JOB.json [--injection INJ.json] [--open-loop [--open-loop-options O.json]] [--out DIR] | doctor "
@@ -70,6 +70,9 @@ int Tune(const std::vector<std::string>& argv) {
             "perturbation sized from the approach, averages added until coherence and random error pass; the first resonance and zero")
       .opt("open-loop-options", "",
            "frf --open-loop: JSON file {deflection_fraction, min_coherence, max_random_error, max_rounds, first_duration_s}")
+      .flag("air",
+            "gain, raoc: thesis 6.5 step 1 first - the scanner excited out of contact at the job's engage start (as tune air); "
+            "its first bending resonance is the bisection's w_r1")
       .opt("min-gain-margin-db", "6", "raoc: the gain margin the design's frozen loop must keep on the measured FRF, [0, 40] dB")
       .opt("out", "out/tune", "directory for report.json (and frf.csv, frf.svg)")
       .opt("timeout", "900", "seconds to wait for the answer, [1, 86400]");
@@ -121,6 +124,10 @@ int Tune(const std::vector<std::string>& argv) {
         return 2;
       }
       req["setpoint"] = a.get("setpoint");
+      if (a.has("air")) req["air"] = true;
+    } else if (a.has("air")) {
+      std::cerr << "afm tune " << kind << ": --air is an option of gain and raoc\n";
+      return 2;
     }
     if (tune_kind == afm::msg::TUNE_RAOC) {
       double gm = 6;

@@ -17,8 +17,9 @@
 //                  <data>/recordings/<request_id>/force_curves.csv; the reply (afm-approach/1) has
 //                  the analysis: contact point, DC gain near zero force, pull-off, noise p-p / RMS.
 //                  "no contact" when the trigger was not reached.
-//   kind TUNE_GAIN: request_json {"job", "injection"?, "delta"?, "setpoint"?} -> the approach,
-//                  the FRF experiment, the first modes and the 6.5 gain selection (afm-gain/1).
+//   kind TUNE_GAIN: request_json {"job", "injection"?, "delta"?, "setpoint"?, "frf"?, "air"?} ->
+//                  ("air": true: step 1 first, as TUNE_AIR) the approach, the FRF experiment, the
+//                  first modes and the 6.5 gain selection (afm-gain/1).
 //   kind TUNE_RAOC: request_json TUNE_GAIN's and "min_gain_margin_db"? -> the same measurements,
 //                  then the first pole-zero pair with its dampings fitted to the measured FRF, the
 //                  RAOC's parameters and projection bounds (6.9.1), its frozen loop's gain margin,

@@ -207,13 +207,17 @@ inline afm::Result<afm::Json> Approach(afm::transport::DdsNode& n, PlantPort& p,
 // TUNE_GAIN (thesis 6.5 steps 2-5; scan/auto_tune.hpp): the approach (as TUNE_APPROACH), the
 // injection experiment (as TUNE_FRF, 12 s by default), then scan::SelectFromMeasurements on what
 // was measured, read back from afm-plant's files exactly as scan::RunGainProcedure does in one
-// process. The PSD does not see the scanner's bending in air: step 1 is read in contact.
+// process. With "air": true step 1 runs first (as TUNE_AIR) and gives w_r1; without it w_r1 is
+// the in-contact FRF's resonance.
 struct OpenLoopMeasurement {
   afm::scan::OpenLoopFrfResult result;
   afm::Json extra;  // curve, recordings, recording (the passing round's), instrument_s, wall_s
 };
 inline afm::Result<OpenLoopMeasurement> OpenLoopMeasured(afm::transport::DdsNode& n, PlantPort& p, const afm::scan::ExperimentFields& x,
                                                          const afm::Json& options, const std::string& id, const afm::PathPolicy& files);
+
+inline afm::Result<afm::scan::AirProcedureResult> AirMeasured(afm::transport::DdsNode& n, PlantPort& p, afm::scan::ExperimentFields x,
+                                                              const std::string& id, const afm::PathPolicy& files);
 
 // GainMeasured: those steps, returning the selection and the report's paths and times (`extra`);
 // with "frf": "open_loop" the approach and the open-loop FRF of 6.5 step 3 (OpenLoopMeasured).
@@ -229,6 +233,25 @@ inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, Pla
   scan::GainProcedureOptions o;
   o.delta = g.delta;
   o.smallest_setpoint = g.smallest_setpoint;
+  // Step 1 with "air": true (as TUNE_AIR, plant run <id>-air), its w_r1 for the bisection.
+  Json air_report;
+  double air_s = 0;
+  if (g.air) {
+    auto air = AirMeasured(n, p, scan::ExperimentFields{g.experiment.job, Json::object()}, id.substr(0, 58) + "-air", files);
+    if (!air.ok()) return air.status().WithPrefix("air");
+    o.air_f_r1_hz = air->air.f_r1_hz;
+    air_report = air->ToJson();
+    air_report.erase("frf");
+    air_s = air->instrument_s;
+  }
+  auto with_air = [&](GainMeasurement m) {
+    if (g.air) {
+      m.result.air = air_report;
+      m.result.instrument_s += air_s;
+      m.extra["instrument_s"] = m.extra.value("instrument_s", 0.0) + air_s;
+    }
+    return m;
+  };
   if (g.open_loop_frf) {  // 6.5 step 3 at the set-point (scan::RunGainProcedure's open-loop branch)
     auto ol = OpenLoopMeasured(n, p, g.experiment, g.open_loop_options, id, files);
     if (!ol.ok()) return ol.status();
@@ -241,7 +264,7 @@ inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, Pla
     m.extra.erase("recordings");
     m.extra.erase("recording");
     m.extra["inputs"] = {{"setpoint", g.smallest_setpoint ? "smallest" : "job"}};
-    return m;
+    return with_air(std::move(m));
   }
   const double t0 = services::NowS();
   auto ap = Approach(n, p, Json{{"job", g.experiment.job}}, id.substr(0, 60) + "-a", files);
@@ -267,7 +290,7 @@ inline afm::Result<GainMeasurement> GainMeasured(afm::transport::DdsNode& n, Pla
   m.extra["inputs"] = {{"setpoint", g.smallest_setpoint ? "smallest" : "job"}};
   m.extra["instrument_s"] = (*ap)["instrument_s"].get<double>() + static_cast<double>(er->sequence.samples) / er->sample_rate_hz;
   m.extra["wall_s"] = services::NowS() - t0;
-  return m;
+  return with_air(std::move(m));
 }
 
 // TUNE_FRF with "open_loop": true (thesis 6.5 step 3; scan/open_loop_frf.hpp): the approach (as
@@ -354,23 +377,30 @@ inline afm::Result<afm::Json> Raoc(afm::transport::DdsNode& n, PlantPort& p, con
 // TUNE_AIR (thesis 6.5 step 1; scan/air_run.hpp): afm-plant holds the probe retracted at the
 // job's engage start and adds the waveform streamed from here to Vz (PLANT_RUN_AIR, no controller
 // armed); the recording is read back and analysed here exactly as scan::RunAirProcedure does.
-inline afm::Result<afm::Json> Air(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
-                                  const afm::PathPolicy& files) {
+inline afm::Result<afm::scan::AirProcedureResult> AirMeasured(afm::transport::DdsNode& n, PlantPort& p, afm::scan::ExperimentFields x,
+                                                              const std::string& id, const afm::PathPolicy& files) {
   using namespace afm;
-  auto x = scan::ReadFrfRequest(req);  // {"job", "injection"?}, as TUNE_FRF
-  if (!x.ok()) return x.status();
-  x->injection = scan::AirProcedureInjection(x->injection);
+  x.injection = scan::AirProcedureInjection(x.injection);
   scan::InjectionSpec spec;
-  const double t0 = services::NowS();
-  auto res = RunExperiment(n, p, *x, "request", id, files, &spec, msg::PLANT_RUN_AIR);
+  auto res = RunExperiment(n, p, x, "request", id, files, &spec, msg::PLANT_RUN_AIR);
   if (!res.ok()) return res.status();
   auto allowed = files.ResolveFile(res->value("recording", std::string()), "afm-plant result.recording");
   if (!allowed.ok()) return allowed.status();
   auto a = scan::AnalyzeAirRun(*allowed, *res, spec);
   if (!a.ok()) return a.status();
-  a->injection = x->injection;
-  Json out = a->ToJson();
-  out["wall_s"] = services::NowS() - t0;
+  a->injection = x.injection;
+  return a;
+}
+
+inline afm::Result<afm::Json> Air(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                                  const afm::PathPolicy& files) {
+  auto x = afm::scan::ReadFrfRequest(req);  // {"job", "injection"?}, as TUNE_FRF
+  if (!x.ok()) return x.status();
+  const double t0 = afm::services::NowS();
+  auto a = AirMeasured(n, p, *x, id, files);
+  if (!a.ok()) return a.status();
+  afm::Json out = a->ToJson();
+  out["wall_s"] = afm::services::NowS() - t0;
   return out;
 }
 

@@ -59,6 +59,8 @@ for i, n in enumerate(hostile_names):
     put("job", "replay-hostile-%02d.json" % i, c({"schema": "afm-job/1", "replay": {"recording": n}}))
 put("job", "replay-rec.json", c({"schema": "afm-job/1", "replay": {"recording": F + "/rec.json"}, "seed": 1}))
 put("job", "valid-auto-tune.json", c(with_(tiny, ["auto_tune"], {"delta": 0.3, "speed_fraction": 0.4, "injection": {"duration_s": 4}})))
+put("job", "valid-auto-tune-air.json", c(with_(tiny, ["auto_tune"], {"air": True, "frf": "open_loop"})))
+put("job", "auto-tune-air-hostile.json", c(with_(tiny, ["auto_tune"], {"air": {"air": [1e308]}, "frf": 7})))
 put("job", "auto-tune-hostile.json", c(with_(tiny, ["auto_tune"], {"delta": 1e308, "speed": "NaN", "injection": {"f_max_hz": 1e999, "lines": -1}})))
 put("job", "unknown-controller.json", c(with_(tiny, ["controller"], {"name": "nope", "params": {}})))
 

@@ -52,6 +52,14 @@ TEST(AutoTuneJob, ReadsTheFieldAndRefusesHostileValuesNamingThem) {
   EXPECT_EQ(obj->auto_tune.speed_fraction, 0.25);
   d["auto_tune"] = Json{{"enabled", false}};
   EXPECT_FALSE(scan::Job::FromJson(d)->auto_tune.enabled);
+  // "air": 6.5 step 1 first; afm-scan's TUNE_GAIN request carries it.
+  EXPECT_FALSE(obj->auto_tune.air);
+  EXPECT_FALSE(scan::AutoTuneGainRequest(*obj).contains("air"));
+  d["auto_tune"] = Json{{"air", true}};
+  auto air = scan::Job::FromJson(d);
+  ASSERT_TRUE(air.ok()) << air.message();
+  EXPECT_TRUE(air->auto_tune.air);
+  EXPECT_EQ(scan::AutoTuneGainRequest(*air)["air"], true);
 
   auto refused = [&](const Json& at, const std::string& field) {
     Json x = SmallSteps();
@@ -70,6 +78,8 @@ TEST(AutoTuneJob, ReadsTheFieldAndRefusesHostileValuesNamingThem) {
   refused(Json{{"injection", {{"f_max_hz", 40000}}}}, "injection.f_max_hz");  // above Nyquist at 60 kHz
   refused(Json{{"injection", 7}}, "job.auto_tune.injection");
   refused(Json{{"typo", 1}}, "job.auto_tune.typo");
+  refused(Json{{"air", 3}}, "job.auto_tune.air");
+  refused(Json{{"air", "yes"}}, "job.auto_tune.air");
   refused("yes", "job.auto_tune: expected a boolean or an object");
   refused(Json::array(), "job.auto_tune");
   Json x = SmallSteps();

@@ -37,6 +37,41 @@ TEST(GainProcedure, StopsWhenTheSnrIsTooLow) {
   EXPECT_NE(r.message().find("SNR too low"), std::string::npos) << r.message();
 }
 
+// Step 1 first (thesis 6.5: "in air: excite bending, find resonance w_r1"): on thesis-rig-air the
+// air procedure's resonance is the bisection's w_r1 and its experiment counts in the instrument
+// time; thesis-rig's PSD does not see the bending out of contact and the procedure stops there.
+TEST(GainProcedure, StepOneInAirGivesTheBisectionsResonance) {
+  Json doc = *ReadJsonFile(std::string(AFM_TEST_DATA_DIR) + "/jobs/small-steps.json");
+  doc["profile"] = "thesis-rig-air";
+  auto job = scan::Job::FromJson(doc);
+  ASSERT_TRUE(job.ok()) << job.message();
+  scan::GainProcedureOptions o;
+  o.air = true;
+  const std::string d = Dir("air");
+  auto with = scan::RunGainProcedure(*job, Json::object(), o, d);
+  auto without = scan::RunGainProcedure(*job, Json::object(), {}, d + "-no");
+  std::filesystem::remove_all(d);
+  std::filesystem::remove_all(d + "-no");
+  ASSERT_TRUE(with.ok()) << with.message();
+  ASSERT_TRUE(without.ok()) << without.message();
+  const Json j = with->ToJson();
+  ASSERT_TRUE(j.contains("air"));
+  const double air_f = j["air"]["f_r1_hz"].get<double>();
+  EXPECT_NEAR(air_f, 380, 0.02 * 380);
+  EXPECT_EQ(with->inputs.f_r1_hz, air_f);
+  EXPECT_EQ(j["inputs"]["f_r1_from"], "air");
+  EXPECT_EQ(without->ToJson()["inputs"]["f_r1_from"], "frf");
+  EXPECT_FALSE(without->ToJson().contains("air"));
+  EXPECT_GT(with->instrument_s, without->instrument_s + 8.0);  // the 8 s air experiment
+  EXPECT_LT(with->instrument_s, 60.0);
+  auto rig = scan::Job::Load(std::string(AFM_TEST_DATA_DIR) + "/jobs/small-steps.json");
+  ASSERT_TRUE(rig.ok());
+  auto stop = scan::RunGainProcedure(*rig, Json::object(), o, d + "-rig");
+  std::filesystem::remove_all(d + "-rig");
+  ASSERT_FALSE(stop.ok());
+  EXPECT_EQ(stop.message().rfind("air: ", 0), 0u) << stop.message();
+}
+
 // A physical instrument (appendix-a: Appendix A scanner, cantilever and Maugis-Dugdale contact):
 // at the scan centre the PSD sees no bending in Z, and the first in-contact resonance is the
 // scanner's 4.6 kHz extension mode (profiles/appendix-a.json). The procedure finds it, and the DC

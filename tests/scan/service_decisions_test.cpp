@@ -112,6 +112,12 @@ TEST(TuneRequests, ApproachAndGainRequestsRefuseWhatTheyDoNotKnow) {
   EXPECT_FALSE(g->smallest_setpoint);
   EXPECT_TRUE(ReadGainRequest(Json{{"job", Json::object()}, {"setpoint", "smallest"}})->smallest_setpoint);
   EXPECT_NE(ReadGainRequest(Json{{"job", Json::object()}, {"setpoint", "max"}}).message().find("request.setpoint"), std::string::npos);
+  // "air": 6.5 step 1 first.
+  EXPECT_FALSE(ReadGainRequest(Json{{"job", Json::object()}})->air);
+  EXPECT_TRUE(ReadGainRequest(Json{{"job", Json::object()}, {"air", true}})->air);
+  EXPECT_TRUE(ReadRaocRequest(Json{{"job", Json::object()}, {"air", true}})->air);
+  for (const Json& bad : {Json("yes"), Json(1), Json::array()})
+    EXPECT_NE(ReadGainRequest(Json{{"job", Json::object()}, {"air", bad}}).message().find("request.air"), std::string::npos) << bad.dump();
   // "frf": the open-loop FRF of 6.5 step 3 instead of the closed-loop one; its options only with it.
   EXPECT_FALSE(ReadGainRequest(Json{{"job", Json::object()}})->open_loop_frf);
   auto ol = ReadGainRequest(Json{{"job", Json::object()}, {"frf", "open_loop"}, {"open_loop_options", {{"max_rounds", 2}}}});

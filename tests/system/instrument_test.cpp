@@ -570,6 +570,30 @@ TEST_F(Instrument, TuneGainChoosesTheIGainFromMeasurementsOnly) {
   std::printf("[tune gain] ki %.0f 1/s: max |Su| DCgain above w0 on the true plant %.3f (x1.1: %.3f)\n", ki, su_above(ki),
               su_above(1.1 * ki));
   EXPECT_GT(rep["v_max_um_s"].get<double>(), rep["v_min_um_s"].get<double>());
+  // Step 1 first (--air) on thesis-rig-air: the air run's resonance is the bisection's w_r1, as in
+  // this process, bit for bit.
+  {
+    nlohmann::json air_job = nlohmann::json::parse(Slurp(kJobs + "/small-steps.json"));
+    air_job["profile"] = "thesis-rig-air";
+    std::ofstream(dir_ + "/air-job.json") << air_job.dump();
+    const Cmd ta = Sh(kBin + "/afm tune gain --air --job " + dir_ + "/air-job.json --out " + dir_ + "/gain-air");
+    ASSERT_EQ(ta.rc, 0) << ta.out;
+    auto ra = nlohmann::json::parse(Slurp(dir_ + "/gain-air/report.json"));
+    EXPECT_NEAR(ra["air"]["f_r1_hz"].get<double>(), 380, 0.02 * 380);
+    EXPECT_EQ(ra["inputs"]["f_r1_from"], "air");
+    auto aj = afm::scan::Job::FromJson(air_job);
+    ASSERT_TRUE(aj.ok());
+    afm::scan::GainProcedureOptions ao;
+    ao.air = true;
+    auto ia = afm::scan::RunGainProcedure(*aj, nlohmann::json::object(), ao, dir_ + "/inproc-gain-air");
+    ASSERT_TRUE(ia.ok()) << ia.message();
+    const nlohmann::json iaj = ia->ToJson();
+    EXPECT_EQ(iaj["air"]["f_r1_hz"], ra["air"]["f_r1_hz"]);
+    EXPECT_EQ(iaj["selection"], ra["selection"]);
+    nlohmann::json service_inputs = ra["inputs"];
+    service_inputs.erase("setpoint");  // the service's note of the request's set-point choice
+    EXPECT_EQ(iaj["inputs"], service_inputs);
+  }
   // Stop reason: a perturbation too small to measure the FRF.
   std::ofstream(dir_ + "/tiny.json") << nlohmann::json{{"amplitude_V", 1e-6}, {"duration_s", 0.5}}.dump();
   const Cmd low = Sh(kBin + "/afm tune gain --job " + kJobs + "/small-steps.json --injection " + dir_ + "/tiny.json --out " + dir_ + "/g2");

@@ -8,6 +8,7 @@
 
 #include "afm/core/validate.hpp"
 #include "afm/recording/recording.hpp"
+#include "afm/scan/air_run.hpp"
 #include "afm/scan/approach_run.hpp"
 #include "afm/scan/sim.hpp"
 #include "afm/tune/curve_file.hpp"
@@ -43,7 +44,7 @@ Result<GainProcedureResult> SelectFromFrf(GainProcedureResult g, double setpoint
   in.frf = std::move(frf);
   in.frf_kind = control::FrfKind::kSampled;
   in.dc_gain_V_per_V = g.approach.slope;
-  in.f_r1_hz = modes->f_r1_hz;
+  in.f_r1_hz = std::isfinite(o.air_f_r1_hz) ? o.air_f_r1_hz : modes->f_r1_hz;  // step 1's w_r1 when it ran
   in.f_z1_hz = modes->f_z1_hz;
   in.pull_off_V = std::min(0.0, g.approach.pull_off_y);
   in.noise_pp_V = g.approach.noise_pp;
@@ -134,6 +135,9 @@ Json GainProcedureResult::ToJson() const {
   j["inputs"] = {{"dc_gain_V_per_V", inputs.dc_gain_V_per_V},
                  {"pull_off_V", inputs.pull_off_V},
                  {"noise_pp_V", inputs.noise_pp_V},
+                 {"f_r1_hz", inputs.f_r1_hz},
+                 {"f_r1_from", air.is_null() ? "frf" : "air"},
+                 {"f_z1_hz", inputs.f_z1_hz},
                  {"delta", inputs.delta},
                  {"min_gain_margin_db", inputs.min_gain_margin_db},
                  {"frf_random_error", frf_random_error},
@@ -146,6 +150,7 @@ Json GainProcedureResult::ToJson() const {
   j["setpoint_V"] = selection.setpoint_V;
   j["v_min_um_s"] = selection.v_min_m_s * 1e6;
   j["v_max_um_s"] = selection.v_max_m_s * 1e6;
+  if (!air.is_null()) j["air"] = air;
   return j;
 }
 
@@ -193,11 +198,30 @@ Result<GainProcedureResult> SelectFromOpenLoop(const OpenLoopFrfResult& ol, cons
   return r;
 }
 
-Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injection, const GainProcedureOptions& o, const std::string& dir) {
+Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injection, const GainProcedureOptions& opt,
+                                             const std::string& dir) {
+  GainProcedureOptions o = opt;
+  Json air_report;
+  double air_s = 0;
+  if (o.air) {  // step 1: the first bending resonance out of contact
+    auto a = RunAirProcedure(job, o.air_injection, dir + "/air");
+    if (!a.ok()) return a.status().WithPrefix("air");
+    o.air_f_r1_hz = a->air.f_r1_hz;
+    air_report = a->ToJson();
+    air_report.erase("frf");
+    air_s = a->instrument_s;
+  }
+  auto with_air = [&](Result<GainProcedureResult> r) {
+    if (r.ok() && o.air) {
+      r->air = air_report;
+      r->instrument_s += air_s;
+    }
+    return r;
+  };
   if (o.open_loop_frf) {
     auto ol = RunOpenLoopFrf(job, injection, o.open_loop, dir);
     if (!ol.ok()) return ol.status();
-    return SelectFromOpenLoop(*ol, job, o);
+    return with_air(SelectFromOpenLoop(*ol, job, o));
   }
   auto m = MeasureApproach(job, dir);
   if (!m.ok()) return m.status();
@@ -216,7 +240,7 @@ Result<GainProcedureResult> RunGainProcedure(const Job& job, const Json& injecti
   auto g = SelectFromMeasurements(*a, *er, *spec, job, o);
   if (!g.ok()) return g;
   g->instrument_s = m->seconds + static_cast<double>(rec->sequence.samples) / rec->sample_rate_hz;
-  return g;
+  return with_air(std::move(g));
 }
 
 Json AutoTuneExperimentJob(const Job& job) {
@@ -231,6 +255,7 @@ Json AutoTuneGainRequest(const Job& job) {
            {"setpoint", "job"},
            {"frf", job.auto_tune.open_loop_frf ? "open_loop" : "closed_loop"}};
   if (job.auto_tune.injection.is_object() && !job.auto_tune.injection.empty()) req["injection"] = job.auto_tune.injection;
+  if (job.auto_tune.air) req["air"] = true;
   return req;
 }
 
@@ -279,6 +304,7 @@ Result<Job> AutoTuneInProcess(const Job& job, const std::string& dir) {
   GainProcedureOptions o;
   o.delta = job.auto_tune.delta;
   o.open_loop_frf = job.auto_tune.open_loop_frf;
+  o.air = job.auto_tune.air;
   auto g = RunGainProcedure(*base, job.auto_tune.injection, o, dir);
   if (!g.ok()) return g.status().WithPrefix("auto_tune");
   Json report = g->ToJson();

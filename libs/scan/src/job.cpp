@@ -239,6 +239,7 @@ Result<Job> Job::FromJson(const Json& j, const std::string& path, const PathPoli
       job.auto_tune.tuned_speed = ar.choice_or("speed", "tuned", {"tuned", "job"}) == "tuned";
       job.auto_tune.speed_fraction = ar.number_or("speed_fraction", 0.5, 1e-6, 1.0);
       job.auto_tune.open_loop_frf = ar.choice_or("frf", "closed_loop", {"closed_loop", "open_loop"}) == "open_loop";
+      job.auto_tune.air = ar.boolean_or("air", false);
       if (const Json* inj = ar.object("injection", false)) {
         // The closed-loop experiment's defaults (the open-loop one sizes its amplitude itself).
         auto spec = InjectionSpec::FromJson(GainProcedureInjection(*inj), ar.path_of("injection"));

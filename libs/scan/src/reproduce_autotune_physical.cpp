@@ -115,7 +115,8 @@ Status ReproContext::AutoTunePhysical() {
       if (r->f_hz[i] > w0) mx = std::max(mx, std::abs(r->Su[i]) * tr.dc_V_per_V);
     // The procedure's whole condition: a gain margin below its minimum scores as above 0.4 by the
     // ratio of |L| at the phase crossing to its limit.
-    const double lim = std::pow(10.0, -tune::GainInputs{}.min_gain_margin_db / 20.0), lpc = std::pow(10.0, -r->margins.gain_margin_db / 20.0);
+    const double lim = std::pow(10.0, -tune::GainInputs{}.min_gain_margin_db / 20.0),
+                 lpc = std::pow(10.0, -r->margins.gain_margin_db / 20.0);
     if (std::isfinite(r->margins.gain_margin_db) && lpc >= lim) mx = std::max(mx, 0.4 * lpc / lim);
     return mx;
   };
@@ -141,12 +142,12 @@ Status ReproContext::AutoTunePhysical() {
     << FormatFixed(g->modes.f_z1_hz, 1) << " Hz (" << FormatFixed(tr.f_z1_hz, 1) << ", the FRF without the converters), DC gain "
     << FormatFixed(g->approach.slope, 4) << " V/V (" << FormatFixed(tr.dc_V_per_V, 4) << "), pull-off "
     << FormatFixed(g->approach.pull_off_y, 4) << " V (" << FormatFixed(tr.pull_off_V, 4) << ", the Maugis-Dugdale force curve); ki "
-    << FormatFixed(s.ki_per_s, 0) << " 1/s: max |Su| DCgain above w0 on the plant " << FormatFixed(su, 3) << " (x1.1: "
-    << FormatFixed(su11, 3) << "; bound 0.4, a 2 dB gain margin scored as its share of it); speeds " << FormatFixed(s.v_min_m_s * 1e6, 1) << " - " << FormatFixed(s.v_max_m_s * 1e6, 1)
-    << " um/s at the 0.1 V set-point; 100 nm steps scanned at half v_max (" << FormatFixed(v_um_s, 1)
-    << " um/s): " << rt->r.contact_losses << " contact losses, RMS height error " << FormatFixed(ht * 1e9, 2)
-    << " nm against the vendor PID's " << FormatFixed(hv * 1e9, 2) << " nm at the same speed (1 V set-point); experiments "
-    << FormatFixed(g->instrument_s, 1)
+    << FormatFixed(s.ki_per_s, 0) << " 1/s: max |Su| DCgain above w0 on the plant " << FormatFixed(su, 3)
+    << " (x1.1: " << FormatFixed(su11, 3) << "; bound 0.4, a 2 dB gain margin scored as its share of it); speeds "
+    << FormatFixed(s.v_min_m_s * 1e6, 1) << " - " << FormatFixed(s.v_max_m_s * 1e6, 1)
+    << " um/s at the 0.1 V set-point; 100 nm steps scanned at half v_max (" << FormatFixed(v_um_s, 1) << " um/s): " << rt->r.contact_losses
+    << " contact losses, RMS height error " << FormatFixed(ht * 1e9, 2) << " nm against the vendor PID's " << FormatFixed(hv * 1e9, 2)
+    << " nm at the same speed (1 V set-point); experiments " << FormatFixed(g->instrument_s, 1)
     << " s of instrument time (bound 60 s). ours = the worst criterion in units of its bound (<= 1: all met). Mode oscillation is "
        "not scored.";
   rep.rows.push_back(Row("auto_tune_physical",
@@ -156,8 +157,8 @@ Status ReproContext::AutoTunePhysical() {
                          "bounds", NAN, worst, "<= 1", n.str()));
   rep.rows.push_back(Row("auto_tune_physical_ki", "instrument's 6.5 procedure on appendix-a: I gain", "1/s", NAN, s.ki_per_s, "", ""));
   rep.rows.push_back(Row("auto_tune_physical_height_ratio",
-                         "appendix-a: RMS image height error, vendor PID / auto-tuned I at the auto-tuned speed", "ratio", NAN, hv / ht,
-                         "", ""));
+                         "appendix-a: RMS image height error, vendor PID / auto-tuned I at the auto-tuned speed", "ratio", NAN, hv / ht, "",
+                         ""));
   rep.details["auto_tune_physical"] = {{"procedure", g->ToJson()}, {"su_above_w0", su}, {"su_above_w0_1_1", su11}};
   rep.identification.push_back({"instrument's 6.5 procedure (appendix-a)", n.str()});
   return Status::Ok();

@@ -54,6 +54,7 @@ Result<GainRequest> ReadGainOrRaoc(const Json& req, bool raoc) {
   if (raoc) g.min_gain_margin_db = r.number_or("min_gain_margin_db", g.min_gain_margin_db, 0.0, 40.0);
   const std::string sp = r.string_or("setpoint", "job");
   g.open_loop_frf = r.choice_or("frf", "closed_loop", {"closed_loop", "open_loop"}) == "open_loop";
+  g.air = r.boolean_or("air", false);
   if (const Json* oo = r.object("open_loop_options", false)) {
     if (!g.open_loop_frf) r.fail("open_loop_options", "needs \"frf\": \"open_loop\"");
     g.open_loop_options = *oo;

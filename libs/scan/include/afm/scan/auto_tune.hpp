@@ -10,8 +10,14 @@
 // first bin by the approach's DC gain at 1 Hz (thesis 6.5: "the estimate of the DC gain obtained
 // for the FRF may be corrected using the estimate from the pull-off experiment"); SNR: the median
 // coherence below 2 kHz at least 0.8, else "SNR too low"; the first resonance and zero
-// (tune::FindFirstModes, else "resonance not found"); tune::SelectIGain with the sampled FRF.
+// (tune::FitFirstModes, else "resonance not found"); tune::SelectIGain with the sampled FRF.
+// With step 1 (GainProcedureOptions::air, thesis 6.5 step 1: "in air: excite bending, find
+// resonance w_r1"): the air procedure (air_run.hpp) runs first, and its w_r1 is the bisection's
+// (the Su bandwidth limit and w0 = min(w_z1, w_r1)); the in-contact FRF gives w_z1. A plant whose
+// PSD cannot see the scanner's bending out of contact (thesis-rig) stops there with the air
+// procedure's "resonance not found".
 #pragma once
+#include <cmath>
 #include <string>
 
 #include "afm/core/json.hpp"
@@ -32,6 +38,12 @@ struct GainProcedureOptions {
   // closed-loop injection FRF below (the job's controller holds contact).
   bool open_loop_frf = false;
   OpenLoopFrfOptions open_loop;
+  // Step 1 first (RunGainProcedure runs the air procedure with air_injection, its defaults
+  // AirProcedureInjection's); callers that measured it themselves (afm-tuner) set air_f_r1_hz
+  // (Hz; NaN: no step 1, the in-contact FRF's resonance is w_r1).
+  bool air = false;
+  Json air_injection = Json::object();
+  double air_f_r1_hz = std::nan("");
 };
 
 struct GainProcedureResult {
@@ -42,6 +54,7 @@ struct GainProcedureResult {
   tune::GainInputs
       inputs;  // inputs.delta: the requested delta / (1 + 2 frf_random_error); min_gain_margin_db + 20 log10(1 + 2 frf_random_error)
   double frf_random_error = 0;  // median random error of the FRF's |G| over [w0 / 2, 2 w0] (SelectFromFrf)
+  Json air;                     // step 1's afm-air/1 report (null without step 1); ToJson: "air"
   tune::GainSelection selection;
   double instrument_s = 0;     // the approach's and the experiment's samples / sample rate (RunGainProcedure)
   bool open_loop_frf = false;  // the FRF is the open-loop one (SelectFromOpenLoop); ToJson: frf.experiment "open_loop"

@@ -37,6 +37,7 @@ struct AutoTuneParams {
   double speed_fraction = 0.5;      // tuned speed = clamp(speed_fraction v_max, v_min, v_max), (0, 1]
   Json injection = Json::object();  // the FRF experiment's InjectionSpec (auto_tune.hpp's defaults)
   bool open_loop_frf = false;       // "frf": "closed_loop" (default) | "open_loop" (open_loop_frf.hpp, its default options)
+  bool air = false;                 // "air": true runs 6.5 step 1 first (its w_r1 for the bisection; auto_tune.hpp)
 };
 
 struct Job {

@@ -57,6 +57,7 @@ struct GainRequest {
   double min_gain_margin_db = 6.0;          // TUNE_RAOC only
   bool open_loop_frf = false;               // "frf": "closed_loop" (default) | "open_loop" (6.5 step 3 at the set-point)
   Json open_loop_options = Json::object();  // "open_loop_options" (with "frf": "open_loop"; OpenLoopFrfOptions::FromJson)
+  bool air = false;                         // "air": true: 6.5 step 1 first, its w_r1 for the bisection (auto_tune.hpp)
 };
 Result<GainRequest> ReadGainRequest(const Json& req);
 // TUNE_RAOC's document: TUNE_GAIN's (its measurements) and "min_gain_margin_db"? ([0, 40] dB,
