@@ -163,7 +163,8 @@ class ScanService final : public afm::jobs::AttemptListener {
     std::string document = e.document;  // what afm-plant scans
     if (job->auto_tune.enabled) {       // thesis 6.5 steps 2-5 first, by afm-tuner (tuning.hpp)
       Update(afm::jobs::MarkTuning);
-      auto t = afm::services::RunAutoTune(n_, io_, peers_, *job, id_, attempt, files_, {}, [this] { return queue_.cancel_requested(); });
+      auto t = afm::services::RunAutoTune(
+          n_, io_, peers_, *job, id_, attempt, files_, {}, [this] { return queue_.cancel_requested(); }, &queue_.admission());
       using K = afm::services::TuningOutcome::Kind;
       if (t.kind == K::kStopped) return interrupted(afm::jobs::Fault::kScanRestarted, "afm-scan stopped during auto_tune", "");
       if (t.kind != K::kTuned) return Finish(t.kind == K::kCancelled ? JobState::kCancelled : JobState::kFailed, t.reason), true;

@@ -10,6 +10,7 @@
 
 #include "../common/peers.hpp"
 #include "afm/core/json_limits.hpp"
+#include "afm/jobs/admission.hpp"
 #include "afm/scan/auto_tune.hpp"
 #include "endpoints.hpp"
 
@@ -31,14 +32,16 @@ struct TuningOptions {
 
 // The tuning of attempt `attempt` of job `job_id`. The request id "tune-<job id's first 40
 // characters>-<attempt>" (a safe file name) names afm-tuner's recordings; the plant runs it starts
-// are the request id and its first 60 characters + "-a" (the approach), which a cancel
-// (cancelled() true) ends through PlantCancel. Refusals of afm-tuner (its stop
+// are those of afm-tuner's procedures (step 1, the approach, the experiment or the open-loop
+// rounds), which a cancel (cancelled() true) ends through PlantCancel. Refusals of afm-tuner (its stop
 // reasons: no contact, contact lost, SNR too low, resonance not found; the probe is retracted) end
 // the job failed with them; a tuner that restarts or falls silent meanwhile too (the request is
-// lost with it). When afm-scan stops (g_stop): kStopped, and the attempt is interrupted.
+// lost with it). When afm-scan stops (g_stop): kStopped, and the attempt is interrupted. With
+// admission, the tuned job is checked against the ceilings (jobs::CheckTunedJob) and fails with its
+// refusal.
 inline TuningOutcome RunAutoTune(transport::DdsNode& n, ScanEndpoints& io, PeerHeartbeats& peers, const scan::Job& job,
                                  const std::string& job_id, int attempt, const PathPolicy* files, const TuningOptions& o,
-                                 const std::function<bool()>& cancelled) {
+                                 const std::function<bool()>& cancelled, const jobs::AdmissionOptions* admission = nullptr) {
   const std::string request_id = "tune-" + job_id.substr(0, 40) + "-" + std::to_string(attempt);
   auto stop = [] { return g_stop.load(); };
   TuningOutcome out;
@@ -63,8 +66,13 @@ inline TuningOutcome RunAutoTune(transport::DdsNode& n, ScanEndpoints& io, PeerH
   for (const double t0 = NowS(); NowS() - t0 < o.limit_s;) {
     if (stop()) return {TuningOutcome::Kind::kStopped, std::nullopt, ""};
     if (!cancel_sent && cancelled()) {  // ends afm-plant's run of the procedure; afm-tuner then answers
+      // afm-tuner's plant runs (services/tuner/procedures.hpp): step 1 "<id 58>-air", the approach
+      // "<id 60>-a", the closed-loop experiment "<id>", the open-loop rounds "<id 56>-r<k>" (k < 8).
+      io.plant_cancel.Write(PlantCancelOf(n, request_id.substr(0, 58) + "-air"));
       io.plant_cancel.Write(PlantCancelOf(n, request_id.substr(0, 60) + "-a"));
       io.plant_cancel.Write(PlantCancelOf(n, request_id));
+      if (job.auto_tune.open_loop_frf)
+        for (int k = 0; k < 8; ++k) io.plant_cancel.Write(PlantCancelOf(n, request_id.substr(0, 56) + "-r" + std::to_string(k)));
       cancel_sent = true;
     }
     io.tune_result.Wait(std::chrono::milliseconds(static_cast<int>(o.poll_s * 1000)));
@@ -76,6 +84,9 @@ inline TuningOutcome RunAutoTune(transport::DdsNode& n, ScanEndpoints& io, PeerH
       if (!report.ok()) return fail(report.message());
       auto tuned = scan::TunedJob(job, *report, files);
       if (!tuned.ok()) return {TuningOutcome::Kind::kFailed, std::nullopt, tuned.message()};  // "auto_tune: ..."
+      if (admission != nullptr)  // the tuned speed against the ceilings (jobs::CheckTunedJob)
+        if (Status st = jobs::CheckTunedJob(*tuned, *admission); !st.ok())
+          return {TuningOutcome::Kind::kFailed, std::nullopt, st.message()};
       AFM_LOG("afm-scan", "%s: auto_tune: ki %.6g 1/s, speed %.4g um/s", job_id.c_str(),
               tuned->auto_tune_report["applied"]["ki_per_s"].get<double>(), tuned->auto_tune_report["applied"]["speed_um_s"].get<double>());
       out.kind = TuningOutcome::Kind::kTuned;

@@ -247,6 +247,26 @@ TEST(Admission, TheDataFolderQuotaRefusesNewJobs) {
 // A job's auto_tune adds the procedure's experiments (its approach and the FRF experiment: 12 s of
 // closed-loop injection by default, or the open-loop rounds' 3 s x 15) to the samples, the
 // instrument time and the disk (18 recorded channels), so that a ceiling sees them at submit.
+// The tuned job (its speed chosen after admission) against the same ceilings: its experiments
+// are not counted again, and a tuned speed too slow for max_duration_s is refused naming both.
+TEST(Admission, TheTunedJobIsCheckedAtItsTunedSpeed) {
+  Json doc = Tiny(2);
+  doc["auto_tune"] = true;
+  const scan::Job fast = Parse(doc);
+  AdmissionOptions o;
+  scan::Job plain = fast;
+  plain.auto_tune.enabled = false;
+  o.max_duration_s = EstimateJob(plain).duration_s + 1;
+  EXPECT_TRUE(CheckTunedJob(fast, o).ok()) << CheckTunedJob(fast, o).message();  // the experiments are done
+  EXPECT_FALSE(CheckAdmission(fast, o).ok());                                    // at submit they count
+  scan::Job slow = fast;
+  slow.scan.speed_m_s = fast.scan.trace_speed() / 100;
+  const Status st = CheckTunedJob(slow, o);
+  EXPECT_EQ(st.code(), StatusCode::kResourceExhausted);
+  EXPECT_EQ(st.message().rfind("auto_tune: the tuned job (speed ", 0), 0u) << st.message();
+  EXPECT_NE(st.message().find("max_duration_s"), std::string::npos) << st.message();
+}
+
 TEST(Admission, AutoTuneAddsTheProceduresExperiments) {
   const JobEstimate plain = EstimateJob(Parse(Tiny(2)));
   Json at = Tiny(2);
@@ -258,6 +278,12 @@ TEST(Admission, AutoTuneAddsTheProceduresExperiments) {
   at["auto_tune"] = Json{{"frf", "open_loop"}};
   const JobEstimate open = EstimateJob(Parse(at));
   EXPECT_GE(open.samples - plain.samples, 45.2 * 60000.0);
+  // Step 1 ("air"): its 8.2 s of injection after a 0.4 s hold, recorded like the FRF experiment.
+  at["auto_tune"] = Json{{"air", true}};
+  const JobEstimate air = EstimateJob(Parse(at));
+  EXPECT_GE(air.samples - closed.samples, 8.6 * 60000.0);
+  EXPECT_GE(air.disk_bytes - closed.disk_bytes, 8.6 * 60000.0 * 18 * 25);
+  EXPECT_NEAR(air.duration_s, air.samples / 60000.0, 1e-9);
   at["auto_tune"] = Json{{"injection", {{"duration_s", 100}}}};
   const JobEstimate longer = EstimateJob(Parse(at));
   EXPECT_GE(longer.samples - plain.samples, 100 * 60000.0);

@@ -5,6 +5,7 @@
 #include <cstdlib>
 
 #include "afm/core/validate.hpp"
+#include "afm/scan/air_run.hpp"
 
 namespace afm::jobs {
 namespace {
@@ -133,8 +134,17 @@ JobEstimate EstimateJob(const scan::Job& job) {
     const double inject_s = job.auto_tune.open_loop_frf ? num("duration_s", 3.0) * 15 : num("duration_s", 12.0);
     const double x_samples = std::ceil((inject_s + runs * settle) / T);
     e.samples += std::ceil(engage_s / T) + x_samples + runs * (std::ceil(engage_s / T) + std::ceil(retract_s / T));
-    e.duration_s = e.samples * T;
     e.disk_bytes += x_samples * 18 * 25;
+    if (job.auto_tune.air) {
+      // Step 1 (scan/air_run.hpp): the hold's settle and baseline, the air injection's settle and
+      // duration (AirProcedureInjection's defaults), the retract; recorded like the FRF experiment.
+      const Json air = scan::AirProcedureInjection(Json::object());
+      const double air_samples =
+          std::ceil((scan::kAirSettleS + scan::kAirBaselineS + air["settle_s"].get<double>() + air["duration_s"].get<double>()) / T);
+      e.samples += air_samples + std::ceil(retract_s / T);
+      e.disk_bytes += air_samples * 18 * 25;
+    }
+    e.duration_s = e.samples * T;
   }
   return e;
 }
@@ -162,6 +172,14 @@ Status CheckAdmission(const scan::Job& job, const AdmissionOptions& o, double da
                                      FormatNumber(e.disk_bytes) + " exceed the quota " + FormatNumber(o.data_quota_bytes) +
                                      " (data_quota_bytes); fetch and remove finished jobs' folders");
   return Status::Ok();
+}
+
+Status CheckTunedJob(const scan::Job& tuned, const AdmissionOptions& o) {
+  scan::Job j = tuned;
+  j.auto_tune.enabled = false;
+  const Status st = CheckAdmission(j, o, 0.0);
+  if (st.ok()) return st;
+  return st.WithPrefix("auto_tune: the tuned job (speed " + FormatNumber(tuned.scan.trace_speed() * 1e6) + " um/s) is refused");
 }
 
 }  // namespace afm::jobs

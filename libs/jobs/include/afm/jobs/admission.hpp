@@ -15,8 +15,9 @@
 //              ImageAssembler, + 2 x 8 B for the image taken and levelled while written) bytes;
 //   disk     = lines pixels (10 images x (4 B .gsf + 4 B PNG) + 2 x 25 B of persisted lines)
 //              + (options.record: raster samples x 18 columns x 25 B of CSV) bytes;
-//   auto_tune: + the procedure's approach and FRF experiment(s) (admission.cpp states them) in
-//              samples, duration and disk; the tuned scan is estimated at the job's own speed.
+//   auto_tune: + the procedure's approach and FRF experiment(s), and with "air" its step 1
+//              (admission.cpp states them) in samples, duration and disk; the tuned scan is
+//              estimated at the job's own speed (after the tuning: CheckTunedJob below).
 #pragma once
 #include <cstdint>
 #include <string>
@@ -63,5 +64,11 @@ JobEstimate EstimateJob(const scan::Job& job);
 // estimated files with data_used_bytes (what the data folder holds, Store::UsedBytes) against
 // data_quota_bytes.
 Status CheckAdmission(const scan::Job& job, const AdmissionOptions& o, double data_used_bytes = 0);
+
+// A job's auto_tune chooses its scan speed after admission (scan/auto_tune.hpp TunedJob): the
+// tuned job, its experiments done (auto_tune not counted again), against the same ceilings, the
+// data quota left out (checked at submit). A refusal says so: "auto_tune: the tuned job (speed
+// V um/s) is refused: <CheckAdmission's reason>".
+Status CheckTunedJob(const scan::Job& tuned, const AdmissionOptions& o);
 
 }  // namespace afm::jobs

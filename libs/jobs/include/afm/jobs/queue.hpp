@@ -51,6 +51,7 @@ class Queue {
  public:
   // files: the names a job may use (null: any path); o: the ceilings (valid, IsValid).
   explicit Queue(Store* store, AdmissionOptions o = {}, const PathPolicy* files = nullptr) : store_(store), o_(o), files_(files) {}
+  const AdmissionOptions& admission() const { return o_; }
   // The journal's jobs, queued again in their order; returns what was recovered and skipped.
   Store::Recovered Recover();
 
