@@ -5,7 +5,7 @@
 #include <cstdlib>
 
 #include "afm/core/validate.hpp"
-#include "afm/scan/air_run.hpp"
+#include "afm/scan/experiment.hpp"
 
 namespace afm::jobs {
 namespace {

@@ -9,17 +9,6 @@
 
 namespace afm::scan {
 
-Json AirProcedureInjection(const Json& injection) {
-  Json x = injection.is_object() ? injection : Json::object();
-  if (!x.contains("kind")) x["kind"] = "band_noise";
-  if (!x.contains("amplitude_V")) x["amplitude_V"] = 0.2;
-  if (!x.contains("duration_s")) x["duration_s"] = 8.0;
-  if (!x.contains("settle_s")) x["settle_s"] = 0.2;
-  if (!x.contains("f_min_hz")) x["f_min_hz"] = 50.0;
-  if (!x.contains("f_max_hz")) x["f_max_hz"] = 2000.0;
-  return x;
-}
-
 Result<AirRunResult> RunAirExperiment(SimSetup& s, const InjectionSpec& spec, InjectionSource* src, const std::atomic<bool>* stop) {
   physics::Plant& plant = *s.plant;
   const double T = plant.sample_period_s();

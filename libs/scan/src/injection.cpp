@@ -22,6 +22,17 @@ Json GainProcedureInjection(const Json& injection) {
   return x;
 }
 
+Json AirProcedureInjection(const Json& injection) {
+  Json x = injection.is_object() ? injection : Json::object();
+  if (!x.contains("kind")) x["kind"] = "band_noise";
+  if (!x.contains("amplitude_V")) x["amplitude_V"] = 0.2;
+  if (!x.contains("duration_s")) x["duration_s"] = 8.0;
+  if (!x.contains("settle_s")) x["settle_s"] = 0.2;
+  if (!x.contains("f_min_hz")) x["f_min_hz"] = 50.0;
+  if (!x.contains("f_max_hz")) x["f_max_hz"] = 2000.0;
+  return x;
+}
+
 Status InjectionSpec::Validate(double fs) const {
   if (kind != "multisine" && kind != "noise" && kind != "band_noise")
     return Status::InvalidArgument("injection.kind: '" + kind + "' (allowed: multisine, noise, band_noise)");

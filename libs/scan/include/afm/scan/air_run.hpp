@@ -35,10 +35,7 @@
 
 namespace afm::scan {
 
-inline constexpr double kAirSettleS = 0.3;
-inline constexpr double kAirBaselineS = 0.1;
-
-Json AirProcedureInjection(const Json& injection);
+// AirProcedureInjection, kAirSettleS, kAirBaselineS: experiment.hpp (the admission estimate reads them).
 
 struct AirRunResult {
   ExperimentRecord rec;  // the injection phase after settle_s

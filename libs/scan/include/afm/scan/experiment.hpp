@@ -41,6 +41,13 @@ struct InjectionSpec {
 // first zero of a stiff contact is a notch 2 zeta f_z wide (17 Hz at zeta 0.02, 430 Hz).
 Json GainProcedureInjection(const Json& injection);
 
+// The air procedure's (air_run.hpp, thesis 6.5 step 1): its injection defaults (band_noise 0.2 V
+// RMS, 8 s, settle 0.2 s, 50 Hz - 2 kHz) and the hold before it: settle kAirSettleS, then the
+// free baseline over kAirBaselineS (s).
+Json AirProcedureInjection(const Json& injection);
+inline constexpr double kAirSettleS = 0.3;
+inline constexpr double kAirBaselineS = 0.1;
+
 // The perturbation, one value per sample (deterministic for the spec).
 std::vector<double> InjectionWaveform(const InjectionSpec& s, double fs_hz);
 
