@@ -59,8 +59,7 @@ Result<GainProcedureResult> SelectFromFrf(GainProcedureResult g, double setpoint
     std::vector<double> eps;
     for (size_t i = 0; i < g.frf.f_hz.size(); ++i) {
       if (g.frf.f_hz[i] < w0 / 2 || g.frf.f_hz[i] > 2 * w0) continue;
-      const double c2 = std::clamp(g.frf.coherence[i], 1e-12, 1.0);
-      eps.push_back(std::sqrt(1.0 - c2) / (std::sqrt(c2) * std::sqrt(2.0 * std::max(1, g.frf.segments))));
+      eps.push_back(FrfRandomError(g.frf.coherence[i], g.frf.segments));
     }
     if (!eps.empty()) {
       std::nth_element(eps.begin(), eps.begin() + eps.size() / 2, eps.end());

@@ -214,6 +214,11 @@ Result<ExperimentRecord> RunInjectionExperiment(SimSetup& s, const InjectionSpec
   return rec;
 }
 
+double FrfRandomError(double coherence, int segments) {
+  const double c2 = std::clamp(coherence, 1e-12, 1.0);
+  return std::sqrt(1.0 - c2) / (std::sqrt(c2) * std::sqrt(2.0 * std::max(1, segments)));
+}
+
 MeasuredFrf FrfFromInjection(const ExperimentRecord& rec, double f_min_hz, double f_max_hz, int segment_length) {
   MeasuredFrf out;
   const size_t n = rec.r_V.size();

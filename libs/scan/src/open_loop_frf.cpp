@@ -99,9 +99,8 @@ Result<OpenLoopRound> JudgeOpenLoopRound(const tune::ForceCurveAnalysis& approac
   std::vector<double> coh, eps;
   for (size_t i = 0; i < frf->f_hz.size(); ++i) {
     if (frf->f_hz[i] > 2000) continue;
-    const double g2 = std::clamp(frf->coherence[i], 1e-12, 1.0);
-    coh.push_back(g2);
-    eps.push_back(std::sqrt(1.0 - g2) / (std::sqrt(g2) * std::sqrt(2.0 * std::max(1, r.segments))));
+    coh.push_back(std::clamp(frf->coherence[i], 1e-12, 1.0));
+    eps.push_back(FrfRandomError(frf->coherence[i], r.segments));
   }
   if (coh.size() < 8) return Status::FailedPrecondition("open-loop FRF: fewer than 8 FRF bins below 2 kHz (widen the injection band)");
   r.coherence_median = Median(coh);

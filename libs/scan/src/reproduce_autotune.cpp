@@ -63,16 +63,7 @@ Status ReproContext::ScoreAutoTune(const JobSpec& js, const GainProcedureResult&
     lo.dt_s = 1.0 / prof.modal.sample_rate_hz;
     lo.computation_delay_samples = 0;
     auto r = control::AnalyzeLoop(c, prof.modal.tf, lo);
-    if (!r.ok()) return NAN;
-    double m = 0;
-    for (size_t i = 0; i < r->f_hz.size(); ++i)
-      if (r->f_hz[i] > std::min(f_r1, f_z1)) m = std::max(m, std::abs(r->Su[i]) * dc);
-    // The procedure's whole condition: a gain margin below its minimum counts as breaking the
-    // bound (it scores as above 0.4 by the ratio of |L| at the phase crossing to its limit).
-    const double lim = std::pow(10.0, -tune::GainInputs{}.min_gain_margin_db / 20.0),
-                 lpc = std::pow(10.0, -r->margins.gain_margin_db / 20.0);
-    if (std::isfinite(r->margins.gain_margin_db) && lpc >= lim) m = std::max(m, 0.4 * lpc / lim);
-    return m;
+    return r.ok() ? SuCriterion(*r, std::min(f_r1, f_z1), dc) : NAN;
   };
   const double su = su_above(s.ki_per_s), su11 = su_above(1.1 * s.ki_per_s);
   // A scan with the tuned parameters (half v_max, as item 3) against the vendor PID at that speed.

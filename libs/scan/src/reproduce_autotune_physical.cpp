@@ -109,16 +109,7 @@ Status ReproContext::AutoTunePhysical() {
     c.C *= k;
     c.D *= k;
     auto r = control::AnalyzeLoopFrf(c, tf, control::LoopOptions{}, control::FrfKind::kSampled);
-    if (!r.ok()) return NAN;
-    double mx = 0;
-    for (size_t i = 0; i < r->f_hz.size(); ++i)
-      if (r->f_hz[i] > w0) mx = std::max(mx, std::abs(r->Su[i]) * tr.dc_V_per_V);
-    // The procedure's whole condition: a gain margin below its minimum scores as above 0.4 by the
-    // ratio of |L| at the phase crossing to its limit.
-    const double lim = std::pow(10.0, -tune::GainInputs{}.min_gain_margin_db / 20.0),
-                 lpc = std::pow(10.0, -r->margins.gain_margin_db / 20.0);
-    if (std::isfinite(r->margins.gain_margin_db) && lpc >= lim) mx = std::max(mx, 0.4 * lpc / lim);
-    return mx;
+    return r.ok() ? SuCriterion(*r, w0, tr.dc_V_per_V) : NAN;
   };
   const double su = su_above(s.ki_per_s), su11 = su_above(1.1 * s.ki_per_s);
   const double v_um_s = 0.5 * s.v_max_m_s * 1e6;

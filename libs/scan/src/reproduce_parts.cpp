@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "afm/scan/raster_consumer.hpp"
+#include "afm/tune/gain.hpp"
 
 namespace afm::scan::repro {
 
@@ -74,6 +75,15 @@ double HeightErrRms(const Run& run, int d) {
       ++n;
     }
   return n ? std::sqrt(s / n) : 0.0;
+}
+
+double SuCriterion(const control::LoopReport& r, double w0_hz, double dc_gain) {
+  double m = 0;
+  for (size_t i = 0; i < r.f_hz.size(); ++i)
+    if (r.f_hz[i] > w0_hz) m = std::max(m, std::abs(r.Su[i]) * dc_gain);
+  const double lim = std::pow(10.0, -tune::GainInputs{}.min_gain_margin_db / 20.0), lpc = std::pow(10.0, -r.margins.gain_margin_db / 20.0);
+  if (std::isfinite(r.margins.gain_margin_db) && lpc >= lim) m = std::max(m, 0.4 * lpc / lim);
+  return m;
 }
 
 Series MkSeries(const std::string& label, std::vector<double> x, std::vector<double> y, const std::string& color, bool dashed) {

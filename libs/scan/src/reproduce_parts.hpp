@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "afm/control/loop_analysis.hpp"
 #include "afm/core/json.hpp"
 #include "afm/core/plot.hpp"
 #include "afm/core/status.hpp"
@@ -84,6 +85,10 @@ std::vector<double> RowOf(const Image& im, int r, double scale);
 std::vector<double> HeightErrRow(const Run& run, int d, int r);
 // RMS over all rows of the height error (per-row mean removed), m.
 double HeightErrRms(const Run& run, int d);
+// The auto_tune rows' |Su| criterion on a loop report of the true plant: max |Su| dc_gain above
+// w0_hz, and the procedure's gain margin (tune::GainInputs' default) as part of it - a margin
+// below it scores as above 0.4 by the ratio of |L| at the phase crossing to its limit.
+double SuCriterion(const control::LoopReport& r, double w0_hz, double dc_gain);
 
 Series MkSeries(const std::string& label, std::vector<double> x, std::vector<double> y, const std::string& color = "", bool dashed = false);
 

@@ -108,5 +108,8 @@ struct MeasuredFrf {
 // segments (a power of two; 0: signal::WelchSegmentLength of the record, at least 8 averages).
 MeasuredFrf FrfFromInjection(const ExperimentRecord& rec, double f_min_hz, double f_max_hz, int segment_length = 0);
 Json ToJson(const MeasuredFrf& f);
+// The random error of a Welch FRF's |G| at one bin (Bendat & Piersol): sqrt(1 - coh) /
+// (sqrt(coh) sqrt(2 n_d)), coh the coherence clamped to [1e-12, 1], n_d the segments (at least 1).
+double FrfRandomError(double coherence, int segments);
 
 }  // namespace afm::scan
