@@ -8,6 +8,9 @@
 // `afm tune air --job JOB.json [--injection INJ.json] [--out DIR]` (thesis 6.5 step 1): afm-plant
 // excites Vz out of contact, the probe retracted at the job's engage start; prints the result
 // (afm-air/1: the first bending resonance and its peak as the PSD sees it) as JSON.
+// `afm tune creep --job JOB.json [--options O.json] [--out DIR]` (thesis 5.2.3): the approach, the
+// drift out of contact and a Vz step in contact; writes report.json (afm-creep/1), creep.csv and
+// creep.svg (the record and the fit) and job-with-creep-compensation.json (the job with the filter).
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -46,7 +49,7 @@ int Tune(const std::vector<std::string>& argv) {
   afm::cli::Args a("tune",
                    "air --job JOB.json [--injection INJ.json] | approach --job JOB.json [--out DIR] | gain --job JOB.json [--injection "
                    "INJ.json] [--delta D] [--setpoint job|smallest] [--air] | "
-                   "raoc --job JOB.json [--injection INJ.json] [--min-gain-margin-db G] | "
+                   "raoc --job JOB.json [--injection INJ.json] [--min-gain-margin-db G] | creep --job JOB.json [--options O.json] | "
                    "approach --file CURVE | gain --frf FRF.csv ... (files: afm tune approach|gain "
                    "--help) | frf --job JOB.json [--injection INJ.json] [--open-loop [--open-loop-options O.json]] [--out DIR] | doctor "
                    "(--recording PATH | --job JOB.json "
@@ -55,6 +58,8 @@ int Tune(const std::vector<std::string>& argv) {
         "air: the instrument, sample and engage start (the probe is held there, retracted) (afm-job/1); "
         "approach: the instrument, sample, set-point (the trigger) and engage of the approach/retract (afm-job/1); "
         "frf, gain, raoc, doctor: the job whose instrument, sample, set-point and controller hold contact (afm-job/1); "
+        "creep: the instrument, sample and set-point the step starts from (afm-job/1; its controller engages, then an I of gain 0 "
+        "holds Vz); "
         "doctor: the injection experiment is recorded first")
       .opt(
           "injection", "",
@@ -73,13 +78,16 @@ int Tune(const std::vector<std::string>& argv) {
       .flag("air",
             "gain, raoc: thesis 6.5 step 1 first - the scanner excited out of contact at the job's engage start (as tune air); "
             "its first bending resonance is the bisection's w_r1")
+      .opt("options", "",
+           "creep: JSON file of the procedure's options {snr, min_snr, creep_fraction, ramp_s, drift_hold_s, baseline_s, drift_budget, "
+           "min_record_s, max_record_s, fit_start_s, min_order, max_order, rolloff_hz, max_pole_hz} (docs/tuning.md)")
       .opt("min-gain-margin-db", "6", "raoc: the gain margin the design's frozen loop must keep on the measured FRF, [0, 40] dB")
       .opt("out", "out/tune", "directory for report.json (and frf.csv, frf.svg)")
       .opt("timeout", "900", "seconds to wait for the answer, [1, 86400]");
   if (!a.parse(argv)) return a.exit_code();
   afm::msg::TuneKind tune_kind = afm::msg::TUNE_FRF;
   if (a.positional().size() != 1 || !t::Parse(a.positional()[0], &tune_kind)) {
-    std::cerr << "afm tune: expected the kind: air, approach, gain, raoc, frf or doctor (see --help)\n";
+    std::cerr << "afm tune: expected the kind: air, approach, gain, raoc, creep, frf or doctor (see --help)\n";
     return 2;
   }
   double timeout = 900;
@@ -97,7 +105,17 @@ int Tune(const std::vector<std::string>& argv) {
     return true;
   };
   const bool gain_like = tune_kind == afm::msg::TUNE_GAIN || tune_kind == afm::msg::TUNE_RAOC;
-  if (tune_kind == afm::msg::TUNE_FRF || tune_kind == afm::msg::TUNE_APPROACH || gain_like || tune_kind == afm::msg::TUNE_AIR) {
+  if (!a.get("options").empty() && tune_kind != afm::msg::TUNE_CREEP) {
+    std::cerr << "afm tune " << kind << ": --options is an option of creep\n";
+    return 2;
+  }
+  if (tune_kind == afm::msg::TUNE_CREEP) {
+    if (a.get("job").empty()) {
+      std::cerr << "afm tune creep: --job is required\n";
+      return 2;
+    }
+    if (!read("job", "job") || !read("options", "options")) return 2;
+  } else if (tune_kind == afm::msg::TUNE_FRF || tune_kind == afm::msg::TUNE_APPROACH || gain_like || tune_kind == afm::msg::TUNE_AIR) {
     if (a.get("job").empty()) {
       std::cerr << "afm tune " << kind << ": --job is required\n";
       return 2;
@@ -302,6 +320,45 @@ int Tune(const std::vector<std::string>& argv) {
             num(f, "dc_gain_V_per_V"), num(f, "f_r1_hz"), num(f, "zeta_r1"), num(f, "f_z1_hz"), num(f, "zeta_z1"),
             num(fl, "gain_margin_db"), num(fl, "phase_margin_deg"), num(rep, "speed_um_s"), num(rep, "setpoint_V"), out.c_str());
       }
+      if (tune_kind == afm::msg::TUNE_CREEP) {
+        auto num = [&](const Json& j, const char* k) { return j.contains(k) && j[k].is_number() ? j[k].get<double>() : std::nan(""); };
+        const Json rec = rep.value("record", Json::object());
+        std::vector<double> t, y, yf;
+        if (!Column(rec, "t_s", &t) || !Column(rec, "psd_detrended_V", &y) || !Column(rec, "fit_V", &yf) || y.size() != t.size() ||
+            yf.size() != t.size()) {
+          std::cerr << "afm tune: the report's record is not three columns of numbers of one length (report.json written)\n";
+          return 1;
+        }
+        afm::WriteCsv(out + "/creep.csv", {"t_s", "psd_detrended_V", "fit_V"}, {t, y, yf});
+        const double ts = num(rec, "t_step_s");
+        std::vector<double> ta, ya, fa;
+        for (size_t i = 0; i < t.size(); ++i)
+          if (t[i] > ts + 1e-3) {
+            ta.push_back(t[i] - ts);
+            ya.push_back(y[i]);
+            fa.push_back(yf[i]);
+          }
+        afm::Figure fig;
+        fig.title = "Vz step in contact (drift removed) and the fitted creep model with the approach's tail";
+        afm::Panel p;
+        p.xlabel = "time after the step (s)";
+        p.ylabel = "PSD (V)";
+        p.logx = true;
+        p.series.push_back({"recorded (1 kHz means)", ta, ya, "#1f77b4"});
+        p.series.push_back({"fit", ta, fa, "#d62728"});
+        fig.panels = {p};
+        afm::WriteSvg(out + "/creep.svg", fig);
+        if (rep.contains("job_with_creep_compensation"))
+          (void)afm::WriteJsonFile(out + "/job-with-creep-compensation.json", rep["job_with_creep_compensation"]);
+        const Json d = rep.value("drift", Json::object());
+        std::printf(
+            "  step %.4f V (|y_s - y_po| %.4f V), drift %.3g A/s, record %.1f s; creep %.3g mV (SNR %.1f), order %d, fast fraction "
+            "%.4f\n  job      %s/job-with-creep-compensation.json (options.creep_compensation set)\n  record   %s/creep.csv, "
+            "%s/creep.svg\n",
+            num(rep, "step_V"), num(rep, "step_defl_V"), num(d, "rate_A_per_s"), num(rep, "record_s"), 1e3 * num(rep, "creep_V"),
+            num(rep, "measured_snr"), static_cast<int>(num(rep, "chosen_order")), num(rep.value("model", Json::object()), "fast_fraction"),
+            out.c_str(), out.c_str(), out.c_str());
+      }
       if (tune_kind == afm::msg::TUNE_AIR) {
         Json shown = rep;
         shown.erase("frf");  // the FRF's columns are in report.json
@@ -324,4 +381,6 @@ int Tune(const std::vector<std::string>& argv) {
 
 }  // namespace
 
-AFM_COMMAND("tune", "tuning procedures: approach and gain on files; frf, gain, raoc and doctor through the instrument's afm-tuner", Tune);
+AFM_COMMAND("tune",
+            "tuning procedures: approach and gain on files; frf, gain, raoc, air, creep and doctor through the instrument's afm-tuner",
+            Tune);

@@ -26,6 +26,9 @@
 //                  the speed 4 R_p f_r1 and the smallest set-point (6.97) (afm-raoc/1).
 //   kind TUNE_AIR: request_json {"job", "injection"?} -> afm-plant excites Vz out of contact
 //                  (PLANT_RUN_AIR); the first bending resonance and its peak (afm-air/1).
+//   kind TUNE_CREEP: request_json {"job", "options"?} -> thesis 5.2.3: the approach, the drift out
+//                  of contact, a Vz step in contact; the 4th-6th order creep model and the job's
+//                  creep_compensation that inverts it (afm-creep/1).
 // Other kinds are refused with the list of the supported ones.
 #include "procedures.hpp"
 
@@ -36,8 +39,8 @@ using namespace afm_tuner;
 int Main(int argc, char** argv) {
   using namespace afm;
   ArgParser args(kSvc,
-                 "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\", \"frf\", \"approach\", \"gain\", \"raoc\" and "
-                 "\"air\", over DDS)");
+                 "[--data DIR] [--allow DIRS]  (serves TuneRequest, kinds \"doctor\", \"frf\", \"approach\", \"gain\", \"raoc\", "
+                 "\"air\" and \"creep\", over DDS)");
   services::DeclareDataOptions(&args, "recordings go to DIR/recordings/<request_id>/ ($AFM_DATA_DIR)");
   args.epilog(std::string(services::kServiceEnvironment) + services::kDataEnvironment);
   services::Service svc;
@@ -90,6 +93,8 @@ int Main(int argc, char** argv) {
           out = Raoc(n, plant, *doc, req.request_id(), files);
         else if (req.kind() == msg::TUNE_AIR)
           out = Air(n, plant, *doc, req.request_id(), files);
+        else if (req.kind() == msg::TUNE_CREEP)
+          out = Creep(n, plant, *doc, req.request_id(), files);
         else
           out = Frf(n, plant, *doc, req.request_id(), files);
       } catch (const std::exception& e) {

@@ -13,6 +13,7 @@
 #include "afm/recording/recording.hpp"
 #include "afm/scan/air_run.hpp"
 #include "afm/scan/auto_tune.hpp"
+#include "afm/scan/creep_procedure.hpp"
 #include "afm/scan/open_loop_frf.hpp"
 #include "afm/scan/raoc_procedure.hpp"
 #include "afm/scan/tune_request.hpp"
@@ -401,6 +402,60 @@ inline afm::Result<afm::Json> Air(afm::transport::DdsNode& n, PlantPort& p, cons
   if (!a.ok()) return a.status();
   afm::Json out = a->ToJson();
   out["wall_s"] = afm::services::NowS() - t0;
+  return out;
+}
+
+// TUNE_CREEP (thesis 5.2.3; scan/creep_procedure.hpp): the approach (as TUNE_APPROACH, plant run
+// <id>-a), the drift out of contact (PLANT_RUN_AIR, <id>-drift) and the step in contact
+// (PLANT_RUN_EXPERIMENT, <id>-step), each read back from afm-plant's recording and judged by
+// scan::CreepFromApproach exactly as scan::RunCreepProcedure does in one process (afm-creep/1
+// with the recordings' paths and the job with the filter, "job_with_creep_compensation").
+inline afm::Result<afm::Json> Creep(afm::transport::DdsNode& n, PlantPort& p, const afm::Json& req, const std::string& id,
+                                    const afm::PathPolicy& files) {
+  using namespace afm;
+  auto c = scan::ReadCreepRequest(req);
+  if (!c.ok()) return c.status();
+  auto o = scan::CreepProcedureOptions::FromJson(c->options, "request.options");
+  if (!o.ok()) return o.status();
+  auto job = scan::Job::FromJson(c->job, "request.job", &files);
+  if (!job.ok()) return job.status();
+  const double t0 = services::NowS();
+  auto ap = Approach(n, p, Json{{"job", c->job}}, id.substr(0, 60) + "-a", files);
+  if (!ap.ok()) return ap.status().WithPrefix("approach");
+  auto curve = tune::ReadForceCurveFile((*ap)["curve"].get<std::string>());
+  if (!curve.ok()) return curve.status();
+  auto a = tune::AnalyzeForceCurve(*curve);
+  if (!a.ok()) return a.status();
+  Json recordings = Json::object();
+  auto run = [&](const Json& xjob, const Json& inj, const std::string& name) -> Result<scan::CreepRecord> {
+    const bool air = name == "drift";
+    auto res = RunExperiment(n, p, {xjob, inj}, "request", id.substr(0, 56) + "-" + name, files, nullptr,
+                             air ? msg::PLANT_RUN_AIR : msg::PLANT_RUN_EXPERIMENT);
+    if (!res.ok()) return res.status();
+    scan::CreepRecord out;
+    if (air) {
+      auto allowed = files.ResolveFile(res->value("recording", std::string()), "afm-plant result.recording");
+      if (!allowed.ok()) return allowed.status();
+      auto er = scan::ReadExperimentRecord(*allowed);
+      if (!er.ok()) return er.status();
+      out.rec = std::move(*er);
+      out.seconds = res->value("instrument_s", 0.0);
+    } else {
+      auto er = ReadPlantExperiment(*res, files);
+      if (!er.ok()) return er.status();
+      out.rec = std::move(*er);
+      out.seconds = static_cast<double>(out.rec.sequence.samples) / (out.rec.sample_rate_hz * inj.value("record_block", 1));
+    }
+    recordings[name] = res->value("recording", std::string());
+    return out;
+  };
+  auto r = scan::CreepFromApproach(*a, (*ap)["instrument_s"].get<double>(), *job, *o, run);
+  if (!r.ok()) return r.status();
+  Json out = r->ToJson(o->rolloff_hz);
+  out["curve"] = (*ap)["curve"];
+  out["recordings"] = recordings;
+  out["job_with_creep_compensation"] = scan::JobWithCreepCompensation(c->job, *r, o->rolloff_hz);
+  out["wall_s"] = services::NowS() - t0;
   return out;
 }
 

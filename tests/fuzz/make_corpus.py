@@ -112,6 +112,9 @@ put("scan_handlers", "hostile", "\n".join([
 put("plant_handlers", "runs", "\n".join(
     ["run" + T + "run-%d" % i + T + "0" + T + "0" + T + tj for i in range(6)] + ["cancel" + T + "run-2", "next", "next", "cancel" + T + "run-9"] + ["next"] * 5))
 xp = c({"job": tiny, "injection": {"kind": "noise", "duration_s": 0.1}, "record_dir": F + "/data/recordings"})
+xp_step = c({"job": tiny, "injection": {"kind": "step", "amplitude_V": 0.5, "step_at_s": 0.05, "ramp_s": 0.01, "duration_s": 0.1, "record_block": 60},
+             "record_dir": F + "/data/recordings"})
+xp_hostile = c({"job": tiny, "injection": {"kind": "step", "amplitude_V": 1e308, "step_at_s": -1, "record_block": 1e9}, "record_dir": F + "/data/recordings"})
 ap = c({"job": tiny, "record_dir": F + "/data/recordings"})
 put("plant_handlers", "approach", "\n".join([
     "run" + T + "a-1" + T + "2" + T + "0" + T + ap, "next",
@@ -124,6 +127,8 @@ put("plant_handlers", "experiment", "\n".join([
     "run" + T + "x-2" + T + "1" + T + "2" + T + xp.replace(F + "/data/recordings", F + "/data/../../../etc"), "next",
     "run" + T + "x-3" + T + "1" + T + "0" + T + xp.replace(F + "/data/recordings", "relative"), "next",
     "run" + T + "x-4" + T + "7" + T + "9" + T + xp, "next",
+    "run" + T + "x-5" + T + "1" + T + "0" + T + xp_step, "next",
+    "run" + T + "x-6" + T + "1" + T + "0" + T + xp_hostile, "next",
     "run" + T + "../x" + T + "0" + T + "0" + T + tj, "next", "run" + T + "d" + T + "0" + T + "0" + T + deep_arr[:20000], "next"]))
 ctl = [c({"name": "i", "params": {"ki": 700}}), c({"name": "pi", "params": {"kp": 0.1, "ki": 500}}), c({"name": "pid", "params": {"kp": 0.1, "ki": 500, "kd": 1e-6}}),
        c({"name": "nope", "params": {}}), c({"name": "i", "params": {"ki": "NaN"}}), c({"name": "i", "params": {"ki": 1e308}})]
@@ -160,6 +165,9 @@ put("tuner_handlers", "frf", "\n".join([
     "tune" + T + "frf-5" + T + "1" + T + deep_arr[:20000], "tune" + T + "frf-6" + T + "1" + T + "[]",
     "tune" + T + "air-1" + T + "5" + T + c({"job": tiny, "injection": {"kind": "band_noise", "amplitude_V": 0.2, "f_max_hz": 2000}}),
     "tune" + T + "air-2" + T + "5" + T + c({"job": tiny, "injection": {"kind": "band_noise", "f_max_hz": 1e999, "duration_s": "8"}}),
+    "tune" + T + "creep-1" + T + "6" + T + c({"job": tiny, "options": {"drift_hold_s": 3, "max_record_s": 10}}),
+    "tune" + T + "creep-2" + T + "6" + T + c({"job": tiny, "options": [1e999]}),
+    "tune" + T + "creep-3" + T + "6" + T + c({"job": tiny, "injection": {"kind": "step", "amplitude_V": 11, "record_block": 0}}),
     "tune" + T + "air-3" + T + "5" + T + c({"job": tiny, "extra": 1}),
     "tune" + T + "ol-1" + T + "1" + T + c({"job": tiny, "open_loop": True, "open_loop_options": {"max_rounds": 2, "first_duration_s": 0.5}}),
     "tune" + T + "ol-2" + T + "1" + T + c({"job": tiny, "open_loop": "yes", "open_loop_options": {"max_rounds": 1e999}}),

@@ -25,7 +25,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (!doc.ok()) continue;
     AFM_FUZZ_CHECK(afm::IsSafeId(t.request_id), "an unsafe request id accepted");
     AFM_FUZZ_CHECK(t.kind == afm::scan::kTuneDoctor || t.kind == afm::scan::kTuneFrf || t.kind == afm::scan::kTuneApproach ||
-                       t.kind == afm::scan::kTuneGain || t.kind == afm::scan::kTuneRaoc || t.kind == afm::scan::kTuneAir,
+                       t.kind == afm::scan::kTuneGain || t.kind == afm::scan::kTuneRaoc || t.kind == afm::scan::kTuneAir ||
+                       t.kind == afm::scan::kTuneCreep,
                    "an unknown kind accepted");
     if (t.kind == afm::scan::kTuneDoctor) {
       auto d = afm::doctor::ReadDoctorRequest(*doc, files);
@@ -42,6 +43,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       AFM_FUZZ_CHECK(g->delta > 0 && g->delta <= 1, "a gain request with delta outside (0, 1] accepted");
       AFM_FUZZ_CHECK(g->min_gain_margin_db >= 0 && g->min_gain_margin_db <= 40, "a raoc request with a margin outside [0, 40] dB accepted");
       (void)afm::scan::ReadExperimentPlan(g->experiment, "request", files);
+    } else if (t.kind == afm::scan::kTuneCreep) {  // {"job", "options"?}; the options' reader: tests/scan/creep_procedure_test.cpp
+      auto c = afm::scan::ReadCreepRequest(*doc);
+      if (!c.ok()) continue;
+      AFM_FUZZ_CHECK(c->options.is_object(), "a creep request whose options are not an object accepted");
+      (void)afm::scan::Job::FromJson(c->job, "request.job", &files);
     } else if (t.kind == afm::scan::kTuneApproach) {
       auto job = afm::scan::ReadApproachRequest(*doc);
       if (!job.ok()) continue;

@@ -55,7 +55,7 @@ TEST(ControllerCommands, SelectIsRefusedDuringARun) {
 TEST(TuneRequest, TheEnvelopeRefusesTheIdTheKindAndTheDocumentInThatOrder) {
   EXPECT_NE(ReadTuneEnvelope({"../x", 9, "["}).message().find("request_id: '../x'"), std::string::npos);
   EXPECT_EQ(ReadTuneEnvelope({"ok", 9, "["}).message(),
-            "kind: 9 (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC, TUNE_AIR)");
+            "kind: 9 (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC, TUNE_AIR, TUNE_CREEP)");
   EXPECT_NE(ReadTuneEnvelope({"ok", kTuneFrf, std::string(70, '[')}).message().find("request_json: nesting depth"), std::string::npos);
   auto doc = ReadTuneEnvelope({"ok", kTuneFrf, R"({"job": {}})"});
   ASSERT_TRUE(doc.ok());

@@ -32,6 +32,7 @@
 #include "afm/scan/air_run.hpp"
 #include "afm/scan/approach_run.hpp"
 #include "afm/scan/auto_tune.hpp"
+#include "afm/scan/creep_procedure.hpp"
 #include "afm/scan/job.hpp"
 #include "afm/scan/open_loop_frf.hpp"
 #include "afm/scan/raoc_procedure.hpp"
@@ -634,6 +635,47 @@ TEST_F(Instrument, TuneRaocDesignsTheControllerFromMeasurementsAsInProcess) {
   const Cmd hi = Sh(kBin + "/afm tune raoc --job " + kJobs + "/small-steps.json --min-gain-margin-db 1e300 --out " + dir_ + "/raoc40");
   EXPECT_EQ(hi.rc, 2) << hi.out;
   EXPECT_TRUE(Has(hi.out, "min-gain-margin-db")) << hi.out;
+}
+
+// TUNE_CREEP (thesis 5.2.3) through the services, on thesis-rig-creep with short records: the
+// approach, the drift out of contact, the step in contact - the numbers of scan::RunCreepProcedure
+// in this process, bit for bit; the job with the filter it writes is one the instrument accepts.
+// The identification's accuracy and the stop reasons: tests/scan/creep_procedure_test.cpp.
+TEST_F(Instrument, TuneCreepIdentifiesTheScannersCreepFromMeasurementsOnly) {
+  Up();
+  nlohmann::json job = nlohmann::json::parse(Slurp(kJobs + "/small-steps.json"));
+  job["profile"] = "thesis-rig-creep";
+  std::ofstream(dir_ + "/creep-job.json") << job.dump();
+  const nlohmann::json opt{{"drift_hold_s", 3}, {"min_record_s", 3}, {"max_record_s", 10}, {"baseline_s", 2}};
+  std::ofstream(dir_ + "/creep-options.json") << opt.dump();
+  const Cmd t =
+      Sh(kBin + "/afm tune creep --job " + dir_ + "/creep-job.json --options " + dir_ + "/creep-options.json --out " + dir_ + "/creep");
+  ASSERT_EQ(t.rc, 0) << t.out;
+  std::printf("%s", t.out.c_str());
+  auto rep = nlohmann::json::parse(Slurp(dir_ + "/creep/report.json"));
+  EXPECT_EQ(rep["schema"], "afm-creep/1");
+  EXPECT_NEAR(rep["drift"]["rate_A_per_s"].get<double>(), 1.4, 0.1 * 1.4);
+  auto sj = afm::scan::Job::FromJson(job);
+  ASSERT_TRUE(sj.ok());
+  auto o = afm::scan::CreepProcedureOptions::FromJson(opt, "options");
+  ASSERT_TRUE(o.ok()) << o.message();
+  auto inproc = afm::scan::RunCreepProcedure(*sj, *o, dir_ + "/inproc-creep");
+  ASSERT_TRUE(inproc.ok()) << inproc.message();
+  const nlohmann::json ij = inproc->ToJson(o->rolloff_hz);
+  for (const char* k :
+       {"approach", "drift", "step_V", "record_s", "model", "orders", "chosen_order", "creep_compensation", "record", "instrument_s"})
+    EXPECT_EQ(ij[k], rep[k]) << k;
+  // The filter handed to the controller: the instrument scans the job with it.
+  const Cmd s = Sh(kBin + "/afm submit " + dir_ + "/creep/job-with-creep-compensation.json --wait --quiet --id creepscan --out " + dir_ +
+                   "/creepscan");
+  EXPECT_EQ(s.rc, 0) << s.out;
+  EXPECT_TRUE(Has(s.out, "creepscan done")) << s.out;
+  // Hostile options are refused naming the field and its range.
+  std::ofstream(dir_ + "/bad-options.json") << nlohmann::json{{"snr", -1}}.dump();
+  const Cmd bad =
+      Sh(kBin + "/afm tune creep --job " + dir_ + "/creep-job.json --options " + dir_ + "/bad-options.json --out " + dir_ + "/c2");
+  EXPECT_EQ(bad.rc, 1) << bad.out;
+  EXPECT_TRUE(Has(bad.out, "request.options.snr")) << bad.out;
 }
 
 // Thesis 6.5 step 1 on the instrument (`afm tune air --job`): afm-plant holds the probe retracted

@@ -39,6 +39,7 @@ TEST(WireEnums, EveryEnumeratorHasAStableName) {
   RoundTrip(msg::PLANT_FAILED);
   RoundTrip(msg::FAULT_RECORD_STALLED);
   RoundTrip(msg::TUNE_AIR);
+  RoundTrip(msg::TUNE_CREEP);
   RoundTrip(msg::REFUSAL_SCHEMA);
 }
 

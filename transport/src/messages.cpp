@@ -26,7 +26,7 @@ constexpr const char* kFault[] = {"none",
                                   "plant_stopping",
                                   "record_stalled"};
 constexpr const char* kJobRefusal[] = {"none", "invalid_job", "limit", "queue_full", "duplicate_id", "unsafe_id", "store", "schema"};
-constexpr const char* kTuneKind[] = {"doctor", "frf", "approach", "gain", "raoc", "air"};
+constexpr const char* kTuneKind[] = {"doctor", "frf", "approach", "gain", "raoc", "air", "creep"};
 
 static_assert(sizeof(kJobState) / sizeof(*kJobState) == msg::JOB_UNKNOWN + 1u, "JobState names");
 static_assert(sizeof(kPlantRunState) / sizeof(*kPlantRunState) == msg::PLANT_FAILED + 1u, "PlantRunState names");
@@ -34,7 +34,7 @@ static_assert(sizeof(kFault) / sizeof(*kFault) == msg::FAULT_RECORD_STALLED + 1u
 static_assert(sizeof(kJobRefusal) / sizeof(*kJobRefusal) == msg::REFUSAL_SCHEMA + 1u, "JobRefusal names");
 static_assert(sizeof(kRunClock) / sizeof(*kRunClock) == msg::RUN_CLOCK_REALTIME + 1u, "RunClock names");
 static_assert(sizeof(kPlantRunKind) / sizeof(*kPlantRunKind) == msg::PLANT_RUN_AIR + 1u, "PlantRunKind names");
-static_assert(sizeof(kTuneKind) / sizeof(*kTuneKind) == msg::TUNE_AIR + 1u, "TuneKind names");
+static_assert(sizeof(kTuneKind) / sizeof(*kTuneKind) == msg::TUNE_CREEP + 1u, "TuneKind names");
 
 template <std::size_t N>
 const char* Name(const char* const (&names)[N], unsigned v) {

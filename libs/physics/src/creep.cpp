@@ -260,10 +260,16 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   AFM_RETURN_IF_ERROR(o.Validate());
   if (order < 1 || order > 8) return Bad("fit order", "= " + std::to_string(order) + " out of range [1, 8]");
   if (t_s.size() != z.size()) return Bad("fit z", "must have as many samples as t");
+  if (!o.weights.empty() && o.weights.size() != t_s.size()) return Bad("fit weights", "must have as many entries as t (or none)");
+  for (double w : o.weights)
+    if (!(w > 0 && std::isfinite(w))) return Bad("fit weights", "must be positive and finite");
+  auto weight = [&](size_t k) { return o.weights.empty() ? 1.0 : o.weights[k]; };
   // Baseline from the samples before the step; samples from the step on are fitted.
   double base = 0.0;
   int nbase = 0;
-  std::vector<double> tau, y;
+  std::vector<double> tau, y, since_first;  // since_first: t - t_first (prior_tail)
+  std::vector<char> after;                  // prior_tail: the sample is at or after the step
+  std::vector<double> wt;                   // the fitted samples' weights
   double min_dt = 1e300;
   for (size_t k = 0; k < t_s.size(); ++k) {
     if (!std::isfinite(t_s[k]) || !std::isfinite(z[k])) return Bad("fit data", "contains a non-finite sample");
@@ -272,20 +278,37 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
       if (!(d > 0)) return Bad("fit t", "must be strictly increasing");
       min_dt = std::min(min_dt, d);
     }
-    if (t_s[k] < o.t_step_s) {
+    if (o.prior_tail) {                   // every sample is fitted
+      if (t_s[k] >= o.t_step_s) ++nbase;  // counts the samples after the step here
+      tau.push_back(t_s[k] - o.t_step_s);
+      since_first.push_back(t_s[k] - t_s.front());
+      after.push_back(t_s[k] >= o.t_step_s ? 1 : 0);
+      y.push_back(z[k]);
+      wt.push_back(weight(k));
+    } else if (t_s[k] < o.t_step_s) {
       base += z[k];
       ++nbase;
     } else {
       tau.push_back(t_s[k] - o.t_step_s);
       y.push_back(z[k]);
+      wt.push_back(weight(k));
     }
   }
-  if (nbase > 0) base /= nbase;
+  if (o.prior_tail) {
+    const int n_after = nbase;
+    if (n_after < 3 * order + 2)
+      return Bad("fit data", "has " + std::to_string(n_after) + " samples after the step, need >= " + std::to_string(3 * order + 2));
+    if (static_cast<int>(y.size()) - n_after < order + 1)
+      return Bad("fit data", "has too few samples before the step for the prior tail (need >= order + 1)");
+    base = y.front();
+  } else if (nbase > 0) {
+    base /= nbase;
+  }
   for (double& v : y) v -= base;
   const int m = static_cast<int>(y.size());
-  if (m < 3 * order + 2)
+  if (!o.prior_tail && m < 3 * order + 2)
     return Bad("fit data", "has " + std::to_string(m) + " samples after the step, need >= " + std::to_string(3 * order + 2));
-  const double span = tau.back() - tau.front();
+  const double span = o.prior_tail ? since_first.back() : tau.back() - tau.front();
   if (!(span > 0)) return Bad("fit t", "must span a positive time after the step");
   const double fmin = o.min_pole_hz > 0 ? o.min_pole_hz : 0.05 / span;
   const double fmax = o.max_pole_hz > 0 ? o.max_pole_hz : 0.25 / min_dt;
@@ -297,17 +320,37 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   const Eigen::Map<const Eigen::VectorXd> T(tau.data(), m);
   const Eigen::VectorXd Y = Eigen::Map<const Eigen::VectorXd>(y.data(), m) / yscale;
   // Variable projection: for log pole frequencies theta (ln Hz), the amplitudes solve a linear
-  // least-squares problem in the basis [1, -exp(-wp_i tau)].
+  // least-squares problem in the basis [1, -exp(-wp_i tau)]; with prior_tail [1, H(tau),
+  // -H(tau) exp(-wp_i tau), exp(-wp_i (t - t_first))], Hv the step (off = 1: K is amplitude 1).
+  const int off = o.prior_tail ? 1 : 0;
+  Eigen::VectorXd Hv, S;
+  if (o.prior_tail) {
+    Hv.resize(m);
+    for (int k = 0; k < m; ++k) Hv[k] = after[k] ? 1.0 : 0.0;
+    S = Eigen::Map<const Eigen::VectorXd>(since_first.data(), m);
+  }
   auto basis = [&](const signal::Vec& theta, Eigen::MatrixXd& Phi) {
-    Phi.resize(m, order + 1);
+    Phi.resize(m, 1 + off + order * (1 + off));
     Phi.col(0).setOnes();
-    for (int i = 0; i < order; ++i) Phi.col(i + 1) = -(-TwoPi(std::exp(theta[i])) * T.array()).exp().matrix();
+    if (off) Phi.col(1) = Hv;
+    for (int i = 0; i < order; ++i) {
+      const double w = TwoPi(std::exp(theta[i]));
+      if (off) {
+        // exp of max(tau, 0): no overflow before the step, where H zeroes the column.
+        Phi.col(off + 1 + i) = -(Hv.array() * (-w * T.array().max(0.0)).exp()).matrix();
+        Phi.col(1 + off + order + i) = (-w * S.array()).exp().matrix();
+      } else {
+        Phi.col(i + 1) = -(-w * T.array()).exp().matrix();
+      }
+    }
   };
-  auto amplitudes = [&](const Eigen::MatrixXd& Phi) -> Eigen::VectorXd { return Phi.colPivHouseholderQr().solve(Y); };
+  const Eigen::VectorXd W = Eigen::Map<const Eigen::VectorXd>(wt.data(), m);
+  const Eigen::VectorXd WY = W.cwiseProduct(Y);
+  auto amplitudes = [&](const Eigen::MatrixXd& Phi) -> Eigen::VectorXd { return (W.asDiagonal() * Phi).colPivHouseholderQr().solve(WY); };
   Eigen::MatrixXd Phi;
   const signal::ResidualFn res = [&](const signal::Vec& theta, signal::Vec& r) {
     basis(theta, Phi);
-    r = Phi * amplitudes(Phi) - Y;
+    r = W.cwiseProduct(Phi * amplitudes(Phi) - Y);
   };
   const double L = std::log(fmin), H = std::log(fmax);
   signal::Vec lo = signal::Vec::Constant(order, L), hi = signal::Vec::Constant(order, H);
@@ -334,7 +377,7 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   if (best_theta.size() == 0) return Bad("fit", "least squares failed: " + best.summary.BriefReport());
   basis(best_theta, Phi);
   const Eigen::VectorXd a = amplitudes(Phi) * yscale;
-  const double K = a[0];
+  const double K = a[off];
   if (!(std::fabs(K) > 0)) return Bad("fit", "final value is zero");
   // Sort poles ascending with their amplitudes.
   std::vector<int> ord(order);
@@ -343,7 +386,12 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   std::vector<double> wp(order), b(order);
   for (int k = 0; k < order; ++k) {
     wp[k] = TwoPi(std::exp(best_theta[ord[k]]));
-    b[k] = a[ord[k] + 1] / K;
+    b[k] = a[off + ord[k] + 1] / K;
+  }
+  if (o.prior_tail) {
+    best.tail.resize(order);
+    for (int k = 0; k < order; ++k) best.tail[k] = a[1 + off + order + ord[k]];
+    best.t_first_s = t_s.front();
   }
   // Numerator of G(s)/K = 1 - sum_i b_i s / (s + wp_i):  N(s) = prod(s + wp) - sum b_i s prod_{j!=i}.
   std::vector<double> N{1.0};
@@ -383,9 +431,16 @@ Result<CreepLtiFit> FitCreepLti(const std::vector<double>& t_s, const std::vecto
   }
   AFM_RETURN_IF_ERROR(best.model.Validate());
   best.final_value = K;
-  best.initial_value = base;
-  best.rms_residual = std::sqrt(2.0 * best_cost / m) * yscale;
+  best.initial_value = o.prior_tail ? base + a[0] : base;
+  best.rms_residual = std::sqrt(2.0 * best_cost / W.squaredNorm()) * yscale;  // per recorded sample (weights: sqrt of their counts)
   return best;
+}
+
+double CreepLtiFit::Evaluate(double t_s, double t_step_s) const {
+  double v = initial_value + (t_s >= t_step_s ? final_value * model.StepResponse(t_s - t_step_s) : 0.0);
+  for (size_t i = 0; i < tail.size() && i < model.pole_hz.size(); ++i)
+    v += tail[i] * std::exp(-TwoPi(model.pole_hz[i]) * (t_s - t_first_s));
+  return v;
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -34,9 +34,14 @@ Json AirProcedureInjection(const Json& injection) {
 }
 
 Status InjectionSpec::Validate(double fs) const {
-  if (kind != "multisine" && kind != "noise" && kind != "band_noise")
-    return Status::InvalidArgument("injection.kind: '" + kind + "' (allowed: multisine, noise, band_noise)");
-  if (!(amplitude_V > 0 && amplitude_V <= 2)) return Status::InvalidArgument("injection.amplitude_V: out of range (allowed (0, 2] V)");
+  if (kind != "multisine" && kind != "noise" && kind != "band_noise" && kind != "hold" && kind != "step")
+    return Status::InvalidArgument("injection.kind: '" + kind + "' (allowed: multisine, noise, band_noise, hold, step)");
+  if (kind == "step") {
+    if (!(amplitude_V > 0 && amplitude_V <= 10))
+      return Status::InvalidArgument("injection.amplitude_V: out of range (allowed (0, 10] V for a step)");
+  } else if (kind != "hold" && !(amplitude_V > 0 && amplitude_V <= 2)) {
+    return Status::InvalidArgument("injection.amplitude_V: out of range (allowed (0, 2] V)");
+  }
   if (!(f_min_hz > 0 && f_min_hz < f_max_hz)) return Status::InvalidArgument("injection.f_min_hz: must be > 0 and below f_max_hz");
   if (!(f_max_hz < 0.5 * fs))
     return Status::InvalidArgument("injection.f_max_hz: must be below half the sample rate (" + std::to_string(0.5 * fs) + " Hz)");
@@ -44,6 +49,13 @@ Status InjectionSpec::Validate(double fs) const {
   if (!(duration_s >= 0.05 && duration_s <= 600))
     return Status::InvalidArgument("injection.duration_s: out of range (allowed [0.05, 600] s)");
   if (!(settle_s >= 0 && settle_s <= 10)) return Status::InvalidArgument("injection.settle_s: out of range (allowed [0, 10] s)");
+  if (kind == "step" && !(step_at_s >= 0 && step_at_s < duration_s))
+    return Status::InvalidArgument("injection.step_at_s: out of range (allowed [0, duration_s) s)");
+  if (!(ramp_s >= 0 && ramp_s <= 10)) return Status::InvalidArgument("injection.ramp_s: out of range (allowed [0, 10] s)");
+  if (record_block < 1 || record_block > 60000)
+    return Status::InvalidArgument("injection.record_block: out of range (allowed [1, 60000] samples)");
+  if (static_cast<double>(record_block) > duration_s * fs)
+    return Status::InvalidArgument("injection.record_block: more samples than the recording has (duration_s x the sample rate)");
   return Status::Ok();
 }
 
@@ -51,14 +63,17 @@ Result<InjectionSpec> InjectionSpec::FromJson(const Json& j, const std::string& 
   if (!j.is_object()) return Status::InvalidArgument(path + ": expected an object");
   InjectionSpec s;
   JsonReader r(j, path);
-  s.kind = r.choice_or("kind", s.kind, {"multisine", "noise", "band_noise"});
-  s.amplitude_V = r.number_or("amplitude_V", s.amplitude_V, 1e-9, 2);
+  s.kind = r.choice_or("kind", s.kind, {"multisine", "noise", "band_noise", "hold", "step"});
+  s.amplitude_V = r.number_or("amplitude_V", s.amplitude_V, 1e-9, s.kind == "step" ? 10 : 2);
   s.f_min_hz = r.number_or("f_min_hz", s.f_min_hz, 1e-3, 1e7);
   s.f_max_hz = r.number_or("f_max_hz", s.f_max_hz, 1e-3, 1e7);
   s.lines = r.integer_or("lines", s.lines, 4, 2000);
   s.duration_s = r.number_or("duration_s", s.duration_s, 0.05, 600);
   s.settle_s = r.number_or("settle_s", s.settle_s, 0, 10);
   s.seed = static_cast<uint64_t>(r.number_or("seed", static_cast<double>(s.seed), 0, 9007199254740992.0));
+  s.step_at_s = r.number_or("step_at_s", s.step_at_s, 0, 600);
+  s.ramp_s = r.number_or("ramp_s", s.ramp_s, 0, 10);
+  s.record_block = r.integer_or("record_block", s.record_block, 1, 60000);
   r.reject_unknown();
   if (!r.ok()) return r.status();
   return s;
@@ -68,6 +83,16 @@ std::vector<double> InjectionWaveform(const InjectionSpec& s, double fs) {
   const size_t n = static_cast<size_t>(std::llround((s.settle_s + s.duration_s) * fs));
   std::vector<double> w(n, 0.0);
   Rng rng(s.seed, "injection");
+  if (s.kind == "hold") return w;
+  if (s.kind == "step") {
+    // 0 until settle + step_at, then amplitude (k - k0) / n_ramp over the ramp, then amplitude.
+    const double k0 = (s.settle_s + s.step_at_s) * fs, nr = s.ramp_s * fs;
+    for (size_t k = 0; k < n; ++k) {
+      const double dk = static_cast<double>(k) - k0;
+      w[k] = dk < 0 ? 0.0 : (dk >= nr ? s.amplitude_V : s.amplitude_V * dk / nr);
+    }
+    return w;
+  }
   if (s.kind == "noise") {
     for (double& v : w) v = s.amplitude_V * rng.Normal();
     return w;
@@ -146,9 +171,11 @@ class InjectingLink final : public FeedbackLink {
   bool src_lost_ = false;
 };
 
+// Rows of `block` samples' means (block 1: every sample as it is); n rows at most.
 class ExperimentSink final : public loop::SampleSink {
  public:
-  ExperimentSink(ExperimentRecord* rec, const InjectingLink* link, uint64_t skip, size_t n) : rec_(rec), link_(link), skip_(skip) {
+  ExperimentSink(ExperimentRecord* rec, const InjectingLink* link, uint64_t skip, size_t n, int block)
+      : rec_(rec), link_(link), skip_(skip), block_(block) {
     for (auto* v : {&rec->t_s, &rec->r_V, &rec->vz_V, &rec->psd_V, &rec->controller_V, &rec->x_m, &rec->y_m, &rec->z_m, &rec->force_N,
                     &rec->lateral_V})
       v->reserve(n);
@@ -160,23 +187,35 @@ class ExperimentSink final : public loop::SampleSink {
     r_prev_ = link_->injection_V();
     c_prev_ = link_->controller_V();
     if (k_++ < skip_ || rec_->t_s.size() >= rec_->t_s.capacity()) return;
-    rec_->t_s.push_back(f.time_s);
-    rec_->r_V.push_back(r_applied);
-    rec_->vz_V.push_back(f.vz_applied_V);
-    rec_->controller_V.push_back(c_applied);
-    rec_->psd_V.push_back(f.psd_V);
-    rec_->x_m.push_back(f.x_m);
-    rec_->y_m.push_back(f.y_m);
-    rec_->z_m.push_back(f.z_m);
-    rec_->force_N.push_back(o.force_N);
-    rec_->lateral_V.push_back(f.lateral_psd_V);
-    rec_->contact.push_back(o.in_contact ? 1 : 0);
+    const double v[kColumns] = {f.time_s, r_applied, f.vz_applied_V, c_applied, f.psd_V, f.x_m, f.y_m, f.z_m, o.force_N, f.lateral_psd_V};
+    if (block_ == 1) {
+      Push(v, o.in_contact);
+      return;
+    }
+    for (int i = 0; i < kColumns; ++i) sum_[i] += v[i];
+    all_contact_ = all_contact_ && o.in_contact;
+    if (++in_block_ < block_) return;
+    for (double& s : sum_) s /= block_;
+    Push(sum_, all_contact_);
+    for (double& s : sum_) s = 0;
+    in_block_ = 0;
+    all_contact_ = true;
   }
 
  private:
+  static constexpr int kColumns = 10;
+  void Push(const double* v, bool contact) {
+    std::vector<double>* cols[kColumns] = {&rec_->t_s, &rec_->r_V, &rec_->vz_V, &rec_->controller_V, &rec_->psd_V,
+                                           &rec_->x_m, &rec_->y_m, &rec_->z_m,  &rec_->force_N,      &rec_->lateral_V};
+    for (int i = 0; i < kColumns; ++i) cols[i]->push_back(v[i]);  // within the reserved capacity: no allocation
+    rec_->contact.push_back(contact ? 1 : 0);
+  }
   ExperimentRecord* rec_;
   const InjectingLink* link_;
   uint64_t skip_, k_ = 0;
+  int block_, in_block_ = 0;
+  double sum_[kColumns] = {};
+  bool all_contact_ = true;
   double r_prev_ = 0, c_prev_ = 0;
 };
 
@@ -187,7 +226,7 @@ Result<ExperimentRecord> RunInjectionExperiment(SimSetup& s, const InjectionSpec
   const double T = plant.sample_period_s();
   AFM_RETURN_IF_ERROR(inj.Validate(1.0 / T));
   ExperimentRecord rec;
-  rec.sample_rate_hz = 1.0 / T;
+  rec.sample_rate_hz = 1.0 / T / inj.record_block;
   detail::InProcessFeedback local(s.controller.get());
   FeedbackLink& link = o.feedback != nullptr ? *o.feedback : local;
   loop::LoopState st;
@@ -197,7 +236,7 @@ Result<ExperimentRecord> RunInjectionExperiment(SimSetup& s, const InjectionSpec
   const std::vector<double> r = InjectionWaveform(inj, 1.0 / T);
   InjectingLink port(&link, &r, o.injection);
   const uint64_t skip = static_cast<uint64_t>(std::llround(inj.settle_s / T));
-  ExperimentSink sink(&rec, &port, skip, r.size() - skip);
+  ExperimentSink sink(&rec, &port, skip, (r.size() - skip) / static_cast<size_t>(inj.record_block), inj.record_block);
   std::vector<double> err;
   detail::HoldTrajectory hold(vx0, vy0, rec.sequence.setpoint_V, r.size(), &err);
   detail::StoppableTrajectory hold_s(&hold, o.stop, &port);

@@ -8,9 +8,9 @@ Result<Json> ReadTuneEnvelope(const TuneRequestFields& f) {
   if (!IsSafeId(f.request_id))
     return Status::InvalidArgument("request_id: '" + f.request_id.substr(0, 80) + "' (allowed: 1 to 63 of A-Z a-z 0-9 - _ .)");
   if (f.kind != kTuneDoctor && f.kind != kTuneFrf && f.kind != kTuneApproach && f.kind != kTuneGain && f.kind != kTuneRaoc &&
-      f.kind != kTuneAir)
+      f.kind != kTuneAir && f.kind != kTuneCreep)
     return Status::InvalidArgument("kind: " + std::to_string(f.kind) +
-                                   " (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC, TUNE_AIR)");
+                                   " (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC, TUNE_AIR, TUNE_CREEP)");
   // The request id names the recording's folder; the document is bounded before it is parsed.
   return ParseJsonText(f.request_json, kJobJsonLimits, "request_json");
 }
@@ -41,6 +41,19 @@ Result<Json> ReadApproachRequest(const Json& req) {
   r.reject_unknown();
   if (!r.ok()) return r.status();
   return *job;
+}
+
+Result<CreepRequest> ReadCreepRequest(const Json& req) {
+  if (!req.is_object()) return Status::InvalidArgument("request_json: expected an object");
+  JsonReader r(req, "request");
+  const Json* job = r.object("job", true);
+  const Json* opt = r.object("options", false);
+  r.reject_unknown();
+  if (!r.ok()) return r.status();
+  CreepRequest c;
+  c.job = *job;
+  if (opt) c.options = *opt;
+  return c;
 }
 
 namespace {

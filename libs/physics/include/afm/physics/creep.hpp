@@ -136,10 +136,19 @@ std::vector<double> LogCreepResponse(const LogCreepParams& p, const std::vector<
 
 // ---- Fitting an LTI creep model to a step response (used by the creep compensator) ----------
 struct CreepFitOptions {
-  double t_step_s = 0.0;           // time of the step in the t axis; earlier samples are ignored
-  double min_pole_hz = 0.0;        // search range of the poles; 0 = automatic: 0.05 / (record span)
-  double max_pole_hz = 0.0;        //   and 0.25 / (smallest sample spacing)
-  int starts = 6;                  // multi-start: initial pole spreads tried (best kept), >= 1
+  double t_step_s = 0.0;     // time of the step in the t axis; earlier samples are ignored
+  double min_pole_hz = 0.0;  // search range of the poles; 0 = automatic: 0.05 / (record span)
+  double max_pole_hz = 0.0;  //   and 0.25 / (smallest sample spacing)
+  int starts = 6;            // multi-start: initial pole spreads tried (best kept), >= 1
+  // The record follows an earlier input history (an instrument's approach moved Vz before the
+  // step): that history's creep keeps relaxing through the record as sum_i a_i exp(-wp_i (t -
+  // t_first)), with the creep's own poles (any input history ends in the same modes) and free
+  // amplitudes a_i. true: the samples before the step are fitted too, with a constant and these
+  // tails, jointly with the step; false: the baseline is the pre-step samples' mean (at rest).
+  bool prior_tail = false;
+  // Least-squares weights, one per sample (empty: all 1): sqrt(n) for a sample that is the mean of
+  // n recorded ones, so that a binned record fits as the whole one would.
+  std::vector<double> weights;
   signal::LeastSquaresOptions lm;  // for the variable-projection search over log pole frequencies
   Status Validate() const;
 };
@@ -149,11 +158,18 @@ struct CreepLtiFit {
   double final_value = 0;    // z(infinity) - z(before step): the step amplitude (units of z)
   double initial_value = 0;  // z just before the step (baseline, units of z)
   double rms_residual = 0;   // RMS of the fit residual (units of z)
+  // prior_tail: the tails' amplitudes a_i (units of z, in the order of model.pole_hz) at t_first_s;
+  // initial_value is then the level the record would settle to without the step.
+  std::vector<double> tail;
+  double t_first_s = 0;
   signal::OptimizerSummary summary;
+  // The fitted curve at t (s, the fit's axis): initial + K g(t - t_step) + the tails.
+  double Evaluate(double t_s, double t_step_s) const;
 };
 
 // Fit z(t) = z_before + K [1 - sum_i c_i exp(-2 pi p_i (t - t_step))] with `order` real poles to
-// the step response (t in s, z any unit; equal lengths, >= 3 order + 2 samples after the step),
+// the step response (t in s, z any unit; equal lengths, >= 3 order + 2 samples after the step;
+// with prior_tail also + sum_i a_i exp(-2 pi p_i (t - t_first)) over the whole record),
 // by variable projection: LM over the log pole frequencies, linear least squares for the
 // amplitudes; zeros from the numerator of G(s) = K - sum_i K c_i s / (s + wp_i). Fails (naming
 // the reason) if the fitted zeros are not real and positive (the data does not support a

@@ -22,16 +22,26 @@ struct InjectionSpec {
   // Gaussian through a 4th-order Butterworth low-pass at f_max_hz: thesis 6.5 step 3's
   // "band-limited white noise", which keeps a resonance above the band, e.g. a scanner's 4.6 kHz
   // extension mode, from being driven)
+  // "hold" (r = 0: Vz held where the engage left it; a drift record, thesis 5.2.3) | "step" (r = 0
+  // until step_at_s after the recording starts, then a linear ramp over ramp_s to amplitude_V,
+  // held: the creep experiment of thesis 4.9 / 5.2.3)
   std::string kind = "noise";
-  double amplitude_V = 0.02;  // noise, band_noise: RMS; multisine: peak; (0, 2] control volts
-  double f_min_hz = 20;       // band of the multisine lines / of the reported FRF, > 0
-  double f_max_hz = 5000;     // < fs / 2; band_noise: its cut-off
-  int lines = 80;             // multisine lines, [4, 2000]
-  double duration_s = 2.0;    // injection time, [0.05, 600] s
-  double settle_s = 0.05;     // hold with injection before recording starts, [0, 10] s
-  uint64_t seed = 1;          // phases / noise stream
+  double amplitude_V = 0.02;  // noise, band_noise: RMS; multisine: peak; (0, 2] control volts; step: the step, (0, 10] V; hold: unused
+  double step_at_s = 1.0;     // step: the ramp's start after the recording starts, [0, duration_s) s
+  double ramp_s = 0.01;       // step: the ramp's duration, [0, 10] s (thesis 4.9: ramps of 200 us and 10 ms)
+  // Samples per recorded row: each row the mean of record_block consecutive samples (t their mean
+  // time; contact only when all were), so that a record of minutes stays small; [1, 60000]; the
+  // record's sample rate is the plant's / record_block.
+  int record_block = 1;
+  double f_min_hz = 20;     // band of the multisine lines / of the reported FRF, > 0
+  double f_max_hz = 5000;   // < fs / 2; band_noise: its cut-off
+  int lines = 80;           // multisine lines, [4, 2000]
+  double duration_s = 2.0;  // injection time, [0.05, 600] s
+  double settle_s = 0.05;   // hold with injection before recording starts, [0, 10] s
+  uint64_t seed = 1;        // phases / noise stream
   Status Validate(double fs_hz) const;
-  // JSON: {"kind", "amplitude_V", "f_min_hz", "f_max_hz", "lines", "duration_s", "settle_s", "seed"}
+  // JSON: {"kind", "amplitude_V", "f_min_hz", "f_max_hz", "lines", "duration_s", "settle_s", "seed",
+  // "step_at_s", "ramp_s", "record_block"}
   static Result<InjectionSpec> FromJson(const Json& j, const std::string& path);
 };
 

@@ -15,13 +15,15 @@
 
 namespace afm::scan {
 
-// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF, 2 TUNE_APPROACH, 3 TUNE_GAIN, 4 TUNE_RAOC, 5 TUNE_AIR.
+// TuneKind of idl/afm.idl: 0 TUNE_DOCTOR, 1 TUNE_FRF, 2 TUNE_APPROACH, 3 TUNE_GAIN, 4 TUNE_RAOC, 5 TUNE_AIR,
+// 6 TUNE_CREEP.
 inline constexpr uint32_t kTuneDoctor = 0;
 inline constexpr uint32_t kTuneFrf = 1;
 inline constexpr uint32_t kTuneApproach = 2;
 inline constexpr uint32_t kTuneGain = 3;
 inline constexpr uint32_t kTuneRaoc = 4;
 inline constexpr uint32_t kTuneAir = 5;
+inline constexpr uint32_t kTuneCreep = 6;
 
 struct TuneRequestFields {
   std::string request_id;  // names the recording's folder <data>/recordings/<request_id>/
@@ -31,7 +33,7 @@ struct TuneRequestFields {
 
 // The request's document, or the refusal in this order: an unsafe request id ("request_id: ..."),
 // a document over 1 MiB / depth 64 or not JSON (kinds doctor and frf), an unknown kind
-// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC, TUNE_AIR)").
+// ("kind: N (supported: TUNE_DOCTOR, TUNE_FRF, TUNE_APPROACH, TUNE_GAIN, TUNE_RAOC, TUNE_AIR, TUNE_CREEP)").
 Result<Json> ReadTuneEnvelope(const TuneRequestFields& f);
 
 // What afm-plant is asked to run: the job and the injection as given (the plant reads them again).
@@ -63,6 +65,14 @@ Result<GainRequest> ReadGainRequest(const Json& req);
 // TUNE_RAOC's document: TUNE_GAIN's (its measurements) and "min_gain_margin_db"? ([0, 40] dB,
 // default 6: the frozen-estimate loop's required gain margin, scan/raoc_procedure.hpp).
 Result<GainRequest> ReadRaocRequest(const Json& req);
+
+// TUNE_CREEP's document {"job": afm-job/1, "options"?: object (scan/creep_procedure.hpp
+// CreepProcedureOptions, read by its FromJson)}; unknown fields refused.
+struct CreepRequest {
+  Json job;
+  Json options = Json::object();
+};
+Result<CreepRequest> ReadCreepRequest(const Json& req);
 
 // The experiment checked before afm-plant is asked: the job (its names through files) and the
 // injection spec; path names the fields ("request", "request.experiment").
