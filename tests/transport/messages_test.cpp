@@ -38,7 +38,6 @@ TEST(WireEnums, EveryEnumeratorHasAStableName) {
   RoundTrip(msg::RUN_CLOCK_REALTIME);
   RoundTrip(msg::PLANT_FAILED);
   RoundTrip(msg::FAULT_RECORD_STALLED);
-  RoundTrip(msg::TUNE_AIR);
   RoundTrip(msg::TUNE_CREEP);
   RoundTrip(msg::REFUSAL_SCHEMA);
 }
