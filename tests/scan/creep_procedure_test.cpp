@@ -26,10 +26,13 @@ Result<scan::Job> JobOn(const std::string& profile) {
   return scan::Job::FromJson(*doc);
 }
 
-// Short records for CI: 5 s of drift, at most 30 s after the step (the thesis records 3 min).
+// Short records for CI: 5 s of drift, a 5 s baseline, drift over the record at most the expected
+// creep (17.3 s here; the defaults record 173 s, the thesis 3 min).
 scan::CreepProcedureOptions Short() {
   scan::CreepProcedureOptions o;
   o.drift_hold_s = 5;
+  o.baseline_s = 5;
+  o.drift_budget = 1;
   o.min_record_s = 5;
   o.max_record_s = 30;
   return o;

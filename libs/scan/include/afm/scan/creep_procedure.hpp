@@ -19,7 +19,8 @@
 //     relaxes for minutes (thesis-rig-creep, 5 s in contact after the engage: 46.6 A/s against the
 //     plant's 1.4 A/s). The drift a plant models is one of the PSD output (modal_plant.hpp), seen
 //     with the probe retracted as in contact.
-//  4. The record sized so that drift stays small (5.2.3): T = drift_budget x snr y_n / |rate|,
+//  4. The record sized so that drift stays small (5.2.3): T = drift_budget x snr y_n / |rate|
+//     (the drift removed in 5 by the rate of 3),
 //     within [min_record_s, max_record_s] (thesis: "data limited to 3 min"); refused when the
 //     budget allows less than min_record_s ("drift too large").
 //  5. The step experiment in contact (injection kind "step": baseline_s of hold, the ramp, then
@@ -53,13 +54,16 @@
 namespace afm::scan {
 
 struct CreepProcedureOptions {
-  double snr = 10;                   // design: creep amplitude / y_n, [5, 1000] (thesis: SNR > 5)
-  double min_snr = 5;                // stop "SNR too low" below this measured ratio, [0, snr]
-  double creep_fraction = 0.2;       // the creep expected, (0, 1) of the step (thesis: 10-30 %)
-  double ramp_s = 0.01;              // [0, 1] s
-  double drift_hold_s = 60;          // [0.5, 600] s
-  double baseline_s = 5.0;           // the step record's hold before the ramp (the approach's tail seen alone), [0.1, 60] s
-  double drift_budget = 1.0;         // (0, 100]: drift over the record / the expected creep amplitude
+  double snr = 10;              // design: creep amplitude / y_n, [5, 1000] (thesis: SNR > 5)
+  double min_snr = 5;           // stop "SNR too low" below this measured ratio, [0, snr]
+  double creep_fraction = 0.2;  // the creep expected, (0, 1) of the step (thesis: 10-30 %)
+  double ramp_s = 0.01;         // [0, 1] s
+  double drift_hold_s = 60;     // [0.5, 600] s
+  double baseline_s = 30.0;     // the step record's hold before the ramp (the approach's tail seen alone), [0.1, 60] s
+  // (0, 100]: drift over the record / the expected creep amplitude; the drift is removed by the
+  // rate of step 3, so this bounds what that correction carries (10: 173 s on thesis-rig-creep,
+  // about the thesis's 3 min).
+  double drift_budget = 10.0;
   double min_record_s = 10;          // [1, max_record_s] s
   double max_record_s = 180;         // [min_record_s, 600] s
   double fit_start_s = 0.01;         // the fit from the ramp's end + this, [0, 10] s
