@@ -23,6 +23,7 @@ Status ModalPlantParams::Validate() const {
   if (Status s = creep.Validate(); !s.ok()) return s.WithPrefix("modal plant");
   if (tf.relative_degree() < 0) return bad("zeros", "(no more zeros than poles)");
   if (has_air) AFM_RETURN_IF_ERROR(air.Validate().WithPrefix("modal plant"));
+  if (has_zcal) AFM_RETURN_IF_ERROR(zcal.Validate().WithPrefix("modal plant"));
   return Status::Ok();
 }
 
@@ -66,6 +67,15 @@ Result<ModalPlantParams> ModalPlantParams::FromJson(const Json& j, const std::st
       p.air = *air;
     }
   }
+  if (const Json* z = r.object("zcal", false)) {
+    auto zc = ZCalCantileverParams::FromJson(*z, r.path_of("zcal"));
+    if (!zc.ok())
+      r.merge(zc.status());
+    else {
+      p.has_zcal = true;
+      p.zcal = *zc;
+    }
+  }
   ReadCreepSection(r, &p.creep);
   p.voltage_effects = ReadEffectSections(r, EffectSite::kVoltage);
   p.sensor_effects = ReadEffectSections(r, EffectSite::kSensor);
@@ -103,6 +113,11 @@ Result<std::unique_ptr<ModalPlant>> ModalPlant::Create(const ModalPlantParams& p
     if (!air.ok()) return air.status();
     m->air_.Configure(signal::ZohDiscretize(*air, m->dt_));
   }
+  if (p.has_zcal) {
+    auto zc = ZCalCantilever::Create(p.zcal, m->dt_);
+    if (!zc.ok()) return zc.status();
+    m->zcal_ = std::move(*zc);
+  }
   signal::ModalTf lp;
   lp.real_poles_hz = {p.xy_bandwidth_hz};
   m->lpx_.Configure(signal::ZohDiscretize(*lp.ToStateSpace(), m->dt_));
@@ -137,6 +152,7 @@ void ModalPlant::Reset(uint64_t seed) {
   lpy_.Reset();
   noise_lp_.Reset();
   if (p_.has_air) air_.Reset();
+  if (p_.has_zcal) zcal_.Reset(seed);
   for (auto& e : voltage_) e->Reset();
   for (auto& e : sensor_) e->Reset();
   noise_rng_ = Rng(seed, "modal_plant.noise");
@@ -155,6 +171,7 @@ void ModalPlant::SetSteadyState(double vz0_V, bool in_contact) {
   if (p_.creep.enabled()) creep_.SetSteadyState(u);
   g_.SetSteadyState(u);
   if (p_.has_air) air_.SetSteadyState(u);
+  if (p_.has_zcal) zcal_.SetSteadyState(p_.k_zp_m_per_V * u);
   for (auto& e : sensor_) e->SetSteadyState(vz0_V);
   in_contact_ = in_contact;
 }
@@ -203,6 +220,7 @@ void ModalPlant::Step(const PlantInput& in, PlantOutput* out) noexcept {
   out->x_m = x;
   out->y_m = y;
   out->z_m = p_.k_zp_m_per_V * u;
+  out->zcal_V = p_.has_zcal ? zcal_.Step(out->z_m) : 0.0;
   out->deflection_m = defl_V / p_.psd_V_per_m();
   out->force_N = p_.cantilever_k_N_per_m * out->deflection_m;
   out->height_m = h;

@@ -32,6 +32,7 @@
 #include "afm/physics/creep.hpp"
 #include "afm/physics/effect.hpp"
 #include "afm/physics/plant.hpp"
+#include "afm/physics/zcal_cantilever.hpp"
 #include "afm/signal/lti.hpp"
 
 namespace afm::physics {
@@ -66,6 +67,10 @@ struct ModalPlantParams {
   // The PSD's view of the scanner out of contact (air_path.hpp); profile section "air", absent = none.
   bool has_air = false;
   AirPathParams air;
+  // The calibration cantilever on the scanner (zcal_cantilever.hpp; its base moves with z_m);
+  // profile section "zcal", absent = none (PlantOutput::zcal_V stays 0).
+  bool has_zcal = false;
+  ZCalCantileverParams zcal;
 
   double psd_V_per_m() const { return tf.gain / k_zp_m_per_V; }
   Status Validate() const;
@@ -105,6 +110,7 @@ class ModalPlant final : public Plant {
   double dt_;
   signal::LtiStepper g_, lpx_, lpy_, noise_lp_, air_;
   LtiCreep creep_;
+  ZCalCantilever zcal_;
   std::vector<std::unique_ptr<Effect>> voltage_, sensor_;
   double noise_gain_ = 0.0;
   Rng noise_rng_, drift_rng_;

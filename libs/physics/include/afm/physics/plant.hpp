@@ -24,6 +24,9 @@ struct PlantOutput {
   // Measured (what a controller may see).
   double psd_V = 0.0;          // vertical PSD (deflection) signal, volts
   double lateral_psd_V = 0.0;  // lateral PSD (twist / friction) signal, volts
+  // The full-range calibration cantilever's bridge voltage (zcal_cantilever.hpp, thesis Ch. 3),
+  // volts; 0 for a plant without one (a profile without a "zcal" section). Not yet a frame field.
+  double zcal_V = 0.0;
   // Truth (for images and scoring).
   double x_m = 0.0, y_m = 0.0, z_m = 0.0;  // scanner position at the probe (z: extension)
   double deflection_m = 0.0;               // true cantilever tip deflection
