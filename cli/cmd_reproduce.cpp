@@ -16,7 +16,7 @@ int Run(const std::vector<std::string>& argv) {
   afm::cli::Args a("reproduce", "[--quick] [--out DIR]");
   a.flag("quick", "short runs (few short lines; the creep experiment is run in full), as the tests use")
       .opt("out", "docs", "output directory: reproduction.md, reproduction.json, reproduction/*.svg")
-      .opt("only", "", "comma-separated subset of experiments: raoc, creep, pid, ff, vs, tune (default: all)")
+      .opt("only", "", "comma-separated subset of experiments: raoc, creep, pid, ff, vs, tune, zcal (default: all)")
       .opt("seed", "1", "seed of every noise stream")
       .opt("raoc-tuning", "",
            "RAOC tuning JSON overriding RaocTuning fields (p_over_fr1, observer_over_fr1, "
@@ -36,8 +36,8 @@ int Run(const std::vector<std::string>& argv) {
   std::stringstream ss(a.get("only"));
   for (std::string item; std::getline(ss, item, ',');)
     if (!item.empty()) {
-      if (item != "raoc" && item != "creep" && item != "pid" && item != "ff" && item != "vs" && item != "tune") {
-        std::cerr << "afm reproduce: --only: unknown experiment \"" << item << "\" (raoc, creep, pid, ff, vs, tune)\n";
+      if (item != "raoc" && item != "creep" && item != "pid" && item != "ff" && item != "vs" && item != "tune" && item != "zcal") {
+        std::cerr << "afm reproduce: --only: unknown experiment \"" << item << "\" (raoc, creep, pid, ff, vs, tune, zcal)\n";
         return 2;
       }
       o.only.push_back(item);

@@ -148,6 +148,16 @@ TEST(Reproduction, TuningExampleGainInTheThesisConvention) {
   EXPECT_NEAR(RowOrDie("tuning_example_v_min").ours, 9.2, 0.2 * 9.2);
 }
 
+// Thesis Ch. 3 (issue 13's z_calibration_full_range): the cantilever's map within 1 % at full
+// range, the conventional linear calibration 20-25 % off (tests/scan/zcal_procedure_test.cpp
+// checks the whole range).
+TEST(Reproduction, FullRangeZCalibrationBeatsTheConventionalOne) {
+  EXPECT_LT(RowOrDie("z_calibration_full_range").ours, 1.0);
+  const double conv = RowOrDie("z_calibration_conventional_full_range").ours;
+  EXPECT_GE(conv, 20.0);
+  EXPECT_LE(conv, 25.0);
+}
+
 TEST(Reproduction, JsonHasEveryRequiredRowWithItsFields) {
   const auto j = RowsToJson(Quick());
   std::set<std::string> ids;

@@ -9,7 +9,9 @@
 namespace afm::physics {
 
 Status ZCalCantileverParams::Validate() const {
-  auto bad = [](const char* f, const char* range) { return Status::InvalidArgument(std::string("zcal.") + f + ": out of range (allowed " + range + ")"); };
+  auto bad = [](const char* f, const char* range) {
+    return Status::InvalidArgument(std::string("zcal.") + f + ": out of range (allowed " + range + ")");
+  };
   if (!(f_c_hz > 0 && f_c_hz < 1e6)) return bad("f_c_hz", "(0, 1e6) Hz");
   if (!(q >= 0.5 && q <= 1e5)) return bad("q", "[0.5, 1e5]");
   if (!(sensitivity_V_per_m > 0 && sensitivity_V_per_m <= 1e9)) return bad("sensitivity_V_per_m", "(0, 1e9] V/m");

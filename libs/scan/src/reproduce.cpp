@@ -29,6 +29,7 @@ Result<Reproduction> Reproduce(const ReproduceOptions& o) {
   if (repro::Wanted(o, "tune")) AFM_RETURN_IF_ERROR(c.AutoTune());
   if (repro::Wanted(o, "tune")) AFM_RETURN_IF_ERROR(c.AutoTunePhysical());
   if (repro::Wanted(o, "tune")) AFM_RETURN_IF_ERROR(c.Air());
+  if (repro::Wanted(o, "zcal")) AFM_RETURN_IF_ERROR(c.ZCal());
   rep.seconds = repro::Now() - t_start;
   return rep;
 }

@@ -92,7 +92,7 @@ double SuCriterion(const control::LoopReport& r, double w0_hz, double dc_gain);
 
 Series MkSeries(const std::string& label, std::vector<double> x, std::vector<double> y, const std::string& color = "", bool dashed = false);
 
-// Experiment e ("raoc", "creep", "pid", "ff", "vs", "tune") selected by o.only (empty: all).
+// Experiment e ("raoc", "creep", "pid", "ff", "vs", "tune", "zcal") selected by o.only (empty: all).
 bool Wanted(const ReproduceOptions& o, const std::string& e);
 
 // A table row; thr ("op value", op one of >=, >, <=, <, or a range as conditions joined by "and",
@@ -143,6 +143,7 @@ struct ReproContext {
   Status AutoTunePhysical();
   // Item "tune": the air procedure (6.5 step 1) on thesis-rig-air and appendix-a in one process (reproduce_air.cpp).
   Status Air();
+  Status ZCal();
 };
 
 }  // namespace afm::scan::repro

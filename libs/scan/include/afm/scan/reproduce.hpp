@@ -37,6 +37,9 @@
 //  "ff"    item 4a: retrace maximum set-point error with and without feedforward on the 6 dB I.
 //  "vs"    item 4b: variable speed vs constant speed at the same mean speed: maximum error and the
 //          scan-time overhead.
+//  "zcal"  Ch. 3: the full-range Z calibration with the piezoresistive cantilever on
+//          thesis-rig-zcal (scan::RunZCalibration, zcal_procedure.hpp) against the plant's z, and
+//          the conventional linear calibration's error at full range.
 //  "tune"  the thesis's 6.5 tuning example from its printed inputs (tune::ThesisTuningExample):
 //          ki, Su bandwidth and speed range, and the family of plants that shows what the printed
 //          (ki, w_-3dB) pair can be.
@@ -111,7 +114,7 @@ Result<CreepId> IdentifyCreep(const physics::Profile& profile, const CreepIdOpti
 struct ReproduceOptions {
   bool quick = false;  // fewer, shorter lines and records (tests)
   uint64_t seed = 1;
-  std::vector<std::string> only;  // experiments to run ("raoc", "creep", "pid", "ff", "vs", "tune"); empty: all
+  std::vector<std::string> only;  // experiments to run ("raoc", "creep", "pid", "ff", "vs", "tune", "zcal"); empty: all
   // RAOC tuning used by item 1 (the design follows RaocDesignFromCharacteristics). Library
   // defaults except a faster loop: observer triple pole 2.2 f_r1 (836 Hz; Appendix A: 1 kHz =
   // 2.63 f_r1) and damping rate 5 w_r1 (library default 1.8 f_r1, 4 w_r1). Frozen loop on the
