@@ -156,6 +156,10 @@ TEST(Reproduction, FullRangeZCalibrationBeatsTheConventionalOne) {
   const double conv = RowOrDie("z_calibration_conventional_full_range").ours;
   EXPECT_GE(conv, 20.0);
   EXPECT_LE(conv, 25.0);
+  // The check with a 1500 nm step standard: the map reads it within 1 %, k_zp does not (thesis 5:
+  // 1590 nm steps read 1495 nm, 6 %).
+  EXPECT_LT(RowOrDie("z_calibration_step_standard_map").ours, 1.0);
+  EXPECT_GT(RowOrDie("z_calibration_step_standard_conventional").ours, 3.0);
 }
 
 TEST(Reproduction, JsonHasEveryRequiredRowWithItsFields) {

@@ -38,9 +38,10 @@ TEST(ZCalibration, FullRangeMapWithinOnePercentWhereTheSmallRangeLineErrsByAQuar
   double worst = 0;
   for (double v = -10; v <= 10; v += 0.25) worst = std::max(worst, std::fabs(r->Map(v) - TrueZ(*prof, v)) / full);
   const double conv = std::fabs(r->k_conventional_m_per_V * 10.0 - full) / full;
-  std::printf("[zcal] f_c %.2f Hz, Q %.3f, S_a %.4g V/(m/s^2); full range %.1f nm; map worst %.3f %%; conventional %.2f %% (k %.2f nm/V); %.1f s\n",
-              r->f_c_hz, r->q, r->accel_sensitivity_V_per_m_s2, full * 1e9, 100 * worst, 100 * conv, r->k_conventional_m_per_V * 1e9,
-              r->instrument_s);
+  std::printf(
+      "[zcal] f_c %.2f Hz, Q %.3f, S_a %.4g V/(m/s^2); full range %.1f nm; map worst %.3f %%; conventional %.2f %% (k %.2f nm/V); %.1f s\n",
+      r->f_c_hz, r->q, r->accel_sensitivity_V_per_m_s2, full * 1e9, 100 * worst, 100 * conv, r->k_conventional_m_per_V * 1e9,
+      r->instrument_s);
   EXPECT_LT(worst, 0.01);
   EXPECT_GE(conv, 0.20);
   EXPECT_LE(conv, 0.25);

@@ -11,6 +11,7 @@ SimResult AssembleResult(const Job& job, const SequenceResult& q, const ImageAss
   SimResult r;
   const RasterParams& sp = job.scan;
   r.engage = q.engage;
+  r.vz_ref_V = q.vz_ref_V;
   r.engage.curve = Curve();
   r.retract = q.retract;
   r.setpoint_V = q.setpoint_V;

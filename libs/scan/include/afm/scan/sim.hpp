@@ -93,6 +93,7 @@ struct SimResult {
   EngageResult engage;
   RetractResult retract;
   double setpoint_V = 0;  // absolute PSD set-point used
+  double vz_ref_V = 0;    // the height image's reference: height = -k_zp (Vz_height - vz_ref_V) (image.hpp)
   double e_rms0_V = 0, n_epp_V = 0;
   double scan_time_s = 0;                              // simulated raster time (engage, settle and retract excluded)
   double planned_scan_time_s = 0;                      // the same raster at constant speed without holds

@@ -41,27 +41,27 @@ struct ZCalOptions {
   // Step 2, (0, 10] V: the scanner's nonlinearity scales every frequency's fundamental alike (K),
   // so a large field is allowed and gives the signal over the bridge's noise.
   double sweep_amplitude_V = 5.0;
-  double sweep_f_min_hz = 150, sweep_f_max_hz = 2000;  // step 2, 0 < min < max < fs / 4
-  int sweep_points = 12;                               // step 2, [4, 100]
-  double drive_hz = 200;                               // step 3, (0, fs / 20]
+  double sweep_f_min_hz = 150, sweep_f_max_hz = 2000;                       // step 2, 0 < min < max < fs / 4
+  int sweep_points = 12;                                                    // step 2, [4, 100]
+  double drive_hz = 200;                                                    // step 3, (0, fs / 20]
   std::vector<double> amplitudes_V = {0.5, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10};  // step 3, each (0, 10] V, 3 or more
-  double periods = 200;    // per sine, [4, 1e5]
-  double settle_s = 0.05;  // before each sine's record, [0, 10] s
-  int poly_degree = 7;     // step 4, odd, [1, 11] (the plant's sensitivity.hpp is of degree 5)
+  double periods = 200;                                                     // per sine, [4, 1e5]
+  double settle_s = 0.05;                                                   // before each sine's record, [0, 10] s
+  int poly_degree = 7;                 // step 4, odd, [1, 11] (the plant's sensitivity.hpp is of degree 5)
   double small_range_fraction = 0.15;  // step 5, (0, 1]
   uint64_t seed = 1;
   bool IsValid(std::string* why) const;
 };
 
 struct ZCalResult {
-  double accel_sensitivity_V_per_m_s2 = 0;  // S_a
-  double v_up_V = 0, v_down_V = 0;          // the bridge at rest, each orientation
-  double f_c_hz = 0, q = 0;                 // step 2
-  std::vector<double> sweep_f_hz, sweep_ratio;         // R(f), V per V
-  std::vector<double> amplitude_V, fundamental_m;      // F(A) of step 3
-  std::vector<double> coeff;                           // c_1, c_3, .. (m / V^k)
-  double k_conventional_m_per_V = 0;                   // step 5: the instrument's k_zp
-  double k_small_range_m_per_V = 0;                    // step 5: the cantilever's small-range line
+  double accel_sensitivity_V_per_m_s2 = 0;         // S_a
+  double v_up_V = 0, v_down_V = 0;                 // the bridge at rest, each orientation
+  double f_c_hz = 0, q = 0;                        // step 2
+  std::vector<double> sweep_f_hz, sweep_ratio;     // R(f), V per V
+  std::vector<double> amplitude_V, fundamental_m;  // F(A) of step 3
+  std::vector<double> coeff;                       // c_1, c_3, .. (m / V^k)
+  double k_conventional_m_per_V = 0;               // step 5: the instrument's k_zp
+  double k_small_range_m_per_V = 0;                // step 5: the cantilever's small-range line
   double instrument_s = 0;
   double Map(double vz_V) const;  // z_p(Vz), m
   Json ToJson() const;            // afm-zcal/1
